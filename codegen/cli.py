@@ -1,0 +1,285 @@
+"""cli.py - the `ccgen` command line: parse, call the stage, report; exit 0, 1 on a failed run, 2 on bad input."""
+from __future__ import annotations
+
+import argparse
+import csv
+import difflib
+import math
+import os
+import sys
+import tempfile
+import time
+from collections.abc import Sequence
+from pathlib import Path
+
+import numpy as np
+
+from . import __version__
+from . import experiment as experiment_mod
+from . import mechanism as mechanism_mod
+from .errors import BuildError, SpecError
+
+EXIT_OK, EXIT_FAILED, EXIT_BAD_INPUT = 0, 1, 2
+
+
+def _say(msg: str) -> None:
+    print(msg, file=sys.stderr, flush=True)
+
+
+def _atomic_write(path: Path, write) -> None:
+    """Write `path` through a temporary file in its directory, renamed into place when complete."""
+    path = Path(path)
+    if path.is_dir():
+        raise SpecError(f"{path}: is a directory, expected a file name")
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", dir=path.parent)
+    try:
+        with os.fdopen(fd, "w", newline="", encoding="utf-8") as f:
+            write(f)
+        os.replace(tmp, path)
+    except BaseException:
+        if os.path.exists(tmp):
+            os.unlink(tmp)
+        raise
+
+
+def _fmt(x: float) -> str:
+    return repr(float(x))
+
+
+# ---- generate / build ------------------------------------------------------
+
+def cmd_generate(args: argparse.Namespace) -> int:
+    from .context import Options
+    from .generate import generate, sources
+
+    specs = args.mechanism or mechanism_mod.builtin_names()
+    out_root = Path(args.output_dir)
+    stale = 0
+    for spec in specs:
+        mech = mechanism_mod.load(spec)
+        options = Options(assembly=args.assembly)
+        progress = None if args.quiet else (lambda line, m=mech.name: _say(f"  {m}: {line}"))
+        t0 = time.perf_counter()
+        if args.check:
+            stale += _check(mech.name, sources(mech, options, progress), out_root / mech.name)
+            continue
+        changed = generate(mech, options, out_root, progress)
+        if not args.quiet:
+            what = ", ".join(changed) if changed else "unchanged"
+            _say(f"generated {out_root / mech.name} in {time.perf_counter() - t0:.2f} s ({what})")
+    return EXIT_FAILED if stale else EXIT_OK
+
+
+def _check(name: str, files: dict[str, str], committed: Path) -> int:
+    """Print a unified diff of what generation would change; 1 if anything would."""
+    old = {p.name: p.read_text(encoding="utf-8") for p in committed.iterdir() if p.is_file()} \
+        if committed.is_dir() else {}
+    stale = 0
+    for fname in sorted(set(old) | set(files)):
+        a, b = old.get(fname, ""), files.get(fname, "")
+        if a != b:
+            stale = 1
+            sys.stdout.writelines(difflib.unified_diff(
+                a.splitlines(keepends=True), b.splitlines(keepends=True),
+                f"committed/{name}/{fname}", f"regenerated/{name}/{fname}"))
+    _say(f"check-generated: {name}: {'STALE (run `make generate`)' if stale else 'current'}")
+    return stale
+
+
+def cmd_build(args: argparse.Namespace) -> int:
+    from .build import shared_library
+
+    gen = Path(args.generated)
+    names = args.mechanism or sorted(p.name for p in gen.iterdir() if p.is_dir() and not p.name.startswith("."))
+    if not names:
+        raise SpecError(f"{gen}: nothing generated to build (run `ccgen generate`)")
+    for name in names:
+        if not (gen / name).is_dir():
+            raise SpecError(f"{gen / name}: no generated code for {name!r}")
+        lib = shared_library(gen / name, Path(args.build_dir), name, force=args.force)
+        _say(f"built {lib}")
+    return EXIT_OK
+
+
+# ---- eval ------------------------------------------------------------------
+
+def _read_points(path: Path, cols: list[str]) -> np.ndarray:
+    if not path.is_file():
+        raise SpecError(f"{path}: no such input file")
+    with open(path, newline="", encoding="utf-8") as f:
+        reader = csv.DictReader(f)
+        header = reader.fieldnames or []
+        missing = [c for c in cols if c not in header]
+        if missing:
+            raise SpecError(f"{path}: missing column(s) {', '.join(missing)}; expected {','.join(cols)}")
+        rows = []
+        for i, row in enumerate(reader, start=2):
+            vals = []
+            for c in cols:
+                try:
+                    vals.append(float(row[c]))
+                except (TypeError, ValueError):
+                    raise SpecError(f"{path}: line {i}, column {c}: expected a number, got {row[c]!r}") from None
+            rows.append(vals)
+    return np.array(rows, dtype=float).reshape(-1, len(cols))
+
+
+def cmd_eval(args: argparse.Namespace) -> int:
+    from .runtime import library
+
+    mech = mechanism_mod.load(args.mechanism)
+    n = len(mech.independent)
+    qcols = [f"q{i + 1}" for i in range(n)]
+    qdcols = [f"qd{i + 1}" for i in range(n)]
+    data = _read_points(Path(args.input), qcols + qdcols)
+    lib = library(mech.name)
+    res = lib.model(data[:, :n], data[:, n:])
+    passive = [mech.coordinates.index(c) for c in mech.passive]
+    header = qcols + qdcols + list(mech.passive)
+    header += [f"D{i + 1}{j + 1}" for i in range(n) for j in range(n)]
+    header += [f"Cqd{i + 1}" for i in range(n)] + [f"g{i + 1}" for i in range(n)] + ["status"]
+
+    def write(f) -> None:
+        w = csv.writer(f, lineterminator="\n")
+        w.writerow(header)
+        for k in range(data.shape[0]):
+            vals = list(data[k]) + list(res["qp"][k, passive]) + list(res["D"][k].ravel()) \
+                + list(res["Cqdot"][k]) + list(res["g"][k])
+            w.writerow([_fmt(v) for v in vals] + [int(res["status"][k])])
+
+    _atomic_write(Path(args.output), write)
+    bad = int(np.count_nonzero(res["status"]))
+    if bad:
+        _say(f"eval: {bad} of {data.shape[0]} points returned a non-zero status (see the status column)")
+    return EXIT_OK
+
+
+# ---- simulate / plot ---------------------------------------------------------
+
+TRAJ_COLS = ("t", "q1", "q2", "qd1", "qd2", "u1", "u2")
+
+
+def _traj_header(n: int) -> list[str]:
+    return (["t"] + [f"q{i + 1}" for i in range(n)] + [f"qd{i + 1}" for i in range(n)]
+            + [f"u{i + 1}" for i in range(n)] + ["status"])
+
+
+def cmd_simulate(args: argparse.Namespace) -> int:
+    from .runtime import library, simulate
+
+    exp = experiment_mod.load(args.experiment)
+    lib = library(exp.mechanism)
+    run = simulate(exp, lib)
+    n = run.q.shape[1]
+
+    def write(f) -> None:
+        w = csv.writer(f, lineterminator="\n")
+        w.writerow(_traj_header(n))
+        for k in range(run.t.shape[0]):
+            vals = [run.t[k], *run.q[k], *run.qdot[k], *run.u[k]]
+            w.writerow([_fmt(v) for v in vals] + [int(run.status[k])])
+
+    _atomic_write(Path(args.output), write)
+    if args.plot:
+        _plot({exp.source: _columns(run)}, Path(args.plot), tuple(math.degrees(g) for g in exp.goal))
+    if run.run_status:
+        _say(f"simulate: the run stopped at t = {run.t[-1]:.4f} s of {exp.duration_s} s: "
+             f"{sys.modules[type(lib).__module__].status_text(run.run_status)}; {run.t.shape[0]} rows written")
+        return EXIT_FAILED
+    nonzero = int(np.count_nonzero(run.status))
+    if nonzero:
+        _say(f"simulate: {nonzero} samples returned a non-zero controller status (see the status column)")
+    return EXIT_OK
+
+
+def _columns(run) -> dict[str, np.ndarray]:
+    cols = {"t": run.t}
+    for i in range(run.q.shape[1]):
+        cols[f"q{i + 1}"], cols[f"qd{i + 1}"], cols[f"u{i + 1}"] = run.q[:, i], run.qdot[:, i], run.u[:, i]
+    return cols
+
+
+def _read_traj(path: Path) -> dict[str, np.ndarray]:
+    if not path.is_file():
+        raise SpecError(f"{path}: no such trajectory file")
+    data = _read_points(path, list(TRAJ_COLS))
+    return {c: data[:, i] for i, c in enumerate(TRAJ_COLS)}
+
+
+def _plot(runs: dict[str, dict[str, np.ndarray]], out: Path, goal_deg=None) -> None:
+    from .plot import figure8
+
+    tmp = out.with_name(f".{out.stem}.tmp{out.suffix}")
+    figure8(runs, tmp, goal_deg)
+    os.replace(tmp, out)
+
+
+def cmd_plot(args: argparse.Namespace) -> int:
+    runs = {Path(p).stem: _read_traj(Path(p)) for p in [args.trajectory, *args.overlay]}
+    _plot(runs, Path(args.output))
+    _say(f"wrote {args.output}")
+    return EXIT_OK
+
+
+# ---- entry point --------------------------------------------------------------
+
+def parser() -> argparse.ArgumentParser:
+    ap = argparse.ArgumentParser(prog="ccgen", description="Symbolic code generation for closed-chain mechanisms.")
+    ap.add_argument("--version", action="version", version=f"ccgen {__version__}")
+    sub = ap.add_subparsers(dest="command", required=True, metavar="COMMAND")
+
+    g = sub.add_parser("generate", help="derive and emit the C for mechanisms into generated/")
+    g.add_argument("--mechanism", action="append", metavar="NAME|FILE.toml",
+                   help="a built-in name or a mechanism file (repeatable; default: every built-in)")
+    g.add_argument("--output-dir", default="generated", help="root of the generated tree (default: generated)")
+    g.add_argument("--assembly", choices=("default", "mirror"), default="default",
+                   help="assembly mode: the mechanism's default sign of det psi_q', or its mirror")
+    g.add_argument("--check", action="store_true", help="write nothing; exit 1 with a diff if out of date")
+    g.add_argument("--quiet", action="store_true", help="no progress output")
+    g.set_defaults(func=cmd_generate)
+
+    b = sub.add_parser("build", help="compile generated C into build/lib<mechanism>.so")
+    b.add_argument("--mechanism", action="append", metavar="NAME", help="default: everything generated")
+    b.add_argument("--generated", default="generated", help="the generated tree (default: generated)")
+    b.add_argument("--build-dir", default="build", help="output directory (default: build)")
+    b.add_argument("--force", action="store_true", help="rebuild even if up to date")
+    b.set_defaults(func=cmd_build)
+
+    e = sub.add_parser("eval", help="evaluate sigma, D, C qdot and g at points, with the compiled C")
+    e.add_argument("mechanism", metavar="MECHANISM")
+    e.add_argument("--input", required=True, metavar="IN.csv", help="columns q1..qn, qd1..qdn (rad, rad/s)")
+    e.add_argument("--output", required=True, metavar="OUT.csv")
+    e.set_defaults(func=cmd_eval)
+
+    s = sub.add_parser("simulate", help="run an experiment: controller and plant in closed loop")
+    s.add_argument("--experiment", required=True, metavar="FILE.toml")
+    s.add_argument("--output", required=True, metavar="OUT.csv", help="columns t,q1,q2,qd1,qd2,u1,u2,status")
+    s.add_argument("--plot", metavar="FIG.png", help="also draw Figure 8")
+    s.set_defaults(func=cmd_simulate)
+
+    p = sub.add_parser("plot", help="draw the six panels of the paper's Figure 8 from a trajectory CSV")
+    p.add_argument("trajectory", metavar="TRAJ.csv")
+    p.add_argument("--overlay", action="append", default=[], metavar="TRAJ2.csv", help="another run to overlay")
+    p.add_argument("--output", required=True, metavar="FIG.png")
+    p.set_defaults(func=cmd_plot)
+    return ap
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    args = parser().parse_args(argv)
+    try:
+        return args.func(args)
+    except SpecError as exc:
+        _say(f"ccgen {args.command}: error: {exc}")
+        return EXIT_BAD_INPUT
+    except BuildError as exc:
+        _say(f"ccgen {args.command}: build failed: {exc}")
+        return EXIT_FAILED
+    except KeyboardInterrupt:
+        _say(f"ccgen {args.command}: interrupted")
+        return 130
+
+
+if __name__ == "__main__":
+    sys.exit(main())

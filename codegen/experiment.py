@@ -1,0 +1,122 @@
+"""experiment.py - the experiment file: its schema, validation and defaults (units are in the key names)."""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from pathlib import Path
+
+from . import mechanism as mechanism_mod
+from .context import LAWS, VELOCITY_MODES
+from .errors import SpecError
+from .toml_schema import Table, read_toml
+
+DEFAULT_FILTER_CUTOFF_HZ = 50.0
+DEFAULT_STRIBECK_VELOCITY = 0.05    # rad/s
+DEFAULT_SMOOTHING_VELOCITY = 0.01   # rad/s
+DIVIDES_RTOL = 1e-9                 # step_s must divide the period to this relative accuracy
+
+
+@dataclass(frozen=True)
+class Friction:
+    """Per-joint friction of the plant (§5 of the model sheet); zero by default."""
+
+    viscous: tuple[float, ...]          # N m s/rad
+    coulomb: tuple[float, ...]          # N m
+    static: tuple[float, ...]           # N m
+    stribeck_velocity: float            # rad/s
+    smoothing_velocity: float           # rad/s
+
+
+@dataclass(frozen=True)
+class Experiment:
+    """One closed-loop experiment; angles in rad once loaded."""
+
+    source: str
+    mechanism: str
+    q0: tuple[float, ...]               # rad
+    qdot0: tuple[float, ...]            # rad/s
+    law: str
+    goal: tuple[float, ...]             # rad
+    kp: tuple[float, ...]               # N m/rad
+    kv: tuple[float, ...]               # N m s/rad
+    rate_hz: float
+    velocity: str
+    filter_cutoff_hz: float
+    encoder_counts: int
+    coulomb_feedforward: tuple[float, ...]  # N m
+    torque_limit: tuple[float, ...]     # N m (inf: none)
+    step_s: float
+    friction: Friction
+    duration_s: float
+
+    @property
+    def period_s(self) -> float:
+        """The control period, s."""
+        return 1.0 / self.rate_hz
+
+    @property
+    def n_samples(self) -> int:
+        """Controller samples from t = 0 to the duration inclusive."""
+        return int(math.floor(self.duration_s * self.rate_hz + 1e-9)) + 1
+
+
+def load(path: str | Path) -> Experiment:
+    """Load and validate an experiment file; every error names the file and the key."""
+    path = Path(path)
+    if not path.is_file():
+        raise SpecError(f"{path}: no such experiment file")
+    return parse(read_toml(path), path.name)
+
+
+def parse(data: dict, where: str) -> Experiment:
+    """Validate a parsed experiment table; `where` names the file in messages."""
+    top = Table(data, where)
+    mech_name = top.string("mechanism")
+    try:
+        mech = mechanism_mod.load(mech_name)
+    except SpecError as exc:
+        raise SpecError(f"{where}.mechanism: {exc}") from None
+    n = len(mech.independent)
+
+    ini = top.table("initial")
+    q0 = tuple(math.radians(x) for x in ini.vector("q_deg", n))
+    qdot0 = ini.vector("qdot", n, (0.0,) * n)
+    ini.done()
+
+    ctl = top.table("controller")
+    law = ctl.choice("law", tuple(key for _, _, key in LAWS))
+    goal = tuple(math.radians(x) for x in ctl.vector("goal_deg", n))
+    kp = ctl.vector("kp", n, nonneg=True)
+    kv = ctl.vector("kv", n, nonneg=True)
+    rate = ctl.number("rate_hz", positive=True)
+    velocity = ctl.choice("velocity", tuple(key for _, _, key in VELOCITY_MODES), "exact")
+    cutoff = ctl.number("filter_cutoff_hz", DEFAULT_FILTER_CUTOFF_HZ, positive=True)
+    counts = ctl.integer("encoder_counts", 0, nonneg=True)
+    ff = ctl.vector("coulomb_feedforward", n, (0.0,) * n)
+    limit = ctl.vector("torque_limit", n, (math.inf,) * n, allow_inf=True, positive=True)
+    ctl.done()
+
+    plant = top.table("plant")
+    step = plant.number("step_s", positive=True)
+    fr = plant.table("friction")
+    friction = Friction(
+        viscous=fr.vector("viscous", n, (0.0,) * n, nonneg=True),
+        coulomb=fr.vector("coulomb", n, (0.0,) * n, nonneg=True),
+        static=fr.vector("static", n, (0.0,) * n, nonneg=True),
+        stribeck_velocity=fr.number("stribeck_velocity", DEFAULT_STRIBECK_VELOCITY, positive=True),
+        smoothing_velocity=fr.number("smoothing_velocity", DEFAULT_SMOOTHING_VELOCITY, positive=True),
+    )
+    fr.done()
+    plant.done()
+    period = 1.0 / rate
+    substeps = round(period / step)
+    if substeps < 1 or abs(substeps * step - period) > DIVIDES_RTOL * period:
+        raise SpecError(f"{where}: [plant].step_s: {step!r} s does not divide the control period "
+                        f"1/rate_hz = {period!r} s into a whole number of steps")
+
+    run = top.table("run")
+    duration = run.number("duration_s", positive=True)
+    run.done()
+    top.done()
+    return Experiment(where, mech.name, q0, qdot0, law, goal, kp, kv, rate, velocity, cutoff, counts, ff,
+                      limit, step, friction, duration)

@@ -1,0 +1,90 @@
+"""functions.py - the registry: every named CasADi function (kernel) that a mechanism's C is built from."""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import casadi as ca
+
+from .reduce import Reduced
+from .sigma import Sigma
+from .to_casadi import Translator
+
+
+@dataclass(frozen=True)
+class Kernel:
+    """One CasADi function; `name` is its short name (the C symbol is <mechanism>_k_<name>)."""
+
+    name: str
+    doc: str
+    function: ca.Function
+    inputs: tuple[tuple[str, int], ...]
+    outputs: tuple[tuple[str, int], ...]
+
+
+@dataclass(frozen=True)
+class Registry:
+    """All kernels of one mechanism, and the sizes the C wrappers are written for."""
+
+    mechanism: str
+    n: int              # independent coordinates
+    n_full: int         # free-system coordinates
+    n_loops: int
+    kernels: tuple[Kernel, ...]
+
+    def __getitem__(self, name: str) -> Kernel:
+        return next(k for k in self.kernels if k.name == name)
+
+
+def _row_major(m: ca.SX) -> ca.SX:
+    return ca.reshape(m.T, m.numel(), 1)
+
+
+def register(red: Reduced, sig: Sigma) -> Registry:
+    """Build every kernel: closure test, σ, the reduced model, C, g, V and the forward dynamics."""
+    kin = red.free.kin
+    mech = kin.mechanism
+    n, n_full = len(red.indep), len(kin.q)
+    prefix = f"{mech.name}_k_"
+    params = kin.params
+
+    q = ca.SX.sym("q", n)
+    t_sigma = Translator({s: q[i] for i, s in enumerate(sig.q)}, params, sig.defs)
+    qp = ca.SX.sym("qp", n_full)
+    qd = ca.SX.sym("qdot", n)
+    inputs = {s: qp[i] for i, s in enumerate(kin.q)}
+    inputs.update({s: qd[i] for i, s in enumerate(red.qdot)})
+    t_model = Translator(inputs, params, red.defs)
+
+    D = ca.reshape(t_model.matrix(red.D), n, n).T  # SymPy flattens row-major
+    Cqd = t_model.matrix(red.Cqd)
+    g = t_model.matrix(red.g)
+    det = t_model(red.det)
+    det_of = ca.Function("det", [qp], [det])
+    sigma_qp = t_sigma.matrix(sig.qp)
+    tau = ca.SX.sym("tau", n)
+    qdd = ca.solve(D, tau - Cqd - g)
+
+    opts = {"cse": True}
+    specs = [
+        ("closure", "A²+B² and A²+B²−C² of every loop: it closes iff both are > 0 and ≥ 0",
+         [("q", q)], [("reach", t_sigma.matrix(sig.reach)), ("margin", t_sigma.matrix(sig.margin))]),
+        ("sigma", "q' = σ(q), dependent angles wrapped to (−π, π], and det ψ_q' there",
+         [("q", q)], [("qp", sigma_qp), ("det", det_of(sigma_qp))]),
+        ("model", "D (row-major), C(q, q̇)q̇, g and det ψ_q' at q'",
+         [("qp", qp), ("qdot", qd)], [("D", _row_major(D)), ("Cqdot", Cqd), ("g", g), ("det", det)]),
+        ("coriolis", "C(q, q̇) (row-major), with Ḋ − 2C skew",
+         [("qp", qp), ("qdot", qd)], [("C", _row_major(ca.reshape(t_model.matrix(red.C), n, n).T))]),
+        ("gravity", "g(q) and det ψ_q' at q'",
+         [("qp", qp)], [("g", g), ("det", det)]),
+        ("potential", "V(q'), J, zero on the base line",
+         [("qp", qp)], [("V", t_model(red.V))]),
+        ("dynamics", "q̈ solving D q̈ = τ − C q̇ − g, and det ψ_q'",
+         [("qp", qp), ("qdot", qd), ("tau", tau)], [("qddot", qdd), ("det", det)]),
+    ]
+    kernels = []
+    for name, doc, ins, outs in specs:
+        fn = ca.Function(prefix + name, [x for _, x in ins], [y for _, y in outs],
+                         [a for a, _ in ins], [b for b, _ in outs], opts)
+        kernels.append(Kernel(name, doc, fn, tuple((a, x.numel()) for a, x in ins),
+                              tuple((b, y.numel()) for b, y in outs)))
+    return Registry(mech.name, n, n_full, len(mech.loops), tuple(kernels))

@@ -1,0 +1,48 @@
+"""generate.py - the pipeline as a recipe: mechanism to committed C, one call per stage."""
+from __future__ import annotations
+
+import time
+from collections.abc import Callable
+from pathlib import Path
+
+from .context import Options, context
+from .dynamics import free_dynamics
+from .emit import emit_casadi
+from .functions import register
+from .kinematics import kinematics
+from .mechanism import Mechanism
+from .reduce import reduce
+from .render import render, with_preamble, write_tree
+from .sigma import closed_form
+
+
+def sources(mech: Mechanism, options: Options, progress: Callable[[str], None] | None = None) -> dict[str, str]:
+    """Every generated file for `mech`, as {file name: text}; `progress` is told each stage's time."""
+    clock = [time.perf_counter()]
+
+    def stage(label: str) -> None:
+        if progress:
+            now = time.perf_counter()
+            progress(f"{label:<32s}{now - clock[0]:6.2f} s")
+            clock[0] = now
+
+    kin = kinematics(mech)
+    free = free_dynamics(kin)                   # SymPy: D', C', g'
+    stage("derive D', C', g'")
+    red = reduce(free)                          # φ, ψ_q', ρ, ρ̇; reduced D, C, g
+    sig = closed_form(red, options.assembly)    # σ(q)
+    stage("reduce and sigma")
+    registry = register(red, sig)               # named CasADi functions
+    stage("translate to CasADi")
+    ctx = context(mech, registry, options)
+    files = with_preamble(ctx["preamble"], emit_casadi(registry))
+    stage("emit CasADi C")
+    files.update(render(ctx))
+    stage("render templates")
+    return files
+
+
+def generate(mech: Mechanism, options: Options, out_root: Path,
+             progress: Callable[[str], None] | None = None) -> list[str]:
+    """Write generated/<mechanism>/ under `out_root` atomically; return the changed file names."""
+    return write_tree(out_root / mech.name, sources(mech, options, progress))

@@ -1,0 +1,116 @@
+"""reduce.py - the reduced model: φ, ψ_q', ρ, ρ̇ and the reduced D, C, g, built from small blocks."""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import sympy as sp
+
+from .dynamics import FreeDynamics
+
+Defs = tuple[tuple[sp.Symbol, sp.Expr], ...]
+
+
+@dataclass(frozen=True)
+class Reduced:
+    """The reduced model D(q) q̈ + C(q, q̇) q̇ + g(q) = u on q' = σ(q).
+
+    Every expression is in the free coordinates q' and the independent velocities
+    q̇ (the q̇' symbols of the independent coordinates). `defs` are intermediate
+    symbols (ρ, ρ̇, the dependent velocities, det φ_p) to be evaluated in order
+    before the outputs; they keep each expression small and are shared, so no
+    matrix is ever simplified or expanded.
+    """
+
+    free: FreeDynamics
+    indep: tuple[int, ...]      # positions of q in q'
+    passive: tuple[int, ...]    # positions of the dependent coordinates in q'
+    phi: sp.Matrix              # loop closure φ(q') (m x 1), m
+    phi_q: sp.Matrix            # ∂φ/∂q' (m x n')
+    psi_q: sp.Matrix            # ψ_q' = [φ_q'; ∂α/∂q'] (n' x n')
+    det_sign: int               # det ψ_q' = det_sign · det φ_p
+    defs: Defs
+    det: sp.Symbol              # det ψ_q' (a def)
+    rho: sp.Matrix              # ρ (n' x n), entries in defs
+    rho_dot: sp.Matrix          # ρ̇ (n' x n), entries in defs
+    qdot: sp.Matrix             # independent velocities q̇ (n x 1)
+    D: sp.Matrix
+    C: sp.Matrix
+    Cqd: sp.Matrix              # C(q, q̇) q̇, formed without C
+    g: sp.Matrix
+    V: sp.Expr
+
+
+def _permutation_sign(order: list[int]) -> int:
+    sign, seen = 1, list(order)
+    for i in range(len(seen)):
+        while seen[i] != i:
+            j = seen[i]
+            seen[i], seen[j] = seen[j], seen[i]
+            sign = -sign
+    return sign
+
+
+def reduce(free: FreeDynamics) -> Reduced:
+    """ψ_q' = [φ_q'; selection], ρ = ψ_q'⁻¹[0; I], ρ̇ = −ψ_q'⁻¹ψ̇_q'ρ, then D = ρᵀD'ρ, C = ρᵀC'ρ + ρᵀD'ρ̇, g = ρᵀg'.
+
+    The dependent block φ_p is inverted by its adjugate over its determinant, so
+    the only division anywhere is by det φ_p.
+    """
+    kin = free.kin
+    mech = kin.mechanism
+    q, qd = kin.q, kin.qdot
+    names = list(mech.coordinates)
+    indep = tuple(names.index(c) for c in mech.independent)
+    passive = tuple(i for i in range(len(names)) if i not in indep)
+    n, n_full = len(indep), len(names)
+
+    phi = sp.Matrix.vstack(*[kin.poses[lp.a].tip - kin.poses[lp.b].tip for lp in mech.loops])
+    phi_q = phi.jacobian(q)
+    select = sp.zeros(n, n_full)
+    for r, i in enumerate(indep):
+        select[r, i] = 1
+    psi_q = sp.Matrix.vstack(phi_q, select)
+    # det ψ_q' from its block form: columns permuted to (q, p), then the n selection rows moved on top.
+    det_sign = _permutation_sign(list(indep) + list(passive)) * (-1) ** (n * len(passive))
+
+    defs: list[tuple[sp.Symbol, sp.Expr]] = []
+
+    def define(name: str, expr: sp.Expr) -> sp.Symbol:
+        sym = sp.Symbol(name, real=True)
+        defs.append((sym, expr))
+        return sym
+
+    phi_i = phi_q.extract(list(range(len(passive))), list(indep))
+    phi_p = phi_q.extract(list(range(len(passive))), list(passive))
+    adj = phi_p.adjugate()
+    det_p = define("det_phi_p", phi_p.det(method="berkowitz"))
+    det = define("det_psi", det_sign * det_p)
+    inv_p = adj / det_p     # (m x m) entries: small adjugate expressions over one symbol
+
+    rho = sp.zeros(n_full, n)
+    for r, i in enumerate(indep):
+        rho[i, r] = 1
+    rho_p = -inv_p * phi_i
+    for a, i in enumerate(passive):
+        for b in range(n):
+            rho[i, b] = define(f"rho_{i}_{b}", rho_p[a, b])
+    qdot = sp.Matrix([qd[i] for i in indep])
+    for a, i in enumerate(passive):
+        define(str(qd[i]), (rho[i, :] * qdot)[0])   # the dependent velocities q̇'_p = ρ_p q̇
+
+    phi_q_dot = sp.zeros(*phi_q.shape)
+    for k in range(n_full):
+        phi_q_dot += phi_q.diff(q[k]) * qd[k]
+    rho_dot_p = -inv_p * (phi_q_dot * rho)
+    rho_dot = sp.zeros(n_full, n)
+    for a, i in enumerate(passive):
+        for b in range(n):
+            rho_dot[i, b] = define(f"rhodot_{i}_{b}", rho_dot_p[a, b])
+
+    Dp, Cp, gp = free.D, free.C, free.g
+    D = rho.T * Dp * rho
+    C = rho.T * Cp * rho + rho.T * Dp * rho_dot
+    Cqd = rho.T * (Cp * qd + Dp * (rho_dot * qdot))
+    g = rho.T * gp
+    return Reduced(free, indep, passive, phi, phi_q, psi_q, det_sign, tuple(defs), det, rho, rho_dot,
+                   qdot, D, C, Cqd, g, free.V)

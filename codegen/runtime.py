@@ -1,0 +1,81 @@
+"""runtime.py - loads a mechanism's compiled binding; model evaluation and closed-loop runs on numpy arrays."""
+from __future__ import annotations
+
+import importlib.util
+import sys
+from dataclasses import dataclass
+from pathlib import Path
+from types import ModuleType
+from typing import Any
+
+import numpy as np
+
+from .build import shared_library
+from .errors import SpecError
+from .experiment import Experiment
+
+ROOT = Path(__file__).resolve().parent.parent
+GENERATED = ROOT / "generated"
+BUILD = ROOT / "build"
+
+
+def binding_module(name: str, generated: Path = GENERATED) -> ModuleType:
+    """Import generated/<name>/<name>_binding.py."""
+    path = generated / name / f"{name}_binding.py"
+    if not path.is_file():
+        raise SpecError(f"no generated code for mechanism {name!r} in {generated} (run `ccgen generate`)")
+    key = f"_ccgen_binding_{name}_{abs(hash(str(path)))}"
+    if key in sys.modules:
+        return sys.modules[key]
+    spec = importlib.util.spec_from_file_location(key, path)
+    assert spec and spec.loader
+    module = importlib.util.module_from_spec(spec)
+    sys.modules[key] = module
+    spec.loader.exec_module(module)
+    return module
+
+
+def library(name: str, generated: Path = GENERATED, build: Path = BUILD) -> Any:
+    """The compiled library of mechanism `name`, built first if missing or stale."""
+    module = binding_module(name, generated)
+    return module.Library(shared_library(generated / name, build, name))
+
+
+def configs(exp: Experiment, lib: Any) -> tuple[Any, Any]:
+    """The C controller and plant configurations of an experiment."""
+    m = sys.modules[type(lib).__module__]
+    arr = lambda xs: (m._D * m.N)(*xs)  # noqa: E731 - a fixed-size C array from a tuple
+    c = m.ControllerConfig(
+        law=m.LAWS[exp.law], velocity=m.VELOCITY_MODES[exp.velocity], rate_hz=exp.rate_hz,
+        filter_cutoff_hz=exp.filter_cutoff_hz, encoder_counts=exp.encoder_counts, goal=arr(exp.goal),
+        kp=arr(exp.kp), kv=arr(exp.kv), coulomb_feedforward=arr(exp.coulomb_feedforward),
+        torque_limit=arr(exp.torque_limit))
+    f = exp.friction
+    p = m.PlantConfig(
+        period_s=exp.period_s, step_s=exp.step_s, viscous=arr(f.viscous), coulomb=arr(f.coulomb),
+        static_friction=arr(f.static), stribeck_velocity=f.stribeck_velocity,
+        smoothing_velocity=f.smoothing_velocity)
+    return c, p
+
+
+@dataclass(frozen=True)
+class Run:
+    """A closed-loop run: t (s), q (rad), qdot (rad/s), u (N m), status per sample, and the run's status."""
+
+    t: np.ndarray
+    q: np.ndarray
+    qdot: np.ndarray
+    u: np.ndarray
+    status: np.ndarray
+    run_status: int
+    n_expected: int
+
+
+def simulate(exp: Experiment, lib: Any | None = None) -> Run:
+    """The experiment's whole run, in one call into C."""
+    lib = lib or library(exp.mechanism)
+    c, p = configs(exp, lib)
+    log, status, st = lib.simulate(c, p, exp.q0, exp.qdot0, exp.n_samples)
+    n = (log.shape[1] - 1) // 3
+    return Run(log[:, 0], log[:, 1:1 + n], log[:, 1 + n:1 + 2 * n], log[:, 1 + 2 * n:], status, st,
+               exp.n_samples)

@@ -1,0 +1,88 @@
+"""to_casadi.py - SymPy expressions to CasADi SX graphs: the project's only translation between the two."""
+from __future__ import annotations
+
+from collections.abc import Iterable, Mapping
+
+import casadi as ca
+import sympy as sp
+
+_UNARY = {
+    sp.sin: ca.sin, sp.cos: ca.cos, sp.tan: ca.tan, sp.asin: ca.asin, sp.acos: ca.acos,
+    sp.atan: ca.atan, sp.exp: ca.exp, sp.log: ca.log, sp.tanh: ca.tanh, sp.sinh: ca.sinh,
+    sp.cosh: ca.cosh, sp.Abs: ca.fabs, sp.ceiling: ca.ceil, sp.floor: ca.floor, sp.sign: ca.sign,
+}
+
+
+class Translator:
+    """Translate SymPy trees into one SX graph; identical subtrees map to the same SX node.
+
+    `inputs` maps SymPy symbols to SX; `constants` maps parameter symbols to their
+    numeric values (substituted as literals); `defs` are (symbol, expression)
+    pairs, translated in order on first use, so later expressions may refer to them.
+    """
+
+    def __init__(self, inputs: Mapping[sp.Symbol, ca.SX], constants: Mapping[sp.Symbol, float],
+                 defs: Iterable[tuple[sp.Symbol, sp.Expr]] = ()) -> None:
+        self.memo: dict[sp.Basic, ca.SX] = dict(inputs)
+        for sym, value in constants.items():
+            self.memo.setdefault(sym, ca.SX(float(value)))
+        self.defs = dict(defs)
+
+    def __call__(self, expr: sp.Basic) -> ca.SX:
+        hit = self.memo.get(expr)
+        if hit is not None:
+            return hit
+        out = self._translate(expr)
+        self.memo[expr] = out
+        return out
+
+    def matrix(self, exprs: Iterable[sp.Basic]) -> ca.SX:
+        """A column SX of the translated expressions."""
+        return ca.vertcat(*[self(e) for e in exprs])
+
+    def _translate(self, e: sp.Basic) -> ca.SX:
+        if isinstance(e, sp.Symbol):
+            if e in self.defs:
+                return self(self.defs[e])
+            raise KeyError(f"to_casadi: symbol {e} is neither an input, a parameter nor a definition")
+        if e.is_Number or e in (sp.pi, sp.E):
+            return ca.SX(float(e))
+        if isinstance(e, sp.Add):
+            terms = [self(a) for a in e.args]
+            out = terms[0]
+            for t in terms[1:]:
+                out = out + t
+            return out
+        if isinstance(e, sp.Mul):
+            factors = [self(a) for a in e.args]
+            out = factors[0]
+            for f in factors[1:]:
+                out = out * f
+            return out
+        if isinstance(e, sp.Pow):
+            base, ex = e.args
+            b = self(base)
+            if ex == sp.Rational(1, 2):
+                return ca.sqrt(b)
+            if ex == -sp.Rational(1, 2):
+                return 1 / ca.sqrt(b)
+            if ex.is_Integer:
+                k = int(ex)
+                p = {1: b, 2: b * b, 3: b * (b * b), 4: (b * b) * (b * b)}.get(abs(k))
+                if p is None:
+                    p = ca.power(b, abs(k))
+                return p if k > 0 else 1 / p
+            return ca.power(b, self(ex))
+        if isinstance(e, sp.atan2):
+            return ca.atan2(self(e.args[0]), self(e.args[1]))
+        if isinstance(e, (sp.Min, sp.Max)):
+            op = ca.fmin if isinstance(e, sp.Min) else ca.fmax
+            args = [self(a) for a in e.args]
+            out = args[0]
+            for a in args[1:]:
+                out = op(out, a)
+            return out
+        fn = _UNARY.get(type(e))
+        if fn is not None:
+            return fn(self(e.args[0]))
+        raise NotImplementedError(f"to_casadi: no translation for {type(e).__name__}: {e}")

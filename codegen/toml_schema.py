@@ -1,0 +1,117 @@
+"""toml_schema.py - reading TOML tables with typed getters whose errors name the file and the key."""
+from __future__ import annotations
+
+import math
+import tomllib
+from pathlib import Path
+from typing import Any
+
+from .errors import SpecError
+
+_REQUIRED = object()
+
+
+def read_toml(path: Path) -> dict[str, Any]:
+    """Parse a TOML file; a syntax or read error becomes a SpecError naming the file."""
+    try:
+        return tomllib.loads(path.read_text(encoding="utf-8"))
+    except tomllib.TOMLDecodeError as exc:
+        raise SpecError(f"{path.name}: TOML syntax error: {exc}") from None
+    except (OSError, UnicodeDecodeError) as exc:
+        raise SpecError(f"{path}: cannot read: {exc}") from None
+
+
+class Table:
+    """A TOML table being read: typed getters that name the file and key on error, and unknown-key checks."""
+
+    def __init__(self, data: dict[str, Any], where: str) -> None:
+        self.data, self.where, self.used = data, where, set()
+
+    def raw(self, key: str, default: Any = _REQUIRED) -> Any:
+        """The value of `key` as parsed, or `default`; a missing required key is an error."""
+        return self._get(key, default)
+
+    def _get(self, key: str, default: Any) -> Any:
+        self.used.add(key)
+        if key not in self.data:
+            if default is _REQUIRED:
+                raise SpecError(f"{self.where}: missing key '{key}'")
+            return default
+        return self.data[key]
+
+    def number(self, key: str, default: Any = None, *, positive: bool = False, nonneg: bool = False) -> float:
+        if default is None:
+            default = _REQUIRED
+        value = self._get(key, default)
+        if isinstance(value, bool) or not isinstance(value, (int, float)):
+            raise SpecError(f"{self.where}.{key}: expected a number, got {value!r}")
+        value = float(value)
+        if not math.isfinite(value):
+            raise SpecError(f"{self.where}.{key}: expected a finite number, got {value!r}")
+        if positive and not value > 0:
+            raise SpecError(f"{self.where}.{key}: expected a positive number, got {value!r}")
+        if nonneg and not value >= 0:
+            raise SpecError(f"{self.where}.{key}: expected a non-negative number, got {value!r}")
+        return value
+
+    def vector(self, key: str, length: int, default: Any = None, *, allow_inf: bool = False,
+               nonneg: bool = False, positive: bool = False) -> tuple[float, ...]:
+        value = self._get(key, _REQUIRED if default is None else default)
+        if not isinstance(value, (list, tuple)) or len(value) != length:
+            raise SpecError(f"{self.where}.{key}: expected a list of {length} numbers, got {value!r}")
+        out = []
+        for v in value:
+            ok = not isinstance(v, bool) and isinstance(v, (int, float)) and not math.isnan(v)
+            if not ok or (not allow_inf and not math.isfinite(v)):
+                raise SpecError(f"{self.where}.{key}: expected {'numbers' if allow_inf else 'finite numbers'}, "
+                                f"got {value!r}")
+            if (nonneg and v < 0) or (positive and not v > 0):
+                raise SpecError(f"{self.where}.{key}: expected {'positive' if positive else 'non-negative'} "
+                                f"numbers, got {value!r}")
+            out.append(float(v))
+        return tuple(out)
+
+    def integer(self, key: str, default: Any = None, *, nonneg: bool = False) -> int:
+        value = self._get(key, _REQUIRED if default is None else default)
+        if isinstance(value, bool) or not isinstance(value, int):
+            raise SpecError(f"{self.where}.{key}: expected an integer, got {value!r}")
+        if nonneg and value < 0:
+            raise SpecError(f"{self.where}.{key}: expected a non-negative integer, got {value!r}")
+        return value
+
+    def choice(self, key: str, options: tuple[str, ...], default: Any = None) -> str:
+        value = self.string(key, default)
+        if value not in options:
+            raise SpecError(f"{self.where}.{key}: expected one of {', '.join(map(repr, options))}, got {value!r}")
+        return value
+
+    def string(self, key: str, default: Any = None) -> str:
+        value = self._get(key, _REQUIRED if default is None else default)
+        if not isinstance(value, str):
+            raise SpecError(f"{self.where}.{key}: expected a string, got {value!r}")
+        return value
+
+    def boolean(self, key: str, default: Any = None) -> bool:
+        value = self._get(key, _REQUIRED if default is None else default)
+        if not isinstance(value, bool):
+            raise SpecError(f"{self.where}.{key}: expected true or false, got {value!r}")
+        return value
+
+    def tables(self, key: str) -> list[Table]:
+        value = self._get(key, _REQUIRED)
+        if not isinstance(value, list) or not value or not all(isinstance(v, dict) for v in value):
+            raise SpecError(f"{self.where}: expected one or more [[{key}]] tables")
+        return [Table(v, f"{self.where}: {key}[{i}]") for i, v in enumerate(value)]
+
+    def table(self, key: str) -> Table:
+        value = self._get(key, {})
+        if not isinstance(value, dict):
+            raise SpecError(f"{self.where}.{key}: expected a table")
+        return Table(value, f"{self.where}: [{key}]")
+
+    def done(self) -> None:
+        unknown = sorted(set(self.data) - self.used)
+        if unknown:
+            raise SpecError(f"{self.where}: unknown key '{unknown[0]}'")
+
+
