@@ -12,7 +12,7 @@ from .to_casadi import Translator
 
 @dataclass(frozen=True)
 class Kernel:
-    """One CasADi function; `name` is its short name (the C symbol is <mechanism>_k_<name>)."""
+    """One CasADi function; `name` is its short name (the C symbol is <mechanism>_k_<name>); `doc` is ASCII, for C."""
 
     name: str
     doc: str
@@ -66,19 +66,19 @@ def register(red: Reduced, sig: Sigma) -> Registry:
 
     opts = {"cse": True}
     specs = [
-        ("closure", "A²+B² and A²+B²−C² of every loop: it closes iff both are > 0 and ≥ 0",
+        ("closure", "A^2+B^2 and A^2+B^2-C^2 of every loop: it closes iff the first is > 0 and the second >= 0",
          [("q", q)], [("reach", t_sigma.matrix(sig.reach)), ("margin", t_sigma.matrix(sig.margin))]),
-        ("sigma", "q' = σ(q), dependent angles wrapped to (−π, π], and det ψ_q' there",
+        ("sigma", "q' = sigma(q), dependent angles wrapped to (-pi, pi], and det psi_q' there",
          [("q", q)], [("qp", sigma_qp), ("det", det_of(sigma_qp))]),
-        ("model", "D (row-major), C(q, q̇)q̇, g and det ψ_q' at q'",
+        ("model", "D (row-major), C(q, qdot) qdot, g and det psi_q' at q'",
          [("qp", qp), ("qdot", qd)], [("D", _row_major(D)), ("Cqdot", Cqd), ("g", g), ("det", det)]),
-        ("coriolis", "C(q, q̇) (row-major), with Ḋ − 2C skew",
+        ("coriolis", "C(q, qdot) (row-major), with Ddot - 2C skew",
          [("qp", qp), ("qdot", qd)], [("C", _row_major(ca.reshape(t_model.matrix(red.C), n, n).T))]),
-        ("gravity", "g(q) and det ψ_q' at q'",
+        ("gravity", "g(q) and det psi_q' at q'",
          [("qp", qp)], [("g", g), ("det", det)]),
         ("potential", "V(q'), J, zero on the base line",
          [("qp", qp)], [("V", t_model(red.V))]),
-        ("dynamics", "q̈ solving D q̈ = τ − C q̇ − g, and det ψ_q'",
+        ("dynamics", "qddot solving D qddot = tau - C qdot - g, and det psi_q'",
          [("qp", qp), ("qdot", qd), ("tau", tau)], [("qddot", qdd), ("det", det)]),
     ]
     kernels = []

@@ -68,5 +68,6 @@ def test_no_forbidden_constructs():
     """No allocation, I/O or goto in the emitted C (recursion and loops are reviewed in the templates)."""
     for path in list(GEN.glob("*.c")) + list(GEN.glob("*.h")) + list(GEN.glob("*.inc")):
         text = path.read_text()
+        assert text.isascii(), f"{path.name} is not plain ASCII (cross compilers and old toolchains)"
         for word in ("malloc(", "calloc(", "realloc(", "free(", "printf(", "fopen(", "goto "):
             assert word not in text, f"{path.name} contains {word}"

@@ -35,7 +35,7 @@ static void rpdr__zero(double *x, int n)
     }
 }
 
-/* A²+B² and A²+B²−C² of every loop: it closes iff both are > 0 and ≥ 0 */
+/* A^2+B^2 and A^2+B^2-C^2 of every loop: it closes iff the first is > 0 and the second >= 0 */
 static void rpdr__closure(const double *q, double *reach, double *margin)
 {
     const casadi_real *arg[1] = { q };
@@ -45,7 +45,7 @@ static void rpdr__closure(const double *q, double *reach, double *margin)
     (void)rpdr_k_closure(arg, res, iw, w, 0);
 }
 
-/* q' = σ(q), dependent angles wrapped to (−π, π], and det ψ_q' there */
+/* q' = sigma(q), dependent angles wrapped to (-pi, pi], and det psi_q' there */
 static void rpdr__sigma(const double *q, double *qp, double *det)
 {
     const casadi_real *arg[1] = { q };
@@ -55,7 +55,7 @@ static void rpdr__sigma(const double *q, double *qp, double *det)
     (void)rpdr_k_sigma(arg, res, iw, w, 0);
 }
 
-/* D (row-major), C(q, q̇)q̇, g and det ψ_q' at q' */
+/* D (row-major), C(q, qdot) qdot, g and det psi_q' at q' */
 static void rpdr__model(const double *qp, const double *qdot, double *D, double *Cqdot, double *g, double *det)
 {
     const casadi_real *arg[2] = { qp, qdot };
@@ -65,7 +65,7 @@ static void rpdr__model(const double *qp, const double *qdot, double *D, double 
     (void)rpdr_k_model(arg, res, iw, w, 0);
 }
 
-/* C(q, q̇) (row-major), with Ḋ − 2C skew */
+/* C(q, qdot) (row-major), with Ddot - 2C skew */
 static void rpdr__coriolis(const double *qp, const double *qdot, double *C)
 {
     const casadi_real *arg[2] = { qp, qdot };
@@ -75,7 +75,7 @@ static void rpdr__coriolis(const double *qp, const double *qdot, double *C)
     (void)rpdr_k_coriolis(arg, res, iw, w, 0);
 }
 
-/* g(q) and det ψ_q' at q' */
+/* g(q) and det psi_q' at q' */
 static void rpdr__gravity(const double *qp, double *g, double *det)
 {
     const casadi_real *arg[1] = { qp };
@@ -95,7 +95,7 @@ static void rpdr__potential(const double *qp, double *V)
     (void)rpdr_k_potential(arg, res, iw, w, 0);
 }
 
-/* q̈ solving D q̈ = τ − C q̇ − g, and det ψ_q' */
+/* qddot solving D qddot = tau - C qdot - g, and det psi_q' */
 static void rpdr__dynamics(const double *qp, const double *qdot, const double *tau, double *qddot, double *det)
 {
     const casadi_real *arg[3] = { qp, qdot, tau };

@@ -1,0 +1,244 @@
+"""test_generated_vs_numeric.py - the compiled C model against an independent numpy model, SymPy evaluated numerically and CasADi's VM.
+
+Every comparison runs over the `points` fixture (1200 workspace points with
+|sin(θ3 − θ4)| ≥ 0.2 and 300 points of the paper's box D). The worst error of
+each comparison is printed (visible with `pytest -s`).
+Errors are |a − b| / (1 + |b|) unless stated: absolute near zero, relative for
+large values; angles are compared after wrapping the difference to (−π, π].
+"""
+import numpy as np
+import pytest
+import sympy as sp
+
+import numeric_rpdr as nr
+
+N_FD_CORIOLIS = 150  # points for the (slow) finite-difference Lagrange route of C q̇
+
+
+def _rel(a, b):
+    """Worst |a − b| / (1 + |b|) over all entries."""
+    a, b = np.asarray(a, dtype=float), np.asarray(b, dtype=float)
+    return float(np.max(np.abs(a - b) / (1.0 + np.abs(b))))
+
+
+def _angle(a, b):
+    """Worst |a − b| (rad) with the difference wrapped to (−π, π]."""
+    return float(np.max(np.abs(nr.wrap_angle(np.asarray(a) - np.asarray(b)))))
+
+
+def _report(route, name, err, tol):
+    """Print and return the worst error of one comparison."""
+    print(f"\n  {route:<12} {name:<10} worst {err:.3e}  (tol {tol:.0e})", end="")
+    return err
+
+
+def _check(route, errors, tols):
+    """Report every comparison, then assert each against its tolerance."""
+    for name, err in errors.items():
+        _report(route, name, err, tols[name])
+    bad = {k: v for k, v in errors.items() if not v <= tols[k]}
+    assert not bad, f"{route}: worst errors above tolerance: {bad}"
+
+
+# ---- the four routes -------------------------------------------------------
+
+@pytest.fixture(scope="module")
+def c_route(lib, points):
+    """Every batch entry point of the compiled library at the points, with its statuses."""
+    q, qd = points
+    model = lib.model(q, qd)
+    qp, st_sigma = lib.sigma(q)
+    C, st_c = lib.coriolis(q, qd)
+    g, st_g = lib.gravity(q)
+    V, st_v = lib.potential(q)
+    det, st_det = lib.det(q)
+    return {
+        "qp": model["qp"], "D": model["D"], "Cqd": model["Cqdot"], "g": model["g"],
+        "sigma_qp": qp, "C": C, "gravity": g, "V": V, "det": det,
+        "status": {"model": model["status"], "sigma": st_sigma, "coriolis": st_c, "gravity": st_g,
+                   "potential": st_v, "det": st_det},
+    }
+
+
+@pytest.fixture(scope="module")
+def independent(points):
+    """numeric_rpdr: σ by Newton, ρ by a linear solve, C q̇ by the constraint route, V from the geometry."""
+    q, qd = points
+    rows = [nr.reduced_model(q[i], qd[i]) for i in range(len(q))]
+    out = {k: np.array([r[k] for r in rows]) for k in ("qp", "D", "Cqd", "g", "det")}
+    out["V"] = np.array([nr.potential(qp) for qp in out["qp"]])
+    return out
+
+
+def _evaluate(defs, inputs, outputs, params, n):
+    """SymPy definitions evaluated in order over arrays (lambdify, numpy), then the outputs; (n, k)."""
+    env = dict(inputs)
+
+    def value(expr):
+        expr = sp.sympify(expr).subs(params)
+        syms = sorted(expr.free_symbols, key=str)
+        f = sp.lambdify(syms, expr, modules="numpy")
+        return np.broadcast_to(np.asarray(f(*[env[s] for s in syms]), dtype=float), (n,))
+
+    for sym, expr in defs:
+        env[sym] = value(expr)
+    return np.column_stack([value(e) for e in outputs])
+
+
+@pytest.fixture(scope="module")
+def sympy_route(derived, points):
+    """The derivation's SymPy expressions, parameters substituted, evaluated numerically: σ first, then the model."""
+    kin, _, red, sig = derived
+    q, qd = points
+    n = len(q)
+    qp = _evaluate(sig.defs, {sig.q[i]: q[:, i] for i in range(2)}, list(sig.qp), kin.params, n)
+    inputs = {kin.q[i]: qp[:, i] for i in range(4)}
+    inputs.update({red.qdot[i]: qd[:, i] for i in range(2)})
+    out = _evaluate(red.defs, inputs, [*red.D, *red.Cqd, *red.g, *red.C, red.V, red.det], kin.params, n)
+    return {"qp": qp, "D": out[:, 0:4].reshape(n, 2, 2), "Cqd": out[:, 4:6], "g": out[:, 6:8],
+            "C": out[:, 8:12].reshape(n, 2, 2), "V": out[:, 12], "det": out[:, 13]}
+
+
+@pytest.fixture(scope="module")
+def casadi_route(registry, points):
+    """The registry's CasADi functions in the virtual machine, batched with Function.map."""
+    q, qd = points
+    n = len(q)
+    cols = lambda *xs: [np.array(x).T for x in xs]  # noqa: E731 - CasADi maps return one column per point
+    qp, det = cols(*registry["sigma"].function.map(n)(q.T))
+    D, Cqd, g, det_m = cols(*registry["model"].function.map(n)(qp.T, qd.T))
+    (C,) = cols(registry["coriolis"].function.map(n)(qp.T, qd.T))
+    g2, _ = cols(*registry["gravity"].function.map(n)(qp.T))
+    (V,) = cols(registry["potential"].function.map(n)(qp.T))
+    return {"qp": qp, "det": det[:, 0], "det_model": det_m[:, 0], "D": D.reshape(n, 2, 2), "Cqd": Cqd,
+            "g": g, "C": C.reshape(n, 2, 2), "gravity": g2, "V": V[:, 0], "qp_for_dynamics": qp}
+
+
+# ---- tests ------------------------------------------------------------------
+
+def test_points_are_many_and_every_status_is_ok(points, c_route):
+    q, _ = points
+    assert len(q) >= 1000
+    for fn, st in c_route["status"].items():
+        assert np.all(st == 0), f"{fn}: non-zero statuses {np.unique(st[st != 0])} at {np.count_nonzero(st)} points"
+
+
+def test_c_matches_independent_numeric_model(c_route, independent):
+    c, r = c_route, independent
+    errors = {
+        "q1,q2": float(np.max(np.abs(c["qp"][:, :2] - r["qp"][:, :2]))),
+        "q3,q4": _angle(c["qp"][:, 2:], r["qp"][:, 2:]),
+        "D": _rel(c["D"], r["D"]),
+        "Cqd": _rel(c["Cqd"], r["Cqd"]),
+        "g": _rel(c["g"], r["g"]),
+        "V": _rel(c["V"], r["V"]),
+        "det": _rel(c["det"], r["det"]),
+    }
+    tols = {
+        "q1,q2": 0.0,    # σ passes the independent coordinates through untouched
+        "q3,q4": 1e-12,  # Newton stops at |φ| < 1e-14 m; /(a |sin|) ≥ 0.06 m gives < 2e-13 rad
+        "D": 1e-12,      # ρ ~ 1/|sin| ≤ 5 amplifies the rounding of D' (|D| ≤ 0.4 kg m²)
+        "Cqd": 1e-10,    # ρ̇ ~ |q̇|/|sin|³ and |C q̇| up to ~70 N m: rounding amplified ~1e3 on both sides
+        "g": 1e-11,      # ρᵀg' with |g'| ~ 5 N m and ρ ≤ 5: rounding amplified ~25
+        "V": 1e-13,      # a sum of a few m g y terms (|V| ~ 1 J), no division
+        "det": 1e-12,    # a3 a4 sin(θ3 − θ4) at two σ's that agree to 1e-12 rad
+    }
+    _check("independent", errors, tols)
+
+
+def test_c_cqd_matches_fd_lagrange_route(points, c_route):
+    """C q̇ from central differences of the independent reduced D (Lagrange on T = ½ q̇ᵀ D q̇), on a subset."""
+    q, qd = points
+    idx = np.linspace(0, len(q) - 1, N_FD_CORIOLIS).astype(int)
+    fd = np.array([nr.reduced_mass_fd_coriolis(q[i], qd[i]) for i in idx])
+    # 4th-order stencil at h = 1e-4 rad: truncation h⁴|D⁽⁵⁾|/30 dominates near |sin| = 0.2 (selfcheck: ~1e-10).
+    tol = 1e-8
+    err = _report("fd-lagrange", "Cqd", _rel(c_route["Cqd"][idx], fd), tol)
+    assert err <= tol
+
+
+def test_c_matches_sympy_evaluated_numerically(c_route, sympy_route):
+    c, s = c_route, sympy_route
+    errors = {
+        "q3,q4": _angle(c["qp"][:, 2:], s["qp"][:, 2:]),
+        "D": _rel(c["D"], s["D"]),
+        "Cqd": _rel(c["Cqd"], s["Cqd"]),
+        "g": _rel(c["g"], s["g"]),
+        "C": _rel(c["C"], s["C"]),
+        "V": _rel(c["V"], s["V"]),
+        "det": _rel(c["det"], s["det"]),
+    }
+    # Same expressions, evaluated in a different order (CasADi CSE vs lambdify per definition):
+    # only rounding differs, amplified by ρ ≤ 5 and ρ̇ up to ~1e3 near |sin| = 0.2.
+    tols = {"q3,q4": 1e-13, "D": 1e-13, "Cqd": 1e-12, "g": 1e-13, "C": 1e-12, "V": 1e-14, "det": 1e-14}
+    _check("sympy", errors, tols)
+
+
+def test_c_matches_casadi_virtual_machine(lib, points, c_route, casadi_route):
+    c, v = c_route, casadi_route
+    q, qd = points
+    rng = np.random.default_rng(11)
+    u = rng.uniform(-5.0, 5.0, size=q.shape)
+    qdd_c, st = lib.forward_dynamics(q, qd, u)
+    assert np.all(st == 0)
+    n = len(q)
+    qdd_vm, _ = registry_dynamics(v, qd, u, n)
+    errors = {
+        "qp": float(np.max(np.abs(c["qp"] - v["qp"]))),
+        "det": _rel(c["det"], v["det"]),
+        "D": _rel(c["D"], v["D"]),
+        "Cqd": _rel(c["Cqd"], v["Cqd"]),
+        "g": _rel(c["g"], v["g"]),
+        "C": _rel(c["C"], v["C"]),
+        "gravity": _rel(c["gravity"], v["gravity"]),
+        "V": _rel(c["V"], v["V"]),
+        "qddot": _rel(qdd_c, qdd_vm),
+    }
+    # The very same expression graph; only the C compiler's rounding (FMA contraction, libm) can differ.
+    tols = dict.fromkeys(errors, 1e-13)
+    _check("casadi-vm", errors, tols)
+
+
+def registry_dynamics(vm, qd, u, n):
+    """The registry's 'dynamics' kernel in the VM at the VM's σ: (q̈ (n, 2), det (n,))."""
+    fn = vm["dynamics_fn"].map(n)
+    qdd, det = fn(vm["qp_for_dynamics"].T, qd.T, u.T)
+    return np.array(qdd).T, np.array(det).T[:, 0]
+
+
+@pytest.fixture(scope="module", autouse=True)
+def _attach_dynamics_kernel(registry, casadi_route):
+    casadi_route["dynamics_fn"] = registry["dynamics"].function
+
+
+def test_forward_dynamics_matches_linear_solve_of_independent_model(lib, points, independent):
+    q, qd = points
+    rng = np.random.default_rng(7)
+    u = rng.uniform(-5.0, 5.0, size=q.shape)
+    qdd, st = lib.forward_dynamics(q, qd, u)
+    assert np.all(st == 0)
+    r = independent
+    ref = np.linalg.solve(r["D"], (u - r["Cqd"] - r["g"])[..., None])[..., 0]
+    # cond(D) ≤ ~25 and |q̈| up to ~500 rad/s²: the 1e-12 agreement of Cqd, g, D grows to ~1e-11.
+    tol = 1e-10
+    err = _report("independent", "qddot", _rel(qdd, ref), tol)
+    assert err <= tol
+
+
+def test_coriolis_matrix_times_qdot_is_cqdot(points, c_route):
+    _, qd = points
+    cqd = np.einsum("nij,nj->ni", c_route["C"], qd)
+    # C and C q̇ are different expressions of the same quantity (C q̇ is formed without C): rounding only.
+    tol = 1e-13
+    err = _report("C vs Cqd", "C qdot", _rel(cqd, c_route["Cqd"]), tol)
+    assert err <= tol
+
+
+def test_det_is_a3_a4_sin_theta3_minus_theta4(c_route, independent):
+    qp = independent["qp"]  # the independent σ, so this does not reuse the C σ
+    expected = nr.P.a3 * nr.P.a4 * np.sin(qp[:, 0] + qp[:, 2] - qp[:, 1] - qp[:, 3])
+    # det ~ 0.093 m² |sin|; σ's agree to ~1e-13 rad, and the formula is rounding-level accurate.
+    tol = 1e-13
+    err = _report("formula", "det", float(np.max(np.abs(c_route["det"] - expected))), tol)
+    assert err <= tol
+    assert np.all(c_route["det"] > 0)  # the default assembly mode has sin(θ3 − θ4) > 0
