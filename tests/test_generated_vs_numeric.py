@@ -43,6 +43,12 @@ def _check(route, errors, tols):
 # ---- the four routes -------------------------------------------------------
 
 @pytest.fixture(scope="module")
+def torques(points):
+    """Random joint torques u (N m), one row per point."""
+    return np.random.default_rng(7).uniform(-5.0, 5.0, size=points[0].shape)
+
+
+@pytest.fixture(scope="module")
 def c_route(lib, points):
     """Every batch entry point of the compiled library at the points, with its statuses."""
     q, qd = points
@@ -100,18 +106,19 @@ def sympy_route(derived, points):
 
 
 @pytest.fixture(scope="module")
-def casadi_route(registry, points):
+def casadi_route(registry, points, torques):
     """The registry's CasADi functions in the virtual machine, batched with Function.map."""
     q, qd = points
     n = len(q)
     cols = lambda *xs: [np.array(x).T for x in xs]  # noqa: E731 - CasADi maps return one column per point
     qp, det = cols(*registry["sigma"].function.map(n)(q.T))
-    D, Cqd, g, det_m = cols(*registry["model"].function.map(n)(qp.T, qd.T))
+    D, Cqd, g, _ = cols(*registry["model"].function.map(n)(qp.T, qd.T))
     (C,) = cols(registry["coriolis"].function.map(n)(qp.T, qd.T))
     g2, _ = cols(*registry["gravity"].function.map(n)(qp.T))
     (V,) = cols(registry["potential"].function.map(n)(qp.T))
-    return {"qp": qp, "det": det[:, 0], "det_model": det_m[:, 0], "D": D.reshape(n, 2, 2), "Cqd": Cqd,
-            "g": g, "C": C.reshape(n, 2, 2), "gravity": g2, "V": V[:, 0], "qp_for_dynamics": qp}
+    qdd, _ = cols(*registry["dynamics"].function.map(n)(qp.T, qd.T, torques.T))
+    return {"qp": qp, "det": det[:, 0], "D": D.reshape(n, 2, 2), "Cqd": Cqd, "g": g,
+            "C": C.reshape(n, 2, 2), "gravity": g2, "V": V[:, 0], "qddot": qdd}
 
 
 # ---- tests ------------------------------------------------------------------
@@ -174,15 +181,11 @@ def test_c_matches_sympy_evaluated_numerically(c_route, sympy_route):
     _check("sympy", errors, tols)
 
 
-def test_c_matches_casadi_virtual_machine(lib, points, c_route, casadi_route):
+def test_c_matches_casadi_virtual_machine(lib, points, torques, c_route, casadi_route):
     c, v = c_route, casadi_route
     q, qd = points
-    rng = np.random.default_rng(11)
-    u = rng.uniform(-5.0, 5.0, size=q.shape)
-    qdd_c, st = lib.forward_dynamics(q, qd, u)
+    qdd, st = lib.forward_dynamics(q, qd, torques)
     assert np.all(st == 0)
-    n = len(q)
-    qdd_vm, _ = registry_dynamics(v, qd, u, n)
     errors = {
         "qp": float(np.max(np.abs(c["qp"] - v["qp"]))),
         "det": _rel(c["det"], v["det"]),
@@ -192,29 +195,16 @@ def test_c_matches_casadi_virtual_machine(lib, points, c_route, casadi_route):
         "C": _rel(c["C"], v["C"]),
         "gravity": _rel(c["gravity"], v["gravity"]),
         "V": _rel(c["V"], v["V"]),
-        "qddot": _rel(qdd_c, qdd_vm),
+        "qddot": _rel(qdd, v["qddot"]),
     }
     # The very same expression graph; only the C compiler's rounding (FMA contraction, libm) can differ.
     tols = dict.fromkeys(errors, 1e-13)
     _check("casadi-vm", errors, tols)
 
 
-def registry_dynamics(vm, qd, u, n):
-    """The registry's 'dynamics' kernel in the VM at the VM's σ: (q̈ (n, 2), det (n,))."""
-    fn = vm["dynamics_fn"].map(n)
-    qdd, det = fn(vm["qp_for_dynamics"].T, qd.T, u.T)
-    return np.array(qdd).T, np.array(det).T[:, 0]
-
-
-@pytest.fixture(scope="module", autouse=True)
-def _attach_dynamics_kernel(registry, casadi_route):
-    casadi_route["dynamics_fn"] = registry["dynamics"].function
-
-
-def test_forward_dynamics_matches_linear_solve_of_independent_model(lib, points, independent):
+def test_forward_dynamics_matches_linear_solve_of_independent_model(lib, points, torques, independent):
     q, qd = points
-    rng = np.random.default_rng(7)
-    u = rng.uniform(-5.0, 5.0, size=q.shape)
+    u = torques
     qdd, st = lib.forward_dynamics(q, qd, u)
     assert np.all(st == 0)
     r = independent
