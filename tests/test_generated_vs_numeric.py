@@ -1,4 +1,4 @@
-"""test_generated_vs_numeric.py - the compiled C model against an independent numpy model, SymPy evaluated numerically and CasADi's VM.
+"""test_generated_vs_numeric.py - the compiled C model against an independent numpy model, SymPy and CasADi's VM.
 
 Every comparison runs over the `points` fixture (1200 workspace points with
 |sin(θ3 − θ4)| ≥ 0.2 and 300 points of the paper's box D). The worst error of
@@ -13,6 +13,7 @@ import sympy as sp
 import numeric_rpdr as nr
 
 N_FD_CORIOLIS = 150  # points for the (slow) finite-difference Lagrange route of C q̇
+FD_STEP = 2.5e-5     # rad, the stencil step of that route (see the test)
 
 
 def _rel(a, b):
@@ -157,9 +158,10 @@ def test_c_cqd_matches_fd_lagrange_route(points, c_route):
     """C q̇ from central differences of the independent reduced D (Lagrange on T = ½ q̇ᵀ D q̇), on a subset."""
     q, qd = points
     idx = np.linspace(0, len(q) - 1, N_FD_CORIOLIS).astype(int)
-    fd = np.array([nr.reduced_mass_fd_coriolis(q[i], qd[i]) for i in idx])
-    # 4th-order stencil at h = 1e-4 rad: truncation h⁴|D⁽⁵⁾|/30 dominates near |sin| = 0.2 (selfcheck: ~1e-10).
-    tol = 1e-8
+    fd = np.array([nr.reduced_mass_fd_coriolis(q[i], qd[i], h=FD_STEP) for i in idx])
+    # Truncation h⁴|D⁽⁵⁾|/30 (4e-7 N m at h = 1e-4 near |sin| = 0.23, |C q̇| = 40) is 16x smaller
+    # per halving; at 2.5e-5 rad it is ~1e-9 N m and rounding ~eps|D||q̇|²/h ~ 2e-10: 1e-9 relative.
+    tol = 1e-9
     err = _report("fd-lagrange", "Cqd", _rel(c_route["Cqd"][idx], fd), tol)
     assert err <= tol
 
@@ -188,6 +190,7 @@ def test_c_matches_casadi_virtual_machine(lib, points, torques, c_route, casadi_
     assert np.all(st == 0)
     errors = {
         "qp": float(np.max(np.abs(c["qp"] - v["qp"]))),
+        "sigma()": float(np.max(np.abs(c["sigma_qp"] - v["qp"]))),
         "det": _rel(c["det"], v["det"]),
         "D": _rel(c["D"], v["D"]),
         "Cqd": _rel(c["Cqd"], v["Cqd"]),
