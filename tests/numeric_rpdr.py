@@ -233,16 +233,16 @@ def energy(q: Array, qd: Array, mode: str = "default") -> float:
     return float(0.5 * qd @ red["D"] @ qd + potential(red["qp"]))
 
 
-def reduced_mass_fd_coriolis(q: Array, qd: Array, mode: str = "default", h: float = 1e-4) -> Array:
+def reduced_mass_fd_coriolis(q: Array, qd: Array, mode: str = "default", h: float = 2.5e-5) -> Array:
     """C(q,qd) qd (2,) in N m from central differences of the reduced D(q) (Lagrange on T = 1/2 qd^T D qd).
 
     Cqd = (sum_k dD/dq_k qd_k) qd - 1/2 grad_q(qd^T D qd), with dD/dq_k from the
     fourth-order central stencil [D(-2h) - 8 D(-h) + 8 D(h) - D(2h)] / (12 h).
-    Step h = 1e-4 rad, near eps^(1/5): truncation ~ h^4 |D^(5)| / 30 and rounding
-    ~ eps |D| / h ~ 1e-13 balance. The derivatives of D blow up near the type-2
-    singularity, so the truncation part dominates there: measured ~1e-10 N m absolute
-    at |sin(theta3 - theta4)| = 0.21, |qd| ~ 3.7 rad/s (a 2nd-order stencil at 1e-5
-    gave 1e-7 there). Expect ~1e-10 relative to (1 + |Cqd|) on the workspace.
+    Step h = 2.5e-5 rad: truncation ~ h^4 |D^(5)| / 30 and rounding ~ eps |D| / h.
+    The derivatives of D grow near the type-2 singularity, so truncation dominates
+    there: at h = 1e-4 it measured 3.6e-7 N m (1.6e-8 relative) at |sin| = 0.23,
+    |Cqd| = 40 N m, shrinking 16x per halving of h; at 2.5e-5 rounding (~1e-11
+    relative) and truncation are about even. Expect ~1e-10 relative to (1 + |Cqd|).
     """
     q, qd = np.asarray(q, dtype=float), np.asarray(qd, dtype=float)
     zero = np.zeros(2)
