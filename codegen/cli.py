@@ -107,21 +107,27 @@ def cmd_build(args: argparse.Namespace) -> int:
 def _read_points(path: Path, cols: list[str]) -> np.ndarray:
     if not path.is_file():
         raise SpecError(f"{path}: no such input file")
-    with open(path, newline="", encoding="utf-8") as f:
-        reader = csv.DictReader(f)
-        header = reader.fieldnames or []
-        missing = [c for c in cols if c not in header]
-        if missing:
-            raise SpecError(f"{path}: missing column(s) {', '.join(missing)}; expected {','.join(cols)}")
-        rows = []
-        for i, row in enumerate(reader, start=2):
-            vals = []
-            for c in cols:
-                try:
-                    vals.append(float(row[c]))
-                except (TypeError, ValueError):
-                    raise SpecError(f"{path}: line {i}, column {c}: expected a number, got {row[c]!r}") from None
-            rows.append(vals)
+    try:
+        with open(path, newline="", encoding="utf-8") as f:
+            reader = csv.DictReader(f)
+            header = reader.fieldnames or []
+            missing = [c for c in cols if c not in header]
+            if missing:
+                raise SpecError(f"{path}: missing column(s) {', '.join(missing)}; expected {','.join(cols)}")
+            rows = []
+            for row in reader:
+                vals = []
+                for c in cols:
+                    try:
+                        vals.append(float(row[c]))
+                    except (TypeError, ValueError):
+                        raise SpecError(f"{path}: line {reader.line_num}, column {c}: expected a number, "
+                                        f"got {row[c]!r}") from None
+                rows.append(vals)
+    except UnicodeDecodeError as exc:
+        raise SpecError(f"{path}: not UTF-8 text ({exc.reason} at byte {exc.start})") from None
+    except csv.Error as exc:
+        raise SpecError(f"{path}: malformed CSV: {exc}") from None
     return np.array(rows, dtype=float).reshape(-1, len(cols))
 
 
@@ -170,7 +176,7 @@ def cmd_simulate(args: argparse.Namespace) -> int:
 
     exp = experiment_mod.load(args.experiment)
     lib = library(exp.mechanism)
-    run = simulate(exp, lib)
+    run = simulate(exp, lib)    # checks q0 and the goal against the model first
     n = run.q.shape[1]
 
     def write(f) -> None:

@@ -6,7 +6,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from . import mechanism as mechanism_mod
-from .context import LAWS, VELOCITY_MODES
+from .context import LAWS, MAX_SUBSTEPS, VELOCITY_MODES
 from .errors import SpecError
 from .toml_schema import Table, read_toml
 
@@ -113,6 +113,9 @@ def parse(data: dict, where: str) -> Experiment:
     if substeps < 1 or abs(substeps * step - period) > DIVIDES_RTOL * period:
         raise SpecError(f"{where}: [plant].step_s: {step!r} s does not divide the control period "
                         f"1/rate_hz = {period!r} s into a whole number of steps")
+    if substeps > MAX_SUBSTEPS:
+        raise SpecError(f"{where}: [plant].step_s: {step!r} s makes {substeps} steps per control period; "
+                        f"at most {MAX_SUBSTEPS} are allowed")
 
     run = top.table("run")
     duration = run.number("duration_s", positive=True)

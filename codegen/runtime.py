@@ -71,11 +71,26 @@ class Run:
     n_expected: int
 
 
+def check(exp: Experiment, lib: Any) -> None:
+    """Refuse an experiment whose start or goal the model cannot evaluate (outside the workspace, singular)."""
+    m = sys.modules[type(lib).__module__]
+    for key, q in (("[initial].q_deg", exp.q0), ("[controller].goal_deg", exp.goal)):
+        _, status = lib.sigma(np.asarray(q))
+        if status[0]:
+            deg = ", ".join(f"{np.degrees(x):.6g}" for x in q)
+            raise SpecError(f"{exp.source}: {key}: the mechanism cannot be at ({deg}) deg: "
+                            f"{m.status_text(status[0])}")
+
+
 def simulate(exp: Experiment, lib: Any | None = None) -> Run:
-    """The experiment's whole run, in one call into C."""
+    """The experiment's whole run, in one call into C; SpecError if its start or goal is not a valid configuration."""
     lib = lib or library(exp.mechanism)
+    check(exp, lib)
     c, p = configs(exp, lib)
     log, status, st = lib.simulate(c, p, exp.q0, exp.qdot0, exp.n_samples)
+    if log.shape[0] == 0:
+        raise SpecError(f"{exp.source}: the C controller or plant rejected the configuration: "
+                        f"{sys.modules[type(lib).__module__].status_text(st)}")
     n = (log.shape[1] - 1) // 3
     return Run(log[:, 0], log[:, 1:1 + n], log[:, 1 + n:1 + 2 * n], log[:, 1 + 2 * n:], status, st,
                exp.n_samples)
