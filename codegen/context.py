@@ -7,6 +7,7 @@ from typing import Any
 from . import __version__
 from .functions import Registry
 from .mechanism import Mechanism
+from .sigma import Sigma
 
 # (suffix, value, meaning): the status codes every generated entry point returns.
 STATUSES = (
@@ -17,12 +18,14 @@ STATUSES = (
     ("NONFINITE_RESULT", 4, "a result overflowed to a non-finite value; outputs are zero"),
     ("BAD_CONFIG", 5, "a configuration value is invalid; see the header's comments"),
     ("NULL_POINTER", 6, "a required pointer argument is NULL"),
+    ("NOT_CONVERGED", 7, "the Newton solve of sigma did not converge, or left the assembly branch; outputs are zero"),
 )
 LAWS = (("PD_SIMPLE_GRAVITY", 0, "pd_simple_gravity"), ("PD_FULL_GRAVITY", 1, "pd_full_gravity"))
 VELOCITY_MODES = (("EXACT", 0, "exact"), ("FILTERED", 1, "filtered"))
 # The batch entry points: (function, inputs, outputs), each array row-major per point.
 BATCHES = (
     ("sigma", ("q",), ("qp",)),
+    ("sigma_from", ("q", "guess"), ("qp", "residual")),
     ("model", ("q", "qdot"), ("qp", "D", "Cqdot", "g")),
     ("coriolis", ("q", "qdot"), ("C",)),
     ("gravity", ("q",), ("g",)),
@@ -46,7 +49,7 @@ def _lit(x: float) -> str:
     return text if any(c in text for c in ".eEn") else text + ".0"
 
 
-def context(mech: Mechanism, registry: Registry, options: Options) -> dict[str, Any]:
+def context(mech: Mechanism, registry: Registry, sigma: Sigma, options: Options) -> dict[str, Any]:
     """Everything the templates substitute; they compute nothing themselves."""
     name = mech.name
     kernels = []
@@ -62,7 +65,7 @@ def context(mech: Mechanism, registry: Registry, options: Options) -> dict[str, 
             "sz_iw": max(1, f.sz_iw()), "sz_w": max(1, f.sz_w()),
         })
     n = registry.n
-    sizes = {"q": n, "qdot": n, "u": n, "qp": registry.n_full, "D": n * n, "C": n * n, "Cqdot": n,
+    sizes = {"q": n, "qdot": n, "u": n, "qp": registry.n_full, "guess": registry.n_full, "residual": 1, "D": n * n, "C": n * n, "Cqdot": n,
              "g": n, "V": 1, "det": 1, "qddot": n}
     passive_names = list(mech.passive)
     return {
@@ -94,6 +97,22 @@ def context(mech: Mechanism, registry: Registry, options: Options) -> dict[str, 
         "velocity_modes": [{"name": f"{name.upper()}_VELOCITY_{s}", "value": v, "key": key}
                            for s, v, key in VELOCITY_MODES],
         "kernels": kernels,
+        "newton": sigma.kind == "newton",
+        "sigma_doc": ("Closed form (circle intersection)." if sigma.kind == "closed" else
+                      "Damped Newton: a cold start continues from the reference configuration."),
+        "det_sign": sigma.det_sign,
+        "n_passive": len(mech.passive),
+        "mm": len(mech.passive) ** 2,
+        "passive_index": [mech.coordinates.index(c) for c in mech.passive],
+        "indep_index": [mech.coordinates.index(c) for c in mech.independent],
+        "indep_angle": [int(mech.joints[mech.coordinates.index(c)].kind == "revolute") for c in mech.independent],
+        "wrap_passive": [mech.coordinates.index(c) for c in mech.passive
+                         if mech.joints[mech.coordinates.index(c)].kind == "revolute"],
+        "reference": [_lit(x) for x in sigma.reference],
+        "newton_tol": _lit(mech.sigma.newton_tol),
+        "max_iterations": mech.sigma.max_iterations,
+        "max_halvings": mech.sigma.max_halvings,
+        "continuation_steps": mech.sigma.continuation_steps,
         "k": {k["name"]: k for k in kernels},
         "casadi_inc": f"{name}_casadi.inc",
         "casadi_h": f"{name}_casadi.h",

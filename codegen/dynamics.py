@@ -6,6 +6,7 @@ from dataclasses import dataclass
 import sympy as sp
 
 from .kinematics import Kinematics, param
+from .mechanism import PointRef
 
 
 @dataclass(frozen=True)
@@ -35,11 +36,12 @@ def free_dynamics(kin: Kinematics) -> FreeDynamics:
     gvec = sp.Matrix([param(p, "gx", mech.gravity[0]), param(p, "gy", mech.gravity[1])])
     for link in mech.links:
         pose = kin.poses[link.name]
+        com = kin.point(PointRef(link.name, "com"))
         m, inertia = param(p, f"m_{link.name}", link.mass), param(p, f"I_{link.name}", link.inertia)
-        v = pose.com.jacobian(q) * qd
+        v = com.jacobian(q) * qd
         omega = (sp.Matrix([pose.theta]).jacobian(q) * qd)[0]
         T += m / 2 * (v.T * v)[0] + inertia / 2 * omega**2
-        V -= m * (gvec.T * pose.com)[0]
+        V -= m * (gvec.T * com)[0]
     for i, joint in enumerate(mech.joints):
         if joint.motor_inertia:
             T += param(p, f"Im_{joint.name}", joint.motor_inertia) / 2 * qd[i] ** 2

@@ -40,15 +40,14 @@ def _row_major(m: ca.SX) -> ca.SX:
 
 
 def register(red: Reduced, sig: Sigma) -> Registry:
-    """Build every kernel: closure test, σ, the reduced model, C, g, V and the forward dynamics."""
+    """Build every kernel: σ (closed form or Newton residual), the reduced model, C, g, V, det and q̈."""
     kin = red.free.kin
     mech = kin.mechanism
     n, n_full = len(red.indep), len(kin.q)
+    m = len(red.passive)
     prefix = f"{mech.name}_k_"
     params = kin.params
 
-    q = ca.SX.sym("q", n)
-    t_sigma = Translator({s: q[i] for i, s in enumerate(sig.q)}, params, sig.defs)
     qp = ca.SX.sym("qp", n_full)
     qd = ca.SX.sym("qdot", n)
     inputs = {s: qp[i] for i, s in enumerate(kin.q)}
@@ -59,17 +58,27 @@ def register(red: Reduced, sig: Sigma) -> Registry:
     Cqd = t_model.matrix(red.Cqd)
     g = t_model.matrix(red.g)
     det = t_model(red.det)
-    det_of = ca.Function("det", [qp], [det])
-    sigma_qp = t_sigma.matrix(sig.qp)
     tau = ca.SX.sym("tau", n)
     qdd = ca.solve(D, tau - Cqd - g)
 
-    opts = {"cse": True}
-    specs = [
-        ("closure", "A^2+B^2 and A^2+B^2-C^2 of every loop: it closes iff the first is > 0 and the second >= 0",
-         [("q", q)], [("reach", t_sigma.matrix(sig.reach)), ("margin", t_sigma.matrix(sig.margin))]),
-        ("sigma", "q' = sigma(q), dependent angles wrapped to (-pi, pi], and det psi_q' there",
-         [("q", q)], [("qp", sigma_qp), ("det", det_of(sigma_qp))]),
+    specs = []
+    if sig.kind == "closed":
+        q = ca.SX.sym("q", n)
+        t_sigma = Translator({s: q[i] for i, s in enumerate(sig.q)}, params, sig.defs)
+        det_of = ca.Function("det", [qp], [det])
+        sigma_qp = t_sigma.matrix(sig.qp)
+        specs += [
+            ("closure", "A^2+B^2 and A^2+B^2-C^2 of every loop: it closes iff the first is > 0 and the second >= 0",
+             [("q", q)], [("reach", t_sigma.matrix(sig.reach)), ("margin", t_sigma.matrix(sig.margin))]),
+            ("sigma", "q' = sigma(q), dependent angles wrapped to (-pi, pi], and det psi_q' there",
+             [("q", q)], [("qp", sigma_qp), ("det", det_of(sigma_qp))]),
+        ]
+    else:
+        specs.append(("det", "det psi_q' at q'", [("qp", qp)], [("det", det)]))
+    phi_p = red.phi_q.extract(list(range(m)), list(red.passive))
+    specs += [
+        ("residual", "phi(q') and its Jacobian in the dependent coordinates (row-major)",
+         [("qp", qp)], [("phi", t_model.matrix(red.phi)), ("J", _row_major(ca.reshape(t_model.matrix(phi_p), m, m).T))]),
         ("model", "D (row-major), C(q, qdot) qdot, g and det psi_q' at q'",
          [("qp", qp), ("qdot", qd)], [("D", _row_major(D)), ("Cqdot", Cqd), ("g", g), ("det", det)]),
         ("coriolis", "C(q, qdot) (row-major), with Ddot - 2C skew",
@@ -81,6 +90,7 @@ def register(red: Reduced, sig: Sigma) -> Registry:
         ("dynamics", "qddot solving D qddot = tau - C qdot - g, and det psi_q'",
          [("qp", qp), ("qdot", qd), ("tau", tau)], [("qddot", qdd), ("det", det)]),
     ]
+    opts = {"cse": True}
     kernels = []
     for name, doc, ins, outs in specs:
         fn = ca.Function(prefix + name, [x for _, x in ins], [y for _, y in outs],

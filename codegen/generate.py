@@ -13,7 +13,7 @@ from .kinematics import kinematics
 from .mechanism import Mechanism
 from .reduce import reduce
 from .render import render, with_preamble, write_tree
-from .sigma import closed_form
+from .sigma import parameterization
 
 
 def sources(mech: Mechanism, options: Options, progress: Callable[[str], None] | None = None) -> dict[str, str]:
@@ -30,11 +30,11 @@ def sources(mech: Mechanism, options: Options, progress: Callable[[str], None] |
     free = free_dynamics(kin)                   # SymPy: D', C', g'
     stage("derive D', C', g'")
     red = reduce(free)                          # φ, ψ_q', ρ, ρ̇; reduced D, C, g
-    sig = closed_form(red, options.assembly)    # σ(q)
+    sig = parameterization(red, options.assembly)    # σ(q): closed form or Newton
     stage("reduce and sigma")
     registry = register(red, sig)               # named CasADi functions
     stage("translate to CasADi")
-    ctx = context(mech, registry, options)
+    ctx = context(mech, registry, sig, options)
     files = with_preamble(ctx["preamble"], emit_casadi(registry))
     stage("emit CasADi C")
     files.update(render(ctx))

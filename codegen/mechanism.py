@@ -2,6 +2,7 @@
 from __future__ import annotations
 
 import keyword
+import math
 import re
 from dataclasses import dataclass
 from pathlib import Path
@@ -20,28 +21,47 @@ _C_KEYWORDS = frozenset(
 )
 
 
+POINT_AXES = ("x", "y")
+JOINT_KINDS = ("revolute", "prismatic")
+
+
 @dataclass(frozen=True)
 class Link:
-    """A rigid planar link.
+    """A rigid planar link, described in its own frame: origin at its joint, x along the link.
 
-    mass in kg, length (joint to tip) in m, com (joint to centre of mass, along
-    the link) in m, inertia about the centre of mass, normal to the plane, in kg m^2.
+    mass in kg; length (joint to tip, along x) in m; com, the centre of mass in the
+    link frame, in m; inertia about the centre of mass, normal to the plane, in
+    kg m^2; points, further named points in the link frame, in m. Every link has
+    the points "joint" (0, 0), "tip" (length, 0) and "com".
     """
 
     name: str
     mass: float
     length: float
-    com: float
+    com: tuple[float, float]
     inertia: float
+    points: tuple[tuple[str, tuple[float, float]], ...] = ()
+
+    def point(self, name: str) -> tuple[float, float]:
+        """The named point in the link frame, m."""
+        builtin = {"joint": (0.0, 0.0), "tip": (self.length, 0.0), "com": self.com}
+        return builtin[name] if name in builtin else dict(self.points)[name]
+
+    @property
+    def point_names(self) -> tuple[str, ...]:
+        return ("joint", "tip", "com") + tuple(n for n, _ in self.points)
 
 
 @dataclass(frozen=True)
 class Joint:
-    """A revolute joint driving `link`; its angle (rad) is measured from the parent's direction.
+    """The joint driving `link`, with one coordinate: an angle (rad) or a travel (m).
 
-    parent is "base" (then `position`, in m, places it) or the name of a link (the
-    joint then sits at that link's tip). motor_inertia (kg m^2) adds to the joint's
-    own diagonal entry of D'.
+    parent is "base" (the joint then sits at `position`, m, in the base frame) or a
+    link (the joint sits at that link's point `at`). A revolute joint's angle is
+    measured from the parent's x direction; a prismatic joint slides its link,
+    without rotating it, along `axis` (a unit vector in the parent frame).
+    motor_inertia (kg m^2, or kg for a prismatic joint) adds to the joint's own
+    diagonal entry of D'.
     """
 
     name: str
@@ -50,25 +70,62 @@ class Joint:
     position: tuple[float, float]
     actuated: bool
     motor_inertia: float
+    kind: str = "revolute"
+    at: str = "tip"
+    axis: tuple[float, float] = (1.0, 0.0)
+
+
+@dataclass(frozen=True)
+class PointRef:
+    """A point of a link: `link.point` in a file, or just `link` for its tip."""
+
+    link: str
+    point: str = "tip"
+
+    def __str__(self) -> str:
+        return f"{self.link}.{self.point}"
 
 
 @dataclass(frozen=True)
 class Loop:
-    """A loop closure: the tip of link `a` coincides with the tip of link `b`."""
+    """A loop closure: point `a` of one chain coincides with point `b` of another."""
 
-    a: str
-    b: str
+    a: PointRef
+    b: PointRef
+
+
+@dataclass(frozen=True)
+class Assembly:
+    """How the default assembly mode is chosen: exactly one of the three is set.
+
+    det_sign: the sign of det psi_q'. condition: (point, axis, sign), the named sign
+    condition that the point's base-frame coordinate has that sign. reference: a
+    configuration q' (rad and m) whose branch sigma must follow.
+    """
+
+    det_sign: int | None = 1
+    condition: tuple[PointRef, str, int] | None = None
+    reference: tuple[float, ...] | None = None
+
+
+@dataclass(frozen=True)
+class SigmaOptions:
+    """The numerical solve of sigma where no closed form is known (all defaults live here)."""
+
+    newton_tol: float = 1e-12          # m: converged when max |phi| is below this
+    max_iterations: int = 30           # Newton iterations per solve, at most
+    max_halvings: int = 8              # damping: step halvings per iteration, at most
+    continuation_steps: int = 16       # cold start: steps from the reference configuration
 
 
 @dataclass(frozen=True)
 class Mechanism:
     """A closed-chain mechanism: free system (links, joints), loop closures and coordinates.
 
-    The free system's coordinates q' are the joint angles in `joints` order; the
-    independent coordinates q are `independent` (by default the actuated joints).
-    gravity is the acceleration vector in m/s^2. assembly_sign is the sign of
-    det psi_q' in the default assembly mode. singular_det_tol: |det psi_q'| below
-    it is reported as near-singular.
+    The free system's coordinates q' are the joint coordinates in `joints` order;
+    the independent coordinates q are `independent` (by default the actuated
+    joints). gravity is the acceleration vector in m/s^2. singular_det_tol:
+    |det psi_q'| below it is reported as near-singular.
     """
 
     name: str
@@ -78,8 +135,9 @@ class Mechanism:
     loops: tuple[Loop, ...]
     independent: tuple[str, ...]
     gravity: tuple[float, float]
-    assembly_sign: int
+    assembly: Assembly
     singular_det_tol: float
+    sigma: SigmaOptions = SigmaOptions()
     source: str = ""
 
     @property
@@ -91,6 +149,14 @@ class Mechanism:
     def passive(self) -> tuple[str, ...]:
         """Names of the dependent coordinates, in q' order."""
         return tuple(c for c in self.coordinates if c not in self.independent)
+
+    @property
+    def passive_columns(self) -> tuple[str, ...]:
+        """Column names of the dependent coordinates: their own names when q' is named q1..qn', else p1..pm."""
+        numbered = self.coordinates == tuple(f"q{i + 1}" for i in range(len(self.coordinates)))
+        if numbered and self.coordinates[:len(self.independent)] == self.independent:
+            return self.passive
+        return tuple(f"p{i + 1}" for i in range(len(self.passive)))
 
     def link(self, name: str) -> Link:
         """The link called `name`."""
@@ -136,6 +202,114 @@ def load(spec: str) -> Mechanism:
     return parse(read_toml(path), path.name)
 
 
+def _point_ref(text: Any, where: str, links: dict[str, Link]) -> PointRef:
+    """`link` or `link.point`, checked against the links."""
+    if not isinstance(text, str):
+        raise SpecError(f"{where}: expected 'link' or 'link.point', got {text!r}")
+    name, _, point = text.partition(".")
+    ref = PointRef(name, point or "tip")
+    if ref.link not in links:
+        raise SpecError(f"{where}: no link named {ref.link!r}")
+    if ref.point not in links[ref.link].point_names:
+        raise SpecError(f"{where}: link {ref.link!r} has no point {ref.point!r} "
+                        f"(it has {', '.join(links[ref.link].point_names)})")
+    return ref
+
+
+def _link(t: _Table) -> Link:
+    name = check_identifier(t.string("name"), f"{t.where}.name")
+    mass = t.number("mass", positive=True)
+    length = t.number("length", 0.0, nonneg=True)
+    com_raw = t.raw("com", length / 2)
+    if isinstance(com_raw, (list, tuple)):
+        com = t.vector("com", 2)
+    else:
+        com = (t.number("com", length / 2), 0.0)
+    inertia = t.number("inertia", mass * length**2 / 12, nonneg=True)
+    pts = t.table("points")
+    points = []
+    for pname in pts.data:
+        check_identifier(pname, f"{pts.where}.{pname}")
+        if pname in ("joint", "tip", "com"):
+            raise SpecError(f"{pts.where}.{pname}: '{pname}' is a built-in point of every link")
+        points.append((pname, pts.vector(pname, 2)))
+    pts.done()
+    t.done()
+    if length == 0.0 and t.data.get("length") is not None:
+        raise SpecError(f"{t.where}.length: expected a positive length (omit it for a body with no tip)")
+    return Link(name, mass, length, com, inertia, tuple(points))
+
+
+def _joint(t: _Table, links: dict[str, Link]) -> Joint:
+    parent = t.string("parent")
+    kind = t.choice("kind", JOINT_KINDS, "revolute")
+    joint = Joint(
+        name=check_identifier(t.string("name"), f"{t.where}.name"),
+        link=t.string("link"),
+        parent=parent,
+        position=t.vector("position", 2, (0.0, 0.0)) if parent == "base" else (0.0, 0.0),
+        actuated=t.boolean("actuated"),
+        motor_inertia=t.number("motor_inertia", 0.0, nonneg=True),
+        kind=kind,
+        at=t.string("at", "tip") if parent != "base" else "joint",
+        axis=t.vector("axis", 2, (1.0, 0.0)) if kind == "prismatic" else (1.0, 0.0),
+    )
+    if joint.link not in links:
+        raise SpecError(f"{t.where}.link: no link named {joint.link!r}")
+    if parent != "base" and parent not in links:
+        raise SpecError(f"{t.where}.parent: expected 'base' or a link name, got {parent!r}")
+    if parent == joint.link:
+        raise SpecError(f"{t.where}.parent: a link cannot be its own parent")
+    if parent != "base" and joint.at not in links[parent].point_names:
+        raise SpecError(f"{t.where}.at: link {parent!r} has no point {joint.at!r}")
+    if kind == "prismatic":
+        norm = math.hypot(*joint.axis)
+        if not norm > 0:
+            raise SpecError(f"{t.where}.axis: expected a non-zero direction, got {list(joint.axis)}")
+        joint = Joint(**{**joint.__dict__, "axis": (joint.axis[0] / norm, joint.axis[1] / norm)})
+    t.done()
+    return joint
+
+
+def _assembly(t: _Table, links: dict[str, Link], n_coords: int) -> Assembly:
+    given = [k for k in ("det_sign", "point", "reference") if k in t.data]
+    if len(given) > 1:
+        raise SpecError(f"{t.where}: give one of det_sign, point (a sign condition) or reference, "
+                        f"not {' and '.join(given)}")
+    if "point" in t.data:
+        ref = _point_ref(t.string("point"), f"{t.where}.point", links)
+        axis = t.choice("axis", POINT_AXES)
+        sign = t.number("sign")
+        if sign not in (1.0, -1.0):
+            raise SpecError(f"{t.where}.sign: expected 1 or -1, got {sign!r}")
+        t.done()
+        return Assembly(det_sign=None, condition=(ref, axis, int(sign)))
+    if "reference" in t.data:
+        reference = t.vector("reference", n_coords)
+        t.done()
+        return Assembly(det_sign=None, reference=reference)
+    sign = t.number("det_sign", 1)
+    if sign not in (1.0, -1.0):
+        raise SpecError(f"{t.where}.det_sign: expected 1 or -1, got {sign!r}")
+    t.done()
+    return Assembly(det_sign=int(sign))
+
+
+def _sigma_options(t: _Table) -> SigmaOptions:
+    d = SigmaOptions()
+    opts = SigmaOptions(
+        newton_tol=t.number("newton_tol", d.newton_tol, positive=True),
+        max_iterations=t.integer("max_iterations", d.max_iterations, nonneg=True),
+        max_halvings=t.integer("max_halvings", d.max_halvings, nonneg=True),
+        continuation_steps=t.integer("continuation_steps", d.continuation_steps, nonneg=True),
+    )
+    for key in ("max_iterations", "continuation_steps"):
+        if not 1 <= getattr(opts, key) <= 1000:
+            raise SpecError(f"{t.where}.{key}: expected an integer from 1 to 1000, got {getattr(opts, key)}")
+    t.done()
+    return opts
+
+
 def parse(data: dict[str, Any], where: str) -> Mechanism:
     """Validate a parsed mechanism table; `where` names the file in error messages."""
     top = _Table(data, where)
@@ -143,68 +317,30 @@ def parse(data: dict[str, Any], where: str) -> Mechanism:
     description = top.string("description", "")
     gravity = top.vector("gravity", 2)
     tol = top.number("singular_det_tol", 1e-6, positive=True)
-
-    links = []
-    for t in top.tables("link"):
-        links.append(Link(
-            name=check_identifier(t.string("name"), f"{t.where}.name"),
-            mass=t.number("mass", positive=True),
-            length=t.number("length", positive=True),
-            com=t.number("com"),
-            inertia=t.number("inertia", nonneg=True),
-        ))
-        t.done()
-    link_names = [link.name for link in links]
-
-    joints = []
-    for t in top.tables("joint"):
-        parent = t.string("parent")
-        joint = Joint(
-            name=check_identifier(t.string("name"), f"{t.where}.name"),
-            link=t.string("link"),
-            parent=parent,
-            position=t.vector("position", 2, (0.0, 0.0)) if parent == "base" else (0.0, 0.0),
-            actuated=t.boolean("actuated"),
-            motor_inertia=t.number("motor_inertia", 0.0, nonneg=True),
-        )
-        if joint.link not in link_names:
-            raise SpecError(f"{t.where}.link: no link named {joint.link!r}")
-        if parent != "base" and parent not in link_names:
-            raise SpecError(f"{t.where}.parent: expected 'base' or a link name, got {parent!r}")
-        if parent == joint.link:
-            raise SpecError(f"{t.where}.parent: a link cannot be its own parent")
-        t.done()
-        joints.append(joint)
-
+    links = [_link(t) for t in top.tables("link")]
+    by_name = {link.name: link for link in links}
+    joints = [_joint(t, by_name) for t in top.tables("joint")]
     loops = []
     for t in top.tables("loop"):
-        loop = Loop(a=t.string("a"), b=t.string("b"))
-        for key, value in (("a", loop.a), ("b", loop.b)):
-            if value not in link_names:
-                raise SpecError(f"{t.where}.{key}: no link named {value!r}")
-        if loop.a == loop.b:
+        loop = Loop(a=_point_ref(t.raw("a"), f"{t.where}.a", by_name),
+                    b=_point_ref(t.raw("b"), f"{t.where}.b", by_name))
+        if loop.a.link == loop.b.link:
             raise SpecError(f"{t.where}: a loop must join two different links")
         t.done()
         loops.append(loop)
 
     coords = [j.name for j in joints]
-    default_indep = [j.name for j in joints if j.actuated]
-    independent = top.raw("independent", default_indep)
+    independent = top.raw("independent", [j.name for j in joints if j.actuated])
     if not isinstance(independent, list) or not all(isinstance(c, str) for c in independent):
         raise SpecError(f"{where}.independent: expected a list of joint names")
     for c in independent:
         if c not in coords:
             raise SpecError(f"{where}.independent: no joint named {c!r}")
-
-    assembly = top.table("assembly")
-    sign = assembly.number("det_sign", 1)
-    if sign not in (1.0, -1.0):
-        raise SpecError(f"{assembly.where}.det_sign: expected 1 or -1, got {sign!r}")
-    assembly.done()
+    assembly = _assembly(top.table("assembly"), by_name, len(coords))
+    sigma = _sigma_options(top.table("sigma"))
     top.done()
-
     mech = Mechanism(name, description, tuple(links), tuple(joints), tuple(loops), tuple(independent),
-                     (gravity[0], gravity[1]), int(sign), tol, where)
+                     (gravity[0], gravity[1]), assembly, tol, sigma, where)
     _check_structure(mech)
     return mech
 

@@ -64,7 +64,7 @@ def reduce(free: FreeDynamics) -> Reduced:
     passive = tuple(i for i in range(len(names)) if i not in indep)
     n, n_full = len(indep), len(names)
 
-    phi = sp.Matrix.vstack(*[kin.poses[lp.a].tip - kin.poses[lp.b].tip for lp in mech.loops])
+    phi = sp.Matrix.vstack(*[kin.point(lp.a) - kin.point(lp.b) for lp in mech.loops])
     phi_q = phi.jacobian(q)
     select = sp.zeros(n, n_full)
     for r, i in enumerate(indep):

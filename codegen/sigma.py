@@ -1,11 +1,14 @@
-"""sigma.py - the parameterization q' = σ(q) in closed form, by circle intersection for a two-link dyad."""
+"""sigma.py - the parameterization q' = σ(q): closed-form dyads where each loop is one, else a Newton specification."""
 from __future__ import annotations
 
+import math
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import sympy as sp
 
 from .errors import SpecError
+from .mechanism import Mechanism, PointRef
 from .reduce import Defs, Reduced
 
 ASSEMBLY_MODES = ("default", "mirror")
@@ -13,18 +16,26 @@ ASSEMBLY_MODES = ("default", "mirror")
 
 @dataclass(frozen=True)
 class Sigma:
-    """σ(q) as expressions in the independent coordinates q, with its closure test.
+    """σ(q), either in closed form or as the data of a damped Newton solve.
 
-    `defs` are evaluated in order first. The loop closes iff every `reach` > 0 and
-    every `margin` ≥ 0; σ is only meaningful then. `qp` is q' with the dependent
+    Closed form ("closed"): `defs` are evaluated in order, then the loops close iff
+    every `reach` > 0 and every `margin` ≥ 0, and `qp` is q' with the dependent
     angles wrapped to (−π, π].
+
+    Newton ("newton"): the dependent coordinates solve φ(q, p) = 0 (φ is red.phi,
+    its Jacobian red.phi_q's dependent columns), starting from `reference` (q', SI)
+    by continuation, on the branch where sign(det ψ_q') = `det_sign`.
     """
 
+    kind: str
     q: sp.Matrix
-    defs: Defs
-    reach: tuple[sp.Expr, ...]      # A² + B² per loop
-    margin: tuple[sp.Expr, ...]     # A² + B² − C² per loop
-    qp: sp.Matrix
+    det_sign: int
+    wrap: tuple[bool, ...]                  # per q' entry: a revolute angle to wrap
+    defs: Defs = ()
+    reach: tuple[sp.Expr, ...] = ()
+    margin: tuple[sp.Expr, ...] = ()
+    qp: sp.Matrix | None = None
+    reference: tuple[float, ...] = ()
 
 
 def wrap(angle: sp.Expr) -> sp.Expr:
@@ -32,23 +43,59 @@ def wrap(angle: sp.Expr) -> sp.Expr:
     return angle - 2 * sp.pi * sp.ceiling((angle - sp.pi) / (2 * sp.pi))
 
 
-def closed_form(red: Reduced, assembly: str = "default") -> Sigma:
-    """Solve each loop as a dyad: the tips of links a and b meet, their last joints being the dependent ones.
+@dataclass(frozen=True)
+class _Dyad:
+    """One loop closed by two dependent joints whose elbows depend only on q."""
 
-    With d = E_b − E_a the vector between the dyad's elbows, the tip P = E_b + a_b e(θ_b)
-    lies at a_a from E_a, so A cos θ_b + B sin θ_b = C with A = 2 a_b d_x, B = 2 a_b d_y,
-    C = a_a² − a_b² − |d|². Then θ_b = atan2(B, A) ∓ acos(C/√(A²+B²)) and
-    θ_a = atan2(d_y + a_b sin θ_b, d_x + a_b cos θ_b). The branch "−" gives
-    sin(θ_a − θ_b) ≥ 0, which with the column order of φ_p fixes the sign of det ψ_q';
-    `assembly` picks the mechanism's default sign or its mirror.
-    """
-    if assembly not in ASSEMBLY_MODES:
-        raise SpecError(f"assembly mode: expected one of {', '.join(ASSEMBLY_MODES)}, got {assembly!r}")
+    index: int
+    rev: PointRef                   # the revolute side's loop point
+    other: PointRef                 # the other side's loop point (revolute or prismatic)
+    i_rev: int                      # q' index of the revolute side's joint
+    i_other: int
+    prismatic: bool
+
+
+def _dyads(red: Reduced) -> list[_Dyad] | None:
+    """Every loop as a dyad, or None when some loop is not one."""
     kin = red.free.kin
     mech = kin.mechanism
     names = list(mech.coordinates)
-    indep_syms = {kin.q[i] for i in red.indep}
-    want = mech.assembly_sign * (1 if assembly == "default" else -1)
+    allowed = {kin.q[i] for i in red.indep} | set(kin.params)
+    out = []
+    for k, loop in enumerate(mech.loops):
+        ja, jb = mech.joint_of(loop.a.link), mech.joint_of(loop.b.link)
+        ia, ib = names.index(ja.name), names.index(jb.name)
+        if ia not in red.passive or ib not in red.passive or ia == ib:
+            return None
+        for j in (ja, jb):
+            pose = kin.poses[j.link]
+            if j.kind == "revolute":
+                fixed = pose.origin.free_symbols | (pose.theta - kin.q[names.index(j.name)]).free_symbols
+            else:
+                fixed = (pose.origin.subs(kin.q[names.index(j.name)], 0)).free_symbols | pose.theta.free_symbols
+            if not fixed <= allowed:
+                return None
+        if ja.kind == "prismatic" and jb.kind == "prismatic":
+            return None
+        if ja.kind == "prismatic":
+            out.append(_Dyad(k, loop.b, loop.a, ib, ia, True))
+        else:
+            out.append(_Dyad(k, loop.a, loop.b, ia, ib, jb.kind == "prismatic"))
+    return out
+
+
+def _closed_form(red: Reduced, dyads: list[_Dyad], branches: list[int]) -> tuple[Defs, list, list, sp.Matrix]:
+    """σ for the given branch (±1) of every dyad: circle–circle or circle–line intersection.
+
+    Revolute side: P = E + ℓ e(ψ), ψ = θ + δ, with (ℓ, δ) the loop point in polar
+    form in its link frame. Two revolute sides: with d = E_o − E_r,
+    A cos ψ_o + B sin ψ_o = C, A = 2ℓ_o d_x, B = 2ℓ_o d_y, C = ℓ_r² − ℓ_o² − |d|²,
+    so ψ_o = atan2(B, A) + branch·acos(C/√(A²+B²)). A prismatic side: P = L0 + s u,
+    s = w·u + branch·√(ℓ_r² − (w·n)²) with w = E_r − L0, n ⊥ u.
+    """
+    kin = red.free.kin
+    mech = kin.mechanism
+    q = kin.q
     defs: list[tuple[sp.Symbol, sp.Expr]] = []
     reach, margin = [], []
     solved: dict[int, sp.Expr] = {}
@@ -58,36 +105,200 @@ def closed_form(red: Reduced, assembly: str = "default") -> Sigma:
         defs.append((sym, expr))
         return sym
 
-    for k, loop in enumerate(mech.loops):
-        ja, jb = mech.joint_of(loop.a), mech.joint_of(loop.b)
-        ia, ib = names.index(ja.name), names.index(jb.name)
-        ea, eb = kin.poses[loop.a].joint, kin.poses[loop.b].joint
-        if ia not in red.passive or ib not in red.passive or not (ea.free_symbols | eb.free_symbols) <= (
-                indep_syms | set(kin.params)):
-            raise SpecError(
-                f"{mech.source}: loop {k} ({loop.a}-{loop.b}) is not a dyad closed by two dependent "
-                "revolute joints whose elbows depend only on the independent coordinates; "
-                "no closed-form σ is known for it")
-        la = sp.Symbol(f"a_{loop.a}", real=True)
-        lb = sp.Symbol(f"a_{loop.b}", real=True)
-        dx = define(f"dx_{k}", eb[0] - ea[0])
-        dy = define(f"dy_{k}", eb[1] - ea[1])
-        A = define(f"A_{k}", 2 * lb * dx)
-        B = define(f"B_{k}", 2 * lb * dy)
-        Cc = define(f"C_{k}", la**2 - lb**2 - dx**2 - dy**2)
-        r2 = define(f"reach_{k}", A**2 + B**2)
-        reach.append(r2)
-        margin.append(r2 - Cc**2)
-        # sin(θ_a − θ_b) ≥ 0 on the "−" branch; det φ_p = ± a_a a_b sin(θ_a − θ_b) by column order.
-        column_sign = 1 if red.passive.index(ia) < red.passive.index(ib) else -1
-        branch = -1 if want == red.det_sign * column_sign else 1
-        gamma = sp.acos(sp.Max(-1, sp.Min(1, Cc / sp.sqrt(r2))))
-        tb = define(f"theta_{loop.b}", sp.atan2(B, A) + branch * gamma)
-        ta = define(f"theta_{loop.a}", sp.atan2(dy + lb * sp.sin(tb), dx + lb * sp.cos(tb)))
-        solved[ia] = wrap(ta - (kin.poses[loop.a].theta - kin.q[ia]))
-        solved[ib] = wrap(tb - (kin.poses[loop.b].theta - kin.q[ib]))
-    if set(solved) != set(red.passive):
-        raise SpecError(f"{mech.source}: the loops do not determine every dependent coordinate")
-    qp = sp.Matrix([solved.get(i, kin.q[i]) for i in range(len(names))])
+    def polar(ref: PointRef) -> tuple[sp.Float, sp.Float]:
+        x, y = mech.link(ref.link).point(ref.point)
+        return sp.Float(math.hypot(x, y)), sp.Float(math.atan2(y, x))
+
+    def elbow(i: int) -> tuple[sp.Matrix, sp.Expr]:
+        """The joint's position and its parent's angle, with the joint's own coordinate at zero."""
+        pose = kin.poses[mech.joints[i].link]
+        zero = {q[i]: 0}
+        return pose.origin.subs(zero), pose.theta.subs(zero)
+
+    for dy, branch in zip(dyads, branches):
+        k = dy.index
+        er, base_r = elbow(dy.i_rev)
+        lr, dr = polar(dy.rev)
+        if dy.prismatic:
+            joint = mech.joints[dy.i_other]
+            eo, base_o = elbow(dy.i_other)
+            rot = kin.poses[joint.link].rotation
+            axis = sp.Matrix(joint.axis)
+            u = rot * axis
+            l0 = eo + rot * kin.locals[(dy.other.link, dy.other.point)]
+            wu = define(f"wu_{k}", ((er - l0).T * u)[0])
+            wn = define(f"wn_{k}", ((er - l0).T * sp.Matrix([-u[1], u[0]]))[0])
+            reach.append(sp.Integer(1))
+            gap = define(f"gap_{k}", lr**2 - wn**2)
+            margin.append(gap)
+            s = define(f"s_{k}", wu + branch * sp.sqrt(sp.Max(0, gap)))
+            p = l0 + u * s
+            psi_r = define(f"psi_{k}", sp.atan2(p[1] - er[1], p[0] - er[0]))
+            solved[dy.i_other] = s
+        else:
+            eo, base_o = elbow(dy.i_other)
+            lo, do = polar(dy.other)
+            dx = define(f"dx_{k}", eo[0] - er[0])
+            dy_ = define(f"dy_{k}", eo[1] - er[1])
+            A = define(f"A_{k}", 2 * lo * dx)
+            B = define(f"B_{k}", 2 * lo * dy_)
+            C = define(f"C_{k}", lr**2 - lo**2 - dx**2 - dy_**2)
+            r2 = define(f"reach_{k}", A**2 + B**2)
+            reach.append(r2)
+            margin.append(r2 - C**2)
+            gamma = sp.acos(sp.Max(-1, sp.Min(1, C / sp.sqrt(r2))))
+            psi_o = define(f"psio_{k}", sp.atan2(B, A) + branch * gamma)
+            psi_r = define(f"psi_{k}", sp.atan2(dy_ + lo * sp.sin(psi_o), dx + lo * sp.cos(psi_o)))
+            solved[dy.i_other] = wrap(psi_o - do - base_o)
+        solved[dy.i_rev] = wrap(psi_r - dr - base_r)
+    qp = sp.Matrix([solved.get(i, q[i]) for i in range(len(q))])
+    return tuple(defs), reach, margin, qp
+
+
+def _evaluator(red: Reduced, defs: Defs, outputs: list[sp.Expr]) -> Callable[[list[float]], list[float]]:
+    """A plain-float evaluator of `outputs` at q (used only to choose branches at generation time)."""
+    kin = red.free.kin
+    qsyms = [kin.q[i] for i in red.indep]
+    fns = []
+    names = list(qsyms)
+    for sym, expr in defs:
+        fns.append(sp.lambdify(names, expr.xreplace(kin.params), "math"))
+        names.append(sym)
+    outs = [sp.lambdify(names, o.xreplace(kin.params), "math") for o in outputs]
+
+    def run(qv: list[float]) -> list[float] | None:
+        vals = list(qv)
+        try:
+            for f in fns:
+                vals.append(f(*vals))
+            return [float(o(*vals)) for o in outs]
+        except (ValueError, ZeroDivisionError):
+            return None   # the loop does not close here
+    return run
+
+
+_DET_CACHE: dict[int, Callable] = {}
+
+
+def _det_at(red: Reduced, qp: list[float]) -> float:
+    """det ψ_q' at a numeric q' (generation-time branch choice only)."""
+    fn = _DET_CACHE.get(id(red))
+    if fn is None:
+        kin = red.free.kin
+        full: dict[sp.Symbol, sp.Expr] = {}
+        for sym, expr in red.defs:
+            full[sym] = expr.xreplace(full)
+        fn = sp.lambdify(list(kin.q), full[red.det].xreplace(kin.params), "math")
+        _DET_CACHE[id(red)] = fn
+    return float(fn(*qp))
+
+
+def _sample_points(red: Reduced, count: int = 400) -> list[list[float]]:
+    """Deterministic sample configurations of q, for choosing branches."""
+    import random
+    rng = random.Random(12345)
+    mech = red.free.kin.mechanism
+    scale = max(link.length for link in mech.links) or 1.0
+    pts = []
+    for _ in range(count):
+        pts.append([rng.uniform(-math.pi, math.pi) if mech.joints[i].kind == "revolute"
+                    else rng.uniform(-2 * scale, 2 * scale) for i in red.indep])
+    return pts
+
+
+def _choose_branches(red: Reduced, dyads: list[_Dyad], mech: Mechanism, assembly: str) -> tuple[list[int], int]:
+    """Pick each dyad's branch from the mechanism's assembly rule; return it and the det ψ_q' sign."""
+    rule = mech.assembly
+    n_loops = len(dyads)
+    flip = -1 if assembly == "mirror" else 1
+    if rule.reference is not None:
+        ref = rule.reference
+        qref = [ref[i] for i in red.indep]
+        branches = []
+        for dy in dyads:
+            chosen = None
+            for b in (1, -1):
+                trial = [1] * n_loops
+                trial[dyads.index(dy)] = b
+                defs, reach, margin, qp = _closed_form(red, dyads, trial)
+                ev = _evaluator(red, defs, list(qp) + list(reach) + list(margin))
+                vals = ev(qref)
+                if vals is None:
+                    continue
+                got = vals[:len(qp)]
+                if all(abs(math.remainder(got[i] - ref[i], 2 * math.pi)) < 1e-6
+                       for i in (dy.i_rev, dy.i_other)):
+                    chosen = b
+            if chosen is None:
+                raise SpecError(f"{mech.source}: [assembly].reference does not close loop {dy.index} "
+                                f"({dy.rev} - {dy.other}) on either branch")
+            branches.append(chosen * flip)
+        defs, _, _, qp = _closed_form(red, dyads, branches)
+        qpv = _evaluator(red, defs, list(qp))(qref)
+        return branches, 1 if _det_at(red, qpv) > 0 else -1
+    if n_loops != 1:
+        raise SpecError(f"{mech.source}: [assembly]: with {n_loops} loops, choose the mode by a reference "
+                        "configuration (reference = [...])")
+    # Find a sample q where both branches close with margin, then compare them there.
+    evals = {}
+    for b in (1, -1):
+        defs, reach, margin, qp = _closed_form(red, dyads, [b])
+        extra = []
+        if rule.condition is not None:
+            extra = list(red.free.kin.point(rule.condition[0]))
+        evals[b] = (_evaluator(red, defs, list(qp) + list(reach) + list(margin) + extra), len(qp))
+    for qs in _sample_points(red):
+        vals = {b: ev(qs) for b, (ev, _) in evals.items()}
+        n = evals[1][1]
+        if any(v is None for v in vals.values()):
+            continue
+        if not all(v[n] > 0 and v[n + 1] > 1e-6 * max(1.0, abs(v[n])) for v in vals.values()):
+            continue
+        dets = {b: _det_at(red, vals[b][:n]) for b in vals}
+        if min(abs(d) for d in dets.values()) < 10 * mech.singular_det_tol:
+            continue
+        if rule.condition is not None:
+            _, axis, sign = rule.condition
+            coord = {b: vals[b][n + 2 + (0 if axis == "x" else 1)] for b in vals}
+            if coord[1] * coord[-1] >= 0:
+                continue   # both on one side here: not a distinguishing sample
+            want_b = 1 if (coord[1] > 0) == (sign > 0) else -1
+        else:
+            want_b = 1 if (dets[1] > 0) == (rule.det_sign > 0) else -1
+        b = want_b * flip
+        return [b], 1 if dets[b] > 0 else -1
+    raise SpecError(f"{mech.source}: [assembly]: found no configuration where the two assembly modes "
+                    "can be told apart; give a reference configuration instead")
+
+
+def parameterization(red: Reduced, assembly: str = "default") -> Sigma:
+    """σ for the mechanism: closed form when every loop is a dyad, otherwise the Newton data."""
+    if assembly not in ASSEMBLY_MODES:
+        raise SpecError(f"assembly mode: expected one of {', '.join(ASSEMBLY_MODES)}, got {assembly!r}")
+    kin = red.free.kin
+    mech = kin.mechanism
     q = sp.Matrix([kin.q[i] for i in red.indep])
-    return Sigma(q, tuple(defs), tuple(reach), tuple(margin), qp)
+    wraps = tuple(j.kind == "revolute" for j in mech.joints)
+    dyads = _dyads(red)
+    if dyads is not None:
+        branches, det_sign = _choose_branches(red, dyads, mech, assembly)
+        defs, reach, margin, qp = _closed_form(red, dyads, branches)
+        return Sigma("closed", q, det_sign, wraps, defs, tuple(reach), tuple(margin), qp)
+    if mech.assembly.reference is None:
+        raise SpecError(f"{mech.source}: no closed-form σ is known for this mechanism, so the Newton solve "
+                        "needs a starting configuration: give [assembly] reference = [...]")
+    if assembly == "mirror":
+        raise SpecError(f"{mech.source}: the mirror mode needs a closed-form σ; give another reference "
+                        "configuration for the other branch")
+    ref = mech.assembly.reference
+    sub = {**kin.params, **dict(zip(kin.q, ref))}
+    residual = max(abs(float(x)) for x in red.phi.xreplace(sub))
+    if residual > 1e-9:
+        raise SpecError(f"{mech.source}: [assembly].reference does not close the loops: max |phi| = "
+                        f"{residual:.3g} m (expected below 1e-9)")
+    det = _det_at(red, list(ref))
+    if abs(det) < mech.singular_det_tol:
+        raise SpecError(f"{mech.source}: [assembly].reference is singular: |det psi_q'| = {abs(det):.3g}")
+    return Sigma("newton", q, 1 if det > 0 else -1, wraps, reference=tuple(ref))
+
+

@@ -27,11 +27,11 @@ def derived(mech):
     from codegen.dynamics import free_dynamics
     from codegen.kinematics import kinematics
     from codegen.reduce import reduce
-    from codegen.sigma import closed_form
+    from codegen.sigma import parameterization
     kin = kinematics(mech)
     free = free_dynamics(kin)
     red = reduce(free)
-    return kin, free, red, closed_form(red)
+    return kin, free, red, parameterization(red)
 
 
 @pytest.fixture(scope="session")

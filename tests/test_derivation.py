@@ -10,8 +10,8 @@ def _sheet_symbols():
     s = {}
     for i in range(1, 5):
         s[f"m{i}"] = sp.Symbol(f"m_link{i}", real=True)
-        s[f"a{i}"] = sp.Symbol(f"a_link{i}", real=True)
-        s[f"lc{i}"] = sp.Symbol(f"lc_link{i}", real=True)
+        s[f"a{i}"] = sp.Symbol(f"link{i}_tip_x", real=True)    # the tip (a_i, 0) in the link frame
+        s[f"lc{i}"] = sp.Symbol(f"link{i}_com_x", real=True)   # the centre of mass (l_ci, 0)
         s[f"I{i}"] = sp.Symbol(f"I_link{i}", real=True)
     s["Im1"] = sp.Symbol("Im_q1", real=True)
     s["Im2"] = sp.Symbol("Im_q2", real=True)
@@ -125,9 +125,9 @@ def test_rho_solves_the_constraint(derived):
 
 
 def _sigma_at(derived, q_deg, assembly):
-    from codegen.sigma import closed_form
+    from codegen.sigma import parameterization
     kin, _, red, _ = derived
-    sig = closed_form(red, assembly)
+    sig = parameterization(red, assembly)
     sub = {k: sp.Float(v) for k, v in kin.params.items()}
     sub.update({sig.q[0]: sp.Float(math.radians(q_deg[0])), sig.q[1]: sp.Float(math.radians(q_deg[1]))})
     for sym, e in sig.defs:

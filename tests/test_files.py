@@ -251,9 +251,9 @@ def test_builtin_mechanism_loads(mech):
     assert mech.link("link3").length == 0.3048
     assert mech.joint_of("link2").position == (0.3048, 0.0)
     assert mech.gravity == (0.0, -9.81)
-    assert mech.assembly_sign == 1 and mech.singular_det_tol == 1e-4
-    assert mech.loops == (mechanism.Loop("link3", "link4"),)
-    assert mechanism.builtin_names() == ["rpdr"]
+    assert mech.assembly.det_sign == 1 and mech.singular_det_tol == 1e-4
+    assert mech.loops == (mechanism.Loop(mechanism.PointRef("link3"), mechanism.PointRef("link4")),)
+    assert "rpdr" in mechanism.builtin_names()
 
 
 def test_mechanism_load_by_path_equals_builtin(tmp_path, mech):
@@ -270,7 +270,7 @@ def test_mechanism_defaults_applied():
     for j in data["joint"]:
         j.pop("motor_inertia", None)
     m = mechanism.parse(data, "x.toml")
-    assert m.singular_det_tol == 1e-6 and m.assembly_sign == 1 and m.description == ""
+    assert m.singular_det_tol == 1e-6 and m.assembly.det_sign == 1 and m.description == ""
     assert all(j.motor_inertia == 0.0 for j in m.joints)
     assert m.independent == ("q1", "q2")      # the actuated joints
 

@@ -35,13 +35,19 @@ typedef enum {
     RPDR_STATUS_NEAR_SINGULAR = 3,  /* |det psi_q'| is below the singularity threshold; outputs are zero */
     RPDR_STATUS_NONFINITE_RESULT = 4,  /* a result overflowed to a non-finite value; outputs are zero */
     RPDR_STATUS_BAD_CONFIG = 5,  /* a configuration value is invalid; see the header's comments */
-    RPDR_STATUS_NULL_POINTER = 6  /* a required pointer argument is NULL */
+    RPDR_STATUS_NULL_POINTER = 6,  /* a required pointer argument is NULL */
+    RPDR_STATUS_NOT_CONVERGED = 7  /* the Newton solve of sigma did not converge, or left the assembly branch; outputs are zero */
 } rpdr_status;
 
 /* ---- reduced model ---------------------------------------------------- */
 
-/* q' = sigma(q); the dependent angles are wrapped to (-pi, pi]. */
+/* q' = sigma(q); the dependent angles are wrapped to (-pi, pi]. Closed form (circle intersection). */
 int rpdr_sigma(const double q[2], double qp[4]);
+
+/* sigma(q) warm-started from guess (a nearby q', e.g. the previous sample's; NULL
+ * for a cold start), with residual[0] = max |phi(q')|, m. */
+int rpdr_sigma_from(const double q[2], const double guess[4], double qp[4],
+        double residual[1]);
 
 /* q' = sigma(q), D(q), C(q, qdot) qdot and g(q) of D qddot + C qdot + g = u. */
 int rpdr_model(const double q[2], const double qdot[2], double qp[4],
@@ -52,6 +58,9 @@ int rpdr_coriolis(const double q[2], const double qdot[2], double C[4]);
 
 /* The gravity vector g(q) = rho^T g'. */
 int rpdr_gravity(const double q[2], double g[2]);
+/* The same with sigma warm-started from guess (may be NULL); qp receives sigma(q). */
+int rpdr_gravity_from(const double q[2], const double guess[4], double qp[4],
+        double g[2]);
 
 /* The potential energy V(q), J, zero on the base line. */
 int rpdr_potential(const double q[2], double V[1]);
@@ -62,9 +71,14 @@ int rpdr_det(const double q[2], double det[1]);
 /* qddot solving D qddot = u - C qdot - g. */
 int rpdr_forward_dynamics(const double q[2], const double qdot[2],
         const double u[2], double qddot[2]);
+/* The same with sigma warm-started from guess (may be NULL); qp receives sigma(q). */
+int rpdr_forward_dynamics_from(const double q[2], const double qdot[2], const double u[2],
+        const double guess[4], double qp[4], double qddot[2]);
 
 /* The same on n rows of contiguous row-major arrays; status[i] per row; returns the first error. */
 int rpdr_sigma_batch(long n, const double *q, double *qp, int *status);
+int rpdr_sigma_from_batch(long n, const double *q, const double *guess, double *qp, double *residual,
+        int *status);
 int rpdr_model_batch(long n, const double *q, const double *qdot, double *qp, double *D,
                            double *Cqdot, double *g, int *status);
 int rpdr_coriolis_batch(long n, const double *q, const double *qdot, double *C, int *status);
@@ -107,6 +121,7 @@ typedef struct {
     double g_goal[2];             /* g(q_d), computed once at init */
     double q_prev[2];             /* previous measured position */
     double v_filt[2];             /* filtered velocity estimate */
+    double qp[4];              /* sigma at the previous sample (full gravity: the warm start) */
     int primed;                    /* a previous sample exists */
 } rpdr_controller;
 
@@ -141,6 +156,7 @@ typedef struct {
     double h;                      /* period_s / substeps */
     double q[2];                  /* true state */
     double qdot[2];
+    double qp[4];              /* sigma(q), the warm start of the next step */
 } rpdr_plant;
 
 /* tau_f = b v + (f_c + (f_s - f_c) exp(-(v/v_s)^2)) tanh(v/eps), opposing motion. */

@@ -23,6 +23,7 @@ STATUS = {
     4: ("NONFINITE_RESULT", "a result overflowed to a non-finite value; outputs are zero"),
     5: ("BAD_CONFIG", "a configuration value is invalid; see the header's comments"),
     6: ("NULL_POINTER", "a required pointer argument is NULL"),
+    7: ("NOT_CONVERGED", "the Newton solve of sigma did not converge, or left the assembly branch; outputs are zero"),
 }
 LAWS = { "pd_simple_gravity": 0, "pd_full_gravity": 1 }
 VELOCITY_MODES = { "exact": 0, "filtered": 1 }
@@ -48,7 +49,7 @@ class Controller(ctypes.Structure):
 
     _fields_ = [
         ("cfg", ControllerConfig), ("period_s", _D), ("alpha", _D), ("quantum", _D), ("g_goal", _D * N),
-        ("q_prev", _D * N), ("v_filt", _D * N), ("primed", ctypes.c_int),
+        ("q_prev", _D * N), ("v_filt", _D * N), ("qp", _D * N_FULL), ("primed", ctypes.c_int),
     ]
 
 
@@ -64,12 +65,14 @@ class PlantConfig(ctypes.Structure):
 class Plant(ctypes.Structure):
     """Mirror of rpdr_plant."""
 
-    _fields_ = [("cfg", PlantConfig), ("substeps", _LONG), ("h", _D), ("q", _D * N), ("qdot", _D * N)]
+    _fields_ = [("cfg", PlantConfig), ("substeps", _LONG), ("h", _D), ("q", _D * N), ("qdot", _D * N),
+                ("qp", _D * N_FULL)]
 
 
 # function: (input names, input widths, output widths) of the batch entry points.
 _BATCHES = {
     "sigma": (['q'], [2], [4]),
+    "sigma_from": (['q', 'guess'], [2, 4], [4, 1]),
     "model": (['q', 'qdot'], [2, 2], [4, 4, 2, 2]),
     "coriolis": (['q', 'qdot'], [2, 2], [4]),
     "gravity": (['q'], [2], [2]),
@@ -133,6 +136,11 @@ class Library:
         """q' = σ(q) for rows of q: (qp (n, 4), status)."""
         (qp,), st = self.batch("sigma", q)
         return qp, st
+
+    def sigma_from(self, q: Any, guess: Any) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """σ(q) warm-started from guess rows: (qp, residual max|φ| in m, status)."""
+        (qp, res), st = self.batch("sigma_from", q, guess)
+        return qp, res[:, 0], st
 
     def model(self, q: Any, qdot: Any) -> dict[str, np.ndarray]:
         """qp, D (n, 2, 2), Cqdot, g and status at rows of (q, q̇)."""

@@ -54,6 +54,24 @@ int rpdr_k_sigma_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *
 #define rpdr_k_sigma_SZ_RES 2
 #define rpdr_k_sigma_SZ_IW 0
 #define rpdr_k_sigma_SZ_W 0
+int rpdr_k_residual(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int rpdr_k_residual_checkout(void);
+void rpdr_k_residual_release(int mem);
+void rpdr_k_residual_incref(void);
+void rpdr_k_residual_decref(void);
+casadi_int rpdr_k_residual_n_in(void);
+casadi_int rpdr_k_residual_n_out(void);
+casadi_real rpdr_k_residual_default_in(casadi_int i);
+const char* rpdr_k_residual_name_in(casadi_int i);
+const char* rpdr_k_residual_name_out(casadi_int i);
+const casadi_int* rpdr_k_residual_sparsity_in(casadi_int i);
+const casadi_int* rpdr_k_residual_sparsity_out(casadi_int i);
+int rpdr_k_residual_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int rpdr_k_residual_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define rpdr_k_residual_SZ_ARG 1
+#define rpdr_k_residual_SZ_RES 2
+#define rpdr_k_residual_SZ_IW 0
+#define rpdr_k_residual_SZ_W 0
 int rpdr_k_model(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
 int rpdr_k_model_checkout(void);
 void rpdr_k_model_release(int mem);

@@ -37,6 +37,7 @@ extern "C" {
 #define casadi_f4 CASADI_PREFIX(f4)
 #define casadi_f5 CASADI_PREFIX(f5)
 #define casadi_f6 CASADI_PREFIX(f6)
+#define casadi_f7 CASADI_PREFIX(f7)
 #define casadi_fmax CASADI_PREFIX(fmax)
 #define casadi_fmin CASADI_PREFIX(fmin)
 #define casadi_s0 CASADI_PREFIX(s0)
@@ -356,8 +357,128 @@ CASADI_SYMBOL_EXPORT int rpdr_k_sigma_work_bytes(casadi_int *sz_arg, casadi_int*
   return 0;
 }
 
-/* rpdr_k_model:(qp[4],qdot[2])->(D[4],Cqdot[2],g[2],det) */
+/* rpdr_k_residual:(qp[4])->(phi[2],J[4]) */
 static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10;
+  a00=-3.0480000000000002e-01;
+  a01=2.7939999999999998e-01;
+  a02=arg[0]? arg[0][0] : 0;
+  a03=cos(a02);
+  a03=(a01*a03);
+  a03=(a00+a03);
+  a04=3.0480000000000002e-01;
+  a05=arg[0]? arg[0][2] : 0;
+  a05=(a02+a05);
+  a06=cos(a05);
+  a06=(a04*a06);
+  a03=(a03+a06);
+  a07=-2.7939999999999998e-01;
+  a08=arg[0]? arg[0][1] : 0;
+  a09=cos(a08);
+  a09=(a07*a09);
+  a03=(a03+a09);
+  a09=arg[0]? arg[0][3] : 0;
+  a09=(a08+a09);
+  a10=cos(a09);
+  a10=(a00*a10);
+  a03=(a03+a10);
+  if (res[0]!=0) res[0][0]=a03;
+  a02=sin(a02);
+  a01=(a01*a02);
+  a05=sin(a05);
+  a02=(a04*a05);
+  a01=(a01+a02);
+  a08=sin(a08);
+  a07=(a07*a08);
+  a01=(a01+a07);
+  a09=sin(a09);
+  a07=(a00*a09);
+  a01=(a01+a07);
+  if (res[0]!=0) res[0][1]=a01;
+  a00=(a00*a05);
+  if (res[1]!=0) res[1][0]=a00;
+  a04=(a04*a09);
+  if (res[1]!=0) res[1][1]=a04;
+  if (res[1]!=0) res[1][2]=a06;
+  if (res[1]!=0) res[1][3]=a10;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int rpdr_k_residual(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f2(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int rpdr_k_residual_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void rpdr_k_residual_release(int mem) {
+}
+
+CASADI_SYMBOL_EXPORT void rpdr_k_residual_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void rpdr_k_residual_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int rpdr_k_residual_n_in(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_int rpdr_k_residual_n_out(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_real rpdr_k_residual_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* rpdr_k_residual_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "qp";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* rpdr_k_residual_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "phi";
+    case 1: return "J";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* rpdr_k_residual_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s2;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* rpdr_k_residual_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s0;
+    case 1: return casadi_s2;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int rpdr_k_residual_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 1;
+  if (sz_res) *sz_res = 2;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int rpdr_k_residual_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 1*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 2*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* rpdr_k_model:(qp[4],qdot[2])->(D[4],Cqdot[2],g[2],det) */
+static int casadi_f3(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
   casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22, a23;
   casadi_real a24, a25, a26, a27, a28, a29, a30, a31, a32, a33, a34, a35;
@@ -592,46 +713,43 @@ static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a28=(a28*a04);
   a31=(a31+a28);
   if (res[1]!=0) res[1][1]=a31;
-  a31=3.5248958460000007e-01;
-  a31=(a31*a13);
-  a13=2.5613910000000000e+00;
+  a31=2.5613910000000000e+00;
   a28=1.5809999999999999e-01;
   a28=(a28*a09);
   a14=(a14+a28);
-  a14=(a13*a14);
-  a31=(a31+a14);
-  a14=-2.6110000000000000e-01;
-  a16=(a14*a16);
-  a28=-1.5509610000000000e+00;
+  a14=(a31*a14);
+  a28=3.5248958460000007e-01;
+  a28=(a28*a13);
+  a14=(a14+a28);
+  a28=4.0495591710000001e-01;
+  a16=(a28*a16);
+  a16=(a16*a09);
+  a14=(a14+a16);
+  a16=3.7575605970000003e-01;
+  a15=(a16*a15);
+  a15=(a15*a06);
+  a14=(a14+a15);
+  if (res[2]!=0) res[2][0]=a14;
+  a14=1.4670000000000000e-01;
+  a14=(a14*a06);
+  a12=(a12+a14);
+  a31=(a31*a12);
+  a12=3.2533099199999993e-01;
+  a12=(a12*a03);
+  a31=(a31+a12);
+  a28=(a28*a22);
   a28=(a28*a09);
-  a16=(a16*a28);
-  a31=(a31+a16);
-  a15=(a14*a15);
-  a16=-1.4391270000000000e+00;
+  a31=(a31+a28);
+  a16=(a16*a19);
   a16=(a16*a06);
-  a15=(a15*a16);
-  a31=(a31+a15);
-  if (res[2]!=0) res[2][0]=a31;
-  a31=3.2533099199999993e-01;
-  a31=(a31*a03);
-  a03=1.4670000000000000e-01;
-  a03=(a03*a06);
-  a12=(a12+a03);
-  a13=(a13*a12);
-  a31=(a31+a13);
-  a22=(a14*a22);
-  a22=(a22*a28);
-  a31=(a31+a22);
-  a14=(a14*a19);
-  a14=(a14*a16);
-  a31=(a31+a14);
+  a31=(a31+a16);
   if (res[2]!=0) res[2][1]=a31;
   if (res[3]!=0) res[3][0]=a02;
   return 0;
 }
 
 CASADI_SYMBOL_EXPORT int rpdr_k_model(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f2(arg, res, iw, w, mem);
+  return casadi_f3(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int rpdr_k_model_checkout(void) {
@@ -710,7 +828,7 @@ CASADI_SYMBOL_EXPORT int rpdr_k_model_work_bytes(casadi_int *sz_arg, casadi_int*
 }
 
 /* rpdr_k_coriolis:(qp[4],qdot[2])->(C[4]) */
-static int casadi_f3(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f4(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
   casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22, a23;
   casadi_real a24, a25, a26, a27, a28, a29, a30, a31, a32, a33;
@@ -914,7 +1032,7 @@ static int casadi_f3(const casadi_real** arg, casadi_real** res, casadi_int* iw,
 }
 
 CASADI_SYMBOL_EXPORT int rpdr_k_coriolis(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f3(arg, res, iw, w, mem);
+  return casadi_f4(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int rpdr_k_coriolis_checkout(void) {
@@ -987,26 +1105,26 @@ CASADI_SYMBOL_EXPORT int rpdr_k_coriolis_work_bytes(casadi_int *sz_arg, casadi_i
 }
 
 /* rpdr_k_gravity:(qp[4])->(g[2],det) */
-static int casadi_f4(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f5(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
-  casadi_real a12, a13, a14, a15, a16, a17, a18;
-  a00=3.5248958460000007e-01;
-  a01=arg[0]? arg[0][0] : 0;
-  a02=cos(a01);
-  a00=(a00*a02);
-  a03=2.5613910000000000e+00;
-  a04=2.7939999999999998e-01;
-  a02=(a04*a02);
+  casadi_real a12, a13, a14, a15, a16, a17;
+  a00=2.5613910000000000e+00;
+  a01=2.7939999999999998e-01;
+  a02=arg[0]? arg[0][0] : 0;
+  a03=cos(a02);
+  a04=(a01*a03);
   a05=1.5809999999999999e-01;
   a06=arg[0]? arg[0][2] : 0;
-  a06=(a01+a06);
+  a06=(a02+a06);
   a07=cos(a06);
   a05=(a05*a07);
-  a05=(a02+a05);
-  a05=(a03*a05);
-  a00=(a00+a05);
-  a05=-2.6110000000000000e-01;
-  a08=3.0480000000000002e-01;
+  a05=(a04+a05);
+  a05=(a00*a05);
+  a08=3.5248958460000007e-01;
+  a08=(a08*a03);
+  a05=(a05+a08);
+  a08=4.0495591710000001e-01;
+  a03=3.0480000000000002e-01;
   a09=9.2903040000000006e-02;
   a10=arg[0]? arg[0][1] : 0;
   a11=arg[0]? arg[0][3] : 0;
@@ -1020,71 +1138,68 @@ static int casadi_f4(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a11=sin(a11);
   a13=(a13*a11);
   a09=(a09+a13);
-  a13=(a08/a09);
-  a14=(a08*a07);
-  a02=(a02+a14);
-  a02=(a13*a02);
-  a14=(a02*a11);
+  a13=(a03/a09);
+  a14=(a03*a07);
+  a04=(a04+a14);
+  a04=(a13*a04);
+  a14=(a04*a11);
   a15=-2.7939999999999998e-01;
-  a01=sin(a01);
-  a01=(a15*a01);
+  a02=sin(a02);
+  a02=(a15*a02);
   a16=-3.0480000000000002e-01;
   a17=(a16*a06);
-  a01=(a01+a17);
-  a01=(a13*a01);
-  a17=(a01*a12);
+  a02=(a02+a17);
+  a02=(a13*a02);
+  a17=(a02*a12);
   a14=(a14+a17);
-  a14=(a05*a14);
-  a17=-1.5509610000000000e+00;
-  a17=(a17*a07);
-  a14=(a14*a17);
-  a00=(a00+a14);
-  a02=(a02*a06);
-  a01=(a01*a07);
-  a02=(a02+a01);
-  a02=(a05*a02);
-  a01=-1.4391270000000000e+00;
-  a01=(a01*a12);
-  a02=(a02*a01);
-  a00=(a00+a02);
-  if (res[0]!=0) res[0][0]=a00;
-  a00=3.2533099199999993e-01;
-  a02=cos(a10);
-  a00=(a00*a02);
-  a14=(a04*a02);
-  a18=1.4670000000000000e-01;
-  a18=(a18*a12);
-  a14=(a14+a18);
-  a03=(a03*a14);
-  a00=(a00+a03);
+  a14=(a08*a14);
+  a14=(a14*a07);
+  a05=(a05+a14);
+  a14=3.7575605970000003e-01;
+  a04=(a04*a06);
+  a02=(a02*a07);
+  a04=(a04+a02);
+  a04=(a14*a04);
+  a04=(a04*a12);
+  a05=(a05+a04);
+  if (res[0]!=0) res[0][0]=a05;
+  a05=cos(a10);
+  a04=(a01*a05);
+  a02=1.4670000000000000e-01;
+  a02=(a02*a12);
+  a04=(a04+a02);
+  a00=(a00*a04);
+  a04=3.2533099199999993e-01;
+  a04=(a04*a05);
+  a00=(a00+a04);
   a10=sin(a10);
-  a04=(a04*a10);
-  a08=(a08*a11);
-  a04=(a04+a08);
-  a04=(a13*a04);
-  a08=(a04*a12);
-  a15=(a15*a02);
+  a01=(a01*a10);
+  a03=(a03*a11);
+  a01=(a01+a03);
+  a01=(a13*a01);
+  a03=(a01*a12);
+  a15=(a15*a05);
   a16=(a16*a12);
   a15=(a15+a16);
   a13=(a13*a15);
   a11=(a13*a11);
-  a08=(a08+a11);
-  a08=(a05*a08);
-  a08=(a08*a17);
+  a03=(a03+a11);
+  a08=(a08*a03);
+  a08=(a08*a07);
   a00=(a00+a08);
-  a04=(a04*a07);
+  a01=(a01*a07);
   a13=(a13*a06);
-  a04=(a04+a13);
-  a05=(a05*a04);
-  a05=(a05*a01);
-  a00=(a00+a05);
+  a01=(a01+a13);
+  a14=(a14*a01);
+  a14=(a14*a12);
+  a00=(a00+a14);
   if (res[0]!=0) res[0][1]=a00;
   if (res[1]!=0) res[1][0]=a09;
   return 0;
 }
 
 CASADI_SYMBOL_EXPORT int rpdr_k_gravity(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f4(arg, res, iw, w, mem);
+  return casadi_f5(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int rpdr_k_gravity_checkout(void) {
@@ -1157,43 +1272,43 @@ CASADI_SYMBOL_EXPORT int rpdr_k_gravity_work_bytes(casadi_int *sz_arg, casadi_in
 }
 
 /* rpdr_k_potential:(qp[4])->(V) */
-static int casadi_f5(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
-  casadi_real a0, a1, a2, a3, a4, a5, a6, a7, a8;
-  a0=3.5248958460000007e-01;
-  a1=arg[0]? arg[0][0] : 0;
-  a2=sin(a1);
-  a0=(a0*a2);
-  a3=3.2533099199999993e-01;
-  a4=arg[0]? arg[0][1] : 0;
-  a5=sin(a4);
-  a3=(a3*a5);
-  a0=(a0+a3);
-  a3=2.5613910000000000e+00;
-  a6=2.7939999999999998e-01;
-  a2=(a6*a2);
-  a7=1.5809999999999999e-01;
-  a8=arg[0]? arg[0][2] : 0;
-  a1=(a1+a8);
-  a1=sin(a1);
-  a7=(a7*a1);
-  a2=(a2+a7);
-  a2=(a3*a2);
-  a0=(a0+a2);
+static int casadi_f6(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  casadi_real a0, a1, a2, a3, a4, a5, a6, a7;
+  a0=2.5613910000000000e+00;
+  a1=2.7939999999999998e-01;
+  a2=arg[0]? arg[0][0] : 0;
+  a3=sin(a2);
+  a4=(a1*a3);
+  a5=1.5809999999999999e-01;
+  a6=arg[0]? arg[0][2] : 0;
+  a2=(a2+a6);
+  a2=sin(a2);
+  a5=(a5*a2);
+  a4=(a4+a5);
+  a4=(a0*a4);
+  a5=arg[0]? arg[0][1] : 0;
+  a2=sin(a5);
+  a1=(a1*a2);
+  a6=1.4670000000000000e-01;
+  a7=arg[0]? arg[0][3] : 0;
+  a5=(a5+a7);
+  a5=sin(a5);
   a6=(a6*a5);
-  a5=1.4670000000000000e-01;
-  a2=arg[0]? arg[0][3] : 0;
-  a4=(a4+a2);
-  a4=sin(a4);
-  a5=(a5*a4);
-  a6=(a6+a5);
-  a3=(a3*a6);
-  a0=(a0+a3);
-  if (res[0]!=0) res[0][0]=a0;
+  a1=(a1+a6);
+  a0=(a0*a1);
+  a4=(a4+a0);
+  a0=3.5248958460000007e-01;
+  a0=(a0*a3);
+  a4=(a4+a0);
+  a0=3.2533099199999993e-01;
+  a0=(a0*a2);
+  a4=(a4+a0);
+  if (res[0]!=0) res[0][0]=a4;
   return 0;
 }
 
 CASADI_SYMBOL_EXPORT int rpdr_k_potential(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f5(arg, res, iw, w, mem);
+  return casadi_f6(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int rpdr_k_potential_checkout(void) {
@@ -1264,7 +1379,7 @@ CASADI_SYMBOL_EXPORT int rpdr_k_potential_work_bytes(casadi_int *sz_arg, casadi_
 }
 
 /* rpdr_k_dynamics:(qp[4],qdot[2],tau[2])->(qddot[2],det) */
-static int casadi_f6(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f7(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
   casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22, a23;
   casadi_real a24, a25, a26, a27, a28, a29, a30, a31, a32, a33, a34, a35;
@@ -1483,65 +1598,62 @@ static int casadi_f6(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a37=(a37*a08);
   a38=(a38+a37);
   a24=(a24-a38);
-  a38=3.5248958460000007e-01;
-  a38=(a38*a21);
-  a21=2.5613910000000000e+00;
+  a38=2.5613910000000000e+00;
   a37=1.5809999999999999e-01;
   a37=(a37*a09);
   a25=(a25+a37);
-  a25=(a21*a25);
-  a38=(a38+a25);
-  a25=-2.6110000000000000e-01;
-  a27=(a25*a27);
-  a37=-1.5509610000000000e+00;
-  a37=(a37*a09);
-  a27=(a27*a37);
-  a38=(a38+a27);
-  a26=(a25*a26);
-  a27=-1.4391270000000000e+00;
-  a27=(a27*a06);
-  a26=(a26*a27);
-  a38=(a38+a26);
-  a24=(a24-a38);
+  a25=(a38*a25);
+  a37=3.5248958460000007e-01;
+  a37=(a37*a21);
+  a25=(a25+a37);
+  a37=4.0495591710000001e-01;
+  a27=(a37*a27);
+  a27=(a27*a09);
+  a25=(a25+a27);
+  a27=3.7575605970000003e-01;
+  a26=(a27*a26);
+  a26=(a26*a06);
+  a25=(a25+a26);
+  a24=(a24-a25);
   a00=(a00*a24);
   a33=(a33/a28);
-  a38=arg[2]? arg[2][1] : 0;
+  a25=arg[2]? arg[2][1] : 0;
   a26=-1.0701961577999998e-02;
   a35=(a26*a35);
-  a09=(a35*a04);
+  a21=(a35*a04);
   a26=(a26*a43);
   a26=(a26*a04);
-  a09=(a09+a26);
-  a09=(a43*a09);
+  a21=(a21+a26);
+  a21=(a43*a21);
   a22=(a14*a22);
-  a09=(a09+a22);
+  a21=(a21+a22);
   a19=(a15*a19);
-  a09=(a09+a19);
+  a21=(a21+a19);
   a31=(a31*a23);
-  a09=(a09+a31);
+  a21=(a21+a31);
   a35=(a35*a43);
   a35=(a35*a04);
-  a09=(a09+a35);
-  a38=(a38-a09);
-  a09=3.2533099199999993e-01;
-  a09=(a09*a03);
-  a03=1.4670000000000000e-01;
-  a03=(a03*a06);
-  a12=(a12+a03);
-  a21=(a21*a12);
-  a09=(a09+a21);
-  a14=(a25*a14);
-  a14=(a14*a37);
-  a09=(a09+a14);
-  a25=(a25*a15);
-  a25=(a25*a27);
-  a09=(a09+a25);
-  a38=(a38-a09);
-  a33=(a33*a38);
+  a21=(a21+a35);
+  a25=(a25-a21);
+  a21=1.4670000000000000e-01;
+  a21=(a21*a06);
+  a12=(a12+a21);
+  a38=(a38*a12);
+  a12=3.2533099199999993e-01;
+  a12=(a12*a03);
+  a38=(a38+a12);
+  a37=(a37*a14);
+  a37=(a37*a09);
+  a38=(a38+a37);
+  a27=(a27*a15);
+  a27=(a27*a06);
+  a38=(a38+a27);
+  a25=(a25-a38);
+  a33=(a33*a25);
   a00=(a00-a33);
   if (res[0]!=0) res[0][0]=a00;
   a17=(a17/a28);
-  a17=(a17*a38);
+  a17=(a17*a25);
   a30=(a30/a28);
   a30=(a30*a24);
   a17=(a17-a30);
@@ -1551,7 +1663,7 @@ static int casadi_f6(const casadi_real** arg, casadi_real** res, casadi_int* iw,
 }
 
 CASADI_SYMBOL_EXPORT int rpdr_k_dynamics(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f6(arg, res, iw, w, mem);
+  return casadi_f7(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int rpdr_k_dynamics_checkout(void) {

@@ -75,6 +75,9 @@ int rpdr_controller_init(rpdr_controller *c, const rpdr_controller_config *cfg)
         c->q_prev[i] = 0.0;
         c->v_filt[i] = 0.0;
     }
+    for (i = 0; i < RPDR_N_FULL; ++i) {
+        c->qp[i] = 0.0;
+    }
     c->primed = 0;
     /* g(q_d) once, off-line as in the paper: the simple law never solves sigma online. */
     st = rpdr_gravity(cfg->goal, c->g_goal);
@@ -84,7 +87,7 @@ int rpdr_controller_init(rpdr_controller *c, const rpdr_controller_config *cfg)
 int rpdr_controller_step(rpdr_controller *c, const double q[2], const double qdot[2],
         double u[2])
 {
-    double qm[2], v[2], vf[2], grav[2];
+    double qm[2], v[2], vf[2], grav[2], qp[4];
     int i, st;
     if (!c || !q || !u || (c->cfg.velocity == RPDR_VELOCITY_EXACT && !qdot)) {
         return RPDR_STATUS_NULL_POINTER;
@@ -107,7 +110,7 @@ int rpdr_controller_step(rpdr_controller *c, const double q[2], const double qdo
         }
     }
     if (c->cfg.law == RPDR_LAW_PD_FULL_GRAVITY) {
-        st = rpdr_gravity(qm, grav);
+        st = rpdr_gravity_from(qm, c->primed ? c->qp : NULL, qp, grav);
         if (st != RPDR_STATUS_OK) {
             return st;
         }
@@ -130,6 +133,11 @@ int rpdr_controller_step(rpdr_controller *c, const double q[2], const double qdo
     for (i = 0; i < RPDR_N; ++i) {
         c->q_prev[i] = qm[i];
         c->v_filt[i] = vf[i];
+    }
+    if (c->cfg.law == RPDR_LAW_PD_FULL_GRAVITY) {
+        for (i = 0; i < RPDR_N_FULL; ++i) {
+            c->qp[i] = qp[i];
+        }
     }
     c->primed = 1;
     return RPDR_STATUS_OK;

@@ -55,6 +55,16 @@ static void rpdr__sigma(const double *q, double *qp, double *det)
     (void)rpdr_k_sigma(arg, res, iw, w, 0);
 }
 
+/* phi(q') and its Jacobian in the dependent coordinates (row-major) */
+static void rpdr__residual(const double *qp, double *phi, double *J)
+{
+    const casadi_real *arg[1] = { qp };
+    casadi_real *res[2] = { phi, J };
+    casadi_int iw[1];
+    casadi_real w[11];
+    (void)rpdr_k_residual(arg, res, iw, w, 0);
+}
+
 /* D (row-major), C(q, qdot) qdot, g and det psi_q' at q' */
 static void rpdr__model(const double *qp, const double *qdot, double *D, double *Cqdot, double *g, double *det)
 {
@@ -81,7 +91,7 @@ static void rpdr__gravity(const double *qp, double *g, double *det)
     const casadi_real *arg[1] = { qp };
     casadi_real *res[2] = { g, det };
     casadi_int iw[1];
-    casadi_real w[19];
+    casadi_real w[18];
     (void)rpdr_k_gravity(arg, res, iw, w, 0);
 }
 
@@ -91,7 +101,7 @@ static void rpdr__potential(const double *qp, double *V)
     const casadi_real *arg[1] = { qp };
     casadi_real *res[1] = { V };
     casadi_int iw[1];
-    casadi_real w[9];
+    casadi_real w[8];
     (void)rpdr_k_potential(arg, res, iw, w, 0);
 }
 
@@ -105,13 +115,17 @@ static void rpdr__dynamics(const double *qp, const double *qdot, const double *t
     (void)rpdr_k_dynamics(arg, res, iw, w, 0);
 }
 
-/* sigma(q) with every check, and det psi_q' there. On error qp and det are zero. */
-static int rpdr__solve(const double *q, double *qp, double *det)
+/* sigma(q) in closed form with every check, and det psi_q' there. On error qp and det are zero. */
+static int rpdr__solve(const double *q, const double *guess, double *qp, double *det, double *residual)
 {
     double reach[1], margin[1];
     int i;
+    (void)guess;   /* the closed form needs no starting point */
     *det = 0.0;
     rpdr__zero(qp, 4);
+    if (residual) {
+        *residual = 0.0;
+    }
     if (!rpdr__finite(q, 2)) {
         return RPDR_STATUS_NONFINITE_INPUT;
     }
@@ -127,22 +141,43 @@ static int rpdr__solve(const double *q, double *qp, double *det)
         *det = 0.0;
         return RPDR_STATUS_NONFINITE_RESULT;
     }
+    if (residual) {
+        double phi[2], J[4];
+        rpdr__residual(qp, phi, J);
+        for (i = 0; i < 2; ++i) {
+            if (!(fabs(phi[i]) <= *residual)) {
+                *residual = fabs(phi[i]);
+            }
+        }
+    }
     return RPDR_STATUS_OK;
 }
 
 /* sigma(q) that also refuses near-singular configurations. */
-static int rpdr__solve_regular(const double *q, double *qp)
+static int rpdr__solve_regular(const double *q, const double *guess, double *qp, double *residual)
 {
     double det;
-    int st = rpdr__solve(q, qp, &det);
+    int st = rpdr__solve(q, guess, qp, &det, residual);
     if (st != RPDR_STATUS_OK) {
         return st;
     }
     if (!(fabs(det) >= RPDR_DET_TOL)) {
         rpdr__zero(qp, 4);
+        if (residual) {
+            *residual = 0.0;
+        }
         return RPDR_STATUS_NEAR_SINGULAR;
     }
     return RPDR_STATUS_OK;
+}
+
+int rpdr_sigma_from(const double q[2], const double guess[4], double qp[4],
+        double residual[1])
+{
+    if (!q || !qp || !residual) {
+        return RPDR_STATUS_NULL_POINTER;
+    }
+    return rpdr__solve_regular(q, guess, qp, residual);
 }
 
 int rpdr_sigma(const double q[2], double qp[4])
@@ -150,7 +185,7 @@ int rpdr_sigma(const double q[2], double qp[4])
     if (!q || !qp) {
         return RPDR_STATUS_NULL_POINTER;
     }
-    return rpdr__solve_regular(q, qp);
+    return rpdr__solve_regular(q, NULL, qp, NULL);
 }
 
 int rpdr_det(const double q[2], double det[1])
@@ -159,7 +194,7 @@ int rpdr_det(const double q[2], double det[1])
     if (!q || !det) {
         return RPDR_STATUS_NULL_POINTER;
     }
-    return rpdr__solve(q, qp, det);
+    return rpdr__solve(q, NULL, qp, det, NULL);
 }
 
 int rpdr_model(const double q[2], const double qdot[2], double qp[4],
@@ -173,7 +208,8 @@ int rpdr_model(const double q[2], const double qdot[2], double qp[4],
     rpdr__zero(D, 4);
     rpdr__zero(Cqdot, 2);
     rpdr__zero(g, 2);
-    st = rpdr__finite(qdot, 2) ? rpdr__solve_regular(q, qp) : RPDR_STATUS_NONFINITE_INPUT;
+    st = rpdr__finite(qdot, 2) ? rpdr__solve_regular(q, NULL, qp, NULL)
+                                        : RPDR_STATUS_NONFINITE_INPUT;
     if (st != RPDR_STATUS_OK) {
         rpdr__zero(qp, 4);
         return st;
@@ -197,7 +233,8 @@ int rpdr_coriolis(const double q[2], const double qdot[2], double C[4])
         return RPDR_STATUS_NULL_POINTER;
     }
     rpdr__zero(C, 4);
-    st = rpdr__finite(qdot, 2) ? rpdr__solve_regular(q, qp) : RPDR_STATUS_NONFINITE_INPUT;
+    st = rpdr__finite(qdot, 2) ? rpdr__solve_regular(q, NULL, qp, NULL)
+                                        : RPDR_STATUS_NONFINITE_INPUT;
     if (st != RPDR_STATUS_OK) {
         return st;
     }
@@ -209,24 +246,32 @@ int rpdr_coriolis(const double q[2], const double qdot[2], double C[4])
     return RPDR_STATUS_OK;
 }
 
-int rpdr_gravity(const double q[2], double g[2])
+int rpdr_gravity_from(const double q[2], const double guess[4], double qp[4],
+        double g[2])
 {
-    double qp[4], det;
+    double det;
     int st;
-    if (!q || !g) {
+    if (!q || !qp || !g) {
         return RPDR_STATUS_NULL_POINTER;
     }
     rpdr__zero(g, 2);
-    st = rpdr__solve_regular(q, qp);
+    st = rpdr__solve_regular(q, guess, qp, NULL);
     if (st != RPDR_STATUS_OK) {
         return st;
     }
     rpdr__gravity(qp, g, &det);
     if (!rpdr__finite(g, 2)) {
         rpdr__zero(g, 2);
+        rpdr__zero(qp, 4);
         return RPDR_STATUS_NONFINITE_RESULT;
     }
     return RPDR_STATUS_OK;
+}
+
+int rpdr_gravity(const double q[2], double g[2])
+{
+    double qp[4];
+    return rpdr_gravity_from(q, NULL, qp, g);
 }
 
 int rpdr_potential(const double q[2], double V[1])
@@ -237,7 +282,7 @@ int rpdr_potential(const double q[2], double V[1])
         return RPDR_STATUS_NULL_POINTER;
     }
     V[0] = 0.0;
-    st = rpdr__solve(q, qp, &det);
+    st = rpdr__solve(q, NULL, qp, &det, NULL);
     if (st != RPDR_STATUS_OK) {
         return st;
     }
@@ -249,28 +294,37 @@ int rpdr_potential(const double q[2], double V[1])
     return RPDR_STATUS_OK;
 }
 
-int rpdr_forward_dynamics(const double q[2], const double qdot[2],
-        const double u[2], double qddot[2])
+int rpdr_forward_dynamics_from(const double q[2], const double qdot[2], const double u[2],
+        const double guess[4], double qp[4], double qddot[2])
 {
-    double qp[4], det;
+    double det;
     int st;
-    if (!q || !qdot || !u || !qddot) {
+    if (!q || !qdot || !u || !qp || !qddot) {
         return RPDR_STATUS_NULL_POINTER;
     }
     rpdr__zero(qddot, 2);
     if (!rpdr__finite(qdot, 2) || !rpdr__finite(u, 2)) {
+        rpdr__zero(qp, 4);
         return RPDR_STATUS_NONFINITE_INPUT;
     }
-    st = rpdr__solve_regular(q, qp);
+    st = rpdr__solve_regular(q, guess, qp, NULL);
     if (st != RPDR_STATUS_OK) {
         return st;
     }
     rpdr__dynamics(qp, qdot, u, qddot, &det);
     if (!rpdr__finite(qddot, 2)) {
         rpdr__zero(qddot, 2);
+        rpdr__zero(qp, 4);
         return RPDR_STATUS_NONFINITE_RESULT;
     }
     return RPDR_STATUS_OK;
+}
+
+int rpdr_forward_dynamics(const double q[2], const double qdot[2],
+        const double u[2], double qddot[2])
+{
+    double qp[4];
+    return rpdr_forward_dynamics_from(q, qdot, u, NULL, qp, qddot);
 }
 
 int rpdr_sigma_batch(long n, const double *q, double *qp, int *status)
@@ -282,6 +336,22 @@ int rpdr_sigma_batch(long n, const double *q, double *qp, int *status)
     }
     for (i = 0; i < n; ++i) {
         status[i] = rpdr_sigma(q + i * 2, qp + i * 4);
+        if (status[i] != RPDR_STATUS_OK && worst == RPDR_STATUS_OK) {
+            worst = status[i];
+        }
+    }
+    return worst;
+}
+
+int rpdr_sigma_from_batch(long n, const double *q, const double *guess, double *qp, double *residual, int *status)
+{
+    long i;
+    int worst = RPDR_STATUS_OK;
+    if (!q || !guess || !qp || !residual || !status) {
+        return RPDR_STATUS_NULL_POINTER;
+    }
+    for (i = 0; i < n; ++i) {
+        status[i] = rpdr_sigma_from(q + i * 2, guess + i * 4, qp + i * 4, residual + i * 1);
         if (status[i] != RPDR_STATUS_OK && worst == RPDR_STATUS_OK) {
             worst = status[i];
         }

@@ -62,7 +62,8 @@ int rpdr_plant_init(rpdr_plant *p, const rpdr_plant_config *cfg,
         const double q0[2], const double qdot0[2])
 {
     long substeps = 0;
-    int i;
+    double residual;
+    int i, st;
     if (!p || !cfg || !q0 || !qdot0) {
         return RPDR_STATUS_NULL_POINTER;
     }
@@ -74,6 +75,10 @@ int rpdr_plant_init(rpdr_plant *p, const rpdr_plant_config *cfg,
             return RPDR_STATUS_NONFINITE_INPUT;
         }
     }
+    st = rpdr_sigma_from(q0, NULL, p->qp, &residual);
+    if (st != RPDR_STATUS_OK) {
+        return st;   /* the initial configuration cannot be assembled */
+    }
     p->cfg = *cfg;
     p->substeps = substeps;
     p->h = cfg->period_s / (double)substeps;
@@ -84,9 +89,11 @@ int rpdr_plant_init(rpdr_plant *p, const rpdr_plant_config *cfg,
     return RPDR_STATUS_OK;
 }
 
-/* dx/dt of x = (q, qdot) under the held torque u. */
-static int rpdr__rhs(const rpdr_plant_config *cfg, const double *x, const double *u, double *dx)
+/* dx/dt of x = (q, qdot) under the held torque u; sigma warm-starts from qp, which is updated. */
+static int rpdr__rhs(const rpdr_plant_config *cfg, const double *x, const double *u, double *qp,
+        double *dx)
 {
+    double qp_new[4];
     double tau[2], tau_f[2];
     int i, st;
     st = rpdr_friction(cfg, x + 2, tau_f);
@@ -97,12 +104,18 @@ static int rpdr__rhs(const rpdr_plant_config *cfg, const double *x, const double
         tau[i] = u[i] - tau_f[i];
         dx[i] = x[2 + i];
     }
-    return rpdr_forward_dynamics(x, x + 2, tau, dx + 2);
+    st = rpdr_forward_dynamics_from(x, x + 2, tau, qp, qp_new, dx + 2);
+    if (st == RPDR_STATUS_OK) {
+        for (i = 0; i < RPDR_N_FULL; ++i) {
+            qp[i] = qp_new[i];
+        }
+    }
+    return st;
 }
 
 int rpdr_plant_step(rpdr_plant *p, const double u[2])
 {
-    double x[4], k1[4], k2[4], k3[4], k4[4], y[4];
+    double x[4], k1[4], k2[4], k3[4], k4[4], y[4], qp[4];
     double h;
     long s;
     int i, st;
@@ -116,26 +129,29 @@ int rpdr_plant_step(rpdr_plant *p, const double u[2])
         x[i] = p->q[i];
         x[2 + i] = p->qdot[i];
     }
+    for (i = 0; i < RPDR_N_FULL; ++i) {
+        qp[i] = p->qp[i];
+    }
     h = p->h;
     for (s = 0; s < p->substeps; ++s) {
-        st = rpdr__rhs(&p->cfg, x, u, k1);
+        st = rpdr__rhs(&p->cfg, x, u, qp, k1);
         for (i = 0; st == RPDR_STATUS_OK && i < 4; ++i) {
             y[i] = x[i] + 0.5 * h * k1[i];
         }
         if (st == RPDR_STATUS_OK) {
-            st = rpdr__rhs(&p->cfg, y, u, k2);
+            st = rpdr__rhs(&p->cfg, y, u, qp, k2);
         }
         for (i = 0; st == RPDR_STATUS_OK && i < 4; ++i) {
             y[i] = x[i] + 0.5 * h * k2[i];
         }
         if (st == RPDR_STATUS_OK) {
-            st = rpdr__rhs(&p->cfg, y, u, k3);
+            st = rpdr__rhs(&p->cfg, y, u, qp, k3);
         }
         for (i = 0; st == RPDR_STATUS_OK && i < 4; ++i) {
             y[i] = x[i] + h * k3[i];
         }
         if (st == RPDR_STATUS_OK) {
-            st = rpdr__rhs(&p->cfg, y, u, k4);
+            st = rpdr__rhs(&p->cfg, y, u, qp, k4);
         }
         if (st != RPDR_STATUS_OK) {
             return st;   /* the state is left as it was before this period */
@@ -152,6 +168,9 @@ int rpdr_plant_step(rpdr_plant *p, const double u[2])
     for (i = 0; i < RPDR_N; ++i) {
         p->q[i] = x[i];
         p->qdot[i] = x[2 + i];
+    }
+    for (i = 0; i < RPDR_N_FULL; ++i) {
+        p->qp[i] = qp[i];
     }
     return RPDR_STATUS_OK;
 }
