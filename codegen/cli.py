@@ -132,17 +132,17 @@ def _read_points(path: Path, cols: list[str]) -> np.ndarray:
 
 
 def cmd_eval(args: argparse.Namespace) -> int:
-    from .runtime import library
+    from .runtime import library_for
 
     mech = mechanism_mod.load(args.mechanism)
     n = len(mech.independent)
     qcols = [f"q{i + 1}" for i in range(n)]
     qdcols = [f"qd{i + 1}" for i in range(n)]
     data = _read_points(Path(args.input), qcols + qdcols)
-    lib = library(mech.name)
+    lib = library_for(mech, progress=_say)
     res = lib.model(data[:, :n], data[:, n:])
     passive = [mech.coordinates.index(c) for c in mech.passive]
-    header = qcols + qdcols + list(mech.passive)
+    header = qcols + qdcols + list(mech.passive_columns)
     header += [f"D{i + 1}{j + 1}" for i in range(n) for j in range(n)]
     header += [f"Cqd{i + 1}" for i in range(n)] + [f"g{i + 1}" for i in range(n)] + ["status"]
 
@@ -163,19 +163,16 @@ def cmd_eval(args: argparse.Namespace) -> int:
 
 # ---- simulate / plot ---------------------------------------------------------
 
-TRAJ_COLS = ("t", "q1", "q2", "qd1", "qd2", "u1", "u2")
-
-
 def _traj_header(n: int) -> list[str]:
     return (["t"] + [f"q{i + 1}" for i in range(n)] + [f"qd{i + 1}" for i in range(n)]
             + [f"u{i + 1}" for i in range(n)] + ["status"])
 
 
 def cmd_simulate(args: argparse.Namespace) -> int:
-    from .runtime import library, simulate
+    from .runtime import library_for, simulate
 
     exp = experiment_mod.load(args.experiment)
-    lib = library(exp.mechanism)
+    lib = library_for(exp.mech, progress=_say)
     run = simulate(exp, lib)    # checks q0 and the goal against the model first
     n = run.q.shape[1]
 
@@ -207,10 +204,22 @@ def _columns(run) -> dict[str, np.ndarray]:
 
 
 def _read_traj(path: Path) -> dict[str, np.ndarray]:
+    """A trajectory CSV (t, q1..qn, qd1..qdn, u1..un, ...) as columns."""
     if not path.is_file():
         raise SpecError(f"{path}: no such trajectory file")
-    data = _read_points(path, list(TRAJ_COLS))
-    return {c: data[:, i] for i, c in enumerate(TRAJ_COLS)}
+    try:
+        with open(path, newline="", encoding="utf-8") as f:
+            header = next(csv.reader(f), [])
+    except (UnicodeDecodeError, csv.Error) as exc:
+        raise SpecError(f"{path}: not a readable CSV: {exc}") from None
+    n = 0
+    while f"q{n + 1}" in header:
+        n += 1
+    if n == 0:
+        raise SpecError(f"{path}: missing column(s) q1; expected t,q1..qn,qd1..qdn,u1..un")
+    cols = _traj_header(n)[:-1]
+    data = _read_points(path, cols)
+    return {c: data[:, i] for i, c in enumerate(cols)}
 
 
 def _plot(runs: dict[str, dict[str, np.ndarray]], out: Path, goal_deg=None) -> None:

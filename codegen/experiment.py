@@ -33,6 +33,7 @@ class Experiment:
 
     source: str
     mechanism: str
+    mech: mechanism_mod.Mechanism
     q0: tuple[float, ...]               # rad
     qdot0: tuple[float, ...]            # rad/s
     law: str
@@ -60,18 +61,38 @@ class Experiment:
         return int(math.floor(self.duration_s * self.rate_hz + 1e-9)) + 1
 
 
+def _position(t: Table, key: str, mech: mechanism_mod.Mechanism, n: int) -> tuple[float, ...]:
+    """`<key>_deg` (angles in degrees) or `<key>` (SI: rad, or m for a prismatic coordinate); exactly one."""
+    prismatic = [c for c in mech.independent if mech.joints[mech.coordinates.index(c)].kind == "prismatic"]
+    if f"{key}_deg" in t.data and key in t.data:
+        raise SpecError(f"{t.where}: give {key}_deg or {key}, not both")
+    if key in t.data:
+        return t.vector(key, n)
+    if prismatic:
+        t.raw(f"{key}_deg", None)
+        raise SpecError(f"{t.where}.{key}_deg: {', '.join(prismatic)} is a travel, not an angle; "
+                        f"give {key} = [...] in SI units (rad, m)")
+    return tuple(math.radians(x) for x in t.vector(f"{key}_deg", n))
+
+
 def load(path: str | Path) -> Experiment:
     """Load and validate an experiment file; every error names the file and the key."""
     path = Path(path)
     if not path.is_file():
         raise SpecError(f"{path}: no such experiment file")
-    return parse(read_toml(path), path.name)
+    return parse(read_toml(path), path.name, path.parent)
 
 
-def parse(data: dict, where: str) -> Experiment:
-    """Validate a parsed experiment table; `where` names the file in messages."""
+def parse(data: dict, where: str, base_dir: Path | None = None) -> Experiment:
+    """Validate a parsed experiment table; `where` names the file in messages.
+
+    `mechanism` is a built-in name or a mechanism file, relative to `base_dir`
+    (the experiment file's folder).
+    """
     top = Table(data, where)
     mech_name = top.string("mechanism")
+    if mech_name.endswith(".toml") and base_dir is not None and not Path(mech_name).is_absolute():
+        mech_name = str(base_dir / mech_name)
     try:
         mech = mechanism_mod.load(mech_name)
     except SpecError as exc:
@@ -79,13 +100,13 @@ def parse(data: dict, where: str) -> Experiment:
     n = len(mech.independent)
 
     ini = top.table("initial")
-    q0 = tuple(math.radians(x) for x in ini.vector("q_deg", n))
+    q0 = _position(ini, "q", mech, n)
     qdot0 = ini.vector("qdot", n, (0.0,) * n)
     ini.done()
 
     ctl = top.table("controller")
     law = ctl.choice("law", tuple(key for _, _, key in LAWS))
-    goal = tuple(math.radians(x) for x in ctl.vector("goal_deg", n))
+    goal = _position(ctl, "goal", mech, n)
     kp = ctl.vector("kp", n, nonneg=True)
     kv = ctl.vector("kv", n, nonneg=True)
     rate = ctl.number("rate_hz", positive=True)
@@ -121,5 +142,5 @@ def parse(data: dict, where: str) -> Experiment:
     duration = run.number("duration_s", positive=True)
     run.done()
     top.done()
-    return Experiment(where, mech.name, q0, qdot0, law, goal, kp, kv, rate, velocity, cutoff, counts, ff,
+    return Experiment(where, mech.name, mech, q0, qdot0, law, goal, kp, kv, rate, velocity, cutoff, counts, ff,
                       limit, step, friction, duration)

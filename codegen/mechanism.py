@@ -1,6 +1,8 @@
 """mechanism.py - the mechanism description: frozen dataclasses, loading and validating TOML files."""
 from __future__ import annotations
 
+import dataclasses
+import hashlib
 import keyword
 import math
 import re
@@ -165,6 +167,17 @@ class Mechanism:
     def joint_of(self, link: str) -> Joint:
         """The joint that drives `link`."""
         return next(j for j in self.joints if j.link == link)
+
+
+def digest(mech: Mechanism) -> str:
+    """A fingerprint of everything the generated code depends on (not the file's name)."""
+    return hashlib.sha256(repr(dataclasses.replace(mech, source="")).encode()).hexdigest()[:16]
+
+
+def is_builtin(mech: Mechanism) -> bool:
+    """Whether `mech` is one of the shipped mechanisms, unchanged."""
+    path = BUILTIN_DIR / f"{mech.name}.toml"
+    return path.is_file() and mech.source == path.name and digest(load(str(path))) == digest(mech)
 
 
 def check_identifier(name: Any, where: str) -> str:

@@ -11,17 +11,30 @@ import numpy as np  # noqa: E402
 
 
 def figure8(runs: dict[str, dict[str, np.ndarray]], out: Path, goal_deg: tuple[float, ...] | None = None,
-            title: str = "") -> Path:
-    """Six panels in the paper's layout; `runs` maps a label to columns t, q1, q2, qd1, qd2, u1, u2 (SI)."""
-    fig, axes = plt.subplots(3, 2, figsize=(10, 8.5), sharex=True, constrained_layout=True)
-    panels = [("q1", "q₁ (deg)", True), ("q2", "q₂ (deg)", True), ("qd1", "q̇₁ (deg/s)", True),
-              ("qd2", "q̇₂ (deg/s)", True), ("u1", "u₁ (N·m)", False), ("u2", "u₂ (N·m)", False)]
-    for ax, (col, label, degrees) in zip(axes.flat, panels):
+            title: str = "", prismatic: tuple[int, ...] = ()) -> Path:
+    """The paper's layout: rows q, q̇, u; a column per joint. `runs` maps a label to columns t, q1.., qd1.., u1.. (SI).
+
+    Angles are drawn in degrees; `prismatic` lists the 1-based joints drawn in m instead.
+    """
+    n = 0
+    first = next(iter(runs.values()))
+    while f"q{n + 1}" in first:
+        n += 1
+    fig, axes = plt.subplots(3, n, figsize=(5 * n, 8.5), sharex=True, constrained_layout=True, squeeze=False)
+    panels = []
+    for row, (key, label, unit, unit_lin) in enumerate([("q", "q", "deg", "m"), ("qd", "q̇", "deg/s", "m/s"),
+                                                      ("u", "u", "N·m", "N")]):
+        for j in range(n):
+            lin = (j + 1) in prismatic
+            deg = key != "u" and not lin
+            unit_j = unit if key == "u" and not lin else unit_lin if lin else unit
+            panels.append((axes[row, j], f"{key}{j + 1}", f"{label}{j + 1} ({unit_j})", deg))
+    for ax, col, label, degrees in panels:
         for name, data in runs.items():
             y = np.degrees(data[col]) if degrees else data[col]
             ax.plot(data["t"], y, label=name, linewidth=1.2)
-        if goal_deg is not None and col in ("q1", "q2"):
-            ax.axhline(goal_deg[int(col[1]) - 1], color="0.5", linestyle=":", linewidth=1, label="goal")
+        if goal_deg is not None and col[0] == "q" and col[1] != "d":
+            ax.axhline(goal_deg[int(col[1:]) - 1], color="0.5", linestyle=":", linewidth=1, label="goal")
         ax.set_ylabel(label)
         ax.grid(True, alpha=0.3)
     for ax in axes[-1]:

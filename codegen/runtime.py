@@ -7,12 +7,14 @@ from dataclasses import dataclass
 from pathlib import Path
 from types import ModuleType
 from typing import Any
+from collections.abc import Callable
 
 import numpy as np
 
 from .build import shared_library
 from .errors import SpecError
 from .experiment import Experiment
+from .mechanism import Mechanism, digest, is_builtin
 
 ROOT = Path(__file__).resolve().parent.parent
 GENERATED = ROOT / "generated"
@@ -24,7 +26,7 @@ def binding_module(name: str, generated: Path = GENERATED) -> ModuleType:
     path = generated / name / f"{name}_binding.py"
     if not path.is_file():
         raise SpecError(f"no generated code for mechanism {name!r} in {generated} (run `ccgen generate`)")
-    key = f"_ccgen_binding_{name}_{abs(hash(str(path)))}"
+    key = f"_ccgen_binding_{name}_{abs(hash((str(path), path.stat().st_mtime_ns)))}"
     if key in sys.modules:
         return sys.modules[key]
     spec = importlib.util.spec_from_file_location(key, path)
@@ -39,6 +41,31 @@ def library(name: str, generated: Path = GENERATED, build: Path = BUILD) -> Any:
     """The compiled library of mechanism `name`, built first if missing or stale."""
     module = binding_module(name, generated)
     return module.Library(shared_library(generated / name, build, name))
+
+
+def roots(mech: Mechanism) -> tuple[Path, Path]:
+    """Where a mechanism's generated code and build live: the project's for built-ins, ./ for a user's file."""
+    if is_builtin(mech):
+        return GENERATED, BUILD
+    return Path.cwd() / "generated", Path.cwd() / "build"
+
+
+def library_for(mech: Mechanism, generated: Path | None = None, build: Path | None = None,
+                progress: Callable[[str], None] | None = None) -> Any:
+    """The compiled library of `mech`; a user's mechanism is (re)generated first if missing or stale."""
+    g_default, b_default = roots(mech)
+    generated, build = generated or g_default, build or b_default
+    path = generated / mech.name / f"{mech.name}_binding.py"
+    current = path.is_file() and f'MECHANISM_DIGEST = "{digest(mech)}"' in path.read_text(encoding="utf-8")
+    if not current:
+        if generated == GENERATED and is_builtin(mech):
+            raise SpecError(f"generated/{mech.name} is missing or stale; run `make generate`")
+        from .context import Options
+        from .generate import generate
+        if progress:
+            progress(f"generating {generated / mech.name} from {mech.source}")
+        generate(mech, Options(), generated, progress)
+    return library(mech.name, generated, build)
 
 
 def configs(exp: Experiment, lib: Any) -> tuple[Any, Any]:
@@ -84,7 +111,7 @@ def check(exp: Experiment, lib: Any) -> None:
 
 def simulate(exp: Experiment, lib: Any | None = None) -> Run:
     """The experiment's whole run, in one call into C; SpecError if its start or goal is not a valid configuration."""
-    lib = lib or library(exp.mechanism)
+    lib = lib or library_for(exp.mech)
     check(exp, lib)
     c, p = configs(exp, lib)
     log, status, st = lib.simulate(c, p, exp.q0, exp.qdot0, exp.n_samples)

@@ -245,7 +245,8 @@ def _choose_branches(red: Reduced, dyads: list[_Dyad], mech: Mechanism, assembly
         defs, reach, margin, qp = _closed_form(red, dyads, [b])
         extra = []
         if rule.condition is not None:
-            extra = list(red.free.kin.point(rule.condition[0]))
+            at = dict(zip(red.free.kin.q, qp))
+            extra = [c.xreplace(at) for c in red.free.kin.point(rule.condition[0])]
         evals[b] = (_evaluator(red, defs, list(qp) + list(reach) + list(margin) + extra), len(qp))
     for qs in _sample_points(red):
         vals = {b: ev(qs) for b, (ev, _) in evals.items()}

@@ -14,7 +14,7 @@ import numeric_rpdr
 def test_mirror_mode_end_to_end(tmp_path):
     from codegen.runtime import library
     gen = tmp_path / "generated"
-    subprocess.run([sys.executable, "-m", "codegen.cli", "generate", "--quiet", "--assembly", "mirror",
+    subprocess.run([sys.executable, "-m", "codegen.cli", "generate", "--quiet", "--assembly", "mirror", "--mechanism", "rpdr",
                     "--output-dir", str(gen)], cwd=ROOT, check=True)
     lib = library("rpdr", generated=gen, build=tmp_path / "build")
     q, qd = box_points(200, seed=7)

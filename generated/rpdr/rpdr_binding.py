@@ -8,6 +8,8 @@ from typing import Any
 
 import numpy as np
 
+MECHANISM = "rpdr"
+MECHANISM_DIGEST = "41813d9b6531a1c7"   # of the mechanism description this was generated from
 N = 2
 N_FULL = 4
 N_LOG = 7
@@ -15,6 +17,7 @@ DET_TOL = 0.0001
 COORDINATES = ['q1', 'q2', 'q3', 'q4']
 INDEPENDENT = ['q1', 'q2']
 PASSIVE = ['q3', 'q4']
+PASSIVE_COLUMNS = ['q3', 'q4']
 STATUS = {
     0: ("OK", "success"),
     1: ("NONFINITE_INPUT", "an input is NaN or infinite; outputs are zero"),
