@@ -278,6 +278,17 @@ def parser() -> argparse.ArgumentParser:
     p.add_argument("--overlay", action="append", default=[], metavar="TRAJ2.csv", help="another run to overlay")
     p.add_argument("--output", required=True, metavar="FIG.png")
     p.set_defaults(func=cmd_plot)
+
+    import importlib
+    from .analysis import COMMANDS
+    for command in COMMANDS:
+        try:
+            module = importlib.import_module(f".analysis.{command}", __package__)
+        except ModuleNotFoundError as exc:
+            if exc.name != f"{__package__}.analysis.{command}":
+                raise
+            continue   # not written yet
+        module.add_parser(sub)
     return ap
 
 

@@ -115,7 +115,8 @@ class Library:
         L.fourbar_plant_step.argtypes = [ctypes.POINTER(Plant), _DP]
         L.fourbar_simulate.argtypes = [ctypes.POINTER(ControllerConfig), ctypes.POINTER(PlantConfig), _DP, _DP,
                                    _LONG, _DP, _IP, ctypes.POINTER(_LONG)]
-        for f in ("controller_init", "controller_step", "plant_init", "plant_step", "simulate"):
+        L.fourbar_plant_run.argtypes = [ctypes.POINTER(PlantConfig), _DP, _DP, _LONG, _DP, _DP, ctypes.POINTER(_LONG)]
+        for f in ("controller_init", "controller_step", "plant_init", "plant_step", "plant_run", "simulate"):
             getattr(L, f"fourbar_{f}").restype = ctypes.c_int
 
     def batch(self, fn: str, *inputs: Any) -> tuple[list[np.ndarray], np.ndarray]:
@@ -198,6 +199,18 @@ class Library:
                                    qd0a.ctypes.data_as(_DP), n_samples, log.ctypes.data_as(_DP),
                                    status.ctypes.data_as(_IP), ctypes.byref(done))
         return log[: done.value], status[: done.value], int(st)
+
+
+    def plant_run(self, cfg: PlantConfig, q0: Any, qdot0: Any, u: Any) -> tuple[np.ndarray, int]:
+        """Open loop in one C call: u rows (N m) held one period each; returns (states (n, 2N): q, q̇; status)."""
+        q0a, qd0a = _vec(q0, N, "q0")[0], _vec(qdot0, N, "qdot0")[0]
+        ua = _vec(u, N, "u")
+        log = np.zeros((ua.shape[0], 2 * N))
+        done = _LONG(0)
+        st = self.lib.fourbar_plant_run(ctypes.byref(cfg), q0a.ctypes.data_as(_DP), qd0a.ctypes.data_as(_DP),
+                                    ua.shape[0], ua.ctypes.data_as(_DP), log.ctypes.data_as(_DP),
+                                    ctypes.byref(done))
+        return log[: done.value], int(st)
 
 
 def status_text(code: int) -> str:

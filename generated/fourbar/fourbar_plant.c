@@ -175,6 +175,37 @@ int fourbar_plant_step(fourbar_plant *p, const double u[1])
     return FOURBAR_STATUS_OK;
 }
 
+int fourbar_plant_run(const fourbar_plant_config *cfg, const double q0[1], const double qdot0[1],
+        long n_samples, const double *u, double *log, long *n_done)
+{
+    fourbar_plant p;
+    long k;
+    int i, st;
+    if (!cfg || !q0 || !qdot0 || !u || !log || !n_done) {
+        return FOURBAR_STATUS_NULL_POINTER;
+    }
+    *n_done = 0;
+    st = fourbar_plant_init(&p, cfg, q0, qdot0);
+    if (st != FOURBAR_STATUS_OK) {
+        return st;
+    }
+    for (k = 0; k < n_samples; ++k) {
+        double *row = log + k * 2;
+        for (i = 0; i < FOURBAR_N; ++i) {
+            row[i] = p.q[i];
+            row[1 + i] = p.qdot[i];
+        }
+        *n_done = k + 1;
+        if (k + 1 < n_samples) {
+            st = fourbar_plant_step(&p, u + k * 1);
+            if (st != FOURBAR_STATUS_OK) {
+                return st;
+            }
+        }
+    }
+    return FOURBAR_STATUS_OK;
+}
+
 int fourbar_simulate(const fourbar_controller_config *ccfg, const fourbar_plant_config *pcfg,
         const double q0[1], const double qdot0[1], long n_samples,
         double *log, int *status, long *n_done)

@@ -168,6 +168,11 @@ int rpdr_plant_init(rpdr_plant *p, const rpdr_plant_config *cfg,
  * fixed-step RK4. On error the state is left as it was. */
 int rpdr_plant_step(rpdr_plant *p, const double u[2]);
 
+/* Open loop: n_samples samples of the plant's state, row k = (q, qdot), 4 doubles,
+ * with u row k (2 doubles) held over the period after sample k. *n_done rows are valid. */
+int rpdr_plant_run(const rpdr_plant_config *cfg, const double q0[2], const double qdot0[2],
+        long n_samples, const double *u, double *log, long *n_done);
+
 /* ---- closed-loop run -------------------------------------------------- */
 
 /*

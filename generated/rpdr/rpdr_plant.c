@@ -175,6 +175,37 @@ int rpdr_plant_step(rpdr_plant *p, const double u[2])
     return RPDR_STATUS_OK;
 }
 
+int rpdr_plant_run(const rpdr_plant_config *cfg, const double q0[2], const double qdot0[2],
+        long n_samples, const double *u, double *log, long *n_done)
+{
+    rpdr_plant p;
+    long k;
+    int i, st;
+    if (!cfg || !q0 || !qdot0 || !u || !log || !n_done) {
+        return RPDR_STATUS_NULL_POINTER;
+    }
+    *n_done = 0;
+    st = rpdr_plant_init(&p, cfg, q0, qdot0);
+    if (st != RPDR_STATUS_OK) {
+        return st;
+    }
+    for (k = 0; k < n_samples; ++k) {
+        double *row = log + k * 4;
+        for (i = 0; i < RPDR_N; ++i) {
+            row[i] = p.q[i];
+            row[2 + i] = p.qdot[i];
+        }
+        *n_done = k + 1;
+        if (k + 1 < n_samples) {
+            st = rpdr_plant_step(&p, u + k * 2);
+            if (st != RPDR_STATUS_OK) {
+                return st;
+            }
+        }
+    }
+    return RPDR_STATUS_OK;
+}
+
 int rpdr_simulate(const rpdr_controller_config *ccfg, const rpdr_plant_config *pcfg,
         const double q0[2], const double qdot0[2], long n_samples,
         double *log, int *status, long *n_done)

@@ -168,6 +168,11 @@ int rrr3_plant_init(rrr3_plant *p, const rrr3_plant_config *cfg,
  * fixed-step RK4. On error the state is left as it was. */
 int rrr3_plant_step(rrr3_plant *p, const double u[3]);
 
+/* Open loop: n_samples samples of the plant's state, row k = (q, qdot), 6 doubles,
+ * with u row k (3 doubles) held over the period after sample k. *n_done rows are valid. */
+int rrr3_plant_run(const rrr3_plant_config *cfg, const double q0[3], const double qdot0[3],
+        long n_samples, const double *u, double *log, long *n_done);
+
 /* ---- closed-loop run -------------------------------------------------- */
 
 /*

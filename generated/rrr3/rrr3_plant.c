@@ -175,6 +175,37 @@ int rrr3_plant_step(rrr3_plant *p, const double u[3])
     return RRR3_STATUS_OK;
 }
 
+int rrr3_plant_run(const rrr3_plant_config *cfg, const double q0[3], const double qdot0[3],
+        long n_samples, const double *u, double *log, long *n_done)
+{
+    rrr3_plant p;
+    long k;
+    int i, st;
+    if (!cfg || !q0 || !qdot0 || !u || !log || !n_done) {
+        return RRR3_STATUS_NULL_POINTER;
+    }
+    *n_done = 0;
+    st = rrr3_plant_init(&p, cfg, q0, qdot0);
+    if (st != RRR3_STATUS_OK) {
+        return st;
+    }
+    for (k = 0; k < n_samples; ++k) {
+        double *row = log + k * 6;
+        for (i = 0; i < RRR3_N; ++i) {
+            row[i] = p.q[i];
+            row[3 + i] = p.qdot[i];
+        }
+        *n_done = k + 1;
+        if (k + 1 < n_samples) {
+            st = rrr3_plant_step(&p, u + k * 3);
+            if (st != RRR3_STATUS_OK) {
+                return st;
+            }
+        }
+    }
+    return RRR3_STATUS_OK;
+}
+
 int rrr3_simulate(const rrr3_controller_config *ccfg, const rrr3_plant_config *pcfg,
         const double q0[3], const double qdot0[3], long n_samples,
         double *log, int *status, long *n_done)

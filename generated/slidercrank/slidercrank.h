@@ -168,6 +168,11 @@ int slidercrank_plant_init(slidercrank_plant *p, const slidercrank_plant_config 
  * fixed-step RK4. On error the state is left as it was. */
 int slidercrank_plant_step(slidercrank_plant *p, const double u[1]);
 
+/* Open loop: n_samples samples of the plant's state, row k = (q, qdot), 2 doubles,
+ * with u row k (1 doubles) held over the period after sample k. *n_done rows are valid. */
+int slidercrank_plant_run(const slidercrank_plant_config *cfg, const double q0[1], const double qdot0[1],
+        long n_samples, const double *u, double *log, long *n_done);
+
 /* ---- closed-loop run -------------------------------------------------- */
 
 /*

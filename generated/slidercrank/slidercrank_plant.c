@@ -175,6 +175,37 @@ int slidercrank_plant_step(slidercrank_plant *p, const double u[1])
     return SLIDERCRANK_STATUS_OK;
 }
 
+int slidercrank_plant_run(const slidercrank_plant_config *cfg, const double q0[1], const double qdot0[1],
+        long n_samples, const double *u, double *log, long *n_done)
+{
+    slidercrank_plant p;
+    long k;
+    int i, st;
+    if (!cfg || !q0 || !qdot0 || !u || !log || !n_done) {
+        return SLIDERCRANK_STATUS_NULL_POINTER;
+    }
+    *n_done = 0;
+    st = slidercrank_plant_init(&p, cfg, q0, qdot0);
+    if (st != SLIDERCRANK_STATUS_OK) {
+        return st;
+    }
+    for (k = 0; k < n_samples; ++k) {
+        double *row = log + k * 2;
+        for (i = 0; i < SLIDERCRANK_N; ++i) {
+            row[i] = p.q[i];
+            row[1 + i] = p.qdot[i];
+        }
+        *n_done = k + 1;
+        if (k + 1 < n_samples) {
+            st = slidercrank_plant_step(&p, u + k * 1);
+            if (st != SLIDERCRANK_STATUS_OK) {
+                return st;
+            }
+        }
+    }
+    return SLIDERCRANK_STATUS_OK;
+}
+
 int slidercrank_simulate(const slidercrank_controller_config *ccfg, const slidercrank_plant_config *pcfg,
         const double q0[1], const double qdot0[1], long n_samples,
         double *log, int *status, long *n_done)
