@@ -1,0 +1,373 @@
+"""certify.py - `ccgen certify`: the paper's Theorem 2.1 checked rigorously over a region of joint space.
+
+(a) no singularity and σ exists: interval bounds of the closure margin and of
+    det ψ_q' on every box of a subdivision of the region;
+(b) β ≥ ‖∂g/∂q‖₂ everywhere in the region, by interval arithmetic with
+    branch-and-bound subdivision until the bound is within a few percent of the
+    largest sampled value;
+(c) every k_p,i > β;
+(d) the largest Lyapunov level set inside the region, and simulated runs from
+    random initial conditions in it.
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import sys
+import time
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+import sympy as sp
+
+from .. import experiment as experiment_mod
+from ..errors import SpecError
+from .interval import Evaluator, Interval
+from .symbolic import Derivation, derive
+
+PAPER_BOX_DEG = (-30.0, 30.0, 120.0, 180.0)     # the paper's singularity-free region D (RPDR)
+TIGHTNESS = 0.05       # stop refining once beta_upper <= (1 + this) * beta_sampled (the issue asks 10%)
+MAX_BOXES = 400_000    # boxes evaluated in all, at most
+SAMPLES_PER_AXIS = 241
+
+
+@dataclass(frozen=True)
+class Bounds:
+    """What one subdivision proved: per-box bounds, and the boxes themselves (rad)."""
+
+    lo: np.ndarray          # (k, n) box corners
+    hi: np.ndarray
+    beta_ub: np.ndarray     # upper bound of ‖∂g/∂q‖₂ per box
+    det_lo: np.ndarray      # bounds of det ψ_q' per box
+    det_hi: np.ndarray
+    closes: np.ndarray      # the loop provably closes on the whole box
+    evaluated: int
+
+
+class Model:
+    """The symbolic quantities certification needs, as interval and float evaluators."""
+
+    def __init__(self, d: Derivation) -> None:
+        if d.sig.kind != "closed":
+            raise SpecError(f"{d.mech.source}: certification needs a closed-form sigma (interval bounds "
+                            "of a Newton solve are not implemented)")
+        self.d = d
+        red, kin = d.red, d.kin
+        full: dict[sp.Symbol, sp.Expr] = {}
+        for sym, expr in red.defs:
+            full[sym] = expr.xreplace(full)
+        g = red.g.xreplace(full)
+        rho = red.rho.xreplace(full)
+        self.dg = (g.jacobian(kin.q) * rho)          # ∂g/∂q = ∂g/∂q' · ∂σ/∂q, in q'
+        self.det = full[red.det]
+        self.n = len(red.indep)
+        qp = list(kin.q)
+        self._dg_float = sp.lambdify(qp, self.dg.xreplace(kin.params), "numpy")
+
+    def intervals(self, lo: np.ndarray, hi: np.ndarray) -> tuple[Interval, Interval, Interval, list[Interval]]:
+        """Per box: (‖∂g/∂q‖₂ bound, det ψ_q', worst closure margin, [reach...])."""
+        d, kin = self.d, self.d.kin
+        q_env = {s: Interval(lo[:, i], hi[:, i]) for i, s in enumerate(d.sig.q)}
+        ev_sigma = Evaluator(q_env, kin.params, d.sig.defs)
+        qp = [ev_sigma(e) for e in d.sig.qp]
+        margins = [ev_sigma(m) for m in d.sig.margin]
+        reaches = [ev_sigma(r) for r in d.sig.reach]
+        ev = Evaluator(dict(zip(kin.q, qp)), kin.params)
+        det = ev(self.det)
+        J = [[ev(self.dg[i, j]) for j in range(self.n)] for i in range(self.n)]
+        return _norm2_bound(J), det, _min_all(margins), reaches
+
+    def dg_at(self, qp: np.ndarray) -> np.ndarray:
+        """∂g/∂q at rows of q' (floats), as (k, n, n)."""
+        vals = self._dg_float(*qp.T)
+        return np.moveaxis(np.array(np.broadcast_arrays(*[np.asarray(v, dtype=float) for row in vals
+                                                         for v in row])).reshape(self.n, self.n, -1), 2, 0)
+
+
+def _min_all(xs: list[Interval]) -> Interval:
+    out = xs[0]
+    for x in xs[1:]:
+        out = out.minimum(x)
+    return out
+
+
+def _norm2_bound(J: list[list[Interval]]) -> np.ndarray:
+    """An upper bound of the spectral norm of an interval matrix, per box.
+
+    ∂g/∂q is the Hessian of V(σ(q)), so it is symmetric: both off-diagonal
+    intervals enclose the same value and their intersection is used. 2×2:
+    ‖A‖₂ = |a+d|/2 + √(((a−d)/2)² + b²), evaluated in interval arithmetic (exact,
+    so tight on small boxes); otherwise min(‖·‖_F, √(‖·‖₁ ‖·‖_∞)) from entrywise
+    magnitudes.
+    """
+    n = len(J)
+    if n == 1:
+        return np.maximum(np.abs(J[0][0].lo), np.abs(J[0][0].hi))
+    if n == 2:
+        a, dd = J[0][0], J[1][1]
+        b = Interval(np.maximum(J[0][1].lo, J[1][0].lo), np.minimum(J[0][1].hi, J[1][0].hi))
+        half = Interval.point(0.5)
+        tr = (a + dd) * half
+        s = ((a - dd) * half).power(2) + b.power(2)
+        return np.nextafter(np.maximum(np.abs(tr.lo), np.abs(tr.hi)) + s.sqrt().hi, np.inf)
+    mag = np.array([[np.maximum(np.abs(x.lo), np.abs(x.hi)) for x in row] for row in J])
+    fro = np.sqrt((mag**2).sum(axis=(0, 1)))
+    one, inf = mag.sum(axis=0).max(axis=0), mag.sum(axis=1).max(axis=0)
+    return np.minimum(fro, np.sqrt(one * inf)) * (1 + 1e-15)
+
+
+def bound(model: Model, region: np.ndarray, beta_target: float, progress=None) -> Bounds:
+    """Subdivide `region` ((n, 2), rad) until every box's bound is ≤ beta_target or the budget runs out.
+
+    Boxes whose closure or det bounds are inconclusive are split as well.
+    """
+    n = model.n
+    per = 8
+    axes = [np.linspace(region[i, 0], region[i, 1], per + 1) for i in range(n)]
+    grids = np.meshgrid(*[np.arange(per)] * n, indexing="ij")
+    idx = np.stack([g.ravel() for g in grids], axis=1)
+    lo = np.stack([axes[i][idx[:, i]] for i in range(n)], axis=1)
+    hi = np.stack([axes[i][idx[:, i] + 1] for i in range(n)], axis=1)
+    done = []
+    evaluated = 0
+    while len(lo):
+        nb, det, margin, reaches = model.intervals(lo, hi)
+        evaluated += len(lo)
+        closes = (margin.lo > 0) & np.all([r.lo > 0 for r in reaches], axis=0)
+        det_ok = (det.lo > 0) | (det.hi < 0)
+        settled = (nb <= beta_target) & closes & det_ok
+        out_of_budget = evaluated + 2**n * int((~settled).sum()) > MAX_BOXES
+        keep = settled | out_of_budget
+        done.append((lo[keep], hi[keep], nb[keep], det.lo[keep], det.hi[keep], closes[keep]))
+        if progress:
+            progress(f"  {evaluated:7d} boxes evaluated, {int((~keep).sum()):6d} to split, "
+                     f"bound so far {max(float(np.max(x[2])) if len(x[2]) else 0.0 for x in done):.6g}")
+        lo, hi = lo[~keep], hi[~keep]
+        if not len(lo):
+            break
+        mid = 0.5 * (lo + hi)
+        new_lo, new_hi = [], []
+        for corner in range(2**n):
+            bits = [(corner >> i) & 1 for i in range(n)]
+            new_lo.append(np.stack([np.where(bits[i], mid[:, i], lo[:, i]) for i in range(n)], axis=1))
+            new_hi.append(np.stack([np.where(bits[i], hi[:, i], mid[:, i]) for i in range(n)], axis=1))
+        lo, hi = np.concatenate(new_lo), np.concatenate(new_hi)
+    cat = [np.concatenate([x[k] for x in done]) for k in range(6)]
+    return Bounds(cat[0], cat[1], cat[2], cat[3], cat[4], cat[5].astype(bool), evaluated)
+
+
+def _samples(region: np.ndarray, per_axis: int) -> np.ndarray:
+    axes = [np.linspace(region[i, 0], region[i, 1], per_axis) for i in range(region.shape[0])]
+    return np.stack([g.ravel() for g in np.meshgrid(*axes, indexing="ij")], axis=1)
+
+
+def _boundary(region: np.ndarray, per_edge: int) -> np.ndarray:
+    """Points on the boundary of a 2-D (or n-D: every face) box."""
+    pts = []
+    n = region.shape[0]
+    for i in range(n):
+        for side in (0, 1):
+            axes = [np.linspace(region[j, 0], region[j, 1], per_edge) if j != i else np.array([region[i, side]])
+                    for j in range(n)]
+            pts.append(np.stack([g.ravel() for g in np.meshgrid(*axes, indexing="ij")], axis=1))
+    return np.concatenate(pts)
+
+
+def lyapunov(lib: Any, exp: experiment_mod.Experiment, q: np.ndarray, g_goal: np.ndarray) -> np.ndarray:
+    """U(q) = V(q) − V(q_d) − g(q_d)ᵀ(q − q_d) + ½ q̃ᵀ K_p q̃: the Lyapunov function at rest, J."""
+    goal = np.array(exp.goal)
+    V, st = lib.potential(q)
+    V0, _ = lib.potential(goal)
+    dq = q - goal
+    out = V - V0[0] - dq @ g_goal + 0.5 * np.sum(np.array(exp.kp) * dq**2, axis=1)
+    return np.where(st == 0, out, np.nan)
+
+
+def level_set(lib: Any, exp: experiment_mod.Experiment, region: np.ndarray, trials: int, seed: int,
+              progress=None) -> dict[str, Any]:
+    """c₂ = min of U over the region's boundary, then closed-loop runs from random states with W < c₂."""
+    from ..runtime import configs
+    m = sys.modules[type(lib).__module__]
+    goal = np.array(exp.goal)
+    (g_goal,), st = lib.batch("gravity", goal)
+    if st[0]:
+        return {"c2": None, "reason": f"g(q_d) cannot be evaluated: {m.status_text(st[0])}"}
+    g_goal = g_goal[0]
+    if not np.all((goal >= region[:, 0]) & (goal <= region[:, 1])):
+        return {"c2": None, "reason": "the goal lies outside the region"}
+    edge = _boundary(region, 2001)
+    U = lyapunov(lib, exp, edge, g_goal)
+    c2 = float(np.nanmin(U)) if np.isfinite(U).any() else float("nan")
+    if not c2 > 0:
+        on_edge = bool(np.any(np.isclose(goal, region[:, 0]) | np.isclose(goal, region[:, 1])))
+        return {"c2": max(c2, 0.0), "trials": 0, "converged": 0,
+                "reason": "the goal lies on the region's boundary, so no level set of positive size fits "
+                          "inside it" if on_edge else "U(q) is not positive on the region's boundary"}
+    rng = np.random.default_rng(seed)
+    c, p = configs(exp, lib)
+    c.velocity = m.VELOCITY_MODES["exact"]
+    c.law = m.LAWS["pd_simple_gravity"]
+    c.encoder_counts = 0
+    for i in range(m.N):
+        c.torque_limit[i] = math.inf
+        c.coulomb_feedforward[i] = 0.0
+        p.viscous[i] = p.coulomb[i] = p.static_friction[i] = 0.0
+    duration = max(3.0, 2 * exp.duration_s)
+    n_samples = int(duration * exp.rate_hz) + 1
+    results = []
+    attempts = 0
+    while len(results) < trials and attempts < 1000 * max(trials, 1):
+        attempts += 1
+        q0 = region[:, 0] + rng.random(m.N) * (region[:, 1] - region[:, 0])
+        u0 = lyapunov(lib, exp, q0[None, :], g_goal)[0]
+        if not (u0 < c2):
+            continue
+        model = lib.model(q0, np.zeros(m.N))
+        D = model["D"][0]
+        direction = rng.normal(size=m.N)
+        kinetic = rng.random() * (c2 - u0)
+        qd0 = direction * math.sqrt(2 * kinetic / float(direction @ D @ direction))
+        log, status, run_st = lib.simulate(c, p, q0, qd0, n_samples)
+        err = float(np.max(np.abs(log[-1, 1:1 + m.N] - goal))) if len(log) else float("inf")
+        inside = bool(np.all((log[:, 1:1 + m.N] >= region[:, 0] - 1e-9) & (log[:, 1:1 + m.N] <= region[:, 1] + 1e-9)))
+        results.append({"q0_deg": np.degrees(q0).round(4).tolist(), "qdot0": qd0.round(6).tolist(),
+                        "W0": u0 + kinetic, "final_error_rad": err, "stayed_inside": inside,
+                        "converged": run_st == 0 and err < 1e-3})
+    if progress:
+        progress(f"  level set c2 = {c2:.6g} J; {sum(r['converged'] for r in results)}/{trials} runs converged")
+    return {"c2": c2, "trials": trials, "converged": sum(r["converged"] for r in results),
+            "stayed_inside": sum(r["stayed_inside"] for r in results),
+            "max_final_error_rad": max(r["final_error_rad"] for r in results) if results else None,
+            "duration_s": duration, "runs": results,
+            "method": "c2 = min of U(q) over the region's boundary (2001 points per edge); "
+                      "runs: ideal loop (exact velocity, no friction), from W(q0, qdot0) < c2"}
+
+
+def certify(exp: experiment_mod.Experiment, region_deg: tuple[float, ...], trials: int = 20,
+            seed: int = 1, progress=None) -> dict[str, Any]:
+    """The certification report (the JSON object of `ccgen certify --json`)."""
+    from ..runtime import library_for
+    t0 = time.perf_counter()
+    mech = exp.mech
+    n = len(mech.independent)
+    if len(region_deg) != 2 * n:
+        raise SpecError(f"--region: expected {2 * n} numbers (min,max per coordinate), got {len(region_deg)}")
+    region = np.radians(np.array(region_deg, dtype=float).reshape(n, 2))
+    if not np.all(region[:, 1] > region[:, 0]):
+        raise SpecError(f"--region: every max must exceed its min, got {list(region_deg)}")
+    model = Model(derive(mech))
+    lib = library_for(mech)
+    reasons: list[str] = []
+
+    # Sampled values: the lower bound that the interval bound must approach.
+    pts = _samples(region, SAMPLES_PER_AXIS if n <= 2 else 31)
+    qp, st = lib.sigma(pts)
+    det, det_st = lib.det(pts)
+    ok = st == 0
+    beta_sampled = float(np.max(np.linalg.norm(model.dg_at(qp[ok]), ord=2, axis=(1, 2)))) if ok.any() else math.nan
+    sampled_min_det = float(np.min(np.abs(det[det_st == 0]))) if (det_st == 0).any() else 0.0
+    if progress:
+        progress(f"  sampled {len(pts)} points: max |dg/dq| = {beta_sampled:.6g}, min |det| = {sampled_min_det:.6g}")
+
+    b = bound(model, region, (1 + TIGHTNESS) * beta_sampled if math.isfinite(beta_sampled) else math.inf,
+              progress)
+    beta_upper = float(np.max(b.beta_ub))
+    sign = model.d.sig.det_sign
+    sigma_exists = bool(np.all(b.closes)) and bool(ok.all())
+    det_clear = np.where(sign > 0, b.det_lo, -b.det_hi)
+    min_det_lower = float(np.min(det_clear))
+    singularity_free = sigma_exists and min_det_lower >= mech.singular_det_tol
+    if not sigma_exists:
+        reasons.append("sigma is not proven to exist on the whole region (the loop may not close)"
+                       + ("; sampled points fail to assemble" if not ok.all() else ""))
+    if not singularity_free:
+        reasons.append(f"|det psi_q'| is not proven above the singularity threshold {mech.singular_det_tol:g} "
+                       f"(lower bound {min_det_lower:.3g}, sampled minimum {sampled_min_det:.3g})")
+    if not math.isfinite(beta_upper):
+        reasons.append("no finite bound of |dg/dq| over the region")
+    elif beta_upper > 1.10 * beta_sampled:
+        reasons.append(f"the bound {beta_upper:.6g} is not within 10% of the sampled maximum {beta_sampled:.6g}")
+    kp_min = float(min(exp.kp))
+    gains_ok = math.isfinite(beta_upper) and kp_min > beta_upper
+    if not gains_ok:
+        reasons.append(f"k_p,min = {kp_min:g} N m/rad does not exceed beta = {beta_upper:.6g} N m/rad")
+    certified = sigma_exists and singularity_free and gains_ok
+    level = level_set(lib, exp, region, trials, seed, progress) if certified else {
+        "c2": None, "reason": "not certified, so no level set is claimed"}
+    if certified and level.get("reason"):
+        reasons.append(f"(d) {level['reason']}")
+    elif certified and level.get("converged") != level.get("trials"):
+        reasons.append(f"only {level['converged']} of {level['trials']} simulated runs converged")
+    return {
+        "experiment": exp.source,
+        "mechanism": mech.name,
+        "region_deg": [float(x) for x in region_deg],
+        "singularity_free": singularity_free,
+        "sigma_exists": sigma_exists,
+        "min_abs_det": sampled_min_det,
+        "min_abs_det_lower_bound": min_det_lower,
+        "beta_upper": beta_upper,
+        "beta_sampled": beta_sampled,
+        "kp_min": kp_min,
+        "certified": certified,
+        "level_set": level,
+        "reasons": reasons,
+        "boxes": b.evaluated,
+        "seconds": round(time.perf_counter() - t0, 2),
+        "method": "interval arithmetic (outward-rounded) on sigma, det psi_q' and dg/dq = dg/dq' rho, "
+                  f"branch-and-bound until beta_upper <= (1 + {TIGHTNESS}) beta_sampled; "
+                  f"beta_sampled over a {SAMPLES_PER_AXIS}-per-axis grid",
+    }
+
+
+def _region(text: str | None, mech_name: str) -> tuple[float, ...]:
+    if text is None:
+        if mech_name != "rpdr":
+            raise SpecError("--region is required for mechanisms other than the RPDR (whose default is box D)")
+        return PAPER_BOX_DEG
+    try:
+        vals = tuple(float(x) for x in text.split(","))
+    except ValueError:
+        raise SpecError(f"--region: expected comma-separated numbers in degrees, got {text!r}") from None
+    if not all(math.isfinite(v) for v in vals):
+        raise SpecError(f"--region: expected finite numbers, got {text!r}")
+    return vals
+
+
+def cmd_certify(args: argparse.Namespace) -> int:
+    exp = experiment_mod.load(args.experiment)
+    region = _region(args.region, exp.mech.name)
+    say = None if args.json else (lambda line: print(line, file=sys.stderr, flush=True))
+    report = certify(exp, region, trials=args.trials, seed=args.seed, progress=say)
+    if args.json:
+        print(json.dumps(report, indent=2))
+    else:
+        print(f"certification of {exp.source} over q in {region} deg ({exp.mech.name})")
+        rows = [("(a) sigma exists on the region", report["sigma_exists"]),
+                ("(a) no singularity (|det psi_q'| bound)", report["singularity_free"]),
+                ("    min |det psi_q'| sampled / lower bound",
+                 f"{report['min_abs_det']:.6g} / {report['min_abs_det_lower_bound']:.6g}"),
+                ("(b) beta_upper (N m/rad)", f"{report['beta_upper']:.6g}"),
+                ("    beta_sampled (N m/rad)", f"{report['beta_sampled']:.6g}"),
+                ("(c) k_p,min (N m/rad)", f"{report['kp_min']:g}"),
+                ("(d) level set c2 (J)", report["level_set"].get("c2")),
+                ("    runs converged", f"{report['level_set'].get('converged')}/{report['level_set'].get('trials')}"),
+                ("certified", report["certified"])]
+        for label, value in rows:
+            print(f"  {label:<44s} {value}")
+        for r in report["reasons"]:
+            print(f"  reason: {r}")
+    return 0 if report["certified"] else 1
+
+
+def add_parser(sub: Any) -> None:
+    p = sub.add_parser("certify", help="check Theorem 2.1 (PD + simple gravity) rigorously over a region")
+    p.add_argument("experiment", metavar="EXPERIMENT.toml")
+    p.add_argument("--region", metavar="q1min,q1max,q2min,q2max",
+                   help="degrees; default: the paper's box D for the RPDR")
+    p.add_argument("--json", action="store_true", help="print one JSON object")
+    p.add_argument("--trials", type=int, default=20, help="random closed-loop runs in the level set (default 20)")
+    p.add_argument("--seed", type=int, default=1)
+    p.set_defaults(func=cmd_certify)
