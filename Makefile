@@ -8,7 +8,7 @@ CCGEN  := $(VENV)/bin/ccgen
 STAMP  := $(VENV)/.installed-stamp
 SHARED ?= ../shared
 
-.PHONY: all venv generate build paper test check-generated contract clean
+.PHONY: all venv generate build paper figures test check-generated contract clean
 
 all: paper
 
@@ -33,6 +33,10 @@ out/paper_ideal.csv: build experiments/paper_ideal.toml
 paper: build out/paper_ideal.csv
 	$(CCGEN) simulate --experiment experiments/paper.toml --output out/paper.csv
 	$(CCGEN) plot out/paper.csv --overlay out/paper_ideal.csv --output out/paper.png
+
+# The paper's Figures 6, 7, 8 and the settling numbers beside the paper's.
+figures: build
+	$(CCGEN) figures --output-dir out/figures
 
 # Regenerate into a temporary tree and compare byte for byte with the committed one.
 check-generated: $(STAMP)

@@ -11,7 +11,7 @@ import numpy as np  # noqa: E402
 
 
 def figure8(runs: dict[str, dict[str, np.ndarray]], out: Path, goal_deg: tuple[float, ...] | None = None,
-            title: str = "", prismatic: tuple[int, ...] = ()) -> Path:
+            title: str = "", prismatic: tuple[int, ...] = (), styles: tuple[str, ...] = ()) -> Path:
     """The paper's layout: rows q, q̇, u; a column per joint. `runs` maps a label to columns t, q1.., qd1.., u1.. (SI).
 
     Angles are drawn in degrees; `prismatic` lists the 1-based joints drawn in m instead.
@@ -30,9 +30,9 @@ def figure8(runs: dict[str, dict[str, np.ndarray]], out: Path, goal_deg: tuple[f
             unit_j = unit if key == "u" and not lin else unit_lin if lin else unit
             panels.append((axes[row, j], f"{key}{j + 1}", f"{label}{j + 1} ({unit_j})", deg))
     for ax, col, label, degrees in panels:
-        for name, data in runs.items():
+        for k, (name, data) in enumerate(runs.items()):
             y = np.degrees(data[col]) if degrees else data[col]
-            ax.plot(data["t"], y, label=name, linewidth=1.2)
+            ax.plot(data["t"], y, styles[k] if k < len(styles) else "-", label=name, linewidth=1.2)
         if goal_deg is not None and col[0] == "q" and col[1] != "d":
             ax.axhline(goal_deg[int(col[1:]) - 1], color="0.5", linestyle=":", linewidth=1, label="goal")
         ax.set_ylabel(label)
