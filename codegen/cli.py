@@ -33,6 +33,9 @@ def _atomic_write(path: Path, write) -> None:
         raise SpecError(f"{path}: is a directory, expected a file name")
     path.parent.mkdir(parents=True, exist_ok=True)
     fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", dir=path.parent)
+    umask = os.umask(0)
+    os.umask(umask)
+    os.chmod(tmp, 0o666 & ~umask)   # an ordinary file, not mkstemp's private one
     try:
         with os.fdopen(fd, "w", newline="", encoding="utf-8") as f:
             write(f)

@@ -1,0 +1,169 @@
+"""report.py - `ccgen report`: one self-contained HTML page for a hardware-test request (parameters, certificate, figures, numbers)."""
+from __future__ import annotations
+
+import argparse
+import base64
+import dataclasses
+import html
+import math
+import sys
+import tempfile
+from pathlib import Path
+from typing import Any
+
+from .. import __version__
+from .. import experiment as experiment_mod
+from ..errors import SpecError
+from ..runtime import library_for, simulate
+
+CSS = """
+body { font-family: sans-serif; margin: 2em auto; max-width: 1100px; color: #222; }
+h1 { font-size: 1.6em; } h2 { margin-top: 1.6em; border-bottom: 1px solid #ccc; }
+table { border-collapse: collapse; margin: 0.6em 0; } td, th { border: 1px solid #ccc; padding: 3px 8px; }
+th { background: #f0f0f0; text-align: left; } td.num { text-align: right; font-family: monospace; }
+.ok { color: #1a7f37; font-weight: bold; } .bad { color: #b42318; font-weight: bold; }
+img { max-width: 100%; border: 1px solid #ddd; margin: 0.5em 0; } .note { color: #555; font-size: 0.9em; }
+"""
+
+
+def _e(x: Any) -> str:
+    return html.escape(str(x))
+
+
+def _table(header: list[str], rows: list[list[Any]]) -> str:
+    head = "".join(f"<th>{_e(h)}</th>" for h in header)
+    body = "".join("<tr>" + "".join(
+        f"<td class='num'>{_e(c)}</td>" if isinstance(c, (int, float)) and not isinstance(c, bool) else f"<td>{c}</td>"
+        for c in row) + "</tr>" for row in rows)
+    return f"<table><tr>{head}</tr>{body}</table>"
+
+
+def _img(png: bytes, alt: str) -> str:
+    return f"<img alt='{_e(alt)}' src='data:image/png;base64,{base64.b64encode(png).decode()}'>"
+
+
+def _verdict(ok: bool | None) -> str:
+    if ok is None:
+        return "<span class='note'>n/a</span>"
+    return "<span class='ok'>yes</span>" if ok else "<span class='bad'>no</span>"
+
+
+def ideal_of(exp: experiment_mod.Experiment) -> experiment_mod.Experiment:
+    """The same experiment with exact velocity, ideal encoders, no friction and no feed-forward."""
+    zero = (0.0,) * len(exp.goal)
+    return dataclasses.replace(exp, source=f"{exp.source} (ideal)", velocity="exact", encoder_counts=0,
+                               coulomb_feedforward=zero, friction=dataclasses.replace(
+                                   exp.friction, viscous=zero, coulomb=zero, static=zero))
+
+
+def build(exp: experiment_mod.Experiment, trials: int = 10, progress=None) -> str:
+    """The report's HTML text."""
+    from ..plot import figure8
+    from . import certify, figures, singularities
+    say = progress or (lambda s: None)
+    mech = exp.mech
+    lib = library_for(mech)
+    parts = [f"<h1>{_e(mech.name)}: {_e(exp.source)}</h1>",
+             f"<p class='note'>ccgen {__version__}. {_e(mech.description)}</p>"]
+
+    links = [[_e(lk.name), lk.mass, lk.length, f"({lk.com[0]:g}, {lk.com[1]:g})", lk.inertia] for lk in mech.links]
+    parts += ["<h2>Mechanism</h2>", _table(["link", "mass (kg)", "length (m)", "centre of mass (m, link frame)",
+                                            "inertia (kg m²)"], links)]
+    joints = [[_e(j.name), j.kind, _e(j.link), _e(j.parent),
+               f"({j.position[0]:g}, {j.position[1]:g})" if j.parent == "base" else _e(j.at),
+               _verdict(j.actuated), j.motor_inertia] for j in mech.joints]
+    parts.append(_table(["joint", "kind", "link", "parent", "at", "actuated", "motor inertia"], joints))
+    parts.append(f"<p>Loops: {', '.join(f'{_e(lp.a)} = {_e(lp.b)}' for lp in mech.loops)}. Gravity "
+                 f"{mech.gravity} m/s². Independent coordinates: {', '.join(map(_e, mech.independent))}.</p>")
+
+    ctl = [["law", exp.law], ["goal (deg)", ", ".join(f"{math.degrees(g):.4g}" for g in exp.goal)],
+           ["start (deg)", ", ".join(f"{math.degrees(g):.4g}" for g in exp.q0)],
+           ["K_p (N m/rad)", ", ".join(map(str, exp.kp))], ["K_v (N m s/rad)", ", ".join(map(str, exp.kv))],
+           ["rate (Hz)", exp.rate_hz], ["velocity", f"{exp.velocity} (cutoff {exp.filter_cutoff_hz:g} Hz)"],
+           ["encoder (counts/rev)", exp.encoder_counts or "ideal"],
+           ["Coulomb feed-forward (N m)", ", ".join(map(str, exp.coulomb_feedforward))],
+           ["plant step (s)", exp.step_s],
+           ["friction b, f_c, f_s", f"{exp.friction.viscous}, {exp.friction.coulomb}, {exp.friction.static}"]]
+    parts += ["<h2>Experiment</h2>", _table(["setting", "value"], [[_e(a), _e(b)] for a, b in ctl])]
+
+    say("certifying (Theorem 2.1)")
+    try:
+        region = certify.PAPER_BOX_DEG if mech.name == "rpdr" else None
+        if region is None:
+            raise SpecError("no default region for this mechanism")
+        rep = certify.certify(exp, region, trials=trials)
+        level = rep["level_set"]
+        rows = [["region (deg)", _e(rep["region_deg"])], ["(a) σ exists on the region", _verdict(rep["sigma_exists"])],
+                ["(a) singularity-free", _verdict(rep["singularity_free"])],
+                ["min |det ψ_q'| (sampled / proven lower bound)",
+                 f"{rep['min_abs_det']:.5g} / {rep['min_abs_det_lower_bound']:.5g}"],
+                ["(b) β, proven upper bound of ‖∂g/∂q‖₂ (N m/rad)", f"{rep['beta_upper']:.5g}"],
+                ["β sampled (N m/rad)", f"{rep['beta_sampled']:.5g}"],
+                ["(c) k_p,min (N m/rad) > β", f"{rep['kp_min']:g} {_verdict(rep['kp_min'] > rep['beta_upper'])}"],
+                ["(d) Lyapunov level set c₂ (J)", _e(level.get("c2"))],
+                ["(d) simulated runs converged", _e(f"{level.get('converged')}/{level.get('trials')}")],
+                ["certified (a, b, c)", _verdict(rep["certified"])]]
+        parts += ["<h2>Certification (Theorem 2.1)</h2>", _table(["check", "result"], rows)]
+        if rep["reasons"]:
+            parts.append("<ul>" + "".join(f"<li>{_e(r)}</li>" for r in rep["reasons"]) + "</ul>")
+        parts.append(f"<p class='note'>{_e(rep['method'])}</p>")
+    except SpecError as exc:
+        parts += ["<h2>Certification (Theorem 2.1)</h2>", f"<p class='note'>Not run: {_e(exc)}.</p>"]
+
+    say("simulating")
+    ideal = ideal_of(exp)
+    runs = {f"{exp.source}": simulate(exp, lib), f"{ideal.source}": simulate(ideal, lib)}
+    with tempfile.TemporaryDirectory(prefix="ccgen-report-") as tmp:
+        t = Path(tmp)
+        parts.append("<h2>Figures</h2>")
+        try:
+            result, grid = singularities.analyse(mech)
+            with open(t / "f6.png", "wb") as f:
+                singularities.figure6(result, grid, f)
+            parts.append(_img((t / "f6.png").read_bytes(), "Figure 6: singular configurations"))
+            pts = ", ".join(f"({a:.3f}°, {b:.3f}°)" for a, b in result["type2_points"])
+            parts.append(f"<p>Type-2 singularities: {_e(pts)}</p>")
+        except SpecError as exc:
+            parts.append(f"<p class='note'>No singularity map: {_e(exc)}</p>")
+        if len(exp.goal) == 2:
+            figures.figure7(runs, exp, t / "f7.png")
+            parts.append(_img((t / "f7.png").read_bytes(), "Figure 7: path in joint space"))
+        figure8({k: figures._columns(r) for k, r in runs.items()}, t / "f8.png",
+                tuple(math.degrees(g) for g in exp.goal), "Figure 8: the experiment (solid) against its ideal loop "
+                "(dashed)", styles=("-", "--"))
+        parts.append(_img((t / "f8.png").read_bytes(), "Figure 8: time responses"))
+
+    parts.append("<h2>Numbers</h2>")
+    ms = {k: figures.metrics(r, exp) for k, r in runs.items()}
+    n = len(exp.goal)
+    rows = [["settling to within 2° (s)", "about 0.4"] + [m["settling_time_2deg_s"] for m in ms.values()],
+            ["settling to within 1° (s)", "about 0.4"] + [m["settling_time_1deg_s"] for m in ms.values()]]
+    for i in range(n):
+        rows.append([f"overshoot q{i + 1} (deg)", "–"] + [round(m["overshoot_deg"][i], 3) for m in ms.values()])
+    for i in range(n):
+        rows.append([f"peak torque u{i + 1} (N m)", "–"] + [round(m["peak_torque_Nm"][i], 4) for m in ms.values()])
+    for i in range(n):
+        rows.append([f"final error q{i + 1} (deg)", "–"] + [round(m["final_error_deg"][i], 4) for m in ms.values()])
+    parts.append(_table(["quantity", "paper"] + list(ms), rows))
+    parts.append("<p class='note'>The paper's figure is for the RPDR's experiment (Gunawardana &amp; Ghorbel 1997, "
+                 "§4.2).</p>")
+    body = "\n".join(parts)
+    return (f"<!DOCTYPE html>\n<html lang='en'><head><meta charset='utf-8'><title>{_e(mech.name)} report</title>"
+            f"<style>{CSS}</style></head><body>\n{body}\n</body></html>\n")
+
+
+def cmd_report(args: argparse.Namespace) -> int:
+    from ..cli import _atomic_write
+    exp = experiment_mod.load(args.experiment)
+    text = build(exp, trials=args.trials, progress=lambda s: print(s, file=sys.stderr, flush=True))
+    _atomic_write(Path(args.output), lambda f: f.write(text))
+    print(f"wrote {args.output}", file=sys.stderr)
+    return 0
+
+
+def add_parser(sub: Any) -> None:
+    p = sub.add_parser("report", help="one self-contained HTML page: parameters, certification, figures, numbers")
+    p.add_argument("experiment", metavar="EXPERIMENT.toml")
+    p.add_argument("--output", required=True, metavar="report.html")
+    p.add_argument("--trials", type=int, default=10, help="certification runs in the level set (default 10)")
+    p.set_defaults(func=cmd_report)
