@@ -143,7 +143,7 @@ def cmd_eval(args: argparse.Namespace) -> int:
     qdcols = [f"qd{i + 1}" for i in range(n)]
     data = _read_points(Path(args.input), qcols + qdcols)
     lib = library_for(mech, progress=_say)
-    res = lib.model(data[:, :n], data[:, n:])
+    res = lib.model(np.ascontiguousarray(data[:, :n]), np.ascontiguousarray(data[:, n:]))
     passive = [mech.coordinates.index(c) for c in mech.passive]
     header = qcols + qdcols + list(mech.passive_columns)
     header += [f"D{i + 1}{j + 1}" for i in range(n) for j in range(n)]

@@ -12,14 +12,22 @@ from .sigma import Sigma
 # (suffix, value, meaning): the status codes every generated entry point returns.
 STATUSES = (
     ("OK", 0, "success"),
-    ("NONFINITE_INPUT", 1, "an input is NaN or infinite; outputs are zero"),
+    ("NONFINITE_INPUT", 1, "an input is NaN, infinite or beyond +-INPUT_LIMIT; outputs are zero"),
     ("NO_ASSEMBLY", 2, "the loop cannot be closed at q (outside the workspace); outputs are zero"),
     ("NEAR_SINGULAR", 3, "|det psi_q'| is below the singularity threshold; outputs are zero"),
     ("NONFINITE_RESULT", 4, "a result overflowed to a non-finite value; outputs are zero"),
     ("BAD_CONFIG", 5, "a configuration value is invalid; see the header's comments"),
     ("NULL_POINTER", 6, "a required pointer argument is NULL"),
     ("NOT_CONVERGED", 7, "the Newton solve of sigma did not converge, or left the assembly branch; outputs are zero"),
+    ("LATE_SAMPLE", 8, "the sample interval missed the period by more than the jitter bound; u is the law's"),
+    ("SAFE_OUTSIDE_REGION", 9, "safe mode: q is outside the safe region; u is the safe action"),
+    ("SAFE_NEAR_SINGULAR", 10, "safe mode: |det psi_q'| is below the safety threshold; u is the safe action"),
+    ("SAFE_WATCHDOG", 11, "safe mode: too many consecutive bad or late samples; u is the safe action"),
 )
+SAFE_ACTIONS = (("ZERO_TORQUE", 0, "zero_torque"), ("DAMPING", 1, "damping"))
+INPUT_LIMIT = 1e6    # rad, m, s or N m: a larger input is refused as invalid
+DEFAULT_REGION_HYSTERESIS_DEG = 1.0
+DEFAULT_WATCHDOG_LIMIT = 10          # consecutive bad or late samples before the safe mode
 LAWS = (("PD_SIMPLE_GRAVITY", 0, "pd_simple_gravity"), ("PD_FULL_GRAVITY", 1, "pd_full_gravity"))
 VELOCITY_MODES = (("EXACT", 0, "exact"), ("FILTERED", 1, "filtered"))
 # The batch entry points: (function, inputs, outputs), each array row-major per point.
@@ -93,6 +101,10 @@ def context(mech: Mechanism, registry: Registry, sigma: Sigma, options: Options)
         "passive_columns": list(mech.passive_columns),
         "det_tol": _lit(mech.singular_det_tol),
         "max_substeps": MAX_SUBSTEPS,
+        "input_limit": _lit(INPUT_LIMIT),
+        "default_hysteresis_deg": _lit(DEFAULT_REGION_HYSTERESIS_DEG),
+        "default_watchdog": DEFAULT_WATCHDOG_LIMIT,
+        "safe_actions": [{"name": f"{name.upper()}_SAFE_{s}", "value": v, "key": key} for s, v, key in SAFE_ACTIONS],
         "statuses": [{"name": f"{name.upper()}_STATUS_{s}", "suffix": s, "value": v, "doc": d}
                      for s, v, d in STATUSES],
         "laws": [{"name": f"{name.upper()}_LAW_{s}", "value": v, "key": key} for s, v, key in LAWS],

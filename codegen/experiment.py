@@ -6,7 +6,8 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from . import mechanism as mechanism_mod
-from .context import LAWS, MAX_SUBSTEPS, VELOCITY_MODES
+from .context import (DEFAULT_REGION_HYSTERESIS_DEG, DEFAULT_WATCHDOG_LIMIT, LAWS, MAX_SUBSTEPS, SAFE_ACTIONS,
+                      VELOCITY_MODES)
 from .errors import SpecError
 from .toml_schema import Table, read_toml
 
@@ -28,6 +29,19 @@ class Friction:
 
 
 @dataclass(frozen=True)
+class Safety:
+    """The controller's safe mode and loop monitoring (C: the *_controller_config safety fields)."""
+
+    region: tuple[tuple[float, float], ...]   # rad per coordinate; (-inf, inf) for none
+    region_hysteresis: float            # rad
+    det_min: float                      # |det psi_q'| below this: safe mode (0: off)
+    det_hysteresis: float
+    action: str                         # "zero_torque" or "damping"
+    max_jitter_s: float                 # None in the file: half a period
+    watchdog_limit: int                 # consecutive bad or late samples; 0: off
+
+
+@dataclass(frozen=True)
 class Experiment:
     """One closed-loop experiment; angles in rad once loaded."""
 
@@ -46,6 +60,7 @@ class Experiment:
     encoder_counts: int
     coulomb_feedforward: tuple[float, ...]  # N m
     torque_limit: tuple[float, ...]     # N m (inf: none)
+    safety: Safety
     step_s: float
     friction: Friction
     duration_s: float
@@ -59,6 +74,25 @@ class Experiment:
     def n_samples(self) -> int:
         """Controller samples from t = 0 to the duration inclusive."""
         return int(math.floor(self.duration_s * self.rate_hz + 1e-9)) + 1
+
+
+def _safety(ctl: Table, n: int, rate: float) -> Safety:
+    flat = ctl.vector("safe_region_deg", 2 * n, (-math.inf, math.inf) * n, allow_inf=True)
+    region = tuple((math.radians(flat[2 * i]), math.radians(flat[2 * i + 1])) for i in range(n))
+    for i, (lo, hi) in enumerate(region):
+        if not lo < hi:
+            raise SpecError(f"{ctl.where}.safe_region_deg: coordinate {i + 1}: min {flat[2 * i]!r} must be "
+                            f"below max {flat[2 * i + 1]!r}")
+    return Safety(
+        region=region,
+        region_hysteresis=math.radians(ctl.number("region_hysteresis_deg", DEFAULT_REGION_HYSTERESIS_DEG,
+                                                  nonneg=True)),
+        det_min=ctl.number("safety_det_min", 0.0, nonneg=True),
+        det_hysteresis=ctl.number("det_hysteresis", 0.0, nonneg=True),
+        action=ctl.choice("safe_action", tuple(key for _, _, key in SAFE_ACTIONS), "zero_torque"),
+        max_jitter_s=ctl.number("max_jitter_s", 0.5 / rate, positive=True),
+        watchdog_limit=ctl.integer("watchdog_limit", DEFAULT_WATCHDOG_LIMIT, nonneg=True),
+    )
 
 
 def _position(t: Table, key: str, mech: mechanism_mod.Mechanism, n: int) -> tuple[float, ...]:
@@ -115,6 +149,7 @@ def parse(data: dict, where: str, base_dir: Path | None = None) -> Experiment:
     counts = ctl.integer("encoder_counts", 0, nonneg=True)
     ff = ctl.vector("coulomb_feedforward", n, (0.0,) * n)
     limit = ctl.vector("torque_limit", n, (math.inf,) * n, allow_inf=True, positive=True)
+    safety = _safety(ctl, n, rate)
     ctl.done()
 
     plant = top.table("plant")
@@ -143,4 +178,4 @@ def parse(data: dict, where: str, base_dir: Path | None = None) -> Experiment:
     run.done()
     top.done()
     return Experiment(where, mech.name, mech, q0, qdot0, law, goal, kp, kv, rate, velocity, cutoff, counts, ff,
-                      limit, step, friction, duration)
+                      limit, safety, step, friction, duration)

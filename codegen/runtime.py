@@ -76,7 +76,11 @@ def configs(exp: Experiment, lib: Any) -> tuple[Any, Any]:
         law=m.LAWS[exp.law], velocity=m.VELOCITY_MODES[exp.velocity], rate_hz=exp.rate_hz,
         filter_cutoff_hz=exp.filter_cutoff_hz, encoder_counts=exp.encoder_counts, goal=arr(exp.goal),
         kp=arr(exp.kp), kv=arr(exp.kv), coulomb_feedforward=arr(exp.coulomb_feedforward),
-        torque_limit=arr(exp.torque_limit))
+        torque_limit=arr(exp.torque_limit),
+        region_min=arr([lo for lo, _ in exp.safety.region]), region_max=arr([hi for _, hi in exp.safety.region]),
+        region_hysteresis=exp.safety.region_hysteresis, safety_det_min=exp.safety.det_min,
+        det_hysteresis=exp.safety.det_hysteresis, safe_action=m.SAFE_ACTIONS[exp.safety.action],
+        max_jitter_s=exp.safety.max_jitter_s, watchdog_limit=exp.safety.watchdog_limit)
     f = exp.friction
     p = m.PlantConfig(
         period_s=exp.period_s, step_s=exp.step_s, viscous=arr(f.viscous), coulomb=arr(f.coulomb),
@@ -119,5 +123,6 @@ def simulate(exp: Experiment, lib: Any | None = None) -> Run:
         raise SpecError(f"{exp.source}: the C controller or plant rejected the configuration: "
                         f"{sys.modules[type(lib).__module__].status_text(st)}")
     n = (log.shape[1] - 1) // 3
-    return Run(log[:, 0], log[:, 1:1 + n], log[:, 1 + n:1 + 2 * n], log[:, 1 + 2 * n:], status, st,
+    c_ = np.ascontiguousarray
+    return Run(c_(log[:, 0]), c_(log[:, 1:1 + n]), c_(log[:, 1 + n:1 + 2 * n]), c_(log[:, 1 + 2 * n:]), status, st,
                exp.n_samples)

@@ -70,7 +70,7 @@ def test_eval_points(tmp_path, lib):
     vals = np.array([[float(x) for x in row[:-1]] for row in body])
     # the input columns are echoed
     np.testing.assert_array_equal(vals[:, :4], np.array(rows))
-    ref = lib.model(np.array(rows)[:, :2], np.array(rows)[:, 2:])
+    ref = lib.model(np.ascontiguousarray(np.array(rows)[:, :2]), np.ascontiguousarray(np.array(rows)[:, 2:]))
     for k, (row, st) in enumerate(zip(rows, want_status)):
         out = vals[k, 4:]
         if st:

@@ -25,6 +25,13 @@ KV = (0.65, 0.6)
 RATE = 1000.0
 
 
+def core_bytes(h):
+    """The controller state's bytes without its fault counters (which a refused sample is meant to bump)."""
+    s = type(h.state).from_buffer_copy(h.state)
+    s.misses, s.bad_total, s.late_total = 0, 0, 0
+    return bytes(s)
+
+
 @pytest.fixture(scope="module")
 def m(lib):
     """The generated binding module of the loaded library."""
@@ -237,14 +244,14 @@ def test_nonfinite_position_leaves_state_unchanged(lib, m, bad, index):
     for q in ramp[:5]:
         assert c.step(q, (0.0, 0.0))[1] == 0
         assert twin.step(q, (0.0, 0.0))[1] == 0
-    before, raw_before = state_of(c), bytes(c.state)
+    before, raw_before = state_of(c), core_bytes(c)
     q_bad = ramp[5].copy()
     q_bad[index] = bad
     u, st = c.step(q_bad, (0.0, 0.0))
     assert st == 1
     assert list(u) == [0.0, 0.0]
     assert state_of(c) == before
-    assert bytes(c.state) == raw_before
+    assert core_bytes(c) == raw_before
     # the next good sample is as if the bad one never happened
     u1, st1 = c.step(ramp[5], (0.0, 0.0))
     u2, st2 = twin.step(ramp[5], (0.0, 0.0))
@@ -258,21 +265,22 @@ def test_nonfinite_velocity_in_exact_mode(lib, m, bad):
     c, twin = lib.controller(ccfg(m)), lib.controller(ccfg(m))
     q, qd = SAMPLES[1]
     c.step(q, qd), twin.step(q, qd)
-    before = bytes(c.state)
+    before = core_bytes(c)
     u, st = c.step(SAMPLES[2][0], (0.1, bad))
     assert st == 1 and list(u) == [0.0, 0.0]
-    assert bytes(c.state) == before
+    assert core_bytes(c) == before
     assert list(c.step(*SAMPLES[3])[0]) == list(twin.step(*SAMPLES[3])[0])
 
 
-def test_nonfinite_result_leaves_state_unchanged(lib, m):
+def test_huge_input_is_refused_and_leaves_state_unchanged(lib, m):
+    """A finite but absurd position (beyond INPUT_LIMIT = 1e6) is refused before -Kp q could overflow."""
     c = lib.controller(ccfg(m, velocity="filtered"))
     c.step(SAMPLES[1][0], (0.0, 0.0))
-    before = bytes(c.state)
-    u, st = c.step((1e308, 2.5), (0.0, 0.0))   # finite input, -Kp q overflows
-    assert st == 4
+    before = core_bytes(c)
+    u, st = c.step((1e308, 2.5), (0.0, 0.0))
+    assert st == 1
     assert list(u) == [0.0, 0.0]
-    assert bytes(c.state) == before
+    assert core_bytes(c) == before
 
 
 # ---- configuration checks ------------------------------------------------------------
@@ -409,9 +417,9 @@ def test_plant_step_is_rk4_on_the_reduced_dynamics_with_friction(lib, m):
 def test_plant_error_leaves_state_unchanged(lib, m):
     plant = lib.plant(pcfg(m), (0.1, 2.5), (0.0, 0.0))
     assert plant.step((0.5, 0.5)) == 0
-    before = bytes(plant.state)
+    before = core_bytes(plant)
     assert plant.step((math.nan, 0.0)) == 1
-    assert bytes(plant.state) == before
+    assert core_bytes(plant) == before
 
 
 # ---- closed-loop run -----------------------------------------------------------------

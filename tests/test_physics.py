@@ -36,6 +36,7 @@ def _frictionless_plant(binding):
 
 def _kinetic_plus_potential(lib, q, qd):
     """½ q̇ᵀ D q̇ + V (J) at rows of (q, q̇), from the library; every status must be OK."""
+    q, qd = np.ascontiguousarray(q), np.ascontiguousarray(qd)   # the binding refuses strided views
     m = lib.model(q, qd)
     V, st = lib.potential(q)
     assert np.all(m["status"] == 0) and np.all(st == 0)
@@ -132,7 +133,7 @@ def _rk4_pd_run(lib, q0, t_end, h):
 def test_energy_conserved_pd_simple_gravity_without_damping(lib):
     """H = ½ q̇ᵀDq̇ + V + ½ q̃ᵀKp q̃ − g(q_d)ᵀq is conserved with K_v = 0 (sheet §7); (20°, 170°), 2 s."""
     xs, g_goal = _rk4_pd_run(lib, np.radians([20.0, 170.0]), t_end=2.0, h=1e-4)
-    q, qd = xs[:, :2], xs[:, 2:]
+    q, qd = np.ascontiguousarray(xs[:, :2]), np.ascontiguousarray(xs[:, 2:])
     qt = q - GOAL
     H = _kinetic_plus_potential(lib, q, qd) + 0.5 * np.einsum("ni,i,ni->n", qt, KP, qt) - q @ g_goal
     drift = float(np.max(np.abs(H - H[0])) / abs(H[0]))

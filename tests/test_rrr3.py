@@ -229,7 +229,7 @@ def test_pd_full_gravity_converges(r3, binding):
                                  coulomb_feedforward=arr(0.0, 0.0, 0.0), torque_limit=arr(5.0, 5.0, 5.0))
     log, st, run_st = r3.simulate(c, _frictionless(binding), Q_REF, [0.0, 0.0, 0.0], 4000)
     assert run_st == 0 and np.all(st == 0) and len(log) == 4000
-    det, _ = r3.det(log[:, 1:4])
+    det, _ = r3.det(np.ascontiguousarray(log[:, 1:4]))
     err, vel = np.abs(log[-1, 1:4] - goal).max(), np.abs(log[-1, 4:7]).max()
     print(f"\n  rrr3 PD full gravity: final |q - goal| {err:.3e} rad, |qd| {vel:.3e} rad/s, "
           f"min |det| on the way {np.abs(det).min():.2e}", end="")

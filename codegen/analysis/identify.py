@@ -120,7 +120,8 @@ def read_log(path: Path, n: int, period_s: float) -> Log:
         raise SpecError(f"{path}: samples are not uniformly spaced at the experiment's control period "
                         f"1/rate_hz = {period_s!r} s: t goes from {t[k]!r} to {t[k + 1]!r} s "
                         f"(lines {k + 2}-{k + 3}), a step of {dt[k]!r} s")
-    return Log(Path(path), t, data[:, 1:1 + n], data[:, 1 + n:1 + 2 * n])
+    c_ = np.ascontiguousarray   # the binding takes only contiguous float64 rows
+    return Log(Path(path), c_(t), c_(data[:, 1:1 + n]), c_(data[:, 1 + n:1 + 2 * n]))
 
 
 # ---- simulating and fitting ------------------------------------------------------

@@ -20,15 +20,21 @@ PASSIVE = ['coupler_angle', 'rocker_angle']
 PASSIVE_COLUMNS = ['p1', 'p2']
 STATUS = {
     0: ("OK", "success"),
-    1: ("NONFINITE_INPUT", "an input is NaN or infinite; outputs are zero"),
+    1: ("NONFINITE_INPUT", "an input is NaN, infinite or beyond +-INPUT_LIMIT; outputs are zero"),
     2: ("NO_ASSEMBLY", "the loop cannot be closed at q (outside the workspace); outputs are zero"),
     3: ("NEAR_SINGULAR", "|det psi_q'| is below the singularity threshold; outputs are zero"),
     4: ("NONFINITE_RESULT", "a result overflowed to a non-finite value; outputs are zero"),
     5: ("BAD_CONFIG", "a configuration value is invalid; see the header's comments"),
     6: ("NULL_POINTER", "a required pointer argument is NULL"),
     7: ("NOT_CONVERGED", "the Newton solve of sigma did not converge, or left the assembly branch; outputs are zero"),
+    8: ("LATE_SAMPLE", "the sample interval missed the period by more than the jitter bound; u is the law's"),
+    9: ("SAFE_OUTSIDE_REGION", "safe mode: q is outside the safe region; u is the safe action"),
+    10: ("SAFE_NEAR_SINGULAR", "safe mode: |det psi_q'| is below the safety threshold; u is the safe action"),
+    11: ("SAFE_WATCHDOG", "safe mode: too many consecutive bad or late samples; u is the safe action"),
 }
 LAWS = { "pd_simple_gravity": 0, "pd_full_gravity": 1 }
+SAFE_ACTIONS = { "zero_torque": 0, "damping": 1 }
+INPUT_LIMIT = 1000000.0
 VELOCITY_MODES = { "exact": 0, "filtered": 1 }
 
 _D = ctypes.c_double
@@ -43,16 +49,35 @@ class ControllerConfig(ctypes.Structure):
     _fields_ = [
         ("law", ctypes.c_int), ("velocity", ctypes.c_int), ("rate_hz", _D), ("filter_cutoff_hz", _D),
         ("encoder_counts", _LONG), ("goal", _D * N), ("kp", _D * N), ("kv", _D * N),
-        ("coulomb_feedforward", _D * N), ("torque_limit", _D * N),
+        ("coulomb_feedforward", _D * N), ("torque_limit", _D * N), ("region_min", _D * N), ("region_max", _D * N),
+        ("region_hysteresis", _D), ("safety_det_min", _D), ("det_hysteresis", _D), ("safe_action", ctypes.c_int),
+        ("max_jitter_s", _D), ("watchdog_limit", ctypes.c_int),
     ]
+
+
+    def __init__(self, **fields: Any) -> None:
+        """Unset safety fields get their defaults: no region, 1.0° hysteresis, no det check,
+        zero-torque safe action, jitter bound half a period, watchdog after 10 samples."""
+        super().__init__(**fields)
+        if "region_min" not in fields:
+            self.region_min = (_D * N)(*([-np.inf] * N))
+        if "region_max" not in fields:
+            self.region_max = (_D * N)(*([np.inf] * N))
+        if "region_hysteresis" not in fields:
+            self.region_hysteresis = np.radians(1.0)
+        if "max_jitter_s" not in fields:
+            self.max_jitter_s = 0.5 / self.rate_hz if self.rate_hz > 0 else 0.5e-3
+        if "watchdog_limit" not in fields:
+            self.watchdog_limit = 10
 
 
 class Controller(ctypes.Structure):
     """Mirror of fourbar_controller (state owned by the caller)."""
 
     _fields_ = [
-        ("cfg", ControllerConfig), ("period_s", _D), ("alpha", _D), ("quantum", _D), ("g_goal", _D * N),
-        ("q_prev", _D * N), ("v_filt", _D * N), ("qp", _D * N_FULL), ("primed", ctypes.c_int),
+        ("cfg", ControllerConfig), ("period_s", _D), ("alpha", _D), ("alpha_c", _D), ("quantum", _D),
+        ("g_goal", _D * N), ("q_prev", _D * N), ("v_filt", _D * N), ("qp", _D * N_FULL), ("primed", ctypes.c_int),
+        ("safe", ctypes.c_int), ("misses", ctypes.c_int), ("late_total", _LONG), ("bad_total", _LONG),
     ]
 
 
@@ -86,16 +111,37 @@ _BATCHES = {
 
 
 def _vec(x: Any, width: int, what: str) -> np.ndarray:
-    """x as a C-contiguous float64 (rows, width) array; ValueError naming `what` otherwise."""
-    a = np.asarray(x)
-    if a.dtype.kind not in "fiu":
-        raise ValueError(f"{what}: expected real numbers, got dtype {a.dtype}")
-    a = np.ascontiguousarray(a, dtype=np.float64)
+    """x as a (rows, width) float64 array that C can read; ValueError naming `what` otherwise.
+
+    A numpy array must already be float64 and C-contiguous (no silent copy or
+    cast); a list or tuple of numbers is converted.
+    """
+    if isinstance(x, np.ndarray):
+        if x.dtype != np.float64:
+            raise ValueError(f"{what}: expected a float64 array, got dtype {x.dtype}")
+        if not x.flags.c_contiguous:
+            raise ValueError(f"{what}: expected a C-contiguous array (use np.ascontiguousarray)")
+        a = x
+    elif isinstance(x, (list, tuple)):
+        try:
+            a = np.array(x, dtype=np.float64)
+        except (TypeError, ValueError):
+            raise ValueError(f"{what}: expected numbers, got {x!r}") from None
+    else:
+        raise ValueError(f"{what}: expected a float64 array or a list of numbers, got {type(x).__name__}")
     if a.ndim == 1 and a.shape[0] == width:
         a = a.reshape(1, width)
     if a.ndim != 2 or a.shape[1] != width:
         raise ValueError(f"{what}: expected shape (n, {width}) or ({width},), got {np.shape(x)}")
     return a
+
+
+def _one(x: Any, width: int, what: str) -> np.ndarray:
+    """A single row of `width` numbers."""
+    a = _vec(x, width, what)
+    if a.shape[0] != 1:
+        raise ValueError(f"{what}: expected one row of {width}, got shape {a.shape}")
+    return a[0]
 
 
 class Library:
@@ -111,12 +157,15 @@ class Library:
         L = self.lib
         L.fourbar_controller_init.argtypes = [ctypes.POINTER(Controller), ctypes.POINTER(ControllerConfig)]
         L.fourbar_controller_step.argtypes = [ctypes.POINTER(Controller), _DP, _DP, _DP]
+        L.fourbar_controller_step_timed.argtypes = [ctypes.POINTER(Controller), _DP, _DP, _D, _DP]
+        L.fourbar_controller_reset.argtypes = [ctypes.POINTER(Controller)]
         L.fourbar_plant_init.argtypes = [ctypes.POINTER(Plant), ctypes.POINTER(PlantConfig), _DP, _DP]
         L.fourbar_plant_step.argtypes = [ctypes.POINTER(Plant), _DP]
         L.fourbar_simulate.argtypes = [ctypes.POINTER(ControllerConfig), ctypes.POINTER(PlantConfig), _DP, _DP,
                                    _LONG, _DP, _IP, ctypes.POINTER(_LONG)]
         L.fourbar_plant_run.argtypes = [ctypes.POINTER(PlantConfig), _DP, _DP, _LONG, _DP, _DP, ctypes.POINTER(_LONG)]
-        for f in ("controller_init", "controller_step", "plant_init", "plant_step", "plant_run", "simulate"):
+        for f in ("controller_init", "controller_step", "controller_step_timed", "controller_reset", "plant_init",
+                  "plant_step", "plant_run", "simulate"):
             getattr(L, f"fourbar_{f}").restype = ctypes.c_int
 
     def batch(self, fn: str, *inputs: Any) -> tuple[list[np.ndarray], np.ndarray]:
@@ -189,7 +238,7 @@ class Library:
     def simulate(self, ccfg: ControllerConfig, pcfg: PlantConfig, q0: Any, qdot0: Any,
                  n_samples: int) -> tuple[np.ndarray, np.ndarray, int]:
         """A whole closed-loop run in one C call: (log (n, 4): t, q, q̇, u; status per row; run status)."""
-        q0a, qd0a = _vec(q0, N, "q0")[0], _vec(qdot0, N, "qdot0")[0]
+        q0a, qd0a = _one(q0, N, "q0"), _one(qdot0, N, "qdot0")
         if not isinstance(n_samples, (int, np.integer)) or n_samples < 1:
             raise ValueError(f"n_samples: expected a positive integer, got {n_samples!r}")
         log = np.zeros((n_samples, N_LOG))
@@ -203,7 +252,7 @@ class Library:
 
     def plant_run(self, cfg: PlantConfig, q0: Any, qdot0: Any, u: Any) -> tuple[np.ndarray, int]:
         """Open loop in one C call: u rows (N m) held one period each; returns (states (n, 2N): q, q̇; status)."""
-        q0a, qd0a = _vec(q0, N, "q0")[0], _vec(qdot0, N, "qdot0")[0]
+        q0a, qd0a = _one(q0, N, "q0"), _one(qdot0, N, "qdot0")
         ua = _vec(u, N, "u")
         log = np.zeros((ua.shape[0], 2 * N))
         done = _LONG(0)
@@ -229,12 +278,23 @@ class ControllerHandle:
             raise RuntimeError(f"controller_init: {status_text(st)}")
         self._u = np.zeros(N)
 
-    def step(self, q: Any, qdot: Any) -> tuple[np.ndarray, int]:
-        """One sample: (u, N m; status)."""
-        qa, qda = _vec(q, N, "q")[0], _vec(qdot, N, "qdot")[0]
-        st = self.lib.lib.fourbar_controller_step(ctypes.byref(self.state), qa.ctypes.data_as(_DP),
-                                                qda.ctypes.data_as(_DP), self._u.ctypes.data_as(_DP))
+    def step(self, q: Any, qdot: Any, dt: float | None = None) -> tuple[np.ndarray, int]:
+        """One sample, dt s after the previous (default: exactly one period): (u, N m; status)."""
+        qa, qda = _one(q, N, "q"), _one(qdot, N, "qdot")
+        if dt is None:
+            st = self.lib.lib.fourbar_controller_step(ctypes.byref(self.state), qa.ctypes.data_as(_DP),
+                                                    qda.ctypes.data_as(_DP), self._u.ctypes.data_as(_DP))
+        else:
+            if isinstance(dt, bool) or not isinstance(dt, (int, float, np.floating, np.integer)):
+                raise ValueError(f"dt: expected a number of seconds, got {dt!r}")
+            st = self.lib.lib.fourbar_controller_step_timed(ctypes.byref(self.state), qa.ctypes.data_as(_DP),
+                                                          qda.ctypes.data_as(_DP), float(dt),
+                                                          self._u.ctypes.data_as(_DP))
         return self._u.copy(), int(st)
+
+    def reset(self) -> int:
+        """Leave safe mode and forget the previous sample."""
+        return int(self.lib.lib.fourbar_controller_reset(ctypes.byref(self.state)))
 
 
 class PlantHandle:
@@ -242,7 +302,7 @@ class PlantHandle:
 
     def __init__(self, lib: Library, cfg: PlantConfig, q0: Any, qdot0: Any) -> None:
         self.lib, self.state = lib, Plant()
-        q0a, qd0a = _vec(q0, N, "q0")[0], _vec(qdot0, N, "qdot0")[0]
+        q0a, qd0a = _one(q0, N, "q0"), _one(qdot0, N, "qdot0")
         st = lib.lib.fourbar_plant_init(ctypes.byref(self.state), ctypes.byref(cfg), q0a.ctypes.data_as(_DP),
                                      qd0a.ctypes.data_as(_DP))
         if st:
@@ -260,5 +320,5 @@ class PlantHandle:
 
     def step(self, u: Any) -> int:
         """Advance one control period holding u (N m); returns the status."""
-        ua = _vec(u, N, "u")[0]
+        ua = _one(u, N, "u")
         return int(self.lib.lib.fourbar_plant_step(ctypes.byref(self.state), ua.ctypes.data_as(_DP)))

@@ -27,6 +27,18 @@ static int fourbar__finite(const double *x, int n)
     return 1;
 }
 
+/* An input is usable when finite and within +-FOURBAR_INPUT_LIMIT. */
+static int fourbar__valid(const double *x, int n)
+{
+    int i;
+    for (i = 0; i < n; ++i) {
+        if (!(fabs(x[i]) <= FOURBAR_INPUT_LIMIT)) {
+            return 0;   /* NaN fails the comparison too */
+        }
+    }
+    return 1;
+}
+
 static void fourbar__zero(double *x, int n)
 {
     int i;
@@ -126,7 +138,7 @@ static int fourbar__solve(const double *q, const double *guess, double *qp, doub
     if (residual) {
         *residual = 0.0;
     }
-    if (!fourbar__finite(q, 1)) {
+    if (!fourbar__valid(q, 1)) {
         return FOURBAR_STATUS_NONFINITE_INPUT;
     }
     fourbar__closure(q, reach, margin);
@@ -208,7 +220,7 @@ int fourbar_model(const double q[1], const double qdot[1], double qp[3],
     fourbar__zero(D, 1);
     fourbar__zero(Cqdot, 1);
     fourbar__zero(g, 1);
-    st = fourbar__finite(qdot, 1) ? fourbar__solve_regular(q, NULL, qp, NULL)
+    st = fourbar__valid(qdot, 1) ? fourbar__solve_regular(q, NULL, qp, NULL)
                                         : FOURBAR_STATUS_NONFINITE_INPUT;
     if (st != FOURBAR_STATUS_OK) {
         fourbar__zero(qp, 3);
@@ -233,7 +245,7 @@ int fourbar_coriolis(const double q[1], const double qdot[1], double C[1])
         return FOURBAR_STATUS_NULL_POINTER;
     }
     fourbar__zero(C, 1);
-    st = fourbar__finite(qdot, 1) ? fourbar__solve_regular(q, NULL, qp, NULL)
+    st = fourbar__valid(qdot, 1) ? fourbar__solve_regular(q, NULL, qp, NULL)
                                         : FOURBAR_STATUS_NONFINITE_INPUT;
     if (st != FOURBAR_STATUS_OK) {
         return st;
@@ -303,7 +315,7 @@ int fourbar_forward_dynamics_from(const double q[1], const double qdot[1], const
         return FOURBAR_STATUS_NULL_POINTER;
     }
     fourbar__zero(qddot, 1);
-    if (!fourbar__finite(qdot, 1) || !fourbar__finite(u, 1)) {
+    if (!fourbar__valid(qdot, 1) || !fourbar__valid(u, 1)) {
         fourbar__zero(qp, 3);
         return FOURBAR_STATUS_NONFINITE_INPUT;
     }

@@ -71,7 +71,7 @@ int fourbar_plant_init(fourbar_plant *p, const fourbar_plant_config *cfg,
         return FOURBAR_STATUS_BAD_CONFIG;
     }
     for (i = 0; i < FOURBAR_N; ++i) {
-        if (!isfinite(q0[i]) || !isfinite(qdot0[i])) {
+        if (!(fabs(q0[i]) <= FOURBAR_INPUT_LIMIT) || !(fabs(qdot0[i]) <= FOURBAR_INPUT_LIMIT)) {
             return FOURBAR_STATUS_NONFINITE_INPUT;
         }
     }
@@ -123,7 +123,7 @@ int fourbar_plant_step(fourbar_plant *p, const double u[1])
         return FOURBAR_STATUS_NULL_POINTER;
     }
     for (i = 0; i < FOURBAR_N; ++i) {
-        if (!isfinite(u[i])) {
+        if (!(fabs(u[i]) <= FOURBAR_INPUT_LIMIT)) {
             return FOURBAR_STATUS_NONFINITE_INPUT;
         }
         x[i] = p->q[i];

@@ -27,6 +27,18 @@ static int rpdr__finite(const double *x, int n)
     return 1;
 }
 
+/* An input is usable when finite and within +-RPDR_INPUT_LIMIT. */
+static int rpdr__valid(const double *x, int n)
+{
+    int i;
+    for (i = 0; i < n; ++i) {
+        if (!(fabs(x[i]) <= RPDR_INPUT_LIMIT)) {
+            return 0;   /* NaN fails the comparison too */
+        }
+    }
+    return 1;
+}
+
 static void rpdr__zero(double *x, int n)
 {
     int i;
@@ -126,7 +138,7 @@ static int rpdr__solve(const double *q, const double *guess, double *qp, double 
     if (residual) {
         *residual = 0.0;
     }
-    if (!rpdr__finite(q, 2)) {
+    if (!rpdr__valid(q, 2)) {
         return RPDR_STATUS_NONFINITE_INPUT;
     }
     rpdr__closure(q, reach, margin);
@@ -208,7 +220,7 @@ int rpdr_model(const double q[2], const double qdot[2], double qp[4],
     rpdr__zero(D, 4);
     rpdr__zero(Cqdot, 2);
     rpdr__zero(g, 2);
-    st = rpdr__finite(qdot, 2) ? rpdr__solve_regular(q, NULL, qp, NULL)
+    st = rpdr__valid(qdot, 2) ? rpdr__solve_regular(q, NULL, qp, NULL)
                                         : RPDR_STATUS_NONFINITE_INPUT;
     if (st != RPDR_STATUS_OK) {
         rpdr__zero(qp, 4);
@@ -233,7 +245,7 @@ int rpdr_coriolis(const double q[2], const double qdot[2], double C[4])
         return RPDR_STATUS_NULL_POINTER;
     }
     rpdr__zero(C, 4);
-    st = rpdr__finite(qdot, 2) ? rpdr__solve_regular(q, NULL, qp, NULL)
+    st = rpdr__valid(qdot, 2) ? rpdr__solve_regular(q, NULL, qp, NULL)
                                         : RPDR_STATUS_NONFINITE_INPUT;
     if (st != RPDR_STATUS_OK) {
         return st;
@@ -303,7 +315,7 @@ int rpdr_forward_dynamics_from(const double q[2], const double qdot[2], const do
         return RPDR_STATUS_NULL_POINTER;
     }
     rpdr__zero(qddot, 2);
-    if (!rpdr__finite(qdot, 2) || !rpdr__finite(u, 2)) {
+    if (!rpdr__valid(qdot, 2) || !rpdr__valid(u, 2)) {
         rpdr__zero(qp, 4);
         return RPDR_STATUS_NONFINITE_INPUT;
     }

@@ -71,7 +71,7 @@ int rpdr_plant_init(rpdr_plant *p, const rpdr_plant_config *cfg,
         return RPDR_STATUS_BAD_CONFIG;
     }
     for (i = 0; i < RPDR_N; ++i) {
-        if (!isfinite(q0[i]) || !isfinite(qdot0[i])) {
+        if (!(fabs(q0[i]) <= RPDR_INPUT_LIMIT) || !(fabs(qdot0[i]) <= RPDR_INPUT_LIMIT)) {
             return RPDR_STATUS_NONFINITE_INPUT;
         }
     }
@@ -123,7 +123,7 @@ int rpdr_plant_step(rpdr_plant *p, const double u[2])
         return RPDR_STATUS_NULL_POINTER;
     }
     for (i = 0; i < RPDR_N; ++i) {
-        if (!isfinite(u[i])) {
+        if (!(fabs(u[i]) <= RPDR_INPUT_LIMIT)) {
             return RPDR_STATUS_NONFINITE_INPUT;
         }
         x[i] = p->q[i];

@@ -27,16 +27,21 @@ extern "C" {
 #define RRR3_N_LOG 10        /* columns of a run log row: t, q, qdot, u */
 #define RRR3_DET_TOL 1e-08  /* near-singular when |det psi_q'| < this */
 #define RRR3_MAX_SUBSTEPS 100000  /* plant substeps per control period, at most */
+#define RRR3_INPUT_LIMIT 1000000.0  /* inputs beyond +-this (rad, m, s, N m) are refused */
 
 typedef enum {
     RRR3_STATUS_OK = 0,  /* success */
-    RRR3_STATUS_NONFINITE_INPUT = 1,  /* an input is NaN or infinite; outputs are zero */
+    RRR3_STATUS_NONFINITE_INPUT = 1,  /* an input is NaN, infinite or beyond +-INPUT_LIMIT; outputs are zero */
     RRR3_STATUS_NO_ASSEMBLY = 2,  /* the loop cannot be closed at q (outside the workspace); outputs are zero */
     RRR3_STATUS_NEAR_SINGULAR = 3,  /* |det psi_q'| is below the singularity threshold; outputs are zero */
     RRR3_STATUS_NONFINITE_RESULT = 4,  /* a result overflowed to a non-finite value; outputs are zero */
     RRR3_STATUS_BAD_CONFIG = 5,  /* a configuration value is invalid; see the header's comments */
     RRR3_STATUS_NULL_POINTER = 6,  /* a required pointer argument is NULL */
-    RRR3_STATUS_NOT_CONVERGED = 7  /* the Newton solve of sigma did not converge, or left the assembly branch; outputs are zero */
+    RRR3_STATUS_NOT_CONVERGED = 7,  /* the Newton solve of sigma did not converge, or left the assembly branch; outputs are zero */
+    RRR3_STATUS_LATE_SAMPLE = 8,  /* the sample interval missed the period by more than the jitter bound; u is the law's */
+    RRR3_STATUS_SAFE_OUTSIDE_REGION = 9,  /* safe mode: q is outside the safe region; u is the safe action */
+    RRR3_STATUS_SAFE_NEAR_SINGULAR = 10,  /* safe mode: |det psi_q'| is below the safety threshold; u is the safe action */
+    RRR3_STATUS_SAFE_WATCHDOG = 11  /* safe mode: too many consecutive bad or late samples; u is the safe action */
 } rrr3_status;
 
 /* ---- reduced model ---------------------------------------------------- */
@@ -100,6 +105,11 @@ typedef enum {
     RRR3_VELOCITY_FILTERED = 1  /* "filtered" */
 } rrr3_velocity_mode;
 
+typedef enum {
+    RRR3_SAFE_ZERO_TORQUE = 0,  /* "zero_torque" */
+    RRR3_SAFE_DAMPING = 1  /* "damping" */
+} rrr3_safe_action;
+
 typedef struct {
     int law;                       /* rrr3_law */
     int velocity;                  /* rrr3_velocity_mode */
@@ -111,32 +121,63 @@ typedef struct {
     double kv[3];                 /* N m s/rad, finite, >= 0 */
     double coulomb_feedforward[3];/* N m, added to the gravity term */
     double torque_limit[3];       /* N m, > 0; INFINITY for none */
+    /* safety (see rrr3_controller_step_timed) */
+    double region_min[3];         /* safe region, rad; -INFINITY / INFINITY for none */
+    double region_max[3];
+    double region_hysteresis;      /* rad, >= 0: back inside by this to leave safe mode */
+    double safety_det_min;         /* |det psi_q'| below this enters safe mode; 0 = off (no sigma online) */
+    double det_hysteresis;         /* >= 0: leave once |det| >= safety_det_min + this */
+    int safe_action;               /* rrr3_safe_action */
+    double max_jitter_s;           /* |dt - 1/rate| beyond this is a late sample; > 0 */
+    int watchdog_limit;            /* consecutive bad or late samples that trip the watchdog; 0 = off */
 } rrr3_controller_config;
 
 typedef struct {
     rrr3_controller_config cfg;
     double period_s;               /* 1 / rate_hz */
-    double alpha;                  /* filter gain 1 - exp(-2 pi fc T) */
+    double alpha;                  /* filter gain at the nominal period: 1 - exp(-2 pi fc T) */
+    double alpha_c;                /* 2 pi fc, 1/s (the gain of a late sample is 1 - exp(-alpha_c dt)) */
     double quantum;                /* encoder step, rad; 0 = ideal */
     double g_goal[3];             /* g(q_d), computed once at init */
     double q_prev[3];             /* previous measured position */
     double v_filt[3];             /* filtered velocity estimate */
     double qp[7];              /* sigma at the previous sample (full gravity: the warm start) */
     int primed;                    /* a previous sample exists */
+    int safe;                      /* 0, or the SAFE_* status that holds the controller in safe mode */
+    int misses;                    /* consecutive bad or late samples */
+    long late_total;               /* late samples since init or reset */
+    long bad_total;                /* refused samples since init or reset */
 } rrr3_controller;
 
 /*
  * u = -Kp (q_m - q_d) - Kv v + g* + f_c, saturated to +-torque_limit, where
  * q_m is q quantized to the encoder step (rounded to nearest), v is qdot
- * (exact) or the low-pass filtered difference (q_m - q_m,prev) / T (filtered;
- * 0 on the first sample), and g* is g(q_d) (simple) or g(q_m) (full gravity).
- * init checks the configuration and computes g(q_d) through sigma(q_d).
+ * (exact) or the low-pass filtered difference (q_m - q_m,prev) / dt (filtered;
+ * 0 on the first sample; filter gain 1 - exp(-2 pi fc dt)), and g* is g(q_d)
+ * (simple) or g(q_m) (full gravity). init checks the configuration and
+ * computes g(q_d) through sigma(q_d).
  */
 int rrr3_controller_init(rrr3_controller *c, const rrr3_controller_config *cfg);
-/* One sample. qdot is read only in exact mode (may be NULL when filtered).
- * On error u is 0 and the controller's state is left as it was. */
+/* One sample taken exactly one period after the previous one. qdot is read only
+ * in exact mode (may be NULL when filtered). */
 int rrr3_controller_step(rrr3_controller *c, const double q[3], const double qdot[3],
         double u[3]);
+/*
+ * One sample, dt_s after the previous one (as measured by the caller).
+ * - A refused input (NaN, infinite, beyond INPUT_LIMIT; dt not in (0, INPUT_LIMIT]):
+ *   u = 0, NONFINITE_INPUT, and the filter and previous sample are kept.
+ * - |dt - 1/rate| > max_jitter_s: LATE_SAMPLE, with the law's u (the filter uses dt).
+ * - watchdog_limit consecutive refused or late samples: safe mode SAFE_WATCHDOG,
+ *   left only by rrr3_controller_reset.
+ * - q_m outside [region_min, region_max], or |det psi_q'(q_m)| < safety_det_min:
+ *   safe mode SAFE_OUTSIDE_REGION or SAFE_NEAR_SINGULAR, left once q_m is inside
+ *   the region shrunk by region_hysteresis and |det| >= safety_det_min + det_hysteresis.
+ * In safe mode u is the safe action: zero torque, or damping only (-Kv v, saturated).
+ */
+int rrr3_controller_step_timed(rrr3_controller *c, const double q[3], const double qdot[3],
+        double dt_s, double u[3]);
+/* Leave safe mode and forget the previous sample (the filter restarts). */
+int rrr3_controller_reset(rrr3_controller *c);
 
 /* ---- plant ------------------------------------------------------------ */
 

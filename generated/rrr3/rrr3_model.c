@@ -27,6 +27,18 @@ static int rrr3__finite(const double *x, int n)
     return 1;
 }
 
+/* An input is usable when finite and within +-RRR3_INPUT_LIMIT. */
+static int rrr3__valid(const double *x, int n)
+{
+    int i;
+    for (i = 0; i < n; ++i) {
+        if (!(fabs(x[i]) <= RRR3_INPUT_LIMIT)) {
+            return 0;   /* NaN fails the comparison too */
+        }
+    }
+    return 1;
+}
+
 static void rrr3__zero(double *x, int n)
 {
     int i;
@@ -283,7 +295,7 @@ static int rrr3__solve(const double *q, const double *guess, double *qp, double 
     if (residual) {
         *residual = 0.0;
     }
-    if (!rrr3__finite(q, 3)) {
+    if (!rrr3__valid(q, 3)) {
         return RRR3_STATUS_NONFINITE_INPUT;
     }
     st = rrr3__newton_at(q, guess, x, &res);
@@ -367,7 +379,7 @@ int rrr3_model(const double q[3], const double qdot[3], double qp[7],
     rrr3__zero(D, 9);
     rrr3__zero(Cqdot, 3);
     rrr3__zero(g, 3);
-    st = rrr3__finite(qdot, 3) ? rrr3__solve_regular(q, NULL, qp, NULL)
+    st = rrr3__valid(qdot, 3) ? rrr3__solve_regular(q, NULL, qp, NULL)
                                         : RRR3_STATUS_NONFINITE_INPUT;
     if (st != RRR3_STATUS_OK) {
         rrr3__zero(qp, 7);
@@ -392,7 +404,7 @@ int rrr3_coriolis(const double q[3], const double qdot[3], double C[9])
         return RRR3_STATUS_NULL_POINTER;
     }
     rrr3__zero(C, 9);
-    st = rrr3__finite(qdot, 3) ? rrr3__solve_regular(q, NULL, qp, NULL)
+    st = rrr3__valid(qdot, 3) ? rrr3__solve_regular(q, NULL, qp, NULL)
                                         : RRR3_STATUS_NONFINITE_INPUT;
     if (st != RRR3_STATUS_OK) {
         return st;
@@ -462,7 +474,7 @@ int rrr3_forward_dynamics_from(const double q[3], const double qdot[3], const do
         return RRR3_STATUS_NULL_POINTER;
     }
     rrr3__zero(qddot, 3);
-    if (!rrr3__finite(qdot, 3) || !rrr3__finite(u, 3)) {
+    if (!rrr3__valid(qdot, 3) || !rrr3__valid(u, 3)) {
         rrr3__zero(qp, 7);
         return RRR3_STATUS_NONFINITE_INPUT;
     }

@@ -71,7 +71,7 @@ int rrr3_plant_init(rrr3_plant *p, const rrr3_plant_config *cfg,
         return RRR3_STATUS_BAD_CONFIG;
     }
     for (i = 0; i < RRR3_N; ++i) {
-        if (!isfinite(q0[i]) || !isfinite(qdot0[i])) {
+        if (!(fabs(q0[i]) <= RRR3_INPUT_LIMIT) || !(fabs(qdot0[i]) <= RRR3_INPUT_LIMIT)) {
             return RRR3_STATUS_NONFINITE_INPUT;
         }
     }
@@ -123,7 +123,7 @@ int rrr3_plant_step(rrr3_plant *p, const double u[3])
         return RRR3_STATUS_NULL_POINTER;
     }
     for (i = 0; i < RRR3_N; ++i) {
-        if (!isfinite(u[i])) {
+        if (!(fabs(u[i]) <= RRR3_INPUT_LIMIT)) {
             return RRR3_STATUS_NONFINITE_INPUT;
         }
         x[i] = p->q[i];

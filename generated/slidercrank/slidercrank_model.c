@@ -27,6 +27,18 @@ static int slidercrank__finite(const double *x, int n)
     return 1;
 }
 
+/* An input is usable when finite and within +-SLIDERCRANK_INPUT_LIMIT. */
+static int slidercrank__valid(const double *x, int n)
+{
+    int i;
+    for (i = 0; i < n; ++i) {
+        if (!(fabs(x[i]) <= SLIDERCRANK_INPUT_LIMIT)) {
+            return 0;   /* NaN fails the comparison too */
+        }
+    }
+    return 1;
+}
+
 static void slidercrank__zero(double *x, int n)
 {
     int i;
@@ -126,7 +138,7 @@ static int slidercrank__solve(const double *q, const double *guess, double *qp, 
     if (residual) {
         *residual = 0.0;
     }
-    if (!slidercrank__finite(q, 1)) {
+    if (!slidercrank__valid(q, 1)) {
         return SLIDERCRANK_STATUS_NONFINITE_INPUT;
     }
     slidercrank__closure(q, reach, margin);
@@ -208,7 +220,7 @@ int slidercrank_model(const double q[1], const double qdot[1], double qp[3],
     slidercrank__zero(D, 1);
     slidercrank__zero(Cqdot, 1);
     slidercrank__zero(g, 1);
-    st = slidercrank__finite(qdot, 1) ? slidercrank__solve_regular(q, NULL, qp, NULL)
+    st = slidercrank__valid(qdot, 1) ? slidercrank__solve_regular(q, NULL, qp, NULL)
                                         : SLIDERCRANK_STATUS_NONFINITE_INPUT;
     if (st != SLIDERCRANK_STATUS_OK) {
         slidercrank__zero(qp, 3);
@@ -233,7 +245,7 @@ int slidercrank_coriolis(const double q[1], const double qdot[1], double C[1])
         return SLIDERCRANK_STATUS_NULL_POINTER;
     }
     slidercrank__zero(C, 1);
-    st = slidercrank__finite(qdot, 1) ? slidercrank__solve_regular(q, NULL, qp, NULL)
+    st = slidercrank__valid(qdot, 1) ? slidercrank__solve_regular(q, NULL, qp, NULL)
                                         : SLIDERCRANK_STATUS_NONFINITE_INPUT;
     if (st != SLIDERCRANK_STATUS_OK) {
         return st;
@@ -303,7 +315,7 @@ int slidercrank_forward_dynamics_from(const double q[1], const double qdot[1], c
         return SLIDERCRANK_STATUS_NULL_POINTER;
     }
     slidercrank__zero(qddot, 1);
-    if (!slidercrank__finite(qdot, 1) || !slidercrank__finite(u, 1)) {
+    if (!slidercrank__valid(qdot, 1) || !slidercrank__valid(u, 1)) {
         slidercrank__zero(qp, 3);
         return SLIDERCRANK_STATUS_NONFINITE_INPUT;
     }

@@ -71,7 +71,7 @@ int slidercrank_plant_init(slidercrank_plant *p, const slidercrank_plant_config 
         return SLIDERCRANK_STATUS_BAD_CONFIG;
     }
     for (i = 0; i < SLIDERCRANK_N; ++i) {
-        if (!isfinite(q0[i]) || !isfinite(qdot0[i])) {
+        if (!(fabs(q0[i]) <= SLIDERCRANK_INPUT_LIMIT) || !(fabs(qdot0[i]) <= SLIDERCRANK_INPUT_LIMIT)) {
             return SLIDERCRANK_STATUS_NONFINITE_INPUT;
         }
     }
@@ -123,7 +123,7 @@ int slidercrank_plant_step(slidercrank_plant *p, const double u[1])
         return SLIDERCRANK_STATUS_NULL_POINTER;
     }
     for (i = 0; i < SLIDERCRANK_N; ++i) {
-        if (!isfinite(u[i])) {
+        if (!(fabs(u[i]) <= SLIDERCRANK_INPUT_LIMIT)) {
             return SLIDERCRANK_STATUS_NONFINITE_INPUT;
         }
         x[i] = p->q[i];
