@@ -1,6 +1,7 @@
 """render.py - the Jinja environment, the generated files' preamble, and the atomic write-if-changed of a tree."""
 from __future__ import annotations
 
+import ctypes
 import os
 import shutil
 import tempfile
@@ -44,16 +45,46 @@ def with_preamble(preamble: str, files: dict[str, str]) -> dict[str, str]:
     return {name: f"/* {preamble} */\n{text}" for name, text in files.items()}
 
 
+_RENAME_EXCHANGE = 2   # renameat2(2) flag: swap two paths atomically (Linux 3.15+)
+
+
+def _exchange(a: Path, b: Path) -> bool:
+    """Atomically swap two directories where the kernel can; False where it cannot."""
+    try:
+        libc = ctypes.CDLL(None, use_errno=True)
+        fn = libc.renameat2
+    except (OSError, AttributeError):
+        return False
+    at_fdcwd = -100
+    fn.argtypes = [ctypes.c_int, ctypes.c_char_p, ctypes.c_int, ctypes.c_char_p, ctypes.c_uint]
+    return fn(at_fdcwd, os.fsencode(a), at_fdcwd, os.fsencode(b), _RENAME_EXCHANGE) == 0
+
+
+def _recover(out: Path) -> None:
+    """Undo what an interrupted write_tree left: restore a moved-away tree, drop stale temporaries."""
+    for old in sorted(out.parent.glob(f".{out.name}.old-*")):
+        kept = old / out.name
+        if not out.exists() and kept.is_dir():
+            os.rename(kept, out)
+        shutil.rmtree(old, ignore_errors=True)
+    for new in out.parent.glob(f".{out.name}.new-*"):
+        shutil.rmtree(new, ignore_errors=True)
+
+
 def write_tree(out: Path, files: dict[str, str]) -> list[str]:
     """Make directory `out` hold exactly `files`, atomically; return the names whose content changed.
 
-    The new tree is written beside `out` and renamed into place, so an interrupted
-    or failed run leaves the previous tree whole. Unchanged files keep their
-    modification time; if nothing changed, nothing is touched.
+    The new tree is written beside `out` and swapped into place in one atomic
+    rename(2) exchange, so a run killed at any instant leaves either the previous
+    tree or the new one, whole. (Where the exchange is unavailable, two renames
+    are used and the next run restores a tree that was moved away.) Unchanged
+    files keep their modification time; if nothing changed, nothing is touched.
     """
     for name in files:
-        if Path(name).name != name or name.startswith("."):
+        if Path(name).name != name or name.startswith(".") or "/" in name or "\\" in name:
             raise ValueError(f"generated file name {name!r} would leave the output directory")
+    if out.parent.is_dir():
+        _recover(out)
     old = {p.name: p.read_text(encoding="utf-8") for p in out.iterdir() if p.is_file()} if out.is_dir() else {}
     changed = sorted(n for n, text in files.items() if old.get(n) != text)
     if not changed and set(old) == set(files):
@@ -66,11 +97,15 @@ def write_tree(out: Path, files: dict[str, str]) -> list[str]:
                 (tmp / name).write_text(text, encoding="utf-8")
             else:
                 shutil.copy2(out / name, tmp / name)
+        os.chmod(tmp, 0o755)
         if out.exists():
-            trash = Path(tempfile.mkdtemp(prefix=f".{out.name}.old-", dir=out.parent))
-            os.rename(out, trash / out.name)
-            os.rename(tmp, out)
-            shutil.rmtree(trash)
+            if _exchange(tmp, out):
+                shutil.rmtree(tmp)      # tmp now holds the previous tree
+            else:
+                trash = Path(tempfile.mkdtemp(prefix=f".{out.name}.old-", dir=out.parent))
+                os.rename(out, trash / out.name)
+                os.rename(tmp, out)
+                shutil.rmtree(trash)
         else:
             os.rename(tmp, out)
     except BaseException:

@@ -248,6 +248,7 @@ def _choose_branches(red: Reduced, dyads: list[_Dyad], mech: Mechanism, assembly
             at = dict(zip(red.free.kin.q, qp))
             extra = [c.xreplace(at) for c in red.free.kin.point(rule.condition[0])]
         evals[b] = (_evaluator(red, defs, list(qp) + list(reach) + list(margin) + extra), len(qp))
+    closes_somewhere = False
     for qs in _sample_points(red):
         vals = {b: ev(qs) for b, (ev, _) in evals.items()}
         n = evals[1][1]
@@ -255,6 +256,7 @@ def _choose_branches(red: Reduced, dyads: list[_Dyad], mech: Mechanism, assembly
             continue
         if not all(v[n] > 0 and v[n + 1] > 1e-6 * max(1.0, abs(v[n])) for v in vals.values()):
             continue
+        closes_somewhere = True
         dets = {b: _det_at(red, vals[b][:n]) for b in vals}
         if min(abs(d) for d in dets.values()) < 10 * mech.singular_det_tol:
             continue
@@ -268,6 +270,10 @@ def _choose_branches(red: Reduced, dyads: list[_Dyad], mech: Mechanism, assembly
             want_b = 1 if (dets[1] > 0) == (rule.det_sign > 0) else -1
         b = want_b * flip
         return [b], 1 if dets[b] > 0 else -1
+    if not closes_somewhere:
+        loop = mech.loops[dyads[0].index]
+        raise SpecError(f"{mech.source}: loop 0 ({loop.a} = {loop.b}) cannot close: no configuration of the "
+                        "independent coordinates assembles it (the links are too short or too long)")
     raise SpecError(f"{mech.source}: [assembly]: found no configuration where the two assembly modes "
                     "can be told apart; give a reference configuration instead")
 
