@@ -61,7 +61,7 @@ def cmd_generate(args: argparse.Namespace) -> int:
     stale = 0
     for spec in specs:
         mech = mechanism_mod.load(spec)
-        options = Options(assembly=args.assembly)
+        options = Options(assembly=args.assembly, real=args.real)
         progress = None if args.quiet else (lambda line, m=mech.name: _say(f"  {m}: {line}"))
         t0 = time.perf_counter()
         if args.check:
@@ -253,6 +253,8 @@ def parser() -> argparse.ArgumentParser:
     g.add_argument("--output-dir", default="generated", help="root of the generated tree (default: generated)")
     g.add_argument("--assembly", choices=("default", "mirror"), default="default",
                    help="assembly mode: the mechanism's default sign of det psi_q', or its mirror")
+    g.add_argument("--real", choices=("double", "float"), default="double",
+                   help="the C real type (float for single-precision FPUs such as the Cortex-M4F)")
     g.add_argument("--check", action="store_true", help="write nothing; exit 1 with a diff if out of date")
     g.add_argument("--quiet", action="store_true", help="no progress output")
     g.set_defaults(func=cmd_generate)

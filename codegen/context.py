@@ -6,6 +6,7 @@ from typing import Any
 
 from . import __version__
 from .functions import Registry
+from .errors import SpecError
 from .mechanism import Mechanism, digest
 from .sigma import Sigma
 
@@ -49,6 +50,7 @@ class Options:
     """Generation options; every default lives here."""
 
     assembly: str = "default"     # "default" or "mirror"
+    real: str = "double"          # the C real type: "double", or "float" for single-precision FPUs
 
 
 def comment_text(text: str) -> str:
@@ -57,14 +59,24 @@ def comment_text(text: str) -> str:
     return clean.replace("*/", "*?").replace("/*", "?*")
 
 
-def _lit(x: float) -> str:
+def _literal(x: float) -> str:
     """A C double literal that round-trips."""
     text = repr(float(x))
     return text if any(c in text for c in ".eEn") else text + ".0"
 
 
+REALS = ("double", "float")
+
+
 def context(mech: Mechanism, registry: Registry, sigma: Sigma, options: Options) -> dict[str, Any]:
     """Everything the templates substitute; they compute nothing themselves."""
+    if options.real not in REALS:
+        raise SpecError(f"--real: expected one of {', '.join(REALS)}, got {options.real!r}")
+    suffix = "f" if options.real == "float" else ""
+
+    def _lit(x: float) -> str:
+        return _literal(x) + suffix
+
     name = mech.name
     kernels = []
     for k in registry.kernels:
@@ -109,7 +121,8 @@ def context(mech: Mechanism, registry: Registry, sigma: Sigma, options: Options)
         "det_tol": _lit(mech.singular_det_tol),
         "max_substeps": MAX_SUBSTEPS,
         "input_limit": _lit(INPUT_LIMIT),
-        "default_hysteresis_deg": _lit(DEFAULT_REGION_HYSTERESIS_DEG),
+        "py": {"input_limit": _literal(INPUT_LIMIT), "det_tol": _literal(mech.singular_det_tol),
+               "default_hysteresis_deg": _literal(DEFAULT_REGION_HYSTERESIS_DEG)},   # Python literals
         "default_watchdog": DEFAULT_WATCHDOG_LIMIT,
         "safe_actions": [{"name": f"{name.upper()}_SAFE_{s}", "value": v, "key": key} for s, v, key in SAFE_ACTIONS],
         "statuses": [{"name": f"{name.upper()}_STATUS_{s}", "suffix": s, "value": v, "doc": d}
@@ -118,6 +131,12 @@ def context(mech: Mechanism, registry: Registry, sigma: Sigma, options: Options)
         "velocity_modes": [{"name": f"{name.upper()}_VELOCITY_{s}", "value": v, "key": key}
                            for s, v, key in VELOCITY_MODES],
         "kernels": kernels,
+        "real": options.real,
+        "f": suffix,
+        "math_h": "tgmath.h" if options.real == "float" else "math.h",
+        # step_s must divide period_s to this relative accuracy: a few ulps of the real type
+        "divides_rtol": _lit(1e-5 if options.real == "float" else 1e-9),
+        "np_real": "float32" if options.real == "float" else "float64",
         "newton": sigma.kind == "newton",
         "sigma_doc": ("Closed form (circle intersection)." if sigma.kind == "closed" else
                       "Damped Newton: a cold start continues from the reference configuration."),

@@ -35,7 +35,7 @@ def sources(mech: Mechanism, options: Options, progress: Callable[[str], None] |
     registry = register(red, sig)               # named CasADi functions
     stage("translate to CasADi")
     ctx = context(mech, registry, sig, options)
-    files = with_preamble(ctx["preamble"], emit_casadi(registry))
+    files = with_preamble(ctx["preamble"], emit_casadi(registry, options.real))
     stage("emit CasADi C")
     files.update(render(ctx))
     stage("render templates")

@@ -106,7 +106,7 @@ def check(exp: Experiment, lib: Any) -> None:
     """Refuse an experiment whose start or goal the model cannot evaluate (outside the workspace, singular)."""
     m = sys.modules[type(lib).__module__]
     for key, q in (("[initial].q_deg", exp.q0), ("[controller].goal_deg", exp.goal)):
-        _, status = lib.sigma(np.asarray(q))
+        _, status = lib.sigma(list(q))
         if status[0]:
             deg = ", ".join(f"{np.degrees(x):.6g}" for x in q)
             raise SpecError(f"{exp.source}: {key}: the mechanism cannot be at ({deg}) deg: "

@@ -37,8 +37,9 @@ SAFE_ACTIONS = { "zero_torque": 0, "damping": 1 }
 INPUT_LIMIT = 1000000.0
 VELOCITY_MODES = { "exact": 0, "filtered": 1 }
 
+REAL = np.float64            # the C real type of this build
 _D = ctypes.c_double
-_DP = ctypes.POINTER(ctypes.c_double)
+_DP = ctypes.POINTER(_D)
 _IP = ctypes.POINTER(ctypes.c_int)
 _LONG = ctypes.c_long
 
@@ -111,24 +112,25 @@ _BATCHES = {
 
 
 def _vec(x: Any, width: int, what: str) -> np.ndarray:
-    """x as a (rows, width) float64 array that C can read; ValueError naming `what` otherwise.
+    """x as a (rows, width) array of REAL that C can read; ValueError naming `what` otherwise.
 
-    A numpy array must already be float64 and C-contiguous (no silent copy or
-    cast); a list or tuple of numbers is converted.
+    A numpy array must already have dtype REAL and be C-contiguous (no silent
+    copy or cast); a list or tuple of numbers is converted.
     """
     if isinstance(x, np.ndarray):
-        if x.dtype != np.float64:
-            raise ValueError(f"{what}: expected a float64 array, got dtype {x.dtype}")
+        if x.dtype != REAL:
+            raise ValueError(f"{what}: expected a {np.dtype(REAL).name} array, got dtype {x.dtype}")
         if not x.flags.c_contiguous:
             raise ValueError(f"{what}: expected a C-contiguous array (use np.ascontiguousarray)")
         a = x
     elif isinstance(x, (list, tuple)):
         try:
-            a = np.array(x, dtype=np.float64)
+            a = np.array(x, dtype=REAL)
         except (TypeError, ValueError):
             raise ValueError(f"{what}: expected numbers, got {x!r}") from None
     else:
-        raise ValueError(f"{what}: expected a float64 array or a list of numbers, got {type(x).__name__}")
+        raise ValueError(f"{what}: expected a {np.dtype(REAL).name} array or a list of numbers, "
+                         f"got {type(x).__name__}")
     if a.ndim == 1 and a.shape[0] == width:
         a = a.reshape(1, width)
     if a.ndim != 2 or a.shape[1] != width:
@@ -178,7 +180,7 @@ class Library:
         for a, nm in zip(arrays, names):
             if a.shape[0] != rows:
                 raise ValueError(f"{fn}: {nm} has {a.shape[0]} rows, expected {rows}")
-        results = [np.zeros((rows, w)) for w in outs]
+        results = [np.zeros((rows, w), dtype=REAL) for w in outs]
         status = np.zeros(rows, dtype=np.intc)
         getattr(self.lib, f"rpdr_{fn}_batch")(
             rows, *[a.ctypes.data_as(_DP) for a in arrays], *[r.ctypes.data_as(_DP) for r in results],
@@ -241,7 +243,7 @@ class Library:
         q0a, qd0a = _one(q0, N, "q0"), _one(qdot0, N, "qdot0")
         if not isinstance(n_samples, (int, np.integer)) or n_samples < 1:
             raise ValueError(f"n_samples: expected a positive integer, got {n_samples!r}")
-        log = np.zeros((n_samples, N_LOG))
+        log = np.zeros((n_samples, N_LOG), dtype=REAL)
         status = np.zeros(n_samples, dtype=np.intc)
         done = _LONG(0)
         st = self.lib.rpdr_simulate(ctypes.byref(ccfg), ctypes.byref(pcfg), q0a.ctypes.data_as(_DP),
@@ -254,7 +256,7 @@ class Library:
         """Open loop in one C call: u rows (N m) held one period each; returns (states (n, 2N): q, q̇; status)."""
         q0a, qd0a = _one(q0, N, "q0"), _one(qdot0, N, "qdot0")
         ua = _vec(u, N, "u")
-        log = np.zeros((ua.shape[0], 2 * N))
+        log = np.zeros((ua.shape[0], 2 * N), dtype=REAL)
         done = _LONG(0)
         st = self.lib.rpdr_plant_run(ctypes.byref(cfg), q0a.ctypes.data_as(_DP), qd0a.ctypes.data_as(_DP),
                                     ua.shape[0], ua.ctypes.data_as(_DP), log.ctypes.data_as(_DP),
@@ -276,7 +278,7 @@ class ControllerHandle:
         st = lib.lib.rpdr_controller_init(ctypes.byref(self.state), ctypes.byref(cfg))
         if st:
             raise RuntimeError(f"controller_init: {status_text(st)}")
-        self._u = np.zeros(N)
+        self._u = np.zeros(N, dtype=REAL)
 
     def step(self, q: Any, qdot: Any, dt: float | None = None) -> tuple[np.ndarray, int]:
         """One sample, dt s after the previous (default: exactly one period): (u, N m; status)."""

@@ -18,7 +18,7 @@ static int slidercrank__plant_config_ok(const slidercrank_plant_config *cfg, lon
         return 0;
     }
     *substeps = (long)floor(ratio + 0.5);
-    if (!(fabs((double)*substeps * cfg->step_s - cfg->period_s) <= 1e-9 * cfg->period_s)) {
+    if (!(fabs((double)*substeps * cfg->step_s - cfg->period_s) <= 1e-09 * cfg->period_s)) {
         return 0;   /* the step does not divide the control period */
     }
     if (!(isfinite(cfg->stribeck_velocity) && cfg->stribeck_velocity > 0.0
