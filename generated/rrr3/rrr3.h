@@ -132,21 +132,35 @@ typedef struct {
     int watchdog_limit;            /* consecutive bad or late samples that trip the watchdog; 0 = off */
 } rrr3_controller_config;
 
+/* The controller's state: only what a step needs, so that it stays small (the RPDR's is 240 bytes). */
 typedef struct {
-    rrr3_controller_config cfg;
+    double goal[3];               /* q_d, rad */
+    double kp[3];
+    double kv[3];
+    double g_goal[3];             /* g(q_d), computed once at init */
+    double feedforward[3];        /* Coulomb feed-forward, N m */
+    double torque_limit[3];
+    double region_min[3];
+    double region_max[3];
     double period_s;               /* 1 / rate_hz */
     double alpha;                  /* filter gain at the nominal period: 1 - exp(-2 pi fc T) */
-    double alpha_c;                /* 2 pi fc, 1/s (the gain of a late sample is 1 - exp(-alpha_c dt)) */
     double quantum;                /* encoder step, rad; 0 = ideal */
-    double g_goal[3];             /* g(q_d), computed once at init */
+    double region_hysteresis;
+    double safety_det_min;
+    double det_hysteresis;
+    double max_jitter_s;
     double q_prev[3];             /* previous measured position */
     double v_filt[3];             /* filtered velocity estimate */
     double qp[7];              /* sigma at the previous sample (full gravity: the warm start) */
-    int primed;                    /* a previous sample exists */
-    int safe;                      /* 0, or the SAFE_* status that holds the controller in safe mode */
     int misses;                    /* consecutive bad or late samples */
-    long late_total;               /* late samples since init or reset */
-    long bad_total;                /* refused samples since init or reset */
+    int watchdog_limit;
+    int late_total;                /* late samples since init or reset (saturating) */
+    int bad_total;                 /* refused samples since init or reset (saturating) */
+    unsigned char law;             /* rrr3_law */
+    unsigned char velocity;        /* rrr3_velocity_mode */
+    unsigned char safe_action;     /* rrr3_safe_action */
+    unsigned char primed;          /* a previous sample exists */
+    unsigned char safe;            /* 0, or the SAFE_* status that holds the controller in safe mode */
 } rrr3_controller;
 
 /*

@@ -2,6 +2,7 @@
 
 /* The fixed-step controller of rrr3: PD plus simple or full gravity compensation, with a safe mode. */
 #include <math.h>
+#include <limits.h>
 #include <stddef.h>
 
 #include "rrr3.h"
@@ -92,16 +93,32 @@ static void rrr3__forget(rrr3_controller *c)
 
 int rrr3_controller_init(rrr3_controller *c, const rrr3_controller_config *cfg)
 {
+    int i;
     if (!c || !cfg) {
         return RRR3_STATUS_NULL_POINTER;
     }
     if (!rrr3__config_ok(cfg)) {
         return RRR3_STATUS_BAD_CONFIG;
     }
-    c->cfg = *cfg;
+    for (i = 0; i < RRR3_N; ++i) {
+        c->goal[i] = cfg->goal[i];
+        c->kp[i] = cfg->kp[i];
+        c->kv[i] = cfg->kv[i];
+        c->feedforward[i] = cfg->coulomb_feedforward[i];
+        c->torque_limit[i] = cfg->torque_limit[i];
+        c->region_min[i] = cfg->region_min[i];
+        c->region_max[i] = cfg->region_max[i];
+    }
+    c->law = (unsigned char)cfg->law;
+    c->velocity = (unsigned char)cfg->velocity;
+    c->safe_action = (unsigned char)cfg->safe_action;
+    c->region_hysteresis = cfg->region_hysteresis;
+    c->safety_det_min = cfg->safety_det_min;
+    c->det_hysteresis = cfg->det_hysteresis;
+    c->max_jitter_s = cfg->max_jitter_s;
+    c->watchdog_limit = cfg->watchdog_limit;
     c->period_s = 1.0 / cfg->rate_hz;
-    c->alpha_c = RRR3__TWO_PI * cfg->filter_cutoff_hz;
-    c->alpha = 1.0 - exp(-c->alpha_c * c->period_s);
+    c->alpha = 1.0 - exp(-RRR3__TWO_PI * cfg->filter_cutoff_hz * c->period_s);
     c->quantum = cfg->encoder_counts > 0 ? RRR3__TWO_PI / (double)cfg->encoder_counts : 0.0;
     rrr3__forget(c);
     /* g(q_d) once, off-line as in the paper: the simple law never solves sigma online. */
@@ -123,15 +140,15 @@ static int rrr3__is_safe(const rrr3_controller *c, const double *qm, double marg
 {
     int i;
     for (i = 0; i < RRR3_N; ++i) {
-        if (!(qm[i] >= c->cfg.region_min[i] + margin && qm[i] <= c->cfg.region_max[i] - margin)) {
+        if (!(qm[i] >= c->region_min[i] + margin && qm[i] <= c->region_max[i] - margin)) {
             *reason = RRR3_STATUS_SAFE_OUTSIDE_REGION;
             return 0;
         }
     }
-    if (c->cfg.safety_det_min > 0.0) {
+    if (c->safety_det_min > 0.0) {
         double det = 0.0;
         int st = rrr3_det(qm, &det);
-        if (st != RRR3_STATUS_OK || !(fabs(det) >= c->cfg.safety_det_min + det_margin)) {
+        if (st != RRR3_STATUS_OK || !(fabs(det) >= c->safety_det_min + det_margin)) {
             *reason = RRR3_STATUS_SAFE_NEAR_SINGULAR;
             return 0;
         }
@@ -146,9 +163,13 @@ static int rrr3__refuse(rrr3_controller *c, double *u, int status)
     for (i = 0; i < RRR3_N; ++i) {
         u[i] = 0.0;
     }
-    c->bad_total += 1;
-    c->misses += 1;
-    if (c->cfg.watchdog_limit > 0 && c->misses >= c->cfg.watchdog_limit) {
+    if (c->bad_total < INT_MAX) {
+        c->bad_total += 1;
+    }
+    if (c->misses < INT_MAX) {
+        c->misses += 1;
+    }
+    if (c->watchdog_limit > 0 && c->misses >= c->watchdog_limit) {
         c->safe = RRR3_STATUS_SAFE_WATCHDOG;
     }
     return status;
@@ -160,21 +181,21 @@ int rrr3_controller_step_timed(rrr3_controller *c, const double q[3], const doub
     double qm[3], v[3], vf[3], grav[3], qp[7];
     double alpha;
     int i, st, late, reason = 0;
-    if (!c || !q || !u || (c->cfg.velocity == RRR3_VELOCITY_EXACT && !qdot)) {
+    if (!c || !q || !u || (c->velocity == RRR3_VELOCITY_EXACT && !qdot)) {
         return RRR3_STATUS_NULL_POINTER;
     }
     for (i = 0; i < RRR3_N; ++i) {
         u[i] = 0.0;
     }
-    if (!rrr3__usable(q) || (c->cfg.velocity == RRR3_VELOCITY_EXACT && !rrr3__usable(qdot))
+    if (!rrr3__usable(q) || (c->velocity == RRR3_VELOCITY_EXACT && !rrr3__usable(qdot))
         || !(dt_s > 0.0 && dt_s <= RRR3_INPUT_LIMIT)) {
         return rrr3__refuse(c, u, RRR3_STATUS_NONFINITE_INPUT);
     }
-    late = !(fabs(dt_s - c->period_s) <= c->cfg.max_jitter_s);
-    alpha = late ? 1.0 - exp(-c->alpha_c * dt_s) : c->alpha;
+    late = !(fabs(dt_s - c->period_s) <= c->max_jitter_s);
+    alpha = late ? 1.0 - pow(1.0 - c->alpha, dt_s / c->period_s) : c->alpha;
     for (i = 0; i < RRR3_N; ++i) {
         qm[i] = c->quantum > 0.0 ? c->quantum * floor(q[i] / c->quantum + 0.5) : q[i];
-        if (c->cfg.velocity == RRR3_VELOCITY_EXACT) {
+        if (c->velocity == RRR3_VELOCITY_EXACT) {
             vf[i] = c->v_filt[i];
             v[i] = qdot[i];
         } else {
@@ -184,9 +205,13 @@ int rrr3_controller_step_timed(rrr3_controller *c, const double q[3], const doub
         }
     }
     if (late) {
-        c->late_total += 1;
-        c->misses += 1;
-        if (c->cfg.watchdog_limit > 0 && c->misses >= c->cfg.watchdog_limit) {
+        if (c->late_total < INT_MAX) {
+            c->late_total += 1;
+        }
+        if (c->misses < INT_MAX) {
+            c->misses += 1;
+        }
+        if (c->watchdog_limit > 0 && c->misses >= c->watchdog_limit) {
             c->safe = RRR3_STATUS_SAFE_WATCHDOG;
         }
     } else {
@@ -197,10 +222,10 @@ int rrr3_controller_step_timed(rrr3_controller *c, const double q[3], const doub
             c->safe = reason;
         }
     } else if (c->safe != RRR3_STATUS_SAFE_WATCHDOG
-               && rrr3__is_safe(c, qm, c->cfg.region_hysteresis, c->cfg.det_hysteresis, &reason)) {
+               && rrr3__is_safe(c, qm, c->region_hysteresis, c->det_hysteresis, &reason)) {
         c->safe = 0;   /* back inside with the hysteresis margin */
     }
-    if (c->safe == 0 && c->cfg.law == RRR3_LAW_PD_FULL_GRAVITY) {
+    if (c->safe == 0 && c->law == RRR3_LAW_PD_FULL_GRAVITY) {
         st = rrr3_gravity_from(qm, c->primed ? c->qp : NULL, qp, grav);
         if (st != RRR3_STATUS_OK) {
             return rrr3__refuse(c, u, st);
@@ -213,21 +238,21 @@ int rrr3_controller_step_timed(rrr3_controller *c, const double q[3], const doub
     for (i = 0; i < RRR3_N; ++i) {
         double ui;
         if (c->safe != 0) {
-            ui = c->cfg.safe_action == RRR3_SAFE_DAMPING ? -c->cfg.kv[i] * v[i] : 0.0;
+            ui = c->safe_action == RRR3_SAFE_DAMPING ? -c->kv[i] * v[i] : 0.0;
         } else {
-            ui = -c->cfg.kp[i] * (qm[i] - c->cfg.goal[i]) - c->cfg.kv[i] * v[i] + grav[i]
-                 + c->cfg.coulomb_feedforward[i];
+            ui = -c->kp[i] * (qm[i] - c->goal[i]) - c->kv[i] * v[i] + grav[i]
+                 + c->feedforward[i];
         }
         if (!isfinite(ui)) {
             return rrr3__refuse(c, u, RRR3_STATUS_NONFINITE_RESULT);
         }
-        u[i] = rrr3__saturate(ui, c->cfg.torque_limit[i]);
+        u[i] = rrr3__saturate(ui, c->torque_limit[i]);
     }
     for (i = 0; i < RRR3_N; ++i) {
         c->q_prev[i] = qm[i];
         c->v_filt[i] = vf[i];
     }
-    if (c->safe == 0 && c->cfg.law == RRR3_LAW_PD_FULL_GRAVITY) {
+    if (c->safe == 0 && c->law == RRR3_LAW_PD_FULL_GRAVITY) {
         for (i = 0; i < RRR3_N_FULL; ++i) {
             c->qp[i] = qp[i];
         }

@@ -76,9 +76,13 @@ class Controller(ctypes.Structure):
     """Mirror of slidercrank_controller (state owned by the caller)."""
 
     _fields_ = [
-        ("cfg", ControllerConfig), ("period_s", _D), ("alpha", _D), ("alpha_c", _D), ("quantum", _D),
-        ("g_goal", _D * N), ("q_prev", _D * N), ("v_filt", _D * N), ("qp", _D * N_FULL), ("primed", ctypes.c_int),
-        ("safe", ctypes.c_int), ("misses", ctypes.c_int), ("late_total", _LONG), ("bad_total", _LONG),
+        ("goal", _D * N), ("kp", _D * N), ("kv", _D * N), ("g_goal", _D * N), ("feedforward", _D * N),
+        ("torque_limit", _D * N), ("region_min", _D * N), ("region_max", _D * N), ("period_s", _D),
+        ("alpha", _D), ("quantum", _D), ("region_hysteresis", _D), ("safety_det_min", _D), ("det_hysteresis", _D),
+        ("max_jitter_s", _D), ("q_prev", _D * N), ("v_filt", _D * N),
+        ("misses", ctypes.c_int), ("watchdog_limit", ctypes.c_int), ("late_total", ctypes.c_int),
+        ("bad_total", ctypes.c_int), ("law", ctypes.c_ubyte), ("velocity", ctypes.c_ubyte),
+        ("safe_action", ctypes.c_ubyte), ("primed", ctypes.c_ubyte), ("safe", ctypes.c_ubyte),
     ]
 
 
