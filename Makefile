@@ -49,6 +49,13 @@ contract: build
 	@if [ -f $(SHARED)/checks/contract.py ]; then $(PY) $(SHARED)/checks/contract.py; \
 	  else echo "contract: $(SHARED)/checks/contract.py not found; skipped"; fi
 
+# Cross-compile the generated rpdr code for a Cortex-M4F (double and float builds), check it on
+# host-computed test vectors under QEMU, print size and stack tables; products in build/embedded/.
+# Why system emulation with semihosting, not user-mode: embedded/README.md and embedded/embedded.mk.
+.PHONY: embedded
+embedded: $(STAMP)
+	@$(MAKE) --no-print-directory -f embedded/embedded.mk PY=$(PY) CCGEN=$(CCGEN)
+
 test: $(STAMP) check-generated
 	$(PY) -m pytest
 	@$(MAKE) --no-print-directory contract

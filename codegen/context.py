@@ -133,7 +133,9 @@ def context(mech: Mechanism, registry: Registry, sigma: Sigma, options: Options)
         "kernels": kernels,
         "real": options.real,
         "f": suffix,
-        "math_h": "tgmath.h" if options.real == "float" else "math.h",
+        "mf": suffix,        # the libm function suffix: sinf, fabsf, ... in a float build
+        "float_math": ["sin", "cos", "tan", "asin", "acos", "atan", "atan2", "sinh", "cosh", "tanh", "exp", "log",
+                       "sqrt", "pow", "fabs", "floor", "ceil", "fmin", "fmax", "fmod"],
         # step_s must divide period_s to this relative accuracy: a few ulps of the real type
         "divides_rtol": _lit(1e-5 if options.real == "float" else 1e-9),
         "np_real": "float32" if options.real == "float" else "float64",

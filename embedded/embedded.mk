@@ -1,0 +1,97 @@
+# embedded.mk - `make embedded`: the generated rpdr code cross-compiled for a Cortex-M4F, checked under QEMU,
+# with size and stack reports. Run from the repository root through the top-level Makefile's `embedded`
+# target (which passes PY and CCGEN); see embedded/README.md for the choices made here.
+#
+# Why system emulation with semihosting, not user-mode (qemu-arm): the target is a bare-metal
+# microcontroller, and user-mode emulation only runs Linux executables -- it would need an
+# A-profile Linux libc, its own start-up, and a Linux syscall layer the real board never has.
+# `qemu-system-arm -M mps2-an386` models the Cortex-M4 itself: the M-profile vector table and
+# reset sequence, the CPACR-gated FPU, the fpv4-sp-d16 register file and the memory map, so the
+# very image that would be flashed (our vector table, linker script, start-up and newlib) is what
+# runs. Semihosting gives that image printf and an exit status through the debugger channel
+# (bkpt 0xab), without a UART driver, and QEMU's process exit status follows exit().
+
+PY      ?= .venv/bin/python
+CCGEN   ?= .venv/bin/ccgen
+ARM_CC  ?= arm-none-eabi-gcc
+QEMU    ?= qemu-system-arm
+OUT     := build/embedded
+BUILDS  := double float
+
+ARCH     := -mcpu=cortex-m4 -mthumb -mfpu=fpv4-sp-d16 -mfloat-abi=hard
+STRICT   := -O2 -std=c99 -Wall -Wextra -Werror -pedantic
+SECTIONS := -ffunction-sections -fdata-sections
+ANALYSIS := -fstack-usage -fcallgraph-info=su
+LDFLAGS  := $(ARCH) -nostartfiles --specs=rdimon.specs -T embedded/mps2-an386.ld -Wl,--gc-sections
+LDLIBS   := -lm
+QEMU_RUN := $(QEMU) -M mps2-an386 -nographic -semihosting -kernel
+
+# Where each build's sources are: the committed double tree, and a float tree generated here.
+SRC_double := generated/rpdr
+SRC_float  := $(OUT)/float-gen/rpdr
+LIB_double := --generated generated --build build
+LIB_float  := --generated $(OUT)/float-gen --build $(OUT)/float-lib
+
+GEN_OBJS := rpdr_model.o rpdr_controller.o rpdr_plant.o
+
+.PHONY: all float-gen check-and-report
+.SUFFIXES:
+
+all: float-gen
+	@$(MAKE) --no-print-directory -f embedded/embedded.mk check-and-report
+
+float-gen:
+	@command -v $(ARM_CC) >/dev/null || { echo "embedded: $(ARM_CC) not found (apt-get install gcc-arm-none-eabi libnewlib-arm-none-eabi)" >&2; exit 1; }
+	@command -v $(QEMU) >/dev/null || { echo "embedded: $(QEMU) not found (apt-get install qemu-system-arm)" >&2; exit 1; }
+	$(CCGEN) generate --quiet --real float --mechanism rpdr --output-dir $(OUT)/float-gen
+
+# ---- per-build rules ---------------------------------------------------------------------------
+# $(1): double or float
+define BUILD_RULES
+$(OUT)/$(1)/%.o: $(SRC_$(1))/%.c $(wildcard $(SRC_$(1))/*.h $(SRC_$(1))/*.inc) | $(OUT)/$(1)/
+	$(ARM_CC) $(ARCH) $(STRICT) $(SECTIONS) $(ANALYSIS) -c $$< -o $$@
+
+$(OUT)/$(1)/startup.o: embedded/startup.c | $(OUT)/$(1)/
+	$(ARM_CC) $(ARCH) $(STRICT) $(SECTIONS) -c $$< -o $$@
+
+$(OUT)/$(1)/vectors.h: embedded/vectors.py $(wildcard $(SRC_$(1))/*) experiments/paper.toml experiments/paper_ideal.toml | $(OUT)/$(1)/
+	$(PY) embedded/vectors.py --real $(1) $(LIB_$(1)) --output $$@
+
+$(OUT)/$(1)/check.o: embedded/check.c $(OUT)/$(1)/vectors.h $(SRC_$(1))/rpdr.h
+	$(ARM_CC) $(ARCH) $(STRICT) $(SECTIONS) -I$(SRC_$(1)) -I$(OUT)/$(1) -c $$< -o $$@
+
+$(OUT)/$(1)/size_controller.o: embedded/size_main.c $(SRC_$(1))/rpdr.h | $(OUT)/$(1)/
+	$(ARM_CC) $(ARCH) $(STRICT) $(SECTIONS) -DEMB_REAL=$(1) -I$(SRC_$(1)) -c $$< -o $$@
+
+$(OUT)/$(1)/size_controller_plant.o: embedded/size_main.c $(SRC_$(1))/rpdr.h | $(OUT)/$(1)/
+	$(ARM_CC) $(ARCH) $(STRICT) $(SECTIONS) -DEMB_REAL=$(1) -DWITH_PLANT -I$(SRC_$(1)) -c $$< -o $$@
+
+$(OUT)/$(1)/check.elf: $(OUT)/$(1)/check.o $(OUT)/$(1)/startup.o $(addprefix $(OUT)/$(1)/,$(GEN_OBJS)) embedded/mps2-an386.ld
+	$(ARM_CC) $(LDFLAGS) -Wl,-Map=$$(@:.elf=.map) -o $$@ $$(filter %.o,$$^) $(LDLIBS)
+
+$(OUT)/$(1)/size_controller.elf: $(OUT)/$(1)/size_controller.o $(OUT)/$(1)/startup.o $(OUT)/$(1)/rpdr_model.o $(OUT)/$(1)/rpdr_controller.o embedded/mps2-an386.ld
+	$(ARM_CC) $(LDFLAGS) -Wl,-Map=$$(@:.elf=.map) -o $$@ $$(filter %.o,$$^) $(LDLIBS)
+
+$(OUT)/$(1)/size_controller_plant.elf: $(OUT)/$(1)/size_controller_plant.o $(OUT)/$(1)/startup.o $(addprefix $(OUT)/$(1)/,$(GEN_OBJS)) embedded/mps2-an386.ld
+	$(ARM_CC) $(LDFLAGS) -Wl,-Map=$$(@:.elf=.map) -o $$@ $$(filter %.o,$$^) $(LDLIBS)
+endef
+$(foreach b,$(BUILDS),$(eval $(call BUILD_RULES,$(b))))
+
+$(OUT)/%/:
+	@mkdir -p $@
+
+ELFS := $(foreach b,$(BUILDS),$(OUT)/$(b)/check.elf $(OUT)/$(b)/size_controller.elf $(OUT)/$(b)/size_controller_plant.elf)
+
+# Run both builds (the second even when the first fails), then the reports; fail if either failed.
+check-and-report: $(ELFS)
+	@status=0; for b in $(BUILDS); do \
+	  echo "embedded: \$$ $(QEMU_RUN) $(OUT)/$$b/check.elf"; \
+	  t0=$$(date +%s%N); \
+	  timeout 120 $(QEMU_RUN) $(OUT)/$$b/check.elf </dev/null >$(OUT)/$$b/check.out 2>&1; rc=$$?; \
+	  t1=$$(date +%s%N); \
+	  grep -v '^stack-measured ' $(OUT)/$$b/check.out; \
+	  echo "embedded: $$b build: QEMU exit status $$rc after $$(( (t1 - t0) / 1000000 )) ms"; \
+	  [ $$rc -eq 0 ] || status=1; \
+	done; \
+	$(PY) embedded/report.py $(OUT) || status=1; \
+	exit $$status
