@@ -56,6 +56,11 @@ contract: build
 embedded: $(STAMP)
 	@$(MAKE) --no-print-directory -f embedded/embedded.mk PY=$(PY) CCGEN=$(CCGEN)
 
+# Instruction counts per call under callgrind, against the budgets (exit 1 when over).
+.PHONY: wcet
+wcet: build
+	$(PY) bench/wcet.py
+
 test: $(STAMP) check-generated
 	$(PY) -m pytest
 	@$(MAKE) --no-print-directory contract

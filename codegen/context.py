@@ -27,6 +27,7 @@ STATUSES = (
 )
 SAFE_ACTIONS = (("ZERO_TORQUE", 0, "zero_torque"), ("DAMPING", 1, "damping"))
 INPUT_LIMIT = 1e6    # rad, m, s or N m: a larger input is refused as invalid
+DT_MIN = 1e-9        # s: shorter sample intervals are refused (keeps a differenced velocity finite)
 DEFAULT_REGION_HYSTERESIS_DEG = 1.0
 DEFAULT_WATCHDOG_LIMIT = 10          # consecutive bad or late samples before the safe mode
 LAWS = (("PD_SIMPLE_GRAVITY", 0, "pd_simple_gravity"), ("PD_FULL_GRAVITY", 1, "pd_full_gravity"))
@@ -121,6 +122,7 @@ def context(mech: Mechanism, registry: Registry, sigma: Sigma, options: Options)
         "det_tol": _lit(mech.singular_det_tol),
         "max_substeps": MAX_SUBSTEPS,
         "input_limit": _lit(INPUT_LIMIT),
+        "dt_min": _lit(DT_MIN),
         "py": {"input_limit": _literal(INPUT_LIMIT), "det_tol": _literal(mech.singular_det_tol),
                "default_hysteresis_deg": _literal(DEFAULT_REGION_HYSTERESIS_DEG)},   # Python literals
         "default_watchdog": DEFAULT_WATCHDOG_LIMIT,

@@ -83,6 +83,7 @@ class Controller(ctypes.Structure):
         ("misses", ctypes.c_int), ("watchdog_limit", ctypes.c_int), ("late_total", ctypes.c_int),
         ("bad_total", ctypes.c_int), ("law", ctypes.c_ubyte), ("velocity", ctypes.c_ubyte),
         ("safe_action", ctypes.c_ubyte), ("primed", ctypes.c_ubyte), ("safe", ctypes.c_ubyte),
+        ("guarded", ctypes.c_ubyte),
     ]
 
 

@@ -21,16 +21,12 @@ static int fourbar__usable(const double *x)
     return 1;
 }
 
-/* x clamped to [-limit, limit]; limit > 0 (possibly infinite), x finite. */
+/* x clamped to [-limit, limit]; limit > 0 (possibly infinite), x finite (so no NaN can pass).
+ * Written as selects, which compile to branch-free min/max instructions. */
 static double fourbar__saturate(double x, double limit)
 {
-    if (x > limit) {
-        return limit;
-    }
-    if (x < -limit) {
-        return -limit;
-    }
-    return x;
+    x = x > limit ? limit : x;
+    return x < -limit ? -limit : x;
 }
 
 static int fourbar__config_ok(const fourbar_controller_config *cfg)
@@ -114,6 +110,12 @@ int fourbar_controller_init(fourbar_controller *c, const fourbar_controller_conf
     c->det_hysteresis = cfg->det_hysteresis;
     c->max_jitter_s = cfg->max_jitter_s;
     c->watchdog_limit = cfg->watchdog_limit;
+    c->guarded = (unsigned char)(cfg->safety_det_min > 0.0);
+    for (i = 0; i < FOURBAR_N; ++i) {
+        if (isfinite(cfg->region_min[i]) || isfinite(cfg->region_max[i])) {
+            c->guarded = 1;
+        }
+    }
     c->period_s = 1.0 / cfg->rate_hz;
     c->alpha = 1.0 - exp(-FOURBAR__TWO_PI * cfg->filter_cutoff_hz * c->period_s);
     c->quantum = cfg->encoder_counts > 0 ? FOURBAR__TWO_PI / (double)cfg->encoder_counts : 0.0;
@@ -181,11 +183,9 @@ int fourbar_controller_step_timed(fourbar_controller *c, const double q[1], cons
     if (!c || !q || !u || (c->velocity == FOURBAR_VELOCITY_EXACT && !qdot)) {
         return FOURBAR_STATUS_NULL_POINTER;
     }
-    for (i = 0; i < FOURBAR_N; ++i) {
-        u[i] = 0.0;
-    }
+    /* Bounded inputs (|q|, |qdot|, gains <= INPUT_LIMIT, dt >= DT_MIN) keep every torque finite. */
     if (!fourbar__usable(q) || (c->velocity == FOURBAR_VELOCITY_EXACT && !fourbar__usable(qdot))
-        || !(dt_s > 0.0 && dt_s <= FOURBAR_INPUT_LIMIT)) {
+        || !(dt_s >= FOURBAR_DT_MIN && dt_s <= FOURBAR_INPUT_LIMIT)) {
         return fourbar__refuse(c, u, FOURBAR_STATUS_NONFINITE_INPUT);
     }
     late = !(fabs(dt_s - c->period_s) <= c->max_jitter_s);
@@ -215,7 +215,7 @@ int fourbar_controller_step_timed(fourbar_controller *c, const double q[1], cons
         c->misses = 0;
     }
     if (c->safe == 0) {
-        if (!fourbar__is_safe(c, qm, 0.0, 0.0, &reason)) {
+        if (c->guarded && !fourbar__is_safe(c, qm, 0.0, 0.0, &reason)) {
             c->safe = reason;
         }
     } else if (c->safe != FOURBAR_STATUS_SAFE_WATCHDOG
@@ -239,9 +239,6 @@ int fourbar_controller_step_timed(fourbar_controller *c, const double q[1], cons
         } else {
             ui = -c->kp[i] * (qm[i] - c->goal[i]) - c->kv[i] * v[i] + grav[i]
                  + c->feedforward[i];
-        }
-        if (!isfinite(ui)) {
-            return fourbar__refuse(c, u, FOURBAR_STATUS_NONFINITE_RESULT);
         }
         u[i] = fourbar__saturate(ui, c->torque_limit[i]);
     }

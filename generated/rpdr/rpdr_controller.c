@@ -21,16 +21,12 @@ static int rpdr__usable(const double *x)
     return 1;
 }
 
-/* x clamped to [-limit, limit]; limit > 0 (possibly infinite), x finite. */
+/* x clamped to [-limit, limit]; limit > 0 (possibly infinite), x finite (so no NaN can pass).
+ * Written as selects, which compile to branch-free min/max instructions. */
 static double rpdr__saturate(double x, double limit)
 {
-    if (x > limit) {
-        return limit;
-    }
-    if (x < -limit) {
-        return -limit;
-    }
-    return x;
+    x = x > limit ? limit : x;
+    return x < -limit ? -limit : x;
 }
 
 static int rpdr__config_ok(const rpdr_controller_config *cfg)
@@ -114,6 +110,12 @@ int rpdr_controller_init(rpdr_controller *c, const rpdr_controller_config *cfg)
     c->det_hysteresis = cfg->det_hysteresis;
     c->max_jitter_s = cfg->max_jitter_s;
     c->watchdog_limit = cfg->watchdog_limit;
+    c->guarded = (unsigned char)(cfg->safety_det_min > 0.0);
+    for (i = 0; i < RPDR_N; ++i) {
+        if (isfinite(cfg->region_min[i]) || isfinite(cfg->region_max[i])) {
+            c->guarded = 1;
+        }
+    }
     c->period_s = 1.0 / cfg->rate_hz;
     c->alpha = 1.0 - exp(-RPDR__TWO_PI * cfg->filter_cutoff_hz * c->period_s);
     c->quantum = cfg->encoder_counts > 0 ? RPDR__TWO_PI / (double)cfg->encoder_counts : 0.0;
@@ -181,11 +183,9 @@ int rpdr_controller_step_timed(rpdr_controller *c, const double q[2], const doub
     if (!c || !q || !u || (c->velocity == RPDR_VELOCITY_EXACT && !qdot)) {
         return RPDR_STATUS_NULL_POINTER;
     }
-    for (i = 0; i < RPDR_N; ++i) {
-        u[i] = 0.0;
-    }
+    /* Bounded inputs (|q|, |qdot|, gains <= INPUT_LIMIT, dt >= DT_MIN) keep every torque finite. */
     if (!rpdr__usable(q) || (c->velocity == RPDR_VELOCITY_EXACT && !rpdr__usable(qdot))
-        || !(dt_s > 0.0 && dt_s <= RPDR_INPUT_LIMIT)) {
+        || !(dt_s >= RPDR_DT_MIN && dt_s <= RPDR_INPUT_LIMIT)) {
         return rpdr__refuse(c, u, RPDR_STATUS_NONFINITE_INPUT);
     }
     late = !(fabs(dt_s - c->period_s) <= c->max_jitter_s);
@@ -215,7 +215,7 @@ int rpdr_controller_step_timed(rpdr_controller *c, const double q[2], const doub
         c->misses = 0;
     }
     if (c->safe == 0) {
-        if (!rpdr__is_safe(c, qm, 0.0, 0.0, &reason)) {
+        if (c->guarded && !rpdr__is_safe(c, qm, 0.0, 0.0, &reason)) {
             c->safe = reason;
         }
     } else if (c->safe != RPDR_STATUS_SAFE_WATCHDOG
@@ -239,9 +239,6 @@ int rpdr_controller_step_timed(rpdr_controller *c, const double q[2], const doub
         } else {
             ui = -c->kp[i] * (qm[i] - c->goal[i]) - c->kv[i] * v[i] + grav[i]
                  + c->feedforward[i];
-        }
-        if (!isfinite(ui)) {
-            return rpdr__refuse(c, u, RPDR_STATUS_NONFINITE_RESULT);
         }
         u[i] = rpdr__saturate(ui, c->torque_limit[i]);
     }

@@ -28,6 +28,7 @@ extern "C" {
 #define RRR3_DET_TOL 1e-08  /* near-singular when |det psi_q'| < this */
 #define RRR3_MAX_SUBSTEPS 100000  /* plant substeps per control period, at most */
 #define RRR3_INPUT_LIMIT 1000000.0  /* inputs beyond +-this (rad, m, s, N m) are refused */
+#define RRR3_DT_MIN 1e-09  /* s: a shorter sample interval is refused */
 
 typedef enum {
     RRR3_STATUS_OK = 0,  /* success */
@@ -161,6 +162,7 @@ typedef struct {
     unsigned char safe_action;     /* rrr3_safe_action */
     unsigned char primed;          /* a previous sample exists */
     unsigned char safe;            /* 0, or the SAFE_* status that holds the controller in safe mode */
+    unsigned char guarded;         /* a safe region or a det threshold is configured */
 } rrr3_controller;
 
 /*
@@ -178,7 +180,7 @@ int rrr3_controller_step(rrr3_controller *c, const double q[3], const double qdo
         double u[3]);
 /*
  * One sample, dt_s after the previous one (as measured by the caller).
- * - A refused input (NaN, infinite, beyond INPUT_LIMIT; dt not in (0, INPUT_LIMIT]):
+ * - A refused input (NaN, infinite, beyond INPUT_LIMIT; dt not in [DT_MIN, INPUT_LIMIT]):
  *   u = 0, NONFINITE_INPUT, and the filter and previous sample are kept.
  * - |dt - 1/rate| > max_jitter_s: LATE_SAMPLE, with the law's u (the filter uses dt).
  * - watchdog_limit consecutive refused or late samples: safe mode SAFE_WATCHDOG,

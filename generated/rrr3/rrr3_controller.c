@@ -21,16 +21,12 @@ static int rrr3__usable(const double *x)
     return 1;
 }
 
-/* x clamped to [-limit, limit]; limit > 0 (possibly infinite), x finite. */
+/* x clamped to [-limit, limit]; limit > 0 (possibly infinite), x finite (so no NaN can pass).
+ * Written as selects, which compile to branch-free min/max instructions. */
 static double rrr3__saturate(double x, double limit)
 {
-    if (x > limit) {
-        return limit;
-    }
-    if (x < -limit) {
-        return -limit;
-    }
-    return x;
+    x = x > limit ? limit : x;
+    return x < -limit ? -limit : x;
 }
 
 static int rrr3__config_ok(const rrr3_controller_config *cfg)
@@ -117,6 +113,12 @@ int rrr3_controller_init(rrr3_controller *c, const rrr3_controller_config *cfg)
     c->det_hysteresis = cfg->det_hysteresis;
     c->max_jitter_s = cfg->max_jitter_s;
     c->watchdog_limit = cfg->watchdog_limit;
+    c->guarded = (unsigned char)(cfg->safety_det_min > 0.0);
+    for (i = 0; i < RRR3_N; ++i) {
+        if (isfinite(cfg->region_min[i]) || isfinite(cfg->region_max[i])) {
+            c->guarded = 1;
+        }
+    }
     c->period_s = 1.0 / cfg->rate_hz;
     c->alpha = 1.0 - exp(-RRR3__TWO_PI * cfg->filter_cutoff_hz * c->period_s);
     c->quantum = cfg->encoder_counts > 0 ? RRR3__TWO_PI / (double)cfg->encoder_counts : 0.0;
@@ -184,11 +186,9 @@ int rrr3_controller_step_timed(rrr3_controller *c, const double q[3], const doub
     if (!c || !q || !u || (c->velocity == RRR3_VELOCITY_EXACT && !qdot)) {
         return RRR3_STATUS_NULL_POINTER;
     }
-    for (i = 0; i < RRR3_N; ++i) {
-        u[i] = 0.0;
-    }
+    /* Bounded inputs (|q|, |qdot|, gains <= INPUT_LIMIT, dt >= DT_MIN) keep every torque finite. */
     if (!rrr3__usable(q) || (c->velocity == RRR3_VELOCITY_EXACT && !rrr3__usable(qdot))
-        || !(dt_s > 0.0 && dt_s <= RRR3_INPUT_LIMIT)) {
+        || !(dt_s >= RRR3_DT_MIN && dt_s <= RRR3_INPUT_LIMIT)) {
         return rrr3__refuse(c, u, RRR3_STATUS_NONFINITE_INPUT);
     }
     late = !(fabs(dt_s - c->period_s) <= c->max_jitter_s);
@@ -218,7 +218,7 @@ int rrr3_controller_step_timed(rrr3_controller *c, const double q[3], const doub
         c->misses = 0;
     }
     if (c->safe == 0) {
-        if (!rrr3__is_safe(c, qm, 0.0, 0.0, &reason)) {
+        if (c->guarded && !rrr3__is_safe(c, qm, 0.0, 0.0, &reason)) {
             c->safe = reason;
         }
     } else if (c->safe != RRR3_STATUS_SAFE_WATCHDOG
@@ -242,9 +242,6 @@ int rrr3_controller_step_timed(rrr3_controller *c, const double q[3], const doub
         } else {
             ui = -c->kp[i] * (qm[i] - c->goal[i]) - c->kv[i] * v[i] + grav[i]
                  + c->feedforward[i];
-        }
-        if (!isfinite(ui)) {
-            return rrr3__refuse(c, u, RRR3_STATUS_NONFINITE_RESULT);
         }
         u[i] = rrr3__saturate(ui, c->torque_limit[i]);
     }

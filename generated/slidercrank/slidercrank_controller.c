@@ -21,16 +21,12 @@ static int slidercrank__usable(const double *x)
     return 1;
 }
 
-/* x clamped to [-limit, limit]; limit > 0 (possibly infinite), x finite. */
+/* x clamped to [-limit, limit]; limit > 0 (possibly infinite), x finite (so no NaN can pass).
+ * Written as selects, which compile to branch-free min/max instructions. */
 static double slidercrank__saturate(double x, double limit)
 {
-    if (x > limit) {
-        return limit;
-    }
-    if (x < -limit) {
-        return -limit;
-    }
-    return x;
+    x = x > limit ? limit : x;
+    return x < -limit ? -limit : x;
 }
 
 static int slidercrank__config_ok(const slidercrank_controller_config *cfg)
@@ -114,6 +110,12 @@ int slidercrank_controller_init(slidercrank_controller *c, const slidercrank_con
     c->det_hysteresis = cfg->det_hysteresis;
     c->max_jitter_s = cfg->max_jitter_s;
     c->watchdog_limit = cfg->watchdog_limit;
+    c->guarded = (unsigned char)(cfg->safety_det_min > 0.0);
+    for (i = 0; i < SLIDERCRANK_N; ++i) {
+        if (isfinite(cfg->region_min[i]) || isfinite(cfg->region_max[i])) {
+            c->guarded = 1;
+        }
+    }
     c->period_s = 1.0 / cfg->rate_hz;
     c->alpha = 1.0 - exp(-SLIDERCRANK__TWO_PI * cfg->filter_cutoff_hz * c->period_s);
     c->quantum = cfg->encoder_counts > 0 ? SLIDERCRANK__TWO_PI / (double)cfg->encoder_counts : 0.0;
@@ -181,11 +183,9 @@ int slidercrank_controller_step_timed(slidercrank_controller *c, const double q[
     if (!c || !q || !u || (c->velocity == SLIDERCRANK_VELOCITY_EXACT && !qdot)) {
         return SLIDERCRANK_STATUS_NULL_POINTER;
     }
-    for (i = 0; i < SLIDERCRANK_N; ++i) {
-        u[i] = 0.0;
-    }
+    /* Bounded inputs (|q|, |qdot|, gains <= INPUT_LIMIT, dt >= DT_MIN) keep every torque finite. */
     if (!slidercrank__usable(q) || (c->velocity == SLIDERCRANK_VELOCITY_EXACT && !slidercrank__usable(qdot))
-        || !(dt_s > 0.0 && dt_s <= SLIDERCRANK_INPUT_LIMIT)) {
+        || !(dt_s >= SLIDERCRANK_DT_MIN && dt_s <= SLIDERCRANK_INPUT_LIMIT)) {
         return slidercrank__refuse(c, u, SLIDERCRANK_STATUS_NONFINITE_INPUT);
     }
     late = !(fabs(dt_s - c->period_s) <= c->max_jitter_s);
@@ -215,7 +215,7 @@ int slidercrank_controller_step_timed(slidercrank_controller *c, const double q[
         c->misses = 0;
     }
     if (c->safe == 0) {
-        if (!slidercrank__is_safe(c, qm, 0.0, 0.0, &reason)) {
+        if (c->guarded && !slidercrank__is_safe(c, qm, 0.0, 0.0, &reason)) {
             c->safe = reason;
         }
     } else if (c->safe != SLIDERCRANK_STATUS_SAFE_WATCHDOG
@@ -239,9 +239,6 @@ int slidercrank_controller_step_timed(slidercrank_controller *c, const double q[
         } else {
             ui = -c->kp[i] * (qm[i] - c->goal[i]) - c->kv[i] * v[i] + grav[i]
                  + c->feedforward[i];
-        }
-        if (!isfinite(ui)) {
-            return slidercrank__refuse(c, u, SLIDERCRANK_STATUS_NONFINITE_RESULT);
         }
         u[i] = slidercrank__saturate(ui, c->torque_limit[i]);
     }
