@@ -294,6 +294,7 @@ def parser() -> argparse.ArgumentParser:
                 raise
             continue   # not written yet
         module.add_parser(sub)
+    importlib.import_module(".rtloop", __package__).add_parser(sub)
     return ap
 
 

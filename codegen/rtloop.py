@@ -1,4 +1,4 @@
-"""rtloop.py - `ccgen rt-loop`: the controller against the plant simulator in real time, a POSIX program from a template.
+"""rtloop.py - `ccgen rt-loop`: the controller against the plant simulator in real time, as a POSIX program.
 
 The program `build/<m>_rt_loop` stands in for the dSPACE board: it runs the
 generated controller against the generated plant at a fixed rate, paced by
