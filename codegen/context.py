@@ -56,8 +56,11 @@ class Options:
 
 def comment_text(text: str) -> str:
     """Text safe inside a C block comment and a Python comment: printable ASCII, no comment terminator."""
-    clean = "".join(c if " " <= c <= "~" else "?" for c in text)
-    return clean.replace("*/", "*?").replace("/*", "?*")
+    clean = "".join(c if " " <= c <= "~" else "_" for c in text)
+    clean = clean.replace("*/", "*_").replace("/*", "_*")
+    while "??" in clean:          # no trigraphs (??/ would splice the next line into the comment)
+        clean = clean.replace("??", "?_")
+    return clean
 
 
 def _literal(x: float) -> str:

@@ -14,6 +14,7 @@ from .toml_schema import Table, read_toml
 DEFAULT_FILTER_CUTOFF_HZ = 50.0
 DEFAULT_STRIBECK_VELOCITY = 0.05    # rad/s
 DEFAULT_SMOOTHING_VELOCITY = 0.01   # rad/s
+MAX_SAMPLES = 1e8                   # samples in one run, at most (a log of 1e8 rows is already 5.6 GB)
 DIVIDES_RTOL = 1e-9                 # step_s must divide the period to this relative accuracy
 
 
@@ -144,6 +145,8 @@ def parse(data: dict, where: str, base_dir: Path | None = None) -> Experiment:
     kp = ctl.vector("kp", n, nonneg=True)
     kv = ctl.vector("kv", n, nonneg=True)
     rate = ctl.number("rate_hz", positive=True)
+    if not 1e-3 <= rate <= 1e6:
+        raise SpecError(f"{ctl.where}.rate_hz: expected 1e-3 to 1e6 Hz, got {rate!r}")
     velocity = ctl.choice("velocity", tuple(key for _, _, key in VELOCITY_MODES), "exact")
     cutoff = ctl.number("filter_cutoff_hz", DEFAULT_FILTER_CUTOFF_HZ, positive=True)
     counts = ctl.integer("encoder_counts", 0, nonneg=True)
@@ -165,6 +168,9 @@ def parse(data: dict, where: str, base_dir: Path | None = None) -> Experiment:
     fr.done()
     plant.done()
     period = 1.0 / rate
+    if step < 1e-9 or rate > 1e6:
+        raise SpecError(f"{where}: [plant].step_s must be at least 1e-9 s and [controller].rate_hz at most 1e6 Hz, "
+                        f"got {step!r} s and {rate!r} Hz")
     substeps = round(period / step)
     if substeps < 1 or abs(substeps * step - period) > DIVIDES_RTOL * period:
         raise SpecError(f"{where}: [plant].step_s: {step!r} s does not divide the control period "
@@ -175,6 +181,9 @@ def parse(data: dict, where: str, base_dir: Path | None = None) -> Experiment:
 
     run = top.table("run")
     duration = run.number("duration_s", positive=True)
+    if duration * rate > MAX_SAMPLES:
+        raise SpecError(f"{where}: [run].duration_s: {duration!r} s at {rate!r} Hz is more than {MAX_SAMPLES:g} "
+                        "samples")
     run.done()
     top.done()
     return Experiment(where, mech.name, mech, q0, qdot0, law, goal, kp, kv, rate, velocity, cutoff, counts, ff,

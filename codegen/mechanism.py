@@ -199,8 +199,13 @@ def builtin_names() -> list[str]:
 def resolve(spec: str) -> Path:
     """The mechanism file for `spec`: a built-in name, or a path to a TOML file."""
     path = Path(spec)
-    if path.suffix == ".toml" or path.exists():
-        if not path.is_file():
+    try:
+        exists = path.exists()
+        is_file = path.is_file()
+    except (OSError, ValueError) as exc:
+        raise SpecError(f"{spec[:80]!r}: not a usable mechanism name or path ({exc.__class__.__name__})") from None
+    if path.suffix == ".toml" or exists:
+        if not is_file:
             raise SpecError(f"{spec}: no such mechanism file")
         return path
     builtin = BUILTIN_DIR / f"{spec}.toml"
@@ -313,9 +318,12 @@ def _sigma_options(t: _Table) -> SigmaOptions:
     opts = SigmaOptions(
         newton_tol=t.number("newton_tol", d.newton_tol, positive=True),
         max_iterations=t.integer("max_iterations", d.max_iterations, nonneg=True),
-        max_halvings=t.integer("max_halvings", d.max_halvings, nonneg=True),
+        max_halvings=t.integer("max_halvings", d.max_halvings, nonneg=True),   # at most 60, checked below
         continuation_steps=t.integer("continuation_steps", d.continuation_steps, nonneg=True),
     )
+    if opts.max_halvings > 60:
+        raise SpecError(f"{t.where}.max_halvings: expected at most 60 (2^-60 is below any useful step), "
+                        f"got {opts.max_halvings}")
     for key in ("max_iterations", "continuation_steps"):
         if not 1 <= getattr(opts, key) <= 1000:
             raise SpecError(f"{t.where}.{key}: expected an integer from 1 to 1000, got {getattr(opts, key)}")

@@ -9,6 +9,8 @@ from typing import Any
 from .errors import SpecError
 
 _REQUIRED = object()
+MAGNITUDE_LIMIT = 1e12     # any number in a file: larger magnitudes are refused as out of range
+INT_LIMIT = 2**31 - 1      # integers go into C ints
 
 
 def read_toml(path: Path) -> dict[str, Any]:
@@ -45,9 +47,13 @@ class Table:
         value = self._get(key, default)
         if isinstance(value, bool) or not isinstance(value, (int, float)):
             raise SpecError(f"{self.where}.{key}: expected a number, got {value!r}")
+        if isinstance(value, int) and abs(value) > MAGNITUDE_LIMIT:
+            raise SpecError(f"{self.where}.{key}: {value} is out of range (|x| <= {MAGNITUDE_LIMIT:g})")
         value = float(value)
         if not math.isfinite(value):
             raise SpecError(f"{self.where}.{key}: expected a finite number, got {value!r}")
+        if abs(value) > MAGNITUDE_LIMIT:
+            raise SpecError(f"{self.where}.{key}: {value!r} is out of range (|x| <= {MAGNITUDE_LIMIT:g})")
         if positive and not value > 0:
             raise SpecError(f"{self.where}.{key}: expected a positive number, got {value!r}")
         if nonneg and not value >= 0:
@@ -61,7 +67,11 @@ class Table:
             raise SpecError(f"{self.where}.{key}: expected a list of {length} numbers, got {value!r}")
         out = []
         for v in value:
+            if isinstance(v, int) and not isinstance(v, bool) and abs(v) > MAGNITUDE_LIMIT:
+                raise SpecError(f"{self.where}.{key}: {v} is out of range (|x| <= {MAGNITUDE_LIMIT:g})")
             ok = not isinstance(v, bool) and isinstance(v, (int, float)) and not math.isnan(v)
+            if ok and math.isfinite(v) and abs(v) > MAGNITUDE_LIMIT:
+                raise SpecError(f"{self.where}.{key}: {v!r} is out of range (|x| <= {MAGNITUDE_LIMIT:g})")
             if not ok or (not allow_inf and not math.isfinite(v)):
                 raise SpecError(f"{self.where}.{key}: expected {'numbers' if allow_inf else 'finite numbers'}, "
                                 f"got {value!r}")
@@ -77,6 +87,8 @@ class Table:
             raise SpecError(f"{self.where}.{key}: expected an integer, got {value!r}")
         if nonneg and value < 0:
             raise SpecError(f"{self.where}.{key}: expected a non-negative integer, got {value!r}")
+        if abs(value) > INT_LIMIT:
+            raise SpecError(f"{self.where}.{key}: {value} is out of range (|n| <= {INT_LIMIT})")
         return value
 
     def choice(self, key: str, options: tuple[str, ...], default: Any = None) -> str:

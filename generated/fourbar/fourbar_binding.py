@@ -131,8 +131,8 @@ def _vec(x: Any, width: int, what: str) -> np.ndarray:
     elif isinstance(x, (list, tuple)):
         try:
             a = np.array(x, dtype=REAL)
-        except (TypeError, ValueError):
-            raise ValueError(f"{what}: expected numbers, got {x!r}") from None
+        except (TypeError, ValueError, OverflowError):
+            raise ValueError(f"{what}: expected numbers that fit a {np.dtype(REAL).name}, got {x!r}") from None
     else:
         raise ValueError(f"{what}: expected a {np.dtype(REAL).name} array or a list of numbers, "
                          f"got {type(x).__name__}")
@@ -246,7 +246,7 @@ class Library:
                  n_samples: int) -> tuple[np.ndarray, np.ndarray, int]:
         """A whole closed-loop run in one C call: (log (n, 4): t, q, q̇, u; status per row; run status)."""
         q0a, qd0a = _one(q0, N, "q0"), _one(qdot0, N, "qdot0")
-        if not isinstance(n_samples, (int, np.integer)) or n_samples < 1:
+        if isinstance(n_samples, bool) or not isinstance(n_samples, (int, np.integer)) or not 1 <= n_samples <= 10**9:
             raise ValueError(f"n_samples: expected a positive integer, got {n_samples!r}")
         log = np.zeros((n_samples, N_LOG), dtype=REAL)
         status = np.zeros(n_samples, dtype=np.intc)
@@ -294,6 +294,10 @@ class ControllerHandle:
         else:
             if isinstance(dt, bool) or not isinstance(dt, (int, float, np.floating, np.integer)):
                 raise ValueError(f"dt: expected a number of seconds, got {dt!r}")
+            try:
+                dt = float(dt)
+            except OverflowError:
+                raise ValueError(f"dt: {dt!r} does not fit a float") from None
             st = self.lib.lib.fourbar_controller_step_timed(ctypes.byref(self.state), qa.ctypes.data_as(_DP),
                                                           qda.ctypes.data_as(_DP), float(dt),
                                                           self._u.ctypes.data_as(_DP))

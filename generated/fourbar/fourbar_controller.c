@@ -155,8 +155,9 @@ static int fourbar__is_safe(const fourbar_controller *c, const double *qm, doubl
     return 1;
 }
 
-/* A refused sample: u = 0, the state kept; it counts towards the watchdog. */
-static int fourbar__refuse(fourbar_controller *c, double *u, int status)
+/* A refused sample: u = 0, the state kept; it counts towards the watchdog (once: `counted`
+ * says whether this sample was already counted as late). */
+static int fourbar__refuse(fourbar_controller *c, double *u, int status, int counted)
 {
     int i;
     for (i = 0; i < FOURBAR_N; ++i) {
@@ -165,7 +166,7 @@ static int fourbar__refuse(fourbar_controller *c, double *u, int status)
     if (c->bad_total < INT_MAX) {
         c->bad_total += 1;
     }
-    if (c->misses < INT_MAX) {
+    if (!counted && c->misses < INT_MAX) {
         c->misses += 1;
     }
     if (c->watchdog_limit > 0 && c->misses >= c->watchdog_limit) {
@@ -186,7 +187,7 @@ int fourbar_controller_step_timed(fourbar_controller *c, const double q[1], cons
     /* Bounded inputs (|q|, |qdot|, gains <= INPUT_LIMIT, dt >= DT_MIN) keep every torque finite. */
     if (!fourbar__usable(q) || (c->velocity == FOURBAR_VELOCITY_EXACT && !fourbar__usable(qdot))
         || !(dt_s >= FOURBAR_DT_MIN && dt_s <= FOURBAR_INPUT_LIMIT)) {
-        return fourbar__refuse(c, u, FOURBAR_STATUS_NONFINITE_INPUT);
+        return fourbar__refuse(c, u, FOURBAR_STATUS_NONFINITE_INPUT, 0);
     }
     late = !(fabs(dt_s - c->period_s) <= c->max_jitter_s);
     alpha = late ? 1.0 - pow(1.0 - c->alpha, dt_s / c->period_s) : c->alpha;
@@ -225,7 +226,7 @@ int fourbar_controller_step_timed(fourbar_controller *c, const double q[1], cons
     if (c->safe == 0 && c->law == FOURBAR_LAW_PD_FULL_GRAVITY) {
         st = fourbar_gravity_from(qm, NULL, qp, grav);   /* closed form: no warm start needed */
         if (st != FOURBAR_STATUS_OK) {
-            return fourbar__refuse(c, u, st);
+            return fourbar__refuse(c, u, st, late);
         }
     } else {
         for (i = 0; i < FOURBAR_N; ++i) {

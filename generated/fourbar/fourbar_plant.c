@@ -98,13 +98,16 @@ static int fourbar__rhs(const fourbar_plant_config *cfg, const double *x, const 
     int i, st;
     st = fourbar_friction(cfg, x + 1, tau_f);
     if (st != FOURBAR_STATUS_OK) {
-        return st;
+        return FOURBAR_STATUS_NONFINITE_RESULT;   /* the stage's velocity overflowed */
     }
     for (i = 0; i < FOURBAR_N; ++i) {
         tau[i] = u[i] - tau_f[i];
         dx[i] = x[1 + i];
     }
     st = fourbar_forward_dynamics_from(x, x + 1, tau, qp, qp_new, dx + 1);
+    if (st == FOURBAR_STATUS_NONFINITE_INPUT) {
+        return FOURBAR_STATUS_NONFINITE_RESULT;   /* the step's inputs were fine; a stage state overflowed */
+    }
     if (st == FOURBAR_STATUS_OK) {
         for (i = 0; i < FOURBAR_N_FULL; ++i) {
             qp[i] = qp_new[i];

@@ -155,8 +155,9 @@ static int rpdr__is_safe(const rpdr_controller *c, const double *qm, double marg
     return 1;
 }
 
-/* A refused sample: u = 0, the state kept; it counts towards the watchdog. */
-static int rpdr__refuse(rpdr_controller *c, double *u, int status)
+/* A refused sample: u = 0, the state kept; it counts towards the watchdog (once: `counted`
+ * says whether this sample was already counted as late). */
+static int rpdr__refuse(rpdr_controller *c, double *u, int status, int counted)
 {
     int i;
     for (i = 0; i < RPDR_N; ++i) {
@@ -165,7 +166,7 @@ static int rpdr__refuse(rpdr_controller *c, double *u, int status)
     if (c->bad_total < INT_MAX) {
         c->bad_total += 1;
     }
-    if (c->misses < INT_MAX) {
+    if (!counted && c->misses < INT_MAX) {
         c->misses += 1;
     }
     if (c->watchdog_limit > 0 && c->misses >= c->watchdog_limit) {
@@ -186,7 +187,7 @@ int rpdr_controller_step_timed(rpdr_controller *c, const double q[2], const doub
     /* Bounded inputs (|q|, |qdot|, gains <= INPUT_LIMIT, dt >= DT_MIN) keep every torque finite. */
     if (!rpdr__usable(q) || (c->velocity == RPDR_VELOCITY_EXACT && !rpdr__usable(qdot))
         || !(dt_s >= RPDR_DT_MIN && dt_s <= RPDR_INPUT_LIMIT)) {
-        return rpdr__refuse(c, u, RPDR_STATUS_NONFINITE_INPUT);
+        return rpdr__refuse(c, u, RPDR_STATUS_NONFINITE_INPUT, 0);
     }
     late = !(fabs(dt_s - c->period_s) <= c->max_jitter_s);
     alpha = late ? 1.0 - pow(1.0 - c->alpha, dt_s / c->period_s) : c->alpha;
@@ -225,7 +226,7 @@ int rpdr_controller_step_timed(rpdr_controller *c, const double q[2], const doub
     if (c->safe == 0 && c->law == RPDR_LAW_PD_FULL_GRAVITY) {
         st = rpdr_gravity_from(qm, NULL, qp, grav);   /* closed form: no warm start needed */
         if (st != RPDR_STATUS_OK) {
-            return rpdr__refuse(c, u, st);
+            return rpdr__refuse(c, u, st, late);
         }
     } else {
         for (i = 0; i < RPDR_N; ++i) {

@@ -98,13 +98,16 @@ static int rpdr__rhs(const rpdr_plant_config *cfg, const double *x, const double
     int i, st;
     st = rpdr_friction(cfg, x + 2, tau_f);
     if (st != RPDR_STATUS_OK) {
-        return st;
+        return RPDR_STATUS_NONFINITE_RESULT;   /* the stage's velocity overflowed */
     }
     for (i = 0; i < RPDR_N; ++i) {
         tau[i] = u[i] - tau_f[i];
         dx[i] = x[2 + i];
     }
     st = rpdr_forward_dynamics_from(x, x + 2, tau, qp, qp_new, dx + 2);
+    if (st == RPDR_STATUS_NONFINITE_INPUT) {
+        return RPDR_STATUS_NONFINITE_RESULT;   /* the step's inputs were fine; a stage state overflowed */
+    }
     if (st == RPDR_STATUS_OK) {
         for (i = 0; i < RPDR_N_FULL; ++i) {
             qp[i] = qp_new[i];

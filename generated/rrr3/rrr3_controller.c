@@ -158,8 +158,9 @@ static int rrr3__is_safe(const rrr3_controller *c, const double *qm, double marg
     return 1;
 }
 
-/* A refused sample: u = 0, the state kept; it counts towards the watchdog. */
-static int rrr3__refuse(rrr3_controller *c, double *u, int status)
+/* A refused sample: u = 0, the state kept; it counts towards the watchdog (once: `counted`
+ * says whether this sample was already counted as late). */
+static int rrr3__refuse(rrr3_controller *c, double *u, int status, int counted)
 {
     int i;
     for (i = 0; i < RRR3_N; ++i) {
@@ -168,7 +169,7 @@ static int rrr3__refuse(rrr3_controller *c, double *u, int status)
     if (c->bad_total < INT_MAX) {
         c->bad_total += 1;
     }
-    if (c->misses < INT_MAX) {
+    if (!counted && c->misses < INT_MAX) {
         c->misses += 1;
     }
     if (c->watchdog_limit > 0 && c->misses >= c->watchdog_limit) {
@@ -189,7 +190,7 @@ int rrr3_controller_step_timed(rrr3_controller *c, const double q[3], const doub
     /* Bounded inputs (|q|, |qdot|, gains <= INPUT_LIMIT, dt >= DT_MIN) keep every torque finite. */
     if (!rrr3__usable(q) || (c->velocity == RRR3_VELOCITY_EXACT && !rrr3__usable(qdot))
         || !(dt_s >= RRR3_DT_MIN && dt_s <= RRR3_INPUT_LIMIT)) {
-        return rrr3__refuse(c, u, RRR3_STATUS_NONFINITE_INPUT);
+        return rrr3__refuse(c, u, RRR3_STATUS_NONFINITE_INPUT, 0);
     }
     late = !(fabs(dt_s - c->period_s) <= c->max_jitter_s);
     alpha = late ? 1.0 - pow(1.0 - c->alpha, dt_s / c->period_s) : c->alpha;
@@ -228,7 +229,7 @@ int rrr3_controller_step_timed(rrr3_controller *c, const double q[3], const doub
     if (c->safe == 0 && c->law == RRR3_LAW_PD_FULL_GRAVITY) {
         st = rrr3_gravity_from(qm, c->primed ? c->qp : NULL, qp, grav);
         if (st != RRR3_STATUS_OK) {
-            return rrr3__refuse(c, u, st);
+            return rrr3__refuse(c, u, st, late);
         }
     } else {
         for (i = 0; i < RRR3_N; ++i) {

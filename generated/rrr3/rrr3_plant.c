@@ -98,13 +98,16 @@ static int rrr3__rhs(const rrr3_plant_config *cfg, const double *x, const double
     int i, st;
     st = rrr3_friction(cfg, x + 3, tau_f);
     if (st != RRR3_STATUS_OK) {
-        return st;
+        return RRR3_STATUS_NONFINITE_RESULT;   /* the stage's velocity overflowed */
     }
     for (i = 0; i < RRR3_N; ++i) {
         tau[i] = u[i] - tau_f[i];
         dx[i] = x[3 + i];
     }
     st = rrr3_forward_dynamics_from(x, x + 3, tau, qp, qp_new, dx + 3);
+    if (st == RRR3_STATUS_NONFINITE_INPUT) {
+        return RRR3_STATUS_NONFINITE_RESULT;   /* the step's inputs were fine; a stage state overflowed */
+    }
     if (st == RRR3_STATUS_OK) {
         for (i = 0; i < RRR3_N_FULL; ++i) {
             qp[i] = qp_new[i];

@@ -98,13 +98,16 @@ static int slidercrank__rhs(const slidercrank_plant_config *cfg, const double *x
     int i, st;
     st = slidercrank_friction(cfg, x + 1, tau_f);
     if (st != SLIDERCRANK_STATUS_OK) {
-        return st;
+        return SLIDERCRANK_STATUS_NONFINITE_RESULT;   /* the stage's velocity overflowed */
     }
     for (i = 0; i < SLIDERCRANK_N; ++i) {
         tau[i] = u[i] - tau_f[i];
         dx[i] = x[1 + i];
     }
     st = slidercrank_forward_dynamics_from(x, x + 1, tau, qp, qp_new, dx + 1);
+    if (st == SLIDERCRANK_STATUS_NONFINITE_INPUT) {
+        return SLIDERCRANK_STATUS_NONFINITE_RESULT;   /* the step's inputs were fine; a stage state overflowed */
+    }
     if (st == SLIDERCRANK_STATUS_OK) {
         for (i = 0; i < SLIDERCRANK_N_FULL; ++i) {
             qp[i] = qp_new[i];
