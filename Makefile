@@ -8,7 +8,7 @@ CCGEN  := $(VENV)/bin/ccgen
 STAMP  := $(VENV)/.installed-stamp
 SHARED ?= ../shared
 
-.PHONY: all venv generate build paper figures test check-generated contract clean
+.PHONY: all venv generate build paper figures test check-generated contract clean harness fuzz
 
 all: paper
 
@@ -63,8 +63,82 @@ wcet: build
 
 test: $(STAMP) check-generated
 	$(PY) -m pytest
+	@$(MAKE) --no-print-directory fuzz
 	@$(MAKE) --no-print-directory contract
 
 clean:
 	rm -rf build out .pytest_cache
 	find . -name __pycache__ -type d -prune -exec rm -rf {} +
+
+# ---- C robustness tools (tests/c): sanitizers, valgrind, libFuzzer -------------------
+# One harness and one fuzz target for every mechanism (-DMECH=<m> -DMECHU=<M>);
+# everything is built under build/ (gitignored). tests/test_harness.py runs the same
+# builds and the soak from pytest.
+#   make harness   every entry point on edge vectors under ASan+UBSan (all mechanisms),
+#                  then under valgrind (VALGRIND_MECHS); prints `harness: N passed, N failed`
+#   make fuzz      libFuzzer: FUZZ_SECONDS on FUZZ_MECH, FUZZ_OTHER_SECONDS on the others;
+#                  crashes go to build/fuzz/artifacts-<m>/, the corpus stays in build/fuzz/corpus-<m>/
+C_MECHS        := rpdr fourbar slidercrank rrr3
+VALGRIND_MECHS ?= rpdr rrr3
+FUZZ_MECH      ?= rpdr
+FUZZ_SECONDS   ?= 60
+FUZZ_OTHER_SECONDS ?= 5
+FUZZ_FLAGS     ?=
+SAN_CC         ?= clang
+VG_CC          ?= gcc
+HARNESS_CFLAGS := -std=c99 -g -O1 -Wall -Wextra
+SANITIZE       := -fsanitize=address,undefined,float-divide-by-zero -fno-sanitize-recover=all -fno-omit-frame-pointer
+C_TOOL_HDRS    := tests/c/common.h tests/c/checks.h
+mech_flags = -DMECH=$(1) -DMECHU=$(shell echo $(1) | tr a-z A-Z) -Igenerated/$(1) -Itests/c
+mech_srcs = $(wildcard generated/$(1)/*.c)
+mech_deps = $(wildcard generated/$(1)/*.c generated/$(1)/*.h generated/$(1)/*.inc)
+
+.SECONDEXPANSION:
+build/harness/%-asan: tests/c/harness.c $(C_TOOL_HDRS) $$(call mech_deps,$$*)
+	@mkdir -p $(@D)
+	$(SAN_CC) $(HARNESS_CFLAGS) $(SANITIZE) $(call mech_flags,$*) $< $(call mech_srcs,$*) -lm -o $@
+
+# valgrind 3.19 cannot read clang 14's DWARF 5, hence gcc; no sanitizers, -O1 -g
+build/harness/%-vg: tests/c/harness.c $(C_TOOL_HDRS) $$(call mech_deps,$$*)
+	@mkdir -p $(@D)
+	$(VG_CC) $(HARNESS_CFLAGS) $(call mech_flags,$*) $< $(call mech_srcs,$*) -lm -o $@
+
+build/fuzz/%-fuzz: tests/c/fuzz.c $(C_TOOL_HDRS) $$(call mech_deps,$$*)
+	@mkdir -p $(@D)
+	@echo 'int LLVMFuzzerTestOneInput(const unsigned char *d, unsigned long n) { (void)d; (void)n; return 0; }' \
+	  > $(@D)/.probe.c && clang -fsanitize=fuzzer $(@D)/.probe.c -o $(@D)/.probe 2>/dev/null \
+	  || { echo "fuzz: clang cannot link libFuzzer; install it: apt-get install -y libclang-rt-14-dev" >&2; exit 1; }
+	clang $(HARNESS_CFLAGS) -fsanitize=fuzzer,address,undefined,float-divide-by-zero -fno-sanitize-recover=all \
+	  $(call mech_flags,$*) $< $(call mech_srcs,$*) -lm -o $@
+
+build/soak/%-soak: tests/c/soak.c tests/c/common.h $$(call mech_deps,$$*)
+	@mkdir -p $(@D)
+	cc -std=c99 -O2 -Wall -Wextra $(call mech_flags,$*) $< $(call mech_srcs,$*) -lm -o $@
+
+harness: $(C_MECHS:%=build/harness/%-asan) $(VALGRIND_MECHS:%=build/harness/%-vg)
+	@fail=0; \
+	for m in $(C_MECHS); do \
+	  echo "== harness $$m (ASan + UBSan)"; build/harness/$$m-asan || fail=1; \
+	done; \
+	for m in $(VALGRIND_MECHS); do \
+	  echo "== harness $$m (valgrind)"; \
+	  valgrind -q --error-exitcode=1 --leak-check=full build/harness/$$m-vg --no-fork --quick || fail=1; \
+	done; \
+	exit $$fail
+
+fuzz: $(C_MECHS:%=build/fuzz/%-fuzz)
+	@fail=0; \
+	for m in $(C_MECHS); do \
+	  if [ $$m = $(FUZZ_MECH) ]; then s=$(FUZZ_SECONDS); else s=$(FUZZ_OTHER_SECONDS); fi; \
+	  [ "$$s" -gt 0 ] || continue; \
+	  mkdir -p build/fuzz/corpus-$$m build/fuzz/artifacts-$$m; \
+	  echo "== fuzz $$m for $$s s (log: build/fuzz/$$m.log)"; \
+	  if build/fuzz/$$m-fuzz -max_total_time=$$s -timeout=10 -print_final_stats=1 $(FUZZ_FLAGS) \
+	       -artifact_prefix=build/fuzz/artifacts-$$m/ build/fuzz/corpus-$$m > build/fuzz/$$m.log 2>&1; then \
+	    grep -E '^(Done|stat::number_of_executed_units|stat::average_exec_per_sec)' build/fuzz/$$m.log; \
+	  else \
+	    fail=1; echo "fuzz $$m: FAILED (inputs in build/fuzz/artifacts-$$m/); from build/fuzz/$$m.log:"; \
+	    grep -v -E '^(#[0-9]|[[:space:]]+NEW_FUNC|INFO:|MS: )' build/fuzz/$$m.log | tail -n 40; \
+	  fi; \
+	done; \
+	exit $$fail

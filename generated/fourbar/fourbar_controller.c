@@ -41,7 +41,8 @@ static int fourbar__config_ok(const fourbar_controller_config *cfg)
     if (cfg->safe_action != FOURBAR_SAFE_ZERO_TORQUE && cfg->safe_action != FOURBAR_SAFE_DAMPING) {
         return 0;
     }
-    if (!(cfg->rate_hz > 0.0 && cfg->rate_hz <= FOURBAR_INPUT_LIMIT) || cfg->encoder_counts < 0) {
+    if (!(cfg->rate_hz >= 1.0 / FOURBAR_INPUT_LIMIT && cfg->rate_hz <= FOURBAR_INPUT_LIMIT)
+        || cfg->encoder_counts < 0) {
         return 0;
     }
     if (cfg->velocity == FOURBAR_VELOCITY_FILTERED
@@ -182,6 +183,9 @@ int fourbar_controller_step_timed(fourbar_controller *c, const double q[1], cons
     double alpha;
     int i, st, late, reason = 0;
     if (!c || !q || !u || (c->velocity == FOURBAR_VELOCITY_EXACT && !qdot)) {
+        for (i = 0; u && i < FOURBAR_N; ++i) {
+            u[i] = 0.0;
+        }
         return FOURBAR_STATUS_NULL_POINTER;
     }
     /* Bounded inputs (|q|, |qdot|, gains <= INPUT_LIMIT, dt >= DT_MIN) keep every torque finite. */
@@ -258,6 +262,10 @@ int fourbar_controller_step(fourbar_controller *c, const double q[1], const doub
         double u[1])
 {
     if (!c) {
+        int i;
+        for (i = 0; u && i < FOURBAR_N; ++i) {
+            u[i] = 0.0;
+        }
         return FOURBAR_STATUS_NULL_POINTER;
     }
     return fourbar_controller_step_timed(c, q, qdot, c->period_s, u);

@@ -41,7 +41,8 @@ static int rpdr__config_ok(const rpdr_controller_config *cfg)
     if (cfg->safe_action != RPDR_SAFE_ZERO_TORQUE && cfg->safe_action != RPDR_SAFE_DAMPING) {
         return 0;
     }
-    if (!(cfg->rate_hz > 0.0 && cfg->rate_hz <= RPDR_INPUT_LIMIT) || cfg->encoder_counts < 0) {
+    if (!(cfg->rate_hz >= 1.0 / RPDR_INPUT_LIMIT && cfg->rate_hz <= RPDR_INPUT_LIMIT)
+        || cfg->encoder_counts < 0) {
         return 0;
     }
     if (cfg->velocity == RPDR_VELOCITY_FILTERED
@@ -182,6 +183,9 @@ int rpdr_controller_step_timed(rpdr_controller *c, const double q[2], const doub
     double alpha;
     int i, st, late, reason = 0;
     if (!c || !q || !u || (c->velocity == RPDR_VELOCITY_EXACT && !qdot)) {
+        for (i = 0; u && i < RPDR_N; ++i) {
+            u[i] = 0.0;
+        }
         return RPDR_STATUS_NULL_POINTER;
     }
     /* Bounded inputs (|q|, |qdot|, gains <= INPUT_LIMIT, dt >= DT_MIN) keep every torque finite. */
@@ -258,6 +262,10 @@ int rpdr_controller_step(rpdr_controller *c, const double q[2], const double qdo
         double u[2])
 {
     if (!c) {
+        int i;
+        for (i = 0; u && i < RPDR_N; ++i) {
+            u[i] = 0.0;
+        }
         return RPDR_STATUS_NULL_POINTER;
     }
     return rpdr_controller_step_timed(c, q, qdot, c->period_s, u);

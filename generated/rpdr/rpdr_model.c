@@ -39,6 +39,15 @@ static int rpdr__valid(const double *x, int n)
     return 1;
 }
 
+/* Zero an output the caller passed (a NULL one is left alone). */
+static void rpdr__clear(double *x, int n)
+{
+    int i;
+    for (i = 0; x && i < n; ++i) {
+        x[i] = 0.0;
+    }
+}
+
 static void rpdr__zero(double *x, int n)
 {
     int i;
@@ -187,6 +196,8 @@ int rpdr_sigma_from(const double q[2], const double guess[4], double qp[4],
         double residual[1])
 {
     if (!q || !qp || !residual) {
+        rpdr__clear(qp, 4);
+        rpdr__clear(residual, 1);
         return RPDR_STATUS_NULL_POINTER;
     }
     return rpdr__solve_regular(q, guess, qp, residual);
@@ -195,6 +206,7 @@ int rpdr_sigma_from(const double q[2], const double guess[4], double qp[4],
 int rpdr_sigma(const double q[2], double qp[4])
 {
     if (!q || !qp) {
+        rpdr__clear(qp, 4);
         return RPDR_STATUS_NULL_POINTER;
     }
     return rpdr__solve_regular(q, NULL, qp, NULL);
@@ -204,6 +216,7 @@ int rpdr_det(const double q[2], double det[1])
 {
     double qp[4];
     if (!q || !det) {
+        rpdr__clear(det, 1);
         return RPDR_STATUS_NULL_POINTER;
     }
     return rpdr__solve(q, NULL, qp, det, NULL);
@@ -215,6 +228,10 @@ int rpdr_model(const double q[2], const double qdot[2], double qp[4],
     double det;
     int st;
     if (!q || !qdot || !qp || !D || !Cqdot || !g) {
+        rpdr__clear(qp, 4);
+        rpdr__clear(D, 4);
+        rpdr__clear(Cqdot, 2);
+        rpdr__clear(g, 2);
         return RPDR_STATUS_NULL_POINTER;
     }
     rpdr__zero(D, 4);
@@ -242,6 +259,7 @@ int rpdr_coriolis(const double q[2], const double qdot[2], double C[4])
     double qp[4];
     int st;
     if (!q || !qdot || !C) {
+        rpdr__clear(C, 4);
         return RPDR_STATUS_NULL_POINTER;
     }
     rpdr__zero(C, 4);
@@ -264,6 +282,8 @@ int rpdr_gravity_from(const double q[2], const double guess[4], double qp[4],
     double det;
     int st;
     if (!q || !qp || !g) {
+        rpdr__clear(qp, 4);
+        rpdr__clear(g, 2);
         return RPDR_STATUS_NULL_POINTER;
     }
     rpdr__zero(g, 2);
@@ -291,6 +311,7 @@ int rpdr_potential(const double q[2], double V[1])
     double qp[4], det;
     int st;
     if (!q || !V) {
+        rpdr__clear(V, 1);
         return RPDR_STATUS_NULL_POINTER;
     }
     V[0] = 0.0;
@@ -312,6 +333,8 @@ int rpdr_forward_dynamics_from(const double q[2], const double qdot[2], const do
     double det;
     int st;
     if (!q || !qdot || !u || !qp || !qddot) {
+        rpdr__clear(qp, 4);
+        rpdr__clear(qddot, 2);
         return RPDR_STATUS_NULL_POINTER;
     }
     rpdr__zero(qddot, 2);
@@ -344,6 +367,12 @@ int rpdr_sigma_batch(long n, const double *q, double *qp, int *status)
     long i;
     int worst = RPDR_STATUS_OK;
     if (!q || !qp || !status) {
+        for (i = 0; i < n; ++i) {
+            rpdr__clear(qp ? qp + i * 4 : NULL, 4);
+            if (status) {
+                status[i] = RPDR_STATUS_NULL_POINTER;
+            }
+        }
         return RPDR_STATUS_NULL_POINTER;
     }
     for (i = 0; i < n; ++i) {
@@ -360,6 +389,13 @@ int rpdr_sigma_from_batch(long n, const double *q, const double *guess, double *
     long i;
     int worst = RPDR_STATUS_OK;
     if (!q || !guess || !qp || !residual || !status) {
+        for (i = 0; i < n; ++i) {
+            rpdr__clear(qp ? qp + i * 4 : NULL, 4);
+            rpdr__clear(residual ? residual + i * 1 : NULL, 1);
+            if (status) {
+                status[i] = RPDR_STATUS_NULL_POINTER;
+            }
+        }
         return RPDR_STATUS_NULL_POINTER;
     }
     for (i = 0; i < n; ++i) {
@@ -376,6 +412,15 @@ int rpdr_model_batch(long n, const double *q, const double *qdot, double *qp, do
     long i;
     int worst = RPDR_STATUS_OK;
     if (!q || !qdot || !qp || !D || !Cqdot || !g || !status) {
+        for (i = 0; i < n; ++i) {
+            rpdr__clear(qp ? qp + i * 4 : NULL, 4);
+            rpdr__clear(D ? D + i * 4 : NULL, 4);
+            rpdr__clear(Cqdot ? Cqdot + i * 2 : NULL, 2);
+            rpdr__clear(g ? g + i * 2 : NULL, 2);
+            if (status) {
+                status[i] = RPDR_STATUS_NULL_POINTER;
+            }
+        }
         return RPDR_STATUS_NULL_POINTER;
     }
     for (i = 0; i < n; ++i) {
@@ -392,6 +437,12 @@ int rpdr_coriolis_batch(long n, const double *q, const double *qdot, double *C, 
     long i;
     int worst = RPDR_STATUS_OK;
     if (!q || !qdot || !C || !status) {
+        for (i = 0; i < n; ++i) {
+            rpdr__clear(C ? C + i * 4 : NULL, 4);
+            if (status) {
+                status[i] = RPDR_STATUS_NULL_POINTER;
+            }
+        }
         return RPDR_STATUS_NULL_POINTER;
     }
     for (i = 0; i < n; ++i) {
@@ -408,6 +459,12 @@ int rpdr_gravity_batch(long n, const double *q, double *g, int *status)
     long i;
     int worst = RPDR_STATUS_OK;
     if (!q || !g || !status) {
+        for (i = 0; i < n; ++i) {
+            rpdr__clear(g ? g + i * 2 : NULL, 2);
+            if (status) {
+                status[i] = RPDR_STATUS_NULL_POINTER;
+            }
+        }
         return RPDR_STATUS_NULL_POINTER;
     }
     for (i = 0; i < n; ++i) {
@@ -424,6 +481,12 @@ int rpdr_potential_batch(long n, const double *q, double *V, int *status)
     long i;
     int worst = RPDR_STATUS_OK;
     if (!q || !V || !status) {
+        for (i = 0; i < n; ++i) {
+            rpdr__clear(V ? V + i * 1 : NULL, 1);
+            if (status) {
+                status[i] = RPDR_STATUS_NULL_POINTER;
+            }
+        }
         return RPDR_STATUS_NULL_POINTER;
     }
     for (i = 0; i < n; ++i) {
@@ -440,6 +503,12 @@ int rpdr_det_batch(long n, const double *q, double *det, int *status)
     long i;
     int worst = RPDR_STATUS_OK;
     if (!q || !det || !status) {
+        for (i = 0; i < n; ++i) {
+            rpdr__clear(det ? det + i * 1 : NULL, 1);
+            if (status) {
+                status[i] = RPDR_STATUS_NULL_POINTER;
+            }
+        }
         return RPDR_STATUS_NULL_POINTER;
     }
     for (i = 0; i < n; ++i) {
@@ -456,6 +525,12 @@ int rpdr_forward_dynamics_batch(long n, const double *q, const double *qdot, con
     long i;
     int worst = RPDR_STATUS_OK;
     if (!q || !qdot || !u || !qddot || !status) {
+        for (i = 0; i < n; ++i) {
+            rpdr__clear(qddot ? qddot + i * 2 : NULL, 2);
+            if (status) {
+                status[i] = RPDR_STATUS_NULL_POINTER;
+            }
+        }
         return RPDR_STATUS_NULL_POINTER;
     }
     for (i = 0; i < n; ++i) {

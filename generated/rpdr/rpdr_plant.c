@@ -21,40 +21,68 @@ static int rpdr__plant_config_ok(const rpdr_plant_config *cfg, long *substeps)
     if (!(fabs((double)*substeps * cfg->step_s - cfg->period_s) <= 1e-09 * cfg->period_s)) {
         return 0;   /* the step does not divide the control period */
     }
-    if (!(isfinite(cfg->stribeck_velocity) && cfg->stribeck_velocity > 0.0
-          && isfinite(cfg->smoothing_velocity) && cfg->smoothing_velocity > 0.0)) {
+    if (!(cfg->stribeck_velocity > 0.0 && cfg->stribeck_velocity <= RPDR_INPUT_LIMIT
+          && cfg->smoothing_velocity > 0.0 && cfg->smoothing_velocity <= RPDR_INPUT_LIMIT)) {
         return 0;
     }
     for (i = 0; i < RPDR_N; ++i) {
-        if (!(isfinite(cfg->viscous[i]) && cfg->viscous[i] >= 0.0 && isfinite(cfg->coulomb[i])
-              && cfg->coulomb[i] >= 0.0 && isfinite(cfg->static_friction[i]) && cfg->static_friction[i] >= 0.0)) {
+        if (!(cfg->viscous[i] >= 0.0 && cfg->viscous[i] <= RPDR_INPUT_LIMIT
+              && cfg->coulomb[i] >= 0.0 && cfg->coulomb[i] <= RPDR_INPUT_LIMIT
+              && cfg->static_friction[i] >= 0.0 && cfg->static_friction[i] <= RPDR_INPUT_LIMIT)) {
             return 0;
         }
     }
     return 1;
 }
 
-int rpdr_friction(const rpdr_plant_config *cfg, const double qdot[2], double tau_f[2])
+/* The friction parameters: finite, b, f_c, f_s >= 0, v_s, eps > 0, all within INPUT_LIMIT. */
+static int rpdr__friction_ok(const rpdr_plant_config *cfg)
 {
     int i;
-    if (!cfg || !qdot || !tau_f) {
-        return RPDR_STATUS_NULL_POINTER;
+    if (!(cfg->stribeck_velocity > 0.0 && cfg->stribeck_velocity <= RPDR_INPUT_LIMIT
+          && cfg->smoothing_velocity > 0.0 && cfg->smoothing_velocity <= RPDR_INPUT_LIMIT)) {
+        return 0;
     }
     for (i = 0; i < RPDR_N; ++i) {
-        tau_f[i] = 0.0;
+        if (!(cfg->viscous[i] >= 0.0 && cfg->viscous[i] <= RPDR_INPUT_LIMIT
+              && cfg->coulomb[i] >= 0.0 && cfg->coulomb[i] <= RPDR_INPUT_LIMIT
+              && cfg->static_friction[i] >= 0.0 && cfg->static_friction[i] <= RPDR_INPUT_LIMIT)) {
+            return 0;
+        }
     }
+    return 1;
+}
+
+/* tau_f for a valid configuration and velocities within INPUT_LIMIT: always finite. */
+static void rpdr__friction_core(const rpdr_plant_config *cfg, const double *qdot, double *tau_f)
+{
+    int i;
     for (i = 0; i < RPDR_N; ++i) {
         double v = qdot[i], r = v / cfg->stribeck_velocity;
-        if (!isfinite(v)) {
-            for (i = 0; i < RPDR_N; ++i) {
-                tau_f[i] = 0.0;
-            }
-            return RPDR_STATUS_NONFINITE_INPUT;
-        }
         tau_f[i] = cfg->viscous[i] * v
                    + (cfg->coulomb[i] + (cfg->static_friction[i] - cfg->coulomb[i]) * exp(-r * r))
                      * tanh(v / cfg->smoothing_velocity);
     }
+}
+
+int rpdr_friction(const rpdr_plant_config *cfg, const double qdot[2], double tau_f[2])
+{
+    int i;
+    for (i = 0; tau_f && i < RPDR_N; ++i) {
+        tau_f[i] = 0.0;
+    }
+    if (!cfg || !qdot || !tau_f) {
+        return RPDR_STATUS_NULL_POINTER;
+    }
+    for (i = 0; i < RPDR_N; ++i) {
+        if (!(fabs(qdot[i]) <= RPDR_INPUT_LIMIT)) {
+            return RPDR_STATUS_NONFINITE_INPUT;
+        }
+    }
+    if (!rpdr__friction_ok(cfg)) {
+        return RPDR_STATUS_BAD_CONFIG;
+    }
+    rpdr__friction_core(cfg, qdot, tau_f);
     return RPDR_STATUS_OK;
 }
 
@@ -96,10 +124,12 @@ static int rpdr__rhs(const rpdr_plant_config *cfg, const double *x, const double
     double qp_new[4];
     double tau[2], tau_f[2];
     int i, st;
-    st = rpdr_friction(cfg, x + 2, tau_f);
-    if (st != RPDR_STATUS_OK) {
-        return RPDR_STATUS_NONFINITE_RESULT;   /* the stage's velocity overflowed */
+    for (i = 0; i < RPDR_N; ++i) {
+        if (!(fabs(x[2 + i]) <= RPDR_INPUT_LIMIT)) {
+            return RPDR_STATUS_NONFINITE_RESULT;   /* a stage's velocity overflowed */
+        }
     }
+    rpdr__friction_core(cfg, x + 2, tau_f);
     for (i = 0; i < RPDR_N; ++i) {
         tau[i] = u[i] - tau_f[i];
         dx[i] = x[2 + i];
@@ -185,6 +215,9 @@ int rpdr_plant_run(const rpdr_plant_config *cfg, const double q0[2], const doubl
     long k;
     int i, st;
     if (!cfg || !q0 || !qdot0 || !u || !log || !n_done) {
+        if (n_done) {
+            *n_done = 0;
+        }
         return RPDR_STATUS_NULL_POINTER;
     }
     *n_done = 0;
@@ -219,6 +252,9 @@ int rpdr_simulate(const rpdr_controller_config *ccfg, const rpdr_plant_config *p
     long k;
     int i, st;
     if (!ccfg || !pcfg || !q0 || !qdot0 || !log || !status || !n_done) {
+        if (n_done) {
+            *n_done = 0;
+        }
         return RPDR_STATUS_NULL_POINTER;
     }
     *n_done = 0;

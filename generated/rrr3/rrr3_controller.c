@@ -41,7 +41,8 @@ static int rrr3__config_ok(const rrr3_controller_config *cfg)
     if (cfg->safe_action != RRR3_SAFE_ZERO_TORQUE && cfg->safe_action != RRR3_SAFE_DAMPING) {
         return 0;
     }
-    if (!(cfg->rate_hz > 0.0 && cfg->rate_hz <= RRR3_INPUT_LIMIT) || cfg->encoder_counts < 0) {
+    if (!(cfg->rate_hz >= 1.0 / RRR3_INPUT_LIMIT && cfg->rate_hz <= RRR3_INPUT_LIMIT)
+        || cfg->encoder_counts < 0) {
         return 0;
     }
     if (cfg->velocity == RRR3_VELOCITY_FILTERED
@@ -185,6 +186,9 @@ int rrr3_controller_step_timed(rrr3_controller *c, const double q[3], const doub
     double alpha;
     int i, st, late, reason = 0;
     if (!c || !q || !u || (c->velocity == RRR3_VELOCITY_EXACT && !qdot)) {
+        for (i = 0; u && i < RRR3_N; ++i) {
+            u[i] = 0.0;
+        }
         return RRR3_STATUS_NULL_POINTER;
     }
     /* Bounded inputs (|q|, |qdot|, gains <= INPUT_LIMIT, dt >= DT_MIN) keep every torque finite. */
@@ -266,6 +270,10 @@ int rrr3_controller_step(rrr3_controller *c, const double q[3], const double qdo
         double u[3])
 {
     if (!c) {
+        int i;
+        for (i = 0; u && i < RRR3_N; ++i) {
+            u[i] = 0.0;
+        }
         return RRR3_STATUS_NULL_POINTER;
     }
     return rrr3_controller_step_timed(c, q, qdot, c->period_s, u);

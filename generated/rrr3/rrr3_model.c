@@ -39,6 +39,15 @@ static int rrr3__valid(const double *x, int n)
     return 1;
 }
 
+/* Zero an output the caller passed (a NULL one is left alone). */
+static void rrr3__clear(double *x, int n)
+{
+    int i;
+    for (i = 0; x && i < n; ++i) {
+        x[i] = 0.0;
+    }
+}
+
 static void rrr3__zero(double *x, int n)
 {
     int i;
@@ -346,6 +355,8 @@ int rrr3_sigma_from(const double q[3], const double guess[7], double qp[7],
         double residual[1])
 {
     if (!q || !qp || !residual) {
+        rrr3__clear(qp, 7);
+        rrr3__clear(residual, 1);
         return RRR3_STATUS_NULL_POINTER;
     }
     return rrr3__solve_regular(q, guess, qp, residual);
@@ -354,6 +365,7 @@ int rrr3_sigma_from(const double q[3], const double guess[7], double qp[7],
 int rrr3_sigma(const double q[3], double qp[7])
 {
     if (!q || !qp) {
+        rrr3__clear(qp, 7);
         return RRR3_STATUS_NULL_POINTER;
     }
     return rrr3__solve_regular(q, NULL, qp, NULL);
@@ -363,6 +375,7 @@ int rrr3_det(const double q[3], double det[1])
 {
     double qp[7];
     if (!q || !det) {
+        rrr3__clear(det, 1);
         return RRR3_STATUS_NULL_POINTER;
     }
     return rrr3__solve(q, NULL, qp, det, NULL);
@@ -374,6 +387,10 @@ int rrr3_model(const double q[3], const double qdot[3], double qp[7],
     double det;
     int st;
     if (!q || !qdot || !qp || !D || !Cqdot || !g) {
+        rrr3__clear(qp, 7);
+        rrr3__clear(D, 9);
+        rrr3__clear(Cqdot, 3);
+        rrr3__clear(g, 3);
         return RRR3_STATUS_NULL_POINTER;
     }
     rrr3__zero(D, 9);
@@ -401,6 +418,7 @@ int rrr3_coriolis(const double q[3], const double qdot[3], double C[9])
     double qp[7];
     int st;
     if (!q || !qdot || !C) {
+        rrr3__clear(C, 9);
         return RRR3_STATUS_NULL_POINTER;
     }
     rrr3__zero(C, 9);
@@ -423,6 +441,8 @@ int rrr3_gravity_from(const double q[3], const double guess[7], double qp[7],
     double det;
     int st;
     if (!q || !qp || !g) {
+        rrr3__clear(qp, 7);
+        rrr3__clear(g, 3);
         return RRR3_STATUS_NULL_POINTER;
     }
     rrr3__zero(g, 3);
@@ -450,6 +470,7 @@ int rrr3_potential(const double q[3], double V[1])
     double qp[7], det;
     int st;
     if (!q || !V) {
+        rrr3__clear(V, 1);
         return RRR3_STATUS_NULL_POINTER;
     }
     V[0] = 0.0;
@@ -471,6 +492,8 @@ int rrr3_forward_dynamics_from(const double q[3], const double qdot[3], const do
     double det;
     int st;
     if (!q || !qdot || !u || !qp || !qddot) {
+        rrr3__clear(qp, 7);
+        rrr3__clear(qddot, 3);
         return RRR3_STATUS_NULL_POINTER;
     }
     rrr3__zero(qddot, 3);
@@ -503,6 +526,12 @@ int rrr3_sigma_batch(long n, const double *q, double *qp, int *status)
     long i;
     int worst = RRR3_STATUS_OK;
     if (!q || !qp || !status) {
+        for (i = 0; i < n; ++i) {
+            rrr3__clear(qp ? qp + i * 7 : NULL, 7);
+            if (status) {
+                status[i] = RRR3_STATUS_NULL_POINTER;
+            }
+        }
         return RRR3_STATUS_NULL_POINTER;
     }
     for (i = 0; i < n; ++i) {
@@ -519,6 +548,13 @@ int rrr3_sigma_from_batch(long n, const double *q, const double *guess, double *
     long i;
     int worst = RRR3_STATUS_OK;
     if (!q || !guess || !qp || !residual || !status) {
+        for (i = 0; i < n; ++i) {
+            rrr3__clear(qp ? qp + i * 7 : NULL, 7);
+            rrr3__clear(residual ? residual + i * 1 : NULL, 1);
+            if (status) {
+                status[i] = RRR3_STATUS_NULL_POINTER;
+            }
+        }
         return RRR3_STATUS_NULL_POINTER;
     }
     for (i = 0; i < n; ++i) {
@@ -535,6 +571,15 @@ int rrr3_model_batch(long n, const double *q, const double *qdot, double *qp, do
     long i;
     int worst = RRR3_STATUS_OK;
     if (!q || !qdot || !qp || !D || !Cqdot || !g || !status) {
+        for (i = 0; i < n; ++i) {
+            rrr3__clear(qp ? qp + i * 7 : NULL, 7);
+            rrr3__clear(D ? D + i * 9 : NULL, 9);
+            rrr3__clear(Cqdot ? Cqdot + i * 3 : NULL, 3);
+            rrr3__clear(g ? g + i * 3 : NULL, 3);
+            if (status) {
+                status[i] = RRR3_STATUS_NULL_POINTER;
+            }
+        }
         return RRR3_STATUS_NULL_POINTER;
     }
     for (i = 0; i < n; ++i) {
@@ -551,6 +596,12 @@ int rrr3_coriolis_batch(long n, const double *q, const double *qdot, double *C, 
     long i;
     int worst = RRR3_STATUS_OK;
     if (!q || !qdot || !C || !status) {
+        for (i = 0; i < n; ++i) {
+            rrr3__clear(C ? C + i * 9 : NULL, 9);
+            if (status) {
+                status[i] = RRR3_STATUS_NULL_POINTER;
+            }
+        }
         return RRR3_STATUS_NULL_POINTER;
     }
     for (i = 0; i < n; ++i) {
@@ -567,6 +618,12 @@ int rrr3_gravity_batch(long n, const double *q, double *g, int *status)
     long i;
     int worst = RRR3_STATUS_OK;
     if (!q || !g || !status) {
+        for (i = 0; i < n; ++i) {
+            rrr3__clear(g ? g + i * 3 : NULL, 3);
+            if (status) {
+                status[i] = RRR3_STATUS_NULL_POINTER;
+            }
+        }
         return RRR3_STATUS_NULL_POINTER;
     }
     for (i = 0; i < n; ++i) {
@@ -583,6 +640,12 @@ int rrr3_potential_batch(long n, const double *q, double *V, int *status)
     long i;
     int worst = RRR3_STATUS_OK;
     if (!q || !V || !status) {
+        for (i = 0; i < n; ++i) {
+            rrr3__clear(V ? V + i * 1 : NULL, 1);
+            if (status) {
+                status[i] = RRR3_STATUS_NULL_POINTER;
+            }
+        }
         return RRR3_STATUS_NULL_POINTER;
     }
     for (i = 0; i < n; ++i) {
@@ -599,6 +662,12 @@ int rrr3_det_batch(long n, const double *q, double *det, int *status)
     long i;
     int worst = RRR3_STATUS_OK;
     if (!q || !det || !status) {
+        for (i = 0; i < n; ++i) {
+            rrr3__clear(det ? det + i * 1 : NULL, 1);
+            if (status) {
+                status[i] = RRR3_STATUS_NULL_POINTER;
+            }
+        }
         return RRR3_STATUS_NULL_POINTER;
     }
     for (i = 0; i < n; ++i) {
@@ -615,6 +684,12 @@ int rrr3_forward_dynamics_batch(long n, const double *q, const double *qdot, con
     long i;
     int worst = RRR3_STATUS_OK;
     if (!q || !qdot || !u || !qddot || !status) {
+        for (i = 0; i < n; ++i) {
+            rrr3__clear(qddot ? qddot + i * 3 : NULL, 3);
+            if (status) {
+                status[i] = RRR3_STATUS_NULL_POINTER;
+            }
+        }
         return RRR3_STATUS_NULL_POINTER;
     }
     for (i = 0; i < n; ++i) {

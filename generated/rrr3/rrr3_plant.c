@@ -21,40 +21,68 @@ static int rrr3__plant_config_ok(const rrr3_plant_config *cfg, long *substeps)
     if (!(fabs((double)*substeps * cfg->step_s - cfg->period_s) <= 1e-09 * cfg->period_s)) {
         return 0;   /* the step does not divide the control period */
     }
-    if (!(isfinite(cfg->stribeck_velocity) && cfg->stribeck_velocity > 0.0
-          && isfinite(cfg->smoothing_velocity) && cfg->smoothing_velocity > 0.0)) {
+    if (!(cfg->stribeck_velocity > 0.0 && cfg->stribeck_velocity <= RRR3_INPUT_LIMIT
+          && cfg->smoothing_velocity > 0.0 && cfg->smoothing_velocity <= RRR3_INPUT_LIMIT)) {
         return 0;
     }
     for (i = 0; i < RRR3_N; ++i) {
-        if (!(isfinite(cfg->viscous[i]) && cfg->viscous[i] >= 0.0 && isfinite(cfg->coulomb[i])
-              && cfg->coulomb[i] >= 0.0 && isfinite(cfg->static_friction[i]) && cfg->static_friction[i] >= 0.0)) {
+        if (!(cfg->viscous[i] >= 0.0 && cfg->viscous[i] <= RRR3_INPUT_LIMIT
+              && cfg->coulomb[i] >= 0.0 && cfg->coulomb[i] <= RRR3_INPUT_LIMIT
+              && cfg->static_friction[i] >= 0.0 && cfg->static_friction[i] <= RRR3_INPUT_LIMIT)) {
             return 0;
         }
     }
     return 1;
 }
 
-int rrr3_friction(const rrr3_plant_config *cfg, const double qdot[3], double tau_f[3])
+/* The friction parameters: finite, b, f_c, f_s >= 0, v_s, eps > 0, all within INPUT_LIMIT. */
+static int rrr3__friction_ok(const rrr3_plant_config *cfg)
 {
     int i;
-    if (!cfg || !qdot || !tau_f) {
-        return RRR3_STATUS_NULL_POINTER;
+    if (!(cfg->stribeck_velocity > 0.0 && cfg->stribeck_velocity <= RRR3_INPUT_LIMIT
+          && cfg->smoothing_velocity > 0.0 && cfg->smoothing_velocity <= RRR3_INPUT_LIMIT)) {
+        return 0;
     }
     for (i = 0; i < RRR3_N; ++i) {
-        tau_f[i] = 0.0;
+        if (!(cfg->viscous[i] >= 0.0 && cfg->viscous[i] <= RRR3_INPUT_LIMIT
+              && cfg->coulomb[i] >= 0.0 && cfg->coulomb[i] <= RRR3_INPUT_LIMIT
+              && cfg->static_friction[i] >= 0.0 && cfg->static_friction[i] <= RRR3_INPUT_LIMIT)) {
+            return 0;
+        }
     }
+    return 1;
+}
+
+/* tau_f for a valid configuration and velocities within INPUT_LIMIT: always finite. */
+static void rrr3__friction_core(const rrr3_plant_config *cfg, const double *qdot, double *tau_f)
+{
+    int i;
     for (i = 0; i < RRR3_N; ++i) {
         double v = qdot[i], r = v / cfg->stribeck_velocity;
-        if (!isfinite(v)) {
-            for (i = 0; i < RRR3_N; ++i) {
-                tau_f[i] = 0.0;
-            }
-            return RRR3_STATUS_NONFINITE_INPUT;
-        }
         tau_f[i] = cfg->viscous[i] * v
                    + (cfg->coulomb[i] + (cfg->static_friction[i] - cfg->coulomb[i]) * exp(-r * r))
                      * tanh(v / cfg->smoothing_velocity);
     }
+}
+
+int rrr3_friction(const rrr3_plant_config *cfg, const double qdot[3], double tau_f[3])
+{
+    int i;
+    for (i = 0; tau_f && i < RRR3_N; ++i) {
+        tau_f[i] = 0.0;
+    }
+    if (!cfg || !qdot || !tau_f) {
+        return RRR3_STATUS_NULL_POINTER;
+    }
+    for (i = 0; i < RRR3_N; ++i) {
+        if (!(fabs(qdot[i]) <= RRR3_INPUT_LIMIT)) {
+            return RRR3_STATUS_NONFINITE_INPUT;
+        }
+    }
+    if (!rrr3__friction_ok(cfg)) {
+        return RRR3_STATUS_BAD_CONFIG;
+    }
+    rrr3__friction_core(cfg, qdot, tau_f);
     return RRR3_STATUS_OK;
 }
 
@@ -96,10 +124,12 @@ static int rrr3__rhs(const rrr3_plant_config *cfg, const double *x, const double
     double qp_new[7];
     double tau[3], tau_f[3];
     int i, st;
-    st = rrr3_friction(cfg, x + 3, tau_f);
-    if (st != RRR3_STATUS_OK) {
-        return RRR3_STATUS_NONFINITE_RESULT;   /* the stage's velocity overflowed */
+    for (i = 0; i < RRR3_N; ++i) {
+        if (!(fabs(x[3 + i]) <= RRR3_INPUT_LIMIT)) {
+            return RRR3_STATUS_NONFINITE_RESULT;   /* a stage's velocity overflowed */
+        }
     }
+    rrr3__friction_core(cfg, x + 3, tau_f);
     for (i = 0; i < RRR3_N; ++i) {
         tau[i] = u[i] - tau_f[i];
         dx[i] = x[3 + i];
@@ -185,6 +215,9 @@ int rrr3_plant_run(const rrr3_plant_config *cfg, const double q0[3], const doubl
     long k;
     int i, st;
     if (!cfg || !q0 || !qdot0 || !u || !log || !n_done) {
+        if (n_done) {
+            *n_done = 0;
+        }
         return RRR3_STATUS_NULL_POINTER;
     }
     *n_done = 0;
@@ -219,6 +252,9 @@ int rrr3_simulate(const rrr3_controller_config *ccfg, const rrr3_plant_config *p
     long k;
     int i, st;
     if (!ccfg || !pcfg || !q0 || !qdot0 || !log || !status || !n_done) {
+        if (n_done) {
+            *n_done = 0;
+        }
         return RRR3_STATUS_NULL_POINTER;
     }
     *n_done = 0;

@@ -41,7 +41,8 @@ static int slidercrank__config_ok(const slidercrank_controller_config *cfg)
     if (cfg->safe_action != SLIDERCRANK_SAFE_ZERO_TORQUE && cfg->safe_action != SLIDERCRANK_SAFE_DAMPING) {
         return 0;
     }
-    if (!(cfg->rate_hz > 0.0 && cfg->rate_hz <= SLIDERCRANK_INPUT_LIMIT) || cfg->encoder_counts < 0) {
+    if (!(cfg->rate_hz >= 1.0 / SLIDERCRANK_INPUT_LIMIT && cfg->rate_hz <= SLIDERCRANK_INPUT_LIMIT)
+        || cfg->encoder_counts < 0) {
         return 0;
     }
     if (cfg->velocity == SLIDERCRANK_VELOCITY_FILTERED
@@ -182,6 +183,9 @@ int slidercrank_controller_step_timed(slidercrank_controller *c, const double q[
     double alpha;
     int i, st, late, reason = 0;
     if (!c || !q || !u || (c->velocity == SLIDERCRANK_VELOCITY_EXACT && !qdot)) {
+        for (i = 0; u && i < SLIDERCRANK_N; ++i) {
+            u[i] = 0.0;
+        }
         return SLIDERCRANK_STATUS_NULL_POINTER;
     }
     /* Bounded inputs (|q|, |qdot|, gains <= INPUT_LIMIT, dt >= DT_MIN) keep every torque finite. */
@@ -258,6 +262,10 @@ int slidercrank_controller_step(slidercrank_controller *c, const double q[1], co
         double u[1])
 {
     if (!c) {
+        int i;
+        for (i = 0; u && i < SLIDERCRANK_N; ++i) {
+            u[i] = 0.0;
+        }
         return SLIDERCRANK_STATUS_NULL_POINTER;
     }
     return slidercrank_controller_step_timed(c, q, qdot, c->period_s, u);

@@ -39,6 +39,15 @@ static int slidercrank__valid(const double *x, int n)
     return 1;
 }
 
+/* Zero an output the caller passed (a NULL one is left alone). */
+static void slidercrank__clear(double *x, int n)
+{
+    int i;
+    for (i = 0; x && i < n; ++i) {
+        x[i] = 0.0;
+    }
+}
+
 static void slidercrank__zero(double *x, int n)
 {
     int i;
@@ -187,6 +196,8 @@ int slidercrank_sigma_from(const double q[1], const double guess[3], double qp[3
         double residual[1])
 {
     if (!q || !qp || !residual) {
+        slidercrank__clear(qp, 3);
+        slidercrank__clear(residual, 1);
         return SLIDERCRANK_STATUS_NULL_POINTER;
     }
     return slidercrank__solve_regular(q, guess, qp, residual);
@@ -195,6 +206,7 @@ int slidercrank_sigma_from(const double q[1], const double guess[3], double qp[3
 int slidercrank_sigma(const double q[1], double qp[3])
 {
     if (!q || !qp) {
+        slidercrank__clear(qp, 3);
         return SLIDERCRANK_STATUS_NULL_POINTER;
     }
     return slidercrank__solve_regular(q, NULL, qp, NULL);
@@ -204,6 +216,7 @@ int slidercrank_det(const double q[1], double det[1])
 {
     double qp[3];
     if (!q || !det) {
+        slidercrank__clear(det, 1);
         return SLIDERCRANK_STATUS_NULL_POINTER;
     }
     return slidercrank__solve(q, NULL, qp, det, NULL);
@@ -215,6 +228,10 @@ int slidercrank_model(const double q[1], const double qdot[1], double qp[3],
     double det;
     int st;
     if (!q || !qdot || !qp || !D || !Cqdot || !g) {
+        slidercrank__clear(qp, 3);
+        slidercrank__clear(D, 1);
+        slidercrank__clear(Cqdot, 1);
+        slidercrank__clear(g, 1);
         return SLIDERCRANK_STATUS_NULL_POINTER;
     }
     slidercrank__zero(D, 1);
@@ -242,6 +259,7 @@ int slidercrank_coriolis(const double q[1], const double qdot[1], double C[1])
     double qp[3];
     int st;
     if (!q || !qdot || !C) {
+        slidercrank__clear(C, 1);
         return SLIDERCRANK_STATUS_NULL_POINTER;
     }
     slidercrank__zero(C, 1);
@@ -264,6 +282,8 @@ int slidercrank_gravity_from(const double q[1], const double guess[3], double qp
     double det;
     int st;
     if (!q || !qp || !g) {
+        slidercrank__clear(qp, 3);
+        slidercrank__clear(g, 1);
         return SLIDERCRANK_STATUS_NULL_POINTER;
     }
     slidercrank__zero(g, 1);
@@ -291,6 +311,7 @@ int slidercrank_potential(const double q[1], double V[1])
     double qp[3], det;
     int st;
     if (!q || !V) {
+        slidercrank__clear(V, 1);
         return SLIDERCRANK_STATUS_NULL_POINTER;
     }
     V[0] = 0.0;
@@ -312,6 +333,8 @@ int slidercrank_forward_dynamics_from(const double q[1], const double qdot[1], c
     double det;
     int st;
     if (!q || !qdot || !u || !qp || !qddot) {
+        slidercrank__clear(qp, 3);
+        slidercrank__clear(qddot, 1);
         return SLIDERCRANK_STATUS_NULL_POINTER;
     }
     slidercrank__zero(qddot, 1);
@@ -344,6 +367,12 @@ int slidercrank_sigma_batch(long n, const double *q, double *qp, int *status)
     long i;
     int worst = SLIDERCRANK_STATUS_OK;
     if (!q || !qp || !status) {
+        for (i = 0; i < n; ++i) {
+            slidercrank__clear(qp ? qp + i * 3 : NULL, 3);
+            if (status) {
+                status[i] = SLIDERCRANK_STATUS_NULL_POINTER;
+            }
+        }
         return SLIDERCRANK_STATUS_NULL_POINTER;
     }
     for (i = 0; i < n; ++i) {
@@ -360,6 +389,13 @@ int slidercrank_sigma_from_batch(long n, const double *q, const double *guess, d
     long i;
     int worst = SLIDERCRANK_STATUS_OK;
     if (!q || !guess || !qp || !residual || !status) {
+        for (i = 0; i < n; ++i) {
+            slidercrank__clear(qp ? qp + i * 3 : NULL, 3);
+            slidercrank__clear(residual ? residual + i * 1 : NULL, 1);
+            if (status) {
+                status[i] = SLIDERCRANK_STATUS_NULL_POINTER;
+            }
+        }
         return SLIDERCRANK_STATUS_NULL_POINTER;
     }
     for (i = 0; i < n; ++i) {
@@ -376,6 +412,15 @@ int slidercrank_model_batch(long n, const double *q, const double *qdot, double 
     long i;
     int worst = SLIDERCRANK_STATUS_OK;
     if (!q || !qdot || !qp || !D || !Cqdot || !g || !status) {
+        for (i = 0; i < n; ++i) {
+            slidercrank__clear(qp ? qp + i * 3 : NULL, 3);
+            slidercrank__clear(D ? D + i * 1 : NULL, 1);
+            slidercrank__clear(Cqdot ? Cqdot + i * 1 : NULL, 1);
+            slidercrank__clear(g ? g + i * 1 : NULL, 1);
+            if (status) {
+                status[i] = SLIDERCRANK_STATUS_NULL_POINTER;
+            }
+        }
         return SLIDERCRANK_STATUS_NULL_POINTER;
     }
     for (i = 0; i < n; ++i) {
@@ -392,6 +437,12 @@ int slidercrank_coriolis_batch(long n, const double *q, const double *qdot, doub
     long i;
     int worst = SLIDERCRANK_STATUS_OK;
     if (!q || !qdot || !C || !status) {
+        for (i = 0; i < n; ++i) {
+            slidercrank__clear(C ? C + i * 1 : NULL, 1);
+            if (status) {
+                status[i] = SLIDERCRANK_STATUS_NULL_POINTER;
+            }
+        }
         return SLIDERCRANK_STATUS_NULL_POINTER;
     }
     for (i = 0; i < n; ++i) {
@@ -408,6 +459,12 @@ int slidercrank_gravity_batch(long n, const double *q, double *g, int *status)
     long i;
     int worst = SLIDERCRANK_STATUS_OK;
     if (!q || !g || !status) {
+        for (i = 0; i < n; ++i) {
+            slidercrank__clear(g ? g + i * 1 : NULL, 1);
+            if (status) {
+                status[i] = SLIDERCRANK_STATUS_NULL_POINTER;
+            }
+        }
         return SLIDERCRANK_STATUS_NULL_POINTER;
     }
     for (i = 0; i < n; ++i) {
@@ -424,6 +481,12 @@ int slidercrank_potential_batch(long n, const double *q, double *V, int *status)
     long i;
     int worst = SLIDERCRANK_STATUS_OK;
     if (!q || !V || !status) {
+        for (i = 0; i < n; ++i) {
+            slidercrank__clear(V ? V + i * 1 : NULL, 1);
+            if (status) {
+                status[i] = SLIDERCRANK_STATUS_NULL_POINTER;
+            }
+        }
         return SLIDERCRANK_STATUS_NULL_POINTER;
     }
     for (i = 0; i < n; ++i) {
@@ -440,6 +503,12 @@ int slidercrank_det_batch(long n, const double *q, double *det, int *status)
     long i;
     int worst = SLIDERCRANK_STATUS_OK;
     if (!q || !det || !status) {
+        for (i = 0; i < n; ++i) {
+            slidercrank__clear(det ? det + i * 1 : NULL, 1);
+            if (status) {
+                status[i] = SLIDERCRANK_STATUS_NULL_POINTER;
+            }
+        }
         return SLIDERCRANK_STATUS_NULL_POINTER;
     }
     for (i = 0; i < n; ++i) {
@@ -456,6 +525,12 @@ int slidercrank_forward_dynamics_batch(long n, const double *q, const double *qd
     long i;
     int worst = SLIDERCRANK_STATUS_OK;
     if (!q || !qdot || !u || !qddot || !status) {
+        for (i = 0; i < n; ++i) {
+            slidercrank__clear(qddot ? qddot + i * 1 : NULL, 1);
+            if (status) {
+                status[i] = SLIDERCRANK_STATUS_NULL_POINTER;
+            }
+        }
         return SLIDERCRANK_STATUS_NULL_POINTER;
     }
     for (i = 0; i < n; ++i) {

@@ -21,40 +21,68 @@ static int slidercrank__plant_config_ok(const slidercrank_plant_config *cfg, lon
     if (!(fabs((double)*substeps * cfg->step_s - cfg->period_s) <= 1e-09 * cfg->period_s)) {
         return 0;   /* the step does not divide the control period */
     }
-    if (!(isfinite(cfg->stribeck_velocity) && cfg->stribeck_velocity > 0.0
-          && isfinite(cfg->smoothing_velocity) && cfg->smoothing_velocity > 0.0)) {
+    if (!(cfg->stribeck_velocity > 0.0 && cfg->stribeck_velocity <= SLIDERCRANK_INPUT_LIMIT
+          && cfg->smoothing_velocity > 0.0 && cfg->smoothing_velocity <= SLIDERCRANK_INPUT_LIMIT)) {
         return 0;
     }
     for (i = 0; i < SLIDERCRANK_N; ++i) {
-        if (!(isfinite(cfg->viscous[i]) && cfg->viscous[i] >= 0.0 && isfinite(cfg->coulomb[i])
-              && cfg->coulomb[i] >= 0.0 && isfinite(cfg->static_friction[i]) && cfg->static_friction[i] >= 0.0)) {
+        if (!(cfg->viscous[i] >= 0.0 && cfg->viscous[i] <= SLIDERCRANK_INPUT_LIMIT
+              && cfg->coulomb[i] >= 0.0 && cfg->coulomb[i] <= SLIDERCRANK_INPUT_LIMIT
+              && cfg->static_friction[i] >= 0.0 && cfg->static_friction[i] <= SLIDERCRANK_INPUT_LIMIT)) {
             return 0;
         }
     }
     return 1;
 }
 
-int slidercrank_friction(const slidercrank_plant_config *cfg, const double qdot[1], double tau_f[1])
+/* The friction parameters: finite, b, f_c, f_s >= 0, v_s, eps > 0, all within INPUT_LIMIT. */
+static int slidercrank__friction_ok(const slidercrank_plant_config *cfg)
 {
     int i;
-    if (!cfg || !qdot || !tau_f) {
-        return SLIDERCRANK_STATUS_NULL_POINTER;
+    if (!(cfg->stribeck_velocity > 0.0 && cfg->stribeck_velocity <= SLIDERCRANK_INPUT_LIMIT
+          && cfg->smoothing_velocity > 0.0 && cfg->smoothing_velocity <= SLIDERCRANK_INPUT_LIMIT)) {
+        return 0;
     }
     for (i = 0; i < SLIDERCRANK_N; ++i) {
-        tau_f[i] = 0.0;
+        if (!(cfg->viscous[i] >= 0.0 && cfg->viscous[i] <= SLIDERCRANK_INPUT_LIMIT
+              && cfg->coulomb[i] >= 0.0 && cfg->coulomb[i] <= SLIDERCRANK_INPUT_LIMIT
+              && cfg->static_friction[i] >= 0.0 && cfg->static_friction[i] <= SLIDERCRANK_INPUT_LIMIT)) {
+            return 0;
+        }
     }
+    return 1;
+}
+
+/* tau_f for a valid configuration and velocities within INPUT_LIMIT: always finite. */
+static void slidercrank__friction_core(const slidercrank_plant_config *cfg, const double *qdot, double *tau_f)
+{
+    int i;
     for (i = 0; i < SLIDERCRANK_N; ++i) {
         double v = qdot[i], r = v / cfg->stribeck_velocity;
-        if (!isfinite(v)) {
-            for (i = 0; i < SLIDERCRANK_N; ++i) {
-                tau_f[i] = 0.0;
-            }
-            return SLIDERCRANK_STATUS_NONFINITE_INPUT;
-        }
         tau_f[i] = cfg->viscous[i] * v
                    + (cfg->coulomb[i] + (cfg->static_friction[i] - cfg->coulomb[i]) * exp(-r * r))
                      * tanh(v / cfg->smoothing_velocity);
     }
+}
+
+int slidercrank_friction(const slidercrank_plant_config *cfg, const double qdot[1], double tau_f[1])
+{
+    int i;
+    for (i = 0; tau_f && i < SLIDERCRANK_N; ++i) {
+        tau_f[i] = 0.0;
+    }
+    if (!cfg || !qdot || !tau_f) {
+        return SLIDERCRANK_STATUS_NULL_POINTER;
+    }
+    for (i = 0; i < SLIDERCRANK_N; ++i) {
+        if (!(fabs(qdot[i]) <= SLIDERCRANK_INPUT_LIMIT)) {
+            return SLIDERCRANK_STATUS_NONFINITE_INPUT;
+        }
+    }
+    if (!slidercrank__friction_ok(cfg)) {
+        return SLIDERCRANK_STATUS_BAD_CONFIG;
+    }
+    slidercrank__friction_core(cfg, qdot, tau_f);
     return SLIDERCRANK_STATUS_OK;
 }
 
@@ -96,10 +124,12 @@ static int slidercrank__rhs(const slidercrank_plant_config *cfg, const double *x
     double qp_new[3];
     double tau[1], tau_f[1];
     int i, st;
-    st = slidercrank_friction(cfg, x + 1, tau_f);
-    if (st != SLIDERCRANK_STATUS_OK) {
-        return SLIDERCRANK_STATUS_NONFINITE_RESULT;   /* the stage's velocity overflowed */
+    for (i = 0; i < SLIDERCRANK_N; ++i) {
+        if (!(fabs(x[1 + i]) <= SLIDERCRANK_INPUT_LIMIT)) {
+            return SLIDERCRANK_STATUS_NONFINITE_RESULT;   /* a stage's velocity overflowed */
+        }
     }
+    slidercrank__friction_core(cfg, x + 1, tau_f);
     for (i = 0; i < SLIDERCRANK_N; ++i) {
         tau[i] = u[i] - tau_f[i];
         dx[i] = x[1 + i];
@@ -185,6 +215,9 @@ int slidercrank_plant_run(const slidercrank_plant_config *cfg, const double q0[1
     long k;
     int i, st;
     if (!cfg || !q0 || !qdot0 || !u || !log || !n_done) {
+        if (n_done) {
+            *n_done = 0;
+        }
         return SLIDERCRANK_STATUS_NULL_POINTER;
     }
     *n_done = 0;
@@ -219,6 +252,9 @@ int slidercrank_simulate(const slidercrank_controller_config *ccfg, const slider
     long k;
     int i, st;
     if (!ccfg || !pcfg || !q0 || !qdot0 || !log || !status || !n_done) {
+        if (n_done) {
+            *n_done = 0;
+        }
         return SLIDERCRANK_STATUS_NULL_POINTER;
     }
     *n_done = 0;
