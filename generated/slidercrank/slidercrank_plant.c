@@ -6,35 +6,6 @@
 
 #include "slidercrank.h"
 
-static int slidercrank__plant_config_ok(const slidercrank_plant_config *cfg, long *substeps)
-{
-    int i;
-    double ratio;
-    if (!(isfinite(cfg->period_s) && cfg->period_s > 0.0 && isfinite(cfg->step_s) && cfg->step_s > 0.0)) {
-        return 0;
-    }
-    ratio = cfg->period_s / cfg->step_s;
-    if (!(ratio >= 0.5 && ratio < (double)SLIDERCRANK_MAX_SUBSTEPS + 0.5)) {
-        return 0;
-    }
-    *substeps = (long)floor(ratio + 0.5);
-    if (!(fabs((double)*substeps * cfg->step_s - cfg->period_s) <= 1e-09 * cfg->period_s)) {
-        return 0;   /* the step does not divide the control period */
-    }
-    if (!(cfg->stribeck_velocity > 0.0 && cfg->stribeck_velocity <= SLIDERCRANK_INPUT_LIMIT
-          && cfg->smoothing_velocity > 0.0 && cfg->smoothing_velocity <= SLIDERCRANK_INPUT_LIMIT)) {
-        return 0;
-    }
-    for (i = 0; i < SLIDERCRANK_N; ++i) {
-        if (!(cfg->viscous[i] >= 0.0 && cfg->viscous[i] <= SLIDERCRANK_INPUT_LIMIT
-              && cfg->coulomb[i] >= 0.0 && cfg->coulomb[i] <= SLIDERCRANK_INPUT_LIMIT
-              && cfg->static_friction[i] >= 0.0 && cfg->static_friction[i] <= SLIDERCRANK_INPUT_LIMIT)) {
-            return 0;
-        }
-    }
-    return 1;
-}
-
 /* The friction parameters: finite, b, f_c, f_s >= 0, v_s, eps > 0, all within INPUT_LIMIT. */
 static int slidercrank__friction_ok(const slidercrank_plant_config *cfg)
 {
@@ -51,6 +22,23 @@ static int slidercrank__friction_ok(const slidercrank_plant_config *cfg)
         }
     }
     return 1;
+}
+
+static int slidercrank__plant_config_ok(const slidercrank_plant_config *cfg, long *substeps)
+{
+    double ratio;
+    if (!(isfinite(cfg->period_s) && cfg->period_s > 0.0 && isfinite(cfg->step_s) && cfg->step_s > 0.0)) {
+        return 0;
+    }
+    ratio = cfg->period_s / cfg->step_s;
+    if (!(ratio >= 0.5 && ratio < (double)SLIDERCRANK_MAX_SUBSTEPS + 0.5)) {
+        return 0;
+    }
+    *substeps = (long)floor(ratio + 0.5);
+    if (!(fabs((double)*substeps * cfg->step_s - cfg->period_s) <= 1e-09 * cfg->period_s)) {
+        return 0;   /* the step does not divide the control period */
+    }
+    return slidercrank__friction_ok(cfg);
 }
 
 /* tau_f for a valid configuration and velocities within INPUT_LIMIT: always finite. */
