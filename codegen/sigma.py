@@ -177,20 +177,14 @@ def _evaluator(red: Reduced, defs: Defs, outputs: list[sp.Expr]) -> Callable[[li
     return run
 
 
-_DET_CACHE: dict[int, Callable] = {}
-
-
-def _det_at(red: Reduced, qp: list[float]) -> float:
-    """det ψ_q' at a numeric q' (generation-time branch choice only)."""
-    fn = _DET_CACHE.get(id(red))
-    if fn is None:
-        kin = red.free.kin
-        full: dict[sp.Symbol, sp.Expr] = {}
-        for sym, expr in red.defs:
-            full[sym] = expr.xreplace(full)
-        fn = sp.lambdify(list(kin.q), full[red.det].xreplace(kin.params), "math")
-        _DET_CACHE[id(red)] = fn
-    return float(fn(*qp))
+def _det_function(red: Reduced) -> Callable[[list[float]], float]:
+    """det ψ_q' as a plain-float function of q' (generation-time branch choice only)."""
+    kin = red.free.kin
+    full: dict[sp.Symbol, sp.Expr] = {}
+    for sym, expr in red.defs:
+        full[sym] = expr.xreplace(full)
+    fn = sp.lambdify(list(kin.q), full[red.det].xreplace(kin.params), "math")
+    return lambda qp: float(fn(*qp))
 
 
 def _sample_points(red: Reduced, count: int = 400) -> list[list[float]]:
@@ -206,7 +200,8 @@ def _sample_points(red: Reduced, count: int = 400) -> list[list[float]]:
     return pts
 
 
-def _choose_branches(red: Reduced, dyads: list[_Dyad], mech: Mechanism, assembly: str) -> tuple[list[int], int]:
+def _choose_branches(red: Reduced, dyads: list[_Dyad], mech: Mechanism, assembly: str,
+                     det_at: Callable[[list[float]], float]) -> tuple[list[int], int]:
     """Pick each dyad's branch from the mechanism's assembly rule; return it and the det ψ_q' sign."""
     rule = mech.assembly
     n_loops = len(dyads)
@@ -235,7 +230,7 @@ def _choose_branches(red: Reduced, dyads: list[_Dyad], mech: Mechanism, assembly
             branches.append(chosen * flip)
         defs, _, _, qp = _closed_form(red, dyads, branches)
         qpv = _evaluator(red, defs, list(qp))(qref)
-        return branches, 1 if _det_at(red, qpv) > 0 else -1
+        return branches, 1 if det_at(qpv) > 0 else -1
     if n_loops != 1:
         raise SpecError(f"{mech.source}: [assembly]: with {n_loops} loops, choose the mode by a reference "
                         "configuration (reference = [...])")
@@ -257,7 +252,7 @@ def _choose_branches(red: Reduced, dyads: list[_Dyad], mech: Mechanism, assembly
         if not all(v[n] > 0 and v[n + 1] > 1e-6 * max(1.0, abs(v[n])) for v in vals.values()):
             continue
         closes_somewhere = True
-        dets = {b: _det_at(red, vals[b][:n]) for b in vals}
+        dets = {b: det_at(vals[b][:n]) for b in vals}
         if min(abs(d) for d in dets.values()) < 10 * mech.singular_det_tol:
             continue
         if rule.condition is not None:
@@ -288,7 +283,7 @@ def parameterization(red: Reduced, assembly: str = "default") -> Sigma:
     wraps = tuple(j.kind == "revolute" for j in mech.joints)
     dyads = _dyads(red)
     if dyads is not None:
-        branches, det_sign = _choose_branches(red, dyads, mech, assembly)
+        branches, det_sign = _choose_branches(red, dyads, mech, assembly, _det_function(red))
         defs, reach, margin, qp = _closed_form(red, dyads, branches)
         return Sigma("closed", q, det_sign, wraps, defs, tuple(reach), tuple(margin), qp)
     if mech.assembly.reference is None:
@@ -303,7 +298,7 @@ def parameterization(red: Reduced, assembly: str = "default") -> Sigma:
     if residual > 1e-9:
         raise SpecError(f"{mech.source}: [assembly].reference does not close the loops: max |phi| = "
                         f"{residual:.3g} m (expected below 1e-9)")
-    det = _det_at(red, list(ref))
+    det = _det_function(red)(list(ref))
     if abs(det) < mech.singular_det_tol:
         raise SpecError(f"{mech.source}: [assembly].reference is singular: |det psi_q'| = {abs(det):.3g}")
     return Sigma("newton", q, 1 if det > 0 else -1, wraps, reference=tuple(ref))
