@@ -4,6 +4,7 @@ from __future__ import annotations
 import argparse
 import csv
 import difflib
+import io
 import math
 import os
 import sys
@@ -27,23 +28,11 @@ def _say(msg: str) -> None:
 
 
 def _atomic_write(path: Path, write) -> None:
-    """Write `path` through a temporary file in its directory, renamed into place when complete."""
-    path = Path(path)
-    if path.is_dir():
-        raise SpecError(f"{path}: is a directory, expected a file name")
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", dir=path.parent)
-    umask = os.umask(0)
-    os.umask(umask)
-    os.chmod(tmp, 0o666 & ~umask)   # an ordinary file, not mkstemp's private one
-    try:
-        with os.fdopen(fd, "w", newline="", encoding="utf-8") as f:
-            write(f)
-        os.replace(tmp, path)
-    except BaseException:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
-        raise
+    """Write `path` from `write(stream)`, atomically (render.write_file)."""
+    from .render import write_file
+    buf = io.StringIO(newline="")
+    write(buf)
+    write_file(Path(path), buf.getvalue())
 
 
 def _fmt(x: float) -> str:

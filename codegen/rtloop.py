@@ -32,6 +32,7 @@ from .context import Options, comment_text, context
 from .errors import BuildError, SpecError
 from .experiment import Experiment
 from .mechanism import Mechanism, digest, is_builtin
+from .render import write_file
 
 TEMPLATE = "rt_loop.c.j2"
 POSIX = ["-D_POSIX_C_SOURCE=200809L"]   # clock_nanosleep, sched_setscheduler, mlockall under -std=c99
@@ -188,17 +189,7 @@ def _write_if_changed(path: Path, text: str) -> None:
     """Write `path` atomically unless it already holds `text` (its modification time is then kept)."""
     if path.is_file() and path.read_text(encoding="utf-8") == text:
         return
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", dir=path.parent)
-    try:
-        with os.fdopen(fd, "w", encoding="utf-8", newline="") as f:
-            f.write(text)
-        os.chmod(tmp, 0o644)
-        os.replace(tmp, path)
-    except BaseException:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
-        raise
+    write_file(path, text)
 
 
 def build(mech: Mechanism, out_dir: Path | str | None = None) -> Path:

@@ -32,11 +32,10 @@ Jacobian columns are differenced together, one replay per joint.
 from __future__ import annotations
 
 import argparse
+import io
 import json
 import math
-import os
 import sys
-import tempfile
 import time
 from dataclasses import dataclass
 from pathlib import Path
@@ -46,6 +45,7 @@ import numpy as np
 
 from .. import experiment as experiment_mod
 from ..errors import SpecError
+from ..render import write_file
 
 UNIFORM_RTOL = 1e-3     # each sample spacing must equal the control period to this relative accuracy
 DIFF_STEP = 1e-6        # finite-difference step of the Jacobian, relative (absolute below 1)
@@ -480,18 +480,12 @@ def plot_fit(f: Fit, exp: experiment_mod.Experiment, logs: list[Log], out: Path)
         ax.set_xlabel("t (s)")
     fig.suptitle(f"{exp.mechanism}: friction identified from {len(logs)} step response(s); "
                  f"rms error {f.rms:.3g} {units[0][0]}", fontsize=10)
-    out.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=f".{out.stem}.", suffix=out.suffix or ".png", dir=out.parent)
-    os.close(fd)
+    png = io.BytesIO()
     try:
-        fig.savefig(tmp, dpi=110)
-        os.replace(tmp, out)
-    except BaseException:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
-        raise
+        fig.savefig(png, format="png", dpi=110)
     finally:
         plt.close(fig)
+    write_file(out, png.getvalue())
 
 
 def summary(f: Fit, exp: experiment_mod.Experiment, logs: list[Log]) -> str:

@@ -25,9 +25,7 @@ import argparse
 import io
 import json
 import math
-import os
 import sys
-import tempfile
 import time
 from dataclasses import dataclass
 from pathlib import Path
@@ -37,6 +35,7 @@ from collections.abc import Callable
 import numpy as np
 
 from ..errors import SpecError
+from ..render import write_file
 from ..mechanism import Mechanism
 
 RANGE_DEG = ((-180.0, 180.0), (0.0, 360.0))
@@ -323,22 +322,6 @@ def figure6(result: dict[str, Any], grid: dict[str, np.ndarray], out: io.Buffere
     plt.close(fig)
 
 
-def _write_bytes(path: Path, data: bytes) -> None:
-    """Write `path` through a temporary file in its directory, renamed into place when complete."""
-    if path.is_dir():
-        raise SpecError(f"{path}: is a directory, expected a file name")
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", dir=path.parent)
-    try:
-        with os.fdopen(fd, "wb") as f:
-            f.write(data)
-        os.replace(tmp, path)
-    except BaseException:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
-        raise
-
-
 def cmd_singularities(args: argparse.Namespace) -> int:
     from .. import mechanism as mechanism_mod
 
@@ -355,9 +338,9 @@ def cmd_singularities(args: argparse.Namespace) -> int:
         buf = io.BytesIO()
         figure6(result, grid, buf)
         png = buf.getvalue()
-    _write_bytes(Path(args.output), text.encode("utf-8"))
+    write_file(Path(args.output), text.encode("utf-8"))
     if png is not None:
-        _write_bytes(Path(args.plot), png)
+        write_file(Path(args.plot), png)
     c, r = result["counts"], result["residuals"]
     pts = ", ".join(f"({a:.3f}°, {b:.3f}°)" for a, b in result["type2_points"]) or "none"
     print(f"singularities: {mech.name}: {c['type1_curves']} type-1 polylines ({c['type1_vertices']} vertices, "
