@@ -1,8 +1,10 @@
 /* wcet.c - instruction counts per call of each generated entry point, under callgrind (see bench/wcet.py).
  *
  * Built with -DMECH=<m> -DMECHU=<M>; reads rows of (q, qdot, u) from argv[1]. Around every
- * call it zeroes callgrind's counters, collects only during the call, and dumps the totals
- * under the function's label, so each dump file holds one call's instruction count.
+ * call it zeroes callgrind's counters and dumps the totals under the function's label.
+ * callgrind runs with --collect-atstart=no and --toggle-collect=<each measured function>,
+ * so it counts only from the function's entry to its return: each dump file holds one
+ * call's instruction count, without the caller's argument setup or these requests.
  */
 #include <math.h>
 #include <stdio.h>
@@ -27,9 +29,7 @@ static double rows[MAX_ROWS][3 * N];
 #define MEASURE(label, call)                       \
     do {                                           \
         CALLGRIND_ZERO_STATS;                      \
-        CALLGRIND_TOGGLE_COLLECT;                  \
         (void)(call);                              \
-        CALLGRIND_TOGGLE_COLLECT;                  \
         CALLGRIND_DUMP_STATS_AT(label);            \
     } while (0)
 

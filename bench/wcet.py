@@ -16,6 +16,8 @@ ROOT = Path(__file__).resolve().parent.parent
 BUDGETS = {"step_simple_exact": 150, "step_simple_filtered": 150, "step_full_exact": 2000,
            "step_full_filtered": 2000}
 CONSTANT = ("step_simple_exact", "step_simple_filtered")   # branch-free: one count for every valid input
+# The entry points wcet.c calls: none calls another of them, so each toggle brackets one call.
+MEASURED = ("sigma", "model", "forward_dynamics", "controller_step", "plant_step")
 ORDER = ["sigma", "model", "forward_dynamics", "step_simple_exact", "step_simple_filtered", "step_full_exact",
          "step_full_filtered", "plant_step"]
 
@@ -51,12 +53,15 @@ def run(mech: str = "rpdr", n_random: int = 1000, seed: int = 1) -> dict[str, li
         data.astype(np.float64).tofile(t / "inputs.bin")
         exe = t / "wcet"
         srcs = sorted(str(p) for p in gen.glob("*.c"))
+        # -z now binds every libm symbol at load, as a static image on a target would: otherwise the
+        # first call of each pays the dynamic linker's lazy binding (thousands of instructions).
         subprocess.run(["cc", "-O2", "-std=c99", "-Wall", "-Wextra", "-Werror", f"-I{gen}", f"-DMECH={mech}",
-                        f"-DMECHU={mech.upper()}", "-o", str(exe), str(ROOT / "bench" / "wcet.c"), *srcs, "-lm"],
-                       check=True)
+                        f"-DMECHU={mech.upper()}", "-Wl,-z,now", "-o", str(exe), str(ROOT / "bench" / "wcet.c"), *srcs,
+                        "-lm"], check=True)
         out = t / "cg"
         out.mkdir()
-        subprocess.run(["valgrind", "--tool=callgrind", "--collect-atstart=no", "--dump-instr=no",
+        toggles = [f"--toggle-collect={mech}_{f}" for f in MEASURED]
+        subprocess.run(["valgrind", "--tool=callgrind", "--collect-atstart=no", "--dump-instr=no", *toggles,
                         f"--callgrind-out-file={out}/cg.%p", str(exe), str(t / "inputs.bin")],
                        check=True, capture_output=True)
         counts: dict[str, list[int]] = {}
@@ -80,7 +85,7 @@ def main() -> int:
         return 2
     counts = run(args.mechanism, args.inputs)
     rows = counts.pop("_rows")[0]
-    print(f"instructions per call (x86-64, cc -O2, callgrind), {rows} inputs each\n")
+    print(f"instructions per call, entry to return (x86-64, cc -O2, callgrind), {rows} inputs each\n")
     print(f"| {'function':<22s} | {'calls':>6s} | {'min':>7s} | {'max':>7s} | {'budget':>7s} | verdict |")
     print(f"|{'-' * 24}|{'-' * 8}|{'-' * 9}|{'-' * 9}|{'-' * 9}|---------|")
     ok = True

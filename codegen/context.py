@@ -96,7 +96,7 @@ def context(mech: Mechanism, registry: Registry, sigma: Sigma, options: Options)
         })
     n = registry.n
     sizes = {"q": n, "qdot": n, "u": n, "qp": registry.n_full, "guess": registry.n_full, "residual": 1, "D": n * n, "C": n * n, "Cqdot": n,
-             "g": n, "V": 1, "det": 1, "qddot": n}
+             "g": n, "V": 1, "det": 1, "qddot": n, "cs": 2 * registry.n_full}
     passive_names = list(mech.passive)
     return {
         "name": name,
@@ -111,6 +111,7 @@ def context(mech: Mechanism, registry: Registry, sigma: Sigma, options: Options)
         "nn": n * n,
         "n2": 2 * n,
         "n_full": registry.n_full,
+        "n2_full": 2 * registry.n_full,
         "batches": [
             {"fn": fn, "ins": [(a, sizes[a]) for a in ins], "outs": [(b, sizes[b]) for b in outs],
              "in_names": list(ins), "in_sizes": [sizes[a] for a in ins], "out_sizes": [sizes[b] for b in outs]}
@@ -156,6 +157,10 @@ def context(mech: Mechanism, registry: Registry, sigma: Sigma, options: Options)
         "wrap_passive": [mech.coordinates.index(c) for c in mech.passive
                          if mech.joints[mech.coordinates.index(c)].kind == "revolute"],
         "reference": [_lit(x) for x in sigma.reference],
+        # (q' index, cs index of its cos, of its sin) of every dependent angle: the closed form's atan2 calls
+        "angle_slots": [(i, 2 * i, 2 * i + 1) for i in (mech.coordinates.index(c) for c in mech.passive)
+                        if mech.joints[i].kind == "revolute"],
+        "model_angles": int(registry.model_angles),
         "newton_tol": _lit(mech.sigma.newton_tol),
         "max_iterations": mech.sigma.max_iterations,
         "max_halvings": mech.sigma.max_halvings,

@@ -30,6 +30,10 @@ class Registry:
     n_full: int         # free-system coordinates
     n_loops: int
     kernels: tuple[Kernel, ...]
+    # Whether a model kernel reads a dependent angle of q' itself rather than only its
+    # (cos, sin): the closed-form σ kernel leaves those angles to the C (atan2 of cs),
+    # which then fills them in before any model kernel runs.
+    model_angles: bool = True
 
     def __getitem__(self, name: str) -> Kernel:
         return next(k for k in self.kernels if k.name == name)
@@ -39,8 +43,31 @@ def _row_major(m: ca.SX) -> ca.SX:
     return ca.reshape(m.T, m.numel(), 1)
 
 
+def _spd_solve(A: ca.SX, b: ca.SX) -> ca.SX:
+    """x with A x = b for a symmetric positive definite A, by a symbolic LDLᵀ factorization.
+
+    No pivoting and no square root: A = ρᵀD'ρ is positive definite wherever the model
+    is evaluated, so every pivot is positive. For the small n here this is a handful
+    of operations, where CasADi's general symbolic solve builds a QR factorization.
+    """
+    n = A.size1()
+    L = [[ca.SX(0)] * n for _ in range(n)]
+    d = [ca.SX(0)] * n
+    for j in range(n):
+        d[j] = A[j, j] - sum((L[j][k] * L[j][k] * d[k] for k in range(j)), ca.SX(0))
+        for i in range(j + 1, n):
+            L[i][j] = (A[i, j] - sum((L[i][k] * L[j][k] * d[k] for k in range(j)), ca.SX(0))) / d[j]
+    y = [ca.SX(0)] * n
+    for i in range(n):
+        y[i] = b[i] - sum((L[i][k] * y[k] for k in range(i)), ca.SX(0))
+    x = [ca.SX(0)] * n
+    for i in reversed(range(n)):
+        x[i] = y[i] / d[i] - sum((L[k][i] * x[k] for k in range(i + 1, n)), ca.SX(0))
+    return ca.vertcat(*x)
+
+
 def register(red: Reduced, sig: Sigma) -> Registry:
-    """Build every kernel: σ (closed form or Newton residual), the reduced model, C, g, V, det and q̈."""
+    """Build every kernel: σ (closed form) or the Newton residual and pose, the reduced model, C, g, V, det and q̈."""
     kin = red.free.kin
     mech = kin.mechanism
     n, n_full = len(red.indep), len(kin.q)
@@ -48,48 +75,72 @@ def register(red: Reduced, sig: Sigma) -> Registry:
     prefix = f"{mech.name}_k_"
     params = kin.params
 
+    revolute = [j.kind == "revolute" for j in mech.joints]
     qp = ca.SX.sym("qp", n_full)
+    cs = ca.SX.sym("cs", 2 * n_full)
     qd = ca.SX.sym("qdot", n)
+    tau = ca.SX.sym("tau", n)
+
+    def trig_map(pairs: list) -> dict:
+        return {s: pairs[i] for i, s in enumerate(kin.q) if revolute[i]}
+
+    def cs_vector(pairs: list) -> ca.SX:
+        return ca.vertcat(*[x for i in range(n_full) for x in (pairs[i] if revolute[i] else (ca.SX(0), ca.SX(0)))])
+
+    # The model kernels take q' and (cos, sin) of its angles: a sine or cosine of a sum of
+    # angles is then a few products, and no kernel calls sin or cos itself.
     inputs = {s: qp[i] for i, s in enumerate(kin.q)}
     inputs.update({s: qd[i] for i, s in enumerate(red.qdot)})
-    t_model = Translator(inputs, params, red.defs)
+    t_model = Translator(inputs, params, red.defs, trig_map([(cs[2 * i], cs[2 * i + 1]) for i in range(n_full)]))
 
     D = ca.reshape(t_model.matrix(red.D), n, n).T  # SymPy flattens row-major
     Cqd = t_model.matrix(red.Cqd)
     g = t_model.matrix(red.g)
     det = t_model(red.det)
-    tau = ca.SX.sym("tau", n)
-    qdd = ca.solve(D, tau - Cqd - g)
+    qdd = _spd_solve(D, tau - Cqd - g)
 
     specs = []
     if sig.kind == "closed":
         q = ca.SX.sym("q", n)
-        t_sigma = Translator({s: q[i] for i, s in enumerate(sig.q)}, params, sig.defs)
-        det_of = ca.Function("det", [qp], [det])
-        sigma_qp = t_sigma.matrix(sig.qp)
-        specs += [
-            ("closure", "A^2+B^2 and A^2+B^2-C^2 of every loop: it closes iff the first is > 0 and the second >= 0",
-             [("q", q)], [("reach", t_sigma.matrix(sig.reach)), ("margin", t_sigma.matrix(sig.margin))]),
-            ("sigma", "q' = sigma(q), dependent angles wrapped to (-pi, pi], and det psi_q' there",
-             [("q", q)], [("qp", sigma_qp), ("det", det_of(sigma_qp))]),
-        ]
+        qsym = list(sig.q)
+        t_sigma = Translator({s: q[i] for i, s in enumerate(qsym)}, params, sig.defs + sig.trig_defs,
+                             {s: (ca.cos(q[i]), ca.sin(q[i])) for i, s in enumerate(qsym)
+                              if revolute[list(kin.q).index(s)]})
+        units = [(t_sigma(p[0]), t_sigma(p[1])) if p is not None else None for p in sig.trig]
+        angles = [i for i in red.passive if revolute[i]]
+        qp_full = [ca.atan2(units[i][1], units[i][0]) if i in angles else t_sigma(sig.qp[i]) for i in range(n_full)]
+        qp_out = ca.vertcat(*[ca.SX(0) if i in angles else qp_full[i] for i in range(n_full)])
+        t_pose = Translator({s: qp_full[i] for i, s in enumerate(kin.q)}, params, red.defs, trig_map(units))
+        specs.append(
+            ("sigma", "the loops' reach A^2+B^2 and margin A^2+B^2-C^2 (they close iff reach > 0 and margin >= 0), "
+             "q' = sigma(q) with the dependent angles left zero (atan2 of cs gives them), (cos, sin) of every "
+             "angle of q' (zero for a prismatic coordinate) and det psi_q' there",
+             [("q", q)], [("reach", t_sigma.matrix(sig.reach)), ("margin", t_sigma.matrix(sig.margin)),
+                          ("qp", qp_out), ("cs", cs_vector(units)), ("det", t_pose(red.det))]))
     else:
-        specs.append(("det", "det psi_q' at q'", [("qp", qp)], [("det", det)]))
+        units = [(ca.cos(qp[i]), ca.sin(qp[i])) for i in range(n_full)]
+        t_pose = Translator({s: qp[i] for i, s in enumerate(kin.q)}, params, red.defs, trig_map(units))
+        specs.append(("pose", "(cos, sin) of every angle of q' (zero for a prismatic coordinate) and det psi_q' at q'",
+                      [("qp", qp)], [("cs", cs_vector(units)), ("det", t_pose(red.det))]))
     phi_p = red.phi_q.extract(list(range(m)), list(red.passive))
+    t_phi = Translator(inputs, params, red.defs)
     specs += [
         ("residual", "phi(q') and its Jacobian in the dependent coordinates (row-major)",
-         [("qp", qp)], [("phi", t_model.matrix(red.phi)), ("J", _row_major(ca.reshape(t_model.matrix(phi_p), m, m).T))]),
+         [("qp", qp)], [("phi", t_phi.matrix(red.phi)), ("J", _row_major(ca.reshape(t_phi.matrix(phi_p), m, m).T))]),
         ("model", "D (row-major), C(q, qdot) qdot, g and det psi_q' at q'",
-         [("qp", qp), ("qdot", qd)], [("D", _row_major(D)), ("Cqdot", Cqd), ("g", g), ("det", det)]),
+         [("qp", qp), ("cs", cs), ("qdot", qd)], [("D", _row_major(D)), ("Cqdot", Cqd), ("g", g), ("det", det)]),
         ("coriolis", "C(q, qdot) (row-major), with Ddot - 2C skew",
-         [("qp", qp), ("qdot", qd)], [("C", _row_major(ca.reshape(t_model.matrix(red.C), n, n).T))]),
+         [("qp", qp), ("cs", cs), ("qdot", qd)], [("C", _row_major(ca.reshape(t_model.matrix(red.C), n, n).T))]),
         ("gravity", "g(q) and det psi_q' at q'",
-         [("qp", qp)], [("g", g), ("det", det)]),
+         [("qp", qp), ("cs", cs)], [("g", g), ("det", det)]),
         ("potential", "V(q'), J, zero on the base line",
-         [("qp", qp)], [("V", t_model(red.V))]),
+         [("qp", qp), ("cs", cs)], [("V", t_model(red.V))]),
         ("dynamics", "qddot solving D qddot = tau - C qdot - g, and det psi_q'",
-         [("qp", qp), ("qdot", qd), ("tau", tau)], [("qddot", qdd), ("det", det)]),
+         [("qp", qp), ("cs", cs), ("qdot", qd), ("tau", tau)], [("qddot", qdd), ("det", det)]),
     ]
+    model_outputs = ca.vertcat(D.reshape((-1, 1)), Cqd, g, det, t_model.matrix(red.C), t_model(red.V))
+    model_angles = sig.kind != "closed" or any(
+        ca.depends_on(model_outputs, qp[i]) for i in red.passive if revolute[i])
     opts = {"cse": True}
     kernels = []
     for name, doc, ins, outs in specs:
@@ -97,4 +148,4 @@ def register(red: Reduced, sig: Sigma) -> Registry:
                          [a for a, _ in ins], [b for b, _ in outs], opts)
         kernels.append(Kernel(name, doc, fn, tuple((a, x.numel()) for a, x in ins),
                               tuple((b, y.numel()) for b, y in outs)))
-    return Registry(mech.name, n, n_full, len(mech.loops), tuple(kernels))
+    return Registry(mech.name, n, n_full, len(mech.loops), tuple(kernels), model_angles)

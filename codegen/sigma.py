@@ -12,6 +12,9 @@ from .mechanism import Mechanism, PointRef
 from .reduce import Defs, Reduced
 
 ASSEMBLY_MODES = ("default", "mirror")
+# A floor under A²+B² (m⁴) where it divides: it only acts where the two elbows coincide,
+# and there det ψ_q' = 0, so such a configuration is refused as singular anyway.
+R2_FLOOR = 1e-30
 
 
 @dataclass(frozen=True)
@@ -36,6 +39,10 @@ class Sigma:
     margin: tuple[sp.Expr, ...] = ()
     qp: sp.Matrix | None = None
     reference: tuple[float, ...] = ()
+    # The same closed form without inverse trigonometry, for the C: (cos, sin) of every
+    # revolute entry of q' (None for a prismatic one), from `defs` and `trig_defs`.
+    trig: tuple[tuple[sp.Expr, sp.Expr] | None, ...] = ()
+    trig_defs: Defs = ()
 
 
 def wrap(angle: sp.Expr) -> sp.Expr:
@@ -84,7 +91,17 @@ def _dyads(red: Reduced) -> list[_Dyad] | None:
     return out
 
 
-def _closed_form(red: Reduced, dyads: list[_Dyad], branches: list[int]) -> tuple[Defs, list, list, sp.Matrix]:
+@dataclass(frozen=True)
+class _Closed:
+    defs: Defs
+    reach: list
+    margin: list
+    qp: sp.Matrix
+    trig: tuple[tuple[sp.Expr, sp.Expr] | None, ...]
+    trig_defs: Defs
+
+
+def _closed_form(red: Reduced, dyads: list[_Dyad], branches: list[int]) -> _Closed:
     """σ for the given branch (±1) of every dyad: circle–circle or circle–line intersection.
 
     Revolute side: P = E + ℓ e(ψ), ψ = θ + δ, with (ℓ, δ) the loop point in polar
@@ -92,18 +109,31 @@ def _closed_form(red: Reduced, dyads: list[_Dyad], branches: list[int]) -> tuple
     A cos ψ_o + B sin ψ_o = C, A = 2ℓ_o d_x, B = 2ℓ_o d_y, C = ℓ_r² − ℓ_o² − |d|²,
     so ψ_o = atan2(B, A) + branch·acos(C/√(A²+B²)). A prismatic side: P = L0 + s u,
     s = w·u + branch·√(ℓ_r² − (w·n)²) with w = E_r − L0, n ⊥ u.
+
+    The same intersection also gives every unit vector e(ψ) without inverse
+    trigonometry: e(ψ_o) = (A C − branch·B·√m, B C + branch·A·√m)/(A² + B²) with
+    m = A² + B² − C², and e(ψ_r) = (P − E_r)/ℓ_r. A joint angle ψ − δ − θ_parent then
+    has (cos, sin) by the angle-sum rule; these are `trig`, for the C kernels.
     """
     kin = red.free.kin
     mech = kin.mechanism
     q = kin.q
     defs: list[tuple[sp.Symbol, sp.Expr]] = []
+    trig_defs: list[tuple[sp.Symbol, sp.Expr]] = []
     reach, margin = [], []
     solved: dict[int, sp.Expr] = {}
+    trig: dict[int, tuple[sp.Expr, sp.Expr]] = {}
 
-    def define(name: str, expr: sp.Expr) -> sp.Symbol:
+    def define(name: str, expr: sp.Expr, into: list | None = None) -> sp.Symbol:
         sym = sp.Symbol(name, real=True)
-        defs.append((sym, expr))
+        (defs if into is None else into).append((sym, expr))
         return sym
+
+    def joint_unit(i: int, name: str, c_psi: sp.Expr, s_psi: sp.Expr, offset: sp.Expr) -> None:
+        """(cos, sin) of q'_i = ψ − offset, from e(ψ)."""
+        co, so = sp.cos(offset), sp.sin(offset)
+        trig[i] = (define(f"c_{name}", c_psi * co + s_psi * so, trig_defs),
+                   define(f"s_{name}", s_psi * co - c_psi * so, trig_defs))
 
     def polar(ref: PointRef) -> tuple[sp.Float, sp.Float]:
         x, y = mech.link(ref.link).point(ref.point)
@@ -119,6 +149,9 @@ def _closed_form(red: Reduced, dyads: list[_Dyad], branches: list[int]) -> tuple
         k = dy.index
         er, base_r = elbow(dy.i_rev)
         lr, dr = polar(dy.rev)
+        if lr == 0:
+            raise SpecError(f"{mech.source}: loop {k}: point {dy.rev} lies on its own joint, so the loop does "
+                            "not determine that joint's angle")
         if dy.prismatic:
             joint = mech.joints[dy.i_other]
             eo, base_o = elbow(dy.i_other)
@@ -135,6 +168,7 @@ def _closed_form(red: Reduced, dyads: list[_Dyad], branches: list[int]) -> tuple
             p = l0 + u * s
             psi_r = define(f"psi_{k}", sp.atan2(p[1] - er[1], p[0] - er[0]))
             solved[dy.i_other] = s
+            c_r, s_r = (p[0] - er[0]) / lr, (p[1] - er[1]) / lr
         else:
             eo, base_o = elbow(dy.i_other)
             lo, do = polar(dy.other)
@@ -150,9 +184,18 @@ def _closed_form(red: Reduced, dyads: list[_Dyad], branches: list[int]) -> tuple
             psi_o = define(f"psio_{k}", sp.atan2(B, A) + branch * gamma)
             psi_r = define(f"psi_{k}", sp.atan2(dy_ + lo * sp.sin(psi_o), dx + lo * sp.cos(psi_o)))
             solved[dy.i_other] = wrap(psi_o - do - base_o)
+            root = define(f"root_{k}", branch * sp.sqrt(sp.Max(0, r2 - C**2)), trig_defs)
+            r2f = define(f"r2f_{k}", sp.Max(r2, R2_FLOOR), trig_defs)
+            c_o = define(f"cpo_{k}", (A * C - B * root) / r2f, trig_defs)
+            s_o = define(f"spo_{k}", (B * C + A * root) / r2f, trig_defs)
+            joint_unit(dy.i_other, f"{k}o", c_o, s_o, do + base_o)
+            c_r, s_r = (dx + lo * c_o) / lr, (dy_ + lo * s_o) / lr
         solved[dy.i_rev] = wrap(psi_r - dr - base_r)
+        joint_unit(dy.i_rev, f"{k}r", c_r, s_r, dr + base_r)
     qp = sp.Matrix([solved.get(i, q[i]) for i in range(len(q))])
-    return tuple(defs), reach, margin, qp
+    units = tuple(trig.get(i, (sp.cos(q[i]), sp.sin(q[i])) if mech.joints[i].kind == "revolute" else None)
+                  for i in range(len(q)))
+    return _Closed(tuple(defs), reach, margin, qp, units, tuple(trig_defs))
 
 
 def _evaluator(red: Reduced, defs: Defs, outputs: list[sp.Expr]) -> Callable[[list[float]], list[float]]:
@@ -215,7 +258,8 @@ def _choose_branches(red: Reduced, dyads: list[_Dyad], mech: Mechanism, assembly
             for b in (1, -1):
                 trial = [1] * n_loops
                 trial[dyads.index(dy)] = b
-                defs, reach, margin, qp = _closed_form(red, dyads, trial)
+                cf = _closed_form(red, dyads, trial)
+                defs, reach, margin, qp = cf.defs, cf.reach, cf.margin, cf.qp
                 ev = _evaluator(red, defs, list(qp) + list(reach) + list(margin))
                 vals = ev(qref)
                 if vals is None:
@@ -228,8 +272,8 @@ def _choose_branches(red: Reduced, dyads: list[_Dyad], mech: Mechanism, assembly
                 raise SpecError(f"{mech.source}: [assembly].reference does not close loop {dy.index} "
                                 f"({dy.rev} - {dy.other}) on either branch")
             branches.append(chosen * flip)
-        defs, _, _, qp = _closed_form(red, dyads, branches)
-        qpv = _evaluator(red, defs, list(qp))(qref)
+        cf = _closed_form(red, dyads, branches)
+        qpv = _evaluator(red, cf.defs, list(cf.qp))(qref)
         return branches, 1 if det_at(qpv) > 0 else -1
     if n_loops != 1:
         raise SpecError(f"{mech.source}: [assembly]: with {n_loops} loops, choose the mode by a reference "
@@ -237,7 +281,8 @@ def _choose_branches(red: Reduced, dyads: list[_Dyad], mech: Mechanism, assembly
     # Find a sample q where both branches close with margin, then compare them there.
     evals = {}
     for b in (1, -1):
-        defs, reach, margin, qp = _closed_form(red, dyads, [b])
+        cf = _closed_form(red, dyads, [b])
+        defs, reach, margin, qp = cf.defs, cf.reach, cf.margin, cf.qp
         extra = []
         if rule.condition is not None:
             at = dict(zip(red.free.kin.q, qp))
@@ -284,8 +329,9 @@ def parameterization(red: Reduced, assembly: str = "default") -> Sigma:
     dyads = _dyads(red)
     if dyads is not None:
         branches, det_sign = _choose_branches(red, dyads, mech, assembly, _det_function(red))
-        defs, reach, margin, qp = _closed_form(red, dyads, branches)
-        return Sigma("closed", q, det_sign, wraps, defs, tuple(reach), tuple(margin), qp)
+        cf = _closed_form(red, dyads, branches)
+        return Sigma("closed", q, det_sign, wraps, cf.defs, tuple(cf.reach), tuple(cf.margin), cf.qp,
+                     trig=cf.trig, trig_defs=cf.trig_defs)
     if mech.assembly.reference is None:
         raise SpecError(f"{mech.source}: no closed-form σ is known for this mechanism, so the Newton solve "
                         "needs a starting configuration: give [assembly] reference = [...]")

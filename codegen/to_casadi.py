@@ -1,6 +1,7 @@
 """to_casadi.py - SymPy expressions to CasADi SX graphs: the project's only translation between the two."""
 from __future__ import annotations
 
+import math
 from collections.abc import Iterable, Mapping
 
 import casadi as ca
@@ -11,6 +12,7 @@ _UNARY = {
     sp.atan: ca.atan, sp.exp: ca.exp, sp.log: ca.log, sp.tanh: ca.tanh, sp.sinh: ca.sinh,
     sp.cosh: ca.cosh, sp.Abs: ca.fabs, sp.ceiling: ca.ceil, sp.floor: ca.floor, sp.sign: ca.sign,
 }
+_MAX_MULTIPLE = 4     # the largest integer multiple of an angle expanded by the angle-sum rule
 
 
 class Translator:
@@ -19,14 +21,23 @@ class Translator:
     `inputs` maps SymPy symbols to SX; `constants` maps parameter symbols to their
     numeric values (substituted as literals); `defs` are (symbol, expression)
     pairs, translated in order on first use, so later expressions may refer to them.
+
+    `trig` maps angle symbols to SX (cos, sin) pairs. A sine or cosine of an integer
+    combination of those angles plus a constant is then built by the angle-sum rule
+    from the pairs, so the C calls no libm function for it (a few multiplications
+    instead of a sin or cos call each); any other argument falls back to sin/cos.
     """
 
     def __init__(self, inputs: Mapping[sp.Symbol, ca.SX], constants: Mapping[sp.Symbol, float],
-                 defs: Iterable[tuple[sp.Symbol, sp.Expr]] = ()) -> None:
+                 defs: Iterable[tuple[sp.Symbol, sp.Expr]] = (),
+                 trig: Mapping[sp.Symbol, tuple[ca.SX, ca.SX]] | None = None) -> None:
         self.memo: dict[sp.Basic, ca.SX] = dict(inputs)
+        self.constants = dict(constants)
         for sym, value in constants.items():
             self.memo.setdefault(sym, ca.SX(float(value)))
         self.defs = dict(defs)
+        self.trig = dict(trig or {})
+        self.units: dict[sp.Basic, tuple[ca.SX, ca.SX] | None] = {}
 
     def __call__(self, expr: sp.Basic) -> ca.SX:
         hit = self.memo.get(expr)
@@ -39,6 +50,31 @@ class Translator:
     def matrix(self, exprs: Iterable[sp.Basic]) -> ca.SX:
         """A column SX of the translated expressions."""
         return ca.vertcat(*[self(e) for e in exprs])
+
+    def unit(self, angle: sp.Expr) -> tuple[ca.SX, ca.SX] | None:
+        """(cos, sin) of `angle` by the angle-sum rule from `trig`, or None when it is not such a sum."""
+        if angle in self.units:
+            return self.units[angle]
+        c, s = ca.SX(1.0), ca.SX(0.0)
+        out: tuple[ca.SX, ca.SX] | None = None
+        for term in sp.Add.make_args(angle):
+            coeff, rest = term.as_coeff_Mul()
+            if rest in self.trig and coeff.is_Integer and 0 < abs(int(coeff)) <= _MAX_MULTIPLE:
+                tc, ts = self.trig[rest]
+                if coeff < 0:
+                    ts = -ts
+                for _ in range(abs(int(coeff))):
+                    c, s = c * tc - s * ts, s * tc + c * ts
+            elif term.free_symbols <= set(self.constants):
+                value = float(term.xreplace(self.constants))
+                tc, ts = ca.SX(math.cos(value)), ca.SX(math.sin(value))
+                c, s = c * tc - s * ts, s * tc + c * ts
+            else:
+                break
+        else:
+            out = (c, s)
+        self.units[angle] = out
+        return out
 
     def _translate(self, e: sp.Basic) -> ca.SX:
         if isinstance(e, sp.Symbol):
@@ -82,6 +118,10 @@ class Translator:
             for a in args[1:]:
                 out = op(out, a)
             return out
+        if isinstance(e, (sp.sin, sp.cos)) and self.trig:
+            pair = self.unit(e.args[0])
+            if pair is not None:
+                return pair[0] if isinstance(e, sp.cos) else pair[1]
         fn = _UNARY.get(type(e))
         if fn is not None:
             return fn(self(e.args[0]))

@@ -112,12 +112,14 @@ def casadi_route(registry, points, torques):
     q, qd = points
     n = len(q)
     cols = lambda *xs: [np.array(x).T for x in xs]  # noqa: E731 - CasADi maps return one column per point
-    qp, det = cols(*registry["sigma"].function.map(n)(q.T))
-    D, Cqd, g, _ = cols(*registry["model"].function.map(n)(qp.T, qd.T))
-    (C,) = cols(registry["coriolis"].function.map(n)(qp.T, qd.T))
-    g2, _ = cols(*registry["gravity"].function.map(n)(qp.T))
-    (V,) = cols(registry["potential"].function.map(n)(qp.T))
-    qdd, _ = cols(*registry["dynamics"].function.map(n)(qp.T, qd.T, torques.T))
+    _, _, qp, cs, det = cols(*registry["sigma"].function.map(n)(q.T))
+    for i in (2, 3):   # the kernel leaves the dependent angles to the C: atan2 of their (cos, sin)
+        qp[:, i] = np.arctan2(cs[:, 2 * i + 1], cs[:, 2 * i])
+    D, Cqd, g, _ = cols(*registry["model"].function.map(n)(qp.T, cs.T, qd.T))
+    (C,) = cols(registry["coriolis"].function.map(n)(qp.T, cs.T, qd.T))
+    g2, _ = cols(*registry["gravity"].function.map(n)(qp.T, cs.T))
+    (V,) = cols(registry["potential"].function.map(n)(qp.T, cs.T))
+    qdd, _ = cols(*registry["dynamics"].function.map(n)(qp.T, cs.T, qd.T, torques.T))
     return {"qp": qp, "det": det[:, 0], "D": D.reshape(n, 2, 2), "Cqd": Cqd, "g": g,
             "C": C.reshape(n, 2, 2), "gravity": g2, "V": V[:, 0], "qddot": qdd}
 

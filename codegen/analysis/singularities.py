@@ -32,6 +32,7 @@ from pathlib import Path
 from typing import Any
 from collections.abc import Callable
 
+import casadi as ca
 import numpy as np
 
 from ..errors import SpecError
@@ -98,9 +99,11 @@ def problem(mech: Mechanism) -> Problem:
         shape = np.broadcast(q1, q2).shape
         return np.broadcast_to(dx, shape).astype(float), np.broadcast_to(dy_, shape).astype(float)
 
+    sigma = der.registry["sigma"].function            # q -> (reach, margin, q', cs, det)
+    qs = ca.SX.sym("q", sigma.size1_in(0))
+    closure = ca.Function("closure", [qs], sigma(qs)[:2])
     return Problem(mech, (mech.independent[0], mech.independent[1]), (str(dy.rev), str(dy.other)), la, lb,
-                   d_grid, sp.lambdify(q, d, "math"), sp.lambdify(q, jac, "math"),
-                   der.registry["closure"].function)
+                   d_grid, sp.lambdify(q, d, "math"), sp.lambdify(q, jac, "math"), closure)
 
 
 # ---- curves ----------------------------------------------------------------------

@@ -37,13 +37,12 @@ extern "C" {
 #define casadi_f4 CASADI_PREFIX(f4)
 #define casadi_f5 CASADI_PREFIX(f5)
 #define casadi_f6 CASADI_PREFIX(f6)
-#define casadi_f7 CASADI_PREFIX(f7)
 #define casadi_fmax CASADI_PREFIX(fmax)
-#define casadi_fmin CASADI_PREFIX(fmin)
 #define casadi_s0 CASADI_PREFIX(s0)
 #define casadi_s1 CASADI_PREFIX(s1)
 #define casadi_s2 CASADI_PREFIX(s2)
 #define casadi_s3 CASADI_PREFIX(s3)
+#define casadi_s4 CASADI_PREFIX(s4)
 #define casadi_sq CASADI_PREFIX(sq)
 
 /* Symbol visibility in DLLs */
@@ -62,15 +61,6 @@ extern "C" {
 #endif
 
 casadi_real casadi_sq(casadi_real x) { return x*x;}
-
-casadi_real casadi_fmin(casadi_real x, casadi_real y) {
-/* Pre-c99 compatibility */
-#if __STDC_VERSION__ < 199901L
-  return x<y ? x : y;
-#else
-  return fmin(x, y);
-#endif
-}
 
 casadi_real casadi_fmax(casadi_real x, casadi_real y) {
 /* Pre-c99 compatibility */
@@ -92,188 +82,93 @@ CASADI_SYMBOL_EXPORT int fourbar_casadi__casadi_real_size(void) { return (int) s
 
 static const casadi_int casadi_s0[3] = {1, 1, 1};
 static const casadi_int casadi_s1[3] = {3, 1, 1};
-static const casadi_int casadi_s2[3] = {2, 1, 1};
-static const casadi_int casadi_s3[3] = {4, 1, 1};
+static const casadi_int casadi_s2[3] = {6, 1, 1};
+static const casadi_int casadi_s3[3] = {2, 1, 1};
+static const casadi_int casadi_s4[3] = {4, 1, 1};
 
-/* fourbar_k_closure:(q)->(reach,margin) */
+/* fourbar_k_sigma:(q)->(reach,margin,qp[3],cs[6],det) */
 static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
-  casadi_real a0, a1, a2, a3, a4;
-  a0=5.9999999999999998e-01;
-  a1=4.0000000000000002e-01;
-  a2=-1.0000000000000001e-01;
-  a3=arg[0]? arg[0][0] : 0;
-  a4=cos(a3);
-  a4=(a2*a4);
-  a1=(a1+a4);
-  a0=(a0*a1);
-  a0=casadi_sq(a0);
-  a4=-5.9999999999999998e-02;
-  a3=sin(a3);
-  a4=(a4*a3);
-  a4=casadi_sq(a4);
-  a0=(a0+a4);
-  if (res[0]!=0) res[0][0]=a0;
-  a4=3.2499999999999987e-02;
-  a1=casadi_sq(a1);
-  a4=(a4-a1);
-  a2=(a2*a3);
-  a2=casadi_sq(a2);
-  a4=(a4-a2);
-  a4=casadi_sq(a4);
-  a0=(a0-a4);
-  if (res[1]!=0) res[1][0]=a0;
-  return 0;
-}
-
-CASADI_SYMBOL_EXPORT int fourbar_k_closure(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f0(arg, res, iw, w, mem);
-}
-
-CASADI_SYMBOL_EXPORT int fourbar_k_closure_checkout(void) {
-  return 0;
-}
-
-CASADI_SYMBOL_EXPORT void fourbar_k_closure_release(int mem) {
-}
-
-CASADI_SYMBOL_EXPORT void fourbar_k_closure_incref(void) {
-}
-
-CASADI_SYMBOL_EXPORT void fourbar_k_closure_decref(void) {
-}
-
-CASADI_SYMBOL_EXPORT casadi_int fourbar_k_closure_n_in(void) { return 1;}
-
-CASADI_SYMBOL_EXPORT casadi_int fourbar_k_closure_n_out(void) { return 2;}
-
-CASADI_SYMBOL_EXPORT casadi_real fourbar_k_closure_default_in(casadi_int i) {
-  switch (i) {
-    default: return 0;
-  }
-}
-
-CASADI_SYMBOL_EXPORT const char* fourbar_k_closure_name_in(casadi_int i) {
-  switch (i) {
-    case 0: return "q";
-    default: return 0;
-  }
-}
-
-CASADI_SYMBOL_EXPORT const char* fourbar_k_closure_name_out(casadi_int i) {
-  switch (i) {
-    case 0: return "reach";
-    case 1: return "margin";
-    default: return 0;
-  }
-}
-
-CASADI_SYMBOL_EXPORT const casadi_int* fourbar_k_closure_sparsity_in(casadi_int i) {
-  switch (i) {
-    case 0: return casadi_s0;
-    default: return 0;
-  }
-}
-
-CASADI_SYMBOL_EXPORT const casadi_int* fourbar_k_closure_sparsity_out(casadi_int i) {
-  switch (i) {
-    case 0: return casadi_s0;
-    case 1: return casadi_s0;
-    default: return 0;
-  }
-}
-
-CASADI_SYMBOL_EXPORT int fourbar_k_closure_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
-  if (sz_arg) *sz_arg = 1;
-  if (sz_res) *sz_res = 2;
-  if (sz_iw) *sz_iw = 0;
-  if (sz_w) *sz_w = 0;
-  return 0;
-}
-
-CASADI_SYMBOL_EXPORT int fourbar_k_closure_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
-  if (sz_arg) *sz_arg = 1*sizeof(const casadi_real*);
-  if (sz_res) *sz_res = 2*sizeof(casadi_real*);
-  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
-  if (sz_w) *sz_w = 0*sizeof(casadi_real);
-  return 0;
-}
-
-/* fourbar_k_sigma:(q)->(qp[3],det) */
-static int casadi_f1(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
-  casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10;
-  a00=arg[0]? arg[0][0] : 0;
-  if (res[0]!=0) res[0][0]=a00;
-  a01=-1.0000000000000001e-01;
-  a02=sin(a00);
-  a03=(a01*a02);
-  a04=2.9999999999999999e-01;
-  a05=-1.;
-  a06=1.;
-  a07=3.2499999999999987e-02;
-  a08=4.0000000000000002e-01;
-  a09=cos(a00);
-  a01=(a01*a09);
-  a08=(a08+a01);
-  a01=casadi_sq(a08);
-  a07=(a07-a01);
-  a01=casadi_sq(a03);
-  a07=(a07-a01);
-  a01=5.9999999999999998e-01;
-  a01=(a01*a08);
+  casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
+  a00=5.9999999999999998e-01;
+  a01=4.0000000000000002e-01;
+  a02=-1.0000000000000001e-01;
+  a03=arg[0]? arg[0][0] : 0;
+  a04=cos(a03);
+  a05=(a02*a04);
+  a01=(a01+a05);
+  a00=(a00*a01);
+  a05=casadi_sq(a00);
+  a06=-5.9999999999999998e-02;
+  a07=sin(a03);
+  a06=(a06*a07);
+  a08=casadi_sq(a06);
+  a05=(a05+a08);
+  if (res[0]!=0) res[0][0]=a05;
+  a08=3.2499999999999987e-02;
   a09=casadi_sq(a01);
-  a10=-5.9999999999999998e-02;
-  a10=(a10*a02);
-  a02=casadi_sq(a10);
-  a09=(a09+a02);
-  a09=sqrt(a09);
-  a07=(a07/a09);
-  a06=casadi_fmin(a06,a07);
-  a05=casadi_fmax(a05,a06);
-  a05=acos(a05);
-  a10=atan2(a10,a01);
-  a05=(a05+a10);
-  a10=sin(a05);
-  a10=(a04*a10);
-  a03=(a03+a10);
-  a10=cos(a05);
-  a04=(a04*a10);
-  a08=(a08+a04);
-  a03=atan2(a03,a08);
-  a08=(a03-a00);
-  a04=-6.2831853071795862e+00;
-  a10=1.5915494309189535e-01;
-  a01=-3.1415926535897931e+00;
-  a03=(a03+a01);
-  a03=(a03-a00);
-  a03=(a10*a03);
-  a03=ceil(a03);
-  a03=(a04*a03);
-  a08=(a08+a03);
-  if (res[0]!=0) res[0][1]=a08;
-  a01=(a05+a01);
-  a10=(a10*a01);
-  a10=ceil(a10);
-  a04=(a04*a10);
-  a05=(a05+a04);
-  if (res[0]!=0) res[0][2]=a05;
-  a04=1.0500000000000000e-01;
-  a10=cos(a05);
-  a04=(a04*a10);
-  a08=(a08+a00);
-  a00=sin(a08);
-  a04=(a04*a00);
-  a00=-1.0500000000000000e-01;
-  a08=cos(a08);
-  a00=(a00*a08);
-  a05=sin(a05);
-  a00=(a00*a05);
-  a04=(a04+a00);
-  if (res[1]!=0) res[1][0]=a04;
+  a08=(a08-a09);
+  a02=(a02*a07);
+  a02=casadi_sq(a02);
+  a08=(a08-a02);
+  a02=casadi_sq(a08);
+  a02=(a05-a02);
+  if (res[1]!=0) res[1][0]=a02;
+  if (res[2]!=0) res[2][0]=a03;
+  a03=0.;
+  if (res[2]!=0) res[2][1]=a03;
+  if (res[2]!=0) res[2][2]=a03;
+  if (res[3]!=0) res[3][0]=a04;
+  if (res[3]!=0) res[3][1]=a07;
+  a09=2.8571428571428572e+00;
+  a09=(a09*a01);
+  a01=8.5714285714285710e-01;
+  a10=(a00*a08);
+  a03=casadi_fmax(a03,a02);
+  a03=sqrt(a03);
+  a02=(a06*a03);
+  a10=(a10-a02);
+  a02=1.0000000000000001e-30;
+  a02=casadi_fmax(a02,a05);
+  a10=(a10/a02);
+  a05=(a01*a10);
+  a09=(a09+a05);
+  a05=(a09*a04);
+  a11=-2.8571428571428575e-01;
+  a11=(a11*a07);
+  a00=(a00*a03);
+  a06=(a06*a08);
+  a00=(a00+a06);
+  a00=(a00/a02);
+  a01=(a01*a00);
+  a11=(a11+a01);
+  a01=(a11*a07);
+  a05=(a05+a01);
+  if (res[3]!=0) res[3][2]=a05;
+  a11=(a11*a04);
+  a09=(a09*a07);
+  a11=(a11-a09);
+  if (res[3]!=0) res[3][3]=a11;
+  if (res[3]!=0) res[3][4]=a10;
+  if (res[3]!=0) res[3][5]=a00;
+  a09=1.0500000000000000e-01;
+  a09=(a09*a10);
+  a10=(a11*a04);
+  a01=(a05*a07);
+  a10=(a10+a01);
+  a09=(a09*a10);
+  a10=-1.0500000000000000e-01;
+  a05=(a05*a04);
+  a11=(a11*a07);
+  a05=(a05-a11);
+  a10=(a10*a05);
+  a10=(a10*a00);
+  a09=(a09+a10);
+  if (res[4]!=0) res[4][0]=a09;
   return 0;
 }
 
 CASADI_SYMBOL_EXPORT int fourbar_k_sigma(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f1(arg, res, iw, w, mem);
+  return casadi_f0(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int fourbar_k_sigma_checkout(void) {
@@ -291,7 +186,7 @@ CASADI_SYMBOL_EXPORT void fourbar_k_sigma_decref(void) {
 
 CASADI_SYMBOL_EXPORT casadi_int fourbar_k_sigma_n_in(void) { return 1;}
 
-CASADI_SYMBOL_EXPORT casadi_int fourbar_k_sigma_n_out(void) { return 2;}
+CASADI_SYMBOL_EXPORT casadi_int fourbar_k_sigma_n_out(void) { return 5;}
 
 CASADI_SYMBOL_EXPORT casadi_real fourbar_k_sigma_default_in(casadi_int i) {
   switch (i) {
@@ -308,8 +203,11 @@ CASADI_SYMBOL_EXPORT const char* fourbar_k_sigma_name_in(casadi_int i) {
 
 CASADI_SYMBOL_EXPORT const char* fourbar_k_sigma_name_out(casadi_int i) {
   switch (i) {
-    case 0: return "qp";
-    case 1: return "det";
+    case 0: return "reach";
+    case 1: return "margin";
+    case 2: return "qp";
+    case 3: return "cs";
+    case 4: return "det";
     default: return 0;
   }
 }
@@ -323,15 +221,18 @@ CASADI_SYMBOL_EXPORT const casadi_int* fourbar_k_sigma_sparsity_in(casadi_int i)
 
 CASADI_SYMBOL_EXPORT const casadi_int* fourbar_k_sigma_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s1;
+    case 0: return casadi_s0;
     case 1: return casadi_s0;
+    case 2: return casadi_s1;
+    case 3: return casadi_s2;
+    case 4: return casadi_s0;
     default: return 0;
   }
 }
 
 CASADI_SYMBOL_EXPORT int fourbar_k_sigma_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
   if (sz_arg) *sz_arg = 1;
-  if (sz_res) *sz_res = 2;
+  if (sz_res) *sz_res = 5;
   if (sz_iw) *sz_iw = 0;
   if (sz_w) *sz_w = 0;
   return 0;
@@ -339,14 +240,14 @@ CASADI_SYMBOL_EXPORT int fourbar_k_sigma_work(casadi_int *sz_arg, casadi_int* sz
 
 CASADI_SYMBOL_EXPORT int fourbar_k_sigma_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
   if (sz_arg) *sz_arg = 1*sizeof(const casadi_real*);
-  if (sz_res) *sz_res = 2*sizeof(casadi_real*);
+  if (sz_res) *sz_res = 5*sizeof(casadi_real*);
   if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
   if (sz_w) *sz_w = 0*sizeof(casadi_real);
   return 0;
 }
 
 /* fourbar_k_residual:(qp[3])->(phi[2],J[4]) */
-static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f1(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real a0, a1, a2, a3, a4, a5, a6, a7, a8;
   a0=-4.0000000000000002e-01;
   a1=3.4999999999999998e-01;
@@ -387,7 +288,7 @@ static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw,
 }
 
 CASADI_SYMBOL_EXPORT int fourbar_k_residual(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f2(arg, res, iw, w, mem);
+  return casadi_f1(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int fourbar_k_residual_checkout(void) {
@@ -437,8 +338,8 @@ CASADI_SYMBOL_EXPORT const casadi_int* fourbar_k_residual_sparsity_in(casadi_int
 
 CASADI_SYMBOL_EXPORT const casadi_int* fourbar_k_residual_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s2;
-    case 1: return casadi_s3;
+    case 0: return casadi_s3;
+    case 1: return casadi_s4;
     default: return 0;
   }
 }
@@ -459,161 +360,161 @@ CASADI_SYMBOL_EXPORT int fourbar_k_residual_work_bytes(casadi_int *sz_arg, casad
   return 0;
 }
 
-/* fourbar_k_model:(qp[3],qdot)->(D,Cqdot,g,det) */
-static int casadi_f3(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* fourbar_k_model:(qp[3],cs[6],qdot)->(D,Cqdot,g,det) */
+static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
   casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22, a23;
   casadi_real a24, a25;
   a00=2.6083333333333330e-02;
   a01=2.9999999999999999e-01;
   a02=1.0500000000000000e-01;
-  a03=arg[0]? arg[0][2] : 0;
-  a04=cos(a03);
-  a02=(a02*a04);
-  a05=arg[0]? arg[0][1] : 0;
-  a06=arg[0]? arg[0][0] : 0;
-  a07=(a05+a06);
-  a08=sin(a07);
-  a02=(a02*a08);
+  a03=arg[1]? arg[1][4] : 0;
+  a02=(a02*a03);
+  a04=arg[1]? arg[1][3] : 0;
+  a05=arg[1]? arg[1][0] : 0;
+  a06=(a04*a05);
+  a07=arg[1]? arg[1][2] : 0;
+  a08=arg[1]? arg[1][1] : 0;
+  a09=(a07*a08);
+  a06=(a06+a09);
+  a02=(a02*a06);
   a09=-1.0500000000000000e-01;
-  a07=cos(a07);
-  a09=(a09*a07);
-  a03=sin(a03);
-  a09=(a09*a03);
+  a10=(a07*a05);
+  a11=(a04*a08);
+  a10=(a10-a11);
+  a09=(a09*a10);
+  a11=arg[1]? arg[1][5] : 0;
+  a09=(a09*a11);
   a02=(a02+a09);
   a09=(a01/a02);
-  a10=3.4999999999999998e-01;
-  a11=(a10*a07);
-  a12=1.0000000000000001e-01;
-  a13=cos(a06);
-  a12=(a12*a13);
-  a11=(a11+a12);
-  a14=(a09*a11);
-  a14=(a14*a03);
-  a15=-3.4999999999999998e-01;
-  a16=(a15*a08);
-  a17=-1.0000000000000001e-01;
-  a06=sin(a06);
-  a06=(a17*a06);
-  a16=(a16+a06);
-  a06=(a09*a16);
-  a06=(a06*a04);
-  a14=(a14+a06);
-  a06=2.0416666666666663e-02;
-  a18=8.7499999999999991e-03;
-  a19=cos(a05);
-  a20=(a18*a19);
-  a21=(a06+a20);
-  a22=(a14*a21);
+  a12=3.4999999999999998e-01;
+  a13=(a12*a10);
+  a14=1.0000000000000001e-01;
+  a14=(a14*a05);
+  a13=(a13+a14);
+  a15=(a09*a13);
+  a15=(a15*a11);
+  a16=-3.4999999999999998e-01;
+  a17=(a16*a06);
+  a18=-1.0000000000000001e-01;
+  a08=(a18*a08);
+  a17=(a17+a08);
+  a08=(a09*a17);
+  a08=(a08*a03);
+  a15=(a15+a08);
+  a08=2.0416666666666663e-02;
+  a19=8.7499999999999991e-03;
+  a20=(a19*a07);
+  a21=(a08+a20);
+  a22=(a15*a21);
   a00=(a00+a22);
-  a22=(a06*a14);
-  a22=(a06+a22);
+  a22=(a08*a15);
+  a22=(a08+a22);
   a22=(a22+a20);
-  a22=(a14*a22);
+  a22=(a15*a22);
   a00=(a00+a22);
   a22=1.1999999999999999e-02;
-  a20=(a10/a02);
-  a11=(a20*a11);
-  a11=(a11*a08);
-  a23=(a20*a16);
-  a23=(a23*a07);
-  a11=(a11+a23);
-  a23=casadi_sq(a11);
+  a20=(a12/a02);
+  a13=(a20*a13);
+  a13=(a13*a06);
+  a23=(a20*a17);
+  a23=(a23*a10);
+  a13=(a13+a23);
+  a23=casadi_sq(a13);
   a23=(a22*a23);
   a00=(a00+a23);
   a23=1.7499999999999998e-02;
-  a23=(a23*a19);
+  a23=(a23*a07);
   a00=(a00+a23);
   if (res[0]!=0) res[0][0]=a00;
-  a00=arg[1]? arg[1][0] : 0;
-  a23=(a00*a14);
-  a19=-8.7499999999999991e-03;
-  a19=(a19*a00);
-  a05=sin(a05);
-  a19=(a19*a05);
-  a24=(a18*a23);
-  a24=(a24*a05);
-  a19=(a19-a24);
-  a19=(a23*a19);
-  a24=(a15*a07);
-  a17=(a17*a13);
-  a24=(a24+a17);
-  a24=(a00*a24);
-  a15=(a15*a00);
-  a17=(a15*a07);
-  a10=(a10*a23);
-  a25=(a10*a07);
-  a17=(a17-a25);
-  a17=(a14*a17);
-  a24=(a24+a17);
-  a24=(a24-a25);
-  a25=(a00*a11);
-  a17=(a11*a25);
-  a01=(a01*a17);
-  a17=(a01*a04);
-  a24=(a24+a17);
-  a17=(a09*a24);
-  a17=(a17*a04);
-  a16=(a00*a16);
-  a15=(a15*a08);
-  a10=(a10*a08);
-  a15=(a15-a10);
-  a15=(a14*a15);
-  a16=(a16+a15);
-  a16=(a16-a10);
-  a01=(a01*a03);
-  a16=(a16+a01);
-  a09=(a09*a16);
-  a09=(a09*a03);
-  a17=(a17+a09);
-  a17=(a00*a17);
-  a06=(a06*a17);
-  a09=casadi_sq(a00);
-  a18=(a18*a09);
+  a00=arg[2]? arg[2][0] : 0;
+  a23=(a00*a15);
+  a07=-8.7499999999999991e-03;
+  a07=(a07*a00);
+  a07=(a07*a04);
+  a24=(a19*a23);
+  a24=(a24*a04);
+  a07=(a07-a24);
+  a07=(a23*a07);
+  a24=(a16*a10);
   a18=(a18*a05);
-  a06=(a06+a18);
-  a06=(a14*a06);
-  a19=(a19+a06);
-  a17=(a17*a21);
-  a19=(a19+a17);
+  a24=(a24+a18);
+  a24=(a00*a24);
+  a16=(a16*a00);
+  a18=(a16*a10);
+  a12=(a12*a23);
+  a25=(a12*a10);
+  a18=(a18-a25);
+  a18=(a15*a18);
+  a24=(a24+a18);
+  a24=(a24-a25);
+  a25=(a00*a13);
+  a18=(a13*a25);
+  a01=(a01*a18);
+  a18=(a01*a03);
+  a24=(a24+a18);
+  a18=(a09*a24);
+  a18=(a18*a03);
+  a17=(a00*a17);
+  a16=(a16*a06);
+  a12=(a12*a06);
+  a16=(a16-a12);
+  a16=(a15*a16);
+  a17=(a17+a16);
+  a17=(a17-a12);
+  a01=(a01*a11);
+  a17=(a17+a01);
+  a09=(a09*a17);
+  a09=(a09*a11);
+  a18=(a18+a09);
+  a18=(a00*a18);
+  a08=(a08*a18);
+  a09=casadi_sq(a00);
+  a19=(a19*a09);
+  a19=(a19*a04);
+  a08=(a08+a19);
+  a08=(a15*a08);
+  a07=(a07+a08);
+  a18=(a18*a21);
+  a07=(a07+a18);
   a24=(a20*a24);
-  a24=(a24*a07);
-  a20=(a20*a16);
-  a20=(a20*a08);
+  a24=(a24*a10);
+  a20=(a20*a17);
+  a20=(a20*a06);
   a24=(a24+a20);
   a25=(a25*a24);
   a22=(a22*a25);
-  a19=(a19+a22);
+  a07=(a07+a22);
   a22=5.0000000000000003e-02;
   a25=1.7499999999999999e-01;
   a23=(a25*a23);
   a23=(a23*a00);
   a22=(a22*a23);
-  a22=(a22*a05);
-  a19=(a19-a22);
-  if (res[1]!=0) res[1][0]=a19;
-  a19=4.9050000000000002e+00;
-  a25=(a25*a07);
-  a25=(a25+a12);
-  a19=(a19*a25);
+  a22=(a22*a04);
+  a07=(a07-a22);
+  if (res[1]!=0) res[1][0]=a07;
+  a07=4.9050000000000002e+00;
+  a25=(a25*a10);
+  a25=(a25+a14);
+  a07=(a07*a25);
   a25=9.8100000000000021e-02;
-  a25=(a25*a13);
-  a19=(a19+a25);
+  a25=(a25*a05);
+  a07=(a07+a25);
   a25=8.5837500000000000e-01;
-  a25=(a25*a14);
-  a25=(a25*a07);
-  a19=(a19+a25);
+  a25=(a25*a15);
+  a25=(a25*a10);
+  a07=(a07+a25);
   a25=5.8860000000000001e-01;
-  a25=(a25*a11);
-  a25=(a25*a04);
-  a19=(a19+a25);
-  if (res[2]!=0) res[2][0]=a19;
+  a25=(a25*a13);
+  a25=(a25*a03);
+  a07=(a07+a25);
+  if (res[2]!=0) res[2][0]=a07;
   if (res[3]!=0) res[3][0]=a02;
   return 0;
 }
 
 CASADI_SYMBOL_EXPORT int fourbar_k_model(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f3(arg, res, iw, w, mem);
+  return casadi_f2(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int fourbar_k_model_checkout(void) {
@@ -629,7 +530,7 @@ CASADI_SYMBOL_EXPORT void fourbar_k_model_incref(void) {
 CASADI_SYMBOL_EXPORT void fourbar_k_model_decref(void) {
 }
 
-CASADI_SYMBOL_EXPORT casadi_int fourbar_k_model_n_in(void) { return 2;}
+CASADI_SYMBOL_EXPORT casadi_int fourbar_k_model_n_in(void) { return 3;}
 
 CASADI_SYMBOL_EXPORT casadi_int fourbar_k_model_n_out(void) { return 4;}
 
@@ -642,7 +543,8 @@ CASADI_SYMBOL_EXPORT casadi_real fourbar_k_model_default_in(casadi_int i) {
 CASADI_SYMBOL_EXPORT const char* fourbar_k_model_name_in(casadi_int i) {
   switch (i) {
     case 0: return "qp";
-    case 1: return "qdot";
+    case 1: return "cs";
+    case 2: return "qdot";
     default: return 0;
   }
 }
@@ -660,7 +562,8 @@ CASADI_SYMBOL_EXPORT const char* fourbar_k_model_name_out(casadi_int i) {
 CASADI_SYMBOL_EXPORT const casadi_int* fourbar_k_model_sparsity_in(casadi_int i) {
   switch (i) {
     case 0: return casadi_s1;
-    case 1: return casadi_s0;
+    case 1: return casadi_s2;
+    case 2: return casadi_s0;
     default: return 0;
   }
 }
@@ -676,7 +579,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* fourbar_k_model_sparsity_out(casadi_int i
 }
 
 CASADI_SYMBOL_EXPORT int fourbar_k_model_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
-  if (sz_arg) *sz_arg = 2;
+  if (sz_arg) *sz_arg = 3;
   if (sz_res) *sz_res = 4;
   if (sz_iw) *sz_iw = 0;
   if (sz_w) *sz_w = 0;
@@ -684,127 +587,127 @@ CASADI_SYMBOL_EXPORT int fourbar_k_model_work(casadi_int *sz_arg, casadi_int* sz
 }
 
 CASADI_SYMBOL_EXPORT int fourbar_k_model_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
-  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_arg) *sz_arg = 3*sizeof(const casadi_real*);
   if (sz_res) *sz_res = 4*sizeof(casadi_real*);
   if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
   if (sz_w) *sz_w = 0*sizeof(casadi_real);
   return 0;
 }
 
-/* fourbar_k_coriolis:(qp[3],qdot)->(C) */
-static int casadi_f4(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* fourbar_k_coriolis:(qp[3],cs[6],qdot)->(C) */
+static int casadi_f3(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
   casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21;
   a00=2.9999999999999999e-01;
   a01=1.0500000000000000e-01;
-  a02=arg[0]? arg[0][2] : 0;
-  a03=cos(a02);
-  a01=(a01*a03);
-  a04=arg[0]? arg[0][1] : 0;
-  a05=arg[0]? arg[0][0] : 0;
-  a06=(a04+a05);
-  a07=sin(a06);
-  a01=(a01*a07);
+  a02=arg[1]? arg[1][4] : 0;
+  a01=(a01*a02);
+  a03=arg[1]? arg[1][3] : 0;
+  a04=arg[1]? arg[1][0] : 0;
+  a05=(a03*a04);
+  a06=arg[1]? arg[1][2] : 0;
+  a07=arg[1]? arg[1][1] : 0;
+  a08=(a06*a07);
+  a05=(a05+a08);
+  a01=(a01*a05);
   a08=-1.0500000000000000e-01;
-  a06=cos(a06);
-  a08=(a08*a06);
-  a02=sin(a02);
-  a08=(a08*a02);
+  a09=(a06*a04);
+  a10=(a03*a07);
+  a09=(a09-a10);
+  a08=(a08*a09);
+  a10=arg[1]? arg[1][5] : 0;
+  a08=(a08*a10);
   a01=(a01+a08);
   a08=(a00/a01);
-  a09=3.4999999999999998e-01;
-  a10=(a09*a06);
-  a11=1.0000000000000001e-01;
-  a12=cos(a05);
-  a11=(a11*a12);
-  a10=(a10+a11);
-  a11=(a08*a10);
-  a11=(a11*a02);
-  a13=-3.4999999999999998e-01;
-  a14=(a13*a07);
-  a15=-1.0000000000000001e-01;
-  a05=sin(a05);
-  a05=(a15*a05);
-  a14=(a14+a05);
-  a05=(a08*a14);
-  a05=(a05*a03);
-  a11=(a11+a05);
-  a05=-8.7499999999999991e-03;
-  a16=arg[1]? arg[1][0] : 0;
-  a05=(a05*a16);
-  a17=sin(a04);
-  a05=(a05*a17);
+  a11=3.4999999999999998e-01;
+  a12=(a11*a09);
+  a13=1.0000000000000001e-01;
+  a13=(a13*a04);
+  a12=(a12+a13);
+  a13=(a08*a12);
+  a13=(a13*a10);
+  a14=-3.4999999999999998e-01;
+  a15=(a14*a05);
+  a16=-1.0000000000000001e-01;
+  a07=(a16*a07);
+  a15=(a15+a07);
+  a07=(a08*a15);
+  a07=(a07*a02);
+  a13=(a13+a07);
+  a07=-8.7499999999999991e-03;
+  a17=arg[2]? arg[2][0] : 0;
+  a07=(a07*a17);
+  a07=(a07*a03);
   a18=8.7499999999999991e-03;
-  a19=(a16*a11);
+  a19=(a17*a13);
   a20=(a18*a19);
-  a20=(a20*a17);
-  a05=(a05-a20);
-  a05=(a11*a05);
-  a21=(a13*a06);
-  a15=(a15*a12);
-  a21=(a21+a15);
-  a21=(a16*a21);
-  a13=(a13*a16);
-  a15=(a13*a06);
-  a19=(a09*a19);
-  a12=(a19*a06);
-  a15=(a15-a12);
-  a15=(a11*a15);
-  a21=(a21+a15);
-  a21=(a21-a12);
-  a09=(a09/a01);
-  a10=(a09*a10);
-  a10=(a10*a07);
-  a01=(a09*a14);
-  a01=(a01*a06);
-  a10=(a10+a01);
-  a01=(a16*a10);
-  a01=(a10*a01);
+  a20=(a20*a03);
+  a07=(a07-a20);
+  a07=(a13*a07);
+  a21=(a14*a09);
+  a16=(a16*a04);
+  a21=(a21+a16);
+  a21=(a17*a21);
+  a14=(a14*a17);
+  a16=(a14*a09);
+  a19=(a11*a19);
+  a04=(a19*a09);
+  a16=(a16-a04);
+  a16=(a13*a16);
+  a21=(a21+a16);
+  a21=(a21-a04);
+  a11=(a11/a01);
+  a12=(a11*a12);
+  a12=(a12*a05);
+  a01=(a11*a15);
+  a01=(a01*a09);
+  a12=(a12+a01);
+  a01=(a17*a12);
+  a01=(a12*a01);
   a00=(a00*a01);
-  a01=(a00*a03);
+  a01=(a00*a02);
   a21=(a21+a01);
   a01=(a08*a21);
-  a01=(a01*a03);
-  a14=(a16*a14);
-  a13=(a13*a07);
-  a19=(a19*a07);
-  a13=(a13-a19);
-  a13=(a11*a13);
-  a14=(a14+a13);
+  a01=(a01*a02);
+  a15=(a17*a15);
+  a14=(a14*a05);
+  a19=(a19*a05);
   a14=(a14-a19);
-  a00=(a00*a02);
-  a14=(a14+a00);
-  a08=(a08*a14);
-  a08=(a08*a02);
+  a14=(a13*a14);
+  a15=(a15+a14);
+  a15=(a15-a19);
+  a00=(a00*a10);
+  a15=(a15+a00);
+  a08=(a08*a15);
+  a08=(a08*a10);
   a01=(a01+a08);
   a08=2.0416666666666663e-02;
-  a02=(a08*a11);
-  a08=(a08+a02);
-  a04=cos(a04);
-  a04=(a18*a04);
-  a08=(a08+a04);
+  a10=(a08*a13);
+  a08=(a08+a10);
+  a06=(a18*a06);
+  a08=(a08+a06);
   a01=(a01*a08);
-  a05=(a05+a01);
+  a07=(a07+a01);
   a01=1.1999999999999999e-02;
-  a21=(a09*a21);
-  a21=(a21*a06);
-  a09=(a09*a14);
-  a09=(a09*a07);
-  a21=(a21+a09);
-  a10=(a10*a21);
-  a01=(a01*a10);
-  a05=(a05+a01);
-  a05=(a05-a20);
-  a18=(a18*a16);
-  a18=(a18*a11);
+  a21=(a11*a21);
+  a21=(a21*a09);
+  a11=(a11*a15);
+  a11=(a11*a05);
+  a21=(a21+a11);
+  a12=(a12*a21);
+  a01=(a01*a12);
+  a07=(a07+a01);
+  a07=(a07-a20);
   a18=(a18*a17);
-  a05=(a05+a18);
-  if (res[0]!=0) res[0][0]=a05;
+  a18=(a18*a13);
+  a18=(a18*a03);
+  a07=(a07+a18);
+  if (res[0]!=0) res[0][0]=a07;
   return 0;
 }
 
 CASADI_SYMBOL_EXPORT int fourbar_k_coriolis(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f4(arg, res, iw, w, mem);
+  return casadi_f3(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int fourbar_k_coriolis_checkout(void) {
@@ -820,7 +723,7 @@ CASADI_SYMBOL_EXPORT void fourbar_k_coriolis_incref(void) {
 CASADI_SYMBOL_EXPORT void fourbar_k_coriolis_decref(void) {
 }
 
-CASADI_SYMBOL_EXPORT casadi_int fourbar_k_coriolis_n_in(void) { return 2;}
+CASADI_SYMBOL_EXPORT casadi_int fourbar_k_coriolis_n_in(void) { return 3;}
 
 CASADI_SYMBOL_EXPORT casadi_int fourbar_k_coriolis_n_out(void) { return 1;}
 
@@ -833,7 +736,8 @@ CASADI_SYMBOL_EXPORT casadi_real fourbar_k_coriolis_default_in(casadi_int i) {
 CASADI_SYMBOL_EXPORT const char* fourbar_k_coriolis_name_in(casadi_int i) {
   switch (i) {
     case 0: return "qp";
-    case 1: return "qdot";
+    case 1: return "cs";
+    case 2: return "qdot";
     default: return 0;
   }
 }
@@ -848,7 +752,8 @@ CASADI_SYMBOL_EXPORT const char* fourbar_k_coriolis_name_out(casadi_int i) {
 CASADI_SYMBOL_EXPORT const casadi_int* fourbar_k_coriolis_sparsity_in(casadi_int i) {
   switch (i) {
     case 0: return casadi_s1;
-    case 1: return casadi_s0;
+    case 1: return casadi_s2;
+    case 2: return casadi_s0;
     default: return 0;
   }
 }
@@ -861,7 +766,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* fourbar_k_coriolis_sparsity_out(casadi_in
 }
 
 CASADI_SYMBOL_EXPORT int fourbar_k_coriolis_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
-  if (sz_arg) *sz_arg = 2;
+  if (sz_arg) *sz_arg = 3;
   if (sz_res) *sz_res = 1;
   if (sz_iw) *sz_iw = 0;
   if (sz_w) *sz_w = 0;
@@ -869,80 +774,82 @@ CASADI_SYMBOL_EXPORT int fourbar_k_coriolis_work(casadi_int *sz_arg, casadi_int*
 }
 
 CASADI_SYMBOL_EXPORT int fourbar_k_coriolis_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
-  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_arg) *sz_arg = 3*sizeof(const casadi_real*);
   if (sz_res) *sz_res = 1*sizeof(casadi_real*);
   if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
   if (sz_w) *sz_w = 0*sizeof(casadi_real);
   return 0;
 }
 
-/* fourbar_k_gravity:(qp[3])->(g,det) */
-static int casadi_f5(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* fourbar_k_gravity:(qp[3],cs[6])->(g,det) */
+static int casadi_f4(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
   casadi_real a12;
   a00=4.9050000000000002e+00;
   a01=1.7499999999999999e-01;
-  a02=arg[0]? arg[0][1] : 0;
-  a03=arg[0]? arg[0][0] : 0;
-  a02=(a02+a03);
-  a04=cos(a02);
+  a02=arg[1]? arg[1][2] : 0;
+  a03=arg[1]? arg[1][0] : 0;
+  a04=(a02*a03);
+  a05=arg[1]? arg[1][3] : 0;
+  a06=arg[1]? arg[1][1] : 0;
+  a07=(a05*a06);
+  a04=(a04-a07);
   a01=(a01*a04);
-  a05=1.0000000000000001e-01;
-  a06=cos(a03);
-  a05=(a05*a06);
-  a01=(a01+a05);
+  a07=1.0000000000000001e-01;
+  a07=(a07*a03);
+  a01=(a01+a07);
   a00=(a00*a01);
   a01=9.8100000000000021e-02;
-  a01=(a01*a06);
+  a01=(a01*a03);
   a00=(a00+a01);
   a01=8.5837500000000000e-01;
-  a06=2.9999999999999999e-01;
-  a07=1.0500000000000000e-01;
-  a08=arg[0]? arg[0][2] : 0;
-  a09=cos(a08);
-  a07=(a07*a09);
-  a02=sin(a02);
-  a07=(a07*a02);
-  a10=-1.0500000000000000e-01;
-  a10=(a10*a04);
-  a08=sin(a08);
-  a10=(a10*a08);
-  a07=(a07+a10);
-  a06=(a06/a07);
-  a10=3.4999999999999998e-01;
-  a11=(a10*a04);
-  a11=(a11+a05);
-  a05=(a06*a11);
-  a05=(a05*a08);
-  a08=-3.4999999999999998e-01;
-  a08=(a08*a02);
+  a08=2.9999999999999999e-01;
+  a09=1.0500000000000000e-01;
+  a10=arg[1]? arg[1][4] : 0;
+  a09=(a09*a10);
+  a05=(a05*a03);
+  a02=(a02*a06);
+  a05=(a05+a02);
+  a09=(a09*a05);
+  a02=-1.0500000000000000e-01;
+  a02=(a02*a04);
+  a03=arg[1]? arg[1][5] : 0;
+  a02=(a02*a03);
+  a09=(a09+a02);
+  a08=(a08/a09);
+  a02=3.4999999999999998e-01;
+  a11=(a02*a04);
+  a11=(a11+a07);
+  a07=(a08*a11);
+  a07=(a07*a03);
+  a03=-3.4999999999999998e-01;
+  a03=(a03*a05);
   a12=-1.0000000000000001e-01;
-  a03=sin(a03);
-  a12=(a12*a03);
-  a08=(a08+a12);
-  a06=(a06*a08);
-  a06=(a06*a09);
-  a05=(a05+a06);
-  a01=(a01*a05);
+  a12=(a12*a06);
+  a03=(a03+a12);
+  a08=(a08*a03);
+  a08=(a08*a10);
+  a07=(a07+a08);
+  a01=(a01*a07);
   a01=(a01*a04);
   a00=(a00+a01);
   a01=5.8860000000000001e-01;
-  a10=(a10/a07);
-  a11=(a10*a11);
-  a11=(a11*a02);
-  a10=(a10*a08);
-  a10=(a10*a04);
-  a11=(a11+a10);
+  a02=(a02/a09);
+  a11=(a02*a11);
+  a11=(a11*a05);
+  a02=(a02*a03);
+  a02=(a02*a04);
+  a11=(a11+a02);
   a01=(a01*a11);
-  a01=(a01*a09);
+  a01=(a01*a10);
   a00=(a00+a01);
   if (res[0]!=0) res[0][0]=a00;
-  if (res[1]!=0) res[1][0]=a07;
+  if (res[1]!=0) res[1][0]=a09;
   return 0;
 }
 
 CASADI_SYMBOL_EXPORT int fourbar_k_gravity(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f5(arg, res, iw, w, mem);
+  return casadi_f4(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int fourbar_k_gravity_checkout(void) {
@@ -958,7 +865,7 @@ CASADI_SYMBOL_EXPORT void fourbar_k_gravity_incref(void) {
 CASADI_SYMBOL_EXPORT void fourbar_k_gravity_decref(void) {
 }
 
-CASADI_SYMBOL_EXPORT casadi_int fourbar_k_gravity_n_in(void) { return 1;}
+CASADI_SYMBOL_EXPORT casadi_int fourbar_k_gravity_n_in(void) { return 2;}
 
 CASADI_SYMBOL_EXPORT casadi_int fourbar_k_gravity_n_out(void) { return 2;}
 
@@ -971,6 +878,7 @@ CASADI_SYMBOL_EXPORT casadi_real fourbar_k_gravity_default_in(casadi_int i) {
 CASADI_SYMBOL_EXPORT const char* fourbar_k_gravity_name_in(casadi_int i) {
   switch (i) {
     case 0: return "qp";
+    case 1: return "cs";
     default: return 0;
   }
 }
@@ -986,6 +894,7 @@ CASADI_SYMBOL_EXPORT const char* fourbar_k_gravity_name_out(casadi_int i) {
 CASADI_SYMBOL_EXPORT const casadi_int* fourbar_k_gravity_sparsity_in(casadi_int i) {
   switch (i) {
     case 0: return casadi_s1;
+    case 1: return casadi_s2;
     default: return 0;
   }
 }
@@ -999,7 +908,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* fourbar_k_gravity_sparsity_out(casadi_int
 }
 
 CASADI_SYMBOL_EXPORT int fourbar_k_gravity_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
-  if (sz_arg) *sz_arg = 1;
+  if (sz_arg) *sz_arg = 2;
   if (sz_res) *sz_res = 2;
   if (sz_iw) *sz_iw = 0;
   if (sz_w) *sz_w = 0;
@@ -1007,42 +916,43 @@ CASADI_SYMBOL_EXPORT int fourbar_k_gravity_work(casadi_int *sz_arg, casadi_int* 
 }
 
 CASADI_SYMBOL_EXPORT int fourbar_k_gravity_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
-  if (sz_arg) *sz_arg = 1*sizeof(const casadi_real*);
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
   if (sz_res) *sz_res = 2*sizeof(casadi_real*);
   if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
   if (sz_w) *sz_w = 0*sizeof(casadi_real);
   return 0;
 }
 
-/* fourbar_k_potential:(qp[3])->(V) */
-static int casadi_f6(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
-  casadi_real a0, a1, a2, a3;
+/* fourbar_k_potential:(qp[3],cs[6])->(V) */
+static int casadi_f5(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  casadi_real a0, a1, a2, a3, a4;
   a0=4.9050000000000002e+00;
   a1=1.7499999999999999e-01;
-  a2=arg[0]? arg[0][1] : 0;
-  a3=arg[0]? arg[0][0] : 0;
+  a2=arg[1]? arg[1][3] : 0;
+  a3=arg[1]? arg[1][0] : 0;
+  a2=(a2*a3);
+  a3=arg[1]? arg[1][2] : 0;
+  a4=arg[1]? arg[1][1] : 0;
+  a3=(a3*a4);
   a2=(a2+a3);
-  a2=sin(a2);
   a1=(a1*a2);
   a2=1.0000000000000001e-01;
-  a3=sin(a3);
-  a2=(a2*a3);
+  a2=(a2*a4);
   a1=(a1+a2);
   a0=(a0*a1);
   a1=9.8100000000000021e-02;
-  a1=(a1*a3);
+  a1=(a1*a4);
   a0=(a0+a1);
   a1=5.8860000000000001e-01;
-  a3=arg[0]? arg[0][2] : 0;
-  a3=sin(a3);
-  a1=(a1*a3);
+  a4=arg[1]? arg[1][5] : 0;
+  a1=(a1*a4);
   a0=(a0+a1);
   if (res[0]!=0) res[0][0]=a0;
   return 0;
 }
 
 CASADI_SYMBOL_EXPORT int fourbar_k_potential(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f6(arg, res, iw, w, mem);
+  return casadi_f5(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int fourbar_k_potential_checkout(void) {
@@ -1058,7 +968,7 @@ CASADI_SYMBOL_EXPORT void fourbar_k_potential_incref(void) {
 CASADI_SYMBOL_EXPORT void fourbar_k_potential_decref(void) {
 }
 
-CASADI_SYMBOL_EXPORT casadi_int fourbar_k_potential_n_in(void) { return 1;}
+CASADI_SYMBOL_EXPORT casadi_int fourbar_k_potential_n_in(void) { return 2;}
 
 CASADI_SYMBOL_EXPORT casadi_int fourbar_k_potential_n_out(void) { return 1;}
 
@@ -1071,6 +981,7 @@ CASADI_SYMBOL_EXPORT casadi_real fourbar_k_potential_default_in(casadi_int i) {
 CASADI_SYMBOL_EXPORT const char* fourbar_k_potential_name_in(casadi_int i) {
   switch (i) {
     case 0: return "qp";
+    case 1: return "cs";
     default: return 0;
   }
 }
@@ -1085,6 +996,7 @@ CASADI_SYMBOL_EXPORT const char* fourbar_k_potential_name_out(casadi_int i) {
 CASADI_SYMBOL_EXPORT const casadi_int* fourbar_k_potential_sparsity_in(casadi_int i) {
   switch (i) {
     case 0: return casadi_s1;
+    case 1: return casadi_s2;
     default: return 0;
   }
 }
@@ -1097,7 +1009,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* fourbar_k_potential_sparsity_out(casadi_i
 }
 
 CASADI_SYMBOL_EXPORT int fourbar_k_potential_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
-  if (sz_arg) *sz_arg = 1;
+  if (sz_arg) *sz_arg = 2;
   if (sz_res) *sz_res = 1;
   if (sz_iw) *sz_iw = 0;
   if (sz_w) *sz_w = 0;
@@ -1105,170 +1017,170 @@ CASADI_SYMBOL_EXPORT int fourbar_k_potential_work(casadi_int *sz_arg, casadi_int
 }
 
 CASADI_SYMBOL_EXPORT int fourbar_k_potential_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
-  if (sz_arg) *sz_arg = 1*sizeof(const casadi_real*);
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
   if (sz_res) *sz_res = 1*sizeof(casadi_real*);
   if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
   if (sz_w) *sz_w = 0*sizeof(casadi_real);
   return 0;
 }
 
-/* fourbar_k_dynamics:(qp[3],qdot,tau)->(qddot,det) */
-static int casadi_f7(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* fourbar_k_dynamics:(qp[3],cs[6],qdot,tau)->(qddot,det) */
+static int casadi_f6(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
   casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22, a23;
   casadi_real a24, a25;
-  a00=arg[2]? arg[2][0] : 0;
-  a01=arg[1]? arg[1][0] : 0;
+  a00=arg[3]? arg[3][0] : 0;
+  a01=arg[2]? arg[2][0] : 0;
   a02=2.9999999999999999e-01;
   a03=1.0500000000000000e-01;
-  a04=arg[0]? arg[0][2] : 0;
-  a05=cos(a04);
-  a03=(a03*a05);
-  a06=arg[0]? arg[0][1] : 0;
-  a07=arg[0]? arg[0][0] : 0;
-  a08=(a06+a07);
-  a09=sin(a08);
-  a03=(a03*a09);
+  a04=arg[1]? arg[1][4] : 0;
+  a03=(a03*a04);
+  a05=arg[1]? arg[1][3] : 0;
+  a06=arg[1]? arg[1][0] : 0;
+  a07=(a05*a06);
+  a08=arg[1]? arg[1][2] : 0;
+  a09=arg[1]? arg[1][1] : 0;
+  a10=(a08*a09);
+  a07=(a07+a10);
+  a03=(a03*a07);
   a10=-1.0500000000000000e-01;
-  a08=cos(a08);
-  a10=(a10*a08);
-  a04=sin(a04);
-  a10=(a10*a04);
+  a11=(a08*a06);
+  a12=(a05*a09);
+  a11=(a11-a12);
+  a10=(a10*a11);
+  a12=arg[1]? arg[1][5] : 0;
+  a10=(a10*a12);
   a03=(a03+a10);
   a10=(a02/a03);
-  a11=3.4999999999999998e-01;
-  a12=(a11*a08);
-  a13=1.0000000000000001e-01;
-  a14=cos(a07);
-  a13=(a13*a14);
-  a12=(a12+a13);
-  a15=(a10*a12);
-  a15=(a15*a04);
-  a16=-3.4999999999999998e-01;
-  a17=(a16*a09);
-  a18=-1.0000000000000001e-01;
-  a07=sin(a07);
-  a07=(a18*a07);
-  a17=(a17+a07);
-  a07=(a10*a17);
-  a07=(a07*a05);
-  a15=(a15+a07);
-  a07=(a01*a15);
-  a19=-8.7499999999999991e-03;
-  a19=(a19*a01);
-  a20=sin(a06);
-  a19=(a19*a20);
+  a13=3.4999999999999998e-01;
+  a14=(a13*a11);
+  a15=1.0000000000000001e-01;
+  a15=(a15*a06);
+  a14=(a14+a15);
+  a16=(a10*a14);
+  a16=(a16*a12);
+  a17=-3.4999999999999998e-01;
+  a18=(a17*a07);
+  a19=-1.0000000000000001e-01;
+  a09=(a19*a09);
+  a18=(a18+a09);
+  a09=(a10*a18);
+  a09=(a09*a04);
+  a16=(a16+a09);
+  a09=(a01*a16);
+  a20=-8.7499999999999991e-03;
+  a20=(a20*a01);
+  a20=(a20*a05);
   a21=8.7499999999999991e-03;
-  a22=(a21*a07);
-  a22=(a22*a20);
-  a19=(a19-a22);
-  a19=(a07*a19);
+  a22=(a21*a09);
+  a22=(a22*a05);
+  a20=(a20-a22);
+  a20=(a09*a20);
   a22=2.0416666666666663e-02;
-  a23=(a16*a08);
-  a18=(a18*a14);
-  a23=(a23+a18);
+  a23=(a17*a11);
+  a19=(a19*a06);
+  a23=(a23+a19);
   a23=(a01*a23);
-  a16=(a16*a01);
-  a18=(a16*a08);
-  a24=(a11*a07);
-  a25=(a24*a08);
-  a18=(a18-a25);
-  a18=(a15*a18);
-  a23=(a23+a18);
+  a17=(a17*a01);
+  a19=(a17*a11);
+  a24=(a13*a09);
+  a25=(a24*a11);
+  a19=(a19-a25);
+  a19=(a16*a19);
+  a23=(a23+a19);
   a23=(a23-a25);
-  a11=(a11/a03);
-  a12=(a11*a12);
-  a12=(a12*a09);
-  a25=(a11*a17);
-  a25=(a25*a08);
-  a12=(a12+a25);
-  a25=(a01*a12);
-  a18=(a12*a25);
-  a02=(a02*a18);
-  a18=(a02*a05);
-  a23=(a23+a18);
-  a18=(a10*a23);
-  a18=(a18*a05);
-  a17=(a01*a17);
-  a16=(a16*a09);
-  a24=(a24*a09);
-  a16=(a16-a24);
-  a16=(a15*a16);
-  a17=(a17+a16);
-  a17=(a17-a24);
-  a02=(a02*a04);
-  a17=(a17+a02);
-  a10=(a10*a17);
-  a10=(a10*a04);
-  a18=(a18+a10);
+  a13=(a13/a03);
+  a14=(a13*a14);
+  a14=(a14*a07);
+  a25=(a13*a18);
+  a25=(a25*a11);
+  a14=(a14+a25);
+  a25=(a01*a14);
+  a19=(a14*a25);
+  a02=(a02*a19);
+  a19=(a02*a04);
+  a23=(a23+a19);
+  a19=(a10*a23);
+  a19=(a19*a04);
   a18=(a01*a18);
-  a10=(a22*a18);
-  a04=casadi_sq(a01);
-  a04=(a21*a04);
-  a04=(a04*a20);
-  a10=(a10+a04);
-  a10=(a15*a10);
+  a17=(a17*a07);
+  a24=(a24*a07);
+  a17=(a17-a24);
+  a17=(a16*a17);
+  a18=(a18+a17);
+  a18=(a18-a24);
+  a02=(a02*a12);
+  a18=(a18+a02);
+  a10=(a10*a18);
+  a10=(a10*a12);
   a19=(a19+a10);
-  a06=cos(a06);
-  a21=(a21*a06);
+  a19=(a01*a19);
+  a10=(a22*a19);
+  a12=casadi_sq(a01);
+  a12=(a21*a12);
+  a12=(a12*a05);
+  a10=(a10+a12);
+  a10=(a16*a10);
+  a20=(a20+a10);
+  a21=(a21*a08);
   a10=(a22+a21);
-  a18=(a18*a10);
-  a19=(a19+a18);
-  a18=1.1999999999999999e-02;
-  a23=(a11*a23);
-  a23=(a23*a08);
-  a11=(a11*a17);
-  a11=(a11*a09);
-  a23=(a23+a11);
+  a19=(a19*a10);
+  a20=(a20+a19);
+  a19=1.1999999999999999e-02;
+  a23=(a13*a23);
+  a23=(a23*a11);
+  a13=(a13*a18);
+  a13=(a13*a07);
+  a23=(a23+a13);
   a25=(a25*a23);
-  a25=(a18*a25);
-  a19=(a19+a25);
+  a25=(a19*a25);
+  a20=(a20+a25);
   a25=5.0000000000000003e-02;
   a23=1.7499999999999999e-01;
-  a07=(a23*a07);
-  a07=(a07*a01);
-  a25=(a25*a07);
-  a25=(a25*a20);
-  a19=(a19-a25);
-  a00=(a00-a19);
-  a19=4.9050000000000002e+00;
-  a23=(a23*a08);
-  a23=(a23+a13);
-  a19=(a19*a23);
+  a09=(a23*a09);
+  a09=(a09*a01);
+  a25=(a25*a09);
+  a25=(a25*a05);
+  a20=(a20-a25);
+  a00=(a00-a20);
+  a20=4.9050000000000002e+00;
+  a23=(a23*a11);
+  a23=(a23+a15);
+  a20=(a20*a23);
   a23=9.8100000000000021e-02;
-  a23=(a23*a14);
-  a19=(a19+a23);
+  a23=(a23*a06);
+  a20=(a20+a23);
   a23=8.5837500000000000e-01;
-  a23=(a23*a15);
-  a23=(a23*a08);
-  a19=(a19+a23);
+  a23=(a23*a16);
+  a23=(a23*a11);
+  a20=(a20+a23);
   a23=5.8860000000000001e-01;
-  a23=(a23*a12);
-  a23=(a23*a05);
-  a19=(a19+a23);
-  a00=(a00-a19);
-  a19=2.6083333333333330e-02;
-  a10=(a15*a10);
-  a19=(a19+a10);
-  a10=(a22*a15);
+  a23=(a23*a14);
+  a23=(a23*a04);
+  a20=(a20+a23);
+  a00=(a00-a20);
+  a20=2.6083333333333330e-02;
+  a10=(a16*a10);
+  a20=(a20+a10);
+  a10=(a22*a16);
   a22=(a22+a10);
   a22=(a22+a21);
-  a15=(a15*a22);
-  a19=(a19+a15);
-  a12=casadi_sq(a12);
-  a18=(a18*a12);
-  a19=(a19+a18);
-  a18=1.7499999999999998e-02;
-  a18=(a18*a06);
-  a19=(a19+a18);
-  a00=(a00/a19);
+  a16=(a16*a22);
+  a20=(a20+a16);
+  a14=casadi_sq(a14);
+  a19=(a19*a14);
+  a20=(a20+a19);
+  a19=1.7499999999999998e-02;
+  a19=(a19*a08);
+  a20=(a20+a19);
+  a00=(a00/a20);
   if (res[0]!=0) res[0][0]=a00;
   if (res[1]!=0) res[1][0]=a03;
   return 0;
 }
 
 CASADI_SYMBOL_EXPORT int fourbar_k_dynamics(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f7(arg, res, iw, w, mem);
+  return casadi_f6(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int fourbar_k_dynamics_checkout(void) {
@@ -1284,7 +1196,7 @@ CASADI_SYMBOL_EXPORT void fourbar_k_dynamics_incref(void) {
 CASADI_SYMBOL_EXPORT void fourbar_k_dynamics_decref(void) {
 }
 
-CASADI_SYMBOL_EXPORT casadi_int fourbar_k_dynamics_n_in(void) { return 3;}
+CASADI_SYMBOL_EXPORT casadi_int fourbar_k_dynamics_n_in(void) { return 4;}
 
 CASADI_SYMBOL_EXPORT casadi_int fourbar_k_dynamics_n_out(void) { return 2;}
 
@@ -1297,8 +1209,9 @@ CASADI_SYMBOL_EXPORT casadi_real fourbar_k_dynamics_default_in(casadi_int i) {
 CASADI_SYMBOL_EXPORT const char* fourbar_k_dynamics_name_in(casadi_int i) {
   switch (i) {
     case 0: return "qp";
-    case 1: return "qdot";
-    case 2: return "tau";
+    case 1: return "cs";
+    case 2: return "qdot";
+    case 3: return "tau";
     default: return 0;
   }
 }
@@ -1314,8 +1227,9 @@ CASADI_SYMBOL_EXPORT const char* fourbar_k_dynamics_name_out(casadi_int i) {
 CASADI_SYMBOL_EXPORT const casadi_int* fourbar_k_dynamics_sparsity_in(casadi_int i) {
   switch (i) {
     case 0: return casadi_s1;
-    case 1: return casadi_s0;
+    case 1: return casadi_s2;
     case 2: return casadi_s0;
+    case 3: return casadi_s0;
     default: return 0;
   }
 }
@@ -1329,7 +1243,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* fourbar_k_dynamics_sparsity_out(casadi_in
 }
 
 CASADI_SYMBOL_EXPORT int fourbar_k_dynamics_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
-  if (sz_arg) *sz_arg = 3;
+  if (sz_arg) *sz_arg = 4;
   if (sz_res) *sz_res = 2;
   if (sz_iw) *sz_iw = 0;
   if (sz_w) *sz_w = 0;
@@ -1337,7 +1251,7 @@ CASADI_SYMBOL_EXPORT int fourbar_k_dynamics_work(casadi_int *sz_arg, casadi_int*
 }
 
 CASADI_SYMBOL_EXPORT int fourbar_k_dynamics_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
-  if (sz_arg) *sz_arg = 3*sizeof(const casadi_real*);
+  if (sz_arg) *sz_arg = 4*sizeof(const casadi_real*);
   if (sz_res) *sz_res = 2*sizeof(casadi_real*);
   if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
   if (sz_w) *sz_w = 0*sizeof(casadi_real);

@@ -27,6 +27,17 @@ static int fourbar__finite(const double *x, int n)
     return 1;
 }
 
+/* The sum of x's entries: finite iff every entry is, for entries far from overflow. */
+static double fourbar__sum(const double *x, int n)
+{
+    double s = 0.0;
+    int i;
+    for (i = 0; i < n; ++i) {
+        s += x[i];
+    }
+    return s;
+}
+
 /* An input is usable when finite and within +-FOURBAR_INPUT_LIMIT. */
 static int fourbar__valid(const double *x, int n)
 {
@@ -56,23 +67,13 @@ static void fourbar__zero(double *x, int n)
     }
 }
 
-/* A^2+B^2 and A^2+B^2-C^2 of every loop: it closes iff the first is > 0 and the second >= 0 */
-static void fourbar__closure(const double *q, double *reach, double *margin)
+/* the loops' reach A^2+B^2 and margin A^2+B^2-C^2 (they close iff reach > 0 and margin >= 0), q' = sigma(q) with the dependent angles left zero (atan2 of cs gives them), (cos, sin) of every angle of q' (zero for a prismatic coordinate) and det psi_q' there */
+static void fourbar__sigma(const double *q, double *reach, double *margin, double *qp, double *cs, double *det)
 {
     const casadi_real *arg[1] = { q };
-    casadi_real *res[2] = { reach, margin };
+    casadi_real *res[5] = { reach, margin, qp, cs, det };
     casadi_int iw[1];
-    casadi_real w[5];
-    (void)fourbar_k_closure(arg, res, iw, w, 0);
-}
-
-/* q' = sigma(q), dependent angles wrapped to (-pi, pi], and det psi_q' there */
-static void fourbar__sigma(const double *q, double *qp, double *det)
-{
-    const casadi_real *arg[1] = { q };
-    casadi_real *res[2] = { qp, det };
-    casadi_int iw[1];
-    casadi_real w[11];
+    casadi_real w[12];
     (void)fourbar_k_sigma(arg, res, iw, w, 0);
 }
 
@@ -87,9 +88,9 @@ static void fourbar__residual(const double *qp, double *phi, double *J)
 }
 
 /* D (row-major), C(q, qdot) qdot, g and det psi_q' at q' */
-static void fourbar__model(const double *qp, const double *qdot, double *D, double *Cqdot, double *g, double *det)
+static void fourbar__model(const double *qp, const double *cs, const double *qdot, double *D, double *Cqdot, double *g, double *det)
 {
-    const casadi_real *arg[2] = { qp, qdot };
+    const casadi_real *arg[3] = { qp, cs, qdot };
     casadi_real *res[4] = { D, Cqdot, g, det };
     casadi_int iw[1];
     casadi_real w[26];
@@ -97,9 +98,9 @@ static void fourbar__model(const double *qp, const double *qdot, double *D, doub
 }
 
 /* C(q, qdot) (row-major), with Ddot - 2C skew */
-static void fourbar__coriolis(const double *qp, const double *qdot, double *C)
+static void fourbar__coriolis(const double *qp, const double *cs, const double *qdot, double *C)
 {
-    const casadi_real *arg[2] = { qp, qdot };
+    const casadi_real *arg[3] = { qp, cs, qdot };
     casadi_real *res[1] = { C };
     casadi_int iw[1];
     casadi_real w[22];
@@ -107,9 +108,9 @@ static void fourbar__coriolis(const double *qp, const double *qdot, double *C)
 }
 
 /* g(q) and det psi_q' at q' */
-static void fourbar__gravity(const double *qp, double *g, double *det)
+static void fourbar__gravity(const double *qp, const double *cs, double *g, double *det)
 {
-    const casadi_real *arg[1] = { qp };
+    const casadi_real *arg[2] = { qp, cs };
     casadi_real *res[2] = { g, det };
     casadi_int iw[1];
     casadi_real w[13];
@@ -117,50 +118,59 @@ static void fourbar__gravity(const double *qp, double *g, double *det)
 }
 
 /* V(q'), J, zero on the base line */
-static void fourbar__potential(const double *qp, double *V)
+static void fourbar__potential(const double *qp, const double *cs, double *V)
 {
-    const casadi_real *arg[1] = { qp };
+    const casadi_real *arg[2] = { qp, cs };
     casadi_real *res[1] = { V };
     casadi_int iw[1];
-    casadi_real w[4];
+    casadi_real w[5];
     (void)fourbar_k_potential(arg, res, iw, w, 0);
 }
 
 /* qddot solving D qddot = tau - C qdot - g, and det psi_q' */
-static void fourbar__dynamics(const double *qp, const double *qdot, const double *tau, double *qddot, double *det)
+static void fourbar__dynamics(const double *qp, const double *cs, const double *qdot, const double *tau, double *qddot, double *det)
 {
-    const casadi_real *arg[3] = { qp, qdot, tau };
+    const casadi_real *arg[4] = { qp, cs, qdot, tau };
     casadi_real *res[2] = { qddot, det };
     casadi_int iw[1];
     casadi_real w[26];
     (void)fourbar_k_dynamics(arg, res, iw, w, 0);
 }
 
-/* sigma(q) in closed form with every check, and det psi_q' there. On error qp and det are zero. */
-static int fourbar__solve(const double *q, const double *guess, double *qp, double *det, double *residual)
+/* 1 when a model kernel reads the dependent angles of q' and not only their (cos, sin) */
+#define FOURBAR__MODEL_ANGLES 0
+
+/* sigma(q) in closed form with every check, (cos, sin) of q' and det psi_q' there. On error qp, cs and det are zero.
+ * The dependent angles of qp are atan2 of cs, computed only when `angles` (or residual) asks for them. */
+static int fourbar__solve(const double *q, const double *guess, int angles, double *qp, double *cs,
+        double *det, double *residual)
 {
     double reach[1], margin[1];
-    int i;
+    int i, closes = 1;
     (void)guess;   /* the closed form needs no starting point */
     *det = 0.0;
-    fourbar__zero(qp, 3);
     if (residual) {
         *residual = 0.0;
     }
     if (!fourbar__valid(q, 1)) {
+        fourbar__zero(qp, 3);
+        fourbar__zero(cs, 6);
         return FOURBAR_STATUS_NONFINITE_INPUT;
     }
-    fourbar__closure(q, reach, margin);
+    fourbar__sigma(q, reach, margin, qp, cs, det);
     for (i = 0; i < 1; ++i) {
-        if (!(reach[i] > 0.0) || !(margin[i] >= 0.0)) {
-            return FOURBAR_STATUS_NO_ASSEMBLY;
-        }
+        closes &= (reach[i] > 0.0) & (margin[i] >= 0.0);
     }
-    fourbar__sigma(q, qp, det);
-    if (!fourbar__finite(qp, 3) || !isfinite(*det)) {
+    /* one test for all: a sum is finite only if every term is (it cannot overflow: |cs| <= 1, |qp| is bounded) */
+    if (!closes || !isfinite(fourbar__sum(qp, 3) + fourbar__sum(cs, 6) + *det)) {
         fourbar__zero(qp, 3);
+        fourbar__zero(cs, 6);
         *det = 0.0;
-        return FOURBAR_STATUS_NONFINITE_RESULT;
+        return closes ? FOURBAR_STATUS_NONFINITE_RESULT : FOURBAR_STATUS_NO_ASSEMBLY;
+    }
+    if (angles || residual) {
+        qp[1] = atan2(cs[3], cs[2]);
+        qp[2] = atan2(cs[5], cs[4]);
     }
     if (residual) {
         double phi[2], J[4];
@@ -175,15 +185,17 @@ static int fourbar__solve(const double *q, const double *guess, double *qp, doub
 }
 
 /* sigma(q) that also refuses near-singular configurations. */
-static int fourbar__solve_regular(const double *q, const double *guess, double *qp, double *residual)
+static int fourbar__solve_regular(const double *q, const double *guess, int angles, double *qp,
+        double *cs, double *residual)
 {
     double det;
-    int st = fourbar__solve(q, guess, qp, &det, residual);
+    int st = fourbar__solve(q, guess, angles, qp, cs, &det, residual);
     if (st != FOURBAR_STATUS_OK) {
         return st;
     }
     if (!(fabs(det) >= FOURBAR_DET_TOL)) {
         fourbar__zero(qp, 3);
+        fourbar__zero(cs, 6);
         if (residual) {
             *residual = 0.0;
         }
@@ -195,37 +207,39 @@ static int fourbar__solve_regular(const double *q, const double *guess, double *
 int fourbar_sigma_from(const double q[1], const double guess[3], double qp[3],
         double residual[1])
 {
+    double cs[6];
     if (!q || !qp || !residual) {
         fourbar__clear(qp, 3);
         fourbar__clear(residual, 1);
         return FOURBAR_STATUS_NULL_POINTER;
     }
-    return fourbar__solve_regular(q, guess, qp, residual);
+    return fourbar__solve_regular(q, guess, 1, qp, cs, residual);
 }
 
 int fourbar_sigma(const double q[1], double qp[3])
 {
+    double cs[6];
     if (!q || !qp) {
         fourbar__clear(qp, 3);
         return FOURBAR_STATUS_NULL_POINTER;
     }
-    return fourbar__solve_regular(q, NULL, qp, NULL);
+    return fourbar__solve_regular(q, NULL, 1, qp, cs, NULL);
 }
 
 int fourbar_det(const double q[1], double det[1])
 {
-    double qp[3];
+    double qp[3], cs[6];
     if (!q || !det) {
         fourbar__clear(det, 1);
         return FOURBAR_STATUS_NULL_POINTER;
     }
-    return fourbar__solve(q, NULL, qp, det, NULL);
+    return fourbar__solve(q, NULL, 0, qp, cs, det, NULL);
 }
 
 int fourbar_model(const double q[1], const double qdot[1], double qp[3],
         double D[1], double Cqdot[1], double g[1])
 {
-    double det;
+    double cs[6], det;
     int st;
     if (!q || !qdot || !qp || !D || !Cqdot || !g) {
         fourbar__clear(qp, 3);
@@ -237,13 +251,13 @@ int fourbar_model(const double q[1], const double qdot[1], double qp[3],
     fourbar__zero(D, 1);
     fourbar__zero(Cqdot, 1);
     fourbar__zero(g, 1);
-    st = fourbar__valid(qdot, 1) ? fourbar__solve_regular(q, NULL, qp, NULL)
+    st = fourbar__valid(qdot, 1) ? fourbar__solve_regular(q, NULL, 1, qp, cs, NULL)
                                         : FOURBAR_STATUS_NONFINITE_INPUT;
     if (st != FOURBAR_STATUS_OK) {
         fourbar__zero(qp, 3);
         return st;
     }
-    fourbar__model(qp, qdot, D, Cqdot, g, &det);
+    fourbar__model(qp, cs, qdot, D, Cqdot, g, &det);
     if (!fourbar__finite(D, 1) || !fourbar__finite(Cqdot, 1) || !fourbar__finite(g, 1)) {
         fourbar__zero(qp, 3);
         fourbar__zero(D, 1);
@@ -256,19 +270,19 @@ int fourbar_model(const double q[1], const double qdot[1], double qp[3],
 
 int fourbar_coriolis(const double q[1], const double qdot[1], double C[1])
 {
-    double qp[3];
+    double qp[3], cs[6];
     int st;
     if (!q || !qdot || !C) {
         fourbar__clear(C, 1);
         return FOURBAR_STATUS_NULL_POINTER;
     }
     fourbar__zero(C, 1);
-    st = fourbar__valid(qdot, 1) ? fourbar__solve_regular(q, NULL, qp, NULL)
+    st = fourbar__valid(qdot, 1) ? fourbar__solve_regular(q, NULL, FOURBAR__MODEL_ANGLES, qp, cs, NULL)
                                         : FOURBAR_STATUS_NONFINITE_INPUT;
     if (st != FOURBAR_STATUS_OK) {
         return st;
     }
-    fourbar__coriolis(qp, qdot, C);
+    fourbar__coriolis(qp, cs, qdot, C);
     if (!fourbar__finite(C, 1)) {
         fourbar__zero(C, 1);
         return FOURBAR_STATUS_NONFINITE_RESULT;
@@ -276,22 +290,17 @@ int fourbar_coriolis(const double q[1], const double qdot[1], double C[1])
     return FOURBAR_STATUS_OK;
 }
 
-int fourbar_gravity_from(const double q[1], const double guess[3], double qp[3],
-        double g[1])
+/* g(q) for gravity_from (angles = 1, qp returned) and gravity (qp internal). */
+static int fourbar__gravity_at(const double *q, const double *guess, int angles, double *qp, double *g)
 {
-    double det;
+    double cs[6], det;
     int st;
-    if (!q || !qp || !g) {
-        fourbar__clear(qp, 3);
-        fourbar__clear(g, 1);
-        return FOURBAR_STATUS_NULL_POINTER;
-    }
     fourbar__zero(g, 1);
-    st = fourbar__solve_regular(q, guess, qp, NULL);
+    st = fourbar__solve_regular(q, guess, angles, qp, cs, NULL);
     if (st != FOURBAR_STATUS_OK) {
         return st;
     }
-    fourbar__gravity(qp, g, &det);
+    fourbar__gravity(qp, cs, g, &det);
     if (!fourbar__finite(g, 1)) {
         fourbar__zero(g, 1);
         fourbar__zero(qp, 3);
@@ -300,26 +309,41 @@ int fourbar_gravity_from(const double q[1], const double guess[3], double qp[3],
     return FOURBAR_STATUS_OK;
 }
 
+int fourbar_gravity_from(const double q[1], const double guess[3], double qp[3],
+        double g[1])
+{
+    if (!q || !qp || !g) {
+        fourbar__clear(qp, 3);
+        fourbar__clear(g, 1);
+        return FOURBAR_STATUS_NULL_POINTER;
+    }
+    return fourbar__gravity_at(q, guess, 1, qp, g);
+}
+
 int fourbar_gravity(const double q[1], double g[1])
 {
     double qp[3];
-    return fourbar_gravity_from(q, NULL, qp, g);
+    if (!q || !g) {
+        fourbar__clear(g, 1);
+        return FOURBAR_STATUS_NULL_POINTER;
+    }
+    return fourbar__gravity_at(q, NULL, FOURBAR__MODEL_ANGLES, qp, g);
 }
 
 int fourbar_potential(const double q[1], double V[1])
 {
-    double qp[3], det;
+    double qp[3], cs[6], det;
     int st;
     if (!q || !V) {
         fourbar__clear(V, 1);
         return FOURBAR_STATUS_NULL_POINTER;
     }
     V[0] = 0.0;
-    st = fourbar__solve(q, NULL, qp, &det, NULL);
+    st = fourbar__solve(q, NULL, FOURBAR__MODEL_ANGLES, qp, cs, &det, NULL);
     if (st != FOURBAR_STATUS_OK) {
         return st;
     }
-    fourbar__potential(qp, V);
+    fourbar__potential(qp, cs, V);
     if (!isfinite(V[0])) {
         V[0] = 0.0;
         return FOURBAR_STATUS_NONFINITE_RESULT;
@@ -327,26 +351,22 @@ int fourbar_potential(const double q[1], double V[1])
     return FOURBAR_STATUS_OK;
 }
 
-int fourbar_forward_dynamics_from(const double q[1], const double qdot[1], const double u[1],
-        const double guess[3], double qp[3], double qddot[1])
+/* qddot for forward_dynamics_from (angles = 1, qp returned) and forward_dynamics (qp internal). */
+static int fourbar__dynamics_at(const double *q, const double *qdot, const double *u, const double *guess,
+        int angles, double *qp, double *qddot)
 {
-    double det;
+    double cs[6], det;
     int st;
-    if (!q || !qdot || !u || !qp || !qddot) {
-        fourbar__clear(qp, 3);
-        fourbar__clear(qddot, 1);
-        return FOURBAR_STATUS_NULL_POINTER;
-    }
     fourbar__zero(qddot, 1);
     if (!fourbar__valid(qdot, 1) || !fourbar__valid(u, 1)) {
         fourbar__zero(qp, 3);
         return FOURBAR_STATUS_NONFINITE_INPUT;
     }
-    st = fourbar__solve_regular(q, guess, qp, NULL);
+    st = fourbar__solve_regular(q, guess, angles, qp, cs, NULL);
     if (st != FOURBAR_STATUS_OK) {
         return st;
     }
-    fourbar__dynamics(qp, qdot, u, qddot, &det);
+    fourbar__dynamics(qp, cs, qdot, u, qddot, &det);
     if (!fourbar__finite(qddot, 1)) {
         fourbar__zero(qddot, 1);
         fourbar__zero(qp, 3);
@@ -355,11 +375,26 @@ int fourbar_forward_dynamics_from(const double q[1], const double qdot[1], const
     return FOURBAR_STATUS_OK;
 }
 
+int fourbar_forward_dynamics_from(const double q[1], const double qdot[1], const double u[1],
+        const double guess[3], double qp[3], double qddot[1])
+{
+    if (!q || !qdot || !u || !qp || !qddot) {
+        fourbar__clear(qp, 3);
+        fourbar__clear(qddot, 1);
+        return FOURBAR_STATUS_NULL_POINTER;
+    }
+    return fourbar__dynamics_at(q, qdot, u, guess, 1, qp, qddot);
+}
+
 int fourbar_forward_dynamics(const double q[1], const double qdot[1],
         const double u[1], double qddot[1])
 {
     double qp[3];
-    return fourbar_forward_dynamics_from(q, qdot, u, NULL, qp, qddot);
+    if (!q || !qdot || !u || !qddot) {
+        fourbar__clear(qddot, 1);
+        return FOURBAR_STATUS_NULL_POINTER;
+    }
+    return fourbar__dynamics_at(q, qdot, u, NULL, FOURBAR__MODEL_ANGLES, qp, qddot);
 }
 
 int fourbar_sigma_batch(long n, const double *q, double *qp, int *status)

@@ -105,11 +105,10 @@ int fourbar_plant_init(fourbar_plant *p, const fourbar_plant_config *cfg,
     return FOURBAR_STATUS_OK;
 }
 
-/* dx/dt of x = (q, qdot) under the held torque u; sigma warm-starts from qp, which is updated. */
+/* dx/dt of x = (q, qdot) under the held torque u (the closed-form sigma needs no qp: it is left alone). */
 static int fourbar__rhs(const fourbar_plant_config *cfg, const double *x, const double *u, double *qp,
         double *dx)
 {
-    double qp_new[3];
     double tau[1], tau_f[1];
     int i, st;
     for (i = 0; i < FOURBAR_N; ++i) {
@@ -122,14 +121,10 @@ static int fourbar__rhs(const fourbar_plant_config *cfg, const double *x, const 
         tau[i] = u[i] - tau_f[i];
         dx[i] = x[1 + i];
     }
-    st = fourbar_forward_dynamics_from(x, x + 1, tau, qp, qp_new, dx + 1);
+    (void)qp;
+    st = fourbar_forward_dynamics(x, x + 1, tau, dx + 1);
     if (st == FOURBAR_STATUS_NONFINITE_INPUT) {
         return FOURBAR_STATUS_NONFINITE_RESULT;   /* the step's inputs were fine; a stage state overflowed */
-    }
-    if (st == FOURBAR_STATUS_OK) {
-        for (i = 0; i < FOURBAR_N_FULL; ++i) {
-            qp[i] = qp_new[i];
-        }
     }
     return st;
 }
@@ -185,6 +180,10 @@ int fourbar_plant_step(fourbar_plant *p, const double u[1])
         if (!isfinite(x[i])) {
             return FOURBAR_STATUS_NONFINITE_RESULT;
         }
+    }
+    st = fourbar_sigma(x, qp);   /* q' of the new state, once per period */
+    if (st != FOURBAR_STATUS_OK) {
+        return st;
     }
     for (i = 0; i < FOURBAR_N; ++i) {
         p->q[i] = x[i];

@@ -37,12 +37,11 @@ extern "C" {
 #define casadi_f4 CASADI_PREFIX(f4)
 #define casadi_f5 CASADI_PREFIX(f5)
 #define casadi_f6 CASADI_PREFIX(f6)
-#define casadi_f7 CASADI_PREFIX(f7)
 #define casadi_fmax CASADI_PREFIX(fmax)
-#define casadi_fmin CASADI_PREFIX(fmin)
 #define casadi_s0 CASADI_PREFIX(s0)
 #define casadi_s1 CASADI_PREFIX(s1)
 #define casadi_s2 CASADI_PREFIX(s2)
+#define casadi_s3 CASADI_PREFIX(s3)
 #define casadi_sq CASADI_PREFIX(sq)
 
 /* Symbol visibility in DLLs */
@@ -61,15 +60,6 @@ extern "C" {
 #endif
 
 casadi_real casadi_sq(casadi_real x) { return x*x;}
-
-casadi_real casadi_fmin(casadi_real x, casadi_real y) {
-/* Pre-c99 compatibility */
-#if __STDC_VERSION__ < 199901L
-  return x<y ? x : y;
-#else
-  return fmin(x, y);
-#endif
-}
 
 casadi_real casadi_fmax(casadi_real x, casadi_real y) {
 /* Pre-c99 compatibility */
@@ -92,200 +82,112 @@ CASADI_SYMBOL_EXPORT int rpdr_casadi__casadi_real_size(void) { return (int) size
 static const casadi_int casadi_s0[3] = {2, 1, 1};
 static const casadi_int casadi_s1[3] = {1, 1, 1};
 static const casadi_int casadi_s2[3] = {4, 1, 1};
+static const casadi_int casadi_s3[3] = {8, 1, 1};
 
-/* rpdr_k_closure:(q[2])->(reach,margin) */
+/* rpdr_k_sigma:(q[2])->(reach,margin,qp[4],cs[8],det) */
 static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
-  casadi_real a0, a1, a2, a3, a4, a5, a6;
-  a0=6.0960000000000003e-01;
-  a1=3.0480000000000002e-01;
-  a2=2.7939999999999998e-01;
-  a3=arg[0]? arg[0][1] : 0;
-  a4=cos(a3);
-  a4=(a2*a4);
-  a1=(a1+a4);
-  a4=-2.7939999999999998e-01;
-  a5=arg[0]? arg[0][0] : 0;
-  a6=cos(a5);
-  a6=(a4*a6);
-  a1=(a1+a6);
-  a6=(a0*a1);
-  a6=casadi_sq(a6);
-  a3=sin(a3);
-  a2=(a2*a3);
-  a5=sin(a5);
-  a4=(a4*a5);
-  a2=(a2+a4);
-  a0=(a0*a2);
-  a0=casadi_sq(a0);
-  a6=(a6+a0);
-  if (res[0]!=0) res[0][0]=a6;
-  a1=casadi_sq(a1);
-  a2=casadi_sq(a2);
-  a1=(a1+a2);
-  a1=casadi_sq(a1);
-  a6=(a6-a1);
-  if (res[1]!=0) res[1][0]=a6;
-  return 0;
-}
-
-CASADI_SYMBOL_EXPORT int rpdr_k_closure(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f0(arg, res, iw, w, mem);
-}
-
-CASADI_SYMBOL_EXPORT int rpdr_k_closure_checkout(void) {
-  return 0;
-}
-
-CASADI_SYMBOL_EXPORT void rpdr_k_closure_release(int mem) {
-}
-
-CASADI_SYMBOL_EXPORT void rpdr_k_closure_incref(void) {
-}
-
-CASADI_SYMBOL_EXPORT void rpdr_k_closure_decref(void) {
-}
-
-CASADI_SYMBOL_EXPORT casadi_int rpdr_k_closure_n_in(void) { return 1;}
-
-CASADI_SYMBOL_EXPORT casadi_int rpdr_k_closure_n_out(void) { return 2;}
-
-CASADI_SYMBOL_EXPORT casadi_real rpdr_k_closure_default_in(casadi_int i) {
-  switch (i) {
-    default: return 0;
-  }
-}
-
-CASADI_SYMBOL_EXPORT const char* rpdr_k_closure_name_in(casadi_int i) {
-  switch (i) {
-    case 0: return "q";
-    default: return 0;
-  }
-}
-
-CASADI_SYMBOL_EXPORT const char* rpdr_k_closure_name_out(casadi_int i) {
-  switch (i) {
-    case 0: return "reach";
-    case 1: return "margin";
-    default: return 0;
-  }
-}
-
-CASADI_SYMBOL_EXPORT const casadi_int* rpdr_k_closure_sparsity_in(casadi_int i) {
-  switch (i) {
-    case 0: return casadi_s0;
-    default: return 0;
-  }
-}
-
-CASADI_SYMBOL_EXPORT const casadi_int* rpdr_k_closure_sparsity_out(casadi_int i) {
-  switch (i) {
-    case 0: return casadi_s1;
-    case 1: return casadi_s1;
-    default: return 0;
-  }
-}
-
-CASADI_SYMBOL_EXPORT int rpdr_k_closure_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
-  if (sz_arg) *sz_arg = 1;
-  if (sz_res) *sz_res = 2;
-  if (sz_iw) *sz_iw = 0;
-  if (sz_w) *sz_w = 0;
-  return 0;
-}
-
-CASADI_SYMBOL_EXPORT int rpdr_k_closure_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
-  if (sz_arg) *sz_arg = 1*sizeof(const casadi_real*);
-  if (sz_res) *sz_res = 2*sizeof(casadi_real*);
-  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
-  if (sz_w) *sz_w = 0*sizeof(casadi_real);
-  return 0;
-}
-
-/* rpdr_k_sigma:(q[2])->(qp[4],det) */
-static int casadi_f1(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
-  a00=arg[0]? arg[0][0] : 0;
-  if (res[0]!=0) res[0][0]=a00;
-  a01=arg[0]? arg[0][1] : 0;
-  if (res[0]!=0) res[0][1]=a01;
+  casadi_real a12, a13, a14;
+  a00=6.0960000000000003e-01;
+  a01=3.0480000000000002e-01;
   a02=2.7939999999999998e-01;
-  a03=sin(a01);
-  a03=(a02*a03);
-  a04=-2.7939999999999998e-01;
-  a05=sin(a00);
-  a05=(a04*a05);
-  a03=(a03+a05);
-  a05=3.0480000000000002e-01;
-  a06=6.0960000000000003e-01;
-  a07=(a06*a03);
-  a08=cos(a01);
-  a02=(a02*a08);
-  a02=(a05+a02);
-  a08=cos(a00);
-  a04=(a04*a08);
-  a02=(a02+a04);
-  a06=(a06*a02);
-  a04=atan2(a07,a06);
-  a08=-1.;
-  a09=1.;
-  a10=casadi_sq(a02);
-  a11=casadi_sq(a03);
-  a10=(a10+a11);
-  a06=casadi_sq(a06);
-  a07=casadi_sq(a07);
-  a06=(a06+a07);
-  a06=sqrt(a06);
-  a10=(a10/a06);
-  a10=(-a10);
-  a09=casadi_fmin(a09,a10);
-  a08=casadi_fmax(a08,a09);
-  a08=acos(a08);
-  a04=(a04-a08);
-  a08=sin(a04);
-  a08=(a05*a08);
-  a03=(a03+a08);
-  a08=cos(a04);
-  a05=(a05*a08);
+  a03=arg[0]? arg[0][1] : 0;
+  a04=cos(a03);
+  a05=(a02*a04);
+  a01=(a01+a05);
+  a05=-2.7939999999999998e-01;
+  a06=arg[0]? arg[0][0] : 0;
+  a07=cos(a06);
+  a08=(a05*a07);
+  a01=(a01+a08);
+  a08=(a00*a01);
+  a09=casadi_sq(a08);
+  a10=sin(a03);
+  a02=(a02*a10);
+  a11=sin(a06);
+  a05=(a05*a11);
   a02=(a02+a05);
-  a03=atan2(a03,a02);
-  a02=(a03-a00);
-  a05=-6.2831853071795862e+00;
-  a08=1.5915494309189535e-01;
-  a09=-3.1415926535897931e+00;
-  a03=(a03+a09);
-  a03=(a03-a00);
-  a03=(a08*a03);
-  a03=ceil(a03);
-  a03=(a05*a03);
-  a02=(a02+a03);
-  if (res[0]!=0) res[0][2]=a02;
-  a03=(a04-a01);
-  a04=(a04+a09);
-  a04=(a04-a01);
+  a00=(a00*a02);
+  a05=casadi_sq(a00);
+  a09=(a09+a05);
+  if (res[0]!=0) res[0][0]=a09;
+  a05=casadi_sq(a01);
+  a12=casadi_sq(a02);
+  a05=(a05+a12);
+  a12=casadi_sq(a05);
+  a12=(a09-a12);
+  if (res[1]!=0) res[1][0]=a12;
+  if (res[2]!=0) res[2][0]=a06;
+  if (res[2]!=0) res[2][1]=a03;
+  a03=0.;
+  if (res[2]!=0) res[2][2]=a03;
+  if (res[2]!=0) res[2][3]=a03;
+  if (res[3]!=0) res[3][0]=a07;
+  if (res[3]!=0) res[3][1]=a11;
+  if (res[3]!=0) res[3][2]=a04;
+  if (res[3]!=0) res[3][3]=a10;
+  a06=3.2808398950131230e+00;
+  a01=(a06*a01);
+  a13=9.9999999999999989e-01;
+  a03=casadi_fmax(a03,a12);
+  a03=sqrt(a03);
+  a12=(a00*a03);
+  a14=(a08*a05);
+  a12=(a12-a14);
+  a14=1.0000000000000001e-30;
+  a14=casadi_fmax(a14,a09);
+  a12=(a12/a14);
+  a09=(a13*a12);
+  a01=(a01+a09);
+  a09=(a01*a07);
+  a06=(a06*a02);
+  a08=(a08*a03);
+  a00=(a00*a05);
+  a08=(a08+a00);
+  a08=(a08/a14);
+  a13=(a13*a08);
+  a06=(a06-a13);
+  a13=(a06*a11);
+  a09=(a09+a13);
+  if (res[3]!=0) res[3][4]=a09;
+  a06=(a06*a07);
+  a01=(a01*a11);
+  a06=(a06-a01);
+  if (res[3]!=0) res[3][5]=a06;
+  a01=(a12*a04);
+  a13=(a08*a10);
+  a01=(a01-a13);
+  if (res[3]!=0) res[3][6]=a01;
   a08=(a08*a04);
-  a08=ceil(a08);
-  a05=(a05*a08);
-  a03=(a03+a05);
-  if (res[0]!=0) res[0][3]=a03;
-  a05=9.2903040000000006e-02;
-  a01=(a01+a03);
-  a03=cos(a01);
-  a05=(a05*a03);
-  a00=(a00+a02);
-  a02=sin(a00);
-  a05=(a05*a02);
-  a02=-9.2903040000000006e-02;
-  a00=cos(a00);
-  a02=(a02*a00);
-  a01=sin(a01);
-  a02=(a02*a01);
-  a05=(a05+a02);
-  if (res[1]!=0) res[1][0]=a05;
+  a12=(a12*a10);
+  a08=(a08+a12);
+  a12=(-a08);
+  if (res[3]!=0) res[3][7]=a12;
+  a12=9.2903040000000006e-02;
+  a13=(a04*a01);
+  a14=(a10*a08);
+  a13=(a13+a14);
+  a12=(a12*a13);
+  a13=(a11*a09);
+  a14=(a07*a06);
+  a13=(a13+a14);
+  a12=(a12*a13);
+  a13=-9.2903040000000006e-02;
+  a07=(a07*a09);
+  a11=(a11*a06);
+  a07=(a07-a11);
+  a13=(a13*a07);
+  a10=(a10*a01);
+  a04=(a04*a08);
+  a10=(a10-a04);
+  a13=(a13*a10);
+  a12=(a12+a13);
+  if (res[4]!=0) res[4][0]=a12;
   return 0;
 }
 
 CASADI_SYMBOL_EXPORT int rpdr_k_sigma(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f1(arg, res, iw, w, mem);
+  return casadi_f0(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int rpdr_k_sigma_checkout(void) {
@@ -303,7 +205,7 @@ CASADI_SYMBOL_EXPORT void rpdr_k_sigma_decref(void) {
 
 CASADI_SYMBOL_EXPORT casadi_int rpdr_k_sigma_n_in(void) { return 1;}
 
-CASADI_SYMBOL_EXPORT casadi_int rpdr_k_sigma_n_out(void) { return 2;}
+CASADI_SYMBOL_EXPORT casadi_int rpdr_k_sigma_n_out(void) { return 5;}
 
 CASADI_SYMBOL_EXPORT casadi_real rpdr_k_sigma_default_in(casadi_int i) {
   switch (i) {
@@ -320,8 +222,11 @@ CASADI_SYMBOL_EXPORT const char* rpdr_k_sigma_name_in(casadi_int i) {
 
 CASADI_SYMBOL_EXPORT const char* rpdr_k_sigma_name_out(casadi_int i) {
   switch (i) {
-    case 0: return "qp";
-    case 1: return "det";
+    case 0: return "reach";
+    case 1: return "margin";
+    case 2: return "qp";
+    case 3: return "cs";
+    case 4: return "det";
     default: return 0;
   }
 }
@@ -335,15 +240,18 @@ CASADI_SYMBOL_EXPORT const casadi_int* rpdr_k_sigma_sparsity_in(casadi_int i) {
 
 CASADI_SYMBOL_EXPORT const casadi_int* rpdr_k_sigma_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s2;
+    case 0: return casadi_s1;
     case 1: return casadi_s1;
+    case 2: return casadi_s2;
+    case 3: return casadi_s3;
+    case 4: return casadi_s1;
     default: return 0;
   }
 }
 
 CASADI_SYMBOL_EXPORT int rpdr_k_sigma_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
   if (sz_arg) *sz_arg = 1;
-  if (sz_res) *sz_res = 2;
+  if (sz_res) *sz_res = 5;
   if (sz_iw) *sz_iw = 0;
   if (sz_w) *sz_w = 0;
   return 0;
@@ -351,14 +259,14 @@ CASADI_SYMBOL_EXPORT int rpdr_k_sigma_work(casadi_int *sz_arg, casadi_int* sz_re
 
 CASADI_SYMBOL_EXPORT int rpdr_k_sigma_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
   if (sz_arg) *sz_arg = 1*sizeof(const casadi_real*);
-  if (sz_res) *sz_res = 2*sizeof(casadi_real*);
+  if (sz_res) *sz_res = 5*sizeof(casadi_real*);
   if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
   if (sz_w) *sz_w = 0*sizeof(casadi_real);
   return 0;
 }
 
 /* rpdr_k_residual:(qp[4])->(phi[2],J[4]) */
-static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f1(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10;
   a00=-3.0480000000000002e-01;
   a01=2.7939999999999998e-01;
@@ -405,7 +313,7 @@ static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw,
 }
 
 CASADI_SYMBOL_EXPORT int rpdr_k_residual(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f2(arg, res, iw, w, mem);
+  return casadi_f1(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int rpdr_k_residual_checkout(void) {
@@ -477,8 +385,8 @@ CASADI_SYMBOL_EXPORT int rpdr_k_residual_work_bytes(casadi_int *sz_arg, casadi_i
   return 0;
 }
 
-/* rpdr_k_model:(qp[4],qdot[2])->(D[4],Cqdot[2],g[2],det) */
-static int casadi_f3(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* rpdr_k_model:(qp[4],cs[8],qdot[2])->(D[4],Cqdot[2],g[2],det) */
+static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
   casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22, a23;
   casadi_real a24, a25, a26, a27, a28, a29, a30, a31, a32, a33, a34, a35;
@@ -486,270 +394,272 @@ static int casadi_f3(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a00=4.1757839522999995e-02;
   a01=3.0480000000000002e-01;
   a02=9.2903040000000006e-02;
-  a03=arg[0]? arg[0][1] : 0;
-  a04=arg[0]? arg[0][3] : 0;
-  a05=(a03+a04);
-  a06=cos(a05);
-  a02=(a02*a06);
-  a07=arg[0]? arg[0][0] : 0;
-  a08=arg[0]? arg[0][2] : 0;
-  a09=(a07+a08);
-  a10=sin(a09);
+  a03=arg[1]? arg[1][2] : 0;
+  a04=arg[1]? arg[1][6] : 0;
+  a05=(a03*a04);
+  a06=arg[1]? arg[1][3] : 0;
+  a07=arg[1]? arg[1][7] : 0;
+  a08=(a06*a07);
+  a05=(a05-a08);
+  a02=(a02*a05);
+  a08=arg[1]? arg[1][1] : 0;
+  a09=arg[1]? arg[1][4] : 0;
+  a10=(a08*a09);
+  a11=arg[1]? arg[1][0] : 0;
+  a12=arg[1]? arg[1][5] : 0;
+  a13=(a11*a12);
+  a10=(a10+a13);
   a02=(a02*a10);
-  a11=-9.2903040000000006e-02;
-  a09=cos(a09);
-  a11=(a11*a09);
-  a05=sin(a05);
-  a11=(a11*a05);
-  a02=(a02+a11);
-  a11=(a01/a02);
-  a12=2.7939999999999998e-01;
-  a13=cos(a07);
-  a14=(a12*a13);
-  a15=(a01*a09);
-  a15=(a14+a15);
-  a15=(a11*a15);
-  a16=(a15*a05);
-  a17=-2.7939999999999998e-01;
-  a07=sin(a07);
-  a07=(a17*a07);
-  a18=-3.0480000000000002e-01;
-  a19=(a18*a10);
-  a07=(a07+a19);
-  a19=(a11*a07);
-  a20=(a19*a06);
-  a16=(a16+a20);
-  a20=1.0002353770999999e-02;
-  a21=1.1533606853999998e-02;
-  a22=cos(a08);
-  a23=(a21*a22);
-  a24=(a20+a23);
-  a25=(a16*a24);
+  a13=-9.2903040000000006e-02;
+  a14=(a11*a09);
+  a15=(a08*a12);
+  a14=(a14-a15);
+  a13=(a13*a14);
+  a15=(a06*a04);
+  a16=(a03*a07);
+  a15=(a15+a16);
+  a13=(a13*a15);
+  a02=(a02+a13);
+  a13=(a01/a02);
+  a16=2.7939999999999998e-01;
+  a17=(a16*a11);
+  a18=(a01*a14);
+  a18=(a17+a18);
+  a18=(a13*a18);
+  a19=(a18*a15);
+  a20=-2.7939999999999998e-01;
+  a08=(a20*a08);
+  a21=-3.0480000000000002e-01;
+  a22=(a21*a10);
+  a08=(a08+a22);
+  a22=(a13*a08);
+  a23=(a22*a05);
+  a19=(a19+a23);
+  a23=1.0002353770999999e-02;
+  a24=1.1533606853999998e-02;
+  a25=(a24*a09);
+  a26=(a23+a25);
+  a27=(a19*a26);
+  a00=(a00+a27);
+  a27=(a23*a19);
+  a27=(a23+a27);
+  a27=(a27+a25);
+  a25=(a19*a27);
   a00=(a00+a25);
-  a25=(a20*a16);
-  a25=(a20+a25);
-  a25=(a25+a23);
-  a23=(a16*a25);
-  a00=(a00+a23);
-  a23=9.0951043790000012e-03;
-  a15=(a15*a10);
-  a19=(a19*a09);
-  a15=(a15+a19);
-  a19=casadi_sq(a15);
-  a19=(a23*a19);
-  a00=(a00+a19);
-  a19=2.3067213707999995e-02;
-  a19=(a19*a22);
-  a00=(a00+a19);
+  a25=9.0951043790000012e-03;
+  a18=(a18*a10);
+  a22=(a22*a14);
+  a18=(a18+a22);
+  a22=casadi_sq(a18);
+  a22=(a25*a22);
+  a00=(a00+a22);
+  a22=2.3067213707999995e-02;
+  a22=(a22*a09);
+  a00=(a00+a22);
   if (res[0]!=0) res[0][0]=a00;
-  a00=sin(a03);
-  a00=(a12*a00);
-  a19=(a01*a05);
-  a00=(a00+a19);
-  a19=(a11*a00);
-  a22=(a19*a06);
-  a03=cos(a03);
-  a26=(a17*a03);
-  a27=(a18*a06);
-  a26=(a26+a27);
-  a26=(a11*a26);
-  a27=(a26*a05);
-  a22=(a22+a27);
-  a25=(a22*a25);
-  a27=1.0701961577999998e-02;
-  a28=cos(a04);
-  a29=(a27*a28);
-  a30=(a23+a29);
-  a31=(a15*a30);
-  a25=(a25+a31);
-  a19=(a19*a09);
-  a26=(a26*a10);
-  a19=(a19+a26);
-  a26=(a15*a19);
-  a26=(a23*a26);
-  a25=(a25+a26);
-  if (res[0]!=0) res[0][1]=a25;
-  a25=(a22*a24);
-  a26=(a23*a19);
-  a26=(a23+a26);
-  a26=(a26+a29);
-  a29=(a15*a26);
-  a25=(a25+a29);
-  a29=(a16*a22);
-  a29=(a20*a29);
-  a25=(a25+a29);
-  if (res[0]!=0) res[0][2]=a25;
-  a25=4.0087019974999992e-02;
-  a29=(a19*a30);
-  a25=(a25+a29);
-  a26=(a19*a26);
-  a25=(a25+a26);
-  a26=casadi_sq(a22);
-  a26=(a20*a26);
-  a25=(a25+a26);
-  a26=2.1403923155999996e-02;
-  a26=(a26*a28);
-  a25=(a25+a26);
-  if (res[0]!=0) res[0][3]=a25;
-  a25=arg[1]? arg[1][0] : 0;
-  a26=(a25*a16);
-  a28=arg[1]? arg[1][1] : 0;
-  a29=(a28*a22);
-  a26=(a26+a29);
-  a29=-1.1533606853999998e-02;
-  a31=(a29*a25);
-  a08=sin(a08);
-  a32=(a31*a08);
-  a29=(a29*a26);
-  a29=(a29*a08);
-  a32=(a32+a29);
-  a32=(a26*a32);
-  a17=(a17*a13);
+  a06=(a16*a06);
+  a00=(a01*a15);
+  a06=(a06+a00);
+  a00=(a13*a06);
+  a22=(a00*a05);
+  a09=(a20*a03);
+  a28=(a21*a05);
+  a09=(a09+a28);
+  a09=(a13*a09);
+  a28=(a09*a15);
+  a22=(a22+a28);
+  a27=(a22*a27);
+  a28=1.0701961577999998e-02;
+  a29=(a28*a04);
+  a30=(a25+a29);
+  a31=(a18*a30);
+  a27=(a27+a31);
+  a00=(a00*a14);
+  a09=(a09*a10);
+  a00=(a00+a09);
+  a09=(a18*a00);
+  a09=(a25*a09);
+  a27=(a27+a09);
+  if (res[0]!=0) res[0][1]=a27;
+  a27=(a22*a26);
+  a09=(a25*a00);
+  a09=(a25+a09);
+  a09=(a09+a29);
   a29=(a18*a09);
-  a17=(a17+a29);
-  a17=(a25*a17);
-  a29=(a18*a25);
-  a33=(a29*a09);
-  a18=(a18*a26);
-  a34=(a18*a09);
+  a27=(a27+a29);
+  a29=(a19*a22);
+  a29=(a23*a29);
+  a27=(a27+a29);
+  if (res[0]!=0) res[0][2]=a27;
+  a27=4.0087019974999992e-02;
+  a29=(a00*a30);
+  a27=(a27+a29);
+  a09=(a00*a09);
+  a27=(a27+a09);
+  a09=casadi_sq(a22);
+  a09=(a23*a09);
+  a27=(a27+a09);
+  a09=2.1403923155999996e-02;
+  a09=(a09*a04);
+  a27=(a27+a09);
+  if (res[0]!=0) res[0][3]=a27;
+  a27=arg[2]? arg[2][0] : 0;
+  a09=(a27*a19);
+  a04=arg[2]? arg[2][1] : 0;
+  a29=(a04*a22);
+  a09=(a09+a29);
+  a29=-1.1533606853999998e-02;
+  a31=(a29*a27);
+  a32=(a31*a12);
+  a29=(a29*a09);
+  a29=(a29*a12);
+  a32=(a32+a29);
+  a32=(a09*a32);
+  a20=(a20*a11);
+  a29=(a21*a14);
+  a20=(a20+a29);
+  a20=(a27*a20);
+  a29=(a21*a27);
+  a33=(a29*a14);
+  a21=(a21*a09);
+  a34=(a21*a14);
   a33=(a33+a34);
-  a35=(a16*a33);
-  a17=(a17+a35);
-  a35=(a01*a28);
-  a36=(a35*a06);
-  a37=(a25*a15);
-  a38=(a28*a19);
+  a35=(a19*a33);
+  a20=(a20+a35);
+  a35=(a01*a04);
+  a36=(a35*a05);
+  a37=(a27*a18);
+  a38=(a04*a00);
   a37=(a37+a38);
   a38=(a01*a37);
-  a39=(a38*a06);
+  a39=(a38*a05);
   a36=(a36+a39);
-  a40=(a15*a36);
-  a17=(a17+a40);
-  a17=(a17+a34);
-  a17=(a11*a17);
-  a34=(a17*a06);
-  a07=(a25*a07);
+  a40=(a18*a36);
+  a20=(a20+a40);
+  a20=(a20+a34);
+  a20=(a13*a20);
+  a34=(a20*a05);
+  a08=(a27*a08);
   a29=(a29*a10);
-  a18=(a18*a10);
-  a29=(a29+a18);
-  a40=(a16*a29);
-  a07=(a07+a40);
-  a35=(a35*a05);
-  a38=(a38*a05);
+  a21=(a21*a10);
+  a29=(a29+a21);
+  a40=(a19*a29);
+  a08=(a08+a40);
+  a35=(a35*a15);
+  a38=(a38*a15);
   a35=(a35+a38);
-  a40=(a15*a35);
-  a07=(a07+a40);
-  a07=(a07+a18);
-  a07=(a11*a07);
-  a18=(a07*a05);
-  a34=(a34+a18);
-  a34=(a25*a34);
-  a12=(a12*a03);
-  a01=(a01*a06);
-  a01=(a12+a01);
-  a01=(a28*a01);
+  a40=(a18*a35);
+  a08=(a08+a40);
+  a08=(a08+a21);
+  a08=(a13*a08);
+  a21=(a08*a15);
+  a34=(a34+a21);
+  a34=(a27*a34);
+  a16=(a16*a03);
+  a01=(a01*a05);
+  a01=(a16+a01);
+  a01=(a04*a01);
   a33=(a22*a33);
   a01=(a01+a33);
-  a36=(a19*a36);
+  a36=(a00*a36);
   a01=(a01+a36);
   a01=(a01+a39);
-  a01=(a11*a01);
-  a39=(a01*a06);
-  a00=(a28*a00);
+  a01=(a13*a01);
+  a39=(a01*a05);
+  a06=(a04*a06);
   a29=(a22*a29);
-  a00=(a00+a29);
-  a35=(a19*a35);
-  a00=(a00+a35);
-  a00=(a00+a38);
-  a11=(a11*a00);
-  a05=(a11*a05);
-  a39=(a39+a05);
-  a39=(a28*a39);
+  a06=(a06+a29);
+  a35=(a00*a35);
+  a06=(a06+a35);
+  a06=(a06+a38);
+  a13=(a13*a06);
+  a15=(a13*a15);
+  a39=(a39+a15);
+  a39=(a04*a39);
   a34=(a34+a39);
-  a20=(a20*a34);
-  a39=casadi_sq(a25);
-  a21=(a21*a39);
-  a21=(a21*a08);
-  a20=(a20+a21);
-  a21=(a16*a20);
-  a32=(a32+a21);
-  a17=(a17*a09);
-  a07=(a07*a10);
-  a17=(a17+a07);
-  a25=(a25*a17);
-  a01=(a01*a09);
-  a11=(a11*a10);
-  a01=(a01+a11);
-  a01=(a28*a01);
-  a25=(a25+a01);
-  a23=(a23*a25);
-  a01=casadi_sq(a28);
-  a27=(a27*a01);
-  a04=sin(a04);
-  a27=(a27*a04);
-  a23=(a23+a27);
-  a27=(a15*a23);
-  a32=(a32+a27);
-  a34=(a34*a24);
+  a23=(a23*a34);
+  a39=casadi_sq(a27);
+  a24=(a24*a39);
+  a24=(a24*a12);
+  a23=(a23+a24);
+  a24=(a19*a23);
+  a32=(a32+a24);
+  a20=(a20*a14);
+  a08=(a08*a10);
+  a20=(a20+a08);
+  a27=(a27*a20);
+  a01=(a01*a14);
+  a13=(a13*a10);
+  a01=(a01+a13);
+  a01=(a04*a01);
+  a27=(a27+a01);
+  a25=(a25*a27);
+  a01=casadi_sq(a04);
+  a28=(a28*a01);
+  a28=(a28*a07);
+  a25=(a25+a28);
+  a28=(a18*a25);
+  a32=(a32+a28);
+  a34=(a34*a26);
   a32=(a32+a34);
-  a31=(a31*a26);
-  a31=(a31*a08);
+  a31=(a31*a09);
+  a31=(a31*a12);
   a32=(a32+a31);
   if (res[1]!=0) res[1][0]=a32;
   a32=-1.0701961577999998e-02;
-  a28=(a32*a28);
-  a31=(a28*a04);
+  a04=(a32*a04);
+  a31=(a04*a07);
   a32=(a32*a37);
-  a32=(a32*a04);
+  a32=(a32*a07);
   a31=(a31+a32);
   a31=(a37*a31);
-  a20=(a22*a20);
-  a31=(a31+a20);
-  a23=(a19*a23);
+  a23=(a22*a23);
   a31=(a31+a23);
-  a25=(a25*a30);
+  a25=(a00*a25);
   a31=(a31+a25);
-  a28=(a28*a37);
-  a28=(a28*a04);
-  a31=(a31+a28);
+  a27=(a27*a30);
+  a31=(a31+a27);
+  a04=(a04*a37);
+  a04=(a04*a07);
+  a31=(a31+a04);
   if (res[1]!=0) res[1][1]=a31;
   a31=2.5613910000000000e+00;
-  a28=1.5809999999999999e-01;
-  a28=(a28*a09);
-  a14=(a14+a28);
-  a14=(a31*a14);
-  a28=3.5248958460000007e-01;
-  a28=(a28*a13);
-  a14=(a14+a28);
-  a28=4.0495591710000001e-01;
-  a16=(a28*a16);
-  a16=(a16*a09);
-  a14=(a14+a16);
-  a16=3.7575605970000003e-01;
-  a15=(a16*a15);
-  a15=(a15*a06);
-  a14=(a14+a15);
-  if (res[2]!=0) res[2][0]=a14;
-  a14=1.4670000000000000e-01;
-  a14=(a14*a06);
-  a12=(a12+a14);
-  a31=(a31*a12);
-  a12=3.2533099199999993e-01;
-  a12=(a12*a03);
-  a31=(a31+a12);
-  a28=(a28*a22);
-  a28=(a28*a09);
-  a31=(a31+a28);
-  a16=(a16*a19);
-  a16=(a16*a06);
+  a04=1.5809999999999999e-01;
+  a04=(a04*a14);
+  a17=(a17+a04);
+  a17=(a31*a17);
+  a04=3.5248958460000007e-01;
+  a04=(a04*a11);
+  a17=(a17+a04);
+  a04=4.0495591710000001e-01;
+  a19=(a04*a19);
+  a19=(a19*a14);
+  a17=(a17+a19);
+  a19=3.7575605970000003e-01;
+  a18=(a19*a18);
+  a18=(a18*a05);
+  a17=(a17+a18);
+  if (res[2]!=0) res[2][0]=a17;
+  a17=1.4670000000000000e-01;
+  a17=(a17*a05);
+  a16=(a16+a17);
+  a31=(a31*a16);
+  a16=3.2533099199999993e-01;
+  a16=(a16*a03);
   a31=(a31+a16);
+  a04=(a04*a22);
+  a04=(a04*a14);
+  a31=(a31+a04);
+  a19=(a19*a00);
+  a19=(a19*a05);
+  a31=(a31+a19);
   if (res[2]!=0) res[2][1]=a31;
   if (res[3]!=0) res[3][0]=a02;
   return 0;
 }
 
 CASADI_SYMBOL_EXPORT int rpdr_k_model(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f3(arg, res, iw, w, mem);
+  return casadi_f2(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int rpdr_k_model_checkout(void) {
@@ -765,7 +675,7 @@ CASADI_SYMBOL_EXPORT void rpdr_k_model_incref(void) {
 CASADI_SYMBOL_EXPORT void rpdr_k_model_decref(void) {
 }
 
-CASADI_SYMBOL_EXPORT casadi_int rpdr_k_model_n_in(void) { return 2;}
+CASADI_SYMBOL_EXPORT casadi_int rpdr_k_model_n_in(void) { return 3;}
 
 CASADI_SYMBOL_EXPORT casadi_int rpdr_k_model_n_out(void) { return 4;}
 
@@ -778,7 +688,8 @@ CASADI_SYMBOL_EXPORT casadi_real rpdr_k_model_default_in(casadi_int i) {
 CASADI_SYMBOL_EXPORT const char* rpdr_k_model_name_in(casadi_int i) {
   switch (i) {
     case 0: return "qp";
-    case 1: return "qdot";
+    case 1: return "cs";
+    case 2: return "qdot";
     default: return 0;
   }
 }
@@ -796,7 +707,8 @@ CASADI_SYMBOL_EXPORT const char* rpdr_k_model_name_out(casadi_int i) {
 CASADI_SYMBOL_EXPORT const casadi_int* rpdr_k_model_sparsity_in(casadi_int i) {
   switch (i) {
     case 0: return casadi_s2;
-    case 1: return casadi_s0;
+    case 1: return casadi_s3;
+    case 2: return casadi_s0;
     default: return 0;
   }
 }
@@ -812,7 +724,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* rpdr_k_model_sparsity_out(casadi_int i) {
 }
 
 CASADI_SYMBOL_EXPORT int rpdr_k_model_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
-  if (sz_arg) *sz_arg = 2;
+  if (sz_arg) *sz_arg = 3;
   if (sz_res) *sz_res = 4;
   if (sz_iw) *sz_iw = 0;
   if (sz_w) *sz_w = 0;
@@ -820,219 +732,221 @@ CASADI_SYMBOL_EXPORT int rpdr_k_model_work(casadi_int *sz_arg, casadi_int* sz_re
 }
 
 CASADI_SYMBOL_EXPORT int rpdr_k_model_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
-  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_arg) *sz_arg = 3*sizeof(const casadi_real*);
   if (sz_res) *sz_res = 4*sizeof(casadi_real*);
   if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
   if (sz_w) *sz_w = 0*sizeof(casadi_real);
   return 0;
 }
 
-/* rpdr_k_coriolis:(qp[4],qdot[2])->(C[4]) */
-static int casadi_f4(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* rpdr_k_coriolis:(qp[4],cs[8],qdot[2])->(C[4]) */
+static int casadi_f3(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
   casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22, a23;
-  casadi_real a24, a25, a26, a27, a28, a29, a30, a31, a32, a33;
+  casadi_real a24, a25, a26, a27, a28, a29, a30, a31, a32, a33, a34;
   a00=3.0480000000000002e-01;
   a01=9.2903040000000006e-02;
-  a02=arg[0]? arg[0][1] : 0;
-  a03=arg[0]? arg[0][3] : 0;
-  a04=(a02+a03);
-  a05=cos(a04);
-  a01=(a01*a05);
-  a06=arg[0]? arg[0][0] : 0;
-  a07=arg[0]? arg[0][2] : 0;
-  a08=(a06+a07);
-  a09=sin(a08);
-  a01=(a01*a09);
-  a10=-9.2903040000000006e-02;
-  a08=cos(a08);
-  a10=(a10*a08);
-  a04=sin(a04);
-  a10=(a10*a04);
-  a01=(a01+a10);
-  a01=(a00/a01);
-  a10=2.7939999999999998e-01;
-  a11=cos(a06);
+  a02=arg[1]? arg[1][2] : 0;
+  a03=arg[1]? arg[1][6] : 0;
+  a04=(a02*a03);
+  a05=arg[1]? arg[1][3] : 0;
+  a06=arg[1]? arg[1][7] : 0;
+  a07=(a05*a06);
+  a04=(a04-a07);
+  a01=(a01*a04);
+  a07=arg[1]? arg[1][1] : 0;
+  a08=arg[1]? arg[1][4] : 0;
+  a09=(a07*a08);
+  a10=arg[1]? arg[1][0] : 0;
+  a11=arg[1]? arg[1][5] : 0;
   a12=(a10*a11);
-  a13=(a00*a08);
-  a12=(a12+a13);
-  a12=(a01*a12);
-  a13=(a12*a04);
-  a14=-2.7939999999999998e-01;
-  a06=sin(a06);
-  a06=(a14*a06);
-  a15=-3.0480000000000002e-01;
-  a16=(a15*a09);
-  a06=(a06+a16);
-  a16=(a01*a06);
-  a17=(a16*a05);
-  a13=(a13+a17);
-  a17=-1.1533606853999998e-02;
-  a18=arg[1]? arg[1][0] : 0;
-  a19=(a17*a18);
-  a20=sin(a07);
-  a19=(a19*a20);
-  a21=(a18*a13);
-  a22=arg[1]? arg[1][1] : 0;
-  a23=sin(a02);
-  a23=(a10*a23);
-  a24=(a00*a04);
-  a23=(a23+a24);
-  a24=(a01*a23);
-  a25=(a24*a05);
-  a02=cos(a02);
-  a26=(a14*a02);
-  a27=(a15*a05);
-  a26=(a26+a27);
-  a26=(a01*a26);
-  a27=(a26*a04);
-  a25=(a25+a27);
-  a27=(a22*a25);
-  a21=(a21+a27);
-  a17=(a17*a21);
-  a17=(a17*a20);
-  a19=(a19+a17);
-  a27=(a13*a19);
-  a14=(a14*a11);
-  a11=(a15*a08);
-  a14=(a14+a11);
-  a14=(a18*a14);
-  a11=(a15*a18);
-  a28=(a11*a08);
-  a15=(a15*a21);
-  a21=(a15*a08);
-  a28=(a28+a21);
-  a29=(a13*a28);
-  a14=(a14+a29);
-  a12=(a12*a09);
-  a16=(a16*a08);
-  a12=(a12+a16);
-  a16=(a00*a22);
-  a29=(a16*a05);
-  a30=(a18*a12);
-  a24=(a24*a08);
-  a26=(a26*a09);
-  a24=(a24+a26);
-  a26=(a22*a24);
-  a30=(a30+a26);
-  a26=(a00*a30);
-  a31=(a26*a05);
-  a29=(a29+a31);
-  a32=(a12*a29);
-  a14=(a14+a32);
-  a14=(a14+a21);
-  a14=(a01*a14);
-  a21=(a14*a05);
-  a06=(a18*a06);
-  a11=(a11*a09);
-  a15=(a15*a09);
-  a11=(a11+a15);
-  a32=(a13*a11);
-  a06=(a06+a32);
-  a16=(a16*a04);
-  a26=(a26*a04);
-  a16=(a16+a26);
-  a32=(a12*a16);
-  a06=(a06+a32);
-  a06=(a06+a15);
-  a06=(a01*a06);
-  a15=(a06*a04);
-  a21=(a21+a15);
-  a15=1.0002353770999999e-02;
-  a32=(a15*a13);
-  a32=(a15+a32);
-  a33=1.1533606853999998e-02;
-  a07=cos(a07);
-  a07=(a33*a07);
-  a32=(a32+a07);
-  a07=(a21*a32);
-  a27=(a27+a07);
-  a07=9.0951043790000012e-03;
-  a14=(a14*a08);
-  a06=(a06*a09);
-  a14=(a14+a06);
-  a06=(a12*a14);
-  a06=(a07*a06);
-  a27=(a27+a06);
-  a27=(a27+a17);
-  a33=(a33*a18);
-  a13=(a33*a13);
-  a13=(a13*a20);
-  a27=(a27+a13);
-  if (res[0]!=0) res[0][0]=a27;
-  a19=(a25*a19);
-  a10=(a10*a02);
-  a00=(a00*a05);
-  a10=(a10+a00);
-  a10=(a22*a10);
-  a28=(a25*a28);
-  a10=(a10+a28);
-  a29=(a24*a29);
-  a10=(a10+a29);
-  a10=(a10+a31);
-  a10=(a01*a10);
-  a05=(a10*a05);
-  a23=(a22*a23);
-  a11=(a25*a11);
-  a23=(a23+a11);
-  a16=(a24*a16);
-  a23=(a23+a16);
-  a23=(a23+a26);
-  a01=(a01*a23);
-  a04=(a01*a04);
-  a05=(a05+a04);
-  a32=(a05*a32);
-  a19=(a19+a32);
-  a10=(a10*a08);
+  a09=(a09+a12);
   a01=(a01*a09);
-  a10=(a10+a01);
-  a01=(a12*a10);
-  a01=(a07*a01);
-  a19=(a19+a01);
+  a12=-9.2903040000000006e-02;
+  a13=(a10*a08);
+  a14=(a07*a11);
+  a13=(a13-a14);
+  a12=(a12*a13);
+  a14=(a05*a03);
+  a15=(a02*a06);
+  a14=(a14+a15);
+  a12=(a12*a14);
+  a01=(a01+a12);
+  a01=(a00/a01);
+  a12=2.7939999999999998e-01;
+  a15=(a12*a10);
+  a16=(a00*a13);
+  a15=(a15+a16);
+  a15=(a01*a15);
+  a16=(a15*a14);
+  a17=-2.7939999999999998e-01;
+  a07=(a17*a07);
+  a18=-3.0480000000000002e-01;
+  a19=(a18*a09);
+  a07=(a07+a19);
+  a19=(a01*a07);
+  a20=(a19*a04);
+  a16=(a16+a20);
+  a20=-1.1533606853999998e-02;
+  a21=arg[2]? arg[2][0] : 0;
+  a22=(a20*a21);
+  a22=(a22*a11);
+  a23=(a21*a16);
+  a24=arg[2]? arg[2][1] : 0;
+  a05=(a12*a05);
+  a25=(a00*a14);
+  a05=(a05+a25);
+  a25=(a01*a05);
+  a26=(a25*a04);
+  a27=(a17*a02);
+  a28=(a18*a04);
+  a27=(a27+a28);
+  a27=(a01*a27);
+  a28=(a27*a14);
+  a26=(a26+a28);
+  a28=(a24*a26);
+  a23=(a23+a28);
+  a20=(a20*a23);
+  a20=(a20*a11);
+  a22=(a22+a20);
+  a28=(a16*a22);
+  a17=(a17*a10);
+  a10=(a18*a13);
+  a17=(a17+a10);
+  a17=(a21*a17);
+  a10=(a18*a21);
+  a29=(a10*a13);
+  a18=(a18*a23);
+  a23=(a18*a13);
+  a29=(a29+a23);
+  a30=(a16*a29);
+  a17=(a17+a30);
+  a15=(a15*a09);
+  a19=(a19*a13);
+  a15=(a15+a19);
+  a19=(a00*a24);
+  a30=(a19*a04);
+  a31=(a21*a15);
+  a25=(a25*a13);
+  a27=(a27*a09);
+  a25=(a25+a27);
+  a27=(a24*a25);
+  a31=(a31+a27);
+  a27=(a00*a31);
+  a32=(a27*a04);
+  a30=(a30+a32);
+  a33=(a15*a30);
+  a17=(a17+a33);
+  a17=(a17+a23);
+  a17=(a01*a17);
+  a23=(a17*a04);
+  a07=(a21*a07);
+  a10=(a10*a09);
+  a18=(a18*a09);
+  a10=(a10+a18);
+  a33=(a16*a10);
+  a07=(a07+a33);
+  a19=(a19*a14);
+  a27=(a27*a14);
+  a19=(a19+a27);
+  a33=(a15*a19);
+  a07=(a07+a33);
+  a07=(a07+a18);
+  a07=(a01*a07);
+  a18=(a07*a14);
+  a23=(a23+a18);
+  a18=1.0002353770999999e-02;
+  a33=(a18*a16);
+  a33=(a18+a33);
+  a34=1.1533606853999998e-02;
+  a08=(a34*a08);
+  a33=(a33+a08);
+  a08=(a23*a33);
+  a28=(a28+a08);
+  a08=9.0951043790000012e-03;
+  a17=(a17*a13);
+  a07=(a07*a09);
+  a17=(a17+a07);
+  a07=(a15*a17);
+  a07=(a08*a07);
+  a28=(a28+a07);
+  a28=(a28+a20);
+  a34=(a34*a21);
+  a16=(a34*a16);
+  a16=(a16*a11);
+  a28=(a28+a16);
+  if (res[0]!=0) res[0][0]=a28;
+  a22=(a26*a22);
+  a12=(a12*a02);
+  a00=(a00*a04);
+  a12=(a12+a00);
+  a12=(a24*a12);
+  a29=(a26*a29);
+  a12=(a12+a29);
+  a30=(a25*a30);
+  a12=(a12+a30);
+  a12=(a12+a32);
+  a12=(a01*a12);
+  a04=(a12*a04);
+  a05=(a24*a05);
+  a10=(a26*a10);
+  a05=(a05+a10);
+  a19=(a25*a19);
+  a05=(a05+a19);
+  a05=(a05+a27);
+  a01=(a01*a05);
+  a14=(a01*a14);
+  a04=(a04+a14);
+  a33=(a04*a33);
+  a22=(a22+a33);
+  a12=(a12*a13);
+  a01=(a01*a09);
+  a12=(a12+a01);
+  a01=(a15*a12);
+  a01=(a08*a01);
+  a22=(a22+a01);
   a01=1.0701961577999998e-02;
-  a09=(a01*a22);
-  a08=(a09*a12);
-  a32=sin(a03);
-  a08=(a08*a32);
-  a19=(a19+a08);
-  if (res[0]!=0) res[0][1]=a19;
-  a19=-1.0701961577999998e-02;
-  a22=(a19*a22);
-  a22=(a22*a32);
-  a19=(a19*a30);
-  a19=(a19*a32);
-  a22=(a22+a19);
-  a12=(a12*a22);
-  a30=(a07*a24);
-  a07=(a07+a30);
-  a03=cos(a03);
+  a09=(a01*a24);
+  a13=(a09*a15);
+  a13=(a13*a06);
+  a22=(a22+a13);
+  if (res[0]!=0) res[0][1]=a22;
+  a22=-1.0701961577999998e-02;
+  a24=(a22*a24);
+  a24=(a24*a06);
+  a22=(a22*a31);
+  a22=(a22*a06);
+  a24=(a24+a22);
+  a15=(a15*a24);
+  a31=(a08*a25);
+  a08=(a08+a31);
   a01=(a01*a03);
-  a07=(a07+a01);
-  a14=(a14*a07);
-  a12=(a12+a14);
-  a21=(a25*a21);
-  a21=(a15*a21);
-  a12=(a12+a21);
-  a33=(a33*a25);
-  a33=(a33*a20);
-  a12=(a12+a33);
-  if (res[0]!=0) res[0][2]=a12;
-  a22=(a24*a22);
-  a10=(a10*a07);
-  a22=(a22+a10);
-  a25=(a25*a05);
-  a15=(a15*a25);
-  a22=(a22+a15);
-  a22=(a22+a19);
-  a09=(a09*a24);
-  a09=(a09*a32);
-  a22=(a22+a09);
-  if (res[0]!=0) res[0][3]=a22;
+  a08=(a08+a01);
+  a17=(a17*a08);
+  a15=(a15+a17);
+  a23=(a26*a23);
+  a23=(a18*a23);
+  a15=(a15+a23);
+  a34=(a34*a26);
+  a34=(a34*a11);
+  a15=(a15+a34);
+  if (res[0]!=0) res[0][2]=a15;
+  a24=(a25*a24);
+  a12=(a12*a08);
+  a24=(a24+a12);
+  a26=(a26*a04);
+  a18=(a18*a26);
+  a24=(a24+a18);
+  a24=(a24+a22);
+  a09=(a09*a25);
+  a09=(a09*a06);
+  a24=(a24+a09);
+  if (res[0]!=0) res[0][3]=a24;
   return 0;
 }
 
 CASADI_SYMBOL_EXPORT int rpdr_k_coriolis(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f4(arg, res, iw, w, mem);
+  return casadi_f3(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int rpdr_k_coriolis_checkout(void) {
@@ -1048,7 +962,7 @@ CASADI_SYMBOL_EXPORT void rpdr_k_coriolis_incref(void) {
 CASADI_SYMBOL_EXPORT void rpdr_k_coriolis_decref(void) {
 }
 
-CASADI_SYMBOL_EXPORT casadi_int rpdr_k_coriolis_n_in(void) { return 2;}
+CASADI_SYMBOL_EXPORT casadi_int rpdr_k_coriolis_n_in(void) { return 3;}
 
 CASADI_SYMBOL_EXPORT casadi_int rpdr_k_coriolis_n_out(void) { return 1;}
 
@@ -1061,7 +975,8 @@ CASADI_SYMBOL_EXPORT casadi_real rpdr_k_coriolis_default_in(casadi_int i) {
 CASADI_SYMBOL_EXPORT const char* rpdr_k_coriolis_name_in(casadi_int i) {
   switch (i) {
     case 0: return "qp";
-    case 1: return "qdot";
+    case 1: return "cs";
+    case 2: return "qdot";
     default: return 0;
   }
 }
@@ -1076,7 +991,8 @@ CASADI_SYMBOL_EXPORT const char* rpdr_k_coriolis_name_out(casadi_int i) {
 CASADI_SYMBOL_EXPORT const casadi_int* rpdr_k_coriolis_sparsity_in(casadi_int i) {
   switch (i) {
     case 0: return casadi_s2;
-    case 1: return casadi_s0;
+    case 1: return casadi_s3;
+    case 2: return casadi_s0;
     default: return 0;
   }
 }
@@ -1089,7 +1005,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* rpdr_k_coriolis_sparsity_out(casadi_int i
 }
 
 CASADI_SYMBOL_EXPORT int rpdr_k_coriolis_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
-  if (sz_arg) *sz_arg = 2;
+  if (sz_arg) *sz_arg = 3;
   if (sz_res) *sz_res = 1;
   if (sz_iw) *sz_iw = 0;
   if (sz_w) *sz_w = 0;
@@ -1097,109 +1013,115 @@ CASADI_SYMBOL_EXPORT int rpdr_k_coriolis_work(casadi_int *sz_arg, casadi_int* sz
 }
 
 CASADI_SYMBOL_EXPORT int rpdr_k_coriolis_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
-  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_arg) *sz_arg = 3*sizeof(const casadi_real*);
   if (sz_res) *sz_res = 1*sizeof(casadi_real*);
   if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
   if (sz_w) *sz_w = 0*sizeof(casadi_real);
   return 0;
 }
 
-/* rpdr_k_gravity:(qp[4])->(g[2],det) */
-static int casadi_f5(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* rpdr_k_gravity:(qp[4],cs[8])->(g[2],det) */
+static int casadi_f4(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
-  casadi_real a12, a13, a14, a15, a16, a17;
+  casadi_real a12, a13, a14, a15, a16, a17, a18;
   a00=2.5613910000000000e+00;
   a01=2.7939999999999998e-01;
-  a02=arg[0]? arg[0][0] : 0;
-  a03=cos(a02);
-  a04=(a01*a03);
-  a05=1.5809999999999999e-01;
-  a06=arg[0]? arg[0][2] : 0;
-  a06=(a02+a06);
-  a07=cos(a06);
-  a05=(a05*a07);
-  a05=(a04+a05);
-  a05=(a00*a05);
-  a08=3.5248958460000007e-01;
-  a08=(a08*a03);
-  a05=(a05+a08);
-  a08=4.0495591710000001e-01;
-  a03=3.0480000000000002e-01;
-  a09=9.2903040000000006e-02;
-  a10=arg[0]? arg[0][1] : 0;
-  a11=arg[0]? arg[0][3] : 0;
-  a11=(a10+a11);
-  a12=cos(a11);
-  a09=(a09*a12);
-  a06=sin(a06);
-  a09=(a09*a06);
-  a13=-9.2903040000000006e-02;
-  a13=(a13*a07);
-  a11=sin(a11);
-  a13=(a13*a11);
-  a09=(a09+a13);
-  a13=(a03/a09);
-  a14=(a03*a07);
-  a04=(a04+a14);
-  a04=(a13*a04);
-  a14=(a04*a11);
-  a15=-2.7939999999999998e-01;
-  a02=sin(a02);
-  a02=(a15*a02);
-  a16=-3.0480000000000002e-01;
-  a17=(a16*a06);
-  a02=(a02+a17);
-  a02=(a13*a02);
-  a17=(a02*a12);
-  a14=(a14+a17);
-  a14=(a08*a14);
-  a14=(a14*a07);
-  a05=(a05+a14);
-  a14=3.7575605970000003e-01;
+  a02=arg[1]? arg[1][0] : 0;
+  a03=(a01*a02);
+  a04=1.5809999999999999e-01;
+  a05=arg[1]? arg[1][4] : 0;
+  a06=(a02*a05);
+  a07=arg[1]? arg[1][1] : 0;
+  a08=arg[1]? arg[1][5] : 0;
+  a09=(a07*a08);
+  a06=(a06-a09);
   a04=(a04*a06);
-  a02=(a02*a07);
-  a04=(a04+a02);
-  a04=(a14*a04);
-  a04=(a04*a12);
-  a05=(a05+a04);
-  if (res[0]!=0) res[0][0]=a05;
-  a05=cos(a10);
-  a04=(a01*a05);
-  a02=1.4670000000000000e-01;
-  a02=(a02*a12);
-  a04=(a04+a02);
+  a04=(a03+a04);
+  a04=(a00*a04);
+  a09=3.5248958460000007e-01;
+  a09=(a09*a02);
+  a04=(a04+a09);
+  a09=4.0495591710000001e-01;
+  a10=3.0480000000000002e-01;
+  a11=9.2903040000000006e-02;
+  a12=arg[1]? arg[1][2] : 0;
+  a13=arg[1]? arg[1][6] : 0;
+  a14=(a12*a13);
+  a15=arg[1]? arg[1][3] : 0;
+  a16=arg[1]? arg[1][7] : 0;
+  a17=(a15*a16);
+  a14=(a14-a17);
+  a11=(a11*a14);
+  a05=(a07*a05);
+  a02=(a02*a08);
+  a05=(a05+a02);
+  a11=(a11*a05);
+  a02=-9.2903040000000006e-02;
+  a02=(a02*a06);
+  a13=(a15*a13);
+  a16=(a12*a16);
+  a13=(a13+a16);
+  a02=(a02*a13);
+  a11=(a11+a02);
+  a02=(a10/a11);
+  a16=(a10*a06);
+  a03=(a03+a16);
+  a03=(a02*a03);
+  a16=(a03*a13);
+  a08=-2.7939999999999998e-01;
+  a07=(a08*a07);
+  a17=-3.0480000000000002e-01;
+  a18=(a17*a05);
+  a07=(a07+a18);
+  a07=(a02*a07);
+  a18=(a07*a14);
+  a16=(a16+a18);
+  a16=(a09*a16);
+  a16=(a16*a06);
+  a04=(a04+a16);
+  a16=3.7575605970000003e-01;
+  a03=(a03*a05);
+  a07=(a07*a06);
+  a03=(a03+a07);
+  a03=(a16*a03);
+  a03=(a03*a14);
+  a04=(a04+a03);
+  if (res[0]!=0) res[0][0]=a04;
+  a04=(a01*a12);
+  a03=1.4670000000000000e-01;
+  a03=(a03*a14);
+  a04=(a04+a03);
   a00=(a00*a04);
   a04=3.2533099199999993e-01;
-  a04=(a04*a05);
+  a04=(a04*a12);
   a00=(a00+a04);
-  a10=sin(a10);
-  a01=(a01*a10);
-  a03=(a03*a11);
-  a01=(a01+a03);
-  a01=(a13*a01);
-  a03=(a01*a12);
-  a15=(a15*a05);
-  a16=(a16*a12);
-  a15=(a15+a16);
-  a13=(a13*a15);
-  a11=(a13*a11);
-  a03=(a03+a11);
-  a08=(a08*a03);
-  a08=(a08*a07);
-  a00=(a00+a08);
-  a01=(a01*a07);
-  a13=(a13*a06);
-  a01=(a01+a13);
-  a14=(a14*a01);
-  a14=(a14*a12);
-  a00=(a00+a14);
+  a01=(a01*a15);
+  a10=(a10*a13);
+  a01=(a01+a10);
+  a01=(a02*a01);
+  a10=(a01*a14);
+  a08=(a08*a12);
+  a17=(a17*a14);
+  a08=(a08+a17);
+  a02=(a02*a08);
+  a13=(a02*a13);
+  a10=(a10+a13);
+  a09=(a09*a10);
+  a09=(a09*a06);
+  a00=(a00+a09);
+  a01=(a01*a06);
+  a02=(a02*a05);
+  a01=(a01+a02);
+  a16=(a16*a01);
+  a16=(a16*a14);
+  a00=(a00+a16);
   if (res[0]!=0) res[0][1]=a00;
-  if (res[1]!=0) res[1][0]=a09;
+  if (res[1]!=0) res[1][0]=a11;
   return 0;
 }
 
 CASADI_SYMBOL_EXPORT int rpdr_k_gravity(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f5(arg, res, iw, w, mem);
+  return casadi_f4(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int rpdr_k_gravity_checkout(void) {
@@ -1215,7 +1137,7 @@ CASADI_SYMBOL_EXPORT void rpdr_k_gravity_incref(void) {
 CASADI_SYMBOL_EXPORT void rpdr_k_gravity_decref(void) {
 }
 
-CASADI_SYMBOL_EXPORT casadi_int rpdr_k_gravity_n_in(void) { return 1;}
+CASADI_SYMBOL_EXPORT casadi_int rpdr_k_gravity_n_in(void) { return 2;}
 
 CASADI_SYMBOL_EXPORT casadi_int rpdr_k_gravity_n_out(void) { return 2;}
 
@@ -1228,6 +1150,7 @@ CASADI_SYMBOL_EXPORT casadi_real rpdr_k_gravity_default_in(casadi_int i) {
 CASADI_SYMBOL_EXPORT const char* rpdr_k_gravity_name_in(casadi_int i) {
   switch (i) {
     case 0: return "qp";
+    case 1: return "cs";
     default: return 0;
   }
 }
@@ -1243,6 +1166,7 @@ CASADI_SYMBOL_EXPORT const char* rpdr_k_gravity_name_out(casadi_int i) {
 CASADI_SYMBOL_EXPORT const casadi_int* rpdr_k_gravity_sparsity_in(casadi_int i) {
   switch (i) {
     case 0: return casadi_s2;
+    case 1: return casadi_s3;
     default: return 0;
   }
 }
@@ -1256,7 +1180,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* rpdr_k_gravity_sparsity_out(casadi_int i)
 }
 
 CASADI_SYMBOL_EXPORT int rpdr_k_gravity_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
-  if (sz_arg) *sz_arg = 1;
+  if (sz_arg) *sz_arg = 2;
   if (sz_res) *sz_res = 2;
   if (sz_iw) *sz_iw = 0;
   if (sz_w) *sz_w = 0;
@@ -1264,51 +1188,55 @@ CASADI_SYMBOL_EXPORT int rpdr_k_gravity_work(casadi_int *sz_arg, casadi_int* sz_
 }
 
 CASADI_SYMBOL_EXPORT int rpdr_k_gravity_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
-  if (sz_arg) *sz_arg = 1*sizeof(const casadi_real*);
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
   if (sz_res) *sz_res = 2*sizeof(casadi_real*);
   if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
   if (sz_w) *sz_w = 0*sizeof(casadi_real);
   return 0;
 }
 
-/* rpdr_k_potential:(qp[4])->(V) */
-static int casadi_f6(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
-  casadi_real a0, a1, a2, a3, a4, a5, a6, a7;
+/* rpdr_k_potential:(qp[4],cs[8])->(V) */
+static int casadi_f5(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  casadi_real a0, a1, a2, a3, a4, a5, a6, a7, a8;
   a0=2.5613910000000000e+00;
   a1=2.7939999999999998e-01;
-  a2=arg[0]? arg[0][0] : 0;
-  a3=sin(a2);
-  a4=(a1*a3);
-  a5=1.5809999999999999e-01;
-  a6=arg[0]? arg[0][2] : 0;
-  a2=(a2+a6);
-  a2=sin(a2);
-  a5=(a5*a2);
-  a4=(a4+a5);
-  a4=(a0*a4);
-  a5=arg[0]? arg[0][1] : 0;
-  a2=sin(a5);
-  a1=(a1*a2);
-  a6=1.4670000000000000e-01;
-  a7=arg[0]? arg[0][3] : 0;
-  a5=(a5+a7);
-  a5=sin(a5);
-  a6=(a6*a5);
-  a1=(a1+a6);
+  a2=arg[1]? arg[1][1] : 0;
+  a3=(a1*a2);
+  a4=1.5809999999999999e-01;
+  a5=arg[1]? arg[1][4] : 0;
+  a5=(a2*a5);
+  a6=arg[1]? arg[1][0] : 0;
+  a7=arg[1]? arg[1][5] : 0;
+  a6=(a6*a7);
+  a5=(a5+a6);
+  a4=(a4*a5);
+  a3=(a3+a4);
+  a3=(a0*a3);
+  a4=arg[1]? arg[1][3] : 0;
+  a1=(a1*a4);
+  a5=1.4670000000000000e-01;
+  a6=arg[1]? arg[1][6] : 0;
+  a6=(a4*a6);
+  a7=arg[1]? arg[1][2] : 0;
+  a8=arg[1]? arg[1][7] : 0;
+  a7=(a7*a8);
+  a6=(a6+a7);
+  a5=(a5*a6);
+  a1=(a1+a5);
   a0=(a0*a1);
-  a4=(a4+a0);
+  a3=(a3+a0);
   a0=3.5248958460000007e-01;
-  a0=(a0*a3);
-  a4=(a4+a0);
-  a0=3.2533099199999993e-01;
   a0=(a0*a2);
-  a4=(a4+a0);
-  if (res[0]!=0) res[0][0]=a4;
+  a3=(a3+a0);
+  a0=3.2533099199999993e-01;
+  a0=(a0*a4);
+  a3=(a3+a0);
+  if (res[0]!=0) res[0][0]=a3;
   return 0;
 }
 
 CASADI_SYMBOL_EXPORT int rpdr_k_potential(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f6(arg, res, iw, w, mem);
+  return casadi_f5(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int rpdr_k_potential_checkout(void) {
@@ -1324,7 +1252,7 @@ CASADI_SYMBOL_EXPORT void rpdr_k_potential_incref(void) {
 CASADI_SYMBOL_EXPORT void rpdr_k_potential_decref(void) {
 }
 
-CASADI_SYMBOL_EXPORT casadi_int rpdr_k_potential_n_in(void) { return 1;}
+CASADI_SYMBOL_EXPORT casadi_int rpdr_k_potential_n_in(void) { return 2;}
 
 CASADI_SYMBOL_EXPORT casadi_int rpdr_k_potential_n_out(void) { return 1;}
 
@@ -1337,6 +1265,7 @@ CASADI_SYMBOL_EXPORT casadi_real rpdr_k_potential_default_in(casadi_int i) {
 CASADI_SYMBOL_EXPORT const char* rpdr_k_potential_name_in(casadi_int i) {
   switch (i) {
     case 0: return "qp";
+    case 1: return "cs";
     default: return 0;
   }
 }
@@ -1351,6 +1280,7 @@ CASADI_SYMBOL_EXPORT const char* rpdr_k_potential_name_out(casadi_int i) {
 CASADI_SYMBOL_EXPORT const casadi_int* rpdr_k_potential_sparsity_in(casadi_int i) {
   switch (i) {
     case 0: return casadi_s2;
+    case 1: return casadi_s3;
     default: return 0;
   }
 }
@@ -1363,7 +1293,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* rpdr_k_potential_sparsity_out(casadi_int 
 }
 
 CASADI_SYMBOL_EXPORT int rpdr_k_potential_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
-  if (sz_arg) *sz_arg = 1;
+  if (sz_arg) *sz_arg = 2;
   if (sz_res) *sz_res = 1;
   if (sz_iw) *sz_iw = 0;
   if (sz_w) *sz_w = 0;
@@ -1371,299 +1301,292 @@ CASADI_SYMBOL_EXPORT int rpdr_k_potential_work(casadi_int *sz_arg, casadi_int* s
 }
 
 CASADI_SYMBOL_EXPORT int rpdr_k_potential_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
-  if (sz_arg) *sz_arg = 1*sizeof(const casadi_real*);
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
   if (sz_res) *sz_res = 1*sizeof(casadi_real*);
   if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
   if (sz_w) *sz_w = 0*sizeof(casadi_real);
   return 0;
 }
 
-/* rpdr_k_dynamics:(qp[4],qdot[2],tau[2])->(qddot[2],det) */
-static int casadi_f7(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* rpdr_k_dynamics:(qp[4],cs[8],qdot[2],tau[2])->(qddot[2],det) */
+static int casadi_f6(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
   casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22, a23;
   casadi_real a24, a25, a26, a27, a28, a29, a30, a31, a32, a33, a34, a35;
-  casadi_real a36, a37, a38, a39, a40, a41, a42, a43, a44, a45, a46;
-  a00=4.0087019974999992e-02;
-  a01=3.0480000000000002e-01;
-  a02=9.2903040000000006e-02;
-  a03=arg[0]? arg[0][1] : 0;
-  a04=arg[0]? arg[0][3] : 0;
-  a05=(a03+a04);
-  a06=cos(a05);
-  a02=(a02*a06);
-  a07=arg[0]? arg[0][0] : 0;
-  a08=arg[0]? arg[0][2] : 0;
-  a09=(a07+a08);
-  a10=sin(a09);
-  a02=(a02*a10);
-  a11=-9.2903040000000006e-02;
-  a09=cos(a09);
-  a11=(a11*a09);
-  a05=sin(a05);
-  a11=(a11*a05);
-  a02=(a02+a11);
-  a11=(a01/a02);
-  a12=2.7939999999999998e-01;
-  a13=sin(a03);
-  a13=(a12*a13);
-  a14=(a01*a05);
-  a13=(a13+a14);
-  a14=(a11*a13);
-  a15=(a14*a09);
-  a16=-2.7939999999999998e-01;
-  a03=cos(a03);
-  a17=(a16*a03);
-  a18=-3.0480000000000002e-01;
-  a19=(a18*a06);
-  a17=(a17+a19);
-  a17=(a11*a17);
-  a19=(a17*a10);
-  a15=(a15+a19);
-  a19=9.0951043790000012e-03;
-  a20=1.0701961577999998e-02;
-  a21=cos(a04);
-  a22=(a20*a21);
-  a23=(a19+a22);
-  a24=(a15*a23);
-  a00=(a00+a24);
-  a24=(a19*a15);
-  a24=(a19+a24);
-  a24=(a24+a22);
-  a22=(a15*a24);
-  a00=(a00+a22);
-  a22=1.0002353770999999e-02;
-  a14=(a14*a06);
-  a17=(a17*a05);
-  a14=(a14+a17);
-  a17=casadi_sq(a14);
-  a17=(a22*a17);
-  a00=(a00+a17);
-  a17=2.1403923155999996e-02;
-  a17=(a17*a21);
-  a00=(a00+a17);
-  a17=4.1757839522999995e-02;
-  a21=cos(a07);
-  a25=(a12*a21);
-  a26=(a01*a09);
-  a26=(a25+a26);
-  a26=(a11*a26);
-  a27=(a26*a05);
-  a07=sin(a07);
-  a07=(a16*a07);
-  a28=(a18*a10);
-  a07=(a07+a28);
-  a28=(a11*a07);
-  a29=(a28*a06);
-  a27=(a27+a29);
-  a29=1.1533606853999998e-02;
-  a30=cos(a08);
-  a31=(a29*a30);
-  a32=(a22+a31);
-  a33=(a27*a32);
-  a17=(a17+a33);
-  a33=(a22*a27);
-  a33=(a22+a33);
-  a33=(a33+a31);
-  a31=(a27*a33);
-  a17=(a17+a31);
-  a26=(a26*a10);
-  a28=(a28*a09);
-  a26=(a26+a28);
-  a28=casadi_sq(a26);
-  a28=(a19*a28);
-  a17=(a17+a28);
-  a28=2.3067213707999995e-02;
-  a28=(a28*a30);
-  a17=(a17+a28);
-  a28=(a17*a00);
-  a33=(a14*a33);
-  a30=(a26*a23);
-  a33=(a33+a30);
-  a30=(a26*a15);
-  a30=(a19*a30);
-  a33=(a33+a30);
-  a30=(a14*a32);
-  a24=(a26*a24);
-  a30=(a30+a24);
-  a24=(a27*a14);
-  a24=(a22*a24);
-  a30=(a30+a24);
-  a24=(a33*a30);
-  a28=(a28-a24);
-  a00=(a00/a28);
-  a24=arg[2]? arg[2][0] : 0;
-  a31=arg[1]? arg[1][0] : 0;
-  a34=(a31*a27);
-  a35=arg[1]? arg[1][1] : 0;
-  a36=(a35*a14);
-  a34=(a34+a36);
-  a36=-1.1533606853999998e-02;
-  a37=(a36*a31);
-  a08=sin(a08);
-  a38=(a37*a08);
-  a36=(a36*a34);
-  a36=(a36*a08);
-  a38=(a38+a36);
-  a38=(a34*a38);
-  a16=(a16*a21);
-  a36=(a18*a09);
-  a16=(a16+a36);
-  a16=(a31*a16);
-  a36=(a18*a31);
-  a39=(a36*a09);
-  a18=(a18*a34);
-  a40=(a18*a09);
-  a39=(a39+a40);
-  a41=(a27*a39);
-  a16=(a16+a41);
-  a41=(a01*a35);
-  a42=(a41*a06);
-  a43=(a31*a26);
-  a44=(a35*a15);
-  a43=(a43+a44);
-  a44=(a01*a43);
-  a45=(a44*a06);
-  a42=(a42+a45);
-  a46=(a26*a42);
-  a16=(a16+a46);
-  a16=(a16+a40);
-  a16=(a11*a16);
-  a40=(a16*a06);
-  a07=(a31*a07);
-  a36=(a36*a10);
-  a18=(a18*a10);
-  a36=(a36+a18);
-  a46=(a27*a36);
-  a07=(a07+a46);
-  a41=(a41*a05);
-  a44=(a44*a05);
-  a41=(a41+a44);
-  a46=(a26*a41);
-  a07=(a07+a46);
-  a07=(a07+a18);
-  a07=(a11*a07);
-  a18=(a07*a05);
-  a40=(a40+a18);
-  a40=(a31*a40);
-  a12=(a12*a03);
-  a01=(a01*a06);
-  a01=(a12+a01);
-  a01=(a35*a01);
-  a39=(a14*a39);
-  a01=(a01+a39);
-  a42=(a15*a42);
-  a01=(a01+a42);
-  a01=(a01+a45);
-  a01=(a11*a01);
-  a45=(a01*a06);
-  a13=(a35*a13);
-  a36=(a14*a36);
-  a13=(a13+a36);
-  a41=(a15*a41);
-  a13=(a13+a41);
-  a13=(a13+a44);
-  a11=(a11*a13);
-  a05=(a11*a05);
-  a45=(a45+a05);
-  a45=(a35*a45);
-  a40=(a40+a45);
-  a22=(a22*a40);
-  a45=casadi_sq(a31);
-  a29=(a29*a45);
-  a29=(a29*a08);
-  a22=(a22+a29);
-  a29=(a27*a22);
-  a38=(a38+a29);
-  a16=(a16*a09);
-  a07=(a07*a10);
-  a16=(a16+a07);
-  a31=(a31*a16);
-  a01=(a01*a09);
-  a11=(a11*a10);
-  a01=(a01+a11);
-  a01=(a35*a01);
-  a31=(a31+a01);
-  a19=(a19*a31);
-  a01=casadi_sq(a35);
-  a20=(a20*a01);
-  a04=sin(a04);
-  a20=(a20*a04);
-  a19=(a19+a20);
-  a20=(a26*a19);
-  a38=(a38+a20);
-  a40=(a40*a32);
-  a38=(a38+a40);
-  a37=(a37*a34);
-  a37=(a37*a08);
-  a38=(a38+a37);
-  a24=(a24-a38);
-  a38=2.5613910000000000e+00;
-  a37=1.5809999999999999e-01;
-  a37=(a37*a09);
-  a25=(a25+a37);
-  a25=(a38*a25);
-  a37=3.5248958460000007e-01;
-  a37=(a37*a21);
-  a25=(a25+a37);
-  a37=4.0495591710000001e-01;
-  a27=(a37*a27);
-  a27=(a27*a09);
-  a25=(a25+a27);
-  a27=3.7575605970000003e-01;
-  a26=(a27*a26);
-  a26=(a26*a06);
-  a25=(a25+a26);
-  a24=(a24-a25);
-  a00=(a00*a24);
-  a33=(a33/a28);
+  casadi_real a36, a37, a38;
+  a00=arg[3]? arg[3][0] : 0;
+  a01=arg[2]? arg[2][0] : 0;
+  a02=3.0480000000000002e-01;
+  a03=9.2903040000000006e-02;
+  a04=arg[1]? arg[1][2] : 0;
+  a05=arg[1]? arg[1][6] : 0;
+  a06=(a04*a05);
+  a07=arg[1]? arg[1][3] : 0;
+  a08=arg[1]? arg[1][7] : 0;
+  a09=(a07*a08);
+  a06=(a06-a09);
+  a03=(a03*a06);
+  a09=arg[1]? arg[1][1] : 0;
+  a10=arg[1]? arg[1][4] : 0;
+  a11=(a09*a10);
+  a12=arg[1]? arg[1][0] : 0;
+  a13=arg[1]? arg[1][5] : 0;
+  a14=(a12*a13);
+  a11=(a11+a14);
+  a03=(a03*a11);
+  a14=-9.2903040000000006e-02;
+  a15=(a12*a10);
+  a16=(a09*a13);
+  a15=(a15-a16);
+  a14=(a14*a15);
+  a16=(a07*a05);
+  a17=(a04*a08);
+  a16=(a16+a17);
+  a14=(a14*a16);
+  a03=(a03+a14);
+  a14=(a02/a03);
+  a17=2.7939999999999998e-01;
+  a18=(a17*a12);
+  a19=(a02*a15);
+  a19=(a18+a19);
+  a19=(a14*a19);
+  a20=(a19*a16);
+  a21=-2.7939999999999998e-01;
+  a09=(a21*a09);
+  a22=-3.0480000000000002e-01;
+  a23=(a22*a11);
+  a09=(a09+a23);
+  a23=(a14*a09);
+  a24=(a23*a06);
+  a20=(a20+a24);
+  a24=(a01*a20);
   a25=arg[2]? arg[2][1] : 0;
-  a26=-1.0701961577999998e-02;
-  a35=(a26*a35);
-  a21=(a35*a04);
-  a26=(a26*a43);
-  a26=(a26*a04);
-  a21=(a21+a26);
-  a21=(a43*a21);
-  a22=(a14*a22);
-  a21=(a21+a22);
-  a19=(a15*a19);
-  a21=(a21+a19);
-  a31=(a31*a23);
-  a21=(a21+a31);
-  a35=(a35*a43);
-  a35=(a35*a04);
+  a07=(a17*a07);
+  a26=(a02*a16);
+  a07=(a07+a26);
+  a26=(a14*a07);
+  a27=(a26*a06);
+  a28=(a21*a04);
+  a29=(a22*a06);
+  a28=(a28+a29);
+  a28=(a14*a28);
+  a29=(a28*a16);
+  a27=(a27+a29);
+  a29=(a25*a27);
+  a24=(a24+a29);
+  a29=-1.1533606853999998e-02;
+  a30=(a29*a01);
+  a31=(a30*a13);
+  a29=(a29*a24);
+  a29=(a29*a13);
+  a31=(a31+a29);
+  a31=(a24*a31);
+  a29=1.0002353770999999e-02;
+  a21=(a21*a12);
+  a32=(a22*a15);
+  a21=(a21+a32);
+  a21=(a01*a21);
+  a32=(a22*a01);
+  a33=(a32*a15);
+  a22=(a22*a24);
+  a34=(a22*a15);
+  a33=(a33+a34);
+  a35=(a20*a33);
   a21=(a21+a35);
-  a25=(a25-a21);
-  a21=1.4670000000000000e-01;
-  a21=(a21*a06);
-  a12=(a12+a21);
-  a38=(a38*a12);
-  a12=3.2533099199999993e-01;
-  a12=(a12*a03);
-  a38=(a38+a12);
-  a37=(a37*a14);
-  a37=(a37*a09);
-  a38=(a38+a37);
-  a27=(a27*a15);
-  a27=(a27*a06);
-  a38=(a38+a27);
-  a25=(a25-a38);
-  a33=(a33*a25);
-  a00=(a00-a33);
-  if (res[0]!=0) res[0][0]=a00;
-  a17=(a17/a28);
-  a17=(a17*a25);
-  a30=(a30/a28);
+  a19=(a19*a11);
+  a23=(a23*a15);
+  a19=(a19+a23);
+  a23=(a02*a25);
+  a35=(a23*a06);
+  a36=(a01*a19);
+  a26=(a26*a15);
+  a28=(a28*a11);
+  a26=(a26+a28);
+  a28=(a25*a26);
+  a36=(a36+a28);
+  a28=(a02*a36);
+  a37=(a28*a06);
+  a35=(a35+a37);
+  a38=(a19*a35);
+  a21=(a21+a38);
+  a21=(a21+a34);
+  a21=(a14*a21);
+  a34=(a21*a06);
+  a09=(a01*a09);
+  a32=(a32*a11);
+  a22=(a22*a11);
+  a32=(a32+a22);
+  a38=(a20*a32);
+  a09=(a09+a38);
+  a23=(a23*a16);
+  a28=(a28*a16);
+  a23=(a23+a28);
+  a38=(a19*a23);
+  a09=(a09+a38);
+  a09=(a09+a22);
+  a09=(a14*a09);
+  a22=(a09*a16);
+  a34=(a34+a22);
+  a34=(a01*a34);
+  a17=(a17*a04);
+  a02=(a02*a06);
+  a02=(a17+a02);
+  a02=(a25*a02);
+  a33=(a27*a33);
+  a02=(a02+a33);
+  a35=(a26*a35);
+  a02=(a02+a35);
+  a02=(a02+a37);
+  a02=(a14*a02);
+  a37=(a02*a06);
+  a07=(a25*a07);
+  a32=(a27*a32);
+  a07=(a07+a32);
+  a23=(a26*a23);
+  a07=(a07+a23);
+  a07=(a07+a28);
+  a14=(a14*a07);
+  a16=(a14*a16);
+  a37=(a37+a16);
+  a37=(a25*a37);
+  a34=(a34+a37);
+  a37=(a29*a34);
+  a16=1.1533606853999998e-02;
+  a07=casadi_sq(a01);
+  a07=(a16*a07);
+  a07=(a07*a13);
+  a37=(a37+a07);
+  a07=(a20*a37);
+  a31=(a31+a07);
+  a07=9.0951043790000012e-03;
+  a21=(a21*a15);
+  a09=(a09*a11);
+  a21=(a21+a09);
+  a01=(a01*a21);
+  a02=(a02*a15);
+  a14=(a14*a11);
+  a02=(a02+a14);
+  a02=(a25*a02);
+  a01=(a01+a02);
+  a02=(a07*a01);
+  a14=1.0701961577999998e-02;
+  a11=casadi_sq(a25);
+  a11=(a14*a11);
+  a11=(a11*a08);
+  a02=(a02+a11);
+  a11=(a19*a02);
+  a31=(a31+a11);
+  a16=(a16*a10);
+  a11=(a29+a16);
+  a34=(a34*a11);
+  a31=(a31+a34);
   a30=(a30*a24);
-  a17=(a17-a30);
-  if (res[0]!=0) res[0][1]=a17;
-  if (res[1]!=0) res[1][0]=a02;
+  a30=(a30*a13);
+  a31=(a31+a30);
+  a00=(a00-a31);
+  a31=2.5613910000000000e+00;
+  a30=1.5809999999999999e-01;
+  a30=(a30*a15);
+  a18=(a18+a30);
+  a18=(a31*a18);
+  a30=3.5248958460000007e-01;
+  a30=(a30*a12);
+  a18=(a18+a30);
+  a30=4.0495591710000001e-01;
+  a12=(a30*a20);
+  a12=(a12*a15);
+  a18=(a18+a12);
+  a12=3.7575605970000003e-01;
+  a13=(a12*a19);
+  a13=(a13*a06);
+  a18=(a18+a13);
+  a00=(a00-a18);
+  a18=4.1757839522999995e-02;
+  a13=(a20*a11);
+  a18=(a18+a13);
+  a13=(a29*a20);
+  a13=(a29+a13);
+  a13=(a13+a16);
+  a13=(a20*a13);
+  a18=(a18+a13);
+  a13=casadi_sq(a19);
+  a13=(a07*a13);
+  a18=(a18+a13);
+  a13=2.3067213707999995e-02;
+  a13=(a13*a10);
+  a18=(a18+a13);
+  a13=(a00/a18);
+  a11=(a27*a11);
+  a10=(a07*a26);
+  a10=(a07+a10);
+  a14=(a14*a05);
+  a10=(a10+a14);
+  a19=(a19*a10);
+  a11=(a11+a19);
+  a20=(a20*a27);
+  a20=(a29*a20);
+  a11=(a11+a20);
+  a11=(a11/a18);
+  a20=arg[3]? arg[3][1] : 0;
+  a19=-1.0701961577999998e-02;
+  a25=(a19*a25);
+  a16=(a25*a08);
+  a19=(a19*a36);
+  a19=(a19*a08);
+  a16=(a16+a19);
+  a16=(a36*a16);
+  a37=(a27*a37);
+  a16=(a16+a37);
+  a02=(a26*a02);
+  a16=(a16+a02);
+  a07=(a07+a14);
+  a01=(a01*a07);
+  a16=(a16+a01);
+  a25=(a25*a36);
+  a25=(a25*a08);
+  a16=(a16+a25);
+  a20=(a20-a16);
+  a16=1.4670000000000000e-01;
+  a16=(a16*a06);
+  a17=(a17+a16);
+  a31=(a31*a17);
+  a17=3.2533099199999993e-01;
+  a17=(a17*a04);
+  a31=(a31+a17);
+  a30=(a30*a27);
+  a30=(a30*a15);
+  a31=(a31+a30);
+  a12=(a12*a26);
+  a12=(a12*a06);
+  a31=(a31+a12);
+  a20=(a20-a31);
+  a00=(a11*a00);
+  a20=(a20-a00);
+  a00=4.0087019974999992e-02;
+  a07=(a26*a07);
+  a00=(a00+a07);
+  a26=(a26*a10);
+  a00=(a00+a26);
+  a27=casadi_sq(a27);
+  a29=(a29*a27);
+  a00=(a00+a29);
+  a29=2.1403923155999996e-02;
+  a29=(a29*a05);
+  a00=(a00+a29);
+  a29=casadi_sq(a11);
+  a29=(a29*a18);
+  a00=(a00-a29);
+  a20=(a20/a00);
+  a11=(a11*a20);
+  a13=(a13-a11);
+  if (res[0]!=0) res[0][0]=a13;
+  if (res[0]!=0) res[0][1]=a20;
+  if (res[1]!=0) res[1][0]=a03;
   return 0;
 }
 
 CASADI_SYMBOL_EXPORT int rpdr_k_dynamics(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f7(arg, res, iw, w, mem);
+  return casadi_f6(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int rpdr_k_dynamics_checkout(void) {
@@ -1679,7 +1602,7 @@ CASADI_SYMBOL_EXPORT void rpdr_k_dynamics_incref(void) {
 CASADI_SYMBOL_EXPORT void rpdr_k_dynamics_decref(void) {
 }
 
-CASADI_SYMBOL_EXPORT casadi_int rpdr_k_dynamics_n_in(void) { return 3;}
+CASADI_SYMBOL_EXPORT casadi_int rpdr_k_dynamics_n_in(void) { return 4;}
 
 CASADI_SYMBOL_EXPORT casadi_int rpdr_k_dynamics_n_out(void) { return 2;}
 
@@ -1692,8 +1615,9 @@ CASADI_SYMBOL_EXPORT casadi_real rpdr_k_dynamics_default_in(casadi_int i) {
 CASADI_SYMBOL_EXPORT const char* rpdr_k_dynamics_name_in(casadi_int i) {
   switch (i) {
     case 0: return "qp";
-    case 1: return "qdot";
-    case 2: return "tau";
+    case 1: return "cs";
+    case 2: return "qdot";
+    case 3: return "tau";
     default: return 0;
   }
 }
@@ -1709,8 +1633,9 @@ CASADI_SYMBOL_EXPORT const char* rpdr_k_dynamics_name_out(casadi_int i) {
 CASADI_SYMBOL_EXPORT const casadi_int* rpdr_k_dynamics_sparsity_in(casadi_int i) {
   switch (i) {
     case 0: return casadi_s2;
-    case 1: return casadi_s0;
+    case 1: return casadi_s3;
     case 2: return casadi_s0;
+    case 3: return casadi_s0;
     default: return 0;
   }
 }
@@ -1724,7 +1649,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* rpdr_k_dynamics_sparsity_out(casadi_int i
 }
 
 CASADI_SYMBOL_EXPORT int rpdr_k_dynamics_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
-  if (sz_arg) *sz_arg = 3;
+  if (sz_arg) *sz_arg = 4;
   if (sz_res) *sz_res = 2;
   if (sz_iw) *sz_iw = 0;
   if (sz_w) *sz_w = 0;
@@ -1732,7 +1657,7 @@ CASADI_SYMBOL_EXPORT int rpdr_k_dynamics_work(casadi_int *sz_arg, casadi_int* sz
 }
 
 CASADI_SYMBOL_EXPORT int rpdr_k_dynamics_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
-  if (sz_arg) *sz_arg = 3*sizeof(const casadi_real*);
+  if (sz_arg) *sz_arg = 4*sizeof(const casadi_real*);
   if (sz_res) *sz_res = 2*sizeof(casadi_real*);
   if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
   if (sz_w) *sz_w = 0*sizeof(casadi_real);

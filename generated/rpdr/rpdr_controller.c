@@ -9,18 +9,6 @@
 
 #define RPDR__TWO_PI 6.283185307179586
 
-/* finite and within +-INPUT_LIMIT (NaN fails the comparison) */
-static int rpdr__usable(const double *x)
-{
-    int i;
-    for (i = 0; i < RPDR_N; ++i) {
-        if (!(fabs(x[i]) <= RPDR_INPUT_LIMIT)) {
-            return 0;
-        }
-    }
-    return 1;
-}
-
 /* x clamped to [-limit, limit]; limit > 0 (possibly infinite), x finite (so no NaN can pass).
  * Written as selects, which compile to branch-free min/max instructions. */
 static double rpdr__saturate(double x, double limit)
@@ -176,12 +164,115 @@ static int rpdr__refuse(rpdr_controller *c, double *u, int status, int counted)
     return status;
 }
 
+/* The late-sample bookkeeping of a sample that missed the period by more than the jitter bound. */
+static void rpdr__late(rpdr_controller *c)
+{
+    if (c->late_total < INT_MAX) {
+        c->late_total += 1;
+    }
+    if (c->misses < INT_MAX) {
+        c->misses += 1;
+    }
+    if (c->watchdog_limit > 0 && c->misses >= c->watchdog_limit) {
+        c->safe = RPDR_STATUS_SAFE_WATCHDOG;
+    }
+}
+
+/* The sample becomes the previous one (an accepted sample only: a refused one leaves the state alone). */
+static void rpdr__remember(rpdr_controller *c, const double *qm, const double *v)
+{
+    int i;
+    for (i = 0; i < RPDR_N; ++i) {
+        c->q_prev[i] = qm[i];
+    }
+    if (c->velocity != RPDR_VELOCITY_EXACT) {
+        for (i = 0; i < RPDR_N; ++i) {
+            c->v_filt[i] = v[i];
+        }
+    }
+    c->primed = 1;
+}
+
+/* One sample once dt is accepted: `late` says whether it missed the period, and `alpha`
+ * is the filter gain for dt. The nominal path (valid input, simple law, no safety
+ * checks configured) runs the same instructions for every input: the input tests
+ * are combined with & rather than &&, and the measured position and velocity are
+ * used in place unless the encoder or the filter changes them. */
+static int rpdr__advance(rpdr_controller *c, const double *q, const double *qdot, double dt_s, int late,
+        double alpha, double *u)
+{
+    double qbuf[2], vbuf[2], grav[2];
+    const double *qm = q, *v = qdot, *bias = c->g_goal;   /* bias: g(q_d), or g(q) in the full law */
+    int i, st, usable = 1, reason = 0;
+    if (c->velocity == RPDR_VELOCITY_EXACT) {
+        for (i = 0; i < RPDR_N; ++i) {
+            usable &= (fabs(q[i]) <= RPDR_INPUT_LIMIT) & (fabs(qdot[i]) <= RPDR_INPUT_LIMIT);
+        }
+    } else {
+        for (i = 0; i < RPDR_N; ++i) {
+            usable &= fabs(q[i]) <= RPDR_INPUT_LIMIT;
+        }
+    }
+    if (!usable) {
+        return rpdr__refuse(c, u, RPDR_STATUS_NONFINITE_INPUT, 0);
+    }
+    if (late) {
+        rpdr__late(c);
+    } else {
+        c->misses = 0;
+    }
+    if (c->quantum > 0.0) {
+        for (i = 0; i < RPDR_N; ++i) {
+            qbuf[i] = c->quantum * floor(q[i] / c->quantum + 0.5);
+        }
+        qm = qbuf;
+    }
+    if (c->velocity != RPDR_VELOCITY_EXACT) {
+        double primed = (double)c->primed;   /* no difference before the first sample */
+        for (i = 0; i < RPDR_N; ++i) {
+            vbuf[i] = c->v_filt[i] + alpha * ((qm[i] - c->q_prev[i]) / dt_s * primed - c->v_filt[i]);
+        }
+        v = vbuf;
+    }
+    if (c->guarded) {
+        if (c->safe == 0) {
+            if (!rpdr__is_safe(c, qm, 0.0, 0.0, &reason)) {
+                c->safe = (unsigned char)reason;
+            }
+        } else if (c->safe != RPDR_STATUS_SAFE_WATCHDOG
+                   && rpdr__is_safe(c, qm, c->region_hysteresis, c->det_hysteresis, &reason)) {
+            c->safe = 0;   /* back inside with the hysteresis margin */
+        }
+    } else if (c->safe != 0 && c->safe != RPDR_STATUS_SAFE_WATCHDOG) {
+        c->safe = 0;
+    }
+    if (c->safe != 0) {
+        for (i = 0; i < RPDR_N; ++i) {
+            u[i] = c->safe_action == RPDR_SAFE_DAMPING ? rpdr__saturate(-c->kv[i] * v[i], c->torque_limit[i])
+                                                                 : 0.0;
+        }
+        rpdr__remember(c, qm, v);
+        return c->safe;
+    }
+    if (c->law == RPDR_LAW_PD_FULL_GRAVITY) {
+        st = rpdr_gravity(qm, grav);   /* closed form: no warm start, and no q' needed */
+        if (st != RPDR_STATUS_OK) {
+            return rpdr__refuse(c, u, st, late);
+        }
+        bias = grav;
+    }
+    for (i = 0; i < RPDR_N; ++i) {
+        u[i] = rpdr__saturate(-c->kp[i] * (qm[i] - c->goal[i]) - c->kv[i] * v[i] + bias[i] + c->feedforward[i],
+                                    c->torque_limit[i]);
+    }
+    rpdr__remember(c, qm, v);
+    return late ? RPDR_STATUS_LATE_SAMPLE : RPDR_STATUS_OK;
+}
+
 int rpdr_controller_step_timed(rpdr_controller *c, const double q[2], const double qdot[2],
         double dt_s, double u[2])
 {
-    double qm[2], v[2], vf[2], grav[2], qp[4];
-    double alpha;
-    int i, st, late, reason = 0;
+    int i, late;
     if (!c || !q || !u || (c->velocity == RPDR_VELOCITY_EXACT && !qdot)) {
         for (i = 0; u && i < RPDR_N; ++i) {
             u[i] = 0.0;
@@ -189,84 +280,23 @@ int rpdr_controller_step_timed(rpdr_controller *c, const double q[2], const doub
         return RPDR_STATUS_NULL_POINTER;
     }
     /* Bounded inputs (|q|, |qdot|, gains <= INPUT_LIMIT, dt >= DT_MIN) keep every torque finite. */
-    if (!rpdr__usable(q) || (c->velocity == RPDR_VELOCITY_EXACT && !rpdr__usable(qdot))
-        || !(dt_s >= RPDR_DT_MIN && dt_s <= RPDR_INPUT_LIMIT)) {
+    if (!(dt_s >= RPDR_DT_MIN && dt_s <= RPDR_INPUT_LIMIT)) {
         return rpdr__refuse(c, u, RPDR_STATUS_NONFINITE_INPUT, 0);
     }
     late = !(fabs(dt_s - c->period_s) <= c->max_jitter_s);
-    alpha = late ? 1.0 - pow(1.0 - c->alpha, dt_s / c->period_s) : c->alpha;
-    for (i = 0; i < RPDR_N; ++i) {
-        qm[i] = c->quantum > 0.0 ? c->quantum * floor(q[i] / c->quantum + 0.5) : q[i];
-        if (c->velocity == RPDR_VELOCITY_EXACT) {
-            vf[i] = c->v_filt[i];
-            v[i] = qdot[i];
-        } else {
-            double raw = c->primed ? (qm[i] - c->q_prev[i]) / dt_s : 0.0;
-            vf[i] = c->v_filt[i] + alpha * (raw - c->v_filt[i]);
-            v[i] = vf[i];
-        }
-    }
-    if (late) {
-        if (c->late_total < INT_MAX) {
-            c->late_total += 1;
-        }
-        if (c->misses < INT_MAX) {
-            c->misses += 1;
-        }
-        if (c->watchdog_limit > 0 && c->misses >= c->watchdog_limit) {
-            c->safe = RPDR_STATUS_SAFE_WATCHDOG;
-        }
-    } else {
-        c->misses = 0;
-    }
-    if (c->safe == 0) {
-        if (c->guarded && !rpdr__is_safe(c, qm, 0.0, 0.0, &reason)) {
-            c->safe = reason;
-        }
-    } else if (c->safe != RPDR_STATUS_SAFE_WATCHDOG
-               && rpdr__is_safe(c, qm, c->region_hysteresis, c->det_hysteresis, &reason)) {
-        c->safe = 0;   /* back inside with the hysteresis margin */
-    }
-    if (c->safe == 0 && c->law == RPDR_LAW_PD_FULL_GRAVITY) {
-        st = rpdr_gravity_from(qm, NULL, qp, grav);   /* closed form: no warm start needed */
-        if (st != RPDR_STATUS_OK) {
-            return rpdr__refuse(c, u, st, late);
-        }
-    } else {
-        for (i = 0; i < RPDR_N; ++i) {
-            grav[i] = c->g_goal[i];
-        }
-    }
-    for (i = 0; i < RPDR_N; ++i) {
-        double ui;
-        if (c->safe != 0) {
-            ui = c->safe_action == RPDR_SAFE_DAMPING ? -c->kv[i] * v[i] : 0.0;
-        } else {
-            ui = -c->kp[i] * (qm[i] - c->goal[i]) - c->kv[i] * v[i] + grav[i]
-                 + c->feedforward[i];
-        }
-        u[i] = rpdr__saturate(ui, c->torque_limit[i]);
-    }
-    for (i = 0; i < RPDR_N; ++i) {
-        c->q_prev[i] = qm[i];
-        c->v_filt[i] = vf[i];
-    }
-    c->primed = 1;
-    if (c->safe != 0) {
-        return c->safe;
-    }
-    return late ? RPDR_STATUS_LATE_SAMPLE : RPDR_STATUS_OK;
+    return rpdr__advance(c, q, qdot, dt_s, late,
+                              late ? 1.0 - pow(1.0 - c->alpha, dt_s / c->period_s) : c->alpha, u);
 }
 
 int rpdr_controller_step(rpdr_controller *c, const double q[2], const double qdot[2],
         double u[2])
 {
-    if (!c) {
-        int i;
+    int i;
+    if (!c || !q || !u || (c->velocity == RPDR_VELOCITY_EXACT && !qdot)) {
         for (i = 0; u && i < RPDR_N; ++i) {
             u[i] = 0.0;
         }
         return RPDR_STATUS_NULL_POINTER;
     }
-    return rpdr_controller_step_timed(c, q, qdot, c->period_s, u);
+    return rpdr__advance(c, q, qdot, c->period_s, 0, c->alpha, u);   /* on time by definition */
 }

@@ -27,6 +27,17 @@ static int rpdr__finite(const double *x, int n)
     return 1;
 }
 
+/* The sum of x's entries: finite iff every entry is, for entries far from overflow. */
+static double rpdr__sum(const double *x, int n)
+{
+    double s = 0.0;
+    int i;
+    for (i = 0; i < n; ++i) {
+        s += x[i];
+    }
+    return s;
+}
+
 /* An input is usable when finite and within +-RPDR_INPUT_LIMIT. */
 static int rpdr__valid(const double *x, int n)
 {
@@ -56,23 +67,13 @@ static void rpdr__zero(double *x, int n)
     }
 }
 
-/* A^2+B^2 and A^2+B^2-C^2 of every loop: it closes iff the first is > 0 and the second >= 0 */
-static void rpdr__closure(const double *q, double *reach, double *margin)
+/* the loops' reach A^2+B^2 and margin A^2+B^2-C^2 (they close iff reach > 0 and margin >= 0), q' = sigma(q) with the dependent angles left zero (atan2 of cs gives them), (cos, sin) of every angle of q' (zero for a prismatic coordinate) and det psi_q' there */
+static void rpdr__sigma(const double *q, double *reach, double *margin, double *qp, double *cs, double *det)
 {
     const casadi_real *arg[1] = { q };
-    casadi_real *res[2] = { reach, margin };
+    casadi_real *res[5] = { reach, margin, qp, cs, det };
     casadi_int iw[1];
-    casadi_real w[7];
-    (void)rpdr_k_closure(arg, res, iw, w, 0);
-}
-
-/* q' = sigma(q), dependent angles wrapped to (-pi, pi], and det psi_q' there */
-static void rpdr__sigma(const double *q, double *qp, double *det)
-{
-    const casadi_real *arg[1] = { q };
-    casadi_real *res[2] = { qp, det };
-    casadi_int iw[1];
-    casadi_real w[12];
+    casadi_real w[15];
     (void)rpdr_k_sigma(arg, res, iw, w, 0);
 }
 
@@ -87,9 +88,9 @@ static void rpdr__residual(const double *qp, double *phi, double *J)
 }
 
 /* D (row-major), C(q, qdot) qdot, g and det psi_q' at q' */
-static void rpdr__model(const double *qp, const double *qdot, double *D, double *Cqdot, double *g, double *det)
+static void rpdr__model(const double *qp, const double *cs, const double *qdot, double *D, double *Cqdot, double *g, double *det)
 {
-    const casadi_real *arg[2] = { qp, qdot };
+    const casadi_real *arg[3] = { qp, cs, qdot };
     casadi_real *res[4] = { D, Cqdot, g, det };
     casadi_int iw[1];
     casadi_real w[41];
@@ -97,70 +98,79 @@ static void rpdr__model(const double *qp, const double *qdot, double *D, double 
 }
 
 /* C(q, qdot) (row-major), with Ddot - 2C skew */
-static void rpdr__coriolis(const double *qp, const double *qdot, double *C)
+static void rpdr__coriolis(const double *qp, const double *cs, const double *qdot, double *C)
 {
-    const casadi_real *arg[2] = { qp, qdot };
+    const casadi_real *arg[3] = { qp, cs, qdot };
     casadi_real *res[1] = { C };
     casadi_int iw[1];
-    casadi_real w[34];
+    casadi_real w[35];
     (void)rpdr_k_coriolis(arg, res, iw, w, 0);
 }
 
 /* g(q) and det psi_q' at q' */
-static void rpdr__gravity(const double *qp, double *g, double *det)
+static void rpdr__gravity(const double *qp, const double *cs, double *g, double *det)
 {
-    const casadi_real *arg[1] = { qp };
+    const casadi_real *arg[2] = { qp, cs };
     casadi_real *res[2] = { g, det };
     casadi_int iw[1];
-    casadi_real w[18];
+    casadi_real w[19];
     (void)rpdr_k_gravity(arg, res, iw, w, 0);
 }
 
 /* V(q'), J, zero on the base line */
-static void rpdr__potential(const double *qp, double *V)
+static void rpdr__potential(const double *qp, const double *cs, double *V)
 {
-    const casadi_real *arg[1] = { qp };
+    const casadi_real *arg[2] = { qp, cs };
     casadi_real *res[1] = { V };
     casadi_int iw[1];
-    casadi_real w[8];
+    casadi_real w[9];
     (void)rpdr_k_potential(arg, res, iw, w, 0);
 }
 
 /* qddot solving D qddot = tau - C qdot - g, and det psi_q' */
-static void rpdr__dynamics(const double *qp, const double *qdot, const double *tau, double *qddot, double *det)
+static void rpdr__dynamics(const double *qp, const double *cs, const double *qdot, const double *tau, double *qddot, double *det)
 {
-    const casadi_real *arg[3] = { qp, qdot, tau };
+    const casadi_real *arg[4] = { qp, cs, qdot, tau };
     casadi_real *res[2] = { qddot, det };
     casadi_int iw[1];
-    casadi_real w[47];
+    casadi_real w[39];
     (void)rpdr_k_dynamics(arg, res, iw, w, 0);
 }
 
-/* sigma(q) in closed form with every check, and det psi_q' there. On error qp and det are zero. */
-static int rpdr__solve(const double *q, const double *guess, double *qp, double *det, double *residual)
+/* 1 when a model kernel reads the dependent angles of q' and not only their (cos, sin) */
+#define RPDR__MODEL_ANGLES 0
+
+/* sigma(q) in closed form with every check, (cos, sin) of q' and det psi_q' there. On error qp, cs and det are zero.
+ * The dependent angles of qp are atan2 of cs, computed only when `angles` (or residual) asks for them. */
+static int rpdr__solve(const double *q, const double *guess, int angles, double *qp, double *cs,
+        double *det, double *residual)
 {
     double reach[1], margin[1];
-    int i;
+    int i, closes = 1;
     (void)guess;   /* the closed form needs no starting point */
     *det = 0.0;
-    rpdr__zero(qp, 4);
     if (residual) {
         *residual = 0.0;
     }
     if (!rpdr__valid(q, 2)) {
+        rpdr__zero(qp, 4);
+        rpdr__zero(cs, 8);
         return RPDR_STATUS_NONFINITE_INPUT;
     }
-    rpdr__closure(q, reach, margin);
+    rpdr__sigma(q, reach, margin, qp, cs, det);
     for (i = 0; i < 1; ++i) {
-        if (!(reach[i] > 0.0) || !(margin[i] >= 0.0)) {
-            return RPDR_STATUS_NO_ASSEMBLY;
-        }
+        closes &= (reach[i] > 0.0) & (margin[i] >= 0.0);
     }
-    rpdr__sigma(q, qp, det);
-    if (!rpdr__finite(qp, 4) || !isfinite(*det)) {
+    /* one test for all: a sum is finite only if every term is (it cannot overflow: |cs| <= 1, |qp| is bounded) */
+    if (!closes || !isfinite(rpdr__sum(qp, 4) + rpdr__sum(cs, 8) + *det)) {
         rpdr__zero(qp, 4);
+        rpdr__zero(cs, 8);
         *det = 0.0;
-        return RPDR_STATUS_NONFINITE_RESULT;
+        return closes ? RPDR_STATUS_NONFINITE_RESULT : RPDR_STATUS_NO_ASSEMBLY;
+    }
+    if (angles || residual) {
+        qp[2] = atan2(cs[5], cs[4]);
+        qp[3] = atan2(cs[7], cs[6]);
     }
     if (residual) {
         double phi[2], J[4];
@@ -175,15 +185,17 @@ static int rpdr__solve(const double *q, const double *guess, double *qp, double 
 }
 
 /* sigma(q) that also refuses near-singular configurations. */
-static int rpdr__solve_regular(const double *q, const double *guess, double *qp, double *residual)
+static int rpdr__solve_regular(const double *q, const double *guess, int angles, double *qp,
+        double *cs, double *residual)
 {
     double det;
-    int st = rpdr__solve(q, guess, qp, &det, residual);
+    int st = rpdr__solve(q, guess, angles, qp, cs, &det, residual);
     if (st != RPDR_STATUS_OK) {
         return st;
     }
     if (!(fabs(det) >= RPDR_DET_TOL)) {
         rpdr__zero(qp, 4);
+        rpdr__zero(cs, 8);
         if (residual) {
             *residual = 0.0;
         }
@@ -195,37 +207,39 @@ static int rpdr__solve_regular(const double *q, const double *guess, double *qp,
 int rpdr_sigma_from(const double q[2], const double guess[4], double qp[4],
         double residual[1])
 {
+    double cs[8];
     if (!q || !qp || !residual) {
         rpdr__clear(qp, 4);
         rpdr__clear(residual, 1);
         return RPDR_STATUS_NULL_POINTER;
     }
-    return rpdr__solve_regular(q, guess, qp, residual);
+    return rpdr__solve_regular(q, guess, 1, qp, cs, residual);
 }
 
 int rpdr_sigma(const double q[2], double qp[4])
 {
+    double cs[8];
     if (!q || !qp) {
         rpdr__clear(qp, 4);
         return RPDR_STATUS_NULL_POINTER;
     }
-    return rpdr__solve_regular(q, NULL, qp, NULL);
+    return rpdr__solve_regular(q, NULL, 1, qp, cs, NULL);
 }
 
 int rpdr_det(const double q[2], double det[1])
 {
-    double qp[4];
+    double qp[4], cs[8];
     if (!q || !det) {
         rpdr__clear(det, 1);
         return RPDR_STATUS_NULL_POINTER;
     }
-    return rpdr__solve(q, NULL, qp, det, NULL);
+    return rpdr__solve(q, NULL, 0, qp, cs, det, NULL);
 }
 
 int rpdr_model(const double q[2], const double qdot[2], double qp[4],
         double D[4], double Cqdot[2], double g[2])
 {
-    double det;
+    double cs[8], det;
     int st;
     if (!q || !qdot || !qp || !D || !Cqdot || !g) {
         rpdr__clear(qp, 4);
@@ -237,13 +251,13 @@ int rpdr_model(const double q[2], const double qdot[2], double qp[4],
     rpdr__zero(D, 4);
     rpdr__zero(Cqdot, 2);
     rpdr__zero(g, 2);
-    st = rpdr__valid(qdot, 2) ? rpdr__solve_regular(q, NULL, qp, NULL)
+    st = rpdr__valid(qdot, 2) ? rpdr__solve_regular(q, NULL, 1, qp, cs, NULL)
                                         : RPDR_STATUS_NONFINITE_INPUT;
     if (st != RPDR_STATUS_OK) {
         rpdr__zero(qp, 4);
         return st;
     }
-    rpdr__model(qp, qdot, D, Cqdot, g, &det);
+    rpdr__model(qp, cs, qdot, D, Cqdot, g, &det);
     if (!rpdr__finite(D, 4) || !rpdr__finite(Cqdot, 2) || !rpdr__finite(g, 2)) {
         rpdr__zero(qp, 4);
         rpdr__zero(D, 4);
@@ -256,19 +270,19 @@ int rpdr_model(const double q[2], const double qdot[2], double qp[4],
 
 int rpdr_coriolis(const double q[2], const double qdot[2], double C[4])
 {
-    double qp[4];
+    double qp[4], cs[8];
     int st;
     if (!q || !qdot || !C) {
         rpdr__clear(C, 4);
         return RPDR_STATUS_NULL_POINTER;
     }
     rpdr__zero(C, 4);
-    st = rpdr__valid(qdot, 2) ? rpdr__solve_regular(q, NULL, qp, NULL)
+    st = rpdr__valid(qdot, 2) ? rpdr__solve_regular(q, NULL, RPDR__MODEL_ANGLES, qp, cs, NULL)
                                         : RPDR_STATUS_NONFINITE_INPUT;
     if (st != RPDR_STATUS_OK) {
         return st;
     }
-    rpdr__coriolis(qp, qdot, C);
+    rpdr__coriolis(qp, cs, qdot, C);
     if (!rpdr__finite(C, 4)) {
         rpdr__zero(C, 4);
         return RPDR_STATUS_NONFINITE_RESULT;
@@ -276,22 +290,17 @@ int rpdr_coriolis(const double q[2], const double qdot[2], double C[4])
     return RPDR_STATUS_OK;
 }
 
-int rpdr_gravity_from(const double q[2], const double guess[4], double qp[4],
-        double g[2])
+/* g(q) for gravity_from (angles = 1, qp returned) and gravity (qp internal). */
+static int rpdr__gravity_at(const double *q, const double *guess, int angles, double *qp, double *g)
 {
-    double det;
+    double cs[8], det;
     int st;
-    if (!q || !qp || !g) {
-        rpdr__clear(qp, 4);
-        rpdr__clear(g, 2);
-        return RPDR_STATUS_NULL_POINTER;
-    }
     rpdr__zero(g, 2);
-    st = rpdr__solve_regular(q, guess, qp, NULL);
+    st = rpdr__solve_regular(q, guess, angles, qp, cs, NULL);
     if (st != RPDR_STATUS_OK) {
         return st;
     }
-    rpdr__gravity(qp, g, &det);
+    rpdr__gravity(qp, cs, g, &det);
     if (!rpdr__finite(g, 2)) {
         rpdr__zero(g, 2);
         rpdr__zero(qp, 4);
@@ -300,26 +309,41 @@ int rpdr_gravity_from(const double q[2], const double guess[4], double qp[4],
     return RPDR_STATUS_OK;
 }
 
+int rpdr_gravity_from(const double q[2], const double guess[4], double qp[4],
+        double g[2])
+{
+    if (!q || !qp || !g) {
+        rpdr__clear(qp, 4);
+        rpdr__clear(g, 2);
+        return RPDR_STATUS_NULL_POINTER;
+    }
+    return rpdr__gravity_at(q, guess, 1, qp, g);
+}
+
 int rpdr_gravity(const double q[2], double g[2])
 {
     double qp[4];
-    return rpdr_gravity_from(q, NULL, qp, g);
+    if (!q || !g) {
+        rpdr__clear(g, 2);
+        return RPDR_STATUS_NULL_POINTER;
+    }
+    return rpdr__gravity_at(q, NULL, RPDR__MODEL_ANGLES, qp, g);
 }
 
 int rpdr_potential(const double q[2], double V[1])
 {
-    double qp[4], det;
+    double qp[4], cs[8], det;
     int st;
     if (!q || !V) {
         rpdr__clear(V, 1);
         return RPDR_STATUS_NULL_POINTER;
     }
     V[0] = 0.0;
-    st = rpdr__solve(q, NULL, qp, &det, NULL);
+    st = rpdr__solve(q, NULL, RPDR__MODEL_ANGLES, qp, cs, &det, NULL);
     if (st != RPDR_STATUS_OK) {
         return st;
     }
-    rpdr__potential(qp, V);
+    rpdr__potential(qp, cs, V);
     if (!isfinite(V[0])) {
         V[0] = 0.0;
         return RPDR_STATUS_NONFINITE_RESULT;
@@ -327,26 +351,22 @@ int rpdr_potential(const double q[2], double V[1])
     return RPDR_STATUS_OK;
 }
 
-int rpdr_forward_dynamics_from(const double q[2], const double qdot[2], const double u[2],
-        const double guess[4], double qp[4], double qddot[2])
+/* qddot for forward_dynamics_from (angles = 1, qp returned) and forward_dynamics (qp internal). */
+static int rpdr__dynamics_at(const double *q, const double *qdot, const double *u, const double *guess,
+        int angles, double *qp, double *qddot)
 {
-    double det;
+    double cs[8], det;
     int st;
-    if (!q || !qdot || !u || !qp || !qddot) {
-        rpdr__clear(qp, 4);
-        rpdr__clear(qddot, 2);
-        return RPDR_STATUS_NULL_POINTER;
-    }
     rpdr__zero(qddot, 2);
     if (!rpdr__valid(qdot, 2) || !rpdr__valid(u, 2)) {
         rpdr__zero(qp, 4);
         return RPDR_STATUS_NONFINITE_INPUT;
     }
-    st = rpdr__solve_regular(q, guess, qp, NULL);
+    st = rpdr__solve_regular(q, guess, angles, qp, cs, NULL);
     if (st != RPDR_STATUS_OK) {
         return st;
     }
-    rpdr__dynamics(qp, qdot, u, qddot, &det);
+    rpdr__dynamics(qp, cs, qdot, u, qddot, &det);
     if (!rpdr__finite(qddot, 2)) {
         rpdr__zero(qddot, 2);
         rpdr__zero(qp, 4);
@@ -355,11 +375,26 @@ int rpdr_forward_dynamics_from(const double q[2], const double qdot[2], const do
     return RPDR_STATUS_OK;
 }
 
+int rpdr_forward_dynamics_from(const double q[2], const double qdot[2], const double u[2],
+        const double guess[4], double qp[4], double qddot[2])
+{
+    if (!q || !qdot || !u || !qp || !qddot) {
+        rpdr__clear(qp, 4);
+        rpdr__clear(qddot, 2);
+        return RPDR_STATUS_NULL_POINTER;
+    }
+    return rpdr__dynamics_at(q, qdot, u, guess, 1, qp, qddot);
+}
+
 int rpdr_forward_dynamics(const double q[2], const double qdot[2],
         const double u[2], double qddot[2])
 {
     double qp[4];
-    return rpdr_forward_dynamics_from(q, qdot, u, NULL, qp, qddot);
+    if (!q || !qdot || !u || !qddot) {
+        rpdr__clear(qddot, 2);
+        return RPDR_STATUS_NULL_POINTER;
+    }
+    return rpdr__dynamics_at(q, qdot, u, NULL, RPDR__MODEL_ANGLES, qp, qddot);
 }
 
 int rpdr_sigma_batch(long n, const double *q, double *qp, int *status)

@@ -105,11 +105,10 @@ int rpdr_plant_init(rpdr_plant *p, const rpdr_plant_config *cfg,
     return RPDR_STATUS_OK;
 }
 
-/* dx/dt of x = (q, qdot) under the held torque u; sigma warm-starts from qp, which is updated. */
+/* dx/dt of x = (q, qdot) under the held torque u (the closed-form sigma needs no qp: it is left alone). */
 static int rpdr__rhs(const rpdr_plant_config *cfg, const double *x, const double *u, double *qp,
         double *dx)
 {
-    double qp_new[4];
     double tau[2], tau_f[2];
     int i, st;
     for (i = 0; i < RPDR_N; ++i) {
@@ -122,14 +121,10 @@ static int rpdr__rhs(const rpdr_plant_config *cfg, const double *x, const double
         tau[i] = u[i] - tau_f[i];
         dx[i] = x[2 + i];
     }
-    st = rpdr_forward_dynamics_from(x, x + 2, tau, qp, qp_new, dx + 2);
+    (void)qp;
+    st = rpdr_forward_dynamics(x, x + 2, tau, dx + 2);
     if (st == RPDR_STATUS_NONFINITE_INPUT) {
         return RPDR_STATUS_NONFINITE_RESULT;   /* the step's inputs were fine; a stage state overflowed */
-    }
-    if (st == RPDR_STATUS_OK) {
-        for (i = 0; i < RPDR_N_FULL; ++i) {
-            qp[i] = qp_new[i];
-        }
     }
     return st;
 }
@@ -185,6 +180,10 @@ int rpdr_plant_step(rpdr_plant *p, const double u[2])
         if (!isfinite(x[i])) {
             return RPDR_STATUS_NONFINITE_RESULT;
         }
+    }
+    st = rpdr_sigma(x, qp);   /* q' of the new state, once per period */
+    if (st != RPDR_STATUS_OK) {
+        return st;
     }
     for (i = 0; i < RPDR_N; ++i) {
         p->q[i] = x[i];

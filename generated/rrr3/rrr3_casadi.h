@@ -18,24 +18,24 @@ extern "C" {
 #define casadi_int int
 #endif
 
-int rrr3_k_det(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
-int rrr3_k_det_checkout(void);
-void rrr3_k_det_release(int mem);
-void rrr3_k_det_incref(void);
-void rrr3_k_det_decref(void);
-casadi_int rrr3_k_det_n_in(void);
-casadi_int rrr3_k_det_n_out(void);
-casadi_real rrr3_k_det_default_in(casadi_int i);
-const char* rrr3_k_det_name_in(casadi_int i);
-const char* rrr3_k_det_name_out(casadi_int i);
-const casadi_int* rrr3_k_det_sparsity_in(casadi_int i);
-const casadi_int* rrr3_k_det_sparsity_out(casadi_int i);
-int rrr3_k_det_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
-int rrr3_k_det_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
-#define rrr3_k_det_SZ_ARG 1
-#define rrr3_k_det_SZ_RES 1
-#define rrr3_k_det_SZ_IW 0
-#define rrr3_k_det_SZ_W 0
+int rrr3_k_pose(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int rrr3_k_pose_checkout(void);
+void rrr3_k_pose_release(int mem);
+void rrr3_k_pose_incref(void);
+void rrr3_k_pose_decref(void);
+casadi_int rrr3_k_pose_n_in(void);
+casadi_int rrr3_k_pose_n_out(void);
+casadi_real rrr3_k_pose_default_in(casadi_int i);
+const char* rrr3_k_pose_name_in(casadi_int i);
+const char* rrr3_k_pose_name_out(casadi_int i);
+const casadi_int* rrr3_k_pose_sparsity_in(casadi_int i);
+const casadi_int* rrr3_k_pose_sparsity_out(casadi_int i);
+int rrr3_k_pose_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int rrr3_k_pose_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define rrr3_k_pose_SZ_ARG 1
+#define rrr3_k_pose_SZ_RES 2
+#define rrr3_k_pose_SZ_IW 0
+#define rrr3_k_pose_SZ_W 0
 int rrr3_k_residual(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
 int rrr3_k_residual_checkout(void);
 void rrr3_k_residual_release(int mem);
@@ -68,7 +68,7 @@ const casadi_int* rrr3_k_model_sparsity_in(casadi_int i);
 const casadi_int* rrr3_k_model_sparsity_out(casadi_int i);
 int rrr3_k_model_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
 int rrr3_k_model_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
-#define rrr3_k_model_SZ_ARG 2
+#define rrr3_k_model_SZ_ARG 3
 #define rrr3_k_model_SZ_RES 4
 #define rrr3_k_model_SZ_IW 0
 #define rrr3_k_model_SZ_W 0
@@ -86,7 +86,7 @@ const casadi_int* rrr3_k_coriolis_sparsity_in(casadi_int i);
 const casadi_int* rrr3_k_coriolis_sparsity_out(casadi_int i);
 int rrr3_k_coriolis_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
 int rrr3_k_coriolis_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
-#define rrr3_k_coriolis_SZ_ARG 2
+#define rrr3_k_coriolis_SZ_ARG 3
 #define rrr3_k_coriolis_SZ_RES 1
 #define rrr3_k_coriolis_SZ_IW 0
 #define rrr3_k_coriolis_SZ_W 0
@@ -104,7 +104,7 @@ const casadi_int* rrr3_k_gravity_sparsity_in(casadi_int i);
 const casadi_int* rrr3_k_gravity_sparsity_out(casadi_int i);
 int rrr3_k_gravity_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
 int rrr3_k_gravity_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
-#define rrr3_k_gravity_SZ_ARG 1
+#define rrr3_k_gravity_SZ_ARG 2
 #define rrr3_k_gravity_SZ_RES 2
 #define rrr3_k_gravity_SZ_IW 0
 #define rrr3_k_gravity_SZ_W 0
@@ -122,7 +122,7 @@ const casadi_int* rrr3_k_potential_sparsity_in(casadi_int i);
 const casadi_int* rrr3_k_potential_sparsity_out(casadi_int i);
 int rrr3_k_potential_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
 int rrr3_k_potential_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
-#define rrr3_k_potential_SZ_ARG 1
+#define rrr3_k_potential_SZ_ARG 2
 #define rrr3_k_potential_SZ_RES 1
 #define rrr3_k_potential_SZ_IW 0
 #define rrr3_k_potential_SZ_W 0
@@ -140,7 +140,7 @@ const casadi_int* rrr3_k_dynamics_sparsity_in(casadi_int i);
 const casadi_int* rrr3_k_dynamics_sparsity_out(casadi_int i);
 int rrr3_k_dynamics_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
 int rrr3_k_dynamics_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
-#define rrr3_k_dynamics_SZ_ARG 3
+#define rrr3_k_dynamics_SZ_ARG 4
 #define rrr3_k_dynamics_SZ_RES 2
 #define rrr3_k_dynamics_SZ_IW 0
 #define rrr3_k_dynamics_SZ_W 0

@@ -9,18 +9,6 @@
 
 #define RRR3__TWO_PI 6.283185307179586
 
-/* finite and within +-INPUT_LIMIT (NaN fails the comparison) */
-static int rrr3__usable(const double *x)
-{
-    int i;
-    for (i = 0; i < RRR3_N; ++i) {
-        if (!(fabs(x[i]) <= RRR3_INPUT_LIMIT)) {
-            return 0;
-        }
-    }
-    return 1;
-}
-
 /* x clamped to [-limit, limit]; limit > 0 (possibly infinite), x finite (so no NaN can pass).
  * Written as selects, which compile to branch-free min/max instructions. */
 static double rrr3__saturate(double x, double limit)
@@ -179,12 +167,119 @@ static int rrr3__refuse(rrr3_controller *c, double *u, int status, int counted)
     return status;
 }
 
+/* The late-sample bookkeeping of a sample that missed the period by more than the jitter bound. */
+static void rrr3__late(rrr3_controller *c)
+{
+    if (c->late_total < INT_MAX) {
+        c->late_total += 1;
+    }
+    if (c->misses < INT_MAX) {
+        c->misses += 1;
+    }
+    if (c->watchdog_limit > 0 && c->misses >= c->watchdog_limit) {
+        c->safe = RRR3_STATUS_SAFE_WATCHDOG;
+    }
+}
+
+/* The sample becomes the previous one (an accepted sample only: a refused one leaves the state alone). */
+static void rrr3__remember(rrr3_controller *c, const double *qm, const double *v)
+{
+    int i;
+    for (i = 0; i < RRR3_N; ++i) {
+        c->q_prev[i] = qm[i];
+    }
+    if (c->velocity != RRR3_VELOCITY_EXACT) {
+        for (i = 0; i < RRR3_N; ++i) {
+            c->v_filt[i] = v[i];
+        }
+    }
+    c->primed = 1;
+}
+
+/* One sample once dt is accepted: `late` says whether it missed the period, and `alpha`
+ * is the filter gain for dt. The nominal path (valid input, simple law, no safety
+ * checks configured) runs the same instructions for every input: the input tests
+ * are combined with & rather than &&, and the measured position and velocity are
+ * used in place unless the encoder or the filter changes them. */
+static int rrr3__advance(rrr3_controller *c, const double *q, const double *qdot, double dt_s, int late,
+        double alpha, double *u)
+{
+    double qbuf[3], vbuf[3], grav[3];
+    double qp[7];
+    const double *qm = q, *v = qdot, *bias = c->g_goal;   /* bias: g(q_d), or g(q) in the full law */
+    int i, st, usable = 1, reason = 0;
+    if (c->velocity == RRR3_VELOCITY_EXACT) {
+        for (i = 0; i < RRR3_N; ++i) {
+            usable &= (fabs(q[i]) <= RRR3_INPUT_LIMIT) & (fabs(qdot[i]) <= RRR3_INPUT_LIMIT);
+        }
+    } else {
+        for (i = 0; i < RRR3_N; ++i) {
+            usable &= fabs(q[i]) <= RRR3_INPUT_LIMIT;
+        }
+    }
+    if (!usable) {
+        return rrr3__refuse(c, u, RRR3_STATUS_NONFINITE_INPUT, 0);
+    }
+    if (late) {
+        rrr3__late(c);
+    } else {
+        c->misses = 0;
+    }
+    if (c->quantum > 0.0) {
+        for (i = 0; i < RRR3_N; ++i) {
+            qbuf[i] = c->quantum * floor(q[i] / c->quantum + 0.5);
+        }
+        qm = qbuf;
+    }
+    if (c->velocity != RRR3_VELOCITY_EXACT) {
+        double primed = (double)c->primed;   /* no difference before the first sample */
+        for (i = 0; i < RRR3_N; ++i) {
+            vbuf[i] = c->v_filt[i] + alpha * ((qm[i] - c->q_prev[i]) / dt_s * primed - c->v_filt[i]);
+        }
+        v = vbuf;
+    }
+    if (c->guarded) {
+        if (c->safe == 0) {
+            if (!rrr3__is_safe(c, qm, 0.0, 0.0, &reason)) {
+                c->safe = (unsigned char)reason;
+            }
+        } else if (c->safe != RRR3_STATUS_SAFE_WATCHDOG
+                   && rrr3__is_safe(c, qm, c->region_hysteresis, c->det_hysteresis, &reason)) {
+            c->safe = 0;   /* back inside with the hysteresis margin */
+        }
+    } else if (c->safe != 0 && c->safe != RRR3_STATUS_SAFE_WATCHDOG) {
+        c->safe = 0;
+    }
+    if (c->safe != 0) {
+        for (i = 0; i < RRR3_N; ++i) {
+            u[i] = c->safe_action == RRR3_SAFE_DAMPING ? rrr3__saturate(-c->kv[i] * v[i], c->torque_limit[i])
+                                                                 : 0.0;
+        }
+        rrr3__remember(c, qm, v);
+        return c->safe;
+    }
+    if (c->law == RRR3_LAW_PD_FULL_GRAVITY) {
+        st = rrr3_gravity_from(qm, c->primed ? c->qp : NULL, qp, grav);
+        if (st != RRR3_STATUS_OK) {
+            return rrr3__refuse(c, u, st, late);
+        }
+        for (i = 0; i < RRR3_N_FULL; ++i) {
+            c->qp[i] = qp[i];
+        }
+        bias = grav;
+    }
+    for (i = 0; i < RRR3_N; ++i) {
+        u[i] = rrr3__saturate(-c->kp[i] * (qm[i] - c->goal[i]) - c->kv[i] * v[i] + bias[i] + c->feedforward[i],
+                                    c->torque_limit[i]);
+    }
+    rrr3__remember(c, qm, v);
+    return late ? RRR3_STATUS_LATE_SAMPLE : RRR3_STATUS_OK;
+}
+
 int rrr3_controller_step_timed(rrr3_controller *c, const double q[3], const double qdot[3],
         double dt_s, double u[3])
 {
-    double qm[3], v[3], vf[3], grav[3], qp[7];
-    double alpha;
-    int i, st, late, reason = 0;
+    int i, late;
     if (!c || !q || !u || (c->velocity == RRR3_VELOCITY_EXACT && !qdot)) {
         for (i = 0; u && i < RRR3_N; ++i) {
             u[i] = 0.0;
@@ -192,89 +287,23 @@ int rrr3_controller_step_timed(rrr3_controller *c, const double q[3], const doub
         return RRR3_STATUS_NULL_POINTER;
     }
     /* Bounded inputs (|q|, |qdot|, gains <= INPUT_LIMIT, dt >= DT_MIN) keep every torque finite. */
-    if (!rrr3__usable(q) || (c->velocity == RRR3_VELOCITY_EXACT && !rrr3__usable(qdot))
-        || !(dt_s >= RRR3_DT_MIN && dt_s <= RRR3_INPUT_LIMIT)) {
+    if (!(dt_s >= RRR3_DT_MIN && dt_s <= RRR3_INPUT_LIMIT)) {
         return rrr3__refuse(c, u, RRR3_STATUS_NONFINITE_INPUT, 0);
     }
     late = !(fabs(dt_s - c->period_s) <= c->max_jitter_s);
-    alpha = late ? 1.0 - pow(1.0 - c->alpha, dt_s / c->period_s) : c->alpha;
-    for (i = 0; i < RRR3_N; ++i) {
-        qm[i] = c->quantum > 0.0 ? c->quantum * floor(q[i] / c->quantum + 0.5) : q[i];
-        if (c->velocity == RRR3_VELOCITY_EXACT) {
-            vf[i] = c->v_filt[i];
-            v[i] = qdot[i];
-        } else {
-            double raw = c->primed ? (qm[i] - c->q_prev[i]) / dt_s : 0.0;
-            vf[i] = c->v_filt[i] + alpha * (raw - c->v_filt[i]);
-            v[i] = vf[i];
-        }
-    }
-    if (late) {
-        if (c->late_total < INT_MAX) {
-            c->late_total += 1;
-        }
-        if (c->misses < INT_MAX) {
-            c->misses += 1;
-        }
-        if (c->watchdog_limit > 0 && c->misses >= c->watchdog_limit) {
-            c->safe = RRR3_STATUS_SAFE_WATCHDOG;
-        }
-    } else {
-        c->misses = 0;
-    }
-    if (c->safe == 0) {
-        if (c->guarded && !rrr3__is_safe(c, qm, 0.0, 0.0, &reason)) {
-            c->safe = reason;
-        }
-    } else if (c->safe != RRR3_STATUS_SAFE_WATCHDOG
-               && rrr3__is_safe(c, qm, c->region_hysteresis, c->det_hysteresis, &reason)) {
-        c->safe = 0;   /* back inside with the hysteresis margin */
-    }
-    if (c->safe == 0 && c->law == RRR3_LAW_PD_FULL_GRAVITY) {
-        st = rrr3_gravity_from(qm, c->primed ? c->qp : NULL, qp, grav);
-        if (st != RRR3_STATUS_OK) {
-            return rrr3__refuse(c, u, st, late);
-        }
-    } else {
-        for (i = 0; i < RRR3_N; ++i) {
-            grav[i] = c->g_goal[i];
-        }
-    }
-    for (i = 0; i < RRR3_N; ++i) {
-        double ui;
-        if (c->safe != 0) {
-            ui = c->safe_action == RRR3_SAFE_DAMPING ? -c->kv[i] * v[i] : 0.0;
-        } else {
-            ui = -c->kp[i] * (qm[i] - c->goal[i]) - c->kv[i] * v[i] + grav[i]
-                 + c->feedforward[i];
-        }
-        u[i] = rrr3__saturate(ui, c->torque_limit[i]);
-    }
-    for (i = 0; i < RRR3_N; ++i) {
-        c->q_prev[i] = qm[i];
-        c->v_filt[i] = vf[i];
-    }
-    if (c->safe == 0 && c->law == RRR3_LAW_PD_FULL_GRAVITY) {
-        for (i = 0; i < RRR3_N_FULL; ++i) {
-            c->qp[i] = qp[i];
-        }
-    }
-    c->primed = 1;
-    if (c->safe != 0) {
-        return c->safe;
-    }
-    return late ? RRR3_STATUS_LATE_SAMPLE : RRR3_STATUS_OK;
+    return rrr3__advance(c, q, qdot, dt_s, late,
+                              late ? 1.0 - pow(1.0 - c->alpha, dt_s / c->period_s) : c->alpha, u);
 }
 
 int rrr3_controller_step(rrr3_controller *c, const double q[3], const double qdot[3],
         double u[3])
 {
-    if (!c) {
-        int i;
+    int i;
+    if (!c || !q || !u || (c->velocity == RRR3_VELOCITY_EXACT && !qdot)) {
         for (i = 0; u && i < RRR3_N; ++i) {
             u[i] = 0.0;
         }
         return RRR3_STATUS_NULL_POINTER;
     }
-    return rrr3_controller_step_timed(c, q, qdot, c->period_s, u);
+    return rrr3__advance(c, q, qdot, c->period_s, 0, c->alpha, u);   /* on time by definition */
 }

@@ -27,6 +27,8 @@ static int rrr3__finite(const double *x, int n)
     return 1;
 }
 
+/* The sum of x's entries: finite iff every entry is, for entries far from overflow. */
+
 /* An input is usable when finite and within +-RRR3_INPUT_LIMIT. */
 static int rrr3__valid(const double *x, int n)
 {
@@ -56,14 +58,14 @@ static void rrr3__zero(double *x, int n)
     }
 }
 
-/* det psi_q' at q' */
-static void rrr3__det(const double *qp, double *det)
+/* (cos, sin) of every angle of q' (zero for a prismatic coordinate) and det psi_q' at q' */
+static void rrr3__pose(const double *qp, double *cs, double *det)
 {
     const casadi_real *arg[1] = { qp };
-    casadi_real *res[1] = { det };
+    casadi_real *res[2] = { cs, det };
     casadi_int iw[1];
-    casadi_real w[22];
-    (void)rrr3_k_det(arg, res, iw, w, 0);
+    casadi_real w[28];
+    (void)rrr3_k_pose(arg, res, iw, w, 0);
 }
 
 /* phi(q') and its Jacobian in the dependent coordinates (row-major) */
@@ -77,9 +79,9 @@ static void rrr3__residual(const double *qp, double *phi, double *J)
 }
 
 /* D (row-major), C(q, qdot) qdot, g and det psi_q' at q' */
-static void rrr3__model(const double *qp, const double *qdot, double *D, double *Cqdot, double *g, double *det)
+static void rrr3__model(const double *qp, const double *cs, const double *qdot, double *D, double *Cqdot, double *g, double *det)
 {
-    const casadi_real *arg[2] = { qp, qdot };
+    const casadi_real *arg[3] = { qp, cs, qdot };
     casadi_real *res[4] = { D, Cqdot, g, det };
     casadi_int iw[1];
     casadi_real w[92];
@@ -87,29 +89,29 @@ static void rrr3__model(const double *qp, const double *qdot, double *D, double 
 }
 
 /* C(q, qdot) (row-major), with Ddot - 2C skew */
-static void rrr3__coriolis(const double *qp, const double *qdot, double *C)
+static void rrr3__coriolis(const double *qp, const double *cs, const double *qdot, double *C)
 {
-    const casadi_real *arg[2] = { qp, qdot };
+    const casadi_real *arg[3] = { qp, cs, qdot };
     casadi_real *res[1] = { C };
     casadi_int iw[1];
-    casadi_real w[96];
+    casadi_real w[100];
     (void)rrr3_k_coriolis(arg, res, iw, w, 0);
 }
 
 /* g(q) and det psi_q' at q' */
-static void rrr3__gravity(const double *qp, double *g, double *det)
+static void rrr3__gravity(const double *qp, const double *cs, double *g, double *det)
 {
-    const casadi_real *arg[1] = { qp };
+    const casadi_real *arg[2] = { qp, cs };
     casadi_real *res[2] = { g, det };
     casadi_int iw[1];
-    casadi_real w[22];
+    casadi_real w[28];
     (void)rrr3_k_gravity(arg, res, iw, w, 0);
 }
 
 /* V(q'), J, zero on the base line */
-static void rrr3__potential(const double *qp, double *V)
+static void rrr3__potential(const double *qp, const double *cs, double *V)
 {
-    const casadi_real *arg[1] = { qp };
+    const casadi_real *arg[2] = { qp, cs };
     casadi_real *res[1] = { V };
     casadi_int iw[1];
     casadi_real w[1];
@@ -117,14 +119,17 @@ static void rrr3__potential(const double *qp, double *V)
 }
 
 /* qddot solving D qddot = tau - C qdot - g, and det psi_q' */
-static void rrr3__dynamics(const double *qp, const double *qdot, const double *tau, double *qddot, double *det)
+static void rrr3__dynamics(const double *qp, const double *cs, const double *qdot, const double *tau, double *qddot, double *det)
 {
-    const casadi_real *arg[3] = { qp, qdot, tau };
+    const casadi_real *arg[4] = { qp, cs, qdot, tau };
     casadi_real *res[2] = { qddot, det };
     casadi_int iw[1];
-    casadi_real w[106];
+    casadi_real w[108];
     (void)rrr3_k_dynamics(arg, res, iw, w, 0);
 }
+
+/* 1 when a model kernel reads the dependent angles of q' and not only their (cos, sin) */
+#define RRR3__MODEL_ANGLES 1
 
 /* The Newton solve of sigma: phi(q, p) = 0 for the dependent coordinates p. */
 #define RRR3__TOL 1e-12
@@ -294,13 +299,16 @@ static int rrr3__newton_at(const double *q, const double *guess, double *x, doub
     return st;
 }
 
-/* sigma(q) with every check, and det psi_q' there. On error qp and det are zero. */
-static int rrr3__solve(const double *q, const double *guess, double *qp, double *det, double *residual)
+/* sigma(q) with every check, (cos, sin) of q' and det psi_q' there. On error qp, cs and det are zero. */
+static int rrr3__solve(const double *q, const double *guess, int angles, double *qp, double *cs,
+        double *det, double *residual)
 {
     double x[7], res = 0.0;
     int i, st;
+    (void)angles;   /* Newton always has them */
     *det = 0.0;
     rrr3__zero(qp, 7);
+    rrr3__zero(cs, 14);
     if (residual) {
         *residual = 0.0;
     }
@@ -315,13 +323,15 @@ static int rrr3__solve(const double *q, const double *guess, double *qp, double 
     x[4] -= 2.0 * RRR3__PI * ceil((x[4] - RRR3__PI) / (2.0 * RRR3__PI));
     x[5] -= 2.0 * RRR3__PI * ceil((x[5] - RRR3__PI) / (2.0 * RRR3__PI));
     x[6] -= 2.0 * RRR3__PI * ceil((x[6] - RRR3__PI) / (2.0 * RRR3__PI));
-    rrr3__det(x, det);
+    rrr3__pose(x, cs, det);
     if (!rrr3__finite(x, 7) || !isfinite(*det)) {
         *det = 0.0;
+        rrr3__zero(cs, 14);
         return RRR3_STATUS_NONFINITE_RESULT;
     }
     if (*det * RRR3__DET_SIGN < 0.0) {
         *det = 0.0;
+        rrr3__zero(cs, 14);
         return RRR3_STATUS_NOT_CONVERGED;   /* converged on the other assembly branch */
     }
     for (i = 0; i < 7; ++i) {
@@ -334,15 +344,17 @@ static int rrr3__solve(const double *q, const double *guess, double *qp, double 
 }
 
 /* sigma(q) that also refuses near-singular configurations. */
-static int rrr3__solve_regular(const double *q, const double *guess, double *qp, double *residual)
+static int rrr3__solve_regular(const double *q, const double *guess, int angles, double *qp,
+        double *cs, double *residual)
 {
     double det;
-    int st = rrr3__solve(q, guess, qp, &det, residual);
+    int st = rrr3__solve(q, guess, angles, qp, cs, &det, residual);
     if (st != RRR3_STATUS_OK) {
         return st;
     }
     if (!(fabs(det) >= RRR3_DET_TOL)) {
         rrr3__zero(qp, 7);
+        rrr3__zero(cs, 14);
         if (residual) {
             *residual = 0.0;
         }
@@ -354,37 +366,39 @@ static int rrr3__solve_regular(const double *q, const double *guess, double *qp,
 int rrr3_sigma_from(const double q[3], const double guess[7], double qp[7],
         double residual[1])
 {
+    double cs[14];
     if (!q || !qp || !residual) {
         rrr3__clear(qp, 7);
         rrr3__clear(residual, 1);
         return RRR3_STATUS_NULL_POINTER;
     }
-    return rrr3__solve_regular(q, guess, qp, residual);
+    return rrr3__solve_regular(q, guess, 1, qp, cs, residual);
 }
 
 int rrr3_sigma(const double q[3], double qp[7])
 {
+    double cs[14];
     if (!q || !qp) {
         rrr3__clear(qp, 7);
         return RRR3_STATUS_NULL_POINTER;
     }
-    return rrr3__solve_regular(q, NULL, qp, NULL);
+    return rrr3__solve_regular(q, NULL, 1, qp, cs, NULL);
 }
 
 int rrr3_det(const double q[3], double det[1])
 {
-    double qp[7];
+    double qp[7], cs[14];
     if (!q || !det) {
         rrr3__clear(det, 1);
         return RRR3_STATUS_NULL_POINTER;
     }
-    return rrr3__solve(q, NULL, qp, det, NULL);
+    return rrr3__solve(q, NULL, 0, qp, cs, det, NULL);
 }
 
 int rrr3_model(const double q[3], const double qdot[3], double qp[7],
         double D[9], double Cqdot[3], double g[3])
 {
-    double det;
+    double cs[14], det;
     int st;
     if (!q || !qdot || !qp || !D || !Cqdot || !g) {
         rrr3__clear(qp, 7);
@@ -396,13 +410,13 @@ int rrr3_model(const double q[3], const double qdot[3], double qp[7],
     rrr3__zero(D, 9);
     rrr3__zero(Cqdot, 3);
     rrr3__zero(g, 3);
-    st = rrr3__valid(qdot, 3) ? rrr3__solve_regular(q, NULL, qp, NULL)
+    st = rrr3__valid(qdot, 3) ? rrr3__solve_regular(q, NULL, 1, qp, cs, NULL)
                                         : RRR3_STATUS_NONFINITE_INPUT;
     if (st != RRR3_STATUS_OK) {
         rrr3__zero(qp, 7);
         return st;
     }
-    rrr3__model(qp, qdot, D, Cqdot, g, &det);
+    rrr3__model(qp, cs, qdot, D, Cqdot, g, &det);
     if (!rrr3__finite(D, 9) || !rrr3__finite(Cqdot, 3) || !rrr3__finite(g, 3)) {
         rrr3__zero(qp, 7);
         rrr3__zero(D, 9);
@@ -415,19 +429,19 @@ int rrr3_model(const double q[3], const double qdot[3], double qp[7],
 
 int rrr3_coriolis(const double q[3], const double qdot[3], double C[9])
 {
-    double qp[7];
+    double qp[7], cs[14];
     int st;
     if (!q || !qdot || !C) {
         rrr3__clear(C, 9);
         return RRR3_STATUS_NULL_POINTER;
     }
     rrr3__zero(C, 9);
-    st = rrr3__valid(qdot, 3) ? rrr3__solve_regular(q, NULL, qp, NULL)
+    st = rrr3__valid(qdot, 3) ? rrr3__solve_regular(q, NULL, RRR3__MODEL_ANGLES, qp, cs, NULL)
                                         : RRR3_STATUS_NONFINITE_INPUT;
     if (st != RRR3_STATUS_OK) {
         return st;
     }
-    rrr3__coriolis(qp, qdot, C);
+    rrr3__coriolis(qp, cs, qdot, C);
     if (!rrr3__finite(C, 9)) {
         rrr3__zero(C, 9);
         return RRR3_STATUS_NONFINITE_RESULT;
@@ -435,22 +449,17 @@ int rrr3_coriolis(const double q[3], const double qdot[3], double C[9])
     return RRR3_STATUS_OK;
 }
 
-int rrr3_gravity_from(const double q[3], const double guess[7], double qp[7],
-        double g[3])
+/* g(q) for gravity_from (angles = 1, qp returned) and gravity (qp internal). */
+static int rrr3__gravity_at(const double *q, const double *guess, int angles, double *qp, double *g)
 {
-    double det;
+    double cs[14], det;
     int st;
-    if (!q || !qp || !g) {
-        rrr3__clear(qp, 7);
-        rrr3__clear(g, 3);
-        return RRR3_STATUS_NULL_POINTER;
-    }
     rrr3__zero(g, 3);
-    st = rrr3__solve_regular(q, guess, qp, NULL);
+    st = rrr3__solve_regular(q, guess, angles, qp, cs, NULL);
     if (st != RRR3_STATUS_OK) {
         return st;
     }
-    rrr3__gravity(qp, g, &det);
+    rrr3__gravity(qp, cs, g, &det);
     if (!rrr3__finite(g, 3)) {
         rrr3__zero(g, 3);
         rrr3__zero(qp, 7);
@@ -459,26 +468,41 @@ int rrr3_gravity_from(const double q[3], const double guess[7], double qp[7],
     return RRR3_STATUS_OK;
 }
 
+int rrr3_gravity_from(const double q[3], const double guess[7], double qp[7],
+        double g[3])
+{
+    if (!q || !qp || !g) {
+        rrr3__clear(qp, 7);
+        rrr3__clear(g, 3);
+        return RRR3_STATUS_NULL_POINTER;
+    }
+    return rrr3__gravity_at(q, guess, 1, qp, g);
+}
+
 int rrr3_gravity(const double q[3], double g[3])
 {
     double qp[7];
-    return rrr3_gravity_from(q, NULL, qp, g);
+    if (!q || !g) {
+        rrr3__clear(g, 3);
+        return RRR3_STATUS_NULL_POINTER;
+    }
+    return rrr3__gravity_at(q, NULL, RRR3__MODEL_ANGLES, qp, g);
 }
 
 int rrr3_potential(const double q[3], double V[1])
 {
-    double qp[7], det;
+    double qp[7], cs[14], det;
     int st;
     if (!q || !V) {
         rrr3__clear(V, 1);
         return RRR3_STATUS_NULL_POINTER;
     }
     V[0] = 0.0;
-    st = rrr3__solve(q, NULL, qp, &det, NULL);
+    st = rrr3__solve(q, NULL, RRR3__MODEL_ANGLES, qp, cs, &det, NULL);
     if (st != RRR3_STATUS_OK) {
         return st;
     }
-    rrr3__potential(qp, V);
+    rrr3__potential(qp, cs, V);
     if (!isfinite(V[0])) {
         V[0] = 0.0;
         return RRR3_STATUS_NONFINITE_RESULT;
@@ -486,26 +510,22 @@ int rrr3_potential(const double q[3], double V[1])
     return RRR3_STATUS_OK;
 }
 
-int rrr3_forward_dynamics_from(const double q[3], const double qdot[3], const double u[3],
-        const double guess[7], double qp[7], double qddot[3])
+/* qddot for forward_dynamics_from (angles = 1, qp returned) and forward_dynamics (qp internal). */
+static int rrr3__dynamics_at(const double *q, const double *qdot, const double *u, const double *guess,
+        int angles, double *qp, double *qddot)
 {
-    double det;
+    double cs[14], det;
     int st;
-    if (!q || !qdot || !u || !qp || !qddot) {
-        rrr3__clear(qp, 7);
-        rrr3__clear(qddot, 3);
-        return RRR3_STATUS_NULL_POINTER;
-    }
     rrr3__zero(qddot, 3);
     if (!rrr3__valid(qdot, 3) || !rrr3__valid(u, 3)) {
         rrr3__zero(qp, 7);
         return RRR3_STATUS_NONFINITE_INPUT;
     }
-    st = rrr3__solve_regular(q, guess, qp, NULL);
+    st = rrr3__solve_regular(q, guess, angles, qp, cs, NULL);
     if (st != RRR3_STATUS_OK) {
         return st;
     }
-    rrr3__dynamics(qp, qdot, u, qddot, &det);
+    rrr3__dynamics(qp, cs, qdot, u, qddot, &det);
     if (!rrr3__finite(qddot, 3)) {
         rrr3__zero(qddot, 3);
         rrr3__zero(qp, 7);
@@ -514,11 +534,26 @@ int rrr3_forward_dynamics_from(const double q[3], const double qdot[3], const do
     return RRR3_STATUS_OK;
 }
 
+int rrr3_forward_dynamics_from(const double q[3], const double qdot[3], const double u[3],
+        const double guess[7], double qp[7], double qddot[3])
+{
+    if (!q || !qdot || !u || !qp || !qddot) {
+        rrr3__clear(qp, 7);
+        rrr3__clear(qddot, 3);
+        return RRR3_STATUS_NULL_POINTER;
+    }
+    return rrr3__dynamics_at(q, qdot, u, guess, 1, qp, qddot);
+}
+
 int rrr3_forward_dynamics(const double q[3], const double qdot[3],
         const double u[3], double qddot[3])
 {
     double qp[7];
-    return rrr3_forward_dynamics_from(q, qdot, u, NULL, qp, qddot);
+    if (!q || !qdot || !u || !qddot) {
+        rrr3__clear(qddot, 3);
+        return RRR3_STATUS_NULL_POINTER;
+    }
+    return rrr3__dynamics_at(q, qdot, u, NULL, RRR3__MODEL_ANGLES, qp, qddot);
 }
 
 int rrr3_sigma_batch(long n, const double *q, double *qp, int *status)

@@ -18,24 +18,6 @@ extern "C" {
 #define casadi_int int
 #endif
 
-int slidercrank_k_closure(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
-int slidercrank_k_closure_checkout(void);
-void slidercrank_k_closure_release(int mem);
-void slidercrank_k_closure_incref(void);
-void slidercrank_k_closure_decref(void);
-casadi_int slidercrank_k_closure_n_in(void);
-casadi_int slidercrank_k_closure_n_out(void);
-casadi_real slidercrank_k_closure_default_in(casadi_int i);
-const char* slidercrank_k_closure_name_in(casadi_int i);
-const char* slidercrank_k_closure_name_out(casadi_int i);
-const casadi_int* slidercrank_k_closure_sparsity_in(casadi_int i);
-const casadi_int* slidercrank_k_closure_sparsity_out(casadi_int i);
-int slidercrank_k_closure_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
-int slidercrank_k_closure_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
-#define slidercrank_k_closure_SZ_ARG 1
-#define slidercrank_k_closure_SZ_RES 2
-#define slidercrank_k_closure_SZ_IW 0
-#define slidercrank_k_closure_SZ_W 0
 int slidercrank_k_sigma(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
 int slidercrank_k_sigma_checkout(void);
 void slidercrank_k_sigma_release(int mem);
@@ -51,7 +33,7 @@ const casadi_int* slidercrank_k_sigma_sparsity_out(casadi_int i);
 int slidercrank_k_sigma_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
 int slidercrank_k_sigma_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
 #define slidercrank_k_sigma_SZ_ARG 1
-#define slidercrank_k_sigma_SZ_RES 2
+#define slidercrank_k_sigma_SZ_RES 5
 #define slidercrank_k_sigma_SZ_IW 0
 #define slidercrank_k_sigma_SZ_W 0
 int slidercrank_k_residual(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
@@ -86,7 +68,7 @@ const casadi_int* slidercrank_k_model_sparsity_in(casadi_int i);
 const casadi_int* slidercrank_k_model_sparsity_out(casadi_int i);
 int slidercrank_k_model_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
 int slidercrank_k_model_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
-#define slidercrank_k_model_SZ_ARG 2
+#define slidercrank_k_model_SZ_ARG 3
 #define slidercrank_k_model_SZ_RES 4
 #define slidercrank_k_model_SZ_IW 0
 #define slidercrank_k_model_SZ_W 0
@@ -104,7 +86,7 @@ const casadi_int* slidercrank_k_coriolis_sparsity_in(casadi_int i);
 const casadi_int* slidercrank_k_coriolis_sparsity_out(casadi_int i);
 int slidercrank_k_coriolis_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
 int slidercrank_k_coriolis_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
-#define slidercrank_k_coriolis_SZ_ARG 2
+#define slidercrank_k_coriolis_SZ_ARG 3
 #define slidercrank_k_coriolis_SZ_RES 1
 #define slidercrank_k_coriolis_SZ_IW 0
 #define slidercrank_k_coriolis_SZ_W 0
@@ -122,7 +104,7 @@ const casadi_int* slidercrank_k_gravity_sparsity_in(casadi_int i);
 const casadi_int* slidercrank_k_gravity_sparsity_out(casadi_int i);
 int slidercrank_k_gravity_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
 int slidercrank_k_gravity_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
-#define slidercrank_k_gravity_SZ_ARG 1
+#define slidercrank_k_gravity_SZ_ARG 2
 #define slidercrank_k_gravity_SZ_RES 2
 #define slidercrank_k_gravity_SZ_IW 0
 #define slidercrank_k_gravity_SZ_W 0
@@ -140,7 +122,7 @@ const casadi_int* slidercrank_k_potential_sparsity_in(casadi_int i);
 const casadi_int* slidercrank_k_potential_sparsity_out(casadi_int i);
 int slidercrank_k_potential_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
 int slidercrank_k_potential_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
-#define slidercrank_k_potential_SZ_ARG 1
+#define slidercrank_k_potential_SZ_ARG 2
 #define slidercrank_k_potential_SZ_RES 1
 #define slidercrank_k_potential_SZ_IW 0
 #define slidercrank_k_potential_SZ_W 0
@@ -158,7 +140,7 @@ const casadi_int* slidercrank_k_dynamics_sparsity_in(casadi_int i);
 const casadi_int* slidercrank_k_dynamics_sparsity_out(casadi_int i);
 int slidercrank_k_dynamics_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
 int slidercrank_k_dynamics_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
-#define slidercrank_k_dynamics_SZ_ARG 3
+#define slidercrank_k_dynamics_SZ_ARG 4
 #define slidercrank_k_dynamics_SZ_RES 2
 #define slidercrank_k_dynamics_SZ_IW 0
 #define slidercrank_k_dynamics_SZ_W 0

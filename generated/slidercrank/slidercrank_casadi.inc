@@ -37,12 +37,12 @@ extern "C" {
 #define casadi_f4 CASADI_PREFIX(f4)
 #define casadi_f5 CASADI_PREFIX(f5)
 #define casadi_f6 CASADI_PREFIX(f6)
-#define casadi_f7 CASADI_PREFIX(f7)
 #define casadi_fmax CASADI_PREFIX(fmax)
 #define casadi_s0 CASADI_PREFIX(s0)
 #define casadi_s1 CASADI_PREFIX(s1)
 #define casadi_s2 CASADI_PREFIX(s2)
 #define casadi_s3 CASADI_PREFIX(s3)
+#define casadi_s4 CASADI_PREFIX(s4)
 #define casadi_sq CASADI_PREFIX(sq)
 
 /* Symbol visibility in DLLs */
@@ -82,142 +82,61 @@ CASADI_SYMBOL_EXPORT int slidercrank_casadi__casadi_real_size(void) { return (in
 
 static const casadi_int casadi_s0[3] = {1, 1, 1};
 static const casadi_int casadi_s1[3] = {3, 1, 1};
-static const casadi_int casadi_s2[3] = {2, 1, 1};
-static const casadi_int casadi_s3[3] = {4, 1, 1};
+static const casadi_int casadi_s2[3] = {6, 1, 1};
+static const casadi_int casadi_s3[3] = {2, 1, 1};
+static const casadi_int casadi_s4[3] = {4, 1, 1};
 
-/* slidercrank_k_closure:(q)->(reach,margin) */
+/* slidercrank_k_sigma:(q)->(reach,margin,qp[3],cs[6],det) */
 static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
-  casadi_real a0, a1, a2;
+  casadi_real a0, a1, a2, a3, a4, a5, a6, a7;
   a0=1.;
   if (res[0]!=0) res[0][0]=a0;
   a0=8.9999999999999997e-02;
   a1=1.0000000000000001e-01;
   a2=arg[0]? arg[0][0] : 0;
-  a2=sin(a2);
-  a1=(a1*a2);
-  a1=casadi_sq(a1);
-  a0=(a0-a1);
-  if (res[1]!=0) res[1][0]=a0;
-  return 0;
-}
-
-CASADI_SYMBOL_EXPORT int slidercrank_k_closure(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f0(arg, res, iw, w, mem);
-}
-
-CASADI_SYMBOL_EXPORT int slidercrank_k_closure_checkout(void) {
-  return 0;
-}
-
-CASADI_SYMBOL_EXPORT void slidercrank_k_closure_release(int mem) {
-}
-
-CASADI_SYMBOL_EXPORT void slidercrank_k_closure_incref(void) {
-}
-
-CASADI_SYMBOL_EXPORT void slidercrank_k_closure_decref(void) {
-}
-
-CASADI_SYMBOL_EXPORT casadi_int slidercrank_k_closure_n_in(void) { return 1;}
-
-CASADI_SYMBOL_EXPORT casadi_int slidercrank_k_closure_n_out(void) { return 2;}
-
-CASADI_SYMBOL_EXPORT casadi_real slidercrank_k_closure_default_in(casadi_int i) {
-  switch (i) {
-    default: return 0;
-  }
-}
-
-CASADI_SYMBOL_EXPORT const char* slidercrank_k_closure_name_in(casadi_int i) {
-  switch (i) {
-    case 0: return "q";
-    default: return 0;
-  }
-}
-
-CASADI_SYMBOL_EXPORT const char* slidercrank_k_closure_name_out(casadi_int i) {
-  switch (i) {
-    case 0: return "reach";
-    case 1: return "margin";
-    default: return 0;
-  }
-}
-
-CASADI_SYMBOL_EXPORT const casadi_int* slidercrank_k_closure_sparsity_in(casadi_int i) {
-  switch (i) {
-    case 0: return casadi_s0;
-    default: return 0;
-  }
-}
-
-CASADI_SYMBOL_EXPORT const casadi_int* slidercrank_k_closure_sparsity_out(casadi_int i) {
-  switch (i) {
-    case 0: return casadi_s0;
-    case 1: return casadi_s0;
-    default: return 0;
-  }
-}
-
-CASADI_SYMBOL_EXPORT int slidercrank_k_closure_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
-  if (sz_arg) *sz_arg = 1;
-  if (sz_res) *sz_res = 2;
-  if (sz_iw) *sz_iw = 0;
-  if (sz_w) *sz_w = 0;
-  return 0;
-}
-
-CASADI_SYMBOL_EXPORT int slidercrank_k_closure_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
-  if (sz_arg) *sz_arg = 1*sizeof(const casadi_real*);
-  if (sz_res) *sz_res = 2*sizeof(casadi_real*);
-  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
-  if (sz_w) *sz_w = 0*sizeof(casadi_real);
-  return 0;
-}
-
-/* slidercrank_k_sigma:(q)->(qp[3],det) */
-static int casadi_f1(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
-  casadi_real a0, a1, a2, a3, a4, a5, a6, a7, a8;
-  a0=arg[0]? arg[0][0] : 0;
-  if (res[0]!=0) res[0][0]=a0;
-  a1=-1.0000000000000001e-01;
-  a2=sin(a0);
-  a3=(a1*a2);
-  a4=1.0000000000000001e-01;
-  a5=cos(a0);
-  a6=(a4*a5);
-  a7=0.;
-  a8=8.9999999999999997e-02;
-  a4=(a4*a2);
+  a3=sin(a2);
+  a4=(a1*a3);
   a4=casadi_sq(a4);
-  a8=(a8-a4);
-  a7=casadi_fmax(a7,a8);
-  a7=sqrt(a7);
-  a6=(a6+a7);
-  a1=(a1*a5);
-  a1=(a6+a1);
-  a3=atan2(a3,a1);
-  a1=(a3-a0);
-  a5=-6.2831853071795862e+00;
-  a7=1.5915494309189535e-01;
-  a8=-3.1415926535897931e+00;
-  a3=(a3+a8);
-  a3=(a3-a0);
-  a7=(a7*a3);
-  a7=ceil(a7);
-  a5=(a5*a7);
-  a1=(a1+a5);
-  if (res[0]!=0) res[0][1]=a1;
-  if (res[0]!=0) res[0][2]=a6;
-  a6=2.9999999999999999e-01;
-  a0=(a0+a1);
-  a0=cos(a0);
-  a6=(a6*a0);
-  if (res[1]!=0) res[1][0]=a6;
+  a0=(a0-a4);
+  if (res[1]!=0) res[1][0]=a0;
+  if (res[2]!=0) res[2][0]=a2;
+  a4=0.;
+  if (res[2]!=0) res[2][1]=a4;
+  a2=cos(a2);
+  a1=(a1*a2);
+  a0=casadi_fmax(a4,a0);
+  a0=sqrt(a0);
+  a1=(a1+a0);
+  if (res[2]!=0) res[2][2]=a1;
+  if (res[3]!=0) res[3][0]=a2;
+  if (res[3]!=0) res[3][1]=a3;
+  a0=3.3333333333333335e+00;
+  a0=(a0*a1);
+  a1=-3.3333333333333337e-01;
+  a5=(a1*a2);
+  a0=(a0+a5);
+  a6=(a0*a2);
+  a7=casadi_sq(a3);
+  a1=(a1*a7);
+  a6=(a6+a1);
+  if (res[3]!=0) res[3][2]=a6;
+  a5=(a5*a3);
+  a0=(a0*a3);
+  a5=(a5-a0);
+  if (res[3]!=0) res[3][3]=a5;
+  if (res[3]!=0) res[3][4]=a4;
+  if (res[3]!=0) res[3][5]=a4;
+  a4=2.9999999999999999e-01;
+  a2=(a2*a6);
+  a3=(a3*a5);
+  a2=(a2-a3);
+  a4=(a4*a2);
+  if (res[4]!=0) res[4][0]=a4;
   return 0;
 }
 
 CASADI_SYMBOL_EXPORT int slidercrank_k_sigma(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f1(arg, res, iw, w, mem);
+  return casadi_f0(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int slidercrank_k_sigma_checkout(void) {
@@ -235,7 +154,7 @@ CASADI_SYMBOL_EXPORT void slidercrank_k_sigma_decref(void) {
 
 CASADI_SYMBOL_EXPORT casadi_int slidercrank_k_sigma_n_in(void) { return 1;}
 
-CASADI_SYMBOL_EXPORT casadi_int slidercrank_k_sigma_n_out(void) { return 2;}
+CASADI_SYMBOL_EXPORT casadi_int slidercrank_k_sigma_n_out(void) { return 5;}
 
 CASADI_SYMBOL_EXPORT casadi_real slidercrank_k_sigma_default_in(casadi_int i) {
   switch (i) {
@@ -252,8 +171,11 @@ CASADI_SYMBOL_EXPORT const char* slidercrank_k_sigma_name_in(casadi_int i) {
 
 CASADI_SYMBOL_EXPORT const char* slidercrank_k_sigma_name_out(casadi_int i) {
   switch (i) {
-    case 0: return "qp";
-    case 1: return "det";
+    case 0: return "reach";
+    case 1: return "margin";
+    case 2: return "qp";
+    case 3: return "cs";
+    case 4: return "det";
     default: return 0;
   }
 }
@@ -267,15 +189,18 @@ CASADI_SYMBOL_EXPORT const casadi_int* slidercrank_k_sigma_sparsity_in(casadi_in
 
 CASADI_SYMBOL_EXPORT const casadi_int* slidercrank_k_sigma_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s1;
+    case 0: return casadi_s0;
     case 1: return casadi_s0;
+    case 2: return casadi_s1;
+    case 3: return casadi_s2;
+    case 4: return casadi_s0;
     default: return 0;
   }
 }
 
 CASADI_SYMBOL_EXPORT int slidercrank_k_sigma_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
   if (sz_arg) *sz_arg = 1;
-  if (sz_res) *sz_res = 2;
+  if (sz_res) *sz_res = 5;
   if (sz_iw) *sz_iw = 0;
   if (sz_w) *sz_w = 0;
   return 0;
@@ -283,14 +208,14 @@ CASADI_SYMBOL_EXPORT int slidercrank_k_sigma_work(casadi_int *sz_arg, casadi_int
 
 CASADI_SYMBOL_EXPORT int slidercrank_k_sigma_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
   if (sz_arg) *sz_arg = 1*sizeof(const casadi_real*);
-  if (sz_res) *sz_res = 2*sizeof(casadi_real*);
+  if (sz_res) *sz_res = 5*sizeof(casadi_real*);
   if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
   if (sz_w) *sz_w = 0*sizeof(casadi_real);
   return 0;
 }
 
 /* slidercrank_k_residual:(qp[3])->(phi[2],J[4]) */
-static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f1(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real a0, a1, a2, a3, a4, a5, a6;
   a0=1.0000000000000001e-01;
   a1=arg[0]? arg[0][0] : 0;
@@ -323,7 +248,7 @@ static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw,
 }
 
 CASADI_SYMBOL_EXPORT int slidercrank_k_residual(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f2(arg, res, iw, w, mem);
+  return casadi_f1(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int slidercrank_k_residual_checkout(void) {
@@ -373,8 +298,8 @@ CASADI_SYMBOL_EXPORT const casadi_int* slidercrank_k_residual_sparsity_in(casadi
 
 CASADI_SYMBOL_EXPORT const casadi_int* slidercrank_k_residual_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s2;
-    case 1: return casadi_s3;
+    case 0: return casadi_s3;
+    case 1: return casadi_s4;
     default: return 0;
   }
 }
@@ -395,130 +320,131 @@ CASADI_SYMBOL_EXPORT int slidercrank_k_residual_work_bytes(casadi_int *sz_arg, c
   return 0;
 }
 
-/* slidercrank_k_model:(qp[3],qdot)->(D,Cqdot,g,det) */
-static int casadi_f3(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* slidercrank_k_model:(qp[3],cs[6],qdot)->(D,Cqdot,g,det) */
+static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
   casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22;
   a00=1.7000000000000001e-02;
   a01=1.0000000000000001e-01;
-  a02=arg[0]? arg[0][0] : 0;
-  a03=cos(a02);
-  a01=(a01*a03);
-  a04=2.9999999999999999e-01;
-  a05=arg[0]? arg[0][1] : 0;
-  a06=(a02+a05);
-  a07=cos(a06);
-  a08=(a04*a07);
+  a02=arg[1]? arg[1][0] : 0;
+  a01=(a01*a02);
+  a03=2.9999999999999999e-01;
+  a04=arg[1]? arg[1][2] : 0;
+  a05=(a02*a04);
+  a06=arg[1]? arg[1][1] : 0;
+  a07=arg[1]? arg[1][3] : 0;
+  a08=(a06*a07);
+  a05=(a05-a08);
+  a08=(a03*a05);
   a09=(a01+a08);
   a10=(a09/a08);
   a11=1.1999999999999999e-02;
   a12=6.0000000000000010e-03;
-  a13=cos(a05);
-  a14=(a12*a13);
-  a15=(a11+a14);
-  a16=(a10*a15);
-  a00=(a00-a16);
-  a16=(a11*a10);
-  a16=(a11-a16);
-  a16=(a16+a14);
-  a16=(a10*a16);
-  a00=(a00-a16);
-  a16=5.0000000000000000e-01;
-  a14=(a04/a08);
-  a09=(a14*a09);
-  a06=sin(a06);
-  a09=(a09*a06);
+  a13=(a12*a04);
+  a14=(a11+a13);
+  a15=(a10*a14);
+  a00=(a00-a15);
+  a15=(a11*a10);
+  a15=(a11-a15);
+  a15=(a15+a13);
+  a15=(a10*a15);
+  a00=(a00-a15);
+  a15=5.0000000000000000e-01;
+  a13=(a03/a08);
+  a09=(a13*a09);
+  a16=(a06*a04);
+  a17=(a02*a07);
+  a16=(a16+a17);
+  a09=(a09*a16);
   a17=-1.0000000000000001e-01;
-  a02=sin(a02);
-  a02=(a17*a02);
+  a06=(a17*a06);
   a18=-2.9999999999999999e-01;
-  a19=(a18*a06);
-  a02=(a02+a19);
-  a19=(a14*a02);
-  a19=(a19*a07);
+  a19=(a18*a16);
+  a06=(a06+a19);
+  a19=(a13*a06);
+  a19=(a19*a05);
   a09=(a09+a19);
   a19=casadi_sq(a09);
-  a19=(a16*a19);
+  a19=(a15*a19);
   a00=(a00+a19);
   a19=1.2000000000000002e-02;
-  a19=(a19*a13);
+  a19=(a19*a04);
   a00=(a00+a19);
   if (res[0]!=0) res[0][0]=a00;
-  a00=arg[1]? arg[1][0] : 0;
+  a00=arg[2]? arg[2][0] : 0;
   a19=(a00*a10);
-  a13=(a12*a00);
-  a05=sin(a05);
-  a13=(a13*a05);
+  a04=(a12*a00);
+  a04=(a04*a07);
   a20=-6.0000000000000010e-03;
   a20=(a20*a19);
-  a20=(a20*a05);
-  a13=(a13+a20);
-  a13=(a19*a13);
+  a20=(a20*a07);
+  a04=(a04+a20);
+  a04=(a19*a04);
   a20=casadi_sq(a00);
   a12=(a12*a20);
-  a12=(a12*a05);
-  a02=(a00*a02);
-  a20=(a04*a19);
-  a21=(a20*a06);
-  a04=(a04*a00);
-  a22=(a04*a06);
+  a12=(a12*a07);
+  a06=(a00*a06);
+  a20=(a03*a19);
+  a21=(a20*a16);
+  a03=(a03*a00);
+  a22=(a03*a16);
   a22=(a21-a22);
   a22=(a10*a22);
-  a02=(a02-a22);
-  a02=(a02+a21);
-  a21=(a02/a08);
+  a06=(a06-a22);
+  a06=(a06+a21);
+  a21=(a06/a08);
   a21=(a00*a21);
   a11=(a11*a21);
   a12=(a12-a11);
   a12=(a10*a12);
-  a13=(a13-a12);
-  a21=(a21*a15);
-  a13=(a13-a21);
-  a16=(a16*a00);
-  a16=(a16*a09);
-  a17=(a17*a03);
-  a18=(a18*a07);
+  a04=(a04-a12);
+  a21=(a21*a14);
+  a04=(a04-a21);
+  a15=(a15*a00);
+  a15=(a15*a09);
+  a17=(a17*a02);
+  a18=(a18*a05);
   a17=(a17+a18);
   a17=(a00*a17);
-  a20=(a20*a07);
-  a04=(a04*a07);
-  a04=(a20-a04);
-  a04=(a10*a04);
-  a17=(a17-a04);
+  a20=(a20*a05);
+  a03=(a03*a05);
+  a03=(a20-a03);
+  a03=(a10*a03);
+  a17=(a17-a03);
   a17=(a17+a20);
-  a17=(a14*a17);
-  a17=(a17*a07);
-  a14=(a14*a02);
-  a14=(a14*a06);
-  a17=(a17+a14);
-  a16=(a16*a17);
-  a13=(a13+a16);
-  a16=1.4999999999999999e-01;
+  a17=(a13*a17);
+  a17=(a17*a05);
+  a13=(a13*a06);
+  a13=(a13*a16);
+  a17=(a17+a13);
+  a15=(a15*a17);
+  a04=(a04+a15);
+  a15=1.4999999999999999e-01;
   a17=4.0000000000000008e-02;
   a17=(a17*a00);
   a17=(a17*a19);
-  a17=(a16*a17);
-  a17=(a17*a05);
-  a13=(a13+a17);
-  if (res[1]!=0) res[1][0]=a13;
-  a13=3.9240000000000004e+00;
-  a16=(a16*a07);
-  a01=(a01+a16);
-  a13=(a13*a01);
+  a17=(a15*a17);
+  a17=(a17*a07);
+  a04=(a04+a17);
+  if (res[1]!=0) res[1][0]=a04;
+  a04=3.9240000000000004e+00;
+  a15=(a15*a05);
+  a01=(a01+a15);
+  a04=(a04*a01);
   a01=1.4715000000000000e-01;
-  a01=(a01*a03);
-  a13=(a13+a01);
+  a01=(a01*a02);
+  a04=(a04+a01);
   a01=5.8860000000000001e-01;
   a01=(a01*a10);
-  a01=(a01*a07);
-  a13=(a13-a01);
-  if (res[2]!=0) res[2][0]=a13;
+  a01=(a01*a05);
+  a04=(a04-a01);
+  if (res[2]!=0) res[2][0]=a04;
   if (res[3]!=0) res[3][0]=a08;
   return 0;
 }
 
 CASADI_SYMBOL_EXPORT int slidercrank_k_model(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f3(arg, res, iw, w, mem);
+  return casadi_f2(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int slidercrank_k_model_checkout(void) {
@@ -534,7 +460,7 @@ CASADI_SYMBOL_EXPORT void slidercrank_k_model_incref(void) {
 CASADI_SYMBOL_EXPORT void slidercrank_k_model_decref(void) {
 }
 
-CASADI_SYMBOL_EXPORT casadi_int slidercrank_k_model_n_in(void) { return 2;}
+CASADI_SYMBOL_EXPORT casadi_int slidercrank_k_model_n_in(void) { return 3;}
 
 CASADI_SYMBOL_EXPORT casadi_int slidercrank_k_model_n_out(void) { return 4;}
 
@@ -547,7 +473,8 @@ CASADI_SYMBOL_EXPORT casadi_real slidercrank_k_model_default_in(casadi_int i) {
 CASADI_SYMBOL_EXPORT const char* slidercrank_k_model_name_in(casadi_int i) {
   switch (i) {
     case 0: return "qp";
-    case 1: return "qdot";
+    case 1: return "cs";
+    case 2: return "qdot";
     default: return 0;
   }
 }
@@ -565,7 +492,8 @@ CASADI_SYMBOL_EXPORT const char* slidercrank_k_model_name_out(casadi_int i) {
 CASADI_SYMBOL_EXPORT const casadi_int* slidercrank_k_model_sparsity_in(casadi_int i) {
   switch (i) {
     case 0: return casadi_s1;
-    case 1: return casadi_s0;
+    case 1: return casadi_s2;
+    case 2: return casadi_s0;
     default: return 0;
   }
 }
@@ -581,7 +509,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* slidercrank_k_model_sparsity_out(casadi_i
 }
 
 CASADI_SYMBOL_EXPORT int slidercrank_k_model_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
-  if (sz_arg) *sz_arg = 2;
+  if (sz_arg) *sz_arg = 3;
   if (sz_res) *sz_res = 4;
   if (sz_iw) *sz_iw = 0;
   if (sz_w) *sz_w = 0;
@@ -589,50 +517,52 @@ CASADI_SYMBOL_EXPORT int slidercrank_k_model_work(casadi_int *sz_arg, casadi_int
 }
 
 CASADI_SYMBOL_EXPORT int slidercrank_k_model_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
-  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_arg) *sz_arg = 3*sizeof(const casadi_real*);
   if (sz_res) *sz_res = 4*sizeof(casadi_real*);
   if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
   if (sz_w) *sz_w = 0*sizeof(casadi_real);
   return 0;
 }
 
-/* slidercrank_k_coriolis:(qp[3],qdot)->(C) */
-static int casadi_f4(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* slidercrank_k_coriolis:(qp[3],cs[6],qdot)->(C) */
+static int casadi_f3(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
   casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21;
   a00=1.0000000000000001e-01;
-  a01=arg[0]? arg[0][0] : 0;
-  a02=cos(a01);
-  a00=(a00*a02);
-  a03=2.9999999999999999e-01;
-  a04=arg[0]? arg[0][1] : 0;
-  a05=(a01+a04);
-  a06=cos(a05);
-  a07=(a03*a06);
+  a01=arg[1]? arg[1][0] : 0;
+  a00=(a00*a01);
+  a02=2.9999999999999999e-01;
+  a03=arg[1]? arg[1][2] : 0;
+  a04=(a01*a03);
+  a05=arg[1]? arg[1][1] : 0;
+  a06=arg[1]? arg[1][3] : 0;
+  a07=(a05*a06);
+  a04=(a04-a07);
+  a07=(a02*a04);
   a00=(a00+a07);
   a08=(a00/a07);
   a09=6.0000000000000010e-03;
-  a10=arg[1]? arg[1][0] : 0;
+  a10=arg[2]? arg[2][0] : 0;
   a11=(a09*a10);
-  a12=sin(a04);
-  a11=(a11*a12);
-  a13=-6.0000000000000010e-03;
-  a14=(a10*a08);
-  a13=(a13*a14);
-  a13=(a13*a12);
-  a11=(a11+a13);
+  a11=(a11*a06);
+  a12=-6.0000000000000010e-03;
+  a13=(a10*a08);
+  a12=(a12*a13);
+  a12=(a12*a06);
+  a11=(a11+a12);
   a11=(a08*a11);
-  a15=-1.0000000000000001e-01;
-  a01=sin(a01);
-  a01=(a15*a01);
+  a14=-1.0000000000000001e-01;
+  a15=(a14*a05);
   a16=-2.9999999999999999e-01;
-  a05=sin(a05);
+  a05=(a05*a03);
+  a17=(a01*a06);
+  a05=(a05+a17);
   a17=(a16*a05);
-  a01=(a01+a17);
-  a17=(a10*a01);
-  a14=(a03*a14);
-  a18=(a14*a05);
-  a19=(a03*a10);
+  a15=(a15+a17);
+  a17=(a10*a15);
+  a13=(a02*a13);
+  a18=(a13*a05);
+  a19=(a02*a10);
   a20=(a19*a05);
   a20=(a18-a20);
   a20=(a08*a20);
@@ -642,50 +572,49 @@ static int casadi_f4(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a20=1.1999999999999999e-02;
   a21=(a20*a08);
   a20=(a20-a21);
-  a04=cos(a04);
-  a09=(a09*a04);
+  a09=(a09*a03);
   a20=(a20+a09);
   a18=(a18*a20);
   a11=(a11-a18);
   a18=5.0000000000000000e-01;
-  a03=(a03/a07);
-  a00=(a03*a00);
+  a02=(a02/a07);
+  a00=(a02*a00);
   a00=(a00*a05);
-  a01=(a03*a01);
-  a01=(a01*a06);
-  a00=(a00+a01);
+  a15=(a02*a15);
+  a15=(a15*a04);
+  a00=(a00+a15);
   a18=(a18*a00);
-  a15=(a15*a02);
-  a16=(a16*a06);
-  a15=(a15+a16);
-  a15=(a10*a15);
-  a14=(a14*a06);
-  a19=(a19*a06);
-  a19=(a14-a19);
+  a14=(a14*a01);
+  a16=(a16*a04);
+  a14=(a14+a16);
+  a14=(a10*a14);
+  a13=(a13*a04);
+  a19=(a19*a04);
+  a19=(a13-a19);
   a19=(a08*a19);
-  a15=(a15-a19);
-  a15=(a15+a14);
-  a15=(a03*a15);
-  a15=(a15*a06);
-  a03=(a03*a17);
-  a03=(a03*a05);
-  a15=(a15+a03);
-  a18=(a18*a15);
+  a14=(a14-a19);
+  a14=(a14+a13);
+  a14=(a02*a14);
+  a14=(a14*a04);
+  a02=(a02*a17);
+  a02=(a02*a05);
+  a14=(a14+a02);
+  a18=(a18*a14);
   a11=(a11+a18);
-  a11=(a11-a13);
-  a13=1.4999999999999999e-01;
+  a11=(a11-a12);
+  a12=1.4999999999999999e-01;
   a18=4.0000000000000008e-02;
   a18=(a18*a10);
   a18=(a18*a08);
-  a13=(a13*a18);
-  a13=(a13*a12);
-  a11=(a11-a13);
+  a12=(a12*a18);
+  a12=(a12*a06);
+  a11=(a11-a12);
   if (res[0]!=0) res[0][0]=a11;
   return 0;
 }
 
 CASADI_SYMBOL_EXPORT int slidercrank_k_coriolis(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f4(arg, res, iw, w, mem);
+  return casadi_f3(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int slidercrank_k_coriolis_checkout(void) {
@@ -701,7 +630,7 @@ CASADI_SYMBOL_EXPORT void slidercrank_k_coriolis_incref(void) {
 CASADI_SYMBOL_EXPORT void slidercrank_k_coriolis_decref(void) {
 }
 
-CASADI_SYMBOL_EXPORT casadi_int slidercrank_k_coriolis_n_in(void) { return 2;}
+CASADI_SYMBOL_EXPORT casadi_int slidercrank_k_coriolis_n_in(void) { return 3;}
 
 CASADI_SYMBOL_EXPORT casadi_int slidercrank_k_coriolis_n_out(void) { return 1;}
 
@@ -714,7 +643,8 @@ CASADI_SYMBOL_EXPORT casadi_real slidercrank_k_coriolis_default_in(casadi_int i)
 CASADI_SYMBOL_EXPORT const char* slidercrank_k_coriolis_name_in(casadi_int i) {
   switch (i) {
     case 0: return "qp";
-    case 1: return "qdot";
+    case 1: return "cs";
+    case 2: return "qdot";
     default: return 0;
   }
 }
@@ -729,7 +659,8 @@ CASADI_SYMBOL_EXPORT const char* slidercrank_k_coriolis_name_out(casadi_int i) {
 CASADI_SYMBOL_EXPORT const casadi_int* slidercrank_k_coriolis_sparsity_in(casadi_int i) {
   switch (i) {
     case 0: return casadi_s1;
-    case 1: return casadi_s0;
+    case 1: return casadi_s2;
+    case 2: return casadi_s0;
     default: return 0;
   }
 }
@@ -742,7 +673,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* slidercrank_k_coriolis_sparsity_out(casad
 }
 
 CASADI_SYMBOL_EXPORT int slidercrank_k_coriolis_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
-  if (sz_arg) *sz_arg = 2;
+  if (sz_arg) *sz_arg = 3;
   if (sz_res) *sz_res = 1;
   if (sz_iw) *sz_iw = 0;
   if (sz_w) *sz_w = 0;
@@ -750,46 +681,48 @@ CASADI_SYMBOL_EXPORT int slidercrank_k_coriolis_work(casadi_int *sz_arg, casadi_
 }
 
 CASADI_SYMBOL_EXPORT int slidercrank_k_coriolis_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
-  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_arg) *sz_arg = 3*sizeof(const casadi_real*);
   if (sz_res) *sz_res = 1*sizeof(casadi_real*);
   if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
   if (sz_w) *sz_w = 0*sizeof(casadi_real);
   return 0;
 }
 
-/* slidercrank_k_gravity:(qp[3])->(g,det) */
-static int casadi_f5(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
-  casadi_real a0, a1, a2, a3, a4, a5;
+/* slidercrank_k_gravity:(qp[3],cs[6])->(g,det) */
+static int casadi_f4(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  casadi_real a0, a1, a2, a3, a4, a5, a6;
   a0=3.9240000000000004e+00;
   a1=1.0000000000000001e-01;
-  a2=arg[0]? arg[0][0] : 0;
-  a3=cos(a2);
-  a1=(a1*a3);
-  a4=1.4999999999999999e-01;
-  a5=arg[0]? arg[0][1] : 0;
-  a2=(a2+a5);
-  a2=cos(a2);
-  a4=(a4*a2);
-  a4=(a1+a4);
-  a0=(a0*a4);
-  a4=1.4715000000000000e-01;
-  a4=(a4*a3);
-  a0=(a0+a4);
-  a4=5.8860000000000001e-01;
-  a3=2.9999999999999999e-01;
+  a2=arg[1]? arg[1][0] : 0;
+  a1=(a1*a2);
+  a3=1.4999999999999999e-01;
+  a4=arg[1]? arg[1][2] : 0;
+  a4=(a2*a4);
+  a5=arg[1]? arg[1][1] : 0;
+  a6=arg[1]? arg[1][3] : 0;
+  a5=(a5*a6);
+  a4=(a4-a5);
+  a3=(a3*a4);
+  a3=(a1+a3);
+  a0=(a0*a3);
+  a3=1.4715000000000000e-01;
   a3=(a3*a2);
-  a1=(a1+a3);
-  a1=(a1/a3);
-  a4=(a4*a1);
-  a4=(a4*a2);
-  a0=(a0-a4);
+  a0=(a0+a3);
+  a3=5.8860000000000001e-01;
+  a2=2.9999999999999999e-01;
+  a2=(a2*a4);
+  a1=(a1+a2);
+  a1=(a1/a2);
+  a3=(a3*a1);
+  a3=(a3*a4);
+  a0=(a0-a3);
   if (res[0]!=0) res[0][0]=a0;
-  if (res[1]!=0) res[1][0]=a3;
+  if (res[1]!=0) res[1][0]=a2;
   return 0;
 }
 
 CASADI_SYMBOL_EXPORT int slidercrank_k_gravity(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f5(arg, res, iw, w, mem);
+  return casadi_f4(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int slidercrank_k_gravity_checkout(void) {
@@ -805,7 +738,7 @@ CASADI_SYMBOL_EXPORT void slidercrank_k_gravity_incref(void) {
 CASADI_SYMBOL_EXPORT void slidercrank_k_gravity_decref(void) {
 }
 
-CASADI_SYMBOL_EXPORT casadi_int slidercrank_k_gravity_n_in(void) { return 1;}
+CASADI_SYMBOL_EXPORT casadi_int slidercrank_k_gravity_n_in(void) { return 2;}
 
 CASADI_SYMBOL_EXPORT casadi_int slidercrank_k_gravity_n_out(void) { return 2;}
 
@@ -818,6 +751,7 @@ CASADI_SYMBOL_EXPORT casadi_real slidercrank_k_gravity_default_in(casadi_int i) 
 CASADI_SYMBOL_EXPORT const char* slidercrank_k_gravity_name_in(casadi_int i) {
   switch (i) {
     case 0: return "qp";
+    case 1: return "cs";
     default: return 0;
   }
 }
@@ -833,6 +767,7 @@ CASADI_SYMBOL_EXPORT const char* slidercrank_k_gravity_name_out(casadi_int i) {
 CASADI_SYMBOL_EXPORT const casadi_int* slidercrank_k_gravity_sparsity_in(casadi_int i) {
   switch (i) {
     case 0: return casadi_s1;
+    case 1: return casadi_s2;
     default: return 0;
   }
 }
@@ -846,7 +781,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* slidercrank_k_gravity_sparsity_out(casadi
 }
 
 CASADI_SYMBOL_EXPORT int slidercrank_k_gravity_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
-  if (sz_arg) *sz_arg = 1;
+  if (sz_arg) *sz_arg = 2;
   if (sz_res) *sz_res = 2;
   if (sz_iw) *sz_iw = 0;
   if (sz_w) *sz_w = 0;
@@ -854,37 +789,39 @@ CASADI_SYMBOL_EXPORT int slidercrank_k_gravity_work(casadi_int *sz_arg, casadi_i
 }
 
 CASADI_SYMBOL_EXPORT int slidercrank_k_gravity_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
-  if (sz_arg) *sz_arg = 1*sizeof(const casadi_real*);
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
   if (sz_res) *sz_res = 2*sizeof(casadi_real*);
   if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
   if (sz_w) *sz_w = 0*sizeof(casadi_real);
   return 0;
 }
 
-/* slidercrank_k_potential:(qp[3])->(V) */
-static int casadi_f6(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
-  casadi_real a0, a1, a2, a3, a4, a5;
+/* slidercrank_k_potential:(qp[3],cs[6])->(V) */
+static int casadi_f5(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  casadi_real a0, a1, a2, a3, a4, a5, a6;
   a0=3.9240000000000004e+00;
   a1=1.0000000000000001e-01;
-  a2=arg[0]? arg[0][0] : 0;
-  a3=sin(a2);
-  a1=(a1*a3);
-  a4=1.4999999999999999e-01;
-  a5=arg[0]? arg[0][1] : 0;
-  a2=(a2+a5);
-  a2=sin(a2);
-  a4=(a4*a2);
-  a1=(a1+a4);
+  a2=arg[1]? arg[1][1] : 0;
+  a1=(a1*a2);
+  a3=1.4999999999999999e-01;
+  a4=arg[1]? arg[1][2] : 0;
+  a4=(a2*a4);
+  a5=arg[1]? arg[1][0] : 0;
+  a6=arg[1]? arg[1][3] : 0;
+  a5=(a5*a6);
+  a4=(a4+a5);
+  a3=(a3*a4);
+  a1=(a1+a3);
   a0=(a0*a1);
   a1=1.4715000000000000e-01;
-  a1=(a1*a3);
+  a1=(a1*a2);
   a0=(a0+a1);
   if (res[0]!=0) res[0][0]=a0;
   return 0;
 }
 
 CASADI_SYMBOL_EXPORT int slidercrank_k_potential(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f6(arg, res, iw, w, mem);
+  return casadi_f5(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int slidercrank_k_potential_checkout(void) {
@@ -900,7 +837,7 @@ CASADI_SYMBOL_EXPORT void slidercrank_k_potential_incref(void) {
 CASADI_SYMBOL_EXPORT void slidercrank_k_potential_decref(void) {
 }
 
-CASADI_SYMBOL_EXPORT casadi_int slidercrank_k_potential_n_in(void) { return 1;}
+CASADI_SYMBOL_EXPORT casadi_int slidercrank_k_potential_n_in(void) { return 2;}
 
 CASADI_SYMBOL_EXPORT casadi_int slidercrank_k_potential_n_out(void) { return 1;}
 
@@ -913,6 +850,7 @@ CASADI_SYMBOL_EXPORT casadi_real slidercrank_k_potential_default_in(casadi_int i
 CASADI_SYMBOL_EXPORT const char* slidercrank_k_potential_name_in(casadi_int i) {
   switch (i) {
     case 0: return "qp";
+    case 1: return "cs";
     default: return 0;
   }
 }
@@ -927,6 +865,7 @@ CASADI_SYMBOL_EXPORT const char* slidercrank_k_potential_name_out(casadi_int i) 
 CASADI_SYMBOL_EXPORT const casadi_int* slidercrank_k_potential_sparsity_in(casadi_int i) {
   switch (i) {
     case 0: return casadi_s1;
+    case 1: return casadi_s2;
     default: return 0;
   }
 }
@@ -939,7 +878,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* slidercrank_k_potential_sparsity_out(casa
 }
 
 CASADI_SYMBOL_EXPORT int slidercrank_k_potential_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
-  if (sz_arg) *sz_arg = 1;
+  if (sz_arg) *sz_arg = 2;
   if (sz_res) *sz_res = 1;
   if (sz_iw) *sz_iw = 0;
   if (sz_w) *sz_w = 0;
@@ -947,56 +886,58 @@ CASADI_SYMBOL_EXPORT int slidercrank_k_potential_work(casadi_int *sz_arg, casadi
 }
 
 CASADI_SYMBOL_EXPORT int slidercrank_k_potential_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
-  if (sz_arg) *sz_arg = 1*sizeof(const casadi_real*);
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
   if (sz_res) *sz_res = 1*sizeof(casadi_real*);
   if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
   if (sz_w) *sz_w = 0*sizeof(casadi_real);
   return 0;
 }
 
-/* slidercrank_k_dynamics:(qp[3],qdot,tau)->(qddot,det) */
-static int casadi_f7(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* slidercrank_k_dynamics:(qp[3],cs[6],qdot,tau)->(qddot,det) */
+static int casadi_f6(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
   casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22, a23;
   casadi_real a24;
-  a00=arg[2]? arg[2][0] : 0;
-  a01=arg[1]? arg[1][0] : 0;
+  a00=arg[3]? arg[3][0] : 0;
+  a01=arg[2]? arg[2][0] : 0;
   a02=1.0000000000000001e-01;
-  a03=arg[0]? arg[0][0] : 0;
-  a04=cos(a03);
-  a02=(a02*a04);
-  a05=2.9999999999999999e-01;
-  a06=arg[0]? arg[0][1] : 0;
-  a07=(a03+a06);
-  a08=cos(a07);
-  a09=(a05*a08);
+  a03=arg[1]? arg[1][0] : 0;
+  a02=(a02*a03);
+  a04=2.9999999999999999e-01;
+  a05=arg[1]? arg[1][2] : 0;
+  a06=(a03*a05);
+  a07=arg[1]? arg[1][1] : 0;
+  a08=arg[1]? arg[1][3] : 0;
+  a09=(a07*a08);
+  a06=(a06-a09);
+  a09=(a04*a06);
   a10=(a02+a09);
   a11=(a10/a09);
   a12=(a01*a11);
   a13=6.0000000000000010e-03;
   a14=(a13*a01);
-  a15=sin(a06);
-  a14=(a14*a15);
-  a16=-6.0000000000000010e-03;
-  a16=(a16*a12);
-  a16=(a16*a15);
-  a14=(a14+a16);
+  a14=(a14*a08);
+  a15=-6.0000000000000010e-03;
+  a15=(a15*a12);
+  a15=(a15*a08);
+  a14=(a14+a15);
   a14=(a12*a14);
-  a16=casadi_sq(a01);
-  a16=(a13*a16);
-  a16=(a16*a15);
-  a17=1.1999999999999999e-02;
-  a18=-1.0000000000000001e-01;
-  a03=sin(a03);
-  a03=(a18*a03);
+  a15=casadi_sq(a01);
+  a15=(a13*a15);
+  a15=(a15*a08);
+  a16=1.1999999999999999e-02;
+  a17=-1.0000000000000001e-01;
+  a18=(a17*a07);
   a19=-2.9999999999999999e-01;
-  a07=sin(a07);
+  a07=(a07*a05);
+  a20=(a03*a08);
+  a07=(a07+a20);
   a20=(a19*a07);
-  a03=(a03+a20);
-  a20=(a01*a03);
-  a21=(a05*a12);
+  a18=(a18+a20);
+  a20=(a01*a18);
+  a21=(a04*a12);
   a22=(a21*a07);
-  a23=(a05*a01);
+  a23=(a04*a01);
   a24=(a23*a07);
   a24=(a22-a24);
   a24=(a11*a24);
@@ -1004,74 +945,73 @@ static int casadi_f7(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a20=(a20+a22);
   a22=(a20/a09);
   a22=(a01*a22);
-  a24=(a17*a22);
-  a16=(a16-a24);
-  a16=(a11*a16);
-  a14=(a14-a16);
-  a06=cos(a06);
-  a13=(a13*a06);
-  a16=(a17+a13);
-  a22=(a22*a16);
+  a24=(a16*a22);
+  a15=(a15-a24);
+  a15=(a11*a15);
+  a14=(a14-a15);
+  a13=(a13*a05);
+  a15=(a16+a13);
+  a22=(a22*a15);
   a14=(a14-a22);
   a22=5.0000000000000000e-01;
   a24=(a22*a01);
-  a05=(a05/a09);
-  a10=(a05*a10);
+  a04=(a04/a09);
+  a10=(a04*a10);
   a10=(a10*a07);
-  a03=(a05*a03);
-  a03=(a03*a08);
-  a10=(a10+a03);
+  a18=(a04*a18);
+  a18=(a18*a06);
+  a10=(a10+a18);
   a24=(a24*a10);
-  a18=(a18*a04);
-  a19=(a19*a08);
-  a18=(a18+a19);
-  a18=(a01*a18);
-  a21=(a21*a08);
-  a23=(a23*a08);
+  a17=(a17*a03);
+  a19=(a19*a06);
+  a17=(a17+a19);
+  a17=(a01*a17);
+  a21=(a21*a06);
+  a23=(a23*a06);
   a23=(a21-a23);
   a23=(a11*a23);
-  a18=(a18-a23);
-  a18=(a18+a21);
-  a18=(a05*a18);
-  a18=(a18*a08);
-  a05=(a05*a20);
-  a05=(a05*a07);
-  a18=(a18+a05);
-  a24=(a24*a18);
+  a17=(a17-a23);
+  a17=(a17+a21);
+  a17=(a04*a17);
+  a17=(a17*a06);
+  a04=(a04*a20);
+  a04=(a04*a07);
+  a17=(a17+a04);
+  a24=(a24*a17);
   a14=(a14+a24);
   a24=1.4999999999999999e-01;
-  a18=4.0000000000000008e-02;
-  a18=(a18*a01);
-  a18=(a18*a12);
-  a18=(a24*a18);
-  a18=(a18*a15);
-  a14=(a14+a18);
+  a17=4.0000000000000008e-02;
+  a17=(a17*a01);
+  a17=(a17*a12);
+  a17=(a24*a17);
+  a17=(a17*a08);
+  a14=(a14+a17);
   a00=(a00-a14);
   a14=3.9240000000000004e+00;
-  a24=(a24*a08);
+  a24=(a24*a06);
   a02=(a02+a24);
   a14=(a14*a02);
   a02=1.4715000000000000e-01;
-  a02=(a02*a04);
+  a02=(a02*a03);
   a14=(a14+a02);
   a02=5.8860000000000001e-01;
   a02=(a02*a11);
-  a02=(a02*a08);
+  a02=(a02*a06);
   a14=(a14-a02);
   a00=(a00-a14);
   a14=1.7000000000000001e-02;
-  a16=(a11*a16);
-  a14=(a14-a16);
-  a16=(a17*a11);
-  a17=(a17-a16);
-  a17=(a17+a13);
-  a11=(a11*a17);
+  a15=(a11*a15);
+  a14=(a14-a15);
+  a15=(a16*a11);
+  a16=(a16-a15);
+  a16=(a16+a13);
+  a11=(a11*a16);
   a14=(a14-a11);
   a10=casadi_sq(a10);
   a22=(a22*a10);
   a14=(a14+a22);
   a22=1.2000000000000002e-02;
-  a22=(a22*a06);
+  a22=(a22*a05);
   a14=(a14+a22);
   a00=(a00/a14);
   if (res[0]!=0) res[0][0]=a00;
@@ -1080,7 +1020,7 @@ static int casadi_f7(const casadi_real** arg, casadi_real** res, casadi_int* iw,
 }
 
 CASADI_SYMBOL_EXPORT int slidercrank_k_dynamics(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f7(arg, res, iw, w, mem);
+  return casadi_f6(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int slidercrank_k_dynamics_checkout(void) {
@@ -1096,7 +1036,7 @@ CASADI_SYMBOL_EXPORT void slidercrank_k_dynamics_incref(void) {
 CASADI_SYMBOL_EXPORT void slidercrank_k_dynamics_decref(void) {
 }
 
-CASADI_SYMBOL_EXPORT casadi_int slidercrank_k_dynamics_n_in(void) { return 3;}
+CASADI_SYMBOL_EXPORT casadi_int slidercrank_k_dynamics_n_in(void) { return 4;}
 
 CASADI_SYMBOL_EXPORT casadi_int slidercrank_k_dynamics_n_out(void) { return 2;}
 
@@ -1109,8 +1049,9 @@ CASADI_SYMBOL_EXPORT casadi_real slidercrank_k_dynamics_default_in(casadi_int i)
 CASADI_SYMBOL_EXPORT const char* slidercrank_k_dynamics_name_in(casadi_int i) {
   switch (i) {
     case 0: return "qp";
-    case 1: return "qdot";
-    case 2: return "tau";
+    case 1: return "cs";
+    case 2: return "qdot";
+    case 3: return "tau";
     default: return 0;
   }
 }
@@ -1126,8 +1067,9 @@ CASADI_SYMBOL_EXPORT const char* slidercrank_k_dynamics_name_out(casadi_int i) {
 CASADI_SYMBOL_EXPORT const casadi_int* slidercrank_k_dynamics_sparsity_in(casadi_int i) {
   switch (i) {
     case 0: return casadi_s1;
-    case 1: return casadi_s0;
+    case 1: return casadi_s2;
     case 2: return casadi_s0;
+    case 3: return casadi_s0;
     default: return 0;
   }
 }
@@ -1141,7 +1083,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* slidercrank_k_dynamics_sparsity_out(casad
 }
 
 CASADI_SYMBOL_EXPORT int slidercrank_k_dynamics_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
-  if (sz_arg) *sz_arg = 3;
+  if (sz_arg) *sz_arg = 4;
   if (sz_res) *sz_res = 2;
   if (sz_iw) *sz_iw = 0;
   if (sz_w) *sz_w = 0;
@@ -1149,7 +1091,7 @@ CASADI_SYMBOL_EXPORT int slidercrank_k_dynamics_work(casadi_int *sz_arg, casadi_
 }
 
 CASADI_SYMBOL_EXPORT int slidercrank_k_dynamics_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
-  if (sz_arg) *sz_arg = 3*sizeof(const casadi_real*);
+  if (sz_arg) *sz_arg = 4*sizeof(const casadi_real*);
   if (sz_res) *sz_res = 2*sizeof(casadi_real*);
   if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
   if (sz_w) *sz_w = 0*sizeof(casadi_real);

@@ -27,6 +27,17 @@ static int slidercrank__finite(const double *x, int n)
     return 1;
 }
 
+/* The sum of x's entries: finite iff every entry is, for entries far from overflow. */
+static double slidercrank__sum(const double *x, int n)
+{
+    double s = 0.0;
+    int i;
+    for (i = 0; i < n; ++i) {
+        s += x[i];
+    }
+    return s;
+}
+
 /* An input is usable when finite and within +-SLIDERCRANK_INPUT_LIMIT. */
 static int slidercrank__valid(const double *x, int n)
 {
@@ -56,23 +67,13 @@ static void slidercrank__zero(double *x, int n)
     }
 }
 
-/* A^2+B^2 and A^2+B^2-C^2 of every loop: it closes iff the first is > 0 and the second >= 0 */
-static void slidercrank__closure(const double *q, double *reach, double *margin)
+/* the loops' reach A^2+B^2 and margin A^2+B^2-C^2 (they close iff reach > 0 and margin >= 0), q' = sigma(q) with the dependent angles left zero (atan2 of cs gives them), (cos, sin) of every angle of q' (zero for a prismatic coordinate) and det psi_q' there */
+static void slidercrank__sigma(const double *q, double *reach, double *margin, double *qp, double *cs, double *det)
 {
     const casadi_real *arg[1] = { q };
-    casadi_real *res[2] = { reach, margin };
+    casadi_real *res[5] = { reach, margin, qp, cs, det };
     casadi_int iw[1];
-    casadi_real w[3];
-    (void)slidercrank_k_closure(arg, res, iw, w, 0);
-}
-
-/* q' = sigma(q), dependent angles wrapped to (-pi, pi], and det psi_q' there */
-static void slidercrank__sigma(const double *q, double *qp, double *det)
-{
-    const casadi_real *arg[1] = { q };
-    casadi_real *res[2] = { qp, det };
-    casadi_int iw[1];
-    casadi_real w[9];
+    casadi_real w[8];
     (void)slidercrank_k_sigma(arg, res, iw, w, 0);
 }
 
@@ -87,9 +88,9 @@ static void slidercrank__residual(const double *qp, double *phi, double *J)
 }
 
 /* D (row-major), C(q, qdot) qdot, g and det psi_q' at q' */
-static void slidercrank__model(const double *qp, const double *qdot, double *D, double *Cqdot, double *g, double *det)
+static void slidercrank__model(const double *qp, const double *cs, const double *qdot, double *D, double *Cqdot, double *g, double *det)
 {
-    const casadi_real *arg[2] = { qp, qdot };
+    const casadi_real *arg[3] = { qp, cs, qdot };
     casadi_real *res[4] = { D, Cqdot, g, det };
     casadi_int iw[1];
     casadi_real w[23];
@@ -97,9 +98,9 @@ static void slidercrank__model(const double *qp, const double *qdot, double *D, 
 }
 
 /* C(q, qdot) (row-major), with Ddot - 2C skew */
-static void slidercrank__coriolis(const double *qp, const double *qdot, double *C)
+static void slidercrank__coriolis(const double *qp, const double *cs, const double *qdot, double *C)
 {
-    const casadi_real *arg[2] = { qp, qdot };
+    const casadi_real *arg[3] = { qp, cs, qdot };
     casadi_real *res[1] = { C };
     casadi_int iw[1];
     casadi_real w[22];
@@ -107,60 +108,68 @@ static void slidercrank__coriolis(const double *qp, const double *qdot, double *
 }
 
 /* g(q) and det psi_q' at q' */
-static void slidercrank__gravity(const double *qp, double *g, double *det)
+static void slidercrank__gravity(const double *qp, const double *cs, double *g, double *det)
 {
-    const casadi_real *arg[1] = { qp };
+    const casadi_real *arg[2] = { qp, cs };
     casadi_real *res[2] = { g, det };
     casadi_int iw[1];
-    casadi_real w[6];
+    casadi_real w[7];
     (void)slidercrank_k_gravity(arg, res, iw, w, 0);
 }
 
 /* V(q'), J, zero on the base line */
-static void slidercrank__potential(const double *qp, double *V)
+static void slidercrank__potential(const double *qp, const double *cs, double *V)
 {
-    const casadi_real *arg[1] = { qp };
+    const casadi_real *arg[2] = { qp, cs };
     casadi_real *res[1] = { V };
     casadi_int iw[1];
-    casadi_real w[6];
+    casadi_real w[7];
     (void)slidercrank_k_potential(arg, res, iw, w, 0);
 }
 
 /* qddot solving D qddot = tau - C qdot - g, and det psi_q' */
-static void slidercrank__dynamics(const double *qp, const double *qdot, const double *tau, double *qddot, double *det)
+static void slidercrank__dynamics(const double *qp, const double *cs, const double *qdot, const double *tau, double *qddot, double *det)
 {
-    const casadi_real *arg[3] = { qp, qdot, tau };
+    const casadi_real *arg[4] = { qp, cs, qdot, tau };
     casadi_real *res[2] = { qddot, det };
     casadi_int iw[1];
     casadi_real w[25];
     (void)slidercrank_k_dynamics(arg, res, iw, w, 0);
 }
 
-/* sigma(q) in closed form with every check, and det psi_q' there. On error qp and det are zero. */
-static int slidercrank__solve(const double *q, const double *guess, double *qp, double *det, double *residual)
+/* 1 when a model kernel reads the dependent angles of q' and not only their (cos, sin) */
+#define SLIDERCRANK__MODEL_ANGLES 0
+
+/* sigma(q) in closed form with every check, (cos, sin) of q' and det psi_q' there. On error qp, cs and det are zero.
+ * The dependent angles of qp are atan2 of cs, computed only when `angles` (or residual) asks for them. */
+static int slidercrank__solve(const double *q, const double *guess, int angles, double *qp, double *cs,
+        double *det, double *residual)
 {
     double reach[1], margin[1];
-    int i;
+    int i, closes = 1;
     (void)guess;   /* the closed form needs no starting point */
     *det = 0.0;
-    slidercrank__zero(qp, 3);
     if (residual) {
         *residual = 0.0;
     }
     if (!slidercrank__valid(q, 1)) {
+        slidercrank__zero(qp, 3);
+        slidercrank__zero(cs, 6);
         return SLIDERCRANK_STATUS_NONFINITE_INPUT;
     }
-    slidercrank__closure(q, reach, margin);
+    slidercrank__sigma(q, reach, margin, qp, cs, det);
     for (i = 0; i < 1; ++i) {
-        if (!(reach[i] > 0.0) || !(margin[i] >= 0.0)) {
-            return SLIDERCRANK_STATUS_NO_ASSEMBLY;
-        }
+        closes &= (reach[i] > 0.0) & (margin[i] >= 0.0);
     }
-    slidercrank__sigma(q, qp, det);
-    if (!slidercrank__finite(qp, 3) || !isfinite(*det)) {
+    /* one test for all: a sum is finite only if every term is (it cannot overflow: |cs| <= 1, |qp| is bounded) */
+    if (!closes || !isfinite(slidercrank__sum(qp, 3) + slidercrank__sum(cs, 6) + *det)) {
         slidercrank__zero(qp, 3);
+        slidercrank__zero(cs, 6);
         *det = 0.0;
-        return SLIDERCRANK_STATUS_NONFINITE_RESULT;
+        return closes ? SLIDERCRANK_STATUS_NONFINITE_RESULT : SLIDERCRANK_STATUS_NO_ASSEMBLY;
+    }
+    if (angles || residual) {
+        qp[1] = atan2(cs[3], cs[2]);
     }
     if (residual) {
         double phi[2], J[4];
@@ -175,15 +184,17 @@ static int slidercrank__solve(const double *q, const double *guess, double *qp, 
 }
 
 /* sigma(q) that also refuses near-singular configurations. */
-static int slidercrank__solve_regular(const double *q, const double *guess, double *qp, double *residual)
+static int slidercrank__solve_regular(const double *q, const double *guess, int angles, double *qp,
+        double *cs, double *residual)
 {
     double det;
-    int st = slidercrank__solve(q, guess, qp, &det, residual);
+    int st = slidercrank__solve(q, guess, angles, qp, cs, &det, residual);
     if (st != SLIDERCRANK_STATUS_OK) {
         return st;
     }
     if (!(fabs(det) >= SLIDERCRANK_DET_TOL)) {
         slidercrank__zero(qp, 3);
+        slidercrank__zero(cs, 6);
         if (residual) {
             *residual = 0.0;
         }
@@ -195,37 +206,39 @@ static int slidercrank__solve_regular(const double *q, const double *guess, doub
 int slidercrank_sigma_from(const double q[1], const double guess[3], double qp[3],
         double residual[1])
 {
+    double cs[6];
     if (!q || !qp || !residual) {
         slidercrank__clear(qp, 3);
         slidercrank__clear(residual, 1);
         return SLIDERCRANK_STATUS_NULL_POINTER;
     }
-    return slidercrank__solve_regular(q, guess, qp, residual);
+    return slidercrank__solve_regular(q, guess, 1, qp, cs, residual);
 }
 
 int slidercrank_sigma(const double q[1], double qp[3])
 {
+    double cs[6];
     if (!q || !qp) {
         slidercrank__clear(qp, 3);
         return SLIDERCRANK_STATUS_NULL_POINTER;
     }
-    return slidercrank__solve_regular(q, NULL, qp, NULL);
+    return slidercrank__solve_regular(q, NULL, 1, qp, cs, NULL);
 }
 
 int slidercrank_det(const double q[1], double det[1])
 {
-    double qp[3];
+    double qp[3], cs[6];
     if (!q || !det) {
         slidercrank__clear(det, 1);
         return SLIDERCRANK_STATUS_NULL_POINTER;
     }
-    return slidercrank__solve(q, NULL, qp, det, NULL);
+    return slidercrank__solve(q, NULL, 0, qp, cs, det, NULL);
 }
 
 int slidercrank_model(const double q[1], const double qdot[1], double qp[3],
         double D[1], double Cqdot[1], double g[1])
 {
-    double det;
+    double cs[6], det;
     int st;
     if (!q || !qdot || !qp || !D || !Cqdot || !g) {
         slidercrank__clear(qp, 3);
@@ -237,13 +250,13 @@ int slidercrank_model(const double q[1], const double qdot[1], double qp[3],
     slidercrank__zero(D, 1);
     slidercrank__zero(Cqdot, 1);
     slidercrank__zero(g, 1);
-    st = slidercrank__valid(qdot, 1) ? slidercrank__solve_regular(q, NULL, qp, NULL)
+    st = slidercrank__valid(qdot, 1) ? slidercrank__solve_regular(q, NULL, 1, qp, cs, NULL)
                                         : SLIDERCRANK_STATUS_NONFINITE_INPUT;
     if (st != SLIDERCRANK_STATUS_OK) {
         slidercrank__zero(qp, 3);
         return st;
     }
-    slidercrank__model(qp, qdot, D, Cqdot, g, &det);
+    slidercrank__model(qp, cs, qdot, D, Cqdot, g, &det);
     if (!slidercrank__finite(D, 1) || !slidercrank__finite(Cqdot, 1) || !slidercrank__finite(g, 1)) {
         slidercrank__zero(qp, 3);
         slidercrank__zero(D, 1);
@@ -256,19 +269,19 @@ int slidercrank_model(const double q[1], const double qdot[1], double qp[3],
 
 int slidercrank_coriolis(const double q[1], const double qdot[1], double C[1])
 {
-    double qp[3];
+    double qp[3], cs[6];
     int st;
     if (!q || !qdot || !C) {
         slidercrank__clear(C, 1);
         return SLIDERCRANK_STATUS_NULL_POINTER;
     }
     slidercrank__zero(C, 1);
-    st = slidercrank__valid(qdot, 1) ? slidercrank__solve_regular(q, NULL, qp, NULL)
+    st = slidercrank__valid(qdot, 1) ? slidercrank__solve_regular(q, NULL, SLIDERCRANK__MODEL_ANGLES, qp, cs, NULL)
                                         : SLIDERCRANK_STATUS_NONFINITE_INPUT;
     if (st != SLIDERCRANK_STATUS_OK) {
         return st;
     }
-    slidercrank__coriolis(qp, qdot, C);
+    slidercrank__coriolis(qp, cs, qdot, C);
     if (!slidercrank__finite(C, 1)) {
         slidercrank__zero(C, 1);
         return SLIDERCRANK_STATUS_NONFINITE_RESULT;
@@ -276,22 +289,17 @@ int slidercrank_coriolis(const double q[1], const double qdot[1], double C[1])
     return SLIDERCRANK_STATUS_OK;
 }
 
-int slidercrank_gravity_from(const double q[1], const double guess[3], double qp[3],
-        double g[1])
+/* g(q) for gravity_from (angles = 1, qp returned) and gravity (qp internal). */
+static int slidercrank__gravity_at(const double *q, const double *guess, int angles, double *qp, double *g)
 {
-    double det;
+    double cs[6], det;
     int st;
-    if (!q || !qp || !g) {
-        slidercrank__clear(qp, 3);
-        slidercrank__clear(g, 1);
-        return SLIDERCRANK_STATUS_NULL_POINTER;
-    }
     slidercrank__zero(g, 1);
-    st = slidercrank__solve_regular(q, guess, qp, NULL);
+    st = slidercrank__solve_regular(q, guess, angles, qp, cs, NULL);
     if (st != SLIDERCRANK_STATUS_OK) {
         return st;
     }
-    slidercrank__gravity(qp, g, &det);
+    slidercrank__gravity(qp, cs, g, &det);
     if (!slidercrank__finite(g, 1)) {
         slidercrank__zero(g, 1);
         slidercrank__zero(qp, 3);
@@ -300,26 +308,41 @@ int slidercrank_gravity_from(const double q[1], const double guess[3], double qp
     return SLIDERCRANK_STATUS_OK;
 }
 
+int slidercrank_gravity_from(const double q[1], const double guess[3], double qp[3],
+        double g[1])
+{
+    if (!q || !qp || !g) {
+        slidercrank__clear(qp, 3);
+        slidercrank__clear(g, 1);
+        return SLIDERCRANK_STATUS_NULL_POINTER;
+    }
+    return slidercrank__gravity_at(q, guess, 1, qp, g);
+}
+
 int slidercrank_gravity(const double q[1], double g[1])
 {
     double qp[3];
-    return slidercrank_gravity_from(q, NULL, qp, g);
+    if (!q || !g) {
+        slidercrank__clear(g, 1);
+        return SLIDERCRANK_STATUS_NULL_POINTER;
+    }
+    return slidercrank__gravity_at(q, NULL, SLIDERCRANK__MODEL_ANGLES, qp, g);
 }
 
 int slidercrank_potential(const double q[1], double V[1])
 {
-    double qp[3], det;
+    double qp[3], cs[6], det;
     int st;
     if (!q || !V) {
         slidercrank__clear(V, 1);
         return SLIDERCRANK_STATUS_NULL_POINTER;
     }
     V[0] = 0.0;
-    st = slidercrank__solve(q, NULL, qp, &det, NULL);
+    st = slidercrank__solve(q, NULL, SLIDERCRANK__MODEL_ANGLES, qp, cs, &det, NULL);
     if (st != SLIDERCRANK_STATUS_OK) {
         return st;
     }
-    slidercrank__potential(qp, V);
+    slidercrank__potential(qp, cs, V);
     if (!isfinite(V[0])) {
         V[0] = 0.0;
         return SLIDERCRANK_STATUS_NONFINITE_RESULT;
@@ -327,26 +350,22 @@ int slidercrank_potential(const double q[1], double V[1])
     return SLIDERCRANK_STATUS_OK;
 }
 
-int slidercrank_forward_dynamics_from(const double q[1], const double qdot[1], const double u[1],
-        const double guess[3], double qp[3], double qddot[1])
+/* qddot for forward_dynamics_from (angles = 1, qp returned) and forward_dynamics (qp internal). */
+static int slidercrank__dynamics_at(const double *q, const double *qdot, const double *u, const double *guess,
+        int angles, double *qp, double *qddot)
 {
-    double det;
+    double cs[6], det;
     int st;
-    if (!q || !qdot || !u || !qp || !qddot) {
-        slidercrank__clear(qp, 3);
-        slidercrank__clear(qddot, 1);
-        return SLIDERCRANK_STATUS_NULL_POINTER;
-    }
     slidercrank__zero(qddot, 1);
     if (!slidercrank__valid(qdot, 1) || !slidercrank__valid(u, 1)) {
         slidercrank__zero(qp, 3);
         return SLIDERCRANK_STATUS_NONFINITE_INPUT;
     }
-    st = slidercrank__solve_regular(q, guess, qp, NULL);
+    st = slidercrank__solve_regular(q, guess, angles, qp, cs, NULL);
     if (st != SLIDERCRANK_STATUS_OK) {
         return st;
     }
-    slidercrank__dynamics(qp, qdot, u, qddot, &det);
+    slidercrank__dynamics(qp, cs, qdot, u, qddot, &det);
     if (!slidercrank__finite(qddot, 1)) {
         slidercrank__zero(qddot, 1);
         slidercrank__zero(qp, 3);
@@ -355,11 +374,26 @@ int slidercrank_forward_dynamics_from(const double q[1], const double qdot[1], c
     return SLIDERCRANK_STATUS_OK;
 }
 
+int slidercrank_forward_dynamics_from(const double q[1], const double qdot[1], const double u[1],
+        const double guess[3], double qp[3], double qddot[1])
+{
+    if (!q || !qdot || !u || !qp || !qddot) {
+        slidercrank__clear(qp, 3);
+        slidercrank__clear(qddot, 1);
+        return SLIDERCRANK_STATUS_NULL_POINTER;
+    }
+    return slidercrank__dynamics_at(q, qdot, u, guess, 1, qp, qddot);
+}
+
 int slidercrank_forward_dynamics(const double q[1], const double qdot[1],
         const double u[1], double qddot[1])
 {
     double qp[3];
-    return slidercrank_forward_dynamics_from(q, qdot, u, NULL, qp, qddot);
+    if (!q || !qdot || !u || !qddot) {
+        slidercrank__clear(qddot, 1);
+        return SLIDERCRANK_STATUS_NULL_POINTER;
+    }
+    return slidercrank__dynamics_at(q, qdot, u, NULL, SLIDERCRANK__MODEL_ANGLES, qp, qddot);
 }
 
 int slidercrank_sigma_batch(long n, const double *q, double *qp, int *status)

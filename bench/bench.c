@@ -1,0 +1,253 @@
+/* bench.c - wall-clock timings of the generated C (and, for the RPDR, of the hand-written yardstick) for `make bench`.
+ *
+ * Built with -DMECH=<m> -DMECHU=<M> (and -DHAND for the RPDR's bench/rpdr_hand.c).
+ * Usage: bench POINTS.bin N REPEATS
+ *   POINTS.bin holds N rows of (q, qdot) doubles. Every timing is the median over
+ *   REPEATS passes of the per-call time, in ns. Prints one JSON object on stdout.
+ * Usage: bench run POINTS.bin
+ *   One whole closed-loop run from the first row, in static storage; exit status 0 if it completed.
+ */
+#define _POSIX_C_SOURCE 199309L
+#include <math.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+#include <time.h>
+
+#define PASTE2(a, b) a##_##b
+#define PASTE(a, b) PASTE2(a, b)
+#define M(x) PASTE(MECH, x)
+#define U(x) PASTE(MECHU, x)
+#define STR2(x) #x
+#define STR(x) STR2(x)
+#include STR(MECH.h)
+#ifdef HAND
+#include "rpdr_hand.h"
+#endif
+
+#define N U(N)
+#define NF U(N_FULL)
+#define MAX_POINTS 100000
+#define MAX_REPEATS 101
+#define RUN_SAMPLES 2000
+
+static double points[MAX_POINTS][2 * N];
+static double sink;   /* keeps the optimiser from dropping the timed calls */
+
+static double now_ns(void)
+{
+    struct timespec ts;
+    clock_gettime(CLOCK_MONOTONIC, &ts);
+    return (double)ts.tv_sec * 1e9 + (double)ts.tv_nsec;
+}
+
+static int cmp(const void *a, const void *b)
+{
+    double x = *(const double *)a, y = *(const double *)b;
+    return (x > y) - (x < y);
+}
+
+static double median(double *x, int n)
+{
+    qsort(x, (size_t)n, sizeof *x, cmp);
+    return n % 2 ? x[n / 2] : 0.5 * (x[n / 2 - 1] + x[n / 2]);
+}
+
+/* One pass of the generated model over the n points: ns per point. */
+static double pass_model(long n)
+{
+    double qp[NF], D[N * N], Cqd[N], g[N], t0 = now_ns();
+    long k;
+    for (k = 0; k < n; ++k) {
+        (void)M(model)(points[k], points[k] + N, qp, D, Cqd, g);
+        sink += D[0];
+    }
+    return (now_ns() - t0) / (double)n;
+}
+
+#ifdef HAND
+/* One pass of the hand-written RPDR model over the n points: ns per point. */
+static double pass_hand(long n)
+{
+    double qp[NF], D[N * N], Cqd[N], g[N], t0 = now_ns();
+    long k;
+    for (k = 0; k < n; ++k) {
+        (void)rpdr_hand_model(points[k], points[k] + N, qp, D, Cqd, g);
+        sink += D[0];
+    }
+    return (now_ns() - t0) / (double)n;
+}
+#endif
+
+/* Medians of the generated and (for the RPDR) hand-written model, their passes interleaved
+ * so that both see the same machine state. */
+static void time_models(long n, int repeats, double *model_ns, double *hand_ns)
+{
+    double tm[MAX_REPEATS], th[MAX_REPEATS];
+    int r;
+    for (r = 0; r < repeats; ++r) {
+        tm[r] = pass_model(n);
+#ifdef HAND
+        th[r] = pass_hand(n);
+#else
+        th[r] = -1.0;
+#endif
+    }
+    *model_ns = median(tm, repeats);
+    *hand_ns = median(th, repeats);
+}
+
+static void controller_config(M(controller_config) *c, int law)
+{
+    int i;
+    memset(c, 0, sizeof *c);
+    c->law = law;
+    c->velocity = 0;
+    c->rate_hz = 1000.0;
+    c->filter_cutoff_hz = 50.0;
+    c->max_jitter_s = 0.5e-3;
+    c->watchdog_limit = 10;
+    for (i = 0; i < N; ++i) {
+        c->kp[i] = 10.0;
+        c->kv[i] = 0.6;
+        c->torque_limit[i] = 5.0;
+        c->region_min[i] = -INFINITY;
+        c->region_max[i] = INFINITY;
+        c->goal[i] = points[0][i];
+    }
+}
+
+static double time_step(long n, int repeats, int law)
+{
+    double t[MAX_REPEATS], u[N];
+    M(controller_config) cfg;
+    M(controller) ctl;
+    int r;
+    long k;
+    controller_config(&cfg, law);
+    if (M(controller_init)(&ctl, &cfg) != 0) {
+        return -1.0;
+    }
+    for (r = 0; r < repeats; ++r) {
+        double t0 = now_ns();
+        for (k = 0; k < n; ++k) {
+            (void)M(controller_step)(&ctl, points[k], points[k] + N, u);
+            sink += u[0];
+        }
+        t[r] = (now_ns() - t0) / (double)n;
+    }
+    return median(t, repeats);
+}
+
+/* One plant period (10 RK4 substeps of 1e-4 s) under a PD law about points[0], from points[k]. */
+static double time_plant(long n, int repeats, int law)
+{
+    double t[MAX_REPEATS], u[N];
+    M(controller_config) cfg;
+    M(controller) ctl;
+    M(plant_config) pcfg;
+    M(plant) plant;
+    int r;
+    long k, done = 0;
+    controller_config(&cfg, law);
+    memset(&pcfg, 0, sizeof pcfg);
+    pcfg.period_s = 1e-3;
+    pcfg.step_s = 1e-4;
+    pcfg.stribeck_velocity = 0.05;
+    pcfg.smoothing_velocity = 0.01;
+    if (M(controller_init)(&ctl, &cfg) != 0) {
+        return -1.0;
+    }
+    for (r = 0; r < repeats; ++r) {
+        double elapsed = 0.0;
+        long calls = 0;
+        for (k = 0; k < n && k < RUN_SAMPLES; ++k) {
+            double t0;
+            if (M(plant_init)(&plant, &pcfg, points[k], points[k] + N) != 0) {
+                continue;
+            }
+            (void)M(controller_step)(&ctl, plant.q, plant.qdot, u);
+            t0 = now_ns();
+            if (M(plant_step)(&plant, u) == 0) {
+                ++done;
+            }
+            elapsed += now_ns() - t0;
+            ++calls;
+            sink += plant.q[0];
+        }
+        t[r] = calls ? elapsed / (double)calls : -1.0;
+    }
+    return done ? median(t, repeats) : -1.0;
+}
+
+/* A whole closed-loop run (2000 samples of a PD law about points[0] from the origin of the table)
+ * with static storage only: `bench run` under valgrind must report 0 heap allocations. */
+static double run_log[RUN_SAMPLES + 1][1 + 3 * N];
+static int run_status[RUN_SAMPLES + 1];
+
+static int whole_run(const double *q0)
+{
+    M(controller_config) c;
+    M(plant_config) p;
+    double qd0[N];
+    long done = 0;
+    int i;
+    controller_config(&c, 0);
+    for (i = 0; i < N; ++i) {
+        c.goal[i] = q0[i];
+        qd0[i] = 0.0;
+    }
+    memset(&p, 0, sizeof p);
+    p.period_s = 1e-3;
+    p.step_s = 1e-4;
+    p.stribeck_velocity = 0.05;
+    p.smoothing_velocity = 0.01;
+    return M(simulate)(&c, &p, q0, qd0, RUN_SAMPLES + 1, &run_log[0][0], run_status, &done) == 0
+           && done == RUN_SAMPLES + 1 ? 0 : 1;
+}
+
+int main(int argc, char **argv)
+{
+    FILE *f;
+    long n, got = 0;
+    int repeats;
+    double model_ns, hand_ns;
+    if (argc == 3 && strcmp(argv[1], "run") == 0) {
+        /* argv[2]: the start, comma-free: the first row of the points file */
+        if (!(f = fopen(argv[2], "rb")) || fread(points[0], sizeof(double), 2 * N, f) != 2 * N) {
+            return 2;
+        }
+        fclose(f);
+        return whole_run(points[0]);
+    }
+    if (argc != 4 || !(f = fopen(argv[1], "rb"))) {
+        fprintf(stderr, "usage: bench POINTS.bin N REPEATS | bench run POINTS.bin\n");
+        return 2;
+    }
+    n = atol(argv[2]);
+    repeats = atoi(argv[3]);
+    if (n < 1 || n > MAX_POINTS || repeats < 1 || repeats > MAX_REPEATS) {
+        fprintf(stderr, "bench: N must be in [1, %d] and REPEATS in [1, %d]\n", MAX_POINTS, MAX_REPEATS);
+        fclose(f);
+        return 2;
+    }
+    while (got < n && fread(points[got], sizeof(double), 2 * N, f) == 2 * N) {
+        ++got;
+    }
+    fclose(f);
+    if (got != n) {
+        fprintf(stderr, "bench: %s holds %ld rows, expected %ld\n", argv[1], got, n);
+        return 2;
+    }
+    printf("{\"mechanism\": \"%s\", \"points\": %ld, \"repeats\": %d,\n", STR(MECH), n, repeats);
+    time_models(n, repeats, &model_ns, &hand_ns);
+    printf(" \"model_ns\": %.3f,\n", model_ns);
+#ifdef HAND
+    printf(" \"hand_ns\": %.3f,\n", hand_ns);
+#endif
+    printf(" \"step_simple_ns\": %.3f,\n", time_step(n, repeats, 0));
+    printf(" \"step_full_ns\": %.3f,\n", time_step(n, repeats, 1));
+    printf(" \"plant_step_ns\": %.3f,\n", time_plant(n, repeats, 0));
+    printf(" \"sink\": %.3g}\n", sink != sink ? 0.0 : 1.0);
+    return 0;
+}
