@@ -8,11 +8,13 @@
  *   One whole closed-loop run from the first row, in static storage; exit status 0 if it completed.
  */
 #define _POSIX_C_SOURCE 199309L
+#include <fcntl.h>
 #include <math.h>
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
 #include <time.h>
+#include <unistd.h>
 
 #define PASTE2(a, b) a##_##b
 #define PASTE(a, b) PASTE2(a, b)
@@ -213,11 +215,13 @@ int main(int argc, char **argv)
     int repeats;
     double model_ns, hand_ns;
     if (argc == 3 && strcmp(argv[1], "run") == 0) {
-        /* argv[2]: the start, comma-free: the first row of the points file */
-        if (!(f = fopen(argv[2], "rb")) || fread(points[0], sizeof(double), 2 * N, f) != 2 * N) {
+        /* the start is the first row of argv[2], read with open/read: stdio would allocate a buffer */
+        int fd = open(argv[2], O_RDONLY);
+        ssize_t want = (ssize_t)(2 * N * sizeof(double));
+        if (fd < 0 || read(fd, points[0], (size_t)want) != want) {
             return 2;
         }
-        fclose(f);
+        close(fd);
         return whole_run(points[0]);
     }
     if (argc != 4 || !(f = fopen(argv[1], "rb"))) {

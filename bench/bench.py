@@ -134,7 +134,8 @@ def casadi_vm(q: np.ndarray, qd: np.ndarray, repeats: int) -> float:
     sig, mod = der.registry["sigma"].function, der.registry["model"].function
     n_full = sig.size1_out(2)
     x, v = ca.SX.sym("q", 2), ca.SX.sym("qdot", 2)
-    _, _, qp, cs, _ = sig(x)
+    cq = ca.vertcat(ca.cos(x[0]), ca.sin(x[0]), ca.cos(x[1]), ca.sin(x[1]))
+    _, _, qp, cs, _ = sig(x, cq)
     angles = [der.mech.coordinates.index(c) for c in der.mech.passive]
     qp = ca.vertcat(*[ca.atan2(cs[2 * i + 1], cs[2 * i]) if i in angles else qp[i] for i in range(n_full)])
     D, Cqd, g, _ = mod(qp, cs, v)
@@ -156,8 +157,8 @@ def sympy_lambdify(q: np.ndarray, qd: np.ndarray, repeats: int) -> float:
     for sym, expr in sig.defs:
         steps.append((sym, sp.lambdify(args, expr.xreplace(params), "numpy")))
         args.append(sym)
-    for i, e in enumerate(sig.qp):
-        steps.append((kin.q[i], sp.lambdify(args, e.xreplace(params), "numpy")))
+    for i in red.passive:
+        steps.append((kin.q[i], sp.lambdify(args, sig.qp[i].xreplace(params), "numpy")))
         args.append(kin.q[i])
     for sym, expr in red.defs:
         steps.append((sym, sp.lambdify(args, expr.xreplace(params), "numpy")))
@@ -444,7 +445,8 @@ def main() -> int:
     ideal_call()
     run["ideal_whole_s"] = median_time(ideal_call, reps)
     log = ideal_call()[0]
-    _, residual, st = lib.sigma_from(log[:, 1:3], lib.sigma(log[:, 1:3])[0])
+    q_run = np.ascontiguousarray(log[:, 1:3])
+    _, residual, st = lib.sigma_from(q_run, lib.sigma(q_run)[0])
     run["ideal_residual_max_m"] = float(residual[st == 0].max())
     try:
         import mujoco  # noqa: F401 - only whether it is there

@@ -161,6 +161,9 @@ def context(mech: Mechanism, registry: Registry, sigma: Sigma, options: Options)
         "angle_slots": [(i, 2 * i, 2 * i + 1) for i in (mech.coordinates.index(c) for c in mech.passive)
                         if mech.joints[i].kind == "revolute"],
         "model_angles": int(registry.model_angles),
+        # (q index, cq index of its cos, of its sin) of every independent angle: the closed form's sincos calls
+        "indep_trig": [(k, 2 * k, 2 * k + 1) for k, c in enumerate(mech.independent)
+                       if mech.joints[mech.coordinates.index(c)].kind == "revolute"],
         "newton_tol": _lit(mech.sigma.newton_tol),
         "max_iterations": mech.sigma.max_iterations,
         "max_halvings": mech.sigma.max_halvings,

@@ -102,9 +102,10 @@ def register(red: Reduced, sig: Sigma) -> Registry:
     specs = []
     if sig.kind == "closed":
         q = ca.SX.sym("q", n)
+        cq = ca.SX.sym("cq", 2 * n)     # (cos, sin) of each independent angle, from the C (one sincos each)
         qsym = list(sig.q)
         t_sigma = Translator({s: q[i] for i, s in enumerate(qsym)}, params, sig.defs + sig.trig_defs,
-                             {s: (ca.cos(q[i]), ca.sin(q[i])) for i, s in enumerate(qsym)
+                             {s: (cq[2 * i], cq[2 * i + 1]) for i, s in enumerate(qsym)
                               if revolute[list(kin.q).index(s)]})
         units = [(t_sigma(p[0]), t_sigma(p[1])) if p is not None else None for p in sig.trig]
         angles = [i for i in red.passive if revolute[i]]
@@ -115,7 +116,7 @@ def register(red: Reduced, sig: Sigma) -> Registry:
             ("sigma", "the loops' reach A^2+B^2 and margin A^2+B^2-C^2 (they close iff reach > 0 and margin >= 0), "
              "q' = sigma(q) with the dependent angles left zero (atan2 of cs gives them), (cos, sin) of every "
              "angle of q' (zero for a prismatic coordinate) and det psi_q' there",
-             [("q", q)], [("reach", t_sigma.matrix(sig.reach)), ("margin", t_sigma.matrix(sig.margin)),
+             [("q", q), ("cq", cq)], [("reach", t_sigma.matrix(sig.reach)), ("margin", t_sigma.matrix(sig.margin)),
                           ("qp", qp_out), ("cs", cs_vector(units)), ("det", t_pose(red.det))]))
     else:
         units = [(ca.cos(qp[i]), ca.sin(qp[i])) for i in range(n_full)]

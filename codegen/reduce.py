@@ -107,10 +107,15 @@ def reduce(free: FreeDynamics) -> Reduced:
         for b in range(n):
             rho_dot[i, b] = define(f"rhodot_{i}_{b}", rho_dot_p[a, b])
 
+    # ρ̇ q̇ as a vector: −ψ_q'⁻¹ ψ̇_q' q̇', the loop's velocity-product acceleration, without forming ρ̇
+    acc_p = -inv_p * (phi_q_dot * qd)
+    rho_dot_qd = sp.zeros(n_full, 1)
+    for a, i in enumerate(passive):
+        rho_dot_qd[i] = define(f"acc_{i}", acc_p[a])
     Dp, Cp, gp = free.D, free.C, free.g
     D = rho.T * Dp * rho
     C = rho.T * Cp * rho + rho.T * Dp * rho_dot
-    Cqd = rho.T * (Cp * qd + Dp * (rho_dot * qdot))
+    Cqd = rho.T * (Cp * qd + Dp * rho_dot_qd)
     g = rho.T * gp
     return Reduced(free, indep, passive, phi, phi_q, psi_q, det_sign, tuple(defs), det, rho, rho_dot,
                    qdot, D, C, Cqd, g, free.V)

@@ -12,8 +12,8 @@ from .mechanism import Mechanism, PointRef
 from .reduce import Defs, Reduced
 
 ASSEMBLY_MODES = ("default", "mirror")
-# A floor under A²+B² (m⁴) where it divides: it only acts where the two elbows coincide,
-# and there det ψ_q' = 0, so such a configuration is refused as singular anyway.
+# A floor added to A²+B² (m⁴) where it divides: it only matters where the two elbows
+# coincide, and there det ψ_q' = 0, so such a configuration is refused as singular anyway.
 R2_FLOOR = 1e-30
 
 
@@ -184,8 +184,11 @@ def _closed_form(red: Reduced, dyads: list[_Dyad], branches: list[int]) -> _Clos
             psi_o = define(f"psio_{k}", sp.atan2(B, A) + branch * gamma)
             psi_r = define(f"psi_{k}", sp.atan2(dy_ + lo * sp.sin(psi_o), dx + lo * sp.cos(psi_o)))
             solved[dy.i_other] = wrap(psi_o - do - base_o)
-            root = define(f"root_{k}", branch * sp.sqrt(sp.Max(0, r2 - C**2)), trig_defs)
-            r2f = define(f"r2f_{k}", sp.Max(r2, R2_FLOOR), trig_defs)
+            # |m| and r2 + floor rather than max(0, m) and max(r2, floor): the same wherever the loop
+            # closes (m ≥ 0; the floor is far below r2's last bit), finite everywhere else (where the
+            # status refuses the result), and free of the libm call fmax compiles to.
+            root = define(f"root_{k}", branch * sp.sqrt(sp.Abs(r2 - C**2)), trig_defs)
+            r2f = define(f"r2f_{k}", r2 + R2_FLOOR, trig_defs)
             c_o = define(f"cpo_{k}", (A * C - B * root) / r2f, trig_defs)
             s_o = define(f"spo_{k}", (B * C + A * root) / r2f, trig_defs)
             joint_unit(dy.i_other, f"{k}o", c_o, s_o, do + base_o)

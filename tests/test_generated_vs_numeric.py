@@ -112,7 +112,8 @@ def casadi_route(registry, points, torques):
     q, qd = points
     n = len(q)
     cols = lambda *xs: [np.array(x).T for x in xs]  # noqa: E731 - CasADi maps return one column per point
-    _, _, qp, cs, det = cols(*registry["sigma"].function.map(n)(q.T))
+    cq = np.column_stack([np.cos(q[:, 0]), np.sin(q[:, 0]), np.cos(q[:, 1]), np.sin(q[:, 1])])
+    _, _, qp, cs, det = cols(*registry["sigma"].function.map(n)(q.T, cq.T))
     for i in (2, 3):   # the kernel leaves the dependent angles to the C: atan2 of their (cos, sin)
         qp[:, i] = np.arctan2(cs[:, 2 * i + 1], cs[:, 2 * i])
     D, Cqd, g, _ = cols(*registry["model"].function.map(n)(qp.T, cs.T, qd.T))

@@ -99,9 +99,10 @@ def problem(mech: Mechanism) -> Problem:
         shape = np.broadcast(q1, q2).shape
         return np.broadcast_to(dx, shape).astype(float), np.broadcast_to(dy_, shape).astype(float)
 
-    sigma = der.registry["sigma"].function            # q -> (reach, margin, q', cs, det)
+    sigma = der.registry["sigma"].function            # (q, cq) -> (reach, margin, q', cs, det)
     qs = ca.SX.sym("q", sigma.size1_in(0))
-    closure = ca.Function("closure", [qs], sigma(qs)[:2])
+    cq = ca.vertcat(*[f(qs[i]) for i in range(qs.numel()) for f in (ca.cos, ca.sin)])  # unread where prismatic
+    closure = ca.Function("closure", [qs], sigma(qs, cq)[:2])
     return Problem(mech, (mech.independent[0], mech.independent[1]), (str(dy.rev), str(dy.other)), la, lb,
                    d_grid, sp.lambdify(q, d, "math"), sp.lambdify(q, jac, "math"), closure)
 

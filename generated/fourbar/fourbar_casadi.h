@@ -32,7 +32,7 @@ const casadi_int* fourbar_k_sigma_sparsity_in(casadi_int i);
 const casadi_int* fourbar_k_sigma_sparsity_out(casadi_int i);
 int fourbar_k_sigma_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
 int fourbar_k_sigma_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
-#define fourbar_k_sigma_SZ_ARG 1
+#define fourbar_k_sigma_SZ_ARG 2
 #define fourbar_k_sigma_SZ_RES 5
 #define fourbar_k_sigma_SZ_IW 0
 #define fourbar_k_sigma_SZ_W 0

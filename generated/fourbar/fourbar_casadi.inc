@@ -37,7 +37,7 @@ extern "C" {
 #define casadi_f4 CASADI_PREFIX(f4)
 #define casadi_f5 CASADI_PREFIX(f5)
 #define casadi_f6 CASADI_PREFIX(f6)
-#define casadi_fmax CASADI_PREFIX(fmax)
+#define casadi_fabs CASADI_PREFIX(fabs)
 #define casadi_s0 CASADI_PREFIX(s0)
 #define casadi_s1 CASADI_PREFIX(s1)
 #define casadi_s2 CASADI_PREFIX(s2)
@@ -62,12 +62,12 @@ extern "C" {
 
 casadi_real casadi_sq(casadi_real x) { return x*x;}
 
-casadi_real casadi_fmax(casadi_real x, casadi_real y) {
+casadi_real casadi_fabs(casadi_real x) {
 /* Pre-c99 compatibility */
 #if __STDC_VERSION__ < 199901L
-  return x>y ? x : y;
+  return x>0 ? x : -x;
 #else
-  return fmax(x, y);
+  return fabs(x);
 #endif
 }
 
@@ -81,89 +81,90 @@ CASADI_SYMBOL_EXPORT int fourbar_casadi__casadi_int_size(void) { return (int) si
 CASADI_SYMBOL_EXPORT int fourbar_casadi__casadi_real_size(void) { return (int) sizeof(casadi_real); }
 
 static const casadi_int casadi_s0[3] = {1, 1, 1};
-static const casadi_int casadi_s1[3] = {3, 1, 1};
-static const casadi_int casadi_s2[3] = {6, 1, 1};
-static const casadi_int casadi_s3[3] = {2, 1, 1};
+static const casadi_int casadi_s1[3] = {2, 1, 1};
+static const casadi_int casadi_s2[3] = {3, 1, 1};
+static const casadi_int casadi_s3[3] = {6, 1, 1};
 static const casadi_int casadi_s4[3] = {4, 1, 1};
 
-/* fourbar_k_sigma:(q)->(reach,margin,qp[3],cs[6],det) */
+/* fourbar_k_sigma:(q,cq[2])->(reach,margin,qp[3],cs[6],det) */
 static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
   a00=5.9999999999999998e-01;
   a01=4.0000000000000002e-01;
   a02=-1.0000000000000001e-01;
-  a03=arg[0]? arg[0][0] : 0;
-  a04=cos(a03);
-  a05=(a02*a04);
-  a01=(a01+a05);
+  a03=arg[1]? arg[1][0] : 0;
+  a04=(a02*a03);
+  a01=(a01+a04);
   a00=(a00*a01);
-  a05=casadi_sq(a00);
-  a06=-5.9999999999999998e-02;
-  a07=sin(a03);
-  a06=(a06*a07);
-  a08=casadi_sq(a06);
-  a05=(a05+a08);
-  if (res[0]!=0) res[0][0]=a05;
-  a08=3.2499999999999987e-02;
-  a09=casadi_sq(a01);
-  a08=(a08-a09);
-  a02=(a02*a07);
+  a04=casadi_sq(a00);
+  a05=-5.9999999999999998e-02;
+  a06=arg[1]? arg[1][1] : 0;
+  a05=(a05*a06);
+  a07=casadi_sq(a05);
+  a04=(a04+a07);
+  if (res[0]!=0) res[0][0]=a04;
+  a07=3.2499999999999987e-02;
+  a08=casadi_sq(a01);
+  a07=(a07-a08);
+  a02=(a02*a06);
   a02=casadi_sq(a02);
-  a08=(a08-a02);
-  a02=casadi_sq(a08);
-  a02=(a05-a02);
-  if (res[1]!=0) res[1][0]=a02;
-  if (res[2]!=0) res[2][0]=a03;
-  a03=0.;
-  if (res[2]!=0) res[2][1]=a03;
-  if (res[2]!=0) res[2][2]=a03;
-  if (res[3]!=0) res[3][0]=a04;
-  if (res[3]!=0) res[3][1]=a07;
-  a09=2.8571428571428572e+00;
-  a09=(a09*a01);
+  a07=(a07-a02);
+  a02=casadi_sq(a07);
+  a08=(a04-a02);
+  if (res[1]!=0) res[1][0]=a08;
+  a08=arg[0]? arg[0][0] : 0;
+  if (res[2]!=0) res[2][0]=a08;
+  a08=0.;
+  if (res[2]!=0) res[2][1]=a08;
+  if (res[2]!=0) res[2][2]=a08;
+  if (res[3]!=0) res[3][0]=a03;
+  if (res[3]!=0) res[3][1]=a06;
+  a08=2.8571428571428572e+00;
+  a08=(a08*a01);
   a01=8.5714285714285710e-01;
-  a10=(a00*a08);
-  a03=casadi_fmax(a03,a02);
-  a03=sqrt(a03);
-  a02=(a06*a03);
-  a10=(a10-a02);
-  a02=1.0000000000000001e-30;
-  a02=casadi_fmax(a02,a05);
-  a10=(a10/a02);
-  a05=(a01*a10);
-  a09=(a09+a05);
-  a05=(a09*a04);
+  a09=(a00*a07);
+  a02=(a02-a04);
+  a02=casadi_fabs(a02);
+  a02=sqrt(a02);
+  a10=(a05*a02);
+  a09=(a09-a10);
+  a10=1.0000000000000001e-30;
+  a10=(a10+a04);
+  a09=(a09/a10);
+  a04=(a01*a09);
+  a08=(a08+a04);
+  a04=(a08*a03);
   a11=-2.8571428571428575e-01;
-  a11=(a11*a07);
-  a00=(a00*a03);
-  a06=(a06*a08);
-  a00=(a00+a06);
-  a00=(a00/a02);
+  a11=(a11*a06);
+  a00=(a00*a02);
+  a05=(a05*a07);
+  a00=(a00+a05);
+  a00=(a00/a10);
   a01=(a01*a00);
   a11=(a11+a01);
-  a01=(a11*a07);
-  a05=(a05+a01);
-  if (res[3]!=0) res[3][2]=a05;
-  a11=(a11*a04);
-  a09=(a09*a07);
-  a11=(a11-a09);
+  a01=(a11*a06);
+  a04=(a04+a01);
+  if (res[3]!=0) res[3][2]=a04;
+  a11=(a11*a03);
+  a08=(a08*a06);
+  a11=(a11-a08);
   if (res[3]!=0) res[3][3]=a11;
-  if (res[3]!=0) res[3][4]=a10;
+  if (res[3]!=0) res[3][4]=a09;
   if (res[3]!=0) res[3][5]=a00;
-  a09=1.0500000000000000e-01;
-  a09=(a09*a10);
-  a10=(a11*a04);
-  a01=(a05*a07);
-  a10=(a10+a01);
-  a09=(a09*a10);
-  a10=-1.0500000000000000e-01;
-  a05=(a05*a04);
-  a11=(a11*a07);
-  a05=(a05-a11);
-  a10=(a10*a05);
-  a10=(a10*a00);
-  a09=(a09+a10);
-  if (res[4]!=0) res[4][0]=a09;
+  a08=1.0500000000000000e-01;
+  a08=(a08*a09);
+  a09=(a11*a03);
+  a01=(a04*a06);
+  a09=(a09+a01);
+  a08=(a08*a09);
+  a09=-1.0500000000000000e-01;
+  a04=(a04*a03);
+  a11=(a11*a06);
+  a04=(a04-a11);
+  a09=(a09*a04);
+  a09=(a09*a00);
+  a08=(a08+a09);
+  if (res[4]!=0) res[4][0]=a08;
   return 0;
 }
 
@@ -184,7 +185,7 @@ CASADI_SYMBOL_EXPORT void fourbar_k_sigma_incref(void) {
 CASADI_SYMBOL_EXPORT void fourbar_k_sigma_decref(void) {
 }
 
-CASADI_SYMBOL_EXPORT casadi_int fourbar_k_sigma_n_in(void) { return 1;}
+CASADI_SYMBOL_EXPORT casadi_int fourbar_k_sigma_n_in(void) { return 2;}
 
 CASADI_SYMBOL_EXPORT casadi_int fourbar_k_sigma_n_out(void) { return 5;}
 
@@ -197,6 +198,7 @@ CASADI_SYMBOL_EXPORT casadi_real fourbar_k_sigma_default_in(casadi_int i) {
 CASADI_SYMBOL_EXPORT const char* fourbar_k_sigma_name_in(casadi_int i) {
   switch (i) {
     case 0: return "q";
+    case 1: return "cq";
     default: return 0;
   }
 }
@@ -215,6 +217,7 @@ CASADI_SYMBOL_EXPORT const char* fourbar_k_sigma_name_out(casadi_int i) {
 CASADI_SYMBOL_EXPORT const casadi_int* fourbar_k_sigma_sparsity_in(casadi_int i) {
   switch (i) {
     case 0: return casadi_s0;
+    case 1: return casadi_s1;
     default: return 0;
   }
 }
@@ -223,15 +226,15 @@ CASADI_SYMBOL_EXPORT const casadi_int* fourbar_k_sigma_sparsity_out(casadi_int i
   switch (i) {
     case 0: return casadi_s0;
     case 1: return casadi_s0;
-    case 2: return casadi_s1;
-    case 3: return casadi_s2;
+    case 2: return casadi_s2;
+    case 3: return casadi_s3;
     case 4: return casadi_s0;
     default: return 0;
   }
 }
 
 CASADI_SYMBOL_EXPORT int fourbar_k_sigma_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
-  if (sz_arg) *sz_arg = 1;
+  if (sz_arg) *sz_arg = 2;
   if (sz_res) *sz_res = 5;
   if (sz_iw) *sz_iw = 0;
   if (sz_w) *sz_w = 0;
@@ -239,7 +242,7 @@ CASADI_SYMBOL_EXPORT int fourbar_k_sigma_work(casadi_int *sz_arg, casadi_int* sz
 }
 
 CASADI_SYMBOL_EXPORT int fourbar_k_sigma_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
-  if (sz_arg) *sz_arg = 1*sizeof(const casadi_real*);
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
   if (sz_res) *sz_res = 5*sizeof(casadi_real*);
   if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
   if (sz_w) *sz_w = 0*sizeof(casadi_real);
@@ -331,14 +334,14 @@ CASADI_SYMBOL_EXPORT const char* fourbar_k_residual_name_out(casadi_int i) {
 
 CASADI_SYMBOL_EXPORT const casadi_int* fourbar_k_residual_sparsity_in(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s1;
+    case 0: return casadi_s2;
     default: return 0;
   }
 }
 
 CASADI_SYMBOL_EXPORT const casadi_int* fourbar_k_residual_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s3;
+    case 0: return casadi_s1;
     case 1: return casadi_s4;
     default: return 0;
   }
@@ -429,86 +432,87 @@ static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   if (res[0]!=0) res[0][0]=a00;
   a00=arg[2]? arg[2][0] : 0;
   a23=(a00*a15);
-  a07=-8.7499999999999991e-03;
-  a07=(a07*a00);
-  a07=(a07*a04);
-  a24=(a19*a23);
-  a24=(a24*a04);
-  a07=(a07-a24);
-  a07=(a23*a07);
-  a24=(a16*a10);
-  a18=(a18*a05);
-  a24=(a24+a18);
-  a24=(a00*a24);
-  a16=(a16*a00);
-  a18=(a16*a10);
+  a07=(a16*a00);
+  a24=(a07*a10);
   a12=(a12*a23);
   a25=(a12*a10);
-  a18=(a18-a25);
-  a18=(a15*a18);
-  a24=(a24+a18);
   a24=(a24-a25);
-  a25=(a00*a13);
-  a18=(a13*a25);
-  a01=(a01*a18);
-  a18=(a01*a03);
-  a24=(a24+a18);
-  a18=(a09*a24);
-  a18=(a18*a03);
-  a17=(a00*a17);
-  a16=(a16*a06);
+  a24=(a23*a24);
+  a16=(a16*a10);
+  a18=(a18*a05);
+  a16=(a16+a18);
+  a16=(a00*a16);
+  a16=(a16-a25);
+  a16=(a00*a16);
+  a24=(a24+a16);
+  a16=(a00*a13);
+  a16=casadi_sq(a16);
+  a01=(a01*a16);
+  a16=(a01*a03);
+  a24=(a24+a16);
+  a16=(a09*a24);
+  a16=(a16*a03);
+  a07=(a07*a06);
   a12=(a12*a06);
-  a16=(a16-a12);
-  a16=(a15*a16);
-  a17=(a17+a16);
+  a07=(a07-a12);
+  a07=(a23*a07);
+  a17=(a00*a17);
   a17=(a17-a12);
+  a17=(a00*a17);
+  a07=(a07+a17);
   a01=(a01*a11);
-  a17=(a17+a01);
-  a09=(a09*a17);
+  a07=(a07+a01);
+  a09=(a09*a07);
   a09=(a09*a11);
-  a18=(a18+a09);
-  a18=(a00*a18);
-  a08=(a08*a18);
-  a09=casadi_sq(a00);
-  a19=(a19*a09);
+  a16=(a16+a09);
+  a21=(a16*a21);
+  a09=-8.7499999999999991e-03;
+  a09=(a09*a00);
+  a09=(a09*a04);
+  a11=(a19*a23);
+  a11=(a11*a04);
+  a09=(a09-a11);
+  a09=(a23*a09);
+  a21=(a21+a09);
+  a08=(a08*a16);
+  a16=casadi_sq(a00);
+  a19=(a19*a16);
   a19=(a19*a04);
   a08=(a08+a19);
   a08=(a15*a08);
-  a07=(a07+a08);
-  a18=(a18*a21);
-  a07=(a07+a18);
+  a21=(a21+a08);
   a24=(a20*a24);
   a24=(a24*a10);
-  a20=(a20*a17);
+  a20=(a20*a07);
   a20=(a20*a06);
   a24=(a24+a20);
-  a25=(a25*a24);
-  a22=(a22*a25);
-  a07=(a07+a22);
+  a24=(a24*a13);
+  a22=(a22*a24);
+  a21=(a21+a22);
   a22=5.0000000000000003e-02;
-  a25=1.7499999999999999e-01;
-  a23=(a25*a23);
+  a24=1.7499999999999999e-01;
+  a23=(a24*a23);
   a23=(a23*a00);
   a22=(a22*a23);
   a22=(a22*a04);
-  a07=(a07-a22);
-  if (res[1]!=0) res[1][0]=a07;
-  a07=4.9050000000000002e+00;
-  a25=(a25*a10);
-  a25=(a25+a14);
-  a07=(a07*a25);
-  a25=9.8100000000000021e-02;
-  a25=(a25*a05);
-  a07=(a07+a25);
-  a25=8.5837500000000000e-01;
-  a25=(a25*a15);
-  a25=(a25*a10);
-  a07=(a07+a25);
-  a25=5.8860000000000001e-01;
-  a25=(a25*a13);
-  a25=(a25*a03);
-  a07=(a07+a25);
-  if (res[2]!=0) res[2][0]=a07;
+  a21=(a21-a22);
+  if (res[1]!=0) res[1][0]=a21;
+  a21=4.9050000000000002e+00;
+  a24=(a24*a10);
+  a24=(a24+a14);
+  a21=(a21*a24);
+  a24=9.8100000000000021e-02;
+  a24=(a24*a05);
+  a21=(a21+a24);
+  a24=8.5837500000000000e-01;
+  a24=(a24*a15);
+  a24=(a24*a10);
+  a21=(a21+a24);
+  a24=5.8860000000000001e-01;
+  a24=(a24*a13);
+  a24=(a24*a03);
+  a21=(a21+a24);
+  if (res[2]!=0) res[2][0]=a21;
   if (res[3]!=0) res[3][0]=a02;
   return 0;
 }
@@ -561,8 +565,8 @@ CASADI_SYMBOL_EXPORT const char* fourbar_k_model_name_out(casadi_int i) {
 
 CASADI_SYMBOL_EXPORT const casadi_int* fourbar_k_model_sparsity_in(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s1;
-    case 1: return casadi_s2;
+    case 0: return casadi_s2;
+    case 1: return casadi_s3;
     case 2: return casadi_s0;
     default: return 0;
   }
@@ -751,8 +755,8 @@ CASADI_SYMBOL_EXPORT const char* fourbar_k_coriolis_name_out(casadi_int i) {
 
 CASADI_SYMBOL_EXPORT const casadi_int* fourbar_k_coriolis_sparsity_in(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s1;
-    case 1: return casadi_s2;
+    case 0: return casadi_s2;
+    case 1: return casadi_s3;
     case 2: return casadi_s0;
     default: return 0;
   }
@@ -893,8 +897,8 @@ CASADI_SYMBOL_EXPORT const char* fourbar_k_gravity_name_out(casadi_int i) {
 
 CASADI_SYMBOL_EXPORT const casadi_int* fourbar_k_gravity_sparsity_in(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s1;
-    case 1: return casadi_s2;
+    case 0: return casadi_s2;
+    case 1: return casadi_s3;
     default: return 0;
   }
 }
@@ -995,8 +999,8 @@ CASADI_SYMBOL_EXPORT const char* fourbar_k_potential_name_out(casadi_int i) {
 
 CASADI_SYMBOL_EXPORT const casadi_int* fourbar_k_potential_sparsity_in(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s1;
-    case 1: return casadi_s2;
+    case 0: return casadi_s2;
+    case 1: return casadi_s3;
     default: return 0;
   }
 }
@@ -1028,154 +1032,154 @@ CASADI_SYMBOL_EXPORT int fourbar_k_potential_work_bytes(casadi_int *sz_arg, casa
 static int casadi_f6(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
   casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22, a23;
-  casadi_real a24, a25;
   a00=arg[3]? arg[3][0] : 0;
-  a01=arg[2]? arg[2][0] : 0;
-  a02=2.9999999999999999e-01;
-  a03=1.0500000000000000e-01;
-  a04=arg[1]? arg[1][4] : 0;
-  a03=(a03*a04);
-  a05=arg[1]? arg[1][3] : 0;
-  a06=arg[1]? arg[1][0] : 0;
-  a07=(a05*a06);
-  a08=arg[1]? arg[1][2] : 0;
-  a09=arg[1]? arg[1][1] : 0;
-  a10=(a08*a09);
-  a07=(a07+a10);
-  a03=(a03*a07);
-  a10=-1.0500000000000000e-01;
-  a11=(a08*a06);
-  a12=(a05*a09);
-  a11=(a11-a12);
-  a10=(a10*a11);
-  a12=arg[1]? arg[1][5] : 0;
-  a10=(a10*a12);
-  a03=(a03+a10);
-  a10=(a02/a03);
+  a01=2.9999999999999999e-01;
+  a02=1.0500000000000000e-01;
+  a03=arg[1]? arg[1][4] : 0;
+  a02=(a02*a03);
+  a04=arg[1]? arg[1][3] : 0;
+  a05=arg[1]? arg[1][0] : 0;
+  a06=(a04*a05);
+  a07=arg[1]? arg[1][2] : 0;
+  a08=arg[1]? arg[1][1] : 0;
+  a09=(a07*a08);
+  a06=(a06+a09);
+  a02=(a02*a06);
+  a09=-1.0500000000000000e-01;
+  a10=(a07*a05);
+  a11=(a04*a08);
+  a10=(a10-a11);
+  a09=(a09*a10);
+  a11=arg[1]? arg[1][5] : 0;
+  a09=(a09*a11);
+  a02=(a02+a09);
+  a09=(a01/a02);
+  a12=arg[2]? arg[2][0] : 0;
   a13=3.4999999999999998e-01;
-  a14=(a13*a11);
+  a14=(a13*a10);
   a15=1.0000000000000001e-01;
-  a15=(a15*a06);
+  a15=(a15*a05);
   a14=(a14+a15);
-  a16=(a10*a14);
-  a16=(a16*a12);
+  a16=(a09*a14);
+  a16=(a16*a11);
   a17=-3.4999999999999998e-01;
-  a18=(a17*a07);
+  a18=(a17*a06);
   a19=-1.0000000000000001e-01;
-  a09=(a19*a09);
-  a18=(a18+a09);
-  a09=(a10*a18);
-  a09=(a09*a04);
-  a16=(a16+a09);
-  a09=(a01*a16);
-  a20=-8.7499999999999991e-03;
-  a20=(a20*a01);
-  a20=(a20*a05);
-  a21=8.7499999999999991e-03;
-  a22=(a21*a09);
-  a22=(a22*a05);
-  a20=(a20-a22);
-  a20=(a09*a20);
-  a22=2.0416666666666663e-02;
-  a23=(a17*a11);
-  a19=(a19*a06);
-  a23=(a23+a19);
-  a23=(a01*a23);
-  a17=(a17*a01);
-  a19=(a17*a11);
-  a24=(a13*a09);
-  a25=(a24*a11);
-  a19=(a19-a25);
-  a19=(a16*a19);
-  a23=(a23+a19);
-  a23=(a23-a25);
-  a13=(a13/a03);
+  a08=(a19*a08);
+  a18=(a18+a08);
+  a08=(a09*a18);
+  a08=(a08*a03);
+  a16=(a16+a08);
+  a08=(a12*a16);
+  a20=(a17*a12);
+  a21=(a20*a10);
+  a22=(a13*a08);
+  a23=(a22*a10);
+  a21=(a21-a23);
+  a21=(a08*a21);
+  a17=(a17*a10);
+  a19=(a19*a05);
+  a17=(a17+a19);
+  a17=(a12*a17);
+  a17=(a17-a23);
+  a17=(a12*a17);
+  a21=(a21+a17);
+  a13=(a13/a02);
   a14=(a13*a14);
-  a14=(a14*a07);
-  a25=(a13*a18);
-  a25=(a25*a11);
-  a14=(a14+a25);
-  a25=(a01*a14);
-  a19=(a14*a25);
-  a02=(a02*a19);
-  a19=(a02*a04);
-  a23=(a23+a19);
-  a19=(a10*a23);
-  a19=(a19*a04);
-  a18=(a01*a18);
-  a17=(a17*a07);
-  a24=(a24*a07);
-  a17=(a17-a24);
-  a17=(a16*a17);
-  a18=(a18+a17);
-  a18=(a18-a24);
-  a02=(a02*a12);
-  a18=(a18+a02);
-  a10=(a10*a18);
-  a10=(a10*a12);
-  a19=(a19+a10);
-  a19=(a01*a19);
-  a10=(a22*a19);
-  a12=casadi_sq(a01);
-  a12=(a21*a12);
-  a12=(a12*a05);
-  a10=(a10+a12);
-  a10=(a16*a10);
-  a20=(a20+a10);
-  a21=(a21*a08);
-  a10=(a22+a21);
-  a19=(a19*a10);
-  a20=(a20+a19);
-  a19=1.1999999999999999e-02;
-  a23=(a13*a23);
-  a23=(a23*a11);
-  a13=(a13*a18);
-  a13=(a13*a07);
-  a23=(a23+a13);
-  a25=(a25*a23);
-  a25=(a19*a25);
-  a20=(a20+a25);
-  a25=5.0000000000000003e-02;
-  a23=1.7499999999999999e-01;
-  a09=(a23*a09);
-  a09=(a09*a01);
-  a25=(a25*a09);
-  a25=(a25*a05);
-  a20=(a20-a25);
-  a00=(a00-a20);
-  a20=4.9050000000000002e+00;
-  a23=(a23*a11);
-  a23=(a23+a15);
-  a20=(a20*a23);
-  a23=9.8100000000000021e-02;
-  a23=(a23*a06);
-  a20=(a20+a23);
-  a23=8.5837500000000000e-01;
-  a23=(a23*a16);
-  a23=(a23*a11);
-  a20=(a20+a23);
-  a23=5.8860000000000001e-01;
-  a23=(a23*a14);
+  a14=(a14*a06);
+  a17=(a13*a18);
+  a17=(a17*a10);
+  a14=(a14+a17);
+  a17=(a12*a14);
+  a17=casadi_sq(a17);
+  a01=(a01*a17);
+  a17=(a01*a03);
+  a21=(a21+a17);
+  a17=(a09*a21);
+  a17=(a17*a03);
+  a20=(a20*a06);
+  a22=(a22*a06);
+  a20=(a20-a22);
+  a20=(a08*a20);
+  a18=(a12*a18);
+  a18=(a18-a22);
+  a18=(a12*a18);
+  a20=(a20+a18);
+  a01=(a01*a11);
+  a20=(a20+a01);
+  a09=(a09*a20);
+  a09=(a09*a11);
+  a17=(a17+a09);
+  a09=2.0416666666666663e-02;
+  a11=8.7499999999999991e-03;
+  a01=(a11*a07);
+  a18=(a09+a01);
+  a22=(a17*a18);
+  a23=-8.7499999999999991e-03;
+  a23=(a23*a12);
   a23=(a23*a04);
-  a20=(a20+a23);
-  a00=(a00-a20);
-  a20=2.6083333333333330e-02;
-  a10=(a16*a10);
-  a20=(a20+a10);
-  a10=(a22*a16);
-  a22=(a22+a10);
+  a19=(a11*a08);
+  a19=(a19*a04);
+  a23=(a23-a19);
+  a23=(a08*a23);
+  a22=(a22+a23);
+  a17=(a09*a17);
+  a23=casadi_sq(a12);
+  a11=(a11*a23);
+  a11=(a11*a04);
+  a17=(a17+a11);
+  a17=(a16*a17);
+  a22=(a22+a17);
+  a17=1.1999999999999999e-02;
+  a21=(a13*a21);
+  a21=(a21*a10);
+  a13=(a13*a20);
+  a13=(a13*a06);
+  a21=(a21+a13);
+  a21=(a21*a14);
+  a21=(a17*a21);
   a22=(a22+a21);
-  a16=(a16*a22);
-  a20=(a20+a16);
+  a21=5.0000000000000003e-02;
+  a13=1.7499999999999999e-01;
+  a08=(a13*a08);
+  a08=(a08*a12);
+  a21=(a21*a08);
+  a21=(a21*a04);
+  a22=(a22-a21);
+  a00=(a00-a22);
+  a22=4.9050000000000002e+00;
+  a13=(a13*a10);
+  a13=(a13+a15);
+  a22=(a22*a13);
+  a13=9.8100000000000021e-02;
+  a13=(a13*a05);
+  a22=(a22+a13);
+  a13=8.5837500000000000e-01;
+  a13=(a13*a16);
+  a13=(a13*a10);
+  a22=(a22+a13);
+  a13=5.8860000000000001e-01;
+  a13=(a13*a14);
+  a13=(a13*a03);
+  a22=(a22+a13);
+  a00=(a00-a22);
+  a22=2.6083333333333330e-02;
+  a18=(a16*a18);
+  a22=(a22+a18);
+  a18=(a09*a16);
+  a09=(a09+a18);
+  a09=(a09+a01);
+  a16=(a16*a09);
+  a22=(a22+a16);
   a14=casadi_sq(a14);
-  a19=(a19*a14);
-  a20=(a20+a19);
-  a19=1.7499999999999998e-02;
-  a19=(a19*a08);
-  a20=(a20+a19);
-  a00=(a00/a20);
+  a17=(a17*a14);
+  a22=(a22+a17);
+  a17=1.7499999999999998e-02;
+  a17=(a17*a07);
+  a22=(a22+a17);
+  a00=(a00/a22);
   if (res[0]!=0) res[0][0]=a00;
-  if (res[1]!=0) res[1][0]=a03;
+  if (res[1]!=0) res[1][0]=a02;
   return 0;
 }
 
@@ -1226,8 +1230,8 @@ CASADI_SYMBOL_EXPORT const char* fourbar_k_dynamics_name_out(casadi_int i) {
 
 CASADI_SYMBOL_EXPORT const casadi_int* fourbar_k_dynamics_sparsity_in(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s1;
-    case 1: return casadi_s2;
+    case 0: return casadi_s2;
+    case 1: return casadi_s3;
     case 2: return casadi_s0;
     case 3: return casadi_s0;
     default: return 0;

@@ -68,9 +68,9 @@ static void fourbar__zero(double *x, int n)
 }
 
 /* the loops' reach A^2+B^2 and margin A^2+B^2-C^2 (they close iff reach > 0 and margin >= 0), q' = sigma(q) with the dependent angles left zero (atan2 of cs gives them), (cos, sin) of every angle of q' (zero for a prismatic coordinate) and det psi_q' there */
-static void fourbar__sigma(const double *q, double *reach, double *margin, double *qp, double *cs, double *det)
+static void fourbar__sigma(const double *q, const double *cq, double *reach, double *margin, double *qp, double *cs, double *det)
 {
-    const casadi_real *arg[1] = { q };
+    const casadi_real *arg[2] = { q, cq };
     casadi_real *res[5] = { reach, margin, qp, cs, det };
     casadi_int iw[1];
     casadi_real w[12];
@@ -133,7 +133,7 @@ static void fourbar__dynamics(const double *qp, const double *cs, const double *
     const casadi_real *arg[4] = { qp, cs, qdot, tau };
     casadi_real *res[2] = { qddot, det };
     casadi_int iw[1];
-    casadi_real w[26];
+    casadi_real w[24];
     (void)fourbar_k_dynamics(arg, res, iw, w, 0);
 }
 
@@ -145,7 +145,7 @@ static void fourbar__dynamics(const double *qp, const double *cs, const double *
 static int fourbar__solve(const double *q, const double *guess, int angles, double *qp, double *cs,
         double *det, double *residual)
 {
-    double reach[1], margin[1];
+    double reach[1], margin[1], cq[2] = { 0.0 };
     int i, closes = 1;
     (void)guess;   /* the closed form needs no starting point */
     *det = 0.0;
@@ -157,7 +157,9 @@ static int fourbar__solve(const double *q, const double *guess, int angles, doub
         fourbar__zero(cs, 6);
         return FOURBAR_STATUS_NONFINITE_INPUT;
     }
-    fourbar__sigma(q, reach, margin, qp, cs, det);
+    cq[0] = cos(q[0]);
+    cq[1] = sin(q[0]);
+    fourbar__sigma(q, cq, reach, margin, qp, cs, det);
     for (i = 0; i < 1; ++i) {
         closes &= (reach[i] > 0.0) & (margin[i] >= 0.0);
     }
@@ -248,24 +250,21 @@ int fourbar_model(const double q[1], const double qdot[1], double qp[3],
         fourbar__clear(g, 1);
         return FOURBAR_STATUS_NULL_POINTER;
     }
+    st = fourbar__valid(qdot, 1) ? fourbar__solve_regular(q, NULL, 1, qp, cs, NULL)
+                                        : FOURBAR_STATUS_NONFINITE_INPUT;
+    if (st == FOURBAR_STATUS_OK) {
+        fourbar__model(qp, cs, qdot, D, Cqdot, g, &det);
+        /* one test for all (a sum is finite only if every term is; these are far from overflow) */
+        if (isfinite(fourbar__sum(D, 1) + fourbar__sum(Cqdot, 1) + fourbar__sum(g, 1))) {
+            return FOURBAR_STATUS_OK;
+        }
+        st = FOURBAR_STATUS_NONFINITE_RESULT;
+    }
+    fourbar__zero(qp, 3);
     fourbar__zero(D, 1);
     fourbar__zero(Cqdot, 1);
     fourbar__zero(g, 1);
-    st = fourbar__valid(qdot, 1) ? fourbar__solve_regular(q, NULL, 1, qp, cs, NULL)
-                                        : FOURBAR_STATUS_NONFINITE_INPUT;
-    if (st != FOURBAR_STATUS_OK) {
-        fourbar__zero(qp, 3);
-        return st;
-    }
-    fourbar__model(qp, cs, qdot, D, Cqdot, g, &det);
-    if (!fourbar__finite(D, 1) || !fourbar__finite(Cqdot, 1) || !fourbar__finite(g, 1)) {
-        fourbar__zero(qp, 3);
-        fourbar__zero(D, 1);
-        fourbar__zero(Cqdot, 1);
-        fourbar__zero(g, 1);
-        return FOURBAR_STATUS_NONFINITE_RESULT;
-    }
-    return FOURBAR_STATUS_OK;
+    return st;
 }
 
 int fourbar_coriolis(const double q[1], const double qdot[1], double C[1])

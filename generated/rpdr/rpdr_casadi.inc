@@ -37,7 +37,7 @@ extern "C" {
 #define casadi_f4 CASADI_PREFIX(f4)
 #define casadi_f5 CASADI_PREFIX(f5)
 #define casadi_f6 CASADI_PREFIX(f6)
-#define casadi_fmax CASADI_PREFIX(fmax)
+#define casadi_fabs CASADI_PREFIX(fabs)
 #define casadi_s0 CASADI_PREFIX(s0)
 #define casadi_s1 CASADI_PREFIX(s1)
 #define casadi_s2 CASADI_PREFIX(s2)
@@ -61,12 +61,12 @@ extern "C" {
 
 casadi_real casadi_sq(casadi_real x) { return x*x;}
 
-casadi_real casadi_fmax(casadi_real x, casadi_real y) {
+casadi_real casadi_fabs(casadi_real x) {
 /* Pre-c99 compatibility */
 #if __STDC_VERSION__ < 199901L
-  return x>y ? x : y;
+  return x>0 ? x : -x;
 #else
-  return fmax(x, y);
+  return fabs(x);
 #endif
 }
 
@@ -80,109 +80,110 @@ CASADI_SYMBOL_EXPORT int rpdr_casadi__casadi_int_size(void) { return (int) sizeo
 CASADI_SYMBOL_EXPORT int rpdr_casadi__casadi_real_size(void) { return (int) sizeof(casadi_real); }
 
 static const casadi_int casadi_s0[3] = {2, 1, 1};
-static const casadi_int casadi_s1[3] = {1, 1, 1};
-static const casadi_int casadi_s2[3] = {4, 1, 1};
+static const casadi_int casadi_s1[3] = {4, 1, 1};
+static const casadi_int casadi_s2[3] = {1, 1, 1};
 static const casadi_int casadi_s3[3] = {8, 1, 1};
 
-/* rpdr_k_sigma:(q[2])->(reach,margin,qp[4],cs[8],det) */
+/* rpdr_k_sigma:(q[2],cq[4])->(reach,margin,qp[4],cs[8],det) */
 static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
   casadi_real a12, a13, a14;
   a00=6.0960000000000003e-01;
   a01=3.0480000000000002e-01;
   a02=2.7939999999999998e-01;
-  a03=arg[0]? arg[0][1] : 0;
-  a04=cos(a03);
-  a05=(a02*a04);
-  a01=(a01+a05);
-  a05=-2.7939999999999998e-01;
-  a06=arg[0]? arg[0][0] : 0;
-  a07=cos(a06);
-  a08=(a05*a07);
-  a01=(a01+a08);
-  a08=(a00*a01);
-  a09=casadi_sq(a08);
-  a10=sin(a03);
-  a02=(a02*a10);
-  a11=sin(a06);
-  a05=(a05*a11);
-  a02=(a02+a05);
+  a03=arg[1]? arg[1][2] : 0;
+  a04=(a02*a03);
+  a01=(a01+a04);
+  a04=-2.7939999999999998e-01;
+  a05=arg[1]? arg[1][0] : 0;
+  a06=(a04*a05);
+  a01=(a01+a06);
+  a06=(a00*a01);
+  a07=casadi_sq(a06);
+  a08=arg[1]? arg[1][3] : 0;
+  a02=(a02*a08);
+  a09=arg[1]? arg[1][1] : 0;
+  a04=(a04*a09);
+  a02=(a02+a04);
   a00=(a00*a02);
-  a05=casadi_sq(a00);
-  a09=(a09+a05);
-  if (res[0]!=0) res[0][0]=a09;
-  a05=casadi_sq(a01);
-  a12=casadi_sq(a02);
-  a05=(a05+a12);
-  a12=casadi_sq(a05);
-  a12=(a09-a12);
-  if (res[1]!=0) res[1][0]=a12;
-  if (res[2]!=0) res[2][0]=a06;
-  if (res[2]!=0) res[2][1]=a03;
-  a03=0.;
-  if (res[2]!=0) res[2][2]=a03;
-  if (res[2]!=0) res[2][3]=a03;
-  if (res[3]!=0) res[3][0]=a07;
-  if (res[3]!=0) res[3][1]=a11;
-  if (res[3]!=0) res[3][2]=a04;
-  if (res[3]!=0) res[3][3]=a10;
-  a06=3.2808398950131230e+00;
-  a01=(a06*a01);
-  a13=9.9999999999999989e-01;
-  a03=casadi_fmax(a03,a12);
-  a03=sqrt(a03);
-  a12=(a00*a03);
-  a14=(a08*a05);
-  a12=(a12-a14);
+  a04=casadi_sq(a00);
+  a07=(a07+a04);
+  if (res[0]!=0) res[0][0]=a07;
+  a04=casadi_sq(a01);
+  a10=casadi_sq(a02);
+  a04=(a04+a10);
+  a10=casadi_sq(a04);
+  a11=(a07-a10);
+  if (res[1]!=0) res[1][0]=a11;
+  a11=arg[0]? arg[0][0] : 0;
+  if (res[2]!=0) res[2][0]=a11;
+  a11=arg[0]? arg[0][1] : 0;
+  if (res[2]!=0) res[2][1]=a11;
+  a11=0.;
+  if (res[2]!=0) res[2][2]=a11;
+  if (res[2]!=0) res[2][3]=a11;
+  if (res[3]!=0) res[3][0]=a05;
+  if (res[3]!=0) res[3][1]=a09;
+  if (res[3]!=0) res[3][2]=a03;
+  if (res[3]!=0) res[3][3]=a08;
+  a11=3.2808398950131230e+00;
+  a01=(a11*a01);
+  a12=9.9999999999999989e-01;
+  a10=(a10-a07);
+  a10=casadi_fabs(a10);
+  a10=sqrt(a10);
+  a13=(a00*a10);
+  a14=(a06*a04);
+  a13=(a13-a14);
   a14=1.0000000000000001e-30;
-  a14=casadi_fmax(a14,a09);
-  a12=(a12/a14);
-  a09=(a13*a12);
-  a01=(a01+a09);
-  a09=(a01*a07);
-  a06=(a06*a02);
-  a08=(a08*a03);
-  a00=(a00*a05);
-  a08=(a08+a00);
-  a08=(a08/a14);
-  a13=(a13*a08);
-  a06=(a06-a13);
-  a13=(a06*a11);
-  a09=(a09+a13);
-  if (res[3]!=0) res[3][4]=a09;
-  a06=(a06*a07);
-  a01=(a01*a11);
-  a06=(a06-a01);
-  if (res[3]!=0) res[3][5]=a06;
-  a01=(a12*a04);
-  a13=(a08*a10);
-  a01=(a01-a13);
+  a14=(a14+a07);
+  a13=(a13/a14);
+  a07=(a12*a13);
+  a01=(a01+a07);
+  a07=(a01*a05);
+  a11=(a11*a02);
+  a06=(a06*a10);
+  a00=(a00*a04);
+  a06=(a06+a00);
+  a06=(a06/a14);
+  a12=(a12*a06);
+  a11=(a11-a12);
+  a12=(a11*a09);
+  a07=(a07+a12);
+  if (res[3]!=0) res[3][4]=a07;
+  a11=(a11*a05);
+  a01=(a01*a09);
+  a11=(a11-a01);
+  if (res[3]!=0) res[3][5]=a11;
+  a01=(a13*a03);
+  a12=(a06*a08);
+  a01=(a01-a12);
   if (res[3]!=0) res[3][6]=a01;
-  a08=(a08*a04);
-  a12=(a12*a10);
-  a08=(a08+a12);
-  a12=(-a08);
-  if (res[3]!=0) res[3][7]=a12;
-  a12=9.2903040000000006e-02;
-  a13=(a04*a01);
-  a14=(a10*a08);
-  a13=(a13+a14);
-  a12=(a12*a13);
-  a13=(a11*a09);
-  a14=(a07*a06);
-  a13=(a13+a14);
-  a12=(a12*a13);
-  a13=-9.2903040000000006e-02;
-  a07=(a07*a09);
-  a11=(a11*a06);
-  a07=(a07-a11);
-  a13=(a13*a07);
-  a10=(a10*a01);
-  a04=(a04*a08);
-  a10=(a10-a04);
-  a13=(a13*a10);
-  a12=(a12+a13);
-  if (res[4]!=0) res[4][0]=a12;
+  a06=(a06*a03);
+  a13=(a13*a08);
+  a06=(a06+a13);
+  a13=(-a06);
+  if (res[3]!=0) res[3][7]=a13;
+  a13=9.2903040000000006e-02;
+  a12=(a03*a01);
+  a14=(a08*a06);
+  a12=(a12+a14);
+  a13=(a13*a12);
+  a12=(a09*a07);
+  a14=(a05*a11);
+  a12=(a12+a14);
+  a13=(a13*a12);
+  a12=-9.2903040000000006e-02;
+  a05=(a05*a07);
+  a09=(a09*a11);
+  a05=(a05-a09);
+  a12=(a12*a05);
+  a08=(a08*a01);
+  a03=(a03*a06);
+  a08=(a08-a03);
+  a12=(a12*a08);
+  a13=(a13+a12);
+  if (res[4]!=0) res[4][0]=a13;
   return 0;
 }
 
@@ -203,7 +204,7 @@ CASADI_SYMBOL_EXPORT void rpdr_k_sigma_incref(void) {
 CASADI_SYMBOL_EXPORT void rpdr_k_sigma_decref(void) {
 }
 
-CASADI_SYMBOL_EXPORT casadi_int rpdr_k_sigma_n_in(void) { return 1;}
+CASADI_SYMBOL_EXPORT casadi_int rpdr_k_sigma_n_in(void) { return 2;}
 
 CASADI_SYMBOL_EXPORT casadi_int rpdr_k_sigma_n_out(void) { return 5;}
 
@@ -216,6 +217,7 @@ CASADI_SYMBOL_EXPORT casadi_real rpdr_k_sigma_default_in(casadi_int i) {
 CASADI_SYMBOL_EXPORT const char* rpdr_k_sigma_name_in(casadi_int i) {
   switch (i) {
     case 0: return "q";
+    case 1: return "cq";
     default: return 0;
   }
 }
@@ -234,23 +236,24 @@ CASADI_SYMBOL_EXPORT const char* rpdr_k_sigma_name_out(casadi_int i) {
 CASADI_SYMBOL_EXPORT const casadi_int* rpdr_k_sigma_sparsity_in(casadi_int i) {
   switch (i) {
     case 0: return casadi_s0;
+    case 1: return casadi_s1;
     default: return 0;
   }
 }
 
 CASADI_SYMBOL_EXPORT const casadi_int* rpdr_k_sigma_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s1;
-    case 1: return casadi_s1;
-    case 2: return casadi_s2;
+    case 0: return casadi_s2;
+    case 1: return casadi_s2;
+    case 2: return casadi_s1;
     case 3: return casadi_s3;
-    case 4: return casadi_s1;
+    case 4: return casadi_s2;
     default: return 0;
   }
 }
 
 CASADI_SYMBOL_EXPORT int rpdr_k_sigma_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
-  if (sz_arg) *sz_arg = 1;
+  if (sz_arg) *sz_arg = 2;
   if (sz_res) *sz_res = 5;
   if (sz_iw) *sz_iw = 0;
   if (sz_w) *sz_w = 0;
@@ -258,7 +261,7 @@ CASADI_SYMBOL_EXPORT int rpdr_k_sigma_work(casadi_int *sz_arg, casadi_int* sz_re
 }
 
 CASADI_SYMBOL_EXPORT int rpdr_k_sigma_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
-  if (sz_arg) *sz_arg = 1*sizeof(const casadi_real*);
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
   if (sz_res) *sz_res = 5*sizeof(casadi_real*);
   if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
   if (sz_w) *sz_w = 0*sizeof(casadi_real);
@@ -356,7 +359,7 @@ CASADI_SYMBOL_EXPORT const char* rpdr_k_residual_name_out(casadi_int i) {
 
 CASADI_SYMBOL_EXPORT const casadi_int* rpdr_k_residual_sparsity_in(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s2;
+    case 0: return casadi_s1;
     default: return 0;
   }
 }
@@ -364,7 +367,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* rpdr_k_residual_sparsity_in(casadi_int i)
 CASADI_SYMBOL_EXPORT const casadi_int* rpdr_k_residual_sparsity_out(casadi_int i) {
   switch (i) {
     case 0: return casadi_s0;
-    case 1: return casadi_s2;
+    case 1: return casadi_s1;
     default: return 0;
   }
 }
@@ -390,7 +393,6 @@ static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
   casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22, a23;
   casadi_real a24, a25, a26, a27, a28, a29, a30, a31, a32, a33, a34, a35;
-  casadi_real a36, a37, a38, a39, a40;
   a00=4.1757839522999995e-02;
   a01=3.0480000000000002e-01;
   a02=9.2903040000000006e-02;
@@ -504,130 +506,114 @@ static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a27=(a27+a09);
   if (res[0]!=0) res[0][3]=a27;
   a27=arg[2]? arg[2][0] : 0;
+  a20=(a20*a11);
+  a09=(a21*a14);
+  a20=(a20+a09);
+  a20=(a27*a20);
   a09=(a27*a19);
   a04=arg[2]? arg[2][1] : 0;
   a29=(a04*a22);
   a09=(a09+a29);
-  a29=-1.1533606853999998e-02;
-  a31=(a29*a27);
-  a32=(a31*a12);
-  a29=(a29*a09);
-  a29=(a29*a12);
-  a32=(a32+a29);
-  a32=(a09*a32);
-  a20=(a20*a11);
-  a29=(a21*a14);
-  a20=(a20+a29);
+  a29=(a21*a09);
+  a31=(a29*a14);
+  a20=(a20+a31);
   a20=(a27*a20);
-  a29=(a21*a27);
-  a33=(a29*a14);
-  a21=(a21*a09);
-  a34=(a21*a14);
+  a16=(a16*a03);
+  a32=(a01*a05);
+  a32=(a16+a32);
+  a32=(a04*a32);
+  a33=(a27*a18);
+  a34=(a04*a00);
   a33=(a33+a34);
-  a35=(a19*a33);
-  a20=(a20+a35);
-  a35=(a01*a04);
-  a36=(a35*a05);
-  a37=(a27*a18);
-  a38=(a04*a00);
-  a37=(a37+a38);
-  a38=(a01*a37);
-  a39=(a38*a05);
-  a36=(a36+a39);
-  a40=(a18*a36);
-  a20=(a20+a40);
-  a20=(a20+a34);
+  a34=(a01*a33);
+  a35=(a34*a05);
+  a32=(a32+a35);
+  a32=(a04*a32);
+  a20=(a20+a32);
+  a21=(a21*a27);
+  a32=(a21*a14);
+  a32=(a32+a31);
+  a32=(a09*a32);
+  a20=(a20+a32);
+  a01=(a01*a04);
+  a32=(a01*a05);
+  a32=(a32+a35);
+  a32=(a33*a32);
+  a20=(a20+a32);
   a20=(a13*a20);
-  a34=(a20*a05);
+  a32=(a20*a05);
   a08=(a27*a08);
   a29=(a29*a10);
-  a21=(a21*a10);
-  a29=(a29+a21);
-  a40=(a19*a29);
-  a08=(a08+a40);
-  a35=(a35*a15);
-  a38=(a38*a15);
-  a35=(a35+a38);
-  a40=(a18*a35);
-  a08=(a08+a40);
-  a08=(a08+a21);
-  a08=(a13*a08);
-  a21=(a08*a15);
-  a34=(a34+a21);
-  a34=(a27*a34);
-  a16=(a16*a03);
-  a01=(a01*a05);
-  a01=(a16+a01);
-  a01=(a04*a01);
-  a33=(a22*a33);
-  a01=(a01+a33);
-  a36=(a00*a36);
-  a01=(a01+a36);
-  a01=(a01+a39);
-  a01=(a13*a01);
-  a39=(a01*a05);
+  a08=(a08+a29);
+  a08=(a27*a08);
   a06=(a04*a06);
-  a29=(a22*a29);
-  a06=(a06+a29);
-  a35=(a00*a35);
-  a06=(a06+a35);
-  a06=(a06+a38);
-  a13=(a13*a06);
+  a34=(a34*a15);
+  a06=(a06+a34);
+  a06=(a04*a06);
+  a08=(a08+a06);
+  a21=(a21*a10);
+  a21=(a21+a29);
+  a21=(a09*a21);
+  a08=(a08+a21);
+  a01=(a01*a15);
+  a01=(a01+a34);
+  a01=(a33*a01);
+  a08=(a08+a01);
+  a13=(a13*a08);
   a15=(a13*a15);
-  a39=(a39+a15);
-  a39=(a04*a39);
-  a34=(a34+a39);
-  a23=(a23*a34);
-  a39=casadi_sq(a27);
-  a24=(a24*a39);
+  a32=(a32+a15);
+  a26=(a32*a26);
+  a15=-1.1533606853999998e-02;
+  a08=(a15*a27);
+  a01=(a08*a12);
+  a15=(a15*a09);
+  a15=(a15*a12);
+  a01=(a01+a15);
+  a01=(a09*a01);
+  a26=(a26+a01);
+  a23=(a23*a32);
+  a27=casadi_sq(a27);
+  a24=(a24*a27);
   a24=(a24*a12);
   a23=(a23+a24);
   a24=(a19*a23);
-  a32=(a32+a24);
+  a26=(a26+a24);
   a20=(a20*a14);
-  a08=(a08*a10);
-  a20=(a20+a08);
-  a27=(a27*a20);
-  a01=(a01*a14);
   a13=(a13*a10);
-  a01=(a01+a13);
-  a01=(a04*a01);
-  a27=(a27+a01);
-  a25=(a25*a27);
-  a01=casadi_sq(a04);
-  a28=(a28*a01);
+  a20=(a20+a13);
+  a25=(a25*a20);
+  a13=casadi_sq(a04);
+  a28=(a28*a13);
   a28=(a28*a07);
   a25=(a25+a28);
   a28=(a18*a25);
-  a32=(a32+a28);
-  a34=(a34*a26);
-  a32=(a32+a34);
-  a31=(a31*a09);
-  a31=(a31*a12);
-  a32=(a32+a31);
-  if (res[1]!=0) res[1][0]=a32;
-  a32=-1.0701961577999998e-02;
-  a04=(a32*a04);
-  a31=(a04*a07);
-  a32=(a32*a37);
-  a32=(a32*a07);
-  a31=(a31+a32);
-  a31=(a37*a31);
+  a26=(a26+a28);
+  a08=(a08*a09);
+  a08=(a08*a12);
+  a26=(a26+a08);
+  if (res[1]!=0) res[1][0]=a26;
+  a20=(a20*a30);
+  a30=-1.0701961577999998e-02;
+  a04=(a30*a04);
+  a26=(a04*a07);
+  a30=(a30*a33);
+  a30=(a30*a07);
+  a26=(a26+a30);
+  a26=(a33*a26);
+  a20=(a20+a26);
   a23=(a22*a23);
-  a31=(a31+a23);
+  a20=(a20+a23);
   a25=(a00*a25);
-  a31=(a31+a25);
-  a27=(a27*a30);
-  a31=(a31+a27);
-  a04=(a04*a37);
+  a20=(a20+a25);
+  a04=(a04*a33);
   a04=(a04*a07);
-  a31=(a31+a04);
-  if (res[1]!=0) res[1][1]=a31;
-  a31=2.5613910000000000e+00;
+  a20=(a20+a04);
+  if (res[1]!=0) res[1][1]=a20;
+  a20=2.5613910000000000e+00;
   a04=1.5809999999999999e-01;
   a04=(a04*a14);
   a17=(a17+a04);
-  a17=(a31*a17);
+  a17=(a20*a17);
   a04=3.5248958460000007e-01;
   a04=(a04*a11);
   a17=(a17+a04);
@@ -643,17 +629,17 @@ static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a17=1.4670000000000000e-01;
   a17=(a17*a05);
   a16=(a16+a17);
-  a31=(a31*a16);
+  a20=(a20*a16);
   a16=3.2533099199999993e-01;
   a16=(a16*a03);
-  a31=(a31+a16);
+  a20=(a20+a16);
   a04=(a04*a22);
   a04=(a04*a14);
-  a31=(a31+a04);
+  a20=(a20+a04);
   a19=(a19*a00);
   a19=(a19*a05);
-  a31=(a31+a19);
-  if (res[2]!=0) res[2][1]=a31;
+  a20=(a20+a19);
+  if (res[2]!=0) res[2][1]=a20;
   if (res[3]!=0) res[3][0]=a02;
   return 0;
 }
@@ -706,7 +692,7 @@ CASADI_SYMBOL_EXPORT const char* rpdr_k_model_name_out(casadi_int i) {
 
 CASADI_SYMBOL_EXPORT const casadi_int* rpdr_k_model_sparsity_in(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s2;
+    case 0: return casadi_s1;
     case 1: return casadi_s3;
     case 2: return casadi_s0;
     default: return 0;
@@ -715,10 +701,10 @@ CASADI_SYMBOL_EXPORT const casadi_int* rpdr_k_model_sparsity_in(casadi_int i) {
 
 CASADI_SYMBOL_EXPORT const casadi_int* rpdr_k_model_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s2;
+    case 0: return casadi_s1;
     case 1: return casadi_s0;
     case 2: return casadi_s0;
-    case 3: return casadi_s1;
+    case 3: return casadi_s2;
     default: return 0;
   }
 }
@@ -990,7 +976,7 @@ CASADI_SYMBOL_EXPORT const char* rpdr_k_coriolis_name_out(casadi_int i) {
 
 CASADI_SYMBOL_EXPORT const casadi_int* rpdr_k_coriolis_sparsity_in(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s2;
+    case 0: return casadi_s1;
     case 1: return casadi_s3;
     case 2: return casadi_s0;
     default: return 0;
@@ -999,7 +985,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* rpdr_k_coriolis_sparsity_in(casadi_int i)
 
 CASADI_SYMBOL_EXPORT const casadi_int* rpdr_k_coriolis_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s2;
+    case 0: return casadi_s1;
     default: return 0;
   }
 }
@@ -1165,7 +1151,7 @@ CASADI_SYMBOL_EXPORT const char* rpdr_k_gravity_name_out(casadi_int i) {
 
 CASADI_SYMBOL_EXPORT const casadi_int* rpdr_k_gravity_sparsity_in(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s2;
+    case 0: return casadi_s1;
     case 1: return casadi_s3;
     default: return 0;
   }
@@ -1174,7 +1160,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* rpdr_k_gravity_sparsity_in(casadi_int i) 
 CASADI_SYMBOL_EXPORT const casadi_int* rpdr_k_gravity_sparsity_out(casadi_int i) {
   switch (i) {
     case 0: return casadi_s0;
-    case 1: return casadi_s1;
+    case 1: return casadi_s2;
     default: return 0;
   }
 }
@@ -1279,7 +1265,7 @@ CASADI_SYMBOL_EXPORT const char* rpdr_k_potential_name_out(casadi_int i) {
 
 CASADI_SYMBOL_EXPORT const casadi_int* rpdr_k_potential_sparsity_in(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s2;
+    case 0: return casadi_s1;
     case 1: return casadi_s3;
     default: return 0;
   }
@@ -1287,7 +1273,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* rpdr_k_potential_sparsity_in(casadi_int i
 
 CASADI_SYMBOL_EXPORT const casadi_int* rpdr_k_potential_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s1;
+    case 0: return casadi_s2;
     default: return 0;
   }
 }
@@ -1312,276 +1298,259 @@ CASADI_SYMBOL_EXPORT int rpdr_k_potential_work_bytes(casadi_int *sz_arg, casadi_
 static int casadi_f6(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
   casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22, a23;
-  casadi_real a24, a25, a26, a27, a28, a29, a30, a31, a32, a33, a34, a35;
-  casadi_real a36, a37, a38;
+  casadi_real a24, a25, a26, a27, a28, a29, a30, a31, a32;
   a00=arg[3]? arg[3][0] : 0;
-  a01=arg[2]? arg[2][0] : 0;
-  a02=3.0480000000000002e-01;
-  a03=9.2903040000000006e-02;
-  a04=arg[1]? arg[1][2] : 0;
-  a05=arg[1]? arg[1][6] : 0;
-  a06=(a04*a05);
-  a07=arg[1]? arg[1][3] : 0;
-  a08=arg[1]? arg[1][7] : 0;
-  a09=(a07*a08);
-  a06=(a06-a09);
-  a03=(a03*a06);
-  a09=arg[1]? arg[1][1] : 0;
-  a10=arg[1]? arg[1][4] : 0;
-  a11=(a09*a10);
-  a12=arg[1]? arg[1][0] : 0;
-  a13=arg[1]? arg[1][5] : 0;
-  a14=(a12*a13);
-  a11=(a11+a14);
-  a03=(a03*a11);
-  a14=-9.2903040000000006e-02;
-  a15=(a12*a10);
-  a16=(a09*a13);
-  a15=(a15-a16);
-  a14=(a14*a15);
-  a16=(a07*a05);
-  a17=(a04*a08);
-  a16=(a16+a17);
-  a14=(a14*a16);
-  a03=(a03+a14);
-  a14=(a02/a03);
-  a17=2.7939999999999998e-01;
-  a18=(a17*a12);
-  a19=(a02*a15);
-  a19=(a18+a19);
-  a19=(a14*a19);
-  a20=(a19*a16);
-  a21=-2.7939999999999998e-01;
-  a09=(a21*a09);
-  a22=-3.0480000000000002e-01;
-  a23=(a22*a11);
-  a09=(a09+a23);
-  a23=(a14*a09);
-  a24=(a23*a06);
-  a20=(a20+a24);
-  a24=(a01*a20);
-  a25=arg[2]? arg[2][1] : 0;
-  a07=(a17*a07);
-  a26=(a02*a16);
-  a07=(a07+a26);
-  a26=(a14*a07);
-  a27=(a26*a06);
-  a28=(a21*a04);
-  a29=(a22*a06);
+  a01=3.0480000000000002e-01;
+  a02=9.2903040000000006e-02;
+  a03=arg[1]? arg[1][2] : 0;
+  a04=arg[1]? arg[1][6] : 0;
+  a05=(a03*a04);
+  a06=arg[1]? arg[1][3] : 0;
+  a07=arg[1]? arg[1][7] : 0;
+  a08=(a06*a07);
+  a05=(a05-a08);
+  a02=(a02*a05);
+  a08=arg[1]? arg[1][1] : 0;
+  a09=arg[1]? arg[1][4] : 0;
+  a10=(a08*a09);
+  a11=arg[1]? arg[1][0] : 0;
+  a12=arg[1]? arg[1][5] : 0;
+  a13=(a11*a12);
+  a10=(a10+a13);
+  a02=(a02*a10);
+  a13=-9.2903040000000006e-02;
+  a14=(a11*a09);
+  a15=(a08*a12);
+  a14=(a14-a15);
+  a13=(a13*a14);
+  a15=(a06*a04);
+  a16=(a03*a07);
+  a15=(a15+a16);
+  a13=(a13*a15);
+  a02=(a02+a13);
+  a13=(a01/a02);
+  a16=arg[2]? arg[2][0] : 0;
+  a17=-2.7939999999999998e-01;
+  a18=(a17*a11);
+  a19=-3.0480000000000002e-01;
+  a20=(a19*a14);
+  a18=(a18+a20);
+  a18=(a16*a18);
+  a20=2.7939999999999998e-01;
+  a21=(a20*a11);
+  a22=(a01*a14);
+  a22=(a21+a22);
+  a22=(a13*a22);
+  a23=(a22*a15);
+  a08=(a17*a08);
+  a24=(a19*a10);
+  a08=(a08+a24);
+  a24=(a13*a08);
+  a25=(a24*a05);
+  a23=(a23+a25);
+  a25=(a16*a23);
+  a26=arg[2]? arg[2][1] : 0;
+  a06=(a20*a06);
+  a27=(a01*a15);
+  a06=(a06+a27);
+  a27=(a13*a06);
+  a28=(a27*a05);
+  a17=(a17*a03);
+  a29=(a19*a05);
+  a17=(a17+a29);
+  a17=(a13*a17);
+  a29=(a17*a15);
   a28=(a28+a29);
-  a28=(a14*a28);
-  a29=(a28*a16);
-  a27=(a27+a29);
-  a29=(a25*a27);
-  a24=(a24+a29);
-  a29=-1.1533606853999998e-02;
-  a30=(a29*a01);
-  a31=(a30*a13);
-  a29=(a29*a24);
-  a29=(a29*a13);
-  a31=(a31+a29);
-  a31=(a24*a31);
-  a29=1.0002353770999999e-02;
-  a21=(a21*a12);
-  a32=(a22*a15);
-  a21=(a21+a32);
-  a21=(a01*a21);
-  a32=(a22*a01);
-  a33=(a32*a15);
-  a22=(a22*a24);
-  a34=(a22*a15);
-  a33=(a33+a34);
-  a35=(a20*a33);
-  a21=(a21+a35);
-  a19=(a19*a11);
-  a23=(a23*a15);
-  a19=(a19+a23);
-  a23=(a02*a25);
-  a35=(a23*a06);
-  a36=(a01*a19);
-  a26=(a26*a15);
-  a28=(a28*a11);
-  a26=(a26+a28);
-  a28=(a25*a26);
-  a36=(a36+a28);
-  a28=(a02*a36);
-  a37=(a28*a06);
-  a35=(a35+a37);
-  a38=(a19*a35);
-  a21=(a21+a38);
-  a21=(a21+a34);
-  a21=(a14*a21);
-  a34=(a21*a06);
-  a09=(a01*a09);
-  a32=(a32*a11);
-  a22=(a22*a11);
-  a32=(a32+a22);
-  a38=(a20*a32);
-  a09=(a09+a38);
-  a23=(a23*a16);
-  a28=(a28*a16);
-  a23=(a23+a28);
-  a38=(a19*a23);
-  a09=(a09+a38);
-  a09=(a09+a22);
-  a09=(a14*a09);
-  a22=(a09*a16);
-  a34=(a34+a22);
-  a34=(a01*a34);
-  a17=(a17*a04);
-  a02=(a02*a06);
-  a02=(a17+a02);
-  a02=(a25*a02);
-  a33=(a27*a33);
-  a02=(a02+a33);
-  a35=(a26*a35);
-  a02=(a02+a35);
-  a02=(a02+a37);
-  a02=(a14*a02);
-  a37=(a02*a06);
-  a07=(a25*a07);
-  a32=(a27*a32);
-  a07=(a07+a32);
-  a23=(a26*a23);
-  a07=(a07+a23);
-  a07=(a07+a28);
-  a14=(a14*a07);
-  a16=(a14*a16);
-  a37=(a37+a16);
-  a37=(a25*a37);
-  a34=(a34+a37);
-  a37=(a29*a34);
-  a16=1.1533606853999998e-02;
-  a07=casadi_sq(a01);
-  a07=(a16*a07);
-  a07=(a07*a13);
-  a37=(a37+a07);
-  a07=(a20*a37);
-  a31=(a31+a07);
-  a07=9.0951043790000012e-03;
-  a21=(a21*a15);
-  a09=(a09*a11);
-  a21=(a21+a09);
-  a01=(a01*a21);
-  a02=(a02*a15);
-  a14=(a14*a11);
-  a02=(a02+a14);
-  a02=(a25*a02);
-  a01=(a01+a02);
-  a02=(a07*a01);
-  a14=1.0701961577999998e-02;
-  a11=casadi_sq(a25);
-  a11=(a14*a11);
-  a11=(a11*a08);
-  a02=(a02+a11);
-  a11=(a19*a02);
-  a31=(a31+a11);
-  a16=(a16*a10);
-  a11=(a29+a16);
-  a34=(a34*a11);
-  a31=(a31+a34);
-  a30=(a30*a24);
-  a30=(a30*a13);
+  a29=(a26*a28);
+  a25=(a25+a29);
+  a29=(a19*a25);
+  a30=(a29*a14);
+  a18=(a18+a30);
+  a18=(a16*a18);
+  a20=(a20*a03);
+  a31=(a01*a05);
+  a31=(a20+a31);
+  a31=(a26*a31);
+  a22=(a22*a10);
+  a24=(a24*a14);
+  a22=(a22+a24);
+  a24=(a16*a22);
+  a27=(a27*a14);
+  a17=(a17*a10);
+  a27=(a27+a17);
+  a17=(a26*a27);
+  a24=(a24+a17);
+  a17=(a01*a24);
+  a32=(a17*a05);
+  a31=(a31+a32);
+  a31=(a26*a31);
+  a18=(a18+a31);
+  a19=(a19*a16);
+  a31=(a19*a14);
   a31=(a31+a30);
-  a00=(a00-a31);
-  a31=2.5613910000000000e+00;
-  a30=1.5809999999999999e-01;
-  a30=(a30*a15);
-  a18=(a18+a30);
-  a18=(a31*a18);
-  a30=3.5248958460000007e-01;
-  a30=(a30*a12);
-  a18=(a18+a30);
-  a30=4.0495591710000001e-01;
-  a12=(a30*a20);
-  a12=(a12*a15);
-  a18=(a18+a12);
-  a12=3.7575605970000003e-01;
-  a13=(a12*a19);
-  a13=(a13*a06);
-  a18=(a18+a13);
-  a00=(a00-a18);
-  a18=4.1757839522999995e-02;
-  a13=(a20*a11);
-  a18=(a18+a13);
-  a13=(a29*a20);
-  a13=(a29+a13);
-  a13=(a13+a16);
-  a13=(a20*a13);
-  a18=(a18+a13);
-  a13=casadi_sq(a19);
-  a13=(a07*a13);
-  a18=(a18+a13);
-  a13=2.3067213707999995e-02;
+  a31=(a25*a31);
+  a18=(a18+a31);
+  a01=(a01*a26);
+  a31=(a01*a05);
+  a31=(a31+a32);
+  a31=(a24*a31);
+  a18=(a18+a31);
+  a18=(a13*a18);
+  a31=(a18*a05);
+  a08=(a16*a08);
+  a29=(a29*a10);
+  a08=(a08+a29);
+  a08=(a16*a08);
+  a06=(a26*a06);
+  a17=(a17*a15);
+  a06=(a06+a17);
+  a06=(a26*a06);
+  a08=(a08+a06);
+  a19=(a19*a10);
+  a19=(a19+a29);
+  a19=(a25*a19);
+  a08=(a08+a19);
+  a01=(a01*a15);
+  a01=(a01+a17);
+  a01=(a24*a01);
+  a08=(a08+a01);
+  a13=(a13*a08);
+  a15=(a13*a15);
+  a31=(a31+a15);
+  a15=1.0002353770999999e-02;
+  a08=1.1533606853999998e-02;
+  a01=(a08*a09);
+  a17=(a15+a01);
+  a19=(a31*a17);
+  a29=-1.1533606853999998e-02;
+  a06=(a29*a16);
+  a32=(a06*a12);
+  a29=(a29*a25);
+  a29=(a29*a12);
+  a32=(a32+a29);
+  a32=(a25*a32);
+  a19=(a19+a32);
+  a31=(a15*a31);
+  a16=casadi_sq(a16);
+  a08=(a08*a16);
+  a08=(a08*a12);
+  a31=(a31+a08);
+  a08=(a23*a31);
+  a19=(a19+a08);
+  a08=9.0951043790000012e-03;
+  a18=(a18*a14);
   a13=(a13*a10);
   a18=(a18+a13);
-  a13=(a00/a18);
-  a11=(a27*a11);
-  a10=(a07*a26);
-  a10=(a07+a10);
-  a14=(a14*a05);
-  a10=(a10+a14);
-  a19=(a19*a10);
-  a11=(a11+a19);
-  a20=(a20*a27);
-  a20=(a29*a20);
-  a11=(a11+a20);
-  a11=(a11/a18);
-  a20=arg[3]? arg[3][1] : 0;
-  a19=-1.0701961577999998e-02;
-  a25=(a19*a25);
-  a16=(a25*a08);
-  a19=(a19*a36);
-  a19=(a19*a08);
-  a16=(a16+a19);
-  a16=(a36*a16);
-  a37=(a27*a37);
-  a16=(a16+a37);
-  a02=(a26*a02);
-  a16=(a16+a02);
-  a07=(a07+a14);
-  a01=(a01*a07);
-  a16=(a16+a01);
-  a25=(a25*a36);
-  a25=(a25*a08);
-  a16=(a16+a25);
-  a20=(a20-a16);
-  a16=1.4670000000000000e-01;
-  a16=(a16*a06);
-  a17=(a17+a16);
-  a31=(a31*a17);
-  a17=3.2533099199999993e-01;
-  a17=(a17*a04);
-  a31=(a31+a17);
-  a30=(a30*a27);
-  a30=(a30*a15);
-  a31=(a31+a30);
-  a12=(a12*a26);
-  a12=(a12*a06);
-  a31=(a31+a12);
-  a20=(a20-a31);
-  a00=(a11*a00);
-  a20=(a20-a00);
+  a13=(a08*a18);
+  a10=1.0701961577999998e-02;
+  a16=casadi_sq(a26);
+  a16=(a10*a16);
+  a16=(a16*a07);
+  a13=(a13+a16);
+  a16=(a22*a13);
+  a19=(a19+a16);
+  a06=(a06*a25);
+  a06=(a06*a12);
+  a19=(a19+a06);
+  a00=(a00-a19);
+  a19=2.5613910000000000e+00;
+  a06=1.5809999999999999e-01;
+  a06=(a06*a14);
+  a21=(a21+a06);
+  a21=(a19*a21);
+  a06=3.5248958460000007e-01;
+  a06=(a06*a11);
+  a21=(a21+a06);
+  a06=4.0495591710000001e-01;
+  a11=(a06*a23);
+  a11=(a11*a14);
+  a21=(a21+a11);
+  a11=3.7575605970000003e-01;
+  a12=(a11*a22);
+  a12=(a12*a05);
+  a21=(a21+a12);
+  a00=(a00-a21);
+  a21=4.1757839522999995e-02;
+  a12=(a23*a17);
+  a21=(a21+a12);
+  a12=(a15*a23);
+  a12=(a15+a12);
+  a12=(a12+a01);
+  a12=(a23*a12);
+  a21=(a21+a12);
+  a12=casadi_sq(a22);
+  a12=(a08*a12);
+  a21=(a21+a12);
+  a12=2.3067213707999995e-02;
+  a12=(a12*a09);
+  a21=(a21+a12);
+  a12=(a00/a21);
+  a17=(a28*a17);
+  a09=(a08*a27);
+  a09=(a08+a09);
+  a10=(a10*a04);
+  a09=(a09+a10);
+  a22=(a22*a09);
+  a17=(a17+a22);
+  a23=(a23*a28);
+  a23=(a15*a23);
+  a17=(a17+a23);
+  a17=(a17/a21);
+  a23=arg[3]? arg[3][1] : 0;
+  a08=(a08+a10);
+  a18=(a18*a08);
+  a10=-1.0701961577999998e-02;
+  a26=(a10*a26);
+  a22=(a26*a07);
+  a10=(a10*a24);
+  a10=(a10*a07);
+  a22=(a22+a10);
+  a22=(a24*a22);
+  a18=(a18+a22);
+  a31=(a28*a31);
+  a18=(a18+a31);
+  a13=(a27*a13);
+  a18=(a18+a13);
+  a26=(a26*a24);
+  a26=(a26*a07);
+  a18=(a18+a26);
+  a23=(a23-a18);
+  a18=1.4670000000000000e-01;
+  a18=(a18*a05);
+  a20=(a20+a18);
+  a19=(a19*a20);
+  a20=3.2533099199999993e-01;
+  a20=(a20*a03);
+  a19=(a19+a20);
+  a06=(a06*a28);
+  a06=(a06*a14);
+  a19=(a19+a06);
+  a11=(a11*a27);
+  a11=(a11*a05);
+  a19=(a19+a11);
+  a23=(a23-a19);
+  a00=(a17*a00);
+  a23=(a23-a00);
   a00=4.0087019974999992e-02;
-  a07=(a26*a07);
-  a00=(a00+a07);
-  a26=(a26*a10);
-  a00=(a00+a26);
-  a27=casadi_sq(a27);
-  a29=(a29*a27);
-  a00=(a00+a29);
-  a29=2.1403923155999996e-02;
-  a29=(a29*a05);
-  a00=(a00+a29);
-  a29=casadi_sq(a11);
-  a29=(a29*a18);
-  a00=(a00-a29);
-  a20=(a20/a00);
-  a11=(a11*a20);
-  a13=(a13-a11);
-  if (res[0]!=0) res[0][0]=a13;
-  if (res[0]!=0) res[0][1]=a20;
-  if (res[1]!=0) res[1][0]=a03;
+  a08=(a27*a08);
+  a00=(a00+a08);
+  a27=(a27*a09);
+  a00=(a00+a27);
+  a28=casadi_sq(a28);
+  a15=(a15*a28);
+  a00=(a00+a15);
+  a15=2.1403923155999996e-02;
+  a15=(a15*a04);
+  a00=(a00+a15);
+  a15=casadi_sq(a17);
+  a15=(a15*a21);
+  a00=(a00-a15);
+  a23=(a23/a00);
+  a17=(a17*a23);
+  a12=(a12-a17);
+  if (res[0]!=0) res[0][0]=a12;
+  if (res[0]!=0) res[0][1]=a23;
+  if (res[1]!=0) res[1][0]=a02;
   return 0;
 }
 
@@ -1632,7 +1601,7 @@ CASADI_SYMBOL_EXPORT const char* rpdr_k_dynamics_name_out(casadi_int i) {
 
 CASADI_SYMBOL_EXPORT const casadi_int* rpdr_k_dynamics_sparsity_in(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s2;
+    case 0: return casadi_s1;
     case 1: return casadi_s3;
     case 2: return casadi_s0;
     case 3: return casadi_s0;
@@ -1643,7 +1612,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* rpdr_k_dynamics_sparsity_in(casadi_int i)
 CASADI_SYMBOL_EXPORT const casadi_int* rpdr_k_dynamics_sparsity_out(casadi_int i) {
   switch (i) {
     case 0: return casadi_s0;
-    case 1: return casadi_s1;
+    case 1: return casadi_s2;
     default: return 0;
   }
 }

@@ -68,9 +68,9 @@ static void rpdr__zero(double *x, int n)
 }
 
 /* the loops' reach A^2+B^2 and margin A^2+B^2-C^2 (they close iff reach > 0 and margin >= 0), q' = sigma(q) with the dependent angles left zero (atan2 of cs gives them), (cos, sin) of every angle of q' (zero for a prismatic coordinate) and det psi_q' there */
-static void rpdr__sigma(const double *q, double *reach, double *margin, double *qp, double *cs, double *det)
+static void rpdr__sigma(const double *q, const double *cq, double *reach, double *margin, double *qp, double *cs, double *det)
 {
-    const casadi_real *arg[1] = { q };
+    const casadi_real *arg[2] = { q, cq };
     casadi_real *res[5] = { reach, margin, qp, cs, det };
     casadi_int iw[1];
     casadi_real w[15];
@@ -93,7 +93,7 @@ static void rpdr__model(const double *qp, const double *cs, const double *qdot, 
     const casadi_real *arg[3] = { qp, cs, qdot };
     casadi_real *res[4] = { D, Cqdot, g, det };
     casadi_int iw[1];
-    casadi_real w[41];
+    casadi_real w[36];
     (void)rpdr_k_model(arg, res, iw, w, 0);
 }
 
@@ -133,7 +133,7 @@ static void rpdr__dynamics(const double *qp, const double *cs, const double *qdo
     const casadi_real *arg[4] = { qp, cs, qdot, tau };
     casadi_real *res[2] = { qddot, det };
     casadi_int iw[1];
-    casadi_real w[39];
+    casadi_real w[33];
     (void)rpdr_k_dynamics(arg, res, iw, w, 0);
 }
 
@@ -145,7 +145,7 @@ static void rpdr__dynamics(const double *qp, const double *cs, const double *qdo
 static int rpdr__solve(const double *q, const double *guess, int angles, double *qp, double *cs,
         double *det, double *residual)
 {
-    double reach[1], margin[1];
+    double reach[1], margin[1], cq[4] = { 0.0 };
     int i, closes = 1;
     (void)guess;   /* the closed form needs no starting point */
     *det = 0.0;
@@ -157,7 +157,11 @@ static int rpdr__solve(const double *q, const double *guess, int angles, double 
         rpdr__zero(cs, 8);
         return RPDR_STATUS_NONFINITE_INPUT;
     }
-    rpdr__sigma(q, reach, margin, qp, cs, det);
+    cq[0] = cos(q[0]);
+    cq[1] = sin(q[0]);
+    cq[2] = cos(q[1]);
+    cq[3] = sin(q[1]);
+    rpdr__sigma(q, cq, reach, margin, qp, cs, det);
     for (i = 0; i < 1; ++i) {
         closes &= (reach[i] > 0.0) & (margin[i] >= 0.0);
     }
@@ -248,24 +252,21 @@ int rpdr_model(const double q[2], const double qdot[2], double qp[4],
         rpdr__clear(g, 2);
         return RPDR_STATUS_NULL_POINTER;
     }
+    st = rpdr__valid(qdot, 2) ? rpdr__solve_regular(q, NULL, 1, qp, cs, NULL)
+                                        : RPDR_STATUS_NONFINITE_INPUT;
+    if (st == RPDR_STATUS_OK) {
+        rpdr__model(qp, cs, qdot, D, Cqdot, g, &det);
+        /* one test for all (a sum is finite only if every term is; these are far from overflow) */
+        if (isfinite(rpdr__sum(D, 4) + rpdr__sum(Cqdot, 2) + rpdr__sum(g, 2))) {
+            return RPDR_STATUS_OK;
+        }
+        st = RPDR_STATUS_NONFINITE_RESULT;
+    }
+    rpdr__zero(qp, 4);
     rpdr__zero(D, 4);
     rpdr__zero(Cqdot, 2);
     rpdr__zero(g, 2);
-    st = rpdr__valid(qdot, 2) ? rpdr__solve_regular(q, NULL, 1, qp, cs, NULL)
-                                        : RPDR_STATUS_NONFINITE_INPUT;
-    if (st != RPDR_STATUS_OK) {
-        rpdr__zero(qp, 4);
-        return st;
-    }
-    rpdr__model(qp, cs, qdot, D, Cqdot, g, &det);
-    if (!rpdr__finite(D, 4) || !rpdr__finite(Cqdot, 2) || !rpdr__finite(g, 2)) {
-        rpdr__zero(qp, 4);
-        rpdr__zero(D, 4);
-        rpdr__zero(Cqdot, 2);
-        rpdr__zero(g, 2);
-        return RPDR_STATUS_NONFINITE_RESULT;
-    }
-    return RPDR_STATUS_OK;
+    return st;
 }
 
 int rpdr_coriolis(const double q[2], const double qdot[2], double C[4])

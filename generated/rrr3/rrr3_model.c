@@ -28,6 +28,15 @@ static int rrr3__finite(const double *x, int n)
 }
 
 /* The sum of x's entries: finite iff every entry is, for entries far from overflow. */
+static double rrr3__sum(const double *x, int n)
+{
+    double s = 0.0;
+    int i;
+    for (i = 0; i < n; ++i) {
+        s += x[i];
+    }
+    return s;
+}
 
 /* An input is usable when finite and within +-RRR3_INPUT_LIMIT. */
 static int rrr3__valid(const double *x, int n)
@@ -84,7 +93,7 @@ static void rrr3__model(const double *qp, const double *cs, const double *qdot, 
     const casadi_real *arg[3] = { qp, cs, qdot };
     casadi_real *res[4] = { D, Cqdot, g, det };
     casadi_int iw[1];
-    casadi_real w[92];
+    casadi_real w[91];
     (void)rrr3_k_model(arg, res, iw, w, 0);
 }
 
@@ -124,7 +133,7 @@ static void rrr3__dynamics(const double *qp, const double *cs, const double *qdo
     const casadi_real *arg[4] = { qp, cs, qdot, tau };
     casadi_real *res[2] = { qddot, det };
     casadi_int iw[1];
-    casadi_real w[108];
+    casadi_real w[100];
     (void)rrr3_k_dynamics(arg, res, iw, w, 0);
 }
 
@@ -407,24 +416,21 @@ int rrr3_model(const double q[3], const double qdot[3], double qp[7],
         rrr3__clear(g, 3);
         return RRR3_STATUS_NULL_POINTER;
     }
+    st = rrr3__valid(qdot, 3) ? rrr3__solve_regular(q, NULL, 1, qp, cs, NULL)
+                                        : RRR3_STATUS_NONFINITE_INPUT;
+    if (st == RRR3_STATUS_OK) {
+        rrr3__model(qp, cs, qdot, D, Cqdot, g, &det);
+        /* one test for all (a sum is finite only if every term is; these are far from overflow) */
+        if (isfinite(rrr3__sum(D, 9) + rrr3__sum(Cqdot, 3) + rrr3__sum(g, 3))) {
+            return RRR3_STATUS_OK;
+        }
+        st = RRR3_STATUS_NONFINITE_RESULT;
+    }
+    rrr3__zero(qp, 7);
     rrr3__zero(D, 9);
     rrr3__zero(Cqdot, 3);
     rrr3__zero(g, 3);
-    st = rrr3__valid(qdot, 3) ? rrr3__solve_regular(q, NULL, 1, qp, cs, NULL)
-                                        : RRR3_STATUS_NONFINITE_INPUT;
-    if (st != RRR3_STATUS_OK) {
-        rrr3__zero(qp, 7);
-        return st;
-    }
-    rrr3__model(qp, cs, qdot, D, Cqdot, g, &det);
-    if (!rrr3__finite(D, 9) || !rrr3__finite(Cqdot, 3) || !rrr3__finite(g, 3)) {
-        rrr3__zero(qp, 7);
-        rrr3__zero(D, 9);
-        rrr3__zero(Cqdot, 3);
-        rrr3__zero(g, 3);
-        return RRR3_STATUS_NONFINITE_RESULT;
-    }
-    return RRR3_STATUS_OK;
+    return st;
 }
 
 int rrr3_coriolis(const double q[3], const double qdot[3], double C[9])

@@ -81,57 +81,57 @@ CASADI_SYMBOL_EXPORT int slidercrank_casadi__casadi_int_size(void) { return (int
 CASADI_SYMBOL_EXPORT int slidercrank_casadi__casadi_real_size(void) { return (int) sizeof(casadi_real); }
 
 static const casadi_int casadi_s0[3] = {1, 1, 1};
-static const casadi_int casadi_s1[3] = {3, 1, 1};
-static const casadi_int casadi_s2[3] = {6, 1, 1};
-static const casadi_int casadi_s3[3] = {2, 1, 1};
+static const casadi_int casadi_s1[3] = {2, 1, 1};
+static const casadi_int casadi_s2[3] = {3, 1, 1};
+static const casadi_int casadi_s3[3] = {6, 1, 1};
 static const casadi_int casadi_s4[3] = {4, 1, 1};
 
-/* slidercrank_k_sigma:(q)->(reach,margin,qp[3],cs[6],det) */
+/* slidercrank_k_sigma:(q,cq[2])->(reach,margin,qp[3],cs[6],det) */
 static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real a0, a1, a2, a3, a4, a5, a6, a7;
   a0=1.;
   if (res[0]!=0) res[0][0]=a0;
   a0=8.9999999999999997e-02;
   a1=1.0000000000000001e-01;
-  a2=arg[0]? arg[0][0] : 0;
-  a3=sin(a2);
-  a4=(a1*a3);
-  a4=casadi_sq(a4);
-  a0=(a0-a4);
+  a2=arg[1]? arg[1][1] : 0;
+  a3=(a1*a2);
+  a3=casadi_sq(a3);
+  a0=(a0-a3);
   if (res[1]!=0) res[1][0]=a0;
-  if (res[2]!=0) res[2][0]=a2;
-  a4=0.;
-  if (res[2]!=0) res[2][1]=a4;
-  a2=cos(a2);
-  a1=(a1*a2);
-  a0=casadi_fmax(a4,a0);
+  a3=arg[0]? arg[0][0] : 0;
+  if (res[2]!=0) res[2][0]=a3;
+  a3=0.;
+  if (res[2]!=0) res[2][1]=a3;
+  a4=arg[1]? arg[1][0] : 0;
+  a1=(a1*a4);
+  a0=casadi_fmax(a3,a0);
   a0=sqrt(a0);
   a1=(a1+a0);
   if (res[2]!=0) res[2][2]=a1;
-  if (res[3]!=0) res[3][0]=a2;
-  if (res[3]!=0) res[3][1]=a3;
+  if (res[3]!=0) res[3][0]=a4;
+  if (res[3]!=0) res[3][1]=a2;
   a0=3.3333333333333335e+00;
   a0=(a0*a1);
   a1=-3.3333333333333337e-01;
-  a5=(a1*a2);
+  a5=(a1*a4);
   a0=(a0+a5);
-  a6=(a0*a2);
-  a7=casadi_sq(a3);
+  a6=(a0*a4);
+  a7=casadi_sq(a2);
   a1=(a1*a7);
   a6=(a6+a1);
   if (res[3]!=0) res[3][2]=a6;
-  a5=(a5*a3);
-  a0=(a0*a3);
+  a5=(a5*a2);
+  a0=(a0*a2);
   a5=(a5-a0);
   if (res[3]!=0) res[3][3]=a5;
-  if (res[3]!=0) res[3][4]=a4;
-  if (res[3]!=0) res[3][5]=a4;
-  a4=2.9999999999999999e-01;
-  a2=(a2*a6);
-  a3=(a3*a5);
-  a2=(a2-a3);
-  a4=(a4*a2);
-  if (res[4]!=0) res[4][0]=a4;
+  if (res[3]!=0) res[3][4]=a3;
+  if (res[3]!=0) res[3][5]=a3;
+  a3=2.9999999999999999e-01;
+  a4=(a4*a6);
+  a2=(a2*a5);
+  a4=(a4-a2);
+  a3=(a3*a4);
+  if (res[4]!=0) res[4][0]=a3;
   return 0;
 }
 
@@ -152,7 +152,7 @@ CASADI_SYMBOL_EXPORT void slidercrank_k_sigma_incref(void) {
 CASADI_SYMBOL_EXPORT void slidercrank_k_sigma_decref(void) {
 }
 
-CASADI_SYMBOL_EXPORT casadi_int slidercrank_k_sigma_n_in(void) { return 1;}
+CASADI_SYMBOL_EXPORT casadi_int slidercrank_k_sigma_n_in(void) { return 2;}
 
 CASADI_SYMBOL_EXPORT casadi_int slidercrank_k_sigma_n_out(void) { return 5;}
 
@@ -165,6 +165,7 @@ CASADI_SYMBOL_EXPORT casadi_real slidercrank_k_sigma_default_in(casadi_int i) {
 CASADI_SYMBOL_EXPORT const char* slidercrank_k_sigma_name_in(casadi_int i) {
   switch (i) {
     case 0: return "q";
+    case 1: return "cq";
     default: return 0;
   }
 }
@@ -183,6 +184,7 @@ CASADI_SYMBOL_EXPORT const char* slidercrank_k_sigma_name_out(casadi_int i) {
 CASADI_SYMBOL_EXPORT const casadi_int* slidercrank_k_sigma_sparsity_in(casadi_int i) {
   switch (i) {
     case 0: return casadi_s0;
+    case 1: return casadi_s1;
     default: return 0;
   }
 }
@@ -191,15 +193,15 @@ CASADI_SYMBOL_EXPORT const casadi_int* slidercrank_k_sigma_sparsity_out(casadi_i
   switch (i) {
     case 0: return casadi_s0;
     case 1: return casadi_s0;
-    case 2: return casadi_s1;
-    case 3: return casadi_s2;
+    case 2: return casadi_s2;
+    case 3: return casadi_s3;
     case 4: return casadi_s0;
     default: return 0;
   }
 }
 
 CASADI_SYMBOL_EXPORT int slidercrank_k_sigma_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
-  if (sz_arg) *sz_arg = 1;
+  if (sz_arg) *sz_arg = 2;
   if (sz_res) *sz_res = 5;
   if (sz_iw) *sz_iw = 0;
   if (sz_w) *sz_w = 0;
@@ -207,7 +209,7 @@ CASADI_SYMBOL_EXPORT int slidercrank_k_sigma_work(casadi_int *sz_arg, casadi_int
 }
 
 CASADI_SYMBOL_EXPORT int slidercrank_k_sigma_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
-  if (sz_arg) *sz_arg = 1*sizeof(const casadi_real*);
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
   if (sz_res) *sz_res = 5*sizeof(casadi_real*);
   if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
   if (sz_w) *sz_w = 0*sizeof(casadi_real);
@@ -291,14 +293,14 @@ CASADI_SYMBOL_EXPORT const char* slidercrank_k_residual_name_out(casadi_int i) {
 
 CASADI_SYMBOL_EXPORT const casadi_int* slidercrank_k_residual_sparsity_in(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s1;
+    case 0: return casadi_s2;
     default: return 0;
   }
 }
 
 CASADI_SYMBOL_EXPORT const casadi_int* slidercrank_k_residual_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s3;
+    case 0: return casadi_s1;
     case 1: return casadi_s4;
     default: return 0;
   }
@@ -380,52 +382,52 @@ static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a20=(a20*a07);
   a04=(a04+a20);
   a04=(a19*a04);
-  a20=casadi_sq(a00);
-  a12=(a12*a20);
-  a12=(a12*a07);
   a06=(a00*a06);
   a20=(a03*a19);
   a21=(a20*a16);
+  a06=(a06+a21);
+  a06=(a00*a06);
   a03=(a03*a00);
   a22=(a03*a16);
-  a22=(a21-a22);
-  a22=(a10*a22);
-  a06=(a06-a22);
-  a06=(a06+a21);
+  a21=(a21-a22);
+  a21=(a19*a21);
+  a06=(a06-a21);
   a21=(a06/a08);
-  a21=(a00*a21);
+  a14=(a21*a14);
+  a22=casadi_sq(a00);
+  a12=(a12*a22);
+  a12=(a12*a07);
   a11=(a11*a21);
   a12=(a12-a11);
   a12=(a10*a12);
-  a04=(a04-a12);
-  a21=(a21*a14);
-  a04=(a04-a21);
-  a15=(a15*a00);
-  a15=(a15*a09);
+  a14=(a14+a12);
+  a04=(a04-a14);
   a17=(a17*a02);
   a18=(a18*a05);
   a17=(a17+a18);
   a17=(a00*a17);
   a20=(a20*a05);
-  a03=(a03*a05);
-  a03=(a20-a03);
-  a03=(a10*a03);
-  a17=(a17-a03);
   a17=(a17+a20);
+  a17=(a00*a17);
+  a03=(a03*a05);
+  a20=(a20-a03);
+  a20=(a19*a20);
+  a17=(a17-a20);
   a17=(a13*a17);
   a17=(a17*a05);
   a13=(a13*a06);
   a13=(a13*a16);
   a17=(a17+a13);
   a15=(a15*a17);
+  a15=(a15*a09);
   a04=(a04+a15);
   a15=1.4999999999999999e-01;
-  a17=4.0000000000000008e-02;
-  a17=(a17*a00);
-  a17=(a17*a19);
-  a17=(a15*a17);
-  a17=(a17*a07);
-  a04=(a04+a17);
+  a09=4.0000000000000008e-02;
+  a09=(a09*a00);
+  a09=(a09*a19);
+  a09=(a15*a09);
+  a09=(a09*a07);
+  a04=(a04+a09);
   if (res[1]!=0) res[1][0]=a04;
   a04=3.9240000000000004e+00;
   a15=(a15*a05);
@@ -491,8 +493,8 @@ CASADI_SYMBOL_EXPORT const char* slidercrank_k_model_name_out(casadi_int i) {
 
 CASADI_SYMBOL_EXPORT const casadi_int* slidercrank_k_model_sparsity_in(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s1;
-    case 1: return casadi_s2;
+    case 0: return casadi_s2;
+    case 1: return casadi_s3;
     case 2: return casadi_s0;
     default: return 0;
   }
@@ -658,8 +660,8 @@ CASADI_SYMBOL_EXPORT const char* slidercrank_k_coriolis_name_out(casadi_int i) {
 
 CASADI_SYMBOL_EXPORT const casadi_int* slidercrank_k_coriolis_sparsity_in(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s1;
-    case 1: return casadi_s2;
+    case 0: return casadi_s2;
+    case 1: return casadi_s3;
     case 2: return casadi_s0;
     default: return 0;
   }
@@ -766,8 +768,8 @@ CASADI_SYMBOL_EXPORT const char* slidercrank_k_gravity_name_out(casadi_int i) {
 
 CASADI_SYMBOL_EXPORT const casadi_int* slidercrank_k_gravity_sparsity_in(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s1;
-    case 1: return casadi_s2;
+    case 0: return casadi_s2;
+    case 1: return casadi_s3;
     default: return 0;
   }
 }
@@ -864,8 +866,8 @@ CASADI_SYMBOL_EXPORT const char* slidercrank_k_potential_name_out(casadi_int i) 
 
 CASADI_SYMBOL_EXPORT const casadi_int* slidercrank_k_potential_sparsity_in(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s1;
-    case 1: return casadi_s2;
+    case 0: return casadi_s2;
+    case 1: return casadi_s3;
     default: return 0;
   }
 }
@@ -897,7 +899,7 @@ CASADI_SYMBOL_EXPORT int slidercrank_k_potential_work_bytes(casadi_int *sz_arg, 
 static int casadi_f6(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
   casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22, a23;
-  casadi_real a24;
+  casadi_real a24, a25, a26;
   a00=arg[3]? arg[3][0] : 0;
   a01=arg[2]? arg[2][0] : 0;
   a02=1.0000000000000001e-01;
@@ -922,74 +924,74 @@ static int casadi_f6(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a15=(a15*a08);
   a14=(a14+a15);
   a14=(a12*a14);
-  a15=casadi_sq(a01);
-  a15=(a13*a15);
-  a15=(a15*a08);
-  a16=1.1999999999999999e-02;
-  a17=-1.0000000000000001e-01;
-  a18=(a17*a07);
-  a19=-2.9999999999999999e-01;
+  a15=-1.0000000000000001e-01;
+  a16=(a15*a07);
+  a17=-2.9999999999999999e-01;
   a07=(a07*a05);
-  a20=(a03*a08);
-  a07=(a07+a20);
+  a18=(a03*a08);
+  a07=(a07+a18);
+  a18=(a17*a07);
+  a16=(a16+a18);
+  a18=(a01*a16);
+  a19=(a04*a12);
   a20=(a19*a07);
   a18=(a18+a20);
-  a20=(a01*a18);
-  a21=(a04*a12);
+  a18=(a01*a18);
+  a21=(a04*a01);
   a22=(a21*a07);
-  a23=(a04*a01);
-  a24=(a23*a07);
-  a24=(a22-a24);
-  a24=(a11*a24);
-  a20=(a20-a24);
-  a20=(a20+a22);
-  a22=(a20/a09);
-  a22=(a01*a22);
-  a24=(a16*a22);
-  a15=(a15-a24);
-  a15=(a11*a15);
-  a14=(a14-a15);
-  a13=(a13*a05);
-  a15=(a16+a13);
-  a22=(a22*a15);
-  a14=(a14-a22);
-  a22=5.0000000000000000e-01;
-  a24=(a22*a01);
+  a20=(a20-a22);
+  a20=(a12*a20);
+  a18=(a18-a20);
+  a20=(a18/a09);
+  a22=1.1999999999999999e-02;
+  a23=(a13*a05);
+  a24=(a22+a23);
+  a25=(a20*a24);
+  a26=casadi_sq(a01);
+  a13=(a13*a26);
+  a13=(a13*a08);
+  a20=(a22*a20);
+  a13=(a13-a20);
+  a13=(a11*a13);
+  a25=(a25+a13);
+  a14=(a14-a25);
+  a25=5.0000000000000000e-01;
   a04=(a04/a09);
+  a15=(a15*a03);
+  a17=(a17*a06);
+  a15=(a15+a17);
+  a15=(a01*a15);
+  a19=(a19*a06);
+  a15=(a15+a19);
+  a15=(a01*a15);
+  a21=(a21*a06);
+  a19=(a19-a21);
+  a19=(a12*a19);
+  a15=(a15-a19);
+  a15=(a04*a15);
+  a15=(a15*a06);
+  a18=(a04*a18);
+  a18=(a18*a07);
+  a15=(a15+a18);
+  a15=(a25*a15);
   a10=(a04*a10);
   a10=(a10*a07);
-  a18=(a04*a18);
-  a18=(a18*a06);
-  a10=(a10+a18);
-  a24=(a24*a10);
-  a17=(a17*a03);
-  a19=(a19*a06);
-  a17=(a17+a19);
-  a17=(a01*a17);
-  a21=(a21*a06);
-  a23=(a23*a06);
-  a23=(a21-a23);
-  a23=(a11*a23);
-  a17=(a17-a23);
-  a17=(a17+a21);
-  a17=(a04*a17);
-  a17=(a17*a06);
-  a04=(a04*a20);
-  a04=(a04*a07);
-  a17=(a17+a04);
-  a24=(a24*a17);
-  a14=(a14+a24);
-  a24=1.4999999999999999e-01;
-  a17=4.0000000000000008e-02;
-  a17=(a17*a01);
-  a17=(a17*a12);
-  a17=(a24*a17);
-  a17=(a17*a08);
-  a14=(a14+a17);
+  a04=(a04*a16);
+  a04=(a04*a06);
+  a10=(a10+a04);
+  a15=(a15*a10);
+  a14=(a14+a15);
+  a15=1.4999999999999999e-01;
+  a04=4.0000000000000008e-02;
+  a04=(a04*a01);
+  a04=(a04*a12);
+  a04=(a15*a04);
+  a04=(a04*a08);
+  a14=(a14+a04);
   a00=(a00-a14);
   a14=3.9240000000000004e+00;
-  a24=(a24*a06);
-  a02=(a02+a24);
+  a15=(a15*a06);
+  a02=(a02+a15);
   a14=(a14*a02);
   a02=1.4715000000000000e-01;
   a02=(a02*a03);
@@ -1000,19 +1002,19 @@ static int casadi_f6(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a14=(a14-a02);
   a00=(a00-a14);
   a14=1.7000000000000001e-02;
-  a15=(a11*a15);
-  a14=(a14-a15);
-  a15=(a16*a11);
-  a16=(a16-a15);
-  a16=(a16+a13);
-  a11=(a11*a16);
+  a24=(a11*a24);
+  a14=(a14-a24);
+  a24=(a22*a11);
+  a22=(a22-a24);
+  a22=(a22+a23);
+  a11=(a11*a22);
   a14=(a14-a11);
   a10=casadi_sq(a10);
-  a22=(a22*a10);
-  a14=(a14+a22);
-  a22=1.2000000000000002e-02;
-  a22=(a22*a05);
-  a14=(a14+a22);
+  a25=(a25*a10);
+  a14=(a14+a25);
+  a25=1.2000000000000002e-02;
+  a25=(a25*a05);
+  a14=(a14+a25);
   a00=(a00/a14);
   if (res[0]!=0) res[0][0]=a00;
   if (res[1]!=0) res[1][0]=a09;
@@ -1066,8 +1068,8 @@ CASADI_SYMBOL_EXPORT const char* slidercrank_k_dynamics_name_out(casadi_int i) {
 
 CASADI_SYMBOL_EXPORT const casadi_int* slidercrank_k_dynamics_sparsity_in(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s1;
-    case 1: return casadi_s2;
+    case 0: return casadi_s2;
+    case 1: return casadi_s3;
     case 2: return casadi_s0;
     case 3: return casadi_s0;
     default: return 0;

@@ -68,9 +68,9 @@ static void slidercrank__zero(double *x, int n)
 }
 
 /* the loops' reach A^2+B^2 and margin A^2+B^2-C^2 (they close iff reach > 0 and margin >= 0), q' = sigma(q) with the dependent angles left zero (atan2 of cs gives them), (cos, sin) of every angle of q' (zero for a prismatic coordinate) and det psi_q' there */
-static void slidercrank__sigma(const double *q, double *reach, double *margin, double *qp, double *cs, double *det)
+static void slidercrank__sigma(const double *q, const double *cq, double *reach, double *margin, double *qp, double *cs, double *det)
 {
-    const casadi_real *arg[1] = { q };
+    const casadi_real *arg[2] = { q, cq };
     casadi_real *res[5] = { reach, margin, qp, cs, det };
     casadi_int iw[1];
     casadi_real w[8];
@@ -133,7 +133,7 @@ static void slidercrank__dynamics(const double *qp, const double *cs, const doub
     const casadi_real *arg[4] = { qp, cs, qdot, tau };
     casadi_real *res[2] = { qddot, det };
     casadi_int iw[1];
-    casadi_real w[25];
+    casadi_real w[27];
     (void)slidercrank_k_dynamics(arg, res, iw, w, 0);
 }
 
@@ -145,7 +145,7 @@ static void slidercrank__dynamics(const double *qp, const double *cs, const doub
 static int slidercrank__solve(const double *q, const double *guess, int angles, double *qp, double *cs,
         double *det, double *residual)
 {
-    double reach[1], margin[1];
+    double reach[1], margin[1], cq[2] = { 0.0 };
     int i, closes = 1;
     (void)guess;   /* the closed form needs no starting point */
     *det = 0.0;
@@ -157,7 +157,9 @@ static int slidercrank__solve(const double *q, const double *guess, int angles, 
         slidercrank__zero(cs, 6);
         return SLIDERCRANK_STATUS_NONFINITE_INPUT;
     }
-    slidercrank__sigma(q, reach, margin, qp, cs, det);
+    cq[0] = cos(q[0]);
+    cq[1] = sin(q[0]);
+    slidercrank__sigma(q, cq, reach, margin, qp, cs, det);
     for (i = 0; i < 1; ++i) {
         closes &= (reach[i] > 0.0) & (margin[i] >= 0.0);
     }
@@ -247,24 +249,21 @@ int slidercrank_model(const double q[1], const double qdot[1], double qp[3],
         slidercrank__clear(g, 1);
         return SLIDERCRANK_STATUS_NULL_POINTER;
     }
+    st = slidercrank__valid(qdot, 1) ? slidercrank__solve_regular(q, NULL, 1, qp, cs, NULL)
+                                        : SLIDERCRANK_STATUS_NONFINITE_INPUT;
+    if (st == SLIDERCRANK_STATUS_OK) {
+        slidercrank__model(qp, cs, qdot, D, Cqdot, g, &det);
+        /* one test for all (a sum is finite only if every term is; these are far from overflow) */
+        if (isfinite(slidercrank__sum(D, 1) + slidercrank__sum(Cqdot, 1) + slidercrank__sum(g, 1))) {
+            return SLIDERCRANK_STATUS_OK;
+        }
+        st = SLIDERCRANK_STATUS_NONFINITE_RESULT;
+    }
+    slidercrank__zero(qp, 3);
     slidercrank__zero(D, 1);
     slidercrank__zero(Cqdot, 1);
     slidercrank__zero(g, 1);
-    st = slidercrank__valid(qdot, 1) ? slidercrank__solve_regular(q, NULL, 1, qp, cs, NULL)
-                                        : SLIDERCRANK_STATUS_NONFINITE_INPUT;
-    if (st != SLIDERCRANK_STATUS_OK) {
-        slidercrank__zero(qp, 3);
-        return st;
-    }
-    slidercrank__model(qp, cs, qdot, D, Cqdot, g, &det);
-    if (!slidercrank__finite(D, 1) || !slidercrank__finite(Cqdot, 1) || !slidercrank__finite(g, 1)) {
-        slidercrank__zero(qp, 3);
-        slidercrank__zero(D, 1);
-        slidercrank__zero(Cqdot, 1);
-        slidercrank__zero(g, 1);
-        return SLIDERCRANK_STATUS_NONFINITE_RESULT;
-    }
-    return SLIDERCRANK_STATUS_OK;
+    return st;
 }
 
 int slidercrank_coriolis(const double q[1], const double qdot[1], double C[1])
