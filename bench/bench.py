@@ -129,15 +129,16 @@ def c_heap_allocations(exe: Path, points: Path) -> int | None:
 def casadi_vm(q: np.ndarray, qd: np.ndarray, repeats: int) -> float:
     """(c): σ + model as one CasADi Function in the virtual machine, batched with map; s per point."""
     import casadi as ca
-    from codegen.analysis.symbolic import derive
-    der = derive(mechanism.load("rpdr"))
-    sig, mod = der.registry["sigma"].function, der.registry["model"].function
+    from codegen.generate import derivation
+    mech = mechanism.load("rpdr")
+    reg = derivation(mech).registry          # the very kernels the C is generated from
+    sig, mod = reg["sigma"].function, reg["model"].function
     n_full = sig.size1_out(2)
     x, v = ca.SX.sym("q", 2), ca.SX.sym("qdot", 2)
     cq = ca.vertcat(ca.cos(x[0]), ca.sin(x[0]), ca.cos(x[1]), ca.sin(x[1]))
-    _, _, qp, cs, _ = sig(x, cq)
-    angles = [der.mech.coordinates.index(c) for c in der.mech.passive]
-    qp = ca.vertcat(*[ca.atan2(cs[2 * i + 1], cs[2 * i]) if i in angles else qp[i] for i in range(n_full)])
+    _, _, qp, cs, rc, _ = sig(x, cq)
+    angles = [mech.coordinates.index(c) for c in mech.passive]
+    qp = ca.vertcat(*[ca.atan2(rc[2 * i + 1], rc[2 * i]) if i in angles else qp[i] for i in range(n_full)])
     D, Cqd, g, _ = mod(qp, cs, v)
     f = ca.Function("rpdr_model_vm", [x, v], [qp, D, Cqd, g]).map(len(q))
     Q, QD = q.T.copy(), qd.T.copy()

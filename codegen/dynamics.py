@@ -42,9 +42,10 @@ def free_dynamics(kin: Kinematics) -> FreeDynamics:
         omega = (sp.Matrix([pose.theta]).jacobian(q) * qd)[0]
         T += m / 2 * (v.T * v)[0] + inertia / 2 * omega**2
         V -= m * (gvec.T * com)[0]
+    joint_rates = kin.joint.jacobian(q) * qd if kin.joint is not None else qd   # the joints' own rates
     for i, joint in enumerate(mech.joints):
         if joint.motor_inertia:
-            T += param(p, f"Im_{joint.name}", joint.motor_inertia) / 2 * qd[i] ** 2
+            T += param(p, f"Im_{joint.name}", joint.motor_inertia) / 2 * joint_rates[i] ** 2
 
     D = sp.zeros(n, n)
     for i in range(n):

@@ -4,6 +4,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import casadi as ca
+import sympy as sp
 
 from .reduce import Reduced
 from .sigma import Sigma
@@ -112,22 +113,32 @@ def register(red: Reduced, sig: Sigma) -> Registry:
         qp_full = [ca.atan2(units[i][1], units[i][0]) if i in angles else t_sigma(sig.qp[i]) for i in range(n_full)]
         qp_out = ca.vertcat(*[ca.SX(0) if i in angles else qp_full[i] for i in range(n_full)])
         t_pose = Translator({s: qp_full[i] for i, s in enumerate(kin.q)}, params, red.defs, trig_map(units))
+        # (cos, sin) of each dependent joint's own angle: the coordinate itself, or with link angles
+        # its link's angle less its parent's, by the angle-sum rule
+        joint = kin.joint if kin.joint is not None else kin.q
+        rel = [(t_pose.unit(joint[i]) or (t_pose(sp.cos(joint[i])), t_pose(sp.sin(joint[i])))) if i in angles
+               else (ca.SX(0), ca.SX(0)) for i in range(n_full)]
         specs.append(
             ("sigma", "the loops' reach A^2+B^2 and margin A^2+B^2-C^2 (they close iff reach > 0 and margin >= 0), "
-             "q' = sigma(q) with the dependent angles left zero (atan2 of cs gives them), (cos, sin) of every "
-             "angle of q' (zero for a prismatic coordinate) and det psi_q' there",
+             "q' = sigma(q) with the dependent angles left zero (atan2 of rc gives them), (cos, sin) of every "
+             "coordinate angle (zero for a prismatic one), (cos, sin) of each dependent joint angle in rc, "
+             "and det psi_q' there",
              [("q", q), ("cq", cq)], [("reach", t_sigma.matrix(sig.reach)), ("margin", t_sigma.matrix(sig.margin)),
-                          ("qp", qp_out), ("cs", cs_vector(units)), ("det", t_pose(red.det))]))
+                          ("qp", qp_out), ("cs", cs_vector(units)),
+                          ("rc", ca.vertcat(*[x for pair in rel for x in pair])), ("det", t_pose(red.det))]))
     else:
         units = [(ca.cos(qp[i]), ca.sin(qp[i])) for i in range(n_full)]
         t_pose = Translator({s: qp[i] for i, s in enumerate(kin.q)}, params, red.defs, trig_map(units))
         specs.append(("pose", "(cos, sin) of every angle of q' (zero for a prismatic coordinate) and det psi_q' at q'",
                       [("qp", qp)], [("cs", cs_vector(units)), ("det", t_pose(red.det))]))
     phi_p = red.phi_q.extract(list(range(m)), list(red.passive))
-    t_phi = Translator(inputs, params, red.defs)
+    if sig.kind == "closed":   # only reports the residual of sigma: from cs, like the model kernels
+        t_phi, phi_in = t_model, [("qp", qp), ("cs", cs)]
+    else:                      # Newton's iterate: from q' itself
+        t_phi, phi_in = Translator(inputs, params, red.defs), [("qp", qp)]
     specs += [
         ("residual", "phi(q') and its Jacobian in the dependent coordinates (row-major)",
-         [("qp", qp)], [("phi", t_phi.matrix(red.phi)), ("J", _row_major(ca.reshape(t_phi.matrix(phi_p), m, m).T))]),
+         phi_in, [("phi", t_phi.matrix(red.phi)), ("J", _row_major(ca.reshape(t_phi.matrix(phi_p), m, m).T))]),
         ("model", "D (row-major), C(q, qdot) qdot, g and det psi_q' at q'",
          [("qp", qp), ("cs", cs), ("qdot", qd)], [("D", _row_major(D)), ("Cqdot", Cqd), ("g", g), ("det", det)]),
         ("coriolis", "C(q, qdot) (row-major), with Ddot - 2C skew",
@@ -139,7 +150,8 @@ def register(red: Reduced, sig: Sigma) -> Registry:
         ("dynamics", "qddot solving D qddot = tau - C qdot - g, and det psi_q'",
          [("qp", qp), ("cs", cs), ("qdot", qd), ("tau", tau)], [("qddot", qdd), ("det", det)]),
     ]
-    model_outputs = ca.vertcat(D.reshape((-1, 1)), Cqd, g, det, t_model.matrix(red.C), t_model(red.V))
+    model_outputs = ca.vertcat(D.reshape((-1, 1)), Cqd, g, det, t_model.matrix(red.C), t_model(red.V),
+                               t_model.matrix(red.phi))
     model_angles = sig.kind != "closed" or any(
         ca.depends_on(model_outputs, qp[i]) for i in red.passive if revolute[i])
     opts = {"cse": True}

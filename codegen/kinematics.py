@@ -27,6 +27,10 @@ class Kinematics:
     poses: dict[str, LinkPose]
     params: dict[sp.Symbol, float]   # every non-zero physical parameter is a symbol; these are their values
     locals: dict[tuple[str, str], sp.Matrix]   # (link, point) -> the point in the link frame
+    # The joint coordinates in terms of q': q' itself, except with link angles (see kinematics())
+    # where a dependent revolute joint's angle is its link's angle less its parent's.
+    joint: sp.Matrix | None = None
+    link_angles: bool = False
 
     def point(self, ref: PointRef) -> sp.Matrix:
         """The base-frame position of a link point, m."""
@@ -53,8 +57,15 @@ def rotation(theta: sp.Expr) -> sp.Matrix:
     return sp.Matrix([[c, -s], [s, c]])
 
 
-def kinematics(mech: Mechanism) -> Kinematics:
-    """Walk every chain from the base: a revolute joint turns its link, a prismatic one slides it."""
+def kinematics(mech: Mechanism, link_angles: bool = False) -> Kinematics:
+    """Walk every chain from the base: a revolute joint turns its link, a prismatic one slides it.
+
+    With `link_angles`, the coordinate of each dependent revolute joint is its link's
+    absolute angle rather than the angle relative to its parent (`joint` maps back).
+    The reduced model is the same, since the independent coordinates are unchanged;
+    the free system is sparser (each inertia coupling is one cosine of an angle
+    difference), so its generated code is shorter.
+    """
     q = sp.Matrix([sp.Symbol(name, real=True) for name in mech.coordinates])
     qdot = sp.Matrix([sp.Symbol(f"{name}_dot", real=True) for name in mech.coordinates])
     coord = {name: q[i] for i, name in enumerate(mech.coordinates)}
@@ -66,7 +77,8 @@ def kinematics(mech: Mechanism) -> Kinematics:
             x, y = link.point(pname)
             local[(link.name, pname)] = sp.Matrix([param(params, f"{link.name}_{pname}_x", x),
                                                    param(params, f"{link.name}_{pname}_y", y)])
-    kin = Kinematics(mech, q, qdot, poses, params, local)
+    passive = set(mech.passive)
+    kin = Kinematics(mech, q, qdot, poses, params, local, None, link_angles)
 
     def pose(link_name: str) -> LinkPose:
         if link_name in poses:
@@ -82,7 +94,11 @@ def kinematics(mech: Mechanism) -> Kinematics:
             parent_theta, parent_rot = parent.theta, parent.rotation
             at = kin.point(PointRef(joint.parent, joint.at))
         if joint.kind == "revolute":
-            theta = parent_theta + coord[joint.name]
+            if link_angles and joint.name in passive:
+                theta = coord[joint.name]
+                joint_expr[joint.name] = theta - parent_theta
+            else:
+                theta = parent_theta + coord[joint.name]
             rot = rotation(theta)
             origin = at
         else:
@@ -93,6 +109,19 @@ def kinematics(mech: Mechanism) -> Kinematics:
         poses[link_name] = LinkPose(theta, origin, rot)
         return poses[link_name]
 
+    joint_expr: dict[str, sp.Expr] = {}
     for link in mech.links:
         pose(link.name)
-    return kin
+    joint = sp.Matrix([joint_expr.get(name, q[i]) for i, name in enumerate(mech.coordinates)])
+    return Kinematics(mech, q, qdot, poses, params, local, joint, link_angles)
+
+
+def to_link(kin: Kinematics, qprime: list[float]) -> list[float]:
+    """Joint coordinates q' (floats) as kin's coordinates: link angles where kin uses them."""
+    if not kin.link_angles:
+        return list(qprime)
+    offset = [sp.lambdify(list(kin.q), e.xreplace(kin.params), "math") for e in kin.q - kin.joint]
+    x = list(qprime)
+    for _ in range(len(x)):     # offset_i depends on ancestors only: depth iterations reach the fixed point
+        x = [qprime[i] + float(offset[i](*x)) for i in range(len(x))]
+    return x

@@ -62,17 +62,29 @@ class _Dyad:
     prismatic: bool
 
 
+def closed_form_possible(mech: Mechanism) -> bool:
+    """Whether every loop of `mech` is a dyad, so that σ has a closed form (from the kinematics alone)."""
+    from .kinematics import kinematics
+    kin = kinematics(mech)
+    names = list(mech.coordinates)
+    indep = tuple(names.index(c) for c in mech.independent)
+    return _loop_dyads(kin, indep, tuple(i for i in range(len(names)) if i not in indep)) is not None
+
+
 def _dyads(red: Reduced) -> list[_Dyad] | None:
     """Every loop as a dyad, or None when some loop is not one."""
-    kin = red.free.kin
+    return _loop_dyads(red.free.kin, red.indep, red.passive)
+
+
+def _loop_dyads(kin, indep: tuple[int, ...], passive: tuple[int, ...]) -> list[_Dyad] | None:
     mech = kin.mechanism
     names = list(mech.coordinates)
-    allowed = {kin.q[i] for i in red.indep} | set(kin.params)
+    allowed = {kin.q[i] for i in indep} | set(kin.params)
     out = []
     for k, loop in enumerate(mech.loops):
         ja, jb = mech.joint_of(loop.a.link), mech.joint_of(loop.b.link)
         ia, ib = names.index(ja.name), names.index(jb.name)
-        if ia not in red.passive or ib not in red.passive or ia == ib:
+        if ia not in passive or ib not in passive or ia == ib:
             return None
         for j in (ja, jb):
             pose = kin.poses[j.link]
@@ -253,7 +265,8 @@ def _choose_branches(red: Reduced, dyads: list[_Dyad], mech: Mechanism, assembly
     n_loops = len(dyads)
     flip = -1 if assembly == "mirror" else 1
     if rule.reference is not None:
-        ref = rule.reference
+        from .kinematics import to_link
+        ref = to_link(red.free.kin, list(rule.reference))
         qref = [ref[i] for i in red.indep]
         branches = []
         for dy in dyads:

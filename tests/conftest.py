@@ -35,10 +35,10 @@ def derived(mech):
 
 
 @pytest.fixture(scope="session")
-def registry(derived):
-    from codegen.functions import register
-    _, _, red, sig = derived
-    return register(red, sig)
+def registry(mech):
+    """The CasADi kernels exactly as the C is generated from them (link angles for the RPDR)."""
+    from codegen.generate import derivation
+    return derivation(mech).registry
 
 
 @pytest.fixture(scope="session")

@@ -33,7 +33,7 @@ const casadi_int* fourbar_k_sigma_sparsity_out(casadi_int i);
 int fourbar_k_sigma_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
 int fourbar_k_sigma_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
 #define fourbar_k_sigma_SZ_ARG 2
-#define fourbar_k_sigma_SZ_RES 5
+#define fourbar_k_sigma_SZ_RES 6
 #define fourbar_k_sigma_SZ_IW 0
 #define fourbar_k_sigma_SZ_W 0
 int fourbar_k_residual(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
@@ -50,7 +50,7 @@ const casadi_int* fourbar_k_residual_sparsity_in(casadi_int i);
 const casadi_int* fourbar_k_residual_sparsity_out(casadi_int i);
 int fourbar_k_residual_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
 int fourbar_k_residual_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
-#define fourbar_k_residual_SZ_ARG 1
+#define fourbar_k_residual_SZ_ARG 2
 #define fourbar_k_residual_SZ_RES 2
 #define fourbar_k_residual_SZ_IW 0
 #define fourbar_k_residual_SZ_W 0

@@ -41,13 +41,11 @@ static double fourbar__sum(const double *x, int n)
 /* An input is usable when finite and within +-FOURBAR_INPUT_LIMIT. */
 static int fourbar__valid(const double *x, int n)
 {
-    int i;
+    int i, ok = 1;
     for (i = 0; i < n; ++i) {
-        if (!(fabs(x[i]) <= FOURBAR_INPUT_LIMIT)) {
-            return 0;   /* NaN fails the comparison too */
-        }
+        ok &= fabs(x[i]) <= FOURBAR_INPUT_LIMIT;   /* NaN fails the comparison too */
     }
-    return 1;
+    return ok;
 }
 
 /* Zero an output the caller passed (a NULL one is left alone). */
@@ -67,23 +65,23 @@ static void fourbar__zero(double *x, int n)
     }
 }
 
-/* the loops' reach A^2+B^2 and margin A^2+B^2-C^2 (they close iff reach > 0 and margin >= 0), q' = sigma(q) with the dependent angles left zero (atan2 of cs gives them), (cos, sin) of every angle of q' (zero for a prismatic coordinate) and det psi_q' there */
-static void fourbar__sigma(const double *q, const double *cq, double *reach, double *margin, double *qp, double *cs, double *det)
+/* the loops' reach A^2+B^2 and margin A^2+B^2-C^2 (they close iff reach > 0 and margin >= 0), q' = sigma(q) with the dependent angles left zero (atan2 of rc gives them), (cos, sin) of every coordinate angle (zero for a prismatic one), (cos, sin) of each dependent joint angle in rc, and det psi_q' there */
+static void fourbar__sigma(const double *q, const double *cq, double *reach, double *margin, double *qp, double *cs, double *rc, double *det)
 {
     const casadi_real *arg[2] = { q, cq };
-    casadi_real *res[5] = { reach, margin, qp, cs, det };
+    casadi_real *res[6] = { reach, margin, qp, cs, rc, det };
     casadi_int iw[1];
     casadi_real w[12];
     (void)fourbar_k_sigma(arg, res, iw, w, 0);
 }
 
 /* phi(q') and its Jacobian in the dependent coordinates (row-major) */
-static void fourbar__residual(const double *qp, double *phi, double *J)
+static void fourbar__residual(const double *qp, const double *cs, double *phi, double *J)
 {
-    const casadi_real *arg[1] = { qp };
+    const casadi_real *arg[2] = { qp, cs };
     casadi_real *res[2] = { phi, J };
     casadi_int iw[1];
-    casadi_real w[9];
+    casadi_real w[7];
     (void)fourbar_k_residual(arg, res, iw, w, 0);
 }
 
@@ -93,7 +91,7 @@ static void fourbar__model(const double *qp, const double *cs, const double *qdo
     const casadi_real *arg[3] = { qp, cs, qdot };
     casadi_real *res[4] = { D, Cqdot, g, det };
     casadi_int iw[1];
-    casadi_real w[26];
+    casadi_real w[21];
     (void)fourbar_k_model(arg, res, iw, w, 0);
 }
 
@@ -103,7 +101,7 @@ static void fourbar__coriolis(const double *qp, const double *cs, const double *
     const casadi_real *arg[3] = { qp, cs, qdot };
     casadi_real *res[1] = { C };
     casadi_int iw[1];
-    casadi_real w[22];
+    casadi_real w[18];
     (void)fourbar_k_coriolis(arg, res, iw, w, 0);
 }
 
@@ -113,7 +111,7 @@ static void fourbar__gravity(const double *qp, const double *cs, double *g, doub
     const casadi_real *arg[2] = { qp, cs };
     casadi_real *res[2] = { g, det };
     casadi_int iw[1];
-    casadi_real w[13];
+    casadi_real w[10];
     (void)fourbar_k_gravity(arg, res, iw, w, 0);
 }
 
@@ -123,7 +121,7 @@ static void fourbar__potential(const double *qp, const double *cs, double *V)
     const casadi_real *arg[2] = { qp, cs };
     casadi_real *res[1] = { V };
     casadi_int iw[1];
-    casadi_real w[5];
+    casadi_real w[4];
     (void)fourbar_k_potential(arg, res, iw, w, 0);
 }
 
@@ -133,7 +131,7 @@ static void fourbar__dynamics(const double *qp, const double *cs, const double *
     const casadi_real *arg[4] = { qp, cs, qdot, tau };
     casadi_real *res[2] = { qddot, det };
     casadi_int iw[1];
-    casadi_real w[24];
+    casadi_real w[19];
     (void)fourbar_k_dynamics(arg, res, iw, w, 0);
 }
 
@@ -145,7 +143,7 @@ static void fourbar__dynamics(const double *qp, const double *cs, const double *
 static int fourbar__solve(const double *q, const double *guess, int angles, double *qp, double *cs,
         double *det, double *residual)
 {
-    double reach[1], margin[1], cq[2] = { 0.0 };
+    double reach[1], margin[1], cq[2] = { 0.0 }, rc[6];
     int i, closes = 1;
     (void)guess;   /* the closed form needs no starting point */
     *det = 0.0;
@@ -159,24 +157,25 @@ static int fourbar__solve(const double *q, const double *guess, int angles, doub
     }
     cq[0] = cos(q[0]);
     cq[1] = sin(q[0]);
-    fourbar__sigma(q, cq, reach, margin, qp, cs, det);
+    fourbar__sigma(q, cq, reach, margin, qp, cs, rc, det);
     for (i = 0; i < 1; ++i) {
         closes &= (reach[i] > 0.0) & (margin[i] >= 0.0);
     }
-    /* one test for all: a sum is finite only if every term is (it cannot overflow: |cs| <= 1, |qp| is bounded) */
-    if (!closes || !isfinite(fourbar__sum(qp, 3) + fourbar__sum(cs, 6) + *det)) {
+    /* cs stays internal, and what is computed from it is tested: det here, a model kernel's outputs by
+     * its caller. A sum is finite only if every term is (qp's entries are far from overflow). */
+    if (!closes || !isfinite(fourbar__sum(qp, 3) + *det)) {
         fourbar__zero(qp, 3);
         fourbar__zero(cs, 6);
         *det = 0.0;
         return closes ? FOURBAR_STATUS_NONFINITE_RESULT : FOURBAR_STATUS_NO_ASSEMBLY;
     }
     if (angles || residual) {
-        qp[1] = atan2(cs[3], cs[2]);
-        qp[2] = atan2(cs[5], cs[4]);
+        qp[1] = atan2(rc[3], rc[2]);
+        qp[2] = atan2(rc[5], rc[4]);
     }
     if (residual) {
         double phi[2], J[4];
-        fourbar__residual(qp, phi, J);
+        fourbar__residual(qp, cs, phi, J);
         for (i = 0; i < 2; ++i) {
             if (!(fabs(phi[i]) <= *residual)) {
                 *residual = fabs(phi[i]);

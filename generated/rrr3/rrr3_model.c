@@ -41,13 +41,11 @@ static double rrr3__sum(const double *x, int n)
 /* An input is usable when finite and within +-RRR3_INPUT_LIMIT. */
 static int rrr3__valid(const double *x, int n)
 {
-    int i;
+    int i, ok = 1;
     for (i = 0; i < n; ++i) {
-        if (!(fabs(x[i]) <= RRR3_INPUT_LIMIT)) {
-            return 0;   /* NaN fails the comparison too */
-        }
+        ok &= fabs(x[i]) <= RRR3_INPUT_LIMIT;   /* NaN fails the comparison too */
     }
-    return 1;
+    return ok;
 }
 
 /* Zero an output the caller passed (a NULL one is left alone). */

@@ -86,9 +86,9 @@ static const casadi_int casadi_s2[3] = {3, 1, 1};
 static const casadi_int casadi_s3[3] = {6, 1, 1};
 static const casadi_int casadi_s4[3] = {4, 1, 1};
 
-/* slidercrank_k_sigma:(q,cq[2])->(reach,margin,qp[3],cs[6],det) */
+/* slidercrank_k_sigma:(q,cq[2])->(reach,margin,qp[3],cs[6],rc[6],det) */
 static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
-  casadi_real a0, a1, a2, a3, a4, a5, a6, a7;
+  casadi_real a0, a1, a2, a3, a4, a5, a6;
   a0=1.;
   if (res[0]!=0) res[0][0]=a0;
   a0=8.9999999999999997e-02;
@@ -115,23 +115,26 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a1=-3.3333333333333337e-01;
   a5=(a1*a4);
   a0=(a0+a5);
-  a6=(a0*a4);
-  a7=casadi_sq(a2);
-  a1=(a1*a7);
-  a6=(a6+a1);
-  if (res[3]!=0) res[3][2]=a6;
-  a5=(a5*a2);
-  a0=(a0*a2);
-  a5=(a5-a0);
-  if (res[3]!=0) res[3][3]=a5;
+  if (res[3]!=0) res[3][2]=a0;
+  a1=(a1*a2);
+  if (res[3]!=0) res[3][3]=a1;
   if (res[3]!=0) res[3][4]=a3;
   if (res[3]!=0) res[3][5]=a3;
-  a3=2.9999999999999999e-01;
-  a4=(a4*a6);
-  a2=(a2*a5);
-  a4=(a4-a2);
-  a3=(a3*a4);
   if (res[4]!=0) res[4][0]=a3;
+  if (res[4]!=0) res[4][1]=a3;
+  a5=(a0*a4);
+  a6=(a1*a2);
+  a5=(a5+a6);
+  if (res[4]!=0) res[4][2]=a5;
+  a1=(a1*a4);
+  a2=(a0*a2);
+  a1=(a1-a2);
+  if (res[4]!=0) res[4][3]=a1;
+  if (res[4]!=0) res[4][4]=a3;
+  if (res[4]!=0) res[4][5]=a3;
+  a3=2.9999999999999999e-01;
+  a3=(a3*a0);
+  if (res[5]!=0) res[5][0]=a3;
   return 0;
 }
 
@@ -154,7 +157,7 @@ CASADI_SYMBOL_EXPORT void slidercrank_k_sigma_decref(void) {
 
 CASADI_SYMBOL_EXPORT casadi_int slidercrank_k_sigma_n_in(void) { return 2;}
 
-CASADI_SYMBOL_EXPORT casadi_int slidercrank_k_sigma_n_out(void) { return 5;}
+CASADI_SYMBOL_EXPORT casadi_int slidercrank_k_sigma_n_out(void) { return 6;}
 
 CASADI_SYMBOL_EXPORT casadi_real slidercrank_k_sigma_default_in(casadi_int i) {
   switch (i) {
@@ -176,7 +179,8 @@ CASADI_SYMBOL_EXPORT const char* slidercrank_k_sigma_name_out(casadi_int i) {
     case 1: return "margin";
     case 2: return "qp";
     case 3: return "cs";
-    case 4: return "det";
+    case 4: return "rc";
+    case 5: return "det";
     default: return 0;
   }
 }
@@ -195,14 +199,15 @@ CASADI_SYMBOL_EXPORT const casadi_int* slidercrank_k_sigma_sparsity_out(casadi_i
     case 1: return casadi_s0;
     case 2: return casadi_s2;
     case 3: return casadi_s3;
-    case 4: return casadi_s0;
+    case 4: return casadi_s3;
+    case 5: return casadi_s0;
     default: return 0;
   }
 }
 
 CASADI_SYMBOL_EXPORT int slidercrank_k_sigma_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
   if (sz_arg) *sz_arg = 2;
-  if (sz_res) *sz_res = 5;
+  if (sz_res) *sz_res = 6;
   if (sz_iw) *sz_iw = 0;
   if (sz_w) *sz_w = 0;
   return 0;
@@ -210,42 +215,39 @@ CASADI_SYMBOL_EXPORT int slidercrank_k_sigma_work(casadi_int *sz_arg, casadi_int
 
 CASADI_SYMBOL_EXPORT int slidercrank_k_sigma_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
   if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
-  if (sz_res) *sz_res = 5*sizeof(casadi_real*);
+  if (sz_res) *sz_res = 6*sizeof(casadi_real*);
   if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
   if (sz_w) *sz_w = 0*sizeof(casadi_real);
   return 0;
 }
 
-/* slidercrank_k_residual:(qp[3])->(phi[2],J[4]) */
+/* slidercrank_k_residual:(qp[3],cs[6])->(phi[2],J[4]) */
 static int casadi_f1(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
-  casadi_real a0, a1, a2, a3, a4, a5, a6;
+  casadi_real a0, a1, a2, a3, a4;
   a0=1.0000000000000001e-01;
-  a1=arg[0]? arg[0][0] : 0;
-  a2=cos(a1);
-  a2=(a0*a2);
-  a3=2.9999999999999999e-01;
-  a4=arg[0]? arg[0][1] : 0;
-  a4=(a1+a4);
-  a5=cos(a4);
-  a5=(a3*a5);
-  a2=(a2+a5);
-  a6=arg[0]? arg[0][2] : 0;
-  a2=(a2-a6);
-  if (res[0]!=0) res[0][0]=a2;
-  a1=sin(a1);
+  a1=arg[1]? arg[1][0] : 0;
+  a1=(a0*a1);
+  a2=2.9999999999999999e-01;
+  a3=arg[1]? arg[1][2] : 0;
+  a3=(a2*a3);
+  a1=(a1+a3);
+  a4=arg[0]? arg[0][2] : 0;
+  a1=(a1-a4);
+  if (res[0]!=0) res[0][0]=a1;
+  a1=arg[1]? arg[1][1] : 0;
   a0=(a0*a1);
-  a4=sin(a4);
-  a3=(a3*a4);
-  a0=(a0+a3);
+  a1=arg[1]? arg[1][3] : 0;
+  a2=(a2*a1);
+  a0=(a0+a2);
   if (res[0]!=0) res[0][1]=a0;
   a0=-2.9999999999999999e-01;
-  a0=(a0*a4);
+  a0=(a0*a1);
   if (res[1]!=0) res[1][0]=a0;
   a0=-1.;
   if (res[1]!=0) res[1][1]=a0;
-  if (res[1]!=0) res[1][2]=a5;
-  a5=0.;
-  if (res[1]!=0) res[1][3]=a5;
+  if (res[1]!=0) res[1][2]=a3;
+  a3=0.;
+  if (res[1]!=0) res[1][3]=a3;
   return 0;
 }
 
@@ -266,7 +268,7 @@ CASADI_SYMBOL_EXPORT void slidercrank_k_residual_incref(void) {
 CASADI_SYMBOL_EXPORT void slidercrank_k_residual_decref(void) {
 }
 
-CASADI_SYMBOL_EXPORT casadi_int slidercrank_k_residual_n_in(void) { return 1;}
+CASADI_SYMBOL_EXPORT casadi_int slidercrank_k_residual_n_in(void) { return 2;}
 
 CASADI_SYMBOL_EXPORT casadi_int slidercrank_k_residual_n_out(void) { return 2;}
 
@@ -279,6 +281,7 @@ CASADI_SYMBOL_EXPORT casadi_real slidercrank_k_residual_default_in(casadi_int i)
 CASADI_SYMBOL_EXPORT const char* slidercrank_k_residual_name_in(casadi_int i) {
   switch (i) {
     case 0: return "qp";
+    case 1: return "cs";
     default: return 0;
   }
 }
@@ -294,6 +297,7 @@ CASADI_SYMBOL_EXPORT const char* slidercrank_k_residual_name_out(casadi_int i) {
 CASADI_SYMBOL_EXPORT const casadi_int* slidercrank_k_residual_sparsity_in(casadi_int i) {
   switch (i) {
     case 0: return casadi_s2;
+    case 1: return casadi_s3;
     default: return 0;
   }
 }
@@ -307,7 +311,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* slidercrank_k_residual_sparsity_out(casad
 }
 
 CASADI_SYMBOL_EXPORT int slidercrank_k_residual_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
-  if (sz_arg) *sz_arg = 1;
+  if (sz_arg) *sz_arg = 2;
   if (sz_res) *sz_res = 2;
   if (sz_iw) *sz_iw = 0;
   if (sz_w) *sz_w = 0;
@@ -315,7 +319,7 @@ CASADI_SYMBOL_EXPORT int slidercrank_k_residual_work(casadi_int *sz_arg, casadi_
 }
 
 CASADI_SYMBOL_EXPORT int slidercrank_k_residual_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
-  if (sz_arg) *sz_arg = 1*sizeof(const casadi_real*);
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
   if (sz_res) *sz_res = 2*sizeof(casadi_real*);
   if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
   if (sz_w) *sz_w = 0*sizeof(casadi_real);
@@ -325,123 +329,94 @@ CASADI_SYMBOL_EXPORT int slidercrank_k_residual_work_bytes(casadi_int *sz_arg, c
 /* slidercrank_k_model:(qp[3],cs[6],qdot)->(D,Cqdot,g,det) */
 static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
-  casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22;
-  a00=1.7000000000000001e-02;
-  a01=1.0000000000000001e-01;
-  a02=arg[1]? arg[1][0] : 0;
-  a01=(a01*a02);
-  a03=2.9999999999999999e-01;
-  a04=arg[1]? arg[1][2] : 0;
-  a05=(a02*a04);
-  a06=arg[1]? arg[1][1] : 0;
-  a07=arg[1]? arg[1][3] : 0;
-  a08=(a06*a07);
-  a05=(a05-a08);
-  a08=(a03*a05);
-  a09=(a01+a08);
-  a10=(a09/a08);
-  a11=1.1999999999999999e-02;
-  a12=6.0000000000000010e-03;
-  a13=(a12*a04);
-  a14=(a11+a13);
-  a15=(a10*a14);
-  a00=(a00-a15);
-  a15=(a11*a10);
-  a15=(a11-a15);
-  a15=(a15+a13);
-  a15=(a10*a15);
-  a00=(a00-a15);
-  a15=5.0000000000000000e-01;
-  a13=(a03/a08);
-  a09=(a13*a09);
-  a16=(a06*a04);
-  a17=(a02*a07);
-  a16=(a16+a17);
-  a09=(a09*a16);
-  a17=-1.0000000000000001e-01;
-  a06=(a17*a06);
-  a18=-2.9999999999999999e-01;
-  a19=(a18*a16);
-  a06=(a06+a19);
-  a19=(a13*a06);
-  a19=(a19*a05);
-  a09=(a09+a19);
-  a19=casadi_sq(a09);
-  a19=(a15*a19);
-  a00=(a00+a19);
-  a19=1.2000000000000002e-02;
-  a19=(a19*a04);
-  a00=(a00+a19);
-  if (res[0]!=0) res[0][0]=a00;
-  a00=arg[2]? arg[2][0] : 0;
-  a19=(a00*a10);
-  a04=(a12*a00);
-  a04=(a04*a07);
-  a20=-6.0000000000000010e-03;
-  a20=(a20*a19);
-  a20=(a20*a07);
-  a04=(a04+a20);
-  a04=(a19*a04);
-  a06=(a00*a06);
-  a20=(a03*a19);
-  a21=(a20*a16);
-  a06=(a06+a21);
-  a06=(a00*a06);
-  a03=(a03*a00);
-  a22=(a03*a16);
-  a21=(a21-a22);
-  a21=(a19*a21);
-  a06=(a06-a21);
-  a21=(a06/a08);
-  a14=(a21*a14);
-  a22=casadi_sq(a00);
-  a12=(a12*a22);
-  a12=(a12*a07);
-  a11=(a11*a21);
-  a12=(a12-a11);
-  a12=(a10*a12);
-  a14=(a14+a12);
-  a04=(a04-a14);
-  a17=(a17*a02);
-  a18=(a18*a05);
-  a17=(a17+a18);
-  a17=(a00*a17);
-  a20=(a20*a05);
-  a17=(a17+a20);
-  a17=(a00*a17);
-  a03=(a03*a05);
-  a20=(a20-a03);
-  a20=(a19*a20);
-  a17=(a17-a20);
-  a17=(a13*a17);
-  a17=(a17*a05);
+  casadi_real a12, a13, a14, a15, a16, a17;
+  a00=5.0000000000000010e-03;
+  a01=-1.0000000000000001e-01;
+  a02=2.9999999999999999e-01;
+  a03=arg[1]? arg[1][2] : 0;
+  a04=(a02*a03);
+  a05=(a01/a04);
+  a06=arg[1]? arg[1][0] : 0;
+  a05=(a05*a06);
+  a07=1.1999999999999999e-02;
+  a08=(a07*a05);
+  a09=6.0000000000000010e-03;
+  a10=(a06*a03);
+  a11=arg[1]? arg[1][1] : 0;
+  a12=arg[1]? arg[1][3] : 0;
+  a13=(a11*a12);
+  a10=(a10+a13);
+  a13=(a09*a10);
+  a08=(a08+a13);
+  a08=(a05*a08);
+  a00=(a00+a08);
+  a08=5.0000000000000000e-01;
+  a13=2.9999999999999999e-02;
+  a13=(a13/a04);
   a13=(a13*a06);
-  a13=(a13*a16);
-  a17=(a17+a13);
-  a15=(a15*a17);
-  a15=(a15*a09);
-  a04=(a04+a15);
-  a15=1.4999999999999999e-01;
-  a09=4.0000000000000008e-02;
-  a09=(a09*a00);
-  a09=(a09*a19);
-  a09=(a15*a09);
-  a09=(a09*a07);
-  a04=(a04+a09);
-  if (res[1]!=0) res[1][0]=a04;
-  a04=3.9240000000000004e+00;
-  a15=(a15*a05);
+  a13=(a13*a12);
+  a14=-2.9999999999999999e-02;
+  a14=(a14/a04);
+  a14=(a14*a03);
+  a14=(a14*a11);
+  a13=(a13+a14);
+  a14=casadi_sq(a13);
+  a14=(a08*a14);
+  a00=(a00+a14);
+  a14=(a09*a05);
+  a14=(a14*a10);
+  a00=(a00+a14);
+  if (res[0]!=0) res[0][0]=a00;
+  a00=-6.0000000000000010e-03;
+  a14=arg[2]? arg[2][0] : 0;
+  a15=casadi_sq(a14);
+  a00=(a00*a15);
+  a16=(a11*a03);
+  a17=(a06*a12);
+  a16=(a16-a17);
+  a00=(a00*a16);
+  a01=(a01*a15);
+  a11=(a01*a11);
+  a15=-2.9999999999999999e-01;
+  a14=(a14*a05);
+  a14=casadi_sq(a14);
+  a15=(a15*a14);
+  a17=(a15*a12);
+  a11=(a11+a17);
+  a17=(a11/a04);
+  a07=(a07*a17);
+  a00=(a00-a07);
+  a00=(a05*a00);
+  a02=(a02/a04);
+  a01=(a01*a06);
+  a15=(a15*a03);
   a01=(a01+a15);
-  a04=(a04*a01);
-  a01=1.4715000000000000e-01;
-  a01=(a01*a02);
-  a04=(a04+a01);
-  a01=5.8860000000000001e-01;
-  a01=(a01*a10);
-  a01=(a01*a05);
-  a04=(a04-a01);
-  if (res[2]!=0) res[2][0]=a04;
-  if (res[3]!=0) res[3][0]=a08;
+  a01=(a02*a01);
+  a01=(a01*a03);
+  a02=(a02*a11);
+  a02=(a02*a12);
+  a01=(a01+a02);
+  a08=(a08*a01);
+  a08=(a08*a13);
+  a00=(a00+a08);
+  a17=(a09*a17);
+  a17=(a17*a10);
+  a00=(a00-a17);
+  a09=(a09*a14);
+  a09=(a09*a16);
+  a00=(a00+a09);
+  if (res[1]!=0) res[1][0]=a00;
+  a00=1.4715000000000000e-01;
+  a00=(a00*a06);
+  a09=3.9240000000000008e-01;
+  a09=(a09*a06);
+  a00=(a00+a09);
+  a09=5.8860000000000001e-01;
+  a09=(a09*a05);
+  a09=(a09*a03);
+  a00=(a00+a09);
+  if (res[2]!=0) res[2][0]=a00;
+  if (res[3]!=0) res[3][0]=a04;
   return 0;
 }
 
@@ -529,89 +504,73 @@ CASADI_SYMBOL_EXPORT int slidercrank_k_model_work_bytes(casadi_int *sz_arg, casa
 /* slidercrank_k_coriolis:(qp[3],cs[6],qdot)->(C) */
 static int casadi_f3(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
-  casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21;
+  casadi_real a12, a13, a14, a15, a16;
   a00=1.0000000000000001e-01;
-  a01=arg[1]? arg[1][0] : 0;
+  a01=arg[2]? arg[2][0] : 0;
   a00=(a00*a01);
-  a02=2.9999999999999999e-01;
-  a03=arg[1]? arg[1][2] : 0;
-  a04=(a01*a03);
-  a05=arg[1]? arg[1][1] : 0;
-  a06=arg[1]? arg[1][3] : 0;
-  a07=(a05*a06);
-  a04=(a04-a07);
-  a07=(a02*a04);
-  a00=(a00+a07);
-  a08=(a00/a07);
-  a09=6.0000000000000010e-03;
-  a10=arg[2]? arg[2][0] : 0;
-  a11=(a09*a10);
-  a11=(a11*a06);
-  a12=-6.0000000000000010e-03;
-  a13=(a10*a08);
+  a02=arg[1]? arg[1][1] : 0;
+  a03=(a00*a02);
+  a04=2.9999999999999999e-01;
+  a05=-1.0000000000000001e-01;
+  a06=arg[1]? arg[1][2] : 0;
+  a07=(a04*a06);
+  a05=(a05/a07);
+  a08=arg[1]? arg[1][0] : 0;
+  a05=(a05*a08);
+  a09=(a01*a05);
+  a10=(a05*a09);
+  a10=(a04*a10);
+  a11=arg[1]? arg[1][3] : 0;
+  a12=(a10*a11);
+  a03=(a03+a12);
+  a12=(a03/a07);
+  a13=1.1999999999999999e-02;
+  a13=(a13*a05);
+  a14=6.0000000000000010e-03;
+  a15=(a08*a06);
+  a16=(a02*a11);
+  a15=(a15+a16);
+  a14=(a14*a15);
+  a13=(a13+a14);
   a12=(a12*a13);
-  a12=(a12*a06);
-  a11=(a11+a12);
-  a11=(a08*a11);
-  a14=-1.0000000000000001e-01;
-  a15=(a14*a05);
-  a16=-2.9999999999999999e-01;
-  a05=(a05*a03);
-  a17=(a01*a06);
-  a05=(a05+a17);
-  a17=(a16*a05);
-  a15=(a15+a17);
-  a17=(a10*a15);
-  a13=(a02*a13);
-  a18=(a13*a05);
-  a19=(a02*a10);
-  a20=(a19*a05);
-  a20=(a18-a20);
-  a20=(a08*a20);
-  a17=(a17-a20);
-  a17=(a17+a18);
-  a18=(a17/a07);
-  a20=1.1999999999999999e-02;
-  a21=(a20*a08);
-  a20=(a20-a21);
-  a09=(a09*a03);
-  a20=(a20+a09);
-  a18=(a18*a20);
-  a11=(a11-a18);
-  a18=5.0000000000000000e-01;
-  a02=(a02/a07);
-  a00=(a02*a00);
+  a13=5.0000000000000000e-01;
+  a14=2.9999999999999999e-02;
+  a14=(a14/a07);
+  a14=(a14*a08);
+  a14=(a14*a11);
+  a15=-2.9999999999999999e-02;
+  a15=(a15/a07);
+  a15=(a15*a06);
+  a15=(a15*a02);
+  a14=(a14+a15);
+  a13=(a13*a14);
+  a04=(a04/a07);
+  a00=(a00*a08);
+  a10=(a10*a06);
+  a00=(a00+a10);
+  a00=(a04*a00);
+  a00=(a00*a06);
+  a04=(a04*a03);
+  a04=(a04*a11);
+  a00=(a00+a04);
+  a13=(a13*a00);
+  a12=(a12-a13);
+  a13=1.4999999999999999e-01;
+  a00=4.0000000000000008e-02;
+  a04=(a00*a05);
+  a04=(a04*a09);
+  a04=(a13*a04);
+  a02=(a02*a06);
+  a08=(a08*a11);
+  a02=(a02-a08);
+  a04=(a04*a02);
+  a12=(a12+a04);
+  a00=(a00*a01);
   a00=(a00*a05);
-  a15=(a02*a15);
-  a15=(a15*a04);
-  a00=(a00+a15);
-  a18=(a18*a00);
-  a14=(a14*a01);
-  a16=(a16*a04);
-  a14=(a14+a16);
-  a14=(a10*a14);
-  a13=(a13*a04);
-  a19=(a19*a04);
-  a19=(a13-a19);
-  a19=(a08*a19);
-  a14=(a14-a19);
-  a14=(a14+a13);
-  a14=(a02*a14);
-  a14=(a14*a04);
-  a02=(a02*a17);
-  a02=(a02*a05);
-  a14=(a14+a02);
-  a18=(a18*a14);
-  a11=(a11+a18);
-  a11=(a11-a12);
-  a12=1.4999999999999999e-01;
-  a18=4.0000000000000008e-02;
-  a18=(a18*a10);
-  a18=(a18*a08);
-  a12=(a12*a18);
-  a12=(a12*a06);
-  a11=(a11-a12);
-  if (res[0]!=0) res[0][0]=a11;
+  a13=(a13*a00);
+  a13=(a13*a02);
+  a12=(a12-a13);
+  if (res[0]!=0) res[0][0]=a12;
   return 0;
 }
 
@@ -692,34 +651,25 @@ CASADI_SYMBOL_EXPORT int slidercrank_k_coriolis_work_bytes(casadi_int *sz_arg, c
 
 /* slidercrank_k_gravity:(qp[3],cs[6])->(g,det) */
 static int casadi_f4(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
-  casadi_real a0, a1, a2, a3, a4, a5, a6;
-  a0=3.9240000000000004e+00;
-  a1=1.0000000000000001e-01;
-  a2=arg[1]? arg[1][0] : 0;
-  a1=(a1*a2);
-  a3=1.4999999999999999e-01;
-  a4=arg[1]? arg[1][2] : 0;
-  a4=(a2*a4);
-  a5=arg[1]? arg[1][1] : 0;
-  a6=arg[1]? arg[1][3] : 0;
-  a5=(a5*a6);
-  a4=(a4-a5);
-  a3=(a3*a4);
-  a3=(a1+a3);
-  a0=(a0*a3);
-  a3=1.4715000000000000e-01;
-  a3=(a3*a2);
-  a0=(a0+a3);
-  a3=5.8860000000000001e-01;
-  a2=2.9999999999999999e-01;
-  a2=(a2*a4);
-  a1=(a1+a2);
-  a1=(a1/a2);
+  casadi_real a0, a1, a2, a3, a4, a5;
+  a0=1.4715000000000000e-01;
+  a1=arg[1]? arg[1][0] : 0;
+  a0=(a0*a1);
+  a2=3.9240000000000008e-01;
+  a2=(a2*a1);
+  a0=(a0+a2);
+  a2=5.8860000000000001e-01;
+  a3=-1.0000000000000001e-01;
+  a4=2.9999999999999999e-01;
+  a5=arg[1]? arg[1][2] : 0;
+  a4=(a4*a5);
+  a3=(a3/a4);
   a3=(a3*a1);
-  a3=(a3*a4);
-  a0=(a0-a3);
+  a2=(a2*a3);
+  a2=(a2*a5);
+  a0=(a0+a2);
   if (res[0]!=0) res[0][0]=a0;
-  if (res[1]!=0) res[1][0]=a2;
+  if (res[1]!=0) res[1][0]=a4;
   return 0;
 }
 
@@ -800,18 +750,13 @@ CASADI_SYMBOL_EXPORT int slidercrank_k_gravity_work_bytes(casadi_int *sz_arg, ca
 
 /* slidercrank_k_potential:(qp[3],cs[6])->(V) */
 static int casadi_f5(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
-  casadi_real a0, a1, a2, a3, a4, a5, a6;
+  casadi_real a0, a1, a2, a3, a4;
   a0=3.9240000000000004e+00;
   a1=1.0000000000000001e-01;
   a2=arg[1]? arg[1][1] : 0;
   a1=(a1*a2);
   a3=1.4999999999999999e-01;
-  a4=arg[1]? arg[1][2] : 0;
-  a4=(a2*a4);
-  a5=arg[1]? arg[1][0] : 0;
-  a6=arg[1]? arg[1][3] : 0;
-  a5=(a5*a6);
-  a4=(a4+a5);
+  a4=arg[1]? arg[1][3] : 0;
   a3=(a3*a4);
   a1=(a1+a3);
   a0=(a0*a1);
@@ -898,126 +843,96 @@ CASADI_SYMBOL_EXPORT int slidercrank_k_potential_work_bytes(casadi_int *sz_arg, 
 /* slidercrank_k_dynamics:(qp[3],cs[6],qdot,tau)->(qddot,det) */
 static int casadi_f6(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
-  casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22, a23;
-  casadi_real a24, a25, a26;
+  casadi_real a12, a13, a14, a15, a16;
   a00=arg[3]? arg[3][0] : 0;
-  a01=arg[2]? arg[2][0] : 0;
-  a02=1.0000000000000001e-01;
-  a03=arg[1]? arg[1][0] : 0;
-  a02=(a02*a03);
-  a04=2.9999999999999999e-01;
-  a05=arg[1]? arg[1][2] : 0;
-  a06=(a03*a05);
-  a07=arg[1]? arg[1][1] : 0;
-  a08=arg[1]? arg[1][3] : 0;
-  a09=(a07*a08);
-  a06=(a06-a09);
-  a09=(a04*a06);
-  a10=(a02+a09);
-  a11=(a10/a09);
-  a12=(a01*a11);
-  a13=6.0000000000000010e-03;
-  a14=(a13*a01);
+  a01=-1.0000000000000001e-01;
+  a02=2.9999999999999999e-01;
+  a03=arg[1]? arg[1][2] : 0;
+  a04=(a02*a03);
+  a05=(a01/a04);
+  a06=arg[1]? arg[1][0] : 0;
+  a05=(a05*a06);
+  a07=-6.0000000000000010e-03;
+  a08=arg[2]? arg[2][0] : 0;
+  a09=casadi_sq(a08);
+  a07=(a07*a09);
+  a10=arg[1]? arg[1][1] : 0;
+  a11=(a10*a03);
+  a12=arg[1]? arg[1][3] : 0;
+  a13=(a06*a12);
+  a11=(a11-a13);
+  a07=(a07*a11);
+  a13=1.1999999999999999e-02;
+  a01=(a01*a09);
+  a09=(a01*a10);
+  a14=-2.9999999999999999e-01;
+  a08=(a08*a05);
+  a08=casadi_sq(a08);
   a14=(a14*a08);
-  a15=-6.0000000000000010e-03;
-  a15=(a15*a12);
-  a15=(a15*a08);
-  a14=(a14+a15);
-  a14=(a12*a14);
-  a15=-1.0000000000000001e-01;
-  a16=(a15*a07);
-  a17=-2.9999999999999999e-01;
-  a07=(a07*a05);
-  a18=(a03*a08);
-  a07=(a07+a18);
-  a18=(a17*a07);
-  a16=(a16+a18);
-  a18=(a01*a16);
-  a19=(a04*a12);
-  a20=(a19*a07);
-  a18=(a18+a20);
-  a18=(a01*a18);
-  a21=(a04*a01);
-  a22=(a21*a07);
-  a20=(a20-a22);
-  a20=(a12*a20);
-  a18=(a18-a20);
-  a20=(a18/a09);
-  a22=1.1999999999999999e-02;
-  a23=(a13*a05);
-  a24=(a22+a23);
-  a25=(a20*a24);
-  a26=casadi_sq(a01);
-  a13=(a13*a26);
-  a13=(a13*a08);
-  a20=(a22*a20);
-  a13=(a13-a20);
-  a13=(a11*a13);
-  a25=(a25+a13);
-  a14=(a14-a25);
-  a25=5.0000000000000000e-01;
-  a04=(a04/a09);
-  a15=(a15*a03);
-  a17=(a17*a06);
-  a15=(a15+a17);
-  a15=(a01*a15);
-  a19=(a19*a06);
-  a15=(a15+a19);
-  a15=(a01*a15);
-  a21=(a21*a06);
-  a19=(a19-a21);
-  a19=(a12*a19);
-  a15=(a15-a19);
-  a15=(a04*a15);
-  a15=(a15*a06);
-  a18=(a04*a18);
-  a18=(a18*a07);
-  a15=(a15+a18);
-  a15=(a25*a15);
-  a10=(a04*a10);
-  a10=(a10*a07);
-  a04=(a04*a16);
-  a04=(a04*a06);
-  a10=(a10+a04);
-  a15=(a15*a10);
-  a14=(a14+a15);
-  a15=1.4999999999999999e-01;
-  a04=4.0000000000000008e-02;
-  a04=(a04*a01);
-  a04=(a04*a12);
-  a04=(a15*a04);
-  a04=(a04*a08);
-  a14=(a14+a04);
-  a00=(a00-a14);
-  a14=3.9240000000000004e+00;
-  a15=(a15*a06);
-  a02=(a02+a15);
-  a14=(a14*a02);
-  a02=1.4715000000000000e-01;
-  a02=(a02*a03);
-  a14=(a14+a02);
-  a02=5.8860000000000001e-01;
-  a02=(a02*a11);
+  a15=(a14*a12);
+  a09=(a09+a15);
+  a15=(a09/a04);
+  a16=(a13*a15);
+  a07=(a07-a16);
+  a07=(a05*a07);
+  a16=5.0000000000000000e-01;
+  a02=(a02/a04);
+  a01=(a01*a06);
+  a14=(a14*a03);
+  a01=(a01+a14);
+  a01=(a02*a01);
+  a01=(a01*a03);
+  a02=(a02*a09);
+  a02=(a02*a12);
+  a01=(a01+a02);
+  a01=(a16*a01);
+  a02=2.9999999999999999e-02;
+  a02=(a02/a04);
   a02=(a02*a06);
-  a14=(a14-a02);
-  a00=(a00-a14);
-  a14=1.7000000000000001e-02;
-  a24=(a11*a24);
-  a14=(a14-a24);
-  a24=(a22*a11);
-  a22=(a22-a24);
-  a22=(a22+a23);
-  a11=(a11*a22);
-  a14=(a14-a11);
-  a10=casadi_sq(a10);
-  a25=(a25*a10);
-  a14=(a14+a25);
-  a25=1.2000000000000002e-02;
-  a25=(a25*a05);
-  a14=(a14+a25);
-  a00=(a00/a14);
+  a02=(a02*a12);
+  a09=-2.9999999999999999e-02;
+  a09=(a09/a04);
+  a09=(a09*a03);
+  a09=(a09*a10);
+  a02=(a02+a09);
+  a01=(a01*a02);
+  a07=(a07+a01);
+  a01=6.0000000000000010e-03;
+  a15=(a01*a15);
+  a09=(a06*a03);
+  a10=(a10*a12);
+  a09=(a09+a10);
+  a15=(a15*a09);
+  a07=(a07-a15);
+  a08=(a01*a08);
+  a08=(a08*a11);
+  a07=(a07+a08);
+  a00=(a00-a07);
+  a07=1.4715000000000000e-01;
+  a07=(a07*a06);
+  a08=3.9240000000000008e-01;
+  a08=(a08*a06);
+  a07=(a07+a08);
+  a08=5.8860000000000001e-01;
+  a08=(a08*a05);
+  a08=(a08*a03);
+  a07=(a07+a08);
+  a00=(a00-a07);
+  a07=5.0000000000000010e-03;
+  a13=(a13*a05);
+  a08=(a01*a09);
+  a13=(a13+a08);
+  a13=(a05*a13);
+  a07=(a07+a13);
+  a02=casadi_sq(a02);
+  a16=(a16*a02);
+  a07=(a07+a16);
+  a01=(a01*a05);
+  a01=(a01*a09);
+  a07=(a07+a01);
+  a00=(a00/a07);
   if (res[0]!=0) res[0][0]=a00;
-  if (res[1]!=0) res[1][0]=a09;
+  if (res[1]!=0) res[1][0]=a04;
   return 0;
 }
 
