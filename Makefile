@@ -8,7 +8,7 @@ CCGEN  := $(VENV)/bin/ccgen
 STAMP  := $(VENV)/.installed-stamp
 SHARED ?= ../shared
 
-.PHONY: all venv generate build paper figures test check-generated contract clean harness fuzz
+.PHONY: all venv generate build paper figures test check-generated contract clean harness fuzz bench
 
 all: paper
 
@@ -60,6 +60,15 @@ embedded: $(STAMP)
 .PHONY: wcet
 wcet: build
 	$(PY) bench/wcet.py
+
+# Every implementation side by side (a few minutes): a markdown table, out/bench.json and the
+# scaling plots out/bench_*.png. MuJoCo is an optional extra: installed here when the package
+# index has it; otherwise its row says it was not run.
+.PHONY: bench
+bench: build
+	@$(PY) -c 'import mujoco' 2>/dev/null || $(PY) -m pip install --quiet -e '.[dev,bench]' \
+	  || echo "bench: MuJoCo could not be installed; its row will say so" >&2
+	$(PY) bench/bench.py
 
 test: $(STAMP) check-generated
 	$(PY) -m pytest

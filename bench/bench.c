@@ -83,9 +83,9 @@ static double pass_hand(long n)
 
 /* Medians of the generated and (for the RPDR) hand-written model, their passes interleaved
  * so that both see the same machine state. */
-static void time_models(long n, int repeats, double *model_ns, double *hand_ns)
+static void time_models(long n, int repeats, double *model_ns, double *hand_ns, double *ratio)
 {
-    double tm[MAX_REPEATS], th[MAX_REPEATS];
+    double tm[MAX_REPEATS], th[MAX_REPEATS], tr[MAX_REPEATS];
     int r;
     for (r = 0; r < repeats; ++r) {
         tm[r] = pass_model(n);
@@ -94,9 +94,11 @@ static void time_models(long n, int repeats, double *model_ns, double *hand_ns)
 #else
         th[r] = -1.0;
 #endif
+        tr[r] = tm[r] / th[r];   /* the ratio within one repeat: both passes saw the same machine */
     }
     *model_ns = median(tm, repeats);
     *hand_ns = median(th, repeats);
+    *ratio = median(tr, repeats);
 }
 
 static void controller_config(M(controller_config) *c, int law)
@@ -213,7 +215,7 @@ int main(int argc, char **argv)
     FILE *f;
     long n, got = 0;
     int repeats;
-    double model_ns, hand_ns;
+    double model_ns, hand_ns, ratio;
     if (argc == 3 && strcmp(argv[1], "run") == 0) {
         /* the start is the first row of argv[2], read with open/read: stdio would allocate a buffer */
         int fd = open(argv[2], O_RDONLY);
@@ -244,10 +246,11 @@ int main(int argc, char **argv)
         return 2;
     }
     printf("{\"mechanism\": \"%s\", \"points\": %ld, \"repeats\": %d,\n", STR(MECH), n, repeats);
-    time_models(n, repeats, &model_ns, &hand_ns);
+    time_models(n, repeats, &model_ns, &hand_ns, &ratio);
     printf(" \"model_ns\": %.3f,\n", model_ns);
 #ifdef HAND
     printf(" \"hand_ns\": %.3f,\n", hand_ns);
+    printf(" \"model_over_hand\": %.4f,\n", ratio);
 #endif
     printf(" \"step_simple_ns\": %.3f,\n", time_step(n, repeats, 0));
     printf(" \"step_full_ns\": %.3f,\n", time_step(n, repeats, 1));

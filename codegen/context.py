@@ -162,6 +162,7 @@ def context(mech: Mechanism, registry: Registry, sigma: Sigma, options: Options)
                         if mech.joints[i].kind == "revolute"],
         "model_angles": int(registry.model_angles),
         # (q index, cq index of its cos, of its sin) of every independent angle: the closed form's sincos calls
+        "indep_prismatic": any(mech.joints[mech.coordinates.index(c)].kind != "revolute" for c in mech.independent),
         "indep_trig": [(k, 2 * k, 2 * k + 1) for k, c in enumerate(mech.independent)
                        if mech.joints[mech.coordinates.index(c)].kind == "revolute"],
         "newton_tol": _lit(mech.sigma.newton_tol),

@@ -38,14 +38,11 @@ static double fourbar__sum(const double *x, int n)
     return s;
 }
 
-/* An input is usable when finite and within +-FOURBAR_INPUT_LIMIT. */
-static int fourbar__valid(const double *x, int n)
+/* An input (n values) is usable when finite and within +-FOURBAR_INPUT_LIMIT: one expression, the
+ * same instructions for every input (NaN fails the comparison too). */
+static int fourbar__valid(const double *x)
 {
-    int i, ok = 1;
-    for (i = 0; i < n; ++i) {
-        ok &= fabs(x[i]) <= FOURBAR_INPUT_LIMIT;   /* NaN fails the comparison too */
-    }
-    return ok;
+    return (fabs(x[0]) <= FOURBAR_INPUT_LIMIT);
 }
 
 /* Zero an output the caller passed (a NULL one is left alone). */
@@ -143,14 +140,15 @@ static void fourbar__dynamics(const double *qp, const double *cs, const double *
 static int fourbar__solve(const double *q, const double *guess, int angles, double *qp, double *cs,
         double *det, double *residual)
 {
-    double reach[1], margin[1], cq[2] = { 0.0 }, rc[6];
+    double reach[1], margin[1], rc[6];
+    double cq[2];
     int i, closes = 1;
     (void)guess;   /* the closed form needs no starting point */
     *det = 0.0;
     if (residual) {
         *residual = 0.0;
     }
-    if (!fourbar__valid(q, 1)) {
+    if (!fourbar__valid(q)) {
         fourbar__zero(qp, 3);
         fourbar__zero(cs, 6);
         return FOURBAR_STATUS_NONFINITE_INPUT;
@@ -249,7 +247,7 @@ int fourbar_model(const double q[1], const double qdot[1], double qp[3],
         fourbar__clear(g, 1);
         return FOURBAR_STATUS_NULL_POINTER;
     }
-    st = fourbar__valid(qdot, 1) ? fourbar__solve_regular(q, NULL, 1, qp, cs, NULL)
+    st = fourbar__valid(qdot) ? fourbar__solve_regular(q, NULL, 1, qp, cs, NULL)
                                         : FOURBAR_STATUS_NONFINITE_INPUT;
     if (st == FOURBAR_STATUS_OK) {
         fourbar__model(qp, cs, qdot, D, Cqdot, g, &det);
@@ -275,7 +273,7 @@ int fourbar_coriolis(const double q[1], const double qdot[1], double C[1])
         return FOURBAR_STATUS_NULL_POINTER;
     }
     fourbar__zero(C, 1);
-    st = fourbar__valid(qdot, 1) ? fourbar__solve_regular(q, NULL, FOURBAR__MODEL_ANGLES, qp, cs, NULL)
+    st = fourbar__valid(qdot) ? fourbar__solve_regular(q, NULL, FOURBAR__MODEL_ANGLES, qp, cs, NULL)
                                         : FOURBAR_STATUS_NONFINITE_INPUT;
     if (st != FOURBAR_STATUS_OK) {
         return st;
@@ -356,7 +354,7 @@ static int fourbar__dynamics_at(const double *q, const double *qdot, const doubl
     double cs[6], det;
     int st;
     fourbar__zero(qddot, 1);
-    if (!fourbar__valid(qdot, 1) || !fourbar__valid(u, 1)) {
+    if (!fourbar__valid(qdot) || !fourbar__valid(u)) {
         fourbar__zero(qp, 3);
         return FOURBAR_STATUS_NONFINITE_INPUT;
     }

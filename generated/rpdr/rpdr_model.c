@@ -38,14 +38,11 @@ static double rpdr__sum(const double *x, int n)
     return s;
 }
 
-/* An input is usable when finite and within +-RPDR_INPUT_LIMIT. */
-static int rpdr__valid(const double *x, int n)
+/* An input (n values) is usable when finite and within +-RPDR_INPUT_LIMIT: one expression, the
+ * same instructions for every input (NaN fails the comparison too). */
+static int rpdr__valid(const double *x)
 {
-    int i, ok = 1;
-    for (i = 0; i < n; ++i) {
-        ok &= fabs(x[i]) <= RPDR_INPUT_LIMIT;   /* NaN fails the comparison too */
-    }
-    return ok;
+    return (fabs(x[0]) <= RPDR_INPUT_LIMIT) & (fabs(x[1]) <= RPDR_INPUT_LIMIT);
 }
 
 /* Zero an output the caller passed (a NULL one is left alone). */
@@ -143,14 +140,15 @@ static void rpdr__dynamics(const double *qp, const double *cs, const double *qdo
 static int rpdr__solve(const double *q, const double *guess, int angles, double *qp, double *cs,
         double *det, double *residual)
 {
-    double reach[1], margin[1], cq[4] = { 0.0 }, rc[8];
+    double reach[1], margin[1], rc[8];
+    double cq[4];
     int i, closes = 1;
     (void)guess;   /* the closed form needs no starting point */
     *det = 0.0;
     if (residual) {
         *residual = 0.0;
     }
-    if (!rpdr__valid(q, 2)) {
+    if (!rpdr__valid(q)) {
         rpdr__zero(qp, 4);
         rpdr__zero(cs, 8);
         return RPDR_STATUS_NONFINITE_INPUT;
@@ -251,7 +249,7 @@ int rpdr_model(const double q[2], const double qdot[2], double qp[4],
         rpdr__clear(g, 2);
         return RPDR_STATUS_NULL_POINTER;
     }
-    st = rpdr__valid(qdot, 2) ? rpdr__solve_regular(q, NULL, 1, qp, cs, NULL)
+    st = rpdr__valid(qdot) ? rpdr__solve_regular(q, NULL, 1, qp, cs, NULL)
                                         : RPDR_STATUS_NONFINITE_INPUT;
     if (st == RPDR_STATUS_OK) {
         rpdr__model(qp, cs, qdot, D, Cqdot, g, &det);
@@ -277,7 +275,7 @@ int rpdr_coriolis(const double q[2], const double qdot[2], double C[4])
         return RPDR_STATUS_NULL_POINTER;
     }
     rpdr__zero(C, 4);
-    st = rpdr__valid(qdot, 2) ? rpdr__solve_regular(q, NULL, RPDR__MODEL_ANGLES, qp, cs, NULL)
+    st = rpdr__valid(qdot) ? rpdr__solve_regular(q, NULL, RPDR__MODEL_ANGLES, qp, cs, NULL)
                                         : RPDR_STATUS_NONFINITE_INPUT;
     if (st != RPDR_STATUS_OK) {
         return st;
@@ -358,7 +356,7 @@ static int rpdr__dynamics_at(const double *q, const double *qdot, const double *
     double cs[8], det;
     int st;
     rpdr__zero(qddot, 2);
-    if (!rpdr__valid(qdot, 2) || !rpdr__valid(u, 2)) {
+    if (!rpdr__valid(qdot) || !rpdr__valid(u)) {
         rpdr__zero(qp, 4);
         return RPDR_STATUS_NONFINITE_INPUT;
     }

@@ -47,6 +47,10 @@ static void rpdr__friction_core(const rpdr_plant_config *cfg, const double *qdot
     int i;
     for (i = 0; i < RPDR_N; ++i) {
         double v = qdot[i], r = v / cfg->stribeck_velocity;
+        if (cfg->viscous[i] == 0.0 && cfg->coulomb[i] == 0.0 && cfg->static_friction[i] == 0.0) {
+            tau_f[i] = 0.0;   /* what the formula gives, without its exp and tanh */
+            continue;
+        }
         tau_f[i] = cfg->viscous[i] * v
                    + (cfg->coulomb[i] + (cfg->static_friction[i] - cfg->coulomb[i]) * exp(-r * r))
                      * tanh(v / cfg->smoothing_velocity);

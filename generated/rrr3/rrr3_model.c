@@ -38,14 +38,11 @@ static double rrr3__sum(const double *x, int n)
     return s;
 }
 
-/* An input is usable when finite and within +-RRR3_INPUT_LIMIT. */
-static int rrr3__valid(const double *x, int n)
+/* An input (n values) is usable when finite and within +-RRR3_INPUT_LIMIT: one expression, the
+ * same instructions for every input (NaN fails the comparison too). */
+static int rrr3__valid(const double *x)
 {
-    int i, ok = 1;
-    for (i = 0; i < n; ++i) {
-        ok &= fabs(x[i]) <= RRR3_INPUT_LIMIT;   /* NaN fails the comparison too */
-    }
-    return ok;
+    return (fabs(x[0]) <= RRR3_INPUT_LIMIT) & (fabs(x[1]) <= RRR3_INPUT_LIMIT) & (fabs(x[2]) <= RRR3_INPUT_LIMIT);
 }
 
 /* Zero an output the caller passed (a NULL one is left alone). */
@@ -319,7 +316,7 @@ static int rrr3__solve(const double *q, const double *guess, int angles, double 
     if (residual) {
         *residual = 0.0;
     }
-    if (!rrr3__valid(q, 3)) {
+    if (!rrr3__valid(q)) {
         return RRR3_STATUS_NONFINITE_INPUT;
     }
     st = rrr3__newton_at(q, guess, x, &res);
@@ -414,7 +411,7 @@ int rrr3_model(const double q[3], const double qdot[3], double qp[7],
         rrr3__clear(g, 3);
         return RRR3_STATUS_NULL_POINTER;
     }
-    st = rrr3__valid(qdot, 3) ? rrr3__solve_regular(q, NULL, 1, qp, cs, NULL)
+    st = rrr3__valid(qdot) ? rrr3__solve_regular(q, NULL, 1, qp, cs, NULL)
                                         : RRR3_STATUS_NONFINITE_INPUT;
     if (st == RRR3_STATUS_OK) {
         rrr3__model(qp, cs, qdot, D, Cqdot, g, &det);
@@ -440,7 +437,7 @@ int rrr3_coriolis(const double q[3], const double qdot[3], double C[9])
         return RRR3_STATUS_NULL_POINTER;
     }
     rrr3__zero(C, 9);
-    st = rrr3__valid(qdot, 3) ? rrr3__solve_regular(q, NULL, RRR3__MODEL_ANGLES, qp, cs, NULL)
+    st = rrr3__valid(qdot) ? rrr3__solve_regular(q, NULL, RRR3__MODEL_ANGLES, qp, cs, NULL)
                                         : RRR3_STATUS_NONFINITE_INPUT;
     if (st != RRR3_STATUS_OK) {
         return st;
@@ -521,7 +518,7 @@ static int rrr3__dynamics_at(const double *q, const double *qdot, const double *
     double cs[14], det;
     int st;
     rrr3__zero(qddot, 3);
-    if (!rrr3__valid(qdot, 3) || !rrr3__valid(u, 3)) {
+    if (!rrr3__valid(qdot) || !rrr3__valid(u)) {
         rrr3__zero(qp, 7);
         return RRR3_STATUS_NONFINITE_INPUT;
     }

@@ -38,14 +38,11 @@ static double slidercrank__sum(const double *x, int n)
     return s;
 }
 
-/* An input is usable when finite and within +-SLIDERCRANK_INPUT_LIMIT. */
-static int slidercrank__valid(const double *x, int n)
+/* An input (n values) is usable when finite and within +-SLIDERCRANK_INPUT_LIMIT: one expression, the
+ * same instructions for every input (NaN fails the comparison too). */
+static int slidercrank__valid(const double *x)
 {
-    int i, ok = 1;
-    for (i = 0; i < n; ++i) {
-        ok &= fabs(x[i]) <= SLIDERCRANK_INPUT_LIMIT;   /* NaN fails the comparison too */
-    }
-    return ok;
+    return (fabs(x[0]) <= SLIDERCRANK_INPUT_LIMIT);
 }
 
 /* Zero an output the caller passed (a NULL one is left alone). */
@@ -143,14 +140,15 @@ static void slidercrank__dynamics(const double *qp, const double *cs, const doub
 static int slidercrank__solve(const double *q, const double *guess, int angles, double *qp, double *cs,
         double *det, double *residual)
 {
-    double reach[1], margin[1], cq[2] = { 0.0 }, rc[6];
+    double reach[1], margin[1], rc[6];
+    double cq[2];
     int i, closes = 1;
     (void)guess;   /* the closed form needs no starting point */
     *det = 0.0;
     if (residual) {
         *residual = 0.0;
     }
-    if (!slidercrank__valid(q, 1)) {
+    if (!slidercrank__valid(q)) {
         slidercrank__zero(qp, 3);
         slidercrank__zero(cs, 6);
         return SLIDERCRANK_STATUS_NONFINITE_INPUT;
@@ -248,7 +246,7 @@ int slidercrank_model(const double q[1], const double qdot[1], double qp[3],
         slidercrank__clear(g, 1);
         return SLIDERCRANK_STATUS_NULL_POINTER;
     }
-    st = slidercrank__valid(qdot, 1) ? slidercrank__solve_regular(q, NULL, 1, qp, cs, NULL)
+    st = slidercrank__valid(qdot) ? slidercrank__solve_regular(q, NULL, 1, qp, cs, NULL)
                                         : SLIDERCRANK_STATUS_NONFINITE_INPUT;
     if (st == SLIDERCRANK_STATUS_OK) {
         slidercrank__model(qp, cs, qdot, D, Cqdot, g, &det);
@@ -274,7 +272,7 @@ int slidercrank_coriolis(const double q[1], const double qdot[1], double C[1])
         return SLIDERCRANK_STATUS_NULL_POINTER;
     }
     slidercrank__zero(C, 1);
-    st = slidercrank__valid(qdot, 1) ? slidercrank__solve_regular(q, NULL, SLIDERCRANK__MODEL_ANGLES, qp, cs, NULL)
+    st = slidercrank__valid(qdot) ? slidercrank__solve_regular(q, NULL, SLIDERCRANK__MODEL_ANGLES, qp, cs, NULL)
                                         : SLIDERCRANK_STATUS_NONFINITE_INPUT;
     if (st != SLIDERCRANK_STATUS_OK) {
         return st;
@@ -355,7 +353,7 @@ static int slidercrank__dynamics_at(const double *q, const double *qdot, const d
     double cs[6], det;
     int st;
     slidercrank__zero(qddot, 1);
-    if (!slidercrank__valid(qdot, 1) || !slidercrank__valid(u, 1)) {
+    if (!slidercrank__valid(qdot) || !slidercrank__valid(u)) {
         slidercrank__zero(qp, 3);
         return SLIDERCRANK_STATUS_NONFINITE_INPUT;
     }
