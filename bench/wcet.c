@@ -1,10 +1,12 @@
 /* wcet.c - instruction counts per call of each generated entry point, under callgrind (see bench/wcet.py).
  *
  * Built with -DMECH=<m> -DMECHU=<M>; reads rows of (q, qdot, u) from argv[1]. Around every
- * call it zeroes callgrind's counters and dumps the totals under the function's label.
- * callgrind runs with --collect-atstart=no and --toggle-collect=<each measured function>,
- * so it counts only from the function's entry to its return: each dump file holds one
- * call's instruction count, without the caller's argument setup or these requests.
+ * call it zeroes callgrind's counters, collects only during the call, and dumps the totals
+ * under the function's label, so each dump file holds one call's instruction count. That
+ * count includes the measurement's own instructions (the argument setup, the call and the
+ * client requests); the "baseline" label measures them around an empty function of four
+ * pointer arguments, and bench/wcet.py subtracts it. (callgrind's --toggle-collect would
+ * avoid the subtraction but loses the body of a function that tail-calls another.)
  */
 #include <math.h>
 #include <stdio.h>
@@ -29,9 +31,18 @@ static double rows[MAX_ROWS][3 * N];
 #define MEASURE(label, call)                       \
     do {                                           \
         CALLGRIND_ZERO_STATS;                      \
+        CALLGRIND_TOGGLE_COLLECT;                  \
         (void)(call);                              \
+        CALLGRIND_TOGGLE_COLLECT;                  \
         CALLGRIND_DUMP_STATS_AT(label);            \
     } while (0)
+
+/* The measurement's own cost: a call that does nothing, with four pointer arguments. */
+__attribute__((noinline)) static int empty(const double *a, const double *b, const double *c, double *d)
+{
+    __asm__ volatile("" : : "r"(a), "r"(b), "r"(c), "r"(d) : "memory");
+    return 0;
+}
 
 static void config(M(controller_config) *c, int law, int velocity)
 {
@@ -73,6 +84,7 @@ int main(int argc, char **argv)
     fclose(f);
     for (k = 0; k < n; ++k) {
         const double *q = rows[k], *qd = rows[k] + N, *tau = rows[k] + 2 * N;
+        MEASURE("baseline", empty(q, qd, tau, qdd));
         MEASURE("sigma", M(sigma)(q, qp));
         MEASURE("model", M(model)(q, qd, qp, D, Cqd, g));
         MEASURE("forward_dynamics", M(forward_dynamics)(q, qd, tau, qdd));

@@ -16,8 +16,6 @@ ROOT = Path(__file__).resolve().parent.parent
 BUDGETS = {"step_simple_exact": 150, "step_simple_filtered": 150, "step_full_exact": 2000,
            "step_full_filtered": 2000}
 CONSTANT = ("step_simple_exact", "step_simple_filtered")   # branch-free: one count for every valid input
-# The entry points wcet.c calls: none calls another of them, so each toggle brackets one call.
-MEASURED = ("sigma", "model", "forward_dynamics", "controller_step", "plant_step")
 ORDER = ["sigma", "model", "forward_dynamics", "step_simple_exact", "step_simple_filtered", "step_full_exact",
          "step_full_filtered", "plant_step"]
 
@@ -60,8 +58,7 @@ def run(mech: str = "rpdr", n_random: int = 1000, seed: int = 1) -> dict[str, li
                         "-lm"], check=True)
         out = t / "cg"
         out.mkdir()
-        toggles = [f"--toggle-collect={mech}_{f}" for f in MEASURED]
-        subprocess.run(["valgrind", "--tool=callgrind", "--collect-atstart=no", "--dump-instr=no", *toggles,
+        subprocess.run(["valgrind", "--tool=callgrind", "--collect-atstart=no", "--dump-instr=no",
                         f"--callgrind-out-file={out}/cg.%p", str(exe), str(t / "inputs.bin")],
                        check=True, capture_output=True)
         counts: dict[str, list[int]] = {}
@@ -71,7 +68,12 @@ def run(mech: str = "rpdr", n_random: int = 1000, seed: int = 1) -> dict[str, li
             total = re.search(r"^totals: (\d+)", text, re.M)
             if label and total:
                 counts.setdefault(label.group(1), []).append(int(total.group(1)))
+        base = counts.pop("baseline")
+        if min(base) != max(base):
+            raise RuntimeError(f"wcet: the measurement's own cost varies: {min(base)}..{max(base)} instructions")
+        counts = {k: [c - base[0] for c in v] for k, v in counts.items()}
         counts["_rows"] = [len(data)]
+        counts["_baseline"] = [base[0]]
         return counts
 
 
@@ -85,7 +87,9 @@ def main() -> int:
         return 2
     counts = run(args.mechanism, args.inputs)
     rows = counts.pop("_rows")[0]
-    print(f"instructions per call, entry to return (x86-64, cc -O2, callgrind), {rows} inputs each\n")
+    base = counts.pop("_baseline")[0]
+    print(f"instructions per call (x86-64, cc -O2, callgrind), {rows} inputs each; the measurement's own "
+          f"{base} instructions (an empty call) subtracted\n")
     print(f"| {'function':<22s} | {'calls':>6s} | {'min':>7s} | {'max':>7s} | {'budget':>7s} | verdict |")
     print(f"|{'-' * 24}|{'-' * 8}|{'-' * 9}|{'-' * 9}|{'-' * 9}|---------|")
     ok = True
