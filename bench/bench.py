@@ -111,6 +111,8 @@ def c_bench(name: str, q: np.ndarray, qd: np.ndarray, repeats: int, tmp: Path) -
     out = subprocess.run([str(exe), str(pts), str(len(q)), str(repeats)], check=True, capture_output=True, text=True)
     res = json.loads(out.stdout)
     res["exe"], res["points_file"] = exe, pts
+    from codegen.sigma import closed_form_possible
+    res["closed_form"] = closed_form_possible(mechanism.load(name))
     return res
 
 
@@ -365,7 +367,9 @@ def plots(r: dict[str, Any], out: Path) -> list[Path]:
     xs = [r["generation"]["per_mechanism"][n]["coordinates"] for n in names]
     ax.plot(xs, [r["c"][n]["model_ns"] / 1e3 for n in names], "o-")
     for x, n in zip(xs, names):
-        ax.annotate(n, (x, r["c"][n]["model_ns"] / 1e3), textcoords="offset points", xytext=(4, 4))
+        label = n if r["c"][n].get("closed_form", True) else f"{n}\n(Newton σ, cold start)"
+        ax.annotate(label, (x, r["c"][n]["model_ns"] / 1e3), textcoords="offset points", xytext=(-4, 6),
+                    ha="right" if x == max(xs) else "left")
     ax.set(xlabel="coordinates n' of the free system", ylabel="model evaluation per point, µs",
            title="Generated model cost against size", yscale="log")
     ax.grid(True, alpha=0.3)
@@ -387,7 +391,8 @@ def plots(r: dict[str, Any], out: Path) -> list[Path]:
     xs = [gm[n]["coordinates"] for n in names]
     ax.plot(xs, [gm[n]["wall_s"] for n in names], "o-")
     for x, n in zip(xs, names):
-        ax.annotate(n, (x, gm[n]["wall_s"]), textcoords="offset points", xytext=(4, 4))
+        ax.annotate(n, (x, gm[n]["wall_s"]), textcoords="offset points", xytext=(-4, 6),
+                    ha="right" if x == max(xs) else "left")
     ax.set(xlabel="coordinates n' of the free system", ylabel="`ccgen generate` wall time, s",
            title="Generation time against size")
     ax.grid(True, alpha=0.3)
