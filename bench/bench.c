@@ -16,19 +16,11 @@
 #include <time.h>
 #include <unistd.h>
 
-#define PASTE2(a, b) a##_##b
-#define PASTE(a, b) PASTE2(a, b)
-#define M(x) PASTE(MECH, x)
-#define U(x) PASTE(MECHU, x)
-#define STR2(x) #x
-#define STR(x) STR2(x)
-#include STR(MECH.h)
+#include "mech.h"
 #ifdef HAND
 #include "rpdr_hand.h"
 #endif
 
-#define N U(N)
-#define NF U(N_FULL)
 #define MAX_POINTS 100000
 #define MAX_REPEATS 101
 #define RUN_SAMPLES 2000
@@ -101,26 +93,6 @@ static void time_models(long n, int repeats, double *model_ns, double *hand_ns, 
     *ratio = median(tr, repeats);
 }
 
-static void controller_config(M(controller_config) *c, int law)
-{
-    int i;
-    memset(c, 0, sizeof *c);
-    c->law = law;
-    c->velocity = 0;
-    c->rate_hz = 1000.0;
-    c->filter_cutoff_hz = 50.0;
-    c->max_jitter_s = 0.5e-3;
-    c->watchdog_limit = 10;
-    for (i = 0; i < N; ++i) {
-        c->kp[i] = 10.0;
-        c->kv[i] = 0.6;
-        c->torque_limit[i] = 5.0;
-        c->region_min[i] = -INFINITY;
-        c->region_max[i] = INFINITY;
-        c->goal[i] = points[0][i];
-    }
-}
-
 static double time_step(long n, int repeats, int law)
 {
     double t[MAX_REPEATS], u[N];
@@ -128,7 +100,7 @@ static double time_step(long n, int repeats, int law)
     M(controller) ctl;
     int r;
     long k;
-    controller_config(&cfg, law);
+    controller_config(&cfg, law, 0, points[0]);
     if (M(controller_init)(&ctl, &cfg) != 0) {
         return -1.0;
     }
@@ -153,12 +125,8 @@ static double time_plant(long n, int repeats, int law)
     M(plant) plant;
     int r;
     long k, done = 0;
-    controller_config(&cfg, law);
-    memset(&pcfg, 0, sizeof pcfg);
-    pcfg.period_s = 1e-3;
-    pcfg.step_s = 1e-4;
-    pcfg.stribeck_velocity = 0.05;
-    pcfg.smoothing_velocity = 0.01;
+    controller_config(&cfg, law, 0, points[0]);
+    plant_config(&pcfg);
     if (M(controller_init)(&ctl, &cfg) != 0) {
         return -1.0;
     }
@@ -196,16 +164,11 @@ static int whole_run(const double *q0)
     double qd0[N];
     long done = 0;
     int i;
-    controller_config(&c, 0);
+    controller_config(&c, 0, 0, q0);
     for (i = 0; i < N; ++i) {
-        c.goal[i] = q0[i];
         qd0[i] = 0.0;
     }
-    memset(&p, 0, sizeof p);
-    p.period_s = 1e-3;
-    p.step_s = 1e-4;
-    p.stribeck_velocity = 0.05;
-    p.smoothing_velocity = 0.01;
+    plant_config(&p);
     return M(simulate)(&c, &p, q0, qd0, RUN_SAMPLES + 1, &run_log[0][0], run_status, &done) == 0
            && done == RUN_SAMPLES + 1 ? 0 : 1;
 }

@@ -31,26 +31,20 @@ import argparse
 import math
 import sys
 import time
-import tomllib
 from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 from scipy.integrate import solve_ivp
 
-sys.path.insert(0, str(Path(__file__).resolve().parent))
-import numpy_rpdr as nm  # noqa: E402
-
 ROOT = Path(__file__).resolve().parent.parent
+sys.path[:0] = [str(Path(__file__).resolve().parent), str(ROOT)]
+import numpy_rpdr as nm  # noqa: E402
 TWO_PI = 6.283185307179586   # the C controller's constant (2 pi rounded to double)
 
 RTOL = 1e-10
 ATOL = 1e-12
 
-# codegen/experiment.py defaults for the keys an experiment file may omit.
-DEFAULT_FILTER_CUTOFF_HZ = 50.0
-DEFAULT_STRIBECK_VELOCITY = 0.05    # rad/s
-DEFAULT_SMOOTHING_VELOCITY = 0.01   # rad/s
 
 
 @dataclass(frozen=True)
@@ -87,46 +81,20 @@ class Setup:
         return int(math.floor(self.duration_s * self.rate_hz + 1e-9)) + 1
 
 
-def _pair(table: dict, key: str, default=None) -> tuple[float, float]:
-    v = table.get(key, default)
-    if v is None:
-        raise ValueError(f"missing key {key!r}")
-    if len(v) != 2:
-        raise ValueError(f"{key}: expected 2 numbers, got {v!r}")
-    return float(v[0]), float(v[1])
-
-
-def _angles(table: dict, key: str) -> tuple[float, float]:
-    if f"{key}_deg" in table:
-        d = _pair(table, f"{key}_deg")
-        return math.radians(d[0]), math.radians(d[1])
-    return _pair(table, key)
-
-
 def load(path: str | Path) -> Setup:
-    """Read an rpdr experiment file (the subset of codegen/experiment.py's schema this loop models)."""
-    data = tomllib.loads(Path(path).read_text(encoding="utf-8"))
-    if data.get("mechanism") != "rpdr":
+    """An rpdr experiment file, read by codegen.experiment (its schema, defaults and errors)."""
+    from codegen import experiment
+    e = experiment.load(path)
+    if e.mechanism != "rpdr":
         raise ValueError(f"{path}: only mechanism = \"rpdr\" is modelled")
-    ini, ctl, plant, run = data["initial"], data["controller"], data["plant"], data["run"]
-    region = ctl.get("safe_region_deg")
-    if (region is not None and any(math.isfinite(x) for x in region)) or ctl.get("safety_det_min", 0.0) > 0.0:
+    if any(math.isfinite(lo) or math.isfinite(hi) for lo, hi in e.safety.region) or e.safety.det_min > 0.0:
         raise ValueError(f"{path}: the controller's safe mode is not modelled here")
-    fr = plant.get("friction", {})
-    return Setup(
-        q0=_angles(ini, "q"), qdot0=_pair(ini, "qdot", (0.0, 0.0)),
-        law=ctl["law"], goal=_angles(ctl, "goal"), kp=_pair(ctl, "kp"), kv=_pair(ctl, "kv"),
-        rate_hz=float(ctl["rate_hz"]), velocity=ctl.get("velocity", "exact"),
-        filter_cutoff_hz=float(ctl.get("filter_cutoff_hz", DEFAULT_FILTER_CUTOFF_HZ)),
-        encoder_counts=int(ctl.get("encoder_counts", 0)),
-        coulomb_feedforward=_pair(ctl, "coulomb_feedforward", (0.0, 0.0)),
-        torque_limit=_pair(ctl, "torque_limit", (math.inf, math.inf)),
-        step_s=float(plant["step_s"]),
-        viscous=_pair(fr, "viscous", (0.0, 0.0)), coulomb=_pair(fr, "coulomb", (0.0, 0.0)),
-        static=_pair(fr, "static", (0.0, 0.0)),
-        stribeck_velocity=float(fr.get("stribeck_velocity", DEFAULT_STRIBECK_VELOCITY)),
-        smoothing_velocity=float(fr.get("smoothing_velocity", DEFAULT_SMOOTHING_VELOCITY)),
-        duration_s=float(run["duration_s"]))
+    f = e.friction
+    return Setup(q0=e.q0, qdot0=e.qdot0, law=e.law, goal=e.goal, kp=e.kp, kv=e.kv, rate_hz=e.rate_hz,
+                 velocity=e.velocity, filter_cutoff_hz=e.filter_cutoff_hz, encoder_counts=e.encoder_counts,
+                 coulomb_feedforward=e.coulomb_feedforward, torque_limit=e.torque_limit, step_s=e.step_s,
+                 viscous=f.viscous, coulomb=f.coulomb, static=f.static, stribeck_velocity=f.stribeck_velocity,
+                 smoothing_velocity=f.smoothing_velocity, duration_s=e.duration_s)
 
 
 def gravity(q: np.ndarray) -> np.ndarray:

@@ -14,16 +14,8 @@
 #include <string.h>
 #include <valgrind/callgrind.h>
 
-#define PASTE2(a, b) a##_##b
-#define PASTE(a, b) PASTE2(a, b)
-#define M(x) PASTE(MECH, x)
-#define U(x) PASTE(MECHU, x)
-#define STR2(x) #x
-#define STR(x) STR2(x)
-#include STR(MECH.h)
+#include "mech.h"
 
-#define N U(N)
-#define NF U(N_FULL)
 #define MAX_ROWS 4096
 
 static double rows[MAX_ROWS][3 * N];
@@ -42,26 +34,6 @@ __attribute__((noinline)) static int empty(const double *a, const double *b, con
 {
     __asm__ volatile("" : : "r"(a), "r"(b), "r"(c), "r"(d) : "memory");
     return 0;
-}
-
-static void config(M(controller_config) *c, int law, int velocity)
-{
-    int i;
-    memset(c, 0, sizeof *c);
-    c->law = law;
-    c->velocity = velocity;
-    c->rate_hz = 1000.0;
-    c->filter_cutoff_hz = 50.0;
-    c->max_jitter_s = 0.5e-3;
-    c->watchdog_limit = 10;
-    for (i = 0; i < N; ++i) {
-        c->kp[i] = 10.0;
-        c->kv[i] = 0.6;
-        c->torque_limit[i] = 5.0;
-        c->region_min[i] = -INFINITY;
-        c->region_max[i] = INFINITY;
-        c->goal[i] = rows[0][i];
-    }
 }
 
 int main(int argc, char **argv)
@@ -91,7 +63,7 @@ int main(int argc, char **argv)
     }
     for (law = 0; law < 2; ++law) {
         for (vel = 0; vel < 2; ++vel) {
-            config(&cfg, law, vel);
+            controller_config(&cfg, law, vel, rows[0]);
             if (M(controller_init)(&ctl, &cfg) != 0) {
                 fprintf(stderr, "wcet: controller_init failed\n");
                 return 1;
@@ -103,11 +75,7 @@ int main(int argc, char **argv)
             }
         }
     }
-    memset(&pcfg, 0, sizeof pcfg);
-    pcfg.period_s = 1e-3;
-    pcfg.step_s = 1e-4;
-    pcfg.stribeck_velocity = 0.05;
-    pcfg.smoothing_velocity = 0.01;
+    plant_config(&pcfg);
     for (k = 0; k < n; ++k) {
         if (M(plant_init)(&plant, &pcfg, rows[k], rows[k] + N) == 0) {
             MEASURE("plant_step", M(plant_step)(&plant, rows[k] + 2 * N));

@@ -86,20 +86,6 @@ def test_numpy_sigma_sheet_check_and_refusal(lib):
 
 # ---- the experiment files -----------------------------------------------------------------------------------
 
-@pytest.mark.parametrize("path", [PAPER, PAPER_IDEAL], ids=["paper", "paper_ideal"])
-def test_ivp_reads_experiment_like_codegen(path):
-    """bench/ivp_rpdr.py's own reading of the file (with experiment.py's defaults) is the project's."""
-    s, e = ivp_rpdr.load(path), experiment.load(path)
-    f = e.friction
-    assert (s.q0, s.qdot0, s.law, s.goal, s.kp, s.kv, s.rate_hz, s.velocity, s.filter_cutoff_hz, s.encoder_counts,
-            s.coulomb_feedforward, s.torque_limit, s.step_s, s.viscous, s.coulomb, s.static, s.stribeck_velocity,
-            s.smoothing_velocity, s.duration_s, s.n_samples) == \
-        (e.q0, e.qdot0, e.law, e.goal, e.kp, e.kv, e.rate_hz, e.velocity, e.filter_cutoff_hz, e.encoder_counts,
-         e.coulomb_feedforward, e.torque_limit, e.step_s, f.viscous, f.coulomb, f.static, f.stribeck_velocity,
-         f.smoothing_velocity, e.duration_s, e.n_samples)
-    assert all(lo == -math.inf and hi == math.inf for lo, hi in e.safety.region) and e.safety.det_min == 0.0
-
-
 # ---- the closed loop: solve_ivp on the numpy model against the C simulator ----------------------------------
 
 @pytest.fixture(scope="module")
