@@ -31,7 +31,6 @@ import argparse
 import math
 import sys
 import time
-from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
@@ -40,6 +39,8 @@ from scipy.integrate import solve_ivp
 ROOT = Path(__file__).resolve().parent.parent
 sys.path[:0] = [str(Path(__file__).resolve().parent), str(ROOT)]
 import numpy_rpdr as nm  # noqa: E402
+from codegen import experiment  # noqa: E402
+from codegen.experiment import Experiment  # noqa: E402
 TWO_PI = 6.283185307179586   # the C controller's constant (2 pi rounded to double)
 
 RTOL = 1e-10
@@ -47,54 +48,14 @@ ATOL = 1e-12
 
 
 
-@dataclass(frozen=True)
-class Setup:
-    """An experiment file's closed loop, angles in rad."""
-
-    q0: tuple[float, float]
-    qdot0: tuple[float, float]
-    law: str                        # "pd_simple_gravity" or "pd_full_gravity"
-    goal: tuple[float, float]
-    kp: tuple[float, float]
-    kv: tuple[float, float]
-    rate_hz: float
-    velocity: str                   # "exact" or "filtered"
-    filter_cutoff_hz: float
-    encoder_counts: int
-    coulomb_feedforward: tuple[float, float]
-    torque_limit: tuple[float, float]
-    step_s: float                   # the C plant's RK4 step (informative here)
-    viscous: tuple[float, float]
-    coulomb: tuple[float, float]
-    static: tuple[float, float]
-    stribeck_velocity: float
-    smoothing_velocity: float
-    duration_s: float
-
-    @property
-    def period_s(self) -> float:
-        return 1.0 / self.rate_hz
-
-    @property
-    def n_samples(self) -> int:
-        """Samples from t = 0 to the duration inclusive (codegen/experiment.py)."""
-        return int(math.floor(self.duration_s * self.rate_hz + 1e-9)) + 1
-
-
-def load(path: str | Path) -> Setup:
+def load(path: str | Path) -> Experiment:
     """An rpdr experiment file, read by codegen.experiment (its schema, defaults and errors)."""
-    from codegen import experiment
     e = experiment.load(path)
     if e.mechanism != "rpdr":
         raise ValueError(f"{path}: only mechanism = \"rpdr\" is modelled")
     if any(math.isfinite(lo) or math.isfinite(hi) for lo, hi in e.safety.region) or e.safety.det_min > 0.0:
         raise ValueError(f"{path}: the controller's safe mode is not modelled here")
-    f = e.friction
-    return Setup(q0=e.q0, qdot0=e.qdot0, law=e.law, goal=e.goal, kp=e.kp, kv=e.kv, rate_hz=e.rate_hz,
-                 velocity=e.velocity, filter_cutoff_hz=e.filter_cutoff_hz, encoder_counts=e.encoder_counts,
-                 coulomb_feedforward=e.coulomb_feedforward, torque_limit=e.torque_limit, step_s=e.step_s,
-                 viscous=f.viscous, coulomb=f.coulomb, static=f.static, stribeck_velocity=f.stribeck_velocity,
-                 smoothing_velocity=f.smoothing_velocity, duration_s=e.duration_s)
+    return e
 
 
 def gravity(q: np.ndarray) -> np.ndarray:
@@ -105,7 +66,7 @@ def gravity(q: np.ndarray) -> np.ndarray:
 class Controller:
     """The sampled PD controller of templates/controller.c.j2 (`rpdr__advance`, nominal path, on time)."""
 
-    def __init__(self, s: Setup) -> None:
+    def __init__(self, s: Experiment) -> None:
         self.s = s
         self.T = 1.0 / s.rate_hz
         self.alpha = 1.0 - math.exp(-TWO_PI * s.filter_cutoff_hz * self.T)
@@ -134,11 +95,12 @@ class Controller:
         return u
 
 
-def friction(s: Setup, qdot: np.ndarray) -> np.ndarray:
+def friction(s: Experiment, qdot: np.ndarray) -> np.ndarray:
     """tau_f per joint (templates/plant.c.j2, `rpdr__friction_core`; the sheet's section 5)."""
-    b, fc, fs = np.array(s.viscous), np.array(s.coulomb), np.array(s.static)
-    r = qdot / s.stribeck_velocity
-    return b * qdot + (fc + (fs - fc) * np.exp(-r * r)) * np.tanh(qdot / s.smoothing_velocity)
+    f = s.friction
+    b, fc, fs = np.array(f.viscous), np.array(f.coulomb), np.array(f.static)
+    r = qdot / f.stribeck_velocity
+    return b * qdot + (fc + (fs - fc) * np.exp(-r * r)) * np.tanh(qdot / f.smoothing_velocity)
 
 
 def run(exp_path: str | Path, rtol: float = RTOL, atol: float = ATOL, method: str = "RK45") -> dict:
@@ -151,7 +113,7 @@ def run(exp_path: str | Path, rtol: float = RTOL, atol: float = ATOL, method: st
     s = load(exp_path)
     n = s.n_samples
     T = s.period_s
-    frictionless = not any(s.viscous + s.coulomb + s.static)
+    frictionless = not any(s.friction.viscous + s.friction.coulomb + s.friction.static)
 
     def rhs(_t: float, y: np.ndarray, u: np.ndarray) -> np.ndarray:
         q, qdot = y[:2], y[2:]
@@ -235,7 +197,7 @@ def main(argv: list[str] | None = None) -> int:
               f"{settling_time(r['t'], r['q'], goal, math.radians(1.0))} s")
         if args.compare:
             sys.path.insert(0, str(ROOT))
-            from codegen import experiment, runtime
+            from codegen import runtime
             exp = experiment.load(path)
             lib = runtime.library_for(exp.mech)
             t0 = time.perf_counter()
