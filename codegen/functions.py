@@ -8,7 +8,7 @@ import sympy as sp
 
 from .reduce import Reduced
 from .sigma import Sigma
-from .to_casadi import Translator
+from .to_casadi import Translator, nonzero
 
 
 @dataclass(frozen=True)
@@ -48,8 +48,10 @@ def _spd_solve(A: ca.SX, b: ca.SX) -> ca.SX:
     """x with A x = b for a symmetric positive definite A, by a symbolic LDLᵀ factorization.
 
     No pivoting and no square root: A = ρᵀD'ρ is positive definite wherever the model
-    is evaluated, so every pivot is positive. For the small n here this is a handful
-    of operations, where CasADi's general symbolic solve builds a QR factorization.
+    is accepted, so every pivot is positive there. For the small n here this is a handful
+    of operations, where CasADi's general symbolic solve builds a QR factorization. A
+    fused kernel also runs where σ fails; a zero pivot is then replaced by 1 (nonzero),
+    so nothing divides by zero, and the C discards the result.
     """
     n = A.size1()
     L = [[ca.SX(0)] * n for _ in range(n)]
@@ -57,13 +59,13 @@ def _spd_solve(A: ca.SX, b: ca.SX) -> ca.SX:
     for j in range(n):
         d[j] = A[j, j] - sum((L[j][k] * L[j][k] * d[k] for k in range(j)), ca.SX(0))
         for i in range(j + 1, n):
-            L[i][j] = (A[i, j] - sum((L[i][k] * L[j][k] * d[k] for k in range(j)), ca.SX(0))) / d[j]
+            L[i][j] = (A[i, j] - sum((L[i][k] * L[j][k] * d[k] for k in range(j)), ca.SX(0))) / nonzero(d[j])
     y = [ca.SX(0)] * n
     for i in range(n):
         y[i] = b[i] - sum((L[i][k] * y[k] for k in range(i)), ca.SX(0))
     x = [ca.SX(0)] * n
     for i in reversed(range(n)):
-        x[i] = y[i] / d[i] - sum((L[k][i] * x[k] for k in range(i + 1, n)), ca.SX(0))
+        x[i] = y[i] / nonzero(d[i]) - sum((L[k][i] * x[k] for k in range(i + 1, n)), ca.SX(0))
     return ca.vertcat(*x)
 
 
@@ -92,7 +94,11 @@ def register(red: Reduced, sig: Sigma) -> Registry:
     # angles is then a few products, and no kernel calls sin or cos itself.
     inputs = {s: qp[i] for i, s in enumerate(kin.q)}
     inputs.update({s: qd[i] for i, s in enumerate(red.qdot)})
-    t_model = Translator(inputs, params, red.defs, trig_map([(cs[2 * i], cs[2 * i + 1]) for i in range(n_full)]))
+    # det φ_p, the model's only divisor, is guarded: the fused kernels below evaluate the model
+    # before the C has refused a singular q, and must not divide by zero there (see nonzero())
+    det_p = next(sym for sym, _ in red.defs if sym.name == "det_phi_p")
+    t_model = Translator(inputs, params, red.defs, trig_map([(cs[2 * i], cs[2 * i + 1]) for i in range(n_full)]),
+                         [det_p])
 
     D = ca.reshape(t_model.matrix(red.D), n, n).T  # SymPy flattens row-major
     Cqd = t_model.matrix(red.Cqd)
@@ -154,6 +160,24 @@ def register(red: Reduced, sig: Sigma) -> Registry:
                                t_model.matrix(red.phi))
     model_angles = sig.kind != "closed" or any(
         ca.depends_on(model_outputs, qp[i]) for i in red.passive if revolute[i])
+    if sig.kind == "closed":
+        # σ and a model kernel in one: no (cos, sin) pairs through memory, one schedule for the compiler
+        into = ca.vertcat(*qp_full) if model_angles else qp_out
+        head = [("reach", t_sigma.matrix(sig.reach)), ("margin", t_sigma.matrix(sig.margin)), ("qp", qp_out),
+                ("rc", ca.vertcat(*[x for pair in rel for x in pair])), ("det", t_pose(red.det))]
+
+        def fused(*exprs: ca.SX) -> list[ca.SX]:
+            return ca.substitute(list(exprs), [qp, cs], [into, cs_vector(units)])
+        Dq, Cq, gq, qddq = fused(_row_major(D), Cqd, g, qdd)
+        specs = [sp_ for sp_ in specs if sp_[0] not in ("model", "gravity", "dynamics")]   # replaced by these
+        specs += [
+            ("sigma_model", "sigma's outputs but cs, then D (row-major), C(q, qdot) qdot and g",
+             [("q", q), ("cq", cq), ("qdot", qd)], head + [("D", Dq), ("Cqdot", Cq), ("g", gq)]),
+            ("sigma_gravity", "sigma's outputs but cs, then g(q)",
+             [("q", q), ("cq", cq)], head + [("g", gq)]),
+            ("sigma_dynamics", "sigma's outputs but cs, then qddot solving D qddot = tau - C qdot - g",
+             [("q", q), ("cq", cq), ("qdot", qd), ("tau", tau)], head + [("qddot", qddq)]),
+        ]
     opts = {"cse": True}
     kernels = []
     for name, doc, ins, outs in specs:

@@ -15,12 +15,20 @@ _UNARY = {
 _MAX_MULTIPLE = 4     # the largest integer multiple of an angle expanded by the angle-sum rule
 
 
+def nonzero(d: ca.SX) -> ca.SX:
+    """d, or 1 where d is exactly zero: a divisor that never divides by zero and is d itself elsewhere."""
+    return d + ca.eq(d, 0)
+
+
 class Translator:
     """Translate SymPy trees into one SX graph; identical subtrees map to the same SX node.
 
     `inputs` maps SymPy symbols to SX; `constants` maps parameter symbols to their
     numeric values (substituted as literals); `defs` are (symbol, expression)
     pairs, translated in order on first use, so later expressions may refer to them.
+
+    `guarded` holds divisor symbols d whose reciprocal 1/d becomes 1/(d + (d == 0)):
+    the very same value wherever d ≠ 0, and no division by zero where d = 0.
 
     `trig` maps angle symbols to SX (cos, sin) pairs. A sine or cosine of an integer
     combination of those angles plus a constant is then built by the angle-sum rule
@@ -30,13 +38,15 @@ class Translator:
 
     def __init__(self, inputs: Mapping[sp.Symbol, ca.SX], constants: Mapping[sp.Symbol, float],
                  defs: Iterable[tuple[sp.Symbol, sp.Expr]] = (),
-                 trig: Mapping[sp.Symbol, tuple[ca.SX, ca.SX]] | None = None) -> None:
+                 trig: Mapping[sp.Symbol, tuple[ca.SX, ca.SX]] | None = None,
+                 guarded: Iterable[sp.Symbol] = ()) -> None:
         self.memo: dict[sp.Basic, ca.SX] = dict(inputs)
         self.constants = dict(constants)
         for sym, value in constants.items():
             self.memo.setdefault(sym, ca.SX(float(value)))
         self.defs = dict(defs)
         self.trig = dict(trig or {})
+        self.guarded = set(guarded)
         self.units: dict[sp.Basic, tuple[ca.SX, ca.SX] | None] = {}
 
     def __call__(self, expr: sp.Basic) -> ca.SX:
@@ -98,6 +108,8 @@ class Translator:
         if isinstance(e, sp.Pow):
             base, ex = e.args
             b = self(base)
+            if ex == -1 and base in self.guarded:
+                return 1 / nonzero(b)
             if ex == sp.Rational(1, 2):
                 return ca.sqrt(b)
             if ex == -sp.Rational(1, 2):

@@ -116,11 +116,11 @@ def casadi_route(registry, points, torques):
     _, _, qp, cs, rc, det = cols(*registry["sigma"].function.map(n)(q.T, cq.T))
     for i in (2, 3):   # the kernel leaves the dependent angles to the C: atan2 of their (cos, sin)
         qp[:, i] = np.arctan2(rc[:, 2 * i + 1], rc[:, 2 * i])
-    D, Cqd, g, _ = cols(*registry["model"].function.map(n)(qp.T, cs.T, qd.T))
+    *_, D, Cqd, g = cols(*registry["sigma_model"].function.map(n)(q.T, cq.T, qd.T))
     (C,) = cols(registry["coriolis"].function.map(n)(qp.T, cs.T, qd.T))
-    g2, _ = cols(*registry["gravity"].function.map(n)(qp.T, cs.T))
+    *_, g2 = cols(*registry["sigma_gravity"].function.map(n)(q.T, cq.T))
     (V,) = cols(registry["potential"].function.map(n)(qp.T, cs.T))
-    qdd, _ = cols(*registry["dynamics"].function.map(n)(qp.T, cs.T, qd.T, torques.T))
+    *_, qdd = cols(*registry["sigma_dynamics"].function.map(n)(q.T, cq.T, qd.T, torques.T))
     return {"qp": qp, "det": det[:, 0], "D": D.reshape(n, 2, 2), "Cqd": Cqd, "g": g,
             "C": C.reshape(n, 2, 2), "gravity": g2, "V": V[:, 0], "qddot": qdd}
 

@@ -363,215 +363,8 @@ CASADI_SYMBOL_EXPORT int fourbar_k_residual_work_bytes(casadi_int *sz_arg, casad
   return 0;
 }
 
-/* fourbar_k_model:(qp[3],cs[6],qdot)->(D,Cqdot,g,det) */
-static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
-  casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
-  casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20;
-  a00=5.6666666666666679e-03;
-  a01=2.9999999999999999e-02;
-  a02=1.0500000000000000e-01;
-  a03=arg[1]? arg[1][4] : 0;
-  a02=(a02*a03);
-  a04=arg[1]? arg[1][3] : 0;
-  a02=(a02*a04);
-  a05=-1.0500000000000000e-01;
-  a06=arg[1]? arg[1][2] : 0;
-  a05=(a05*a06);
-  a07=arg[1]? arg[1][5] : 0;
-  a05=(a05*a07);
-  a02=(a02+a05);
-  a01=(a01/a02);
-  a05=arg[1]? arg[1][0] : 0;
-  a01=(a01*a05);
-  a01=(a01*a07);
-  a08=-2.9999999999999999e-02;
-  a08=(a08/a02);
-  a08=(a08*a03);
-  a09=arg[1]? arg[1][1] : 0;
-  a08=(a08*a09);
-  a01=(a01+a08);
-  a08=2.0416666666666663e-02;
-  a10=(a08*a01);
-  a11=8.7499999999999991e-03;
-  a12=(a06*a05);
-  a13=(a04*a09);
-  a12=(a12+a13);
-  a13=(a11*a12);
-  a10=(a10+a13);
-  a10=(a01*a10);
-  a00=(a00+a10);
-  a10=1.1999999999999999e-02;
-  a13=3.4999999999999996e-02;
-  a13=(a13/a02);
-  a13=(a13*a05);
-  a13=(a13*a04);
-  a14=-3.4999999999999996e-02;
-  a14=(a14/a02);
-  a14=(a14*a06);
-  a14=(a14*a09);
-  a13=(a13+a14);
-  a14=casadi_sq(a13);
-  a14=(a10*a14);
-  a00=(a00+a14);
-  a14=(a11*a01);
-  a14=(a14*a12);
-  a00=(a00+a14);
-  if (res[0]!=0) res[0][0]=a00;
-  a00=2.9999999999999999e-01;
-  a14=(a00/a02);
-  a15=arg[2]? arg[2][0] : 0;
-  a16=(a15*a13);
-  a16=casadi_sq(a16);
-  a00=(a00*a16);
-  a16=(a00*a03);
-  a17=-3.4999999999999998e-01;
-  a18=(a15*a01);
-  a18=casadi_sq(a18);
-  a17=(a17*a18);
-  a19=(a17*a06);
-  a16=(a16+a19);
-  a19=-1.0000000000000001e-01;
-  a15=casadi_sq(a15);
-  a19=(a19*a15);
-  a20=(a19*a05);
-  a16=(a16+a20);
-  a20=(a14*a16);
-  a20=(a20*a03);
-  a00=(a00*a07);
-  a17=(a17*a04);
-  a00=(a00+a17);
-  a19=(a19*a09);
-  a00=(a00+a19);
-  a14=(a14*a00);
-  a14=(a14*a07);
-  a20=(a20+a14);
-  a08=(a08*a20);
-  a15=(a11*a15);
-  a14=(a04*a05);
-  a09=(a06*a09);
-  a14=(a14-a09);
-  a15=(a15*a14);
-  a08=(a08+a15);
-  a08=(a01*a08);
-  a15=3.4999999999999998e-01;
-  a15=(a15/a02);
-  a16=(a15*a16);
-  a16=(a16*a06);
-  a15=(a15*a00);
-  a15=(a15*a04);
-  a16=(a16+a15);
-  a16=(a16*a13);
-  a10=(a10*a16);
-  a08=(a08+a10);
-  a11=(a11*a20);
-  a11=(a11*a12);
-  a08=(a08+a11);
-  a11=-8.7499999999999991e-03;
-  a11=(a11*a18);
-  a11=(a11*a14);
-  a08=(a08+a11);
-  if (res[1]!=0) res[1][0]=a08;
-  a08=9.8100000000000021e-02;
-  a08=(a08*a05);
-  a11=4.9050000000000005e-01;
-  a11=(a11*a05);
-  a08=(a08+a11);
-  a11=8.5837500000000000e-01;
-  a11=(a11*a01);
-  a11=(a11*a06);
-  a08=(a08+a11);
-  a11=5.8860000000000001e-01;
-  a11=(a11*a13);
-  a11=(a11*a03);
-  a08=(a08+a11);
-  if (res[2]!=0) res[2][0]=a08;
-  if (res[3]!=0) res[3][0]=a02;
-  return 0;
-}
-
-CASADI_SYMBOL_EXPORT int fourbar_k_model(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f2(arg, res, iw, w, mem);
-}
-
-CASADI_SYMBOL_EXPORT int fourbar_k_model_checkout(void) {
-  return 0;
-}
-
-CASADI_SYMBOL_EXPORT void fourbar_k_model_release(int mem) {
-}
-
-CASADI_SYMBOL_EXPORT void fourbar_k_model_incref(void) {
-}
-
-CASADI_SYMBOL_EXPORT void fourbar_k_model_decref(void) {
-}
-
-CASADI_SYMBOL_EXPORT casadi_int fourbar_k_model_n_in(void) { return 3;}
-
-CASADI_SYMBOL_EXPORT casadi_int fourbar_k_model_n_out(void) { return 4;}
-
-CASADI_SYMBOL_EXPORT casadi_real fourbar_k_model_default_in(casadi_int i) {
-  switch (i) {
-    default: return 0;
-  }
-}
-
-CASADI_SYMBOL_EXPORT const char* fourbar_k_model_name_in(casadi_int i) {
-  switch (i) {
-    case 0: return "qp";
-    case 1: return "cs";
-    case 2: return "qdot";
-    default: return 0;
-  }
-}
-
-CASADI_SYMBOL_EXPORT const char* fourbar_k_model_name_out(casadi_int i) {
-  switch (i) {
-    case 0: return "D";
-    case 1: return "Cqdot";
-    case 2: return "g";
-    case 3: return "det";
-    default: return 0;
-  }
-}
-
-CASADI_SYMBOL_EXPORT const casadi_int* fourbar_k_model_sparsity_in(casadi_int i) {
-  switch (i) {
-    case 0: return casadi_s2;
-    case 1: return casadi_s3;
-    case 2: return casadi_s0;
-    default: return 0;
-  }
-}
-
-CASADI_SYMBOL_EXPORT const casadi_int* fourbar_k_model_sparsity_out(casadi_int i) {
-  switch (i) {
-    case 0: return casadi_s0;
-    case 1: return casadi_s0;
-    case 2: return casadi_s0;
-    case 3: return casadi_s0;
-    default: return 0;
-  }
-}
-
-CASADI_SYMBOL_EXPORT int fourbar_k_model_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
-  if (sz_arg) *sz_arg = 3;
-  if (sz_res) *sz_res = 4;
-  if (sz_iw) *sz_iw = 0;
-  if (sz_w) *sz_w = 0;
-  return 0;
-}
-
-CASADI_SYMBOL_EXPORT int fourbar_k_model_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
-  if (sz_arg) *sz_arg = 3*sizeof(const casadi_real*);
-  if (sz_res) *sz_res = 4*sizeof(casadi_real*);
-  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
-  if (sz_w) *sz_w = 0*sizeof(casadi_real);
-  return 0;
-}
-
 /* fourbar_k_coriolis:(qp[3],cs[6],qdot)->(C) */
-static int casadi_f3(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
   casadi_real a12, a13, a14, a15, a16, a17;
   a00=2.9999999999999999e-01;
@@ -585,6 +378,9 @@ static int casadi_f3(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a04=(a04*a05);
   a06=arg[1]? arg[1][5] : 0;
   a04=(a04*a06);
+  a01=(a01+a04);
+  a04=0.;
+  a04=(a01==a04);
   a01=(a01+a04);
   a04=(a00/a01);
   a07=3.4999999999999996e-02;
@@ -667,7 +463,7 @@ static int casadi_f3(const casadi_real** arg, casadi_real** res, casadi_int* iw,
 }
 
 CASADI_SYMBOL_EXPORT int fourbar_k_coriolis(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f3(arg, res, iw, w, mem);
+  return casadi_f2(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int fourbar_k_coriolis_checkout(void) {
@@ -741,135 +537,8 @@ CASADI_SYMBOL_EXPORT int fourbar_k_coriolis_work_bytes(casadi_int *sz_arg, casad
   return 0;
 }
 
-/* fourbar_k_gravity:(qp[3],cs[6])->(g,det) */
-static int casadi_f4(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
-  casadi_real a0, a1, a2, a3, a4, a5, a6, a7, a8, a9;
-  a0=9.8100000000000021e-02;
-  a1=arg[1]? arg[1][0] : 0;
-  a0=(a0*a1);
-  a2=4.9050000000000005e-01;
-  a2=(a2*a1);
-  a0=(a0+a2);
-  a2=8.5837500000000000e-01;
-  a3=2.9999999999999999e-02;
-  a4=1.0500000000000000e-01;
-  a5=arg[1]? arg[1][4] : 0;
-  a4=(a4*a5);
-  a6=arg[1]? arg[1][3] : 0;
-  a4=(a4*a6);
-  a7=-1.0500000000000000e-01;
-  a8=arg[1]? arg[1][2] : 0;
-  a7=(a7*a8);
-  a9=arg[1]? arg[1][5] : 0;
-  a7=(a7*a9);
-  a4=(a4+a7);
-  a3=(a3/a4);
-  a3=(a3*a1);
-  a3=(a3*a9);
-  a9=-2.9999999999999999e-02;
-  a9=(a9/a4);
-  a9=(a9*a5);
-  a7=arg[1]? arg[1][1] : 0;
-  a9=(a9*a7);
-  a3=(a3+a9);
-  a2=(a2*a3);
-  a2=(a2*a8);
-  a0=(a0+a2);
-  a2=5.8860000000000001e-01;
-  a3=3.4999999999999996e-02;
-  a3=(a3/a4);
-  a3=(a3*a1);
-  a3=(a3*a6);
-  a6=-3.4999999999999996e-02;
-  a6=(a6/a4);
-  a6=(a6*a8);
-  a6=(a6*a7);
-  a3=(a3+a6);
-  a2=(a2*a3);
-  a2=(a2*a5);
-  a0=(a0+a2);
-  if (res[0]!=0) res[0][0]=a0;
-  if (res[1]!=0) res[1][0]=a4;
-  return 0;
-}
-
-CASADI_SYMBOL_EXPORT int fourbar_k_gravity(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f4(arg, res, iw, w, mem);
-}
-
-CASADI_SYMBOL_EXPORT int fourbar_k_gravity_checkout(void) {
-  return 0;
-}
-
-CASADI_SYMBOL_EXPORT void fourbar_k_gravity_release(int mem) {
-}
-
-CASADI_SYMBOL_EXPORT void fourbar_k_gravity_incref(void) {
-}
-
-CASADI_SYMBOL_EXPORT void fourbar_k_gravity_decref(void) {
-}
-
-CASADI_SYMBOL_EXPORT casadi_int fourbar_k_gravity_n_in(void) { return 2;}
-
-CASADI_SYMBOL_EXPORT casadi_int fourbar_k_gravity_n_out(void) { return 2;}
-
-CASADI_SYMBOL_EXPORT casadi_real fourbar_k_gravity_default_in(casadi_int i) {
-  switch (i) {
-    default: return 0;
-  }
-}
-
-CASADI_SYMBOL_EXPORT const char* fourbar_k_gravity_name_in(casadi_int i) {
-  switch (i) {
-    case 0: return "qp";
-    case 1: return "cs";
-    default: return 0;
-  }
-}
-
-CASADI_SYMBOL_EXPORT const char* fourbar_k_gravity_name_out(casadi_int i) {
-  switch (i) {
-    case 0: return "g";
-    case 1: return "det";
-    default: return 0;
-  }
-}
-
-CASADI_SYMBOL_EXPORT const casadi_int* fourbar_k_gravity_sparsity_in(casadi_int i) {
-  switch (i) {
-    case 0: return casadi_s2;
-    case 1: return casadi_s3;
-    default: return 0;
-  }
-}
-
-CASADI_SYMBOL_EXPORT const casadi_int* fourbar_k_gravity_sparsity_out(casadi_int i) {
-  switch (i) {
-    case 0: return casadi_s0;
-    case 1: return casadi_s0;
-    default: return 0;
-  }
-}
-
-CASADI_SYMBOL_EXPORT int fourbar_k_gravity_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
-  if (sz_arg) *sz_arg = 2;
-  if (sz_res) *sz_res = 2;
-  if (sz_iw) *sz_iw = 0;
-  if (sz_w) *sz_w = 0;
-  return 0;
-}
-
-CASADI_SYMBOL_EXPORT int fourbar_k_gravity_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
-  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
-  if (sz_res) *sz_res = 2*sizeof(casadi_real*);
-  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
-  if (sz_w) *sz_w = 0*sizeof(casadi_real);
-  return 0;
-}
-
 /* fourbar_k_potential:(qp[3],cs[6])->(V) */
-static int casadi_f5(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f3(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real a0, a1, a2, a3;
   a0=4.9050000000000002e+00;
   a1=1.7499999999999999e-01;
@@ -892,7 +561,7 @@ static int casadi_f5(const casadi_real** arg, casadi_real** res, casadi_int* iw,
 }
 
 CASADI_SYMBOL_EXPORT int fourbar_k_potential(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f5(arg, res, iw, w, mem);
+  return casadi_f3(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int fourbar_k_potential_checkout(void) {
@@ -964,208 +633,729 @@ CASADI_SYMBOL_EXPORT int fourbar_k_potential_work_bytes(casadi_int *sz_arg, casa
   return 0;
 }
 
-/* fourbar_k_dynamics:(qp[3],cs[6],qdot,tau)->(qddot,det) */
-static int casadi_f6(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* fourbar_k_sigma_model:(q,cq[2],qdot)->(reach,margin,qp[3],rc[6],det,D,Cqdot,g) */
+static int casadi_f4(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
-  casadi_real a12, a13, a14, a15, a16, a17, a18;
-  a00=arg[3]? arg[3][0] : 0;
-  a01=2.9999999999999999e-02;
-  a02=1.0500000000000000e-01;
-  a03=arg[1]? arg[1][4] : 0;
-  a02=(a02*a03);
-  a04=arg[1]? arg[1][3] : 0;
-  a02=(a02*a04);
-  a05=-1.0500000000000000e-01;
-  a06=arg[1]? arg[1][2] : 0;
+  casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21;
+  a00=5.9999999999999998e-01;
+  a01=4.0000000000000002e-01;
+  a02=-1.0000000000000001e-01;
+  a03=arg[1]? arg[1][0] : 0;
+  a04=(a02*a03);
+  a01=(a01+a04);
+  a00=(a00*a01);
+  a04=casadi_sq(a00);
+  a05=-5.9999999999999998e-02;
+  a06=arg[1]? arg[1][1] : 0;
   a05=(a05*a06);
-  a07=arg[1]? arg[1][5] : 0;
+  a07=casadi_sq(a05);
+  a04=(a04+a07);
+  if (res[0]!=0) res[0][0]=a04;
+  a07=3.2499999999999987e-02;
+  a08=casadi_sq(a01);
+  a07=(a07-a08);
+  a08=(a02*a06);
+  a08=casadi_sq(a08);
+  a07=(a07-a08);
+  a08=casadi_sq(a07);
+  a09=(a04-a08);
+  if (res[1]!=0) res[1][0]=a09;
+  a09=arg[0]? arg[0][0] : 0;
+  if (res[2]!=0) res[2][0]=a09;
+  a09=0.;
+  if (res[2]!=0) res[2][1]=a09;
+  if (res[2]!=0) res[2][2]=a09;
+  if (res[3]!=0) res[3][0]=a09;
+  if (res[3]!=0) res[3][1]=a09;
+  a10=2.8571428571428572e+00;
+  a10=(a10*a01);
+  a01=8.5714285714285710e-01;
+  a11=(a00*a07);
+  a08=(a08-a04);
+  a08=casadi_fabs(a08);
+  a08=sqrt(a08);
+  a12=(a05*a08);
+  a11=(a11-a12);
+  a12=1.0000000000000001e-30;
+  a12=(a12+a04);
+  a11=(a11/a12);
+  a04=(a01*a11);
+  a10=(a10+a04);
+  a04=(a10*a03);
+  a13=-2.8571428571428575e-01;
+  a13=(a13*a06);
+  a00=(a00*a08);
   a05=(a05*a07);
-  a02=(a02+a05);
-  a01=(a01/a02);
-  a05=arg[1]? arg[1][0] : 0;
-  a01=(a01*a05);
-  a01=(a01*a07);
-  a08=-2.9999999999999999e-02;
-  a08=(a08/a02);
-  a08=(a08*a03);
-  a09=arg[1]? arg[1][1] : 0;
-  a08=(a08*a09);
-  a01=(a01+a08);
-  a08=2.0416666666666663e-02;
-  a10=2.9999999999999999e-01;
-  a11=(a10/a02);
-  a12=arg[2]? arg[2][0] : 0;
-  a13=3.4999999999999996e-02;
-  a13=(a13/a02);
-  a13=(a13*a05);
-  a13=(a13*a04);
-  a14=-3.4999999999999996e-02;
-  a14=(a14/a02);
-  a14=(a14*a06);
-  a14=(a14*a09);
-  a13=(a13+a14);
-  a14=(a12*a13);
-  a14=casadi_sq(a14);
-  a10=(a10*a14);
-  a14=(a10*a03);
-  a15=-3.4999999999999998e-01;
-  a16=(a12*a01);
-  a16=casadi_sq(a16);
-  a15=(a15*a16);
-  a17=(a15*a06);
-  a14=(a14+a17);
-  a17=-1.0000000000000001e-01;
-  a12=casadi_sq(a12);
-  a17=(a17*a12);
-  a18=(a17*a05);
-  a14=(a14+a18);
-  a18=(a11*a14);
-  a18=(a18*a03);
-  a10=(a10*a07);
-  a15=(a15*a04);
-  a10=(a10+a15);
-  a17=(a17*a09);
-  a10=(a10+a17);
-  a11=(a11*a10);
-  a11=(a11*a07);
-  a18=(a18+a11);
-  a11=(a08*a18);
-  a07=8.7499999999999991e-03;
-  a12=(a07*a12);
-  a17=(a04*a05);
-  a15=(a06*a09);
-  a17=(a17-a15);
-  a12=(a12*a17);
-  a11=(a11+a12);
-  a11=(a01*a11);
-  a12=1.1999999999999999e-02;
-  a15=3.4999999999999998e-01;
-  a15=(a15/a02);
-  a14=(a15*a14);
-  a14=(a14*a06);
-  a15=(a15*a10);
-  a15=(a15*a04);
-  a14=(a14+a15);
-  a14=(a14*a13);
-  a14=(a12*a14);
-  a11=(a11+a14);
-  a18=(a07*a18);
-  a14=(a06*a05);
-  a04=(a04*a09);
-  a14=(a14+a04);
-  a18=(a18*a14);
-  a11=(a11+a18);
-  a18=-8.7499999999999991e-03;
-  a18=(a18*a16);
-  a18=(a18*a17);
-  a11=(a11+a18);
-  a00=(a00-a11);
-  a11=9.8100000000000021e-02;
-  a11=(a11*a05);
-  a18=4.9050000000000005e-01;
-  a18=(a18*a05);
-  a11=(a11+a18);
-  a18=8.5837500000000000e-01;
-  a18=(a18*a01);
-  a18=(a18*a06);
-  a11=(a11+a18);
-  a18=5.8860000000000001e-01;
-  a18=(a18*a13);
-  a18=(a18*a03);
-  a11=(a11+a18);
-  a00=(a00-a11);
-  a11=5.6666666666666679e-03;
-  a08=(a08*a01);
-  a18=(a07*a14);
-  a08=(a08+a18);
-  a08=(a01*a08);
-  a11=(a11+a08);
-  a13=casadi_sq(a13);
+  a00=(a00+a05);
+  a00=(a00/a12);
+  a01=(a01*a00);
+  a13=(a13+a01);
+  a01=(a13*a06);
+  a04=(a04+a01);
+  if (res[3]!=0) res[3][2]=a04;
+  a01=(a13*a03);
+  a12=(a10*a06);
+  a01=(a01-a12);
+  if (res[3]!=0) res[3][3]=a01;
+  if (res[3]!=0) res[3][4]=a11;
+  if (res[3]!=0) res[3][5]=a00;
+  a12=1.0500000000000000e-01;
+  a12=(a12*a11);
   a12=(a12*a13);
-  a11=(a11+a12);
-  a07=(a07*a01);
-  a07=(a07*a14);
-  a11=(a11+a07);
-  a00=(a00/a11);
-  if (res[0]!=0) res[0][0]=a00;
-  if (res[1]!=0) res[1][0]=a02;
+  a05=-1.0500000000000000e-01;
+  a05=(a05*a10);
+  a05=(a05*a00);
+  a12=(a12+a05);
+  if (res[4]!=0) res[4][0]=a12;
+  a05=5.6666666666666679e-03;
+  a07=2.9999999999999999e-02;
+  a09=(a12==a09);
+  a12=(a12+a09);
+  a07=(a07/a12);
+  a07=(a07*a03);
+  a07=(a07*a00);
+  a09=-2.9999999999999999e-02;
+  a09=(a09/a12);
+  a09=(a09*a11);
+  a09=(a09*a06);
+  a07=(a07+a09);
+  a09=2.0416666666666663e-02;
+  a08=(a09*a07);
+  a14=8.7499999999999991e-03;
+  a15=(a14*a04);
+  a08=(a08+a15);
+  a08=(a07*a08);
+  a05=(a05+a08);
+  a08=1.1999999999999999e-02;
+  a15=3.4999999999999996e-02;
+  a15=(a15/a12);
+  a15=(a15*a03);
+  a15=(a15*a13);
+  a16=-3.4999999999999996e-02;
+  a16=(a16/a12);
+  a16=(a16*a10);
+  a16=(a16*a06);
+  a15=(a15+a16);
+  a16=casadi_sq(a15);
+  a16=(a08*a16);
+  a05=(a05+a16);
+  a16=(a14*a07);
+  a16=(a16*a04);
+  a05=(a05+a16);
+  if (res[5]!=0) res[5][0]=a05;
+  a05=2.9999999999999999e-01;
+  a16=(a05/a12);
+  a17=arg[2]? arg[2][0] : 0;
+  a18=(a17*a15);
+  a18=casadi_sq(a18);
+  a05=(a05*a18);
+  a18=(a05*a11);
+  a19=-3.4999999999999998e-01;
+  a20=(a17*a07);
+  a20=casadi_sq(a20);
+  a19=(a19*a20);
+  a21=(a19*a10);
+  a18=(a18+a21);
+  a17=casadi_sq(a17);
+  a02=(a02*a17);
+  a21=(a02*a03);
+  a18=(a18+a21);
+  a21=(a16*a18);
+  a21=(a21*a11);
+  a05=(a05*a00);
+  a19=(a19*a13);
+  a05=(a05+a19);
+  a02=(a02*a06);
+  a05=(a05+a02);
+  a16=(a16*a05);
+  a16=(a16*a00);
+  a21=(a21+a16);
+  a09=(a09*a21);
+  a17=(a14*a17);
+  a17=(a17*a01);
+  a09=(a09+a17);
+  a09=(a07*a09);
+  a17=3.4999999999999998e-01;
+  a17=(a17/a12);
+  a18=(a17*a18);
+  a18=(a18*a10);
+  a17=(a17*a05);
+  a17=(a17*a13);
+  a18=(a18+a17);
+  a18=(a18*a15);
+  a08=(a08*a18);
+  a09=(a09+a08);
+  a14=(a14*a21);
+  a14=(a14*a04);
+  a09=(a09+a14);
+  a14=-8.7499999999999991e-03;
+  a14=(a14*a20);
+  a14=(a14*a01);
+  a09=(a09+a14);
+  if (res[6]!=0) res[6][0]=a09;
+  a09=9.8100000000000021e-02;
+  a09=(a09*a03);
+  a14=4.9050000000000005e-01;
+  a14=(a14*a03);
+  a09=(a09+a14);
+  a14=8.5837500000000000e-01;
+  a14=(a14*a07);
+  a14=(a14*a10);
+  a09=(a09+a14);
+  a14=5.8860000000000001e-01;
+  a14=(a14*a15);
+  a14=(a14*a11);
+  a09=(a09+a14);
+  if (res[7]!=0) res[7][0]=a09;
   return 0;
 }
 
-CASADI_SYMBOL_EXPORT int fourbar_k_dynamics(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f6(arg, res, iw, w, mem);
+CASADI_SYMBOL_EXPORT int fourbar_k_sigma_model(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f4(arg, res, iw, w, mem);
 }
 
-CASADI_SYMBOL_EXPORT int fourbar_k_dynamics_checkout(void) {
+CASADI_SYMBOL_EXPORT int fourbar_k_sigma_model_checkout(void) {
   return 0;
 }
 
-CASADI_SYMBOL_EXPORT void fourbar_k_dynamics_release(int mem) {
+CASADI_SYMBOL_EXPORT void fourbar_k_sigma_model_release(int mem) {
 }
 
-CASADI_SYMBOL_EXPORT void fourbar_k_dynamics_incref(void) {
+CASADI_SYMBOL_EXPORT void fourbar_k_sigma_model_incref(void) {
 }
 
-CASADI_SYMBOL_EXPORT void fourbar_k_dynamics_decref(void) {
+CASADI_SYMBOL_EXPORT void fourbar_k_sigma_model_decref(void) {
 }
 
-CASADI_SYMBOL_EXPORT casadi_int fourbar_k_dynamics_n_in(void) { return 4;}
+CASADI_SYMBOL_EXPORT casadi_int fourbar_k_sigma_model_n_in(void) { return 3;}
 
-CASADI_SYMBOL_EXPORT casadi_int fourbar_k_dynamics_n_out(void) { return 2;}
+CASADI_SYMBOL_EXPORT casadi_int fourbar_k_sigma_model_n_out(void) { return 8;}
 
-CASADI_SYMBOL_EXPORT casadi_real fourbar_k_dynamics_default_in(casadi_int i) {
+CASADI_SYMBOL_EXPORT casadi_real fourbar_k_sigma_model_default_in(casadi_int i) {
   switch (i) {
     default: return 0;
   }
 }
 
-CASADI_SYMBOL_EXPORT const char* fourbar_k_dynamics_name_in(casadi_int i) {
+CASADI_SYMBOL_EXPORT const char* fourbar_k_sigma_model_name_in(casadi_int i) {
   switch (i) {
-    case 0: return "qp";
-    case 1: return "cs";
+    case 0: return "q";
+    case 1: return "cq";
+    case 2: return "qdot";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* fourbar_k_sigma_model_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "reach";
+    case 1: return "margin";
+    case 2: return "qp";
+    case 3: return "rc";
+    case 4: return "det";
+    case 5: return "D";
+    case 6: return "Cqdot";
+    case 7: return "g";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* fourbar_k_sigma_model_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s0;
+    case 1: return casadi_s1;
+    case 2: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* fourbar_k_sigma_model_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s0;
+    case 1: return casadi_s0;
+    case 2: return casadi_s2;
+    case 3: return casadi_s3;
+    case 4: return casadi_s0;
+    case 5: return casadi_s0;
+    case 6: return casadi_s0;
+    case 7: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int fourbar_k_sigma_model_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 3;
+  if (sz_res) *sz_res = 8;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int fourbar_k_sigma_model_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 3*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 8*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* fourbar_k_sigma_gravity:(q,cq[2])->(reach,margin,qp[3],rc[6],det,g) */
+static int casadi_f5(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
+  casadi_real a12;
+  a00=5.9999999999999998e-01;
+  a01=4.0000000000000002e-01;
+  a02=-1.0000000000000001e-01;
+  a03=arg[1]? arg[1][0] : 0;
+  a04=(a02*a03);
+  a01=(a01+a04);
+  a00=(a00*a01);
+  a04=casadi_sq(a00);
+  a05=-5.9999999999999998e-02;
+  a06=arg[1]? arg[1][1] : 0;
+  a05=(a05*a06);
+  a07=casadi_sq(a05);
+  a04=(a04+a07);
+  if (res[0]!=0) res[0][0]=a04;
+  a07=3.2499999999999987e-02;
+  a08=casadi_sq(a01);
+  a07=(a07-a08);
+  a02=(a02*a06);
+  a02=casadi_sq(a02);
+  a07=(a07-a02);
+  a02=casadi_sq(a07);
+  a08=(a04-a02);
+  if (res[1]!=0) res[1][0]=a08;
+  a08=arg[0]? arg[0][0] : 0;
+  if (res[2]!=0) res[2][0]=a08;
+  a08=0.;
+  if (res[2]!=0) res[2][1]=a08;
+  if (res[2]!=0) res[2][2]=a08;
+  if (res[3]!=0) res[3][0]=a08;
+  if (res[3]!=0) res[3][1]=a08;
+  a09=2.8571428571428572e+00;
+  a09=(a09*a01);
+  a01=8.5714285714285710e-01;
+  a10=(a00*a07);
+  a02=(a02-a04);
+  a02=casadi_fabs(a02);
+  a02=sqrt(a02);
+  a11=(a05*a02);
+  a10=(a10-a11);
+  a11=1.0000000000000001e-30;
+  a11=(a11+a04);
+  a10=(a10/a11);
+  a04=(a01*a10);
+  a09=(a09+a04);
+  a04=(a09*a03);
+  a12=-2.8571428571428575e-01;
+  a12=(a12*a06);
+  a00=(a00*a02);
+  a05=(a05*a07);
+  a00=(a00+a05);
+  a00=(a00/a11);
+  a01=(a01*a00);
+  a12=(a12+a01);
+  a01=(a12*a06);
+  a04=(a04+a01);
+  if (res[3]!=0) res[3][2]=a04;
+  a04=(a12*a03);
+  a01=(a09*a06);
+  a04=(a04-a01);
+  if (res[3]!=0) res[3][3]=a04;
+  if (res[3]!=0) res[3][4]=a10;
+  if (res[3]!=0) res[3][5]=a00;
+  a04=1.0500000000000000e-01;
+  a04=(a04*a10);
+  a04=(a04*a12);
+  a01=-1.0500000000000000e-01;
+  a01=(a01*a09);
+  a01=(a01*a00);
+  a04=(a04+a01);
+  if (res[4]!=0) res[4][0]=a04;
+  a01=9.8100000000000021e-02;
+  a01=(a01*a03);
+  a11=4.9050000000000005e-01;
+  a11=(a11*a03);
+  a01=(a01+a11);
+  a11=8.5837500000000000e-01;
+  a05=2.9999999999999999e-02;
+  a08=(a04==a08);
+  a04=(a04+a08);
+  a05=(a05/a04);
+  a05=(a05*a03);
+  a05=(a05*a00);
+  a00=-2.9999999999999999e-02;
+  a00=(a00/a04);
+  a00=(a00*a10);
+  a00=(a00*a06);
+  a05=(a05+a00);
+  a11=(a11*a05);
+  a11=(a11*a09);
+  a01=(a01+a11);
+  a11=5.8860000000000001e-01;
+  a05=3.4999999999999996e-02;
+  a05=(a05/a04);
+  a05=(a05*a03);
+  a05=(a05*a12);
+  a12=-3.4999999999999996e-02;
+  a12=(a12/a04);
+  a12=(a12*a09);
+  a12=(a12*a06);
+  a05=(a05+a12);
+  a11=(a11*a05);
+  a11=(a11*a10);
+  a01=(a01+a11);
+  if (res[5]!=0) res[5][0]=a01;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int fourbar_k_sigma_gravity(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f5(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int fourbar_k_sigma_gravity_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void fourbar_k_sigma_gravity_release(int mem) {
+}
+
+CASADI_SYMBOL_EXPORT void fourbar_k_sigma_gravity_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void fourbar_k_sigma_gravity_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int fourbar_k_sigma_gravity_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int fourbar_k_sigma_gravity_n_out(void) { return 6;}
+
+CASADI_SYMBOL_EXPORT casadi_real fourbar_k_sigma_gravity_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* fourbar_k_sigma_gravity_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "q";
+    case 1: return "cq";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* fourbar_k_sigma_gravity_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "reach";
+    case 1: return "margin";
+    case 2: return "qp";
+    case 3: return "rc";
+    case 4: return "det";
+    case 5: return "g";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* fourbar_k_sigma_gravity_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s0;
+    case 1: return casadi_s1;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* fourbar_k_sigma_gravity_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s0;
+    case 1: return casadi_s0;
+    case 2: return casadi_s2;
+    case 3: return casadi_s3;
+    case 4: return casadi_s0;
+    case 5: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int fourbar_k_sigma_gravity_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 6;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int fourbar_k_sigma_gravity_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 6*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* fourbar_k_sigma_dynamics:(q,cq[2],qdot,tau)->(reach,margin,qp[3],rc[6],det,qddot) */
+static int casadi_f6(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
+  casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21;
+  a00=5.9999999999999998e-01;
+  a01=4.0000000000000002e-01;
+  a02=-1.0000000000000001e-01;
+  a03=arg[1]? arg[1][0] : 0;
+  a04=(a02*a03);
+  a01=(a01+a04);
+  a00=(a00*a01);
+  a04=casadi_sq(a00);
+  a05=-5.9999999999999998e-02;
+  a06=arg[1]? arg[1][1] : 0;
+  a05=(a05*a06);
+  a07=casadi_sq(a05);
+  a04=(a04+a07);
+  if (res[0]!=0) res[0][0]=a04;
+  a07=3.2499999999999987e-02;
+  a08=casadi_sq(a01);
+  a07=(a07-a08);
+  a08=(a02*a06);
+  a08=casadi_sq(a08);
+  a07=(a07-a08);
+  a08=casadi_sq(a07);
+  a09=(a04-a08);
+  if (res[1]!=0) res[1][0]=a09;
+  a09=arg[0]? arg[0][0] : 0;
+  if (res[2]!=0) res[2][0]=a09;
+  a09=0.;
+  if (res[2]!=0) res[2][1]=a09;
+  if (res[2]!=0) res[2][2]=a09;
+  if (res[3]!=0) res[3][0]=a09;
+  if (res[3]!=0) res[3][1]=a09;
+  a10=2.8571428571428572e+00;
+  a10=(a10*a01);
+  a01=8.5714285714285710e-01;
+  a11=(a00*a07);
+  a08=(a08-a04);
+  a08=casadi_fabs(a08);
+  a08=sqrt(a08);
+  a12=(a05*a08);
+  a11=(a11-a12);
+  a12=1.0000000000000001e-30;
+  a12=(a12+a04);
+  a11=(a11/a12);
+  a04=(a01*a11);
+  a10=(a10+a04);
+  a04=(a10*a03);
+  a13=-2.8571428571428575e-01;
+  a13=(a13*a06);
+  a00=(a00*a08);
+  a05=(a05*a07);
+  a00=(a00+a05);
+  a00=(a00/a12);
+  a01=(a01*a00);
+  a13=(a13+a01);
+  a01=(a13*a06);
+  a04=(a04+a01);
+  if (res[3]!=0) res[3][2]=a04;
+  a01=(a13*a03);
+  a12=(a10*a06);
+  a01=(a01-a12);
+  if (res[3]!=0) res[3][3]=a01;
+  if (res[3]!=0) res[3][4]=a11;
+  if (res[3]!=0) res[3][5]=a00;
+  a12=1.0500000000000000e-01;
+  a12=(a12*a11);
+  a12=(a12*a13);
+  a05=-1.0500000000000000e-01;
+  a05=(a05*a10);
+  a05=(a05*a00);
+  a12=(a12+a05);
+  if (res[4]!=0) res[4][0]=a12;
+  a05=arg[3]? arg[3][0] : 0;
+  a07=2.9999999999999999e-02;
+  a08=(a12==a09);
+  a12=(a12+a08);
+  a07=(a07/a12);
+  a07=(a07*a03);
+  a07=(a07*a00);
+  a08=-2.9999999999999999e-02;
+  a08=(a08/a12);
+  a08=(a08*a11);
+  a08=(a08*a06);
+  a07=(a07+a08);
+  a08=2.0416666666666663e-02;
+  a14=2.9999999999999999e-01;
+  a15=(a14/a12);
+  a16=arg[2]? arg[2][0] : 0;
+  a17=3.4999999999999996e-02;
+  a17=(a17/a12);
+  a17=(a17*a03);
+  a17=(a17*a13);
+  a18=-3.4999999999999996e-02;
+  a18=(a18/a12);
+  a18=(a18*a10);
+  a18=(a18*a06);
+  a17=(a17+a18);
+  a18=(a16*a17);
+  a18=casadi_sq(a18);
+  a14=(a14*a18);
+  a18=(a14*a11);
+  a19=-3.4999999999999998e-01;
+  a20=(a16*a07);
+  a20=casadi_sq(a20);
+  a19=(a19*a20);
+  a21=(a19*a10);
+  a18=(a18+a21);
+  a16=casadi_sq(a16);
+  a02=(a02*a16);
+  a21=(a02*a03);
+  a18=(a18+a21);
+  a21=(a15*a18);
+  a21=(a21*a11);
+  a14=(a14*a00);
+  a19=(a19*a13);
+  a14=(a14+a19);
+  a02=(a02*a06);
+  a14=(a14+a02);
+  a15=(a15*a14);
+  a15=(a15*a00);
+  a21=(a21+a15);
+  a15=(a08*a21);
+  a00=8.7499999999999991e-03;
+  a16=(a00*a16);
+  a16=(a16*a01);
+  a15=(a15+a16);
+  a15=(a07*a15);
+  a16=1.1999999999999999e-02;
+  a02=3.4999999999999998e-01;
+  a02=(a02/a12);
+  a18=(a02*a18);
+  a18=(a18*a10);
+  a02=(a02*a14);
+  a02=(a02*a13);
+  a18=(a18+a02);
+  a18=(a18*a17);
+  a18=(a16*a18);
+  a15=(a15+a18);
+  a21=(a00*a21);
+  a21=(a21*a04);
+  a15=(a15+a21);
+  a21=-8.7499999999999991e-03;
+  a21=(a21*a20);
+  a21=(a21*a01);
+  a15=(a15+a21);
+  a05=(a05-a15);
+  a15=9.8100000000000021e-02;
+  a15=(a15*a03);
+  a21=4.9050000000000005e-01;
+  a21=(a21*a03);
+  a15=(a15+a21);
+  a21=8.5837500000000000e-01;
+  a21=(a21*a07);
+  a21=(a21*a10);
+  a15=(a15+a21);
+  a21=5.8860000000000001e-01;
+  a21=(a21*a17);
+  a21=(a21*a11);
+  a15=(a15+a21);
+  a05=(a05-a15);
+  a15=5.6666666666666679e-03;
+  a08=(a08*a07);
+  a21=(a00*a04);
+  a08=(a08+a21);
+  a08=(a07*a08);
+  a15=(a15+a08);
+  a17=casadi_sq(a17);
+  a16=(a16*a17);
+  a15=(a15+a16);
+  a00=(a00*a07);
+  a00=(a00*a04);
+  a15=(a15+a00);
+  a09=(a15==a09);
+  a15=(a15+a09);
+  a05=(a05/a15);
+  if (res[5]!=0) res[5][0]=a05;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int fourbar_k_sigma_dynamics(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f6(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int fourbar_k_sigma_dynamics_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void fourbar_k_sigma_dynamics_release(int mem) {
+}
+
+CASADI_SYMBOL_EXPORT void fourbar_k_sigma_dynamics_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void fourbar_k_sigma_dynamics_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int fourbar_k_sigma_dynamics_n_in(void) { return 4;}
+
+CASADI_SYMBOL_EXPORT casadi_int fourbar_k_sigma_dynamics_n_out(void) { return 6;}
+
+CASADI_SYMBOL_EXPORT casadi_real fourbar_k_sigma_dynamics_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* fourbar_k_sigma_dynamics_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "q";
+    case 1: return "cq";
     case 2: return "qdot";
     case 3: return "tau";
     default: return 0;
   }
 }
 
-CASADI_SYMBOL_EXPORT const char* fourbar_k_dynamics_name_out(casadi_int i) {
+CASADI_SYMBOL_EXPORT const char* fourbar_k_sigma_dynamics_name_out(casadi_int i) {
   switch (i) {
-    case 0: return "qddot";
-    case 1: return "det";
+    case 0: return "reach";
+    case 1: return "margin";
+    case 2: return "qp";
+    case 3: return "rc";
+    case 4: return "det";
+    case 5: return "qddot";
     default: return 0;
   }
 }
 
-CASADI_SYMBOL_EXPORT const casadi_int* fourbar_k_dynamics_sparsity_in(casadi_int i) {
+CASADI_SYMBOL_EXPORT const casadi_int* fourbar_k_sigma_dynamics_sparsity_in(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s2;
-    case 1: return casadi_s3;
+    case 0: return casadi_s0;
+    case 1: return casadi_s1;
     case 2: return casadi_s0;
     case 3: return casadi_s0;
     default: return 0;
   }
 }
 
-CASADI_SYMBOL_EXPORT const casadi_int* fourbar_k_dynamics_sparsity_out(casadi_int i) {
+CASADI_SYMBOL_EXPORT const casadi_int* fourbar_k_sigma_dynamics_sparsity_out(casadi_int i) {
   switch (i) {
     case 0: return casadi_s0;
     case 1: return casadi_s0;
+    case 2: return casadi_s2;
+    case 3: return casadi_s3;
+    case 4: return casadi_s0;
+    case 5: return casadi_s0;
     default: return 0;
   }
 }
 
-CASADI_SYMBOL_EXPORT int fourbar_k_dynamics_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+CASADI_SYMBOL_EXPORT int fourbar_k_sigma_dynamics_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
   if (sz_arg) *sz_arg = 4;
-  if (sz_res) *sz_res = 2;
+  if (sz_res) *sz_res = 6;
   if (sz_iw) *sz_iw = 0;
   if (sz_w) *sz_w = 0;
   return 0;
 }
 
-CASADI_SYMBOL_EXPORT int fourbar_k_dynamics_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+CASADI_SYMBOL_EXPORT int fourbar_k_sigma_dynamics_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
   if (sz_arg) *sz_arg = 4*sizeof(const casadi_real*);
-  if (sz_res) *sz_res = 2*sizeof(casadi_real*);
+  if (sz_res) *sz_res = 6*sizeof(casadi_real*);
   if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
   if (sz_w) *sz_w = 0*sizeof(casadi_real);
   return 0;

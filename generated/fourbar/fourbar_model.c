@@ -82,16 +82,6 @@ static void fourbar__residual(const double *qp, const double *cs, double *phi, d
     (void)fourbar_k_residual(arg, res, iw, w, 0);
 }
 
-/* D (row-major), C(q, qdot) qdot, g and det psi_q' at q' */
-static void fourbar__model(const double *qp, const double *cs, const double *qdot, double *D, double *Cqdot, double *g, double *det)
-{
-    const casadi_real *arg[3] = { qp, cs, qdot };
-    casadi_real *res[4] = { D, Cqdot, g, det };
-    casadi_int iw[1];
-    casadi_real w[21];
-    (void)fourbar_k_model(arg, res, iw, w, 0);
-}
-
 /* C(q, qdot) (row-major), with Ddot - 2C skew */
 static void fourbar__coriolis(const double *qp, const double *cs, const double *qdot, double *C)
 {
@@ -100,16 +90,6 @@ static void fourbar__coriolis(const double *qp, const double *cs, const double *
     casadi_int iw[1];
     casadi_real w[18];
     (void)fourbar_k_coriolis(arg, res, iw, w, 0);
-}
-
-/* g(q) and det psi_q' at q' */
-static void fourbar__gravity(const double *qp, const double *cs, double *g, double *det)
-{
-    const casadi_real *arg[2] = { qp, cs };
-    casadi_real *res[2] = { g, det };
-    casadi_int iw[1];
-    casadi_real w[10];
-    (void)fourbar_k_gravity(arg, res, iw, w, 0);
 }
 
 /* V(q'), J, zero on the base line */
@@ -122,26 +102,75 @@ static void fourbar__potential(const double *qp, const double *cs, double *V)
     (void)fourbar_k_potential(arg, res, iw, w, 0);
 }
 
-/* qddot solving D qddot = tau - C qdot - g, and det psi_q' */
-static void fourbar__dynamics(const double *qp, const double *cs, const double *qdot, const double *tau, double *qddot, double *det)
+/* sigma's outputs but cs, then D (row-major), C(q, qdot) qdot and g */
+static void fourbar__sigma_model(const double *q, const double *cq, const double *qdot, double *reach, double *margin, double *qp, double *rc, double *det, double *D, double *Cqdot, double *g)
 {
-    const casadi_real *arg[4] = { qp, cs, qdot, tau };
-    casadi_real *res[2] = { qddot, det };
+    const casadi_real *arg[3] = { q, cq, qdot };
+    casadi_real *res[8] = { reach, margin, qp, rc, det, D, Cqdot, g };
     casadi_int iw[1];
-    casadi_real w[19];
-    (void)fourbar_k_dynamics(arg, res, iw, w, 0);
+    casadi_real w[22];
+    (void)fourbar_k_sigma_model(arg, res, iw, w, 0);
+}
+
+/* sigma's outputs but cs, then g(q) */
+static void fourbar__sigma_gravity(const double *q, const double *cq, double *reach, double *margin, double *qp, double *rc, double *det, double *g)
+{
+    const casadi_real *arg[2] = { q, cq };
+    casadi_real *res[6] = { reach, margin, qp, rc, det, g };
+    casadi_int iw[1];
+    casadi_real w[13];
+    (void)fourbar_k_sigma_gravity(arg, res, iw, w, 0);
+}
+
+/* sigma's outputs but cs, then qddot solving D qddot = tau - C qdot - g */
+static void fourbar__sigma_dynamics(const double *q, const double *cq, const double *qdot, const double *tau, double *reach, double *margin, double *qp, double *rc, double *det, double *qddot)
+{
+    const casadi_real *arg[4] = { q, cq, qdot, tau };
+    casadi_real *res[6] = { reach, margin, qp, rc, det, qddot };
+    casadi_int iw[1];
+    casadi_real w[22];
+    (void)fourbar_k_sigma_dynamics(arg, res, iw, w, 0);
 }
 
 /* 1 when a model kernel reads the dependent angles of q' and not only their (cos, sin) */
 #define FOURBAR__MODEL_ANGLES 0
+
+/* (cos, sin) of the independent angles, one sincos each (a prismatic coordinate's pair is zero, unread). */
+static void fourbar__trig(const double *q, double *cq)
+{
+    cq[0] = cos(q[0]);
+    cq[1] = sin(q[0]);
+}
+
+/* The dependent angles of qp, from their (cos, sin) in rc. */
+static void fourbar__angles(const double *rc, double *qp)
+{
+    qp[1] = atan2(rc[3], rc[2]);
+    qp[2] = atan2(rc[5], rc[4]);
+}
+
+/* What sigma's outputs say of q: the loops close, and det psi_q' is finite and clear of DET_TOL. */
+static int fourbar__verdict(const double *reach, const double *margin, double det)
+{
+    int i, closes = 1;
+    for (i = 0; i < 1; ++i) {
+        closes &= (reach[i] > 0.0) & (margin[i] >= 0.0);
+    }
+    if (!closes) {
+        return FOURBAR_STATUS_NO_ASSEMBLY;
+    }
+    if (!isfinite(det)) {
+        return FOURBAR_STATUS_NONFINITE_RESULT;
+    }
+    return fabs(det) >= FOURBAR_DET_TOL ? FOURBAR_STATUS_OK : FOURBAR_STATUS_NEAR_SINGULAR;
+}
 
 /* sigma(q) in closed form with every check, (cos, sin) of q' and det psi_q' there. On error qp, cs and det are zero.
  * The dependent angles of qp are atan2 of cs, computed only when `angles` (or residual) asks for them. */
 static int fourbar__solve(const double *q, const double *guess, int angles, double *qp, double *cs,
         double *det, double *residual)
 {
-    double reach[1], margin[1], rc[6];
-    double cq[2];
+    double reach[1], margin[1], rc[6], cq[2];
     int i, closes = 1;
     (void)guess;   /* the closed form needs no starting point */
     *det = 0.0;
@@ -153,8 +182,7 @@ static int fourbar__solve(const double *q, const double *guess, int angles, doub
         fourbar__zero(cs, 6);
         return FOURBAR_STATUS_NONFINITE_INPUT;
     }
-    cq[0] = cos(q[0]);
-    cq[1] = sin(q[0]);
+    fourbar__trig(q, cq);
     fourbar__sigma(q, cq, reach, margin, qp, cs, rc, det);
     for (i = 0; i < 1; ++i) {
         closes &= (reach[i] > 0.0) & (margin[i] >= 0.0);
@@ -168,8 +196,7 @@ static int fourbar__solve(const double *q, const double *guess, int angles, doub
         return closes ? FOURBAR_STATUS_NONFINITE_RESULT : FOURBAR_STATUS_NO_ASSEMBLY;
     }
     if (angles || residual) {
-        qp[1] = atan2(rc[3], rc[2]);
-        qp[2] = atan2(rc[5], rc[4]);
+        fourbar__angles(rc, qp);
     }
     if (residual) {
         double phi[2], J[4];
@@ -238,8 +265,8 @@ int fourbar_det(const double q[1], double det[1])
 int fourbar_model(const double q[1], const double qdot[1], double qp[3],
         double D[1], double Cqdot[1], double g[1])
 {
-    double cs[6], det;
-    int st;
+    double cq[2], reach[1], margin[1], rc[6], det;
+    int st = FOURBAR_STATUS_NONFINITE_INPUT;
     if (!q || !qdot || !qp || !D || !Cqdot || !g) {
         fourbar__clear(qp, 3);
         fourbar__clear(D, 1);
@@ -247,15 +274,19 @@ int fourbar_model(const double q[1], const double qdot[1], double qp[3],
         fourbar__clear(g, 1);
         return FOURBAR_STATUS_NULL_POINTER;
     }
-    st = fourbar__valid(qdot) ? fourbar__solve_regular(q, NULL, 1, qp, cs, NULL)
-                                        : FOURBAR_STATUS_NONFINITE_INPUT;
-    if (st == FOURBAR_STATUS_OK) {
-        fourbar__model(qp, cs, qdot, D, Cqdot, g, &det);
-        /* one test for all (a sum is finite only if every term is; these are far from overflow) */
-        if (isfinite(fourbar__sum(D, 1) + fourbar__sum(Cqdot, 1) + fourbar__sum(g, 1))) {
-            return FOURBAR_STATUS_OK;
+    if (fourbar__valid(q) & fourbar__valid(qdot)) {
+        fourbar__trig(q, cq);
+        fourbar__sigma_model(q, cq, qdot, reach, margin, qp, rc, &det, D, Cqdot, g);
+        st = fourbar__verdict(reach, margin, det);
+        if (st == FOURBAR_STATUS_OK) {
+            fourbar__angles(rc, qp);
+            /* one test for all (a sum is finite only if every term is; these are far from overflow) */
+            if (isfinite(fourbar__sum(qp, 3) + fourbar__sum(D, 1) + fourbar__sum(Cqdot, 1)
+                         + fourbar__sum(g, 1))) {
+                return FOURBAR_STATUS_OK;
+            }
+            st = FOURBAR_STATUS_NONFINITE_RESULT;
         }
-        st = FOURBAR_STATUS_NONFINITE_RESULT;
     }
     fourbar__zero(qp, 3);
     fourbar__zero(D, 1);
@@ -287,22 +318,29 @@ int fourbar_coriolis(const double q[1], const double qdot[1], double C[1])
 }
 
 /* g(q) for gravity_from (angles = 1, qp returned) and gravity (qp internal). */
+/* g(q) for gravity_from (angles = 1, qp returned) and gravity (qp internal): sigma and g in one kernel. */
 static int fourbar__gravity_at(const double *q, const double *guess, int angles, double *qp, double *g)
 {
-    double cs[6], det;
-    int st;
+    double cq[2], reach[1], margin[1], rc[6], det;
+    int st = FOURBAR_STATUS_NONFINITE_INPUT;
+    (void)guess;   /* the closed form needs no starting point */
+    if (fourbar__valid(q)) {
+        fourbar__trig(q, cq);
+        fourbar__sigma_gravity(q, cq, reach, margin, qp, rc, &det, g);
+        st = fourbar__verdict(reach, margin, det);
+        if (st == FOURBAR_STATUS_OK) {
+            if (angles) {
+                fourbar__angles(rc, qp);
+            }
+            if (isfinite(fourbar__sum(qp, 3) + fourbar__sum(g, 1))) {
+                return FOURBAR_STATUS_OK;
+            }
+            st = FOURBAR_STATUS_NONFINITE_RESULT;
+        }
+    }
+    fourbar__zero(qp, 3);
     fourbar__zero(g, 1);
-    st = fourbar__solve_regular(q, guess, angles, qp, cs, NULL);
-    if (st != FOURBAR_STATUS_OK) {
-        return st;
-    }
-    fourbar__gravity(qp, cs, g, &det);
-    if (!fourbar__finite(g, 1)) {
-        fourbar__zero(g, 1);
-        fourbar__zero(qp, 3);
-        return FOURBAR_STATUS_NONFINITE_RESULT;
-    }
-    return FOURBAR_STATUS_OK;
+    return st;
 }
 
 int fourbar_gravity_from(const double q[1], const double guess[3], double qp[3],
@@ -348,27 +386,31 @@ int fourbar_potential(const double q[1], double V[1])
 }
 
 /* qddot for forward_dynamics_from (angles = 1, qp returned) and forward_dynamics (qp internal). */
+/* qddot for forward_dynamics_from (angles = 1, qp returned) and forward_dynamics (qp internal): sigma and
+ * the dynamics in one kernel. */
 static int fourbar__dynamics_at(const double *q, const double *qdot, const double *u, const double *guess,
         int angles, double *qp, double *qddot)
 {
-    double cs[6], det;
-    int st;
+    double cq[2], reach[1], margin[1], rc[6], det;
+    int st = FOURBAR_STATUS_NONFINITE_INPUT;
+    (void)guess;   /* the closed form needs no starting point */
+    if (fourbar__valid(q) & fourbar__valid(qdot) & fourbar__valid(u)) {
+        fourbar__trig(q, cq);
+        fourbar__sigma_dynamics(q, cq, qdot, u, reach, margin, qp, rc, &det, qddot);
+        st = fourbar__verdict(reach, margin, det);
+        if (st == FOURBAR_STATUS_OK) {
+            if (angles) {
+                fourbar__angles(rc, qp);
+            }
+            if (isfinite(fourbar__sum(qp, 3) + fourbar__sum(qddot, 1))) {
+                return FOURBAR_STATUS_OK;
+            }
+            st = FOURBAR_STATUS_NONFINITE_RESULT;
+        }
+    }
+    fourbar__zero(qp, 3);
     fourbar__zero(qddot, 1);
-    if (!fourbar__valid(qdot) || !fourbar__valid(u)) {
-        fourbar__zero(qp, 3);
-        return FOURBAR_STATUS_NONFINITE_INPUT;
-    }
-    st = fourbar__solve_regular(q, guess, angles, qp, cs, NULL);
-    if (st != FOURBAR_STATUS_OK) {
-        return st;
-    }
-    fourbar__dynamics(qp, cs, qdot, u, qddot, &det);
-    if (!fourbar__finite(qddot, 1)) {
-        fourbar__zero(qddot, 1);
-        fourbar__zero(qp, 3);
-        return FOURBAR_STATUS_NONFINITE_RESULT;
-    }
-    return FOURBAR_STATUS_OK;
+    return st;
 }
 
 int fourbar_forward_dynamics_from(const double q[1], const double qdot[1], const double u[1],

@@ -54,24 +54,6 @@ int rpdr_k_residual_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_in
 #define rpdr_k_residual_SZ_RES 2
 #define rpdr_k_residual_SZ_IW 0
 #define rpdr_k_residual_SZ_W 0
-int rpdr_k_model(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
-int rpdr_k_model_checkout(void);
-void rpdr_k_model_release(int mem);
-void rpdr_k_model_incref(void);
-void rpdr_k_model_decref(void);
-casadi_int rpdr_k_model_n_in(void);
-casadi_int rpdr_k_model_n_out(void);
-casadi_real rpdr_k_model_default_in(casadi_int i);
-const char* rpdr_k_model_name_in(casadi_int i);
-const char* rpdr_k_model_name_out(casadi_int i);
-const casadi_int* rpdr_k_model_sparsity_in(casadi_int i);
-const casadi_int* rpdr_k_model_sparsity_out(casadi_int i);
-int rpdr_k_model_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
-int rpdr_k_model_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
-#define rpdr_k_model_SZ_ARG 3
-#define rpdr_k_model_SZ_RES 4
-#define rpdr_k_model_SZ_IW 0
-#define rpdr_k_model_SZ_W 0
 int rpdr_k_coriolis(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
 int rpdr_k_coriolis_checkout(void);
 void rpdr_k_coriolis_release(int mem);
@@ -90,24 +72,6 @@ int rpdr_k_coriolis_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_in
 #define rpdr_k_coriolis_SZ_RES 1
 #define rpdr_k_coriolis_SZ_IW 0
 #define rpdr_k_coriolis_SZ_W 0
-int rpdr_k_gravity(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
-int rpdr_k_gravity_checkout(void);
-void rpdr_k_gravity_release(int mem);
-void rpdr_k_gravity_incref(void);
-void rpdr_k_gravity_decref(void);
-casadi_int rpdr_k_gravity_n_in(void);
-casadi_int rpdr_k_gravity_n_out(void);
-casadi_real rpdr_k_gravity_default_in(casadi_int i);
-const char* rpdr_k_gravity_name_in(casadi_int i);
-const char* rpdr_k_gravity_name_out(casadi_int i);
-const casadi_int* rpdr_k_gravity_sparsity_in(casadi_int i);
-const casadi_int* rpdr_k_gravity_sparsity_out(casadi_int i);
-int rpdr_k_gravity_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
-int rpdr_k_gravity_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
-#define rpdr_k_gravity_SZ_ARG 2
-#define rpdr_k_gravity_SZ_RES 2
-#define rpdr_k_gravity_SZ_IW 0
-#define rpdr_k_gravity_SZ_W 0
 int rpdr_k_potential(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
 int rpdr_k_potential_checkout(void);
 void rpdr_k_potential_release(int mem);
@@ -126,24 +90,60 @@ int rpdr_k_potential_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_i
 #define rpdr_k_potential_SZ_RES 1
 #define rpdr_k_potential_SZ_IW 0
 #define rpdr_k_potential_SZ_W 0
-int rpdr_k_dynamics(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
-int rpdr_k_dynamics_checkout(void);
-void rpdr_k_dynamics_release(int mem);
-void rpdr_k_dynamics_incref(void);
-void rpdr_k_dynamics_decref(void);
-casadi_int rpdr_k_dynamics_n_in(void);
-casadi_int rpdr_k_dynamics_n_out(void);
-casadi_real rpdr_k_dynamics_default_in(casadi_int i);
-const char* rpdr_k_dynamics_name_in(casadi_int i);
-const char* rpdr_k_dynamics_name_out(casadi_int i);
-const casadi_int* rpdr_k_dynamics_sparsity_in(casadi_int i);
-const casadi_int* rpdr_k_dynamics_sparsity_out(casadi_int i);
-int rpdr_k_dynamics_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
-int rpdr_k_dynamics_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
-#define rpdr_k_dynamics_SZ_ARG 4
-#define rpdr_k_dynamics_SZ_RES 2
-#define rpdr_k_dynamics_SZ_IW 0
-#define rpdr_k_dynamics_SZ_W 0
+int rpdr_k_sigma_model(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int rpdr_k_sigma_model_checkout(void);
+void rpdr_k_sigma_model_release(int mem);
+void rpdr_k_sigma_model_incref(void);
+void rpdr_k_sigma_model_decref(void);
+casadi_int rpdr_k_sigma_model_n_in(void);
+casadi_int rpdr_k_sigma_model_n_out(void);
+casadi_real rpdr_k_sigma_model_default_in(casadi_int i);
+const char* rpdr_k_sigma_model_name_in(casadi_int i);
+const char* rpdr_k_sigma_model_name_out(casadi_int i);
+const casadi_int* rpdr_k_sigma_model_sparsity_in(casadi_int i);
+const casadi_int* rpdr_k_sigma_model_sparsity_out(casadi_int i);
+int rpdr_k_sigma_model_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int rpdr_k_sigma_model_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define rpdr_k_sigma_model_SZ_ARG 3
+#define rpdr_k_sigma_model_SZ_RES 8
+#define rpdr_k_sigma_model_SZ_IW 0
+#define rpdr_k_sigma_model_SZ_W 0
+int rpdr_k_sigma_gravity(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int rpdr_k_sigma_gravity_checkout(void);
+void rpdr_k_sigma_gravity_release(int mem);
+void rpdr_k_sigma_gravity_incref(void);
+void rpdr_k_sigma_gravity_decref(void);
+casadi_int rpdr_k_sigma_gravity_n_in(void);
+casadi_int rpdr_k_sigma_gravity_n_out(void);
+casadi_real rpdr_k_sigma_gravity_default_in(casadi_int i);
+const char* rpdr_k_sigma_gravity_name_in(casadi_int i);
+const char* rpdr_k_sigma_gravity_name_out(casadi_int i);
+const casadi_int* rpdr_k_sigma_gravity_sparsity_in(casadi_int i);
+const casadi_int* rpdr_k_sigma_gravity_sparsity_out(casadi_int i);
+int rpdr_k_sigma_gravity_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int rpdr_k_sigma_gravity_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define rpdr_k_sigma_gravity_SZ_ARG 2
+#define rpdr_k_sigma_gravity_SZ_RES 6
+#define rpdr_k_sigma_gravity_SZ_IW 0
+#define rpdr_k_sigma_gravity_SZ_W 0
+int rpdr_k_sigma_dynamics(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int rpdr_k_sigma_dynamics_checkout(void);
+void rpdr_k_sigma_dynamics_release(int mem);
+void rpdr_k_sigma_dynamics_incref(void);
+void rpdr_k_sigma_dynamics_decref(void);
+casadi_int rpdr_k_sigma_dynamics_n_in(void);
+casadi_int rpdr_k_sigma_dynamics_n_out(void);
+casadi_real rpdr_k_sigma_dynamics_default_in(casadi_int i);
+const char* rpdr_k_sigma_dynamics_name_in(casadi_int i);
+const char* rpdr_k_sigma_dynamics_name_out(casadi_int i);
+const casadi_int* rpdr_k_sigma_dynamics_sparsity_in(casadi_int i);
+const casadi_int* rpdr_k_sigma_dynamics_sparsity_out(casadi_int i);
+int rpdr_k_sigma_dynamics_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int rpdr_k_sigma_dynamics_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define rpdr_k_sigma_dynamics_SZ_ARG 4
+#define rpdr_k_sigma_dynamics_SZ_RES 6
+#define rpdr_k_sigma_dynamics_SZ_IW 0
+#define rpdr_k_sigma_dynamics_SZ_W 0
 void rpdr_casadi__casadi_version(int* major, int* minor, int* patch);
 int rpdr_casadi__casadi_int_size(void);
 int rpdr_casadi__casadi_real_size(void);

@@ -383,291 +383,8 @@ CASADI_SYMBOL_EXPORT int rpdr_k_residual_work_bytes(casadi_int *sz_arg, casadi_i
   return 0;
 }
 
-/* rpdr_k_model:(qp[4],cs[8],qdot[2])->(D[4],Cqdot[2],g[2],det) */
-static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
-  casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
-  casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22, a23;
-  casadi_real a24, a25, a26, a27, a28, a29;
-  a00=3.1755485751999997e-02;
-  a01=8.5161119999999993e-02;
-  a02=9.2903040000000006e-02;
-  a03=arg[1]? arg[1][6] : 0;
-  a02=(a02*a03);
-  a04=arg[1]? arg[1][5] : 0;
-  a02=(a02*a04);
-  a05=-9.2903040000000006e-02;
-  a06=arg[1]? arg[1][4] : 0;
-  a05=(a05*a06);
-  a07=arg[1]? arg[1][7] : 0;
-  a05=(a05*a07);
-  a02=(a02+a05);
-  a01=(a01/a02);
-  a05=arg[1]? arg[1][0] : 0;
-  a08=(a01*a05);
-  a09=(a08*a07);
-  a10=-8.5161119999999993e-02;
-  a10=(a10/a02);
-  a11=(a10*a03);
-  a12=arg[1]? arg[1][1] : 0;
-  a11=(a11*a12);
-  a09=(a09+a11);
-  a11=1.0002353770999999e-02;
-  a13=(a11*a09);
-  a14=1.1533606853999998e-02;
-  a15=(a05*a06);
-  a16=(a12*a04);
-  a15=(a15+a16);
-  a16=(a14*a15);
-  a13=(a13+a16);
-  a16=(a09*a13);
-  a00=(a00+a16);
-  a16=9.0951043790000012e-03;
-  a08=(a08*a04);
-  a17=(a10*a06);
-  a17=(a17*a12);
-  a08=(a08+a17);
-  a17=casadi_sq(a08);
-  a17=(a16*a17);
-  a00=(a00+a17);
-  a17=(a14*a09);
-  a17=(a17*a15);
-  a00=(a00+a17);
-  if (res[0]!=0) res[0][0]=a00;
-  a00=(a01*a03);
-  a17=arg[1]? arg[1][3] : 0;
-  a00=(a00*a17);
-  a18=arg[1]? arg[1][2] : 0;
-  a10=(a10*a18);
-  a19=(a10*a07);
-  a00=(a00+a19);
-  a13=(a00*a13);
-  a01=(a01*a06);
-  a01=(a01*a17);
-  a10=(a10*a04);
-  a01=(a01+a10);
-  a10=(a08*a01);
-  a10=(a16*a10);
-  a13=(a13+a10);
-  a10=1.0701961577999998e-02;
-  a19=(a10*a08);
-  a20=(a18*a03);
-  a21=(a17*a07);
-  a20=(a20+a21);
-  a19=(a19*a20);
-  a13=(a13+a19);
-  if (res[0]!=0) res[0][1]=a13;
-  a13=(a16*a01);
-  a19=(a10*a20);
-  a13=(a13+a19);
-  a19=(a08*a13);
-  a21=(a09*a00);
-  a21=(a11*a21);
-  a19=(a19+a21);
-  a21=(a14*a00);
-  a21=(a21*a15);
-  a19=(a19+a21);
-  if (res[0]!=0) res[0][2]=a19;
-  a19=3.0991915595999994e-02;
-  a13=(a01*a13);
-  a19=(a19+a13);
-  a13=casadi_sq(a00);
-  a13=(a11*a13);
-  a19=(a19+a13);
-  a13=(a10*a01);
-  a13=(a13*a20);
-  a19=(a19+a13);
-  if (res[0]!=0) res[0][3]=a19;
-  a19=3.0480000000000002e-01;
-  a13=(a19/a02);
-  a21=2.7939999999999998e-01;
-  a22=arg[2]? arg[2][1] : 0;
-  a23=casadi_sq(a22);
-  a21=(a21*a23);
-  a24=(a21*a18);
-  a25=arg[2]? arg[2][0] : 0;
-  a26=(a25*a08);
-  a27=(a22*a01);
-  a26=(a26+a27);
-  a26=casadi_sq(a26);
-  a19=(a19*a26);
-  a27=(a19*a03);
-  a24=(a24+a27);
-  a27=-2.7939999999999998e-01;
-  a28=casadi_sq(a25);
-  a27=(a27*a28);
-  a29=(a27*a05);
-  a24=(a24+a29);
-  a29=-3.0480000000000002e-01;
-  a25=(a25*a09);
-  a22=(a22*a00);
-  a25=(a25+a22);
-  a25=casadi_sq(a25);
-  a29=(a29*a25);
-  a22=(a29*a06);
-  a24=(a24+a22);
-  a24=(a13*a24);
-  a22=(a24*a03);
-  a21=(a21*a17);
-  a19=(a19*a07);
-  a21=(a21+a19);
-  a27=(a27*a12);
-  a21=(a21+a27);
-  a29=(a29*a04);
-  a21=(a21+a29);
-  a13=(a13*a21);
-  a21=(a13*a07);
-  a22=(a22+a21);
-  a11=(a11*a22);
-  a21=-1.1533606853999998e-02;
-  a21=(a21*a28);
-  a12=(a12*a06);
-  a28=(a05*a04);
-  a12=(a12-a28);
-  a21=(a21*a12);
-  a11=(a11+a21);
-  a21=(a09*a11);
-  a24=(a24*a06);
-  a13=(a13*a04);
-  a24=(a24+a13);
-  a16=(a16*a24);
-  a13=-1.0701961577999998e-02;
-  a13=(a13*a23);
-  a17=(a17*a03);
-  a07=(a18*a07);
-  a17=(a17-a07);
-  a13=(a13*a17);
-  a16=(a16+a13);
-  a13=(a08*a16);
-  a21=(a21+a13);
-  a22=(a14*a22);
-  a22=(a22*a15);
-  a21=(a21+a22);
-  a14=(a14*a25);
-  a14=(a14*a12);
-  a21=(a21+a14);
-  if (res[1]!=0) res[1][0]=a21;
-  a11=(a00*a11);
-  a16=(a01*a16);
-  a11=(a11+a16);
-  a24=(a10*a24);
-  a24=(a24*a20);
-  a11=(a11+a24);
-  a10=(a10*a26);
-  a10=(a10*a17);
-  a11=(a11+a10);
-  if (res[1]!=0) res[1][1]=a11;
-  a11=3.5248958460000007e-01;
-  a11=(a11*a05);
-  a10=7.1565264540000006e-01;
-  a05=(a10*a05);
-  a11=(a11+a05);
-  a05=4.0495591710000001e-01;
-  a09=(a05*a09);
-  a09=(a09*a06);
-  a11=(a11+a09);
-  a09=3.7575605970000003e-01;
-  a08=(a09*a08);
-  a08=(a08*a03);
-  a11=(a11+a08);
-  if (res[2]!=0) res[2][0]=a11;
-  a11=3.2533099199999993e-01;
-  a11=(a11*a18);
-  a10=(a10*a18);
-  a11=(a11+a10);
-  a05=(a05*a00);
-  a05=(a05*a06);
-  a11=(a11+a05);
-  a09=(a09*a01);
-  a09=(a09*a03);
-  a11=(a11+a09);
-  if (res[2]!=0) res[2][1]=a11;
-  if (res[3]!=0) res[3][0]=a02;
-  return 0;
-}
-
-CASADI_SYMBOL_EXPORT int rpdr_k_model(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f2(arg, res, iw, w, mem);
-}
-
-CASADI_SYMBOL_EXPORT int rpdr_k_model_checkout(void) {
-  return 0;
-}
-
-CASADI_SYMBOL_EXPORT void rpdr_k_model_release(int mem) {
-}
-
-CASADI_SYMBOL_EXPORT void rpdr_k_model_incref(void) {
-}
-
-CASADI_SYMBOL_EXPORT void rpdr_k_model_decref(void) {
-}
-
-CASADI_SYMBOL_EXPORT casadi_int rpdr_k_model_n_in(void) { return 3;}
-
-CASADI_SYMBOL_EXPORT casadi_int rpdr_k_model_n_out(void) { return 4;}
-
-CASADI_SYMBOL_EXPORT casadi_real rpdr_k_model_default_in(casadi_int i) {
-  switch (i) {
-    default: return 0;
-  }
-}
-
-CASADI_SYMBOL_EXPORT const char* rpdr_k_model_name_in(casadi_int i) {
-  switch (i) {
-    case 0: return "qp";
-    case 1: return "cs";
-    case 2: return "qdot";
-    default: return 0;
-  }
-}
-
-CASADI_SYMBOL_EXPORT const char* rpdr_k_model_name_out(casadi_int i) {
-  switch (i) {
-    case 0: return "D";
-    case 1: return "Cqdot";
-    case 2: return "g";
-    case 3: return "det";
-    default: return 0;
-  }
-}
-
-CASADI_SYMBOL_EXPORT const casadi_int* rpdr_k_model_sparsity_in(casadi_int i) {
-  switch (i) {
-    case 0: return casadi_s1;
-    case 1: return casadi_s3;
-    case 2: return casadi_s0;
-    default: return 0;
-  }
-}
-
-CASADI_SYMBOL_EXPORT const casadi_int* rpdr_k_model_sparsity_out(casadi_int i) {
-  switch (i) {
-    case 0: return casadi_s1;
-    case 1: return casadi_s0;
-    case 2: return casadi_s0;
-    case 3: return casadi_s2;
-    default: return 0;
-  }
-}
-
-CASADI_SYMBOL_EXPORT int rpdr_k_model_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
-  if (sz_arg) *sz_arg = 3;
-  if (sz_res) *sz_res = 4;
-  if (sz_iw) *sz_iw = 0;
-  if (sz_w) *sz_w = 0;
-  return 0;
-}
-
-CASADI_SYMBOL_EXPORT int rpdr_k_model_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
-  if (sz_arg) *sz_arg = 3*sizeof(const casadi_real*);
-  if (sz_res) *sz_res = 4*sizeof(casadi_real*);
-  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
-  if (sz_w) *sz_w = 0*sizeof(casadi_real);
-  return 0;
-}
-
 /* rpdr_k_coriolis:(qp[4],cs[8],qdot[2])->(C[4]) */
-static int casadi_f3(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
   casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22, a23;
   casadi_real a24, a25, a26;
@@ -682,6 +399,9 @@ static int casadi_f3(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a04=(a04*a05);
   a06=arg[1]? arg[1][7] : 0;
   a04=(a04*a06);
+  a01=(a01+a04);
+  a04=0.;
+  a04=(a01==a04);
   a01=(a01+a04);
   a04=(a00/a01);
   a07=-2.7939999999999998e-01;
@@ -841,7 +561,7 @@ static int casadi_f3(const casadi_real** arg, casadi_real** res, casadi_int* iw,
 }
 
 CASADI_SYMBOL_EXPORT int rpdr_k_coriolis(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f3(arg, res, iw, w, mem);
+  return casadi_f2(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int rpdr_k_coriolis_checkout(void) {
@@ -915,153 +635,8 @@ CASADI_SYMBOL_EXPORT int rpdr_k_coriolis_work_bytes(casadi_int *sz_arg, casadi_i
   return 0;
 }
 
-/* rpdr_k_gravity:(qp[4],cs[8])->(g[2],det) */
-static int casadi_f4(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
-  casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
-  casadi_real a12, a13;
-  a00=3.5248958460000007e-01;
-  a01=arg[1]? arg[1][0] : 0;
-  a00=(a00*a01);
-  a02=7.1565264540000006e-01;
-  a03=(a02*a01);
-  a00=(a00+a03);
-  a03=4.0495591710000001e-01;
-  a04=8.5161119999999993e-02;
-  a05=9.2903040000000006e-02;
-  a06=arg[1]? arg[1][6] : 0;
-  a05=(a05*a06);
-  a07=arg[1]? arg[1][5] : 0;
-  a05=(a05*a07);
-  a08=-9.2903040000000006e-02;
-  a09=arg[1]? arg[1][4] : 0;
-  a08=(a08*a09);
-  a10=arg[1]? arg[1][7] : 0;
-  a08=(a08*a10);
-  a05=(a05+a08);
-  a04=(a04/a05);
-  a01=(a04*a01);
-  a08=(a01*a10);
-  a11=-8.5161119999999993e-02;
-  a11=(a11/a05);
-  a12=(a11*a06);
-  a13=arg[1]? arg[1][1] : 0;
-  a12=(a12*a13);
-  a08=(a08+a12);
-  a08=(a03*a08);
-  a08=(a08*a09);
-  a00=(a00+a08);
-  a08=3.7575605970000003e-01;
-  a01=(a01*a07);
-  a12=(a11*a09);
-  a12=(a12*a13);
-  a01=(a01+a12);
-  a01=(a08*a01);
-  a01=(a01*a06);
-  a00=(a00+a01);
-  if (res[0]!=0) res[0][0]=a00;
-  a00=3.2533099199999993e-01;
-  a01=arg[1]? arg[1][2] : 0;
-  a00=(a00*a01);
-  a02=(a02*a01);
-  a00=(a00+a02);
-  a02=(a04*a06);
-  a12=arg[1]? arg[1][3] : 0;
-  a02=(a02*a12);
-  a11=(a11*a01);
-  a10=(a11*a10);
-  a02=(a02+a10);
-  a03=(a03*a02);
-  a03=(a03*a09);
-  a00=(a00+a03);
-  a04=(a04*a09);
-  a04=(a04*a12);
-  a11=(a11*a07);
-  a04=(a04+a11);
-  a08=(a08*a04);
-  a08=(a08*a06);
-  a00=(a00+a08);
-  if (res[0]!=0) res[0][1]=a00;
-  if (res[1]!=0) res[1][0]=a05;
-  return 0;
-}
-
-CASADI_SYMBOL_EXPORT int rpdr_k_gravity(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f4(arg, res, iw, w, mem);
-}
-
-CASADI_SYMBOL_EXPORT int rpdr_k_gravity_checkout(void) {
-  return 0;
-}
-
-CASADI_SYMBOL_EXPORT void rpdr_k_gravity_release(int mem) {
-}
-
-CASADI_SYMBOL_EXPORT void rpdr_k_gravity_incref(void) {
-}
-
-CASADI_SYMBOL_EXPORT void rpdr_k_gravity_decref(void) {
-}
-
-CASADI_SYMBOL_EXPORT casadi_int rpdr_k_gravity_n_in(void) { return 2;}
-
-CASADI_SYMBOL_EXPORT casadi_int rpdr_k_gravity_n_out(void) { return 2;}
-
-CASADI_SYMBOL_EXPORT casadi_real rpdr_k_gravity_default_in(casadi_int i) {
-  switch (i) {
-    default: return 0;
-  }
-}
-
-CASADI_SYMBOL_EXPORT const char* rpdr_k_gravity_name_in(casadi_int i) {
-  switch (i) {
-    case 0: return "qp";
-    case 1: return "cs";
-    default: return 0;
-  }
-}
-
-CASADI_SYMBOL_EXPORT const char* rpdr_k_gravity_name_out(casadi_int i) {
-  switch (i) {
-    case 0: return "g";
-    case 1: return "det";
-    default: return 0;
-  }
-}
-
-CASADI_SYMBOL_EXPORT const casadi_int* rpdr_k_gravity_sparsity_in(casadi_int i) {
-  switch (i) {
-    case 0: return casadi_s1;
-    case 1: return casadi_s3;
-    default: return 0;
-  }
-}
-
-CASADI_SYMBOL_EXPORT const casadi_int* rpdr_k_gravity_sparsity_out(casadi_int i) {
-  switch (i) {
-    case 0: return casadi_s0;
-    case 1: return casadi_s2;
-    default: return 0;
-  }
-}
-
-CASADI_SYMBOL_EXPORT int rpdr_k_gravity_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
-  if (sz_arg) *sz_arg = 2;
-  if (sz_res) *sz_res = 2;
-  if (sz_iw) *sz_iw = 0;
-  if (sz_w) *sz_w = 0;
-  return 0;
-}
-
-CASADI_SYMBOL_EXPORT int rpdr_k_gravity_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
-  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
-  if (sz_res) *sz_res = 2*sizeof(casadi_real*);
-  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
-  if (sz_w) *sz_w = 0*sizeof(casadi_real);
-  return 0;
-}
-
 /* rpdr_k_potential:(qp[4],cs[8])->(V) */
-static int casadi_f5(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f3(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real a0, a1, a2, a3, a4, a5, a6;
   a0=2.5613910000000000e+00;
   a1=2.7939999999999998e-01;
@@ -1091,7 +666,7 @@ static int casadi_f5(const casadi_real** arg, casadi_real** res, casadi_int* iw,
 }
 
 CASADI_SYMBOL_EXPORT int rpdr_k_potential(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f5(arg, res, iw, w, mem);
+  return casadi_f3(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int rpdr_k_potential_checkout(void) {
@@ -1163,285 +738,945 @@ CASADI_SYMBOL_EXPORT int rpdr_k_potential_work_bytes(casadi_int *sz_arg, casadi_
   return 0;
 }
 
-/* rpdr_k_dynamics:(qp[4],cs[8],qdot[2],tau[2])->(qddot[2],det) */
-static int casadi_f6(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* rpdr_k_sigma_model:(q[2],cq[4],qdot[2])->(reach,margin,qp[4],rc[8],det,D[4],Cqdot[2],g[2]) */
+static int casadi_f4(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
   casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22, a23;
-  casadi_real a24, a25, a26;
-  a00=arg[3]? arg[3][0] : 0;
-  a01=8.5161119999999993e-02;
-  a02=9.2903040000000006e-02;
-  a03=arg[1]? arg[1][6] : 0;
-  a02=(a02*a03);
-  a04=arg[1]? arg[1][5] : 0;
-  a02=(a02*a04);
-  a05=-9.2903040000000006e-02;
-  a06=arg[1]? arg[1][4] : 0;
-  a05=(a05*a06);
-  a07=arg[1]? arg[1][7] : 0;
-  a05=(a05*a07);
-  a02=(a02+a05);
-  a01=(a01/a02);
-  a05=arg[1]? arg[1][0] : 0;
-  a08=(a01*a05);
-  a09=(a08*a07);
-  a10=-8.5161119999999993e-02;
-  a10=(a10/a02);
-  a11=(a10*a03);
-  a12=arg[1]? arg[1][1] : 0;
-  a11=(a11*a12);
-  a09=(a09+a11);
-  a11=1.0002353770999999e-02;
-  a13=3.0480000000000002e-01;
-  a14=(a13/a02);
-  a15=2.7939999999999998e-01;
-  a16=arg[2]? arg[2][1] : 0;
-  a17=casadi_sq(a16);
-  a15=(a15*a17);
-  a18=arg[1]? arg[1][2] : 0;
-  a19=(a15*a18);
-  a20=arg[2]? arg[2][0] : 0;
-  a08=(a08*a04);
-  a21=(a10*a06);
-  a21=(a21*a12);
-  a08=(a08+a21);
-  a21=(a20*a08);
-  a22=(a01*a06);
-  a23=arg[1]? arg[1][3] : 0;
-  a22=(a22*a23);
-  a10=(a10*a18);
-  a24=(a10*a04);
-  a22=(a22+a24);
-  a24=(a16*a22);
-  a21=(a21+a24);
-  a21=casadi_sq(a21);
-  a13=(a13*a21);
-  a24=(a13*a03);
-  a19=(a19+a24);
-  a24=-2.7939999999999998e-01;
-  a25=casadi_sq(a20);
-  a24=(a24*a25);
-  a26=(a24*a05);
-  a19=(a19+a26);
-  a26=-3.0480000000000002e-01;
-  a20=(a20*a09);
-  a01=(a01*a03);
-  a01=(a01*a23);
-  a10=(a10*a07);
-  a01=(a01+a10);
-  a16=(a16*a01);
-  a20=(a20+a16);
-  a20=casadi_sq(a20);
-  a26=(a26*a20);
-  a16=(a26*a06);
-  a19=(a19+a16);
-  a19=(a14*a19);
-  a16=(a19*a03);
-  a15=(a15*a23);
-  a13=(a13*a07);
-  a15=(a15+a13);
-  a24=(a24*a12);
-  a15=(a15+a24);
-  a26=(a26*a04);
-  a15=(a15+a26);
-  a14=(a14*a15);
-  a15=(a14*a07);
-  a16=(a16+a15);
-  a15=(a11*a16);
-  a26=-1.1533606853999998e-02;
-  a26=(a26*a25);
-  a25=(a12*a06);
-  a24=(a05*a04);
-  a25=(a25-a24);
-  a26=(a26*a25);
-  a15=(a15+a26);
-  a26=(a09*a15);
-  a24=9.0951043790000012e-03;
-  a19=(a19*a06);
-  a14=(a14*a04);
-  a19=(a19+a14);
-  a14=(a24*a19);
-  a13=-1.0701961577999998e-02;
-  a13=(a13*a17);
-  a17=(a23*a03);
-  a10=(a18*a07);
-  a17=(a17-a10);
-  a13=(a13*a17);
-  a14=(a14+a13);
-  a13=(a08*a14);
-  a26=(a26+a13);
-  a13=1.1533606853999998e-02;
-  a16=(a13*a16);
-  a10=(a05*a06);
-  a12=(a12*a04);
+  casadi_real a24, a25, a26, a27, a28;
+  a00=6.0960000000000003e-01;
+  a01=3.0480000000000002e-01;
+  a02=2.7939999999999998e-01;
+  a03=arg[1]? arg[1][2] : 0;
+  a04=(a02*a03);
+  a04=(a01+a04);
+  a05=-2.7939999999999998e-01;
+  a06=arg[1]? arg[1][0] : 0;
+  a07=(a05*a06);
+  a04=(a04+a07);
+  a07=(a00*a04);
+  a08=casadi_sq(a07);
+  a09=arg[1]? arg[1][3] : 0;
+  a10=(a02*a09);
+  a11=arg[1]? arg[1][1] : 0;
+  a12=(a05*a11);
   a10=(a10+a12);
-  a16=(a16*a10);
-  a26=(a26+a16);
-  a20=(a13*a20);
-  a20=(a20*a25);
-  a26=(a26+a20);
-  a00=(a00-a26);
-  a26=3.5248958460000007e-01;
-  a26=(a26*a05);
-  a20=7.1565264540000006e-01;
-  a05=(a20*a05);
-  a26=(a26+a05);
-  a05=4.0495591710000001e-01;
-  a25=(a05*a09);
-  a25=(a25*a06);
-  a26=(a26+a25);
-  a25=3.7575605970000003e-01;
-  a16=(a25*a08);
-  a16=(a16*a03);
-  a26=(a26+a16);
-  a00=(a00-a26);
-  a26=3.1755485751999997e-02;
-  a16=(a11*a09);
-  a12=(a13*a10);
-  a16=(a16+a12);
-  a16=(a09*a16);
-  a26=(a26+a16);
-  a16=casadi_sq(a08);
-  a16=(a24*a16);
-  a26=(a26+a16);
-  a16=(a13*a09);
-  a16=(a16*a10);
-  a26=(a26+a16);
-  a16=(a00/a26);
-  a24=(a24*a22);
-  a12=1.0701961577999998e-02;
-  a04=(a18*a03);
-  a23=(a23*a07);
-  a04=(a04+a23);
-  a23=(a12*a04);
-  a24=(a24+a23);
-  a08=(a08*a24);
-  a09=(a09*a01);
-  a09=(a11*a09);
-  a08=(a08+a09);
-  a13=(a13*a01);
-  a13=(a13*a10);
-  a08=(a08+a13);
-  a08=(a08/a26);
-  a13=arg[3]? arg[3][1] : 0;
-  a15=(a01*a15);
-  a14=(a22*a14);
-  a15=(a15+a14);
-  a19=(a12*a19);
-  a19=(a19*a04);
-  a15=(a15+a19);
-  a21=(a12*a21);
-  a21=(a21*a17);
-  a15=(a15+a21);
-  a13=(a13-a15);
-  a15=3.2533099199999993e-01;
-  a15=(a15*a18);
-  a20=(a20*a18);
-  a15=(a15+a20);
-  a05=(a05*a01);
-  a05=(a05*a06);
-  a15=(a15+a05);
-  a25=(a25*a22);
-  a25=(a25*a03);
-  a15=(a15+a25);
-  a13=(a13-a15);
-  a00=(a08*a00);
-  a13=(a13-a00);
-  a00=3.0991915595999994e-02;
-  a24=(a22*a24);
-  a00=(a00+a24);
-  a01=casadi_sq(a01);
-  a11=(a11*a01);
-  a00=(a00+a11);
-  a12=(a12*a22);
-  a12=(a12*a04);
-  a00=(a00+a12);
-  a12=casadi_sq(a08);
-  a12=(a12*a26);
-  a00=(a00-a12);
-  a13=(a13/a00);
-  a08=(a08*a13);
-  a16=(a16-a08);
-  if (res[0]!=0) res[0][0]=a16;
-  if (res[0]!=0) res[0][1]=a13;
-  if (res[1]!=0) res[1][0]=a02;
+  a00=(a00*a10);
+  a12=casadi_sq(a00);
+  a08=(a08+a12);
+  if (res[0]!=0) res[0][0]=a08;
+  a12=casadi_sq(a04);
+  a13=casadi_sq(a10);
+  a12=(a12+a13);
+  a13=casadi_sq(a12);
+  a14=(a08-a13);
+  if (res[1]!=0) res[1][0]=a14;
+  a14=arg[0]? arg[0][0] : 0;
+  if (res[2]!=0) res[2][0]=a14;
+  a14=arg[0]? arg[0][1] : 0;
+  if (res[2]!=0) res[2][1]=a14;
+  a14=0.;
+  if (res[2]!=0) res[2][2]=a14;
+  if (res[2]!=0) res[2][3]=a14;
+  if (res[3]!=0) res[3][0]=a14;
+  if (res[3]!=0) res[3][1]=a14;
+  if (res[3]!=0) res[3][2]=a14;
+  if (res[3]!=0) res[3][3]=a14;
+  a15=3.2808398950131230e+00;
+  a04=(a15*a04);
+  a16=9.9999999999999989e-01;
+  a13=(a13-a08);
+  a13=casadi_fabs(a13);
+  a13=sqrt(a13);
+  a17=(a00*a13);
+  a18=(a07*a12);
+  a17=(a17-a18);
+  a18=1.0000000000000001e-30;
+  a18=(a18+a08);
+  a17=(a17/a18);
+  a08=(a16*a17);
+  a04=(a04+a08);
+  a08=(a04*a06);
+  a15=(a15*a10);
+  a07=(a07*a13);
+  a00=(a00*a12);
+  a07=(a07+a00);
+  a07=(a07/a18);
+  a16=(a16*a07);
+  a15=(a15-a16);
+  a16=(a15*a11);
+  a08=(a08+a16);
+  if (res[3]!=0) res[3][4]=a08;
+  a08=(a15*a06);
+  a16=(a04*a11);
+  a08=(a08-a16);
+  if (res[3]!=0) res[3][5]=a08;
+  a08=(a17*a03);
+  a16=(a07*a09);
+  a08=(a08-a16);
+  if (res[3]!=0) res[3][6]=a08;
+  a08=(a07*a03);
+  a16=(a17*a09);
+  a08=(a08+a16);
+  a08=(-a08);
+  if (res[3]!=0) res[3][7]=a08;
+  a08=9.2903040000000006e-02;
+  a08=(a08*a17);
+  a08=(a08*a15);
+  a16=-9.2903040000000006e-02;
+  a16=(a16*a04);
+  a16=(a16*a07);
+  a08=(a08-a16);
+  if (res[4]!=0) res[4][0]=a08;
+  a16=3.1755485751999997e-02;
+  a18=-8.5161119999999993e-02;
+  a14=(a08==a14);
+  a08=(a08+a14);
+  a18=(a18/a08);
+  a14=(a18*a17);
+  a14=(a14*a11);
+  a00=8.5161119999999993e-02;
+  a00=(a00/a08);
+  a12=(a00*a06);
+  a13=(a12*a07);
+  a14=(a14-a13);
+  a13=1.0002353770999999e-02;
+  a10=(a13*a14);
+  a19=1.1533606853999998e-02;
+  a20=(a06*a04);
+  a21=(a11*a15);
+  a20=(a20+a21);
+  a21=(a19*a20);
+  a10=(a10+a21);
+  a21=(a14*a10);
+  a16=(a16+a21);
+  a21=9.0951043790000012e-03;
+  a12=(a12*a15);
+  a22=(a18*a04);
+  a22=(a22*a11);
+  a12=(a12+a22);
+  a22=casadi_sq(a12);
+  a22=(a21*a22);
+  a16=(a16+a22);
+  a22=(a19*a14);
+  a22=(a22*a20);
+  a16=(a16+a22);
+  if (res[5]!=0) res[5][0]=a16;
+  a16=(a00*a17);
+  a16=(a16*a09);
+  a18=(a18*a03);
+  a22=(a18*a07);
+  a16=(a16-a22);
+  a10=(a16*a10);
+  a00=(a00*a04);
+  a00=(a00*a09);
+  a18=(a18*a15);
+  a00=(a00+a18);
+  a18=(a12*a00);
+  a18=(a21*a18);
+  a10=(a10+a18);
+  a18=1.0701961577999998e-02;
+  a22=(a18*a12);
+  a23=(a03*a17);
+  a24=(a09*a07);
+  a23=(a23-a24);
+  a22=(a22*a23);
+  a10=(a10+a22);
+  if (res[5]!=0) res[5][1]=a10;
+  a10=(a21*a00);
+  a22=(a18*a23);
+  a10=(a10+a22);
+  a22=(a12*a10);
+  a24=(a14*a16);
+  a24=(a13*a24);
+  a22=(a22+a24);
+  a24=(a19*a16);
+  a24=(a24*a20);
+  a22=(a22+a24);
+  if (res[5]!=0) res[5][2]=a22;
+  a22=3.0991915595999994e-02;
+  a10=(a00*a10);
+  a22=(a22+a10);
+  a10=casadi_sq(a16);
+  a10=(a13*a10);
+  a22=(a22+a10);
+  a10=(a18*a00);
+  a10=(a10*a23);
+  a22=(a22+a10);
+  if (res[5]!=0) res[5][3]=a22;
+  a08=(a01/a08);
+  a22=arg[2]? arg[2][1] : 0;
+  a10=casadi_sq(a22);
+  a02=(a02*a10);
+  a24=(a02*a03);
+  a25=arg[2]? arg[2][0] : 0;
+  a26=(a25*a12);
+  a27=(a22*a00);
+  a26=(a26+a27);
+  a26=casadi_sq(a26);
+  a01=(a01*a26);
+  a27=(a01*a17);
+  a24=(a24+a27);
+  a27=casadi_sq(a25);
+  a05=(a05*a27);
+  a28=(a05*a06);
+  a24=(a24+a28);
+  a28=-3.0480000000000002e-01;
+  a25=(a25*a14);
+  a22=(a22*a16);
+  a25=(a25+a22);
+  a25=casadi_sq(a25);
+  a28=(a28*a25);
+  a22=(a28*a04);
+  a24=(a24+a22);
+  a24=(a08*a24);
+  a22=(a24*a17);
+  a02=(a02*a09);
+  a01=(a01*a07);
+  a02=(a02-a01);
+  a05=(a05*a11);
+  a02=(a02+a05);
+  a28=(a28*a15);
+  a02=(a02+a28);
+  a08=(a08*a02);
+  a02=(a08*a07);
+  a22=(a22-a02);
+  a13=(a13*a22);
+  a02=-1.1533606853999998e-02;
+  a02=(a02*a27);
+  a11=(a11*a04);
+  a27=(a06*a15);
+  a11=(a11-a27);
+  a02=(a02*a11);
+  a13=(a13+a02);
+  a02=(a14*a13);
+  a24=(a24*a04);
+  a08=(a08*a15);
+  a24=(a24+a08);
+  a21=(a21*a24);
+  a08=-1.0701961577999998e-02;
+  a08=(a08*a10);
+  a09=(a09*a17);
+  a07=(a03*a07);
+  a09=(a09+a07);
+  a08=(a08*a09);
+  a21=(a21+a08);
+  a08=(a12*a21);
+  a02=(a02+a08);
+  a22=(a19*a22);
+  a22=(a22*a20);
+  a02=(a02+a22);
+  a19=(a19*a25);
+  a19=(a19*a11);
+  a02=(a02+a19);
+  if (res[6]!=0) res[6][0]=a02;
+  a13=(a16*a13);
+  a21=(a00*a21);
+  a13=(a13+a21);
+  a24=(a18*a24);
+  a24=(a24*a23);
+  a13=(a13+a24);
+  a18=(a18*a26);
+  a18=(a18*a09);
+  a13=(a13+a18);
+  if (res[6]!=0) res[6][1]=a13;
+  a13=3.5248958460000007e-01;
+  a13=(a13*a06);
+  a18=7.1565264540000006e-01;
+  a06=(a18*a06);
+  a13=(a13+a06);
+  a06=4.0495591710000001e-01;
+  a14=(a06*a14);
+  a14=(a14*a04);
+  a13=(a13+a14);
+  a14=3.7575605970000003e-01;
+  a12=(a14*a12);
+  a12=(a12*a17);
+  a13=(a13+a12);
+  if (res[7]!=0) res[7][0]=a13;
+  a13=3.2533099199999993e-01;
+  a13=(a13*a03);
+  a18=(a18*a03);
+  a13=(a13+a18);
+  a06=(a06*a16);
+  a06=(a06*a04);
+  a13=(a13+a06);
+  a14=(a14*a00);
+  a14=(a14*a17);
+  a13=(a13+a14);
+  if (res[7]!=0) res[7][1]=a13;
   return 0;
 }
 
-CASADI_SYMBOL_EXPORT int rpdr_k_dynamics(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f6(arg, res, iw, w, mem);
+CASADI_SYMBOL_EXPORT int rpdr_k_sigma_model(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f4(arg, res, iw, w, mem);
 }
 
-CASADI_SYMBOL_EXPORT int rpdr_k_dynamics_checkout(void) {
+CASADI_SYMBOL_EXPORT int rpdr_k_sigma_model_checkout(void) {
   return 0;
 }
 
-CASADI_SYMBOL_EXPORT void rpdr_k_dynamics_release(int mem) {
+CASADI_SYMBOL_EXPORT void rpdr_k_sigma_model_release(int mem) {
 }
 
-CASADI_SYMBOL_EXPORT void rpdr_k_dynamics_incref(void) {
+CASADI_SYMBOL_EXPORT void rpdr_k_sigma_model_incref(void) {
 }
 
-CASADI_SYMBOL_EXPORT void rpdr_k_dynamics_decref(void) {
+CASADI_SYMBOL_EXPORT void rpdr_k_sigma_model_decref(void) {
 }
 
-CASADI_SYMBOL_EXPORT casadi_int rpdr_k_dynamics_n_in(void) { return 4;}
+CASADI_SYMBOL_EXPORT casadi_int rpdr_k_sigma_model_n_in(void) { return 3;}
 
-CASADI_SYMBOL_EXPORT casadi_int rpdr_k_dynamics_n_out(void) { return 2;}
+CASADI_SYMBOL_EXPORT casadi_int rpdr_k_sigma_model_n_out(void) { return 8;}
 
-CASADI_SYMBOL_EXPORT casadi_real rpdr_k_dynamics_default_in(casadi_int i) {
+CASADI_SYMBOL_EXPORT casadi_real rpdr_k_sigma_model_default_in(casadi_int i) {
   switch (i) {
     default: return 0;
   }
 }
 
-CASADI_SYMBOL_EXPORT const char* rpdr_k_dynamics_name_in(casadi_int i) {
+CASADI_SYMBOL_EXPORT const char* rpdr_k_sigma_model_name_in(casadi_int i) {
   switch (i) {
-    case 0: return "qp";
-    case 1: return "cs";
+    case 0: return "q";
+    case 1: return "cq";
+    case 2: return "qdot";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* rpdr_k_sigma_model_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "reach";
+    case 1: return "margin";
+    case 2: return "qp";
+    case 3: return "rc";
+    case 4: return "det";
+    case 5: return "D";
+    case 6: return "Cqdot";
+    case 7: return "g";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* rpdr_k_sigma_model_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s0;
+    case 1: return casadi_s1;
+    case 2: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* rpdr_k_sigma_model_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s2;
+    case 1: return casadi_s2;
+    case 2: return casadi_s1;
+    case 3: return casadi_s3;
+    case 4: return casadi_s2;
+    case 5: return casadi_s1;
+    case 6: return casadi_s0;
+    case 7: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int rpdr_k_sigma_model_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 3;
+  if (sz_res) *sz_res = 8;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int rpdr_k_sigma_model_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 3*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 8*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* rpdr_k_sigma_gravity:(q[2],cq[4])->(reach,margin,qp[4],rc[8],det,g[2]) */
+static int casadi_f5(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
+  casadi_real a12, a13, a14, a15;
+  a00=6.0960000000000003e-01;
+  a01=3.0480000000000002e-01;
+  a02=2.7939999999999998e-01;
+  a03=arg[1]? arg[1][2] : 0;
+  a04=(a02*a03);
+  a01=(a01+a04);
+  a04=-2.7939999999999998e-01;
+  a05=arg[1]? arg[1][0] : 0;
+  a06=(a04*a05);
+  a01=(a01+a06);
+  a06=(a00*a01);
+  a07=casadi_sq(a06);
+  a08=arg[1]? arg[1][3] : 0;
+  a02=(a02*a08);
+  a09=arg[1]? arg[1][1] : 0;
+  a04=(a04*a09);
+  a02=(a02+a04);
+  a00=(a00*a02);
+  a04=casadi_sq(a00);
+  a07=(a07+a04);
+  if (res[0]!=0) res[0][0]=a07;
+  a04=casadi_sq(a01);
+  a10=casadi_sq(a02);
+  a04=(a04+a10);
+  a10=casadi_sq(a04);
+  a11=(a07-a10);
+  if (res[1]!=0) res[1][0]=a11;
+  a11=arg[0]? arg[0][0] : 0;
+  if (res[2]!=0) res[2][0]=a11;
+  a11=arg[0]? arg[0][1] : 0;
+  if (res[2]!=0) res[2][1]=a11;
+  a11=0.;
+  if (res[2]!=0) res[2][2]=a11;
+  if (res[2]!=0) res[2][3]=a11;
+  if (res[3]!=0) res[3][0]=a11;
+  if (res[3]!=0) res[3][1]=a11;
+  if (res[3]!=0) res[3][2]=a11;
+  if (res[3]!=0) res[3][3]=a11;
+  a12=3.2808398950131230e+00;
+  a01=(a12*a01);
+  a13=9.9999999999999989e-01;
+  a10=(a10-a07);
+  a10=casadi_fabs(a10);
+  a10=sqrt(a10);
+  a14=(a00*a10);
+  a15=(a06*a04);
+  a14=(a14-a15);
+  a15=1.0000000000000001e-30;
+  a15=(a15+a07);
+  a14=(a14/a15);
+  a07=(a13*a14);
+  a01=(a01+a07);
+  a07=(a01*a05);
+  a12=(a12*a02);
+  a06=(a06*a10);
+  a00=(a00*a04);
+  a06=(a06+a00);
+  a06=(a06/a15);
+  a13=(a13*a06);
+  a12=(a12-a13);
+  a13=(a12*a09);
+  a07=(a07+a13);
+  if (res[3]!=0) res[3][4]=a07;
+  a07=(a12*a05);
+  a13=(a01*a09);
+  a07=(a07-a13);
+  if (res[3]!=0) res[3][5]=a07;
+  a07=(a14*a03);
+  a13=(a06*a08);
+  a07=(a07-a13);
+  if (res[3]!=0) res[3][6]=a07;
+  a07=(a06*a03);
+  a13=(a14*a08);
+  a07=(a07+a13);
+  a07=(-a07);
+  if (res[3]!=0) res[3][7]=a07;
+  a07=9.2903040000000006e-02;
+  a07=(a07*a14);
+  a07=(a07*a12);
+  a13=-9.2903040000000006e-02;
+  a13=(a13*a01);
+  a13=(a13*a06);
+  a07=(a07-a13);
+  if (res[4]!=0) res[4][0]=a07;
+  a13=3.5248958460000007e-01;
+  a13=(a13*a05);
+  a15=7.1565264540000006e-01;
+  a00=(a15*a05);
+  a13=(a13+a00);
+  a00=4.0495591710000001e-01;
+  a04=-8.5161119999999993e-02;
+  a11=(a07==a11);
+  a07=(a07+a11);
+  a04=(a04/a07);
+  a11=(a04*a14);
+  a11=(a11*a09);
+  a10=8.5161119999999993e-02;
+  a10=(a10/a07);
+  a05=(a10*a05);
+  a07=(a05*a06);
+  a11=(a11-a07);
+  a11=(a00*a11);
+  a11=(a11*a01);
+  a13=(a13+a11);
+  a11=3.7575605970000003e-01;
+  a05=(a05*a12);
+  a07=(a04*a01);
+  a07=(a07*a09);
+  a05=(a05+a07);
+  a05=(a11*a05);
+  a05=(a05*a14);
+  a13=(a13+a05);
+  if (res[5]!=0) res[5][0]=a13;
+  a13=3.2533099199999993e-01;
+  a13=(a13*a03);
+  a15=(a15*a03);
+  a13=(a13+a15);
+  a15=(a10*a14);
+  a15=(a15*a08);
+  a04=(a04*a03);
+  a06=(a04*a06);
+  a15=(a15-a06);
+  a00=(a00*a15);
+  a00=(a00*a01);
+  a13=(a13+a00);
+  a10=(a10*a01);
+  a10=(a10*a08);
+  a04=(a04*a12);
+  a10=(a10+a04);
+  a11=(a11*a10);
+  a11=(a11*a14);
+  a13=(a13+a11);
+  if (res[5]!=0) res[5][1]=a13;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int rpdr_k_sigma_gravity(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f5(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int rpdr_k_sigma_gravity_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void rpdr_k_sigma_gravity_release(int mem) {
+}
+
+CASADI_SYMBOL_EXPORT void rpdr_k_sigma_gravity_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void rpdr_k_sigma_gravity_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int rpdr_k_sigma_gravity_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int rpdr_k_sigma_gravity_n_out(void) { return 6;}
+
+CASADI_SYMBOL_EXPORT casadi_real rpdr_k_sigma_gravity_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* rpdr_k_sigma_gravity_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "q";
+    case 1: return "cq";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* rpdr_k_sigma_gravity_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "reach";
+    case 1: return "margin";
+    case 2: return "qp";
+    case 3: return "rc";
+    case 4: return "det";
+    case 5: return "g";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* rpdr_k_sigma_gravity_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s0;
+    case 1: return casadi_s1;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* rpdr_k_sigma_gravity_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s2;
+    case 1: return casadi_s2;
+    case 2: return casadi_s1;
+    case 3: return casadi_s3;
+    case 4: return casadi_s2;
+    case 5: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int rpdr_k_sigma_gravity_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 6;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int rpdr_k_sigma_gravity_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 6*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* rpdr_k_sigma_dynamics:(q[2],cq[4],qdot[2],tau[2])->(reach,margin,qp[4],rc[8],det,qddot[2]) */
+static int casadi_f6(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
+  casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22, a23;
+  casadi_real a24, a25, a26, a27;
+  a00=6.0960000000000003e-01;
+  a01=3.0480000000000002e-01;
+  a02=2.7939999999999998e-01;
+  a03=arg[1]? arg[1][2] : 0;
+  a04=(a02*a03);
+  a04=(a01+a04);
+  a05=-2.7939999999999998e-01;
+  a06=arg[1]? arg[1][0] : 0;
+  a07=(a05*a06);
+  a04=(a04+a07);
+  a07=(a00*a04);
+  a08=casadi_sq(a07);
+  a09=arg[1]? arg[1][3] : 0;
+  a10=(a02*a09);
+  a11=arg[1]? arg[1][1] : 0;
+  a12=(a05*a11);
+  a10=(a10+a12);
+  a00=(a00*a10);
+  a12=casadi_sq(a00);
+  a08=(a08+a12);
+  if (res[0]!=0) res[0][0]=a08;
+  a12=casadi_sq(a04);
+  a13=casadi_sq(a10);
+  a12=(a12+a13);
+  a13=casadi_sq(a12);
+  a14=(a08-a13);
+  if (res[1]!=0) res[1][0]=a14;
+  a14=arg[0]? arg[0][0] : 0;
+  if (res[2]!=0) res[2][0]=a14;
+  a14=arg[0]? arg[0][1] : 0;
+  if (res[2]!=0) res[2][1]=a14;
+  a14=0.;
+  if (res[2]!=0) res[2][2]=a14;
+  if (res[2]!=0) res[2][3]=a14;
+  if (res[3]!=0) res[3][0]=a14;
+  if (res[3]!=0) res[3][1]=a14;
+  if (res[3]!=0) res[3][2]=a14;
+  if (res[3]!=0) res[3][3]=a14;
+  a15=3.2808398950131230e+00;
+  a04=(a15*a04);
+  a16=9.9999999999999989e-01;
+  a13=(a13-a08);
+  a13=casadi_fabs(a13);
+  a13=sqrt(a13);
+  a17=(a00*a13);
+  a18=(a07*a12);
+  a17=(a17-a18);
+  a18=1.0000000000000001e-30;
+  a18=(a18+a08);
+  a17=(a17/a18);
+  a08=(a16*a17);
+  a04=(a04+a08);
+  a08=(a04*a06);
+  a15=(a15*a10);
+  a07=(a07*a13);
+  a00=(a00*a12);
+  a07=(a07+a00);
+  a07=(a07/a18);
+  a16=(a16*a07);
+  a15=(a15-a16);
+  a16=(a15*a11);
+  a08=(a08+a16);
+  if (res[3]!=0) res[3][4]=a08;
+  a08=(a15*a06);
+  a16=(a04*a11);
+  a08=(a08-a16);
+  if (res[3]!=0) res[3][5]=a08;
+  a08=(a17*a03);
+  a16=(a07*a09);
+  a08=(a08-a16);
+  if (res[3]!=0) res[3][6]=a08;
+  a08=(a07*a03);
+  a16=(a17*a09);
+  a08=(a08+a16);
+  a08=(-a08);
+  if (res[3]!=0) res[3][7]=a08;
+  a08=9.2903040000000006e-02;
+  a08=(a08*a17);
+  a08=(a08*a15);
+  a16=-9.2903040000000006e-02;
+  a16=(a16*a04);
+  a16=(a16*a07);
+  a08=(a08-a16);
+  if (res[4]!=0) res[4][0]=a08;
+  a16=arg[3]? arg[3][0] : 0;
+  a18=-8.5161119999999993e-02;
+  a00=(a08==a14);
+  a08=(a08+a00);
+  a18=(a18/a08);
+  a00=(a18*a17);
+  a00=(a00*a11);
+  a12=8.5161119999999993e-02;
+  a12=(a12/a08);
+  a13=(a12*a06);
+  a10=(a13*a07);
+  a00=(a00-a10);
+  a10=1.0002353770999999e-02;
+  a08=(a01/a08);
+  a19=arg[2]? arg[2][1] : 0;
+  a20=casadi_sq(a19);
+  a02=(a02*a20);
+  a21=(a02*a03);
+  a22=arg[2]? arg[2][0] : 0;
+  a13=(a13*a15);
+  a23=(a18*a04);
+  a23=(a23*a11);
+  a13=(a13+a23);
+  a23=(a22*a13);
+  a24=(a12*a04);
+  a24=(a24*a09);
+  a18=(a18*a03);
+  a25=(a18*a15);
+  a24=(a24+a25);
+  a25=(a19*a24);
+  a23=(a23+a25);
+  a23=casadi_sq(a23);
+  a01=(a01*a23);
+  a25=(a01*a17);
+  a21=(a21+a25);
+  a25=casadi_sq(a22);
+  a05=(a05*a25);
+  a26=(a05*a06);
+  a21=(a21+a26);
+  a26=-3.0480000000000002e-01;
+  a22=(a22*a00);
+  a12=(a12*a17);
+  a12=(a12*a09);
+  a18=(a18*a07);
+  a12=(a12-a18);
+  a19=(a19*a12);
+  a22=(a22+a19);
+  a22=casadi_sq(a22);
+  a26=(a26*a22);
+  a19=(a26*a04);
+  a21=(a21+a19);
+  a21=(a08*a21);
+  a19=(a21*a17);
+  a02=(a02*a09);
+  a01=(a01*a07);
+  a02=(a02-a01);
+  a05=(a05*a11);
+  a02=(a02+a05);
+  a26=(a26*a15);
+  a02=(a02+a26);
+  a08=(a08*a02);
+  a02=(a08*a07);
+  a19=(a19-a02);
+  a02=(a10*a19);
+  a26=-1.1533606853999998e-02;
+  a26=(a26*a25);
+  a25=(a11*a04);
+  a05=(a06*a15);
+  a25=(a25-a05);
+  a26=(a26*a25);
+  a02=(a02+a26);
+  a26=(a00*a02);
+  a05=9.0951043790000012e-03;
+  a21=(a21*a04);
+  a08=(a08*a15);
+  a21=(a21+a08);
+  a08=(a05*a21);
+  a01=-1.0701961577999998e-02;
+  a01=(a01*a20);
+  a20=(a09*a17);
+  a18=(a03*a07);
+  a20=(a20+a18);
+  a01=(a01*a20);
+  a08=(a08+a01);
+  a01=(a13*a08);
+  a26=(a26+a01);
+  a01=1.1533606853999998e-02;
+  a19=(a01*a19);
+  a18=(a06*a04);
+  a11=(a11*a15);
+  a18=(a18+a11);
+  a19=(a19*a18);
+  a26=(a26+a19);
+  a22=(a01*a22);
+  a22=(a22*a25);
+  a26=(a26+a22);
+  a16=(a16-a26);
+  a26=3.5248958460000007e-01;
+  a26=(a26*a06);
+  a22=7.1565264540000006e-01;
+  a06=(a22*a06);
+  a26=(a26+a06);
+  a06=4.0495591710000001e-01;
+  a25=(a06*a00);
+  a25=(a25*a04);
+  a26=(a26+a25);
+  a25=3.7575605970000003e-01;
+  a19=(a25*a13);
+  a19=(a19*a17);
+  a26=(a26+a19);
+  a16=(a16-a26);
+  a26=3.1755485751999997e-02;
+  a19=(a10*a00);
+  a11=(a01*a18);
+  a19=(a19+a11);
+  a19=(a00*a19);
+  a26=(a26+a19);
+  a19=casadi_sq(a13);
+  a19=(a05*a19);
+  a26=(a26+a19);
+  a19=(a01*a00);
+  a19=(a19*a18);
+  a26=(a26+a19);
+  a19=(a26==a14);
+  a19=(a26+a19);
+  a11=(a16/a19);
+  a05=(a05*a24);
+  a15=1.0701961577999998e-02;
+  a27=(a03*a17);
+  a09=(a09*a07);
+  a27=(a27-a09);
+  a09=(a15*a27);
+  a05=(a05+a09);
+  a13=(a13*a05);
+  a00=(a00*a12);
+  a00=(a10*a00);
+  a13=(a13+a00);
+  a01=(a01*a12);
+  a01=(a01*a18);
+  a13=(a13+a01);
+  a13=(a13/a19);
+  a19=arg[3]? arg[3][1] : 0;
+  a02=(a12*a02);
+  a08=(a24*a08);
+  a02=(a02+a08);
+  a21=(a15*a21);
+  a21=(a21*a27);
+  a02=(a02+a21);
+  a23=(a15*a23);
+  a23=(a23*a20);
+  a02=(a02+a23);
+  a19=(a19-a02);
+  a02=3.2533099199999993e-01;
+  a02=(a02*a03);
+  a22=(a22*a03);
+  a02=(a02+a22);
+  a06=(a06*a12);
+  a06=(a06*a04);
+  a02=(a02+a06);
+  a25=(a25*a24);
+  a25=(a25*a17);
+  a02=(a02+a25);
+  a19=(a19-a02);
+  a16=(a13*a16);
+  a19=(a19-a16);
+  a16=3.0991915595999994e-02;
+  a05=(a24*a05);
+  a16=(a16+a05);
+  a12=casadi_sq(a12);
+  a10=(a10*a12);
+  a16=(a16+a10);
+  a15=(a15*a24);
+  a15=(a15*a27);
+  a16=(a16+a15);
+  a15=casadi_sq(a13);
+  a15=(a15*a26);
+  a16=(a16-a15);
+  a14=(a16==a14);
+  a16=(a16+a14);
+  a19=(a19/a16);
+  a13=(a13*a19);
+  a11=(a11-a13);
+  if (res[5]!=0) res[5][0]=a11;
+  if (res[5]!=0) res[5][1]=a19;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int rpdr_k_sigma_dynamics(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f6(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int rpdr_k_sigma_dynamics_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void rpdr_k_sigma_dynamics_release(int mem) {
+}
+
+CASADI_SYMBOL_EXPORT void rpdr_k_sigma_dynamics_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void rpdr_k_sigma_dynamics_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int rpdr_k_sigma_dynamics_n_in(void) { return 4;}
+
+CASADI_SYMBOL_EXPORT casadi_int rpdr_k_sigma_dynamics_n_out(void) { return 6;}
+
+CASADI_SYMBOL_EXPORT casadi_real rpdr_k_sigma_dynamics_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* rpdr_k_sigma_dynamics_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "q";
+    case 1: return "cq";
     case 2: return "qdot";
     case 3: return "tau";
     default: return 0;
   }
 }
 
-CASADI_SYMBOL_EXPORT const char* rpdr_k_dynamics_name_out(casadi_int i) {
+CASADI_SYMBOL_EXPORT const char* rpdr_k_sigma_dynamics_name_out(casadi_int i) {
   switch (i) {
-    case 0: return "qddot";
-    case 1: return "det";
+    case 0: return "reach";
+    case 1: return "margin";
+    case 2: return "qp";
+    case 3: return "rc";
+    case 4: return "det";
+    case 5: return "qddot";
     default: return 0;
   }
 }
 
-CASADI_SYMBOL_EXPORT const casadi_int* rpdr_k_dynamics_sparsity_in(casadi_int i) {
+CASADI_SYMBOL_EXPORT const casadi_int* rpdr_k_sigma_dynamics_sparsity_in(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s1;
-    case 1: return casadi_s3;
+    case 0: return casadi_s0;
+    case 1: return casadi_s1;
     case 2: return casadi_s0;
     case 3: return casadi_s0;
     default: return 0;
   }
 }
 
-CASADI_SYMBOL_EXPORT const casadi_int* rpdr_k_dynamics_sparsity_out(casadi_int i) {
+CASADI_SYMBOL_EXPORT const casadi_int* rpdr_k_sigma_dynamics_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s0;
+    case 0: return casadi_s2;
     case 1: return casadi_s2;
+    case 2: return casadi_s1;
+    case 3: return casadi_s3;
+    case 4: return casadi_s2;
+    case 5: return casadi_s0;
     default: return 0;
   }
 }
 
-CASADI_SYMBOL_EXPORT int rpdr_k_dynamics_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+CASADI_SYMBOL_EXPORT int rpdr_k_sigma_dynamics_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
   if (sz_arg) *sz_arg = 4;
-  if (sz_res) *sz_res = 2;
+  if (sz_res) *sz_res = 6;
   if (sz_iw) *sz_iw = 0;
   if (sz_w) *sz_w = 0;
   return 0;
 }
 
-CASADI_SYMBOL_EXPORT int rpdr_k_dynamics_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+CASADI_SYMBOL_EXPORT int rpdr_k_sigma_dynamics_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
   if (sz_arg) *sz_arg = 4*sizeof(const casadi_real*);
-  if (sz_res) *sz_res = 2*sizeof(casadi_real*);
+  if (sz_res) *sz_res = 6*sizeof(casadi_real*);
   if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
   if (sz_w) *sz_w = 0*sizeof(casadi_real);
   return 0;

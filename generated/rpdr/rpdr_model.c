@@ -82,16 +82,6 @@ static void rpdr__residual(const double *qp, const double *cs, double *phi, doub
     (void)rpdr_k_residual(arg, res, iw, w, 0);
 }
 
-/* D (row-major), C(q, qdot) qdot, g and det psi_q' at q' */
-static void rpdr__model(const double *qp, const double *cs, const double *qdot, double *D, double *Cqdot, double *g, double *det)
-{
-    const casadi_real *arg[3] = { qp, cs, qdot };
-    casadi_real *res[4] = { D, Cqdot, g, det };
-    casadi_int iw[1];
-    casadi_real w[30];
-    (void)rpdr_k_model(arg, res, iw, w, 0);
-}
-
 /* C(q, qdot) (row-major), with Ddot - 2C skew */
 static void rpdr__coriolis(const double *qp, const double *cs, const double *qdot, double *C)
 {
@@ -100,16 +90,6 @@ static void rpdr__coriolis(const double *qp, const double *cs, const double *qdo
     casadi_int iw[1];
     casadi_real w[27];
     (void)rpdr_k_coriolis(arg, res, iw, w, 0);
-}
-
-/* g(q) and det psi_q' at q' */
-static void rpdr__gravity(const double *qp, const double *cs, double *g, double *det)
-{
-    const casadi_real *arg[2] = { qp, cs };
-    casadi_real *res[2] = { g, det };
-    casadi_int iw[1];
-    casadi_real w[14];
-    (void)rpdr_k_gravity(arg, res, iw, w, 0);
 }
 
 /* V(q'), J, zero on the base line */
@@ -122,26 +102,77 @@ static void rpdr__potential(const double *qp, const double *cs, double *V)
     (void)rpdr_k_potential(arg, res, iw, w, 0);
 }
 
-/* qddot solving D qddot = tau - C qdot - g, and det psi_q' */
-static void rpdr__dynamics(const double *qp, const double *cs, const double *qdot, const double *tau, double *qddot, double *det)
+/* sigma's outputs but cs, then D (row-major), C(q, qdot) qdot and g */
+static void rpdr__sigma_model(const double *q, const double *cq, const double *qdot, double *reach, double *margin, double *qp, double *rc, double *det, double *D, double *Cqdot, double *g)
 {
-    const casadi_real *arg[4] = { qp, cs, qdot, tau };
-    casadi_real *res[2] = { qddot, det };
+    const casadi_real *arg[3] = { q, cq, qdot };
+    casadi_real *res[8] = { reach, margin, qp, rc, det, D, Cqdot, g };
     casadi_int iw[1];
-    casadi_real w[27];
-    (void)rpdr_k_dynamics(arg, res, iw, w, 0);
+    casadi_real w[29];
+    (void)rpdr_k_sigma_model(arg, res, iw, w, 0);
+}
+
+/* sigma's outputs but cs, then g(q) */
+static void rpdr__sigma_gravity(const double *q, const double *cq, double *reach, double *margin, double *qp, double *rc, double *det, double *g)
+{
+    const casadi_real *arg[2] = { q, cq };
+    casadi_real *res[6] = { reach, margin, qp, rc, det, g };
+    casadi_int iw[1];
+    casadi_real w[16];
+    (void)rpdr_k_sigma_gravity(arg, res, iw, w, 0);
+}
+
+/* sigma's outputs but cs, then qddot solving D qddot = tau - C qdot - g */
+static void rpdr__sigma_dynamics(const double *q, const double *cq, const double *qdot, const double *tau, double *reach, double *margin, double *qp, double *rc, double *det, double *qddot)
+{
+    const casadi_real *arg[4] = { q, cq, qdot, tau };
+    casadi_real *res[6] = { reach, margin, qp, rc, det, qddot };
+    casadi_int iw[1];
+    casadi_real w[28];
+    (void)rpdr_k_sigma_dynamics(arg, res, iw, w, 0);
 }
 
 /* 1 when a model kernel reads the dependent angles of q' and not only their (cos, sin) */
 #define RPDR__MODEL_ANGLES 0
+
+/* (cos, sin) of the independent angles, one sincos each (a prismatic coordinate's pair is zero, unread). */
+static void rpdr__trig(const double *q, double *cq)
+{
+    cq[0] = cos(q[0]);
+    cq[1] = sin(q[0]);
+    cq[2] = cos(q[1]);
+    cq[3] = sin(q[1]);
+}
+
+/* The dependent angles of qp, from their (cos, sin) in rc. */
+static void rpdr__angles(const double *rc, double *qp)
+{
+    qp[2] = atan2(rc[5], rc[4]);
+    qp[3] = atan2(rc[7], rc[6]);
+}
+
+/* What sigma's outputs say of q: the loops close, and det psi_q' is finite and clear of DET_TOL. */
+static int rpdr__verdict(const double *reach, const double *margin, double det)
+{
+    int i, closes = 1;
+    for (i = 0; i < 1; ++i) {
+        closes &= (reach[i] > 0.0) & (margin[i] >= 0.0);
+    }
+    if (!closes) {
+        return RPDR_STATUS_NO_ASSEMBLY;
+    }
+    if (!isfinite(det)) {
+        return RPDR_STATUS_NONFINITE_RESULT;
+    }
+    return fabs(det) >= RPDR_DET_TOL ? RPDR_STATUS_OK : RPDR_STATUS_NEAR_SINGULAR;
+}
 
 /* sigma(q) in closed form with every check, (cos, sin) of q' and det psi_q' there. On error qp, cs and det are zero.
  * The dependent angles of qp are atan2 of cs, computed only when `angles` (or residual) asks for them. */
 static int rpdr__solve(const double *q, const double *guess, int angles, double *qp, double *cs,
         double *det, double *residual)
 {
-    double reach[1], margin[1], rc[8];
-    double cq[4];
+    double reach[1], margin[1], rc[8], cq[4];
     int i, closes = 1;
     (void)guess;   /* the closed form needs no starting point */
     *det = 0.0;
@@ -153,10 +184,7 @@ static int rpdr__solve(const double *q, const double *guess, int angles, double 
         rpdr__zero(cs, 8);
         return RPDR_STATUS_NONFINITE_INPUT;
     }
-    cq[0] = cos(q[0]);
-    cq[1] = sin(q[0]);
-    cq[2] = cos(q[1]);
-    cq[3] = sin(q[1]);
+    rpdr__trig(q, cq);
     rpdr__sigma(q, cq, reach, margin, qp, cs, rc, det);
     for (i = 0; i < 1; ++i) {
         closes &= (reach[i] > 0.0) & (margin[i] >= 0.0);
@@ -170,8 +198,7 @@ static int rpdr__solve(const double *q, const double *guess, int angles, double 
         return closes ? RPDR_STATUS_NONFINITE_RESULT : RPDR_STATUS_NO_ASSEMBLY;
     }
     if (angles || residual) {
-        qp[2] = atan2(rc[5], rc[4]);
-        qp[3] = atan2(rc[7], rc[6]);
+        rpdr__angles(rc, qp);
     }
     if (residual) {
         double phi[2], J[4];
@@ -240,8 +267,8 @@ int rpdr_det(const double q[2], double det[1])
 int rpdr_model(const double q[2], const double qdot[2], double qp[4],
         double D[4], double Cqdot[2], double g[2])
 {
-    double cs[8], det;
-    int st;
+    double cq[4], reach[1], margin[1], rc[8], det;
+    int st = RPDR_STATUS_NONFINITE_INPUT;
     if (!q || !qdot || !qp || !D || !Cqdot || !g) {
         rpdr__clear(qp, 4);
         rpdr__clear(D, 4);
@@ -249,15 +276,19 @@ int rpdr_model(const double q[2], const double qdot[2], double qp[4],
         rpdr__clear(g, 2);
         return RPDR_STATUS_NULL_POINTER;
     }
-    st = rpdr__valid(qdot) ? rpdr__solve_regular(q, NULL, 1, qp, cs, NULL)
-                                        : RPDR_STATUS_NONFINITE_INPUT;
-    if (st == RPDR_STATUS_OK) {
-        rpdr__model(qp, cs, qdot, D, Cqdot, g, &det);
-        /* one test for all (a sum is finite only if every term is; these are far from overflow) */
-        if (isfinite(rpdr__sum(D, 4) + rpdr__sum(Cqdot, 2) + rpdr__sum(g, 2))) {
-            return RPDR_STATUS_OK;
+    if (rpdr__valid(q) & rpdr__valid(qdot)) {
+        rpdr__trig(q, cq);
+        rpdr__sigma_model(q, cq, qdot, reach, margin, qp, rc, &det, D, Cqdot, g);
+        st = rpdr__verdict(reach, margin, det);
+        if (st == RPDR_STATUS_OK) {
+            rpdr__angles(rc, qp);
+            /* one test for all (a sum is finite only if every term is; these are far from overflow) */
+            if (isfinite(rpdr__sum(qp, 4) + rpdr__sum(D, 4) + rpdr__sum(Cqdot, 2)
+                         + rpdr__sum(g, 2))) {
+                return RPDR_STATUS_OK;
+            }
+            st = RPDR_STATUS_NONFINITE_RESULT;
         }
-        st = RPDR_STATUS_NONFINITE_RESULT;
     }
     rpdr__zero(qp, 4);
     rpdr__zero(D, 4);
@@ -289,22 +320,29 @@ int rpdr_coriolis(const double q[2], const double qdot[2], double C[4])
 }
 
 /* g(q) for gravity_from (angles = 1, qp returned) and gravity (qp internal). */
+/* g(q) for gravity_from (angles = 1, qp returned) and gravity (qp internal): sigma and g in one kernel. */
 static int rpdr__gravity_at(const double *q, const double *guess, int angles, double *qp, double *g)
 {
-    double cs[8], det;
-    int st;
+    double cq[4], reach[1], margin[1], rc[8], det;
+    int st = RPDR_STATUS_NONFINITE_INPUT;
+    (void)guess;   /* the closed form needs no starting point */
+    if (rpdr__valid(q)) {
+        rpdr__trig(q, cq);
+        rpdr__sigma_gravity(q, cq, reach, margin, qp, rc, &det, g);
+        st = rpdr__verdict(reach, margin, det);
+        if (st == RPDR_STATUS_OK) {
+            if (angles) {
+                rpdr__angles(rc, qp);
+            }
+            if (isfinite(rpdr__sum(qp, 4) + rpdr__sum(g, 2))) {
+                return RPDR_STATUS_OK;
+            }
+            st = RPDR_STATUS_NONFINITE_RESULT;
+        }
+    }
+    rpdr__zero(qp, 4);
     rpdr__zero(g, 2);
-    st = rpdr__solve_regular(q, guess, angles, qp, cs, NULL);
-    if (st != RPDR_STATUS_OK) {
-        return st;
-    }
-    rpdr__gravity(qp, cs, g, &det);
-    if (!rpdr__finite(g, 2)) {
-        rpdr__zero(g, 2);
-        rpdr__zero(qp, 4);
-        return RPDR_STATUS_NONFINITE_RESULT;
-    }
-    return RPDR_STATUS_OK;
+    return st;
 }
 
 int rpdr_gravity_from(const double q[2], const double guess[4], double qp[4],
@@ -350,27 +388,31 @@ int rpdr_potential(const double q[2], double V[1])
 }
 
 /* qddot for forward_dynamics_from (angles = 1, qp returned) and forward_dynamics (qp internal). */
+/* qddot for forward_dynamics_from (angles = 1, qp returned) and forward_dynamics (qp internal): sigma and
+ * the dynamics in one kernel. */
 static int rpdr__dynamics_at(const double *q, const double *qdot, const double *u, const double *guess,
         int angles, double *qp, double *qddot)
 {
-    double cs[8], det;
-    int st;
+    double cq[4], reach[1], margin[1], rc[8], det;
+    int st = RPDR_STATUS_NONFINITE_INPUT;
+    (void)guess;   /* the closed form needs no starting point */
+    if (rpdr__valid(q) & rpdr__valid(qdot) & rpdr__valid(u)) {
+        rpdr__trig(q, cq);
+        rpdr__sigma_dynamics(q, cq, qdot, u, reach, margin, qp, rc, &det, qddot);
+        st = rpdr__verdict(reach, margin, det);
+        if (st == RPDR_STATUS_OK) {
+            if (angles) {
+                rpdr__angles(rc, qp);
+            }
+            if (isfinite(rpdr__sum(qp, 4) + rpdr__sum(qddot, 2))) {
+                return RPDR_STATUS_OK;
+            }
+            st = RPDR_STATUS_NONFINITE_RESULT;
+        }
+    }
+    rpdr__zero(qp, 4);
     rpdr__zero(qddot, 2);
-    if (!rpdr__valid(qdot) || !rpdr__valid(u)) {
-        rpdr__zero(qp, 4);
-        return RPDR_STATUS_NONFINITE_INPUT;
-    }
-    st = rpdr__solve_regular(q, guess, angles, qp, cs, NULL);
-    if (st != RPDR_STATUS_OK) {
-        return st;
-    }
-    rpdr__dynamics(qp, cs, qdot, u, qddot, &det);
-    if (!rpdr__finite(qddot, 2)) {
-        rpdr__zero(qddot, 2);
-        rpdr__zero(qp, 4);
-        return RPDR_STATUS_NONFINITE_RESULT;
-    }
-    return RPDR_STATUS_OK;
+    return st;
 }
 
 int rpdr_forward_dynamics_from(const double q[2], const double qdot[2], const double u[2],

@@ -326,183 +326,8 @@ CASADI_SYMBOL_EXPORT int slidercrank_k_residual_work_bytes(casadi_int *sz_arg, c
   return 0;
 }
 
-/* slidercrank_k_model:(qp[3],cs[6],qdot)->(D,Cqdot,g,det) */
-static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
-  casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
-  casadi_real a12, a13, a14, a15, a16, a17;
-  a00=5.0000000000000010e-03;
-  a01=-1.0000000000000001e-01;
-  a02=2.9999999999999999e-01;
-  a03=arg[1]? arg[1][2] : 0;
-  a04=(a02*a03);
-  a05=(a01/a04);
-  a06=arg[1]? arg[1][0] : 0;
-  a05=(a05*a06);
-  a07=1.1999999999999999e-02;
-  a08=(a07*a05);
-  a09=6.0000000000000010e-03;
-  a10=(a06*a03);
-  a11=arg[1]? arg[1][1] : 0;
-  a12=arg[1]? arg[1][3] : 0;
-  a13=(a11*a12);
-  a10=(a10+a13);
-  a13=(a09*a10);
-  a08=(a08+a13);
-  a08=(a05*a08);
-  a00=(a00+a08);
-  a08=5.0000000000000000e-01;
-  a13=2.9999999999999999e-02;
-  a13=(a13/a04);
-  a13=(a13*a06);
-  a13=(a13*a12);
-  a14=-2.9999999999999999e-02;
-  a14=(a14/a04);
-  a14=(a14*a03);
-  a14=(a14*a11);
-  a13=(a13+a14);
-  a14=casadi_sq(a13);
-  a14=(a08*a14);
-  a00=(a00+a14);
-  a14=(a09*a05);
-  a14=(a14*a10);
-  a00=(a00+a14);
-  if (res[0]!=0) res[0][0]=a00;
-  a00=-6.0000000000000010e-03;
-  a14=arg[2]? arg[2][0] : 0;
-  a15=casadi_sq(a14);
-  a00=(a00*a15);
-  a16=(a11*a03);
-  a17=(a06*a12);
-  a16=(a16-a17);
-  a00=(a00*a16);
-  a01=(a01*a15);
-  a11=(a01*a11);
-  a15=-2.9999999999999999e-01;
-  a14=(a14*a05);
-  a14=casadi_sq(a14);
-  a15=(a15*a14);
-  a17=(a15*a12);
-  a11=(a11+a17);
-  a17=(a11/a04);
-  a07=(a07*a17);
-  a00=(a00-a07);
-  a00=(a05*a00);
-  a02=(a02/a04);
-  a01=(a01*a06);
-  a15=(a15*a03);
-  a01=(a01+a15);
-  a01=(a02*a01);
-  a01=(a01*a03);
-  a02=(a02*a11);
-  a02=(a02*a12);
-  a01=(a01+a02);
-  a08=(a08*a01);
-  a08=(a08*a13);
-  a00=(a00+a08);
-  a17=(a09*a17);
-  a17=(a17*a10);
-  a00=(a00-a17);
-  a09=(a09*a14);
-  a09=(a09*a16);
-  a00=(a00+a09);
-  if (res[1]!=0) res[1][0]=a00;
-  a00=1.4715000000000000e-01;
-  a00=(a00*a06);
-  a09=3.9240000000000008e-01;
-  a09=(a09*a06);
-  a00=(a00+a09);
-  a09=5.8860000000000001e-01;
-  a09=(a09*a05);
-  a09=(a09*a03);
-  a00=(a00+a09);
-  if (res[2]!=0) res[2][0]=a00;
-  if (res[3]!=0) res[3][0]=a04;
-  return 0;
-}
-
-CASADI_SYMBOL_EXPORT int slidercrank_k_model(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f2(arg, res, iw, w, mem);
-}
-
-CASADI_SYMBOL_EXPORT int slidercrank_k_model_checkout(void) {
-  return 0;
-}
-
-CASADI_SYMBOL_EXPORT void slidercrank_k_model_release(int mem) {
-}
-
-CASADI_SYMBOL_EXPORT void slidercrank_k_model_incref(void) {
-}
-
-CASADI_SYMBOL_EXPORT void slidercrank_k_model_decref(void) {
-}
-
-CASADI_SYMBOL_EXPORT casadi_int slidercrank_k_model_n_in(void) { return 3;}
-
-CASADI_SYMBOL_EXPORT casadi_int slidercrank_k_model_n_out(void) { return 4;}
-
-CASADI_SYMBOL_EXPORT casadi_real slidercrank_k_model_default_in(casadi_int i) {
-  switch (i) {
-    default: return 0;
-  }
-}
-
-CASADI_SYMBOL_EXPORT const char* slidercrank_k_model_name_in(casadi_int i) {
-  switch (i) {
-    case 0: return "qp";
-    case 1: return "cs";
-    case 2: return "qdot";
-    default: return 0;
-  }
-}
-
-CASADI_SYMBOL_EXPORT const char* slidercrank_k_model_name_out(casadi_int i) {
-  switch (i) {
-    case 0: return "D";
-    case 1: return "Cqdot";
-    case 2: return "g";
-    case 3: return "det";
-    default: return 0;
-  }
-}
-
-CASADI_SYMBOL_EXPORT const casadi_int* slidercrank_k_model_sparsity_in(casadi_int i) {
-  switch (i) {
-    case 0: return casadi_s2;
-    case 1: return casadi_s3;
-    case 2: return casadi_s0;
-    default: return 0;
-  }
-}
-
-CASADI_SYMBOL_EXPORT const casadi_int* slidercrank_k_model_sparsity_out(casadi_int i) {
-  switch (i) {
-    case 0: return casadi_s0;
-    case 1: return casadi_s0;
-    case 2: return casadi_s0;
-    case 3: return casadi_s0;
-    default: return 0;
-  }
-}
-
-CASADI_SYMBOL_EXPORT int slidercrank_k_model_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
-  if (sz_arg) *sz_arg = 3;
-  if (sz_res) *sz_res = 4;
-  if (sz_iw) *sz_iw = 0;
-  if (sz_w) *sz_w = 0;
-  return 0;
-}
-
-CASADI_SYMBOL_EXPORT int slidercrank_k_model_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
-  if (sz_arg) *sz_arg = 3*sizeof(const casadi_real*);
-  if (sz_res) *sz_res = 4*sizeof(casadi_real*);
-  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
-  if (sz_w) *sz_w = 0*sizeof(casadi_real);
-  return 0;
-}
-
 /* slidercrank_k_coriolis:(qp[3],cs[6],qdot)->(C) */
-static int casadi_f3(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
   casadi_real a12, a13, a14, a15, a16;
   a00=1.0000000000000001e-01;
@@ -514,6 +339,9 @@ static int casadi_f3(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a05=-1.0000000000000001e-01;
   a06=arg[1]? arg[1][2] : 0;
   a07=(a04*a06);
+  a08=0.;
+  a08=(a07==a08);
+  a07=(a07+a08);
   a05=(a05/a07);
   a08=arg[1]? arg[1][0] : 0;
   a05=(a05*a08);
@@ -575,7 +403,7 @@ static int casadi_f3(const casadi_real** arg, casadi_real** res, casadi_int* iw,
 }
 
 CASADI_SYMBOL_EXPORT int slidercrank_k_coriolis(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f3(arg, res, iw, w, mem);
+  return casadi_f2(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int slidercrank_k_coriolis_checkout(void) {
@@ -649,107 +477,8 @@ CASADI_SYMBOL_EXPORT int slidercrank_k_coriolis_work_bytes(casadi_int *sz_arg, c
   return 0;
 }
 
-/* slidercrank_k_gravity:(qp[3],cs[6])->(g,det) */
-static int casadi_f4(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
-  casadi_real a0, a1, a2, a3, a4, a5;
-  a0=1.4715000000000000e-01;
-  a1=arg[1]? arg[1][0] : 0;
-  a0=(a0*a1);
-  a2=3.9240000000000008e-01;
-  a2=(a2*a1);
-  a0=(a0+a2);
-  a2=5.8860000000000001e-01;
-  a3=-1.0000000000000001e-01;
-  a4=2.9999999999999999e-01;
-  a5=arg[1]? arg[1][2] : 0;
-  a4=(a4*a5);
-  a3=(a3/a4);
-  a3=(a3*a1);
-  a2=(a2*a3);
-  a2=(a2*a5);
-  a0=(a0+a2);
-  if (res[0]!=0) res[0][0]=a0;
-  if (res[1]!=0) res[1][0]=a4;
-  return 0;
-}
-
-CASADI_SYMBOL_EXPORT int slidercrank_k_gravity(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f4(arg, res, iw, w, mem);
-}
-
-CASADI_SYMBOL_EXPORT int slidercrank_k_gravity_checkout(void) {
-  return 0;
-}
-
-CASADI_SYMBOL_EXPORT void slidercrank_k_gravity_release(int mem) {
-}
-
-CASADI_SYMBOL_EXPORT void slidercrank_k_gravity_incref(void) {
-}
-
-CASADI_SYMBOL_EXPORT void slidercrank_k_gravity_decref(void) {
-}
-
-CASADI_SYMBOL_EXPORT casadi_int slidercrank_k_gravity_n_in(void) { return 2;}
-
-CASADI_SYMBOL_EXPORT casadi_int slidercrank_k_gravity_n_out(void) { return 2;}
-
-CASADI_SYMBOL_EXPORT casadi_real slidercrank_k_gravity_default_in(casadi_int i) {
-  switch (i) {
-    default: return 0;
-  }
-}
-
-CASADI_SYMBOL_EXPORT const char* slidercrank_k_gravity_name_in(casadi_int i) {
-  switch (i) {
-    case 0: return "qp";
-    case 1: return "cs";
-    default: return 0;
-  }
-}
-
-CASADI_SYMBOL_EXPORT const char* slidercrank_k_gravity_name_out(casadi_int i) {
-  switch (i) {
-    case 0: return "g";
-    case 1: return "det";
-    default: return 0;
-  }
-}
-
-CASADI_SYMBOL_EXPORT const casadi_int* slidercrank_k_gravity_sparsity_in(casadi_int i) {
-  switch (i) {
-    case 0: return casadi_s2;
-    case 1: return casadi_s3;
-    default: return 0;
-  }
-}
-
-CASADI_SYMBOL_EXPORT const casadi_int* slidercrank_k_gravity_sparsity_out(casadi_int i) {
-  switch (i) {
-    case 0: return casadi_s0;
-    case 1: return casadi_s0;
-    default: return 0;
-  }
-}
-
-CASADI_SYMBOL_EXPORT int slidercrank_k_gravity_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
-  if (sz_arg) *sz_arg = 2;
-  if (sz_res) *sz_res = 2;
-  if (sz_iw) *sz_iw = 0;
-  if (sz_w) *sz_w = 0;
-  return 0;
-}
-
-CASADI_SYMBOL_EXPORT int slidercrank_k_gravity_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
-  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
-  if (sz_res) *sz_res = 2*sizeof(casadi_real*);
-  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
-  if (sz_w) *sz_w = 0*sizeof(casadi_real);
-  return 0;
-}
-
 /* slidercrank_k_potential:(qp[3],cs[6])->(V) */
-static int casadi_f5(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f3(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real a0, a1, a2, a3, a4;
   a0=3.9240000000000004e+00;
   a1=1.0000000000000001e-01;
@@ -768,7 +497,7 @@ static int casadi_f5(const casadi_real** arg, casadi_real** res, casadi_int* iw,
 }
 
 CASADI_SYMBOL_EXPORT int slidercrank_k_potential(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f5(arg, res, iw, w, mem);
+  return casadi_f3(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int slidercrank_k_potential_checkout(void) {
@@ -840,176 +569,583 @@ CASADI_SYMBOL_EXPORT int slidercrank_k_potential_work_bytes(casadi_int *sz_arg, 
   return 0;
 }
 
-/* slidercrank_k_dynamics:(qp[3],cs[6],qdot,tau)->(qddot,det) */
-static int casadi_f6(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* slidercrank_k_sigma_model:(q,cq[2],qdot)->(reach,margin,qp[3],rc[6],det,D,Cqdot,g) */
+static int casadi_f4(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
-  casadi_real a12, a13, a14, a15, a16;
-  a00=arg[3]? arg[3][0] : 0;
-  a01=-1.0000000000000001e-01;
-  a02=2.9999999999999999e-01;
-  a03=arg[1]? arg[1][2] : 0;
-  a04=(a02*a03);
-  a05=(a01/a04);
-  a06=arg[1]? arg[1][0] : 0;
-  a05=(a05*a06);
-  a07=-6.0000000000000010e-03;
-  a08=arg[2]? arg[2][0] : 0;
-  a09=casadi_sq(a08);
-  a07=(a07*a09);
-  a10=arg[1]? arg[1][1] : 0;
-  a11=(a10*a03);
-  a12=arg[1]? arg[1][3] : 0;
-  a13=(a06*a12);
-  a11=(a11-a13);
-  a07=(a07*a11);
-  a13=1.1999999999999999e-02;
-  a01=(a01*a09);
-  a09=(a01*a10);
-  a14=-2.9999999999999999e-01;
-  a08=(a08*a05);
-  a08=casadi_sq(a08);
-  a14=(a14*a08);
-  a15=(a14*a12);
-  a09=(a09+a15);
-  a15=(a09/a04);
-  a16=(a13*a15);
-  a07=(a07-a16);
-  a07=(a05*a07);
-  a16=5.0000000000000000e-01;
-  a02=(a02/a04);
-  a01=(a01*a06);
-  a14=(a14*a03);
-  a01=(a01+a14);
-  a01=(a02*a01);
-  a01=(a01*a03);
-  a02=(a02*a09);
-  a02=(a02*a12);
-  a01=(a01+a02);
-  a01=(a16*a01);
-  a02=2.9999999999999999e-02;
-  a02=(a02/a04);
-  a02=(a02*a06);
-  a02=(a02*a12);
-  a09=-2.9999999999999999e-02;
-  a09=(a09/a04);
-  a09=(a09*a03);
-  a09=(a09*a10);
-  a02=(a02+a09);
-  a01=(a01*a02);
-  a07=(a07+a01);
-  a01=6.0000000000000010e-03;
-  a15=(a01*a15);
-  a09=(a06*a03);
-  a10=(a10*a12);
-  a09=(a09+a10);
-  a15=(a15*a09);
-  a07=(a07-a15);
-  a08=(a01*a08);
-  a08=(a08*a11);
-  a07=(a07+a08);
-  a00=(a00-a07);
-  a07=1.4715000000000000e-01;
-  a07=(a07*a06);
-  a08=3.9240000000000008e-01;
-  a08=(a08*a06);
-  a07=(a07+a08);
-  a08=5.8860000000000001e-01;
-  a08=(a08*a05);
-  a08=(a08*a03);
-  a07=(a07+a08);
-  a00=(a00-a07);
-  a07=5.0000000000000010e-03;
-  a13=(a13*a05);
-  a08=(a01*a09);
-  a13=(a13+a08);
-  a13=(a05*a13);
-  a07=(a07+a13);
-  a02=casadi_sq(a02);
-  a16=(a16*a02);
-  a07=(a07+a16);
-  a01=(a01*a05);
-  a01=(a01*a09);
-  a07=(a07+a01);
-  a00=(a00/a07);
+  casadi_real a12, a13, a14, a15, a16, a17;
+  a00=1.;
   if (res[0]!=0) res[0][0]=a00;
-  if (res[1]!=0) res[1][0]=a04;
+  a00=8.9999999999999997e-02;
+  a01=1.0000000000000001e-01;
+  a02=arg[1]? arg[1][1] : 0;
+  a03=(a01*a02);
+  a03=casadi_sq(a03);
+  a00=(a00-a03);
+  if (res[1]!=0) res[1][0]=a00;
+  a03=arg[0]? arg[0][0] : 0;
+  if (res[2]!=0) res[2][0]=a03;
+  a03=0.;
+  if (res[2]!=0) res[2][1]=a03;
+  a04=arg[1]? arg[1][0] : 0;
+  a01=(a01*a04);
+  a00=casadi_fmax(a03,a00);
+  a00=sqrt(a00);
+  a01=(a01+a00);
+  if (res[2]!=0) res[2][2]=a01;
+  if (res[3]!=0) res[3][0]=a03;
+  if (res[3]!=0) res[3][1]=a03;
+  a00=3.3333333333333335e+00;
+  a00=(a00*a01);
+  a01=-3.3333333333333337e-01;
+  a05=(a01*a04);
+  a00=(a00+a05);
+  a05=(a00*a04);
+  a01=(a01*a02);
+  a06=(a01*a02);
+  a05=(a05+a06);
+  if (res[3]!=0) res[3][2]=a05;
+  a05=(a01*a04);
+  a06=(a00*a02);
+  a05=(a05-a06);
+  if (res[3]!=0) res[3][3]=a05;
+  if (res[3]!=0) res[3][4]=a03;
+  if (res[3]!=0) res[3][5]=a03;
+  a05=2.9999999999999999e-01;
+  a06=(a05*a00);
+  if (res[4]!=0) res[4][0]=a06;
+  a07=5.0000000000000010e-03;
+  a08=-1.0000000000000001e-01;
+  a03=(a06==a03);
+  a06=(a06+a03);
+  a03=(a08/a06);
+  a03=(a03*a04);
+  a09=1.1999999999999999e-02;
+  a10=(a09*a03);
+  a11=6.0000000000000010e-03;
+  a12=(a04*a00);
+  a13=(a02*a01);
+  a12=(a12+a13);
+  a13=(a11*a12);
+  a10=(a10+a13);
+  a10=(a03*a10);
+  a07=(a07+a10);
+  a10=5.0000000000000000e-01;
+  a13=2.9999999999999999e-02;
+  a13=(a13/a06);
+  a13=(a13*a04);
+  a13=(a13*a01);
+  a14=-2.9999999999999999e-02;
+  a14=(a14/a06);
+  a14=(a14*a00);
+  a14=(a14*a02);
+  a13=(a13+a14);
+  a14=casadi_sq(a13);
+  a14=(a10*a14);
+  a07=(a07+a14);
+  a14=(a11*a03);
+  a14=(a14*a12);
+  a07=(a07+a14);
+  if (res[5]!=0) res[5][0]=a07;
+  a07=-6.0000000000000010e-03;
+  a14=arg[2]? arg[2][0] : 0;
+  a15=casadi_sq(a14);
+  a07=(a07*a15);
+  a16=(a02*a00);
+  a17=(a04*a01);
+  a16=(a16-a17);
+  a07=(a07*a16);
+  a08=(a08*a15);
+  a02=(a08*a02);
+  a15=-2.9999999999999999e-01;
+  a14=(a14*a03);
+  a14=casadi_sq(a14);
+  a15=(a15*a14);
+  a17=(a15*a01);
+  a02=(a02+a17);
+  a17=(a02/a06);
+  a09=(a09*a17);
+  a07=(a07-a09);
+  a07=(a03*a07);
+  a05=(a05/a06);
+  a08=(a08*a04);
+  a15=(a15*a00);
+  a08=(a08+a15);
+  a08=(a05*a08);
+  a08=(a08*a00);
+  a05=(a05*a02);
+  a05=(a05*a01);
+  a08=(a08+a05);
+  a10=(a10*a08);
+  a10=(a10*a13);
+  a07=(a07+a10);
+  a17=(a11*a17);
+  a17=(a17*a12);
+  a07=(a07-a17);
+  a11=(a11*a14);
+  a11=(a11*a16);
+  a07=(a07+a11);
+  if (res[6]!=0) res[6][0]=a07;
+  a07=1.4715000000000000e-01;
+  a07=(a07*a04);
+  a11=3.9240000000000008e-01;
+  a11=(a11*a04);
+  a07=(a07+a11);
+  a11=5.8860000000000001e-01;
+  a11=(a11*a03);
+  a11=(a11*a00);
+  a07=(a07+a11);
+  if (res[7]!=0) res[7][0]=a07;
   return 0;
 }
 
-CASADI_SYMBOL_EXPORT int slidercrank_k_dynamics(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f6(arg, res, iw, w, mem);
+CASADI_SYMBOL_EXPORT int slidercrank_k_sigma_model(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f4(arg, res, iw, w, mem);
 }
 
-CASADI_SYMBOL_EXPORT int slidercrank_k_dynamics_checkout(void) {
+CASADI_SYMBOL_EXPORT int slidercrank_k_sigma_model_checkout(void) {
   return 0;
 }
 
-CASADI_SYMBOL_EXPORT void slidercrank_k_dynamics_release(int mem) {
+CASADI_SYMBOL_EXPORT void slidercrank_k_sigma_model_release(int mem) {
 }
 
-CASADI_SYMBOL_EXPORT void slidercrank_k_dynamics_incref(void) {
+CASADI_SYMBOL_EXPORT void slidercrank_k_sigma_model_incref(void) {
 }
 
-CASADI_SYMBOL_EXPORT void slidercrank_k_dynamics_decref(void) {
+CASADI_SYMBOL_EXPORT void slidercrank_k_sigma_model_decref(void) {
 }
 
-CASADI_SYMBOL_EXPORT casadi_int slidercrank_k_dynamics_n_in(void) { return 4;}
+CASADI_SYMBOL_EXPORT casadi_int slidercrank_k_sigma_model_n_in(void) { return 3;}
 
-CASADI_SYMBOL_EXPORT casadi_int slidercrank_k_dynamics_n_out(void) { return 2;}
+CASADI_SYMBOL_EXPORT casadi_int slidercrank_k_sigma_model_n_out(void) { return 8;}
 
-CASADI_SYMBOL_EXPORT casadi_real slidercrank_k_dynamics_default_in(casadi_int i) {
+CASADI_SYMBOL_EXPORT casadi_real slidercrank_k_sigma_model_default_in(casadi_int i) {
   switch (i) {
     default: return 0;
   }
 }
 
-CASADI_SYMBOL_EXPORT const char* slidercrank_k_dynamics_name_in(casadi_int i) {
+CASADI_SYMBOL_EXPORT const char* slidercrank_k_sigma_model_name_in(casadi_int i) {
   switch (i) {
-    case 0: return "qp";
-    case 1: return "cs";
+    case 0: return "q";
+    case 1: return "cq";
+    case 2: return "qdot";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* slidercrank_k_sigma_model_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "reach";
+    case 1: return "margin";
+    case 2: return "qp";
+    case 3: return "rc";
+    case 4: return "det";
+    case 5: return "D";
+    case 6: return "Cqdot";
+    case 7: return "g";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* slidercrank_k_sigma_model_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s0;
+    case 1: return casadi_s1;
+    case 2: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* slidercrank_k_sigma_model_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s0;
+    case 1: return casadi_s0;
+    case 2: return casadi_s2;
+    case 3: return casadi_s3;
+    case 4: return casadi_s0;
+    case 5: return casadi_s0;
+    case 6: return casadi_s0;
+    case 7: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int slidercrank_k_sigma_model_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 3;
+  if (sz_res) *sz_res = 8;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int slidercrank_k_sigma_model_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 3*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 8*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* slidercrank_k_sigma_gravity:(q,cq[2])->(reach,margin,qp[3],rc[6],det,g) */
+static int casadi_f5(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  casadi_real a0, a1, a2, a3, a4, a5, a6;
+  a0=1.;
+  if (res[0]!=0) res[0][0]=a0;
+  a0=8.9999999999999997e-02;
+  a1=1.0000000000000001e-01;
+  a2=arg[1]? arg[1][1] : 0;
+  a3=(a1*a2);
+  a3=casadi_sq(a3);
+  a0=(a0-a3);
+  if (res[1]!=0) res[1][0]=a0;
+  a3=arg[0]? arg[0][0] : 0;
+  if (res[2]!=0) res[2][0]=a3;
+  a3=0.;
+  if (res[2]!=0) res[2][1]=a3;
+  a4=arg[1]? arg[1][0] : 0;
+  a1=(a1*a4);
+  a0=casadi_fmax(a3,a0);
+  a0=sqrt(a0);
+  a1=(a1+a0);
+  if (res[2]!=0) res[2][2]=a1;
+  if (res[3]!=0) res[3][0]=a3;
+  if (res[3]!=0) res[3][1]=a3;
+  a0=3.3333333333333335e+00;
+  a0=(a0*a1);
+  a1=-3.3333333333333337e-01;
+  a5=(a1*a4);
+  a0=(a0+a5);
+  a5=(a0*a4);
+  a1=(a1*a2);
+  a6=(a1*a2);
+  a5=(a5+a6);
+  if (res[3]!=0) res[3][2]=a5;
+  a1=(a1*a4);
+  a2=(a0*a2);
+  a1=(a1-a2);
+  if (res[3]!=0) res[3][3]=a1;
+  if (res[3]!=0) res[3][4]=a3;
+  if (res[3]!=0) res[3][5]=a3;
+  a1=2.9999999999999999e-01;
+  a1=(a1*a0);
+  if (res[4]!=0) res[4][0]=a1;
+  a2=1.4715000000000000e-01;
+  a2=(a2*a4);
+  a5=3.9240000000000008e-01;
+  a5=(a5*a4);
+  a2=(a2+a5);
+  a5=5.8860000000000001e-01;
+  a6=-1.0000000000000001e-01;
+  a3=(a1==a3);
+  a1=(a1+a3);
+  a6=(a6/a1);
+  a6=(a6*a4);
+  a5=(a5*a6);
+  a5=(a5*a0);
+  a2=(a2+a5);
+  if (res[5]!=0) res[5][0]=a2;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int slidercrank_k_sigma_gravity(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f5(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int slidercrank_k_sigma_gravity_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void slidercrank_k_sigma_gravity_release(int mem) {
+}
+
+CASADI_SYMBOL_EXPORT void slidercrank_k_sigma_gravity_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void slidercrank_k_sigma_gravity_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int slidercrank_k_sigma_gravity_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int slidercrank_k_sigma_gravity_n_out(void) { return 6;}
+
+CASADI_SYMBOL_EXPORT casadi_real slidercrank_k_sigma_gravity_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* slidercrank_k_sigma_gravity_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "q";
+    case 1: return "cq";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* slidercrank_k_sigma_gravity_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "reach";
+    case 1: return "margin";
+    case 2: return "qp";
+    case 3: return "rc";
+    case 4: return "det";
+    case 5: return "g";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* slidercrank_k_sigma_gravity_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s0;
+    case 1: return casadi_s1;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* slidercrank_k_sigma_gravity_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s0;
+    case 1: return casadi_s0;
+    case 2: return casadi_s2;
+    case 3: return casadi_s3;
+    case 4: return casadi_s0;
+    case 5: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int slidercrank_k_sigma_gravity_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 6;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int slidercrank_k_sigma_gravity_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 6*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* slidercrank_k_sigma_dynamics:(q,cq[2],qdot,tau)->(reach,margin,qp[3],rc[6],det,qddot) */
+static int casadi_f6(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
+  casadi_real a12, a13, a14, a15, a16, a17;
+  a00=1.;
+  if (res[0]!=0) res[0][0]=a00;
+  a00=8.9999999999999997e-02;
+  a01=1.0000000000000001e-01;
+  a02=arg[1]? arg[1][1] : 0;
+  a03=(a01*a02);
+  a03=casadi_sq(a03);
+  a00=(a00-a03);
+  if (res[1]!=0) res[1][0]=a00;
+  a03=arg[0]? arg[0][0] : 0;
+  if (res[2]!=0) res[2][0]=a03;
+  a03=0.;
+  if (res[2]!=0) res[2][1]=a03;
+  a04=arg[1]? arg[1][0] : 0;
+  a01=(a01*a04);
+  a00=casadi_fmax(a03,a00);
+  a00=sqrt(a00);
+  a01=(a01+a00);
+  if (res[2]!=0) res[2][2]=a01;
+  if (res[3]!=0) res[3][0]=a03;
+  if (res[3]!=0) res[3][1]=a03;
+  a00=3.3333333333333335e+00;
+  a00=(a00*a01);
+  a01=-3.3333333333333337e-01;
+  a05=(a01*a04);
+  a00=(a00+a05);
+  a05=(a00*a04);
+  a01=(a01*a02);
+  a06=(a01*a02);
+  a05=(a05+a06);
+  if (res[3]!=0) res[3][2]=a05;
+  a05=(a01*a04);
+  a06=(a00*a02);
+  a05=(a05-a06);
+  if (res[3]!=0) res[3][3]=a05;
+  if (res[3]!=0) res[3][4]=a03;
+  if (res[3]!=0) res[3][5]=a03;
+  a05=2.9999999999999999e-01;
+  a06=(a05*a00);
+  if (res[4]!=0) res[4][0]=a06;
+  a07=arg[3]? arg[3][0] : 0;
+  a08=-1.0000000000000001e-01;
+  a09=(a06==a03);
+  a06=(a06+a09);
+  a09=(a08/a06);
+  a09=(a09*a04);
+  a10=-6.0000000000000010e-03;
+  a11=arg[2]? arg[2][0] : 0;
+  a12=casadi_sq(a11);
+  a10=(a10*a12);
+  a13=(a02*a00);
+  a14=(a04*a01);
+  a13=(a13-a14);
+  a10=(a10*a13);
+  a14=1.1999999999999999e-02;
+  a08=(a08*a12);
+  a12=(a08*a02);
+  a15=-2.9999999999999999e-01;
+  a11=(a11*a09);
+  a11=casadi_sq(a11);
+  a15=(a15*a11);
+  a16=(a15*a01);
+  a12=(a12+a16);
+  a16=(a12/a06);
+  a17=(a14*a16);
+  a10=(a10-a17);
+  a10=(a09*a10);
+  a17=5.0000000000000000e-01;
+  a05=(a05/a06);
+  a08=(a08*a04);
+  a15=(a15*a00);
+  a08=(a08+a15);
+  a08=(a05*a08);
+  a08=(a08*a00);
+  a05=(a05*a12);
+  a05=(a05*a01);
+  a08=(a08+a05);
+  a08=(a17*a08);
+  a05=2.9999999999999999e-02;
+  a05=(a05/a06);
+  a05=(a05*a04);
+  a05=(a05*a01);
+  a12=-2.9999999999999999e-02;
+  a12=(a12/a06);
+  a12=(a12*a00);
+  a12=(a12*a02);
+  a05=(a05+a12);
+  a08=(a08*a05);
+  a10=(a10+a08);
+  a08=6.0000000000000010e-03;
+  a16=(a08*a16);
+  a12=(a04*a00);
+  a02=(a02*a01);
+  a12=(a12+a02);
+  a16=(a16*a12);
+  a10=(a10-a16);
+  a11=(a08*a11);
+  a11=(a11*a13);
+  a10=(a10+a11);
+  a07=(a07-a10);
+  a10=1.4715000000000000e-01;
+  a10=(a10*a04);
+  a11=3.9240000000000008e-01;
+  a11=(a11*a04);
+  a10=(a10+a11);
+  a11=5.8860000000000001e-01;
+  a11=(a11*a09);
+  a11=(a11*a00);
+  a10=(a10+a11);
+  a07=(a07-a10);
+  a10=5.0000000000000010e-03;
+  a14=(a14*a09);
+  a11=(a08*a12);
+  a14=(a14+a11);
+  a14=(a09*a14);
+  a10=(a10+a14);
+  a05=casadi_sq(a05);
+  a17=(a17*a05);
+  a10=(a10+a17);
+  a08=(a08*a09);
+  a08=(a08*a12);
+  a10=(a10+a08);
+  a03=(a10==a03);
+  a10=(a10+a03);
+  a07=(a07/a10);
+  if (res[5]!=0) res[5][0]=a07;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int slidercrank_k_sigma_dynamics(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f6(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int slidercrank_k_sigma_dynamics_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void slidercrank_k_sigma_dynamics_release(int mem) {
+}
+
+CASADI_SYMBOL_EXPORT void slidercrank_k_sigma_dynamics_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void slidercrank_k_sigma_dynamics_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int slidercrank_k_sigma_dynamics_n_in(void) { return 4;}
+
+CASADI_SYMBOL_EXPORT casadi_int slidercrank_k_sigma_dynamics_n_out(void) { return 6;}
+
+CASADI_SYMBOL_EXPORT casadi_real slidercrank_k_sigma_dynamics_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* slidercrank_k_sigma_dynamics_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "q";
+    case 1: return "cq";
     case 2: return "qdot";
     case 3: return "tau";
     default: return 0;
   }
 }
 
-CASADI_SYMBOL_EXPORT const char* slidercrank_k_dynamics_name_out(casadi_int i) {
+CASADI_SYMBOL_EXPORT const char* slidercrank_k_sigma_dynamics_name_out(casadi_int i) {
   switch (i) {
-    case 0: return "qddot";
-    case 1: return "det";
+    case 0: return "reach";
+    case 1: return "margin";
+    case 2: return "qp";
+    case 3: return "rc";
+    case 4: return "det";
+    case 5: return "qddot";
     default: return 0;
   }
 }
 
-CASADI_SYMBOL_EXPORT const casadi_int* slidercrank_k_dynamics_sparsity_in(casadi_int i) {
+CASADI_SYMBOL_EXPORT const casadi_int* slidercrank_k_sigma_dynamics_sparsity_in(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s2;
-    case 1: return casadi_s3;
+    case 0: return casadi_s0;
+    case 1: return casadi_s1;
     case 2: return casadi_s0;
     case 3: return casadi_s0;
     default: return 0;
   }
 }
 
-CASADI_SYMBOL_EXPORT const casadi_int* slidercrank_k_dynamics_sparsity_out(casadi_int i) {
+CASADI_SYMBOL_EXPORT const casadi_int* slidercrank_k_sigma_dynamics_sparsity_out(casadi_int i) {
   switch (i) {
     case 0: return casadi_s0;
     case 1: return casadi_s0;
+    case 2: return casadi_s2;
+    case 3: return casadi_s3;
+    case 4: return casadi_s0;
+    case 5: return casadi_s0;
     default: return 0;
   }
 }
 
-CASADI_SYMBOL_EXPORT int slidercrank_k_dynamics_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+CASADI_SYMBOL_EXPORT int slidercrank_k_sigma_dynamics_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
   if (sz_arg) *sz_arg = 4;
-  if (sz_res) *sz_res = 2;
+  if (sz_res) *sz_res = 6;
   if (sz_iw) *sz_iw = 0;
   if (sz_w) *sz_w = 0;
   return 0;
 }
 
-CASADI_SYMBOL_EXPORT int slidercrank_k_dynamics_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+CASADI_SYMBOL_EXPORT int slidercrank_k_sigma_dynamics_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
   if (sz_arg) *sz_arg = 4*sizeof(const casadi_real*);
-  if (sz_res) *sz_res = 2*sizeof(casadi_real*);
+  if (sz_res) *sz_res = 6*sizeof(casadi_real*);
   if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
   if (sz_w) *sz_w = 0*sizeof(casadi_real);
   return 0;
