@@ -36,7 +36,7 @@ TARGETS = (
     ("model_numpy_over_generated", ">=", 300.0, "model: numpy per point / generated"),
     ("model_casadi_over_generated", ">=", 10.0, "model: CasADi VM (map) / generated"),
     ("run_ivp_over_whole", ">=", 1000.0, "closed loop: solve_ivp / whole-run call"),
-    ("run_mujoco_over_whole", ">=", 20.0, "closed loop (ideal): MuJoCo / whole-run call"),
+    ("run_mujoco_over_whole", ">=", 20.0, "closed loop (ideal): MuJoCo / whole-run call (median of paired runs)"),
     ("run_residual_ours_m", "<=", 1e-12, "closed loop (ideal): our loop-closure residual, m"),
     ("run_whole_ms", "<=", 20.0, "closed loop: whole-run call, ms"),
     ("generate_rpdr_s", "<=", 10.0, "`ccgen generate` of the RPDR from scratch, s"),
@@ -481,6 +481,12 @@ def main() -> int:
                                       "solref": timed["eq_solref"], "solimp": timed["eq_solimp"],
                                       "version": timed["mujoco_version"]}
         run["mujoco_s"] = run["mujoco_default"]["wall_s"]
+        # the ratio from interleaved pairs (one MuJoCo run, then ours), as the machine's speed drifts
+        pairs = []
+        for _ in range(max(3, slow)):
+            mj = mujoco_rpdr.run(repeats=1, residual_every_substep=False)["wall_s"]
+            pairs.append(mj / median_time(ideal_call, 5))
+        run["mujoco_over_whole_paired"] = statistics.median(pairs)
     r["run"] = run
     from dataclasses import replace
     r["memory"] = {"tracemalloc": traced_extra_bytes(call),
@@ -497,7 +503,7 @@ def main() -> int:
         "model_numpy_over_generated": m["numpy_s"] / m["generated_s"],
         "model_casadi_over_generated": m["casadi_s"] / m["generated_s"],
         "run_ivp_over_whole": run["ivp_s"] / run["whole_s"],
-        "run_mujoco_over_whole": run["mujoco_s"] / run["ideal_whole_s"] if run.get("mujoco_s") else None,
+        "run_mujoco_over_whole": run.get("mujoco_over_whole_paired"),
         "run_residual_ours_m": run["ideal_residual_max_m"],
         "run_whole_ms": run["whole_s"] * 1e3,
         "generate_rpdr_s": r["generation"]["per_mechanism"]["rpdr"]["wall_s"],
