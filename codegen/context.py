@@ -154,10 +154,9 @@ def context(mech: Mechanism, registry: Registry, sigma: Sigma, options: Options)
         "passive_index": [mech.coordinates.index(c) for c in mech.passive],
         "indep_index": [mech.coordinates.index(c) for c in mech.independent],
         "indep_angle": [int(mech.joints[mech.coordinates.index(c)].kind == "revolute") for c in mech.independent],
-        "wrap_passive": [mech.coordinates.index(c) for c in mech.passive
-                         if mech.joints[mech.coordinates.index(c)].kind == "revolute"],
         "reference": [_lit(x) for x in sigma.reference],
-        # (q' index, cs index of its cos, of its sin) of every dependent angle: the closed form's atan2 calls
+        # (q' index, cs index of its cos, of its sin) of every dependent angle: the closed form's atan2
+        # calls, and the angles the Newton solve wraps to (-pi, pi]
         "angle_slots": [(i, 2 * i, 2 * i + 1) for i in (mech.coordinates.index(c) for c in mech.passive)
                         if mech.joints[i].kind == "revolute"],
         "model_angles": int(registry.model_angles),

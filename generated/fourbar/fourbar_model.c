@@ -165,6 +165,22 @@ static int fourbar__verdict(const double *reach, const double *margin, double de
     return fabs(det) >= FOURBAR_DET_TOL ? FOURBAR_STATUS_OK : FOURBAR_STATUS_NEAR_SINGULAR;
 }
 
+/* After a fused kernel: the verdict on q; then, if accepted, the dependent angles (when asked for) and one
+ * finiteness test of q' and the kernel's outputs, whose sum is `outputs` (a sum is finite only if every
+ * term is; these are far from overflow). */
+static inline int fourbar__accept(const double *reach, const double *margin, double det, int angles,
+        const double *rc, double *qp, double outputs)
+{
+    int st = fourbar__verdict(reach, margin, det);
+    if (st != FOURBAR_STATUS_OK) {
+        return st;
+    }
+    if (angles) {
+        fourbar__angles(rc, qp);
+    }
+    return isfinite(fourbar__sum(qp, 3) + outputs) ? FOURBAR_STATUS_OK : FOURBAR_STATUS_NONFINITE_RESULT;
+}
+
 /* sigma(q) in closed form with every check, (cos, sin) of q' and det psi_q' there. On error qp, cs and det are zero.
  * The dependent angles of qp are atan2 of cs, computed only when `angles` (or residual) asks for them. */
 static int fourbar__solve(const double *q, const double *guess, int angles, double *qp, double *cs,
@@ -277,15 +293,10 @@ int fourbar_model(const double q[1], const double qdot[1], double qp[3],
     if (fourbar__valid(q) & fourbar__valid(qdot)) {
         fourbar__trig(q, cq);
         fourbar__sigma_model(q, cq, qdot, reach, margin, qp, rc, &det, D, Cqdot, g);
-        st = fourbar__verdict(reach, margin, det);
+        st = fourbar__accept(reach, margin, det, 1, rc, qp,
+                                fourbar__sum(D, 1) + fourbar__sum(Cqdot, 1) + fourbar__sum(g, 1));
         if (st == FOURBAR_STATUS_OK) {
-            fourbar__angles(rc, qp);
-            /* one test for all (a sum is finite only if every term is; these are far from overflow) */
-            if (isfinite(fourbar__sum(qp, 3) + fourbar__sum(D, 1) + fourbar__sum(Cqdot, 1)
-                         + fourbar__sum(g, 1))) {
-                return FOURBAR_STATUS_OK;
-            }
-            st = FOURBAR_STATUS_NONFINITE_RESULT;
+            return st;
         }
     }
     fourbar__zero(qp, 3);
@@ -327,15 +338,9 @@ static int fourbar__gravity_at(const double *q, const double *guess, int angles,
     if (fourbar__valid(q)) {
         fourbar__trig(q, cq);
         fourbar__sigma_gravity(q, cq, reach, margin, qp, rc, &det, g);
-        st = fourbar__verdict(reach, margin, det);
+        st = fourbar__accept(reach, margin, det, angles, rc, qp, fourbar__sum(g, 1));
         if (st == FOURBAR_STATUS_OK) {
-            if (angles) {
-                fourbar__angles(rc, qp);
-            }
-            if (isfinite(fourbar__sum(qp, 3) + fourbar__sum(g, 1))) {
-                return FOURBAR_STATUS_OK;
-            }
-            st = FOURBAR_STATUS_NONFINITE_RESULT;
+            return st;
         }
     }
     fourbar__zero(qp, 3);
@@ -397,15 +402,9 @@ static int fourbar__dynamics_at(const double *q, const double *qdot, const doubl
     if (fourbar__valid(q) & fourbar__valid(qdot) & fourbar__valid(u)) {
         fourbar__trig(q, cq);
         fourbar__sigma_dynamics(q, cq, qdot, u, reach, margin, qp, rc, &det, qddot);
-        st = fourbar__verdict(reach, margin, det);
+        st = fourbar__accept(reach, margin, det, angles, rc, qp, fourbar__sum(qddot, 1));
         if (st == FOURBAR_STATUS_OK) {
-            if (angles) {
-                fourbar__angles(rc, qp);
-            }
-            if (isfinite(fourbar__sum(qp, 3) + fourbar__sum(qddot, 1))) {
-                return FOURBAR_STATUS_OK;
-            }
-            st = FOURBAR_STATUS_NONFINITE_RESULT;
+            return st;
         }
     }
     fourbar__zero(qp, 3);

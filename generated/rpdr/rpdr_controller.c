@@ -144,6 +144,17 @@ static int rpdr__is_safe(const rpdr_controller *c, const double *qm, double marg
     return 1;
 }
 
+/* One more consecutive bad or late sample (saturating); enough of them trip the watchdog. */
+static void rpdr__miss(rpdr_controller *c)
+{
+    if (c->misses < INT_MAX) {
+        c->misses += 1;
+    }
+    if (c->watchdog_limit > 0 && c->misses >= c->watchdog_limit) {
+        c->safe = RPDR_STATUS_SAFE_WATCHDOG;
+    }
+}
+
 /* A refused sample: u = 0, the state kept; it counts towards the watchdog (once: `counted`
  * says whether this sample was already counted as late). */
 static int rpdr__refuse(rpdr_controller *c, double *u, int status, int counted)
@@ -155,11 +166,8 @@ static int rpdr__refuse(rpdr_controller *c, double *u, int status, int counted)
     if (c->bad_total < INT_MAX) {
         c->bad_total += 1;
     }
-    if (!counted && c->misses < INT_MAX) {
-        c->misses += 1;
-    }
-    if (c->watchdog_limit > 0 && c->misses >= c->watchdog_limit) {
-        c->safe = RPDR_STATUS_SAFE_WATCHDOG;
+    if (!counted) {
+        rpdr__miss(c);
     }
     return status;
 }
@@ -170,12 +178,7 @@ static void rpdr__late(rpdr_controller *c)
     if (c->late_total < INT_MAX) {
         c->late_total += 1;
     }
-    if (c->misses < INT_MAX) {
-        c->misses += 1;
-    }
-    if (c->watchdog_limit > 0 && c->misses >= c->watchdog_limit) {
-        c->safe = RPDR_STATUS_SAFE_WATCHDOG;
-    }
+    rpdr__miss(c);
 }
 
 /* The sample becomes the previous one (an accepted sample only: a refused one leaves the state alone). */
@@ -291,7 +294,7 @@ int rpdr_controller_step_timed(rpdr_controller *c, const double q[2], const doub
 int rpdr_controller_step(rpdr_controller *c, const double q[2], const double qdot[2],
         double u[2])
 {
-    int i;
+    int i;   /* the pointer test is repeated rather than shared: a call here would cost the nominal path */
     if (!c || !q || !u || (c->velocity == RPDR_VELOCITY_EXACT && !qdot)) {
         for (i = 0; u && i < RPDR_N; ++i) {
             u[i] = 0.0;

@@ -167,6 +167,22 @@ static int rpdr__verdict(const double *reach, const double *margin, double det)
     return fabs(det) >= RPDR_DET_TOL ? RPDR_STATUS_OK : RPDR_STATUS_NEAR_SINGULAR;
 }
 
+/* After a fused kernel: the verdict on q; then, if accepted, the dependent angles (when asked for) and one
+ * finiteness test of q' and the kernel's outputs, whose sum is `outputs` (a sum is finite only if every
+ * term is; these are far from overflow). */
+static inline int rpdr__accept(const double *reach, const double *margin, double det, int angles,
+        const double *rc, double *qp, double outputs)
+{
+    int st = rpdr__verdict(reach, margin, det);
+    if (st != RPDR_STATUS_OK) {
+        return st;
+    }
+    if (angles) {
+        rpdr__angles(rc, qp);
+    }
+    return isfinite(rpdr__sum(qp, 4) + outputs) ? RPDR_STATUS_OK : RPDR_STATUS_NONFINITE_RESULT;
+}
+
 /* sigma(q) in closed form with every check, (cos, sin) of q' and det psi_q' there. On error qp, cs and det are zero.
  * The dependent angles of qp are atan2 of cs, computed only when `angles` (or residual) asks for them. */
 static int rpdr__solve(const double *q, const double *guess, int angles, double *qp, double *cs,
@@ -279,15 +295,10 @@ int rpdr_model(const double q[2], const double qdot[2], double qp[4],
     if (rpdr__valid(q) & rpdr__valid(qdot)) {
         rpdr__trig(q, cq);
         rpdr__sigma_model(q, cq, qdot, reach, margin, qp, rc, &det, D, Cqdot, g);
-        st = rpdr__verdict(reach, margin, det);
+        st = rpdr__accept(reach, margin, det, 1, rc, qp,
+                                rpdr__sum(D, 4) + rpdr__sum(Cqdot, 2) + rpdr__sum(g, 2));
         if (st == RPDR_STATUS_OK) {
-            rpdr__angles(rc, qp);
-            /* one test for all (a sum is finite only if every term is; these are far from overflow) */
-            if (isfinite(rpdr__sum(qp, 4) + rpdr__sum(D, 4) + rpdr__sum(Cqdot, 2)
-                         + rpdr__sum(g, 2))) {
-                return RPDR_STATUS_OK;
-            }
-            st = RPDR_STATUS_NONFINITE_RESULT;
+            return st;
         }
     }
     rpdr__zero(qp, 4);
@@ -329,15 +340,9 @@ static int rpdr__gravity_at(const double *q, const double *guess, int angles, do
     if (rpdr__valid(q)) {
         rpdr__trig(q, cq);
         rpdr__sigma_gravity(q, cq, reach, margin, qp, rc, &det, g);
-        st = rpdr__verdict(reach, margin, det);
+        st = rpdr__accept(reach, margin, det, angles, rc, qp, rpdr__sum(g, 2));
         if (st == RPDR_STATUS_OK) {
-            if (angles) {
-                rpdr__angles(rc, qp);
-            }
-            if (isfinite(rpdr__sum(qp, 4) + rpdr__sum(g, 2))) {
-                return RPDR_STATUS_OK;
-            }
-            st = RPDR_STATUS_NONFINITE_RESULT;
+            return st;
         }
     }
     rpdr__zero(qp, 4);
@@ -399,15 +404,9 @@ static int rpdr__dynamics_at(const double *q, const double *qdot, const double *
     if (rpdr__valid(q) & rpdr__valid(qdot) & rpdr__valid(u)) {
         rpdr__trig(q, cq);
         rpdr__sigma_dynamics(q, cq, qdot, u, reach, margin, qp, rc, &det, qddot);
-        st = rpdr__verdict(reach, margin, det);
+        st = rpdr__accept(reach, margin, det, angles, rc, qp, rpdr__sum(qddot, 2));
         if (st == RPDR_STATUS_OK) {
-            if (angles) {
-                rpdr__angles(rc, qp);
-            }
-            if (isfinite(rpdr__sum(qp, 4) + rpdr__sum(qddot, 2))) {
-                return RPDR_STATUS_OK;
-            }
-            st = RPDR_STATUS_NONFINITE_RESULT;
+            return st;
         }
     }
     rpdr__zero(qp, 4);

@@ -147,6 +147,17 @@ static int rrr3__is_safe(const rrr3_controller *c, const double *qm, double marg
     return 1;
 }
 
+/* One more consecutive bad or late sample (saturating); enough of them trip the watchdog. */
+static void rrr3__miss(rrr3_controller *c)
+{
+    if (c->misses < INT_MAX) {
+        c->misses += 1;
+    }
+    if (c->watchdog_limit > 0 && c->misses >= c->watchdog_limit) {
+        c->safe = RRR3_STATUS_SAFE_WATCHDOG;
+    }
+}
+
 /* A refused sample: u = 0, the state kept; it counts towards the watchdog (once: `counted`
  * says whether this sample was already counted as late). */
 static int rrr3__refuse(rrr3_controller *c, double *u, int status, int counted)
@@ -158,11 +169,8 @@ static int rrr3__refuse(rrr3_controller *c, double *u, int status, int counted)
     if (c->bad_total < INT_MAX) {
         c->bad_total += 1;
     }
-    if (!counted && c->misses < INT_MAX) {
-        c->misses += 1;
-    }
-    if (c->watchdog_limit > 0 && c->misses >= c->watchdog_limit) {
-        c->safe = RRR3_STATUS_SAFE_WATCHDOG;
+    if (!counted) {
+        rrr3__miss(c);
     }
     return status;
 }
@@ -173,12 +181,7 @@ static void rrr3__late(rrr3_controller *c)
     if (c->late_total < INT_MAX) {
         c->late_total += 1;
     }
-    if (c->misses < INT_MAX) {
-        c->misses += 1;
-    }
-    if (c->watchdog_limit > 0 && c->misses >= c->watchdog_limit) {
-        c->safe = RRR3_STATUS_SAFE_WATCHDOG;
-    }
+    rrr3__miss(c);
 }
 
 /* The sample becomes the previous one (an accepted sample only: a refused one leaves the state alone). */
@@ -298,7 +301,7 @@ int rrr3_controller_step_timed(rrr3_controller *c, const double q[3], const doub
 int rrr3_controller_step(rrr3_controller *c, const double q[3], const double qdot[3],
         double u[3])
 {
-    int i;
+    int i;   /* the pointer test is repeated rather than shared: a call here would cost the nominal path */
     if (!c || !q || !u || (c->velocity == RRR3_VELOCITY_EXACT && !qdot)) {
         for (i = 0; u && i < RRR3_N; ++i) {
             u[i] = 0.0;

@@ -144,6 +144,17 @@ static int slidercrank__is_safe(const slidercrank_controller *c, const double *q
     return 1;
 }
 
+/* One more consecutive bad or late sample (saturating); enough of them trip the watchdog. */
+static void slidercrank__miss(slidercrank_controller *c)
+{
+    if (c->misses < INT_MAX) {
+        c->misses += 1;
+    }
+    if (c->watchdog_limit > 0 && c->misses >= c->watchdog_limit) {
+        c->safe = SLIDERCRANK_STATUS_SAFE_WATCHDOG;
+    }
+}
+
 /* A refused sample: u = 0, the state kept; it counts towards the watchdog (once: `counted`
  * says whether this sample was already counted as late). */
 static int slidercrank__refuse(slidercrank_controller *c, double *u, int status, int counted)
@@ -155,11 +166,8 @@ static int slidercrank__refuse(slidercrank_controller *c, double *u, int status,
     if (c->bad_total < INT_MAX) {
         c->bad_total += 1;
     }
-    if (!counted && c->misses < INT_MAX) {
-        c->misses += 1;
-    }
-    if (c->watchdog_limit > 0 && c->misses >= c->watchdog_limit) {
-        c->safe = SLIDERCRANK_STATUS_SAFE_WATCHDOG;
+    if (!counted) {
+        slidercrank__miss(c);
     }
     return status;
 }
@@ -170,12 +178,7 @@ static void slidercrank__late(slidercrank_controller *c)
     if (c->late_total < INT_MAX) {
         c->late_total += 1;
     }
-    if (c->misses < INT_MAX) {
-        c->misses += 1;
-    }
-    if (c->watchdog_limit > 0 && c->misses >= c->watchdog_limit) {
-        c->safe = SLIDERCRANK_STATUS_SAFE_WATCHDOG;
-    }
+    slidercrank__miss(c);
 }
 
 /* The sample becomes the previous one (an accepted sample only: a refused one leaves the state alone). */
@@ -291,7 +294,7 @@ int slidercrank_controller_step_timed(slidercrank_controller *c, const double q[
 int slidercrank_controller_step(slidercrank_controller *c, const double q[1], const double qdot[1],
         double u[1])
 {
-    int i;
+    int i;   /* the pointer test is repeated rather than shared: a call here would cost the nominal path */
     if (!c || !q || !u || (c->velocity == SLIDERCRANK_VELOCITY_EXACT && !qdot)) {
         for (i = 0; u && i < SLIDERCRANK_N; ++i) {
             u[i] = 0.0;

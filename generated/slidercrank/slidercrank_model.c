@@ -164,6 +164,22 @@ static int slidercrank__verdict(const double *reach, const double *margin, doubl
     return fabs(det) >= SLIDERCRANK_DET_TOL ? SLIDERCRANK_STATUS_OK : SLIDERCRANK_STATUS_NEAR_SINGULAR;
 }
 
+/* After a fused kernel: the verdict on q; then, if accepted, the dependent angles (when asked for) and one
+ * finiteness test of q' and the kernel's outputs, whose sum is `outputs` (a sum is finite only if every
+ * term is; these are far from overflow). */
+static inline int slidercrank__accept(const double *reach, const double *margin, double det, int angles,
+        const double *rc, double *qp, double outputs)
+{
+    int st = slidercrank__verdict(reach, margin, det);
+    if (st != SLIDERCRANK_STATUS_OK) {
+        return st;
+    }
+    if (angles) {
+        slidercrank__angles(rc, qp);
+    }
+    return isfinite(slidercrank__sum(qp, 3) + outputs) ? SLIDERCRANK_STATUS_OK : SLIDERCRANK_STATUS_NONFINITE_RESULT;
+}
+
 /* sigma(q) in closed form with every check, (cos, sin) of q' and det psi_q' there. On error qp, cs and det are zero.
  * The dependent angles of qp are atan2 of cs, computed only when `angles` (or residual) asks for them. */
 static int slidercrank__solve(const double *q, const double *guess, int angles, double *qp, double *cs,
@@ -276,15 +292,10 @@ int slidercrank_model(const double q[1], const double qdot[1], double qp[3],
     if (slidercrank__valid(q) & slidercrank__valid(qdot)) {
         slidercrank__trig(q, cq);
         slidercrank__sigma_model(q, cq, qdot, reach, margin, qp, rc, &det, D, Cqdot, g);
-        st = slidercrank__verdict(reach, margin, det);
+        st = slidercrank__accept(reach, margin, det, 1, rc, qp,
+                                slidercrank__sum(D, 1) + slidercrank__sum(Cqdot, 1) + slidercrank__sum(g, 1));
         if (st == SLIDERCRANK_STATUS_OK) {
-            slidercrank__angles(rc, qp);
-            /* one test for all (a sum is finite only if every term is; these are far from overflow) */
-            if (isfinite(slidercrank__sum(qp, 3) + slidercrank__sum(D, 1) + slidercrank__sum(Cqdot, 1)
-                         + slidercrank__sum(g, 1))) {
-                return SLIDERCRANK_STATUS_OK;
-            }
-            st = SLIDERCRANK_STATUS_NONFINITE_RESULT;
+            return st;
         }
     }
     slidercrank__zero(qp, 3);
@@ -326,15 +337,9 @@ static int slidercrank__gravity_at(const double *q, const double *guess, int ang
     if (slidercrank__valid(q)) {
         slidercrank__trig(q, cq);
         slidercrank__sigma_gravity(q, cq, reach, margin, qp, rc, &det, g);
-        st = slidercrank__verdict(reach, margin, det);
+        st = slidercrank__accept(reach, margin, det, angles, rc, qp, slidercrank__sum(g, 1));
         if (st == SLIDERCRANK_STATUS_OK) {
-            if (angles) {
-                slidercrank__angles(rc, qp);
-            }
-            if (isfinite(slidercrank__sum(qp, 3) + slidercrank__sum(g, 1))) {
-                return SLIDERCRANK_STATUS_OK;
-            }
-            st = SLIDERCRANK_STATUS_NONFINITE_RESULT;
+            return st;
         }
     }
     slidercrank__zero(qp, 3);
@@ -396,15 +401,9 @@ static int slidercrank__dynamics_at(const double *q, const double *qdot, const d
     if (slidercrank__valid(q) & slidercrank__valid(qdot) & slidercrank__valid(u)) {
         slidercrank__trig(q, cq);
         slidercrank__sigma_dynamics(q, cq, qdot, u, reach, margin, qp, rc, &det, qddot);
-        st = slidercrank__verdict(reach, margin, det);
+        st = slidercrank__accept(reach, margin, det, angles, rc, qp, slidercrank__sum(qddot, 1));
         if (st == SLIDERCRANK_STATUS_OK) {
-            if (angles) {
-                slidercrank__angles(rc, qp);
-            }
-            if (isfinite(slidercrank__sum(qp, 3) + slidercrank__sum(qddot, 1))) {
-                return SLIDERCRANK_STATUS_OK;
-            }
-            st = SLIDERCRANK_STATUS_NONFINITE_RESULT;
+            return st;
         }
     }
     slidercrank__zero(qp, 3);
