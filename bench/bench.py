@@ -139,7 +139,7 @@ def casadi_vm(q: np.ndarray, qd: np.ndarray, repeats: int) -> float:
     n_full = fn.size1_out(2)
     x, v = ca.SX.sym("q", 2), ca.SX.sym("qdot", 2)
     cq = ca.vertcat(ca.cos(x[0]), ca.sin(x[0]), ca.cos(x[1]), ca.sin(x[1]))
-    _, _, qp, rc, _, D, Cqd, g = fn(x, cq, v)
+    _, _, qp, rc, _, _, D, Cqd, g = fn(x, cq, v)
     angles = [mech.coordinates.index(c) for c in mech.passive]
     qp = ca.vertcat(*[ca.atan2(rc[2 * i + 1], rc[2 * i]) if i in angles else qp[i] for i in range(n_full)])
     f = ca.Function("rpdr_model_vm", [x, v], [qp, D, Cqd, g]).map(len(q))

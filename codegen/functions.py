@@ -124,14 +124,18 @@ def register(red: Reduced, sig: Sigma) -> Registry:
         joint = kin.joint if kin.joint is not None else kin.q
         rel = [(t_pose.unit(joint[i]) or (t_pose(sp.cos(joint[i])), t_pose(sp.sin(joint[i])))) if i in angles
                else (ca.SX(0), ca.SX(0)) for i in range(n_full)]
+        # The assembly rule at q': >= 0 where it holds (a sign condition's coordinate, or det psi_q', times
+        # the sign the rule asks for), so the C can refuse a q where the chosen branch breaks it
+        side = (sig.rule[1] * t_pose(sig.rule[0]) if sig.rule is not None else sig.det_sign * t_pose(red.det))
         specs.append(
             ("sigma", "the loops' reach A^2+B^2 and margin A^2+B^2-C^2 (they close iff reach > 0 and margin >= 0), "
              "q' = sigma(q) with the dependent angles left zero (atan2 of rc gives them), (cos, sin) of every "
              "coordinate angle (zero for a prismatic one), (cos, sin) of each dependent joint angle in rc, "
-             "and det psi_q' there",
+             "det psi_q' there, and the assembly rule's side (>= 0 where it holds)",
              [("q", q), ("cq", cq)], [("reach", t_sigma.matrix(sig.reach)), ("margin", t_sigma.matrix(sig.margin)),
                           ("qp", qp_out), ("cs", cs_vector(units)),
-                          ("rc", ca.vertcat(*[x for pair in rel for x in pair])), ("det", t_pose(red.det))]))
+                          ("rc", ca.vertcat(*[x for pair in rel for x in pair])), ("det", t_pose(red.det)),
+                          ("side", side)]))
     else:
         units = [(ca.cos(qp[i]), ca.sin(qp[i])) for i in range(n_full)]
         t_pose = Translator({s: qp[i] for i, s in enumerate(kin.q)}, params, red.defs, trig_map(units))
@@ -164,7 +168,7 @@ def register(red: Reduced, sig: Sigma) -> Registry:
         # σ and a model kernel in one: no (cos, sin) pairs through memory, one schedule for the compiler
         into = ca.vertcat(*qp_full) if model_angles else qp_out
         head = [("reach", t_sigma.matrix(sig.reach)), ("margin", t_sigma.matrix(sig.margin)), ("qp", qp_out),
-                ("rc", ca.vertcat(*[x for pair in rel for x in pair])), ("det", t_pose(red.det))]
+                ("rc", ca.vertcat(*[x for pair in rel for x in pair])), ("det", t_pose(red.det)), ("side", side)]
 
         def fused(*exprs: ca.SX) -> list[ca.SX]:
             return ca.substitute(list(exprs), [qp, cs], [into, cs_vector(units)])

@@ -8,7 +8,7 @@ from dataclasses import dataclass
 import sympy as sp
 
 from .errors import SpecError
-from .mechanism import Mechanism, PointRef
+from .mechanism import POINT_AXES, Mechanism, PointRef
 from .reduce import Defs, Reduced
 
 ASSEMBLY_MODES = ("default", "mirror")
@@ -43,6 +43,9 @@ class Sigma:
     # revolute entry of q' (None for a prismatic one), from `defs` and `trig_defs`.
     trig: tuple[tuple[sp.Expr, sp.Expr] | None, ...] = ()
     trig_defs: Defs = ()
+    # The assembly rule, checked at every evaluation: (expression in q', required sign) of a sign
+    # condition's coordinate, or None for a rule on det psi_q' (whose sign is then `det_sign`).
+    rule: tuple[sp.Expr, int] | None = None
 
 
 def wrap(angle: sp.Expr) -> sp.Expr:
@@ -305,6 +308,8 @@ def _choose_branches(red: Reduced, dyads: list[_Dyad], mech: Mechanism, assembly
             extra = [c.xreplace(at) for c in red.free.kin.point(rule.condition[0])]
         evals[b] = (_evaluator(red, defs, list(qp) + list(reach) + list(margin) + extra), len(qp))
     closes_somewhere = False
+    votes: dict[int, int] = {1: 0, -1: 0}     # distinguishing samples where each branch obeys the rule
+    first_dets: dict[int, float] = {}         # det psi_q' of each branch at the first of them
     for qs in _sample_points(red):
         vals = {b: ev(qs) for b, (ev, _) in evals.items()}
         n = evals[1][1]
@@ -321,11 +326,20 @@ def _choose_branches(red: Reduced, dyads: list[_Dyad], mech: Mechanism, assembly
             coord = {b: vals[b][n + 2 + (0 if axis == "x" else 1)] for b in vals}
             if coord[1] * coord[-1] >= 0:
                 continue   # both on one side here: not a distinguishing sample
-            want_b = 1 if (coord[1] > 0) == (sign > 0) else -1
+            votes[1 if (coord[1] > 0) == (sign > 0) else -1] += 1
         else:
-            want_b = 1 if (dets[1] > 0) == (rule.det_sign > 0) else -1
-        b = want_b * flip
-        return [b], 1 if dets[b] > 0 else -1
+            votes[1 if (dets[1] > 0) == (rule.det_sign > 0) else -1] += 1
+        first_dets = first_dets or dets
+    if votes[1] and votes[-1]:
+        what = (f"{rule.condition[0]}'s {rule.condition[1]} {'> 0' if rule.condition[2] > 0 else '< 0'}"
+                if rule.condition is not None else f"sign(det psi_q') = {rule.det_sign:+d}")
+        raise SpecError(f"{mech.source}: [assembly]: no single branch of the closed-form sigma satisfies "
+                        f"{what} throughout the workspace: one branch does at {votes[1]} of "
+                        f"{votes[1] + votes[-1]} sampled configurations that tell the branches apart, the "
+                        f"other at {votes[-1]}; choose the mode by det_sign or a reference configuration")
+    if first_dets:
+        b = (1 if votes[1] else -1) * flip
+        return [b], 1 if first_dets[b] > 0 else -1
     if not closes_somewhere:
         loop = mech.loops[dyads[0].index]
         raise SpecError(f"{mech.source}: loop 0 ({loop.a} = {loop.b}) cannot close: no configuration of the "
@@ -346,8 +360,12 @@ def parameterization(red: Reduced, assembly: str = "default") -> Sigma:
     if dyads is not None:
         branches, det_sign = _choose_branches(red, dyads, mech, assembly, _det_function(red))
         cf = _closed_form(red, dyads, branches)
+        rule = None
+        if mech.assembly.condition is not None:
+            ref, axis, sign = mech.assembly.condition
+            rule = (kin.point(ref)[POINT_AXES.index(axis)], sign * (-1 if assembly == "mirror" else 1))
         return Sigma("closed", q, det_sign, wraps, cf.defs, tuple(cf.reach), tuple(cf.margin), cf.qp,
-                     trig=cf.trig, trig_defs=cf.trig_defs)
+                     trig=cf.trig, trig_defs=cf.trig_defs, rule=rule)
     if mech.assembly.reference is None:
         raise SpecError(f"{mech.source}: no closed-form σ is known for this mechanism, so the Newton solve "
                         "needs a starting configuration: give [assembly] reference = [...]")

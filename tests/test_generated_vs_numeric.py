@@ -113,7 +113,7 @@ def casadi_route(registry, points, torques):
     n = len(q)
     cols = lambda *xs: [np.array(x).T for x in xs]  # noqa: E731 - CasADi maps return one column per point
     cq = np.column_stack([np.cos(q[:, 0]), np.sin(q[:, 0]), np.cos(q[:, 1]), np.sin(q[:, 1])])
-    _, _, qp, cs, rc, det = cols(*registry["sigma"].function.map(n)(q.T, cq.T))
+    _, _, qp, cs, rc, det, _side = cols(*registry["sigma"].function.map(n)(q.T, cq.T))
     for i in (2, 3):   # the kernel leaves the dependent angles to the C: atan2 of their (cos, sin)
         qp[:, i] = np.arctan2(rc[:, 2 * i + 1], rc[:, 2 * i])
     *_, D, Cqd, g = cols(*registry["sigma_model"].function.map(n)(q.T, cq.T, qd.T))

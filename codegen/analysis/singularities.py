@@ -99,7 +99,7 @@ def problem(mech: Mechanism) -> Problem:
         shape = np.broadcast(q1, q2).shape
         return np.broadcast_to(dx, shape).astype(float), np.broadcast_to(dy_, shape).astype(float)
 
-    sigma = der.registry["sigma"].function            # (q, cq) -> (reach, margin, q', cs, det)
+    sigma = der.registry["sigma"].function            # (q, cq) -> (reach, margin, q', cs, rc, det, side)
     qs = ca.SX.sym("q", sigma.size1_in(0))
     cq = ca.vertcat(*[f(qs[i]) for i in range(qs.numel()) for f in (ca.cos, ca.sin)])  # unread where prismatic
     closure = ca.Function("closure", [qs], sigma(qs, cq)[:2])

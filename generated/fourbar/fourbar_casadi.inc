@@ -86,7 +86,7 @@ static const casadi_int casadi_s2[3] = {3, 1, 1};
 static const casadi_int casadi_s3[3] = {6, 1, 1};
 static const casadi_int casadi_s4[3] = {4, 1, 1};
 
-/* fourbar_k_sigma:(q,cq[2])->(reach,margin,qp[3],cs[6],rc[6],det) */
+/* fourbar_k_sigma:(q,cq[2])->(reach,margin,qp[3],cs[6],rc[6],det,side) */
 static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
   a00=5.9999999999999998e-01;
@@ -165,6 +165,9 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a04=(a04*a00);
   a03=(a03+a04);
   if (res[5]!=0) res[5][0]=a03;
+  a03=2.9999999999999999e-01;
+  a03=(a03*a00);
+  if (res[6]!=0) res[6][0]=a03;
   return 0;
 }
 
@@ -187,7 +190,7 @@ CASADI_SYMBOL_EXPORT void fourbar_k_sigma_decref(void) {
 
 CASADI_SYMBOL_EXPORT casadi_int fourbar_k_sigma_n_in(void) { return 2;}
 
-CASADI_SYMBOL_EXPORT casadi_int fourbar_k_sigma_n_out(void) { return 6;}
+CASADI_SYMBOL_EXPORT casadi_int fourbar_k_sigma_n_out(void) { return 7;}
 
 CASADI_SYMBOL_EXPORT casadi_real fourbar_k_sigma_default_in(casadi_int i) {
   switch (i) {
@@ -211,6 +214,7 @@ CASADI_SYMBOL_EXPORT const char* fourbar_k_sigma_name_out(casadi_int i) {
     case 3: return "cs";
     case 4: return "rc";
     case 5: return "det";
+    case 6: return "side";
     default: return 0;
   }
 }
@@ -231,13 +235,14 @@ CASADI_SYMBOL_EXPORT const casadi_int* fourbar_k_sigma_sparsity_out(casadi_int i
     case 3: return casadi_s3;
     case 4: return casadi_s3;
     case 5: return casadi_s0;
+    case 6: return casadi_s0;
     default: return 0;
   }
 }
 
 CASADI_SYMBOL_EXPORT int fourbar_k_sigma_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
   if (sz_arg) *sz_arg = 2;
-  if (sz_res) *sz_res = 6;
+  if (sz_res) *sz_res = 7;
   if (sz_iw) *sz_iw = 0;
   if (sz_w) *sz_w = 0;
   return 0;
@@ -245,7 +250,7 @@ CASADI_SYMBOL_EXPORT int fourbar_k_sigma_work(casadi_int *sz_arg, casadi_int* sz
 
 CASADI_SYMBOL_EXPORT int fourbar_k_sigma_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
   if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
-  if (sz_res) *sz_res = 6*sizeof(casadi_real*);
+  if (sz_res) *sz_res = 7*sizeof(casadi_real*);
   if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
   if (sz_w) *sz_w = 0*sizeof(casadi_real);
   return 0;
@@ -633,7 +638,7 @@ CASADI_SYMBOL_EXPORT int fourbar_k_potential_work_bytes(casadi_int *sz_arg, casa
   return 0;
 }
 
-/* fourbar_k_sigma_model:(q,cq[2],qdot)->(reach,margin,qp[3],rc[6],det,D,Cqdot,g) */
+/* fourbar_k_sigma_model:(q,cq[2],qdot)->(reach,margin,qp[3],rc[6],det,side,D,Cqdot,g) */
 static int casadi_f4(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
   casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21;
@@ -707,51 +712,53 @@ static int casadi_f4(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a05=(a05*a00);
   a12=(a12+a05);
   if (res[4]!=0) res[4][0]=a12;
-  a05=5.6666666666666679e-03;
-  a07=2.9999999999999999e-02;
+  a05=2.9999999999999999e-01;
+  a07=(a05*a00);
+  if (res[5]!=0) res[5][0]=a07;
+  a07=5.6666666666666679e-03;
+  a08=2.9999999999999999e-02;
   a09=(a12==a09);
   a12=(a12+a09);
-  a07=(a07/a12);
-  a07=(a07*a03);
-  a07=(a07*a00);
+  a08=(a08/a12);
+  a08=(a08*a03);
+  a08=(a08*a00);
   a09=-2.9999999999999999e-02;
   a09=(a09/a12);
   a09=(a09*a11);
   a09=(a09*a06);
-  a07=(a07+a09);
+  a08=(a08+a09);
   a09=2.0416666666666663e-02;
-  a08=(a09*a07);
-  a14=8.7499999999999991e-03;
-  a15=(a14*a04);
-  a08=(a08+a15);
-  a08=(a07*a08);
-  a05=(a05+a08);
-  a08=1.1999999999999999e-02;
-  a15=3.4999999999999996e-02;
-  a15=(a15/a12);
-  a15=(a15*a03);
-  a15=(a15*a13);
-  a16=-3.4999999999999996e-02;
+  a14=(a09*a08);
+  a15=8.7499999999999991e-03;
+  a16=(a15*a04);
+  a14=(a14+a16);
+  a14=(a08*a14);
+  a07=(a07+a14);
+  a14=1.1999999999999999e-02;
+  a16=3.4999999999999996e-02;
   a16=(a16/a12);
-  a16=(a16*a10);
-  a16=(a16*a06);
-  a15=(a15+a16);
-  a16=casadi_sq(a15);
-  a16=(a08*a16);
-  a05=(a05+a16);
-  a16=(a14*a07);
-  a16=(a16*a04);
-  a05=(a05+a16);
-  if (res[5]!=0) res[5][0]=a05;
-  a05=2.9999999999999999e-01;
-  a16=(a05/a12);
+  a16=(a16*a03);
+  a16=(a16*a13);
+  a17=-3.4999999999999996e-02;
+  a17=(a17/a12);
+  a17=(a17*a10);
+  a17=(a17*a06);
+  a16=(a16+a17);
+  a17=casadi_sq(a16);
+  a17=(a14*a17);
+  a07=(a07+a17);
+  a17=(a15*a08);
+  a17=(a17*a04);
+  a07=(a07+a17);
+  if (res[6]!=0) res[6][0]=a07;
+  a07=(a05/a12);
   a17=arg[2]? arg[2][0] : 0;
-  a18=(a17*a15);
+  a18=(a17*a16);
   a18=casadi_sq(a18);
   a05=(a05*a18);
   a18=(a05*a11);
   a19=-3.4999999999999998e-01;
-  a20=(a17*a07);
+  a20=(a17*a08);
   a20=casadi_sq(a20);
   a19=(a19*a20);
   a21=(a19*a10);
@@ -760,21 +767,21 @@ static int casadi_f4(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a02=(a02*a17);
   a21=(a02*a03);
   a18=(a18+a21);
-  a21=(a16*a18);
+  a21=(a07*a18);
   a21=(a21*a11);
   a05=(a05*a00);
   a19=(a19*a13);
   a05=(a05+a19);
   a02=(a02*a06);
   a05=(a05+a02);
-  a16=(a16*a05);
-  a16=(a16*a00);
-  a21=(a21+a16);
+  a07=(a07*a05);
+  a07=(a07*a00);
+  a21=(a21+a07);
   a09=(a09*a21);
-  a17=(a14*a17);
+  a17=(a15*a17);
   a17=(a17*a01);
   a09=(a09+a17);
-  a09=(a07*a09);
+  a09=(a08*a09);
   a17=3.4999999999999998e-01;
   a17=(a17/a12);
   a18=(a17*a18);
@@ -782,31 +789,31 @@ static int casadi_f4(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a17=(a17*a05);
   a17=(a17*a13);
   a18=(a18+a17);
-  a18=(a18*a15);
-  a08=(a08*a18);
-  a09=(a09+a08);
-  a14=(a14*a21);
-  a14=(a14*a04);
+  a18=(a18*a16);
+  a14=(a14*a18);
   a09=(a09+a14);
-  a14=-8.7499999999999991e-03;
-  a14=(a14*a20);
-  a14=(a14*a01);
-  a09=(a09+a14);
-  if (res[6]!=0) res[6][0]=a09;
+  a15=(a15*a21);
+  a15=(a15*a04);
+  a09=(a09+a15);
+  a15=-8.7499999999999991e-03;
+  a15=(a15*a20);
+  a15=(a15*a01);
+  a09=(a09+a15);
+  if (res[7]!=0) res[7][0]=a09;
   a09=9.8100000000000021e-02;
   a09=(a09*a03);
-  a14=4.9050000000000005e-01;
-  a14=(a14*a03);
-  a09=(a09+a14);
-  a14=8.5837500000000000e-01;
-  a14=(a14*a07);
-  a14=(a14*a10);
-  a09=(a09+a14);
-  a14=5.8860000000000001e-01;
-  a14=(a14*a15);
-  a14=(a14*a11);
-  a09=(a09+a14);
-  if (res[7]!=0) res[7][0]=a09;
+  a15=4.9050000000000005e-01;
+  a15=(a15*a03);
+  a09=(a09+a15);
+  a15=8.5837500000000000e-01;
+  a15=(a15*a08);
+  a15=(a15*a10);
+  a09=(a09+a15);
+  a15=5.8860000000000001e-01;
+  a15=(a15*a16);
+  a15=(a15*a11);
+  a09=(a09+a15);
+  if (res[8]!=0) res[8][0]=a09;
   return 0;
 }
 
@@ -829,7 +836,7 @@ CASADI_SYMBOL_EXPORT void fourbar_k_sigma_model_decref(void) {
 
 CASADI_SYMBOL_EXPORT casadi_int fourbar_k_sigma_model_n_in(void) { return 3;}
 
-CASADI_SYMBOL_EXPORT casadi_int fourbar_k_sigma_model_n_out(void) { return 8;}
+CASADI_SYMBOL_EXPORT casadi_int fourbar_k_sigma_model_n_out(void) { return 9;}
 
 CASADI_SYMBOL_EXPORT casadi_real fourbar_k_sigma_model_default_in(casadi_int i) {
   switch (i) {
@@ -853,9 +860,10 @@ CASADI_SYMBOL_EXPORT const char* fourbar_k_sigma_model_name_out(casadi_int i) {
     case 2: return "qp";
     case 3: return "rc";
     case 4: return "det";
-    case 5: return "D";
-    case 6: return "Cqdot";
-    case 7: return "g";
+    case 5: return "side";
+    case 6: return "D";
+    case 7: return "Cqdot";
+    case 8: return "g";
     default: return 0;
   }
 }
@@ -879,13 +887,14 @@ CASADI_SYMBOL_EXPORT const casadi_int* fourbar_k_sigma_model_sparsity_out(casadi
     case 5: return casadi_s0;
     case 6: return casadi_s0;
     case 7: return casadi_s0;
+    case 8: return casadi_s0;
     default: return 0;
   }
 }
 
 CASADI_SYMBOL_EXPORT int fourbar_k_sigma_model_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
   if (sz_arg) *sz_arg = 3;
-  if (sz_res) *sz_res = 8;
+  if (sz_res) *sz_res = 9;
   if (sz_iw) *sz_iw = 0;
   if (sz_w) *sz_w = 0;
   return 0;
@@ -893,13 +902,13 @@ CASADI_SYMBOL_EXPORT int fourbar_k_sigma_model_work(casadi_int *sz_arg, casadi_i
 
 CASADI_SYMBOL_EXPORT int fourbar_k_sigma_model_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
   if (sz_arg) *sz_arg = 3*sizeof(const casadi_real*);
-  if (sz_res) *sz_res = 8*sizeof(casadi_real*);
+  if (sz_res) *sz_res = 9*sizeof(casadi_real*);
   if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
   if (sz_w) *sz_w = 0*sizeof(casadi_real);
   return 0;
 }
 
-/* fourbar_k_sigma_gravity:(q,cq[2])->(reach,margin,qp[3],rc[6],det,g) */
+/* fourbar_k_sigma_gravity:(q,cq[2])->(reach,margin,qp[3],rc[6],det,side,g) */
 static int casadi_f5(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
   casadi_real a12;
@@ -973,6 +982,9 @@ static int casadi_f5(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a01=(a01*a00);
   a04=(a04+a01);
   if (res[4]!=0) res[4][0]=a04;
+  a01=2.9999999999999999e-01;
+  a01=(a01*a00);
+  if (res[5]!=0) res[5][0]=a01;
   a01=9.8100000000000021e-02;
   a01=(a01*a03);
   a11=4.9050000000000005e-01;
@@ -1006,7 +1018,7 @@ static int casadi_f5(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a11=(a11*a05);
   a11=(a11*a10);
   a01=(a01+a11);
-  if (res[5]!=0) res[5][0]=a01;
+  if (res[6]!=0) res[6][0]=a01;
   return 0;
 }
 
@@ -1029,7 +1041,7 @@ CASADI_SYMBOL_EXPORT void fourbar_k_sigma_gravity_decref(void) {
 
 CASADI_SYMBOL_EXPORT casadi_int fourbar_k_sigma_gravity_n_in(void) { return 2;}
 
-CASADI_SYMBOL_EXPORT casadi_int fourbar_k_sigma_gravity_n_out(void) { return 6;}
+CASADI_SYMBOL_EXPORT casadi_int fourbar_k_sigma_gravity_n_out(void) { return 7;}
 
 CASADI_SYMBOL_EXPORT casadi_real fourbar_k_sigma_gravity_default_in(casadi_int i) {
   switch (i) {
@@ -1052,7 +1064,8 @@ CASADI_SYMBOL_EXPORT const char* fourbar_k_sigma_gravity_name_out(casadi_int i) 
     case 2: return "qp";
     case 3: return "rc";
     case 4: return "det";
-    case 5: return "g";
+    case 5: return "side";
+    case 6: return "g";
     default: return 0;
   }
 }
@@ -1073,13 +1086,14 @@ CASADI_SYMBOL_EXPORT const casadi_int* fourbar_k_sigma_gravity_sparsity_out(casa
     case 3: return casadi_s3;
     case 4: return casadi_s0;
     case 5: return casadi_s0;
+    case 6: return casadi_s0;
     default: return 0;
   }
 }
 
 CASADI_SYMBOL_EXPORT int fourbar_k_sigma_gravity_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
   if (sz_arg) *sz_arg = 2;
-  if (sz_res) *sz_res = 6;
+  if (sz_res) *sz_res = 7;
   if (sz_iw) *sz_iw = 0;
   if (sz_w) *sz_w = 0;
   return 0;
@@ -1087,13 +1101,13 @@ CASADI_SYMBOL_EXPORT int fourbar_k_sigma_gravity_work(casadi_int *sz_arg, casadi
 
 CASADI_SYMBOL_EXPORT int fourbar_k_sigma_gravity_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
   if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
-  if (sz_res) *sz_res = 6*sizeof(casadi_real*);
+  if (sz_res) *sz_res = 7*sizeof(casadi_real*);
   if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
   if (sz_w) *sz_w = 0*sizeof(casadi_real);
   return 0;
 }
 
-/* fourbar_k_sigma_dynamics:(q,cq[2],qdot,tau)->(reach,margin,qp[3],rc[6],det,qddot) */
+/* fourbar_k_sigma_dynamics:(q,cq[2],qdot,tau)->(reach,margin,qp[3],rc[6],det,side,qddot) */
 static int casadi_f6(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
   casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21;
@@ -1167,21 +1181,23 @@ static int casadi_f6(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a05=(a05*a00);
   a12=(a12+a05);
   if (res[4]!=0) res[4][0]=a12;
-  a05=arg[3]? arg[3][0] : 0;
-  a07=2.9999999999999999e-02;
-  a08=(a12==a09);
-  a12=(a12+a08);
-  a07=(a07/a12);
-  a07=(a07*a03);
-  a07=(a07*a00);
-  a08=-2.9999999999999999e-02;
+  a05=2.9999999999999999e-01;
+  a07=(a05*a00);
+  if (res[5]!=0) res[5][0]=a07;
+  a07=arg[3]? arg[3][0] : 0;
+  a08=2.9999999999999999e-02;
+  a14=(a12==a09);
+  a12=(a12+a14);
   a08=(a08/a12);
-  a08=(a08*a11);
-  a08=(a08*a06);
-  a07=(a07+a08);
-  a08=2.0416666666666663e-02;
-  a14=2.9999999999999999e-01;
-  a15=(a14/a12);
+  a08=(a08*a03);
+  a08=(a08*a00);
+  a14=-2.9999999999999999e-02;
+  a14=(a14/a12);
+  a14=(a14*a11);
+  a14=(a14*a06);
+  a08=(a08+a14);
+  a14=2.0416666666666663e-02;
+  a15=(a05/a12);
   a16=arg[2]? arg[2][0] : 0;
   a17=3.4999999999999996e-02;
   a17=(a17/a12);
@@ -1194,10 +1210,10 @@ static int casadi_f6(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a17=(a17+a18);
   a18=(a16*a17);
   a18=casadi_sq(a18);
-  a14=(a14*a18);
-  a18=(a14*a11);
+  a05=(a05*a18);
+  a18=(a05*a11);
   a19=-3.4999999999999998e-01;
-  a20=(a16*a07);
+  a20=(a16*a08);
   a20=casadi_sq(a20);
   a19=(a19*a20);
   a21=(a19*a10);
@@ -1208,26 +1224,26 @@ static int casadi_f6(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a18=(a18+a21);
   a21=(a15*a18);
   a21=(a21*a11);
-  a14=(a14*a00);
+  a05=(a05*a00);
   a19=(a19*a13);
-  a14=(a14+a19);
+  a05=(a05+a19);
   a02=(a02*a06);
-  a14=(a14+a02);
-  a15=(a15*a14);
+  a05=(a05+a02);
+  a15=(a15*a05);
   a15=(a15*a00);
   a21=(a21+a15);
-  a15=(a08*a21);
+  a15=(a14*a21);
   a00=8.7499999999999991e-03;
   a16=(a00*a16);
   a16=(a16*a01);
   a15=(a15+a16);
-  a15=(a07*a15);
+  a15=(a08*a15);
   a16=1.1999999999999999e-02;
   a02=3.4999999999999998e-01;
   a02=(a02/a12);
   a18=(a02*a18);
   a18=(a18*a10);
-  a02=(a02*a14);
+  a02=(a02*a05);
   a02=(a02*a13);
   a18=(a18+a02);
   a18=(a18*a17);
@@ -1240,37 +1256,37 @@ static int casadi_f6(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a21=(a21*a20);
   a21=(a21*a01);
   a15=(a15+a21);
-  a05=(a05-a15);
+  a07=(a07-a15);
   a15=9.8100000000000021e-02;
   a15=(a15*a03);
   a21=4.9050000000000005e-01;
   a21=(a21*a03);
   a15=(a15+a21);
   a21=8.5837500000000000e-01;
-  a21=(a21*a07);
+  a21=(a21*a08);
   a21=(a21*a10);
   a15=(a15+a21);
   a21=5.8860000000000001e-01;
   a21=(a21*a17);
   a21=(a21*a11);
   a15=(a15+a21);
-  a05=(a05-a15);
+  a07=(a07-a15);
   a15=5.6666666666666679e-03;
-  a08=(a08*a07);
+  a14=(a14*a08);
   a21=(a00*a04);
-  a08=(a08+a21);
-  a08=(a07*a08);
-  a15=(a15+a08);
+  a14=(a14+a21);
+  a14=(a08*a14);
+  a15=(a15+a14);
   a17=casadi_sq(a17);
   a16=(a16*a17);
   a15=(a15+a16);
-  a00=(a00*a07);
+  a00=(a00*a08);
   a00=(a00*a04);
   a15=(a15+a00);
   a09=(a15==a09);
   a15=(a15+a09);
-  a05=(a05/a15);
-  if (res[5]!=0) res[5][0]=a05;
+  a07=(a07/a15);
+  if (res[6]!=0) res[6][0]=a07;
   return 0;
 }
 
@@ -1293,7 +1309,7 @@ CASADI_SYMBOL_EXPORT void fourbar_k_sigma_dynamics_decref(void) {
 
 CASADI_SYMBOL_EXPORT casadi_int fourbar_k_sigma_dynamics_n_in(void) { return 4;}
 
-CASADI_SYMBOL_EXPORT casadi_int fourbar_k_sigma_dynamics_n_out(void) { return 6;}
+CASADI_SYMBOL_EXPORT casadi_int fourbar_k_sigma_dynamics_n_out(void) { return 7;}
 
 CASADI_SYMBOL_EXPORT casadi_real fourbar_k_sigma_dynamics_default_in(casadi_int i) {
   switch (i) {
@@ -1318,7 +1334,8 @@ CASADI_SYMBOL_EXPORT const char* fourbar_k_sigma_dynamics_name_out(casadi_int i)
     case 2: return "qp";
     case 3: return "rc";
     case 4: return "det";
-    case 5: return "qddot";
+    case 5: return "side";
+    case 6: return "qddot";
     default: return 0;
   }
 }
@@ -1341,13 +1358,14 @@ CASADI_SYMBOL_EXPORT const casadi_int* fourbar_k_sigma_dynamics_sparsity_out(cas
     case 3: return casadi_s3;
     case 4: return casadi_s0;
     case 5: return casadi_s0;
+    case 6: return casadi_s0;
     default: return 0;
   }
 }
 
 CASADI_SYMBOL_EXPORT int fourbar_k_sigma_dynamics_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
   if (sz_arg) *sz_arg = 4;
-  if (sz_res) *sz_res = 6;
+  if (sz_res) *sz_res = 7;
   if (sz_iw) *sz_iw = 0;
   if (sz_w) *sz_w = 0;
   return 0;
@@ -1355,7 +1373,7 @@ CASADI_SYMBOL_EXPORT int fourbar_k_sigma_dynamics_work(casadi_int *sz_arg, casad
 
 CASADI_SYMBOL_EXPORT int fourbar_k_sigma_dynamics_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
   if (sz_arg) *sz_arg = 4*sizeof(const casadi_real*);
-  if (sz_res) *sz_res = 6*sizeof(casadi_real*);
+  if (sz_res) *sz_res = 7*sizeof(casadi_real*);
   if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
   if (sz_w) *sz_w = 0*sizeof(casadi_real);
   return 0;

@@ -62,11 +62,11 @@ static void fourbar__zero(double *x, int n)
     }
 }
 
-/* the loops' reach A^2+B^2 and margin A^2+B^2-C^2 (they close iff reach > 0 and margin >= 0), q' = sigma(q) with the dependent angles left zero (atan2 of rc gives them), (cos, sin) of every coordinate angle (zero for a prismatic one), (cos, sin) of each dependent joint angle in rc, and det psi_q' there */
-static void fourbar__sigma(const double *q, const double *cq, double *reach, double *margin, double *qp, double *cs, double *rc, double *det)
+/* the loops' reach A^2+B^2 and margin A^2+B^2-C^2 (they close iff reach > 0 and margin >= 0), q' = sigma(q) with the dependent angles left zero (atan2 of rc gives them), (cos, sin) of every coordinate angle (zero for a prismatic one), (cos, sin) of each dependent joint angle in rc, det psi_q' there, and the assembly rule's side (>= 0 where it holds) */
+static void fourbar__sigma(const double *q, const double *cq, double *reach, double *margin, double *qp, double *cs, double *rc, double *det, double *side)
 {
     const casadi_real *arg[2] = { q, cq };
-    casadi_real *res[6] = { reach, margin, qp, cs, rc, det };
+    casadi_real *res[7] = { reach, margin, qp, cs, rc, det, side };
     casadi_int iw[1];
     casadi_real w[12];
     (void)fourbar_k_sigma(arg, res, iw, w, 0);
@@ -103,30 +103,30 @@ static void fourbar__potential(const double *qp, const double *cs, double *V)
 }
 
 /* sigma's outputs but cs, then D (row-major), C(q, qdot) qdot and g */
-static void fourbar__sigma_model(const double *q, const double *cq, const double *qdot, double *reach, double *margin, double *qp, double *rc, double *det, double *D, double *Cqdot, double *g)
+static void fourbar__sigma_model(const double *q, const double *cq, const double *qdot, double *reach, double *margin, double *qp, double *rc, double *det, double *side, double *D, double *Cqdot, double *g)
 {
     const casadi_real *arg[3] = { q, cq, qdot };
-    casadi_real *res[8] = { reach, margin, qp, rc, det, D, Cqdot, g };
+    casadi_real *res[9] = { reach, margin, qp, rc, det, side, D, Cqdot, g };
     casadi_int iw[1];
     casadi_real w[22];
     (void)fourbar_k_sigma_model(arg, res, iw, w, 0);
 }
 
 /* sigma's outputs but cs, then g(q) */
-static void fourbar__sigma_gravity(const double *q, const double *cq, double *reach, double *margin, double *qp, double *rc, double *det, double *g)
+static void fourbar__sigma_gravity(const double *q, const double *cq, double *reach, double *margin, double *qp, double *rc, double *det, double *side, double *g)
 {
     const casadi_real *arg[2] = { q, cq };
-    casadi_real *res[6] = { reach, margin, qp, rc, det, g };
+    casadi_real *res[7] = { reach, margin, qp, rc, det, side, g };
     casadi_int iw[1];
     casadi_real w[13];
     (void)fourbar_k_sigma_gravity(arg, res, iw, w, 0);
 }
 
 /* sigma's outputs but cs, then qddot solving D qddot = tau - C qdot - g */
-static void fourbar__sigma_dynamics(const double *q, const double *cq, const double *qdot, const double *tau, double *reach, double *margin, double *qp, double *rc, double *det, double *qddot)
+static void fourbar__sigma_dynamics(const double *q, const double *cq, const double *qdot, const double *tau, double *reach, double *margin, double *qp, double *rc, double *det, double *side, double *qddot)
 {
     const casadi_real *arg[4] = { q, cq, qdot, tau };
-    casadi_real *res[6] = { reach, margin, qp, rc, det, qddot };
+    casadi_real *res[7] = { reach, margin, qp, rc, det, side, qddot };
     casadi_int iw[1];
     casadi_real w[22];
     (void)fourbar_k_sigma_dynamics(arg, res, iw, w, 0);
@@ -149,8 +149,9 @@ static void fourbar__angles(const double *rc, double *qp)
     qp[2] = atan2(rc[5], rc[4]);
 }
 
-/* What sigma's outputs say of q: the loops close, and det psi_q' is finite and clear of DET_TOL. */
-static int fourbar__verdict(const double *reach, const double *margin, double det)
+/* What sigma's outputs say of q: the loops close, det psi_q' is finite and clear of DET_TOL, and the
+ * assembly rule holds on the generated branch (side >= 0). */
+static int fourbar__verdict(const double *reach, const double *margin, double det, double side)
 {
     int i, closes = 1;
     for (i = 0; i < 1; ++i) {
@@ -162,16 +163,19 @@ static int fourbar__verdict(const double *reach, const double *margin, double de
     if (!isfinite(det)) {
         return FOURBAR_STATUS_NONFINITE_RESULT;
     }
-    return fabs(det) >= FOURBAR_DET_TOL ? FOURBAR_STATUS_OK : FOURBAR_STATUS_NEAR_SINGULAR;
+    if (!(fabs(det) >= FOURBAR_DET_TOL)) {
+        return FOURBAR_STATUS_NEAR_SINGULAR;
+    }
+    return side >= 0.0 ? FOURBAR_STATUS_OK : FOURBAR_STATUS_WRONG_BRANCH;
 }
 
 /* After a fused kernel: the verdict on q; then, if accepted, the dependent angles (when asked for) and one
  * finiteness test of q' and the kernel's outputs, whose sum is `outputs` (a sum is finite only if every
  * term is; these are far from overflow). */
-static inline int fourbar__accept(const double *reach, const double *margin, double det, int angles,
-        const double *rc, double *qp, double outputs)
+static inline int fourbar__accept(const double *reach, const double *margin, double det,
+        double side, int angles, const double *rc, double *qp, double outputs)
 {
-    int st = fourbar__verdict(reach, margin, det);
+    int st = fourbar__verdict(reach, margin, det, side);
     if (st != FOURBAR_STATUS_OK) {
         return st;
     }
@@ -186,7 +190,7 @@ static inline int fourbar__accept(const double *reach, const double *margin, dou
 static int fourbar__solve(const double *q, const double *guess, int angles, double *qp, double *cs,
         double *det, double *residual)
 {
-    double reach[1], margin[1], rc[6], cq[2];
+    double reach[1], margin[1], rc[6], cq[2], side;
     int i, closes = 1;
     (void)guess;   /* the closed form needs no starting point */
     *det = 0.0;
@@ -199,7 +203,7 @@ static int fourbar__solve(const double *q, const double *guess, int angles, doub
         return FOURBAR_STATUS_NONFINITE_INPUT;
     }
     fourbar__trig(q, cq);
-    fourbar__sigma(q, cq, reach, margin, qp, cs, rc, det);
+    fourbar__sigma(q, cq, reach, margin, qp, cs, rc, det, &side);
     for (i = 0; i < 1; ++i) {
         closes &= (reach[i] > 0.0) & (margin[i] >= 0.0);
     }
@@ -210,6 +214,13 @@ static int fourbar__solve(const double *q, const double *guess, int angles, doub
         fourbar__zero(cs, 6);
         *det = 0.0;
         return closes ? FOURBAR_STATUS_NONFINITE_RESULT : FOURBAR_STATUS_NO_ASSEMBLY;
+    }
+    if (!(side >= 0.0) && fabs(*det) >= FOURBAR_DET_TOL) {
+        /* the generated branch breaks the assembly rule here */
+        fourbar__zero(qp, 3);
+        fourbar__zero(cs, 6);
+        *det = 0.0;
+        return FOURBAR_STATUS_WRONG_BRANCH;
     }
     if (angles || residual) {
         fourbar__angles(rc, qp);
@@ -281,7 +292,7 @@ int fourbar_det(const double q[1], double det[1])
 int fourbar_model(const double q[1], const double qdot[1], double qp[3],
         double D[1], double Cqdot[1], double g[1])
 {
-    double cq[2], reach[1], margin[1], rc[6], det;
+    double cq[2], reach[1], margin[1], rc[6], det, side;
     int st = FOURBAR_STATUS_NONFINITE_INPUT;
     if (!q || !qdot || !qp || !D || !Cqdot || !g) {
         fourbar__clear(qp, 3);
@@ -292,8 +303,8 @@ int fourbar_model(const double q[1], const double qdot[1], double qp[3],
     }
     if (fourbar__valid(q) & fourbar__valid(qdot)) {
         fourbar__trig(q, cq);
-        fourbar__sigma_model(q, cq, qdot, reach, margin, qp, rc, &det, D, Cqdot, g);
-        st = fourbar__accept(reach, margin, det, 1, rc, qp,
+        fourbar__sigma_model(q, cq, qdot, reach, margin, qp, rc, &det, &side, D, Cqdot, g);
+        st = fourbar__accept(reach, margin, det, side, 1, rc, qp,
                                 fourbar__sum(D, 1) + fourbar__sum(Cqdot, 1) + fourbar__sum(g, 1));
         if (st == FOURBAR_STATUS_OK) {
             return st;
@@ -332,13 +343,13 @@ int fourbar_coriolis(const double q[1], const double qdot[1], double C[1])
 /* g(q) for gravity_from (angles = 1, qp returned) and gravity (qp internal): sigma and g in one kernel. */
 static int fourbar__gravity_at(const double *q, const double *guess, int angles, double *qp, double *g)
 {
-    double cq[2], reach[1], margin[1], rc[6], det;
+    double cq[2], reach[1], margin[1], rc[6], det, side;
     int st = FOURBAR_STATUS_NONFINITE_INPUT;
     (void)guess;   /* the closed form needs no starting point */
     if (fourbar__valid(q)) {
         fourbar__trig(q, cq);
-        fourbar__sigma_gravity(q, cq, reach, margin, qp, rc, &det, g);
-        st = fourbar__accept(reach, margin, det, angles, rc, qp, fourbar__sum(g, 1));
+        fourbar__sigma_gravity(q, cq, reach, margin, qp, rc, &det, &side, g);
+        st = fourbar__accept(reach, margin, det, side, angles, rc, qp, fourbar__sum(g, 1));
         if (st == FOURBAR_STATUS_OK) {
             return st;
         }
@@ -396,13 +407,13 @@ int fourbar_potential(const double q[1], double V[1])
 static int fourbar__dynamics_at(const double *q, const double *qdot, const double *u, const double *guess,
         int angles, double *qp, double *qddot)
 {
-    double cq[2], reach[1], margin[1], rc[6], det;
+    double cq[2], reach[1], margin[1], rc[6], det, side;
     int st = FOURBAR_STATUS_NONFINITE_INPUT;
     (void)guess;   /* the closed form needs no starting point */
     if (fourbar__valid(q) & fourbar__valid(qdot) & fourbar__valid(u)) {
         fourbar__trig(q, cq);
-        fourbar__sigma_dynamics(q, cq, qdot, u, reach, margin, qp, rc, &det, qddot);
-        st = fourbar__accept(reach, margin, det, angles, rc, qp, fourbar__sum(qddot, 1));
+        fourbar__sigma_dynamics(q, cq, qdot, u, reach, margin, qp, rc, &det, &side, qddot);
+        st = fourbar__accept(reach, margin, det, side, angles, rc, qp, fourbar__sum(qddot, 1));
         if (st == FOURBAR_STATUS_OK) {
             return st;
         }

@@ -42,7 +42,8 @@ typedef enum {
     RPDR_STATUS_LATE_SAMPLE = 8,  /* the sample interval missed the period by more than the jitter bound; u is the law's */
     RPDR_STATUS_SAFE_OUTSIDE_REGION = 9,  /* safe mode: q is outside the safe region; u is the safe action */
     RPDR_STATUS_SAFE_NEAR_SINGULAR = 10,  /* safe mode: |det psi_q'| is below the safety threshold; u is the safe action */
-    RPDR_STATUS_SAFE_WATCHDOG = 11  /* safe mode: too many consecutive bad or late samples; u is the safe action */
+    RPDR_STATUS_SAFE_WATCHDOG = 11,  /* safe mode: too many consecutive bad or late samples; u is the safe action */
+    RPDR_STATUS_WRONG_BRANCH = 12  /* the generated assembly branch breaks the mechanism's assembly rule at q; outputs are zero */
 } rpdr_status;
 
 /* ---- reduced model ---------------------------------------------------- */

@@ -84,7 +84,7 @@ static const casadi_int casadi_s1[3] = {4, 1, 1};
 static const casadi_int casadi_s2[3] = {1, 1, 1};
 static const casadi_int casadi_s3[3] = {8, 1, 1};
 
-/* rpdr_k_sigma:(q[2],cq[4])->(reach,margin,qp[4],cs[8],rc[8],det) */
+/* rpdr_k_sigma:(q[2],cq[4])->(reach,margin,qp[4],cs[8],rc[8],det,side) */
 static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
   casadi_real a12, a13, a14, a15;
@@ -181,6 +181,7 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a12=(a12*a06);
   a03=(a03-a12);
   if (res[5]!=0) res[5][0]=a03;
+  if (res[6]!=0) res[6][0]=a03;
   return 0;
 }
 
@@ -203,7 +204,7 @@ CASADI_SYMBOL_EXPORT void rpdr_k_sigma_decref(void) {
 
 CASADI_SYMBOL_EXPORT casadi_int rpdr_k_sigma_n_in(void) { return 2;}
 
-CASADI_SYMBOL_EXPORT casadi_int rpdr_k_sigma_n_out(void) { return 6;}
+CASADI_SYMBOL_EXPORT casadi_int rpdr_k_sigma_n_out(void) { return 7;}
 
 CASADI_SYMBOL_EXPORT casadi_real rpdr_k_sigma_default_in(casadi_int i) {
   switch (i) {
@@ -227,6 +228,7 @@ CASADI_SYMBOL_EXPORT const char* rpdr_k_sigma_name_out(casadi_int i) {
     case 3: return "cs";
     case 4: return "rc";
     case 5: return "det";
+    case 6: return "side";
     default: return 0;
   }
 }
@@ -247,13 +249,14 @@ CASADI_SYMBOL_EXPORT const casadi_int* rpdr_k_sigma_sparsity_out(casadi_int i) {
     case 3: return casadi_s3;
     case 4: return casadi_s3;
     case 5: return casadi_s2;
+    case 6: return casadi_s2;
     default: return 0;
   }
 }
 
 CASADI_SYMBOL_EXPORT int rpdr_k_sigma_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
   if (sz_arg) *sz_arg = 2;
-  if (sz_res) *sz_res = 6;
+  if (sz_res) *sz_res = 7;
   if (sz_iw) *sz_iw = 0;
   if (sz_w) *sz_w = 0;
   return 0;
@@ -261,7 +264,7 @@ CASADI_SYMBOL_EXPORT int rpdr_k_sigma_work(casadi_int *sz_arg, casadi_int* sz_re
 
 CASADI_SYMBOL_EXPORT int rpdr_k_sigma_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
   if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
-  if (sz_res) *sz_res = 6*sizeof(casadi_real*);
+  if (sz_res) *sz_res = 7*sizeof(casadi_real*);
   if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
   if (sz_w) *sz_w = 0*sizeof(casadi_real);
   return 0;
@@ -738,7 +741,7 @@ CASADI_SYMBOL_EXPORT int rpdr_k_potential_work_bytes(casadi_int *sz_arg, casadi_
   return 0;
 }
 
-/* rpdr_k_sigma_model:(q[2],cq[4],qdot[2])->(reach,margin,qp[4],rc[8],det,D[4],Cqdot[2],g[2]) */
+/* rpdr_k_sigma_model:(q[2],cq[4],qdot[2])->(reach,margin,qp[4],rc[8],det,side,D[4],Cqdot[2],g[2]) */
 static int casadi_f4(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
   casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22, a23;
@@ -827,6 +830,7 @@ static int casadi_f4(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a16=(a16*a07);
   a08=(a08-a16);
   if (res[4]!=0) res[4][0]=a08;
+  if (res[5]!=0) res[5][0]=a08;
   a16=3.1755485751999997e-02;
   a18=-8.5161119999999993e-02;
   a14=(a08==a14);
@@ -860,7 +864,7 @@ static int casadi_f4(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a22=(a19*a14);
   a22=(a22*a20);
   a16=(a16+a22);
-  if (res[5]!=0) res[5][0]=a16;
+  if (res[6]!=0) res[6][0]=a16;
   a16=(a00*a17);
   a16=(a16*a09);
   a18=(a18*a03);
@@ -881,7 +885,7 @@ static int casadi_f4(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a23=(a23-a24);
   a22=(a22*a23);
   a10=(a10+a22);
-  if (res[5]!=0) res[5][1]=a10;
+  if (res[6]!=0) res[6][1]=a10;
   a10=(a21*a00);
   a22=(a18*a23);
   a10=(a10+a22);
@@ -892,7 +896,7 @@ static int casadi_f4(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a24=(a19*a16);
   a24=(a24*a20);
   a22=(a22+a24);
-  if (res[5]!=0) res[5][2]=a22;
+  if (res[6]!=0) res[6][2]=a22;
   a22=3.0991915595999994e-02;
   a10=(a00*a10);
   a22=(a22+a10);
@@ -902,7 +906,7 @@ static int casadi_f4(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a10=(a18*a00);
   a10=(a10*a23);
   a22=(a22+a10);
-  if (res[5]!=0) res[5][3]=a22;
+  if (res[6]!=0) res[6][3]=a22;
   a08=(a01/a08);
   a22=arg[2]? arg[2][1] : 0;
   a10=casadi_sq(a22);
@@ -968,7 +972,7 @@ static int casadi_f4(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a19=(a19*a25);
   a19=(a19*a11);
   a02=(a02+a19);
-  if (res[6]!=0) res[6][0]=a02;
+  if (res[7]!=0) res[7][0]=a02;
   a13=(a16*a13);
   a21=(a00*a21);
   a13=(a13+a21);
@@ -978,7 +982,7 @@ static int casadi_f4(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a18=(a18*a26);
   a18=(a18*a09);
   a13=(a13+a18);
-  if (res[6]!=0) res[6][1]=a13;
+  if (res[7]!=0) res[7][1]=a13;
   a13=3.5248958460000007e-01;
   a13=(a13*a06);
   a18=7.1565264540000006e-01;
@@ -992,7 +996,7 @@ static int casadi_f4(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a12=(a14*a12);
   a12=(a12*a17);
   a13=(a13+a12);
-  if (res[7]!=0) res[7][0]=a13;
+  if (res[8]!=0) res[8][0]=a13;
   a13=3.2533099199999993e-01;
   a13=(a13*a03);
   a18=(a18*a03);
@@ -1003,7 +1007,7 @@ static int casadi_f4(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a14=(a14*a00);
   a14=(a14*a17);
   a13=(a13+a14);
-  if (res[7]!=0) res[7][1]=a13;
+  if (res[8]!=0) res[8][1]=a13;
   return 0;
 }
 
@@ -1026,7 +1030,7 @@ CASADI_SYMBOL_EXPORT void rpdr_k_sigma_model_decref(void) {
 
 CASADI_SYMBOL_EXPORT casadi_int rpdr_k_sigma_model_n_in(void) { return 3;}
 
-CASADI_SYMBOL_EXPORT casadi_int rpdr_k_sigma_model_n_out(void) { return 8;}
+CASADI_SYMBOL_EXPORT casadi_int rpdr_k_sigma_model_n_out(void) { return 9;}
 
 CASADI_SYMBOL_EXPORT casadi_real rpdr_k_sigma_model_default_in(casadi_int i) {
   switch (i) {
@@ -1050,9 +1054,10 @@ CASADI_SYMBOL_EXPORT const char* rpdr_k_sigma_model_name_out(casadi_int i) {
     case 2: return "qp";
     case 3: return "rc";
     case 4: return "det";
-    case 5: return "D";
-    case 6: return "Cqdot";
-    case 7: return "g";
+    case 5: return "side";
+    case 6: return "D";
+    case 7: return "Cqdot";
+    case 8: return "g";
     default: return 0;
   }
 }
@@ -1073,16 +1078,17 @@ CASADI_SYMBOL_EXPORT const casadi_int* rpdr_k_sigma_model_sparsity_out(casadi_in
     case 2: return casadi_s1;
     case 3: return casadi_s3;
     case 4: return casadi_s2;
-    case 5: return casadi_s1;
-    case 6: return casadi_s0;
+    case 5: return casadi_s2;
+    case 6: return casadi_s1;
     case 7: return casadi_s0;
+    case 8: return casadi_s0;
     default: return 0;
   }
 }
 
 CASADI_SYMBOL_EXPORT int rpdr_k_sigma_model_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
   if (sz_arg) *sz_arg = 3;
-  if (sz_res) *sz_res = 8;
+  if (sz_res) *sz_res = 9;
   if (sz_iw) *sz_iw = 0;
   if (sz_w) *sz_w = 0;
   return 0;
@@ -1090,13 +1096,13 @@ CASADI_SYMBOL_EXPORT int rpdr_k_sigma_model_work(casadi_int *sz_arg, casadi_int*
 
 CASADI_SYMBOL_EXPORT int rpdr_k_sigma_model_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
   if (sz_arg) *sz_arg = 3*sizeof(const casadi_real*);
-  if (sz_res) *sz_res = 8*sizeof(casadi_real*);
+  if (sz_res) *sz_res = 9*sizeof(casadi_real*);
   if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
   if (sz_w) *sz_w = 0*sizeof(casadi_real);
   return 0;
 }
 
-/* rpdr_k_sigma_gravity:(q[2],cq[4])->(reach,margin,qp[4],rc[8],det,g[2]) */
+/* rpdr_k_sigma_gravity:(q[2],cq[4])->(reach,margin,qp[4],rc[8],det,side,g[2]) */
 static int casadi_f5(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
   casadi_real a12, a13, a14, a15;
@@ -1184,6 +1190,7 @@ static int casadi_f5(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a13=(a13*a06);
   a07=(a07-a13);
   if (res[4]!=0) res[4][0]=a07;
+  if (res[5]!=0) res[5][0]=a07;
   a13=3.5248958460000007e-01;
   a13=(a13*a05);
   a15=7.1565264540000006e-01;
@@ -1212,7 +1219,7 @@ static int casadi_f5(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a05=(a11*a05);
   a05=(a05*a14);
   a13=(a13+a05);
-  if (res[5]!=0) res[5][0]=a13;
+  if (res[6]!=0) res[6][0]=a13;
   a13=3.2533099199999993e-01;
   a13=(a13*a03);
   a15=(a15*a03);
@@ -1232,7 +1239,7 @@ static int casadi_f5(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a11=(a11*a10);
   a11=(a11*a14);
   a13=(a13+a11);
-  if (res[5]!=0) res[5][1]=a13;
+  if (res[6]!=0) res[6][1]=a13;
   return 0;
 }
 
@@ -1255,7 +1262,7 @@ CASADI_SYMBOL_EXPORT void rpdr_k_sigma_gravity_decref(void) {
 
 CASADI_SYMBOL_EXPORT casadi_int rpdr_k_sigma_gravity_n_in(void) { return 2;}
 
-CASADI_SYMBOL_EXPORT casadi_int rpdr_k_sigma_gravity_n_out(void) { return 6;}
+CASADI_SYMBOL_EXPORT casadi_int rpdr_k_sigma_gravity_n_out(void) { return 7;}
 
 CASADI_SYMBOL_EXPORT casadi_real rpdr_k_sigma_gravity_default_in(casadi_int i) {
   switch (i) {
@@ -1278,7 +1285,8 @@ CASADI_SYMBOL_EXPORT const char* rpdr_k_sigma_gravity_name_out(casadi_int i) {
     case 2: return "qp";
     case 3: return "rc";
     case 4: return "det";
-    case 5: return "g";
+    case 5: return "side";
+    case 6: return "g";
     default: return 0;
   }
 }
@@ -1298,14 +1306,15 @@ CASADI_SYMBOL_EXPORT const casadi_int* rpdr_k_sigma_gravity_sparsity_out(casadi_
     case 2: return casadi_s1;
     case 3: return casadi_s3;
     case 4: return casadi_s2;
-    case 5: return casadi_s0;
+    case 5: return casadi_s2;
+    case 6: return casadi_s0;
     default: return 0;
   }
 }
 
 CASADI_SYMBOL_EXPORT int rpdr_k_sigma_gravity_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
   if (sz_arg) *sz_arg = 2;
-  if (sz_res) *sz_res = 6;
+  if (sz_res) *sz_res = 7;
   if (sz_iw) *sz_iw = 0;
   if (sz_w) *sz_w = 0;
   return 0;
@@ -1313,13 +1322,13 @@ CASADI_SYMBOL_EXPORT int rpdr_k_sigma_gravity_work(casadi_int *sz_arg, casadi_in
 
 CASADI_SYMBOL_EXPORT int rpdr_k_sigma_gravity_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
   if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
-  if (sz_res) *sz_res = 6*sizeof(casadi_real*);
+  if (sz_res) *sz_res = 7*sizeof(casadi_real*);
   if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
   if (sz_w) *sz_w = 0*sizeof(casadi_real);
   return 0;
 }
 
-/* rpdr_k_sigma_dynamics:(q[2],cq[4],qdot[2],tau[2])->(reach,margin,qp[4],rc[8],det,qddot[2]) */
+/* rpdr_k_sigma_dynamics:(q[2],cq[4],qdot[2],tau[2])->(reach,margin,qp[4],rc[8],det,side,qddot[2]) */
 static int casadi_f6(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
   casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22, a23;
@@ -1408,6 +1417,7 @@ static int casadi_f6(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a16=(a16*a07);
   a08=(a08-a16);
   if (res[4]!=0) res[4][0]=a08;
+  if (res[5]!=0) res[5][0]=a08;
   a16=arg[3]? arg[3][0] : 0;
   a18=-8.5161119999999993e-02;
   a00=(a08==a14);
@@ -1590,8 +1600,8 @@ static int casadi_f6(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a19=(a19/a16);
   a13=(a13*a19);
   a11=(a11-a13);
-  if (res[5]!=0) res[5][0]=a11;
-  if (res[5]!=0) res[5][1]=a19;
+  if (res[6]!=0) res[6][0]=a11;
+  if (res[6]!=0) res[6][1]=a19;
   return 0;
 }
 
@@ -1614,7 +1624,7 @@ CASADI_SYMBOL_EXPORT void rpdr_k_sigma_dynamics_decref(void) {
 
 CASADI_SYMBOL_EXPORT casadi_int rpdr_k_sigma_dynamics_n_in(void) { return 4;}
 
-CASADI_SYMBOL_EXPORT casadi_int rpdr_k_sigma_dynamics_n_out(void) { return 6;}
+CASADI_SYMBOL_EXPORT casadi_int rpdr_k_sigma_dynamics_n_out(void) { return 7;}
 
 CASADI_SYMBOL_EXPORT casadi_real rpdr_k_sigma_dynamics_default_in(casadi_int i) {
   switch (i) {
@@ -1639,7 +1649,8 @@ CASADI_SYMBOL_EXPORT const char* rpdr_k_sigma_dynamics_name_out(casadi_int i) {
     case 2: return "qp";
     case 3: return "rc";
     case 4: return "det";
-    case 5: return "qddot";
+    case 5: return "side";
+    case 6: return "qddot";
     default: return 0;
   }
 }
@@ -1661,14 +1672,15 @@ CASADI_SYMBOL_EXPORT const casadi_int* rpdr_k_sigma_dynamics_sparsity_out(casadi
     case 2: return casadi_s1;
     case 3: return casadi_s3;
     case 4: return casadi_s2;
-    case 5: return casadi_s0;
+    case 5: return casadi_s2;
+    case 6: return casadi_s0;
     default: return 0;
   }
 }
 
 CASADI_SYMBOL_EXPORT int rpdr_k_sigma_dynamics_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
   if (sz_arg) *sz_arg = 4;
-  if (sz_res) *sz_res = 6;
+  if (sz_res) *sz_res = 7;
   if (sz_iw) *sz_iw = 0;
   if (sz_w) *sz_w = 0;
   return 0;
@@ -1676,7 +1688,7 @@ CASADI_SYMBOL_EXPORT int rpdr_k_sigma_dynamics_work(casadi_int *sz_arg, casadi_i
 
 CASADI_SYMBOL_EXPORT int rpdr_k_sigma_dynamics_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
   if (sz_arg) *sz_arg = 4*sizeof(const casadi_real*);
-  if (sz_res) *sz_res = 6*sizeof(casadi_real*);
+  if (sz_res) *sz_res = 7*sizeof(casadi_real*);
   if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
   if (sz_w) *sz_w = 0*sizeof(casadi_real);
   return 0;

@@ -62,11 +62,11 @@ static void rpdr__zero(double *x, int n)
     }
 }
 
-/* the loops' reach A^2+B^2 and margin A^2+B^2-C^2 (they close iff reach > 0 and margin >= 0), q' = sigma(q) with the dependent angles left zero (atan2 of rc gives them), (cos, sin) of every coordinate angle (zero for a prismatic one), (cos, sin) of each dependent joint angle in rc, and det psi_q' there */
-static void rpdr__sigma(const double *q, const double *cq, double *reach, double *margin, double *qp, double *cs, double *rc, double *det)
+/* the loops' reach A^2+B^2 and margin A^2+B^2-C^2 (they close iff reach > 0 and margin >= 0), q' = sigma(q) with the dependent angles left zero (atan2 of rc gives them), (cos, sin) of every coordinate angle (zero for a prismatic one), (cos, sin) of each dependent joint angle in rc, det psi_q' there, and the assembly rule's side (>= 0 where it holds) */
+static void rpdr__sigma(const double *q, const double *cq, double *reach, double *margin, double *qp, double *cs, double *rc, double *det, double *side)
 {
     const casadi_real *arg[2] = { q, cq };
-    casadi_real *res[6] = { reach, margin, qp, cs, rc, det };
+    casadi_real *res[7] = { reach, margin, qp, cs, rc, det, side };
     casadi_int iw[1];
     casadi_real w[16];
     (void)rpdr_k_sigma(arg, res, iw, w, 0);
@@ -103,30 +103,30 @@ static void rpdr__potential(const double *qp, const double *cs, double *V)
 }
 
 /* sigma's outputs but cs, then D (row-major), C(q, qdot) qdot and g */
-static void rpdr__sigma_model(const double *q, const double *cq, const double *qdot, double *reach, double *margin, double *qp, double *rc, double *det, double *D, double *Cqdot, double *g)
+static void rpdr__sigma_model(const double *q, const double *cq, const double *qdot, double *reach, double *margin, double *qp, double *rc, double *det, double *side, double *D, double *Cqdot, double *g)
 {
     const casadi_real *arg[3] = { q, cq, qdot };
-    casadi_real *res[8] = { reach, margin, qp, rc, det, D, Cqdot, g };
+    casadi_real *res[9] = { reach, margin, qp, rc, det, side, D, Cqdot, g };
     casadi_int iw[1];
     casadi_real w[29];
     (void)rpdr_k_sigma_model(arg, res, iw, w, 0);
 }
 
 /* sigma's outputs but cs, then g(q) */
-static void rpdr__sigma_gravity(const double *q, const double *cq, double *reach, double *margin, double *qp, double *rc, double *det, double *g)
+static void rpdr__sigma_gravity(const double *q, const double *cq, double *reach, double *margin, double *qp, double *rc, double *det, double *side, double *g)
 {
     const casadi_real *arg[2] = { q, cq };
-    casadi_real *res[6] = { reach, margin, qp, rc, det, g };
+    casadi_real *res[7] = { reach, margin, qp, rc, det, side, g };
     casadi_int iw[1];
     casadi_real w[16];
     (void)rpdr_k_sigma_gravity(arg, res, iw, w, 0);
 }
 
 /* sigma's outputs but cs, then qddot solving D qddot = tau - C qdot - g */
-static void rpdr__sigma_dynamics(const double *q, const double *cq, const double *qdot, const double *tau, double *reach, double *margin, double *qp, double *rc, double *det, double *qddot)
+static void rpdr__sigma_dynamics(const double *q, const double *cq, const double *qdot, const double *tau, double *reach, double *margin, double *qp, double *rc, double *det, double *side, double *qddot)
 {
     const casadi_real *arg[4] = { q, cq, qdot, tau };
-    casadi_real *res[6] = { reach, margin, qp, rc, det, qddot };
+    casadi_real *res[7] = { reach, margin, qp, rc, det, side, qddot };
     casadi_int iw[1];
     casadi_real w[28];
     (void)rpdr_k_sigma_dynamics(arg, res, iw, w, 0);
@@ -151,8 +151,9 @@ static void rpdr__angles(const double *rc, double *qp)
     qp[3] = atan2(rc[7], rc[6]);
 }
 
-/* What sigma's outputs say of q: the loops close, and det psi_q' is finite and clear of DET_TOL. */
-static int rpdr__verdict(const double *reach, const double *margin, double det)
+/* What sigma's outputs say of q: the loops close, det psi_q' is finite and clear of DET_TOL, and the
+ * assembly rule holds on the generated branch (side >= 0). */
+static int rpdr__verdict(const double *reach, const double *margin, double det, double side)
 {
     int i, closes = 1;
     for (i = 0; i < 1; ++i) {
@@ -164,16 +165,19 @@ static int rpdr__verdict(const double *reach, const double *margin, double det)
     if (!isfinite(det)) {
         return RPDR_STATUS_NONFINITE_RESULT;
     }
-    return fabs(det) >= RPDR_DET_TOL ? RPDR_STATUS_OK : RPDR_STATUS_NEAR_SINGULAR;
+    if (!(fabs(det) >= RPDR_DET_TOL)) {
+        return RPDR_STATUS_NEAR_SINGULAR;
+    }
+    return side >= 0.0 ? RPDR_STATUS_OK : RPDR_STATUS_WRONG_BRANCH;
 }
 
 /* After a fused kernel: the verdict on q; then, if accepted, the dependent angles (when asked for) and one
  * finiteness test of q' and the kernel's outputs, whose sum is `outputs` (a sum is finite only if every
  * term is; these are far from overflow). */
-static inline int rpdr__accept(const double *reach, const double *margin, double det, int angles,
-        const double *rc, double *qp, double outputs)
+static inline int rpdr__accept(const double *reach, const double *margin, double det,
+        double side, int angles, const double *rc, double *qp, double outputs)
 {
-    int st = rpdr__verdict(reach, margin, det);
+    int st = rpdr__verdict(reach, margin, det, side);
     if (st != RPDR_STATUS_OK) {
         return st;
     }
@@ -188,7 +192,7 @@ static inline int rpdr__accept(const double *reach, const double *margin, double
 static int rpdr__solve(const double *q, const double *guess, int angles, double *qp, double *cs,
         double *det, double *residual)
 {
-    double reach[1], margin[1], rc[8], cq[4];
+    double reach[1], margin[1], rc[8], cq[4], side;
     int i, closes = 1;
     (void)guess;   /* the closed form needs no starting point */
     *det = 0.0;
@@ -201,7 +205,7 @@ static int rpdr__solve(const double *q, const double *guess, int angles, double 
         return RPDR_STATUS_NONFINITE_INPUT;
     }
     rpdr__trig(q, cq);
-    rpdr__sigma(q, cq, reach, margin, qp, cs, rc, det);
+    rpdr__sigma(q, cq, reach, margin, qp, cs, rc, det, &side);
     for (i = 0; i < 1; ++i) {
         closes &= (reach[i] > 0.0) & (margin[i] >= 0.0);
     }
@@ -212,6 +216,13 @@ static int rpdr__solve(const double *q, const double *guess, int angles, double 
         rpdr__zero(cs, 8);
         *det = 0.0;
         return closes ? RPDR_STATUS_NONFINITE_RESULT : RPDR_STATUS_NO_ASSEMBLY;
+    }
+    if (!(side >= 0.0) && fabs(*det) >= RPDR_DET_TOL) {
+        /* the generated branch breaks the assembly rule here */
+        rpdr__zero(qp, 4);
+        rpdr__zero(cs, 8);
+        *det = 0.0;
+        return RPDR_STATUS_WRONG_BRANCH;
     }
     if (angles || residual) {
         rpdr__angles(rc, qp);
@@ -283,7 +294,7 @@ int rpdr_det(const double q[2], double det[1])
 int rpdr_model(const double q[2], const double qdot[2], double qp[4],
         double D[4], double Cqdot[2], double g[2])
 {
-    double cq[4], reach[1], margin[1], rc[8], det;
+    double cq[4], reach[1], margin[1], rc[8], det, side;
     int st = RPDR_STATUS_NONFINITE_INPUT;
     if (!q || !qdot || !qp || !D || !Cqdot || !g) {
         rpdr__clear(qp, 4);
@@ -294,8 +305,8 @@ int rpdr_model(const double q[2], const double qdot[2], double qp[4],
     }
     if (rpdr__valid(q) & rpdr__valid(qdot)) {
         rpdr__trig(q, cq);
-        rpdr__sigma_model(q, cq, qdot, reach, margin, qp, rc, &det, D, Cqdot, g);
-        st = rpdr__accept(reach, margin, det, 1, rc, qp,
+        rpdr__sigma_model(q, cq, qdot, reach, margin, qp, rc, &det, &side, D, Cqdot, g);
+        st = rpdr__accept(reach, margin, det, side, 1, rc, qp,
                                 rpdr__sum(D, 4) + rpdr__sum(Cqdot, 2) + rpdr__sum(g, 2));
         if (st == RPDR_STATUS_OK) {
             return st;
@@ -334,13 +345,13 @@ int rpdr_coriolis(const double q[2], const double qdot[2], double C[4])
 /* g(q) for gravity_from (angles = 1, qp returned) and gravity (qp internal): sigma and g in one kernel. */
 static int rpdr__gravity_at(const double *q, const double *guess, int angles, double *qp, double *g)
 {
-    double cq[4], reach[1], margin[1], rc[8], det;
+    double cq[4], reach[1], margin[1], rc[8], det, side;
     int st = RPDR_STATUS_NONFINITE_INPUT;
     (void)guess;   /* the closed form needs no starting point */
     if (rpdr__valid(q)) {
         rpdr__trig(q, cq);
-        rpdr__sigma_gravity(q, cq, reach, margin, qp, rc, &det, g);
-        st = rpdr__accept(reach, margin, det, angles, rc, qp, rpdr__sum(g, 2));
+        rpdr__sigma_gravity(q, cq, reach, margin, qp, rc, &det, &side, g);
+        st = rpdr__accept(reach, margin, det, side, angles, rc, qp, rpdr__sum(g, 2));
         if (st == RPDR_STATUS_OK) {
             return st;
         }
@@ -398,13 +409,13 @@ int rpdr_potential(const double q[2], double V[1])
 static int rpdr__dynamics_at(const double *q, const double *qdot, const double *u, const double *guess,
         int angles, double *qp, double *qddot)
 {
-    double cq[4], reach[1], margin[1], rc[8], det;
+    double cq[4], reach[1], margin[1], rc[8], det, side;
     int st = RPDR_STATUS_NONFINITE_INPUT;
     (void)guess;   /* the closed form needs no starting point */
     if (rpdr__valid(q) & rpdr__valid(qdot) & rpdr__valid(u)) {
         rpdr__trig(q, cq);
-        rpdr__sigma_dynamics(q, cq, qdot, u, reach, margin, qp, rc, &det, qddot);
-        st = rpdr__accept(reach, margin, det, angles, rc, qp, rpdr__sum(qddot, 2));
+        rpdr__sigma_dynamics(q, cq, qdot, u, reach, margin, qp, rc, &det, &side, qddot);
+        st = rpdr__accept(reach, margin, det, side, angles, rc, qp, rpdr__sum(qddot, 2));
         if (st == RPDR_STATUS_OK) {
             return st;
         }

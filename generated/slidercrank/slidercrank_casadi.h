@@ -33,7 +33,7 @@ const casadi_int* slidercrank_k_sigma_sparsity_out(casadi_int i);
 int slidercrank_k_sigma_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
 int slidercrank_k_sigma_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
 #define slidercrank_k_sigma_SZ_ARG 2
-#define slidercrank_k_sigma_SZ_RES 6
+#define slidercrank_k_sigma_SZ_RES 7
 #define slidercrank_k_sigma_SZ_IW 0
 #define slidercrank_k_sigma_SZ_W 0
 int slidercrank_k_residual(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
@@ -105,7 +105,7 @@ const casadi_int* slidercrank_k_sigma_model_sparsity_out(casadi_int i);
 int slidercrank_k_sigma_model_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
 int slidercrank_k_sigma_model_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
 #define slidercrank_k_sigma_model_SZ_ARG 3
-#define slidercrank_k_sigma_model_SZ_RES 8
+#define slidercrank_k_sigma_model_SZ_RES 9
 #define slidercrank_k_sigma_model_SZ_IW 0
 #define slidercrank_k_sigma_model_SZ_W 0
 int slidercrank_k_sigma_gravity(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
@@ -123,7 +123,7 @@ const casadi_int* slidercrank_k_sigma_gravity_sparsity_out(casadi_int i);
 int slidercrank_k_sigma_gravity_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
 int slidercrank_k_sigma_gravity_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
 #define slidercrank_k_sigma_gravity_SZ_ARG 2
-#define slidercrank_k_sigma_gravity_SZ_RES 6
+#define slidercrank_k_sigma_gravity_SZ_RES 7
 #define slidercrank_k_sigma_gravity_SZ_IW 0
 #define slidercrank_k_sigma_gravity_SZ_W 0
 int slidercrank_k_sigma_dynamics(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
@@ -141,7 +141,7 @@ const casadi_int* slidercrank_k_sigma_dynamics_sparsity_out(casadi_int i);
 int slidercrank_k_sigma_dynamics_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
 int slidercrank_k_sigma_dynamics_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
 #define slidercrank_k_sigma_dynamics_SZ_ARG 4
-#define slidercrank_k_sigma_dynamics_SZ_RES 6
+#define slidercrank_k_sigma_dynamics_SZ_RES 7
 #define slidercrank_k_sigma_dynamics_SZ_IW 0
 #define slidercrank_k_sigma_dynamics_SZ_W 0
 void slidercrank_casadi__casadi_version(int* major, int* minor, int* patch);

@@ -86,9 +86,9 @@ static const casadi_int casadi_s2[3] = {3, 1, 1};
 static const casadi_int casadi_s3[3] = {6, 1, 1};
 static const casadi_int casadi_s4[3] = {4, 1, 1};
 
-/* slidercrank_k_sigma:(q,cq[2])->(reach,margin,qp[3],cs[6],rc[6],det) */
+/* slidercrank_k_sigma:(q,cq[2])->(reach,margin,qp[3],cs[6],rc[6],det,side) */
 static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
-  casadi_real a0, a1, a2, a3, a4, a5, a6;
+  casadi_real a0, a1, a2, a3, a4, a5, a6, a7;
   a0=1.;
   if (res[0]!=0) res[0][0]=a0;
   a0=8.9999999999999997e-02;
@@ -112,29 +112,30 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   if (res[3]!=0) res[3][1]=a2;
   a0=3.3333333333333335e+00;
   a0=(a0*a1);
-  a1=-3.3333333333333337e-01;
-  a5=(a1*a4);
-  a0=(a0+a5);
+  a5=-3.3333333333333337e-01;
+  a6=(a5*a4);
+  a0=(a0+a6);
   if (res[3]!=0) res[3][2]=a0;
-  a1=(a1*a2);
-  if (res[3]!=0) res[3][3]=a1;
+  a5=(a5*a2);
+  if (res[3]!=0) res[3][3]=a5;
   if (res[3]!=0) res[3][4]=a3;
   if (res[3]!=0) res[3][5]=a3;
   if (res[4]!=0) res[4][0]=a3;
   if (res[4]!=0) res[4][1]=a3;
-  a5=(a0*a4);
-  a6=(a1*a2);
-  a5=(a5+a6);
-  if (res[4]!=0) res[4][2]=a5;
-  a1=(a1*a4);
+  a6=(a0*a4);
+  a7=(a5*a2);
+  a6=(a6+a7);
+  if (res[4]!=0) res[4][2]=a6;
+  a5=(a5*a4);
   a2=(a0*a2);
-  a1=(a1-a2);
-  if (res[4]!=0) res[4][3]=a1;
+  a5=(a5-a2);
+  if (res[4]!=0) res[4][3]=a5;
   if (res[4]!=0) res[4][4]=a3;
   if (res[4]!=0) res[4][5]=a3;
   a3=2.9999999999999999e-01;
   a3=(a3*a0);
   if (res[5]!=0) res[5][0]=a3;
+  if (res[6]!=0) res[6][0]=a1;
   return 0;
 }
 
@@ -157,7 +158,7 @@ CASADI_SYMBOL_EXPORT void slidercrank_k_sigma_decref(void) {
 
 CASADI_SYMBOL_EXPORT casadi_int slidercrank_k_sigma_n_in(void) { return 2;}
 
-CASADI_SYMBOL_EXPORT casadi_int slidercrank_k_sigma_n_out(void) { return 6;}
+CASADI_SYMBOL_EXPORT casadi_int slidercrank_k_sigma_n_out(void) { return 7;}
 
 CASADI_SYMBOL_EXPORT casadi_real slidercrank_k_sigma_default_in(casadi_int i) {
   switch (i) {
@@ -181,6 +182,7 @@ CASADI_SYMBOL_EXPORT const char* slidercrank_k_sigma_name_out(casadi_int i) {
     case 3: return "cs";
     case 4: return "rc";
     case 5: return "det";
+    case 6: return "side";
     default: return 0;
   }
 }
@@ -201,13 +203,14 @@ CASADI_SYMBOL_EXPORT const casadi_int* slidercrank_k_sigma_sparsity_out(casadi_i
     case 3: return casadi_s3;
     case 4: return casadi_s3;
     case 5: return casadi_s0;
+    case 6: return casadi_s0;
     default: return 0;
   }
 }
 
 CASADI_SYMBOL_EXPORT int slidercrank_k_sigma_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
   if (sz_arg) *sz_arg = 2;
-  if (sz_res) *sz_res = 6;
+  if (sz_res) *sz_res = 7;
   if (sz_iw) *sz_iw = 0;
   if (sz_w) *sz_w = 0;
   return 0;
@@ -215,7 +218,7 @@ CASADI_SYMBOL_EXPORT int slidercrank_k_sigma_work(casadi_int *sz_arg, casadi_int
 
 CASADI_SYMBOL_EXPORT int slidercrank_k_sigma_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
   if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
-  if (sz_res) *sz_res = 6*sizeof(casadi_real*);
+  if (sz_res) *sz_res = 7*sizeof(casadi_real*);
   if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
   if (sz_w) *sz_w = 0*sizeof(casadi_real);
   return 0;
@@ -569,7 +572,7 @@ CASADI_SYMBOL_EXPORT int slidercrank_k_potential_work_bytes(casadi_int *sz_arg, 
   return 0;
 }
 
-/* slidercrank_k_sigma_model:(q,cq[2],qdot)->(reach,margin,qp[3],rc[6],det,D,Cqdot,g) */
+/* slidercrank_k_sigma_model:(q,cq[2],qdot)->(reach,margin,qp[3],rc[6],det,side,D,Cqdot,g) */
 static int casadi_f4(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
   casadi_real a12, a13, a14, a15, a16, a17;
@@ -596,105 +599,106 @@ static int casadi_f4(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   if (res[3]!=0) res[3][1]=a03;
   a00=3.3333333333333335e+00;
   a00=(a00*a01);
-  a01=-3.3333333333333337e-01;
-  a05=(a01*a04);
-  a00=(a00+a05);
-  a05=(a00*a04);
-  a01=(a01*a02);
-  a06=(a01*a02);
-  a05=(a05+a06);
-  if (res[3]!=0) res[3][2]=a05;
-  a05=(a01*a04);
-  a06=(a00*a02);
-  a05=(a05-a06);
-  if (res[3]!=0) res[3][3]=a05;
+  a05=-3.3333333333333337e-01;
+  a06=(a05*a04);
+  a00=(a00+a06);
+  a06=(a00*a04);
+  a05=(a05*a02);
+  a07=(a05*a02);
+  a06=(a06+a07);
+  if (res[3]!=0) res[3][2]=a06;
+  a06=(a05*a04);
+  a07=(a00*a02);
+  a06=(a06-a07);
+  if (res[3]!=0) res[3][3]=a06;
   if (res[3]!=0) res[3][4]=a03;
   if (res[3]!=0) res[3][5]=a03;
-  a05=2.9999999999999999e-01;
-  a06=(a05*a00);
-  if (res[4]!=0) res[4][0]=a06;
-  a07=5.0000000000000010e-03;
+  a06=2.9999999999999999e-01;
+  a07=(a06*a00);
+  if (res[4]!=0) res[4][0]=a07;
+  if (res[5]!=0) res[5][0]=a01;
+  a01=5.0000000000000010e-03;
   a08=-1.0000000000000001e-01;
-  a03=(a06==a03);
-  a06=(a06+a03);
-  a03=(a08/a06);
+  a03=(a07==a03);
+  a07=(a07+a03);
+  a03=(a08/a07);
   a03=(a03*a04);
   a09=1.1999999999999999e-02;
   a10=(a09*a03);
   a11=6.0000000000000010e-03;
   a12=(a04*a00);
-  a13=(a02*a01);
+  a13=(a02*a05);
   a12=(a12+a13);
   a13=(a11*a12);
   a10=(a10+a13);
   a10=(a03*a10);
-  a07=(a07+a10);
+  a01=(a01+a10);
   a10=5.0000000000000000e-01;
   a13=2.9999999999999999e-02;
-  a13=(a13/a06);
+  a13=(a13/a07);
   a13=(a13*a04);
-  a13=(a13*a01);
+  a13=(a13*a05);
   a14=-2.9999999999999999e-02;
-  a14=(a14/a06);
+  a14=(a14/a07);
   a14=(a14*a00);
   a14=(a14*a02);
   a13=(a13+a14);
   a14=casadi_sq(a13);
   a14=(a10*a14);
-  a07=(a07+a14);
+  a01=(a01+a14);
   a14=(a11*a03);
   a14=(a14*a12);
-  a07=(a07+a14);
-  if (res[5]!=0) res[5][0]=a07;
-  a07=-6.0000000000000010e-03;
+  a01=(a01+a14);
+  if (res[6]!=0) res[6][0]=a01;
+  a01=-6.0000000000000010e-03;
   a14=arg[2]? arg[2][0] : 0;
   a15=casadi_sq(a14);
-  a07=(a07*a15);
+  a01=(a01*a15);
   a16=(a02*a00);
-  a17=(a04*a01);
+  a17=(a04*a05);
   a16=(a16-a17);
-  a07=(a07*a16);
+  a01=(a01*a16);
   a08=(a08*a15);
   a02=(a08*a02);
   a15=-2.9999999999999999e-01;
   a14=(a14*a03);
   a14=casadi_sq(a14);
   a15=(a15*a14);
-  a17=(a15*a01);
+  a17=(a15*a05);
   a02=(a02+a17);
-  a17=(a02/a06);
+  a17=(a02/a07);
   a09=(a09*a17);
-  a07=(a07-a09);
-  a07=(a03*a07);
-  a05=(a05/a06);
+  a01=(a01-a09);
+  a01=(a03*a01);
+  a06=(a06/a07);
   a08=(a08*a04);
   a15=(a15*a00);
   a08=(a08+a15);
-  a08=(a05*a08);
+  a08=(a06*a08);
   a08=(a08*a00);
-  a05=(a05*a02);
-  a05=(a05*a01);
-  a08=(a08+a05);
+  a06=(a06*a02);
+  a06=(a06*a05);
+  a08=(a08+a06);
   a10=(a10*a08);
   a10=(a10*a13);
-  a07=(a07+a10);
+  a01=(a01+a10);
   a17=(a11*a17);
   a17=(a17*a12);
-  a07=(a07-a17);
+  a01=(a01-a17);
   a11=(a11*a14);
   a11=(a11*a16);
-  a07=(a07+a11);
-  if (res[6]!=0) res[6][0]=a07;
-  a07=1.4715000000000000e-01;
-  a07=(a07*a04);
+  a01=(a01+a11);
+  if (res[7]!=0) res[7][0]=a01;
+  a01=1.4715000000000000e-01;
+  a01=(a01*a04);
   a11=3.9240000000000008e-01;
   a11=(a11*a04);
-  a07=(a07+a11);
+  a01=(a01+a11);
   a11=5.8860000000000001e-01;
   a11=(a11*a03);
   a11=(a11*a00);
-  a07=(a07+a11);
-  if (res[7]!=0) res[7][0]=a07;
+  a01=(a01+a11);
+  if (res[8]!=0) res[8][0]=a01;
   return 0;
 }
 
@@ -717,7 +721,7 @@ CASADI_SYMBOL_EXPORT void slidercrank_k_sigma_model_decref(void) {
 
 CASADI_SYMBOL_EXPORT casadi_int slidercrank_k_sigma_model_n_in(void) { return 3;}
 
-CASADI_SYMBOL_EXPORT casadi_int slidercrank_k_sigma_model_n_out(void) { return 8;}
+CASADI_SYMBOL_EXPORT casadi_int slidercrank_k_sigma_model_n_out(void) { return 9;}
 
 CASADI_SYMBOL_EXPORT casadi_real slidercrank_k_sigma_model_default_in(casadi_int i) {
   switch (i) {
@@ -741,9 +745,10 @@ CASADI_SYMBOL_EXPORT const char* slidercrank_k_sigma_model_name_out(casadi_int i
     case 2: return "qp";
     case 3: return "rc";
     case 4: return "det";
-    case 5: return "D";
-    case 6: return "Cqdot";
-    case 7: return "g";
+    case 5: return "side";
+    case 6: return "D";
+    case 7: return "Cqdot";
+    case 8: return "g";
     default: return 0;
   }
 }
@@ -767,13 +772,14 @@ CASADI_SYMBOL_EXPORT const casadi_int* slidercrank_k_sigma_model_sparsity_out(ca
     case 5: return casadi_s0;
     case 6: return casadi_s0;
     case 7: return casadi_s0;
+    case 8: return casadi_s0;
     default: return 0;
   }
 }
 
 CASADI_SYMBOL_EXPORT int slidercrank_k_sigma_model_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
   if (sz_arg) *sz_arg = 3;
-  if (sz_res) *sz_res = 8;
+  if (sz_res) *sz_res = 9;
   if (sz_iw) *sz_iw = 0;
   if (sz_w) *sz_w = 0;
   return 0;
@@ -781,15 +787,15 @@ CASADI_SYMBOL_EXPORT int slidercrank_k_sigma_model_work(casadi_int *sz_arg, casa
 
 CASADI_SYMBOL_EXPORT int slidercrank_k_sigma_model_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
   if (sz_arg) *sz_arg = 3*sizeof(const casadi_real*);
-  if (sz_res) *sz_res = 8*sizeof(casadi_real*);
+  if (sz_res) *sz_res = 9*sizeof(casadi_real*);
   if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
   if (sz_w) *sz_w = 0*sizeof(casadi_real);
   return 0;
 }
 
-/* slidercrank_k_sigma_gravity:(q,cq[2])->(reach,margin,qp[3],rc[6],det,g) */
+/* slidercrank_k_sigma_gravity:(q,cq[2])->(reach,margin,qp[3],rc[6],det,side,g) */
 static int casadi_f5(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
-  casadi_real a0, a1, a2, a3, a4, a5, a6;
+  casadi_real a0, a1, a2, a3, a4, a5, a6, a7;
   a0=1.;
   if (res[0]!=0) res[0][0]=a0;
   a0=8.9999999999999997e-02;
@@ -813,38 +819,39 @@ static int casadi_f5(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   if (res[3]!=0) res[3][1]=a3;
   a0=3.3333333333333335e+00;
   a0=(a0*a1);
-  a1=-3.3333333333333337e-01;
-  a5=(a1*a4);
-  a0=(a0+a5);
-  a5=(a0*a4);
-  a1=(a1*a2);
-  a6=(a1*a2);
-  a5=(a5+a6);
-  if (res[3]!=0) res[3][2]=a5;
-  a1=(a1*a4);
+  a5=-3.3333333333333337e-01;
+  a6=(a5*a4);
+  a0=(a0+a6);
+  a6=(a0*a4);
+  a5=(a5*a2);
+  a7=(a5*a2);
+  a6=(a6+a7);
+  if (res[3]!=0) res[3][2]=a6;
+  a5=(a5*a4);
   a2=(a0*a2);
-  a1=(a1-a2);
-  if (res[3]!=0) res[3][3]=a1;
+  a5=(a5-a2);
+  if (res[3]!=0) res[3][3]=a5;
   if (res[3]!=0) res[3][4]=a3;
   if (res[3]!=0) res[3][5]=a3;
-  a1=2.9999999999999999e-01;
-  a1=(a1*a0);
-  if (res[4]!=0) res[4][0]=a1;
-  a2=1.4715000000000000e-01;
-  a2=(a2*a4);
-  a5=3.9240000000000008e-01;
-  a5=(a5*a4);
-  a2=(a2+a5);
-  a5=5.8860000000000001e-01;
-  a6=-1.0000000000000001e-01;
-  a3=(a1==a3);
-  a1=(a1+a3);
-  a6=(a6/a1);
-  a6=(a6*a4);
-  a5=(a5*a6);
+  a5=2.9999999999999999e-01;
   a5=(a5*a0);
-  a2=(a2+a5);
-  if (res[5]!=0) res[5][0]=a2;
+  if (res[4]!=0) res[4][0]=a5;
+  if (res[5]!=0) res[5][0]=a1;
+  a1=1.4715000000000000e-01;
+  a1=(a1*a4);
+  a2=3.9240000000000008e-01;
+  a2=(a2*a4);
+  a1=(a1+a2);
+  a2=5.8860000000000001e-01;
+  a6=-1.0000000000000001e-01;
+  a3=(a5==a3);
+  a5=(a5+a3);
+  a6=(a6/a5);
+  a6=(a6*a4);
+  a2=(a2*a6);
+  a2=(a2*a0);
+  a1=(a1+a2);
+  if (res[6]!=0) res[6][0]=a1;
   return 0;
 }
 
@@ -867,7 +874,7 @@ CASADI_SYMBOL_EXPORT void slidercrank_k_sigma_gravity_decref(void) {
 
 CASADI_SYMBOL_EXPORT casadi_int slidercrank_k_sigma_gravity_n_in(void) { return 2;}
 
-CASADI_SYMBOL_EXPORT casadi_int slidercrank_k_sigma_gravity_n_out(void) { return 6;}
+CASADI_SYMBOL_EXPORT casadi_int slidercrank_k_sigma_gravity_n_out(void) { return 7;}
 
 CASADI_SYMBOL_EXPORT casadi_real slidercrank_k_sigma_gravity_default_in(casadi_int i) {
   switch (i) {
@@ -890,7 +897,8 @@ CASADI_SYMBOL_EXPORT const char* slidercrank_k_sigma_gravity_name_out(casadi_int
     case 2: return "qp";
     case 3: return "rc";
     case 4: return "det";
-    case 5: return "g";
+    case 5: return "side";
+    case 6: return "g";
     default: return 0;
   }
 }
@@ -911,13 +919,14 @@ CASADI_SYMBOL_EXPORT const casadi_int* slidercrank_k_sigma_gravity_sparsity_out(
     case 3: return casadi_s3;
     case 4: return casadi_s0;
     case 5: return casadi_s0;
+    case 6: return casadi_s0;
     default: return 0;
   }
 }
 
 CASADI_SYMBOL_EXPORT int slidercrank_k_sigma_gravity_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
   if (sz_arg) *sz_arg = 2;
-  if (sz_res) *sz_res = 6;
+  if (sz_res) *sz_res = 7;
   if (sz_iw) *sz_iw = 0;
   if (sz_w) *sz_w = 0;
   return 0;
@@ -925,13 +934,13 @@ CASADI_SYMBOL_EXPORT int slidercrank_k_sigma_gravity_work(casadi_int *sz_arg, ca
 
 CASADI_SYMBOL_EXPORT int slidercrank_k_sigma_gravity_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
   if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
-  if (sz_res) *sz_res = 6*sizeof(casadi_real*);
+  if (sz_res) *sz_res = 7*sizeof(casadi_real*);
   if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
   if (sz_w) *sz_w = 0*sizeof(casadi_real);
   return 0;
 }
 
-/* slidercrank_k_sigma_dynamics:(q,cq[2],qdot,tau)->(reach,margin,qp[3],rc[6],det,qddot) */
+/* slidercrank_k_sigma_dynamics:(q,cq[2],qdot,tau)->(reach,margin,qp[3],rc[6],det,side,qddot) */
 static int casadi_f6(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
   casadi_real a12, a13, a14, a15, a16, a17;
@@ -958,35 +967,36 @@ static int casadi_f6(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   if (res[3]!=0) res[3][1]=a03;
   a00=3.3333333333333335e+00;
   a00=(a00*a01);
-  a01=-3.3333333333333337e-01;
-  a05=(a01*a04);
-  a00=(a00+a05);
-  a05=(a00*a04);
-  a01=(a01*a02);
-  a06=(a01*a02);
-  a05=(a05+a06);
-  if (res[3]!=0) res[3][2]=a05;
-  a05=(a01*a04);
-  a06=(a00*a02);
-  a05=(a05-a06);
-  if (res[3]!=0) res[3][3]=a05;
+  a05=-3.3333333333333337e-01;
+  a06=(a05*a04);
+  a00=(a00+a06);
+  a06=(a00*a04);
+  a05=(a05*a02);
+  a07=(a05*a02);
+  a06=(a06+a07);
+  if (res[3]!=0) res[3][2]=a06;
+  a06=(a05*a04);
+  a07=(a00*a02);
+  a06=(a06-a07);
+  if (res[3]!=0) res[3][3]=a06;
   if (res[3]!=0) res[3][4]=a03;
   if (res[3]!=0) res[3][5]=a03;
-  a05=2.9999999999999999e-01;
-  a06=(a05*a00);
-  if (res[4]!=0) res[4][0]=a06;
-  a07=arg[3]? arg[3][0] : 0;
+  a06=2.9999999999999999e-01;
+  a07=(a06*a00);
+  if (res[4]!=0) res[4][0]=a07;
+  if (res[5]!=0) res[5][0]=a01;
+  a01=arg[3]? arg[3][0] : 0;
   a08=-1.0000000000000001e-01;
-  a09=(a06==a03);
-  a06=(a06+a09);
-  a09=(a08/a06);
+  a09=(a07==a03);
+  a07=(a07+a09);
+  a09=(a08/a07);
   a09=(a09*a04);
   a10=-6.0000000000000010e-03;
   a11=arg[2]? arg[2][0] : 0;
   a12=casadi_sq(a11);
   a10=(a10*a12);
   a13=(a02*a00);
-  a14=(a04*a01);
+  a14=(a04*a05);
   a13=(a13-a14);
   a10=(a10*a13);
   a14=1.1999999999999999e-02;
@@ -996,45 +1006,45 @@ static int casadi_f6(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a11=(a11*a09);
   a11=casadi_sq(a11);
   a15=(a15*a11);
-  a16=(a15*a01);
+  a16=(a15*a05);
   a12=(a12+a16);
-  a16=(a12/a06);
+  a16=(a12/a07);
   a17=(a14*a16);
   a10=(a10-a17);
   a10=(a09*a10);
   a17=5.0000000000000000e-01;
-  a05=(a05/a06);
+  a06=(a06/a07);
   a08=(a08*a04);
   a15=(a15*a00);
   a08=(a08+a15);
-  a08=(a05*a08);
+  a08=(a06*a08);
   a08=(a08*a00);
-  a05=(a05*a12);
-  a05=(a05*a01);
-  a08=(a08+a05);
+  a06=(a06*a12);
+  a06=(a06*a05);
+  a08=(a08+a06);
   a08=(a17*a08);
-  a05=2.9999999999999999e-02;
-  a05=(a05/a06);
-  a05=(a05*a04);
-  a05=(a05*a01);
+  a06=2.9999999999999999e-02;
+  a06=(a06/a07);
+  a06=(a06*a04);
+  a06=(a06*a05);
   a12=-2.9999999999999999e-02;
-  a12=(a12/a06);
+  a12=(a12/a07);
   a12=(a12*a00);
   a12=(a12*a02);
-  a05=(a05+a12);
-  a08=(a08*a05);
+  a06=(a06+a12);
+  a08=(a08*a06);
   a10=(a10+a08);
   a08=6.0000000000000010e-03;
   a16=(a08*a16);
   a12=(a04*a00);
-  a02=(a02*a01);
+  a02=(a02*a05);
   a12=(a12+a02);
   a16=(a16*a12);
   a10=(a10-a16);
   a11=(a08*a11);
   a11=(a11*a13);
   a10=(a10+a11);
-  a07=(a07-a10);
+  a01=(a01-a10);
   a10=1.4715000000000000e-01;
   a10=(a10*a04);
   a11=3.9240000000000008e-01;
@@ -1044,23 +1054,23 @@ static int casadi_f6(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a11=(a11*a09);
   a11=(a11*a00);
   a10=(a10+a11);
-  a07=(a07-a10);
+  a01=(a01-a10);
   a10=5.0000000000000010e-03;
   a14=(a14*a09);
   a11=(a08*a12);
   a14=(a14+a11);
   a14=(a09*a14);
   a10=(a10+a14);
-  a05=casadi_sq(a05);
-  a17=(a17*a05);
+  a06=casadi_sq(a06);
+  a17=(a17*a06);
   a10=(a10+a17);
   a08=(a08*a09);
   a08=(a08*a12);
   a10=(a10+a08);
   a03=(a10==a03);
   a10=(a10+a03);
-  a07=(a07/a10);
-  if (res[5]!=0) res[5][0]=a07;
+  a01=(a01/a10);
+  if (res[6]!=0) res[6][0]=a01;
   return 0;
 }
 
@@ -1083,7 +1093,7 @@ CASADI_SYMBOL_EXPORT void slidercrank_k_sigma_dynamics_decref(void) {
 
 CASADI_SYMBOL_EXPORT casadi_int slidercrank_k_sigma_dynamics_n_in(void) { return 4;}
 
-CASADI_SYMBOL_EXPORT casadi_int slidercrank_k_sigma_dynamics_n_out(void) { return 6;}
+CASADI_SYMBOL_EXPORT casadi_int slidercrank_k_sigma_dynamics_n_out(void) { return 7;}
 
 CASADI_SYMBOL_EXPORT casadi_real slidercrank_k_sigma_dynamics_default_in(casadi_int i) {
   switch (i) {
@@ -1108,7 +1118,8 @@ CASADI_SYMBOL_EXPORT const char* slidercrank_k_sigma_dynamics_name_out(casadi_in
     case 2: return "qp";
     case 3: return "rc";
     case 4: return "det";
-    case 5: return "qddot";
+    case 5: return "side";
+    case 6: return "qddot";
     default: return 0;
   }
 }
@@ -1131,13 +1142,14 @@ CASADI_SYMBOL_EXPORT const casadi_int* slidercrank_k_sigma_dynamics_sparsity_out
     case 3: return casadi_s3;
     case 4: return casadi_s0;
     case 5: return casadi_s0;
+    case 6: return casadi_s0;
     default: return 0;
   }
 }
 
 CASADI_SYMBOL_EXPORT int slidercrank_k_sigma_dynamics_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
   if (sz_arg) *sz_arg = 4;
-  if (sz_res) *sz_res = 6;
+  if (sz_res) *sz_res = 7;
   if (sz_iw) *sz_iw = 0;
   if (sz_w) *sz_w = 0;
   return 0;
@@ -1145,7 +1157,7 @@ CASADI_SYMBOL_EXPORT int slidercrank_k_sigma_dynamics_work(casadi_int *sz_arg, c
 
 CASADI_SYMBOL_EXPORT int slidercrank_k_sigma_dynamics_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
   if (sz_arg) *sz_arg = 4*sizeof(const casadi_real*);
-  if (sz_res) *sz_res = 6*sizeof(casadi_real*);
+  if (sz_res) *sz_res = 7*sizeof(casadi_real*);
   if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
   if (sz_w) *sz_w = 0*sizeof(casadi_real);
   return 0;

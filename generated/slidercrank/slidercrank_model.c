@@ -62,13 +62,13 @@ static void slidercrank__zero(double *x, int n)
     }
 }
 
-/* the loops' reach A^2+B^2 and margin A^2+B^2-C^2 (they close iff reach > 0 and margin >= 0), q' = sigma(q) with the dependent angles left zero (atan2 of rc gives them), (cos, sin) of every coordinate angle (zero for a prismatic one), (cos, sin) of each dependent joint angle in rc, and det psi_q' there */
-static void slidercrank__sigma(const double *q, const double *cq, double *reach, double *margin, double *qp, double *cs, double *rc, double *det)
+/* the loops' reach A^2+B^2 and margin A^2+B^2-C^2 (they close iff reach > 0 and margin >= 0), q' = sigma(q) with the dependent angles left zero (atan2 of rc gives them), (cos, sin) of every coordinate angle (zero for a prismatic one), (cos, sin) of each dependent joint angle in rc, det psi_q' there, and the assembly rule's side (>= 0 where it holds) */
+static void slidercrank__sigma(const double *q, const double *cq, double *reach, double *margin, double *qp, double *cs, double *rc, double *det, double *side)
 {
     const casadi_real *arg[2] = { q, cq };
-    casadi_real *res[6] = { reach, margin, qp, cs, rc, det };
+    casadi_real *res[7] = { reach, margin, qp, cs, rc, det, side };
     casadi_int iw[1];
-    casadi_real w[7];
+    casadi_real w[8];
     (void)slidercrank_k_sigma(arg, res, iw, w, 0);
 }
 
@@ -103,30 +103,30 @@ static void slidercrank__potential(const double *qp, const double *cs, double *V
 }
 
 /* sigma's outputs but cs, then D (row-major), C(q, qdot) qdot and g */
-static void slidercrank__sigma_model(const double *q, const double *cq, const double *qdot, double *reach, double *margin, double *qp, double *rc, double *det, double *D, double *Cqdot, double *g)
+static void slidercrank__sigma_model(const double *q, const double *cq, const double *qdot, double *reach, double *margin, double *qp, double *rc, double *det, double *side, double *D, double *Cqdot, double *g)
 {
     const casadi_real *arg[3] = { q, cq, qdot };
-    casadi_real *res[8] = { reach, margin, qp, rc, det, D, Cqdot, g };
+    casadi_real *res[9] = { reach, margin, qp, rc, det, side, D, Cqdot, g };
     casadi_int iw[1];
     casadi_real w[18];
     (void)slidercrank_k_sigma_model(arg, res, iw, w, 0);
 }
 
 /* sigma's outputs but cs, then g(q) */
-static void slidercrank__sigma_gravity(const double *q, const double *cq, double *reach, double *margin, double *qp, double *rc, double *det, double *g)
+static void slidercrank__sigma_gravity(const double *q, const double *cq, double *reach, double *margin, double *qp, double *rc, double *det, double *side, double *g)
 {
     const casadi_real *arg[2] = { q, cq };
-    casadi_real *res[6] = { reach, margin, qp, rc, det, g };
+    casadi_real *res[7] = { reach, margin, qp, rc, det, side, g };
     casadi_int iw[1];
-    casadi_real w[7];
+    casadi_real w[8];
     (void)slidercrank_k_sigma_gravity(arg, res, iw, w, 0);
 }
 
 /* sigma's outputs but cs, then qddot solving D qddot = tau - C qdot - g */
-static void slidercrank__sigma_dynamics(const double *q, const double *cq, const double *qdot, const double *tau, double *reach, double *margin, double *qp, double *rc, double *det, double *qddot)
+static void slidercrank__sigma_dynamics(const double *q, const double *cq, const double *qdot, const double *tau, double *reach, double *margin, double *qp, double *rc, double *det, double *side, double *qddot)
 {
     const casadi_real *arg[4] = { q, cq, qdot, tau };
-    casadi_real *res[6] = { reach, margin, qp, rc, det, qddot };
+    casadi_real *res[7] = { reach, margin, qp, rc, det, side, qddot };
     casadi_int iw[1];
     casadi_real w[18];
     (void)slidercrank_k_sigma_dynamics(arg, res, iw, w, 0);
@@ -148,8 +148,9 @@ static void slidercrank__angles(const double *rc, double *qp)
     qp[1] = atan2(rc[3], rc[2]);
 }
 
-/* What sigma's outputs say of q: the loops close, and det psi_q' is finite and clear of DET_TOL. */
-static int slidercrank__verdict(const double *reach, const double *margin, double det)
+/* What sigma's outputs say of q: the loops close, det psi_q' is finite and clear of DET_TOL, and the
+ * assembly rule holds on the generated branch (side >= 0). */
+static int slidercrank__verdict(const double *reach, const double *margin, double det, double side)
 {
     int i, closes = 1;
     for (i = 0; i < 1; ++i) {
@@ -161,16 +162,19 @@ static int slidercrank__verdict(const double *reach, const double *margin, doubl
     if (!isfinite(det)) {
         return SLIDERCRANK_STATUS_NONFINITE_RESULT;
     }
-    return fabs(det) >= SLIDERCRANK_DET_TOL ? SLIDERCRANK_STATUS_OK : SLIDERCRANK_STATUS_NEAR_SINGULAR;
+    if (!(fabs(det) >= SLIDERCRANK_DET_TOL)) {
+        return SLIDERCRANK_STATUS_NEAR_SINGULAR;
+    }
+    return side >= 0.0 ? SLIDERCRANK_STATUS_OK : SLIDERCRANK_STATUS_WRONG_BRANCH;
 }
 
 /* After a fused kernel: the verdict on q; then, if accepted, the dependent angles (when asked for) and one
  * finiteness test of q' and the kernel's outputs, whose sum is `outputs` (a sum is finite only if every
  * term is; these are far from overflow). */
-static inline int slidercrank__accept(const double *reach, const double *margin, double det, int angles,
-        const double *rc, double *qp, double outputs)
+static inline int slidercrank__accept(const double *reach, const double *margin, double det,
+        double side, int angles, const double *rc, double *qp, double outputs)
 {
-    int st = slidercrank__verdict(reach, margin, det);
+    int st = slidercrank__verdict(reach, margin, det, side);
     if (st != SLIDERCRANK_STATUS_OK) {
         return st;
     }
@@ -185,7 +189,7 @@ static inline int slidercrank__accept(const double *reach, const double *margin,
 static int slidercrank__solve(const double *q, const double *guess, int angles, double *qp, double *cs,
         double *det, double *residual)
 {
-    double reach[1], margin[1], rc[6], cq[2];
+    double reach[1], margin[1], rc[6], cq[2], side;
     int i, closes = 1;
     (void)guess;   /* the closed form needs no starting point */
     *det = 0.0;
@@ -198,7 +202,7 @@ static int slidercrank__solve(const double *q, const double *guess, int angles, 
         return SLIDERCRANK_STATUS_NONFINITE_INPUT;
     }
     slidercrank__trig(q, cq);
-    slidercrank__sigma(q, cq, reach, margin, qp, cs, rc, det);
+    slidercrank__sigma(q, cq, reach, margin, qp, cs, rc, det, &side);
     for (i = 0; i < 1; ++i) {
         closes &= (reach[i] > 0.0) & (margin[i] >= 0.0);
     }
@@ -209,6 +213,13 @@ static int slidercrank__solve(const double *q, const double *guess, int angles, 
         slidercrank__zero(cs, 6);
         *det = 0.0;
         return closes ? SLIDERCRANK_STATUS_NONFINITE_RESULT : SLIDERCRANK_STATUS_NO_ASSEMBLY;
+    }
+    if (!(side >= 0.0) && fabs(*det) >= SLIDERCRANK_DET_TOL) {
+        /* the generated branch breaks the assembly rule here */
+        slidercrank__zero(qp, 3);
+        slidercrank__zero(cs, 6);
+        *det = 0.0;
+        return SLIDERCRANK_STATUS_WRONG_BRANCH;
     }
     if (angles || residual) {
         slidercrank__angles(rc, qp);
@@ -280,7 +291,7 @@ int slidercrank_det(const double q[1], double det[1])
 int slidercrank_model(const double q[1], const double qdot[1], double qp[3],
         double D[1], double Cqdot[1], double g[1])
 {
-    double cq[2], reach[1], margin[1], rc[6], det;
+    double cq[2], reach[1], margin[1], rc[6], det, side;
     int st = SLIDERCRANK_STATUS_NONFINITE_INPUT;
     if (!q || !qdot || !qp || !D || !Cqdot || !g) {
         slidercrank__clear(qp, 3);
@@ -291,8 +302,8 @@ int slidercrank_model(const double q[1], const double qdot[1], double qp[3],
     }
     if (slidercrank__valid(q) & slidercrank__valid(qdot)) {
         slidercrank__trig(q, cq);
-        slidercrank__sigma_model(q, cq, qdot, reach, margin, qp, rc, &det, D, Cqdot, g);
-        st = slidercrank__accept(reach, margin, det, 1, rc, qp,
+        slidercrank__sigma_model(q, cq, qdot, reach, margin, qp, rc, &det, &side, D, Cqdot, g);
+        st = slidercrank__accept(reach, margin, det, side, 1, rc, qp,
                                 slidercrank__sum(D, 1) + slidercrank__sum(Cqdot, 1) + slidercrank__sum(g, 1));
         if (st == SLIDERCRANK_STATUS_OK) {
             return st;
@@ -331,13 +342,13 @@ int slidercrank_coriolis(const double q[1], const double qdot[1], double C[1])
 /* g(q) for gravity_from (angles = 1, qp returned) and gravity (qp internal): sigma and g in one kernel. */
 static int slidercrank__gravity_at(const double *q, const double *guess, int angles, double *qp, double *g)
 {
-    double cq[2], reach[1], margin[1], rc[6], det;
+    double cq[2], reach[1], margin[1], rc[6], det, side;
     int st = SLIDERCRANK_STATUS_NONFINITE_INPUT;
     (void)guess;   /* the closed form needs no starting point */
     if (slidercrank__valid(q)) {
         slidercrank__trig(q, cq);
-        slidercrank__sigma_gravity(q, cq, reach, margin, qp, rc, &det, g);
-        st = slidercrank__accept(reach, margin, det, angles, rc, qp, slidercrank__sum(g, 1));
+        slidercrank__sigma_gravity(q, cq, reach, margin, qp, rc, &det, &side, g);
+        st = slidercrank__accept(reach, margin, det, side, angles, rc, qp, slidercrank__sum(g, 1));
         if (st == SLIDERCRANK_STATUS_OK) {
             return st;
         }
@@ -395,13 +406,13 @@ int slidercrank_potential(const double q[1], double V[1])
 static int slidercrank__dynamics_at(const double *q, const double *qdot, const double *u, const double *guess,
         int angles, double *qp, double *qddot)
 {
-    double cq[2], reach[1], margin[1], rc[6], det;
+    double cq[2], reach[1], margin[1], rc[6], det, side;
     int st = SLIDERCRANK_STATUS_NONFINITE_INPUT;
     (void)guess;   /* the closed form needs no starting point */
     if (slidercrank__valid(q) & slidercrank__valid(qdot) & slidercrank__valid(u)) {
         slidercrank__trig(q, cq);
-        slidercrank__sigma_dynamics(q, cq, qdot, u, reach, margin, qp, rc, &det, qddot);
-        st = slidercrank__accept(reach, margin, det, angles, rc, qp, slidercrank__sum(qddot, 1));
+        slidercrank__sigma_dynamics(q, cq, qdot, u, reach, margin, qp, rc, &det, &side, qddot);
+        st = slidercrank__accept(reach, margin, det, side, angles, rc, qp, slidercrank__sum(qddot, 1));
         if (st == SLIDERCRANK_STATUS_OK) {
             return st;
         }
