@@ -1,9 +1,10 @@
-"""build.py - compiling the generated C into a shared library, via subprocess argument lists."""
+"""build.py - compiling the generated C into content-addressed shared libraries, via subprocess argument lists."""
 from __future__ import annotations
 
 import hashlib
 import os
 import shlex
+import shutil
 import subprocess
 import tempfile
 from pathlib import Path
@@ -12,6 +13,7 @@ from .errors import BuildError
 
 STRICT = ["-std=c99", "-Wall", "-Wextra", "-Werror", "-pedantic"]
 CFLAGS = ["-O2", *STRICT]
+SOURCE_SUFFIXES = (".c", ".h", ".inc")
 
 
 def compiler() -> list[str]:
@@ -24,41 +26,63 @@ def c_sources(src_dir: Path) -> list[Path]:
     return sorted(src_dir.glob("*.c"))
 
 
-def _digest(src_dir: Path, cmd: list[str]) -> str:
+def _snapshot(src_dir: Path) -> dict[str, bytes]:
+    """The generated sources of src_dir, read once: what is hashed is exactly what is compiled."""
+    return {p.name: p.read_bytes() for p in sorted(src_dir.iterdir())
+            if p.suffix in SOURCE_SUFFIXES and p.is_file()}
+
+
+def _digest(files: dict[str, bytes], cmd: list[str]) -> str:
     h = hashlib.sha256(" ".join(cmd).encode())
-    for p in sorted(src_dir.iterdir()):
-        if p.suffix in (".c", ".h", ".inc"):
-            h.update(p.name.encode() + b"\0" + p.read_bytes())
+    for name, data in sorted(files.items()):
+        h.update(name.encode() + b"\0" + hashlib.sha256(data).digest())
     return h.hexdigest()
 
 
-def shared_library(src_dir: Path, build_dir: Path, name: str, *, force: bool = False) -> Path:
-    """Compile src_dir/*.c into build_dir/lib<name>.so, unless an identical build is there already.
+def _link(alias: Path, target: Path) -> None:
+    """Point the convenience name lib<m>.so at the newest build, atomically (a symlink renamed into place)."""
+    tmp = alias.with_name(f".{alias.name}.{os.getpid()}.link")
+    try:
+        tmp.unlink(missing_ok=True)
+        os.symlink(target.name, tmp)
+        os.replace(tmp, alias)
+    except OSError:
+        tmp.unlink(missing_ok=True)     # the alias is a convenience; the content-addressed file is what loads
 
-    The library is linked under a temporary name and renamed into place, so a
-    reader never sees half a file.
+
+def shared_library(src_dir: Path, build_dir: Path, name: str, *, force: bool = False) -> Path:
+    """Compile src_dir/*.c into build_dir/lib<name>-<hash>.so and return its path.
+
+    The file name carries the hash of the sources and the compiler command, so a
+    distinct build always has a distinct file: a process never gets a library it
+    loaded earlier under the same name, and concurrent builds never write the same
+    path with different contents. The sources are read once and compiled from that
+    snapshot in a private folder, so the hash describes exactly what was compiled.
+    build_dir/lib<name>.so is a symlink to the newest build, for linking by hand.
     """
-    out = build_dir / f"lib{name}.so"
-    stamp = build_dir / f"lib{name}.so.sha256"
-    srcs = c_sources(src_dir)
-    if not srcs:
+    files = _snapshot(src_dir)
+    if not any(n.endswith(".c") for n in files):
         raise BuildError(f"{src_dir}: no generated C sources (run `ccgen generate`)")
     cmd_base = [*compiler(), *CFLAGS, "-fPIC", "-shared"]
-    digest = _digest(src_dir, cmd_base)
-    if not force and out.exists() and stamp.exists() and stamp.read_text() == digest:
+    out = build_dir / f"lib{name}-{_digest(files, cmd_base)[:16]}.so"
+    if out.is_file() and not force:
+        _link(build_dir / f"lib{name}.so", out)
         return out
     build_dir.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=f".lib{name}.", suffix=".so", dir=build_dir)
-    os.close(fd)
-    cmd = [*cmd_base, "-o", tmp, *[str(s) for s in srcs], "-lm"]
+    work = Path(tempfile.mkdtemp(prefix=f".build-{name}-", dir=build_dir))
     try:
-        run = subprocess.run(cmd, capture_output=True, text=True)
-    except OSError as exc:
-        os.unlink(tmp)
-        raise BuildError(f"cannot run the C compiler {cmd[0]!r}: {exc}") from None
-    if run.returncode != 0:
-        os.unlink(tmp)
-        raise BuildError(f"compiling {src_dir} failed:\n{run.stderr.strip()}")
-    os.replace(tmp, out)
-    stamp.write_text(digest)
+        for fname, data in files.items():
+            (work / fname).write_bytes(data)
+        tmp = work / out.name
+        cmd = [*cmd_base, "-o", str(tmp), *[str(work / n) for n in sorted(files) if n.endswith(".c")], "-lm"]
+        try:
+            run = subprocess.run(cmd, capture_output=True, text=True)
+        except OSError as exc:
+            raise BuildError(f"cannot run the C compiler {cmd[0]!r}: {exc}") from None
+        if run.returncode != 0:
+            raise BuildError(f"compiling {src_dir} failed:\n{run.stderr.replace(str(work) + os.sep, '').strip()}")
+        os.replace(tmp, out)
+    finally:
+        shutil.rmtree(work, ignore_errors=True)
+    _link(build_dir / f"lib{name}.so", out)
     return out

@@ -42,8 +42,8 @@ def _fmt(x: float) -> str:
 # ---- generate / build ------------------------------------------------------
 
 def cmd_generate(args: argparse.Namespace) -> int:
-    from .context import Options
     from .generate import generate, sources
+    from .mechanism import Options
 
     specs = args.mechanism or mechanism_mod.builtin_names()
     out_root = Path(args.output_dir)
@@ -131,7 +131,8 @@ def cmd_eval(args: argparse.Namespace) -> int:
     qcols = [f"q{i + 1}" for i in range(n)]
     qdcols = [f"qd{i + 1}" for i in range(n)]
     data = _read_points(Path(args.input), qcols + qdcols)
-    lib = library_for(mech, progress=_say)
+    options = mechanism_mod.Options(assembly=args.assembly)
+    lib = library_for(mech, progress=_say, options=options)
     res = lib.model(np.ascontiguousarray(data[:, :n]), np.ascontiguousarray(data[:, n:]))
     passive = [mech.coordinates.index(c) for c in mech.passive]
     header = qcols + qdcols + list(mech.passive_columns)
@@ -147,6 +148,7 @@ def cmd_eval(args: argparse.Namespace) -> int:
             w.writerow([_fmt(v) for v in vals] + [int(res["status"][k])])
 
     _atomic_write(Path(args.output), write)
+    _say(f"eval: {mech.name}, assembly mode {options.assembly}: {data.shape[0]} points -> {args.output}")
     bad = int(np.count_nonzero(res["status"]))
     if bad:
         _say(f"eval: {bad} of {data.shape[0]} points returned a non-zero status (see the status column)")
@@ -259,6 +261,8 @@ def parser() -> argparse.ArgumentParser:
     e.add_argument("mechanism", metavar="MECHANISM")
     e.add_argument("--input", required=True, metavar="IN.csv", help="columns q1..qn, qd1..qdn (rad, rad/s)")
     e.add_argument("--output", required=True, metavar="OUT.csv")
+    e.add_argument("--assembly", choices=("default", "mirror"), default="default",
+                   help="assembly mode: the mechanism's default branch, or its mirror")
     e.set_defaults(func=cmd_eval)
 
     s = sub.add_parser("simulate", help="run an experiment: controller and plant in closed loop")

@@ -169,9 +169,24 @@ class Mechanism:
         return next(j for j in self.joints if j.link == link)
 
 
+@dataclass(frozen=True)
+class Options:
+    """Generation options; every default lives here."""
+
+    assembly: str = "default"     # "default" or "mirror"
+    real: str = "double"          # the C real type: "double", or "float" for single-precision FPUs
+
+
 def digest(mech: Mechanism) -> str:
-    """A fingerprint of everything the generated code depends on (not the file's name)."""
+    """A fingerprint of the mechanism description (not the file's name)."""
     return hashlib.sha256(repr(dataclasses.replace(mech, source="")).encode()).hexdigest()[:16]
+
+
+def build_digest(mech: Mechanism, options: Options) -> str:
+    """A fingerprint of everything the generated code depends on: the description, the options, ccgen's version."""
+    from . import __version__
+    text = f"{digest(mech)}|{options.assembly}|{options.real}|{__version__}"
+    return hashlib.sha256(text.encode()).hexdigest()[:16]
 
 
 def is_builtin(mech: Mechanism) -> bool:

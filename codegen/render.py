@@ -10,6 +10,8 @@ from typing import Any
 
 import jinja2
 
+from .locks import folder_lock
+
 TEMPLATE_DIR = Path(__file__).resolve().parent.parent / "templates"
 
 # template -> output name, with {name} the mechanism's name.
@@ -104,17 +106,22 @@ def write_tree(out: Path, files: dict[str, str]) -> list[str]:
     tree or the new one, whole. (Where the exchange is unavailable, two renames
     are used and the next run restores a tree that was moved away.) Unchanged
     files keep their modification time; if nothing changed, nothing is touched.
+    Writers of trees in one folder hold that folder's lock, so concurrent calls
+    queue instead of removing each other's temporary folders.
     """
     for name in files:
         if Path(name).name != name or name.startswith(".") or "/" in name or "\\" in name:
             raise ValueError(f"generated file name {name!r} would leave the output directory")
-    if out.parent.is_dir():
-        _recover(out)
+    with folder_lock(out.parent):      # concurrent writers of one tree queue; none removes another's files
+        return _write_tree_locked(out, files)
+
+
+def _write_tree_locked(out: Path, files: dict[str, str]) -> list[str]:
+    _recover(out)
     old = {p.name: p.read_text(encoding="utf-8") for p in out.iterdir() if p.is_file()} if out.is_dir() else {}
     changed = sorted(n for n, text in files.items() if old.get(n) != text)
     if not changed and set(old) == set(files):
         return []
-    out.parent.mkdir(parents=True, exist_ok=True)
     tmp = Path(tempfile.mkdtemp(prefix=f".{out.name}.new-", dir=out.parent))
     try:
         for name, text in sorted(files.items()):

@@ -31,7 +31,8 @@ from .build import CFLAGS, c_sources, compiler
 from .context import Options, comment_text, context
 from .errors import BuildError, SpecError
 from .experiment import Experiment
-from .mechanism import Mechanism, digest, is_builtin
+from .mechanism import Mechanism
+from .locks import folder_lock
 from .render import write_file
 
 TEMPLATE = "rt_loop.c.j2"
@@ -175,14 +176,8 @@ def _generated_dir(mech: Mechanism) -> Path:
     """generated/<m>, checked current (a user's mechanism is generated first, as `ccgen simulate` does)."""
     from . import runtime
 
-    generated, _ = runtime.roots(mech)
-    path = generated / mech.name / f"{mech.name}_binding.py"
-    if not (path.is_file() and f'MECHANISM_DIGEST = "{digest(mech)}"' in path.read_text(encoding="utf-8")):
-        if generated == runtime.GENERATED and is_builtin(mech):
-            raise SpecError(f"generated/{mech.name} is missing or stale; run `make generate`")
-        from .generate import generate
-        generate(mech, Options(), generated)
-    return generated / mech.name
+    with folder_lock(runtime.roots(mech)[1]):
+        return runtime.ensure_generated(mech) / mech.name
 
 
 def _write_if_changed(path: Path, text: str) -> None:

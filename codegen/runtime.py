@@ -1,7 +1,7 @@
 """runtime.py - loads a mechanism's compiled binding; model evaluation and closed-loop runs on numpy arrays."""
 from __future__ import annotations
 
-import importlib.util
+import hashlib
 import sys
 from dataclasses import dataclass
 from pathlib import Path
@@ -12,9 +12,10 @@ from collections.abc import Callable
 import numpy as np
 
 from .build import shared_library
-from .errors import SpecError
+from .errors import BuildError, SpecError
 from .experiment import Experiment
-from .mechanism import Mechanism, digest, is_builtin
+from .locks import folder_lock
+from .mechanism import Mechanism, Options, build_digest, is_builtin
 
 ROOT = Path(__file__).resolve().parent.parent
 GENERATED = ROOT / "generated"
@@ -22,25 +23,40 @@ BUILD = ROOT / "build"
 
 
 def binding_module(name: str, generated: Path = GENERATED) -> ModuleType:
-    """Import generated/<name>/<name>_binding.py."""
+    """Import generated/<name>/<name>_binding.py, keyed by its content (a changed file is a new module)."""
     path = generated / name / f"{name}_binding.py"
-    if not path.is_file():
-        raise SpecError(f"no generated code for mechanism {name!r} in {generated} (run `ccgen generate`)")
-    key = f"_ccgen_binding_{name}_{abs(hash((str(path), path.stat().st_mtime_ns)))}"
+    try:
+        text = path.read_bytes()
+    except FileNotFoundError:
+        raise SpecError(f"no generated code for mechanism {name!r} in {generated} (run `ccgen generate`)") from None
+    key = f"_ccgen_binding_{name}_{hashlib.sha256(text).hexdigest()[:16]}"
     if key in sys.modules:
         return sys.modules[key]
-    spec = importlib.util.spec_from_file_location(key, path)
-    assert spec and spec.loader
-    module = importlib.util.module_from_spec(spec)
+    module = ModuleType(key)
+    module.__file__ = str(path)
     sys.modules[key] = module
-    spec.loader.exec_module(module)
+    try:
+        exec(compile(text, str(path), "exec"), module.__dict__)
+    except BaseException:
+        del sys.modules[key]
+        raise
     return module
 
 
-def library(name: str, generated: Path = GENERATED, build: Path = BUILD) -> Any:
-    """The compiled library of mechanism `name`, built first if missing or stale."""
+def library(name: str, generated: Path = GENERATED, build: Path = BUILD, expect: str | None = None) -> Any:
+    """The compiled library of mechanism `name`, built first if missing or stale.
+
+    `expect`, when given, is the build digest the caller asked for; the binding and
+    the loaded library must both carry it, or this refuses.
+    """
     module = binding_module(name, generated)
-    return module.Library(shared_library(generated / name, build, name))
+    if expect is not None and module.MECHANISM_DIGEST != expect:
+        raise BuildError(f"{generated / name} holds another generation of {name!r} "
+                         f"(digest {module.MECHANISM_DIGEST}, expected {expect})")
+    try:
+        return module.Library(shared_library(generated / name, build, name))
+    except ImportError as exc:      # the library's digest is not the binding's
+        raise BuildError(str(exc)) from None
 
 
 def roots(mech: Mechanism) -> tuple[Path, Path]:
@@ -50,22 +66,52 @@ def roots(mech: Mechanism) -> tuple[Path, Path]:
     return Path.cwd() / "generated", Path.cwd() / "build"
 
 
-def library_for(mech: Mechanism, generated: Path | None = None, build: Path | None = None,
-                progress: Callable[[str], None] | None = None) -> Any:
-    """The compiled library of `mech`; a user's mechanism is (re)generated first if missing or stale."""
-    g_default, b_default = roots(mech)
-    generated, build = generated or g_default, build or b_default
+def current(mech: Mechanism, options: Options, generated: Path) -> bool:
+    """Whether generated/<m> was generated from exactly this mechanism, these options and this ccgen."""
     path = generated / mech.name / f"{mech.name}_binding.py"
-    current = path.is_file() and f'MECHANISM_DIGEST = "{digest(mech)}"' in path.read_text(encoding="utf-8")
-    if not current:
-        if generated == GENERATED and is_builtin(mech):
-            raise SpecError(f"generated/{mech.name} is missing or stale; run `make generate`")
-        from .context import Options
+    try:
+        text = path.read_text(encoding="utf-8")
+    except (FileNotFoundError, UnicodeDecodeError):
+        return False
+    return f'MECHANISM_DIGEST = "{build_digest(mech, options)}"' in text
+
+
+def ensure_generated(mech: Mechanism, options: Options = Options(), generated: Path | None = None,
+                     progress: Callable[[str], None] | None = None) -> Path:
+    """The generated tree of (mech, options), (re)generated first if missing or stale; returns its root.
+
+    The project's committed generated/ is never rewritten: a built-in asked for with
+    other options is generated into build/variants/<digest>/ instead. Call with the
+    root's lock held when other processes may generate the same name there.
+    """
+    want = build_digest(mech, options)
+    if generated is None:
+        generated, build = roots(mech)
+        if generated == GENERATED and not current(mech, options, generated):
+            if options == Options():
+                raise SpecError(f"generated/{mech.name} is missing or stale; run `make generate`")
+            generated = build / "variants" / want
+    if not current(mech, options, generated):
         from .generate import generate
         if progress:
-            progress(f"generating {generated / mech.name} from {mech.source}")
-        generate(mech, Options(), generated, progress)
-    return library(mech.name, generated, build)
+            progress(f"generating {generated / mech.name} from {mech.source} "
+                     f"(assembly {options.assembly}, {options.real})")
+        generate(mech, options, generated, progress)
+    return generated
+
+
+def library_for(mech: Mechanism, generated: Path | None = None, build: Path | None = None,
+                progress: Callable[[str], None] | None = None, options: Options = Options()) -> Any:
+    """The compiled library of (mech, options); generated first if missing or stale, and checked after loading.
+
+    Concurrent callers (threads or processes) that share a build folder queue on its
+    lock, so two same-named mechanisms never generate or build over each other; the
+    binding and the library must carry the requested digest, or this refuses.
+    """
+    build = build or roots(mech)[1]
+    with folder_lock(build):
+        root = ensure_generated(mech, options, generated, progress)
+        return library(mech.name, root, build, expect=build_digest(mech, options))
 
 
 def configs(exp: Experiment, lib: Any) -> tuple[Any, Any]:

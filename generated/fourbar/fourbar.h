@@ -29,6 +29,7 @@ extern "C" {
 #define FOURBAR_MAX_SUBSTEPS 100000  /* plant substeps per control period, at most */
 #define FOURBAR_INPUT_LIMIT 1000000.0  /* inputs beyond +-this (rad, m, s, N m) are refused */
 #define FOURBAR_DT_MIN 1e-09  /* s: a shorter sample interval is refused */
+#define FOURBAR_DIGEST "b0e8b5b0f11ad109"  /* of the mechanism, the generation options and the ccgen version */
 
 typedef enum {
     FOURBAR_STATUS_OK = 0,  /* success */
@@ -45,6 +46,9 @@ typedef enum {
     FOURBAR_STATUS_SAFE_WATCHDOG = 11,  /* safe mode: too many consecutive bad or late samples; u is the safe action */
     FOURBAR_STATUS_WRONG_BRANCH = 12  /* the generated assembly branch breaks the mechanism's assembly rule at q; outputs are zero */
 } fourbar_status;
+
+/* FOURBAR_DIGEST: which generation this library was built from (a loader checks it). */
+const char *fourbar_digest(void);
 
 /* ---- reduced model ---------------------------------------------------- */
 

@@ -237,6 +237,11 @@ static int fourbar__solve(const double *q, const double *guess, int angles, doub
     return FOURBAR_STATUS_OK;
 }
 
+const char *fourbar_digest(void)
+{
+    return FOURBAR_DIGEST;
+}
+
 /* sigma(q) that also refuses near-singular configurations. */
 static int fourbar__solve_regular(const double *q, const double *guess, int angles, double *qp,
         double *cs, double *residual)

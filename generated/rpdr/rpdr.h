@@ -29,6 +29,7 @@ extern "C" {
 #define RPDR_MAX_SUBSTEPS 100000  /* plant substeps per control period, at most */
 #define RPDR_INPUT_LIMIT 1000000.0  /* inputs beyond +-this (rad, m, s, N m) are refused */
 #define RPDR_DT_MIN 1e-09  /* s: a shorter sample interval is refused */
+#define RPDR_DIGEST "23028407f99f2fd0"  /* of the mechanism, the generation options and the ccgen version */
 
 typedef enum {
     RPDR_STATUS_OK = 0,  /* success */
@@ -45,6 +46,9 @@ typedef enum {
     RPDR_STATUS_SAFE_WATCHDOG = 11,  /* safe mode: too many consecutive bad or late samples; u is the safe action */
     RPDR_STATUS_WRONG_BRANCH = 12  /* the generated assembly branch breaks the mechanism's assembly rule at q; outputs are zero */
 } rpdr_status;
+
+/* RPDR_DIGEST: which generation this library was built from (a loader checks it). */
+const char *rpdr_digest(void);
 
 /* ---- reduced model ---------------------------------------------------- */
 

@@ -9,7 +9,7 @@ from typing import Any
 import numpy as np
 
 MECHANISM = "rpdr"
-MECHANISM_DIGEST = "41813d9b6531a1c7"   # of the mechanism description this was generated from
+MECHANISM_DIGEST = "23028407f99f2fd0"   # of the mechanism, the generation options and the ccgen version
 N = 2
 N_FULL = 4
 N_LOG = 7
@@ -158,6 +158,12 @@ class Library:
     def __init__(self, path: str | Path) -> None:
         self.path = Path(path)
         self.lib = ctypes.CDLL(str(self.path))
+        self.lib.rpdr_digest.restype = ctypes.c_char_p
+        self.lib.rpdr_digest.argtypes = []
+        built = self.lib.rpdr_digest().decode("ascii")
+        if built != MECHANISM_DIGEST:
+            raise ImportError(f"{self.path}: built from another generation of rpdr (digest {built}, "
+                              f"this binding's {MECHANISM_DIGEST})")
         for fn, (_, ins, outs) in _BATCHES.items():
             f = getattr(self.lib, f"rpdr_{fn}_batch")
             f.argtypes = [_LONG] + [_DP] * (len(ins) + len(outs)) + [_IP]

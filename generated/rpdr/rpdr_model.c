@@ -239,6 +239,11 @@ static int rpdr__solve(const double *q, const double *guess, int angles, double 
     return RPDR_STATUS_OK;
 }
 
+const char *rpdr_digest(void)
+{
+    return RPDR_DIGEST;
+}
+
 /* sigma(q) that also refuses near-singular configurations. */
 static int rpdr__solve_regular(const double *q, const double *guess, int angles, double *qp,
         double *cs, double *residual)

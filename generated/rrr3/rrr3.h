@@ -29,6 +29,7 @@ extern "C" {
 #define RRR3_MAX_SUBSTEPS 100000  /* plant substeps per control period, at most */
 #define RRR3_INPUT_LIMIT 1000000.0  /* inputs beyond +-this (rad, m, s, N m) are refused */
 #define RRR3_DT_MIN 1e-09  /* s: a shorter sample interval is refused */
+#define RRR3_DIGEST "f45bfce471c90d74"  /* of the mechanism, the generation options and the ccgen version */
 
 typedef enum {
     RRR3_STATUS_OK = 0,  /* success */
@@ -45,6 +46,9 @@ typedef enum {
     RRR3_STATUS_SAFE_WATCHDOG = 11,  /* safe mode: too many consecutive bad or late samples; u is the safe action */
     RRR3_STATUS_WRONG_BRANCH = 12  /* the generated assembly branch breaks the mechanism's assembly rule at q; outputs are zero */
 } rrr3_status;
+
+/* RRR3_DIGEST: which generation this library was built from (a loader checks it). */
+const char *rrr3_digest(void);
 
 /* ---- reduced model ---------------------------------------------------- */
 

@@ -9,7 +9,7 @@ from typing import Any
 import numpy as np
 
 MECHANISM = "rrr3"
-MECHANISM_DIGEST = "af306ea4590df228"   # of the mechanism description this was generated from
+MECHANISM_DIGEST = "f45bfce471c90d74"   # of the mechanism, the generation options and the ccgen version
 N = 3
 N_FULL = 7
 N_LOG = 10
@@ -159,6 +159,12 @@ class Library:
     def __init__(self, path: str | Path) -> None:
         self.path = Path(path)
         self.lib = ctypes.CDLL(str(self.path))
+        self.lib.rrr3_digest.restype = ctypes.c_char_p
+        self.lib.rrr3_digest.argtypes = []
+        built = self.lib.rrr3_digest().decode("ascii")
+        if built != MECHANISM_DIGEST:
+            raise ImportError(f"{self.path}: built from another generation of rrr3 (digest {built}, "
+                              f"this binding's {MECHANISM_DIGEST})")
         for fn, (_, ins, outs) in _BATCHES.items():
             f = getattr(self.lib, f"rrr3_{fn}_batch")
             f.argtypes = [_LONG] + [_DP] * (len(ins) + len(outs)) + [_IP]

@@ -347,6 +347,11 @@ static int rrr3__solve(const double *q, const double *guess, int angles, double 
     return RRR3_STATUS_OK;
 }
 
+const char *rrr3_digest(void)
+{
+    return RRR3_DIGEST;
+}
+
 /* sigma(q) that also refuses near-singular configurations. */
 static int rrr3__solve_regular(const double *q, const double *guess, int angles, double *qp,
         double *cs, double *residual)

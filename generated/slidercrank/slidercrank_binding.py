@@ -9,7 +9,7 @@ from typing import Any
 import numpy as np
 
 MECHANISM = "slidercrank"
-MECHANISM_DIGEST = "a23b8b9b70169e52"   # of the mechanism description this was generated from
+MECHANISM_DIGEST = "6607cc9ee49a5bb5"   # of the mechanism, the generation options and the ccgen version
 N = 1
 N_FULL = 3
 N_LOG = 4
@@ -158,6 +158,12 @@ class Library:
     def __init__(self, path: str | Path) -> None:
         self.path = Path(path)
         self.lib = ctypes.CDLL(str(self.path))
+        self.lib.slidercrank_digest.restype = ctypes.c_char_p
+        self.lib.slidercrank_digest.argtypes = []
+        built = self.lib.slidercrank_digest().decode("ascii")
+        if built != MECHANISM_DIGEST:
+            raise ImportError(f"{self.path}: built from another generation of slidercrank (digest {built}, "
+                              f"this binding's {MECHANISM_DIGEST})")
         for fn, (_, ins, outs) in _BATCHES.items():
             f = getattr(self.lib, f"slidercrank_{fn}_batch")
             f.argtypes = [_LONG] + [_DP] * (len(ins) + len(outs)) + [_IP]

@@ -236,6 +236,11 @@ static int slidercrank__solve(const double *q, const double *guess, int angles, 
     return SLIDERCRANK_STATUS_OK;
 }
 
+const char *slidercrank_digest(void)
+{
+    return SLIDERCRANK_DIGEST;
+}
+
 /* sigma(q) that also refuses near-singular configurations. */
 static int slidercrank__solve_regular(const double *q, const double *guess, int angles, double *qp,
         double *cs, double *residual)
