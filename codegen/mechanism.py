@@ -11,7 +11,7 @@ from pathlib import Path
 from typing import Any
 
 from .errors import SpecError
-from .toml_schema import Table as _Table, read_toml
+from .toml_schema import MAGNITUDE_LIMIT, Table as _Table, read_toml
 
 BUILTIN_DIR = Path(__file__).resolve().parent / "mechanisms"
 
@@ -24,6 +24,11 @@ _C_KEYWORDS = frozenset(
 
 
 POINT_AXES = ("x", "y")
+# The smallest non-zero length and mass a file may give: a micrometre and a microgram. Below them the
+# reduced inertia m L^2 falls under 1e-21 kg m^2 and a model's terms vanish against the absolute floors of
+# its checks (a 1e-300 m crank gave D = 0 with status 0).
+MIN_LENGTH = 1e-6      # m
+MIN_MASS = 1e-9        # kg
 JOINT_KINDS = ("revolute", "prismatic")
 
 
@@ -249,16 +254,36 @@ def _point_ref(text: Any, where: str, links: dict[str, Link]) -> PointRef:
     return ref
 
 
+def _not_tiny(value: float, bound: float, where: str, unit: str) -> None:
+    """Refuse a non-zero magnitude below `bound`: it is a typo or a unit slip, and it underflows the model."""
+    if 0.0 < abs(value) < bound:
+        raise SpecError(f"{where}: {value!r} {unit} is too small to be meaningful (a non-zero value must be at "
+                        f"least {bound:g} {unit}; below it the model's terms vanish against its tolerances)")
+
+
 def _link(t: _Table) -> Link:
     name = check_identifier(t.string("name"), f"{t.where}.name")
+    if name == "base":
+        raise SpecError(f"{t.where}.name: 'base' is the ground's name; call the link something else")
     mass = t.number("mass", positive=True)
+    _not_tiny(mass, MIN_MASS, f"{t.where}.mass", "kg")
     length = t.number("length", 0.0, nonneg=True)
+    _not_tiny(length, MIN_LENGTH, f"{t.where}.length", "m")
     com_raw = t.raw("com", length / 2)
     if isinstance(com_raw, (list, tuple)):
         com = t.vector("com", 2)
     else:
         com = (t.number("com", length / 2), 0.0)
-    inertia = t.number("inertia", mass * length**2 / 12, nonneg=True)
+    if "com" in t.data:
+        _not_tiny(math.hypot(*com), MIN_LENGTH, f"{t.where}.com (its distance from the joint)", "m")
+    if "inertia" in t.data:
+        inertia = t.number("inertia", nonneg=True)
+    else:
+        inertia = mass * length**2 / 12
+        if inertia > MAGNITUDE_LIMIT:
+            raise SpecError(f"{t.where}: mass {mass!r} kg and length {length!r} m give a default inertia "
+                            f"m L^2/12 = {inertia:.3g} kg m^2, beyond {MAGNITUDE_LIMIT:g}; check them, or give "
+                            "inertia")
     pts = t.table("points")
     points = []
     for pname in pts.data:
@@ -266,6 +291,8 @@ def _link(t: _Table) -> Link:
         if pname in ("joint", "tip", "com"):
             raise SpecError(f"{pts.where}.{pname}: '{pname}' is a built-in point of every link")
         points.append((pname, pts.vector(pname, 2)))
+        _not_tiny(math.hypot(*points[-1][1]), MIN_LENGTH, f"{pts.where}.{pname} (its distance from the joint)",
+                  "m")
     pts.done()
     t.done()
     if length == 0.0 and t.data.get("length") is not None:

@@ -1,0 +1,59 @@
+"""test_spec_bounds.py - mechanism files with numbers too small to mean anything, a link named base, and
+errors that name what the file says."""
+from __future__ import annotations
+
+from pathlib import Path
+
+import pytest
+
+from conftest import ROOT
+
+MYLINK = (ROOT / "tests" / "data" / "mylink.toml").read_text()
+
+
+def _load(tmp_path: Path, old: str, new: str):
+    from codegen import mechanism
+    assert old in MYLINK
+    (tmp_path / "m.toml").write_text(MYLINK.replace(old, new, 1))
+    return mechanism.load(str(tmp_path / "m.toml"))
+
+
+@pytest.mark.parametrize("old,new,key", [
+    ("length = 0.15", "length = 1e-300", "link[0].length"),          # D11 was 0 with status 0
+    ("length = 0.15", "length = 5e-7", "link[0].length"),
+    ("mass = 0.3", "mass = 1e-300", "link[0].mass"),
+    ("mass = 0.3", "mass = 1e-12", "link[0].mass"),
+    ("length = 0.15", "length = 0.15\ncom = 1e-200", "link[0].com"),
+    ("length = 0.15", "length = 0.15\n[link.points]\np2 = [1e-9, 0.0]", "[points].p2"),
+])
+def test_tiny_numbers_are_refused(tmp_path: Path, old: str, new: str, key: str):
+    from codegen.errors import SpecError
+    with pytest.raises(SpecError, match=r"too small to be meaningful") as exc:
+        _load(tmp_path, old, new)
+    assert key in str(exc.value)
+
+
+def test_the_bounds_themselves_are_accepted(tmp_path: Path):
+    """A micrometre and a microgram are the smallest accepted non-zero values (the bound is stated, inclusive)."""
+    from codegen.mechanism import MIN_LENGTH, MIN_MASS
+    mech = _load(tmp_path, "mass = 0.3\nlength = 0.15", f"mass = {MIN_MASS!r}\nlength = {MIN_LENGTH!r}")
+    assert mech.links[0].mass == MIN_MASS and mech.links[0].length == MIN_LENGTH
+
+
+def test_a_link_named_base_is_refused(tmp_path: Path):
+    from codegen.errors import SpecError
+    with pytest.raises(SpecError, match=r"link\[0\]\.name: 'base' is the ground's name"):
+        _load(tmp_path, 'name = "crank"', 'name = "base"')
+
+
+def test_default_inertia_error_names_the_keys_written(tmp_path: Path):
+    """The file gives mass and length but no inertia: the error must name mass and length, not inertia."""
+    from codegen.errors import SpecError
+    with pytest.raises(SpecError) as exc:
+        _load(tmp_path, "mass = 0.3\nlength = 0.15", "mass = 1e11\nlength = 100.0")
+    text = str(exc.value)
+    assert "mass" in text and "length" in text and "default inertia" in text
+    assert "link[0].inertia" not in text
+    # with inertia written, a too-large value names inertia
+    with pytest.raises(SpecError, match=r"link\[0\]\.inertia"):
+        _load(tmp_path, "length = 0.15", "length = 0.15\ninertia = 1e13")
