@@ -24,7 +24,12 @@ STATUSES = (
     ("SAFE_NEAR_SINGULAR", 10, "safe mode: |det psi_q'| is below the safety threshold; u is the safe action"),
     ("SAFE_WATCHDOG", 11, "safe mode: too many consecutive bad or late samples; u is the safe action"),
     ("WRONG_BRANCH", 12, "the generated assembly branch breaks the mechanism's assembly rule at q; outputs are zero"),
+    ("SINGULAR_INERTIA", 13, "D is numerically singular (an LDL^T pivot below PIVOT_MIN of its diagonal); qddot is zero"),
 )
+# The smallest LDL^T pivot of D, relative to its diagonal entry, that forward dynamics accepts: about
+# 1/cond(D); below it qddot has lost more than ~1e-4 of its relative accuracy in double (eps 2.2e-16) and
+# is meaningless in float (eps 1.2e-7), where the floor is set correspondingly higher.
+PIVOT_MIN = {"double": 1e-12, "float": 1e-4}
 SAFE_ACTIONS = (("ZERO_TORQUE", 0, "zero_torque"), ("DAMPING", 1, "damping"))
 INPUT_LIMIT = 1e6    # rad, m, s or N m: a larger input is refused as invalid
 DT_MIN = 1e-9        # s: shorter sample intervals are refused (keeps a differenced velocity finite)
@@ -119,6 +124,7 @@ def context(mech: Mechanism, registry: Registry, sigma: Sigma, options: Options)
         "max_substeps": MAX_SUBSTEPS,
         "input_limit": _lit(INPUT_LIMIT),
         "dt_min": _lit(DT_MIN),
+        "pivot_min": _lit(PIVOT_MIN[options.real]),
         "py": {"input_limit": _literal(INPUT_LIMIT), "det_tol": _literal(mech.singular_det_tol),
                "default_hysteresis_deg": _literal(DEFAULT_REGION_HYSTERESIS_DEG)},   # Python literals
         "default_watchdog": DEFAULT_WATCHDOG_LIMIT,

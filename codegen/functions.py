@@ -44,8 +44,8 @@ def _row_major(m: ca.SX) -> ca.SX:
     return ca.reshape(m.T, m.numel(), 1)
 
 
-def _spd_solve(A: ca.SX, b: ca.SX) -> ca.SX:
-    """x with A x = b for a symmetric positive definite A, by a symbolic LDLᵀ factorization.
+def _spd_solve(A: ca.SX, b: ca.SX) -> tuple[ca.SX, ca.SX]:
+    """x with A x = b for a symmetric positive definite A, by a symbolic LDLᵀ factorization; and its pivot ratios.
 
     No pivoting and no square root: A = ρᵀD'ρ is positive definite wherever the model
     is accepted, so every pivot is positive there. For the small n here this is a handful
@@ -66,7 +66,10 @@ def _spd_solve(A: ca.SX, b: ca.SX) -> ca.SX:
     x = [ca.SX(0)] * n
     for i in reversed(range(n)):
         x[i] = y[i] / nonzero(d[i]) - sum((L[k][i] * x[k] for k in range(i + 1, n)), ca.SX(0))
-    return ca.vertcat(*x)
+    # each pivot over its diagonal entry: 1 for a diagonal A, near 0 where A is near singular (exactly 0
+    # where a pivot is, and the solve above is then meaningless), so the C can refuse it
+    ratios = [d[i] / nonzero(A[i, i]) for i in range(n)]
+    return ca.vertcat(*x), ca.vertcat(*ratios)
 
 
 def register(red: Reduced, sig: Sigma) -> Registry:
@@ -104,7 +107,7 @@ def register(red: Reduced, sig: Sigma) -> Registry:
     Cqd = t_model.matrix(red.Cqd)
     g = t_model.matrix(red.g)
     det = t_model(red.det)
-    qdd = _spd_solve(D, tau - Cqd - g)
+    qdd, pivots = _spd_solve(D, tau - Cqd - g)
 
     specs = []
     if sig.kind == "closed":
@@ -157,8 +160,8 @@ def register(red: Reduced, sig: Sigma) -> Registry:
          [("qp", qp), ("cs", cs)], [("g", g), ("det", det)]),
         ("potential", "V(q'), J, zero on the base line",
          [("qp", qp), ("cs", cs)], [("V", t_model(red.V))]),
-        ("dynamics", "qddot solving D qddot = tau - C qdot - g, and det psi_q'",
-         [("qp", qp), ("cs", cs), ("qdot", qd), ("tau", tau)], [("qddot", qdd), ("det", det)]),
+        ("dynamics", "qddot solving D qddot = tau - C qdot - g, det psi_q', and the LDL^T pivots over D's diagonal",
+         [("qp", qp), ("cs", cs), ("qdot", qd), ("tau", tau)], [("qddot", qdd), ("det", det), ("pivots", pivots)]),
     ]
     model_outputs = ca.vertcat(D.reshape((-1, 1)), Cqd, g, det, t_model.matrix(red.C), t_model(red.V),
                                t_model.matrix(red.phi))
@@ -172,15 +175,16 @@ def register(red: Reduced, sig: Sigma) -> Registry:
 
         def fused(*exprs: ca.SX) -> list[ca.SX]:
             return ca.substitute(list(exprs), [qp, cs], [into, cs_vector(units)])
-        Dq, Cq, gq, qddq = fused(_row_major(D), Cqd, g, qdd)
+        Dq, Cq, gq, qddq, pivq = fused(_row_major(D), Cqd, g, qdd, pivots)
         specs = [sp_ for sp_ in specs if sp_[0] not in ("model", "gravity", "dynamics")]   # replaced by these
         specs += [
             ("sigma_model", "sigma's outputs but cs, then D (row-major), C(q, qdot) qdot and g",
              [("q", q), ("cq", cq), ("qdot", qd)], head + [("D", Dq), ("Cqdot", Cq), ("g", gq)]),
             ("sigma_gravity", "sigma's outputs but cs, then g(q)",
              [("q", q), ("cq", cq)], head + [("g", gq)]),
-            ("sigma_dynamics", "sigma's outputs but cs, then qddot solving D qddot = tau - C qdot - g",
-             [("q", q), ("cq", cq), ("qdot", qd), ("tau", tau)], head + [("qddot", qddq)]),
+            ("sigma_dynamics", "sigma's outputs but cs, then qddot solving D qddot = tau - C qdot - g, and the "
+             "LDL^T pivots over D's diagonal",
+             [("q", q), ("cq", cq), ("qdot", qd), ("tau", tau)], head + [("qddot", qddq), ("pivots", pivq)]),
         ]
     opts = {"cse": True}
     kernels = []

@@ -120,7 +120,7 @@ def casadi_route(registry, points, torques):
     (C,) = cols(registry["coriolis"].function.map(n)(qp.T, cs.T, qd.T))
     *_, g2 = cols(*registry["sigma_gravity"].function.map(n)(q.T, cq.T))
     (V,) = cols(registry["potential"].function.map(n)(qp.T, cs.T))
-    *_, qdd = cols(*registry["sigma_dynamics"].function.map(n)(q.T, cq.T, qd.T, torques.T))
+    *_, qdd, _pivots = cols(*registry["sigma_dynamics"].function.map(n)(q.T, cq.T, qd.T, torques.T))
     return {"qp": qp, "det": det[:, 0], "D": D.reshape(n, 2, 2), "Cqd": Cqd, "g": g,
             "C": C.reshape(n, 2, 2), "gravity": g2, "V": V[:, 0], "qddot": qdd}
 

@@ -33,8 +33,8 @@ SOAK_SAMPLES = 1_000_000
 BUILD = ROOT / "build"
 
 # the statuses of the headers (identical for every mechanism)
-OK, INPUT, ASSEMBLY, SINGULAR, RESULT, CONFIG, NULL, CONVERGE, LATE, SAFE_REGION, SAFE_SING, WATCHDOG, BRANCH = range(13)
-DOCUMENTED = set(range(13))
+OK, INPUT, ASSEMBLY, SINGULAR, RESULT, CONFIG, NULL, CONVERGE, LATE, SAFE_REGION, SAFE_SING, WATCHDOG, BRANCH, INERTIA = range(14)
+DOCUMENTED = set(range(14))
 
 HARNESS_LINE = re.compile(r"^harness: (\d+) passed, (\d+) failed$", re.M)
 VALGRIND_ERROR = re.compile(r"^==\d+== ", re.M)

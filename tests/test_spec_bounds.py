@@ -57,3 +57,44 @@ def test_default_inertia_error_names_the_keys_written(tmp_path: Path):
     # with inertia written, a too-large value names inertia
     with pytest.raises(SpecError, match=r"link\[0\]\.inertia"):
         _load(tmp_path, "length = 0.15", "length = 0.15\ninertia = 1e13")
+
+
+SPINNER = """
+[[link]]
+name = "spinner"                 # turns about its own centre of mass and has no inertia: no kinetic energy
+mass = 0.1
+com = [0.0, 0.0]
+inertia = 0.0
+
+[[joint]]
+name = "w"
+link = "spinner"
+parent = "base"
+position = [0.0, 0.5]
+actuated = true
+"""
+
+
+def test_singular_inertia_is_a_status(tmp_path: Path):
+    """A coordinate that moves no mass makes D singular (D22 = 0 exactly): forward dynamics and the plant
+    must say so, not answer q̈ = u for it (the LDLᵀ solve used to put 1 for the zero pivot)."""
+    from codegen import mechanism
+    from codegen.runtime import library_for
+    text = MYLINK.replace("[[joint]]", SPINNER.strip() + "\n\n[[joint]]", 1)
+    (tmp_path / "spin.toml").write_text(text.replace('name = "mylink"', 'name = "spin"'))
+    mech = mechanism.load(str(tmp_path / "spin.toml"))
+    assert mech.independent == ("w", "a")            # the spinner's joint comes first in the file
+    lib = library_for(mech, generated=tmp_path / "generated", build=tmp_path / "build")
+    q, qd, u = [[0.2, 0.4]], [[0.3, 0.1]], [[0.7, 0.05]]
+    res = lib.model(q, qd)
+    assert res["status"][0] == 0 and res["D"][0][0, 0] == 0.0 and res["D"][0][1, 1] > 0   # the model itself is fine
+    qdd, st = lib.forward_dynamics(q, qd, u)
+    assert st[0] == 13 and not qdd.any()            # SINGULAR_INERTIA, zeros
+    # the regular case next to it: give the spinner an inertia and the same call succeeds
+    text2 = text.replace("inertia = 0.0", "inertia = 1e-3").replace('name = "mylink"', 'name = "spin2"')
+    (tmp_path / "spin2.toml").write_text(text2)
+    lib2 = library_for(mechanism.load(str(tmp_path / "spin2.toml")), generated=tmp_path / "generated",
+                       build=tmp_path / "build")
+    qdd2, st2 = lib2.forward_dynamics(q, qd, u)
+    assert st2[0] == 0
+    assert abs(qdd2[0][0] - 0.7 / 1e-3) < 1e-9 * 700          # the spinner alone: u / I, decoupled

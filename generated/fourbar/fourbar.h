@@ -29,6 +29,7 @@ extern "C" {
 #define FOURBAR_MAX_SUBSTEPS 100000  /* plant substeps per control period, at most */
 #define FOURBAR_INPUT_LIMIT 1000000.0  /* inputs beyond +-this (rad, m, s, N m) are refused */
 #define FOURBAR_DT_MIN 1e-09  /* s: a shorter sample interval is refused */
+#define FOURBAR_PIVOT_MIN 1e-12  /* D is refused as singular when an LDL^T pivot is below this of its diagonal */
 #define FOURBAR_DIGEST "b0e8b5b0f11ad109"  /* of the mechanism, the generation options and the ccgen version */
 
 typedef enum {
@@ -44,7 +45,8 @@ typedef enum {
     FOURBAR_STATUS_SAFE_OUTSIDE_REGION = 9,  /* safe mode: q is outside the safe region; u is the safe action */
     FOURBAR_STATUS_SAFE_NEAR_SINGULAR = 10,  /* safe mode: |det psi_q'| is below the safety threshold; u is the safe action */
     FOURBAR_STATUS_SAFE_WATCHDOG = 11,  /* safe mode: too many consecutive bad or late samples; u is the safe action */
-    FOURBAR_STATUS_WRONG_BRANCH = 12  /* the generated assembly branch breaks the mechanism's assembly rule at q; outputs are zero */
+    FOURBAR_STATUS_WRONG_BRANCH = 12,  /* the generated assembly branch breaks the mechanism's assembly rule at q; outputs are zero */
+    FOURBAR_STATUS_SINGULAR_INERTIA = 13  /* D is numerically singular (an LDL^T pivot below PIVOT_MIN of its diagonal); qddot is zero */
 } fourbar_status;
 
 /* FOURBAR_DIGEST: which generation this library was built from (a loader checks it). */

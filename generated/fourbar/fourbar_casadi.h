@@ -141,7 +141,7 @@ const casadi_int* fourbar_k_sigma_dynamics_sparsity_out(casadi_int i);
 int fourbar_k_sigma_dynamics_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
 int fourbar_k_sigma_dynamics_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
 #define fourbar_k_sigma_dynamics_SZ_ARG 4
-#define fourbar_k_sigma_dynamics_SZ_RES 7
+#define fourbar_k_sigma_dynamics_SZ_RES 8
 #define fourbar_k_sigma_dynamics_SZ_IW 0
 #define fourbar_k_sigma_dynamics_SZ_W 0
 void fourbar_casadi__casadi_version(int* major, int* minor, int* patch);

@@ -122,11 +122,11 @@ static void fourbar__sigma_gravity(const double *q, const double *cq, double *re
     (void)fourbar_k_sigma_gravity(arg, res, iw, w, 0);
 }
 
-/* sigma's outputs but cs, then qddot solving D qddot = tau - C qdot - g */
-static void fourbar__sigma_dynamics(const double *q, const double *cq, const double *qdot, const double *tau, double *reach, double *margin, double *qp, double *rc, double *det, double *side, double *qddot)
+/* sigma's outputs but cs, then qddot solving D qddot = tau - C qdot - g, and the LDL^T pivots over D's diagonal */
+static void fourbar__sigma_dynamics(const double *q, const double *cq, const double *qdot, const double *tau, double *reach, double *margin, double *qp, double *rc, double *det, double *side, double *qddot, double *pivots)
 {
     const casadi_real *arg[4] = { q, cq, qdot, tau };
-    casadi_real *res[7] = { reach, margin, qp, rc, det, side, qddot };
+    casadi_real *res[8] = { reach, margin, qp, rc, det, side, qddot, pivots };
     casadi_int iw[1];
     casadi_real w[22];
     (void)fourbar_k_sigma_dynamics(arg, res, iw, w, 0);
@@ -406,19 +406,33 @@ int fourbar_potential(const double q[1], double V[1])
     return FOURBAR_STATUS_OK;
 }
 
+/* Whether D is safely positive definite: every LDL^T pivot at least PIVOT_MIN of its diagonal entry. */
+static int fourbar__inertia_ok(const double *pivots)
+{
+    int i, ok = 1;
+    for (i = 0; i < 1; ++i) {
+        ok &= pivots[i] >= FOURBAR_PIVOT_MIN;
+    }
+    return ok;
+}
+
 /* qddot for forward_dynamics_from (angles = 1, qp returned) and forward_dynamics (qp internal). */
 /* qddot for forward_dynamics_from (angles = 1, qp returned) and forward_dynamics (qp internal): sigma and
  * the dynamics in one kernel. */
 static int fourbar__dynamics_at(const double *q, const double *qdot, const double *u, const double *guess,
         int angles, double *qp, double *qddot)
 {
-    double cq[2], reach[1], margin[1], rc[6], det, side;
+    double cq[2], reach[1], margin[1], rc[6], det, side,
+        pivots[1];
     int st = FOURBAR_STATUS_NONFINITE_INPUT;
     (void)guess;   /* the closed form needs no starting point */
     if (fourbar__valid(q) & fourbar__valid(qdot) & fourbar__valid(u)) {
         fourbar__trig(q, cq);
-        fourbar__sigma_dynamics(q, cq, qdot, u, reach, margin, qp, rc, &det, &side, qddot);
+        fourbar__sigma_dynamics(q, cq, qdot, u, reach, margin, qp, rc, &det, &side, qddot, pivots);
         st = fourbar__accept(reach, margin, det, side, angles, rc, qp, fourbar__sum(qddot, 1));
+        if (st == FOURBAR_STATUS_OK && !fourbar__inertia_ok(pivots)) {
+            st = FOURBAR_STATUS_SINGULAR_INERTIA;
+        }
         if (st == FOURBAR_STATUS_OK) {
             return st;
         }

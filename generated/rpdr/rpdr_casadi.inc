@@ -1328,7 +1328,7 @@ CASADI_SYMBOL_EXPORT int rpdr_k_sigma_gravity_work_bytes(casadi_int *sz_arg, cas
   return 0;
 }
 
-/* rpdr_k_sigma_dynamics:(q[2],cq[4],qdot[2],tau[2])->(reach,margin,qp[4],rc[8],det,side,qddot[2]) */
+/* rpdr_k_sigma_dynamics:(q[2],cq[4],qdot[2],tau[2])->(reach,margin,qp[4],rc[8],det,side,qddot[2],pivots[2]) */
 static int casadi_f6(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
   casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22, a23;
@@ -1559,7 +1559,7 @@ static int casadi_f6(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a01=(a01*a18);
   a13=(a13+a01);
   a13=(a13/a19);
-  a19=arg[3]? arg[3][1] : 0;
+  a01=arg[3]? arg[3][1] : 0;
   a02=(a12*a02);
   a08=(a24*a08);
   a02=(a02+a08);
@@ -1569,7 +1569,7 @@ static int casadi_f6(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a23=(a15*a23);
   a23=(a23*a20);
   a02=(a02+a23);
-  a19=(a19-a02);
+  a01=(a01-a02);
   a02=3.2533099199999993e-01;
   a02=(a02*a03);
   a22=(a22*a03);
@@ -1580,9 +1580,9 @@ static int casadi_f6(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a25=(a25*a24);
   a25=(a25*a17);
   a02=(a02+a25);
-  a19=(a19-a02);
+  a01=(a01-a02);
   a16=(a13*a16);
-  a19=(a19-a16);
+  a01=(a01-a16);
   a16=3.0991915595999994e-02;
   a05=(a24*a05);
   a16=(a16+a05);
@@ -1594,14 +1594,20 @@ static int casadi_f6(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a16=(a16+a15);
   a15=casadi_sq(a13);
   a15=(a15*a26);
-  a16=(a16-a15);
-  a14=(a16==a14);
-  a16=(a16+a14);
-  a19=(a19/a16);
-  a13=(a13*a19);
+  a15=(a16-a15);
+  a27=(a15==a14);
+  a27=(a15+a27);
+  a01=(a01/a27);
+  a13=(a13*a01);
   a11=(a11-a13);
   if (res[6]!=0) res[6][0]=a11;
-  if (res[6]!=0) res[6][1]=a19;
+  if (res[6]!=0) res[6][1]=a01;
+  a26=(a26/a19);
+  if (res[7]!=0) res[7][0]=a26;
+  a14=(a16==a14);
+  a16=(a16+a14);
+  a15=(a15/a16);
+  if (res[7]!=0) res[7][1]=a15;
   return 0;
 }
 
@@ -1624,7 +1630,7 @@ CASADI_SYMBOL_EXPORT void rpdr_k_sigma_dynamics_decref(void) {
 
 CASADI_SYMBOL_EXPORT casadi_int rpdr_k_sigma_dynamics_n_in(void) { return 4;}
 
-CASADI_SYMBOL_EXPORT casadi_int rpdr_k_sigma_dynamics_n_out(void) { return 7;}
+CASADI_SYMBOL_EXPORT casadi_int rpdr_k_sigma_dynamics_n_out(void) { return 8;}
 
 CASADI_SYMBOL_EXPORT casadi_real rpdr_k_sigma_dynamics_default_in(casadi_int i) {
   switch (i) {
@@ -1651,6 +1657,7 @@ CASADI_SYMBOL_EXPORT const char* rpdr_k_sigma_dynamics_name_out(casadi_int i) {
     case 4: return "det";
     case 5: return "side";
     case 6: return "qddot";
+    case 7: return "pivots";
     default: return 0;
   }
 }
@@ -1674,13 +1681,14 @@ CASADI_SYMBOL_EXPORT const casadi_int* rpdr_k_sigma_dynamics_sparsity_out(casadi
     case 4: return casadi_s2;
     case 5: return casadi_s2;
     case 6: return casadi_s0;
+    case 7: return casadi_s0;
     default: return 0;
   }
 }
 
 CASADI_SYMBOL_EXPORT int rpdr_k_sigma_dynamics_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
   if (sz_arg) *sz_arg = 4;
-  if (sz_res) *sz_res = 7;
+  if (sz_res) *sz_res = 8;
   if (sz_iw) *sz_iw = 0;
   if (sz_w) *sz_w = 0;
   return 0;
@@ -1688,7 +1696,7 @@ CASADI_SYMBOL_EXPORT int rpdr_k_sigma_dynamics_work(casadi_int *sz_arg, casadi_i
 
 CASADI_SYMBOL_EXPORT int rpdr_k_sigma_dynamics_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
   if (sz_arg) *sz_arg = 4*sizeof(const casadi_real*);
-  if (sz_res) *sz_res = 7*sizeof(casadi_real*);
+  if (sz_res) *sz_res = 8*sizeof(casadi_real*);
   if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
   if (sz_w) *sz_w = 0*sizeof(casadi_real);
   return 0;

@@ -122,11 +122,11 @@ static void rpdr__sigma_gravity(const double *q, const double *cq, double *reach
     (void)rpdr_k_sigma_gravity(arg, res, iw, w, 0);
 }
 
-/* sigma's outputs but cs, then qddot solving D qddot = tau - C qdot - g */
-static void rpdr__sigma_dynamics(const double *q, const double *cq, const double *qdot, const double *tau, double *reach, double *margin, double *qp, double *rc, double *det, double *side, double *qddot)
+/* sigma's outputs but cs, then qddot solving D qddot = tau - C qdot - g, and the LDL^T pivots over D's diagonal */
+static void rpdr__sigma_dynamics(const double *q, const double *cq, const double *qdot, const double *tau, double *reach, double *margin, double *qp, double *rc, double *det, double *side, double *qddot, double *pivots)
 {
     const casadi_real *arg[4] = { q, cq, qdot, tau };
-    casadi_real *res[7] = { reach, margin, qp, rc, det, side, qddot };
+    casadi_real *res[8] = { reach, margin, qp, rc, det, side, qddot, pivots };
     casadi_int iw[1];
     casadi_real w[28];
     (void)rpdr_k_sigma_dynamics(arg, res, iw, w, 0);
@@ -408,19 +408,33 @@ int rpdr_potential(const double q[2], double V[1])
     return RPDR_STATUS_OK;
 }
 
+/* Whether D is safely positive definite: every LDL^T pivot at least PIVOT_MIN of its diagonal entry. */
+static int rpdr__inertia_ok(const double *pivots)
+{
+    int i, ok = 1;
+    for (i = 0; i < 2; ++i) {
+        ok &= pivots[i] >= RPDR_PIVOT_MIN;
+    }
+    return ok;
+}
+
 /* qddot for forward_dynamics_from (angles = 1, qp returned) and forward_dynamics (qp internal). */
 /* qddot for forward_dynamics_from (angles = 1, qp returned) and forward_dynamics (qp internal): sigma and
  * the dynamics in one kernel. */
 static int rpdr__dynamics_at(const double *q, const double *qdot, const double *u, const double *guess,
         int angles, double *qp, double *qddot)
 {
-    double cq[4], reach[1], margin[1], rc[8], det, side;
+    double cq[4], reach[1], margin[1], rc[8], det, side,
+        pivots[2];
     int st = RPDR_STATUS_NONFINITE_INPUT;
     (void)guess;   /* the closed form needs no starting point */
     if (rpdr__valid(q) & rpdr__valid(qdot) & rpdr__valid(u)) {
         rpdr__trig(q, cq);
-        rpdr__sigma_dynamics(q, cq, qdot, u, reach, margin, qp, rc, &det, &side, qddot);
+        rpdr__sigma_dynamics(q, cq, qdot, u, reach, margin, qp, rc, &det, &side, qddot, pivots);
         st = rpdr__accept(reach, margin, det, side, angles, rc, qp, rpdr__sum(qddot, 2));
+        if (st == RPDR_STATUS_OK && !rpdr__inertia_ok(pivots)) {
+            st = RPDR_STATUS_SINGULAR_INERTIA;
+        }
         if (st == RPDR_STATUS_OK) {
             return st;
         }

@@ -141,7 +141,7 @@ const casadi_int* rrr3_k_dynamics_sparsity_out(casadi_int i);
 int rrr3_k_dynamics_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
 int rrr3_k_dynamics_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
 #define rrr3_k_dynamics_SZ_ARG 4
-#define rrr3_k_dynamics_SZ_RES 2
+#define rrr3_k_dynamics_SZ_RES 3
 #define rrr3_k_dynamics_SZ_IW 0
 #define rrr3_k_dynamics_SZ_W 0
 void rrr3_casadi__casadi_version(int* major, int* minor, int* patch);

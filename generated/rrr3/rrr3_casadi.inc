@@ -2919,7 +2919,7 @@ CASADI_SYMBOL_EXPORT int rrr3_k_potential_work_bytes(casadi_int *sz_arg, casadi_
   return 0;
 }
 
-/* rrr3_k_dynamics:(qp[7],cs[14],qdot[3],tau[3])->(qddot[3],det) */
+/* rrr3_k_dynamics:(qp[7],cs[14],qdot[3],tau[3])->(qddot[3],det,pivots[3]) */
 static int casadi_f6(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real a000, a001, a002, a003, a004, a005, a006, a007, a008, a009, a010, a011;
   casadi_real a012, a013, a014, a015, a016, a017, a018, a019, a020, a021, a022, a023;
@@ -3767,13 +3767,13 @@ static int casadi_f6(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a064=(a064+a002);
   a002=casadi_sq(a016);
   a002=(a002*a012);
-  a064=(a064-a002);
-  a002=(a064==a042);
-  a002=(a064+a002);
-  a072=(a018/a002);
+  a002=(a064-a002);
+  a072=(a002==a042);
+  a072=(a002+a072);
+  a004=(a018/a072);
   a020=(a084*a020);
-  a004=(a089*a054);
-  a020=(a020+a004);
+  a073=(a089*a054);
+  a020=(a020+a073);
   a080=(a080*a020);
   a054=(a084*a054);
   a092=(a092*a089);
@@ -3804,14 +3804,14 @@ static int casadi_f6(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a061=(a070*a061);
   a067=(a067+a061);
   a067=(a067/a055);
-  a055=(a067*a016);
-  a055=(a055*a012);
-  a080=(a080-a055);
-  a080=(a080/a002);
-  a002=arg[3]? arg[3][2] : 0;
+  a061=(a067*a016);
+  a061=(a061*a012);
+  a080=(a080-a061);
+  a080=(a080/a072);
+  a072=arg[3]? arg[3][2] : 0;
   a081=(a081*a062);
-  a055=(a081*a082);
-  a055=(a055*a011);
+  a061=(a081*a082);
+  a061=(a061*a011);
   a025=(a070+a025);
   a063=(a063*a025);
   a081=(a081*a011);
@@ -3828,12 +3828,12 @@ static int casadi_f6(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a063=(a063+a047);
   a093=(a090*a093);
   a063=(a063+a093);
-  a055=(a055-a063);
-  a002=(a002-a055);
+  a061=(a061-a063);
+  a072=(a072-a061);
   a000=(a067*a000);
   a018=(a080*a018);
   a000=(a000+a018);
-  a002=(a002-a000);
+  a072=(a072-a000);
   a084=(a084*a020);
   a043=(a043+a084);
   a089=(a089*a054);
@@ -3849,23 +3849,33 @@ static int casadi_f6(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a043=(a043+a086);
   a086=casadi_sq(a067);
   a086=(a086*a012);
-  a012=casadi_sq(a080);
-  a012=(a012*a064);
-  a086=(a086+a012);
-  a043=(a043-a086);
-  a042=(a043==a042);
-  a043=(a043+a042);
-  a002=(a002/a043);
-  a080=(a080*a002);
-  a072=(a072-a080);
-  a016=(a016*a072);
-  a067=(a067*a002);
+  a008=casadi_sq(a080);
+  a008=(a008*a002);
+  a086=(a086+a008);
+  a086=(a043-a086);
+  a008=(a086==a042);
+  a008=(a086+a008);
+  a072=(a072/a008);
+  a080=(a080*a072);
+  a004=(a004-a080);
+  a016=(a016*a004);
+  a067=(a067*a072);
   a016=(a016+a067);
   a017=(a017-a016);
   if (res[0]!=0) res[0][0]=a017;
-  if (res[0]!=0) res[0][1]=a072;
-  if (res[0]!=0) res[0][2]=a002;
+  if (res[0]!=0) res[0][1]=a004;
+  if (res[0]!=0) res[0][2]=a072;
   if (res[1]!=0) res[1][0]=a037;
+  a012=(a012/a055);
+  if (res[2]!=0) res[2][0]=a012;
+  a012=(a064==a042);
+  a064=(a064+a012);
+  a002=(a002/a064);
+  if (res[2]!=0) res[2][1]=a002;
+  a042=(a043==a042);
+  a043=(a043+a042);
+  a086=(a086/a043);
+  if (res[2]!=0) res[2][2]=a086;
   return 0;
 }
 
@@ -3888,7 +3898,7 @@ CASADI_SYMBOL_EXPORT void rrr3_k_dynamics_decref(void) {
 
 CASADI_SYMBOL_EXPORT casadi_int rrr3_k_dynamics_n_in(void) { return 4;}
 
-CASADI_SYMBOL_EXPORT casadi_int rrr3_k_dynamics_n_out(void) { return 2;}
+CASADI_SYMBOL_EXPORT casadi_int rrr3_k_dynamics_n_out(void) { return 3;}
 
 CASADI_SYMBOL_EXPORT casadi_real rrr3_k_dynamics_default_in(casadi_int i) {
   switch (i) {
@@ -3910,6 +3920,7 @@ CASADI_SYMBOL_EXPORT const char* rrr3_k_dynamics_name_out(casadi_int i) {
   switch (i) {
     case 0: return "qddot";
     case 1: return "det";
+    case 2: return "pivots";
     default: return 0;
   }
 }
@@ -3928,13 +3939,14 @@ CASADI_SYMBOL_EXPORT const casadi_int* rrr3_k_dynamics_sparsity_out(casadi_int i
   switch (i) {
     case 0: return casadi_s5;
     case 1: return casadi_s2;
+    case 2: return casadi_s5;
     default: return 0;
   }
 }
 
 CASADI_SYMBOL_EXPORT int rrr3_k_dynamics_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
   if (sz_arg) *sz_arg = 4;
-  if (sz_res) *sz_res = 2;
+  if (sz_res) *sz_res = 3;
   if (sz_iw) *sz_iw = 0;
   if (sz_w) *sz_w = 0;
   return 0;
@@ -3942,7 +3954,7 @@ CASADI_SYMBOL_EXPORT int rrr3_k_dynamics_work(casadi_int *sz_arg, casadi_int* sz
 
 CASADI_SYMBOL_EXPORT int rrr3_k_dynamics_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
   if (sz_arg) *sz_arg = 4*sizeof(const casadi_real*);
-  if (sz_res) *sz_res = 2*sizeof(casadi_real*);
+  if (sz_res) *sz_res = 3*sizeof(casadi_real*);
   if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
   if (sz_w) *sz_w = 0*sizeof(casadi_real);
   return 0;

@@ -122,11 +122,11 @@ static void rrr3__potential(const double *qp, const double *cs, double *V)
     (void)rrr3_k_potential(arg, res, iw, w, 0);
 }
 
-/* qddot solving D qddot = tau - C qdot - g, and det psi_q' */
-static void rrr3__dynamics(const double *qp, const double *cs, const double *qdot, const double *tau, double *qddot, double *det)
+/* qddot solving D qddot = tau - C qdot - g, det psi_q', and the LDL^T pivots over D's diagonal */
+static void rrr3__dynamics(const double *qp, const double *cs, const double *qdot, const double *tau, double *qddot, double *det, double *pivots)
 {
     const casadi_real *arg[4] = { qp, cs, qdot, tau };
-    casadi_real *res[2] = { qddot, det };
+    casadi_real *res[3] = { qddot, det, pivots };
     casadi_int iw[1];
     casadi_real w[102];
     (void)rrr3_k_dynamics(arg, res, iw, w, 0);
@@ -516,11 +516,21 @@ int rrr3_potential(const double q[3], double V[1])
     return RRR3_STATUS_OK;
 }
 
+/* Whether D is safely positive definite: every LDL^T pivot at least PIVOT_MIN of its diagonal entry. */
+static int rrr3__inertia_ok(const double *pivots)
+{
+    int i, ok = 1;
+    for (i = 0; i < 3; ++i) {
+        ok &= pivots[i] >= RRR3_PIVOT_MIN;
+    }
+    return ok;
+}
+
 /* qddot for forward_dynamics_from (angles = 1, qp returned) and forward_dynamics (qp internal). */
 static int rrr3__dynamics_at(const double *q, const double *qdot, const double *u, const double *guess,
         int angles, double *qp, double *qddot)
 {
-    double cs[14], det;
+    double cs[14], det, pivots[3];
     int st;
     rrr3__zero(qddot, 3);
     if (!rrr3__valid(qdot) || !rrr3__valid(u)) {
@@ -531,7 +541,12 @@ static int rrr3__dynamics_at(const double *q, const double *qdot, const double *
     if (st != RRR3_STATUS_OK) {
         return st;
     }
-    rrr3__dynamics(qp, cs, qdot, u, qddot, &det);
+    rrr3__dynamics(qp, cs, qdot, u, qddot, &det, pivots);
+    if (!rrr3__inertia_ok(pivots)) {
+        rrr3__zero(qddot, 3);
+        rrr3__zero(qp, 7);
+        return RRR3_STATUS_SINGULAR_INERTIA;
+    }
     if (!rrr3__finite(qddot, 3)) {
         rrr3__zero(qddot, 3);
         rrr3__zero(qp, 7);

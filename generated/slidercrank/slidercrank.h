@@ -29,6 +29,7 @@ extern "C" {
 #define SLIDERCRANK_MAX_SUBSTEPS 100000  /* plant substeps per control period, at most */
 #define SLIDERCRANK_INPUT_LIMIT 1000000.0  /* inputs beyond +-this (rad, m, s, N m) are refused */
 #define SLIDERCRANK_DT_MIN 1e-09  /* s: a shorter sample interval is refused */
+#define SLIDERCRANK_PIVOT_MIN 1e-12  /* D is refused as singular when an LDL^T pivot is below this of its diagonal */
 #define SLIDERCRANK_DIGEST "6607cc9ee49a5bb5"  /* of the mechanism, the generation options and the ccgen version */
 
 typedef enum {
@@ -44,7 +45,8 @@ typedef enum {
     SLIDERCRANK_STATUS_SAFE_OUTSIDE_REGION = 9,  /* safe mode: q is outside the safe region; u is the safe action */
     SLIDERCRANK_STATUS_SAFE_NEAR_SINGULAR = 10,  /* safe mode: |det psi_q'| is below the safety threshold; u is the safe action */
     SLIDERCRANK_STATUS_SAFE_WATCHDOG = 11,  /* safe mode: too many consecutive bad or late samples; u is the safe action */
-    SLIDERCRANK_STATUS_WRONG_BRANCH = 12  /* the generated assembly branch breaks the mechanism's assembly rule at q; outputs are zero */
+    SLIDERCRANK_STATUS_WRONG_BRANCH = 12,  /* the generated assembly branch breaks the mechanism's assembly rule at q; outputs are zero */
+    SLIDERCRANK_STATUS_SINGULAR_INERTIA = 13  /* D is numerically singular (an LDL^T pivot below PIVOT_MIN of its diagonal); qddot is zero */
 } slidercrank_status;
 
 /* SLIDERCRANK_DIGEST: which generation this library was built from (a loader checks it). */

@@ -32,6 +32,7 @@ STATUS = {
     10: ("SAFE_NEAR_SINGULAR", "safe mode: |det psi_q'| is below the safety threshold; u is the safe action"),
     11: ("SAFE_WATCHDOG", "safe mode: too many consecutive bad or late samples; u is the safe action"),
     12: ("WRONG_BRANCH", "the generated assembly branch breaks the mechanism's assembly rule at q; outputs are zero"),
+    13: ("SINGULAR_INERTIA", "D is numerically singular (an LDL^T pivot below PIVOT_MIN of its diagonal); qddot is zero"),
 }
 LAWS = { "pd_simple_gravity": 0, "pd_full_gravity": 1 }
 SAFE_ACTIONS = { "zero_torque": 0, "damping": 1 }

@@ -141,7 +141,7 @@ const casadi_int* slidercrank_k_sigma_dynamics_sparsity_out(casadi_int i);
 int slidercrank_k_sigma_dynamics_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
 int slidercrank_k_sigma_dynamics_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
 #define slidercrank_k_sigma_dynamics_SZ_ARG 4
-#define slidercrank_k_sigma_dynamics_SZ_RES 7
+#define slidercrank_k_sigma_dynamics_SZ_RES 8
 #define slidercrank_k_sigma_dynamics_SZ_IW 0
 #define slidercrank_k_sigma_dynamics_SZ_W 0
 void slidercrank_casadi__casadi_version(int* major, int* minor, int* patch);

@@ -940,7 +940,7 @@ CASADI_SYMBOL_EXPORT int slidercrank_k_sigma_gravity_work_bytes(casadi_int *sz_a
   return 0;
 }
 
-/* slidercrank_k_sigma_dynamics:(q,cq[2],qdot,tau)->(reach,margin,qp[3],rc[6],det,side,qddot) */
+/* slidercrank_k_sigma_dynamics:(q,cq[2],qdot,tau)->(reach,margin,qp[3],rc[6],det,side,qddot,pivots) */
 static int casadi_f6(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
   casadi_real a12, a13, a14, a15, a16, a17;
@@ -1068,9 +1068,11 @@ static int casadi_f6(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a08=(a08*a12);
   a10=(a10+a08);
   a03=(a10==a03);
-  a10=(a10+a03);
-  a01=(a01/a10);
+  a03=(a10+a03);
+  a01=(a01/a03);
   if (res[6]!=0) res[6][0]=a01;
+  a10=(a10/a03);
+  if (res[7]!=0) res[7][0]=a10;
   return 0;
 }
 
@@ -1093,7 +1095,7 @@ CASADI_SYMBOL_EXPORT void slidercrank_k_sigma_dynamics_decref(void) {
 
 CASADI_SYMBOL_EXPORT casadi_int slidercrank_k_sigma_dynamics_n_in(void) { return 4;}
 
-CASADI_SYMBOL_EXPORT casadi_int slidercrank_k_sigma_dynamics_n_out(void) { return 7;}
+CASADI_SYMBOL_EXPORT casadi_int slidercrank_k_sigma_dynamics_n_out(void) { return 8;}
 
 CASADI_SYMBOL_EXPORT casadi_real slidercrank_k_sigma_dynamics_default_in(casadi_int i) {
   switch (i) {
@@ -1120,6 +1122,7 @@ CASADI_SYMBOL_EXPORT const char* slidercrank_k_sigma_dynamics_name_out(casadi_in
     case 4: return "det";
     case 5: return "side";
     case 6: return "qddot";
+    case 7: return "pivots";
     default: return 0;
   }
 }
@@ -1143,13 +1146,14 @@ CASADI_SYMBOL_EXPORT const casadi_int* slidercrank_k_sigma_dynamics_sparsity_out
     case 4: return casadi_s0;
     case 5: return casadi_s0;
     case 6: return casadi_s0;
+    case 7: return casadi_s0;
     default: return 0;
   }
 }
 
 CASADI_SYMBOL_EXPORT int slidercrank_k_sigma_dynamics_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
   if (sz_arg) *sz_arg = 4;
-  if (sz_res) *sz_res = 7;
+  if (sz_res) *sz_res = 8;
   if (sz_iw) *sz_iw = 0;
   if (sz_w) *sz_w = 0;
   return 0;
@@ -1157,7 +1161,7 @@ CASADI_SYMBOL_EXPORT int slidercrank_k_sigma_dynamics_work(casadi_int *sz_arg, c
 
 CASADI_SYMBOL_EXPORT int slidercrank_k_sigma_dynamics_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
   if (sz_arg) *sz_arg = 4*sizeof(const casadi_real*);
-  if (sz_res) *sz_res = 7*sizeof(casadi_real*);
+  if (sz_res) *sz_res = 8*sizeof(casadi_real*);
   if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
   if (sz_w) *sz_w = 0*sizeof(casadi_real);
   return 0;
