@@ -64,7 +64,9 @@ typedef M(plant) plant_t;
 #define ST_SAFE_REGION U(STATUS_SAFE_OUTSIDE_REGION)
 #define ST_SAFE_SING U(STATUS_SAFE_NEAR_SINGULAR)
 #define ST_WATCHDOG U(STATUS_SAFE_WATCHDOG)
-#define ST_COUNT 12       /* the documented codes are 0 .. 11 */
+#define ST_BRANCH U(STATUS_WRONG_BRANCH)
+#define ST_INERTIA U(STATUS_SINGULAR_INERTIA)
+#define ST_COUNT 14       /* the documented codes are 0 .. 13 */
 
 /* Sets of statuses, as bit masks. */
 #define BIT(s) (1u << (s))
