@@ -1,11 +1,11 @@
-"""dynamics.py - Lagrange for the free system: D' from the kinetic energy, C' (Christoffel), g' from the potential."""
+"""dynamics.py - Lagrange for the free system: D' from the links' Jacobians, C' (Christoffel), g' from the potential."""
 from __future__ import annotations
 
 from dataclasses import dataclass
 
 import sympy as sp
 
-from .kinematics import Kinematics, param
+from .kinematics import Kinematics, dot_terms, internal_name, jacobian_terms, param, trig_sum
 from .mechanism import PointRef
 
 
@@ -14,47 +14,77 @@ class FreeDynamics:
     """D'(q') q̈' + C'(q', q̇') q̇' + g'(q') = τ' for the cut-open mechanism (SI units)."""
 
     kin: Kinematics
-    T: sp.Expr          # kinetic energy, J
+    T: sp.Expr          # kinetic energy ½ q̇'ᵀD'q̇', J
     V: sp.Expr          # potential energy, J (zero on the base line)
     D: sp.Matrix        # D' (n' x n'), kg m^2
     C: sp.Matrix        # C' (n' x n'), Christoffel form
     g: sp.Matrix        # g' = dV/dq' (n' x 1), N m
 
 
-def _tidy(expr: sp.Expr) -> sp.Expr:
-    """Collapse sin²+cos² in one small entry of D' (never applied to whole matrices)."""
-    return sp.trigsimp(sp.expand(expr))
+def mass_matrix(kin: Kinematics, masses: dict[str, sp.Expr], inertias: dict[str, sp.Expr]) -> sp.Matrix:
+    """D' = Σ m J_vᵀJ_v + I J_ωᵀJ_ω over the links' centres of mass (kg m²), motors not included.
 
-
-def free_dynamics(kin: Kinematics) -> FreeDynamics:
-    """Form T and V from link geometry, then D' = ∂²T/∂q̇'², C' by Christoffel symbols, g' = ∂V/∂q'."""
-    mech, q, qd = kin.mechanism, kin.q, kin.qdot
+    Each column of J_v is a sum of rotated vectors R(θ) v (kinematics.jacobian_terms), and
+    each inner product of two columns is Σ c cos δ + s sin δ over angle differences δ
+    (kinematics.dot_terms). An entry collects every link's terms by δ, so each cos δ and
+    sin δ appears once, with one coefficient of parameters: as short as the simplified
+    entry, with no simplification, and polynomial in the chain lengths.
+    """
+    mech, q = kin.mechanism, kin.q
     n = len(q)
-    T = sp.Integer(0)
-    V = sp.Integer(0)
-    p = kin.params
-    gvec = sp.Matrix([param(p, "gx", mech.gravity[0]), param(p, "gy", mech.gravity[1])])
+    entries: dict[tuple[int, int], dict[sp.Expr, list[sp.Expr]]] = {}
+    zero = sp.Integer(0)
     for link in mech.links:
-        pose = kin.poses[link.name]
-        com = kin.point(PointRef(link.name, "com"))
-        m, inertia = param(p, f"m_{link.name}", link.mass), param(p, f"I_{link.name}", link.inertia)
-        v = com.jacobian(q) * qd
-        omega = (sp.Matrix([pose.theta]).jacobian(q) * qd)[0]
-        T += m / 2 * (v.T * v)[0] + inertia / 2 * omega**2
-        V -= m * (gvec.T * com)[0]
-    joint_rates = kin.joint.jacobian(q) * qd if kin.joint is not None else qd   # the joints' own rates
-    for i, joint in enumerate(mech.joints):
-        if joint.motor_inertia:
-            T += param(p, f"Im_{joint.name}", joint.motor_inertia) / 2 * joint_rates[i] ** 2
-
+        m, inertia = masses[link.name], inertias[link.name]
+        com = kin.point_terms(PointRef(link.name, "com"))
+        cols = [jacobian_terms(com, x) for x in q]
+        omega = [kin.poses[link.name].theta.diff(x) for x in q]
+        for i in range(n):
+            for j in range(i, n):
+                acc = entries.setdefault((i, j), {})
+                if omega[i] * omega[j] != 0:
+                    acc.setdefault(zero, [zero, zero])[0] += inertia * omega[i] * omega[j]
+                if not (cols[i] and cols[j]):
+                    continue
+                for delta, (c, s) in dot_terms(cols[i], cols[j]).items():
+                    slot = acc.setdefault(delta, [zero, zero])
+                    slot[0] += sp.Add(*[m * t for t in sp.Add.make_args(sp.expand(c))])
+                    slot[1] += sp.Add(*[m * t for t in sp.Add.make_args(sp.expand(s))])
     D = sp.zeros(n, n)
-    for i in range(n):
-        for j in range(i, n):
-            D[i, j] = D[j, i] = _tidy(sp.diff(T, qd[i], qd[j]))
+    for (i, j), parts in entries.items():
+        D[i, j] = D[j, i] = trig_sum({d: (c, s) for d, (c, s) in parts.items()})
+    return D
+
+
+def christoffel(D: sp.Matrix, q: sp.Matrix, qd: sp.Matrix) -> sp.Matrix:
+    """C'_kj = Σ_i ½(∂D'_kj/∂q_i + ∂D'_ki/∂q_j − ∂D'_ij/∂q_k) q̇_i, with Ḋ' − 2C' skew."""
+    n = len(q)
     dD = [D.diff(q[k]) for k in range(n)]
     C = sp.zeros(n, n)
     for k in range(n):
         for j in range(n):
-            C[k, j] = sum((dD[i][k, j] + dD[j][k, i] - dD[k][i, j]) / 2 * qd[i] for i in range(n))
-    g = sp.Matrix([sp.diff(V, q[i]) for i in range(n)])
+            C[k, j] = sp.Add(*[(dD[i][k, j] + dD[j][k, i] - dD[k][i, j]) / 2 * qd[i] for i in range(n)])
+    return C
+
+
+def free_dynamics(kin: Kinematics) -> FreeDynamics:
+    """D' from the links' Jacobians (mass_matrix), C' by Christoffel symbols, g' = ∂V/∂q'."""
+    mech, q, qd = kin.mechanism, kin.q, kin.qdot
+    p = kin.params
+    gvec = sp.Matrix([param(p, internal_name("g", "x"), mech.gravity[0]),
+                      param(p, internal_name("g", "y"), mech.gravity[1])])
+    masses = {link.name: param(p, internal_name("m", link.name), link.mass) for link in mech.links}
+    inertias = {link.name: param(p, internal_name("I", link.name), link.inertia) for link in mech.links}
+    D = mass_matrix(kin, masses, inertias)
+    V = sp.Integer(0)
+    for link in mech.links:
+        V -= masses[link.name] * (gvec.T * kin.point(PointRef(link.name, "com")))[0]
+    joint = kin.joint if kin.joint is not None else q     # the joints' own coordinates in q'
+    for i, j in enumerate(mech.joints):
+        if j.motor_inertia:
+            rate = sp.Matrix([joint[i]]).jacobian(q)       # the joint's own rate, per q̇'
+            D += param(p, internal_name("Im", j.name), j.motor_inertia) * rate.T * rate
+    C = christoffel(D, q, qd)
+    g = sp.Matrix([sp.diff(V, q[i]) for i in range(len(q))])
+    T = (qd.T * D * qd)[0] / 2
     return FreeDynamics(kin, T, V, D, C, g)

@@ -6,7 +6,7 @@ from dataclasses import dataclass
 import casadi as ca
 import sympy as sp
 
-from .reduce import Reduced
+from .reduce import DET_PHI_P, Reduced
 from .sigma import Sigma
 from .to_casadi import Translator, nonzero
 
@@ -96,7 +96,7 @@ def register(red: Reduced, sig: Sigma) -> Registry:
     inputs.update({s: qd[i] for i, s in enumerate(red.qdot)})
     # det φ_p, the model's only divisor, is guarded: the fused kernels below evaluate the model
     # before the C has refused a singular q, and must not divide by zero there (see nonzero())
-    det_p = next(sym for sym, _ in red.defs if sym.name == "det_phi_p")
+    det_p = next(sym for sym, _ in red.defs if sym.name == DET_PHI_P)
     t_model = Translator(inputs, params, red.defs, trig_map([(cs[2 * i], cs[2 * i + 1]) for i in range(n_full)]),
                          [det_p])
 

@@ -8,6 +8,13 @@ import sympy as sp
 from .mechanism import Mechanism, PointRef
 
 
+# A position as a sum of rotated vectors Σ R(θ) v: each term is (θ, v), θ an absolute angle (rad)
+# and v a 2-vector (m) of parameters and prismatic travels. Velocities, Jacobian columns and
+# their inner products are formed term by term from this (see jacobian_terms, dot_terms), so
+# R(θa)ᵀR(θb) = R(θb − θa) does what simplifying sin² + cos² did, without simplifying anything.
+Terms = tuple[tuple[sp.Expr, sp.Matrix], ...]
+
+
 @dataclass(frozen=True)
 class LinkPose:
     """A link's absolute angle (rad) and the position (m) of its frame's origin, its joint."""
@@ -15,6 +22,7 @@ class LinkPose:
     theta: sp.Expr
     origin: sp.Matrix
     rotation: sp.Matrix
+    terms: Terms = ()       # origin as Σ R(θ) v
 
 
 @dataclass(frozen=True)
@@ -37,6 +45,27 @@ class Kinematics:
         pose = self.poses[ref.link]
         return pose.origin + pose.rotation * self.locals[(ref.link, ref.point)]
 
+    def point_terms(self, ref: PointRef) -> Terms:
+        """The base-frame position of a link point as Σ R(θ) v (see Terms), m."""
+        pose = self.poses[ref.link]
+        return add_terms(pose.terms, ((pose.theta, self.locals[(ref.link, ref.point)]),))
+
+
+def internal_name(kind: str, *parts: str) -> str:
+    """The name of an internal symbol: "kind:part:...".
+
+    ':' is not a C identifier character, so no user name (which mechanism.check_identifier
+    keeps to C identifiers) equals an internal name, and the parts come back by splitting
+    at ':', so two different (kind, parts) never give one name. Coordinates alone keep
+    their user names.
+    """
+    return ":".join((kind, *parts))
+
+
+def symbol(kind: str, *parts: str) -> sp.Symbol:
+    """The real internal symbol internal_name(kind, *parts)."""
+    return sp.Symbol(internal_name(kind, *parts), real=True)
+
 
 def param(params: dict[sp.Symbol, float], name: str, value: float) -> sp.Expr:
     """A real parameter symbol called `name`, recorded with its value; an exact zero stays 0.
@@ -49,6 +78,54 @@ def param(params: dict[sp.Symbol, float], name: str, value: float) -> sp.Expr:
     sym = sp.Symbol(name, real=True)
     params[sym] = float(value)
     return sym
+
+
+def add_terms(*groups: Terms) -> Terms:
+    """The sum of term lists, terms of one angle merged, zero vectors dropped."""
+    out: dict[sp.Expr, sp.Matrix] = {}
+    for group in groups:
+        for theta, v in group:
+            out[theta] = out[theta] + v if theta in out else v
+    return tuple((theta, v) for theta, v in out.items() if any(x != 0 for x in v))
+
+
+def terms_value(terms: Terms) -> sp.Matrix:
+    """Σ R(θ) v as one 2-vector."""
+    return sum((rotation(theta) * v for theta, v in terms), sp.zeros(2, 1))
+
+
+def jacobian_terms(terms: Terms, x: sp.Symbol) -> Terms:
+    """∂/∂x of Σ R(θ) v, again as terms: R(θ)(∂θ/∂x · k×v + ∂v/∂x), k×v = (−v_y, v_x)."""
+    out = []
+    for theta, v in terms:
+        dv = v.diff(x) + theta.diff(x) * sp.Matrix([-v[1], v[0]])
+        out.append((theta, dv))
+    return add_terms(tuple(out))
+
+
+def dot_terms(a: Terms, b: Terms) -> dict[sp.Expr, tuple[sp.Expr, sp.Expr]]:
+    """(Σ R(θa) va)·(Σ R(θb) vb) as {δ: (c, s)}, the value Σ c cos δ + s sin δ.
+
+    va·R(δ) vb = (va·vb) cos δ − (va × vb) sin δ with δ = θb − θa; δ is kept with
+    no extractable minus sign (cos δ even, sin δ odd), so equal angles share one entry.
+    """
+    out: dict[sp.Expr, list[sp.Expr]] = {}
+    for ta, va in a:
+        for tb, vb in b:
+            delta = sp.expand(tb - ta)
+            c = va[0] * vb[0] + va[1] * vb[1]
+            s = -(va[0] * vb[1] - va[1] * vb[0])
+            if delta.could_extract_minus_sign():
+                delta, s = -delta, -s
+            acc = out.setdefault(delta, [sp.Integer(0), sp.Integer(0)])
+            acc[0] += c
+            acc[1] += s
+    return {d: (c, s) for d, (c, s) in out.items()}
+
+
+def trig_sum(parts: dict[sp.Expr, tuple[sp.Expr, sp.Expr]]) -> sp.Expr:
+    """Σ c cos δ + s sin δ of a dot_terms result."""
+    return sp.Add(*[c * sp.cos(d) + s * sp.sin(d) for d, (c, s) in parts.items()])
 
 
 def rotation(theta: sp.Expr) -> sp.Matrix:
@@ -67,7 +144,7 @@ def kinematics(mech: Mechanism, link_angles: bool = False) -> Kinematics:
     difference), so its generated code is shorter.
     """
     q = sp.Matrix([sp.Symbol(name, real=True) for name in mech.coordinates])
-    qdot = sp.Matrix([sp.Symbol(f"{name}_dot", real=True) for name in mech.coordinates])
+    qdot = sp.Matrix([symbol("dot", name) for name in mech.coordinates])
     coord = {name: q[i] for i, name in enumerate(mech.coordinates)}
     poses: dict[str, LinkPose] = {}
     params: dict[sp.Symbol, float] = {}
@@ -75,8 +152,8 @@ def kinematics(mech: Mechanism, link_angles: bool = False) -> Kinematics:
     for link in mech.links:
         for pname in link.point_names:
             x, y = link.point(pname)
-            local[(link.name, pname)] = sp.Matrix([param(params, f"{link.name}_{pname}_x", x),
-                                                   param(params, f"{link.name}_{pname}_y", y)])
+            local[(link.name, pname)] = sp.Matrix([param(params, internal_name("pt", link.name, pname, "x"), x),
+                                                   param(params, internal_name("pt", link.name, pname, "y"), y)])
     passive = set(mech.passive)
     kin = Kinematics(mech, q, qdot, poses, params, local, None, link_angles)
 
@@ -87,12 +164,14 @@ def kinematics(mech: Mechanism, link_angles: bool = False) -> Kinematics:
         if joint.parent == "base":
             parent_theta = sp.Integer(0)
             parent_rot = sp.eye(2)
-            at = sp.Matrix([param(params, f"{joint.name}_x", joint.position[0]),
-                            param(params, f"{joint.name}_y", joint.position[1])])
+            at = sp.Matrix([param(params, internal_name("pos", joint.name, "x"), joint.position[0]),
+                            param(params, internal_name("pos", joint.name, "y"), joint.position[1])])
+            at_terms: Terms = add_terms(((sp.Integer(0), at),))
         else:
             parent = pose(joint.parent)
             parent_theta, parent_rot = parent.theta, parent.rotation
             at = kin.point(PointRef(joint.parent, joint.at))
+            at_terms = kin.point_terms(PointRef(joint.parent, joint.at))
         if joint.kind == "revolute":
             if link_angles and joint.name in passive:
                 theta = coord[joint.name]
@@ -100,13 +179,14 @@ def kinematics(mech: Mechanism, link_angles: bool = False) -> Kinematics:
             else:
                 theta = parent_theta + coord[joint.name]
             rot = rotation(theta)
-            origin = at
+            origin, terms = at, at_terms
         else:
-            axis = sp.Matrix([param(params, f"{joint.name}_ax", joint.axis[0]),
-                              param(params, f"{joint.name}_ay", joint.axis[1])])
+            axis = sp.Matrix([param(params, internal_name("axis", joint.name, "x"), joint.axis[0]),
+                              param(params, internal_name("axis", joint.name, "y"), joint.axis[1])])
             theta, rot = parent_theta, parent_rot
             origin = at + parent_rot * axis * coord[joint.name]
-        poses[link_name] = LinkPose(theta, origin, rot)
+            terms = add_terms(at_terms, ((parent_theta, axis * coord[joint.name]),))
+        poses[link_name] = LinkPose(theta, origin, rot, terms)
         return poses[link_name]
 
     joint_expr: dict[str, sp.Expr] = {}

@@ -6,8 +6,10 @@ from dataclasses import dataclass
 import sympy as sp
 
 from .dynamics import FreeDynamics
+from .kinematics import internal_name
 
 Defs = tuple[tuple[sp.Symbol, sp.Expr], ...]
+DET_PHI_P = internal_name("det", "phi_p")     # the name of det φ_p, the model's only divisor
 
 
 @dataclass(frozen=True)
@@ -80,11 +82,14 @@ def reduce(free: FreeDynamics) -> Reduced:
         defs.append((sym, expr))
         return sym
 
+    def dname(kind: str, *parts: object) -> str:
+        return internal_name(kind, *map(str, parts))
+
     phi_i = phi_q.extract(list(range(len(passive))), list(indep))
     phi_p = phi_q.extract(list(range(len(passive))), list(passive))
     adj = phi_p.adjugate()
-    det_p = define("det_phi_p", phi_p.det(method="berkowitz"))
-    det = define("det_psi", det_sign * det_p)
+    det_p = define(DET_PHI_P, phi_p.det(method="berkowitz"))
+    det = define(dname("det", "psi"), det_sign * det_p)
     inv_p = adj / det_p     # (m x m) entries: small adjugate expressions over one symbol
 
     rho = sp.zeros(n_full, n)
@@ -93,10 +98,10 @@ def reduce(free: FreeDynamics) -> Reduced:
     rho_p = -inv_p * phi_i
     for a, i in enumerate(passive):
         for b in range(n):
-            rho[i, b] = define(f"rho_{i}_{b}", rho_p[a, b])
+            rho[i, b] = define(dname("rho", i, b), rho_p[a, b])
     qdot = sp.Matrix([qd[i] for i in indep])
     for a, i in enumerate(passive):
-        define(str(qd[i]), (rho[i, :] * qdot)[0])   # the dependent velocities q̇'_p = ρ_p q̇
+        define(qd[i].name, (rho[i, :] * qdot)[0])   # the dependent velocities q̇'_p = ρ_p q̇
 
     phi_q_dot = sp.zeros(*phi_q.shape)
     for k in range(n_full):
@@ -105,13 +110,13 @@ def reduce(free: FreeDynamics) -> Reduced:
     rho_dot = sp.zeros(n_full, n)
     for a, i in enumerate(passive):
         for b in range(n):
-            rho_dot[i, b] = define(f"rhodot_{i}_{b}", rho_dot_p[a, b])
+            rho_dot[i, b] = define(dname("rhodot", i, b), rho_dot_p[a, b])
 
     # ρ̇ q̇ as a vector: −ψ_q'⁻¹ ψ̇_q' q̇', the loop's velocity-product acceleration, without forming ρ̇
     acc_p = -inv_p * (phi_q_dot * qd)
     rho_dot_qd = sp.zeros(n_full, 1)
     for a, i in enumerate(passive):
-        rho_dot_qd[i] = define(f"acc_{i}", acc_p[a])
+        rho_dot_qd[i] = define(dname("acc", i), acc_p[a])
     Dp, Cp, gp = free.D, free.C, free.g
     D = rho.T * Dp * rho
     C = rho.T * Cp * rho + rho.T * Dp * rho_dot

@@ -8,6 +8,7 @@ from dataclasses import dataclass
 import sympy as sp
 
 from .errors import SpecError
+from .kinematics import internal_name
 from .mechanism import Mechanism, PointRef
 from .reduce import Defs, Reduced
 
@@ -43,6 +44,11 @@ class Sigma:
     # revolute entry of q' (None for a prismatic one), from `defs` and `trig_defs`.
     trig: tuple[tuple[sp.Expr, sp.Expr] | None, ...] = ()
     trig_defs: Defs = ()
+
+
+def def_name(label: str) -> str:
+    """The symbol name of σ's definition `label` (e.g. "dx_0"): in the internal namespace, see internal_name."""
+    return internal_name("sig", label)
 
 
 def wrap(angle: sp.Expr) -> sp.Expr:
@@ -137,7 +143,7 @@ def _closed_form(red: Reduced, dyads: list[_Dyad], branches: list[int]) -> _Clos
     trig: dict[int, tuple[sp.Expr, sp.Expr]] = {}
 
     def define(name: str, expr: sp.Expr, into: list | None = None) -> sp.Symbol:
-        sym = sp.Symbol(name, real=True)
+        sym = sp.Symbol(def_name(name), real=True)
         (defs if into is None else into).append((sym, expr))
         return sym
 

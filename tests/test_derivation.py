@@ -5,16 +5,18 @@ import math
 
 import sympy as sp
 
+from codegen.kinematics import symbol
+
 
 def _sheet_symbols():
     s = {}
     for i in range(1, 5):
-        s[f"m{i}"] = sp.Symbol(f"m_link{i}", real=True)
-        s[f"a{i}"] = sp.Symbol(f"link{i}_tip_x", real=True)    # the tip (a_i, 0) in the link frame
-        s[f"lc{i}"] = sp.Symbol(f"link{i}_com_x", real=True)   # the centre of mass (l_ci, 0)
-        s[f"I{i}"] = sp.Symbol(f"I_link{i}", real=True)
-    s["Im1"] = sp.Symbol("Im_q1", real=True)
-    s["Im2"] = sp.Symbol("Im_q2", real=True)
+        s[f"m{i}"] = symbol("m", f"link{i}")
+        s[f"a{i}"] = symbol("pt", f"link{i}", "tip", "x")    # the tip (a_i, 0) in the link frame
+        s[f"lc{i}"] = symbol("pt", f"link{i}", "com", "x")   # the centre of mass (l_ci, 0)
+        s[f"I{i}"] = symbol("I", f"link{i}")
+    s["Im1"] = symbol("Im", "q1")
+    s["Im2"] = symbol("Im", "q2")
     return s
 
 
@@ -51,7 +53,7 @@ def _sheet_free(kin):
 
 def _gravity_down(kin, g):
     """The derivation keeps gravity as a vector (gx, gy); the sheet has it along −y."""
-    return {sp.Symbol("gx", real=True): 0, sp.Symbol("gy", real=True): -g}
+    return {symbol("g", "x"): 0, symbol("g", "y"): -g}
 
 
 def _expand_defs(red):

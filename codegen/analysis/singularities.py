@@ -74,7 +74,7 @@ def problem(mech: Mechanism) -> Problem:
     if any(kinds[c] != "revolute" for c in mech.independent):
         raise SpecError(f"{mech.source}: a prismatic independent coordinate; {SUPPORTED}")
     import sympy as sp
-    from ..sigma import _dyads
+    from ..sigma import _dyads, def_name
     from .symbolic import derive
 
     der = derive(mech)
@@ -90,7 +90,7 @@ def problem(mech: Mechanism) -> Problem:
         full[sym] = expr.xreplace(full)
     by_name = {sym.name: sym for sym, _ in der.sig.defs}
     q = list(der.sig.q)
-    d = [full[by_name[f"{c}_{dy.index}"]].xreplace(der.kin.params) for c in ("dx", "dy")]
+    d = [full[by_name[def_name(f"{c}_{dy.index}")]].xreplace(der.kin.params) for c in ("dx", "dy")]
     jac = [[sp.diff(e, v) for v in q] for e in d]
     np_d = sp.lambdify(q, d, "numpy")
 

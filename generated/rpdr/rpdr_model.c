@@ -88,7 +88,7 @@ static void rpdr__coriolis(const double *qp, const double *cs, const double *qdo
     const casadi_real *arg[3] = { qp, cs, qdot };
     casadi_real *res[1] = { C };
     casadi_int iw[1];
-    casadi_real w[27];
+    casadi_real w[28];
     (void)rpdr_k_coriolis(arg, res, iw, w, 0);
 }
 

@@ -88,7 +88,7 @@ static void rrr3__model(const double *qp, const double *cs, const double *qdot, 
     const casadi_real *arg[3] = { qp, cs, qdot };
     casadi_real *res[4] = { D, Cqdot, g, det };
     casadi_int iw[1];
-    casadi_real w[93];
+    casadi_real w[91];
     (void)rrr3_k_model(arg, res, iw, w, 0);
 }
 
@@ -128,7 +128,7 @@ static void rrr3__dynamics(const double *qp, const double *cs, const double *qdo
     const casadi_real *arg[4] = { qp, cs, qdot, tau };
     casadi_real *res[2] = { qddot, det };
     casadi_int iw[1];
-    casadi_real w[102];
+    casadi_real w[101];
     (void)rrr3_k_dynamics(arg, res, iw, w, 0);
 }
 
