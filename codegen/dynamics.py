@@ -5,8 +5,9 @@ from dataclasses import dataclass
 
 import sympy as sp
 
-from .kinematics import Kinematics, dot_terms, internal_name, jacobian_terms, param, trig_sum
+from .kinematics import Kinematics, dot_terms, jacobian_terms, param, trig_sum
 from .mechanism import PointRef
+from .symbols import internal_name
 
 
 @dataclass(frozen=True)

@@ -6,6 +6,7 @@ from dataclasses import dataclass
 import sympy as sp
 
 from .mechanism import Mechanism, PointRef
+from .symbols import internal_name, lambdify, symbol
 
 
 # A position as a sum of rotated vectors Σ R(θ) v: each term is (θ, v), θ an absolute angle (rad)
@@ -49,22 +50,6 @@ class Kinematics:
         """The base-frame position of a link point as Σ R(θ) v (see Terms), m."""
         pose = self.poses[ref.link]
         return add_terms(pose.terms, ((pose.theta, self.locals[(ref.link, ref.point)]),))
-
-
-def internal_name(kind: str, *parts: str) -> str:
-    """The name of an internal symbol: "kind:part:...".
-
-    ':' is not a C identifier character, so no user name (which mechanism.check_identifier
-    keeps to C identifiers) equals an internal name, and the parts come back by splitting
-    at ':', so two different (kind, parts) never give one name. Coordinates alone keep
-    their user names.
-    """
-    return ":".join((kind, *parts))
-
-
-def symbol(kind: str, *parts: str) -> sp.Symbol:
-    """The real internal symbol internal_name(kind, *parts)."""
-    return sp.Symbol(internal_name(kind, *parts), real=True)
 
 
 def param(params: dict[sp.Symbol, float], name: str, value: float) -> sp.Expr:
@@ -200,7 +185,7 @@ def to_link(kin: Kinematics, qprime: list[float]) -> list[float]:
     """Joint coordinates q' (floats) as kin's coordinates: link angles where kin uses them."""
     if not kin.link_angles:
         return list(qprime)
-    offset = [sp.lambdify(list(kin.q), e.xreplace(kin.params), "math") for e in kin.q - kin.joint]
+    offset = [lambdify(list(kin.q), e.xreplace(kin.params), "math") for e in kin.q - kin.joint]
     x = list(qprime)
     for _ in range(len(x)):     # offset_i depends on ancestors only: depth iterations reach the fixed point
         x = [qprime[i] + float(offset[i](*x)) for i in range(len(x))]

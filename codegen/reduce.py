@@ -1,15 +1,20 @@
 """reduce.py - the reduced model: φ, ψ_q', ρ, ρ̇ and the reduced D, C, g, built from small blocks."""
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass
 
+import numpy as np
 import sympy as sp
 
 from .dynamics import FreeDynamics
-from .kinematics import internal_name
+from .symbols import internal_name, lambdify
 
 Defs = tuple[tuple[sp.Symbol, sp.Expr], ...]
 DET_PHI_P = internal_name("det", "phi_p")     # the name of det φ_p, the model's only divisor
+# A loop adds less than 2 to the rank of φ_q' where its rows' remaining singular value is below this
+# fraction of the largest: rounding leaves ~1e-16 there, a usable configuration ~1e-3 and more.
+RANK_TOL = 1e-9
 
 
 @dataclass(frozen=True)
@@ -124,3 +129,30 @@ def reduce(free: FreeDynamics) -> Reduced:
     g = rho.T * gp
     return Reduced(free, indep, passive, phi, phi_q, psi_q, det_sign, tuple(defs), det, rho, rho_dot,
                    qdot, D, C, Cqd, g, free.V)
+
+
+def closure_residual(red: Reduced, qp: Sequence[float]) -> float:
+    """max |φ(q')|, m, at the free-system configuration q' (in red's own coordinates)."""
+    kin = red.free.kin
+    fn = lambdify(list(kin.q), list(red.phi.xreplace(kin.params)), "math")
+    return max(abs(float(x)) for x in fn(*qp))
+
+
+def redundant_loop(red: Reduced, qp: Sequence[float]) -> tuple[int, int] | None:
+    """(k, rank) for the first loop whose two closure rows add less than 2 to the rank of φ_q' at q'.
+
+    At a closed q' that loop's equations are implied, to first order, by the loops before it
+    (rank is then the rank of φ_q' up to and including loop k, below 2(k + 1)): the loop is
+    redundant there, so the loops do not determine every dependent coordinate. None if the
+    loops' rows are independent at q'.
+    """
+    kin = red.free.kin
+    fn = lambdify(list(kin.q), red.phi_q.xreplace(kin.params).tolist(), "math")
+    J = np.array(fn(*qp), dtype=float)
+    scale = max(1.0, float(np.linalg.norm(J, 2)))
+    for k in range(J.shape[0] // 2):
+        rows = J[:2 * (k + 1)]
+        rank = int(np.sum(np.linalg.svd(rows, compute_uv=False) > RANK_TOL * scale))
+        if rank < rows.shape[0]:
+            return k, rank
+    return None

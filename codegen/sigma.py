@@ -8,9 +8,9 @@ from dataclasses import dataclass
 import sympy as sp
 
 from .errors import SpecError
-from .kinematics import internal_name
 from .mechanism import Mechanism, PointRef
-from .reduce import Defs, Reduced
+from .reduce import Defs, Reduced, closure_residual, redundant_loop
+from .symbols import internal_name, lambdify
 
 ASSEMBLY_MODES = ("default", "mirror")
 # A floor added to A²+B² (m⁴) where it divides: it only matters where the two elbows
@@ -226,9 +226,9 @@ def _evaluator(red: Reduced, defs: Defs, outputs: list[sp.Expr]) -> Callable[[li
     fns = []
     names = list(qsyms)
     for sym, expr in defs:
-        fns.append(sp.lambdify(names, expr.xreplace(kin.params), "math"))
+        fns.append(lambdify(names, expr.xreplace(kin.params), "math"))
         names.append(sym)
-    outs = [sp.lambdify(names, o.xreplace(kin.params), "math") for o in outputs]
+    outs = [lambdify(names, o.xreplace(kin.params), "math") for o in outputs]
 
     def run(qv: list[float]) -> list[float] | None:
         vals = list(qv)
@@ -247,7 +247,7 @@ def _det_function(red: Reduced) -> Callable[[list[float]], float]:
     full: dict[sp.Symbol, sp.Expr] = {}
     for sym, expr in red.defs:
         full[sym] = expr.xreplace(full)
-    fn = sp.lambdify(list(kin.q), full[red.det].xreplace(kin.params), "math")
+    fn = lambdify(list(kin.q), full[red.det].xreplace(kin.params), "math")
     return lambda qp: float(fn(*qp))
 
 
@@ -340,6 +340,38 @@ def _choose_branches(red: Reduced, dyads: list[_Dyad], mech: Mechanism, assembly
                     "can be told apart; give a reference configuration instead")
 
 
+def _check_redundancy(red: Reduced, dyads: list[_Dyad] | None) -> None:
+    """Refuse loops that cannot determine the dependent coordinates: rows of φ_q' that are dependent at
+    the reference configuration, a dependent joint in no loop, or a dyad whose two joints coincide for
+    every q (the last two structurally, with or without a reference)."""
+    kin = red.free.kin
+    mech = kin.mechanism
+    if mech.assembly.reference is not None:
+        from .kinematics import to_link
+        ref = to_link(kin, list(mech.assembly.reference))
+        found = redundant_loop(red, ref) if closure_residual(red, ref) <= 1e-9 else None   # else: reported later
+        if found is not None:
+            k, rank = found
+            loop = mech.loops[k]
+            raise SpecError(f"{mech.source}: loop {k} ({loop.a} = {loop.b}) is redundant at [assembly].reference: "
+                            f"its closure equations follow from the loops before it (the loops' Jacobian has rank "
+                            f"{rank}, not {2 * (k + 1)}), so they do not determine every dependent coordinate")
+    for i in red.passive:
+        if all(x == 0 for x in red.phi_q[:, i]):
+            raise SpecError(f"{mech.source}: joint {mech.joints[i].name!r} is dependent but in no loop, so nothing "
+                            "determines it; with this count of coordinates another loop must be redundant")
+    for dy in dyads or ():
+        if dy.prismatic:
+            continue
+        q = kin.q
+        ends = [kin.poses[mech.joints[i].link].origin.subs(q[i], 0) for i in (dy.i_rev, dy.i_other)]
+        if all(sp.expand(x) == 0 for x in (ends[0] - ends[1]).xreplace(kin.params)):
+            loop = mech.loops[dy.index]
+            raise SpecError(f"{mech.source}: loop {dy.index} ({loop.a} = {loop.b}) is redundant: both of its "
+                            "joints turn about one point whatever q is, so it fixes only the difference of their "
+                            "angles, not the angles")
+
+
 def parameterization(red: Reduced, assembly: str = "default") -> Sigma:
     """σ for the mechanism: closed form when every loop is a dyad, otherwise the Newton data."""
     if assembly not in ASSEMBLY_MODES:
@@ -349,6 +381,7 @@ def parameterization(red: Reduced, assembly: str = "default") -> Sigma:
     q = sp.Matrix([kin.q[i] for i in red.indep])
     wraps = tuple(j.kind == "revolute" for j in mech.joints)
     dyads = _dyads(red)
+    _check_redundancy(red, dyads)
     if dyads is not None:
         branches, det_sign = _choose_branches(red, dyads, mech, assembly, _det_function(red))
         cf = _closed_form(red, dyads, branches)

@@ -5,7 +5,7 @@ import math
 
 import sympy as sp
 
-from codegen.kinematics import symbol
+from codegen.symbols import symbol
 
 
 def _sheet_symbols():

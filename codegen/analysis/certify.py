@@ -25,6 +25,7 @@ import sympy as sp
 from .. import experiment as experiment_mod
 from ..errors import SpecError
 from .interval import Evaluator, Interval
+from ..symbols import lambdify
 from .symbolic import Derivation, derive
 
 PAPER_BOX_DEG = (-30.0, 30.0, 120.0, 180.0)     # the paper's singularity-free region D (RPDR)
@@ -64,7 +65,7 @@ class Model:
         self.det = full[red.det]
         self.n = len(red.indep)
         qp = list(kin.q)
-        self._dg_float = sp.lambdify(qp, self.dg.xreplace(kin.params), "numpy")
+        self._dg_float = lambdify(qp, self.dg.xreplace(kin.params), "numpy")
 
     def intervals(self, lo: np.ndarray, hi: np.ndarray) -> tuple[Interval, Interval, Interval, list[Interval]]:
         """Per box: (‖∂g/∂q‖₂ bound, det ψ_q', worst closure margin, [reach...])."""

@@ -75,6 +75,7 @@ def problem(mech: Mechanism) -> Problem:
         raise SpecError(f"{mech.source}: a prismatic independent coordinate; {SUPPORTED}")
     import sympy as sp
     from ..sigma import _dyads, def_name
+    from ..symbols import lambdify
     from .symbolic import derive
 
     der = derive(mech)
@@ -92,7 +93,7 @@ def problem(mech: Mechanism) -> Problem:
     q = list(der.sig.q)
     d = [full[by_name[def_name(f"{c}_{dy.index}")]].xreplace(der.kin.params) for c in ("dx", "dy")]
     jac = [[sp.diff(e, v) for v in q] for e in d]
-    np_d = sp.lambdify(q, d, "numpy")
+    np_d = lambdify(q, d, "numpy")
 
     def d_grid(q1: np.ndarray, q2: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         dx, dy_ = np_d(q1, q2)
@@ -104,7 +105,7 @@ def problem(mech: Mechanism) -> Problem:
     cq = ca.vertcat(*[f(qs[i]) for i in range(qs.numel()) for f in (ca.cos, ca.sin)])  # unread where prismatic
     closure = ca.Function("closure", [qs], sigma(qs, cq)[:2])
     return Problem(mech, (mech.independent[0], mech.independent[1]), (str(dy.rev), str(dy.other)), la, lb,
-                   d_grid, sp.lambdify(q, d, "math"), sp.lambdify(q, jac, "math"), closure)
+                   d_grid, lambdify(q, d, "math"), lambdify(q, jac, "math"), closure)
 
 
 # ---- curves ----------------------------------------------------------------------

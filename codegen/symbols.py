@@ -1,0 +1,52 @@
+"""symbols.py - the namespace of the derivation's own symbols, and plain evaluation of expressions that use it."""
+from __future__ import annotations
+
+from collections.abc import Callable, Sequence
+from typing import Any
+
+import sympy as sp
+
+SEPARATOR = ":"     # not a C identifier character: see internal_name
+
+
+def internal_name(kind: str, *parts: str) -> str:
+    """The name of an internal symbol: "kind:part:...".
+
+    ':' is not a C identifier character, so no user name (mechanism.check_identifier keeps
+    those to C identifiers) equals an internal name; and the parts come back by splitting at
+    ':', so two different (kind, parts) never give one name. Coordinates alone keep their
+    user names as symbol names.
+    """
+    return SEPARATOR.join((kind, *parts))
+
+
+def symbol(kind: str, *parts: str) -> sp.Symbol:
+    """The real internal symbol internal_name(kind, *parts)."""
+    return sp.Symbol(internal_name(kind, *parts), real=True)
+
+
+def lambdify(args: Sequence[sp.Symbol], expr: Any, modules: str = "math") -> Callable[..., Any]:
+    """sympy.lambdify of `expr` (an expression, a matrix or nested lists of them) in `args`, with
+    every argument renamed to a positional name first.
+
+    Neither an internal name (not a Python identifier) nor a user coordinate named like a
+    function of `modules` (a joint called `cos` or `math`) then reaches the generated Python,
+    and the renaming is one substitution per expression, where lambdify's own substitutes
+    once per argument. Every free symbol of `expr` must be an argument.
+    """
+    positional = [sp.Symbol(f"_x{i}") for i in range(len(args))]
+    mapping = dict(zip(args, positional))
+    free: set[sp.Basic] = set()
+
+    def rename(e: Any) -> Any:
+        if isinstance(e, (list, tuple)):
+            return [rename(x) for x in e]
+        e = e if isinstance(e, (sp.Basic, sp.MatrixBase)) else sp.sympify(e)
+        out = e.xreplace(mapping)
+        free.update(out.free_symbols)
+        return out
+
+    renamed = rename(expr)
+    if not free <= set(positional):
+        raise ValueError(f"lambdify: free symbols that are not arguments: {sorted(map(str, free - set(positional)))}")
+    return sp.lambdify(positional, renamed, modules)
