@@ -62,13 +62,15 @@ wcet: build
 	$(PY) bench/wcet.py
 
 # Every implementation side by side (a few minutes): a markdown table, out/bench.json and the
-# scaling plots out/bench_*.png. MuJoCo is an optional extra: installed here when the package
+# scaling plots out/bench_*.png, then generation time against the DOF (out/gen_scaling.json).
+# MuJoCo is an optional extra: installed here when the package
 # index has it; otherwise its row says it was not run.
 .PHONY: bench
 bench: build
 	@$(PY) -c 'import mujoco' 2>/dev/null || $(PY) -m pip install --quiet -e '.[dev,bench]' \
 	  || echo "bench: MuJoCo could not be installed; its row will say so" >&2
 	$(PY) bench/bench.py
+	$(PY) bench/gen_scaling.py
 
 test: $(STAMP) check-generated
 	$(PY) -m pytest

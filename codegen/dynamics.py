@@ -22,18 +22,22 @@ class FreeDynamics:
     g: sp.Matrix        # g' = dV/dq' (n' x 1), N m
 
 
-def mass_matrix(kin: Kinematics, masses: dict[str, sp.Expr], inertias: dict[str, sp.Expr]) -> sp.Matrix:
-    """D' = Σ m J_vᵀJ_v + I J_ωᵀJ_ω over the links' centres of mass (kg m²), motors not included.
+Parts = dict[sp.Expr, tuple[sp.Expr, sp.Expr]]    # {δ: (c, s)}: the value Σ c cos δ + s sin δ
+
+
+def mass_matrix_parts(kin: Kinematics, masses: dict[str, sp.Expr],
+                      inertias: dict[str, sp.Expr]) -> dict[tuple[int, int], Parts]:
+    """D'_ij (i ≤ j) = Σ m J_v,iᵀJ_v,j + I J_ω,i J_ω,j over the links' centres of mass, kg m², as Parts.
 
     Each column of J_v is a sum of rotated vectors R(θ) v (kinematics.jacobian_terms), and
     each inner product of two columns is Σ c cos δ + s sin δ over angle differences δ
     (kinematics.dot_terms). An entry collects every link's terms by δ, so each cos δ and
     sin δ appears once, with one coefficient of parameters: as short as the simplified
-    entry, with no simplification, and polynomial in the chain lengths.
+    entry, with no simplification, and polynomial in the chain lengths. Motors not included.
     """
     mech, q = kin.mechanism, kin.q
     n = len(q)
-    entries: dict[tuple[int, int], dict[sp.Expr, list[sp.Expr]]] = {}
+    entries: dict[tuple[int, int], dict[sp.Expr, tuple[list[sp.Expr], list[sp.Expr]]]] = {}
     zero = sp.Integer(0)
     for link in mech.links:
         m, inertia = masses[link.name], inertias[link.name]
@@ -44,23 +48,33 @@ def mass_matrix(kin: Kinematics, masses: dict[str, sp.Expr], inertias: dict[str,
             for j in range(i, n):
                 acc = entries.setdefault((i, j), {})
                 if omega[i] * omega[j] != 0:
-                    acc.setdefault(zero, [zero, zero])[0] += inertia * omega[i] * omega[j]
+                    acc.setdefault(zero, ([], []))[0].append(inertia * omega[i] * omega[j])
                 if not (cols[i] and cols[j]):
                     continue
                 for delta, (c, s) in dot_terms(cols[i], cols[j]).items():
-                    slot = acc.setdefault(delta, [zero, zero])
-                    slot[0] += sp.Add(*[m * t for t in sp.Add.make_args(sp.expand(c))])
-                    slot[1] += sp.Add(*[m * t for t in sp.Add.make_args(sp.expand(s))])
-    D = sp.zeros(n, n)
-    for (i, j), parts in entries.items():
-        D[i, j] = D[j, i] = trig_sum({d: (c, s) for d, (c, s) in parts.items()})
-    return D
+                    slot = acc.setdefault(delta, ([], []))
+                    slot[0].extend(m * t for t in sp.Add.make_args(sp.expand(c)))
+                    slot[1].extend(m * t for t in sp.Add.make_args(sp.expand(s)))
+    return {ij: {d: (sp.Add(*c), sp.Add(*s)) for d, (c, s) in parts.items()} for ij, parts in entries.items()}
 
 
-def christoffel(D: sp.Matrix, q: sp.Matrix, qd: sp.Matrix) -> sp.Matrix:
-    """C'_kj = Σ_i ½(∂D'_kj/∂q_i + ∂D'_ki/∂q_j − ∂D'_ij/∂q_k) q̇_i, with Ḋ' − 2C' skew."""
-    n = len(q)
-    dD = [D.diff(q[k]) for k in range(n)]
+def parts_diff(parts: Parts, x: sp.Symbol) -> sp.Expr:
+    """∂/∂x of Σ c cos δ + s sin δ, term by term."""
+    out = []
+    for d, (c, s) in parts.items():
+        dd = d.diff(x)
+        if dd != 0:
+            out += [-dd * c * sp.sin(d), dd * s * sp.cos(d)]
+        if x in c.free_symbols:
+            out.append(c.diff(x) * sp.cos(d))
+        if x in s.free_symbols:
+            out.append(s.diff(x) * sp.sin(d))
+    return sp.Add(*out)
+
+
+def christoffel(dD: list[sp.Matrix], qd: sp.Matrix) -> sp.Matrix:
+    """C'_kj = Σ_i ½(∂D'_kj/∂q_i + ∂D'_ki/∂q_j − ∂D'_ij/∂q_k) q̇_i, with Ḋ' − 2C' skew; dD[k] = ∂D'/∂q_k."""
+    n = len(qd)
     C = sp.zeros(n, n)
     for k in range(n):
         for j in range(n):
@@ -69,23 +83,31 @@ def christoffel(D: sp.Matrix, q: sp.Matrix, qd: sp.Matrix) -> sp.Matrix:
 
 
 def free_dynamics(kin: Kinematics) -> FreeDynamics:
-    """D' from the links' Jacobians (mass_matrix), C' by Christoffel symbols, g' = ∂V/∂q'."""
+    """D' from the links' Jacobians (mass_matrix_parts), C' by Christoffel symbols, g' = ∂V/∂q'."""
     mech, q, qd = kin.mechanism, kin.q, kin.qdot
     p = kin.params
     gvec = sp.Matrix([param(p, internal_name("g", "x"), mech.gravity[0]),
                       param(p, internal_name("g", "y"), mech.gravity[1])])
     masses = {link.name: param(p, internal_name("m", link.name), link.mass) for link in mech.links}
     inertias = {link.name: param(p, internal_name("I", link.name), link.inertia) for link in mech.links}
-    D = mass_matrix(kin, masses, inertias)
+    parts = mass_matrix_parts(kin, masses, inertias)
+    n = len(q)
+    D = sp.zeros(n, n)
+    dD = [sp.zeros(n, n) for _ in range(n)]
+    for (i, j), entry in parts.items():
+        D[i, j] = D[j, i] = trig_sum(entry)
+        for k in range(n):
+            dD[k][i, j] = dD[k][j, i] = parts_diff(entry, q[k])
     V = sp.Integer(0)
     for link in mech.links:
         V -= masses[link.name] * (gvec.T * kin.point(PointRef(link.name, "com")))[0]
     joint = kin.joint if kin.joint is not None else q     # the joints' own coordinates in q'
     for i, j in enumerate(mech.joints):
         if j.motor_inertia:
-            rate = sp.Matrix([joint[i]]).jacobian(q)       # the joint's own rate, per q̇'
+            rate = sp.Matrix([joint[i]]).jacobian(q)       # the joint's own rate, per q̇' (constant)
+            assert not rate.free_symbols, "a joint coordinate is linear in q'"
             D += param(p, internal_name("Im", j.name), j.motor_inertia) * rate.T * rate
-    C = christoffel(D, q, qd)
+    C = christoffel(dD, qd)
     g = sp.Matrix([sp.diff(V, q[i]) for i in range(len(q))])
     T = (qd.T * D * qd)[0] / 2
     return FreeDynamics(kin, T, V, D, C, g)

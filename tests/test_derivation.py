@@ -147,3 +147,19 @@ def test_sigma_check_point_and_modes(derived):
     assert math.sin(mirror[0] + mirror[2] - mirror[1] - mirror[3]) < 0
     for x in (qp[2], qp[3], mirror[2], mirror[3]):
         assert -math.pi < x <= math.pi
+
+
+def test_point_terms_are_the_points():
+    """Each link point kept as Σ R(θ) v (what D' is formed from) is the point itself, exactly (expanded)."""
+    from codegen import mechanism
+    from codegen.kinematics import kinematics, terms_value
+    from codegen.mechanism import PointRef
+    for name in ("rpdr", "slidercrank", "rrr3"):
+        mech = mechanism.load(name)
+        for link_angles in (False, True):
+            kin = kinematics(mech, link_angles)
+            for link in mech.links:
+                for point in link.point_names:
+                    ref = PointRef(link.name, point)
+                    diff = terms_value(kin.point_terms(ref)) - kin.point(ref)
+                    assert all(sp.expand(x) == 0 for x in diff), f"{name}: {ref}"
