@@ -150,23 +150,23 @@ def casadi_vm(q: np.ndarray, qd: np.ndarray, repeats: int) -> float:
 
 def sympy_lambdify(q: np.ndarray, qd: np.ndarray, repeats: int) -> float:
     """(d): the SymPy derivation lambdified for numpy, evaluated over all points at once; s per point."""
-    import sympy as sp
     from codegen.analysis.symbolic import derive
+    from codegen.symbols import lambdify   # positional argument names: the derivation's are not identifiers
     der = derive(mechanism.load("rpdr"))
     kin, red, sig = der.kin, der.red, der.sig
     params = kin.params
     args = list(sig.q) + [red.qdot[i] for i in range(2)]
     steps = []
     for sym, expr in sig.defs:
-        steps.append((sym, sp.lambdify(args, expr.xreplace(params), "numpy")))
+        steps.append((sym, lambdify(args, expr.xreplace(params), "numpy")))
         args.append(sym)
     for i in red.passive:
-        steps.append((kin.q[i], sp.lambdify(args, sig.qp[i].xreplace(params), "numpy")))
+        steps.append((kin.q[i], lambdify(args, sig.qp[i].xreplace(params), "numpy")))
         args.append(kin.q[i])
     for sym, expr in red.defs:
-        steps.append((sym, sp.lambdify(args, expr.xreplace(params), "numpy")))
+        steps.append((sym, lambdify(args, expr.xreplace(params), "numpy")))
         args.append(sym)
-    outs = sp.lambdify(args, [e.xreplace(params) for e in (*red.D, *red.Cqd, *red.g)], "numpy")
+    outs = lambdify(args, [e.xreplace(params) for e in (*red.D, *red.Cqd, *red.g)], "numpy")
 
     def run() -> list:
         vals = [q[:, 0], q[:, 1], qd[:, 0], qd[:, 1]]
