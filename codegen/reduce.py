@@ -1,13 +1,20 @@
 """reduce.py - the reduced model: φ, ψ_q', ρ, ρ̇ and the reduced D, C, g, built from small blocks."""
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass
 
+import numpy as np
 import sympy as sp
 
 from .dynamics import FreeDynamics
+from .symbols import internal_name, lambdify
 
 Defs = tuple[tuple[sp.Symbol, sp.Expr], ...]
+DET_PHI_P = internal_name("det", "phi_p")     # the name of det φ_p, the model's only divisor
+# A loop adds less than 2 to the rank of φ_q' where its rows' remaining singular value is below this
+# fraction of the largest: rounding leaves ~1e-16 there, a usable configuration ~1e-3 and more.
+RANK_TOL = 1e-9
 
 
 @dataclass(frozen=True)
@@ -80,11 +87,14 @@ def reduce(free: FreeDynamics) -> Reduced:
         defs.append((sym, expr))
         return sym
 
+    def dname(kind: str, *parts: object) -> str:
+        return internal_name(kind, *map(str, parts))
+
     phi_i = phi_q.extract(list(range(len(passive))), list(indep))
     phi_p = phi_q.extract(list(range(len(passive))), list(passive))
     adj = phi_p.adjugate()
-    det_p = define("det_phi_p", phi_p.det(method="berkowitz"))
-    det = define("det_psi", det_sign * det_p)
+    det_p = define(DET_PHI_P, phi_p.det(method="berkowitz"))
+    det = define(dname("det", "psi"), det_sign * det_p)
     inv_p = adj / det_p     # (m x m) entries: small adjugate expressions over one symbol
 
     rho = sp.zeros(n_full, n)
@@ -93,10 +103,10 @@ def reduce(free: FreeDynamics) -> Reduced:
     rho_p = -inv_p * phi_i
     for a, i in enumerate(passive):
         for b in range(n):
-            rho[i, b] = define(f"rho_{i}_{b}", rho_p[a, b])
+            rho[i, b] = define(dname("rho", i, b), rho_p[a, b])
     qdot = sp.Matrix([qd[i] for i in indep])
     for a, i in enumerate(passive):
-        define(str(qd[i]), (rho[i, :] * qdot)[0])   # the dependent velocities q̇'_p = ρ_p q̇
+        define(qd[i].name, (rho[i, :] * qdot)[0])   # the dependent velocities q̇'_p = ρ_p q̇
 
     phi_q_dot = sp.zeros(*phi_q.shape)
     for k in range(n_full):
@@ -105,13 +115,13 @@ def reduce(free: FreeDynamics) -> Reduced:
     rho_dot = sp.zeros(n_full, n)
     for a, i in enumerate(passive):
         for b in range(n):
-            rho_dot[i, b] = define(f"rhodot_{i}_{b}", rho_dot_p[a, b])
+            rho_dot[i, b] = define(dname("rhodot", i, b), rho_dot_p[a, b])
 
     # ρ̇ q̇ as a vector: −ψ_q'⁻¹ ψ̇_q' q̇', the loop's velocity-product acceleration, without forming ρ̇
     acc_p = -inv_p * (phi_q_dot * qd)
     rho_dot_qd = sp.zeros(n_full, 1)
     for a, i in enumerate(passive):
-        rho_dot_qd[i] = define(f"acc_{i}", acc_p[a])
+        rho_dot_qd[i] = define(dname("acc", i), acc_p[a])
     Dp, Cp, gp = free.D, free.C, free.g
     D = rho.T * Dp * rho
     C = rho.T * Cp * rho + rho.T * Dp * rho_dot
@@ -119,3 +129,30 @@ def reduce(free: FreeDynamics) -> Reduced:
     g = rho.T * gp
     return Reduced(free, indep, passive, phi, phi_q, psi_q, det_sign, tuple(defs), det, rho, rho_dot,
                    qdot, D, C, Cqd, g, free.V)
+
+
+def closure_residual(red: Reduced, qp: Sequence[float]) -> float:
+    """max |φ(q')|, m, at the free-system configuration q' (in red's own coordinates)."""
+    kin = red.free.kin
+    fn = lambdify(list(kin.q), list(red.phi.xreplace(kin.params)), "math")
+    return max(abs(float(x)) for x in fn(*qp))
+
+
+def redundant_loop(red: Reduced, qp: Sequence[float]) -> tuple[int, int] | None:
+    """(k, rank) for the first loop whose two closure rows add less than 2 to the rank of φ_q' at q'.
+
+    At a closed q' that loop's equations are implied, to first order, by the loops before it
+    (rank is then the rank of φ_q' up to and including loop k, below 2(k + 1)): the loop is
+    redundant there, so the loops do not determine every dependent coordinate. None if the
+    loops' rows are independent at q'.
+    """
+    kin = red.free.kin
+    fn = lambdify(list(kin.q), red.phi_q.xreplace(kin.params).tolist(), "math")
+    J = np.array(fn(*qp), dtype=float)
+    scale = max(1.0, float(np.linalg.norm(J, 2)))
+    for k in range(J.shape[0] // 2):
+        rows = J[:2 * (k + 1)]
+        rank = int(np.sum(np.linalg.svd(rows, compute_uv=False) > RANK_TOL * scale))
+        if rank < rows.shape[0]:
+            return k, rank
+    return None

@@ -5,16 +5,18 @@ import math
 
 import sympy as sp
 
+from codegen.symbols import symbol
+
 
 def _sheet_symbols():
     s = {}
     for i in range(1, 5):
-        s[f"m{i}"] = sp.Symbol(f"m_link{i}", real=True)
-        s[f"a{i}"] = sp.Symbol(f"link{i}_tip_x", real=True)    # the tip (a_i, 0) in the link frame
-        s[f"lc{i}"] = sp.Symbol(f"link{i}_com_x", real=True)   # the centre of mass (l_ci, 0)
-        s[f"I{i}"] = sp.Symbol(f"I_link{i}", real=True)
-    s["Im1"] = sp.Symbol("Im_q1", real=True)
-    s["Im2"] = sp.Symbol("Im_q2", real=True)
+        s[f"m{i}"] = symbol("m", f"link{i}")
+        s[f"a{i}"] = symbol("pt", f"link{i}", "tip", "x")    # the tip (a_i, 0) in the link frame
+        s[f"lc{i}"] = symbol("pt", f"link{i}", "com", "x")   # the centre of mass (l_ci, 0)
+        s[f"I{i}"] = symbol("I", f"link{i}")
+    s["Im1"] = symbol("Im", "q1")
+    s["Im2"] = symbol("Im", "q2")
     return s
 
 
@@ -51,7 +53,7 @@ def _sheet_free(kin):
 
 def _gravity_down(kin, g):
     """The derivation keeps gravity as a vector (gx, gy); the sheet has it along −y."""
-    return {sp.Symbol("gx", real=True): 0, sp.Symbol("gy", real=True): -g}
+    return {symbol("g", "x"): 0, symbol("g", "y"): -g}
 
 
 def _expand_defs(red):
@@ -145,3 +147,19 @@ def test_sigma_check_point_and_modes(derived):
     assert math.sin(mirror[0] + mirror[2] - mirror[1] - mirror[3]) < 0
     for x in (qp[2], qp[3], mirror[2], mirror[3]):
         assert -math.pi < x <= math.pi
+
+
+def test_point_terms_are_the_points():
+    """Each link point kept as Σ R(θ) v (what D' is formed from) is the point itself, exactly (expanded)."""
+    from codegen import mechanism
+    from codegen.kinematics import kinematics, terms_value
+    from codegen.mechanism import PointRef
+    for name in ("rpdr", "slidercrank", "rrr3"):
+        mech = mechanism.load(name)
+        for link_angles in (False, True):
+            kin = kinematics(mech, link_angles)
+            for link in mech.links:
+                for point in link.point_names:
+                    ref = PointRef(link.name, point)
+                    diff = terms_value(kin.point_terms(ref)) - kin.point(ref)
+                    assert all(sp.expand(x) == 0 for x in diff), f"{name}: {ref}"
