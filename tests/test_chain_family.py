@@ -72,7 +72,7 @@ def test_casadi_kernels_match_the_numeric_model(tmp_path: Path, n: int):
     compared = 0
     for q, qd in zip(*_points(mech, n, seed=n)):
         cq = [f(x) for x in q for f in (math.cos, math.sin)]
-        reach, margin, qp, rc, det, D, Cqd, g = (np.array(x, dtype=float).ravel() for x in kernel(q, cq, qd))
+        reach, margin, qp, rc, det, _side, D, Cqd, g = (np.array(x, dtype=float).ravel() for x in kernel(q, cq, qd))
         assert np.all(reach > 0) and np.all(margin >= 0), "the family closes everywhere"
         qp[n:] = [math.atan2(rc[2 * i + 1], rc[2 * i]) for i in (n, n + 1)]   # the dyad's joint angles
         compared += _check(mech, n, q, qd, qp, D.reshape(n, n), Cqd, g, float(det[0]))

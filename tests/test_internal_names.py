@@ -83,15 +83,16 @@ def _is_user_name(name: str) -> bool:
 
 
 def evaluate(mech) -> np.ndarray:
-    """σ's reach, margin, q' (dependent joint angles from rc), det ψ_q', D, C q̇ and g at the crank angles Q,
+    """σ's reach, margin, q' (dependent joint angles from rc), det ψ_q', the assembly rule's side, D, C q̇ and g
+    at the crank angles Q,
     q̇ = 1.7 rad/s."""
     kernel = derivation(mech).registry["sigma_model"].function
     rows = []
     for q in Q:
-        reach, margin, qp, rc, det, D, Cqd, g = (np.array(x, dtype=float).ravel()
+        reach, margin, qp, rc, det, side, D, Cqd, g = (np.array(x, dtype=float).ravel()
                                                  for x in kernel([q], [math.cos(q), math.sin(q)], [1.7]))
         angles = [math.atan2(rc[2 * i + 1], rc[2 * i]) for i in (1, 2)]
-        rows.append(np.concatenate([reach, margin, [qp[0]], angles, det, D, Cqd, g]))
+        rows.append(np.concatenate([reach, margin, [qp[0]], angles, det, side, D, Cqd, g]))
     return np.array(rows)
 
 
@@ -105,7 +106,7 @@ def original() -> np.ndarray:
         assert max(abs(math.remainder(x, 2 * math.pi)) for x in qp - row[2:5]) < 1e-9
         assert ng.point_position(mech, qp, "rocker", "tip")[1] > 0       # the file's assembly rule
         ref = ng.reduced(mech, [q], [1.7], qp)
-        got = {"D": row[6], "Cqd": row[7], "g": row[8]}
+        got = {"D": row[7], "Cqd": row[8], "g": row[9]}
         for key, value in got.items():
             assert abs(value - ref[key].ravel()[0]) <= TOL_NUMERIC * (1 + abs(ref[key].ravel()[0])), key
         assert np.sign(row[5]) == np.sign(ng.psi_det(mech, qp))
