@@ -7,6 +7,7 @@ import difflib
 import io
 import math
 import os
+import signal
 import sys
 import tempfile
 import time
@@ -156,43 +157,51 @@ def cmd_eval(args: argparse.Namespace) -> int:
 # ---- simulate / plot ---------------------------------------------------------
 
 def _traj_header(n: int) -> list[str]:
-    return (["t"] + [f"q{i + 1}" for i in range(n)] + [f"qd{i + 1}" for i in range(n)]
-            + [f"u{i + 1}" for i in range(n)] + ["status"])
+    from .trajectory import header
+    return header(n)
+
+
+def _interrupt(signum: int, frame) -> None:
+    raise KeyboardInterrupt   # a terminated run cleans up as an interrupted one: no temporary left
 
 
 def cmd_simulate(args: argparse.Namespace) -> int:
-    from .runtime import library_for, simulate
+    """Run in chunks, each chunk's rows appended to a temporary file renamed into place at the end."""
+    from . import trajectory
+    from .runtime import chunks, library_for, start
 
     exp = experiment_mod.load(args.experiment)
     lib = library_for(exp.mech, progress=_say)
-    run = simulate(exp, lib)    # checks q0 and the goal against the model first
-    n = run.q.shape[1]
+    run = start(exp, lib)    # checks q0 and the goal against the model first
+    n = len(exp.mech.independent)
+    out = Path(args.output)
+    trajectory.check_space(out, exp.n_samples, n, exp.rate_hz)
+    view = trajectory.PlotView(exp.n_samples) if args.plot else None
+    nonzero = 0
 
-    def write(f) -> None:
-        w = csv.writer(f, lineterminator="\n")
-        w.writerow(_traj_header(n))
-        for k in range(run.t.shape[0]):
-            vals = [run.t[k], *run.q[k], *run.qdot[k], *run.u[k]]
-            w.writerow([_fmt(v) for v in vals] + [int(run.status[k])])
+    def blocks():
+        nonlocal nonzero
+        for log, status in chunks(run):
+            nonzero += int(np.count_nonzero(status))
+            if view is not None:
+                view.add(log)
+            yield from trajectory.text_blocks(log, status)
 
-    _atomic_write(Path(args.output), write)
-    if args.plot:
-        _plot({exp.source: _columns(run)}, Path(args.plot), tuple(math.degrees(g) for g in exp.goal))
-    if run.run_status:
-        _say(f"simulate: the run stopped at t = {run.t[-1]:.4f} s of {exp.duration_s} s: "
-             f"{sys.modules[type(lib).__module__].status_text(run.run_status)}; {run.t.shape[0]} rows written")
+    signal.signal(signal.SIGTERM, _interrupt)
+    trajectory.write_streamed(out, trajectory.header_line(n), blocks())
+    if view is not None:
+        if view.decimated:
+            _say(f"simulate: the plot draws the run's {run.rows} samples as the min/max envelope of spans of "
+                 f"{view.stride}")
+        _plot({exp.source: view.columns(n)}, Path(args.plot), tuple(math.degrees(g) for g in exp.goal))
+    last_t = (run.rows - 1) / exp.rate_hz
+    if run.status:
+        _say(f"simulate: the run stopped at t = {last_t:.4f} s of {exp.duration_s} s: "
+             f"{sys.modules[type(lib).__module__].status_text(run.status)}; {run.rows} rows written")
         return EXIT_FAILED
-    nonzero = int(np.count_nonzero(run.status))
     if nonzero:
         _say(f"simulate: {nonzero} samples returned a non-zero controller status (see the status column)")
     return EXIT_OK
-
-
-def _columns(run) -> dict[str, np.ndarray]:
-    cols = {"t": run.t}
-    for i in range(run.q.shape[1]):
-        cols[f"q{i + 1}"], cols[f"qd{i + 1}"], cols[f"u{i + 1}"] = run.q[:, i], run.qdot[:, i], run.u[:, i]
-    return cols
 
 
 def _read_traj(path: Path) -> dict[str, np.ndarray]:

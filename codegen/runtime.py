@@ -3,11 +3,12 @@ from __future__ import annotations
 
 import importlib.util
 import sys
+from collections.abc import Callable, Iterator
+from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
 from pathlib import Path
 from types import ModuleType
 from typing import Any
-from collections.abc import Callable
 
 import numpy as np
 
@@ -19,6 +20,7 @@ from .mechanism import Mechanism, digest, is_builtin
 ROOT = Path(__file__).resolve().parent.parent
 GENERATED = ROOT / "generated"
 BUILD = ROOT / "build"
+CHUNK_ROWS = 65536   # samples per C call of a run taken in chunks (a 2-DOF chunk's log is 3.7 MB)
 
 
 def binding_module(name: str, generated: Path = GENERATED) -> ModuleType:
@@ -113,16 +115,52 @@ def check(exp: Experiment, lib: Any) -> None:
                             f"{m.status_text(status[0])}")
 
 
-def simulate(exp: Experiment, lib: Any | None = None) -> Run:
-    """The experiment's whole run, in one call into C; SpecError if its start or goal is not a valid configuration."""
+def start(exp: Experiment, lib: Any | None = None) -> Any:
+    """The experiment's run, initialised in C, to be taken in chunks (`chunks`); nothing is computed yet.
+
+    SpecError if its start or goal is not a valid configuration, or C rejects the configuration.
+    """
     lib = lib or library_for(exp.mech)
     check(exp, lib)
     c, p = configs(exp, lib)
-    log, status, st = lib.simulate(c, p, exp.q0, exp.qdot0, exp.n_samples)
-    if log.shape[0] == 0:
-        raise SpecError(f"{exp.source}: the C controller or plant rejected the configuration: "
-                        f"{sys.modules[type(lib).__module__].status_text(st)}")
-    n = (log.shape[1] - 1) // 3
-    c_ = np.ascontiguousarray
-    return Run(c_(log[:, 0]), c_(log[:, 1:1 + n]), c_(log[:, 1 + n:1 + 2 * n]), c_(log[:, 1 + 2 * n:]), status, st,
-               exp.n_samples)
+    try:
+        return lib.simulation(c, p, exp.q0, exp.qdot0, exp.n_samples)
+    except RuntimeError as exc:
+        raise SpecError(f"{exp.source}: the C controller or plant rejected the configuration ({exc})") from None
+
+
+def chunks(run: Any, rows: int = CHUNK_ROWS) -> Iterator[tuple[np.ndarray, np.ndarray]]:
+    """The rest of a started run, at most `rows` samples at a time: (log (rows, 1 + 3n): t, q, q̇, u; status).
+
+    The next chunk is computed in C (which runs without the GIL) while the caller
+    handles this one, so at most two chunks are held. Read `run.status` only after
+    the iteration: it is the run's status, non-zero if a plant error stopped it.
+    """
+    with ThreadPoolExecutor(max_workers=1) as pool:
+        ahead = None if run.over else pool.submit(run.chunk, rows)
+        while ahead is not None:
+            log, status = ahead.result()
+            ahead = None if run.over else pool.submit(run.chunk, rows)
+            yield log, status
+
+
+def simulate(exp: Experiment, lib: Any | None = None, rows: int = CHUNK_ROWS) -> Run:
+    """The experiment's whole run, held in memory (60 bytes a sample for n = 2); SpecError as for `start`.
+
+    The run is taken from C in chunks of `rows` samples, straight into its columns:
+    the same numbers, bit for bit, as one call of the binding's `simulate`.
+    """
+    lib = lib or library_for(exp.mech)
+    run = start(exp, lib)
+    m = sys.modules[type(lib).__module__]
+    total, n = exp.n_samples, m.N
+    t, status = np.empty(total, dtype=m.REAL), np.empty(total, dtype=np.intc)
+    q, qdot, u = (np.empty((total, n), dtype=m.REAL) for _ in range(3))
+    k = 0
+    for log, st in chunks(run, rows):
+        r = log.shape[0]
+        t[k:k + r], q[k:k + r], qdot[k:k + r], u[k:k + r] = (
+            log[:, 0], log[:, 1:1 + n], log[:, 1 + n:1 + 2 * n], log[:, 1 + 2 * n:])
+        status[k:k + r] = st
+        k += r
+    return Run(t[:k], q[:k], qdot[:k], u[:k], status[:k], run.status, total)

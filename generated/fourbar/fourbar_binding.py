@@ -103,6 +103,13 @@ class Plant(ctypes.Structure):
                 ("qp", _D * N_FULL)]
 
 
+class Simulation(ctypes.Structure):
+    """Mirror of fourbar_simulation (a closed-loop run resumable in chunks)."""
+
+    _fields_ = [("c", Controller), ("p", Plant), ("u", _D * N), ("rate_hz", _D), ("next", _LONG),
+                ("n_samples", _LONG), ("status", ctypes.c_int)]
+
+
 # function: (input names, input widths, output widths) of the batch entry points.
 _BATCHES = {
     "sigma": (['q'], [1], [3]),
@@ -170,9 +177,12 @@ class Library:
         L.fourbar_plant_step.argtypes = [ctypes.POINTER(Plant), _DP]
         L.fourbar_simulate.argtypes = [ctypes.POINTER(ControllerConfig), ctypes.POINTER(PlantConfig), _DP, _DP,
                                    _LONG, _DP, _IP, ctypes.POINTER(_LONG)]
+        L.fourbar_simulate_init.argtypes = [ctypes.POINTER(Simulation), ctypes.POINTER(ControllerConfig),
+                                        ctypes.POINTER(PlantConfig), _DP, _DP, _LONG]
+        L.fourbar_simulate_chunk.argtypes = [ctypes.POINTER(Simulation), _LONG, _DP, _IP, ctypes.POINTER(_LONG)]
         L.fourbar_plant_run.argtypes = [ctypes.POINTER(PlantConfig), _DP, _DP, _LONG, _DP, _DP, ctypes.POINTER(_LONG)]
         for f in ("controller_init", "controller_step", "controller_step_timed", "controller_reset", "plant_init",
-                  "plant_step", "plant_run", "simulate"):
+                  "plant_step", "plant_run", "simulate", "simulate_init", "simulate_chunk"):
             getattr(L, f"fourbar_{f}").restype = ctypes.c_int
 
     def batch(self, fn: str, *inputs: Any) -> tuple[list[np.ndarray], np.ndarray]:
@@ -246,8 +256,7 @@ class Library:
                  n_samples: int) -> tuple[np.ndarray, np.ndarray, int]:
         """A whole closed-loop run in one C call: (log (n, 4): t, q, q̇, u; status per row; run status)."""
         q0a, qd0a = _one(q0, N, "q0"), _one(qdot0, N, "qdot0")
-        if isinstance(n_samples, bool) or not isinstance(n_samples, (int, np.integer)) or not 1 <= n_samples <= 10**9:
-            raise ValueError(f"n_samples: expected a positive integer, got {n_samples!r}")
+        _count(n_samples, "n_samples")
         log = np.zeros((n_samples, N_LOG), dtype=REAL)
         status = np.zeros(n_samples, dtype=np.intc)
         done = _LONG(0)
@@ -256,6 +265,10 @@ class Library:
                                    status.ctypes.data_as(_IP), ctypes.byref(done))
         return log[: done.value], status[: done.value], int(st)
 
+    def simulation(self, ccfg: ControllerConfig, pcfg: PlantConfig, q0: Any, qdot0: Any,
+                   n_samples: int) -> "SimulationHandle":
+        """The same run as `simulate`, taken a chunk at a time (raises RuntimeError on a bad configuration)."""
+        return SimulationHandle(self, ccfg, pcfg, q0, qdot0, n_samples)
 
     def plant_run(self, cfg: PlantConfig, q0: Any, qdot0: Any, u: Any) -> tuple[np.ndarray, int]:
         """Open loop in one C call: u rows (N m) held one period each; returns (states (n, 2N): q, q̇; status)."""
@@ -267,6 +280,13 @@ class Library:
                                     ua.shape[0], ua.ctypes.data_as(_DP), log.ctypes.data_as(_DP),
                                     ctypes.byref(done))
         return log[: done.value], int(st)
+
+
+def _count(n: Any, what: str) -> int:
+    """n as a number of samples, 1 to 1e9; ValueError naming `what` otherwise."""
+    if isinstance(n, bool) or not isinstance(n, (int, np.integer)) or not 1 <= n <= 10**9:
+        raise ValueError(f"{what}: expected a positive integer, got {n!r}")
+    return int(n)
 
 
 def status_text(code: int) -> str:
@@ -333,3 +353,48 @@ class PlantHandle:
         """Advance one control period holding u (N m); returns the status."""
         ua = _one(u, N, "u")
         return int(self.lib.lib.fourbar_plant_step(ctypes.byref(self.state), ua.ctypes.data_as(_DP)))
+
+
+class SimulationHandle:
+    """A closed-loop run's state in C, advanced a chunk of samples at a time."""
+
+    def __init__(self, lib: Library, ccfg: ControllerConfig, pcfg: PlantConfig, q0: Any, qdot0: Any,
+                 n_samples: int) -> None:
+        self.lib, self.state = lib, Simulation()
+        q0a, qd0a = _one(q0, N, "q0"), _one(qdot0, N, "qdot0")
+        st = lib.lib.fourbar_simulate_init(ctypes.byref(self.state), ctypes.byref(ccfg), ctypes.byref(pcfg),
+                                         q0a.ctypes.data_as(_DP), qd0a.ctypes.data_as(_DP),
+                                         _count(n_samples, "n_samples"))
+        if st:
+            raise RuntimeError(f"simulate_init: {status_text(st)}")
+
+    @property
+    def n_samples(self) -> int:
+        """Samples in the whole run."""
+        return int(self.state.n_samples)
+
+    @property
+    def rows(self) -> int:
+        """Samples logged so far."""
+        return int(self.state.next)
+
+    @property
+    def status(self) -> int:
+        """The run's status: 0 while it goes on or once it completed, else the plant error that stopped it."""
+        return int(self.state.status)
+
+    @property
+    def over(self) -> bool:
+        """True once every sample is logged or a plant error stopped the run."""
+        return self.status != 0 or self.rows >= self.n_samples
+
+    def chunk(self, max_rows: int) -> tuple[np.ndarray, np.ndarray]:
+        """The next samples, at most max_rows: (log (rows, 4): t, q, q̇, u; status per row)."""
+        rows = min(_count(max_rows, "max_rows"), max(self.n_samples - self.rows, 0))
+        log = np.zeros((rows, N_LOG), dtype=REAL)
+        status = np.zeros(rows, dtype=np.intc)
+        done = _LONG(0)
+        if rows:
+            self.lib.lib.fourbar_simulate_chunk(ctypes.byref(self.state), rows, log.ctypes.data_as(_DP),
+                                              status.ctypes.data_as(_IP), ctypes.byref(done))
+        return log[: done.value], status[: done.value]

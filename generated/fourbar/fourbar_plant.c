@@ -233,15 +233,88 @@ int fourbar_plant_run(const fourbar_plant_config *cfg, const double q0[1], const
     return FOURBAR_STATUS_OK;
 }
 
+int fourbar_simulate_init(fourbar_simulation *s, const fourbar_controller_config *ccfg,
+        const fourbar_plant_config *pcfg, const double q0[1], const double qdot0[1], long n_samples)
+{
+    int i, st;
+    if (!s || !ccfg || !pcfg || !q0 || !qdot0) {
+        return FOURBAR_STATUS_NULL_POINTER;
+    }
+    s->next = 0;
+    s->n_samples = 0;   /* a failed init leaves a run that is over */
+    s->status = FOURBAR_STATUS_BAD_CONFIG;
+    if (n_samples < 1) {
+        return FOURBAR_STATUS_BAD_CONFIG;
+    }
+    st = fourbar_controller_init(&s->c, ccfg);
+    if (st != FOURBAR_STATUS_OK) {
+        s->status = st;
+        return st;
+    }
+    st = fourbar_plant_init(&s->p, pcfg, q0, qdot0);
+    if (st != FOURBAR_STATUS_OK) {
+        s->status = st;
+        return st;
+    }
+    for (i = 0; i < FOURBAR_N; ++i) {
+        s->u[i] = 0.0;
+    }
+    s->rate_hz = ccfg->rate_hz;
+    s->n_samples = n_samples;
+    s->status = FOURBAR_STATUS_OK;
+    return FOURBAR_STATUS_OK;
+}
+
+int fourbar_simulate_chunk(fourbar_simulation *s, long max_rows, double *log, int *status, long *n_done)
+{
+    long j, k, rows;
+    int i, st;
+    if (!s || !log || !status || !n_done) {
+        if (n_done) {
+            *n_done = 0;
+        }
+        return FOURBAR_STATUS_NULL_POINTER;
+    }
+    *n_done = 0;
+    if (s->status != FOURBAR_STATUS_OK) {
+        return s->status;
+    }
+    if (max_rows < 0 || s->next < 0 || s->n_samples < 1 || s->next > s->n_samples) {
+        return FOURBAR_STATUS_BAD_CONFIG;
+    }
+    rows = s->n_samples - s->next < max_rows ? s->n_samples - s->next : max_rows;
+    for (j = 0; j < rows; ++j) {
+        double *row = log + j * FOURBAR_N_LOG;
+        k = s->next;
+        status[j] = fourbar_controller_step(&s->c, s->p.q, s->p.qdot, s->u);
+        row[0] = (double)k / s->rate_hz;
+        for (i = 0; i < FOURBAR_N; ++i) {
+            row[1 + i] = s->p.q[i];
+            row[1 + 1 + i] = s->p.qdot[i];
+            row[1 + 2 + i] = s->u[i];
+        }
+        *n_done = j + 1;
+        s->next = k + 1;
+        if (k + 1 < s->n_samples) {
+            st = fourbar_plant_step(&s->p, s->u);
+            if (st != FOURBAR_STATUS_OK) {
+                if (status[j] == FOURBAR_STATUS_OK) {
+                    status[j] = st;
+                }
+                s->status = st;
+                return st;
+            }
+        }
+    }
+    return FOURBAR_STATUS_OK;
+}
+
 int fourbar_simulate(const fourbar_controller_config *ccfg, const fourbar_plant_config *pcfg,
         const double q0[1], const double qdot0[1], long n_samples,
         double *log, int *status, long *n_done)
 {
-    fourbar_controller c;
-    fourbar_plant p;
-    double u[1];
-    long k;
-    int i, st;
+    fourbar_simulation s;
+    int st;
     if (!ccfg || !pcfg || !q0 || !qdot0 || !log || !status || !n_done) {
         if (n_done) {
             *n_done = 0;
@@ -249,36 +322,9 @@ int fourbar_simulate(const fourbar_controller_config *ccfg, const fourbar_plant_
         return FOURBAR_STATUS_NULL_POINTER;
     }
     *n_done = 0;
-    if (n_samples < 1) {
-        return FOURBAR_STATUS_BAD_CONFIG;
-    }
-    st = fourbar_controller_init(&c, ccfg);
+    st = fourbar_simulate_init(&s, ccfg, pcfg, q0, qdot0, n_samples);
     if (st != FOURBAR_STATUS_OK) {
         return st;
     }
-    st = fourbar_plant_init(&p, pcfg, q0, qdot0);
-    if (st != FOURBAR_STATUS_OK) {
-        return st;
-    }
-    for (k = 0; k < n_samples; ++k) {
-        double *row = log + k * FOURBAR_N_LOG;
-        status[k] = fourbar_controller_step(&c, p.q, p.qdot, u);
-        row[0] = (double)k / ccfg->rate_hz;
-        for (i = 0; i < FOURBAR_N; ++i) {
-            row[1 + i] = p.q[i];
-            row[1 + 1 + i] = p.qdot[i];
-            row[1 + 2 + i] = u[i];
-        }
-        *n_done = k + 1;
-        if (k + 1 < n_samples) {
-            st = fourbar_plant_step(&p, u);
-            if (st != FOURBAR_STATUS_OK) {
-                if (status[k] == FOURBAR_STATUS_OK) {
-                    status[k] = st;
-                }
-                return st;
-            }
-        }
-    }
-    return FOURBAR_STATUS_OK;
+    return fourbar_simulate_chunk(&s, n_samples, log, status, n_done);
 }

@@ -234,15 +234,88 @@ int rrr3_plant_run(const rrr3_plant_config *cfg, const double q0[3], const doubl
     return RRR3_STATUS_OK;
 }
 
+int rrr3_simulate_init(rrr3_simulation *s, const rrr3_controller_config *ccfg,
+        const rrr3_plant_config *pcfg, const double q0[3], const double qdot0[3], long n_samples)
+{
+    int i, st;
+    if (!s || !ccfg || !pcfg || !q0 || !qdot0) {
+        return RRR3_STATUS_NULL_POINTER;
+    }
+    s->next = 0;
+    s->n_samples = 0;   /* a failed init leaves a run that is over */
+    s->status = RRR3_STATUS_BAD_CONFIG;
+    if (n_samples < 1) {
+        return RRR3_STATUS_BAD_CONFIG;
+    }
+    st = rrr3_controller_init(&s->c, ccfg);
+    if (st != RRR3_STATUS_OK) {
+        s->status = st;
+        return st;
+    }
+    st = rrr3_plant_init(&s->p, pcfg, q0, qdot0);
+    if (st != RRR3_STATUS_OK) {
+        s->status = st;
+        return st;
+    }
+    for (i = 0; i < RRR3_N; ++i) {
+        s->u[i] = 0.0;
+    }
+    s->rate_hz = ccfg->rate_hz;
+    s->n_samples = n_samples;
+    s->status = RRR3_STATUS_OK;
+    return RRR3_STATUS_OK;
+}
+
+int rrr3_simulate_chunk(rrr3_simulation *s, long max_rows, double *log, int *status, long *n_done)
+{
+    long j, k, rows;
+    int i, st;
+    if (!s || !log || !status || !n_done) {
+        if (n_done) {
+            *n_done = 0;
+        }
+        return RRR3_STATUS_NULL_POINTER;
+    }
+    *n_done = 0;
+    if (s->status != RRR3_STATUS_OK) {
+        return s->status;
+    }
+    if (max_rows < 0 || s->next < 0 || s->n_samples < 1 || s->next > s->n_samples) {
+        return RRR3_STATUS_BAD_CONFIG;
+    }
+    rows = s->n_samples - s->next < max_rows ? s->n_samples - s->next : max_rows;
+    for (j = 0; j < rows; ++j) {
+        double *row = log + j * RRR3_N_LOG;
+        k = s->next;
+        status[j] = rrr3_controller_step(&s->c, s->p.q, s->p.qdot, s->u);
+        row[0] = (double)k / s->rate_hz;
+        for (i = 0; i < RRR3_N; ++i) {
+            row[1 + i] = s->p.q[i];
+            row[1 + 3 + i] = s->p.qdot[i];
+            row[1 + 6 + i] = s->u[i];
+        }
+        *n_done = j + 1;
+        s->next = k + 1;
+        if (k + 1 < s->n_samples) {
+            st = rrr3_plant_step(&s->p, s->u);
+            if (st != RRR3_STATUS_OK) {
+                if (status[j] == RRR3_STATUS_OK) {
+                    status[j] = st;
+                }
+                s->status = st;
+                return st;
+            }
+        }
+    }
+    return RRR3_STATUS_OK;
+}
+
 int rrr3_simulate(const rrr3_controller_config *ccfg, const rrr3_plant_config *pcfg,
         const double q0[3], const double qdot0[3], long n_samples,
         double *log, int *status, long *n_done)
 {
-    rrr3_controller c;
-    rrr3_plant p;
-    double u[3];
-    long k;
-    int i, st;
+    rrr3_simulation s;
+    int st;
     if (!ccfg || !pcfg || !q0 || !qdot0 || !log || !status || !n_done) {
         if (n_done) {
             *n_done = 0;
@@ -250,36 +323,9 @@ int rrr3_simulate(const rrr3_controller_config *ccfg, const rrr3_plant_config *p
         return RRR3_STATUS_NULL_POINTER;
     }
     *n_done = 0;
-    if (n_samples < 1) {
-        return RRR3_STATUS_BAD_CONFIG;
-    }
-    st = rrr3_controller_init(&c, ccfg);
+    st = rrr3_simulate_init(&s, ccfg, pcfg, q0, qdot0, n_samples);
     if (st != RRR3_STATUS_OK) {
         return st;
     }
-    st = rrr3_plant_init(&p, pcfg, q0, qdot0);
-    if (st != RRR3_STATUS_OK) {
-        return st;
-    }
-    for (k = 0; k < n_samples; ++k) {
-        double *row = log + k * RRR3_N_LOG;
-        status[k] = rrr3_controller_step(&c, p.q, p.qdot, u);
-        row[0] = (double)k / ccfg->rate_hz;
-        for (i = 0; i < RRR3_N; ++i) {
-            row[1 + i] = p.q[i];
-            row[1 + 3 + i] = p.qdot[i];
-            row[1 + 6 + i] = u[i];
-        }
-        *n_done = k + 1;
-        if (k + 1 < n_samples) {
-            st = rrr3_plant_step(&p, u);
-            if (st != RRR3_STATUS_OK) {
-                if (status[k] == RRR3_STATUS_OK) {
-                    status[k] = st;
-                }
-                return st;
-            }
-        }
-    }
-    return RRR3_STATUS_OK;
+    return rrr3_simulate_chunk(&s, n_samples, log, status, n_done);
 }

@@ -243,6 +243,33 @@ int slidercrank_simulate(const slidercrank_controller_config *ccfg, const slider
         const double q0[1], const double qdot0[1], long n_samples,
         double *log, int *status, long *n_done);
 
+/*
+ * The same run resumable in chunks, for a log too long to hold: init, then
+ * chunk calls until the run is over. The rows, statuses and run status are
+ * those of slidercrank_simulate, bit for bit, whatever the chunk sizes. The
+ * state is the caller's (no allocation, no globals).
+ */
+typedef struct {
+    slidercrank_controller c;
+    slidercrank_plant p;
+    double u[1];                  /* the torque held over the current period, N m */
+    double rate_hz;                /* t_k = k / rate_hz, s */
+    long next;                     /* index k of the next sample */
+    long n_samples;
+    int status;                    /* the run's first plant error (sticky), else OK */
+} slidercrank_simulation;
+
+/* Checks n_samples >= 1 and both configurations, as slidercrank_simulate does. */
+int slidercrank_simulate_init(slidercrank_simulation *s, const slidercrank_controller_config *ccfg,
+        const slidercrank_plant_config *pcfg, const double q0[1], const double qdot0[1], long n_samples);
+/*
+ * The next min(max_rows, n_samples - next) samples into log (4 doubles a row)
+ * and status; *n_done rows are valid. Returns OK, or the run's plant error, after
+ * which the run is over and later calls write nothing and return it again. The
+ * run is also over once next == n_samples.
+ */
+int slidercrank_simulate_chunk(slidercrank_simulation *s, long max_rows, double *log, int *status, long *n_done);
+
 #ifdef __cplusplus
 }
 #endif
