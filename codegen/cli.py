@@ -187,8 +187,11 @@ def cmd_simulate(args: argparse.Namespace) -> int:
                 view.add(log)
             yield from trajectory.text_blocks(log, status)
 
-    signal.signal(signal.SIGTERM, _interrupt)
-    trajectory.write_streamed(out, trajectory.header_line(n), blocks())
+    previous = signal.signal(signal.SIGTERM, _interrupt)
+    try:
+        trajectory.write_streamed(out, trajectory.header_line(n), blocks())
+    finally:
+        signal.signal(signal.SIGTERM, previous)
     if view is not None:
         if view.decimated:
             _say(f"simulate: the plot draws the run's {run.rows} samples as the min/max envelope of spans of "

@@ -129,13 +129,14 @@ def start(exp: Experiment, lib: Any | None = None) -> Any:
         raise SpecError(f"{exp.source}: the C controller or plant rejected the configuration ({exc})") from None
 
 
-def chunks(run: Any, rows: int = CHUNK_ROWS) -> Iterator[tuple[np.ndarray, np.ndarray]]:
-    """The rest of a started run, at most `rows` samples at a time: (log (rows, 1 + 3n): t, q, q̇, u; status).
+def chunks(run: Any, rows: int | None = None) -> Iterator[tuple[np.ndarray, np.ndarray]]:
+    """The rest of a started run, at most `rows` (default CHUNK_ROWS) samples at a time: (log: t, q, q̇, u; status).
 
     The next chunk is computed in C (which runs without the GIL) while the caller
     handles this one, so at most two chunks are held. Read `run.status` only after
     the iteration: it is the run's status, non-zero if a plant error stopped it.
     """
+    rows = rows or CHUNK_ROWS
     with ThreadPoolExecutor(max_workers=1) as pool:
         ahead = None if run.over else pool.submit(run.chunk, rows)
         while ahead is not None:
@@ -144,7 +145,7 @@ def chunks(run: Any, rows: int = CHUNK_ROWS) -> Iterator[tuple[np.ndarray, np.nd
             yield log, status
 
 
-def simulate(exp: Experiment, lib: Any | None = None, rows: int = CHUNK_ROWS) -> Run:
+def simulate(exp: Experiment, lib: Any | None = None, rows: int | None = None) -> Run:
     """The experiment's whole run, held in memory (60 bytes a sample for n = 2); SpecError as for `start`.
 
     The run is taken from C in chunks of `rows` samples, straight into its columns:

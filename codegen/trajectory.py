@@ -1,4 +1,4 @@
-"""trajectory.py - a run's trajectory CSV, streamed to disk a chunk at a time: rows, size bound, atomic write, plot view."""
+"""trajectory.py - a run's trajectory CSV streamed to disk a chunk at a time: rows, size bound, atomic write, plot."""
 from __future__ import annotations
 
 import csv
@@ -46,8 +46,9 @@ def format_rows(log: np.ndarray, status: np.ndarray) -> str:
     return "\n".join(map(",".join, zip(*cols))) + "\n"
 
 
-def text_blocks(log: np.ndarray, status: np.ndarray, rows: int = FORMAT_ROWS) -> Iterator[str]:
-    """format_rows over slices of at most `rows` rows: the text of a chunk, without holding all of it at once."""
+def text_blocks(log: np.ndarray, status: np.ndarray, rows: int | None = None) -> Iterator[str]:
+    """format_rows over slices of at most `rows` (default FORMAT_ROWS): a chunk's text, not all held at once."""
+    rows = rows or FORMAT_ROWS
     for i in range(0, status.shape[0], rows):
         yield format_rows(log[i:i + rows], status[i:i + rows])
 
@@ -77,10 +78,11 @@ def check_space(path: Path, n_samples: int, n: int, rate_hz: float) -> None:
     free = shutil.disk_usage(folder).free
     if need > free:
         fit = max(free - len(header_line(n)), 0) // row_bytes_bound(n)
-        longest = f"at most {max(fit - 1, 0) / rate_hz:g} s" if fit else "no run at all"
+        limit = (f"at most {fit} samples fit: [run].duration_s must be at most {(fit - 1) / rate_hz!r} s "
+                 f"at {rate_hz:g} Hz" if fit else "not one sample fits")
         raise SpecError(f"{path}: the run's {n_samples} rows need up to {need / 1e9:.3g} GB "
                         f"({row_bytes_bound(n)} bytes a row) and {folder} has {free / 1e9:.3g} GB free; "
-                        f"[run].duration_s must be {longest} at {rate_hz:g} Hz, or free some space")
+                        f"{limit}, or free some space")
 
 
 def write_streamed(path: Path, head: str, blocks: Iterable[str]) -> int:

@@ -18,20 +18,22 @@ PROGRAM = r"""
 #include <string.h>
 #include "rpdr.h"
 
-static double log_rows[2001 * RPDR_N_LOG];
-static int status_rows[2001];
+static double log_rows[2001 * RPDR_N_LOG], log_chunked[2001 * RPDR_N_LOG];
+static int status_rows[2001], status_chunked[2001];
 
 int main(int argc, char **argv)
 {
     rpdr_controller_config c;
     rpdr_plant_config p;
     const double q0[2] = {-0.4537856055185257, 2.129301687433082}, qd0[2] = {0.0, 0.0};
-    long done = 0;
-    int i, st;
+    rpdr_simulation s;
+    long done = 0, rows = 0;
+    int i, st, calls;
     if (argc > 1 && strcmp(argv[1], "sizes") == 0) {
-        printf("controller %lu plant %lu controller_config %lu plant_config %lu\n",
+        printf("controller %lu plant %lu controller_config %lu plant_config %lu simulation %lu\n",
                (unsigned long)sizeof(rpdr_controller), (unsigned long)sizeof(rpdr_plant),
-               (unsigned long)sizeof(rpdr_controller_config), (unsigned long)sizeof(rpdr_plant_config));
+               (unsigned long)sizeof(rpdr_controller_config), (unsigned long)sizeof(rpdr_plant_config),
+               (unsigned long)sizeof(rpdr_simulation));
         return 0;
     }
     memset(&c, 0, sizeof c);
@@ -62,7 +64,24 @@ int main(int argc, char **argv)
     p.stribeck_velocity = 0.05;
     p.smoothing_velocity = 0.01;
     st = rpdr_simulate(&c, &p, q0, qd0, 2001, log_rows, status_rows, &done);
-    return st == 0 && done == 2001 ? 0 : 1;
+    if (st != 0 || done != 2001) {
+        return 1;
+    }
+    /* the same run resumed in chunks of 7: the same bytes */
+    if (rpdr_simulate_init(&s, &c, &p, q0, qd0, 2001) != 0) {
+        return 2;
+    }
+    for (calls = 0; rows < 2001 && calls < 1000; ++calls) {
+        if (rpdr_simulate_chunk(&s, 7, log_chunked + rows * RPDR_N_LOG, status_chunked + rows, &done) != 0) {
+            return 3;
+        }
+        rows += done;
+    }
+    if (rows != 2001 || memcmp(log_rows, log_chunked, sizeof log_rows) != 0
+        || memcmp(status_rows, status_chunked, sizeof status_rows) != 0) {
+        return 4;
+    }
+    return 0;
 }
 """
 
@@ -87,11 +106,17 @@ def test_controller_struct_at_most_256_bytes(program, lib):
     assert sizes["controller"] == ctypes.sizeof(m.Controller)          # the binding mirrors the C layout
     assert sizes["plant"] == ctypes.sizeof(m.Plant)
     assert sizes["controller_config"] == ctypes.sizeof(m.ControllerConfig)
+    assert sizes["simulation"] == ctypes.sizeof(m.Simulation)
+
+
+def test_run_in_chunks_is_the_whole_run_in_c(program):
+    """The paper's run through rpdr_simulate and through rpdr_simulate_chunk, 7 samples a call: memcmp-equal."""
+    assert subprocess.run([str(program)]).returncode == 0
 
 
 @pytest.mark.skipif(not shutil.which("valgrind"), reason="valgrind not installed")
 def test_whole_run_allocates_nothing(program):
-    """A whole closed-loop run of the paper's experiment in C: valgrind counts 0 heap allocations."""
+    """A whole closed-loop run of the paper's experiment in C, then in chunks: valgrind counts 0 heap allocations."""
     run = subprocess.run(["valgrind", "--error-exitcode=1", str(program)], capture_output=True, text=True)
     assert run.returncode == 0, run.stderr[-2000:]
     usage = re.search(r"total heap usage: ([\d,]+) allocs", run.stderr)
