@@ -11,7 +11,7 @@ import signal
 import sys
 import tempfile
 import time
-from collections.abc import Sequence
+from collections.abc import Iterator, Sequence
 from pathlib import Path
 
 import numpy as np
@@ -98,6 +98,12 @@ def cmd_build(args: argparse.Namespace) -> int:
 # ---- eval ------------------------------------------------------------------
 
 def _read_points(path: Path, cols: list[str]) -> np.ndarray:
+    blocks = list(_point_blocks(path, cols))
+    return np.concatenate(blocks) if blocks else np.zeros((0, len(cols)))
+
+
+def _point_blocks(path: Path, cols: list[str], block_rows: int = 65536) -> Iterator[np.ndarray]:
+    """The columns `cols` of a CSV file, at most block_rows rows at a time; SpecError naming what is wrong."""
     if not path.is_file():
         raise SpecError(f"{path}: no such input file")
     try:
@@ -117,11 +123,15 @@ def _read_points(path: Path, cols: list[str]) -> np.ndarray:
                         raise SpecError(f"{path}: line {reader.line_num}, column {c}: expected a number, "
                                         f"got {row[c]!r}") from None
                 rows.append(vals)
+                if len(rows) == block_rows:
+                    yield np.array(rows, dtype=float)
+                    rows = []
     except UnicodeDecodeError as exc:
         raise SpecError(f"{path}: not UTF-8 text ({exc.reason} at byte {exc.start})") from None
     except csv.Error as exc:
         raise SpecError(f"{path}: malformed CSV: {exc}") from None
-    return np.array(rows, dtype=float).reshape(-1, len(cols))
+    if rows:
+        yield np.array(rows, dtype=float)
 
 
 def cmd_eval(args: argparse.Namespace) -> int:
@@ -221,9 +231,13 @@ def _read_traj(path: Path) -> dict[str, np.ndarray]:
         n += 1
     if n == 0:
         raise SpecError(f"{path}: missing column(s) q1; expected t,q1..qn,qd1..qdn,u1..un")
-    cols = _traj_header(n)[:-1]
-    data = _read_points(path, cols)
-    return {c: data[:, i] for i, c in enumerate(cols)}
+    from .trajectory import PlotView
+    with open(path, "rb") as f:     # rows, to size the view: a long trajectory is read into its envelope
+        lines = sum(block.count(b"\n") for block in iter(lambda: f.read(1 << 20), b""))
+    view = PlotView(max(lines - 1, 1))
+    for block in _point_blocks(path, _traj_header(n)[:-1]):
+        view.add(block)
+    return view.columns(n)
 
 
 def _plot(runs: dict[str, dict[str, np.ndarray]], out: Path, goal_deg=None) -> None:

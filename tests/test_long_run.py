@@ -135,7 +135,7 @@ def max_rss_mb(argv: list[str], cwd: Path) -> float:
 
 @pytest.mark.parametrize("plot", [False, True], ids=["csv", "csv_and_plot"])
 def test_a_long_runs_memory_does_not_grow_with_its_length(tmp_path, plot):
-    """A 1e6-sample run's peak memory is that of a 2-sample run plus at most 64 MB.
+    """A 1e6-sample run's peak memory is that of a 2-sample run plus at most 64 MB; so is its `ccgen plot`.
 
     Before streaming, a 1e6-sample `ccgen simulate` peaked at 410 MB, 316 MB above
     a 2-sample run (about 320 bytes a sample: the log, its columns, every CSV row
@@ -156,6 +156,11 @@ def test_a_long_runs_memory_does_not_grow_with_its_length(tmp_path, plot):
         lines = sum(block.count(b"\n") for block in iter(lambda: f.read(1 << 20), b""))
     assert lines == 1 + 1_000_000
     assert long - short < 64.0
+    if not plot:    # `ccgen plot` of the long CSV reads it into the same envelope (it held 502 MB before)
+        short = max_rss_mb(["plot", "short.csv", "--output", "short.png"], tmp_path)
+        long = max_rss_mb(["plot", "long.csv", "--output", "long.png"], tmp_path)
+        print(f"  plot max RSS: 2 rows {short:.0f} MB, 1e6 rows {long:.0f} MB")
+        assert long - short < 64.0
 
 
 # ---- atomic output, refusal up front ----------------------------------------------------
