@@ -7,10 +7,11 @@ import difflib
 import io
 import math
 import os
+import signal
 import sys
 import tempfile
 import time
-from collections.abc import Sequence
+from collections.abc import Iterator, Sequence
 from pathlib import Path
 
 import numpy as np
@@ -97,6 +98,12 @@ def cmd_build(args: argparse.Namespace) -> int:
 # ---- eval ------------------------------------------------------------------
 
 def _read_points(path: Path, cols: list[str]) -> np.ndarray:
+    blocks = list(_point_blocks(path, cols))
+    return np.concatenate(blocks) if blocks else np.zeros((0, len(cols)))
+
+
+def _point_blocks(path: Path, cols: list[str], block_rows: int = 65536) -> Iterator[np.ndarray]:
+    """The columns `cols` of a CSV file, at most block_rows rows at a time; SpecError naming what is wrong."""
     if not path.is_file():
         raise SpecError(f"{path}: no such input file")
     try:
@@ -116,11 +123,15 @@ def _read_points(path: Path, cols: list[str]) -> np.ndarray:
                         raise SpecError(f"{path}: line {reader.line_num}, column {c}: expected a number, "
                                         f"got {row[c]!r}") from None
                 rows.append(vals)
+                if len(rows) == block_rows:
+                    yield np.array(rows, dtype=float)
+                    rows = []
     except UnicodeDecodeError as exc:
         raise SpecError(f"{path}: not UTF-8 text ({exc.reason} at byte {exc.start})") from None
     except csv.Error as exc:
         raise SpecError(f"{path}: malformed CSV: {exc}") from None
-    return np.array(rows, dtype=float).reshape(-1, len(cols))
+    if rows:
+        yield np.array(rows, dtype=float)
 
 
 def cmd_eval(args: argparse.Namespace) -> int:
@@ -158,43 +169,54 @@ def cmd_eval(args: argparse.Namespace) -> int:
 # ---- simulate / plot ---------------------------------------------------------
 
 def _traj_header(n: int) -> list[str]:
-    return (["t"] + [f"q{i + 1}" for i in range(n)] + [f"qd{i + 1}" for i in range(n)]
-            + [f"u{i + 1}" for i in range(n)] + ["status"])
+    from .trajectory import header
+    return header(n)
+
+
+def _interrupt(signum: int, frame) -> None:
+    raise KeyboardInterrupt   # a terminated run cleans up as an interrupted one: no temporary left
 
 
 def cmd_simulate(args: argparse.Namespace) -> int:
-    from .runtime import library_for, simulate
+    """Run in chunks, each chunk's rows appended to a temporary file renamed into place at the end."""
+    from . import trajectory
+    from .runtime import chunks, library_for, start
 
     exp = experiment_mod.load(args.experiment)
     lib = library_for(exp.mech, progress=_say)
-    run = simulate(exp, lib)    # checks q0 and the goal against the model first
-    n = run.q.shape[1]
+    run = start(exp, lib)    # checks q0 and the goal against the model first
+    n = len(exp.mech.independent)
+    out = Path(args.output)
+    trajectory.check_space(out, exp.n_samples, n, exp.rate_hz)
+    view = trajectory.PlotView(exp.n_samples) if args.plot else None
+    nonzero = 0
 
-    def write(f) -> None:
-        w = csv.writer(f, lineterminator="\n")
-        w.writerow(_traj_header(n))
-        for k in range(run.t.shape[0]):
-            vals = [run.t[k], *run.q[k], *run.qdot[k], *run.u[k]]
-            w.writerow([_fmt(v) for v in vals] + [int(run.status[k])])
+    def blocks():
+        nonlocal nonzero
+        for log, status in chunks(run):
+            nonzero += int(np.count_nonzero(status))
+            if view is not None:
+                view.add(log)
+            yield from trajectory.text_blocks(log, status)
 
-    _atomic_write(Path(args.output), write)
-    if args.plot:
-        _plot({exp.source: _columns(run)}, Path(args.plot), tuple(math.degrees(g) for g in exp.goal))
-    if run.run_status:
-        _say(f"simulate: the run stopped at t = {run.t[-1]:.4f} s of {exp.duration_s} s: "
-             f"{sys.modules[type(lib).__module__].status_text(run.run_status)}; {run.t.shape[0]} rows written")
+    previous = signal.signal(signal.SIGTERM, _interrupt)
+    try:
+        trajectory.write_streamed(out, trajectory.header_line(n), blocks())
+    finally:
+        signal.signal(signal.SIGTERM, previous)
+    if view is not None:
+        if view.decimated:
+            _say(f"simulate: the plot draws the run's {run.rows} samples as the min/max envelope of spans of "
+                 f"{view.stride}")
+        _plot({exp.source: view.columns(n)}, Path(args.plot), tuple(math.degrees(g) for g in exp.goal))
+    last_t = (run.rows - 1) / exp.rate_hz
+    if run.status:
+        _say(f"simulate: the run stopped at t = {last_t:.4f} s of {exp.duration_s} s: "
+             f"{sys.modules[type(lib).__module__].status_text(run.status)}; {run.rows} rows written")
         return EXIT_FAILED
-    nonzero = int(np.count_nonzero(run.status))
     if nonzero:
         _say(f"simulate: {nonzero} samples returned a non-zero controller status (see the status column)")
     return EXIT_OK
-
-
-def _columns(run) -> dict[str, np.ndarray]:
-    cols = {"t": run.t}
-    for i in range(run.q.shape[1]):
-        cols[f"q{i + 1}"], cols[f"qd{i + 1}"], cols[f"u{i + 1}"] = run.q[:, i], run.qdot[:, i], run.u[:, i]
-    return cols
 
 
 def _read_traj(path: Path) -> dict[str, np.ndarray]:
@@ -211,9 +233,13 @@ def _read_traj(path: Path) -> dict[str, np.ndarray]:
         n += 1
     if n == 0:
         raise SpecError(f"{path}: missing column(s) q1; expected t,q1..qn,qd1..qdn,u1..un")
-    cols = _traj_header(n)[:-1]
-    data = _read_points(path, cols)
-    return {c: data[:, i] for i, c in enumerate(cols)}
+    from .trajectory import PlotView
+    with open(path, "rb") as f:     # rows, to size the view: a long trajectory is read into its envelope
+        lines = sum(block.count(b"\n") for block in iter(lambda: f.read(1 << 20), b""))
+    view = PlotView(max(lines - 1, 1))
+    for block in _point_blocks(path, _traj_header(n)[:-1]):
+        view.add(block)
+    return view.columns(n)
 
 
 def _plot(runs: dict[str, dict[str, np.ndarray]], out: Path, goal_deg=None) -> None:
