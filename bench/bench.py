@@ -26,6 +26,7 @@ sys.path[:0] = [str(ROOT), str(BENCH)]
 
 from codegen import experiment, mechanism, runtime  # noqa: E402
 from codegen.build import STRICT  # noqa: E402
+from codegen.outputs import json_text, write_file  # noqa: E402
 
 MECHANISMS = ("fourbar", "slidercrank", "rpdr", "rrr3")
 PAPER = ROOT / "experiments" / "paper.toml"
@@ -234,7 +235,7 @@ after = status("VmHWM")
 status = status_rows
 size = (log.base if log.base is not None else log).nbytes + (status.base if status.base is not None else status).nbytes
 print(json.dumps({{"before_mb": before, "after_mb": after, "log_mb": size / 2**20, "samples": int(log.shape[0]),
-                  "run_status": st}}))
+                  "run_status": st}}, allow_nan=False))
 """
     out = subprocess.run([sys.executable, "-c", code], check=True, capture_output=True, text=True)
     res = json.loads(out.stdout)
@@ -517,7 +518,7 @@ def main() -> int:
     output.parent.mkdir(parents=True, exist_ok=True)
     shown = lambda p: str(p.relative_to(ROOT)) if p.is_relative_to(ROOT) else str(p)  # noqa: E731
     r["plots"] = [shown(p) for p in plots(r, output.parent)]
-    output.write_text(json.dumps(r, indent=2, default=float) + "\n")
+    write_file(output, json_text(r, default=float), "--output")     # strict JSON: a non-finite number is null
     print(f"machine: {r['machine']['cpu']}, {r['machine']['cores']} cores; {r['machine']['cc']}; "
           f"Python {r['machine']['python']}\n")
     print(table(r))

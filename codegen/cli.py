@@ -6,9 +6,7 @@ import csv
 import difflib
 import io
 import math
-import os
 import sys
-import tempfile
 import time
 from collections.abc import Sequence
 from pathlib import Path
@@ -18,21 +16,23 @@ import numpy as np
 from . import __version__
 from . import experiment as experiment_mod
 from . import mechanism as mechanism_mod
-from .errors import BuildError, SpecError
+from . import outputs
+from .errors import BuildError, SpecError, shown
+from .table import header as csv_header
+from .table import read_columns
 
 EXIT_OK, EXIT_FAILED, EXIT_BAD_INPUT = 0, 1, 2
 
 
-def _say(msg: str) -> None:
-    print(msg, file=sys.stderr, flush=True)
+def _say(msg: str, lines: bool = False) -> None:
+    """One message on stderr, every control character escaped (newlines kept only with `lines`)."""
+    print(shown(msg, lines=lines), file=sys.stderr, flush=True)
 
 
-def _atomic_write(path: Path, write) -> None:
-    """Write `path` from `write(stream)`, atomically (render.write_file)."""
-    from .render import write_file
-    buf = io.StringIO(newline="")
-    write(buf)
-    write_file(Path(path), buf.getvalue())
+def _atomic_write(path: Path, write, what: str = "--output") -> None:
+    """Write `path` from `write(stream)` (a text stream), by outputs.open_output's rules."""
+    with outputs.open_output(path, what) as f:
+        write(f)
 
 
 def _fmt(x: float) -> str:
@@ -47,6 +47,8 @@ def cmd_generate(args: argparse.Namespace) -> int:
 
     specs = args.mechanism or mechanism_mod.builtin_names()
     out_root = Path(args.output_dir)
+    if not args.check:
+        outputs.check_output_dir(out_root, "--output-dir")
     stale = 0
     for spec in specs:
         mech = mechanism_mod.load(spec)
@@ -59,7 +61,7 @@ def cmd_generate(args: argparse.Namespace) -> int:
         changed = generate(mech, options, out_root, progress)
         if not args.quiet:
             what = ", ".join(changed) if changed else "unchanged"
-            _say(f"generated {out_root / mech.name} in {time.perf_counter() - t0:.2f} s ({what})")
+            _say(f"generated {shown(out_root / mech.name)} in {time.perf_counter() - t0:.2f} s ({what})")
     return EXIT_FAILED if stale else EXIT_OK
 
 
@@ -83,54 +85,35 @@ def cmd_build(args: argparse.Namespace) -> int:
     from .build import shared_library
 
     gen = Path(args.generated)
+    outputs.check_output_dir(args.build_dir, "--build-dir")
     names = args.mechanism or sorted(p.name for p in gen.iterdir() if p.is_dir() and not p.name.startswith("."))
     if not names:
-        raise SpecError(f"{gen}: nothing generated to build (run `ccgen generate`)")
+        raise SpecError(f"{shown(gen)}: nothing generated to build (run `ccgen generate`)")
     for name in names:
         if not (gen / name).is_dir():
-            raise SpecError(f"{gen / name}: no generated code for {name!r}")
+            raise SpecError(f"{shown(gen / name)}: no generated code for {name!r}")
         lib = shared_library(gen / name, Path(args.build_dir), name, force=args.force)
-        _say(f"built {lib}")
+        _say(f"built {shown(lib)}")
     return EXIT_OK
 
 
 # ---- eval ------------------------------------------------------------------
 
-def _read_points(path: Path, cols: list[str]) -> np.ndarray:
-    if not path.is_file():
-        raise SpecError(f"{path}: no such input file")
-    try:
-        with open(path, newline="", encoding="utf-8") as f:
-            reader = csv.DictReader(f)
-            header = reader.fieldnames or []
-            missing = [c for c in cols if c not in header]
-            if missing:
-                raise SpecError(f"{path}: missing column(s) {', '.join(missing)}; expected {','.join(cols)}")
-            rows = []
-            for row in reader:
-                vals = []
-                for c in cols:
-                    try:
-                        vals.append(float(row[c]))
-                    except (TypeError, ValueError):
-                        raise SpecError(f"{path}: line {reader.line_num}, column {c}: expected a number, "
-                                        f"got {row[c]!r}") from None
-                rows.append(vals)
-    except UnicodeDecodeError as exc:
-        raise SpecError(f"{path}: not UTF-8 text ({exc.reason} at byte {exc.start})") from None
-    except csv.Error as exc:
-        raise SpecError(f"{path}: malformed CSV: {exc}") from None
-    return np.array(rows, dtype=float).reshape(-1, len(cols))
+def _read_points(path: Path, cols: list[str], known: tuple[str, ...] = (), command: str = "") -> np.ndarray:
+    """The columns `cols` of a CSV table (table.read_columns); unknown columns are listed in a warning."""
+    warn = (lambda m: _say(f"{command}: warning: {m}")) if command else None
+    return read_columns(path, cols, known, warn)
 
 
 def cmd_eval(args: argparse.Namespace) -> int:
     from .runtime import library_for
 
+    outputs.check_output([("--output", args.output)], [("--input", args.input)])
     mech = mechanism_mod.load(args.mechanism)
     n = len(mech.independent)
     qcols = [f"q{i + 1}" for i in range(n)]
     qdcols = [f"qd{i + 1}" for i in range(n)]
-    data = _read_points(Path(args.input), qcols + qdcols)
+    data = _read_points(Path(args.input), qcols + qdcols, command="eval")
     lib = library_for(mech, progress=_say)
     res = lib.model(np.ascontiguousarray(data[:, :n]), np.ascontiguousarray(data[:, n:]))
     passive = [mech.coordinates.index(c) for c in mech.passive]
@@ -163,6 +146,9 @@ def _traj_header(n: int) -> list[str]:
 def cmd_simulate(args: argparse.Namespace) -> int:
     from .runtime import library_for, simulate
 
+    outputs.check_output([("--output", args.output), ("--plot", args.plot)], [("--experiment", args.experiment)])
+    if args.plot:
+        outputs.image_format(args.plot, "--plot")
     exp = experiment_mod.load(args.experiment)
     lib = library_for(exp.mech, progress=_say)
     run = simulate(exp, lib)    # checks q0 and the goal against the model first
@@ -177,7 +163,7 @@ def cmd_simulate(args: argparse.Namespace) -> int:
 
     _atomic_write(Path(args.output), write)
     if args.plot:
-        _plot({exp.source: _columns(run)}, Path(args.plot), tuple(math.degrees(g) for g in exp.goal))
+        _plot({exp.source: _columns(run)}, Path(args.plot), tuple(math.degrees(g) for g in exp.goal), "--plot")
     if run.run_status:
         _say(f"simulate: the run stopped at t = {run.t[-1]:.4f} s of {exp.duration_s} s: "
              f"{sys.modules[type(lib).__module__].status_text(run.run_status)}; {run.t.shape[0]} rows written")
@@ -198,41 +184,49 @@ def _columns(run) -> dict[str, np.ndarray]:
 def _read_traj(path: Path) -> dict[str, np.ndarray]:
     """A trajectory CSV (t, q1..qn, qd1..qdn, u1..un, ...) as columns."""
     if not path.is_file():
-        raise SpecError(f"{path}: no such trajectory file")
-    try:
-        with open(path, newline="", encoding="utf-8") as f:
-            header = next(csv.reader(f), [])
-    except (UnicodeDecodeError, csv.Error) as exc:
-        raise SpecError(f"{path}: not a readable CSV: {exc}") from None
+        raise SpecError(f"{shown(path)}: no such trajectory file")
+    header = csv_header(path)
     n = 0
     while f"q{n + 1}" in header:
         n += 1
     if n == 0:
-        raise SpecError(f"{path}: missing column(s) q1; expected t,q1..qn,qd1..qdn,u1..un")
+        raise SpecError(f"{shown(path)}: missing column(s) q1; expected t,q1..qn,qd1..qdn,u1..un")
     cols = _traj_header(n)[:-1]
-    data = _read_points(path, cols)
+    data = _read_points(path, cols, known=("status",), command="plot")
     return {c: data[:, i] for i, c in enumerate(cols)}
 
 
-def _plot(runs: dict[str, dict[str, np.ndarray]], out: Path, goal_deg=None) -> None:
+def _plot(runs: dict[str, dict[str, np.ndarray]], out: Path, goal_deg=None, what: str = "--output") -> None:
+    """Figure 8 of `runs` drawn in memory, then written to `out` by outputs.write_file (format from its name)."""
     from .plot import figure8
 
-    tmp = out.with_name(f".{out.stem}.tmp{out.suffix}")
-    figure8(runs, tmp, goal_deg)
-    os.replace(tmp, out)
+    buf = io.BytesIO()
+    figure8(runs, buf, goal_deg, fmt=outputs.image_format(out, what))
+    outputs.write_file(out, buf.getvalue(), what)
 
 
 def cmd_plot(args: argparse.Namespace) -> int:
+    inputs = [("trajectory", args.trajectory)] + [("--overlay", p) for p in args.overlay]
+    outputs.check_output([("--output", args.output)], inputs)
+    outputs.image_format(args.output, "--output")
     runs = {Path(p).stem: _read_traj(Path(p)) for p in [args.trajectory, *args.overlay]}
     _plot(runs, Path(args.output))
-    _say(f"wrote {args.output}")
+    _say(f"wrote {shown(args.output)}")
     return EXIT_OK
 
 
 # ---- entry point --------------------------------------------------------------
 
+class _Parser(argparse.ArgumentParser):
+    """argparse, with its usage errors printed safely (a hostile argument cannot carry terminal escapes)."""
+
+    def error(self, message: str):
+        self.print_usage(sys.stderr)
+        self.exit(EXIT_BAD_INPUT, f"{self.prog}: error: {shown(message)}\n")
+
+
 def parser() -> argparse.ArgumentParser:
-    ap = argparse.ArgumentParser(prog="ccgen", description="Symbolic code generation for closed-chain mechanisms.")
+    ap = _Parser(prog="ccgen", description="Symbolic code generation for closed-chain mechanisms.")
     ap.add_argument("--version", action="version", version=f"ccgen {__version__}")
     sub = ap.add_subparsers(dest="command", required=True, metavar="COMMAND")
 
@@ -295,7 +289,10 @@ def main(argv: Sequence[str] | None = None) -> int:
         _say(f"ccgen {args.command}: error: {exc}")
         return EXIT_BAD_INPUT
     except BuildError as exc:
-        _say(f"ccgen {args.command}: build failed: {exc}")
+        _say(f"ccgen {args.command}: build failed: {exc}", lines=True)
+        return EXIT_FAILED
+    except OSError as exc:      # not foreseen by a check: one line, not a traceback
+        _say(f"ccgen {args.command}: error: {exc}")
         return EXIT_FAILED
     except KeyboardInterrupt:
         _say(f"ccgen {args.command}: interrupted")

@@ -8,3 +8,33 @@ class SpecError(ValueError):
 
 class BuildError(RuntimeError):
     """Compiling the generated C failed; the message carries the compiler's output."""
+
+
+_NAMED = {"\n": "\\n", "\r": "\\r", "\t": "\\t"}
+
+
+def shown(text: object, lines: bool = False) -> str:
+    """`text` (a path or a message) safe to print: every non-printable character escaped, repr-style.
+
+    Control characters (NUL, ESC, newline, ...), format and separator characters
+    become \\xNN, \\uNNNN or \\n, so a file name cannot inject terminal escapes or
+    fake lines; bytes that are not UTF-8 (os.fsdecode's surrogate escapes) become
+    \\xNN. Backslashes are kept as they are, so escaping twice changes nothing.
+    With `lines`, newlines and tabs are kept (a multi-line message such as a
+    compiler's output).
+    """
+    out = []
+    for c in str(text):
+        if c.isprintable() or (lines and c in "\n\t"):
+            out.append(c)
+        elif c in _NAMED:
+            out.append(_NAMED[c])
+        elif 0xDC80 <= ord(c) <= 0xDCFF:                # an undecodable byte of a file name
+            out.append(f"\\x{ord(c) - 0xDC00:02x}")
+        elif ord(c) < 0x100:
+            out.append(f"\\x{ord(c):02x}")
+        elif ord(c) < 0x10000:
+            out.append(f"\\u{ord(c):04x}")
+        else:
+            out.append(f"\\U{ord(c):08x}")
+    return "".join(out)

@@ -2,6 +2,7 @@
 from __future__ import annotations
 
 from pathlib import Path
+from typing import BinaryIO
 
 import matplotlib
 
@@ -10,11 +11,13 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
 
-def figure8(runs: dict[str, dict[str, np.ndarray]], out: Path, goal_deg: tuple[float, ...] | None = None,
-            title: str = "", prismatic: tuple[int, ...] = (), styles: tuple[str, ...] = ()) -> Path:
+def figure8(runs: dict[str, dict[str, np.ndarray]], out: Path | BinaryIO, goal_deg: tuple[float, ...] | None = None,
+            title: str = "", prismatic: tuple[int, ...] = (), styles: tuple[str, ...] = (),
+            fmt: str | None = None) -> Path | BinaryIO:
     """The paper's layout: rows q, q̇, u; a column per joint. `runs` maps a label to columns t, q1.., qd1.., u1.. (SI).
 
     Angles are drawn in degrees; `prismatic` lists the 1-based joints drawn in m instead.
+    `out` is a path or a binary file; `fmt` the image format (default: the path's extension, else png).
     """
     n = 0
     first = next(iter(runs.values()))
@@ -41,7 +44,10 @@ def figure8(runs: dict[str, dict[str, np.ndarray]], out: Path, goal_deg: tuple[f
         ax.set_xlabel("t (s)")
     axes[0, 0].legend(loc="best", fontsize=8)
     fig.suptitle(title or "PD + gravity compensation (Figure 8 layout)")
-    out.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(out, dpi=110)
-    plt.close(fig)
+    try:
+        if isinstance(out, Path):
+            out.parent.mkdir(parents=True, exist_ok=True)
+        fig.savefig(out, dpi=110, format=fmt or (None if isinstance(out, Path) else "png"))
+    finally:
+        plt.close(fig)
     return out

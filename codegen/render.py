@@ -10,6 +10,8 @@ from typing import Any
 
 import jinja2
 
+from .outputs import write_file  # noqa: F401  (the one writer of single files, re-exported for its callers)
+
 TEMPLATE_DIR = Path(__file__).resolve().parent.parent / "templates"
 
 # template -> output name, with {name} the mechanism's name.
@@ -43,31 +45,6 @@ def render(ctx: dict[str, Any]) -> dict[str, str]:
 def with_preamble(preamble: str, files: dict[str, str]) -> dict[str, str]:
     """CasADi's files, each behind one preamble comment line (their own text is untouched)."""
     return {name: f"/* {preamble} */\n{text}" for name, text in files.items()}
-
-
-def write_file(path: Path, data: str | bytes) -> None:
-    """Write one file atomically: a temporary file in its folder, renamed into place when complete.
-
-    A reader never sees half a file, and a failure leaves the previous file whole.
-    The file gets ordinary permissions (0666 less the umask), not mkstemp's 0600.
-    """
-    path = Path(path)
-    if path.is_dir():
-        from .errors import SpecError
-        raise SpecError(f"{path}: is a directory, expected a file name")
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", dir=path.parent)
-    umask = os.umask(0)
-    os.umask(umask)
-    try:
-        with os.fdopen(fd, "wb") as f:
-            f.write(data.encode("utf-8") if isinstance(data, str) else data)
-        os.chmod(tmp, 0o666 & ~umask)
-        os.replace(tmp, path)
-    except BaseException:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
-        raise
 
 
 _RENAME_EXCHANGE = 2   # renameat2(2) flag: swap two paths atomically (Linux 3.15+)

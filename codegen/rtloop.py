@@ -29,10 +29,10 @@ from . import __version__
 from . import experiment as experiment_mod
 from .build import CFLAGS, c_sources, compiler
 from .context import Options, comment_text, context
-from .errors import BuildError, SpecError
+from .errors import BuildError, SpecError, shown
 from .experiment import Experiment
 from .mechanism import Mechanism, digest, is_builtin
-from .render import write_file
+from .outputs import check_output, check_output_dir, write_file
 
 TEMPLATE = "rt_loop.c.j2"
 POSIX = ["-D_POSIX_C_SOURCE=200809L"]   # clock_nanosleep, sched_setscheduler, mlockall under -std=c99
@@ -232,24 +232,29 @@ def build(mech: Mechanism, out_dir: Path | str | None = None) -> Path:
     os.umask(umask)
     os.chmod(tmp, 0o777 & ~umask)
     os.replace(tmp, exe)
-    stamp.write_text(h.hexdigest())
+    write_file(stamp, h.hexdigest(), "--build-dir")
     return exe
 
 
 # ---- the command ---------------------------------------------------------------
 
 def _say(msg: str) -> None:
-    print(msg, file=sys.stderr, flush=True)
+    print(shown(msg), file=sys.stderr, flush=True)
 
 
 def cmd_rt_loop(args: argparse.Namespace) -> int:
     """Export the config, build the program, run it with its output streamed; its exit status 2 is a SpecError."""
     from . import runtime
 
+    if args.build_dir:
+        check_output_dir(args.build_dir, "--build-dir")
+    if args.log:       # written by the program itself, directly (fopen "w": a symlink is followed, no node replaced)
+        check_output([("--log", args.log)], [("--experiment", args.experiment)])
     exp = experiment_mod.load(args.experiment)
     out_dir = Path(args.build_dir) if args.build_dir else runtime.roots(exp.mech)[1]
     name = program_name(exp.mech)
     cfg = out_dir / f"{name}.cfg"
+    check_output([("--log", args.log)], [("config", cfg)])
     _write_if_changed(cfg, export_config(exp))
     exe = build(exp.mech, out_dir)
     if args.build_only:
@@ -303,7 +308,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         _say(f"ccgen {args.command}: error: {exc}")
         return 2
     except BuildError as exc:
-        _say(f"ccgen {args.command}: build failed: {exc}")
+        print(shown(f"ccgen {args.command}: build failed: {exc}", lines=True), file=sys.stderr, flush=True)
         return 1
     except KeyboardInterrupt:
         _say(f"ccgen {args.command}: interrupted")

@@ -18,9 +18,16 @@ KEYS = {"region_deg", "singularity_free", "sigma_exists", "min_abs_det", "beta_u
         "kp_min", "certified", "level_set", "reasons"}
 
 
+def strict_json(text: str):
+    """json.loads refusing NaN, Infinity and -Infinity: RFC 8259 has no such numbers (Python accepts them)."""
+    def refuse(name: str):
+        raise ValueError(f"invalid JSON: {name}")
+    return json.loads(text, parse_constant=refuse)
+
+
 def certify(args, tmp_path=None):
     run = subprocess.run(CCGEN + ["certify", *args, "--json", "--trials", "6"], capture_output=True, text=True)
-    return run.returncode, (json.loads(run.stdout) if run.stdout.strip() else None), run.stderr
+    return run.returncode, (strict_json(run.stdout) if run.stdout.strip() else None), run.stderr
 
 
 @pytest.fixture(scope="module")
@@ -112,6 +119,15 @@ def test_region_with_a_type2_point_fails(tmp_path):
     code, rep, _ = certify([str(PAPER), "--region=40,70,110,140"])
     assert code == 1 and not rep["certified"] and not rep["singularity_free"]
     assert rep["min_abs_det_lower_bound"] < 1e-4
+
+
+def test_singular_region_is_valid_json_with_a_reason():
+    """Issue 11 item 9: the bound is infinite over a box around the type-2 point; it used to print Infinity."""
+    code, rep, err = certify([str(PAPER), "--region=55,58,122,124"])     # strict parse inside
+    assert code == 1 and rep is not None, err
+    assert rep["beta_upper"] is None
+    assert "singular configuration" in rep["beta_upper_reason"]
+    assert not rep["certified"] and any("no finite bound" in r for r in rep["reasons"])
 
 
 @pytest.mark.parametrize("region", ["1,2,3", "a,b,c,d", "30,-30,120,180", "nan,1,2,3"])

@@ -107,6 +107,37 @@ def test_eval_header_only_input_and_column_order(tmp_path):
     assert header == EVAL_HEADER
     assert [float(x) for x in body[0][:4]] == [0.1, 2.5, 0.3, -0.2]
     assert body[0][-1] == "0"
+    assert r.stderr.splitlines() == [f"eval: warning: {shuffled}: ignoring column(s) note"]
+
+
+def test_eval_accepts_a_byte_order_mark(tmp_path):
+    """Spreadsheets save UTF-8 CSV with a BOM; the first column is still q1 (it used to be "\ufeffq1", missing)."""
+    (tmp_path / "bom.csv").write_bytes(b"\xef\xbb\xbfq1,q2,qd1,qd2\n0.1,2.5,0.3,-0.2\n")
+    (tmp_path / "plain.csv").write_bytes(b"q1,q2,qd1,qd2\n0.1,2.5,0.3,-0.2\n")
+    for name in ("bom", "plain"):
+        r = ccgen("eval", "rpdr", "--input", f"{name}.csv", "--output", f"{name}_out.csv", cwd=tmp_path)
+        assert r.returncode == 0 and r.stderr == "", r.stderr
+    assert (tmp_path / "bom_out.csv").read_bytes() == (tmp_path / "plain_out.csv").read_bytes()
+
+
+def test_eval_lists_every_unknown_column_once_in_one_warning(tmp_path):
+    """An earlier eval's output fed back in: its output columns are ignored, and named."""
+    first = write_points(tmp_path / "in.csv", [GOOD[0]])
+    assert ccgen("eval", "rpdr", "--input", first, "--output", "out1.csv", cwd=tmp_path).returncode == 0
+    r = ccgen("eval", "rpdr", "--input", "out1.csv", "--output", "out2.csv", cwd=tmp_path)
+    assert r.returncode == 0, r.stderr
+    assert r.stderr.splitlines() == ["eval: warning: out1.csv: ignoring column(s) " + ", ".join(EVAL_HEADER[4:])]
+    assert (tmp_path / "out2.csv").read_text() == (tmp_path / "out1.csv").read_text()
+
+
+def test_eval_non_finite_inputs_are_read_and_get_a_status(tmp_path):
+    """nan and inf (as ccgen itself writes them) are read; the C returns STATUS_NONFINITE_INPUT (1), zero outputs."""
+    (tmp_path / "in.csv").write_text("q1,q2,qd1,qd2\nnan,2.5,0,0\n0.1,2.5,-inf,0\n0.1,2.5,0,+Infinity\n")
+    r = ccgen("eval", "rpdr", "--input", "in.csv", "--output", "out.csv", cwd=tmp_path)
+    assert r.returncode == 0, r.stderr
+    _, body = read_csv(tmp_path / "out.csv")
+    assert [row[-1] for row in body] == ["1", "1", "1"]
+    assert all(float(x) == 0.0 for row in body for x in row[4:-1])
 
 
 # ---- simulate ------------------------------------------------------------------
@@ -201,6 +232,21 @@ def _setup_bad(tmp_path: Path, case: str):
     if case == "eval_missing_mechanism_file":
         return ["eval", "robot.toml", "--input", w("in.csv", "q1,q2,qd1,qd2\n0,2,0,0\n"),
                 "--output", "out.csv"], "robot.toml", "out.csv"
+    if case == "eval_duplicate_column":
+        return ["eval", "rpdr", "--input", w("in.csv", "q1,q2,qd1,qd2,q2\n0.1,2.5,0,0,2.6\n"),
+                "--output", "out.csv"], "q2", "out.csv"
+    if case == "eval_duplicate_unknown_column":
+        return ["eval", "rpdr", "--input", w("in.csv", "q1,q2,qd1,qd2,x,x\n0.1,2.5,0,0,1,2\n"),
+                "--output", "out.csv"], "x", "out.csv"
+    if case == "eval_underscore_number":
+        return ["eval", "rpdr", "--input", w("in.csv", "q1,q2,qd1,qd2\n1_0,2.5,0,0\n"),
+                "--output", "out.csv"], "1_0", "out.csv"
+    if case == "eval_non_ascii_digits":
+        return ["eval", "rpdr", "--input", w("in.csv", "q1,q2,qd1,qd2\n0.1,\u0662.5,0,0\n"),
+                "--output", "out.csv"], "q2", "out.csv"
+    if case == "eval_extra_field":
+        return ["eval", "rpdr", "--input", w("in.csv", "q1,q2,qd1,qd2\n0.1,2.5,0,0,7\n"),
+                "--output", "out.csv"], "line 2", "out.csv"
     if case == "eval_not_utf8":
         (tmp_path / "in.csv").write_bytes(b"q1,q2,qd1,qd2\n0.1,2.5,\xff\xfe,0\n")
         return ["eval", "rpdr", "--input", tmp_path / "in.csv", "--output", "out.csv"], "in.csv", "out.csv"
@@ -248,6 +294,9 @@ BAD_CASES = ["eval_bad_number", "eval_empty_field", "eval_short_row", "eval_miss
              "simulate_missing_experiment", "simulate_toml_syntax", "simulate_unknown_key", "simulate_wrong_type",
              "simulate_step_not_dividing", "simulate_unknown_mechanism",
              "plot_missing_trajectory", "plot_missing_column", "plot_bad_number"]
+# Issue 11's rough edge "eval's input CSV is strict": these used to be accepted, silently.
+BAD_CASES += ["eval_duplicate_column", "eval_duplicate_unknown_column", "eval_underscore_number",
+              "eval_non_ascii_digits", "eval_extra_field"]
 # These reveal bugs (see the report): today they end in a Python traceback with exit 1, and
 # the simulate cases also replace the existing output with a header-only CSV.
 BUG_CASES = ["eval_not_utf8", "eval_oversized_field", "simulate_goal_outside_workspace",

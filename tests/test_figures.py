@@ -22,6 +22,10 @@ def figures(tmp_path_factory):
     return out, run.stdout
 
 
+def _refuse(name: str):
+    raise ValueError(f"invalid JSON constant {name}")
+
+
 def _traj(tmp_path, experiment):
     out = tmp_path / f"{experiment}.csv"
     subprocess.run(CCGEN + ["simulate", "--experiment", str(ROOT / "experiments" / f"{experiment}.toml"),
@@ -35,7 +39,7 @@ def test_three_figures_and_the_summary(figures):
     for name in ("figure6.png", "figure7.png", "figure8.png"):
         data = (out / name).read_bytes()
         assert data[:8] == b"\x89PNG\r\n\x1a\n" and len(data) > 20_000, name
-    summary = json.loads((out / "summary.json").read_text())
+    summary = json.loads((out / "summary.json").read_text(), parse_constant=_refuse)     # strict JSON
     assert summary["paper"]["settling_time_s"] == 0.4
     assert set(summary["runs"]) == {"paper.toml", "paper_ideal.toml"}
     assert "settling to within 1 deg" in stdout and "~0.4" in stdout

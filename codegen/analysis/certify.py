@@ -12,7 +12,6 @@
 from __future__ import annotations
 
 import argparse
-import json
 import math
 import sys
 import time
@@ -24,6 +23,7 @@ import sympy as sp
 
 from .. import experiment as experiment_mod
 from ..errors import SpecError
+from ..outputs import json_text
 from .interval import Evaluator, Interval
 from .symbolic import Derivation, derive
 
@@ -336,13 +336,26 @@ def _region(text: str | None, mech_name: str) -> tuple[float, ...]:
     return vals
 
 
+def json_reasons(report: dict[str, Any]) -> dict[str, str]:
+    """Why a number of the report is not finite: the "<key>_reason" fields beside its null in the JSON."""
+    singular = "the region contains or touches a singular configuration or a point where the loop does not close"
+    return {
+        "beta_upper": f"no finite bound of |dg/dq| over the region: {singular}" if not report["singularity_free"]
+                      else "no finite bound of |dg/dq| over the region",
+        "beta_sampled": "no sampled point of the region assembles" if not report["sigma_exists"]
+                        else "|dg/dq| is not finite at a sampled point",
+        "min_abs_det_lower_bound": f"no finite lower bound of |det psi_q'|: {singular}",
+        "max_final_error_rad": "a simulated run did not end at a finite position",
+    }
+
+
 def cmd_certify(args: argparse.Namespace) -> int:
     exp = experiment_mod.load(args.experiment)
     region = _region(args.region, exp.mech.name)
     say = None if args.json else (lambda line: print(line, file=sys.stderr, flush=True))
     report = certify(exp, region, trials=args.trials, seed=args.seed, progress=say)
     if args.json:
-        print(json.dumps(report, indent=2))
+        print(json_text(report, json_reasons(report)), end="")
     else:
         print(f"certification of {exp.source} over q in {region} deg ({exp.mech.name})")
         rows = [("(a) sigma exists on the region", report["sigma_exists"]),

@@ -2,9 +2,8 @@
 from __future__ import annotations
 
 import argparse
-import json
+import io
 import math
-import os
 import sys
 from pathlib import Path
 from typing import Any
@@ -12,7 +11,8 @@ from typing import Any
 import numpy as np
 
 from .. import experiment as experiment_mod
-from ..errors import SpecError
+from ..errors import SpecError, shown
+from ..outputs import check_output_dir, json_text, write_file
 from ..runtime import ROOT, Run, library_for, simulate
 
 PAPER_SETTLING_S = 0.4          # "the robot achieved the desired goal within approximately 0.4 seconds"
@@ -56,8 +56,8 @@ def _columns(run: Run) -> dict[str, np.ndarray]:
     return cols
 
 
-def figure7(runs: dict[str, Run], exp: experiment_mod.Experiment, out: Path) -> None:
-    """The point-to-point path in joint space, inside the box D."""
+def figure7(runs: dict[str, Run], exp: experiment_mod.Experiment, out: Any) -> None:
+    """The point-to-point path in joint space, inside the box D, as PNG to `out` (a path or a binary file)."""
     import matplotlib
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
@@ -81,18 +81,17 @@ def figure7(runs: dict[str, Run], exp: experiment_mod.Experiment, out: Path) -> 
     ax.grid(True, alpha=0.3)
     ax.legend(loc="lower right", fontsize=8)
     ax.set_title("Figure 7: point-to-point path in joint space")
-    fig.savefig(out, dpi=110)
-    plt.close(fig)
-
-
-def _atomic(path: Path, draw) -> None:
-    tmp = path.with_name(f".{path.stem}.tmp{path.suffix}")
     try:
-        draw(tmp)
-        os.replace(tmp, path)
+        fig.savefig(out, dpi=110, format="png")
     finally:
-        if tmp.exists():
-            tmp.unlink()
+        plt.close(fig)
+
+
+def _png(draw) -> bytes:
+    """The bytes `draw(file)` writes into an in-memory file."""
+    buf = io.BytesIO()
+    draw(buf)
+    return buf.getvalue()
 
 
 def figures(exp_path: Path, ideal_path: Path, out_dir: Path, progress=None) -> dict[str, Any]:
@@ -100,25 +99,26 @@ def figures(exp_path: Path, ideal_path: Path, out_dir: Path, progress=None) -> d
     from ..plot import figure8
     from . import singularities
 
+    check_output_dir(out_dir, "--output-dir")
     exp, ideal = experiment_mod.load(exp_path), experiment_mod.load(ideal_path)
     if exp.mech.name != ideal.mech.name:
-        raise SpecError(f"{ideal.source}: a different mechanism ({ideal.mech.name}) from {exp.source}")
-    out_dir.mkdir(parents=True, exist_ok=True)
+        raise SpecError(f"{shown(ideal.source)}: a different mechanism ({ideal.mech.name}) from {shown(exp.source)}")
     lib = library_for(exp.mech)
     runs = {f"{exp.source} (realistic loop, 'experiment')": simulate(exp, lib),
             f"{ideal.source} (ideal loop, simulation)": simulate(ideal, lib)}
     say = progress or (lambda s: None)
 
     result, grid = singularities.analyse(exp.mech)
-    _atomic(out_dir / "figure6.png", lambda p: singularities.figure6(result, grid, open(p, "wb")))
-    say(f"wrote {out_dir / 'figure6.png'}")
-    _atomic(out_dir / "figure7.png", lambda p: figure7(runs, exp, p))
-    say(f"wrote {out_dir / 'figure7.png'}")
+    write_file(out_dir / "figure6.png", _png(lambda f: singularities.figure6(result, grid, f)), "--output-dir")
+    say(f"wrote {shown(out_dir / 'figure6.png')}")
+    write_file(out_dir / "figure7.png", _png(lambda f: figure7(runs, exp, f)), "--output-dir")
+    say(f"wrote {shown(out_dir / 'figure7.png')}")
     goal_deg = tuple(math.degrees(g) for g in exp.goal)
-    _atomic(out_dir / "figure8.png", lambda p: figure8(
-        {k: _columns(r) for k, r in runs.items()}, p, goal_deg,
-        "Figure 8: realistic loop (solid) against the ideal simulation (dashed)", styles=("-", "--")))
-    say(f"wrote {out_dir / 'figure8.png'}")
+    write_file(out_dir / "figure8.png", _png(lambda f: figure8(
+        {k: _columns(r) for k, r in runs.items()}, f, goal_deg,
+        "Figure 8: realistic loop (solid) against the ideal simulation (dashed)", styles=("-", "--"))),
+        "--output-dir")
+    say(f"wrote {shown(out_dir / 'figure8.png')}")
 
     summary = {
         "paper": {"settling_time_s": PAPER_SETTLING_S,
@@ -128,8 +128,7 @@ def figures(exp_path: Path, ideal_path: Path, out_dir: Path, progress=None) -> d
         "goal_deg": list(goal_deg),
         "start_deg": [math.degrees(x) for x in exp.q0],
     }
-    text = json.dumps(summary, indent=2) + "\n"
-    _atomic(out_dir / "summary.json", lambda p: p.write_text(text))
+    write_file(out_dir / "summary.json", json_text(summary), "--output-dir")
     return summary
 
 

@@ -44,8 +44,9 @@ from typing import Any
 import numpy as np
 
 from .. import experiment as experiment_mod
-from ..errors import SpecError
-from ..render import write_file
+from ..errors import SpecError, shown
+from ..outputs import check_output, image_format, write_file
+from ..table import read_columns
 
 UNIFORM_RTOL = 1e-3     # each sample spacing must equal the control period to this relative accuracy
 DIFF_STEP = 1e-6        # finite-difference step of the Jacobian, relative (absolute below 1)
@@ -101,23 +102,25 @@ class Fit:
 
 # ---- reading the logs ----------------------------------------------------------
 
-def read_log(path: Path, n: int, period_s: float) -> Log:
-    """A log with columns t, q1..qn, u1..un; SpecError naming the file on anything malformed."""
-    from ..cli import _read_points
+def read_log(path: Path, n: int, period_s: float, warn=None) -> Log:
+    """A log with columns t, q1..qn, u1..un; SpecError naming the file on anything malformed.
 
+    Other columns than those and a simulate log's qd1..qdn and status are ignored and listed through `warn`.
+    """
     qcols, ucols = [f"q{i + 1}" for i in range(n)], [f"u{i + 1}" for i in range(n)]
-    data = _read_points(path, ["t", *qcols, *ucols])
+    known = [*(f"qd{i + 1}" for i in range(n)), "status"]        # the rest of a `ccgen simulate` log
+    data = read_columns(path, ["t", *qcols, *ucols], known, warn)
     if data.shape[0] < 2:
-        raise SpecError(f"{path}: {data.shape[0]} sample(s); a step response needs at least 2")
+        raise SpecError(f"{shown(path)}: {data.shape[0]} sample(s); a step response needs at least 2")
     bad = np.flatnonzero(~np.all(np.isfinite(data), axis=1))
     if bad.size:
-        raise SpecError(f"{path}: line {bad[0] + 2}: a value is NaN or infinite")
+        raise SpecError(f"{shown(path)}: line {bad[0] + 2}: a value is NaN or infinite")
     t = data[:, 0]
     dt = np.diff(t)
     off = np.flatnonzero(np.abs(dt - period_s) > UNIFORM_RTOL * period_s)
     if off.size:
         k = off[0]
-        raise SpecError(f"{path}: samples are not uniformly spaced at the experiment's control period "
+        raise SpecError(f"{shown(path)}: samples are not uniformly spaced at the experiment's control period "
                         f"1/rate_hz = {period_s!r} s: t goes from {t[k]!r} to {t[k + 1]!r} s "
                         f"(lines {k + 2}-{k + 3}), a step of {dt[k]!r} s")
     c_ = np.ascontiguousarray   # the binding takes only contiguous float64 rows
@@ -371,7 +374,8 @@ def _vec(xs, digits: int) -> str:
 
 
 def _str(s: str) -> str:
-    return json.dumps(s, ensure_ascii=False)
+    """A TOML basic string (JSON's string escapes are TOML's)."""
+    return json.dumps(s, ensure_ascii=False, allow_nan=False)
 
 
 def friction_toml(f: Fit, exp: experiment_mod.Experiment, logs: list[Log]) -> str:
@@ -424,7 +428,7 @@ def friction_toml(f: Fit, exp: experiment_mod.Experiment, logs: list[Log]) -> st
         f"seconds = {_num(f.seconds, 3)}",
         f"converged = {_str(f.message)}",
         f"at_lower_bound = [{', '.join(_str(s) for s in f.at_bound)}]",
-        f"logs = [{', '.join(_str(str(lg.path)) for lg in logs)}]",
+        f"logs = [{', '.join(_str(shown(lg.path)) for lg in logs)}]",    # escaped: TOML holds no raw control
         f"samples_per_log = [{', '.join(str(lg.q.shape[0]) for lg in logs)}]",
     ]
     if f.start_offsets is not None:
@@ -443,7 +447,7 @@ def _max_correlation(f: Fit) -> tuple[int, int, float]:
     return int(i), int(j), float(f.correlation[i, j])
 
 
-def plot_fit(f: Fit, exp: experiment_mod.Experiment, logs: list[Log], out: Path) -> None:
+def plot_fit(f: Fit, exp: experiment_mod.Experiment, logs: list[Log], out: Path, what: str = "--plot") -> None:
     """Measured against fitted q for each log (a row) and joint (a column), and the residuals."""
     import matplotlib
 
@@ -482,10 +486,10 @@ def plot_fit(f: Fit, exp: experiment_mod.Experiment, logs: list[Log], out: Path)
                  f"rms error {f.rms:.3g} {units[0][0]}", fontsize=10)
     png = io.BytesIO()
     try:
-        fig.savefig(png, format="png", dpi=110)
+        fig.savefig(png, format=image_format(out, what), dpi=110)
     finally:
         plt.close(fig)
-    write_file(out, png.getvalue())
+    write_file(out, png.getvalue(), what)
 
 
 def summary(f: Fit, exp: experiment_mod.Experiment, logs: list[Log]) -> str:
@@ -511,22 +515,18 @@ def summary(f: Fit, exp: experiment_mod.Experiment, logs: list[Log]) -> str:
 # ---- command ---------------------------------------------------------------------
 
 def cmd_identify(args: argparse.Namespace) -> int:
-    from ..cli import EXIT_OK, _atomic_write, _say
     from ..runtime import library_for
 
-    exp = experiment_mod.load(args.experiment)
+    def _say(msg: str) -> None:
+        print(shown(msg), file=sys.stderr, flush=True)
+
     output = Path(args.output)
     plot = None if args.no_plot else Path(args.plot) if args.plot else output.with_suffix(".png")
-    inputs = {Path(args.experiment).resolve(), *(Path(p).resolve() for p in args.data)}
-    for what, path in (("--output", output), ("--plot", plot)):
-        if path is None:
-            continue
-        if path.is_dir():
-            raise SpecError(f"{what} {path}: is a directory, expected a file name")
-        if path.resolve() in inputs:
-            raise SpecError(f"{what} {path}: is one of the inputs; refusing to overwrite it")
-    if plot is not None and plot.resolve() == output.resolve():
-        raise SpecError(f"--plot {plot}: is the same file as --output")
+    check_output([("--output", output), ("--plot", plot)],
+                 [("experiment", args.experiment), *(("--data", p) for p in args.data)])
+    if plot is not None:
+        image_format(plot, "--plot")
+    exp = experiment_mod.load(args.experiment)
     guess = None
     if args.guess is not None:
         b, fc, fs = args.guess
@@ -536,11 +536,11 @@ def cmd_identify(args: argparse.Namespace) -> int:
     if args.max_nfev is not None and args.max_nfev < 1:
         raise SpecError(f"--max-nfev {args.max_nfev}: expected a positive integer")
     n = len(exp.mech.independent)
-    logs = [read_log(Path(p), n, exp.period_s) for p in args.data]
+    logs = [read_log(Path(p), n, exp.period_s, lambda m: _say(f"identify: warning: {m}")) for p in args.data]
     lib = library_for(exp.mech, progress=_say)
     f = fit(exp, lib, logs, guess, fit_stribeck=args.fit_stribeck, fit_start=args.fit_start, max_nfev=args.max_nfev)
     text = friction_toml(f, exp, logs)
-    _atomic_write(output, lambda fh: fh.write(text))
+    write_file(output, text, "--output")
     if plot is not None:
         plot_fit(f, exp, logs, plot)
     print(summary(f, exp, logs), flush=True)
@@ -554,8 +554,8 @@ def cmd_identify(args: argparse.Namespace) -> int:
     if f.at_bound:
         _say(f"identify: warning: {', '.join(f.at_bound)} at the lower bound 0; their standard errors are not "
              "meaningful")
-    _say(f"wrote {output}" + (f" and {plot}" if plot is not None else ""))
-    return EXIT_OK
+    _say(f"wrote {shown(output)}" + (f" and {shown(plot)}" if plot is not None else ""))
+    return 0
 
 
 def add_parser(subparsers) -> None:

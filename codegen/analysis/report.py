@@ -13,7 +13,8 @@ from typing import Any
 
 from .. import __version__
 from .. import experiment as experiment_mod
-from ..errors import SpecError
+from ..errors import SpecError, shown
+from ..outputs import check_output, write_file
 from ..runtime import library_for, simulate
 
 CSS = """
@@ -153,11 +154,11 @@ def build(exp: experiment_mod.Experiment, trials: int = 10, progress=None) -> st
 
 
 def cmd_report(args: argparse.Namespace) -> int:
-    from ..cli import _atomic_write
+    check_output([("--output", args.output)], [("experiment", args.experiment)])
     exp = experiment_mod.load(args.experiment)
-    text = build(exp, trials=args.trials, progress=lambda s: print(s, file=sys.stderr, flush=True))
-    _atomic_write(Path(args.output), lambda f: f.write(text))
-    print(f"wrote {args.output}", file=sys.stderr)
+    text = build(exp, trials=args.trials, progress=lambda s: print(shown(s), file=sys.stderr, flush=True))
+    write_file(Path(args.output), text, "--output")
+    print(f"wrote {shown(args.output)}", file=sys.stderr)
     return 0
 
 

@@ -23,7 +23,6 @@ from __future__ import annotations
 
 import argparse
 import io
-import json
 import math
 import sys
 import time
@@ -35,8 +34,8 @@ from collections.abc import Callable
 import casadi as ca
 import numpy as np
 
-from ..errors import SpecError
-from ..render import write_file
+from ..errors import SpecError, shown
+from ..outputs import check_output, image_format, json_text, write_file
 from ..mechanism import Mechanism
 
 RANGE_DEG = ((-180.0, 180.0), (0.0, 360.0))
@@ -280,8 +279,8 @@ def analyse(mech: Mechanism) -> tuple[dict[str, Any], dict[str, np.ndarray]]:
 
 # ---- the figure and the command --------------------------------------------------------
 
-def figure6(result: dict[str, Any], grid: dict[str, np.ndarray], out: io.BufferedIOBase) -> None:
-    """The paper's Figure 6: type-1 curves, type-2 points, the no-assembly region shaded, the box D; PNG to `out`."""
+def figure6(result: dict[str, Any], grid: dict[str, np.ndarray], out: io.BufferedIOBase, fmt: str = "png") -> None:
+    """The paper's Figure 6: type-1 curves, type-2 points, the no-assembly region shaded, the box D; to `out` as `fmt`."""
     import matplotlib
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
@@ -322,7 +321,7 @@ def figure6(result: dict[str, Any], grid: dict[str, np.ndarray], out: io.Buffere
     ax.set_xlabel(f"Joint 1, {n1} (deg)")
     ax.set_ylabel(f"Joint 2, {n2} (deg)")
     ax.set_title(f"Singular configurations of {result['mechanism']} and the region D (Figure 6)")
-    fig.savefig(out, format="png", dpi=120)
+    fig.savefig(out, format=fmt, dpi=120)
     plt.close(fig)
 
 
@@ -331,26 +330,25 @@ def cmd_singularities(args: argparse.Namespace) -> int:
 
     t0 = time.perf_counter()
     mech = mechanism_mod.load(args.mechanism)
-    for opt in (args.output, args.plot):
-        if opt and Path(opt).is_dir():
-            raise SpecError(f"{opt}: is a directory, expected a file name")
+    check_output([("--output", args.output), ("--plot", args.plot)], [("mechanism", args.mechanism)])
+    fmt = image_format(args.plot) if args.plot else None
     result, grid = analyse(mech)
     result["runtime_s"] = round(time.perf_counter() - t0, 3)
-    text = json.dumps(result, indent=1, allow_nan=False) + "\n"
+    text = json_text(result, indent=1)
     png = None
     if args.plot:
         buf = io.BytesIO()
-        figure6(result, grid, buf)
+        figure6(result, grid, buf, fmt)
         png = buf.getvalue()
-    write_file(Path(args.output), text.encode("utf-8"))
+    write_file(Path(args.output), text, "--output")
     if png is not None:
-        write_file(Path(args.plot), png)
+        write_file(Path(args.plot), png, "--plot")
     c, r = result["counts"], result["residuals"]
     pts = ", ".join(f"({a:.3f}°, {b:.3f}°)" for a, b in result["type2_points"]) or "none"
     print(f"singularities: {mech.name}: {c['type1_curves']} type-1 polylines ({c['type1_vertices']} vertices, "
           f"max |f| {r['type1_max_abs_f_m2']:.2g} m^2); type-2 points {pts}; "
           f"{c['no_assembly_boundary_curves']} no-assembly boundary polylines; "
-          f"wrote {args.output}{' and ' + args.plot if args.plot else ''} in {time.perf_counter() - t0:.2f} s",
+          f"wrote {shown(args.output)}{' and ' + shown(args.plot) if args.plot else ''} in {time.perf_counter() - t0:.2f} s",
           file=sys.stderr, flush=True)
     return 0
 

@@ -44,7 +44,50 @@ _IP = ctypes.POINTER(ctypes.c_int)
 _LONG = ctypes.c_long
 
 
-class ControllerConfig(ctypes.Structure):
+def _field(name: str, ctype: Any, value: Any) -> Any:
+    """`value` for a configuration field of C type `ctype`; ValueError naming the field rather than a silent cast.
+
+    A real field takes an int or float (numpy's included; not bool) that fits
+    REAL; an integer field an int that fits its C type; an array field an
+    array of its type or a sequence of its length of such numbers.
+    """
+    if isinstance(ctype, type) and issubclass(ctype, ctypes.Array):
+        if isinstance(value, ctype):
+            return value
+        if isinstance(value, (str, bytes, np.ma.MaskedArray)) or not isinstance(value, (list, tuple, np.ndarray)):
+            raise ValueError(f"{name}: expected {ctype._length_} numbers, got {type(value).__name__}")
+        if len(value) != ctype._length_:
+            raise ValueError(f"{name}: expected {ctype._length_} numbers, got {len(value)}")
+        return ctype(*(_field(f"{name}[{i}]", ctype._type_, v) for i, v in enumerate(value)))
+    if isinstance(value, (bool, np.bool_)) or not isinstance(value, (int, float, np.integer, np.floating)):
+        raise ValueError(f"{name}: expected a number, got {type(value).__name__} {value!r}")
+    if ctype is _D:
+        try:
+            v = float(value)
+        except OverflowError:
+            raise ValueError(f"{name}: {value!r} does not fit a {np.dtype(REAL).name}") from None
+        if np.isfinite(v) and abs(v) > np.finfo(REAL).max:
+            raise ValueError(f"{name}: {value!r} does not fit a {np.dtype(REAL).name}")
+        return v
+    if not isinstance(value, (int, np.integer)):
+        raise ValueError(f"{name}: expected an integer, got {value!r}")
+    bits = 8 * ctypes.sizeof(ctype)
+    if not -(2 ** (bits - 1)) <= int(value) < 2 ** (bits - 1):
+        raise ValueError(f"{name}: {value!r} does not fit a {bits}-bit C integer")
+    return int(value)
+
+
+class _Config(ctypes.Structure):
+    """A configuration struct whose fields are checked as they are set (by keyword, position or assignment)."""
+
+    def __setattr__(self, name: str, value: Any) -> None:
+        ctype = dict(type(self)._fields_).get(name)
+        if ctype is None:
+            raise ValueError(f"{name}: not a field of {type(self).__name__}")
+        super().__setattr__(name, _field(name, ctype, value))
+
+
+class ControllerConfig(_Config):
     """Mirror of slidercrank_controller_config."""
 
     _fields_ = [
@@ -87,7 +130,7 @@ class Controller(ctypes.Structure):
     ]
 
 
-class PlantConfig(ctypes.Structure):
+class PlantConfig(_Config):
     """Mirror of slidercrank_plant_config."""
 
     _fields_ = [
@@ -116,12 +159,38 @@ _BATCHES = {
 }
 
 
+def _numbers(x: list | tuple, what: str) -> None:
+    """Refuse, with a ValueError naming `what`, a list or tuple whose entries are not all real numbers.
+
+    Entries are numbers (int, float, numpy integers and floats; not bool) or,
+    for rows, lists, tuples or plain numeric numpy arrays of them: strings,
+    bools, None, complex numbers, masked arrays and deeper nesting are refused
+    rather than cast.
+    """
+    for row in x:
+        if isinstance(row, (list, tuple)):
+            items = row
+        elif isinstance(row, np.ndarray):
+            if isinstance(row, np.ma.MaskedArray) or row.dtype.kind not in "iuf":
+                raise ValueError(f"{what}: expected numbers, got a {type(row).__name__} of dtype {row.dtype}")
+            continue
+        else:
+            items = (row,)
+        for v in items:
+            if isinstance(v, (bool, np.bool_)) or not isinstance(v, (int, float, np.integer, np.floating)):
+                raise ValueError(f"{what}: expected numbers, got {type(v).__name__} {v!r}")
+
+
 def _vec(x: Any, width: int, what: str) -> np.ndarray:
     """x as a (rows, width) array of REAL that C can read; ValueError naming `what` otherwise.
 
-    A numpy array must already have dtype REAL and be C-contiguous (no silent
-    copy or cast); a list or tuple of numbers is converted.
+    A numpy array must already be a plain (not masked) array of dtype REAL,
+    C-contiguous (no silent copy or cast); a list or tuple of numbers (or of
+    rows of numbers) is converted; strings, bools and anything else are refused.
     """
+    if isinstance(x, np.ma.MaskedArray):
+        raise ValueError(f"{what}: expected a plain {np.dtype(REAL).name} array, got a masked array "
+                         "(its mask would be ignored; use x.filled(...) or drop the masked rows)")
     if isinstance(x, np.ndarray):
         if x.dtype != REAL:
             raise ValueError(f"{what}: expected a {np.dtype(REAL).name} array, got dtype {x.dtype}")
@@ -129,6 +198,7 @@ def _vec(x: Any, width: int, what: str) -> np.ndarray:
             raise ValueError(f"{what}: expected a C-contiguous array (use np.ascontiguousarray)")
         a = x
     elif isinstance(x, (list, tuple)):
+        _numbers(x, what)
         try:
             a = np.array(x, dtype=REAL)
         except (TypeError, ValueError, OverflowError):
