@@ -108,7 +108,7 @@ def _read_points(path: Path, cols: list[str], known: tuple[str, ...] = (), comma
 def cmd_eval(args: argparse.Namespace) -> int:
     from .runtime import library_for
 
-    outputs.check_output([("--output", args.output)], [("--input", args.input)])
+    outputs.check_output([("--output", args.output)], [("--input", args.input), ("mechanism", args.mechanism)])
     mech = mechanism_mod.load(args.mechanism)
     n = len(mech.independent)
     qcols = [f"q{i + 1}" for i in range(n)]

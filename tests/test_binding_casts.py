@@ -52,8 +52,8 @@ def test_refused_with_a_value_error_naming_the_argument(lib, m, case, call):
         elif call == "gravity":
             lib.gravity(x)
         elif call == "controller_step":
-            cfg = m.ControllerConfig(law=0, velocity=0, rate_hz=1000.0, filter_cutoff_hz=50.0,
-                                     kp=(10.0, 10.0), kv=(0.65, 0.6), goal=(0.5, 3.1), torque_limit=(math.inf, math.inf))
+            cfg = m.ControllerConfig(law=0, velocity=0, rate_hz=1000.0, filter_cutoff_hz=50.0, kp=(10.0, 10.0),
+                                     kv=(0.65, 0.6), goal=(0.5, 3.1), torque_limit=(math.inf, math.inf))
             lib.controller(cfg).step(Q, x)
         else:
             pcfg = m.PlantConfig(period_s=1e-3, step_s=1e-4, viscous=(0.0, 0.0), coulomb=(0.0, 0.0),

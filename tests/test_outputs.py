@@ -415,6 +415,20 @@ def test_control_characters_in_a_mechanism_path_are_escaped(tmp_path):
     assert "\x1b" not in r.stderr
 
 
+def test_usage_errors_are_escaped_too(tmp_path):
+    r = ccgen("eval", "rpdr", "--input", "in.csv", "--output", "out.csv", "\x1b[2Jextra", cwd=tmp_path)
+    assert r.returncode == 2 and "\\x1b[2Jextra" in r.stderr and "\x1b" not in r.stderr
+
+
+def test_output_that_is_the_mechanism_file_is_refused(tmp_path):
+    mech = tmp_path / "my.toml"
+    mech.write_text((ROOT / "codegen" / "mechanisms" / "rpdr.toml").read_text())
+    (tmp_path / "in.csv").write_text(POINTS)
+    r = ccgen("eval", "my.toml", "--input", "in.csv", "--output", "my.toml", cwd=tmp_path)
+    one_line_exit_2(r, "my.toml", "mechanism")
+    assert mech.read_text() == (ROOT / "codegen" / "mechanisms" / "rpdr.toml").read_text()
+
+
 def test_nul_in_an_output_path_is_a_spec_error(tmp_path):
     with pytest.raises(SpecError, match="NUL"):
         outputs.write_file(str(tmp_path / "a\0b.csv"), "x")

@@ -22,7 +22,7 @@ import numpy as np
 import sympy as sp
 
 from .. import experiment as experiment_mod
-from ..errors import SpecError
+from ..errors import SpecError, shown
 from ..outputs import json_text
 from .interval import Evaluator, Interval
 from .symbolic import Derivation, derive
@@ -352,12 +352,12 @@ def json_reasons(report: dict[str, Any]) -> dict[str, str]:
 def cmd_certify(args: argparse.Namespace) -> int:
     exp = experiment_mod.load(args.experiment)
     region = _region(args.region, exp.mech.name)
-    say = None if args.json else (lambda line: print(line, file=sys.stderr, flush=True))
+    say = None if args.json else (lambda line: print(shown(line), file=sys.stderr, flush=True))
     report = certify(exp, region, trials=args.trials, seed=args.seed, progress=say)
     if args.json:
         print(json_text(report, json_reasons(report)), end="")
     else:
-        print(f"certification of {exp.source} over q in {region} deg ({exp.mech.name})")
+        print(f"certification of {shown(exp.source)} over q in {region} deg ({exp.mech.name})")
         rows = [("(a) sigma exists on the region", report["sigma_exists"]),
                 ("(a) no singularity (|det psi_q'| bound)", report["singularity_free"]),
                 ("    min |det psi_q'| sampled / lower bound",

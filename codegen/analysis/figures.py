@@ -158,9 +158,9 @@ def table(summary: dict[str, Any]) -> str:
 
 
 def cmd_figures(args: argparse.Namespace) -> int:
-    say = lambda s: print(s, file=sys.stderr, flush=True)  # noqa: E731
+    say = lambda s: print(shown(s), file=sys.stderr, flush=True)  # noqa: E731
     summary = figures(Path(args.experiment), Path(args.ideal), Path(args.output_dir), say)
-    print(table(summary))
+    print(shown(table(summary), lines=True))
     return 0
 
 

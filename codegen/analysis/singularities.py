@@ -280,7 +280,7 @@ def analyse(mech: Mechanism) -> tuple[dict[str, Any], dict[str, np.ndarray]]:
 # ---- the figure and the command --------------------------------------------------------
 
 def figure6(result: dict[str, Any], grid: dict[str, np.ndarray], out: io.BufferedIOBase, fmt: str = "png") -> None:
-    """The paper's Figure 6: type-1 curves, type-2 points, the no-assembly region shaded, the box D; to `out` as `fmt`."""
+    """The paper's Figure 6: type-1 curves, type-2 points, the no-assembly region shaded, the box D; `fmt` to `out`."""
     import matplotlib
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
@@ -348,7 +348,8 @@ def cmd_singularities(args: argparse.Namespace) -> int:
     print(f"singularities: {mech.name}: {c['type1_curves']} type-1 polylines ({c['type1_vertices']} vertices, "
           f"max |f| {r['type1_max_abs_f_m2']:.2g} m^2); type-2 points {pts}; "
           f"{c['no_assembly_boundary_curves']} no-assembly boundary polylines; "
-          f"wrote {shown(args.output)}{' and ' + shown(args.plot) if args.plot else ''} in {time.perf_counter() - t0:.2f} s",
+          f"wrote {shown(args.output)}{' and ' + shown(args.plot) if args.plot else ''} "
+          f"in {time.perf_counter() - t0:.2f} s",
           file=sys.stderr, flush=True)
     return 0
 
