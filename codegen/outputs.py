@@ -86,6 +86,8 @@ def destination(path: PathLike, what: str = "output") -> Destination:
     label = f"{what} {shown(p)}"
     if "\0" in os.fspath(path):
         raise SpecError(f"{label}: a file name cannot contain a NUL character")
+    if os.fspath(path).endswith(os.sep):
+        raise SpecError(f"{label}{os.sep}: ends in {os.sep}, so names a directory; expected a file name")
     st = _stat(p, label)
     if st is not None:
         if stat.S_ISFIFO(st.st_mode) or stat.S_ISCHR(st.st_mode):

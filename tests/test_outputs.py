@@ -244,6 +244,8 @@ def _bad_case(tmp_path: Path, case: str, immutable_dir: Path | None = None):
         "eval_sys": (["eval", "rpdr", "--input", "in.csv", "--output", "/sys/ccgen-x.csv"], ["/sys"], []),
         "eval_parent_is_a_file": (["eval", "rpdr", "--input", "in.csv", "--output", "afile/x.csv"],
                                   ["afile", "not a directory"], []),
+        "eval_trailing_slash": (["eval", "rpdr", "--input", "in.csv", "--output", "newdir/"], ["newdir/"],
+                                ["newdir"]),
         "eval_output_is_the_input": (["eval", "rpdr", "--input", "in.csv", "--output", "./sub/../in.csv"],
                                      ["in.csv", "--input"], []),
         "simulate_unknown_plot_format": (sim + ["--plot", "fig.xyz"], ["fig.xyz", "xyz", "png"], ["sim.csv"]),
@@ -289,7 +291,7 @@ def _bad_case(tmp_path: Path, case: str, immutable_dir: Path | None = None):
     return cases[case]
 
 
-BAD = ["eval_proc", "eval_sys", "eval_parent_is_a_file", "eval_output_is_the_input",
+BAD = ["eval_proc", "eval_sys", "eval_parent_is_a_file", "eval_trailing_slash", "eval_output_is_the_input",
        "simulate_unknown_plot_format", "simulate_plot_is_output", "simulate_plot_is_output_relative",
        "simulate_plot_is_a_directory", "simulate_output_is_the_experiment", "simulate_sys",
        "plot_unknown_format", "plot_output_is_the_trajectory",
