@@ -4,15 +4,13 @@ from __future__ import annotations
 import csv
 import io
 import math
-import os
 import shutil
-import tempfile
 from collections.abc import Iterable, Iterator
 from pathlib import Path
 
 import numpy as np
 
-from .errors import SpecError
+from .errors import SpecError, shown
 
 FLOAT_CHARS = 24          # the longest repr of a double: '-1.2345678901234567e-308'
 STATUS_CHARS = 11         # the longest C int: '-2147483648'
@@ -73,6 +71,9 @@ def check_space(path: Path, n_samples: int, n: int, rate_hz: float) -> None:
     typical rows are about 0.7 of it. The previous output is not counted as
     free: it stays until the new one is complete.
     """
+    from .outputs import destination
+    if destination(path, "--output").direct:
+        return          # a FIFO or a character device (/dev/null) is written directly: no folder fills up
     need = row_bytes_bound(n) * n_samples + len(header_line(n))
     folder = _existing_folder(Path(path))
     free = shutil.disk_usage(folder).free
@@ -80,41 +81,25 @@ def check_space(path: Path, n_samples: int, n: int, rate_hz: float) -> None:
         fit = max(free - len(header_line(n)), 0) // row_bytes_bound(n)
         limit = (f"at most {fit} samples fit: [run].duration_s must be at most {(fit - 1) / rate_hz!r} s "
                  f"at {rate_hz:g} Hz" if fit else "not one sample fits")
-        raise SpecError(f"{path}: the run's {n_samples} rows need up to {need / 1e9:.3g} GB "
-                        f"({row_bytes_bound(n)} bytes a row) and {folder} has {free / 1e9:.3g} GB free; "
+        raise SpecError(f"{shown(path)}: the run's {n_samples} rows need up to {need / 1e9:.3g} GB "
+                        f"({row_bytes_bound(n)} bytes a row) and {shown(folder)} has {free / 1e9:.3g} GB free; "
                         f"{limit}, or free some space")
 
 
-def write_streamed(path: Path, head: str, blocks: Iterable[str]) -> int:
-    """Write head, then each text block as it comes, to `path`, atomically; return the bytes written.
+def write_streamed(path: Path, head: str, blocks: Iterable[str], what: str = "--output") -> int:
+    """Write head, then each text block as it comes, to `path` by outputs.open_output's rules; return the bytes.
 
-    The text goes to a temporary file in path's folder, renamed into place once
-    complete (as render.write_file does for a whole text): a reader never sees
-    part of a file, and a failure or an interruption leaves the previous file
-    whole and no temporary behind. Ordinary permissions (0666 less the umask).
-    An OSError (a full disk, a folder that cannot be written) is a SpecError.
+    A regular file is written as a temporary in its folder and renamed into place
+    once complete, so a reader never sees part of a file and a failure or an
+    interruption leaves the previous file whole; a symlink's target is written
+    that way, and a FIFO or character device directly. Errors are SpecErrors.
     """
-    path = Path(path)
-    if path.is_dir():
-        raise SpecError(f"{path}: is a directory, expected a file name")
-    tmp = None
+    from .outputs import open_output
     written = 0
-    try:
-        path.parent.mkdir(parents=True, exist_ok=True)
-        fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", dir=path.parent)
-        umask = os.umask(0)
-        os.umask(umask)
-        with os.fdopen(fd, "w", encoding="utf-8", newline="") as f:
-            written += f.write(head)
-            for block in blocks:
-                written += f.write(block)
-        os.chmod(tmp, 0o666 & ~umask)
-        os.replace(tmp, path)
-    except OSError as exc:
-        raise SpecError(f"{path}: cannot write: {exc.strerror or exc}") from None
-    finally:
-        if tmp is not None and os.path.exists(tmp):
-            os.unlink(tmp)
+    with open_output(path, what) as f:
+        written += f.write(head)
+        for block in blocks:
+            written += f.write(block)
     return written
 
 

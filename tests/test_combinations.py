@@ -3,7 +3,6 @@ the independent model: revolute or prismatic independent coordinates, closed-for
 loop or two."""
 from __future__ import annotations
 
-import math
 from pathlib import Path
 
 import numpy as np

@@ -5,7 +5,6 @@ import csv
 import math
 import os
 import subprocess
-import sys
 import textwrap
 import time
 from pathlib import Path
