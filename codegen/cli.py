@@ -135,7 +135,7 @@ def cmd_eval(args: argparse.Namespace) -> int:
             w.writerow([_fmt(v) for v in vals] + [int(res["status"][k])])
 
     _atomic_write(Path(args.output), write)
-    _say(f"eval: {mech.name}, assembly mode {options.assembly}: {data.shape[0]} points -> {args.output}")
+    _say(f"eval: {mech.name}, assembly mode {options.assembly}: {data.shape[0]} points -> {shown(args.output)}")
     bad = int(np.count_nonzero(res["status"]))
     if bad:
         _say(f"eval: {bad} of {data.shape[0]} points returned a non-zero status (see the status column)")

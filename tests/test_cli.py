@@ -24,6 +24,11 @@ TRAJ_HEADER = ["t", "q1", "q2", "qd1", "qd2", "u1", "u2", "status"]
 PRECIOUS = "precious,content\n1,2\n"
 
 
+
+def _warnings(stderr: str) -> list[str]:
+    """eval's stderr less its one summary line (which names the mechanism, the assembly mode and the output)."""
+    return [line for line in stderr.splitlines() if not line.startswith("eval: rpdr, assembly mode ")]
+
 def ccgen(*args, cwd: Path) -> subprocess.CompletedProcess:
     return subprocess.run([*CCGEN, *map(str, args)], cwd=cwd, capture_output=True, text=True, timeout=60)
 
@@ -107,7 +112,7 @@ def test_eval_header_only_input_and_column_order(tmp_path):
     assert header == EVAL_HEADER
     assert [float(x) for x in body[0][:4]] == [0.1, 2.5, 0.3, -0.2]
     assert body[0][-1] == "0"
-    assert r.stderr.splitlines() == [f"eval: warning: {shuffled}: ignoring column(s) note"]
+    assert _warnings(r.stderr) == [f"eval: warning: {shuffled}: ignoring column(s) note"]
 
 
 def test_eval_accepts_a_byte_order_mark(tmp_path):
@@ -116,7 +121,7 @@ def test_eval_accepts_a_byte_order_mark(tmp_path):
     (tmp_path / "plain.csv").write_bytes(b"q1,q2,qd1,qd2\n0.1,2.5,0.3,-0.2\n")
     for name in ("bom", "plain"):
         r = ccgen("eval", "rpdr", "--input", f"{name}.csv", "--output", f"{name}_out.csv", cwd=tmp_path)
-        assert r.returncode == 0 and r.stderr == "", r.stderr
+        assert r.returncode == 0 and _warnings(r.stderr) == [], r.stderr
     assert (tmp_path / "bom_out.csv").read_bytes() == (tmp_path / "plain_out.csv").read_bytes()
 
 
@@ -126,7 +131,7 @@ def test_eval_lists_every_unknown_column_once_in_one_warning(tmp_path):
     assert ccgen("eval", "rpdr", "--input", first, "--output", "out1.csv", cwd=tmp_path).returncode == 0
     r = ccgen("eval", "rpdr", "--input", "out1.csv", "--output", "out2.csv", cwd=tmp_path)
     assert r.returncode == 0, r.stderr
-    assert r.stderr.splitlines() == ["eval: warning: out1.csv: ignoring column(s) " + ", ".join(EVAL_HEADER[4:])]
+    assert _warnings(r.stderr) == ["eval: warning: out1.csv: ignoring column(s) " + ", ".join(EVAL_HEADER[4:])]
     assert (tmp_path / "out2.csv").read_text() == (tmp_path / "out1.csv").read_text()
 
 
