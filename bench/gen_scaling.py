@@ -81,7 +81,7 @@ def main(argv: list[str] | None = None) -> int:
             break       # the next n takes longer still
     print(table(rows))
     args.json.parent.mkdir(parents=True, exist_ok=True)
-    args.json.write_text(json.dumps({"family": "tests/chain_family.py", "rows": rows}, indent=2) + "\n")
+    args.json.write_text(json.dumps({"family": "tests/chain_family.py", "rows": rows}, indent=2, allow_nan=False) + "\n")
     return 0
 
 
