@@ -249,7 +249,7 @@ def test_a_write_failure_mid_run_is_one_line_and_leaves_the_previous_file(tmp_pa
     def blocks():
         yield "1,2\n" * 1000
         raise OSError(errno.ENOSPC, os.strerror(errno.ENOSPC))
-    with pytest.raises(SpecError, match="out.csv: cannot write: No space left on device"):
+    with pytest.raises(SpecError, match="out.csv: writing failed: No space left on device"):
         write_streamed(out, "a,b\n", blocks())
     assert out.read_text(encoding="utf-8") == PRECIOUS
     assert [p.name for p in tmp_path.iterdir()] == ["out.csv"]
