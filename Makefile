@@ -42,7 +42,7 @@ figures: build
 check-generated: $(STAMP)
 	@tmp=$$(mktemp -d) && trap 'rm -rf "$$tmp"' EXIT && \
 	  $(CCGEN) generate --quiet --output-dir "$$tmp" && \
-	  if diff -ru generated "$$tmp"; then echo "check-generated: generated/ is current"; \
+	  if diff -ru -x __init__.py -x __pycache__ generated "$$tmp"; then echo "check-generated: generated/ is current"; \
 	  else echo "check-generated: generated/ is stale; run 'make generate' and commit" >&2; exit 1; fi
 
 contract: build

@@ -24,9 +24,14 @@ BENCH = ROOT / "bench"
 OUT = ROOT / "out"
 sys.path[:0] = [str(ROOT), str(BENCH)]
 
-from codegen import experiment, mechanism, runtime  # noqa: E402
-from codegen.build import STRICT  # noqa: E402
-from codegen.outputs import json_text, write_file  # noqa: E402
+from codegen.spec import experiment
+
+from codegen.spec import mechanism
+
+from codegen import pipeline  # noqa: E402
+from codegen.runtime import simulate as runtime  # noqa: E402
+from codegen.runtime.compile import STRICT  # noqa: E402
+from codegen.files.outputs import json_text, write_file  # noqa: E402
 
 MECHANISMS = ("fourbar", "slidercrank", "rpdr", "rrr3")
 PAPER = ROOT / "experiments" / "paper.toml"
@@ -112,7 +117,7 @@ def c_bench(name: str, q: np.ndarray, qd: np.ndarray, repeats: int, tmp: Path) -
     out = subprocess.run([str(exe), str(pts), str(len(q)), str(repeats)], check=True, capture_output=True, text=True)
     res = json.loads(out.stdout)
     res["exe"], res["points_file"] = exe, pts
-    from codegen.sigma import closed_form_possible
+    from codegen.derive.sigma import closed_form_possible
     res["closed_form"] = closed_form_possible(mechanism.load(name))
     return res
 
@@ -133,7 +138,7 @@ def c_heap_allocations(exe: Path, points: Path) -> int | None:
 def casadi_vm(q: np.ndarray, qd: np.ndarray, repeats: int) -> float:
     """(c): σ + model as one CasADi Function in the virtual machine, batched with map; s per point."""
     import casadi as ca
-    from codegen.generate import derivation
+    from codegen.emit.generate import derivation
     mech = mechanism.load("rpdr")
     reg = derivation(mech).registry          # the very kernels the C is generated from
     fn = reg["sigma_model"].function
@@ -152,7 +157,7 @@ def casadi_vm(q: np.ndarray, qd: np.ndarray, repeats: int) -> float:
 def sympy_lambdify(q: np.ndarray, qd: np.ndarray, repeats: int) -> float:
     """(d): the SymPy derivation lambdified for numpy, evaluated over all points at once; s per point."""
     from codegen.analysis.symbolic import derive
-    from codegen.symbols import lambdify   # positional argument names: the derivation's are not identifiers
+    from codegen.derive.symbols import lambdify   # positional argument names: the derivation's are not identifiers
     der = derive(mechanism.load("rpdr"))
     kin, red, sig = der.kin, der.red, der.sig
     params = kin.params
@@ -216,10 +221,12 @@ def rss_of_long_run(seconds: float) -> dict[str, float]:
 import json, resource, sys
 sys.path.insert(0, {str(ROOT)!r})
 from dataclasses import replace
-from codegen import experiment, runtime
+from codegen.spec import experiment
+from codegen.runtime import simulate as runtime
 exp = experiment.load({str(PAPER)!r})
 exp = replace(exp, duration_s={seconds})
-lib = runtime.library_for(exp.mech)
+from codegen import pipeline
+lib = pipeline.library_for(exp.mech)
 c, p = runtime.configs(exp, lib)
 lib.simulate(c, p, exp.q0, exp.qdot0, 10)     # the code paths loaded and touched once, 10 samples
 
@@ -424,7 +431,7 @@ def main() -> int:
     slow = 1 if args.quick else 3
     OUT.mkdir(exist_ok=True)
     r: dict[str, Any] = {"machine": machine(), "points": args.points, "repeats": reps, "c": {}}
-    libs = {name: runtime.library(name) for name in MECHANISMS}
+    libs = {name: pipeline.library_for(mechanism.load(name)) for name in MECHANISMS}
     with tempfile.TemporaryDirectory(prefix="ccgen-bench-") as tmp:
         for name in MECHANISMS:
             say(f"C timings: {name}")

@@ -39,8 +39,8 @@ from scipy.integrate import solve_ivp
 ROOT = Path(__file__).resolve().parent.parent
 sys.path[:0] = [str(Path(__file__).resolve().parent), str(ROOT)]
 import numpy_rpdr as nm  # noqa: E402
-from codegen import experiment  # noqa: E402
-from codegen.experiment import Experiment  # noqa: E402
+from codegen.spec import experiment  # noqa: E402
+from codegen.spec.experiment import Experiment  # noqa: E402
 TWO_PI = 6.283185307179586   # the C controller's constant (2 pi rounded to double)
 
 RTOL = 1e-10
@@ -49,7 +49,7 @@ ATOL = 1e-12
 
 
 def load(path: str | Path) -> Experiment:
-    """An rpdr experiment file, read by codegen.experiment (its schema, defaults and errors)."""
+    """An rpdr experiment file, read by codegen.spec.experiment (its schema, defaults and errors)."""
     e = experiment.load(path)
     if e.mechanism != "rpdr":
         raise ValueError(f"{path}: only mechanism = \"rpdr\" is modelled")
@@ -197,9 +197,10 @@ def main(argv: list[str] | None = None) -> int:
               f"{settling_time(r['t'], r['q'], goal, math.radians(1.0))} s")
         if args.compare:
             sys.path.insert(0, str(ROOT))
-            from codegen import runtime
+            from codegen import pipeline
+            from codegen.runtime import simulate as runtime
             exp = experiment.load(path)
-            lib = runtime.library_for(exp.mech)
+            lib = pipeline.library_for(exp.mech)
             t0 = time.perf_counter()
             c = runtime.simulate(exp, lib)
             wall = time.perf_counter() - t0

@@ -1,4 +1,30 @@
-"""ccgen - symbolic code generation for closed-chain mechanisms (reduced model, controllers, plant)."""
+"""ccgen - symbolic code generation for closed-chain mechanisms (reduced model, controllers, plant), in C.
+
+The Python API (codegen/api.py), imported lazily so that `import codegen` stays cheap:
+
+    import codegen as cg
+    model = cg.build(cg.load_mechanism("rpdr"))
+    run = cg.simulate(cg.load_experiment("paper"))
+"""
 from __future__ import annotations
 
+from typing import Any
+
 __version__ = "0.1.0"
+__all__ = ["Experiment", "Mechanism", "Model", "Options", "Run", "SpecError", "BuildError", "build",
+           "load_experiment", "load_mechanism", "simulate"]
+
+
+def __getattr__(name: str) -> Any:
+    """The API's names, imported on first use (numpy and the spec modules; never SymPy or CasADi)."""
+    if name in ("SpecError", "BuildError"):
+        from codegen.spec import errors
+        return getattr(errors, name)
+    if name in __all__:
+        from codegen import api
+        return getattr(api, name)
+    raise AttributeError(f"module 'codegen' has no attribute {name!r}")
+
+
+def __dir__() -> list[str]:
+    return sorted([*globals(), *__all__])

@@ -14,13 +14,13 @@ from pathlib import Path
 
 import numpy as np
 
-from . import __version__
-from . import experiment as experiment_mod
-from . import mechanism as mechanism_mod
-from . import outputs
-from .errors import BuildError, SpecError, shown
-from .table import header as csv_header
-from .table import column_blocks, read_columns
+from codegen import __version__
+from codegen.spec import experiment as experiment_mod
+from codegen.spec import mechanism as mechanism_mod
+from codegen.files import outputs
+from codegen.spec.errors import BuildError, SpecError, shown
+from codegen.files.table import header as csv_header
+from codegen.files.table import column_blocks, read_columns
 
 EXIT_OK, EXIT_FAILED, EXIT_BAD_INPUT = 0, 1, 2
 
@@ -43,8 +43,8 @@ def _fmt(x: float) -> str:
 # ---- generate / build ------------------------------------------------------
 
 def cmd_generate(args: argparse.Namespace) -> int:
-    from .generate import generate, sources
-    from .mechanism import Options
+    from codegen.emit.generate import generate, sources
+    from codegen.spec.mechanism import Options
 
     specs = args.mechanism or mechanism_mod.builtin_names()
     out_root = Path(args.output_dir)
@@ -83,7 +83,7 @@ def _check(name: str, files: dict[str, str], committed: Path) -> int:
 
 
 def cmd_build(args: argparse.Namespace) -> int:
-    from .build import shared_library
+    from codegen.runtime.compile import shared_library
 
     gen = Path(args.generated)
     outputs.check_output_dir(args.build_dir, "--build-dir")
@@ -110,7 +110,7 @@ def _warner(command: str):
 
 
 def cmd_eval(args: argparse.Namespace) -> int:
-    from .runtime import library_for
+    from codegen.pipeline import library_for
 
     outputs.check_output([("--output", args.output)], [("--input", args.input), ("mechanism", args.mechanism)])
     mech = mechanism_mod.load(args.mechanism)
@@ -145,7 +145,7 @@ def cmd_eval(args: argparse.Namespace) -> int:
 # ---- simulate / plot ---------------------------------------------------------
 
 def _traj_header(n: int) -> list[str]:
-    from .trajectory import header
+    from codegen.runtime.trajectory import header
     return header(n)
 
 
@@ -155,8 +155,9 @@ def _interrupt(signum: int, frame) -> None:
 
 def cmd_simulate(args: argparse.Namespace) -> int:
     """Run in chunks, each chunk's rows appended to a temporary file renamed into place at the end."""
-    from . import trajectory
-    from .runtime import chunks, library_for, start
+    from codegen.runtime import trajectory
+    from codegen.pipeline import library_for
+    from codegen.runtime.simulate import chunks, start
 
     outputs.check_output([("--output", args.output), ("--plot", args.plot)], [("--experiment", args.experiment)])
     if args.plot:
@@ -208,7 +209,7 @@ def _read_traj(path: Path) -> dict[str, np.ndarray]:
         n += 1
     if n == 0:
         raise SpecError(f"{shown(path)}: missing column(s) q1; expected t,q1..qn,qd1..qdn,u1..un")
-    from .trajectory import PlotView
+    from codegen.runtime.trajectory import PlotView
     with open(path, "rb") as f:     # rows, to size the view: a long trajectory is read into its envelope
         lines = sum(block.count(b"\n") for block in iter(lambda: f.read(1 << 20), b""))
     view = PlotView(max(lines - 1, 1))
@@ -219,7 +220,7 @@ def _read_traj(path: Path) -> dict[str, np.ndarray]:
 
 def _plot(runs: dict[str, dict[str, np.ndarray]], out: Path, goal_deg=None, what: str = "--output") -> None:
     """Figure 8 of `runs` drawn in memory, then written to `out` by outputs.write_file (format from its name)."""
-    from .plot import figure8
+    from codegen.analysis.plot import figure8
 
     buf = io.BytesIO()
     figure8(runs, buf, goal_deg, fmt=outputs.image_format(out, what))
@@ -291,7 +292,7 @@ def parser() -> argparse.ArgumentParser:
     p.set_defaults(func=cmd_plot)
 
     import importlib
-    from .analysis import COMMANDS
+    from codegen.analysis import COMMANDS
     for command in COMMANDS:
         try:
             module = importlib.import_module(f".analysis.{command}", __package__)
@@ -300,7 +301,7 @@ def parser() -> argparse.ArgumentParser:
                 raise
             continue   # not written yet
         module.add_parser(sub)
-    importlib.import_module(".rtloop", __package__).add_parser(sub)
+    importlib.import_module("codegen.runtime.rtloop").add_parser(sub)
     return ap
 
 

@@ -23,8 +23,9 @@ import numpy as np
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 
-from codegen import experiment as experiment_mod  # noqa: E402
-from codegen.runtime import BUILD, GENERATED, configs, library  # noqa: E402
+from codegen.spec import experiment as experiment_mod  # noqa: E402
+from codegen.runtime.binding import library  # noqa: E402
+from codegen.runtime.simulate import configs  # noqa: E402
 
 # Relative tolerances (normwise: max |target - host| / max |host| over each output array).
 # Both sides run the same C, compiled with -std=c99 (ISO mode: no FMA contraction, and the
@@ -222,8 +223,8 @@ def header(real: str, generated: Path, build: Path) -> str:
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--real", choices=sorted(TOLERANCE), required=True)
-    ap.add_argument("--generated", type=Path, default=GENERATED, help="root of the generated tree")
-    ap.add_argument("--build", type=Path, default=BUILD, help="where the host library is built")
+    ap.add_argument("--generated", type=Path, default=ROOT / "generated", help="root of the generated tree")
+    ap.add_argument("--build", type=Path, default=ROOT / "build", help="where the host library is built")
     ap.add_argument("--output", type=Path, required=True)
     a = ap.parse_args()
     text = header(a.real, a.generated.resolve(), a.build.resolve())

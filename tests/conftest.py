@@ -17,17 +17,17 @@ import numeric_rpdr  # noqa: E402  (the independent numpy model)
 
 @pytest.fixture(scope="session")
 def mech():
-    from codegen import mechanism
+    from codegen.spec import mechanism
     return mechanism.load("rpdr")
 
 
 @pytest.fixture(scope="session")
 def derived(mech):
     """(kinematics, free dynamics, reduced model, sigma) of the RPDR, derived once."""
-    from codegen.dynamics import free_dynamics
-    from codegen.kinematics import kinematics
-    from codegen.reduce import reduce
-    from codegen.sigma import parameterization
+    from codegen.derive.dynamics import free_dynamics
+    from codegen.derive.kinematics import kinematics
+    from codegen.derive.reduce import reduce
+    from codegen.derive.sigma import parameterization
     kin = kinematics(mech)
     free = free_dynamics(kin)
     red = reduce(free)
@@ -37,15 +37,16 @@ def derived(mech):
 @pytest.fixture(scope="session")
 def registry(mech):
     """The CasADi kernels exactly as the C is generated from them (link angles for the RPDR)."""
-    from codegen.generate import derivation
+    from codegen.emit.generate import derivation
     return derivation(mech).registry
 
 
 @pytest.fixture(scope="session")
 def lib():
     """The compiled generated RPDR library through its ctypes binding (built on demand into build/)."""
-    from codegen.runtime import library
-    return library("rpdr")
+    from codegen.pipeline import library_for
+    from codegen.spec.mechanism import load as load_mechanism
+    return library_for(load_mechanism("rpdr"))
 
 
 def workspace_points(n: int, seed: int, min_abs_sin: float = 0.2) -> tuple[np.ndarray, np.ndarray]:

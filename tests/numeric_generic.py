@@ -1,6 +1,6 @@
 """Independent numeric (numpy) model of ANY ccgen mechanism, for checking generated code.
 
-Only the frozen dataclasses of codegen.mechanism are used, as data; nothing comes
+Only the frozen dataclasses of codegen.spec.mechanism are used, as data; nothing comes
 from codegen's symbolic derivation. Each link frame is found by walking its chain
 of joints from the base (revolute: rotate by the joint angle about the parent's
 attachment point; prismatic: translate along the axis, no rotation). Velocities

@@ -12,7 +12,7 @@ import numeric_rpdr
 
 
 def test_mirror_mode_end_to_end(tmp_path):
-    from codegen.runtime import library
+    from codegen.runtime.binding import library
     gen = tmp_path / "generated"
     subprocess.run([sys.executable, "-m", "codegen.cli", "generate", "--quiet", "--assembly", "mirror", "--mechanism", "rpdr",
                     "--output-dir", str(gen)], cwd=ROOT, check=True)

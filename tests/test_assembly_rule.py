@@ -30,8 +30,8 @@ def _circles(c1: np.ndarray, r1: float, c2: np.ndarray, r2: float) -> list[np.nd
 
 
 def _library(text: str, tmp_path: Path, name: str):
-    from codegen import mechanism
-    from codegen.runtime import library_for
+    from codegen.spec import mechanism
+    from codegen.pipeline import library_for
     (tmp_path / f"{name}.toml").write_text(text)
     mech = mechanism.load(str(tmp_path / f"{name}.toml"))
     return mech, library_for(mech, generated=tmp_path / "generated", build=tmp_path / "build")
@@ -118,7 +118,7 @@ def test_rule_is_checked_at_every_evaluation(tmp_path: Path):
 @pytest.mark.parametrize("mode", ["default", "mirror"])
 def test_builtin_rules_hold(mode: str, tmp_path: Path):
     """Every built-in's rule holds on its branch across the whole range: no WRONG_BRANCH anywhere."""
-    from codegen.runtime import library
+    from codegen.runtime.binding import library
     gen = tmp_path / "generated"
     for name in ("fourbar", "slidercrank", "rpdr"):
         subprocess.run([CCGEN, "generate", "--quiet", "--assembly", mode, "--mechanism", name,

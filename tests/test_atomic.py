@@ -19,7 +19,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from codegen import render
+from codegen.emit import render
 
 ROOT = Path(__file__).resolve().parent.parent
 RPDR_TOML = ROOT / "codegen" / "mechanisms" / "rpdr.toml"
@@ -120,7 +120,7 @@ def test_cli_killed_at_many_moments_leaves_old_or_new(tmp_path, refs):
 PAUSE = 0.008
 DRIVER = r"""
 import os, pathlib, shutil, sys, time
-from codegen import render
+from codegen.emit import render
 src, out, mode, pause = pathlib.Path(sys.argv[1]), pathlib.Path(sys.argv[2]), sys.argv[3], float(sys.argv[4])
 files = {p.name: p.read_text(encoding="utf-8") for p in sorted(src.iterdir())}
 

@@ -16,7 +16,8 @@ import numpy as np
 import pytest
 
 from conftest import ROOT
-from codegen import experiment, runtime
+from codegen.spec import experiment
+from codegen.runtime import simulate as runtime
 
 sys.path.insert(0, str(ROOT / "bench"))
 import ivp_rpdr  # noqa: E402

@@ -18,8 +18,8 @@ import pytest
 
 import numeric_generic as ng
 from chain_family import CHAIN_REACH, D1, D2, PIVOT_X, chain_lengths, write_chain
-from codegen import mechanism
-from codegen.generate import derivation
+from codegen.spec import mechanism
+from codegen.emit.generate import derivation
 
 N_POINTS = 25
 # Both routes are exact to rounding; D is inverted through a 2x2 φ_p whose condition number is
@@ -82,7 +82,7 @@ def test_casadi_kernels_match_the_numeric_model(tmp_path: Path, n: int):
 
 
 def test_compiled_c_matches_the_numeric_model(tmp_path: Path):
-    from codegen.runtime import library_for
+    from codegen.pipeline import library_for
     n = 5
     mech = mechanism.load(str(write_chain(n, tmp_path)))
     lib = library_for(mech, tmp_path / "generated", tmp_path / "build")

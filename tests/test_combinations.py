@@ -72,7 +72,7 @@ CASES = [
 
 def _with_reference(text: str, guess: list[float] | None, tmp: Path):
     """The mechanism, with [assembly] reference = the configuration that closes its loops near `guess`."""
-    from codegen import mechanism
+    from codegen.spec import mechanism
     path = tmp / "mech.toml"
     if guess is None:
         path.write_text(text)
@@ -88,9 +88,9 @@ def _with_reference(text: str, guess: list[float] | None, tmp: Path):
 
 @pytest.mark.parametrize("case", CASES, ids=[c[0] for c in CASES])
 def test_combination_builds_strict_and_agrees(case, tmp_path: Path):
-    from codegen.build import STRICT, CFLAGS
-    from codegen.runtime import library_for
-    from codegen.generate import derivation
+    from codegen.runtime.compile import STRICT, CFLAGS
+    from codegen.pipeline import library_for
+    from codegen.emit.generate import derivation
     _, text, guess, kind = case
     assert set(STRICT) <= set(CFLAGS) and "-Werror" in STRICT      # the build below is the strict one
     mech = _with_reference(text, guess, tmp_path)

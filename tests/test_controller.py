@@ -440,7 +440,8 @@ def python_loop(lib, c, p, q0, qd0, n):
 
 @pytest.mark.parametrize("name", ["paper.toml", "paper_ideal.toml"])
 def test_python_loop_reproduces_simulate_bit_for_bit(lib, name):
-    from codegen import experiment, runtime
+    from codegen.spec import experiment
+    from codegen.runtime import simulate as runtime
     exp = experiment.load(EXPERIMENTS / name)
     c, p = runtime.configs(exp, lib)
     n = exp.n_samples

@@ -8,8 +8,10 @@ from pathlib import Path
 
 import pytest
 
-from codegen import experiment, mechanism
-from codegen.errors import SpecError
+from codegen.spec import experiment
+
+from codegen.spec import mechanism
+from codegen.spec.errors import SpecError
 
 ROOT = Path(__file__).resolve().parent.parent
 EXPERIMENTS = ROOT / "experiments"

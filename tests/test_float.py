@@ -12,7 +12,7 @@ from conftest import ROOT, box_points
 
 @pytest.fixture(scope="module")
 def float_lib(tmp_path_factory):
-    from codegen.runtime import library
+    from codegen.runtime.binding import library
     root = tmp_path_factory.mktemp("float")
     subprocess.run([sys.executable, "-m", "codegen.cli", "generate", "--quiet", "--real", "float",
                     "--mechanism", "rpdr", "--output-dir", str(root / "gen")], cwd=ROOT, check=True)
@@ -51,8 +51,8 @@ def test_float_model_error_over_box_d(float_lib, lib):
 
 @pytest.mark.parametrize("experiment", ["paper", "paper_ideal"])
 def test_float_closed_loop_within_0_05_deg(float_lib, lib, experiment):
-    from codegen import experiment as experiment_mod
-    from codegen.runtime import simulate
+    from codegen.spec import experiment as experiment_mod
+    from codegen.runtime.simulate import simulate
     _, flib = float_lib
     exp = experiment_mod.load(ROOT / "experiments" / f"{experiment}.toml")
     a, b = simulate(exp, lib), simulate(exp, flib)

@@ -12,8 +12,9 @@ import numpy as np
 import pytest
 
 import numeric_generic as ng
-from codegen import mechanism
-from codegen.runtime import library
+from codegen.spec import mechanism
+from codegen.pipeline import library_for
+from codegen.spec.mechanism import load as load_mechanism
 
 MECH = mechanism.load("fourbar")
 N_POINTS = 200
@@ -37,7 +38,7 @@ def _report(name, err, tol):
 
 @pytest.fixture(scope="module")
 def fb():
-    return library("fourbar")
+    return library_for(load_mechanism("fourbar"))
 
 
 @pytest.fixture(scope="module")

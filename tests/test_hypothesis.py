@@ -20,8 +20,10 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 from hypothesis.extra import numpy as hnp
 
-from codegen import experiment, mechanism
-from codegen.errors import SpecError
+from codegen.spec import experiment
+
+from codegen.spec import mechanism
+from codegen.spec.errors import SpecError
 
 ROOT = Path(__file__).resolve().parent.parent
 EXPERIMENTS = ROOT / "experiments"

@@ -56,13 +56,13 @@ def write_log(path: Path, t, q, u, header=("t", "q1", "q2", "u1", "u2")) -> Path
 
 @pytest.fixture(scope="module")
 def exp():
-    from codegen import experiment
+    from codegen.spec import experiment
     return experiment.load(PAPER)
 
 
 @pytest.fixture(scope="module")
 def plant(exp, lib):
-    from codegen.runtime import configs
+    from codegen.runtime.simulate import configs
     return configs(exp, lib)[1]
 
 
@@ -171,8 +171,8 @@ def test_fit_start_removes_the_quantization_bias(exp, lib, logs):
 # ---- the output ----------------------------------------------------------------
 
 def test_output_pastes_into_an_experiment(identified, tmp_path):
-    """[plant.friction] spliced into a copy of paper.toml loads through codegen.experiment."""
-    from codegen import experiment
+    """[plant.friction] spliced into a copy of paper.toml loads through codegen.spec.experiment."""
+    from codegen.spec import experiment
 
     r, out = identified
     assert r.returncode == 0, r.stderr

@@ -46,8 +46,8 @@ def reference_csv(log: np.ndarray, status: np.ndarray) -> str:
 
 def whole_run(lib, path: Path):
     """The binding's whole-run call (one C call, the log held in memory) on an experiment file."""
-    from codegen import experiment
-    from codegen.runtime import configs
+    from codegen.spec import experiment
+    from codegen.runtime.simulate import configs
     exp = experiment.load(path)
     c, p = configs(exp, lib)
     return lib.simulate(c, p, exp.q0, exp.qdot0, exp.n_samples)
@@ -63,8 +63,8 @@ UNDAMPED = {"kv = [0.65, 0.6]": "kv = [0.0, 0.0]"}   # the swing stops at a sing
 @pytest.mark.parametrize("rows", [1, 7, 1000])
 def test_chunks_equal_the_whole_run(lib, tmp_path, base, changes, rows):
     """The resumable C run, a chunk of `rows` at a time, gives the whole-run call's log and statuses exactly."""
-    from codegen import experiment
-    from codegen.runtime import chunks, start
+    from codegen.spec import experiment
+    from codegen.runtime.simulate import chunks, start
     path = variant(tmp_path, "e.toml", base, changes)
     log, status, st = whole_run(lib, path)
     run = start(experiment.load(path), lib)
@@ -84,7 +84,9 @@ def test_chunks_equal_the_whole_run(lib, tmp_path, base, changes, rows):
                          ids=["paper_filtered_friction", "stops_at_singularity"])
 def test_cli_csv_in_small_chunks_is_the_whole_run_csv(lib, tmp_path, monkeypatch, base, changes):
     """`ccgen simulate` in chunks of 7 samples, formatted 5 rows at a time: byte for byte the CSV of the whole run."""
-    from codegen import cli, runtime, trajectory
+    from codegen import cli
+    from codegen.runtime import simulate as runtime
+    from codegen.runtime import trajectory
     path = variant(tmp_path, "e.toml", base, changes)
     monkeypatch.setattr(runtime, "CHUNK_ROWS", 7)
     monkeypatch.setattr(trajectory, "FORMAT_ROWS", 5)
@@ -96,7 +98,8 @@ def test_cli_csv_in_small_chunks_is_the_whole_run_csv(lib, tmp_path, monkeypatch
 
 
 def test_runtime_simulate_is_the_whole_run(lib):
-    from codegen import experiment, runtime
+    from codegen.spec import experiment
+    from codegen.runtime import simulate as runtime
     path = EXPERIMENTS / "paper.toml"
     log, status, st = whole_run(lib, path)
     run = runtime.simulate(experiment.load(path), lib, rows=333)
@@ -106,7 +109,7 @@ def test_runtime_simulate_is_the_whole_run(lib):
 
 def test_format_rows_is_csv_writer_with_repr():
     """The column-wise formatter against csv.writer on hostile values: signed zero, subnormals, extremes, integers."""
-    from codegen.trajectory import format_rows, header_line, row_bytes_bound
+    from codegen.runtime.trajectory import format_rows, header_line, row_bytes_bound
     rng = np.random.default_rng(11)
     special = [0.0, -0.0, 5e-324, -2.2250738585072014e-308, 1.7976931348623157e308, -1e16, 1e16, 123456789.0,
                1e-5, 0.1, 1 / 3, -1.2345678901234567e-300, 2.0 ** 52, 0.5]
@@ -190,7 +193,7 @@ def test_an_interrupted_run_leaves_the_previous_output(tmp_path, sig):
             proc.kill()
             proc.wait()
     assert out.read_text(encoding="utf-8") == PRECIOUS
-    left = sorted(p.name for p in tmp_path.iterdir())
+    left = sorted(p.name for p in tmp_path.iterdir() if p.name != "build")
     if sig == signal.SIGKILL:
         assert proc.returncode == -signal.SIGKILL
         assert set(left) - {"long.toml", "out.csv"} <= {p.name for p in temps}   # only the hidden temporary
@@ -204,7 +207,9 @@ def test_a_run_that_cannot_fit_the_disk_is_refused_up_front(tmp_path, monkeypatc
     """Too little free space for the run's worst-case size: exit 2 before any sample is computed, one line
     giving the limit, the previous output untouched."""
     import shutil
-    from codegen import cli, runtime, trajectory
+    from codegen import cli
+    from codegen.runtime import simulate as runtime
+    from codegen.runtime import trajectory
     exp = variant(tmp_path, "big.toml", changes={"duration_s = 2.0": "duration_s = 100000.0"})   # 1e8 samples
     out = tmp_path / "sub" / "out.csv"
     out.parent.mkdir()
@@ -229,7 +234,7 @@ def test_a_run_that_cannot_fit_the_disk_is_refused_up_front(tmp_path, monkeypatc
 
 def test_the_bound_holds_for_a_real_run(tmp_path):
     """A real run's CSV is smaller than the bound the refusal uses (typical rows are about 0.7 of it)."""
-    from codegen.trajectory import header_line, row_bytes_bound
+    from codegen.runtime.trajectory import header_line, row_bytes_bound
     exp = variant(tmp_path, "e.toml", base="paper")
     r = subprocess.run([*CCGEN, "simulate", "--experiment", str(exp), "--output", "out.csv"], cwd=tmp_path,
                        capture_output=True, text=True, timeout=120)
@@ -241,8 +246,8 @@ def test_the_bound_holds_for_a_real_run(tmp_path):
 def test_a_write_failure_mid_run_is_one_line_and_leaves_the_previous_file(tmp_path):
     """A full disk half-way (ENOSPC while streaming): SpecError naming the file, previous file whole, no temporary."""
     import errno
-    from codegen.errors import SpecError
-    from codegen.trajectory import write_streamed
+    from codegen.spec.errors import SpecError
+    from codegen.runtime.trajectory import write_streamed
     out = tmp_path / "out.csv"
     out.write_text(PRECIOUS, encoding="utf-8")
 
@@ -252,7 +257,7 @@ def test_a_write_failure_mid_run_is_one_line_and_leaves_the_previous_file(tmp_pa
     with pytest.raises(SpecError, match="out.csv: writing failed: No space left on device"):
         write_streamed(out, "a,b\n", blocks())
     assert out.read_text(encoding="utf-8") == PRECIOUS
-    assert [p.name for p in tmp_path.iterdir()] == ["out.csv"]
+    assert [p.name for p in tmp_path.iterdir() if p.name != "build"] == ["out.csv"]
 
 
 # ---- the plot of a long run ----------------------------------------------------------------
@@ -260,7 +265,7 @@ def test_a_write_failure_mid_run_is_one_line_and_leaves_the_previous_file(tmp_pa
 def test_plot_view_keeps_every_peak_within_its_size():
     """A run longer than PLOT_SAMPLES is drawn as a min/max envelope: at most PLOT_SAMPLES rows,
     and every column's extremes (a one-sample spike included) are in it, at the time of their span."""
-    from codegen.trajectory import PLOT_SAMPLES, PlotView
+    from codegen.runtime.trajectory import PLOT_SAMPLES, PlotView
     n_samples = 3 * PLOT_SAMPLES + 12345
     rng = np.random.default_rng(3)
     log = np.column_stack([np.arange(n_samples) / 1000.0, rng.normal(size=(n_samples, 6))])
@@ -280,7 +285,7 @@ def test_plot_view_keeps_every_peak_within_its_size():
 
 
 def test_plot_view_of_a_short_run_is_the_run():
-    from codegen.trajectory import PlotView
+    from codegen.runtime.trajectory import PlotView
     log = np.random.default_rng(4).normal(size=(2001, 7))
     view = PlotView(2001)
     view.add(log[:1000])
@@ -293,8 +298,8 @@ def test_plot_view_of_a_short_run_is_the_run():
 # ---- the binding's resumable run ---------------------------------------------------------------
 
 def test_simulation_handle_refuses_bad_arguments(lib):
-    from codegen import experiment
-    from codegen.runtime import configs
+    from codegen.spec import experiment
+    from codegen.runtime.simulate import configs
     c, p = configs(experiment.load(EXPERIMENTS / "paper_ideal.toml"), lib)
     bad_c, _ = configs(experiment.load(EXPERIMENTS / "paper_ideal.toml"), lib)
     bad_c.rate_hz = 0.0

@@ -125,8 +125,8 @@ def test_whole_run_allocates_nothing(program):
 
 def test_two_controllers_interleaved_do_not_interfere(lib):
     """Two instances stepped alternately give exactly what each gives alone."""
-    from codegen import experiment
-    from codegen.runtime import configs
+    from codegen.spec import experiment
+    from codegen.runtime.simulate import configs
     ca, _ = configs(experiment.load(ROOT / "experiments" / "paper.toml"), lib)
     cb, _ = configs(experiment.load(ROOT / "experiments" / "paper_ideal.toml"), lib)
     rng = np.random.default_rng(5)

@@ -19,9 +19,11 @@ from pathlib import Path
 
 import pytest
 
-from codegen import cli, mechanism
-from codegen.build import STRICT, compiler
-from codegen.errors import SpecError
+from codegen import cli
+
+from codegen.spec import mechanism
+from codegen.runtime.compile import STRICT, compiler
+from codegen.spec.errors import SpecError
 
 ROOT = Path(__file__).resolve().parent.parent
 RPDR_TOML = ROOT / "codegen" / "mechanisms" / "rpdr.toml"

@@ -10,7 +10,8 @@ import pytest
 
 import numeric_rpdr as nr
 from conftest import ROOT, SHARED
-from codegen import experiment, runtime
+from codegen.spec import experiment
+from codegen.runtime import simulate as runtime
 
 STATUS_NO_ASSEMBLY, STATUS_NEAR_SINGULAR = 2, 3
 Q0_PAPER = np.radians([-26.0, 122.0])   # the paper's start (rad)

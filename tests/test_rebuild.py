@@ -35,8 +35,8 @@ def test_same_name_rebuild_in_one_process(tmp_path: Path):
     run = _python("""
         import numpy as np
         import numeric_generic as ng
-        from codegen import mechanism
-        from codegen.runtime import library_for
+        from codegen.spec import mechanism
+        from codegen.pipeline import library_for
         for name in ("v1", "v2", "v3", "v1"):
             mech = mechanism.load(name + ".toml")
             lib = library_for(mech)
@@ -97,12 +97,12 @@ def test_concurrent_write_tree_keeps_the_tree(tmp_path: Path):
     code = f"""
         import sys
         from pathlib import Path
-        from codegen.render import write_tree
+        from codegen.emit.render import write_tree
         k = int(sys.argv[1])
         for i in range(100):
             write_tree(Path({str(out)!r}), {{"a.c": f"/* {{k}} {{i}} */\\n", "b.h": "x" * (i % 7)}})
     """
-    from codegen.render import write_tree
+    from codegen.emit.render import write_tree
     write_tree(out, {"a.c": "start\n"})
     env = {**os.environ, "PYTHONPATH": str(ROOT)}
     procs = [subprocess.Popen([PY, "-c", textwrap.dedent(code), str(k)], stderr=subprocess.PIPE, text=True, env=env)

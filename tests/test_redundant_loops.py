@@ -22,9 +22,9 @@ import numpy as np
 import pytest
 
 import numeric_generic as ng
-from codegen import mechanism
-from codegen.errors import SpecError
-from codegen.generate import derivation
+from codegen.spec import mechanism
+from codegen.spec.errors import SpecError
+from codegen.emit.generate import derivation
 from conftest import ROOT
 
 MYLINK = ROOT / "tests" / "data" / "mylink.toml"

@@ -11,7 +11,8 @@ import pytest
 
 import numeric_rpdr as nr
 from conftest import ROOT, SHARED
-from codegen import experiment, runtime
+from codegen.spec import experiment
+from codegen.runtime import simulate as runtime
 
 REFERENCE = SHARED / "reference"
 

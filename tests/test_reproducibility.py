@@ -40,7 +40,7 @@ def test_committed_tree_is_current(two_runs):
     """The same check as `make check-generated`: generated/ is what the generator produces today."""
     a, _ = two_runs
     committed = {str(p.relative_to(GENERATED)): p.read_bytes() for p in sorted(GENERATED.rglob("*"))
-                 if p.is_file()}
+                 if p.is_file() and p.name != "__init__.py" and "__pycache__" not in p.parts}  # the data package's
     assert committed.keys() == a.keys()
     for name in a:
         assert committed[name] == a[name], f"generated/{name} is stale: run `make generate`"
@@ -52,13 +52,16 @@ def test_no_timestamps_or_absolute_paths(two_runs):
         text = data.decode()
         assert str(ROOT) not in text and "/tmp" not in text and "/home" not in text, name
         assert not re.search(r"\b20\d\d-\d\d-\d\d\b|\d\d:\d\d:\d\d", text), f"{name} has a timestamp"
+        if name.endswith("manifest.json"):     # JSON has no comments: the manifest names its generator
+            assert '"ccgen": ' in text, name
+            continue
         first = text.splitlines()[0]
         assert "ccgen" in first and "do not edit" in first, f"{name}: first line is not the preamble"
 
 
 def test_interrupted_write_keeps_previous_tree(tmp_path, monkeypatch):
     """A write that fails half-way leaves the previous tree whole and no temporary directory behind."""
-    from codegen import render
+    from codegen.emit import render
     out = tmp_path / "rpdr"
     render.write_tree(out, {"a.c": "old a\n", "b.c": "old b\n"})
     calls = []
@@ -79,7 +82,7 @@ def test_interrupted_write_keeps_previous_tree(tmp_path, monkeypatch):
 
 
 def test_unchanged_files_keep_their_mtime(tmp_path):
-    from codegen import render
+    from codegen.emit import render
     out = tmp_path / "m"
     render.write_tree(out, {"a.c": "a\n", "b.c": "b\n"})
     os.utime(out / "a.c", (1_000_000, 1_000_000))

@@ -13,8 +13,9 @@ import numpy as np
 import pytest
 
 import numeric_generic as ng
-from codegen import mechanism
-from codegen.runtime import library
+from codegen.spec import mechanism
+from codegen.pipeline import library_for
+from codegen.spec.mechanism import load as load_mechanism
 
 MECH = mechanism.load("rrr3")
 N_POINTS = 200
@@ -42,7 +43,7 @@ def _report(name, err, tol):
 
 @pytest.fixture(scope="module")
 def r3():
-    return library("rrr3")
+    return library_for(load_mechanism("rrr3"))
 
 
 @pytest.fixture(scope="module")

@@ -13,8 +13,10 @@ from pathlib import Path
 import pytest
 
 from conftest import ROOT
-from codegen import build as build_mod
-from codegen import experiment, mechanism, rtloop
+from codegen.runtime import compile as build_mod
+from codegen.spec import experiment
+from codegen.spec import mechanism
+from codegen.runtime import rtloop
 
 PAPER = ROOT / "experiments" / "paper.toml"
 COMPILERS = [c for c in ("cc", "gcc", "clang") if shutil.which(c)]
@@ -111,12 +113,12 @@ def test_final_q_near_simulation(one_second, lib):
 
     The plant is the same RK4 code advancing exactly one period per period in
     both, but the real-time controller gets dt = the measured wake-to-wake
-    interval (codegen.runtime.simulate uses the nominal period): the filtered
+    interval (codegen.runtime.simulate.simulate uses the nominal period): the filtered
     velocity estimate (q_m - q_m,prev) / dt and its gain 1 - exp(-2 pi fc dt) see
     the jitter, and a stall makes a late sample. Observed here: 2e-5 rad under
     SCHED_FIFO, under 1e-4 rad without it on a loaded machine.
     """
-    from codegen.runtime import simulate
+    from codegen.runtime.simulate import simulate
     _, stats, _, _ = one_second
     exp = experiment.load(PAPER)
     sim = simulate(exp, lib)
@@ -222,7 +224,7 @@ def test_render_is_byte_identical(rpdr):
     """Two renders, one in a fresh interpreter (another hash seed), give the same bytes; no absolute path."""
     first = rtloop.render(rpdr)
     assert rtloop.render(rpdr) == first
-    code = "import sys; from codegen import mechanism, rtloop; sys.stdout.write(rtloop.render(mechanism.load('rpdr')))"
+    code = "import sys; from codegen.spec import mechanism; from codegen.runtime import rtloop; sys.stdout.write(rtloop.render(mechanism.load('rpdr')))"
     fresh = subprocess.run([sys.executable, "-c", code], cwd=ROOT, capture_output=True, text=True, timeout=300,
                            env={"PYTHONHASHSEED": "12345", "PATH": "/usr/bin:/bin"}, check=True).stdout
     assert fresh == first
@@ -250,7 +252,7 @@ def test_build_is_cached(rpdr, built):
 
 
 def _command(*args: str) -> subprocess.CompletedProcess:
-    return subprocess.run([sys.executable, "-m", "codegen.rtloop", "rt-loop", *args], cwd=ROOT,
+    return subprocess.run([sys.executable, "-m", "codegen.runtime.rtloop", "rt-loop", *args], cwd=ROOT,
                           capture_output=True, text=True, timeout=300)
 
 

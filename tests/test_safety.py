@@ -17,8 +17,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from codegen import experiment
-from codegen.errors import SpecError
+from codegen.spec import experiment
+from codegen.spec.errors import SpecError
 
 ROOT = Path(__file__).resolve().parent.parent
 EXPERIMENTS = ROOT / "experiments"
@@ -650,7 +650,7 @@ def test_experiment_safety_keys_load(tmp_path, lib, m):
     assert s.region_hysteresis == math.radians(2.0)
     assert (s.det_min, s.det_hysteresis, s.action, s.max_jitter_s, s.watchdog_limit) == \
         (1e-3, 5e-4, "damping", 1e-4, 5)
-    from codegen.runtime import configs
+    from codegen.runtime.simulate import configs
     c, _ = configs(exp, lib)
     assert list(c.region_min) == [math.radians(-30.0), -INF]
     assert list(c.region_max) == [math.radians(40.0), math.radians(200.0)]
@@ -712,7 +712,7 @@ def test_experiment_integers_beyond_the_c_type_are_not_wrapped(lib, key, value):
     except SpecError as exc:
         assert "x.toml" in str(exc) and key in str(exc)
         return
-    from codegen.runtime import configs
+    from codegen.runtime.simulate import configs
     c, _ = configs(exp, lib)
     assert getattr(c, key) == value, f"{key} = {value} reached C as {getattr(c, key)}"
 
@@ -726,7 +726,7 @@ def safe_run_experiment(action: str):
 
 
 def test_closed_loop_overshoot_enters_the_safe_region_mode_zero_torque(lib):
-    from codegen.runtime import simulate
+    from codegen.runtime.simulate import simulate
     exp = safe_run_experiment("zero_torque")
     plain = simulate(experiment.load(EXPERIMENTS / "paper.toml"), lib)
     assert plain.q[:, 0].max() > math.radians(35.0)           # the overshoot leaves the region
@@ -748,7 +748,7 @@ def test_closed_loop_overshoot_enters_the_safe_region_mode_zero_torque(lib):
 
 
 def test_closed_loop_damping_safe_action_matches_a_python_loop(lib):
-    from codegen.runtime import configs, simulate
+    from codegen.runtime.simulate import configs, simulate
     exp = safe_run_experiment("damping")
     run = simulate(exp, lib)
     c_cfg, p_cfg = configs(exp, lib)

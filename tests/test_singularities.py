@@ -38,7 +38,7 @@ def gap_gradient(q_rad: np.ndarray) -> np.ndarray:
 
 @pytest.fixture(scope="module")
 def result():
-    from codegen import mechanism
+    from codegen.spec import mechanism
     from codegen.analysis.singularities import analyse
     return analyse(mechanism.load("rpdr"))[0]
 
@@ -164,7 +164,7 @@ def test_compiled_c_agrees_at_the_type1_curve(result, lib):
 # ---- a mechanism with l_a != l_b: type 2 becomes curves -------------------------------------
 
 def test_unequal_links_give_type2_curves():
-    from codegen import mechanism
+    from codegen.spec import mechanism
     from codegen.analysis.singularities import analyse
 
     data = tomllib.loads((ROOT / "codegen" / "mechanisms" / "rpdr.toml").read_text())

@@ -12,8 +12,9 @@ import numpy as np
 import pytest
 
 import numeric_generic as ng
-from codegen import mechanism
-from codegen.runtime import library
+from codegen.spec import mechanism
+from codegen.pipeline import library_for
+from codegen.spec.mechanism import load as load_mechanism
 
 MECH = mechanism.load("slidercrank")
 N_POINTS = 200
@@ -36,7 +37,7 @@ def _report(name, err, tol):
 
 @pytest.fixture(scope="module")
 def sc():
-    return library("slidercrank")
+    return library_for(load_mechanism("slidercrank"))
 
 
 @pytest.fixture(scope="module")

@@ -12,7 +12,7 @@ MYLINK = (ROOT / "tests" / "data" / "mylink.toml").read_text()
 
 
 def _load(tmp_path: Path, old: str, new: str):
-    from codegen import mechanism
+    from codegen.spec import mechanism
     assert old in MYLINK
     (tmp_path / "m.toml").write_text(MYLINK.replace(old, new, 1))
     return mechanism.load(str(tmp_path / "m.toml"))
@@ -27,7 +27,7 @@ def _load(tmp_path: Path, old: str, new: str):
     ("length = 0.15", "length = 0.15\n[link.points]\np2 = [1e-9, 0.0]", "[points].p2"),
 ])
 def test_tiny_numbers_are_refused(tmp_path: Path, old: str, new: str, key: str):
-    from codegen.errors import SpecError
+    from codegen.spec.errors import SpecError
     with pytest.raises(SpecError, match=r"too small to be meaningful") as exc:
         _load(tmp_path, old, new)
     assert key in str(exc.value)
@@ -35,20 +35,20 @@ def test_tiny_numbers_are_refused(tmp_path: Path, old: str, new: str, key: str):
 
 def test_the_bounds_themselves_are_accepted(tmp_path: Path):
     """A micrometre and a microgram are the smallest accepted non-zero values (the bound is stated, inclusive)."""
-    from codegen.mechanism import MIN_LENGTH, MIN_MASS
+    from codegen.spec.mechanism import MIN_LENGTH, MIN_MASS
     mech = _load(tmp_path, "mass = 0.3\nlength = 0.15", f"mass = {MIN_MASS!r}\nlength = {MIN_LENGTH!r}")
     assert mech.links[0].mass == MIN_MASS and mech.links[0].length == MIN_LENGTH
 
 
 def test_a_link_named_base_is_refused(tmp_path: Path):
-    from codegen.errors import SpecError
+    from codegen.spec.errors import SpecError
     with pytest.raises(SpecError, match=r"link\[0\]\.name: 'base' is the ground's name"):
         _load(tmp_path, 'name = "crank"', 'name = "base"')
 
 
 def test_default_inertia_error_names_the_keys_written(tmp_path: Path):
     """The file gives mass and length but no inertia: the error must name mass and length, not inertia."""
-    from codegen.errors import SpecError
+    from codegen.spec.errors import SpecError
     with pytest.raises(SpecError) as exc:
         _load(tmp_path, "mass = 0.3\nlength = 0.15", "mass = 1e11\nlength = 100.0")
     text = str(exc.value)
@@ -78,8 +78,8 @@ actuated = true
 def test_singular_inertia_is_a_status(tmp_path: Path):
     """A coordinate that moves no mass makes D singular (D22 = 0 exactly): forward dynamics and the plant
     must say so, not answer q̈ = u for it (the LDLᵀ solve used to put 1 for the zero pivot)."""
-    from codegen import mechanism
-    from codegen.runtime import library_for
+    from codegen.spec import mechanism
+    from codegen.pipeline import library_for
     text = MYLINK.replace("[[joint]]", SPINNER.strip() + "\n\n[[joint]]", 1)
     (tmp_path / "spin.toml").write_text(text.replace('name = "mylink"', 'name = "spin"'))
     mech = mechanism.load(str(tmp_path / "spin.toml"))

@@ -21,12 +21,12 @@ from typing import Any
 import numpy as np
 import sympy as sp
 
-from .. import experiment as experiment_mod
-from ..errors import SpecError, shown
-from ..outputs import json_text
-from .interval import Evaluator, Interval
-from ..symbols import lambdify
-from .symbolic import Derivation, derive
+from codegen.spec import experiment as experiment_mod
+from codegen.spec.errors import SpecError, shown
+from codegen.files.outputs import json_text
+from codegen.analysis.interval import Evaluator, Interval
+from codegen.derive.symbols import lambdify
+from codegen.analysis.symbolic import Derivation, derive
 
 PAPER_BOX_DEG = (-30.0, 30.0, 120.0, 180.0)     # the paper's singularity-free region D (RPDR)
 TIGHTNESS = 0.05       # stop refining once beta_upper <= (1 + this) * beta_sampled (the issue asks 10%)
@@ -189,7 +189,7 @@ def lyapunov(lib: Any, exp: experiment_mod.Experiment, q: np.ndarray, g_goal: np
 def level_set(lib: Any, exp: experiment_mod.Experiment, region: np.ndarray, trials: int, seed: int,
               progress=None) -> dict[str, Any]:
     """c₂ = min of U over the region's boundary, then closed-loop runs from random states with W < c₂."""
-    from ..runtime import configs
+    from codegen.runtime.simulate import configs
     m = sys.modules[type(lib).__module__]
     goal = np.array(exp.goal)
     (g_goal,), st = lib.batch("gravity", goal)
@@ -249,7 +249,7 @@ def level_set(lib: Any, exp: experiment_mod.Experiment, region: np.ndarray, tria
 def certify(exp: experiment_mod.Experiment, region_deg: tuple[float, ...], trials: int = 20,
             seed: int = 1, progress=None) -> dict[str, Any]:
     """The certification report (the JSON object of `ccgen certify --json`)."""
-    from ..runtime import library_for
+    from codegen.pipeline import library_for
     t0 = time.perf_counter()
     mech = exp.mech
     n = len(mech.independent)

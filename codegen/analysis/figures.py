@@ -10,14 +10,16 @@ from typing import Any
 
 import numpy as np
 
-from .. import experiment as experiment_mod
-from ..errors import SpecError, shown
-from ..outputs import check_output_dir, json_text, write_file
-from ..runtime import ROOT, Run, library_for, simulate
+from codegen.spec import experiment as experiment_mod
+from codegen.spec.errors import SpecError, shown
+from codegen.files.outputs import check_output_dir, json_text, write_file
+from codegen.files import resources
+from codegen.pipeline import library_for
+from codegen.runtime.simulate import Run, simulate
 
 PAPER_SETTLING_S = 0.4          # "the robot achieved the desired goal within approximately 0.4 seconds"
-DEFAULT_EXPERIMENT = ROOT / "experiments" / "paper.toml"
-DEFAULT_IDEAL = ROOT / "experiments" / "paper_ideal.toml"
+DEFAULT_EXPERIMENT = resources.experiments() / "paper.toml"
+DEFAULT_IDEAL = resources.experiments() / "paper_ideal.toml"
 
 
 def settling_time(run: Run, goal: np.ndarray, tol_rad: float) -> float | None:
@@ -96,8 +98,8 @@ def _png(draw) -> bytes:
 
 def figures(exp_path: Path, ideal_path: Path, out_dir: Path, progress=None) -> dict[str, Any]:
     """Write figure6.png, figure7.png, figure8.png and summary.json into out_dir; return the summary."""
-    from ..plot import figure8
-    from . import singularities
+    from codegen.analysis.plot import figure8
+    from codegen.analysis import singularities
 
     check_output_dir(out_dir, "--output-dir")
     exp, ideal = experiment_mod.load(exp_path), experiment_mod.load(ideal_path)

@@ -43,10 +43,10 @@ from typing import Any
 
 import numpy as np
 
-from .. import experiment as experiment_mod
-from ..errors import SpecError, shown
-from ..outputs import check_output, image_format, write_file
-from ..table import read_columns
+from codegen.spec import experiment as experiment_mod
+from codegen.spec.errors import SpecError, shown
+from codegen.files.outputs import check_output, image_format, write_file
+from codegen.files.table import read_columns
 
 UNIFORM_RTOL = 1e-3     # each sample spacing must equal the control period to this relative accuracy
 DIFF_STEP = 1e-6        # finite-difference step of the Jacobian, relative (absolute below 1)
@@ -515,7 +515,7 @@ def summary(f: Fit, exp: experiment_mod.Experiment, logs: list[Log]) -> str:
 # ---- command ---------------------------------------------------------------------
 
 def cmd_identify(args: argparse.Namespace) -> int:
-    from ..runtime import library_for
+    from codegen.pipeline import library_for
 
     def _say(msg: str) -> None:
         print(shown(msg), file=sys.stderr, flush=True)

@@ -11,11 +11,12 @@ import tempfile
 from pathlib import Path
 from typing import Any
 
-from .. import __version__
-from .. import experiment as experiment_mod
-from ..errors import SpecError, shown
-from ..outputs import check_output, write_file
-from ..runtime import library_for, simulate
+from codegen import __version__
+from codegen.spec import experiment as experiment_mod
+from codegen.spec.errors import SpecError, shown
+from codegen.files.outputs import check_output, write_file
+from codegen.pipeline import library_for
+from codegen.runtime.simulate import simulate
 
 CSS = """
 body { font-family: sans-serif; margin: 2em auto; max-width: 1100px; color: #222; }
@@ -59,8 +60,8 @@ def ideal_of(exp: experiment_mod.Experiment) -> experiment_mod.Experiment:
 
 def build(exp: experiment_mod.Experiment, trials: int = 10, progress=None) -> str:
     """The report's HTML text."""
-    from ..plot import figure8
-    from . import certify, figures, singularities
+    from codegen.analysis.plot import figure8
+    from codegen.analysis import certify, figures, singularities
     say = progress or (lambda s: None)
     mech = exp.mech
     lib = library_for(mech)

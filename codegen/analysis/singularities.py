@@ -34,9 +34,9 @@ from collections.abc import Callable
 import casadi as ca
 import numpy as np
 
-from ..errors import SpecError, shown
-from ..outputs import check_output, image_format, json_text, write_file
-from ..mechanism import Mechanism
+from codegen.spec.errors import SpecError, shown
+from codegen.files.outputs import check_output, image_format, json_text, write_file
+from codegen.spec.mechanism import Mechanism
 
 RANGE_DEG = ((-180.0, 180.0), (0.0, 360.0))
 BOX_D_DEG = ((-30.0, 30.0), (120.0, 180.0))     # the paper's singularity-free box D
@@ -73,9 +73,9 @@ def problem(mech: Mechanism) -> Problem:
     if any(kinds[c] != "revolute" for c in mech.independent):
         raise SpecError(f"{mech.source}: a prismatic independent coordinate; {SUPPORTED}")
     import sympy as sp
-    from ..sigma import _dyads, def_name
-    from ..symbols import lambdify
-    from .symbolic import derive
+    from codegen.derive.sigma import _dyads, def_name
+    from codegen.derive.symbols import lambdify
+    from codegen.analysis.symbolic import derive
 
     der = derive(mech)
     dyads = _dyads(der.red)
@@ -327,7 +327,7 @@ def figure6(result: dict[str, Any], grid: dict[str, np.ndarray], out: io.Buffere
 
 
 def cmd_singularities(args: argparse.Namespace) -> int:
-    from .. import mechanism as mechanism_mod
+    from codegen.spec import mechanism as mechanism_mod
 
     t0 = time.perf_counter()
     mech = mechanism_mod.load(args.mechanism)

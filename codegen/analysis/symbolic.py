@@ -4,12 +4,12 @@ from __future__ import annotations
 from dataclasses import dataclass
 from functools import lru_cache
 
-from ..dynamics import FreeDynamics, free_dynamics
-from ..functions import Registry, register
-from ..kinematics import Kinematics, kinematics
-from ..mechanism import Mechanism
-from ..reduce import Reduced, reduce
-from ..sigma import Sigma, parameterization
+from codegen.derive.dynamics import FreeDynamics, free_dynamics
+from codegen.emit.kernels import Registry, register
+from codegen.derive.kinematics import Kinematics, kinematics
+from codegen.spec.mechanism import Mechanism
+from codegen.derive.reduce import Reduced, reduce
+from codegen.derive.sigma import Sigma, parameterization
 
 
 @dataclass(frozen=True)

@@ -5,11 +5,11 @@ import math
 from dataclasses import dataclass
 from pathlib import Path
 
-from . import mechanism as mechanism_mod
-from .context import (DEFAULT_REGION_HYSTERESIS_DEG, DEFAULT_WATCHDOG_LIMIT, LAWS, MAX_SUBSTEPS, SAFE_ACTIONS,
-                      VELOCITY_MODES)
-from .errors import SpecError
-from .toml_schema import Table, read_toml
+from codegen.spec import mechanism as mechanism_mod
+from codegen.spec.contract import (DEFAULT_REGION_HYSTERESIS_DEG, DEFAULT_WATCHDOG_LIMIT, LAWS, MAX_SUBSTEPS, SAFE_ACTIONS,
+                                   VELOCITY_MODES)
+from codegen.spec.errors import SpecError
+from codegen.spec.toml_schema import Table, read_toml
 
 DEFAULT_FILTER_CUTOFF_HZ = 50.0
 DEFAULT_STRIBECK_VELOCITY = 0.05    # rad/s

@@ -7,8 +7,8 @@ from dataclasses import dataclass
 import numpy as np
 import sympy as sp
 
-from .dynamics import FreeDynamics
-from .symbols import internal_name, lambdify
+from codegen.derive.dynamics import FreeDynamics
+from codegen.derive.symbols import internal_name, lambdify
 
 Defs = tuple[tuple[sp.Symbol, sp.Expr], ...]
 DET_PHI_P = internal_name("det", "phi_p")     # the name of det φ_p, the model's only divisor

@@ -5,9 +5,9 @@ from dataclasses import dataclass
 
 import sympy as sp
 
-from .kinematics import Kinematics, dot_terms, jacobian_terms, param, trig_sum
-from .mechanism import PointRef
-from .symbols import internal_name
+from codegen.derive.kinematics import Kinematics, dot_terms, jacobian_terms, param, trig_sum
+from codegen.spec.mechanism import PointRef
+from codegen.derive.symbols import internal_name
 
 
 @dataclass(frozen=True)

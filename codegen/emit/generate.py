@@ -6,15 +6,16 @@ from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 
-from .context import Options, context
-from .dynamics import free_dynamics
-from .emit import emit_casadi
-from .functions import Registry, register
-from .kinematics import Kinematics, kinematics
-from .mechanism import Mechanism
-from .reduce import Reduced, reduce
-from .render import render, with_preamble, write_tree
-from .sigma import Sigma, closed_form_possible, parameterization
+from codegen.emit.template_context import Options, context
+from codegen.files.manifest import MANIFEST, manifest
+from codegen.derive.dynamics import free_dynamics
+from codegen.emit.casadi_c import emit_casadi
+from codegen.emit.kernels import Registry, register
+from codegen.derive.kinematics import Kinematics, kinematics
+from codegen.spec.mechanism import Mechanism
+from codegen.derive.reduce import Reduced, reduce
+from codegen.emit.render import render, with_preamble, write_tree
+from codegen.derive.sigma import Sigma, closed_form_possible, parameterization
 
 
 @dataclass(frozen=True)
@@ -67,5 +68,7 @@ def sources(mech: Mechanism, options: Options, progress: Callable[[str], None] |
 
 def generate(mech: Mechanism, options: Options, out_root: Path,
              progress: Callable[[str], None] | None = None) -> list[str]:
-    """Write generated/<mechanism>/ under `out_root` atomically; return the changed file names."""
-    return write_tree(out_root / mech.name, sources(mech, options, progress))
+    """Write generated/<mechanism>/ and its manifest under `out_root` atomically; return the changed file names."""
+    files = sources(mech, options, progress)
+    files[MANIFEST] = manifest(mech, options, files)
+    return write_tree(out_root / mech.name, files)

@@ -6,9 +6,9 @@ from dataclasses import dataclass
 import casadi as ca
 import sympy as sp
 
-from .reduce import DET_PHI_P, Reduced
-from .sigma import Sigma
-from .to_casadi import Translator, nonzero
+from codegen.derive.reduce import DET_PHI_P, Reduced
+from codegen.derive.sigma import Sigma
+from codegen.emit.to_casadi import Translator, nonzero
 
 
 @dataclass(frozen=True)

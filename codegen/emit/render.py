@@ -10,10 +10,9 @@ from typing import Any
 
 import jinja2
 
-from .locks import folder_lock
-from .outputs import write_file  # noqa: F401  (the one writer of single files, re-exported for its callers)
-
-TEMPLATE_DIR = Path(__file__).resolve().parent.parent / "templates"
+from codegen.files.locks import folder_lock
+from codegen.files.outputs import write_file  # noqa: F401  (the one writer of single files, re-exported for its callers)
+from codegen.files.resources import templates
 
 # template -> output name, with {name} the mechanism's name.
 OUTPUTS = (
@@ -28,7 +27,7 @@ OUTPUTS = (
 def environment() -> jinja2.Environment:
     """Templates from files only; undefined names are errors; no HTML escaping."""
     return jinja2.Environment(
-        loader=jinja2.FileSystemLoader(str(TEMPLATE_DIR)),
+        loader=jinja2.FileSystemLoader(str(templates())),
         undefined=jinja2.StrictUndefined,
         trim_blocks=True,
         lstrip_blocks=True,

@@ -10,10 +10,10 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from .errors import SpecError
-from .toml_schema import MAGNITUDE_LIMIT, Table as _Table, read_toml
+from codegen.spec.errors import SpecError
+from codegen.spec.toml_schema import MAGNITUDE_LIMIT, Table as _Table, read_toml
 
-BUILTIN_DIR = Path(__file__).resolve().parent / "mechanisms"
+BUILTIN_DIR = Path(__file__).resolve().parent.parent / "mechanisms"   # package data: codegen/mechanisms
 
 _IDENT = re.compile(r"[A-Za-z_][A-Za-z0-9_]*\Z")
 _C_KEYWORDS = frozenset(
@@ -189,7 +189,7 @@ def digest(mech: Mechanism) -> str:
 
 def build_digest(mech: Mechanism, options: Options) -> str:
     """A fingerprint of everything the generated code depends on: the description, the options, ccgen's version."""
-    from . import __version__
+    from codegen import __version__
     text = f"{digest(mech)}|{options.assembly}|{options.real}|{__version__}"
     return hashlib.sha256(text.encode()).hexdigest()[:16]
 

@@ -10,7 +10,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .errors import SpecError, shown
+from codegen.spec.errors import SpecError, shown
 
 FLOAT_CHARS = 24          # the longest repr of a double: '-1.2345678901234567e-308'
 STATUS_CHARS = 11         # the longest C int: '-2147483648'
@@ -71,7 +71,7 @@ def check_space(path: Path, n_samples: int, n: int, rate_hz: float) -> None:
     typical rows are about 0.7 of it. The previous output is not counted as
     free: it stays until the new one is complete.
     """
-    from .outputs import destination
+    from codegen.files.outputs import destination
     if destination(path, "--output").direct:
         return          # a FIFO or a character device (/dev/null) is written directly: no folder fills up
     need = row_bytes_bound(n) * n_samples + len(header_line(n))
@@ -94,7 +94,7 @@ def write_streamed(path: Path, head: str, blocks: Iterable[str], what: str = "--
     interruption leaves the previous file whole; a symlink's target is written
     that way, and a FIFO or character device directly. Errors are SpecErrors.
     """
-    from .outputs import open_output
+    from codegen.files.outputs import open_output
     written = 0
     with open_output(path, what) as f:
         written += f.write(head)

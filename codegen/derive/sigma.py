@@ -7,10 +7,10 @@ from dataclasses import dataclass
 
 import sympy as sp
 
-from .errors import SpecError
-from .mechanism import POINT_AXES, Mechanism, PointRef
-from .reduce import Defs, Reduced, closure_residual, redundant_loop
-from .symbols import internal_name, lambdify
+from codegen.spec.errors import SpecError
+from codegen.spec.mechanism import POINT_AXES, Mechanism, PointRef
+from codegen.derive.reduce import Defs, Reduced, closure_residual, redundant_loop
+from codegen.derive.symbols import internal_name, lambdify
 
 ASSEMBLY_MODES = ("default", "mirror")
 # A floor added to A²+B² (m⁴) where it divides: it only matters where the two elbows
@@ -73,7 +73,7 @@ class _Dyad:
 
 def closed_form_possible(mech: Mechanism) -> bool:
     """Whether every loop of `mech` is a dyad, so that σ has a closed form (from the kinematics alone)."""
-    from .kinematics import kinematics
+    from codegen.derive.kinematics import kinematics
     kin = kinematics(mech)
     names = list(mech.coordinates)
     indep = tuple(names.index(c) for c in mech.independent)
@@ -274,7 +274,7 @@ def _choose_branches(red: Reduced, dyads: list[_Dyad], mech: Mechanism, assembly
     n_loops = len(dyads)
     flip = -1 if assembly == "mirror" else 1
     if rule.reference is not None:
-        from .kinematics import to_link
+        from codegen.derive.kinematics import to_link
         ref = to_link(red.free.kin, list(rule.reference))
         qref = [ref[i] for i in red.indep]
         branches = []
@@ -361,7 +361,7 @@ def _check_redundancy(red: Reduced, dyads: list[_Dyad] | None) -> None:
     kin = red.free.kin
     mech = kin.mechanism
     if mech.assembly.reference is not None:
-        from .kinematics import to_link
+        from codegen.derive.kinematics import to_link
         ref = to_link(kin, list(mech.assembly.reference))
         found = redundant_loop(red, ref) if closure_residual(red, ref) <= 1e-9 else None   # else: reported later
         if found is not None:

@@ -5,8 +5,8 @@ from dataclasses import dataclass
 
 import sympy as sp
 
-from .mechanism import Mechanism, PointRef
-from .symbols import internal_name, lambdify, symbol
+from codegen.spec.mechanism import Mechanism, PointRef
+from codegen.derive.symbols import internal_name, lambdify, symbol
 
 
 # A position as a sum of rotated vectors Σ R(θ) v: each term is (θ, v), θ an absolute angle (rad)

@@ -6,7 +6,7 @@ import tomllib
 from pathlib import Path
 from typing import Any
 
-from .errors import SpecError
+from codegen.spec.errors import SpecError
 
 _REQUIRED = object()
 MAGNITUDE_LIMIT = 1e12     # any number in a file: larger magnitudes are refused as out of range

@@ -25,7 +25,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import IO, Any
 
-from .errors import SpecError, shown
+from codegen.spec.errors import SpecError, shown
 
 PathLike = str | os.PathLike
 

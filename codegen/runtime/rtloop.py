@@ -25,15 +25,15 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from . import __version__
-from . import experiment as experiment_mod
-from .build import CFLAGS, c_sources, compiler
-from .context import Options, comment_text, context
-from .errors import BuildError, SpecError, shown
-from .experiment import Experiment
-from .mechanism import Mechanism
-from .locks import folder_lock
-from .outputs import check_output, check_output_dir, write_file
+from codegen import __version__
+from codegen.spec import experiment as experiment_mod
+from codegen.runtime.compile import CFLAGS, c_sources, compiler
+from codegen.emit.template_context import Options, comment_text, context
+from codegen.spec.errors import BuildError, SpecError, shown
+from codegen.spec.experiment import Experiment
+from codegen.spec.mechanism import Mechanism
+from codegen.files.locks import folder_lock
+from codegen.files.outputs import check_output, check_output_dir, write_file
 
 TEMPLATE = "rt_loop.c.j2"
 POSIX = ["-D_POSIX_C_SOURCE=200809L"]   # clock_nanosleep, sched_setscheduler, mlockall under -std=c99
@@ -163,8 +163,8 @@ def _rt_context(ctx: dict[str, Any], mech: Mechanism) -> dict[str, Any]:
 
 def render(mech: Mechanism) -> str:
     """The program's C text for `mech`; the same bytes on every run."""
-    from .analysis.symbolic import derive
-    from .render import environment
+    from codegen.analysis.symbolic import derive
+    from codegen.emit.render import environment
 
     d = derive(mech)
     ctx = context(mech, d.registry, d.sig, Options())
@@ -174,10 +174,10 @@ def render(mech: Mechanism) -> str:
 
 def _generated_dir(mech: Mechanism) -> Path:
     """generated/<m>, checked current (a user's mechanism is generated first, as `ccgen simulate` does)."""
-    from . import runtime
+    from codegen import pipeline
 
-    with folder_lock(runtime.roots(mech)[1]):
-        return runtime.ensure_generated(mech) / mech.name
+    with folder_lock(pipeline.work_roots(mech)[1]):
+        return pipeline.ensure_generated(mech) / mech.name
 
 
 def _write_if_changed(path: Path, text: str) -> None:
@@ -194,9 +194,9 @@ def build(mech: Mechanism, out_dir: Path | str | None = None) -> Path:
     a built-in). Skipped when an identical build is there already; the program
     is linked under a temporary name and renamed into place.
     """
-    from . import runtime
+    from codegen import pipeline
 
-    out_dir = Path(out_dir) if out_dir is not None else runtime.roots(mech)[1]
+    out_dir = Path(out_dir) if out_dir is not None else pipeline.work_roots(mech)[1]
     src_dir = _generated_dir(mech)
     srcs = c_sources(src_dir)
     if not srcs:
@@ -239,14 +239,14 @@ def _say(msg: str) -> None:
 
 def cmd_rt_loop(args: argparse.Namespace) -> int:
     """Export the config, build the program, run it with its output streamed; its exit status 2 is a SpecError."""
-    from . import runtime
+    from codegen import pipeline
 
     if args.build_dir:
         check_output_dir(args.build_dir, "--build-dir")
     if args.log:       # written by the program itself, directly (fopen "w": a symlink is followed, no node replaced)
         check_output([("--log", args.log)], [("--experiment", args.experiment)])
     exp = experiment_mod.load(args.experiment)
-    out_dir = Path(args.build_dir) if args.build_dir else runtime.roots(exp.mech)[1]
+    out_dir = Path(args.build_dir) if args.build_dir else pipeline.work_roots(exp.mech)[1]
     name = program_name(exp.mech)
     cfg = out_dir / f"{name}.cfg"
     check_output([("--log", args.log)], [("config", cfg)])
@@ -292,7 +292,7 @@ def add_parser(sub: Any) -> None:
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    """`python -m codegen.rtloop rt-loop ...`: the command on its own, with the ccgen exit statuses."""
+    """`python -m codegen.runtime.rtloop rt-loop ...`: the command on its own, with the ccgen exit statuses."""
     ap = argparse.ArgumentParser(prog="ccgen")
     sub = ap.add_subparsers(dest="command", required=True, metavar="COMMAND")
     add_parser(sub)

@@ -9,7 +9,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .errors import SpecError, shown
+from codegen.spec.errors import SpecError, shown
 
 # A decimal number as C's strtod and Python's repr write it, ASCII digits only: no digit-group
 # underscores ("1_0"), no other scripts' digits ("١"), no hexadecimal; surrounding spaces allowed.

@@ -1,0 +1,121 @@
+"""api.py - the documented Python API: load a mechanism, build its model, evaluate it, run an experiment.
+
+    import codegen as cg
+    mech = cg.load_mechanism("rpdr")          # a built-in name or a path to a TOML file
+    model = cg.build(mech)                    # derive (cached), generate, compile
+    out = model.eval(q, qdot)                 # dict of arrays: qp, D, Cqdot, g, status
+    qddot, status = model.forward_dynamics(q, qdot, u)
+    exp = cg.load_experiment("experiments/paper.toml")
+    run = cg.simulate(exp)                    # cg.Run: .t .q .qdot .u .status; .to_csv(path)
+
+Nothing here imports SymPy or CasADi: they are loaded only when a model's
+generated code is missing or stale and has to be derived again.
+"""
+from __future__ import annotations
+
+from collections.abc import Callable
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from codegen.files import resources
+from codegen.pipeline import library_for
+from codegen.runtime import simulate as runs
+from codegen.runtime.simulate import Run
+from codegen.spec import experiment as experiment_mod
+from codegen.spec import mechanism as mechanism_mod
+from codegen.spec.errors import SpecError
+from codegen.spec.experiment import Experiment
+from codegen.spec.mechanism import Mechanism, Options
+
+__all__ = ["Experiment", "Mechanism", "Model", "Options", "Run", "build", "load_experiment",
+           "load_mechanism", "simulate"]
+
+
+def load_mechanism(spec: str | Path) -> Mechanism:
+    """A validated mechanism: a built-in name ("rpdr", "fourbar", "slidercrank", "rrr3") or a TOML file's path.
+
+    Raises SpecError, naming the file and key, for anything malformed.
+    """
+    return mechanism_mod.load(str(spec))
+
+
+def load_experiment(spec: str | Path) -> Experiment:
+    """A validated experiment: a TOML file's path, or the name of a shipped one ("paper", "paper_ideal")."""
+    path = Path(spec)
+    if path.suffix != ".toml" and not path.exists():
+        shipped = resources.experiments() / f"{spec}.toml"
+        if not shipped.is_file():
+            names = sorted(p.stem for p in resources.experiments().glob("*.toml"))
+            raise SpecError(f"unknown experiment {str(spec)!r}: not a file; shipped ones: {', '.join(names)}")
+        path = shipped
+    return experiment_mod.load(path)
+
+
+class Model:
+    """A mechanism's compiled reduced model, evaluated on rows of numpy arrays.
+
+    Every method takes (N, n) float64 arrays (a single row may be given as a
+    1-D array) and returns arrays with one row per input row, plus a status
+    per row: 0 is success, and any other code (see `status_text`) comes with
+    zero outputs for that row, never a plausible wrong value.
+    """
+
+    def __init__(self, mech: Mechanism, options: Options, library: Any) -> None:
+        self.mechanism = mech
+        self.options = options
+        self.library = library          # the generated binding's Library (controllers, plant, batches)
+        self.n: int = len(mech.independent)
+        self.n_full: int = len(mech.coordinates)
+
+    def __repr__(self) -> str:
+        return (f"Model({self.mechanism.name!r}, n={self.n}, n_full={self.n_full}, "
+                f"real={self.options.real!r}, assembly={self.options.assembly!r})")
+
+    def eval(self, q: Any, qdot: Any) -> dict[str, np.ndarray]:
+        """The reduced model at rows of (q, q̇): {"qp": (N, n_full), "D": (N, n, n), "Cqdot": (N, n),
+        "g": (N, n), "status": (N,)}; q in rad (m for prismatic joints), q̇ in rad/s."""
+        return self.library.model(q, qdot)
+
+    def forward_dynamics(self, q: Any, qdot: Any, u: Any) -> tuple[np.ndarray, np.ndarray]:
+        """q̈ (N, n) solving D q̈ = u − C q̇ − g at rows of (q, q̇, u), and the status (N,)."""
+        return self.library.forward_dynamics(q, qdot, u)
+
+    def sigma(self, q: Any) -> tuple[np.ndarray, np.ndarray]:
+        """The full configuration q' = σ(q) (N, n_full) on the generated assembly branch, and the status."""
+        return self.library.sigma(q)
+
+    def status_text(self, code: int) -> str:
+        """What a status code means."""
+        return self.library.status_text(code)
+
+
+def build(mech: Mechanism, *, real: str = "double", assembly: str = "default", workdir: Path | str = Path("."),
+          progress: Callable[[str], None] | None = None) -> Model:
+    """Derive (cached), generate and compile `mech`'s model, and load it; each step only when needed.
+
+    real is the C real type ("double", or "float" for single-precision FPUs);
+    assembly the branch of σ ("default" or "mirror"). A user's mechanism is
+    generated into <workdir>/generated; every library is built in <workdir>/build.
+    The generated code is reused exactly when its manifest records this
+    mechanism, these options and this ccgen version. `progress`, if given, is
+    told each slow step.
+    """
+    if real not in ("double", "float"):
+        raise SpecError(f"real: {real!r} is not one of 'double', 'float'")
+    if assembly not in ("default", "mirror"):
+        raise SpecError(f"assembly: {assembly!r} is not one of 'default', 'mirror'")
+    options = Options(assembly=assembly, real=real)
+    lib = library_for(mech, progress=progress, options=options, workdir=Path(workdir))
+    return Model(mech, options, lib)
+
+
+def simulate(exp: Experiment, model: Model | None = None, *, workdir: Path | str = Path(".")) -> Run:
+    """The experiment's closed-loop run (controller against plant, in C), held in memory.
+
+    `model` defaults to the experiment's mechanism built with default options.
+    Raises SpecError if the start or goal is not a valid configuration.
+    """
+    model = model or build(exp.mech, workdir=workdir)
+    return runs.simulate(exp, model.library)

@@ -1,0 +1,1 @@
+"""files - how ccgen reads and writes files: checked destinations, atomic writes, strict CSV tables, folder locks."""

@@ -1,0 +1,1 @@
+"""mechanisms - the built-in mechanism files (package data)."""

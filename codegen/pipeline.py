@@ -1,0 +1,67 @@
+"""pipeline.py - the one build path: a mechanism and its options to a loaded, checked library.
+
+Generated code is current exactly when its manifest (files/manifest.py) says so;
+otherwise it is regenerated, and SymPy and CasADi are imported only then. The library is compiled from the generated C
+into content-addressed files under the build folder, and refused unless the
+binding and the library both carry the digest asked for.
+"""
+from __future__ import annotations
+
+from collections.abc import Callable
+from pathlib import Path
+from typing import Any
+
+from codegen.files import resources
+from codegen.files.locks import folder_lock
+from codegen.files.manifest import staleness
+from codegen.runtime.binding import library
+from codegen.spec.errors import SpecError
+from codegen.spec.mechanism import Mechanism, Options, build_digest, is_builtin
+
+
+def work_roots(mech: Mechanism, workdir: Path | None = None) -> tuple[Path, Path]:
+    """(generated root, build folder) of `mech`: a built-in's committed code and <workdir>/build;
+    a user's file <workdir>/generated and <workdir>/build. workdir defaults to the current folder."""
+    workdir = Path.cwd() if workdir is None else Path(workdir)
+    if is_builtin(mech):
+        return resources.generated(), workdir / "build"
+    return workdir / "generated", workdir / "build"
+
+
+def ensure_generated(mech: Mechanism, options: Options = Options(), generated: Path | None = None,
+                     progress: Callable[[str], None] | None = None, workdir: Path | None = None) -> Path:
+    """The generated root of (mech, options), (re)generated first if missing or stale.
+
+    A built-in's committed code is never rewritten: asked for with other options
+    it is generated into <build>/variants/<digest>/ instead. Call with the build
+    folder's lock held when other processes may generate the same name.
+    """
+    if generated is None:
+        generated, build = work_roots(mech, workdir)
+        if generated == resources.generated() and staleness(mech, options, generated):
+            if options == Options():
+                raise SpecError(f"the committed generated code of {mech.name!r} is stale "
+                                f"({staleness(mech, options, generated)}); run `make generate`")
+            generated = build / "variants" / build_digest(mech, options)
+    reason = staleness(mech, options, generated)
+    if reason:
+        from codegen.emit.generate import generate      # SymPy and CasADi: only when generating
+        if progress:
+            progress(f"generating {generated / mech.name} from {mech.source} "
+                     f"(assembly {options.assembly}, {options.real}): {reason}")
+        generate(mech, options, generated, progress)
+    return generated
+
+
+def library_for(mech: Mechanism, generated: Path | None = None, build: Path | None = None,
+                progress: Callable[[str], None] | None = None, options: Options = Options(),
+                workdir: Path | None = None) -> Any:
+    """The compiled library of (mech, options); generated first if missing or stale, and checked after loading.
+
+    Concurrent callers (threads or processes) that share a build folder queue on its
+    lock, so two same-named mechanisms never generate or build over each other.
+    """
+    build = build or work_roots(mech, workdir)[1]
+    with folder_lock(build):
+        root = ensure_generated(mech, options, generated, progress, workdir)
+        return library(mech.name, root, build, expect=build_digest(mech, options))

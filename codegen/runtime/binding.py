@@ -1,0 +1,50 @@
+"""binding.py - loading a generated binding and its compiled library, each checked against the digest asked for."""
+from __future__ import annotations
+
+import hashlib
+import sys
+from pathlib import Path
+from types import ModuleType
+from typing import Any
+
+from codegen.runtime.compile import shared_library
+from codegen.spec.errors import BuildError, SpecError
+
+
+def binding_module(name: str, generated: Path) -> ModuleType:
+    """Import generated/<name>/<name>_binding.py, keyed by its content (a changed file is a new module)."""
+    path = generated / name / f"{name}_binding.py"
+    try:
+        text = path.read_bytes()
+    except FileNotFoundError:
+        raise SpecError(f"no generated code for mechanism {name!r} in {generated} (run `ccgen generate`)") from None
+    key = f"_ccgen_binding_{name}_{hashlib.sha256(text).hexdigest()[:16]}"
+    if key in sys.modules:
+        return sys.modules[key]
+    module = ModuleType(key)
+    module.__file__ = str(path)
+    sys.modules[key] = module
+    try:
+        exec(compile(text, str(path), "exec"), module.__dict__)
+    except BaseException:
+        del sys.modules[key]
+        raise
+    return module
+
+
+def library(name: str, generated: Path, build: Path, expect: str | None = None) -> Any:
+    """The compiled library of mechanism `name`, built first if missing or stale.
+
+    `expect`, when given, is the build digest the caller asked for; the binding and
+    the loaded library must both carry it, or this refuses.
+    """
+    module = binding_module(name, generated)
+    if expect is not None and module.MECHANISM_DIGEST != expect:
+        raise BuildError(f"{generated / name} holds another generation of {name!r} "
+                         f"(digest {module.MECHANISM_DIGEST}, expected {expect})")
+    try:
+        return module.Library(shared_library(generated / name, build, name))
+    except ImportError as exc:      # the library's digest is not the binding's
+        raise BuildError(str(exc)) from None
+
+

@@ -1,0 +1,47 @@
+"""contract.py - the C contract's constants: status codes, laws, modes, limits and the batch entry points.
+
+The generated headers and bindings are rendered from these, and the experiment
+file is validated against them; they are data, with no code.
+"""
+from __future__ import annotations
+
+# (suffix, value, meaning): the status codes every generated entry point returns.
+STATUSES = (
+    ("OK", 0, "success"),
+    ("NONFINITE_INPUT", 1, "an input is NaN, infinite or beyond +-INPUT_LIMIT; outputs are zero"),
+    ("NO_ASSEMBLY", 2, "the loop cannot be closed at q (outside the workspace); outputs are zero"),
+    ("NEAR_SINGULAR", 3, "|det psi_q'| is below the singularity threshold; outputs are zero"),
+    ("NONFINITE_RESULT", 4, "a result overflowed to a non-finite value; outputs are zero"),
+    ("BAD_CONFIG", 5, "a configuration value is invalid; see the header's comments"),
+    ("NULL_POINTER", 6, "a required pointer argument is NULL"),
+    ("NOT_CONVERGED", 7, "the Newton solve of sigma did not converge, or left the assembly branch; outputs are zero"),
+    ("LATE_SAMPLE", 8, "the sample interval missed the period by more than the jitter bound; u is the law's"),
+    ("SAFE_OUTSIDE_REGION", 9, "safe mode: q is outside the safe region; u is the safe action"),
+    ("SAFE_NEAR_SINGULAR", 10, "safe mode: |det psi_q'| is below the safety threshold; u is the safe action"),
+    ("SAFE_WATCHDOG", 11, "safe mode: too many consecutive bad or late samples; u is the safe action"),
+    ("WRONG_BRANCH", 12, "the generated assembly branch breaks the mechanism's assembly rule at q; outputs are zero"),
+    ("SINGULAR_INERTIA", 13, "D is numerically singular (an LDL^T pivot below PIVOT_MIN of its diagonal); qddot is zero"),
+)
+# The smallest LDL^T pivot of D, relative to its diagonal entry, that forward dynamics accepts: about
+# 1/cond(D); below it qddot has lost more than ~1e-4 of its relative accuracy in double (eps 2.2e-16) and
+# is meaningless in float (eps 1.2e-7), where the floor is set correspondingly higher.
+PIVOT_MIN = {"double": 1e-12, "float": 1e-4}
+SAFE_ACTIONS = (("ZERO_TORQUE", 0, "zero_torque"), ("DAMPING", 1, "damping"))
+INPUT_LIMIT = 1e6    # rad, m, s or N m: a larger input is refused as invalid
+DT_MIN = 1e-9        # s: shorter sample intervals are refused (keeps a differenced velocity finite)
+DEFAULT_REGION_HYSTERESIS_DEG = 1.0
+DEFAULT_WATCHDOG_LIMIT = 10          # consecutive bad or late samples before the safe mode
+LAWS = (("PD_SIMPLE_GRAVITY", 0, "pd_simple_gravity"), ("PD_FULL_GRAVITY", 1, "pd_full_gravity"))
+VELOCITY_MODES = (("EXACT", 0, "exact"), ("FILTERED", 1, "filtered"))
+# The batch entry points: (function, inputs, outputs), each array row-major per point.
+BATCHES = (
+    ("sigma", ("q",), ("qp",)),
+    ("sigma_from", ("q", "guess"), ("qp", "residual")),
+    ("model", ("q", "qdot"), ("qp", "D", "Cqdot", "g")),
+    ("coriolis", ("q", "qdot"), ("C",)),
+    ("gravity", ("q",), ("g",)),
+    ("potential", ("q",), ("V",)),
+    ("det", ("q",), ("det",)),
+    ("forward_dynamics", ("q", "qdot", "u"), ("qddot",)),
+)
+MAX_SUBSTEPS = 100000   # plant substeps per control period: bounds the integration loop

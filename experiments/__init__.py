@@ -1,0 +1,1 @@
+"""experiments - the shipped experiment files, the paper's runs (package data: codegen.experiments)."""

@@ -1,0 +1,1 @@
+"""generated - the committed generated code of the built-in mechanisms (package data: codegen.generated)."""

@@ -1,0 +1,1 @@
+"""templates - the Jinja templates of every generated file (package data: codegen.templates)."""

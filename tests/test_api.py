@@ -1,0 +1,110 @@
+"""The documented Python API: the README's session as printed, cheap imports, typed results, the manifest."""
+from __future__ import annotations
+
+import json
+import re
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+ROOT = Path(__file__).resolve().parent.parent
+
+
+def readme_session() -> str:
+    """The README's Python session: its one ```python block after '## Python'."""
+    text = (ROOT / "README.md").read_text(encoding="utf-8")
+    section = text[text.index("\n## Python\n"):]
+    return re.search(r"```python\n(.*?)```", section, re.S).group(1)
+
+
+def test_readme_session_runs_as_printed(tmp_path):
+    """Run in a fresh interpreter from an empty folder; then check its results against the paper's numbers."""
+    code = readme_session() + (
+        "import json\n"
+        "print(json.dumps({'status': out['status'].tolist(), 'D': out['D'].tolist(), 'g': out['g'].tolist(),"
+        " 'qp': out['qp'].tolist(), 'qddot': qddot.tolist(), 'fd_status': status.tolist(),"
+        " 'n': len(run.t), 'q_end': run.q[-1].tolist(), 'run_status': run.status.tolist()[-1]}))\n")
+    r = subprocess.run([sys.executable, "-c", code], cwd=tmp_path, capture_output=True, text=True, timeout=600)
+    assert r.returncode == 0, r.stderr
+    got = json.loads(r.stdout.strip().splitlines()[-1])
+    assert got["status"] == [0] and got["fd_status"] == [0]
+    D = np.array(got["D"][0])
+    assert np.allclose(D, D.T, rtol=0, atol=1e-15) and np.all(np.linalg.eigvalsh(D) > 0)  # an inertia matrix
+    # At rest with u = 0 the arms fall: D q̈ = -g, an identity independent of how D and g were computed.
+    assert np.allclose(D @ np.array(got["qddot"][0]), -np.array(got["g"][0]), rtol=1e-9, atol=1e-12)
+    assert got["qp"][0][:2] == pytest.approx(np.radians([30.0, 180.0]).tolist(), abs=1e-15)
+    from codegen.spec import experiment
+    exp = experiment.load(ROOT / "experiments" / "paper.toml")
+    assert got["n"] == exp.n_samples == 2001          # 2 s at 1 kHz, both ends included
+    # The paper's run settles at its goal (30, 180) deg within the steady-state error friction leaves (< 2 deg).
+    assert np.degrees(got["q_end"]) == pytest.approx([30.0, 180.0], abs=2.0)
+    header = (tmp_path / "paper.csv").read_text().splitlines()[0]
+    assert header == "t,q1,q2,qd1,qd2,u1,u2,status"
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["build", "paper.csv"]
+
+
+def test_build_is_typed_and_documented():
+    import codegen as cg
+    assert "derive" in cg.build.__doc__.lower() and "workdir" in cg.build.__doc__
+    model = cg.build(cg.load_mechanism("rpdr"))
+    assert isinstance(model, cg.Model) and (model.n, model.n_full) == (2, 4)
+    out = model.eval(np.zeros((3, 2)) + np.radians([30.0, 180.0]), np.zeros((3, 2)))
+    assert {k: v.shape for k, v in out.items()} == {"qp": (3, 4), "D": (3, 2, 2), "Cqdot": (3, 2), "g": (3, 2),
+                                                     "status": (3,)}
+
+
+@pytest.mark.parametrize("bad, message", [({"real": "half"}, "real"), ({"assembly": "left"}, "assembly")])
+def test_build_refuses_unknown_options(bad, message):
+    import codegen as cg
+    with pytest.raises(cg.SpecError, match=message):
+        cg.build(cg.load_mechanism("rpdr"), **bad)
+
+
+def test_unknown_experiment_name_lists_the_shipped_ones():
+    import codegen as cg
+    with pytest.raises(cg.SpecError, match="paper_ideal"):
+        cg.load_experiment("no_such_run")
+
+
+HEAVY = ("sympy", "casadi")
+
+
+def test_loading_an_experiment_and_a_built_model_imports_neither_sympy_nor_casadi(tmp_path):
+    code = ("import sys, numpy as np, codegen as cg\n"
+            "exp = cg.load_experiment('paper')\n"
+            "model = cg.build(exp.mech)\n"
+            "model.eval(np.radians([[30.0, 180.0]]), np.zeros((1, 2)))\n"
+            "run = cg.simulate(exp, model)\n"
+            f"print(sorted(m for m in {HEAVY!r} if m in sys.modules))\n")
+    r = subprocess.run([sys.executable, "-c", code], cwd=ROOT, capture_output=True, text=True, timeout=600)
+    assert r.returncode == 0, r.stderr
+    assert r.stdout.strip().splitlines()[-1] == "[]"
+
+
+def test_a_users_mechanism_is_rebuilt_exactly_when_its_manifest_says(tmp_path):
+    """Change nothing: reused. Change a mass, the options, a generated file: regenerated, each for its reason."""
+    import codegen as cg
+    src = (ROOT / "tests" / "data" / "mylink.toml").read_text()
+    path = tmp_path / "mylink.toml"
+    path.write_text(src)
+    said: list[str] = []
+    cg.build(cg.load_mechanism(path), workdir=tmp_path, progress=said.append)
+    assert any("generating" in s for s in said)
+    said.clear()
+    cg.build(cg.load_mechanism(path), workdir=tmp_path, progress=said.append)
+    assert not any("generating" in s for s in said)             # current: not derived again
+    cg.build(cg.load_mechanism(path), workdir=tmp_path, real="float", progress=said.append)
+    assert any("options" in s for s in said)
+    said.clear()
+    path.write_text(re.sub(r"mass = ([0-9.]+)", lambda m: f"mass = {float(m.group(1)) * 2}", src, count=1))
+    cg.build(cg.load_mechanism(path), workdir=tmp_path, progress=said.append)
+    assert any("mechanism_digest" in s for s in said)
+    said.clear()
+    model_c = next((tmp_path / "generated").glob("*/*_model.c"))
+    model_c.write_text(model_c.read_text() + "\n/* edited by hand */\n")
+    cg.build(cg.load_mechanism(path), workdir=tmp_path, progress=said.append)
+    assert any("changed after generation" in s for s in said)
+    assert "edited by hand" not in model_c.read_text()
