@@ -8,7 +8,7 @@ CCGEN  := $(VENV)/bin/ccgen
 STAMP  := $(VENV)/.installed-stamp
 SHARED ?= ../shared
 
-.PHONY: all venv generate build paper figures test check-generated contract clean harness fuzz bench
+.PHONY: all venv generate build paper figures test check-generated contract clean harness fuzz bench wheel-check
 
 all: paper
 
@@ -71,6 +71,10 @@ bench: build
 	  || echo "bench: MuJoCo could not be installed; its row will say so" >&2
 	$(PY) bench/bench.py
 	$(PY) bench/gen_scaling.py
+
+# A wheel in a throwaway venv, used from an empty folder: every CLI command and the README's Python session.
+wheel-check:
+	bash .ci/wheel-check
 
 test: $(STAMP) check-generated
 	$(PY) -m pytest

@@ -19,7 +19,6 @@ from typing import Any
 
 import numpy as np
 
-from codegen.files import resources
 from codegen.pipeline import library_for
 from codegen.runtime import simulate as runs
 from codegen.runtime.simulate import Run
@@ -43,14 +42,7 @@ def load_mechanism(spec: str | Path) -> Mechanism:
 
 def load_experiment(spec: str | Path) -> Experiment:
     """A validated experiment: a TOML file's path, or the name of a shipped one ("paper", "paper_ideal")."""
-    path = Path(spec)
-    if path.suffix != ".toml" and not path.exists():
-        shipped = resources.experiments() / f"{spec}.toml"
-        if not shipped.is_file():
-            names = sorted(p.stem for p in resources.experiments().glob("*.toml"))
-            raise SpecError(f"unknown experiment {str(spec)!r}: not a file; shipped ones: {', '.join(names)}")
-        path = shipped
-    return experiment_mod.load(path)
+    return experiment_mod.load(spec)
 
 
 class Model:

@@ -85,9 +85,14 @@ def _check(name: str, files: dict[str, str], committed: Path) -> int:
 def cmd_build(args: argparse.Namespace) -> int:
     from codegen.runtime.compile import shared_library
 
-    gen = Path(args.generated)
+    from codegen.files import resources
+
+    # ./generated when there is one (a user's mechanisms), else the built-ins' committed code
+    gen = Path(args.generated or ("generated" if Path("generated").is_dir() else resources.generated()))
     outputs.check_output_dir(args.build_dir, "--build-dir")
-    names = args.mechanism or sorted(p.name for p in gen.iterdir() if p.is_dir() and not p.name.startswith("."))
+    if not gen.is_dir():
+        raise SpecError(f"{shown(gen)}: no such generated tree (run `ccgen generate`)")
+    names = args.mechanism or sorted(p.name for p in gen.iterdir() if p.is_dir() and p.name[0] not in "._")
     if not names:
         raise SpecError(f"{shown(gen)}: nothing generated to build (run `ccgen generate`)")
     for name in names:
@@ -266,7 +271,7 @@ def parser() -> argparse.ArgumentParser:
 
     b = sub.add_parser("build", help="compile generated C into build/lib<mechanism>.so")
     b.add_argument("--mechanism", action="append", metavar="NAME", help="default: everything generated")
-    b.add_argument("--generated", default="generated", help="the generated tree (default: generated)")
+    b.add_argument("--generated", help="the generated tree (default: ./generated if present, else the built-ins')")
     b.add_argument("--build-dir", default="build", help="output directory (default: build)")
     b.add_argument("--force", action="store_true", help="rebuild even if up to date")
     b.set_defaults(func=cmd_build)

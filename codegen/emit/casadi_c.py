@@ -1,4 +1,4 @@
-"""emit.py - one CasADi CodeGenerator per mechanism: every registered kernel into one C file, CSE on."""
+"""casadi_c.py - one CasADi CodeGenerator per mechanism: every registered kernel into one C file, CSE on."""
 from __future__ import annotations
 
 import tempfile

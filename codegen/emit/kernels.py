@@ -1,4 +1,4 @@
-"""functions.py - the registry: every named CasADi function (kernel) that a mechanism's C is built from."""
+"""kernels.py - the registry: every named CasADi function (kernel) that a mechanism's C is built from."""
 from __future__ import annotations
 
 from dataclasses import dataclass

@@ -1,4 +1,4 @@
-"""context.py - the template context: names, sizes and pre-formatted literals for one mechanism; no I/O."""
+"""template_context.py - the template context: names, sizes and pre-formatted literals for one mechanism; no I/O."""
 from __future__ import annotations
 
 from typing import Any

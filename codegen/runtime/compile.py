@@ -1,4 +1,4 @@
-"""build.py - compiling the generated C into content-addressed shared libraries, via subprocess argument lists."""
+"""compile.py - compiling the generated C into content-addressed shared libraries, via subprocess argument lists."""
 from __future__ import annotations
 
 import hashlib

@@ -2,6 +2,7 @@
 from __future__ import annotations
 
 import math
+from importlib import resources
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -110,11 +111,28 @@ def _position(t: Table, key: str, mech: mechanism_mod.Mechanism, n: int) -> tupl
     return tuple(math.radians(x) for x in t.vector(f"{key}_deg", n))
 
 
-def load(path: str | Path) -> Experiment:
-    """Load and validate an experiment file; every error names the file and the key."""
-    path = Path(path)
-    if not path.is_file():
+def shipped() -> dict[str, Path]:
+    """The experiments shipped with ccgen (package data codegen.experiments), by name."""
+    folder = Path(str(resources.files("codegen.experiments")))
+    return {p.stem: p for p in sorted(folder.glob("*.toml"))}
+
+
+def resolve(spec: str | Path) -> Path:
+    """The experiment file for `spec`: a path to a TOML file, or the name of a shipped experiment ("paper")."""
+    path = Path(spec)
+    if path.is_file():
+        return path
+    if path.suffix != ".toml" and path.name == str(spec) and str(spec) in shipped():
+        return shipped()[str(spec)]
+    if path.suffix == ".toml" or path.exists() or path.name != str(spec):
         raise SpecError(f"{path}: no such experiment file")
+    raise SpecError(f"unknown experiment {str(spec)!r}: not a file, nor a shipped experiment "
+                    f"({', '.join(shipped())})")
+
+
+def load(spec: str | Path) -> Experiment:
+    """Load and validate an experiment: a TOML file or a shipped experiment's name; errors name the file and key."""
+    path = resolve(spec)
     return parse(read_toml(path), path.name, path.parent)
 
 
