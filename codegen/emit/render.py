@@ -14,12 +14,13 @@ from codegen.files.locks import folder_lock
 from codegen.files.outputs import write_file  # noqa: F401  (the one writer of single files, re-exported for its callers)
 from codegen.files.resources import templates
 
-# template -> output name, with {name} the mechanism's name.
+# template -> output name, with {name} the mechanism's name and {sigma} the context's "sigma_path" (closed or
+# newton): the algorithms of the two paths of sigma live in their own templates, so none branches on the path.
 OUTPUTS = (
     ("model.h.j2", "{name}.h"),
-    ("model.c.j2", "{name}_model.c"),
-    ("controller.c.j2", "{name}_controller.c"),
-    ("plant.c.j2", "{name}_plant.c"),
+    ("model_{sigma}.c.j2", "{name}_model.c"),
+    ("controller_{sigma}.c.j2", "{name}_controller.c"),
+    ("plant_{sigma}.c.j2", "{name}_plant.c"),
     ("binding.py.j2", "{name}_binding.py"),
 )
 
@@ -37,9 +38,10 @@ def environment() -> jinja2.Environment:
 
 
 def render(ctx: dict[str, Any]) -> dict[str, str]:
-    """Every template rendered with `ctx`, as {file name: text}."""
+    """Every template rendered with `ctx`, as {file name: text}; the path of sigma picks each file's template."""
     env = environment()
-    return {out.format(name=ctx["name"]): env.get_template(tpl).render(ctx) for tpl, out in OUTPUTS}
+    return {out.format(name=ctx["name"]): env.get_template(tpl.format(sigma=ctx["sigma_path"])).render(ctx)
+            for tpl, out in OUTPUTS}
 
 
 def with_preamble(preamble: str, files: dict[str, str]) -> dict[str, str]:

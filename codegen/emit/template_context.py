@@ -106,6 +106,7 @@ def context(mech: Mechanism, registry: Registry, sigma: Sigma, options: Options)
         "divides_rtol": _lit(1e-5 if options.real == "float" else 1e-9),
         "np_real": "float32" if options.real == "float" else "float64",
         "newton": sigma.kind == "newton",
+        "sigma_path": sigma.kind,        # "closed" or "newton": render() picks the templates of that path
         "sigma_doc": ("Closed form (circle intersection)." if sigma.kind == "closed" else
                       "Damped Newton: a cold start continues from the reference configuration."),
         "det_sign": sigma.det_sign,

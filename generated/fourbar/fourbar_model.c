@@ -344,7 +344,6 @@ int fourbar_coriolis(const double q[1], const double qdot[1], double C[1])
     return FOURBAR_STATUS_OK;
 }
 
-/* g(q) for gravity_from (angles = 1, qp returned) and gravity (qp internal). */
 /* g(q) for gravity_from (angles = 1, qp returned) and gravity (qp internal): sigma and g in one kernel. */
 static int fourbar__gravity_at(const double *q, const double *guess, int angles, double *qp, double *g)
 {
@@ -416,7 +415,6 @@ static int fourbar__inertia_ok(const double *pivots)
     return ok;
 }
 
-/* qddot for forward_dynamics_from (angles = 1, qp returned) and forward_dynamics (qp internal). */
 /* qddot for forward_dynamics_from (angles = 1, qp returned) and forward_dynamics (qp internal): sigma and
  * the dynamics in one kernel. */
 static int fourbar__dynamics_at(const double *q, const double *qdot, const double *u, const double *guess,

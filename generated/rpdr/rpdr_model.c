@@ -346,7 +346,6 @@ int rpdr_coriolis(const double q[2], const double qdot[2], double C[4])
     return RPDR_STATUS_OK;
 }
 
-/* g(q) for gravity_from (angles = 1, qp returned) and gravity (qp internal). */
 /* g(q) for gravity_from (angles = 1, qp returned) and gravity (qp internal): sigma and g in one kernel. */
 static int rpdr__gravity_at(const double *q, const double *guess, int angles, double *qp, double *g)
 {
@@ -418,7 +417,6 @@ static int rpdr__inertia_ok(const double *pivots)
     return ok;
 }
 
-/* qddot for forward_dynamics_from (angles = 1, qp returned) and forward_dynamics (qp internal). */
 /* qddot for forward_dynamics_from (angles = 1, qp returned) and forward_dynamics (qp internal): sigma and
  * the dynamics in one kernel. */
 static int rpdr__dynamics_at(const double *q, const double *qdot, const double *u, const double *guess,

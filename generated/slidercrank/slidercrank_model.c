@@ -343,7 +343,6 @@ int slidercrank_coriolis(const double q[1], const double qdot[1], double C[1])
     return SLIDERCRANK_STATUS_OK;
 }
 
-/* g(q) for gravity_from (angles = 1, qp returned) and gravity (qp internal). */
 /* g(q) for gravity_from (angles = 1, qp returned) and gravity (qp internal): sigma and g in one kernel. */
 static int slidercrank__gravity_at(const double *q, const double *guess, int angles, double *qp, double *g)
 {
@@ -415,7 +414,6 @@ static int slidercrank__inertia_ok(const double *pivots)
     return ok;
 }
 
-/* qddot for forward_dynamics_from (angles = 1, qp returned) and forward_dynamics (qp internal). */
 /* qddot for forward_dynamics_from (angles = 1, qp returned) and forward_dynamics (qp internal): sigma and
  * the dynamics in one kernel. */
 static int slidercrank__dynamics_at(const double *q, const double *qdot, const double *u, const double *guess,
