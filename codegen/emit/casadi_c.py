@@ -1,4 +1,4 @@
-"""emit.py - one CasADi CodeGenerator per mechanism: every registered kernel into one C file, CSE on."""
+"""casadi_c.py - one CasADi CodeGenerator per mechanism: every registered kernel into one C file, CSE on."""
 from __future__ import annotations
 
 import tempfile
@@ -14,11 +14,12 @@ def emit_casadi(registry: Registry, real: str = "double") -> dict[str, str]:
 
     The source is returned as `<m>_casadi.inc`: it is never compiled on its own but
     included by `<m>_model.c`, which scopes CasADi's unused-parameter warnings.
-    The text is CasADi's own, unedited.
+    The text is CasADi's own, unedited. CasADi's header is not asked for: nothing
+    includes it (the model file declares what it calls), so it is not generated.
     """
     base = f"{registry.mechanism}_casadi"
     gen = ca.CodeGenerator(f"{base}.c", {
-        "with_header": True,
+        "with_header": False,
         "casadi_int": "int",
         "casadi_real": real,
         "prefix": f"{registry.mechanism}_casadi_",
@@ -29,5 +30,4 @@ def emit_casadi(registry: Registry, real: str = "double") -> dict[str, str]:
     with tempfile.TemporaryDirectory(prefix="ccgen-casadi-") as tmp:
         gen.generate(tmp + "/")
         src = Path(tmp, f"{base}.c").read_text(encoding="utf-8")
-        hdr = Path(tmp, f"{base}.h").read_text(encoding="utf-8")
-    return {f"{base}.inc": src, f"{base}.h": hdr}
+    return {f"{base}.inc": src}

@@ -1,12 +1,14 @@
-"""context.py - the template context: names, sizes and pre-formatted literals for one mechanism; no I/O."""
+"""template_context.py - the template context: names, sizes and pre-formatted literals for one mechanism; no I/O."""
 from __future__ import annotations
 
+import math
 from typing import Any
 
 from codegen import __version__
+from codegen.emit import layouts
 from codegen.emit.kernels import Registry
 from codegen.spec.errors import SpecError
-from codegen.spec.contract import (BATCHES, DEFAULT_REGION_HYSTERESIS_DEG, DEFAULT_WATCHDOG_LIMIT, DT_MIN,
+from codegen.spec.contract import (BATCHES, BINDING_API, DEFAULT_REGION_HYSTERESIS_DEG, DEFAULT_WATCHDOG_LIMIT, DT_MIN,
                                    INPUT_LIMIT, LAWS, MAX_SUBSTEPS, PIVOT_MIN, SAFE_ACTIONS, STATUSES, VELOCITY_MODES)
 from codegen.spec.mechanism import Mechanism, Options, build_digest
 from codegen.derive.sigma import Sigma
@@ -29,6 +31,13 @@ def _literal(x: float) -> str:
 
 
 REALS = ("double", "float")
+
+
+def _size_text(counts: dict[str, int], real: str) -> str:
+    """What a struct holds directly, by member type: "27 doubles, 4 ints and 6 unsigned chars" (no padding)."""
+    names = {"real": real, "int": "int", "long": "long", "uchar": "unsigned char"}
+    parts = [f"{k} {names[t]}{'' if k == 1 else 's'}" for t, k in counts.items() if k]
+    return parts[0] if len(parts) == 1 else ", ".join(parts[:-1]) + " and " + parts[-1]
 
 
 def context(mech: Mechanism, registry: Registry, sigma: Sigma, options: Options) -> dict[str, Any]:
@@ -57,6 +66,10 @@ def context(mech: Mechanism, registry: Registry, sigma: Sigma, options: Options)
     sizes = {"q": n, "qdot": n, "u": n, "qp": registry.n_full, "guess": registry.n_full, "residual": 1, "D": n * n, "C": n * n, "Cqdot": n,
              "g": n, "V": 1, "det": 1, "qddot": n, "cs": 2 * registry.n_full}
     passive_names = list(mech.passive)
+    # An iterative sigma converges fastest from the last q': the controller then keeps it in its state.
+    warm_start = sigma.kind == "newton"
+    structs = layouts.structs(name, options.real, n, registry.n_full, warm_start)
+    divides_rtol = 1e-5 if options.real == "float" else 1e-9
     return {
         "name": name,
         "NAME": name.upper(),
@@ -103,9 +116,13 @@ def context(mech: Mechanism, registry: Registry, sigma: Sigma, options: Options)
         "float_math": ["sin", "cos", "tan", "asin", "acos", "atan", "atan2", "sinh", "cosh", "tanh", "exp", "log",
                        "sqrt", "pow", "fabs", "floor", "ceil", "fmin", "fmax", "fmod"],
         # step_s must divide period_s to this relative accuracy: a few ulps of the real type
-        "divides_rtol": _lit(1e-5 if options.real == "float" else 1e-9),
+        "divides_rtol": _lit(divides_rtol),
+        "divides_rtol_doc": f"1e{round(math.log10(divides_rtol))}",
+        "structs": structs,
+        "binding_structs": layouts.BINDING_CLASSES,
+        "binding_api": BINDING_API,
+        "controller_size": _size_text(structs["controller"]["counts"], options.real),
         "np_real": "float32" if options.real == "float" else "float64",
-        "newton": sigma.kind == "newton",
         "sigma_path": sigma.kind,        # "closed" or "newton": render() picks the templates of that path
         "sigma_doc": ("Closed form (circle intersection)." if sigma.kind == "closed" else
                       "Damped Newton: a cold start continues from the reference configuration."),
@@ -131,6 +148,5 @@ def context(mech: Mechanism, registry: Registry, sigma: Sigma, options: Options)
         "continuation_steps": mech.sigma.continuation_steps,
         "k": {k["name"]: k for k in kernels},
         "casadi_inc": f"{name}_casadi.inc",
-        "casadi_h": f"{name}_casadi.h",
         "two_pi": _lit(6.283185307179586),
     }

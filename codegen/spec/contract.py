@@ -45,3 +45,5 @@ BATCHES = (
     ("forward_dynamics", ("q", "qdot", "u"), ("qddot",)),
 )
 MAX_SUBSTEPS = 100000   # plant substeps per control period: bounds the integration loop
+# The interface a generated <m>_binding.py is written against (codegen.runtime.ctypes_binding checks it).
+BINDING_API = 1

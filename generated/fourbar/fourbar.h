@@ -124,13 +124,13 @@ typedef struct {
     double rate_hz;                /* sampling rate, > 0 */
     double filter_cutoff_hz;       /* low-pass cutoff of the velocity estimate, > 0 when filtered */
     long encoder_counts;           /* per revolution; 0 = ideal position */
-    double goal[1];               /* q_d, rad */
-    double kp[1];                 /* N m/rad, finite, >= 0 */
-    double kv[1];                 /* N m s/rad, finite, >= 0 */
-    double coulomb_feedforward[1];/* N m, added to the gravity term */
-    double torque_limit[1];       /* N m, > 0; INFINITY for none */
+    double goal[1];                /* q_d, rad */
+    double kp[1];                  /* N m/rad, finite, >= 0 */
+    double kv[1];                  /* N m s/rad, finite, >= 0 */
+    double coulomb_feedforward[1]; /* N m, added to the gravity term */
+    double torque_limit[1];        /* N m, > 0; INFINITY for none */
     /* safety (see fourbar_controller_step_timed) */
-    double region_min[1];         /* safe region, rad; -INFINITY / INFINITY for none */
+    double region_min[1];          /* safe region, rad; -INFINITY / INFINITY for none */
     double region_max[1];
     double region_hysteresis;      /* rad, >= 0: back inside by this to leave safe mode */
     double safety_det_min;         /* |det psi_q'| below this enters safe mode; 0 = off (no sigma online) */
@@ -140,13 +140,14 @@ typedef struct {
     int watchdog_limit;            /* consecutive bad or late samples that trip the watchdog; 0 = off */
 } fourbar_controller_config;
 
-/* The controller's state: only what a step needs, so that it stays small (the RPDR's is 240 bytes). */
+/* The controller's state: only what a step needs, so that it stays small
+ * (17 doubles, 4 ints and 6 unsigned chars, before padding). */
 typedef struct {
-    double goal[1];               /* q_d, rad */
+    double goal[1];                /* q_d, rad */
     double kp[1];
     double kv[1];
-    double g_goal[1];             /* g(q_d), computed once at init */
-    double feedforward[1];        /* Coulomb feed-forward, N m */
+    double g_goal[1];              /* g(q_d), computed once at init */
+    double feedforward[1];         /* Coulomb feed-forward, N m */
     double torque_limit[1];
     double region_min[1];
     double region_max[1];
@@ -157,8 +158,8 @@ typedef struct {
     double safety_det_min;
     double det_hysteresis;
     double max_jitter_s;
-    double q_prev[1];             /* previous measured position */
-    double v_filt[1];             /* filtered velocity estimate */
+    double q_prev[1];              /* previous measured position */
+    double v_filt[1];              /* filtered velocity estimate */
     int misses;                    /* consecutive bad or late samples */
     int watchdog_limit;
     int late_total;                /* late samples since init or reset (saturating) */
@@ -206,9 +207,9 @@ int fourbar_controller_reset(fourbar_controller *c);
 typedef struct {
     double period_s;               /* control period: u is held constant over it */
     double step_s;                 /* RK4 step; must divide period_s */
-    double viscous[1];            /* b, N m s/rad */
-    double coulomb[1];            /* f_c, N m */
-    double static_friction[1];    /* f_s, N m (break-away) */
+    double viscous[1];             /* b, N m s/rad */
+    double coulomb[1];             /* f_c, N m */
+    double static_friction[1];     /* f_s, N m (break-away) */
     double stribeck_velocity;      /* v_s, rad/s, > 0 */
     double smoothing_velocity;     /* eps, rad/s, > 0 */
 } fourbar_plant_config;
@@ -217,9 +218,9 @@ typedef struct {
     fourbar_plant_config cfg;
     long substeps;                 /* period_s / step_s */
     double h;                      /* period_s / substeps */
-    double q[1];                  /* true state */
+    double q[1];                   /* true state */
     double qdot[1];
-    double qp[3];              /* sigma(q), the warm start of the next step */
+    double qp[3];                  /* sigma(q), the warm start of the next step */
 } fourbar_plant;
 
 /* tau_f = b v + (f_c + (f_s - f_c) exp(-(v/v_s)^2)) tanh(v/eps), opposing motion. */
@@ -231,8 +232,8 @@ int fourbar_plant_init(fourbar_plant *p, const fourbar_plant_config *cfg,
  * fixed-step RK4. On error the state is left as it was. */
 int fourbar_plant_step(fourbar_plant *p, const double u[1]);
 
-/* Open loop: n_samples samples of the plant's state, row k = (q, qdot), 2 doubles,
- * with u row k (1 doubles) held over the period after sample k. *n_done rows are valid. */
+/* Open loop: n_samples samples of the plant's state, row k = (q, qdot), a double[2],
+ * with u row k (a double[1]) held over the period after sample k. *n_done rows are valid. */
 int fourbar_plant_run(const fourbar_plant_config *cfg, const double q0[1], const double qdot0[1],
         long n_samples, const double *u, double *log, long *n_done);
 
@@ -241,7 +242,7 @@ int fourbar_plant_run(const fourbar_plant_config *cfg, const double q0[1], const
 /*
  * n_samples controller samples from t = 0: at each, the plant's true state is
  * sampled, the controller computes u, u is held for one period (zero-order
- * hold). Row k of log is (t_k, q, qdot, u), 4 doubles; status[k] is the
+ * hold). Row k of log is (t_k, q, qdot, u), a double[4]; status[k] is the
  * controller's status, or if that is OK the plant's over the next period. The
  * run stops at the first plant error; *n_done rows are valid. Returns the
  * first plant or configuration error, else OK.
@@ -259,7 +260,7 @@ int fourbar_simulate(const fourbar_controller_config *ccfg, const fourbar_plant_
 typedef struct {
     fourbar_controller c;
     fourbar_plant p;
-    double u[1];                  /* the torque held over the current period, N m */
+    double u[1];                   /* the torque held over the current period, N m */
     double rate_hz;                /* t_k = k / rate_hz, s */
     long next;                     /* index k of the next sample */
     long n_samples;
@@ -270,7 +271,7 @@ typedef struct {
 int fourbar_simulate_init(fourbar_simulation *s, const fourbar_controller_config *ccfg,
         const fourbar_plant_config *pcfg, const double q0[1], const double qdot0[1], long n_samples);
 /*
- * The next min(max_rows, n_samples - next) samples into log (4 doubles a row)
+ * The next min(max_rows, n_samples - next) samples into log (rows of double[4])
  * and status; *n_done rows are valid. Returns OK, or the run's plant error, after
  * which the run is over and later calls write nothing and return it again. The
  * run is also over once next == n_samples.

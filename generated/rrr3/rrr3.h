@@ -124,13 +124,13 @@ typedef struct {
     double rate_hz;                /* sampling rate, > 0 */
     double filter_cutoff_hz;       /* low-pass cutoff of the velocity estimate, > 0 when filtered */
     long encoder_counts;           /* per revolution; 0 = ideal position */
-    double goal[3];               /* q_d, rad */
-    double kp[3];                 /* N m/rad, finite, >= 0 */
-    double kv[3];                 /* N m s/rad, finite, >= 0 */
-    double coulomb_feedforward[3];/* N m, added to the gravity term */
-    double torque_limit[3];       /* N m, > 0; INFINITY for none */
+    double goal[3];                /* q_d, rad */
+    double kp[3];                  /* N m/rad, finite, >= 0 */
+    double kv[3];                  /* N m s/rad, finite, >= 0 */
+    double coulomb_feedforward[3]; /* N m, added to the gravity term */
+    double torque_limit[3];        /* N m, > 0; INFINITY for none */
     /* safety (see rrr3_controller_step_timed) */
-    double region_min[3];         /* safe region, rad; -INFINITY / INFINITY for none */
+    double region_min[3];          /* safe region, rad; -INFINITY / INFINITY for none */
     double region_max[3];
     double region_hysteresis;      /* rad, >= 0: back inside by this to leave safe mode */
     double safety_det_min;         /* |det psi_q'| below this enters safe mode; 0 = off (no sigma online) */
@@ -140,13 +140,14 @@ typedef struct {
     int watchdog_limit;            /* consecutive bad or late samples that trip the watchdog; 0 = off */
 } rrr3_controller_config;
 
-/* The controller's state: only what a step needs, so that it stays small (the RPDR's is 240 bytes). */
+/* The controller's state: only what a step needs, so that it stays small
+ * (44 doubles, 4 ints and 6 unsigned chars, before padding). */
 typedef struct {
-    double goal[3];               /* q_d, rad */
+    double goal[3];                /* q_d, rad */
     double kp[3];
     double kv[3];
-    double g_goal[3];             /* g(q_d), computed once at init */
-    double feedforward[3];        /* Coulomb feed-forward, N m */
+    double g_goal[3];              /* g(q_d), computed once at init */
+    double feedforward[3];         /* Coulomb feed-forward, N m */
     double torque_limit[3];
     double region_min[3];
     double region_max[3];
@@ -157,9 +158,9 @@ typedef struct {
     double safety_det_min;
     double det_hysteresis;
     double max_jitter_s;
-    double q_prev[3];             /* previous measured position */
-    double v_filt[3];             /* filtered velocity estimate */
-    double qp[7];              /* sigma at the previous sample (full gravity: the warm start) */
+    double q_prev[3];              /* previous measured position */
+    double v_filt[3];              /* filtered velocity estimate */
+    double qp[7];                  /* sigma at the previous sample (full gravity: the warm start) */
     int misses;                    /* consecutive bad or late samples */
     int watchdog_limit;
     int late_total;                /* late samples since init or reset (saturating) */
@@ -207,9 +208,9 @@ int rrr3_controller_reset(rrr3_controller *c);
 typedef struct {
     double period_s;               /* control period: u is held constant over it */
     double step_s;                 /* RK4 step; must divide period_s */
-    double viscous[3];            /* b, N m s/rad */
-    double coulomb[3];            /* f_c, N m */
-    double static_friction[3];    /* f_s, N m (break-away) */
+    double viscous[3];             /* b, N m s/rad */
+    double coulomb[3];             /* f_c, N m */
+    double static_friction[3];     /* f_s, N m (break-away) */
     double stribeck_velocity;      /* v_s, rad/s, > 0 */
     double smoothing_velocity;     /* eps, rad/s, > 0 */
 } rrr3_plant_config;
@@ -218,9 +219,9 @@ typedef struct {
     rrr3_plant_config cfg;
     long substeps;                 /* period_s / step_s */
     double h;                      /* period_s / substeps */
-    double q[3];                  /* true state */
+    double q[3];                   /* true state */
     double qdot[3];
-    double qp[7];              /* sigma(q), the warm start of the next step */
+    double qp[7];                  /* sigma(q), the warm start of the next step */
 } rrr3_plant;
 
 /* tau_f = b v + (f_c + (f_s - f_c) exp(-(v/v_s)^2)) tanh(v/eps), opposing motion. */
@@ -232,8 +233,8 @@ int rrr3_plant_init(rrr3_plant *p, const rrr3_plant_config *cfg,
  * fixed-step RK4. On error the state is left as it was. */
 int rrr3_plant_step(rrr3_plant *p, const double u[3]);
 
-/* Open loop: n_samples samples of the plant's state, row k = (q, qdot), 6 doubles,
- * with u row k (3 doubles) held over the period after sample k. *n_done rows are valid. */
+/* Open loop: n_samples samples of the plant's state, row k = (q, qdot), a double[6],
+ * with u row k (a double[3]) held over the period after sample k. *n_done rows are valid. */
 int rrr3_plant_run(const rrr3_plant_config *cfg, const double q0[3], const double qdot0[3],
         long n_samples, const double *u, double *log, long *n_done);
 
@@ -242,7 +243,7 @@ int rrr3_plant_run(const rrr3_plant_config *cfg, const double q0[3], const doubl
 /*
  * n_samples controller samples from t = 0: at each, the plant's true state is
  * sampled, the controller computes u, u is held for one period (zero-order
- * hold). Row k of log is (t_k, q, qdot, u), 10 doubles; status[k] is the
+ * hold). Row k of log is (t_k, q, qdot, u), a double[10]; status[k] is the
  * controller's status, or if that is OK the plant's over the next period. The
  * run stops at the first plant error; *n_done rows are valid. Returns the
  * first plant or configuration error, else OK.
@@ -260,7 +261,7 @@ int rrr3_simulate(const rrr3_controller_config *ccfg, const rrr3_plant_config *p
 typedef struct {
     rrr3_controller c;
     rrr3_plant p;
-    double u[3];                  /* the torque held over the current period, N m */
+    double u[3];                   /* the torque held over the current period, N m */
     double rate_hz;                /* t_k = k / rate_hz, s */
     long next;                     /* index k of the next sample */
     long n_samples;
@@ -271,7 +272,7 @@ typedef struct {
 int rrr3_simulate_init(rrr3_simulation *s, const rrr3_controller_config *ccfg,
         const rrr3_plant_config *pcfg, const double q0[3], const double qdot0[3], long n_samples);
 /*
- * The next min(max_rows, n_samples - next) samples into log (10 doubles a row)
+ * The next min(max_rows, n_samples - next) samples into log (rows of double[10])
  * and status; *n_done rows are valid. Returns OK, or the run's plant error, after
  * which the run is over and later calls write nothing and return it again. The
  * run is also over once next == n_samples.
