@@ -9,7 +9,7 @@ from codegen.emit import layouts
 from codegen.emit.kernels import Registry
 from codegen.spec.errors import SpecError
 from codegen.spec.contract import (BATCHES, BINDING_API, DEFAULT_REGION_HYSTERESIS_DEG, DEFAULT_WATCHDOG_LIMIT, DT_MIN,
-                                   INPUT_LIMIT, LAWS, MAX_SUBSTEPS, PIVOT_MIN, SAFE_ACTIONS, STATUSES, VELOCITY_MODES)
+                                   FLT_EPSILON, INPUT_LIMIT, LAWS, MAX_SUBSTEPS, NEWTON_FLOAT_ULPS, PIVOT_MIN, SAFE_ACTIONS, STATUSES, VELOCITY_MODES)
 from codegen.spec.mechanism import Mechanism, Options, build_digest
 from codegen.derive.sigma import Sigma
 
@@ -70,6 +70,10 @@ def context(mech: Mechanism, registry: Registry, sigma: Sigma, options: Options)
     warm_start = sigma.kind == "newton"
     structs = layouts.structs(name, options.real, n, registry.n_full, warm_start)
     divides_rtol = 1e-5 if options.real == "float" else 1e-9
+    # float cannot resolve a loop residual much below its ulp at the mechanism's size: its Newton stops there
+    newton_tol = mech.sigma.newton_tol
+    if options.real == "float":
+        newton_tol = max(newton_tol, NEWTON_FLOAT_ULPS * FLT_EPSILON * sum(link.length for link in mech.links))
     return {
         "name": name,
         "NAME": name.upper(),
@@ -142,7 +146,7 @@ def context(mech: Mechanism, registry: Registry, sigma: Sigma, options: Options)
         "indep_prismatic": any(mech.joints[mech.coordinates.index(c)].kind != "revolute" for c in mech.independent),
         "indep_trig": [(k, 2 * k, 2 * k + 1) for k, c in enumerate(mech.independent)
                        if mech.joints[mech.coordinates.index(c)].kind == "revolute"],
-        "newton_tol": _lit(mech.sigma.newton_tol),
+        "newton_tol": _lit(newton_tol),
         "max_iterations": mech.sigma.max_iterations,
         "max_halvings": mech.sigma.max_halvings,
         "continuation_steps": mech.sigma.continuation_steps,

@@ -44,6 +44,10 @@ BATCHES = (
     ("det", ("q",), ("det",)),
     ("forward_dynamics", ("q", "qdot", "u"), ("qddot",)),
 )
+# A float build's Newton tolerance is at least NEWTON_FLOAT_ULPS float epsilons times the sum of the
+# link lengths (m): the residual of a loop whose terms are that large cannot be evaluated more finely.
+FLT_EPSILON = 2.0 ** -23
+NEWTON_FLOAT_ULPS = 16
 MAX_SUBSTEPS = 100000   # plant substeps per control period: bounds the integration loop
 # The interface a generated <m>_binding.py is written against (codegen.runtime.ctypes_binding checks it).
 BINDING_API = 1
