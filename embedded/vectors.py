@@ -102,9 +102,9 @@ def controller_configs(lib: Any, m: Any) -> list[tuple[str, Any]]:
     exp = experiment_mod.load(ROOT / "experiments" / "paper_ideal.toml")
     c = configs(exp, lib)[0]
     c.law = m.LAWS["pd_full_gravity"]
-    c.torque_limit = (m._D * m.N)(1.0, 1.0)
-    c.region_min = (m._D * m.N)(math.radians(-40.0), math.radians(110.0))
-    c.region_max = (m._D * m.N)(math.radians(40.0), math.radians(190.0))
+    c.torque_limit = (m.C_REAL * m.N)(1.0, 1.0)
+    c.region_min = (m.C_REAL * m.N)(math.radians(-40.0), math.radians(110.0))
+    c.region_max = (m.C_REAL * m.N)(math.radians(40.0), math.radians(190.0))
     out.append(("full_gravity_limited", c))
     return out
 
@@ -183,7 +183,7 @@ def header(real: str, generated: Path, build: Path) -> str:
             state = m.Controller()
             ist = lib.lib.rpdr_controller_init(ctypes.byref(state), ctypes.byref(c))
             u1, u2 = np.zeros(2, dtype=t), np.zeros(2, dtype=t)
-            dp = lambda a: a.ctypes.data_as(m._DP)  # noqa: E731
+            dp = lambda a: a.ctypes.data_as(m.C_REAL_P)  # noqa: E731
             s1 = lib.lib.rpdr_controller_step(ctypes.byref(state), dp(np.ascontiguousarray(q1)),
                                               dp(np.ascontiguousarray(qd1)), dp(u1))
             s2 = lib.lib.rpdr_controller_step(ctypes.byref(state), dp(q2), dp(qd2), dp(u2))
@@ -208,7 +208,7 @@ def header(real: str, generated: Path, build: Path) -> str:
             q0, qd0 = q[i], qd[i]
             u = rng.uniform(-2.0, 2.0, 2).astype(t)
             state = m.Plant()
-            dp = lambda a: a.ctypes.data_as(m._DP)  # noqa: E731
+            dp = lambda a: a.ctypes.data_as(m.C_REAL_P)  # noqa: E731
             ist = lib.lib.rpdr_plant_init(ctypes.byref(state), ctypes.byref(p), dp(np.ascontiguousarray(q0)),
                                           dp(np.ascontiguousarray(qd0)))
             st_ = lib.lib.rpdr_plant_step(ctypes.byref(state), dp(u))
