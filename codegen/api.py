@@ -15,12 +15,13 @@ from __future__ import annotations
 
 from collections.abc import Callable
 from pathlib import Path
-from typing import Any
-
 import numpy as np
+from numpy.typing import ArrayLike
+
 
 from codegen.pipeline import library_for
 from codegen.runtime import simulate as runs
+from codegen.runtime.ctypes_binding import Library
 from codegen.runtime.simulate import Run
 from codegen.spec import experiment as experiment_mod
 from codegen.spec import mechanism as mechanism_mod
@@ -48,13 +49,14 @@ def load_experiment(spec: str | Path) -> Experiment:
 class Model:
     """A mechanism's compiled reduced model, evaluated on rows of numpy arrays.
 
-    Every method takes (N, n) float64 arrays (a single row may be given as a
-    1-D array) and returns arrays with one row per input row, plus a status
-    per row: 0 is success, and any other code (see `status_text`) comes with
-    zero outputs for that row, never a plausible wrong value.
+    Every method takes (N, n) arrays of the build's real type (float64, or
+    float32 for a `real="float"` build; a single row may be given as a 1-D
+    array) and returns arrays with one row per input row, plus a status per
+    row: 0 is success, and any other code (see `status_text`) comes with zero
+    outputs for that row, never a plausible wrong value.
     """
 
-    def __init__(self, mech: Mechanism, options: Options, library: Any) -> None:
+    def __init__(self, mech: Mechanism, options: Options, library: Library) -> None:
         self.mechanism = mech
         self.options = options
         self.library = library          # the generated binding's Library (controllers, plant, batches)
@@ -65,16 +67,16 @@ class Model:
         return (f"Model({self.mechanism.name!r}, n={self.n}, n_full={self.n_full}, "
                 f"real={self.options.real!r}, assembly={self.options.assembly!r})")
 
-    def eval(self, q: Any, qdot: Any) -> dict[str, np.ndarray]:
+    def eval(self, q: ArrayLike, qdot: ArrayLike) -> dict[str, np.ndarray]:
         """The reduced model at rows of (q, q̇): {"qp": (N, n_full), "D": (N, n, n), "Cqdot": (N, n),
         "g": (N, n), "status": (N,)}; q in rad (m for prismatic joints), q̇ in rad/s."""
         return self.library.model(q, qdot)
 
-    def forward_dynamics(self, q: Any, qdot: Any, u: Any) -> tuple[np.ndarray, np.ndarray]:
+    def forward_dynamics(self, q: ArrayLike, qdot: ArrayLike, u: ArrayLike) -> tuple[np.ndarray, np.ndarray]:
         """q̈ (N, n) solving D q̈ = u − C q̇ − g at rows of (q, q̇, u), and the status (N,)."""
         return self.library.forward_dynamics(q, qdot, u)
 
-    def sigma(self, q: Any) -> tuple[np.ndarray, np.ndarray]:
+    def sigma(self, q: ArrayLike) -> tuple[np.ndarray, np.ndarray]:
         """The full configuration q' = σ(q) (N, n_full) on the generated assembly branch, and the status."""
         return self.library.sigma(q)
 
