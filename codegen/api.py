@@ -15,9 +15,9 @@ from __future__ import annotations
 
 from collections.abc import Callable
 from pathlib import Path
+
 import numpy as np
 from numpy.typing import ArrayLike
-
 
 from codegen.pipeline import library_for
 from codegen.runtime import simulate as runs
