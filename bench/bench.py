@@ -138,9 +138,9 @@ def c_heap_allocations(exe: Path, points: Path) -> int | None:
 def casadi_vm(q: np.ndarray, qd: np.ndarray, repeats: int) -> float:
     """(c): σ + model as one CasADi Function in the virtual machine, batched with map; s per point."""
     import casadi as ca
-    from codegen.emit.generate import derivation
+    from codegen.emit.kernels import derivation, kernels
     mech = mechanism.load("rpdr")
-    reg = derivation(mech).registry          # the very kernels the C is generated from
+    reg = kernels(derivation(mech))          # the very kernels the C is generated from
     fn = reg["sigma_model"].function
     n_full = fn.size1_out(2)
     x, v = ca.SX.sym("q", 2), ca.SX.sym("qdot", 2)
@@ -156,9 +156,9 @@ def casadi_vm(q: np.ndarray, qd: np.ndarray, repeats: int) -> float:
 
 def sympy_lambdify(q: np.ndarray, qd: np.ndarray, repeats: int) -> float:
     """(d): the SymPy derivation lambdified for numpy, evaluated over all points at once; s per point."""
-    from codegen.analysis.symbolic import derive
     from codegen.derive.symbols import lambdify   # positional argument names: the derivation's are not identifiers
-    der = derive(mechanism.load("rpdr"))
+    from codegen.emit.kernels import derivation
+    der = derivation(mechanism.load("rpdr"))      # the one the C is generated from (link angles)
     kin, red, sig = der.kin, der.red, der.sig
     params = kin.params
     args = list(sig.q) + [red.qdot[i] for i in range(2)]

@@ -37,8 +37,8 @@ def derived(mech):
 @pytest.fixture(scope="session")
 def registry(mech):
     """The CasADi kernels exactly as the C is generated from them (link angles for the RPDR)."""
-    from codegen.emit.generate import derivation
-    return derivation(mech).registry
+    from codegen.emit.kernels import derivation, kernels
+    return kernels(derivation(mech))
 
 
 @pytest.fixture(scope="session")

@@ -19,7 +19,7 @@ import pytest
 import numeric_generic as ng
 from chain_family import CHAIN_REACH, D1, D2, PIVOT_X, chain_lengths, write_chain
 from codegen.spec import mechanism
-from codegen.emit.generate import derivation
+from codegen.emit.kernels import derivation, kernels
 
 N_POINTS = 25
 # Both routes are exact to rounding; D is inverted through a 2x2 φ_p whose condition number is
@@ -68,7 +68,7 @@ def _check(mech, n: int, q, qd, qp, D, Cqd, g, det) -> int:
 @pytest.mark.parametrize("n", [4, 5])
 def test_casadi_kernels_match_the_numeric_model(tmp_path: Path, n: int):
     mech = mechanism.load(str(write_chain(n, tmp_path)))
-    kernel = derivation(mech).registry["sigma_model"].function
+    kernel = kernels(derivation(mech))["sigma_model"].function
     compared = 0
     for q, qd in zip(*_points(mech, n, seed=n)):
         cq = [f(x) for x in q for f in (math.cos, math.sin)]

@@ -24,7 +24,7 @@ import sympy as sp
 import numeric_generic as ng
 from codegen.spec import mechanism
 from codegen.spec.errors import SpecError
-from codegen.emit.generate import derivation
+from codegen.emit.kernels import derivation, kernels
 from conftest import ROOT
 
 MYLINK = ROOT / "tests" / "data" / "mylink.toml"
@@ -86,7 +86,7 @@ def evaluate(mech) -> np.ndarray:
     """σ's reach, margin, q' (dependent joint angles from rc), det ψ_q', the assembly rule's side, D, C q̇ and g
     at the crank angles Q,
     q̇ = 1.7 rad/s."""
-    kernel = derivation(mech).registry["sigma_model"].function
+    kernel = kernels(derivation(mech))["sigma_model"].function
     rows = []
     for q in Q:
         reach, margin, qp, rc, det, side, D, Cqd, g = (np.array(x, dtype=float).ravel()

@@ -24,7 +24,7 @@ import pytest
 import numeric_generic as ng
 from codegen.spec import mechanism
 from codegen.spec.errors import SpecError
-from codegen.emit.generate import derivation
+from codegen.emit.kernels import derivation
 from conftest import ROOT
 
 MYLINK = ROOT / "tests" / "data" / "mylink.toml"

@@ -25,8 +25,9 @@ from codegen.spec import experiment as experiment_mod
 from codegen.spec.errors import SpecError, shown
 from codegen.files.outputs import json_text
 from codegen.analysis.interval import Evaluator, Interval
+from codegen.derive.derivation import Derivation
 from codegen.derive.symbols import lambdify
-from codegen.analysis.symbolic import Derivation, derive
+from codegen.emit.kernels import derivation
 
 PAPER_BOX_DEG = (-30.0, 30.0, 120.0, 180.0)     # the paper's singularity-free region D (RPDR)
 TIGHTNESS = 0.05       # stop refining once beta_upper <= (1 + this) * beta_sampled (the issue asks 10%)
@@ -64,7 +65,7 @@ class Model:
         self.dg = (g.jacobian(kin.q) * rho)          # ∂g/∂q = ∂g/∂q' · ∂σ/∂q, in q'
         self.det = full[red.det]
         self.n = len(red.indep)
-        qp = list(kin.q)
+        qp = list(kin.q)        # the derivation's own coordinates (link angles where it uses them)
         self._dg_float = lambdify(qp, self.dg.xreplace(kin.params), "numpy")
 
     def intervals(self, lo: np.ndarray, hi: np.ndarray) -> tuple[Interval, Interval, Interval, list[Interval]]:
@@ -81,8 +82,8 @@ class Model:
         return _norm2_bound(J), det, _min_all(margins), reaches
 
     def dg_at(self, qp: np.ndarray) -> np.ndarray:
-        """∂g/∂q at rows of q' (floats), as (k, n, n)."""
-        vals = self._dg_float(*qp.T)
+        """∂g/∂q at rows of q' in joint coordinates (rad, m; as the compiled σ returns them), as (k, n, n)."""
+        vals = self._dg_float(*self.d.to_own(qp).T)
         return np.moveaxis(np.array(np.broadcast_arrays(*[np.asarray(v, dtype=float) for row in vals
                                                          for v in row])).reshape(self.n, self.n, -1), 2, 0)
 
@@ -258,7 +259,7 @@ def certify(exp: experiment_mod.Experiment, region_deg: tuple[float, ...], trial
     region = np.radians(np.array(region_deg, dtype=float).reshape(n, 2))
     if not np.all(region[:, 1] > region[:, 0]):
         raise SpecError(f"--region: every max must exceed its min, got {list(region_deg)}")
-    model = Model(derive(mech))
+    model = Model(derivation(mech))
     lib = library_for(mech)
     reasons: list[str] = []
 

@@ -51,7 +51,8 @@ def metrics(run: Run, exp: experiment_mod.Experiment) -> dict[str, Any]:
     }
 
 
-def _columns(run: Run) -> dict[str, np.ndarray]:
+def run_columns(run: Run) -> dict[str, np.ndarray]:
+    """A run as Figure 8's columns: t (s), q1..qn (rad), qd1..qdn (rad/s), u1..un (N m)."""
     cols = {"t": run.t}
     for i in range(run.q.shape[1]):
         cols[f"q{i + 1}"], cols[f"qd{i + 1}"], cols[f"u{i + 1}"] = run.q[:, i], run.qdot[:, i], run.u[:, i]
@@ -117,7 +118,7 @@ def figures(exp_path: Path, ideal_path: Path, out_dir: Path, progress=None) -> d
     say(f"wrote {shown(out_dir / 'figure7.png')}")
     goal_deg = tuple(math.degrees(g) for g in exp.goal)
     write_file(out_dir / "figure8.png", _png(lambda f: figure8(
-        {k: _columns(r) for k, r in runs.items()}, f, goal_deg,
+        {k: run_columns(r) for k, r in runs.items()}, f, goal_deg,
         "Figure 8: realistic loop (solid) against the ideal simulation (dashed)", styles=("-", "--"))),
         "--output-dir")
     say(f"wrote {shown(out_dir / 'figure8.png')}")

@@ -130,7 +130,7 @@ def build(exp: experiment_mod.Experiment, trials: int = 10, progress=None) -> st
         if len(exp.goal) == 2:
             figures.figure7(runs, exp, t / "f7.png")
             parts.append(_img((t / "f7.png").read_bytes(), "Figure 7: path in joint space"))
-        figure8({k: figures._columns(r) for k, r in runs.items()}, t / "f8.png",
+        figure8({k: figures.run_columns(r) for k, r in runs.items()}, t / "f8.png",
                 tuple(math.degrees(g) for g in exp.goal), "Figure 8: the experiment (solid) against its ideal loop "
                 "(dashed)", styles=("-", "--"))
         parts.append(_img((t / "f8.png").read_bytes(), "Figure 8: time responses"))

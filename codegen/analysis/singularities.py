@@ -73,12 +73,12 @@ def problem(mech: Mechanism) -> Problem:
     if any(kinds[c] != "revolute" for c in mech.independent):
         raise SpecError(f"{mech.source}: a prismatic independent coordinate; {SUPPORTED}")
     import sympy as sp
-    from codegen.derive.sigma import _dyads, def_name
+    from codegen.derive.sigma import def_name, dyads as loop_dyads
     from codegen.derive.symbols import lambdify
-    from codegen.analysis.symbolic import derive
+    from codegen.emit.kernels import derivation, kernels
 
-    der = derive(mech)
-    dyads = _dyads(der.red)
+    der = derivation(mech)
+    dyads = loop_dyads(der.red)
     if der.sig.kind != "closed" or not dyads or dyads[0].prismatic:
         raise SpecError(f"{mech.source}: the loop is not a revolute-revolute dyad; {SUPPORTED}")
     dy = dyads[0]
@@ -99,7 +99,7 @@ def problem(mech: Mechanism) -> Problem:
         shape = np.broadcast(q1, q2).shape
         return np.broadcast_to(dx, shape).astype(float), np.broadcast_to(dy_, shape).astype(float)
 
-    sigma = der.registry["sigma"].function            # (q, cq) -> (reach, margin, q', cs, rc, det, side)
+    sigma = kernels(der)["sigma"].function            # (q, cq) -> (reach, margin, q', cs, rc, det, side)
     qs = ca.SX.sym("q", sigma.size1_in(0))
     cq = ca.vertcat(*[f(qs[i]) for i in range(qs.numel()) for f in (ca.cos, ca.sin)])  # unread where prismatic
     closure = ca.Function("closure", [qs], sigma(qs, cq)[:2])

@@ -60,7 +60,7 @@ def wrap(angle: sp.Expr) -> sp.Expr:
 
 
 @dataclass(frozen=True)
-class _Dyad:
+class Dyad:
     """One loop closed by two dependent joints whose elbows depend only on q."""
 
     index: int
@@ -80,12 +80,17 @@ def closed_form_possible(mech: Mechanism) -> bool:
     return _loop_dyads(kin, indep, tuple(i for i in range(len(names)) if i not in indep)) is not None
 
 
-def _dyads(red: Reduced) -> list[_Dyad] | None:
-    """Every loop as a dyad, or None when some loop is not one."""
+def dyads(red: Reduced) -> list[Dyad] | None:
+    """Every loop of the reduced model as a dyad (in loop order), or None when some loop is not one.
+
+    A dyad's elbows depend on the independent coordinates only, so σ closes it by
+    one circle-circle (or circle-line) intersection; the singularity analysis reads
+    the dyad's points and joints from here.
+    """
     return _loop_dyads(red.free.kin, red.indep, red.passive)
 
 
-def _loop_dyads(kin, indep: tuple[int, ...], passive: tuple[int, ...]) -> list[_Dyad] | None:
+def _loop_dyads(kin, indep: tuple[int, ...], passive: tuple[int, ...]) -> list[Dyad] | None:
     mech = kin.mechanism
     names = list(mech.coordinates)
     allowed = {kin.q[i] for i in indep} | set(kin.params)
@@ -106,9 +111,9 @@ def _loop_dyads(kin, indep: tuple[int, ...], passive: tuple[int, ...]) -> list[_
         if ja.kind == "prismatic" and jb.kind == "prismatic":
             return None
         if ja.kind == "prismatic":
-            out.append(_Dyad(k, loop.b, loop.a, ib, ia, True))
+            out.append(Dyad(k, loop.b, loop.a, ib, ia, True))
         else:
-            out.append(_Dyad(k, loop.a, loop.b, ia, ib, jb.kind == "prismatic"))
+            out.append(Dyad(k, loop.a, loop.b, ia, ib, jb.kind == "prismatic"))
     return out
 
 
@@ -122,7 +127,7 @@ class _Closed:
     trig_defs: Defs
 
 
-def _closed_form(red: Reduced, dyads: list[_Dyad], branches: list[int]) -> _Closed:
+def _closed_form(red: Reduced, dyads: list[Dyad], branches: list[int]) -> _Closed:
     """σ for the given branch (±1) of every dyad: circle–circle or circle–line intersection.
 
     Revolute side: P = E + ℓ e(ψ), ψ = θ + δ, with (ℓ, δ) the loop point in polar
@@ -267,7 +272,7 @@ def _sample_points(red: Reduced, count: int = 400) -> list[list[float]]:
     return pts
 
 
-def _choose_branches(red: Reduced, dyads: list[_Dyad], mech: Mechanism, assembly: str,
+def _choose_branches(red: Reduced, dyads: list[Dyad], mech: Mechanism, assembly: str,
                      det_at: Callable[[list[float]], float]) -> tuple[list[int], int]:
     """Pick each dyad's branch from the mechanism's assembly rule; return it and the det ψ_q' sign."""
     rule = mech.assembly
@@ -354,7 +359,7 @@ def _choose_branches(red: Reduced, dyads: list[_Dyad], mech: Mechanism, assembly
                     "can be told apart; give a reference configuration instead")
 
 
-def _check_redundancy(red: Reduced, dyads: list[_Dyad] | None) -> None:
+def _check_redundancy(red: Reduced, dyads: list[Dyad] | None) -> None:
     """Refuse loops that cannot determine the dependent coordinates: rows of φ_q' that are dependent at
     the reference configuration, a dependent joint in no loop, or a dyad whose two joints coincide for
     every q (the last two structurally, with or without a reference)."""
@@ -394,11 +399,11 @@ def parameterization(red: Reduced, assembly: str = "default") -> Sigma:
     mech = kin.mechanism
     q = sp.Matrix([kin.q[i] for i in red.indep])
     wraps = tuple(j.kind == "revolute" for j in mech.joints)
-    dyads = _dyads(red)
-    _check_redundancy(red, dyads)
-    if dyads is not None:
-        branches, det_sign = _choose_branches(red, dyads, mech, assembly, _det_function(red))
-        cf = _closed_form(red, dyads, branches)
+    loops = dyads(red)
+    _check_redundancy(red, loops)
+    if loops is not None:
+        branches, det_sign = _choose_branches(red, loops, mech, assembly, _det_function(red))
+        cf = _closed_form(red, loops, branches)
         rule = None
         if mech.assembly.condition is not None:
             ref, axis, sign = mech.assembly.condition

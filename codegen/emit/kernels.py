@@ -1,14 +1,23 @@
-"""functions.py - the registry: every named CasADi function (kernel) that a mechanism's C is built from."""
+"""kernels.py - the registry: every named CasADi function (kernel) that a mechanism's C is built from.
+
+`derivation(mech, options)` is the one derivation the C of (mech, options) is
+generated from, and `kernels(der)` its registry, built once per derivation.
+"""
 from __future__ import annotations
 
+import threading
+import weakref
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import casadi as ca
 import sympy as sp
 
+from codegen.derive.derivation import Derivation, derive
 from codegen.derive.reduce import DET_PHI_P, Reduced
 from codegen.derive.sigma import Sigma
 from codegen.emit.to_casadi import Translator, nonzero
+from codegen.spec.mechanism import Mechanism, Options
 
 
 @dataclass(frozen=True)
@@ -194,3 +203,38 @@ def register(red: Reduced, sig: Sigma) -> Registry:
         kernels.append(Kernel(name, doc, fn, tuple((a, x.numel()) for a, x in ins),
                               tuple((b, y.numel()) for b, y in outs)))
     return Registry(mech.name, n, n_full, len(mech.loops), tuple(kernels), model_angles)
+
+
+_REGISTRIES: weakref.WeakKeyDictionary[Derivation, Registry] = weakref.WeakKeyDictionary()
+_REGISTRIES_LOCK = threading.Lock()
+
+
+def kernels(der: Derivation, stage: Callable[[str], None] | None = None) -> Registry:
+    """The registry of `der` (register(der.red, der.sig)), built once per derivation and kept while it is.
+
+    `stage("translate to CasADi")` is told when it is built, not when it is reused.
+    """
+    with _REGISTRIES_LOCK:
+        hit = _REGISTRIES.get(der)
+    if hit is not None:
+        return hit
+    registry = register(der.red, der.sig)
+    if stage:
+        stage("translate to CasADi")
+    with _REGISTRIES_LOCK:
+        return _REGISTRIES.setdefault(der, registry)
+
+
+def derivation(mech: Mechanism, options: Options = Options(),
+               stage: Callable[[str], None] | None = None) -> Derivation:
+    """The derivation the C of (mech, options) is generated from, and every analysis and the rt-loop use.
+
+    derive()'s own choice (link angles where σ has a closed form), unless a model
+    kernel would then read a dependent angle itself (Registry.model_angles): the C
+    fills q' with joint angles, so such a mechanism is derived in joint coordinates.
+    Both derivations and the registry are cached, so a second call costs nothing.
+    """
+    der = derive(mech, options, stage=stage)
+    if der.link_angles and kernels(der, stage).model_angles:
+        der = derive(mech, options, link_angles=False, stage=stage)
+    return der

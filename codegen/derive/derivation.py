@@ -1,0 +1,125 @@
+"""derivation.py - the one derivation of a mechanism: kinematics, free dynamics, the reduced model and σ, cached.
+
+Generation, the analyses and the rt-loop all use `derive`; nothing else runs the
+symbolic stages. Where σ has a closed form the free system is derived in link
+angles (each dependent revolute joint's coordinate is its link's absolute angle;
+see kinematics.kinematics): the reduced model is the same, the generated kernels
+are shorter. The generated C, its binding and the analyses' outputs speak joint
+coordinates, so a Derivation maps between the two (`to_own`, `to_joint`).
+"""
+from __future__ import annotations
+
+import threading
+from collections import OrderedDict
+from collections.abc import Callable
+from dataclasses import dataclass
+
+import numpy as np
+
+from codegen.derive.dynamics import FreeDynamics, free_dynamics
+from codegen.derive.kinematics import Kinematics, kinematics
+from codegen.derive.reduce import Reduced, reduce
+from codegen.derive.sigma import Sigma, closed_form_possible, parameterization
+from codegen.spec.mechanism import Mechanism, Options, digest
+
+CACHE_SIZE = 16     # derivations kept per process (one takes 0.2 s to several seconds; each holds its SymPy trees)
+
+
+@dataclass(frozen=True, eq=False)
+class Derivation:
+    """Every symbolic stage of one mechanism under one set of options (SI units throughout).
+
+    `kin.q` are the derivation's own coordinates q': the joint coordinates, except
+    that with `link_angles` a dependent revolute joint's entry is its link's
+    absolute angle. The independent coordinates q are joint coordinates either way,
+    so everything expressed in q (σ's inputs, the reduced D, C, g) is the same.
+    Compared by identity (it is cached; its SymPy matrices are not hashable).
+    """
+
+    mech: Mechanism
+    options: Options
+    kin: Kinematics
+    free: FreeDynamics
+    red: Reduced
+    sig: Sigma
+    # joint = joint_matrix @ own: the joint coordinates from the derivation's own (the identity
+    # without link angles; unit lower triangular in chain order, integer entries, with them)
+    joint_matrix: np.ndarray
+
+    @property
+    def link_angles(self) -> bool:
+        """Whether the dependent revolute coordinates of q' are link angles rather than joint angles."""
+        return self.kin.link_angles
+
+    def to_joint(self, qp: np.ndarray) -> np.ndarray:
+        """Rows of q' in this derivation's own coordinates as joint coordinates (rad, m), shape kept.
+
+        A dependent joint's angle is its link's angle less its parent link's: a sum of
+        entries with coefficients ±1, exact but for the additions' rounding.
+        """
+        qp = np.asarray(qp, dtype=float)
+        return qp if not self.link_angles else qp @ self.joint_matrix.T
+
+    def to_own(self, qp: np.ndarray) -> np.ndarray:
+        """Rows of joint coordinates q' (rad, m; what the generated C returns) in this derivation's own
+        coordinates, shape kept: the inverse of `to_joint`.
+
+        Each own coordinate is its joint coordinate plus a sum of its ancestors' own
+        coordinates, so n' substitutions reach the exact fixed point (as kinematics.to_link,
+        on arrays).
+        """
+        qp = np.asarray(qp, dtype=float)
+        if not self.link_angles:
+            return qp
+        offset = np.eye(len(self.joint_matrix)) - self.joint_matrix      # own - joint = offset @ own
+        x = qp
+        for _ in range(len(self.joint_matrix)):
+            x = qp + x @ offset.T
+        return x
+
+
+def joint_matrix(kin: Kinematics) -> np.ndarray:
+    """M with joint = M own (see Derivation.joint_matrix): the constant Jacobian of kin.joint in kin.q."""
+    joint = kin.joint if kin.joint is not None else kin.q
+    jac = joint.jacobian(kin.q)
+    if jac.free_symbols or any(not x.is_integer for x in jac):
+        raise AssertionError("the joint coordinates are an integer linear map of the link angles")
+    return np.array(jac.tolist(), dtype=float)
+
+
+_CACHE: OrderedDict[tuple, Derivation] = OrderedDict()
+_CACHE_LOCK = threading.Lock()      # guards _CACHE only; two threads may derive one mechanism at once
+
+
+def derive(mech: Mechanism, options: Options = Options(), link_angles: bool | None = None,
+           stage: Callable[[str], None] | None = None) -> Derivation:
+    """The derivation of `mech` under `options`, cached per (mechanism digest, options).
+
+    `link_angles` None: link angles exactly where σ has a closed form (sigma.closed_form_possible).
+    The mechanism's source name is in the key too, only so that messages name the
+    file that was asked about. `stage(label)` is told as each stage ends; a cached
+    derivation reports none. SpecError for a mechanism the stages refuse (not cached).
+    """
+    if link_angles is None:
+        link_angles = closed_form_possible(mech)
+    key = (digest(mech), mech.source, options, bool(link_angles))
+    with _CACHE_LOCK:
+        hit = _CACHE.get(key)
+        if hit is not None:
+            _CACHE.move_to_end(key)
+            return hit
+    report = stage or (lambda label: None)
+    kin = kinematics(mech, link_angles)
+    free = free_dynamics(kin)                   # SymPy: D', C', g'
+    report("derive D', C', g'")
+    red = reduce(free)                          # φ, ψ_q', ρ, ρ̇; reduced D, C, g
+    sig = parameterization(red, options.assembly)       # σ(q): closed form or Newton
+    report("reduce and sigma")
+    der = Derivation(mech, options, kin, free, red, sig, joint_matrix(kin))
+    with _CACHE_LOCK:
+        der = _CACHE.setdefault(key, der)
+        _CACHE.move_to_end(key)
+        while len(_CACHE) > CACHE_SIZE:
+            _CACHE.popitem(last=False)
+    return der
+
