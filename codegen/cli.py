@@ -237,6 +237,51 @@ def cmd_plot(args: argparse.Namespace) -> int:
     return EXIT_OK
 
 
+# ---- rt-loop -------------------------------------------------------------------
+
+def cmd_rt_loop(args: argparse.Namespace) -> int:
+    """Export the config, build the program, run it with its output streamed; its exit status 2 is a SpecError."""
+    from codegen.pipeline import rt_loop_for, work_roots
+    from codegen.runtime import rtloop
+
+    if args.build_dir:
+        outputs.check_output_dir(args.build_dir, "--build-dir")
+    if args.log:       # written by the program itself, directly (fopen "w": a symlink is followed, no node replaced)
+        outputs.check_output([("--log", args.log)], [("--experiment", args.experiment)])
+    exp = experiment_mod.load(args.experiment)
+    out_dir = Path(args.build_dir) if args.build_dir else work_roots(exp.mech)[1]
+    name = rtloop.program_name(exp.mech.name)
+    cfg = out_dir / f"{name}.cfg"
+    outputs.check_output([("--log", args.log)], [("config", cfg)])
+    rtloop.write_config(exp, cfg)
+    exe = rt_loop_for(exp.mech, out_dir)
+    if args.build_only:
+        _say(f"rt-loop: built {exe}; run it with: {exe} --config {cfg}")
+        return EXIT_OK
+    rc = rtloop.run(exe, cfg, args.rate, args.duration, Path(args.log) if args.log else None)
+    if rc == EXIT_BAD_INPUT:
+        raise SpecError(f"{name} refused its options or configuration (exit status 2; its message is above)")
+    if rc != 0:
+        _say(f"rt-loop: {name} failed (exit status {rc})")
+        return EXIT_FAILED
+    return EXIT_OK
+
+
+def _add_rt_loop(sub) -> None:
+    r = sub.add_parser("rt-loop", help="run the controller against the plant in real time (a POSIX program)",
+                       description="Build build/<m>_rt_loop from the experiment's mechanism and run it: the "
+                                   "controller against the plant simulator, paced by clock_nanosleep, with "
+                                   "SCHED_FIFO and mlockall where permitted; prints jitter, execution time "
+                                   "and deadline-miss statistics.")
+    r.add_argument("--experiment", required=True, metavar="FILE.toml")
+    r.add_argument("--rate", type=float, metavar="HZ", help="control rate (default: the experiment's rate_hz)")
+    r.add_argument("--duration", type=float, metavar="S", help="run length (default: the experiment's duration_s)")
+    r.add_argument("--log", metavar="OUT.csv", help="also write each step's jitter, execution time, dt and status")
+    r.add_argument("--build-dir", metavar="DIR", help="where the program and its config go (default: build)")
+    r.add_argument("--build-only", action="store_true", help="export the config and build; do not run")
+    r.set_defaults(func=cmd_rt_loop)
+
+
 # ---- entry point --------------------------------------------------------------
 
 class _Parser(argparse.ArgumentParser):
@@ -301,7 +346,7 @@ def parser() -> argparse.ArgumentParser:
                 raise
             continue   # not written yet
         module.add_parser(sub)
-    importlib.import_module("codegen.runtime.rtloop").add_parser(sub)
+    _add_rt_loop(sub)
     return ap
 
 

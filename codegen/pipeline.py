@@ -1,4 +1,4 @@
-"""pipeline.py - the one build path: a mechanism and its options to a loaded, checked library.
+"""pipeline.py - the one build path: a mechanism and its options to a loaded, checked library or the rt-loop program.
 
 Generated code is current exactly when its manifest (files/manifest.py) says so;
 otherwise it is regenerated, and SymPy and CasADi are imported only then. The library is compiled from the generated C
@@ -14,6 +14,7 @@ from typing import Any
 from codegen.files import resources
 from codegen.files.locks import folder_lock
 from codegen.files.manifest import staleness
+from codegen.runtime import rtloop
 from codegen.runtime.binding import library
 from codegen.spec.errors import SpecError
 from codegen.spec.mechanism import Mechanism, Options, build_digest, is_builtin
@@ -65,3 +66,17 @@ def library_for(mech: Mechanism, generated: Path | None = None, build: Path | No
     with folder_lock(build):
         root = ensure_generated(mech, options, generated, progress, workdir)
         return library(mech.name, root, build, expect=build_digest(mech, options))
+
+
+def rt_loop_for(mech: Mechanism, build: Path | None = None, progress: Callable[[str], None] | None = None,
+                workdir: Path | None = None) -> Path:
+    """The rt-loop program of `mech` (default options), built from its generated C; generated first if stale.
+
+    Returns build/<m>_rt_loop (see runtime.rtloop.build): the same generated tree and
+    manifest check as library_for, then a content-addressed compile, so an unchanged
+    tree is never compiled twice and a changed one never runs an old program.
+    """
+    build = build or work_roots(mech, workdir)[1]
+    with folder_lock(build):
+        root = ensure_generated(mech, Options(), None, progress, workdir)
+        return rtloop.build(root / mech.name, build, mech.name)

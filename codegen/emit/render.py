@@ -13,6 +13,7 @@ import jinja2
 from codegen.files.locks import folder_lock
 from codegen.files.outputs import write_file  # noqa: F401  (the one writer of single files, re-exported for its callers)
 from codegen.files.resources import templates
+from codegen.spec import rt_loop
 
 # template -> output name, with {name} the mechanism's name.
 OUTPUTS = (
@@ -21,6 +22,7 @@ OUTPUTS = (
     ("controller.c.j2", "{name}_controller.c"),
     ("plant.c.j2", "{name}_plant.c"),
     ("binding.py.j2", "{name}_binding.py"),
+    ("rt_loop.c.j2", rt_loop.SOURCE),       # the rt-loop program: not a .c name, so no library build takes it
 )
 
 

@@ -1,25 +1,19 @@
-"""context.py - the template context: names, sizes and pre-formatted literals for one mechanism; no I/O."""
+"""template_context.py - the template context: names, sizes and pre-formatted literals for one mechanism; no I/O."""
 from __future__ import annotations
 
+import math
 from typing import Any
 
 from codegen import __version__
 from codegen.emit.kernels import Registry
 from codegen.spec.errors import SpecError
+from codegen.spec import rt_loop
 from codegen.spec.contract import (BATCHES, DEFAULT_REGION_HYSTERESIS_DEG, DEFAULT_WATCHDOG_LIMIT, DT_MIN,
-                                   INPUT_LIMIT, LAWS, MAX_SUBSTEPS, PIVOT_MIN, SAFE_ACTIONS, STATUSES, VELOCITY_MODES)
+                                   INPUT_LIMIT, LAWS, MAX_SUBSTEPS, PIVOT_MIN, SAFE_ACTIONS, STATUSES, VELOCITY_MODES,
+                                   comment_text)
 from codegen.spec.mechanism import Mechanism, Options, build_digest
 from codegen.derive.sigma import Sigma
 
-
-
-def comment_text(text: str) -> str:
-    """Text safe inside a C block comment and a Python comment: printable ASCII, no comment terminator."""
-    clean = "".join(c if " " <= c <= "~" else "_" for c in text)
-    clean = clean.replace("*/", "*_").replace("/*", "_*")
-    while "??" in clean:          # no trigraphs (??/ would splice the next line into the comment)
-        clean = clean.replace("??", "?_")
-    return clean
 
 
 def _literal(x: float) -> str:
@@ -57,7 +51,7 @@ def context(mech: Mechanism, registry: Registry, sigma: Sigma, options: Options)
     sizes = {"q": n, "qdot": n, "u": n, "qp": registry.n_full, "guess": registry.n_full, "residual": 1, "D": n * n, "C": n * n, "Cqdot": n,
              "g": n, "V": 1, "det": 1, "qddot": n, "cs": 2 * registry.n_full}
     passive_names = list(mech.passive)
-    return {
+    ctx = {
         "name": name,
         "NAME": name.upper(),
         "version": __version__,
@@ -132,4 +126,39 @@ def context(mech: Mechanism, registry: Registry, sigma: Sigma, options: Options)
         "casadi_inc": f"{name}_casadi.inc",
         "casadi_h": f"{name}_casadi.h",
         "two_pi": _lit(6.283185307179586),
+    }
+    ctx.update(rt_context(ctx))
+    return ctx
+
+
+def _c_string(text: str) -> str:
+    """A C string literal of printable ASCII text."""
+    clean = "".join(c if " " <= c <= "~" else "?" for c in text)
+    return '"' + clean.replace("\\", "\\\\").replace('"', '\\"').replace("?", "\\?") + '"'
+
+
+def rt_context(ctx: dict[str, Any]) -> dict[str, Any]:
+    """The keys rt_loop.c.j2 adds to the standard context `ctx`, from the rt-loop contract (spec/rt_loop.py);
+    every value pre-formatted."""
+    choices = {"law": ctx["laws"], "velocity": ctx["velocity_modes"], "safe_action": ctx["safe_actions"]}
+    return {
+        "rt_program": rt_loop.program_name(ctx["name"]),
+        "rt_keys": [{"key": k.key, "kind": k.kind, "vector": k.vector, "field": k.field, "limit": k.limit,
+                     "index": i, "choice_count": len(choices.get(k.kind, ()))} for i, k in enumerate(rt_loop.KEYS)],
+        "rt_n_keys": len(rt_loop.KEYS),
+        "rt_choices": [{"kind": kind, "entries": [{"key": it["key"], "name": it["name"]} for it in items],
+                        "count": len(items)} for kind, items in choices.items()],
+        "rt_priority": rt_loop.RT_PRIORITY,
+        "rt_max_steps": rt_loop.MAX_STEPS,
+        "rt_min_rate": repr(rt_loop.MIN_RATE_HZ),
+        "rt_max_rate": repr(rt_loop.MAX_RATE_HZ),
+        "rt_substep_slack": repr(rt_loop.SUBSTEP_SLACK),
+        "rt_deg_per_rad": repr(math.degrees(1.0)),
+        "rt_statuses": [{"name": s["name"], "suffix": s["suffix"], "text": _c_string(s["doc"])}
+                        for s in ctx["statuses"]],
+        "rt_line_max": rt_loop.LINE_MAX,
+        "rt_max_lines": rt_loop.MAX_LINES,
+        "rt_max_tokens": rt_loop.MAX_TOKENS,
+        "rt_stack_prefault": rt_loop.STACK_PREFAULT,
+        "rt_n_statuses": len(ctx["statuses"]),
     }

@@ -1,4 +1,4 @@
-"""build.py - compiling the generated C into content-addressed shared libraries, via subprocess argument lists."""
+"""compile.py - compiling the generated C into content-addressed shared libraries and programs, via argument lists."""
 from __future__ import annotations
 
 import hashlib
@@ -7,6 +7,7 @@ import shlex
 import shutil
 import subprocess
 import tempfile
+from collections.abc import Sequence
 from pathlib import Path
 
 from codegen.spec.errors import BuildError
@@ -39,15 +40,44 @@ def _digest(files: dict[str, bytes], cmd: list[str]) -> str:
     return h.hexdigest()
 
 
-def _link(alias: Path, target: Path) -> None:
-    """Point the convenience name lib<m>.so at the newest build, atomically (a symlink renamed into place)."""
+def _link(alias: Path, target: Path) -> bool:
+    """Point the convenience name `alias` at the newest build, atomically (a symlink renamed into place).
+
+    False where that failed: the alias is a convenience; the content-addressed file is what loads or runs.
+    """
     tmp = alias.with_name(f".{alias.name}.{os.getpid()}.link")
     try:
         tmp.unlink(missing_ok=True)
         os.symlink(target.name, tmp)
         os.replace(tmp, alias)
+        return True
     except OSError:
-        tmp.unlink(missing_ok=True)     # the alias is a convenience; the content-addressed file is what loads
+        tmp.unlink(missing_ok=True)
+        return False
+
+
+def _compile(files: dict[str, bytes], cmd_base: list[str], out: Path, what: str) -> None:
+    """Compile the .c files of the snapshot `files` with `cmd_base` into `out`, in a private folder beside it.
+
+    The output is linked under a temporary name there and renamed into place, so
+    `out` is whole or absent; compiler messages name the files, not the folder.
+    """
+    out.parent.mkdir(parents=True, exist_ok=True)
+    work = Path(tempfile.mkdtemp(prefix=f".build-{out.name}-", dir=out.parent))
+    try:
+        for fname, data in files.items():
+            (work / fname).write_bytes(data)
+        tmp = work / out.name
+        cmd = [*cmd_base, "-o", str(tmp), *[str(work / n) for n in sorted(files) if n.endswith(".c")], "-lm"]
+        try:
+            run = subprocess.run(cmd, capture_output=True, text=True)
+        except OSError as exc:
+            raise BuildError(f"cannot run the C compiler {cmd[0]!r}: {exc}") from None
+        if run.returncode != 0:
+            raise BuildError(f"compiling {what} failed:\n{run.stderr.replace(str(work) + os.sep, '').strip()}")
+        os.replace(tmp, out)
+    finally:
+        shutil.rmtree(work, ignore_errors=True)
 
 
 def shared_library(src_dir: Path, build_dir: Path, name: str, *, force: bool = False) -> Path:
@@ -65,24 +95,34 @@ def shared_library(src_dir: Path, build_dir: Path, name: str, *, force: bool = F
         raise BuildError(f"{src_dir}: no generated C sources (run `ccgen generate`)")
     cmd_base = [*compiler(), *CFLAGS, "-fPIC", "-shared"]
     out = build_dir / f"lib{name}-{_digest(files, cmd_base)[:16]}.so"
-    if out.is_file() and not force:
-        _link(build_dir / f"lib{name}.so", out)
-        return out
-    build_dir.mkdir(parents=True, exist_ok=True)
-    work = Path(tempfile.mkdtemp(prefix=f".build-{name}-", dir=build_dir))
-    try:
-        for fname, data in files.items():
-            (work / fname).write_bytes(data)
-        tmp = work / out.name
-        cmd = [*cmd_base, "-o", str(tmp), *[str(work / n) for n in sorted(files) if n.endswith(".c")], "-lm"]
-        try:
-            run = subprocess.run(cmd, capture_output=True, text=True)
-        except OSError as exc:
-            raise BuildError(f"cannot run the C compiler {cmd[0]!r}: {exc}") from None
-        if run.returncode != 0:
-            raise BuildError(f"compiling {src_dir} failed:\n{run.stderr.replace(str(work) + os.sep, '').strip()}")
-        os.replace(tmp, out)
-    finally:
-        shutil.rmtree(work, ignore_errors=True)
+    if force or not out.is_file():
+        _compile(files, cmd_base, out, str(src_dir))
     _link(build_dir / f"lib{name}.so", out)
     return out
+
+
+def program(src_dir: Path, main: str, build_dir: Path, name: str, flags: Sequence[str] = ()) -> Path:
+    """Compile src_dir/`main` (C text under any file name) with src_dir/*.c into a program; return its path.
+
+    Content-addressed like shared_library: the program is build_dir/<name>-<hash>,
+    the hash of the sources (`main` included) and the command with `flags`, built
+    only when that file is missing; build_dir/<name> is a symlink to the newest
+    build, and is what is returned unless it could not be made. `main` must not
+    be a .c name (shared_library would compile it too); it is compiled as <name>.c.
+    """
+    if main.endswith(".c"):
+        raise ValueError(f"{main}: a program's main source must not be a .c name (the library build takes those)")
+    files = _snapshot(src_dir)
+    if not any(n.endswith(".c") for n in files):
+        raise BuildError(f"{src_dir}: no generated C sources (run `ccgen generate`)")
+    try:
+        files[f"{name}.c"] = (src_dir / main).read_bytes()
+    except OSError as exc:
+        raise BuildError(f"{src_dir / main}: cannot read the program's source ({exc.strerror}; "
+                         "run `ccgen generate`)") from None
+    cmd_base = [*compiler(), *CFLAGS, *flags]
+    out = build_dir / f"{name}-{_digest(files, cmd_base)[:16]}"
+    if not out.is_file():
+        _compile(files, cmd_base, out, str(src_dir / main))     # the linker makes it executable (umask applied)
+    alias = build_dir / name
+    return alias if _link(alias, out) else out

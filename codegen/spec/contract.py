@@ -1,7 +1,8 @@
 """contract.py - the C contract's constants: status codes, laws, modes, limits and the batch entry points.
 
 The generated headers and bindings are rendered from these, and the experiment
-file is validated against them; they are data, with no code.
+file is validated against them; they are data, with no code, but for the one
+rule of what text may go into a generated file's comments (comment_text).
 """
 from __future__ import annotations
 
@@ -45,3 +46,12 @@ BATCHES = (
     ("forward_dynamics", ("q", "qdot", "u"), ("qddot",)),
 )
 MAX_SUBSTEPS = 100000   # plant substeps per control period: bounds the integration loop
+
+
+def comment_text(text: str) -> str:
+    """Text safe inside a C block comment and a Python comment: printable ASCII, no comment terminator."""
+    clean = "".join(c if " " <= c <= "~" else "_" for c in text)
+    clean = clean.replace("*/", "*_").replace("/*", "_*")
+    while "??" in clean:          # no trigraphs (??/ would splice the next line into the comment)
+        clean = clean.replace("??", "?_")
+    return clean
