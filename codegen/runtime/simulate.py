@@ -20,7 +20,7 @@ CHUNK_ROWS = 65536   # samples per C call of a run taken in chunks (a 2-DOF chun
 def configs(exp: Experiment, lib: Any) -> tuple[Any, Any]:
     """The C controller and plant configurations of an experiment."""
     m = sys.modules[type(lib).__module__]
-    arr = lambda xs: (m._D * m.N)(*xs)  # noqa: E731 - a fixed-size C array from a tuple
+    arr = lambda xs: [float(x) for x in xs]  # noqa: E731 - an array field, checked by the binding's struct
     c = m.ControllerConfig(
         law=m.LAWS[exp.law], velocity=m.VELOCITY_MODES[exp.velocity], rate_hz=exp.rate_hz,
         filter_cutoff_hz=exp.filter_cutoff_hz, encoder_counts=exp.encoder_counts, goal=arr(exp.goal),
