@@ -1,0 +1,129 @@
+"""test_layering.py - imports flow one way, no module uses another's private names, files stay short (issue 12, §3).
+
+Read from the source (the AST), lazy imports inside functions included:
+spec <- derive <- emit; spec/files <- runtime; pipeline and api above the
+runtime; analysis and the CLI on top. Nothing below the CLI imports it.
+"""
+from __future__ import annotations
+
+import ast
+import subprocess
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parent.parent
+PACKAGE = ROOT / "codegen"
+MAX_LINES = 500
+# What each layer must never import (a prefix of the imported module's name, below `codegen.`).
+FORBIDDEN = {
+    "spec": ("derive", "emit", "files", "runtime", "pipeline", "api", "analysis", "cli"),
+    "files": ("derive", "emit", "runtime", "pipeline", "api", "analysis", "cli"),
+    "derive": ("emit", "files", "runtime", "pipeline", "api", "analysis", "cli"),
+    "emit": ("runtime", "pipeline", "api", "analysis", "cli"),
+    "runtime": ("derive", "emit", "pipeline", "api", "analysis", "cli"),
+    "pipeline": ("analysis", "cli"),
+    "api": ("analysis", "cli"),
+    "analysis": ("cli",),
+}
+
+
+def modules() -> dict[str, Path]:
+    out = {}
+    for p in sorted(PACKAGE.rglob("*.py")):
+        parts = p.relative_to(ROOT).with_suffix("").parts
+        name = ".".join(parts[:-1] if parts[-1] == "__init__" else parts)
+        out[name] = p
+    return out
+
+
+def imports(name: str, path: Path) -> list[tuple[int, str, tuple[str, ...]]]:
+    """(line, imported module, names taken from it) of every codegen import in the file, lazy ones too."""
+    out = []
+    for node in ast.walk(ast.parse(path.read_text(encoding="utf-8"))):
+        if isinstance(node, ast.Import):
+            out += [(node.lineno, a.name, ()) for a in node.names if a.name.split(".")[0] == "codegen"]
+        elif isinstance(node, ast.ImportFrom):
+            base = node.module or ""
+            if node.level:
+                pkg = name.split(".") if path.name == "__init__.py" else name.split(".")[:-1]
+                base = ".".join(pkg[:len(pkg) - node.level + 1] + ([base] if base else []))
+            if base.split(".")[0] == "codegen":
+                out.append((node.lineno, base, tuple(a.name for a in node.names)))
+        elif (isinstance(node, ast.Call) and getattr(node.func, "attr", "") == "import_module" and node.args
+              and isinstance(node.args[0], ast.Constant) and str(node.args[0].value).startswith("codegen")):
+            out.append((node.lineno, node.args[0].value, ()))
+    return out
+
+
+def layer(module: str) -> str:
+    parts = module.split(".")
+    return parts[1] if len(parts) > 1 else ""
+
+
+def test_imports_flow_one_way():
+    mods = modules()
+    bad = []
+    for name, path in mods.items():
+        for line, target, names in imports(name, path):
+            targets = [target] + [f"{target}.{n}" for n in names if f"{target}.{n}" in mods]
+            for t in targets:
+                if layer(t) in FORBIDDEN.get(layer(name), ()) and layer(t) != layer(name):
+                    bad.append(f"{path.relative_to(ROOT)}:{line}: {name} imports {t}")
+    assert not bad, "\n".join(bad)
+
+
+def test_nothing_below_the_cli_imports_it():
+    bad = [f"{p.relative_to(ROOT)}:{line}" for name, p in modules().items() if name != "codegen.cli"
+           for line, target, names in imports(name, p)
+           if target == "codegen.cli" or (target == "codegen" and "cli" in names)]
+    assert not bad, bad
+
+
+def test_no_module_uses_another_modules_private_names():
+    """No `from codegen.x import _name`, and no `x._name` where x is an imported codegen module."""
+    mods = modules()
+    bad = []
+    for name, path in mods.items():
+        tree = ast.parse(path.read_text(encoding="utf-8"))
+        aliases = set()
+        for line, target, names in imports(name, path):
+            bad += [f"{path.relative_to(ROOT)}:{line}: imports {target}.{n}" for n in names
+                    if n.startswith("_") and not n.startswith("__")]
+        for node in ast.walk(tree):
+            if isinstance(node, ast.ImportFrom):
+                aliases |= {a.asname or a.name for a in node.names}
+            elif isinstance(node, ast.Import):
+                aliases |= {(a.asname or a.name).split(".")[0] for a in node.names}
+        for node in ast.walk(tree):
+            if (isinstance(node, ast.Attribute) and isinstance(node.value, ast.Name) and node.value.id in aliases
+                    and node.attr.startswith("_") and not node.attr.startswith("__")):
+                bad.append(f"{path.relative_to(ROOT)}:{node.lineno}: {node.value.id}.{node.attr}")
+    assert not bad, "\n".join(bad)
+
+
+def test_the_runtime_never_reaches_the_derivation():
+    """Loading the runtime (simulate, the rt-loop, the binding) imports neither SymPy nor CasADi."""
+    code = ("import sys; import codegen.runtime.rtloop, codegen.runtime.simulate, codegen.runtime.binding, "
+            "codegen.pipeline; bad = [m for m in ('sympy', 'casadi', 'codegen.derive', 'codegen.emit') "
+            "if m in sys.modules]; print(bad); sys.exit(1 if bad else 0)")
+    import sys
+    run = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
+    assert run.returncode == 0, run.stdout + run.stderr
+
+
+def tracked(prefixes: tuple[str, ...]) -> list[Path]:
+    out = subprocess.run(["git", "ls-files", "--", *prefixes], cwd=ROOT, capture_output=True, text=True)
+    if out.returncode != 0:
+        pytest.skip("not a git checkout")
+    return [ROOT / line for line in out.stdout.splitlines() if line]
+
+
+def test_code_files_stay_under_500_lines():
+    """The package, the benchmark and the rt-loop's templates (the tests and other templates are checked
+    where they are split)."""
+    files = tracked(("codegen", "bench", "templates/rt_loop.c.j2", "templates/_rt_config.c.j2"))
+    assert files
+    long = {str(p.relative_to(ROOT)): n for p in files
+            if p.suffix in (".py", ".c", ".h", ".j2") and (n := len(p.read_text(encoding="utf-8").splitlines())) >= MAX_LINES}
+    assert not long, long
