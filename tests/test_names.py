@@ -272,7 +272,11 @@ def test_hostile_description_cannot_escape_the_comment(hostile_generations):
     assert "*/ int evil" not in header and "int evil;" not in header.replace("/*", "\0").split("\0")[0]
     for f in out.iterdir():
         text = f.read_text(encoding="utf-8")
-        assert "*/ int evil" not in text and "#include <stdio.h>\n" not in text and "\x1b" not in text, f.name
+        # the rt-loop program includes <stdio.h> itself: no more such lines than the committed RPDR's file has
+        committed = ROOT / "generated" / "rpdr" / f.name
+        includes = committed.read_text(encoding="utf-8").count("#include <stdio.h>\n") if committed.is_file() else 0
+        assert "*/ int evil" not in text and text.count("#include <stdio.h>\n") == includes, f.name
+        assert "\x1b" not in text, f.name
         assert text.isascii() or f.suffix == ".py", f.name
     # the description is there, defused, on one line of the header's opening comment
     line = next(x for x in header.splitlines() if x.startswith(" * rpdr: "))
