@@ -13,6 +13,7 @@ import jinja2
 from codegen.files.locks import folder_lock
 from codegen.files.outputs import write_file  # noqa: F401  (the one writer of single files, re-exported for its callers)
 from codegen.files.resources import templates
+from codegen.spec import rt_loop
 
 # template -> output name, with {name} the mechanism's name and {sigma} the context's "sigma_path" (closed or
 # newton): the algorithms of the two paths of sigma live in their own templates, so none branches on the path.
@@ -22,6 +23,7 @@ OUTPUTS = (
     ("controller_{sigma}.c.j2", "{name}_controller.c"),
     ("plant_{sigma}.c.j2", "{name}_plant.c"),
     ("binding.py.j2", "{name}_binding.py"),
+    ("rt_loop.c.j2", rt_loop.SOURCE),       # the rt-loop program: not a .c name, so no library build takes it
 )
 
 
