@@ -1,4 +1,4 @@
-"""ccgen - symbolic code generation for closed-chain mechanisms (reduced model, controllers, plant), in C.
+"""codegen - ccgen, symbolic code generation for closed-chain mechanisms (reduced model, controllers, plant), in C.
 
 The Python API (codegen/api.py), imported lazily so that `import codegen` stays cheap:
 

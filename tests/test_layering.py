@@ -127,3 +127,26 @@ def test_code_files_stay_under_500_lines():
     long = {str(p.relative_to(ROOT)): n for p in files
             if p.suffix in (".py", ".c", ".h", ".j2") and (n := len(p.read_text(encoding="utf-8").splitlines())) >= MAX_LINES}
     assert not long, long
+
+
+@pytest.mark.parametrize("name", sorted(modules()))
+def test_each_module_says_in_its_first_line_what_it_is_for(name):
+    path = modules()[name]
+    doc = ast.get_docstring(ast.parse(path.read_text(encoding="utf-8")))
+    first = (doc or "").splitlines()[0] if doc else ""
+    stem = path.parent.name if path.name == "__init__.py" else path.stem
+    assert first.startswith((f"{stem} - ", f"{stem}.py - ")) and len(first) > len(stem) + 20, \
+        f"{path.relative_to(ROOT)}: first line {first!r} does not say what the module is for"
+
+
+def graph() -> dict[str, set[str]]:
+    """module -> the codegen modules it imports (lazy ones included)."""
+    mods = modules()
+    return {name: {t for _, target, names in imports(name, path)
+                   for t in ([f"{target}.{n}" for n in names if f"{target}.{n}" in mods] or [target])} - {name}
+            for name, path in mods.items()}
+
+
+if __name__ == "__main__":       # print the import graph: `python tests/test_layering.py`
+    for mod, targets in sorted(graph().items()):
+        print(f"{mod:34s} -> {', '.join(sorted(t.removeprefix('codegen.') for t in targets)) or '-'}")
