@@ -8,11 +8,10 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-ROOT = Path(__file__).resolve().parent.parent
-SHARED = ROOT.parent / "shared"
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
 import numeric_rpdr  # noqa: E402  (the independent numpy model)
+from helpers import ROOT, binding_of  # noqa: E402,F401  (ROOT: for modules that import it from here)
 
 
 @pytest.fixture(scope="session")
@@ -47,6 +46,12 @@ def lib():
     from codegen.pipeline import library_for
     from codegen.spec.mechanism import load as load_mechanism
     return library_for(load_mechanism("rpdr"))
+
+
+@pytest.fixture(scope="session")
+def binding(lib):
+    """The generated binding module of the RPDR library: its configs, sizes and status names."""
+    return binding_of(lib)
 
 
 def workspace_points(n: int, seed: int, min_abs_sin: float = 0.2) -> tuple[np.ndarray, np.ndarray]:

@@ -7,7 +7,8 @@ import sys
 
 import numpy as np
 
-from conftest import ROOT, box_points
+from conftest import box_points
+from helpers import ROOT
 import numeric_rpdr
 
 

@@ -8,11 +8,10 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from conftest import ROOT
+from helpers import DATA, ROOT
 import numeric_generic as ng
 
 CCGEN = str(ROOT / ".venv" / "bin" / "ccgen")
-DATA = ROOT / "tests" / "data"
 WRONG_BRANCH = 12
 
 

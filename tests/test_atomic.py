@@ -20,8 +20,8 @@ import numpy as np
 import pytest
 
 from codegen.emit import render
+from helpers import ROOT
 
-ROOT = Path(__file__).resolve().parent.parent
 RPDR_TOML = ROOT / "codegen" / "mechanisms" / "rpdr.toml"
 ENV = {**os.environ, "PYTHONPATH": str(ROOT) + os.pathsep + os.environ.get("PYTHONPATH", "")}
 

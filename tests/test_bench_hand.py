@@ -25,7 +25,7 @@ import subprocess
 import numpy as np
 import pytest
 
-from conftest import ROOT, SHARED
+from helpers import DATA, ROOT
 import numeric_rpdr as nr
 
 GEN = ROOT / "generated" / "rpdr"
@@ -227,8 +227,8 @@ def test_sheet_check_values(driver):
 
 
 def test_reference_points(driver):
-    """Independent of the generated code: the multibody reference points of shared/reference/."""
-    r = np.genfromtxt(SHARED / "reference" / "rpdr_points.csv", delimiter=",", names=True)
+    """Independent of the generated code: the multibody reference points of tests/data/."""
+    r = np.genfromtxt(DATA / "rpdr_points.csv", delimiter=",", names=True)
     q = np.column_stack([r["q1"], r["q2"]])
     res = _evaluate(driver, q, np.column_stack([r["qd1"], r["qd2"]]))
     h = res["hand"]

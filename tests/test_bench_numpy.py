@@ -15,7 +15,7 @@ import time
 import numpy as np
 import pytest
 
-from conftest import ROOT
+from helpers import ROOT
 from codegen.spec import experiment
 from codegen.runtime import simulate as runtime
 

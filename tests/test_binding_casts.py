@@ -9,17 +9,18 @@ structs took True as 1.0 and wrapped integers beyond 32 bits.
 from __future__ import annotations
 
 import math
-import sys
 
 import numpy as np
 import pytest
+
+from helpers import binding_of
 
 Q = (-0.4537856055185257, 2.129301687433082)     # the paper's start, inside the workspace (rad)
 
 
 @pytest.fixture(scope="module")
 def m(lib):
-    return sys.modules[type(lib).__module__]
+    return binding_of(lib)
 
 
 REFUSED_Q = {

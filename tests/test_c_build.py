@@ -7,7 +7,7 @@ from pathlib import Path
 
 import pytest
 
-from conftest import ROOT
+from helpers import ROOT
 import numeric_rpdr
 
 GEN = ROOT / "generated" / "rpdr"

@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 import sympy as sp
 
-from conftest import ROOT
+from helpers import ROOT
 from codegen.analysis.interval import Evaluator, Interval
 
 CCGEN = [str(ROOT / ".venv" / "bin" / "ccgen")]

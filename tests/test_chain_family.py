@@ -17,6 +17,7 @@ import numpy as np
 import pytest
 
 import numeric_generic as ng
+from helpers import ROOT, angle_err, rel
 from chain_family import CHAIN_REACH, D1, D2, PIVOT_X, chain_lengths, write_chain
 from codegen.spec import mechanism
 from codegen.emit.generate import derivation
@@ -26,15 +27,6 @@ N_POINTS = 25
 # below ~1e3 where |det ψ_q'| > MIN_DET, so 1e-9 is far above rounding and far below any real error.
 TOL = 1e-9
 MIN_DET = 1e-3          # m², away from the dyad's stretched and folded configurations (det = 0)
-
-
-def _rel(a, b) -> float:
-    a, b = np.asarray(a, float), np.asarray(b, float)
-    return float(np.max(np.abs(a - b) / (1.0 + np.abs(b))))
-
-
-def _wrapped(x) -> float:
-    return float(np.max(np.abs(np.remainder(np.asarray(x) + np.pi, 2 * np.pi) - np.pi)))
 
 
 def test_the_family_assembles_everywhere():
@@ -52,15 +44,15 @@ def _points(mech, n: int, seed: int):
 def _check(mech, n: int, q, qd, qp, D, Cqd, g, det) -> int:
     """Compare one point with the numeric model; return 1 if it was compared, 0 if too near a singularity."""
     closed = ng.sigma(mech, q, qp)
-    assert _wrapped(closed - qp) < 1e-9, "σ's q' is not a closed configuration"
+    assert angle_err(closed - qp, 0.0) < 1e-9, "σ's q' is not a closed configuration"
     ref_det = ng.psi_det(mech, closed)
     if abs(ref_det) < MIN_DET:
         return 0
     assert ref_det > 0 and det > 0, "the file's default assembly mode is det ψ_q' > 0"
-    assert _rel(det, ref_det) < TOL
+    assert rel(det, ref_det) < TOL
     ref = ng.reduced(mech, q, qd, closed)
     for name, got, want in (("D", D, ref["D"]), ("Cqd", Cqd, ref["Cqd"]), ("g", g, ref["g"])):
-        err = _rel(got, want)
+        err = rel(got, want)
         assert err < TOL, f"n = {n}: {name} worst {err:.3g}"
     return 1
 
@@ -105,7 +97,6 @@ def test_the_scaling_benchmark_runs(tmp_path: Path):
     import subprocess
     import sys
 
-    from conftest import ROOT
     out = tmp_path / "gen_scaling.json"
     res = subprocess.run([sys.executable, str(ROOT / "bench" / "gen_scaling.py"), "--n", "2", "3", "--json", str(out)],
                          capture_output=True, text=True, timeout=300, cwd=tmp_path)

@@ -12,8 +12,8 @@ import numpy as np
 import pytest
 
 import numeric_rpdr
+from helpers import ROOT
 
-ROOT = Path(__file__).resolve().parent.parent
 EXPERIMENTS = ROOT / "experiments"
 _SCRIPT = ROOT / ".venv" / "bin" / "ccgen"
 CCGEN = [str(_SCRIPT)] if _SCRIPT.is_file() else [sys.executable, "-m", "codegen.cli"]

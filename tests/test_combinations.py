@@ -8,10 +8,9 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from conftest import ROOT
+from helpers import DATA, ROOT
 import numeric_generic as ng
 
-DATA = ROOT / "tests" / "data"
 
 LINK = '[[link]]\nname = "{0}"\nmass = {1}\n{2}\n'
 BASE = '[[joint]]\nname = "{0}"\nlink = "{1}"\nparent = "base"\nposition = [{2}, {3}]\nactuated = {4}\n'

@@ -7,15 +7,13 @@ from __future__ import annotations
 
 import ctypes
 import math
-import sys
-from pathlib import Path
 
 import numpy as np
 import pytest
 
 import numeric_rpdr
+from helpers import ROOT, binding_of, vec
 
-ROOT = Path(__file__).resolve().parent.parent
 EXPERIMENTS = ROOT / "experiments"
 
 INF = math.inf
@@ -35,11 +33,11 @@ def core_bytes(h):
 @pytest.fixture(scope="module")
 def m(lib):
     """The generated binding module of the loaded library."""
-    return sys.modules[type(lib).__module__]
+    return binding_of(lib)
 
 
 def arr(m, values):
-    return (m._D * 2)(*[float(v) for v in values])
+    return vec(m, *[float(v) for v in values])
 
 
 def ccfg(m, *, law="pd_simple_gravity", velocity="exact", rate_hz=RATE, filter_cutoff_hz=50.0,

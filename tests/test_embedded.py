@@ -13,7 +13,7 @@ import subprocess
 
 import pytest
 
-from conftest import ROOT
+from helpers import ROOT
 
 TOOLS = ("arm-none-eabi-gcc", "qemu-system-arm")
 

@@ -12,8 +12,8 @@ from codegen.spec import experiment
 
 from codegen.spec import mechanism
 from codegen.spec.errors import SpecError
+from helpers import ROOT
 
-ROOT = Path(__file__).resolve().parent.parent
 EXPERIMENTS = ROOT / "experiments"
 RPDR_TOML = ROOT / "codegen" / "mechanisms" / "rpdr.toml"
 

@@ -7,7 +7,8 @@ import sys
 import numpy as np
 import pytest
 
-from conftest import ROOT, box_points
+from conftest import box_points
+from helpers import ROOT
 
 
 @pytest.fixture(scope="module")

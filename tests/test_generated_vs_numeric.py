@@ -11,20 +11,10 @@ import pytest
 import sympy as sp
 
 import numeric_rpdr as nr
+from helpers import angle_err, rel
 
 N_FD_CORIOLIS = 150  # points for the (slow) finite-difference Lagrange route of C q̇
 FD_STEP = 2.5e-5     # rad, the stencil step of that route (see the test)
-
-
-def _rel(a, b):
-    """Worst |a − b| / (1 + |b|) over all entries."""
-    a, b = np.asarray(a, dtype=float), np.asarray(b, dtype=float)
-    return float(np.max(np.abs(a - b) / (1.0 + np.abs(b))))
-
-
-def _angle(a, b):
-    """Worst |a − b| (rad) with the difference wrapped to (−π, π]."""
-    return float(np.max(np.abs(nr.wrap_angle(np.asarray(a) - np.asarray(b)))))
 
 
 def _report(route, name, err, tol):
@@ -138,12 +128,12 @@ def test_c_matches_independent_numeric_model(c_route, independent):
     c, r = c_route, independent
     errors = {
         "q1,q2": float(np.max(np.abs(c["qp"][:, :2] - r["qp"][:, :2]))),
-        "q3,q4": _angle(c["qp"][:, 2:], r["qp"][:, 2:]),
-        "D": _rel(c["D"], r["D"]),
-        "Cqd": _rel(c["Cqd"], r["Cqd"]),
-        "g": _rel(c["g"], r["g"]),
-        "V": _rel(c["V"], r["V"]),
-        "det": _rel(c["det"], r["det"]),
+        "q3,q4": angle_err(c["qp"][:, 2:], r["qp"][:, 2:]),
+        "D": rel(c["D"], r["D"]),
+        "Cqd": rel(c["Cqd"], r["Cqd"]),
+        "g": rel(c["g"], r["g"]),
+        "V": rel(c["V"], r["V"]),
+        "det": rel(c["det"], r["det"]),
     }
     tols = {
         "q1,q2": 0.0,    # σ passes the independent coordinates through untouched
@@ -165,20 +155,20 @@ def test_c_cqd_matches_fd_lagrange_route(points, c_route):
     # Truncation h⁴|D⁽⁵⁾|/30 (4e-7 N m at h = 1e-4 near |sin| = 0.23, |C q̇| = 40) is 16x smaller
     # per halving; at 2.5e-5 rad it is ~1e-9 N m and rounding ~eps|D||q̇|²/h ~ 2e-10: 1e-9 relative.
     tol = 1e-9
-    err = _report("fd-lagrange", "Cqd", _rel(c_route["Cqd"][idx], fd), tol)
+    err = _report("fd-lagrange", "Cqd", rel(c_route["Cqd"][idx], fd), tol)
     assert err <= tol
 
 
 def test_c_matches_sympy_evaluated_numerically(c_route, sympy_route):
     c, s = c_route, sympy_route
     errors = {
-        "q3,q4": _angle(c["qp"][:, 2:], s["qp"][:, 2:]),
-        "D": _rel(c["D"], s["D"]),
-        "Cqd": _rel(c["Cqd"], s["Cqd"]),
-        "g": _rel(c["g"], s["g"]),
-        "C": _rel(c["C"], s["C"]),
-        "V": _rel(c["V"], s["V"]),
-        "det": _rel(c["det"], s["det"]),
+        "q3,q4": angle_err(c["qp"][:, 2:], s["qp"][:, 2:]),
+        "D": rel(c["D"], s["D"]),
+        "Cqd": rel(c["Cqd"], s["Cqd"]),
+        "g": rel(c["g"], s["g"]),
+        "C": rel(c["C"], s["C"]),
+        "V": rel(c["V"], s["V"]),
+        "det": rel(c["det"], s["det"]),
     }
     # Same expressions, evaluated in a different order (CasADi CSE vs lambdify per definition):
     # only rounding differs, amplified by ρ ≤ 5 and ρ̇ up to ~1e3 near |sin| = 0.2.
@@ -194,14 +184,14 @@ def test_c_matches_casadi_virtual_machine(lib, points, torques, c_route, casadi_
     errors = {
         "qp": float(np.max(np.abs(c["qp"] - v["qp"]))),
         "sigma()": float(np.max(np.abs(c["sigma_qp"] - v["qp"]))),
-        "det": _rel(c["det"], v["det"]),
-        "D": _rel(c["D"], v["D"]),
-        "Cqd": _rel(c["Cqd"], v["Cqd"]),
-        "g": _rel(c["g"], v["g"]),
-        "C": _rel(c["C"], v["C"]),
-        "gravity": _rel(c["gravity"], v["gravity"]),
-        "V": _rel(c["V"], v["V"]),
-        "qddot": _rel(qdd, v["qddot"]),
+        "det": rel(c["det"], v["det"]),
+        "D": rel(c["D"], v["D"]),
+        "Cqd": rel(c["Cqd"], v["Cqd"]),
+        "g": rel(c["g"], v["g"]),
+        "C": rel(c["C"], v["C"]),
+        "gravity": rel(c["gravity"], v["gravity"]),
+        "V": rel(c["V"], v["V"]),
+        "qddot": rel(qdd, v["qddot"]),
     }
     # The very same expression graph; only the C compiler's rounding (FMA contraction, libm) can differ.
     tols = dict.fromkeys(errors, 1e-13)
@@ -217,7 +207,7 @@ def test_forward_dynamics_matches_linear_solve_of_independent_model(lib, points,
     ref = np.linalg.solve(r["D"], (u - r["Cqd"] - r["g"])[..., None])[..., 0]
     # cond(D) ≤ ~25 and |q̈| up to ~500 rad/s²: the 1e-12 agreement of Cqd, g, D grows to ~1e-11.
     tol = 1e-10
-    err = _report("independent", "qddot", _rel(qdd, ref), tol)
+    err = _report("independent", "qddot", rel(qdd, ref), tol)
     assert err <= tol
 
 
@@ -226,7 +216,7 @@ def test_coriolis_matrix_times_qdot_is_cqdot(points, c_route):
     cqd = np.einsum("nij,nj->ni", c_route["C"], qd)
     # C and C q̇ are different expressions of the same quantity (C q̇ is formed without C): rounding only.
     tol = 1e-13
-    err = _report("C vs Cqd", "C qdot", _rel(cqd, c_route["Cqd"]), tol)
+    err = _report("C vs Cqd", "C qdot", rel(cqd, c_route["Cqd"]), tol)
     assert err <= tol
 
 

@@ -24,7 +24,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from conftest import ROOT
+from helpers import ROOT
 
 MECHS = ["rpdr", "fourbar", "slidercrank", "rrr3"]
 VALGRIND_MECHS = ["rpdr", "rrr3"]

@@ -9,7 +9,6 @@ from __future__ import annotations
 
 import copy
 import math
-import sys
 import tempfile
 import tomllib
 from pathlib import Path
@@ -24,8 +23,8 @@ from codegen.spec import experiment
 
 from codegen.spec import mechanism
 from codegen.spec.errors import SpecError
+from helpers import ROOT, binding_of, vec
 
-ROOT = Path(__file__).resolve().parent.parent
 EXPERIMENTS = ROOT / "experiments"
 MECHANISMS = ROOT / "codegen" / "mechanisms"
 
@@ -46,7 +45,7 @@ SPECIAL = [math.nan, -math.nan, math.inf, -math.inf, 1e308, -1e308, 1.7976931348
 
 @pytest.fixture(scope="module")
 def m(lib):
-    return sys.modules[type(lib).__module__]
+    return binding_of(lib)
 
 
 # ---- strategies -------------------------------------------------------------------
@@ -200,7 +199,7 @@ def test_model_on_hostile_floats_in_valid_arrays(lib):
 # ---- controller ----------------------------------------------------------------------
 
 def controller_configs(m):
-    arr = lambda xs: (m._D * 2)(*xs)  # noqa: E731
+    arr = lambda xs: vec(m, *xs)  # noqa: E731
     return st.builds(
         lambda law, vel, counts, limit, region, det_min, action, watchdog, jitter: m.ControllerConfig(
             law=law, velocity=vel, rate_hz=1000.0, filter_cutoff_hz=50.0, encoder_counts=counts,
@@ -268,7 +267,7 @@ def test_controller_step_with_hostile_inputs(lib, m, data):
 # ---- plant, plant_run, simulate ----------------------------------------------------------
 
 def plant_config(m, period=1e-3, step=1e-4):
-    arr = lambda xs: (m._D * 2)(*xs)  # noqa: E731
+    arr = lambda xs: vec(m, *xs)  # noqa: E731
     return m.PlantConfig(period_s=period, step_s=step, viscous=arr((0.1, 0.1)), coulomb=arr((0.05, 0.05)),
                          static_friction=arr((0.07, 0.07)), stribeck_velocity=0.05, smoothing_velocity=0.01)
 
@@ -382,7 +381,7 @@ def test_simulate_with_hostile_inputs(lib, m, data):
 
 def test_simulate_n_samples_bool_is_a_value_error_or_a_run(lib, m):
     """n_samples=True passes the isinstance(int) check; it must not surface as a ctypes TypeError."""
-    arr = lambda xs: (m._D * 2)(*xs)  # noqa: E731
+    arr = lambda xs: vec(m, *xs)  # noqa: E731
     ccfg = m.ControllerConfig(law=0, velocity=0, rate_hz=1000.0, filter_cutoff_hz=50.0,
                               torque_limit=arr((math.inf, math.inf)))
     try:
@@ -401,7 +400,7 @@ def test_python_int_beyond_double_range_is_a_value_error(lib, m, call):
             lib.sigma([big, 0.0])
         elif call == "controller_dt":
             h = lib.controller(m.ControllerConfig(law=0, velocity=0, rate_hz=1000.0, filter_cutoff_hz=50.0,
-                                                  torque_limit=(m._D * 2)(math.inf, math.inf)))
+                                                  torque_limit=vec(m, math.inf, math.inf)))
             h.step((0.5, 2.5), (0.0, 0.0), big)
         else:
             lib.plant(plant_config(m), (-0.2, 2.4), (0.0, 0.0)).step([0.0, big])

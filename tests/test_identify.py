@@ -25,7 +25,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-ROOT = Path(__file__).resolve().parent.parent
+from helpers import ROOT
+
 PAPER = ROOT / "experiments" / "paper.toml"
 _SCRIPT = ROOT / ".venv" / "bin" / "ccgen"
 CCGEN = [str(_SCRIPT)] if _SCRIPT.is_file() else [sys.executable, "-m", "codegen.cli"]

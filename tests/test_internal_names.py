@@ -25,7 +25,7 @@ import numeric_generic as ng
 from codegen.spec import mechanism
 from codegen.spec.errors import SpecError
 from codegen.emit.generate import derivation
-from conftest import ROOT
+from helpers import ROOT
 
 MYLINK = ROOT / "tests" / "data" / "mylink.toml"
 Q = np.linspace(-3.0, 3.0, 9)       # crank angles, rad: mylink is a crank-rocker, it closes at every one

@@ -13,7 +13,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from conftest import ROOT
+from helpers import ROOT
 
 EXPERIMENTS = ROOT / "experiments"
 _SCRIPT = ROOT / ".venv" / "bin" / "ccgen"

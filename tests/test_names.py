@@ -24,8 +24,8 @@ from codegen import cli
 from codegen.spec import mechanism
 from codegen.runtime.compile import STRICT, compiler
 from codegen.spec.errors import SpecError
+from helpers import ROOT
 
-ROOT = Path(__file__).resolve().parent.parent
 RPDR_TOML = ROOT / "codegen" / "mechanisms" / "rpdr.toml"
 PAPER = ROOT / "experiments" / "paper.toml"
 ENV = {**os.environ, "PYTHONPATH": str(ROOT) + os.pathsep + os.environ.get("PYTHONPATH", "")}

@@ -1,19 +1,13 @@
 """Self-check of the independent numeric RPDR model (tests/numeric_rpdr.py) against the multibody reference."""
-from pathlib import Path
 
 import numpy as np
 import pytest
 
 import numeric_rpdr as nr
+from helpers import DATA, rel
 
-REF_CSV = Path("/work/shared/reference/rpdr_points.csv")
-REF = np.genfromtxt(REF_CSV, delimiter=",", names=True)
+REF = np.genfromtxt(DATA / "rpdr_points.csv", delimiter=",", names=True)   # the multibody reference
 ROWS = list(range(REF.size))
-
-
-def _rel(a, b):
-    """Elementwise |a - b| / (1 + |b|): absolute near 0, relative for large values."""
-    return np.max(np.abs(np.asarray(a) - np.asarray(b)) / (1.0 + np.abs(np.asarray(b))))
 
 
 def _row(i):
@@ -30,13 +24,13 @@ def test_sigma_d_g_cqd_match_reference(i):
     assert np.max(np.abs(dq)) < 1e-10
     assert abs(nr.phi(red["qp"])).max() < 1e-14  # the polish criterion sigma_newton enforces
     # D, g are products of a few O(1) smooth terms; the sheet promises ~1e-10 agreement.
-    assert _rel(red["D"], [[r["D11"], r["D12"]], [r["D21"], r["D22"]]]) < 1e-10
-    assert _rel(red["g"], [r["g1"], r["g2"]]) < 1e-10
+    assert rel(red["D"], [[r["D11"], r["D12"]], [r["D21"], r["D22"]]]) < 1e-10
+    assert rel(red["g"], [r["g1"], r["g2"]]) < 1e-10
     cref = [r["Cqd1"], r["Cqd2"]]
     # Constraint route is exact up to rounding (|Cqd| up to ~11 N m near a singularity): 1e-9.
-    assert _rel(red["Cqd"], cref) < 1e-9
+    assert rel(red["Cqd"], cref) < 1e-9
     # FD route: 4th-order stencil, h = 1e-4; worst measured 1.2e-11 (near type 2), so 1e-8.
-    assert _rel(nr.reduced_mass_fd_coriolis(q, qd), cref) < 1e-8
+    assert rel(nr.reduced_mass_fd_coriolis(q, qd), cref) < 1e-8
 
 
 def test_sheet_check_point():
@@ -90,8 +84,8 @@ def test_free_model_consistency():
         dk = [(nr.free_mass_matrix(qp + h * e) - nr.free_mass_matrix(qp - h * e)) / (2 * h) for e in np.eye(4)]
         vk = [(nr.potential(qp + h * e) - nr.potential(qp - h * e)) / (2 * h) for e in np.eye(4)]
         lag = sum(dk[k] * qdp[k] for k in range(4)) @ qdp - 0.5 * np.array([qdp @ m @ qdp for m in dk])
-        assert _rel(nr.free_bias(qp, qdp), lag) < 1e-8  # FD error above, times |qd|^2 ~ 10
-        assert _rel(nr.free_gravity(qp), vk) < 1e-8  # same FD error bound, V ~ 1 J
+        assert rel(nr.free_bias(qp, qdp), lag) < 1e-8  # FD error above, times |qd|^2 ~ 10
+        assert rel(nr.free_gravity(qp), vk) < 1e-8  # same FD error bound, V ~ 1 J
 
 
 def test_energy_rate_zero_when_unforced():

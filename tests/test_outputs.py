@@ -23,8 +23,8 @@ import pytest
 
 from codegen.files import outputs
 from codegen.spec.errors import SpecError, shown
+from helpers import ROOT
 
-ROOT = Path(__file__).resolve().parent.parent
 EXPERIMENTS = ROOT / "experiments"
 _SCRIPT = ROOT / ".venv" / "bin" / "ccgen"
 CCGEN = [str(_SCRIPT)] if _SCRIPT.is_file() else [sys.executable, "-m", "codegen.cli"]

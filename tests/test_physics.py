@@ -1,15 +1,14 @@
 """test_physics.py - physical identities of the compiled RPDR model: D SPD, Ḋ − 2C skew, energy, loop closure, singularities.
 
-See §1, §3 and §7 of the model sheet (shared/docs/rpdr-model.md).
+See §1, §3 and §7 of the RPDR model sheet.
 """
 import math
-import sys
 
 import numpy as np
 import pytest
 
 import numeric_rpdr as nr
-from conftest import ROOT, SHARED
+from helpers import DATA, ROOT, frictionless_plant, vec
 from codegen.spec import experiment
 from codegen.runtime import simulate as runtime
 
@@ -17,22 +16,6 @@ STATUS_NO_ASSEMBLY, STATUS_NEAR_SINGULAR = 2, 3
 Q0_PAPER = np.radians([-26.0, 122.0])   # the paper's start (rad)
 GOAL = np.radians([30.0, 180.0])         # the paper's goal (rad)
 KP = np.array([10.0, 10.0])              # N m/rad
-
-
-@pytest.fixture(scope="module")
-def binding(lib):
-    return sys.modules[type(lib).__module__]
-
-
-def _arr(binding, *xs):
-    return (binding._D * binding.N)(*xs)
-
-
-def _frictionless_plant(binding):
-    """PlantConfig: 1 kHz period, RK4 step 1e-4 s, no friction (Stribeck/smoothing velocities must be > 0)."""
-    zero = _arr(binding, 0.0, 0.0)
-    return binding.PlantConfig(period_s=1e-3, step_s=1e-4, viscous=zero, coulomb=zero, static_friction=zero,
-                               stribeck_velocity=0.05, smoothing_velocity=0.01)
 
 
 def _kinetic_plus_potential(lib, q, qd):
@@ -89,7 +72,7 @@ def test_ddot_minus_2c_is_skew_symmetric(lib, points):
 
 def test_energy_conserved_passive_frictionless(lib, binding):
     """u = 0, no friction, from (−26°, 122°) at rest: the C plant for 0.5 s (it leaves the workspace at ~0.58 s)."""
-    plant = lib.plant(_frictionless_plant(binding), Q0_PAPER, [0.0, 0.0])
+    plant = lib.plant(frictionless_plant(binding), Q0_PAPER, [0.0, 0.0])
     q, qd = [plant.q], [plant.qdot]
     for k in range(500):
         assert plant.step([0.0, 0.0]) == 0, f"plant failed at period {k}"
@@ -148,7 +131,7 @@ def test_energy_conserved_pd_simple_gravity_without_damping(lib):
 
 # ---- loop closure -------------------------------------------------------------
 
-@pytest.mark.parametrize("path", [SHARED / "reference" / "rpdr_paper_ideal.toml",
+@pytest.mark.parametrize("path", [DATA / "rpdr_paper_ideal.toml",
                                   ROOT / "experiments" / "paper.toml"], ids=["paper_ideal", "paper"])
 def test_loop_closes_along_run(lib, path):
     run = runtime.simulate(experiment.load(path), lib)
@@ -168,11 +151,11 @@ def test_undamped_swing_from_paper_start_stops_at_singularity(lib, binding):
     """PD simple gravity, K_v = 0, from (−26°, 122°): nearing the type-2 point, it must stop with a status (§7)."""
     ccfg = binding.ControllerConfig(
         law=binding.LAWS["pd_simple_gravity"], velocity=binding.VELOCITY_MODES["exact"], rate_hz=1000.0,
-        filter_cutoff_hz=50.0, encoder_counts=0, goal=_arr(binding, *GOAL), kp=_arr(binding, *KP),
-        kv=_arr(binding, 0.0, 0.0), coulomb_feedforward=_arr(binding, 0.0, 0.0),
-        torque_limit=_arr(binding, math.inf, math.inf))
+        filter_cutoff_hz=50.0, encoder_counts=0, goal=vec(binding, *GOAL), kp=vec(binding, *KP),
+        kv=vec(binding, 0.0, 0.0), coulomb_feedforward=vec(binding, 0.0, 0.0),
+        torque_limit=vec(binding, math.inf, math.inf))
     n = 2001  # 2 s at 1 kHz, t = 0 included
-    log, status, run_status = lib.simulate(ccfg, _frictionless_plant(binding), Q0_PAPER, [0.0, 0.0], n)
+    log, status, run_status = lib.simulate(ccfg, frictionless_plant(binding), Q0_PAPER, [0.0, 0.0], n)
     print(f"\n  undamped swing: run status {run_status} after {len(log)} of {n} samples "
           f"(t = {log[-1, 0]:.3f} s)")
     assert run_status in (STATUS_NEAR_SINGULAR, STATUS_NO_ASSEMBLY)

@@ -11,7 +11,8 @@ from pathlib import Path
 
 import numpy as np
 
-from conftest import ROOT, box_points
+from conftest import box_points
+from helpers import ROOT
 import numeric_rpdr
 
 CCGEN = str(ROOT / ".venv" / "bin" / "ccgen")
@@ -75,7 +76,7 @@ def test_parallel_evals_of_same_named_files(tmp_path: Path):
         assert p.wait() == 0, p.stderr.read()
         refs[name] = (alone / "out.csv").read_text()
     assert refs["va"] != refs["vb"]
-    shared = tmp_path / "shared"
+    shared = tmp_path / "together"   # one folder for both files
     shared.mkdir()
     for name, text in (("va", MYLINK), ("vb", HEAVY)):
         (shared / f"{name}.toml").write_text(text)

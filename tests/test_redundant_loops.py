@@ -25,7 +25,7 @@ import numeric_generic as ng
 from codegen.spec import mechanism
 from codegen.spec.errors import SpecError
 from codegen.emit.generate import derivation
-from conftest import ROOT
+from helpers import ROOT
 
 MYLINK = ROOT / "tests" / "data" / "mylink.toml"
 _SCRIPT = ROOT / ".venv" / "bin" / "ccgen"

@@ -8,11 +8,10 @@ import shutil
 import subprocess
 import sys
 import time
-from pathlib import Path
 
 import pytest
 
-from conftest import ROOT
+from helpers import ROOT
 from codegen.runtime import compile as build_mod
 from codegen.spec import experiment
 from codegen.spec import mechanism

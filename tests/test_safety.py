@@ -10,7 +10,6 @@ from __future__ import annotations
 
 import copy
 import math
-import sys
 import tomllib
 from pathlib import Path
 
@@ -19,8 +18,8 @@ import pytest
 
 from codegen.spec import experiment
 from codegen.spec.errors import SpecError
+from helpers import ROOT, binding_of, vec
 
-ROOT = Path(__file__).resolve().parent.parent
 EXPERIMENTS = ROOT / "experiments"
 
 INF = math.inf
@@ -38,11 +37,11 @@ REGION_DEG = ((-30.0, 40.0), (100.0, 200.0))
 @pytest.fixture(scope="module")
 def m(lib):
     """The generated binding module of the loaded library."""
-    return sys.modules[type(lib).__module__]
+    return binding_of(lib)
 
 
 def arr(m, values):
-    return (m._D * 2)(*[float(v) for v in values])
+    return vec(m, *[float(v) for v in values])
 
 
 def ccfg(m, *, law="pd_simple_gravity", velocity="exact", rate_hz=RATE, cutoff=50.0, counts=0, goal=GOAL,

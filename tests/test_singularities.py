@@ -9,7 +9,7 @@ import tomllib
 import numpy as np
 import pytest
 
-from conftest import ROOT
+from helpers import ROOT
 
 CCGEN = [str(ROOT / ".venv" / "bin" / "ccgen")]
 

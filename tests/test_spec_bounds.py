@@ -6,7 +6,7 @@ from pathlib import Path
 
 import pytest
 
-from conftest import ROOT
+from helpers import ROOT
 
 MYLINK = (ROOT / "tests" / "data" / "mylink.toml").read_text()
 

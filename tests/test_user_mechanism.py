@@ -7,7 +7,7 @@ import shutil
 import subprocess
 from pathlib import Path
 
-from conftest import ROOT
+from helpers import ROOT
 
 CCGEN = [str(ROOT / ".venv" / "bin" / "ccgen")]
 EXPERIMENT = """mechanism = "mylink.toml"
