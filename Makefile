@@ -1,5 +1,6 @@
 # ccgen: the two commands are `make` (environment, build, the paper's experiment)
-# and `make test` (the whole suite, check-generated included).
+# and `make test` (the whole suite: pytest, whose test_reproducibility is check-generated's
+# comparison, then the fuzzers and the contract). `make test-fast` is the quick tier.
 
 PYTHON ?= python3
 VENV   := .venv
@@ -8,7 +9,7 @@ CCGEN  := $(VENV)/bin/ccgen
 STAMP  := $(VENV)/.installed-stamp
 SHARED ?= ../shared
 
-.PHONY: all venv generate build paper figures test check-generated contract clean harness fuzz bench
+.PHONY: all venv generate build paper figures test test-fast check-generated contract clean harness fuzz bench
 
 all: paper
 
@@ -72,10 +73,17 @@ bench: build
 	$(PY) bench/bench.py
 	$(PY) bench/gen_scaling.py
 
-test: $(STAMP) check-generated
+# Everything, each piece of work once: generated/ is regenerated and compared once, inside pytest
+# (tests/test_reproducibility.py), and libFuzzer runs here only (not in tests/test_harness.py).
+test: $(STAMP)
 	$(PY) -m pytest
 	@$(MAKE) --no-print-directory fuzz
 	@$(MAKE) --no-print-directory contract
+
+# The quick tier (about a minute): derivation, generation and every built-in's numeric comparisons;
+# the tests marked `slow` (C tools, long runs, many subprocesses, the benchmark) are left to `make test`.
+test-fast: $(STAMP)
+	$(PY) -m pytest -m "not slow"
 
 clean:
 	rm -rf build out .pytest_cache
@@ -89,7 +97,8 @@ clean:
 #                  then under valgrind (VALGRIND_MECHS); prints `harness: N passed, N failed`
 #   make fuzz      libFuzzer: FUZZ_SECONDS on FUZZ_MECH, FUZZ_OTHER_SECONDS on the others;
 #                  crashes go to build/fuzz/artifacts-<m>/, the corpus stays in build/fuzz/corpus-<m>/
-C_MECHS        := rpdr fourbar slidercrank rrr3
+# every built-in mechanism
+C_MECHS        := $(sort $(basename $(notdir $(wildcard codegen/mechanisms/*.toml))))
 VALGRIND_MECHS ?= rpdr rrr3
 FUZZ_MECH      ?= rpdr
 FUZZ_SECONDS   ?= 60

@@ -1,6 +1,9 @@
 """helpers.py - what many test modules share: the checkout's paths, error measures, the binding's arrays."""
 from __future__ import annotations
 
+import json
+import math
+import subprocess
 import sys
 from pathlib import Path
 from types import ModuleType
@@ -55,3 +58,63 @@ def frictionless_plant(binding: ModuleType) -> Any:
     zero = vec(binding, *[0.0] * binding.N)
     return binding.PlantConfig(period_s=1e-3, step_s=1e-4, viscous=zero, coulomb=zero, static_friction=zero,
                                stribeck_velocity=0.05, smoothing_velocity=0.01)
+
+
+def toml_text(data: dict) -> str:
+    """TOML for the nested dicts, lists and scalars the tests build; every key and string is quoted.
+
+    Tables become [a."b"] sections, lists of tables [[...]] entries, and a dict inside a list
+    entry an inline table. JSON escapes are valid TOML basic-string escapes, so hostile names
+    survive: tomllib.loads(toml_text(d)) == d.
+    """
+    key = json.dumps
+
+    def value(v: Any) -> str:
+        if isinstance(v, bool):
+            return "true" if v else "false"
+        if isinstance(v, str):
+            return json.dumps(v)
+        if isinstance(v, float):
+            return "inf" if v == math.inf else "-inf" if v == -math.inf else "nan" if v != v else repr(v)
+        if isinstance(v, int):
+            return str(v)
+        if isinstance(v, list):
+            return "[" + ", ".join(value(x) for x in v) + "]"
+        if isinstance(v, dict):
+            return "{" + ", ".join(f"{key(k)} = {value(x)}" for k, x in v.items()) + "}"
+        raise TypeError(v)
+
+    def is_table_list(v: Any) -> bool:
+        return isinstance(v, list) and bool(v) and all(isinstance(x, dict) for x in v)
+
+    lines: list[str] = []
+
+    def table(path: list[str], d: dict) -> None:
+        if path:
+            lines.append("[" + ".".join(map(key, path)) + "]")
+        lines.extend(f"{key(k)} = {value(v)}" for k, v in d.items() if not isinstance(v, dict) and not is_table_list(v))
+        for k, v in d.items():
+            if isinstance(v, dict):
+                table([*path, k], v)
+            elif is_table_list(v):
+                for item in v:
+                    lines.append("[[" + ".".join(map(key, [*path, k])) + "]]")
+                    lines.extend(f"{key(kk)} = {value(vv)}" for kk, vv in item.items())
+
+    table([], data)
+    return "\n".join(lines) + "\n"
+
+
+def write_toml(data: dict, path: Path) -> Path:
+    """toml_text(data) written to path (UTF-8); returns path."""
+    path.write_text(toml_text(data), encoding="utf-8")
+    return path
+
+
+_SCRIPT = Path(sys.executable).with_name("ccgen")      # the console script of the venv running the tests
+CCGEN = [str(_SCRIPT)] if _SCRIPT.is_file() else [sys.executable, "-m", "codegen.cli"]
+
+
+def ccgen(*args: Any, cwd: Path, timeout: float = 120) -> subprocess.CompletedProcess:
+    """Run the CLI with args in cwd; its exit code, stdout and stderr (text)."""
+    return subprocess.run([*CCGEN, *map(str, args)], cwd=cwd, capture_output=True, text=True, timeout=timeout)

@@ -8,10 +8,11 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from helpers import DATA, ROOT
+from helpers import CCGEN, DATA, ROOT
 import numeric_generic as ng
 
-CCGEN = str(ROOT / ".venv" / "bin" / "ccgen")
+pytestmark = pytest.mark.slow      # `make test-fast` leaves it out: generates and compiles in both assembly modes
+
 WRONG_BRANCH = 12
 
 
@@ -40,7 +41,7 @@ def test_rule_that_no_branch_satisfies_is_refused(tmp_path: Path):
     """The biglide's "end effector above the rail" flips branch where the sliders cross: exit 2, nothing written."""
     (tmp_path / "biglide.toml").write_text((DATA / "biglide.toml").read_text())
     (tmp_path / "in.csv").write_text("q1,q2,qd1,qd2\n0.05660733056869355,0.07639704421155674,0,0\n")
-    run = subprocess.run([CCGEN, "eval", "biglide.toml", "--input", "in.csv", "--output", "out.csv"],
+    run = subprocess.run([*CCGEN, "eval", "biglide.toml", "--input", "in.csv", "--output", "out.csv"],
                          cwd=tmp_path, capture_output=True, text=True)
     assert run.returncode == 2, run.stderr
     last = run.stderr.strip().splitlines()[-1]          # after the progress lines, one error line
@@ -120,7 +121,7 @@ def test_builtin_rules_hold(mode: str, tmp_path: Path):
     from codegen.runtime.binding import library
     gen = tmp_path / "generated"
     for name in ("fourbar", "slidercrank", "rpdr"):
-        subprocess.run([CCGEN, "generate", "--quiet", "--assembly", mode, "--mechanism", name,
+        subprocess.run([*CCGEN, "generate", "--quiet", "--assembly", mode, "--mechanism", name,
                         "--output-dir", str(gen)], check=True)
         lib = library(name, generated=gen, build=tmp_path / "build")
         n = 2 if name == "rpdr" else 1

@@ -22,6 +22,8 @@ import pytest
 from codegen.emit import render
 from helpers import ROOT
 
+pytestmark = pytest.mark.slow      # `make test-fast` leaves it out: processes killed at many moments
+
 RPDR_TOML = ROOT / "codegen" / "mechanisms" / "rpdr.toml"
 ENV = {**os.environ, "PYTHONPATH": str(ROOT) + os.pathsep + os.environ.get("PYTHONPATH", "")}
 

@@ -9,10 +9,11 @@ import numpy as np
 import pytest
 import sympy as sp
 
-from helpers import ROOT
+from helpers import CCGEN, ROOT
 from codegen.analysis.interval import Evaluator, Interval
 
-CCGEN = [str(ROOT / ".venv" / "bin" / "ccgen")]
+pytestmark = pytest.mark.slow      # `make test-fast` leaves it out: interval certification runs
+
 PAPER = ROOT / "experiments" / "paper.toml"
 KEYS = {"region_deg", "singularity_free", "sigma_exists", "min_abs_det", "beta_upper", "beta_sampled",
         "kp_min", "certified", "level_set", "reasons"}

@@ -91,6 +91,7 @@ def test_compiled_c_matches_the_numeric_model(tmp_path: Path):
     assert compared == N_POINTS
 
 
+@pytest.mark.slow   # the generation-scaling benchmark in a subprocess
 def test_the_scaling_benchmark_runs(tmp_path: Path):
     """bench/gen_scaling.py (run by `make bench`) keeps working: every stage time is read for each n."""
     import json

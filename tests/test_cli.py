@@ -4,19 +4,17 @@ from __future__ import annotations
 import csv
 import math
 import struct
-import subprocess
-import sys
 from pathlib import Path
 
 import numpy as np
 import pytest
 
 import numeric_rpdr
-from helpers import ROOT
+from helpers import ROOT, ccgen
+
+pytestmark = pytest.mark.slow      # `make test-fast` leaves it out: a CLI process per case
 
 EXPERIMENTS = ROOT / "experiments"
-_SCRIPT = ROOT / ".venv" / "bin" / "ccgen"
-CCGEN = [str(_SCRIPT)] if _SCRIPT.is_file() else [sys.executable, "-m", "codegen.cli"]
 
 EVAL_HEADER = ["q1", "q2", "qd1", "qd2", "q3", "q4", "D11", "D12", "D21", "D22",
                "Cqd1", "Cqd2", "g1", "g2", "status"]
@@ -28,10 +26,6 @@ PRECIOUS = "precious,content\n1,2\n"
 def _warnings(stderr: str) -> list[str]:
     """eval's stderr less its one summary line (which names the mechanism, the assembly mode and the output)."""
     return [line for line in stderr.splitlines() if not line.startswith("eval: rpdr, assembly mode ")]
-
-def ccgen(*args, cwd: Path) -> subprocess.CompletedProcess:
-    return subprocess.run([*CCGEN, *map(str, args)], cwd=cwd, capture_output=True, text=True, timeout=60)
-
 
 def read_csv(path: Path) -> tuple[list[str], list[list[str]]]:
     with open(path, newline="", encoding="utf-8") as f:

@@ -11,6 +11,8 @@ import pytest
 from helpers import DATA, ROOT
 import numeric_generic as ng
 
+pytestmark = pytest.mark.slow      # `make test-fast` leaves it out: derives and compiles many mechanisms
+
 
 LINK = '[[link]]\nname = "{0}"\nmass = {1}\n{2}\n'
 BASE = '[[joint]]\nname = "{0}"\nlink = "{1}"\nparent = "base"\nposition = [{2}, {3}]\nactuated = {4}\n'

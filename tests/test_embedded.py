@@ -15,6 +15,8 @@ import pytest
 
 from helpers import ROOT
 
+pytestmark = pytest.mark.slow      # `make test-fast` leaves it out: cross-compiles and runs under QEMU
+
 TOOLS = ("arm-none-eabi-gcc", "qemu-system-arm")
 
 

@@ -9,9 +9,10 @@ import subprocess
 import numpy as np
 import pytest
 
-from helpers import ROOT
+from helpers import CCGEN, ROOT
 
-CCGEN = [str(ROOT / ".venv" / "bin" / "ccgen")]
+pytestmark = pytest.mark.slow      # `make test-fast` leaves it out: the paper's figures through the CLI
+
 
 
 @pytest.fixture(scope="module")

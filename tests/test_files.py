@@ -12,7 +12,7 @@ from codegen.spec import experiment
 
 from codegen.spec import mechanism
 from codegen.spec.errors import SpecError
-from helpers import ROOT
+from helpers import ROOT, write_toml
 
 EXPERIMENTS = ROOT / "experiments"
 RPDR_TOML = ROOT / "codegen" / "mechanisms" / "rpdr.toml"
@@ -22,49 +22,12 @@ def toml_of(path: Path) -> dict:
     return tomllib.loads(path.read_text(encoding="utf-8"))
 
 
-def dump(data: dict, path: Path) -> Path:
-    """A small TOML writer, enough for the experiment and mechanism tables used here."""
-    def value(v):
-        if isinstance(v, bool):
-            return "true" if v else "false"
-        if isinstance(v, str):
-            return '"' + v.replace("\\", "\\\\").replace('"', '\\"') + '"'
-        if isinstance(v, float):
-            return "inf" if v == math.inf else "-inf" if v == -math.inf else "nan" if v != v else repr(v)
-        if isinstance(v, int):
-            return str(v)
-        if isinstance(v, list):
-            return "[" + ", ".join(value(x) for x in v) + "]"
-        raise TypeError(v)
-
-    lines: list[str] = []
-
-    def table(prefix: str, d: dict) -> None:
-        scalars = {k: v for k, v in d.items() if not isinstance(v, dict)
-                   and not (isinstance(v, list) and v and all(isinstance(x, dict) for x in v))}
-        if prefix:
-            lines.append(f"[{prefix}]")
-        lines.extend(f"{k} = {value(v)}" for k, v in scalars.items())
-        for k, v in d.items():
-            name = f"{prefix}.{k}" if prefix else k
-            if isinstance(v, dict):
-                table(name, v)
-            elif isinstance(v, list) and v and all(isinstance(x, dict) for x in v):
-                for item in v:
-                    lines.append(f"[[{name}]]")
-                    lines.extend(f"{kk} = {value(vv)}" for kk, vv in item.items())
-
-    table("", d=data)
-    path.write_text("\n".join(lines) + "\n", encoding="utf-8")
-    return path
-
-
 # ---- experiments: the shipped files and defaults ------------------------------
 
 def test_paper_experiment_loads(tmp_path):
     exp = experiment.load(EXPERIMENTS / "paper.toml")
     # (the test helper `dump` writes TOML that loads back to the same experiment)
-    assert experiment.load(dump(toml_of(EXPERIMENTS / "paper.toml"), tmp_path / "paper.toml")) == exp
+    assert experiment.load(write_toml(toml_of(EXPERIMENTS / "paper.toml"), tmp_path / "paper.toml")) == exp
     assert exp.source == "paper.toml"
     assert exp.mechanism == "rpdr"
     assert exp.q0 == (math.radians(-26.0), math.radians(122.0))
@@ -111,7 +74,7 @@ def minimal_experiment() -> dict:
 
 
 def test_minimal_experiment_gets_every_default(tmp_path):
-    exp = experiment.load(dump(minimal_experiment(), tmp_path / "min.toml"))
+    exp = experiment.load(write_toml(minimal_experiment(), tmp_path / "min.toml"))
     assert exp.source == "min.toml"
     assert exp.qdot0 == (0.0, 0.0)
     assert exp.velocity == "exact"
@@ -198,7 +161,7 @@ def test_experiment_errors_name_file_and_key(tmp_path, case):
         experiment.parse(copy.deepcopy(data), "exp_under_test.toml")
     assert "exp_under_test.toml" in str(exc.value) and key in str(exc.value)
     # ... and through load() of a file on disk
-    path = dump(data, tmp_path / "my_experiment.toml")
+    path = write_toml(data, tmp_path / "my_experiment.toml")
     with pytest.raises(SpecError) as exc:
         experiment.load(path)
     msg = str(exc.value)
@@ -259,7 +222,7 @@ def test_builtin_mechanism_loads(mech):
 
 
 def test_mechanism_load_by_path_equals_builtin(tmp_path, mech):
-    path = dump(rpdr_data(), tmp_path / "copy.toml")
+    path = write_toml(rpdr_data(), tmp_path / "copy.toml")
     m2 = mechanism.load(str(path))
     assert m2.source == "copy.toml"
     assert (m2.links, m2.joints, m2.loops, m2.independent) == (mech.links, mech.joints, mech.loops,
@@ -385,7 +348,7 @@ def test_mechanism_file_errors_through_load(tmp_path):
     data = rpdr_data()
     data["link"][0]["mass"] = -1.0
     with pytest.raises(SpecError, match=r"neg_mass\.toml: link\[0\]\.mass"):
-        mechanism.load(str(dump(data, tmp_path / "neg_mass.toml")))
+        mechanism.load(str(write_toml(data, tmp_path / "neg_mass.toml")))
     bad = tmp_path / "syntax.toml"
     bad.write_text('name = "rpdr"\n[[link]\n', encoding="utf-8")
     with pytest.raises(SpecError, match=r"syntax\.toml: TOML syntax error"):

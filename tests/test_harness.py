@@ -1,12 +1,12 @@
-"""test_harness.py - the C robustness tools of tests/c: sanitizers, valgrind, libFuzzer, the soak.
+"""test_harness.py - the C robustness tools of tests/c: sanitizers, valgrind, the soak (libFuzzer: `make fuzz`).
 
 Every build goes through the Makefile's rules into build/ (never generated/ or tests/):
   build/harness/<m>-asan   tests/c/harness.c under ASan + UBSan (+ float-divide-by-zero), no recovery
   build/harness/<m>-vg     the same harness, -O1 -g, no sanitizers, run under valgrind
-  build/fuzz/<m>-fuzz      the libFuzzer target (a short run here; `make fuzz` runs the long one)
   build/soak/<m>-soak      10^6 controller samples against the plant with injected faults (-O2)
 The jobs (build, then run) are started together on a small thread pool, so that the
-valgrind runs, the soaks and the sanitizer runs overlap on a 2-core machine.
+valgrind runs, the soaks and the sanitizer runs overlap on a 2-core machine. The libFuzzer
+target is run by `make fuzz` only (`make test` runs it after pytest), not here as well.
 Timings and the soak's status table are printed (pytest -s).
 """
 from __future__ import annotations
@@ -16,7 +16,6 @@ import re
 import shutil
 import struct
 import subprocess
-import tempfile
 import time
 from concurrent.futures import Future, ThreadPoolExecutor
 from pathlib import Path
@@ -24,11 +23,13 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from codegen.spec.mechanism import builtin_names
 from helpers import ROOT
 
-MECHS = ["rpdr", "fourbar", "slidercrank", "rrr3"]
+pytestmark = pytest.mark.slow      # `make test-fast` leaves it out: sanitizers, valgrind and 10^6-sample soaks
+
+MECHS = builtin_names()                 # every built-in, as the Makefile's C_MECHS
 VALGRIND_MECHS = ["rpdr", "rrr3"]
-FUZZ_SECONDS = int(os.environ.get("CCGEN_TEST_FUZZ_SECONDS", "10"))
 SOAK_SAMPLES = 1_000_000
 BUILD = ROOT / "build"
 
@@ -75,24 +76,6 @@ def job_valgrind(m: str) -> dict:
                          str(BUILD / "harness" / f"{m}-vg"), "--no-fork", "--quick"], timeout=1200)
 
 
-def job_fuzz(m: str) -> dict:
-    fail = _built(f"build/fuzz/{m}-fuzz")
-    if fail:
-        return fail
-    for old in (BUILD / "fuzz").glob(f"fuzz-{m}-*"):      # the inputs kept by earlier failed runs
-        shutil.rmtree(old, ignore_errors=True)
-    work = Path(tempfile.mkdtemp(prefix=f"fuzz-{m}-", dir=BUILD / "fuzz"))
-    (work / "corpus").mkdir()
-    res = _run([str(BUILD / "fuzz" / f"{m}-fuzz"), f"-max_total_time={FUZZ_SECONDS}", "-timeout=10",
-                "-print_final_stats=1", f"-artifact_prefix={work}/", str(work / "corpus")],
-               timeout=FUZZ_SECONDS + 300)
-    res["artifacts"] = sorted(p.name for p in work.iterdir() if p.name.startswith(("crash-", "timeout-", "oom-", "leak-")))
-    res["workdir"] = work
-    if res["rc"] == 0 and not res["artifacts"]:
-        shutil.rmtree(work, ignore_errors=True)
-    return res
-
-
 def job_soak(m: str) -> dict:
     fail = _built(f"build/soak/{m}-soak")
     if fail:
@@ -103,31 +86,18 @@ def job_soak(m: str) -> dict:
     return res
 
 
-def libfuzzer_available() -> bool:
-    if not shutil.which("clang"):
-        return False
-    with tempfile.TemporaryDirectory() as d:
-        src = Path(d) / "probe.c"
-        src.write_text("int LLVMFuzzerTestOneInput(const unsigned char *d, unsigned long n)"
-                       " { (void)d; (void)n; return 0; }\n")
-        p = subprocess.run(["clang", "-fsanitize=fuzzer", str(src), "-o", str(Path(d) / "probe")],
-                           capture_output=True)
-        return p.returncode == 0
-
-
 JOBS = {}
 for _m in MECHS:
     JOBS[("asan", _m)] = job_asan
     JOBS[("soak", _m)] = job_soak
 for _m in VALGRIND_MECHS:
     JOBS[("valgrind", _m)] = job_valgrind
-JOBS[("fuzz", "rpdr")] = job_fuzz
 
 
 def _needed(key) -> bool:
     kind = key[0]
-    if kind == "asan" or kind == "fuzz":
-        return shutil.which("clang") is not None and (kind != "fuzz" or libfuzzer_available())
+    if kind == "asan":
+        return shutil.which("clang") is not None
     if kind == "valgrind":
         return shutil.which("valgrind") is not None and shutil.which("gcc") is not None
     return shutil.which("cc") is not None
@@ -142,8 +112,8 @@ def jobs(request) -> dict:
         if key in JOBS:
             selected.add(key)
     keys = [k for k in JOBS if k in selected and _needed(k)]
-    # longest first: valgrind rrr3, the soaks, the fuzz run
-    order = {"valgrind": 0, "fuzz": 1, "soak": 2, "asan": 3}
+    # longest first: valgrind rrr3, the soaks
+    order = {"valgrind": 0, "soak": 1, "asan": 2}
     keys.sort(key=lambda k: (order[k[0]], k[1] != "rrr3"))
     pool = ThreadPoolExecutor(max_workers=max(2, min(4, os.cpu_count() or 2)))
     futures: dict = {k: pool.submit(JOBS[k], k[1]) for k in keys}
@@ -197,22 +167,6 @@ def test_harness_under_valgrind(jobs, job):
     assert not errors, "valgrind reported errors:\n" + "\n".join(errors[:80])
     assert failed == 0 and res["rc"] == 0, \
         f"{job[1]}: valgrind is clean, but {failed} harness checks failed:\n{_failures(res['stderr'])}"
-
-
-# ---- libFuzzer --------------------------------------------------------------------------------
-
-@pytest.mark.parametrize("job", [("fuzz", "rpdr")], ids=["rpdr"])
-def test_fuzz_short_run(jobs, job):
-    """A short libFuzzer run (CCGEN_TEST_FUZZ_SECONDS, default 10 s; `make fuzz` runs 60 s): no crash."""
-    res = result(jobs, job)
-    execs = re.search(r"stat::number_of_executed_units:\s+(\d+)", res["stderr"])
-    rate = re.search(r"stat::average_exec_per_sec:\s+(\d+)", res["stderr"])
-    print(f"\n  rpdr: fuzz {FUZZ_SECONDS} s: {execs[1] if execs else '?'} executions, "
-          f"{rate[1] if rate else '?'} exec/s", end="")
-    assert res["rc"] == 0 and not res["artifacts"], (
-        f"the fuzzer failed (rc {res['rc']}), inputs kept in {res['workdir']}: {res['artifacts']}\n"
-        + "\n".join(ln for ln in res["stderr"].splitlines()
-                    if not ln.startswith(("#", "\tNEW_FUNC", "INFO:")))[-4000:])
 
 
 # ---- the soak -----------------------------------------------------------------------------------

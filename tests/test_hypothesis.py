@@ -25,6 +25,8 @@ from codegen.spec import mechanism
 from codegen.spec.errors import SpecError
 from helpers import ROOT, binding_of, vec
 
+pytestmark = pytest.mark.slow      # `make test-fast` leaves it out: property-based search over many inputs
+
 EXPERIMENTS = ROOT / "experiments"
 MECHANISMS = ROOT / "codegen" / "mechanisms"
 

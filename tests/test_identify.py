@@ -18,18 +18,17 @@ import csv
 import math
 import re
 import subprocess
-import sys
 import tomllib
 from pathlib import Path
 
 import numpy as np
 import pytest
 
-from helpers import ROOT
+from helpers import ROOT, ccgen
+
+pytestmark = pytest.mark.slow      # `make test-fast` leaves it out: friction identification runs
 
 PAPER = ROOT / "experiments" / "paper.toml"
-_SCRIPT = ROOT / ".venv" / "bin" / "ccgen"
-CCGEN = [str(_SCRIPT)] if _SCRIPT.is_file() else [sys.executable, "-m", "codegen.cli"]
 
 TRUTH = {"viscous": 0.1, "coulomb": 0.05, "static": 0.07}
 GUESS = (0.05, 0.1, 0.12)                # the fit's start: far from the truth on purpose
@@ -39,10 +38,6 @@ STEPS = [(0.065, 0.0), (0.085, 0.0), (0.2, 0.0), (-0.3, 0.0),
 DURATION_S = 0.4
 NOISE_RAD = 1e-4
 QUANTUM_RAD = 2 * math.pi / 8000
-
-
-def ccgen(*args, cwd: Path) -> subprocess.CompletedProcess:
-    return subprocess.run([*CCGEN, *map(str, args)], cwd=cwd, capture_output=True, text=True, timeout=120)
 
 
 def write_log(path: Path, t, q, u, header=("t", "q1", "q2", "u1", "u2")) -> Path:

@@ -27,6 +27,8 @@ from codegen.spec.errors import SpecError
 from codegen.emit.generate import derivation
 from helpers import ROOT
 
+pytestmark = pytest.mark.slow      # `make test-fast` leaves it out: a derivation per hostile name
+
 MYLINK = ROOT / "tests" / "data" / "mylink.toml"
 Q = np.linspace(-3.0, 3.0, 9)       # crank angles, rad: mylink is a crank-rocker, it closes at every one
 # Renamed and original kernels evaluate the same formulas with the terms of some sums in another

@@ -13,11 +13,11 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from helpers import ROOT
+from helpers import CCGEN, ROOT
+
+pytestmark = pytest.mark.slow      # `make test-fast` leaves it out: long simulations and killed processes
 
 EXPERIMENTS = ROOT / "experiments"
-_SCRIPT = ROOT / ".venv" / "bin" / "ccgen"
-CCGEN = [str(_SCRIPT)] if _SCRIPT.is_file() else [sys.executable, "-m", "codegen.cli"]
 PRECIOUS = "precious,content\n1,2\n"
 
 

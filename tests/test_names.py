@@ -9,8 +9,6 @@ same bytes in separate processes.
 """
 from __future__ import annotations
 
-import json
-import math
 import os
 import subprocess
 import sys
@@ -24,7 +22,7 @@ from codegen import cli
 from codegen.spec import mechanism
 from codegen.runtime.compile import STRICT, compiler
 from codegen.spec.errors import SpecError
-from helpers import ROOT
+from helpers import CCGEN, ROOT, toml_text
 
 RPDR_TOML = ROOT / "codegen" / "mechanisms" / "rpdr.toml"
 PAPER = ROOT / "experiments" / "paper.toml"
@@ -32,39 +30,6 @@ ENV = {**os.environ, "PYTHONPATH": str(ROOT) + os.pathsep + os.environ.get("PYTH
 
 HOSTILE = ["*/", "; system(x)", "../x", "é", "日本", "int", "class", "while", "None", "__init__", "a\nb", "",
            "/*", "x y", "1x", "a-b", "a.b", "\t", "_Bool", "return", "lambda", "$x", "x\0"]
-
-
-def toml_text(data: dict) -> str:
-    """A TOML writer that quotes every key and string (JSON escapes are valid TOML basic-string escapes)."""
-    def value(v):
-        if isinstance(v, bool):
-            return "true" if v else "false"
-        if isinstance(v, str):
-            return json.dumps(v)
-        if isinstance(v, float):
-            return "inf" if v == math.inf else "-inf" if v == -math.inf else "nan" if v != v else repr(v)
-        if isinstance(v, int):
-            return str(v)
-        if isinstance(v, list):
-            return "[" + ", ".join(value(x) for x in v) + "]"
-        if isinstance(v, dict):
-            return "{" + ", ".join(f"{json.dumps(k)} = {value(x)}" for k, x in v.items()) + "}"
-        raise TypeError(v)
-
-    def is_table_list(v):
-        return isinstance(v, list) and v and all(isinstance(x, dict) for x in v)
-
-    lines = [f"{json.dumps(k)} = {value(v)}" for k, v in data.items()
-             if not isinstance(v, dict) and not is_table_list(v)]
-    for k, v in data.items():
-        if isinstance(v, dict):
-            lines.append(f"[{json.dumps(k)}]")
-            lines.extend(f"{json.dumps(kk)} = {value(vv)}" for kk, vv in v.items())
-        elif is_table_list(v):
-            for item in v:
-                lines.append(f"[[{json.dumps(k)}]]")
-                lines.extend(f"{json.dumps(kk)} = {value(vv)}" for kk, vv in item.items())
-    return "\n".join(lines) + "\n"
 
 
 def rpdr_data() -> dict:
@@ -120,6 +85,7 @@ def test_hostile_names_are_rejected_before_anything_is_written(tmp_path, where, 
     assert sorted(p.name for p in tmp_path.iterdir()) == before
 
 
+@pytest.mark.slow   # separate processes
 @pytest.mark.parametrize("name", ["*/", "../x", "a\nb", "日本"], ids=repr)
 def test_hostile_mechanism_name_through_a_separate_process(tmp_path, name):
     data = rpdr_data()
@@ -266,6 +232,7 @@ def hostile_generations(tmp_path_factory):
     return {key: base / key / "gen" / "rpdr" for key in jobs}
 
 
+@pytest.mark.slow   # separate processes
 def test_hostile_description_cannot_escape_the_comment(hostile_generations):
     out = hostile_generations["evil_a"]
     header = (out / "rpdr.h").read_text(encoding="utf-8")
@@ -312,16 +279,11 @@ def test_generation_is_deterministic_across_processes(hostile_generations):
 
 # ---- determinism of runs ---------------------------------------------------------------------
 
-def ccgen(*args: str) -> list[str]:
-    exe = Path(sys.executable).with_name("ccgen")
-    return [str(exe), *args] if exe.is_file() else [sys.executable, "-m", "codegen.cli", *args]
-
-
 def run_twice(tmp_path: Path, make_args) -> tuple[bytes, bytes]:
     procs = []
     for i, seed in enumerate(("0", "4242")):
         out = tmp_path / f"out{i}.csv"
-        procs.append((out, subprocess.Popen(ccgen(*make_args(out)), cwd=tmp_path, env={**ENV, "PYTHONHASHSEED": seed},
+        procs.append((out, subprocess.Popen([*CCGEN, *make_args(out)], cwd=tmp_path, env={**ENV, "PYTHONHASHSEED": seed},
                                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)))
     results = []
     for out, proc in procs:
@@ -331,6 +293,7 @@ def run_twice(tmp_path: Path, make_args) -> tuple[bytes, bytes]:
     return results[0], results[1]
 
 
+@pytest.mark.slow   # separate processes
 def test_simulate_is_bitwise_deterministic_across_processes(tmp_path):
     a, b = run_twice(tmp_path, lambda out: ("simulate", "--experiment", str(PAPER), "--output", str(out)))
     assert a == b
@@ -338,6 +301,7 @@ def test_simulate_is_bitwise_deterministic_across_processes(tmp_path):
     assert lines[0] == "t,q1,q2,qd1,qd2,u1,u2,status" and len(lines) == 2002
 
 
+@pytest.mark.slow   # separate processes
 def test_eval_is_bitwise_deterministic_across_processes(tmp_path):
     rows = ["q1,q2,qd1,qd2", "-0.45378560551852565,2.129301687433082,0.0,0.0", "0.1,2.5,0.3,-0.2",
             "0.5,3.0,-1.5,2.0", "3.141592653589793,0.0,0.0,0.0", "nan,1.0,0.0,0.0", "inf,2.0,1.0,1.0",

@@ -15,7 +15,6 @@ import os
 import socket
 import stat
 import subprocess
-import sys
 import threading
 from pathlib import Path
 
@@ -23,18 +22,14 @@ import pytest
 
 from codegen.files import outputs
 from codegen.spec.errors import SpecError, shown
-from helpers import ROOT
+from helpers import ROOT, ccgen
+
+pytestmark = pytest.mark.slow      # `make test-fast` leaves it out: a CLI process per destination case
 
 EXPERIMENTS = ROOT / "experiments"
-_SCRIPT = ROOT / ".venv" / "bin" / "ccgen"
-CCGEN = [str(_SCRIPT)] if _SCRIPT.is_file() else [sys.executable, "-m", "codegen.cli"]
 PRECIOUS = "precious,content\n1,2\n"
 POINTS = "q1,q2,qd1,qd2\n0.1,2.5,0.0,0.0\n"
 ROOT_ONLY = pytest.mark.skipif(os.geteuid() != 0, reason="os.mknod of a device node needs root")
-
-
-def ccgen(*args, cwd: Path, timeout: float = 120) -> subprocess.CompletedProcess:
-    return subprocess.run([*CCGEN, *map(str, args)], cwd=cwd, capture_output=True, text=True, timeout=timeout)
 
 
 def one_line_exit_2(r: subprocess.CompletedProcess, *culprits: str) -> str:

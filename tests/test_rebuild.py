@@ -5,18 +5,21 @@ import csv
 import math
 import os
 import subprocess
+import sys
 import textwrap
 import time
 from pathlib import Path
 
 import numpy as np
+import pytest
 
 from conftest import box_points
-from helpers import ROOT
+from helpers import CCGEN, ROOT
 import numeric_rpdr
 
-CCGEN = str(ROOT / ".venv" / "bin" / "ccgen")
-PY = str(ROOT / ".venv" / "bin" / "python")
+pytestmark = pytest.mark.slow      # `make test-fast` leaves it out: many concurrent CLI processes
+
+PY = sys.executable                 # the Python running the tests (any venv)
 MYLINK = (ROOT / "tests" / "data" / "mylink.toml").read_text()
 HEAVY = MYLINK.replace("mass = 0.3\nlength = 0.15", "mass = 0.9\nlength = 0.15")
 # the RPDR, two degrees of freedom, under the user's name
@@ -58,7 +61,7 @@ def test_same_name_rebuild_in_one_process(tmp_path: Path):
 
 
 def _eval(cwd: Path, mech: str, out: str, *extra: str) -> subprocess.Popen:
-    return subprocess.Popen([CCGEN, "eval", mech, "--input", "in.csv", "--output", out, *extra], cwd=cwd,
+    return subprocess.Popen([*CCGEN, "eval", mech, "--input", "in.csv", "--output", out, *extra], cwd=cwd,
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
 
 
@@ -145,12 +148,12 @@ def test_eval_honours_the_assembly_mode(tmp_path: Path):
     # a user's file: generate in the mirror mode, then a plain eval must not use it
     (tmp_path / "mylink.toml").write_text(MYLINK)
     (tmp_path / "one.csv").write_text("q1,qd1\n0.4,0.3\n")
-    gen = subprocess.run([CCGEN, "generate", "--quiet", "--assembly", "mirror", "--mechanism", "mylink.toml"],
+    gen = subprocess.run([*CCGEN, "generate", "--quiet", "--assembly", "mirror", "--mechanism", "mylink.toml"],
                          cwd=tmp_path, capture_output=True, text=True)
     assert gen.returncode == 0, gen.stderr
     outs = {}
     for mode in ("default", "mirror", "default"):
-        p = subprocess.run([CCGEN, "eval", "mylink.toml", "--input", "one.csv", "--output", f"my-{mode}.csv",
+        p = subprocess.run([*CCGEN, "eval", "mylink.toml", "--input", "one.csv", "--output", f"my-{mode}.csv",
                             "--assembly", mode], cwd=tmp_path, capture_output=True, text=True)
         assert p.returncode == 0, p.stderr
         outs[mode] = _rows(tmp_path / f"my-{mode}.csv")[0]
@@ -161,7 +164,7 @@ def test_eval_honours_the_assembly_mode(tmp_path: Path):
     fresh.mkdir()
     (fresh / "mylink.toml").write_text(MYLINK)
     (fresh / "one.csv").write_text("q1,qd1\n0.4,0.3\n")
-    p = subprocess.run([CCGEN, "eval", "mylink.toml", "--input", "one.csv", "--output", "o.csv"], cwd=fresh,
+    p = subprocess.run([*CCGEN, "eval", "mylink.toml", "--input", "one.csv", "--output", "o.csv"], cwd=fresh,
                        capture_output=True, text=True)
     assert p.returncode == 0, p.stderr
     assert _rows(fresh / "o.csv")[0] == a                  # ... and the default is what a fresh folder gives

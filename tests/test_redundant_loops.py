@@ -14,7 +14,6 @@ from __future__ import annotations
 import copy
 import math
 import subprocess
-import sys
 import tomllib
 from pathlib import Path
 
@@ -25,11 +24,9 @@ import numeric_generic as ng
 from codegen.spec import mechanism
 from codegen.spec.errors import SpecError
 from codegen.emit.generate import derivation
-from helpers import ROOT
+from helpers import CCGEN, ROOT, toml_text
 
 MYLINK = ROOT / "tests" / "data" / "mylink.toml"
-_SCRIPT = ROOT / ".venv" / "bin" / "ccgen"
-CCGEN = [str(_SCRIPT)] if _SCRIPT.is_file() else [sys.executable, "-m", "codegen.cli"]
 
 
 def _link(name: str, mass: float, length: float, **extra) -> dict:
@@ -110,7 +107,6 @@ CASES = {
 
 
 def _toml(data: dict) -> str:
-    from test_names import toml_text
     return toml_text(data)
 
 

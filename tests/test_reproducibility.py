@@ -1,4 +1,10 @@
-"""test_reproducibility.py - generation is byte-identical across runs, hash seeds and folders, and matches generated/."""
+"""test_reproducibility.py - generation is byte-identical across runs, hash seeds and folders, and matches generated/.
+
+One regeneration, done once for the whole suite (`make test` runs no separate check-generated):
+from a foreign folder, with a hash seed of its own, into a temporary tree. generated/ was made
+by another run (`ccgen generate` from the checkout, a random seed), so equality with it shows
+both that generated/ is current and that the output depends on neither the seed nor the folder.
+"""
 from __future__ import annotations
 
 import os
@@ -14,41 +20,32 @@ from helpers import ROOT
 GENERATED = ROOT / "generated"
 
 
-def _generate(out: Path, cwd: Path, seed: str) -> dict[str, bytes]:
-    env = dict(os.environ, PYTHONHASHSEED=seed)
-    subprocess.run([sys.executable, "-m", "codegen.cli", "generate", "--quiet", "--output-dir", str(out)],
-                   cwd=cwd, env=env, check=True)
-    return {str(p.relative_to(out)): p.read_bytes() for p in sorted(out.rglob("*")) if p.is_file()}
+def _tree(root: Path) -> dict[str, bytes]:
+    """{relative path: bytes} of every generated file below root (not the data package's __init__.py)."""
+    return {str(p.relative_to(root)): p.read_bytes() for p in sorted(root.rglob("*"))
+            if p.is_file() and p.name != "__init__.py" and "__pycache__" not in p.parts}
 
 
 @pytest.fixture(scope="module")
-def two_runs(tmp_path_factory):
-    a_dir, b_dir = tmp_path_factory.mktemp("a"), tmp_path_factory.mktemp("b")
-    a = _generate(a_dir / "gen", ROOT, "1")
-    b = _generate(b_dir / "gen", b_dir, "4242")
-    return a, b
+def regenerated(tmp_path_factory) -> dict[str, bytes]:
+    """Every built-in generated anew, from an empty folder outside the checkout, PYTHONHASHSEED=4242."""
+    elsewhere = tmp_path_factory.mktemp("elsewhere")
+    env = dict(os.environ, PYTHONHASHSEED="4242")
+    subprocess.run([sys.executable, "-m", "codegen.cli", "generate", "--quiet", "--output-dir", str(elsewhere / "gen")],
+                   cwd=elsewhere, env=env, check=True)
+    return _tree(elsewhere / "gen")
 
 
-def test_byte_identical_across_seeds_and_folders(two_runs):
-    a, b = two_runs
-    assert a.keys() == b.keys()
-    for name in a:
-        assert a[name] == b[name], f"{name} differs between runs"
+def test_committed_tree_is_current_and_independent_of_seed_and_folder(regenerated):
+    """What `make check-generated` checks, from another folder and with another seed."""
+    committed = _tree(GENERATED)
+    assert committed.keys() == regenerated.keys()
+    for name in regenerated:
+        assert committed[name] == regenerated[name], f"generated/{name} is stale or not reproducible: run `make generate`"
 
 
-def test_committed_tree_is_current(two_runs):
-    """The same check as `make check-generated`: generated/ is what the generator produces today."""
-    a, _ = two_runs
-    committed = {str(p.relative_to(GENERATED)): p.read_bytes() for p in sorted(GENERATED.rglob("*"))
-                 if p.is_file() and p.name != "__init__.py" and "__pycache__" not in p.parts}  # the data package's
-    assert committed.keys() == a.keys()
-    for name in a:
-        assert committed[name] == a[name], f"generated/{name} is stale: run `make generate`"
-
-
-def test_no_timestamps_or_absolute_paths(two_runs):
-    a, _ = two_runs
-    for name, data in a.items():
+def test_no_timestamps_or_absolute_paths(regenerated):
+    for name, data in regenerated.items():
         text = data.decode()
         assert str(ROOT) not in text and "/tmp" not in text and "/home" not in text, name
         assert not re.search(r"\b20\d\d-\d\d-\d\d\b|\d\d:\d\d:\d\d", text), f"{name} has a timestamp"

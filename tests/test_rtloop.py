@@ -17,6 +17,8 @@ from codegen.spec import experiment
 from codegen.spec import mechanism
 from codegen.runtime import rtloop
 
+pytestmark = pytest.mark.slow      # `make test-fast` leaves it out: builds and runs the real-time loop
+
 PAPER = ROOT / "experiments" / "paper.toml"
 COMPILERS = [c for c in ("cc", "gcc", "clang") if shutil.which(c)]
 # The real-time loop against the simulator after 1 s: see test_final_q_near_simulation.

@@ -11,14 +11,13 @@ from __future__ import annotations
 import copy
 import math
 import tomllib
-from pathlib import Path
 
 import numpy as np
 import pytest
 
 from codegen.spec import experiment
 from codegen.spec.errors import SpecError
-from helpers import ROOT, binding_of, vec
+from helpers import ROOT, binding_of, vec, write_toml
 
 EXPERIMENTS = ROOT / "experiments"
 
@@ -601,36 +600,6 @@ def paper() -> dict:
     return tomllib.loads((EXPERIMENTS / "paper.toml").read_text(encoding="utf-8"))
 
 
-def dump(data: dict, path: Path) -> Path:
-    """A small TOML writer (as in test_files.py), enough for experiment tables."""
-    def value(v):
-        if isinstance(v, bool):
-            return "true" if v else "false"
-        if isinstance(v, str):
-            return '"' + v.replace("\\", "\\\\").replace('"', '\\"') + '"'
-        if isinstance(v, float):
-            return "inf" if v == INF else "-inf" if v == -INF else "nan" if v != v else repr(v)
-        if isinstance(v, int):
-            return str(v)
-        if isinstance(v, list):
-            return "[" + ", ".join(value(x) for x in v) + "]"
-        raise TypeError(v)
-
-    lines: list[str] = []
-
-    def table(prefix: str, d: dict) -> None:
-        if prefix:
-            lines.append(f"[{prefix}]")
-        lines.extend(f"{k} = {value(v)}" for k, v in d.items() if not isinstance(v, dict))
-        for k, v in d.items():
-            if isinstance(v, dict):
-                table(f"{prefix}.{k}" if prefix else k, v)
-
-    table("", data)
-    path.write_text("\n".join(lines) + "\n", encoding="utf-8")
-    return path
-
-
 def test_experiment_safety_defaults():
     exp = experiment.load(EXPERIMENTS / "paper.toml")
     assert exp.safety == experiment.Safety(
@@ -643,7 +612,7 @@ def test_experiment_safety_keys_load(tmp_path, lib, m):
     data["controller"].update(safe_region_deg=[-30.0, 40.0, -INF, 200.0], region_hysteresis_deg=2.0,
                               safety_det_min=1e-3, det_hysteresis=5e-4, safe_action="damping", max_jitter_s=1e-4,
                               watchdog_limit=5)
-    exp = experiment.load(dump(data, tmp_path / "safe.toml"))
+    exp = experiment.load(write_toml(data, tmp_path / "safe.toml"))
     s = exp.safety
     assert s.region == ((math.radians(-30.0), math.radians(40.0)), (-INF, math.radians(200.0)))
     assert s.region_hysteresis == math.radians(2.0)
@@ -695,7 +664,7 @@ def test_experiment_safety_errors_name_file_and_key(tmp_path, case):
         experiment.parse(copy.deepcopy(data), "exp_under_test.toml")
     assert "exp_under_test.toml" in str(exc.value) and key in str(exc.value), str(exc.value)
     with pytest.raises(SpecError) as exc:
-        experiment.load(dump(data, tmp_path / "my_safety.toml"))
+        experiment.load(write_toml(data, tmp_path / "my_safety.toml"))
     msg = str(exc.value)
     assert "my_safety.toml" in msg and key in msg and "\n" not in msg, msg
 

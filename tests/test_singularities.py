@@ -9,9 +9,10 @@ import tomllib
 import numpy as np
 import pytest
 
-from helpers import ROOT
+from helpers import CCGEN, ROOT
 
-CCGEN = [str(ROOT / ".venv" / "bin" / "ccgen")]
+pytestmark = pytest.mark.slow      # `make test-fast` leaves it out: singularity scans and their CLI
+
 
 # The model sheet's parameters (§3-4), typed in here by hand: nothing from the derivation.
 A1 = A2 = 0.2794

@@ -7,9 +7,12 @@ import shutil
 import subprocess
 from pathlib import Path
 
-from helpers import ROOT
+import pytest
 
-CCGEN = [str(ROOT / ".venv" / "bin" / "ccgen")]
+from helpers import CCGEN, ROOT
+
+pytestmark = pytest.mark.slow      # `make test-fast` leaves it out: a user's mechanism from generate to simulate, twice
+
 EXPERIMENT = """mechanism = "mylink.toml"
 [initial]
 q_deg = [10.0]
