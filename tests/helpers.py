@@ -5,6 +5,7 @@ import json
 import math
 import subprocess
 import sys
+import tomllib
 from pathlib import Path
 from types import ModuleType
 from typing import Any
@@ -50,7 +51,14 @@ def binding_of(lib: Any) -> ModuleType:
 def vec(binding: ModuleType, *xs: float) -> Any:
     """A ctypes array of the binding's real type holding xs (one value per independent coordinate)."""
     ctype = np.ctypeslib.as_ctypes_type(np.dtype(binding.REAL))
-    return (ctype * binding.N)(*xs)
+    return (ctype * binding.N)(*[float(x) for x in xs])
+
+
+def core_bytes(handle: Any) -> bytes:
+    """A controller state's bytes without its fault counters (which a refused sample is meant to bump)."""
+    s = type(handle.state).from_buffer_copy(handle.state)
+    s.misses, s.bad_total, s.late_total = 0, 0, 0
+    return bytes(s)
 
 
 def frictionless_plant(binding: ModuleType) -> Any:
@@ -58,6 +66,11 @@ def frictionless_plant(binding: ModuleType) -> Any:
     zero = vec(binding, *[0.0] * binding.N)
     return binding.PlantConfig(period_s=1e-3, step_s=1e-4, viscous=zero, coulomb=zero, static_friction=zero,
                                stribeck_velocity=0.05, smoothing_velocity=0.01)
+
+
+def toml_of(path: Path) -> dict:
+    """The TOML file at path, parsed (tomllib: the tests' own reader, not ccgen's)."""
+    return tomllib.loads(path.read_text(encoding="utf-8"))
 
 
 def toml_text(data: dict) -> str:

@@ -12,7 +12,7 @@ import numpy as np
 import pytest
 
 import numeric_rpdr
-from helpers import ROOT, binding_of, vec
+from helpers import ROOT, binding_of, core_bytes, vec
 
 EXPERIMENTS = ROOT / "experiments"
 
@@ -23,21 +23,10 @@ KV = (0.65, 0.6)
 RATE = 1000.0
 
 
-def core_bytes(h):
-    """The controller state's bytes without its fault counters (which a refused sample is meant to bump)."""
-    s = type(h.state).from_buffer_copy(h.state)
-    s.misses, s.bad_total, s.late_total = 0, 0, 0
-    return bytes(s)
-
-
 @pytest.fixture(scope="module")
 def m(lib):
     """The generated binding module of the loaded library."""
     return binding_of(lib)
-
-
-def arr(m, values):
-    return vec(m, *[float(v) for v in values])
 
 
 def ccfg(m, *, law="pd_simple_gravity", velocity="exact", rate_hz=RATE, filter_cutoff_hz=50.0,
@@ -46,14 +35,14 @@ def ccfg(m, *, law="pd_simple_gravity", velocity="exact", rate_hz=RATE, filter_c
         law=m.LAWS[law] if isinstance(law, str) else law,
         velocity=m.VELOCITY_MODES[velocity] if isinstance(velocity, str) else velocity,
         rate_hz=rate_hz, filter_cutoff_hz=filter_cutoff_hz, encoder_counts=encoder_counts,
-        goal=arr(m, goal), kp=arr(m, kp), kv=arr(m, kv), coulomb_feedforward=arr(m, ff),
-        torque_limit=arr(m, limit))
+        goal=vec(m, *goal), kp=vec(m, *kp), kv=vec(m, *kv), coulomb_feedforward=vec(m, *ff),
+        torque_limit=vec(m, *limit))
 
 
 def pcfg(m, *, period_s=1e-3, step_s=1e-4, viscous=(0.0, 0.0), coulomb=(0.0, 0.0), static=(0.0, 0.0),
          vs=0.05, eps=0.01):
-    return m.PlantConfig(period_s=period_s, step_s=step_s, viscous=arr(m, viscous), coulomb=arr(m, coulomb),
-                         static_friction=arr(m, static), stribeck_velocity=vs, smoothing_velocity=eps)
+    return m.PlantConfig(period_s=period_s, step_s=step_s, viscous=vec(m, *viscous), coulomb=vec(m, *coulomb),
+                         static_friction=vec(m, *static), stribeck_velocity=vs, smoothing_velocity=eps)
 
 
 def g_ref(q) -> np.ndarray:
@@ -360,7 +349,7 @@ def c_friction(lib, m):
 
     def call(cfg, v):
         out = (ctypes.c_double * 2)()
-        st = f(ctypes.byref(cfg), arr(m, v), out)
+        st = f(ctypes.byref(cfg), vec(m, *v), out)
         return np.array(out[:]), st
     return call
 

@@ -3,7 +3,6 @@ from __future__ import annotations
 
 import copy
 import math
-import tomllib
 from pathlib import Path
 
 import pytest
@@ -12,14 +11,10 @@ from codegen.spec import experiment
 
 from codegen.spec import mechanism
 from codegen.spec.errors import SpecError
-from helpers import ROOT, write_toml
+from helpers import ROOT, toml_of, write_toml
 
 EXPERIMENTS = ROOT / "experiments"
 RPDR_TOML = ROOT / "codegen" / "mechanisms" / "rpdr.toml"
-
-
-def toml_of(path: Path) -> dict:
-    return tomllib.loads(path.read_text(encoding="utf-8"))
 
 
 # ---- experiments: the shipped files and defaults ------------------------------

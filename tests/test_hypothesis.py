@@ -10,7 +10,6 @@ from __future__ import annotations
 import copy
 import math
 import tempfile
-import tomllib
 from pathlib import Path
 
 import numpy as np
@@ -23,7 +22,7 @@ from codegen.spec import experiment
 
 from codegen.spec import mechanism
 from codegen.spec.errors import SpecError
-from helpers import ROOT, binding_of, vec
+from helpers import ROOT, binding_of, toml_of, vec
 
 pytestmark = pytest.mark.slow      # `make test-fast` leaves it out: property-based search over many inputs
 
@@ -410,10 +409,6 @@ def test_python_int_beyond_double_range_is_a_value_error(lib, m, call):
 
 
 # ---- parsers ---------------------------------------------------------------------------
-
-def toml_of(path: Path) -> dict:
-    return tomllib.loads(path.read_text(encoding="utf-8"))
-
 
 MECH_BASES = {p.stem: toml_of(p) for p in sorted(MECHANISMS.glob("*.toml"))}
 EXP_BASES = {p.stem: toml_of(p) for p in sorted(EXPERIMENTS.glob("*.toml"))}

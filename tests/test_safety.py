@@ -17,7 +17,7 @@ import pytest
 
 from codegen.spec import experiment
 from codegen.spec.errors import SpecError
-from helpers import ROOT, binding_of, vec, write_toml
+from helpers import ROOT, binding_of, core_bytes, vec, write_toml
 
 EXPERIMENTS = ROOT / "experiments"
 
@@ -39,21 +39,17 @@ def m(lib):
     return binding_of(lib)
 
 
-def arr(m, values):
-    return vec(m, *[float(v) for v in values])
-
-
 def ccfg(m, *, law="pd_simple_gravity", velocity="exact", rate_hz=RATE, cutoff=50.0, counts=0, goal=GOAL,
          kp=KP, kv=KV, ff=(0.0, 0.0), limit=(INF, INF), **safety):
     """A controller configuration; safety fields given by name (region_deg as ((lo, hi), (lo, hi)))."""
     fields = dict(
         law=m.LAWS[law], velocity=m.VELOCITY_MODES[velocity], rate_hz=rate_hz, filter_cutoff_hz=cutoff,
-        encoder_counts=counts, goal=arr(m, goal), kp=arr(m, kp), kv=arr(m, kv), coulomb_feedforward=arr(m, ff),
-        torque_limit=arr(m, limit))
+        encoder_counts=counts, goal=vec(m, *goal), kp=vec(m, *kp), kv=vec(m, *kv), coulomb_feedforward=vec(m, *ff),
+        torque_limit=vec(m, *limit))
     region = safety.pop("region_deg", None)
     if region is not None:
-        fields["region_min"] = arr(m, [math.radians(lo) for lo, _ in region])
-        fields["region_max"] = arr(m, [math.radians(hi) for _, hi in region])
+        fields["region_min"] = vec(m, *[math.radians(lo) for lo, _ in region])
+        fields["region_max"] = vec(m, *[math.radians(hi) for _, hi in region])
     if "safe_action" in safety and isinstance(safety["safe_action"], str):
         safety["safe_action"] = m.SAFE_ACTIONS[safety["safe_action"]]
     fields.update(safety)
@@ -61,19 +57,12 @@ def ccfg(m, *, law="pd_simple_gravity", velocity="exact", rate_hz=RATE, cutoff=5
 
 
 def pcfg(m, *, period_s=PERIOD, step_s=1e-4):
-    return m.PlantConfig(period_s=period_s, step_s=step_s, viscous=arr(m, (0.1, 0.1)), coulomb=arr(m, (0.05, 0.05)),
-                         static_friction=arr(m, (0.07, 0.07)), stribeck_velocity=0.05, smoothing_velocity=0.01)
+    return m.PlantConfig(period_s=period_s, step_s=step_s, viscous=vec(m, 0.1, 0.1), coulomb=vec(m, 0.05, 0.05),
+                         static_friction=vec(m, 0.07, 0.07), stribeck_velocity=0.05, smoothing_velocity=0.01)
 
 
 def deg(*q):
     return np.radians(np.array(q, dtype=float))
-
-
-def core_bytes(h):
-    """The controller state's bytes without its fault counters (which a refused sample is meant to bump)."""
-    s = type(h.state).from_buffer_copy(h.state)
-    s.misses, s.bad_total, s.late_total = 0, 0, 0
-    return bytes(s)
 
 
 def is_plus_zero(u) -> bool:
@@ -575,7 +564,7 @@ def test_bad_safety_config_fails_init(lib, m, case):
     fields = dict(BAD_SAFETY[case])
     for key in ("region_min", "region_max", "torque_limit"):
         if key in fields:
-            fields[key] = arr(m, fields[key])
+            fields[key] = vec(m, *fields[key])
     cfg = ccfg(m)
     for key, value in fields.items():
         setattr(cfg, key, value)
