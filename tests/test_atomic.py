@@ -20,8 +20,10 @@ import numpy as np
 import pytest
 
 from codegen.emit import render
+from helpers import ROOT
 
-ROOT = Path(__file__).resolve().parent.parent
+pytestmark = pytest.mark.slow      # `make test-fast` leaves it out: processes killed at many moments
+
 RPDR_TOML = ROOT / "codegen" / "mechanisms" / "rpdr.toml"
 ENV = {**os.environ, "PYTHONPATH": str(ROOT) + os.pathsep + os.environ.get("PYTHONPATH", "")}
 

@@ -13,7 +13,9 @@ import subprocess
 
 import pytest
 
-from conftest import ROOT
+from helpers import ROOT
+
+pytestmark = pytest.mark.slow      # `make test-fast` leaves it out: cross-compiles and runs under QEMU
 
 TOOLS = ("arm-none-eabi-gcc", "qemu-system-arm")
 

@@ -9,17 +9,18 @@ import shutil
 import subprocess
 import sys
 import time
-from pathlib import Path
 
 import pytest
 
-from conftest import ROOT
 from codegen import pipeline
+from helpers import ROOT
 from codegen.runtime import compile as build_mod
 from codegen.spec import experiment
 from codegen.spec import mechanism
 from codegen.spec import rt_loop as contract
 from codegen.runtime import rtloop
+
+pytestmark = pytest.mark.slow      # `make test-fast` leaves it out: builds and runs the real-time loop
 
 PAPER = ROOT / "experiments" / "paper.toml"
 COMPILERS = [c for c in ("cc", "gcc", "clang") if shutil.which(c)]

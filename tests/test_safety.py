@@ -10,17 +10,15 @@ from __future__ import annotations
 
 import copy
 import math
-import sys
 import tomllib
-from pathlib import Path
 
 import numpy as np
 import pytest
 
 from codegen.spec import experiment
 from codegen.spec.errors import SpecError
+from helpers import ROOT, binding_of, core_bytes, vec, write_toml
 
-ROOT = Path(__file__).resolve().parent.parent
 EXPERIMENTS = ROOT / "experiments"
 
 INF = math.inf
@@ -38,11 +36,7 @@ REGION_DEG = ((-30.0, 40.0), (100.0, 200.0))
 @pytest.fixture(scope="module")
 def m(lib):
     """The generated binding module of the loaded library."""
-    return sys.modules[type(lib).__module__]
-
-
-def arr(m, values):
-    return (m._D * 2)(*[float(v) for v in values])
+    return binding_of(lib)
 
 
 def ccfg(m, *, law="pd_simple_gravity", velocity="exact", rate_hz=RATE, cutoff=50.0, counts=0, goal=GOAL,
@@ -50,12 +44,12 @@ def ccfg(m, *, law="pd_simple_gravity", velocity="exact", rate_hz=RATE, cutoff=5
     """A controller configuration; safety fields given by name (region_deg as ((lo, hi), (lo, hi)))."""
     fields = dict(
         law=m.LAWS[law], velocity=m.VELOCITY_MODES[velocity], rate_hz=rate_hz, filter_cutoff_hz=cutoff,
-        encoder_counts=counts, goal=arr(m, goal), kp=arr(m, kp), kv=arr(m, kv), coulomb_feedforward=arr(m, ff),
-        torque_limit=arr(m, limit))
+        encoder_counts=counts, goal=vec(m, *goal), kp=vec(m, *kp), kv=vec(m, *kv), coulomb_feedforward=vec(m, *ff),
+        torque_limit=vec(m, *limit))
     region = safety.pop("region_deg", None)
     if region is not None:
-        fields["region_min"] = arr(m, [math.radians(lo) for lo, _ in region])
-        fields["region_max"] = arr(m, [math.radians(hi) for _, hi in region])
+        fields["region_min"] = vec(m, *[math.radians(lo) for lo, _ in region])
+        fields["region_max"] = vec(m, *[math.radians(hi) for _, hi in region])
     if "safe_action" in safety and isinstance(safety["safe_action"], str):
         safety["safe_action"] = m.SAFE_ACTIONS[safety["safe_action"]]
     fields.update(safety)
@@ -63,19 +57,12 @@ def ccfg(m, *, law="pd_simple_gravity", velocity="exact", rate_hz=RATE, cutoff=5
 
 
 def pcfg(m, *, period_s=PERIOD, step_s=1e-4):
-    return m.PlantConfig(period_s=period_s, step_s=step_s, viscous=arr(m, (0.1, 0.1)), coulomb=arr(m, (0.05, 0.05)),
-                         static_friction=arr(m, (0.07, 0.07)), stribeck_velocity=0.05, smoothing_velocity=0.01)
+    return m.PlantConfig(period_s=period_s, step_s=step_s, viscous=vec(m, 0.1, 0.1), coulomb=vec(m, 0.05, 0.05),
+                         static_friction=vec(m, 0.07, 0.07), stribeck_velocity=0.05, smoothing_velocity=0.01)
 
 
 def deg(*q):
     return np.radians(np.array(q, dtype=float))
-
-
-def core_bytes(h):
-    """The controller state's bytes without its fault counters (which a refused sample is meant to bump)."""
-    s = type(h.state).from_buffer_copy(h.state)
-    s.misses, s.bad_total, s.late_total = 0, 0, 0
-    return bytes(s)
 
 
 def is_plus_zero(u) -> bool:
@@ -577,7 +564,7 @@ def test_bad_safety_config_fails_init(lib, m, case):
     fields = dict(BAD_SAFETY[case])
     for key in ("region_min", "region_max", "torque_limit"):
         if key in fields:
-            fields[key] = arr(m, fields[key])
+            fields[key] = vec(m, *fields[key])
     cfg = ccfg(m)
     for key, value in fields.items():
         setattr(cfg, key, value)
@@ -602,36 +589,6 @@ def paper() -> dict:
     return tomllib.loads((EXPERIMENTS / "paper.toml").read_text(encoding="utf-8"))
 
 
-def dump(data: dict, path: Path) -> Path:
-    """A small TOML writer (as in test_files.py), enough for experiment tables."""
-    def value(v):
-        if isinstance(v, bool):
-            return "true" if v else "false"
-        if isinstance(v, str):
-            return '"' + v.replace("\\", "\\\\").replace('"', '\\"') + '"'
-        if isinstance(v, float):
-            return "inf" if v == INF else "-inf" if v == -INF else "nan" if v != v else repr(v)
-        if isinstance(v, int):
-            return str(v)
-        if isinstance(v, list):
-            return "[" + ", ".join(value(x) for x in v) + "]"
-        raise TypeError(v)
-
-    lines: list[str] = []
-
-    def table(prefix: str, d: dict) -> None:
-        if prefix:
-            lines.append(f"[{prefix}]")
-        lines.extend(f"{k} = {value(v)}" for k, v in d.items() if not isinstance(v, dict))
-        for k, v in d.items():
-            if isinstance(v, dict):
-                table(f"{prefix}.{k}" if prefix else k, v)
-
-    table("", data)
-    path.write_text("\n".join(lines) + "\n", encoding="utf-8")
-    return path
-
-
 def test_experiment_safety_defaults():
     exp = experiment.load(EXPERIMENTS / "paper.toml")
     assert exp.safety == experiment.Safety(
@@ -644,7 +601,7 @@ def test_experiment_safety_keys_load(tmp_path, lib, m):
     data["controller"].update(safe_region_deg=[-30.0, 40.0, -INF, 200.0], region_hysteresis_deg=2.0,
                               safety_det_min=1e-3, det_hysteresis=5e-4, safe_action="damping", max_jitter_s=1e-4,
                               watchdog_limit=5)
-    exp = experiment.load(dump(data, tmp_path / "safe.toml"))
+    exp = experiment.load(write_toml(data, tmp_path / "safe.toml"))
     s = exp.safety
     assert s.region == ((math.radians(-30.0), math.radians(40.0)), (-INF, math.radians(200.0)))
     assert s.region_hysteresis == math.radians(2.0)
@@ -696,7 +653,7 @@ def test_experiment_safety_errors_name_file_and_key(tmp_path, case):
         experiment.parse(copy.deepcopy(data), "exp_under_test.toml")
     assert "exp_under_test.toml" in str(exc.value) and key in str(exc.value), str(exc.value)
     with pytest.raises(SpecError) as exc:
-        experiment.load(dump(data, tmp_path / "my_safety.toml"))
+        experiment.load(write_toml(data, tmp_path / "my_safety.toml"))
     msg = str(exc.value)
     assert "my_safety.toml" in msg and key in msg and "\n" not in msg, msg
 
