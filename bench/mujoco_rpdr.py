@@ -3,7 +3,7 @@
 The Rice Planar Delta Robot (a planar five-bar) is modelled in MJCF as two open
 hinge chains, (q1, q3) from joint 1 at the origin and (q2, q4) from joint 2 at
 (c, 0), whose tips E and F are pinned together by a `connect` equality
-constraint (site semantics). Parameters are those of ../shared/docs/rpdr-model.md
+constraint (site semantics). Parameters are those of the RPDR model sheet (section 4; codegen/mechanisms/rpdr.toml)
 section 4; the experiment is its section 5 (experiments/paper_ideal.toml): PD plus
 simple gravity compensation at 1 kHz with a zero-order hold, 2 s, exact velocity,
 no friction.
@@ -23,7 +23,7 @@ along sigma(q), is computed as a check.
 Runs in any venv with mujoco and numpy; it imports nothing from this repository:
 
     python3 -m venv /tmp/mjvenv && /tmp/mjvenv/bin/pip install mujoco==3.17.0 numpy
-    /tmp/mjvenv/bin/python bench/mujoco_rpdr.py [--compare ../shared/reference/rpdr_paper_ideal.csv]
+    /tmp/mjvenv/bin/python bench/mujoco_rpdr.py [--compare tests/data/rpdr_paper_ideal.csv]
 """
 from __future__ import annotations
 
@@ -331,7 +331,7 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--duration", type=float, default=2.0)
     ap.add_argument("--substeps", type=int, default=10)
     ap.add_argument("--repeats", type=int, default=5)
-    ap.add_argument("--compare", metavar="CSV", help="reference trajectory, e.g. ../shared/reference/rpdr_paper_ideal.csv")
+    ap.add_argument("--compare", metavar="CSV", help="reference trajectory, e.g. tests/data/rpdr_paper_ideal.csv")
     ap.add_argument("--no-variants", action="store_true", help="only the default constraint softness")
     args = ap.parse_args(argv)
 

@@ -1,7 +1,7 @@
 """numpy_rpdr.py - the RPDR reduced model written by hand from the model sheet, in plain numpy (one point per call).
 
 This is the "plain numpy" row of a benchmark: the kind of model a user would
-write from shared/docs/rpdr-model.md (sections 1, 3 and 4) without any code
+write from the RPDR model sheet (sections 1, 3 and 4) without any code
 generation. Nothing is vectorised over points, nothing is cached between
 calls, nothing is compiled.
 

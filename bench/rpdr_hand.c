@@ -1,7 +1,7 @@
 /*
  * rpdr_hand.c - the RPDR reduced model written and optimised by hand (see
  * rpdr_hand.h). The mathematics is the model sheet's
- * (/work/shared/docs/rpdr-model.md); the parameters are its section 4.
+ * (the RPDR model sheet); the parameters are its section 4.
  *
  * Route, in absolute angles p = (q1, q2, theta3, theta4), ci = cos(theta_i),
  * si = sin(theta_i) (theta1 = q1, theta2 = q2), cij = cos(theta_i - theta_j),

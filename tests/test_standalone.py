@@ -13,7 +13,7 @@ from helpers import ROOT
 # (/work/..., /home/<user>/..., /root/..., /Users/...). /tmp and /dev are not.
 FORBIDDEN = re.compile(r"\.\./shared\b|/\s*[\"']shared\b|(?<![\w.~-])/(?:work|home|root|Users)/")
 PROSE = (".md", ".txt")                 # prose may say what `make contract` reads beside the checkout
-CHECKED = ("tests", "codegen", "templates", "experiments")    # what a user installs, and what tests it
+CHECKED = ("tests", "codegen", "templates", "experiments", "bench", "embedded")    # what ships, tests and measures it
 
 
 def tracked_files() -> list[str]:

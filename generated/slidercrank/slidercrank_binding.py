@@ -48,7 +48,6 @@ VELOCITY_MODES = { "exact": 0, "filtered": 1 }
 REAL = np.float64            # the C real type of this build
 C_REAL = ctypes.c_double
 C_REAL_P = ctypes.POINTER(C_REAL)
-_D, _DP = C_REAL, C_REAL_P        # their older names, which callers still use: (_D * N)(...), data_as(_DP)
 _LONG = ctypes.c_long
 
 # function: (input names, input widths, output widths) of the batch entry points.
