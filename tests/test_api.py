@@ -108,3 +108,15 @@ def test_a_users_mechanism_is_rebuilt_exactly_when_its_manifest_says(tmp_path):
     cg.build(cg.load_mechanism(path), workdir=tmp_path, progress=said.append)
     assert any("changed after generation" in s for s in said)
     assert "edited by hand" not in model_c.read_text()
+
+
+def test_the_cli_runs_a_built_model_without_sympy_or_casadi(tmp_path):
+    """`ccgen simulate` and `ccgen eval` of a built-in: every parser is registered, none of them derives."""
+    out = tmp_path / "run.csv"
+    code = ("import sys\nfrom codegen import cli\n"
+            f"rc = cli.main(['simulate', '--experiment', 'paper', '--output', {str(out)!r}])\n"
+            f"print(rc, sorted(m for m in {HEAVY!r} if m in sys.modules))\n")
+    r = subprocess.run([sys.executable, "-c", code], cwd=ROOT, capture_output=True, text=True, timeout=600)
+    assert r.returncode == 0, r.stderr
+    assert r.stdout.strip().splitlines()[-1] == "0 []"
+    assert out.read_text().startswith("t,q1,q2,")

@@ -43,7 +43,7 @@ def test_cached_per_digest_and_options():
 
 def test_generation_and_analyses_derive_once(monkeypatch):
     """Generating the RPDR, certifying it and mapping its singularities run the symbolic stages once."""
-    from codegen.analysis import certify, singularities
+    from codegen.analysis import gain_bounds, singularities
     from codegen.emit.generate import sources
 
     calls = []
@@ -52,7 +52,7 @@ def test_generation_and_analyses_derive_once(monkeypatch):
     monkeypatch.setattr(derivation_mod, "kinematics", lambda *a, **k: calls.append(a) or real(*a, **k))
     mech = mechanism.load("rpdr")
     files = sources(mech, Options())
-    certify.Model(derivation(mech))
+    gain_bounds.Model(derivation(mech))
     singularities.problem(mech)
     assert len(calls) == 1, f"{len(calls)} derivations"
     assert derivation(mech).link_angles        # the one the C is generated from: link angles (closed-form σ)
@@ -108,7 +108,7 @@ def test_certify_gradient_matches_a_joint_coordinate_derivation(lib):
     """certify's ∂g/∂q at the compiled σ's q' (joint coordinates), through the link-angle derivation and
     to_own, equals ∂g/∂q of the same mechanism derived in joint coordinates: the mapping is what the
     analysis needs, not a second derivation in its use."""
-    from codegen.analysis.certify import Model
+    from codegen.analysis.gain_bounds import Model
     from codegen.derive.symbols import lambdify
 
     mech = mechanism.load("rpdr")

@@ -31,7 +31,6 @@ from pathlib import Path
 from typing import Any
 from collections.abc import Callable
 
-import casadi as ca
 import numpy as np
 
 from codegen.spec.errors import SpecError, shown
@@ -65,6 +64,7 @@ class Problem:
 
 def problem(mech: Mechanism) -> Problem:
     """Check that `mech` is covered and build d(q), its Jacobian and the closure margin; SpecError otherwise."""
+    import casadi as ca     # only when mapping: the CLI starts without it
     if len(mech.independent) != 2:
         raise SpecError(f"{mech.source}: {len(mech.independent)} independent coordinate(s); {SUPPORTED}")
     if len(mech.loops) != 1:
