@@ -112,20 +112,24 @@ SAN_CC         ?= clang
 VG_CC          ?= gcc
 HARNESS_CFLAGS := -std=c99 -g -O1 -Wall -Wextra
 SANITIZE       := -fsanitize=address,undefined,float-divide-by-zero -fno-sanitize-recover=all -fno-omit-frame-pointer
-C_TOOL_HDRS    := tests/c/common.h tests/c/checks.h
+C_TOOL_HDRS    := tests/c/common.h tests/c/checks.h tests/c/checks_core.h tests/c/checks_model.h tests/c/checks_control.h
+# the harness: the runner and one source per family of cases (tests/c/harness.h lists them)
+HARNESS_SRCS   := tests/c/harness.c tests/c/harness_model.c tests/c/harness_boundaries.c tests/c/harness_null.c \
+                  tests/c/harness_friction.c tests/c/harness_controller.c tests/c/harness_controller_safety.c \
+                  tests/c/harness_plant.c
 mech_flags = -DMECH=$(1) -DMECHU=$(shell echo $(1) | tr a-z A-Z) -Igenerated/$(1) -Itests/c
 mech_srcs = $(wildcard generated/$(1)/*.c)
 mech_deps = $(wildcard generated/$(1)/*.c generated/$(1)/*.h generated/$(1)/*.inc)
 
 .SECONDEXPANSION:
-build/harness/%-asan: tests/c/harness.c $(C_TOOL_HDRS) $$(call mech_deps,$$*)
+build/harness/%-asan: $(HARNESS_SRCS) tests/c/harness.h $(C_TOOL_HDRS) $$(call mech_deps,$$*)
 	@mkdir -p $(@D)
-	$(SAN_CC) $(HARNESS_CFLAGS) $(SANITIZE) $(call mech_flags,$*) $< $(call mech_srcs,$*) -lm -o $@
+	$(SAN_CC) $(HARNESS_CFLAGS) $(SANITIZE) $(call mech_flags,$*) $(HARNESS_SRCS) $(call mech_srcs,$*) -lm -o $@
 
 # valgrind 3.19 cannot read clang 14's DWARF 5, hence gcc; no sanitizers, -O1 -g
-build/harness/%-vg: tests/c/harness.c $(C_TOOL_HDRS) $$(call mech_deps,$$*)
+build/harness/%-vg: $(HARNESS_SRCS) tests/c/harness.h $(C_TOOL_HDRS) $$(call mech_deps,$$*)
 	@mkdir -p $(@D)
-	$(VG_CC) $(HARNESS_CFLAGS) $(call mech_flags,$*) $< $(call mech_srcs,$*) -lm -o $@
+	$(VG_CC) $(HARNESS_CFLAGS) $(call mech_flags,$*) $(HARNESS_SRCS) $(call mech_srcs,$*) -lm -o $@
 
 build/fuzz/%-fuzz: tests/c/fuzz.c $(C_TOOL_HDRS) $$(call mech_deps,$$*)
 	@mkdir -p $(@D)

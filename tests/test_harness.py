@@ -1,7 +1,7 @@
 """test_harness.py - the C robustness tools of tests/c: sanitizers, valgrind, the soak (libFuzzer: `make fuzz`).
 
 Every build goes through the Makefile's rules into build/ (never generated/ or tests/):
-  build/harness/<m>-asan   tests/c/harness.c under ASan + UBSan (+ float-divide-by-zero), no recovery
+  build/harness/<m>-asan   tests/c/harness*.c under ASan + UBSan (+ float-divide-by-zero), no recovery
   build/harness/<m>-vg     the same harness, -O1 -g, no sanitizers, run under valgrind
   build/soak/<m>-soak      10^6 controller samples against the plant with injected faults (-O2)
 The jobs (build, then run) are started together on a small thread pool, so that the

@@ -147,8 +147,16 @@ CC_UNUSED static int usable(const double *x, long n)
     return 1;
 }
 
-/* A small deterministic generator (xorshift64*), so that every run is the same. */
-CC_UNUSED static unsigned long long rng_state = 0x9E3779B97F4A7C15ull;
+/* A small deterministic generator (xorshift64*), so that every run is the same. A program
+ * of several translation units defines CC_SHARED_RNG to the name of one state they share
+ * (defined once, = CC_RNG_SEED); else each includer has its own. */
+#define CC_RNG_SEED 0x9E3779B97F4A7C15ull
+#ifdef CC_SHARED_RNG
+extern unsigned long long CC_SHARED_RNG;
+#define rng_state CC_SHARED_RNG
+#else
+CC_UNUSED static unsigned long long rng_state = CC_RNG_SEED;
+#endif
 CC_UNUSED static unsigned long long rng_next(void)
 {
     rng_state ^= rng_state >> 12;
