@@ -54,6 +54,12 @@ def binding(lib):
     return binding_of(lib)
 
 
+@pytest.fixture(scope="session")
+def m(binding):
+    """The same binding module, by the short name the safety and property tests use (m.ControllerConfig)."""
+    return binding
+
+
 def workspace_points(n: int, seed: int, min_abs_sin: float = 0.2) -> tuple[np.ndarray, np.ndarray]:
     """n random (q, q̇) in the RPDR's reachable region, |sin(θ3 − θ4)| ≥ min_abs_sin, |q̇| ≤ 5 rad/s.
 
