@@ -129,6 +129,23 @@ def test_code_files_stay_under_500_lines():
     assert not long, long
 
 
+def test_every_text_file_stays_under_500_lines():
+    """Every tracked text file (the tests, tests/c, templates, docs, ...) is under 500 lines; generated/ and
+    tests/data/ are written by tools and excepted."""
+    long = {}
+    for p in tracked((".",)):
+        rel = p.relative_to(ROOT).as_posix()
+        if rel.startswith(("generated/", "tests/data/")) or not p.is_file():
+            continue
+        try:
+            n = len(p.read_text(encoding="utf-8").splitlines())
+        except UnicodeDecodeError:
+            continue                                    # a binary file has no lines to count
+        if n >= MAX_LINES:
+            long[rel] = n
+    assert not long, long
+
+
 @pytest.mark.parametrize("name", sorted(modules()))
 def test_each_module_says_in_its_first_line_what_it_is_for(name):
     path = modules()[name]
