@@ -120,3 +120,11 @@ def test_the_cli_runs_a_built_model_without_sympy_or_casadi(tmp_path):
     assert r.returncode == 0, r.stderr
     assert r.stdout.strip().splitlines()[-1] == "0 []"
     assert out.read_text().startswith("t,q1,q2,")
+
+
+def test_every_builtins_generated_folder_ships_as_a_package():
+    """pyproject lists codegen.generated.<m> for each built-in (else setuptools warns and may drop it)."""
+    import tomllib
+    from codegen.spec.mechanism import builtin_names
+    packages = tomllib.loads((ROOT / "pyproject.toml").read_text())["tool"]["setuptools"]["packages"]
+    assert {f"codegen.generated.{m}" for m in builtin_names()} <= set(packages)
