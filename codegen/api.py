@@ -80,6 +80,20 @@ class Model:
         """The full configuration q' = σ(q) (N, n_full) on the generated assembly branch, and the status."""
         return self.library.sigma(q)
 
+    def outputs(self, q: ArrayLike) -> tuple[np.ndarray, np.ndarray]:
+        """The world poses of the file's `outputs` at σ(q): (N, len(output_columns)) and the status (N,).
+
+        Columns `output_columns`: a point's <name>_x, <name>_y (m, world frame, "." written "_"); a
+        link's origin (its joint point) and its rotation matrix <name>_R11 .. <name>_R33, row-major.
+        The status is σ's, with zero rows where it is non-zero. ValueError if the file lists no outputs.
+        """
+        return self.library.outputs(q)
+
+    @property
+    def output_columns(self) -> tuple[str, ...]:
+        """The names of the columns of `outputs` (empty when the file lists none)."""
+        return self.mechanism.output_columns
+
     def status_text(self, code: int) -> str:
         """What a status code means."""
         return self.library.status_text(code)

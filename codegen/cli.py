@@ -130,18 +130,27 @@ def cmd_eval(args: argparse.Namespace) -> int:
     header = qcols + qdcols + list(mech.passive_columns)
     header += [f"D{i + 1}{j + 1}" for i in range(n) for j in range(n)]
     header += [f"Cqd{i + 1}" for i in range(n)] + [f"g{i + 1}" for i in range(n)] + ["status"]
+    # the file's `outputs` after the existing columns; a row whose model or outputs failed has zeros in both
+    status = res["status"]
+    if mech.outputs:
+        poses, pose_status = lib.outputs(np.ascontiguousarray(data[:, :n]))
+        status = np.where(status != 0, status, pose_status)
+        poses[status != 0] = 0.0
+        header += list(mech.output_columns)
 
     def write(f) -> None:
         w = csv.writer(f, lineterminator="\n")
         w.writerow(header)
         for k in range(data.shape[0]):
-            vals = list(data[k]) + list(res["qp"][k, passive]) + list(res["D"][k].ravel()) \
-                + list(res["Cqdot"][k]) + list(res["g"][k])
-            w.writerow([_fmt(v) for v in vals] + [int(res["status"][k])])
+            model = list(res["qp"][k, passive]) + list(res["D"][k].ravel()) + list(res["Cqdot"][k]) \
+                + list(res["g"][k])
+            vals = list(data[k]) + ([0.0] * len(model) if status[k] else model)
+            tail = [_fmt(v) for v in poses[k]] if mech.outputs else []
+            w.writerow([_fmt(v) for v in vals] + [int(status[k])] + tail)
 
     _atomic_write(Path(args.output), write)
     _say(f"eval: {mech.name}, assembly mode {options.assembly}: {data.shape[0]} points -> {shown(args.output)}")
-    bad = int(np.count_nonzero(res["status"]))
+    bad = int(np.count_nonzero(status))
     if bad:
         _say(f"eval: {bad} of {data.shape[0]} points returned a non-zero status (see the status column)")
     return EXIT_OK

@@ -190,3 +190,22 @@ def to_link(kin: Kinematics, qprime: list[float]) -> list[float]:
     for _ in range(len(x)):     # offset_i depends on ancestors only: depth iterations reach the fixed point
         x = [qprime[i] + float(offset[i](*x)) for i in range(len(x))]
     return x
+
+
+def output_exprs(kin: Kinematics) -> list[sp.Expr]:
+    """The world poses of the mechanism's `outputs`, flat in their column order (codegen.spec.poses).
+
+    A point gives its base-frame (x, y), m; a link its frame's origin (its joint point)
+    and its rotation as a 3x3 matrix, row-major: the planar rotation by the link's
+    absolute angle about z, so R33 = 1 and R13 = R23 = R31 = R32 = 0.
+    """
+    out: list[sp.Expr] = []
+    for o in kin.mechanism.outputs:
+        pose = kin.poses[o.link]
+        pos = pose.origin if o.point is None else kin.point(PointRef(o.link, o.point))
+        out += [pos[0], pos[1]]
+        if o.point is None:
+            c, s = sp.cos(pose.theta), sp.sin(pose.theta)
+            zero, one = sp.Integer(0), sp.Integer(1)
+            out += [c, -s, zero, s, c, zero, zero, zero, one]
+    return out

@@ -14,6 +14,7 @@ import casadi as ca
 import sympy as sp
 
 from codegen.derive.derivation import Derivation, derive
+from codegen.derive.kinematics import output_exprs
 from codegen.derive.reduce import DET_PHI_P, Reduced
 from codegen.derive.sigma import Sigma
 from codegen.emit.to_casadi import Translator, nonzero
@@ -40,6 +41,7 @@ class Registry:
     n_full: int         # free-system coordinates
     n_loops: int
     kernels: tuple[Kernel, ...]
+    n_outputs: int = 0  # values of the `outputs` kernel (0: the mechanism has none)
     # Whether a model kernel reads a dependent angle of q' itself rather than only its
     # (cos, sin): the closed-form σ kernel leaves those angles to the C (atan2 of cs),
     # which then fills them in before any model kernel runs.
@@ -172,8 +174,14 @@ def register(red: Reduced, sig: Sigma) -> Registry:
         ("dynamics", "qddot solving D qddot = tau - C qdot - g, det psi_q', and the LDL^T pivots over D's diagonal",
          [("qp", qp), ("cs", cs), ("qdot", qd), ("tau", tau)], [("qddot", qdd), ("det", det), ("pivots", pivots)]),
     ]
+    # the world poses of the file's `outputs` (none: no kernel, and no entry point in the C)
+    poses = t_model.matrix(output_exprs(kin)) if mech.outputs else ca.SX(0, 1)
+    if mech.outputs:
+        specs.append(("outputs", "the world positions of the outputs' points and links (m) and each link's rotation "
+                      "matrix (row-major), in the order of the output columns",
+                      [("qp", qp), ("cs", cs)], [("out", poses)]))
     model_outputs = ca.vertcat(D.reshape((-1, 1)), Cqd, g, det, t_model.matrix(red.C), t_model(red.V),
-                               t_model.matrix(red.phi))
+                               t_model.matrix(red.phi), poses)
     model_angles = sig.kind != "closed" or any(
         ca.depends_on(model_outputs, qp[i]) for i in red.passive if revolute[i])
     if sig.kind == "closed":
@@ -202,7 +210,7 @@ def register(red: Reduced, sig: Sigma) -> Registry:
                          [a for a, _ in ins], [b for b, _ in outs], opts)
         kernels.append(Kernel(name, doc, fn, tuple((a, x.numel()) for a, x in ins),
                               tuple((b, y.numel()) for b, y in outs)))
-    return Registry(mech.name, n, n_full, len(mech.loops), tuple(kernels), model_angles)
+    return Registry(mech.name, n, n_full, len(mech.loops), tuple(kernels), poses.numel(), model_angles)
 
 
 _REGISTRIES: weakref.WeakKeyDictionary[Derivation, Registry] = weakref.WeakKeyDictionary()

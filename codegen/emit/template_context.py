@@ -57,7 +57,10 @@ def context(mech: Mechanism, registry: Registry, sigma: Sigma, options: Options)
         })
     n = registry.n
     sizes = {"q": n, "qdot": n, "u": n, "qp": registry.n_full, "guess": registry.n_full, "residual": 1, "D": n * n, "C": n * n, "Cqdot": n,
-             "g": n, "V": 1, "det": 1, "qddot": n, "cs": 2 * registry.n_full}
+             "g": n, "V": 1, "det": 1, "qddot": n, "cs": 2 * registry.n_full,
+             "out": registry.n_outputs}
+    # the outputs' batch only where the file has outputs: a mechanism without them gets no entry point
+    batch_table = BATCHES + ((("outputs", ("q",), ("out",)),) if registry.n_outputs else ())
     passive_names = list(mech.passive)
     # An iterative sigma converges fastest from the last q': the controller then keeps it in its state.
     warm_start = sigma.kind == "newton"
@@ -84,8 +87,12 @@ def context(mech: Mechanism, registry: Registry, sigma: Sigma, options: Options)
         "batches": [
             {"fn": fn, "ins": [(a, sizes[a]) for a in ins], "outs": [(b, sizes[b]) for b in outs],
              "in_names": list(ins), "in_sizes": [sizes[a] for a in ins], "out_sizes": [sizes[b] for b in outs]}
-            for fn, ins, outs in BATCHES
+            for fn, ins, outs in batch_table
         ],
+        "n_outputs": registry.n_outputs,
+        "output_columns": list(mech.output_columns),
+        "output_names": [o.name for o in mech.outputs],
+        "output_columns_c": _c_string(",".join(mech.output_columns)),
         "n_loops": registry.n_loops,
         "n_log": 1 + 3 * n,
         "coordinates": list(mech.coordinates),

@@ -181,6 +181,9 @@ class Library:
         self.path = Path(path)
         self.lib = ctypes.CDLL(str(self.path))
         self.name, self.real, self.n, self.n_full, self.n_log = b.MECHANISM, b.REAL, b.N, b.N_FULL, b.N_LOG
+        # the file's `outputs`: a binding without them has neither constant, and its C no outputs entry point
+        self.output_columns: tuple[str, ...] = tuple(getattr(b, "OUTPUT_COLUMNS", ()))
+        self.n_outputs: int = getattr(b, "N_OUTPUTS", 0)
         digest = self._fn("digest", [], ctypes.c_char_p)
         built = digest().decode("ascii")
         if built != b.MECHANISM_DIGEST:
@@ -274,6 +277,18 @@ class Library:
         """q̈ solving D q̈ = u − C q̇ − g, rad/s², and status."""
         (qdd,), st = self.batch("forward_dynamics", q, qdot, u)
         return qdd, st
+
+    def outputs(self, q: Any) -> tuple[np.ndarray, np.ndarray]:
+        """The world poses of the mechanism's `outputs` at σ(q): (rows, N_OUTPUTS) in the order of
+        OUTPUT_COLUMNS (m; a link's rotation matrix row-major), and status (σ's; zero rows where non-zero).
+
+        A mechanism whose file has no `outputs` has no such entry point: ValueError.
+        """
+        if not self.n_outputs:
+            raise ValueError(f"{self.name}: the mechanism has no outputs (list links and points in its file's "
+                             "`outputs = [...]`)")
+        (out,), st = self.batch("outputs", q)
+        return out, st
 
     # ---- controller, plant and runs -------------------------------------
 

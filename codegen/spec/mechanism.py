@@ -10,6 +10,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+from codegen.spec import poses
 from codegen.spec.errors import SpecError
 from codegen.spec.toml_schema import MAGNITUDE_LIMIT, Table as _Table, read_toml
 
@@ -146,6 +147,9 @@ class Mechanism:
     singular_det_tol: float
     sigma: SigmaOptions = SigmaOptions()
     source: str = ""
+    # `outputs`: the links and points whose world poses the C returns. Not in the repr, so that a file
+    # without them keeps its digest; digest() adds them when there are any.
+    outputs: tuple[poses.Output, ...] = dataclasses.field(default=(), repr=False)
 
     @property
     def coordinates(self) -> tuple[str, ...]:
@@ -164,6 +168,11 @@ class Mechanism:
         if numbered and self.coordinates[:len(self.independent)] == self.independent:
             return self.passive
         return tuple(f"p{i + 1}" for i in range(len(self.passive)))
+
+    @property
+    def output_columns(self) -> tuple[str, ...]:
+        """The columns of the outputs, in order: <name>_x, <name>_y, and a link's <name>_R11 .. _R33."""
+        return poses.columns(self.outputs)
 
     def link(self, name: str) -> Link:
         """The link called `name`."""
@@ -184,7 +193,10 @@ class Options:
 
 def digest(mech: Mechanism) -> str:
     """A fingerprint of the mechanism description (not the file's name)."""
-    return hashlib.sha256(repr(dataclasses.replace(mech, source="")).encode()).hexdigest()[:16]
+    text = repr(dataclasses.replace(mech, source=""))
+    if mech.outputs:
+        text += f"|outputs={mech.outputs!r}"
+    return hashlib.sha256(text.encode()).hexdigest()[:16]
 
 
 def build_digest(mech: Mechanism, options: Options) -> str:
@@ -401,9 +413,11 @@ def parse(data: dict[str, Any], where: str) -> Mechanism:
             raise SpecError(f"{where}.independent: no joint named {c!r}")
     assembly = _assembly(top.table("assembly"), by_name, len(coords))
     sigma = _sigma_options(top.table("sigma"))
+    outputs = poses.parse(top.raw("outputs", None), f"{where}.outputs",
+                          {link.name: link.point_names for link in links})
     top.done()
     mech = Mechanism(name, description, tuple(links), tuple(joints), tuple(loops), tuple(independent),
-                     (gravity[0], gravity[1]), assembly, tol, sigma, where)
+                     (gravity[0], gravity[1]), assembly, tol, sigma, where, outputs)
     _check_structure(mech)
     return mech
 
