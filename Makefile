@@ -139,14 +139,32 @@ build/fuzz/%-fuzz: tests/c/fuzz.c $(C_TOOL_HDRS) $$(call mech_deps,$$*)
 	clang $(HARNESS_CFLAGS) -fsanitize=fuzzer,address,undefined,float-divide-by-zero -fno-sanitize-recover=all \
 	  $(call mech_flags,$*) $< $(call mech_srcs,$*) -lm -o $@
 
+# The tests/data mechanisms with `outputs` (no built-in lists any, so the built-ins' C has no outputs entry
+# point): generated into build/data-gen/<m>/, then the same harness and fuzz target (build/data-harness/<m>-asan,
+# build/data-fuzz/<m>-fuzz), so the outputs entry points get the sanitizer, edge-vector and fuzz coverage.
+DATA_C_MECHS   := mylinkout rrr3out
+data_flags = -DMECH=$(1) -DMECHU=$(shell echo $(1) | tr a-z A-Z) -Ibuild/data-gen/$(1) -Itests/c
+build/data-gen/%/manifest.json: tests/data/%.toml $(STAMP)
+	$(CCGEN) generate --mechanism $< --output-dir build/data-gen --quiet
+
+build/data-harness/%-asan: $(HARNESS_SRCS) tests/c/harness.h $(C_TOOL_HDRS) build/data-gen/%/manifest.json
+	@mkdir -p $(@D)
+	$(SAN_CC) $(HARNESS_CFLAGS) $(SANITIZE) $(call data_flags,$*) $(HARNESS_SRCS) build/data-gen/$*/*.c -lm -o $@
+
+build/data-fuzz/%-fuzz: tests/c/fuzz.c $(C_TOOL_HDRS) build/data-gen/%/manifest.json
+	@mkdir -p $(@D)
+	clang $(HARNESS_CFLAGS) -fsanitize=fuzzer,address,undefined,float-divide-by-zero -fno-sanitize-recover=all \
+	  $(call data_flags,$*) $< build/data-gen/$*/*.c -lm -o $@
+
 build/soak/%-soak: tests/c/soak.c tests/c/common.h $$(call mech_deps,$$*)
 	@mkdir -p $(@D)
 	cc -std=c99 -O2 -Wall -Wextra $(call mech_flags,$*) $< $(call mech_srcs,$*) -lm -o $@
 
-harness: $(C_MECHS:%=build/harness/%-asan) $(VALGRIND_MECHS:%=build/harness/%-vg)
+harness: $(C_MECHS:%=build/harness/%-asan) $(DATA_C_MECHS:%=build/data-harness/%-asan) \
+         $(VALGRIND_MECHS:%=build/harness/%-vg)
 	@fail=0; \
-	for m in $(C_MECHS); do \
-	  echo "== harness $$m (ASan + UBSan)"; build/harness/$$m-asan || fail=1; \
+	for h in $(C_MECHS:%=build/harness/%-asan) $(DATA_C_MECHS:%=build/data-harness/%-asan); do \
+	  echo "== harness $$(basename $$h -asan) (ASan + UBSan)"; $$h || fail=1; \
 	done; \
 	for m in $(VALGRIND_MECHS); do \
 	  echo "== harness $$m (valgrind)"; \
@@ -154,14 +172,15 @@ harness: $(C_MECHS:%=build/harness/%-asan) $(VALGRIND_MECHS:%=build/harness/%-vg
 	done; \
 	exit $$fail
 
-fuzz: $(C_MECHS:%=build/fuzz/%-fuzz)
+fuzz: $(C_MECHS:%=build/fuzz/%-fuzz) $(DATA_C_MECHS:%=build/data-fuzz/%-fuzz)
 	@fail=0; \
-	for m in $(C_MECHS); do \
+	for f in $(C_MECHS:%=build/fuzz/%-fuzz) $(DATA_C_MECHS:%=build/data-fuzz/%-fuzz); do \
+	  m=$$(basename $$f -fuzz); \
 	  if [ $$m = $(FUZZ_MECH) ]; then s=$(FUZZ_SECONDS); else s=$(FUZZ_OTHER_SECONDS); fi; \
 	  [ "$$s" -gt 0 ] || continue; \
 	  mkdir -p build/fuzz/corpus-$$m build/fuzz/artifacts-$$m; \
 	  echo "== fuzz $$m for $$s s (log: build/fuzz/$$m.log)"; \
-	  if build/fuzz/$$m-fuzz -max_total_time=$$s -timeout=10 -print_final_stats=1 $(FUZZ_FLAGS) \
+	  if $$f -max_total_time=$$s -timeout=10 -print_final_stats=1 $(FUZZ_FLAGS) \
 	       -artifact_prefix=build/fuzz/artifacts-$$m/ build/fuzz/corpus-$$m > build/fuzz/$$m.log 2>&1; then \
 	    grep -E '^(Done|stat::number_of_executed_units|stat::average_exec_per_sec)' build/fuzz/$$m.log; \
 	  else \

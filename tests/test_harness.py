@@ -30,6 +30,7 @@ pytestmark = pytest.mark.slow      # `make test-fast` leaves it out: sanitizers,
 
 MECHS = builtin_names()                 # every built-in, as the Makefile's C_MECHS
 VALGRIND_MECHS = ["rpdr", "rrr3"]
+DATA_MECHS = ["mylinkout", "rrr3out"]   # tests/data mechanisms with `outputs`, as the Makefile's DATA_C_MECHS
 SOAK_SAMPLES = 1_000_000
 BUILD = ROOT / "build"
 
@@ -70,6 +71,11 @@ def job_asan(m: str) -> dict:
     return fail or _run([str(BUILD / "harness" / f"{m}-asan")], timeout=900)
 
 
+def job_data_asan(m: str) -> dict:
+    fail = _built(f"build/data-harness/{m}-asan")
+    return fail or _run([str(BUILD / "data-harness" / f"{m}-asan")], timeout=900)
+
+
 def job_valgrind(m: str) -> dict:
     fail = _built(f"build/harness/{m}-vg")
     return fail or _run(["valgrind", "-q", "--error-exitcode=1", "--leak-check=full",
@@ -92,6 +98,8 @@ for _m in MECHS:
     JOBS[("soak", _m)] = job_soak
 for _m in VALGRIND_MECHS:
     JOBS[("valgrind", _m)] = job_valgrind
+for _m in DATA_MECHS:
+    JOBS[("asan", _m)] = job_data_asan
 
 
 def _needed(key) -> bool:
@@ -141,7 +149,7 @@ def _failures(text: str, limit: int = 60) -> str:
 
 # ---- the sanitizer harness ------------------------------------------------------------------
 
-@pytest.mark.parametrize("job", [("asan", m) for m in MECHS], ids=MECHS)
+@pytest.mark.parametrize("job", [("asan", m) for m in MECHS + DATA_MECHS], ids=MECHS + DATA_MECHS)
 def test_harness_under_sanitizers(jobs, job):
     """Every entry point on the edge vectors, ASan + UBSan + float-divide-by-zero, no recovery."""
     res = result(jobs, job)

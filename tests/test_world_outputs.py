@@ -67,7 +67,11 @@ def test_header_declares_outputs(four):
 
 
 def _hand_fourbar(q):
-    """Crank tip A, rocker tip B (the circle intersection with B_y >= 0 when exactly one has it), or None."""
+    """Crank tip A, and rocker tip B or None where the loop cannot close.
+
+    B is the circle intersection to the left of the line from A to the rocker pivot P: the
+    branch of the file's det_sign = -1 (the rocker tip up at small crank angles, checked below).
+    """
     a = np.array([L1 * np.cos(q), L1 * np.sin(q)])
     p = np.array([GROUND, 0.0])
     d = np.linalg.norm(p - a)
@@ -78,9 +82,12 @@ def _hand_fourbar(q):
     h = np.sqrt(L2**2 - x**2)
     e = (p - a) / d
     perp = np.array([-e[1], e[0]])
-    cands = [a + x * e + h * perp, a + x * e - h * perp]
-    up = [b for b in cands if b[1] >= 0.0]
-    return a, (up[0] if len(up) == 1 else None)
+    return a, a + x * e + h * perp
+
+
+def test_hand_branch_is_rocker_up():
+    for q in (-0.5, 0.0, 0.3, 1.0):
+        assert _hand_fourbar(q)[1][1] > 0.1
 
 
 def test_fourbar_against_hand_geometry(four):
@@ -106,7 +113,7 @@ def test_fourbar_against_hand_geometry(four):
         assert np.max(np.abs(_cols(four, row, "crank_tip", "x", "y")[0] - a)) <= 1e-12
         assert np.max(np.abs(_cols(four, row, "coupler", "x", "y")[0] - a)) <= 1e-12
         assert np.max(np.abs(_rotation(four, row, "crank")[0] - _rot3(q[k, 0]))) <= 1e-15
-        if b is None or d > L2 + L3 - 5e-3:
+        if d > L2 + L3 - 5e-3:
             continue
         # B from the other branch formula: rounding amplified by the intersection's conditioning, which
         # is below ~30 once |A - P| is 5 mm from the reach limit; 1e-10 m covers it with room
@@ -233,7 +240,6 @@ def test_column_clash_refused():
     data["link"][2]["name"] = "crank_tip"
     data["joint"][2]["link"] = "crank_tip"
     data["loop"][0]["b"] = "crank_tip"
-    data["assembly"]["point"] = "crank_tip.tip"
     data["outputs"] = ["crank.tip", "crank_tip"]
     with pytest.raises(SpecError, match=r"'crank\.tip' and 'crank_tip' would both give the column 'crank_tip_x'"):
         mechanism.parse(data, "x.toml")

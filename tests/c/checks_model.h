@@ -181,6 +181,21 @@ CC_UNUSED static int probe_model(const double *q, const double *qd, const double
                   "forward_dynamics_from: NONFINITE_INPUT iff q, qdot or u is refused");
         }
     }
+#if HAS_OUTPUTS
+    {
+        double out[NOUT];
+        ctx_set("outputs", q, NULL, NULL, NULL);
+        fill(out, NOUT, NAN);
+        s = M(outputs)(q, out);
+        check_status(s, SET_MODEL, "outputs: documented status");
+        check_out(s, out, NOUT, "outputs: out = 0 on error", "outputs: out finite");
+        CHECK((s == ST_INPUT) == ref_q, "outputs: NONFINITE_INPUT iff q is refused");
+        CHECK(follows_sigma(s, s_sigma), "outputs: status follows sigma's");
+        fill(out, NOUT, NAN);
+        CHECK(M(outputs)(NULL, out) == ST_NULL && all_zero(out, NOUT), "outputs(q NULL): NULL_POINTER, out = 0");
+        CHECK(M(outputs)(q, NULL) == ST_NULL, "outputs(out NULL): NULL_POINTER");
+    }
+#endif
     return s_sigma;
 }
 
@@ -317,6 +332,32 @@ CC_UNUSED static void probe_batches(long n, const double *q, const double *qd, c
         if (s1 != ST_OK && first == ST_OK) first = s1;
     }
     BATCH_RET("forward_dynamics_batch");
+#if HAS_OUTPUTS
+    {
+        double *o = (double *)malloc((size_t)cap * NOUT * sizeof(double));
+        double one_o[NOUT];
+        if (!o) {
+            CHECK(0, "batch: out of memory in the harness");
+        } else {
+            ctx_set("outputs_batch", NULL, NULL, NULL, NULL);
+            BATCH_RESET();
+            fill(o, cap * NOUT, NAN);
+            ret = M(outputs_batch)(n, q, o, st);
+            first = ST_OK;
+            for (k = 0; k < rows; ++k) {
+                fill(one_o, NOUT, NAN);
+                s1 = M(outputs)(q + k * N, one_o);
+                CHECK(st[k] == s1 && same_bits(o + k * NOUT, one_o, NOUT), "outputs_batch: row = outputs");
+                if (s1 != ST_OK && first == ST_OK) first = s1;
+            }
+            check_status(ret, SET_MODEL, "outputs_batch: documented status");
+            CHECK(ret == first, "outputs_batch: returns the first row's error");
+            if (n <= 0) CHECK(st[0] == -1 && isnan(o[0]), "outputs_batch: n <= 0 writes nothing");
+            CHECK(M(outputs_batch)(rows, q, NULL, st) == ST_NULL, "outputs_batch(out NULL): NULL_POINTER");
+            free(o);
+        }
+    }
+#endif
 #undef BATCH_RESET
 #undef BATCH_RET
 done:

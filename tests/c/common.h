@@ -46,6 +46,14 @@
 #define NN (N * N)        /* D, C */
 #define LIMIT U(INPUT_LIMIT)
 #define DET_TOL U(DET_TOL)
+/* The file's `outputs`: the header defines <M>_N_OUTPUTS only when it lists some (tests/data/mylinkout.toml,
+ * rrr3out.toml; no built-in does). An identifier left after macro expansion is 0 in #if. */
+#if U(N_OUTPUTS) > 0
+#define HAS_OUTPUTS 1
+#define NOUT U(N_OUTPUTS)
+#else
+#define HAS_OUTPUTS 0
+#endif
 
 typedef M(controller_config) ccfg_t;
 typedef M(controller) ctl_t;
@@ -231,9 +239,12 @@ static const double MD_REGION_MAX[N] = { 2.5 };
 #define MD_N_SINGULAR 0
 static const double MD_SINGULAR[1][N] = { { 0.0 } };
 #define MD_HAS_OUT 0
-#elif defined(RRR3_H)
+#elif defined(RRR3_H) || defined(RRR3OUT_H)
+/* (rrr3out: tests/data's copy of the 3-RRR with outputs, the same geometry) */
 #ifdef RRR3_DT_MIN
 #define MD_DT_MIN RRR3_DT_MIN
+#elif defined(RRR3OUT_DT_MIN)
+#define MD_DT_MIN RRR3OUT_DT_MIN
 #endif
 /* The 3-RRR: home and goal at its reference configuration (README; |det| = 8.1e-4 there, the
  * singular surfaces are nearer the test suite's goal, where START is). */
@@ -250,6 +261,25 @@ static const double MD_REGION_MAX[N] = { 0.3, 2.2, -1.9 };
 #define MD_SAFETY_DET 1e-6
 #define MD_N_SINGULAR 0
 static const double MD_SINGULAR[1][N] = { { 0.0, 0.0, 0.0 } };
+#define MD_HAS_OUT 1
+#elif defined(MYLINKOUT_H)
+#ifdef MYLINKOUT_DT_MIN
+#define MD_DT_MIN MYLINKOUT_DT_MIN
+#endif
+/* tests/data/mylinkout.toml: a four-bar whose crank (0.32 m) cannot turn through 180 deg: the loop closes
+ * only for |q| <= 2.678 rad (|A - P| <= 0.75 m); |det psi_q'| is 0.044 or more on -1 .. 1.5 rad. */
+static const double MD_HOME[N] = { 0.3 };
+static const double MD_START[N] = { 0.0 };
+static const double MD_GOAL[N] = { 0.6 };
+static const double MD_OUT[N] = { 3.14159265358979323846 };
+static const double MD_KP[N] = { 2.0 };
+static const double MD_KV[N] = { 0.3 };
+static const double MD_TORQUE[N] = { 5.0 };
+static const double MD_REGION_MIN[N] = { -1.0 };
+static const double MD_REGION_MAX[N] = { 1.5 };
+#define MD_SAFETY_DET 1e-3
+#define MD_N_SINGULAR 0
+static const double MD_SINGULAR[1][N] = { { 0.0 } };
 #define MD_HAS_OUT 1
 #else
 #error "no configuration table for this mechanism in tests/c/common.h"
