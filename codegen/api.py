@@ -5,6 +5,7 @@
     model = cg.build(mech)                    # derive (cached), generate, compile
     out = model.eval(q, qdot)                 # dict of arrays: qp, D, Cqdot, g, status
     qddot, status = model.forward_dynamics(q, qdot, u)
+    u, status = model.inverse_dynamics(q, qdot, qddot)   # u = D q̈ + C q̇ + g
     exp = cg.load_experiment("experiments/paper.toml")
     run = cg.simulate(exp)                    # cg.Run: .t .q .qdot .u .status; .to_csv(path)
 
@@ -75,6 +76,11 @@ class Model:
     def forward_dynamics(self, q: ArrayLike, qdot: ArrayLike, u: ArrayLike) -> tuple[np.ndarray, np.ndarray]:
         """q̈ (N, n) solving D q̈ = u − C q̇ − g at rows of (q, q̇, u), and the status (N,)."""
         return self.library.forward_dynamics(q, qdot, u)
+
+    def inverse_dynamics(self, q: ArrayLike, qdot: ArrayLike, qddot: ArrayLike) -> tuple[np.ndarray, np.ndarray]:
+        """u = D q̈ + C q̇ + g (N, n) at rows of (q, q̇, q̈): the torques (N m; N for a prismatic coordinate)
+        that give q̈, and the status (N,)."""
+        return self.library.inverse_dynamics(q, qdot, qddot)
 
     def sigma(self, q: ArrayLike) -> tuple[np.ndarray, np.ndarray]:
         """The full configuration q' = σ(q) (N, n_full) on the generated assembly branch, and the status."""

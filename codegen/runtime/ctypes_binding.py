@@ -275,6 +275,11 @@ class Library:
         (qdd,), st = self.batch("forward_dynamics", q, qdot, u)
         return qdd, st
 
+    def inverse_dynamics(self, q: Any, qdot: Any, qddot: Any) -> tuple[np.ndarray, np.ndarray]:
+        """u = D q̈ + C q̇ + g, N m (N for a prismatic coordinate), and status."""
+        (u,), st = self.batch("inverse_dynamics", q, qdot, qddot)
+        return u, st
+
     # ---- controller, plant and runs -------------------------------------
 
     def controller(self, cfg: Any) -> ControllerHandle:

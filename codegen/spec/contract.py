@@ -44,6 +44,7 @@ BATCHES = (
     ("potential", ("q",), ("V",)),
     ("det", ("q",), ("det",)),
     ("forward_dynamics", ("q", "qdot", "u"), ("qddot",)),
+    ("inverse_dynamics", ("q", "qdot", "qddot"), ("u",)),
 )
 # A float build's Newton tolerance is at least NEWTON_FLOAT_ULPS float epsilons times the sum of the
 # link lengths (m): the residual of a loop whose terms are that large cannot be evaluated more finely.

@@ -462,6 +462,38 @@ int fourbar_forward_dynamics(const double q[1], const double qdot[1],
     return fourbar__dynamics_at(q, qdot, u, NULL, FOURBAR__MODEL_ANGLES, qp, qddot);
 }
 
+/* u = D qddot + C qdot + g, through the model (sigma, D, C qdot, g) and its checks; qddot is checked as an input. */
+int fourbar_inverse_dynamics(const double q[1], const double qdot[1], const double qddot[1],
+        double u[1])
+{
+    double qp[3], D[1], Cqdot[1], g[1], acc;
+    int i, j, st;
+    if (!q || !qdot || !qddot || !u) {
+        fourbar__clear(u, 1);
+        return FOURBAR_STATUS_NULL_POINTER;
+    }
+    fourbar__zero(u, 1);
+    if (!fourbar__valid(qddot)) {
+        return FOURBAR_STATUS_NONFINITE_INPUT;
+    }
+    st = fourbar_model(q, qdot, qp, D, Cqdot, g);
+    if (st != FOURBAR_STATUS_OK) {
+        return st;
+    }
+    for (i = 0; i < 1; ++i) {
+        acc = Cqdot[i] + g[i];
+        for (j = 0; j < 1; ++j) {
+            acc += D[i * 1 + j] * qddot[j];
+        }
+        u[i] = acc;
+    }
+    if (!fourbar__finite(u, 1)) {
+        fourbar__zero(u, 1);
+        return FOURBAR_STATUS_NONFINITE_RESULT;
+    }
+    return FOURBAR_STATUS_OK;
+}
+
 int fourbar_sigma_batch(long n, const double *q, double *qp, int *status)
 {
     long i;
@@ -635,6 +667,28 @@ int fourbar_forward_dynamics_batch(long n, const double *q, const double *qdot, 
     }
     for (i = 0; i < n; ++i) {
         status[i] = fourbar_forward_dynamics(q + i * 1, qdot + i * 1, u + i * 1, qddot + i * 1);
+        if (status[i] != FOURBAR_STATUS_OK && worst == FOURBAR_STATUS_OK) {
+            worst = status[i];
+        }
+    }
+    return worst;
+}
+
+int fourbar_inverse_dynamics_batch(long n, const double *q, const double *qdot, const double *qddot, double *u, int *status)
+{
+    long i;
+    int worst = FOURBAR_STATUS_OK;
+    if (!q || !qdot || !qddot || !u || !status) {
+        for (i = 0; i < n; ++i) {
+            fourbar__clear(u ? u + i * 1 : NULL, 1);
+            if (status) {
+                status[i] = FOURBAR_STATUS_NULL_POINTER;
+            }
+        }
+        return FOURBAR_STATUS_NULL_POINTER;
+    }
+    for (i = 0; i < n; ++i) {
+        status[i] = fourbar_inverse_dynamics(q + i * 1, qdot + i * 1, qddot + i * 1, u + i * 1);
         if (status[i] != FOURBAR_STATUS_OK && worst == FOURBAR_STATUS_OK) {
             worst = status[i];
         }

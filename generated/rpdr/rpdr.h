@@ -88,6 +88,12 @@ int rpdr_forward_dynamics(const double q[2], const double qdot[2],
 int rpdr_forward_dynamics_from(const double q[2], const double qdot[2], const double u[2],
         const double guess[4], double qp[4], double qddot[2]);
 
+/* u = D(q) qddot + C(q, qdot) qdot + g(q), the actuator torques (N m; N for a prismatic coordinate)
+ * that give qddot at (q, qdot); a refused qddot is NONFINITE_INPUT, and every status of the model
+ * (no assembly, near singular, not converged, wrong branch, non-finite result) comes with u = 0. */
+int rpdr_inverse_dynamics(const double q[2], const double qdot[2], const double qddot[2],
+        double u[2]);
+
 /* The same on n rows of contiguous row-major arrays; status[i] per row; returns the first error. */
 int rpdr_sigma_batch(long n, const double *q, double *qp, int *status);
 int rpdr_sigma_from_batch(long n, const double *q, const double *guess, double *qp, double *residual,
@@ -100,6 +106,8 @@ int rpdr_potential_batch(long n, const double *q, double *V, int *status);
 int rpdr_det_batch(long n, const double *q, double *det, int *status);
 int rpdr_forward_dynamics_batch(long n, const double *q, const double *qdot, const double *u,
                                       double *qddot, int *status);
+int rpdr_inverse_dynamics_batch(long n, const double *q, const double *qdot, const double *qddot,
+                                      double *u, int *status);
 
 /* ---- controller ------------------------------------------------------- */
 

@@ -60,6 +60,7 @@ BATCHES = {
     "potential": (['q'], [2], [1]),
     "det": (['q'], [2], [1]),
     "forward_dynamics": (['q', 'qdot', 'u'], [2, 2, 2], [2]),
+    "inverse_dynamics": (['q', 'qdot', 'qddot'], [2, 2, 2], [2]),
 }
 
 

@@ -464,6 +464,38 @@ int rpdr_forward_dynamics(const double q[2], const double qdot[2],
     return rpdr__dynamics_at(q, qdot, u, NULL, RPDR__MODEL_ANGLES, qp, qddot);
 }
 
+/* u = D qddot + C qdot + g, through the model (sigma, D, C qdot, g) and its checks; qddot is checked as an input. */
+int rpdr_inverse_dynamics(const double q[2], const double qdot[2], const double qddot[2],
+        double u[2])
+{
+    double qp[4], D[4], Cqdot[2], g[2], acc;
+    int i, j, st;
+    if (!q || !qdot || !qddot || !u) {
+        rpdr__clear(u, 2);
+        return RPDR_STATUS_NULL_POINTER;
+    }
+    rpdr__zero(u, 2);
+    if (!rpdr__valid(qddot)) {
+        return RPDR_STATUS_NONFINITE_INPUT;
+    }
+    st = rpdr_model(q, qdot, qp, D, Cqdot, g);
+    if (st != RPDR_STATUS_OK) {
+        return st;
+    }
+    for (i = 0; i < 2; ++i) {
+        acc = Cqdot[i] + g[i];
+        for (j = 0; j < 2; ++j) {
+            acc += D[i * 2 + j] * qddot[j];
+        }
+        u[i] = acc;
+    }
+    if (!rpdr__finite(u, 2)) {
+        rpdr__zero(u, 2);
+        return RPDR_STATUS_NONFINITE_RESULT;
+    }
+    return RPDR_STATUS_OK;
+}
+
 int rpdr_sigma_batch(long n, const double *q, double *qp, int *status)
 {
     long i;
@@ -637,6 +669,28 @@ int rpdr_forward_dynamics_batch(long n, const double *q, const double *qdot, con
     }
     for (i = 0; i < n; ++i) {
         status[i] = rpdr_forward_dynamics(q + i * 2, qdot + i * 2, u + i * 2, qddot + i * 2);
+        if (status[i] != RPDR_STATUS_OK && worst == RPDR_STATUS_OK) {
+            worst = status[i];
+        }
+    }
+    return worst;
+}
+
+int rpdr_inverse_dynamics_batch(long n, const double *q, const double *qdot, const double *qddot, double *u, int *status)
+{
+    long i;
+    int worst = RPDR_STATUS_OK;
+    if (!q || !qdot || !qddot || !u || !status) {
+        for (i = 0; i < n; ++i) {
+            rpdr__clear(u ? u + i * 2 : NULL, 2);
+            if (status) {
+                status[i] = RPDR_STATUS_NULL_POINTER;
+            }
+        }
+        return RPDR_STATUS_NULL_POINTER;
+    }
+    for (i = 0; i < n; ++i) {
+        status[i] = rpdr_inverse_dynamics(q + i * 2, qdot + i * 2, qddot + i * 2, u + i * 2);
         if (status[i] != RPDR_STATUS_OK && worst == RPDR_STATUS_OK) {
             worst = status[i];
         }

@@ -88,6 +88,12 @@ int rrr3_forward_dynamics(const double q[3], const double qdot[3],
 int rrr3_forward_dynamics_from(const double q[3], const double qdot[3], const double u[3],
         const double guess[7], double qp[7], double qddot[3]);
 
+/* u = D(q) qddot + C(q, qdot) qdot + g(q), the actuator torques (N m; N for a prismatic coordinate)
+ * that give qddot at (q, qdot); a refused qddot is NONFINITE_INPUT, and every status of the model
+ * (no assembly, near singular, not converged, wrong branch, non-finite result) comes with u = 0. */
+int rrr3_inverse_dynamics(const double q[3], const double qdot[3], const double qddot[3],
+        double u[3]);
+
 /* The same on n rows of contiguous row-major arrays; status[i] per row; returns the first error. */
 int rrr3_sigma_batch(long n, const double *q, double *qp, int *status);
 int rrr3_sigma_from_batch(long n, const double *q, const double *guess, double *qp, double *residual,
@@ -100,6 +106,8 @@ int rrr3_potential_batch(long n, const double *q, double *V, int *status);
 int rrr3_det_batch(long n, const double *q, double *det, int *status);
 int rrr3_forward_dynamics_batch(long n, const double *q, const double *qdot, const double *u,
                                       double *qddot, int *status);
+int rrr3_inverse_dynamics_batch(long n, const double *q, const double *qdot, const double *qddot,
+                                      double *u, int *status);
 
 /* ---- controller ------------------------------------------------------- */
 

@@ -60,6 +60,7 @@ BATCHES = {
     "potential": (['q'], [3], [1]),
     "det": (['q'], [3], [1]),
     "forward_dynamics": (['q', 'qdot', 'u'], [3, 3, 3], [3]),
+    "inverse_dynamics": (['q', 'qdot', 'qddot'], [3, 3, 3], [3]),
 }
 
 

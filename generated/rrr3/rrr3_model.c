@@ -577,6 +577,38 @@ int rrr3_forward_dynamics(const double q[3], const double qdot[3],
     return rrr3__dynamics_at(q, qdot, u, NULL, RRR3__MODEL_ANGLES, qp, qddot);
 }
 
+/* u = D qddot + C qdot + g, through the model (sigma, D, C qdot, g) and its checks; qddot is checked as an input. */
+int rrr3_inverse_dynamics(const double q[3], const double qdot[3], const double qddot[3],
+        double u[3])
+{
+    double qp[7], D[9], Cqdot[3], g[3], acc;
+    int i, j, st;
+    if (!q || !qdot || !qddot || !u) {
+        rrr3__clear(u, 3);
+        return RRR3_STATUS_NULL_POINTER;
+    }
+    rrr3__zero(u, 3);
+    if (!rrr3__valid(qddot)) {
+        return RRR3_STATUS_NONFINITE_INPUT;
+    }
+    st = rrr3_model(q, qdot, qp, D, Cqdot, g);
+    if (st != RRR3_STATUS_OK) {
+        return st;
+    }
+    for (i = 0; i < 3; ++i) {
+        acc = Cqdot[i] + g[i];
+        for (j = 0; j < 3; ++j) {
+            acc += D[i * 3 + j] * qddot[j];
+        }
+        u[i] = acc;
+    }
+    if (!rrr3__finite(u, 3)) {
+        rrr3__zero(u, 3);
+        return RRR3_STATUS_NONFINITE_RESULT;
+    }
+    return RRR3_STATUS_OK;
+}
+
 int rrr3_sigma_batch(long n, const double *q, double *qp, int *status)
 {
     long i;
@@ -750,6 +782,28 @@ int rrr3_forward_dynamics_batch(long n, const double *q, const double *qdot, con
     }
     for (i = 0; i < n; ++i) {
         status[i] = rrr3_forward_dynamics(q + i * 3, qdot + i * 3, u + i * 3, qddot + i * 3);
+        if (status[i] != RRR3_STATUS_OK && worst == RRR3_STATUS_OK) {
+            worst = status[i];
+        }
+    }
+    return worst;
+}
+
+int rrr3_inverse_dynamics_batch(long n, const double *q, const double *qdot, const double *qddot, double *u, int *status)
+{
+    long i;
+    int worst = RRR3_STATUS_OK;
+    if (!q || !qdot || !qddot || !u || !status) {
+        for (i = 0; i < n; ++i) {
+            rrr3__clear(u ? u + i * 3 : NULL, 3);
+            if (status) {
+                status[i] = RRR3_STATUS_NULL_POINTER;
+            }
+        }
+        return RRR3_STATUS_NULL_POINTER;
+    }
+    for (i = 0; i < n; ++i) {
+        status[i] = rrr3_inverse_dynamics(q + i * 3, qdot + i * 3, qddot + i * 3, u + i * 3);
         if (status[i] != RRR3_STATUS_OK && worst == RRR3_STATUS_OK) {
             worst = status[i];
         }

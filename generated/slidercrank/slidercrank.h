@@ -88,6 +88,12 @@ int slidercrank_forward_dynamics(const double q[1], const double qdot[1],
 int slidercrank_forward_dynamics_from(const double q[1], const double qdot[1], const double u[1],
         const double guess[3], double qp[3], double qddot[1]);
 
+/* u = D(q) qddot + C(q, qdot) qdot + g(q), the actuator torques (N m; N for a prismatic coordinate)
+ * that give qddot at (q, qdot); a refused qddot is NONFINITE_INPUT, and every status of the model
+ * (no assembly, near singular, not converged, wrong branch, non-finite result) comes with u = 0. */
+int slidercrank_inverse_dynamics(const double q[1], const double qdot[1], const double qddot[1],
+        double u[1]);
+
 /* The same on n rows of contiguous row-major arrays; status[i] per row; returns the first error. */
 int slidercrank_sigma_batch(long n, const double *q, double *qp, int *status);
 int slidercrank_sigma_from_batch(long n, const double *q, const double *guess, double *qp, double *residual,
@@ -100,6 +106,8 @@ int slidercrank_potential_batch(long n, const double *q, double *V, int *status)
 int slidercrank_det_batch(long n, const double *q, double *det, int *status);
 int slidercrank_forward_dynamics_batch(long n, const double *q, const double *qdot, const double *u,
                                       double *qddot, int *status);
+int slidercrank_inverse_dynamics_batch(long n, const double *q, const double *qdot, const double *qddot,
+                                      double *u, int *status);
 
 /* ---- controller ------------------------------------------------------- */
 

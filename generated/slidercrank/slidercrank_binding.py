@@ -60,6 +60,7 @@ BATCHES = {
     "potential": (['q'], [1], [1]),
     "det": (['q'], [1], [1]),
     "forward_dynamics": (['q', 'qdot', 'u'], [1, 1, 1], [1]),
+    "inverse_dynamics": (['q', 'qdot', 'qddot'], [1, 1, 1], [1]),
 }
 
 

@@ -461,6 +461,38 @@ int slidercrank_forward_dynamics(const double q[1], const double qdot[1],
     return slidercrank__dynamics_at(q, qdot, u, NULL, SLIDERCRANK__MODEL_ANGLES, qp, qddot);
 }
 
+/* u = D qddot + C qdot + g, through the model (sigma, D, C qdot, g) and its checks; qddot is checked as an input. */
+int slidercrank_inverse_dynamics(const double q[1], const double qdot[1], const double qddot[1],
+        double u[1])
+{
+    double qp[3], D[1], Cqdot[1], g[1], acc;
+    int i, j, st;
+    if (!q || !qdot || !qddot || !u) {
+        slidercrank__clear(u, 1);
+        return SLIDERCRANK_STATUS_NULL_POINTER;
+    }
+    slidercrank__zero(u, 1);
+    if (!slidercrank__valid(qddot)) {
+        return SLIDERCRANK_STATUS_NONFINITE_INPUT;
+    }
+    st = slidercrank_model(q, qdot, qp, D, Cqdot, g);
+    if (st != SLIDERCRANK_STATUS_OK) {
+        return st;
+    }
+    for (i = 0; i < 1; ++i) {
+        acc = Cqdot[i] + g[i];
+        for (j = 0; j < 1; ++j) {
+            acc += D[i * 1 + j] * qddot[j];
+        }
+        u[i] = acc;
+    }
+    if (!slidercrank__finite(u, 1)) {
+        slidercrank__zero(u, 1);
+        return SLIDERCRANK_STATUS_NONFINITE_RESULT;
+    }
+    return SLIDERCRANK_STATUS_OK;
+}
+
 int slidercrank_sigma_batch(long n, const double *q, double *qp, int *status)
 {
     long i;
@@ -634,6 +666,28 @@ int slidercrank_forward_dynamics_batch(long n, const double *q, const double *qd
     }
     for (i = 0; i < n; ++i) {
         status[i] = slidercrank_forward_dynamics(q + i * 1, qdot + i * 1, u + i * 1, qddot + i * 1);
+        if (status[i] != SLIDERCRANK_STATUS_OK && worst == SLIDERCRANK_STATUS_OK) {
+            worst = status[i];
+        }
+    }
+    return worst;
+}
+
+int slidercrank_inverse_dynamics_batch(long n, const double *q, const double *qdot, const double *qddot, double *u, int *status)
+{
+    long i;
+    int worst = SLIDERCRANK_STATUS_OK;
+    if (!q || !qdot || !qddot || !u || !status) {
+        for (i = 0; i < n; ++i) {
+            slidercrank__clear(u ? u + i * 1 : NULL, 1);
+            if (status) {
+                status[i] = SLIDERCRANK_STATUS_NULL_POINTER;
+            }
+        }
+        return SLIDERCRANK_STATUS_NULL_POINTER;
+    }
+    for (i = 0; i < n; ++i) {
+        status[i] = slidercrank_inverse_dynamics(q + i * 1, qdot + i * 1, qddot + i * 1, u + i * 1);
         if (status[i] != SLIDERCRANK_STATUS_OK && worst == SLIDERCRANK_STATUS_OK) {
             worst = status[i];
         }
