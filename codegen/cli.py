@@ -114,6 +114,22 @@ def _warner(command: str):
     return (lambda m: _say(f"{command}: warning: {m}")) if command else None
 
 
+def _qdd_columns(path: Path, n: int) -> list[str]:
+    """The q̈ columns qdd1..qddn when the input has all of them, [] when it has none; SpecError naming the
+    missing ones for a partial set (an unreadable file is left to the table reader's error)."""
+    qddcols = [f"qdd{i + 1}" for i in range(n)]
+    try:
+        present = set(csv_header(path))
+    except SpecError:
+        return []
+    have = [c for c in qddcols if c in present]
+    if have and len(have) < n:
+        missing = [c for c in qddcols if c not in present]
+        raise SpecError(f"{shown(path)}: missing column(s) {', '.join(missing)}; inverse dynamics needs all "
+                        f"of {','.join(qddcols)} ({', '.join(have)} given)")
+    return qddcols if have else []
+
+
 def cmd_eval(args: argparse.Namespace) -> int:
     from codegen.pipeline import library_for
 
@@ -122,26 +138,38 @@ def cmd_eval(args: argparse.Namespace) -> int:
     n = len(mech.independent)
     qcols = [f"q{i + 1}" for i in range(n)]
     qdcols = [f"qd{i + 1}" for i in range(n)]
-    data = _read_points(Path(args.input), qcols + qdcols, command="eval")
+    qddcols = _qdd_columns(Path(args.input), n) if Path(args.input).is_file() else []
+    data = _read_points(Path(args.input), qcols + qdcols + qddcols, command="eval")
     options = mechanism_mod.Options(assembly=args.assembly)
     lib = library_for(mech, progress=_say, options=options)
-    res = lib.model(np.ascontiguousarray(data[:, :n]), np.ascontiguousarray(data[:, n:]))
+    q, qd = np.ascontiguousarray(data[:, :n]), np.ascontiguousarray(data[:, n:2 * n])
+    res = lib.model(q, qd)
+    status, u = res["status"], None
+    if qddcols:
+        # the row's status is inverse dynamics' (the model's, or a refused q̈ or a non-finite u), and a
+        # non-zero one comes with every output of the row zero
+        u, status = lib.inverse_dynamics(q, qd, np.ascontiguousarray(data[:, 2 * n:]))
+        bad_rows = status != 0
+        for key in ("qp", "D", "Cqdot", "g"):
+            res[key][bad_rows] = 0.0
     passive = [mech.coordinates.index(c) for c in mech.passive]
     header = qcols + qdcols + list(mech.passive_columns)
     header += [f"D{i + 1}{j + 1}" for i in range(n) for j in range(n)]
     header += [f"Cqd{i + 1}" for i in range(n)] + [f"g{i + 1}" for i in range(n)] + ["status"]
+    header += [f"u{i + 1}" for i in range(n)] if qddcols else []
 
     def write(f) -> None:
         w = csv.writer(f, lineterminator="\n")
         w.writerow(header)
         for k in range(data.shape[0]):
-            vals = list(data[k]) + list(res["qp"][k, passive]) + list(res["D"][k].ravel()) \
+            vals = list(data[k, :2 * n]) + list(res["qp"][k, passive]) + list(res["D"][k].ravel()) \
                 + list(res["Cqdot"][k]) + list(res["g"][k])
-            w.writerow([_fmt(v) for v in vals] + [int(res["status"][k])])
+            w.writerow([_fmt(v) for v in vals] + [int(status[k])] + ([_fmt(v) for v in u[k]] if qddcols else []))
 
     _atomic_write(Path(args.output), write)
-    _say(f"eval: {mech.name}, assembly mode {options.assembly}: {data.shape[0]} points -> {shown(args.output)}")
-    bad = int(np.count_nonzero(res["status"]))
+    what = " with inverse dynamics" if qddcols else ""
+    _say(f"eval: {mech.name}, assembly mode {options.assembly}: {data.shape[0]} points{what} -> {shown(args.output)}")
+    bad = int(np.count_nonzero(status))
     if bad:
         _say(f"eval: {bad} of {data.shape[0]} points returned a non-zero status (see the status column)")
     return EXIT_OK
@@ -323,7 +351,7 @@ def parser() -> argparse.ArgumentParser:
 
     e = sub.add_parser("eval", help="evaluate sigma, D, C qdot and g at points, with the compiled C")
     e.add_argument("mechanism", metavar="MECHANISM")
-    e.add_argument("--input", required=True, metavar="IN.csv", help="columns q1..qn, qd1..qdn (rad, rad/s)")
+    e.add_argument("--input", required=True, metavar="IN.csv", help="columns q1..qn, qd1..qdn (rad, rad/s), and optionally qdd1..qddn (rad/s^2) for u1..un")
     e.add_argument("--output", required=True, metavar="OUT.csv")
     e.add_argument("--assembly", choices=("default", "mirror"), default="default",
                    help="assembly mode: the mechanism's default branch, or its mirror")

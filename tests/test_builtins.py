@@ -25,6 +25,7 @@ from helpers import angle_err, binding_of, frictionless_plant, report, rel, vec,
 
 MECHS = builtin_names()
 N_POINTS = 200
+QDD_MAX = 20.0               # rad/s² (m/s² for a slider): q̈ ~ U(−QDD_MAX, QDD_MAX), brisk for these sizes
 N_CONTINUATION = 40          # samples whose branch is re-derived by numeric continuation (reference rule)
 
 Independent = Callable[[Mechanism, np.ndarray, np.ndarray, np.random.Generator], tuple[np.ndarray, np.ndarray | None]]
@@ -222,7 +223,9 @@ def samples(name, mech, case, lib):
     num = [ng.reduced(mech, q[i], qd[i], qp_n[i]) for i in range(len(q))]
     at_c = [ng.reduced(mech, q[i], qd[i], c["qp"][i]) for i in range(len(q))] if "D_at_c" in case.tol else None
     fd = np.array([ng.forward_dynamics_lagrange(mech, q[i], qd[i], u[i], qp_n[i]) for i in range(len(q))])
-    return dict(q=q, qd=qd, u=u, det=det, c=c, qp_n=qp_n, other=other, num=num, at_c=at_c, fd=fd)
+    # q̈ for inverse dynamics from a generator of its own, so the draws above are the same as without it
+    qdd = np.random.default_rng(case.seed + 1).uniform(-QDD_MAX, QDD_MAX, q.shape)
+    return dict(q=q, qd=qd, u=u, det=det, c=c, qp_n=qp_n, other=other, num=num, at_c=at_c, fd=fd, qdd=qdd)
 
 
 def _stack(rows, key):
@@ -373,6 +376,31 @@ def test_forward_dynamics(name, case, lib, samples):
     scale = 1.0 + np.abs(samples["fd"]).max(axis=1)
     report(name, "q̈ vs saddle point (rel row max)",
            float((np.abs(qdd - samples["fd"]).max(axis=1) / scale).max()), case.tol["qdd"])
+
+
+def test_inverse_dynamics(name, case, lib, samples):
+    """u = D q̈ + C q̇ + g against the independent model's D, C q̇, g (at its own q'), and the round trip."""
+    q, qd, qdd = samples["q"], samples["qd"], samples["qdd"]
+    u, st = lib.inverse_dynamics(q, qd, qdd)
+    assert np.all(st == 0)
+    D, Cqd, g = (_stack(samples["num"], k) for k in ("D", "Cqd", "g"))
+    ref = np.einsum("nij,nj->ni", D, qdd) + Cqd + g
+    # Each part agrees within its own tolerance t (|a − b| ≤ t (1 + |b|)); u's bound is their propagation,
+    # entry by entry: Σ_j t_D (1 + |D_ij|) |q̈_j| + t_Cqd (1 + |C q̇_i|) + t_g (1 + |g_i|), plus rounding.
+    t = case.tol
+    bound = t["D"] * np.einsum("nij,nj->ni", 1.0 + np.abs(D), np.abs(qdd)) + t["Cqd"] * (1.0 + np.abs(Cqd)) \
+        + t["g"] * (1.0 + np.abs(g)) + 1e-15 * (1.0 + np.abs(ref))
+    print(f"\n  {name} u vs numeric: worst |a − b| / (1 + |b|) {rel(u, ref):.3e}", end="")
+    report(name, "u vs numeric (worst error / bound)", float(np.max(np.abs(u - ref) / bound)), 1.0)
+    # The round trip through the C's forward dynamics: rounding of D's factorization and solve, cond(D)·ε
+    # relative to |q̈| + |D⁻¹ u|, with a 100× margin for the few operations of each.
+    back, st = lib.forward_dynamics(q, qd, u)
+    assert np.all(st == 0)
+    Dc = samples["c"]["D"]
+    scale = np.abs(qdd).max(axis=1) + np.abs(np.linalg.solve(Dc, u[..., None])[..., 0]).max(axis=1)
+    tol_rows = 100 * np.finfo(float).eps * np.linalg.cond(Dc) * scale
+    report(name, "forward(inverse(q̈)) − q̈ / rounding bound", float(np.max(np.abs(back - qdd).max(axis=1) / tol_rows)),
+           1.0)
 
 
 # ---- runs -------------------------------------------------------------------------------------

@@ -228,3 +228,20 @@ def test_det_is_a3_a4_sin_theta3_minus_theta4(c_route, independent):
     err = _report("formula", "det", float(np.max(np.abs(c_route["det"] - expected))), tol)
     assert err <= tol
     assert np.all(c_route["det"] > 0)  # the default assembly mode has sin(θ3 − θ4) > 0
+
+
+def test_inverse_dynamics_matches_independent_model(lib, points, independent):
+    """u = D q̈ + C q̇ + g from numeric_rpdr's D, C q̇ and g (its own σ, ρ and constraint route)."""
+    q, qd = points
+    qdd = np.random.default_rng(17).uniform(-20.0, 20.0, size=q.shape)   # rad/s², brisk for the RPDR
+    u, st = lib.inverse_dynamics(q, qd, qdd)
+    assert np.all(st == 0)
+    r = independent
+    ref = np.einsum("nij,nj->ni", r["D"], qdd) + r["Cqd"] + r["g"]
+    # Each part agrees within the tolerance t of test_c_matches_independent_numeric_model (|a − b| ≤ t (1 + |b|));
+    # u's bound is their propagation, entry by entry, plus rounding of the sum.
+    bound = 1e-12 * np.einsum("nij,nj->ni", 1.0 + np.abs(r["D"]), np.abs(qdd)) + 1e-10 * (1.0 + np.abs(r["Cqd"])) \
+        + 1e-11 * (1.0 + np.abs(r["g"])) + 1e-15 * (1.0 + np.abs(ref))
+    _report("independent", "u (rel)", rel(u, ref), 1e-10)
+    err = _report("independent", "u / bound", float(np.max(np.abs(u - ref) / bound)), 1.0)
+    assert err <= 1.0
