@@ -91,6 +91,38 @@ def test_eval_points(tmp_path, lib):
     np.testing.assert_allclose(vals[good, 7], vals[good, 8], rtol=1e-14)
 
 
+def test_eval_inverse_dynamics_columns(tmp_path, lib):
+    """With qdd1..qddn in the input (any order), u1..un follow the status: u = D q̈ + C q̇ + g."""
+    qdd = [(1.0, -2.0), (0.5, 0.25), (-3.0, 4.0), (0.0, 0.0), (math.nan, 1.0), (2.0, 1.0)]
+    rows = [GOOD[0], GOOD[1], GOOD[2], GOOD[3], GOOD[0], BAD[3][0]]
+    want_status = [0, 0, 0, 0, 1, 2]
+    inp = write_points(tmp_path / "in.csv", [(b, *r, a) for r, (a, b) in zip(rows, qdd)],
+                       header=("qdd2", "q1", "q2", "qd1", "qd2", "qdd1"))
+    r = ccgen("eval", "rpdr", "--input", inp, "--output", "out.csv", cwd=tmp_path)
+    assert r.returncode == 0 and _warnings(r.stderr) == [
+        "eval: 2 of 6 points returned a non-zero status (see the status column)"], r.stderr
+    header, body = read_csv(tmp_path / "out.csv")
+    assert header == EVAL_HEADER + ["u1", "u2"]
+    assert [int(row[len(EVAL_HEADER) - 1]) for row in body] == want_status
+    vals = np.array([[float(x) for x in row] for row in body])
+    u_lib, _ = lib.inverse_dynamics(np.array(rows)[:, :2].copy(), np.array(rows)[:, 2:].copy(), np.array(qdd))
+    for k, st in enumerate(want_status):
+        if st:   # a refused q̈ zeroes the whole row, the model's outputs too
+            assert list(np.r_[vals[k, 4:14], vals[k, 15:]]) == [0.0] * 12
+            continue
+        u = vals[k, -2:]
+        np.testing.assert_array_equal(u, u_lib[k])    # bit for bit the library's
+        num = numeric_rpdr.reduced_model(np.array(rows[k][:2]), np.array(rows[k][2:]))
+        # the independent model's parts agree to 1e-10 relative (test_eval_points): so does their sum
+        np.testing.assert_allclose(u, num["D"] @ np.array(qdd[k]) + num["Cqd"] + num["g"], rtol=1e-9, atol=1e-10)
+    # the columns before u are those of an eval without q̈, bit for bit
+    plain = write_points(tmp_path / "plain.csv", rows)
+    assert ccgen("eval", "rpdr", "--input", plain, "--output", "plain_out.csv", cwd=tmp_path).returncode == 0
+    _, body_plain = read_csv(tmp_path / "plain_out.csv")
+    for k in (0, 1, 2, 3, 5):
+        assert body[k][:len(EVAL_HEADER)] == body_plain[k]
+
+
 def test_eval_header_only_input_and_column_order(tmp_path):
     empty = write_points(tmp_path / "empty.csv", [])
     r = ccgen("eval", "rpdr", "--input", empty, "--output", "empty_out.csv", cwd=tmp_path)
@@ -244,6 +276,9 @@ def _setup_bad(tmp_path: Path, case: str):
     if case == "eval_non_ascii_digits":
         return ["eval", "rpdr", "--input", w("in.csv", "q1,q2,qd1,qd2\n0.1,\u0662.5,0,0\n"),
                 "--output", "out.csv"], "q2", "out.csv"
+    if case == "eval_partial_qdd":
+        return ["eval", "rpdr", "--input", w("in.csv", "q1,q2,qd1,qd2,qdd2\n0.1,2.5,0,0,1\n"),
+                "--output", "out.csv"], "missing column(s) qdd1;", "out.csv"
     if case == "eval_extra_field":
         return ["eval", "rpdr", "--input", w("in.csv", "q1,q2,qd1,qd2\n0.1,2.5,0,0,7\n"),
                 "--output", "out.csv"], "line 2", "out.csv"
@@ -296,7 +331,7 @@ BAD_CASES = ["eval_bad_number", "eval_empty_field", "eval_short_row", "eval_miss
              "plot_missing_trajectory", "plot_missing_column", "plot_bad_number"]
 # Issue 11's rough edge "eval's input CSV is strict": these used to be accepted, silently.
 BAD_CASES += ["eval_duplicate_column", "eval_duplicate_unknown_column", "eval_underscore_number",
-              "eval_non_ascii_digits", "eval_extra_field"]
+              "eval_non_ascii_digits", "eval_extra_field", "eval_partial_qdd"]
 # These reveal bugs (see the report): today they end in a Python traceback with exit 1, and
 # the simulate cases also replace the existing output with a header-only CSV.
 BUG_CASES = ["eval_not_utf8", "eval_oversized_field", "simulate_goal_outside_workspace",

@@ -1,10 +1,12 @@
 /*
  * checks_model.h - the checked calls of the reduced model: probe_model (every
  * single-row entry point and the *_from variants at one point, and their
- * relations) and probe_batches (every *_batch, row by row against the single calls).
+ * relations; inverse dynamics takes u as its qddot) and probe_batches (every *_batch, row by row against the single calls).
  */
 #ifndef CCGEN_TESTS_C_CHECKS_MODEL_H
 #define CCGEN_TESTS_C_CHECKS_MODEL_H
+
+#include <float.h>
 
 #include "checks_core.h"
 
@@ -26,7 +28,7 @@ CC_UNUSED static int probe_model(const double *q, const double *qd, const double
     double grav_from[N], qp_grav[NF], V[1], det[1], qdd[N], qdd_from[N], qp_fd[NF];
     double qp_null[NF], res_null[1];
     int ref_q = !usable(q, N), ref_qd = !usable(qd, N), ref_u = !usable(u, N);
-    int s_sigma, s, s_det;
+    int s_sigma, s, s_det, s_model;
 
     ctx_set("sigma", q, NULL, NULL, NULL);
     fill(qp, NF, NAN);
@@ -122,6 +124,7 @@ CC_UNUSED static int probe_model(const double *q, const double *qd, const double
     check_out(s, Cqd, N, "model: Cqdot = 0 on error", "model: Cqdot finite");
     check_out(s, g, N, "model: g = 0 on error", "model: g finite");
     CHECK((s == ST_INPUT) == (ref_q || ref_qd), "model: NONFINITE_INPUT iff q or qdot is refused");
+    s_model = s;
     if (!ref_qd) {
         CHECK(follows_sigma(s, s_sigma), "model: status follows sigma's");
     }
@@ -179,6 +182,34 @@ CC_UNUSED static int probe_model(const double *q, const double *qd, const double
             check_out(s2, qp_fd, NF, "forward_dynamics_from: qp = 0 on error", "forward_dynamics_from: qp finite");
             CHECK((s2 == ST_INPUT) == (ref_q || ref_qd || ref_u),
                   "forward_dynamics_from: NONFINITE_INPUT iff q, qdot or u is refused");
+        }
+    }
+    {
+        /* inverse dynamics with u as the qddot: its status is the model's, and u = D qddot + Cqdot + g from
+         * the model's outputs, to the rounding of n + 2 terms (8 eps of their magnitudes) */
+        double uid[N];
+        int i, j, close = 1;
+        ctx_set("inverse_dynamics", q, qd, u, NULL);
+        fill(uid, N, NAN);
+        s = M(inverse_dynamics)(q, qd, u, uid);
+        check_status(s, SET_MODEL, "inverse_dynamics: documented status");
+        check_out(s, uid, N, "inverse_dynamics: u = 0 on error", "inverse_dynamics: u finite");
+        CHECK((s == ST_INPUT) == (ref_q || ref_qd || ref_u),
+              "inverse_dynamics: NONFINITE_INPUT iff q, qdot or qddot is refused");
+        if (!ref_u) {
+            CHECK(s_model == ST_OK ? (s == ST_OK || s == ST_RESULT) : s == s_model,
+                  "inverse_dynamics: status follows model's");
+        }
+        if (s == ST_OK && s_model == ST_OK) {
+            for (i = 0; i < N; ++i) {
+                double ref = Cqd[i] + g[i], mag = fabs(Cqd[i]) + fabs(g[i]);
+                for (j = 0; j < N; ++j) {
+                    ref += D[i * N + j] * u[j];
+                    mag += fabs(D[i * N + j] * u[j]);
+                }
+                close = close && fabs(uid[i] - ref) <= 8.0 * (N + 2) * DBL_EPSILON * mag + 1e-300;
+            }
+            CHECK(close, "inverse_dynamics: u = D qddot + Cqdot + g (the model's)");
         }
     }
     return s_sigma;
@@ -317,6 +348,18 @@ CC_UNUSED static void probe_batches(long n, const double *q, const double *qd, c
         if (s1 != ST_OK && first == ST_OK) first = s1;
     }
     BATCH_RET("forward_dynamics_batch");
+
+    ctx_set("inverse_dynamics_batch", NULL, NULL, NULL, NULL);
+    BATCH_RESET();
+    ret = M(inverse_dynamics_batch)(n, q, qd, u, c, st);
+    first = ST_OK;
+    for (k = 0; k < rows; ++k) {
+        fill(one_c, N, NAN);
+        s1 = M(inverse_dynamics)(q + k * N, qd + k * N, u + k * N, one_c);
+        CHECK(st[k] == s1 && same_bits(c + k * N, one_c, N), "inverse_dynamics_batch: row = inverse_dynamics");
+        if (s1 != ST_OK && first == ST_OK) first = s1;
+    }
+    BATCH_RET("inverse_dynamics_batch");
 #undef BATCH_RESET
 #undef BATCH_RET
 done:

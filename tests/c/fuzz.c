@@ -13,7 +13,8 @@
  * singular points) plus a perturbation, so that both the refusals and the
  * working paths are exercised. The checks are checks.h's, the same as the
  * harness's: a documented status, outputs exactly 0 on 1..7, never a NaN or an
- * Inf; a violated check aborts (libFuzzer saves the input as a crash).
+ * Inf; a violated check aborts (libFuzzer saves the input as a crash). The model
+ * and batch operations' u is also inverse dynamics' qddot (probe_model, probe_batches).
  * FUZZ_OPS=model,controller,... restricts a session to some operations (default: all).
  * Run lengths are bounded (<= 24 controller steps, <= 12 plant periods of
  * <= 64 substeps), so that one input takes microseconds to milliseconds.

@@ -1,6 +1,6 @@
 /*
  * harness_model.c - the model's entry points (sigma, the *_from variants, model, coriolis,
- * gravity, potential, det, forward_dynamics) on edge vectors, at the table's named
+ * gravity, potential, det, forward_dynamics, inverse_dynamics) on edge vectors, at the named
  * points and the singular points, at random points, and for periodicity; every
  * row again through the *_batch entry points, and the batches on mixed rows.
  */
@@ -244,4 +244,6 @@ void g_batches(void)
     CHECK(M(det_batch)(1, POOL_Q, out, NULL) == ST_NULL, "det_batch: a NULL status is NULL_POINTER");
     CHECK(M(forward_dynamics_batch)(1, POOL_Q, POOL_QD, NULL, out, st) == ST_NULL,
           "forward_dynamics_batch: a NULL u is NULL_POINTER");
+    CHECK(M(inverse_dynamics_batch)(1, POOL_Q, POOL_QD, NULL, out, st) == ST_NULL,
+          "inverse_dynamics_batch: a NULL qddot is NULL_POINTER");
 }

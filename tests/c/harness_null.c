@@ -85,6 +85,13 @@ void g_null_pointers(void)
         EXPECT_NULL("forward_dynamics");
         if (which != 3) CHECK(all_zero(qdd, N), zero_msg);
     }
+    for (which = 0; which < 4; ++which) {
+        RESET_OUTS();
+        s = M(inverse_dynamics)(which == 0 ? NULL : q, which == 1 ? NULL : qd, which == 2 ? NULL : qdd,
+                                which == 3 ? NULL : u);
+        EXPECT_NULL("inverse_dynamics");
+        if (which != 3) CHECK(all_zero(u, N), zero_msg);
+    }
     for (which = 0; which < 5; ++which) {
         RESET_OUTS();
         s = M(forward_dynamics_from)(which == 0 ? NULL : q, which == 1 ? NULL : qd, which == 2 ? NULL : uu, NULL,
