@@ -25,7 +25,8 @@ def test_readme_session_runs_as_printed(tmp_path):
     code = readme_session() + (
         "import json\n"
         "print(json.dumps({'status': out['status'].tolist(), 'D': out['D'].tolist(), 'g': out['g'].tolist(),"
-        " 'qp': out['qp'].tolist(), 'qddot': qddot.tolist(), 'fd_status': status.tolist(),"
+        " 'qp': out['qp'].tolist(), 'qddot': qddot.tolist(), 'fd_status': status.tolist(), 'u': u.tolist(),"
+        " 'id_status': id_status.tolist(),"
         " 'n': len(run.t), 'q_end': run.q[-1].tolist(), 'run_status': run.status.tolist()[-1]}))\n")
     r = subprocess.run([sys.executable, "-c", code], cwd=tmp_path, capture_output=True, text=True, timeout=600)
     assert r.returncode == 0, r.stderr
@@ -35,6 +36,8 @@ def test_readme_session_runs_as_printed(tmp_path):
     assert np.allclose(D, D.T, rtol=0, atol=1e-15) and np.all(np.linalg.eigvalsh(D) > 0)  # an inertia matrix
     # At rest with u = 0 the arms fall: D q̈ = -g, an identity independent of how D and g were computed.
     assert np.allclose(D @ np.array(got["qddot"][0]), -np.array(got["g"][0]), rtol=1e-9, atol=1e-12)
+    # and inverse dynamics takes that q̈ back to the u = 0 it came from (|g| ~ 1 N m: rounding of the solve)
+    assert got["id_status"] == [0] and np.allclose(got["u"][0], 0.0, rtol=0, atol=1e-12)
     assert got["qp"][0][:2] == pytest.approx(np.radians([30.0, 180.0]).tolist(), abs=1e-15)
     from codegen.spec import experiment
     exp = experiment.load(ROOT / "experiments" / "paper.toml")
