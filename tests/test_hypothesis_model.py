@@ -1,7 +1,7 @@
 """test_hypothesis_model.py - property tests of the RPDR's model functions with hostile inputs.
 
 Every public model function (sigma, sigma_from, model, coriolis, gravity, potential, det,
-forward_dynamics) either returns, with statuses in the documented set and finite outputs
+forward_dynamics, inverse_dynamics) either returns, with statuses in the documented set and finite outputs
 (zero where the status says the outputs are zero), or raises ValueError naming the
 argument. Never a crash, never another exception.
 """
@@ -26,6 +26,7 @@ BATCH_FUNCS = {
     "potential": (("q", 2),),
     "det": (("q", 2),),
     "forward_dynamics": (("q", 2), ("qdot", 2), ("u", 2)),
+    "inverse_dynamics": (("q", 2), ("qdot", 2), ("qddot", 2)),
 }
 
 
@@ -56,14 +57,15 @@ def test_model_functions_with_hostile_inputs(lib, fn):
 
 
 def test_model_on_hostile_floats_in_valid_arrays(lib):
-    """All eight functions on one big array of hostile rows: statuses documented, outputs finite or zero."""
+    """All nine functions on one big array of hostile rows: statuses documented, outputs finite or zero."""
     rng = np.random.default_rng(7)
     pool = np.array(SPECIAL + list(rng.uniform(-4, 4, 40)))
     q = rng.choice(pool, size=(4000, 2))
     qd = rng.choice(pool, size=(4000, 2))
     guess = rng.choice(pool, size=(4000, 4))
     for fn, spec in BATCH_FUNCS.items():
-        args = [{"q": q, "qdot": qd, "u": qd[::-1].copy(), "guess": guess}[nm] for nm, _ in spec]
+        args = [{"q": q, "qdot": qd, "u": qd[::-1].copy(), "qddot": qd[::-1].copy(), "guess": guess}[nm]
+                for nm, _ in spec]
         outs, status = call_public(lib, fn, args)
         assert_batch_ok(outs, status, 4000)
         assert np.any(status == 0) and np.any(status == 1)

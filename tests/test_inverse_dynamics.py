@@ -157,3 +157,24 @@ def test_float_build(m, tmp_path):
     worst = float(np.max(np.abs(back - qdd).max(axis=1) / tol_rows))
     print(f", round trip / bound {worst:.2e}", end="")
     assert worst <= 1.0
+
+
+def test_a_tree_generated_without_it_is_refused_in_one_line(tmp_path):
+    """A binding generated before inverse_dynamics existed, by the same ccgen version (so its manifest is
+    current): asking for it is a BuildError saying to regenerate, not a KeyError."""
+    import shutil
+
+    from codegen.runtime.binding import library
+    from codegen.spec.errors import BuildError
+    from helpers import ROOT
+    gen = tmp_path / "gen"
+    shutil.copytree(ROOT / "generated" / "rpdr", gen / "rpdr")
+    binding = gen / "rpdr" / "rpdr_binding.py"
+    text = binding.read_text()
+    line = next(s for s in text.splitlines(keepends=True) if s.lstrip().startswith('"inverse_dynamics":'))
+    binding.write_text(text.replace(line, ""))
+    old = library("rpdr", gen, tmp_path / "build")
+    qdd, st = old.forward_dynamics(np.radians([[30.0, 180.0]]), np.zeros((1, 2)), np.zeros((1, 2)))
+    assert st[0] == 0                 # the rest of the binding works as before
+    with pytest.raises(BuildError, match=r"generated without inverse_dynamics .*regenerate it with `ccgen generate`"):
+        old.inverse_dynamics(np.radians([[30.0, 180.0]]), np.zeros((1, 2)), qdd)

@@ -15,6 +15,7 @@ from typing import Any
 import numpy as np
 
 from codegen.spec.contract import BINDING_API, DEFAULT_REGION_HYSTERESIS_DEG, DEFAULT_WATCHDOG_LIMIT
+from codegen.spec.errors import BuildError
 
 API = BINDING_API   # the interface a generated binding is written against; one generated for another is refused
 
@@ -221,6 +222,9 @@ class Library:
 
     def batch(self, fn: str, *inputs: Any) -> tuple[list[np.ndarray], np.ndarray]:
         """Apply the C function `fn` to every row of the inputs: (outputs, status per row)."""
+        if fn not in self._batches:   # a tree generated before the entry point existed, by the same version
+            raise BuildError(f"{self.path}: {self.name} was generated without {fn} (by an earlier ccgen); "
+                             f"regenerate it with `ccgen generate`")
         names, ins, outs, f = self._batches[fn]
         if len(inputs) != len(ins):
             raise ValueError(f"{fn}: expected {len(ins)} input arrays, got {len(inputs)}")
