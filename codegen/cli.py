@@ -351,7 +351,8 @@ def parser() -> argparse.ArgumentParser:
 
     e = sub.add_parser("eval", help="evaluate sigma, D, C qdot and g at points, with the compiled C")
     e.add_argument("mechanism", metavar="MECHANISM")
-    e.add_argument("--input", required=True, metavar="IN.csv", help="columns q1..qn, qd1..qdn (rad, rad/s), and optionally qdd1..qddn (rad/s^2) for u1..un")
+    e.add_argument("--input", required=True, metavar="IN.csv",
+                   help="columns q1..qn, qd1..qdn (rad, rad/s), and optionally qdd1..qddn (rad/s^2) for u1..un")
     e.add_argument("--output", required=True, metavar="OUT.csv")
     e.add_argument("--assembly", choices=("default", "mirror"), default="default",
                    help="assembly mode: the mechanism's default branch, or its mirror")

@@ -399,8 +399,8 @@ def test_inverse_dynamics(name, case, lib, samples):
     Dc = samples["c"]["D"]
     scale = np.abs(qdd).max(axis=1) + np.abs(np.linalg.solve(Dc, u[..., None])[..., 0]).max(axis=1)
     tol_rows = 100 * np.finfo(float).eps * np.linalg.cond(Dc) * scale
-    report(name, "forward(inverse(q̈)) − q̈ / rounding bound", float(np.max(np.abs(back - qdd).max(axis=1) / tol_rows)),
-           1.0)
+    worst = float(np.max(np.abs(back - qdd).max(axis=1) / tol_rows))
+    report(name, "forward(inverse(q̈)) − q̈ / rounding bound", worst, 1.0)
 
 
 # ---- runs -------------------------------------------------------------------------------------

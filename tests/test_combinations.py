@@ -106,6 +106,9 @@ def test_combination_builds_strict_and_agrees(case, tmp_path: Path):
     q = centre + rng.uniform(-0.15, 0.15, (60, len(idx)))
     qd = rng.uniform(-1.0, 1.0, q.shape)
     res = lib.model(q, qd)
+    qdd = rng.uniform(-10.0, 10.0, q.shape)
+    u, st_u = lib.inverse_dynamics(q, qd, qdd)
+    assert np.array_equal(st_u, res["status"])     # inverse dynamics goes through the model's checks
     ok = np.nonzero(res["status"] == 0)[0]
     assert len(ok) >= 30, f"only {len(ok)} of 60 points near the reference evaluate"
     for k in ok:
@@ -117,3 +120,7 @@ def test_combination_builds_strict_and_agrees(case, tmp_path: Path):
         assert np.allclose(res["D"][k], ref["D"], rtol=1e-8, atol=1e-12 * scale)
         assert np.allclose(res["Cqdot"][k], ref["Cqd"], rtol=1e-8, atol=1e-10)
         assert np.allclose(res["g"][k], ref["g"], rtol=1e-8, atol=1e-10)
+        # u = D q̈ + C q̇ + g of the independent model, within the parts' tolerances above propagated
+        terms = np.abs(ref["D"]) @ np.abs(qdd[k]) + np.abs(ref["Cqd"]) + np.abs(ref["g"])
+        bound = 1e-8 * terms + 1e-12 * scale * np.abs(qdd[k]).sum() + 2e-10
+        assert np.all(np.abs(u[k] - (ref["D"] @ qdd[k] + ref["Cqd"] + ref["g"])) <= bound)

@@ -1,4 +1,4 @@
-"""test_inverse_dynamics.py - <m>_inverse_dynamics' statuses, its float build, and the binding's API, for every built-in.
+"""test_inverse_dynamics.py - <m>_inverse_dynamics' statuses, float builds and binding, for every built-in.
 
 The values against the independent models are in test_builtins.py (numeric_generic) and
 test_generated_vs_numeric.py (numeric_rpdr); here: u's status is the model's wherever q̈ is usable

@@ -1,7 +1,8 @@
 /*
  * checks_model.h - the checked calls of the reduced model: probe_model (every
  * single-row entry point and the *_from variants at one point, and their
- * relations; inverse dynamics takes u as its qddot) and probe_batches (every *_batch, row by row against the single calls).
+ * relations; inverse dynamics takes u as its qddot) and probe_batches (every
+ * *_batch, row by row against the single calls).
  */
 #ifndef CCGEN_TESTS_C_CHECKS_MODEL_H
 #define CCGEN_TESTS_C_CHECKS_MODEL_H
