@@ -15,6 +15,7 @@ from typing import Any
 import numpy as np
 
 from codegen.spec.contract import BINDING_API, DEFAULT_REGION_HYSTERESIS_DEG, DEFAULT_WATCHDOG_LIMIT
+from codegen.spec.errors import BuildError
 
 API = BINDING_API   # the interface a generated binding is written against; one generated for another is refused
 
@@ -224,6 +225,9 @@ class Library:
 
     def batch(self, fn: str, *inputs: Any) -> tuple[list[np.ndarray], np.ndarray]:
         """Apply the C function `fn` to every row of the inputs: (outputs, status per row)."""
+        if fn not in self._batches:   # a tree generated before the entry point existed, by the same version
+            raise BuildError(f"{self.path}: {self.name} was generated without {fn} (by an earlier ccgen); "
+                             f"regenerate it with `ccgen generate`")
         names, ins, outs, f = self._batches[fn]
         if len(inputs) != len(ins):
             raise ValueError(f"{fn}: expected {len(ins)} input arrays, got {len(inputs)}")
@@ -277,6 +281,11 @@ class Library:
         """q̈ solving D q̈ = u − C q̇ − g, rad/s², and status."""
         (qdd,), st = self.batch("forward_dynamics", q, qdot, u)
         return qdd, st
+
+    def inverse_dynamics(self, q: Any, qdot: Any, qddot: Any) -> tuple[np.ndarray, np.ndarray]:
+        """u = D q̈ + C q̇ + g, N m (N for a prismatic coordinate), and status."""
+        (u,), st = self.batch("inverse_dynamics", q, qdot, qddot)
+        return u, st
 
     def outputs(self, q: Any) -> tuple[np.ndarray, np.ndarray]:
         """The world poses of the mechanism's `outputs` at σ(q): (rows, N_OUTPUTS) in the order of
