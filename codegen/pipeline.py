@@ -22,11 +22,18 @@ from codegen.spec.mechanism import Mechanism, Options, build_digest, is_builtin
 
 def work_roots(mech: Mechanism, workdir: Path | None = None) -> tuple[Path, Path]:
     """(generated root, build folder) of `mech`: a built-in's committed code and <workdir>/build;
-    a user's file <workdir>/generated and <workdir>/build. workdir defaults to the current folder."""
+    a user's file <workdir>/generated and <workdir>/build. workdir defaults to the current folder.
+
+    In ccgen's own checkout <workdir>/generated is the built-ins' committed tree, which only `ccgen
+    generate` of a built-in writes: a user's file is then generated into <workdir>/build/generated.
+    """
     workdir = Path.cwd() if workdir is None else Path(workdir)
     if is_builtin(mech):
         return resources.generated(), workdir / "build"
-    return workdir / "generated", workdir / "build"
+    generated = workdir / "generated"
+    if generated.resolve() == resources.generated().resolve():
+        generated = workdir / "build" / "generated"
+    return generated, workdir / "build"
 
 
 def ensure_generated(mech: Mechanism, options: Options = Options(), generated: Path | None = None,
@@ -39,7 +46,7 @@ def ensure_generated(mech: Mechanism, options: Options = Options(), generated: P
     """
     if generated is None:
         generated, build = work_roots(mech, workdir)
-        if generated == resources.generated() and staleness(mech, options, generated):
+        if is_builtin(mech) and staleness(mech, options, generated):
             if options == Options():
                 raise SpecError(f"the committed generated code of {mech.name!r} is stale "
                                 f"({staleness(mech, options, generated)}); run `make generate`")

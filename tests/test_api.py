@@ -131,3 +131,18 @@ def test_every_builtins_generated_folder_ships_as_a_package():
     from codegen.spec.mechanism import builtin_names
     packages = tomllib.loads((ROOT / "pyproject.toml").read_text())["tool"]["setuptools"]["packages"]
     assert {f"codegen.generated.{m}" for m in builtin_names()} <= set(packages)
+
+
+def test_a_users_file_evaluated_in_the_checkout_leaves_the_committed_tree_alone(tmp_path):
+    """From ccgen's own checkout, ./generated is the built-ins' committed tree: a user's file (and a
+    mechanism of a built-in's name that is not the built-in) goes to build/generated instead, and works."""
+    import codegen as cg
+    src = (ROOT / "tests" / "data" / "mylink.toml").read_text().replace('name = "mylink"', 'name = "rpdr"')
+    path = tmp_path / "rpdr.toml"
+    path.write_text(src)                         # a 1-DOF "rpdr": same name as the built-in, another mechanism
+    before = sorted(p.name for p in (ROOT / "generated").iterdir())
+    model = cg.build(cg.load_mechanism(path), workdir=ROOT)
+    assert (model.n, model.n_full) == (1, 3)
+    assert sorted(p.name for p in (ROOT / "generated").iterdir()) == before
+    assert (ROOT / "build" / "generated" / "rpdr" / "manifest.json").is_file()
+    assert cg.build(cg.load_mechanism("rpdr"), workdir=ROOT).n == 2      # the built-in is still the built-in
