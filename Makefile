@@ -144,6 +144,8 @@ build/fuzz/%-fuzz: tests/c/fuzz.c $(C_TOOL_HDRS) $$(call mech_deps,$$*)
 # build/data-fuzz/<m>-fuzz), so the outputs entry points get the sanitizer, edge-vector and fuzz coverage.
 DATA_C_MECHS   := mylinkout rrr3out
 data_flags = -DMECH=$(1) -DMECHU=$(shell echo $(1) | tr a-z A-Z) -Ibuild/data-gen/$(1) -Itests/c
+# the manifest is the generated tree's stamp: precious, never removed as an intermediate of the pattern rules
+.PRECIOUS: build/data-gen/%/manifest.json
 build/data-gen/%/manifest.json: tests/data/%.toml $(STAMP)
 	$(CCGEN) generate --mechanism $< --output-dir build/data-gen --quiet
 

@@ -155,7 +155,7 @@ CC_UNUSED static int probe_model(const double *q, const double *qd, const double
     ctx_set("forward_dynamics", q, qd, u, NULL);
     fill(qdd, N, NAN);
     s = M(forward_dynamics)(q, qd, u, qdd);
-    check_status(s, SET_MODEL, "forward_dynamics: documented status");
+    check_status(s, SET_DYNAMICS, "forward_dynamics: documented status");
     check_out(s, qdd, N, "forward_dynamics: qddot = 0 on error", "forward_dynamics: qddot finite");
     CHECK((s == ST_INPUT) == (ref_q || ref_qd || ref_u),
           "forward_dynamics: NONFINITE_INPUT iff q, qdot or u is refused");
@@ -168,7 +168,7 @@ CC_UNUSED static int probe_model(const double *q, const double *qd, const double
         fill(qdd_from, N, NAN);
         fill(qp_fd, NF, NAN);
         s2 = M(forward_dynamics_from)(q, qd, u, NULL, qp_fd, qdd_from);
-        check_status(s2, SET_MODEL, "forward_dynamics_from: documented status");
+        check_status(s2, SET_DYNAMICS, "forward_dynamics_from: documented status");
         check_out(s2, qdd_from, N, "forward_dynamics_from: qddot = 0 on error", "forward_dynamics_from: qddot finite");
         check_out(s2, qp_fd, NF, "forward_dynamics_from: qp = 0 on error", "forward_dynamics_from: qp finite");
         CHECK(s2 == s && same_bits(qdd_from, qdd, N), "forward_dynamics_from(guess NULL) = forward_dynamics");
@@ -177,7 +177,7 @@ CC_UNUSED static int probe_model(const double *q, const double *qd, const double
             fill(qdd_from, N, NAN);
             fill(qp_fd, NF, NAN);
             s2 = M(forward_dynamics_from)(q, qd, u, guess, qp_fd, qdd_from);
-            check_status(s2, SET_MODEL, "forward_dynamics_from: documented status");
+            check_status(s2, SET_DYNAMICS, "forward_dynamics_from: documented status");
             check_out(s2, qdd_from, N, "forward_dynamics_from: qddot = 0 on error",
                       "forward_dynamics_from: qddot finite");
             check_out(s2, qp_fd, NF, "forward_dynamics_from: qp = 0 on error", "forward_dynamics_from: qp finite");
@@ -255,9 +255,10 @@ CC_UNUSED static void probe_batches(long n, const double *q, const double *qd, c
     }
 #define BATCH_RESET() do { fill(a, cap * NF, NAN); fill(b, cap * NN, NAN); fill(c, cap * N, NAN); \
         fill(d, cap * N, NAN); fill(r1, cap, NAN); for (k = 0; k < cap; ++k) st[k] = -1; } while (0)
-#define BATCH_RET(name) do { check_status(ret, SET_MODEL, name ": documented status"); \
+#define BATCH_RET_IN(set, name) do { check_status(ret, set, name ": documented status"); \
         CHECK(ret == first, name ": returns the first row's error"); \
         if (n <= 0) CHECK(st[0] == -1 && isnan(a[0]) && isnan(c[0]), name ": n <= 0 writes nothing"); } while (0)
+#define BATCH_RET(name) BATCH_RET_IN(SET_MODEL, name)
 
     /* sigma */
     ctx_set("sigma_batch", NULL, NULL, NULL, NULL);
@@ -363,7 +364,7 @@ CC_UNUSED static void probe_batches(long n, const double *q, const double *qd, c
         CHECK(st[k] == s1 && same_bits(c + k * N, one_c, N), "forward_dynamics_batch: row = forward_dynamics");
         if (s1 != ST_OK && first == ST_OK) first = s1;
     }
-    BATCH_RET("forward_dynamics_batch");
+    BATCH_RET_IN(SET_DYNAMICS, "forward_dynamics_batch");
 #if HAS_OUTPUTS
     {
         double *o = (double *)malloc((size_t)cap * NOUT * sizeof(double));
@@ -404,6 +405,7 @@ CC_UNUSED static void probe_batches(long n, const double *q, const double *qd, c
     BATCH_RET("inverse_dynamics_batch");
 #undef BATCH_RESET
 #undef BATCH_RET
+#undef BATCH_RET_IN
 done:
     free(a);
     free(b);

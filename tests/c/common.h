@@ -78,17 +78,20 @@ typedef M(plant) plant_t;
 
 /* Sets of statuses, as bit masks. */
 #define BIT(s) (1u << (s))
-/* the reduced model: sigma, model, coriolis, gravity, potential, det, forward dynamics, batches */
+/* the reduced model: sigma, model, coriolis, gravity, potential, det, inverse dynamics, batches
+ * (WRONG_BRANCH: the generated branch breaks the file's assembly rule at q, documented for each of them) */
 #define SET_MODEL (BIT(ST_OK) | BIT(ST_INPUT) | BIT(ST_ASSEMBLY) | BIT(ST_SINGULAR) | BIT(ST_RESULT) \
-                   | BIT(ST_NULL) | BIT(ST_CONVERGE))
+                   | BIT(ST_NULL) | BIT(ST_CONVERGE) | BIT(ST_BRANCH))
+/* what solves D qddot = ...: forward dynamics and the plant may also find D numerically singular */
+#define SET_DYNAMICS (SET_MODEL | BIT(ST_INERTIA))
 #define SET_FRICTION (BIT(ST_OK) | BIT(ST_INPUT) | BIT(ST_RESULT) | BIT(ST_CONFIG) | BIT(ST_NULL))
 /* init: the configuration check, then g(q_d) through sigma(q_d) */
 #define SET_INIT (SET_MODEL | BIT(ST_CONFIG))
 #define SET_RESET (BIT(ST_OK) | BIT(ST_NULL))
 #define SET_STEP (SET_MODEL | BIT(ST_LATE) | BIT(ST_SAFE_REGION) | BIT(ST_SAFE_SING) | BIT(ST_WATCHDOG))
 #define SET_PLANT_INIT (SET_MODEL | BIT(ST_CONFIG))
-#define SET_PLANT_STEP SET_MODEL
-#define SET_RUN (SET_MODEL | BIT(ST_CONFIG))
+#define SET_PLANT_STEP SET_DYNAMICS
+#define SET_RUN (SET_DYNAMICS | BIT(ST_CONFIG))
 #define SET_ALL ((1u << ST_COUNT) - 1u)
 
 CC_UNUSED static int in_set(int st, unsigned set)
