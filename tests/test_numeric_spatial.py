@@ -75,8 +75,9 @@ def test_D_symmetric_positive_definite(pair):
 
 
 def test_two_routes_agree(pair):
-    # numpy point form vs Pinocchio's projected free tree: 1e-12 relative to each quantity's
-    # largest entry (measured ≤ 1e-14; the margin covers ρ's conditioning over the workspace).
+    # numpy point form vs Pinocchio's projected free tree: 1e-11 relative to each quantity's
+    # largest entry (measured at these 200 points: the Delta's Cq̇ 3.5e-13, everything else
+    # ≤ 1.4e-14; the margin covers ρ's conditioning elsewhere, and stays 100× under issue 13's 1e-9).
     m, p, pts = pair
     worst = {k: 0.0 for k in ("D", "Cqd", "g", "qdd")}
     for q, qd, u in pts:
@@ -87,7 +88,7 @@ def test_two_routes_agree(pair):
         qdd = np.linalg.solve(a["D"], u - a["Cqd"] - a["g"])
         kkt = p.kkt_forward(a["sigma"], qd, u)
         worst["qdd"] = max(worst["qdd"], np.max(np.abs(qdd - kkt)) / np.max(np.abs(qdd)))
-    assert max(worst.values()) <= 1e-12, worst
+    assert max(worst.values()) <= 1e-11, worst
 
 
 def test_pin_reduced_matches_pin_kkt(pair):
