@@ -20,6 +20,7 @@ from codegen.derive.dynamics import FreeDynamics, free_dynamics
 from codegen.derive.kinematics import Kinematics, kinematics
 from codegen.derive.reduce import Reduced, reduce
 from codegen.derive.sigma import Sigma, closed_form_possible, parameterization
+from codegen.spec.errors import SpecError
 from codegen.spec.mechanism import Mechanism, Options, digest
 
 CACHE_SIZE = 16     # derivations kept per process (one takes 0.2 s to several seconds; each holds its SymPy trees)
@@ -100,6 +101,9 @@ def derive(mech: Mechanism, options: Options = Options(), link_angles: bool | No
     file that was asked about. `stage(label)` is told as each stage ends; a cached
     derivation reports none. SpecError for a mechanism the stages refuse (not cached).
     """
+    if getattr(mech, "dimension", 2) != 2:     # the one place spatial files are refused, before any output
+        raise SpecError(f"{mech.source}: a spatial mechanism (dimension {mech.dimension}): ccgen cannot derive "
+                        "spatial mechanisms yet")
     if link_angles is None:
         link_angles = closed_form_possible(mech)
     key = (digest(mech), mech.source, options, bool(link_angles))

@@ -152,6 +152,11 @@ class Mechanism:
     outputs: tuple[poses.Output, ...] = dataclasses.field(default=(), repr=False)
 
     @property
+    def dimension(self) -> int:
+        """2: a planar mechanism (spatial ones are spatial.SpatialMechanism, dimension 3)."""
+        return 2
+
+    @property
     def coordinates(self) -> tuple[str, ...]:
         """Names of the free system's coordinates q', in order."""
         return tuple(j.name for j in self.joints)
@@ -247,7 +252,11 @@ def resolve(spec: str) -> Path:
 
 
 def load(spec: str) -> Mechanism:
-    """Load and validate a mechanism: a built-in name or a path to a TOML file."""
+    """Load and validate a mechanism: a built-in name or a path to a TOML file.
+
+    A file with `dimension = 3` gives a spatial.SpatialMechanism (same common fields and
+    properties; the derivation refuses it for now).
+    """
     path = resolve(spec)
     return parse(read_toml(path), path.name)
 
@@ -266,7 +275,7 @@ def _point_ref(text: Any, where: str, links: dict[str, Link]) -> PointRef:
     return ref
 
 
-def _not_tiny(value: float, bound: float, where: str, unit: str) -> None:
+def not_tiny(value: float, bound: float, where: str, unit: str) -> None:
     """Refuse a non-zero magnitude below `bound`: it is a typo or a unit slip, and it underflows the model."""
     if 0.0 < abs(value) < bound:
         raise SpecError(f"{where}: {value!r} {unit} is too small to be meaningful (a non-zero value must be at "
@@ -278,16 +287,16 @@ def _link(t: _Table) -> Link:
     if name == "base":
         raise SpecError(f"{t.where}.name: 'base' is the ground's name; call the link something else")
     mass = t.number("mass", positive=True)
-    _not_tiny(mass, MIN_MASS, f"{t.where}.mass", "kg")
+    not_tiny(mass, MIN_MASS, f"{t.where}.mass", "kg")
     length = t.number("length", 0.0, nonneg=True)
-    _not_tiny(length, MIN_LENGTH, f"{t.where}.length", "m")
+    not_tiny(length, MIN_LENGTH, f"{t.where}.length", "m")
     com_raw = t.raw("com", length / 2)
     if isinstance(com_raw, (list, tuple)):
         com = t.vector("com", 2)
     else:
         com = (t.number("com", length / 2), 0.0)
     if "com" in t.data:
-        _not_tiny(math.hypot(*com), MIN_LENGTH, f"{t.where}.com (its distance from the joint)", "m")
+        not_tiny(math.hypot(*com), MIN_LENGTH, f"{t.where}.com (its distance from the joint)", "m")
     if "inertia" in t.data:
         inertia = t.number("inertia", nonneg=True)
     else:
@@ -303,7 +312,7 @@ def _link(t: _Table) -> Link:
         if pname in ("joint", "tip", "com"):
             raise SpecError(f"{pts.where}.{pname}: '{pname}' is a built-in point of every link")
         points.append((pname, pts.vector(pname, 2)))
-        _not_tiny(math.hypot(*points[-1][1]), MIN_LENGTH, f"{pts.where}.{pname} (its distance from the joint)",
+        not_tiny(math.hypot(*points[-1][1]), MIN_LENGTH, f"{pts.where}.{pname} (its distance from the joint)",
                   "m")
     pts.done()
     t.done()
@@ -367,7 +376,7 @@ def _assembly(t: _Table, links: dict[str, Link], n_coords: int) -> Assembly:
     return Assembly(det_sign=int(sign))
 
 
-def _sigma_options(t: _Table) -> SigmaOptions:
+def sigma_options(t: _Table) -> SigmaOptions:
     d = SigmaOptions()
     opts = SigmaOptions(
         newton_tol=t.number("newton_tol", d.newton_tol, positive=True),
@@ -388,6 +397,15 @@ def _sigma_options(t: _Table) -> SigmaOptions:
 def parse(data: dict[str, Any], where: str) -> Mechanism:
     """Validate a parsed mechanism table; `where` names the file in error messages."""
     top = _Table(data, where)
+    dimension = top.raw("dimension", 2)
+    if isinstance(dimension, bool) or dimension not in (2, 3) or not isinstance(dimension, int):
+        raise SpecError(f"{where}.dimension: expected 2 (planar, the default) or 3 (spatial), got {dimension!r}")
+    if dimension == 3:
+        from codegen.spec import spatial        # spatial imports this module's helpers
+        return spatial.parse(top)
+    if isinstance(data.get("gravity"), list) and len(data["gravity"]) == 3:
+        raise SpecError(f"{where}.gravity: a 3-vector in a planar file; write `dimension = 3` at the top "
+                        "for a spatial mechanism")
     name = check_identifier(top.string("name"), f"{where}: name")
     description = top.string("description", "")
     gravity = top.vector("gravity", 2)
@@ -412,7 +430,7 @@ def parse(data: dict[str, Any], where: str) -> Mechanism:
         if c not in coords:
             raise SpecError(f"{where}.independent: no joint named {c!r}")
     assembly = _assembly(top.table("assembly"), by_name, len(coords))
-    sigma = _sigma_options(top.table("sigma"))
+    sigma = sigma_options(top.table("sigma"))
     outputs = poses.parse(top.raw("outputs", None), f"{where}.outputs",
                           {link.name: link.point_names for link in links})
     top.done()
