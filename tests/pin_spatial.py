@@ -12,7 +12,13 @@ Jacobians and its drift Φ̇ q̇' from pin's classical frame accelerations.
 - `kkt_forward`: q̈ from [M' Φᵀ; Φ 0] [q̈'; −λ] = [S u − b'; −Φ̇q̇'] (the KKT system);
 - `reduced`: Ghorbel's D = ρᵀ M' ρ, C q̇ = ρᵀ (C' q̇' + M' ρ̇ q̇), g = ρᵀ g', with ρ = ∂q̇'/∂q̇
   (independent rows the identity, the rest from Φ ρ = 0) and ρ̇ q̇ the dependent accelerations
-  that Φ q̈' + Φ̇ q̇' = 0 asks for at q̈ = 0.
+  that Φ q̈' + Φ̇ q̇' = 0 asks for at q̈ = 0;
+- `constraint_forward`: q̈ by Pinocchio's own `constraintDynamics`, each loop a
+  RigidConstraintModel of type CONTACT_3D between the two joints (the tip's and the platform's,
+  the frames' placements), solved with proximal settings mu = 0 (no regularisation: pin's
+  contact Cholesky then solves the KKT system exactly, it stops after its second iterate) and no
+  Baumgarte correction (the state is assembled to 1e-12 m). A solve that does not converge is
+  refused (ConstraintSolveFailed), never returned.
 The configuration q' is converted from the numpy σ (joint angles of the universal joints from the
 rods' directions) and its loop residual is measured by pin's own kinematics.
 """
@@ -51,6 +57,38 @@ def _ry(a):
     return np.array([[c, 0, s], [0, 1, 0], [-s, 0, c]])
 
 
+class ConstraintSolveFailed(RuntimeError):
+    """Pinocchio's proximal solver did not reach its accuracy within its iterations."""
+
+
+def _std_vec(kind, items):
+    v = kind()
+    for it in items:
+        v.append(it)
+    return v
+
+
+def constraint_models(p) -> tuple:
+    """(models, datas, data) for constraintDynamics: one CONTACT_3D per loop, initialised."""
+    mod = p.model
+    cms = []
+    for f, g in p.loops:
+        F, G = mod.frames[f], mod.frames[g]
+        cms.append(pin.RigidConstraintModel(pin.ContactType.CONTACT_3D, mod, F.parentJoint, F.placement,
+                                            G.parentJoint, G.placement, pin.ReferenceFrame.LOCAL))
+    cmv = _std_vec(pin.StdVec_RigidConstraintModel, cms)
+    cdv = _std_vec(pin.StdVec_RigidConstraintData, [c.createData() for c in cms])
+    data = mod.createData()
+    pin.initConstraintDynamics(mod, data, cmv, cdv)   # pin 4.1's binding takes the datas too
+    return cmv, cdv, data
+
+
+# absolute and relative accuracy 1e-14, mu = 0 (exact KKT), at most 10 iterates. With mu = 0 the
+# first iterate is already the KKT solution; pin's relative residual (the change between iterates)
+# is then exactly 0 at the second, where it stops.
+PROX = (1e-14, 1e-14, 0.0, 10)
+
+
 class PinSpatial:
     """The free tree of `delta` or `stewart` in Pinocchio, with its loops and independent coordinates."""
 
@@ -62,6 +100,7 @@ class PinSpatial:
         (self._build_delta if name == "delta" else self._build_stewart)()
         self.data = self.model.createData()
         self.dep = [k for k in range(self.model.nv) if k not in self.indep]
+        self._cd = None                              # constraintDynamics' models and datas, on first use
 
     def _add_frame(self, name, joint, xyz) -> int:
         return self.model.addFrame(pin.Frame(name, joint, pin.SE3(np.eye(3), np.asarray(xyz, float)),
@@ -190,3 +229,30 @@ class PinSpatial:
         K = np.block([[M, Phi.T], [Phi, np.zeros((k, k))]])
         sol = np.linalg.solve(K, np.concatenate([tau - nle, -gam]))
         return sol[self.indep]
+
+    def constraint_forward(self, sg: dict, qd, u) -> np.ndarray:
+        """q̈ by pin.constraintDynamics at the state (σ, ρ q̇) with the actuated joints' torques u."""
+        qp, vp, tau = self.full_state(sg, qd, u)
+        return self.constraint_forward_full(qp, vp, tau)[self.indep]
+
+    def full_state(self, sg: dict, qd, u) -> tuple:
+        """(q', q̇', τ') of the free tree: σ converted, q̇' = ρ q̇, τ' = S u."""
+        qp = self.config(sg)
+        Phi, _ = self._constraint(qp, np.zeros(self.model.nv))
+        tau = np.zeros(self.model.nv)
+        tau[self.indep] = u
+        return qp, self._rho(Phi) @ np.asarray(qd, float), tau
+
+    def constraint_forward_full(self, qp, vp, tau, prox=PROX) -> np.ndarray:
+        """pin.constraintDynamics alone (what the bench times): q̈' (nv). prox = (absolute accuracy,
+        relative accuracy, mu, max_iter) of ProximalSettings."""
+        if self._cd is None:
+            self._cd = constraint_models(self)
+        cmv, cdv, data = self._cd
+        st = pin.ProximalSettings(*prox)
+        a = pin.constraintDynamics(self.model, data, qp, vp, tau, cmv, cdv, st)
+        converged = st.absolute_residual <= prox[0] or st.relative_residual <= prox[1]
+        if not converged or not np.all(np.isfinite(a)):
+            raise ConstraintSolveFailed(f"{self.name}: constraintDynamics residual {st.absolute_residual:.2e} "
+                                        f"after {st.iter} iterations")
+        return a.copy()

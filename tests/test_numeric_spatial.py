@@ -151,3 +151,31 @@ def test_stewart_energy_conserved_with_constant_forces():
     # measured 3.3e-9 J of |E| = 5.9 J (the legs move up to 0.23 m); bound 1e-8 relative
     assert drift <= 1e-8 * scale
     assert loops <= 1e-12
+
+
+def test_pin_constraint_dynamics_agrees(pair):
+    # third route: Pinocchio's own constraintDynamics (CONTACT_3D per loop, mu = 0: its contact
+    # Cholesky solves the KKT system exactly) against the numpy model and the own KKT solve, at the
+    # 200 points. Both differences are rounding only: 1e-11 relative to max|q̈|, the same margin as
+    # test_two_routes_agree (measured: ≤ 2e-15 for the Delta, ≤ 2e-14 for Stewart).
+    m, p, pts = pair
+    worst_np, worst_kkt = 0.0, 0.0
+    for q, qd, u in pts:
+        sg = m.sigma(q)
+        cd = p.constraint_forward(sg, qd, u)
+        ref = m.forward(q, qd, u)
+        scale = np.max(np.abs(ref))
+        worst_np = max(worst_np, np.max(np.abs(cd - ref)) / scale)
+        worst_kkt = max(worst_kkt, np.max(np.abs(cd - p.kkt_forward(sg, qd, u))) / scale)
+    assert worst_np <= 1e-11 and worst_kkt <= 1e-11, (worst_np, worst_kkt)
+
+
+def test_pin_constraint_dynamics_refuses_unconverged():
+    # one proximal iterate leaves pin's relative residual (the change between iterates) nonzero:
+    # pin does not report convergence, so the route raises rather than return that iterate (with
+    # mu = 0 it happens to be exact already; with mu > 0 it would not be).
+    m, p = ns.Spatial("delta"), ps.PinSpatial("delta")
+    qp, vp, tau = p.full_state(m.sigma([0.1, -0.2, 0.3]), np.ones(3), np.ones(3))
+    with pytest.raises(ps.ConstraintSolveFailed, match="constraintDynamics"):
+        p.constraint_forward_full(qp, vp, tau, prox=(1e-14, 1e-14, 0.0, 1))
+    assert np.all(np.isfinite(p.constraint_forward_full(qp, vp, tau)))
