@@ -157,7 +157,7 @@ def test_pin_constraint_dynamics_agrees(pair):
     # third route: Pinocchio's own constraintDynamics (CONTACT_3D per loop, mu = 0: its contact
     # Cholesky solves the KKT system exactly) against the numpy model and the own KKT solve, at the
     # 200 points. Both differences are rounding only: 1e-11 relative to max|q̈|, the same margin as
-    # test_two_routes_agree (measured: ≤ 2e-15 for the Delta, ≤ 2e-14 for Stewart).
+    # test_two_routes_agree (measured vs numpy: the Delta 2.2e-15, Stewart 1.4e-14).
     m, p, pts = pair
     worst_np, worst_kkt = 0.0, 0.0
     for q, qd, u in pts:
