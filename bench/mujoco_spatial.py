@@ -169,8 +169,7 @@ class MjSpatial:
         self.indep = np.array([int(self.m.joint(j).dofadr[0]) for j in indep])
         self.dep = np.array([k for k in range(self.m.nv) if k not in set(self.indep)])
         other = "pc" if name == "delta" else "pp"
-        self.loops = [(self.m.site(f"tip{i}").id, self.m.site(f"{other}{i}").id) for i in range(self.n if
-                      name == "stewart" else 3)]
+        self.loops = [(self.m.site(f"tip{i}").id, self.m.site(f"{other}{i}").id) for i in range(self.n)]
 
     def _qpos(self, name: str) -> int:
         return int(self.m.joint(name).qposadr[0])
