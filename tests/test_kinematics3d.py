@@ -8,6 +8,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+import sympy as sp
 from scipy.optimize import least_squares
 
 from codegen.derive.kinematics3d import kinematics3d, output_exprs
@@ -38,13 +39,26 @@ def case(request):
     return mech, kin
 
 
+_DEFS: dict[int, list] = {}
+
+
 def _fn(kin, expr, with_qdot: bool = False):
-    """expr (matrix or list) evaluated numerically at q' (and q̇'), the parameters at the file's values."""
-    params = list(kin.params)
-    args = list(kin.q) + (list(kin.qdot) if with_qdot else []) + params
-    f = lambdify(args, _lists(expr), "math")
+    """expr (matrix or list) evaluated numerically at q' (and q̇'), the parameters at the file's values:
+    the intermediate symbols (kin.defs) are evaluated first, in order, one small function each."""
+    params, syms = list(kin.params), [s for s, _ in kin.defs]
     vals = [kin.params[p] for p in params]
-    return lambda *x: np.array(f(*[v for xi in x for v in xi], *vals), dtype=float)
+    if id(kin) not in _DEFS:
+        _DEFS[id(kin)] = [lambdify(list(kin.q) + params + syms, e) for _, e in kin.defs]
+    defs = _DEFS[id(kin)]
+    extra = list(kin.qdot) if with_qdot else []
+    f = lambdify(list(kin.q) + extra + params + syms, _lists(expr), "math")
+
+    def evaluate(qp, *rest):
+        known = [0.0] * len(syms)
+        for i, d in enumerate(defs):
+            known[i] = float(d(*qp, *vals, *known))
+        return np.array(f(*qp, *[v for r in rest for v in r], *vals, *known), dtype=float)
+    return evaluate
 
 
 def _lists(expr):
@@ -208,24 +222,45 @@ def test_parameters_are_symbols(tmp_path: Path) -> None:
     assert set(kin2.params) == set(kin.params) and kin2.params != kin.params
     refs = [PointRef(lk.name, p) for lk in mech.links for p in lk.point_names]
     params = list(kin.params)
-    f = lambdify(list(kin.q) + params, _lists([kin.point(r) for r in refs]))
+    f = lambdify(list(kin.q) + params, _lists([kin.expand(kin.point(r)) for r in refs]), cse=True)
     for qp in _samples(other, 5):
         got = np.array(f(*qp, *[kin2.params[p] for p in params]), dtype=float).reshape(-1, 3)
         fr = frames(other, qp)
         np.testing.assert_allclose(got, [world(fr, other, r.link, r.point) for r in refs], atol=TOL, rtol=0)
-    free = set().union(*(kin.point(r).free_symbols for r in refs))
+    free = set().union(*(kin.expand(kin.point(r)).free_symbols for r in refs))
     assert free <= set(kin.q) | set(kin.params)
 
 
+def test_expand_matches_intermediate_evaluation() -> None:
+    """expand() (everything in q' and parameters) gives the values the intermediate symbols give: the
+    platform's pose and φ of Stewart at a few points, and is free of intermediate symbols."""
+    mech = mechanism_mod.load(str(DATA / "stewart.toml"))
+    kin = kinematics3d(mech)
+    exprs = [kin.frames["platform"].rotation, kin.frames["platform"].origin, kin.residual()]
+    full = [kin.expand(e) for e in exprs]
+    assert set().union(*(e.free_symbols for e in full)) <= set(kin.q) | set(kin.params)
+    params = list(kin.params)
+    f = lambdify(list(kin.q) + params, _lists(full), cse=True)
+    parts = [_fn(kin, e) for e in exprs]
+    for qp in _samples(mech, 3):
+        got = f(*qp, *[kin.params[p] for p in params])
+        for g, part in zip(got, parts):
+            np.testing.assert_allclose(np.array(g, dtype=float), part(qp), atol=TOL, rtol=0)
+
+
 def test_stewart_build_time() -> None:
-    """Building every frame, point Jacobian, φ and ∂φ/∂q' of Stewart takes seconds (measured: ~0.5 s alone);
-    the bound, 20 s, leaves room for two shared cores."""
+    """Building every frame, point Jacobian, φ and ∂φ/∂q' of Stewart takes seconds (measured: ~0.3 s alone),
+    and they stay small (operation count below, with the intermediate symbols' definitions); the bound,
+    20 s, leaves room for two shared cores."""
     mech = mechanism_mod.load(str(DATA / "stewart.toml"))
     t0 = time.perf_counter()
     kin = kinematics3d(mech)
     jac = [kin.point_jacobian(PointRef(lk.name, p)) for lk in mech.links for p in lk.point_names]
     phi, J = kin.residual(), kin.residual_jacobian()
     seconds = time.perf_counter() - t0
+    ops = sum(sp.count_ops(e) for _, e in kin.defs), sp.count_ops(J), sum(sp.count_ops(j) for j in jac)
     print(f"stewart kinematics3d: {seconds:.3f} s, {len(kin.q)} coordinates, {len(jac)} point Jacobians, "
-          f"phi {phi.shape}, dphi/dq' {J.shape}")
+          f"phi {phi.shape}, dphi/dq' {J.shape}; operations: {len(kin.defs)} definitions {ops[0]}, "
+          f"dphi/dq' {ops[1]}, point Jacobians {ops[2]}")
     assert seconds < 20.0
+    assert ops[1] < 20000     # measured ~5,000 (fully substituted: ~520,000)

@@ -47,10 +47,15 @@ class Kinematics3D:
 
     Every non-zero number of the file is a real symbol (params holds the values), so one derivation
     serves any values with the same zero pattern; an identity orientation is left out of the products.
-    Velocities are geometric, not differentiated: the column of ∂p/∂q'_k is d_k × (p − c_k) for a
-    revolute (d_k its world axis, c_k a point of it) and d_k for a prismatic coordinate, and ω is the
-    sum of the revolute axes times their rates along the chain. Both reuse the expressions the
-    positions already built, so no derivative of a long product is ever formed.
+
+    Each link's world rotation and origin are intermediate symbols `R:<link>:11`..`33`, `o:<link>:x`..`z`,
+    defined in `defs` (in order; each in terms of q', parameters and its parent's symbols): the product
+    along a chain is formed once per link, and every expression here stays a few operations deep (fully
+    substituted, Stewart's ∂φ/∂q' is a 500,000-operation tree). An intermediate symbol does not know it
+    depends on q': differentiate only expand(expr), or better use the geometric forms. Velocities are
+    geometric, not differentiated: the column of ∂p/∂q'_k is d_k × (p − c_k) for a revolute (d_k its
+    world axis, c_k a point of it) and d_k for a prismatic coordinate, and ω is the sum of the revolute
+    axes times their rates along the chain.
     """
 
     mechanism: SpatialMechanism
@@ -61,6 +66,14 @@ class Kinematics3D:
     params: dict[sp.Symbol, float]
     locals: dict[tuple[str, str], sp.Matrix]
     loop_rotations: tuple[sp.Matrix | None, ...]
+    defs: tuple[tuple[sp.Symbol, sp.Expr], ...] = ()
+
+    def expand(self, expr):
+        """expr with every intermediate symbol replaced by its definition: in q' and parameters only."""
+        full: dict[sp.Symbol, sp.Expr] = {}
+        for sym, e in self.defs:
+            full[sym] = e.xreplace(full)
+        return expr.xreplace(full)
 
     def point(self, ref: PointRef) -> sp.Matrix:
         """The world position of a link point, m."""
@@ -166,6 +179,7 @@ def kinematics3d(mech: SpatialMechanism) -> Kinematics3D:
              for link in mech.links for p in link.point_names}
     frames: dict[str, Frame3] = {}
     screws: dict[int, Screw] = {}
+    defs: list[tuple[sp.Symbol, sp.Expr]] = []
     base = Frame3(sp.eye(3), sp.zeros(3, 1), sp.zeros(3, 1), ())
 
     def frame(link: str) -> Frame3:
@@ -173,7 +187,7 @@ def kinematics3d(mech: SpatialMechanism) -> Kinematics3D:
             return frames[link]
         j = mech.joint_of(link)
         parent = base if j.parent == "base" else frame(j.parent)
-        frames[link] = _child(j, parent, params, q, qdot, index, screws, parent is base)
+        frames[link] = _child(j, parent, params, q, qdot, index, screws, parent is base, defs)
         return frames[link]
 
     for link in mech.links:
@@ -181,11 +195,12 @@ def kinematics3d(mech: SpatialMechanism) -> Kinematics3D:
     loop_rot = tuple(None if lp.kind != "frame" else
                      (_matrix(params, lp.orientation, "looprot", str(i)) or sp.eye(3))
                      for i, lp in enumerate(mech.loops))
-    return Kinematics3D(mech, q, qdot, frames, tuple(screws[i] for i in range(len(q))), params, local, loop_rot)
+    return Kinematics3D(mech, q, qdot, frames, tuple(screws[i] for i in range(len(q))), params, local, loop_rot,
+                        tuple(defs))
 
 
 def _child(j: SpatialJoint, parent: Frame3, params, q, qdot, index, screws: dict[int, Screw],
-           at_base: bool) -> Frame3:
+           at_base: bool, defs: list[tuple[sp.Symbol, sp.Expr]]) -> Frame3:
     """One joint's child frame from its parent's: R = R_p M O, origin = o_p + R_p (position [+ a q]) − R c."""
     Rp = parent.rotation
     rot = (lambda v: v) if at_base else (lambda v: Rp * v)      # R_p v, skipping a product by the identity
@@ -206,9 +221,9 @@ def _child(j: SpatialJoint, parent: Frame3, params, q, qdot, index, screws: dict
             at = at + dirs[0] * q[index[names[0]]]
     O = _matrix(params, j.orientation, "rot", j.name)
     local = M if O is None else (O if M is None else M * O)
-    R = (Rp if local is None else (local if at_base else Rp * local))
+    R = Rp if local is None else _define(defs, local if at_base else Rp * local, "R", j.link, ENTRIES)
     cpos = _vector(params, j.child_position, "cpos", j.name)
-    origin = at - R * cpos if any(x != 0 for x in cpos) else at
+    origin = _define(defs, at - R * cpos if any(x != 0 for x in cpos) else at, "o", j.link, AXES)
     omega = parent.omega
     for name, d in zip(names, dirs):
         k = index[name]
@@ -217,6 +232,20 @@ def _child(j: SpatialJoint, parent: Frame3, params, q, qdot, index, screws: dict
             omega = omega + d * qdot[k]
     chain = tuple(sorted(parent.chain + tuple(index[n] for n in names)))
     return Frame3(sp.Matrix(R), origin, omega, chain)
+
+
+def _define(defs: list[tuple[sp.Symbol, sp.Expr]], value: sp.Matrix, kind: str, link: str,
+            names: tuple[str, ...]) -> sp.Matrix:
+    """value as a matrix of intermediate symbols kind:link:name (an exact 0 stays 0), defined in defs."""
+    out = []
+    for name, e in zip(names, value):
+        if e == 0:
+            out.append(sp.Integer(0))
+        else:
+            sym = symbol(kind, link, name)
+            defs.append((sym, e))
+            out.append(sym)
+    return sp.Matrix(value.shape[0], value.shape[1], out)
 
 
 def output_exprs(kin: Kinematics3D) -> list[sp.Expr]:

@@ -25,14 +25,15 @@ def symbol(kind: str, *parts: str) -> sp.Symbol:
     return sp.Symbol(internal_name(kind, *parts), real=True)
 
 
-def lambdify(args: Sequence[sp.Symbol], expr: Any, modules: str = "math") -> Callable[..., Any]:
+def lambdify(args: Sequence[sp.Symbol], expr: Any, modules: str = "math", cse: bool = False) -> Callable[..., Any]:
     """sympy.lambdify of `expr` (an expression, a matrix or nested lists of them) in `args`, with
     every argument renamed to a positional name first.
 
     Neither an internal name (not a Python identifier) nor a user coordinate named like a
     function of `modules` (a joint called `cos` or `math`) then reaches the generated Python,
     and the renaming is one substitution per expression, where lambdify's own substitutes
-    once per argument. Every free symbol of `expr` must be an argument.
+    once per argument. Every free symbol of `expr` must be an argument. `cse` prints common
+    subexpressions once (for expressions whose trees share subtrees, such as kinematics3d's chains).
     """
     positional = [sp.Symbol(f"_x{i}") for i in range(len(args))]
     mapping = dict(zip(args, positional))
@@ -49,4 +50,4 @@ def lambdify(args: Sequence[sp.Symbol], expr: Any, modules: str = "math") -> Cal
     renamed = rename(expr)
     if not free <= set(positional):
         raise ValueError(f"lambdify: free symbols that are not arguments: {sorted(map(str, free - set(positional)))}")
-    return sp.lambdify(positional, renamed, modules)
+    return sp.lambdify(positional, renamed, modules, cse=cse)
