@@ -264,3 +264,21 @@ def test_stewart_build_time() -> None:
           f"dphi/dq' {ops[1]}, point Jacobians {ops[2]}")
     assert seconds < 20.0
     assert ops[1] < 20000     # measured ~5,000 (fully substituted: ~520,000)
+
+
+def test_intermediate_symbols_reach_casadi() -> None:
+    """The emitter's Translator takes kin.defs as they are: Stewart's φ and ∂φ/∂q' become one small CasADi
+    graph (measured ~2,100 instructions, 0.06 s) whose φ equals the test-side FK's loop gaps (1e-12)."""
+    import casadi as ca
+    from codegen.emit.to_casadi import Translator
+    mech = mechanism_mod.load(str(DATA / "stewart.toml"))
+    kin = kinematics3d(mech)
+    x = ca.SX.sym("q", len(kin.q))
+    tr = Translator({s: x[i] for i, s in enumerate(kin.q)}, kin.params, kin.defs)
+    f = ca.Function("f", [x], [tr.matrix(list(kin.residual())), tr.matrix(list(kin.residual_jacobian()))])
+    assert f.n_instructions() < 10000
+    for qp in _samples(mech, 5):
+        fr = frames(mech, qp)
+        want = np.concatenate([world(fr, mech, lp.a.link, lp.a.point) - world(fr, mech, lp.b.link, lp.b.point)
+                               for lp in mech.loops])
+        np.testing.assert_allclose(np.array(f(qp)[0]).ravel(), want, atol=TOL, rtol=0)
