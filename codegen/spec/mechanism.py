@@ -261,8 +261,8 @@ def load(spec: str) -> Mechanism:
     return parse(read_toml(path), path.name)
 
 
-def _point_ref(text: Any, where: str, links: dict[str, Link]) -> PointRef:
-    """`link` or `link.point`, checked against the links."""
+def point_ref(text: Any, where: str, links: dict[str, Any]) -> PointRef:
+    """`link` or `link.point`, checked against the links (planar or spatial: anything with `point_names`)."""
     if not isinstance(text, str):
         raise SpecError(f"{where}: expected 'link' or 'link.point', got {text!r}")
     name, _, point = text.partition(".")
@@ -352,14 +352,16 @@ def _joint(t: _Table, links: dict[str, Link]) -> Joint:
     return joint
 
 
-def _assembly(t: _Table, links: dict[str, Link], n_coords: int) -> Assembly:
+def assembly_rule(t: _Table, links: dict[str, Any], n_coords: int, axes: tuple[str, ...] = POINT_AXES) -> Assembly:
+    """The [assembly] table: a det ψ sign, a sign condition on a point's coordinate along one of `axes`,
+    or a reference configuration."""
     given = [k for k in ("det_sign", "point", "reference") if k in t.data]
     if len(given) > 1:
         raise SpecError(f"{t.where}: give one of det_sign, point (a sign condition) or reference, "
                         f"not {' and '.join(given)}")
     if "point" in t.data:
-        ref = _point_ref(t.string("point"), f"{t.where}.point", links)
-        axis = t.choice("axis", POINT_AXES)
+        ref = point_ref(t.string("point"), f"{t.where}.point", links)
+        axis = t.choice("axis", axes)
         sign = t.number("sign")
         if sign not in (1.0, -1.0):
             raise SpecError(f"{t.where}.sign: expected 1 or -1, got {sign!r}")
@@ -415,8 +417,8 @@ def parse(data: dict[str, Any], where: str) -> Mechanism:
     joints = [_joint(t, by_name) for t in top.tables("joint")]
     loops = []
     for t in top.tables("loop"):
-        loop = Loop(a=_point_ref(t.raw("a"), f"{t.where}.a", by_name),
-                    b=_point_ref(t.raw("b"), f"{t.where}.b", by_name))
+        loop = Loop(a=point_ref(t.raw("a"), f"{t.where}.a", by_name),
+                    b=point_ref(t.raw("b"), f"{t.where}.b", by_name))
         if loop.a.link == loop.b.link:
             raise SpecError(f"{t.where}: a loop must join two different links")
         t.done()
@@ -429,7 +431,7 @@ def parse(data: dict[str, Any], where: str) -> Mechanism:
     for c in independent:
         if c not in coords:
             raise SpecError(f"{where}.independent: no joint named {c!r}")
-    assembly = _assembly(top.table("assembly"), by_name, len(coords))
+    assembly = assembly_rule(top.table("assembly"), by_name, len(coords))
     sigma = sigma_options(top.table("sigma"))
     outputs = poses.parse(top.raw("outputs", None), f"{where}.outputs",
                           {link.name: link.point_names for link in links})

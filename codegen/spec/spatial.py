@@ -9,8 +9,8 @@ import numpy as np
 
 from codegen.spec import poses
 from codegen.spec.errors import SpecError
-from codegen.spec.mechanism import (MIN_LENGTH, MIN_MASS, Assembly, PointRef, SigmaOptions, check_identifier,
-                                    not_tiny, sigma_options)
+from codegen.spec.mechanism import (MIN_LENGTH, MIN_MASS, Assembly, PointRef, SigmaOptions, assembly_rule,
+                                    check_identifier, not_tiny, point_ref, sigma_options)
 from codegen.spec.toml_schema import Table
 
 SPATIAL_JOINT_KINDS = ("revolute", "prismatic", "universal")
@@ -296,22 +296,9 @@ def _joint(t: Table, links: dict[str, SpatialLink]) -> tuple[SpatialJoint, str |
     return joint, at
 
 
-def _point_ref(text, where: str, links: dict[str, SpatialLink]) -> PointRef:
-    if not isinstance(text, str):
-        raise SpecError(f"{where}: expected 'link' or 'link.point', got {text!r}")
-    name, _, point = text.partition(".")
-    ref = PointRef(name, point or "tip")
-    if ref.link not in links:
-        raise SpecError(f"{where}: no link named {ref.link!r}")
-    if ref.point not in links[ref.link].point_names:
-        raise SpecError(f"{where}: link {ref.link!r} has no point {ref.point!r} "
-                        f"(it has {', '.join(links[ref.link].point_names)})")
-    return ref
-
-
 def _loop(t: Table, links: dict[str, SpatialLink]) -> SpatialLoop:
     kind = t.choice("kind", LOOP_KINDS, "point")
-    loop = SpatialLoop(_point_ref(t.raw("a"), f"{t.where}.a", links), _point_ref(t.raw("b"), f"{t.where}.b", links),
+    loop = SpatialLoop(point_ref(t.raw("a"), f"{t.where}.a", links), point_ref(t.raw("b"), f"{t.where}.b", links),
                        kind, IDENTITY)
     if kind == "frame":
         loop = dataclasses.replace(loop, orientation=rotation(t, "orientation"))
@@ -321,30 +308,6 @@ def _loop(t: Table, links: dict[str, SpatialLink]) -> SpatialLoop:
         raise SpecError(f"{t.where}: a loop must join two different links")
     t.done()
     return loop
-
-
-def _assembly(t: Table, links: dict[str, SpatialLink], n_coords: int) -> Assembly:
-    given = [k for k in ("det_sign", "point", "reference") if k in t.data]
-    if len(given) > 1:
-        raise SpecError(f"{t.where}: give one of det_sign, point (a sign condition) or reference, "
-                        f"not {' and '.join(given)}")
-    if "point" in t.data:
-        ref = _point_ref(t.string("point"), f"{t.where}.point", links)
-        axis = t.choice("axis", SPATIAL_AXES)
-        sign = t.number("sign")
-        if sign not in (1.0, -1.0):
-            raise SpecError(f"{t.where}.sign: expected 1 or -1, got {sign!r}")
-        t.done()
-        return Assembly(det_sign=None, condition=(ref, axis, int(sign)))
-    if "reference" in t.data:
-        reference = t.vector("reference", n_coords)
-        t.done()
-        return Assembly(det_sign=None, reference=reference)
-    sign = t.number("det_sign", 1)
-    if sign not in (1.0, -1.0):
-        raise SpecError(f"{t.where}.det_sign: expected 1 or -1, got {sign!r}")
-    t.done()
-    return Assembly(det_sign=int(sign))
 
 
 def parse(top: Table) -> SpatialMechanism:
@@ -368,7 +331,7 @@ def parse(top: Table) -> SpatialMechanism:
     for c in independent:
         if c not in coords:
             raise SpecError(f"{where}.independent: no coordinate named {c!r}")
-    assembly = _assembly(top.table("assembly"), by_name, len(coords))
+    assembly = assembly_rule(top.table("assembly"), by_name, len(coords), SPATIAL_AXES)
     sigma = sigma_options(top.table("sigma"))
     outputs = poses.parse(top.raw("outputs", None), f"{where}.outputs",
                           {link.name: link.point_names for link in links})
