@@ -438,16 +438,17 @@ def parse(data: dict[str, Any], where: str) -> Mechanism:
     top.done()
     mech = Mechanism(name, description, tuple(links), tuple(joints), tuple(loops), tuple(independent),
                      (gravity[0], gravity[1]), assembly, tol, sigma, where, outputs)
-    _check_structure(mech)
+    check_structure(mech, 2 * len(mech.loops))     # two equations per planar loop
     return mech
 
 
-def _check_structure(mech: Mechanism) -> None:
-    """Names unique, every link driven by one joint, chains rooted at the base, coordinate counts consistent."""
+def check_structure(mech: Any, n_equations: int, extra_names: tuple[str, ...] = ()) -> None:
+    """Names unique (links, coordinates, `extra_names`, the mechanism's), every link driven by one joint,
+    chains rooted at the base, and the coordinates less the loops' `n_equations` equations leaving as many
+    degrees of freedom as there are independent coordinates (planar or spatial: `mech` is either)."""
     where = mech.source
-    names = [link.name for link in mech.links] + list(mech.coordinates) + [mech.name]
     seen: set[str] = set()
-    for n in names:
+    for n in [link.name for link in mech.links] + list(mech.coordinates) + list(extra_names) + [mech.name]:
         if n in seen:
             raise SpecError(f"{where}: the name {n!r} is used twice")
         seen.add(n)
@@ -464,9 +465,7 @@ def _check_structure(mech: Mechanism) -> None:
                 raise SpecError(f"{where}: joint {j.name!r} is in a cycle of parents; chains must start at the base")
     if len(set(mech.independent)) != len(mech.independent):
         raise SpecError(f"{where}.independent: a coordinate is listed twice")
-    n_constraints = 2 * len(mech.loops)
-    if len(mech.coordinates) - len(mech.independent) != n_constraints:
-        raise SpecError(
-            f"{where}: {len(mech.coordinates)} coordinates and {n_constraints} loop equations leave "
-            f"{len(mech.coordinates) - n_constraints} degrees of freedom, but {len(mech.independent)} "
-            "independent coordinates are chosen")
+    n = len(mech.coordinates)
+    if n - len(mech.independent) != n_equations:
+        raise SpecError(f"{where}: {n} coordinates and {n_equations} loop equations leave {n - n_equations} "
+                        f"degrees of freedom, but {len(mech.independent)} independent coordinates are chosen")

@@ -10,7 +10,7 @@ import numpy as np
 from codegen.spec import poses
 from codegen.spec.errors import SpecError
 from codegen.spec.mechanism import (MIN_LENGTH, MIN_MASS, Assembly, PointRef, SigmaOptions, assembly_rule,
-                                    check_identifier, not_tiny, point_ref, sigma_options)
+                                    check_identifier, check_structure, not_tiny, point_ref, sigma_options)
 from codegen.spec.toml_schema import Table
 
 SPATIAL_JOINT_KINDS = ("revolute", "prismatic", "universal")
@@ -339,34 +339,6 @@ def parse(top: Table) -> SpatialMechanism:
     mech = SpatialMechanism(name, description, tuple(by_name[link.name] for link in links), tuple(joints),
                             tuple(loops), tuple(independent), gravity, assembly, tol, sigma,  # type: ignore[arg-type]
                             where, outputs)
-    _check_structure(mech)
+    check_structure(mech, sum(loop.equations for loop in mech.loops),
+                    tuple(j.name for j in mech.joints if j.kind == "universal"))
     return mech
-
-
-def _check_structure(mech: SpatialMechanism) -> None:
-    """Names unique, every link driven by one joint, chains rooted at the base, the count of equations."""
-    where = mech.source
-    seen: set[str] = set()
-    universal = [j.name for j in mech.joints if j.kind == "universal"]
-    for n in [link.name for link in mech.links] + list(mech.coordinates) + universal + [mech.name]:
-        if n in seen:
-            raise SpecError(f"{where}: the name {n!r} is used twice")
-        seen.add(n)
-    driven = [j.link for j in mech.joints]
-    for link in mech.links:
-        if driven.count(link.name) != 1:
-            raise SpecError(f"{where}: link {link.name!r} must be driven by exactly one joint")
-    for j in mech.joints:
-        steps, cur = 0, j
-        while cur.parent != "base":
-            cur = mech.joint_of(cur.parent)
-            steps += 1
-            if steps > len(mech.joints):
-                raise SpecError(f"{where}: joint {j.name!r} is in a cycle of parents; chains must start at the base")
-    if len(set(mech.independent)) != len(mech.independent):
-        raise SpecError(f"{where}.independent: a coordinate is listed twice")
-    n_eq = sum(loop.equations for loop in mech.loops)
-    n = len(mech.coordinates)
-    if n - len(mech.independent) != n_eq:
-        raise SpecError(f"{where}: {n} coordinates and {n_eq} loop equations leave {n - n_eq} degrees of "
-                        f"freedom, but {len(mech.independent)} independent coordinates are chosen")
