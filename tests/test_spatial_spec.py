@@ -7,16 +7,12 @@ evaluated at the files' reference configurations.
 """
 from __future__ import annotations
 
-import shutil
 from pathlib import Path
 
 import numpy as np
 import pytest
 
-import codegen as cg
 from codegen.spec import mechanism as mechanism_mod
-from codegen.spec.errors import SpecError
-from helpers import ccgen
 from numeric_spatial import DELTA, HOME_S, STEWART, delta_elbows, delta_geometry, delta_sigma, stewart_geometry
 
 DATA = Path(__file__).resolve().parent / "data"
@@ -151,27 +147,6 @@ def test_stewart_data_and_home(stewart) -> None:
         np.testing.assert_allclose(world(fr, stewart, pis.name, "tip"), Wi, atol=TOL)
     s_ref = [stewart.assembly.reference[stewart.coordinates.index(f"s{i + 1}")] for i in range(6)]
     np.testing.assert_allclose(s_ref, HOME_S, atol=TOL)
-
-
-@pytest.mark.parametrize("name", ["delta", "stewart"])
-def test_spatial_refused_by_generate_and_eval(name: str, tmp_path: Path) -> None:
-    """Exit 2, one line naming the file, no traceback, nothing generated; the API raises SpecError."""
-    path = tmp_path / f"{name}.toml"
-    shutil.copy(DATA / f"{name}.toml", path)
-    n = {"delta": 3, "stewart": 6}[name]
-    header = [f"q{i + 1}" for i in range(n)] + [f"qd{i + 1}" for i in range(n)]
-    (tmp_path / "in.csv").write_text(",".join(header) + "\n" + ",".join(["0"] * 2 * n) + "\n")
-    want = f"{name}.toml: a spatial mechanism (dimension 3): ccgen cannot derive spatial mechanisms yet"
-    for args in (["generate", "--mechanism", path, "--output-dir", tmp_path / "gen"],
-                 ["eval", path, "--input", tmp_path / "in.csv", "--output", tmp_path / "out.csv"]):
-        r = ccgen(*args, cwd=tmp_path)
-        assert r.returncode == 2, r.stderr
-        assert want in r.stderr and "Traceback" not in r.stderr
-        assert r.stderr.count("cannot derive") == 1 and r.stderr.count("error") == 1, r.stderr
-    assert not (tmp_path / "gen" / name).exists() and not (tmp_path / "generated").exists()
-    assert not (tmp_path / "out.csv").exists()
-    with pytest.raises(SpecError, match="cannot derive spatial mechanisms yet"):
-        cg.build(cg.load_mechanism(path), workdir=tmp_path)
 
 
 # Digests of the built-ins and the planar test files, recorded before the spatial format existed

@@ -19,7 +19,7 @@ def _units(mech) -> list[tuple[str, str, str]]:
     """(position, viscous, force) units of each independent coordinate."""
     out = []
     for c in mech.independent:
-        lin = mech.joints[mech.coordinates.index(c)].kind == "prismatic"
+        lin = mech.coordinate_kinds[mech.coordinates.index(c)] == "prismatic"
         out.append(("m", "N·s/m", "N") if lin else ("rad", "N·m·s/rad", "N·m"))
     return out
 

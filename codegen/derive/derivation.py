@@ -20,7 +20,9 @@ from codegen.derive.dynamics import FreeDynamics, free_dynamics
 from codegen.derive.kinematics import Kinematics, kinematics
 from codegen.derive.reduce import Reduced, reduce
 from codegen.derive.sigma import Sigma, closed_form_possible, parameterization
-from codegen.spec.errors import SpecError
+from codegen.derive.dynamics3d import free_dynamics3d
+from codegen.derive.kinematics3d import kinematics3d
+from codegen.derive.spatial_sigma import spatial_parameterization
 from codegen.spec.mechanism import Mechanism, Options, digest
 
 CACHE_SIZE = 16     # derivations kept per process (one takes 0.2 s to several seconds; each holds its SymPy trees)
@@ -39,9 +41,9 @@ class Derivation:
 
     mech: Mechanism
     options: Options
-    kin: Kinematics
-    free: FreeDynamics
-    red: Reduced
+    kin: Kinematics            # a Kinematics3D for a spatial mechanism
+    free: FreeDynamics         # a FreeDynamics3D for a spatial mechanism
+    red: Reduced | None        # None for a spatial mechanism: its ρ is a numeric solve in the kernels
     sig: Sigma
     # joint = joint_matrix @ own: the joint coordinates from the derivation's own (the identity
     # without link angles; unit lower triangular in chain order, integer entries, with them)
@@ -50,7 +52,7 @@ class Derivation:
     @property
     def link_angles(self) -> bool:
         """Whether the dependent revolute coordinates of q' are link angles rather than joint angles."""
-        return self.kin.link_angles
+        return getattr(self.kin, "link_angles", False)     # a spatial derivation has joint coordinates
 
     def to_joint(self, qp: np.ndarray) -> np.ndarray:
         """Rows of q' in this derivation's own coordinates as joint coordinates (rad, m), shape kept.
@@ -79,6 +81,20 @@ class Derivation:
         return x
 
 
+def derive_spatial(mech, options: Options, report: Callable[[str], None]) -> Derivation:
+    """The derivation of a spatial mechanism: kinematics3d, dynamics3d's Jacobian forms, and σ by Newton.
+
+    Its reduced model is not a SymPy expression: the kernels solve φ_p ρ_p = −φ_q for ρ and
+    ρ̇ numerically (emit.kernels3d), since the adjugate of a 9 x 9 or 15 x 15 φ_p is out of reach.
+    """
+    kin = kinematics3d(mech)
+    free = free_dynamics3d(kin)
+    report("derive D', C', g' (Jacobian forms)")
+    sig = spatial_parameterization(free)
+    report("sigma (Newton data)")
+    return Derivation(mech, options, kin, free, None, sig, np.eye(len(kin.q)))
+
+
 def joint_matrix(kin: Kinematics) -> np.ndarray:
     """M with joint = M own (see Derivation.joint_matrix): the constant Jacobian of kin.joint in kin.q."""
     joint = kin.joint if kin.joint is not None else kin.q
@@ -101,11 +117,9 @@ def derive(mech: Mechanism, options: Options = Options(), link_angles: bool | No
     file that was asked about. `stage(label)` is told as each stage ends; a cached
     derivation reports none. SpecError for a mechanism the stages refuse (not cached).
     """
-    if getattr(mech, "dimension", 2) != 2:     # the one place spatial files are refused, before any output
-        raise SpecError(f"{mech.source}: a spatial mechanism (dimension {mech.dimension}): ccgen cannot derive "
-                        "spatial mechanisms yet")
+    spatial = getattr(mech, "dimension", 2) == 3
     if link_angles is None:
-        link_angles = closed_form_possible(mech)
+        link_angles = False if spatial else closed_form_possible(mech)
     key = (digest(mech), mech.source, options, bool(link_angles))
     with _CACHE_LOCK:
         hit = _CACHE.get(key)
@@ -113,6 +127,12 @@ def derive(mech: Mechanism, options: Options = Options(), link_angles: bool | No
             _CACHE.move_to_end(key)
             return hit
     report = stage or (lambda label: None)
+    if spatial:
+        der = derive_spatial(mech, options, report)
+        with _CACHE_LOCK:
+            der = _CACHE.setdefault(key, der)
+            _CACHE.move_to_end(key)
+        return der
     kin = kinematics(mech, link_angles)
     free = free_dynamics(kin)                   # SymPy: D', C', g'
     report("derive D', C', g'")

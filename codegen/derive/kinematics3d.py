@@ -28,6 +28,9 @@ class Screw:
     revolute: bool
     direction: sp.Matrix      # 3 x 1
     point: sp.Matrix          # 3 x 1, a point of the axis (the joint's world position)
+    # the coordinates whose motion moves this axis and its point (the parent's chain, and for a
+    # universal joint's second axis the first one too), in q' order
+    carrier: tuple[int, ...] = ()
 
 
 @dataclass(frozen=True)
@@ -225,9 +228,11 @@ def _child(j: SpatialJoint, parent: Frame3, params, q, qdot, index, screws: dict
     cpos = _vector(params, j.child_position, "cpos", j.name)
     origin = _define(defs, at - R * cpos if any(x != 0 for x in cpos) else at, "o", j.link, AXES)
     omega = parent.omega
+    carrier = parent.chain
     for name, d in zip(names, dirs):
         k = index[name]
-        screws[k] = Screw(k, j.kind != "prismatic", d, at)
+        screws[k] = Screw(k, j.kind != "prismatic", d, at, carrier)
+        carrier = tuple(sorted(carrier + (k,)))
         if j.kind != "prismatic":
             omega = omega + d * qdot[k]
     chain = tuple(sorted(parent.chain + tuple(index[n] for n in names)))

@@ -17,7 +17,9 @@ from codegen.derive.derivation import Derivation, derive
 from codegen.derive.kinematics import output_exprs
 from codegen.derive.reduce import DET_PHI_P, Reduced
 from codegen.derive.sigma import Sigma
-from codegen.emit.to_casadi import Translator, nonzero
+from codegen.emit.kernels3d import register_spatial
+from codegen.emit.linalg import spd_solve
+from codegen.emit.to_casadi import Translator
 from codegen.spec.mechanism import Mechanism, Options
 
 
@@ -55,34 +57,6 @@ def _row_major(m: ca.SX) -> ca.SX:
     return ca.reshape(m.T, m.numel(), 1)
 
 
-def _spd_solve(A: ca.SX, b: ca.SX) -> tuple[ca.SX, ca.SX]:
-    """x with A x = b for a symmetric positive definite A, by a symbolic LDLᵀ factorization; and its pivot ratios.
-
-    No pivoting and no square root: A = ρᵀD'ρ is positive definite wherever the model
-    is accepted, so every pivot is positive there. For the small n here this is a handful
-    of operations, where CasADi's general symbolic solve builds a QR factorization. A
-    fused kernel also runs where σ fails; a zero pivot is then replaced by 1 (nonzero),
-    so nothing divides by zero, and the C discards the result.
-    """
-    n = A.size1()
-    L = [[ca.SX(0)] * n for _ in range(n)]
-    d = [ca.SX(0)] * n
-    for j in range(n):
-        d[j] = A[j, j] - sum((L[j][k] * L[j][k] * d[k] for k in range(j)), ca.SX(0))
-        for i in range(j + 1, n):
-            L[i][j] = (A[i, j] - sum((L[i][k] * L[j][k] * d[k] for k in range(j)), ca.SX(0))) / nonzero(d[j])
-    y = [ca.SX(0)] * n
-    for i in range(n):
-        y[i] = b[i] - sum((L[i][k] * y[k] for k in range(i)), ca.SX(0))
-    x = [ca.SX(0)] * n
-    for i in reversed(range(n)):
-        x[i] = y[i] / nonzero(d[i]) - sum((L[k][i] * x[k] for k in range(i + 1, n)), ca.SX(0))
-    # each pivot over its diagonal entry: 1 for a diagonal A, near 0 where A is near singular (exactly 0
-    # where a pivot is, and the solve above is then meaningless), so the C can refuse it
-    ratios = [d[i] / nonzero(A[i, i]) for i in range(n)]
-    return ca.vertcat(*x), ca.vertcat(*ratios)
-
-
 def register(red: Reduced, sig: Sigma) -> Registry:
     """Build every kernel: σ (closed form) or the Newton residual and pose, the reduced model, C, g, V, det and q̈."""
     kin = red.free.kin
@@ -118,7 +92,7 @@ def register(red: Reduced, sig: Sigma) -> Registry:
     Cqd = t_model.matrix(red.Cqd)
     g = t_model.matrix(red.g)
     det = t_model(red.det)
-    qdd, pivots = _spd_solve(D, tau - Cqd - g)
+    qdd, pivots = spd_solve(D, tau - Cqd - g)
 
     specs = []
     if sig.kind == "closed":
@@ -226,7 +200,7 @@ def kernels(der: Derivation, stage: Callable[[str], None] | None = None) -> Regi
         hit = _REGISTRIES.get(der)
     if hit is not None:
         return hit
-    registry = register(der.red, der.sig)
+    registry = register_spatial(der) if der.red is None else register(der.red, der.sig)
     if stage:
         stage("translate to CasADi")
     with _REGISTRIES_LOCK:

@@ -135,17 +135,17 @@ def context(mech: Mechanism, registry: Registry, sigma: Sigma, options: Options)
         "mm": len(mech.passive) ** 2,
         "passive_index": [mech.coordinates.index(c) for c in mech.passive],
         "indep_index": [mech.coordinates.index(c) for c in mech.independent],
-        "indep_angle": [int(mech.joints[mech.coordinates.index(c)].kind == "revolute") for c in mech.independent],
+        "indep_angle": [int(mech.coordinate_kinds[mech.coordinates.index(c)] == "revolute") for c in mech.independent],
         "reference": [_lit(x) for x in sigma.reference],
         # (q' index, cs index of its cos, of its sin) of every dependent angle: the closed form's atan2
         # calls, and the angles the Newton solve wraps to (-pi, pi]
         "angle_slots": [(i, 2 * i, 2 * i + 1) for i in (mech.coordinates.index(c) for c in mech.passive)
-                        if mech.joints[i].kind == "revolute"],
+                        if mech.coordinate_kinds[i] == "revolute"],
         "model_angles": int(registry.model_angles),
         # (q index, cq index of its cos, of its sin) of every independent angle: the closed form's sincos calls
-        "indep_prismatic": any(mech.joints[mech.coordinates.index(c)].kind != "revolute" for c in mech.independent),
+        "indep_prismatic": any(mech.coordinate_kinds[mech.coordinates.index(c)] != "revolute" for c in mech.independent),
         "indep_trig": [(k, 2 * k, 2 * k + 1) for k, c in enumerate(mech.independent)
-                       if mech.joints[mech.coordinates.index(c)].kind == "revolute"],
+                       if mech.coordinate_kinds[mech.coordinates.index(c)] == "revolute"],
         "newton_tol": _lit(newton_tol),
         "max_iterations": mech.sigma.max_iterations,
         "max_halvings": mech.sigma.max_halvings,

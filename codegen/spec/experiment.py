@@ -99,7 +99,7 @@ def _safety(ctl: Table, n: int, rate: float) -> Safety:
 
 def _position(t: Table, key: str, mech: mechanism_mod.Mechanism, n: int) -> tuple[float, ...]:
     """`<key>_deg` (angles in degrees) or `<key>` (SI: rad, or m for a prismatic coordinate); exactly one."""
-    prismatic = [c for c in mech.independent if mech.joints[mech.coordinates.index(c)].kind == "prismatic"]
+    prismatic = [c for c in mech.independent if mech.coordinate_kinds[mech.coordinates.index(c)] == "prismatic"]
     if f"{key}_deg" in t.data and key in t.data:
         raise SpecError(f"{t.where}: give {key}_deg or {key}, not both")
     if key in t.data:

@@ -162,6 +162,11 @@ class Mechanism:
         return tuple(j.name for j in self.joints)
 
     @property
+    def coordinate_kinds(self) -> tuple[str, ...]:
+        """Per coordinate of q': its joint's kind, "revolute" (rad) or "prismatic" (m)."""
+        return tuple(j.kind for j in self.joints)
+
+    @property
     def passive(self) -> tuple[str, ...]:
         """Names of the dependent coordinates, in q' order."""
         return tuple(c for c in self.coordinates if c not in self.independent)

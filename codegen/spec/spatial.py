@@ -132,6 +132,11 @@ class SpatialMechanism:
         return tuple(c for j in self.joints for c in j.coordinates)
 
     @property
+    def coordinate_kinds(self) -> tuple[str, ...]:
+        """Per coordinate of q': "revolute" (rad; both of a universal joint's) or "prismatic" (m)."""
+        return tuple("prismatic" if j.kind == "prismatic" else "revolute" for j in self.joints for _ in j.coordinates)
+
+    @property
     def passive(self) -> tuple[str, ...]:
         return tuple(c for c in self.coordinates if c not in self.independent)
 

@@ -1,0 +1,70 @@
+"""spatial_sigma.py - σ of a spatial mechanism as Newton data: the reference checked closed, det ψ_q''s sign there."""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import sympy as sp
+
+from codegen.derive.dynamics3d import FreeDynamics3D
+from codegen.derive.sigma import Sigma
+from codegen.spec.errors import SpecError
+
+# The reference configuration must close its loops to within this many metres per metre of the
+# mechanism's size: it is data typed to ~15 digits, and a looser reference would start every cold
+# Newton solve (and the branch it picks) from an open mechanism.
+REFERENCE_RTOL = 1e-9
+
+
+def evaluate(defs, env: dict[sp.Symbol, float]) -> dict[sp.Symbol, float]:
+    """env extended by every intermediate symbol of `defs`, evaluated in order (floats)."""
+    out = dict(env)
+    for sym, e in defs:
+        out[sym] = float(e.xreplace(out))
+    return out
+
+
+def permutation_sign(order: list[int]) -> int:
+    """The sign of the permutation `order` of 0..n-1."""
+    sign, seen = 1, list(order)
+    for i in range(len(seen)):
+        while seen[i] != i:
+            j = seen[i]
+            seen[i], seen[j] = seen[j], seen[i]
+            sign = -sign
+    return sign
+
+
+def det_psi_sign(mech) -> int:
+    """det ψ_q' = this · det φ_p, with ψ_q' = [φ_q'; selection of q] (columns permuted to (passive, q))."""
+    names = list(mech.coordinates)
+    order = [names.index(c) for c in mech.passive] + [names.index(c) for c in mech.independent]
+    return permutation_sign(order)
+
+
+def spatial_parameterization(free: FreeDynamics3D) -> Sigma:
+    """The Newton data of σ: the assembly reference (checked to close), the sign of det ψ_q' there, the wraps."""
+    kin = free.kin
+    mech = kin.mechanism
+    ref = mech.assembly.reference
+    if ref is None or len(ref) != len(kin.q):
+        raise SpecError(f"{mech.source}: [assembly] reference: a spatial mechanism needs a reference configuration "
+                        f"q' of {len(kin.q)} values (one per coordinate: {', '.join(mech.coordinates)})")
+    env = {s: float(v) for s, v in zip(kin.q, ref)}
+    env.update(kin.params)
+    env = evaluate(free.defs, env)
+    phi = np.array([float(e.xreplace(env)) for e in free.phi])
+    size = sum(link.length for link in mech.links) or 1.0
+    if phi.size and not (np.abs(phi).max() <= REFERENCE_RTOL * size):
+        worst = int(np.argmax(np.abs(phi)))
+        raise SpecError(f"{mech.source}: [assembly] reference does not close the loops: loop residual row "
+                        f"{worst} is {phi[worst]:.3g} m (at most {REFERENCE_RTOL * size:.1g} m)")
+    names = list(mech.coordinates)
+    passive = [names.index(c) for c in mech.passive]
+    Jp = np.array([[float(free.phi_q[r, c].xreplace(env)) for c in passive] for r in range(free.phi_q.rows)])
+    det = det_psi_sign(mech) * float(np.linalg.det(Jp)) if passive else 1.0
+    if not (abs(det) > 0.0 and math.isfinite(det)):
+        raise SpecError(f"{mech.source}: [assembly] reference is a singular configuration (det phi_p = {det:.3g})")
+    q = sp.Matrix([kin.q[names.index(c)] for c in mech.independent])
+    wraps = tuple(k == "revolute" for k in mech.coordinate_kinds)
+    return Sigma("newton", q, 1 if det > 0 else -1, wraps, reference=tuple(float(x) for x in ref))

@@ -1,0 +1,87 @@
+"""linalg.py - unrolled symbolic linear algebra for the kernels: LDLᵀ for D, Householder QR for the loops' Jacobian."""
+from __future__ import annotations
+
+import casadi as ca
+
+from codegen.emit.to_casadi import nonzero
+
+
+def spd_solve(A: ca.SX, b: ca.SX) -> tuple[ca.SX, ca.SX]:
+    """x with A x = b for a symmetric positive definite A, by a symbolic LDLᵀ factorization; and its pivot ratios.
+
+    No pivoting and no square root: A = ρᵀD'ρ is positive definite wherever the model
+    is accepted, so every pivot is positive there. For the small n here this is a handful
+    of operations, where CasADi's general symbolic solve builds a QR factorization. A
+    fused kernel also runs where σ fails; a zero pivot is then replaced by 1 (nonzero),
+    so nothing divides by zero, and the C discards the result.
+    """
+    n = A.size1()
+    L = [[ca.SX(0)] * n for _ in range(n)]
+    d = [ca.SX(0)] * n
+    for j in range(n):
+        d[j] = A[j, j] - sum((L[j][k] * L[j][k] * d[k] for k in range(j)), ca.SX(0))
+        for i in range(j + 1, n):
+            L[i][j] = (A[i, j] - sum((L[i][k] * L[j][k] * d[k] for k in range(j)), ca.SX(0))) / nonzero(d[j])
+    y = [ca.SX(0)] * n
+    for i in range(n):
+        y[i] = b[i] - sum((L[i][k] * y[k] for k in range(i)), ca.SX(0))
+    x = [ca.SX(0)] * n
+    for i in reversed(range(n)):
+        x[i] = y[i] / nonzero(d[i]) - sum((L[k][i] * x[k] for k in range(i + 1, n)), ca.SX(0))
+    # each pivot over its diagonal entry: 1 for a diagonal A, near 0 where A is near singular (exactly 0
+    # where a pivot is, and the solve above is then meaningless), so the C can refuse it
+    ratios = [d[i] / nonzero(A[i, i]) for i in range(n)]
+    return ca.vertcat(*x), ca.vertcat(*ratios)
+
+
+class HouseholderQR:
+    """A = Q R of a square SX matrix by Householder reflections, unrolled; solve() reuses it for any right side.
+
+    Backward stable without pivoting, so no branch is taken on the values. Structural zeros
+    stay zeros (CasADi folds 0·x), so a sparse A costs less than a dense one. `det` is
+    det A = (−1)^m Π R_kk (each of the m reflections has determinant −1). A zero column
+    makes its reflection the identity (nonzero() guards the division); R_kk is then 0 and
+    so is det, which the C refuses before any result is used.
+    """
+
+    def __init__(self, A: ca.SX) -> None:
+        m = A.size1()
+        self.m = m
+        R = [[A[i, j] for j in range(m)] for i in range(m)]
+        self.reflectors: list[tuple[int, list[ca.SX], ca.SX]] = []
+        det = ca.SX(1)
+        for k in range(m):
+            x = [R[i][k] for i in range(k, m)]
+            norm = ca.sqrt(sum((xi * xi for xi in x[1:]), x[0] * x[0]))
+            sign = ca.if_else(x[0] < 0, -1, 1)
+            alpha = -sign * norm                         # R_kk; v = x − alpha e1 avoids cancellation
+            v = [x[0] - alpha] + x[1:]
+            scale = 2 / nonzero(sum((vi * vi for vi in v[1:]), v[0] * v[0]))
+            self.reflectors.append((k, v, scale))
+            R[k][k] = alpha
+            for i in range(k + 1, m):
+                R[i][k] = ca.SX(0)
+            for j in range(k + 1, m):
+                dot = sum((v[i - k] * R[i][j] for i in range(k + 1, m)), v[0] * R[k][j]) * scale
+                for i in range(k, m):
+                    R[i][j] = R[i][j] - dot * v[i - k]
+            det = det * (-alpha)
+        self.R = R
+        self.det = det
+
+    def solve(self, B: ca.SX) -> ca.SX:
+        """X with A X = B (B: m x r)."""
+        m = self.m
+        cols = []
+        for c in range(B.size2()):
+            y = [B[i, c] for i in range(m)]
+            for k, v, scale in self.reflectors:
+                dot = sum((v[i - k] * y[i] for i in range(k + 1, m)), v[0] * y[k]) * scale
+                for i in range(k, m):
+                    y[i] = y[i] - dot * v[i - k]
+            x = [ca.SX(0)] * m
+            for i in reversed(range(m)):
+                acc = y[i] - sum((self.R[i][j] * x[j] for j in range(i + 1, m)), ca.SX(0))
+                x[i] = acc / nonzero(self.R[i][i])
+            cols.append(ca.vertcat(*x))
+        return ca.horzcat(*cols) if cols else ca.SX(m, 0)
