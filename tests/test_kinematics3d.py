@@ -189,7 +189,7 @@ def test_loops_close_at_numeric_sigma(case) -> None:
 def test_frame_loop_orientation_rows() -> None:
     """A frame loop (none in the built-ins): its 3 orientation rows are ½ vee(E − Eᵀ), E = (R_a O)ᵀ R_b,
     against the test-side FK; their Jacobian against central differences."""
-    mech = mechanism_mod.load(str(DATA / "stewart.toml"))
+    mech = mechanism_mod.load("stewart")
     O = _rot(np.array([1.0, 2.0, 2.0]) / 3, 0.4)
     loop = SpatialLoop(PointRef("piston2", "tip"), PointRef("platform", "a2"), "frame",
                        tuple(map(tuple, O.tolist())))
@@ -212,8 +212,8 @@ def test_frame_loop_orientation_rows() -> None:
 def test_parameters_are_symbols(tmp_path: Path) -> None:
     """One derivation serves other values: the Delta's expressions at another file's numbers (L_f and c1
     changed) equal that file's forward kinematics."""
-    text = (DATA / "delta.toml").read_text()
-    mech = mechanism_mod.load(str(DATA / "delta.toml"))
+    text = (mechanism_mod.BUILTIN_DIR / "delta.toml").read_text()
+    mech = mechanism_mod.load("delta")
     kin = kinematics3d(mech)
     path = tmp_path / "other.toml"
     path.write_text(text.replace("length = 0.55", "length = 0.61").replace("c1 = [0.05,", "c1 = [0.07,"))
@@ -234,7 +234,7 @@ def test_parameters_are_symbols(tmp_path: Path) -> None:
 def test_expand_matches_intermediate_evaluation() -> None:
     """expand() (everything in q' and parameters) gives the values the intermediate symbols give: the
     platform's pose and φ of Stewart at a few points, and is free of intermediate symbols."""
-    mech = mechanism_mod.load(str(DATA / "stewart.toml"))
+    mech = mechanism_mod.load("stewart")
     kin = kinematics3d(mech)
     exprs = [kin.frames["platform"].rotation, kin.frames["platform"].origin, kin.residual()]
     full = [kin.expand(e) for e in exprs]
@@ -252,7 +252,7 @@ def test_stewart_build_time() -> None:
     """Building every frame, point Jacobian, φ and ∂φ/∂q' of Stewart takes seconds (measured: ~0.3 s alone),
     and they stay small (operation count below, with the intermediate symbols' definitions); the bound,
     20 s, leaves room for two shared cores."""
-    mech = mechanism_mod.load(str(DATA / "stewart.toml"))
+    mech = mechanism_mod.load("stewart")
     t0 = time.perf_counter()
     kin = kinematics3d(mech)
     jac = [kin.point_jacobian(PointRef(lk.name, p)) for lk in mech.links for p in lk.point_names]
@@ -271,7 +271,7 @@ def test_intermediate_symbols_reach_casadi() -> None:
     graph (measured ~2,100 instructions, 0.06 s) whose φ equals the test-side FK's loop gaps (1e-12)."""
     import casadi as ca
     from codegen.emit.to_casadi import Translator
-    mech = mechanism_mod.load(str(DATA / "stewart.toml"))
+    mech = mechanism_mod.load("stewart")
     kin = kinematics3d(mech)
     x = ca.SX.sym("q", len(kin.q))
     tr = Translator({s: x[i] for i, s in enumerate(kin.q)}, kin.params, kin.defs)

@@ -64,12 +64,12 @@ def loop_residual(mech, fr) -> float:
 
 @pytest.fixture(scope="module")
 def delta():
-    return mechanism_mod.load(str(DATA / "delta.toml"))
+    return mechanism_mod.load("delta")
 
 
 @pytest.fixture(scope="module")
 def stewart():
-    return mechanism_mod.load(str(DATA / "stewart.toml"))
+    return mechanism_mod.load("stewart")
 
 
 def test_delta_data(delta) -> None:

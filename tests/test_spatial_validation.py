@@ -12,7 +12,7 @@ from codegen.spec.errors import SpecError
 from helpers import toml_of
 
 DATA = Path(__file__).resolve().parent / "data"
-BASE = toml_of(DATA / "delta.toml")
+BASE = toml_of(mechanism_mod.BUILTIN_DIR / "delta.toml")
 S = 0.6 ** 0.5, 0.4 ** 0.5      # a rotation about z (c^2 + s^2 = 1), spoiled below by R33 = 1.0001
 
 
