@@ -32,6 +32,24 @@ Defs = tuple[tuple[sp.Symbol, sp.Expr], ...]
 
 
 @dataclass(frozen=True)
+class Body:
+    """One massive link in Jacobian form: what the kernels need to form the reduced D, C q̇ and g directly.
+
+    Jv, Jw: {k: column} of its centre of mass's velocity and its angular velocity per q̇'_k (its
+    chain only; in `defs`); Iw: R I Rᵀ (None for a point mass or a body of zero inertia); bias_v,
+    bias_w: J̇_v q̇', J̇_ω q̇' (the accelerations at q̈' = 0), omega: ω (in `rate_defs`).
+    """
+
+    mass: sp.Expr
+    Jv: dict[int, sp.Matrix]
+    Jw: dict[int, sp.Matrix]
+    Iw: sp.Matrix | None
+    bias_v: sp.Matrix
+    bias_w: sp.Matrix
+    omega: sp.Matrix
+
+
+@dataclass(frozen=True)
 class FreeDynamics3D:
     """D'(q') q̈' + C'(q', q̇') q̇' + g'(q') = τ' and the loops' Jacobians, spatial (SI units).
 
@@ -50,6 +68,10 @@ class FreeDynamics3D:
     phi: sp.Matrix        # m x 1, m: per loop p_a − p_b
     phi_q: sp.Matrix      # m x n'
     phi_q_dot: sp.Matrix  # m x n', d/dt φ_q'
+    bodies: tuple[Body, ...] = ()
+    loop_bias: sp.Matrix | None = None          # φ̇_q' q̇' (m x 1), as point accelerations (rate_defs)
+    motors: tuple[tuple[int, sp.Expr], ...] = ()   # (coordinate, rotor inertia) on D'_kk
+    gravity: sp.Matrix | None = None            # the gravity vector (3 x 1), m/s²
 
 
 class _Builder:
@@ -161,6 +183,7 @@ def free_dynamics3d(kin: Kinematics3D) -> FreeDynamics3D:
     C = sp.zeros(n, n)
     g = sp.zeros(n, 1)
     V = sp.Integer(0)
+    bodies = []
     for link in mech.links:
         if link.mass == 0.0:
             continue
@@ -168,6 +191,12 @@ def free_dynamics3d(kin: Kinematics3D) -> FreeDynamics3D:
         com = PointRef(link.name, "com")
         Jv = b.jacobian(com)
         Jvd = dict(b.jacobian_rate(com))
+        frame = kin.frames[link.name]
+        revs = [k for k in frame.chain if kin.screws[k].revolute]
+        qd = kin.qdot
+        bias_v = b.define(("av", link.name), sum((Jvd[k] * qd[k] for k, _ in Jv), sp.zeros(3, 1)), rates=True)
+        bias_w = b.define(("aw", link.name), sum((b.axis_rate(k) * qd[k] for k in revs), sp.zeros(3, 1)), rates=True)
+        w = b.omega(frame.chain, (link.name,))
         for i, ci in Jv:
             g[i] -= m * _dot(ci, gvec)
             for j, cj in Jv:
@@ -176,14 +205,13 @@ def free_dynamics3d(kin: Kinematics3D) -> FreeDynamics3D:
                 C[i, j] += m * _dot(ci, Jvd[j])
         V -= m * _dot(gvec, b.point(com))
         if all(x == 0.0 for row in link.inertia for x in row):
+            bodies.append(Body(m, dict(Jv), {}, None, bias_v, bias_w, w))
             continue
-        frame = kin.frames[link.name]
         R = frame.rotation
         Ic = sp.Matrix(3, 3, [param(p, internal_name("I", link.name, f"{r}{c}"), link.inertia[r][c])
                               for r in range(3) for c in range(3)])
         Iw = b.define(("Iw", link.name), R * Ic * R.T)
-        revs = [k for k in frame.chain if kin.screws[k].revolute]
-        w = b.omega(frame.chain, (link.name,))
+        bodies.append(Body(m, dict(Jv), {k: b.axis(k) for k in revs}, Iw, bias_v, bias_w, w))
         wIw = b.define(("wI", link.name), sp.Matrix([[0, -w[2], w[1]], [w[2], 0, -w[0]], [-w[1], w[0], 0]]) * Iw,
                        rates=True)
         IJ = {k: b.define(("IJ", link.name, str(k)), Iw * b.axis(k)) for k in revs}
@@ -196,11 +224,13 @@ def free_dynamics3d(kin: Kinematics3D) -> FreeDynamics3D:
     for i in range(n):
         for j in range(i):
             D[i, j] = D[j, i]
-    for k, j in enumerate(mech.joints):
+    motors = []
+    for j in mech.joints:
         if j.motor_inertia:
             c = mech.coordinates.index(j.coordinates[0])
-            D[c, c] += param(p, internal_name("Im", j.name), j.motor_inertia)
-    rows, jac, jac_dot = [], [], []
+            motors.append((c, param(p, internal_name("Im", j.name), j.motor_inertia)))
+            D[c, c] += motors[-1][1]
+    rows, jac, jac_dot, bias = [], [], [], []
     for lp in mech.loops:
         rows += list(b.point(lp.a) - b.point(lp.b))
         J = sp.zeros(3, n)
@@ -212,7 +242,9 @@ def free_dynamics3d(kin: Kinematics3D) -> FreeDynamics3D:
                 Jd[:, k] += sign * col
         jac.append(J)
         jac_dot.append(Jd)
+        bias += list(Jd * kin.qdot)
     phi = sp.Matrix(rows)
     phi_q = sp.Matrix.vstack(*jac) if jac else sp.zeros(0, n)
     phi_q_dot = sp.Matrix.vstack(*jac_dot) if jac_dot else sp.zeros(0, n)
-    return FreeDynamics3D(kin, tuple(b.defs), tuple(b.rate_defs), D, C, g, V, phi, phi_q, phi_q_dot)
+    return FreeDynamics3D(kin, tuple(b.defs), tuple(b.rate_defs), D, C, g, V, phi, phi_q, phi_q_dot,
+                          tuple(bodies), sp.Matrix(bias), tuple(motors), gvec)

@@ -18,8 +18,8 @@ import sympy as sp
 
 from codegen.derive.derivation import Derivation
 from codegen.derive.kinematics3d import output_exprs
-from codegen.derive.spatial_sigma import det_psi_sign
-from codegen.emit.linalg import HouseholderQR, spd_solve
+from codegen.derive.spatial_sigma import det_psi_sign, permutation_sign
+from codegen.emit.linalg import HouseholderQR, sparse_order, spd_solve
 from codegen.emit.to_casadi import Translator
 
 
@@ -57,12 +57,27 @@ def register_spatial(der: Derivation):
 
     sign = det_psi_sign(mech)
 
+    # the order of φ_p's rows and columns that keeps the QR sparse (linalg.sparse_order), and its sign
+    pattern = [[free.phi_q[r, c] != 0 for c in passive] for r in range(free.phi_q.rows)]
+    row_order, col_order = sparse_order(pattern)
+    order_sign = permutation_sign(row_order) * permutation_sign(col_order)
+    place = [col_order.index(k) for k in range(len(passive))]     # unknown k is entry place[k] of the solve
+
+    class Loops:
+        """φ_p factored once, in the sparse order: solves φ_p X = B and det ψ_q'."""
+
+        def __init__(self, Jp: ca.SX) -> None:
+            self.qr = HouseholderQR(Jp[row_order, col_order])
+            self.det = sign * order_sign * self.qr.det
+
+        def solve(self, B: ca.SX) -> ca.SX:
+            return self.qr.solve(B[row_order, :])[place, :]
+
     def reduced(t: Translator):
-        """ρ, q̇' = ρ q̇, ρ̇, det ψ_q', and the reduced D, C, g; binds q̇' in t."""
+        """ρ, q̇' = ρ q̇, ρ̇, det ψ_q', and the reduced D, C q̇ (vector forms), g, C (matrix forms); binds q̇' in t."""
         Jq = _matrix(t, free.phi_q)
-        Jp = Jq[:, passive]
-        qr = HouseholderQR(Jp)
-        rho_p = qr.solve(-Jq[:, indep])
+        loops = Loops(Jq[:, passive])
+        rho_p = loops.solve(-Jq[:, indep])
         rho = ca.SX(n_full, n)
         for r, i in enumerate(indep):
             rho[i, r] = 1
@@ -71,15 +86,37 @@ def register_spatial(der: Derivation):
         qdp = ca.mtimes(rho, qd)
         for i, s in enumerate(kin.qdot):
             t.memo[s] = qdp[i]
-        rho_dot_p = qr.solve(-ca.mtimes(_matrix(t, free.phi_q_dot), rho))
+        # q̈'-free accelerations of the passive coordinates: φ_p (ρ̇ q̇)_p = −φ̇_q' q̇' (the loop points' biases)
+        acc_p = loops.solve(-t.matrix(free.loop_bias))
+        acc = [ca.SX(0)] * n_full
+        for r, i in enumerate(passive):
+            acc[i] = acc_p[r]
+        # C q̇ = ρᵀ (h + D' ρ̇ q̇) with h = C' q̇' as velocity products per body: J_vᵀ m J̇_v q̇' + J_ωᵀ (I J̇_ω q̇' + ω × I ω)
+        h = [ca.SX(0)] * n_full
+        for body in free.bodies:
+            m_ = t(body.mass)
+            f = m_ * t.matrix(list(body.bias_v))
+            for k, col in body.Jv.items():
+                h[k] += ca.dot(t.matrix(list(col)), f)
+            if body.Iw is None:
+                continue
+            Iw = _matrix(t, body.Iw)
+            w = t.matrix(list(body.omega))
+            tq = ca.mtimes(Iw, t.matrix(list(body.bias_w))) + ca.cross(w, ca.mtimes(Iw, w))
+            for k, col in body.Jw.items():
+                h[k] += ca.dot(t.matrix(list(col)), tq)
+        Dp = _matrix(t, free.D)
+        D = ca.mtimes([rho.T, Dp, rho])
+        Cqd = ca.mtimes(rho.T, ca.vertcat(*h) + ca.mtimes(Dp, ca.vertcat(*acc)))
+        g = ca.mtimes(rho.T, _matrix(t, free.g))
+        Jq_dot = _matrix(t, free.phi_q_dot)
+        Cp = _matrix(t, free.C)
+        rho_dot_p = loops.solve(-ca.mtimes(Jq_dot, rho))
         rho_dot = ca.SX(n_full, n)
         for r, i in enumerate(passive):
             rho_dot[i, :] = rho_dot_p[r, :]
-        Dp = _matrix(t, free.D)
-        D = ca.mtimes([rho.T, Dp, rho])
-        C = ca.mtimes([rho.T, _matrix(t, free.C), rho]) + ca.mtimes([rho.T, Dp, rho_dot])
-        g = ca.mtimes(rho.T, _matrix(t, free.g))
-        return D, C, ca.mtimes(C, qd), g, sign * qr.det
+        C = ca.mtimes([rho.T, Cp, rho]) + ca.mtimes([rho.T, Dp, rho_dot])
+        return D, C, Cqd, g, loops.det
 
     t_model = translator(trig=True)
     D, C, Cqd, g, det = reduced(t_model)

@@ -85,3 +85,34 @@ class HouseholderQR:
                 x[i] = acc / nonzero(self.R[i][i])
             cols.append(ca.vertcat(*x))
         return ca.horzcat(*cols) if cols else ca.SX(m, 0)
+
+
+def sparse_order(pattern: list[list[bool]]) -> tuple[list[int], list[int]]:
+    """A row and a column order of a square structural pattern for HouseholderQR with little fill-in.
+
+    Greedy, by simulation: each step takes the remaining column touching the fewest remaining
+    rows (ties: the lowest index), one of those rows as its pivot row, and gives every touched
+    row the union of their patterns (what a reflection of those rows fills in). Any order is a
+    valid factorization; this one keeps a loop's own coordinates inside its own rows, so a
+    mechanism of k loops costs k small blocks and one dense block of the shared coordinates
+    (the Stewart platform's 15 x 15 φ_p: ten 3-row steps and a 5 x 5 block).
+    """
+    m = len(pattern)
+    rows = {r: {c for c in range(m) if pattern[r][c]} for r in range(m)}
+    free_rows, free_cols = set(range(m)), set(range(m))
+    row_order: list[int] = []
+    col_order: list[int] = []
+    for _ in range(m):
+        def touched(c: int) -> list[int]:
+            return sorted(r for r in free_rows if c in rows[r])
+        col = min(sorted(free_cols), key=lambda c: (len(touched(c)) or m + 1))
+        hit = touched(col) or [min(free_rows)]
+        pivot = min(hit, key=lambda r: (len(rows[r] & free_cols), r))
+        union = set().union(*(rows[r] for r in hit)) & free_cols
+        for r in hit:
+            rows[r] = rows[r] | union
+        row_order.append(pivot)
+        col_order.append(col)
+        free_rows.discard(pivot)
+        free_cols.discard(col)
+    return row_order, col_order

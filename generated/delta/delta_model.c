@@ -68,7 +68,7 @@ static void delta__pose(const double *qp, double *cs, double *det)
     const casadi_real *arg[1] = { qp };
     casadi_real *res[2] = { cs, det };
     casadi_int iw[1];
-    casadi_real w[49];
+    casadi_real w[48];
     (void)delta_k_pose(arg, res, iw, w, 0);
 }
 
@@ -88,7 +88,7 @@ static void delta__model(const double *qp, const double *cs, const double *qdot,
     const casadi_real *arg[3] = { qp, cs, qdot };
     casadi_real *res[4] = { D, Cqdot, g, det };
     casadi_int iw[1];
-    casadi_real w[316];
+    casadi_real w[265];
     (void)delta_k_model(arg, res, iw, w, 0);
 }
 
@@ -98,7 +98,7 @@ static void delta__coriolis(const double *qp, const double *cs, const double *qd
     const casadi_real *arg[3] = { qp, cs, qdot };
     casadi_real *res[1] = { C };
     casadi_int iw[1];
-    casadi_real w[313];
+    casadi_real w[310];
     (void)delta_k_coriolis(arg, res, iw, w, 0);
 }
 
@@ -108,7 +108,7 @@ static void delta__gravity(const double *qp, const double *cs, double *g, double
     const casadi_real *arg[2] = { qp, cs };
     casadi_real *res[2] = { g, det };
     casadi_int iw[1];
-    casadi_real w[131];
+    casadi_real w[116];
     (void)delta_k_gravity(arg, res, iw, w, 0);
 }
 
@@ -128,7 +128,7 @@ static void delta__dynamics(const double *qp, const double *cs, const double *qd
     const casadi_real *arg[4] = { qp, cs, qdot, tau };
     casadi_real *res[3] = { qddot, det, pivots };
     casadi_int iw[1];
-    casadi_real w[328];
+    casadi_real w[265];
     (void)delta_k_dynamics(arg, res, iw, w, 0);
 }
 

@@ -68,7 +68,7 @@ static void stewart__pose(const double *qp, double *cs, double *det)
     const casadi_real *arg[1] = { qp };
     casadi_real *res[2] = { cs, det };
     casadi_int iw[1];
-    casadi_real w[188];
+    casadi_real w[113];
     (void)stewart_k_pose(arg, res, iw, w, 0);
 }
 
@@ -88,7 +88,7 @@ static void stewart__model(const double *qp, const double *cs, const double *qdo
     const casadi_real *arg[3] = { qp, cs, qdot };
     casadi_real *res[4] = { D, Cqdot, g, det };
     casadi_int iw[1];
-    casadi_real w[942];
+    casadi_real w[754];
     (void)stewart_k_model(arg, res, iw, w, 0);
 }
 
@@ -98,7 +98,7 @@ static void stewart__coriolis(const double *qp, const double *cs, const double *
     const casadi_real *arg[3] = { qp, cs, qdot };
     casadi_real *res[1] = { C };
     casadi_int iw[1];
-    casadi_real w[917];
+    casadi_real w[801];
     (void)stewart_k_coriolis(arg, res, iw, w, 0);
 }
 
@@ -108,7 +108,7 @@ static void stewart__gravity(const double *qp, const double *cs, double *g, doub
     const casadi_real *arg[2] = { qp, cs };
     casadi_real *res[2] = { g, det };
     casadi_int iw[1];
-    casadi_real w[447];
+    casadi_real w[301];
     (void)stewart_k_gravity(arg, res, iw, w, 0);
 }
 
@@ -128,7 +128,7 @@ static void stewart__dynamics(const double *qp, const double *cs, const double *
     const casadi_real *arg[4] = { qp, cs, qdot, tau };
     casadi_real *res[3] = { qddot, det, pivots };
     casadi_int iw[1];
-    casadi_real w[940];
+    casadi_real w[647];
     (void)stewart_k_dynamics(arg, res, iw, w, 0);
 }
 
