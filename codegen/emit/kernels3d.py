@@ -123,13 +123,15 @@ def register_spatial(der: Derivation):
     qdd, pivots = spd_solve(D, tau - Cqd - g)
     units = [(ca.cos(qp[i]), ca.sin(qp[i])) if revolute[i] else (ca.SX(0), ca.SX(0)) for i in range(n_full)]
     pose_det = ca.substitute(det, cs, ca.vertcat(*[x for pair in units for x in pair]))
-    t_res = translator(trig=False)
-    Jp_res = _matrix(t_res, free.phi_q)[:, passive]
+    t_step = translator(trig=False)
+    Jq_step = _matrix(t_step, free.phi_q)
+    phi_step = t_step.matrix(free.phi)
+    step_loops = Loops(Jq_step[:, passive])
     specs = [
         ("pose", "(cos, sin) of every angle of q' (zero for a prismatic coordinate) and det psi_q' at q'",
          [("qp", qp)], [("cs", ca.vertcat(*[x for pair in units for x in pair])), ("det", pose_det)]),
-        ("residual", "phi(q') and its Jacobian in the dependent coordinates (row-major)",
-         [("qp", qp)], [("phi", t_res.matrix(free.phi)), ("J", _row_major(Jp_res))]),
+        ("newton_step", "phi(q'), the Newton step dx solving phi_p dx = -phi, and det psi_q'",
+         [("qp", qp)], [("phi", phi_step), ("dx", step_loops.solve(-phi_step)), ("det", step_loops.det)]),
         ("model", "D (row-major), C(q, qdot) qdot, g and det psi_q' at q'",
          [("qp", qp), ("cs", cs), ("qdot", qd)], [("D", _row_major(D)), ("Cqdot", Cqd), ("g", g), ("det", det)]),
         ("coriolis", "C(q, qdot) (row-major), with Ddot - 2C skew",

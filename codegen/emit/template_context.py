@@ -151,6 +151,8 @@ def context(mech: Mechanism, registry: Registry, sigma: Sigma, options: Options)
         "max_halvings": mech.sigma.max_halvings,
         "continuation_steps": mech.sigma.continuation_steps,
         "k": {k["name"]: k for k in kernels},
+        # the Newton step is a kernel (spatial: a QR of phi_p in a sparse order), not the C's dense LU
+        "newton_step": any(k["name"] == "newton_step" for k in kernels),
         "casadi_inc": f"{name}_casadi.inc",
         "two_pi": _lit(6.283185307179586),
     }

@@ -72,14 +72,14 @@ static void delta__pose(const double *qp, double *cs, double *det)
     (void)delta_k_pose(arg, res, iw, w, 0);
 }
 
-/* phi(q') and its Jacobian in the dependent coordinates (row-major) */
-static void delta__residual(const double *qp, double *phi, double *J)
+/* phi(q'), the Newton step dx solving phi_p dx = -phi, and det psi_q' */
+static void delta__newton_step(const double *qp, double *phi, double *dx, double *det)
 {
     const casadi_real *arg[1] = { qp };
-    casadi_real *res[2] = { phi, J };
+    casadi_real *res[3] = { phi, dx, det };
     casadi_int iw[1];
-    casadi_real w[47];
-    (void)delta_k_residual(arg, res, iw, w, 0);
+    casadi_real w[78];
+    (void)delta_k_newton_step(arg, res, iw, w, 0);
 }
 
 /* D (row-major), C(q, qdot) qdot, g and det psi_q' at q' */
@@ -175,69 +175,24 @@ static double delta__maxabs(const double *x, int n)
     return m;
 }
 
-/* Solve A x = b in place (A row-major 9x9, b becomes x) by LU with partial pivoting.
- * Returns 0 when a pivot vanishes. */
-static int delta__lu_solve(double *A, double *b)
-{
-    int i, j, k;
-    for (k = 0; k < 9; ++k) {
-        int piv = k;
-        for (i = k + 1; i < 9; ++i) {
-            if (fabs(A[i * 9 + k]) > fabs(A[piv * 9 + k])) {
-                piv = i;
-            }
-        }
-        if (!(fabs(A[piv * 9 + k]) > 0.0)) {
-            return 0;
-        }
-        if (piv != k) {
-            double t;
-            for (j = 0; j < 9; ++j) {
-                t = A[k * 9 + j];
-                A[k * 9 + j] = A[piv * 9 + j];
-                A[piv * 9 + j] = t;
-            }
-            t = b[k];
-            b[k] = b[piv];
-            b[piv] = t;
-        }
-        for (i = k + 1; i < 9; ++i) {
-            double f = A[i * 9 + k] / A[k * 9 + k];
-            for (j = k; j < 9; ++j) {
-                A[i * 9 + j] -= f * A[k * 9 + j];
-            }
-            b[i] -= f * b[k];
-        }
-    }
-    for (k = 9 - 1; k >= 0; --k) {
-        double acc = b[k];
-        for (j = k + 1; j < 9; ++j) {
-            acc -= A[k * 9 + j] * b[j];
-        }
-        b[k] = acc / A[k * 9 + k];
-    }
-    return 1;
-}
-
 /* Damped Newton from x (q' with the independent entries set); x is updated in place.
  * At most MAX_ITER iterations, each halving its step at most MAX_HALVINGS times
- * while max|phi| does not decrease. *res receives the final max|phi| (m). */
+ * while max|phi| does not decrease. The step solves phi_p dx = -phi in the newton_step
+ * kernel (a Householder QR of phi_p); a zero det phi_p or a non-finite step is NEAR_SINGULAR.
+ * *res receives the final max|phi| (m). */
 static int delta__newton(double *x, double *res)
 {
-    double r[9], J[81], trial[12];
-    double rt[9], Jt[81], dx[9];
-    double norm, nt = 0.0, lambda;
+    double r[9], dx[9], trial[12];
+    double rt[9], dxt[9];
+    double norm, nt = 0.0, lambda, det, dett = 0.0;
     int it, h, i;
-    delta__residual(x, r, J);
+    delta__newton_step(x, r, dx, &det);
     norm = delta__maxabs(r, 9);
     for (it = 0; it < DELTA__MAX_ITER && !(norm <= DELTA__TOL); ++it) {
         if (!isfinite(norm)) {
             break;
         }
-        for (i = 0; i < 9; ++i) {
-            dx[i] = -r[i];
-        }
-        if (!delta__lu_solve(J, dx)) {
+        if (!(fabs(det) > 0.0) || !isfinite(delta__maxabs(dx, 9))) {
             *res = norm;
             return DELTA_STATUS_NEAR_SINGULAR;
         }
@@ -249,7 +204,7 @@ static int delta__newton(double *x, double *res)
             for (i = 0; i < 9; ++i) {
                 trial[delta__passive[i]] += lambda * dx[i];
             }
-            delta__residual(trial, rt, Jt);
+            delta__newton_step(trial, rt, dxt, &dett);
             nt = delta__maxabs(rt, 9);
             if (nt < norm) {
                 break;
@@ -261,10 +216,9 @@ static int delta__newton(double *x, double *res)
         }
         for (i = 0; i < 9; ++i) {
             r[i] = rt[i];
+            dx[i] = dxt[i];
         }
-        for (i = 0; i < 81; ++i) {
-            J[i] = Jt[i];
-        }
+        det = dett;
         norm = nt;
     }
     *res = norm;

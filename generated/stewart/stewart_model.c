@@ -72,14 +72,14 @@ static void stewart__pose(const double *qp, double *cs, double *det)
     (void)stewart_k_pose(arg, res, iw, w, 0);
 }
 
-/* phi(q') and its Jacobian in the dependent coordinates (row-major) */
-static void stewart__residual(const double *qp, double *phi, double *J)
+/* phi(q'), the Newton step dx solving phi_p dx = -phi, and det psi_q' */
+static void stewart__newton_step(const double *qp, double *phi, double *dx, double *det)
 {
     const casadi_real *arg[1] = { qp };
-    casadi_real *res[2] = { phi, J };
+    casadi_real *res[3] = { phi, dx, det };
     casadi_int iw[1];
-    casadi_real w[134];
-    (void)stewart_k_residual(arg, res, iw, w, 0);
+    casadi_real w[217];
+    (void)stewart_k_newton_step(arg, res, iw, w, 0);
 }
 
 /* D (row-major), C(q, qdot) qdot, g and det psi_q' at q' */
@@ -175,69 +175,24 @@ static double stewart__maxabs(const double *x, int n)
     return m;
 }
 
-/* Solve A x = b in place (A row-major 15x15, b becomes x) by LU with partial pivoting.
- * Returns 0 when a pivot vanishes. */
-static int stewart__lu_solve(double *A, double *b)
-{
-    int i, j, k;
-    for (k = 0; k < 15; ++k) {
-        int piv = k;
-        for (i = k + 1; i < 15; ++i) {
-            if (fabs(A[i * 15 + k]) > fabs(A[piv * 15 + k])) {
-                piv = i;
-            }
-        }
-        if (!(fabs(A[piv * 15 + k]) > 0.0)) {
-            return 0;
-        }
-        if (piv != k) {
-            double t;
-            for (j = 0; j < 15; ++j) {
-                t = A[k * 15 + j];
-                A[k * 15 + j] = A[piv * 15 + j];
-                A[piv * 15 + j] = t;
-            }
-            t = b[k];
-            b[k] = b[piv];
-            b[piv] = t;
-        }
-        for (i = k + 1; i < 15; ++i) {
-            double f = A[i * 15 + k] / A[k * 15 + k];
-            for (j = k; j < 15; ++j) {
-                A[i * 15 + j] -= f * A[k * 15 + j];
-            }
-            b[i] -= f * b[k];
-        }
-    }
-    for (k = 15 - 1; k >= 0; --k) {
-        double acc = b[k];
-        for (j = k + 1; j < 15; ++j) {
-            acc -= A[k * 15 + j] * b[j];
-        }
-        b[k] = acc / A[k * 15 + k];
-    }
-    return 1;
-}
-
 /* Damped Newton from x (q' with the independent entries set); x is updated in place.
  * At most MAX_ITER iterations, each halving its step at most MAX_HALVINGS times
- * while max|phi| does not decrease. *res receives the final max|phi| (m). */
+ * while max|phi| does not decrease. The step solves phi_p dx = -phi in the newton_step
+ * kernel (a Householder QR of phi_p); a zero det phi_p or a non-finite step is NEAR_SINGULAR.
+ * *res receives the final max|phi| (m). */
 static int stewart__newton(double *x, double *res)
 {
-    double r[15], J[225], trial[21];
-    double rt[15], Jt[225], dx[15];
-    double norm, nt = 0.0, lambda;
+    double r[15], dx[15], trial[21];
+    double rt[15], dxt[15];
+    double norm, nt = 0.0, lambda, det, dett = 0.0;
     int it, h, i;
-    stewart__residual(x, r, J);
+    stewart__newton_step(x, r, dx, &det);
     norm = stewart__maxabs(r, 15);
     for (it = 0; it < STEWART__MAX_ITER && !(norm <= STEWART__TOL); ++it) {
         if (!isfinite(norm)) {
             break;
         }
-        for (i = 0; i < 15; ++i) {
-            dx[i] = -r[i];
-        }
-        if (!stewart__lu_solve(J, dx)) {
+        if (!(fabs(det) > 0.0) || !isfinite(stewart__maxabs(dx, 15))) {
             *res = norm;
             return STEWART_STATUS_NEAR_SINGULAR;
         }
@@ -249,7 +204,7 @@ static int stewart__newton(double *x, double *res)
             for (i = 0; i < 15; ++i) {
                 trial[stewart__passive[i]] += lambda * dx[i];
             }
-            stewart__residual(trial, rt, Jt);
+            stewart__newton_step(trial, rt, dxt, &dett);
             nt = stewart__maxabs(rt, 15);
             if (nt < norm) {
                 break;
@@ -261,10 +216,9 @@ static int stewart__newton(double *x, double *res)
         }
         for (i = 0; i < 15; ++i) {
             r[i] = rt[i];
+            dx[i] = dxt[i];
         }
-        for (i = 0; i < 225; ++i) {
-            J[i] = Jt[i];
-        }
+        det = dett;
         norm = nt;
     }
     *res = norm;
