@@ -30,7 +30,7 @@ extern "C" {
 #define DELTA_INPUT_LIMIT 1000000.0  /* inputs beyond +-this (rad, m, s, N m) are refused */
 #define DELTA_DT_MIN 1e-09  /* s: a shorter sample interval is refused */
 #define DELTA_PIVOT_MIN 1e-12  /* D is refused as singular when an LDL^T pivot is below this of its diagonal */
-#define DELTA_DIGEST "82350e389379db38"  /* of the mechanism, the generation options and the ccgen version */
+#define DELTA_DIGEST "a2e8810dda2ef4a9"  /* of the mechanism, the generation options and the ccgen version */
 
 typedef enum {
     DELTA_STATUS_OK = 0,  /* success */

@@ -15,7 +15,7 @@ from codegen.runtime import ctypes_binding as generic
 
 API = 1   # the generic binding interface this file is written against
 MECHANISM = "delta"
-MECHANISM_DIGEST = "82350e389379db38"   # of the mechanism, the generation options and the ccgen version
+MECHANISM_DIGEST = "a2e8810dda2ef4a9"   # of the mechanism, the generation options and the ccgen version
 N = 3
 N_FULL = 12
 N_LOG = 10

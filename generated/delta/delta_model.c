@@ -146,7 +146,7 @@ static void delta__outputs(const double *qp, const double *cs, double *out)
 #define DELTA__MODEL_ANGLES 1
 
 /* The Newton solve of sigma: phi(q, p) = 0 for the dependent coordinates p. */
-#define DELTA__TOL 1e-12
+#define DELTA__TOL 1e-13
 #define DELTA__MAX_ITER 30
 #define DELTA__MAX_HALVINGS 8
 #define DELTA__STEPS 16

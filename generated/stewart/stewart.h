@@ -30,7 +30,7 @@ extern "C" {
 #define STEWART_INPUT_LIMIT 1000000.0  /* inputs beyond +-this (rad, m, s, N m) are refused */
 #define STEWART_DT_MIN 1e-09  /* s: a shorter sample interval is refused */
 #define STEWART_PIVOT_MIN 1e-12  /* D is refused as singular when an LDL^T pivot is below this of its diagonal */
-#define STEWART_DIGEST "d9d382c7ffd7976b"  /* of the mechanism, the generation options and the ccgen version */
+#define STEWART_DIGEST "cfd369f05f0219d1"  /* of the mechanism, the generation options and the ccgen version */
 
 typedef enum {
     STEWART_STATUS_OK = 0,  /* success */

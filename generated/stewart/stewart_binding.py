@@ -15,7 +15,7 @@ from codegen.runtime import ctypes_binding as generic
 
 API = 1   # the generic binding interface this file is written against
 MECHANISM = "stewart"
-MECHANISM_DIGEST = "d9d382c7ffd7976b"   # of the mechanism, the generation options and the ccgen version
+MECHANISM_DIGEST = "cfd369f05f0219d1"   # of the mechanism, the generation options and the ccgen version
 N = 6
 N_FULL = 21
 N_LOG = 19

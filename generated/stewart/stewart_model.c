@@ -146,7 +146,7 @@ static void stewart__outputs(const double *qp, const double *cs, double *out)
 #define STEWART__MODEL_ANGLES 1
 
 /* The Newton solve of sigma: phi(q, p) = 0 for the dependent coordinates p. */
-#define STEWART__TOL 1e-12
+#define STEWART__TOL 1e-13
 #define STEWART__MAX_ITER 30
 #define STEWART__MAX_HALVINGS 8
 #define STEWART__STEPS 16
