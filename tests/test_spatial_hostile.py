@@ -156,9 +156,13 @@ def test_stewart_legs_too_short_are_refused():
 
 
 def test_delta_sigma_is_the_lower_root_for_arm_angles_within_2_rad():
-    """θ ∈ [−2, 2]³ (1000 points): σ assembles every one, on numpy's lower root (the platform's working mode)."""
+    """θ ∈ [−2, 2]³ (1000 points): σ assembles every one, on numpy's lower root (the platform's working mode).
+
+    Among them θ = −1.5 rad for all three arms (raised almost vertical): still reachable, the forearms
+    hanging to P = (0, 0, −0.2744) m, so it is no out-of-workspace example.
+    """
     lib = lib_of("delta")
-    q = np.random.default_rng(4).uniform(-2.0, 2.0, (1000, 3))
+    q = np.vstack([np.random.default_rng(4).uniform(-2.0, 2.0, (1000, 3)), np.full((1, 3), -1.5)])
     out, st = lib.outputs(q)
     assert np.all(st == 0)
     P = np.array([ns.delta_sigma(th)["P"] for th in q])
