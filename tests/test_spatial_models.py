@@ -20,7 +20,6 @@ import numpy as np
 import pytest
 import sympy as sp
 
-import numeric_spatial as ns
 from helpers import ROOT, ccgen, report
 from spatial_common import NAMES, lib_of, platform_pose, points, reference, relmax
 
