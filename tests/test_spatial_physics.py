@@ -112,14 +112,13 @@ def _loop_residuals(name, q):
 def _check_loops(label, name, q):
     """The loop residual along a run (issue 13 §4: ≤ 1e-12 m)."""
     res_c, res_np = _loop_residuals(name, q)
-    # The C's own measure, max |φ| over the loop equations' components: its Newton stops only below
-    # newton_tol = 1e-12 m, so this is the issue's bound exactly.
+    # The C's own measure, max |φ| over the loop equations' components: the built-ins' Newton stops only
+    # below newton_tol = 1e-13 m (their [sigma] table), well inside the issue's bound.
     report(name, f"{label} loop residual, sigma_from (m)", res_c, 1e-12)
-    # Independently, numpy's leg-length / forearm-length error of the C's platform pose (outputs): the norm of
-    # a loop's 3 components, each ≤ 1e-12 m, is ≤ √3 1e-12 m, plus rounding of the forward kinematics
-    # (~1e-16 m). So 1e-12 m as a distance is not guaranteed by a 1e-12 component tolerance (measured:
-    # Stewart's PD run 1.004e-12 m); 2e-12 m is.
-    report(name, f"{label} loop residual, numpy of outputs (m)", res_np, 2e-12)
+    # Independently, numpy's leg-length / forearm-length error of the C's platform pose (outputs): the norm
+    # of a loop's 3 components, each ≤ 1e-13 m, is ≤ √3 1e-13 m, plus rounding of the forward kinematics
+    # (~1e-16 m), so the issue's 1e-12 m as a distance holds with a margin of ~5.
+    report(name, f"{label} loop residual, numpy of outputs (m)", res_np, 1e-12)
 
 
 def test_energy_conserved_open_loop(name):
