@@ -10,6 +10,7 @@ import signal
 import sys
 import time
 from collections.abc import Sequence
+from typing import Any
 from pathlib import Path
 
 import numpy as np
@@ -232,7 +233,8 @@ def cmd_simulate(args: argparse.Namespace) -> int:
         if view.decimated:
             _say(f"simulate: the plot draws the run's {run.rows} samples as the min/max envelope of spans of "
                  f"{view.stride}")
-        _plot({exp.source: view.columns(n)}, Path(args.plot), tuple(math.degrees(g) for g in exp.goal), "--plot")
+        _plot({exp.source: view.columns(n)}, Path(args.plot), exp.goal, "--plot", exp.mech, lib,
+              {exp.source: view.states(n)})
     last_t = (run.rows - 1) / exp.rate_hz
     if run.status:
         _say(f"simulate: the run stopped at t = {last_t:.4f} s of {exp.duration_s} s: "
@@ -243,8 +245,8 @@ def cmd_simulate(args: argparse.Namespace) -> int:
     return EXIT_OK
 
 
-def _read_traj(path: Path) -> dict[str, np.ndarray]:
-    """A trajectory CSV (t, q1..qn, qd1..qdn, u1..un, ...) as columns."""
+def _read_traj(path: Path) -> tuple[Any, int]:
+    """A trajectory CSV (t, q1..qn, qd1..qdn, u1..un, ...): its PlotView (columns and states) and n."""
     if not path.is_file():
         raise SpecError(f"{shown(path)}: no such trajectory file")
     header = csv_header(path)
@@ -259,15 +261,29 @@ def _read_traj(path: Path) -> dict[str, np.ndarray]:
     view = PlotView(max(lines - 1, 1))
     for block in column_blocks(path, _traj_header(n)[:-1], ("status",), _warner("plot")):
         view.add(block)
-    return view.columns(n)
+    return view, n
 
 
-def _plot(runs: dict[str, dict[str, np.ndarray]], out: Path, goal_deg=None, what: str = "--output") -> None:
-    """Figure 8 of `runs` drawn in memory, then written to `out` by outputs.write_file (format from its name)."""
-    from codegen.analysis.plot import figure8
+def _plot(runs: dict[str, dict[str, np.ndarray]], out: Path, goal=None, what: str = "--output", mech=None,
+          lib=None, states: dict[str, np.ndarray] | None = None) -> None:
+    """Figure 8 of `runs` drawn in memory, then written to `out` by outputs.write_file (format from its name).
 
+    With the mechanism: prismatic coordinates in m, and when its file has `outputs`, their path along each
+    run's `states` (q rows) beside the joints, the goal's pose marked.
+    """
+    from codegen.analysis.plot import figure8, output_paths, prismatic_joints
+
+    prismatic = prismatic_joints(mech) if mech is not None else ()
+    goal_drawn = None if goal is None else tuple(g if i + 1 in prismatic else math.degrees(g)
+                                                 for i, g in enumerate(goal))
+    paths, marks = None, None
+    if mech is not None and mech.outputs and states:
+        paths = {label: output_paths(mech, lib, q) for label, q in states.items()}
+        if goal is not None:
+            marks = {f"goal ({name})": xyz[0] for name, xyz in output_paths(mech, lib, np.array([goal])).items()}
     buf = io.BytesIO()
-    figure8(runs, buf, goal_deg, fmt=outputs.image_format(out, what))
+    figure8(runs, buf, goal_drawn, prismatic=prismatic, fmt=outputs.image_format(out, what), paths=paths,
+            dim=mech.dimension if mech is not None else 2, marks=marks)
     outputs.write_file(out, buf.getvalue(), what)
 
 
@@ -275,8 +291,19 @@ def cmd_plot(args: argparse.Namespace) -> int:
     inputs = [("trajectory", args.trajectory)] + [("--overlay", p) for p in args.overlay]
     outputs.check_output([("--output", args.output)], inputs)
     outputs.image_format(args.output, "--output")
-    runs = {Path(p).stem: _read_traj(Path(p)) for p in [args.trajectory, *args.overlay]}
-    _plot(runs, Path(args.output))
+    views = {Path(p).stem: _read_traj(Path(p)) for p in [args.trajectory, *args.overlay]}
+    mech = lib = None
+    if args.mechanism:
+        from codegen.pipeline import library_for
+        mech = mechanism_mod.load(args.mechanism)
+        n = len(mech.independent)
+        for (_, k), p in zip(views.values(), [args.trajectory, *args.overlay]):
+            if k != n:
+                raise SpecError(f"{shown(p)}: {k} coordinates (q1..q{k}), but {mech.name} has {n}")
+        lib = library_for(mech, progress=_say) if mech.outputs else None
+    runs = {label: view.columns(k) for label, (view, k) in views.items()}
+    _plot(runs, Path(args.output), mech=mech, lib=lib,
+          states={label: view.states(k) for label, (view, k) in views.items()})
     _say(f"wrote {shown(args.output)}")
     return EXIT_OK
 
@@ -372,13 +399,16 @@ def parser() -> argparse.ArgumentParser:
     s = sub.add_parser("simulate", help="run an experiment: controller and plant in closed loop")
     s.add_argument("--experiment", required=True, metavar="FILE.toml")
     s.add_argument("--output", required=True, metavar="OUT.csv", help="columns t,q1,q2,qd1,qd2,u1,u2,status")
-    s.add_argument("--plot", metavar="FIG.png", help="also draw Figure 8")
+    s.add_argument("--plot", metavar="FIG.png",
+                   help="also draw Figure 8 (and, for a mechanism with outputs, their path)")
     s.set_defaults(func=cmd_simulate)
 
     p = sub.add_parser("plot", help="draw the six panels of the paper's Figure 8 from a trajectory CSV")
     p.add_argument("trajectory", metavar="TRAJ.csv")
     p.add_argument("--overlay", action="append", default=[], metavar="TRAJ2.csv", help="another run to overlay")
     p.add_argument("--output", required=True, metavar="FIG.png")
+    p.add_argument("--mechanism", metavar="NAME|FILE.toml",
+                   help="the runs' mechanism: prismatic coordinates drawn in m, and its outputs' path beside")
     p.set_defaults(func=cmd_plot)
 
     import importlib

@@ -116,6 +116,7 @@ class PlotView:
         self.n_samples = n_samples
         self.stride = 1 if n_samples <= PLOT_SAMPLES else math.ceil(n_samples / (PLOT_SAMPLES // 2))
         self._parts: list[np.ndarray] = []
+        self._firsts: list[np.ndarray] = []     # decimated: each span's first row, a real sample of the run
         self._rest: np.ndarray | None = None    # the samples of a span not yet complete
 
     @property
@@ -139,13 +140,25 @@ class PlotView:
         spans = data.reshape(-1, min(self.stride, data.shape[0]), data.shape[1])
         lo, hi = spans.min(axis=1), spans.max(axis=1)
         lo[:, 0] = hi[:, 0] = spans[:, 0, 0]
+        self._firsts.append(spans[:, 0, :].copy())
         self._parts.append(np.stack([lo, hi], axis=1).reshape(-1, data.shape[1]))
 
-    def columns(self, n: int) -> dict[str, np.ndarray]:
-        """The view as columns t, q1.., qd1.., u1.. (the plot's input)."""
+    def _flush(self) -> None:
         if self._rest is not None:
             self._span(self._rest)
             self._rest = None
+
+    def states(self, n: int) -> np.ndarray:
+        """Positions q (rows, n) that the run really passed through: every sample, or for an envelope each
+        span's first (a min/max row is no configuration, so a path drawn from q uses these)."""
+        self._flush()
+        parts = self._firsts if self.decimated else self._parts
+        data = np.concatenate(parts) if parts else np.zeros((0, 1 + 3 * n))
+        return np.ascontiguousarray(data[:, 1:1 + n])
+
+    def columns(self, n: int) -> dict[str, np.ndarray]:
+        """The view as columns t, q1.., qd1.., u1.. (the plot's input)."""
+        self._flush()
         data = np.concatenate(self._parts) if self._parts else np.zeros((0, 1 + 3 * n))
         cols = {"t": data[:, 0]}
         for i in range(n):
