@@ -1,5 +1,6 @@
-"""certify.py - `ccgen certify`: the paper's Theorem 2.1 checked rigorously over a region of joint space.
+"""certify.py - `ccgen certify`: the paper's Theorem 2.1 checked over a region of joint space, proved where it can be.
 
+The interval route (a planar mechanism with a closed-form σ) proves:
 (a) no singularity and σ exists: interval bounds of the closure margin and of
     det ψ_q' on every box of a subdivision of the region;
 (b) β ≥ ‖∂g/∂q‖₂ everywhere in the region, by interval arithmetic with
@@ -8,6 +9,9 @@
 (c) every k_p,i > β;
 (d) the largest Lyapunov level set inside the region, and simulated runs from
     random initial conditions in it.
+The sampled route (spatial mechanisms, σ by Newton: sampled_bounds.py) checks
+(a) to (c) on a grid and proves nothing: its status is "holds_on_samples" at
+best, and `certified` is false.
 """
 from __future__ import annotations
 
@@ -24,6 +28,9 @@ from codegen.spec.errors import SpecError, shown
 from codegen.files.outputs import json_text
 
 PAPER_BOX_DEG = (-30.0, 30.0, 120.0, 180.0)     # the paper's singularity-free region D (RPDR)
+# the Delta's default: a box around experiments/delta.toml's start (-9.3, 13.6, 29.9) and goal (38.7, 28.0, 10.0)
+DELTA_BOX_DEG = (-15.0, 45.0, -15.0, 45.0, -15.0, 45.0)
+DEFAULT_REGIONS = {"rpdr": PAPER_BOX_DEG, "delta": DELTA_BOX_DEG}
 TIGHTNESS = 0.05       # stop refining once beta_upper <= (1 + this) * beta_sampled (the issue asks 10%)
 SAMPLES_PER_AXIS = 241
 
@@ -67,7 +74,7 @@ def level_set(lib: Any, exp: experiment_mod.Experiment, region: np.ndarray, tria
     g_goal = g_goal[0]
     if not np.all((goal >= region[:, 0]) & (goal <= region[:, 1])):
         return {"c2": None, "reason": "the goal lies outside the region"}
-    edge = _boundary(region, 2001)
+    edge = _boundary(region, 2001 if m.N <= 2 else 101 if m.N == 3 else 5)
     U = lyapunov(lib, exp, edge, g_goal)
     c2 = float(np.nanmin(U)) if np.isfinite(U).any() else float("nan")
     if not c2 > 0:
@@ -111,7 +118,8 @@ def level_set(lib: Any, exp: experiment_mod.Experiment, region: np.ndarray, tria
             "stayed_inside": sum(r["stayed_inside"] for r in results),
             "max_final_error_rad": max(r["final_error_rad"] for r in results) if results else None,
             "duration_s": duration, "runs": results,
-            "method": "c2 = min of U(q) over the region's boundary (2001 points per edge); "
+            "method": f"c2 = min of U(q) over the region's boundary ({2001 if m.N <= 2 else 101 if m.N == 3 else 5} "
+                      "points per edge); "
                       "runs: ideal loop (exact velocity, no friction), from W(q0, qdot0) < c2"}
 
 
@@ -126,11 +134,15 @@ def certify(exp: experiment_mod.Experiment, region_deg: tuple[float, ...], trial
     n = len(mech.independent)
     if len(region_deg) != 2 * n:
         raise SpecError(f"--region: expected {2 * n} numbers (min,max per coordinate), got {len(region_deg)}")
-    region = np.radians(np.array(region_deg, dtype=float).reshape(n, 2))
+    region = region_si(mech, region_deg)
     if not np.all(region[:, 1] > region[:, 0]):
         raise SpecError(f"--region: every max must exceed its min, got {list(region_deg)}")
-    model = Model(derivation(mech))
+    d = derivation(mech)
     lib = library_for(mech)
+    if d.red is None or d.sig.kind != "closed":
+        why = "spatial mechanism, no symbolic reduced model" if d.red is None else "sigma by Newton"
+        return certify_sampled(exp, lib, region, region_deg, why, trials, seed, progress, t0)
+    model = Model(d)
     reasons: list[str] = []
 
     # Sampled values: the lower bound that the interval bound must approach.
@@ -175,6 +187,8 @@ def certify(exp: experiment_mod.Experiment, region_deg: tuple[float, ...], trial
     return {
         "experiment": exp.source,
         "mechanism": mech.name,
+        "route": "interval",
+        "status": "certified" if certified else "not_certified",
         "region_deg": [float(x) for x in region_deg],
         "singularity_free": singularity_free,
         "sigma_exists": sigma_exists,
@@ -194,11 +208,90 @@ def certify(exp: experiment_mod.Experiment, region_deg: tuple[float, ...], trial
     }
 
 
+def region_si(mech: Any, region_deg: tuple[float, ...]) -> np.ndarray:
+    """The region as (n, 2) in SI units: degrees to rad, a prismatic coordinate's numbers kept as m."""
+    from codegen.analysis.plot import prismatic_joints
+    lin = prismatic_joints(mech)
+    r = np.array(region_deg, dtype=float).reshape(-1, 2)
+    return np.array([r[i] if i + 1 in lin else np.radians(r[i]) for i in range(r.shape[0])])
+
+
+def certify_sampled(exp: experiment_mod.Experiment, lib: Any, region: np.ndarray, region_deg: tuple[float, ...],
+                    why: str, trials: int, seed: int, progress, t0: float) -> dict[str, Any]:
+    """The sampled route's report: (a) to (c) on a grid (sampled_bounds), (d) as on the interval route.
+
+    Nothing is proved, so `certified` is false and the status is "holds_on_samples" when every check
+    passes on the grid with its margin, else "not_certified"."""
+    from codegen.analysis import sampled_bounds
+    mech = exp.mech
+    if progress:
+        progress(f"  sampled route ({why}): the interval route does not apply; this proves nothing")
+    s = sampled_bounds.sample(lib, region, progress)
+    tol = mech.singular_det_tol
+    reasons = [f"sampled route ({why}): Theorem 2.1's conditions are checked on a grid of {s.points} points "
+               f"({s.per_axis} per axis), not proved between them"]
+    sigma_ok = s.assembled == s.points
+    det_ok = sigma_ok and len(s.det_signs) == 1 and s.det_estimate > tol
+    kp_min = float(min(exp.kp))
+    # the differenced ∂g/∂q is trusted only where it is symmetric to FD_TRUST of its size (a Hessian is)
+    fd_ok = math.isfinite(s.beta_sampled) and s.fd_asymmetry <= sampled_bounds.FD_TRUST * s.beta_sampled
+    gains_ok = fd_ok and math.isfinite(s.beta_estimate) and kp_min > s.beta_estimate
+    if not sigma_ok:
+        reasons.append(f"sigma fails at {s.points - s.assembled} of the {s.points} grid points")
+    if sigma_ok and not fd_ok:
+        reasons.append(f"the differenced dg/dq is not trustworthy: its asymmetry {s.fd_asymmetry:.3g} exceeds "
+                       f"{sampled_bounds.FD_TRUST:g} of beta_sampled {s.beta_sampled:.6g}")
+    if sigma_ok and not det_ok:
+        reasons.append(f"|det psi_q'| is not clear of the threshold {tol:g} with a neighbour step's margin on the "
+                       f"grid (min {s.min_abs_det:.3g}, step {s.det_step:.3g}, signs {list(s.det_signs)})")
+    if fd_ok and not gains_ok:
+        reasons.append(f"k_p,min = {kp_min:g} does not exceed beta_estimate = {s.beta_estimate:.6g} "
+                       "(the sampled maximum plus one neighbour step)")
+    holds = sigma_ok and det_ok and gains_ok
+    level = level_set(lib, exp, region, trials, seed, progress) if holds else {
+        "c2": None, "reason": "the conditions fail on the samples, so no level set is claimed"}
+    if holds and level.get("reason"):
+        reasons.append(f"(d) {level['reason']}")
+    elif holds and level.get("converged") != level.get("trials"):
+        reasons.append(f"only {level['converged']} of {level['trials']} simulated runs converged")
+    return {
+        "experiment": exp.source,
+        "mechanism": mech.name,
+        "route": "sampled",
+        "status": "holds_on_samples" if holds else "not_certified",
+        "region_deg": [float(x) for x in region_deg],
+        "singularity_free": False,      # not proved (the grid's evidence is in "sampled")
+        "sigma_exists": False,
+        "min_abs_det": s.min_abs_det,
+        "min_abs_det_lower_bound": math.nan,
+        "beta_upper": math.nan,
+        "beta_sampled": s.beta_sampled,
+        "beta_estimate": s.beta_estimate,
+        "kp_min": kp_min,
+        "certified": False,
+        "sampled": {"per_axis": s.per_axis, "points": s.points, "spacing": list(s.spacing),
+                    "assembled": s.assembled, "beta_step": s.beta_step, "beta_at": list(s.beta_at),
+                    "fd_step": sampled_bounds.FD_STEP, "fd_asymmetry": s.fd_asymmetry,
+                    "det_step": s.det_step, "det_estimate": s.det_estimate, "det_signs": list(s.det_signs),
+                    "sigma_at_all_samples": sigma_ok, "det_clear_at_all_samples": det_ok,
+                    "fd_trusted": fd_ok,
+                    "kp_exceeds_beta_estimate": gains_ok},
+        "level_set": level,
+        "reasons": reasons,
+        "boxes": 0,
+        "seconds": round(time.perf_counter() - t0, 2),
+        "method": f"sampled, not a proof: a {s.per_axis}-per-axis grid of the region; sigma, det psi_q' and g from "
+                  f"the compiled C, dg/dq by central differences of g (h = {sampled_bounds.FD_STEP:g}, symmetric "
+                  "part); beta_estimate = max |dg/dq|_2 + its largest change between neighbouring grid points",
+    }
+
+
 def _region(text: str | None, mech_name: str) -> tuple[float, ...]:
     if text is None:
-        if mech_name != "rpdr":
-            raise SpecError("--region is required for mechanisms other than the RPDR (whose default is box D)")
-        return PAPER_BOX_DEG
+        if mech_name not in DEFAULT_REGIONS:
+            raise SpecError(f"--region is required for mechanisms other than {', '.join(DEFAULT_REGIONS)} "
+                            "(the RPDR's default is the paper's box D)")
+        return DEFAULT_REGIONS[mech_name]
     try:
         vals = tuple(float(x) for x in text.split(","))
     except ValueError:
@@ -211,6 +304,16 @@ def _region(text: str | None, mech_name: str) -> tuple[float, ...]:
 def json_reasons(report: dict[str, Any]) -> dict[str, str]:
     """Why a number of the report is not finite: the "<key>_reason" fields beside its null in the JSON."""
     singular = "the region contains or touches a singular configuration or a point where the loop does not close"
+    if report.get("route") == "sampled":
+        return {"beta_upper": "the sampled route proves no bound (see beta_estimate)",
+                "min_abs_det_lower_bound": "the sampled route proves no bound (see min_abs_det)",
+                "beta_sampled": "|dg/dq| could not be evaluated at every grid point",
+                "beta_estimate": "|dg/dq| could not be evaluated at every grid point",
+                "min_abs_det": "no grid point assembles",
+                "beta_step": "|dg/dq| could not be evaluated at every grid point",
+                "det_step": "det psi_q' could not be evaluated at every grid point",
+                "det_estimate": "det psi_q' could not be evaluated at every grid point",
+                "max_final_error_rad": "a simulated run did not end at a finite position"}
     return {
         "beta_upper": f"no finite bound of |dg/dq| over the region: {singular}" if not report["singularity_free"]
                       else "no finite bound of |dg/dq| over the region",
@@ -228,6 +331,8 @@ def cmd_certify(args: argparse.Namespace) -> int:
     report = certify(exp, region, trials=args.trials, seed=args.seed, progress=say)
     if args.json:
         print(json_text(report, json_reasons(report)), end="")
+    elif report["route"] == "sampled":
+        _print_sampled(report, exp, region)
     else:
         print(f"certification of {shown(exp.source)} over q in {region} deg ({exp.mech.name})")
         rows = [("(a) sigma exists on the region", report["sigma_exists"]),
@@ -247,11 +352,40 @@ def cmd_certify(args: argparse.Namespace) -> int:
     return 0 if report["certified"] else 1
 
 
+def _print_sampled(report: dict[str, Any], exp: experiment_mod.Experiment, region: tuple[float, ...]) -> None:
+    s, level = report["sampled"], report["level_set"]
+    print(f"Theorem 2.1 for {shown(exp.source)} over q in {region} (deg; m if prismatic) ({exp.mech.name})")
+    print("  route: SAMPLED - a grid of the region, not a proof (the interval route does not apply)")
+    from codegen.analysis.plot import prismatic_joints
+    lin = prismatic_joints(exp.mech)
+    step = ", ".join(f"{x:.3g} m" if i + 1 in lin else f"{math.degrees(x):.3g} deg" for i, x in enumerate(s["spacing"]))
+    rows = [("grid", f"{s['per_axis']} per axis, {s['points']} points, step ({step})"),
+            ("(a) sigma at the grid points", f"{s['assembled']}/{s['points']} assemble"),
+            ("(a) |det psi_q'| min / less one neighbour step",
+             f"{report['min_abs_det']:.6g} / {s['det_estimate']:.6g} (threshold {exp.mech.singular_det_tol:g}, "
+             f"signs {s['det_signs']})"),
+            ("(b) beta_sampled (N m/rad; N/m if prismatic)", f"{report['beta_sampled']:.6g}"),
+            ("    beta_estimate = sampled + neighbour step", f"{report['beta_estimate']:.6g}"),
+            ("    finite-difference asymmetry of dg/dq", f"{s['fd_asymmetry']:.3g}"),
+            ("(c) k_p,min (N m/rad)", f"{report['kp_min']:g}"),
+            ("(d) level set c2 (J)", level.get("c2")),
+            ("    runs converged", f"{level.get('converged')}/{level.get('trials')}"),
+            ("status", {"holds_on_samples": "holds on the samples: NOT proved",
+                        "not_certified": "not certified"}[report["status"]]),
+            ("certified", report["certified"])]
+    for label, value in rows:
+        print(f"  {label:<48s} {value}")
+    for r in report["reasons"]:
+        print(f"  reason: {r}")
+
+
 def add_parser(sub: Any) -> None:
-    p = sub.add_parser("certify", help="check Theorem 2.1 (PD + simple gravity) rigorously over a region")
+    p = sub.add_parser("certify", help="check Theorem 2.1 (PD + simple gravity) over a region: proved by "
+                                       "interval arithmetic where possible, else on samples (not a proof)")
     p.add_argument("experiment", metavar="EXPERIMENT.toml")
     p.add_argument("--region", metavar="q1min,q1max,q2min,q2max",
-                   help="degrees; default: the paper's box D for the RPDR")
+                   help="degrees (m for a prismatic coordinate); default: the paper's box D for the RPDR, "
+                        "-15..45 deg per motor for the Delta")
     p.add_argument("--json", action="store_true", help="print one JSON object")
     p.add_argument("--trials", type=int, default=20, help="random closed-loop runs in the level set (default 20)")
     p.add_argument("--seed", type=int, default=1)

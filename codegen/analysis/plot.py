@@ -1,4 +1,4 @@
-"""plot.py - the paper's Figure 8: q, q̇, u against time for one or more runs, and the path of the mechanism's outputs."""
+"""plot.py - the paper's Figure 8: q, q̇, u against time for one or more runs, beside the path of the outputs."""
 from __future__ import annotations
 
 from pathlib import Path
