@@ -1,0 +1,136 @@
+"""test_certify_spatial.py - `ccgen certify` on the Delta: the sampled route, its numbers from an independent model, its honesty."""
+from __future__ import annotations
+
+import json
+import math
+import subprocess
+
+import numpy as np
+import pytest
+
+import numeric_spatial as ns
+from helpers import CCGEN, ROOT
+
+pytestmark = pytest.mark.slow      # each certify run evaluates ~30,000 grid points through a Newton sigma (~15 s)
+
+DELTA_EXP = ROOT / "experiments" / "delta.toml"
+KEYS = {"route", "status", "region_deg", "singularity_free", "sigma_exists", "min_abs_det", "beta_upper",
+        "beta_sampled", "beta_estimate", "kp_min", "certified", "level_set", "reasons", "sampled"}
+MODEL = ns.Spatial("delta")
+
+
+def strict_json(text: str):
+    """json.loads refusing NaN and Infinity (RFC 8259 has no such numbers)."""
+    def refuse(name: str):
+        raise ValueError(f"invalid JSON: {name}")
+    return json.loads(text, parse_constant=refuse)
+
+
+def certify(*args: str, json_out: bool = True):
+    argv = CCGEN + ["certify", *args, "--trials", "4"] + (["--json"] if json_out else [])
+    run = subprocess.run(argv, capture_output=True, text=True)
+    return run.returncode, (strict_json(run.stdout) if json_out and run.stdout.strip() else run.stdout), run.stderr
+
+
+def numeric_dg(q: np.ndarray, h: float = 1e-5) -> np.ndarray:
+    """∂g/∂q of the independent numpy model (tests/numeric_spatial.py) by central differences.
+
+    Error: truncation h²|g'''|/6 ~ 1e-10 and rounding eps|g|/h ~ 1e-10 N m/rad, for |g| ~ 1.5 N m."""
+    cols = []
+    for k in range(3):
+        e = np.zeros(3)
+        e[k] = h
+        cols.append((MODEL.model(q + e, np.zeros(3))["g"] - MODEL.model(q - e, np.zeros(3))["g"]) / (2 * h))
+    J = np.stack(cols, axis=1)
+    return 0.5 * (J + J.T)
+
+
+def norm(q) -> float:
+    return float(np.linalg.norm(numeric_dg(np.asarray(q, dtype=float)), 2))
+
+
+@pytest.fixture(scope="module")
+def delta():
+    code, rep, err = certify(str(DELTA_EXP))
+    assert isinstance(rep, dict), err
+    return code, rep
+
+
+def test_delta_holds_on_samples_and_is_not_called_certified(delta):
+    code, rep = delta
+    assert KEYS <= rep.keys()
+    assert rep["route"] == "sampled" and rep["status"] == "holds_on_samples"
+    assert rep["certified"] is False and code == 1         # nothing is proved: never exit 0
+    assert rep["beta_upper"] is None and "proves no bound" in rep["beta_upper_reason"]
+    assert rep["singularity_free"] is False and rep["sigma_exists"] is False      # not proved
+    assert rep["region_deg"] == [-15.0, 45.0] * 3           # the Delta's default box
+    s = rep["sampled"]
+    assert s["points"] == s["per_axis"] ** 3 == s["assembled"]
+    assert s["sigma_at_all_samples"] and s["det_clear_at_all_samples"] and s["kp_exceeds_beta_estimate"]
+    assert rep["kp_min"] == 20.0 > rep["beta_estimate"] >= rep["beta_sampled"]
+    assert s["fd_asymmetry"] < 1e-6 * rep["beta_sampled"]   # the differenced Hessian is symmetric
+    assert rep["level_set"]["c2"] > 0 and rep["level_set"]["converged"] == rep["level_set"]["trials"] == 4
+    assert any("not proved" in r for r in rep["reasons"])
+
+
+def test_beta_sampled_agrees_with_the_independent_model(delta):
+    _, rep = delta
+    s = rep["sampled"]
+    at = np.array(s["beta_at"])
+    # the same point through the numpy model: both sides difference g at h = 1e-5 (errors ~1e-10 N m/rad),
+    # and the models agree to 1e-14 (docs/tests.md), so 1e-7 relative is a generous bound
+    assert norm(at) == pytest.approx(rep["beta_sampled"], rel=1e-7)
+    # every point of a coarser grid (7 per axis: every 5th point of the 31-point grid) stays at or below it
+    axis = np.radians(np.linspace(-15.0, 45.0, 7))
+    coarse = max(norm([a, b, c]) for a in axis for b in axis for c in axis)
+    assert coarse <= rep["beta_sampled"] * (1 + 1e-7)
+
+
+def test_beta_estimate_covers_points_between_the_samples(delta):
+    """The neighbour-step margin is a heuristic: here it does cover off-grid points, found by the numpy model."""
+    from scipy.optimize import minimize
+    _, rep = delta
+    lo, hi = math.radians(-15.0), math.radians(45.0)
+    rng = np.random.default_rng(7)
+    off_grid = rng.uniform(lo, hi, (150, 3))
+    worst = max(norm(q) for q in off_grid)
+    # a local search for the true maximum from the sampled maximiser (Nelder-Mead: |dg/dq| is not smooth
+    # where its two largest singular values cross, and is differenced, so no gradients)
+    best = minimize(lambda q: -norm(q), np.array(rep["sampled"]["beta_at"]), method="Nelder-Mead",
+                    bounds=[(lo, hi)] * 3, options={"xatol": 1e-6, "fatol": 1e-10, "maxfev": 400})
+    assert max(worst, -best.fun) <= rep["beta_estimate"]
+    assert -best.fun >= rep["beta_sampled"] * (1 - 1e-7)     # the search started at the sampled maximum
+
+
+def test_low_gain_is_not_certified(tmp_path):
+    text = DELTA_EXP.read_text(encoding="utf-8")
+    assert "kp = [20.0, 20.0, 20.0]" in text
+    low = tmp_path / "delta_low.toml"
+    low.write_text(text.replace("kp = [20.0, 20.0, 20.0]", "kp = [1.0, 1.0, 1.0]"), encoding="utf-8")
+    code, rep, _ = certify(str(low))
+    assert code == 1 and rep["status"] == "not_certified" and rep["certified"] is False
+    assert rep["sampled"]["kp_exceeds_beta_estimate"] is False
+    assert any("k_p,min = 1 does not exceed beta_estimate" in r for r in rep["reasons"])
+    assert rep["level_set"]["c2"] is None
+
+
+def test_region_where_sigma_fails_is_not_certified():
+    # theta1 = theta2 = -170 deg (both arms folded up behind the base): the Newton sigma does not converge
+    code, rep, _ = certify(str(DELTA_EXP), "--region=-170,-150,-170,-150,-20,20")   # "=": a leading minus
+    assert code == 1 and rep["status"] == "not_certified"
+    assert rep["sampled"]["assembled"] < rep["sampled"]["points"]
+    assert any("sigma fails at" in r for r in rep["reasons"])
+
+
+def test_text_output_says_sampled_and_not_proved(tmp_path):
+    code, out, err = certify(str(DELTA_EXP), "--region", "0,20,0,20,0,20", json_out=False)
+    assert code == 1, err
+    assert "route: SAMPLED" in out and "not a proof" in out
+    assert "holds on the samples: NOT proved" in out
+    assert "certified                                        False" in out
+    assert "True" not in out
+
+
+def test_bad_region_exits_2():
+    code, _, err = certify(str(DELTA_EXP), "--region", "0,20,0,20", json_out=False)
+    assert code == 2 and "expected 6 numbers" in err
