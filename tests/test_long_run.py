@@ -295,6 +295,24 @@ def test_plot_view_of_a_short_run_is_the_run():
     assert np.array_equal(np.column_stack([cols[c] for c in ["t", "q1", "q2", "qd1", "qd2", "u1", "u2"]]), log)
 
 
+def test_plot_view_states_are_real_samples():
+    """The path of the outputs is drawn from states(): real rows of the run (an envelope's min/max rows are
+    no configuration): every row of a short run, every stride-th row of a long one, in order."""
+    from codegen.runtime.trajectory import PLOT_SAMPLES, PlotView
+    short = np.random.default_rng(5).normal(size=(2001, 7))
+    view = PlotView(2001)
+    view.add(short)
+    assert np.array_equal(view.states(2), short[:, 1:3])
+    n_samples = 2 * PLOT_SAMPLES + 777
+    log = np.column_stack([np.arange(n_samples) / 1000.0, np.random.default_rng(6).normal(size=(n_samples, 6))])
+    view = PlotView(n_samples)
+    for i in range(0, n_samples, 65536):
+        view.add(log[i:i + 65536])
+    states = view.states(2)
+    assert view.decimated and len(states) <= PLOT_SAMPLES // 2 + 1
+    assert np.array_equal(states, log[::view.stride, 1:3])
+
+
 # ---- the binding's resumable run ---------------------------------------------------------------
 
 def test_simulation_handle_refuses_bad_arguments(lib):
