@@ -95,6 +95,8 @@ def level_set(lib: Any, exp: experiment_mod.Experiment, region: np.ndarray, tria
     n_samples = int(duration * exp.rate_hz) + 1
     results = []
     attempts = 0
+    from codegen.analysis.plot import prismatic_joints
+    linear = bool(prismatic_joints(exp.mech))      # a start in rad and m is given in SI ("q0"), not degrees
     while len(results) < trials and attempts < 1000 * max(trials, 1):
         attempts += 1
         q0 = region[:, 0] + rng.random(m.N) * (region[:, 1] - region[:, 0])
@@ -109,7 +111,8 @@ def level_set(lib: Any, exp: experiment_mod.Experiment, region: np.ndarray, tria
         log, status, run_st = lib.simulate(c, p, q0, qd0, n_samples)
         err = float(np.max(np.abs(log[-1, 1:1 + m.N] - goal))) if len(log) else float("inf")
         inside = bool(np.all((log[:, 1:1 + m.N] >= region[:, 0] - 1e-9) & (log[:, 1:1 + m.N] <= region[:, 1] + 1e-9)))
-        results.append({"q0_deg": np.degrees(q0).round(4).tolist(), "qdot0": qd0.round(6).tolist(),
+        start = {"q0": q0.round(6).tolist()} if linear else {"q0_deg": np.degrees(q0).round(4).tolist()}
+        results.append({**start, "qdot0": qd0.round(6).tolist(),
                         "W0": u0 + kinetic, "final_error_rad": err, "stayed_inside": inside,
                         "converged": run_st == 0 and err < 1e-3})
     if progress:
