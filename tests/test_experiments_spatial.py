@@ -133,3 +133,14 @@ def test_cli_plot_refuses_the_wrong_mechanism(tmp_path):
                        capture_output=True, text=True)
     assert r.returncode == 2 and "3 coordinates (q1..q3), but stewart has 6" in r.stderr
     assert not (tmp_path / "x.png").exists()
+
+
+def test_a_safe_region_in_degrees_is_refused_for_prismatic_coordinates(tmp_path):
+    """Degrees of a leg length would be converted to 'radians' and compared with metres: refused instead."""
+    text = (ROOT / "experiments" / "stewart.toml").read_text(encoding="utf-8")
+    bad = tmp_path / "stewart_region.toml"
+    bad.write_text(text.replace('law = "pd_simple_gravity"',
+                                'law = "pd_simple_gravity"\nsafe_region_deg = [0.8, 1.1, 0.8, 1.1, 0.8, 1.1, '
+                                '0.8, 1.1, 0.8, 1.1, 0.8, 1.1]'), encoding="utf-8")
+    with pytest.raises(cg.SpecError, match=r"safe_region_deg: s1, s2, s3, s4, s5, s6 is a travel"):
+        cg.load_experiment(bad)

@@ -78,7 +78,11 @@ class Experiment:
         return int(math.floor(self.duration_s * self.rate_hz + 1e-9)) + 1
 
 
-def _safety(ctl: Table, n: int, rate: float) -> Safety:
+def _safety(ctl: Table, n: int, rate: float, prismatic: list[str]) -> Safety:
+    if prismatic and "safe_region_deg" in ctl.data:     # degrees of a travel would be silently wrong
+        ctl.raw("safe_region_deg", None)
+        raise SpecError(f"{ctl.where}.safe_region_deg: {', '.join(prismatic)} is a travel, not an angle; a safe "
+                        "region in degrees is not available for a mechanism with a prismatic coordinate")
     flat = ctl.vector("safe_region_deg", 2 * n, (-math.inf, math.inf) * n, allow_inf=True)
     region = tuple((math.radians(flat[2 * i]), math.radians(flat[2 * i + 1])) for i in range(n))
     for i, (lo, hi) in enumerate(region):
@@ -170,7 +174,8 @@ def parse(data: dict, where: str, base_dir: Path | None = None) -> Experiment:
     counts = ctl.integer("encoder_counts", 0, nonneg=True)
     ff = ctl.vector("coulomb_feedforward", n, (0.0,) * n)
     limit = ctl.vector("torque_limit", n, (math.inf,) * n, allow_inf=True, positive=True)
-    safety = _safety(ctl, n, rate)
+    safety = _safety(ctl, n, rate, [c for c in mech.independent
+                                    if mech.coordinate_kinds[mech.coordinates.index(c)] == "prismatic"])
     ctl.done()
 
     plant = top.table("plant")
