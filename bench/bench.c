@@ -6,6 +6,11 @@
  *   REPEATS passes of the per-call time, in ns. Prints one JSON object on stdout.
  * Usage: bench run POINTS.bin
  *   One whole closed-loop run from the first row, in static storage; exit status 0 if it completed.
+ * Usage: bench traj TRAJ.bin N REPEATS QDD.bin
+ *   TRAJ.bin holds N rows of (q, qdot, u) along a closed trajectory of nearby points: sigma and the
+ *   model cold, and warm-started from the previous row's q' (the last row's for the first), timed as
+ *   above; q'' of the warm forward dynamics goes to QDD.bin (N rows), and the JSON says how far the
+ *   warm results are from the cold ones.
  */
 #define _POSIX_C_SOURCE 199309L
 #include <fcntl.h>
@@ -25,7 +30,7 @@
 #define MAX_REPEATS 101
 #define RUN_SAMPLES 2000
 
-static double points[MAX_POINTS][2 * N];
+static double points[MAX_POINTS][3 * N];   /* (q, qdot) rows, or (q, qdot, u) rows for `traj` */
 static double sink;   /* keeps the optimiser from dropping the timed calls */
 
 static double now_ns(void)
@@ -173,11 +178,105 @@ static int whole_run(const double *q0)
            && done == RUN_SAMPLES + 1 ? 0 : 1;
 }
 
+
+/* ---- `traj`: cold and warm-started sigma and model along a trajectory ----------------------------- */
+
+static double traj_qp[MAX_POINTS][NF];     /* the warm chain's q' per row (the guess of the next row) */
+static double traj_qdd[MAX_POINTS][N];
+
+/* One pass of `what` over the n rows: ns per row. 0 sigma, 1 sigma_from, 2 model, 3 forward_dynamics,
+ * 4 forward_dynamics_from; the warm ones take the previous row's q' (cyclically) as their guess. */
+static double pass_traj(long n, int what, int *bad)
+{
+    double qp[NF], D[N * N], Cqd[N], g[N], res[1], qdd[N], t0 = now_ns();
+    long k;
+    int st = 0;
+    for (k = 0; k < n; ++k) {
+        const double *q = points[k], *qd = points[k] + N, *u = points[k] + 2 * N;
+        const double *guess = traj_qp[k == 0 ? n - 1 : k - 1];
+        switch (what) {
+        case 0: st = M(sigma)(q, qp); sink += qp[NF - 1]; break;
+        case 1: st = M(sigma_from)(q, guess, traj_qp[k], res); sink += res[0]; break;
+        case 2: st = M(model)(q, qd, qp, D, Cqd, g); sink += D[0]; break;
+        case 3: st = M(forward_dynamics)(q, qd, u, qdd); sink += qdd[0]; break;
+        default: st = M(forward_dynamics_from)(q, qd, u, guess, traj_qp[k], traj_qdd[k]); sink += traj_qdd[k][0];
+        }
+        *bad += st != 0;
+    }
+    return (now_ns() - t0) / (double)n;
+}
+
+static int traj(long n, int repeats, const char *qdd_path)
+{
+    static const char *names[5] = { "sigma_cold_ns", "sigma_warm_ns", "model_cold_ns", "forward_cold_ns",
+                                    "forward_warm_ns" };
+    double t[5][MAX_REPEATS], qp[NF], qdd[N], dqp = 0.0, dqdd = 0.0;
+    int bad[5] = { 0, 0, 0, 0, 0 }, r, w, i;
+    long k;
+    FILE *f;
+    for (k = 0; k < n; ++k) {           /* the chain starts from cold sigma everywhere */
+        bad[0] += M(sigma)(points[k], traj_qp[k]) != 0;
+    }
+    for (r = 0; r < repeats; ++r) {     /* interleaved: every route sees the same machine state */
+        for (w = 0; w < 5; ++w) {
+            t[w][r] = pass_traj(n, w, &bad[w]);
+        }
+    }
+    for (k = 0; k < n; ++k) {           /* warm against cold: the same branch, to Newton's tolerance */
+        double scale = 0.0;
+        if (M(sigma)(points[k], qp) != 0 || M(forward_dynamics)(points[k], points[k] + N, points[k] + 2 * N, qdd)) {
+            ++bad[0];
+            continue;
+        }
+        for (i = 0; i < NF; ++i) {
+            dqp = fmax(dqp, fabs(qp[i] - traj_qp[k][i]));
+        }
+        for (i = 0; i < N; ++i) {
+            scale = fmax(scale, fabs(qdd[i]));
+        }
+        for (i = 0; i < N; ++i) {
+            dqdd = fmax(dqdd, fabs(qdd[i] - traj_qdd[k][i]) / scale);
+        }
+    }
+    if (!(f = fopen(qdd_path, "wb")) || fwrite(traj_qdd, sizeof(double), (size_t)(n * N), f) != (size_t)(n * N)) {
+        fprintf(stderr, "bench: cannot write %s\n", qdd_path);
+        return 2;
+    }
+    fclose(f);
+    printf("{\"mechanism\": \"%s\", \"points\": %ld, \"repeats\": %d,\n", STR(MECH), n, repeats);
+    for (w = 0; w < 5; ++w) {
+        printf(" \"%s\": %.3f,\n", names[w], median(t[w], repeats));
+    }
+    printf(" \"refused\": %d,\n \"warm_vs_cold_qp_max\": %.3g,\n \"warm_vs_cold_qdd_rel_max\": %.3g,\n",
+           bad[0] + bad[1] + bad[2] + bad[3] + bad[4], dqp, dqdd);
+    printf(" \"sink\": %.3g}\n", sink != sink ? 0.0 : 1.0);
+    return 0;
+}
+
+/* N rows of `width` doubles from path into points; 0 on success. */
+static int read_points(const char *path, long n, int width)
+{
+    FILE *f = fopen(path, "rb");
+    long got = 0;
+    if (!f) {
+        fprintf(stderr, "bench: cannot open %s\n", path);
+        return 2;
+    }
+    while (got < n && fread(points[got], sizeof(double), (size_t)width, f) == (size_t)width) {
+        ++got;
+    }
+    fclose(f);
+    if (got != n) {
+        fprintf(stderr, "bench: %s holds %ld rows, expected %ld\n", path, got, n);
+        return 2;
+    }
+    return 0;
+}
+
 int main(int argc, char **argv)
 {
-    FILE *f;
-    long n, got = 0;
-    int repeats;
+    long n;
+    int repeats, trajectory;
     double model_ns, hand_ns, ratio;
     if (argc == 3 && strcmp(argv[1], "run") == 0) {
         /* the start is the first row of argv[2], read with open/read: stdio would allocate a buffer */
@@ -189,24 +288,22 @@ int main(int argc, char **argv)
         close(fd);
         return whole_run(points[0]);
     }
-    if (argc != 4 || !(f = fopen(argv[1], "rb"))) {
-        fprintf(stderr, "usage: bench POINTS.bin N REPEATS | bench run POINTS.bin\n");
+    if (!((argc == 4 && strcmp(argv[1], "traj") != 0) || (argc == 6 && strcmp(argv[1], "traj") == 0))) {
+        fprintf(stderr, "usage: bench POINTS.bin N REPEATS | bench run POINTS.bin | bench traj TRAJ.bin N REPEATS QDD.bin\n");
         return 2;
     }
-    n = atol(argv[2]);
-    repeats = atoi(argv[3]);
+    trajectory = argc == 6;
+    n = atol(argv[2 + trajectory]);
+    repeats = atoi(argv[3 + trajectory]);
     if (n < 1 || n > MAX_POINTS || repeats < 1 || repeats > MAX_REPEATS) {
         fprintf(stderr, "bench: N must be in [1, %d] and REPEATS in [1, %d]\n", MAX_POINTS, MAX_REPEATS);
-        fclose(f);
         return 2;
     }
-    while (got < n && fread(points[got], sizeof(double), 2 * N, f) == 2 * N) {
-        ++got;
-    }
-    fclose(f);
-    if (got != n) {
-        fprintf(stderr, "bench: %s holds %ld rows, expected %ld\n", argv[1], got, n);
+    if (read_points(argv[1 + trajectory], n, (trajectory ? 3 : 2) * N) != 0) {
         return 2;
+    }
+    if (trajectory) {
+        return traj(n, repeats, argv[5]);
     }
     printf("{\"mechanism\": \"%s\", \"points\": %ld, \"repeats\": %d,\n", STR(MECH), n, repeats);
     time_models(n, repeats, &model_ns, &hand_ns, &ratio);

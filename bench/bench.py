@@ -19,10 +19,10 @@ BENCH = ROOT / "bench"
 OUT = ROOT / "out"
 sys.path[:0] = [str(ROOT), str(BENCH)]
 
-from bench_measure import (IDEAL, MECHANISMS, PAPER, c_bench, c_heap_allocations, casadi_vm,  # noqa: E402
-                           generation, machine, mechanism_points, median_time, numpy_per_point, per_step_loop,
-                           rpdr_points, rss_of_long_run, run_scaling, say, sympy_lambdify, traced_extra_bytes,
-                           whole_run)
+from bench_measure import (IDEAL, MECHANISMS, PAPER, SPATIAL, c_bench, c_heap_allocations,  # noqa: E402
+                           casadi_vm, generation, machine, mechanism_points, median_time, numpy_per_point,
+                           per_step_loop, rpdr_points, rss_of_long_run, run_scaling, say, spatial,
+                           sympy_lambdify, traced_extra_bytes, whole_run)
 from bench_report import plots, table  # noqa: E402
 from codegen import pipeline  # noqa: E402
 from codegen.files.outputs import json_text, write_file  # noqa: E402
@@ -34,18 +34,40 @@ def main() -> int:
     ap.add_argument("--points", type=int, default=10_000, help="model evaluation points (default 10^4)")
     ap.add_argument("--repeats", type=int, default=21, help="repeats of each fast timing (median)")
     ap.add_argument("--quick", action="store_true", help="fewer repeats and no 60 s RSS run (a smoke test)")
+    ap.add_argument("--trajectory", type=int, default=2000,
+                    help="points of the spatial mechanisms' closed trajectory (default 2000)")
+    ap.add_argument("--peer-points", type=int, default=200, help="of those, where the peers run (default 200)")
+    ap.add_argument("--spatial-only", action="store_true", help="only the rows of `delta` and `stewart`")
     ap.add_argument("--output", default=str(OUT / "bench.json"))
     args = ap.parse_args()
+    if not 1 <= args.peer_points <= args.trajectory <= 100_000 or args.points < 1:
+        print("bench.py: need 1 <= --peer-points <= --trajectory <= 100000 and --points >= 1", file=sys.stderr)
+        return 2
     reps = 3 if args.quick else args.repeats
     slow = 1 if args.quick else 3
     OUT.mkdir(exist_ok=True)
-    r: dict[str, Any] = {"machine": machine(), "points": args.points, "repeats": reps, "c": {}}
-    libs = {name: pipeline.library_for(mechanism.load(name)) for name in MECHANISMS}
+    names = SPATIAL if args.spatial_only else MECHANISMS
+    r: dict[str, Any] = {"machine": machine(), "points": args.points, "repeats": reps, "c": {}, "spatial": {},
+                         "ratios": {}}
+    libs = {name: pipeline.library_for(mechanism.load(name)) for name in names}
     with tempfile.TemporaryDirectory(prefix="ccgen-bench-") as tmp:
-        for name in MECHANISMS:
+        for name in names:
             say(f"C timings: {name}")
-            q, qd = mechanism_points(name, libs[name], args.points)
+            # the spatial models cost µs (Newton σ): fewer points keep the run to minutes
+            n = min(args.points, 2000) if name in SPATIAL else args.points
+            q, qd = mechanism_points(name, libs[name], n)
             r["c"][name] = c_bench(name, q, qd, reps, Path(tmp))
+            if name in SPATIAL:
+                say(f"spatial: {name}, cold and warm along a trajectory, and the peers")
+                r["spatial"][name] = spatial(name, r["c"][name]["exe"], Path(tmp), args.trajectory, reps,
+                                             args.trajectory // args.peer_points, 1 if args.quick else 20)
+        if args.spatial_only:
+            for v in r["c"].values():
+                v.pop("exe"), v.pop("points_file")
+            say("generation from scratch (fresh processes)")
+            r["generation"] = generation(1, names)
+            r["ratios"] = spatial_ratios(r)
+            return finish(r, args)
         q, qd = rpdr_points(args.points)
         say("C heap allocations of a whole run (valgrind)")
         r["c_heap_allocs"] = c_heap_allocations(r["c"]["rpdr"]["exe"], r["c"]["rpdr"]["points_file"])
@@ -114,8 +136,8 @@ def main() -> int:
     say("scaling: run time against duration")
     r["scaling"] = {"run": run_scaling(lib, exp, (0.5, 1.0, 2.0, 4.0, 8.0), max(3, reps // 3))}
     say("generation from scratch (fresh processes)")
-    r["generation"] = generation(slow)
-    r["ratios"] = {
+    r["generation"] = generation(slow, names)
+    r["ratios"] = {**spatial_ratios(r),
         "model_generated_over_hand": c["model_over_hand"],    # median of the per-repeat ratios
         "model_numpy_over_generated": m["numpy_s"] / m["generated_s"],
         "model_casadi_over_generated": m["casadi_s"] / m["generated_s"],
@@ -130,6 +152,24 @@ def main() -> int:
         "rss_60s_extra_mb": r["memory"].get("rss_60s", {}).get("extra_mb"),
         "c_heap_allocs": r["c_heap_allocs"],
     }
+    return finish(r, args)
+
+
+def spatial_ratios(r: dict[str, Any]) -> dict[str, Any]:
+    """The spatial targets' measured values (bench_report.TARGETS), µs and s."""
+    sp, gen = r["spatial"], r["generation"]["per_mechanism"]
+    out: dict[str, Any] = {}
+    for name, v in sp.items():
+        out[f"{name}_model_cold_us"] = v["model_cold_ns"] * 1e-3
+        out[f"{name}_model_warm_us"] = v["forward_warm_ns"] * 1e-3
+        cd = [p for p in v["peers"] if "constraintDynamics" in p["route"]]
+        out[f"{name}_pin_cd_vs_ours"] = cd[0]["vs_ours_worst"] if cd else None
+        out[f"{name}_generate_s"] = gen[name]["wall_s"] if name in gen else None
+    return out
+
+
+def finish(r: dict[str, Any], args: argparse.Namespace) -> int:
+    """Plots, out/bench.json and the table."""
     output = Path(args.output).resolve()
     output.parent.mkdir(parents=True, exist_ok=True)
     shown = lambda p: str(p.relative_to(ROOT)) if p.is_relative_to(ROOT) else str(p)  # noqa: E731

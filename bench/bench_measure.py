@@ -24,7 +24,9 @@ from codegen.spec import mechanism
 
 ROOT = Path(__file__).resolve().parent.parent
 BENCH = ROOT / "bench"
-MECHANISMS = ("fourbar", "slidercrank", "rpdr", "rrr3")
+PLANAR = ("fourbar", "slidercrank", "rpdr", "rrr3")
+SPATIAL = ("delta", "stewart")
+MECHANISMS = PLANAR + SPATIAL
 PAPER = ROOT / "experiments" / "paper.toml"
 IDEAL = ROOT / "experiments" / "paper_ideal.toml"     # what MuJoCo runs: exact velocity, no friction
 
@@ -82,19 +84,46 @@ def mechanism_points(name: str, lib: Any, n: int, seed: int = 7) -> tuple[np.nda
 # ---- C timings ------------------------------------------------------------
 
 def c_bench(name: str, q: np.ndarray, qd: np.ndarray, repeats: int, tmp: Path) -> dict[str, Any]:
-    """Build bench/bench.c against generated/<name> (and the hand-written RPDR) at -O2; run it."""
+    """Build bench/bench.c against generated/<name> (and the hand-written RPDR) at -O2, each generated
+    file compiled on its own and timed (`compile_s`); run it."""
     gen = ROOT / "generated" / name
     exe = tmp / f"bench_{name}"
     extra = [f"-I{BENCH}", "-DHAND", str(BENCH / "rpdr_hand.c")] if name == "rpdr" else []
+    objs, compile_s = [], {}
+    for src in sorted(gen.glob("*.c")):
+        obj = tmp / f"{src.stem}.o"
+        t0 = time.perf_counter()
+        subprocess.run(["cc", "-O2", *STRICT, f"-I{gen}", "-c", "-o", str(obj), str(src)], check=True)
+        compile_s[src.name] = time.perf_counter() - t0
+        objs.append(str(obj))
     subprocess.run(["cc", "-O2", *STRICT, f"-I{gen}", f"-DMECH={name}", f"-DMECHU={name.upper()}", "-o", str(exe),
-                    str(BENCH / "bench.c"), *extra, *sorted(str(p) for p in gen.glob("*.c")), "-lm"], check=True)
+                    str(BENCH / "bench.c"), *extra, *objs, "-lm"], check=True)
     pts = tmp / f"points_{name}.bin"
     np.ascontiguousarray(np.column_stack([q, qd]), dtype=np.float64).tofile(pts)
     out = subprocess.run([str(exe), str(pts), str(len(q)), str(repeats)], check=True, capture_output=True, text=True)
     res = json.loads(out.stdout)
-    res["exe"], res["points_file"] = exe, pts
-    from codegen.derive.sigma import closed_form_possible
-    res["closed_form"] = closed_form_possible(mechanism.load(name))
+    res["exe"], res["points_file"], res["compile_s"] = exe, pts, compile_s
+    res["generated_bytes"] = {f.name: f.stat().st_size for f in sorted(gen.iterdir()) if f.suffix in (".c", ".inc")}
+    # what was generated, not what could be: the Newton path's C has the <m>__newton function
+    res["closed_form"] = f"{name}__newton(" not in (gen / f"{name}_model.c").read_text()
+    return res
+
+
+def spatial(name: str, exe: Path, tmp: Path, n: int, repeats: int, stride: int, peer_repeat: int) -> dict[str, Any]:
+    """The spatial rows of one mechanism: σ and the model cold and warm-started from the previous point's
+    q' (`bench traj`, n points of spatial_peers.trajectory), and every peer route at every `stride`-th of
+    those points, its q̈ against the q̈ of our warm-started C loop."""
+    import spatial_peers
+    q, qd, u = spatial_peers.trajectory(name, n)
+    traj, qdd = tmp / f"traj_{name}.bin", tmp / f"qdd_{name}.bin"
+    np.ascontiguousarray(np.column_stack([q, qd, u]), dtype=np.float64).tofile(traj)
+    run = subprocess.run([str(exe), "traj", str(traj), str(n), str(repeats), str(qdd)], check=True,
+                         capture_output=True, text=True)
+    res = json.loads(run.stdout)
+    ours = np.fromfile(qdd).reshape(n, -1)
+    pick = slice(0, n, stride)
+    res["peers"] = spatial_peers.peers(name, q[pick], qd[pick], u[pick], ours[pick], peer_repeat)
+    res["missing"] = spatial_peers.missing()
     return res
 
 
@@ -243,11 +272,12 @@ def traced_extra_bytes(fn: Callable[[], tuple]) -> dict[str, int]:
 
 # ---- generation -------------------------------------------------------------
 
-def generation(repeats: int) -> dict[str, Any]:
-    """Wall time of `ccgen generate` from scratch (a fresh process and an empty folder) and its stages."""
+def generation(repeats: int, names: tuple[str, ...] = MECHANISMS) -> dict[str, Any]:
+    """Wall time of `ccgen generate` from scratch (a fresh process and an empty folder) and its stages,
+    per mechanism, then of all the built-ins at once (when `names` are all of them)."""
     ccgen = [sys.executable, "-m", "codegen.cli"]
     res: dict[str, Any] = {"per_mechanism": {}}
-    for name in MECHANISMS:
+    for name in names:
         walls, stages = [], {}
         for _ in range(repeats if name == "rpdr" else 1):
             with tempfile.TemporaryDirectory(prefix="ccgen-bench-gen-") as d:
@@ -263,6 +293,8 @@ def generation(repeats: int) -> dict[str, Any]:
         res["per_mechanism"][name] = {"wall_s": statistics.median(walls), "stages_s": stages,
                                       "coordinates": len(mech.coordinates), "independent": len(mech.independent),
                                       "loops": len(mech.loops)}
+    if set(names) != set(MECHANISMS):
+        return res
     with tempfile.TemporaryDirectory(prefix="ccgen-bench-gen-") as d:
         t0 = time.perf_counter()
         subprocess.run([*ccgen, "generate", "--output-dir", d], cwd=ROOT, check=True, capture_output=True)

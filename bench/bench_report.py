@@ -22,6 +22,15 @@ TARGETS = (
     ("run_tracemalloc_growth_bytes", "<=", 512.0, "the same, 8 s run less 2 s run (outputs only scale)"),
     ("rss_60s_extra_mb", "<=", 50.0, "60 s run: peak RSS beyond the log, MB"),
     ("c_heap_allocs", "<=", 0.0, "C whole run: heap allocations (valgrind)"),
+    # issue 13 §5: the spatial built-ins. "warm": σ warm-started from the previous point's q' (Newton),
+    # measured through <m>_forward_dynamics_from, which also solves D q̈ = u − C q̇ − g (an upper bound).
+    ("delta_model_cold_us", "<=", 1.0, "delta: σ, D, C q̇, g per point (`delta_model`, cold), µs"),
+    ("stewart_model_warm_us", "<=", 5.0, "stewart: σ warm-started + D, C q̇, g (+ the q̈ solve), µs"),
+    ("stewart_model_cold_us", "<=", 50.0, "stewart: σ, D, C q̇, g per point (`stewart_model`, cold), µs"),
+    ("delta_pin_cd_vs_ours", "<=", 1e-9, "delta: q̈, pin constraintDynamics against ours, worst relative"),
+    ("stewart_pin_cd_vs_ours", "<=", 1e-9, "stewart: q̈, pin constraintDynamics against ours, worst relative"),
+    ("delta_generate_s", "<=", 30.0, "`ccgen generate` of the Delta from scratch, s"),
+    ("stewart_generate_s", "<=", 120.0, "`ccgen generate` of Stewart from scratch, s"),
 )
 
 
@@ -35,7 +44,24 @@ def _fmt_time(s: float | None) -> str:
 
 
 def table(r: dict[str, Any]) -> str:
-    """The markdown table of every row, and the targets."""
+    """The markdown tables: the planar rows (when measured), the spatial rows, and the targets."""
+    lines = planar_table(r) if "model" in r else []
+    if r.get("spatial"):
+        lines += spatial_table(r)
+    lines += ["", "| target | measured | bound | met |", "|---|---:|---:|---|"]
+    for key, op, bound, what in TARGETS:
+        if key not in r["ratios"]:
+            continue                                   # not part of this run (--spatial-only)
+        val = r["ratios"][key]
+        if val is None:
+            lines.append(f"| {what} | not run | {op} {bound:g} | - |")
+            continue
+        ok = val <= bound if op == "<=" else val >= bound
+        lines.append(f"| {what} | {val:.3g} | {op} {bound:g} | {'yes' if ok else 'NO'} |")
+    return "\n".join(lines)
+
+
+def planar_table(r: dict[str, Any]) -> list[str]:
     m, c, run = r["model"], r["c"]["rpdr"], r["run"]
     gen = r["generation"]
     ref = m["generated_s"]
@@ -55,7 +81,7 @@ def table(r: dict[str, Any]) -> str:
         ("2 s ideal run: (d) MuJoCo, connect constraint, RK4, default softness", run.get("mujoco_s"),
          f"{run['mujoco_s'] / run['ideal_whole_s']:.0f}×" if run.get("mujoco_s") else run.get("mujoco_note", "")),
         ("`ccgen generate`, RPDR, from scratch", gen["per_mechanism"]["rpdr"]["wall_s"], ""),
-        ("`ccgen generate`, all four built-ins", gen["all_s"], ""),
+        ("`ccgen generate`, all built-ins", gen.get("all_s"), ""),
     ]
     lines = ["| measurement | median | relative |", "|---|---:|---:|"]
     lines += [f"| {a} | {_fmt_time(b)} | {c_} |" for a, b, c_ in rows]
@@ -66,15 +92,48 @@ def table(r: dict[str, Any]) -> str:
             lines[-1] += (f"; MuJoCo {label} (solref {mj['solref']}, solimp {mj['solimp']}) "
                           f"{mj['residual_max_m']:.2g} m in {_fmt_time(mj['wall_s'])}, q off ours by "
                           f"{mj['vs_ours_max_rad']:.2g} rad")
-    lines += ["", "| target | measured | bound | met |", "|---|---:|---:|---|"]
-    for key, op, bound, what in TARGETS:
-        val = r["ratios"].get(key)
-        if val is None:
-            lines.append(f"| {what} | not run | {op} {bound:g} | - |")
-            continue
-        ok = val <= bound if op == "<=" else val >= bound
-        lines.append(f"| {what} | {val:.3g} | {op} {bound:g} | {'yes' if ok else 'NO'} |")
-    return "\n".join(lines)
+    return lines
+
+
+# Our C rows of the spatial table: (key of `bench traj`'s JSON, route, what is timed).
+OURS = (("sigma_cold_ns", "σ, cold (`<m>_sigma`)", "continuation from the reference"),
+        ("sigma_warm_ns", "σ, warm (`<m>_sigma_from`)", "Newton from the previous point's q'"),
+        ("model_cold_ns", "σ, D, C q̇, g, cold (`<m>_model`)", "the issue's model evaluation"),
+        ("forward_cold_ns", "q̈, cold (`<m>_forward_dynamics`)", "σ + D, C q̇, g + the solve"),
+        ("forward_warm_ns", "q̈, warm (`<m>_forward_dynamics_from`)", "the same, σ from the previous q'"))
+
+
+def spatial_table(r: dict[str, Any]) -> list[str]:
+    """Per spatial mechanism: our C (cold and warm along the trajectory) beside every peer route's q̈ at
+    the same points, each route's time and its agreement with our q̈; then generation and compile times."""
+    lines = ["", "| mechanism | route | timed | per point | q̈ vs ours, worst | median |",
+             "|---|---|---|---:|---:|---:|"]
+    for name, v in r["spatial"].items():
+        for key, route, what in OURS:
+            ref = "ours" if key == "forward_warm_ns" else ""
+            lines.append(f"| {name} | generated C, C loop: {route} | {what} | {_fmt_time(v[key] * 1e-9)} | "
+                         f"{ref or '-'} | {ref or '-'} |")
+        for p in v["peers"]:
+            lines.append(f"| {name} | {p['route']} | {p['timed']} | {_fmt_time(p['per_s'])} | "
+                         f"{p['vs_ours_worst']:.1e} | {p['vs_ours_median']:.1e} |")
+    lines.append("")
+    for name, v in r["spatial"].items():
+        lines.append(f"{name}: {v['points']} trajectory points, peers at {v['peers'][0]['points']} of them; "
+                     f"warm against cold: q' within {v['warm_vs_cold_qp_max']:.1e}, q̈ within "
+                     f"{v['warm_vs_cold_qdd_rel_max']:.1e} relative, {v['refused']} refused"
+                     + "".join(f"; {m}" for m in v["missing"]))
+    lines += ["", "| mechanism | `ccgen generate` from scratch | where the time goes | C compile, -O2 |",
+              "|---|---:|---|---|"]
+    gen = r["generation"]["per_mechanism"]
+    for name in r["spatial"]:
+        g, c = gen.get(name, {}), r["c"][name]
+        stages = ", ".join(f"{k} {t:.2f} s" for k, t in g.get("stages_s", {}).items())
+        comp = ", ".join(f"{f} {t:.1f} s ({c['generated_bytes'].get(f, 0) / 1e3:.0f} kB)"
+                         for f, t in c["compile_s"].items())
+        inc = {f: b for f, b in c["generated_bytes"].items() if f.endswith(".inc")}
+        comp += "".join(f"; {f} {b / 1e6:.2f} MB" for f, b in inc.items())
+        lines.append(f"| {name} | {_fmt_time(g.get('wall_s'))} | {stages} | {comp} |")
+    return lines
 
 
 def plots(r: dict[str, Any], out: Path) -> list[Path]:
@@ -83,7 +142,7 @@ def plots(r: dict[str, Any], out: Path) -> list[Path]:
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
     paths = []
-    sc = r["scaling"]
+    sc = r.get("scaling")
     names = [n for n in MECHANISMS if n in r["c"]]
     fig, ax = plt.subplots(figsize=(5.5, 4))
     xs = [r["generation"]["per_mechanism"][n]["coordinates"] for n in names]
@@ -98,6 +157,8 @@ def plots(r: dict[str, Any], out: Path) -> list[Path]:
     paths.append(out / "bench_model_scaling.png")
     fig.tight_layout(), fig.savefig(paths[-1], dpi=120), plt.close(fig)
 
+    if sc is None:                  # --spatial-only: no run-scaling measurement
+        return paths
     fig, ax = plt.subplots(figsize=(5.5, 4))
     d, w = np.array(sc["run"]["duration_s"]), np.array(sc["run"]["wall_s"]) * 1e3
     ax.plot(d, w, "o", label="measured")
