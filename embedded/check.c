@@ -15,8 +15,19 @@
 #include <math.h>
 #include <stdio.h>
 
-#include "rpdr.h"
-#include "vectors.h"
+#include "vectors.h"   /* includes the mechanism's header and defines EMB_N, EMB_NF */
+
+/* The mechanism's names by token pasting: built with -DMECH=<m> (rpdr by default). */
+#ifndef MECH
+#define MECH rpdr
+#endif
+#define PASTE2(a, b) a##_##b
+#define PASTE(a, b) PASTE2(a, b)
+#define M(x) PASTE(MECH, x)
+#define STR2(x) #x
+#define STR(x) STR2(x)
+#define N EMB_N
+#define NF EMB_NF
 
 #define COUNT(a) ((int)(sizeof(a) / sizeof((a)[0])))
 
@@ -90,10 +101,10 @@ static void check_sigma(tally *t)
     int i;
     for (i = 0; i < COUNT(emb_sigma); ++i) {
         const emb_sigma_case *c = &emb_sigma[i];
-        emb_real qp[4];
+        emb_real qp[NF];
         int ok = 1;
-        status_is("sigma", i, "status", rpdr_sigma(c->q, qp), c->status, &ok);
-        compare("sigma", i, "qp", qp, c->qp, 4, &ok, &t->worst);
+        status_is("sigma", i, "status", M(sigma)(c->q, qp), c->status, &ok);
+        compare("sigma", i, "qp", qp, c->qp, NF, &ok, &t->worst);
         count(t, ok);
     }
 }
@@ -103,13 +114,13 @@ static void check_model(tally *t)
     int i;
     for (i = 0; i < COUNT(emb_model); ++i) {
         const emb_model_case *c = &emb_model[i];
-        emb_real qp[4], D[4], Cqdot[2], g[2];
+        emb_real qp[NF], D[N * N], Cqdot[N], g[N];
         int ok = 1;
-        status_is("model", i, "status", rpdr_model(c->q, c->qdot, qp, D, Cqdot, g), c->status, &ok);
-        compare("model", i, "qp", qp, c->qp, 4, &ok, &t->worst);
-        compare("model", i, "D", D, c->D, 4, &ok, &t->worst);
-        compare("model", i, "Cqdot", Cqdot, c->Cqdot, 2, &ok, &t->worst);
-        compare("model", i, "g", g, c->g, 2, &ok, &t->worst);
+        status_is("model", i, "status", M(model)(c->q, c->qdot, qp, D, Cqdot, g), c->status, &ok);
+        compare("model", i, "qp", qp, c->qp, NF, &ok, &t->worst);
+        compare("model", i, "D", D, c->D, N * N, &ok, &t->worst);
+        compare("model", i, "Cqdot", Cqdot, c->Cqdot, N, &ok, &t->worst);
+        compare("model", i, "g", g, c->g, N, &ok, &t->worst);
         count(t, ok);
     }
 }
@@ -119,15 +130,15 @@ static void check_controller(tally *t)
     int i;
     for (i = 0; i < COUNT(emb_controller); ++i) {
         const emb_controller_case *c = &emb_controller[i];
-        rpdr_controller ctl;
-        emb_real u1[2], u2[2];
+        M(controller) ctl;
+        emb_real u1[N], u2[N];
         int ok = 1;
-        status_is("controller", i, "init", rpdr_controller_init(&ctl, &emb_controller_config[c->config]),
+        status_is("controller", i, "init", M(controller_init)(&ctl, &emb_controller_config[c->config]),
                   c->init_status, &ok);
-        status_is("controller", i, "step1", rpdr_controller_step(&ctl, c->q1, c->qdot1, u1), c->status1, &ok);
-        status_is("controller", i, "step2", rpdr_controller_step(&ctl, c->q2, c->qdot2, u2), c->status2, &ok);
-        compare("controller", i, "u1", u1, c->u1, 2, &ok, &t->worst);
-        compare("controller", i, "u2", u2, c->u2, 2, &ok, &t->worst);
+        status_is("controller", i, "step1", M(controller_step)(&ctl, c->q1, c->qdot1, u1), c->status1, &ok);
+        status_is("controller", i, "step2", M(controller_step)(&ctl, c->q2, c->qdot2, u2), c->status2, &ok);
+        compare("controller", i, "u1", u1, c->u1, N, &ok, &t->worst);
+        compare("controller", i, "u2", u2, c->u2, N, &ok, &t->worst);
         count(t, ok);
     }
 }
@@ -137,13 +148,13 @@ static void check_plant(tally *t)
     int i;
     for (i = 0; i < COUNT(emb_plant); ++i) {
         const emb_plant_case *c = &emb_plant[i];
-        rpdr_plant p;
+        M(plant) p;
         int ok = 1;
-        status_is("plant", i, "init", rpdr_plant_init(&p, &emb_plant_config[c->config], c->q0, c->qdot0),
+        status_is("plant", i, "init", M(plant_init)(&p, &emb_plant_config[c->config], c->q0, c->qdot0),
                   c->init_status, &ok);
-        status_is("plant", i, "step", rpdr_plant_step(&p, c->u), c->status, &ok);
-        compare("plant", i, "q", p.q, c->q, 2, &ok, &t->worst);
-        compare("plant", i, "qdot", p.qdot, c->qdot, 2, &ok, &t->worst);
+        status_is("plant", i, "step", M(plant_step)(&p, c->u), c->status, &ok);
+        compare("plant", i, "q", p.q, c->q, N, &ok, &t->worst);
+        compare("plant", i, "qdot", p.qdot, c->qdot, N, &ok, &t->worst);
         count(t, ok);
     }
 }
@@ -154,16 +165,16 @@ static void check_plant(tally *t)
 #define PAINT 0xA5C3E1F7UL
 
 /* Arguments of the measured calls (static: not on the measured stack). */
-static emb_real s_q[2], s_qdot[2], s_qp[4], s_D[4], s_C[2], s_g[2], s_u[2];
-static rpdr_controller s_ctl;
-static rpdr_plant s_plant;
+static emb_real s_q[N], s_qdot[N], s_qp[NF], s_D[N * N], s_C[N], s_g[N], s_u[N];
+static M(controller) s_ctl;
+static M(plant) s_plant;
 
-static void run_sigma(void) { (void)rpdr_sigma(s_q, s_qp); }
-static void run_model(void) { (void)rpdr_model(s_q, s_qdot, s_qp, s_D, s_C, s_g); }
-static void run_controller_init(void) { (void)rpdr_controller_init(&s_ctl, &emb_controller_config[1]); }
-static void run_controller_step(void) { (void)rpdr_controller_step(&s_ctl, s_q, s_qdot, s_u); }
-static void run_plant_init(void) { (void)rpdr_plant_init(&s_plant, &emb_plant_config[0], s_q, s_qdot); }
-static void run_plant_step(void) { (void)rpdr_plant_step(&s_plant, s_u); }
+static void run_sigma(void) { (void)M(sigma)(s_q, s_qp); }
+static void run_model(void) { (void)M(model)(s_q, s_qdot, s_qp, s_D, s_C, s_g); }
+static void run_controller_init(void) { (void)M(controller_init)(&s_ctl, &emb_controller_config[1]); }
+static void run_controller_step(void) { (void)M(controller_step)(&s_ctl, s_q, s_qdot, s_u); }
+static void run_plant_init(void) { (void)M(plant_init)(&s_plant, &emb_plant_config[0], s_q, s_qdot); }
+static void run_plant_step(void) { (void)M(plant_step)(&s_plant, s_u); }
 
 /* Bytes of stack used by fn and everything it calls (its own wrapper's few bytes included). */
 __attribute__((noinline)) static unsigned long stack_used(void (*fn)(void))
@@ -184,20 +195,19 @@ __attribute__((noinline)) static unsigned long stack_used(void (*fn)(void))
 static void measure_stack(void)
 {
     static const struct { const char *name; void (*fn)(void); } calls[] = {
-        { "rpdr_sigma", run_sigma },
-        { "rpdr_model", run_model },
-        { "rpdr_controller_init", run_controller_init },
-        { "rpdr_controller_step", run_controller_step },
-        { "rpdr_plant_init", run_plant_init },
-        { "rpdr_plant_step", run_plant_step },
+        { STR(MECH) "_sigma", run_sigma },
+        { STR(MECH) "_model", run_model },
+        { STR(MECH) "_controller_init", run_controller_init },
+        { STR(MECH) "_controller_step", run_controller_step },
+        { STR(MECH) "_plant_init", run_plant_init },
+        { STR(MECH) "_plant_step", run_plant_step },
     };
     int i;
-    s_q[0] = emb_plant[0].q0[0];
-    s_q[1] = emb_plant[0].q0[1];
-    s_qdot[0] = emb_model[1].qdot[0];
-    s_qdot[1] = emb_model[1].qdot[1];
-    s_u[0] = emb_plant[0].u[0];
-    s_u[1] = emb_plant[0].u[1];
+    for (i = 0; i < N; ++i) {
+        s_q[i] = emb_plant[0].q0[i];
+        s_qdot[i] = emb_model[1].qdot[i];
+        s_u[i] = emb_plant[0].u[i];
+    }
     for (i = 0; i < COUNT(calls); ++i) {
         printf("stack-measured %s %lu\n", calls[i].name, stack_used(calls[i].fn));
     }
@@ -208,7 +218,7 @@ int main(void)
     tally t[4] = { { "sigma", 0, 0, 0.0 }, { "model", 0, 0, 0.0 }, { "controller", 0, 0, 0.0 },
                    { "plant", 0, 0, 0.0 } };
     int passed = 0, failed = 0, i;
-    printf("embedded: rpdr %s build on Cortex-M4F (newlib libm) against %s; tolerance %.0e normwise relative\n",
+    printf("embedded: " STR(MECH) " %s build on Cortex-M4F (newlib libm) against %s; tolerance %.0e normwise relative\n",
            EMB_REAL_NAME, EMB_REFERENCE, (double)EMB_TOL);
     check_sigma(&t[0]);
     check_model(&t[1]);

@@ -1,13 +1,15 @@
-"""vectors.py - host reference vectors for the embedded check: runs the host's compiled rpdr library, writes a C header.
+"""vectors.py - host reference vectors for the embedded check: runs the host's compiled library (rpdr, delta), writes a C header.
 
-The header holds inputs and the host's outputs for rpdr_sigma, rpdr_model,
-rpdr_controller_init + two rpdr_controller_step calls, and rpdr_plant_init +
-one rpdr_plant_step, in the build's real type. embedded/check.c compares the
+The header holds inputs and the host's outputs for <m>_sigma, <m>_model,
+<m>_controller_init + two <m>_controller_step calls, and <m>_plant_init +
+one <m>_plant_step, in the build's real type. embedded/check.c compares the
 Cortex-M4F's results against them under QEMU.
 
     python embedded/vectors.py --real double --output build/embedded/double/vectors.h
     python embedded/vectors.py --real float --generated build/embedded/float-gen \\
         --build build/embedded/float-lib --output build/embedded/float/vectors.h
+    python embedded/vectors.py --mechanism delta --real float --generated build/embedded/float-gen \\
+        --build build/embedded/float-lib --output build/embedded/delta-float/vectors.h
 """
 from __future__ import annotations
 
@@ -39,6 +41,14 @@ from codegen.runtime.simulate import configs  # noqa: E402
 #   float:  eps 6.0e-8 x a few ulps x 10^2 ~ 1e-6 .. 1e-5; 1e-5 is the bound the float build
 #           already meets against double over D (tests/test_float.py).
 TOLERANCE = {"double": 1e-12, "float": 1e-5}
+# The Delta's σ is a damped Newton (today), stopped at max|φ| ≤ TOL (float: 4.6e-6 m, 2^-16 × 0.3 m).
+# Host and target start from the same guess, but their libm's ulps can make the last iterate differ
+# (one stops an iteration earlier than the other) by up to about TOL × ‖φ_p'⁻¹‖ (≈ 4 near home): q'
+# (its largest entry ≈ 0.38 m) within ~5e-5 relative, and D, C q̇, g through ρ as much; the plant's
+# RK4 substeps each solve σ again. 2e-4 keeps a margin of ~4 over that bound; double stays at 1e-12
+# (Newton there stops at 1e-12 m and converges quadratically past it). With σ in closed form (no
+# stopping rule) this tolerance can return to the RPDR's.
+DELTA_TOLERANCE = {"double": 1e-12, "float": 2e-4}
 NUMPY = {"double": np.float64, "float": np.float32}
 SEED = 20240613
 
@@ -73,28 +83,51 @@ def struct_init(s: ctypes.Structure, real: str) -> str:
     return "{ " + ", ".join(parts) + " }"
 
 
-def inputs(real: str) -> tuple[np.ndarray, np.ndarray]:
-    """(q, qdot) rows: the paper's start and goal, 16 random points of the paper's box D
-    (-30 <= q1 <= 30 deg, 120 <= q2 <= 180 deg, |qdot| <= 5 rad/s), and three refused inputs."""
+def inputs(real: str, mech: str = "rpdr") -> tuple[np.ndarray, np.ndarray]:
+    """(q, qdot) rows: two valid special inputs, three the code must refuse, then 16 random points.
+    rpdr: the paper's start and goal, then the paper's box D (-30 <= q1 <= 30 deg, 120 <= q2 <= 180 deg,
+    |qdot| <= 5 rad/s), refused: outside the workspace, NaN, beyond INPUT_LIMIT. delta: home and a point
+    near it, then θ ∈ [-0.5, 0.5]³ (tests/numeric_spatial.py's workspace draw), |qdot| <= 2 rad/s."""
     rng = np.random.default_rng(SEED)
     n = 16
-    q = np.column_stack([rng.uniform(-math.radians(30), math.radians(30), n),
-                         rng.uniform(math.radians(120), math.radians(180), n)])
-    qd = rng.uniform(-5.0, 5.0, size=(n, 2))
-    special_q = [[math.radians(-26.0), math.radians(122.0)],   # the paper's start
-                 [math.radians(30.0), math.radians(180.0)],    # the paper's goal
-                 [1.5, 0.0],                                   # outside the workspace: NO_ASSEMBLY
-                 [math.nan, 2.0],                              # NONFINITE_INPUT
-                 [2e6, 2.0]]                                   # beyond INPUT_LIMIT: NONFINITE_INPUT
-    special_qd = [[0.0, 0.0], [0.3, -0.2], [0.0, 0.0], [0.0, 0.0], [0.0, 0.0]]
+    if mech == "rpdr":
+        q = np.column_stack([rng.uniform(-math.radians(30), math.radians(30), n),
+                             rng.uniform(math.radians(120), math.radians(180), n)])
+        qd = rng.uniform(-5.0, 5.0, size=(n, 2))
+        special_q = [[math.radians(-26.0), math.radians(122.0)],   # the paper's start
+                     [math.radians(30.0), math.radians(180.0)],    # the paper's goal
+                     [1.5, 0.0],                                   # outside the workspace: NO_ASSEMBLY
+                     [math.nan, 2.0],                              # NONFINITE_INPUT
+                     [2e6, 2.0]]                                   # beyond INPUT_LIMIT: NONFINITE_INPUT
+        special_qd = [[0.0, 0.0], [0.3, -0.2], [0.0, 0.0], [0.0, 0.0], [0.0, 0.0]]
+    else:
+        q = rng.uniform(-0.5, 0.5, size=(n, 3))
+        qd = rng.uniform(-2.0, 2.0, size=(n, 3))
+        special_q = [[0.0, 0.0, 0.0],                              # home: P = (0, 0, -0.3775) m
+                     [0.3, -0.2, 0.1],
+                     [3.0, 0.0, 0.0],                              # arm 1 folded back: refused (Newton σ: NOT_CONVERGED)
+                     [math.nan, 0.0, 0.0],                         # NONFINITE_INPUT
+                     [2e6, 0.0, 0.0]]                              # beyond INPUT_LIMIT: NONFINITE_INPUT
+        special_qd = [[0.0] * 3, [0.3, -0.2, 0.1], [0.0] * 3, [0.0] * 3, [0.0] * 3]
     t = NUMPY[real]
     return (np.ascontiguousarray(np.vstack([special_q, q]), dtype=t),
             np.ascontiguousarray(np.vstack([special_qd, qd]), dtype=t))
 
 
-def controller_configs(lib: Any, m: Any) -> list[tuple[str, Any]]:
-    """The paper's experiment (filtered velocity, 8000-count encoders, simple gravity, feed-forward), its ideal
-    form (exact velocity), and full gravity compensation with a 1 N m torque limit and a safe region."""
+def controller_configs(lib: Any, m: Any, mech: str = "rpdr") -> list[tuple[str, Any]]:
+    """rpdr: the paper's experiment (filtered velocity, 8000-count encoders, simple gravity, feed-forward), its
+    ideal form (exact velocity), and full gravity compensation with a 1 N m torque limit and a safe region.
+    delta: the same three kinds at 1 kHz about a goal near home (Kp 10 N m/rad, Kv 0.6 N m s/rad)."""
+    if mech != "rpdr":
+        n = m.N
+        base = dict(rate_hz=1000.0, filter_cutoff_hz=50.0, goal=[0.1, -0.1, 0.2], kp=[10.0] * n, kv=[0.6] * n,
+                    coulomb_feedforward=[0.0] * n, torque_limit=[math.inf] * n)
+        return [("filtered_encoder", m.ControllerConfig(law=m.LAWS["pd_simple_gravity"], velocity=1,
+                                                         encoder_counts=8000, **base)),
+                ("ideal", m.ControllerConfig(law=m.LAWS["pd_simple_gravity"], velocity=0, encoder_counts=0, **base)),
+                ("full_gravity_limited", m.ControllerConfig(
+                    law=m.LAWS["pd_full_gravity"], velocity=0, encoder_counts=0,
+                    **{**base, "torque_limit": [1.0] * n}, region_min=[-0.6] * n, region_max=[0.6] * n))]
     out = []
     for name in ("paper", "paper_ideal"):
         exp = experiment_mod.load(ROOT / "experiments" / f"{name}.toml")
@@ -109,8 +142,15 @@ def controller_configs(lib: Any, m: Any) -> list[tuple[str, Any]]:
     return out
 
 
-def plant_configs(lib: Any) -> list[tuple[str, Any]]:
-    """The paper's plant (joint friction) and the ideal one (none); 1 ms period, 0.1 ms RK4 steps."""
+def plant_configs(lib: Any, m: Any, mech: str = "rpdr") -> list[tuple[str, Any]]:
+    """rpdr: the paper's plant (joint friction) and the ideal one (none); delta: joint friction of the same
+    form, and none; 1 ms period, 0.1 ms RK4 steps."""
+    if mech != "rpdr":
+        n = m.N
+        common = dict(period_s=1e-3, step_s=1e-4, stribeck_velocity=0.05, smoothing_velocity=0.01)
+        return [("friction", m.PlantConfig(viscous=[0.01] * n, coulomb=[0.02] * n, static_friction=[0.03] * n,
+                                            **common)),
+                ("ideal", m.PlantConfig(viscous=[0.0] * n, coulomb=[0.0] * n, static_friction=[0.0] * n, **common))]
     out = []
     for name in ("paper", "paper_ideal"):
         exp = experiment_mod.load(ROOT / "experiments" / f"{name}.toml")
@@ -118,13 +158,15 @@ def plant_configs(lib: Any) -> list[tuple[str, Any]]:
     return out
 
 
-def header(real: str, generated: Path, build: Path) -> str:
-    lib = library("rpdr", generated, build)
+def header(real: str, generated: Path, build: Path, mech: str = "rpdr") -> str:
+    lib = library(mech, generated, build)
     m = sys.modules[type(lib).__module__]
     if m.REAL is not NUMPY[real]:
-        raise SystemExit(f"vectors.py: {generated}/rpdr is a {np.dtype(m.REAL).name} build, not {real}")
+        raise SystemExit(f"vectors.py: {generated}/{mech} is a {np.dtype(m.REAL).name} build, not {real}")
     t = NUMPY[real]
-    q, qd = inputs(real)
+    n, nf = m.N, m.N_FULL
+    tol = (TOLERANCE if mech == "rpdr" else DELTA_TOLERANCE)[real]
+    q, qd = inputs(real, mech)
     L: list[str] = []
     w = L.append
     try:
@@ -137,17 +179,19 @@ def header(real: str, generated: Path, build: Path) -> str:
     w("")
     w("#include <math.h>")
     w("")
-    w('#include "rpdr.h"')
+    w(f'#include "{mech}.h"')
     w("")
     w(f"typedef {real} emb_real;")
     w(f'#define EMB_REAL_NAME "{real}"')
     w(f'#define EMB_REFERENCE "{where} (host, glibc libm)"')
-    w(f"#define EMB_TOL {TOLERANCE[real]!r}  /* normwise relative; see embedded/vectors.py */")
+    w(f"#define EMB_TOL {tol!r}  /* normwise relative; see embedded/vectors.py */")
+    w(f"#define EMB_N {n}")
+    w(f"#define EMB_NF {nf}")
     w("")
 
     # sigma
     qp, st = lib.sigma(q)
-    w("typedef struct { emb_real q[2]; int status; emb_real qp[4]; } emb_sigma_case;")
+    w(f"typedef struct {{ emb_real q[{n}]; int status; emb_real qp[{nf}]; }} emb_sigma_case;")
     w("static const emb_sigma_case emb_sigma[] = {")
     for i in range(q.shape[0]):
         w(f"    {{ {array(q[i], real)}, {int(st[i])}, {array(qp[i], real)} }},")
@@ -156,7 +200,8 @@ def header(real: str, generated: Path, build: Path) -> str:
 
     # model
     r = lib.model(q, qd)
-    w("typedef struct { emb_real q[2], qdot[2]; int status; emb_real qp[4], D[4], Cqdot[2], g[2]; } emb_model_case;")
+    w(f"typedef struct {{ emb_real q[{n}], qdot[{n}]; int status; emb_real qp[{nf}], D[{n * n}], Cqdot[{n}], "
+      f"g[{n}]; }} emb_model_case;")
     w("static const emb_model_case emb_model[] = {")
     for i in range(q.shape[0]):
         w(f"    {{ {array(q[i], real)}, {array(qd[i], real)}, {int(r['status'][i])}, {array(r['qp'][i], real)}, "
@@ -165,53 +210,53 @@ def header(real: str, generated: Path, build: Path) -> str:
     w("")
 
     # controller: init, then a sample at (q1, qdot1) and one period later at (q2, qdot2)
-    ccfgs = controller_configs(lib, m)
-    w("static const rpdr_controller_config emb_controller_config[] = {")
+    ccfgs = controller_configs(lib, m, mech)
+    w(f"static const {mech}_controller_config emb_controller_config[] = {{")
     for name, c in ccfgs:
         w(f"    /* {name} */")
         w(f"    {struct_init(c, real)},")
     w("};")
-    w("typedef struct { int config; emb_real q1[2], qdot1[2], q2[2], qdot2[2]; int init_status, status1, status2;"
-      " emb_real u1[2], u2[2]; } emb_controller_case;")
+    w(f"typedef struct {{ int config; emb_real q1[{n}], qdot1[{n}], q2[{n}], qdot2[{n}]; int init_status, status1, "
+      f"status2; emb_real u1[{n}], u2[{n}]; }} emb_controller_case;")
     w("static const emb_controller_case emb_controller[] = {")
     rng = np.random.default_rng(SEED + 1)
     for k, (name, c) in enumerate(ccfgs):
         for i in range(5, 9):
             q1, qd1 = q[i], qd[i]
-            qd2 = (qd1 + rng.uniform(-0.05, 0.05, 2)).astype(t)
+            qd2 = (qd1 + rng.uniform(-0.05, 0.05, n)).astype(t)
             q2 = (q1 + qd1 * t(1e-3)).astype(t)
             state = m.Controller()
-            ist = lib.lib.rpdr_controller_init(ctypes.byref(state), ctypes.byref(c))
-            u1, u2 = np.zeros(2, dtype=t), np.zeros(2, dtype=t)
+            ist = getattr(lib.lib, f"{mech}_controller_init")(ctypes.byref(state), ctypes.byref(c))
+            u1, u2 = np.zeros(n, dtype=t), np.zeros(n, dtype=t)
             dp = lambda a: a.ctypes.data_as(m.C_REAL_P)  # noqa: E731
-            s1 = lib.lib.rpdr_controller_step(ctypes.byref(state), dp(np.ascontiguousarray(q1)),
-                                              dp(np.ascontiguousarray(qd1)), dp(u1))
-            s2 = lib.lib.rpdr_controller_step(ctypes.byref(state), dp(q2), dp(qd2), dp(u2))
+            step = getattr(lib.lib, f"{mech}_controller_step")
+            s1 = step(ctypes.byref(state), dp(np.ascontiguousarray(q1)), dp(np.ascontiguousarray(qd1)), dp(u1))
+            s2 = step(ctypes.byref(state), dp(q2), dp(qd2), dp(u2))
             w(f"    {{ {k}, {array(q1, real)}, {array(qd1, real)}, {array(q2, real)}, {array(qd2, real)}, "
               f"{ist}, {s1}, {s2}, {array(u1, real)}, {array(u2, real)} }},")
     w("};")
     w("")
 
     # plant: init at (q0, qdot0), one control period under u
-    pcfgs = plant_configs(lib)
-    w("static const rpdr_plant_config emb_plant_config[] = {")
+    pcfgs = plant_configs(lib, m, mech)
+    w(f"static const {mech}_plant_config emb_plant_config[] = {{")
     for name, p in pcfgs:
         w(f"    /* {name} */")
         w(f"    {struct_init(p, real)},")
     w("};")
-    w("typedef struct { int config; emb_real q0[2], qdot0[2], u[2]; int init_status, status; emb_real q[2], qdot[2]; }"
-      " emb_plant_case;")
+    w(f"typedef struct {{ int config; emb_real q0[{n}], qdot0[{n}], u[{n}]; int init_status, status; emb_real q[{n}], "
+      f"qdot[{n}]; }} emb_plant_case;")
     w("static const emb_plant_case emb_plant[] = {")
     rng = np.random.default_rng(SEED + 2)
     for k, (name, p) in enumerate(pcfgs):
         for i in (0, 1, 9, 10, 11):
             q0, qd0 = q[i], qd[i]
-            u = rng.uniform(-2.0, 2.0, 2).astype(t)
+            u = rng.uniform(-2.0, 2.0, n).astype(t)
             state = m.Plant()
             dp = lambda a: a.ctypes.data_as(m.C_REAL_P)  # noqa: E731
-            ist = lib.lib.rpdr_plant_init(ctypes.byref(state), ctypes.byref(p), dp(np.ascontiguousarray(q0)),
-                                          dp(np.ascontiguousarray(qd0)))
-            st_ = lib.lib.rpdr_plant_step(ctypes.byref(state), dp(u))
+            ist = getattr(lib.lib, f"{mech}_plant_init")(ctypes.byref(state), ctypes.byref(p),
+                                                         dp(np.ascontiguousarray(q0)), dp(np.ascontiguousarray(qd0)))
+            st_ = getattr(lib.lib, f"{mech}_plant_step")(ctypes.byref(state), dp(u))
             w(f"    {{ {k}, {array(q0, real)}, {array(qd0, real)}, {array(u, real)}, {ist}, {st_}, "
               f"{array(list(state.q), real)}, {array(list(state.qdot), real)} }},")
     w("};")
@@ -223,11 +268,12 @@ def header(real: str, generated: Path, build: Path) -> str:
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--real", choices=sorted(TOLERANCE), required=True)
+    ap.add_argument("--mechanism", choices=("rpdr", "delta"), default="rpdr")
     ap.add_argument("--generated", type=Path, default=ROOT / "generated", help="root of the generated tree")
     ap.add_argument("--build", type=Path, default=ROOT / "build", help="where the host library is built")
     ap.add_argument("--output", type=Path, required=True)
     a = ap.parse_args()
-    text = header(a.real, a.generated.resolve(), a.build.resolve())
+    text = header(a.real, a.generated.resolve(), a.build.resolve(), a.mechanism)
     if not a.output.is_file() or a.output.read_text() != text:   # write only when changed
         a.output.parent.mkdir(parents=True, exist_ok=True)
         tmp = a.output.with_suffix(".tmp")
