@@ -50,7 +50,7 @@ contract: build
 	@if [ -f $(SHARED)/checks/contract.py ]; then $(PY) $(SHARED)/checks/contract.py; \
 	  else echo "contract: $(SHARED)/checks/contract.py not found; skipped"; fi
 
-# Cross-compile the generated rpdr code for a Cortex-M4F (double and float builds), check it on
+# Cross-compile the generated rpdr code (double and float builds) and the Delta's (float) for a Cortex-M4F, check them on
 # host-computed test vectors under QEMU, print size and stack tables; products in build/embedded/.
 # Why system emulation with semihosting, not user-mode: embedded/README.md and embedded/embedded.mk.
 .PHONY: embedded

@@ -20,12 +20,15 @@ import sys
 from collections import defaultdict
 from pathlib import Path
 
-BUILDS = ("double", "float")
+BUILDS = {"double": "rpdr", "float": "rpdr", "delta-float": "delta"}   # build directory: its mechanism
 SMALL_FRAME = 8   # bytes: frames up to this are summarised in one line
-OBJECTS = ("rpdr_model.o", "rpdr_controller.o", "rpdr_plant.o")
+PARTS = ("model", "controller", "plant")
 PROGRAMS = (("controller", "size_controller.map"), ("controller+plant", "size_controller_plant.map"))
-ENTRY_POINTS = ("rpdr_sigma", "rpdr_model", "rpdr_controller_init", "rpdr_controller_step", "rpdr_plant_init",
-                "rpdr_plant_step")
+ENTRY = ("sigma", "model", "controller_init", "controller_step", "plant_init", "plant_step")
+
+
+def objects(build: str) -> list[str]:
+    return [f"{BUILDS[build]}_{p}.o" for p in PARTS]
 
 _INPUT = re.compile(r"^ (\S+)?\s+0x([0-9a-fA-F]+)\s+0x([0-9a-fA-F]+)\s+(\S.*)$")
 _NAME_ONLY = re.compile(r"^ (\S+)$")
@@ -85,7 +88,7 @@ def size_table(out: Path) -> list[str]:
         for program, mapname in PROGRAMS:
             sizes = map_sizes(out / build / mapname)
             total = {"text": 0, "data": 0, "bss": 0}
-            objs = [o for o in OBJECTS if o in sizes]
+            objs = [o for o in objects(build) if o in sizes]
             for obj in objs:
                 s = sizes[obj]
                 rows.append(f"{build:<7} {program:<17} {obj:<18} {s['text']:>7} {s['data']:>6} {s['bss']:>6}   |")
@@ -104,7 +107,7 @@ _SU = re.compile(r"^(.*):(\d+):(\d+):(\S+)\t(\d+)\t(\S+)$")
 def stack_usage(out: Path, build: str) -> dict[tuple[str, str], tuple[int, str]]:
     """{(file, function): (bytes, qualifier)} from the .su files of a build's generated objects."""
     usage = {}
-    for obj in OBJECTS:
+    for obj in objects(build):
         su = out / build / obj.replace(".o", ".su")
         for line in su.read_text().splitlines():
             m = _SU.match(line)
@@ -115,10 +118,10 @@ def stack_usage(out: Path, build: str) -> dict[tuple[str, str], tuple[int, str]]
 
 def stack_table(out: Path) -> list[str]:
     per = {b: stack_usage(out, b) for b in BUILDS}
-    keys = sorted(set(per["double"]) | set(per["float"]),
+    keys = sorted(set().union(*per.values()),
                   key=lambda k: (-max(per[b].get(k, (0, ""))[0] for b in BUILDS), k[1]))
     rows = ["stack: frame of each function (-fstack-usage; own frame, callees not included), bytes, largest first"]
-    head = f"{'function':<38} {'file':<20} {'double':>7} {'float':>7}  qualifier"
+    head = f"{'function':<38} {'file':<20} " + " ".join(f"{b:>11}" for b in BUILDS) + "  qualifier"
     rows.append(head)
     rows.append("-" * len(head))
     small = []
@@ -128,11 +131,12 @@ def stack_table(out: Path) -> list[str]:
             continue
         cells = [str(per[b][k][0]) if k in per[b] else "-" for b in BUILDS]
         quals = sorted({per[b][k][1] for b in BUILDS if k in per[b]})
-        rows.append(f"{k[1]:<38} {k[0]:<20} {cells[0]:>7} {cells[1]:>7}  {','.join(quals)}")
+        rows.append(f"{k[1]:<38} {k[0]:<20} " + " ".join(f"{c:>11}" for c in cells) + f"  {','.join(quals)}")
     if small:
-        shown = ", ".join(sorted(n for n in small if not n.startswith("rpdr_k_")))
-        rows.append(f"... and {len(small)} functions of at most {SMALL_FRAME} bytes in both builds: {shown}, "
-                    f"and CasADi's rpdr_k_* entry points and accessors (all in build/embedded/*/*.su)")
+        kernels = tuple(f"{m}_k_" for m in set(BUILDS.values()))
+        shown = ", ".join(sorted({n for n in small if not n.startswith(kernels)}))
+        rows.append(f"... and {len(small)} functions of at most {SMALL_FRAME} bytes in every build: {shown}, "
+                    f"and CasADi's <m>_k_* entry points and accessors (all in build/embedded/*/*.su)")
     dynamic = sorted({f"{k[1]} ({b})" for b in BUILDS for k, (_, q) in per[b].items() if q != "static"})
     rows.append("every frame is static (fixed size)" if not dynamic else f"not static: {', '.join(dynamic)}")
     return rows
@@ -147,7 +151,7 @@ def call_graph(out: Path, build: str) -> tuple[dict[str, int], dict[str, set[str
     frame: dict[str, int] = {}
     calls: dict[str, set[str]] = defaultdict(set)
     names: dict[str, str] = {}
-    for obj in OBJECTS:
+    for obj in objects(build):
         for line in (out / build / obj.replace(".o", ".ci")).read_text().splitlines():
             m = _NODE.match(line)
             if m:
@@ -194,20 +198,21 @@ def entry_table(out: Path) -> list[str]:
     rows = ["stack: worst case of the public entry points, bytes: static = deepest path through the generated code "
             "(-fcallgraph-info; libm/libgcc calls count 0),",
             "       measured = high-water mark under QEMU (libm and the soft-float routines included)"]
-    head = (f"{'entry point':<22} {'double static':>13} {'measured':>9} {'float static':>13} {'measured':>9}  "
-            "deepest path (float)")
-    rows.append(head)
-    rows.append("-" * len(head))
-    graphs = {b: call_graph(out, b) for b in BUILDS}
-    meas = {b: measured(out, b) for b in BUILDS}
-    for fn in ENTRY_POINTS:
-        cells = []
-        path: list[str] = []
-        for b in BUILDS:
-            total, p, _ = worst_path(fn, *graphs[b])
-            cells += [str(total), str(meas[b].get(fn, "-"))]
-            path = p
-        rows.append(f"{fn:<22} {cells[0]:>13} {cells[1]:>9} {cells[2]:>13} {cells[3]:>9}  {' > '.join(path)}")
+    for mech in dict.fromkeys(BUILDS.values()):
+        builds = [b for b, m in BUILDS.items() if m == mech]
+        head = (f"{'entry point':<24} " + " ".join(f"{b + ' static':>18} {'measured':>9}" for b in builds)
+                + f"  deepest path ({builds[-1]})")
+        rows += ["", head, "-" * len(head)]
+        graphs = {b: call_graph(out, b) for b in builds}
+        meas = {b: measured(out, b) for b in builds}
+        for fn in (f"{mech}_{e}" for e in ENTRY):
+            cells = []
+            path: list[str] = []
+            for b in builds:
+                total, p, _ = worst_path(fn, *graphs[b])
+                cells.append(f"{total:>18} {str(meas[b].get(fn, '-')):>9}")
+                path = p
+            rows.append(f"{fn:<24} " + " ".join(cells) + f"  {' > '.join(path)}")
     return rows
 
 

@@ -34,16 +34,22 @@ def embedded_output() -> str:
     return out
 
 
-def test_both_builds_pass_on_qemu(embedded_output):
-    """One `embedded: N passed, 0 failed` line per build, each after its own QEMU run of the required command."""
+BUILDS = (("double", "rpdr", "double"), ("float", "rpdr", "float"), ("delta-float", "delta", "float"))
+
+
+def test_every_build_passes_on_qemu(embedded_output):
+    """One `embedded: N passed, 0 failed` line per build (the RPDR in double and float, the Delta in float),
+    each after its own QEMU run of the required command."""
     out = embedded_output
-    for real in ("double", "float"):
+    for build, mech, real in BUILDS:
         assert (f"qemu-system-arm -M mps2-an386 -nographic -semihosting -kernel "
-                f"build/embedded/{real}/check.elf") in out
-        assert f"embedded: rpdr {real} build on Cortex-M4F" in out
-        assert f"embedded: {real} build: QEMU exit status 0" in out
+                f"build/embedded/{build}/check.elf") in out
+        assert f"embedded: {mech} {real} build on Cortex-M4F" in out
+        assert f"embedded: {build} build: QEMU exit status 0" in out
+    # the Delta's float tolerance is embedded/vectors.py's stated one (its Newton σ's stopping rule)
+    assert "embedded: delta float build on Cortex-M4F (newlib libm) against" in out and "tolerance 2e-04" in out
     results = re.findall(r"^embedded: (\d+) passed, (\d+) failed$", out, re.M)
-    assert len(results) == 2, results
+    assert len(results) == 3, results
     for passed, failed in results:
         assert int(passed) > 0 and int(failed) == 0, results
 
@@ -52,7 +58,7 @@ def test_size_table_printed(embedded_output):
     """.text/.data/.bss of the controller alone and of controller plus plant, for both builds."""
     out = embedded_output
     assert re.search(r"^size: generated code on Cortex-M4F", out, re.M)
-    for real in ("double", "float"):
+    for real in ("double", "float", "delta-float"):
         for program in ("controller", "controller+plant"):
             row = re.search(rf"^{real}\s+{re.escape(program)}\s+total generated\s+(\d+)\s+(\d+)\s+(\d+)", out, re.M)
             assert row, f"no size row for {real} {program}"
@@ -65,7 +71,7 @@ def test_stack_tables_printed(embedded_output):
     out = embedded_output
     assert "stack: frame of each function (-fstack-usage" in out
     block = out.split("stack: frame of each function", 1)[1]
-    rows = re.findall(r"^(rpdr_\S+)\s+rpdr_\S+\.(?:c|inc)\s+(\d+|-)\s+(\d+|-)\s+static", block, re.M)
+    rows = re.findall(r"^(rpdr_\S+)\s+rpdr_\S+\.(?:c|inc)\s+(\d+|-)\s+(\d+|-)\s+-\s+static", block, re.M)
     assert len(rows) >= 10, rows
     largest = [max(int(x) for x in (d, f) if x != "-") for _, d, f in rows]
     assert largest == sorted(largest, reverse=True), "the stack table is not sorted"
@@ -73,11 +79,13 @@ def test_stack_tables_printed(embedded_output):
     for fn in ("rpdr_controller_step", "rpdr_plant_step"):
         row = re.search(rf"^{fn}\s+(\d+)\s+(\d+)\s+(\d+)\s+(\d+)\s", out, re.M)
         assert row, f"no measured stack for {fn}"
+    for fn in ("delta_controller_step", "delta_plant_step"):        # one build: static and measured
+        assert re.search(rf"^{fn}\s+(\d+)\s+(\d+)\s+{fn}", out, re.M), f"no measured stack for {fn}"
 
 
 def test_float_build_uses_no_soft_double(embedded_output):
     """The float build pulls no soft-float double routines from libgcc: every real operation is on the FPU."""
-    for program in ("controller", "controller+plant"):
-        row = re.search(rf"^float\s+{re.escape(program)}\s+total generated\s+\d+\s+\d+\s+\d+\s+\|\s+(\d+)\s+(\d+)",
+    for build, program in ((b, p) for b in ("float", "delta-float") for p in ("controller", "controller+plant")):
+        row = re.search(rf"^{build}\s+{re.escape(program)}\s+total generated\s+\d+\s+\d+\s+\d+\s+\|\s+(\d+)\s+(\d+)",
                         embedded_output, re.M)
-        assert row and int(row.group(2)) == 0, f"float {program}: libgcc code pulled in (a double promotion?)"
+        assert row and int(row.group(2)) == 0, f"{build} {program}: libgcc code pulled in (a double promotion?)"
