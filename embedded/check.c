@@ -15,17 +15,9 @@
 #include <math.h>
 #include <stdio.h>
 
-#include "vectors.h"   /* includes the mechanism's header and defines EMB_N, EMB_NF */
+#include "emb_names.h"  /* M(x), STR(MECH) and the mechanism's header, -DMECH=<m> */
+#include "vectors.h"    /* defines EMB_N, EMB_NF */
 
-/* The mechanism's names by token pasting: built with -DMECH=<m> (rpdr by default). */
-#ifndef MECH
-#define MECH rpdr
-#endif
-#define PASTE2(a, b) a##_##b
-#define PASTE(a, b) PASTE2(a, b)
-#define M(x) PASTE(MECH, x)
-#define STR2(x) #x
-#define STR(x) STR2(x)
 #define N EMB_N
 #define NF EMB_NF
 

@@ -65,13 +65,13 @@ $(OUT)/$(1)/startup.o: embedded/startup.c | $(OUT)/$(1)/
 $(OUT)/$(1)/vectors.h: embedded/vectors.py $(wildcard $(SRC_$(1))/*) experiments/paper.toml experiments/paper_ideal.toml | $(OUT)/$(1)/
 	$(PY) embedded/vectors.py --mechanism $(MECH_$(1)) --real $(REAL_$(1)) $(LIB_$(1)) --output $$@
 
-$(OUT)/$(1)/check.o: embedded/check.c $(OUT)/$(1)/vectors.h $(SRC_$(1))/$(MECH_$(1)).h
+$(OUT)/$(1)/check.o: embedded/check.c $(OUT)/$(1)/vectors.h embedded/emb_names.h $(SRC_$(1))/$(MECH_$(1)).h
 	$(ARM_CC) $(ARCH) $(STRICT) $(SECTIONS) -DMECH=$(MECH_$(1)) -I$(SRC_$(1)) -I$(OUT)/$(1) -c $$< -o $$@
 
-$(OUT)/$(1)/size_controller.o: embedded/size_main.c $(SRC_$(1))/$(MECH_$(1)).h | $(OUT)/$(1)/
+$(OUT)/$(1)/size_controller.o: embedded/size_main.c embedded/emb_names.h $(SRC_$(1))/$(MECH_$(1)).h | $(OUT)/$(1)/
 	$(ARM_CC) $(ARCH) $(STRICT) $(SECTIONS) -DEMB_REAL=$(REAL_$(1)) -DMECH=$(MECH_$(1)) -I$(SRC_$(1)) -c $$< -o $$@
 
-$(OUT)/$(1)/size_controller_plant.o: embedded/size_main.c $(SRC_$(1))/$(MECH_$(1)).h | $(OUT)/$(1)/
+$(OUT)/$(1)/size_controller_plant.o: embedded/size_main.c embedded/emb_names.h $(SRC_$(1))/$(MECH_$(1)).h | $(OUT)/$(1)/
 	$(ARM_CC) $(ARCH) $(STRICT) $(SECTIONS) -DEMB_REAL=$(REAL_$(1)) -DMECH=$(MECH_$(1)) -DWITH_PLANT -I$(SRC_$(1)) -c $$< -o $$@
 
 $(OUT)/$(1)/check.elf: $(OUT)/$(1)/check.o $(OUT)/$(1)/startup.o $(call gen_objs,$(1)) embedded/mps2-an386.ld

@@ -7,15 +7,7 @@
  */
 #include <math.h>
 
-#ifndef MECH
-#define MECH rpdr
-#endif
-#define PASTE2(a, b) a##_##b
-#define PASTE(a, b) PASTE2(a, b)
-#define M(x) PASTE(MECH, x)
-#define STR2(x) #x
-#define STR(x) STR2(x)
-#include STR(MECH.h)
+#include "emb_names.h"  /* M(x) and the mechanism's header, -DMECH=<m> */
 
 typedef EMB_REAL real;
 
