@@ -12,12 +12,12 @@ import pytest
 
 from helpers import ROOT
 
-pytestmark = pytest.mark.slow      # compiles stewart_model.c (about 30 s at -O2) and runs the peers
 
 HAS_MUJOCO = importlib.util.find_spec("mujoco") is not None
 TIMINGS = ("sigma_cold_ns", "sigma_warm_ns", "model_cold_ns", "forward_cold_ns", "forward_warm_ns")
 
 
+@pytest.mark.slow      # compiles stewart_model.c (about 30 s at -O2) and runs the peers
 def test_spatial_rows(tmp_path):
     out = tmp_path / "bench.json"
     run = subprocess.run([sys.executable, str(ROOT / "bench" / "bench.py"), "--spatial-only", "--quick",
@@ -63,3 +63,10 @@ def test_spatial_rows(tmp_path):
         row = next(line for line in text.splitlines() if line.startswith(f"| {what}"))
         assert row.endswith("| yes |") or row.endswith("| NO |"), row
     assert "model per point: (a)" not in text           # --spatial-only leaves the planar rows out
+
+
+@pytest.mark.parametrize("args", [["--peer-points", "0"], ["--trajectory", "10", "--peer-points", "20"]])
+def test_refuses_bad_point_counts(args):
+    run = subprocess.run([sys.executable, str(ROOT / "bench" / "bench.py"), "--spatial-only", *args],
+                         cwd=ROOT, capture_output=True, text=True, timeout=120)
+    assert run.returncode == 2 and "need 1 <= --peer-points <= --trajectory" in run.stderr
