@@ -224,7 +224,8 @@ static int traj(long n, int repeats, const char *qdd_path)
     }
     for (k = 0; k < n; ++k) {           /* warm against cold: the same branch, to Newton's tolerance */
         double scale = 0.0;
-        if (M(sigma)(points[k], qp) != 0 || M(forward_dynamics)(points[k], points[k] + N, points[k] + 2 * N, qdd)) {
+        if (M(sigma)(points[k], qp) != 0
+            || M(forward_dynamics)(points[k], points[k] + N, points[k] + 2 * N, qdd) != 0) {
             ++bad[0];
             continue;
         }
@@ -238,11 +239,11 @@ static int traj(long n, int repeats, const char *qdd_path)
             dqdd = fmax(dqdd, fabs(qdd[i] - traj_qdd[k][i]) / scale);
         }
     }
-    if (!(f = fopen(qdd_path, "wb")) || fwrite(traj_qdd, sizeof(double), (size_t)(n * N), f) != (size_t)(n * N)) {
+    f = fopen(qdd_path, "wb");
+    if (!f || fwrite(traj_qdd, sizeof(double), (size_t)(n * N), f) != (size_t)(n * N) || fclose(f) != 0) {
         fprintf(stderr, "bench: cannot write %s\n", qdd_path);
         return 2;
     }
-    fclose(f);
     printf("{\"mechanism\": \"%s\", \"points\": %ld, \"repeats\": %d,\n", STR(MECH), n, repeats);
     for (w = 0; w < 5; ++w) {
         printf(" \"%s\": %.3f,\n", names[w], median(t[w], repeats));
