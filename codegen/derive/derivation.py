@@ -91,7 +91,7 @@ def derive_spatial(mech, options: Options, report: Callable[[str], None]) -> Der
     free = free_dynamics3d(kin)
     report("derive D', C', g' (Jacobian forms)")
     sig = spatial_parameterization(free)
-    report("sigma (Newton data)")
+    report("sigma (closed form or Newton data)")
     return Derivation(mech, options, kin, free, None, sig, np.eye(len(kin.q)))
 
 

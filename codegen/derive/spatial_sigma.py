@@ -1,4 +1,4 @@
-"""spatial_sigma.py - σ of a spatial mechanism as Newton data: the reference checked closed, det ψ_q''s sign there."""
+"""spatial_sigma.py - σ of a spatial mechanism: Newton data (the reference checked closed, det ψ_q''s sign there), or the closed form."""
 from __future__ import annotations
 
 import math
@@ -8,6 +8,7 @@ import sympy as sp
 
 from codegen.derive.dynamics3d import FreeDynamics3D
 from codegen.derive.sigma import Sigma
+from codegen.derive.spatial_closed import closed_parameterization
 from codegen.spec.errors import SpecError
 
 # The reference configuration must close its loops to within this many metres per metre of the
@@ -67,4 +68,6 @@ def spatial_parameterization(free: FreeDynamics3D) -> Sigma:
         raise SpecError(f"{mech.source}: [assembly] reference is a singular configuration (det phi_p = {det:.3g})")
     q = sp.Matrix([kin.q[names.index(c)] for c in mech.independent])
     wraps = tuple(k == "revolute" for k in mech.coordinate_kinds)
-    return Sigma("newton", q, 1 if det > 0 else -1, wraps, reference=tuple(float(x) for x in ref))
+    newton = Sigma("newton", q, 1 if det > 0 else -1, wraps, reference=tuple(float(x) for x in ref))
+    # a translating platform on three universal-joint legs (the Delta): the three-sphere closed form
+    return closed_parameterization(free, newton) or newton

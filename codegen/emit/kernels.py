@@ -57,6 +57,67 @@ def _row_major(m: ca.SX) -> ca.SX:
     return ca.reshape(m.T, m.numel(), 1)
 
 
+@dataclass(frozen=True)
+class ClosedSigma:
+    """A closed-form σ as CasADi: its inputs q and cq, reach and margin, and q' (per entry) with the
+    (cos, sin) of its angles; the dependent angles are atan2 of those in qp_full, zero in qp_out."""
+
+    q: ca.SX
+    cq: ca.SX
+    reach: ca.SX
+    margin: ca.SX
+    units: list            # per q' entry: (cos, sin) for an angle, None for a prismatic coordinate
+    qp_full: list
+    qp_out: ca.SX
+
+
+# What the planar closed form's reach and margin are (a spatial one says its own)
+DYAD_CLOSURE = "the loops' reach A^2+B^2 and margin A^2+B^2-C^2 (they close iff reach > 0 and margin >= 0)"
+
+
+def closed_sigma(sig: Sigma, coords: list[sp.Symbol], revolute: list[bool], params: dict) -> ClosedSigma:
+    """The closed-form σ `sig` of the free coordinates `coords` in CasADi, from q and (cos, sin) of its angles."""
+    n, n_full = len(sig.q), len(coords)
+    q = ca.SX.sym("q", n)
+    cq = ca.SX.sym("cq", 2 * n)     # (cos, sin) of each independent angle, from the C (one sincos each)
+    qsym = list(sig.q)
+    t_sigma = Translator({s: q[i] for i, s in enumerate(qsym)}, params, sig.defs + sig.trig_defs,
+                         {s: (cq[2 * i], cq[2 * i + 1]) for i, s in enumerate(qsym)
+                          if revolute[coords.index(s)]})
+    units = [(t_sigma(p[0]), t_sigma(p[1])) if p is not None else None for p in sig.trig]
+    angles = [i for i in range(n_full) if revolute[i] and coords[i] not in qsym]
+    qp_full = [ca.atan2(units[i][1], units[i][0]) if i in angles else t_sigma(sig.qp[i]) for i in range(n_full)]
+    qp_out = ca.vertcat(*[ca.SX(0) if i in angles else qp_full[i] for i in range(n_full)])
+    return ClosedSigma(q, cq, t_sigma.matrix(sig.reach), t_sigma.matrix(sig.margin), units, qp_full, qp_out)
+
+
+def sigma_spec(cl: ClosedSigma, cs: ca.SX, rc: ca.SX, det: ca.SX, side: ca.SX, closure: str = DYAD_CLOSURE):
+    """The `sigma` kernel's spec: (q, cq) -> reach, margin, qp, cs, rc, det, side (the closed path's contract)."""
+    return ("sigma", f"{closure}, "
+            "q' = sigma(q) with the dependent angles left zero (atan2 of rc gives them), (cos, sin) of every "
+            "coordinate angle (zero for a prismatic one), (cos, sin) of each dependent joint angle in rc, "
+            "det psi_q' there, and the assembly rule's side (>= 0 where it holds)",
+            [("q", cl.q), ("cq", cl.cq)], [("reach", cl.reach), ("margin", cl.margin), ("qp", cl.qp_out),
+                                          ("cs", cs), ("rc", rc), ("det", det), ("side", side)])
+
+
+def fused_specs(cl: ClosedSigma, rc: ca.SX, det: ca.SX, side: ca.SX, qd: ca.SX, tau: ca.SX, model) -> list:
+    """The specs of sigma_model, sigma_gravity and sigma_dynamics: σ's outputs but cs, then the model
+    `model` = (D row-major, C qdot, g, qddot, pivots) already evaluated at σ(q)."""
+    D, Cqd, g, qdd, pivots = model
+    head = [("reach", cl.reach), ("margin", cl.margin), ("qp", cl.qp_out), ("rc", rc), ("det", det), ("side", side)]
+    q, cq = cl.q, cl.cq
+    return [
+        ("sigma_model", "sigma's outputs but cs, then D (row-major), C(q, qdot) qdot and g",
+         [("q", q), ("cq", cq), ("qdot", qd)], head + [("D", D), ("Cqdot", Cqd), ("g", g)]),
+        ("sigma_gravity", "sigma's outputs but cs, then g(q)",
+         [("q", q), ("cq", cq)], head + [("g", g)]),
+        ("sigma_dynamics", "sigma's outputs but cs, then qddot solving D qddot = tau - C qdot - g, and the "
+         "LDL^T pivots over D's diagonal",
+         [("q", q), ("cq", cq), ("qdot", qd), ("tau", tau)], head + [("qddot", qdd), ("pivots", pivots)]),
+    ]
+
+
 def register(red: Reduced, sig: Sigma) -> Registry:
     """Build every kernel: σ (closed form) or the Newton residual and pose, the reduced model, C, g, V, det and q̈."""
     kin = red.free.kin
@@ -96,16 +157,9 @@ def register(red: Reduced, sig: Sigma) -> Registry:
 
     specs = []
     if sig.kind == "closed":
-        q = ca.SX.sym("q", n)
-        cq = ca.SX.sym("cq", 2 * n)     # (cos, sin) of each independent angle, from the C (one sincos each)
-        qsym = list(sig.q)
-        t_sigma = Translator({s: q[i] for i, s in enumerate(qsym)}, params, sig.defs + sig.trig_defs,
-                             {s: (cq[2 * i], cq[2 * i + 1]) for i, s in enumerate(qsym)
-                              if revolute[list(kin.q).index(s)]})
-        units = [(t_sigma(p[0]), t_sigma(p[1])) if p is not None else None for p in sig.trig]
+        cl = closed_sigma(sig, list(kin.q), revolute, params)
+        units, qp_full = cl.units, cl.qp_full
         angles = [i for i in red.passive if revolute[i]]
-        qp_full = [ca.atan2(units[i][1], units[i][0]) if i in angles else t_sigma(sig.qp[i]) for i in range(n_full)]
-        qp_out = ca.vertcat(*[ca.SX(0) if i in angles else qp_full[i] for i in range(n_full)])
         t_pose = Translator({s: qp_full[i] for i, s in enumerate(kin.q)}, params, red.defs, trig_map(units))
         # (cos, sin) of each dependent joint's own angle: the coordinate itself, or with link angles
         # its link's angle less its parent's, by the angle-sum rule
@@ -115,15 +169,8 @@ def register(red: Reduced, sig: Sigma) -> Registry:
         # The assembly rule at q': >= 0 where it holds (a sign condition's coordinate, or det psi_q', times
         # the sign the rule asks for), so the C can refuse a q where the chosen branch breaks it
         side = (sig.rule[1] * t_pose(sig.rule[0]) if sig.rule is not None else sig.det_sign * t_pose(red.det))
-        specs.append(
-            ("sigma", "the loops' reach A^2+B^2 and margin A^2+B^2-C^2 (they close iff reach > 0 and margin >= 0), "
-             "q' = sigma(q) with the dependent angles left zero (atan2 of rc gives them), (cos, sin) of every "
-             "coordinate angle (zero for a prismatic one), (cos, sin) of each dependent joint angle in rc, "
-             "det psi_q' there, and the assembly rule's side (>= 0 where it holds)",
-             [("q", q), ("cq", cq)], [("reach", t_sigma.matrix(sig.reach)), ("margin", t_sigma.matrix(sig.margin)),
-                          ("qp", qp_out), ("cs", cs_vector(units)),
-                          ("rc", ca.vertcat(*[x for pair in rel for x in pair])), ("det", t_pose(red.det)),
-                          ("side", side)]))
+        rc = ca.vertcat(*[x for pair in rel for x in pair])
+        specs.append(sigma_spec(cl, cs_vector(units), rc, t_pose(red.det), side))
     else:
         units = [(ca.cos(qp[i]), ca.sin(qp[i])) for i in range(n_full)]
         t_pose = Translator({s: qp[i] for i, s in enumerate(kin.q)}, params, red.defs, trig_map(units))
@@ -160,23 +207,11 @@ def register(red: Reduced, sig: Sigma) -> Registry:
         ca.depends_on(model_outputs, qp[i]) for i in red.passive if revolute[i])
     if sig.kind == "closed":
         # σ and a model kernel in one: no (cos, sin) pairs through memory, one schedule for the compiler
-        into = ca.vertcat(*qp_full) if model_angles else qp_out
-        head = [("reach", t_sigma.matrix(sig.reach)), ("margin", t_sigma.matrix(sig.margin)), ("qp", qp_out),
-                ("rc", ca.vertcat(*[x for pair in rel for x in pair])), ("det", t_pose(red.det)), ("side", side)]
-
-        def fused(*exprs: ca.SX) -> list[ca.SX]:
-            return ca.substitute(list(exprs), [qp, cs], [into, cs_vector(units)])
-        Dq, Cq, gq, qddq, pivq = fused(_row_major(D), Cqd, g, qdd, pivots)
+        into = ca.vertcat(*qp_full) if model_angles else cl.qp_out
+        Dq, Cq, gq, qddq, pivq = ca.substitute([_row_major(D), Cqd, g, qdd, pivots], [qp, cs],
+                                               [into, cs_vector(units)])
         specs = [sp_ for sp_ in specs if sp_[0] not in ("model", "gravity", "dynamics")]   # replaced by these
-        specs += [
-            ("sigma_model", "sigma's outputs but cs, then D (row-major), C(q, qdot) qdot and g",
-             [("q", q), ("cq", cq), ("qdot", qd)], head + [("D", Dq), ("Cqdot", Cq), ("g", gq)]),
-            ("sigma_gravity", "sigma's outputs but cs, then g(q)",
-             [("q", q), ("cq", cq)], head + [("g", gq)]),
-            ("sigma_dynamics", "sigma's outputs but cs, then qddot solving D qddot = tau - C qdot - g, and the "
-             "LDL^T pivots over D's diagonal",
-             [("q", q), ("cq", cq), ("qdot", qd), ("tau", tau)], head + [("qddot", qddq), ("pivots", pivq)]),
-        ]
+        specs += fused_specs(cl, rc, t_pose(red.det), side, qd, tau, (Dq, Cq, gq, qddq, pivq))
     opts = {"cse": True}
     kernels = []
     for name, doc, ins, outs in specs:

@@ -84,31 +84,44 @@ def register_spatial(der: Derivation):
     t_model = translator(trig=True)
     D, C, Cqd, g, det = reduced(t_model)
     qdd, pivots = spd_solve(D, tau - Cqd - g)
-    units = [(ca.cos(qp[i]), ca.sin(qp[i])) if revolute[i] else (ca.SX(0), ca.SX(0)) for i in range(n_full)]
-    pose_det = ca.substitute(det, cs, ca.vertcat(*[x for pair in units for x in pair]))
-    t_res = translator(trig=False)
-    Jp_res = _matrix(t_res, free.phi_q)[:, passive]
-    specs = [
-        ("pose", "(cos, sin) of every angle of q' (zero for a prismatic coordinate) and det psi_q' at q'",
-         [("qp", qp)], [("cs", ca.vertcat(*[x for pair in units for x in pair])), ("det", pose_det)]),
-        ("residual", "phi(q') and its Jacobian in the dependent coordinates (row-major)",
-         [("qp", qp)], [("phi", t_res.matrix(free.phi)), ("J", _row_major(Jp_res))]),
-        ("model", "D (row-major), C(q, qdot) qdot, g and det psi_q' at q'",
-         [("qp", qp), ("cs", cs), ("qdot", qd)], [("D", _row_major(D)), ("Cqdot", Cqd), ("g", g), ("det", det)]),
+    poses = t_model.matrix(output_exprs(kin)) if mech.outputs else ca.SX(0, 1)
+    tail = [
         ("coriolis", "C(q, qdot) (row-major), with Ddot - 2C skew",
          [("qp", qp), ("cs", cs), ("qdot", qd)], [("C", _row_major(C))]),
-        ("gravity", "g(q) and det psi_q' at q'",
-         [("qp", qp), ("cs", cs)], [("g", ca.substitute(g, qd, ca.DM.zeros(n))), ("det", det)]),
         ("potential", "V(q'), J, zero at z = 0",
          [("qp", qp), ("cs", cs)], [("V", t_model(free.V))]),
-        ("dynamics", "qddot solving D qddot = tau - C qdot - g, det psi_q', and the LDL^T pivots over D's diagonal",
-         [("qp", qp), ("cs", cs), ("qdot", qd), ("tau", tau)], [("qddot", qdd), ("det", det), ("pivots", pivots)]),
     ]
-    poses = t_model.matrix(output_exprs(kin)) if mech.outputs else ca.SX(0, 1)
     if mech.outputs:
-        specs.append(("outputs", "the world positions of the outputs' points and links (m) and each link's rotation "
-                      "matrix (row-major), in the order of the output columns",
-                      [("qp", qp), ("cs", cs)], [("out", poses)]))
+        tail.append(("outputs", "the world positions of the outputs' points and links (m) and each link's rotation "
+                     "matrix (row-major), in the order of the output columns",
+                     [("qp", qp), ("cs", cs)], [("out", poses)]))
+    g0 = ca.substitute(g, qd, ca.DM.zeros(n))
+    if der.sig.kind == "closed":
+        specs, model_angles = _closed_specs(der, revolute, qp, cs, qd, tau, t_model, tail,
+                                            [_row_major(D), Cqd, g, qdd, pivots, det, g0],
+                                            ca.vertcat(_row_major(D), Cqd, g, det, _row_major(C), t_model(free.V),
+                                                       poses))
+    else:
+        model_angles = True
+        units = [(ca.cos(qp[i]), ca.sin(qp[i])) if revolute[i] else (ca.SX(0), ca.SX(0)) for i in range(n_full)]
+        pose_det = ca.substitute(det, cs, ca.vertcat(*[x for pair in units for x in pair]))
+        t_res = translator(trig=False)
+        Jp_res = _matrix(t_res, free.phi_q)[:, passive]
+        specs = [
+            ("pose", "(cos, sin) of every angle of q' (zero for a prismatic coordinate) and det psi_q' at q'",
+             [("qp", qp)], [("cs", ca.vertcat(*[x for pair in units for x in pair])), ("det", pose_det)]),
+            ("residual", "phi(q') and its Jacobian in the dependent coordinates (row-major)",
+             [("qp", qp)], [("phi", t_res.matrix(free.phi)), ("J", _row_major(Jp_res))]),
+            ("model", "D (row-major), C(q, qdot) qdot, g and det psi_q' at q'",
+             [("qp", qp), ("cs", cs), ("qdot", qd)], [("D", _row_major(D)), ("Cqdot", Cqd), ("g", g), ("det", det)]),
+            tail[0],
+            ("gravity", "g(q) and det psi_q' at q'",
+             [("qp", qp), ("cs", cs)], [("g", g0), ("det", det)]),
+            tail[1],
+            ("dynamics", "qddot solving D qddot = tau - C qdot - g, det psi_q', and the LDL^T pivots over D's "
+             "diagonal", [("qp", qp), ("cs", cs), ("qdot", qd), ("tau", tau)],
+             [("qddot", qdd), ("det", det), ("pivots", pivots)]),
+        ] + tail[2:]
     kernels = []
     for name, doc, ins, outs in specs:
         fn = ca.Function(prefix + name, [x for _, x in ins], [y for _, y in outs],
@@ -117,4 +130,40 @@ def register_spatial(der: Derivation):
             raise AssertionError(f"kernel {name}: free variables {fn.get_free()}")
         kernels.append(Kernel(name, doc, fn, tuple((a, x.numel()) for a, x in ins),
                               tuple((b, y.numel()) for b, y in outs)))
-    return Registry(mech.name, n, n_full, len(mech.loops), tuple(kernels), poses.numel(), True)
+    return Registry(mech.name, n, n_full, len(mech.loops), tuple(kernels), poses.numel(), model_angles)
+
+
+# What the three-sphere closed form's reach and margin are (spatial_closed)
+SPHERE_CLOSURE = ("per loop the reach |d|^2 gamma_i^2 (the sphere centres span a plane and universal joint i reaches "
+                  "its forearm) and the margin L_1^2 - |x_0|^2 (they close iff reach > 0 and margin >= 0)")
+
+
+def _closed_specs(der: Derivation, revolute, qp, cs, qd, tau, t_model: Translator, tail: list, model: list,
+                  model_outputs: ca.SX):
+    """The closed path's specs (as kernels.register's for a planar closed σ): sigma, residual, `tail`
+    (coriolis, potential, outputs), then σ fused with the model; and whether a model kernel reads an angle."""
+    from codegen.emit.kernels import closed_sigma, fused_specs, sigma_spec
+    free, kin, mech, sig = der.free, der.kin, der.mech, der.sig
+    names = list(mech.coordinates)
+    n_full = len(names)
+    passive = [names.index(c) for c in mech.passive]
+    cl = closed_sigma(sig, list(kin.q), revolute, kin.params)
+    zero = (ca.SX(0), ca.SX(0))
+    cs_units = ca.vertcat(*[x for i in range(n_full) for x in (cl.units[i] if revolute[i] else zero)])
+    # joint coordinates: each dependent joint's own (cos, sin) is its coordinate's
+    rc = ca.vertcat(*[x for i in range(n_full) for x in (cl.units[i] if revolute[i] and i in passive else zero)])
+    model_angles = any(ca.depends_on(model_outputs, qp[i]) for i in passive if revolute[i])
+    into = ca.vertcat(*cl.qp_full) if model_angles else cl.qp_out
+    D, Cqd, g, qdd, pivots, det, g0 = ca.substitute(model, [qp, cs], [into, cs_units])
+    # The reference fixes the branch, so the rule is det psi_q''s sign there (sigma.parameterization's with a
+    # reference): >= 0 wherever the branch is the reference's
+    side = sig.det_sign * det
+    Jp = _matrix(t_model, free.phi_q)[:, passive]
+    specs = [sigma_spec(cl, cs_units, rc, det, side, SPHERE_CLOSURE),
+             ("residual", "phi(q') and its Jacobian in the dependent coordinates (row-major)",
+              [("qp", qp), ("cs", cs)], [("phi", t_model.matrix(free.phi)), ("J", _row_major(Jp))])]
+    specs += tail
+    fused = fused_specs(cl, rc, det, side, qd, tau, (D, Cqd, g, qdd, pivots))
+    gravity = fused[1]
+    fused[1] = (gravity[0], gravity[1], gravity[2], gravity[3][:-1] + [("g", g0)])
+    return specs + fused, model_angles

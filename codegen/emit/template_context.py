@@ -128,7 +128,8 @@ def context(mech: Mechanism, registry: Registry, sigma: Sigma, options: Options)
         "controller_size": _size_text(structs["controller"]["counts"], options.real),
         "np_real": "float32" if options.real == "float" else "float64",
         "sigma_path": sigma.kind,        # "closed" or "newton": render() picks the templates of that path
-        "sigma_doc": ("Closed form (circle intersection)." if sigma.kind == "closed" else
+        "sigma_doc": (f"Closed form ({'sphere' if mech.dimension == 3 else 'circle'} intersection)."
+                      if sigma.kind == "closed" else
                       "Damped Newton: a cold start continues from the reference configuration."),
         "det_sign": sigma.det_sign,
         "n_passive": len(mech.passive),

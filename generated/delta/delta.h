@@ -54,7 +54,7 @@ const char *delta_digest(void);
 
 /* ---- reduced model ---------------------------------------------------- */
 
-/* q' = sigma(q); the dependent angles are wrapped to (-pi, pi]. Damped Newton: a cold start continues from the reference configuration. */
+/* q' = sigma(q); the dependent angles are wrapped to (-pi, pi]. Closed form (sphere intersection). */
 int delta_sigma(const double q[3], double qp[12]);
 
 /* sigma(q) warm-started from guess (a nearby q', e.g. the previous sample's; NULL
@@ -162,7 +162,7 @@ typedef struct {
 } delta_controller_config;
 
 /* The controller's state: only what a step needs, so that it stays small
- * (49 doubles, 4 ints and 6 unsigned chars, before padding). */
+ * (37 doubles, 4 ints and 6 unsigned chars, before padding). */
 typedef struct {
     double goal[3];                /* q_d, rad */
     double kp[3];
@@ -181,7 +181,6 @@ typedef struct {
     double max_jitter_s;
     double q_prev[3];              /* previous measured position */
     double v_filt[3];              /* filtered velocity estimate */
-    double qp[12];                 /* sigma at the previous sample (full gravity: the warm start) */
     int misses;                    /* consecutive bad or late samples */
     int watchdog_limit;
     int late_total;                /* late samples since init or reset (saturating) */

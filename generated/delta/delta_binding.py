@@ -113,7 +113,6 @@ class Controller(ctypes.Structure):
         ("max_jitter_s", C_REAL),
         ("q_prev", C_REAL * N),
         ("v_filt", C_REAL * N),
-        ("qp", C_REAL * N_FULL),
         ("misses", ctypes.c_int),
         ("watchdog_limit", ctypes.c_int),
         ("late_total", ctypes.c_int),

@@ -66,9 +66,6 @@ static void delta__forget(delta_controller *c)
         c->q_prev[i] = 0.0;
         c->v_filt[i] = 0.0;
     }
-    for (i = 0; i < DELTA_N_FULL; ++i) {
-        c->qp[i] = 0.0;
-    }
     c->primed = 0;
     c->safe = 0;
     c->misses = 0;
@@ -208,7 +205,6 @@ static int delta__advance(delta_controller *c, const double *q, const double *qd
         double alpha, double *u)
 {
     double qbuf[3], vbuf[3], grav[3];
-    double qp[12];
     const double *qm = q, *v = qdot, *bias = c->g_goal;   /* bias: g(q_d), or g(q) in the full law */
     int i, st, usable = 1, reason = 0;
     if (c->velocity == DELTA_VELOCITY_EXACT) {
@@ -262,12 +258,9 @@ static int delta__advance(delta_controller *c, const double *q, const double *qd
         return c->safe;
     }
     if (c->law == DELTA_LAW_PD_FULL_GRAVITY) {
-        st = delta_gravity_from(qm, c->primed ? c->qp : NULL, qp, grav);
+        st = delta_gravity(qm, grav);   /* closed form: no warm start, and no q' needed */
         if (st != DELTA_STATUS_OK) {
             return delta__refuse(c, u, st, late);
-        }
-        for (i = 0; i < DELTA_N_FULL; ++i) {
-            c->qp[i] = qp[i];
         }
         bias = grav;
     }

@@ -62,34 +62,24 @@ static void delta__zero(double *x, int n)
     }
 }
 
-/* (cos, sin) of every angle of q' (zero for a prismatic coordinate) and det psi_q' at q' */
-static void delta__pose(const double *qp, double *cs, double *det)
+/* per loop the reach |d|^2 gamma_i^2 (the sphere centres span a plane and universal joint i reaches its forearm) and the margin L_1^2 - |x_0|^2 (they close iff reach > 0 and margin >= 0), q' = sigma(q) with the dependent angles left zero (atan2 of rc gives them), (cos, sin) of every coordinate angle (zero for a prismatic one), (cos, sin) of each dependent joint angle in rc, det psi_q' there, and the assembly rule's side (>= 0 where it holds) */
+static void delta__sigma(const double *q, const double *cq, double *reach, double *margin, double *qp, double *cs, double *rc, double *det, double *side)
 {
-    const casadi_real *arg[1] = { qp };
-    casadi_real *res[2] = { cs, det };
+    const casadi_real *arg[2] = { q, cq };
+    casadi_real *res[7] = { reach, margin, qp, cs, rc, det, side };
     casadi_int iw[1];
-    casadi_real w[49];
-    (void)delta_k_pose(arg, res, iw, w, 0);
+    casadi_real w[54];
+    (void)delta_k_sigma(arg, res, iw, w, 0);
 }
 
 /* phi(q') and its Jacobian in the dependent coordinates (row-major) */
-static void delta__residual(const double *qp, double *phi, double *J)
+static void delta__residual(const double *qp, const double *cs, double *phi, double *J)
 {
-    const casadi_real *arg[1] = { qp };
+    const casadi_real *arg[2] = { qp, cs };
     casadi_real *res[2] = { phi, J };
     casadi_int iw[1];
     casadi_real w[47];
     (void)delta_k_residual(arg, res, iw, w, 0);
-}
-
-/* D (row-major), C(q, qdot) qdot, g and det psi_q' at q' */
-static void delta__model(const double *qp, const double *cs, const double *qdot, double *D, double *Cqdot, double *g, double *det)
-{
-    const casadi_real *arg[3] = { qp, cs, qdot };
-    casadi_real *res[4] = { D, Cqdot, g, det };
-    casadi_int iw[1];
-    casadi_real w[316];
-    (void)delta_k_model(arg, res, iw, w, 0);
 }
 
 /* C(q, qdot) (row-major), with Ddot - 2C skew */
@@ -102,16 +92,6 @@ static void delta__coriolis(const double *qp, const double *cs, const double *qd
     (void)delta_k_coriolis(arg, res, iw, w, 0);
 }
 
-/* g(q) and det psi_q' at q' */
-static void delta__gravity(const double *qp, const double *cs, double *g, double *det)
-{
-    const casadi_real *arg[2] = { qp, cs };
-    casadi_real *res[2] = { g, det };
-    casadi_int iw[1];
-    casadi_real w[131];
-    (void)delta_k_gravity(arg, res, iw, w, 0);
-}
-
 /* V(q'), J, zero at z = 0 */
 static void delta__potential(const double *qp, const double *cs, double *V)
 {
@@ -120,16 +100,6 @@ static void delta__potential(const double *qp, const double *cs, double *V)
     casadi_int iw[1];
     casadi_real w[25];
     (void)delta_k_potential(arg, res, iw, w, 0);
-}
-
-/* qddot solving D qddot = tau - C qdot - g, det psi_q', and the LDL^T pivots over D's diagonal */
-static void delta__dynamics(const double *qp, const double *cs, const double *qdot, const double *tau, double *qddot, double *det, double *pivots)
-{
-    const casadi_real *arg[4] = { qp, cs, qdot, tau };
-    casadi_real *res[3] = { qddot, det, pivots };
-    casadi_int iw[1];
-    casadi_real w[328];
-    (void)delta_k_dynamics(arg, res, iw, w, 0);
 }
 
 /* the world positions of the outputs' points and links (m) and each link's rotation matrix (row-major), in the order of the output columns */
@@ -142,219 +112,145 @@ static void delta__outputs(const double *qp, const double *cs, double *out)
     (void)delta_k_outputs(arg, res, iw, w, 0);
 }
 
+/* sigma's outputs but cs, then D (row-major), C(q, qdot) qdot and g */
+static void delta__sigma_model(const double *q, const double *cq, const double *qdot, double *reach, double *margin, double *qp, double *rc, double *det, double *side, double *D, double *Cqdot, double *g)
+{
+    const casadi_real *arg[3] = { q, cq, qdot };
+    casadi_real *res[9] = { reach, margin, qp, rc, det, side, D, Cqdot, g };
+    casadi_int iw[1];
+    casadi_real w[310];
+    (void)delta_k_sigma_model(arg, res, iw, w, 0);
+}
+
+/* sigma's outputs but cs, then g(q) */
+static void delta__sigma_gravity(const double *q, const double *cq, double *reach, double *margin, double *qp, double *rc, double *det, double *side, double *g)
+{
+    const casadi_real *arg[2] = { q, cq };
+    casadi_real *res[7] = { reach, margin, qp, rc, det, side, g };
+    casadi_int iw[1];
+    casadi_real w[138];
+    (void)delta_k_sigma_gravity(arg, res, iw, w, 0);
+}
+
+/* sigma's outputs but cs, then qddot solving D qddot = tau - C qdot - g, and the LDL^T pivots over D's diagonal */
+static void delta__sigma_dynamics(const double *q, const double *cq, const double *qdot, const double *tau, double *reach, double *margin, double *qp, double *rc, double *det, double *side, double *qddot, double *pivots)
+{
+    const casadi_real *arg[4] = { q, cq, qdot, tau };
+    casadi_real *res[8] = { reach, margin, qp, rc, det, side, qddot, pivots };
+    casadi_int iw[1];
+    casadi_real w[322];
+    (void)delta_k_sigma_dynamics(arg, res, iw, w, 0);
+}
+
 /* 1 when a model kernel reads the dependent angles of q' and not only their (cos, sin) */
-#define DELTA__MODEL_ANGLES 1
+#define DELTA__MODEL_ANGLES 0
 
-/* The Newton solve of sigma: phi(q, p) = 0 for the dependent coordinates p. */
-#define DELTA__TOL 1e-12
-#define DELTA__MAX_ITER 30
-#define DELTA__MAX_HALVINGS 8
-#define DELTA__STEPS 16
-#define DELTA__PI 3.141592653589793
-#define DELTA__DET_SIGN -1
-
-/* The reference configuration: the branch a cold start follows. */
-static const double delta__reference[12] = { 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, -0.3774917217635375 };
-static const int delta__passive[9] = { 1, 2, 4, 5, 7, 8, 9, 10, 11 };
-static const int delta__indep[3] = { 0, 3, 6 };
-static const int delta__indep_angle[3] = { 1, 1, 1 };
-
-static double delta__maxabs(const double *x, int n)
+/* (cos, sin) of the independent angles, one sincos each (a prismatic coordinate's pair is zero, unread). */
+static void delta__trig(const double *q, double *cq)
 {
-    double m = 0.0;
-    int i;
-    for (i = 0; i < n; ++i) {
-        double a = fabs(x[i]);
-        if (isnan(a)) {
-            return a;   /* a NaN residual is never "small" */
-        }
-        if (a > m) {
-            m = a;
-        }
-    }
-    return m;
+    cq[0] = cos(q[0]);
+    cq[1] = sin(q[0]);
+    cq[2] = cos(q[1]);
+    cq[3] = sin(q[1]);
+    cq[4] = cos(q[2]);
+    cq[5] = sin(q[2]);
 }
 
-/* Solve A x = b in place (A row-major 9x9, b becomes x) by LU with partial pivoting.
- * Returns 0 when a pivot vanishes. */
-static int delta__lu_solve(double *A, double *b)
+/* The dependent angles of qp, from their (cos, sin) in rc. */
+static void delta__angles(const double *rc, double *qp)
 {
-    int i, j, k;
-    for (k = 0; k < 9; ++k) {
-        int piv = k;
-        for (i = k + 1; i < 9; ++i) {
-            if (fabs(A[i * 9 + k]) > fabs(A[piv * 9 + k])) {
-                piv = i;
-            }
-        }
-        if (!(fabs(A[piv * 9 + k]) > 0.0)) {
-            return 0;
-        }
-        if (piv != k) {
-            double t;
-            for (j = 0; j < 9; ++j) {
-                t = A[k * 9 + j];
-                A[k * 9 + j] = A[piv * 9 + j];
-                A[piv * 9 + j] = t;
-            }
-            t = b[k];
-            b[k] = b[piv];
-            b[piv] = t;
-        }
-        for (i = k + 1; i < 9; ++i) {
-            double f = A[i * 9 + k] / A[k * 9 + k];
-            for (j = k; j < 9; ++j) {
-                A[i * 9 + j] -= f * A[k * 9 + j];
-            }
-            b[i] -= f * b[k];
-        }
-    }
-    for (k = 9 - 1; k >= 0; --k) {
-        double acc = b[k];
-        for (j = k + 1; j < 9; ++j) {
-            acc -= A[k * 9 + j] * b[j];
-        }
-        b[k] = acc / A[k * 9 + k];
-    }
-    return 1;
+    qp[1] = atan2(rc[3], rc[2]);
+    qp[2] = atan2(rc[5], rc[4]);
+    qp[4] = atan2(rc[9], rc[8]);
+    qp[5] = atan2(rc[11], rc[10]);
+    qp[7] = atan2(rc[15], rc[14]);
+    qp[8] = atan2(rc[17], rc[16]);
 }
 
-/* Damped Newton from x (q' with the independent entries set); x is updated in place.
- * At most MAX_ITER iterations, each halving its step at most MAX_HALVINGS times
- * while max|phi| does not decrease. *res receives the final max|phi| (m). */
-static int delta__newton(double *x, double *res)
+/* What sigma's outputs say of q: the loops close, det psi_q' is finite and clear of DET_TOL, and the
+ * assembly rule holds on the generated branch (side >= 0). */
+static int delta__verdict(const double *reach, const double *margin, double det, double side)
 {
-    double r[9], J[81], trial[12];
-    double rt[9], Jt[81], dx[9];
-    double norm, nt = 0.0, lambda;
-    int it, h, i;
-    delta__residual(x, r, J);
-    norm = delta__maxabs(r, 9);
-    for (it = 0; it < DELTA__MAX_ITER && !(norm <= DELTA__TOL); ++it) {
-        if (!isfinite(norm)) {
-            break;
-        }
-        for (i = 0; i < 9; ++i) {
-            dx[i] = -r[i];
-        }
-        if (!delta__lu_solve(J, dx)) {
-            *res = norm;
-            return DELTA_STATUS_NEAR_SINGULAR;
-        }
-        lambda = 1.0;
-        for (h = 0; h <= DELTA__MAX_HALVINGS; ++h) {
-            for (i = 0; i < 12; ++i) {
-                trial[i] = x[i];
-            }
-            for (i = 0; i < 9; ++i) {
-                trial[delta__passive[i]] += lambda * dx[i];
-            }
-            delta__residual(trial, rt, Jt);
-            nt = delta__maxabs(rt, 9);
-            if (nt < norm) {
-                break;
-            }
-            lambda *= 0.5;
-        }
-        for (i = 0; i < 12; ++i) {
-            x[i] = trial[i];
-        }
-        for (i = 0; i < 9; ++i) {
-            r[i] = rt[i];
-        }
-        for (i = 0; i < 81; ++i) {
-            J[i] = Jt[i];
-        }
-        norm = nt;
-    }
-    *res = norm;
-    return norm <= DELTA__TOL ? DELTA_STATUS_OK : DELTA_STATUS_NOT_CONVERGED;
-}
-
-/* x = q' at q: Newton from the guess if there is one, else (or if that fails) by
- * continuation from the reference configuration in STEPS equal steps. */
-static int delta__newton_at(const double *q, const double *guess, double *x, double *res)
-{
-    double qs[3], dq[3];
-    int s, i, st = DELTA_STATUS_NOT_CONVERGED;
-    if (guess && delta__finite(guess, 12)) {
-        for (i = 0; i < 12; ++i) {
-            x[i] = guess[i];
-        }
-        for (i = 0; i < 3; ++i) {
-            x[delta__indep[i]] = q[i];
-        }
-        st = delta__newton(x, res);
-        if (st == DELTA_STATUS_OK) {
-            return st;
-        }
-    }
-    for (i = 0; i < 12; ++i) {
-        x[i] = delta__reference[i];
-    }
+    int i, closes = 1;
     for (i = 0; i < 3; ++i) {
-        double d = q[i] - delta__reference[delta__indep[i]];
-        if (delta__indep_angle[i]) {
-            d -= 2.0 * DELTA__PI * ceil((d - DELTA__PI) / (2.0 * DELTA__PI));
-        }
-        dq[i] = d;
+        closes &= (reach[i] > 0.0) & (margin[i] >= 0.0);
     }
-    for (s = 1; s <= DELTA__STEPS; ++s) {
-        for (i = 0; i < 3; ++i) {
-            qs[i] = s == DELTA__STEPS ? q[i]
-                  : delta__reference[delta__indep[i]] + dq[i] * ((double)s / DELTA__STEPS);
-            x[delta__indep[i]] = qs[i];
-        }
-        st = delta__newton(x, res);
-        if (st != DELTA_STATUS_OK) {
-            return st;
-        }
+    if (!closes) {
+        return DELTA_STATUS_NO_ASSEMBLY;
     }
-    return st;
+    if (!isfinite(det)) {
+        return DELTA_STATUS_NONFINITE_RESULT;
+    }
+    if (!(fabs(det) >= DELTA_DET_TOL)) {
+        return DELTA_STATUS_NEAR_SINGULAR;
+    }
+    return side >= 0.0 ? DELTA_STATUS_OK : DELTA_STATUS_WRONG_BRANCH;
 }
 
-/* sigma(q) with every check, (cos, sin) of q' and det psi_q' there. On error qp, cs and det are zero. */
+/* After a fused kernel: the verdict on q; then, if accepted, the dependent angles (when asked for) and one
+ * finiteness test of q' and the kernel's outputs, whose sum is `outputs` (a sum is finite only if every
+ * term is; these are far from overflow). */
+static inline int delta__accept(const double *reach, const double *margin, double det,
+        double side, int angles, const double *rc, double *qp, double outputs)
+{
+    int st = delta__verdict(reach, margin, det, side);
+    if (st != DELTA_STATUS_OK) {
+        return st;
+    }
+    if (angles) {
+        delta__angles(rc, qp);
+    }
+    return isfinite(delta__sum(qp, 12) + outputs) ? DELTA_STATUS_OK : DELTA_STATUS_NONFINITE_RESULT;
+}
+
+/* sigma(q) in closed form with every check, (cos, sin) of q' and det psi_q' there. On error qp, cs and det are zero.
+ * The dependent angles of qp are atan2 of cs, computed only when `angles` (or residual) asks for them. */
 static int delta__solve(const double *q, const double *guess, int angles, double *qp, double *cs,
         double *det, double *residual)
 {
-    double x[12], res = 0.0;
-    int i, st;
-    (void)angles;   /* Newton always has them */
+    double reach[3], margin[3], rc[24], cq[6], side;
+    int i, closes = 1;
+    (void)guess;   /* the closed form needs no starting point */
     *det = 0.0;
-    delta__zero(qp, 12);
-    delta__zero(cs, 24);
     if (residual) {
         *residual = 0.0;
     }
     if (!delta__valid(q)) {
+        delta__zero(qp, 12);
+        delta__zero(cs, 24);
         return DELTA_STATUS_NONFINITE_INPUT;
     }
-    st = delta__newton_at(q, guess, x, &res);
-    if (st != DELTA_STATUS_OK) {
-        return st;
+    delta__trig(q, cq);
+    delta__sigma(q, cq, reach, margin, qp, cs, rc, det, &side);
+    for (i = 0; i < 3; ++i) {
+        closes &= (reach[i] > 0.0) & (margin[i] >= 0.0);
     }
-    x[1] -= 2.0 * DELTA__PI * ceil((x[1] - DELTA__PI) / (2.0 * DELTA__PI));
-    x[2] -= 2.0 * DELTA__PI * ceil((x[2] - DELTA__PI) / (2.0 * DELTA__PI));
-    x[4] -= 2.0 * DELTA__PI * ceil((x[4] - DELTA__PI) / (2.0 * DELTA__PI));
-    x[5] -= 2.0 * DELTA__PI * ceil((x[5] - DELTA__PI) / (2.0 * DELTA__PI));
-    x[7] -= 2.0 * DELTA__PI * ceil((x[7] - DELTA__PI) / (2.0 * DELTA__PI));
-    x[8] -= 2.0 * DELTA__PI * ceil((x[8] - DELTA__PI) / (2.0 * DELTA__PI));
-    delta__pose(x, cs, det);
-    if (!delta__finite(x, 12) || !isfinite(*det)) {
-        *det = 0.0;
+    /* cs stays internal, and what is computed from it is tested: det here, a model kernel's outputs by
+     * its caller. A sum is finite only if every term is (qp's entries are far from overflow). */
+    if (!closes || !isfinite(delta__sum(qp, 12) + *det)) {
+        delta__zero(qp, 12);
         delta__zero(cs, 24);
-        return DELTA_STATUS_NONFINITE_RESULT;
-    }
-    if (*det * DELTA__DET_SIGN < 0.0) {
         *det = 0.0;
-        delta__zero(cs, 24);
-        return DELTA_STATUS_NOT_CONVERGED;   /* converged on the other assembly branch */
+        return closes ? DELTA_STATUS_NONFINITE_RESULT : DELTA_STATUS_NO_ASSEMBLY;
     }
-    for (i = 0; i < 12; ++i) {
-        qp[i] = x[i];
+    if (!(side >= 0.0) && fabs(*det) >= DELTA_DET_TOL) {
+        /* the generated branch breaks the assembly rule here */
+        delta__zero(qp, 12);
+        delta__zero(cs, 24);
+        *det = 0.0;
+        return DELTA_STATUS_WRONG_BRANCH;
+    }
+    if (angles || residual) {
+        delta__angles(rc, qp);
     }
     if (residual) {
-        *residual = res;
+        double phi[9], J[81];
+        delta__residual(qp, cs, phi, J);
+        for (i = 0; i < 9; ++i) {
+            if (!(fabs(phi[i]) <= *residual)) {
+                *residual = fabs(phi[i]);
+            }
+        }
     }
     return DELTA_STATUS_OK;
 }
@@ -419,8 +315,8 @@ int delta_det(const double q[3], double det[1])
 int delta_model(const double q[3], const double qdot[3], double qp[12],
         double D[9], double Cqdot[3], double g[3])
 {
-    double cs[24], det;
-    int st;
+    double cq[6], reach[3], margin[3], rc[24], det, side;
+    int st = DELTA_STATUS_NONFINITE_INPUT;
     if (!q || !qdot || !qp || !D || !Cqdot || !g) {
         delta__clear(qp, 12);
         delta__clear(D, 9);
@@ -428,15 +324,14 @@ int delta_model(const double q[3], const double qdot[3], double qp[12],
         delta__clear(g, 3);
         return DELTA_STATUS_NULL_POINTER;
     }
-    st = delta__valid(qdot) ? delta__solve_regular(q, NULL, 1, qp, cs, NULL)
-                                        : DELTA_STATUS_NONFINITE_INPUT;
-    if (st == DELTA_STATUS_OK) {
-        delta__model(qp, cs, qdot, D, Cqdot, g, &det);
-        /* one test for all (a sum is finite only if every term is; these are far from overflow) */
-        if (isfinite(delta__sum(D, 9) + delta__sum(Cqdot, 3) + delta__sum(g, 3))) {
-            return DELTA_STATUS_OK;
+    if (delta__valid(q) & delta__valid(qdot)) {
+        delta__trig(q, cq);
+        delta__sigma_model(q, cq, qdot, reach, margin, qp, rc, &det, &side, D, Cqdot, g);
+        st = delta__accept(reach, margin, det, side, 1, rc, qp,
+                                delta__sum(D, 9) + delta__sum(Cqdot, 3) + delta__sum(g, 3));
+        if (st == DELTA_STATUS_OK) {
+            return st;
         }
-        st = DELTA_STATUS_NONFINITE_RESULT;
     }
     delta__zero(qp, 12);
     delta__zero(D, 9);
@@ -467,23 +362,23 @@ int delta_coriolis(const double q[3], const double qdot[3], double C[9])
     return DELTA_STATUS_OK;
 }
 
-/* g(q) for gravity_from (angles = 1, qp returned) and gravity (qp internal). */
+/* g(q) for gravity_from (angles = 1, qp returned) and gravity (qp internal): sigma and g in one kernel. */
 static int delta__gravity_at(const double *q, const double *guess, int angles, double *qp, double *g)
 {
-    double cs[24], det;
-    int st;
+    double cq[6], reach[3], margin[3], rc[24], det, side;
+    int st = DELTA_STATUS_NONFINITE_INPUT;
+    (void)guess;   /* the closed form needs no starting point */
+    if (delta__valid(q)) {
+        delta__trig(q, cq);
+        delta__sigma_gravity(q, cq, reach, margin, qp, rc, &det, &side, g);
+        st = delta__accept(reach, margin, det, side, angles, rc, qp, delta__sum(g, 3));
+        if (st == DELTA_STATUS_OK) {
+            return st;
+        }
+    }
+    delta__zero(qp, 12);
     delta__zero(g, 3);
-    st = delta__solve_regular(q, guess, angles, qp, cs, NULL);
-    if (st != DELTA_STATUS_OK) {
-        return st;
-    }
-    delta__gravity(qp, cs, g, &det);
-    if (!delta__finite(g, 3)) {
-        delta__zero(g, 3);
-        delta__zero(qp, 12);
-        return DELTA_STATUS_NONFINITE_RESULT;
-    }
-    return DELTA_STATUS_OK;
+    return st;
 }
 
 int delta_gravity_from(const double q[3], const double guess[12], double qp[12],
@@ -538,33 +433,29 @@ static int delta__inertia_ok(const double *pivots)
     return ok;
 }
 
-/* qddot for forward_dynamics_from (angles = 1, qp returned) and forward_dynamics (qp internal). */
+/* qddot for forward_dynamics_from (angles = 1, qp returned) and forward_dynamics (qp internal): sigma and
+ * the dynamics in one kernel. */
 static int delta__dynamics_at(const double *q, const double *qdot, const double *u, const double *guess,
         int angles, double *qp, double *qddot)
 {
-    double cs[24], det, pivots[3];
-    int st;
+    double cq[6], reach[3], margin[3], rc[24], det, side,
+        pivots[3];
+    int st = DELTA_STATUS_NONFINITE_INPUT;
+    (void)guess;   /* the closed form needs no starting point */
+    if (delta__valid(q) & delta__valid(qdot) & delta__valid(u)) {
+        delta__trig(q, cq);
+        delta__sigma_dynamics(q, cq, qdot, u, reach, margin, qp, rc, &det, &side, qddot, pivots);
+        st = delta__accept(reach, margin, det, side, angles, rc, qp, delta__sum(qddot, 3));
+        if (st == DELTA_STATUS_OK && !delta__inertia_ok(pivots)) {
+            st = DELTA_STATUS_SINGULAR_INERTIA;
+        }
+        if (st == DELTA_STATUS_OK) {
+            return st;
+        }
+    }
+    delta__zero(qp, 12);
     delta__zero(qddot, 3);
-    if (!delta__valid(qdot) || !delta__valid(u)) {
-        delta__zero(qp, 12);
-        return DELTA_STATUS_NONFINITE_INPUT;
-    }
-    st = delta__solve_regular(q, guess, angles, qp, cs, NULL);
-    if (st != DELTA_STATUS_OK) {
-        return st;
-    }
-    delta__dynamics(qp, cs, qdot, u, qddot, &det, pivots);
-    if (!delta__inertia_ok(pivots)) {
-        delta__zero(qddot, 3);
-        delta__zero(qp, 12);
-        return DELTA_STATUS_SINGULAR_INERTIA;
-    }
-    if (!delta__finite(qddot, 3)) {
-        delta__zero(qddot, 3);
-        delta__zero(qp, 12);
-        return DELTA_STATUS_NONFINITE_RESULT;
-    }
-    return DELTA_STATUS_OK;
+    return st;
 }
 
 int delta_forward_dynamics_from(const double q[3], const double qdot[3], const double u[3],

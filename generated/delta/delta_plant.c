@@ -109,11 +109,10 @@ int delta_plant_init(delta_plant *p, const delta_plant_config *cfg,
     return DELTA_STATUS_OK;
 }
 
-/* dx/dt of x = (q, qdot) under the held torque u; sigma warm-starts from qp, which is updated. */
+/* dx/dt of x = (q, qdot) under the held torque u (the closed-form sigma needs no qp: it is left alone). */
 static int delta__rhs(const delta_plant_config *cfg, const double *x, const double *u, double *qp,
         double *dx)
 {
-    double qp_new[12];
     double tau[3], tau_f[3];
     int i, st;
     for (i = 0; i < DELTA_N; ++i) {
@@ -126,14 +125,10 @@ static int delta__rhs(const delta_plant_config *cfg, const double *x, const doub
         tau[i] = u[i] - tau_f[i];
         dx[i] = x[3 + i];
     }
-    st = delta_forward_dynamics_from(x, x + 3, tau, qp, qp_new, dx + 3);
+    (void)qp;
+    st = delta_forward_dynamics(x, x + 3, tau, dx + 3);
     if (st == DELTA_STATUS_NONFINITE_INPUT) {
         return DELTA_STATUS_NONFINITE_RESULT;   /* the step's inputs were fine; a stage state overflowed */
-    }
-    if (st == DELTA_STATUS_OK) {
-        for (i = 0; i < DELTA_N_FULL; ++i) {
-            qp[i] = qp_new[i];
-        }
     }
     return st;
 }
@@ -189,6 +184,10 @@ int delta_plant_step(delta_plant *p, const double u[3])
         if (!isfinite(x[i])) {
             return DELTA_STATUS_NONFINITE_RESULT;
         }
+    }
+    st = delta_sigma(x, qp);   /* q' of the new state, once per period */
+    if (st != DELTA_STATUS_OK) {
+        return st;
     }
     for (i = 0; i < DELTA_N; ++i) {
         p->q[i] = x[i];
