@@ -90,7 +90,7 @@ def derive_spatial(mech, options: Options, report: Callable[[str], None]) -> Der
     kin = kinematics3d(mech)
     free = free_dynamics3d(kin)
     report("derive D', C', g' (Jacobian forms)")
-    sig = spatial_parameterization(free)
+    sig = spatial_parameterization(free, options.assembly)
     report("sigma (closed form or Newton data)")
     return Derivation(mech, options, kin, free, None, sig, np.eye(len(kin.q)))
 

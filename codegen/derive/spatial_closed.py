@@ -96,6 +96,17 @@ def _legs(free: FreeDynamics3D):
     return legs, slides
 
 
+def platform_legs(free: FreeDynamics3D) -> tuple[list[tuple[int, int]], tuple[int, ...]] | None:
+    """Per loop (in order) the q' indices of its leg's universal joint, and the platform's three slides;
+    None unless the mechanism has the structure of the module doc (the kernels solve its loops by blocks)."""
+    found = _legs(free)
+    if found is None:
+        return None
+    names = list(free.kin.mechanism.coordinates)
+    legs, slides = found
+    return [tuple(names.index(c) for c in j.coordinates) for _, _, j in legs], slides
+
+
 def _platform_points(free: FreeDynamics3D, legs, slides):
     """(A, [c_i]) with C_i = A s + c_i (numbers), or None if a platform point is not affine in the slides."""
     kin = free.kin
@@ -211,10 +222,13 @@ def _evaluate(kin, defs, exprs, env) -> list[float]:
     return [complex(sp.N(x.xreplace(vals))).real for x in exprs]
 
 
-def closed_parameterization(free: FreeDynamics3D, newton: Sigma) -> Sigma | None:
+def closed_parameterization(free: FreeDynamics3D, newton: Sigma, mirror: bool = False) -> Sigma | None:
     """σ in closed form (module doc) on the branch of the [assembly] reference, or None where it does not apply.
 
     `newton` is the Newton data (the reference, checked closed, and the sign of det ψ_q' there).
+    `mirror`: the other root of the sphere intersection (the platform mirrored in the plane of the
+    sphere centres), each universal joint on the reference's branch; its det_sign is then the
+    caller's to set (spatial_sigma), since det ψ_q' changes sign with the root.
     """
     kin = free.kin
     mech = kin.mechanism
@@ -268,5 +282,14 @@ def closed_parameterization(free: FreeDynamics3D, newton: Sigma) -> Sigma | None
     got = _evaluate(kin, defs + trig_defs, list(qp), env)
     if not all(matches(i, got[i]) for i in range(len(ref))):
         return None
+    if mirror:
+        defs, trig_defs, reach, margin, qp, trig = _build(free, legs, slides, A, cs, -branches[signs[0]],
+                                                          [branches[sg] for sg in signs[1:]])
     return Sigma("closed", newton.q, newton.det_sign, newton.wrap, defs, reach, margin, qp,
                  reference=newton.reference, trig=trig, trig_defs=trig_defs, rule=None)
+
+
+def closed_qp(free: FreeDynamics3D, sig: Sigma, q: list[float]) -> list[float]:
+    """q' = σ(q) of a closed-form `sig` as floats (generation-time checks only)."""
+    env = {**free.kin.params, **dict(zip(sig.q, q))}
+    return _evaluate(free.kin, sig.defs + sig.trig_defs, list(sig.qp), env)

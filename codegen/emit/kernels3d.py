@@ -19,7 +19,8 @@ import sympy as sp
 from codegen.derive.derivation import Derivation
 from codegen.derive.kinematics3d import output_exprs
 from codegen.derive.spatial_sigma import det_psi_sign
-from codegen.emit.linalg import HouseholderQR, spd_solve
+from codegen.derive.spatial_closed import platform_legs
+from codegen.emit.linalg import HouseholderQR, LegPlatformSolve, spd_solve
 from codegen.emit.to_casadi import Translator
 
 
@@ -57,11 +58,13 @@ def register_spatial(der: Derivation):
 
     sign = det_psi_sign(mech)
 
-    def reduced(t: Translator):
-        """ρ, q̇' = ρ q̇, ρ̇, det ψ_q', and the reduced D, C, g; binds q̇' in t."""
+    def reduced(t: Translator, blocks=None):
+        """ρ, q̇' = ρ q̇, ρ̇, det ψ_q', and the reduced D, C, C q̇, g; binds q̇' in t.
+
+        φ_p is factored by Householder QR, or with `blocks` (a platform on three legs) solved by them."""
         Jq = _matrix(t, free.phi_q)
         Jp = Jq[:, passive]
-        qr = HouseholderQR(Jp)
+        qr = HouseholderQR(Jp) if blocks is None else LegPlatformSolve(Jp, *blocks)
         rho_p = qr.solve(-Jq[:, indep])
         rho = ca.SX(n_full, n)
         for r, i in enumerate(indep):
@@ -79,10 +82,16 @@ def register_spatial(der: Derivation):
         D = ca.mtimes([rho.T, Dp, rho])
         C = ca.mtimes([rho.T, _matrix(t, free.C), rho]) + ca.mtimes([rho.T, Dp, rho_dot])
         g = ca.mtimes(rho.T, _matrix(t, free.g))
-        return D, C, ca.mtimes(C, qd), g, sign * qr.det
+        if blocks is None:
+            return D, C, ca.mtimes(C, qd), g, sign * qr.det
+        # C q̇ = ρᵀ (C' q̇' + D' ρ̇ q̇), ρ̇_p q̇ = φ_p⁻¹ (−φ̇_q' q̇'): one right side, not C's n columns
+        rho_dot_qd = ca.SX(n_full, 1)
+        rho_dot_qd[passive, 0] = qr.solve(-ca.mtimes(_matrix(t, free.phi_q_dot), qdp))
+        Cqd = ca.mtimes(rho.T, ca.mtimes(_matrix(t, free.C), qdp) + ca.mtimes(Dp, rho_dot_qd))
+        return D, C, Cqd, g, sign * qr.det
 
     t_model = translator(trig=True)
-    D, C, Cqd, g, det = reduced(t_model)
+    D, C, Cqd, g, det = reduced(t_model, _blocks(free, passive) if der.sig.kind == "closed" else None)
     qdd, pivots = spd_solve(D, tau - Cqd - g)
     poses = t_model.matrix(output_exprs(kin)) if mech.outputs else ca.SX(0, 1)
     tail = [
@@ -167,3 +176,18 @@ def _closed_specs(der: Derivation, revolute, qp, cs, qd, tau, t_model: Translato
     gravity = fused[1]
     fused[1] = (gravity[0], gravity[1], gravity[2], gravity[3][:-1] + [("g", g0)])
     return specs + fused, model_angles
+
+
+def _blocks(free, passive: list[int]):
+    """(legs, platform) as columns of φ_p for LegPlatformSolve, or None (then QR) unless each leg's columns
+    are structurally zero outside its loop's three rows."""
+    found = platform_legs(free)
+    if found is None:
+        return None
+    legs, slides = found
+    col = {j: k for k, j in enumerate(passive)}
+    for i, pair in enumerate(legs):
+        for j in pair:
+            if any(free.phi_q[r, j] != 0 for r in range(free.phi_q.rows) if r // 3 != i):
+                return None
+    return [tuple(col[j] for j in pair) for pair in legs], tuple(col[j] for j in slides)

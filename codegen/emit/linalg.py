@@ -85,3 +85,72 @@ class HouseholderQR:
                 x[i] = acc / nonzero(self.R[i][i])
             cols.append(ca.vertcat(*x))
         return ca.horzcat(*cols) if cols else ca.SX(m, 0)
+
+
+def _cross(a: list, b: list) -> list:
+    return [a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]]
+
+
+def _dot(a: list, b: list) -> ca.SX:
+    return a[0] * b[0] + a[1] * b[1] + a[2] * b[2]
+
+
+def _permutation_sign(order: list[int]) -> int:
+    sign, seen = 1, list(order)
+    for i in range(len(seen)):
+        while seen[i] != i:
+            j = seen[i]
+            seen[i], seen[j] = seen[j], seen[i]
+            sign = -sign
+    return sign
+
+
+class LegPlatformSolve:
+    """A X = B for the 9 x 9 loop Jacobian of a platform on three legs (derive.spatial_closed), by its blocks.
+
+    Loop i's 3 rows are non-zero only in its leg's 2 columns, U_i = [c_1 c_2], and the
+    platform's 3 columns, P_i. With n_i = c_1 × c_2 (normal to U_i), Q_i = [c_1 c_2 n_i] has
+    det Q_i = |n_i|² and Q_i⁻¹'s rows (c_2 × n_i, n_i × c_1, n_i)/|n_i|². Its last row
+    eliminates the leg: M X_p = (n_iᵀ B_i)_i with M's rows n_iᵀ P_i (3 x 3, by its adjugate),
+    then each leg's 2 rows X_i = (c_2 × n_i, n_i × c_1)ᵀ (B_i − P_i X_p)/|n_i|². So
+    det A = ± det M (the sign of the rows' and columns' permutation into block order), zero
+    exactly where A is singular: at a leg's gimbal lock n_i = 0, or where the n_iᵀP_i are
+    dependent. Divisors are guarded by nonzero(), as HouseholderQR's; the C refuses det = 0.
+    """
+
+    def __init__(self, A: ca.SX, legs: list[tuple[int, int]], platform: tuple[int, int, int]) -> None:
+        self.legs, self.platform = legs, platform
+        self.c = [[[A[3 * i + r, j] for r in range(3)] for j in cols] for i, cols in enumerate(legs)]
+        self.P = [[[A[3 * i + r, j] for j in platform] for r in range(3)] for i in range(len(legs))]
+        self.n = [_cross(c1, c2) for c1, c2 in self.c]
+        self.nn = [nonzero(_dot(n, n)) for n in self.n]
+        M = [[sum((self.n[i][r] * self.P[i][r][k] for r in range(1, 3)), self.n[i][0] * self.P[i][0][k])
+              for k in range(3)] for i in range(3)]
+        adj = [[M[(j + 1) % 3][(i + 1) % 3] * M[(j + 2) % 3][(i + 2) % 3]
+                - M[(j + 1) % 3][(i + 2) % 3] * M[(j + 2) % 3][(i + 1) % 3] for j in range(3)] for i in range(3)]
+        det_m = sum((M[0][k] * adj[k][0] for k in range(1, 3)), M[0][0] * adj[0][0])
+        self.adj, self.det_m = adj, nonzero(det_m)
+        # rows in block order: each loop's first two rows, then the three third rows; columns: legs, platform
+        rows = [3 * i + r for i in range(3) for r in range(2)] + [3 * i + 2 for i in range(3)]
+        cols = [j for pair in legs for j in pair] + list(platform)
+        self.det = _permutation_sign(rows) * _permutation_sign(cols) * det_m
+
+    def solve(self, B: ca.SX) -> ca.SX:
+        """X with A X = B (B: 9 x r)."""
+        out = []
+        for col in range(B.size2()):
+            b = [[B[3 * i + r, col] for r in range(3)] for i in range(3)]
+            rhs = [_dot(self.n[i], b[i]) for i in range(3)]
+            xp = [sum((self.adj[k][i] * rhs[i] for i in range(1, 3)), self.adj[k][0] * rhs[0]) / self.det_m
+                  for k in range(3)]
+            x = [ca.SX(0)] * 9
+            for k, j in enumerate(self.platform):
+                x[j] = xp[k]
+            for i, (j1, j2) in enumerate(self.legs):
+                r = [b[i][row] - sum((self.P[i][row][k] * xp[k] for k in range(1, 3)), self.P[i][row][0] * xp[0])
+                     for row in range(3)]
+                c1, c2 = self.c[i]
+                x[j1] = _dot(_cross(c2, self.n[i]), r) / self.nn[i]
+                x[j2] = _dot(_cross(self.n[i], c1), r) / self.nn[i]
+            out.append(ca.vertcat(*x))
+        return ca.horzcat(*out)

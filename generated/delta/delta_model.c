@@ -68,7 +68,7 @@ static void delta__sigma(const double *q, const double *cq, double *reach, doubl
     const casadi_real *arg[2] = { q, cq };
     casadi_real *res[7] = { reach, margin, qp, cs, rc, det, side };
     casadi_int iw[1];
-    casadi_real w[54];
+    casadi_real w[52];
     (void)delta_k_sigma(arg, res, iw, w, 0);
 }
 
@@ -88,7 +88,7 @@ static void delta__coriolis(const double *qp, const double *cs, const double *qd
     const casadi_real *arg[3] = { qp, cs, qdot };
     casadi_real *res[1] = { C };
     casadi_int iw[1];
-    casadi_real w[313];
+    casadi_real w[294];
     (void)delta_k_coriolis(arg, res, iw, w, 0);
 }
 
@@ -118,7 +118,7 @@ static void delta__sigma_model(const double *q, const double *cq, const double *
     const casadi_real *arg[3] = { q, cq, qdot };
     casadi_real *res[9] = { reach, margin, qp, rc, det, side, D, Cqdot, g };
     casadi_int iw[1];
-    casadi_real w[310];
+    casadi_real w[240];
     (void)delta_k_sigma_model(arg, res, iw, w, 0);
 }
 
@@ -128,7 +128,7 @@ static void delta__sigma_gravity(const double *q, const double *cq, double *reac
     const casadi_real *arg[2] = { q, cq };
     casadi_real *res[7] = { reach, margin, qp, rc, det, side, g };
     casadi_int iw[1];
-    casadi_real w[138];
+    casadi_real w[82];
     (void)delta_k_sigma_gravity(arg, res, iw, w, 0);
 }
 
@@ -138,7 +138,7 @@ static void delta__sigma_dynamics(const double *q, const double *cq, const doubl
     const casadi_real *arg[4] = { q, cq, qdot, tau };
     casadi_real *res[8] = { reach, margin, qp, rc, det, side, qddot, pivots };
     casadi_int iw[1];
-    casadi_real w[322];
+    casadi_real w[240];
     (void)delta_k_sigma_dynamics(arg, res, iw, w, 0);
 }
 
