@@ -204,3 +204,10 @@ def test_reference_chooses_the_branch(tmp_path):
 def test_newton_mechanism_refuses_mirror():
     with pytest.raises(SpecError, match="mirror mode needs a closed-form sigma"):
         derive(mechanism_mod.load("stewart"), Options(assembly="mirror"))
+
+
+def test_certification_refuses_a_spatial_closed_form():
+    # interval certification reads the planar reduced model; for the Delta it must refuse, not crash
+    from codegen.analysis.gain_bounds import Model
+    with pytest.raises(SpecError, match="spatial mechanism is not implemented"):
+        Model(derive(mechanism_mod.load("delta")))

@@ -40,6 +40,9 @@ class Model:
         if d.sig.kind != "closed":
             raise SpecError(f"{d.mech.source}: certification needs a closed-form sigma (interval bounds "
                             "of a Newton solve are not implemented)")
+        if d.red is None:
+            raise SpecError(f"{d.mech.source}: certification of a spatial mechanism is not implemented (its "
+                            "reduced model is a numeric solve in the kernels, with no symbolic form to bound)")
         self.d = d
         red, kin = d.red, d.kin
         full: dict[sp.Symbol, sp.Expr] = {}
