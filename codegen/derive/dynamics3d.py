@@ -50,6 +50,10 @@ class FreeDynamics3D:
     phi: sp.Matrix        # m x 1, m: per loop p_a − p_b
     phi_q: sp.Matrix      # m x n'
     phi_q_dot: sp.Matrix  # m x n', d/dt φ_q'
+    # the same products as vectors, formed without the matrices: C'(q', q̇') q̇' (n' x 1) and φ̇_q' q̇' (m x 1),
+    # each body's bias acceleration once (J̇ q̇' = Σ_k J̇_k q̇'_k) rather than n'² entries times q̇'
+    Cqd: sp.Matrix | None = None
+    phi_bias: sp.Matrix | None = None
 
 
 class _Builder:
@@ -159,6 +163,8 @@ def free_dynamics3d(kin: Kinematics3D) -> FreeDynamics3D:
     gvec = sp.Matrix([param(p, internal_name("g", a), v) for a, v in zip(AXES, mech.gravity)])
     D = sp.zeros(n, n)
     C = sp.zeros(n, n)
+    Cqd = sp.zeros(n, 1)
+    qd = kin.qdot
     g = sp.zeros(n, 1)
     V = sp.Integer(0)
     for link in mech.links:
@@ -175,6 +181,9 @@ def free_dynamics3d(kin: Kinematics3D) -> FreeDynamics3D:
                     D[i, j] += m * _dot(ci, cj)
                 C[i, j] += m * _dot(ci, Jvd[j])
         V -= m * _dot(gvec, b.point(com))
+        bias = b.define(("acc", link.name), sum((Jvd[j] * qd[j] for j, _ in Jv), sp.zeros(3, 1)), rates=True)
+        for i, ci in Jv:
+            Cqd[i] += m * _dot(ci, bias)
         if all(x == 0.0 for row in link.inertia for x in row):
             continue
         frame = kin.frames[link.name]
@@ -193,6 +202,11 @@ def free_dynamics3d(kin: Kinematics3D) -> FreeDynamics3D:
                 if j >= i:
                     D[i, j] += _dot(di, IJ[j])
                 C[i, j] += _dot(di, Iw * b.axis_rate(j)) + _dot(di, wIw * b.axis(j))
+        # Σ_j (Iw ḋ_j + [ω]× Iw d_j) q̇'_j = Iw α + ω × Iw ω, α = Σ_j ḋ_j q̇'_j (ω = Σ_j d_j q̇'_j)
+        alpha = sum((b.axis_rate(j) * qd[j] for j in revs), sp.zeros(3, 1))
+        h = b.define(("h", link.name), Iw * alpha + wIw * w, rates=True)
+        for i in revs:
+            Cqd[i] += _dot(b.axis(i), h)
     for i in range(n):
         for j in range(i):
             D[i, j] = D[j, i]
@@ -200,7 +214,7 @@ def free_dynamics3d(kin: Kinematics3D) -> FreeDynamics3D:
         if j.motor_inertia:
             c = mech.coordinates.index(j.coordinates[0])
             D[c, c] += param(p, internal_name("Im", j.name), j.motor_inertia)
-    rows, jac, jac_dot = [], [], []
+    rows, jac, jac_dot, bias_rows = [], [], [], []
     for lp in mech.loops:
         rows += list(b.point(lp.a) - b.point(lp.b))
         J = sp.zeros(3, n)
@@ -212,7 +226,9 @@ def free_dynamics3d(kin: Kinematics3D) -> FreeDynamics3D:
                 Jd[:, k] += sign * col
         jac.append(J)
         jac_dot.append(Jd)
+        bias_rows += list(Jd * qd)
     phi = sp.Matrix(rows)
     phi_q = sp.Matrix.vstack(*jac) if jac else sp.zeros(0, n)
     phi_q_dot = sp.Matrix.vstack(*jac_dot) if jac_dot else sp.zeros(0, n)
-    return FreeDynamics3D(kin, tuple(b.defs), tuple(b.rate_defs), D, C, g, V, phi, phi_q, phi_q_dot)
+    return FreeDynamics3D(kin, tuple(b.defs), tuple(b.rate_defs), D, C, g, V, phi, phi_q, phi_q_dot, Cqd,
+                          sp.Matrix(bias_rows))

@@ -86,8 +86,8 @@ def register_spatial(der: Derivation):
             return D, C, ca.mtimes(C, qd), g, sign * qr.det
         # C q̇ = ρᵀ (C' q̇' + D' ρ̇ q̇), ρ̇_p q̇ = φ_p⁻¹ (−φ̇_q' q̇'): one right side, not C's n columns
         rho_dot_qd = ca.SX(n_full, 1)
-        rho_dot_qd[passive, 0] = qr.solve(-ca.mtimes(_matrix(t, free.phi_q_dot), qdp))
-        Cqd = ca.mtimes(rho.T, ca.mtimes(_matrix(t, free.C), qdp) + ca.mtimes(Dp, rho_dot_qd))
+        rho_dot_qd[passive, 0] = qr.solve(-t.matrix(free.phi_bias))
+        Cqd = ca.mtimes(rho.T, t.matrix(free.Cqd) + ca.mtimes(Dp, rho_dot_qd))
         return D, C, Cqd, g, sign * qr.det
 
     t_model = translator(trig=True)

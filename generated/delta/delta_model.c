@@ -118,7 +118,7 @@ static void delta__sigma_model(const double *q, const double *cq, const double *
     const casadi_real *arg[3] = { q, cq, qdot };
     casadi_real *res[9] = { reach, margin, qp, rc, det, side, D, Cqdot, g };
     casadi_int iw[1];
-    casadi_real w[240];
+    casadi_real w[239];
     (void)delta_k_sigma_model(arg, res, iw, w, 0);
 }
 
@@ -138,7 +138,7 @@ static void delta__sigma_dynamics(const double *q, const double *cq, const doubl
     const casadi_real *arg[4] = { q, cq, qdot, tau };
     casadi_real *res[8] = { reach, margin, qp, rc, det, side, qddot, pivots };
     casadi_int iw[1];
-    casadi_real w[240];
+    casadi_real w[235];
     (void)delta_k_sigma_dynamics(arg, res, iw, w, 0);
 }
 
