@@ -211,3 +211,46 @@ def test_certification_refuses_a_spatial_closed_form():
     from codegen.analysis.gain_bounds import Model
     with pytest.raises(SpecError, match="spatial mechanism is not implemented"):
         Model(derive(mechanism_mod.load("delta")))
+
+
+def _phi_p(passive: np.ndarray, theta: np.ndarray) -> np.ndarray:
+    """∂φ/∂(passive coordinates) of the test's own loop equations, by the complex step (exact to rounding)."""
+    h = 1e-30
+    cols = []
+    for k in range(9):
+        x = passive.astype(complex)
+        x[k] += 1j * h
+        cols.append(np.imag(loop_residual(x, theta)) / h)
+    return np.array(cols).T
+
+
+def test_det_is_the_loop_jacobians(lib, points):
+    # det ψ_q' = sign · det φ_p, with ψ_q' = [φ_q'; (0 I)] in q' order: the sign is that of the permutation
+    # putting q' in (passive, independent) order; φ_p here from the test's FK, not from ccgen's blocks
+    q = points[0][:50]
+    det, st = lib.det(q)
+    qp, _ = lib.sigma(q)
+    assert (st == OK).all()
+    order = [1, 2, 4, 5, 7, 8, 9, 10, 11, 0, 3, 6]
+    sign = round(np.linalg.det(np.eye(12)[order]))
+    for i in range(len(q)):
+        passive = qp[i, [1, 2, 4, 5, 7, 8, 9, 10, 11]]
+        want = sign * np.linalg.det(_phi_p(passive, q[i]))
+        # both are determinants of the same well-scaled 9 x 9 matrix (entries below 1 m): rounding only
+        assert det[i] == pytest.approx(want, rel=1e-10, abs=1e-15)
+
+
+def test_branch_rule_holds_by_construction(lib):
+    # the rule with a reference is sign(det ψ_q') = the reference's; det ψ_q' = ± sign(t) Π sign(γ_i) |...|
+    # on the closed form (docs/mechanisms.md), so wherever the loops close and det is clear of the threshold
+    # the C accepts (never WRONG_BRANCH), and the accepted q' closes the loops
+    rng = np.random.default_rng(11)
+    q = rng.uniform(-np.pi, np.pi, (600, 3))
+    qp, st = lib.sigma(q)
+    assert set(np.unique(st)) <= {OK, NO_ASSEMBLY, 3}          # 3: NEAR_SINGULAR
+    ok = st == OK
+    assert ok.sum() > 200
+    for i in np.flatnonzero(ok):
+        _, tips = leg_fk(qp[i])
+        # far from home the geometry is worse conditioned, but the FK of the returned q' is exact to rounding
+        assert np.abs(tips - platform_points(qp[i, 9:])).max() < 1e-12
