@@ -31,13 +31,9 @@ def _rot(axis, angle) -> np.ndarray:
     return np.eye(3) + np.sin(angle) * K + (1 - np.cos(angle)) * K @ K
 
 
-def _joints() -> dict:
-    return {j["name"]: j for j in TOML["joint"]}
-
-
-def leg_fk(qp: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+def leg_fk(qp: np.ndarray, data: dict = TOML) -> tuple[np.ndarray, np.ndarray]:
     """(elbows B_i, forearm tips) from the file's joints: child = parent · T(position) · M(q) · orientation."""
-    j, links = _joints(), {lk["name"]: lk for lk in TOML["link"]}
+    j, links = {jt["name"]: jt for jt in data["joint"]}, {lk["name"]: lk for lk in data["link"]}
     B, tips = [], []
     for i in (1, 2, 3):
         arm, uj = j[f"theta{i}"], j[f"b{i}"]
@@ -55,20 +51,20 @@ def platform_points(P: np.ndarray) -> np.ndarray:
     return np.array([P + np.array(pts[f"c{i}"]) for i in (1, 2, 3)])
 
 
-def loop_residual(passive: np.ndarray, theta: np.ndarray) -> np.ndarray:
+def loop_residual(passive: np.ndarray, theta: np.ndarray, data: dict = TOML) -> np.ndarray:
     qp = np.concatenate([[theta[0], *passive[0:2], theta[1], *passive[2:4], theta[2], *passive[4:6]], passive[6:]])
-    _, tips = leg_fk(qp)
+    _, tips = leg_fk(qp, data)
     return (tips - platform_points(passive[6:])).ravel()
 
 
-def newton_sigma(theta: np.ndarray, steps: int = 10) -> np.ndarray:
+def newton_sigma(theta: np.ndarray, steps: int = 10, data: dict = TOML) -> np.ndarray:
     """q' with the loops closed, continued from the [assembly] reference (q = 0) in `steps` stages."""
-    ref = np.array(TOML["assembly"]["reference"])
+    ref = np.array(data["assembly"]["reference"])
     x = np.concatenate([ref[[1, 2, 4, 5, 7, 8]], ref[9:]])
     for k in range(1, steps + 1):
-        sol = root(loop_residual, x, args=(theta * k / steps,), method="hybr", options={"xtol": 1e-15})
+        sol = root(loop_residual, x, args=(theta * k / steps, data), method="hybr", options={"xtol": 1e-15})
         x = sol.x
-    assert np.abs(loop_residual(x, theta)).max() < 1e-14    # closed to rounding, or the route failed here
+    assert np.abs(loop_residual(x, theta, data)).max() < 1e-14    # closed to rounding, or the route failed here
     return np.concatenate([[theta[0], *x[0:2], theta[1], *x[2:4], theta[2], *x[4:6]], x[6:]])
 
 
@@ -254,3 +250,25 @@ def test_branch_rule_holds_by_construction(lib):
         _, tips = leg_fk(qp[i])
         # far from home the geometry is worse conditioned, but the FK of the returned q' is exact to rounding
         assert np.abs(tips - platform_points(qp[i, 9:])).max() < 1e-12
+
+
+def test_general_universal_axes(tmp_path):
+    # subproblem 2 in general: each universal's second axis tilted towards its first (a1·a2 ≠ 0) and out of
+    # the plane normal to the forearm (a2·v ≠ 0); the reference (q = 0, every angle 0) still closes, since
+    # the rest pose does not depend on the axes. σ, evaluated as generated, against the scipy Newton.
+    import copy
+    from codegen.derive.spatial_closed import closed_qp
+    from helpers import write_toml
+    data = copy.deepcopy(TOML)
+    for jt in data["joint"]:
+        if jt.get("kind") == "universal":
+            a1, a2 = np.array(jt["axes"][0]), np.array(jt["axes"][1])
+            tilted = a2 + 0.35 * a1 + 0.2 * np.array(jt["orientation"])[:, 0]
+            jt["axes"][1] = [float(x) for x in tilted / np.linalg.norm(tilted)]
+    d = derive(mechanism_mod.load(str(write_toml(data, tmp_path / "delta_tilted.toml"))))
+    assert d.sig.kind == "closed"
+    rng = np.random.default_rng(17)
+    for th in rng.uniform(-0.4, 0.4, (25, 3)):
+        got = np.array(closed_qp(d.free, d.sig, list(th)))
+        # 1e-11: both solve well-conditioned equations to rounding; the tilted joints' angles grow to ~1 rad
+        assert np.abs(got - newton_sigma(th, data=data)).max() < 1e-11

@@ -184,7 +184,7 @@ def _build(free: FreeDynamics3D, legs, slides, A: np.ndarray, cs: list[np.ndarra
     solved: dict[int, sp.Expr] = {i: s[r] for r, i in enumerate(slides)}
     trig: dict[int, tuple[sp.Expr, sp.Expr]] = {}
     reach = []
-    for k, ((leg, plat, j), (B, R, v), c) in enumerate(zip(legs, frames, cs)):
+    for k, ((_, _, j), (B, R, v), c) in enumerate(zip(legs, frames, cs)):
         a1, a2 = (np.array(x, dtype=float) for x in j.axes)
         cphi, n = float(a1 @ a2), np.cross(a1, a2)
         pv = v - a2 * (a2 @ v)                      # p', constant
@@ -216,10 +216,11 @@ def _build(free: FreeDynamics3D, legs, slides, A: np.ndarray, cs: list[np.ndarra
 
 
 def _evaluate(kin, defs, exprs, env) -> list[float]:
+    """`exprs` as floats, `defs` evaluated in order from `env` (generation-time checks only)."""
     vals = dict(env)
     for sym, e in defs:
         vals[sym] = e.xreplace(vals)
-    return [complex(sp.N(x.xreplace(vals))).real for x in exprs]
+    return [float(x.xreplace(vals)) for x in exprs]
 
 
 def closed_parameterization(free: FreeDynamics3D, newton: Sigma, mirror: bool = False) -> Sigma | None:
