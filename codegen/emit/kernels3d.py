@@ -107,7 +107,7 @@ def register_spatial(der: Derivation):
     g0 = ca.substitute(g, qd, ca.DM.zeros(n))
     if der.sig.kind == "closed":
         specs, model_angles = _closed_specs(der, revolute, qp, cs, qd, tau, t_model, tail,
-                                            [_row_major(D), Cqd, g, qdd, pivots, det, g0],
+                                            [_row_major(D), Cqd, g0, qdd, pivots, det],
                                             ca.vertcat(_row_major(D), Cqd, g, det, _row_major(C), t_model(free.V),
                                                        poses))
     else:
@@ -163,7 +163,7 @@ def _closed_specs(der: Derivation, revolute, qp, cs, qd, tau, t_model: Translato
     rc = ca.vertcat(*[x for i in range(n_full) for x in (cl.units[i] if revolute[i] and i in passive else zero)])
     model_angles = any(ca.depends_on(model_outputs, qp[i]) for i in passive if revolute[i])
     into = ca.vertcat(*cl.qp_full) if model_angles else cl.qp_out
-    D, Cqd, g, qdd, pivots, det, g0 = ca.substitute(model, [qp, cs], [into, cs_units])
+    D, Cqd, g, qdd, pivots, det = ca.substitute(model, [qp, cs], [into, cs_units])
     # The reference fixes the branch, so the rule is det psi_q''s sign there (sigma.parameterization's with a
     # reference): >= 0 wherever the branch is the reference's
     side = sig.det_sign * det
@@ -172,10 +172,7 @@ def _closed_specs(der: Derivation, revolute, qp, cs, qd, tau, t_model: Translato
              ("residual", "phi(q') and its Jacobian in the dependent coordinates (row-major)",
               [("qp", qp), ("cs", cs)], [("phi", t_model.matrix(free.phi)), ("J", _row_major(Jp))])]
     specs += tail
-    fused = fused_specs(cl, rc, det, side, qd, tau, (D, Cqd, g, qdd, pivots))
-    gravity = fused[1]
-    fused[1] = (gravity[0], gravity[1], gravity[2], gravity[3][:-1] + [("g", g0)])
-    return specs + fused, model_angles
+    return specs + fused_specs(cl, rc, det, side, qd, tau, (D, Cqd, g, qdd, pivots)), model_angles
 
 
 def _blocks(free, passive: list[int]):
