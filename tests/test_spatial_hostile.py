@@ -170,20 +170,21 @@ def test_delta_sigma_is_the_lower_root_for_arm_angles_within_2_rad():
     assert np.max(np.abs(out[:, :3] - P)) <= 1e-9
 
 
-@pytest.mark.xfail(strict=True, reason="issue 13 §2/§3: the Delta's generic Newton σ (continued from the reference) "
-                   "leaves the lower root for arm angles beyond ~2 rad: it returns OK with the upper root, or with "
-                   "the platform above the base (z >= 0), where numeric_spatial's closed form (lower root, z < 0) "
-                   "gives another configuration or refuses. The closed-form three-sphere σ the issue asks for would fix it.")
 def test_delta_sigma_never_leaves_the_lower_root():
+    """Over the whole circle of arm angles, the C's σ is OK only on numeric_spatial's root (the lower one,
+    below the base): where the closed form's continuous root is not that one, its assembly rule refuses."""
     lib = lib_of("delta")
     q, verdict, P = _delta_scan()
     out, st = lib.outputs(q)
     ok = st == 0
     above = ok & (verdict == "above")         # the C's platform where the only roots are above the base
     other = ok & (verdict == "ok") & (np.abs(out[:, :3] - P).max(axis=1) > 1e-9)
+    refused = (~ok) & (verdict == "ok")
     print(f"\n  delta σ over the whole circle: {int(above.sum())} OK above the base, {int(other.sum())} OK on "
-          f"another root, of {len(q)}", end="")
+          f"another root, {int(refused.sum())} refused where numpy's lower root exists, of {len(q)}", end="")
     assert not above.any() and not other.any()
+    # the refusals there are the assembly rule's (WRONG_BRANCH), never a claim that the loops cannot close
+    assert set(_status(lib, st[refused])) <= {"WRONG_BRANCH"}
 
 
 def test_stewart_sigma_matches_numpy_where_both_assemble():

@@ -88,7 +88,7 @@ static void stewart__model(const double *qp, const double *cs, const double *qdo
     const casadi_real *arg[3] = { qp, cs, qdot };
     casadi_real *res[4] = { D, Cqdot, g, det };
     casadi_int iw[1];
-    casadi_real w[754];
+    casadi_real w[762];
     (void)stewart_k_model(arg, res, iw, w, 0);
 }
 
@@ -128,7 +128,7 @@ static void stewart__dynamics(const double *qp, const double *cs, const double *
     const casadi_real *arg[4] = { qp, cs, qdot, tau };
     casadi_real *res[3] = { qddot, det, pivots };
     casadi_int iw[1];
-    casadi_real w[647];
+    casadi_real w[643];
     (void)stewart_k_dynamics(arg, res, iw, w, 0);
 }
 
