@@ -236,14 +236,15 @@ def test_det_is_the_loop_jacobians(lib, points):
         assert det[i] == pytest.approx(want, rel=1e-10, abs=1e-15)
 
 
-def test_branch_rule_holds_by_construction(lib):
-    # the rule with a reference is sign(det ψ_q') = the reference's; det ψ_q' = ± sign(t) Π sign(γ_i) |...|
-    # on the closed form (docs/mechanisms.md), so wherever the loops close and det is clear of the threshold
-    # the C accepts (never WRONG_BRANCH), and the accepted q' closes the loops
+def test_accepted_sigma_closes_the_loops(lib):
+    # over the whole circle the statuses are the documented ones: the closed form's assembly rule (the
+    # platform and the sphere centres' normal on the reference's vertical side; spatial_closed._side_rule)
+    # refuses a pose on the other assembly as WRONG_BRANCH (test_spatial_hostile checks which), and every
+    # accepted q' closes the loops
     rng = np.random.default_rng(11)
     q = rng.uniform(-np.pi, np.pi, (600, 3))
     qp, st = lib.sigma(q)
-    assert set(np.unique(st)) <= {OK, NO_ASSEMBLY, 3}          # 3: NEAR_SINGULAR
+    assert set(np.unique(st)) <= {OK, NO_ASSEMBLY, 3, 12}      # 3: NEAR_SINGULAR, 12: WRONG_BRANCH
     ok = st == OK
     assert ok.sum() > 200
     for i in np.flatnonzero(ok):
