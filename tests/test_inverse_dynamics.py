@@ -25,7 +25,11 @@ def _draw(mech, rng, k=N):
     q = rng.uniform(-np.pi, np.pi, (k, n))
     ref = mech.assembly.reference
     if ref is not None:   # a Newton σ: half of the points near its reference, where it converges
-        q[: k // 2] = np.asarray(ref)[:n] + rng.uniform(-0.8, 0.8, (k // 2, n))
+        # ±0.8 rad about an angle, ±0.08 m about a length (Stewart's legs, ~1 m: its workspace near home)
+        kinds = dict(zip(mech.coordinates, mech.coordinate_kinds))
+        spread = np.array([0.8 if kinds[c] == "revolute" else 0.08 for c in mech.independent])
+        at = [mech.coordinates.index(c) for c in mech.independent]   # q's places in q' (Stewart's s_i: 2, 5, ..)
+        q[: k // 2] = np.asarray(ref)[at] + rng.uniform(-1.0, 1.0, (k // 2, n)) * spread
     qd = rng.uniform(-3.0, 3.0, (k, n))
     # a few refused q and q̇, for the mechanisms that assemble everywhere (the four-bar, the slider-crank)
     q[rng.random(k) < 0.02, 0] = 2 * INPUT_LIMIT
@@ -55,9 +59,13 @@ def test_status_is_the_models_and_failures_are_zero(name, lib):
     assert np.all(u[st != 0] == 0.0) and np.all(np.isfinite(u))
     assert seen.get("OK", 0) > 100 and len(seen) >= 2, "the draw must give both successes and failures"
     ok = st == 0
-    # The relation itself, computed apart in numpy from the model's outputs: rounding of n + 2 terms.
-    ref = np.einsum("kij,kj->ki", m["D"][ok], qdd[ok]) + m["Cqdot"][ok] + m["g"][ok]
-    assert np.max(np.abs(u[ok] - ref) / (1.0 + np.abs(ref))) < 1e-14
+    # The relation itself, computed apart in numpy from the model's outputs: rounding of n + 2 terms, each
+    # sum ordered differently on the two sides, so 2 (n + 2) ε of the terms' size (Stewart's reach ~1e3 N
+    # and cancel, so relative to |u| it would not be a bound).
+    D, Cqd, g = m["D"][ok], m["Cqdot"][ok], m["g"][ok]
+    ref = np.einsum("kij,kj->ki", D, qdd[ok]) + Cqd + g
+    scale = np.einsum("kij,kj->ki", np.abs(D), np.abs(qdd[ok])) + np.abs(Cqd) + np.abs(g)
+    assert np.all(np.abs(u[ok] - ref) <= 2 * (qdd.shape[1] + 2) * np.finfo(float).eps * scale)
 
 
 def test_refused_qddot(name, lib):
