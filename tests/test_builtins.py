@@ -1,6 +1,8 @@
 """test_builtins.py - every built-in mechanism's compiled library against the independent generic numpy model.
 
-One suite, parametrized over codegen.spec.mechanism.builtin_names(). What differs between the
+One suite, parametrized over the planar built-ins of codegen.spec.mechanism.builtin_names() (the
+spatial ones, delta and stewart, are in test_builtins_spatial.py against tests/numeric_spatial.py:
+numeric_generic walks planar chains only). What differs between the
 mechanisms is data, in CASES: how the samples are drawn, the independent σ (a construction of
 this file's own, sharing no code with the C or codegen, polished by numeric_generic.sigma), the
 free run, the PD run, and the tolerances, each with its reason. Where C's σ is a Newton solve
@@ -22,8 +24,9 @@ import numeric_rpdr as nr
 from codegen.pipeline import library_for
 from codegen.spec.mechanism import Mechanism, builtin_names, load
 from helpers import angle_err, binding_of, frictionless_plant, report, rel, vec, wrap
+from test_builtins_spatial import SPATIAL_CASES
 
-MECHS = builtin_names()
+MECHS = [m for m in builtin_names() if load(m).dimension == 2]
 N_POINTS = 200
 QDD_MAX = 20.0               # rad/s² (m/s² for a slider): q̈ ~ U(−QDD_MAX, QDD_MAX), brisk for these sizes
 N_CONTINUATION = 40          # samples whose branch is re-derived by numeric continuation (reference rule)
@@ -174,8 +177,8 @@ CASES = {
 
 
 def test_every_builtin_has_a_case():
-    """A new built-in mechanism must bring its independent σ and runs here."""
-    assert sorted(CASES) == MECHS
+    """A new built-in mechanism must bring its independent σ and runs here (or, spatial, to test_builtins_spatial)."""
+    assert sorted(CASES) == MECHS and sorted([*CASES, *SPATIAL_CASES]) == builtin_names()
 
 
 def _newton(m: str) -> bool:
