@@ -68,9 +68,15 @@ def internal_symbol_names(der) -> set[str]:
     """Every symbol name in a derivation: parameters, velocities, definitions and whatever they contain."""
     kin, red, sig = der.kin, der.red, der.sig
     exprs = list(kin.params) + list(kin.qdot) + list(kin.q)
-    for sym, expr in (*red.defs, *sig.defs, *sig.trig_defs):
+    if red is None:     # spatial: no reduced expressions (ρ is solved in the kernels); the free system's
+        free = der.free
+        defs = (*free.defs, *free.rate_defs)
+        exprs += [*free.D, *free.C, *free.g, free.V, *free.phi, *free.phi_q, *free.phi_q_dot]
+    else:
+        defs = red.defs
+        exprs += [*red.D, *red.C, *red.Cqd, *red.g, red.V, *red.phi, *red.free.D, *red.free.C, *red.free.g]
+    for sym, expr in (*defs, *sig.defs, *sig.trig_defs):
         exprs += [sym, expr]
-    exprs += [*red.D, *red.C, *red.Cqd, *red.g, red.V, *red.phi, *red.free.D, *red.free.C, *red.free.g]
     if sig.qp is not None:
         exprs += list(sig.qp)
     return {s.name for e in exprs for s in sp.sympify(e).free_symbols}
