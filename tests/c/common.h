@@ -284,8 +284,54 @@ static const double MD_REGION_MAX[N] = { 1.5 };
 #define MD_N_SINGULAR 0
 static const double MD_SINGULAR[1][N] = { { 0.0 } };
 #define MD_HAS_OUT 1
+#elif defined(DELTA_H)
+#ifdef DELTA_DT_MIN
+#define MD_DT_MIN DELTA_DT_MIN
+#endif
+/* Clavel's Delta: home q = 0 (the platform 0.377 m below the base, |det psi_q'| = 0.026); OUT: the three
+ * spheres |P + r_p u_i - B_i| = L_f have no common point (tests/test_numeric_spatial.py). */
+static const double MD_HOME[N] = { 0.0, 0.0, 0.0 };
+static const double MD_START[N] = { -0.2, 0.1, 0.0 };
+static const double MD_GOAL[N] = { 0.4, 0.2, 0.5 };
+static const double MD_OUT[N] = { 0.86, -1.45, -2.88 };
+static const double MD_KP[N] = { 2.0, 2.0, 2.0 };
+static const double MD_KV[N] = { 0.6, 0.6, 0.6 };
+static const double MD_TORQUE[N] = { 5.0, 5.0, 5.0 };
+static const double MD_REGION_MIN[N] = { -0.8, -0.8, -0.8 };
+static const double MD_REGION_MAX[N] = { 1.0, 1.0, 1.0 };
+#define MD_SAFETY_DET 1e-3
+#define MD_N_SINGULAR 0
+static const double MD_SINGULAR[1][N] = { { 0.0, 0.0, 0.0 } };
+#define MD_HAS_OUT 1
+#elif defined(STEWART_H)
+#ifdef STEWART_DT_MIN
+#define MD_DT_MIN STEWART_DT_MIN
+#endif
+/* The 6-UPS Stewart platform, q = leg lengths (m): home (0, 0, 0.9) m, identity, every leg 0.9435000682907598 m
+ * (|det psi_q'| = 0.012); OUT: leg 1 2 m longer than the others allow (|B1 - B2| + s2 + |W2 - W1| < 2 m). */
+#define SH 0.9435000682907598
+static const double MD_HOME[N] = { SH, SH, SH, SH, SH, SH };
+static const double MD_START[N] = { SH + 0.02, SH - 0.01, SH + 0.015, SH, SH - 0.02, SH + 0.01 };
+static const double MD_GOAL[N] = { SH + 0.03, SH - 0.02, SH + 0.04, SH + 0.01, SH - 0.03, SH + 0.02 };
+static const double MD_OUT[N] = { SH + 2.0, SH, SH, SH, SH, SH };
+static const double MD_KP[N] = { 5000.0, 5000.0, 5000.0, 5000.0, 5000.0, 5000.0 };
+static const double MD_KV[N] = { 1200.0, 1200.0, 1200.0, 1200.0, 1200.0, 1200.0 };
+static const double MD_TORQUE[N] = { 3000.0, 3000.0, 3000.0, 3000.0, 3000.0, 3000.0 };   /* > 2 KV: the harness's unsaturated damping */
+static const double MD_REGION_MIN[N] = { SH - 0.2, SH - 0.2, SH - 0.2, SH - 0.2, SH - 0.2, SH - 0.2 };
+static const double MD_REGION_MAX[N] = { SH + 0.2, SH + 0.2, SH + 0.2, SH + 0.2, SH + 0.2, SH + 0.2 };
+#undef SH
+#define MD_SAFETY_DET 1e-3
+#define MD_N_SINGULAR 0
+static const double MD_SINGULAR[1][N] = { { 0.0, 0.0, 0.0, 0.0, 0.0, 0.0 } };
+#define MD_HAS_OUT 1
+#define MD_Q_PERIODIC 0   /* q are lengths: sigma is not 2 pi periodic in them */
 #else
 #error "no configuration table for this mechanism in tests/c/common.h"
+#endif
+
+/* Whether sigma is 2 pi periodic in every independent coordinate (all of them revolute): the default. */
+#ifndef MD_Q_PERIODIC
+#define MD_Q_PERIODIC 1
 #endif
 
 /* The shortest sample interval the controller accepts: the header's DT_MIN where it

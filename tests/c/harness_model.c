@@ -168,8 +168,8 @@ void g_model_points(void)
             CHECK(same, "sigma_from(nearby guess): the same q' as the cold solve");
         }
     }
-    /* sigma is 2 pi periodic in every (revolute) independent coordinate */
-    for (k = 0; k < 3; ++k) {
+    /* sigma is 2 pi periodic in every (revolute) independent coordinate; not in a length (MD_Q_PERIODIC 0) */
+    for (k = 0; k < (MD_Q_PERIODIC ? 3 : 0); ++k) {
         const double *base = k == 0 ? MD_HOME : k == 1 ? MD_START : MD_GOAL;
         for (i = 0; i < N; ++i) {
             int j, same = 1;
