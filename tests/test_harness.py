@@ -3,7 +3,7 @@
 Every build goes through the Makefile's rules into build/ (never generated/ or tests/):
   build/harness/<m>-asan   tests/c/harness*.c under ASan + UBSan (+ float-divide-by-zero), no recovery
   build/harness/<m>-vg     the same harness, -O1 -g, no sanitizers, run under valgrind
-  build/soak/<m>-soak      10^6 controller samples against the plant with injected faults (-O2)
+  build/soak/<m>-soak      10^6 controller samples (2e5 for the spatial built-ins) against the plant with injected faults (-O2)
 The jobs (build, then run) are started together on a small thread pool, so that the
 valgrind runs, the soaks and the sanitizer runs overlap on a 2-core machine. The libFuzzer
 target is run by `make fuzz` only (`make test` runs it after pytest), not here as well.
@@ -32,6 +32,13 @@ MECHS = builtin_names()                 # every built-in, as the Makefile's C_ME
 VALGRIND_MECHS = ["rpdr", "rrr3"]
 DATA_MECHS = ["mylinkout", "rrr3out"]   # tests/data mechanisms with `outputs`, as the Makefile's DATA_C_MECHS
 SOAK_SAMPLES = 1_000_000
+# The spatial built-ins soak for 200 000 samples: one episode of every fault type (cycles 1-8 of 20 000; the
+# last 10 % are fault-free). 10^6 would take 236 s (stewart) and 83 s (delta) of the test budget.
+SPATIAL_SOAK = {"delta": 200_000, "stewart": 200_000}
+
+
+def soak_samples(m: str) -> int:
+    return SPATIAL_SOAK.get(m, SOAK_SAMPLES)
 BUILD = ROOT / "build"
 
 # the statuses of the headers (identical for every mechanism)
@@ -87,7 +94,7 @@ def job_soak(m: str) -> dict:
     if fail:
         return fail
     log = BUILD / "soak" / f"{m}.bin"
-    res = _run([str(BUILD / "soak" / f"{m}-soak"), str(log), str(SOAK_SAMPLES)], timeout=600)
+    res = _run([str(BUILD / "soak" / f"{m}-soak"), str(log), str(soak_samples(m))], timeout=600)
     res["log"] = log
     return res
 
@@ -231,8 +238,9 @@ def test_soak_with_injected_faults(jobs, job):
           + "\n".join("    " + ln for ln in res["stdout"].splitlines()[1:]), end="")
 
     # nothing lost: every sample, in order, each with a documented status
-    assert log["count"] == SOAK_SAMPLES
-    assert np.array_equal(r["seq"], np.arange(SOAK_SAMPLES, dtype=np.int32)), "a sample is missing or out of order"
+    n = soak_samples(m)
+    assert log["count"] == n
+    assert np.array_equal(r["seq"], np.arange(n, dtype=np.int32)), "a sample is missing or out of order"
     assert set(np.unique(st).tolist()) <= DOCUMENTED, f"undocumented statuses {set(np.unique(st)) - DOCUMENTED}"
     assert np.all(r["plant"] == OK), "the plant failed during the soak"
     for col in ("q", "qdot", "u", "t"):
@@ -246,7 +254,7 @@ def test_soak_with_injected_faults(jobs, job):
     eps = episodes(fault)
     by_type = {name: [e for e in eps if e[0] == name] for name in EPISODE_LEN}
     for name, lst in by_type.items():
-        assert len(lst) >= 5, f"only {len(lst)} {name} episodes"
+        assert len(lst) >= (5 if n == SOAK_SAMPLES else 1), f"only {len(lst)} {name} episodes"
         for _, a, b in lst:
             n_fault = np.count_nonzero(fault[a:b + 1] == F[name])
             assert n_fault == EPISODE_LEN[name], f"{name} at {a}: {n_fault} samples, not {EPISODE_LEN[name]}"
@@ -276,7 +284,7 @@ def test_soak_with_injected_faults(jobs, job):
     err = np.abs(r["q"] - goal).max(axis=1)
     for name, a, b in eps:
         cycle_end = (a // CYCLE + 1) * CYCLE + FAULT_AT - 60          # the next kick
-        window = slice(b + 3000, min(cycle_end, SOAK_SAMPLES))
+        window = slice(b + 3000, min(cycle_end, n))
         assert err[window].max() < 1e-4, f"{name} at {a}: |q - goal| = {err[window].max():.3g} 3 s later"
         assert np.all(st[window] == OK), f"{name} at {a}: not OK 3 s later"
     # outside the episodes, and the sample after a tripped watchdog, nothing but OK
