@@ -21,7 +21,7 @@ from conftest import ROOT
 
 TEMPLATES = ROOT / "templates"
 GENERATED = ROOT / "generated"
-BUILT_INS = ("rpdr", "fourbar", "slidercrank", "rrr3")
+BUILT_INS = ("rpdr", "fourbar", "slidercrank", "rrr3", "delta", "stewart")
 STRUCTS = {"controller_config": "ControllerConfig", "controller": "Controller", "plant_config": "PlantConfig",
            "plant": "Plant", "simulation": "Simulation"}
 
@@ -64,7 +64,7 @@ def test_each_path_of_sigma_has_its_own_templates_and_none_holds_the_other():
 
 
 @pytest.mark.parametrize("name, path", [("rpdr", "closed"), ("fourbar", "closed"), ("slidercrank", "closed"),
-                                        ("rrr3", "newton")])
+                                        ("rrr3", "newton"), ("stewart", "newton")])
 def test_the_context_picks_the_path_the_derivation_chose(name, path):
     """rrr3's sigma has no closed form (three loops on one platform): its C is the Newton one; the others' closed."""
     model = (GENERATED / name / f"{name}_model.c").read_text(encoding="utf-8")
