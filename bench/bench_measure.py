@@ -24,7 +24,7 @@ from codegen.spec import mechanism
 
 ROOT = Path(__file__).resolve().parent.parent
 BENCH = ROOT / "bench"
-MECHANISMS = ("fourbar", "slidercrank", "rpdr", "rrr3")
+MECHANISMS = ("fourbar", "slidercrank", "rpdr", "rrr3", "delta", "stewart")   # every built-in, by size
 PAPER = ROOT / "experiments" / "paper.toml"
 IDEAL = ROOT / "experiments" / "paper_ideal.toml"     # what MuJoCo runs: exact velocity, no friction
 
@@ -65,7 +65,9 @@ def mechanism_points(name: str, lib: Any, n: int, seed: int = 7) -> tuple[np.nda
     for _ in range(50):
         m = 4 * n
         if ref is not None:
-            q = np.array([ref[i] for i in idx]) + rng.uniform(-0.2, 0.2, (m, len(idx)))
+            # ±0.2 rad about an angle, ±0.05 m about a length (Stewart's legs)
+            spread = np.array([0.2 if mech.coordinate_kinds[i] == "revolute" else 0.05 for i in idx])
+            q = np.array([ref[i] for i in idx]) + rng.uniform(-1.0, 1.0, (m, len(idx))) * spread
         else:
             q = rng.uniform(-np.pi, np.pi, (m, len(idx)))
         qd = rng.uniform(-5, 5, (m, len(idx)))
@@ -93,8 +95,8 @@ def c_bench(name: str, q: np.ndarray, qd: np.ndarray, repeats: int, tmp: Path) -
     out = subprocess.run([str(exe), str(pts), str(len(q)), str(repeats)], check=True, capture_output=True, text=True)
     res = json.loads(out.stdout)
     res["exe"], res["points_file"] = exe, pts
-    from codegen.derive.sigma import closed_form_possible
-    res["closed_form"] = closed_form_possible(mechanism.load(name))
+    from codegen.emit.kernels import derivation
+    res["closed_form"] = derivation(mechanism.load(name)).sig.kind == "closed"   # the path the C was emitted on
     return res
 
 
