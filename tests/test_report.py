@@ -52,3 +52,31 @@ def test_renders_in_headless_chromium(report, tmp_path):
     rgb = img[:, :, :3]
     coloured = (rgb.max(axis=2) - rgb.min(axis=2)) > 0.25
     assert coloured.sum() > 2000
+
+
+def _experiment(tmp_path, mechanism: str, n: int, q0: float, goal: float, kp: float, kv: float) -> str:
+    """A minimal experiment on a built-in: exact velocity, no friction, 0.5 s."""
+    v = lambda x: "[" + ", ".join([repr(x)] * n) + "]"  # noqa: E731
+    text = (f'mechanism = "{mechanism}"\n[initial]\nq = {v(q0)}\nqdot = {v(0.0)}\n'
+            f'[controller]\nlaw = "pd_simple_gravity"\ngoal = {v(goal)}\nkp = {v(kp)}\nkv = {v(kv)}\n'
+            'rate_hz = 1000.0\nvelocity = "exact"\n[plant]\nstep_s = 1e-4\n[run]\nduration_s = 0.5\n')
+    path = tmp_path / f"{mechanism}.toml"
+    path.write_text(text, encoding="utf-8")
+    return str(path)
+
+
+def test_spatial_mechanism_tables_and_refusals(tmp_path):
+    """The Delta (revolute q): its 3D links and joints in the tables, certification and the singularity map
+    each 'not run' with the reason. Stewart (q in m): refused in one line, exit 2, nothing written."""
+    out = tmp_path / "delta.html"
+    run = subprocess.run(CCGEN + ["report", _experiment(tmp_path, "delta", 3, 0.0, 0.3, 2.0, 0.6),
+                                  "--output", str(out), "--trials", "1"], capture_output=True, text=True)
+    assert run.returncode == 0, run.stderr
+    text = out.read_text(encoding="utf-8")
+    assert "<td>(0.2, 0, 0)</td>" in text                     # theta1's position A_1 = (R_b, 0, 0)
+    assert "Not run:" in text and "No singularity map:" in text
+    out = tmp_path / "stewart.html"
+    run = subprocess.run(CCGEN + ["report", _experiment(tmp_path, "stewart", 6, 0.9435, 0.95, 5000.0, 1200.0),
+                                  "--output", str(out)], capture_output=True, text=True)
+    assert run.returncode == 2 and not out.exists()
+    assert len(run.stderr.strip().splitlines()) == 1 and "independent coordinates are all revolute" in run.stderr

@@ -50,6 +50,13 @@ def _verdict(ok: bool | None) -> str:
     return "<span class='ok'>yes</span>" if ok else "<span class='bad'>no</span>"
 
 
+def _vec(v: Any) -> str:
+    """A vector, or a matrix as its rows, in compact numbers: (0.2, 0, 0)."""
+    if v and isinstance(v[0], (tuple, list)):
+        return "(" + ", ".join(_vec(r) for r in v) + ")"
+    return "(" + ", ".join(f"{x:g}" for x in v) + ")"
+
+
 def ideal_of(exp: experiment_mod.Experiment) -> experiment_mod.Experiment:
     """The same experiment with exact velocity, ideal encoders, no friction and no feed-forward."""
     zero = (0.0,) * len(exp.goal)
@@ -64,15 +71,20 @@ def build(exp: experiment_mod.Experiment, trials: int = 10, progress=None) -> st
     from codegen.analysis import certify, figures, singularities
     say = progress or (lambda s: None)
     mech = exp.mech
+    kinds = dict(zip(mech.coordinates, mech.coordinate_kinds))
+    if any(kinds[c] != "revolute" for c in mech.independent):
+        raise SpecError(f"{mech.source}: the report's figures and settling numbers are in degrees: it supports "
+                        "mechanisms whose independent coordinates are all revolute")
     lib = library_for(mech)
     parts = [f"<h1>{_e(mech.name)}: {_e(exp.source)}</h1>",
              f"<p class='note'>ccgen {__version__}. {_e(mech.description)}</p>"]
 
-    links = [[_e(lk.name), lk.mass, lk.length, f"({lk.com[0]:g}, {lk.com[1]:g})", lk.inertia] for lk in mech.links]
+    links = [[_e(lk.name), lk.mass, lk.length, _vec(lk.com), lk.inertia if isinstance(lk.inertia, float)
+              else _vec(lk.inertia)] for lk in mech.links]
     parts += ["<h2>Mechanism</h2>", _table(["link", "mass (kg)", "length (m)", "centre of mass (m, link frame)",
                                             "inertia (kg m²)"], links)]
     joints = [[_e(j.name), j.kind, _e(j.link), _e(j.parent),
-               f"({j.position[0]:g}, {j.position[1]:g})" if j.parent == "base" else _e(j.at),
+               _vec(j.position) if j.parent == "base" or getattr(j, "at", None) is None else _e(j.at),
                _verdict(j.actuated), j.motor_inertia] for j in mech.joints]
     parts.append(_table(["joint", "kind", "link", "parent", "at", "actuated", "motor inertia"], joints))
     parts.append(f"<p>Loops: {', '.join(f'{_e(lp.a)} = {_e(lp.b)}' for lp in mech.loops)}. Gravity "
