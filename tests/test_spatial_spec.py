@@ -1,4 +1,4 @@
-"""test_spatial_spec.py - tests/data/delta.toml and stewart.toml state issue 13 §2's facts; spatial files are refused cleanly.
+"""test_spatial_spec.py - the built-ins delta.toml and stewart.toml (codegen/mechanisms/) state issue 13 §2's facts.
 
 The files' data, as loaded by ccgen, is checked against tests/numeric_spatial.py's DELTA and
 STEWART dicts and its independent kinematics: a forward kinematics written here from the

@@ -1,4 +1,4 @@
-"""spatial.py - the mechanism file in 3D (`dimension = 3`): frozen dataclasses and validation (derivation pending)."""
+"""spatial.py - the mechanism file in 3D (`dimension = 3`): frozen dataclasses and validation."""
 from __future__ import annotations
 
 import dataclasses
