@@ -181,6 +181,8 @@ def rt_context(ctx: dict[str, Any]) -> dict[str, Any]:
         "rt_max_rate": repr(rt_loop.MAX_RATE_HZ),
         "rt_substep_slack": repr(rt_loop.SUBSTEP_SLACK),
         "rt_deg_per_rad": repr(math.degrees(1.0)),
+        # per independent coordinate, what its final error is printed in: deg for an angle, m for a length
+        "rt_error_scale": ", ".join("RT_DEG_PER_RAD" if a else "1.0" for a in ctx["indep_angle"]),
         "rt_statuses": [{"name": s["name"], "suffix": s["suffix"], "text": _c_string(s["doc"])}
                         for s in ctx["statuses"]],
         "rt_line_max": rt_loop.LINE_MAX,
