@@ -73,9 +73,15 @@ def _built(target: str) -> dict | None:
     return None if res["rc"] == 0 else res
 
 
+# Stewart's harness runs --quick here (every group, fewer random and edge points: 313,794 checks in 11 s
+# against 1,228,559 in 89 s); `make harness` runs it in full.
+QUICK_HARNESS = {"stewart"}
+
+
 def job_asan(m: str) -> dict:
     fail = _built(f"build/harness/{m}-asan")
-    return fail or _run([str(BUILD / "harness" / f"{m}-asan")], timeout=900)
+    quick = ["--quick"] if m in QUICK_HARNESS else []
+    return fail or _run([str(BUILD / "harness" / f"{m}-asan"), *quick], timeout=900)
 
 
 def job_data_asan(m: str) -> dict:
