@@ -157,3 +157,16 @@ def test_interval_arithmetic_encloses_samples():
             if e.has(sp.atan2):   # atan2's enclosure is on the box's contiguous branch: equal mod 2π
                 v = v + 2 * np.pi * np.round((enc.mid() - v) / (2 * np.pi))
             assert np.all(v >= enc.lo) and np.all(v <= enc.hi), e
+
+
+def test_spatial_mechanism_is_refused_in_one_line(tmp_path):
+    """The interval bounds use the planar reduced expressions: a spatial mechanism (here the Delta) is refused,
+    exit 2, one line, whatever its σ path (a closed-form Delta σ included: the check is on the derivation)."""
+    exp = tmp_path / "delta.toml"
+    exp.write_text('mechanism = "delta"\n[initial]\nq = [0.0, 0.0, 0.0]\nqdot = [0.0, 0.0, 0.0]\n'
+                   '[controller]\nlaw = "pd_simple_gravity"\ngoal = [0.3, 0.2, 0.1]\nkp = [2.0, 2.0, 2.0]\n'
+                   'kv = [0.6, 0.6, 0.6]\nrate_hz = 1000.0\nvelocity = "exact"\n[plant]\nstep_s = 1e-4\n'
+                   '[run]\nduration_s = 0.5\n', encoding="utf-8")
+    code, rep, err = certify([str(exp), "--region=-10,10,-10,10,-10,10"])
+    assert code == 2 and rep is None and "Traceback" not in err
+    assert len(err.strip().splitlines()) == 1 and "spatial mechanism" in err, err

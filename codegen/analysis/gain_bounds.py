@@ -37,6 +37,9 @@ class Model:
     """The symbolic quantities certification needs, as interval and float evaluators."""
 
     def __init__(self, d: Derivation) -> None:
+        if d.red is None:       # spatial: ρ is a numeric solve in the kernels, no reduced expressions to bound
+            raise SpecError(f"{d.mech.source}: certification of a spatial mechanism (dimension 3) is not "
+                            "implemented (its interval bounds need the planar reduced expressions)")
         if d.sig.kind != "closed":
             raise SpecError(f"{d.mech.source}: certification needs a closed-form sigma (interval bounds "
                             "of a Newton solve are not implemented)")

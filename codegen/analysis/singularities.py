@@ -65,6 +65,9 @@ class Problem:
 def problem(mech: Mechanism) -> Problem:
     """Check that `mech` is covered and build d(q), its Jacobian and the closure margin; SpecError otherwise."""
     import casadi as ca     # only when mapping: the CLI starts without it
+    if mech.dimension != 2:
+        raise SpecError(f"{mech.source}: a spatial mechanism (dimension 3); {SUPPORTED} in the plane "
+                        "(docs/analyses.md says what a 3D map would take)")
     if len(mech.independent) != 2:
         raise SpecError(f"{mech.source}: {len(mech.independent)} independent coordinate(s); {SUPPORTED}")
     if len(mech.loops) != 1:
