@@ -201,8 +201,8 @@ def test_coriolis(name, case, lib, samples):
     # Ḋ − 2C skew, Ḋ by central differences of the C's D along q̇ (ε = 1e-6: truncation ε² |D'''| and
     # rounding 1e-16 |D| / ε, so 1e-8 of max|Ḋ| + 1e-9 |D|, measured ≲ 1e-9)
     eps, k = 1e-6, 20
-    Dp = library_for(load(name)).model(q[:k] + eps * qd[:k], qd[:k])["D"]
-    Dm = library_for(load(name)).model(q[:k] - eps * qd[:k], qd[:k])["D"]
+    Dp = lib.model(q[:k] + eps * qd[:k], qd[:k])["D"]
+    Dm = lib.model(q[:k] - eps * qd[:k], qd[:k])["D"]
     Dd = (Dp - Dm) / (2 * eps)
     S = Dd - 2 * C[:k]
     skew = float(np.abs(S + S.transpose(0, 2, 1)).max() / (np.abs(Dd).max() + np.abs(samples["c"]["D"]).max()))

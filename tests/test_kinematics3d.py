@@ -19,7 +19,6 @@ from codegen.spec.spatial import SpatialLoop
 from numeric_spatial import delta_sigma, stewart_sigma, HOME_S
 from test_spatial_spec import _rot, frames, world
 
-DATA = Path(__file__).resolve().parent / "data"
 # Rounding only: both routes multiply the same few unit-size 3x3 matrices (chains of at most 5 joints);
 # 1e-12 m is about 5000 ulp at 1 m (as in test_spatial_spec).
 TOL = 1e-12
@@ -34,7 +33,7 @@ POSE_TOL = 1e-9
 
 @pytest.fixture(scope="module", params=["delta", "stewart"])
 def case(request):
-    mech = mechanism_mod.load(str(DATA / f"{request.param}.toml"))
+    mech = mechanism_mod.load(request.param)          # the built-ins (codegen/mechanisms/)
     kin = kinematics3d(mech)
     return mech, kin
 
