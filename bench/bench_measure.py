@@ -67,7 +67,9 @@ def mechanism_points(name: str, lib: Any, n: int, seed: int = 7) -> tuple[np.nda
     for _ in range(50):
         m = 4 * n
         if ref is not None:
-            q = np.array([ref[i] for i in idx]) + rng.uniform(-0.2, 0.2, (m, len(idx)))
+            # ±0.2 rad about an angle, ±0.05 m about a length (Stewart's legs)
+            spread = np.array([0.2 if mech.coordinate_kinds[i] == "revolute" else 0.05 for i in idx])
+            q = np.array([ref[i] for i in idx]) + rng.uniform(-1.0, 1.0, (m, len(idx))) * spread
         else:
             q = rng.uniform(-np.pi, np.pi, (m, len(idx)))
         qd = rng.uniform(-5, 5, (m, len(idx)))
