@@ -41,14 +41,11 @@ from codegen.runtime.simulate import configs  # noqa: E402
 #   float:  eps 6.0e-8 x a few ulps x 10^2 ~ 1e-6 .. 1e-5; 1e-5 is the bound the float build
 #           already meets against double over D (tests/test_float.py).
 TOLERANCE = {"double": 1e-12, "float": 1e-5}
-# The Delta's σ is a damped Newton (today), stopped at max|φ| ≤ TOL (float: 4.6e-6 m, 2^-16 × 0.3 m).
-# Host and target start from the same guess, but their libm's ulps can make the last iterate differ
-# (one stops an iteration earlier than the other) by up to about TOL × ‖φ_p'⁻¹‖ (≈ 4 near home): q'
-# (its largest entry ≈ 0.38 m) within ~5e-5 relative, and D, C q̇, g through ρ as much; the plant's
-# RK4 substeps each solve σ again. 2e-4 keeps a margin of ~4 over that bound; double stays at 1e-12
-# (Newton there stops at 1e-12 m and converges quadratically past it). With σ in closed form (no
-# stopping rule) this tolerance can return to the RPDR's.
-DELTA_TOLERANCE = {"double": 1e-12, "float": 2e-4}
+# The Delta's σ is in closed form (three spheres; no stopping rule), so its float build is held to the
+# RPDR's bound: the same few-ulp libm differences through σ, ρ (|det ψ_q'| >= 0.02 over its test box)
+# and the RK4 substeps. (With the generic Newton it needed 2e-4: host and target could stop one
+# iteration apart.)
+DELTA_TOLERANCE = {"double": 1e-12, "float": 1e-5}
 NUMPY = {"double": np.float64, "float": np.float32}
 SEED = 20240613
 
