@@ -205,7 +205,7 @@ def test_newton_mechanism_refuses_mirror():
 def test_certification_refuses_a_spatial_closed_form():
     # interval certification reads the planar reduced model; for the Delta it must refuse, not crash
     from codegen.analysis.gain_bounds import Model
-    with pytest.raises(SpecError, match="spatial mechanism is not implemented"):
+    with pytest.raises(SpecError, match="interval certification of a spatial mechanism .dimension 3. is not implemented"):
         Model(derive(mechanism_mod.load("delta")))
 
 

@@ -38,14 +38,11 @@ class Model:
 
     def __init__(self, d: Derivation) -> None:
         if d.red is None:       # spatial: ρ is a numeric solve in the kernels, no reduced expressions to bound
-            raise SpecError(f"{d.mech.source}: certification of a spatial mechanism (dimension 3) is not "
-                            "implemented (its interval bounds need the planar reduced expressions)")
+            raise SpecError(f"{d.mech.source}: interval certification of a spatial mechanism (dimension 3) is not "
+                            "implemented (its bounds need the planar reduced expressions; certify samples instead)")
         if d.sig.kind != "closed":
             raise SpecError(f"{d.mech.source}: certification needs a closed-form sigma (interval bounds "
                             "of a Newton solve are not implemented)")
-        if d.red is None:
-            raise SpecError(f"{d.mech.source}: certification of a spatial mechanism is not implemented (its "
-                            "reduced model is a numeric solve in the kernels, with no symbolic form to bound)")
         self.d = d
         red, kin = d.red, d.kin
         full: dict[sp.Symbol, sp.Expr] = {}
