@@ -127,13 +127,12 @@ def register_spatial(der: Derivation):
     else:
         model_angles = True
         units = [(ca.cos(qp[i]), ca.sin(qp[i])) if revolute[i] else (ca.SX(0), ca.SX(0)) for i in range(n_full)]
-        pose_det = ca.substitute(det, cs, ca.vertcat(*[x for pair in units for x in pair]))
         t_step = translator(trig=False)
         phi_step = t_step.matrix(free.phi)
         step = Loops(_matrix(t_step, free.phi_q)[:, passive])
         specs = [
-            ("pose", "(cos, sin) of every angle of q' (zero for a prismatic coordinate) and det psi_q' at q'",
-             [("qp", qp)], [("cs", ca.vertcat(*[x for pair in units for x in pair])), ("det", pose_det)]),
+            ("pose", "(cos, sin) of every angle of q' (zero for a prismatic coordinate)",
+             [("qp", qp)], [("cs", ca.vertcat(*[x for pair in units for x in pair]))]),
             ("newton_step", "phi(q'), the Newton step dx solving phi_p dx = -phi, and det psi_q'",
              [("qp", qp)], [("phi", phi_step), ("dx", step.solve(-phi_step)), ("det", sign * step.det)]),
             ("model", "D (row-major), C(q, qdot) qdot, g and det psi_q' at q'",

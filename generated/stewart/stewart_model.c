@@ -62,13 +62,13 @@ static void stewart__zero(double *x, int n)
     }
 }
 
-/* (cos, sin) of every angle of q' (zero for a prismatic coordinate) and det psi_q' at q' */
-static void stewart__pose(const double *qp, double *cs, double *det)
+/* (cos, sin) of every angle of q' (zero for a prismatic coordinate) */
+static void stewart__pose(const double *qp, double *cs)
 {
     const casadi_real *arg[1] = { qp };
-    casadi_real *res[2] = { cs, det };
+    casadi_real *res[1] = { cs };
     casadi_int iw[1];
-    casadi_real w[113];
+    casadi_real w[3];
     (void)stewart_k_pose(arg, res, iw, w, 0);
 }
 
@@ -179,8 +179,8 @@ static double stewart__maxabs(const double *x, int n)
  * At most MAX_ITER iterations, each halving its step at most MAX_HALVINGS times
  * while max|phi| does not decrease. The step solves phi_p dx = -phi in the newton_step
  * kernel (a Householder QR of phi_p); a zero det phi_p or a non-finite step is NEAR_SINGULAR.
- * *res receives the final max|phi| (m). */
-static int stewart__newton(double *x, double *res)
+ * *res receives the final max|phi| (m), *det_out det psi_q' at the final x (the same kernel's). */
+static int stewart__newton(double *x, double *res, double *det_out)
 {
     double r[15], dx[15], trial[21];
     double rt[15], dxt[15];
@@ -222,12 +222,14 @@ static int stewart__newton(double *x, double *res)
         norm = nt;
     }
     *res = norm;
+    *det_out = det;
     return norm <= STEWART__TOL ? STEWART_STATUS_OK : STEWART_STATUS_NOT_CONVERGED;
 }
 
 /* x = q' at q: Newton from the guess if there is one, else (or if that fails) by
  * continuation from the reference configuration in STEPS equal steps. */
-static int stewart__newton_at(const double *q, const double *guess, double *x, double *res)
+static int stewart__newton_at(const double *q, const double *guess, double *x, double *res,
+        double *det)
 {
     double qs[6], dq[6];
     int s, i, st = STEWART_STATUS_NOT_CONVERGED;
@@ -238,7 +240,7 @@ static int stewart__newton_at(const double *q, const double *guess, double *x, d
         for (i = 0; i < 6; ++i) {
             x[stewart__indep[i]] = q[i];
         }
-        st = stewart__newton(x, res);
+        st = stewart__newton(x, res, det);
         if (st == STEWART_STATUS_OK) {
             return st;
         }
@@ -259,7 +261,7 @@ static int stewart__newton_at(const double *q, const double *guess, double *x, d
                   : stewart__reference[stewart__indep[i]] + dq[i] * ((double)s / STEWART__STEPS);
             x[stewart__indep[i]] = qs[i];
         }
-        st = stewart__newton(x, res);
+        st = stewart__newton(x, res, det);
         if (st != STEWART_STATUS_OK) {
             return st;
         }
@@ -283,8 +285,9 @@ static int stewart__solve(const double *q, const double *guess, int angles, doub
     if (!stewart__valid(q)) {
         return STEWART_STATUS_NONFINITE_INPUT;
     }
-    st = stewart__newton_at(q, guess, x, &res);
+    st = stewart__newton_at(q, guess, x, &res, det);
     if (st != STEWART_STATUS_OK) {
+        *det = 0.0;
         return st;
     }
     x[0] -= 2.0 * STEWART__PI * ceil((x[0] - STEWART__PI) / (2.0 * STEWART__PI));
@@ -302,7 +305,7 @@ static int stewart__solve(const double *q, const double *guess, int angles, doub
     x[18] -= 2.0 * STEWART__PI * ceil((x[18] - STEWART__PI) / (2.0 * STEWART__PI));
     x[19] -= 2.0 * STEWART__PI * ceil((x[19] - STEWART__PI) / (2.0 * STEWART__PI));
     x[20] -= 2.0 * STEWART__PI * ceil((x[20] - STEWART__PI) / (2.0 * STEWART__PI));
-    stewart__pose(x, cs, det);
+    stewart__pose(x, cs);      /* det psi_q' at x: the last Newton step's */
     if (!stewart__finite(x, 21) || !isfinite(*det)) {
         *det = 0.0;
         stewart__zero(cs, 42);
