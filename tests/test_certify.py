@@ -159,14 +159,14 @@ def test_interval_arithmetic_encloses_samples():
             assert np.all(v >= enc.lo) and np.all(v <= enc.hi), e
 
 
-def test_spatial_mechanism_is_refused_in_one_line(tmp_path):
-    """The interval bounds use the planar reduced expressions: a spatial mechanism (here the Delta) is refused,
-    exit 2, one line, whatever its σ path (a closed-form Delta σ included: the check is on the derivation)."""
+def test_spatial_mechanism_takes_the_sampled_route(tmp_path):
+    """The interval bounds use the planar reduced expressions, which a spatial mechanism (here the Delta) does
+    not have: certify takes the sampled route, says so, never claims a proof, and exits 1 (not certified)."""
     exp = tmp_path / "delta.toml"
     exp.write_text('mechanism = "delta"\n[initial]\nq = [0.0, 0.0, 0.0]\nqdot = [0.0, 0.0, 0.0]\n'
                    '[controller]\nlaw = "pd_simple_gravity"\ngoal = [0.3, 0.2, 0.1]\nkp = [2.0, 2.0, 2.0]\n'
                    'kv = [0.6, 0.6, 0.6]\nrate_hz = 1000.0\nvelocity = "exact"\n[plant]\nstep_s = 1e-4\n'
                    '[run]\nduration_s = 0.5\n', encoding="utf-8")
     code, rep, err = certify([str(exp), "--region=-10,10,-10,10,-10,10"])
-    assert code == 2 and rep is None and "Traceback" not in err
-    assert len(err.strip().splitlines()) == 1 and "spatial mechanism" in err, err
+    assert code == 1 and "Traceback" not in err
+    assert rep["route"] == "sampled" and rep["certified"] is False and rep["beta_upper"] is None

@@ -46,8 +46,8 @@ def test_every_build_passes_on_qemu(embedded_output):
                 f"build/embedded/{build}/check.elf") in out
         assert f"embedded: {mech} {real} build on Cortex-M4F" in out
         assert f"embedded: {build} build: QEMU exit status 0" in out
-    # the Delta's float tolerance is embedded/vectors.py's stated one (its Newton σ's stopping rule)
-    assert "embedded: delta float build on Cortex-M4F (newlib libm) against" in out and "tolerance 2e-04" in out
+    # the Delta's float tolerance is embedded/vectors.py's stated one (the RPDR's, its σ being in closed form)
+    assert "embedded: delta float build on Cortex-M4F (newlib libm) against" in out and "tolerance 1e-05" in out
     results = re.findall(r"^embedded: (\d+) passed, (\d+) failed$", out, re.M)
     assert len(results) == 3, results
     for passed, failed in results:

@@ -174,8 +174,11 @@ def test_an_interrupted_run_leaves_the_previous_output(tmp_path, sig):
     exp = variant(tmp_path, "long.toml", changes={"duration_s = 2.0": "duration_s = 5000.0"})
     out = tmp_path / "out.csv"
     out.write_text(PRECIOUS, encoding="utf-8")
+    # SIGINT at its default in the child: a shell without job control starts background jobs with SIGINT
+    # ignored, and a Python started so never turns SIGINT into KeyboardInterrupt
     proc = subprocess.Popen([*CCGEN, "simulate", "--experiment", str(exp), "--output", str(out)], cwd=tmp_path,
-                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                            preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
     try:
         deadline = time.monotonic() + 60
         temps: list[Path] = []

@@ -99,10 +99,10 @@ CC_UNUSED static int in_set(int st, unsigned set)
     return st >= 0 && st < ST_COUNT && (set & BIT(st)) != 0;
 }
 
-/* statuses 1..7: the call failed, every output must be exactly 0 */
+/* statuses 1..7 and WRONG_BRANCH: the call failed, every output must be exactly 0 */
 CC_UNUSED static int is_error(int st)
 {
-    return st >= ST_INPUT && st <= ST_CONVERGE;
+    return (st >= ST_INPUT && st <= ST_CONVERGE) || st == ST_BRANCH;
 }
 
 CC_UNUSED static int all_finite(const double *x, long n)
