@@ -96,8 +96,8 @@ def planar_table(r: dict[str, Any]) -> list[str]:
 
 
 # Our C rows of the spatial table: (key of `bench traj`'s JSON, route, what is timed).
-OURS = (("sigma_cold_ns", "σ, cold (`<m>_sigma`)", "continuation from the reference"),
-        ("sigma_warm_ns", "σ, warm (`<m>_sigma_from`)", "Newton from the previous point's q'"),
+OURS = (("sigma_cold_ns", "σ, cold (`<m>_sigma`)", "closed form, or continuation from the reference"),
+        ("sigma_warm_ns", "σ, warm (`<m>_sigma_from`)", "closed form (guess unused), or Newton from the previous q'"),
         ("model_cold_ns", "σ, D, C q̇, g, cold (`<m>_model`)", "the issue's model evaluation"),
         ("forward_cold_ns", "q̈, cold (`<m>_forward_dynamics`)", "σ + D, C q̇, g + the solve"),
         ("forward_warm_ns", "q̈, warm (`<m>_forward_dynamics_from`)", "the same, σ from the previous q'"))
@@ -111,6 +111,9 @@ def spatial_table(r: dict[str, Any]) -> list[str]:
     for name, v in r["spatial"].items():
         for key, route, what in OURS:
             ref = "ours" if key == "forward_warm_ns" else ""
+            if key.startswith("sigma_"):      # say which: the generated C's σ path
+                closed = r["c"].get(name, {}).get("closed_form")
+                what = what.split(", or ")[0] if closed else what.split(", or ")[-1] if closed is not None else what
             lines.append(f"| {name} | generated C, C loop: {route} | {what} | {_fmt_time(v[key] * 1e-9)} | "
                          f"{ref or '-'} | {ref or '-'} |")
         for p in v["peers"]:
