@@ -128,18 +128,18 @@ def _lookup(base: dict, key: str) -> tuple[bool, Any]:
     return True, node
 
 
-def _plant_key(key: str, mech: Any) -> bool:
+def _plant_key(where: str, key: str, mech: Any) -> bool:
     """Whether `key` is a plant parameter; SpecError if it looks like one but names no link or joint."""
     parts = key.split(".")
     if key in ("payload.mass", "payload.point") or key in SCALE_KEYS:
         return True
     if parts[0] == "link" and len(parts) == 3 and parts[2] in LINK_FIELDS:
         if parts[1] not in [link.name for link in mech.links]:
-            raise SpecError(f"{key}: the mechanism {mech.name!r} has no link {parts[1]!r}")
+            raise SpecError(f"{where}: the mechanism {mech.name!r} has no link {parts[1]!r}")
         return True
     if parts[0] == "motor" and len(parts) == 3 and parts[2] == "inertia":
         if parts[1] not in [j.name for j in mech.joints]:
-            raise SpecError(f"{key}: the mechanism {mech.name!r} has no joint {parts[1]!r}")
+            raise SpecError(f"{where}: the mechanism {mech.name!r} has no joint {parts[1]!r}")
         return True
     return False
 
@@ -170,7 +170,7 @@ def _axis(where: str, key: str, sweep_base: dict, mech: Any) -> tuple[int | None
     """(width, plant, base value) of a swept key; SpecError naming it if it is unknown."""
     if key == "mechanism":
         raise SpecError(f"{where}: 'mechanism' cannot be swept (one sweep, one mechanism)")
-    if key.split(".")[0] not in sweep_base and _plant_key(key, mech):
+    if key.split(".")[0] not in sweep_base and _plant_key(where, key, mech):
         return None, True, None
     found, like = _lookup(sweep_base, key)
     if not found:
