@@ -86,7 +86,8 @@ def test_same_values_in_any_order_and_chunking(example):
     shuffled = {r: sweep.point(example, r).row(example) for r in order}
     assert [shuffled[r] for r in range(24)] == whole
     for size in (1, 5, 7, 24):
-        chunked = [row.row(example) for start in range(0, 24, size) for row in sweep.points(example, start, start + size)]
+        chunked = [pt.row(example) for start in range(0, 24, size)
+                   for pt in sweep.points(example, start, start + size)]
         assert chunked == whole
 
 
