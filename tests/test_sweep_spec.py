@@ -106,13 +106,13 @@ def test_apply_sets_experiment_keys_and_keeps_plant_aside(example):
 def test_per_joint_lists_scalar_strings_and_defaults(tmp_path):
     s = sweep.load(write(tmp_path, 'experiment = "paper.toml"\n[grid]\n"controller.kp" = [[5.0, 6.0], 7]\n'
                          '"controller.law" = ["pd_simple_gravity", "pd_full_gravity"]\n"run.duration_s" = [1.0]\n'
-                         '"link.link3.mass" = [0.3]\n"motor.q1.inertia" = [0.0]\n"payload.point" = ["link3.tip"]\n'))
-    assert s.settle_deg == 1.0 and s.samples == 1 and s.random == () and s.n_runs == 4
+                         '"controller.encoder_counts" = [0, 4000]\n"link.link3.mass" = [0.3]\n"motor.q1.inertia" = [0.0]\n"payload.point" = ["link3.tip"]\n'))
+    assert s.settle_deg == 1.0 and s.samples == 1 and s.random == () and s.n_runs == 8
     assert s.grid[0].values == ((5.0, 6.0), (7.0, 7.0))
     assert s.columns[:4] == ("controller.kp[1]", "controller.kp[2]", "controller.law", "run.duration_s")
-    assert [a.plant for a in s.grid] == [False, False, False, True, True, True]
-    e = sweep.experiment(s, sweep.point(s, 3))
-    assert e.kp == (7.0, 7.0) and e.law == "pd_full_gravity" and e.duration_s == 1.0
+    assert [a.plant for a in s.grid] == [False, False, False, False, True, True, True]
+    e = sweep.experiment(s, sweep.point(s, 7))
+    assert e.kp == (7.0, 7.0) and e.law == "pd_full_gravity" and e.duration_s == 1.0 and e.encoder_counts == 4000
 
 
 def test_shipped_experiment_by_name_and_nested_keys(tmp_path):
@@ -135,6 +135,8 @@ REFUSED = [
     ('[grid]\n"controller.kp" = [-1.0]\n', "controller.kp"),               # the experiment refuses it
     ('[grid]\n"controller.kp" = [nan]\n', "controller.kp"),
     ('[grid]\n"controller.law" = [3]\n', "controller.law"),
+    ('[grid]\n"controller.encoder_counts" = [4000.0]\n', "controller.encoder_counts"),
+    ('[random]\nsamples = 2\nseed = 1\n"controller.encoder_counts" = [0, 9000]\n', "controller.encoder_counts"),
     ('[grid]\n"payload.point" = ["link3.nowhere"]\n', "payload.point"),
     ('[grid]\n"scale.mass" = [0.0]\n', "scale.mass"),
     ('[random]\nsamples = 2\nseed = 1\n"scale.mass" = [1.2, 0.8]\n', "scale.mass"),        # lo > hi

@@ -159,8 +159,8 @@ def _value(where: str, v: Any, width: int | None, like: Any) -> Any:
                 raise SpecError(f"{where}: expected a number or a list of {width} numbers, got {v!r}")
             return tuple(_number(where, x, allow_inf=True) for x in v)
         return (_number(where, v, allow_inf=True),) * width
-    if isinstance(like, (str, bool)):
-        if type(v) is not type(like):
+    if isinstance(like, (str, bool, int)) and not isinstance(like, float):
+        if type(v) is not type(like):                   # an int key (encoder_counts) takes ints only
             raise SpecError(f"{where}: expected a {type(like).__name__} like the base value {like!r}, got {v!r}")
         return v
     return _number(where, v, allow_inf=True)
@@ -252,9 +252,9 @@ def load(path: str | Path) -> Sweep:
             if key == "payload.point":
                 raise SpecError(f"{kw}: a point cannot be drawn; list its points in [grid]")
             width, plant, like = _axis(kw, key, base, mech)
-            if not plant and (isinstance(like, (str, bool)) or (width is not None and not all(
+            if not plant and (isinstance(like, (str, bool, int)) or (width is not None and not all(
                     isinstance(x, (int, float)) and not isinstance(x, bool) for x in like))):
-                raise SpecError(f"{kw}: only numeric keys can be drawn, the base value is {like!r}")
+                raise SpecError(f"{kw}: only real-valued keys can be drawn, the base value is {like!r}")
             if not isinstance(rng, list) or len(rng) != 2:
                 raise SpecError(f"{kw}: expected a range [lo, hi], got {rng!r}")
             lo, hi = _number(kw, rng[0]), _number(kw, rng[1])
