@@ -7,7 +7,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from codegen.analysis.sweep_metrics import metrics, report_scale
+from codegen.analysis.sweep_metrics import independent_kinds, metrics, report_scale, run_metrics
 from helpers import ccgen
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -105,8 +105,8 @@ def test_paper_run_against_a_plain_loop_over_its_csv(tmp_path, lib):
     exp = experiment.load(ROOT / "experiments" / "paper.toml")
     run = runtime.simulate(exp, lib)
     band = math.radians(1.0)
-    m = metrics(run.t, run.q, run.u, run.status, exp.goal, band, REV + REV, run_status=run.run_status,
-                n_expected=run.n_expected)
+    m = run_metrics(run, exp, 1.0)
+    assert m == metrics(run.t, run.q, run.u, run.status, exp.goal, band, REV + REV)
     r = ccgen("simulate", "--experiment", ROOT / "experiments" / "paper.toml", "--output", "p.csv", cwd=tmp_path)
     assert r.returncode == 0, r.stderr
     data = np.loadtxt(tmp_path / "p.csv", delimiter=",", skiprows=1)
@@ -130,3 +130,12 @@ def test_paper_run_against_a_plain_loop_over_its_csv(tmp_path, lib):
     assert m.final_error_deg == max(abs(q[-1, i] - goal[i]) for i in range(2)) * DEG
     assert m.worst_status == first_bad
     print(m)
+
+
+def test_kinds_of_the_builtins_and_prismatic_refused():
+    from codegen.spec import experiment
+    assert independent_kinds(experiment.load(ROOT / "experiments" / "delta.toml")) == REV * 3
+    stewart = experiment.load(ROOT / "experiments" / "stewart.toml")
+    assert independent_kinds(stewart) == ("prismatic",) * 6
+    with pytest.raises(ValueError, match="prismatic"):
+        run_metrics(None, stewart, 1.0)          # refused before the run is read

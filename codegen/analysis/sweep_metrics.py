@@ -33,6 +33,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from codegen.runtime.simulate import Run
+from codegen.spec.experiment import Experiment
+
 
 @dataclass(frozen=True)
 class Metrics:
@@ -90,3 +93,22 @@ def metrics(t, q, u, status, goal, band, kinds, *, run_status: int = 0, n_expect
     return Metrics(settled=m is not None, settle_time_s=None if m is None else float(t[m]),
                    overshoot_deg=overshoot, peak_abs_u=float(np.max(np.abs(u))),
                    final_error_deg=float(np.max(np.abs(e[-1]))) * scale, worst_status=worst)
+
+
+def independent_kinds(exp: Experiment) -> tuple[str, ...]:
+    """The joint kinds ("revolute", "prismatic") of the experiment's independent coordinates q."""
+    mech = exp.mech
+    return tuple(mech.coordinate_kinds[mech.coordinates.index(c)] for c in mech.independent)
+
+
+def run_metrics(run: Run, exp: Experiment, settle_deg: float) -> Metrics:
+    """The metrics of a simulated run, with the band `settle_deg` on every (revolute) coordinate.
+
+    ValueError for a mechanism with a prismatic coordinate: the sweep file has no
+    band for travels yet, and a band in degrees applied to metres would be silently wrong.
+    """
+    kinds = independent_kinds(exp)
+    if "prismatic" in kinds:
+        raise ValueError(f"{exp.mechanism}: a prismatic coordinate has no settling band in degrees")
+    return metrics(run.t, run.q, run.u, run.status, exp.goal, math.radians(settle_deg), kinds,
+                   run_status=run.run_status, n_expected=run.n_expected)
