@@ -106,7 +106,8 @@ def test_apply_sets_experiment_keys_and_keeps_plant_aside(example):
 def test_per_joint_lists_scalar_strings_and_defaults(tmp_path):
     s = sweep.load(write(tmp_path, 'experiment = "paper.toml"\n[grid]\n"controller.kp" = [[5.0, 6.0], 7]\n'
                          '"controller.law" = ["pd_simple_gravity", "pd_full_gravity"]\n"run.duration_s" = [1.0]\n'
-                         '"controller.encoder_counts" = [0, 4000]\n"link.link3.mass" = [0.3]\n"motor.q1.inertia" = [0.0]\n"payload.point" = ["link3.tip"]\n'))
+                         '"controller.encoder_counts" = [0, 4000]\n"link.link3.mass" = [0.3]\n'
+                         '"motor.q1.inertia" = [0.0]\n"payload.point" = ["link3.tip"]\n'))
     assert s.settle_deg == 1.0 and s.samples == 1 and s.random == () and s.n_runs == 8
     assert s.grid[0].values == ((5.0, 6.0), (7.0, 7.0))
     assert s.columns[:4] == ("controller.kp[1]", "controller.kp[2]", "controller.law", "run.duration_s")
@@ -185,3 +186,20 @@ def test_bounds_of_point(example):
     with pytest.raises(IndexError):
         sweep.point(example, 24)
     assert math.isclose(sweep.point(example, 23).values["controller.kp"][0], 20.0)
+
+
+def test_delta_plant_keys(tmp_path):
+    # a spatial mechanism: links, joints and points come from its own description
+    (tmp_path / "s.toml").write_text(
+        'experiment = "delta"\n[grid]\n"controller.kp" = [[20.0, 20.0, 25.0]]\n"payload.point" = ["arm1.tip"]\n'
+        '[random]\nsamples = 3\nseed = 0\n"link.forearm2.mass" = [0.05, 0.07]\n"motor.theta1.inertia" = [0, 1e-3]\n',
+        encoding="utf-8")
+    s = sweep.load(tmp_path / "s.toml")
+    assert s.columns == ("controller.kp[1]", "controller.kp[2]", "controller.kp[3]", "payload.point",
+                         "link.forearm2.mass", "motor.theta1.inertia")
+    table, plant = sweep.apply(s.base, sweep.point(s, 2).values)
+    assert table["controller"]["kp"] == [20.0, 20.0, 25.0] and set(plant) == {
+        "payload.point", "link.forearm2.mass", "motor.theta1.inertia"}
+    (tmp_path / "t.toml").write_text('experiment = "delta"\n[grid]\n"link.link1.mass" = [1.0]\n', encoding="utf-8")
+    with pytest.raises(SpecError, match=r"t\.toml: \[grid\]\.link\.link1\.mass: .*no link 'link1'"):
+        sweep.load(tmp_path / "t.toml")
