@@ -146,7 +146,7 @@ def main(argv: list[str] | None = None) -> int:
         print(f"ours faster than {k}: " + ("not reached" if v is None else f"{v:.0f}x"))
     Path(args.json).parent.mkdir(parents=True, exist_ok=True)
     Path(args.json).write_text(json.dumps({"reference_check_rad": check, "routes": routes, "ratios": ratios},
-                                          indent=1) + "\n", encoding="utf-8")
+                                          indent=1, allow_nan=False) + "\n", encoding="utf-8")
     import matplotlib
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
