@@ -129,17 +129,14 @@ def derive(mech: Mechanism, options: Options = Options(), link_angles: bool | No
     report = stage or (lambda label: None)
     if spatial:
         der = derive_spatial(mech, options, report)
-        with _CACHE_LOCK:
-            der = _CACHE.setdefault(key, der)
-            _CACHE.move_to_end(key)
-        return der
-    kin = kinematics(mech, link_angles)
-    free = free_dynamics(kin)                   # SymPy: D', C', g'
-    report("derive D', C', g'")
-    red = reduce(free)                          # φ, ψ_q', ρ, ρ̇; reduced D, C, g
-    sig = parameterization(red, options.assembly)       # σ(q): closed form or Newton
-    report("reduce and sigma")
-    der = Derivation(mech, options, kin, free, red, sig, joint_matrix(kin))
+    else:
+        kin = kinematics(mech, link_angles)
+        free = free_dynamics(kin)                   # SymPy: D', C', g'
+        report("derive D', C', g'")
+        red = reduce(free)                          # φ, ψ_q', ρ, ρ̇; reduced D, C, g
+        sig = parameterization(red, options.assembly)       # σ(q): closed form or Newton
+        report("reduce and sigma")
+        der = Derivation(mech, options, kin, free, red, sig, joint_matrix(kin))
     with _CACHE_LOCK:
         der = _CACHE.setdefault(key, der)
         _CACHE.move_to_end(key)

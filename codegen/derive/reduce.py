@@ -8,7 +8,7 @@ import numpy as np
 import sympy as sp
 
 from codegen.derive.dynamics import FreeDynamics
-from codegen.derive.symbols import internal_name, lambdify
+from codegen.derive.symbols import internal_name, lambdify, permutation_sign
 
 Defs = tuple[tuple[sp.Symbol, sp.Expr], ...]
 DET_PHI_P = internal_name("det", "phi_p")     # the name of det φ_p, the model's only divisor
@@ -47,16 +47,6 @@ class Reduced:
     V: sp.Expr
 
 
-def _permutation_sign(order: list[int]) -> int:
-    sign, seen = 1, list(order)
-    for i in range(len(seen)):
-        while seen[i] != i:
-            j = seen[i]
-            seen[i], seen[j] = seen[j], seen[i]
-            sign = -sign
-    return sign
-
-
 def reduce(free: FreeDynamics) -> Reduced:
     """ψ_q' = [φ_q'; selection], ρ = ψ_q'⁻¹[0; I], ρ̇ = −ψ_q'⁻¹ψ̇_q'ρ, then D = ρᵀD'ρ, C = ρᵀC'ρ + ρᵀD'ρ̇, g = ρᵀg'.
 
@@ -78,7 +68,7 @@ def reduce(free: FreeDynamics) -> Reduced:
         select[r, i] = 1
     psi_q = sp.Matrix.vstack(phi_q, select)
     # det ψ_q' from its block form: columns permuted to (q, p), then the n selection rows moved on top.
-    det_sign = _permutation_sign(list(indep) + list(passive)) * (-1) ** (n * len(passive))
+    det_sign = permutation_sign(list(indep) + list(passive)) * (-1) ** (n * len(passive))
 
     defs: list[tuple[sp.Symbol, sp.Expr]] = []
 

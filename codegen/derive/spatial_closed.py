@@ -38,6 +38,7 @@ import sympy as sp
 
 from codegen.derive.dynamics3d import FreeDynamics3D
 from codegen.derive.sigma import R2_FLOOR, Sigma, def_name
+from codegen.derive.symbols import evaluate
 
 # The reference must be reproduced to this (rad for angles, m for slides): it is data typed to ~15 digits
 # and closes to 1e-9 relative (spatial_sigma.REFERENCE_RTOL); a branch off by less is the same branch.
@@ -216,9 +217,7 @@ def _build(free: FreeDynamics3D, legs, slides, A: np.ndarray, cs: list[np.ndarra
 
 def _evaluate(kin, defs, exprs, env) -> list[float]:
     """`exprs` as floats, `defs` evaluated in order from `env` (generation-time checks only)."""
-    vals = dict(env)
-    for sym, e in defs:
-        vals[sym] = e.xreplace(vals)
+    vals = evaluate(defs, env)
     return [float(x.xreplace(vals)) for x in exprs]
 
 

@@ -10,31 +10,13 @@ import sympy as sp
 from codegen.derive.dynamics3d import FreeDynamics3D
 from codegen.derive.sigma import ASSEMBLY_MODES, Sigma
 from codegen.derive.spatial_closed import closed_parameterization, closed_qp
+from codegen.derive.symbols import evaluate, permutation_sign
 from codegen.spec.errors import SpecError
 
 # The reference configuration must close its loops to within this many metres per metre of the
 # mechanism's size: it is data typed to ~15 digits, and a looser reference would start every cold
 # Newton solve (and the branch it picks) from an open mechanism.
 REFERENCE_RTOL = 1e-9
-
-
-def evaluate(defs, env: dict[sp.Symbol, float]) -> dict[sp.Symbol, float]:
-    """env extended by every intermediate symbol of `defs`, evaluated in order (floats)."""
-    out = dict(env)
-    for sym, e in defs:
-        out[sym] = float(e.xreplace(out))
-    return out
-
-
-def permutation_sign(order: list[int]) -> int:
-    """The sign of the permutation `order` of 0..n-1."""
-    sign, seen = 1, list(order)
-    for i in range(len(seen)):
-        while seen[i] != i:
-            j = seen[i]
-            seen[i], seen[j] = seen[j], seen[i]
-            sign = -sign
-    return sign
 
 
 def det_psi_sign(mech) -> int:

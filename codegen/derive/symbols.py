@@ -25,6 +25,25 @@ def symbol(kind: str, *parts: str) -> sp.Symbol:
     return sp.Symbol(internal_name(kind, *parts), real=True)
 
 
+def evaluate(defs, env: dict[sp.Symbol, float]) -> dict[sp.Symbol, float]:
+    """env extended by every intermediate symbol of `defs`, evaluated in order (floats)."""
+    out = dict(env)
+    for sym, e in defs:
+        out[sym] = float(e.xreplace(out))
+    return out
+
+
+def permutation_sign(order: Sequence[int]) -> int:
+    """The sign of the permutation `order` of 0..n-1."""
+    sign, seen = 1, list(order)
+    for i in range(len(seen)):
+        while seen[i] != i:
+            j = seen[i]
+            seen[i], seen[j] = seen[j], seen[i]
+            sign = -sign
+    return sign
+
+
 def lambdify(args: Sequence[sp.Symbol], expr: Any, modules: str = "math", cse: bool = False) -> Callable[..., Any]:
     """sympy.lambdify of `expr` (an expression, a matrix or nested lists of them) in `args`, with
     every argument renamed to a positional name first.

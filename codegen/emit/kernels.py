@@ -18,7 +18,7 @@ from codegen.derive.kinematics import output_exprs
 from codegen.derive.reduce import DET_PHI_P, Reduced
 from codegen.derive.sigma import Sigma
 from codegen.emit.kernels3d import register_spatial
-from codegen.emit.linalg import spd_solve
+from codegen.emit.linalg import row_major, spd_solve
 from codegen.emit.to_casadi import Translator
 from codegen.spec.mechanism import Mechanism, Options
 
@@ -51,10 +51,6 @@ class Registry:
 
     def __getitem__(self, name: str) -> Kernel:
         return next(k for k in self.kernels if k.name == name)
-
-
-def _row_major(m: ca.SX) -> ca.SX:
-    return ca.reshape(m.T, m.numel(), 1)
 
 
 @dataclass(frozen=True)
@@ -187,11 +183,11 @@ def register(red: Reduced, sig: Sigma) -> Registry:
         t_phi, phi_in = Translator(inputs, params, red.defs), [("qp", qp)]
     specs += [
         ("residual", "phi(q') and its Jacobian in the dependent coordinates (row-major)",
-         phi_in, [("phi", t_phi.matrix(red.phi)), ("J", _row_major(ca.reshape(t_phi.matrix(phi_p), m, m).T))]),
+         phi_in, [("phi", t_phi.matrix(red.phi)), ("J", row_major(ca.reshape(t_phi.matrix(phi_p), m, m).T))]),
         ("model", "D (row-major), C(q, qdot) qdot, g and det psi_q' at q'",
-         [("qp", qp), ("cs", cs), ("qdot", qd)], [("D", _row_major(D)), ("Cqdot", Cqd), ("g", g), ("det", det)]),
+         [("qp", qp), ("cs", cs), ("qdot", qd)], [("D", row_major(D)), ("Cqdot", Cqd), ("g", g), ("det", det)]),
         ("coriolis", "C(q, qdot) (row-major), with Ddot - 2C skew",
-         [("qp", qp), ("cs", cs), ("qdot", qd)], [("C", _row_major(ca.reshape(t_model.matrix(red.C), n, n).T))]),
+         [("qp", qp), ("cs", cs), ("qdot", qd)], [("C", row_major(ca.reshape(t_model.matrix(red.C), n, n).T))]),
         ("gravity", "g(q) and det psi_q' at q'",
          [("qp", qp), ("cs", cs)], [("g", g), ("det", det)]),
         ("potential", "V(q'), J, zero on the base line",
@@ -212,7 +208,7 @@ def register(red: Reduced, sig: Sigma) -> Registry:
     if sig.kind == "closed":
         # σ and a model kernel in one: no (cos, sin) pairs through memory, one schedule for the compiler
         into = ca.vertcat(*qp_full) if model_angles else cl.qp_out
-        Dq, Cq, gq, qddq, pivq = ca.substitute([_row_major(D), Cqd, g, qdd, pivots], [qp, cs],
+        Dq, Cq, gq, qddq, pivq = ca.substitute([row_major(D), Cqd, g, qdd, pivots], [qp, cs],
                                                [into, cs_vector(units)])
         specs = [sp_ for sp_ in specs if sp_[0] not in ("model", "gravity", "dynamics")]   # replaced by these
         specs += fused_specs(cl, rc, t_pose(red.det), side, qd, tau, (Dq, Cq, gq, qddq, pivq))

@@ -19,8 +19,9 @@ import sympy as sp
 from codegen.derive.derivation import Derivation
 from codegen.derive.kinematics3d import output_exprs
 from codegen.derive.spatial_closed import platform_legs
-from codegen.derive.spatial_sigma import det_psi_sign, permutation_sign
-from codegen.emit.linalg import HouseholderQR, LegPlatformSolve, sparse_order, spd_solve
+from codegen.derive.spatial_sigma import det_psi_sign
+from codegen.derive.symbols import permutation_sign
+from codegen.emit.linalg import HouseholderQR, LegPlatformSolve, row_major, sparse_order, spd_solve
 from codegen.emit.to_casadi import Translator
 
 
@@ -31,12 +32,9 @@ def _matrix(t: Translator, M: sp.Matrix) -> ca.SX:
     return ca.reshape(t.matrix(list(M)), M.cols, M.rows).T
 
 
-def _row_major(m: ca.SX) -> ca.SX:
-    return ca.reshape(m.T, m.numel(), 1)
-
-
 def register_spatial(der: Derivation):
-    """The registry of a spatial derivation: pose, residual, model, coriolis, gravity, potential, dynamics, outputs."""
+    """The registry of a spatial derivation: the closed path's kernels (as kernels.register's) where σ has a
+    closed form, else pose, newton_step, model, coriolis, gravity, potential, dynamics (and outputs)."""
     from codegen.emit.kernels import Kernel, Registry     # kernels imports this module at its top
 
     free, kin, mech = der.free, der.kin, der.mech
@@ -110,7 +108,7 @@ def register_spatial(der: Derivation):
     poses = t_model.matrix(output_exprs(kin)) if mech.outputs else ca.SX(0, 1)
     tail = [
         ("coriolis", "C(q, qdot) (row-major), with Ddot - 2C skew",
-         [("qp", qp), ("cs", cs), ("qdot", qd)], [("C", _row_major(C))]),
+         [("qp", qp), ("cs", cs), ("qdot", qd)], [("C", row_major(C))]),
         ("potential", "V(q'), J, zero at z = 0",
          [("qp", qp), ("cs", cs)], [("V", t_model(free.V))]),
     ]
@@ -121,8 +119,8 @@ def register_spatial(der: Derivation):
     g0 = ca.substitute(g, qd, ca.DM.zeros(n))
     if der.sig.kind == "closed":
         specs, model_angles = _closed_specs(der, revolute, qp, cs, qd, tau, t_model, tail,
-                                            [_row_major(D), Cqd, g0, qdd, pivots, det],
-                                            ca.vertcat(_row_major(D), Cqd, g, det, _row_major(C), t_model(free.V),
+                                            [row_major(D), Cqd, g0, qdd, pivots, det],
+                                            ca.vertcat(row_major(D), Cqd, g, det, row_major(C), t_model(free.V),
                                                        poses))
     else:
         model_angles = True
@@ -136,7 +134,7 @@ def register_spatial(der: Derivation):
             ("newton_step", "phi(q'), the Newton step dx solving phi_p dx = -phi, and det psi_q'",
              [("qp", qp)], [("phi", phi_step), ("dx", step.solve(-phi_step)), ("det", sign * step.det)]),
             ("model", "D (row-major), C(q, qdot) qdot, g and det psi_q' at q'",
-             [("qp", qp), ("cs", cs), ("qdot", qd)], [("D", _row_major(D)), ("Cqdot", Cqd), ("g", g), ("det", det)]),
+             [("qp", qp), ("cs", cs), ("qdot", qd)], [("D", row_major(D)), ("Cqdot", Cqd), ("g", g), ("det", det)]),
             tail[0],
             ("gravity", "g(q) and det psi_q' at q'",
              [("qp", qp), ("cs", cs)], [("g", g0), ("det", det)]),
@@ -184,7 +182,7 @@ def _closed_specs(der: Derivation, revolute, qp, cs, qd, tau, t_model: Translato
     Jp = _matrix(t_model, free.phi_q)[:, passive]
     specs = [sigma_spec(cl, cs_units, rc, det, side, SPHERE_CLOSURE),
              ("residual", "phi(q') and its Jacobian in the dependent coordinates (row-major)",
-              [("qp", qp), ("cs", cs)], [("phi", t_model.matrix(free.phi)), ("J", _row_major(Jp))])]
+              [("qp", qp), ("cs", cs)], [("phi", t_model.matrix(free.phi)), ("J", row_major(Jp))])]
     specs += tail
     return specs + fused_specs(cl, rc, det, side, qd, tau, (D, Cqd, g, qdd, pivots)), model_angles
 

@@ -3,7 +3,13 @@ from __future__ import annotations
 
 import casadi as ca
 
+from codegen.derive.symbols import permutation_sign
 from codegen.emit.to_casadi import nonzero
+
+
+def row_major(m: ca.SX) -> ca.SX:
+    """m's entries as one column, row by row (the C's layout of a matrix)."""
+    return ca.reshape(m.T, m.numel(), 1)
 
 
 def spd_solve(A: ca.SX, b: ca.SX) -> tuple[ca.SX, ca.SX]:
@@ -126,16 +132,6 @@ def _dot(a: list, b: list) -> ca.SX:
     return a[0] * b[0] + a[1] * b[1] + a[2] * b[2]
 
 
-def _permutation_sign(order: list[int]) -> int:
-    sign, seen = 1, list(order)
-    for i in range(len(seen)):
-        while seen[i] != i:
-            j = seen[i]
-            seen[i], seen[j] = seen[j], seen[i]
-            sign = -sign
-    return sign
-
-
 class LegPlatformSolve:
     """A X = B for the 9 x 9 loop Jacobian of a platform on three legs (derive.spatial_closed), by its blocks.
 
@@ -164,7 +160,7 @@ class LegPlatformSolve:
         # rows in block order: each loop's first two rows, then the three third rows; columns: legs, platform
         rows = [3 * i + r for i in range(3) for r in range(2)] + [3 * i + 2 for i in range(3)]
         cols = [j for pair in legs for j in pair] + list(platform)
-        self.det = _permutation_sign(rows) * _permutation_sign(cols) * det_m
+        self.det = permutation_sign(rows) * permutation_sign(cols) * det_m
 
     def solve(self, B: ca.SX) -> ca.SX:
         """X with A X = B (B: 9 x r)."""
