@@ -17,8 +17,14 @@ from codegen.spec.experiment import Experiment
 CHUNK_ROWS = 65536   # samples per C call of a run taken in chunks (a 2-DOF chunk's log is 3.7 MB)
 
 
-def configs(exp: Experiment, lib: Any) -> tuple[Any, Any]:
-    """The C controller and plant configurations of an experiment."""
+def configs(exp: Experiment, lib: Any, plant: dict[str, Any] | None = None) -> tuple[Any, Any]:
+    """The C controller and plant configurations of an experiment.
+
+    `plant`: run-time plant parameters as codegen.spec.sweep.apply gives them
+    (payload.*, scale.*, link.<name>.*, motor.<joint>.inertia); None or empty: the nominal plant.
+    """
+    if plant:
+        raise SpecError(f"{exp.source}: run-time plant parameters are not available yet ({', '.join(plant)})")
     m = sys.modules[type(lib).__module__]
     arr = lambda xs: [float(x) for x in xs]  # noqa: E731 - an array field, checked by the binding's struct
     c = m.ControllerConfig(
@@ -70,13 +76,13 @@ def check(exp: Experiment, lib: Any) -> None:
                             f"{m.status_text(status[0])}")
 
 
-def start(exp: Experiment, lib: Any) -> Any:
+def start(exp: Experiment, lib: Any, plant: dict[str, Any] | None = None) -> Any:
     """The experiment's run, initialised in C, to be taken in chunks (`chunks`); nothing is computed yet.
 
     SpecError if its start or goal is not a valid configuration, or C rejects the configuration.
     """
     check(exp, lib)
-    c, p = configs(exp, lib)
+    c, p = configs(exp, lib, plant)
     try:
         return lib.simulation(c, p, exp.q0, exp.qdot0, exp.n_samples)
     except RuntimeError as exc:
@@ -99,13 +105,13 @@ def chunks(run: Any, rows: int | None = None) -> Iterator[tuple[np.ndarray, np.n
             yield log, status
 
 
-def simulate(exp: Experiment, lib: Any, rows: int | None = None) -> Run:
+def simulate(exp: Experiment, lib: Any, rows: int | None = None, plant: dict[str, Any] | None = None) -> Run:
     """The experiment's whole run, held in memory (60 bytes a sample for n = 2); SpecError as for `start`.
 
     The run is taken from C in chunks of `rows` samples, straight into its columns:
     the same numbers, bit for bit, as one call of the binding's `simulate`.
     """
-    run = start(exp, lib)
+    run = start(exp, lib, plant)
     m = sys.modules[type(lib).__module__]
     total, n = exp.n_samples, m.N
     t, status = np.empty(total, dtype=m.REAL), np.empty(total, dtype=np.intc)
