@@ -81,16 +81,18 @@ class Derivation:
         return x
 
 
-def derive_spatial(mech, options: Options, report: Callable[[str], None]) -> Derivation:
+def derive_spatial(mech, options: Options, report: Callable[[str], None],
+                   runtime_inertia: bool = False) -> Derivation:
     """The derivation of a spatial mechanism: kinematics3d, dynamics3d's Jacobian forms, and σ by Newton.
 
     Its reduced model is not a SymPy expression: the kernels solve φ_p ρ_p = −φ_q for ρ and
     ρ̇ numerically (emit.kernels3d), since the adjugate of a 9 x 9 or 15 x 15 φ_p is out of reach.
     """
     kin = kinematics3d(mech)
-    free = free_dynamics3d(kin)
+    free = free_dynamics3d(kin, runtime_inertia)
     report("derive D', C', g' (Jacobian forms)")
-    sig = spatial_parameterization(free, options.assembly)
+    # σ does not depend on the inertia (and its numeric checks evaluate the defs, which then hold theta)
+    sig = (derive(mech, options).sig if runtime_inertia else spatial_parameterization(free, options.assembly))
     report("sigma (closed form or Newton data)")
     return Derivation(mech, options, kin, free, None, sig, np.eye(len(kin.q)))
 
@@ -109,18 +111,20 @@ _CACHE_LOCK = threading.Lock()      # guards _CACHE only; two threads may derive
 
 
 def derive(mech: Mechanism, options: Options = Options(), link_angles: bool | None = None,
-           stage: Callable[[str], None] | None = None) -> Derivation:
+           stage: Callable[[str], None] | None = None, runtime_inertia: bool = False) -> Derivation:
     """The derivation of `mech` under `options`, cached per (mechanism digest, options).
 
     `link_angles` None: link angles exactly where σ has a closed form (sigma.closed_form_possible).
     The mechanism's source name is in the key too, only so that messages name the
     file that was asked about. `stage(label)` is told as each stage ends; a cached
     derivation reports none. SpecError for a mechanism the stages refuse (not cached).
+    `runtime_inertia`: the inertial parameters are symbols of free.theta (the plant's
+    run-time parameters; dynamics.free_dynamics), a derivation of its own.
     """
     spatial = getattr(mech, "dimension", 2) == 3
     if link_angles is None:
         link_angles = False if spatial else closed_form_possible(mech)
-    key = (digest(mech), mech.source, options, bool(link_angles))
+    key = (digest(mech), mech.source, options, bool(link_angles), runtime_inertia)
     with _CACHE_LOCK:
         hit = _CACHE.get(key)
         if hit is not None:
@@ -128,10 +132,10 @@ def derive(mech: Mechanism, options: Options = Options(), link_angles: bool | No
             return hit
     report = stage or (lambda label: None)
     if spatial:
-        der = derive_spatial(mech, options, report)
+        der = derive_spatial(mech, options, report, runtime_inertia)
     else:
         kin = kinematics(mech, link_angles)
-        free = free_dynamics(kin)                   # SymPy: D', C', g'
+        free = free_dynamics(kin, runtime_inertia)  # SymPy: D', C', g'
         report("derive D', C', g'")
         red = reduce(free)                          # φ, ψ_q', ρ, ρ̇; reduced D, C, g
         sig = parameterization(red, options.assembly)       # σ(q): closed form or Newton

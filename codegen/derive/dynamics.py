@@ -3,6 +3,8 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+import dataclasses
+
 import sympy as sp
 
 from codegen.derive.kinematics import Kinematics, dot_terms, jacobian_terms, param, trig_sum
@@ -20,13 +22,41 @@ class FreeDynamics:
     D: sp.Matrix        # D' (n' x n'), kg m^2
     C: sp.Matrix        # C' (n' x n'), Christoffel form
     g: sp.Matrix        # g' = dV/dq' (n' x 1), N m
+    # With run-time inertia (free_dynamics(kin, runtime_inertia=True)): the inertial parameters as
+    # symbols never folded, in the order of the C's theta vector (inertial_theta); else empty
+    theta: tuple[sp.Symbol, ...] = ()
+
+
+# The centre of mass of a plant with run-time parameters: a point of symbols, under a name no file can give
+RUNTIME_COM = "@com"
+
+
+def inertial_theta(mech, runtime_com: bool = True) -> tuple[list[tuple[str, ...]], int]:
+    """The names of theta's entries (internal_name parts) in order, and the entries per link.
+
+    Per link: m, the com (x, y[, z]) in the link frame, the inertia about it ((zz) planar;
+    xx, yy, zz, xy, xz, yz spatial); then per joint its motor inertia (Im).
+    """
+    spatial = getattr(mech, "dimension", 2) == 3
+    axes = "xyz" if spatial else "xy"
+    inertia = ("xx", "yy", "zz", "xy", "xz", "yz") if spatial else ("zz",)
+    names: list[tuple[str, ...]] = []
+    for link in mech.links:
+        names += [("m", link.name)] + [("c", link.name, a) for a in axes] + [("I", link.name, e) for e in inertia]
+    names += [("Im", j.name) for j in mech.joints]
+    return names, 1 + len(axes) + len(inertia)
+
+
+def theta_symbols(mech) -> tuple[sp.Symbol, ...]:
+    """theta's symbols (see inertial_theta), real."""
+    return tuple(sp.Symbol(internal_name(*parts), real=True) for parts in inertial_theta(mech)[0])
 
 
 Parts = dict[sp.Expr, tuple[sp.Expr, sp.Expr]]    # {δ: (c, s)}: the value Σ c cos δ + s sin δ
 
 
 def mass_matrix_parts(kin: Kinematics, masses: dict[str, sp.Expr],
-                      inertias: dict[str, sp.Expr]) -> dict[tuple[int, int], Parts]:
+                      inertias: dict[str, sp.Expr], com_point: str = "com") -> dict[tuple[int, int], Parts]:
     """D'_ij (i ≤ j) = Σ m J_v,iᵀJ_v,j + I J_ω,i J_ω,j over the links' centres of mass, kg m², as Parts.
 
     Each column of J_v is a sum of rotated vectors R(θ) v (kinematics.jacobian_terms), and
@@ -41,7 +71,7 @@ def mass_matrix_parts(kin: Kinematics, masses: dict[str, sp.Expr],
     zero = sp.Integer(0)
     for link in mech.links:
         m, inertia = masses[link.name], inertias[link.name]
-        com = kin.point_terms(PointRef(link.name, "com"))
+        com = kin.point_terms(PointRef(link.name, com_point))
         cols = [jacobian_terms(com, x) for x in q]
         omega = [kin.poses[link.name].theta.diff(x) for x in q]
         for i in range(n):
@@ -82,15 +112,32 @@ def christoffel(dD: list[sp.Matrix], qd: sp.Matrix) -> sp.Matrix:
     return C
 
 
-def free_dynamics(kin: Kinematics) -> FreeDynamics:
-    """D' from the links' Jacobians (mass_matrix_parts), C' by Christoffel symbols, g' = ∂V/∂q'."""
+def free_dynamics(kin: Kinematics, runtime_inertia: bool = False) -> FreeDynamics:
+    """D' from the links' Jacobians (mass_matrix_parts), C' by Christoffel symbols, g' = ∂V/∂q'.
+
+    `runtime_inertia`: every link's mass, com and inertia and every motor inertia is a
+    symbol of FreeDynamics.theta (none folded, none in kin.params), for a plant whose
+    inertial parameters are set at run time; the geometry is the file's either way.
+    """
     mech, q, qd = kin.mechanism, kin.q, kin.qdot
     p = kin.params
     gvec = sp.Matrix([param(p, internal_name("g", "x"), mech.gravity[0]),
                       param(p, internal_name("g", "y"), mech.gravity[1])])
-    masses = {link.name: param(p, internal_name("m", link.name), link.mass) for link in mech.links}
-    inertias = {link.name: param(p, internal_name("I", link.name), link.inertia) for link in mech.links}
-    parts = mass_matrix_parts(kin, masses, inertias)
+    theta = theta_symbols(mech) if runtime_inertia else ()
+    com_point = "com"
+    if runtime_inertia:
+        per = inertial_theta(mech)[1]
+        masses = {link.name: theta[per * i] for i, link in enumerate(mech.links)}
+        inertias = {link.name: theta[per * i + 3] for i, link in enumerate(mech.links)}
+        local = dict(kin.locals)
+        for i, link in enumerate(mech.links):
+            local[(link.name, RUNTIME_COM)] = sp.Matrix(theta[per * i + 1:per * i + 3])
+        kin = dataclasses.replace(kin, locals=local)
+        com_point = RUNTIME_COM
+    else:
+        masses = {link.name: param(p, internal_name("m", link.name), link.mass) for link in mech.links}
+        inertias = {link.name: param(p, internal_name("I", link.name), link.inertia) for link in mech.links}
+    parts = mass_matrix_parts(kin, masses, inertias, com_point)
     n = len(q)
     D = sp.zeros(n, n)
     dD = [sp.zeros(n, n) for _ in range(n)]
@@ -100,14 +147,16 @@ def free_dynamics(kin: Kinematics) -> FreeDynamics:
             dD[k][i, j] = dD[k][j, i] = parts_diff(entry, q[k])
     V = sp.Integer(0)
     for link in mech.links:
-        V -= masses[link.name] * (gvec.T * kin.point(PointRef(link.name, "com")))[0]
+        V -= masses[link.name] * (gvec.T * kin.point(PointRef(link.name, com_point)))[0]
     joint = kin.joint if kin.joint is not None else q     # the joints' own coordinates in q'
     for i, j in enumerate(mech.joints):
-        if j.motor_inertia:
+        if j.motor_inertia or runtime_inertia:
             rate = sp.Matrix([joint[i]]).jacobian(q)       # the joint's own rate, per q̇' (constant)
             assert not rate.free_symbols, "a joint coordinate is linear in q'"
-            D += param(p, internal_name("Im", j.name), j.motor_inertia) * rate.T * rate
+            im = theta[len(theta) - len(mech.joints) + i] if runtime_inertia else param(
+                p, internal_name("Im", j.name), j.motor_inertia)
+            D += im * rate.T * rate
     C = christoffel(dD, qd)
     g = sp.Matrix([sp.diff(V, q[i]) for i in range(len(q))])
     T = (qd.T * D * qd)[0] / 2
-    return FreeDynamics(kin, T, V, D, C, g)
+    return FreeDynamics(kin, T, V, D, C, g, theta)

@@ -18,10 +18,12 @@ symbols of the substituted D' would not finish.
 """
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass
 
 import sympy as sp
 
+from codegen.derive.dynamics import RUNTIME_COM, inertial_theta, theta_symbols
 from codegen.derive.kinematics import param
 from codegen.derive.kinematics3d import AXES, Kinematics3D, cross
 from codegen.derive.symbols import internal_name, symbol
@@ -29,6 +31,8 @@ from codegen.spec.errors import SpecError
 from codegen.spec.mechanism import PointRef
 
 Defs = tuple[tuple[sp.Symbol, sp.Expr], ...]
+# theta's six inertia entries per link (dynamics.inertial_theta: xx, yy, zz, xy, xz, yz)
+INERTIA_ENTRIES = ((0, 0), (1, 1), (2, 2), (0, 1), (0, 2), (1, 2))
 
 
 @dataclass(frozen=True)
@@ -54,6 +58,7 @@ class FreeDynamics3D:
     # each body's bias acceleration once (J̇ q̇' = Σ_k J̇_k q̇'_k) rather than n'² entries times q̇'
     Cqd: sp.Matrix | None = None
     phi_bias: sp.Matrix | None = None
+    theta: tuple[sp.Symbol, ...] = ()   # run-time inertia: as FreeDynamics.theta (dynamics.inertial_theta)
 
 
 class _Builder:
@@ -151,8 +156,12 @@ def _dot(a: sp.Matrix, b: sp.Matrix) -> sp.Expr:
     return a[0] * b[0] + a[1] * b[1] + a[2] * b[2]
 
 
-def free_dynamics3d(kin: Kinematics3D) -> FreeDynamics3D:
-    """D', C', g', V, φ, φ_q' and φ̇_q' of a spatial mechanism (see the module docstring)."""
+def free_dynamics3d(kin: Kinematics3D, runtime_inertia: bool = False) -> FreeDynamics3D:
+    """D', C', g', V, φ, φ_q' and φ̇_q' of a spatial mechanism (see the module docstring).
+
+    `runtime_inertia`: every link's mass, com and inertia and every motor inertia is a symbol
+    of FreeDynamics3D.theta, none folded (dynamics.free_dynamics says the same for planar ones).
+    """
     mech, q = kin.mechanism, kin.q
     n = len(q)
     p = kin.params
@@ -167,11 +176,20 @@ def free_dynamics3d(kin: Kinematics3D) -> FreeDynamics3D:
     qd = kin.qdot
     g = sp.zeros(n, 1)
     V = sp.Integer(0)
-    for link in mech.links:
-        if link.mass == 0.0:
+    theta = theta_symbols(mech) if runtime_inertia else ()
+    per = inertial_theta(mech)[1]
+    if runtime_inertia:
+        local = dict(kin.locals)
+        for li, link in enumerate(mech.links):
+            local[(link.name, RUNTIME_COM)] = sp.Matrix(theta[per * li + 1:per * li + 4])
+        kin = dataclasses.replace(kin, locals=local)
+        b.kin = kin
+        b.taken |= set(theta)
+    for li, link in enumerate(mech.links):
+        if link.mass == 0.0 and not runtime_inertia:
             continue
-        m = param(p, internal_name("m", link.name), link.mass)
-        com = PointRef(link.name, "com")
+        m = theta[per * li] if runtime_inertia else param(p, internal_name("m", link.name), link.mass)
+        com = PointRef(link.name, RUNTIME_COM if runtime_inertia else "com")
         Jv = b.jacobian(com)
         Jvd = dict(b.jacobian_rate(com))
         for i, ci in Jv:
@@ -184,12 +202,17 @@ def free_dynamics3d(kin: Kinematics3D) -> FreeDynamics3D:
         bias = b.define(("acc", link.name), sum((Jvd[j] * qd[j] for j, _ in Jv), sp.zeros(3, 1)), rates=True)
         for i, ci in Jv:
             Cqd[i] += m * _dot(ci, bias)
-        if all(x == 0.0 for row in link.inertia for x in row):
+        if all(x == 0.0 for row in link.inertia for x in row) and not runtime_inertia:
             continue
         frame = kin.frames[link.name]
         R = frame.rotation
-        Ic = sp.Matrix(3, 3, [param(p, internal_name("I", link.name, f"{r}{c}"), link.inertia[r][c])
-                              for r in range(3) for c in range(3)])
+        if runtime_inertia:
+            Ic = sp.zeros(3, 3)
+            for (r, c), x in zip(INERTIA_ENTRIES, theta[per * li + 4:per * li + 10]):
+                Ic[r, c] = Ic[c, r] = x
+        else:
+            Ic = sp.Matrix(3, 3, [param(p, internal_name("I", link.name, f"{r}{c}"), link.inertia[r][c])
+                                  for r in range(3) for c in range(3)])
         Iw = b.define(("Iw", link.name), R * Ic * R.T)
         revs = [k for k in frame.chain if kin.screws[k].revolute]
         w = b.omega(frame.chain, (link.name,))
@@ -211,9 +234,10 @@ def free_dynamics3d(kin: Kinematics3D) -> FreeDynamics3D:
         for j in range(i):
             D[i, j] = D[j, i]
     for k, j in enumerate(mech.joints):
-        if j.motor_inertia:
+        if j.motor_inertia or runtime_inertia:
             c = mech.coordinates.index(j.coordinates[0])
-            D[c, c] += param(p, internal_name("Im", j.name), j.motor_inertia)
+            D[c, c] += (theta[len(theta) - len(mech.joints) + k] if runtime_inertia else
+                        param(p, internal_name("Im", j.name), j.motor_inertia))
     rows, jac, jac_dot, bias_rows = [], [], [], []
     for lp in mech.loops:
         rows += list(b.point(lp.a) - b.point(lp.b))
@@ -231,4 +255,4 @@ def free_dynamics3d(kin: Kinematics3D) -> FreeDynamics3D:
     phi_q = sp.Matrix.vstack(*jac) if jac else sp.zeros(0, n)
     phi_q_dot = sp.Matrix.vstack(*jac_dot) if jac_dot else sp.zeros(0, n)
     return FreeDynamics3D(kin, tuple(b.defs), tuple(b.rate_defs), D, C, g, V, phi, phi_q, phi_q_dot, Cqd,
-                          sp.Matrix(bias_rows))
+                          sp.Matrix(bias_rows), theta)

@@ -5,6 +5,7 @@ generated from, and `kernels(der)` its registry, built once per derivation.
 """
 from __future__ import annotations
 
+import dataclasses
 import threading
 import weakref
 from collections.abc import Callable
@@ -44,6 +45,7 @@ class Registry:
     n_loops: int
     kernels: tuple[Kernel, ...]
     n_outputs: int = 0  # values of the `outputs` kernel (0: the mechanism has none)
+    n_theta: int = 0    # the plant's run-time inertial parameters (dynamics.inertial_theta); 0: none
     # Whether a model kernel reads a dependent angle of q' itself rather than only its
     # (cos, sin): the closed-form σ kernel leaves those angles to the C (atan2 of cs),
     # which then fills them in before any model kernel runs.
@@ -118,8 +120,30 @@ def fused_specs(cl: ClosedSigma, rc: ca.SX, det: ca.SX, side: ca.SX, qd: ca.SX, 
     ]
 
 
+def runtime_spec(specs: list, theta: ca.SX, want: str) -> list:
+    """The spec `want` as `<want>_theta`, with the inertial parameters theta as its last input."""
+    return [(name + "_theta", doc + ", the inertial parameters theta (run time) last of the inputs",
+             ins + [("theta", theta)], outs) for name, doc, ins, outs in specs if name == want]
+
+
+def build(prefix: str, specs: list) -> tuple[Kernel, ...]:
+    """The CasADi functions of `specs` (name, doc, inputs, outputs), with common subexpressions shared."""
+    opts = {"cse": True}
+    kernels = []
+    for name, doc, ins, outs in specs:
+        fn = ca.Function(prefix + name, [x for _, x in ins], [y for _, y in outs],
+                         [a for a, _ in ins], [b for b, _ in outs], opts)
+        kernels.append(Kernel(name, doc, fn, tuple((a, x.numel()) for a, x in ins),
+                              tuple((b, y.numel()) for b, y in outs)))
+    return tuple(kernels)
+
+
 def register(red: Reduced, sig: Sigma) -> Registry:
-    """Build every kernel: σ (closed form) or the Newton residual and pose, the reduced model, C, g, V, det and q̈."""
+    """Build every kernel: σ (closed form) or the Newton residual and pose, the reduced model, C, g, V, det and q̈.
+
+    A derivation with run-time inertia (red.free.theta) gives one kernel only, the plant's:
+    `sigma_dynamics_theta` (closed form) or `dynamics_theta`, theta its last input.
+    """
     kin = red.free.kin
     mech = kin.mechanism
     n, n_full = len(red.indep), len(kin.q)
@@ -143,6 +167,8 @@ def register(red: Reduced, sig: Sigma) -> Registry:
     # angles is then a few products, and no kernel calls sin or cos itself.
     inputs = {s: qp[i] for i, s in enumerate(kin.q)}
     inputs.update({s: qd[i] for i, s in enumerate(red.qdot)})
+    theta = ca.SX.sym("theta", len(red.free.theta))
+    inputs.update({s: theta[i] for i, s in enumerate(red.free.theta)})
     # det φ_p, the model's only divisor, is guarded: the fused kernels below evaluate the model
     # before the C has refused a singular q, and must not divide by zero there (see nonzero())
     det_p = next(sym for sym, _ in red.defs if sym.name == DET_PHI_P)
@@ -212,14 +238,10 @@ def register(red: Reduced, sig: Sigma) -> Registry:
                                                [into, cs_vector(units)])
         specs = [sp_ for sp_ in specs if sp_[0] not in ("model", "gravity", "dynamics")]   # replaced by these
         specs += fused_specs(cl, rc, t_pose(red.det), side, qd, tau, (Dq, Cq, gq, qddq, pivq))
-    opts = {"cse": True}
-    kernels = []
-    for name, doc, ins, outs in specs:
-        fn = ca.Function(prefix + name, [x for _, x in ins], [y for _, y in outs],
-                         [a for a, _ in ins], [b for b, _ in outs], opts)
-        kernels.append(Kernel(name, doc, fn, tuple((a, x.numel()) for a, x in ins),
-                              tuple((b, y.numel()) for b, y in outs)))
-    return Registry(mech.name, n, n_full, len(mech.loops), tuple(kernels), poses.numel(), model_angles)
+    if red.free.theta:
+        specs = runtime_spec(specs, theta, "sigma_dynamics" if sig.kind == "closed" else "dynamics")
+    return Registry(mech.name, n, n_full, len(mech.loops), build(prefix, specs), poses.numel(),
+                    model_angles=model_angles, n_theta=theta.numel())
 
 
 _REGISTRIES: weakref.WeakKeyDictionary[Derivation, Registry] = weakref.WeakKeyDictionary()
@@ -236,6 +258,10 @@ def kernels(der: Derivation, stage: Callable[[str], None] | None = None) -> Regi
     if hit is not None:
         return hit
     registry = register_spatial(der) if der.red is None else register(der.red, der.sig)
+    # the plant's kernel under run-time inertial parameters, from a derivation of its own
+    runtime = derive(der.mech, der.options, link_angles=der.link_angles, runtime_inertia=True)
+    extra = register_spatial(runtime) if runtime.red is None else register(runtime.red, runtime.sig)
+    registry = dataclasses.replace(registry, kernels=registry.kernels + extra.kernels, n_theta=extra.n_theta)
     if stage:
         stage("translate to CasADi")
     with _REGISTRIES_LOCK:

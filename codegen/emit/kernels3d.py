@@ -35,7 +35,7 @@ def _matrix(t: Translator, M: sp.Matrix) -> ca.SX:
 def register_spatial(der: Derivation):
     """The registry of a spatial derivation: the closed path's kernels (as kernels.register's) where σ has a
     closed form, else pose, newton_step, model, coriolis, gravity, potential, dynamics (and outputs)."""
-    from codegen.emit.kernels import Kernel, Registry     # kernels imports this module at its top
+    from codegen.emit.kernels import Kernel, Registry, runtime_spec     # kernels imports this module at its top
 
     free, kin, mech = der.free, der.kin, der.mech
     names = list(mech.coordinates)
@@ -49,10 +49,13 @@ def register_spatial(der: Derivation):
     qd = ca.SX.sym("qdot", n)
     tau = ca.SX.sym("tau", n)
     defs = free.defs + free.rate_defs
+    theta = ca.SX.sym("theta", len(free.theta))
 
     def translator(trig: bool) -> Translator:
         pairs = {s: (cs[2 * i], cs[2 * i + 1]) for i, s in enumerate(kin.q) if revolute[i]} if trig else None
-        return Translator({s: qp[i] for i, s in enumerate(kin.q)}, kin.params, defs, pairs)
+        inputs = {s: qp[i] for i, s in enumerate(kin.q)}
+        inputs.update({s: theta[i] for i, s in enumerate(free.theta)})
+        return Translator(inputs, kin.params, defs, pairs)
 
     sign = det_psi_sign(mech)
     # the order of φ_p's rows and columns that keeps its QR sparse (linalg.sparse_order), and its sign
@@ -143,6 +146,8 @@ def register_spatial(der: Derivation):
              "diagonal", [("qp", qp), ("cs", cs), ("qdot", qd), ("tau", tau)],
              [("qddot", qdd), ("det", det), ("pivots", pivots)]),
         ] + tail[2:]
+    if free.theta:      # run-time inertia: the plant's kernel only (kernels.register says the same)
+        specs = runtime_spec(specs, theta, "sigma_dynamics" if der.sig.kind == "closed" else "dynamics")
     kernels = []
     for name, doc, ins, outs in specs:
         fn = ca.Function(prefix + name, [x for _, x in ins], [y for _, y in outs],
@@ -151,7 +156,8 @@ def register_spatial(der: Derivation):
             raise AssertionError(f"kernel {name}: free variables {fn.get_free()}")
         kernels.append(Kernel(name, doc, fn, tuple((a, x.numel()) for a, x in ins),
                               tuple((b, y.numel()) for b, y in outs)))
-    return Registry(mech.name, n, n_full, len(mech.loops), tuple(kernels), poses.numel(), model_angles)
+    return Registry(mech.name, n, n_full, len(mech.loops), tuple(kernels), poses.numel(), model_angles=model_angles,
+                    n_theta=theta.numel())
 
 
 # What the three-sphere closed form's reach and margin are (spatial_closed)

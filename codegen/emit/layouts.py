@@ -68,6 +68,18 @@ _CONTROLLER_TAIL: list[Field | str] = [
     ("guarded", "uchar", None, "a safe region or a det threshold is configured"),
 ]
 
+PLANT_PARAMS: list[Field | str] = [
+    "per link, in the file's order (see {name}_plant_theta for what is accepted)",
+    ("mass", "real", "n_links", "kg, >= 0"),
+    ("com", "real", "n_link_com", "centre of mass, m, link frame: x, y[, z] per link"),
+    ("inertia", "real", "n_link_inertia", "about the com, kg m^2: Izz (planar); xx yy zz xy xz yz"),
+    ("motor_inertia", "real", "n_joints", "per joint, kg m^2 (kg: prismatic), >= 0"),
+    "a payload: a point mass carried by one link",
+    ("payload_mass", "real", None, "kg, >= 0"),
+    ("payload_link", "int", None, "the link's index, file order"),
+    ("payload_point", "real", "dim", "m, in that link's frame"),
+]
+
 PLANT_CONFIG: list[Field | str] = [
     ("period_s", "real", None, "control period: u is held constant over it"),
     ("step_s", "real", None, "RK4 step; must divide period_s"),
@@ -76,6 +88,8 @@ PLANT_CONFIG: list[Field | str] = [
     ("static_friction", "real", "n", "f_s, N m (break-away)"),
     ("stribeck_velocity", "real", None, "v_s, rad/s, > 0"),
     ("smoothing_velocity", "real", None, "eps, rad/s, > 0"),
+    ("inertial", "int", None, "0: the nominal model (constants folded); 1: params"),
+    ("params", "plant_params", None, "the plant's inertial parameters when inertial = 1"),
 ]
 
 PLANT: list[Field | str] = [
@@ -85,6 +99,7 @@ PLANT: list[Field | str] = [
     ("q", "real", "n", "true state"),
     ("qdot", "real", "n", ""),
     ("qp", "real", "n_full", "sigma(q), the warm start of the next step"),
+    ("theta", "real", "n_theta", "the inertial parameters, payload folded in, when cfg.inertial"),
 ]
 
 SIMULATION: list[Field | str] = [
@@ -98,13 +113,14 @@ SIMULATION: list[Field | str] = [
 ]
 
 # struct key -> the binding's class name (its C name is <mechanism>_<key>)
-CLASSES = {"controller_config": "ControllerConfig", "controller": "Controller", "plant_config": "PlantConfig",
-           "plant": "Plant", "simulation": "Simulation"}
+CLASSES = {"controller_config": "ControllerConfig", "controller": "Controller", "plant_params": "PlantParams",
+           "plant_config": "PlantConfig", "plant": "Plant", "simulation": "Simulation"}
 # The binding's struct classes, in dependency order: (key, class, base class, the rest of its docstring).
 # Configurations check every value set (codegen.runtime.ctypes_binding.Config); states are plain mirrors.
 BINDING_CLASSES = (
     ("controller_config", "ControllerConfig", "generic.ControllerConfigBase", "; unset safety fields get defaults"),
     ("controller", "Controller", "ctypes.Structure", " (state owned by the caller)"),
+    ("plant_params", "PlantParams", "generic.Config", "; Library.plant_params_nominal() gives the file's values"),
     ("plant_config", "PlantConfig", "generic.Config", ""),
     ("plant", "Plant", "ctypes.Structure", ""),
     ("simulation", "Simulation", "ctypes.Structure", " (a closed-loop run resumable in chunks)"),
@@ -134,16 +150,17 @@ def _member(field: Field, name: str, real: str, sizes: dict[str, int]) -> dict[s
     return {"c": decl, "py": f'("{fname}", {py_type})'}
 
 
-def structs(name: str, real: str, n: int, n_full: int, warm_start: bool) -> dict[str, dict[str, Any]]:
+def structs(name: str, real: str, n: int, n_full: int, warm_start: bool,
+            inertial: dict[str, int]) -> dict[str, dict[str, Any]]:
     """Every struct of the interface: {key: {"c_lines": header lines, "py_fields": ctypes entries, "counts": ...}}.
 
     "counts" is how many members of each C type the struct holds directly, for the
     header's size statement (a count, true on every ABI, where bytes would not be).
     """
-    sizes = {"n": n, "n_full": n_full}
+    sizes = {"n": n, "n_full": n_full, **inertial}
     out: dict[str, dict[str, Any]] = {}
     for key, fields in (("controller_config", CONTROLLER_CONFIG), ("controller", controller(warm_start)),
-                        ("plant_config", PLANT_CONFIG), ("plant", PLANT), ("simulation", SIMULATION)):
+                        ("plant_params", PLANT_PARAMS), ("plant_config", PLANT_CONFIG), ("plant", PLANT), ("simulation", SIMULATION)):
         c_lines, py_fields, counts = [], [], {"real": 0, "int": 0, "long": 0, "uchar": 0}
         for f in fields:
             if isinstance(f, str):

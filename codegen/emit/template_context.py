@@ -8,7 +8,7 @@ from codegen import __version__
 from codegen.emit import layouts
 from codegen.emit.kernels import Registry
 from codegen.spec.errors import SpecError
-from codegen.spec import rt_loop
+from codegen.spec import plant_params, rt_loop
 from codegen.spec.contract import (BATCHES, BINDING_API, DEFAULT_REGION_HYSTERESIS_DEG, DEFAULT_WATCHDOG_LIMIT, DT_MIN,
                                    FLT_EPSILON, INPUT_LIMIT, LAWS, MAX_SUBSTEPS, NEWTON_FLOAT_ULPS, PIVOT_MIN,
                                    SAFE_ACTIONS, STATUSES, VELOCITY_MODES, comment_text)
@@ -64,7 +64,16 @@ def context(mech: Mechanism, registry: Registry, sigma: Sigma, options: Options)
     passive_names = list(mech.passive)
     # An iterative sigma converges fastest from the last q': the controller then keeps it in its state.
     warm_start = sigma.kind == "newton"
-    structs = layouts.structs(name, options.real, n, registry.n_full, warm_start)
+    nominal = plant_params.nominal(mech)
+    dim, n_inertia = len(nominal.com[0]), len(nominal.inertia[0])
+    inertial = {"links": len(mech.links), "links_com": dim * len(mech.links), "links_inertia": n_inertia * len(mech.links),
+                "joints": len(mech.joints), "dim": dim, "n_theta": registry.n_theta}
+    if registry.n_theta != len(mech.links) * (1 + dim + n_inertia) + len(mech.joints):
+        raise AssertionError("theta's layout is dynamics.inertial_theta's")
+    structs = layouts.structs(name, options.real, n, registry.n_full, warm_start,
+                              {"n_links": inertial["links"], "n_link_com": inertial["links_com"],
+                               "n_link_inertia": inertial["links_inertia"], "n_joints": inertial["joints"],
+                               "dim": dim, "n_theta": registry.n_theta})
     divides_rtol = 1e-5 if options.real == "float" else 1e-9
     # float cannot resolve a loop residual much below its ulp at the mechanism's size: its Newton stops there
     newton_tol = mech.sigma.newton_tol
@@ -90,6 +99,16 @@ def context(mech: Mechanism, registry: Registry, sigma: Sigma, options: Options)
             for fn, ins, outs in batch_table
         ],
         "n_outputs": registry.n_outputs,
+        # the plant's run-time inertial parameters (spec.plant_params; theta as dynamics.inertial_theta)
+        "inertial": {**inertial, "stride": 1 + dim + n_inertia, "n_inertia": n_inertia, "spatial": dim == 3,
+                     "link_names": [link.name for link in mech.links], "joint_names": [j.name for j in mech.joints],
+                     "mass": ", ".join(_lit(x) for x in nominal.mass),
+                     "com": ", ".join(_lit(x) for c in nominal.com for x in c),
+                     "inertia": ", ".join(_lit(x) for i in nominal.inertia for x in i),
+                     "motor": ", ".join(_lit(x) for x in nominal.motor_inertia),
+                     "payload_link": nominal.payload_link,
+                     "payload_point": ", ".join(_lit(x) for x in nominal.payload_point),
+                     "payload_point_name": plant_params.default_payload_point(mech)},
         "output_columns": list(mech.output_columns),
         "output_names": [o.name for o in mech.outputs],
         "output_columns_c": _c_string(",".join(mech.output_columns)),
@@ -121,6 +140,8 @@ def context(mech: Mechanism, registry: Registry, sigma: Sigma, options: Options)
                        "sqrt", "pow", "fabs", "floor", "ceil", "fmin", "fmax", "fmod"],
         # step_s must divide period_s to this relative accuracy: a few ulps of the real type
         "divides_rtol": _lit(divides_rtol),
+        # an inertia tensor is PSD to within this of its trace: rounding in the real type, with margin
+        "psd_rtol": _lit(1e-5 if options.real == "float" else 1e-12),
         "divides_rtol_doc": f"1e{round(math.log10(divides_rtol))}",
         "structs": structs,
         "binding_structs": layouts.BINDING_CLASSES,

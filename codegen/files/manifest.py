@@ -39,7 +39,8 @@ def staleness(mech: Mechanism, options: Options, generated: Path) -> str | None:
     except (OSError, UnicodeDecodeError, ValueError) as exc:
         return f"{folder / MANIFEST} is unreadable ({exc.__class__.__name__})"
     want = {"ccgen": __version__, "mechanism": mech.name, "mechanism_digest": digest(mech),
-            "options": {"assembly": options.assembly, "real": options.real}}
+            "options": {"assembly": options.assembly, "real": options.real},
+            "build_digest": build_digest(mech, options)}      # it also covers the binding interface
     for key, value in want.items():
         if not isinstance(record, dict) or record.get(key) != value:
             got = record.get(key) if isinstance(record, dict) else None

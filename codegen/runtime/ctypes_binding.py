@@ -31,6 +31,10 @@ def _field(name: str, ctype: Any, value: Any) -> Any:
     its real type; an integer field an int that fits its C type; an array field an
     array of its type or a sequence of its length of such numbers.
     """
+    if isinstance(ctype, type) and issubclass(ctype, ctypes.Structure):
+        if not isinstance(value, ctype):
+            raise ValueError(f"{name}: expected a {ctype.__name__}, got {type(value).__name__}")
+        return value
     if isinstance(ctype, type) and issubclass(ctype, ctypes.Array):
         if isinstance(value, ctype):
             return value
@@ -197,6 +201,8 @@ class Library:
             self._batches[fn] = (names, ins, outs, c_fn)
         ptr = ctypes.POINTER
         C, CC, P, PC, S = b.Controller, b.ControllerConfig, b.Plant, b.PlantConfig, b.Simulation
+        PP = b.PlantParams
+        self.n_theta = b.N_THETA
         self._c = SimpleNamespace(   # the typed C entry points the methods and handles call
             controller_init=self._fn("controller_init", [ptr(C), ptr(CC)]),
             controller_step=self._fn("controller_step", [ptr(C), dp, dp, dp]),
@@ -208,6 +214,9 @@ class Library:
             simulate=self._fn("simulate", [ptr(CC), ptr(PC), dp, dp, _LONG, dp, _IP, ptr(_LONG)]),
             simulate_init=self._fn("simulate_init", [ptr(S), ptr(CC), ptr(PC), dp, dp, _LONG]),
             simulate_chunk=self._fn("simulate_chunk", [ptr(S), _LONG, dp, _IP, ptr(_LONG)]),
+            plant_params_nominal=self._fn("plant_params_nominal", [ptr(PP)]),
+            plant_theta=self._fn("plant_theta", [ptr(PP), dp]),
+            forward_dynamics_theta=self._fn("forward_dynamics_theta", [dp, dp, dp, dp, dp]),
         )
         self._dp = dp
 
@@ -281,6 +290,30 @@ class Library:
         """q̈ solving D q̈ = u − C q̇ − g, rad/s², and status."""
         (qdd,), st = self.batch("forward_dynamics", q, qdot, u)
         return qdd, st
+
+    def plant_params_nominal(self) -> Any:
+        """The mechanism file's inertial parameters as a PlantParams (no payload), from C."""
+        p = self.binding.PlantParams()
+        self._c.plant_params_nominal(ctypes.byref(p))
+        return p
+
+    def plant_theta(self, params: Any) -> tuple[np.ndarray, int]:
+        """The plant's run-time inertial parameters theta (N_THETA) from a PlantParams, and the C status."""
+        theta = np.zeros(self.n_theta, dtype=self.real)
+        st = self._c.plant_theta(ctypes.byref(params), theta.ctypes.data_as(self._dp))
+        return theta, int(st)
+
+    def forward_dynamics_theta(self, theta: Any, q: Any, qdot: Any, u: Any) -> tuple[np.ndarray, np.ndarray]:
+        """q̈ under run-time inertial parameters theta (plant_theta's), per row of (q, q̇, u), and status."""
+        th = self._one(theta, self.n_theta, "theta")
+        qa, qda, ua = (self._rows(x, self.n, w) for x, w in ((q, "q"), (qdot, "qdot"), (u, "u")))
+        out = np.zeros((qa.shape[0], self.n), dtype=self.real)
+        status = np.zeros(qa.shape[0], dtype=np.intc)
+        for i in range(qa.shape[0]):
+            status[i] = self._c.forward_dynamics_theta(th.ctypes.data_as(self._dp), qa[i].ctypes.data_as(self._dp),
+                                                       qda[i].ctypes.data_as(self._dp), ua[i].ctypes.data_as(self._dp),
+                                                       out[i].ctypes.data_as(self._dp))
+        return out, status
 
     def inverse_dynamics(self, q: Any, qdot: Any, qddot: Any) -> tuple[np.ndarray, np.ndarray]:
         """u = D q̈ + C q̇ + g, N m (N for a prismatic coordinate), and status."""

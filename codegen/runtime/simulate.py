@@ -11,6 +11,7 @@ from typing import Any
 import numpy as np
 
 from codegen.runtime import trajectory
+from codegen.spec import plant_params
 from codegen.spec.errors import SpecError
 from codegen.spec.experiment import Experiment
 
@@ -23,8 +24,6 @@ def configs(exp: Experiment, lib: Any, plant: dict[str, Any] | None = None) -> t
     `plant`: run-time plant parameters as codegen.spec.sweep.apply gives them
     (payload.*, scale.*, link.<name>.*, motor.<joint>.inertia); None or empty: the nominal plant.
     """
-    if plant:
-        raise SpecError(f"{exp.source}: run-time plant parameters are not available yet ({', '.join(plant)})")
     m = sys.modules[type(lib).__module__]
     arr = lambda xs: [float(x) for x in xs]  # noqa: E731 - an array field, checked by the binding's struct
     c = m.ControllerConfig(
@@ -41,7 +40,18 @@ def configs(exp: Experiment, lib: Any, plant: dict[str, Any] | None = None) -> t
         period_s=exp.period_s, step_s=exp.step_s, viscous=arr(f.viscous), coulomb=arr(f.coulomb),
         static_friction=arr(f.static), stribeck_velocity=f.stribeck_velocity,
         smoothing_velocity=f.smoothing_velocity)
+    if plant:
+        p.inertial, p.params = 1, plant_struct(m, plant_params.resolve(exp.mech, plant, exp.source))
     return c, p
+
+
+def plant_struct(binding: Any, pp: plant_params.PlantParams) -> Any:
+    """The binding's PlantParams (the C <name>_plant_params) holding `pp`."""
+    arr = lambda xs: [float(x) for x in xs]  # noqa: E731 - as in configs
+    return binding.PlantParams(mass=arr(pp.mass), com=arr(x for c in pp.com for x in c),
+                               inertia=arr(x for i in pp.inertia for x in i), motor_inertia=arr(pp.motor_inertia),
+                               payload_mass=pp.payload_mass, payload_link=pp.payload_link,
+                               payload_point=arr(pp.payload_point))
 
 
 @dataclass(frozen=True)

@@ -52,7 +52,7 @@ FLT_EPSILON = 2.0 ** -23
 NEWTON_FLOAT_ULPS = 16
 MAX_SUBSTEPS = 100000   # plant substeps per control period: bounds the integration loop
 # The interface a generated <m>_binding.py is written against (codegen.runtime.ctypes_binding checks it).
-BINDING_API = 1
+BINDING_API = 2
 
 
 def comment_text(text: str) -> str:

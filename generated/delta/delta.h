@@ -30,7 +30,10 @@ extern "C" {
 #define DELTA_INPUT_LIMIT 1000000.0  /* inputs beyond +-this (rad, m, s, N m) are refused */
 #define DELTA_DT_MIN 1e-09  /* s: a shorter sample interval is refused */
 #define DELTA_PIVOT_MIN 1e-12  /* D is refused as singular when an LDL^T pivot is below this of its diagonal */
-#define DELTA_DIGEST "a2e8810dda2ef4a9"  /* of the mechanism, the generation options and the ccgen version */
+#define DELTA_DIGEST "a20985a171e292cb"  /* of the mechanism, the generation options and the ccgen version */
+#define DELTA_N_LINKS 9       /* links, and joints, of the mechanism file */
+#define DELTA_N_JOINTS 9
+#define DELTA_N_THETA 99      /* the plant's run-time inertial parameters (see plant_theta) */
 
 typedef enum {
     DELTA_STATUS_OK = 0,  /* success */
@@ -87,6 +90,14 @@ int delta_forward_dynamics(const double q[3], const double qdot[3],
 /* The same with sigma warm-started from guess (may be NULL); qp receives sigma(q). */
 int delta_forward_dynamics_from(const double q[3], const double qdot[3], const double u[3],
         const double guess[12], double qp[12], double qddot[3]);
+/* Both under run-time inertial parameters theta (delta_plant_theta) rather than the file's: what
+ * the plant integrates when its configuration has inertial = 1. theta's entries beyond +-INPUT_LIMIT
+ * or not finite are NONFINITE_INPUT; a theta whose D is not positive definite is SINGULAR_INERTIA. */
+int delta_forward_dynamics_theta(const double theta[99], const double q[3],
+        const double qdot[3], const double u[3], double qddot[3]);
+int delta_forward_dynamics_from_theta(const double theta[99], const double q[3],
+        const double qdot[3], const double u[3], const double guess[12],
+        double qp[12], double qddot[3]);
 
 /* u = D(q) qddot + C(q, qdot) qdot + g(q), the actuator torques (N m; N for a prismatic coordinate)
  * that give qddot at (q, qdot); a refused qddot is NONFINITE_INPUT, and every status of the model
@@ -225,6 +236,31 @@ int delta_controller_reset(delta_controller *c);
 
 /* ---- plant ------------------------------------------------------------ */
 
+/* The plant's inertial parameters, set at run time (lengths stay the file's). */
+typedef struct {
+    /* per link, in the file's order (see delta_plant_theta for what is accepted) */
+    double mass[9];                /* kg, >= 0 */
+    double com[27];                /* centre of mass, m, link frame: x, y[, z] per link */
+    double inertia[54];            /* about the com, kg m^2: Izz (planar); xx yy zz xy xz yz */
+    double motor_inertia[9];       /* per joint, kg m^2 (kg: prismatic), >= 0 */
+    /* a payload: a point mass carried by one link */
+    double payload_mass;           /* kg, >= 0 */
+    int payload_link;              /* the link's index, file order */
+    double payload_point[3];       /* m, in that link's frame */
+} delta_plant_params;
+
+/* The file's values: links arm1, forearm1, arm2, forearm2, arm3, forearm3, frame_x, frame_y, platform; joints theta1, b1, theta2, b2, theta3, b3, x, y, z;
+ * no payload, at platform.com. */
+int delta_plant_params_nominal(delta_plant_params *p);
+/*
+ * theta from p: per link (m, com, inertia about the com), the payload folded into its link by the
+ * parallel-axis theorem, then the motor inertias. BAD_CONFIG (theta zero) unless every value is finite
+ * and within INPUT_LIMIT, masses, motor inertias and the payload mass are >= 0,
+ * each inertia tensor is positive semi-definite (its principal minors >= 0, within 1e-12 of its trace),
+ * and payload_link names a link.
+ */
+int delta_plant_theta(const delta_plant_params *p, double theta[99]);
+
 typedef struct {
     double period_s;               /* control period: u is held constant over it */
     double step_s;                 /* RK4 step; must divide period_s */
@@ -233,6 +269,8 @@ typedef struct {
     double static_friction[3];     /* f_s, N m (break-away) */
     double stribeck_velocity;      /* v_s, rad/s, > 0 */
     double smoothing_velocity;     /* eps, rad/s, > 0 */
+    int inertial;                  /* 0: the nominal model (constants folded); 1: params */
+    delta_plant_params params;     /* the plant's inertial parameters when inertial = 1 */
 } delta_plant_config;
 
 typedef struct {
@@ -242,6 +280,7 @@ typedef struct {
     double q[3];                   /* true state */
     double qdot[3];
     double qp[12];                 /* sigma(q), the warm start of the next step */
+    double theta[99];              /* the inertial parameters, payload folded in, when cfg.inertial */
 } delta_plant;
 
 /* tau_f = b v + (f_c + (f_s - f_c) exp(-(v/v_s)^2)) tanh(v/eps), opposing motion. */

@@ -13,12 +13,15 @@ import numpy as np
 
 from codegen.runtime import ctypes_binding as generic
 
-API = 1   # the generic binding interface this file is written against
+API = 2   # the generic binding interface this file is written against
 MECHANISM = "delta"
-MECHANISM_DIGEST = "a2e8810dda2ef4a9"   # of the mechanism, the generation options and the ccgen version
+MECHANISM_DIGEST = "a20985a171e292cb"   # of the mechanism, the generation options and the ccgen version
 N = 3
 N_FULL = 12
 N_LOG = 10
+N_THETA = 99      # the plant's run-time inertial parameters (plant_theta)
+# PlantParams' sizes: DIM (2 planar, 3 spatial) com entries and 1 or 6 inertia entries per link
+N_LINKS, N_JOINTS, DIM, N_LINK_COM, N_LINK_INERTIA = 9, 9, 3, 27, 54
 DET_TOL = 1e-06
 COORDINATES = ['theta1', 'b1_1', 'b1_2', 'theta2', 'b2_1', 'b2_2', 'theta3', 'b3_1', 'b3_2', 'x', 'y', 'z']
 INDEPENDENT = ['theta1', 'theta2', 'theta3']
@@ -126,6 +129,20 @@ class Controller(ctypes.Structure):
     ]
 
 
+class PlantParams(generic.Config):
+    """Mirror of delta_plant_params; Library.plant_params_nominal() gives the file's values."""
+
+    _fields_ = [
+        ("mass", C_REAL * N_LINKS),
+        ("com", C_REAL * N_LINK_COM),
+        ("inertia", C_REAL * N_LINK_INERTIA),
+        ("motor_inertia", C_REAL * N_JOINTS),
+        ("payload_mass", C_REAL),
+        ("payload_link", ctypes.c_int),
+        ("payload_point", C_REAL * DIM),
+    ]
+
+
 class PlantConfig(generic.Config):
     """Mirror of delta_plant_config."""
 
@@ -137,6 +154,8 @@ class PlantConfig(generic.Config):
         ("static_friction", C_REAL * N),
         ("stribeck_velocity", C_REAL),
         ("smoothing_velocity", C_REAL),
+        ("inertial", ctypes.c_int),
+        ("params", PlantParams),
     ]
 
 
@@ -150,6 +169,7 @@ class Plant(ctypes.Structure):
         ("q", C_REAL * N),
         ("qdot", C_REAL * N),
         ("qp", C_REAL * N_FULL),
+        ("theta", C_REAL * N_THETA),
     ]
 
 

@@ -142,6 +142,16 @@ static void delta__sigma_dynamics(const double *q, const double *cq, const doubl
     (void)delta_k_sigma_dynamics(arg, res, iw, w, 0);
 }
 
+/* sigma's outputs but cs, then qddot solving D qddot = tau - C qdot - g, and the LDL^T pivots over D's diagonal, the inertial parameters theta (run time) last of the inputs */
+static void delta__sigma_dynamics_theta(const double *q, const double *cq, const double *qdot, const double *tau, const double *theta, double *reach, double *margin, double *qp, double *rc, double *det, double *side, double *qddot, double *pivots)
+{
+    const casadi_real *arg[5] = { q, cq, qdot, tau, theta };
+    casadi_real *res[8] = { reach, margin, qp, rc, det, side, qddot, pivots };
+    casadi_int iw[1];
+    casadi_real w[230];
+    (void)delta_k_sigma_dynamics_theta(arg, res, iw, w, 0);
+}
+
 /* 1 when a model kernel reads the dependent angles of q' and not only their (cos, sin) */
 #define DELTA__MODEL_ANGLES 0
 
@@ -436,7 +446,7 @@ static int delta__inertia_ok(const double *pivots)
 /* qddot for forward_dynamics_from (angles = 1, qp returned) and forward_dynamics (qp internal): sigma and
  * the dynamics in one kernel. */
 static int delta__dynamics_at(const double *q, const double *qdot, const double *u, const double *guess,
-        int angles, double *qp, double *qddot)
+        int angles, const double *theta, double *qp, double *qddot)
 {
     double cq[6], reach[3], margin[3], rc[24], det, side,
         pivots[3];
@@ -444,7 +454,11 @@ static int delta__dynamics_at(const double *q, const double *qdot, const double 
     (void)guess;   /* the closed form needs no starting point */
     if (delta__valid(q) & delta__valid(qdot) & delta__valid(u)) {
         delta__trig(q, cq);
-        delta__sigma_dynamics(q, cq, qdot, u, reach, margin, qp, rc, &det, &side, qddot, pivots);
+        if (theta) {   /* run-time inertial parameters */
+            delta__sigma_dynamics_theta(q, cq, qdot, u, theta, reach, margin, qp, rc, &det, &side, qddot, pivots);
+        } else {
+            delta__sigma_dynamics(q, cq, qdot, u, reach, margin, qp, rc, &det, &side, qddot, pivots);
+        }
         st = delta__accept(reach, margin, det, side, angles, rc, qp, delta__sum(qddot, 3));
         if (st == DELTA_STATUS_OK && !delta__inertia_ok(pivots)) {
             st = DELTA_STATUS_SINGULAR_INERTIA;
@@ -466,7 +480,7 @@ int delta_forward_dynamics_from(const double q[3], const double qdot[3], const d
         delta__clear(qddot, 3);
         return DELTA_STATUS_NULL_POINTER;
     }
-    return delta__dynamics_at(q, qdot, u, guess, 1, qp, qddot);
+    return delta__dynamics_at(q, qdot, u, guess, 1, NULL, qp, qddot);
 }
 
 int delta_forward_dynamics(const double q[3], const double qdot[3],
@@ -477,7 +491,161 @@ int delta_forward_dynamics(const double q[3], const double qdot[3],
         delta__clear(qddot, 3);
         return DELTA_STATUS_NULL_POINTER;
     }
-    return delta__dynamics_at(q, qdot, u, NULL, DELTA__MODEL_ANGLES, qp, qddot);
+    return delta__dynamics_at(q, qdot, u, NULL, DELTA__MODEL_ANGLES, NULL, qp, qddot);
+}
+
+/* ---- run-time inertial parameters (the plant's) ----------------------- */
+
+static const double delta__NOMINAL_MASS[9] = { 0.3, 0.15, 0.3, 0.15, 0.3, 0.15, 0.0, 0.0, 0.4 };
+static const double delta__NOMINAL_COM[27] = { 0.125, 0.0, 0.0, 0.275, 0.0, 0.0, 0.125, 0.0, 0.0, 0.275, 0.0, 0.0, 0.125, 0.0, 0.0, 0.275, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0 };
+static const double delta__NOMINAL_INERTIA[54] = { 0.0, 0.0015624999999999999, 0.0015624999999999999, 0.0, 0.0, 0.0, 0.0, 0.0037812500000000003, 0.0037812500000000003, 0.0, 0.0, 0.0, 0.0, 0.0015624999999999999, 0.0015624999999999999, 0.0, 0.0, 0.0, 0.0, 0.0037812500000000003, 0.0037812500000000003, 0.0, 0.0, 0.0, 0.0, 0.0015624999999999999, 0.0015624999999999999, 0.0, 0.0, 0.0, 0.0, 0.0037812500000000003, 0.0037812500000000003, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0 };
+static const double delta__NOMINAL_MOTOR[9] = { 0.0001, 0.0, 0.0001, 0.0, 0.0001, 0.0, 0.0, 0.0, 0.0 };
+static const double delta__NOMINAL_PAYLOAD_POINT[3] = { 0.0, 0.0, 0.0 };
+
+int delta_plant_params_nominal(delta_plant_params *p)
+{
+    int i;
+    if (!p) {
+        return DELTA_STATUS_NULL_POINTER;
+    }
+    for (i = 0; i < 9; ++i) {
+        p->mass[i] = delta__NOMINAL_MASS[i];
+    }
+    for (i = 0; i < 27; ++i) {
+        p->com[i] = delta__NOMINAL_COM[i];
+    }
+    for (i = 0; i < 54; ++i) {
+        p->inertia[i] = delta__NOMINAL_INERTIA[i];
+    }
+    for (i = 0; i < 9; ++i) {
+        p->motor_inertia[i] = delta__NOMINAL_MOTOR[i];
+    }
+    p->payload_mass = 0.0;
+    p->payload_link = 8;
+    for (i = 0; i < 3; ++i) {
+        p->payload_point[i] = delta__NOMINAL_PAYLOAD_POINT[i];
+    }
+    return DELTA_STATUS_OK;
+}
+
+/* n values, each finite and within +-INPUT_LIMIT (NaN fails the comparison). */
+static int delta__in_limit(const double *x, int n)
+{
+    int i, ok = 1;
+    for (i = 0; i < n; ++i) {
+        ok &= fabs(x[i]) <= DELTA_INPUT_LIMIT;
+    }
+    return ok;
+}
+
+/* An inertia (xx, yy, zz, xy, xz, yz) is positive semi-definite: every principal minor >= 0, to within
+ * 1e-12 of its trace t (of t^2, t^3 for the larger minors), which rounding stays inside. */
+static int delta__psd(const double *in)
+{
+    double xx = in[0], yy = in[1], zz = in[2], xy = in[3], xz = in[4], yz = in[5];
+    double t = xx + yy + zz, tol = 1e-12 * t;
+    double det = xx * (yy * zz - yz * yz) - xy * (xy * zz - yz * xz) + xz * (xy * yz - yy * xz);
+    return t >= 0.0 && xx >= -tol && yy >= -tol && zz >= -tol && xx * yy - xy * xy >= -tol * t
+           && xx * zz - xz * xz >= -tol * t && yy * zz - yz * yz >= -tol * t && det >= -tol * t * t;
+}
+
+/* A point mass mp at r folded into one link's theta entries (m, com, inertia about the com): the
+ * parallel-axis theorem about the new com c' = (m c + mp r) / (m + mp), with d = c - c', e = r - c'. */
+static void delta__fold(double *link, const double *r, double mp)
+{
+    double m = link[0], big = m + mp, d[3], e[3];
+    double dd, ee;
+    int a;
+    for (a = 0; a < 3; ++a) {
+        double c = (m * link[1 + a] + mp * r[a]) / big;
+        d[a] = link[1 + a] - c;
+        e[a] = r[a] - c;
+        link[1 + a] = c;
+    }
+    link[0] = big;
+    dd = d[0] * d[0] + d[1] * d[1] + d[2] * d[2];
+    ee = e[0] * e[0] + e[1] * e[1] + e[2] * e[2];
+    link[4] += m * (dd - d[0] * d[0]) + mp * (ee - e[0] * e[0]);
+    link[5] += m * (dd - d[1] * d[1]) + mp * (ee - e[1] * e[1]);
+    link[6] += m * (dd - d[2] * d[2]) + mp * (ee - e[2] * e[2]);
+    link[7] -= m * d[0] * d[1] + mp * e[0] * e[1];
+    link[8] -= m * d[0] * d[2] + mp * e[0] * e[2];
+    link[9] -= m * d[1] * d[2] + mp * e[1] * e[2];
+}
+
+int delta_plant_theta(const delta_plant_params *p, double theta[99])
+{
+    int i, a, ok;
+    delta__clear(theta, 99);
+    if (!p || !theta) {
+        return DELTA_STATUS_NULL_POINTER;
+    }
+    ok = delta__in_limit(p->mass, 9) & delta__in_limit(p->com, 27)
+         & delta__in_limit(p->inertia, 54) & delta__in_limit(p->motor_inertia, 9)
+         & delta__in_limit(&p->payload_mass, 1) & delta__in_limit(p->payload_point, 3)
+         & (p->payload_link >= 0) & (p->payload_link < 9) & (p->payload_mass >= 0.0);
+    for (i = 0; ok && i < 9; ++i) {
+        ok &= (p->mass[i] >= 0.0) & delta__psd(p->inertia + 6 * i);
+    }
+    for (i = 0; ok && i < 9; ++i) {
+        ok &= p->motor_inertia[i] >= 0.0;
+    }
+    if (!ok) {
+        return DELTA_STATUS_BAD_CONFIG;
+    }
+    for (i = 0; i < 9; ++i) {
+        double *link = theta + 10 * i;
+        link[0] = p->mass[i];
+        for (a = 0; a < 3; ++a) {
+            link[1 + a] = p->com[3 * i + a];
+        }
+        for (a = 0; a < 6; ++a) {
+            link[4 + a] = p->inertia[6 * i + a];
+        }
+    }
+    for (i = 0; i < 9; ++i) {
+        theta[90 + i] = p->motor_inertia[i];
+    }
+    if (p->payload_mass > 0.0) {
+        delta__fold(theta + 10 * p->payload_link, p->payload_point, p->payload_mass);
+    }
+    if (!delta__in_limit(theta, 99)) {
+        delta__zero(theta, 99);
+        return DELTA_STATUS_BAD_CONFIG;   /* the fold overflowed the limit */
+    }
+    return DELTA_STATUS_OK;
+}
+
+int delta_forward_dynamics_from_theta(const double theta[99], const double q[3],
+        const double qdot[3], const double u[3], const double guess[12],
+        double qp[12], double qddot[3])
+{
+    if (!theta || !q || !qdot || !u || !qp || !qddot) {
+        delta__clear(qp, 12);
+        delta__clear(qddot, 3);
+        return DELTA_STATUS_NULL_POINTER;
+    }
+    if (!delta__in_limit(theta, 99)) {
+        delta__zero(qp, 12);
+        delta__zero(qddot, 3);
+        return DELTA_STATUS_NONFINITE_INPUT;
+    }
+    return delta__dynamics_at(q, qdot, u, guess, 1, theta, qp, qddot);
+}
+
+int delta_forward_dynamics_theta(const double theta[99], const double q[3],
+        const double qdot[3], const double u[3], double qddot[3])
+{
+    double qp[12];
+    if (!theta || !q || !qdot || !u || !qddot) {
+        delta__clear(qddot, 3);
+        return DELTA_STATUS_NULL_POINTER;
+    }
+    if (!delta__in_limit(theta, 99)) {
+        delta__zero(qddot, 3);
+        return DELTA_STATUS_NONFINITE_INPUT;
+    }
+    return delta__dynamics_at(q, qdot, u, NULL, DELTA__MODEL_ANGLES, theta, qp, qddot);
 }
 
 /* u = D qddot + C qdot + g, through the model (sigma, D, C qdot, g) and its checks; qddot is checked as an input. */

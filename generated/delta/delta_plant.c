@@ -34,6 +34,9 @@ static int delta__plant_config_ok(const delta_plant_config *cfg, long *substeps)
     if (!(ratio >= 0.5 && ratio < (double)DELTA_MAX_SUBSTEPS + 0.5)) {
         return 0;
     }
+    if (cfg->inertial != 0 && cfg->inertial != 1) {
+        return 0;
+    }
     *substeps = (long)floor(ratio + 0.5);
     if (!(fabs((double)*substeps * cfg->step_s - cfg->period_s) <= 1e-09 * cfg->period_s)) {
         return 0;   /* the step does not divide the control period */
@@ -95,6 +98,16 @@ int delta_plant_init(delta_plant *p, const delta_plant_config *cfg,
             return DELTA_STATUS_NONFINITE_INPUT;
         }
     }
+    if (cfg->inertial) {
+        st = delta_plant_theta(&cfg->params, p->theta);
+        if (st != DELTA_STATUS_OK) {
+            return DELTA_STATUS_BAD_CONFIG;   /* the run-time inertial parameters are refused */
+        }
+    } else {
+        for (i = 0; i < DELTA_N_THETA; ++i) {
+            p->theta[i] = 0.0;
+        }
+    }
     st = delta_sigma_from(q0, NULL, p->qp, &residual);
     if (st != DELTA_STATUS_OK) {
         return st;   /* the initial configuration cannot be assembled */
@@ -110,8 +123,8 @@ int delta_plant_init(delta_plant *p, const delta_plant_config *cfg,
 }
 
 /* dx/dt of x = (q, qdot) under the held torque u (the closed-form sigma needs no qp: it is left alone). */
-static int delta__rhs(const delta_plant_config *cfg, const double *x, const double *u, double *qp,
-        double *dx)
+static int delta__rhs(const delta_plant_config *cfg, const double *theta, const double *x,
+        const double *u, double *qp, double *dx)
 {
     double tau[3], tau_f[3];
     int i, st;
@@ -126,7 +139,8 @@ static int delta__rhs(const delta_plant_config *cfg, const double *x, const doub
         dx[i] = x[3 + i];
     }
     (void)qp;
-    st = delta_forward_dynamics(x, x + 3, tau, dx + 3);
+    st = theta ? delta_forward_dynamics_theta(theta, x, x + 3, tau, dx + 3)
+               : delta_forward_dynamics(x, x + 3, tau, dx + 3);
     if (st == DELTA_STATUS_NONFINITE_INPUT) {
         return DELTA_STATUS_NONFINITE_RESULT;   /* the step's inputs were fine; a stage state overflowed */
     }
@@ -137,11 +151,13 @@ int delta_plant_step(delta_plant *p, const double u[3])
 {
     double x[6], k1[6], k2[6], k3[6], k4[6], y[6], qp[12];
     double h;
+    const double *theta;
     long s;
     int i, st;
     if (!p || !u) {
         return DELTA_STATUS_NULL_POINTER;
     }
+    theta = p->cfg.inertial ? p->theta : NULL;   /* NULL: the nominal model, its constants folded */
     for (i = 0; i < DELTA_N; ++i) {
         if (!(fabs(u[i]) <= DELTA_INPUT_LIMIT)) {
             return DELTA_STATUS_NONFINITE_INPUT;
@@ -154,24 +170,24 @@ int delta_plant_step(delta_plant *p, const double u[3])
     }
     h = p->h;
     for (s = 0; s < p->substeps; ++s) {
-        st = delta__rhs(&p->cfg, x, u, qp, k1);
+        st = delta__rhs(&p->cfg, theta, x, u, qp, k1);
         for (i = 0; st == DELTA_STATUS_OK && i < 6; ++i) {
             y[i] = x[i] + 0.5 * h * k1[i];
         }
         if (st == DELTA_STATUS_OK) {
-            st = delta__rhs(&p->cfg, y, u, qp, k2);
+            st = delta__rhs(&p->cfg, theta, y, u, qp, k2);
         }
         for (i = 0; st == DELTA_STATUS_OK && i < 6; ++i) {
             y[i] = x[i] + 0.5 * h * k2[i];
         }
         if (st == DELTA_STATUS_OK) {
-            st = delta__rhs(&p->cfg, y, u, qp, k3);
+            st = delta__rhs(&p->cfg, theta, y, u, qp, k3);
         }
         for (i = 0; st == DELTA_STATUS_OK && i < 6; ++i) {
             y[i] = x[i] + h * k3[i];
         }
         if (st == DELTA_STATUS_OK) {
-            st = delta__rhs(&p->cfg, y, u, qp, k4);
+            st = delta__rhs(&p->cfg, theta, y, u, qp, k4);
         }
         if (st != DELTA_STATUS_OK) {
             return st;   /* the state is left as it was before this period */

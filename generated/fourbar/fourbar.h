@@ -30,7 +30,10 @@ extern "C" {
 #define FOURBAR_INPUT_LIMIT 1000000.0  /* inputs beyond +-this (rad, m, s, N m) are refused */
 #define FOURBAR_DT_MIN 1e-09  /* s: a shorter sample interval is refused */
 #define FOURBAR_PIVOT_MIN 1e-12  /* D is refused as singular when an LDL^T pivot is below this of its diagonal */
-#define FOURBAR_DIGEST "b0e8b5b0f11ad109"  /* of the mechanism, the generation options and the ccgen version */
+#define FOURBAR_DIGEST "e5360a9e7931f572"  /* of the mechanism, the generation options and the ccgen version */
+#define FOURBAR_N_LINKS 3       /* links, and joints, of the mechanism file */
+#define FOURBAR_N_JOINTS 3
+#define FOURBAR_N_THETA 15      /* the plant's run-time inertial parameters (see plant_theta) */
 
 typedef enum {
     FOURBAR_STATUS_OK = 0,  /* success */
@@ -87,6 +90,14 @@ int fourbar_forward_dynamics(const double q[1], const double qdot[1],
 /* The same with sigma warm-started from guess (may be NULL); qp receives sigma(q). */
 int fourbar_forward_dynamics_from(const double q[1], const double qdot[1], const double u[1],
         const double guess[3], double qp[3], double qddot[1]);
+/* Both under run-time inertial parameters theta (fourbar_plant_theta) rather than the file's: what
+ * the plant integrates when its configuration has inertial = 1. theta's entries beyond +-INPUT_LIMIT
+ * or not finite are NONFINITE_INPUT; a theta whose D is not positive definite is SINGULAR_INERTIA. */
+int fourbar_forward_dynamics_theta(const double theta[15], const double q[1],
+        const double qdot[1], const double u[1], double qddot[1]);
+int fourbar_forward_dynamics_from_theta(const double theta[15], const double q[1],
+        const double qdot[1], const double u[1], const double guess[3],
+        double qp[3], double qddot[1]);
 
 /* u = D(q) qddot + C(q, qdot) qdot + g(q), the actuator torques (N m; N for a prismatic coordinate)
  * that give qddot at (q, qdot); a refused qddot is NONFINITE_INPUT, and every status of the model
@@ -212,6 +223,31 @@ int fourbar_controller_reset(fourbar_controller *c);
 
 /* ---- plant ------------------------------------------------------------ */
 
+/* The plant's inertial parameters, set at run time (lengths stay the file's). */
+typedef struct {
+    /* per link, in the file's order (see fourbar_plant_theta for what is accepted) */
+    double mass[3];                /* kg, >= 0 */
+    double com[6];                 /* centre of mass, m, link frame: x, y[, z] per link */
+    double inertia[3];             /* about the com, kg m^2: Izz (planar); xx yy zz xy xz yz */
+    double motor_inertia[3];       /* per joint, kg m^2 (kg: prismatic), >= 0 */
+    /* a payload: a point mass carried by one link */
+    double payload_mass;           /* kg, >= 0 */
+    int payload_link;              /* the link's index, file order */
+    double payload_point[2];       /* m, in that link's frame */
+} fourbar_plant_params;
+
+/* The file's values: links crank, coupler, rocker; joints crank_angle, coupler_angle, rocker_angle;
+ * no payload, at coupler.tip. */
+int fourbar_plant_params_nominal(fourbar_plant_params *p);
+/*
+ * theta from p: per link (m, com, inertia about the com), the payload folded into its link by the
+ * parallel-axis theorem, then the motor inertias. BAD_CONFIG (theta zero) unless every value is finite
+ * and within INPUT_LIMIT, masses, motor inertias and the payload mass are >= 0,
+ * each inertia is >= 0,
+ * and payload_link names a link.
+ */
+int fourbar_plant_theta(const fourbar_plant_params *p, double theta[15]);
+
 typedef struct {
     double period_s;               /* control period: u is held constant over it */
     double step_s;                 /* RK4 step; must divide period_s */
@@ -220,6 +256,8 @@ typedef struct {
     double static_friction[1];     /* f_s, N m (break-away) */
     double stribeck_velocity;      /* v_s, rad/s, > 0 */
     double smoothing_velocity;     /* eps, rad/s, > 0 */
+    int inertial;                  /* 0: the nominal model (constants folded); 1: params */
+    fourbar_plant_params params;   /* the plant's inertial parameters when inertial = 1 */
 } fourbar_plant_config;
 
 typedef struct {
@@ -229,6 +267,7 @@ typedef struct {
     double q[1];                   /* true state */
     double qdot[1];
     double qp[3];                  /* sigma(q), the warm start of the next step */
+    double theta[15];              /* the inertial parameters, payload folded in, when cfg.inertial */
 } fourbar_plant;
 
 /* tau_f = b v + (f_c + (f_s - f_c) exp(-(v/v_s)^2)) tanh(v/eps), opposing motion. */

@@ -13,12 +13,15 @@ import numpy as np
 
 from codegen.runtime import ctypes_binding as generic
 
-API = 1   # the generic binding interface this file is written against
+API = 2   # the generic binding interface this file is written against
 MECHANISM = "fourbar"
-MECHANISM_DIGEST = "b0e8b5b0f11ad109"   # of the mechanism, the generation options and the ccgen version
+MECHANISM_DIGEST = "e5360a9e7931f572"   # of the mechanism, the generation options and the ccgen version
 N = 1
 N_FULL = 3
 N_LOG = 4
+N_THETA = 15      # the plant's run-time inertial parameters (plant_theta)
+# PlantParams' sizes: DIM (2 planar, 3 spatial) com entries and 1 or 6 inertia entries per link
+N_LINKS, N_JOINTS, DIM, N_LINK_COM, N_LINK_INERTIA = 3, 3, 2, 6, 3
 DET_TOL = 1e-05
 COORDINATES = ['crank_angle', 'coupler_angle', 'rocker_angle']
 INDEPENDENT = ['crank_angle']
@@ -123,6 +126,20 @@ class Controller(ctypes.Structure):
     ]
 
 
+class PlantParams(generic.Config):
+    """Mirror of fourbar_plant_params; Library.plant_params_nominal() gives the file's values."""
+
+    _fields_ = [
+        ("mass", C_REAL * N_LINKS),
+        ("com", C_REAL * N_LINK_COM),
+        ("inertia", C_REAL * N_LINK_INERTIA),
+        ("motor_inertia", C_REAL * N_JOINTS),
+        ("payload_mass", C_REAL),
+        ("payload_link", ctypes.c_int),
+        ("payload_point", C_REAL * DIM),
+    ]
+
+
 class PlantConfig(generic.Config):
     """Mirror of fourbar_plant_config."""
 
@@ -134,6 +151,8 @@ class PlantConfig(generic.Config):
         ("static_friction", C_REAL * N),
         ("stribeck_velocity", C_REAL),
         ("smoothing_velocity", C_REAL),
+        ("inertial", ctypes.c_int),
+        ("params", PlantParams),
     ]
 
 
@@ -147,6 +166,7 @@ class Plant(ctypes.Structure):
         ("q", C_REAL * N),
         ("qdot", C_REAL * N),
         ("qp", C_REAL * N_FULL),
+        ("theta", C_REAL * N_THETA),
     ]
 
 

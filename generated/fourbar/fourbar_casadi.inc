@@ -37,12 +37,14 @@ extern "C" {
 #define casadi_f4 CASADI_PREFIX(f4)
 #define casadi_f5 CASADI_PREFIX(f5)
 #define casadi_f6 CASADI_PREFIX(f6)
+#define casadi_f7 CASADI_PREFIX(f7)
 #define casadi_fabs CASADI_PREFIX(fabs)
 #define casadi_s0 CASADI_PREFIX(s0)
 #define casadi_s1 CASADI_PREFIX(s1)
 #define casadi_s2 CASADI_PREFIX(s2)
 #define casadi_s3 CASADI_PREFIX(s3)
 #define casadi_s4 CASADI_PREFIX(s4)
+#define casadi_s5 CASADI_PREFIX(s5)
 #define casadi_sq CASADI_PREFIX(sq)
 
 /* Symbol visibility in DLLs */
@@ -85,6 +87,7 @@ static const casadi_int casadi_s1[3] = {2, 1, 1};
 static const casadi_int casadi_s2[3] = {3, 1, 1};
 static const casadi_int casadi_s3[3] = {6, 1, 1};
 static const casadi_int casadi_s4[3] = {4, 1, 1};
+static const casadi_int casadi_s5[3] = {15, 1, 1};
 
 /* fourbar_k_sigma:(q,cq[2])->(reach,margin,qp[3],cs[6],rc[6],det,side) */
 static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
@@ -1377,6 +1380,340 @@ CASADI_SYMBOL_EXPORT int fourbar_k_sigma_dynamics_work(casadi_int *sz_arg, casad
 
 CASADI_SYMBOL_EXPORT int fourbar_k_sigma_dynamics_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
   if (sz_arg) *sz_arg = 4*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 8*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* fourbar_k_sigma_dynamics_theta:(q,cq[2],qdot,tau,theta[15])->(reach,margin,qp[3],rc[6],det,side,qddot,pivots) */
+static int casadi_f7(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
+  casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22, a23;
+  casadi_real a24, a25, a26, a27, a28, a29;
+  a00=5.9999999999999998e-01;
+  a01=4.0000000000000002e-01;
+  a02=-1.0000000000000001e-01;
+  a03=arg[1]? arg[1][0] : 0;
+  a04=(a02*a03);
+  a01=(a01+a04);
+  a00=(a00*a01);
+  a04=casadi_sq(a00);
+  a05=-5.9999999999999998e-02;
+  a06=arg[1]? arg[1][1] : 0;
+  a05=(a05*a06);
+  a07=casadi_sq(a05);
+  a04=(a04+a07);
+  if (res[0]!=0) res[0][0]=a04;
+  a07=3.2499999999999987e-02;
+  a08=casadi_sq(a01);
+  a07=(a07-a08);
+  a08=(a02*a06);
+  a08=casadi_sq(a08);
+  a07=(a07-a08);
+  a08=casadi_sq(a07);
+  a09=(a04-a08);
+  if (res[1]!=0) res[1][0]=a09;
+  a09=arg[0]? arg[0][0] : 0;
+  if (res[2]!=0) res[2][0]=a09;
+  a09=0.;
+  if (res[2]!=0) res[2][1]=a09;
+  if (res[2]!=0) res[2][2]=a09;
+  if (res[3]!=0) res[3][0]=a09;
+  if (res[3]!=0) res[3][1]=a09;
+  a10=2.8571428571428572e+00;
+  a10=(a10*a01);
+  a01=8.5714285714285710e-01;
+  a11=(a00*a07);
+  a08=(a08-a04);
+  a08=casadi_fabs(a08);
+  a08=sqrt(a08);
+  a12=(a05*a08);
+  a11=(a11-a12);
+  a12=1.0000000000000001e-30;
+  a12=(a12+a04);
+  a11=(a11/a12);
+  a04=(a01*a11);
+  a10=(a10+a04);
+  a04=(a10*a03);
+  a13=-2.8571428571428575e-01;
+  a13=(a13*a06);
+  a00=(a00*a08);
+  a05=(a05*a07);
+  a00=(a00+a05);
+  a00=(a00/a12);
+  a01=(a01*a00);
+  a13=(a13+a01);
+  a01=(a13*a06);
+  a04=(a04+a01);
+  if (res[3]!=0) res[3][2]=a04;
+  a01=(a13*a03);
+  a12=(a10*a06);
+  a01=(a01-a12);
+  if (res[3]!=0) res[3][3]=a01;
+  if (res[3]!=0) res[3][4]=a11;
+  if (res[3]!=0) res[3][5]=a00;
+  a12=1.0500000000000000e-01;
+  a12=(a12*a11);
+  a12=(a12*a13);
+  a05=-1.0500000000000000e-01;
+  a05=(a05*a10);
+  a05=(a05*a00);
+  a12=(a12+a05);
+  if (res[4]!=0) res[4][0]=a12;
+  a05=2.9999999999999999e-01;
+  a07=(a05*a00);
+  if (res[5]!=0) res[5][0]=a07;
+  a07=arg[3]? arg[3][0] : 0;
+  a08=(a12==a09);
+  a12=(a12+a08);
+  a08=(a05/a12);
+  a14=arg[2]? arg[2][0] : 0;
+  a15=3.4999999999999996e-02;
+  a15=(a15/a12);
+  a15=(a15*a03);
+  a15=(a15*a13);
+  a16=-3.4999999999999996e-02;
+  a16=(a16/a12);
+  a16=(a16*a10);
+  a16=(a16*a06);
+  a15=(a15+a16);
+  a16=(a14*a15);
+  a16=casadi_sq(a16);
+  a05=(a05*a16);
+  a16=(a05*a11);
+  a17=-3.4999999999999998e-01;
+  a18=2.9999999999999999e-02;
+  a18=(a18/a12);
+  a18=(a18*a03);
+  a18=(a18*a00);
+  a19=-2.9999999999999999e-02;
+  a19=(a19/a12);
+  a19=(a19*a11);
+  a19=(a19*a06);
+  a18=(a18+a19);
+  a19=(a14*a18);
+  a19=casadi_sq(a19);
+  a17=(a17*a19);
+  a20=(a17*a10);
+  a16=(a16+a20);
+  a14=casadi_sq(a14);
+  a02=(a02*a14);
+  a20=(a02*a03);
+  a16=(a16+a20);
+  a20=(a08*a16);
+  a20=(a20*a11);
+  a05=(a05*a00);
+  a17=(a17*a13);
+  a05=(a05+a17);
+  a02=(a02*a06);
+  a05=(a05+a02);
+  a08=(a08*a05);
+  a08=(a08*a00);
+  a20=(a20+a08);
+  a08=1.0000000000000001e-01;
+  a02=arg[4]? arg[4][5] : 0;
+  a17=arg[4]? arg[4][4] : 0;
+  a21=(a02*a17);
+  a21=(a08*a21);
+  a22=(a21*a04);
+  a23=arg[4]? arg[4][13] : 0;
+  a24=(a22-a23);
+  a25=arg[4]? arg[4][6] : 0;
+  a26=(a25*a17);
+  a08=(a08*a26);
+  a26=(a08*a01);
+  a24=(a24-a26);
+  a27=(a20*a24);
+  a28=arg[4]? arg[4][7] : 0;
+  a28=(a28+a23);
+  a29=casadi_sq(a02);
+  a29=(a17*a29);
+  a28=(a28+a29);
+  a29=casadi_sq(a25);
+  a29=(a17*a29);
+  a28=(a28+a29);
+  a20=(a20*a28);
+  a21=(a21*a01);
+  a08=(a08*a04);
+  a21=(a21+a08);
+  a14=(a14*a21);
+  a20=(a20+a14);
+  a20=(a18*a20);
+  a27=(a27+a20);
+  a19=(a19*a21);
+  a27=(a27-a19);
+  a19=3.4999999999999998e-01;
+  a19=(a19/a12);
+  a16=(a19*a16);
+  a16=(a16*a10);
+  a19=(a19*a05);
+  a19=(a19*a13);
+  a16=(a16+a19);
+  a16=(a16*a15);
+  a19=arg[4]? arg[4][11] : 0;
+  a05=arg[4]? arg[4][14] : 0;
+  a19=(a19+a05);
+  a05=arg[4]? arg[4][8] : 0;
+  a12=arg[4]? arg[4][9] : 0;
+  a21=casadi_sq(a12);
+  a21=(a05*a21);
+  a19=(a19+a21);
+  a21=arg[4]? arg[4][10] : 0;
+  a20=casadi_sq(a21);
+  a20=(a05*a20);
+  a19=(a19+a20);
+  a16=(a16*a19);
+  a27=(a27+a16);
+  a07=(a07-a27);
+  a27=9.8100000000000005e+00;
+  a16=arg[4]? arg[4][0] : 0;
+  a20=(a27*a16);
+  a14=arg[4]? arg[4][1] : 0;
+  a08=(a14*a03);
+  a04=arg[4]? arg[4][2] : 0;
+  a06=(a04*a06);
+  a08=(a08-a06);
+  a20=(a20*a08);
+  a08=9.8100000000000009e-01;
+  a08=(a08*a17);
+  a08=(a08*a03);
+  a20=(a20+a08);
+  a08=(a27*a17);
+  a08=(a08*a18);
+  a02=(a02*a10);
+  a25=(a25*a13);
+  a02=(a02-a25);
+  a08=(a08*a02);
+  a20=(a20+a08);
+  a27=(a27*a05);
+  a27=(a27*a15);
+  a12=(a12*a11);
+  a21=(a21*a00);
+  a12=(a12-a21);
+  a27=(a27*a12);
+  a20=(a20+a27);
+  a07=(a07-a20);
+  a20=arg[4]? arg[4][3] : 0;
+  a20=(a20+a23);
+  a27=arg[4]? arg[4][12] : 0;
+  a20=(a20+a27);
+  a27=1.0000000000000002e-02;
+  a27=(a27*a17);
+  a20=(a20+a27);
+  a14=casadi_sq(a14);
+  a14=(a16*a14);
+  a20=(a20+a14);
+  a04=casadi_sq(a04);
+  a16=(a16*a04);
+  a20=(a20+a16);
+  a24=(a18*a24);
+  a20=(a20+a24);
+  a28=(a18*a28);
+  a28=(a28-a23);
+  a28=(a28+a22);
+  a28=(a28-a26);
+  a18=(a18*a28);
+  a20=(a20+a18);
+  a15=casadi_sq(a15);
+  a15=(a15*a19);
+  a20=(a20+a15);
+  a09=(a20==a09);
+  a09=(a20+a09);
+  a07=(a07/a09);
+  if (res[6]!=0) res[6][0]=a07;
+  a20=(a20/a09);
+  if (res[7]!=0) res[7][0]=a20;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int fourbar_k_sigma_dynamics_theta(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f7(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int fourbar_k_sigma_dynamics_theta_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void fourbar_k_sigma_dynamics_theta_release(int mem) {
+}
+
+CASADI_SYMBOL_EXPORT void fourbar_k_sigma_dynamics_theta_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void fourbar_k_sigma_dynamics_theta_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int fourbar_k_sigma_dynamics_theta_n_in(void) { return 5;}
+
+CASADI_SYMBOL_EXPORT casadi_int fourbar_k_sigma_dynamics_theta_n_out(void) { return 8;}
+
+CASADI_SYMBOL_EXPORT casadi_real fourbar_k_sigma_dynamics_theta_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* fourbar_k_sigma_dynamics_theta_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "q";
+    case 1: return "cq";
+    case 2: return "qdot";
+    case 3: return "tau";
+    case 4: return "theta";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* fourbar_k_sigma_dynamics_theta_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "reach";
+    case 1: return "margin";
+    case 2: return "qp";
+    case 3: return "rc";
+    case 4: return "det";
+    case 5: return "side";
+    case 6: return "qddot";
+    case 7: return "pivots";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* fourbar_k_sigma_dynamics_theta_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s0;
+    case 1: return casadi_s1;
+    case 2: return casadi_s0;
+    case 3: return casadi_s0;
+    case 4: return casadi_s5;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* fourbar_k_sigma_dynamics_theta_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s0;
+    case 1: return casadi_s0;
+    case 2: return casadi_s2;
+    case 3: return casadi_s3;
+    case 4: return casadi_s0;
+    case 5: return casadi_s0;
+    case 6: return casadi_s0;
+    case 7: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int fourbar_k_sigma_dynamics_theta_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 5;
+  if (sz_res) *sz_res = 8;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int fourbar_k_sigma_dynamics_theta_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 5*sizeof(const casadi_real*);
   if (sz_res) *sz_res = 8*sizeof(casadi_real*);
   if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
   if (sz_w) *sz_w = 0*sizeof(casadi_real);

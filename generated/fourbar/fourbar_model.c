@@ -132,6 +132,16 @@ static void fourbar__sigma_dynamics(const double *q, const double *cq, const dou
     (void)fourbar_k_sigma_dynamics(arg, res, iw, w, 0);
 }
 
+/* sigma's outputs but cs, then qddot solving D qddot = tau - C qdot - g, and the LDL^T pivots over D's diagonal, the inertial parameters theta (run time) last of the inputs */
+static void fourbar__sigma_dynamics_theta(const double *q, const double *cq, const double *qdot, const double *tau, const double *theta, double *reach, double *margin, double *qp, double *rc, double *det, double *side, double *qddot, double *pivots)
+{
+    const casadi_real *arg[5] = { q, cq, qdot, tau, theta };
+    casadi_real *res[8] = { reach, margin, qp, rc, det, side, qddot, pivots };
+    casadi_int iw[1];
+    casadi_real w[30];
+    (void)fourbar_k_sigma_dynamics_theta(arg, res, iw, w, 0);
+}
+
 /* 1 when a model kernel reads the dependent angles of q' and not only their (cos, sin) */
 #define FOURBAR__MODEL_ANGLES 0
 
@@ -418,7 +428,7 @@ static int fourbar__inertia_ok(const double *pivots)
 /* qddot for forward_dynamics_from (angles = 1, qp returned) and forward_dynamics (qp internal): sigma and
  * the dynamics in one kernel. */
 static int fourbar__dynamics_at(const double *q, const double *qdot, const double *u, const double *guess,
-        int angles, double *qp, double *qddot)
+        int angles, const double *theta, double *qp, double *qddot)
 {
     double cq[2], reach[1], margin[1], rc[6], det, side,
         pivots[1];
@@ -426,7 +436,11 @@ static int fourbar__dynamics_at(const double *q, const double *qdot, const doubl
     (void)guess;   /* the closed form needs no starting point */
     if (fourbar__valid(q) & fourbar__valid(qdot) & fourbar__valid(u)) {
         fourbar__trig(q, cq);
-        fourbar__sigma_dynamics(q, cq, qdot, u, reach, margin, qp, rc, &det, &side, qddot, pivots);
+        if (theta) {   /* run-time inertial parameters */
+            fourbar__sigma_dynamics_theta(q, cq, qdot, u, theta, reach, margin, qp, rc, &det, &side, qddot, pivots);
+        } else {
+            fourbar__sigma_dynamics(q, cq, qdot, u, reach, margin, qp, rc, &det, &side, qddot, pivots);
+        }
         st = fourbar__accept(reach, margin, det, side, angles, rc, qp, fourbar__sum(qddot, 1));
         if (st == FOURBAR_STATUS_OK && !fourbar__inertia_ok(pivots)) {
             st = FOURBAR_STATUS_SINGULAR_INERTIA;
@@ -448,7 +462,7 @@ int fourbar_forward_dynamics_from(const double q[1], const double qdot[1], const
         fourbar__clear(qddot, 1);
         return FOURBAR_STATUS_NULL_POINTER;
     }
-    return fourbar__dynamics_at(q, qdot, u, guess, 1, qp, qddot);
+    return fourbar__dynamics_at(q, qdot, u, guess, 1, NULL, qp, qddot);
 }
 
 int fourbar_forward_dynamics(const double q[1], const double qdot[1],
@@ -459,7 +473,142 @@ int fourbar_forward_dynamics(const double q[1], const double qdot[1],
         fourbar__clear(qddot, 1);
         return FOURBAR_STATUS_NULL_POINTER;
     }
-    return fourbar__dynamics_at(q, qdot, u, NULL, FOURBAR__MODEL_ANGLES, qp, qddot);
+    return fourbar__dynamics_at(q, qdot, u, NULL, FOURBAR__MODEL_ANGLES, NULL, qp, qddot);
+}
+
+/* ---- run-time inertial parameters (the plant's) ----------------------- */
+
+static const double fourbar__NOMINAL_MASS[3] = { 0.2, 0.5, 0.4 };
+static const double fourbar__NOMINAL_COM[6] = { 0.05, 0.0, 0.175, 0.0, 0.15, 0.0 };
+static const double fourbar__NOMINAL_INERTIA[3] = { 0.00016666666666666672, 0.005104166666666666, 0.0029999999999999996 };
+static const double fourbar__NOMINAL_MOTOR[3] = { 0.0, 0.0, 0.0 };
+static const double fourbar__NOMINAL_PAYLOAD_POINT[2] = { 0.35, 0.0 };
+
+int fourbar_plant_params_nominal(fourbar_plant_params *p)
+{
+    int i;
+    if (!p) {
+        return FOURBAR_STATUS_NULL_POINTER;
+    }
+    for (i = 0; i < 3; ++i) {
+        p->mass[i] = fourbar__NOMINAL_MASS[i];
+    }
+    for (i = 0; i < 6; ++i) {
+        p->com[i] = fourbar__NOMINAL_COM[i];
+    }
+    for (i = 0; i < 3; ++i) {
+        p->inertia[i] = fourbar__NOMINAL_INERTIA[i];
+    }
+    for (i = 0; i < 3; ++i) {
+        p->motor_inertia[i] = fourbar__NOMINAL_MOTOR[i];
+    }
+    p->payload_mass = 0.0;
+    p->payload_link = 1;
+    for (i = 0; i < 2; ++i) {
+        p->payload_point[i] = fourbar__NOMINAL_PAYLOAD_POINT[i];
+    }
+    return FOURBAR_STATUS_OK;
+}
+
+/* n values, each finite and within +-INPUT_LIMIT (NaN fails the comparison). */
+static int fourbar__in_limit(const double *x, int n)
+{
+    int i, ok = 1;
+    for (i = 0; i < n; ++i) {
+        ok &= fabs(x[i]) <= FOURBAR_INPUT_LIMIT;
+    }
+    return ok;
+}
+
+/* A point mass mp at r folded into one link's theta entries (m, com, inertia about the com): the
+ * parallel-axis theorem about the new com c' = (m c + mp r) / (m + mp), with d = c - c', e = r - c'. */
+static void fourbar__fold(double *link, const double *r, double mp)
+{
+    double m = link[0], big = m + mp, d[2], e[2];
+    int a;
+    for (a = 0; a < 2; ++a) {
+        double c = (m * link[1 + a] + mp * r[a]) / big;
+        d[a] = link[1 + a] - c;
+        e[a] = r[a] - c;
+        link[1 + a] = c;
+    }
+    link[0] = big;
+    link[3] += m * (d[0] * d[0] + d[1] * d[1]) + mp * (e[0] * e[0] + e[1] * e[1]);
+}
+
+int fourbar_plant_theta(const fourbar_plant_params *p, double theta[15])
+{
+    int i, a, ok;
+    fourbar__clear(theta, 15);
+    if (!p || !theta) {
+        return FOURBAR_STATUS_NULL_POINTER;
+    }
+    ok = fourbar__in_limit(p->mass, 3) & fourbar__in_limit(p->com, 6)
+         & fourbar__in_limit(p->inertia, 3) & fourbar__in_limit(p->motor_inertia, 3)
+         & fourbar__in_limit(&p->payload_mass, 1) & fourbar__in_limit(p->payload_point, 2)
+         & (p->payload_link >= 0) & (p->payload_link < 3) & (p->payload_mass >= 0.0);
+    for (i = 0; ok && i < 3; ++i) {
+        ok &= (p->mass[i] >= 0.0) & (p->inertia[i] >= 0.0);
+    }
+    for (i = 0; ok && i < 3; ++i) {
+        ok &= p->motor_inertia[i] >= 0.0;
+    }
+    if (!ok) {
+        return FOURBAR_STATUS_BAD_CONFIG;
+    }
+    for (i = 0; i < 3; ++i) {
+        double *link = theta + 4 * i;
+        link[0] = p->mass[i];
+        for (a = 0; a < 2; ++a) {
+            link[1 + a] = p->com[2 * i + a];
+        }
+        for (a = 0; a < 1; ++a) {
+            link[3 + a] = p->inertia[1 * i + a];
+        }
+    }
+    for (i = 0; i < 3; ++i) {
+        theta[12 + i] = p->motor_inertia[i];
+    }
+    if (p->payload_mass > 0.0) {
+        fourbar__fold(theta + 4 * p->payload_link, p->payload_point, p->payload_mass);
+    }
+    if (!fourbar__in_limit(theta, 15)) {
+        fourbar__zero(theta, 15);
+        return FOURBAR_STATUS_BAD_CONFIG;   /* the fold overflowed the limit */
+    }
+    return FOURBAR_STATUS_OK;
+}
+
+int fourbar_forward_dynamics_from_theta(const double theta[15], const double q[1],
+        const double qdot[1], const double u[1], const double guess[3],
+        double qp[3], double qddot[1])
+{
+    if (!theta || !q || !qdot || !u || !qp || !qddot) {
+        fourbar__clear(qp, 3);
+        fourbar__clear(qddot, 1);
+        return FOURBAR_STATUS_NULL_POINTER;
+    }
+    if (!fourbar__in_limit(theta, 15)) {
+        fourbar__zero(qp, 3);
+        fourbar__zero(qddot, 1);
+        return FOURBAR_STATUS_NONFINITE_INPUT;
+    }
+    return fourbar__dynamics_at(q, qdot, u, guess, 1, theta, qp, qddot);
+}
+
+int fourbar_forward_dynamics_theta(const double theta[15], const double q[1],
+        const double qdot[1], const double u[1], double qddot[1])
+{
+    double qp[3];
+    if (!theta || !q || !qdot || !u || !qddot) {
+        fourbar__clear(qddot, 1);
+        return FOURBAR_STATUS_NULL_POINTER;
+    }
+    if (!fourbar__in_limit(theta, 15)) {
+        fourbar__zero(qddot, 1);
+        return FOURBAR_STATUS_NONFINITE_INPUT;
+    }
+    return fourbar__dynamics_at(q, qdot, u, NULL, FOURBAR__MODEL_ANGLES, theta, qp, qddot);
 }
 
 /* u = D qddot + C qdot + g, through the model (sigma, D, C qdot, g) and its checks; qddot is checked as an input. */

@@ -37,11 +37,13 @@ extern "C" {
 #define casadi_f4 CASADI_PREFIX(f4)
 #define casadi_f5 CASADI_PREFIX(f5)
 #define casadi_f6 CASADI_PREFIX(f6)
+#define casadi_f7 CASADI_PREFIX(f7)
 #define casadi_fabs CASADI_PREFIX(fabs)
 #define casadi_s0 CASADI_PREFIX(s0)
 #define casadi_s1 CASADI_PREFIX(s1)
 #define casadi_s2 CASADI_PREFIX(s2)
 #define casadi_s3 CASADI_PREFIX(s3)
+#define casadi_s4 CASADI_PREFIX(s4)
 #define casadi_sq CASADI_PREFIX(sq)
 
 /* Symbol visibility in DLLs */
@@ -83,6 +85,7 @@ static const casadi_int casadi_s0[3] = {2, 1, 1};
 static const casadi_int casadi_s1[3] = {4, 1, 1};
 static const casadi_int casadi_s2[3] = {1, 1, 1};
 static const casadi_int casadi_s3[3] = {8, 1, 1};
+static const casadi_int casadi_s4[3] = {20, 1, 1};
 
 /* rpdr_k_sigma:(q[2],cq[4])->(reach,margin,qp[4],cs[8],rc[8],det,side) */
 static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
@@ -1692,6 +1695,462 @@ CASADI_SYMBOL_EXPORT int rpdr_k_sigma_dynamics_work(casadi_int *sz_arg, casadi_i
 
 CASADI_SYMBOL_EXPORT int rpdr_k_sigma_dynamics_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
   if (sz_arg) *sz_arg = 4*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 8*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* rpdr_k_sigma_dynamics_theta:(q[2],cq[4],qdot[2],tau[2],theta[20])->(reach,margin,qp[4],rc[8],det,side,qddot[2],pivots[2]) */
+static int casadi_f7(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
+  casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22, a23;
+  casadi_real a24, a25, a26, a27, a28, a29, a30, a31, a32, a33, a34, a35;
+  casadi_real a36, a37, a38, a39, a40, a41, a42;
+  a00=6.0960000000000003e-01;
+  a01=3.0480000000000002e-01;
+  a02=2.7939999999999998e-01;
+  a03=arg[1]? arg[1][2] : 0;
+  a04=(a02*a03);
+  a04=(a01+a04);
+  a05=-2.7939999999999998e-01;
+  a06=arg[1]? arg[1][0] : 0;
+  a07=(a05*a06);
+  a04=(a04+a07);
+  a07=(a00*a04);
+  a08=casadi_sq(a07);
+  a09=arg[1]? arg[1][3] : 0;
+  a10=(a02*a09);
+  a11=arg[1]? arg[1][1] : 0;
+  a12=(a05*a11);
+  a10=(a10+a12);
+  a00=(a00*a10);
+  a12=casadi_sq(a00);
+  a08=(a08+a12);
+  if (res[0]!=0) res[0][0]=a08;
+  a12=casadi_sq(a04);
+  a13=casadi_sq(a10);
+  a12=(a12+a13);
+  a13=casadi_sq(a12);
+  a14=(a08-a13);
+  if (res[1]!=0) res[1][0]=a14;
+  a14=arg[0]? arg[0][0] : 0;
+  if (res[2]!=0) res[2][0]=a14;
+  a14=arg[0]? arg[0][1] : 0;
+  if (res[2]!=0) res[2][1]=a14;
+  a14=0.;
+  if (res[2]!=0) res[2][2]=a14;
+  if (res[2]!=0) res[2][3]=a14;
+  if (res[3]!=0) res[3][0]=a14;
+  if (res[3]!=0) res[3][1]=a14;
+  if (res[3]!=0) res[3][2]=a14;
+  if (res[3]!=0) res[3][3]=a14;
+  a15=3.2808398950131230e+00;
+  a04=(a15*a04);
+  a16=9.9999999999999989e-01;
+  a13=(a13-a08);
+  a13=casadi_fabs(a13);
+  a13=sqrt(a13);
+  a17=(a00*a13);
+  a18=(a07*a12);
+  a17=(a17-a18);
+  a18=1.0000000000000001e-30;
+  a18=(a18+a08);
+  a17=(a17/a18);
+  a08=(a16*a17);
+  a04=(a04+a08);
+  a08=(a04*a06);
+  a15=(a15*a10);
+  a07=(a07*a13);
+  a00=(a00*a12);
+  a07=(a07+a00);
+  a07=(a07/a18);
+  a16=(a16*a07);
+  a15=(a15-a16);
+  a16=(a15*a11);
+  a08=(a08+a16);
+  if (res[3]!=0) res[3][4]=a08;
+  a08=(a15*a06);
+  a16=(a04*a11);
+  a08=(a08-a16);
+  if (res[3]!=0) res[3][5]=a08;
+  a08=(a17*a03);
+  a16=(a07*a09);
+  a08=(a08-a16);
+  if (res[3]!=0) res[3][6]=a08;
+  a08=(a07*a03);
+  a16=(a17*a09);
+  a08=(a08+a16);
+  a08=(-a08);
+  if (res[3]!=0) res[3][7]=a08;
+  a08=9.2903040000000006e-02;
+  a08=(a08*a17);
+  a08=(a08*a15);
+  a16=-9.2903040000000006e-02;
+  a16=(a16*a04);
+  a16=(a16*a07);
+  a08=(a08-a16);
+  if (res[4]!=0) res[4][0]=a08;
+  if (res[5]!=0) res[5][0]=a08;
+  a16=arg[3]? arg[3][0] : 0;
+  a18=(a08==a14);
+  a08=(a08+a18);
+  a18=(a01/a08);
+  a00=arg[2]? arg[2][1] : 0;
+  a12=casadi_sq(a00);
+  a13=(a02*a12);
+  a10=(a13*a03);
+  a19=arg[2]? arg[2][0] : 0;
+  a20=8.5161119999999993e-02;
+  a20=(a20/a08);
+  a21=(a20*a06);
+  a22=(a21*a15);
+  a23=-8.5161119999999993e-02;
+  a23=(a23/a08);
+  a08=(a23*a04);
+  a08=(a08*a11);
+  a22=(a22+a08);
+  a08=(a19*a22);
+  a24=(a20*a04);
+  a24=(a24*a09);
+  a25=(a23*a03);
+  a26=(a25*a15);
+  a24=(a24+a26);
+  a26=(a00*a24);
+  a08=(a08+a26);
+  a08=casadi_sq(a08);
+  a01=(a01*a08);
+  a26=(a01*a17);
+  a10=(a10+a26);
+  a26=casadi_sq(a19);
+  a05=(a05*a26);
+  a27=(a05*a06);
+  a10=(a10+a27);
+  a27=-3.0480000000000002e-01;
+  a23=(a23*a17);
+  a23=(a23*a11);
+  a21=(a21*a07);
+  a23=(a23-a21);
+  a19=(a19*a23);
+  a20=(a20*a17);
+  a20=(a20*a09);
+  a25=(a25*a07);
+  a20=(a20-a25);
+  a00=(a00*a20);
+  a19=(a19+a00);
+  a19=casadi_sq(a19);
+  a27=(a27*a19);
+  a00=(a27*a04);
+  a10=(a10+a00);
+  a10=(a18*a10);
+  a00=(a10*a17);
+  a13=(a13*a09);
+  a01=(a01*a07);
+  a13=(a13-a01);
+  a05=(a05*a11);
+  a13=(a13+a05);
+  a27=(a27*a15);
+  a13=(a13+a27);
+  a18=(a18*a13);
+  a13=(a18*a07);
+  a00=(a00-a13);
+  a13=arg[4]? arg[4][9] : 0;
+  a27=arg[4]? arg[4][8] : 0;
+  a05=(a13*a27);
+  a05=(a02*a05);
+  a01=(a06*a04);
+  a25=(a11*a15);
+  a01=(a01+a25);
+  a25=(a05*a01);
+  a21=arg[4]? arg[4][18] : 0;
+  a28=(a25-a21);
+  a29=arg[4]? arg[4][10] : 0;
+  a30=(a29*a27);
+  a30=(a02*a30);
+  a31=(a11*a04);
+  a32=(a06*a15);
+  a31=(a31-a32);
+  a32=(a30*a31);
+  a28=(a28+a32);
+  a33=(a00*a28);
+  a34=arg[4]? arg[4][11] : 0;
+  a34=(a34+a21);
+  a35=casadi_sq(a13);
+  a35=(a27*a35);
+  a34=(a34+a35);
+  a35=casadi_sq(a29);
+  a35=(a27*a35);
+  a34=(a34+a35);
+  a00=(a00*a34);
+  a30=(a30*a01);
+  a05=(a05*a31);
+  a31=(a30-a05);
+  a26=(a26*a31);
+  a00=(a00+a26);
+  a26=(a23*a00);
+  a33=(a33+a26);
+  a10=(a10*a04);
+  a18=(a18*a15);
+  a10=(a10+a18);
+  a18=arg[4]? arg[4][15] : 0;
+  a26=arg[4]? arg[4][19] : 0;
+  a18=(a18+a26);
+  a31=arg[4]? arg[4][12] : 0;
+  a01=arg[4]? arg[4][13] : 0;
+  a35=casadi_sq(a01);
+  a35=(a31*a35);
+  a18=(a18+a35);
+  a35=arg[4]? arg[4][14] : 0;
+  a36=casadi_sq(a35);
+  a36=(a31*a36);
+  a18=(a18+a36);
+  a36=(a10*a18);
+  a37=(a35*a31);
+  a37=(a02*a37);
+  a38=(a03*a17);
+  a39=(a09*a07);
+  a38=(a38-a39);
+  a39=(a37*a38);
+  a40=(a01*a31);
+  a02=(a02*a40);
+  a40=(a09*a17);
+  a41=(a03*a07);
+  a40=(a40+a41);
+  a41=(a02*a40);
+  a42=(a39-a41);
+  a12=(a12*a42);
+  a36=(a36+a12);
+  a12=(a22*a36);
+  a33=(a33+a12);
+  a05=(a05-a30);
+  a19=(a19*a05);
+  a33=(a33+a19);
+  a16=(a16-a33);
+  a33=9.8100000000000005e+00;
+  a19=arg[4]? arg[4][0] : 0;
+  a05=(a33*a19);
+  a30=arg[4]? arg[4][1] : 0;
+  a12=(a30*a06);
+  a42=arg[4]? arg[4][2] : 0;
+  a11=(a42*a11);
+  a12=(a12-a11);
+  a05=(a05*a12);
+  a12=2.7409140000000001e+00;
+  a11=(a12*a27);
+  a11=(a11*a06);
+  a05=(a05+a11);
+  a11=(a33*a27);
+  a06=(a11*a23);
+  a13=(a13*a04);
+  a29=(a29*a15);
+  a13=(a13-a29);
+  a06=(a06*a13);
+  a05=(a05+a06);
+  a06=(a33*a31);
+  a29=(a06*a22);
+  a01=(a01*a17);
+  a35=(a35*a07);
+  a01=(a01+a35);
+  a29=(a29*a01);
+  a05=(a05+a29);
+  a16=(a16-a05);
+  a05=arg[4]? arg[4][3] : 0;
+  a29=arg[4]? arg[4][16] : 0;
+  a05=(a05+a29);
+  a05=(a05+a21);
+  a30=casadi_sq(a30);
+  a30=(a19*a30);
+  a05=(a05+a30);
+  a42=casadi_sq(a42);
+  a19=(a19*a42);
+  a05=(a05+a19);
+  a19=7.8064359999999985e-02;
+  a27=(a19*a27);
+  a05=(a05+a27);
+  a27=(a23*a28);
+  a05=(a05+a27);
+  a27=(a23*a34);
+  a27=(a27-a21);
+  a27=(a27+a25);
+  a27=(a27+a32);
+  a27=(a23*a27);
+  a05=(a05+a27);
+  a27=casadi_sq(a22);
+  a27=(a27*a18);
+  a05=(a05+a27);
+  a27=(a05==a14);
+  a27=(a05+a27);
+  a32=(a16/a27);
+  a28=(a20*a28);
+  a18=(a24*a18);
+  a18=(a18-a26);
+  a02=(a02*a38);
+  a18=(a18+a02);
+  a37=(a37*a40);
+  a18=(a18+a37);
+  a22=(a22*a18);
+  a28=(a28+a22);
+  a23=(a23*a20);
+  a23=(a23*a34);
+  a28=(a28+a23);
+  a28=(a28/a27);
+  a23=arg[3]? arg[3][1] : 0;
+  a02=(a02-a26);
+  a02=(a02+a37);
+  a10=(a10*a02);
+  a00=(a20*a00);
+  a10=(a10+a00);
+  a36=(a24*a36);
+  a10=(a10+a36);
+  a41=(a41-a39);
+  a08=(a08*a41);
+  a10=(a10+a08);
+  a23=(a23-a10);
+  a10=arg[4]? arg[4][4] : 0;
+  a33=(a33*a10);
+  a08=arg[4]? arg[4][5] : 0;
+  a41=(a08*a03);
+  a39=arg[4]? arg[4][6] : 0;
+  a09=(a39*a09);
+  a41=(a41-a09);
+  a33=(a33*a41);
+  a11=(a11*a20);
+  a11=(a11*a13);
+  a33=(a33+a11);
+  a12=(a12*a31);
+  a12=(a12*a03);
+  a33=(a33+a12);
+  a06=(a06*a24);
+  a06=(a06*a01);
+  a33=(a33+a06);
+  a23=(a23-a33);
+  a16=(a28*a16);
+  a23=(a23-a16);
+  a16=arg[4]? arg[4][7] : 0;
+  a33=arg[4]? arg[4][17] : 0;
+  a16=(a16+a33);
+  a16=(a16+a26);
+  a08=casadi_sq(a08);
+  a08=(a10*a08);
+  a16=(a16+a08);
+  a39=casadi_sq(a39);
+  a10=(a10*a39);
+  a16=(a16+a10);
+  a19=(a19*a31);
+  a16=(a16+a19);
+  a02=(a24*a02);
+  a16=(a16+a02);
+  a24=(a24*a18);
+  a16=(a16+a24);
+  a20=casadi_sq(a20);
+  a20=(a20*a34);
+  a16=(a16+a20);
+  a20=casadi_sq(a28);
+  a20=(a20*a05);
+  a20=(a16-a20);
+  a34=(a20==a14);
+  a34=(a20+a34);
+  a23=(a23/a34);
+  a28=(a28*a23);
+  a32=(a32-a28);
+  if (res[6]!=0) res[6][0]=a32;
+  if (res[6]!=0) res[6][1]=a23;
+  a05=(a05/a27);
+  if (res[7]!=0) res[7][0]=a05;
+  a14=(a16==a14);
+  a16=(a16+a14);
+  a20=(a20/a16);
+  if (res[7]!=0) res[7][1]=a20;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int rpdr_k_sigma_dynamics_theta(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f7(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int rpdr_k_sigma_dynamics_theta_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void rpdr_k_sigma_dynamics_theta_release(int mem) {
+}
+
+CASADI_SYMBOL_EXPORT void rpdr_k_sigma_dynamics_theta_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void rpdr_k_sigma_dynamics_theta_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int rpdr_k_sigma_dynamics_theta_n_in(void) { return 5;}
+
+CASADI_SYMBOL_EXPORT casadi_int rpdr_k_sigma_dynamics_theta_n_out(void) { return 8;}
+
+CASADI_SYMBOL_EXPORT casadi_real rpdr_k_sigma_dynamics_theta_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* rpdr_k_sigma_dynamics_theta_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "q";
+    case 1: return "cq";
+    case 2: return "qdot";
+    case 3: return "tau";
+    case 4: return "theta";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* rpdr_k_sigma_dynamics_theta_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "reach";
+    case 1: return "margin";
+    case 2: return "qp";
+    case 3: return "rc";
+    case 4: return "det";
+    case 5: return "side";
+    case 6: return "qddot";
+    case 7: return "pivots";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* rpdr_k_sigma_dynamics_theta_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s0;
+    case 1: return casadi_s1;
+    case 2: return casadi_s0;
+    case 3: return casadi_s0;
+    case 4: return casadi_s4;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* rpdr_k_sigma_dynamics_theta_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s2;
+    case 1: return casadi_s2;
+    case 2: return casadi_s1;
+    case 3: return casadi_s3;
+    case 4: return casadi_s2;
+    case 5: return casadi_s2;
+    case 6: return casadi_s0;
+    case 7: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int rpdr_k_sigma_dynamics_theta_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 5;
+  if (sz_res) *sz_res = 8;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int rpdr_k_sigma_dynamics_theta_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 5*sizeof(const casadi_real*);
   if (sz_res) *sz_res = 8*sizeof(casadi_real*);
   if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
   if (sz_w) *sz_w = 0*sizeof(casadi_real);

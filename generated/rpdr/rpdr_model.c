@@ -132,6 +132,16 @@ static void rpdr__sigma_dynamics(const double *q, const double *cq, const double
     (void)rpdr_k_sigma_dynamics(arg, res, iw, w, 0);
 }
 
+/* sigma's outputs but cs, then qddot solving D qddot = tau - C qdot - g, and the LDL^T pivots over D's diagonal, the inertial parameters theta (run time) last of the inputs */
+static void rpdr__sigma_dynamics_theta(const double *q, const double *cq, const double *qdot, const double *tau, const double *theta, double *reach, double *margin, double *qp, double *rc, double *det, double *side, double *qddot, double *pivots)
+{
+    const casadi_real *arg[5] = { q, cq, qdot, tau, theta };
+    casadi_real *res[8] = { reach, margin, qp, rc, det, side, qddot, pivots };
+    casadi_int iw[1];
+    casadi_real w[43];
+    (void)rpdr_k_sigma_dynamics_theta(arg, res, iw, w, 0);
+}
+
 /* 1 when a model kernel reads the dependent angles of q' and not only their (cos, sin) */
 #define RPDR__MODEL_ANGLES 0
 
@@ -420,7 +430,7 @@ static int rpdr__inertia_ok(const double *pivots)
 /* qddot for forward_dynamics_from (angles = 1, qp returned) and forward_dynamics (qp internal): sigma and
  * the dynamics in one kernel. */
 static int rpdr__dynamics_at(const double *q, const double *qdot, const double *u, const double *guess,
-        int angles, double *qp, double *qddot)
+        int angles, const double *theta, double *qp, double *qddot)
 {
     double cq[4], reach[1], margin[1], rc[8], det, side,
         pivots[2];
@@ -428,7 +438,11 @@ static int rpdr__dynamics_at(const double *q, const double *qdot, const double *
     (void)guess;   /* the closed form needs no starting point */
     if (rpdr__valid(q) & rpdr__valid(qdot) & rpdr__valid(u)) {
         rpdr__trig(q, cq);
-        rpdr__sigma_dynamics(q, cq, qdot, u, reach, margin, qp, rc, &det, &side, qddot, pivots);
+        if (theta) {   /* run-time inertial parameters */
+            rpdr__sigma_dynamics_theta(q, cq, qdot, u, theta, reach, margin, qp, rc, &det, &side, qddot, pivots);
+        } else {
+            rpdr__sigma_dynamics(q, cq, qdot, u, reach, margin, qp, rc, &det, &side, qddot, pivots);
+        }
         st = rpdr__accept(reach, margin, det, side, angles, rc, qp, rpdr__sum(qddot, 2));
         if (st == RPDR_STATUS_OK && !rpdr__inertia_ok(pivots)) {
             st = RPDR_STATUS_SINGULAR_INERTIA;
@@ -450,7 +464,7 @@ int rpdr_forward_dynamics_from(const double q[2], const double qdot[2], const do
         rpdr__clear(qddot, 2);
         return RPDR_STATUS_NULL_POINTER;
     }
-    return rpdr__dynamics_at(q, qdot, u, guess, 1, qp, qddot);
+    return rpdr__dynamics_at(q, qdot, u, guess, 1, NULL, qp, qddot);
 }
 
 int rpdr_forward_dynamics(const double q[2], const double qdot[2],
@@ -461,7 +475,142 @@ int rpdr_forward_dynamics(const double q[2], const double qdot[2],
         rpdr__clear(qddot, 2);
         return RPDR_STATUS_NULL_POINTER;
     }
-    return rpdr__dynamics_at(q, qdot, u, NULL, RPDR__MODEL_ANGLES, qp, qddot);
+    return rpdr__dynamics_at(q, qdot, u, NULL, RPDR__MODEL_ANGLES, NULL, qp, qddot);
+}
+
+/* ---- run-time inertial parameters (the plant's) ----------------------- */
+
+static const double rpdr__NOMINAL_MASS[4] = { 0.2451, 0.2352, 0.2611, 0.2611 };
+static const double rpdr__NOMINAL_COM[8] = { 0.1466, 0.0, 0.141, 0.0, 0.1581, 0.0, 0.1467, 0.0 };
+static const double rpdr__NOMINAL_INERTIA[4] = { 0.002779, 0.002607, 0.003476, 0.003476 };
+static const double rpdr__NOMINAL_MOTOR[4] = { 0.0033263, 0.0033263, 0.0, 0.0 };
+static const double rpdr__NOMINAL_PAYLOAD_POINT[2] = { 0.3048, 0.0 };
+
+int rpdr_plant_params_nominal(rpdr_plant_params *p)
+{
+    int i;
+    if (!p) {
+        return RPDR_STATUS_NULL_POINTER;
+    }
+    for (i = 0; i < 4; ++i) {
+        p->mass[i] = rpdr__NOMINAL_MASS[i];
+    }
+    for (i = 0; i < 8; ++i) {
+        p->com[i] = rpdr__NOMINAL_COM[i];
+    }
+    for (i = 0; i < 4; ++i) {
+        p->inertia[i] = rpdr__NOMINAL_INERTIA[i];
+    }
+    for (i = 0; i < 4; ++i) {
+        p->motor_inertia[i] = rpdr__NOMINAL_MOTOR[i];
+    }
+    p->payload_mass = 0.0;
+    p->payload_link = 2;
+    for (i = 0; i < 2; ++i) {
+        p->payload_point[i] = rpdr__NOMINAL_PAYLOAD_POINT[i];
+    }
+    return RPDR_STATUS_OK;
+}
+
+/* n values, each finite and within +-INPUT_LIMIT (NaN fails the comparison). */
+static int rpdr__in_limit(const double *x, int n)
+{
+    int i, ok = 1;
+    for (i = 0; i < n; ++i) {
+        ok &= fabs(x[i]) <= RPDR_INPUT_LIMIT;
+    }
+    return ok;
+}
+
+/* A point mass mp at r folded into one link's theta entries (m, com, inertia about the com): the
+ * parallel-axis theorem about the new com c' = (m c + mp r) / (m + mp), with d = c - c', e = r - c'. */
+static void rpdr__fold(double *link, const double *r, double mp)
+{
+    double m = link[0], big = m + mp, d[2], e[2];
+    int a;
+    for (a = 0; a < 2; ++a) {
+        double c = (m * link[1 + a] + mp * r[a]) / big;
+        d[a] = link[1 + a] - c;
+        e[a] = r[a] - c;
+        link[1 + a] = c;
+    }
+    link[0] = big;
+    link[3] += m * (d[0] * d[0] + d[1] * d[1]) + mp * (e[0] * e[0] + e[1] * e[1]);
+}
+
+int rpdr_plant_theta(const rpdr_plant_params *p, double theta[20])
+{
+    int i, a, ok;
+    rpdr__clear(theta, 20);
+    if (!p || !theta) {
+        return RPDR_STATUS_NULL_POINTER;
+    }
+    ok = rpdr__in_limit(p->mass, 4) & rpdr__in_limit(p->com, 8)
+         & rpdr__in_limit(p->inertia, 4) & rpdr__in_limit(p->motor_inertia, 4)
+         & rpdr__in_limit(&p->payload_mass, 1) & rpdr__in_limit(p->payload_point, 2)
+         & (p->payload_link >= 0) & (p->payload_link < 4) & (p->payload_mass >= 0.0);
+    for (i = 0; ok && i < 4; ++i) {
+        ok &= (p->mass[i] >= 0.0) & (p->inertia[i] >= 0.0);
+    }
+    for (i = 0; ok && i < 4; ++i) {
+        ok &= p->motor_inertia[i] >= 0.0;
+    }
+    if (!ok) {
+        return RPDR_STATUS_BAD_CONFIG;
+    }
+    for (i = 0; i < 4; ++i) {
+        double *link = theta + 4 * i;
+        link[0] = p->mass[i];
+        for (a = 0; a < 2; ++a) {
+            link[1 + a] = p->com[2 * i + a];
+        }
+        for (a = 0; a < 1; ++a) {
+            link[3 + a] = p->inertia[1 * i + a];
+        }
+    }
+    for (i = 0; i < 4; ++i) {
+        theta[16 + i] = p->motor_inertia[i];
+    }
+    if (p->payload_mass > 0.0) {
+        rpdr__fold(theta + 4 * p->payload_link, p->payload_point, p->payload_mass);
+    }
+    if (!rpdr__in_limit(theta, 20)) {
+        rpdr__zero(theta, 20);
+        return RPDR_STATUS_BAD_CONFIG;   /* the fold overflowed the limit */
+    }
+    return RPDR_STATUS_OK;
+}
+
+int rpdr_forward_dynamics_from_theta(const double theta[20], const double q[2],
+        const double qdot[2], const double u[2], const double guess[4],
+        double qp[4], double qddot[2])
+{
+    if (!theta || !q || !qdot || !u || !qp || !qddot) {
+        rpdr__clear(qp, 4);
+        rpdr__clear(qddot, 2);
+        return RPDR_STATUS_NULL_POINTER;
+    }
+    if (!rpdr__in_limit(theta, 20)) {
+        rpdr__zero(qp, 4);
+        rpdr__zero(qddot, 2);
+        return RPDR_STATUS_NONFINITE_INPUT;
+    }
+    return rpdr__dynamics_at(q, qdot, u, guess, 1, theta, qp, qddot);
+}
+
+int rpdr_forward_dynamics_theta(const double theta[20], const double q[2],
+        const double qdot[2], const double u[2], double qddot[2])
+{
+    double qp[4];
+    if (!theta || !q || !qdot || !u || !qddot) {
+        rpdr__clear(qddot, 2);
+        return RPDR_STATUS_NULL_POINTER;
+    }
+    if (!rpdr__in_limit(theta, 20)) {
+        rpdr__zero(qddot, 2);
+        return RPDR_STATUS_NONFINITE_INPUT;
+    }
+    return rpdr__dynamics_at(q, qdot, u, NULL, RPDR__MODEL_ANGLES, theta, qp, qddot);
 }
 
 /* u = D qddot + C qdot + g, through the model (sigma, D, C qdot, g) and its checks; qddot is checked as an input. */

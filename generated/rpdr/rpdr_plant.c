@@ -34,6 +34,9 @@ static int rpdr__plant_config_ok(const rpdr_plant_config *cfg, long *substeps)
     if (!(ratio >= 0.5 && ratio < (double)RPDR_MAX_SUBSTEPS + 0.5)) {
         return 0;
     }
+    if (cfg->inertial != 0 && cfg->inertial != 1) {
+        return 0;
+    }
     *substeps = (long)floor(ratio + 0.5);
     if (!(fabs((double)*substeps * cfg->step_s - cfg->period_s) <= 1e-09 * cfg->period_s)) {
         return 0;   /* the step does not divide the control period */
@@ -95,6 +98,16 @@ int rpdr_plant_init(rpdr_plant *p, const rpdr_plant_config *cfg,
             return RPDR_STATUS_NONFINITE_INPUT;
         }
     }
+    if (cfg->inertial) {
+        st = rpdr_plant_theta(&cfg->params, p->theta);
+        if (st != RPDR_STATUS_OK) {
+            return RPDR_STATUS_BAD_CONFIG;   /* the run-time inertial parameters are refused */
+        }
+    } else {
+        for (i = 0; i < RPDR_N_THETA; ++i) {
+            p->theta[i] = 0.0;
+        }
+    }
     st = rpdr_sigma_from(q0, NULL, p->qp, &residual);
     if (st != RPDR_STATUS_OK) {
         return st;   /* the initial configuration cannot be assembled */
@@ -110,8 +123,8 @@ int rpdr_plant_init(rpdr_plant *p, const rpdr_plant_config *cfg,
 }
 
 /* dx/dt of x = (q, qdot) under the held torque u (the closed-form sigma needs no qp: it is left alone). */
-static int rpdr__rhs(const rpdr_plant_config *cfg, const double *x, const double *u, double *qp,
-        double *dx)
+static int rpdr__rhs(const rpdr_plant_config *cfg, const double *theta, const double *x,
+        const double *u, double *qp, double *dx)
 {
     double tau[2], tau_f[2];
     int i, st;
@@ -126,7 +139,8 @@ static int rpdr__rhs(const rpdr_plant_config *cfg, const double *x, const double
         dx[i] = x[2 + i];
     }
     (void)qp;
-    st = rpdr_forward_dynamics(x, x + 2, tau, dx + 2);
+    st = theta ? rpdr_forward_dynamics_theta(theta, x, x + 2, tau, dx + 2)
+               : rpdr_forward_dynamics(x, x + 2, tau, dx + 2);
     if (st == RPDR_STATUS_NONFINITE_INPUT) {
         return RPDR_STATUS_NONFINITE_RESULT;   /* the step's inputs were fine; a stage state overflowed */
     }
@@ -137,11 +151,13 @@ int rpdr_plant_step(rpdr_plant *p, const double u[2])
 {
     double x[4], k1[4], k2[4], k3[4], k4[4], y[4], qp[4];
     double h;
+    const double *theta;
     long s;
     int i, st;
     if (!p || !u) {
         return RPDR_STATUS_NULL_POINTER;
     }
+    theta = p->cfg.inertial ? p->theta : NULL;   /* NULL: the nominal model, its constants folded */
     for (i = 0; i < RPDR_N; ++i) {
         if (!(fabs(u[i]) <= RPDR_INPUT_LIMIT)) {
             return RPDR_STATUS_NONFINITE_INPUT;
@@ -154,24 +170,24 @@ int rpdr_plant_step(rpdr_plant *p, const double u[2])
     }
     h = p->h;
     for (s = 0; s < p->substeps; ++s) {
-        st = rpdr__rhs(&p->cfg, x, u, qp, k1);
+        st = rpdr__rhs(&p->cfg, theta, x, u, qp, k1);
         for (i = 0; st == RPDR_STATUS_OK && i < 4; ++i) {
             y[i] = x[i] + 0.5 * h * k1[i];
         }
         if (st == RPDR_STATUS_OK) {
-            st = rpdr__rhs(&p->cfg, y, u, qp, k2);
+            st = rpdr__rhs(&p->cfg, theta, y, u, qp, k2);
         }
         for (i = 0; st == RPDR_STATUS_OK && i < 4; ++i) {
             y[i] = x[i] + 0.5 * h * k2[i];
         }
         if (st == RPDR_STATUS_OK) {
-            st = rpdr__rhs(&p->cfg, y, u, qp, k3);
+            st = rpdr__rhs(&p->cfg, theta, y, u, qp, k3);
         }
         for (i = 0; st == RPDR_STATUS_OK && i < 4; ++i) {
             y[i] = x[i] + h * k3[i];
         }
         if (st == RPDR_STATUS_OK) {
-            st = rpdr__rhs(&p->cfg, y, u, qp, k4);
+            st = rpdr__rhs(&p->cfg, theta, y, u, qp, k4);
         }
         if (st != RPDR_STATUS_OK) {
             return st;   /* the state is left as it was before this period */

@@ -30,7 +30,10 @@ extern "C" {
 #define RRR3_INPUT_LIMIT 1000000.0  /* inputs beyond +-this (rad, m, s, N m) are refused */
 #define RRR3_DT_MIN 1e-09  /* s: a shorter sample interval is refused */
 #define RRR3_PIVOT_MIN 1e-12  /* D is refused as singular when an LDL^T pivot is below this of its diagonal */
-#define RRR3_DIGEST "f45bfce471c90d74"  /* of the mechanism, the generation options and the ccgen version */
+#define RRR3_DIGEST "658dd1527b94b36e"  /* of the mechanism, the generation options and the ccgen version */
+#define RRR3_N_LINKS 7       /* links, and joints, of the mechanism file */
+#define RRR3_N_JOINTS 7
+#define RRR3_N_THETA 35      /* the plant's run-time inertial parameters (see plant_theta) */
 
 typedef enum {
     RRR3_STATUS_OK = 0,  /* success */
@@ -87,6 +90,14 @@ int rrr3_forward_dynamics(const double q[3], const double qdot[3],
 /* The same with sigma warm-started from guess (may be NULL); qp receives sigma(q). */
 int rrr3_forward_dynamics_from(const double q[3], const double qdot[3], const double u[3],
         const double guess[7], double qp[7], double qddot[3]);
+/* Both under run-time inertial parameters theta (rrr3_plant_theta) rather than the file's: what
+ * the plant integrates when its configuration has inertial = 1. theta's entries beyond +-INPUT_LIMIT
+ * or not finite are NONFINITE_INPUT; a theta whose D is not positive definite is SINGULAR_INERTIA. */
+int rrr3_forward_dynamics_theta(const double theta[35], const double q[3],
+        const double qdot[3], const double u[3], double qddot[3]);
+int rrr3_forward_dynamics_from_theta(const double theta[35], const double q[3],
+        const double qdot[3], const double u[3], const double guess[7],
+        double qp[7], double qddot[3]);
 
 /* u = D(q) qddot + C(q, qdot) qdot + g(q), the actuator torques (N m; N for a prismatic coordinate)
  * that give qddot at (q, qdot); a refused qddot is NONFINITE_INPUT, and every status of the model
@@ -213,6 +224,31 @@ int rrr3_controller_reset(rrr3_controller *c);
 
 /* ---- plant ------------------------------------------------------------ */
 
+/* The plant's inertial parameters, set at run time (lengths stay the file's). */
+typedef struct {
+    /* per link, in the file's order (see rrr3_plant_theta for what is accepted) */
+    double mass[7];                /* kg, >= 0 */
+    double com[14];                /* centre of mass, m, link frame: x, y[, z] per link */
+    double inertia[7];             /* about the com, kg m^2: Izz (planar); xx yy zz xy xz yz */
+    double motor_inertia[7];       /* per joint, kg m^2 (kg: prismatic), >= 0 */
+    /* a payload: a point mass carried by one link */
+    double payload_mass;           /* kg, >= 0 */
+    int payload_link;              /* the link's index, file order */
+    double payload_point[2];       /* m, in that link's frame */
+} rrr3_plant_params;
+
+/* The file's values: links proximal1, distal1, proximal2, distal2, proximal3, distal3, platform; joints q1, q2, q3, distal1_angle, platform_angle, distal2_angle, distal3_angle;
+ * no payload, at distal2.tip. */
+int rrr3_plant_params_nominal(rrr3_plant_params *p);
+/*
+ * theta from p: per link (m, com, inertia about the com), the payload folded into its link by the
+ * parallel-axis theorem, then the motor inertias. BAD_CONFIG (theta zero) unless every value is finite
+ * and within INPUT_LIMIT, masses, motor inertias and the payload mass are >= 0,
+ * each inertia is >= 0,
+ * and payload_link names a link.
+ */
+int rrr3_plant_theta(const rrr3_plant_params *p, double theta[35]);
+
 typedef struct {
     double period_s;               /* control period: u is held constant over it */
     double step_s;                 /* RK4 step; must divide period_s */
@@ -221,6 +257,8 @@ typedef struct {
     double static_friction[3];     /* f_s, N m (break-away) */
     double stribeck_velocity;      /* v_s, rad/s, > 0 */
     double smoothing_velocity;     /* eps, rad/s, > 0 */
+    int inertial;                  /* 0: the nominal model (constants folded); 1: params */
+    rrr3_plant_params params;      /* the plant's inertial parameters when inertial = 1 */
 } rrr3_plant_config;
 
 typedef struct {
@@ -230,6 +268,7 @@ typedef struct {
     double q[3];                   /* true state */
     double qdot[3];
     double qp[7];                  /* sigma(q), the warm start of the next step */
+    double theta[35];              /* the inertial parameters, payload folded in, when cfg.inertial */
 } rrr3_plant;
 
 /* tau_f = b v + (f_c + (f_s - f_c) exp(-(v/v_s)^2)) tanh(v/eps), opposing motion. */

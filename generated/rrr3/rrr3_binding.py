@@ -13,12 +13,15 @@ import numpy as np
 
 from codegen.runtime import ctypes_binding as generic
 
-API = 1   # the generic binding interface this file is written against
+API = 2   # the generic binding interface this file is written against
 MECHANISM = "rrr3"
-MECHANISM_DIGEST = "f45bfce471c90d74"   # of the mechanism, the generation options and the ccgen version
+MECHANISM_DIGEST = "658dd1527b94b36e"   # of the mechanism, the generation options and the ccgen version
 N = 3
 N_FULL = 7
 N_LOG = 10
+N_THETA = 35      # the plant's run-time inertial parameters (plant_theta)
+# PlantParams' sizes: DIM (2 planar, 3 spatial) com entries and 1 or 6 inertia entries per link
+N_LINKS, N_JOINTS, DIM, N_LINK_COM, N_LINK_INERTIA = 7, 7, 2, 14, 7
 DET_TOL = 1e-08
 COORDINATES = ['q1', 'q2', 'q3', 'distal1_angle', 'platform_angle', 'distal2_angle', 'distal3_angle']
 INDEPENDENT = ['q1', 'q2', 'q3']
@@ -124,6 +127,20 @@ class Controller(ctypes.Structure):
     ]
 
 
+class PlantParams(generic.Config):
+    """Mirror of rrr3_plant_params; Library.plant_params_nominal() gives the file's values."""
+
+    _fields_ = [
+        ("mass", C_REAL * N_LINKS),
+        ("com", C_REAL * N_LINK_COM),
+        ("inertia", C_REAL * N_LINK_INERTIA),
+        ("motor_inertia", C_REAL * N_JOINTS),
+        ("payload_mass", C_REAL),
+        ("payload_link", ctypes.c_int),
+        ("payload_point", C_REAL * DIM),
+    ]
+
+
 class PlantConfig(generic.Config):
     """Mirror of rrr3_plant_config."""
 
@@ -135,6 +152,8 @@ class PlantConfig(generic.Config):
         ("static_friction", C_REAL * N),
         ("stribeck_velocity", C_REAL),
         ("smoothing_velocity", C_REAL),
+        ("inertial", ctypes.c_int),
+        ("params", PlantParams),
     ]
 
 
@@ -148,6 +167,7 @@ class Plant(ctypes.Structure):
         ("q", C_REAL * N),
         ("qdot", C_REAL * N),
         ("qp", C_REAL * N_FULL),
+        ("theta", C_REAL * N_THETA),
     ]
 
 

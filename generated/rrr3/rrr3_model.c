@@ -132,6 +132,16 @@ static void rrr3__dynamics(const double *qp, const double *cs, const double *qdo
     (void)rrr3_k_dynamics(arg, res, iw, w, 0);
 }
 
+/* qddot solving D qddot = tau - C qdot - g, det psi_q', and the LDL^T pivots over D's diagonal, the inertial parameters theta (run time) last of the inputs */
+static void rrr3__dynamics_theta(const double *qp, const double *cs, const double *qdot, const double *tau, const double *theta, double *qddot, double *det, double *pivots)
+{
+    const casadi_real *arg[5] = { qp, cs, qdot, tau, theta };
+    casadi_real *res[3] = { qddot, det, pivots };
+    casadi_int iw[1];
+    casadi_real w[121];
+    (void)rrr3_k_dynamics_theta(arg, res, iw, w, 0);
+}
+
 /* 1 when a model kernel reads the dependent angles of q' and not only their (cos, sin) */
 #define RRR3__MODEL_ANGLES 1
 
@@ -528,7 +538,7 @@ static int rrr3__inertia_ok(const double *pivots)
 
 /* qddot for forward_dynamics_from (angles = 1, qp returned) and forward_dynamics (qp internal). */
 static int rrr3__dynamics_at(const double *q, const double *qdot, const double *u, const double *guess,
-        int angles, double *qp, double *qddot)
+        int angles, const double *theta, double *qp, double *qddot)
 {
     double cs[14], det, pivots[3];
     int st;
@@ -541,7 +551,11 @@ static int rrr3__dynamics_at(const double *q, const double *qdot, const double *
     if (st != RRR3_STATUS_OK) {
         return st;
     }
-    rrr3__dynamics(qp, cs, qdot, u, qddot, &det, pivots);
+    if (theta) {   /* run-time inertial parameters */
+        rrr3__dynamics_theta(qp, cs, qdot, u, theta, qddot, &det, pivots);
+    } else {
+        rrr3__dynamics(qp, cs, qdot, u, qddot, &det, pivots);
+    }
     if (!rrr3__inertia_ok(pivots)) {
         rrr3__zero(qddot, 3);
         rrr3__zero(qp, 7);
@@ -563,7 +577,7 @@ int rrr3_forward_dynamics_from(const double q[3], const double qdot[3], const do
         rrr3__clear(qddot, 3);
         return RRR3_STATUS_NULL_POINTER;
     }
-    return rrr3__dynamics_at(q, qdot, u, guess, 1, qp, qddot);
+    return rrr3__dynamics_at(q, qdot, u, guess, 1, NULL, qp, qddot);
 }
 
 int rrr3_forward_dynamics(const double q[3], const double qdot[3],
@@ -574,7 +588,142 @@ int rrr3_forward_dynamics(const double q[3], const double qdot[3],
         rrr3__clear(qddot, 3);
         return RRR3_STATUS_NULL_POINTER;
     }
-    return rrr3__dynamics_at(q, qdot, u, NULL, RRR3__MODEL_ANGLES, qp, qddot);
+    return rrr3__dynamics_at(q, qdot, u, NULL, RRR3__MODEL_ANGLES, NULL, qp, qddot);
+}
+
+/* ---- run-time inertial parameters (the plant's) ----------------------- */
+
+static const double rrr3__NOMINAL_MASS[7] = { 0.3, 0.2, 0.3, 0.2, 0.3, 0.2, 0.5 };
+static const double rrr3__NOMINAL_COM[14] = { 0.1, 0.0, 0.1, 0.0, 0.1, 0.0, 0.1, 0.0, 0.1, 0.0, 0.1, 0.0, 0.0, -0.05 };
+static const double rrr3__NOMINAL_INERTIA[7] = { 0.0010000000000000002, 0.0006666666666666669, 0.0010000000000000002, 0.0006666666666666669, 0.0010000000000000002, 0.0006666666666666669, 0.001 };
+static const double rrr3__NOMINAL_MOTOR[7] = { 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0 };
+static const double rrr3__NOMINAL_PAYLOAD_POINT[2] = { 0.2, 0.0 };
+
+int rrr3_plant_params_nominal(rrr3_plant_params *p)
+{
+    int i;
+    if (!p) {
+        return RRR3_STATUS_NULL_POINTER;
+    }
+    for (i = 0; i < 7; ++i) {
+        p->mass[i] = rrr3__NOMINAL_MASS[i];
+    }
+    for (i = 0; i < 14; ++i) {
+        p->com[i] = rrr3__NOMINAL_COM[i];
+    }
+    for (i = 0; i < 7; ++i) {
+        p->inertia[i] = rrr3__NOMINAL_INERTIA[i];
+    }
+    for (i = 0; i < 7; ++i) {
+        p->motor_inertia[i] = rrr3__NOMINAL_MOTOR[i];
+    }
+    p->payload_mass = 0.0;
+    p->payload_link = 3;
+    for (i = 0; i < 2; ++i) {
+        p->payload_point[i] = rrr3__NOMINAL_PAYLOAD_POINT[i];
+    }
+    return RRR3_STATUS_OK;
+}
+
+/* n values, each finite and within +-INPUT_LIMIT (NaN fails the comparison). */
+static int rrr3__in_limit(const double *x, int n)
+{
+    int i, ok = 1;
+    for (i = 0; i < n; ++i) {
+        ok &= fabs(x[i]) <= RRR3_INPUT_LIMIT;
+    }
+    return ok;
+}
+
+/* A point mass mp at r folded into one link's theta entries (m, com, inertia about the com): the
+ * parallel-axis theorem about the new com c' = (m c + mp r) / (m + mp), with d = c - c', e = r - c'. */
+static void rrr3__fold(double *link, const double *r, double mp)
+{
+    double m = link[0], big = m + mp, d[2], e[2];
+    int a;
+    for (a = 0; a < 2; ++a) {
+        double c = (m * link[1 + a] + mp * r[a]) / big;
+        d[a] = link[1 + a] - c;
+        e[a] = r[a] - c;
+        link[1 + a] = c;
+    }
+    link[0] = big;
+    link[3] += m * (d[0] * d[0] + d[1] * d[1]) + mp * (e[0] * e[0] + e[1] * e[1]);
+}
+
+int rrr3_plant_theta(const rrr3_plant_params *p, double theta[35])
+{
+    int i, a, ok;
+    rrr3__clear(theta, 35);
+    if (!p || !theta) {
+        return RRR3_STATUS_NULL_POINTER;
+    }
+    ok = rrr3__in_limit(p->mass, 7) & rrr3__in_limit(p->com, 14)
+         & rrr3__in_limit(p->inertia, 7) & rrr3__in_limit(p->motor_inertia, 7)
+         & rrr3__in_limit(&p->payload_mass, 1) & rrr3__in_limit(p->payload_point, 2)
+         & (p->payload_link >= 0) & (p->payload_link < 7) & (p->payload_mass >= 0.0);
+    for (i = 0; ok && i < 7; ++i) {
+        ok &= (p->mass[i] >= 0.0) & (p->inertia[i] >= 0.0);
+    }
+    for (i = 0; ok && i < 7; ++i) {
+        ok &= p->motor_inertia[i] >= 0.0;
+    }
+    if (!ok) {
+        return RRR3_STATUS_BAD_CONFIG;
+    }
+    for (i = 0; i < 7; ++i) {
+        double *link = theta + 4 * i;
+        link[0] = p->mass[i];
+        for (a = 0; a < 2; ++a) {
+            link[1 + a] = p->com[2 * i + a];
+        }
+        for (a = 0; a < 1; ++a) {
+            link[3 + a] = p->inertia[1 * i + a];
+        }
+    }
+    for (i = 0; i < 7; ++i) {
+        theta[28 + i] = p->motor_inertia[i];
+    }
+    if (p->payload_mass > 0.0) {
+        rrr3__fold(theta + 4 * p->payload_link, p->payload_point, p->payload_mass);
+    }
+    if (!rrr3__in_limit(theta, 35)) {
+        rrr3__zero(theta, 35);
+        return RRR3_STATUS_BAD_CONFIG;   /* the fold overflowed the limit */
+    }
+    return RRR3_STATUS_OK;
+}
+
+int rrr3_forward_dynamics_from_theta(const double theta[35], const double q[3],
+        const double qdot[3], const double u[3], const double guess[7],
+        double qp[7], double qddot[3])
+{
+    if (!theta || !q || !qdot || !u || !qp || !qddot) {
+        rrr3__clear(qp, 7);
+        rrr3__clear(qddot, 3);
+        return RRR3_STATUS_NULL_POINTER;
+    }
+    if (!rrr3__in_limit(theta, 35)) {
+        rrr3__zero(qp, 7);
+        rrr3__zero(qddot, 3);
+        return RRR3_STATUS_NONFINITE_INPUT;
+    }
+    return rrr3__dynamics_at(q, qdot, u, guess, 1, theta, qp, qddot);
+}
+
+int rrr3_forward_dynamics_theta(const double theta[35], const double q[3],
+        const double qdot[3], const double u[3], double qddot[3])
+{
+    double qp[7];
+    if (!theta || !q || !qdot || !u || !qddot) {
+        rrr3__clear(qddot, 3);
+        return RRR3_STATUS_NULL_POINTER;
+    }
+    if (!rrr3__in_limit(theta, 35)) {
+        rrr3__zero(qddot, 3);
+        return RRR3_STATUS_NONFINITE_INPUT;
+    }
+    return rrr3__dynamics_at(q, qdot, u, NULL, RRR3__MODEL_ANGLES, theta, qp, qddot);
 }
 
 /* u = D qddot + C qdot + g, through the model (sigma, D, C qdot, g) and its checks; qddot is checked as an input. */

@@ -34,6 +34,9 @@ static int rrr3__plant_config_ok(const rrr3_plant_config *cfg, long *substeps)
     if (!(ratio >= 0.5 && ratio < (double)RRR3_MAX_SUBSTEPS + 0.5)) {
         return 0;
     }
+    if (cfg->inertial != 0 && cfg->inertial != 1) {
+        return 0;
+    }
     *substeps = (long)floor(ratio + 0.5);
     if (!(fabs((double)*substeps * cfg->step_s - cfg->period_s) <= 1e-09 * cfg->period_s)) {
         return 0;   /* the step does not divide the control period */
@@ -95,6 +98,16 @@ int rrr3_plant_init(rrr3_plant *p, const rrr3_plant_config *cfg,
             return RRR3_STATUS_NONFINITE_INPUT;
         }
     }
+    if (cfg->inertial) {
+        st = rrr3_plant_theta(&cfg->params, p->theta);
+        if (st != RRR3_STATUS_OK) {
+            return RRR3_STATUS_BAD_CONFIG;   /* the run-time inertial parameters are refused */
+        }
+    } else {
+        for (i = 0; i < RRR3_N_THETA; ++i) {
+            p->theta[i] = 0.0;
+        }
+    }
     st = rrr3_sigma_from(q0, NULL, p->qp, &residual);
     if (st != RRR3_STATUS_OK) {
         return st;   /* the initial configuration cannot be assembled */
@@ -110,8 +123,8 @@ int rrr3_plant_init(rrr3_plant *p, const rrr3_plant_config *cfg,
 }
 
 /* dx/dt of x = (q, qdot) under the held torque u; sigma warm-starts from qp, which is updated. */
-static int rrr3__rhs(const rrr3_plant_config *cfg, const double *x, const double *u, double *qp,
-        double *dx)
+static int rrr3__rhs(const rrr3_plant_config *cfg, const double *theta, const double *x,
+        const double *u, double *qp, double *dx)
 {
     double qp_new[7];
     double tau[3], tau_f[3];
@@ -126,7 +139,8 @@ static int rrr3__rhs(const rrr3_plant_config *cfg, const double *x, const double
         tau[i] = u[i] - tau_f[i];
         dx[i] = x[3 + i];
     }
-    st = rrr3_forward_dynamics_from(x, x + 3, tau, qp, qp_new, dx + 3);
+    st = theta ? rrr3_forward_dynamics_from_theta(theta, x, x + 3, tau, qp, qp_new, dx + 3)
+               : rrr3_forward_dynamics_from(x, x + 3, tau, qp, qp_new, dx + 3);
     if (st == RRR3_STATUS_NONFINITE_INPUT) {
         return RRR3_STATUS_NONFINITE_RESULT;   /* the step's inputs were fine; a stage state overflowed */
     }
@@ -142,11 +156,13 @@ int rrr3_plant_step(rrr3_plant *p, const double u[3])
 {
     double x[6], k1[6], k2[6], k3[6], k4[6], y[6], qp[7];
     double h;
+    const double *theta;
     long s;
     int i, st;
     if (!p || !u) {
         return RRR3_STATUS_NULL_POINTER;
     }
+    theta = p->cfg.inertial ? p->theta : NULL;   /* NULL: the nominal model, its constants folded */
     for (i = 0; i < RRR3_N; ++i) {
         if (!(fabs(u[i]) <= RRR3_INPUT_LIMIT)) {
             return RRR3_STATUS_NONFINITE_INPUT;
@@ -159,24 +175,24 @@ int rrr3_plant_step(rrr3_plant *p, const double u[3])
     }
     h = p->h;
     for (s = 0; s < p->substeps; ++s) {
-        st = rrr3__rhs(&p->cfg, x, u, qp, k1);
+        st = rrr3__rhs(&p->cfg, theta, x, u, qp, k1);
         for (i = 0; st == RRR3_STATUS_OK && i < 6; ++i) {
             y[i] = x[i] + 0.5 * h * k1[i];
         }
         if (st == RRR3_STATUS_OK) {
-            st = rrr3__rhs(&p->cfg, y, u, qp, k2);
+            st = rrr3__rhs(&p->cfg, theta, y, u, qp, k2);
         }
         for (i = 0; st == RRR3_STATUS_OK && i < 6; ++i) {
             y[i] = x[i] + 0.5 * h * k2[i];
         }
         if (st == RRR3_STATUS_OK) {
-            st = rrr3__rhs(&p->cfg, y, u, qp, k3);
+            st = rrr3__rhs(&p->cfg, theta, y, u, qp, k3);
         }
         for (i = 0; st == RRR3_STATUS_OK && i < 6; ++i) {
             y[i] = x[i] + h * k3[i];
         }
         if (st == RRR3_STATUS_OK) {
-            st = rrr3__rhs(&p->cfg, y, u, qp, k4);
+            st = rrr3__rhs(&p->cfg, theta, y, u, qp, k4);
         }
         if (st != RRR3_STATUS_OK) {
             return st;   /* the state is left as it was before this period */

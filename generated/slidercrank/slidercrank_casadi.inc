@@ -37,12 +37,14 @@ extern "C" {
 #define casadi_f4 CASADI_PREFIX(f4)
 #define casadi_f5 CASADI_PREFIX(f5)
 #define casadi_f6 CASADI_PREFIX(f6)
+#define casadi_f7 CASADI_PREFIX(f7)
 #define casadi_fmax CASADI_PREFIX(fmax)
 #define casadi_s0 CASADI_PREFIX(s0)
 #define casadi_s1 CASADI_PREFIX(s1)
 #define casadi_s2 CASADI_PREFIX(s2)
 #define casadi_s3 CASADI_PREFIX(s3)
 #define casadi_s4 CASADI_PREFIX(s4)
+#define casadi_s5 CASADI_PREFIX(s5)
 #define casadi_sq CASADI_PREFIX(sq)
 
 /* Symbol visibility in DLLs */
@@ -85,6 +87,7 @@ static const casadi_int casadi_s1[3] = {2, 1, 1};
 static const casadi_int casadi_s2[3] = {3, 1, 1};
 static const casadi_int casadi_s3[3] = {6, 1, 1};
 static const casadi_int casadi_s4[3] = {4, 1, 1};
+static const casadi_int casadi_s5[3] = {15, 1, 1};
 
 /* slidercrank_k_sigma:(q,cq[2])->(reach,margin,qp[3],cs[6],rc[6],det,side) */
 static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
@@ -1157,6 +1160,279 @@ CASADI_SYMBOL_EXPORT int slidercrank_k_sigma_dynamics_work(casadi_int *sz_arg, c
 
 CASADI_SYMBOL_EXPORT int slidercrank_k_sigma_dynamics_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
   if (sz_arg) *sz_arg = 4*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 8*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* slidercrank_k_sigma_dynamics_theta:(q,cq[2],qdot,tau,theta[15])->(reach,margin,qp[3],rc[6],det,side,qddot,pivots) */
+static int casadi_f7(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
+  casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22, a23;
+  casadi_real a24, a25, a26;
+  a00=1.;
+  if (res[0]!=0) res[0][0]=a00;
+  a00=8.9999999999999997e-02;
+  a01=1.0000000000000001e-01;
+  a02=arg[1]? arg[1][1] : 0;
+  a03=(a01*a02);
+  a03=casadi_sq(a03);
+  a00=(a00-a03);
+  if (res[1]!=0) res[1][0]=a00;
+  a03=arg[0]? arg[0][0] : 0;
+  if (res[2]!=0) res[2][0]=a03;
+  a03=0.;
+  if (res[2]!=0) res[2][1]=a03;
+  a04=arg[1]? arg[1][0] : 0;
+  a05=(a01*a04);
+  a00=casadi_fmax(a03,a00);
+  a00=sqrt(a00);
+  a05=(a05+a00);
+  if (res[2]!=0) res[2][2]=a05;
+  if (res[3]!=0) res[3][0]=a03;
+  if (res[3]!=0) res[3][1]=a03;
+  a00=3.3333333333333335e+00;
+  a00=(a00*a05);
+  a06=-3.3333333333333337e-01;
+  a07=(a06*a04);
+  a00=(a00+a07);
+  a07=(a00*a04);
+  a06=(a06*a02);
+  a08=(a06*a02);
+  a07=(a07+a08);
+  if (res[3]!=0) res[3][2]=a07;
+  a07=(a06*a04);
+  a08=(a00*a02);
+  a07=(a07-a08);
+  if (res[3]!=0) res[3][3]=a07;
+  if (res[3]!=0) res[3][4]=a03;
+  if (res[3]!=0) res[3][5]=a03;
+  a07=2.9999999999999999e-01;
+  a08=(a07*a00);
+  if (res[4]!=0) res[4][0]=a08;
+  if (res[5]!=0) res[5][0]=a05;
+  a05=arg[3]? arg[3][0] : 0;
+  a09=-1.0000000000000001e-01;
+  a10=(a08==a03);
+  a08=(a08+a10);
+  a10=(a09/a08);
+  a10=(a10*a04);
+  a11=arg[2]? arg[2][0] : 0;
+  a12=casadi_sq(a11);
+  a13=arg[4]? arg[4][6] : 0;
+  a14=arg[4]? arg[4][4] : 0;
+  a15=(a13*a14);
+  a15=(a01*a15);
+  a16=(a04*a00);
+  a17=(a02*a06);
+  a16=(a16+a17);
+  a17=(a15*a16);
+  a18=arg[4]? arg[4][5] : 0;
+  a19=(a18*a14);
+  a01=(a01*a19);
+  a19=(a02*a00);
+  a20=(a04*a06);
+  a19=(a19-a20);
+  a20=(a01*a19);
+  a21=(a17-a20);
+  a21=(a12*a21);
+  a09=(a09*a12);
+  a12=(a09*a02);
+  a22=-2.9999999999999999e-01;
+  a11=(a11*a10);
+  a11=casadi_sq(a11);
+  a22=(a22*a11);
+  a23=(a22*a06);
+  a12=(a12+a23);
+  a23=(a12/a08);
+  a24=arg[4]? arg[4][7] : 0;
+  a25=arg[4]? arg[4][13] : 0;
+  a24=(a24+a25);
+  a26=casadi_sq(a18);
+  a26=(a14*a26);
+  a24=(a24+a26);
+  a26=casadi_sq(a13);
+  a26=(a14*a26);
+  a24=(a24+a26);
+  a26=(a23*a24);
+  a21=(a21-a26);
+  a21=(a10*a21);
+  a01=(a01*a16);
+  a16=(a01-a25);
+  a15=(a15*a19);
+  a16=(a16+a15);
+  a23=(a23*a16);
+  a21=(a21-a23);
+  a20=(a20-a17);
+  a11=(a11*a20);
+  a21=(a21+a11);
+  a07=(a07/a08);
+  a09=(a09*a04);
+  a22=(a22*a00);
+  a09=(a09+a22);
+  a09=(a07*a09);
+  a09=(a09*a00);
+  a07=(a07*a12);
+  a07=(a07*a06);
+  a09=(a09+a07);
+  a07=2.9999999999999999e-02;
+  a07=(a07/a08);
+  a07=(a07*a04);
+  a07=(a07*a06);
+  a12=-2.9999999999999999e-02;
+  a12=(a12/a08);
+  a12=(a12*a00);
+  a12=(a12*a02);
+  a07=(a07+a12);
+  a09=(a09*a07);
+  a12=arg[4]? arg[4][14] : 0;
+  a08=arg[4]? arg[4][8] : 0;
+  a12=(a12+a08);
+  a09=(a09*a12);
+  a21=(a21+a09);
+  a05=(a05-a21);
+  a21=9.8100000000000005e+00;
+  a09=arg[4]? arg[4][0] : 0;
+  a08=(a21*a09);
+  a22=arg[4]? arg[4][1] : 0;
+  a11=(a22*a04);
+  a20=arg[4]? arg[4][2] : 0;
+  a02=(a20*a02);
+  a11=(a11-a02);
+  a08=(a08*a11);
+  a11=9.8100000000000009e-01;
+  a11=(a11*a14);
+  a11=(a11*a04);
+  a08=(a08+a11);
+  a21=(a21*a14);
+  a21=(a21*a10);
+  a18=(a18*a00);
+  a13=(a13*a06);
+  a18=(a18-a13);
+  a21=(a21*a18);
+  a08=(a08+a21);
+  a05=(a05-a08);
+  a08=arg[4]? arg[4][3] : 0;
+  a21=arg[4]? arg[4][12] : 0;
+  a08=(a08+a21);
+  a08=(a08+a25);
+  a22=casadi_sq(a22);
+  a22=(a09*a22);
+  a08=(a08+a22);
+  a20=casadi_sq(a20);
+  a09=(a09*a20);
+  a08=(a08+a09);
+  a09=1.0000000000000002e-02;
+  a09=(a09*a14);
+  a08=(a08+a09);
+  a16=(a10*a16);
+  a08=(a08+a16);
+  a24=(a10*a24);
+  a24=(a24-a25);
+  a24=(a24+a01);
+  a24=(a24+a15);
+  a10=(a10*a24);
+  a08=(a08+a10);
+  a07=casadi_sq(a07);
+  a07=(a07*a12);
+  a08=(a08+a07);
+  a03=(a08==a03);
+  a03=(a08+a03);
+  a05=(a05/a03);
+  if (res[6]!=0) res[6][0]=a05;
+  a08=(a08/a03);
+  if (res[7]!=0) res[7][0]=a08;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int slidercrank_k_sigma_dynamics_theta(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f7(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int slidercrank_k_sigma_dynamics_theta_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void slidercrank_k_sigma_dynamics_theta_release(int mem) {
+}
+
+CASADI_SYMBOL_EXPORT void slidercrank_k_sigma_dynamics_theta_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void slidercrank_k_sigma_dynamics_theta_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int slidercrank_k_sigma_dynamics_theta_n_in(void) { return 5;}
+
+CASADI_SYMBOL_EXPORT casadi_int slidercrank_k_sigma_dynamics_theta_n_out(void) { return 8;}
+
+CASADI_SYMBOL_EXPORT casadi_real slidercrank_k_sigma_dynamics_theta_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* slidercrank_k_sigma_dynamics_theta_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "q";
+    case 1: return "cq";
+    case 2: return "qdot";
+    case 3: return "tau";
+    case 4: return "theta";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* slidercrank_k_sigma_dynamics_theta_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "reach";
+    case 1: return "margin";
+    case 2: return "qp";
+    case 3: return "rc";
+    case 4: return "det";
+    case 5: return "side";
+    case 6: return "qddot";
+    case 7: return "pivots";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* slidercrank_k_sigma_dynamics_theta_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s0;
+    case 1: return casadi_s1;
+    case 2: return casadi_s0;
+    case 3: return casadi_s0;
+    case 4: return casadi_s5;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* slidercrank_k_sigma_dynamics_theta_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s0;
+    case 1: return casadi_s0;
+    case 2: return casadi_s2;
+    case 3: return casadi_s3;
+    case 4: return casadi_s0;
+    case 5: return casadi_s0;
+    case 6: return casadi_s0;
+    case 7: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int slidercrank_k_sigma_dynamics_theta_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 5;
+  if (sz_res) *sz_res = 8;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int slidercrank_k_sigma_dynamics_theta_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 5*sizeof(const casadi_real*);
   if (sz_res) *sz_res = 8*sizeof(casadi_real*);
   if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
   if (sz_w) *sz_w = 0*sizeof(casadi_real);

@@ -34,6 +34,9 @@ static int slidercrank__plant_config_ok(const slidercrank_plant_config *cfg, lon
     if (!(ratio >= 0.5 && ratio < (double)SLIDERCRANK_MAX_SUBSTEPS + 0.5)) {
         return 0;
     }
+    if (cfg->inertial != 0 && cfg->inertial != 1) {
+        return 0;
+    }
     *substeps = (long)floor(ratio + 0.5);
     if (!(fabs((double)*substeps * cfg->step_s - cfg->period_s) <= 1e-09 * cfg->period_s)) {
         return 0;   /* the step does not divide the control period */
@@ -95,6 +98,16 @@ int slidercrank_plant_init(slidercrank_plant *p, const slidercrank_plant_config 
             return SLIDERCRANK_STATUS_NONFINITE_INPUT;
         }
     }
+    if (cfg->inertial) {
+        st = slidercrank_plant_theta(&cfg->params, p->theta);
+        if (st != SLIDERCRANK_STATUS_OK) {
+            return SLIDERCRANK_STATUS_BAD_CONFIG;   /* the run-time inertial parameters are refused */
+        }
+    } else {
+        for (i = 0; i < SLIDERCRANK_N_THETA; ++i) {
+            p->theta[i] = 0.0;
+        }
+    }
     st = slidercrank_sigma_from(q0, NULL, p->qp, &residual);
     if (st != SLIDERCRANK_STATUS_OK) {
         return st;   /* the initial configuration cannot be assembled */
@@ -110,8 +123,8 @@ int slidercrank_plant_init(slidercrank_plant *p, const slidercrank_plant_config 
 }
 
 /* dx/dt of x = (q, qdot) under the held torque u (the closed-form sigma needs no qp: it is left alone). */
-static int slidercrank__rhs(const slidercrank_plant_config *cfg, const double *x, const double *u, double *qp,
-        double *dx)
+static int slidercrank__rhs(const slidercrank_plant_config *cfg, const double *theta, const double *x,
+        const double *u, double *qp, double *dx)
 {
     double tau[1], tau_f[1];
     int i, st;
@@ -126,7 +139,8 @@ static int slidercrank__rhs(const slidercrank_plant_config *cfg, const double *x
         dx[i] = x[1 + i];
     }
     (void)qp;
-    st = slidercrank_forward_dynamics(x, x + 1, tau, dx + 1);
+    st = theta ? slidercrank_forward_dynamics_theta(theta, x, x + 1, tau, dx + 1)
+               : slidercrank_forward_dynamics(x, x + 1, tau, dx + 1);
     if (st == SLIDERCRANK_STATUS_NONFINITE_INPUT) {
         return SLIDERCRANK_STATUS_NONFINITE_RESULT;   /* the step's inputs were fine; a stage state overflowed */
     }
@@ -137,11 +151,13 @@ int slidercrank_plant_step(slidercrank_plant *p, const double u[1])
 {
     double x[2], k1[2], k2[2], k3[2], k4[2], y[2], qp[3];
     double h;
+    const double *theta;
     long s;
     int i, st;
     if (!p || !u) {
         return SLIDERCRANK_STATUS_NULL_POINTER;
     }
+    theta = p->cfg.inertial ? p->theta : NULL;   /* NULL: the nominal model, its constants folded */
     for (i = 0; i < SLIDERCRANK_N; ++i) {
         if (!(fabs(u[i]) <= SLIDERCRANK_INPUT_LIMIT)) {
             return SLIDERCRANK_STATUS_NONFINITE_INPUT;
@@ -154,24 +170,24 @@ int slidercrank_plant_step(slidercrank_plant *p, const double u[1])
     }
     h = p->h;
     for (s = 0; s < p->substeps; ++s) {
-        st = slidercrank__rhs(&p->cfg, x, u, qp, k1);
+        st = slidercrank__rhs(&p->cfg, theta, x, u, qp, k1);
         for (i = 0; st == SLIDERCRANK_STATUS_OK && i < 2; ++i) {
             y[i] = x[i] + 0.5 * h * k1[i];
         }
         if (st == SLIDERCRANK_STATUS_OK) {
-            st = slidercrank__rhs(&p->cfg, y, u, qp, k2);
+            st = slidercrank__rhs(&p->cfg, theta, y, u, qp, k2);
         }
         for (i = 0; st == SLIDERCRANK_STATUS_OK && i < 2; ++i) {
             y[i] = x[i] + 0.5 * h * k2[i];
         }
         if (st == SLIDERCRANK_STATUS_OK) {
-            st = slidercrank__rhs(&p->cfg, y, u, qp, k3);
+            st = slidercrank__rhs(&p->cfg, theta, y, u, qp, k3);
         }
         for (i = 0; st == SLIDERCRANK_STATUS_OK && i < 2; ++i) {
             y[i] = x[i] + h * k3[i];
         }
         if (st == SLIDERCRANK_STATUS_OK) {
-            st = slidercrank__rhs(&p->cfg, y, u, qp, k4);
+            st = slidercrank__rhs(&p->cfg, theta, y, u, qp, k4);
         }
         if (st != SLIDERCRANK_STATUS_OK) {
             return st;   /* the state is left as it was before this period */

@@ -30,7 +30,10 @@ extern "C" {
 #define STEWART_INPUT_LIMIT 1000000.0  /* inputs beyond +-this (rad, m, s, N m) are refused */
 #define STEWART_DT_MIN 1e-09  /* s: a shorter sample interval is refused */
 #define STEWART_PIVOT_MIN 1e-12  /* D is refused as singular when an LDL^T pivot is below this of its diagonal */
-#define STEWART_DIGEST "cfd369f05f0219d1"  /* of the mechanism, the generation options and the ccgen version */
+#define STEWART_DIGEST "cfd4f12804fe95db"  /* of the mechanism, the generation options and the ccgen version */
+#define STEWART_N_LINKS 15       /* links, and joints, of the mechanism file */
+#define STEWART_N_JOINTS 15
+#define STEWART_N_THETA 165      /* the plant's run-time inertial parameters (see plant_theta) */
 
 typedef enum {
     STEWART_STATUS_OK = 0,  /* success */
@@ -87,6 +90,14 @@ int stewart_forward_dynamics(const double q[6], const double qdot[6],
 /* The same with sigma warm-started from guess (may be NULL); qp receives sigma(q). */
 int stewart_forward_dynamics_from(const double q[6], const double qdot[6], const double u[6],
         const double guess[21], double qp[21], double qddot[6]);
+/* Both under run-time inertial parameters theta (stewart_plant_theta) rather than the file's: what
+ * the plant integrates when its configuration has inertial = 1. theta's entries beyond +-INPUT_LIMIT
+ * or not finite are NONFINITE_INPUT; a theta whose D is not positive definite is SINGULAR_INERTIA. */
+int stewart_forward_dynamics_theta(const double theta[165], const double q[6],
+        const double qdot[6], const double u[6], double qddot[6]);
+int stewart_forward_dynamics_from_theta(const double theta[165], const double q[6],
+        const double qdot[6], const double u[6], const double guess[21],
+        double qp[21], double qddot[6]);
 
 /* u = D(q) qddot + C(q, qdot) qdot + g(q), the actuator torques (N m; N for a prismatic coordinate)
  * that give qddot at (q, qdot); a refused qddot is NONFINITE_INPUT, and every status of the model
@@ -226,6 +237,31 @@ int stewart_controller_reset(stewart_controller *c);
 
 /* ---- plant ------------------------------------------------------------ */
 
+/* The plant's inertial parameters, set at run time (lengths stay the file's). */
+typedef struct {
+    /* per link, in the file's order (see stewart_plant_theta for what is accepted) */
+    double mass[15];               /* kg, >= 0 */
+    double com[45];                /* centre of mass, m, link frame: x, y[, z] per link */
+    double inertia[90];            /* about the com, kg m^2: Izz (planar); xx yy zz xy xz yz */
+    double motor_inertia[15];      /* per joint, kg m^2 (kg: prismatic), >= 0 */
+    /* a payload: a point mass carried by one link */
+    double payload_mass;           /* kg, >= 0 */
+    int payload_link;              /* the link's index, file order */
+    double payload_point[3];       /* m, in that link's frame */
+} stewart_plant_params;
+
+/* The file's values: links cylinder1, piston1, cylinder2, piston2, cylinder3, piston3, cylinder4, piston4, cylinder5, piston5, cylinder6, piston6, sphere_a, sphere_b, platform; joints u1, s1, u2, s2, u3, s3, u4, s4, u5, s5, u6, s6, r1, r2, r3;
+ * no payload, at platform.com. */
+int stewart_plant_params_nominal(stewart_plant_params *p);
+/*
+ * theta from p: per link (m, com, inertia about the com), the payload folded into its link by the
+ * parallel-axis theorem, then the motor inertias. BAD_CONFIG (theta zero) unless every value is finite
+ * and within INPUT_LIMIT, masses, motor inertias and the payload mass are >= 0,
+ * each inertia tensor is positive semi-definite (its principal minors >= 0, within 1e-12 of its trace),
+ * and payload_link names a link.
+ */
+int stewart_plant_theta(const stewart_plant_params *p, double theta[165]);
+
 typedef struct {
     double period_s;               /* control period: u is held constant over it */
     double step_s;                 /* RK4 step; must divide period_s */
@@ -234,6 +270,8 @@ typedef struct {
     double static_friction[6];     /* f_s, N m (break-away) */
     double stribeck_velocity;      /* v_s, rad/s, > 0 */
     double smoothing_velocity;     /* eps, rad/s, > 0 */
+    int inertial;                  /* 0: the nominal model (constants folded); 1: params */
+    stewart_plant_params params;   /* the plant's inertial parameters when inertial = 1 */
 } stewart_plant_config;
 
 typedef struct {
@@ -243,6 +281,7 @@ typedef struct {
     double q[6];                   /* true state */
     double qdot[6];
     double qp[21];                 /* sigma(q), the warm start of the next step */
+    double theta[165];             /* the inertial parameters, payload folded in, when cfg.inertial */
 } stewart_plant;
 
 /* tau_f = b v + (f_c + (f_s - f_c) exp(-(v/v_s)^2)) tanh(v/eps), opposing motion. */

@@ -13,12 +13,15 @@ import numpy as np
 
 from codegen.runtime import ctypes_binding as generic
 
-API = 1   # the generic binding interface this file is written against
+API = 2   # the generic binding interface this file is written against
 MECHANISM = "stewart"
-MECHANISM_DIGEST = "cfd369f05f0219d1"   # of the mechanism, the generation options and the ccgen version
+MECHANISM_DIGEST = "cfd4f12804fe95db"   # of the mechanism, the generation options and the ccgen version
 N = 6
 N_FULL = 21
 N_LOG = 19
+N_THETA = 165      # the plant's run-time inertial parameters (plant_theta)
+# PlantParams' sizes: DIM (2 planar, 3 spatial) com entries and 1 or 6 inertia entries per link
+N_LINKS, N_JOINTS, DIM, N_LINK_COM, N_LINK_INERTIA = 15, 15, 3, 45, 90
 DET_TOL = 1e-06
 COORDINATES = ['u1_1', 'u1_2', 's1', 'u2_1', 'u2_2', 's2', 'u3_1', 'u3_2', 's3', 'u4_1', 'u4_2', 's4', 'u5_1', 'u5_2', 's5', 'u6_1', 'u6_2', 's6', 'r1', 'r2', 'r3']
 INDEPENDENT = ['s1', 's2', 's3', 's4', 's5', 's6']
@@ -127,6 +130,20 @@ class Controller(ctypes.Structure):
     ]
 
 
+class PlantParams(generic.Config):
+    """Mirror of stewart_plant_params; Library.plant_params_nominal() gives the file's values."""
+
+    _fields_ = [
+        ("mass", C_REAL * N_LINKS),
+        ("com", C_REAL * N_LINK_COM),
+        ("inertia", C_REAL * N_LINK_INERTIA),
+        ("motor_inertia", C_REAL * N_JOINTS),
+        ("payload_mass", C_REAL),
+        ("payload_link", ctypes.c_int),
+        ("payload_point", C_REAL * DIM),
+    ]
+
+
 class PlantConfig(generic.Config):
     """Mirror of stewart_plant_config."""
 
@@ -138,6 +155,8 @@ class PlantConfig(generic.Config):
         ("static_friction", C_REAL * N),
         ("stribeck_velocity", C_REAL),
         ("smoothing_velocity", C_REAL),
+        ("inertial", ctypes.c_int),
+        ("params", PlantParams),
     ]
 
 
@@ -151,6 +170,7 @@ class Plant(ctypes.Structure):
         ("q", C_REAL * N),
         ("qdot", C_REAL * N),
         ("qp", C_REAL * N_FULL),
+        ("theta", C_REAL * N_THETA),
     ]
 
 

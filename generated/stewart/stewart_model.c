@@ -142,6 +142,16 @@ static void stewart__outputs(const double *qp, const double *cs, double *out)
     (void)stewart_k_outputs(arg, res, iw, w, 0);
 }
 
+/* qddot solving D qddot = tau - C qdot - g, det psi_q', and the LDL^T pivots over D's diagonal, the inertial parameters theta (run time) last of the inputs */
+static void stewart__dynamics_theta(const double *qp, const double *cs, const double *qdot, const double *tau, const double *theta, double *qddot, double *det, double *pivots)
+{
+    const casadi_real *arg[5] = { qp, cs, qdot, tau, theta };
+    casadi_real *res[3] = { qddot, det, pivots };
+    casadi_int iw[1];
+    casadi_real w[705];
+    (void)stewart_k_dynamics_theta(arg, res, iw, w, 0);
+}
+
 /* 1 when a model kernel reads the dependent angles of q' and not only their (cos, sin) */
 #define STEWART__MODEL_ANGLES 1
 
@@ -506,7 +516,7 @@ static int stewart__inertia_ok(const double *pivots)
 
 /* qddot for forward_dynamics_from (angles = 1, qp returned) and forward_dynamics (qp internal). */
 static int stewart__dynamics_at(const double *q, const double *qdot, const double *u, const double *guess,
-        int angles, double *qp, double *qddot)
+        int angles, const double *theta, double *qp, double *qddot)
 {
     double cs[42], det, pivots[6];
     int st;
@@ -519,7 +529,11 @@ static int stewart__dynamics_at(const double *q, const double *qdot, const doubl
     if (st != STEWART_STATUS_OK) {
         return st;
     }
-    stewart__dynamics(qp, cs, qdot, u, qddot, &det, pivots);
+    if (theta) {   /* run-time inertial parameters */
+        stewart__dynamics_theta(qp, cs, qdot, u, theta, qddot, &det, pivots);
+    } else {
+        stewart__dynamics(qp, cs, qdot, u, qddot, &det, pivots);
+    }
     if (!stewart__inertia_ok(pivots)) {
         stewart__zero(qddot, 6);
         stewart__zero(qp, 21);
@@ -541,7 +555,7 @@ int stewart_forward_dynamics_from(const double q[6], const double qdot[6], const
         stewart__clear(qddot, 6);
         return STEWART_STATUS_NULL_POINTER;
     }
-    return stewart__dynamics_at(q, qdot, u, guess, 1, qp, qddot);
+    return stewart__dynamics_at(q, qdot, u, guess, 1, NULL, qp, qddot);
 }
 
 int stewart_forward_dynamics(const double q[6], const double qdot[6],
@@ -552,7 +566,161 @@ int stewart_forward_dynamics(const double q[6], const double qdot[6],
         stewart__clear(qddot, 6);
         return STEWART_STATUS_NULL_POINTER;
     }
-    return stewart__dynamics_at(q, qdot, u, NULL, STEWART__MODEL_ANGLES, qp, qddot);
+    return stewart__dynamics_at(q, qdot, u, NULL, STEWART__MODEL_ANGLES, NULL, qp, qddot);
+}
+
+/* ---- run-time inertial parameters (the plant's) ----------------------- */
+
+static const double stewart__NOMINAL_MASS[15] = { 1.5, 0.8, 1.5, 0.8, 1.5, 0.8, 1.5, 0.8, 1.5, 0.8, 1.5, 0.8, 0.0, 0.0, 12.0 };
+static const double stewart__NOMINAL_COM[45] = { 0.25, 0.0, 0.0, 0.25, 0.0, 0.0, 0.25, 0.0, 0.0, 0.25, 0.0, 0.0, 0.25, 0.0, 0.0, 0.25, 0.0, 0.0, 0.25, 0.0, 0.0, 0.25, 0.0, 0.0, 0.25, 0.0, 0.0, 0.25, 0.0, 0.0, 0.25, 0.0, 0.0, 0.25, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0 };
+static const double stewart__NOMINAL_INERTIA[90] = { 0.0, 0.03125, 0.03125, 0.0, 0.0, 0.0, 0.0, 0.016666666666666666, 0.016666666666666666, 0.0, 0.0, 0.0, 0.0, 0.03125, 0.03125, 0.0, 0.0, 0.0, 0.0, 0.016666666666666666, 0.016666666666666666, 0.0, 0.0, 0.0, 0.0, 0.03125, 0.03125, 0.0, 0.0, 0.0, 0.0, 0.016666666666666666, 0.016666666666666666, 0.0, 0.0, 0.0, 0.0, 0.03125, 0.03125, 0.0, 0.0, 0.0, 0.0, 0.016666666666666666, 0.016666666666666666, 0.0, 0.0, 0.0, 0.0, 0.03125, 0.03125, 0.0, 0.0, 0.0, 0.0, 0.016666666666666666, 0.016666666666666666, 0.0, 0.0, 0.0, 0.0, 0.03125, 0.03125, 0.0, 0.0, 0.0, 0.0, 0.016666666666666666, 0.016666666666666666, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.3, 0.3, 0.55, 0.0, 0.0, 0.0 };
+static const double stewart__NOMINAL_MOTOR[15] = { 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0 };
+static const double stewart__NOMINAL_PAYLOAD_POINT[3] = { 0.0, 0.0, 0.0 };
+
+int stewart_plant_params_nominal(stewart_plant_params *p)
+{
+    int i;
+    if (!p) {
+        return STEWART_STATUS_NULL_POINTER;
+    }
+    for (i = 0; i < 15; ++i) {
+        p->mass[i] = stewart__NOMINAL_MASS[i];
+    }
+    for (i = 0; i < 45; ++i) {
+        p->com[i] = stewart__NOMINAL_COM[i];
+    }
+    for (i = 0; i < 90; ++i) {
+        p->inertia[i] = stewart__NOMINAL_INERTIA[i];
+    }
+    for (i = 0; i < 15; ++i) {
+        p->motor_inertia[i] = stewart__NOMINAL_MOTOR[i];
+    }
+    p->payload_mass = 0.0;
+    p->payload_link = 14;
+    for (i = 0; i < 3; ++i) {
+        p->payload_point[i] = stewart__NOMINAL_PAYLOAD_POINT[i];
+    }
+    return STEWART_STATUS_OK;
+}
+
+/* n values, each finite and within +-INPUT_LIMIT (NaN fails the comparison). */
+static int stewart__in_limit(const double *x, int n)
+{
+    int i, ok = 1;
+    for (i = 0; i < n; ++i) {
+        ok &= fabs(x[i]) <= STEWART_INPUT_LIMIT;
+    }
+    return ok;
+}
+
+/* An inertia (xx, yy, zz, xy, xz, yz) is positive semi-definite: every principal minor >= 0, to within
+ * 1e-12 of its trace t (of t^2, t^3 for the larger minors), which rounding stays inside. */
+static int stewart__psd(const double *in)
+{
+    double xx = in[0], yy = in[1], zz = in[2], xy = in[3], xz = in[4], yz = in[5];
+    double t = xx + yy + zz, tol = 1e-12 * t;
+    double det = xx * (yy * zz - yz * yz) - xy * (xy * zz - yz * xz) + xz * (xy * yz - yy * xz);
+    return t >= 0.0 && xx >= -tol && yy >= -tol && zz >= -tol && xx * yy - xy * xy >= -tol * t
+           && xx * zz - xz * xz >= -tol * t && yy * zz - yz * yz >= -tol * t && det >= -tol * t * t;
+}
+
+/* A point mass mp at r folded into one link's theta entries (m, com, inertia about the com): the
+ * parallel-axis theorem about the new com c' = (m c + mp r) / (m + mp), with d = c - c', e = r - c'. */
+static void stewart__fold(double *link, const double *r, double mp)
+{
+    double m = link[0], big = m + mp, d[3], e[3];
+    double dd, ee;
+    int a;
+    for (a = 0; a < 3; ++a) {
+        double c = (m * link[1 + a] + mp * r[a]) / big;
+        d[a] = link[1 + a] - c;
+        e[a] = r[a] - c;
+        link[1 + a] = c;
+    }
+    link[0] = big;
+    dd = d[0] * d[0] + d[1] * d[1] + d[2] * d[2];
+    ee = e[0] * e[0] + e[1] * e[1] + e[2] * e[2];
+    link[4] += m * (dd - d[0] * d[0]) + mp * (ee - e[0] * e[0]);
+    link[5] += m * (dd - d[1] * d[1]) + mp * (ee - e[1] * e[1]);
+    link[6] += m * (dd - d[2] * d[2]) + mp * (ee - e[2] * e[2]);
+    link[7] -= m * d[0] * d[1] + mp * e[0] * e[1];
+    link[8] -= m * d[0] * d[2] + mp * e[0] * e[2];
+    link[9] -= m * d[1] * d[2] + mp * e[1] * e[2];
+}
+
+int stewart_plant_theta(const stewart_plant_params *p, double theta[165])
+{
+    int i, a, ok;
+    stewart__clear(theta, 165);
+    if (!p || !theta) {
+        return STEWART_STATUS_NULL_POINTER;
+    }
+    ok = stewart__in_limit(p->mass, 15) & stewart__in_limit(p->com, 45)
+         & stewart__in_limit(p->inertia, 90) & stewart__in_limit(p->motor_inertia, 15)
+         & stewart__in_limit(&p->payload_mass, 1) & stewart__in_limit(p->payload_point, 3)
+         & (p->payload_link >= 0) & (p->payload_link < 15) & (p->payload_mass >= 0.0);
+    for (i = 0; ok && i < 15; ++i) {
+        ok &= (p->mass[i] >= 0.0) & stewart__psd(p->inertia + 6 * i);
+    }
+    for (i = 0; ok && i < 15; ++i) {
+        ok &= p->motor_inertia[i] >= 0.0;
+    }
+    if (!ok) {
+        return STEWART_STATUS_BAD_CONFIG;
+    }
+    for (i = 0; i < 15; ++i) {
+        double *link = theta + 10 * i;
+        link[0] = p->mass[i];
+        for (a = 0; a < 3; ++a) {
+            link[1 + a] = p->com[3 * i + a];
+        }
+        for (a = 0; a < 6; ++a) {
+            link[4 + a] = p->inertia[6 * i + a];
+        }
+    }
+    for (i = 0; i < 15; ++i) {
+        theta[150 + i] = p->motor_inertia[i];
+    }
+    if (p->payload_mass > 0.0) {
+        stewart__fold(theta + 10 * p->payload_link, p->payload_point, p->payload_mass);
+    }
+    if (!stewart__in_limit(theta, 165)) {
+        stewart__zero(theta, 165);
+        return STEWART_STATUS_BAD_CONFIG;   /* the fold overflowed the limit */
+    }
+    return STEWART_STATUS_OK;
+}
+
+int stewart_forward_dynamics_from_theta(const double theta[165], const double q[6],
+        const double qdot[6], const double u[6], const double guess[21],
+        double qp[21], double qddot[6])
+{
+    if (!theta || !q || !qdot || !u || !qp || !qddot) {
+        stewart__clear(qp, 21);
+        stewart__clear(qddot, 6);
+        return STEWART_STATUS_NULL_POINTER;
+    }
+    if (!stewart__in_limit(theta, 165)) {
+        stewart__zero(qp, 21);
+        stewart__zero(qddot, 6);
+        return STEWART_STATUS_NONFINITE_INPUT;
+    }
+    return stewart__dynamics_at(q, qdot, u, guess, 1, theta, qp, qddot);
+}
+
+int stewart_forward_dynamics_theta(const double theta[165], const double q[6],
+        const double qdot[6], const double u[6], double qddot[6])
+{
+    double qp[21];
+    if (!theta || !q || !qdot || !u || !qddot) {
+        stewart__clear(qddot, 6);
+        return STEWART_STATUS_NULL_POINTER;
+    }
+    if (!stewart__in_limit(theta, 165)) {
+        stewart__zero(qddot, 6);
+        return STEWART_STATUS_NONFINITE_INPUT;
+    }
+    return stewart__dynamics_at(q, qdot, u, NULL, STEWART__MODEL_ANGLES, theta, qp, qddot);
 }
 
 /* u = D qddot + C qdot + g, through the model (sigma, D, C qdot, g) and its checks; qddot is checked as an input. */

@@ -34,6 +34,9 @@ static int stewart__plant_config_ok(const stewart_plant_config *cfg, long *subst
     if (!(ratio >= 0.5 && ratio < (double)STEWART_MAX_SUBSTEPS + 0.5)) {
         return 0;
     }
+    if (cfg->inertial != 0 && cfg->inertial != 1) {
+        return 0;
+    }
     *substeps = (long)floor(ratio + 0.5);
     if (!(fabs((double)*substeps * cfg->step_s - cfg->period_s) <= 1e-09 * cfg->period_s)) {
         return 0;   /* the step does not divide the control period */
@@ -95,6 +98,16 @@ int stewart_plant_init(stewart_plant *p, const stewart_plant_config *cfg,
             return STEWART_STATUS_NONFINITE_INPUT;
         }
     }
+    if (cfg->inertial) {
+        st = stewart_plant_theta(&cfg->params, p->theta);
+        if (st != STEWART_STATUS_OK) {
+            return STEWART_STATUS_BAD_CONFIG;   /* the run-time inertial parameters are refused */
+        }
+    } else {
+        for (i = 0; i < STEWART_N_THETA; ++i) {
+            p->theta[i] = 0.0;
+        }
+    }
     st = stewart_sigma_from(q0, NULL, p->qp, &residual);
     if (st != STEWART_STATUS_OK) {
         return st;   /* the initial configuration cannot be assembled */
@@ -110,8 +123,8 @@ int stewart_plant_init(stewart_plant *p, const stewart_plant_config *cfg,
 }
 
 /* dx/dt of x = (q, qdot) under the held torque u; sigma warm-starts from qp, which is updated. */
-static int stewart__rhs(const stewart_plant_config *cfg, const double *x, const double *u, double *qp,
-        double *dx)
+static int stewart__rhs(const stewart_plant_config *cfg, const double *theta, const double *x,
+        const double *u, double *qp, double *dx)
 {
     double qp_new[21];
     double tau[6], tau_f[6];
@@ -126,7 +139,8 @@ static int stewart__rhs(const stewart_plant_config *cfg, const double *x, const 
         tau[i] = u[i] - tau_f[i];
         dx[i] = x[6 + i];
     }
-    st = stewart_forward_dynamics_from(x, x + 6, tau, qp, qp_new, dx + 6);
+    st = theta ? stewart_forward_dynamics_from_theta(theta, x, x + 6, tau, qp, qp_new, dx + 6)
+               : stewart_forward_dynamics_from(x, x + 6, tau, qp, qp_new, dx + 6);
     if (st == STEWART_STATUS_NONFINITE_INPUT) {
         return STEWART_STATUS_NONFINITE_RESULT;   /* the step's inputs were fine; a stage state overflowed */
     }
@@ -142,11 +156,13 @@ int stewart_plant_step(stewart_plant *p, const double u[6])
 {
     double x[12], k1[12], k2[12], k3[12], k4[12], y[12], qp[21];
     double h;
+    const double *theta;
     long s;
     int i, st;
     if (!p || !u) {
         return STEWART_STATUS_NULL_POINTER;
     }
+    theta = p->cfg.inertial ? p->theta : NULL;   /* NULL: the nominal model, its constants folded */
     for (i = 0; i < STEWART_N; ++i) {
         if (!(fabs(u[i]) <= STEWART_INPUT_LIMIT)) {
             return STEWART_STATUS_NONFINITE_INPUT;
@@ -159,24 +175,24 @@ int stewart_plant_step(stewart_plant *p, const double u[6])
     }
     h = p->h;
     for (s = 0; s < p->substeps; ++s) {
-        st = stewart__rhs(&p->cfg, x, u, qp, k1);
+        st = stewart__rhs(&p->cfg, theta, x, u, qp, k1);
         for (i = 0; st == STEWART_STATUS_OK && i < 12; ++i) {
             y[i] = x[i] + 0.5 * h * k1[i];
         }
         if (st == STEWART_STATUS_OK) {
-            st = stewart__rhs(&p->cfg, y, u, qp, k2);
+            st = stewart__rhs(&p->cfg, theta, y, u, qp, k2);
         }
         for (i = 0; st == STEWART_STATUS_OK && i < 12; ++i) {
             y[i] = x[i] + 0.5 * h * k2[i];
         }
         if (st == STEWART_STATUS_OK) {
-            st = stewart__rhs(&p->cfg, y, u, qp, k3);
+            st = stewart__rhs(&p->cfg, theta, y, u, qp, k3);
         }
         for (i = 0; st == STEWART_STATUS_OK && i < 12; ++i) {
             y[i] = x[i] + h * k3[i];
         }
         if (st == STEWART_STATUS_OK) {
-            st = stewart__rhs(&p->cfg, y, u, qp, k4);
+            st = stewart__rhs(&p->cfg, theta, y, u, qp, k4);
         }
         if (st != STEWART_STATUS_OK) {
             return st;   /* the state is left as it was before this period */
