@@ -120,8 +120,9 @@ static double time_step(long n, int repeats, int law)
     return median(t, repeats);
 }
 
-/* One plant period (10 RK4 substeps of 1e-4 s) under a PD law about points[0], from points[k]. */
-static double time_plant(long n, int repeats, int law)
+/* One plant period (10 RK4 substeps of 1e-4 s) under a PD law about points[0], from points[k]; with
+ * `inertial`, the plant under run-time inertial parameters (the file's values, through theta). */
+static double time_plant(long n, int repeats, int law, int inertial)
 {
     double t[MAX_REPEATS], u[N];
     M(controller_config) cfg;
@@ -132,6 +133,10 @@ static double time_plant(long n, int repeats, int law)
     long k, done = 0;
     controller_config(&cfg, law, 0, points[0]);
     plant_config(&pcfg);
+    if (inertial) {
+        pcfg.inertial = 1;
+        (void)M(plant_params_nominal)(&pcfg.params);
+    }
     if (M(controller_init)(&ctl, &cfg) != 0) {
         return -1.0;
     }
@@ -315,7 +320,8 @@ int main(int argc, char **argv)
 #endif
     printf(" \"step_simple_ns\": %.3f,\n", time_step(n, repeats, 0));
     printf(" \"step_full_ns\": %.3f,\n", time_step(n, repeats, 1));
-    printf(" \"plant_step_ns\": %.3f,\n", time_plant(n, repeats, 0));
+    printf(" \"plant_step_ns\": %.3f,\n", time_plant(n, repeats, 0, 0));
+    printf(" \"plant_step_params_ns\": %.3f,\n", time_plant(n, repeats, 0, 1));
     printf(" \"sink\": %.3g}\n", sink != sink ? 0.0 : 1.0);
     return 0;
 }

@@ -74,6 +74,8 @@ def planar_table(r: dict[str, Any]) -> list[str]:
         ("controller step, simple gravity (C)", c["step_simple_ns"] * 1e-9, ""),
         ("controller step, full gravity (C)", c["step_full_ns"] * 1e-9, ""),
         ("plant step: one period, 10 RK4 substeps (C)", c["plant_step_ns"] * 1e-9, ""),
+        ("plant step, run-time inertial parameters (C)", c["plant_step_params_ns"] * 1e-9,
+         f"{c['plant_step_params_ns'] / c['plant_step_ns']:.2f}× the folded plant"),
         ("2 s paper run: (a) binding whole-run call", run["whole_s"], "1×"),
         ("2 s paper run: (b) binding, Python loop per step", run["per_step_s"], f"{run['per_step_s'] / run['whole_s']:.0f}×"),
         ("2 s paper run: (c) solve_ivp on the numpy model", run["ivp_s"], f"{run['ivp_s'] / run['whole_s']:.0f}×"),

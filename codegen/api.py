@@ -16,6 +16,7 @@ from __future__ import annotations
 
 from collections.abc import Callable
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 from numpy.typing import ArrayLike
@@ -125,11 +126,16 @@ def build(mech: Mechanism, *, real: str = "double", assembly: str = "default", w
     return Model(mech, options, lib)
 
 
-def simulate(exp: Experiment, model: Model | None = None, *, workdir: Path | str = Path(".")) -> Run:
+def simulate(exp: Experiment, model: Model | None = None, *, workdir: Path | str = Path("."),
+             plant: dict[str, Any] | None = None) -> Run:
     """The experiment's closed-loop run (controller against plant, in C), held in memory.
 
     `model` defaults to the experiment's mechanism built with default options.
-    Raises SpecError if the start or goal is not a valid configuration.
+    `plant`: the plant's run-time parameters, as a sweep file's plant keys
+    ({"payload.mass": 0.2, "scale.mass": 1.1, "link.link1.com": 0.15, ...};
+    codegen/spec/plant_params.py): the plant differs from the controller's model,
+    which stays nominal. Raises SpecError if the start or goal is not a valid
+    configuration, or a plant value is refused.
     """
     model = model or build(exp.mech, workdir=workdir)
-    return runs.simulate(exp, model.library)
+    return runs.simulate(exp, model.library, plant=plant)

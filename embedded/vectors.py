@@ -73,6 +73,8 @@ def struct_init(s: ctypes.Structure, real: str) -> str:
         v = getattr(s, name)
         if issubclass(ctype, ctypes.Array):
             parts.append(f".{name} = {array(list(v), real)}")
+        elif issubclass(ctype, ctypes.Structure):          # a nested struct (the plant's params)
+            parts.append(f".{name} = {struct_init(v, real)}")
         elif ctype in (ctypes.c_double, ctypes.c_float):
             parts.append(f".{name} = {literal(v, real)}")
         else:

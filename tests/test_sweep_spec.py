@@ -203,3 +203,9 @@ def test_delta_plant_keys(tmp_path):
     (tmp_path / "t.toml").write_text('experiment = "delta"\n[grid]\n"link.link1.mass" = [1.0]\n', encoding="utf-8")
     with pytest.raises(SpecError, match=r"t\.toml: \[grid\]\.link\.link1\.mass: .*no link 'link1'"):
         sweep.load(tmp_path / "t.toml")
+    # a spatial link's com is a vector and its inertia a tensor: a scalar is refused at load, not in a worker
+    for field in ("com", "inertia"):
+        (tmp_path / "u.toml").write_text(f'experiment = "delta"\n[grid]\n"link.platform.{field}" = [0.1]\n',
+                                         encoding="utf-8")
+        with pytest.raises(SpecError, match=rf"u\.toml: \[grid\]\.link\.platform\.{field}: .*not one number"):
+            sweep.load(tmp_path / "u.toml")

@@ -20,10 +20,11 @@ with that one value applied, as are both ends of every random range.
 Plant parameters (`payload.mass`, `payload.point`, `scale.mass`, `scale.inertia`,
 `link.<name>.mass`, `link.<name>.com`, `link.<name>.inertia`, `motor.<joint>.inertia`)
 are accepted and checked against the mechanism's links and joints, and kept apart
-by `apply`. NOTE: the run-time plant parameters of §1 do not exist yet, so nothing
-can apply them to a plant today. Until they do, each is one number (a mass in kg, a
-scale factor, the com as in a planar mechanism file: the distance along the link in
-m, the inertia about the com in kg m^2 or kg), except `payload.point`, a grid-only
+by `apply`; codegen.spec.plant_params says how each applies to the plant (the
+run-time parameters of §1; the controller keeps its nominal model). Each is one
+number (a mass in kg, a scale factor, the com as in a planar mechanism file: the
+distance along the link in m, the inertia about the com in kg m^2 or kg; a spatial
+link's com and inertia are refused as scalars), except `payload.point`, a grid-only
 string "link.point" naming a point of the mechanism.
 """
 from __future__ import annotations
@@ -39,6 +40,7 @@ from typing import Any
 import numpy as np
 
 from codegen.spec import experiment as experiment_mod
+from codegen.spec import plant_params
 from codegen.spec.errors import SpecError
 from codegen.spec.toml_schema import MAGNITUDE_LIMIT, Table, read_toml
 
@@ -201,6 +203,7 @@ def _plant_value(where: str, key: str, v: Any, mech: Any) -> Any:
     if x < 0 or (key in SCALE_KEYS and x == 0):
         raise SpecError(f"{where}: expected a {'positive' if key in SCALE_KEYS else 'non-negative'} number, "
                         f"got {v!r}")
+    plant_params.resolve(mech, {key: x}, where)     # what the plant will be given: refused here, not in a worker
     return x
 
 
@@ -340,6 +343,6 @@ def apply(base: dict, values: dict[str, Any]) -> tuple[dict, dict[str, Any]]:
 
 
 def experiment(sweep: Sweep, pt: Point) -> experiment_mod.Experiment:
-    """The validated experiment of one run (its plant parameters are not applied: §1 does not exist yet)."""
+    """The validated experiment of one run; its plant values are `apply(...)[1]`, for simulate(plant=...)."""
     table, _ = apply(sweep.base, pt.values)
     return experiment_mod.parse(table, f"{sweep.source} run {pt.run}", sweep.experiment_path.parent)
