@@ -100,6 +100,37 @@ void g_null_pointers(void)
         if (which != 3) CHECK(all_zero(qp, NF), zero_msg);
         if (which != 4) CHECK(all_zero(qdd, N), zero_msg);
     }
+    {   /* run-time inertial parameters */
+        double theta[U(N_THETA)];
+        M(plant_params) prm;
+        CHECK(M(plant_params_nominal)(NULL) == ST_NULL, "plant_params_nominal: NULL is NULL_POINTER");
+        CHECK(M(plant_params_nominal)(&prm) == 0, "plant_params_nominal: OK");
+        fill(theta, U(N_THETA), NAN);
+        which = 0;
+        s = M(plant_theta)(NULL, theta);
+        EXPECT_NULL("plant_theta");
+        CHECK(all_zero(theta, U(N_THETA)), zero_msg);
+        which = 1;
+        s = M(plant_theta)(&prm, NULL);
+        EXPECT_NULL("plant_theta");
+        CHECK(M(plant_theta)(&prm, theta) == 0, "plant_theta: the nominal parameters are accepted");
+        for (which = 0; which < 5; ++which) {
+            RESET_OUTS();
+            s = M(forward_dynamics_theta)(which == 0 ? NULL : theta, which == 1 ? NULL : q, which == 2 ? NULL : qd,
+                                          which == 3 ? NULL : uu, which == 4 ? NULL : qdd);
+            EXPECT_NULL("forward_dynamics_theta");
+            if (which != 4) CHECK(all_zero(qdd, N), zero_msg);
+        }
+        for (which = 0; which < 6; ++which) {
+            RESET_OUTS();
+            s = M(forward_dynamics_from_theta)(which == 0 ? NULL : theta, which == 1 ? NULL : q,
+                                               which == 2 ? NULL : qd, which == 3 ? NULL : uu, NULL,
+                                               which == 4 ? NULL : qp, which == 5 ? NULL : qdd);
+            EXPECT_NULL("forward_dynamics_from_theta");
+            if (which != 4) CHECK(all_zero(qp, NF), zero_msg);
+            if (which != 5) CHECK(all_zero(qdd, N), zero_msg);
+        }
+    }
     for (which = 0; which < 3; ++which) {
         RESET_OUTS();
         s = M(friction)(which == 0 ? NULL : &pc, which == 1 ? NULL : qd, which == 2 ? NULL : tau);

@@ -224,6 +224,31 @@ void g_simulate(void)
     if (VERBOSE) {
         printf("  %s/%s: kp = 1e4, kv = 0 for 2000 samples: status %d\n", MECH_NAME, GROUP, s);
     }
+    /* run-time inertial parameters: the file's through theta, a payload, and refused ones */
+    p2 = pc;
+    p2.inertial = 1;
+    CHECK(M(plant_params_nominal)(&p2.params) == ST_OK, "plant_params_nominal: OK");
+    s = checked_simulate(&cc, &p2, MD_START, QD0, QUICK ? 40 : 200);
+    CHECK(s == ST_OK, "simulate: the nominal parameters at run time are OK");
+    p2.params.payload_mass = 0.5;
+    (void)checked_simulate(&cc, &p2, MD_START, QD0, QUICK ? 40 : 200);
+    p2.params.payload_mass = LIMIT;      /* accepted, and far too heavy: whatever happens stays checked */
+    (void)checked_simulate(&cc, &p2, MD_START, QD0, 20);
+    p2.params.payload_mass = NAN;
+    s = checked_simulate(&cc, &p2, MD_START, QD0, 10);
+    CHECK(s == ST_CONFIG, "simulate: a NaN payload mass is BAD_CONFIG");
+    p2.params.payload_mass = 0.0;
+    p2.params.payload_link = U(N_LINKS);
+    s = checked_simulate(&cc, &p2, MD_START, QD0, 10);
+    CHECK(s == ST_CONFIG, "simulate: a payload on no link is BAD_CONFIG");
+    p2.params.payload_link = 0;
+    p2.params.mass[0] = -1.0;
+    s = checked_simulate(&cc, &p2, MD_START, QD0, 10);
+    CHECK(s == ST_CONFIG, "simulate: a negative mass is BAD_CONFIG");
+    p2 = pc;
+    p2.inertial = 2;
+    s = checked_simulate(&cc, &p2, MD_START, QD0, 10);
+    CHECK(s == ST_CONFIG, "simulate: inertial other than 0 or 1 is BAD_CONFIG");
     /* the controller's rate and the plant's period disagree (simulate does not check it) */
     p2 = pc;
     p2.period_s = 2e-3;
