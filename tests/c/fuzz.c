@@ -215,6 +215,17 @@ static pcfg_t rd_pcfg(struct reader *r)
     if (flags & 64u) p.stribeck_velocity = rd_scale(r, 0.05);
     if (flags & 128u) p.smoothing_velocity = rd_scale(r, 0.01);
     if (flags & 256u) fill(p.viscous, N, 0.0), fill(p.coulomb, N, 0.0), fill(p.static_friction, N, 0.0);
+    if (flags & 512u) {     /* run-time inertial parameters: the file's, scaled or replaced per entry */
+        p.inertial = flags & 1024u ? (int)(rd_byte(r) % 4) - 1 : 1;
+        (void)M(plant_params_nominal)(&p.params);
+        for (i = 0; i < U(N_LINKS); ++i) {
+            if (flags & 2048u) p.params.mass[i] = rd_scale(r, p.params.mass[i]);
+            if (flags & 4096u) p.params.inertia[i] = rd_double(r);
+        }
+        if (flags & 8192u) p.params.com[0] = rd_double(r);
+        if (flags & 16384u) p.params.payload_mass = rd_scale(r, 0.5);
+        if (flags & 32768u) p.params.payload_link = (int)(rd_byte(r) % (U(N_LINKS) + 2)) - 1;
+    }
     return p;
 }
 
