@@ -47,14 +47,16 @@ def test_generation_and_analyses_derive_once(monkeypatch):
     from codegen.emit.generate import sources
 
     calls = []
-    real = derivation_mod.kinematics
+    real = derivation_mod.free_dynamics
     monkeypatch.setattr(derivation_mod, "_CACHE", OrderedDict())          # forget earlier tests' derivations
-    monkeypatch.setattr(derivation_mod, "kinematics", lambda *a, **k: calls.append(a) or real(*a, **k))
+    monkeypatch.setattr(derivation_mod, "free_dynamics",
+                        lambda kin, runtime=False: calls.append(runtime) or real(kin, runtime))
     mech = mechanism.load("rpdr")
     files = sources(mech, Options())
     gain_bounds.Model(derivation(mech))
     singularities.problem(mech)
-    assert len(calls) == 1, f"{len(calls)} derivations"
+    # once for the model, once with the inertial parameters as symbols for the plant's run-time kernel
+    assert calls == [False, True], f"{len(calls)} derivations: {calls}"
     assert derivation(mech).link_angles        # the one the C is generated from: link angles (closed-form σ)
     assert "rpdr_rt_loop.c.txt" in files       # the rt-loop's C is generated from it too, not derived again
 
