@@ -308,6 +308,23 @@ def cmd_plot(args: argparse.Namespace) -> int:
     return EXIT_OK
 
 
+def cmd_sweep_plot(args: argparse.Namespace) -> int:
+    """A sweep's results as heat maps: the median metric and the fraction settled per (x, y) cell."""
+    from codegen.analysis import sweep_plot
+
+    outputs.check_output([("--output", args.output)], [("results", args.results)])
+    fmt = outputs.image_format(args.output, "--output")
+    res = sweep_plot.read(args.results)
+    x, y = args.x, args.y
+    if x is None:
+        x, y_default = sweep_plot.default_axes(res)
+        y = y if y is not None else y_default
+    outputs.write_file(Path(args.output), sweep_plot.heat_map(res, x, y, args.metric, fmt), "--output")
+    _say(f"sweep-plot: {res.rows} runs, {args.metric} over {x}" + (f" x {y}" if y else "")
+         + f" -> {shown(args.output)}")
+    return EXIT_OK
+
+
 # ---- rt-loop -------------------------------------------------------------------
 
 def cmd_rt_loop(args: argparse.Namespace) -> int:
@@ -410,6 +427,21 @@ def parser() -> argparse.ArgumentParser:
     p.add_argument("--mechanism", metavar="NAME|FILE.toml",
                    help="the runs' mechanism: prismatic coordinates drawn in m, and its outputs' path beside")
     p.set_defaults(func=cmd_plot)
+
+    sp_ = sub.add_parser("sweep-plot", help="heat maps of a sweep's results: median metric and fraction settled",
+                         description="Aggregate a `ccgen sweep` results file (Parquet, or CSV by its name) per "
+                                     "(x, y) cell over every draw and other swept key: the median of the metric "
+                                     "over the runs that have a value (hatched where none has), beside the "
+                                     "fraction of runs that settled.")
+    sp_.add_argument("results", metavar="RESULTS.parquet")
+    sp_.add_argument("--x", metavar="COLUMN", help="a swept column, e.g. controller.kp or controller.kp[1] "
+                                                   "(default: the first swept numeric key)")
+    sp_.add_argument("--y", metavar="COLUMN", help="a second swept column (default: the second swept numeric "
+                                                   "key when --x is not given; none: one row)")
+    sp_.add_argument("--metric", default="settle_time_s", metavar="COLUMN",
+                     help="settle_time_s (default), overshoot_deg, peak_abs_u, final_error_deg, beta, certified")
+    sp_.add_argument("--output", required=True, metavar="MAP.png")
+    sp_.set_defaults(func=cmd_sweep_plot)
 
     import importlib
     from codegen.analysis import COMMANDS
