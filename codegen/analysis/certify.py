@@ -129,7 +129,7 @@ def level_set(lib: Any, exp: experiment_mod.Experiment, region: np.ndarray, tria
 def certify(exp: experiment_mod.Experiment, region_deg: tuple[float, ...], trials: int = 20,
             seed: int = 1, progress=None) -> dict[str, Any]:
     """The certification report (the JSON object of `ccgen certify --json`)."""
-    from codegen.analysis.gain_bounds import Model, bound     # SymPy and CasADi: only when certifying
+    from codegen.analysis.gain_bounds import Model     # SymPy and CasADi: only when certifying
     from codegen.emit.kernels import derivation
     from codegen.pipeline import library_for
     t0 = time.perf_counter()
@@ -145,9 +145,55 @@ def certify(exp: experiment_mod.Experiment, region_deg: tuple[float, ...], trial
     if d.red is None or d.sig.kind != "closed":
         why = "spatial mechanism, no symbolic reduced model" if d.red is None else "sigma by Newton"
         return certify_sampled(exp, lib, region, region_deg, why, trials, seed, progress, t0)
-    model = Model(d)
-    reasons: list[str] = []
+    iv = interval_conditions(Model(d), lib, mech, region, progress)
+    reasons: list[str] = list(iv["reasons"])
+    beta_upper, sigma_exists, singularity_free = iv["beta_upper"], iv["sigma_exists"], iv["singularity_free"]
+    kp_min = float(min(exp.kp))
+    gains_ok = math.isfinite(beta_upper) and kp_min > beta_upper
+    if not gains_ok:
+        reasons.append(f"k_p,min = {kp_min:g} N m/rad does not exceed beta = {beta_upper:.6g} N m/rad")
+    certified = sigma_exists and singularity_free and gains_ok
+    level = level_set(lib, exp, region, trials, seed, progress) if certified else {
+        "c2": None, "reason": "not certified, so no level set is claimed"}
+    if certified and level.get("reason"):
+        reasons.append(f"(d) {level['reason']}")
+    elif certified and level.get("converged") != level.get("trials"):
+        reasons.append(f"only {level['converged']} of {level['trials']} simulated runs converged")
+    return {
+        "experiment": exp.source,
+        "mechanism": mech.name,
+        "route": "interval",
+        "status": "certified" if certified else "not_certified",
+        "region_deg": [float(x) for x in region_deg],
+        "singularity_free": singularity_free,
+        "sigma_exists": sigma_exists,
+        "min_abs_det": iv["min_abs_det"],
+        "min_abs_det_lower_bound": iv["min_abs_det_lower_bound"],
+        "beta_upper": beta_upper,
+        "beta_sampled": iv["beta_sampled"],
+        "kp_min": kp_min,
+        "certified": certified,
+        "level_set": level,
+        "reasons": reasons,
+        "boxes": iv["boxes"],
+        "seconds": round(time.perf_counter() - t0, 2),
+        "method": "interval arithmetic (outward-rounded) on sigma, det psi_q' and dg/dq = dg/dq' rho, "
+                  f"branch-and-bound until beta_upper <= (1 + {TIGHTNESS}) beta_sampled; "
+                  f"beta_sampled over a {SAMPLES_PER_AXIS}-per-axis grid",
+    }
 
+
+def interval_conditions(model: Any, lib: Any, mech: Any, region: np.ndarray, progress=None) -> dict[str, Any]:
+    """Theorem 2.1's (a) and (b) on the interval route, for the g of `model` (a gain_bounds.Model).
+
+    `model` is the mechanism's own, or a perturbed plant's (issue 14's `--certify`): lengths are
+    the same, so σ and det ψ_q' at the sampled points come from the mechanism's compiled `lib`.
+    Returns beta_upper (proven), beta_sampled, the det bounds, sigma_exists, singularity_free,
+    the boxes evaluated, and the reasons (a) or (b) fails.
+    """
+    from codegen.analysis.gain_bounds import bound
+    n = model.n
+    reasons: list[str] = []
     # Sampled values: the lower bound that the interval bound must approach.
     pts = _samples(region, SAMPLES_PER_AXIS if n <= 2 else 31)
     qp, st = lib.sigma(pts)
@@ -176,39 +222,9 @@ def certify(exp: experiment_mod.Experiment, region_deg: tuple[float, ...], trial
         reasons.append("no finite bound of |dg/dq| over the region")
     elif beta_upper > 1.10 * beta_sampled:
         reasons.append(f"the bound {beta_upper:.6g} is not within 10% of the sampled maximum {beta_sampled:.6g}")
-    kp_min = float(min(exp.kp))
-    gains_ok = math.isfinite(beta_upper) and kp_min > beta_upper
-    if not gains_ok:
-        reasons.append(f"k_p,min = {kp_min:g} N m/rad does not exceed beta = {beta_upper:.6g} N m/rad")
-    certified = sigma_exists and singularity_free and gains_ok
-    level = level_set(lib, exp, region, trials, seed, progress) if certified else {
-        "c2": None, "reason": "not certified, so no level set is claimed"}
-    if certified and level.get("reason"):
-        reasons.append(f"(d) {level['reason']}")
-    elif certified and level.get("converged") != level.get("trials"):
-        reasons.append(f"only {level['converged']} of {level['trials']} simulated runs converged")
-    return {
-        "experiment": exp.source,
-        "mechanism": mech.name,
-        "route": "interval",
-        "status": "certified" if certified else "not_certified",
-        "region_deg": [float(x) for x in region_deg],
-        "singularity_free": singularity_free,
-        "sigma_exists": sigma_exists,
-        "min_abs_det": sampled_min_det,
-        "min_abs_det_lower_bound": min_det_lower,
-        "beta_upper": beta_upper,
-        "beta_sampled": beta_sampled,
-        "kp_min": kp_min,
-        "certified": certified,
-        "level_set": level,
-        "reasons": reasons,
-        "boxes": b.evaluated,
-        "seconds": round(time.perf_counter() - t0, 2),
-        "method": "interval arithmetic (outward-rounded) on sigma, det psi_q' and dg/dq = dg/dq' rho, "
-                  f"branch-and-bound until beta_upper <= (1 + {TIGHTNESS}) beta_sampled; "
-                  f"beta_sampled over a {SAMPLES_PER_AXIS}-per-axis grid",
-    }
+    return {"beta_upper": beta_upper, "beta_sampled": beta_sampled, "min_abs_det": sampled_min_det,
+            "min_abs_det_lower_bound": min_det_lower, "sigma_exists": sigma_exists,
+            "singularity_free": singularity_free, "boxes": b.evaluated, "reasons": reasons}
 
 
 def region_si(mech: Any, region_deg: tuple[float, ...]) -> np.ndarray:

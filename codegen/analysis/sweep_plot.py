@@ -68,18 +68,18 @@ class Results:
         """A numeric column as floats; `key` for a per-joint key whose `key[i]` columns agree in every row."""
         if name in self.columns:
             if self.kinds[name] != "number":
-                raise SpecError(f"{self.source}: {what} {shown(name)} is not numeric ({self.kinds[name]}); "
+                raise SpecError(f"{self.source}: {what} '{shown(name)}' is not numeric ({self.kinds[name]}); "
                                 f"numeric columns: {self.available()}")
             return self.columns[name]
         joints = []
         while f"{name}[{len(joints) + 1}]" in self.columns:
             joints.append(f"{name}[{len(joints) + 1}]")
         if not joints:
-            raise SpecError(f"{self.source}: no column {shown(name)}; the columns are: {', '.join(self.columns)}")
+            raise SpecError(f"{self.source}: no column '{shown(name)}'; the columns are: {', '.join(self.columns)}")
         vals = [self.column(j, what) for j in joints]
         same = np.all([(v == vals[0]) | (np.isnan(v) & np.isnan(vals[0])) for v in vals[1:]], axis=0)
         if not np.all(same):
-            raise SpecError(f"{self.source}: {what} {shown(name)} differs between its joints in "
+            raise SpecError(f"{self.source}: {what} '{shown(name)}' differs between its joints in "
                             f"{int(np.count_nonzero(~same))} of {self.rows} rows; name one of {', '.join(joints)}")
         return vals[0]
 
@@ -147,7 +147,7 @@ def default_axes(res: Results) -> tuple[str, str | None]:
 def _levels(v: np.ndarray, name: str, source: str) -> tuple[np.ndarray, list[str]]:
     """(cell index per row, tick labels): one per distinct value, or BINS equal-width bins above MAX_LEVELS."""
     if not np.all(np.isfinite(v)):
-        raise SpecError(f"{source}: column {shown(name)} has null or non-finite values; it cannot be an axis")
+        raise SpecError(f"{source}: column '{shown(name)}' has null or non-finite values; it cannot be an axis")
     uniq = np.unique(v)
     if len(uniq) <= MAX_LEVELS:
         return np.searchsorted(uniq, v), [f"{u:.4g}" for u in uniq]
@@ -175,9 +175,9 @@ class Map:
 def aggregate(res: Results, x: str, y: str | None, metric: str) -> Map:
     """Group the runs by (x, y) cell; every other swept key and every draw is aggregated over."""
     if y is not None and y == x:
-        raise SpecError(f"--x and --y name the same column {shown(x)}")
+        raise SpecError(f"--x and --y name the same column '{shown(x)}'")
     if metric not in res.columns:
-        raise SpecError(f"{res.source}: no metric column {shown(metric)}; numeric columns: {res.available()}")
+        raise SpecError(f"{res.source}: no metric column '{shown(metric)}'; numeric columns: {res.available()}")
     fraction = res.kinds[metric] == "bool"
     m = res.columns[metric].astype(float) if fraction else res.column(metric, "metric")
     cx, xl = _levels(res.column(x, "--x"), x, res.source)
@@ -251,7 +251,8 @@ def draw(mp: Map, out: BinaryIO | Path, fmt: str = "png", title: str = "") -> No
         _panel(fig, a2, mp, frac, "fraction settled (settled/n)", "fraction settled", "RdYlGn", notes,
                "", (0.0, 1.0))
         fig.suptitle(title, fontsize=11)
-        fig.savefig(out, format=fmt, dpi=110, metadata=NO_DATE.get(fmt, {}))
+        with matplotlib.rc_context({"svg.hashsalt": "ccgen-sweep-plot"}):     # SVG ids from a fixed salt
+            fig.savefig(out, format=fmt, dpi=110, metadata=NO_DATE.get(fmt, {}))
     finally:
         plt.close(fig)
 
@@ -260,7 +261,7 @@ def heat_map(res: Results, x: str, y: str | None, metric: str = "settle_time_s",
     """The heat-map image of `res` over (x, y), in memory."""
     mp = aggregate(res, x, y, metric)
     buf = io.BytesIO()
-    draw(mp, buf, fmt, f"{res.source}: {res.rows} runs; per cell, every draw and other swept key")
+    draw(mp, buf, fmt, f"{Path(res.source).name}: {res.rows} runs; per cell, every draw and other swept key")
     return buf.getvalue()
 
 
