@@ -35,6 +35,28 @@ def test_self_contained_with_every_section(report):
     assert "0.2451" in text and "5.70" in text and "about 0.4" in text
 
 
+def test_sweep_section_beside_the_existing_ones(tmp_path):
+    """`--sweep` adds a section with its table and heat map; every other section stays as it was."""
+    import pyarrow as pa
+    import pyarrow.parquet as pq
+    rows = [{"run": r, "grid_index": r // 2, "sample": r % 2, "controller.kp[1]": kp, "controller.kp[2]": kp,
+             "controller.kv": kv, "settled": kp > 5.0, "settle_time_s": 0.5 if kp > 5.0 else None,
+             "overshoot_deg": 1.0, "peak_abs_u": 2.0, "final_error_deg": 0.1, "worst_status": 0}
+            for r, (kp, kv) in enumerate((kp, kv) for kp in (5.0, 10.0) for kv in (0.3, 0.65) for _ in range(2))]
+    pq.write_table(pa.Table.from_pylist(rows), tmp_path / "r.parquet")
+    out = tmp_path / "report.html"
+    run = subprocess.run(CCGEN + ["report", str(ROOT / "experiments" / "paper.toml"), "--output", str(out),
+                                  "--trials", "2", "--sweep", str(tmp_path / "r.parquet")],
+                         capture_output=True, text=True)
+    assert run.returncode == 0, run.stderr
+    text = out.read_text(encoding="utf-8")
+    for heading in ("Mechanism", "Experiment", "Certification (Theorem 2.1)", "Figures", "Numbers", "Sweep"):
+        assert f"<h2>{heading}</h2>" in text
+    assert text.index("<h2>Numbers</h2>") < text.index("<h2>Sweep</h2>")
+    assert len(re.findall(r"src='data:image/png;base64,", text)) == 4       # Figures 6, 7, 8 and the heat map
+    assert "<td>4 (50.0%)</td>" in text and "over controller.kp and controller.kv" in text   # the defaults
+
+
 @pytest.mark.skipif(CHROMIUM is None and not os.environ.get("CI"), reason="chromium not installed (CI installs it)")
 def test_renders_in_headless_chromium(report, tmp_path):
     shot = tmp_path / "shot.png"

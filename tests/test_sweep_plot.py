@@ -171,3 +171,31 @@ def test_cli_refuses_bad_files(tmp_path, capsys):
         err = capsys.readouterr().err
         assert message in err and len(err.strip().splitlines()) == 1, err
     assert not (tmp_path / "m.png").exists()
+
+
+def test_report_section_table_and_maps(tmp_path):
+    from codegen.analysis import report
+    table = [dict(r, beta=5.7 if r["sample"] % 2 else 11.4, certified=r["controller.kp[1]"] > 10.0) for r in rows()]
+    path = tmp_path / "r.parquet"
+    pq.write_table(pa.Table.from_pylist(table), path)
+    html = report.sweep_section(sweep_plot.read(path), "controller.kp", "controller.kv", "settle_time_s",
+                                status_text=lambda k: {3: "a made-up status"}.get(k, "ok"))
+    assert html.startswith("<h2>Sweep</h2>")
+    for cell in ("<td class='num'>24</td>", "<td>19 (79.2%)</td>", "<td>0: 19, 3 (a made-up status): 5</td>",
+                 "<td>8 (33.3%)</td>", "<td>5.7 to 11.4</td>"):     # kp 20 is certified: 8 of 24 runs
+        assert cell in html, cell
+    times = [1.0 / kp + kv + 0.01 * i for kp in KP for kv in KV for i in range(SAMPLES) if settles(kp, kv, i)]
+    assert f"<td>{statistics.median(times):.4g}</td>" in html
+    assert html.count("src='data:image/png;base64,") == 2           # the settle-time map and the certified map
+
+
+def test_report_refuses_a_bad_sweep_before_the_long_part(tmp_path, capsys, parquet):
+    out = str(tmp_path / "r.html")
+    paper = "paper"
+    assert cli.main(["report", paper, "--output", out, "--sweep", str(tmp_path / "none.parquet")]) == 2
+    assert "no such results file" in capsys.readouterr().err
+    assert cli.main(["report", paper, "--output", out, "--sweep", str(parquet), "--x", "nope"]) == 2
+    assert "no column 'nope'" in capsys.readouterr().err
+    assert cli.main(["report", paper, "--output", out, "--y", "controller.kv"]) == 2
+    assert "give its results with --sweep" in capsys.readouterr().err
+    assert not (tmp_path / "r.html").exists()

@@ -65,8 +65,43 @@ def ideal_of(exp: experiment_mod.Experiment) -> experiment_mod.Experiment:
                                    exp.friction, viscous=zero, coulomb=zero, static=zero))
 
 
-def build(exp: experiment_mod.Experiment, trials: int = 10, progress=None) -> str:
-    """The report's HTML text."""
+def sweep_section(res: Any, x: str, y: str | None, metric: str, status_text=None) -> str:
+    """The report's sweep section: a table of the runs' outcome and the heat maps (sweep_plot) over (x, y)."""
+    from codegen.analysis import sweep_plot
+    s = sweep_plot.summary(res)
+    name = Path(res.source).name
+
+    def status(k: str) -> str:
+        text = status_text(int(k)) if status_text is not None and k.lstrip("-").isdigit() else ""
+        return k + (f" ({text})" if text and k != "0" else "")
+    worst = ", ".join(f"{status(k)}: {n}" for k, n in s["worst_status"].items()) or "n/a"
+    med = s["median_settle_time_s"]
+    rows = [["runs", s["runs"]], ["settled", f"{s['settled']} ({s['fraction_settled']:.1%})"],
+            ["median settle time of the settled runs (s)", "none settled" if med is None else f"{med:.4g}"],
+            ["worst_status: runs", worst]]
+    maps = [(metric, sweep_plot.heat_map(res, x, y, metric))]
+    if "certified" in res.columns and res.kinds["certified"] == "bool":
+        cert = res.columns["certified"]
+        rows.append(["certified (Theorem 2.1 on the plant)", f"{int(cert.sum())} ({cert.mean():.1%})"])
+        if metric != "certified":
+            maps.append(("certified", sweep_plot.heat_map(res, x, y, "certified")))
+    if "beta" in res.columns and res.kinds["beta"] == "number":
+        beta = res.columns["beta"]
+        fin = beta[beta == beta]
+        rows.append(["β over the runs (N m/rad)", f"{fin.min():.5g} to {fin.max():.5g}" if fin.size else "none"])
+    parts = ["<h2>Sweep</h2>", f"<p>Results file {_e(name)}: heat maps over {_e(x)}"
+             + (f" and {_e(y)}" if y else "") + ", every draw and other swept key aggregated per cell.</p>",
+             _table(["quantity", "value"], [[_e(a), b if isinstance(b, int) else _e(b)] for a, b in rows])]
+    parts += [_img(png, f"sweep heat map: {m}") for m, png in maps]
+    parts.append("<p class='note'>Left: the median of the metric over the cell's runs that have a value (k/n when "
+                 "some have none; hatched when none has: for settle_time_s, none settled). Right: the fraction of "
+                 "the cell's runs that settled. The results file does not name its experiment: it is reported as "
+                 "given, beside this experiment.</p>")
+    return "\n".join(parts)
+
+
+def build(exp: experiment_mod.Experiment, trials: int = 10, progress=None, sweep: tuple | None = None) -> str:
+    """The report's HTML text; `sweep` = (sweep_plot.Results, x, y, metric) adds its section."""
     from codegen.analysis.plot import figure8
     from codegen.analysis import certify, figures, singularities
     say = progress or (lambda s: None)
@@ -161,15 +196,31 @@ def build(exp: experiment_mod.Experiment, trials: int = 10, progress=None) -> st
     parts.append(_table(["quantity", "paper"] + list(ms), rows))
     parts.append("<p class='note'>The paper's figure is for the RPDR's experiment (Gunawardana &amp; Ghorbel 1997, "
                  "§4.2).</p>")
+    if sweep is not None:
+        say("drawing the sweep")
+        parts.append(sweep_section(*sweep, status_text=sys.modules[type(lib).__module__].status_text))
     body = "\n".join(parts)
     return (f"<!DOCTYPE html>\n<html lang='en'><head><meta charset='utf-8'><title>{_e(mech.name)} report</title>"
             f"<style>{CSS}</style></head><body>\n{body}\n</body></html>\n")
 
 
 def cmd_report(args: argparse.Namespace) -> int:
-    check_output([("--output", args.output)], [("experiment", args.experiment)])
+    check_output([("--output", args.output)], [("experiment", args.experiment), ("--sweep", args.sweep)])
+    sweep = None
+    if args.sweep is not None:      # read and checked before the long part: a bad file or column exits 2 at once
+        from codegen.analysis import sweep_plot
+        res = sweep_plot.read(args.sweep)
+        x, y = args.x, args.y
+        if x is None:
+            x, y_default = sweep_plot.default_axes(res)
+            y = y if y is not None else y_default
+        sweep_plot.aggregate(res, x, y, args.metric)
+        sweep = (res, x, y, args.metric)
+    elif args.x or args.y or args.metric != "settle_time_s":
+        raise SpecError("--x, --y and --metric draw a sweep: give its results with --sweep RESULTS.parquet")
     exp = experiment_mod.load(args.experiment)
-    text = build(exp, trials=args.trials, progress=lambda s: print(shown(s), file=sys.stderr, flush=True))
+    text = build(exp, trials=args.trials, progress=lambda s: print(shown(s), file=sys.stderr, flush=True),
+                 sweep=sweep)
     write_file(Path(args.output), text, "--output")
     print(f"wrote {shown(args.output)}", file=sys.stderr)
     return 0
@@ -180,4 +231,10 @@ def add_parser(sub: Any) -> None:
     p.add_argument("experiment", metavar="EXPERIMENT.toml")
     p.add_argument("--output", required=True, metavar="report.html")
     p.add_argument("--trials", type=int, default=10, help="certification runs in the level set (default 10)")
+    p.add_argument("--sweep", metavar="RESULTS.parquet", help="a `ccgen sweep` results file (Parquet, or CSV by "
+                                                              "its name): adds its table and heat maps")
+    p.add_argument("--x", metavar="COLUMN", help="the sweep's map axis (default: its first swept numeric key)")
+    p.add_argument("--y", metavar="COLUMN", help="the second axis (default: the second swept numeric key)")
+    p.add_argument("--metric", default="settle_time_s", metavar="COLUMN",
+                   help="the mapped metric (default settle_time_s), as `ccgen sweep-plot`")
     p.set_defaults(func=cmd_report)
