@@ -20,9 +20,12 @@ folded into its link). β bounds ‖∂g/∂q‖₂ of the plant over the certif
 β depends on the plant only, so it is computed once per distinct set of plant values
 (a process-wide cache keyed by the mechanism, the region and the plant values), not
 once per run; `stats()` says how many sets were computed and what they cost.
-The certificate is of the simple law whatever the run's `law`, with the controller's
-g(q_d) taken from the nominal model: when the plant differs, (a)-(c) on the plant
-still give one rest point in the region, which need not be the goal.
+The certificate is of the simple law whatever the run's `law` (as `ccgen certify`'s).
+The controller compensates g(q_d) of its nominal model; when the plant differs,
+(a)-(c) on the plant still make g_plant(q) + K_p q strictly monotone on the (convex)
+region, so the loop has at most one rest point there, but that point is not the goal
+(its offset shows in final_error_deg): `certified` says Theorem 2.1's conditions hold
+for the plant, not that the run ends at q_d.
 """
 from __future__ import annotations
 

@@ -150,7 +150,11 @@ def _levels(v: np.ndarray, name: str, source: str) -> tuple[np.ndarray, list[str
         raise SpecError(f"{source}: column '{shown(name)}' has null or non-finite values; it cannot be an axis")
     uniq = np.unique(v)
     if len(uniq) <= MAX_LEVELS:
-        return np.searchsorted(uniq, v), [f"{u:.4g}" for u in uniq]
+        for digits in range(4, 18):           # as few digits as keep the labels apart
+            labels = [f"{u:.{digits}g}" for u in uniq]
+            if len(set(labels)) == len(labels):
+                break
+        return np.searchsorted(uniq, v), labels
     edges = np.linspace(uniq[0], uniq[-1], BINS + 1)
     codes = np.clip(np.searchsorted(edges, v, side="right") - 1, 0, BINS - 1)
     return codes, [f"{a:.3g}–{b:.3g}" for a, b in zip(edges[:-1], edges[1:])]
