@@ -199,3 +199,14 @@ def test_report_refuses_a_bad_sweep_before_the_long_part(tmp_path, capsys, parqu
     assert cli.main(["report", paper, "--output", out, "--y", "controller.kv"]) == 2
     assert "give its results with --sweep" in capsys.readouterr().err
     assert not (tmp_path / "r.html").exists()
+
+
+def test_a_refusal_leaves_an_existing_image_and_the_results_alone(parquet, tmp_path, capsys):
+    out = tmp_path / "m.png"
+    out.write_bytes(b"precious")
+    assert cli.main(["sweep-plot", str(parquet), "--x", "nope", "--output", str(out)]) == 2
+    assert out.read_bytes() == b"precious" and sorted(p.name for p in tmp_path.iterdir()) == ["m.png", "r.parquet"]
+    before = parquet.read_bytes()
+    assert cli.main(["sweep-plot", str(parquet), "--output", str(parquet)]) == 2       # the input as the output
+    assert parquet.read_bytes() == before
+    capsys.readouterr()

@@ -93,8 +93,7 @@ def _array(col: Any) -> tuple[np.ndarray, str]:
         return np.asarray(col.to_numpy(zero_copy_only=False), dtype=bool), "bool"
     if pa.types.is_integer(t) or pa.types.is_floating(t) or pa.types.is_null(t):
         # null -> NaN (a CSV column with no value at all, settle_time_s when nothing settled, reads as null)
-        vals = [math.nan if v is None else float(v) for v in col.to_pylist()]
-        return np.array(vals, dtype=float), "number"
+        return np.asarray(col.cast(pa.float64(), safe=False).to_numpy(zero_copy_only=False), dtype=float), "number"
     return np.array([None if v is None else str(v) for v in col.to_pylist()], dtype=object), "text"
 
 
