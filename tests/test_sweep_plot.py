@@ -210,3 +210,10 @@ def test_a_refusal_leaves_an_existing_image_and_the_results_alone(parquet, tmp_p
     assert cli.main(["sweep-plot", str(parquet), "--output", str(parquet)]) == 2       # the input as the output
     assert parquet.read_bytes() == before
     capsys.readouterr()
+
+
+def test_zero_one_settled_in_a_csv_is_read_as_bool(tmp_path):
+    path = tmp_path / "r.csv"
+    write_csv(path, [dict(r, settled=int(r["settled"])) for r in rows()])
+    res = sweep_plot.read(path)
+    assert res.kinds["settled"] == "bool" and int(res.columns["settled"].sum()) == 19

@@ -120,6 +120,10 @@ def read(path: str | Path) -> Results:
     columns, kinds = {}, {}
     for name in table.column_names:
         columns[name], kinds[name] = _array(table.column(name).combine_chunks())
+    for name in ("settled", "certified"):     # a CSV writer's 0/1 for a bool: read as the bool it is
+        v = columns.get(name)
+        if v is not None and kinds[name] == "number" and np.all((v == 0) | (v == 1)):
+            columns[name], kinds[name] = v == 1, "bool"
     res = Results(shown(p), columns, kinds, table.num_rows)
     if "settled" not in columns or kinds["settled"] != "bool":
         raise SpecError(f"{res.source}: no boolean column 'settled' (without nulls): not a sweep's results file")
@@ -246,7 +250,7 @@ def draw(mp: Map, out: BinaryIO | Path, fmt: str = "png", title: str = "") -> No
                                                         mp.runs.astype(str)), "")
         what = f"fraction {mp.metric}" if mp.fraction else f"median {mp.metric}"
         sub = "" if mp.fraction else "\n(over the runs with a value: k/n; hatched: none)"
-        empty = "none settled" if mp.metric == "settle_time_s" else "no value"
+        empty = "none\nsettled" if mp.metric == "settle_time_s" else "no value"
         _panel(fig, a1, mp, mp.value, what + sub, what, "viridis", counts, empty,
                (0.0, 1.0) if mp.fraction else None)
         frac = np.where(mp.runs > 0, mp.settled / np.maximum(mp.runs, 1), np.nan)
