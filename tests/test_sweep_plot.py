@@ -104,13 +104,17 @@ def test_per_joint_key_by_name_only_when_joints_agree(tmp_path):
 
 
 def test_drawn_axis_is_binned(tmp_path):
-    table = [dict(r, **{"payload.mass": 0.001 * r["run"] + 1e-4 * r["sample"]}) for r in rows()] * 3
-    for k, r in enumerate(table):
-        table[k] = dict(r, **{"payload.mass": 0.0005 * k})           # 72 distinct values in [0, 0.0355]
+    table = [dict(r, **{"payload.mass": 0.0005 * k}) for k, r in enumerate(rows() * 3)]  # 72 values, 0..0.0355
     path = tmp_path / "r.parquet"
     pq.write_table(pa.Table.from_pylist(table), path)
     mp = sweep_plot.aggregate(sweep_plot.read(path), "payload.mass", None, "settle_time_s")
     assert len(mp.x_labels) == sweep_plot.BINS and int(mp.runs.sum()) == 72
+    # equal-width bins over [0, 0.0355]: bin k holds the values in [k, k + 1) · 0.00355, the last one closed
+    hi = 0.0005 * 71                      # the largest value as the file holds it (the top edge)
+    edges = [hi * k / 10 for k in range(11)]
+    want = [sum(1 for k in range(72) if edges[b] <= 0.0005 * k < edges[b + 1] or (b == 9 and 0.0005 * k == hi))
+            for b in range(10)]
+    assert list(mp.runs[0]) == want
 
 
 def test_defaults_are_the_first_two_swept_numeric_keys(parquet):
