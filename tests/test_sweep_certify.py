@@ -96,9 +96,15 @@ def test_sampled_route_never_certifies(tmp_path):
     assert ref["route"] == "sampled" and ref["status"] == "holds_on_samples" and ref["certified"] is False
     assert got[0]["beta"] == ref["beta_estimate"] and got[0]["certified"] is False   # evidence, not a proof
     assert math.isfinite(got[0]["beta"]) and 20.0 > got[0]["beta"]
-    p = load(tmp_path, '[grid]\n"scale.mass" = [1.2]\n', experiment="delta")
-    with pytest.raises(SpecError, match="nominal parameters; a sweep of its plant"):
-        sweep_certify.certify(p, sweep.points(p))
+    # a perturbed plant: g from the compiled plant's run-time parameters (n + 1 forward dynamics per point)
+    p = load(tmp_path, '[grid]\n"scale.mass" = [1.0, 2.0]\n', experiment="delta")
+    pert = sweep_certify.certify(p, sweep.points(p))
+    # scale 1 is the nominal plant by another route: g agrees with the compiled g to ~1e-15 N m, which the
+    # central difference (h = 1e-5) turns into ~1e-10 N m/rad on a β of ~1.8: 1e-8 relative is ample
+    assert pert[0]["beta"] == pytest.approx(ref["beta_estimate"], rel=1e-8)
+    # every mass doubled, coms kept: g and so ∂g/∂q double (to the same differencing error)
+    assert pert[1]["beta"] == pytest.approx(2 * pert[0]["beta"], rel=1e-8)
+    assert pert[0]["certified"] is False and pert[1]["certified"] is False
 
 
 def test_region_of_the_wrong_size_is_refused(tmp_path):

@@ -14,8 +14,8 @@ folded into its link). β bounds ‖∂g/∂q‖₂ of the plant over the certif
 - sampled route (spatial, or σ by Newton): β = beta_estimate (the grid's maximum
   plus one neighbour step; NaN when the differenced ∂g/∂q is not trustworthy or σ
   fails at a grid point) and `certified` is always false: a grid proves nothing
-  (`ccgen certify` reports "holds_on_samples" at best). Its g comes from the compiled
-  C, which has the nominal parameters, so a run with plant values is refused there.
+  (`ccgen certify` reports "holds_on_samples" at best). A perturbed plant's g is the
+  compiled plant's under its run-time parameters (PlantGravity).
 
 β depends on the plant only, so it is computed once per distinct set of plant values
 (a process-wide cache keyed by the mechanism, the region and the plant values), not
@@ -99,11 +99,7 @@ def plant_certificate(mech: Any, plant: dict[str, Any], region_deg: tuple[float,
     lib = library_for(mech)
     d = derivation(mech)
     if d.red is None or d.sig.kind != "closed":
-        if plant:
-            raise SpecError(f"--certify: {mech.name} is certified on samples of the compiled g, which has the "
-                            f"nominal parameters; a sweep of its plant ({', '.join(sorted(plant))}) cannot be "
-                            "certified yet")
-        s = sampled_bounds.sample(lib, region)
+        s = sampled_bounds.sample(PlantGravity.of(lib, mech, plant) if plant else lib, region)
         trusted = (s.assembled == s.points and math.isfinite(s.beta_sampled)
                    and s.fd_asymmetry <= sampled_bounds.FD_TRUST * s.beta_sampled)
         return PlantCertificate(s.beta_estimate if trusted else math.nan, False, "sampled",
@@ -115,6 +111,54 @@ def plant_certificate(mech: Any, plant: dict[str, Any], region_deg: tuple[float,
     proven = iv["sigma_exists"] and iv["singularity_free"] and math.isfinite(beta)
     return PlantCertificate(beta if math.isfinite(beta) else math.nan, proven, "interval",
                             time.perf_counter() - t0)
+
+
+class PlantGravity:
+    """The compiled library seen by sampled_bounds with the g of a perturbed plant (the sampled route).
+
+    σ and det ψ_q' are the mechanism's (lengths are fixed). g comes from the plant's run-time
+    parameters θ (the C plant_theta) through forward_dynamics_theta at rest: q̈ = D⁻¹(u − g), so
+    q̈(u = e_i) − q̈(0) is the column i of D⁻¹ and g = −D q̈(0): n + 1 calls per point.
+    """
+
+    def __init__(self, lib: Any, theta: np.ndarray) -> None:
+        self.lib, self.theta = lib, theta
+
+    @classmethod
+    def of(cls, lib: Any, mech: Any, plant: dict[str, Any]) -> "PlantGravity":
+        from codegen.runtime.simulate import plant_struct
+        from codegen.spec.plant_params import resolve
+        import sys
+        binding = sys.modules[type(lib).__module__]
+        theta, st = lib.plant_theta(plant_struct(binding, resolve(mech, plant, "--certify")))
+        if st:
+            raise SpecError(f"--certify: the plant {plant!r} is refused by the C plant: {binding.status_text(st)}")
+        return cls(lib, theta)
+
+    def sigma(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        return self.lib.sigma(q)
+
+    def det(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        return self.lib.det(q)
+
+    def gravity(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """g of the plant at rows of q, and the status (zero g where a call failed)."""
+        z = np.zeros_like(q)
+        a0, status = self.lib.forward_dynamics_theta(self.theta, q, z, z)
+        status = status.copy()
+        cols = []
+        for i in range(q.shape[1]):
+            u = z.copy()
+            u[:, i] = 1.0
+            a, st = self.lib.forward_dynamics_theta(self.theta, q, z, u)
+            status = np.where(status != 0, status, st)
+            cols.append(a - a0)
+        inv = np.stack(cols, axis=2)                    # [k, :, i] = D⁻¹ e_i at row k
+        ok = status == 0
+        g = np.zeros_like(q)
+        if ok.any():
+            g[ok] = -np.linalg.solve(inv[ok], a0[ok][..., None])[..., 0]
+        return g, status
 
 
 def _key(value: Any) -> Any:
