@@ -38,7 +38,6 @@ from codegen.spec.errors import SpecError, shown  # noqa: E402
 MAX_LEVELS = 40          # distinct values of an axis drawn one cell each; above this, binned
 BINS = 10
 ANNOTATE_CELLS = 400     # cells written into (value, counts) up to this many per panel
-METRICS = ("settle_time_s", "overshoot_deg", "peak_abs_u", "final_error_deg", "beta")
 # the result columns that are not swept keys (the swept ones are every other column)
 FIXED = ("run", "grid_index", "sample", "settled", "settle_time_s", "overshoot_deg", "peak_abs_u",
          "final_error_deg", "worst_status", "beta", "certified")
