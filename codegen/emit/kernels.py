@@ -17,6 +17,7 @@ from codegen.derive.derivation import Derivation, derive
 from codegen.derive.kinematics import output_exprs
 from codegen.derive.reduce import DET_PHI_P, Reduced
 from codegen.derive.sigma import Sigma
+from codegen.emit.dyad_det import matching_sign, root_product
 from codegen.emit.kernels3d import register_spatial
 from codegen.emit.linalg import row_major, spd_solve
 from codegen.emit.to_casadi import Translator
@@ -157,7 +158,8 @@ def register(red: Reduced, sig: Sigma) -> Registry:
 
     specs = []
     if sig.kind == "closed":
-        cl = closed_sigma(sig, list(kin.q), revolute, params)
+        root_det = root_product(sig, len(mech.loops))     # det φ_p from σ's roots, when it is that (dyad_det)
+        cl = closed_sigma(sig, list(kin.q), revolute, params, () if root_det is None else (root_det,))
         units, qp_full = cl.units, cl.qp_full
         angles = [i for i in red.passive if revolute[i]]
         t_pose = Translator({s: qp_full[i] for i, s in enumerate(kin.q)}, params, red.defs, trig_map(units))
@@ -208,8 +210,19 @@ def register(red: Reduced, sig: Sigma) -> Registry:
     if sig.kind == "closed":
         # σ and a model kernel in one: no (cos, sin) pairs through memory, one schedule for the compiler
         into = ca.vertcat(*qp_full) if model_angles else cl.qp_out
-        Dq, Cq, gq, qddq, pivq = ca.substitute([row_major(D), Cqd, g, qdd, pivots], [qp, cs],
-                                               [into, cs_vector(units)])
+        fused, into_syms, into_vals = [row_major(D), Cqd, g, qdd, pivots], [qp, cs], [into, cs_vector(units)]
+        sign = None if root_det is None else matching_sign(
+            cl.q, cl.cq, [revolute[list(kin.q).index(s)] for s in sig.q], cl.reach, cl.margin, t_pose(red.det), cl.extra[0])
+        if sign is not None:   # the same model, dividing by det φ_p from σ's roots (dyad_det)
+            det_in = ca.SX.sym("det_p")
+            t_div = Translator({**inputs, det_p: det_in}, params, red.defs,
+                               trig_map([(cs[2 * i], cs[2 * i + 1]) for i in range(n_full)]), [det_p])
+            D_div = ca.reshape(t_div.matrix(red.D), n, n).T
+            D_div = ca.triu(D_div) + ca.triu(D_div, False).T     # symmetric by construction: the upper triangle
+            Cqd_div, g_div = t_div.matrix(red.Cqd), t_div.matrix(red.g)
+            fused = [row_major(D_div), Cqd_div, g_div, *spd_solve(D_div, tau - Cqd_div - g_div)]
+            into_syms, into_vals = into_syms + [det_in], into_vals + [sign * cl.extra[0]]
+        Dq, Cq, gq, qddq, pivq = ca.substitute(fused, into_syms, into_vals)
         specs = [sp_ for sp_ in specs if sp_[0] not in ("model", "gravity", "dynamics")]   # replaced by these
         specs += fused_specs(cl, rc, t_pose(red.det), side, qd, tau, (Dq, Cq, gq, qddq, pivq))
     opts = {"cse": True}

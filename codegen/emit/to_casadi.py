@@ -20,6 +20,13 @@ def nonzero(d: ca.SX) -> ca.SX:
     return d + ca.eq(d, 0)
 
 
+def reciprocal(d: ca.SX) -> ca.SX:
+    """1/d as a node that products keep: CasADi rewrites x * (1/d) as x / d, one division per product, where
+    0.5 * (2/d) (the same value: scaling by powers of two is exact) stays one division, each product a
+    multiplication, and the division can start as soon as d is known, before the numerators are."""
+    return 0.5 * (2.0 / d)
+
+
 class Translator:
     """Translate SymPy trees into one SX graph; identical subtrees map to the same SX node.
 
@@ -28,7 +35,8 @@ class Translator:
     pairs, translated in order on first use, so later expressions may refer to them.
 
     `guarded` holds divisor symbols d whose reciprocal 1/d becomes 1/(d + (d == 0)):
-    the very same value wherever d ≠ 0, and no division by zero where d = 0.
+    the very same value wherever d ≠ 0, and no division by zero where d = 0. The reciprocal
+    of a definition (or a guarded divisor) is computed once and multiplied (`reciprocal`).
 
     `trig` maps angle symbols to SX (cos, sin) pairs. A sine or cosine of an integer
     combination of those angles plus a constant is then built by the angle-sum rule
@@ -109,7 +117,9 @@ class Translator:
             base, ex = e.args
             b = self(base)
             if ex == -1 and base in self.guarded:
-                return 1 / nonzero(b)
+                return reciprocal(nonzero(b))
+            if ex == -1 and base in self.defs:
+                return reciprocal(b)
             if ex == sp.Rational(1, 2):
                 return ca.sqrt(b)
             if ex == -sp.Rational(1, 2):

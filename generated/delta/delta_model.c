@@ -6,7 +6,11 @@
 
 #include "delta.h"
 
-/* CasADi's text is included unedited; only its unused-parameter warnings are scoped. */
+/* CasADi's text is included unedited; only its unused-parameter warnings are scoped. Its entry points are
+ * made `static inline` (through the macro CasADi puts before every one): only this file calls them, so a
+ * kernel with one caller is compiled into it, and the pointer tests on its arguments and results (constant
+ * there) and the stores of results that stay in this file fold away. */
+#define CASADI_SYMBOL_EXPORT static inline
 #if defined(__GNUC__)
 #pragma GCC diagnostic push
 #pragma GCC diagnostic ignored "-Wunused-parameter"
@@ -68,7 +72,7 @@ static void delta__sigma(const double *q, const double *cq, double *reach, doubl
     const casadi_real *arg[2] = { q, cq };
     casadi_real *res[7] = { reach, margin, qp, cs, rc, det, side };
     casadi_int iw[1];
-    casadi_real w[54];
+    casadi_real w[57];
     (void)delta_k_sigma(arg, res, iw, w, 0);
 }
 
@@ -128,7 +132,7 @@ static void delta__sigma_gravity(const double *q, const double *cq, double *reac
     const casadi_real *arg[2] = { q, cq };
     casadi_real *res[7] = { reach, margin, qp, rc, det, side, g };
     casadi_int iw[1];
-    casadi_real w[82];
+    casadi_real w[83];
     (void)delta_k_sigma_gravity(arg, res, iw, w, 0);
 }
 

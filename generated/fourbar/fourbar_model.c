@@ -6,7 +6,11 @@
 
 #include "fourbar.h"
 
-/* CasADi's text is included unedited; only its unused-parameter warnings are scoped. */
+/* CasADi's text is included unedited; only its unused-parameter warnings are scoped. Its entry points are
+ * made `static inline` (through the macro CasADi puts before every one): only this file calls them, so a
+ * kernel with one caller is compiled into it, and the pointer tests on its arguments and results (constant
+ * there) and the stores of results that stay in this file fold away. */
+#define CASADI_SYMBOL_EXPORT static inline
 #if defined(__GNUC__)
 #pragma GCC diagnostic push
 #pragma GCC diagnostic ignored "-Wunused-parameter"
@@ -68,7 +72,7 @@ static void fourbar__sigma(const double *q, const double *cq, double *reach, dou
     const casadi_real *arg[2] = { q, cq };
     casadi_real *res[7] = { reach, margin, qp, cs, rc, det, side };
     casadi_int iw[1];
-    casadi_real w[12];
+    casadi_real w[13];
     (void)fourbar_k_sigma(arg, res, iw, w, 0);
 }
 
@@ -88,7 +92,7 @@ static void fourbar__coriolis(const double *qp, const double *cs, const double *
     const casadi_real *arg[3] = { qp, cs, qdot };
     casadi_real *res[1] = { C };
     casadi_int iw[1];
-    casadi_real w[18];
+    casadi_real w[17];
     (void)fourbar_k_coriolis(arg, res, iw, w, 0);
 }
 
@@ -118,7 +122,7 @@ static void fourbar__sigma_gravity(const double *q, const double *cq, double *re
     const casadi_real *arg[2] = { q, cq };
     casadi_real *res[7] = { reach, margin, qp, rc, det, side, g };
     casadi_int iw[1];
-    casadi_real w[13];
+    casadi_real w[15];
     (void)fourbar_k_sigma_gravity(arg, res, iw, w, 0);
 }
 

@@ -6,7 +6,11 @@
 
 #include "rrr3.h"
 
-/* CasADi's text is included unedited; only its unused-parameter warnings are scoped. */
+/* CasADi's text is included unedited; only its unused-parameter warnings are scoped. Its entry points are
+ * made `static inline` (through the macro CasADi puts before every one): only this file calls them, so a
+ * kernel with one caller is compiled into it, and the pointer tests on its arguments and results (constant
+ * there) and the stores of results that stay in this file fold away. */
+#define CASADI_SYMBOL_EXPORT static inline
 #if defined(__GNUC__)
 #pragma GCC diagnostic push
 #pragma GCC diagnostic ignored "-Wunused-parameter"
