@@ -127,6 +127,10 @@ def main() -> int:
             pairs.append(mj / median_time(ideal_call, 5))
         run["mujoco_over_whole_paired"] = statistics.median(pairs)
     r["run"] = run
+    # issue 14 §3: ours, solve_ivp and MuJoCo at equal accuracy (replaces the solve_ivp ratio at unequal accuracy)
+    import work_precision
+    quick_wp = {"steps": (1e-3, 1e-4), "rtols": (1e-4,), "substeps": (1, 10)} if args.quick else {}
+    r["work_precision"] = work_precision.measure(max(1, reps // 3), say=say, **quick_wp)
     from dataclasses import replace
     r["memory"] = {"tracemalloc": traced_extra_bytes(call),
                    "tracemalloc_8s": traced_extra_bytes(whole_run(lib, replace(exp, duration_s=8.0)))}
@@ -141,7 +145,7 @@ def main() -> int:
         "model_generated_over_hand": c["model_over_hand"],    # median of the per-repeat ratios
         "model_numpy_over_generated": m["numpy_s"] / m["generated_s"],
         "model_casadi_over_generated": m["casadi_s"] / m["generated_s"],
-        "run_ivp_over_whole": run["ivp_s"] / run["whole_s"],
+        **work_precision.ratios(r["work_precision"]),
         "run_mujoco_over_whole": run.get("mujoco_over_whole_paired"),
         "run_residual_ours_m": run["ideal_residual_max_m"],
         "run_whole_ms": run["whole_s"] * 1e3,

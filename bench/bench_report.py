@@ -6,6 +6,7 @@ from typing import Any
 
 import numpy as np
 
+import work_precision
 from bench_measure import MECHANISMS
 
 # The issue's targets: (key in the results, comparison, bound, what it says).
@@ -13,7 +14,6 @@ TARGETS = (
     ("model_generated_over_hand", "<=", 1.3, "model: generated / hand-written time (median of paired passes)"),
     ("model_numpy_over_generated", ">=", 300.0, "model: numpy per point / generated"),
     ("model_casadi_over_generated", ">=", 10.0, "model: CasADi VM (map) / generated"),
-    ("run_ivp_over_whole", ">=", 1000.0, "closed loop: solve_ivp / whole-run call"),
     ("run_mujoco_over_whole", ">=", 20.0, "closed loop (ideal): MuJoCo / whole-run call (median of paired runs)"),
     ("run_residual_ours_m", "<=", 1e-12, "closed loop (ideal): our loop-closure residual, m"),
     ("run_whole_ms", "<=", 20.0, "closed loop: whole-run call, ms"),
@@ -46,6 +46,9 @@ def _fmt_time(s: float | None) -> str:
 def table(r: dict[str, Any]) -> str:
     """The markdown tables: the planar rows (when measured), the spatial rows, and the targets."""
     lines = planar_table(r) if "model" in r else []
+    if "work_precision" in r:        # issue 14 §3: error against cost at equal accuracy
+        lines += ["", "work-precision, the 2 s ideal run (bench/work_precision.py):", "",
+                  *work_precision.table(r["work_precision"])]
     if r.get("spatial"):
         lines += spatial_table(r)
     lines += ["", "| target | measured | bound | met |", "|---|---:|---:|---|"]
@@ -76,7 +79,8 @@ def planar_table(r: dict[str, Any]) -> list[str]:
         ("plant step: one period, 10 RK4 substeps (C)", c["plant_step_ns"] * 1e-9, ""),
         ("2 s paper run: (a) binding whole-run call", run["whole_s"], "1×"),
         ("2 s paper run: (b) binding, Python loop per step", run["per_step_s"], f"{run['per_step_s'] / run['whole_s']:.0f}×"),
-        ("2 s paper run: (c) solve_ivp on the numpy model", run["ivp_s"], f"{run['ivp_s'] / run['whole_s']:.0f}×"),
+        ("2 s paper run: (c) solve_ivp on the numpy model (unequal accuracy: see work-precision)", run["ivp_s"],
+         f"{run['ivp_s'] / run['whole_s']:.0f}×"),
         ("2 s ideal run: binding whole-run call", run["ideal_whole_s"], "1×"),
         ("2 s ideal run: (d) MuJoCo, connect constraint, RK4, default softness", run.get("mujoco_s"),
          f"{run['mujoco_s'] / run['ideal_whole_s']:.0f}×" if run.get("mujoco_s") else run.get("mujoco_note", "")),
@@ -140,7 +144,7 @@ def spatial_table(r: dict[str, Any]) -> list[str]:
 
 
 def plots(r: dict[str, Any], out: Path) -> list[Path]:
-    """The three scaling curves into `out`."""
+    """The three scaling curves and the work-precision curves into `out`."""
     import matplotlib
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
@@ -162,6 +166,8 @@ def plots(r: dict[str, Any], out: Path) -> list[Path]:
 
     if sc is None:                  # --spatial-only: no run-scaling measurement
         return paths
+    if "work_precision" in r:
+        paths.append(work_precision.plot(r["work_precision"], out / "bench_work_precision.png"))
     fig, ax = plt.subplots(figsize=(5.5, 4))
     d, w = np.array(sc["run"]["duration_s"]), np.array(sc["run"]["wall_s"]) * 1e3
     ax.plot(d, w, "o", label="measured")

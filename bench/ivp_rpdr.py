@@ -103,8 +103,9 @@ def friction(s: Experiment, qdot: np.ndarray) -> np.ndarray:
     return b * qdot + (fc + (fs - fc) * np.exp(-r * r)) * np.tanh(qdot / f.smoothing_velocity)
 
 
-def run(exp_path: str | Path, rtol: float = RTOL, atol: float = ATOL, method: str = "RK45") -> dict:
-    """The experiment's closed loop with one solve_ivp call per control period.
+def run(exp_path: str | Path, rtol: float = RTOL, atol: float = ATOL, method: str = "RK45",
+        max_step: float = math.inf) -> dict:
+    """The experiment's closed loop with one solve_ivp call per control period (max_step: solve_ivp's).
 
     Returns t (n,), q (n, 2), qdot (n, 2), u (n, 2) sampled like the C log, wall_s
     (the loop only, not loading), nfev (right-hand-side evaluations), status ("ok" or
@@ -142,7 +143,8 @@ def run(exp_path: str | Path, rtol: float = RTOL, atol: float = ATOL, method: st
         done = k + 1
         if k + 1 < n:
             try:
-                sol = solve_ivp(rhs, (0.0, T), y, method=method, rtol=rtol, atol=atol, args=(u,))
+                sol = solve_ivp(rhs, (0.0, T), y, method=method, rtol=rtol, atol=atol, args=(u,),
+                                max_step=max_step)
             except ValueError as exc:             # the loop cannot close at a stage state
                 status = f"stopped at sample {k}: {exc}"
                 break

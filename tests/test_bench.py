@@ -52,7 +52,12 @@ def test_quick_bench_measures_every_row(tmp_path):
     sc = r["scaling"]["run"]
     assert len(sc["wall_s"]) == len(sc["duration_s"]) >= 3 and all(t > 0 for t in sc["wall_s"])
     assert all(np.isfinite([sc["slope_s_per_s"], sc["intercept_s"], sc["r2"]]))
-    assert len(r["plots"]) == 3
+    # work-precision (issue 14 §3): our curve and solve_ivp's at least, with the ratios in `ratios`
+    # (bench/work_precision.py and tests/test_bench_work_precision.py check the measurement itself)
+    wp = r["work_precision"]
+    assert {"ours", "solve_ivp"} <= set(wp["routes"]) and set(wp["at"]) == {"1e-06", "1e-09"}
+    assert "wp_solve_ivp_over_ours_1e-06" in r["ratios"] and "run_ivp_over_whole" not in r["ratios"]
+    assert len(r["plots"]) == 4 and any(p.endswith("bench_work_precision.png") for p in r["plots"])
     for p in r["plots"]:
         assert Path(p).parent == tmp_path and Path(p).stat().st_size > 10_000, p
     assert "| target | measured | bound | met |" in run.stdout
