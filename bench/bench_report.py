@@ -11,7 +11,7 @@ from bench_measure import MECHANISMS
 
 # The targets: (key in the results, comparison, bound, what it says).
 TARGETS = (
-    ("model_generated_over_hand", "<=", 1.3, "model: generated / hand-written time (median of paired passes)"),
+    ("model_generated_over_hand", "<=", 1.0, "model: generated / hand-written time (median of paired passes)"),
     ("model_numpy_over_generated", ">=", 300.0, "model: numpy per point / generated"),
     ("model_casadi_over_generated", ">=", 10.0, "model: CasADi VM (map) / generated"),
     ("run_mujoco_over_whole", ">=", 20.0, "closed loop (ideal): MuJoCo / whole-run call (median of paired runs)"),

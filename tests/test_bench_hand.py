@@ -10,10 +10,11 @@ the generated code: the model sheet's check values and the reference points.
 The worst errors are printed (visible with `pytest -s`).
 
 Rounding budget. eps = 2^-52. κ = 1/|sin(θ3 − θ4)| = a3 a4 / |det ψ_q'| ≥ 1
-measures how near a singularity a point is: ρ = ψ_q'⁻¹ [0; I] grows like κ, and
-the generated route forms det ψ_q' as the cancelling product a3 a4 (s3 c4 − c3 s4)
-(absolute rounding ~eps, so relative ~eps κ), while the hand route has it as
-√m / 2. Both routes take σ from the same closed form (the loop-closure test
+measures how near a singularity a point is: ρ = ψ_q'⁻¹ [0; I] grows like κ. The
+generated route's status (rpdr_det) forms det ψ_q' as the cancelling product
+a3 a4 (s3 c4 − c3 s4) (absolute rounding ~eps, so relative ~eps κ), while the hand
+route has it as √m / 2; since issue 14 the generated model also divides by √m / 2
+(codegen/emit/dyad_det.py), so the budgets below, written for the product, are upper bounds. Both routes take σ from the same closed form (the loop-closure test
 r2 > 0, m ≥ 0 is even the same floating-point expression), then use different
 formulas with a few dozen roundings each.
 """

@@ -17,7 +17,7 @@ from codegen.derive.derivation import Derivation, derive
 from codegen.derive.kinematics import output_exprs
 from codegen.derive.reduce import DET_PHI_P, Reduced
 from codegen.derive.sigma import Sigma
-from codegen.emit.dyad_det import matching_sign, root_product
+from codegen.emit.dyad_det import divided_model, matching_sign, root_product, root_values
 from codegen.emit.kernels3d import register_spatial
 from codegen.emit.linalg import row_major, spd_solve
 from codegen.emit.to_casadi import Translator
@@ -158,7 +158,7 @@ def register(red: Reduced, sig: Sigma) -> Registry:
 
     specs = []
     if sig.kind == "closed":
-        root_det = root_product(sig, len(mech.loops))     # det φ_p from σ's roots, when it is that (dyad_det)
+        root_det = root_product(sig, len(mech.loops))     # ±2^n det φ_p, from σ's roots (dyad_det)
         cl = closed_sigma(sig, list(kin.q), revolute, params, () if root_det is None else (root_det,))
         units, qp_full = cl.units, cl.qp_full
         angles = [i for i in red.passive if revolute[i]]
@@ -211,17 +211,14 @@ def register(red: Reduced, sig: Sigma) -> Registry:
         # σ and a model kernel in one: no (cos, sin) pairs through memory, one schedule for the compiler
         into = ca.vertcat(*qp_full) if model_angles else cl.qp_out
         fused, into_syms, into_vals = [row_major(D), Cqd, g, qdd, pivots], [qp, cs], [into, cs_vector(units)]
-        sign = None if root_det is None else matching_sign(
-            cl.q, cl.cq, [revolute[list(kin.q).index(s)] for s in sig.q], cl.reach, cl.margin, t_pose(red.det), cl.extra[0])
-        if sign is not None:   # the same model, dividing by det φ_p from σ's roots (dyad_det)
-            det_in = ca.SX.sym("det_p")
-            t_div = Translator({**inputs, det_p: det_in}, params, red.defs,
-                               trig_map([(cs[2 * i], cs[2 * i + 1]) for i in range(n_full)]), [det_p])
-            D_div = ca.reshape(t_div.matrix(red.D), n, n).T
-            D_div = ca.triu(D_div) + ca.triu(D_div, False).T     # symmetric by construction: the upper triangle
-            Cqd_div, g_div = t_div.matrix(red.Cqd), t_div.matrix(red.g)
-            fused = [row_major(D_div), Cqd_div, g_div, *spd_solve(D_div, tau - Cqd_div - g_div)]
-            into_syms, into_vals = into_syms + [det_in], into_vals + [sign * cl.extra[0]]
+        signs = None if root_det is None else matching_sign(
+            cl.q, cl.cq, [revolute[list(kin.q).index(s)] for s in sig.q], cl.reach, cl.margin, t_pose(red.det),
+            cl.extra[0], len(mech.loops))
+        if signs is not None:   # the same model, det φ_p and its reciprocal from σ's roots (dyad_det)
+            fused, det_in, inv_in = divided_model(red, inputs, params, trig_map(
+                [(cs[2 * i], cs[2 * i + 1]) for i in range(n_full)]), det_p, tau)
+            into_syms, into_vals = into_syms + [det_in, inv_in], into_vals + list(
+                root_values(cl.extra[0], signs, len(mech.loops)))
         Dq, Cq, gq, qddq, pivq = ca.substitute(fused, into_syms, into_vals)
         specs = [sp_ for sp_ in specs if sp_[0] not in ("model", "gravity", "dynamics")]   # replaced by these
         specs += fused_specs(cl, rc, t_pose(red.det), side, qd, tau, (Dq, Cq, gq, qddq, pivq))

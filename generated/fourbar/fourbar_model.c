@@ -122,7 +122,7 @@ static void fourbar__sigma_gravity(const double *q, const double *cq, double *re
     const casadi_real *arg[2] = { q, cq };
     casadi_real *res[7] = { reach, margin, qp, rc, det, side, g };
     casadi_int iw[1];
-    casadi_real w[15];
+    casadi_real w[13];
     (void)fourbar_k_sigma_gravity(arg, res, iw, w, 0);
 }
 

@@ -112,7 +112,7 @@ static void rpdr__sigma_model(const double *q, const double *cq, const double *q
     const casadi_real *arg[3] = { q, cq, qdot };
     casadi_real *res[9] = { reach, margin, qp, rc, det, side, D, Cqdot, g };
     casadi_int iw[1];
-    casadi_real w[29];
+    casadi_real w[31];
     (void)rpdr_k_sigma_model(arg, res, iw, w, 0);
 }
 
@@ -122,7 +122,7 @@ static void rpdr__sigma_gravity(const double *q, const double *cq, double *reach
     const casadi_real *arg[2] = { q, cq };
     casadi_real *res[7] = { reach, margin, qp, rc, det, side, g };
     casadi_int iw[1];
-    casadi_real w[18];
+    casadi_real w[16];
     (void)rpdr_k_sigma_gravity(arg, res, iw, w, 0);
 }
 
@@ -132,7 +132,7 @@ static void rpdr__sigma_dynamics(const double *q, const double *cq, const double
     const casadi_real *arg[4] = { q, cq, qdot, tau };
     casadi_real *res[8] = { reach, margin, qp, rc, det, side, qddot, pivots };
     casadi_int iw[1];
-    casadi_real w[27];
+    casadi_real w[30];
     (void)rpdr_k_sigma_dynamics(arg, res, iw, w, 0);
 }
 
