@@ -88,13 +88,30 @@ def divided_model(red: Reduced, inputs: dict, params: dict, trig: dict, det_p: s
     # each definition with its common factors taken out (ρ's two terms share a1 a4 / det φ_p: one product
     # of the constants and the reciprocal, then the angle difference), a few multiplications fewer
     # of the parameters' values, so that like terms merge (g's two terms in cos q1: one product)
-    defs = [(sym, sp.factor_terms(expr.xreplace(params))) for sym, expr in red.defs]
+    defs = [(sym, common_factor(expr.xreplace(params))) for sym, expr in red.defs]
     t = Translator({**inputs, det_p: det_in, 1 / det_p: inv_in}, params, defs, trig, [det_p])
     n = len(red.indep)
     D = ca.reshape(t.matrix(red.D.xreplace(params)), n, n).T
     D = ca.triu(D) + ca.triu(D, False).T
     Cqd, g = t.matrix(red.Cqd.xreplace(params)), t.matrix(red.g.xreplace(params))
     return [row_major(D), Cqd, g, *spd_solve(D, tau - Cqd - g)], det_in, inv_in
+
+
+def common_factor(expr: sp.Expr) -> sp.Expr:
+    """A sum with the factors every term shares taken out, one level deep (sympy's factor_terms recurses and
+    costs seconds on a long chain): x a/d + y a/d -> (a/d) (x + y), and a numeric coefficient shared up to its
+    sign: 2 x - 2 y -> 2 (x - y)."""
+    if not isinstance(expr, sp.Add):
+        return expr
+    split = [t.as_coeff_Mul() for t in expr.args]
+    terms = [sp.Mul.make_args(rest) for _, rest in split]
+    shared = set(terms[0]).intersection(*terms[1:])
+    c0 = abs(split[0][0])
+    scale = c0 if c0 != 0 and all(abs(c) == c0 for c, _ in split) else sp.Integer(1)
+    if not shared and scale == 1:
+        return expr
+    return scale * sp.Mul(*shared) * sp.Add(*[(c / scale) * sp.Mul(*[f for f in t if f not in shared])
+                                              for (c, _), t in zip(split, terms)])
 
 
 def root_values(roots: ca.SX, signs: tuple[int, int], n_loops: int) -> tuple[ca.SX, ca.SX]:
