@@ -191,9 +191,10 @@ static int delta__verdict(const double *reach, const double *margin, double det,
     return side >= 0.0 ? DELTA_STATUS_OK : DELTA_STATUS_WRONG_BRANCH;
 }
 
-/* After a fused kernel: the verdict on q; then, if accepted, the dependent angles (when asked for) and one
- * finiteness test of q' and the kernel's outputs, whose sum is `outputs` (a sum is finite only if every
- * term is; these are far from overflow). */
+/* After a fused kernel: the verdict on q; then, if accepted, a finiteness test of the kernel's outputs, whose
+ * sum is `outputs` (a sum is finite only if every term is; these are far from overflow), the dependent angles
+ * (when asked for) and a finiteness test of q'. The outputs are tested before the atan2 calls, so that they
+ * need not be kept across them. */
 static inline int delta__accept(const double *reach, const double *margin, double det,
         double side, int angles, const double *rc, double *qp, double outputs)
 {
@@ -201,10 +202,13 @@ static inline int delta__accept(const double *reach, const double *margin, doubl
     if (st != DELTA_STATUS_OK) {
         return st;
     }
+    if (!isfinite(outputs)) {
+        return DELTA_STATUS_NONFINITE_RESULT;
+    }
     if (angles) {
         delta__angles(rc, qp);
     }
-    return isfinite(delta__sum(qp, 12) + outputs) ? DELTA_STATUS_OK : DELTA_STATUS_NONFINITE_RESULT;
+    return isfinite(delta__sum(qp, 12)) ? DELTA_STATUS_OK : DELTA_STATUS_NONFINITE_RESULT;
 }
 
 /* sigma(q) in closed form with every check, (cos, sin) of q' and det psi_q' there. On error qp, cs and det are zero.

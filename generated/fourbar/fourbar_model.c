@@ -173,9 +173,10 @@ static int fourbar__verdict(const double *reach, const double *margin, double de
     return side >= 0.0 ? FOURBAR_STATUS_OK : FOURBAR_STATUS_WRONG_BRANCH;
 }
 
-/* After a fused kernel: the verdict on q; then, if accepted, the dependent angles (when asked for) and one
- * finiteness test of q' and the kernel's outputs, whose sum is `outputs` (a sum is finite only if every
- * term is; these are far from overflow). */
+/* After a fused kernel: the verdict on q; then, if accepted, a finiteness test of the kernel's outputs, whose
+ * sum is `outputs` (a sum is finite only if every term is; these are far from overflow), the dependent angles
+ * (when asked for) and a finiteness test of q'. The outputs are tested before the atan2 calls, so that they
+ * need not be kept across them. */
 static inline int fourbar__accept(const double *reach, const double *margin, double det,
         double side, int angles, const double *rc, double *qp, double outputs)
 {
@@ -183,10 +184,13 @@ static inline int fourbar__accept(const double *reach, const double *margin, dou
     if (st != FOURBAR_STATUS_OK) {
         return st;
     }
+    if (!isfinite(outputs)) {
+        return FOURBAR_STATUS_NONFINITE_RESULT;
+    }
     if (angles) {
         fourbar__angles(rc, qp);
     }
-    return isfinite(fourbar__sum(qp, 3) + outputs) ? FOURBAR_STATUS_OK : FOURBAR_STATUS_NONFINITE_RESULT;
+    return isfinite(fourbar__sum(qp, 3)) ? FOURBAR_STATUS_OK : FOURBAR_STATUS_NONFINITE_RESULT;
 }
 
 /* sigma(q) in closed form with every check, (cos, sin) of q' and det psi_q' there. On error qp, cs and det are zero.
