@@ -215,8 +215,11 @@ def plot(wp: dict[str, Any], path: Path) -> Path:
     fig, ax = plt.subplots(figsize=(7, 5))
     for r in wp["routes"].values():
         ax.loglog(r["cost_s"], r["error_rad"], "o-", label=r["label"])
-        for p, e, c in zip(r["param"], r["error_rad"], r["cost_s"]):
-            ax.annotate(f"{p:g}", (c, e), textcoords="offset points", xytext=(4, 4), fontsize=7)
+        stack = 0
+        for k, (p, e, c) in enumerate(zip(r["param"], r["error_rad"], r["cost_s"])):
+            near = k > 0 and abs(math.log(e / r["error_rad"][k - 1])) < 0.3 and abs(math.log(c / r["cost_s"][k - 1])) < 0.3
+            stack = stack + 1 if near else 0        # settings on one spot (solve_ivp's): labels stacked, not overprinted
+            ax.annotate(f"{p:g}", (c, e), textcoords="offset points", xytext=(4, 4 + 9 * stack), fontsize=7)
     for target in TARGETS:
         ax.axhline(target, color="0.6", lw=0.8, ls="--")
     ax.set_xlabel("wall time per 2 s run (s)")
