@@ -18,6 +18,7 @@ from codegen.derive.derivation import Derivation, derive
 from codegen.derive.kinematics import output_exprs
 from codegen.derive.reduce import DET_PHI_P, Reduced
 from codegen.derive.sigma import Sigma
+from codegen.emit.dyad_det import divided_model, matching_sign, root_product, root_values
 from codegen.emit.kernels3d import register_spatial
 from codegen.emit.linalg import row_major, spd_solve
 from codegen.emit.to_casadi import Translator
@@ -183,7 +184,8 @@ def register(red: Reduced, sig: Sigma) -> Registry:
 
     specs = []
     if sig.kind == "closed":
-        cl = closed_sigma(sig, list(kin.q), revolute, params)
+        root_det = root_product(sig, len(mech.loops))     # ±2^n det φ_p, from σ's roots (dyad_det)
+        cl = closed_sigma(sig, list(kin.q), revolute, params, () if root_det is None else (root_det,))
         units, qp_full = cl.units, cl.qp_full
         angles = [i for i in red.passive if revolute[i]]
         t_pose = Translator({s: qp_full[i] for i, s in enumerate(kin.q)}, params, red.defs, trig_map(units))
@@ -234,8 +236,16 @@ def register(red: Reduced, sig: Sigma) -> Registry:
     if sig.kind == "closed":
         # σ and a model kernel in one: no (cos, sin) pairs through memory, one schedule for the compiler
         into = ca.vertcat(*qp_full) if model_angles else cl.qp_out
-        Dq, Cq, gq, qddq, pivq = ca.substitute([row_major(D), Cqd, g, qdd, pivots], [qp, cs],
-                                               [into, cs_vector(units)])
+        fused, into_syms, into_vals = [row_major(D), Cqd, g, qdd, pivots], [qp, cs], [into, cs_vector(units)]
+        signs = None if root_det is None else matching_sign(
+            cl.q, cl.cq, [revolute[list(kin.q).index(s)] for s in sig.q], cl.reach, cl.margin, t_pose(red.det),
+            cl.extra[0], len(mech.loops))
+        if signs is not None:   # the same model, det φ_p and its reciprocal from σ's roots (dyad_det)
+            fused, det_in, inv_in = divided_model(red, inputs, params, trig_map(
+                [(cs[2 * i], cs[2 * i + 1]) for i in range(n_full)]), det_p, tau)
+            into_syms, into_vals = into_syms + [det_in, inv_in], into_vals + list(
+                root_values(cl.extra[0], signs, len(mech.loops)))
+        Dq, Cq, gq, qddq, pivq = ca.substitute(fused, into_syms, into_vals)
         specs = [sp_ for sp_ in specs if sp_[0] not in ("model", "gravity", "dynamics")]   # replaced by these
         specs += fused_specs(cl, rc, t_pose(red.det), side, qd, tau, (Dq, Cq, gq, qddq, pivq))
     if red.free.theta:

@@ -6,7 +6,11 @@
 
 #include "delta.h"
 
-/* CasADi's text is included unedited; only its unused-parameter warnings are scoped. */
+/* CasADi's text is included unedited; only its unused-parameter warnings are scoped. Its entry points are
+ * made `static inline` (through the macro CasADi puts before every one): only this file calls them, so a
+ * kernel with one caller is compiled into it, and the pointer tests on its arguments and results (constant
+ * there) and the stores of results that stay in this file fold away. */
+#define CASADI_SYMBOL_EXPORT static inline
 #if defined(__GNUC__)
 #pragma GCC diagnostic push
 #pragma GCC diagnostic ignored "-Wunused-parameter"
@@ -68,7 +72,7 @@ static void delta__sigma(const double *q, const double *cq, double *reach, doubl
     const casadi_real *arg[2] = { q, cq };
     casadi_real *res[7] = { reach, margin, qp, cs, rc, det, side };
     casadi_int iw[1];
-    casadi_real w[54];
+    casadi_real w[57];
     (void)delta_k_sigma(arg, res, iw, w, 0);
 }
 
@@ -128,7 +132,7 @@ static void delta__sigma_gravity(const double *q, const double *cq, double *reac
     const casadi_real *arg[2] = { q, cq };
     casadi_real *res[7] = { reach, margin, qp, rc, det, side, g };
     casadi_int iw[1];
-    casadi_real w[82];
+    casadi_real w[83];
     (void)delta_k_sigma_gravity(arg, res, iw, w, 0);
 }
 
@@ -197,9 +201,10 @@ static int delta__verdict(const double *reach, const double *margin, double det,
     return side >= 0.0 ? DELTA_STATUS_OK : DELTA_STATUS_WRONG_BRANCH;
 }
 
-/* After a fused kernel: the verdict on q; then, if accepted, the dependent angles (when asked for) and one
- * finiteness test of q' and the kernel's outputs, whose sum is `outputs` (a sum is finite only if every
- * term is; these are far from overflow). */
+/* After a fused kernel: the verdict on q; then, if accepted, a finiteness test of the kernel's outputs, whose
+ * sum is `outputs` (a sum is finite only if every term is; these are far from overflow), the dependent angles
+ * (when asked for) and a finiteness test of q'. The outputs are tested before the atan2 calls, so that they
+ * need not be kept across them. */
 static inline int delta__accept(const double *reach, const double *margin, double det,
         double side, int angles, const double *rc, double *qp, double outputs)
 {
@@ -207,10 +212,13 @@ static inline int delta__accept(const double *reach, const double *margin, doubl
     if (st != DELTA_STATUS_OK) {
         return st;
     }
+    if (!isfinite(outputs)) {
+        return DELTA_STATUS_NONFINITE_RESULT;
+    }
     if (angles) {
         delta__angles(rc, qp);
     }
-    return isfinite(delta__sum(qp, 12) + outputs) ? DELTA_STATUS_OK : DELTA_STATUS_NONFINITE_RESULT;
+    return isfinite(delta__sum(qp, 12)) ? DELTA_STATUS_OK : DELTA_STATUS_NONFINITE_RESULT;
 }
 
 /* sigma(q) in closed form with every check, (cos, sin) of q' and det psi_q' there. On error qp, cs and det are zero.

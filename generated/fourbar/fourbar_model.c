@@ -6,7 +6,11 @@
 
 #include "fourbar.h"
 
-/* CasADi's text is included unedited; only its unused-parameter warnings are scoped. */
+/* CasADi's text is included unedited; only its unused-parameter warnings are scoped. Its entry points are
+ * made `static inline` (through the macro CasADi puts before every one): only this file calls them, so a
+ * kernel with one caller is compiled into it, and the pointer tests on its arguments and results (constant
+ * there) and the stores of results that stay in this file fold away. */
+#define CASADI_SYMBOL_EXPORT static inline
 #if defined(__GNUC__)
 #pragma GCC diagnostic push
 #pragma GCC diagnostic ignored "-Wunused-parameter"
@@ -68,7 +72,7 @@ static void fourbar__sigma(const double *q, const double *cq, double *reach, dou
     const casadi_real *arg[2] = { q, cq };
     casadi_real *res[7] = { reach, margin, qp, cs, rc, det, side };
     casadi_int iw[1];
-    casadi_real w[12];
+    casadi_real w[13];
     (void)fourbar_k_sigma(arg, res, iw, w, 0);
 }
 
@@ -88,7 +92,7 @@ static void fourbar__coriolis(const double *qp, const double *cs, const double *
     const casadi_real *arg[3] = { qp, cs, qdot };
     casadi_real *res[1] = { C };
     casadi_int iw[1];
-    casadi_real w[18];
+    casadi_real w[17];
     (void)fourbar_k_coriolis(arg, res, iw, w, 0);
 }
 
@@ -138,7 +142,7 @@ static void fourbar__sigma_dynamics_theta(const double *q, const double *cq, con
     const casadi_real *arg[5] = { q, cq, qdot, tau, theta };
     casadi_real *res[8] = { reach, margin, qp, rc, det, side, qddot, pivots };
     casadi_int iw[1];
-    casadi_real w[30];
+    casadi_real w[32];
     (void)fourbar_k_sigma_dynamics_theta(arg, res, iw, w, 0);
 }
 
@@ -179,9 +183,10 @@ static int fourbar__verdict(const double *reach, const double *margin, double de
     return side >= 0.0 ? FOURBAR_STATUS_OK : FOURBAR_STATUS_WRONG_BRANCH;
 }
 
-/* After a fused kernel: the verdict on q; then, if accepted, the dependent angles (when asked for) and one
- * finiteness test of q' and the kernel's outputs, whose sum is `outputs` (a sum is finite only if every
- * term is; these are far from overflow). */
+/* After a fused kernel: the verdict on q; then, if accepted, a finiteness test of the kernel's outputs, whose
+ * sum is `outputs` (a sum is finite only if every term is; these are far from overflow), the dependent angles
+ * (when asked for) and a finiteness test of q'. The outputs are tested before the atan2 calls, so that they
+ * need not be kept across them. */
 static inline int fourbar__accept(const double *reach, const double *margin, double det,
         double side, int angles, const double *rc, double *qp, double outputs)
 {
@@ -189,10 +194,13 @@ static inline int fourbar__accept(const double *reach, const double *margin, dou
     if (st != FOURBAR_STATUS_OK) {
         return st;
     }
+    if (!isfinite(outputs)) {
+        return FOURBAR_STATUS_NONFINITE_RESULT;
+    }
     if (angles) {
         fourbar__angles(rc, qp);
     }
-    return isfinite(fourbar__sum(qp, 3) + outputs) ? FOURBAR_STATUS_OK : FOURBAR_STATUS_NONFINITE_RESULT;
+    return isfinite(fourbar__sum(qp, 3)) ? FOURBAR_STATUS_OK : FOURBAR_STATUS_NONFINITE_RESULT;
 }
 
 /* sigma(q) in closed form with every check, (cos, sin) of q' and det psi_q' there. On error qp, cs and det are zero.

@@ -6,7 +6,11 @@
 
 #include "rpdr.h"
 
-/* CasADi's text is included unedited; only its unused-parameter warnings are scoped. */
+/* CasADi's text is included unedited; only its unused-parameter warnings are scoped. Its entry points are
+ * made `static inline` (through the macro CasADi puts before every one): only this file calls them, so a
+ * kernel with one caller is compiled into it, and the pointer tests on its arguments and results (constant
+ * there) and the stores of results that stay in this file fold away. */
+#define CASADI_SYMBOL_EXPORT static inline
 #if defined(__GNUC__)
 #pragma GCC diagnostic push
 #pragma GCC diagnostic ignored "-Wunused-parameter"
@@ -68,7 +72,7 @@ static void rpdr__sigma(const double *q, const double *cq, double *reach, double
     const casadi_real *arg[2] = { q, cq };
     casadi_real *res[7] = { reach, margin, qp, cs, rc, det, side };
     casadi_int iw[1];
-    casadi_real w[16];
+    casadi_real w[17];
     (void)rpdr_k_sigma(arg, res, iw, w, 0);
 }
 
@@ -108,7 +112,7 @@ static void rpdr__sigma_model(const double *q, const double *cq, const double *q
     const casadi_real *arg[3] = { q, cq, qdot };
     casadi_real *res[9] = { reach, margin, qp, rc, det, side, D, Cqdot, g };
     casadi_int iw[1];
-    casadi_real w[29];
+    casadi_real w[31];
     (void)rpdr_k_sigma_model(arg, res, iw, w, 0);
 }
 
@@ -128,7 +132,7 @@ static void rpdr__sigma_dynamics(const double *q, const double *cq, const double
     const casadi_real *arg[4] = { q, cq, qdot, tau };
     casadi_real *res[8] = { reach, margin, qp, rc, det, side, qddot, pivots };
     casadi_int iw[1];
-    casadi_real w[28];
+    casadi_real w[30];
     (void)rpdr_k_sigma_dynamics(arg, res, iw, w, 0);
 }
 
@@ -138,7 +142,7 @@ static void rpdr__sigma_dynamics_theta(const double *q, const double *cq, const 
     const casadi_real *arg[5] = { q, cq, qdot, tau, theta };
     casadi_real *res[8] = { reach, margin, qp, rc, det, side, qddot, pivots };
     casadi_int iw[1];
-    casadi_real w[43];
+    casadi_real w[45];
     (void)rpdr_k_sigma_dynamics_theta(arg, res, iw, w, 0);
 }
 
@@ -181,9 +185,10 @@ static int rpdr__verdict(const double *reach, const double *margin, double det, 
     return side >= 0.0 ? RPDR_STATUS_OK : RPDR_STATUS_WRONG_BRANCH;
 }
 
-/* After a fused kernel: the verdict on q; then, if accepted, the dependent angles (when asked for) and one
- * finiteness test of q' and the kernel's outputs, whose sum is `outputs` (a sum is finite only if every
- * term is; these are far from overflow). */
+/* After a fused kernel: the verdict on q; then, if accepted, a finiteness test of the kernel's outputs, whose
+ * sum is `outputs` (a sum is finite only if every term is; these are far from overflow), the dependent angles
+ * (when asked for) and a finiteness test of q'. The outputs are tested before the atan2 calls, so that they
+ * need not be kept across them. */
 static inline int rpdr__accept(const double *reach, const double *margin, double det,
         double side, int angles, const double *rc, double *qp, double outputs)
 {
@@ -191,10 +196,13 @@ static inline int rpdr__accept(const double *reach, const double *margin, double
     if (st != RPDR_STATUS_OK) {
         return st;
     }
+    if (!isfinite(outputs)) {
+        return RPDR_STATUS_NONFINITE_RESULT;
+    }
     if (angles) {
         rpdr__angles(rc, qp);
     }
-    return isfinite(rpdr__sum(qp, 4) + outputs) ? RPDR_STATUS_OK : RPDR_STATUS_NONFINITE_RESULT;
+    return isfinite(rpdr__sum(qp, 4)) ? RPDR_STATUS_OK : RPDR_STATUS_NONFINITE_RESULT;
 }
 
 /* sigma(q) in closed form with every check, (cos, sin) of q' and det psi_q' there. On error qp, cs and det are zero.

@@ -6,7 +6,11 @@
 
 #include "slidercrank.h"
 
-/* CasADi's text is included unedited; only its unused-parameter warnings are scoped. */
+/* CasADi's text is included unedited; only its unused-parameter warnings are scoped. Its entry points are
+ * made `static inline` (through the macro CasADi puts before every one): only this file calls them, so a
+ * kernel with one caller is compiled into it, and the pointer tests on its arguments and results (constant
+ * there) and the stores of results that stay in this file fold away. */
+#define CASADI_SYMBOL_EXPORT static inline
 #if defined(__GNUC__)
 #pragma GCC diagnostic push
 #pragma GCC diagnostic ignored "-Wunused-parameter"
@@ -138,7 +142,7 @@ static void slidercrank__sigma_dynamics_theta(const double *q, const double *cq,
     const casadi_real *arg[5] = { q, cq, qdot, tau, theta };
     casadi_real *res[8] = { reach, margin, qp, rc, det, side, qddot, pivots };
     casadi_int iw[1];
-    casadi_real w[27];
+    casadi_real w[26];
     (void)slidercrank_k_sigma_dynamics_theta(arg, res, iw, w, 0);
 }
 
@@ -178,9 +182,10 @@ static int slidercrank__verdict(const double *reach, const double *margin, doubl
     return side >= 0.0 ? SLIDERCRANK_STATUS_OK : SLIDERCRANK_STATUS_WRONG_BRANCH;
 }
 
-/* After a fused kernel: the verdict on q; then, if accepted, the dependent angles (when asked for) and one
- * finiteness test of q' and the kernel's outputs, whose sum is `outputs` (a sum is finite only if every
- * term is; these are far from overflow). */
+/* After a fused kernel: the verdict on q; then, if accepted, a finiteness test of the kernel's outputs, whose
+ * sum is `outputs` (a sum is finite only if every term is; these are far from overflow), the dependent angles
+ * (when asked for) and a finiteness test of q'. The outputs are tested before the atan2 calls, so that they
+ * need not be kept across them. */
 static inline int slidercrank__accept(const double *reach, const double *margin, double det,
         double side, int angles, const double *rc, double *qp, double outputs)
 {
@@ -188,10 +193,13 @@ static inline int slidercrank__accept(const double *reach, const double *margin,
     if (st != SLIDERCRANK_STATUS_OK) {
         return st;
     }
+    if (!isfinite(outputs)) {
+        return SLIDERCRANK_STATUS_NONFINITE_RESULT;
+    }
     if (angles) {
         slidercrank__angles(rc, qp);
     }
-    return isfinite(slidercrank__sum(qp, 3) + outputs) ? SLIDERCRANK_STATUS_OK : SLIDERCRANK_STATUS_NONFINITE_RESULT;
+    return isfinite(slidercrank__sum(qp, 3)) ? SLIDERCRANK_STATUS_OK : SLIDERCRANK_STATUS_NONFINITE_RESULT;
 }
 
 /* sigma(q) in closed form with every check, (cos, sin) of q' and det psi_q' there. On error qp, cs and det are zero.
