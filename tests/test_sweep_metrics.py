@@ -132,10 +132,19 @@ def test_paper_run_against_a_plain_loop_over_its_csv(tmp_path, lib):
     print(m)
 
 
-def test_kinds_of_the_builtins_and_prismatic_refused():
+def test_kinds_of_the_builtins_and_the_band_of_a_prismatic_coordinate():
+    from codegen.pipeline import library_for
+    from codegen.runtime import simulate as runtime
     from codegen.spec import experiment
     assert independent_kinds(experiment.load(ROOT / "experiments" / "delta.toml")) == REV * 3
     stewart = experiment.load(ROOT / "experiments" / "stewart.toml")
     assert independent_kinds(stewart) == ("prismatic",) * 6
-    with pytest.raises(ValueError, match="prismatic"):
-        run_metrics(None, stewart, 1.0)          # refused before the run is read
+    run = runtime.simulate(stewart, library_for(stewart.mech))
+    band = 2e-3                                    # metres: settle_m, not settle_deg, applies to a leg
+    m = run_metrics(run, stewart, 1e-9, band)      # a revolute band of 1e-9 deg would never settle
+    e = np.abs(run.q - np.asarray(stewart.goal))
+    outside = [k for k in range(len(run.t)) if any(e[k, i] > band for i in range(6))]   # a plain loop
+    k = 0 if not outside else outside[-1] + 1
+    assert m.settled == (k < len(run.t)) and m.settled, "the Stewart run settles within 2 mm"
+    assert m.settle_time_s == run.t[k]
+    assert m.final_error_deg == max(e[-1])         # in m: the unit rule for prismatic coordinates

@@ -8,8 +8,8 @@ Unit rule: angles are reported in degrees and travels (prismatic coordinates) in
 metres, so the `_deg` metrics of a mechanism whose coordinates are all prismatic
 (the Stewart platform) are in m. A mechanism mixing revolute and prismatic
 coordinates is refused (ValueError): a maximum over degrees and metres means
-nothing. The band is given in SI per coordinate; the sweep file only has
-`settle_deg`, so a band for travels is the caller's (the issue names none).
+nothing. The band is given in SI per coordinate; the sweep file gives it as
+`settle_deg` for revolute coordinates and `settle_m` (default 1 mm) for prismatic ones.
 
 Definitions (e_k(t) = q_k(t) - goal_k):
 - within(t): |e_k(t)| <= band_k for every joint k (a NaN is never within).
@@ -35,6 +35,7 @@ import numpy as np
 
 from codegen.runtime.simulate import Run
 from codegen.spec.experiment import Experiment
+from codegen.spec.sweep import DEFAULT_SETTLE_M
 
 
 @dataclass(frozen=True)
@@ -101,14 +102,9 @@ def independent_kinds(exp: Experiment) -> tuple[str, ...]:
     return tuple(mech.coordinate_kinds[mech.coordinates.index(c)] for c in mech.independent)
 
 
-def run_metrics(run: Run, exp: Experiment, settle_deg: float) -> Metrics:
-    """The metrics of a simulated run, with the band `settle_deg` on every (revolute) coordinate.
-
-    ValueError for a mechanism with a prismatic coordinate: the sweep file has no
-    band for travels yet, and a band in degrees applied to metres would be silently wrong.
-    """
+def run_metrics(run: Run, exp: Experiment, settle_deg: float, settle_m: float = DEFAULT_SETTLE_M) -> Metrics:
+    """The metrics of a simulated run: the band `settle_deg` on a revolute coordinate, `settle_m` on a prismatic one."""
     kinds = independent_kinds(exp)
-    if "prismatic" in kinds:
-        raise ValueError(f"{exp.mechanism}: a prismatic coordinate has no settling band in degrees")
-    return metrics(run.t, run.q, run.u, run.status, exp.goal, math.radians(settle_deg), kinds,
+    band = [math.radians(settle_deg) if k == "revolute" else settle_m for k in kinds]
+    return metrics(run.t, run.q, run.u, run.status, exp.goal, band, kinds,
                    run_status=run.run_status, n_expected=run.n_expected)

@@ -140,20 +140,23 @@ def load(spec: str | Path) -> Experiment:
     return parse(read_toml(path), path.name, path.parent)
 
 
-def parse(data: dict, where: str, base_dir: Path | None = None) -> Experiment:
+def parse(data: dict, where: str, base_dir: Path | None = None,
+          mech: mechanism_mod.Mechanism | None = None) -> Experiment:
     """Validate a parsed experiment table; `where` names the file in messages.
 
     `mechanism` is a built-in name or a mechanism file, relative to `base_dir`
-    (the experiment file's folder).
+    (the experiment file's folder). `mech`, when given, is that mechanism already
+    loaded (a sweep parses thousands of variants of one file): it is used as is.
     """
     top = Table(data, where)
     mech_name = top.string("mechanism")
     if mech_name.endswith(".toml") and base_dir is not None and not Path(mech_name).is_absolute():
         mech_name = str(base_dir / mech_name)
-    try:
-        mech = mechanism_mod.load(mech_name)
-    except SpecError as exc:
-        raise SpecError(f"{where}.mechanism: {exc}") from None
+    if mech is None:
+        try:
+            mech = mechanism_mod.load(mech_name)
+        except SpecError as exc:
+            raise SpecError(f"{where}.mechanism: {exc}") from None
     n = len(mech.independent)
 
     ini = top.table("initial")

@@ -5,7 +5,9 @@ Cartesian product (in file order, the last key fastest) gives the grid points j;
 `[random]` draws `samples` runs i at every grid point, uniform in [lo, hi]. Draw i of
 grid point j uses its own generator, PCG64(SeedSequence([seed, j, i])), so a run's
 values depend only on (seed, j, i): never on which process computes it or in which
-chunk. Run r is grid point r // samples, sample r % samples.
+chunk. Run r is grid point r // samples, sample r % samples. The settling band is
+`settle_deg` (default 1 degree) on a revolute coordinate and `settle_m` (default
+0.001 m) on a prismatic one.
 
 Keys are dotted paths. An experiment key must exist in the base experiment file's
 own TOML table (a value, not a table; `mechanism` cannot be swept); a key absent
@@ -43,6 +45,7 @@ from codegen.spec.errors import SpecError
 from codegen.spec.toml_schema import MAGNITUDE_LIMIT, Table, read_toml
 
 DEFAULT_SETTLE_DEG = 1.0
+DEFAULT_SETTLE_M = 0.001                    # 1 mm: the band of a prismatic coordinate (the Stewart's legs)
 SCALE_KEYS = ("scale.mass", "scale.inertia")
 LINK_FIELDS = ("mass", "com", "inertia")
 
@@ -77,6 +80,7 @@ class Sweep:
     random: tuple[Axis, ...]
     samples: int                            # 1 without [random]
     seed: int
+    settle_m: float = DEFAULT_SETTLE_M      # the settling band of a prismatic coordinate (m)
 
     @property
     def grid_size(self) -> int:
@@ -220,6 +224,7 @@ def load(path: str | Path) -> Sweep:
     except SpecError as exc:
         raise SpecError(f"{where}.experiment: {exc}") from None
     settle = top.number("settle_deg", DEFAULT_SETTLE_DEG, positive=True)
+    settle_m = top.number("settle_m", DEFAULT_SETTLE_M, positive=True)
     mech, base_dir = exp.mech, exp_path.parent
 
     grid_t = top.table("grid")
@@ -269,7 +274,7 @@ def load(path: str | Path) -> Sweep:
             random.append(Axis(key, width, plant, (), (lo,) * k, (hi,) * k))
         rnd_t.used |= set(rnd_t.data)
     top.done()
-    return Sweep(where, exp_path, base, exp, settle, tuple(grid), tuple(random), samples, seed)
+    return Sweep(where, exp_path, base, exp, settle, tuple(grid), tuple(random), samples, seed, settle_m)
 
 
 def generator(seed: int, grid_index: int, sample: int) -> np.random.Generator:
@@ -339,7 +344,17 @@ def apply(base: dict, values: dict[str, Any]) -> tuple[dict, dict[str, Any]]:
     return table, plant
 
 
+def run_inputs(sweep: Sweep, pt: Point) -> tuple[experiment_mod.Experiment, dict[str, Any]]:
+    """(the validated experiment of one run, its plant values for `simulate.configs`).
+
+    The base experiment's mechanism is reused, not loaded again: `mechanism` cannot be swept.
+    """
+    table, plant = apply(sweep.base, pt.values)
+    exp = experiment_mod.parse(table, f"{sweep.source} run {pt.run}", sweep.experiment_path.parent,
+                               mech=sweep.experiment.mech)
+    return exp, plant
+
+
 def experiment(sweep: Sweep, pt: Point) -> experiment_mod.Experiment:
-    """The validated experiment of one run (its plant parameters are not applied: §1 does not exist yet)."""
-    table, _ = apply(sweep.base, pt.values)
-    return experiment_mod.parse(table, f"{sweep.source} run {pt.run}", sweep.experiment_path.parent)
+    """The validated experiment of one run (without its plant values: see `run_inputs`)."""
+    return run_inputs(sweep, pt)[0]
