@@ -223,9 +223,11 @@ class Summary:
 
 def _progress(total: int, initial: int, quiet: bool) -> Any:
     """The progress bar on stderr (runs done / total, runs per second); none when quiet or stderr is no terminal."""
+    import shutil
     from tqdm import tqdm
-    return tqdm(total=total, initial=initial, unit="run", file=sys.stderr, dynamic_ncols=True,
-                disable=quiet or not sys.stderr.isatty())
+    size = shutil.get_terminal_size()          # a pty of size 0 x 0 gets 80 x 24, where tqdm would draw nothing
+    return tqdm(total=total, initial=initial, unit="run", file=sys.stderr, ncols=max(40, size.columns),
+                nrows=max(2, size.lines), disable=quiet or not sys.stderr.isatty())
 
 
 def run_sweep(sweep_path: str | Path, output: str | Path, *, workers: int | None = None,
