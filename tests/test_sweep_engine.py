@@ -150,7 +150,7 @@ def dask_cluster(tmp_path):
     log = open(tmp_path / "dask.log", "w")
     try:
         procs.append(subprocess.Popen([str(dask), "scheduler", "--host", "127.0.0.1", "--port", str(port),
-                                       "--no-dashboard"], stdout=log, stderr=subprocess.STDOUT, cwd=tmp_path))
+                                       "--no-dashboard", "--dashboard-address", "127.0.0.1:0"], stdout=log, stderr=subprocess.STDOUT, cwd=tmp_path))
         deadline = time.monotonic() + 60
         while True:
             try:
@@ -160,7 +160,7 @@ def dask_cluster(tmp_path):
                 assert procs[0].poll() is None and time.monotonic() < deadline, (tmp_path / "dask.log").read_text()
                 time.sleep(0.2)
         procs.append(subprocess.Popen([str(dask), "worker", address, "--nworkers", "2", "--nthreads", "1",
-                                       "--no-dashboard", "--local-directory", str(tmp_path / "dw")],
+                                       "--no-dashboard", "--host", "127.0.0.1", "--local-directory", str(tmp_path / "dw")],
                                       stdout=log, stderr=subprocess.STDOUT, cwd=tmp_path))
         yield address
     finally:

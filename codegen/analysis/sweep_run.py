@@ -80,6 +80,7 @@ class LibraryRef:
 
 
 _LIBRARIES: dict[LibraryRef, Any] = {}     # per process: each worker loads the library once
+_CHECKED: set[tuple[int, tuple[float, ...], tuple[float, ...]]] = set()   # (library, q0, goal) valid for it
 
 
 def load_library(ref: LibraryRef) -> Any:
@@ -121,7 +122,9 @@ def run_one(sweep: sweep_mod.Sweep, pt: sweep_mod.Point, lib: Any, keep: str | N
             extras: Sequence[Any] = ()) -> dict[str, Any]:
     """One run's row: one whole-run C call, then its metrics (and extras); its CSV into `keep` if given."""
     exp, plant = sweep_mod.run_inputs(sweep, pt)
-    sim.check(exp, lib)
+    if (id(lib), exp.q0, exp.goal) not in _CHECKED:    # most sweeps keep the start and goal: checked once
+        sim.check(exp, lib)
+        _CHECKED.add((id(lib), exp.q0, exp.goal))
     c, p = sim.configs(exp, lib, plant)
     log, status, run_status = lib.simulate(c, p, exp.q0, exp.qdot0, exp.n_samples)
     if log.shape[0] == 0:
@@ -199,7 +202,8 @@ def _client(workers: int | None, scheduler: str | None) -> tuple[Any, Any]:
             raise SpecError(f"--scheduler {shown(scheduler)}: the cluster has no worker after "
                             f"{WORKER_WAIT_S} s ({exc})") from None
         return client, None
-    cluster = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True, dashboard_address=None,
+    # ":0": the scheduler's HTTP server on a free port (with None it still tries 8787, and warns when taken)
+    cluster = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True, dashboard_address=":0",
                            silence_logs=logging.ERROR)
     return Client(cluster), cluster
 
