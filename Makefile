@@ -63,7 +63,8 @@ wcet: build
 	$(PY) bench/wcet.py
 
 # Every implementation side by side (a few minutes): a markdown table, out/bench.json and the
-# scaling plots out/bench_*.png, then generation time against the DOF (out/gen_scaling.json).
+# scaling plots out/bench_*.png, then generation time against the DOF (out/gen_scaling.json),
+# then `ccgen sweep`'s throughput, 2,000 paper runs on 1 and 2 workers (out/sweep_throughput.json, ~4 min).
 # MuJoCo is an optional extra: installed here when the package
 # index has it; otherwise its row says it was not run.
 .PHONY: bench
@@ -72,6 +73,7 @@ bench: build
 	  || echo "bench: MuJoCo could not be installed; its row will say so" >&2
 	$(PY) bench/bench.py
 	$(PY) bench/gen_scaling.py
+	$(PY) bench/sweep_throughput.py
 
 # A wheel in a throwaway venv, used from an empty folder: every CLI command and the README's Python session.
 wheel-check:

@@ -80,7 +80,7 @@ class LibraryRef:
 
 
 _LIBRARIES: dict[LibraryRef, Any] = {}     # per process: each worker loads the library once
-_CHECKED: set[tuple[int, tuple[float, ...], tuple[float, ...]]] = set()   # (library, q0, goal) valid for it
+_CHECKED: set[tuple[str, tuple[float, ...], tuple[float, ...]]] = set()   # (library file, q0, goal) it can be at
 
 
 def load_library(ref: LibraryRef) -> Any:
@@ -122,9 +122,10 @@ def run_one(sweep: sweep_mod.Sweep, pt: sweep_mod.Point, lib: Any, keep: str | N
             extras: Sequence[Any] = ()) -> dict[str, Any]:
     """One run's row: one whole-run C call, then its metrics (and extras); its CSV into `keep` if given."""
     exp, plant = sweep_mod.run_inputs(sweep, pt)
-    if (id(lib), exp.q0, exp.goal) not in _CHECKED:    # most sweeps keep the start and goal: checked once
+    checked = (str(lib.path), exp.q0, exp.goal)
+    if checked not in _CHECKED:                     # most sweeps keep the start and goal: checked once
         sim.check(exp, lib)
-        _CHECKED.add((id(lib), exp.q0, exp.goal))
+        _CHECKED.add(checked)
     c, p = sim.configs(exp, lib, plant)
     log, status, run_status = lib.simulate(c, p, exp.q0, exp.qdot0, exp.n_samples)
     if log.shape[0] == 0:
