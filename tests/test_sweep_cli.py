@@ -197,3 +197,12 @@ def test_sigterm_then_rerun_gives_the_same_output(tmp_path):
     r = ccgen("sweep", "s.toml", "--output", "r.parquet", "--workers", "1", "--chunk-size", "1", cwd=tmp_path)
     assert r.returncode == 0 and f"{kept} of 12 runs already done" in r.stderr, r.stderr
     assert (tmp_path / "r.parquet").read_bytes() == (tmp_path / "ref.parquet").read_bytes()
+
+
+def test_a_goal_outside_the_workspace_is_refused_before_any_run(tmp_path):
+    """(170, 10) deg cannot be assembled (the model's NO_ASSEMBLY): refused at the start, not after run 0."""
+    (tmp_path / "s.toml").write_text(f'experiment = "{PAPER}"\n[grid]\n'
+                                     f'"controller.goal_deg" = [[30.0, 180.0], [170.0, 10.0]]\n', encoding="utf-8")
+    r = ccgen("sweep", "s.toml", "--output", "o.parquet", "--workers", "1", cwd=tmp_path)
+    assert r.returncode == 2 and "run 1: [controller].goal_deg" in r.stderr and "NO_ASSEMBLY" in r.stderr, r.stderr
+    assert len(r.stderr.strip().splitlines()) == 1 and not (tmp_path / "o.parquet.chunks").exists()

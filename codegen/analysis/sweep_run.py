@@ -26,10 +26,13 @@ from __future__ import annotations
 import logging
 import math
 import os
+import signal
 import socket
 import sys
+import threading
 import time
 from collections.abc import Callable, Iterator, Sequence
+from contextlib import contextmanager
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Protocol
@@ -118,14 +121,19 @@ def trajectory_name(run: int, n_runs: int) -> str:
     return f"run-{run:0{max(6, len(str(n_runs - 1)))}d}.csv"
 
 
-def run_one(sweep: sweep_mod.Sweep, pt: sweep_mod.Point, lib: Any, keep: str | None = None,
-            extras: Sequence[Any] = ()) -> dict[str, Any]:
-    """One run's row: one whole-run C call, then its metrics (and extras); its CSV into `keep` if given."""
-    exp, plant = sweep_mod.run_inputs(sweep, pt)
+def check_start_and_goal(exp: Any, lib: Any) -> None:
+    """simulate.check (SpecError if the start or goal is outside the workspace), once per distinct pair per process."""
     checked = (str(lib.path), exp.q0, exp.goal)
     if checked not in _CHECKED:                     # most sweeps keep the start and goal: checked once
         sim.check(exp, lib)
         _CHECKED.add(checked)
+
+
+def run_one(sweep: sweep_mod.Sweep, pt: sweep_mod.Point, lib: Any, keep: str | None = None,
+            extras: Sequence[Any] = ()) -> dict[str, Any]:
+    """One run's row: one whole-run C call, then its metrics (and extras); its CSV into `keep` if given."""
+    exp, plant = sweep_mod.run_inputs(sweep, pt)
+    check_start_and_goal(exp, lib)
     c, p = sim.configs(exp, lib, plant)
     log, status, run_status = lib.simulate(c, p, exp.q0, exp.qdot0, exp.n_samples)
     if log.shape[0] == 0:
@@ -187,6 +195,25 @@ def _on_dask(client: Any, jobs: list[Job]) -> Iterator[tuple[Job, dict[str, list
         client.cancel(list(futures))
 
 
+@contextmanager
+def _deferred_interrupts() -> Iterator[None]:
+    """Hold SIGINT and SIGTERM while a cluster starts or closes, then act on them: a half-started cluster cannot
+    be closed (its processes would be left to atexit, which fails noisily). Only in the main thread."""
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    got: list[int] = []
+    previous = {sig: signal.signal(sig, lambda signum, frame: got.append(signum))
+                for sig in (signal.SIGINT, signal.SIGTERM)}
+    try:
+        yield
+    finally:
+        for sig, handler in previous.items():
+            signal.signal(sig, handler)
+    if got:
+        raise KeyboardInterrupt
+
+
 def _client(workers: int | None, scheduler: str | None) -> tuple[Any, Any]:
     """(client, local cluster or None) for the engine asked for."""
     from distributed import Client, LocalCluster
@@ -205,7 +232,7 @@ def _client(workers: int | None, scheduler: str | None) -> tuple[Any, Any]:
         return client, None
     # ":0": the scheduler's HTTP server on a free port (with None it still tries 8787, and warns when taken)
     cluster = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True, dashboard_address=":0",
-                           silence_logs=logging.ERROR)
+                           silence_logs=logging.CRITICAL)    # a task's error is raised here, in one line
     return Client(cluster), cluster
 
 
@@ -270,6 +297,9 @@ def run_sweep(sweep_path: str | Path, output: str | Path, *, workers: int | None
         raise SpecError(f"{sweep.source}: {exp.mechanism}: {exc}") from None
     sim.check(exp, lib)
     sim.configs(exp, lib, plant)
+    if any(a.key.startswith(("initial.", "controller.goal")) for a in sweep.grid):
+        for j in range(1, sweep.grid_size):     # a start or goal outside the workspace: refused before any run
+            check_start_and_goal(sweep_mod.run_inputs(sweep, sweep_mod.point(sweep, j * sweep.samples))[0], lib)
     made = tuple(extras(sweep, lib)) if extras else ()
     cols = store.columns(sweep, tuple(c for e in made for c in e.columns))
     size = chunk_size or default_chunk_size(sweep.n_runs)
@@ -292,7 +322,8 @@ def run_sweep(sweep_path: str | Path, output: str | Path, *, workers: int | None
             results: Any = _in_process(jobs)
             client = cluster = None
         elif jobs:
-            client, cluster = _client(workers or local_cores(), scheduler)
+            with _deferred_interrupts():
+                client, cluster = _client(workers or local_cores(), scheduler)
             results = _on_dask(client, jobs)
         else:
             results, client, cluster = iter(()), None, None
@@ -303,10 +334,11 @@ def run_sweep(sweep_path: str | Path, output: str | Path, *, workers: int | None
                 done[(job.start, job.stop)] = table
                 bar.update(job.stop - job.start)
         finally:
-            if client is not None:
-                client.close()
-            if cluster is not None:
-                cluster.close()
+            with _deferred_interrupts():
+                if client is not None:
+                    client.close()
+                if cluster is not None:
+                    cluster.close()
     finally:
         bar.close()
     final = pa.concat_tables([done[k] for k in sorted(done)])
