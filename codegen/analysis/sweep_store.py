@@ -123,7 +123,8 @@ class ChunkStore:
                 tmp.unlink()         # a temporary a kill left behind: never a finished chunk
         else:
             outputs.check_output_dir(f, "chunk folder")
-            outputs.write_file(manifest, json.dumps(self.ident, indent=2, allow_nan=False) + "\n", "chunk folder manifest")
+            text = json.dumps(self.ident, indent=2, allow_nan=False) + "\n"
+            outputs.write_file(manifest, text, "chunk folder manifest")
         return self._finished()
 
     def _finished(self) -> dict[tuple[int, int], pa.Table]:
