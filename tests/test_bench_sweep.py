@@ -1,4 +1,4 @@
-"""test_bench_sweep.py - bench/sweep_throughput.py (run by `make bench`) keeps working; the speed targets are not asserted."""
+"""test_bench_sweep.py - bench/sweep_throughput.py (run by `make bench`) keeps working; its targets are not asserted."""
 from __future__ import annotations
 
 import json

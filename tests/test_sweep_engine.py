@@ -1,5 +1,5 @@
-"""test_sweep_engine.py - `ccgen sweep` on Dask: a 2-worker LocalCluster against `ccgen simulate`, engines and chunkings
-bit for bit, and an existing cluster started as `dask scheduler` / `dask worker` subprocesses."""
+"""test_sweep_engine.py - `ccgen sweep` on Dask: a 2-worker LocalCluster against `ccgen simulate`, the same bytes
+whatever the engine and chunking, and an existing cluster started as `dask scheduler` / `dask worker` subprocesses."""
 from __future__ import annotations
 
 import math
@@ -150,7 +150,8 @@ def dask_cluster(tmp_path):
     log = open(tmp_path / "dask.log", "w")
     try:
         procs.append(subprocess.Popen([str(dask), "scheduler", "--host", "127.0.0.1", "--port", str(port),
-                                       "--no-dashboard", "--dashboard-address", "127.0.0.1:0"], stdout=log, stderr=subprocess.STDOUT, cwd=tmp_path))
+                                       "--no-dashboard", "--dashboard-address", "127.0.0.1:0"],
+                                      stdout=log, stderr=subprocess.STDOUT, cwd=tmp_path))
         deadline = time.monotonic() + 60
         while True:
             try:
@@ -160,7 +161,8 @@ def dask_cluster(tmp_path):
                 assert procs[0].poll() is None and time.monotonic() < deadline, (tmp_path / "dask.log").read_text()
                 time.sleep(0.2)
         procs.append(subprocess.Popen([str(dask), "worker", address, "--nworkers", "2", "--nthreads", "1",
-                                       "--no-dashboard", "--host", "127.0.0.1", "--local-directory", str(tmp_path / "dw")],
+                                       "--no-dashboard", "--host", "127.0.0.1",
+                                       "--local-directory", str(tmp_path / "dw")],
                                       stdout=log, stderr=subprocess.STDOUT, cwd=tmp_path))
         yield address
     finally:

@@ -1,4 +1,4 @@
-"""sweep_command.py - `ccgen sweep SWEEP.toml --output RESULTS.parquet`: the command line of the sweep engine (sweep_run).
+"""sweep_command.py - `ccgen sweep SWEEP.toml --output RESULTS.parquet`: the command line of the engine (sweep_run).
 
 Exit status: 0 when every run was computed and the output written, whatever the
 runs did (an unsettled run, or one a plant error stopped, is data: `settled`
@@ -31,7 +31,7 @@ def _interrupt(signum: int, frame: Any) -> None:
 
 
 def certify_extras() -> Any:
-    """The `--certify` extras builder, `extras(sweep, lib)`, from codegen.analysis.sweep_certify; SpecError if absent."""
+    """`--certify`'s extras builder, `extras(sweep, lib)`, from codegen.analysis.sweep_certify; SpecError if absent."""
     try:
         module = importlib.import_module("codegen.analysis.sweep_certify")
     except ModuleNotFoundError as exc:
