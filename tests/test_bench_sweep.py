@@ -20,5 +20,7 @@ def test_sweep_throughput_measures_every_route(tmp_path):
     res = json.loads(out.read_text())
     assert res["runs"] == 8 and set(res["runs_per_s"]) == {"bare", "workers1", "workers2_cold", "workers2_warm"}
     assert all(v > 0 for v in res["runs_per_s"].values())
-    assert set(res["ratios"]) == {"workers2_over_workers1", "workers2_cold_over_workers1", "workers1_over_bare"}
+    assert set(res["ratios"]) == {"workers2_over_workers1", "workers2_cold_over_workers1", "workers1_over_bare",
+                                  "cpu_bare_over_workers1", "cpu_workers1_over_workers2"}
+    assert all(v > 0 for v in res["cpu_ms_per_run"].values()), "CPU time of each route, workers' included"
     assert "| ccgen sweep --workers 1 (in process) |" in r.stdout
