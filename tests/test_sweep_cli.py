@@ -100,14 +100,20 @@ def test_bad_options_exit_2(sweep_file, tmp_path, args, says):
     assert len(r.stderr.strip().splitlines()) == 1, r.stderr
 
 
-def test_certify_without_its_module_exits_2(sweep_file, tmp_path):
-    try:
-        import codegen.analysis.sweep_certify  # noqa: F401
-    except ModuleNotFoundError:
-        r = ccgen("sweep", "s.toml", "--output", "o.parquet", "--workers", "1", "--certify", cwd=tmp_path)
-        assert r.returncode == 2 and "--certify: not available" in r.stderr, r.stderr
-    else:
-        pytest.skip("sweep_certify exists: --certify is tested with it")
+def test_certify_adds_beta_and_certified_once_per_plant(tmp_path):
+    """A gain-only sweep has one plant: one β (the nominal RPDR's, 5.70 N m/rad on box D), and
+    certified exactly where kp exceeds it (sweep_certify's own tests check β against `ccgen certify`)."""
+    (tmp_path / "s.toml").write_text(f'experiment = "{PAPER}"\n[grid]\n"controller.kp" = [2.0, 10.0]\n',
+                                     encoding="utf-8")
+    r = ccgen("sweep", "s.toml", "--output", "c.csv", "--workers", "1", "--certify", cwd=tmp_path)
+    assert r.returncode == 0, r.stderr
+    assert "beta for 1 distinct plant parameter sets in" in r.stderr
+    header, *rows = (tmp_path / "c.csv").read_text(encoding="utf-8").splitlines()
+    assert header.split(",")[-2:] == ["beta", "certified"]
+    recs = [dict(zip(header.split(","), line.split(","))) for line in rows]
+    beta = float(recs[0]["beta"])
+    assert all(float(x["beta"]) == beta for x in recs) and 2.0 < beta < 10.0
+    assert [x["certified"] for x in recs] == ["false", "true"]
 
 
 def interrupted_after(monkeypatch, chunks: int) -> list[int]:

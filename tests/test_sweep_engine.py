@@ -124,6 +124,20 @@ def test_identical_across_workers_and_chunking(cluster_run, tmp_path):
     assert (tmp_path / "two7.parquet").read_bytes() == ref
 
 
+def test_plant_parameters_identical_across_engines(tmp_path):
+    """Drawn link masses and payload (run-time plant parameters) give the same bytes in process and on 2 workers,
+    and change the runs (the plant differs from the controller's model)."""
+    text = SWEEP.replace('"plant.friction.coulomb" = [0.0, 0.1]',
+                         '"scale.mass" = [0.8, 1.2]\n"payload.mass" = [0.0, 0.2]')
+    s = write_sweep(tmp_path, text)
+    run_sweep(s, tmp_path / "one.parquet", workers=1, quiet=True)
+    run_sweep(s, tmp_path / "two.parquet", workers=2, chunk_size=3, quiet=True)
+    assert (tmp_path / "one.parquet").read_bytes() == (tmp_path / "two.parquet").read_bytes()
+    rows = pq.read_table(tmp_path / "one.parquet").to_pylist()
+    assert all(0.8 <= r["scale.mass"] <= 1.2 and 0.0 <= r["payload.mass"] <= 0.2 for r in rows)
+    assert len({r["final_error_deg"] for r in rows[:4]}) == 4, "one grid point, four plants: four runs"
+
+
 def free_port() -> int:
     with socket.socket() as sock:
         sock.bind(("127.0.0.1", 0))

@@ -4,15 +4,13 @@ Exit status: 0 when every run was computed and the output written, whatever the
 runs did (an unsettled run, or one a plant error stopped, is data: `settled`
 and `worst_status` say so); 2 on bad input, before any run (the sweep file,
 the paths, the options, a chunk folder of another sweep, an unreachable
-scheduler, `--certify` where it is not available); 1 when the sweep could not
-finish (a build failure, a worker lost, an error inside a task that is not bad
-input). An interrupted sweep (Ctrl-C, SIGTERM) exits 130 and keeps its
+scheduler); 1 when the sweep could not finish (a build failure, a worker lost,
+an error inside a task that is not bad input). An interrupted sweep (Ctrl-C, SIGTERM) exits 130 and keeps its
 finished chunks: the same command resumes it.
 """
 from __future__ import annotations
 
 import argparse
-import importlib
 import signal
 import sys
 from typing import Any
@@ -30,21 +28,13 @@ def _interrupt(signum: int, frame: Any) -> None:
     raise KeyboardInterrupt      # a terminated sweep stops as an interrupted one: whole chunks kept, no temporary
 
 
-def certify_extras() -> Any:
-    """`--certify`'s extras builder, `extras(sweep, lib)`, from codegen.analysis.sweep_certify; SpecError if absent."""
-    try:
-        module = importlib.import_module("codegen.analysis.sweep_certify")
-    except ModuleNotFoundError as exc:
-        if exc.name != "codegen.analysis.sweep_certify":
-            raise
-        raise SpecError("--certify: not available in this ccgen (codegen.analysis.sweep_certify is missing)") from None
-    return module.extras
-
-
 def cmd_sweep(args: argparse.Namespace) -> int:
     from codegen.analysis.sweep_run import run_sweep
 
-    extras = certify_extras() if args.certify else None
+    from codegen.analysis import sweep_certify
+    from codegen.analysis.sweep_run import Certify
+
+    extras = (lambda sweep, lib: [Certify()]) if args.certify else None
     previous = signal.signal(signal.SIGTERM, _interrupt)
     try:
         s = run_sweep(args.sweep, args.output, workers=args.workers, scheduler=args.scheduler,
@@ -62,6 +52,11 @@ def cmd_sweep(args: argparse.Namespace) -> int:
         _say(f"sweep: {s.n_runs} runs ({done} computed, {s.resumed} resumed) in {s.seconds:.2f} s, "
              f"{s.rate:.1f} runs/s ({s.engine}); {s.settled} settled, {s.flagged} with a non-zero status; "
              f"wrote {shown(args.output)}")
+        if args.certify:
+            st = sweep_certify.stats()
+            each = f" ({st['seconds_per_set']:.2f} s each)" if st["sets"] else ""
+            _say(f"sweep: --certify computed beta for {st['sets']} distinct plant parameter sets in "
+                 f"{st['seconds']:.2f} s{each}, for {done} runs")
     return EXIT_OK
 
 

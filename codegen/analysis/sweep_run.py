@@ -19,7 +19,8 @@ thread each; `scheduler="tcp://host:port"` uses an existing cluster instead.
 Every run is computed the same way wherever it runs, so the rows are bit for
 bit the same whatever the engine, the worker count or the chunking.
 
-Extras (`Extra`) add columns per run; `--certify` is wired through one.
+Extras (`Extra`) add columns per run, computed in the client as chunks come back;
+`--certify` is one (`Certify`: sweep_certify's β, once per distinct plant).
 """
 from __future__ import annotations
 
@@ -53,18 +54,18 @@ WORKER_WAIT_S = 60        # for a --scheduler's cluster to have a worker
 
 
 class Extra(Protocol):
-    """Extra per-run columns (`--certify`'s beta and certified): built in the client, pickled to the workers.
+    """Extra per-run columns (`--certify`'s beta and certified), computed in the client as each chunk comes back.
 
     `name` goes into the chunk manifest (a resumed sweep must have the same extras);
-    `columns` are (name, kind) with kind one of sweep_store.KINDS; `values` gives
-    the row's values (None for null) for one run, in the worker.
+    `columns` are (name, kind) with kind one of sweep_store.KINDS; `values(sweep,
+    points)` gives {run: {column: value (None for null)}} for a chunk's points.
+    In the client, so a cache there (β once per distinct plant) sees every run.
     """
 
     name: str
     columns: store.Columns
 
-    def values(self, sweep: sweep_mod.Sweep, pt: sweep_mod.Point, exp: Any, plant: dict[str, Any],
-               lib: Any) -> dict[str, Any]: ...
+    def values(self, sweep: sweep_mod.Sweep, points: list[sweep_mod.Point]) -> dict[int, dict[str, Any]]: ...
 
 
 @dataclass(frozen=True)
@@ -113,7 +114,6 @@ class Job:
     start: int
     stop: int
     keep: str | None = None            # the trajectory folder, if trajectories are kept
-    extras: tuple[Any, ...] = ()
 
 
 def trajectory_name(run: int, n_runs: int) -> str:
@@ -129,9 +129,8 @@ def check_start_and_goal(exp: Any, lib: Any) -> None:
         _CHECKED.add(checked)
 
 
-def run_one(sweep: sweep_mod.Sweep, pt: sweep_mod.Point, lib: Any, keep: str | None = None,
-            extras: Sequence[Any] = ()) -> dict[str, Any]:
-    """One run's row: one whole-run C call, then its metrics (and extras); its CSV into `keep` if given."""
+def run_one(sweep: sweep_mod.Sweep, pt: sweep_mod.Point, lib: Any, keep: str | None = None) -> dict[str, Any]:
+    """One run's row: one whole-run C call, then its metrics; its CSV into `keep` if given."""
     exp, plant = sweep_mod.run_inputs(sweep, pt)
     check_start_and_goal(exp, lib)
     c, p = sim.configs(exp, lib, plant)
@@ -148,8 +147,6 @@ def run_one(sweep: sweep_mod.Sweep, pt: sweep_mod.Point, lib: Any, keep: str | N
     row = pt.row(sweep)
     row.update(settled=m.settled, settle_time_s=m.settle_time_s, overshoot_deg=m.overshoot_deg,
                peak_abs_u=m.peak_abs_u, final_error_deg=m.final_error_deg, worst_status=m.worst_status)
-    for extra in extras:
-        row.update(extra.values(sweep, pt, exp, plant, lib))
     return row
 
 
@@ -158,7 +155,7 @@ def run_chunk(job: Job) -> dict[str, list[Any]]:
     lib = load_library(job.lib)
     data: dict[str, list[Any]] = {name: [] for name, _ in job.cols}
     for pt in sweep_mod.points(job.sweep, job.start, job.stop):
-        row = run_one(job.sweep, pt, lib, job.keep, job.extras)
+        row = run_one(job.sweep, pt, lib, job.keep)
         for name, _ in job.cols:
             data[name].append(row[name])
     return data
@@ -236,6 +233,17 @@ def _client(workers: int | None, scheduler: str | None) -> tuple[Any, Any]:
     return Client(cluster), cluster
 
 
+class Certify:
+    """The `--certify` extra: beta and certified, Theorem 2.1 on each run's plant (codegen.analysis.sweep_certify)."""
+
+    name = "certify"
+    columns: store.Columns = (("beta", "float64"), ("certified", "bool"))
+
+    def values(self, sweep: sweep_mod.Sweep, points: list[sweep_mod.Point]) -> dict[int, dict[str, Any]]:
+        from codegen.analysis import sweep_certify
+        return sweep_certify.certify(sweep, points)
+
+
 @dataclass(frozen=True)
 class Summary:
     """What a finished sweep did: runs, how many were resumed from the chunk folder, time, and the outcome counts."""
@@ -302,6 +310,7 @@ def run_sweep(sweep_path: str | Path, output: str | Path, *, workers: int | None
             check_start_and_goal(sweep_mod.run_inputs(sweep, sweep_mod.point(sweep, j * sweep.samples))[0], lib)
     made = tuple(extras(sweep, lib)) if extras else ()
     cols = store.columns(sweep, tuple(c for e in made for c in e.columns))
+    task_cols = store.columns(sweep)              # what a task returns; the extras are added here
     size = chunk_size or default_chunk_size(sweep.n_runs)
     ident = store.identity(sweep_path, sweep, lib.binding.MECHANISM_DIGEST, size, cols, [e.name for e in made],
                            None if keep is None else Path(keep))
@@ -309,7 +318,7 @@ def run_sweep(sweep_path: str | Path, output: str | Path, *, workers: int | None
     done = chunks.open()
     ref = LibraryRef.of(lib)
     _LIBRARIES.setdefault(ref, lib)
-    jobs = [Job(sweep, ref, cols, a, b, None if keep is None else str(Path(keep).resolve()), made)
+    jobs = [Job(sweep, ref, task_cols, a, b, None if keep is None else str(Path(keep).resolve()))
             for a, b in plan(sweep.n_runs, size) if (a, b) not in done]
     resumed = sum(t.num_rows for t in done.values())
     if resumed:
@@ -329,6 +338,12 @@ def run_sweep(sweep_path: str | Path, output: str | Path, *, workers: int | None
             results, client, cluster = iter(()), None, None
         try:
             for job, data in results:
+                if made:
+                    pts = list(sweep_mod.points(sweep, job.start, job.stop))
+                    for extra in made:
+                        values = extra.values(sweep, pts)
+                        for name, _ in extra.columns:
+                            data[name] = [values[pt.run][name] for pt in pts]
                 table = store.to_table(cols, data)
                 chunks.write(job.start, job.stop, table)
                 done[(job.start, job.stop)] = table
