@@ -11,9 +11,9 @@ change in the machine's load hits every route alike):
   configuration, the C call and the metrics, plus the chunk files and the output;
 - workers 2, cold: `run_sweep(workers=2)`, its LocalCluster started (and closed)
   inside the timing: what `ccgen sweep --workers 2` costs end to end;
-- workers 2, warm: the same sweep on a 2-worker LocalCluster started beforehand
-  (`scheduler=` its address): cluster start-up excluded, the workers' first
-  library load included.
+- workers 2, warm: the same sweep on a 2-worker LocalCluster started just before,
+  in each repeat (`scheduler=` its address): cluster start-up excluded, the
+  workers' first library load included.
 
 Ratios: 2 workers (warm and cold) over 1 worker (targets: >= 1.7), 1 worker over
 bare (target: >= 0.9). The machine's load average is recorded before and after:
@@ -101,26 +101,27 @@ def main() -> int:
         routes = ("bare", "workers1", "workers2_cold", "workers2_warm")
         times: dict[str, list[float]] = {k: [] for k in routes}
         cpu: dict[str, list[float]] = {k: [] for k in routes if k != "workers2_cold"}
-        with LocalCluster(n_workers=2, threads_per_worker=1, processes=True, dashboard_address=":0",
-                          silence_logs=logging.ERROR) as cluster, Client(cluster) as client:
-            address = cluster.scheduler_address
-            for k in range(args.repeats):
-                print(f"sweep_throughput: repeat {k + 1} of {args.repeats} ({n} runs per route)", file=sys.stderr)
-                out = Path(tmp) / f"r{k}"
-                measured = {
-                    "bare": bare(sweep, lib),
-                    "workers1": timed(lambda: run_sweep(path, f"{out}-1.parquet", workers=1, quiet=True)),
-                    "workers2_cold": timed(lambda: run_sweep(path, f"{out}-2c.parquet", workers=2, quiet=True)),
-                    "workers2_warm": timed(lambda: run_sweep(path, f"{out}-2w.parquet", scheduler=address,
-                                                             quiet=True), client)}
-                for route, (wall, cpu_s) in measured.items():
-                    times[route].append(wall)
-                    if route in cpu:
-                        cpu[route].append(cpu_s)
-                same = {(Path(f"{out}{s}.parquet")).read_bytes() for s in ("-1", "-2c", "-2w")}
-                if len(same) != 1:
-                    print("sweep_throughput: the routes' results differ", file=sys.stderr)
-                    return 1
+        for k in range(args.repeats):
+            print(f"sweep_throughput: repeat {k + 1} of {args.repeats} ({n} runs per route)", file=sys.stderr)
+            out = Path(tmp) / f"r{k}"
+            measured = {
+                "bare": bare(sweep, lib),
+                "workers1": timed(lambda: run_sweep(path, f"{out}-1.parquet", workers=1, quiet=True)),
+                "workers2_cold": timed(lambda: run_sweep(path, f"{out}-2c.parquet", workers=2, quiet=True))}
+            # started here, not for the whole script: its threads in this process would count in the other routes
+            with LocalCluster(n_workers=2, threads_per_worker=1, processes=True, dashboard_address=":0",
+                              silence_logs=logging.ERROR) as cluster, Client(cluster) as client:
+                measured["workers2_warm"] = timed(lambda: run_sweep(path, f"{out}-2w.parquet",
+                                                                    scheduler=cluster.scheduler_address,
+                                                                    quiet=True), client)
+            for route, (wall, cpu_s) in measured.items():
+                times[route].append(wall)
+                if route in cpu:
+                    cpu[route].append(cpu_s)
+            same = {(Path(f"{out}{s}.parquet")).read_bytes() for s in ("-1", "-2c", "-2w")}
+            if len(same) != 1:
+                print("sweep_throughput: the routes' results differ", file=sys.stderr)
+                return 1
     med = {k: statistics.median(v) for k, v in times.items()}
     rate = {k: n / v for k, v in med.items()}
     cpu_med = {k: statistics.median(v) for k, v in cpu.items()}
