@@ -353,6 +353,21 @@ def _add_rt_loop(sub) -> None:
     r.set_defaults(func=cmd_rt_loop)
 
 
+# ---- import -------------------------------------------------------------------
+
+def cmd_import(args: argparse.Namespace) -> int:
+    """An MJCF model (read by MuJoCo) as a mechanism file; refusals name the element, exit 2."""
+    from codegen.files import mjcf_import
+    out = Path(args.output)
+    outputs.check_output([("--output", out)], [("MODEL.xml", args.model)])
+    text, notes = mjcf_import.convert(Path(args.model), keyframe=args.keyframe, where=out.name)
+    _atomic_write(out, lambda f: f.write(text))
+    for note in notes:
+        _say(f"ccgen import: note: {note}")
+    _say(f"ccgen import: wrote {out}")
+    return EXIT_OK
+
+
 # ---- entry point --------------------------------------------------------------
 
 class _Parser(argparse.ArgumentParser):
@@ -410,6 +425,12 @@ def parser() -> argparse.ArgumentParser:
     p.add_argument("--mechanism", metavar="NAME|FILE.toml",
                    help="the runs' mechanism: prismatic coordinates drawn in m, and its outputs' path beside")
     p.set_defaults(func=cmd_plot)
+
+    i = sub.add_parser("import", help="write a mechanism file from a MuJoCo MJCF model (hinges, slides, connects)")
+    i.add_argument("model", metavar="MODEL.xml")
+    i.add_argument("--output", required=True, metavar="MECH.toml")
+    i.add_argument("--keyframe", metavar="NAME", help="take the assembly mode from this keyframe (default: qpos0)")
+    i.set_defaults(func=cmd_import)
 
     import importlib
     from codegen.analysis import COMMANDS

@@ -1,0 +1,481 @@
+"""mjcf_import.py - `ccgen import`: a MuJoCo MJCF model, read by MuJoCo itself, as a ccgen mechanism file (TOML).
+
+MuJoCo compiles the file (defaults, classes, <include>, fromto geoms, quaternions and Euler angles mean what
+MuJoCo says), and everything is read from the compiled MjModel and one forward-kinematics pass at qpos = 0,
+where every ccgen coordinate is zero too: ccgen's q' is MuJoCo's qpos, joint for joint, in MuJoCo's order
+(a hinge's `ref` is folded into the frames, so the numbers a user sees in MuJoCo are the coordinates).
+
+- A moving body (one with joints) becomes a link in its own body frame; bodies without joints are merged into
+  the nearest moving ancestor (mass, centre of mass and inertia combined). A body with several joints becomes
+  a chain of massless frames (spatial form), or one universal joint when it has two hinges `P_1`, `P_2` at one
+  point. Mass, centre of mass and full inertia are MuJoCo's (from <inertial>, or inferred from the geoms).
+- `connect` equalities become point loops; `weld`, tendons, other equalities, ball and free joints are refused.
+- A joint driven by a force actuator (<motor>) is actuated; `armature` is its motor inertia; gravity is
+  <option gravity>. Damping, stiffness and friction loss are not part of ccgen's model: they are dropped with
+  a note.
+- Planar (every joint a hinge or slide, one per body, hinge axes parallel, slides normal to them): the planar
+  form in the plane normal to the hinges; otherwise the spatial form. The assembly mode is `[assembly]
+  reference`: qpos0, or a keyframe's qpos, with the passive joints moved to close the loops exactly.
+"""
+from __future__ import annotations
+
+import re
+import tomllib
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+import tomli_w
+
+from codegen.spec import mechanism as mechanism_mod
+from codegen.spec.errors import SpecError
+
+# Unit axes are parallel when |a x b| is below this (MuJoCo normalises axes to ~1e-16).
+PARALLEL_TOL = 1e-9
+# m: a coordinate of a point or position below this is written as 0 (the frame transforms' rounding is ~1e-17;
+# ccgen refuses non-zero lengths below a micrometre, so rounding noise must not survive).
+ZERO = 1e-12
+# m: the loops must close to this at the assembly reference (MuJoCo's rounding is ~1e-16 m).
+CLOSE_TOL = 1e-10
+# Relative singular-value floor of the loop Jacobian's passive columns: below it a direction is free.
+RANK_TOL = 1e-9
+
+
+@dataclass
+class Link:
+    name: str
+    body: int                     # MuJoCo body id whose frame this link's frame is (at q = 0)
+    joints: tuple[int, ...]       # MuJoCo joint ids: one, or two for a universal joint
+    parent: "Link | None"
+    massive: bool                 # carries the body's mass (the last link of its body)
+    points: dict[str, np.ndarray] = field(default_factory=dict)   # world positions at q = 0
+
+
+def _name(m, obj, i: int) -> str:
+    import mujoco
+    return mujoco.mj_id2name(m, obj, i) or ""
+
+
+class _Names:
+    """C identifiers for MuJoCo names: invalid characters become _, clashes get a suffix; renames are noted."""
+
+    def __init__(self, notes: list[str]) -> None:
+        self.used: set[str] = {"base"}
+        self.notes = notes
+
+    def take(self, raw: str, fallback: str, what: str) -> str:
+        s = re.sub(r"[^A-Za-z0-9_]", "_", raw).lstrip("_") or fallback
+        if s[0].isdigit():
+            s = f"{fallback.rstrip('0123456789')}_{s}"
+        try:
+            mechanism_mod.check_identifier(s, what)
+        except SpecError:
+            s += "_"
+        base, k = s, 2
+        while s in self.used:
+            s, k = f"{base}_{k}", k + 1
+        self.used.add(s)
+        if raw and s != raw:
+            self.notes.append(f"{what} {raw!r} is called {s!r} (a C identifier, unique in the mechanism)")
+        return s
+
+
+def _load(path: Path):
+    import mujoco
+    try:
+        return mujoco.MjModel.from_xml_path(str(path))
+    except ValueError as exc:
+        raise SpecError(f"{path.name}: MuJoCo cannot load it: {' '.join(str(exc).split())}") from None
+
+
+def _loops(m, where: str, notes: list[str]) -> list[tuple[str, int, np.ndarray, int, np.ndarray]]:
+    """(name, body1, anchor in body1, body2, anchor in body2) of every active connect; refuses other equalities."""
+    import mujoco
+    out = []
+    for i in range(m.neq):
+        nm, kind = _name(m, mujoco.mjtObj.mjOBJ_EQUALITY, i), int(m.eq_type[i])
+        label = f"equality {nm!r}" if nm else f"equality #{i + 1}"
+        if kind == mujoco.mjtEq.mjEQ_WELD:
+            raise SpecError(f"{where}: {label} (weld): weld (frame) closures are not imported: ccgen parses "
+                            "spatial frame loops but cannot derive their dynamics yet; close the loop with "
+                            "connect equalities (cut spherical joints)")
+        if kind != mujoco.mjtEq.mjEQ_CONNECT:
+            raise SpecError(f"{where}: {label} ({mujoco.mjtEq(kind).name[5:].lower()}): only connect equalities "
+                            "become loop closures")
+        if not m.eq_active0[i]:
+            notes.append(f"{label} is inactive in the model (active=\"false\"): not imported as a loop")
+            continue
+        o1, o2 = int(m.eq_obj1id[i]), int(m.eq_obj2id[i])
+        if int(m.eq_objtype[i]) == mujoco.mjtObj.mjOBJ_SITE:
+            out.append((nm, int(m.site_bodyid[o1]), m.site_pos[o1].copy(), int(m.site_bodyid[o2]),
+                        m.site_pos[o2].copy()))
+        else:
+            out.append((nm, o1, m.eq_data[i, 0:3].copy(), o2, m.eq_data[i, 3:6].copy()))
+    return out
+
+
+def _actuated(m, where: str) -> set[int]:
+    """Joint ids driven by a force actuator; refuses servos, dynamic actuators and non-joint transmissions."""
+    import mujoco
+    out = set()
+    for a in range(m.nu):
+        nm = _name(m, mujoco.mjtObj.mjOBJ_ACTUATOR, a) or f"#{a + 1}"
+        if int(m.actuator_trntype[a]) not in (mujoco.mjtTrn.mjTRN_JOINT, mujoco.mjtTrn.mjTRN_JOINTINPARENT):
+            raise SpecError(f"{where}: actuator {nm!r}: it drives a "
+                            f"{mujoco.mjtTrn(int(m.actuator_trntype[a])).name[6:].lower()}, not a joint")
+        if (int(m.actuator_dyntype[a]) != mujoco.mjtDyn.mjDYN_NONE
+                or int(m.actuator_gaintype[a]) != mujoco.mjtGain.mjGAIN_FIXED
+                or int(m.actuator_biastype[a]) != mujoco.mjtBias.mjBIAS_NONE):
+            raise SpecError(f"{where}: actuator {nm!r} is not a <motor> (a servo or an actuator with dynamics): "
+                            "ccgen's actuated joints take a force or torque")
+        out.add(int(m.actuator_trnid[a, 0]))
+    return out
+
+
+def _owner(m, b: int) -> int:
+    """The nearest ancestor-or-self of body b that has joints (0: fixed to the world)."""
+    while b and not m.body_jntnum[b]:
+        b = int(m.body_parentid[b])
+    return b
+
+
+def _path(m, b: int) -> list[int]:
+    out = []
+    while b:
+        out.append(b)
+        b = int(m.body_parentid[b])
+    return out
+
+
+def _in_loop(m, b: int, loops) -> bool:
+    """Whether body b's joints lie on a loop (between a connect's body and the two sides' common ancestor)."""
+    for _, b1, _, b2, _ in loops:
+        p1, p2 = _path(m, b1), _path(m, b2)
+        if (b in p1) != (b in p2):
+            return True
+    return False
+
+
+def _universal(m, b: int) -> bool:
+    """A body with two hinges at one point, non-parallel, named P_1 and P_2, and no armature: ccgen's universal."""
+    import mujoco
+    if m.body_jntnum[b] != 2:
+        return False
+    j1, j2 = int(m.body_jntadr[b]), int(m.body_jntadr[b]) + 1
+    n1, n2 = _name(m, mujoco.mjtObj.mjOBJ_JOINT, j1), _name(m, mujoco.mjtObj.mjOBJ_JOINT, j2)
+    hinge = mujoco.mjtJoint.mjJNT_HINGE
+    return (m.jnt_type[j1] == hinge and m.jnt_type[j2] == hinge and n1.endswith("_1") and n2 == n1[:-2] + "_2"
+            and float(np.max(np.abs(m.jnt_pos[j1] - m.jnt_pos[j2]))) <= ZERO
+            and float(np.linalg.norm(np.cross(m.jnt_axis[j1], m.jnt_axis[j2]))) > 1e-6
+            and m.dof_armature[m.jnt_dofadr[j1]] == 0 and m.dof_armature[m.jnt_dofadr[j2]] == 0)
+
+
+def _clean(v) -> list[float]:
+    return [0.0 if abs(float(x)) < ZERO else float(x) for x in v]
+
+
+def _mass(m, d, bodies: list[int], R: np.ndarray, o: np.ndarray) -> tuple[float, np.ndarray, np.ndarray]:
+    """Mass, centre of mass and inertia about it (link axes R, origin o) of the bodies together, at q = 0."""
+    mass = float(sum(m.body_mass[b] for b in bodies))
+    if mass == 0.0:
+        return 0.0, np.zeros(3), np.zeros((3, 3))
+    c = sum(m.body_mass[b] * d.xipos[b] for b in bodies) / mass
+    I = np.zeros((3, 3))
+    for b in bodies:
+        Rb = d.ximat[b].reshape(3, 3)
+        r = d.xipos[b] - c
+        I += Rb @ np.diag(m.body_inertia[b]) @ Rb.T + m.body_mass[b] * (r @ r * np.eye(3) - np.outer(r, r))
+    I = R.T @ I @ R
+    return mass, R.T @ (c - o), 0.5 * (I + I.T)
+
+
+def _reference(m, loops, actuated: list[int], q0: np.ndarray, where: str, what: str, notes: list[str]):
+    """q0 with the passive joints moved (least squares on MuJoCo's kinematics) so that every loop closes."""
+    import mujoco
+    from scipy.optimize import least_squares
+    d = mujoco.MjData(m)
+    passive = [j for j in range(m.njnt) if j not in actuated]
+
+    def residual(p):
+        q = q0.copy()
+        q[passive] = p
+        d.qpos[:] = q
+        mujoco.mj_kinematics(m, d)
+        return np.concatenate([d.xpos[b1] + d.xmat[b1].reshape(3, 3) @ a1 - d.xpos[b2] - d.xmat[b2].reshape(3, 3) @ a2
+                               for _, b1, a1, b2, a2 in loops]) if loops else np.zeros(0)
+
+    r = residual(q0[passive])
+    q = q0.copy()
+    if loops and passive and float(np.max(np.abs(r))) > ZERO:
+        sol = least_squares(residual, q0[passive], xtol=1e-15, ftol=1e-15, gtol=1e-15, method="lm")
+        q[passive] = sol.x
+        r = residual(sol.x)
+        notes.append(f"{what} does not close the loops exactly; the passive joints were moved by up to "
+                     f"{float(np.max(np.abs(sol.x - q0[passive]))):.3g} to close them")
+    if loops and float(np.max(np.abs(r))) > CLOSE_TOL:
+        raise SpecError(f"{where}: the loops cannot be closed near {what} (max residual "
+                        f"{float(np.max(np.abs(r))):.3g} m with the actuated joints held): it gives no assembly mode")
+    return q
+
+
+def _check_determined(m, loops, actuated, q, rows: np.ndarray, where: str) -> None:
+    """Every passive joint is fixed by the loops (rank of the loop Jacobian's passive columns), and the loops
+    leave exactly one degree of freedom per actuated joint."""
+    import mujoco
+    d = mujoco.MjData(m)
+    d.qpos[:] = q
+    mujoco.mj_kinematics(m, d)
+    mujoco.mj_comPos(m, d)
+    blocks = []
+    for _, b1, a1, b2, a2 in loops:
+        J = []
+        for b, a in ((b1, a1), (b2, a2)):
+            jp = np.zeros((3, m.nv))
+            mujoco.mj_jac(m, d, jp, None, d.xpos[b] + d.xmat[b].reshape(3, 3) @ a, b)
+            J.append(jp)
+        blocks.append(rows @ (J[0] - J[1]))
+    E = np.vstack(blocks) if blocks else np.zeros((0, m.nv))
+    passive = [j for j in range(m.njnt) if j not in actuated]
+    jname = lambda j: _name(m, mujoco.mjtObj.mjOBJ_JOINT, j) or f"#{j + 1}"     # noqa: E731
+    Ep = E[:, [int(m.jnt_dofadr[j]) for j in passive]]
+    if passive:
+        u, s, vt = np.linalg.svd(Ep) if Ep.size else (None, np.zeros(0), np.eye(len(passive)))
+        floor = RANK_TOL * max(float(s[0]) if s.size else 0.0, 1e-300)
+        free = len(passive) - int(np.sum(s > floor))
+        if free:
+            v = vt[-1]
+            j = passive[int(np.argmax(np.abs(v)))]
+            raise SpecError(f"{where}: joint {jname(j)!r} is neither actuated nor fixed by a loop: nothing makes "
+                            "it well-defined (drive it with a <motor>, or close a loop through it)")
+    if E.shape[0] != len(passive):
+        raise SpecError(f"{where}: the {len(loops)} connect equalities give {E.shape[0]} loop equations for "
+                        f"{len(passive)} passive joints: ccgen needs exactly one equation per passive coordinate "
+                        f"(one degree of freedom per actuated joint, {len(actuated)} here)")
+
+
+def _plane(m, d, moving: list[int], loops, where: str) -> np.ndarray | None:
+    """The hinges' common unit axis n when the model is planar (else None); refuses hinges turning both ways."""
+    import mujoco
+    if any(m.body_jntnum[b] > 1 for b in moving):
+        return None
+    hinges = [j for j in range(m.njnt) if m.jnt_type[j] == mujoco.mjtJoint.mjJNT_HINGE]
+    if not hinges:
+        return None
+    n = d.xaxis[hinges[0]] / np.linalg.norm(d.xaxis[hinges[0]])
+    if any(np.linalg.norm(np.cross(d.xaxis[j], n)) > PARALLEL_TOL for j in hinges):
+        return None
+    if any(abs(d.xaxis[j] @ n) > PARALLEL_TOL for j in range(m.njnt) if j not in hinges):
+        return None
+    flipped = [j for j in hinges if d.xaxis[j] @ n < 0]
+    if flipped and loops:
+        a, b = (_name(m, mujoco.mjtObj.mjOBJ_JOINT, j) for j in (flipped[0], hinges[0]))
+        raise SpecError(f"{where}: joint {a!r} turns about the opposite axis to joint {b!r}: the mechanism is "
+                        "planar, and ccgen's planar angles all turn one way; reverse the axis (and the sign of "
+                        "its angle)")
+    return None if flipped else n
+
+
+def _basis(n: np.ndarray) -> np.ndarray:
+    """Columns e1, e2, n: a right-handed frame with e1 the world axis most normal to n, projected."""
+    k = int(np.argmin(np.abs(n)))
+    e1 = np.eye(3)[k] - n[k] * n
+    e1 /= np.linalg.norm(e1)
+    return np.column_stack([e1, np.cross(n, e1), n])
+
+
+def _model_name(m, fallback: str) -> str:
+    raw = bytes(m.names[:list(m.names).index(0)]).decode(errors="replace")
+    return fallback if raw in ("", "MuJoCo Model") else raw
+
+
+def convert(path: Path | str, keyframe: str | None = None, where: str = "mechanism.toml") -> tuple[str, list[str]]:
+    """The mechanism file (TOML text, checked by ccgen's own parser as `where`) for the MJCF at `path`, and
+    notes on what was renamed, adjusted or left out. Raises SpecError naming the element for what it refuses."""
+    import mujoco
+    path = Path(path)
+    src, notes = path.name, []
+    m = _load(path)
+    J = mujoco.mjtObj.mjOBJ_JOINT
+    if m.ntendon:
+        raise SpecError(f"{src}: tendon {_name(m, mujoco.mjtObj.mjOBJ_TENDON, 0) or '#1'!r}: tendons are not "
+                        "imported (ccgen closes loops with connect equalities only)")
+    loops = _loops(m, src, notes)
+    for j in range(m.njnt):
+        if m.jnt_type[j] in (mujoco.mjtJoint.mjJNT_FREE, mujoco.mjtJoint.mjJNT_BALL):
+            kind = "free" if m.jnt_type[j] == mujoco.mjtJoint.mjJNT_FREE else "ball"
+            inside = " is inside a loop" if _in_loop(m, int(m.jnt_bodyid[j]), loops) else ""
+            raise SpecError(f"{src}: joint {_name(m, J, j) or f'#{j + 1}'!r} ({kind}){inside}: ccgen imports hinge "
+                            "and slide joints only (cut a spherical joint of a loop with a connect equality)")
+    if not m.njnt:
+        raise SpecError(f"{src}: the model has no joints: nothing moves")
+    actuated = sorted(_actuated(m, src))
+    for nm, b1, _, b2, _ in loops:
+        for b in (b1, b2):
+            if not _owner(m, b):
+                raise SpecError(f"{src}: equality {nm!r}: body {_name(m, mujoco.mjtObj.mjOBJ_BODY, b)!r} is fixed to "
+                                "the world: ccgen's loops join two moving links (give the fixed side a joint)")
+        if _owner(m, b1) == _owner(m, b2):
+            raise SpecError(f"{src}: equality {nm!r} joins a body to itself")
+    if keyframe is None:
+        q0, what = m.qpos0.copy(), "qpos0"
+    else:
+        keys = [_name(m, mujoco.mjtObj.mjOBJ_KEY, k) for k in range(m.nkey)]
+        if keyframe not in keys:
+            raise SpecError(f"{src}: keyframe {keyframe!r}: no such keyframe (the model has "
+                            f"{', '.join(repr(k) for k in keys if k) or 'no named keyframes'})")
+        q0, what = m.key_qpos[keys.index(keyframe)].copy(), f"keyframe {keyframe!r}"
+    for label, values in (("damping", m.dof_damping), ("friction loss", m.dof_frictionloss),
+                          ("stiffness", m.jnt_stiffness)):
+        if np.any(values):
+            notes.append(f"{label} of joint(s) {', '.join(_name(m, J, j) for j in range(m.njnt) if values[j])} "
+                         "is not part of ccgen's model: left out")
+    if np.any(m.jnt_limited):
+        notes.append("joint ranges (limits) are not part of ccgen's model: left out")
+    if np.any(m.actuator_gear[:, 0] != 1.0):
+        notes.append("actuator gear is not imported: ccgen's inputs are the joints' torques and forces")
+
+    d = mujoco.MjData(m)
+    d.qpos[:] = 0.0
+    mujoco.mj_kinematics(m, d)
+    moving = [b for b in range(1, m.nbody) if m.body_jntnum[b]]
+    n = _plane(m, d, moving, loops, src)
+    E = _basis(n) if n is not None else np.eye(3)
+    for nm, b1, a1, b2, a2 in loops:
+        gap = (d.xpos[b1] + d.xmat[b1].reshape(3, 3) @ a1 - d.xpos[b2] - d.xmat[b2].reshape(3, 3) @ a2)
+        if n is not None and abs(gap @ n) > CLOSE_TOL:
+            raise SpecError(f"{src}: equality {nm!r}: its anchors are {abs(gap @ n):.3g} m apart along the hinge "
+                            "axes, so the loop can never close in the plane of motion")
+    qref = _reference(m, loops, actuated, q0, src, what, notes)
+    _check_determined(m, loops, actuated, qref, E[:, :2].T if n is not None else np.eye(3), src)
+
+    names = _Names(notes)
+    univ = {b for b in moving if n is None and _universal(m, b)}
+    coord = {}
+    for j in range(m.njnt):
+        raw = _name(m, J, j)
+        b = int(m.jnt_bodyid[j])
+        if b in univ:
+            if j == m.body_jntadr[b]:
+                coord[j] = names.take(raw[:-2], f"u{j + 1}", "joint")
+                names.used |= {f"{coord[j]}_1", f"{coord[j]}_2"}
+        else:
+            coord[j] = names.take(raw, f"j{j + 1}", "joint")
+    mech_name = names.take(_model_name(m, Path(where).stem), "imported", "model")
+    links: list[Link] = []
+    last: dict[int, Link] = {}
+    for b in moving:
+        js = list(range(int(m.body_jntadr[b]), int(m.body_jntadr[b] + m.body_jntnum[b])))
+        groups = [tuple(js)] if b in univ else [(j,) for j in js]
+        parent = last.get(_owner(m, int(m.body_parentid[b])))
+        bname = _name(m, mujoco.mjtObj.mjOBJ_BODY, b)
+        for k, g in enumerate(groups):
+            final = k == len(groups) - 1
+            raw = bname if final else f"{bname or f'body{b}'}_{_name(m, J, g[0]) or g[0]}"
+            parent = Link(names.take(raw, f"body{b}", "body"), b, g, parent, final)
+            links.append(parent)
+        last[b] = parent
+    points = _Names([])
+    points.used |= {"joint", "tip", "com"}
+    pnames = [points.take(nm, f"loop{i + 1}", "equality") for i, (nm, *_) in enumerate(loops)]
+    for p, (_, b1, a1, b2, a2) in zip(pnames, loops):
+        for b, a in ((b1, a1), (b2, a2)):
+            last[_owner(m, b)].points[p] = d.xpos[b] + d.xmat[b].reshape(3, 3) @ a
+    data = (_planar if n is not None else _spatial)(m, d, links, actuated, coord, E, points)
+    data["gravity"] = _clean(m.opt.gravity @ E)[:2] if n is not None else _clean(m.opt.gravity)
+    if n is not None and abs(m.opt.gravity @ n) > 0:
+        notes.append("gravity's component along the hinge axes does no work in the plane of motion: left out")
+    data["loop"] = [{"a": f"{last[_owner(m, b1)].name}.{p}", "b": f"{last[_owner(m, b2)].name}.{p}"}
+                    for p, (_, b1, _, b2, _) in zip(pnames, loops)]
+    data["assembly"] = {"reference": [float(qref[m.jnt_qposadr[j]]) for j in range(m.njnt)]}
+    head = {"name": mech_name, "description": f"imported from {src} by ccgen import (MuJoCo {mujoco.__version__})"}
+    if n is None:
+        head["dimension"] = 3
+    text = (f"# {head['description']}; the assembly mode is that of {what}.\n"
+            "# ccgen's coordinates are MuJoCo's qpos, joint for joint. SI units.\n"
+            + tomli_w.dumps({**head, **data}))
+    mechanism_mod.parse(tomllib.loads(text), where)
+    return text, notes
+
+
+def _members(m, links: list[Link]) -> dict[str, list[int]]:
+    """The bodies whose mass each massive link carries: its body and the jointless bodies fixed to it."""
+    return {L.name: [c for c in range(1, m.nbody) if _owner(m, c) == L.body] for L in links if L.massive}
+
+
+def _rows(R: np.ndarray, tol: float = 1e-15) -> list[list[float]]:
+    return [[0.0 if abs(float(x)) < tol else float(x) for x in r] for r in R]
+
+
+def _spatial(m, d, links: list[Link], actuated, coord, E, points: _Names) -> dict:
+    """The spatial form: every link frame is its body's frame at q = 0."""
+    import mujoco
+    members = _members(m, links)
+    out_links, out_joints = [], []
+    frame = lambda L: (np.eye(3), np.zeros(3)) if L is None else (d.xmat[L.body].reshape(3, 3), d.xpos[L.body])  # noqa: E731
+    for L in links:
+        R, o = frame(L)
+        entry: dict = {"name": L.name}
+        if L.massive:
+            mass, com, inertia = _mass(m, d, members[L.name], R, o)
+            entry.update(mass=mass, com=_clean(com), inertia=[[float(x) for x in r] for r in inertia])
+        else:
+            entry["mass"] = 0.0
+        if L.points:
+            entry["points"] = {p: _clean(R.T @ (x - o)) for p, x in L.points.items()}
+        out_links.append(entry)
+        Rp, op = frame(L.parent)
+        j = L.joints[0]
+        joint = {"name": coord[j], "link": L.name, "parent": L.parent.name if L.parent else "base",
+                 "position": _clean(Rp.T @ (d.xanchor[j] - op)), "orientation": _rows(Rp.T @ R),
+                 "child_position": _clean(m.jnt_pos[j])}
+        if len(L.joints) == 2:
+            joint.update(kind="universal", axes=[_clean(Rp.T @ d.xaxis[k]) for k in L.joints],
+                         actuated=bool(set(L.joints) & set(actuated)))
+            if bool(L.joints[0] in actuated) != bool(L.joints[1] in actuated):
+                raise SpecError(f"joint {coord[j]!r}: a universal joint is actuated in both coordinates or neither")
+        else:
+            joint.update(kind="revolute" if m.jnt_type[j] == mujoco.mjtJoint.mjJNT_HINGE else "prismatic",
+                         axis=_clean(Rp.T @ d.xaxis[j]), actuated=j in actuated)
+            if m.dof_armature[m.jnt_dofadr[j]]:
+                joint["motor_inertia"] = float(m.dof_armature[m.jnt_dofadr[j]])
+        out_joints.append(joint)
+    return {"link": out_links, "joint": out_joints}
+
+
+def _planar(m, d, links: list[Link], actuated, coord, E, points: _Names) -> dict:
+    """The planar form in the plane (E[:, 0], E[:, 1]): at q = 0 every link frame has the base's axes, its
+    origin at its joint (a hinge's anchor, a slide body's origin)."""
+    import mujoco
+    members = _members(m, links)
+    n = E[:, 2]
+    origin = {}
+    for L in links:
+        j = L.joints[0]
+        origin[L.name] = d.xanchor[j] if m.jnt_type[j] == mujoco.mjtJoint.mjJNT_HINGE else d.xpos[L.body]
+    plane = lambda v: _clean(E[:, :2].T @ v)   # noqa: E731
+    out_links, out_joints = [], []
+    for L in links:
+        o = origin[L.name]
+        mass, com, inertia = _mass(m, d, members[L.name], E, o)
+        out_links.append({"name": L.name, "mass": mass, "com": _clean(com[:2]), "inertia": float(inertia[2, 2]),
+                          "points": {p: plane(x - o) for p, x in L.points.items()}})
+    for L in links:
+        j = L.joints[0]
+        joint: dict = {"name": coord[j], "link": L.name, "parent": L.parent.name if L.parent else "base"}
+        if L.parent is None:
+            joint["position"] = plane(origin[L.name])
+        else:
+            at = points.take(f"{L.name}_joint", "at", "point")
+            next(e for e in out_links if e["name"] == L.parent.name)["points"][at] = plane(
+                origin[L.name] - origin[L.parent.name])
+            joint["at"] = at
+        if m.jnt_type[j] == mujoco.mjtJoint.mjJNT_SLIDE:
+            joint.update(kind="prismatic", axis=plane(d.xaxis[j]))
+        joint["actuated"] = j in actuated
+        if m.dof_armature[m.jnt_dofadr[j]]:
+            joint["motor_inertia"] = float(m.dof_armature[m.jnt_dofadr[j]])
+        out_joints.append(joint)
+    for e in out_links:
+        if not e["points"]:
+            del e["points"]
+    return {"link": out_links, "joint": out_joints}
