@@ -224,3 +224,64 @@ def test_cli_writes_the_file(tmp_path):
     assert r.returncode == 0, r.stderr
     m = mujoco.MjModel.from_xml_path(str(out))
     assert m.nkey == 1 and m.nu == 2
+
+
+def _mujoco_closed_loop(exp, model, substeps: int = 10) -> np.ndarray:
+    """The experiment in MuJoCo on the exported model: the generated controller (through the binding) at
+    its rate, u held over MuJoCo's substeps (RK4, the exported stiff connect); the plant's joint friction
+    (viscous + Coulomb/Stribeck, codegen's formula) as a passive force, so RK4 evaluates it at every stage.
+    Returns q (N, n) at the control instants, as `ccgen simulate` logs them."""
+    from codegen.runtime import simulate as runs
+    mech = exp.mech
+    m = mujoco.MjModel.from_xml_string(mx.to_xml(mech))
+    m.opt.timestep = exp.period_s / substeps
+    d = mujoco.MjData(m)
+    ind = [mech.coordinates.index(c) for c in mech.independent]
+    qadr = np.array([int(m.joint(c).qposadr[0]) for c in mech.coordinates])
+    qa, va = qadr[ind], np.array([int(m.joint(c).dofadr[0]) for c in mech.independent])
+    act = np.array([m.actuator(c).id for c in mech.independent])
+    f = exp.friction
+    b, fc, fs = (np.asarray(x, float) for x in (f.viscous, f.coulomb, f.static))
+
+    def friction(m_, d_):
+        v = d_.qvel[va]
+        r = v / f.stribeck_velocity
+        d_.qfrc_passive[va] -= b * v + (fc + (fs - fc) * np.exp(-r * r)) * np.tanh(v / f.smoothing_velocity)
+
+    qp0, st = model.sigma(np.asarray(exp.q0, float)[None, :])
+    assert st[0] == 0 and not np.any(exp.qdot0)      # at rest: qvel = ρ q̇ = 0
+    d.qpos[qadr] = qp0[0]
+    ctrl = model.library.controller(runs.configs(exp, model.library)[0])
+    n = int(round(exp.duration_s / exp.period_s)) + 1
+    out = np.zeros((n, len(ind)))
+    mujoco.set_mjcb_passive(friction)
+    try:
+        for i in range(n):
+            out[i] = d.qpos[qa]
+            if i == n - 1:
+                break
+            u, status = ctrl.step(d.qpos[qa].copy(), d.qvel[va].copy())
+            assert status == 0
+            d.ctrl[act] = u
+            for _ in range(substeps):
+                mujoco.mj_step(m, d)
+    finally:
+        mujoco.set_mjcb_passive(None)
+    return out
+
+
+def test_mujoco_runs_the_paper_experiment_like_ccgen_simulate():
+    # experiments/paper.toml (filtered velocity from an 8000-count encoder, Coulomb feed-forward, Stribeck
+    # friction in the plant) in MuJoCo on the exported RPDR against `ccgen simulate`'s run. The issue's bound
+    # is 1e-3 rad; measured 1.1e-8 rad (2026-12-15): MuJoCo's stiff connect (solref 0.0002 1, impedance
+    # 0.9999) and its RK4 at 1e-4 s follow the rigid reduced model to that level over the 2 s.
+    exp = api.load_experiment(ROOT / "experiments" / "paper.toml")
+    model = api.build(exp.mech)
+    ref = api.simulate(exp, model)
+    q = _mujoco_closed_loop(exp, model)
+    assert q.shape == ref.q.shape
+    err = float(np.abs(q - ref.q).max())
+    print(f"paper.toml: MuJoCo on the exported RPDR vs ccgen simulate, max |dq| = {err:.2e} rad")
+    assert err <= 1e-3
+    # and the run did something: it moved from q0 to within 0.5 deg of the goal
+    assert np.abs(q[-1] - np.asarray(exp.goal)).max() < np.radians(0.5) < np.abs(q[0] - np.asarray(exp.goal)).max()
