@@ -95,18 +95,18 @@ def _loops(m, where: str, notes: list[str]) -> list[tuple[str, int, np.ndarray, 
     for i in range(m.neq):
         nm, kind = _name(m, mujoco.mjtObj.mjOBJ_EQUALITY, i), int(m.eq_type[i])
         label = f"equality {nm!r}" if nm else f"equality #{i + 1}"
-        if kind == mujoco.mjtEq.mjEQ_WELD:
+        if kind == int(mujoco.mjtEq.mjEQ_WELD):
             raise SpecError(f"{where}: {label} (weld): weld (frame) closures are not imported: ccgen parses "
                             "spatial frame loops but cannot derive their dynamics yet; close the loop with "
                             "connect equalities (cut spherical joints)")
-        if kind != mujoco.mjtEq.mjEQ_CONNECT:
+        if kind != int(mujoco.mjtEq.mjEQ_CONNECT):
             raise SpecError(f"{where}: {label} ({mujoco.mjtEq(kind).name[5:].lower()}): only connect equalities "
                             "become loop closures")
         if not m.eq_active0[i]:
             notes.append(f"{label} is inactive in the model (active=\"false\"): not imported as a loop")
             continue
         o1, o2 = int(m.eq_obj1id[i]), int(m.eq_obj2id[i])
-        if int(m.eq_objtype[i]) == mujoco.mjtObj.mjOBJ_SITE:
+        if int(m.eq_objtype[i]) == int(mujoco.mjtObj.mjOBJ_SITE):
             out.append((nm, int(m.site_bodyid[o1]), m.site_pos[o1].copy(), int(m.site_bodyid[o2]),
                         m.site_pos[o2].copy()))
         else:
@@ -120,12 +120,12 @@ def _actuated(m, where: str) -> set[int]:
     out = set()
     for a in range(m.nu):
         nm = _name(m, mujoco.mjtObj.mjOBJ_ACTUATOR, a) or f"#{a + 1}"
-        if int(m.actuator_trntype[a]) not in (mujoco.mjtTrn.mjTRN_JOINT, mujoco.mjtTrn.mjTRN_JOINTINPARENT):
+        if int(m.actuator_trntype[a]) not in (int(mujoco.mjtTrn.mjTRN_JOINT), int(mujoco.mjtTrn.mjTRN_JOINTINPARENT)):
             raise SpecError(f"{where}: actuator {nm!r}: it drives a "
                             f"{mujoco.mjtTrn(int(m.actuator_trntype[a])).name[6:].lower()}, not a joint")
-        if (int(m.actuator_dyntype[a]) != mujoco.mjtDyn.mjDYN_NONE
-                or int(m.actuator_gaintype[a]) != mujoco.mjtGain.mjGAIN_FIXED
-                or int(m.actuator_biastype[a]) != mujoco.mjtBias.mjBIAS_NONE):
+        if (int(m.actuator_dyntype[a]) != int(mujoco.mjtDyn.mjDYN_NONE)
+                or int(m.actuator_gaintype[a]) != int(mujoco.mjtGain.mjGAIN_FIXED)
+                or int(m.actuator_biastype[a]) != int(mujoco.mjtBias.mjBIAS_NONE)):
             raise SpecError(f"{where}: actuator {nm!r} is not a <motor> (a servo or an actuator with dynamics): "
                             "ccgen's actuated joints take a force or torque")
         out.add(int(m.actuator_trnid[a, 0]))
@@ -163,8 +163,8 @@ def _universal(m, b: int) -> bool:
         return False
     j1, j2 = int(m.body_jntadr[b]), int(m.body_jntadr[b]) + 1
     n1, n2 = _name(m, mujoco.mjtObj.mjOBJ_JOINT, j1), _name(m, mujoco.mjtObj.mjOBJ_JOINT, j2)
-    hinge = mujoco.mjtJoint.mjJNT_HINGE
-    return (m.jnt_type[j1] == hinge and m.jnt_type[j2] == hinge and n1.endswith("_1") and n2 == n1[:-2] + "_2"
+    hinge = int(mujoco.mjtJoint.mjJNT_HINGE)
+    return (int(m.jnt_type[j1]) == hinge and int(m.jnt_type[j2]) == hinge and n1.endswith("_1") and n2 == n1[:-2] + "_2"
             and float(np.max(np.abs(m.jnt_pos[j1] - m.jnt_pos[j2]))) <= ZERO
             and float(np.linalg.norm(np.cross(m.jnt_axis[j1], m.jnt_axis[j2]))) > 1e-6
             and m.dof_armature[m.jnt_dofadr[j1]] == 0 and m.dof_armature[m.jnt_dofadr[j2]] == 0)
@@ -258,7 +258,7 @@ def _plane(m, d, moving: list[int], loops, where: str) -> np.ndarray | None:
     import mujoco
     if any(m.body_jntnum[b] > 1 for b in moving):
         return None
-    hinges = [j for j in range(m.njnt) if m.jnt_type[j] == mujoco.mjtJoint.mjJNT_HINGE]
+    hinges = [j for j in range(m.njnt) if int(m.jnt_type[j]) == int(mujoco.mjtJoint.mjJNT_HINGE)]
     if not hinges:
         return None
     n = d.xaxis[hinges[0]] / np.linalg.norm(d.xaxis[hinges[0]])
@@ -301,8 +301,8 @@ def convert(path: Path | str, keyframe: str | None = None, where: str = "mechani
                         "imported (ccgen closes loops with connect equalities only)")
     loops = _loops(m, src, notes)
     for j in range(m.njnt):
-        if m.jnt_type[j] in (mujoco.mjtJoint.mjJNT_FREE, mujoco.mjtJoint.mjJNT_BALL):
-            kind = "free" if m.jnt_type[j] == mujoco.mjtJoint.mjJNT_FREE else "ball"
+        if int(m.jnt_type[j]) in (int(mujoco.mjtJoint.mjJNT_FREE), int(mujoco.mjtJoint.mjJNT_BALL)):
+            kind = "free" if int(m.jnt_type[j]) == int(mujoco.mjtJoint.mjJNT_FREE) else "ball"
             inside = " is inside a loop" if _in_loop(m, int(m.jnt_bodyid[j]), loops) else ""
             raise SpecError(f"{src}: joint {_name(m, J, j) or f'#{j + 1}'!r} ({kind}){inside}: ccgen imports hinge "
                             "and slide joints only (cut a spherical joint of a loop with a connect equality)")
@@ -374,7 +374,7 @@ def convert(path: Path | str, keyframe: str | None = None, where: str = "mechani
             parent = Link(names.take(raw, f"body{b}", "body"), b, g, parent, final)
             links.append(parent)
         last[b] = parent
-    points = _Names([])
+    points = _Names(notes)
     points.used |= {"joint", "tip", "com"}
     pnames = [points.take(nm, f"loop{i + 1}", "equality") for i, (nm, *_) in enumerate(loops)]
     for p, (_, b1, a1, b2, a2) in zip(pnames, loops):
@@ -382,7 +382,7 @@ def convert(path: Path | str, keyframe: str | None = None, where: str = "mechani
             last[_owner(m, b)].points[p] = d.xpos[b] + d.xmat[b].reshape(3, 3) @ a
     data = (_planar if n is not None else _spatial)(m, d, links, actuated, coord, E, points)
     data["gravity"] = _clean(m.opt.gravity @ E)[:2] if n is not None else _clean(m.opt.gravity)
-    if n is not None and abs(m.opt.gravity @ n) > 0:
+    if n is not None and abs(m.opt.gravity @ n) > ZERO * max(1.0, float(np.linalg.norm(m.opt.gravity))):
         notes.append("gravity's component along the hinge axes does no work in the plane of motion: left out")
     data["loop"] = [{"a": f"{last[_owner(m, b1)].name}.{p}", "b": f"{last[_owner(m, b2)].name}.{p}"}
                     for p, (_, b1, _, b2, _) in zip(pnames, loops)]
@@ -415,11 +415,14 @@ def _spatial(m, d, links: list[Link], actuated, coord, E, points: _Names) -> dic
     for L in links:
         R, o = frame(L)
         entry: dict = {"name": L.name}
-        if L.massive:
-            mass, com, inertia = _mass(m, d, members[L.name], R, o)
-            entry.update(mass=mass, com=_clean(com), inertia=[[float(x) for x in r] for r in inertia])
-        else:
-            entry["mass"] = 0.0
+        mass, com, inertia = _mass(m, d, members[L.name], R, o) if L.massive else (0.0, None, None)
+        if 0.0 < mass < mechanism_mod.MIN_MASS:
+            points.notes.append(f"body {L.name!r}: its mass {mass:.3g} kg is below ccgen's floor "
+                                f"({mechanism_mod.MIN_MASS:g} kg): imported as a massless frame")
+            mass = 0.0
+        entry["mass"] = mass
+        if mass:
+            entry.update(com=_clean(com), inertia=[[float(x) for x in r] for r in inertia])
         if L.points:
             entry["points"] = {p: _clean(R.T @ (x - o)) for p, x in L.points.items()}
         out_links.append(entry)
@@ -434,7 +437,7 @@ def _spatial(m, d, links: list[Link], actuated, coord, E, points: _Names) -> dic
             if bool(L.joints[0] in actuated) != bool(L.joints[1] in actuated):
                 raise SpecError(f"joint {coord[j]!r}: a universal joint is actuated in both coordinates or neither")
         else:
-            joint.update(kind="revolute" if m.jnt_type[j] == mujoco.mjtJoint.mjJNT_HINGE else "prismatic",
+            joint.update(kind="revolute" if int(m.jnt_type[j]) == int(mujoco.mjtJoint.mjJNT_HINGE) else "prismatic",
                          axis=_clean(Rp.T @ d.xaxis[j]), actuated=j in actuated)
             if m.dof_armature[m.jnt_dofadr[j]]:
                 joint["motor_inertia"] = float(m.dof_armature[m.jnt_dofadr[j]])
@@ -451,7 +454,7 @@ def _planar(m, d, links: list[Link], actuated, coord, E, points: _Names) -> dict
     origin = {}
     for L in links:
         j = L.joints[0]
-        origin[L.name] = d.xanchor[j] if m.jnt_type[j] == mujoco.mjtJoint.mjJNT_HINGE else d.xpos[L.body]
+        origin[L.name] = d.xanchor[j] if int(m.jnt_type[j]) == int(mujoco.mjtJoint.mjJNT_HINGE) else d.xpos[L.body]
     plane = lambda v: _clean(E[:, :2].T @ v)   # noqa: E731
     out_links, out_joints = [], []
     for L in links:
@@ -469,7 +472,7 @@ def _planar(m, d, links: list[Link], actuated, coord, E, points: _Names) -> dict
             next(e for e in out_links if e["name"] == L.parent.name)["points"][at] = plane(
                 origin[L.name] - origin[L.parent.name])
             joint["at"] = at
-        if m.jnt_type[j] == mujoco.mjtJoint.mjJNT_SLIDE:
+        if int(m.jnt_type[j]) == int(mujoco.mjtJoint.mjJNT_SLIDE):
             joint.update(kind="prismatic", axis=plane(d.xaxis[j]))
         joint["actuated"] = j in actuated
         if m.dof_armature[m.jnt_dofadr[j]]:
