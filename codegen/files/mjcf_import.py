@@ -37,6 +37,8 @@ PARALLEL_TOL = 1e-9
 ZERO = 1e-12
 # m: the loops must close to this at the assembly reference (MuJoCo's rounding is ~1e-16 m).
 CLOSE_TOL = 1e-10
+# m: the spatial form's Newton tolerance per loop component (codegen/mechanisms/delta.toml's reason).
+SPATIAL_NEWTON_TOL = 1e-13
 # Relative singular-value floor of the loop Jacobian's passive columns: below it a direction is free.
 RANK_TOL = 1e-9
 
@@ -390,6 +392,9 @@ def convert(path: Path | str, keyframe: str | None = None, where: str = "mechani
     head = {"name": mech_name, "description": f"imported from {src} by ccgen import (MuJoCo {mujoco.__version__})"}
     if n is None:
         head["dimension"] = 3
+        # as the spatial built-ins: a point loop's residual within 1e-12 m as a distance needs 1e-12/sqrt(3) per
+        # component (issue 13 §4)
+        data["sigma"] = {"newton_tol": SPATIAL_NEWTON_TOL}
     text = (f"# {head['description']}; the assembly mode is that of {what}.\n"
             "# ccgen's coordinates are MuJoCo's qpos, joint for joint. SI units.\n"
             + tomli_w.dumps({**head, **data}))
