@@ -128,12 +128,15 @@ def test_the_written_file_is_the_converted_text(tmp_path):
 
 @pytest.mark.parametrize("name, needle", [
     ("mjcf_bad_ball", "joint 'coupler_angle' (ball) is inside a loop"),
+    ("mjcf_bad_free", "joint 'box_free' (free): ccgen imports hinge and slide joints only"),
     ("mjcf_bad_tendon", "tendon 'coupling'"),
-    ("mjcf_bad_free_joint", "joint 'swing' is neither actuated nor fixed by a loop"),
+    ("mjcf_bad_undetermined", "joint 'swing' is neither actuated nor fixed by a loop"),
     ("mjcf_bad_equality", "equality 'gear' (joint)"),
     ("mjcf_bad_weld", "equality 'coupler_weld' (weld)"),
     ("mjcf_bad_servo", "actuator 'crank_servo' is not a <motor>"),
     ("mjcf_bad_world_connect", "body 'post' is fixed to the world"),
+    ("mjcf_bad_flipped", "joint 'rocker_angle' turns about the opposite axis to joint 'crank_angle'"),
+    ("mjcf_bad_overconstrained", "per actuated joint ('crank_angle', 'rocker_angle')"),
     ("mjcf_bad_syntax", "MuJoCo cannot load it: XML Error: invalid keyword: 'twist'"),
 ])
 def test_refusals_name_the_element(tmp_path, capsys, name, needle):

@@ -209,7 +209,8 @@ def _reference(m, loops, actuated: list[int], q0: np.ndarray, where: str, what: 
     r = residual(q0[passive])
     q = q0.copy()
     if loops and passive and float(np.max(np.abs(r))) > ZERO:
-        sol = least_squares(residual, q0[passive], xtol=1e-15, ftol=1e-15, gtol=1e-15, method="lm")
+        method = "lm" if r.size >= len(passive) else "trf"     # lm needs as many residuals as unknowns
+        sol = least_squares(residual, q0[passive], xtol=1e-15, ftol=1e-15, gtol=1e-15, method=method)
         q[passive] = sol.x
         r = residual(sol.x)
         notes.append(f"{what} does not close the loops exactly; the passive joints were moved by up to "
@@ -250,9 +251,9 @@ def _check_determined(m, loops, actuated, q, rows: np.ndarray, where: str) -> No
             raise SpecError(f"{where}: joint {jname(j)!r} is neither actuated nor fixed by a loop: nothing makes "
                             "it well-defined (drive it with a <motor>, or close a loop through it)")
     if E.shape[0] != len(passive):
-        raise SpecError(f"{where}: the {len(loops)} connect equalities give {E.shape[0]} loop equations for "
-                        f"{len(passive)} passive joints: ccgen needs exactly one equation per passive coordinate "
-                        f"(one degree of freedom per actuated joint, {len(actuated)} here)")
+        raise SpecError(f"{where}: connect {', '.join(repr(nm) for nm, *_ in loops)} give {E.shape[0]} loop "
+                        f"equations for {len(passive)} passive joints: the loops must leave one degree of freedom "
+                        f"per actuated joint ({', '.join(repr(jname(j)) for j in actuated) or 'none'}), exactly")
 
 
 def _plane(m, d, moving: list[int], loops, where: str) -> np.ndarray | None:
@@ -305,9 +306,11 @@ def convert(path: Path | str, keyframe: str | None = None, where: str = "mechani
     for j in range(m.njnt):
         if int(m.jnt_type[j]) in (int(mujoco.mjtJoint.mjJNT_FREE), int(mujoco.mjtJoint.mjJNT_BALL)):
             kind = "free" if int(m.jnt_type[j]) == int(mujoco.mjtJoint.mjJNT_FREE) else "ball"
-            inside = " is inside a loop" if _in_loop(m, int(m.jnt_bodyid[j]), loops) else ""
-            raise SpecError(f"{src}: joint {_name(m, J, j) or f'#{j + 1}'!r} ({kind}){inside}: ccgen imports hinge "
-                            "and slide joints only (cut a spherical joint of a loop with a connect equality)")
+            inside = _in_loop(m, int(m.jnt_bodyid[j]), loops)
+            hint = ("cut a spherical joint of a loop with a connect equality" if inside else
+                    "a floating body is not part of a mechanism: remove it, or give it hinges and slides")
+            raise SpecError(f"{src}: joint {_name(m, J, j) or f'#{j + 1}'!r} ({kind}){' is inside a loop' * inside}: "
+                            f"ccgen imports hinge and slide joints only ({hint})")
     if not m.njnt:
         raise SpecError(f"{src}: the model has no joints: nothing moves")
     actuated = sorted(_actuated(m, src))

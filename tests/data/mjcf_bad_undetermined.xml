@@ -1,4 +1,4 @@
-<mujoco model="mjcf_bad_free_joint">
+<mujoco model="mjcf_bad_undetermined">
   <!-- a pendulum swings from the coupler: no loop or motor fixes its joint (tests/test_mjcf_import.py: ccgen import refuses it, exit 2, naming joint 'swing') -->
   <default><joint type="hinge" axis="0 -1 0"/><geom type="capsule" size="0.01" density="1000"/></default>
   <worldbody>

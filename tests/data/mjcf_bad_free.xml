@@ -1,0 +1,23 @@
+<mujoco model="mjcf_bad_free">
+  <!-- a free-floating box beside the four-bar (tests/test_mjcf_import.py: ccgen import refuses it, exit 2, naming joint 'box_free') -->
+  <default><joint type="hinge" axis="0 -1 0"/><geom type="capsule" size="0.01" density="1000"/></default>
+  <worldbody>
+    <body name="crank">
+      <joint name="crank_angle"/>
+      <geom fromto="0 0 0 0.1 0 0"/>
+      <body name="coupler" pos="0.1 0 0" euler="0 -54.32 0">
+        <joint name="coupler_angle" />
+        <geom fromto="0 0 0 0.35 0 0"/>
+      </body>
+    </body>
+    <body name="rocker" pos="0.4 0 0" euler="0 -108.6 0">
+      <joint name="rocker_angle"/>
+      <geom fromto="0 0 0 0.3 0 0"/>
+    </body>
+    <body name="box" pos="0 0.5 0.2"><freejoint name="box_free"/><geom type="box" size="0.05 0.05 0.05"/></body>
+  </worldbody>
+  <equality>
+    <connect name="coupler_rocker" body1="coupler" body2="rocker" anchor="0.35 0 0"/>
+  </equality>
+  <actuator><motor name="crank_motor" joint="crank_angle"/></actuator>
+</mujoco>
