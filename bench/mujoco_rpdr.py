@@ -1,15 +1,17 @@
 """mujoco_rpdr.py - the RPDR paper experiment in MuJoCo, as an independent baseline.
 
-The Rice Planar Delta Robot (a planar five-bar) is modelled in MJCF as two open
-hinge chains, (q1, q3) from joint 1 at the origin and (q2, q4) from joint 2 at
-(c, 0), whose tips E and F are pinned together by a `connect` equality
-constraint (site semantics). Parameters are those of the RPDR model sheet (section 4; codegen/mechanisms/rpdr.toml)
-section 4; the experiment is its section 5 (experiments/paper_ideal.toml): PD plus
-simple gravity compensation at 1 kHz with a zero-order hold, 2 s, exact velocity,
-no friction.
+The Rice Planar Delta Robot (a planar five-bar) in MuJoCo is the file `ccgen export rpdr` writes
+(codegen/analysis/mjcf_export.py, docs/mjcf.md; until issue 15 this module wrote its own MJCF by hand):
+two open hinge chains, (q1, q3) from joint 1 at the origin and (q2, q4) from joint 2 at (c, 0), whose tips
+E and F (sites `link3.tip`, `link4.tip`) are pinned together by a `connect` equality (site semantics).
+Parameters are those of the RPDR model sheet (section 4; codegen/mechanisms/rpdr.toml); the experiment is
+its section 5 (experiments/paper_ideal.toml): PD plus simple gravity compensation at 1 kHz with a
+zero-order hold, 2 s, exact velocity, no friction. Each variant sets the equality's solref/solimp (None:
+MuJoCo's defaults), the timestep and the integrator on the exported MjSpec; the rest (Newton solver,
+tolerance 1e-12, contacts off) is the export's.
 
-Conventions. The mechanism plane (x, y), gravity along -y, is MuJoCo's (x, z)
-plane, gravity along -z. Every hinge axis is (0, -1, 0): a rotation by +q about
+Conventions (the export's). The mechanism plane (x, y), gravity along -y, is MuJoCo's (x, z)
+plane, gravity along -z. Every hinge axis is its body's z, which is MuJoCo's -y: a rotation by +q about
 -y takes the x axis to (cos q, 0, sin q), so MuJoCo's joint angles are exactly the
 sheet's angles: q1, q2 absolute from the x axis, q3, q4 relative to links 1, 2.
 
@@ -18,12 +20,12 @@ at rest at the assembled goal configuration sigma(q_d) (gravity only, since
 qvel = 0) projected through the constraint, g = rho^T qfrc_bias, where
 rho = [I; -J_p^-1 J_a] comes from the site Jacobians of E and F (mj_jacSite).
 A second route, central differences of MuJoCo's potential energy (mj_energyPos)
-along sigma(q), is computed as a check.
+along sigma(q), is computed as a check. The passive angles come from this module's own closed form
+(`sigma`), not from ccgen.
 
-Runs in any venv with mujoco and numpy; it imports nothing from this repository:
+Runs in the project's venv (it imports codegen for the exported model):
 
-    python3 -m venv /tmp/mjvenv && /tmp/mjvenv/bin/pip install mujoco==3.17.0 numpy
-    /tmp/mjvenv/bin/python bench/mujoco_rpdr.py [--compare tests/data/rpdr_paper_ideal.csv]
+    .venv/bin/python bench/mujoco_rpdr.py [--compare tests/data/rpdr_paper_ideal.csv]
 """
 from __future__ import annotations
 
@@ -37,10 +39,8 @@ import numpy as np
 try:
     import mujoco
 except ImportError as exc:  # pragma: no cover - depends on the environment
-    print(f"mujoco_rpdr.py: MuJoCo is not importable ({exc}).\n"
-          "Install a genuine MuJoCo wheel in a separate venv, for example:\n"
-          "  python3 -m venv /tmp/mjvenv && /tmp/mjvenv/bin/pip install mujoco==3.17.0 numpy",
-          file=sys.stderr)
+    print(f"mujoco_rpdr.py: MuJoCo is not importable ({exc}); pip install -e . (mujoco==3.17.0 is a core "
+          "dependency)", file=sys.stderr)
     sys.exit(2)
 
 # --- parameters: model sheet section 4 ----------------------------------------------------------
@@ -81,56 +81,36 @@ def sigma(q1: float, q2: float, mode: int = +1) -> tuple[float, float]:
     return wrap(th3 - q1), wrap(th4 - q2)
 
 
+# MuJoCo's own default softness of an equality, what the "default" variant runs with
+MJ_DEFAULT_SOLREF = (0.02, 1.0)
+MJ_DEFAULT_SOLIMP = (0.9, 0.95, 0.001, 0.5, 2.0)
+JOINTS = ("q1", "q2", "q3", "q4")           # the exported joints: ccgen's coordinate names
+SITES = ("link3.tip", "link4.tip")          # E and F: the connect equality's sites, named <link>.<point>
+
+
+def _numbers(text: str | None, default: tuple[float, ...]) -> list[float]:
+    """A solref/solimp string as MuJoCo reads it: the given leading values, the rest default."""
+    out = list(default)
+    if text is not None:
+        vals = [float(v) for v in text.split()]
+        out[:len(vals)] = vals
+    return out
+
+
 def mjcf(eq_solref: str | None = None, eq_solimp: str | None = None,
          timestep: float = STEP_S, integrator: str = "RK4") -> str:
-    """The MJCF text of the RPDR."""
-    m1, m2, m3, m4 = M
-    a1, a2, a3, a4 = A
-    l1, l2, l3, l4 = LC
-    i1, i2, i3, i4 = INERTIA
-    eq_extra = ""
-    if eq_solref is not None:
-        eq_extra += f' solref="{eq_solref}"'
-    if eq_solimp is not None:
-        eq_extra += f' solimp="{eq_solimp}"'
-    return f"""
-<mujoco model="rpdr">
-  <compiler angle="radian" inertiafromgeom="false" autolimits="true"/>
-  <option timestep="{timestep!r}" integrator="{integrator}" gravity="0 0 {-GRAVITY!r}">
-    <flag contact="disable"/>
-  </option>
-  <default>
-    <joint type="hinge" axis="0 -1 0" damping="0" frictionloss="0" limited="false"/>
-  </default>
-  <worldbody>
-    <body name="link1" pos="0 0 0">
-      <joint name="j1" armature="{I_MOTOR!r}"/>
-      <inertial pos="{l1!r} 0 0" mass="{m1!r}" diaginertia="{i1!r} {i1!r} {i1!r}"/>
-      <body name="link3" pos="{a1!r} 0 0">
-        <joint name="j3"/>
-        <inertial pos="{l3!r} 0 0" mass="{m3!r}" diaginertia="{i3!r} {i3!r} {i3!r}"/>
-        <site name="E" pos="{a3!r} 0 0"/>
-      </body>
-    </body>
-    <body name="link2" pos="{C_BASE!r} 0 0">
-      <joint name="j2" armature="{I_MOTOR!r}"/>
-      <inertial pos="{l2!r} 0 0" mass="{m2!r}" diaginertia="{i2!r} {i2!r} {i2!r}"/>
-      <body name="link4" pos="{a2!r} 0 0">
-        <joint name="j4"/>
-        <inertial pos="{l4!r} 0 0" mass="{m4!r}" diaginertia="{i4!r} {i4!r} {i4!r}"/>
-        <site name="F" pos="{a4!r} 0 0"/>
-      </body>
-    </body>
-  </worldbody>
-  <equality>
-    <connect name="loop" site1="E" site2="F"{eq_extra}/>
-  </equality>
-  <actuator>
-    <motor name="u1" joint="j1" gear="1"/>
-    <motor name="u2" joint="j2" gear="1"/>
-  </actuator>
-</mujoco>
-"""
+    """The MJCF text of the RPDR: `ccgen export rpdr`'s file (codegen.analysis.mjcf_export, keyframe at the
+    paper's start q0), with this run's constraint softness (None: MuJoCo's defaults), timestep and integrator."""
+    from codegen.analysis import mjcf_export
+    from codegen.spec.mechanism import load
+    q1, q2 = np.radians(Q0_DEG)
+    spec = mjcf_export.to_spec(load("rpdr"), (q1, q2, *sigma(q1, q2)))
+    for eq in spec.equalities:
+        eq.solref = _numbers(eq_solref, MJ_DEFAULT_SOLREF)
+        eq.solimp = _numbers(eq_solimp, MJ_DEFAULT_SOLIMP)
+    spec.option.timestep = timestep
+    spec.option.integrator = getattr(mujoco.mjtIntegrator, f"mjINT_{integrator.upper()}")
+    return mjcf_export.spec_to_xml(spec)
 
 
 class Rpdr:
@@ -141,11 +121,14 @@ class Rpdr:
         self.xml = mjcf(eq_solref, eq_solimp, timestep, integrator)
         self.m = mujoco.MjModel.from_xml_string(self.xml)
         self.d = mujoco.MjData(self.m)
-        jnt = {n: self.m.joint(n) for n in ("j1", "j2", "j3", "j4")}
-        self.qadr = np.array([int(jnt[n].qposadr[0]) for n in ("j1", "j2", "j3", "j4")])
-        self.vadr = np.array([int(jnt[n].dofadr[0]) for n in ("j1", "j2", "j3", "j4")])
-        self.site_e = self.m.site("E").id
-        self.site_f = self.m.site("F").id
+        jnt = {n: self.m.joint(n) for n in JOINTS}
+        self.qadr = np.array([int(jnt[n].qposadr[0]) for n in JOINTS])
+        self.vadr = np.array([int(jnt[n].dofadr[0]) for n in JOINTS])
+        self.site_e = self.m.site(SITES[0]).id
+        self.site_f = self.m.site(SITES[1]).id
+        # the motors of q1, q2 are ctrl[0], ctrl[1] (the export adds them in link order); the loop relies on it
+        if [self.m.actuator(n).id for n in JOINTS[:2]] != [0, 1] or self.m.nu != 2:
+            raise RuntimeError("the exported RPDR's motors are not (q1, q2) in that order")
 
     def set_state(self, q: tuple[float, float], qdot=(0.0, 0.0), mode: int = +1) -> None:
         """Assemble the passive joints by sigma, and the passive velocities by rho."""
@@ -160,13 +143,13 @@ class Rpdr:
             mujoco.mj_forward(self.m, self.d)
 
     def rho(self) -> np.ndarray:
-        """q̇' = rho q̇ in the order (j1, j2, j3, j4), from the site Jacobians at the current qpos
+        """q̇' = rho q̇ in the order (q1, q2, q3, q4), from the site Jacobians at the current qpos
         (kinematics must be current). Only the in-plane rows x and z of E - F are used."""
         nv = self.m.nv
         je, jf = np.zeros((3, nv)), np.zeros((3, nv))
         mujoco.mj_jacSite(self.m, self.d, je, None, self.site_e)
         mujoco.mj_jacSite(self.m, self.d, jf, None, self.site_f)
-        jphi = (je - jf)[[0, 2]][:, self.vadr]       # 2 x 4, columns (j1, j2, j3, j4)
+        jphi = (je - jf)[[0, 2]][:, self.vadr]       # 2 x 4, columns (q1, q2, q3, q4)
         ja, jp = jphi[:, :2], jphi[:, 2:]
         return np.vstack([np.eye(2), -np.linalg.solve(jp, ja)])
 

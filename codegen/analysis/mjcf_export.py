@@ -291,19 +291,15 @@ def _same_model(a, b) -> str:
     return ""
 
 
-def to_xml(mech, qpos: Sequence[float] | None = None, workdir: Path | str = Path(".")) -> str:
-    """The MJCF text of `mech`, with its reference keyframe (qpos given, else σ by the generated model).
-
-    The text is written by MjSpec.to_xml at 17 significant digits, then compiled again and compared
-    with the spec's own compiled model field by field, to REWRITE_RTOL: what the file says is what the spec meant."""
+def spec_to_xml(spec) -> str:
+    """An MjSpec's MJCF text at 17 significant digits, checked: the text, compiled again, must give the
+    spec's own compiled model field by field to REWRITE_RTOL (what the file says is what the spec meant).
+    SpecError when MuJoCo refuses the spec or the text does not reproduce it."""
     mujoco = _mujoco()
-    if qpos is None:
-        qpos = reference_qpos(mech, workdir)
-    spec = to_spec(mech, qpos)
     try:
         meant = spec.compile()
     except ValueError as exc:
-        raise SpecError(f"{mech.name}: MuJoCo refuses the exported model: {exc}") from None
+        raise SpecError(f"{spec.modelname}: MuJoCo refuses the exported model: {exc}") from None
     old = _xml_precision(mujoco, 17)
     try:
         text = spec.to_xml()
@@ -311,9 +307,14 @@ def to_xml(mech, qpos: Sequence[float] | None = None, workdir: Path | str = Path
         _xml_precision(mujoco, old)
     differs = _same_model(meant, mujoco.MjModel.from_xml_string(text))
     if differs:
-        raise SpecError(f"{mech.name}: the MJCF text does not reproduce the model MuJoCo compiled ({differs}); "
-                        "nothing written")
+        raise SpecError(f"{spec.modelname}: the MJCF text does not reproduce the model MuJoCo compiled "
+                        f"({differs}); nothing written")
     return text
+
+
+def to_xml(mech, qpos: Sequence[float] | None = None, workdir: Path | str = Path(".")) -> str:
+    """The MJCF text of `mech`, with its reference keyframe (qpos given, else σ by the generated model)."""
+    return spec_to_xml(to_spec(mech, reference_qpos(mech, workdir) if qpos is None else qpos))
 
 
 def export(mech, path: Path | str, qpos: Sequence[float] | None = None, workdir: Path | str = Path(".")) -> None:
