@@ -45,7 +45,7 @@ def test_assembled_state_closes_the_loops_in_mujoco(name):
         sg = m.sigma(q)
         mj.set_state(sg, qd, u)
         assert mj.residual() <= 1e-12
-        v_mj = mj.d.qvel[:3]                 # the Delta's three slides; Stewart's free joint's linear part
+        v_mj = mj.platform_velocity()       # the platform frame origin, by MuJoCo (mj_objectVelocity)
         assert np.allclose(v_mj, (m.jacobian(sg) @ qd)[plat], rtol=0, atol=1e-12)
 
 
