@@ -97,17 +97,20 @@ def test_keyframe_closes_the_loops_and_maps_by_name(exported, name):
     mujoco.mj_forward(m, d)
     # MuJoCo's own loop residual at the keyframe: σ is closed to 1e-13 m and rounding adds ~1e-16
     assert d.nefc == 3 * len(mech.loops) and np.abs(d.efc_pos).max() <= 1e-12
-    # the keyframe is σ at the reference's independent coordinates, read back by name
+    # the keyframe, read back by name: the file's reference as written, else σ at q = 0; either way the
+    # generated σ at its independent coordinates (σ's Newton tolerance 1e-13 m: 1e-9 in the coordinates)
     qp, st = model.sigma(mx.reference_q(mech)[None, :])
     assert st[0] == 0
     got = [d.qpos[m.joint(c).qposadr[0]] for c in mech.coordinates]
-    assert np.array_equal(got, qp[0])
+    if mech.assembly.reference is not None:
+        assert got == list(mech.assembly.reference)
+        assert np.abs(np.subtract(got, qp[0])).max() <= 1e-9
+    else:
+        assert np.array_equal(got, qp[0])
     # the documented order: MuJoCo's qpos follows its body tree, and qpos_order names it
     order = mx.qpos_order(m)
     assert sorted(order) == sorted(mech.coordinates)
     assert [int(m.joint(c).qposadr[0]) for c in order] == list(range(m.nq))
-    if mech.assembly.reference is not None:   # the file's reference, to σ's convergence tolerance
-        assert np.abs(np.subtract(got, mech.assembly.reference)).max() <= 1e-9
 
 
 def test_export_is_deterministic_and_atomic(exported, tmp_path):
@@ -285,3 +288,16 @@ def test_mujoco_runs_the_paper_experiment_like_ccgen_simulate():
     assert err <= 1e-3
     # and the run did something: it moved from q0 to within 0.5 deg of the goal
     assert np.abs(q[-1] - np.asarray(exp.goal)).max() < np.radians(0.5) < np.abs(q[0] - np.asarray(exp.goal)).max()
+
+
+def test_a_rounded_reference_is_replaced_by_sigma(tmp_path):
+    # a reference written to 6 digits does not close the loops (~1e-7 m): the keyframe is then σ at its
+    # independent coordinates by the generated model, which MuJoCo finds closed to 1e-12 m
+    rrr3 = api.load_mechanism("rrr3")
+    rounded = tuple(round(v, 6) for v in rrr3.assembly.reference)
+    mech = dataclasses.replace(rrr3, name="rrr3rounded", source="",
+                               assembly=dataclasses.replace(rrr3.assembly, reference=rounded))
+    assert mx.loop_residual(mech, rounded) > 1e-8
+    qp = mx.reference_qpos(mech, workdir=tmp_path)
+    assert mx.loop_residual(mech, qp) <= 1e-12
+    assert np.abs(qp - np.array(rounded)).max() < 1e-5

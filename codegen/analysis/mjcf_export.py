@@ -25,8 +25,8 @@ The mapping (docs/mjcf.md):
   (which ccgen does not derive) are refused;
 - a motor (gear 1, no limits) per actuated coordinate, named after it;
 - <option>: gravity, timestep TIMESTEP, RK4, the Newton solver, contacts disabled;
-- a keyframe "reference" with the qpos of sigma at the reference configuration's independent
-  coordinates (the file's `[assembly] reference`, else q = 0), computed by the generated model.
+- a keyframe "reference": the file's `[assembly] reference` when it closes MuJoCo's loops to KEY_TOL,
+  else sigma at the reference's independent coordinates (q = 0 without one) by the generated model.
 
 MuJoCo orders qpos by its body tree (depth first), not ccgen's q' order: find a coordinate's address by
 name, `model.joint(name).qposadr`; `qpos_order(model)` gives the order.
@@ -52,6 +52,7 @@ KEYFRAME = "reference"
 # The written text, compiled again, must give the spec's compiled model to this (relative and absolute):
 # a few ulps, as MuJoCo normalises axes and quaternions again on every compile.
 REWRITE_RTOL = 1e-15
+KEY_TOL = 1e-12       # m: a file's reference is the keyframe as written when MuJoCo's loop residual is within this
 # The plane of a planar mechanism in MuJoCo's world: columns are the plane's x, y and normal.
 PLANE = np.array([[1.0, 0.0, 0.0], [0.0, 0.0, -1.0], [0.0, 1.0, 0.0]])
 PLANE_QUAT = (float(np.sqrt(0.5)), float(np.sqrt(0.5)), 0.0, 0.0)   # +90 degrees about x
@@ -143,8 +144,26 @@ def reference_q(mech) -> np.ndarray:
     return np.array([ref[i] for i in idx], float)
 
 
+def loop_residual(mech, qpos: Sequence[float]) -> float:
+    """MuJoCo's own loop residual (max |efc_pos|, m) of the exported model at q' (ccgen's coordinate order)."""
+    mujoco = _mujoco()
+    try:
+        m = to_spec(mech, qpos).compile()
+    except ValueError as exc:
+        raise SpecError(f"{mech.name}: MuJoCo refuses the exported model: {exc}") from None
+    d = mujoco.MjData(m)
+    mujoco.mj_resetDataKeyframe(m, d, 0)
+    mujoco.mj_forward(m, d)
+    return float(np.abs(d.efc_pos).max()) if d.nefc else 0.0
+
+
 def reference_qpos(mech, workdir: Path | str = Path(".")) -> np.ndarray:
-    """q' = σ(q_ref) in ccgen's coordinate order, by the generated model (built when needed)."""
+    """The keyframe's q' in ccgen's coordinate order: the file's `[assembly] reference` when MuJoCo finds it
+    closes the loops to KEY_TOL; otherwise (no reference, or one written to fewer digits) σ(q_ref) by the
+    generated model, built when needed (into workdir/build; Stewart's first build takes about 40 s)."""
+    ref = mech.assembly.reference
+    if ref is not None and loop_residual(mech, ref) <= KEY_TOL:
+        return np.array(ref, float)
     from codegen import api
     model = api.build(mech, workdir=workdir)
     q = reference_q(mech)
