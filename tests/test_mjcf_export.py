@@ -291,13 +291,13 @@ def test_mujoco_runs_the_paper_experiment_like_ccgen_simulate():
 
 
 def test_a_rounded_reference_is_replaced_by_sigma(tmp_path):
-    # a reference written to 6 digits does not close the loops (~1e-7 m): the keyframe is then σ at its
-    # independent coordinates by the generated model, which MuJoCo finds closed to 1e-12 m
+    # a reference written to 10 decimals closes the loops to ~1e-11 m only (ccgen accepts up to 1e-9 m):
+    # the keyframe is then σ at its independent coordinates by the generated model, closed to 1e-12 m
     rrr3 = api.load_mechanism("rrr3")
-    rounded = tuple(round(v, 6) for v in rrr3.assembly.reference)
+    rounded = tuple(round(v, 10) for v in rrr3.assembly.reference)
     mech = dataclasses.replace(rrr3, name="rrr3rounded", source="",
                                assembly=dataclasses.replace(rrr3.assembly, reference=rounded))
-    assert mx.loop_residual(mech, rounded) > 1e-8
+    assert 1e-12 < mx.loop_residual(mech, rounded) < 1e-9
     qp = mx.reference_qpos(mech, workdir=tmp_path)
     assert mx.loop_residual(mech, qp) <= 1e-12
-    assert np.abs(qp - np.array(rounded)).max() < 1e-5
+    assert np.abs(qp - np.array(rounded)).max() < 1e-8
