@@ -111,8 +111,7 @@ class _Frames:
             com = np.array([link.com[0], link.com[1], 0.0])
             parent = j.parent
         else:
-            j = mech.joint_of(link.name) if hasattr(mech, "joint_of") else next(
-                x for x in mech.joints if x.link == link.name)
+            j = mech.joint_of(link.name)
             R = np.array(j.orientation, float)
             cp = np.array(j.child_position, float)
             pos3 = np.array(j.position, float) - R @ cp
