@@ -25,8 +25,8 @@ The mapping (docs/mjcf.md):
   (which ccgen does not derive) are refused;
 - a motor (gear 1, no limits) per actuated coordinate, named after it;
 - <option>: gravity, timestep TIMESTEP, RK4, the Newton solver, contacts disabled;
-- a keyframe "reference" with the qpos of sigma at the reference configuration's independent
-  coordinates (the file's `[assembly] reference`, else q = 0), computed by the generated model.
+- a keyframe "reference": the file's `[assembly] reference` when it closes MuJoCo's loops to KEY_TOL,
+  else sigma at the reference's independent coordinates (q = 0 without one) by the generated model.
 
 MuJoCo orders qpos by its body tree (depth first), not ccgen's q' order: find a coordinate's address by
 name, `model.joint(name).qposadr`; `qpos_order(model)` gives the order.
@@ -52,6 +52,7 @@ KEYFRAME = "reference"
 # The written text, compiled again, must give the spec's compiled model to this (relative and absolute):
 # a few ulps, as MuJoCo normalises axes and quaternions again on every compile.
 REWRITE_RTOL = 1e-15
+KEY_TOL = 1e-12       # m: a file's reference is the keyframe as written when MuJoCo's loop residual is within this
 # The plane of a planar mechanism in MuJoCo's world: columns are the plane's x, y and normal.
 PLANE = np.array([[1.0, 0.0, 0.0], [0.0, 0.0, -1.0], [0.0, 1.0, 0.0]])
 PLANE_QUAT = (float(np.sqrt(0.5)), float(np.sqrt(0.5)), 0.0, 0.0)   # +90 degrees about x
@@ -110,8 +111,7 @@ class _Frames:
             com = np.array([link.com[0], link.com[1], 0.0])
             parent = j.parent
         else:
-            j = mech.joint_of(link.name) if hasattr(mech, "joint_of") else next(
-                x for x in mech.joints if x.link == link.name)
+            j = mech.joint_of(link.name)
             R = np.array(j.orientation, float)
             cp = np.array(j.child_position, float)
             pos3 = np.array(j.position, float) - R @ cp
@@ -143,8 +143,26 @@ def reference_q(mech) -> np.ndarray:
     return np.array([ref[i] for i in idx], float)
 
 
+def loop_residual(mech, qpos: Sequence[float]) -> float:
+    """MuJoCo's own loop residual (max |efc_pos|, m) of the exported model at q' (ccgen's coordinate order)."""
+    mujoco = _mujoco()
+    try:
+        m = to_spec(mech, qpos).compile()
+    except ValueError as exc:
+        raise SpecError(f"{mech.name}: MuJoCo refuses the exported model: {exc}") from None
+    d = mujoco.MjData(m)
+    mujoco.mj_resetDataKeyframe(m, d, 0)
+    mujoco.mj_forward(m, d)
+    return float(np.abs(d.efc_pos).max()) if d.nefc else 0.0
+
+
 def reference_qpos(mech, workdir: Path | str = Path(".")) -> np.ndarray:
-    """q' = σ(q_ref) in ccgen's coordinate order, by the generated model (built when needed)."""
+    """The keyframe's q' in ccgen's coordinate order: the file's `[assembly] reference` when MuJoCo finds it
+    closes the loops to KEY_TOL; otherwise (no reference, or one written to fewer digits) σ(q_ref) by the
+    generated model, built when needed (into workdir/build; Stewart's first build takes about 40 s)."""
+    ref = mech.assembly.reference
+    if ref is not None and loop_residual(mech, ref) <= KEY_TOL:
+        return np.array(ref, float)
     from codegen import api
     model = api.build(mech, workdir=workdir)
     q = reference_q(mech)
@@ -291,19 +309,15 @@ def _same_model(a, b) -> str:
     return ""
 
 
-def to_xml(mech, qpos: Sequence[float] | None = None, workdir: Path | str = Path(".")) -> str:
-    """The MJCF text of `mech`, with its reference keyframe (qpos given, else σ by the generated model).
-
-    The text is written by MjSpec.to_xml at 17 significant digits, then compiled again and compared
-    with the spec's own compiled model field by field, to REWRITE_RTOL: what the file says is what the spec meant."""
+def spec_to_xml(spec) -> str:
+    """An MjSpec's MJCF text at 17 significant digits, checked: the text, compiled again, must give the
+    spec's own compiled model field by field to REWRITE_RTOL (what the file says is what the spec meant).
+    SpecError when MuJoCo refuses the spec or the text does not reproduce it."""
     mujoco = _mujoco()
-    if qpos is None:
-        qpos = reference_qpos(mech, workdir)
-    spec = to_spec(mech, qpos)
     try:
         meant = spec.compile()
     except ValueError as exc:
-        raise SpecError(f"{mech.name}: MuJoCo refuses the exported model: {exc}") from None
+        raise SpecError(f"{spec.modelname}: MuJoCo refuses the exported model: {exc}") from None
     old = _xml_precision(mujoco, 17)
     try:
         text = spec.to_xml()
@@ -311,9 +325,14 @@ def to_xml(mech, qpos: Sequence[float] | None = None, workdir: Path | str = Path
         _xml_precision(mujoco, old)
     differs = _same_model(meant, mujoco.MjModel.from_xml_string(text))
     if differs:
-        raise SpecError(f"{mech.name}: the MJCF text does not reproduce the model MuJoCo compiled ({differs}); "
-                        "nothing written")
+        raise SpecError(f"{spec.modelname}: the MJCF text does not reproduce the model MuJoCo compiled "
+                        f"({differs}); nothing written")
     return text
+
+
+def to_xml(mech, qpos: Sequence[float] | None = None, workdir: Path | str = Path(".")) -> str:
+    """The MJCF text of `mech`, with its reference keyframe (qpos given, else σ by the generated model)."""
+    return spec_to_xml(to_spec(mech, reference_qpos(mech, workdir) if qpos is None else qpos))
 
 
 def export(mech, path: Path | str, qpos: Sequence[float] | None = None, workdir: Path | str = Path(".")) -> None:
