@@ -21,36 +21,24 @@ from __future__ import annotations
 
 import re
 import tomllib
-from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
 import tomli_w
 
+from codegen.files import mjcf_forms
 from codegen.spec import mechanism as mechanism_mod
 from codegen.spec.errors import SpecError
 
 # Unit axes are parallel when |a x b| is below this (MuJoCo normalises axes to ~1e-16).
 PARALLEL_TOL = 1e-9
-# m: a coordinate of a point or position below this is written as 0 (the frame transforms' rounding is ~1e-17;
-# ccgen refuses non-zero lengths below a micrometre, so rounding noise must not survive).
-ZERO = 1e-12
+ZERO = mjcf_forms.ZERO     # m: coordinates below it are rounding and written as 0
 # m: the loops must close to this at the assembly reference (MuJoCo's rounding is ~1e-16 m).
 CLOSE_TOL = 1e-10
 # m: the spatial form's Newton tolerance per loop component (codegen/mechanisms/delta.toml's reason).
 SPATIAL_NEWTON_TOL = 1e-13
 # Relative singular-value floor of the loop Jacobian's passive columns: below it a direction is free.
 RANK_TOL = 1e-9
-
-
-@dataclass
-class Link:
-    name: str
-    body: int                     # MuJoCo body id whose frame this link's frame is (at q = 0)
-    joints: tuple[int, ...]       # MuJoCo joint ids: one, or two for a universal joint
-    parent: "Link | None"
-    massive: bool                 # carries the body's mass (the last link of its body)
-    points: dict[str, np.ndarray] = field(default_factory=dict)   # world positions at q = 0
 
 
 def _name(m, obj, i: int) -> str:
@@ -134,13 +122,6 @@ def _actuated(m, where: str) -> set[int]:
     return out
 
 
-def _owner(m, b: int) -> int:
-    """The nearest ancestor-or-self of body b that has joints (0: fixed to the world)."""
-    while b and not m.body_jntnum[b]:
-        b = int(m.body_parentid[b])
-    return b
-
-
 def _path(m, b: int) -> list[int]:
     out = []
     while b:
@@ -170,25 +151,6 @@ def _universal(m, b: int) -> bool:
             and float(np.max(np.abs(m.jnt_pos[j1] - m.jnt_pos[j2]))) <= ZERO
             and float(np.linalg.norm(np.cross(m.jnt_axis[j1], m.jnt_axis[j2]))) > 1e-6
             and m.dof_armature[m.jnt_dofadr[j1]] == 0 and m.dof_armature[m.jnt_dofadr[j2]] == 0)
-
-
-def _clean(v) -> list[float]:
-    return [0.0 if abs(float(x)) < ZERO else float(x) for x in v]
-
-
-def _mass(m, d, bodies: list[int], R: np.ndarray, o: np.ndarray) -> tuple[float, np.ndarray, np.ndarray]:
-    """Mass, centre of mass and inertia about it (link axes R, origin o) of the bodies together, at q = 0."""
-    mass = float(sum(m.body_mass[b] for b in bodies))
-    if mass == 0.0:
-        return 0.0, np.zeros(3), np.zeros((3, 3))
-    c = sum(m.body_mass[b] * d.xipos[b] for b in bodies) / mass
-    I = np.zeros((3, 3))
-    for b in bodies:
-        Rb = d.ximat[b].reshape(3, 3)
-        r = d.xipos[b] - c
-        I += Rb @ np.diag(m.body_inertia[b]) @ Rb.T + m.body_mass[b] * (r @ r * np.eye(3) - np.outer(r, r))
-    I = R.T @ I @ R
-    return mass, R.T @ (c - o), 0.5 * (I + I.T)
 
 
 def _reference(m, loops, actuated: list[int], q0: np.ndarray, where: str, what: str, notes: list[str]):
@@ -295,6 +257,7 @@ def convert(path: Path | str, keyframe: str | None = None, where: str = "mechani
     """The mechanism file (TOML text, checked by ccgen's own parser as `where`) for the MJCF at `path`, and
     notes on what was renamed, adjusted or left out. Raises SpecError naming the element for what it refuses."""
     import mujoco
+    owner, clean = mjcf_forms.owner, mjcf_forms.clean
     path = Path(path)
     src, notes = path.name, []
     m = _load(path)
@@ -316,10 +279,10 @@ def convert(path: Path | str, keyframe: str | None = None, where: str = "mechani
     actuated = sorted(_actuated(m, src))
     for nm, b1, _, b2, _ in loops:
         for b in (b1, b2):
-            if not _owner(m, b):
+            if not owner(m, b):
                 raise SpecError(f"{src}: equality {nm!r}: body {_name(m, mujoco.mjtObj.mjOBJ_BODY, b)!r} is fixed to "
                                 "the world: ccgen's loops join two moving links (give the fixed side a joint)")
-        if _owner(m, b1) == _owner(m, b2):
+        if owner(m, b1) == owner(m, b2):
             raise SpecError(f"{src}: equality {nm!r} joins a body to itself")
     if keyframe is None:
         q0, what = m.qpos0.copy(), "qpos0"
@@ -366,17 +329,17 @@ def convert(path: Path | str, keyframe: str | None = None, where: str = "mechani
         else:
             coord[j] = names.take(raw, f"j{j + 1}", "joint")
     mech_name = names.take(_model_name(m, Path(where).stem), "imported", "model")
-    links: list[Link] = []
-    last: dict[int, Link] = {}
+    links: list[mjcf_forms.Link] = []
+    last: dict[int, mjcf_forms.Link] = {}
     for b in moving:
         js = list(range(int(m.body_jntadr[b]), int(m.body_jntadr[b] + m.body_jntnum[b])))
         groups = [tuple(js)] if b in univ else [(j,) for j in js]
-        parent = last.get(_owner(m, int(m.body_parentid[b])))
+        parent = last.get(owner(m, int(m.body_parentid[b])))
         bname = _name(m, mujoco.mjtObj.mjOBJ_BODY, b)
         for k, g in enumerate(groups):
             final = k == len(groups) - 1
             raw = bname if final else f"{bname or f'body{b}'}_{_name(m, J, g[0]) or g[0]}"
-            parent = Link(names.take(raw, f"body{b}", "body"), b, g, parent, final)
+            parent = mjcf_forms.Link(names.take(raw, f"body{b}", "body"), b, g, parent, final)
             links.append(parent)
         last[b] = parent
     points = _Names(notes)
@@ -384,12 +347,13 @@ def convert(path: Path | str, keyframe: str | None = None, where: str = "mechani
     pnames = [points.take(nm, f"loop{i + 1}", "equality") for i, (nm, *_) in enumerate(loops)]
     for p, (_, b1, a1, b2, a2) in zip(pnames, loops):
         for b, a in ((b1, a1), (b2, a2)):
-            last[_owner(m, b)].points[p] = d.xpos[b] + d.xmat[b].reshape(3, 3) @ a
-    data = (_planar if n is not None else _spatial)(m, d, links, actuated, coord, E, points)
-    data["gravity"] = _clean(m.opt.gravity @ E)[:2] if n is not None else _clean(m.opt.gravity)
+            last[owner(m, b)].points[p] = d.xpos[b] + d.xmat[b].reshape(3, 3) @ a
+    form = mjcf_forms.planar_form if n is not None else mjcf_forms.spatial_form
+    data = form(m, d, links, actuated, coord, E, points)
+    data["gravity"] = clean(m.opt.gravity @ E)[:2] if n is not None else clean(m.opt.gravity)
     if n is not None and abs(m.opt.gravity @ n) > ZERO * max(1.0, float(np.linalg.norm(m.opt.gravity))):
         notes.append("gravity's component along the hinge axes does no work in the plane of motion: left out")
-    data["loop"] = [{"a": f"{last[_owner(m, b1)].name}.{p}", "b": f"{last[_owner(m, b2)].name}.{p}"}
+    data["loop"] = [{"a": f"{last[owner(m, b1)].name}.{p}", "b": f"{last[owner(m, b2)].name}.{p}"}
                     for p, (_, b1, _, b2, _) in zip(pnames, loops)]
     data["assembly"] = {"reference": [float(qref[m.jnt_qposadr[j]]) for j in range(m.njnt)]}
     head = {"name": mech_name, "description": f"imported from {src} by ccgen import (MuJoCo {mujoco.__version__})"}
@@ -405,88 +369,3 @@ def convert(path: Path | str, keyframe: str | None = None, where: str = "mechani
     return text, notes
 
 
-def _members(m, links: list[Link]) -> dict[str, list[int]]:
-    """The bodies whose mass each massive link carries: its body and the jointless bodies fixed to it."""
-    return {L.name: [c for c in range(1, m.nbody) if _owner(m, c) == L.body] for L in links if L.massive}
-
-
-def _rows(R: np.ndarray, tol: float = 1e-15) -> list[list[float]]:
-    return [[0.0 if abs(float(x)) < tol else float(x) for x in r] for r in R]
-
-
-def _spatial(m, d, links: list[Link], actuated, coord, E, points: _Names) -> dict:
-    """The spatial form: every link frame is its body's frame at q = 0."""
-    import mujoco
-    members = _members(m, links)
-    out_links, out_joints = [], []
-    frame = lambda L: (np.eye(3), np.zeros(3)) if L is None else (d.xmat[L.body].reshape(3, 3), d.xpos[L.body])  # noqa: E731
-    for L in links:
-        R, o = frame(L)
-        entry: dict = {"name": L.name}
-        mass, com, inertia = _mass(m, d, members[L.name], R, o) if L.massive else (0.0, None, None)
-        if 0.0 < mass < mechanism_mod.MIN_MASS:
-            points.notes.append(f"body {L.name!r}: its mass {mass:.3g} kg is below ccgen's floor "
-                                f"({mechanism_mod.MIN_MASS:g} kg): imported as a massless frame")
-            mass = 0.0
-        entry["mass"] = mass
-        if mass:
-            entry.update(com=_clean(com), inertia=[[float(x) for x in r] for r in inertia])
-        if L.points:
-            entry["points"] = {p: _clean(R.T @ (x - o)) for p, x in L.points.items()}
-        out_links.append(entry)
-        Rp, op = frame(L.parent)
-        j = L.joints[0]
-        joint = {"name": coord[j], "link": L.name, "parent": L.parent.name if L.parent else "base",
-                 "position": _clean(Rp.T @ (d.xanchor[j] - op)), "orientation": _rows(Rp.T @ R),
-                 "child_position": _clean(m.jnt_pos[j])}
-        if len(L.joints) == 2:
-            joint.update(kind="universal", axes=[_clean(Rp.T @ d.xaxis[k]) for k in L.joints],
-                         actuated=bool(set(L.joints) & set(actuated)))
-            if bool(L.joints[0] in actuated) != bool(L.joints[1] in actuated):
-                raise SpecError(f"joint {coord[j]!r}: a universal joint is actuated in both coordinates or neither")
-        else:
-            joint.update(kind="revolute" if int(m.jnt_type[j]) == int(mujoco.mjtJoint.mjJNT_HINGE) else "prismatic",
-                         axis=_clean(Rp.T @ d.xaxis[j]), actuated=j in actuated)
-            if m.dof_armature[m.jnt_dofadr[j]]:
-                joint["motor_inertia"] = float(m.dof_armature[m.jnt_dofadr[j]])
-        out_joints.append(joint)
-    return {"link": out_links, "joint": out_joints}
-
-
-def _planar(m, d, links: list[Link], actuated, coord, E, points: _Names) -> dict:
-    """The planar form in the plane (E[:, 0], E[:, 1]): at q = 0 every link frame has the base's axes, its
-    origin at its joint (a hinge's anchor, a slide body's origin)."""
-    import mujoco
-    members = _members(m, links)
-    n = E[:, 2]
-    origin = {}
-    for L in links:
-        j = L.joints[0]
-        origin[L.name] = d.xanchor[j] if int(m.jnt_type[j]) == int(mujoco.mjtJoint.mjJNT_HINGE) else d.xpos[L.body]
-    plane = lambda v: _clean(E[:, :2].T @ v)   # noqa: E731
-    out_links, out_joints = [], []
-    for L in links:
-        o = origin[L.name]
-        mass, com, inertia = _mass(m, d, members[L.name], E, o)
-        out_links.append({"name": L.name, "mass": mass, "com": _clean(com[:2]), "inertia": float(inertia[2, 2]),
-                          "points": {p: plane(x - o) for p, x in L.points.items()}})
-    for L in links:
-        j = L.joints[0]
-        joint: dict = {"name": coord[j], "link": L.name, "parent": L.parent.name if L.parent else "base"}
-        if L.parent is None:
-            joint["position"] = plane(origin[L.name])
-        else:
-            at = points.take(f"{L.name}_joint", "at", "point")
-            next(e for e in out_links if e["name"] == L.parent.name)["points"][at] = plane(
-                origin[L.name] - origin[L.parent.name])
-            joint["at"] = at
-        if int(m.jnt_type[j]) == int(mujoco.mjtJoint.mjJNT_SLIDE):
-            joint.update(kind="prismatic", axis=plane(d.xaxis[j]))
-        joint["actuated"] = j in actuated
-        if m.dof_armature[m.jnt_dofadr[j]]:
-            joint["motor_inertia"] = float(m.dof_armature[m.jnt_dofadr[j]])
-        out_joints.append(joint)
-    for e in out_links:
-        if not e["points"]:
-            del e["points"]
-    return {"link": out_links, "joint": out_joints}
