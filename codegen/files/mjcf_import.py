@@ -84,7 +84,8 @@ def _loops(m, where: str, notes: list[str]) -> list[tuple[str, int, np.ndarray, 
     out = []
     for i in range(m.neq):
         nm, kind = _name(m, mujoco.mjtObj.mjOBJ_EQUALITY, i), int(m.eq_type[i])
-        label = f"equality {nm!r}" if nm else f"equality #{i + 1}"
+        nm = nm or f"#{i + 1}"            # an unnamed one, in messages
+        label = f"equality {nm!r}"
         if kind == int(mujoco.mjtEq.mjEQ_WELD):
             raise SpecError(f"{where}: {label} (weld): weld (frame) closures are not imported: ccgen parses "
                             "spatial frame loops but cannot derive their dynamics yet; close the loop with "
@@ -344,7 +345,8 @@ def convert(path: Path | str, keyframe: str | None = None, where: str = "mechani
         last[b] = parent
     points = _Names(notes)
     points.used |= {"joint", "tip", "com"}
-    pnames = [points.take(nm, f"loop{i + 1}", "equality") for i, (nm, *_) in enumerate(loops)]
+    pnames = [points.take("" if nm.startswith("#") else nm, f"loop{i + 1}", "equality")
+              for i, (nm, *_) in enumerate(loops)]
     for p, (_, b1, a1, b2, a2) in zip(pnames, loops):
         for b, a in ((b1, a1), (b2, a2)):
             last[owner(m, b)].points[p] = d.xpos[b] + d.xmat[b].reshape(3, 3) @ a
