@@ -1,26 +1,15 @@
 <!-- Clavel's Delta robot written by hand in MJCF, for tests/test_mjcf_import.py (the spatial case): three
-     motors at 120 degrees, each turning an arm about its tangent; each forearm hangs from a universal joint (two
-     hinges b<i>_1, b<i>_2 at one point); the platform translates on three slides and meets the forearms' tips by
-     connect equalities (two by body anchors, one by sites). Forearm 3's hinges keep the arms' armature,
-     so they import as two revolutes with a massless cross, not as a universal joint. Every moving body's inertia is inferred from its
-     geoms except the platform's. Geometry as codegen/mechanisms/delta.toml (R_b 0.2, L_a 0.25, L_f 0.55,
-     r_p 0.05 m), written with Euler angles in degrees. -->
+     motors at 120 degrees, each turning an arm about its tangent; each forearm hangs from a universal joint
+     (two hinges b<i>_1, b<i>_2 at one point); the platform translates on three slides and meets the
+     forearms' tips by connect equalities (two by body anchors, one by sites). Forearm 3's hinges keep the
+     arms' armature, so they import as two revolutes with a massless cross, not as a universal joint. Every
+     moving body's inertia is inferred from its geoms except the platform's; the default classes are
+     <include>d from mjcf_delta_defaults.xml. Geometry as codegen/mechanisms/delta.toml (R_b 0.2, L_a 0.25,
+     L_f 0.55, r_p 0.05 m), written with Euler angles in degrees. -->
 <mujoco model="mjcf_delta">
   <compiler angle="degree"/>
   <option gravity="0 0 -9.81"/>
-  <default>
-    <default class="arm">
-      <joint type="hinge" axis="0 1 0" armature="1e-4"/>
-      <geom type="capsule" size="0.012" density="2700"/>
-      <default class="forearm">
-        <joint armature="0"/>
-        <geom size="0.006"/>
-      </default>
-    </default>
-    <default class="slide">
-      <joint type="slide"/>
-    </default>
-  </default>
+  <include file="mjcf_delta_defaults.xml"/>
   <worldbody>
     <body name="arm1" pos="0.200000 0.000000 0" euler="0 0 0" childclass="arm">
       <joint name="theta1"/>
