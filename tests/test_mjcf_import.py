@@ -171,3 +171,15 @@ def test_names_become_c_identifiers(tmp_path):
     assert [link["name"] for link in data["link"]] == ["crank_2", "coupler_bar", "rocker"]
     assert data["joint"][0]["name"] == "crank"                      # coordinates keep MuJoCo's names first
     assert any("'coupler-bar' is called 'coupler_bar'" in n for n in notes)
+
+
+def test_what_is_left_out_is_said(tmp_path, capsys):
+    """Damping, limits and gear are not part of ccgen's model: the import says so on stderr and goes on."""
+    text = FOURBAR.read_text().replace('damping="0"', 'damping="0.1" range="-90 90" limited="true"').replace(
+        '<motor name="crank_motor" joint="crank_angle"/>', '<motor name="crank_motor" joint="crank_angle" gear="5"/>')
+    xml = tmp_path / "damped.xml"
+    xml.write_text(text)
+    assert cli.main(["import", str(xml), "--output", str(tmp_path / "d.toml")]) == 0
+    err = capsys.readouterr().err
+    assert "damping of joint(s) crank_angle, coupler_angle, rocker_angle is not part of ccgen's model" in err
+    assert "joint ranges (limits)" in err and "actuator gear is not imported" in err
