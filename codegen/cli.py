@@ -370,6 +370,21 @@ def _add_rt_loop(sub) -> None:
     r.set_defaults(func=cmd_rt_loop)
 
 
+# ---- import -------------------------------------------------------------------
+
+def cmd_import(args: argparse.Namespace) -> int:
+    """An MJCF model (read by MuJoCo) as a mechanism file; refusals name the element, exit 2."""
+    from codegen.files import mjcf_import
+    out = Path(args.output)
+    outputs.check_output([("--output", out)], [("MODEL.xml", args.model)])
+    text, notes = mjcf_import.convert(Path(args.model), keyframe=args.keyframe, where=out.name)
+    _atomic_write(out, lambda f: f.write(text))
+    for note in notes:
+        _say(f"ccgen import: note: {note}")
+    _say(f"ccgen import: wrote {out}")
+    return EXIT_OK
+
+
 # ---- entry point --------------------------------------------------------------
 
 class _Parser(argparse.ArgumentParser):
@@ -442,6 +457,11 @@ def parser() -> argparse.ArgumentParser:
                      help="settle_time_s (default), overshoot_deg, peak_abs_u, final_error_deg, beta, certified")
     sp_.add_argument("--output", required=True, metavar="MAP.png")
     sp_.set_defaults(func=cmd_sweep_plot)
+    i = sub.add_parser("import", help="write a mechanism file from a MuJoCo MJCF model (hinges, slides, connects)")
+    i.add_argument("model", metavar="MODEL.xml")
+    i.add_argument("--output", required=True, metavar="MECH.toml")
+    i.add_argument("--keyframe", metavar="NAME", help="take the assembly mode from this keyframe (default: qpos0)")
+    i.set_defaults(func=cmd_import)
 
     import importlib
     from codegen.analysis import COMMANDS
