@@ -35,9 +35,14 @@ paper: build out/paper_ideal.csv
 	$(CCGEN) simulate --experiment experiments/paper.toml --output out/paper.csv
 	$(CCGEN) plot out/paper.csv --overlay out/paper_ideal.csv --output out/paper.png
 
-# The paper's Figures 6, 7, 8 and the settling numbers beside the paper's.
+# The paper's Figures 6, 7, 8 and the settling numbers beside the paper's; then the paper's run and the
+# Delta's drawn moving (out/paper.gif, out/delta.gif: ccgen animate, in real time at 30 frames/s).
 figures: build
 	$(CCGEN) figures --output-dir out/figures
+	$(CCGEN) simulate --experiment experiments/paper.toml --output out/paper.csv
+	$(CCGEN) animate out/paper.csv --mechanism rpdr --experiment experiments/paper.toml --output out/paper.gif
+	$(CCGEN) simulate --experiment experiments/delta.toml --output out/delta.csv
+	$(CCGEN) animate out/delta.csv --mechanism delta --experiment experiments/delta.toml --output out/delta.gif
 
 # Regenerate into a temporary tree and compare byte for byte with the committed one.
 check-generated: $(STAMP)

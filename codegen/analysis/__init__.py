@@ -6,4 +6,4 @@ COMMANDS.
 """
 from __future__ import annotations
 
-COMMANDS = ("singularities", "certify", "figures", "identify", "report")
+COMMANDS = ("singularities", "certify", "figures", "identify", "report", "animate")

@@ -26,6 +26,7 @@ th { background: #f0f0f0; text-align: left; } td.num { text-align: right; font-f
 .ok { color: #1a7f37; font-weight: bold; } .bad { color: #b42318; font-weight: bold; }
 img { max-width: 100%; border: 1px solid #ddd; margin: 0.5em 0; } .note { color: #555; font-size: 0.9em; }
 """
+ANIMATION_FRAMES = 40       # the report's animation: about this many frames (a GIF of about 100 kB)
 
 
 def _e(x: Any) -> str:
@@ -40,8 +41,20 @@ def _table(header: list[str], rows: list[list[Any]]) -> str:
     return f"<table><tr>{head}</tr>{body}</table>"
 
 
-def _img(png: bytes, alt: str) -> str:
-    return f"<img alt='{_e(alt)}' src='data:image/png;base64,{base64.b64encode(png).decode()}'>"
+def _img(data: bytes, alt: str, mime: str = "image/png") -> str:
+    return f"<img alt='{_e(alt)}' src='data:{mime};base64,{base64.b64encode(data).decode()}'>"
+
+
+def _animation(exp: experiment_mod.Experiment, lib: Any, run: Any) -> str:
+    """The run as a small GIF (animate.render), about ANIMATION_FRAMES frames played in real time."""
+    from codegen.analysis import animate
+    every = max(1, math.ceil(len(run.t) / ANIMATION_FRAMES))
+    fps = min(50.0, max(1.0, exp.rate_hz / every))
+    gif = animate.animation_bytes(exp.mech, lib, run.t, run.q, ".gif", every=every, fps=fps, goal=exp.goal,
+                                  size_in=(4.8, 3.6), dpi=64, title=f"{exp.mech.name}: {exp.source}")
+    return (_img(gif, "Animation: the mechanism along the run", "image/gif")
+            + f"<p class='note'>The mechanism along the run (every {every}th sample, {fps:g} frames/s: real "
+              "time; the end effector in magenta, the goal pose in grey; <code>ccgen animate</code>).</p>")
 
 
 def _verdict(ok: bool | None) -> str:
@@ -146,6 +159,8 @@ def build(exp: experiment_mod.Experiment, trials: int = 10, progress=None) -> st
                 tuple(math.degrees(g) for g in exp.goal), "Figure 8: the experiment (solid) against its ideal loop "
                 "(dashed)", styles=("-", "--"))
         parts.append(_img((t / "f8.png").read_bytes(), "Figure 8: time responses"))
+    say("animating")
+    parts.append(_animation(exp, lib, runs[exp.source]))
 
     parts.append("<h2>Numbers</h2>")
     ms = {k: figures.metrics(r, exp) for k, r in runs.items()}
