@@ -1,6 +1,8 @@
 """test_report.py - `ccgen report`: one self-contained HTML page that renders in headless Chromium."""
 from __future__ import annotations
 
+import base64
+import io
 import os
 import re
 import shutil
@@ -8,6 +10,7 @@ import subprocess
 
 import numpy as np
 import pytest
+from PIL import Image
 
 from helpers import CCGEN, ROOT
 
@@ -30,7 +33,13 @@ def test_self_contained_with_every_section(report):
     for heading in ("Mechanism", "Experiment", "Certification (Theorem 2.1)", "Figures", "Numbers"):
         assert f"<h2>{heading}</h2>" in text
     srcs = re.findall(r"src='([^']*)'", text) + re.findall(r'src="([^"]*)"', text)
-    assert len(srcs) == 3 and all(s.startswith("data:image/png;base64,") for s in srcs)
+    # Figures 6, 7, 8 as PNG, then the run's animation as a GIF (ccgen animate)
+    assert len(srcs) == 4 and all(s.startswith("data:image/png;base64,") for s in srcs[:3])
+    assert srcs[3].startswith("data:image/gif;base64,")
+    gif = base64.b64decode(srcs[3].split(",", 1)[1])
+    assert gif[:6] == b"GIF89a" and len(gif) < 300_000        # kept small: the report stays light
+    frames = Image.open(io.BytesIO(gif)).n_frames
+    assert frames == 41                                         # rows 0, 50, ..., 2000 of the 2 s run at 1 kHz
     assert "http://" not in text and "https://" not in text and "<link" not in text   # nothing fetched
     assert "0.2451" in text and "5.70" in text and "about 0.4" in text
 

@@ -26,6 +26,9 @@ SIZE_IN = (6.4, 4.8)
 EFFECTOR = "#ff00ff"        # the end effector's marker: a colour nothing else is drawn in, so it can be found
 GHOST = "0.55"              # the goal pose: grey, faint
 MAX_GIF_FRAMES = 1500       # Pillow's writer holds every frame (0.8 MB at 512 x 384) until the end
+# the drawn end effector against the C's outputs: both evaluate one expression in doubles (about 1e-16 m
+# apart at this size); a pixel is about 2 mm
+OUTPUT_AGREE_M = 1e-9
 FORMATS = {".gif": "pillow", ".mp4": "ffmpeg"}
 # ffmpeg: no encoder string or creation time in the file, one thread, so the same frames give the same bytes
 FFMPEG_ARGS = ["-pix_fmt", "yuv420p", "-fflags", "+bitexact", "-flags:v", "+bitexact", "-map_metadata", "-1",
@@ -201,6 +204,7 @@ def render(mech: Any, lib: Any, t: np.ndarray, q: np.ndarray, out: Path, every: 
     qp, status = lib.sigma(np.ascontiguousarray(q[rows], dtype=float))
     pts = sk.at(qp)
     pts[status != 0] = np.nan
+    _check_outputs(mech, lib, q[rows], pts[:, sk.effector])
     ghost = None
     if goal is not None:
         gqp, gst = lib.sigma(np.array([goal], dtype=float))
@@ -270,6 +274,21 @@ def render(mech: Any, lib: Any, t: np.ndarray, q: np.ndarray, out: Path, every: 
     finally:
         plt.close(fig)
     return layout
+
+
+def _check_outputs(mech: Any, lib: Any, q: np.ndarray, drawn: np.ndarray) -> None:
+    """Where the mechanism has `outputs`, the drawn end effector against the C's own (plot.output_paths):
+    the same expressions evaluated twice, so any difference above rounding (OUTPUT_AGREE_M) is a defect,
+    refused rather than drawn."""
+    if not mech.outputs:
+        return
+    from codegen.analysis.plot import output_paths
+    c = output_paths(mech, lib, q)[mech.outputs[0].name]
+    both = np.isfinite(c).all(axis=1) & np.isfinite(drawn).all(axis=1)
+    err = float(np.max(np.abs(c[both] - drawn[both]), initial=0.0))
+    if not err <= OUTPUT_AGREE_M:
+        raise SpecError(f"{mech.name}: the drawn {mech.outputs[0].name} is {err:.3g} m from the generated "
+                        f"C's outputs; not drawing a pose the model does not have (regenerate: ccgen generate)")
 
 
 def _layout(fig: Any, ax: Any, rows: list[int], dim: int) -> Layout:
