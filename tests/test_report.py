@@ -39,7 +39,7 @@ def test_self_contained_with_every_section(report):
     gif = base64.b64decode(srcs[3].split(",", 1)[1])
     assert gif[:6] == b"GIF89a" and len(gif) < 300_000        # kept small: the report stays light
     frames = Image.open(io.BytesIO(gif)).n_frames
-    assert frames == 41                                         # rows 0, 50, ..., 2000 of the 2 s run at 1 kHz
+    assert frames == 41               # rows 0, 51, ..., 1989 and the last, 2000, of the 2 s run at 1 kHz
     assert "http://" not in text and "https://" not in text and "<link" not in text   # nothing fetched
     assert "0.2451" in text and "5.70" in text and "about 0.4" in text
 

@@ -75,7 +75,7 @@ def skeleton(mech: Any) -> Skeleton:
     if mech.dimension == 3:
         from codegen.derive.kinematics3d import kinematics3d
         kin = kinematics3d(mech)
-        expr = lambda e: kin.expand(e).xreplace(kin.params)   # noqa: E731
+        expr = lambda e: e.xreplace(kin.params)                # noqa: E731  (in kin.defs' symbols)
         origin = lambda link: kin.frames[link].origin          # noqa: E731
     else:
         from codegen.derive.kinematics import kinematics
@@ -118,8 +118,25 @@ def skeleton(mech: Any) -> Skeleton:
     else:
         ref = mech.loops[0].a
         effector = add(f"effector:{ref}", kin.point(ref))
-    world = lambdify(list(kin.q), exprs, "numpy", cse=True)
+    if mech.dimension == 3:
+        world = _chain_function(list(kin.q), [(d, expr(e)) for d, e in kin.defs], exprs)
+    else:
+        world = lambdify(list(kin.q), exprs, "numpy", cse=True)
     return Skeleton(mech.dimension, tuple(names), tuple(segments), tuple(base), effector, world)
+
+
+def _chain_function(args: list[Any], defs: list[tuple[Any, Any]], exprs: list[Any]) -> Callable[..., Any]:
+    """exprs (in args and the intermediate symbols of defs) as one numpy function of args: each definition
+    one assignment, in order (kinematics3d's chain products, formed once per link, as the C forms them),
+    rather than every expression expanded in q' (seconds for Stewart's). Every symbol is renamed to a
+    plain Python name first: the derivation's internal names are not identifiers."""
+    import sympy as sp
+
+    names = {a: sp.Symbol(f"_x{i}") for i, a in enumerate(args)}
+    names.update({d: sp.Symbol(f"_d{i}") for i, (d, _) in enumerate(defs)})
+    steps = [(names[d], sp.sympify(e).xreplace(names)) for d, e in defs]
+    body = [sp.sympify(e).xreplace(names) for e in exprs]
+    return sp.lambdify([names[a] for a in args], body, "numpy", cse=lambda ex: (steps, ex))
 
 
 @dataclass(frozen=True)

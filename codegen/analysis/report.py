@@ -53,8 +53,8 @@ def _animation(exp: experiment_mod.Experiment, lib: Any, run: Any) -> str:
     gif = animate.animation_bytes(exp.mech, lib, run.t, run.q, ".gif", every=every, fps=fps, goal=exp.goal,
                                   size_in=(4.8, 3.6), dpi=64, title=f"{exp.mech.name}: {exp.source}")
     return (_img(gif, "Animation: the mechanism along the run", "image/gif")
-            + f"<p class='note'>The mechanism along the run (every {every}th sample, {fps:g} frames/s: real "
-              "time; the end effector in magenta, the goal pose in grey; <code>ccgen animate</code>).</p>")
+            + f"<p class='note'>The mechanism along the run (one frame every {every} samples, {fps:.3g} frames/s: "
+              "real time; the end effector in magenta, the goal pose in grey; <code>ccgen animate</code>).</p>")
 
 
 def _verdict(ok: bool | None) -> str:
