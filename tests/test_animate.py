@@ -178,3 +178,31 @@ def test_bad_inputs_exit_2_naming_them(runs, tmp_path, capsys):
         assert rc == 2 and named in err and len(err.splitlines()) == 1 and not out.exists(), (args, err)
     rc = cli.main(["animate", str(tmp_path / "paper.csv"), "--mechanism", "rpdr", "--output", str(tmp_path / "a.png")])
     assert rc == 2 and ".gif or .mp4" in capsys.readouterr().err
+
+
+@pytest.mark.slow
+def test_drawn_end_effector_disagreeing_with_the_c_outputs_is_refused(runs, tmp_path):
+    """The Delta lists `outputs`: a C whose platform is 1 µm from the drawing's (a stand-in for a drift
+    between the derivation and the compiled model) is refused, not drawn."""
+    from codegen.analysis import animate
+    from codegen.pipeline import library_for
+    from codegen.spec.errors import SpecError
+    from codegen.spec.mechanism import load
+
+    class Shifted:
+        def __init__(self, lib):
+            self.lib = lib
+
+        def __getattr__(self, name):
+            return getattr(self.lib, name)
+
+        def outputs(self, q):
+            poses, status = self.lib.outputs(q)
+            return poses + 1e-6, status
+
+    mech = load("delta")
+    t, q, _ = _read(runs / "delta.csv")
+    out = tmp_path / "x.gif"
+    with pytest.raises(SpecError, match="from the generated C's outputs"):
+        animate.render(mech, Shifted(library_for(mech)), t, q, out, every=500)
+    assert not out.exists()

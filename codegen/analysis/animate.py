@@ -25,7 +25,7 @@ DPI = 80                    # 6.4 x 4.8 in at 80 dpi: 512 x 384 px frames
 SIZE_IN = (6.4, 4.8)
 EFFECTOR = "#ff00ff"        # the end effector's marker: a colour nothing else is drawn in, so it can be found
 GHOST = "0.55"              # the goal pose: grey, faint
-MAX_GIF_FRAMES = 1500       # Pillow's writer holds every frame (0.8 MB at 512 x 384) until the end
+MAX_GIF_FRAMES = 1000       # Pillow's writer holds every frame (0.8 MB at 512 x 384) until the end
 # the drawn end effector against the C's outputs: both evaluate one expression in doubles (about 1e-16 m
 # apart at this size); a pixel is about 2 mm
 OUTPUT_AGREE_M = 1e-9

@@ -160,7 +160,10 @@ def build(exp: experiment_mod.Experiment, trials: int = 10, progress=None) -> st
                 "(dashed)", styles=("-", "--"))
         parts.append(_img((t / "f8.png").read_bytes(), "Figure 8: time responses"))
     say("animating")
-    parts.append(_animation(exp, lib, runs[exp.source]))
+    try:
+        parts.append(_animation(exp, lib, runs[exp.source]))
+    except SpecError as exc:        # σ failed at every drawn sample, or at the goal: say so, draw nothing
+        parts.append(f"<p class='note'>No animation: {_e(exc)}</p>")
 
     parts.append("<h2>Numbers</h2>")
     ms = {k: figures.metrics(r, exp) for k, r in runs.items()}
