@@ -270,6 +270,12 @@ def _bad_case(tmp_path: Path, case: str, immutable_dir: Path | None = None):
         "identify_output_is_a_log": (["identify", ideal, "--data", "log.csv", "--output", "log.csv"],
                                      ["log.csv"], []),
         "report_proc": (["report", ideal, "--output", "/proc/ccgen-report.html"], ["/proc"], []),
+        "animate_proc": (["animate", "traj.csv", "--mechanism", "rpdr", "--output", "/proc/ccgen-run.gif"],
+                         ["/proc"], []),
+        "animate_output_is_the_trajectory": (["animate", "traj.csv", "--mechanism", "rpdr", "--output",
+                                              "./traj.csv"], ["traj.csv"], []),
+        "animate_output_is_a_directory": (["animate", "traj.csv", "--mechanism", "rpdr", "--output", "."],
+                                          ["directory"], []),
         "report_output_is_a_directory": (["report", ideal, "--output", "."], ["directory"], []),
         "generate_output_dir_is_a_file": (["generate", "--mechanism", "rpdr", "--output-dir", "afile"],
                                           ["--output-dir", "afile"], []),
@@ -295,6 +301,7 @@ BAD = ["eval_proc", "eval_sys", "eval_parent_is_a_file", "eval_trailing_slash", 
        "singularities_unknown_plot_format", "singularities_plot_is_output",
        "identify_plot_is_output", "identify_unknown_plot_format", "identify_output_is_a_log",
        "report_proc", "report_output_is_a_directory",
+       "animate_proc", "animate_output_is_the_trajectory", "animate_output_is_a_directory",
        "generate_output_dir_is_a_file", "build_build_dir_is_a_file"]
 
 
