@@ -192,7 +192,8 @@ def _label(mech: Any, q: np.ndarray, t: float, status: int) -> str:
 
 
 def _limits(pts: np.ndarray, dim: int) -> list[tuple[float, float]]:
-    """Axis limits over every drawn point of the run: the box with a 10% margin, one span on every axis in 3D."""
+    """Axis limits over every drawn point of the run: the box with a 10% margin (and in 2D a band on top for
+    the text), one span on every axis in 3D."""
     flat = pts.reshape(-1, dim)
     flat = flat[np.isfinite(flat).all(axis=1)]
     lo, hi = flat.min(axis=0), flat.max(axis=0)
@@ -201,6 +202,9 @@ def _limits(pts: np.ndarray, dim: int) -> list[tuple[float, float]]:
     half = (hi - lo) / 2 + 0.1 * span
     if dim == 3:
         half = np.full(3, half.max())
+    else:                   # a band above the drawing for the corner text
+        mid[1] += 0.08 * span
+        half[1] += 0.08 * span
     return [(float(m - h), float(m + h)) for m, h in zip(mid, half)]
 
 
