@@ -74,14 +74,13 @@ def skeleton(mech: Any) -> Skeleton:
 
     if mech.dimension == 3:
         from codegen.derive.kinematics3d import kinematics3d
-        kin = kinematics3d(mech)
-        expr = lambda e: e.xreplace(kin.params)                # noqa: E731  (in kin.defs' symbols)
+        kin = kinematics3d(mech)        # points in its chain symbols (kin.defs), evaluated in order below
         origin = lambda link: kin.frames[link].origin          # noqa: E731
     else:
         from codegen.derive.kinematics import kinematics
         kin = kinematics(mech)
-        expr = lambda e: e.xreplace(kin.params)                # noqa: E731
         origin = lambda link: kin.poses[link].origin           # noqa: E731
+    expr = lambda e: e.xreplace(kin.params)                    # noqa: E731
     links = {lk.name: lk for lk in mech.links}
     names: list[str] = []
     exprs: list[Any] = []
