@@ -6,4 +6,5 @@ COMMANDS.
 """
 from __future__ import annotations
 
-COMMANDS = ("singularities", "certify", "figures", "identify", "report", "sweep_command", "mjcf_export")
+COMMANDS = ("singularities", "certify", "figures", "identify", "report", "sweep_command", "mjcf_export",
+            "animate")
