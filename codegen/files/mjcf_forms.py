@@ -107,7 +107,6 @@ def planar_form(m, d, links: list[Link], actuated, coord, E, points) -> dict:
     origin at its joint (a hinge's anchor, a slide body's origin)."""
     import mujoco
     carried = members(m, links)
-    n = E[:, 2]
     origin = {}
     for L in links:
         j = L.joints[0]
