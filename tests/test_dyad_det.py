@@ -84,3 +84,31 @@ def test_common_factor_keeps_the_value_and_takes_out_what_every_term_shares():
     assert out.count_ops() < e.count_ops()
     assert dyad_det.common_factor(a * x + b * y) == a * x + b * y      # nothing shared: unchanged
     assert dyad_det.common_factor(a * x) == a * x                       # not a sum: unchanged
+
+
+def test_coordinate_order_does_not_flip_the_root_form(tmp_path):
+    """The RPDR with its joints listed q1, q3, q2, q4 (as MuJoCo's body tree orders them on import): det ψ_q'
+    then has the opposite sign of det φ_p, and the root form must still give det φ_p's. The generated model
+    against the independent numeric one (tests/numeric_generic.py), at closed configurations."""
+    import codegen as cg
+    import numeric_generic as ng
+    from helpers import ROOT, toml_of, write_toml
+    data = toml_of(ROOT / "codegen" / "mechanisms" / "rpdr.toml")
+    by = {j["name"]: j for j in data["joint"]}
+    data["joint"] = [by[k] for k in ("q1", "q3", "q2", "q4")]
+    data["name"] = "rpdr_order"
+    mech = cg.load_mechanism(write_toml(data, tmp_path / "rpdr_order.toml"))
+    model = cg.build(mech, workdir=tmp_path)
+    rng = np.random.default_rng(5)
+    q = np.radians([0.0, 120.0]) + rng.uniform(-0.3, 0.3, (12, 2))
+    qd = rng.uniform(-1, 1, q.shape)
+    out = model.eval(q, qd)
+    checked = 0
+    for k in np.flatnonzero(out["status"] == 0):
+        ref = ng.reduced(mech, q[k], qd[k], out["qp"][k])
+        # both exact to rounding; entries ~0.04 kg m^2 and ~1 N m: 1e-12 of the largest
+        assert np.max(np.abs(out["D"][k] - ref["D"])) <= 1e-12 * np.max(np.abs(ref["D"]))
+        assert np.max(np.abs(out["g"][k] - ref["g"])) <= 1e-12 * max(1.0, np.max(np.abs(ref["g"])))
+        assert np.max(np.abs(out["Cqdot"][k] - ref["Cqd"])) <= 1e-12 * max(1.0, np.max(np.abs(ref["Cqd"])))
+        checked += 1
+    assert checked >= 6

@@ -238,8 +238,8 @@ def register(red: Reduced, sig: Sigma) -> Registry:
         into = ca.vertcat(*qp_full) if model_angles else cl.qp_out
         fused, into_syms, into_vals = [row_major(D), Cqd, g, qdd, pivots], [qp, cs], [into, cs_vector(units)]
         signs = None if root_det is None else matching_sign(
-            cl.q, cl.cq, [revolute[list(kin.q).index(s)] for s in sig.q], cl.reach, cl.margin, t_pose(red.det),
-            cl.extra[0], len(mech.loops))
+            cl.q, cl.cq, [revolute[list(kin.q).index(s)] for s in sig.q], cl.reach, cl.margin, t_pose(det_p),
+            cl.extra[0], len(mech.loops))   # det φ_p itself: det ψ_q' has the sign of q''s column order too
         if signs is not None:   # the same model, det φ_p and its reciprocal from σ's roots (dyad_det)
             fused, det_in, inv_in = divided_model(red, inputs, params, trig_map(
                 [(cs[2 * i], cs[2 * i + 1]) for i in range(n_full)]), det_p, tau)
