@@ -62,6 +62,20 @@ def lyapunov(lib: Any, exp: experiment_mod.Experiment, q: np.ndarray, g_goal: np
     return np.where(st == 0, out, np.nan)
 
 
+def claimed_level_set(lib, exp, region, trials, seed, progress, holds: bool, refused: str,
+                      reasons: list[str]) -> dict:
+    """(d) when the conditions hold (level_set), else no claim with `refused` as its reason; what limits the
+    claim is appended to `reasons`."""
+    if not holds:
+        return {"c2": None, "reason": refused}
+    level = level_set(lib, exp, region, trials, seed, progress)
+    if level.get("reason"):
+        reasons.append(f"(d) {level['reason']}")
+    elif level.get("converged") != level.get("trials"):
+        reasons.append(f"only {level['converged']} of {level['trials']} simulated runs converged")
+    return level
+
+
 def level_set(lib: Any, exp: experiment_mod.Experiment, region: np.ndarray, trials: int, seed: int,
               progress=None) -> dict[str, Any]:
     """c₂ = min of U over the region's boundary, then closed-loop runs from random states with W < c₂."""
@@ -153,12 +167,8 @@ def certify(exp: experiment_mod.Experiment, region_deg: tuple[float, ...], trial
     if not gains_ok:
         reasons.append(f"k_p,min = {kp_min:g} N m/rad does not exceed beta = {beta_upper:.6g} N m/rad")
     certified = sigma_exists and singularity_free and gains_ok
-    level = level_set(lib, exp, region, trials, seed, progress) if certified else {
-        "c2": None, "reason": "not certified, so no level set is claimed"}
-    if certified and level.get("reason"):
-        reasons.append(f"(d) {level['reason']}")
-    elif certified and level.get("converged") != level.get("trials"):
-        reasons.append(f"only {level['converged']} of {level['trials']} simulated runs converged")
+    level = claimed_level_set(lib, exp, region, trials, seed, progress, certified,
+                              "not certified, so no level set is claimed", reasons)
     return {
         "experiment": exp.source,
         "mechanism": mech.name,
@@ -267,12 +277,8 @@ def certify_sampled(exp: experiment_mod.Experiment, lib: Any, region: np.ndarray
         reasons.append(f"k_p,min = {kp_min:g} does not exceed beta_estimate = {s.beta_estimate:.6g} "
                        "(the sampled maximum plus one neighbour step)")
     holds = sigma_ok and det_ok and gains_ok
-    level = level_set(lib, exp, region, trials, seed, progress) if holds else {
-        "c2": None, "reason": "the conditions fail on the samples, so no level set is claimed"}
-    if holds and level.get("reason"):
-        reasons.append(f"(d) {level['reason']}")
-    elif holds and level.get("converged") != level.get("trials"):
-        reasons.append(f"only {level['converged']} of {level['trials']} simulated runs converged")
+    level = claimed_level_set(lib, exp, region, trials, seed, progress, holds,
+                              "the conditions fail on the samples, so no level set is claimed", reasons)
     return {
         "experiment": exp.source,
         "mechanism": mech.name,

@@ -6,7 +6,7 @@ from collections.abc import Callable
 from pathlib import Path
 
 from codegen.emit.casadi_c import emit_casadi
-from codegen.emit.kernels import derivation, kernels
+from codegen.emit.kernels import derivation, kernels, with_plant_kernel
 from codegen.emit.render import render, with_preamble, write_tree
 from codegen.emit.template_context import context
 from codegen.files.manifest import MANIFEST, manifest
@@ -25,7 +25,7 @@ def sources(mech: Mechanism, options: Options, progress: Callable[[str], None] |
             clock[0] = now
 
     der = derivation(mech, options, stage)
-    registry = kernels(der, stage)
+    registry = with_plant_kernel(der, kernels(der, stage), stage)
     ctx = context(mech, registry, der.sig, options)
     files = with_preamble(ctx["preamble"], emit_casadi(registry, options.real))
     stage("emit CasADi C")

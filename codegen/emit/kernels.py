@@ -268,14 +268,22 @@ def kernels(der: Derivation, stage: Callable[[str], None] | None = None) -> Regi
     if hit is not None:
         return hit
     registry = register_spatial(der) if der.red is None else register(der.red, der.sig)
-    # the plant's kernel under run-time inertial parameters, from a derivation of its own
-    runtime = derive(der.mech, der.options, link_angles=der.link_angles, runtime_inertia=True)
-    extra = register_spatial(runtime) if runtime.red is None else register(runtime.red, runtime.sig)
-    registry = dataclasses.replace(registry, kernels=registry.kernels + extra.kernels, n_theta=extra.n_theta)
     if stage:
         stage("translate to CasADi")
     with _REGISTRIES_LOCK:
         return _REGISTRIES.setdefault(der, registry)
+
+
+def with_plant_kernel(der: Derivation, registry: Registry,
+                      stage: Callable[[str], None] | None = None) -> Registry:
+    """`registry` (kernels(der)) and the plant's kernel under run-time inertial parameters: what the C is
+    generated from. That kernel comes from a derivation of its own (derive(..., runtime_inertia=True)), so the
+    analyses, which need the nominal model only, never pay for it."""
+    runtime = derive(der.mech, der.options, link_angles=der.link_angles, runtime_inertia=True)
+    extra = register_spatial(runtime) if runtime.red is None else register(runtime.red, runtime.sig)
+    if stage:
+        stage("the plant's run-time kernel")
+    return dataclasses.replace(registry, kernels=registry.kernels + extra.kernels, n_theta=extra.n_theta)
 
 
 def derivation(mech: Mechanism, options: Options = Options(),

@@ -18,6 +18,11 @@ from codegen.spec.experiment import Experiment
 CHUNK_ROWS = 65536   # samples per C call of a run taken in chunks (a 2-DOF chunk's log is 3.7 MB)
 
 
+def _floats(xs) -> list[float]:
+    """An array field's values as floats (the binding's struct checks them)."""
+    return [float(x) for x in xs]
+
+
 def configs(exp: Experiment, lib: Any, plant: dict[str, Any] | None = None) -> tuple[Any, Any]:
     """The C controller and plant configurations of an experiment.
 
@@ -25,20 +30,19 @@ def configs(exp: Experiment, lib: Any, plant: dict[str, Any] | None = None) -> t
     (payload.*, scale.*, link.<name>.*, motor.<joint>.inertia); None or empty: the nominal plant.
     """
     m = sys.modules[type(lib).__module__]
-    arr = lambda xs: [float(x) for x in xs]  # noqa: E731 - an array field, checked by the binding's struct
     c = m.ControllerConfig(
         law=m.LAWS[exp.law], velocity=m.VELOCITY_MODES[exp.velocity], rate_hz=exp.rate_hz,
-        filter_cutoff_hz=exp.filter_cutoff_hz, encoder_counts=exp.encoder_counts, goal=arr(exp.goal),
-        kp=arr(exp.kp), kv=arr(exp.kv), coulomb_feedforward=arr(exp.coulomb_feedforward),
-        torque_limit=arr(exp.torque_limit),
-        region_min=arr([lo for lo, _ in exp.safety.region]), region_max=arr([hi for _, hi in exp.safety.region]),
+        filter_cutoff_hz=exp.filter_cutoff_hz, encoder_counts=exp.encoder_counts, goal=_floats(exp.goal),
+        kp=_floats(exp.kp), kv=_floats(exp.kv), coulomb_feedforward=_floats(exp.coulomb_feedforward),
+        torque_limit=_floats(exp.torque_limit),
+        region_min=_floats([lo for lo, _ in exp.safety.region]), region_max=_floats([hi for _, hi in exp.safety.region]),
         region_hysteresis=exp.safety.region_hysteresis, safety_det_min=exp.safety.det_min,
         det_hysteresis=exp.safety.det_hysteresis, safe_action=m.SAFE_ACTIONS[exp.safety.action],
         max_jitter_s=exp.safety.max_jitter_s, watchdog_limit=exp.safety.watchdog_limit)
     f = exp.friction
     p = m.PlantConfig(
-        period_s=exp.period_s, step_s=exp.step_s, viscous=arr(f.viscous), coulomb=arr(f.coulomb),
-        static_friction=arr(f.static), stribeck_velocity=f.stribeck_velocity,
+        period_s=exp.period_s, step_s=exp.step_s, viscous=_floats(f.viscous), coulomb=_floats(f.coulomb),
+        static_friction=_floats(f.static), stribeck_velocity=f.stribeck_velocity,
         smoothing_velocity=f.smoothing_velocity)
     if plant:
         p.inertial, p.params = 1, plant_struct(m, plant_params.resolve(exp.mech, plant, exp.source))
@@ -47,11 +51,10 @@ def configs(exp: Experiment, lib: Any, plant: dict[str, Any] | None = None) -> t
 
 def plant_struct(binding: Any, pp: plant_params.PlantParams) -> Any:
     """The binding's PlantParams (the C <name>_plant_params) holding `pp`."""
-    arr = lambda xs: [float(x) for x in xs]  # noqa: E731 - as in configs
-    return binding.PlantParams(mass=arr(pp.mass), com=arr(x for c in pp.com for x in c),
-                               inertia=arr(x for i in pp.inertia for x in i), motor_inertia=arr(pp.motor_inertia),
+    return binding.PlantParams(mass=_floats(pp.mass), com=_floats(x for c in pp.com for x in c),
+                               inertia=_floats(x for i in pp.inertia for x in i), motor_inertia=_floats(pp.motor_inertia),
                                payload_mass=pp.payload_mass, payload_link=pp.payload_link,
-                               payload_point=arr(pp.payload_point))
+                               payload_point=_floats(pp.payload_point))
 
 
 @dataclass(frozen=True)
