@@ -44,6 +44,52 @@ def test_committed_tree_is_current_and_independent_of_seed_and_folder(regenerate
         assert committed[name] == regenerated[name], f"generated/{name} is stale or not reproducible: run `make generate`"
 
 
+def _cpu_flags() -> set[str]:
+    """The x86 CPU's feature flags (empty elsewhere, or where /proc/cpuinfo is not readable)."""
+    try:
+        text = Path("/proc/cpuinfo").read_text()
+    except OSError:
+        return set()
+    line = next((x for x in text.splitlines() if x.startswith("flags")), "")
+    return set(line.partition(":")[2].split())
+
+
+def _numeric_variants() -> list[tuple[str, dict[str, str]]]:
+    """Environments under which NumPy's and OpenBLAS's floating point takes other routes on this machine.
+
+    NumPy dispatches its loops by CPU (NPY_DISABLE_CPU_FEATURES takes its dispatch targets away, leaving the
+    baseline); OpenBLAS picks a kernel per CPU (OPENBLAS_CORETYPE forces one: only kernels the CPU can run);
+    its threads split sums differently. A derivation whose constants came from either would show here: one
+    did (issue 21 item 14: the Delta's closed form took np.linalg.inv and BLAS dot products, and its text
+    changed with OPENBLAS_CORETYPE=SkylakeX against Haswell).
+    """
+    from numpy._core._multiarray_umath import __cpu_dispatch__
+    flags = _cpu_flags()
+    cores = [core for core, need in (("Prescott", {"pni"}), ("Sandybridge", {"avx"}), ("Haswell", {"avx2", "fma"}),
+                                     ("SkylakeX", {"avx512f", "avx512bw", "avx512vl"}))
+             if need <= flags]           # the oldest and the newest kernel this CPU runs ("pni" is SSE3)
+    out = [("numpy-baseline-blas-1-thread", {"NPY_DISABLE_CPU_FEATURES": " ".join(__cpu_dispatch__),
+                                              "OPENBLAS_NUM_THREADS": "1"})]
+    out += [(f"openblas-{core}-2-threads", {"OPENBLAS_CORETYPE": core, "OPENBLAS_NUM_THREADS": "2"})
+            for core in dict.fromkeys(cores[:1] + cores[-1:])]
+    return [pytest.param(label, env, id=label) for label, env in out]
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("label, env", _numeric_variants())
+def test_generation_is_the_same_on_other_numeric_routes(label, env, tmp_path):
+    """The text is made by exact arithmetic, not by the machine's NumPy or BLAS (docs/pipeline.md): regenerated
+    with other SIMD dispatch, another BLAS kernel and other BLAS threads, every file equals generated/'s."""
+    run_env = {k: v for k, v in os.environ.items() if not k.startswith(("OPENBLAS_", "NPY_"))}
+    run_env.update(env)
+    subprocess.run([sys.executable, "-m", "codegen.cli", "generate", "--quiet", "--output-dir", str(tmp_path / "gen")],
+                   cwd=tmp_path, env=run_env, check=True)
+    committed, again = _tree(GENERATED), _tree(tmp_path / "gen")
+    assert committed.keys() == again.keys()
+    differ = [name for name in again if committed[name] != again[name]]
+    assert not differ, f"{label}: {differ} differ from generated/"
+
+
 def test_no_timestamps_or_absolute_paths(regenerated):
     for name, data in regenerated.items():
         text = data.decode()

@@ -33,7 +33,6 @@ from __future__ import annotations
 
 import math
 
-import numpy as np
 import sympy as sp
 
 from codegen.derive.dynamics3d import FreeDynamics3D
@@ -50,8 +49,27 @@ RANK_TOL = 1e-9          # |det A| and |p'|/L_i below this: the axes are depende
 FLOOR = 1e-30            # added to |c''|² (m²) where it divides: zero only at a universal's gimbal lock (det = 0)
 
 
-def _vec(x) -> sp.Matrix:
-    return sp.Matrix([sp.Float(float(v)) for v in x])
+def _exact(x) -> sp.Matrix:
+    """A vector or matrix of floats (the file's numbers, or SymPy Floats) as the exact rationals they denote.
+
+    The closed form's constants are computed from these in exact arithmetic, never by NumPy or a BLAS:
+    the last bits of a BLAS dot product or inverse depend on the CPU's kernel (OpenBLAS picks one per
+    machine), and they would end up as literals in the generated C, which must be the same bytes on
+    every machine (docs/pipeline.md, "Byte-identical on every machine").
+    """
+    rows = x.tolist() if isinstance(x, sp.MatrixBase) else [list(r) if isinstance(r, (list, tuple)) else r
+                                                             for r in x]
+    return sp.Matrix([[sp.Rational(v) for v in r] if isinstance(r, list) else sp.Rational(r) for r in rows])
+
+
+def _lit(x: sp.Rational) -> sp.Expr:
+    """An exact number as the literal the expressions carry: its double, correctly rounded (0 stays exact)."""
+    return sp.Integer(0) if x == 0 else sp.Float(float(x))
+
+
+def _vec(x: sp.Matrix) -> sp.Matrix:
+    """An exact vector or matrix as literals (_lit)."""
+    return x.applyfunc(_lit)
 
 
 def _cross(a: sp.Matrix, b: sp.Matrix) -> sp.Matrix:
@@ -119,15 +137,21 @@ def _platform_points(free: FreeDynamics3D, legs, slides):
         J = expr.jacobian(s)
         if J.free_symbols:
             return None
-        Jn = np.array(J.tolist(), dtype=float)
+        Jn = _exact(J)
         if A is None:
             A = Jn
-        elif not np.allclose(Jn, A, atol=AFFINE_TOL, rtol=0):
+        elif max(abs(x) for x in Jn - A) > AFFINE_TOL:
             return None
-        cs.append(np.array([float(x) for x in expr.xreplace({v: 0 for v in s})]))
-    if abs(np.linalg.det(A)) < RANK_TOL:
+        cs.append(_exact(expr.xreplace({v: 0 for v in s})))
+    if abs(A.det()) < RANK_TOL:
         return None
     return A, cs
+
+
+def _offset(mech, leg, j) -> sp.Matrix:
+    """v_i, the leg point's offset from its universal joint's centre in the joint's frame at rest (exact)."""
+    point, centre = _exact(mech.link(leg.link).point(leg.point)), _exact(j.child_position)
+    return _exact(j.orientation) * (point - centre)
 
 
 def _needed_defs(kin, exprs) -> list[tuple[sp.Symbol, sp.Expr]]:
@@ -141,10 +165,11 @@ def _needed_defs(kin, exprs) -> list[tuple[sp.Symbol, sp.Expr]]:
     return out[::-1]
 
 
-def _build(free: FreeDynamics3D, legs, slides, A: np.ndarray, cs: list[np.ndarray], branch: sp.Expr,
+def _build(free: FreeDynamics3D, legs, slides, A: sp.Matrix, cs: list[sp.Matrix], branch: sp.Expr,
            gammas: list[sp.Expr]):
     """The closed form with branch signs `branch` (the sphere root) and `gammas` (per universal joint),
-    numbers or symbols: (defs, trig_defs, reach, margin, qp, trig)."""
+    numbers or symbols: (defs, trig_defs, reach, margin, qp, trig). `A` and `cs` are exact (_exact), and
+    every constant below is computed from them and the file's numbers exactly, then rounded once (_lit)."""
     kin = free.kin
     mech = kin.mechanism
     names = list(mech.coordinates)
@@ -158,19 +183,18 @@ def _build(free: FreeDynamics3D, legs, slides, A: np.ndarray, cs: list[np.ndarra
         (defs if into is None else into).append((sym, expr))
         return sym
 
-    centres, lengths, frames = [], [], []
+    centres, lengths2, frames = [], [], []
     for k, ((leg, _, j), c) in enumerate(zip(legs, cs)):
         k1 = names.index(j.coordinates[0])
         B = kin.screws[k1].point
         R = sp.eye(3) if j.parent == "base" else kin.frames[j.parent].rotation
-        link = mech.link(leg.link)
-        v = np.array(j.orientation) @ (np.array(link.point(leg.point)) - np.array(j.child_position))
+        v = _offset(mech, leg, j)
         frames.append((B, R, v))
         centres.append(B - _vec(c))
-        lengths.append(float(np.linalg.norm(v)))
+        lengths2.append(v.dot(v))
     defs += _needed_defs(kin, [x for B, R, _ in frames for x in list(B) + list(R)])
     e = [define(f"e{k}", centres[k]) for k in range(3)]
-    L2 = [sp.Float(x * x) for x in lengths]
+    L2 = [_lit(x) for x in lengths2]
     u = define("u", e[1] - e[0])
     w = define("w", e[2] - e[0])
     d = define("d", _cross(u, w))
@@ -180,28 +204,28 @@ def _build(free: FreeDynamics3D, legs, slides, A: np.ndarray, cs: list[np.ndarra
     margin = define("margin", L2[0] - _dot(x0, x0))
     t = define("t", branch * sp.sqrt(sp.Abs(margin)) / sp.sqrt(r2 + R2_FLOOR))
     P = define("P", e[0] + x0 + t * d)
-    s = sp.Matrix(np.linalg.inv(A).tolist()) * P
+    s = _vec(A.inv()) * P
     solved: dict[int, sp.Expr] = {i: s[r] for r, i in enumerate(slides)}
     trig: dict[int, tuple[sp.Expr, sp.Expr]] = {}
     reach = []
     for k, ((_, _, j), (B, R, v), c) in enumerate(zip(legs, frames, cs)):
-        a1, a2 = (np.array(x, dtype=float) for x in j.axes)
-        cphi, n = float(a1 @ a2), np.cross(a1, a2)
-        pv = v - a2 * (a2 @ v)                      # p', constant
-        pp = float(pv @ pv)
+        a1, a2 = (_exact(x) for x in j.axes)
+        cphi, n = a1.dot(a2), a1.cross(a2)
+        pv = v - a2 * a2.dot(v)                     # p', constant
+        pp = pv.dot(pv)
         y = define(f"y{k}", R.T * (P + _vec(c) - B))      # the forearm in the parent frame
         a1y = define(f"a1y{k}", _dot(_vec(a1), y))
-        a2v = float(a2 @ v)
+        a2v = a2.dot(v)
         den = cphi * cphi - 1
-        alpha = define(f"alpha{k}", (cphi * a2v - a1y) / den)
-        beta = define(f"beta{k}", (cphi * a1y - a2v) / den)
-        g2 = define(f"gamma2_{k}", (L2[k] - alpha**2 - beta**2 - 2 * cphi * alpha * beta) / float(n @ n))
+        alpha = define(f"alpha{k}", (_lit(cphi * a2v) - a1y) / _lit(den))
+        beta = define(f"beta{k}", (_lit(cphi) * a1y - _lit(a2v)) / _lit(den))
+        g2 = define(f"gamma2_{k}", (L2[k] - alpha**2 - beta**2 - 2 * _lit(cphi) * alpha * beta) / _lit(n.dot(n)))
         reach.append(r2 * g2)
         gam = define(f"gamma{k}", gammas[k] * sp.sqrt(sp.Abs(g2)), trig_defs)
         cvec = define(f"c{k}", alpha * _vec(a1) + beta * _vec(a2) + gam * _vec(n), trig_defs)
         c2 = define(f"cos2_{k}", _dot(_vec(pv / pp), cvec), trig_defs)
-        s2 = define(f"sin2_{k}", _dot(_vec(np.cross(a2, pv) / pp), cvec), trig_defs)
-        a1c = alpha + beta * cphi
+        s2 = define(f"sin2_{k}", _dot(_vec(a2.cross(pv) / pp), cvec), trig_defs)
+        a1c = alpha + beta * _lit(cphi)
         cc = define(f"cc{k}", _dot(cvec, cvec) - a1c**2 + FLOOR, trig_defs)
         c1 = define(f"cos1_{k}", (_dot(cvec, y) - a1c * a1y) / cc, trig_defs)
         s1 = define(f"sin1_{k}", _dot(_vec(a1), _cross(cvec, y)) / cc, trig_defs)
@@ -240,9 +264,9 @@ def closed_parameterization(free: FreeDynamics3D, newton: Sigma, mirror: bool = 
         return None
     A, cs = plat
     for (leg, _, j) in legs:
-        v = np.array(j.orientation) @ (np.array(mech.link(leg.link).point(leg.point)) - np.array(j.child_position))
-        a2 = np.array(j.axes[1])
-        if np.linalg.norm(v - a2 * (a2 @ v)) < RANK_TOL * max(np.linalg.norm(v), 1e-300):
+        v, a2 = _offset(mech, leg, j), _exact(j.axes[1])
+        pv = v - a2 * a2.dot(v)
+        if pv.dot(pv) < RANK_TOL**2 * v.dot(v):
             return None                 # the offset lies along the cross's axis: θ_2 is undetermined
     ref = list(newton.reference)
     names = list(mech.coordinates)

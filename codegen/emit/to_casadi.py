@@ -15,6 +15,24 @@ _UNARY = {
 _MAX_MULTIPLE = 4     # the largest integer multiple of an angle expanded by the angle-sum rule
 
 
+def exact_value(expr: sp.Expr) -> float:
+    """A constant SymPy expression as a double, evaluated by mpmath (30 digits) and rounded once.
+
+    Every literal of the generated C is made this way or is a double of the file (docs/pipeline.md,
+    "Byte-identical on every machine"): CasADi folds a function of constants with the C library (libm's
+    sin, pow, atan2: glibc chooses an FMA variant per CPU), and math.cos is libm's too, so their last bit
+    may differ between machines; mpmath's is pure Python, the same everywhere.
+    """
+    return float(sp.N(expr, 30))
+
+
+def _fold(fn, sym_fn, args: list[ca.SX]) -> ca.SX:
+    """fn(*args), with a function of constants evaluated by exact_value instead of CasADi's libm folding."""
+    if all(a.is_constant() for a in args):
+        return ca.SX(exact_value(sym_fn(*[sp.Float(float(a)) for a in args], evaluate=False)))
+    return fn(*args)
+
+
 def nonzero(d: ca.SX) -> ca.SX:
     """d, or 1 where d is exactly zero: a divisor that never divides by zero and is d itself elsewhere."""
     return d + ca.eq(d, 0)
@@ -84,8 +102,8 @@ class Translator:
                 for _ in range(abs(int(coeff))):
                     c, s = c * tc - s * ts, s * tc + c * ts
             elif term.free_symbols <= set(self.constants):
-                value = float(term.xreplace(self.constants))
-                tc, ts = ca.SX(math.cos(value)), ca.SX(math.sin(value))
+                value = term.xreplace(self.constants)
+                tc, ts = ca.SX(exact_value(sp.cos(value))), ca.SX(exact_value(sp.sin(value)))
                 c, s = c * tc - s * ts, s * tc + c * ts
             else:
                 break
@@ -130,9 +148,9 @@ class Translator:
                 if p is None:
                     p = ca.power(b, abs(k))
                 return p if k > 0 else 1 / p
-            return ca.power(b, self(ex))
+            return _fold(ca.power, sp.Pow, [b, self(ex)])
         if isinstance(e, sp.atan2):
-            return ca.atan2(self(e.args[0]), self(e.args[1]))
+            return _fold(ca.atan2, sp.atan2, [self(e.args[0]), self(e.args[1])])
         if isinstance(e, (sp.Min, sp.Max)):
             op = ca.fmin if isinstance(e, sp.Min) else ca.fmax
             args = [self(a) for a in e.args]
@@ -146,5 +164,5 @@ class Translator:
                 return pair[0] if isinstance(e, sp.cos) else pair[1]
         fn = _UNARY.get(type(e))
         if fn is not None:
-            return fn(self(e.args[0]))
+            return _fold(fn, type(e), [self(e.args[0])])
         raise NotImplementedError(f"to_casadi: no translation for {type(e).__name__}: {e}")

@@ -72,7 +72,7 @@ static void delta__sigma(const double *q, const double *cq, double *reach, doubl
     const casadi_real *arg[2] = { q, cq };
     casadi_real *res[7] = { reach, margin, qp, cs, rc, det, side };
     casadi_int iw[1];
-    casadi_real w[57];
+    casadi_real w[56];
     (void)delta_k_sigma(arg, res, iw, w, 0);
 }
 
