@@ -182,4 +182,5 @@ def test_what_is_left_out_is_said(tmp_path, capsys):
     assert cli.main(["import", str(xml), "--output", str(tmp_path / "d.toml")]) == 0
     err = capsys.readouterr().err
     assert "damping of joint(s) crank_angle, coupler_angle, rocker_angle is not part of ccgen's model" in err
-    assert "joint ranges (limits)" in err and "actuator gear is not imported" in err
+    assert "joint ranges (limits) of 'crank_angle', 'coupler_angle', 'rocker_angle'" in err
+    assert "actuator gear and gain ('crank_motor') are not imported" in err

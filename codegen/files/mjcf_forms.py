@@ -61,7 +61,7 @@ def rows(R: np.ndarray, tol: float = 1e-15) -> list[list[float]]:
     return [[0.0 if abs(float(x)) < tol else float(x) for x in r] for r in R]
 
 
-def spatial_form(m, d, links: list[Link], actuated, coord, E, points) -> dict:
+def spatial_form(m, d, links: list[Link], actuated, coord, E, points, armature: np.ndarray) -> dict:
     """The spatial form: every link frame is its body's frame at q = 0."""
     import mujoco
     carried = members(m, links)
@@ -96,13 +96,13 @@ def spatial_form(m, d, links: list[Link], actuated, coord, E, points) -> dict:
         else:
             joint.update(kind="revolute" if int(m.jnt_type[j]) == int(mujoco.mjtJoint.mjJNT_HINGE) else "prismatic",
                          axis=clean(Rp.T @ d.xaxis[j]), actuated=j in actuated)
-            if m.dof_armature[m.jnt_dofadr[j]]:
-                joint["motor_inertia"] = float(m.dof_armature[m.jnt_dofadr[j]])
+            if armature[m.jnt_dofadr[j]]:
+                joint["motor_inertia"] = float(armature[m.jnt_dofadr[j]])
         out_joints.append(joint)
     return {"link": out_links, "joint": out_joints}
 
 
-def planar_form(m, d, links: list[Link], actuated, coord, E, points) -> dict:
+def planar_form(m, d, links: list[Link], actuated, coord, E, points, armature: np.ndarray) -> dict:
     """The planar form in the plane (E[:, 0], E[:, 1]): at q = 0 every link frame has the base's axes, its
     origin at its joint (a hinge's anchor, a slide body's origin)."""
     import mujoco
@@ -131,8 +131,8 @@ def planar_form(m, d, links: list[Link], actuated, coord, E, points) -> dict:
         if int(m.jnt_type[j]) == int(mujoco.mjtJoint.mjJNT_SLIDE):
             joint.update(kind="prismatic", axis=plane(d.xaxis[j]))
         joint["actuated"] = j in actuated
-        if m.dof_armature[m.jnt_dofadr[j]]:
-            joint["motor_inertia"] = float(m.dof_armature[m.jnt_dofadr[j]])
+        if armature[m.jnt_dofadr[j]]:
+            joint["motor_inertia"] = float(armature[m.jnt_dofadr[j]])
         out_joints.append(joint)
     for e in out_links:
         if not e["points"]:

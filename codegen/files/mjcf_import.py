@@ -11,8 +11,8 @@ where every ccgen coordinate is zero too: ccgen's q' is MuJoCo's qpos, joint for
   point. Mass, centre of mass and full inertia are MuJoCo's (from <inertial>, or inferred from the geoms).
 - `connect` equalities become point loops; `weld`, tendons, other equalities, ball and free joints are refused.
 - A joint driven by a force actuator (<motor>) is actuated; `armature` is its motor inertia; gravity is
-  <option gravity>. Damping, stiffness and friction loss are not part of ccgen's model: they are dropped with
-  a note.
+  <option gravity>. Every other setting (<option>, <flag>, gravcomp, damping, limits, fluid forces, ...) is
+  modelled, refused or noted by the table in codegen/files/mjcf_settings.py.
 - Planar (every joint a hinge or slide, one per body, hinge axes parallel, slides normal to them): the planar
   form in the plane normal to the hinges; otherwise the spatial form. The assembly mode is `[assembly]
   reference`: qpos0, or a keyframe's qpos, with the passive joints moved to close the loops exactly.
@@ -26,7 +26,7 @@ from pathlib import Path
 import numpy as np
 import tomli_w
 
-from codegen.files import mjcf_forms
+from codegen.files import mjcf_forms, mjcf_settings
 from codegen.spec import mechanism as mechanism_mod
 from codegen.spec.errors import SpecError
 
@@ -140,7 +140,7 @@ def _in_loop(m, b: int, loops) -> bool:
     return False
 
 
-def _universal(m, b: int) -> bool:
+def _universal(m, b: int, armature: np.ndarray) -> bool:
     """A body with two hinges at one point, non-parallel, named P_1 and P_2, and no armature: ccgen's universal."""
     import mujoco
     if m.body_jntnum[b] != 2:
@@ -151,11 +151,25 @@ def _universal(m, b: int) -> bool:
     return (int(m.jnt_type[j1]) == hinge and int(m.jnt_type[j2]) == hinge and n1.endswith("_1") and n2 == n1[:-2] + "_2"
             and float(np.max(np.abs(m.jnt_pos[j1] - m.jnt_pos[j2]))) <= ZERO
             and float(np.linalg.norm(np.cross(m.jnt_axis[j1], m.jnt_axis[j2]))) > 1e-6
-            and m.dof_armature[m.jnt_dofadr[j1]] == 0 and m.dof_armature[m.jnt_dofadr[j2]] == 0)
+            and armature[m.jnt_dofadr[j1]] == 0 and armature[m.jnt_dofadr[j2]] == 0)
 
 
-def _reference(m, loops, actuated: list[int], q0: np.ndarray, where: str, what: str, notes: list[str]):
-    """q0 with the passive joints moved (least squares on MuJoCo's kinematics) so that every loop closes."""
+def _keyframe_hint(m, keyframe: str | None) -> str:
+    """For a failure at qpos0 in a file with named keyframes: which ones, and the --keyframe to pass (issue 21
+    item 7: ccgen's own export has qpos0 at a collinear, singular pose and its assembly in keyframe 'reference')."""
+    import mujoco
+    keys = [k for k in (_name(m, mujoco.mjtObj.mjOBJ_KEY, i) for i in range(m.nkey)) if k]
+    if keyframe is not None or not keys:
+        return ""
+    pick = "reference" if "reference" in keys else keys[0]
+    return (f"; the file has keyframe(s) {', '.join(repr(k) for k in keys)}: pass --keyframe {pick} to start "
+            "from an assembled pose")
+
+
+def _reference(m, loops, actuated: list[int], q0: np.ndarray, where: str, what: str, notes: list[str],
+               hint: str = ""):
+    """q0 with the passive joints moved (least squares on MuJoCo's kinematics) so that every loop closes; `hint`
+    ends the refusal's message."""
     import mujoco
     from scipy.optimize import least_squares
     d = mujoco.MjData(m)
@@ -180,11 +194,12 @@ def _reference(m, loops, actuated: list[int], q0: np.ndarray, where: str, what: 
                      f"{float(np.max(np.abs(sol.x - q0[passive]))):.3g} to close them")
     if loops and float(np.max(np.abs(r))) > CLOSE_TOL:
         raise SpecError(f"{where}: the loops cannot be closed near {what} (max residual "
-                        f"{float(np.max(np.abs(r))):.3g} m with the actuated joints held): it gives no assembly mode")
+                        f"{float(np.max(np.abs(r))):.3g} m with the actuated joints held): it gives no assembly mode"
+                        f"{hint}")
     return q
 
 
-def _check_determined(m, loops, actuated, q, rows: np.ndarray, where: str) -> None:
+def _check_determined(m, loops, actuated, q, rows: np.ndarray, where: str, hint: str = "") -> None:
     """Every passive joint is fixed by the loops (rank of the loop Jacobian's passive columns), and the loops
     leave exactly one degree of freedom per actuated joint."""
     import mujoco
@@ -212,7 +227,8 @@ def _check_determined(m, loops, actuated, q, rows: np.ndarray, where: str) -> No
             v = vt[-1]
             j = passive[int(np.argmax(np.abs(v)))]
             raise SpecError(f"{where}: joint {jname(j)!r} is neither actuated nor fixed by a loop: nothing makes "
-                            "it well-defined (drive it with a <motor>, or close a loop through it)")
+                            "it well-defined (drive it with a <motor>, or close a loop through it)" + (
+                                f"; qpos0 may be a singular pose{hint}" if hint else ""))
     if E.shape[0] != len(passive):
         raise SpecError(f"{where}: connect {', '.join(repr(nm) for nm, *_ in loops)} give {E.shape[0]} loop "
                         f"equations for {len(passive)} passive joints: the loops must leave one degree of freedom "
@@ -293,15 +309,7 @@ def convert(path: Path | str, keyframe: str | None = None, where: str = "mechani
             raise SpecError(f"{src}: keyframe {keyframe!r}: no such keyframe (the model has "
                             f"{', '.join(repr(k) for k in keys if k) or 'no named keyframes'})")
         q0, what = m.key_qpos[keys.index(keyframe)].copy(), f"keyframe {keyframe!r}"
-    for label, values in (("damping", m.dof_damping), ("friction loss", m.dof_frictionloss),
-                          ("stiffness", m.jnt_stiffness)):
-        if np.any(values):
-            notes.append(f"{label} of joint(s) {', '.join(_name(m, J, j) for j in range(m.njnt) if values[j])} "
-                         "is not part of ccgen's model: left out")
-    if np.any(m.jnt_limited):
-        notes.append("joint ranges (limits) are not part of ccgen's model: left out")
-    if np.any(m.actuator_gear[:, 0] != 1.0):
-        notes.append("actuator gear is not imported: ccgen's inputs are the joints' torques and forces")
+    applied = mjcf_settings.apply(m, src, notes, [b for b in range(1, m.nbody) if owner(m, b)])
 
     d = mujoco.MjData(m)
     d.qpos[:] = 0.0
@@ -314,11 +322,12 @@ def convert(path: Path | str, keyframe: str | None = None, where: str = "mechani
         if n is not None and abs(gap @ n) > CLOSE_TOL:
             raise SpecError(f"{src}: equality {nm!r}: its anchors are {abs(gap @ n):.3g} m apart along the hinge "
                             "axes, so the loop can never close in the plane of motion")
-    qref = _reference(m, loops, actuated, q0, src, what, notes)
-    _check_determined(m, loops, actuated, qref, E[:, :2].T if n is not None else np.eye(3), src)
+    hint = _keyframe_hint(m, keyframe)
+    qref = _reference(m, loops, actuated, q0, src, what, notes, hint)
+    _check_determined(m, loops, actuated, qref, E[:, :2].T if n is not None else np.eye(3), src, hint)
 
     names = _Names(notes)
-    univ = {b for b in moving if n is None and _universal(m, b)}
+    univ = {b for b in moving if n is None and _universal(m, b, applied.armature)}
     coord = {}
     for j in range(m.njnt):
         raw = _name(m, J, j)
@@ -351,9 +360,10 @@ def convert(path: Path | str, keyframe: str | None = None, where: str = "mechani
         for b, a in ((b1, a1), (b2, a2)):
             last[owner(m, b)].points[p] = d.xpos[b] + d.xmat[b].reshape(3, 3) @ a
     form = mjcf_forms.planar_form if n is not None else mjcf_forms.spatial_form
-    data = form(m, d, links, actuated, coord, E, points)
-    data["gravity"] = clean(m.opt.gravity @ E)[:2] if n is not None else clean(m.opt.gravity)
-    if n is not None and abs(m.opt.gravity @ n) > ZERO * max(1.0, float(np.linalg.norm(m.opt.gravity))):
+    data = form(m, d, links, actuated, coord, E, points, applied.armature)
+    gravity = applied.gravity
+    data["gravity"] = clean(gravity @ E)[:2] if n is not None else clean(gravity)
+    if n is not None and abs(gravity @ n) > ZERO * max(1.0, float(np.linalg.norm(gravity))):
         notes.append("gravity's component along the hinge axes does no work in the plane of motion: left out")
     data["loop"] = [{"a": f"{last[owner(m, b1)].name}.{p}", "b": f"{last[owner(m, b2)].name}.{p}"}
                     for p, (_, b1, _, b2, _) in zip(pnames, loops)]
