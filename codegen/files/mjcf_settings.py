@@ -118,7 +118,7 @@ TABLE: tuple[Row, ...] = (
         "types refused"),
     Row("equality", ("active",), "noted", "inactive: not imported as a loop"),
     Row("equality", ("solref", "solimp"), "no-op", "MuJoCo's softness; ccgen's loops are exact"),
-    Row("equality", ("name", "classname", "info", "userdata", "id", "signature", "compiler"), "no-op", _BOOK),
+    Row("equality", ("name", "classname", "info", "id", "signature", "compiler"), "no-op", _BOOK),
 )
 
 
