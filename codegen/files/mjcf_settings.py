@@ -235,7 +235,8 @@ def apply(m, where: str, notes: list[str], carried: list[int]) -> Applied:
     armature = np.array(m.dof_armature, dtype=float)
     for a in nu:
         if m.actuator_armature[a]:
-            armature[int(m.jnt_dofadr[int(m.actuator_trnid[a, 0])])] += m.actuator_gear[a, 0] ** 2 * m.actuator_armature[a]
+            dof = int(m.jnt_dofadr[int(m.actuator_trnid[a, 0])])
+            armature[dof] += m.actuator_gear[a, 0] ** 2 * m.actuator_armature[a]
     return Applied(gravity, armature)
 
 
