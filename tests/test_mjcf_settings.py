@@ -309,6 +309,17 @@ def test_a_plain_file_gets_no_note(plain):
     assert plain[1] == []
 
 
+def test_a_flex_is_refused_by_name(tmp_path, capsys):
+    """A deformable (flexcomp) is refused naming it, not by the equalities MuJoCo generates for its edges."""
+    xml = tmp_path / "flex.xml"
+    xml.write_text(FOURBAR.read_text().replace("</worldbody>", '<flexcomp name="cloth" type="grid" count="3 3 1" '
+                   'spacing="0.05 0.05 0.05" pos="0 0.5 0" radius="0.01" dim="2" mass="0.1"><edge equality="true"/>'
+                   "</flexcomp></worldbody>"))
+    code, _, err = _run(xml, tmp_path / "o.toml", capsys)
+    assert code == 2 and "flex 'cloth': deformable bodies are not imported" in err, err
+    assert not (tmp_path / "o.toml").exists()
+
+
 # ---- the outcomes agree with MuJoCo -----------------------------------------------------------------------
 
 def _forward(edit: Callable, qvel: float = 0.0):

@@ -282,6 +282,9 @@ def convert(path: Path | str, keyframe: str | None = None, where: str = "mechani
     if m.ntendon:
         raise SpecError(f"{src}: tendon {_name(m, mujoco.mjtObj.mjOBJ_TENDON, 0) or '#1'!r}: tendons are not "
                         "imported (ccgen closes loops with connect equalities only)")
+    if m.nflex:
+        raise SpecError(f"{src}: flex {_name(m, mujoco.mjtObj.mjOBJ_FLEX, 0) or '#1'!r}: deformable bodies are not "
+                        "imported (ccgen's links are rigid)")
     loops = _loops(m, src, notes)
     for j in range(m.njnt):
         if int(m.jnt_type[j]) in (int(mujoco.mjtJoint.mjJNT_FREE), int(mujoco.mjtJoint.mjJNT_BALL)):
