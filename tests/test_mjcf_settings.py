@@ -414,3 +414,24 @@ def test_the_hint_lists_the_keyframes_there_are(tmp_path, capsys):
         err = capsys.readouterr().err
         assert "cannot be closed near qpos0" in err
         assert (needle in err) if needle else ("--keyframe" not in err), err
+
+
+def test_a_singular_qpos0_names_the_keyframes(tmp_path, capsys):
+    """qpos0 closes the loop but at a singular pose (coupler and rocker folded onto one line, so the loop fixes
+    only one of their angles): the refusal says qpos0 may be singular and names the keyframe."""
+    xml = tmp_path / "folded.xml"
+    xml.write_text("""<mujoco model="folded">
+  <worldbody>
+    <body name="crank"><joint name="a" axis="0 -1 0"/><geom type="capsule" fromto="0 0 0 0.1 0 0" size="0.01"/>
+      <body name="coupler" pos="0.1 0 0"><joint name="b" axis="0 -1 0"/>
+        <geom type="capsule" fromto="0 0 0 0.35 0 0" size="0.01"/></body></body>
+    <body name="rocker" pos="0.75 0 0"><joint name="c" axis="0 -1 0"/>
+      <geom type="capsule" fromto="0 0 0 -0.3 0 0" size="0.01"/></body>
+  </worldbody>
+  <equality><connect name="pin" body1="coupler" body2="rocker" anchor="0.35 0 0"/></equality>
+  <actuator><motor name="m" joint="a"/></actuator>
+  <keyframe><key name="reference" qpos="0.5 0 0"/></keyframe>
+</mujoco>""")
+    code, _, err = _run(xml, tmp_path / "o.toml", capsys)
+    assert code == 2 and "neither actuated nor fixed by a loop" in err, err
+    assert "qpos0 may be a singular pose; the file has keyframe(s) 'reference': pass --keyframe reference" in err
