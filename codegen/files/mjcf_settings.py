@@ -155,45 +155,65 @@ def _names(m, obj, ids, quote: bool = True) -> str:
 
 
 def apply(m, where: str, notes: list[str], carried: list[int]) -> Applied:
-    """Refuse (SpecError naming the element), note or model each non-default setting of the compiled model `m`.
-    `carried` are the bodies whose mass a moving link carries. Defaults give no note."""
+    """Refuse (SpecError naming the element), note or model each non-default setting of the compiled model `m`
+    (hinge and slide joints only: one dof per joint). `carried` are the bodies whose mass a moving link carries.
+    Defaults give no note."""
+    gravity = _refusals(m, where, carried)
+    _passive_notes(m, notes)
+    _actuator_notes(m, notes)
+    armature = np.array(m.dof_armature, dtype=float)
+    for a in range(m.nu):
+        if m.actuator_armature[a]:         # MuJoCo adds gear² × armature to M at the joint's dof
+            dof = int(m.jnt_dofadr[int(m.actuator_trnid[a, 0])])
+            armature[dof] += m.actuator_gear[a, 0] ** 2 * m.actuator_armature[a]
+    return Applied(gravity, armature)
+
+
+def _refusals(m, where: str, carried: list[int]) -> np.ndarray:
+    """Refuse plugins, loops MuJoCo does not close and gravcomp; the gravity MuJoCo applies, m/s²."""
     import mujoco
-    O = mujoco.mjtObj
     if m.nplugin:
-        raise SpecError(f"{where}: plugin {_names(m, O.mjOBJ_PLUGIN, [0])}: a plugin's forces are unknown to ccgen")
+        raise SpecError(f"{where}: plugin {_names(m, mujoco.mjtObj.mjOBJ_PLUGIN, [0])}: a plugin's forces are "
+                        "unknown to ccgen")
     for flag in ("constraint", "equality"):
         if m.neq and disabled(m, flag):
             raise SpecError(f"{where}: <flag {flag}=\"disable\"/>: MuJoCo then enforces no equality, so it closes no "
                             "loop and the file's mechanism is not a closed chain; remove the flag")
     gravity = np.zeros(3) if disabled(m, "gravity") else np.array(m.opt.gravity, dtype=float)
-    passive = not (disabled(m, "spring") and disabled(m, "damper"))   # MuJoCo skips mj_passive when both are off
-    if passive and np.any(gravity):
+    if _passive(m) and np.any(gravity):
         for b in carried:
             if m.body_gravcomp[b]:
-                raise SpecError(f"{where}: body {_names(m, O.mjOBJ_BODY, [b])}: gravcomp {m.body_gravcomp[b]:g} "
-                                "(MuJoCo's antigravity): ccgen's links all feel the whole of gravity; set it to 0, "
-                                "or disable gravity")
-    if passive and (m.opt.density > 0 or m.opt.viscosity > 0):
+                raise SpecError(f"{where}: body {_names(m, mujoco.mjtObj.mjOBJ_BODY, [b])}: gravcomp "
+                                f"{m.body_gravcomp[b]:g} (MuJoCo's antigravity): ccgen's links all feel the whole of "
+                                "gravity; set it to 0, or disable gravity")
+    return gravity
+
+
+def _passive(m) -> bool:
+    """Whether MuJoCo computes passive forces at all: it skips them (gravcomp and fluid included) when springs and
+    dampers are both disabled."""
+    return not (disabled(m, "spring") and disabled(m, "damper"))
+
+
+def _passive_notes(m, notes: list[str]) -> None:
+    """Fluid forces, damping, friction loss, stiffness, limits, actuator force ranges at joints, mocap bases."""
+    import mujoco
+    if _passive(m) and (m.opt.density > 0 or m.opt.viscosity > 0):
         wind = f", wind {' '.join(f'{w:g}' for w in m.opt.wind)}" if np.any(m.opt.wind) else ""
         notes.append(f"fluid forces (<option density=\"{m.opt.density:g}\" viscosity=\"{m.opt.viscosity:g}\"{wind}>:"
                      " drag on moving bodies) are not part of ccgen's model: left out")
-    J = O.mjOBJ_JOINT
-    dof_joint = [int(m.dof_jntid[k]) for k in range(m.nv)]
+    J = mujoco.mjtObj.mjOBJ_JOINT
+    dof = m.jnt_dofadr
     joints = lambda mask: [j for j in range(m.njnt) if mask[j]]   # noqa: E731
-    nu = range(m.nu)
-    on_joint = lambda per_actuator: np.array([any(per_actuator[a] and int(m.actuator_trnid[a, 0]) == j   # noqa: E731
-                                                  for a in nu) for j in range(m.njnt)], dtype=bool)
-    damping = np.zeros(m.njnt, dtype=bool)
-    for k in range(m.nv):
-        damping[dof_joint[k]] |= bool(m.dof_damping[k] or np.any(m.dof_dampingpoly[k]))
-    damping |= on_joint([bool(np.any(m.actuator_damping[a])) for a in nu])
-    stiffness = np.array([bool(m.jnt_stiffness[j] or np.any(m.jnt_stiffnesspoly[j])) for j in range(m.njnt)])
-    friction = np.zeros(m.njnt, dtype=bool)
-    for k in range(m.nv):
-        friction[dof_joint[k]] |= bool(m.dof_frictionloss[k])
+    damping = (m.dof_damping[dof] != 0) | np.any(m.dof_dampingpoly[dof] != 0, axis=1)
+    for a in range(m.nu):
+        if np.any(m.actuator_damping[a]):   # MuJoCo's actuator damping acts at its joint, as joint damping
+            damping[int(m.actuator_trnid[a, 0])] = True
+    stiffness = (m.jnt_stiffness != 0) | np.any(m.jnt_stiffnesspoly != 0, axis=1)
     constraint = not disabled(m, "constraint")
     for label, mask, on in (("damping", damping, not disabled(m, "damper")),
-                            ("friction loss", friction, constraint and not disabled(m, "frictionloss")),
+                            ("friction loss", m.dof_frictionloss[dof] != 0,
+                             constraint and not disabled(m, "frictionloss")),
                             ("stiffness", stiffness, not disabled(m, "spring"))):
         if on and np.any(mask):
             notes.append(f"{label} of joint(s) {_names(m, J, joints(mask), quote=False)} is not part of ccgen's "
@@ -204,18 +224,27 @@ def apply(m, where: str, notes: list[str], carried: list[int]) -> Applied:
     if np.any(m.jnt_actfrclimited):
         notes.append(f"the actuator force range of joint(s) {_names(m, J, joints(m.jnt_actfrclimited))} is not part "
                      "of ccgen's model: left out")
-    A = O.mjOBJ_ACTUATOR
-    acts = lambda mask: [a for a in nu if mask[a]]   # noqa: E731
+    mocap = [b for b in range(1, m.nbody) if m.body_mocapid[b] >= 0
+             and any(m.body_jntnum[c] and b in _ancestors(m, c) for c in range(1, m.nbody))]
+    if mocap:
+        notes.append(f"mocap body {_names(m, mujoco.mjtObj.mjOBJ_BODY, mocap)} carries moving bodies: imported fixed "
+                     "where the model puts it")
+
+
+def _actuator_notes(m, notes: list[str]) -> None:
+    """Actuation off, disabled groups, gear and gain, control and force ranges, delays."""
+    import mujoco
+    A = mujoco.mjtObj.mjOBJ_ACTUATOR
+    acts = lambda mask: [a for a in range(m.nu) if mask[a]]   # noqa: E731
     if m.nu and disabled(m, "actuation"):
         notes.append("<flag actuation=\"disable\"/>: MuJoCo applies no actuator force; the motors' joints are "
                      "imported as ccgen's inputs all the same")
-    off = acts([bool(int(m.opt.disableactuator) >> int(m.actuator_group[a]) & 1) if 0 <= m.actuator_group[a] < 31
-                else False for a in nu])
+    off = acts([0 <= int(g) < 31 and bool(int(m.opt.disableactuator) >> int(g) & 1) for g in m.actuator_group])
     if off:
         notes.append(f"actuator(s) {_names(m, A, off)} are in a disabled group (<option actuatorgroupdisable>): "
                      "MuJoCo applies no force; their joints are imported as ccgen's inputs all the same")
-    if np.any(m.actuator_gear[:, 0] != 1.0) or np.any(m.actuator_gainprm[:, 0] != 1.0):
-        gear = acts((m.actuator_gear[:, 0] != 1.0) | (m.actuator_gainprm[:, 0] != 1.0))
+    gear = acts((m.actuator_gear[:, 0] != 1.0) | (m.actuator_gainprm[:, 0] != 1.0))
+    if gear:
         notes.append(f"actuator gear and gain ({_names(m, A, gear)}) are not imported: ccgen's inputs are the "
                      "joints' torques and forces")
     clamp = m.actuator_ctrllimited.astype(bool) & (not disabled(m, "clampctrl"))
@@ -227,17 +256,6 @@ def apply(m, where: str, notes: list[str], carried: list[int]) -> Applied:
     if delayed:
         notes.append(f"the delay of actuator(s) {_names(m, A, delayed)} is not part of ccgen's model (its inputs act "
                      "at once): left out")
-    moving_under = [b for b in range(1, m.nbody) if m.body_mocapid[b] >= 0
-                    and any(m.body_jntnum[c] and b in _ancestors(m, c) for c in range(1, m.nbody))]
-    if moving_under:
-        notes.append(f"mocap body {_names(m, O.mjOBJ_BODY, moving_under)} carries moving bodies: imported fixed "
-                     "where the model puts it")
-    armature = np.array(m.dof_armature, dtype=float)
-    for a in nu:
-        if m.actuator_armature[a]:
-            dof = int(m.jnt_dofadr[int(m.actuator_trnid[a, 0])])
-            armature[dof] += m.actuator_gear[a, 0] ** 2 * m.actuator_armature[a]
-    return Applied(gravity, armature)
 
 
 def _ancestors(m, b: int) -> list[int]:
