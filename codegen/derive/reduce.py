@@ -8,12 +8,14 @@ import numpy as np
 import sympy as sp
 
 from codegen.derive.dynamics import FreeDynamics
+from codegen.derive.scale import length_scale
 from codegen.derive.symbols import internal_name, lambdify, permutation_sign
 
 Defs = tuple[tuple[sp.Symbol, sp.Expr], ...]
 DET_PHI_P = internal_name("det", "phi_p")     # the name of det φ_p, the model's only divisor
 # A loop adds less than 2 to the rank of φ_q' where its rows' remaining singular value is below this
-# fraction of the largest: rounding leaves ~1e-16 there, a usable configuration ~1e-3 and more.
+# fraction of the largest (of φ_q' made dimensionless, see redundant_loop): rounding leaves ~1e-16
+# there, a usable configuration ~1e-3 and more; a ratio, so the same at any size.
 RANK_TOL = 1e-9
 
 
@@ -139,7 +141,14 @@ def redundant_loop(red: Reduced, qp: Sequence[float]) -> tuple[int, int] | None:
     kin = red.free.kin
     fn = lambdify(list(kin.q), red.phi_q.xreplace(kin.params).tolist(), "math")
     J = np.array(fn(*qp), dtype=float)
-    scale = max(1.0, float(np.linalg.norm(J, 2)))
+    # Dimensionless before the rank test: a revolute column of φ_q' is in m (∝ the mechanism's size L), a
+    # prismatic one in m/m, so the revolute columns are divided by L and the threshold is relative to the
+    # largest singular value, with no absolute floor (max(1, |J|) made it absolute below 1 m).
+    L = length_scale(kin.mechanism)
+    J = J / np.array([L if j.kind == "revolute" else 1.0 for j in kin.mechanism.joints])
+    scale = float(np.linalg.norm(J, 2))
+    if not scale > 0.0:
+        return None
     for k in range(J.shape[0] // 2):
         rows = J[:2 * (k + 1)]
         rank = int(np.sum(np.linalg.svd(rows, compute_uv=False) > RANK_TOL * scale))

@@ -10,12 +10,30 @@ import sympy as sp
 from codegen.spec.errors import SpecError
 from codegen.spec.mechanism import POINT_AXES, Mechanism, PointRef
 from codegen.derive.reduce import Defs, Reduced, closure_residual, redundant_loop
+from codegen.derive.scale import length_scale, power
 from codegen.derive.symbols import internal_name, lambdify
 
 ASSEMBLY_MODES = ("default", "mirror")
-# A floor added to A²+B² (m⁴) where it divides: it only matters where the two elbows
-# coincide, and there det ψ_q' = 0, so such a configuration is refused as singular anyway.
+# A floor added to A²+B² (m⁴) where it divides, times L⁴ (L = scale.length_scale, m): A²+B² scales
+# as L⁴, so a fixed 1e-30 m⁴ would be 1e-6 of it for a 1 µm mechanism. 1e-30 L⁴ is far below A²+B²'s
+# last bit wherever it is not itself ~0, which is only where the two elbows coincide; there
+# det ψ_q' = 0, so such a configuration is refused as singular anyway.
 R2_FLOOR = 1e-30
+# Generation-time checks, each relative to the mechanism's own scale (issue 21 §4):
+# a branch-choice sample must close with margin/reach ≥ this: margin = reach sin²γ (revolute dyads,
+# both m⁴) or ℓ_r² sin²γ (prismatic, m²), γ the elbow's angle from straight, so the elbow is at least
+# 1 mrad from straight, and the two branches are told apart by far more than rounding, at any size;
+MARGIN_RTOL = 1e-6
+# the reference's dependent coordinates must be reproduced to this (rad, or times L for a slide, m):
+# they are data typed to ~15 digits, and a branch off by less is the same branch;
+MATCH_TOL = 1e-6
+# the reference must close its loops to this times L (m): data typed to ~15 digits closes to ~1e-15 L.
+CLOSURE_RTOL = 1e-9
+
+
+def r2_floor(mech) -> sp.Float:
+    """R2_FLOOR · L⁴ (m⁴), the floor added to a dyad's A²+B² (and the spatial |d|²) where it divides."""
+    return sp.Float(R2_FLOOR * power(length_scale(mech), 4))
 
 
 @dataclass(frozen=True)
@@ -214,7 +232,7 @@ def _closed_form(red: Reduced, dyads: list[Dyad], branches: list[int]) -> _Close
             # closes (m ≥ 0; the floor is far below r2's last bit), finite everywhere else (where the
             # status refuses the result), and free of the libm call fmax compiles to.
             root = define(f"root_{k}", branch * sp.sqrt(sp.Abs(r2 - C**2)), trig_defs)
-            r2f = define(f"r2f_{k}", r2 + R2_FLOOR, trig_defs)
+            r2f = define(f"r2f_{k}", r2 + r2_floor(mech), trig_defs)
             c_o = define(f"cpo_{k}", (A * C - B * root) / r2f, trig_defs)
             s_o = define(f"spo_{k}", (B * C + A * root) / r2f, trig_defs)
             joint_unit(dy.i_other, f"{k}o", c_o, s_o, do + base_o)
@@ -282,6 +300,7 @@ def _choose_branches(red: Reduced, dyads: list[Dyad], mech: Mechanism, assembly:
         from codegen.derive.kinematics import to_link
         ref = to_link(red.free.kin, list(rule.reference))
         qref = [ref[i] for i in red.indep]
+        tols = [MATCH_TOL * (length_scale(mech) if j.kind == "prismatic" else 1.0) for j in mech.joints]
         branches = []
         for dy in dyads:
             chosen = None
@@ -295,7 +314,8 @@ def _choose_branches(red: Reduced, dyads: list[Dyad], mech: Mechanism, assembly:
                 if vals is None:
                     continue
                 got = vals[:len(qp)]
-                if all(abs(math.remainder(got[i] - ref[i], 2 * math.pi)) < 1e-6
+                if all(abs(got[i] - ref[i] if mech.joints[i].kind == "prismatic"
+                           else math.remainder(got[i] - ref[i], 2 * math.pi)) < tols[i]
                        for i in (dy.i_rev, dy.i_other)):
                     chosen = b
             if chosen is None:
@@ -319,6 +339,13 @@ def _choose_branches(red: Reduced, dyads: list[Dyad], mech: Mechanism, assembly:
             extra = [c.xreplace(at) for c in red.free.kin.point(rule.condition[0])]
         evals[b] = (_evaluator(red, defs, list(qp) + list(reach) + list(margin) + extra), len(qp))
     closes_somewhere = False
+    # what margin is relative to (MARGIN_RTOL): the sample's own reach (A²+B², m⁴), or ℓ_r² (m²) for a prismatic
+    # dyad, whose reach is the constant 1; no absolute floor, which at a 7.5 mm crank refused every sample
+    if dyads[0].prismatic:
+        lr2 = sum(x * x for x in mech.link(dyads[0].rev.link).point(dyads[0].rev.point))
+        unit: Callable[[float], float] = lambda reach: lr2          # noqa: E731
+    else:
+        unit = lambda reach: reach                                  # noqa: E731
     votes: dict[int, int] = {1: 0, -1: 0}     # distinguishing samples where each branch obeys the rule
     first_dets: dict[int, float] = {}         # det psi_q' of each branch at the first of them
     for qs in _sample_points(red):
@@ -326,7 +353,7 @@ def _choose_branches(red: Reduced, dyads: list[Dyad], mech: Mechanism, assembly:
         n = evals[1][1]
         if any(v is None for v in vals.values()):
             continue
-        if not all(v[n] > 0 and v[n + 1] > 1e-6 * max(1.0, abs(v[n])) for v in vals.values()):
+        if not all(v[n] > 0 and v[n + 1] > MARGIN_RTOL * unit(v[n]) for v in vals.values()):
             continue
         closes_somewhere = True
         dets = {b: det_at(vals[b][:n]) for b in vals}
@@ -368,7 +395,8 @@ def _check_redundancy(red: Reduced, dyads: list[Dyad] | None) -> None:
     if mech.assembly.reference is not None:
         from codegen.derive.kinematics import to_link
         ref = to_link(kin, list(mech.assembly.reference))
-        found = redundant_loop(red, ref) if closure_residual(red, ref) <= 1e-9 else None   # else: reported later
+        closed = closure_residual(red, ref) <= CLOSURE_RTOL * length_scale(mech)
+        found = redundant_loop(red, ref) if closed else None   # else: reported later
         if found is not None:
             k, rank = found
             loop = mech.loops[k]
@@ -419,9 +447,10 @@ def parameterization(red: Reduced, assembly: str = "default") -> Sigma:
     ref = mech.assembly.reference
     sub = {**kin.params, **dict(zip(kin.q, ref))}
     residual = max(abs(float(x)) for x in red.phi.xreplace(sub))
-    if residual > 1e-9:
+    tol = CLOSURE_RTOL * length_scale(mech)
+    if residual > tol:
         raise SpecError(f"{mech.source}: [assembly].reference does not close the loops: max |phi| = "
-                        f"{residual:.3g} m (expected below 1e-9)")
+                        f"{residual:.3g} m (expected below {tol:.3g} m, {CLOSURE_RTOL:g} of the mechanism's size)")
     det = _det_function(red)(list(ref))
     if abs(det) < mech.singular_det_tol:
         raise SpecError(f"{mech.source}: [assembly].reference is singular: |det psi_q'| = {abs(det):.3g}")

@@ -37,17 +37,22 @@ import numpy as np
 import sympy as sp
 
 from codegen.derive.dynamics3d import FreeDynamics3D
-from codegen.derive.sigma import R2_FLOOR, Sigma, def_name
+from codegen.derive.scale import length_scale, power
+from codegen.derive.sigma import Sigma, def_name, r2_floor
 from codegen.derive.symbols import evaluate
 
-# The reference must be reproduced to this (rad for angles, m for slides): it is data typed to ~15 digits
-# and closes to 1e-9 relative (spatial_sigma.REFERENCE_RTOL); a branch off by less is the same branch.
+# The reference must be reproduced to this (rad for angles; times L = scale.length_scale for slides, m): it
+# is data typed to ~15 digits and closes to 1e-9 relative (spatial_sigma.REFERENCE_RTOL); a branch off by
+# less is the same branch.
 MATCH_TOL = 1e-6
 # Structural tolerances on numbers derived from the file's (unit) axes and offsets: well above rounding,
 # far below any real geometry.
-AFFINE_TOL = 1e-12       # a platform point's slide coefficients must agree across loops to this (m/m)
+AFFINE_TOL = 1e-12       # (ratios, so the same at any size) a platform point's slide coefficients must agree across loops to this (m/m)
 RANK_TOL = 1e-9          # |det A| and |p'|/L_i below this: the axes are dependent, the closed form does not apply
-FLOOR = 1e-30            # added to |c''|² (m²) where it divides: zero only at a universal's gimbal lock (det = 0)
+# Times L² (m²), added to |c''|² (∝ L²) where it divides: far below its last bit except at a universal's gimbal
+# lock (|c''| = 0, where det = 0 and the C refuses); relative, so the same at any size. The sphere part's
+# floor on |d|² (∝ L⁴) is sigma.R2_FLOOR times L⁴.
+FLOOR = 1e-30
 
 
 def _vec(x) -> sp.Matrix:
@@ -176,9 +181,10 @@ def _build(free: FreeDynamics3D, legs, slides, A: np.ndarray, cs: list[np.ndarra
     d = define("d", _cross(u, w))
     r2 = define("r2", _dot(d, d))
     h2, h3 = _dot(u, u) + L2[0] - L2[1], _dot(w, w) + L2[0] - L2[2]
-    x0 = define("x0", (h2 * _cross(w, d) + h3 * _cross(d, u)) / (2 * (r2 + R2_FLOOR)))
+    r2f = r2_floor(mech)
+    x0 = define("x0", (h2 * _cross(w, d) + h3 * _cross(d, u)) / (2 * (r2 + r2f)))
     margin = define("margin", L2[0] - _dot(x0, x0))
-    t = define("t", branch * sp.sqrt(sp.Abs(margin)) / sp.sqrt(r2 + R2_FLOOR))
+    t = define("t", branch * sp.sqrt(sp.Abs(margin)) / sp.sqrt(r2 + r2f))
     P = define("P", e[0] + x0 + t * d)
     s = sp.Matrix(np.linalg.inv(A).tolist()) * P
     solved: dict[int, sp.Expr] = {i: s[r] for r, i in enumerate(slides)}
@@ -202,7 +208,7 @@ def _build(free: FreeDynamics3D, legs, slides, A: np.ndarray, cs: list[np.ndarra
         c2 = define(f"cos2_{k}", _dot(_vec(pv / pp), cvec), trig_defs)
         s2 = define(f"sin2_{k}", _dot(_vec(np.cross(a2, pv) / pp), cvec), trig_defs)
         a1c = alpha + beta * cphi
-        cc = define(f"cc{k}", _dot(cvec, cvec) - a1c**2 + FLOOR, trig_defs)
+        cc = define(f"cc{k}", _dot(cvec, cvec) - a1c**2 + sp.Float(FLOOR * power(length_scale(mech), 2)), trig_defs)
         c1 = define(f"cos1_{k}", (_dot(cvec, y) - a1c * a1y) / cc, trig_defs)
         s1 = define(f"sin1_{k}", _dot(_vec(a1), _cross(cvec, y)) / cc, trig_defs)
         i1, i2 = (names.index(x) for x in j.coordinates)
@@ -253,8 +259,8 @@ def closed_parameterization(free: FreeDynamics3D, newton: Sigma, mirror: bool = 
     def matches(i: int, got: float) -> bool:
         diff = got - ref[i]
         if mech.coordinate_kinds[i] == "revolute":
-            diff = math.remainder(diff, 2 * math.pi)
-        return abs(diff) < MATCH_TOL
+            return abs(math.remainder(diff, 2 * math.pi)) < MATCH_TOL
+        return abs(diff) < MATCH_TOL * length_scale(mech)
 
     chosen = []
     for b in (1, -1):

@@ -8,13 +8,14 @@ import numpy as np
 import sympy as sp
 
 from codegen.derive.dynamics3d import FreeDynamics3D
+from codegen.derive.scale import length_scale
 from codegen.derive.sigma import ASSEMBLY_MODES, Sigma
 from codegen.derive.spatial_closed import closed_parameterization, closed_qp
 from codegen.derive.symbols import evaluate, permutation_sign
 from codegen.spec.errors import SpecError
 
 # The reference configuration must close its loops to within this many metres per metre of the
-# mechanism's size: it is data typed to ~15 digits, and a looser reference would start every cold
+# mechanism's size (scale.length_scale, the largest link dimension or joint distance): it is data typed to ~15 digits, and a looser reference would start every cold
 # Newton solve (and the branch it picks) from an open mechanism.
 REFERENCE_RTOL = 1e-9
 
@@ -52,7 +53,7 @@ def spatial_parameterization(free: FreeDynamics3D, assembly: str = "default") ->
     env.update(kin.params)
     env = evaluate(free.defs, env)
     phi = np.array([float(e.xreplace(env)) for e in free.phi])
-    size = sum(link.length for link in mech.links) or 1.0
+    size = length_scale(mech)       # m: the residual is a length, so the tolerance scales with the mechanism
     if phi.size and not (np.abs(phi).max() <= REFERENCE_RTOL * size):
         worst = int(np.argmax(np.abs(phi)))
         raise SpecError(f"{mech.source}: [assembly] reference does not close the loops: loop residual row "
