@@ -292,29 +292,69 @@ def closed_parameterization(free: FreeDynamics3D, newton: Sigma, mirror: bool = 
                                                           [branches[sg] for sg in signs[1:]])
     return Sigma("closed", newton.q, newton.det_sign, newton.wrap, defs, reach, margin, qp,
                  reference=newton.reference, trig=trig, trig_defs=trig_defs,
-                 rule=_side_rule(kin, defs, env))
+                 rule=_side_rule(kin, legs, defs, env))
 
 
-def _side_rule(kin, defs, env) -> tuple[sp.Expr, int] | None:
-    """The assembly rule of the chosen root, in σ's definitions: the platform on the reference's side of the
-    base's horizontal plane (z = 0) and the sphere centres' normal d = u × w on the reference's side of it.
+def _side_rule(kin, legs, defs, env) -> tuple[sp.Expr, int] | None:
+    """The assembly rule checked at run time, or None for the rule of the branch itself, sign(det ψ_q') = the
+    reference's (the C's side is then det_sign · det, as for a planar det_sign rule).
 
-    The root is the one on the reference's side of the centres' plane (the sign of t along d), which is
-    continuous in q; as long as d keeps its vertical sense that root is also the reference's in height
-    (the Delta's: the lower one, below the base). Where d tips past the horizontal or the platform
-    crosses z = 0, the same formula gives the other assembly in those terms, so the C refuses it
-    (WRONG_BRANCH) rather than return a plausible pose. (expression, +1): it holds where expression >= 0.
+    The branch is the reference's by construction: the sphere root is the one on the reference's side of the
+    centres' plane, t along d with the reference's sign (det[P − e_i] = t |d|², so the sign of det ψ_q' too),
+    and each universal joint's γ has the reference's sign; both are continuous in q wherever the loops close
+    and det ψ_q' ≠ 0. No fixed plane enters, so a linear Delta whose carriages lift the platform above any
+    plane (z = 0) stays on its branch (issue 21 §13).
+
+    Where the legs hang from fixed revolute pivots (a rotary Delta's motors), the base is the plane of those
+    pivots, and the reference declares the platform's side of it: there, the platform on the reference's side
+    of the base plane and the centres' normal d on the reference's side of the base's normal (the root along d
+    is the reference's side of the base only while d keeps its sense; it tips where an arm swings past the
+    base). Where either fails the C refuses (WRONG_BRANCH) rather than return the pose of the other side of
+    the base: the rotary Delta's "platform below the base" (issue 13). (expression, +1): it holds where
+    expression >= 0.
     """
+    plane = _base_plane(kin, legs)
+    if plane is None:
+        return None
+    normal, offset = plane
     by_name = {sym.name: sym for sym, _ in defs}
+
+    def along(label: str) -> sp.Expr:
+        return sum((c * by_name[def_name(f"{label}_{a}")] for a, c in zip("xyz", normal) if c != 0), sp.Integer(0))
+
     terms = []
-    for label in ("P_z", "d_z"):
-        sym = by_name[def_name(label)]
-        value = _evaluate(kin, defs, [sym], env)[0]
+    for expr in (along("P") - offset, along("d")):
+        value = _evaluate(kin, defs, [expr], env)[0]
         if value != 0.0:
-            terms.append(sym if value > 0 else -sym)
+            terms.append(expr if value > 0 else -expr)
     if not terms:
         return None
     return (terms[0] if len(terms) == 1 else sp.Min(*terms)), 1
+
+
+def _base_plane(kin, legs) -> tuple[list[sp.Expr], sp.Expr] | None:
+    """(n, n·A_1): the plane of the legs' base pivots A_i, where each leg's parent chain starts at a revolute
+    joint on the base and the three span a plane; else None (a prismatic rail has no fixed pivot). Exact
+    arithmetic on the file's numbers, n scaled so that its largest entry is ±1 (only its sign is used, and
+    an axis-aligned normal gives plain coordinates), each coefficient then one correctly rounded float."""
+    mech = kin.mechanism
+    names = list(mech.coordinates)
+    pivots = []
+    for _, _, j in legs:
+        chain = () if j.parent == "base" else kin.frames[j.parent].chain
+        roots = [r for r in mech.joints if r.parent == "base" and names.index(r.coordinates[0]) in chain]
+        if len(roots) != 1 or roots[0].kind != "revolute":
+            return None
+        pivots.append(sp.Matrix([sp.Rational(x) for x in roots[0].position]))
+    n = _cross(pivots[1] - pivots[0], pivots[2] - pivots[0])
+    big = max(abs(x) for x in n)
+    # collinear pivots (to RANK_TOL of L², n's size) span no plane
+    if not big > RANK_TOL * sp.Rational(length_scale(mech)) ** 2:
+        return None
+    n = n / big
+    coeff = [x if x in (0, 1, -1) else sp.Float(float(x)) for x in n]
+    offset = _dot(n, pivots[0])
+    return coeff, (offset if offset == 0 else sp.Float(float(offset)))
 
 
 def closed_qp(free: FreeDynamics3D, sig: Sigma, q: list[float]) -> list[float]:
