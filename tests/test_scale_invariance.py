@@ -23,28 +23,43 @@ pytestmark = pytest.mark.slow      # ten generations and compilations (about 5 s
 SCALES = (1e-3, 0.05, 1.0, 100.0, 1e3)
 
 
+def _times(x, f: float):
+    """x (a number, or nested lists of numbers) times f."""
+    return [_times(v, f) for v in x] if isinstance(x, list) else f * x
+
+
 def scaled(data: dict, s: float, name: str) -> dict:
-    """The mechanism file `data` with every length times s, inertias (and rotor inertias) times s², the
-    singularity threshold (m^k for k revolute dependent coordinates, each a column of φ_q' in m) times s^k."""
+    """The mechanism file `data` (planar or spatial) with every length times s (points, offsets, the
+    reference's slides, the Newton tolerance), inertias and rotor inertias times s², and the singularity
+    threshold (in the units of det ψ_q', m^k for k revolute dependent coordinates, each a column of φ_q' in
+    m; the default 1e-6 where the file gives none) times s^k."""
     d = copy.deepcopy(data)
     d["name"] = name
     d.pop("description", None)
     for link in d["link"]:
         for key in ("length", "com"):
             if key in link:
-                link[key] = [s * x for x in link[key]] if isinstance(link[key], list) else s * link[key]
+                link[key] = _times(link[key], s)
         if "inertia" in link:
-            link["inertia"] = s * s * link["inertia"]
+            link["inertia"] = _times(link["inertia"], s * s)
         if "points" in link:
-            link["points"] = {k: [s * x for x in v] for k, v in link["points"].items()}
+            link["points"] = {k: _times(v, s) for k, v in link["points"].items()}
+    kinds = []
     for joint in d["joint"]:
-        if "position" in joint:
-            joint["position"] = [s * x for x in joint["position"]]
+        for key in ("position", "child_position"):
+            if key in joint:
+                joint[key] = _times(joint[key], s)
         if "motor_inertia" in joint:
             joint["motor_inertia"] = s * s * joint["motor_inertia"]
-    k = sum(1 for j in d["joint"] if not j.get("actuated", False) and j.get("kind", "revolute") == "revolute")
-    if "singular_det_tol" in d:
-        d["singular_det_tol"] = d["singular_det_tol"] * s ** k
+        kind = joint.get("kind", "revolute")
+        kinds += [("revolute", joint.get("actuated", False))] * 2 if kind == "universal" else [(kind, joint.get("actuated", False))]
+    k = sum(1 for kind, actuated in kinds if kind == "revolute" and not actuated)
+    d["singular_det_tol"] = d.get("singular_det_tol", 1e-6) * s ** k
+    if "newton_tol" in d.get("sigma", {}):
+        d["sigma"]["newton_tol"] *= s
+    if "reference" in d.get("assembly", {}):
+        d["assembly"]["reference"] = [x * s if kind == "prismatic" else x
+                                      for x, (kind, _) in zip(d["assembly"]["reference"], kinds)]
     return d
 
 
@@ -100,3 +115,39 @@ def test_planar_mechanism_at_every_scale(base, tmp_path):
             for key, nkey in (("D", "D"), ("Cqdot", "Cqd"), ("g", "g")):
                 size = np.max(np.abs(num[nkey]))
                 assert np.max(np.abs(ev[key][i] - num[nkey])) <= 1e-10 * size, (base, s, key, i)
+
+
+def test_delta_at_every_scale(tmp_path):
+    """The spatial closed form (three spheres, Paden–Kahan, its floors and reference checks) at every scale:
+    the same angles, the platform at s times its place, D and C q̇ times s², g times s; at each scale the
+    platform also against numeric_spatial's three-sphere σ with the scaled geometry."""
+    import codegen as cg
+    import numeric_spatial as ns
+    data = _builtin("delta")
+    rng = np.random.default_rng(22)
+    q = rng.uniform(-0.5, 0.5, (200, 3))
+    qd = rng.normal(size=q.shape)
+    out = {}
+    for s in SCALES:
+        name = f"delta_s{SCALES.index(s)}"
+        model = cg.build(cg.load_mechanism(write_toml(scaled(data, s, name), tmp_path / f"{name}.toml")),
+                         workdir=tmp_path)
+        out[s] = (model.eval(q, qd), model.outputs(q)[0][:, :3])
+    ref, P1 = out[1.0]
+    assert np.all(ref["status"] == 0)
+    ang = list(range(9))           # θ_i and the universals' angles (then the slides x, y, z)
+    for s in SCALES:
+        ev, P = out[s]
+        assert np.all(ev["status"] == 0), s
+        # rounding only, as for the planar mechanisms (θ within 0.5 rad of home: well-conditioned)
+        tol = 1e-12
+        dq = np.max(np.abs(ev["qp"][:, ang] - ref["qp"][:, ang]))
+        worst = {"P": float(np.max(np.abs(P / s - P1)) / np.max(np.abs(P1)))}
+        for key, power in (("D", 2), ("Cqdot", 2), ("g", 1)):
+            worst[key] = float(np.max(np.abs(ev[key] / s ** power - ref[key])) / np.max(np.abs(ref[key])))
+        print(f"\n  delta s = {s:g}: vs s = 1: q' {dq:.1e} rad, " + ", ".join(f"{k} {v:.1e}" for k, v in worst.items()),
+              end="")
+        assert dq <= tol and max(worst.values()) <= tol, (s, dq, worst)
+        p = {**ns.DELTA, **{k: s * ns.DELTA[k] for k in ("R_b", "L_a", "L_f", "r_p")}}
+        for i in range(0, len(q), 20):
+            assert np.max(np.abs(P[i] - ns.delta_sigma(q[i], p)["P"])) <= 1e-12 * s, (s, i)
