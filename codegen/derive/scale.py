@@ -13,8 +13,9 @@ import math
 
 def length_scale(mech) -> float:
     """L, m: the largest link dimension (any named point's distance from its link's origin, the tip, the
-    centre of mass), joint offset from its parent's origin, or distance between two base joints of `mech`
-    (planar or spatial). Every length of the file is at most L, and L scales exactly as the file does.
+    centre of mass), joint offset in its parent link, or distance between two base joints of `mech` (planar
+    or spatial); not the base joints' distances from the world origin, which only place the mechanism.
+    L scales exactly as the file does.
 
     Positive for any valid file (a link with a length or a loop point off its joint is required to close a
     loop); 1.0 only for a file without a single non-zero length, which no loop can close."""
@@ -23,10 +24,11 @@ def length_scale(mech) -> float:
         sizes += [math.hypot(*link.point(p)) for p in link.point_names]
     base = []
     for joint in mech.joints:
-        sizes.append(math.hypot(*joint.position))
         sizes.append(math.hypot(*getattr(joint, "child_position", (0.0,))))
         if joint.parent == "base":
-            base.append(joint.position)
+            base.append(joint.position)     # where the base is put in the world is no size of the mechanism
+        else:
+            sizes.append(math.hypot(*joint.position))
     sizes += [math.dist(a, b) for a in base for b in base]
     largest = max(sizes, default=0.0)
     return largest if largest > 0.0 else 1.0
