@@ -21,6 +21,8 @@ import pytest
 
 from helpers import DATA
 
+pytestmark = pytest.mark.slow      # a generation and compilation from scratch, ~20 s on the shared machine
+
 R_B, R_P, L_F = 0.20, 0.05, 0.30          # m: rail radius, platform radius, forearm length
 M_C, M_F, M_P, G0 = 0.50, 0.10, 0.30, 9.81
 PHI = np.radians([0.0, 120.0, 240.0])
