@@ -134,7 +134,7 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a13=9.9999999999999989e-01;
   a14=5.0000000000000000e-01;
   a15=2.;
-  a16=1.0000000000000001e-30;
+  a16=8.6309748412416025e-33;
   a16=(a16+a07);
   a15=(a15/a16);
   a14=(a14*a15);
@@ -795,7 +795,7 @@ static int casadi_f4(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a15=9.9999999999999989e-01;
   a16=5.0000000000000000e-01;
   a17=2.;
-  a18=1.0000000000000001e-30;
+  a18=8.6309748412416025e-33;
   a18=(a18+a08);
   a17=(a17/a18);
   a16=(a16*a17);
@@ -1141,7 +1141,7 @@ static int casadi_f5(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a12=9.9999999999999989e-01;
   a13=5.0000000000000000e-01;
   a14=2.;
-  a15=1.0000000000000001e-30;
+  a15=8.6309748412416025e-33;
   a15=(a15+a07);
   a14=(a14/a15);
   a13=(a13*a14);
@@ -1363,7 +1363,7 @@ static int casadi_f6(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a16=9.9999999999999989e-01;
   a17=5.0000000000000000e-01;
   a18=2.;
-  a19=1.0000000000000001e-30;
+  a19=8.6309748412416025e-33;
   a19=(a19+a08);
   a18=(a18/a19);
   a17=(a17*a18);
@@ -1731,7 +1731,7 @@ static int casadi_f7(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a16=9.9999999999999989e-01;
   a17=5.0000000000000000e-01;
   a18=2.;
-  a19=1.0000000000000001e-30;
+  a19=8.6309748412416025e-33;
   a19=(a19+a08);
   a18=(a18/a19);
   a17=(a17*a18);
