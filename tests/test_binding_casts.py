@@ -105,3 +105,26 @@ def test_config_assignment_is_checked_too(m):
     assert list(cfg.viscous) == [0.1, 0.2] and cfg.step_s == 1e-4
     cfg.stribeck_velocity = math.inf                  # inf is a number (the C checks its range)
     assert cfg.stribeck_velocity == math.inf
+
+
+@pytest.mark.parametrize("code", ["1", True, np.bool_(True), 1.5, 1.0, None, 2**40])
+def test_status_text_refuses_what_the_binding_refuses(lib, code):
+    """Issue 21 item 10: status_text took "1", True and 1.5 (int() of them) and answered some status's text."""
+    import codegen as cg
+    from codegen.spec.mechanism import Options
+    model = cg.Model(lib_mech(), Options(), lib)
+    for call in (lib.status_text, model.status_text, binding_of(lib).status_text):
+        with pytest.raises(ValueError, match="code"):
+            call(code)
+
+
+def lib_mech():
+    from codegen.spec.mechanism import load
+    return load("rpdr")
+
+
+def test_status_text_takes_ints_and_numpy_integers(lib):
+    assert lib.status_text(0).startswith("OK")
+    assert lib.status_text(np.intc(1)) == lib.status_text(1)
+    assert lib.status_text(np.int64(9)) == lib.status_text(9)
+    assert lib.status_text(12345).startswith("UNKNOWN")

@@ -163,8 +163,12 @@ def count(n: Any, what: str) -> int:
 
 
 def status_text(table: dict[int, tuple[str, str]], code: int) -> str:
-    """The name and meaning of a status code in a binding's STATUS table."""
-    name, doc = table.get(int(code), ("UNKNOWN", "unknown status"))
+    """The name and meaning of a status code in a binding's STATUS table.
+
+    `code` is checked as a C int field is (`_field`): an int or numpy integer that fits; a bool, a string
+    or a float ("1", True, 1.5) is a ValueError naming `code`, not a silent cast to some status's text.
+    """
+    name, doc = table.get(_field("code", ctypes.c_int, code), ("UNKNOWN", "unknown status"))
     return f"{name} ({doc})"
 
 
