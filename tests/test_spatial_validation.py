@@ -140,7 +140,7 @@ def test_frame_loop_counts_six() -> None:
 def test_planar_gravity_3vector_hints_dimension() -> None:
     data = toml_of(DATA / "mylink.toml")
     data["gravity"] = [0.0, -9.81, 0.0]
-    with pytest.raises(SpecError, match=r"mylink.toml.gravity: a 3-vector in a planar file; write `dimension = 3`"):
+    with pytest.raises(SpecError, match=r"mylink.toml: gravity: a 3-vector in a planar file; write `dimension = 3`"):
         mechanism_mod.parse(data, "mylink.toml")
     data["gravity"] = [0.0, -9.81]
     data["dimension"] = 2

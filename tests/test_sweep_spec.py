@@ -173,7 +173,7 @@ def test_refusals_name_the_key(tmp_path, body, key):
 
 def test_missing_experiment(tmp_path):
     (tmp_path / "s.toml").write_text('experiment = "nowhere.toml"\n', encoding="utf-8")
-    with pytest.raises(SpecError, match=r"s\.toml\.experiment: .*nowhere\.toml"):
+    with pytest.raises(SpecError, match=r"s\.toml: experiment: .*nowhere\.toml"):
         sweep.load(tmp_path / "s.toml")
     (tmp_path / "t.toml").write_text('settle_deg = 1.0\n', encoding="utf-8")
     with pytest.raises(SpecError, match=r"t\.toml: missing key 'experiment'"):

@@ -14,7 +14,7 @@ import numpy as np
 
 from codegen.spec import experiment as experiment_mod
 from codegen.spec import mechanism as mechanism_mod
-from codegen.spec.errors import SpecError, shown
+from codegen.spec.errors import SpecError, number, shown
 from codegen.spec.mechanism import PointRef
 from codegen.files.outputs import check_output, write_file
 from codegen.files.table import header as csv_header
@@ -372,7 +372,7 @@ def read_trajectory(path: Path, mech: Any) -> tuple[np.ndarray, np.ndarray]:
     t = data[:, 0]
     bad = np.nonzero(~np.isfinite(t) | np.r_[False, np.diff(t) < 0])[0]
     if len(bad):
-        raise SpecError(f"{shown(path)}: t at data row {bad[0] + 1} is {t[bad[0]]!r}: expected finite, "
+        raise SpecError(f"{shown(path)}: t at data row {bad[0] + 1} is {number(t[bad[0]])}: expected finite, "
                         f"non-decreasing times")
     return t, data[:, 1:]
 

@@ -41,7 +41,7 @@ import numpy as np
 
 from codegen.analysis.friction_logs import Log
 from codegen.spec import experiment as experiment_mod
-from codegen.spec.errors import SpecError
+from codegen.spec.errors import SpecError, number
 
 DIFF_STEP = 1e-6        # finite-difference step of the Jacobian, relative (absolute below 1)
 RANK_RTOL = 1e-9        # singular values of the column-scaled Jacobian below this (relative) are rank loss
@@ -296,8 +296,8 @@ def fit(exp: experiment_mod.Experiment, lib: Any, logs: list[Log], guess: tuple[
 def _fail(model: _Model, lg: Log, st: int, done: int, when: str) -> None:
     text = model.m.status_text(st)
     if done == 0:
-        q = ", ".join(f"{x!r}" for x in lg.q[0])
+        q = ", ".join(number(x) for x in lg.q[0])
         raise SpecError(f"{lg.path}: the plant cannot start at the log's first q = ({q}): {text}")
-    raise SpecError(f"{lg.path}: the plant replaying this log fails {when} after t = {lg.t[done - 1]!r} s "
+    raise SpecError(f"{lg.path}: the plant replaying this log fails {when} after t = {number(lg.t[done - 1])} s "
                     f"(line {done + 1}): {text}; check the log's torques, or start from another --guess")
 

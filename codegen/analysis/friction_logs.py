@@ -7,7 +7,7 @@ from pathlib import Path
 import numpy as np
 
 from codegen.files.table import read_columns
-from codegen.spec.errors import SpecError, shown
+from codegen.spec.errors import SpecError, number, shown
 
 UNIFORM_RTOL = 1e-3     # each sample spacing must equal the control period to this relative accuracy
 
@@ -46,8 +46,8 @@ def read_log(path: Path, n: int, period_s: float, warn=None) -> Log:
     if off.size:
         k = off[0]
         raise SpecError(f"{shown(path)}: samples are not uniformly spaced at the experiment's control period "
-                        f"1/rate_hz = {period_s!r} s: t goes from {t[k]!r} to {t[k + 1]!r} s "
-                        f"(lines {k + 2}-{k + 3}), a step of {dt[k]!r} s")
+                        f"1/rate_hz = {number(period_s)} s: t goes from {number(t[k])} to {number(t[k + 1])} s "
+                        f"(lines {k + 2}-{k + 3}), a step of {number(dt[k])} s")
     c_ = np.ascontiguousarray   # the binding takes only contiguous float64 rows
     return Log(Path(path), c_(t), c_(data[:, 1:1 + n]), c_(data[:, 1 + n:1 + 2 * n]))
 

@@ -15,7 +15,7 @@ from typing import Any
 import numpy as np
 
 from codegen.spec.contract import BINDING_API, DEFAULT_REGION_HYSTERESIS_DEG, DEFAULT_WATCHDOG_LIMIT
-from codegen.spec.errors import BuildError
+from codegen.spec.errors import BuildError, number
 
 API = BINDING_API   # the interface a generated binding is written against; one generated for another is refused
 
@@ -44,21 +44,21 @@ def _field(name: str, ctype: Any, value: Any) -> Any:
             raise ValueError(f"{name}: expected {ctype._length_} numbers, got {len(value)}")
         return ctype(*(_field(f"{name}[{i}]", ctype._type_, v) for i, v in enumerate(value)))
     if isinstance(value, (bool, np.bool_)) or not isinstance(value, (int, float, np.integer, np.floating)):
-        raise ValueError(f"{name}: expected a number, got {type(value).__name__} {value!r}")
+        raise ValueError(f"{name}: expected a number, got {type(value).__name__} {number(value)}")
     real = _REALS.get(ctype)
     if real is not None:
         try:
             v = float(value)
         except OverflowError:
-            raise ValueError(f"{name}: {value!r} does not fit a {np.dtype(real).name}") from None
-        if np.isfinite(v) and abs(v) > np.finfo(real).max:
-            raise ValueError(f"{name}: {value!r} does not fit a {np.dtype(real).name}")
+            raise ValueError(f"{name}: {number(value)} does not fit a {np.dtype(real).name}") from None
+        if np.isfinite(v) and abs(v) > float(np.finfo(real).max):
+            raise ValueError(f"{name}: {number(value)} does not fit a {np.dtype(real).name}")
         return v
     if not isinstance(value, (int, np.integer)):
-        raise ValueError(f"{name}: expected an integer, got {value!r}")
+        raise ValueError(f"{name}: expected an integer, got {number(value)}")
     bits = 8 * ctypes.sizeof(ctype)
     if not -(2 ** (bits - 1)) <= int(value) < 2 ** (bits - 1):
-        raise ValueError(f"{name}: {value!r} does not fit a {bits}-bit C integer")
+        raise ValueError(f"{name}: {number(value)} does not fit a {bits}-bit C integer")
     return int(value)
 
 
@@ -112,7 +112,7 @@ def _numbers(x: list | tuple, what: str) -> None:
             items = (row,)
         for v in items:
             if isinstance(v, (bool, np.bool_)) or not isinstance(v, (int, float, np.integer, np.floating)):
-                raise ValueError(f"{what}: expected numbers, got {type(v).__name__} {v!r}")
+                raise ValueError(f"{what}: expected numbers, got {type(v).__name__} {number(v)}")
 
 
 def rows(x: Any, width: int, what: str, real: type) -> np.ndarray:
@@ -158,7 +158,7 @@ def one(x: Any, width: int, what: str, real: type) -> np.ndarray:
 def count(n: Any, what: str) -> int:
     """n as a number of samples, 1 to 1e9; ValueError naming `what` otherwise."""
     if isinstance(n, bool) or not isinstance(n, (int, np.integer)) or not 1 <= n <= 10**9:
-        raise ValueError(f"{what}: expected a positive integer, got {n!r}")
+        raise ValueError(f"{what}: expected a positive integer, got {number(n)}")
     return int(n)
 
 
@@ -398,11 +398,11 @@ class ControllerHandle:
                                         qda.ctypes.data_as(lib._dp), self._up)
         else:
             if isinstance(dt, bool) or not isinstance(dt, (int, float, np.floating, np.integer)):
-                raise ValueError(f"dt: expected a number of seconds, got {dt!r}")
+                raise ValueError(f"dt: expected a number of seconds, got {number(dt)}")
             try:
                 dt = float(dt)
             except OverflowError:
-                raise ValueError(f"dt: {dt!r} does not fit a float") from None
+                raise ValueError(f"dt: {number(dt)} does not fit a float") from None
             st = lib._c.controller_step_timed(ctypes.byref(self.state), qa.ctypes.data_as(lib._dp),
                                               qda.ctypes.data_as(lib._dp), dt, self._up)
         return self._u.copy(), int(st)

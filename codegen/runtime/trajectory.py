@@ -10,7 +10,7 @@ from pathlib import Path
 
 import numpy as np
 
-from codegen.spec.errors import SpecError, shown
+from codegen.spec.errors import SpecError, number, shown
 
 FLOAT_CHARS = 24          # the longest repr of a double: '-1.2345678901234567e-308'
 STATUS_CHARS = 11         # the longest C int: '-2147483648'
@@ -79,7 +79,7 @@ def check_space(path: Path, n_samples: int, n: int, rate_hz: float) -> None:
     free = shutil.disk_usage(folder).free
     if need > free:
         fit = max(free - len(header_line(n)), 0) // row_bytes_bound(n)
-        limit = (f"at most {fit} samples fit: [run].duration_s must be at most {(fit - 1) / rate_hz!r} s "
+        limit = (f"at most {fit} samples fit: [run].duration_s must be at most {number((fit - 1) / rate_hz)} s "
                  f"at {rate_hz:g} Hz" if fit else "not one sample fits")
         raise SpecError(f"{shown(path)}: the run's {n_samples} rows need up to {need / 1e9:.3g} GB "
                         f"({row_bytes_bound(n)} bytes a row) and {shown(folder)} has {free / 1e9:.3g} GB free; "

@@ -10,6 +10,18 @@ class BuildError(RuntimeError):
     """Compiling the generated C failed; the message carries the compiler's output."""
 
 
+def number(x: object) -> str:
+    """A number as a message shows it: its Python repr, so a NumPy scalar reads 0.385, not np.float64(0.385).
+
+    Anything with NumPy's `item()` (a scalar or a 0-d array) is converted to the Python int, float or bool
+    it holds first; everything else is repr'd as it is.
+    """
+    item = getattr(x, "item", None)
+    if type(x).__module__ == "numpy" and callable(item) and getattr(x, "ndim", 0) == 0:
+        x = item()
+    return repr(x)
+
+
 _NAMED = {"\n": "\\n", "\r": "\\r", "\t": "\\t"}
 
 

@@ -156,7 +156,7 @@ def parse(data: dict, where: str, base_dir: Path | None = None,
         try:
             mech = mechanism_mod.load(mech_name)
         except SpecError as exc:
-            raise SpecError(f"{where}.mechanism: {exc}") from None
+            raise SpecError(f"{where}: mechanism: {exc}") from None
     n = len(mech.independent)
 
     ini = top.table("initial")

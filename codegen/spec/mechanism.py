@@ -408,12 +408,12 @@ def parse(data: dict[str, Any], where: str) -> Mechanism:
     top = _Table(data, where)
     dimension = top.raw("dimension", 2)
     if isinstance(dimension, bool) or dimension not in (2, 3) or not isinstance(dimension, int):
-        raise SpecError(f"{where}.dimension: expected 2 (planar, the default) or 3 (spatial), got {dimension!r}")
+        raise SpecError(f"{where}: dimension: expected 2 (planar, the default) or 3 (spatial), got {dimension!r}")
     if dimension == 3:
         from codegen.spec import spatial        # spatial imports this module's helpers
         return spatial.parse(top)
     if isinstance(data.get("gravity"), list) and len(data["gravity"]) == 3:
-        raise SpecError(f"{where}.gravity: a 3-vector in a planar file; write `dimension = 3` at the top "
+        raise SpecError(f"{where}: gravity: a 3-vector in a planar file; write `dimension = 3` at the top "
                         "for a spatial mechanism")
     name = check_identifier(top.string("name"), f"{where}: name")
     description = top.string("description", "")
@@ -434,13 +434,13 @@ def parse(data: dict[str, Any], where: str) -> Mechanism:
     coords = [j.name for j in joints]
     independent = top.raw("independent", [j.name for j in joints if j.actuated])
     if not isinstance(independent, list) or not all(isinstance(c, str) for c in independent):
-        raise SpecError(f"{where}.independent: expected a list of joint names")
+        raise SpecError(f"{where}: independent: expected a list of joint names")
     for c in independent:
         if c not in coords:
-            raise SpecError(f"{where}.independent: no joint named {c!r}")
+            raise SpecError(f"{where}: independent: no joint named {c!r}")
     assembly = assembly_rule(top.table("assembly"), by_name, len(coords))
     sigma = sigma_options(top.table("sigma"))
-    outputs = poses.parse(top.raw("outputs", None), f"{where}.outputs",
+    outputs = poses.parse(top.raw("outputs", None), f"{where}: outputs",
                           {link.name: link.point_names for link in links})
     top.done()
     mech = Mechanism(name, description, tuple(links), tuple(joints), tuple(loops), tuple(independent),
@@ -471,7 +471,7 @@ def check_structure(mech: Any, n_equations: int, extra_names: tuple[str, ...] = 
             if steps > len(mech.joints):
                 raise SpecError(f"{where}: joint {j.name!r} is in a cycle of parents; chains must start at the base")
     if len(set(mech.independent)) != len(mech.independent):
-        raise SpecError(f"{where}.independent: a coordinate is listed twice")
+        raise SpecError(f"{where}: independent: a coordinate is listed twice")
     n = len(mech.coordinates)
     if n - len(mech.independent) != n_equations:
         raise SpecError(f"{where}: {n} coordinates and {n_equations} loop equations leave {n - n_equations} "

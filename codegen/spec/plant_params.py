@@ -34,7 +34,7 @@ import math
 from dataclasses import dataclass
 from typing import Any
 
-from codegen.spec.errors import SpecError
+from codegen.spec.errors import SpecError, number
 
 # the spatial inertia's six entries, in the order of the C struct (and of `PlantParams.inertia`)
 SPATIAL_INERTIA = ((0, 0), (1, 1), (2, 2), (0, 1), (0, 2), (1, 2))
@@ -95,7 +95,7 @@ def nominal(mech: Any) -> PlantParams:
 
 def _finite(where: str, key: str, v: Any, nonneg: bool = True) -> float:
     if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v) or (nonneg and v < 0):
-        raise SpecError(f"{where}: {key}: expected a finite{' non-negative' if nonneg else ''} number, got {v!r}")
+        raise SpecError(f"{where}: {key}: expected a finite{' non-negative' if nonneg else ''} number, got {number(v)}")
     return float(v)
 
 

@@ -161,7 +161,7 @@ def matrix3(t: Table, key: str, default: Mat3 | None = None) -> Mat3:
     raw = t.raw(key, default)
     if not isinstance(raw, (list, tuple)) or len(raw) != 3 or not all(isinstance(r, (list, tuple)) for r in raw):
         raise SpecError(f"{t.where}.{key}: expected a 3x3 matrix (three rows of three numbers), got {raw!r}")
-    rows = Table({f"{key}[{i}]": r for i, r in enumerate(raw)}, t.where)
+    rows = Table({f"{key}[{i}]": r for i, r in enumerate(raw)}, t.where, t.nested)
     return tuple(rows.vector(f"{key}[{i}]", 3) for i in range(3))  # type: ignore[return-value]
 
 
@@ -180,7 +180,7 @@ def rotation(t: Table, key: str) -> Mat3:
 
 
 def _axis(t: Table, key: str, value) -> Vec3:
-    v = Table({key: value}, t.where).vector(key, 3)
+    v = Table({key: value}, t.where, t.nested).vector(key, 3)
     norm = math.sqrt(sum(x * x for x in v))
     if not norm >= MIN_AXIS:
         raise SpecError(f"{t.where}.{key}: expected a non-zero direction, got {list(v)}")
@@ -332,13 +332,13 @@ def parse(top: Table) -> SpatialMechanism:
     coords = [c for j in joints for c in j.coordinates]
     independent = top.raw("independent", [c for j in joints if j.actuated for c in j.coordinates])
     if not isinstance(independent, list) or not all(isinstance(c, str) for c in independent):
-        raise SpecError(f"{where}.independent: expected a list of coordinate names")
+        raise SpecError(f"{where}: independent: expected a list of coordinate names")
     for c in independent:
         if c not in coords:
-            raise SpecError(f"{where}.independent: no coordinate named {c!r}")
+            raise SpecError(f"{where}: independent: no coordinate named {c!r}")
     assembly = assembly_rule(top.table("assembly"), by_name, len(coords), SPATIAL_AXES)
     sigma = sigma_options(top.table("sigma"))
-    outputs = poses.parse(top.raw("outputs", None), f"{where}.outputs",
+    outputs = poses.parse(top.raw("outputs", None), f"{where}: outputs",
                           {link.name: link.point_names for link in links})
     top.done()
     mech = SpatialMechanism(name, description, tuple(by_name[link.name] for link in links), tuple(joints),

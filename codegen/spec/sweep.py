@@ -225,7 +225,7 @@ def load(path: str | Path) -> Sweep:
         base = read_toml(exp_path)
         exp = experiment_mod.parse(copy.deepcopy(base), exp_path.name, exp_path.parent)
     except SpecError as exc:
-        raise SpecError(f"{where}.experiment: {exc}") from None
+        raise SpecError(f"{where}: experiment: {exc}") from None
     settle = top.number("settle_deg", DEFAULT_SETTLE_DEG, positive=True)
     settle_m = top.number("settle_m", DEFAULT_SETTLE_M, positive=True)
     mech, base_dir = exp.mech, exp_path.parent

@@ -26,8 +26,13 @@ def read_toml(path: Path) -> dict[str, Any]:
 class Table:
     """A TOML table being read: typed getters that name the file and key on error, and unknown-key checks."""
 
-    def __init__(self, data: dict[str, Any], where: str) -> None:
-        self.data, self.where, self.used = data, where, set()
+    def __init__(self, data: dict[str, Any], where: str, nested: bool = False) -> None:
+        """`where` names the file (a top-level table) or, with `nested`, the table in it ("f.toml: [plant]")."""
+        self.data, self.where, self.used, self.nested = data, where, set(), nested
+
+    def at(self, key: str) -> str:
+        """Where `key` is, for a message: "f.toml: key" at the top level, "f.toml: [plant].key" in a table."""
+        return f"{self.where}.{key}" if self.nested else f"{self.where}: {key}"
 
     def raw(self, key: str, default: Any = _REQUIRED) -> Any:
         """The value of `key` as parsed, or `default`; a missing required key is an error."""
@@ -46,37 +51,37 @@ class Table:
             default = _REQUIRED
         value = self._get(key, default)
         if isinstance(value, bool) or not isinstance(value, (int, float)):
-            raise SpecError(f"{self.where}.{key}: expected a number, got {value!r}")
+            raise SpecError(f"{self.at(key)}: expected a number, got {value!r}")
         if isinstance(value, int) and abs(value) > MAGNITUDE_LIMIT:
-            raise SpecError(f"{self.where}.{key}: {value} is out of range (|x| <= {MAGNITUDE_LIMIT:g})")
+            raise SpecError(f"{self.at(key)}: {value} is out of range (|x| <= {MAGNITUDE_LIMIT:g})")
         value = float(value)
         if not math.isfinite(value):
-            raise SpecError(f"{self.where}.{key}: expected a finite number, got {value!r}")
+            raise SpecError(f"{self.at(key)}: expected a finite number, got {value!r}")
         if abs(value) > MAGNITUDE_LIMIT:
-            raise SpecError(f"{self.where}.{key}: {value!r} is out of range (|x| <= {MAGNITUDE_LIMIT:g})")
+            raise SpecError(f"{self.at(key)}: {value!r} is out of range (|x| <= {MAGNITUDE_LIMIT:g})")
         if positive and not value > 0:
-            raise SpecError(f"{self.where}.{key}: expected a positive number, got {value!r}")
+            raise SpecError(f"{self.at(key)}: expected a positive number, got {value!r}")
         if nonneg and not value >= 0:
-            raise SpecError(f"{self.where}.{key}: expected a non-negative number, got {value!r}")
+            raise SpecError(f"{self.at(key)}: expected a non-negative number, got {value!r}")
         return value
 
     def vector(self, key: str, length: int, default: Any = None, *, allow_inf: bool = False,
                nonneg: bool = False, positive: bool = False) -> tuple[float, ...]:
         value = self._get(key, _REQUIRED if default is None else default)
         if not isinstance(value, (list, tuple)) or len(value) != length:
-            raise SpecError(f"{self.where}.{key}: expected a list of {length} numbers, got {value!r}")
+            raise SpecError(f"{self.at(key)}: expected a list of {length} numbers, got {value!r}")
         out = []
         for v in value:
             if isinstance(v, int) and not isinstance(v, bool) and abs(v) > MAGNITUDE_LIMIT:
-                raise SpecError(f"{self.where}.{key}: {v} is out of range (|x| <= {MAGNITUDE_LIMIT:g})")
+                raise SpecError(f"{self.at(key)}: {v} is out of range (|x| <= {MAGNITUDE_LIMIT:g})")
             ok = not isinstance(v, bool) and isinstance(v, (int, float)) and not math.isnan(v)
             if ok and math.isfinite(v) and abs(v) > MAGNITUDE_LIMIT:
-                raise SpecError(f"{self.where}.{key}: {v!r} is out of range (|x| <= {MAGNITUDE_LIMIT:g})")
+                raise SpecError(f"{self.at(key)}: {v!r} is out of range (|x| <= {MAGNITUDE_LIMIT:g})")
             if not ok or (not allow_inf and not math.isfinite(v)):
-                raise SpecError(f"{self.where}.{key}: expected {'numbers' if allow_inf else 'finite numbers'}, "
+                raise SpecError(f"{self.at(key)}: expected {'numbers' if allow_inf else 'finite numbers'}, "
                                 f"got {value!r}")
             if (nonneg and v < 0) or (positive and not v > 0):
-                raise SpecError(f"{self.where}.{key}: expected {'positive' if positive else 'non-negative'} "
+                raise SpecError(f"{self.at(key)}: expected {'positive' if positive else 'non-negative'} "
                                 f"numbers, got {value!r}")
             out.append(float(v))
         return tuple(out)
@@ -84,42 +89,42 @@ class Table:
     def integer(self, key: str, default: Any = None, *, nonneg: bool = False) -> int:
         value = self._get(key, _REQUIRED if default is None else default)
         if isinstance(value, bool) or not isinstance(value, int):
-            raise SpecError(f"{self.where}.{key}: expected an integer, got {value!r}")
+            raise SpecError(f"{self.at(key)}: expected an integer, got {value!r}")
         if nonneg and value < 0:
-            raise SpecError(f"{self.where}.{key}: expected a non-negative integer, got {value!r}")
+            raise SpecError(f"{self.at(key)}: expected a non-negative integer, got {value!r}")
         if abs(value) > INT_LIMIT:
-            raise SpecError(f"{self.where}.{key}: {value} is out of range (|n| <= {INT_LIMIT})")
+            raise SpecError(f"{self.at(key)}: {value} is out of range (|n| <= {INT_LIMIT})")
         return value
 
     def choice(self, key: str, options: tuple[str, ...], default: Any = None) -> str:
         value = self.string(key, default)
         if value not in options:
-            raise SpecError(f"{self.where}.{key}: expected one of {', '.join(map(repr, options))}, got {value!r}")
+            raise SpecError(f"{self.at(key)}: expected one of {', '.join(map(repr, options))}, got {value!r}")
         return value
 
     def string(self, key: str, default: Any = None) -> str:
         value = self._get(key, _REQUIRED if default is None else default)
         if not isinstance(value, str):
-            raise SpecError(f"{self.where}.{key}: expected a string, got {value!r}")
+            raise SpecError(f"{self.at(key)}: expected a string, got {value!r}")
         return value
 
     def boolean(self, key: str, default: Any = None) -> bool:
         value = self._get(key, _REQUIRED if default is None else default)
         if not isinstance(value, bool):
-            raise SpecError(f"{self.where}.{key}: expected true or false, got {value!r}")
+            raise SpecError(f"{self.at(key)}: expected true or false, got {value!r}")
         return value
 
     def tables(self, key: str) -> list[Table]:
         value = self._get(key, _REQUIRED)
         if not isinstance(value, list) or not value or not all(isinstance(v, dict) for v in value):
             raise SpecError(f"{self.where}: expected one or more [[{key}]] tables")
-        return [Table(v, f"{self.where}: {key}[{i}]") for i, v in enumerate(value)]
+        return [Table(v, f"{self.where}: {key}[{i}]", nested=True) for i, v in enumerate(value)]
 
     def table(self, key: str) -> Table:
         value = self._get(key, {})
         if not isinstance(value, dict):
-            raise SpecError(f"{self.where}.{key}: expected a table")
-        return Table(value, f"{self.where}: [{key}]")
+            raise SpecError(f"{self.at(key)}: expected a table")
+        return Table(value, f"{self.where}: [{key}]", nested=True)
 
     def done(self) -> None:
         unknown = sorted(set(self.data) - self.used)
