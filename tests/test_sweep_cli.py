@@ -212,3 +212,15 @@ def test_a_goal_outside_the_workspace_is_refused_before_any_run(tmp_path):
     r = ccgen("sweep", "s.toml", "--output", "o.parquet", "--workers", "1", cwd=tmp_path)
     assert r.returncode == 2 and "run 1: [controller].goal_deg" in r.stderr and "NO_ASSEMBLY" in r.stderr, r.stderr
     assert len(r.stderr.strip().splitlines()) == 1 and not (tmp_path / "o.parquet.chunks").exists()
+
+
+def test_quiet_prints_nothing_even_when_the_model_is_generated(tmp_path):
+    """Issue 21 item 9: `--quiet` printed generation's progress lines; docs/sweeps.md says nothing but errors."""
+    for name in ("mylink.toml", "mylink_pd.toml"):      # a user's mechanism: generated into tmp_path/generated
+        (tmp_path / name).write_bytes((ROOT / "tests" / "data" / name).read_bytes())
+    (tmp_path / "s.toml").write_text('experiment = "mylink_pd.toml"\n[grid]\n"controller.kp" = [4.0, 6.0]\n')
+    r = ccgen("sweep", "s.toml", "--output", "r.parquet", "--workers", "1", "--quiet", cwd=tmp_path, timeout=300)
+    assert r.returncode == 0, r.stderr
+    assert (tmp_path / "generated" / "mylink" / "manifest.json").is_file()    # it did generate
+    assert r.stdout == "" and r.stderr == "", (r.stdout, r.stderr)
+    assert pq.read_table(tmp_path / "r.parquet").num_rows == 2

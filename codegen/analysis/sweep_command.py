@@ -39,7 +39,7 @@ def cmd_sweep(args: argparse.Namespace) -> int:
     try:
         s = run_sweep(args.sweep, args.output, workers=args.workers, scheduler=args.scheduler,
                       chunk_size=args.chunk_size, keep=args.keep_trajectories, extras=extras, quiet=args.quiet,
-                      say=_say)
+                      say=(lambda msg: None) if args.quiet else _say)     # progress (generation, resuming)
     except (SpecError, BuildError, KeyboardInterrupt):
         raise
     except Exception as exc:     # noqa: BLE001 - a task or the cluster failed: one line, exit 1
