@@ -134,3 +134,24 @@ def test_text_output_says_sampled_and_not_proved(tmp_path):
 def test_bad_region_exits_2():
     code, _, err = certify(str(DELTA_EXP), "--region", "0,20,0,20", json_out=False)
     assert code == 2 and "expected 6 numbers" in err
+
+
+def test_stewart_region_is_reported_in_metres_not_as_degrees():
+    """Issue 21 item 12: `certify stewart --region ...` read the region in metres and reported "region_deg"."""
+    region = [0.89, 0.90] * 6                  # leg lengths, m: around the experiment's start, 0.896 m
+    code, rep, err = certify("stewart", "--region", ",".join(map(str, region)))
+    assert isinstance(rep, dict), err
+    assert "region_deg" not in rep
+    assert rep["region"] == region and rep["region_units"] == ["m"] * 6
+    code, text, err = certify("stewart", "--region", ",".join(map(str, region)), json_out=False)
+    assert "q1 in [0.89, 0.9] m" in text.splitlines()[0] and "deg" not in text.splitlines()[0], text
+
+
+def test_region_fields_keep_region_deg_for_an_all_revolute_mechanism():
+    from codegen.analysis.certify import region_fields, region_text
+    from codegen.spec.mechanism import load
+    rep = region_fields(load("delta"), (-15.0, 45.0) * 3)
+    assert rep == {"region_deg": [-15.0, 45.0] * 3}
+    assert region_text(rep) == "[-15.0, 45.0, -15.0, 45.0, -15.0, 45.0] deg"
+    mixed = {"region": [0.1, 0.2, -30.0, 30.0], "region_units": ["m", "deg"]}
+    assert region_text(mixed) == "q1 in [0.1, 0.2] m, q2 in [-30, 30] deg"

@@ -174,7 +174,7 @@ def certify(exp: experiment_mod.Experiment, region_deg: tuple[float, ...], trial
         "mechanism": mech.name,
         "route": "interval",
         "status": "certified" if certified else "not_certified",
-        "region_deg": [float(x) for x in region_deg],
+        **region_fields(mech, region_deg),
         "singularity_free": singularity_free,
         "sigma_exists": sigma_exists,
         "min_abs_det": iv["min_abs_det"],
@@ -237,6 +237,29 @@ def interval_conditions(model: Any, lib: Any, mech: Any, region: np.ndarray, pro
             "singularity_free": singularity_free, "boxes": b.evaluated, "reasons": reasons}
 
 
+def region_fields(mech: Any, region_deg: tuple[float, ...]) -> dict[str, Any]:
+    """The region as the report states it, in the numbers `--region` took (degrees; m for a prismatic coordinate).
+
+    All-revolute: "region_deg" (min, max per coordinate). With a prismatic coordinate the numbers mix
+    degrees and metres, so no key may say degrees: "region" holds them and "region_units" the unit of
+    each coordinate's pair ("deg" or "m", in q order).
+    """
+    from codegen.analysis.plot import prismatic_joints
+    lin = prismatic_joints(mech)
+    numbers = [float(x) for x in region_deg]
+    if not lin:
+        return {"region_deg": numbers}
+    return {"region": numbers, "region_units": ["m" if i + 1 in lin else "deg" for i in range(len(numbers) // 2)]}
+
+
+def region_text(report: dict[str, Any]) -> str:
+    """The report's region for a person: "[-30.0, 30.0, 120.0, 180.0] deg", or each pair with its unit."""
+    if "region_deg" in report:
+        return f"{report['region_deg']} deg"
+    r, units = report["region"], report["region_units"]
+    return ", ".join(f"q{i + 1} in [{r[2 * i]:g}, {r[2 * i + 1]:g}] {u}" for i, u in enumerate(units))
+
+
 def region_si(mech: Any, region_deg: tuple[float, ...]) -> np.ndarray:
     """The region as (n, 2) in SI units: degrees to rad, a prismatic coordinate's numbers kept as m."""
     from codegen.analysis.plot import prismatic_joints
@@ -284,7 +307,7 @@ def certify_sampled(exp: experiment_mod.Experiment, lib: Any, region: np.ndarray
         "mechanism": mech.name,
         "route": "sampled",
         "status": "holds_on_samples" if holds else "not_certified",
-        "region_deg": [float(x) for x in region_deg],
+        **region_fields(mech, region_deg),
         "singularity_free": False,      # not proved (the grid's evidence is in "sampled")
         "sigma_exists": False,
         "min_abs_det": s.min_abs_det,
@@ -359,7 +382,7 @@ def cmd_certify(args: argparse.Namespace) -> int:
     elif report["route"] == "sampled":
         _print_sampled(report, exp, region)
     else:
-        print(f"certification of {shown(exp.source)} over q in {region} deg ({exp.mech.name})")
+        print(f"certification of {shown(exp.source)} over q in {region_text(report)} ({exp.mech.name})")
         rows = [("(a) sigma exists on the region", report["sigma_exists"]),
                 ("(a) no singularity (|det psi_q'| bound)", report["singularity_free"]),
                 ("    min |det psi_q'| sampled / lower bound",
@@ -379,7 +402,7 @@ def cmd_certify(args: argparse.Namespace) -> int:
 
 def _print_sampled(report: dict[str, Any], exp: experiment_mod.Experiment, region: tuple[float, ...]) -> None:
     s, level = report["sampled"], report["level_set"]
-    print(f"Theorem 2.1 for {shown(exp.source)} over q in {region} (deg; m if prismatic) ({exp.mech.name})")
+    print(f"Theorem 2.1 for {shown(exp.source)} over q in {region_text(report)} ({exp.mech.name})")
     print("  route: SAMPLED - a grid of the region, not a proof (the interval route does not apply)")
     from codegen.analysis.plot import prismatic_joints
     lin = prismatic_joints(exp.mech)

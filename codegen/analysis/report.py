@@ -155,7 +155,7 @@ def build(exp: experiment_mod.Experiment, trials: int = 10, progress=None, sweep
             raise SpecError("no default region for this mechanism")
         rep = certify.certify(exp, region, trials=trials)
         level = rep["level_set"]
-        rows = [["region (deg)", _e(rep["region_deg"])], ["(a) σ exists on the region", _verdict(rep["sigma_exists"])],
+        rows = [["region", _e(certify.region_text(rep))], ["(a) σ exists on the region", _verdict(rep["sigma_exists"])],
                 ["(a) singularity-free", _verdict(rep["singularity_free"])],
                 ["min |det ψ_q'| (sampled / proven lower bound)",
                  f"{rep['min_abs_det']:.5g} / {rep['min_abs_det_lower_bound']:.5g}"],
