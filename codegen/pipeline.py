@@ -14,8 +14,10 @@ from typing import Any
 from codegen.files import resources
 from codegen.files.locks import folder_lock
 from codegen.files.manifest import staleness
+from codegen.files.outputs import writing_into
 from codegen.runtime import rtloop
 from codegen.runtime.binding import library
+from codegen.runtime.compile import ELSEWHERE
 from codegen.spec.errors import SpecError
 from codegen.spec.mechanism import Mechanism, Options, build_digest, is_builtin
 
@@ -69,10 +71,17 @@ def library_for(mech: Mechanism, generated: Path | None = None, build: Path | No
     Concurrent callers (threads or processes) that share a build folder queue on its
     lock, so two same-named mechanisms never generate or build over each other.
     """
-    build = build or work_roots(mech, workdir)[1]
+    build = _build_folder(build or work_roots(mech, workdir)[1])
     with folder_lock(build):
         root = ensure_generated(mech, options, generated, progress, workdir)
         return library(mech.name, root, build, expect=build_digest(mech, options))
+
+
+def _build_folder(build: Path) -> Path:
+    """`build`, made if missing; a SpecError naming it and how to build elsewhere when it cannot be made."""
+    with writing_into(build, "build folder", ELSEWHERE):
+        build.mkdir(parents=True, exist_ok=True)
+    return build
 
 
 def rt_loop_for(mech: Mechanism, build: Path | None = None, progress: Callable[[str], None] | None = None,
@@ -83,7 +92,7 @@ def rt_loop_for(mech: Mechanism, build: Path | None = None, progress: Callable[[
     manifest check as library_for, then a content-addressed compile, so an unchanged
     tree is never compiled twice and a changed one never runs an old program.
     """
-    build = build or work_roots(mech, workdir)[1]
+    build = _build_folder(build or work_roots(mech, workdir)[1])
     with folder_lock(build):
         root = ensure_generated(mech, Options(), None, progress, workdir)
         return rtloop.build(root / mech.name, build, mech.name)

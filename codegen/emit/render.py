@@ -11,6 +11,7 @@ from typing import Any
 import jinja2
 
 from codegen.files.locks import folder_lock
+from codegen.files.outputs import writing_into
 from codegen.files.outputs import write_file  # noqa: F401  (the one writer of single files, re-exported for its callers)
 from codegen.files.resources import templates
 from codegen.spec import rt_loop
@@ -51,6 +52,11 @@ def with_preamble(preamble: str, files: dict[str, str]) -> dict[str, str]:
     return {name: f"/* {preamble} */\n{text}" for name, text in files.items()}
 
 
+# how to generate into another folder, for the message of one that cannot take the tree
+ELSEWHERE = ("generate elsewhere: `ccgen generate --output-dir DIR`; the other commands generate a user's mechanism "
+             "into ./generated of the current folder, so run them from a folder you can write to (Python: "
+             "cg.build(..., workdir=DIR))")
+
 _RENAME_EXCHANGE = 2   # renameat2(2) flag: swap two paths atomically (Linux 3.15+)
 
 
@@ -87,12 +93,17 @@ def write_tree(out: Path, files: dict[str, str]) -> list[str]:
     files keep their modification time; if nothing changed, nothing is touched.
     Writers of trees in one folder hold that folder's lock, so concurrent calls
     queue instead of removing each other's temporary folders.
+
+    A folder that cannot take the tree (read-only, full) is a SpecError naming
+    it and how to generate elsewhere; the temporary tree is removed first, so
+    nothing is left half-written and the previous tree stays whole.
     """
     for name in files:
         if Path(name).name != name or name.startswith(".") or "/" in name or "\\" in name:
             raise ValueError(f"generated file name {name!r} would leave the output directory")
-    with folder_lock(out.parent):      # concurrent writers of one tree queue; none removes another's files
-        return _write_tree_locked(out, files)
+    with writing_into(out, "generated folder", ELSEWHERE):
+        with folder_lock(out.parent):      # concurrent writers of one tree queue; none removes another's files
+            return _write_tree_locked(out, files)
 
 
 def _write_tree_locked(out: Path, files: dict[str, str]) -> list[str]:

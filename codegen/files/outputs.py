@@ -14,6 +14,7 @@ before anything is computed or half-written.
 """
 from __future__ import annotations
 
+import errno
 import json
 import math
 import os
@@ -212,6 +213,28 @@ def open_output(path: PathLike, what: str = "output", binary: bool = False) -> I
         if isinstance(exc, OSError) and exc.filename in (None, tmp, str(d.target)):
             raise SpecError(f"{label}: writing failed: {exc.strerror}") from None
         raise
+
+
+# the errors of a folder that cannot take what is written into it: read-only, full, over quota, not permitted
+_NO_ROOM = {errno.EROFS: "make it writable", errno.EACCES: "make it writable", errno.EPERM: "make it writable",
+            errno.ENOSPC: "free some space there", errno.EDQUOT: "free some space there (or raise the quota)"}
+
+
+@contextmanager
+def writing_into(folder: PathLike, what: str, elsewhere: str) -> Iterator[None]:
+    """Turn an OSError that says `folder` cannot take files (read-only, full, over quota) into a SpecError.
+
+    The message names `what` and the folder, the system's reason, and what to do: make it writable or
+    free space, or `elsewhere` (how to write to another folder). Cleaning up what was half-written is
+    the caller's (its `finally`), which runs before this sees the error; other OSErrors pass unchanged.
+    """
+    try:
+        yield
+    except OSError as exc:
+        if exc.errno not in _NO_ROOM:
+            raise
+        raise SpecError(f"{what} {shown(folder)}: cannot write there ({exc.strerror}); {_NO_ROOM[exc.errno]}, "
+                        f"or {elsewhere}") from None
 
 
 def write_file(path: PathLike, data: str | bytes, what: str = "output") -> None:

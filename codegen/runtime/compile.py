@@ -10,8 +10,12 @@ import tempfile
 from collections.abc import Sequence
 from pathlib import Path
 
+from codegen.files.outputs import writing_into
 from codegen.spec.errors import BuildError
 
+# how to build into another folder, for the message of one that cannot take the build
+ELSEWHERE = ("build elsewhere: builds go to ./build of the current folder, so run from a folder you can write to "
+             "(`ccgen build` and `ccgen rt-loop` take --build-dir DIR; Python: cg.build(..., workdir=DIR))")
 STRICT = ["-std=c99", "-Wall", "-Wextra", "-Werror", "-pedantic"]
 CFLAGS = ["-O2", *STRICT]
 SOURCE_SUFFIXES = (".c", ".h", ".inc")
@@ -52,7 +56,10 @@ def _link(alias: Path, target: Path) -> bool:
         os.replace(tmp, alias)
         return True
     except OSError:
-        tmp.unlink(missing_ok=True)
+        try:
+            tmp.unlink(missing_ok=True)
+        except OSError:     # a read-only folder refuses even the unlink of a missing name (EROFS)
+            pass
         return False
 
 
@@ -60,10 +67,18 @@ def _compile(files: dict[str, bytes], cmd_base: list[str], out: Path, what: str)
     """Compile the .c files of the snapshot `files` with `cmd_base` into `out`, in a private folder beside it.
 
     The output is linked under a temporary name there and renamed into place, so
-    `out` is whole or absent; compiler messages name the files, not the folder.
+    `out` is whole or absent; compiler messages name the files, not the folder. A
+    folder that cannot take the build (read-only, full) is a SpecError naming it
+    and how to build elsewhere.
     """
-    out.parent.mkdir(parents=True, exist_ok=True)
-    work = Path(tempfile.mkdtemp(prefix=f".build-{out.name}-", dir=out.parent))
+    with writing_into(out.parent, "build folder", ELSEWHERE):
+        out.parent.mkdir(parents=True, exist_ok=True)
+        work = Path(tempfile.mkdtemp(prefix=f".build-{out.name}-", dir=out.parent))
+        _compile_in(work, files, cmd_base, out, what)
+
+
+def _compile_in(work: Path, files: dict[str, bytes], cmd_base: list[str], out: Path, what: str) -> None:
+    """_compile's work in its private folder `work`, which is removed whatever happens."""
     try:
         for fname, data in files.items():
             (work / fname).write_bytes(data)
