@@ -56,14 +56,31 @@ class Model:
     array) and returns arrays with one row per input row, plus a status per
     row: 0 is success, and any other code (see `status_text`) comes with zero
     outputs for that row, never a plausible wrong value.
+
+    A Model pickles (for multiprocessing, say) as its mechanism (the whole
+    validated description), its options and its workdir, not as the loaded
+    library: unpickling calls `build(mech, real=, assembly=, workdir=)`, which
+    loads the content-addressed library already built there, so the same
+    machine gets the very same compiled code and bit-identical results. On the
+    other side there must be the same ccgen version and the workdir (an absolute
+    path); whatever is missing or stale there is generated and compiled first,
+    which needs a C compiler (and SymPy and CasADi for a user's mechanism whose
+    generated code is missing). A workdir that does not exist is a SpecError.
     """
 
-    def __init__(self, mech: Mechanism, options: Options, library: Library) -> None:
+    def __init__(self, mech: Mechanism, options: Options, library: Library,
+                 workdir: Path | str | None = None) -> None:
         self.mechanism = mech
         self.options = options
         self.library = library          # the generated binding's Library (controllers, plant, batches)
         self.n: int = len(mech.independent)
         self.n_full: int = len(mech.coordinates)
+        # where it was built: <workdir>/build (and <workdir>/generated for a user's mechanism)
+        self.workdir: Path = Path(workdir if workdir is not None else Path.cwd()).resolve()
+
+    def __reduce__(self) -> tuple[Any, tuple[Any, ...]]:
+        """Pickle as (mechanism, options, workdir); unpickling rebuilds or reloads the library (see the class)."""
+        return (_rebuilt, (self.mechanism, self.options, str(self.workdir)))
 
     def __repr__(self) -> str:
         return (f"Model({self.mechanism.name!r}, n={self.n}, n_full={self.n_full}, "
@@ -123,7 +140,15 @@ def build(mech: Mechanism, *, real: str = "double", assembly: str = "default", w
         raise SpecError(f"assembly: {assembly!r} is not one of 'default', 'mirror'")
     options = Options(assembly=assembly, real=real)
     lib = library_for(mech, progress=progress, options=options, workdir=Path(workdir))
-    return Model(mech, options, lib)
+    return Model(mech, options, lib, workdir)
+
+
+def _rebuilt(mech: Mechanism, options: Options, workdir: str) -> Model:
+    """A pickled Model on this side: its library loaded (built first only if missing or stale) in `workdir`."""
+    if not Path(workdir).is_dir():
+        raise SpecError(f"unpickling a Model of {mech.name!r}: its workdir {workdir} does not exist here; the "
+                        f"model is rebuilt from its mechanism into <workdir>/build")
+    return build(mech, real=options.real, assembly=options.assembly, workdir=workdir)
 
 
 def simulate(exp: Experiment, model: Model | None = None, *, workdir: Path | str = Path("."),

@@ -146,3 +146,53 @@ def test_a_users_file_evaluated_in_the_checkout_leaves_the_committed_tree_alone(
     assert sorted(p.name for p in (ROOT / "generated").iterdir()) == before
     assert (ROOT / "build" / "generated" / "rpdr" / "manifest.json").is_file()
     assert cg.build(cg.load_mechanism("rpdr"), workdir=ROOT).n == 2      # the built-in is still the built-in
+
+
+PICKLE_Q = [[-0.4537856055185257, 2.129301687433082], [0.3, 2.5]]       # rad: the paper's start, another point
+
+
+def _evaluated(model) -> dict:
+    q = np.array(PICKLE_Q[: 1] if model.n == 1 else PICKLE_Q)[:, : model.n].copy()
+    out = model.eval(q, np.full_like(q, 0.25))
+    return {k: v.tolist() for k, v in out.items()}
+
+
+@pytest.mark.parametrize("spec", ["rpdr", "mylink.toml"])
+def test_a_model_pickles_and_evaluates_identically_in_another_process(tmp_path, spec):
+    """Issue 21 item 8: pickle.dumps(model) raised "Can't pickle local object 'CDLL...'".
+
+    Unpickled in a fresh interpreter, the model loads the same content-addressed library from its workdir
+    and gives bit-identical results (==, no tolerance: the same compiled code on the same inputs)."""
+    import pickle
+
+    import codegen as cg
+    if spec.endswith(".toml"):       # a user's mechanism: generated into tmp_path/generated
+        (tmp_path / spec).write_bytes((ROOT / "tests" / "data" / spec).read_bytes())
+        spec = str(tmp_path / spec)
+    model = cg.build(cg.load_mechanism(spec), workdir=tmp_path)
+    same = pickle.loads(pickle.dumps(model))
+    assert same.library.path == model.library.path and _evaluated(same) == _evaluated(model)
+    (tmp_path / "model.pickle").write_bytes(pickle.dumps(model))
+    code = ("import json, pickle, sys\nsys.path.insert(0, sys.argv[2])\nfrom test_api import _evaluated\n"
+            "m = pickle.loads(open(sys.argv[1], 'rb').read())\n"
+            "print(json.dumps({'path': str(m.library.path), 'out': _evaluated(m)}))\n")
+    r = subprocess.run([sys.executable, "-c", code, str(tmp_path / "model.pickle"), str(ROOT / "tests")],
+                       cwd=ROOT, capture_output=True, text=True, timeout=300)
+    assert r.returncode == 0, r.stderr
+    got = json.loads(r.stdout.strip().splitlines()[-1])
+    assert got["path"] == str(model.library.path)             # reloaded, not rebuilt elsewhere
+    assert got["out"] == _evaluated(model)
+
+
+def test_unpickling_a_model_whose_workdir_is_gone_says_so(tmp_path):
+    import pickle
+    import shutil
+
+    import codegen as cg
+    from codegen.spec.errors import SpecError
+    work = tmp_path / "w"
+    model = cg.build(cg.load_mechanism("rpdr"), workdir=work)
+    data = pickle.dumps(model)
+    shutil.rmtree(work)
+    with pytest.raises(SpecError, match="workdir .* does not exist here"):
+        pickle.loads(data)
