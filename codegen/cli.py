@@ -134,8 +134,8 @@ def _qdd_columns(path: Path, n: int) -> list[str]:
 def cmd_eval(args: argparse.Namespace) -> int:
     from codegen.pipeline import library_for
 
-    outputs.check_output([("--output", args.output)], [("--input", args.input), ("mechanism", args.mechanism)])
     mech = mechanism_mod.load(args.mechanism)
+    outputs.check_output([("--output", args.output)], [("--input", args.input), *mech.inputs])
     n = len(mech.independent)
     qcols = [f"q{i + 1}" for i in range(n)]
     qdcols = [f"qd{i + 1}" for i in range(n)]
@@ -204,10 +204,10 @@ def cmd_simulate(args: argparse.Namespace) -> int:
     from codegen.pipeline import library_for
     from codegen.runtime.simulate import chunks, start
 
-    outputs.check_output([("--output", args.output), ("--plot", args.plot)], [("--experiment", args.experiment)])
+    exp = experiment_mod.load(args.experiment)     # every file it reads is an input: itself, its mechanism
+    outputs.check_output([("--output", args.output), ("--plot", args.plot)], exp.inputs)
     if args.plot:
         outputs.image_format(args.plot, "--plot")
-    exp = experiment_mod.load(args.experiment)
     lib = library_for(exp.mech, progress=_say)
     run = start(exp, lib)    # checks q0 and the goal against the model first
     n = len(exp.mech.independent)
@@ -288,14 +288,14 @@ def _plot(runs: dict[str, dict[str, np.ndarray]], out: Path, goal=None, what: st
 
 
 def cmd_plot(args: argparse.Namespace) -> int:
+    mech = mechanism_mod.load(args.mechanism) if args.mechanism else None
     inputs = [("trajectory", args.trajectory)] + [("--overlay", p) for p in args.overlay]
-    outputs.check_output([("--output", args.output)], inputs)
+    outputs.check_output([("--output", args.output)], inputs + list(mech.inputs if mech else ()))
     outputs.image_format(args.output, "--output")
     views = {Path(p).stem: _read_traj(Path(p)) for p in [args.trajectory, *args.overlay]}
-    mech = lib = None
-    if args.mechanism:
+    lib = None
+    if mech is not None:
         from codegen.pipeline import library_for
-        mech = mechanism_mod.load(args.mechanism)
         n = len(mech.independent)
         for (_, k), p in zip(views.values(), [args.trajectory, *args.overlay]):
             if k != n:
@@ -334,13 +334,12 @@ def cmd_rt_loop(args: argparse.Namespace) -> int:
 
     if args.build_dir:
         outputs.check_output_dir(args.build_dir, "--build-dir")
-    if args.log:       # written by the program itself, directly (fopen "w": a symlink is followed, no node replaced)
-        outputs.check_output([("--log", args.log)], [("--experiment", args.experiment)])
     exp = experiment_mod.load(args.experiment)
     out_dir = Path(args.build_dir) if args.build_dir else work_roots(exp.mech)[1]
     name = rtloop.program_name(exp.mech.name)
     cfg = out_dir / f"{name}.cfg"
-    outputs.check_output([("--log", args.log)], [("config", cfg)])
+    # --log is written by the program itself, directly (fopen "w": a symlink is followed, no node replaced)
+    outputs.check_output([("--log", args.log), ("config", cfg)], exp.inputs)
     rtloop.write_config(exp, cfg)
     exe = rt_loop_for(exp.mech, out_dir)
     if args.build_only:

@@ -14,7 +14,7 @@ from typing import Any
 from codegen.files import resources
 from codegen.files.locks import folder_lock
 from codegen.files.manifest import staleness
-from codegen.files.outputs import writing_into
+from codegen.files.outputs import check_folder, writing_into
 from codegen.runtime import rtloop
 from codegen.runtime.binding import library
 from codegen.runtime.compile import ELSEWHERE
@@ -55,6 +55,7 @@ def ensure_generated(mech: Mechanism, options: Options = Options(), generated: P
             generated = build / "variants" / build_digest(mech, options)
     reason = staleness(mech, options, generated)
     if reason:
+        check_folder(generated / mech.name, mech.inputs, "generated folder")    # replaced whole: no input in it
         from codegen.emit.generate import generate      # SymPy and CasADi: only when generating
         if progress:
             progress(f"generating {generated / mech.name} from {mech.source} "

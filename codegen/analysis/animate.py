@@ -412,13 +412,14 @@ def cmd_animate(args: argparse.Namespace) -> int:
     from codegen.pipeline import library_for
 
     say = lambda s: print(shown(s), file=sys.stderr, flush=True)  # noqa: E731
-    check_output([("--output", args.output)], [("trajectory", args.trajectory), ("--experiment", args.experiment)])
+    mech = mechanism_mod.load(args.mechanism)     # every file it reads is an input: the experiment's too
+    exp_inputs = experiment_mod.load(args.experiment).inputs if args.experiment is not None else ()
+    check_output([("--output", args.output)], [("trajectory", args.trajectory), *mech.inputs, *exp_inputs])
     suffix = check_format(args.output)
     if not (math.isfinite(args.fps) and 0.1 <= args.fps <= 100.0):
         raise SpecError(f"--fps {args.fps!r}: expected 0.1 to 100 frames per second")
     if args.every is not None and args.every < 1:
         raise SpecError(f"--every {args.every}: expected a whole number of samples, 1 or more")
-    mech = mechanism_mod.load(args.mechanism)
     goal = _goal(args, mech)
     t, q = read_trajectory(Path(args.trajectory), mech)
     every = args.every or default_every(t, args.fps)

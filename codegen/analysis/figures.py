@@ -12,7 +12,7 @@ import numpy as np
 
 from codegen.spec import experiment as experiment_mod
 from codegen.spec.errors import SpecError, shown
-from codegen.files.outputs import check_output_dir, json_text, write_file
+from codegen.files.outputs import check_output, check_output_dir, json_text, write_file
 from codegen.files import resources
 from codegen.pipeline import library_for
 from codegen.runtime.simulate import Run, simulate
@@ -97,6 +97,9 @@ def _png(draw) -> bytes:
     return buf.getvalue()
 
 
+FILES = ("figure6.png", "figure7.png", "figure8.png", "summary.json")     # what `figures` writes in its folder
+
+
 def figures(exp_path: Path, ideal_path: Path, out_dir: Path, progress=None) -> dict[str, Any]:
     """Write figure6.png, figure7.png, figure8.png and summary.json into out_dir; return the summary."""
     from codegen.analysis.plot import figure8
@@ -104,6 +107,7 @@ def figures(exp_path: Path, ideal_path: Path, out_dir: Path, progress=None) -> d
 
     check_output_dir(out_dir, "--output-dir")
     exp, ideal = experiment_mod.load(exp_path), experiment_mod.load(ideal_path)
+    check_output([("--output-dir", out_dir / name) for name in FILES], [*exp.inputs, *ideal.inputs])
     if exp.mech.name != ideal.mech.name:
         raise SpecError(f"{shown(ideal.source)}: a different mechanism ({ideal.mech.name}) from {shown(exp.source)}")
     lib = library_for(exp.mech)

@@ -32,11 +32,10 @@ def cmd_identify(args: argparse.Namespace) -> int:
 
     output = Path(args.output)
     plot = None if args.no_plot else Path(args.plot) if args.plot else output.with_suffix(".png")
-    check_output([("--output", output), ("--plot", plot)],
-                 [("experiment", args.experiment), *(("--data", p) for p in args.data)])
+    exp = experiment_mod.load(args.experiment)     # every file it reads is an input: itself, its mechanism
+    check_output([("--output", output), ("--plot", plot)], [*exp.inputs, *(("--data", p) for p in args.data)])
     if plot is not None:
         image_format(plot, "--plot")
-    exp = experiment_mod.load(args.experiment)
     guess = None
     if args.guess is not None:
         b, fc, fs = args.guess

@@ -344,8 +344,8 @@ def cmd_export(args: Any) -> int:
     """`ccgen export MECH --output MODEL.xml`: exit 0 written, 2 on bad input (SpecError, raised to the CLI)."""
     from codegen.files import outputs
     from codegen.spec import mechanism as mechanism_mod
-    outputs.check_output([("--output", args.output)], [("mechanism", args.mechanism)])
     mech = mechanism_mod.load(args.mechanism)
+    outputs.check_output([("--output", args.output)], mech.inputs)
     export(mech, args.output)
     print(f"ccgen export: wrote {args.output}: {len(mech.links)} bodies, {len(mech.coordinates)} joints, "
           f"{len(mech.loops)} connect equalities, keyframe {KEYFRAME!r}", file=sys.stderr)

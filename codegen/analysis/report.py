@@ -223,7 +223,8 @@ def build(exp: experiment_mod.Experiment, trials: int = 10, progress=None, sweep
 
 
 def cmd_report(args: argparse.Namespace) -> int:
-    check_output([("--output", args.output)], [("experiment", args.experiment), ("--sweep", args.sweep)])
+    exp = experiment_mod.load(args.experiment)     # every file it reads is an input: itself, its mechanism
+    check_output([("--output", args.output)], [*exp.inputs, ("--sweep", args.sweep)])
     sweep = None
     if args.sweep is not None:      # read and checked before the long part: a bad file or column exits 2 at once
         from codegen.analysis import sweep_plot
@@ -236,7 +237,6 @@ def cmd_report(args: argparse.Namespace) -> int:
         sweep = (res, x, y, args.metric)
     elif args.x or args.y or args.metric != "settle_time_s":
         raise SpecError("--x, --y and --metric draw a sweep: give its results with --sweep RESULTS.parquet")
-    exp = experiment_mod.load(args.experiment)
     text = build(exp, trials=args.trials, progress=lambda s: print(shown(s), file=sys.stderr, flush=True),
                  sweep=sweep)
     write_file(Path(args.output), text, "--output")

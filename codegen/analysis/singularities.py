@@ -334,7 +334,7 @@ def cmd_singularities(args: argparse.Namespace) -> int:
 
     t0 = time.perf_counter()
     mech = mechanism_mod.load(args.mechanism)
-    check_output([("--output", args.output), ("--plot", args.plot)], [("mechanism", args.mechanism)])
+    check_output([("--output", args.output), ("--plot", args.plot)], mech.inputs)
     fmt = image_format(args.plot) if args.plot else None
     result, grid = analyse(mech)
     result["runtime_s"] = round(time.perf_counter() - t0, 3)

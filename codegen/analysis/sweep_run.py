@@ -27,6 +27,7 @@ from __future__ import annotations
 import logging
 import math
 import os
+import re
 import signal
 import socket
 import sys
@@ -270,6 +271,22 @@ def _progress(total: int, initial: int, quiet: bool) -> Any:
                 nrows=max(2, size.lines), disable=quiet or not sys.stderr.isatty())
 
 
+def _check_inputs(sweep: sweep_mod.Sweep, output: Path, folder: Path, keep: Path | None) -> None:
+    """No file the sweep reads (sweep.inputs: itself, its experiment, their mechanism) may be overwritten:
+    not by --output, not inside the chunk folder (removed at the end), not as a kept run-<run>.csv."""
+    from codegen.files import outputs
+    outputs.check_output([("--output", output)], sweep.inputs)
+    outputs.check_folder(folder, sweep.inputs, "chunk folder")
+    if keep is not None:
+        names = re.compile(r"run-(\d+)\.csv")
+
+        def written(name: str) -> bool:
+            m = names.fullmatch(name)
+            return bool(m) and int(m.group(1)) < sweep.n_runs and name == trajectory_name(int(m.group(1)),
+                                                                                          sweep.n_runs)
+        outputs.check_folder(keep, sweep.inputs, "--keep-trajectories", written)
+
+
 def run_sweep(sweep_path: str | Path, output: str | Path, *, workers: int | None = None,
               scheduler: str | None = None, chunk_size: int | None = None, keep: str | Path | None = None,
               extras: Callable[[sweep_mod.Sweep, Any], Sequence[Any]] | None = None, quiet: bool = False,
@@ -290,13 +307,14 @@ def run_sweep(sweep_path: str | Path, output: str | Path, *, workers: int | None
     folder = store.chunk_folder(output)
     if keep is not None:
         keep = outputs.check_output_dir(keep, "--keep-trajectories")
+    sweep = sweep_mod.load(sweep_path)
+    _check_inputs(sweep, output, folder, keep)
     if scheduler is not None and workers is not None:
         raise SpecError("--workers sets the size of a local cluster; with --scheduler the cluster has its own")
     if workers is not None and not 1 <= workers <= 4096:
         raise SpecError(f"--workers: expected 1 to 4096, got {workers}")
     if chunk_size is not None and chunk_size < 1:
         raise SpecError(f"--chunk-size: expected a positive number of runs, got {chunk_size}")
-    sweep = sweep_mod.load(sweep_path)
     lib = (library or (lambda mech: library_for(mech, progress=say)))(sweep.experiment.mech)
     exp, plant = sweep_mod.run_inputs(sweep, sweep_mod.point(sweep, 0))
     try:                                       # refused here, once, rather than in every task

@@ -10,6 +10,7 @@ from codegen.emit.kernels import derivation, kernels, with_plant_kernel
 from codegen.emit.render import render, with_preamble, write_tree
 from codegen.emit.template_context import context
 from codegen.files.manifest import MANIFEST, manifest
+from codegen.files.outputs import check_folder
 from codegen.spec.mechanism import Mechanism, Options
 
 
@@ -36,7 +37,11 @@ def sources(mech: Mechanism, options: Options, progress: Callable[[str], None] |
 
 def generate(mech: Mechanism, options: Options, out_root: Path,
              progress: Callable[[str], None] | None = None) -> list[str]:
-    """Write generated/<mechanism>/ and its manifest under `out_root` atomically; return the changed file names."""
+    """Write generated/<mechanism>/ and its manifest under `out_root` atomically; return the changed file names.
+
+    The tree is replaced as a whole, so a mechanism file inside it is refused first (SpecError), before any work.
+    """
+    check_folder(out_root / mech.name, mech.inputs, "generated folder")
     files = sources(mech, options, progress)
     files[MANIFEST] = manifest(mech, options, files)
     return write_tree(out_root / mech.name, files)

@@ -136,6 +136,32 @@ def check_output(outputs: Sequence[tuple[str, PathLike | None]],
     return [d for _, d in dests]
 
 
+def check_folder(folder: PathLike, inputs: Sequence[tuple[str, PathLike | None]], what: str,
+                 written: Callable[[str], bool] | None = None) -> None:
+    """Refuse a folder output that would overwrite or remove one of the `inputs` (SpecError naming both).
+
+    With `written` None the folder is replaced or removed as a whole (a generated tree, a sweep's chunk
+    folder): no input may lie inside it, after resolving symlinks. Otherwise `written(name)` says which
+    entries the command writes there (a sweep's run-<run>.csv): none may be an input or lead to one (a
+    symlink is written through; a hard link is the same file). Inputs that do not exist are skipped.
+    """
+    root = os.path.realpath(folder)
+    present = [(label, p) for label, p in inputs if p is not None and os.path.exists(p)]
+    if written is None:
+        for label, p in present:
+            if os.path.commonpath([os.path.realpath(p), root]) == root:
+                raise SpecError(f"{what} {shown(folder)}: holds the input {label} {shown(p)}, which writing the "
+                                f"folder would remove; refusing (move the input, or write elsewhere)")
+        return
+    if not os.path.isdir(root):
+        return
+    for entry in os.scandir(root):
+        for label, p in present if written(entry.name) else ():
+            if _same(Path(entry.path), Path(p)):
+                raise SpecError(f"{what} {shown(folder)}: would overwrite the input {label} {shown(p)} "
+                                f"(as {shown(entry.name)}); refusing")
+
+
 def check_output_dir(path: PathLike, what: str = "--output-dir") -> Path:
     """Check a folder outputs go into: a directory (made if missing) that can take new files."""
     if os.fspath(path) == "":

@@ -3,7 +3,7 @@ from __future__ import annotations
 
 import math
 from importlib import resources
-from dataclasses import dataclass
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 
 from codegen.spec import mechanism as mechanism_mod
@@ -66,6 +66,17 @@ class Experiment:
     step_s: float
     friction: Friction
     duration_s: float
+    # the file it was read from (absolute), set by `load` (and a sweep's load); not part of the description
+    path: Path | None = field(default=None, repr=False, compare=False)
+
+    @property
+    def inputs(self) -> tuple[tuple[str, Path], ...]:
+        """Every file this experiment was read from, as (label, path): itself and its mechanism's file.
+
+        What no output of a command that reads the experiment may overwrite (files/outputs.check_output).
+        """
+        own = (("experiment", self.path),) if self.path is not None else ()
+        return own + tuple((f"{label} of {self.source}", p) for label, p in self.mech.inputs)
 
     @property
     def period_s(self) -> float:
@@ -137,7 +148,7 @@ def resolve(spec: str | Path) -> Path:
 def load(spec: str | Path) -> Experiment:
     """Load and validate an experiment: a TOML file or a shipped experiment's name; errors name the file and key."""
     path = resolve(spec)
-    return parse(read_toml(path), path.name, path.parent)
+    return replace(parse(read_toml(path), path.name, path.parent), path=path.absolute())
 
 
 def parse(data: dict, where: str, base_dir: Path | None = None,

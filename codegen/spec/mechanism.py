@@ -150,11 +150,18 @@ class Mechanism:
     # `outputs`: the links and points whose world poses the C returns. Not in the repr, so that a file
     # without them keeps its digest; digest() adds them when there are any.
     outputs: tuple[poses.Output, ...] = dataclasses.field(default=(), repr=False)
+    # the file it was read from (absolute), set by `load`; not part of the description (repr, digest, ==)
+    path: Path | None = dataclasses.field(default=None, repr=False, compare=False)
 
     @property
     def dimension(self) -> int:
         """2: a planar mechanism (spatial ones are spatial.SpatialMechanism, dimension 3)."""
         return 2
+
+    @property
+    def inputs(self) -> tuple[tuple[str, Path], ...]:
+        """The files this mechanism was read from, as (label, path): what no output may overwrite."""
+        return file_inputs(self)
 
     @property
     def coordinates(self) -> tuple[str, ...]:
@@ -259,13 +266,18 @@ def resolve(spec: str) -> Path:
 
 
 def load(spec: str) -> Mechanism:
-    """Load and validate a mechanism: a built-in name or a path to a TOML file.
+    """Load and validate a mechanism: a built-in name or a path to a TOML file (kept as `path`).
 
     A file with `dimension = 3` gives a spatial.SpatialMechanism (same common fields and
     properties; the derivation refuses it for now).
     """
     path = resolve(spec)
-    return parse(read_toml(path), path.name)
+    return dataclasses.replace(parse(read_toml(path), path.name), path=path.absolute())
+
+
+def file_inputs(mech: Any) -> tuple[tuple[str, Path], ...]:
+    """(("mechanism", its file),) for a mechanism `load` read (planar or spatial), () for one built in memory."""
+    return (("mechanism", mech.path),) if mech.path is not None else ()
 
 
 def point_ref(text: Any, where: str, links: dict[str, Any]) -> PointRef:

@@ -4,13 +4,15 @@ from __future__ import annotations
 import dataclasses
 import math
 from dataclasses import dataclass
+from pathlib import Path
 
 import numpy as np
 
 from codegen.spec import poses
 from codegen.spec.errors import SpecError
 from codegen.spec.mechanism import (MIN_LENGTH, MIN_MASS, Assembly, PointRef, SigmaOptions, assembly_rule,
-                                    check_identifier, check_structure, not_tiny, point_ref, sigma_options)
+                                    check_identifier, check_structure, file_inputs, not_tiny, point_ref,
+                                    sigma_options)
 from codegen.spec.toml_schema import Table
 
 SPATIAL_JOINT_KINDS = ("revolute", "prismatic", "universal")
@@ -121,6 +123,12 @@ class SpatialMechanism:
     sigma: SigmaOptions = SigmaOptions()
     source: str = ""
     outputs: tuple[poses.Output, ...] = dataclasses.field(default=(), repr=False)
+    path: Path | None = dataclasses.field(default=None, repr=False, compare=False)    # as the planar one's
+
+    @property
+    def inputs(self) -> tuple[tuple[str, Path], ...]:
+        """The files this mechanism was read from, as (label, path): what no output may overwrite."""
+        return file_inputs(self)
 
     @property
     def dimension(self) -> int:

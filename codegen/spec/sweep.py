@@ -32,6 +32,7 @@ string "link.point" naming a point of the mechanism.
 from __future__ import annotations
 
 import copy
+import dataclasses
 import itertools
 import math
 from collections.abc import Iterator
@@ -83,6 +84,14 @@ class Sweep:
     samples: int                            # 1 without [random]
     seed: int
     settle_m: float = DEFAULT_SETTLE_M      # the settling band of a prismatic coordinate (m)
+    path: Path | None = dataclasses.field(default=None, repr=False, compare=False)   # the sweep file, absolute
+
+    @property
+    def inputs(self) -> tuple[tuple[str, Path], ...]:
+        """Every file the sweep reads, as (label, path): itself, its base experiment and that one's mechanism."""
+        own = (("SWEEP.toml", self.path),) if self.path is not None else ()
+        return own + tuple((f"{label} of {self.source}" if label == "experiment" else label, p)
+                           for label, p in self.experiment.inputs)
 
     @property
     def grid_size(self) -> int:
@@ -223,7 +232,8 @@ def load(path: str | Path) -> Sweep:
     try:
         exp_path = experiment_mod.resolve(candidate if candidate.is_file() else spec)
         base = read_toml(exp_path)
-        exp = experiment_mod.parse(copy.deepcopy(base), exp_path.name, exp_path.parent)
+        exp = dataclasses.replace(experiment_mod.parse(copy.deepcopy(base), exp_path.name, exp_path.parent),
+                                  path=exp_path.absolute())
     except SpecError as exc:
         raise SpecError(f"{where}: experiment: {exc}") from None
     settle = top.number("settle_deg", DEFAULT_SETTLE_DEG, positive=True)
@@ -277,7 +287,8 @@ def load(path: str | Path) -> Sweep:
             random.append(Axis(key, width, plant, (), (lo,) * k, (hi,) * k))
         rnd_t.used |= set(rnd_t.data)
     top.done()
-    return Sweep(where, exp_path, base, exp, settle, tuple(grid), tuple(random), samples, seed, settle_m)
+    return Sweep(where, exp_path, base, exp, settle, tuple(grid), tuple(random), samples, seed, settle_m,
+                 path.absolute())
 
 
 def generator(seed: int, grid_index: int, sample: int) -> np.random.Generator:
