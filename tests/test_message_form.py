@@ -7,6 +7,7 @@ replay error printed `t = np.float64(0.385) s`.
 from __future__ import annotations
 
 import ctypes
+import math
 from pathlib import Path
 from types import SimpleNamespace
 
@@ -99,3 +100,20 @@ def test_a_refused_binding_value_is_shown_as_a_number():
     with pytest.raises(ValueError) as err:
         _field("kp", ctypes.c_float, np.float64(1e300))
     assert str(err.value) == "kp: 1e+300 does not fit a float32"
+
+
+@pytest.mark.slow      # Stewart's library: compiled on first use (about 40 s), then reused from build/
+def test_a_start_the_model_refuses_is_shown_in_its_units():
+    """A prismatic start was printed converted to degrees ("(5.72958, ...) deg" for 0.1 m): in m, not deg."""
+    import dataclasses
+
+    from codegen.pipeline import library_for
+    from codegen.runtime.simulate import check
+    for name, bad, shown_as in (("stewart", (0.1,) * 6, "(0.1 m, 0.1 m, 0.1 m, 0.1 m, 0.1 m, 0.1 m)"),
+                                ("paper", (math.radians(170.0), math.radians(10.0)), "(170 deg, 10 deg)")):
+        exp = experiment_mod.load(name)
+        exp = dataclasses.replace(exp, q0=bad)
+        with pytest.raises(SpecError) as err:
+            check(exp, library_for(exp.mech))
+        assert shown_as in str(err.value), err.value
+        assert ("deg" not in str(err.value)) == (name == "stewart"), err.value

@@ -81,12 +81,14 @@ class Run:
 def check(exp: Experiment, lib: Any) -> None:
     """Refuse an experiment whose start or goal the model cannot evaluate (outside the workspace, singular)."""
     m = sys.modules[type(lib).__module__]
-    for key, q in (("[initial].q_deg", exp.q0), ("[controller].goal_deg", exp.goal)):
+    mech = exp.mech
+    travel = [mech.coordinate_kinds[mech.coordinates.index(c)] == "prismatic" for c in mech.independent]
+    for key, q in (("[initial].q", exp.q0), ("[controller].goal", exp.goal)):
         _, status = lib.sigma(list(q))
-        if status[0]:
-            deg = ", ".join(f"{np.degrees(x):.6g}" for x in q)
-            raise SpecError(f"{exp.source}: {key}: the mechanism cannot be at ({deg}) deg: "
-                            f"{m.status_text(status[0])}")
+        if status[0]:      # each coordinate in its unit: a travel in m, never converted to "degrees"
+            at = ", ".join(f"{x:.6g} m" if lin else f"{np.degrees(x):.6g} deg" for x, lin in zip(q, travel))
+            key += "" if any(travel) else "_deg"
+            raise SpecError(f"{exp.source}: {key}: the mechanism cannot be at ({at}): {m.status_text(status[0])}")
 
 
 def start(exp: Experiment, lib: Any, plant: dict[str, Any] | None = None) -> Any:
