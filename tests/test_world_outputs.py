@@ -218,7 +218,7 @@ def _parse(outputs):
 
 
 @pytest.mark.parametrize("outputs, message", [
-    (["nolink"], r"x\.toml\.outputs: 'nolink': no link named 'nolink'"),
+    (["nolink"], r"x\.toml: outputs: 'nolink': no link named 'nolink'"),
     (["crank.nopoint"], r"'crank\.nopoint': link 'crank' has no point 'nopoint'"),
     (["crank.tip", "crank.tip"], r"'crank\.tip' is listed twice"),
     (["crank", "crank"], r"'crank' is listed twice"),
