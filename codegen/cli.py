@@ -373,9 +373,9 @@ def _add_rt_loop(sub) -> None:
 
 def cmd_import(args: argparse.Namespace) -> int:
     """An MJCF model (read by MuJoCo) as a mechanism file; refusals name the element, exit 2."""
-    from codegen.files import mjcf_import
+    from codegen.files import mjcf_import, mjcf_sources
     out = Path(args.output)
-    outputs.check_output([("--output", out)], [("MODEL.xml", args.model)])
+    outputs.check_output([("--output", out)], mjcf_sources.sources(args.model))     # includes and assets too
     text, notes = mjcf_import.convert(Path(args.model), keyframe=args.keyframe, where=out.name)
     _atomic_write(out, lambda f: f.write(text))
     for note in notes:

@@ -54,6 +54,15 @@ def _model_and_link(tmp: Path, link: str) -> None:
     _symlink(tmp, link, "m.xml")
 
 
+def _included(tmp: Path) -> None:
+    """main.xml, which MuJoCo reads with part.xml (an <include>) and meshes/arm.stl (a mesh asset)."""
+    (tmp / "part.xml").write_bytes((DATA / "mjcf_fourbar.xml").read_bytes())
+    (tmp / "meshes").mkdir()
+    (tmp / "meshes" / "arm.stl").write_bytes(b"solid arm\nendsolid arm\n")
+    (tmp / "main.xml").write_text('<mujoco>\n  <compiler meshdir="meshes"/>\n  <include file="part.xml"/>\n'
+                                  '  <asset><mesh name="arm" file="arm.stl"/></asset>\n</mujoco>\n')
+
+
 def _move(tmp: Path, name: str, folder: str) -> None:
     (tmp / folder).mkdir(parents=True)
     os.replace(tmp / name, tmp / folder / name)
@@ -108,6 +117,10 @@ CASES = {
                                              lambda t: _symlink(t, "m.xml", MECH), MECH, "m.xml"),
     "import_output_links_to_the_model": (["import", "m.xml", "--output", "new.toml"],
                                          lambda t: _model_and_link(t, "new.toml"), "m.xml", "new.toml"),
+    "import_output_is_an_included_part": (["import", "main.xml", "--output", "part.xml"], lambda t: _included(t),
+                                          "part.xml", "part.xml"),
+    "import_output_is_a_mesh": (["import", "main.xml", "--output", "meshes/arm.stl"], lambda t: _included(t),
+                                "meshes/arm.stl", "meshes/arm.stl"),
     "animate_output_links_to_the_experiments_mechanism": (
         ["animate", "traj.csv", "--mechanism", MECH, "--experiment", "exp.toml", "--output", "run.gif"],
         lambda t: _symlink(t, "run.gif", MECH), MECH, "run.gif"),
