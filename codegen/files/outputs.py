@@ -14,6 +14,7 @@ before anything is computed or half-written.
 """
 from __future__ import annotations
 
+import errno
 import json
 import math
 import os
@@ -135,6 +136,32 @@ def check_output(outputs: Sequence[tuple[str, PathLike | None]],
     return [d for _, d in dests]
 
 
+def check_folder(folder: PathLike, inputs: Sequence[tuple[str, PathLike | None]], what: str,
+                 written: Callable[[str], bool] | None = None) -> None:
+    """Refuse a folder output that would overwrite or remove one of the `inputs` (SpecError naming both).
+
+    With `written` None the folder is replaced or removed as a whole (a generated tree, a sweep's chunk
+    folder): no input may lie inside it, after resolving symlinks. Otherwise `written(name)` says which
+    entries the command writes there (a sweep's run-<run>.csv): none may be an input or lead to one (a
+    symlink is written through; a hard link is the same file). Inputs that do not exist are skipped.
+    """
+    root = os.path.realpath(folder)
+    present = [(label, p) for label, p in inputs if p is not None and os.path.exists(p)]
+    if written is None:
+        for label, p in present:
+            if os.path.commonpath([os.path.realpath(p), root]) == root:
+                raise SpecError(f"{what} {shown(folder)}: holds the input {label} {shown(p)}, which writing the "
+                                f"folder would remove; refusing (move the input, or write elsewhere)")
+        return
+    if not os.path.isdir(root):
+        return
+    for entry in os.scandir(root):
+        for label, p in present if written(entry.name) else ():
+            if _same(Path(entry.path), Path(p)):
+                raise SpecError(f"{what} {shown(folder)}: would overwrite the input {label} {shown(p)} "
+                                f"(as {shown(entry.name)}); refusing")
+
+
 def check_output_dir(path: PathLike, what: str = "--output-dir") -> Path:
     """Check a folder outputs go into: a directory (made if missing) that can take new files."""
     if os.fspath(path) == "":
@@ -212,6 +239,28 @@ def open_output(path: PathLike, what: str = "output", binary: bool = False) -> I
         if isinstance(exc, OSError) and exc.filename in (None, tmp, str(d.target)):
             raise SpecError(f"{label}: writing failed: {exc.strerror}") from None
         raise
+
+
+# the errors of a folder that cannot take what is written into it: read-only, full, over quota, not permitted
+_NO_ROOM = {errno.EROFS: "make it writable", errno.EACCES: "make it writable", errno.EPERM: "make it writable",
+            errno.ENOSPC: "free some space there", errno.EDQUOT: "free some space there (or raise the quota)"}
+
+
+@contextmanager
+def writing_into(folder: PathLike, what: str, elsewhere: str) -> Iterator[None]:
+    """Turn an OSError that says `folder` cannot take files (read-only, full, over quota) into a SpecError.
+
+    The message names `what` and the folder, the system's reason, and what to do: make it writable or
+    free space, or `elsewhere` (how to write to another folder). Cleaning up what was half-written is
+    the caller's (its `finally`), which runs before this sees the error; other OSErrors pass unchanged.
+    """
+    try:
+        yield
+    except OSError as exc:
+        if exc.errno not in _NO_ROOM:
+            raise
+        raise SpecError(f"{what} {shown(folder)}: cannot write there ({exc.strerror}); {_NO_ROOM[exc.errno]}, "
+                        f"or {elsewhere}") from None
 
 
 def write_file(path: PathLike, data: str | bytes, what: str = "output") -> None:

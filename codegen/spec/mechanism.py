@@ -150,11 +150,18 @@ class Mechanism:
     # `outputs`: the links and points whose world poses the C returns. Not in the repr, so that a file
     # without them keeps its digest; digest() adds them when there are any.
     outputs: tuple[poses.Output, ...] = dataclasses.field(default=(), repr=False)
+    # the file it was read from (absolute), set by `load`; not part of the description (repr, digest, ==)
+    path: Path | None = dataclasses.field(default=None, repr=False, compare=False)
 
     @property
     def dimension(self) -> int:
         """2: a planar mechanism (spatial ones are spatial.SpatialMechanism, dimension 3)."""
         return 2
+
+    @property
+    def inputs(self) -> tuple[tuple[str, Path], ...]:
+        """The files this mechanism was read from, as (label, path): what no output may overwrite."""
+        return file_inputs(self)
 
     @property
     def coordinates(self) -> tuple[str, ...]:
@@ -259,13 +266,18 @@ def resolve(spec: str) -> Path:
 
 
 def load(spec: str) -> Mechanism:
-    """Load and validate a mechanism: a built-in name or a path to a TOML file.
+    """Load and validate a mechanism: a built-in name or a path to a TOML file (kept as `path`).
 
     A file with `dimension = 3` gives a spatial.SpatialMechanism (same common fields and
     properties; the derivation refuses it for now).
     """
     path = resolve(spec)
-    return parse(read_toml(path), path.name)
+    return dataclasses.replace(parse(read_toml(path), path.name), path=path.absolute())
+
+
+def file_inputs(mech: Any) -> tuple[tuple[str, Path], ...]:
+    """(("mechanism", its file),) for a mechanism `load` read (planar or spatial), () for one built in memory."""
+    return (("mechanism", mech.path),) if mech.path is not None else ()
 
 
 def point_ref(text: Any, where: str, links: dict[str, Any]) -> PointRef:
@@ -408,12 +420,12 @@ def parse(data: dict[str, Any], where: str) -> Mechanism:
     top = _Table(data, where)
     dimension = top.raw("dimension", 2)
     if isinstance(dimension, bool) or dimension not in (2, 3) or not isinstance(dimension, int):
-        raise SpecError(f"{where}.dimension: expected 2 (planar, the default) or 3 (spatial), got {dimension!r}")
+        raise SpecError(f"{where}: dimension: expected 2 (planar, the default) or 3 (spatial), got {dimension!r}")
     if dimension == 3:
         from codegen.spec import spatial        # spatial imports this module's helpers
         return spatial.parse(top)
     if isinstance(data.get("gravity"), list) and len(data["gravity"]) == 3:
-        raise SpecError(f"{where}.gravity: a 3-vector in a planar file; write `dimension = 3` at the top "
+        raise SpecError(f"{where}: gravity: a 3-vector in a planar file; write `dimension = 3` at the top "
                         "for a spatial mechanism")
     name = check_identifier(top.string("name"), f"{where}: name")
     description = top.string("description", "")
@@ -434,13 +446,13 @@ def parse(data: dict[str, Any], where: str) -> Mechanism:
     coords = [j.name for j in joints]
     independent = top.raw("independent", [j.name for j in joints if j.actuated])
     if not isinstance(independent, list) or not all(isinstance(c, str) for c in independent):
-        raise SpecError(f"{where}.independent: expected a list of joint names")
+        raise SpecError(f"{where}: independent: expected a list of joint names")
     for c in independent:
         if c not in coords:
-            raise SpecError(f"{where}.independent: no joint named {c!r}")
+            raise SpecError(f"{where}: independent: no joint named {c!r}")
     assembly = assembly_rule(top.table("assembly"), by_name, len(coords))
     sigma = sigma_options(top.table("sigma"))
-    outputs = poses.parse(top.raw("outputs", None), f"{where}.outputs",
+    outputs = poses.parse(top.raw("outputs", None), f"{where}: outputs",
                           {link.name: link.point_names for link in links})
     top.done()
     mech = Mechanism(name, description, tuple(links), tuple(joints), tuple(loops), tuple(independent),
@@ -471,7 +483,7 @@ def check_structure(mech: Any, n_equations: int, extra_names: tuple[str, ...] = 
             if steps > len(mech.joints):
                 raise SpecError(f"{where}: joint {j.name!r} is in a cycle of parents; chains must start at the base")
     if len(set(mech.independent)) != len(mech.independent):
-        raise SpecError(f"{where}.independent: a coordinate is listed twice")
+        raise SpecError(f"{where}: independent: a coordinate is listed twice")
     n = len(mech.coordinates)
     if n - len(mech.independent) != n_equations:
         raise SpecError(f"{where}: {n} coordinates and {n_equations} loop equations leave {n - n_equations} "
