@@ -9,9 +9,11 @@ from codegen.emit import layouts
 from codegen.emit.kernels import Registry
 from codegen.spec.errors import SpecError
 from codegen.spec import plant_params, rt_loop
-from codegen.spec.contract import (BATCHES, BINDING_API, DEFAULT_REGION_HYSTERESIS_DEG, DEFAULT_WATCHDOG_LIMIT, DT_MIN,
-                                   FLT_EPSILON, INPUT_LIMIT, LAWS, MAX_SUBSTEPS, NEWTON_FLOAT_ULPS, PIVOT_MIN,
-                                   SAFE_ACTIONS, STATUSES, VELOCITY_MODES, comment_text)
+from codegen.spec.contract import (BATCHES, BINDING_API, COLD_BUDGET_STEPS, CONTINUATION_STEP_MAX,
+                                   CONTINUATION_THETA_FIRST, CONTINUATION_THETA_NEXT, CORRECTOR_ITERATIONS,
+                                   DEFAULT_REGION_HYSTERESIS_DEG, DEFAULT_WATCHDOG_LIMIT, DT_MIN, FLT_EPSILON,
+                                   INPUT_LIMIT, LAWS, MAX_SUBSTEPS, NEWTON_FLOAT_ULPS, PIVOT_MIN, SAFE_ACTIONS,
+                                   STATUSES, VELOCITY_MODES, WARM_BUDGET_STEPS, comment_text)
 from codegen.spec.mechanism import Mechanism, Options, build_digest
 from codegen.derive.sigma import Sigma
 
@@ -169,9 +171,7 @@ def context(mech: Mechanism, registry: Registry, sigma: Sigma, options: Options)
         "indep_trig": [(k, 2 * k, 2 * k + 1) for k, c in enumerate(mech.independent)
                        if mech.coordinate_kinds[mech.coordinates.index(c)] == "revolute"],
         "newton_tol": _lit(newton_tol),
-        "max_iterations": mech.sigma.max_iterations,
-        "max_halvings": mech.sigma.max_halvings,
-        "continuation_steps": mech.sigma.continuation_steps,
+        **continuation(mech, suffix),
         "k": {k["name"]: k for k in kernels},
         # the Newton step is a kernel (spatial: a QR of phi_p in a sparse order), not the C's dense LU
         "newton_step": any(k["name"] == "newton_step" for k in kernels),
@@ -180,6 +180,36 @@ def context(mech: Mechanism, registry: Registry, sigma: Sigma, options: Options)
     }
     ctx.update(rt_context(ctx))
     return ctx
+
+
+def continuation(mech: Mechanism, suffix: str = "") -> dict[str, Any]:
+    """The Newton continuation's constants (contract.py says why each): the corrector's iteration cap, its
+    contraction bounds and step bound, per dependent coordinate the weight of its change (1/rad, or 1/m of
+    the mechanism's size for a prismatic one), the cold and warm paths' steps and budgets, and the sign
+    relating det psi_q' to det phi_p (the planar path's LU gives the latter). `suffix` ends every real
+    literal ("f" in a float build)."""
+    from codegen.derive.spatial_sigma import det_psi_sign
+
+    def lit(x: float) -> str:
+        return _literal(x) + suffix
+
+    opts = mech.sigma
+    steps = max(1, opts.continuation_steps)
+    size = sum(link.length for link in mech.links) or 1.0
+    kinds = dict(zip(mech.coordinates, mech.coordinate_kinds))
+    return {
+        "corrector_iterations": max(1, min(opts.max_iterations, CORRECTOR_ITERATIONS)),
+        "theta_first": lit(CONTINUATION_THETA_FIRST),
+        "theta_next": lit(CONTINUATION_THETA_NEXT),
+        "step_max": lit(CONTINUATION_STEP_MAX),
+        "step_weight": [lit(1.0 if kinds[c] == "revolute" else 1.0 / size) for c in mech.passive],
+        "cold_h": lit(1.0 / steps),
+        "cold_h_min": lit(math.ldexp(1.0 / steps, -opts.max_halvings)),
+        "cold_budget": COLD_BUDGET_STEPS * steps,
+        "warm_h_min": lit(math.ldexp(1.0, -opts.max_halvings)),
+        "warm_budget": WARM_BUDGET_STEPS * steps,
+        "psi_sign": det_psi_sign(mech),
+    }
 
 
 def _c_string(text: str) -> str:

@@ -51,6 +51,27 @@ BATCHES = (
 FLT_EPSILON = 2.0 ** -23
 NEWTON_FLOAT_ULPS = 16
 MAX_SUBSTEPS = 100000   # plant substeps per control period: bounds the integration loop
+# The Newton solve of sigma follows a path (docs/mechanisms.md#the-newton-continuation) and checks every step:
+# the corrector's first step (the predictor, rho dq to first order) is at most CONTINUATION_STEP_MAX (rad; m
+# per metre of the mechanism's size for a prismatic coordinate): a fold or another branch within reach of a
+# Newton step is then within a quarter radian, where a rotation is still nearly linear (1 - cos 0.25 = 3 %).
+# Its first correction is at most CONTINUATION_THETA_FIRST of the predictor: the affine-covariant
+# Newton-Kantorovich bound (Deuflhard, Newton Methods for Nonlinear Problems, 2004, sec. 2.1 and 5.1), with
+# theta = omega |dx_0| / 2 <= 1/4, gives convergence to the one solution within 2 |dx_0| of the step's start,
+# so the step lands on the path's own point, not on a branch a gap away. Each later correction is at most
+# CONTINUATION_THETA_NEXT of the one before (Newton's monitor of contraction); with them quadratic
+# convergence from the largest accepted predictor reaches rounding in 6 iterations, so a step that needs more
+# than CORRECTOR_ITERATIONS (two spare for rounding) is halved as well.
+CONTINUATION_STEP_MAX = 0.25
+CONTINUATION_THETA_FIRST = 0.25
+CONTINUATION_THETA_NEXT = 0.5
+CORRECTOR_ITERATIONS = 8
+# Steps tried (accepted or refused) per path, at most, in units of continuation_steps: a cold start may take 8
+# times the nominal steps (each refusal halves the step, easy steps double it back), a warm one from the guess
+# 1 (then the cold start runs). These bound the work at compile time: (8 + 1) x continuation_steps x
+# (CORRECTOR_ITERATIONS + 1) Newton-step evaluations.
+COLD_BUDGET_STEPS = 8
+WARM_BUDGET_STEPS = 1
 # The interface a generated <m>_binding.py is written against (codegen.runtime.ctypes_binding checks it).
 BINDING_API = 2
 

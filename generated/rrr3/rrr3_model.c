@@ -149,19 +149,33 @@ static void rrr3__dynamics_theta(const double *qp, const double *cs, const doubl
 /* 1 when a model kernel reads the dependent angles of q' and not only their (cos, sin) */
 #define RRR3__MODEL_ANGLES 1
 
-/* The Newton solve of sigma: phi(q, p) = 0 for the dependent coordinates p. */
+/* sigma: phi(q, p) = 0 for the dependent coordinates p, by a continuation with step control (warm from a
+ * guess, else cold from the reference configuration) whose every step is checked for continuity. */
 #define RRR3__TOL 1e-12
-#define RRR3__MAX_ITER 30
-#define RRR3__MAX_HALVINGS 8
-#define RRR3__STEPS 16
+#define RRR3__MAX_ITER 8          /* Newton iterations per step, at most */
+#define RRR3__THETA_FIRST 0.25     /* |first correction| / |predictor|, at most */
+#define RRR3__THETA_NEXT 0.5      /* each later correction over the one before, at most */
+#define RRR3__STEP_MAX 0.25        /* |predictor| per step (weighted: rad, or m / scale) */
+#define RRR3__COLD_H 0.0625           /* the cold start's longest step: 1/continuation_steps */
+#define RRR3__COLD_H_MIN 0.000244140625
+#define RRR3__COLD_BUDGET 128       /* steps tried (accepted or not), at most */
+#define RRR3__WARM_H_MIN 0.00390625
+#define RRR3__WARM_BUDGET 16
 #define RRR3__PI 3.141592653589793
 #define RRR3__DET_SIGN -1
+/* what a step (or a whole path) came to: accepted (reached), refused (cannot be followed), or accepted on
+ * the other sign of det psi_q' */
+#define RRR3__ACCEPTED 0
+#define RRR3__REFUSED 1
+#define RRR3__FLIPPED 2
 
 /* The reference configuration: the branch a cold start follows. */
 static const double rrr3__reference[7] = { -0.6751315329370318, 1.419263569456164, -2.7695266353302275, -1.79132958771573, 2.466461120652762, -1.79132958771573, -1.7913295877157296 };
 static const int rrr3__passive[4] = { 3, 4, 5, 6 };
 static const int rrr3__indep[3] = { 0, 1, 2 };
 static const int rrr3__indep_angle[3] = { 1, 1, 1 };
+/* per dependent coordinate, the weight of its change in a step's size: 1/rad, or 1/(m of scale) */
+static const double rrr3__weight[4] = { 1.0, 1.0, 1.0, 1.0 };
 
 static double rrr3__maxabs(const double *x, int n)
 {
@@ -179,11 +193,29 @@ static double rrr3__maxabs(const double *x, int n)
     return m;
 }
 
-/* Solve A x = b in place (A row-major 4x4, b becomes x) by LU with partial pivoting.
- * Returns 0 when a pivot vanishes. */
-static int rrr3__lu_solve(double *A, double *b)
+/* The size of a change dx of the dependent coordinates: max |dx_i| weight_i (NaN if any is NaN). */
+static double rrr3__size(const double *dx)
+{
+    double m = 0.0;
+    int i;
+    for (i = 0; i < 4; ++i) {
+        double a = fabs(dx[i]) * rrr3__weight[i];
+        if (isnan(a)) {
+            return a;
+        }
+        if (a > m) {
+            m = a;
+        }
+    }
+    return m;
+}
+
+/* Solve A x = b in place (A row-major 4x4, b becomes x) by LU with partial pivoting;
+ * *det receives det A. Returns 0 when a pivot vanishes. */
+static int rrr3__lu_solve(double *A, double *b, double *det)
 {
     int i, j, k;
+    *det = 1.0;
     for (k = 0; k < 4; ++k) {
         int piv = k;
         for (i = k + 1; i < 4; ++i) {
@@ -192,6 +224,7 @@ static int rrr3__lu_solve(double *A, double *b)
             }
         }
         if (!(fabs(A[piv * 4 + k]) > 0.0)) {
+            *det = 0.0;
             return 0;
         }
         if (piv != k) {
@@ -204,7 +237,9 @@ static int rrr3__lu_solve(double *A, double *b)
             t = b[k];
             b[k] = b[piv];
             b[piv] = t;
+            *det = -*det;
         }
+        *det *= A[k * 4 + k];
         for (i = k + 1; i < 4; ++i) {
             double f = A[i * 4 + k] / A[k * 4 + k];
             for (j = k; j < 4; ++j) {
@@ -223,98 +258,135 @@ static int rrr3__lu_solve(double *A, double *b)
     return 1;
 }
 
-/* Damped Newton from x (q' with the independent entries set); x is updated in place.
- * At most MAX_ITER iterations, each halving its step at most MAX_HALVINGS times
- * while max|phi| does not decrease. *res receives the final max|phi| (m). */
-static int rrr3__newton(double *x, double *res)
+/* At x: phi in r, the Newton step dx solving phi_p dx = -phi (the residual kernel's phi_p, LU) and
+ * det psi_q' = 1 det phi_p in *det. 0 when a pivot vanishes or the step is not finite. */
+static int rrr3__step(const double *x, double *r, double *dx, double *det)
 {
-    double r[4], J[16], trial[7];
-    double rt[4], Jt[16], dx[4];
-    double norm, nt = 0.0, lambda;
-    int it, h, i;
+    double J[16];
+    int i;
     rrr3__residual(x, r, J);
-    norm = rrr3__maxabs(r, 4);
-    for (it = 0; it < RRR3__MAX_ITER && !(norm <= RRR3__TOL); ++it) {
-        if (!isfinite(norm)) {
-            break;
-        }
-        for (i = 0; i < 4; ++i) {
-            dx[i] = -r[i];
-        }
-        if (!rrr3__lu_solve(J, dx)) {
-            *res = norm;
-            return RRR3_STATUS_NEAR_SINGULAR;
-        }
-        lambda = 1.0;
-        for (h = 0; h <= RRR3__MAX_HALVINGS; ++h) {
-            for (i = 0; i < 7; ++i) {
-                trial[i] = x[i];
-            }
-            for (i = 0; i < 4; ++i) {
-                trial[rrr3__passive[i]] += lambda * dx[i];
-            }
-            rrr3__residual(trial, rt, Jt);
-            nt = rrr3__maxabs(rt, 4);
-            if (nt < norm) {
-                break;
-            }
-            lambda *= 0.5;
-        }
-        for (i = 0; i < 7; ++i) {
-            x[i] = trial[i];
-        }
-        for (i = 0; i < 4; ++i) {
-            r[i] = rt[i];
-        }
-        for (i = 0; i < 16; ++i) {
-            J[i] = Jt[i];
-        }
-        norm = nt;
+    for (i = 0; i < 4; ++i) {
+        dx[i] = -r[i];
     }
-    *res = norm;
-    return norm <= RRR3__TOL ? RRR3_STATUS_OK : RRR3_STATUS_NOT_CONVERGED;
+    if (!rrr3__lu_solve(J, dx, det)) {
+        return 0;
+    }
+    *det *= 1.0;
+    return isfinite(*det) && isfinite(rrr3__maxabs(dx, 4));
 }
 
-/* x = q' at q: Newton from the guess if there is one, else (or if that fails) by
- * continuation from the reference configuration in STEPS equal steps. */
-static int rrr3__newton_at(const double *q, const double *guess, double *x, double *res)
+/* One step's corrector: Newton from x (its independent entries at the step's end, its dependent ones where
+ * the step starts; x is updated in place) until max|phi| <= TOL. The first Newton step is the predictor
+ * (phi(q_end, p_start) is phi_q dq to first order, so it is rho dq); the step is REFUSED if the predictor is
+ * longer than STEP_MAX, the first correction longer than THETA_FIRST of it, any later one longer than
+ * THETA_NEXT of the one before, the step singular or not finite, or MAX_ITER iterations not enough.
+ * *res and *det receive max|phi| and det psi_q' at the final x, *theta the first contraction (0 if none). */
+static int rrr3__newton(double *x, double *res, double *det, double *theta)
 {
-    double qs[3], dq[3];
-    int s, i, st = RRR3_STATUS_NOT_CONVERGED;
+    double r[4], dx[4], size, prev = 0.0;
+    int it, i;
+    *theta = 0.0;
+    for (it = 0; it <= RRR3__MAX_ITER; ++it) {
+        int ok = rrr3__step(x, r, dx, det);
+        *res = rrr3__maxabs(r, 4);
+        if (*res <= RRR3__TOL) {
+            return ok ? RRR3__ACCEPTED : RRR3__REFUSED;
+        }
+        size = rrr3__size(dx);
+        if (!ok || it == RRR3__MAX_ITER
+            || !(size <= (it == 0 ? RRR3__STEP_MAX : (it == 1 ? RRR3__THETA_FIRST : RRR3__THETA_NEXT) * prev))) {
+            return RRR3__REFUSED;
+        }
+        if (it == 1) {
+            *theta = size / prev;
+        }
+        prev = size;
+        for (i = 0; i < 4; ++i) {
+            x[rrr3__passive[i]] += dx[i];
+        }
+    }
+    return RRR3__REFUSED;
+}
+
+/* Follow sigma along the straight path from q0 (x on entry: a q' there, or near it) to q, x updated in
+ * place: steps of h, halved (to h_min at the least) when the corrector refuses one and doubled back (to
+ * h_max at the most) after an easy one, at most `budget` steps tried. ACCEPTED when the path reaches q;
+ * REFUSED when it cannot be followed, FLIPPED when an accepted step has the other sign of det psi_q' (the
+ * path crossed a singularity, or started on the other assembly branch). */
+static int rrr3__follow(double *x, const double *q0, const double *q, double h, double h_min,
+        int budget, double *res, double *det)
+{
+    double dq[3], keep[4], t = 0.0, tn, theta;
+    const double h_max = h;
+    int k, i, st;
+    for (i = 0; i < 3; ++i) {
+        double d = q[i] - q0[i];
+        if (rrr3__indep_angle[i]) {
+            d -= 2.0 * RRR3__PI * ceil((d - RRR3__PI) / (2.0 * RRR3__PI));
+        }
+        dq[i] = d;
+    }
+    for (k = 0; k < budget; ++k) {
+        tn = t + h > 1.0 - 0.5 * h_min ? 1.0 : t + h;
+        for (i = 0; i < 3; ++i) {
+            x[rrr3__indep[i]] = tn == 1.0 ? q[i] : q0[i] + dq[i] * tn;
+        }
+        for (i = 0; i < 4; ++i) {
+            keep[i] = x[rrr3__passive[i]];
+        }
+        st = rrr3__newton(x, res, det, &theta);
+        if (st == RRR3__ACCEPTED && !(*det * RRR3__DET_SIGN > 0.0)) {
+            return RRR3__FLIPPED;
+        }
+        if (st == RRR3__ACCEPTED) {
+            if (tn == 1.0) {
+                return RRR3__ACCEPTED;
+            }
+            t = tn;
+            if (theta <= 0.25 * RRR3__THETA_FIRST && 2.0 * h <= h_max) {
+                h *= 2.0;
+            }
+            continue;
+        }
+        for (i = 0; i < 4; ++i) {
+            x[rrr3__passive[i]] = keep[i];
+        }
+        if (!(0.5 * h >= h_min)) {
+            break;
+        }
+        h *= 0.5;
+    }
+    return RRR3__REFUSED;
+}
+
+/* x = q' at q: followed from the guess if there is a finite one (from its own q, in one step if the
+ * corrector accepts it), else, or if that path cannot be followed, from the reference configuration.
+ * A path on the other sign of det psi_q' is NOT_CONVERGED (no fallback: the guess is on another branch). */
+static int rrr3__newton_at(const double *q, const double *guess, double *x, double *res,
+        double *det)
+{
+    double q0[3];
+    int i, st;
     if (guess && rrr3__finite(guess, 7)) {
         for (i = 0; i < 7; ++i) {
             x[i] = guess[i];
         }
         for (i = 0; i < 3; ++i) {
-            x[rrr3__indep[i]] = q[i];
+            q0[i] = guess[rrr3__indep[i]];
         }
-        st = rrr3__newton(x, res);
-        if (st == RRR3_STATUS_OK) {
-            return st;
+        st = rrr3__follow(x, q0, q, 1.0, RRR3__WARM_H_MIN, RRR3__WARM_BUDGET, res, det);
+        if (st != RRR3__REFUSED) {
+            return st == RRR3__ACCEPTED ? RRR3_STATUS_OK : RRR3_STATUS_NOT_CONVERGED;
         }
     }
     for (i = 0; i < 7; ++i) {
         x[i] = rrr3__reference[i];
     }
     for (i = 0; i < 3; ++i) {
-        double d = q[i] - rrr3__reference[rrr3__indep[i]];
-        if (rrr3__indep_angle[i]) {
-            d -= 2.0 * RRR3__PI * ceil((d - RRR3__PI) / (2.0 * RRR3__PI));
-        }
-        dq[i] = d;
+        q0[i] = rrr3__reference[rrr3__indep[i]];
     }
-    for (s = 1; s <= RRR3__STEPS; ++s) {
-        for (i = 0; i < 3; ++i) {
-            qs[i] = s == RRR3__STEPS ? q[i]
-                  : rrr3__reference[rrr3__indep[i]] + dq[i] * ((double)s / RRR3__STEPS);
-            x[rrr3__indep[i]] = qs[i];
-        }
-        st = rrr3__newton(x, res);
-        if (st != RRR3_STATUS_OK) {
-            return st;
-        }
-    }
-    return st;
+    st = rrr3__follow(x, q0, q, RRR3__COLD_H, RRR3__COLD_H_MIN, RRR3__COLD_BUDGET, res, det);
+    return st == RRR3__ACCEPTED ? RRR3_STATUS_OK : RRR3_STATUS_NOT_CONVERGED;
 }
 
 /* sigma(q) with every check, (cos, sin) of q' and det psi_q' there. On error qp, cs and det are zero. */
@@ -333,8 +405,9 @@ static int rrr3__solve(const double *q, const double *guess, int angles, double 
     if (!rrr3__valid(q)) {
         return RRR3_STATUS_NONFINITE_INPUT;
     }
-    st = rrr3__newton_at(q, guess, x, &res);
+    st = rrr3__newton_at(q, guess, x, &res, det);
     if (st != RRR3_STATUS_OK) {
+        *det = 0.0;
         return st;
     }
     x[3] -= 2.0 * RRR3__PI * ceil((x[3] - RRR3__PI) / (2.0 * RRR3__PI));

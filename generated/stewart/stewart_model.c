@@ -159,19 +159,33 @@ static void stewart__dynamics_theta(const double *qp, const double *cs, const do
 /* 1 when a model kernel reads the dependent angles of q' and not only their (cos, sin) */
 #define STEWART__MODEL_ANGLES 1
 
-/* The Newton solve of sigma: phi(q, p) = 0 for the dependent coordinates p. */
+/* sigma: phi(q, p) = 0 for the dependent coordinates p, by a continuation with step control (warm from a
+ * guess, else cold from the reference configuration) whose every step is checked for continuity. */
 #define STEWART__TOL 1e-13
-#define STEWART__MAX_ITER 30
-#define STEWART__MAX_HALVINGS 8
-#define STEWART__STEPS 16
+#define STEWART__MAX_ITER 8          /* Newton iterations per step, at most */
+#define STEWART__THETA_FIRST 0.25     /* |first correction| / |predictor|, at most */
+#define STEWART__THETA_NEXT 0.5      /* each later correction over the one before, at most */
+#define STEWART__STEP_MAX 0.25        /* |predictor| per step (weighted: rad, or m / scale) */
+#define STEWART__COLD_H 0.0625           /* the cold start's longest step: 1/continuation_steps */
+#define STEWART__COLD_H_MIN 0.000244140625
+#define STEWART__COLD_BUDGET 128       /* steps tried (accepted or not), at most */
+#define STEWART__WARM_H_MIN 0.00390625
+#define STEWART__WARM_BUDGET 16
 #define STEWART__PI 3.141592653589793
 #define STEWART__DET_SIGN 1
+/* what a step (or a whole path) came to: accepted (reached), refused (cannot be followed), or accepted on
+ * the other sign of det psi_q' */
+#define STEWART__ACCEPTED 0
+#define STEWART__REFUSED 1
+#define STEWART__FLIPPED 2
 
 /* The reference configuration: the branch a cold start follows. */
 static const double stewart__reference[21] = { 0.0, 0.0, 0.9435000682907598, 0.0, 0.0, 0.9435000682907598, 0.0, 0.0, 0.9435000682907598, 0.0, 0.0, 0.9435000682907598, 0.0, 0.0, 0.9435000682907598, 0.0, 0.0, 0.9435000682907598, 0.0, 0.0, 0.0 };
 static const int stewart__passive[15] = { 0, 1, 3, 4, 6, 7, 9, 10, 12, 13, 15, 16, 18, 19, 20 };
 static const int stewart__indep[6] = { 2, 5, 8, 11, 14, 17 };
 static const int stewart__indep_angle[6] = { 0, 0, 0, 0, 0, 0 };
+/* per dependent coordinate, the weight of its change in a step's size: 1/rad, or 1/(m of scale) */
+static const double stewart__weight[15] = { 1.0, 1.0, 1.0, 1.0, 1.0, 1.0, 1.0, 1.0, 1.0, 1.0, 1.0, 1.0, 1.0, 1.0, 1.0 };
 
 static double stewart__maxabs(const double *x, int n)
 {
@@ -189,98 +203,143 @@ static double stewart__maxabs(const double *x, int n)
     return m;
 }
 
-/* Damped Newton from x (q' with the independent entries set); x is updated in place.
- * At most MAX_ITER iterations, each halving its step at most MAX_HALVINGS times
- * while max|phi| does not decrease. The step solves phi_p dx = -phi in the newton_step
- * kernel (a Householder QR of phi_p); a zero det phi_p or a non-finite step is NEAR_SINGULAR.
- * *res receives the final max|phi| (m), *det_out det psi_q' at the final x (the same kernel's). */
-static int stewart__newton(double *x, double *res, double *det_out)
+/* The size of a change dx of the dependent coordinates: max |dx_i| weight_i (NaN if any is NaN). */
+static double stewart__size(const double *dx)
 {
-    double r[15], dx[15], trial[21];
-    double rt[15], dxt[15];
-    double norm, nt = 0.0, lambda, det, dett = 0.0;
-    int it, h, i;
-    stewart__newton_step(x, r, dx, &det);
-    norm = stewart__maxabs(r, 15);
-    for (it = 0; it < STEWART__MAX_ITER && !(norm <= STEWART__TOL); ++it) {
-        if (!isfinite(norm)) {
-            break;
+    double m = 0.0;
+    int i;
+    for (i = 0; i < 15; ++i) {
+        double a = fabs(dx[i]) * stewart__weight[i];
+        if (isnan(a)) {
+            return a;
         }
-        if (!(fabs(det) > 0.0) || !isfinite(stewart__maxabs(dx, 15))) {
-            *res = norm;
-            return STEWART_STATUS_NEAR_SINGULAR;
+        if (a > m) {
+            m = a;
         }
-        lambda = 1.0;
-        for (h = 0; h <= STEWART__MAX_HALVINGS; ++h) {
-            for (i = 0; i < 21; ++i) {
-                trial[i] = x[i];
-            }
-            for (i = 0; i < 15; ++i) {
-                trial[stewart__passive[i]] += lambda * dx[i];
-            }
-            stewart__newton_step(trial, rt, dxt, &dett);
-            nt = stewart__maxabs(rt, 15);
-            if (nt < norm) {
-                break;
-            }
-            lambda *= 0.5;
-        }
-        for (i = 0; i < 21; ++i) {
-            x[i] = trial[i];
-        }
-        for (i = 0; i < 15; ++i) {
-            r[i] = rt[i];
-            dx[i] = dxt[i];
-        }
-        det = dett;
-        norm = nt;
     }
-    *res = norm;
-    *det_out = det;
-    return norm <= STEWART__TOL ? STEWART_STATUS_OK : STEWART_STATUS_NOT_CONVERGED;
+    return m;
 }
 
-/* x = q' at q: Newton from the guess if there is one, else (or if that fails) by
- * continuation from the reference configuration in STEPS equal steps. */
+/* At x: phi in r, the Newton step dx solving phi_p dx = -phi (the newton_step kernel: a Householder QR of
+ * phi_p) and det psi_q' in *det. 0 when det is 0 or the step is not finite. */
+static int stewart__step(const double *x, double *r, double *dx, double *det)
+{
+    stewart__newton_step(x, r, dx, det);
+    return fabs(*det) > 0.0 && isfinite(stewart__maxabs(dx, 15));
+}
+
+/* One step's corrector: Newton from x (its independent entries at the step's end, its dependent ones where
+ * the step starts; x is updated in place) until max|phi| <= TOL. The first Newton step is the predictor
+ * (phi(q_end, p_start) is phi_q dq to first order, so it is rho dq); the step is REFUSED if the predictor is
+ * longer than STEP_MAX, the first correction longer than THETA_FIRST of it, any later one longer than
+ * THETA_NEXT of the one before, the step singular or not finite, or MAX_ITER iterations not enough.
+ * *res and *det receive max|phi| and det psi_q' at the final x, *theta the first contraction (0 if none). */
+static int stewart__newton(double *x, double *res, double *det, double *theta)
+{
+    double r[15], dx[15], size, prev = 0.0;
+    int it, i;
+    *theta = 0.0;
+    for (it = 0; it <= STEWART__MAX_ITER; ++it) {
+        int ok = stewart__step(x, r, dx, det);
+        *res = stewart__maxabs(r, 15);
+        if (*res <= STEWART__TOL) {
+            return ok ? STEWART__ACCEPTED : STEWART__REFUSED;
+        }
+        size = stewart__size(dx);
+        if (!ok || it == STEWART__MAX_ITER
+            || !(size <= (it == 0 ? STEWART__STEP_MAX : (it == 1 ? STEWART__THETA_FIRST : STEWART__THETA_NEXT) * prev))) {
+            return STEWART__REFUSED;
+        }
+        if (it == 1) {
+            *theta = size / prev;
+        }
+        prev = size;
+        for (i = 0; i < 15; ++i) {
+            x[stewart__passive[i]] += dx[i];
+        }
+    }
+    return STEWART__REFUSED;
+}
+
+/* Follow sigma along the straight path from q0 (x on entry: a q' there, or near it) to q, x updated in
+ * place: steps of h, halved (to h_min at the least) when the corrector refuses one and doubled back (to
+ * h_max at the most) after an easy one, at most `budget` steps tried. ACCEPTED when the path reaches q;
+ * REFUSED when it cannot be followed, FLIPPED when an accepted step has the other sign of det psi_q' (the
+ * path crossed a singularity, or started on the other assembly branch). */
+static int stewart__follow(double *x, const double *q0, const double *q, double h, double h_min,
+        int budget, double *res, double *det)
+{
+    double dq[6], keep[15], t = 0.0, tn, theta;
+    const double h_max = h;
+    int k, i, st;
+    for (i = 0; i < 6; ++i) {
+        double d = q[i] - q0[i];
+        if (stewart__indep_angle[i]) {
+            d -= 2.0 * STEWART__PI * ceil((d - STEWART__PI) / (2.0 * STEWART__PI));
+        }
+        dq[i] = d;
+    }
+    for (k = 0; k < budget; ++k) {
+        tn = t + h > 1.0 - 0.5 * h_min ? 1.0 : t + h;
+        for (i = 0; i < 6; ++i) {
+            x[stewart__indep[i]] = tn == 1.0 ? q[i] : q0[i] + dq[i] * tn;
+        }
+        for (i = 0; i < 15; ++i) {
+            keep[i] = x[stewart__passive[i]];
+        }
+        st = stewart__newton(x, res, det, &theta);
+        if (st == STEWART__ACCEPTED && !(*det * STEWART__DET_SIGN > 0.0)) {
+            return STEWART__FLIPPED;
+        }
+        if (st == STEWART__ACCEPTED) {
+            if (tn == 1.0) {
+                return STEWART__ACCEPTED;
+            }
+            t = tn;
+            if (theta <= 0.25 * STEWART__THETA_FIRST && 2.0 * h <= h_max) {
+                h *= 2.0;
+            }
+            continue;
+        }
+        for (i = 0; i < 15; ++i) {
+            x[stewart__passive[i]] = keep[i];
+        }
+        if (!(0.5 * h >= h_min)) {
+            break;
+        }
+        h *= 0.5;
+    }
+    return STEWART__REFUSED;
+}
+
+/* x = q' at q: followed from the guess if there is a finite one (from its own q, in one step if the
+ * corrector accepts it), else, or if that path cannot be followed, from the reference configuration.
+ * A path on the other sign of det psi_q' is NOT_CONVERGED (no fallback: the guess is on another branch). */
 static int stewart__newton_at(const double *q, const double *guess, double *x, double *res,
         double *det)
 {
-    double qs[6], dq[6];
-    int s, i, st = STEWART_STATUS_NOT_CONVERGED;
+    double q0[6];
+    int i, st;
     if (guess && stewart__finite(guess, 21)) {
         for (i = 0; i < 21; ++i) {
             x[i] = guess[i];
         }
         for (i = 0; i < 6; ++i) {
-            x[stewart__indep[i]] = q[i];
+            q0[i] = guess[stewart__indep[i]];
         }
-        st = stewart__newton(x, res, det);
-        if (st == STEWART_STATUS_OK) {
-            return st;
+        st = stewart__follow(x, q0, q, 1.0, STEWART__WARM_H_MIN, STEWART__WARM_BUDGET, res, det);
+        if (st != STEWART__REFUSED) {
+            return st == STEWART__ACCEPTED ? STEWART_STATUS_OK : STEWART_STATUS_NOT_CONVERGED;
         }
     }
     for (i = 0; i < 21; ++i) {
         x[i] = stewart__reference[i];
     }
     for (i = 0; i < 6; ++i) {
-        double d = q[i] - stewart__reference[stewart__indep[i]];
-        if (stewart__indep_angle[i]) {
-            d -= 2.0 * STEWART__PI * ceil((d - STEWART__PI) / (2.0 * STEWART__PI));
-        }
-        dq[i] = d;
+        q0[i] = stewart__reference[stewart__indep[i]];
     }
-    for (s = 1; s <= STEWART__STEPS; ++s) {
-        for (i = 0; i < 6; ++i) {
-            qs[i] = s == STEWART__STEPS ? q[i]
-                  : stewart__reference[stewart__indep[i]] + dq[i] * ((double)s / STEWART__STEPS);
-            x[stewart__indep[i]] = qs[i];
-        }
-        st = stewart__newton(x, res, det);
-        if (st != STEWART_STATUS_OK) {
-            return st;
-        }
-    }
-    return st;
+    st = stewart__follow(x, q0, q, STEWART__COLD_H, STEWART__COLD_H_MIN, STEWART__COLD_BUDGET, res, det);
+    return st == STEWART__ACCEPTED ? STEWART_STATUS_OK : STEWART_STATUS_NOT_CONVERGED;
 }
 
 /* sigma(q) with every check, (cos, sin) of q' and det psi_q' there. On error qp, cs and det are zero. */
