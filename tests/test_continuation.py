@@ -10,9 +10,13 @@ answered OK with the platform upside down (its normal's z −0.70, −0.98, −0
 closing the loops); the fix's step control must refuse there, NOT_CONVERGED with zero outputs, and
 still follow the branch up to near the fold.
 
-The targets were found by a scan of 3,000 leg lengths uniform in [0.15, 1.4]³ m (seed 2) with the old
-C: of its 284 OK answers, these three (rounded to mm, re-checked) were the ones off the continuation's
-branch; with the fix its 282 OK answers all agree with the continuation to 1e-8 m.
+The targets were found by a scan of 3,000 leg lengths uniform in [0.15, 1.4]³ m
+(np.random.default_rng(2), rows 1172, 1555, 2893) with the old C: of its 284 OK answers these three
+were the ones off the continuation's branch (with the fix its 282 OK answers all agree with the
+continuation to 1e-8 m). Where the old damped Newton landed after the jump is chaotic: rounded to
+six digits the same targets made it refuse, so the cold-start regression holds for these exact
+values (and that compiler's rounding). The warm-start jump is robust: from the C's own q' at 9/10 of
+the fold's t on the second path, the old C answered OK at every one of 100 targets within 1 mm of it.
 """
 from __future__ import annotations
 
@@ -26,9 +30,9 @@ import numeric_rps3 as nr
 from helpers import binding_of
 
 DATA = Path(__file__).parent / "data"
-TARGETS = np.array([[0.468, 0.305, 0.693], [0.846, 0.328, 0.297], [0.340, 0.695, 0.336]])   # m
-# the continuation's step is 2e-3 of the path (numeric_rps3.STEP): the fold's t is known to about that
-FOLD_T_TOL = 5e-3
+TARGETS = np.array([[0.46796256607796083, 0.3047909109291705, 0.6926287303469206],      # m
+                    [0.846450489907863, 0.32796056931807566, 0.297134323664599],
+                    [0.3397062860252874, 0.6952940034608457, 0.3363943436275386]])
 
 
 @pytest.fixture(scope="module")
@@ -102,3 +106,20 @@ def test_a_warm_start_does_not_jump_either(lib, folds):
         assert st[0] == 0 and st_cold[0] == 0 and res[0] <= 1e-13
         # two Newton solutions of one system at the same q (1e-13 m each, conditioning ≲ 1e4 here)
         assert np.abs(qp - cold).max() <= 1e-8
+
+
+def test_a_warm_start_near_a_fold_never_jumps(lib, folds):
+    """The second path's robust case: 100 targets within 1 mm of its target, warm-started from the C's q' at
+    9/10 of the fold's t (before the fix all 100 came back OK, on another branch): every one refused. Five of
+    them, checked by the independent continuation, fold too (their t* within 1e-2 of the target's)."""
+    s0, s, c = nr.home_legs(), TARGETS[1], folds[1]
+    guess, st = lib.sigma((s0 + 0.9 * c["t_max"] * (s - s0))[None])
+    assert st[0] == 0
+    P = s + np.random.default_rng(21).uniform(-1e-3, 1e-3, (100, 3))
+    out, res, st = lib.sigma_from(P, np.repeat(guess, len(P), axis=0))
+    names = binding_of(lib).STATUS
+    assert {names[int(k)][0] for k in st} == {"NOT_CONVERGED"}, np.unique(st)
+    assert np.all(out == 0.0) and np.all(res == 0.0)
+    for p in P[:5]:
+        other = nr.continue_path(p)
+        assert not other["reached"] and abs(other["t_max"] - c["t_max"]) < 1e-2
