@@ -280,12 +280,13 @@ static int rrr3__step(const double *x, double *r, double *dx, double *det)
  * (phi(q_end, p_start) is phi_q dq to first order, so it is rho dq); the step is REFUSED if the predictor is
  * longer than STEP_MAX, the first correction longer than THETA_FIRST of it, any later one longer than
  * THETA_NEXT of the one before, the step singular or not finite, or MAX_ITER iterations not enough.
- * *res and *det receive max|phi| and det psi_q' at the final x, *theta the first contraction (0 if none). */
-static int rrr3__newton(double *x, double *res, double *det, double *theta)
+ * *res and *det receive max|phi| and det psi_q' at the final x; *easy is 1 when the predictor and the first
+ * contraction were within half their bounds (both grow with the step: a step twice as long would pass). */
+static int rrr3__newton(double *x, double *res, double *det, int *easy)
 {
     double r[4], dx[4], size, prev = 0.0;
     int it, i;
-    *theta = 0.0;
+    *easy = 1;
     for (it = 0; it <= RRR3__MAX_ITER; ++it) {
         int ok = rrr3__step(x, r, dx, det);
         *res = rrr3__maxabs(r, 4);
@@ -297,8 +298,9 @@ static int rrr3__newton(double *x, double *res, double *det, double *theta)
             || !(size <= (it == 0 ? RRR3__STEP_MAX : (it == 1 ? RRR3__THETA_FIRST : RRR3__THETA_NEXT) * prev))) {
             return RRR3__REFUSED;
         }
-        if (it == 1) {
-            *theta = size / prev;
+        if (it == 0 ? size > 0.5 * RRR3__STEP_MAX
+                    : (it == 1 && size > 0.5 * RRR3__THETA_FIRST * prev)) {
+            *easy = 0;
         }
         prev = size;
         for (i = 0; i < 4; ++i) {
@@ -316,9 +318,9 @@ static int rrr3__newton(double *x, double *res, double *det, double *theta)
 static int rrr3__follow(double *x, const double *q0, const double *q, double h, double h_min,
         int budget, double *res, double *det)
 {
-    double dq[3], keep[4], t = 0.0, tn, theta;
+    double dq[3], keep[4], t = 0.0, tn;
     const double h_max = h;
-    int k, i, st;
+    int k, i, st, easy;
     for (i = 0; i < 3; ++i) {
         double d = q[i] - q0[i];
         if (rrr3__indep_angle[i]) {
@@ -334,7 +336,7 @@ static int rrr3__follow(double *x, const double *q0, const double *q, double h, 
         for (i = 0; i < 4; ++i) {
             keep[i] = x[rrr3__passive[i]];
         }
-        st = rrr3__newton(x, res, det, &theta);
+        st = rrr3__newton(x, res, det, &easy);
         if (st == RRR3__ACCEPTED && !(*det * RRR3__DET_SIGN > 0.0)) {
             return RRR3__FLIPPED;
         }
@@ -343,7 +345,7 @@ static int rrr3__follow(double *x, const double *q0, const double *q, double h, 
                 return RRR3__ACCEPTED;
             }
             t = tn;
-            if (theta <= 0.25 * RRR3__THETA_FIRST && 2.0 * h <= h_max) {
+            if (easy && 2.0 * h <= h_max) {
                 h *= 2.0;
             }
             continue;

@@ -233,12 +233,13 @@ static int stewart__step(const double *x, double *r, double *dx, double *det)
  * (phi(q_end, p_start) is phi_q dq to first order, so it is rho dq); the step is REFUSED if the predictor is
  * longer than STEP_MAX, the first correction longer than THETA_FIRST of it, any later one longer than
  * THETA_NEXT of the one before, the step singular or not finite, or MAX_ITER iterations not enough.
- * *res and *det receive max|phi| and det psi_q' at the final x, *theta the first contraction (0 if none). */
-static int stewart__newton(double *x, double *res, double *det, double *theta)
+ * *res and *det receive max|phi| and det psi_q' at the final x; *easy is 1 when the predictor and the first
+ * contraction were within half their bounds (both grow with the step: a step twice as long would pass). */
+static int stewart__newton(double *x, double *res, double *det, int *easy)
 {
     double r[15], dx[15], size, prev = 0.0;
     int it, i;
-    *theta = 0.0;
+    *easy = 1;
     for (it = 0; it <= STEWART__MAX_ITER; ++it) {
         int ok = stewart__step(x, r, dx, det);
         *res = stewart__maxabs(r, 15);
@@ -250,8 +251,9 @@ static int stewart__newton(double *x, double *res, double *det, double *theta)
             || !(size <= (it == 0 ? STEWART__STEP_MAX : (it == 1 ? STEWART__THETA_FIRST : STEWART__THETA_NEXT) * prev))) {
             return STEWART__REFUSED;
         }
-        if (it == 1) {
-            *theta = size / prev;
+        if (it == 0 ? size > 0.5 * STEWART__STEP_MAX
+                    : (it == 1 && size > 0.5 * STEWART__THETA_FIRST * prev)) {
+            *easy = 0;
         }
         prev = size;
         for (i = 0; i < 15; ++i) {
@@ -269,9 +271,9 @@ static int stewart__newton(double *x, double *res, double *det, double *theta)
 static int stewart__follow(double *x, const double *q0, const double *q, double h, double h_min,
         int budget, double *res, double *det)
 {
-    double dq[6], keep[15], t = 0.0, tn, theta;
+    double dq[6], keep[15], t = 0.0, tn;
     const double h_max = h;
-    int k, i, st;
+    int k, i, st, easy;
     for (i = 0; i < 6; ++i) {
         double d = q[i] - q0[i];
         if (stewart__indep_angle[i]) {
@@ -287,7 +289,7 @@ static int stewart__follow(double *x, const double *q0, const double *q, double 
         for (i = 0; i < 15; ++i) {
             keep[i] = x[stewart__passive[i]];
         }
-        st = stewart__newton(x, res, det, &theta);
+        st = stewart__newton(x, res, det, &easy);
         if (st == STEWART__ACCEPTED && !(*det * STEWART__DET_SIGN > 0.0)) {
             return STEWART__FLIPPED;
         }
@@ -296,7 +298,7 @@ static int stewart__follow(double *x, const double *q0, const double *q, double 
                 return STEWART__ACCEPTED;
             }
             t = tn;
-            if (theta <= 0.25 * STEWART__THETA_FIRST && 2.0 * h <= h_max) {
+            if (easy && 2.0 * h <= h_max) {
                 h *= 2.0;
             }
             continue;
