@@ -153,7 +153,8 @@ def context(mech: Mechanism, registry: Registry, sigma: Sigma, options: Options)
         "sigma_path": sigma.kind,        # "closed" or "newton": render() picks the templates of that path
         "sigma_doc": (f"Closed form ({'sphere' if mech.dimension == 3 else 'circle'} intersection)."
                       if sigma.kind == "closed" else
-                      "Damped Newton: a cold start continues from the reference configuration."),
+                      "Newton continuation, every step checked: a cold start follows the path from the reference "
+                      "configuration, a warm one from the guess; a path it cannot follow is NOT_CONVERGED."),
         "det_sign": sigma.det_sign,
         "n_passive": len(mech.passive),
         "mm": len(mech.passive) ** 2,

@@ -57,7 +57,7 @@ const char *rrr3_digest(void);
 
 /* ---- reduced model ---------------------------------------------------- */
 
-/* q' = sigma(q); the dependent angles are wrapped to (-pi, pi]. Damped Newton: a cold start continues from the reference configuration. */
+/* q' = sigma(q); the dependent angles are wrapped to (-pi, pi]. Newton continuation, every step checked: a cold start follows the path from the reference configuration, a warm one from the guess; a path it cannot follow is NOT_CONVERGED. */
 int rrr3_sigma(const double q[3], double qp[7]);
 
 /* sigma(q) warm-started from guess (a nearby q', e.g. the previous sample's; NULL

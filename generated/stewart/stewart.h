@@ -57,7 +57,7 @@ const char *stewart_digest(void);
 
 /* ---- reduced model ---------------------------------------------------- */
 
-/* q' = sigma(q); the dependent angles are wrapped to (-pi, pi]. Damped Newton: a cold start continues from the reference configuration. */
+/* q' = sigma(q); the dependent angles are wrapped to (-pi, pi]. Newton continuation, every step checked: a cold start follows the path from the reference configuration, a warm one from the guess; a path it cannot follow is NOT_CONVERGED. */
 int stewart_sigma(const double q[6], double qp[21]);
 
 /* sigma(q) warm-started from guess (a nearby q', e.g. the previous sample's; NULL
