@@ -20,7 +20,7 @@ R2_FLOOR = 1e-30
 
 @dataclass(frozen=True)
 class Sigma:
-    """σ(q), either in closed form or as the data of a damped Newton solve.
+    """σ(q), either in closed form or as the data of a Newton continuation (the reference, det ψ_q''s sign).
 
     Closed form ("closed"): `defs` are evaluated in order, then the loops close iff
     every `reach` > 0 and every `margin` ≥ 0, and `qp` is q' with the dependent
