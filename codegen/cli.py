@@ -44,7 +44,7 @@ def _fmt(x: float) -> str:
 # ---- generate / build ------------------------------------------------------
 
 def cmd_generate(args: argparse.Namespace) -> int:
-    from codegen.emit.generate import generate, sources
+    from codegen.emit.generate import generate, tree
     from codegen.spec.mechanism import Options
 
     specs = args.mechanism or mechanism_mod.builtin_names()
@@ -58,7 +58,7 @@ def cmd_generate(args: argparse.Namespace) -> int:
         progress = None if args.quiet else (lambda line, m=mech.name: _say(f"  {m}: {line}"))
         t0 = time.perf_counter()
         if args.check:
-            stale += _check(mech.name, sources(mech, options, progress), out_root / mech.name)
+            stale += _check(mech.name, tree(mech, options, progress), out_root / mech.name)
             continue
         changed = generate(mech, options, out_root, progress)
         if not args.quiet:

@@ -133,3 +133,23 @@ def test_unchanged_files_keep_their_mtime(tmp_path):
     assert changed == ["b.c"]
     assert (out / "a.c").stat().st_mtime == 1_000_000
     assert render.write_tree(out, {"a.c": "a\n", "b.c": "b2\n"}) == []
+
+
+def test_generate_check_compares_the_whole_tree(tmp_path):
+    """`ccgen generate --check` is current on the committed tree (its manifest included: it once compared the
+    manifest with nothing, and called every tree STALE), and STALE with a diff naming the file that changed."""
+    from helpers import ccgen
+    ok = ccgen("generate", "--check", "--quiet", "--mechanism", "fourbar", "--output-dir", str(GENERATED), cwd=tmp_path)
+    assert ok.returncode == 0, ok.stdout + ok.stderr
+    assert "fourbar: current" in ok.stderr and ok.stdout == ""
+    copy = tmp_path / "gen" / "fourbar"
+    copy.mkdir(parents=True)
+    for name, data in _tree(GENERATED / "fourbar").items():
+        (copy / name).write_bytes(data)
+    edited = copy / "fourbar_model.c"
+    edited.write_bytes(edited.read_bytes().replace(b"\n", b"\n/* edited */\n", 1))
+    stale = ccgen("generate", "--check", "--quiet", "--mechanism", "fourbar", "--output-dir", str(tmp_path / "gen"),
+                  cwd=tmp_path)
+    assert stale.returncode == 1 and "fourbar: STALE" in stale.stderr
+    assert "committed/fourbar/fourbar_model.c" in stale.stdout and "-/* edited */" in stale.stdout
+    assert "manifest.json" not in stale.stdout        # the manifest records the generator's files, not the copy's

@@ -42,6 +42,11 @@ def generate(mech: Mechanism, options: Options, out_root: Path,
     The tree is replaced as a whole, so a mechanism file inside it is refused first (SpecError), before any work.
     """
     check_folder(out_root / mech.name, mech.inputs, "generated folder")
+    return write_tree(out_root / mech.name, tree(mech, options, progress))
+
+
+def tree(mech: Mechanism, options: Options, progress: Callable[[str], None] | None = None) -> dict[str, str]:
+    """Every file of generated/<mechanism>/, its manifest included: what `generate` writes and `--check` compares."""
     files = sources(mech, options, progress)
     files[MANIFEST] = manifest(mech, options, files)
-    return write_tree(out_root / mech.name, files)
+    return files
