@@ -172,6 +172,9 @@ def context(mech: Mechanism, registry: Registry, sigma: Sigma, options: Options)
         "indep_trig": [(k, 2 * k, 2 * k + 1) for k, c in enumerate(mech.independent)
                        if mech.coordinate_kinds[mech.coordinates.index(c)] == "revolute"],
         "newton_tol": _lit(newton_tol),
+        # float: newton_tol is raised to the residual's float floor (above), so the path's end takes one more
+        # Newton step (model_newton.c.j2); in double the tolerance is the file's, far above rounding
+        "polish": options.real == "float",
         **continuation(mech, suffix),
         "k": {k["name"]: k for k in kernels},
         # the Newton step is a kernel (spatial: a QR of phi_p in a sparse order), not the C's dense LU
