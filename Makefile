@@ -70,12 +70,9 @@ wcet: build
 # Every implementation side by side (a few minutes): a markdown table, out/bench.json and the
 # scaling plots out/bench_*.png, then generation time against the DOF (out/gen_scaling.json),
 # then `ccgen sweep`'s throughput, 2,000 paper runs on 1 and 2 workers (out/sweep_throughput.json, ~4 min).
-# MuJoCo is an optional extra: installed here when the package
-# index has it; otherwise its row says it was not run.
+# MuJoCo, the second closed-loop baseline, is a core dependency (in the venv).
 .PHONY: bench
 bench: build
-	@$(PY) -c 'import mujoco' 2>/dev/null || $(PY) -m pip install --quiet -e '.[dev,bench]' \
-	  || echo "bench: MuJoCo could not be installed; its row will say so" >&2
 	$(PY) bench/bench.py
 	$(PY) bench/gen_scaling.py
 	$(PY) bench/sweep_throughput.py
@@ -150,8 +147,8 @@ build/fuzz/%-fuzz: tests/c/fuzz.c $(C_TOOL_HDRS) $$(call mech_deps,$$*)
 	clang $(HARNESS_CFLAGS) -fsanitize=fuzzer,address,undefined,float-divide-by-zero -fno-sanitize-recover=all \
 	  $(call mech_flags,$*) $< $(call mech_srcs,$*) -lm -o $@
 
-# The tests/data mechanisms with `outputs` (no built-in lists any, so the built-ins' C has no outputs entry
-# point): generated into build/data-gen/<m>/, then the same harness and fuzz target (build/data-harness/<m>-asan,
+# The tests/data mechanisms with planar `outputs` (of the built-ins only the spatial delta and stewart list
+# any, and they are in C_MECHS): generated into build/data-gen/<m>/, then the same harness and fuzz target (build/data-harness/<m>-asan,
 # build/data-fuzz/<m>-fuzz), so the outputs entry points get the sanitizer, edge-vector and fuzz coverage.
 DATA_C_MECHS   := mylinkout rrr3out
 data_flags = -DMECH=$(1) -DMECHU=$(shell echo $(1) | tr a-z A-Z) -Ibuild/data-gen/$(1) -Itests/c

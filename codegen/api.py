@@ -36,7 +36,8 @@ __all__ = ["Experiment", "Mechanism", "Model", "Options", "Run", "build", "load_
 
 
 def load_mechanism(spec: str | Path) -> Mechanism:
-    """A validated mechanism: a built-in name ("rpdr", "fourbar", "slidercrank", "rrr3") or a TOML file's path.
+    """A validated mechanism: a built-in name ("rpdr", "fourbar", "slidercrank", "rrr3", "delta",
+    "stewart": `codegen.spec.mechanism.builtin_names()`) or a TOML file's path.
 
     Raises SpecError, naming the file and key, for anything malformed.
     """
@@ -44,7 +45,8 @@ def load_mechanism(spec: str | Path) -> Mechanism:
 
 
 def load_experiment(spec: str | Path) -> Experiment:
-    """A validated experiment: a TOML file's path, or the name of a shipped one ("paper", "paper_ideal")."""
+    """A validated experiment: a TOML file's path, or the name of a shipped one ("paper",
+    "paper_ideal", "delta", "stewart": the files of the package's `experiments`)."""
     return experiment_mod.load(spec)
 
 

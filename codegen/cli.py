@@ -429,7 +429,7 @@ def parser() -> argparse.ArgumentParser:
 
     s = sub.add_parser("simulate", help="run an experiment: controller and plant in closed loop")
     s.add_argument("--experiment", required=True, metavar="FILE.toml")
-    s.add_argument("--output", required=True, metavar="OUT.csv", help="columns t,q1,q2,qd1,qd2,u1,u2,status")
+    s.add_argument("--output", required=True, metavar="OUT.csv", help="columns t,q1..qn,qd1..qdn,u1..un,status")
     s.add_argument("--plot", metavar="FIG.png",
                    help="also draw Figure 8 (and, for a mechanism with outputs, their path)")
     s.set_defaults(func=cmd_simulate)

@@ -269,7 +269,7 @@ def load(spec: str) -> Mechanism:
     """Load and validate a mechanism: a built-in name or a path to a TOML file (kept as `path`).
 
     A file with `dimension = 3` gives a spatial.SpatialMechanism (same common fields and
-    properties; the derivation refuses it for now).
+    properties; derived by derive/kinematics3d.py and dynamics3d.py).
     """
     path = resolve(spec)
     return dataclasses.replace(parse(read_toml(path), path.name), path=path.absolute())
