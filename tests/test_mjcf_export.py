@@ -14,7 +14,7 @@ import sys
 import numpy as np
 import pytest
 
-mujoco = pytest.importorskip("mujoco")
+import mujoco  # noqa: E402  (a core dependency: a missing MuJoCo is a broken install, not a skip)
 
 from codegen import api  # noqa: E402
 from codegen.analysis import mjcf_export as mx  # noqa: E402

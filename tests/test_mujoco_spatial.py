@@ -14,7 +14,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-pytest.importorskip("mujoco", reason="MuJoCo is the [bench] extra: pip install -e '.[bench]'")
+import mujoco  # noqa: F401  (a core dependency: a missing MuJoCo is a broken install, not a skip)
 
 import numeric_spatial as ns  # noqa: E402
 
