@@ -55,7 +55,9 @@ def ensure_generated(mech: Mechanism, options: Options = Options(), generated: P
             generated = build / "variants" / build_digest(mech, options)
     reason = staleness(mech, options, generated)
     if reason:
-        check_folder(generated / mech.name, mech.inputs, "generated folder")    # replaced whole: no input in it
+        # replaced whole: no input in it (generate() checks it too; here it comes before the progress line, so a
+        # refusal is the command's one line)
+        check_folder(generated / mech.name, mech.inputs, "generated folder")
         from codegen.emit.generate import generate      # SymPy and CasADi: only when generating
         if progress:
             progress(f"generating {generated / mech.name} from {mech.source} "

@@ -44,16 +44,6 @@ def test_committed_tree_is_current_and_independent_of_seed_and_folder(regenerate
         assert committed[name] == regenerated[name], f"generated/{name} is stale or not reproducible: run `make generate`"
 
 
-def _cpu_flags() -> set[str]:
-    """The x86 CPU's feature flags (empty elsewhere, or where /proc/cpuinfo is not readable)."""
-    try:
-        text = Path("/proc/cpuinfo").read_text()
-    except OSError:
-        return set()
-    line = next((x for x in text.splitlines() if x.startswith("flags")), "")
-    return set(line.partition(":")[2].split())
-
-
 def _numeric_variants() -> list[tuple[str, dict[str, str]]]:
     """Environments under which NumPy's and OpenBLAS's floating point takes other routes on this machine.
 
@@ -63,11 +53,10 @@ def _numeric_variants() -> list[tuple[str, dict[str, str]]]:
     did (issue 21 item 14: the Delta's closed form took np.linalg.inv and BLAS dot products, and its text
     changed with OPENBLAS_CORETYPE=SkylakeX against Haswell).
     """
-    from numpy._core._multiarray_umath import __cpu_dispatch__
-    flags = _cpu_flags()
-    cores = [core for core, need in (("Prescott", {"pni"}), ("Sandybridge", {"avx"}), ("Haswell", {"avx2", "fma"}),
-                                     ("SkylakeX", {"avx512f", "avx512bw", "avx512vl"}))
-             if need <= flags]           # the oldest and the newest kernel this CPU runs ("pni" is SSE3)
+    from numpy._core._multiarray_umath import __cpu_dispatch__, __cpu_features__     # what this CPU has
+    cores = [core for core, need in (("Prescott", ("SSE3",)), ("Sandybridge", ("AVX",)), ("Haswell", ("AVX2", "FMA3")),
+                                     ("SkylakeX", ("AVX512F", "AVX512BW", "AVX512VL")))
+             if all(__cpu_features__.get(f) for f in need)]     # the oldest and the newest kernel this CPU runs
     out = [("numpy-baseline-blas-1-thread", {"NPY_DISABLE_CPU_FEATURES": " ".join(__cpu_dispatch__),
                                               "OPENBLAS_NUM_THREADS": "1"})]
     out += [(f"openblas-{core}-2-threads", {"OPENBLAS_CORETYPE": core, "OPENBLAS_NUM_THREADS": "2"})

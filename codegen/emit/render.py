@@ -11,8 +11,7 @@ from typing import Any
 import jinja2
 
 from codegen.files.locks import folder_lock
-from codegen.files.outputs import writing_into
-from codegen.files.outputs import write_file  # noqa: F401  (the one writer of single files, re-exported for its callers)
+from codegen.files.outputs import write_file, writing_into  # noqa: F401  (write_file: the one writer of single files, re-exported for its callers)
 from codegen.files.resources import templates
 from codegen.spec import rt_loop
 

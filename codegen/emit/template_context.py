@@ -15,6 +15,7 @@ from codegen.spec.contract import (BATCHES, BINDING_API, COLD_BUDGET_STEPS, CONT
                                    INPUT_LIMIT, LAWS, MAX_SUBSTEPS, NEWTON_FLOAT_ULPS, PIVOT_MIN, SAFE_ACTIONS,
                                    STATUSES, VELOCITY_MODES, WARM_BUDGET_STEPS, comment_text)
 from codegen.spec.mechanism import Mechanism, Options, build_digest
+from codegen.derive.scale import length_scale
 from codegen.derive.sigma import Sigma
 
 
@@ -189,7 +190,7 @@ def context(mech: Mechanism, registry: Registry, sigma: Sigma, options: Options)
 def continuation(mech: Mechanism, suffix: str = "") -> dict[str, Any]:
     """The Newton continuation's constants (contract.py says why each): the corrector's iteration cap, its
     contraction bounds and step bound, per dependent coordinate the weight of its change (1/rad, or 1/m of
-    the mechanism's size for a prismatic one), the cold and warm paths' steps and budgets, and the sign
+    the mechanism's size L, derive/scale.length_scale, for a prismatic one), the cold and warm paths' steps and budgets, and the sign
     relating det psi_q' to det phi_p (the planar path's LU gives the latter). `suffix` ends every real
     literal ("f" in a float build)."""
     from codegen.derive.spatial_sigma import det_psi_sign
@@ -199,7 +200,7 @@ def continuation(mech: Mechanism, suffix: str = "") -> dict[str, Any]:
 
     opts = mech.sigma
     steps = max(1, opts.continuation_steps)
-    size = sum(link.length for link in mech.links) or 1.0
+    size = length_scale(mech)
     kinds = dict(zip(mech.coordinates, mech.coordinate_kinds))
     return {
         "corrector_iterations": max(1, min(opts.max_iterations, CORRECTOR_ITERATIONS)),
