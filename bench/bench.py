@@ -25,7 +25,7 @@ from bench_measure import (IDEAL, MECHANISMS, PAPER, SPATIAL, c_bench, c_heap_al
                            sympy_lambdify, traced_extra_bytes, whole_run)
 from bench_report import plots, table  # noqa: E402
 from codegen import pipeline  # noqa: E402
-from codegen.files.outputs import json_text, write_file  # noqa: E402
+from codegen.files.destinations import json_text, write_file  # noqa: E402
 from codegen.spec import experiment, mechanism  # noqa: E402
 
 

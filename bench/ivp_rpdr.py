@@ -167,7 +167,7 @@ def run(exp_path: str | Path, rtol: float = RTOL, atol: float = ATOL, method: st
 def settling_time(t: np.ndarray, q: np.ndarray, goal: np.ndarray, tol_rad: float) -> float | None:
     """The first time after which every joint stays within tol_rad of the goal to the end (None: never), s.
 
-    The same definition as codegen/analysis/figures.py.
+    The same definition as codegen/figures/paper.py.
     """
     outside = np.nonzero(np.max(np.abs(q - goal), axis=1) > tol_rad)[0]
     if not len(outside):

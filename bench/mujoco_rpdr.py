@@ -1,7 +1,7 @@
 """mujoco_rpdr.py - the RPDR paper experiment in MuJoCo, as an independent baseline.
 
 The Rice Planar Delta Robot (a planar five-bar) in MuJoCo is the file `ccgen export rpdr` writes
-(codegen/analysis/mjcf_export.py, docs/mjcf.md; until issue 15 this module wrote its own MJCF by hand):
+(codegen/mjcf/exporter.py, docs/mjcf.md; until issue 15 this module wrote its own MJCF by hand):
 two open hinge chains, (q1, q3) from joint 1 at the origin and (q2, q4) from joint 2 at (c, 0), whose tips
 E and F (sites `link3.tip`, `link4.tip`) are pinned together by a `connect` equality (site semantics).
 Parameters are those of the RPDR model sheet (section 4; codegen/mechanisms/rpdr.toml); the experiment is
@@ -99,9 +99,9 @@ def _numbers(text: str | None, default: tuple[float, ...]) -> list[float]:
 
 def mjcf(eq_solref: str | None = None, eq_solimp: str | None = None,
          timestep: float = STEP_S, integrator: str = "RK4") -> str:
-    """The MJCF text of the RPDR: `ccgen export rpdr`'s file (codegen.analysis.mjcf_export, keyframe at the
+    """The MJCF text of the RPDR: `ccgen export rpdr`'s file (codegen.mjcf.exporter, keyframe at the
     paper's start q0), with this run's constraint softness (None: MuJoCo's defaults), timestep and integrator."""
-    from codegen.analysis import mjcf_export
+    from codegen.mjcf import exporter as mjcf_export
     from codegen.spec.mechanism import load
     q1, q2 = np.radians(Q0_DEG)
     spec = mjcf_export.to_spec(load("rpdr"), (q1, q2, *sigma(q1, q2)))

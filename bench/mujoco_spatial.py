@@ -1,6 +1,6 @@
 """mujoco_spatial.py - the spatial built-ins `delta` and `stewart` in MuJoCo, a peer q̈ route (issue 13 §5).
 
-Each mechanism is the MJCF that `ccgen export` writes (codegen/analysis/mjcf_export.py, docs/mjcf.md;
+Each mechanism is the MJCF that `ccgen export` writes (codegen/mjcf/exporter.py, docs/mjcf.md;
 until issue 15 this module wrote its own by hand): one body per link of the mechanism file, hinge and
 slide joints named after ccgen's coordinates (a universal joint as two hinges in one body), and the loops
 closed by `connect` equalities between sites `<link>.<point>`, stiffened as bench/mujoco_rpdr.py's stiff
@@ -57,9 +57,9 @@ def _numbers(text: str, default: tuple[float, ...]) -> list[float]:
 
 
 def mjcf(name: str, solref=STIFF["solref"], solimp=STIFF["solimp"], tol=1e-15) -> str:
-    """`ccgen export NAME`'s MJCF (codegen/analysis/mjcf_export.py) with this softness on every connect,
+    """`ccgen export NAME`'s MJCF (codegen/mjcf/exporter.py) with this softness on every connect,
     the Newton solver to `tol` in at most 200 iterations, and timestep TIMESTEP."""
-    from codegen.analysis import mjcf_export
+    from codegen.mjcf import exporter as mjcf_export
     from codegen.spec.mechanism import load
     spec = mjcf_export.to_spec(load(name))
     for eq in spec.equalities:

@@ -41,8 +41,8 @@ from typing import Any
 ROOT = Path(__file__).resolve().parent.parent
 sys.path[:0] = [str(ROOT)]
 
-from codegen.analysis.sweep_run import run_sweep  # noqa: E402
-from codegen.files.outputs import json_text, write_file  # noqa: E402
+from codegen.sweep.engine import run_sweep  # noqa: E402
+from codegen.files.destinations import json_text, write_file  # noqa: E402
 from codegen.pipeline import library_for  # noqa: E402
 from codegen.runtime import simulate as sim  # noqa: E402
 from codegen.spec import sweep as sweep_mod  # noqa: E402

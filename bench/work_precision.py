@@ -235,7 +235,7 @@ def plot(wp: dict[str, Any], path: Path) -> Path:
 
 
 def main(argv: list[str] | None = None) -> int:
-    from codegen.files.outputs import json_text, write_file
+    from codegen.files.destinations import json_text, write_file
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--output", default=str(ROOT / "out" / "bench_work_precision.png"))
     ap.add_argument("--json", default=str(ROOT / "out" / "work_precision.json"))

@@ -18,7 +18,7 @@ import numpy as np
 from codegen import __version__
 from codegen.spec import experiment as experiment_mod
 from codegen.spec import mechanism as mechanism_mod
-from codegen.files import outputs
+from codegen.files import destinations
 from codegen.spec.errors import BuildError, SpecError, shown
 from codegen.files.table import header as csv_header
 from codegen.files.table import column_blocks, read_columns
@@ -33,7 +33,7 @@ def _say(msg: str, lines: bool = False) -> None:
 
 def _atomic_write(path: Path, write, what: str = "--output") -> None:
     """Write `path` from `write(stream)` (a text stream), by outputs.open_output's rules."""
-    with outputs.open_output(path, what) as f:
+    with destinations.open_output(path, what) as f:
         write(f)
 
 
@@ -50,7 +50,7 @@ def cmd_generate(args: argparse.Namespace) -> int:
     specs = args.mechanism or mechanism_mod.builtin_names()
     out_root = Path(args.output_dir)
     if not args.check:
-        outputs.check_output_dir(out_root, "--output-dir")
+        destinations.check_output_dir(out_root, "--output-dir")
     stale = 0
     for spec in specs:
         mech = mechanism_mod.load(spec)
@@ -90,7 +90,7 @@ def cmd_build(args: argparse.Namespace) -> int:
 
     # ./generated when there is one (a user's mechanisms), else the built-ins' committed code
     gen = Path(args.generated or ("generated" if Path("generated").is_dir() else resources.generated()))
-    outputs.check_output_dir(args.build_dir, "--build-dir")
+    destinations.check_output_dir(args.build_dir, "--build-dir")
     if not gen.is_dir():
         raise SpecError(f"{shown(gen)}: no such generated tree (run `ccgen generate`)")
     names = args.mechanism or sorted(p.name for p in gen.iterdir() if p.is_dir() and p.name[0] not in "._")
@@ -135,7 +135,7 @@ def cmd_eval(args: argparse.Namespace) -> int:
     from codegen.pipeline import library_for
 
     mech = mechanism_mod.load(args.mechanism)
-    outputs.check_output([("--output", args.output)], [("--input", args.input), *mech.inputs])
+    destinations.check_output([("--output", args.output)], [("--input", args.input), *mech.inputs])
     n = len(mech.independent)
     qcols = [f"q{i + 1}" for i in range(n)]
     qdcols = [f"qd{i + 1}" for i in range(n)]
@@ -205,9 +205,9 @@ def cmd_simulate(args: argparse.Namespace) -> int:
     from codegen.runtime.simulate import chunks, start
 
     exp = experiment_mod.load(args.experiment)     # every file it reads is an input: itself, its mechanism
-    outputs.check_output([("--output", args.output), ("--plot", args.plot)], exp.inputs)
+    destinations.check_output([("--output", args.output), ("--plot", args.plot)], exp.inputs)
     if args.plot:
-        outputs.image_format(args.plot, "--plot")
+        destinations.image_format(args.plot, "--plot")
     lib = library_for(exp.mech, progress=_say)
     run = start(exp, lib)    # checks q0 and the goal against the model first
     n = len(exp.mech.independent)
@@ -271,7 +271,8 @@ def _plot(runs: dict[str, dict[str, np.ndarray]], out: Path, goal=None, what: st
     With the mechanism: prismatic coordinates in m, and when its file has `outputs`, their path along each
     run's `states` (q rows) beside the joints, the goal's pose marked.
     """
-    from codegen.analysis.plot import figure8, output_paths, prismatic_joints
+    from codegen.figures.plot import figure8, output_paths
+    from codegen.spec.mechanism import prismatic_joints
 
     prismatic = prismatic_joints(mech) if mech is not None else ()
     goal_drawn = None if goal is None else tuple(g if i + 1 in prismatic else math.degrees(g)
@@ -282,16 +283,16 @@ def _plot(runs: dict[str, dict[str, np.ndarray]], out: Path, goal=None, what: st
         if goal is not None:
             marks = {f"goal ({name})": xyz[0] for name, xyz in output_paths(mech, lib, np.array([goal])).items()}
     buf = io.BytesIO()
-    figure8(runs, buf, goal_drawn, prismatic=prismatic, fmt=outputs.image_format(out, what), paths=paths,
+    figure8(runs, buf, goal_drawn, prismatic=prismatic, fmt=destinations.image_format(out, what), paths=paths,
             dim=mech.dimension if mech is not None else 2, marks=marks)
-    outputs.write_file(out, buf.getvalue(), what)
+    destinations.write_file(out, buf.getvalue(), what)
 
 
 def cmd_plot(args: argparse.Namespace) -> int:
     mech = mechanism_mod.load(args.mechanism) if args.mechanism else None
     inputs = [("trajectory", args.trajectory)] + [("--overlay", p) for p in args.overlay]
-    outputs.check_output([("--output", args.output)], inputs + list(mech.inputs if mech else ()))
-    outputs.image_format(args.output, "--output")
+    destinations.check_output([("--output", args.output)], inputs + list(mech.inputs if mech else ()))
+    destinations.image_format(args.output, "--output")
     views = {Path(p).stem: _read_traj(Path(p)) for p in [args.trajectory, *args.overlay]}
     lib = None
     if mech is not None:
@@ -310,16 +311,16 @@ def cmd_plot(args: argparse.Namespace) -> int:
 
 def cmd_sweep_plot(args: argparse.Namespace) -> int:
     """A sweep's results as heat maps: the median metric and the fraction settled per (x, y) cell."""
-    from codegen.analysis import sweep_plot
+    from codegen.sweep import plot as sweep_plot
 
-    outputs.check_output([("--output", args.output)], [("results", args.results)])
-    fmt = outputs.image_format(args.output, "--output")
+    destinations.check_output([("--output", args.output)], [("results", args.results)])
+    fmt = destinations.image_format(args.output, "--output")
     res = sweep_plot.read(args.results)
     x, y = args.x, args.y
     if x is None:
         x, y_default = sweep_plot.default_axes(res)
         y = y if y is not None else y_default
-    outputs.write_file(Path(args.output), sweep_plot.heat_map(res, x, y, args.metric, fmt), "--output")
+    destinations.write_file(Path(args.output), sweep_plot.heat_map(res, x, y, args.metric, fmt), "--output")
     _say(f"sweep-plot: {res.rows} runs, {args.metric} over {x}" + (f" x {y}" if y else "")
          + f" -> {shown(args.output)}")
     return EXIT_OK
@@ -330,16 +331,16 @@ def cmd_sweep_plot(args: argparse.Namespace) -> int:
 def cmd_rt_loop(args: argparse.Namespace) -> int:
     """Export the config, build the program, run it with its output streamed; its exit status 2 is a SpecError."""
     from codegen.pipeline import rt_loop_for, work_roots
-    from codegen.runtime import rtloop
+    from codegen.runtime import rt_loop as rtloop
 
     if args.build_dir:
-        outputs.check_output_dir(args.build_dir, "--build-dir")
+        destinations.check_output_dir(args.build_dir, "--build-dir")
     exp = experiment_mod.load(args.experiment)
     out_dir = Path(args.build_dir) if args.build_dir else work_roots(exp.mech)[1]
     name = rtloop.program_name(exp.mech.name)
     cfg = out_dir / f"{name}.cfg"
     # --log is written by the program itself, directly (fopen "w": a symlink is followed, no node replaced)
-    outputs.check_output([("--log", args.log), ("config", cfg)], exp.inputs)
+    destinations.check_output([("--log", args.log), ("config", cfg)], exp.inputs)
     rtloop.write_config(exp, cfg)
     exe = rt_loop_for(exp.mech, out_dir)
     if args.build_only:
@@ -373,9 +374,10 @@ def _add_rt_loop(sub) -> None:
 
 def cmd_import(args: argparse.Namespace) -> int:
     """An MJCF model (read by MuJoCo) as a mechanism file; refusals name the element, exit 2."""
-    from codegen.files import mjcf_import, mjcf_sources
+    from codegen.mjcf import importer as mjcf_import
+    from codegen.mjcf import sources as mjcf_sources
     out = Path(args.output)
-    outputs.check_output([("--output", out)], mjcf_sources.sources(args.model))     # includes and assets too
+    destinations.check_output([("--output", out)], mjcf_sources.sources(args.model))     # includes and assets too
     text, notes = mjcf_import.convert(Path(args.model), keyframe=args.keyframe, where=out.name)
     _atomic_write(out, lambda f: f.write(text))
     for note in notes:
@@ -462,15 +464,12 @@ def parser() -> argparse.ArgumentParser:
     i.add_argument("--keyframe", metavar="NAME", help="take the assembly mode from this keyframe (default: qpos0)")
     i.set_defaults(func=cmd_import)
 
-    import importlib
-    from codegen.analysis import COMMANDS
-    for command in COMMANDS:
-        try:
-            module = importlib.import_module(f".analysis.{command}", __package__)
-        except ModuleNotFoundError as exc:
-            if exc.name != f"{__package__}.analysis.{command}":
-                raise
-            continue   # not written yet
+    from codegen.certification import certify, singularities
+    from codegen.figures import animate, paper, report
+    from codegen.friction import identify
+    from codegen.mjcf import exporter
+    from codegen.sweep import command as sweep_command
+    for module in (singularities, certify, paper, identify, report, sweep_command, exporter, animate):
         module.add_parser(sub)
     _add_rt_loop(sub)
     return ap

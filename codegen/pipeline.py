@@ -14,8 +14,8 @@ from typing import Any
 from codegen.files import resources
 from codegen.files.locks import folder_lock
 from codegen.files.manifest import staleness
-from codegen.files.outputs import check_folder, writing_into
-from codegen.runtime import rtloop
+from codegen.files.destinations import check_folder, writing_into
+from codegen.runtime import rt_loop as rtloop
 from codegen.runtime.binding import library
 from codegen.runtime.compile import ELSEWHERE
 from codegen.spec.errors import SpecError

@@ -23,10 +23,10 @@ def mech():
 @pytest.fixture(scope="session")
 def derived(mech):
     """(kinematics, free dynamics, reduced model, sigma) of the RPDR, derived once."""
-    from codegen.derive.dynamics import free_dynamics
-    from codegen.derive.kinematics import kinematics
-    from codegen.derive.reduce import reduce
-    from codegen.derive.sigma import parameterization
+    from codegen.derive.dynamics_planar import free_dynamics
+    from codegen.derive.kinematics_planar import kinematics
+    from codegen.derive.reduce_planar import reduce
+    from codegen.derive.sigma_planar import parameterization
     kin = kinematics(mech)
     free = free_dynamics(kin)
     red = reduce(free)
@@ -36,7 +36,7 @@ def derived(mech):
 @pytest.fixture(scope="session")
 def registry(mech):
     """The CasADi kernels exactly as the C is generated from them (link angles for the RPDR)."""
-    from codegen.emit.kernels import derivation, kernels
+    from codegen.emit.kernels_planar import derivation, kernels
     return kernels(derivation(mech))
 
 

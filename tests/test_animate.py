@@ -62,7 +62,7 @@ def test_rpdr_end_effector_drawn_where_the_kinematics_puts_it(runs, lib, tmp_pat
     """A short GIF of the paper's run: in the first and last frames the magenta marker sits, to 3 px, where
     the independent model (numeric_rpdr: its own Newton σ and tip E) puts the end effector, mapped to
     pixels by the axes' recorded box and limits (the affine map of an equal-aspect 2D plot, written out)."""
-    from codegen.analysis import animate
+    from codegen.figures import animate
     from codegen.spec.mechanism import load
     t, q, _ = _read(runs / "paper.csv")
     out = tmp_path / "paper.gif"
@@ -89,7 +89,7 @@ def test_delta_gif_renders_through_the_cli(runs, tmp_path):
     """The Delta in 3D through the CLI, as the brief's user runs it: as many frames as samples drawn, the
     same bytes as the in-process render (deterministic), and the platform's marker where the independent
     closed-form σ (numeric_spatial.delta_sigma) puts P, through the recorded 3D projection, to 3 px."""
-    from codegen.analysis import animate
+    from codegen.figures import animate
     from codegen.pipeline import library_for
     from codegen.spec.mechanism import load
     out = tmp_path / "delta.gif"
@@ -184,7 +184,7 @@ def test_bad_inputs_exit_2_naming_them(runs, tmp_path, capsys):
 def test_drawn_end_effector_disagreeing_with_the_c_outputs_is_refused(runs, tmp_path):
     """The Delta lists `outputs`: a C whose platform is 1 µm from the drawing's (a stand-in for a drift
     between the derivation and the compiled model) is refused, not drawn."""
-    from codegen.analysis import animate
+    from codegen.figures import animate
     from codegen.pipeline import library_for
     from codegen.spec.errors import SpecError
     from codegen.spec.mechanism import load

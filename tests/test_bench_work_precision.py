@@ -48,7 +48,7 @@ def _strict(text: str):
 
 @pytest.mark.slow      # about half a minute: the reference run twice, one setting per route
 def test_a_small_measurement_has_every_curve_and_a_converged_reference(tmp_path):
-    from codegen.files.outputs import json_text
+    from codegen.files.destinations import json_text
     r = wp.measure(1, steps=(1e-3, 1e-4), rtols=(1e-4,), substeps=(1,))
     back = _strict(json_text(r, default=float))
     assert back["experiment"] == "experiments/paper_ideal.toml"

@@ -10,7 +10,7 @@ import pytest
 import sympy as sp
 
 from helpers import CCGEN, ROOT
-from codegen.analysis.interval import Evaluator, Interval
+from codegen.certification.interval import Evaluator, Interval
 
 pytestmark = pytest.mark.slow      # `make test-fast` leaves it out: interval certification runs
 

@@ -148,7 +148,7 @@ def test_stewart_region_is_reported_in_metres_not_as_degrees():
 
 
 def test_region_fields_keep_region_deg_for_an_all_revolute_mechanism():
-    from codegen.analysis.certify import region_fields, region_text
+    from codegen.certification.certify import region_fields, region_text
     from codegen.spec.mechanism import load
     rep = region_fields(load("delta"), (-15.0, 45.0) * 3)
     assert rep == {"region_deg": [-15.0, 45.0] * 3}

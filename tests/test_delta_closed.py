@@ -1,4 +1,4 @@
-"""test_delta_closed.py - the Delta's closed-form σ (derive/spatial_closed.py) in the compiled C, against independent routes.
+"""test_delta_closed.py - the Delta's closed-form σ (derive/sigma_spatial_closed.py) in the compiled C, against independent routes.
 
 Routes, none of them ccgen's: tests/numeric_spatial.py (three-sphere σ and the point-mass
 reduced model), a numpy forward kinematics read from delta.toml with tomllib (the file's
@@ -182,7 +182,7 @@ def test_mirror_takes_the_other_root(points):
 def test_reference_chooses_the_branch(tmp_path):
     # a file whose [assembly] reference is the mirrored assembly (platform above the base, each forearm
     # turned up by its universal joint) gets the other root by default, and mirror gives the original back
-    from codegen.derive.spatial_closed import closed_qp
+    from codegen.derive.sigma_spatial_closed import closed_qp
     from helpers import toml_of, write_toml
     up = derive(mechanism_mod.load("delta"), Options(assembly="mirror"))
     data = toml_of(mechanism_mod.BUILTIN_DIR / "delta.toml")
@@ -204,7 +204,7 @@ def test_newton_mechanism_refuses_mirror():
 
 def test_certification_refuses_a_spatial_closed_form():
     # interval certification reads the planar reduced model; for the Delta it must refuse, not crash
-    from codegen.analysis.gain_bounds import Model
+    from codegen.certification.gain_bounds import Model
     with pytest.raises(SpecError, match="interval certification of a spatial mechanism .dimension 3. is not implemented"):
         Model(derive(mechanism_mod.load("delta")))
 
@@ -258,7 +258,7 @@ def test_general_universal_axes(tmp_path):
     # the plane normal to the forearm (a2·v ≠ 0); the reference (q = 0, every angle 0) still closes, since
     # the rest pose does not depend on the axes. σ, evaluated as generated, against the scipy Newton.
     import copy
-    from codegen.derive.spatial_closed import closed_qp
+    from codegen.derive.sigma_spatial_closed import closed_qp
     from helpers import write_toml
     data = copy.deepcopy(TOML)
     for jt in data["joint"]:

@@ -127,7 +127,7 @@ def test_rho_solves_the_constraint(derived):
 
 
 def _sigma_at(derived, q_deg, assembly):
-    from codegen.derive.sigma import parameterization
+    from codegen.derive.sigma_planar import parameterization
     kin, _, red, _ = derived
     sig = parameterization(red, assembly)
     sub = {k: sp.Float(v) for k, v in kin.params.items()}
@@ -152,7 +152,7 @@ def test_sigma_check_point_and_modes(derived):
 def test_point_terms_are_the_points():
     """Each link point kept as Σ R(θ) v (what D' is formed from) is the point itself, exactly (expanded)."""
     from codegen.spec import mechanism
-    from codegen.derive.kinematics import kinematics, terms_value
+    from codegen.derive.kinematics_planar import kinematics, terms_value
     from codegen.spec.mechanism import PointRef
     for name in ("rpdr", "slidercrank", "rrr3"):
         mech = mechanism.load(name)

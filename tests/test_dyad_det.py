@@ -12,7 +12,7 @@ import numpy as np
 import sympy as sp
 
 from codegen.emit import dyad_det
-from codegen.emit.kernels import closed_sigma, derivation
+from codegen.emit.kernels_planar import closed_sigma, derivation
 from codegen.spec import mechanism
 
 

@@ -10,7 +10,7 @@ from scipy.spatial.transform import Rotation
 
 import codegen.api as cg
 import numeric_spatial as ns
-from codegen.analysis.plot import output_paths
+from codegen.figures.plot import output_paths
 from codegen.pipeline import library_for
 from codegen.runtime.simulate import simulate
 from helpers import CCGEN, ROOT

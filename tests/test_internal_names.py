@@ -24,7 +24,7 @@ import sympy as sp
 import numeric_generic as ng
 from codegen.spec import mechanism
 from codegen.spec.errors import SpecError
-from codegen.emit.kernels import derivation, kernels
+from codegen.emit.kernels_planar import derivation, kernels
 from helpers import ROOT
 
 pytestmark = pytest.mark.slow      # `make test-fast` leaves it out: a derivation per hostile name

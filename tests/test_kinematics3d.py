@@ -1,4 +1,4 @@
-"""test_kinematics3d.py - codegen/derive/kinematics3d.py against independent routes: the format's forward
+"""test_kinematics3d.py - codegen/derive/kinematics_spatial.py against independent routes: the format's forward
 kinematics written in tests/test_spatial_spec.py, numeric_spatial's σ, finite differences, orthonormality."""
 from __future__ import annotations
 
@@ -11,11 +11,11 @@ import pytest
 import sympy as sp
 from scipy.optimize import least_squares
 
-from codegen.derive.kinematics3d import kinematics3d, output_exprs
+from codegen.derive.kinematics_spatial import kinematics3d, output_exprs
 from codegen.derive.symbols import lambdify
 from codegen.spec import mechanism as mechanism_mod
 from codegen.spec.mechanism import PointRef
-from codegen.spec.spatial import SpatialLoop
+from codegen.spec.mechanism_spatial import SpatialLoop
 from numeric_spatial import delta_sigma, stewart_sigma, HOME_S
 from test_spatial_spec import _rot, frames, world
 

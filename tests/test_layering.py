@@ -1,8 +1,9 @@
 """test_layering.py - imports flow one way, no module uses another's private names, files stay short (issue 12, §3).
 
 Read from the source (the AST), lazy imports inside functions included:
-spec <- derive <- emit; spec/files <- runtime; pipeline and api above the
-runtime; analysis and the CLI on top. Nothing below the CLI imports it.
+spec <- derive <- emit; spec/files <- runtime; the pipeline above the runtime;
+the analyses (certification, friction, mjcf, sweep, figures) above the pipeline;
+the API above them, and the CLI on top. Nothing below the CLI imports it.
 """
 from __future__ import annotations
 
@@ -16,15 +17,22 @@ ROOT = Path(__file__).resolve().parent.parent
 PACKAGE = ROOT / "codegen"
 MAX_LINES = 500
 # What each layer must never import (a prefix of the imported module's name, below `codegen.`).
+# The analyses (certification, friction, mjcf, sweep, figures) sit above the pipeline and below the API,
+# which is their facade; the CLI is on top of everything.
+ANALYSES = ("certification", "friction", "mjcf", "sweep", "figures")
 FORBIDDEN = {
-    "spec": ("derive", "emit", "files", "runtime", "pipeline", "api", "analysis", "cli"),
-    "files": ("derive", "emit", "runtime", "pipeline", "api", "analysis", "cli"),
-    "derive": ("emit", "files", "runtime", "pipeline", "api", "analysis", "cli"),
-    "emit": ("runtime", "pipeline", "api", "analysis", "cli"),
-    "runtime": ("derive", "emit", "pipeline", "api", "analysis", "cli"),
-    "pipeline": ("analysis", "cli"),
-    "api": ("analysis", "cli"),
-    "analysis": ("cli",),
+    "spec": ("derive", "emit", "files", "runtime", "pipeline", "api", *ANALYSES, "cli"),
+    "files": ("derive", "emit", "runtime", "pipeline", "api", *ANALYSES, "cli"),
+    "derive": ("emit", "files", "runtime", "pipeline", "api", *ANALYSES, "cli"),
+    "emit": ("runtime", "pipeline", "api", *ANALYSES, "cli"),
+    "runtime": ("derive", "emit", "pipeline", "api", *ANALYSES, "cli"),
+    "pipeline": (*ANALYSES, "api", "cli"),
+    "certification": ("friction", "mjcf", "sweep", "figures", "api", "cli"),
+    "friction": ("certification", "mjcf", "sweep", "figures", "api", "cli"),
+    "mjcf": ("certification", "friction", "sweep", "figures", "api", "cli"),
+    "sweep": ("friction", "mjcf", "figures", "api", "cli"),
+    "figures": ("mjcf", "api", "cli"),
+    "api": ("cli",),
 }
 
 
@@ -104,7 +112,7 @@ def test_no_module_uses_another_modules_private_names():
 
 def test_the_runtime_never_reaches_the_derivation():
     """Loading the runtime (simulate, the rt-loop, the binding) imports neither SymPy nor CasADi."""
-    code = ("import sys; import codegen.runtime.rtloop, codegen.runtime.simulate, codegen.runtime.binding, "
+    code = ("import sys; import codegen.runtime.rt_loop, codegen.runtime.simulate, codegen.runtime.binding, "
             "codegen.pipeline; bad = [m for m in ('sympy', 'casadi', 'codegen.derive', 'codegen.emit') "
             "if m in sys.modules]; print(bad); sys.exit(1 if bad else 0)")
     import sys

@@ -17,7 +17,7 @@ import pytest
 import mujoco  # noqa: E402  (a core dependency: a missing MuJoCo is a broken install, not a skip)
 
 from codegen import api  # noqa: E402
-from codegen.analysis import mjcf_export as mx  # noqa: E402
+from codegen.mjcf import exporter as mx  # noqa: E402
 from codegen.spec.errors import SpecError  # noqa: E402
 from helpers import ROOT  # noqa: E402
 

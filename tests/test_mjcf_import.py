@@ -15,7 +15,7 @@ import pytest
 
 import codegen as cg
 from codegen import cli
-from codegen.files import mjcf_import
+from codegen.mjcf import importer as mjcf_import
 from mjcf_reference import MujocoReduced
 
 DATA = Path(__file__).parent / "data"

@@ -11,7 +11,7 @@ import pytest
 
 import codegen as cg
 from codegen import cli
-from codegen.analysis import mjcf_export
+from codegen.mjcf import exporter as mjcf_export
 
 pytestmark = pytest.mark.slow      # twelve libraries compiled, two of them spatial Newton solvers
 

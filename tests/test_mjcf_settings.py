@@ -1,5 +1,5 @@
 """test_mjcf_settings.py - issue 21 items 1 and 7: every MuJoCo setting `ccgen import` meets is modelled, refused
-or noted as codegen/files/mjcf_settings.py's table says (or is a no-op that changes nothing), the table covers
+or noted as codegen/mjcf/settings.py's table says (or is a no-op that changes nothing), the table covers
 every flag, option and attribute this MuJoCo has, and docs/mjcf.md lists the same; a failure at qpos0 names the
 file's keyframes.
 
@@ -19,8 +19,8 @@ import pytest
 
 import codegen as cg
 from codegen import cli
-from codegen.analysis import mjcf_export
-from codegen.files import mjcf_settings
+from codegen.mjcf import exporter as mjcf_export
+from codegen.mjcf import settings as mjcf_settings
 from mjcf_reference import MujocoReduced
 
 DATA = Path(__file__).parent / "data"

@@ -17,7 +17,7 @@ import sympy as sp
 
 from codegen.derive import derivation as derivation_mod
 from codegen.derive.derivation import derive
-from codegen.emit.kernels import derivation
+from codegen.emit.kernels_planar import derivation
 from codegen.spec import mechanism
 from codegen.spec.mechanism import Options
 
@@ -43,7 +43,8 @@ def test_cached_per_digest_and_options():
 
 def test_generation_and_analyses_derive_once(monkeypatch):
     """Generating the RPDR, certifying it and mapping its singularities run the symbolic stages once."""
-    from codegen.analysis import gain_bounds, singularities
+    from codegen.certification import gain_bounds
+    from codegen.certification import singularities
     from codegen.emit.generate import sources
 
     calls = []
@@ -110,7 +111,7 @@ def test_certify_gradient_matches_a_joint_coordinate_derivation(lib):
     """certify's ∂g/∂q at the compiled σ's q' (joint coordinates), through the link-angle derivation and
     to_own, equals ∂g/∂q of the same mechanism derived in joint coordinates: the mapping is what the
     analysis needs, not a second derivation in its use."""
-    from codegen.analysis.gain_bounds import Model
+    from codegen.certification.gain_bounds import Model
     from codegen.derive.symbols import lambdify
 
     mech = mechanism.load("rpdr")

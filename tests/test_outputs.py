@@ -20,7 +20,7 @@ from pathlib import Path
 
 import pytest
 
-from codegen.files import outputs
+from codegen.files import destinations
 from codegen.spec.errors import SpecError, shown
 from helpers import ROOT, ccgen
 
@@ -75,7 +75,7 @@ def test_symlink_is_kept_and_its_target_written(tmp_path):
     target.write_text("old\n")
     link = tmp_path / "link.csv"
     link.symlink_to(Path("data") / "real.csv")            # relative, into another folder
-    outputs.write_file(link, "new\n")
+    destinations.write_file(link, "new\n")
     assert link.is_symlink() and os.readlink(link) == os.path.join("data", "real.csv")
     assert target.read_text() == "new\n"
     assert sorted(p.name for p in (tmp_path / "data").iterdir()) == ["real.csv"]     # no temporary left
@@ -85,7 +85,7 @@ def test_symlink_is_kept_and_its_target_written(tmp_path):
 def test_dangling_symlink_creates_its_target(tmp_path):
     link = tmp_path / "link.csv"
     link.symlink_to(tmp_path / "later.csv")
-    outputs.write_file(link, b"x")
+    destinations.write_file(link, b"x")
     assert link.is_symlink() and (tmp_path / "later.csv").read_bytes() == b"x"
 
 
@@ -95,7 +95,7 @@ def test_symlink_chain_to_a_fifo_is_written_in_place(tmp_path):
     (tmp_path / "a").symlink_to("pipe")
     (tmp_path / "b").symlink_to("a")
     reader = Reader(fifo)
-    outputs.write_file(tmp_path / "b", "through two links\n")
+    destinations.write_file(tmp_path / "b", "through two links\n")
     assert reader.join() == b"through two links\n"
     assert stat.S_ISFIFO(os.lstat(fifo).st_mode) and (tmp_path / "b").is_symlink()
 
@@ -104,7 +104,7 @@ def test_fifo_is_streamed_into_not_replaced(tmp_path):
     fifo = tmp_path / "pipe"
     os.mkfifo(fifo)
     reader = Reader(fifo)
-    with outputs.open_output(fifo) as f:
+    with destinations.open_output(fifo) as f:
         for k in range(1000):
             f.write(f"{k}\n")
     assert reader.join() == "".join(f"{k}\n" for k in range(1000)).encode()
@@ -116,7 +116,7 @@ def test_fifo_is_streamed_into_not_replaced(tmp_path):
 def test_character_device_is_written_not_replaced(tmp_path):
     null = _null_twin(tmp_path / "null")
     before = os.lstat(null)
-    outputs.write_file(null, "discarded\n")
+    destinations.write_file(null, "discarded\n")
     after = os.lstat(null)
     assert stat.S_ISCHR(after.st_mode) and after.st_rdev == before.st_rdev and after.st_ino == before.st_ino
     assert sorted(p.name for p in tmp_path.iterdir() if p.name != "build") == ["null"]
@@ -126,7 +126,7 @@ def test_character_device_is_written_not_replaced(tmp_path):
 def test_write_failure_on_a_device_is_one_spec_error_and_keeps_the_node(tmp_path):
     full = _null_twin(tmp_path / "full", minor=7)          # every write: ENOSPC
     with pytest.raises(SpecError, match="writing failed: No space left on device"):
-        outputs.write_file(full, b"x" * 100_000)
+        destinations.write_file(full, b"x" * 100_000)
     assert stat.S_ISCHR(os.lstat(full).st_mode)
 
 
@@ -136,7 +136,7 @@ def test_socket_is_refused_and_kept(tmp_path):
     try:
         s.bind(str(path))
         with pytest.raises(SpecError, match="is a socket"):
-            outputs.write_file(path, "x")
+            destinations.write_file(path, "x")
     finally:
         s.close()
     assert stat.S_ISSOCK(os.lstat(path).st_mode)
@@ -147,7 +147,7 @@ def test_block_device_is_refused_and_kept(tmp_path):
     path = tmp_path / "blk"
     os.mknod(path, stat.S_IFBLK | 0o600, os.makedev(7, 0))     # a loop-device node; never opened
     with pytest.raises(SpecError, match="is a block device"):
-        outputs.write_file(path, "x")
+        destinations.write_file(path, "x")
     assert stat.S_ISBLK(os.lstat(path).st_mode)
 
 
@@ -155,7 +155,7 @@ def test_failure_inside_the_stream_leaves_the_target_whole(tmp_path):
     target = tmp_path / "out.csv"
     target.write_text(PRECIOUS)
     with pytest.raises(RuntimeError):
-        with outputs.open_output(target) as f:
+        with destinations.open_output(target) as f:
             f.write("half")
             raise RuntimeError("stopped")
     assert target.read_text() == PRECIOUS
@@ -166,7 +166,7 @@ def test_replaced_file_keeps_its_permissions(tmp_path):
     target = tmp_path / "out.csv"
     target.write_text("old")
     os.chmod(target, 0o600)
-    outputs.write_file(target, "new")
+    destinations.write_file(target, "new")
     assert stat.S_IMODE(os.stat(target).st_mode) == 0o600 and target.read_text() == "new"
 
 
@@ -333,7 +333,7 @@ def test_two_outputs_to_one_null_device_are_allowed(tmp_path):
     if os.geteuid() != 0:
         pytest.skip("os.mknod needs root")
     null = _null_twin(tmp_path / "null")
-    dests = outputs.check_output([("--output", null), ("--plot", null)])
+    dests = destinations.check_output([("--output", null), ("--plot", null)])
     assert all(d.direct for d in dests)
 
 
@@ -341,12 +341,12 @@ def test_hard_link_counts_as_the_same_file(tmp_path):
     (tmp_path / "a.csv").write_text(PRECIOUS)
     os.link(tmp_path / "a.csv", tmp_path / "b.csv")
     with pytest.raises(SpecError, match="same file"):
-        outputs.check_output([("--output", tmp_path / "a.csv"), ("--plot", tmp_path / "b.csv")])
+        destinations.check_output([("--output", tmp_path / "a.csv"), ("--plot", tmp_path / "b.csv")])
 
 
 @pytest.mark.parametrize("name", ["fig.png", "fig.PDF", "fig.svg", "fig"])
 def test_known_image_formats_are_accepted(name):
-    assert outputs.image_format(name) in ("png", "pdf", "svg")
+    assert destinations.image_format(name) in ("png", "pdf", "svg")
 
 
 # ---- item 9: strict JSON everywhere ---------------------------------------------------------
@@ -362,7 +362,7 @@ def test_json_text_turns_non_finite_numbers_into_null_with_a_reason():
     import numpy as np
     obj = {"beta_upper": float("inf"), "beta_sampled": 2.5, "nested": {"x": float("nan")},
            "list": [1.0, float("-inf")], "array": np.array([np.inf, 1.0]), "scalar": np.float64("nan")}
-    text = outputs.json_text(obj, {"beta_upper": "singular configuration in the region"})
+    text = destinations.json_text(obj, {"beta_upper": "singular configuration in the region"})
     data = strict_loads(text)
     assert data["beta_upper"] is None and data["beta_upper_reason"] == "singular configuration in the region"
     assert data["beta_sampled"] == 2.5 and "beta_sampled_reason" not in data
@@ -435,4 +435,4 @@ def test_output_that_is_the_mechanism_file_is_refused(tmp_path):
 
 def test_nul_in_an_output_path_is_a_spec_error(tmp_path):
     with pytest.raises(SpecError, match="NUL"):
-        outputs.write_file(str(tmp_path / "a\0b.csv"), "x")
+        destinations.write_file(str(tmp_path / "a\0b.csv"), "x")

@@ -18,7 +18,7 @@ from codegen.runtime import compile as build_mod
 from codegen.spec import experiment
 from codegen.spec import mechanism
 from codegen.spec import rt_loop as contract
-from codegen.runtime import rtloop
+from codegen.runtime import rt_loop as rtloop
 
 pytestmark = pytest.mark.slow      # `make test-fast` leaves it out: builds and runs the real-time loop
 

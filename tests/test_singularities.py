@@ -40,7 +40,7 @@ def gap_gradient(q_rad: np.ndarray) -> np.ndarray:
 @pytest.fixture(scope="module")
 def result():
     from codegen.spec import mechanism
-    from codegen.analysis.singularities import analyse
+    from codegen.certification.singularities import analyse
     return analyse(mechanism.load("rpdr"))[0]
 
 
@@ -166,7 +166,7 @@ def test_compiled_c_agrees_at_the_type1_curve(result, lib):
 
 def test_unequal_links_give_type2_curves():
     from codegen.spec import mechanism
-    from codegen.analysis.singularities import analyse
+    from codegen.certification.singularities import analyse
 
     data = tomllib.loads((ROOT / "codegen" / "mechanisms" / "rpdr.toml").read_text())
     data["name"] = "rpdr_short4"

@@ -6,7 +6,7 @@ import math
 
 import pytest
 
-from codegen.analysis import sweep_certify
+from codegen.sweep import certify as sweep_certify
 from codegen.spec import sweep
 from codegen.spec.errors import SpecError
 from helpers import ROOT, ccgen

@@ -9,8 +9,8 @@ import pyarrow as pa
 import pyarrow.parquet as pq
 import pytest
 
-from codegen.analysis import sweep_run
-from codegen.analysis.sweep_run import run_sweep
+from codegen.sweep import engine as sweep_run
+from codegen.sweep.engine import run_sweep
 from codegen.spec.errors import SpecError
 from helpers import CCGEN, ROOT, ccgen
 

@@ -14,7 +14,7 @@ import numpy as np
 import pyarrow.parquet as pq
 import pytest
 
-from codegen.analysis.sweep_run import run_sweep
+from codegen.sweep.engine import run_sweep
 from helpers import ROOT, ccgen
 
 PAPER = ROOT / "experiments" / "paper.toml"
@@ -197,7 +197,7 @@ def test_existing_cluster_through_scheduler(cluster_run, dask_cluster, tmp_path)
 
 def test_unreachable_scheduler_is_bad_input(tmp_path, monkeypatch, capsys):
     from codegen import cli
-    from codegen.analysis import sweep_run
+    from codegen.sweep import engine as sweep_run
     monkeypatch.setattr(sweep_run, "CONNECT_TIMEOUT_S", 1)        # refused at once; 1 s keeps the test short
     monkeypatch.chdir(tmp_path)
     write_sweep(tmp_path)

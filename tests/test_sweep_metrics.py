@@ -7,7 +7,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from codegen.analysis.sweep_metrics import independent_kinds, metrics, report_scale, run_metrics
+from codegen.sweep.metrics import independent_kinds, metrics, report_scale, run_metrics
 from helpers import ccgen
 
 ROOT = Path(__file__).resolve().parent.parent

@@ -10,7 +10,7 @@ import pyarrow.parquet as pq
 import pytest
 
 from codegen import cli
-from codegen.analysis import sweep_plot
+from codegen.sweep import plot as sweep_plot
 from codegen.spec.errors import SpecError
 
 KP, KV, SAMPLES = (5.0, 10.0, 20.0), (0.3, 0.65), 4
@@ -178,7 +178,7 @@ def test_cli_refuses_bad_files(tmp_path, capsys):
 
 
 def test_report_section_table_and_maps(tmp_path):
-    from codegen.analysis import report
+    from codegen.figures import report
     table = [dict(r, beta=5.7 if r["sample"] % 2 else 11.4, certified=r["controller.kp[1]"] > 10.0) for r in rows()]
     path = tmp_path / "r.parquet"
     pq.write_table(pa.Table.from_pylist(table), path)

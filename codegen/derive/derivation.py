@@ -16,13 +16,13 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from codegen.derive.dynamics import FreeDynamics, free_dynamics
-from codegen.derive.kinematics import Kinematics, kinematics
-from codegen.derive.reduce import Reduced, reduce
-from codegen.derive.sigma import Sigma, closed_form_possible, parameterization
-from codegen.derive.dynamics3d import free_dynamics3d
-from codegen.derive.kinematics3d import kinematics3d
-from codegen.derive.spatial_sigma import spatial_parameterization
+from codegen.derive.dynamics_planar import FreeDynamics, free_dynamics
+from codegen.derive.kinematics_planar import Kinematics, kinematics
+from codegen.derive.reduce_planar import Reduced, reduce
+from codegen.derive.sigma_planar import Sigma, closed_form_possible, parameterization
+from codegen.derive.dynamics_spatial import free_dynamics3d
+from codegen.derive.kinematics_spatial import kinematics3d
+from codegen.derive.sigma_spatial import spatial_parameterization
 from codegen.spec.mechanism import Mechanism, Options, digest
 
 CACHE_SIZE = 16     # derivations kept per process (one takes 0.2 s to several seconds; each holds its SymPy trees)

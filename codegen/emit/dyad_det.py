@@ -23,8 +23,8 @@ import casadi as ca
 import numpy as np
 import sympy as sp
 
-from codegen.derive.reduce import Reduced
-from codegen.derive.sigma import Sigma, def_name
+from codegen.derive.reduce_planar import Reduced
+from codegen.derive.sigma_planar import Sigma, def_name
 from codegen.emit.linalg import row_major, spd_solve
 from codegen.emit.to_casadi import Translator
 

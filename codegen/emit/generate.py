@@ -6,11 +6,11 @@ from collections.abc import Callable
 from pathlib import Path
 
 from codegen.emit.casadi_c import emit_casadi
-from codegen.emit.kernels import derivation, kernels, with_plant_kernel
+from codegen.emit.kernels_planar import derivation, kernels, with_plant_kernel
 from codegen.emit.render import render, with_preamble, write_tree
 from codegen.emit.template_context import context
 from codegen.files.manifest import MANIFEST, manifest
-from codegen.files.outputs import check_folder
+from codegen.files.destinations import check_folder
 from codegen.spec.mechanism import Mechanism, Options
 
 

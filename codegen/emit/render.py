@@ -11,13 +11,13 @@ from typing import Any
 import jinja2
 
 from codegen.files.locks import folder_lock
-from codegen.files.outputs import write_file, writing_into  # noqa: F401  (write_file: the one writer of single files, re-exported for its callers)
+from codegen.files.destinations import write_file, writing_into  # noqa: F401  (write_file: the one writer of single files, re-exported for its callers)
 from codegen.files.resources import templates
 from codegen.spec import rt_loop
 
 # template -> output name, with {name} the mechanism's name and {sigma} the context's "sigma_path" (closed or
 # newton): the algorithms of the two paths of sigma live in their own templates, so none branches on the path.
-OUTPUTS = (
+TEMPLATE_FILES = (
     ("model.h.j2", "{name}.h"),
     ("model_{sigma}.c.j2", "{name}_model.c"),
     ("controller_{sigma}.c.j2", "{name}_controller.c"),
@@ -43,7 +43,7 @@ def render(ctx: dict[str, Any]) -> dict[str, str]:
     """Every template rendered with `ctx`, as {file name: text}; the path of sigma picks each file's template."""
     env = environment()
     return {out.format(name=ctx["name"]): env.get_template(tpl.format(sigma=ctx["sigma_path"])).render(ctx)
-            for tpl, out in OUTPUTS}
+            for tpl, out in TEMPLATE_FILES}
 
 
 def with_preamble(preamble: str, files: dict[str, str]) -> dict[str, str]:

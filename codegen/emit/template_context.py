@@ -6,7 +6,7 @@ from typing import Any
 
 from codegen import __version__
 from codegen.emit import layouts
-from codegen.emit.kernels import Registry
+from codegen.emit.kernels_planar import Registry
 from codegen.spec.errors import SpecError
 from codegen.spec import plant_params, rt_loop
 from codegen.spec.contract import (BATCHES, BINDING_API, COLD_BUDGET_STEPS, CONTINUATION_STEP_MAX,
@@ -16,7 +16,7 @@ from codegen.spec.contract import (BATCHES, BINDING_API, COLD_BUDGET_STEPS, CONT
                                    STATUSES, VELOCITY_MODES, WARM_BUDGET_STEPS, comment_text)
 from codegen.spec.mechanism import Mechanism, Options, build_digest
 from codegen.derive.scale import length_scale
-from codegen.derive.sigma import Sigma
+from codegen.derive.sigma_planar import Sigma
 
 
 
@@ -193,7 +193,7 @@ def continuation(mech: Mechanism, suffix: str = "") -> dict[str, Any]:
     the mechanism's size L, derive/scale.length_scale, for a prismatic one), the cold and warm paths' steps and budgets, and the sign
     relating det psi_q' to det phi_p (the planar path's LU gives the latter). `suffix` ends every real
     literal ("f" in a float build)."""
-    from codegen.derive.spatial_sigma import det_psi_sign
+    from codegen.derive.sigma_spatial import det_psi_sign
 
     def lit(x: float) -> str:
         return _literal(x) + suffix

@@ -11,7 +11,7 @@ import json
 from pathlib import Path
 
 from codegen import __version__
-from codegen.files.outputs import json_text
+from codegen.files.destinations import json_text
 from codegen.spec.mechanism import Mechanism, Options, build_digest, digest
 
 MANIFEST = "manifest.json"

@@ -10,7 +10,7 @@ import tempfile
 from collections.abc import Sequence
 from pathlib import Path
 
-from codegen.files.outputs import writing_into
+from codegen.files.destinations import writing_into
 from codegen.spec.errors import BuildError
 
 # how to build into another folder, for the message of one that cannot take the build

@@ -71,7 +71,7 @@ def check_space(path: Path, n_samples: int, n: int, rate_hz: float) -> None:
     typical rows are about 0.7 of it. The previous output is not counted as
     free: it stays until the new one is complete.
     """
-    from codegen.files.outputs import destination
+    from codegen.files.destinations import destination
     if destination(path, "--output").direct:
         return          # a FIFO or a character device (/dev/null) is written directly: no folder fills up
     need = row_bytes_bound(n) * n_samples + len(header_line(n))
@@ -94,7 +94,7 @@ def write_streamed(path: Path, head: str, blocks: Iterable[str], what: str = "--
     interruption leaves the previous file whole; a symlink's target is written
     that way, and a FIFO or character device directly. Errors are SpecErrors.
     """
-    from codegen.files.outputs import open_output
+    from codegen.files.destinations import open_output
     written = 0
     with open_output(path, what) as f:
         written += f.write(head)

@@ -269,7 +269,7 @@ def load(spec: str) -> Mechanism:
     """Load and validate a mechanism: a built-in name or a path to a TOML file (kept as `path`).
 
     A file with `dimension = 3` gives a spatial.SpatialMechanism (same common fields and
-    properties; derived by derive/kinematics3d.py and dynamics3d.py).
+    properties; derived by derive/kinematics_spatial.py and dynamics3d.py).
     """
     path = resolve(spec)
     return dataclasses.replace(parse(read_toml(path), path.name), path=path.absolute())
@@ -422,7 +422,7 @@ def parse(data: dict[str, Any], where: str) -> Mechanism:
     if isinstance(dimension, bool) or dimension not in (2, 3) or not isinstance(dimension, int):
         raise SpecError(f"{where}: dimension: expected 2 (planar, the default) or 3 (spatial), got {dimension!r}")
     if dimension == 3:
-        from codegen.spec import spatial        # spatial imports this module's helpers
+        from codegen.spec import mechanism_spatial as spatial        # spatial imports this module's helpers
         return spatial.parse(top)
     if isinstance(data.get("gravity"), list) and len(data["gravity"]) == 3:
         raise SpecError(f"{where}: gravity: a 3-vector in a planar file; write `dimension = 3` at the top "
@@ -488,3 +488,9 @@ def check_structure(mech: Any, n_equations: int, extra_names: tuple[str, ...] = 
     if n - len(mech.independent) != n_equations:
         raise SpecError(f"{where}: {n} coordinates and {n_equations} loop equations leave {n - n_equations} "
                         f"degrees of freedom, but {len(mech.independent)} independent coordinates are chosen")
+
+
+def prismatic_joints(mech: Any) -> tuple[int, ...]:
+    """The 1-based independent coordinates of `mech` that are prismatic (drawn in m, not deg)."""
+    return tuple(i + 1 for i, c in enumerate(mech.independent)
+                 if mech.coordinate_kinds[mech.coordinates.index(c)] == "prismatic")

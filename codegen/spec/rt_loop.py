@@ -1,6 +1,6 @@
 """rt_loop.py - the rt-loop program's contract: its file names, the keys of its config file, and its limits.
 
-The program `<m>_rt_loop` stands in for the dSPACE board (see runtime/rtloop.py).
+The program `<m>_rt_loop` stands in for the dSPACE board (see runtime/rt_loop.py).
 It reads the experiment from a plain text file, one `key v1 v2 ...` a line, that
 runtime.rtloop.export_config writes from an experiment TOML; `KEYS` below is the
 one list both the exporter and the program's parser (templates/rt_loop.c.j2,

@@ -1,0 +1,162 @@
+"""dynamics_planar.py - Lagrange for the free system: D' from the links' Jacobians, C' (Christoffel), g' from the potential."""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import dataclasses
+
+import sympy as sp
+
+from codegen.derive.kinematics_planar import Kinematics, dot_terms, jacobian_terms, param, trig_sum
+from codegen.spec.mechanism import PointRef
+from codegen.derive.symbols import internal_name
+
+
+@dataclass(frozen=True)
+class FreeDynamics:
+    """D'(q') q̈' + C'(q', q̇') q̇' + g'(q') = τ' for the cut-open mechanism (SI units)."""
+
+    kin: Kinematics
+    T: sp.Expr          # kinetic energy ½ q̇'ᵀD'q̇', J
+    V: sp.Expr          # potential energy, J (zero on the base line)
+    D: sp.Matrix        # D' (n' x n'), kg m^2
+    C: sp.Matrix        # C' (n' x n'), Christoffel form
+    g: sp.Matrix        # g' = dV/dq' (n' x 1), N m
+    # With run-time inertia (free_dynamics(kin, runtime_inertia=True)): the inertial parameters as
+    # symbols never folded, in the order of the C's theta vector (inertial_theta); else empty
+    theta: tuple[sp.Symbol, ...] = ()
+
+
+# The centre of mass of a plant with run-time parameters: a point of symbols, under a name no file can give
+RUNTIME_COM = "@com"
+
+
+def inertial_theta(mech, runtime_com: bool = True) -> tuple[list[tuple[str, ...]], int]:
+    """The names of theta's entries (internal_name parts) in order, and the entries per link.
+
+    Per link: m, the com (x, y[, z]) in the link frame, the inertia about it ((zz) planar;
+    xx, yy, zz, xy, xz, yz spatial); then per joint its motor inertia (Im).
+    """
+    spatial = getattr(mech, "dimension", 2) == 3
+    axes = "xyz" if spatial else "xy"
+    inertia = ("xx", "yy", "zz", "xy", "xz", "yz") if spatial else ("zz",)
+    names: list[tuple[str, ...]] = []
+    for link in mech.links:
+        names += [("m", link.name)] + [("c", link.name, a) for a in axes] + [("I", link.name, e) for e in inertia]
+    names += [("Im", j.name) for j in mech.joints]
+    return names, 1 + len(axes) + len(inertia)
+
+
+def theta_symbols(mech) -> tuple[sp.Symbol, ...]:
+    """theta's symbols (see inertial_theta), real."""
+    return tuple(sp.Symbol(internal_name(*parts), real=True) for parts in inertial_theta(mech)[0])
+
+
+Parts = dict[sp.Expr, tuple[sp.Expr, sp.Expr]]    # {δ: (c, s)}: the value Σ c cos δ + s sin δ
+
+
+def mass_matrix_parts(kin: Kinematics, masses: dict[str, sp.Expr],
+                      inertias: dict[str, sp.Expr], com_point: str = "com") -> dict[tuple[int, int], Parts]:
+    """D'_ij (i ≤ j) = Σ m J_v,iᵀJ_v,j + I J_ω,i J_ω,j over the links' centres of mass, kg m², as Parts.
+
+    Each column of J_v is a sum of rotated vectors R(θ) v (kinematics.jacobian_terms), and
+    each inner product of two columns is Σ c cos δ + s sin δ over angle differences δ
+    (kinematics.dot_terms). An entry collects every link's terms by δ, so each cos δ and
+    sin δ appears once, with one coefficient of parameters: as short as the simplified
+    entry, with no simplification, and polynomial in the chain lengths. Motors not included.
+    """
+    mech, q = kin.mechanism, kin.q
+    n = len(q)
+    entries: dict[tuple[int, int], dict[sp.Expr, tuple[list[sp.Expr], list[sp.Expr]]]] = {}
+    zero = sp.Integer(0)
+    for link in mech.links:
+        m, inertia = masses[link.name], inertias[link.name]
+        com = kin.point_terms(PointRef(link.name, com_point))
+        cols = [jacobian_terms(com, x) for x in q]
+        omega = [kin.poses[link.name].theta.diff(x) for x in q]
+        for i in range(n):
+            for j in range(i, n):
+                acc = entries.setdefault((i, j), {})
+                if omega[i] * omega[j] != 0:
+                    acc.setdefault(zero, ([], []))[0].append(inertia * omega[i] * omega[j])
+                if not (cols[i] and cols[j]):
+                    continue
+                for delta, (c, s) in dot_terms(cols[i], cols[j]).items():
+                    slot = acc.setdefault(delta, ([], []))
+                    slot[0].extend(m * t for t in sp.Add.make_args(sp.expand(c)))
+                    slot[1].extend(m * t for t in sp.Add.make_args(sp.expand(s)))
+    return {ij: {d: (sp.Add(*c), sp.Add(*s)) for d, (c, s) in parts.items()} for ij, parts in entries.items()}
+
+
+def parts_diff(parts: Parts, x: sp.Symbol) -> sp.Expr:
+    """∂/∂x of Σ c cos δ + s sin δ, term by term."""
+    out = []
+    for d, (c, s) in parts.items():
+        dd = d.diff(x)
+        if dd != 0:
+            out += [-dd * c * sp.sin(d), dd * s * sp.cos(d)]
+        if x in c.free_symbols:
+            out.append(c.diff(x) * sp.cos(d))
+        if x in s.free_symbols:
+            out.append(s.diff(x) * sp.sin(d))
+    return sp.Add(*out)
+
+
+def christoffel(dD: list[sp.Matrix], qd: sp.Matrix) -> sp.Matrix:
+    """C'_kj = Σ_i ½(∂D'_kj/∂q_i + ∂D'_ki/∂q_j − ∂D'_ij/∂q_k) q̇_i, with Ḋ' − 2C' skew; dD[k] = ∂D'/∂q_k."""
+    n = len(qd)
+    C = sp.zeros(n, n)
+    for k in range(n):
+        for j in range(n):
+            C[k, j] = sp.Add(*[(dD[i][k, j] + dD[j][k, i] - dD[k][i, j]) / 2 * qd[i] for i in range(n)])
+    return C
+
+
+def free_dynamics(kin: Kinematics, runtime_inertia: bool = False) -> FreeDynamics:
+    """D' from the links' Jacobians (mass_matrix_parts), C' by Christoffel symbols, g' = ∂V/∂q'.
+
+    `runtime_inertia`: every link's mass, com and inertia and every motor inertia is a
+    symbol of FreeDynamics.theta (none folded, none in kin.params), for a plant whose
+    inertial parameters are set at run time; the geometry is the file's either way.
+    """
+    mech, q, qd = kin.mechanism, kin.q, kin.qdot
+    p = kin.params
+    gvec = sp.Matrix([param(p, internal_name("g", "x"), mech.gravity[0]),
+                      param(p, internal_name("g", "y"), mech.gravity[1])])
+    theta = theta_symbols(mech) if runtime_inertia else ()
+    com_point = "com"
+    if runtime_inertia:
+        per = inertial_theta(mech)[1]
+        masses = {link.name: theta[per * i] for i, link in enumerate(mech.links)}
+        inertias = {link.name: theta[per * i + 3] for i, link in enumerate(mech.links)}
+        local = dict(kin.locals)
+        for i, link in enumerate(mech.links):
+            local[(link.name, RUNTIME_COM)] = sp.Matrix(theta[per * i + 1:per * i + 3])
+        kin = dataclasses.replace(kin, locals=local)
+        com_point = RUNTIME_COM
+    else:
+        masses = {link.name: param(p, internal_name("m", link.name), link.mass) for link in mech.links}
+        inertias = {link.name: param(p, internal_name("I", link.name), link.inertia) for link in mech.links}
+    parts = mass_matrix_parts(kin, masses, inertias, com_point)
+    n = len(q)
+    D = sp.zeros(n, n)
+    dD = [sp.zeros(n, n) for _ in range(n)]
+    for (i, j), entry in parts.items():
+        D[i, j] = D[j, i] = trig_sum(entry)
+        for k in range(n):
+            dD[k][i, j] = dD[k][j, i] = parts_diff(entry, q[k])
+    V = sp.Integer(0)
+    for link in mech.links:
+        V -= masses[link.name] * (gvec.T * kin.point(PointRef(link.name, com_point)))[0]
+    joint = kin.joint if kin.joint is not None else q     # the joints' own coordinates in q'
+    for i, j in enumerate(mech.joints):
+        if j.motor_inertia or runtime_inertia:
+            rate = sp.Matrix([joint[i]]).jacobian(q)       # the joint's own rate, per q̇' (constant)
+            assert not rate.free_symbols, "a joint coordinate is linear in q'"
+            im = theta[len(theta) - len(mech.joints) + i] if runtime_inertia else param(
+                p, internal_name("Im", j.name), j.motor_inertia)
+            D += im * rate.T * rate
+    C = christoffel(dD, qd)
+    g = sp.Matrix([sp.diff(V, q[i]) for i in range(len(q))])
+    T = (qd.T * D * qd)[0] / 2
+    return FreeDynamics(kin, T, V, D, C, g, theta)

@@ -1,0 +1,81 @@
+"""sigma_spatial.py - σ of a spatial mechanism: Newton data (the reference checked closed, det ψ_q''s sign there), or the closed form."""
+from __future__ import annotations
+
+import dataclasses
+import math
+
+import numpy as np
+import sympy as sp
+
+from codegen.derive.dynamics_spatial import FreeDynamics3D
+from codegen.derive.scale import length_scale
+from codegen.derive.sigma_planar import ASSEMBLY_MODES, Sigma
+from codegen.derive.sigma_spatial_closed import closed_parameterization, closed_qp
+from codegen.derive.symbols import evaluate, permutation_sign
+from codegen.spec.errors import SpecError
+
+# The reference configuration must close its loops to within this many metres per metre of the
+# mechanism's size (scale.length_scale, the largest link dimension or joint distance): it is data typed to ~15 digits, and a looser reference would start every cold
+# Newton solve (and the branch it picks) from an open mechanism.
+REFERENCE_RTOL = 1e-9
+
+
+def det_psi_sign(mech) -> int:
+    """det ψ_q' = this · det φ_p, with ψ_q' = [φ_q'; selection of q] (columns permuted to (passive, q))."""
+    names = list(mech.coordinates)
+    order = [names.index(c) for c in mech.passive] + [names.index(c) for c in mech.independent]
+    return permutation_sign(order)
+
+
+def _det_psi(free: FreeDynamics3D, qp: list[float]) -> float:
+    """det ψ_q' at q' (floats; generation-time checks only)."""
+    kin = free.kin
+    mech = kin.mechanism
+    env = evaluate(free.defs, {**{s: float(v) for s, v in zip(kin.q, qp)}, **kin.params})
+    names = list(mech.coordinates)
+    passive = [names.index(c) for c in mech.passive]
+    Jp = np.array([[float(free.phi_q[r, c].xreplace(env)) for c in passive] for r in range(free.phi_q.rows)])
+    return det_psi_sign(mech) * float(np.linalg.det(Jp)) if passive else 1.0
+
+
+def spatial_parameterization(free: FreeDynamics3D, assembly: str = "default") -> Sigma:
+    """σ: in closed form where spatial_closed applies, else the Newton data (the assembly reference, checked
+    to close, the sign of det ψ_q' there, the wraps). `assembly` "mirror" takes the closed form's other root."""
+    kin = free.kin
+    mech = kin.mechanism
+    if assembly not in ASSEMBLY_MODES:
+        raise SpecError(f"assembly mode: expected one of {', '.join(ASSEMBLY_MODES)}, got {assembly!r}")
+    ref = mech.assembly.reference
+    if ref is None or len(ref) != len(kin.q):
+        raise SpecError(f"{mech.source}: [assembly] reference: a spatial mechanism needs a reference configuration "
+                        f"q' of {len(kin.q)} values (one per coordinate: {', '.join(mech.coordinates)})")
+    env = {s: float(v) for s, v in zip(kin.q, ref)}
+    env.update(kin.params)
+    env = evaluate(free.defs, env)
+    phi = np.array([float(e.xreplace(env)) for e in free.phi])
+    size = length_scale(mech)       # m: the residual is a length, so the tolerance scales with the mechanism
+    if phi.size and not (np.abs(phi).max() <= REFERENCE_RTOL * size):
+        worst = int(np.argmax(np.abs(phi)))
+        raise SpecError(f"{mech.source}: [assembly] reference does not close the loops: loop residual row "
+                        f"{worst} is {phi[worst]:.3g} m (at most {REFERENCE_RTOL * size:.1g} m)")
+    names = list(mech.coordinates)
+    det = _det_psi(free, list(ref))
+    if not (abs(det) > 0.0 and math.isfinite(det)):
+        raise SpecError(f"{mech.source}: [assembly] reference is a singular configuration (det phi_p = {det:.3g})")
+    q = sp.Matrix([kin.q[names.index(c)] for c in mech.independent])
+    wraps = tuple(k == "revolute" for k in mech.coordinate_kinds)
+    newton = Sigma("newton", q, 1 if det > 0 else -1, wraps, reference=tuple(float(x) for x in ref))
+    # a translating platform on three universal-joint legs (the Delta): the three-sphere closed form
+    mirror = assembly == "mirror"
+    closed = closed_parameterization(free, newton, mirror)
+    if closed is None:
+        if mirror:
+            raise SpecError(f"{mech.source}: the mirror mode needs a closed-form sigma; give another reference "
+                            "configuration for the other branch")
+        return newton
+    if mirror:
+        det = _det_psi(free, closed_qp(free, closed, [ref[names.index(c)] for c in mech.independent]))
+        if not (abs(det) > 0.0 and math.isfinite(det)):
+            raise SpecError(f"{mech.source}: the mirror of [assembly] reference is singular (det psi_q' = {det:.3g})")
+        closed = dataclasses.replace(closed, det_sign=1 if det > 0 else -1)
+    return closed

@@ -1,0 +1,208 @@
+"""kernels_spatial.py - the kernels of a spatial mechanism: the Newton path's registry, with ρ and ρ̇ solved numerically.
+
+The same kernels, with the same inputs and outputs, as a planar mechanism whose σ is a
+Newton solve (kernels.register), so the same templates emit its C. What differs is the
+reduced model: φ_p is 9 x 9 for the Delta and 15 x 15 for Stewart, so instead of an
+adjugate the kernels factor it once per call (a Householder QR, unrolled) and solve
+
+    φ_p ρ_p = −φ_q           ρ = [I; ρ_p] in (q, passive) rows, q̇' = ρ q̇,
+    φ_p ρ̇_p = −φ̇_q' ρ        ρ̇ = [0; ρ̇_p],
+
+then D = ρᵀD'ρ, C = ρᵀC'ρ + ρᵀD'ρ̇ (so Ḋ − 2C is skew with Ḋ' − 2C'), g = ρᵀg'.
+det ψ_q' = sign · det φ_p comes from the same factorization.
+"""
+from __future__ import annotations
+
+import casadi as ca
+import sympy as sp
+
+from codegen.derive.derivation import Derivation
+from codegen.derive.kinematics_spatial import output_exprs
+from codegen.derive.sigma_spatial_closed import platform_legs
+from codegen.derive.sigma_spatial import det_psi_sign
+from codegen.derive.symbols import permutation_sign
+from codegen.emit.linalg import HouseholderQR, LegPlatformSolve, row_major, sparse_order, spd_solve
+from codegen.emit.to_casadi import Translator
+
+
+def _matrix(t: Translator, M: sp.Matrix) -> ca.SX:
+    """M (SymPy, any shape) as an SX matrix of the same shape."""
+    if M.rows == 0 or M.cols == 0:
+        return ca.SX(M.rows, M.cols)
+    return ca.reshape(t.matrix(list(M)), M.cols, M.rows).T
+
+
+def register_spatial(der: Derivation):
+    """The registry of a spatial derivation: the closed path's kernels (as kernels.register's) where σ has a
+    closed form, else pose, newton_step, model, coriolis, gravity, potential, dynamics (and outputs)."""
+    from codegen.emit.kernels_planar import Kernel, Registry, runtime_spec     # kernels imports this module at its top
+
+    free, kin, mech = der.free, der.kin, der.mech
+    names = list(mech.coordinates)
+    indep = [names.index(c) for c in mech.independent]
+    passive = [names.index(c) for c in mech.passive]
+    n, n_full = len(indep), len(names)
+    revolute = [k == "revolute" for k in mech.coordinate_kinds]
+    prefix = f"{mech.name}_k_"
+    qp = ca.SX.sym("qp", n_full)
+    cs = ca.SX.sym("cs", 2 * n_full)
+    qd = ca.SX.sym("qdot", n)
+    tau = ca.SX.sym("tau", n)
+    defs = free.defs + free.rate_defs
+    theta = ca.SX.sym("theta", len(free.theta))
+
+    def translator(trig: bool) -> Translator:
+        pairs = {s: (cs[2 * i], cs[2 * i + 1]) for i, s in enumerate(kin.q) if revolute[i]} if trig else None
+        inputs = {s: qp[i] for i, s in enumerate(kin.q)}
+        inputs.update({s: theta[i] for i, s in enumerate(free.theta)})
+        return Translator(inputs, kin.params, defs, pairs)
+
+    sign = det_psi_sign(mech)
+    # the order of φ_p's rows and columns that keeps its QR sparse (linalg.sparse_order), and its sign
+    pattern = [[free.phi_q[r, c] != 0 for c in passive] for r in range(free.phi_q.rows)]
+    row_order, col_order = sparse_order(pattern)
+    order_sign = permutation_sign(row_order) * permutation_sign(col_order)
+    place = [col_order.index(k) for k in range(len(passive))]     # unknown k is entry place[k] of the solve
+
+    class Loops:
+        """φ_p factored once by Householder QR in the sparse order: solve(B) gives X with φ_p X = B; det is det φ_p."""
+
+        def __init__(self, Jp: ca.SX) -> None:
+            self.qr = HouseholderQR(Jp[row_order, col_order])
+            self.det = order_sign * self.qr.det
+
+        def solve(self, B: ca.SX) -> ca.SX:
+            return self.qr.solve(B[row_order, :])[place, :]
+
+    def reduced(t: Translator, blocks=None):
+        """ρ, q̇' = ρ q̇, ρ̇, det ψ_q', and the reduced D, C, C q̇, g; binds q̇' in t.
+
+        φ_p is factored by Householder QR in the sparse order, or with `blocks` (a platform on three legs)
+        solved by them."""
+        Jq = _matrix(t, free.phi_q)
+        Jp = Jq[:, passive]
+        qr = Loops(Jp) if blocks is None else LegPlatformSolve(Jp, *blocks)
+        rho_p = qr.solve(-Jq[:, indep])
+        rho = ca.SX(n_full, n)
+        for r, i in enumerate(indep):
+            rho[i, r] = 1
+        for r, i in enumerate(passive):
+            rho[i, :] = rho_p[r, :]
+        qdp = ca.mtimes(rho, qd)
+        for i, s in enumerate(kin.qdot):
+            t.memo[s] = qdp[i]
+        rho_dot_p = qr.solve(-ca.mtimes(_matrix(t, free.phi_q_dot), rho))
+        rho_dot = ca.SX(n_full, n)
+        for r, i in enumerate(passive):
+            rho_dot[i, :] = rho_dot_p[r, :]
+        Dp = _matrix(t, free.D)
+        D = ca.mtimes([rho.T, Dp, rho])
+        C = ca.mtimes([rho.T, _matrix(t, free.C), rho]) + ca.mtimes([rho.T, Dp, rho_dot])
+        g = ca.mtimes(rho.T, _matrix(t, free.g))
+        # C q̇ = ρᵀ (C' q̇' + D' ρ̇ q̇), ρ̇_p q̇ = φ_p⁻¹ (−φ̇_q' q̇'): one right side, not C's n columns
+        rho_dot_qd = ca.SX(n_full, 1)
+        rho_dot_qd[passive, 0] = qr.solve(-t.matrix(free.phi_bias))
+        Cqd = ca.mtimes(rho.T, t.matrix(free.Cqd) + ca.mtimes(Dp, rho_dot_qd))
+        return D, C, Cqd, g, sign * qr.det
+
+    t_model = translator(trig=True)
+    D, C, Cqd, g, det = reduced(t_model, _blocks(free, passive) if der.sig.kind == "closed" else None)
+    qdd, pivots = spd_solve(D, tau - Cqd - g)
+    poses = t_model.matrix(output_exprs(kin)) if mech.outputs else ca.SX(0, 1)
+    tail = [
+        ("coriolis", "C(q, qdot) (row-major), with Ddot - 2C skew",
+         [("qp", qp), ("cs", cs), ("qdot", qd)], [("C", row_major(C))]),
+        ("potential", "V(q'), J, zero at z = 0",
+         [("qp", qp), ("cs", cs)], [("V", t_model(free.V))]),
+    ]
+    if mech.outputs:
+        tail.append(("outputs", "the world positions of the outputs' points and links (m) and each link's rotation "
+                     "matrix (row-major), in the order of the output columns",
+                     [("qp", qp), ("cs", cs)], [("out", poses)]))
+    g0 = ca.substitute(g, qd, ca.DM.zeros(n))
+    if der.sig.kind == "closed":
+        specs, model_angles = _closed_specs(der, revolute, qp, cs, qd, tau, t_model, tail,
+                                            [row_major(D), Cqd, g0, qdd, pivots, det],
+                                            ca.vertcat(row_major(D), Cqd, g, det, row_major(C), t_model(free.V),
+                                                       poses))
+    else:
+        model_angles = True
+        units = [(ca.cos(qp[i]), ca.sin(qp[i])) if revolute[i] else (ca.SX(0), ca.SX(0)) for i in range(n_full)]
+        t_step = translator(trig=False)
+        phi_step = t_step.matrix(free.phi)
+        step = Loops(_matrix(t_step, free.phi_q)[:, passive])
+        specs = [
+            ("pose", "(cos, sin) of every angle of q' (zero for a prismatic coordinate)",
+             [("qp", qp)], [("cs", ca.vertcat(*[x for pair in units for x in pair]))]),
+            ("newton_step", "phi(q'), the Newton step dx solving phi_p dx = -phi, and det psi_q'",
+             [("qp", qp)], [("phi", phi_step), ("dx", step.solve(-phi_step)), ("det", sign * step.det)]),
+            ("model", "D (row-major), C(q, qdot) qdot, g and det psi_q' at q'",
+             [("qp", qp), ("cs", cs), ("qdot", qd)], [("D", row_major(D)), ("Cqdot", Cqd), ("g", g), ("det", det)]),
+            tail[0],
+            ("gravity", "g(q) and det psi_q' at q'",
+             [("qp", qp), ("cs", cs)], [("g", g0), ("det", det)]),
+            tail[1],
+            ("dynamics", "qddot solving D qddot = tau - C qdot - g, det psi_q', and the LDL^T pivots over D's "
+             "diagonal", [("qp", qp), ("cs", cs), ("qdot", qd), ("tau", tau)],
+             [("qddot", qdd), ("det", det), ("pivots", pivots)]),
+        ] + tail[2:]
+    if free.theta:      # run-time inertia: the plant's kernel only (kernels.register says the same)
+        specs = runtime_spec(specs, theta, "sigma_dynamics" if der.sig.kind == "closed" else "dynamics")
+    kernels = []
+    for name, doc, ins, outs in specs:
+        fn = ca.Function(prefix + name, [x for _, x in ins], [y for _, y in outs],
+                         [a for a, _ in ins], [b for b, _ in outs], {"cse": True})
+        if fn.has_free():
+            raise AssertionError(f"kernel {name}: free variables {fn.get_free()}")
+        kernels.append(Kernel(name, doc, fn, tuple((a, x.numel()) for a, x in ins),
+                              tuple((b, y.numel()) for b, y in outs)))
+    return Registry(mech.name, n, n_full, len(mech.loops), tuple(kernels), poses.numel(), model_angles=model_angles,
+                    n_theta=theta.numel())
+
+
+# What the three-sphere closed form's reach and margin are (spatial_closed)
+SPHERE_CLOSURE = ("per loop the reach |d|^2 gamma_i^2 (the sphere centres span a plane and universal joint i reaches "
+                  "its forearm) and the margin L_1^2 - |x_0|^2 (they close iff reach > 0 and margin >= 0)")
+
+
+def _closed_specs(der: Derivation, revolute, qp, cs, qd, tau, t_model: Translator, tail: list, model: list,
+                  model_outputs: ca.SX):
+    """The closed path's specs (as kernels.register's for a planar closed σ): sigma, residual, `tail`
+    (coriolis, potential, outputs), then σ fused with the model; and whether a model kernel reads an angle."""
+    from codegen.emit.kernels_planar import closed_sigma, fused_specs, sigma_spec
+    free, kin, mech, sig = der.free, der.kin, der.mech, der.sig
+    names = list(mech.coordinates)
+    n_full = len(names)
+    passive = [names.index(c) for c in mech.passive]
+    cl = closed_sigma(sig, list(kin.q), revolute, kin.params, (sig.rule[0],) if sig.rule is not None else ())
+    zero = (ca.SX(0), ca.SX(0))
+    cs_units = ca.vertcat(*[x for i in range(n_full) for x in (cl.units[i] if revolute[i] else zero)])
+    # joint coordinates: each dependent joint's own (cos, sin) is its coordinate's
+    rc = ca.vertcat(*[x for i in range(n_full) for x in (cl.units[i] if revolute[i] and i in passive else zero)])
+    model_angles = any(ca.depends_on(model_outputs, qp[i]) for i in passive if revolute[i])
+    into = ca.vertcat(*cl.qp_full) if model_angles else cl.qp_out
+    D, Cqd, g, qdd, pivots, det = ca.substitute(model, [qp, cs], [into, cs_units])
+    # The assembly rule (spatial_closed: the platform and the sphere centres' normal on the reference's
+    # vertical side), in σ's terms; without one, det psi_q''s sign at the reference
+    side = sig.rule[1] * cl.extra[0] if sig.rule is not None else sig.det_sign * det
+    Jp = _matrix(t_model, free.phi_q)[:, passive]
+    specs = [sigma_spec(cl, cs_units, rc, det, side, SPHERE_CLOSURE),
+             ("residual", "phi(q') and its Jacobian in the dependent coordinates (row-major)",
+              [("qp", qp), ("cs", cs)], [("phi", t_model.matrix(free.phi)), ("J", row_major(Jp))])]
+    specs += tail
+    return specs + fused_specs(cl, rc, det, side, qd, tau, (D, Cqd, g, qdd, pivots)), model_angles
+
+
+def _blocks(free, passive: list[int]):
+    """(legs, platform) as columns of φ_p for LegPlatformSolve, or None (then QR) unless each leg's columns
+    are structurally zero outside its loop's three rows."""
+    found = platform_legs(free)
+    if found is None:
+        return None
+    legs, slides = found
+    col = {j: k for k, j in enumerate(passive)}
+    for i, pair in enumerate(legs):
+        for j in pair:
+            if any(free.phi_q[r, j] != 0 for r in range(free.phi_q.rows) if r // 3 != i):
+                return None
+    return [tuple(col[j] for j in pair) for pair in legs], tuple(col[j] for j in slides)

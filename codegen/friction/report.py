@@ -1,0 +1,175 @@
+"""report.py - what `ccgen identify` writes: the friction TOML, the fit's figure and its summary lines."""
+from __future__ import annotations
+
+import io
+import json
+import math
+from pathlib import Path
+
+import numpy as np
+
+from codegen.friction.fit import Fit
+from codegen.friction.logs import Log
+from codegen.files.destinations import image_format, write_file
+from codegen.spec import experiment as experiment_mod
+from codegen.spec.errors import shown
+
+
+def _units(mech) -> list[tuple[str, str, str]]:
+    """(position, viscous, force) units of each independent coordinate."""
+    out = []
+    for c in mech.independent:
+        lin = mech.coordinate_kinds[mech.coordinates.index(c)] == "prismatic"
+        out.append(("m", "N·s/m", "N") if lin else ("rad", "N·m·s/rad", "N·m"))
+    return out
+
+
+def _num(x: float, digits: int) -> str:
+    x = float(x)
+    if not math.isfinite(x):
+        return repr(x)
+    return repr(float(f"{x:.{digits}g}"))
+
+
+def _vec(xs, digits: int) -> str:
+    return "[" + ", ".join(_num(x, digits) for x in xs) + "]"
+
+
+def _str(s: str) -> str:
+    """A TOML basic string (JSON's string escapes are TOML's)."""
+    return json.dumps(s, ensure_ascii=False, allow_nan=False)
+
+
+def friction_toml(f: Fit, exp: experiment_mod.Experiment, logs: list[Log]) -> str:
+    """The output file: [plant.friction] to paste into an experiment, [uncertainty] and [fit]."""
+    units = _units(exp.mech)
+    vu = "/".join(sorted({u[1] for u in units}))
+    fu = "/".join(sorted({u[2] for u in units}))
+    pu = "/".join(sorted({u[0] for u in units}))
+    stribeck_note = "fitted" if f.stribeck_velocity_std is not None else "fixed, from the experiment"
+    lines = [
+        f"# Joint friction of {exp.mechanism} identified by `ccgen identify` from {len(logs)} step-response log(s),",
+        f"# with the plant of {exp.source} (step_s = {exp.step_s!r} s, period {exp.period_s!r} s).",
+        "# Paste [plant.friction] into an experiment file; the other tables are for the record.",
+        "# Model (§5 of the model sheet): tau_f = b qdot + (f_c + (f_s - f_c) exp(-(qdot/v_s)^2)) tanh(qdot/eps).",
+        "",
+        "[plant.friction]",
+        f"viscous = {_vec(f.viscous, 6)}    # {vu}",
+        f"coulomb = {_vec(f.coulomb, 6)}    # {fu}",
+        f"static = {_vec(f.static, 6)}    # {fu}",
+        f"stribeck_velocity = {_num(f.stribeck_velocity, 6)}    # {pu}/s, {stribeck_note}",
+        f"smoothing_velocity = {_num(f.smoothing_velocity, 6)}    # {pu}/s, fixed, from the experiment",
+        "",
+        "[uncertainty]",
+        "# One standard error, from cov = s^2 (J^T J)^-1 at the solution, s^2 = RSS/(m - p);",
+        "# inf: the logs do not determine the parameter.",
+        f"viscous_std = {_vec(f.viscous_std, 3)}",
+        f"coulomb_std = {_vec(f.coulomb_std, 3)}",
+        f"static_std = {_vec(f.static_std, 3)}",
+    ]
+    if f.stribeck_velocity_std is not None:
+        lines.append(f"stribeck_velocity_std = {_num(f.stribeck_velocity_std, 3)}")
+    i, j, c = _max_correlation(f)
+    lines += [
+        f"max_correlation = {_num(c, 3)}",
+        f"max_correlation_between = [{_str(f.names[i]) if c == c else _str('')}, "
+        f"{_str(f.names[j]) if c == c else _str('')}]",
+        "",
+        "[fit]",
+        f"rms_position_error = {_num(f.rms, 4)}    # {pu}, over every sample "
+        f"{'' if f.start_offsets is not None else 'after the first '}of every log",
+        f"max_position_error = {_num(f.max_abs, 4)}    # {pu}",
+        f"rms_position_error_initial = {_num(f.rms_initial, 4)}    # {pu}, at the starting point",
+        f"residual_std = {_num(f.residual_std, 4)}    # s, {pu}",
+        f"residuals = {f.samples}",
+        f"start_fitted = {'true' if f.start_offsets is not None else 'false'}",
+        f"parameters = {f.parameters}",
+        f"iterations = {f.iterations}    # Jacobian evaluations",
+        f"function_evaluations = {f.function_evaluations}",
+        f"simulations = {f.simulations}",
+        f"seconds = {_num(f.seconds, 3)}",
+        f"converged = {_str(f.message)}",
+        f"at_lower_bound = [{', '.join(_str(s) for s in f.at_bound)}]",
+        f"logs = [{', '.join(_str(shown(lg.path)) for lg in logs)}]",    # escaped: TOML holds no raw control
+        f"samples_per_log = [{', '.join(str(lg.q.shape[0]) for lg in logs)}]",
+    ]
+    if f.start_offsets is not None:
+        lines.append(f"start_offsets = [{', '.join(_vec(o, 4) for o in f.start_offsets)}]    "
+                     f"# {pu}, fitted start - first logged q, per log")
+    lines.append("")
+    return "\n".join(lines)
+
+
+def _max_correlation(f: Fit) -> tuple[int, int, float]:
+    c = np.abs(np.nan_to_num(f.correlation, nan=0.0))
+    np.fill_diagonal(c, 0.0)
+    if c.size == 0 or not np.any(c):
+        return 0, 0, float("nan")
+    i, j = np.unravel_index(np.argmax(c), c.shape)
+    return int(i), int(j), float(f.correlation[i, j])
+
+
+def plot_fit(f: Fit, exp: experiment_mod.Experiment, logs: list[Log], out: Path, what: str = "--plot") -> None:
+    """Measured against fitted q for each log (a row) and joint (a column), and the residuals."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    n = len(exp.mech.independent)
+    units = _units(exp.mech)
+    fig, axes = plt.subplots(len(logs), n + 1, figsize=(4.2 * (n + 1), 2.6 * len(logs) + 0.6), squeeze=False,
+                             constrained_layout=True)
+    for row, (lg, qf, qi) in enumerate(zip(logs, f.q_fit, f.q_initial)):
+        t = lg.t - lg.t[0]
+        for j in range(n):
+            deg = units[j][0] == "rad"
+            k = (180.0 / math.pi) if deg else 1.0
+            ax = axes[row, j]
+            ax.plot(t, k * lg.q[:, j], ".", color="0.35", markersize=2.0, label="measured")
+            ax.plot(t, k * qi[:, j], "--", color="tab:orange", linewidth=1.0, label="initial guess")
+            ax.plot(t, k * qf[:, j], "-", color="tab:blue", linewidth=1.3, label="fitted")
+            ax.set_ylabel(f"q{j + 1} ({'deg' if deg else 'm'})")
+            ax.ticklabel_format(axis="y", useOffset=False)
+            ax.set_title(lg.name, fontsize=9)
+            ax.grid(True, alpha=0.3)
+        ax = axes[row, n]
+        for j in range(n):
+            k = 1e3
+            ax.plot(t, k * (qf[:, j] - lg.q[:, j]), linewidth=1.0, label=f"q{j + 1}")
+        ax.set_ylabel(f"fitted − measured (m{units[0][0]})")
+        ax.set_title(f"{lg.name}: residual", fontsize=9)
+        ax.grid(True, alpha=0.3)
+        ax.legend(fontsize=7, loc="best")
+    axes[0, 0].legend(fontsize=7, loc="best")
+    for ax in axes[-1]:
+        ax.set_xlabel("t (s)")
+    fig.suptitle(f"{exp.mechanism}: friction identified from {len(logs)} step response(s); "
+                 f"rms error {f.rms:.3g} {units[0][0]}", fontsize=10)
+    png = io.BytesIO()
+    try:
+        fig.savefig(png, format=image_format(out, what), dpi=110)
+    finally:
+        plt.close(fig)
+    write_file(out, png.getvalue(), what)
+
+
+def summary(f: Fit, exp: experiment_mod.Experiment, logs: list[Log]) -> str:
+    units = _units(exp.mech)
+    rows = [f"identify: {exp.mechanism}, {len(logs)} log(s), {f.samples} residuals, {f.parameters} parameters; "
+            f"{f.iterations} iterations, {f.simulations} simulations, {f.seconds:.2f} s",
+            f"{'joint':<8}{'viscous':>26}{'coulomb':>24}{'static':>24}"]
+    for j, c in enumerate(exp.mech.independent):
+        cells = [f"{v[j]:.5g} ± {s[j]:.2g}" for v, s in ((f.viscous, f.viscous_std), (f.coulomb, f.coulomb_std),
+                                                           (f.static, f.static_std))]
+        rows.append(f"{c:<8}{cells[0]:>26}{cells[1]:>24}{cells[2]:>24}    ({units[j][1]}, {units[j][2]})")
+    vs = f"v_s = {f.stribeck_velocity:.4g}" + (f" ± {f.stribeck_velocity_std:.2g} (fitted)"
+                                                 if f.stribeck_velocity_std is not None else " (fixed)")
+    rows.append(f"{vs}, eps = {f.smoothing_velocity:.4g} (fixed)")
+    u = units[0][0]
+    rows.append(f"rms position error {f.rms:.3g} {u} (max {f.max_abs:.3g} {u}; {f.rms_initial:.3g} {u} at the start)")
+    if f.start_offsets is not None:
+        rows.append(f"start offsets fitted: largest |fitted start - first logged q| = "
+                    f"{np.max(np.abs(f.start_offsets)):.3g} {u}")
+    return "\n".join(rows)
+

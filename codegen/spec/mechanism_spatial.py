@@ -1,0 +1,357 @@
+"""mechanism_spatial.py - the mechanism file in 3D (`dimension = 3`): frozen dataclasses and validation."""
+from __future__ import annotations
+
+import dataclasses
+import math
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from codegen.spec import poses
+from codegen.spec.errors import SpecError
+from codegen.spec.mechanism import (MIN_LENGTH, MIN_MASS, Assembly, PointRef, SigmaOptions, assembly_rule,
+                                    check_identifier, check_structure, file_inputs, not_tiny, point_ref,
+                                    sigma_options)
+from codegen.spec.toml_schema import Table
+
+SPATIAL_JOINT_KINDS = ("revolute", "prismatic", "universal")
+LOOP_KINDS = ("point", "frame")
+SPATIAL_AXES = ("x", "y", "z")
+IDENTITY = ((1.0, 0.0, 0.0), (0.0, 1.0, 0.0), (0.0, 0.0, 1.0))
+# An orientation is refused when max |R^T R - 1| or |det R - 1| exceeds this: a rotation written out to 13
+# significant digits passes, one rounded to 6 (0.707107) does not; ccgen uses the matrix as written.
+ORTHONORMAL_TOL = 1e-12
+# An inertia tensor: asymmetry and a negative eigenvalue or triangle-inequality defect are refused beyond
+# this, relative to its largest entry (a tensor written out to 13 digits passes).
+INERTIA_TOL = 1e-12
+# A universal joint's two axes: refused as parallel when |a1 x a2| (unit axes) is below this.
+PARALLEL_TOL = 1e-6
+# An axis: refused when its length is below this (it is normalised otherwise).
+MIN_AXIS = 1e-9
+
+Vec3 = tuple[float, float, float]
+Mat3 = tuple[Vec3, Vec3, Vec3]
+
+
+@dataclass(frozen=True)
+class SpatialLink:
+    """A rigid body in 3D, described in its own frame; every quantity in SI units.
+
+    mass in kg (0 for a massless intermediate frame: then no inertia); length in m, the
+    point "tip" is (length, 0, 0); com, the centre of mass in the link frame; inertia, the
+    3x3 tensor about the centre of mass in link axes, kg m^2 (a thin uniform rod along x:
+    m L^2/12 diag(0, 1, 1)); rod: it was given as `rod = true`; points, further named
+    points. joint_point is where its joint sits in its frame (its joint's child_position):
+    the built-in point "joint".
+    """
+
+    name: str
+    mass: float
+    length: float
+    com: Vec3
+    inertia: Mat3
+    rod: bool = False
+    points: tuple[tuple[str, Vec3], ...] = ()
+    joint_point: Vec3 = (0.0, 0.0, 0.0)
+
+    def point(self, name: str) -> Vec3:
+        """The named point in the link frame, m."""
+        builtin = {"joint": self.joint_point, "tip": (self.length, 0.0, 0.0), "com": self.com}
+        return builtin[name] if name in builtin else dict(self.points)[name]
+
+    @property
+    def point_names(self) -> tuple[str, ...]:
+        return ("joint", "tip", "com") + tuple(n for n, _ in self.points)
+
+
+@dataclass(frozen=True)
+class SpatialJoint:
+    """The joint driving `link`: its placement in the parent, its kind and its axes (unit, parent frame).
+
+    The child frame is parent * T(position) * M(q) * orientation * T(-child_position), where
+    M(q) is the rotation by q about axes[0] (revolute; q in rad), the translation q axes[0]
+    (prismatic; q in m) or Rot(axes[0], q1) Rot(axes[1], q2) (universal: two revolutes with
+    a massless cross; axes[1] is given at q1 = 0 and turns with the cross). The coordinates
+    are `name`, or `<name>_1`, `<name>_2` for a universal joint.
+    """
+
+    name: str
+    link: str
+    parent: str
+    kind: str
+    position: Vec3
+    orientation: Mat3
+    axes: tuple[Vec3, ...]
+    actuated: bool
+    motor_inertia: float = 0.0
+    child_position: Vec3 = (0.0, 0.0, 0.0)
+
+    @property
+    def coordinates(self) -> tuple[str, ...]:
+        return (f"{self.name}_1", f"{self.name}_2") if self.kind == "universal" else (self.name,)
+
+
+@dataclass(frozen=True)
+class SpatialLoop:
+    """A loop closure: point `a` coincides with point `b` (3 equations); kind "frame" also makes the frame
+    of a's link, turned by `orientation`, equal the frame of b's link (3 more)."""
+
+    a: PointRef
+    b: PointRef
+    kind: str = "point"
+    orientation: Mat3 = IDENTITY
+
+    @property
+    def equations(self) -> int:
+        return 6 if self.kind == "frame" else 3
+
+
+@dataclass(frozen=True)
+class SpatialMechanism:
+    """A spatial closed-chain mechanism: the planar Mechanism's common fields, in 3D. gravity in m/s^2."""
+
+    name: str
+    description: str
+    links: tuple[SpatialLink, ...]
+    joints: tuple[SpatialJoint, ...]
+    loops: tuple[SpatialLoop, ...]
+    independent: tuple[str, ...]
+    gravity: Vec3
+    assembly: Assembly
+    singular_det_tol: float
+    sigma: SigmaOptions = SigmaOptions()
+    source: str = ""
+    outputs: tuple[poses.Output, ...] = dataclasses.field(default=(), repr=False)
+    path: Path | None = dataclasses.field(default=None, repr=False, compare=False)    # as the planar one's
+
+    @property
+    def inputs(self) -> tuple[tuple[str, Path], ...]:
+        """The files this mechanism was read from, as (label, path): what no output may overwrite."""
+        return file_inputs(self)
+
+    @property
+    def dimension(self) -> int:
+        return 3
+
+    @property
+    def coordinates(self) -> tuple[str, ...]:
+        """Names of the free system's coordinates q', in joint order (a universal joint gives two)."""
+        return tuple(c for j in self.joints for c in j.coordinates)
+
+    @property
+    def coordinate_kinds(self) -> tuple[str, ...]:
+        """Per coordinate of q': "revolute" (rad; both of a universal joint's) or "prismatic" (m)."""
+        return tuple("prismatic" if j.kind == "prismatic" else "revolute" for j in self.joints for _ in j.coordinates)
+
+    @property
+    def passive(self) -> tuple[str, ...]:
+        return tuple(c for c in self.coordinates if c not in self.independent)
+
+    @property
+    def passive_columns(self) -> tuple[str, ...]:
+        return tuple(f"p{i + 1}" for i in range(len(self.passive)))
+
+    @property
+    def output_columns(self) -> tuple[str, ...]:
+        """<name>_x, _y, _z, and a link's <name>_R11 .. _R33 (row-major)."""
+        return poses.columns(self.outputs, SPATIAL_AXES)
+
+    def link(self, name: str) -> SpatialLink:
+        return next(link for link in self.links if link.name == name)
+
+    def joint_of(self, link: str) -> SpatialJoint:
+        return next(j for j in self.joints if j.link == link)
+
+
+def matrix3(t: Table, key: str, default: Mat3 | None = None) -> Mat3:
+    """A 3x3 matrix written as three rows of three finite numbers."""
+    raw = t.raw(key, default)
+    if not isinstance(raw, (list, tuple)) or len(raw) != 3 or not all(isinstance(r, (list, tuple)) for r in raw):
+        raise SpecError(f"{t.where}.{key}: expected a 3x3 matrix (three rows of three numbers), got {raw!r}")
+    rows = Table({f"{key}[{i}]": r for i, r in enumerate(raw)}, t.where, t.nested)
+    return tuple(rows.vector(f"{key}[{i}]", 3) for i in range(3))  # type: ignore[return-value]
+
+
+def rotation(t: Table, key: str) -> Mat3:
+    """An orientation: a 3x3 rotation matrix (rows; columns are the child axes in the parent), checked."""
+    R = matrix3(t, key, IDENTITY)
+    a = np.array(R)
+    defect = float(np.max(np.abs(a.T @ a - np.eye(3))))
+    det = float(np.linalg.det(a))
+    if defect > ORTHONORMAL_TOL:
+        raise SpecError(f"{t.where}.{key}: not orthonormal (max |R^T R - 1| = {defect:.3g} > {ORTHONORMAL_TOL:g}; "
+                        "write the entries to at least 13 significant digits)")
+    if abs(det - 1.0) > ORTHONORMAL_TOL:
+        raise SpecError(f"{t.where}.{key}: det R = {det:.6g}, expected +1 (a reflection is not a rotation)")
+    return R
+
+
+def _axis(t: Table, key: str, value) -> Vec3:
+    v = Table({key: value}, t.where, t.nested).vector(key, 3)
+    norm = math.sqrt(sum(x * x for x in v))
+    if not norm >= MIN_AXIS:
+        raise SpecError(f"{t.where}.{key}: expected a non-zero direction, got {list(v)}")
+    return tuple(x / norm for x in v)  # type: ignore[return-value]
+
+
+def _inertia(t: Table, mass: float) -> Mat3:
+    I = matrix3(t, "inertia")
+    a = np.array(I)
+    scale = max(float(np.max(np.abs(a))), 1e-300)
+    if float(np.max(np.abs(a - a.T))) > INERTIA_TOL * scale:
+        raise SpecError(f"{t.where}.inertia: not symmetric ({I!r})")
+    ev = np.linalg.eigvalsh(0.5 * (a + a.T))
+    if ev[0] < -INERTIA_TOL * scale:
+        raise SpecError(f"{t.where}.inertia: a negative principal moment ({ev[0]:.6g} kg m^2); an inertia "
+                        "tensor is positive semi-definite")
+    if ev[0] + ev[1] < ev[2] - INERTIA_TOL * scale:
+        raise SpecError(f"{t.where}.inertia: the principal moments {ev.tolist()} break the triangle inequality "
+                        "(each must be at most the sum of the other two)")
+    if mass == 0.0 and scale > 1e-300:
+        raise SpecError(f"{t.where}.inertia: a massless link (mass 0) cannot have an inertia")
+    return I
+
+
+def _link(t: Table) -> SpatialLink:
+    name = check_identifier(t.string("name"), f"{t.where}.name")
+    if name == "base":
+        raise SpecError(f"{t.where}.name: 'base' is the ground's name; call the link something else")
+    mass = t.number("mass", nonneg=True)
+    not_tiny(mass, MIN_MASS, f"{t.where}.mass", "kg")
+    length = t.number("length", 0.0, nonneg=True)
+    not_tiny(length, MIN_LENGTH, f"{t.where}.length", "m")
+    if length == 0.0 and t.data.get("length") is not None:
+        raise SpecError(f"{t.where}.length: expected a positive length (omit it for a body with no tip)")
+    rod = t.boolean("rod", False)
+    given = [k for k in ("inertia", "rod", "com") if k in t.data]
+    if mass == 0.0:
+        if given and given != ["inertia"]:
+            raise SpecError(f"{t.where}: a massless link (mass 0) has no {given[0]}")
+    if rod:
+        if "inertia" in t.data or "com" in t.data:
+            raise SpecError(f"{t.where}: rod = true gives the inertia and the centre of mass; do not give "
+                            f"{'inertia' if 'inertia' in t.data else 'com'} too")
+        if length == 0.0:
+            raise SpecError(f"{t.where}.rod: a thin rod needs a length")
+    com = t.vector("com", 3, (length / 2, 0.0, 0.0))
+    if "com" in t.data:
+        not_tiny(math.sqrt(sum(x * x for x in com)), MIN_LENGTH, f"{t.where}.com (its distance from the origin)",
+                 "m")
+    if rod:
+        j = mass * length**2 / 12
+        inertia: Mat3 = ((0.0, 0.0, 0.0), (0.0, j, 0.0), (0.0, 0.0, j))
+    elif "inertia" in t.data:
+        inertia = _inertia(t, mass)
+    elif mass > 0:
+        raise SpecError(f"{t.where}: give inertia (3x3, kg m^2 about the centre of mass) or rod = true")
+    else:
+        inertia = ((0.0,) * 3,) * 3  # type: ignore[assignment]
+    pts = t.table("points")
+    points = []
+    for pname in pts.data:
+        check_identifier(pname, f"{pts.where}.{pname}")
+        if pname in ("joint", "tip", "com"):
+            raise SpecError(f"{pts.where}.{pname}: '{pname}' is a built-in point of every link")
+        points.append((pname, pts.vector(pname, 3)))
+        not_tiny(math.sqrt(sum(x * x for x in points[-1][1])), MIN_LENGTH,
+                 f"{pts.where}.{pname} (its distance from the origin)", "m")
+    pts.done()
+    t.done()
+    return SpatialLink(name, mass, length, com, inertia, rod, tuple(points))
+
+
+def _joint(t: Table, links: dict[str, SpatialLink]) -> tuple[SpatialJoint, str | None]:
+    """The joint, and the parent's point it sits at (None when its position is given as a vector)."""
+    name = check_identifier(t.string("name"), f"{t.where}.name")
+    link, parent = t.string("link"), t.string("parent")
+    kind = t.choice("kind", SPATIAL_JOINT_KINDS, "revolute")
+    if link not in links:
+        raise SpecError(f"{t.where}.link: no link named {link!r}")
+    if parent != "base" and parent not in links:
+        raise SpecError(f"{t.where}.parent: expected 'base' or a link name, got {parent!r}")
+    if parent == link:
+        raise SpecError(f"{t.where}.parent: a link cannot be its own parent")
+    if "at" in t.data and "position" in t.data:
+        raise SpecError(f"{t.where}: give at (a point of the parent) or position (a 3-vector), not both")
+    at = None
+    if "at" in t.data:
+        if parent == "base":
+            raise SpecError(f"{t.where}.at: the base has no named points; give position")
+        at = t.string("at")
+        if at not in links[parent].point_names:
+            raise SpecError(f"{t.where}.at: link {parent!r} has no point {at!r}")
+    elif parent != "base" and "position" not in t.data:
+        at = "tip"
+    position = t.vector("position", 3, (0.0, 0.0, 0.0)) if at is None else (0.0, 0.0, 0.0)
+    orientation = rotation(t, "orientation")
+    if kind == "universal":
+        if "axis" in t.data:
+            raise SpecError(f"{t.where}.axis: a universal joint has two axes: give axes = [[...], [...]]")
+        raw = t.raw("axes")
+        if not isinstance(raw, list) or len(raw) != 2:
+            raise SpecError(f"{t.where}.axes: expected two 3-vectors, got {raw!r}")
+        axes = tuple(_axis(t, f"axes[{i}]", v) for i, v in enumerate(raw))
+        cross = np.cross(axes[0], axes[1])
+        if float(np.linalg.norm(cross)) < PARALLEL_TOL:
+            raise SpecError(f"{t.where}.axes: the two axes are parallel; a universal joint needs two "
+                            "different directions")
+        if "motor_inertia" in t.data:
+            raise SpecError(f"{t.where}.motor_inertia: a universal joint has no motor")
+    else:
+        if "axes" in t.data:
+            raise SpecError(f"{t.where}.axes: a {kind} joint has one axis: give axis = [x, y, z]")
+        axes = (_axis(t, "axis", t.raw("axis")),)
+    joint = SpatialJoint(name, link, parent, kind, position, orientation, axes,  # type: ignore[arg-type]
+                         t.boolean("actuated"), t.number("motor_inertia", 0.0, nonneg=True),
+                         t.vector("child_position", 3, (0.0, 0.0, 0.0)))  # type: ignore[arg-type]
+    t.done()
+    return joint, at
+
+
+def _loop(t: Table, links: dict[str, SpatialLink]) -> SpatialLoop:
+    kind = t.choice("kind", LOOP_KINDS, "point")
+    loop = SpatialLoop(point_ref(t.raw("a"), f"{t.where}.a", links), point_ref(t.raw("b"), f"{t.where}.b", links),
+                       kind, IDENTITY)
+    if kind == "frame":
+        loop = dataclasses.replace(loop, orientation=rotation(t, "orientation"))
+    elif "orientation" in t.data:
+        raise SpecError(f"{t.where}.orientation: only a frame loop (kind = \"frame\") has an orientation")
+    if loop.a.link == loop.b.link:
+        raise SpecError(f"{t.where}: a loop must join two different links")
+    t.done()
+    return loop
+
+
+def parse(top: Table) -> SpatialMechanism:
+    """Validate a spatial mechanism table (`dimension = 3` already read); errors name the file and key."""
+    where = top.where
+    name = check_identifier(top.string("name"), f"{where}: name")
+    description = top.string("description", "")
+    gravity = top.vector("gravity", 3)
+    tol = top.number("singular_det_tol", 1e-6, positive=True)
+    links = [_link(t) for t in top.tables("link")]
+    by_name = {link.name: link for link in links}
+    placed = [_joint(t, by_name) for t in top.tables("joint")]
+    for j, _ in placed:    # a link's built-in point "joint" is where its joint sits in its frame
+        by_name[j.link] = dataclasses.replace(by_name[j.link], joint_point=j.child_position)
+    joints = [j if at is None else dataclasses.replace(j, position=by_name[j.parent].point(at)) for j, at in placed]
+    loops = [_loop(t, by_name) for t in top.tables("loop")]
+    coords = [c for j in joints for c in j.coordinates]
+    independent = top.raw("independent", [c for j in joints if j.actuated for c in j.coordinates])
+    if not isinstance(independent, list) or not all(isinstance(c, str) for c in independent):
+        raise SpecError(f"{where}: independent: expected a list of coordinate names")
+    for c in independent:
+        if c not in coords:
+            raise SpecError(f"{where}: independent: no coordinate named {c!r}")
+    assembly = assembly_rule(top.table("assembly"), by_name, len(coords), SPATIAL_AXES)
+    sigma = sigma_options(top.table("sigma"))
+    outputs = poses.parse(top.raw("outputs", None), f"{where}: outputs",
+                          {link.name: link.point_names for link in links})
+    top.done()
+    mech = SpatialMechanism(name, description, tuple(by_name[link.name] for link in links), tuple(joints),
+                            tuple(loops), tuple(independent), gravity, assembly, tol, sigma,  # type: ignore[arg-type]
+                            where, outputs)
+    check_structure(mech, sum(loop.equations for loop in mech.loops),
+                    tuple(j.name for j in mech.joints if j.kind == "universal"))
+    return mech
