@@ -145,7 +145,8 @@ def c_heap_allocations(exe: Path, points: Path) -> int | None:
 def casadi_vm(q: np.ndarray, qd: np.ndarray, repeats: int) -> float:
     """(c): σ + model as one CasADi Function in the virtual machine, batched with map; s per point."""
     import casadi as ca
-    from codegen.emit.kernels_planar import derivation, kernels
+    from codegen.derive.derivation import derivation
+    from codegen.emit.kernels_planar import kernels
     mech = mechanism.load("rpdr")
     reg = kernels(derivation(mech))          # the very kernels the C is generated from
     fn = reg["sigma_model"].function
@@ -164,7 +165,7 @@ def casadi_vm(q: np.ndarray, qd: np.ndarray, repeats: int) -> float:
 def sympy_lambdify(q: np.ndarray, qd: np.ndarray, repeats: int) -> float:
     """(d): the SymPy derivation lambdified for numpy, evaluated over all points at once; s per point."""
     from codegen.derive.symbols import lambdify   # positional argument names: the derivation's are not identifiers
-    from codegen.emit.kernels_planar import derivation
+    from codegen.derive.derivation import derivation
     der = derivation(mechanism.load("rpdr"))      # the one the C is generated from (link angles)
     kin, red, sig = der.kin, der.red, der.sig
     params = kin.params

@@ -36,7 +36,8 @@ def derived(mech):
 @pytest.fixture(scope="session")
 def registry(mech):
     """The CasADi kernels exactly as the C is generated from them (link angles for the RPDR)."""
-    from codegen.emit.kernels_planar import derivation, kernels
+    from codegen.derive.derivation import derivation
+    from codegen.emit.kernels_planar import kernels
     return kernels(derivation(mech))
 
 

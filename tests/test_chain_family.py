@@ -20,7 +20,8 @@ import numeric_generic as ng
 from helpers import ROOT, angle_err, rel
 from chain_family import CHAIN_REACH, D1, D2, PIVOT_X, chain_lengths, write_chain
 from codegen.spec import mechanism
-from codegen.emit.kernels_planar import derivation, kernels
+from codegen.derive.derivation import derivation
+from codegen.emit.kernels_planar import kernels
 
 N_POINTS = 25
 # Both routes are exact to rounding; D is inverted through a 2x2 φ_p whose condition number is

@@ -91,7 +91,7 @@ def _with_reference(text: str, guess: list[float] | None, tmp: Path):
 def test_combination_builds_strict_and_agrees(case, tmp_path: Path):
     from codegen.runtime.compile import STRICT, CFLAGS
     from codegen.pipeline import library_for
-    from codegen.emit.kernels_planar import derivation
+    from codegen.derive.derivation import derivation
     _, text, guess, kind = case
     assert set(STRICT) <= set(CFLAGS) and "-Werror" in STRICT      # the build below is the strict one
     mech = _with_reference(text, guess, tmp_path)

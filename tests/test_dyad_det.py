@@ -11,8 +11,9 @@ import casadi as ca
 import numpy as np
 import sympy as sp
 
+from codegen.derive.derivation import derivation
 from codegen.emit import dyad_det
-from codegen.emit.kernels_planar import closed_sigma, derivation
+from codegen.emit.kernel_registry import closed_sigma
 from codegen.spec import mechanism
 
 

@@ -24,7 +24,8 @@ import sympy as sp
 import numeric_generic as ng
 from codegen.spec import mechanism
 from codegen.spec.errors import SpecError
-from codegen.emit.kernels_planar import derivation, kernels
+from codegen.derive.derivation import derivation
+from codegen.emit.kernels_planar import kernels
 from helpers import ROOT
 
 pytestmark = pytest.mark.slow      # `make test-fast` leaves it out: a derivation per hostile name

@@ -172,6 +172,63 @@ def graph() -> dict[str, set[str]]:
             for name, path in mods.items()}
 
 
+def circles(edges: dict[str, set[str]]) -> list[list[str]]:
+    """The strongly connected components of `edges` with more than one module (Tarjan's, iteratively):
+    each is a set of modules every one of which imports every other, directly or not."""
+    index: dict[str, int] = {}
+    low: dict[str, int] = {}
+    stack: list[str] = []
+    on_stack: set[str] = set()
+    found = []
+    for root in sorted(edges):
+        if root in index:
+            continue
+        work = [(root, iter(sorted(edges[root])))]
+        index[root] = low[root] = len(index)
+        stack.append(root)
+        on_stack.add(root)
+        while work:
+            node, targets = work[-1]
+            step = next((t for t in targets if t in edges), None)
+            if step is not None:
+                if step not in index:
+                    index[step] = low[step] = len(index)
+                    stack.append(step)
+                    on_stack.add(step)
+                    work.append((step, iter(sorted(edges[step]))))
+                elif step in on_stack:
+                    low[node] = min(low[node], index[step])
+                continue
+            work.pop()
+            if work:
+                low[work[-1][0]] = min(low[work[-1][0]], low[node])
+            if low[node] == index[node]:
+                component = []
+                while True:
+                    top = stack.pop()
+                    on_stack.discard(top)
+                    component.append(top)
+                    if top == node:
+                        break
+                if len(component) > 1:
+                    found.append(sorted(component))
+    return found
+
+
+def test_circles_finds_a_circle_and_only_one():
+    """The check itself: a -> b -> c -> a is one circle, d (importing into it) and e are outside it."""
+    edges = {"a": {"b"}, "b": {"c"}, "c": {"a"}, "d": {"a", "e"}, "e": set(), "f": {"f"}}
+    assert circles(edges) == [["a", "b", "c"]]
+    assert circles({"a": {"b"}, "b": set()}) == []
+
+
+def test_no_import_circle():
+    """No two codegen modules import each other, directly or through others (lazy imports inside
+    functions count: a circle is a circle whether Python meets it at import time or later)."""
+    found = circles(graph())
+    assert not found, "import circles:\n" + "\n".join(" <-> ".join(c) for c in found)
+
+
 if __name__ == "__main__":       # print the import graph: `python tests/test_layering.py`
     for mod, targets in sorted(graph().items()):
         print(f"{mod:34s} -> {', '.join(sorted(t.removeprefix('codegen.') for t in targets)) or '-'}")

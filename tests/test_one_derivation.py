@@ -16,8 +16,7 @@ import pytest
 import sympy as sp
 
 from codegen.derive import derivation as derivation_mod
-from codegen.derive.derivation import derive
-from codegen.emit.kernels_planar import derivation
+from codegen.derive.derivation import derivation, derive
 from codegen.spec import mechanism
 from codegen.spec.mechanism import Options
 

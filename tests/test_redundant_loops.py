@@ -23,7 +23,7 @@ import pytest
 import numeric_generic as ng
 from codegen.spec import mechanism
 from codegen.spec.errors import SpecError
-from codegen.emit.kernels_planar import derivation
+from codegen.derive.derivation import derivation
 from helpers import CCGEN, ROOT, toml_text
 
 MYLINK = ROOT / "tests" / "data" / "mylink.toml"

@@ -104,7 +104,7 @@ def _sympy_model(name):
     in order) become the assignments of one lambdified function (lambdify's `cse` hook given the
     derivation's own definitions, so nothing is re-derived or expanded).
     """
-    from codegen.emit.kernels_planar import derivation
+    from codegen.derive.derivation import derivation
     from codegen.spec.mechanism import load
     der = derivation(load(name))
     free, kin = der.free, der.free.kin

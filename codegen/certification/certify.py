@@ -144,7 +144,7 @@ def certify(exp: experiment_mod.Experiment, region_deg: tuple[float, ...], trial
             seed: int = 1, progress=None) -> dict[str, Any]:
     """The certification report (the JSON object of `ccgen certify --json`)."""
     from codegen.certification.gain_bounds import Model     # SymPy and CasADi: only when certifying
-    from codegen.emit.kernels_planar import derivation
+    from codegen.derive.derivation import derivation
     from codegen.pipeline import library_for
     t0 = time.perf_counter()
     mech = exp.mech

@@ -78,7 +78,8 @@ def problem(mech: Mechanism) -> Problem:
     import sympy as sp
     from codegen.derive.sigma_planar import def_name, dyads as loop_dyads
     from codegen.derive.symbols import lambdify
-    from codegen.emit.kernels_planar import derivation, kernels
+    from codegen.derive.derivation import derivation
+    from codegen.emit.kernels_planar import kernels
 
     der = derivation(mech)
     dyads = loop_dyads(der.red)

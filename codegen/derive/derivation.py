@@ -1,7 +1,7 @@
 """derivation.py - the one derivation of a mechanism: kinematics, free dynamics, the reduced model and σ, cached.
 
-Generation, the analyses and the rt-loop all use `derive`; nothing else runs the
-symbolic stages. Where σ has a closed form the free system is derived in link
+Generation, the analyses and the rt-loop all use `derivation` (the one the C is
+generated from) or `derive`; nothing else runs the symbolic stages. Where σ has a closed form the free system is derived in link
 angles (each dependent revolute joint's coordinate is its link's absolute angle;
 see kinematics.kinematics): the reduced model is the same, the generated kernels
 are shorter. The generated C, its binding and the analyses' outputs speak joint
@@ -10,19 +10,22 @@ coordinates, so a Derivation maps between the two (`to_own`, `to_joint`).
 from __future__ import annotations
 
 import threading
+import weakref
 from collections import OrderedDict
 from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
+import sympy as sp
 
 from codegen.derive.dynamics_planar import FreeDynamics, free_dynamics
-from codegen.derive.kinematics_planar import Kinematics, kinematics
+from codegen.derive.kinematics_planar import Kinematics, kinematics, output_exprs
 from codegen.derive.reduce_planar import Reduced, reduce
 from codegen.derive.sigma_planar import Sigma, closed_form_possible, parameterization
 from codegen.derive.dynamics_spatial import free_dynamics3d
 from codegen.derive.kinematics_spatial import kinematics3d
 from codegen.derive.sigma_spatial import spatial_parameterization
+from codegen.derive.symbols import angle_sum
 from codegen.spec.mechanism import Mechanism, Options, digest
 
 CACHE_SIZE = 16     # derivations kept per process (one takes 0.2 s to several seconds; each holds its SymPy trees)
@@ -148,3 +151,58 @@ def derive(mech: Mechanism, options: Options = Options(), link_angles: bool | No
             _CACHE.popitem(last=False)
     return der
 
+
+
+def derivation(mech: Mechanism, options: Options = Options(),
+               stage: Callable[[str], None] | None = None) -> Derivation:
+    """The derivation the C of (mech, options) is generated from, and every analysis and the rt-loop use.
+
+    derive()'s own choice (link angles where σ has a closed form), unless a model
+    kernel would then read a dependent angle itself (reads_dependent_angle): the C
+    fills q' with joint angles, so such a mechanism is derived in joint coordinates.
+    Both derivations are cached, so a second call costs nothing.
+    """
+    der = derive(mech, options, stage=stage)
+    if der.link_angles and reads_dependent_angle(der):
+        der = derive(mech, options, link_angles=False, stage=stage)
+    return der
+
+
+_READS: weakref.WeakKeyDictionary[Derivation, bool] = weakref.WeakKeyDictionary()
+_READS_LOCK = threading.Lock()
+
+
+def reads_dependent_angle(der: Derivation) -> bool:
+    """Whether the planar model of `der` (D, C q̇, g, det ψ_q', C, V, φ and the outputs' poses, in its
+    definitions) reads a dependent revolute coordinate itself rather than only through the sine and
+    cosine of an angle sum (symbols.angle_sum): what the model kernels read from q' beside its (cos, sin)
+    (emit's Registry.model_angles, which is this question asked of the CasADi graph). Kept per derivation.
+    """
+    with _READS_LOCK:
+        hit = _READS.get(der)
+    if hit is not None:
+        return hit
+    red, kin = der.red, der.kin
+    revolute = [j.kind == "revolute" for j in kin.mechanism.joints]
+    angles = {s for i, s in enumerate(kin.q) if revolute[i]}
+    dependent = {kin.q[i] for i in red.passive if revolute[i]}
+    defs = dict(red.defs)
+    memo: dict[sp.Basic, bool] = {}
+
+    def reads(e: sp.Basic) -> bool:
+        out = memo.get(e)
+        if out is None:
+            if isinstance(e, sp.Symbol):
+                out = e in dependent or (e in defs and reads(defs[e]))
+            elif isinstance(e, (sp.sin, sp.cos)) and angle_sum(e.args[0], angles, kin.params) is not None:
+                out = False
+            else:
+                out = any(reads(a) for a in e.args)
+            memo[e] = out
+        return out
+
+    exprs = [*red.D, *red.Cqd, *red.g, red.det, *red.C, red.V, *red.phi,
+             *(output_exprs(kin) if kin.mechanism.outputs else [])]
+    out = any(reads(e) for e in exprs)
+    with _READS_LOCK:
+        return _READS.setdefault(der, out)

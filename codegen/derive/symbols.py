@@ -1,12 +1,13 @@
 """symbols.py - the namespace of the derivation's own symbols, and plain evaluation of expressions that use it."""
 from __future__ import annotations
 
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Collection, Sequence
 from typing import Any
 
 import sympy as sp
 
 SEPARATOR = ":"     # not a C identifier character: see internal_name
+MAX_MULTIPLE = 4    # the largest integer multiple of an angle expanded by the angle-sum rule (angle_sum)
 
 
 def internal_name(kind: str, *parts: str) -> str:
@@ -23,6 +24,27 @@ def internal_name(kind: str, *parts: str) -> str:
 def symbol(kind: str, *parts: str) -> sp.Symbol:
     """The real internal symbol internal_name(kind, *parts)."""
     return sp.Symbol(internal_name(kind, *parts), real=True)
+
+
+def angle_sum(angle: sp.Expr, angles: Collection[sp.Basic],
+              constants: Collection[sp.Basic]) -> list[tuple[int | None, sp.Expr]] | None:
+    """`angle` as the angle-sum rule's terms, or None when it is not such a sum: (k, a) for a term k·a with
+    a one of `angles` and k an integer, 0 < |k| <= MAX_MULTIPLE, (None, term) for a term in `constants` only.
+
+    The kernels build the sine and cosine of such an angle from the (cos, sin) of its angles
+    (emit.to_casadi.Translator.unit); the one derivation asks the same question of the model
+    (derivation.reads_dependent_angle), so both follow this one rule.
+    """
+    terms: list[tuple[int | None, sp.Expr]] = []
+    for term in sp.Add.make_args(angle):
+        coeff, rest = term.as_coeff_Mul()
+        if rest in angles and coeff.is_Integer and 0 < abs(int(coeff)) <= MAX_MULTIPLE:
+            terms.append((int(coeff), rest))
+        elif term.free_symbols <= set(constants):
+            terms.append((None, term))
+        else:
+            return None
+    return terms
 
 
 def evaluate(defs, env: dict[sp.Symbol, float]) -> dict[sp.Symbol, float]:

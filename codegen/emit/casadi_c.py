@@ -6,7 +6,7 @@ from pathlib import Path
 
 import casadi as ca
 
-from codegen.emit.kernels_planar import Registry
+from codegen.emit.kernel_registry import Registry
 
 
 def emit_casadi(registry: Registry, real: str = "double") -> dict[str, str]:

@@ -5,8 +5,9 @@ import time
 from collections.abc import Callable
 from pathlib import Path
 
+from codegen.derive.derivation import derivation
 from codegen.emit.casadi_c import emit_casadi
-from codegen.emit.kernels_planar import derivation, kernels, with_plant_kernel
+from codegen.emit.kernels_planar import kernels, with_plant_kernel
 from codegen.emit.render import render, with_preamble, write_tree
 from codegen.emit.template_context import context
 from codegen.files.manifest import MANIFEST, manifest
@@ -26,7 +27,10 @@ def sources(mech: Mechanism, options: Options, progress: Callable[[str], None] |
             clock[0] = now
 
     der = derivation(mech, options, stage)
-    registry = with_plant_kernel(der, kernels(der, stage), stage)
+    nominal = kernels(der, stage)
+    if der.link_angles and nominal.model_angles:     # the C fills q' with joint angles: see derivation()
+        raise AssertionError(f"{mech.name}: a model kernel reads a dependent link angle")
+    registry = with_plant_kernel(der, nominal, stage)
     ctx = context(mech, registry, der.sig, options)
     files = with_preamble(ctx["preamble"], emit_casadi(registry, options.real))
     stage("emit CasADi C")

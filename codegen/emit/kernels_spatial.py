@@ -1,7 +1,7 @@
 """kernels_spatial.py - the kernels of a spatial mechanism: the Newton path's registry, with ρ and ρ̇ solved numerically.
 
 The same kernels, with the same inputs and outputs, as a planar mechanism whose σ is a
-Newton solve (kernels.register), so the same templates emit its C. What differs is the
+Newton solve (kernels_planar), so the same templates emit its C. What differs is the
 reduced model: φ_p is 9 x 9 for the Delta and 15 x 15 for Stewart, so instead of an
 adjugate the kernels factor it once per call (a Householder QR, unrolled) and solve
 
@@ -21,6 +21,8 @@ from codegen.derive.kinematics_spatial import output_exprs
 from codegen.derive.sigma_spatial_closed import platform_legs
 from codegen.derive.sigma_spatial import det_psi_sign
 from codegen.derive.symbols import permutation_sign
+from codegen.emit.kernel_registry import (SPHERE_CLOSURE, KernelSpec, Registry, build, closed_sigma, fused_kernels,
+                                          sigma_kernel, spec, with_theta)
 from codegen.emit.linalg import HouseholderQR, LegPlatformSolve, row_major, sparse_order, spd_solve
 from codegen.emit.to_casadi import Translator
 
@@ -32,11 +34,9 @@ def _matrix(t: Translator, M: sp.Matrix) -> ca.SX:
     return ca.reshape(t.matrix(list(M)), M.cols, M.rows).T
 
 
-def register_spatial(der: Derivation):
-    """The registry of a spatial derivation: the closed path's kernels (as kernels.register's) where σ has a
+def register_spatial(der: Derivation) -> Registry:
+    """The registry of a spatial derivation: the closed path's kernels (as kernels_planar's) where σ has a
     closed form, else pose, newton_step, model, coriolis, gravity, potential, dynamics (and outputs)."""
-    from codegen.emit.kernels_planar import Kernel, Registry, runtime_spec     # kernels imports this module at its top
-
     free, kin, mech = der.free, der.kin, der.mech
     names = list(mech.coordinates)
     indep = [names.index(c) for c in mech.independent]
@@ -120,56 +120,46 @@ def register_spatial(der: Derivation):
                      "matrix (row-major), in the order of the output columns",
                      [("qp", qp), ("cs", cs)], [("out", poses)]))
     g0 = ca.substitute(g, qd, ca.DM.zeros(n))
+    state = [("qp", qp), ("cs", cs)]
+    common = (spec("coriolis", state + [("qdot", qd)], [("C", row_major(C))]),
+              spec("potential", state, [("V", t_model(free.V))], datum="at z = 0"),
+              [spec("outputs", state, [("out", poses)])] if mech.outputs else [])
     if der.sig.kind == "closed":
-        specs, model_angles = _closed_specs(der, revolute, qp, cs, qd, tau, t_model, tail,
-                                            [row_major(D), Cqd, g0, qdd, pivots, det],
-                                            ca.vertcat(row_major(D), Cqd, g, det, row_major(C), t_model(free.V),
-                                                       poses))
+        specs, model_angles = _closed_kernels(der, revolute, qp, cs, qd, tau, theta, t_model, common,
+                                              [row_major(D), Cqd, g0, qdd, pivots, det],
+                                              ca.vertcat(row_major(D), Cqd, g, det, row_major(C), t_model(free.V),
+                                                         poses))
     else:
         model_angles = True
-        units = [(ca.cos(qp[i]), ca.sin(qp[i])) if revolute[i] else (ca.SX(0), ca.SX(0)) for i in range(n_full)]
-        t_step = translator(trig=False)
-        phi_step = t_step.matrix(free.phi)
-        step = Loops(_matrix(t_step, free.phi_q)[:, passive])
-        specs = [
-            ("pose", "(cos, sin) of every angle of q' (zero for a prismatic coordinate)",
-             [("qp", qp)], [("cs", ca.vertcat(*[x for pair in units for x in pair]))]),
-            ("newton_step", "phi(q'), the Newton step dx solving phi_p dx = -phi, and det psi_q'",
-             [("qp", qp)], [("phi", phi_step), ("dx", step.solve(-phi_step)), ("det", sign * step.det)]),
-            ("model", "D (row-major), C(q, qdot) qdot, g and det psi_q' at q'",
-             [("qp", qp), ("cs", cs), ("qdot", qd)], [("D", row_major(D)), ("Cqdot", Cqd), ("g", g), ("det", det)]),
-            tail[0],
-            ("gravity", "g(q) and det psi_q' at q'",
-             [("qp", qp), ("cs", cs)], [("g", g0), ("det", det)]),
-            tail[1],
-            ("dynamics", "qddot solving D qddot = tau - C qdot - g, det psi_q', and the LDL^T pivots over D's "
-             "diagonal", [("qp", qp), ("cs", cs), ("qdot", qd), ("tau", tau)],
-             [("qddot", qdd), ("det", det), ("pivots", pivots)]),
-        ] + tail[2:]
-    if free.theta:      # run-time inertia: the plant's kernel only (kernels.register says the same)
-        specs = runtime_spec(specs, theta, "sigma_dynamics" if der.sig.kind == "closed" else "dynamics")
-    kernels = []
-    for name, doc, ins, outs in specs:
-        fn = ca.Function(prefix + name, [x for _, x in ins], [y for _, y in outs],
-                         [a for a, _ in ins], [b for b, _ in outs], {"cse": True})
-        if fn.has_free():
-            raise AssertionError(f"kernel {name}: free variables {fn.get_free()}")
-        kernels.append(Kernel(name, doc, fn, tuple((a, x.numel()) for a, x in ins),
-                              tuple((b, y.numel()) for b, y in outs)))
-    return Registry(mech.name, n, n_full, len(mech.loops), tuple(kernels), poses.numel(), model_angles=model_angles,
-                    n_theta=theta.numel())
+        dynamics = spec("dynamics", state + [("qdot", qd), ("tau", tau)],
+                        [("qddot", qdd), ("det", det), ("pivots", pivots)])
+        if free.theta:      # run-time inertia: the plant's kernel only (as kernels_planar's)
+            specs = [with_theta(dynamics, theta)]
+        else:
+            units = [(ca.cos(qp[i]), ca.sin(qp[i])) if revolute[i] else (ca.SX(0), ca.SX(0))
+                     for i in range(n_full)]
+            t_step = translator(trig=False)
+            phi_step = t_step.matrix(free.phi)
+            step = Loops(_matrix(t_step, free.phi_q)[:, passive])
+            coriolis, potential, outputs = common
+            specs = [
+                spec("pose", [("qp", qp)], [("cs", ca.vertcat(*[x for pair in units for x in pair]))], and_det=""),
+                spec("newton_step", [("qp", qp)],
+                     [("phi", phi_step), ("dx", step.solve(-phi_step)), ("det", sign * step.det)]),
+                spec("model", state + [("qdot", qd)],
+                     [("D", row_major(D)), ("Cqdot", Cqd), ("g", g), ("det", det)]),
+                coriolis,
+                spec("gravity", state, [("g", g0), ("det", det)]),
+                potential, dynamics, *outputs]
+    return Registry(mech.name, n, n_full, len(mech.loops), build(prefix, specs), poses.numel(),
+                    model_angles=model_angles, n_theta=theta.numel())
 
 
-# What the three-sphere closed form's reach and margin are (spatial_closed)
-SPHERE_CLOSURE = ("per loop the reach |d|^2 gamma_i^2 (the sphere centres span a plane and universal joint i reaches "
-                  "its forearm) and the margin L_1^2 - |x_0|^2 (they close iff reach > 0 and margin >= 0)")
-
-
-def _closed_specs(der: Derivation, revolute, qp, cs, qd, tau, t_model: Translator, tail: list, model: list,
-                  model_outputs: ca.SX):
-    """The closed path's specs (as kernels.register's for a planar closed σ): sigma, residual, `tail`
-    (coriolis, potential, outputs), then σ fused with the model; and whether a model kernel reads an angle."""
-    from codegen.emit.kernels_planar import closed_sigma, fused_specs, sigma_spec
+def _closed_kernels(der: Derivation, revolute, qp, cs, qd, tau, theta, t_model: Translator, common: tuple,
+                    model: list, model_outputs: ca.SX) -> tuple[list[KernelSpec], bool]:
+    """The closed path's kernels (as kernels_planar's for a planar closed σ): sigma, residual, `common`
+    (coriolis, potential, outputs), then σ fused with the model; with run-time inertia (free.theta)
+    sigma_dynamics_theta only. And whether a model kernel reads an angle."""
     free, kin, mech, sig = der.free, der.kin, der.mech, der.sig
     names = list(mech.coordinates)
     n_full = len(names)
@@ -185,12 +175,14 @@ def _closed_specs(der: Derivation, revolute, qp, cs, qd, tau, t_model: Translato
     # The assembly rule (spatial_closed: the platform and the sphere centres' normal on the reference's
     # vertical side), in σ's terms; without one, det psi_q''s sign at the reference
     side = sig.rule[1] * cl.extra[0] if sig.rule is not None else sig.det_sign * det
+    if free.theta:
+        return fused_kernels(cl, rc, det, side, qd, tau, (D, Cqd, g, qdd, pivots), theta), model_angles
     Jp = _matrix(t_model, free.phi_q)[:, passive]
-    specs = [sigma_spec(cl, cs_units, rc, det, side, SPHERE_CLOSURE),
-             ("residual", "phi(q') and its Jacobian in the dependent coordinates (row-major)",
-              [("qp", qp), ("cs", cs)], [("phi", t_model.matrix(free.phi)), ("J", row_major(Jp))])]
-    specs += tail
-    return specs + fused_specs(cl, rc, det, side, qd, tau, (D, Cqd, g, qdd, pivots)), model_angles
+    coriolis, potential, outputs = common
+    specs = [sigma_kernel(cl, cs_units, rc, det, side, SPHERE_CLOSURE),
+             spec("residual", [("qp", qp), ("cs", cs)], [("phi", t_model.matrix(free.phi)), ("J", row_major(Jp))]),
+             coriolis, potential, *outputs]
+    return specs + fused_kernels(cl, rc, det, side, qd, tau, (D, Cqd, g, qdd, pivots)), model_angles
 
 
 def _blocks(free, passive: list[int]):

@@ -7,12 +7,13 @@ from collections.abc import Iterable, Mapping
 import casadi as ca
 import sympy as sp
 
+from codegen.derive.symbols import angle_sum
+
 _UNARY = {
     sp.sin: ca.sin, sp.cos: ca.cos, sp.tan: ca.tan, sp.asin: ca.asin, sp.acos: ca.acos,
     sp.atan: ca.atan, sp.exp: ca.exp, sp.log: ca.log, sp.tanh: ca.tanh, sp.sinh: ca.sinh,
     sp.cosh: ca.cosh, sp.Abs: ca.fabs, sp.ceiling: ca.ceil, sp.floor: ca.floor, sp.sign: ca.sign,
 }
-_MAX_MULTIPLE = 4     # the largest integer multiple of an angle expanded by the angle-sum rule
 
 
 def exact_value(expr: sp.Expr) -> float:
@@ -91,23 +92,21 @@ class Translator:
         """(cos, sin) of `angle` by the angle-sum rule from `trig`, or None when it is not such a sum."""
         if angle in self.units:
             return self.units[angle]
-        c, s = ca.SX(1.0), ca.SX(0.0)
+        terms = angle_sum(angle, self.trig, self.constants)
         out: tuple[ca.SX, ca.SX] | None = None
-        for term in sp.Add.make_args(angle):
-            coeff, rest = term.as_coeff_Mul()
-            if rest in self.trig and coeff.is_Integer and 0 < abs(int(coeff)) <= _MAX_MULTIPLE:
-                tc, ts = self.trig[rest]
-                if coeff < 0:
-                    ts = -ts
-                for _ in range(abs(int(coeff))):
+        if terms is not None:
+            c, s = ca.SX(1.0), ca.SX(0.0)
+            for coeff, term in terms:
+                if coeff is not None:
+                    tc, ts = self.trig[term]
+                    if coeff < 0:
+                        ts = -ts
+                    for _ in range(abs(coeff)):
+                        c, s = c * tc - s * ts, s * tc + c * ts
+                else:
+                    value = term.xreplace(self.constants)
+                    tc, ts = ca.SX(exact_value(sp.cos(value))), ca.SX(exact_value(sp.sin(value)))
                     c, s = c * tc - s * ts, s * tc + c * ts
-            elif term.free_symbols <= set(self.constants):
-                value = term.xreplace(self.constants)
-                tc, ts = ca.SX(exact_value(sp.cos(value))), ca.SX(exact_value(sp.sin(value)))
-                c, s = c * tc - s * ts, s * tc + c * ts
-            else:
-                break
-        else:
             out = (c, s)
         self.units[angle] = out
         return out

@@ -11,7 +11,7 @@ import tempfile
 from pathlib import Path
 from typing import Any
 
-from codegen import __version__
+from codegen.version import __version__
 from codegen.spec import experiment as experiment_mod
 from codegen.spec.errors import SpecError, shown
 from codegen.files.destinations import check_output, write_file

@@ -10,7 +10,7 @@ import hashlib
 import json
 from pathlib import Path
 
-from codegen import __version__
+from codegen.version import __version__
 from codegen.files.destinations import json_text
 from codegen.spec.mechanism import Mechanism, Options, build_digest, digest
 

@@ -20,7 +20,7 @@ import sys
 from pathlib import Path
 from typing import Any
 
-from codegen import __version__
+from codegen.version import __version__
 from codegen.files.destinations import write_file
 from codegen.runtime.compile import program as compile_program
 from codegen.spec.contract import comment_text

@@ -89,7 +89,7 @@ def plant_certificate(mech: Any, plant: dict[str, Any], region_deg: tuple[float,
     from codegen.certification import sampled_bounds
     from codegen.certification.gain_bounds import Model
     from codegen.derive.derivation import derive
-    from codegen.emit.kernels_planar import derivation
+    from codegen.derive.derivation import derivation
     from codegen.pipeline import library_for
     from codegen.spec.plant_params import perturbed
     t0 = time.perf_counter()

@@ -32,7 +32,7 @@ from typing import Any
 import pyarrow as pa
 import pyarrow.parquet as pq
 
-from codegen import __version__
+from codegen.version import __version__
 from codegen.files import destinations
 from codegen.spec.errors import SpecError, shown
 from codegen.spec.sweep import Sweep

@@ -1,0 +1,175 @@
+"""kernel_registry.py - what a kernel is: its spec, the kernels' names and docs (one table), the Registry.
+
+A kernel is one named CasADi function the C of a mechanism is built from. Its builders
+(kernels_planar: the closed-form and Newton paths; kernels_spatial: the spatial one) each
+return their final list of KernelSpec, which `build` turns into CasADi functions. The docs
+below end up in the generated C (a comment above each kernel's wrapper), so their text is
+part of the output: change one and the generated files change with it.
+
+The closed path's pieces that the planar and the spatial builders share (σ in CasADi,
+the `sigma` kernel and σ fused with the model) are here too, so neither imports the other.
+"""
+from __future__ import annotations
+
+from collections.abc import Iterable
+from dataclasses import dataclass
+
+import casadi as ca
+import sympy as sp
+
+from codegen.derive.sigma_planar import Sigma
+from codegen.emit.to_casadi import Translator
+
+Port = tuple[str, ca.SX]        # a kernel's input or output: its name and its value (SX, a column)
+
+# Every kernel's name and its doc, ASCII (it is a C comment). A field in braces is the path's:
+# {closure} what the closed form's reach and margin are (DYAD_CLOSURE, SPHERE_CLOSURE), {datum}
+# where V is zero, {and_det} the pose kernel's det output (the planar Newton path has one).
+DOCS: dict[str, str] = {
+    "sigma": "{closure}, q' = sigma(q) with the dependent angles left zero (atan2 of rc gives them), (cos, sin) "
+             "of every coordinate angle (zero for a prismatic one), (cos, sin) of each dependent joint angle in "
+             "rc, det psi_q' there, and the assembly rule's side (>= 0 where it holds)",
+    "pose": "(cos, sin) of every angle of q' (zero for a prismatic coordinate){and_det}",
+    "newton_step": "phi(q'), the Newton step dx solving phi_p dx = -phi, and det psi_q'",
+    "residual": "phi(q') and its Jacobian in the dependent coordinates (row-major)",
+    "model": "D (row-major), C(q, qdot) qdot, g and det psi_q' at q'",
+    "coriolis": "C(q, qdot) (row-major), with Ddot - 2C skew",
+    "gravity": "g(q) and det psi_q' at q'",
+    "potential": "V(q'), J, zero {datum}",
+    "dynamics": "qddot solving D qddot = tau - C qdot - g, det psi_q', and the LDL^T pivots over D's diagonal",
+    "outputs": "the world positions of the outputs' points and links (m) and each link's rotation matrix "
+               "(row-major), in the order of the output columns",
+    "sigma_model": "sigma's outputs but cs, then D (row-major), C(q, qdot) qdot and g",
+    "sigma_gravity": "sigma's outputs but cs, then g(q)",
+    "sigma_dynamics": "sigma's outputs but cs, then qddot solving D qddot = tau - C qdot - g, and the LDL^T "
+                      "pivots over D's diagonal",
+}
+# The plant's kernel under run-time inertial parameters: <name>_theta, its doc with this appended
+THETA_SUFFIX, THETA_DOC = "_theta", ", the inertial parameters theta (run time) last of the inputs"
+# What the closed form's reach and margin are: the planar dyads', the three spheres' (sigma_spatial_closed)
+DYAD_CLOSURE = "the loops' reach A^2+B^2 and margin A^2+B^2-C^2 (they close iff reach > 0 and margin >= 0)"
+SPHERE_CLOSURE = ("per loop the reach |d|^2 gamma_i^2 (the sphere centres span a plane and universal joint i reaches "
+                  "its forearm) and the margin L_1^2 - |x_0|^2 (they close iff reach > 0 and margin >= 0)")
+
+
+@dataclass(frozen=True)
+class KernelSpec:
+    """What one kernel computes: its short name, its doc (ASCII, for C), its inputs and outputs in order."""
+
+    name: str
+    doc: str
+    inputs: tuple[Port, ...]
+    outputs: tuple[Port, ...]
+
+
+def spec(name: str, inputs: Iterable[Port], outputs: Iterable[Port], **fields: str) -> KernelSpec:
+    """The kernel `name` with its doc from DOCS, `fields` filling that doc's braces."""
+    return KernelSpec(name, DOCS[name].format(**fields), tuple(inputs), tuple(outputs))
+
+
+def with_theta(kernel: KernelSpec, theta: ca.SX) -> KernelSpec:
+    """`kernel` as the plant's `<name>_theta`, with the inertial parameters theta as its last input."""
+    return KernelSpec(kernel.name + THETA_SUFFIX, kernel.doc + THETA_DOC, kernel.inputs + (("theta", theta),),
+                      kernel.outputs)
+
+
+@dataclass(frozen=True)
+class Kernel:
+    """One CasADi function; `name` is its short name (the C symbol is <mechanism>_k_<name>); `doc` is ASCII, for C."""
+
+    name: str
+    doc: str
+    function: ca.Function
+    inputs: tuple[tuple[str, int], ...]
+    outputs: tuple[tuple[str, int], ...]
+
+
+@dataclass(frozen=True)
+class Registry:
+    """All kernels of one mechanism, and the sizes the C wrappers are written for."""
+
+    mechanism: str
+    n: int              # independent coordinates
+    n_full: int         # free-system coordinates
+    n_loops: int
+    kernels: tuple[Kernel, ...]
+    n_outputs: int = 0  # values of the `outputs` kernel (0: the mechanism has none)
+    n_theta: int = 0    # the plant's run-time inertial parameters (dynamics.inertial_theta); 0: none
+    # Whether a model kernel reads a dependent angle of q' itself rather than only its
+    # (cos, sin): the closed-form σ kernel leaves those angles to the C (atan2 of cs),
+    # which then fills them in before any model kernel runs.
+    model_angles: bool = True
+
+    def __getitem__(self, name: str) -> Kernel:
+        return next(k for k in self.kernels if k.name == name)
+
+
+def build(prefix: str, specs: Iterable[KernelSpec]) -> tuple[Kernel, ...]:
+    """The CasADi functions of `specs`, named prefix + name, with common subexpressions shared."""
+    kernels = []
+    for s in specs:
+        fn = ca.Function(prefix + s.name, [x for _, x in s.inputs], [y for _, y in s.outputs],
+                         [a for a, _ in s.inputs], [b for b, _ in s.outputs], {"cse": True})
+        if fn.has_free():
+            raise AssertionError(f"kernel {s.name}: free variables {fn.get_free()}")
+        kernels.append(Kernel(s.name, s.doc, fn, tuple((a, x.numel()) for a, x in s.inputs),
+                              tuple((b, y.numel()) for b, y in s.outputs)))
+    return tuple(kernels)
+
+
+@dataclass(frozen=True)
+class ClosedSigma:
+    """A closed-form σ as CasADi: its inputs q and cq, reach and margin, and q' (per entry) with the
+    (cos, sin) of its angles; the dependent angles are atan2 of those in qp_full, zero in qp_out."""
+
+    q: ca.SX
+    cq: ca.SX
+    reach: ca.SX
+    margin: ca.SX
+    units: list            # per q' entry: (cos, sin) for an angle, None for a prismatic coordinate
+    qp_full: list
+    qp_out: ca.SX
+    extra: tuple = ()      # closed_sigma's `extra` expressions (in σ's definitions), translated
+
+
+def closed_sigma(sig: Sigma, coords: list[sp.Symbol], revolute: list[bool], params: dict,
+                 extra: tuple = ()) -> ClosedSigma:
+    """The closed-form σ `sig` of the free coordinates `coords` in CasADi, from q and (cos, sin) of its angles;
+    `extra`: further expressions in σ's definitions to translate with it (ClosedSigma.extra)."""
+    n, n_full = len(sig.q), len(coords)
+    q = ca.SX.sym("q", n)
+    cq = ca.SX.sym("cq", 2 * n)     # (cos, sin) of each independent angle, from the C (one sincos each)
+    qsym = list(sig.q)
+    t_sigma = Translator({s: q[i] for i, s in enumerate(qsym)}, params, sig.defs + sig.trig_defs,
+                         {s: (cq[2 * i], cq[2 * i + 1]) for i, s in enumerate(qsym)
+                          if revolute[coords.index(s)]})
+    units = [(t_sigma(p[0]), t_sigma(p[1])) if p is not None else None for p in sig.trig]
+    angles = [i for i in range(n_full) if revolute[i] and coords[i] not in qsym]
+    qp_full = [ca.atan2(units[i][1], units[i][0]) if i in angles else t_sigma(sig.qp[i]) for i in range(n_full)]
+    qp_out = ca.vertcat(*[ca.SX(0) if i in angles else qp_full[i] for i in range(n_full)])
+    return ClosedSigma(q, cq, t_sigma.matrix(sig.reach), t_sigma.matrix(sig.margin), units, qp_full, qp_out,
+                       tuple(t_sigma(e) for e in extra))
+
+
+def sigma_kernel(cl: ClosedSigma, cs: ca.SX, rc: ca.SX, det: ca.SX, side: ca.SX, closure: str) -> KernelSpec:
+    """The `sigma` kernel: (q, cq) -> reach, margin, qp, cs, rc, det, side (the closed path's contract)."""
+    return spec("sigma", [("q", cl.q), ("cq", cl.cq)],
+                [("reach", cl.reach), ("margin", cl.margin), ("qp", cl.qp_out), ("cs", cs), ("rc", rc),
+                 ("det", det), ("side", side)], closure=closure)
+
+
+def fused_kernels(cl: ClosedSigma, rc: ca.SX, det: ca.SX, side: ca.SX, qd: ca.SX, tau: ca.SX, model,
+                  theta: ca.SX | None = None) -> list[KernelSpec]:
+    """sigma_model, sigma_gravity and sigma_dynamics: σ's outputs but cs, then the model `model` =
+    (D row-major, C qdot, g, qddot, pivots) already evaluated at σ(q). With `theta` (run-time inertia)
+    the plant's kernel only, sigma_dynamics_theta."""
+    D, Cqd, g, qdd, pivots = model
+    head = [("reach", cl.reach), ("margin", cl.margin), ("qp", cl.qp_out), ("rc", rc), ("det", det), ("side", side)]
+    q, cq = cl.q, cl.cq
+    dynamics = spec("sigma_dynamics", [("q", q), ("cq", cq), ("qdot", qd), ("tau", tau)],
+                    head + [("qddot", qdd), ("pivots", pivots)])
+    if theta is not None:
+        return [with_theta(dynamics, theta)]
+    return [spec("sigma_model", [("q", q), ("cq", cq), ("qdot", qd)], head + [("D", D), ("Cqdot", Cqd), ("g", g)]),
+            spec("sigma_gravity", [("q", q), ("cq", cq)], head + [("g", g)]),
+            dynamics]
