@@ -131,3 +131,35 @@ def test_certify_gradient_matches_a_joint_coordinate_derivation(lib):
     # cancellations in ρ, while a wrong coordinate map changes it by O(1)
     assert np.max(np.abs(got - want)) <= 1e-9 * scale, (got, want)
     assert scale > 0.1 and math.isfinite(scale)
+
+
+@pytest.mark.parametrize("name", ["rpdr", "fourbar", "slidercrank"])
+def test_the_link_angle_check_agrees_with_the_kernels(name):
+    """derivation()'s question, whether a model kernel would read a dependent angle itself, asked of the
+    SymPy model (derive/), gives the CasADi kernels' answer (Registry.model_angles, emit/): no for the
+    built-ins, yes for both once the potential holds a dependent link angle bare or in a sine beyond the
+    angle-sum rule's multiples, and no again for a multiple the rule expands."""
+    import dataclasses
+
+    from codegen.emit.kernels_planar import register
+
+    der = derive(mechanism.load(name))
+    assert der.link_angles and der.sig.kind == "closed"
+    assert not derivation_mod.reads_dependent_angle(der)
+    assert not register(der.red, der.sig).model_angles
+    revolute = [j.kind == "revolute" for j in der.mech.joints]
+    dep = next(der.kin.q[i] for i in der.red.passive if revolute[i])
+    for extra, reads in ((dep, True), (sp.sin(5 * dep), True), (sp.cos(2 * dep - 1), False)):
+        red = dataclasses.replace(der.red, V=der.red.V + extra)
+        other = dataclasses.replace(der, red=red)
+        assert derivation_mod.reads_dependent_angle(other) is reads, extra
+        assert register(red, der.sig).model_angles is reads, extra
+
+
+def test_a_model_reading_a_link_angle_is_derived_in_joint_coordinates(monkeypatch):
+    """Where the link-angle model would read a dependent angle, the one derivation is the joint-coordinate one."""
+    mech = mechanism.load("fourbar")
+    assert derivation(mech).link_angles
+    monkeypatch.setattr(derivation_mod, "reads_dependent_angle", lambda der: True)
+    der = derivation(mech)
+    assert not der.link_angles and der is derive(mech, link_angles=False)

@@ -1,10 +1,10 @@
 """derivation.py - the one derivation of a mechanism: kinematics, free dynamics, the reduced model and σ, cached.
 
 Generation, the analyses and the rt-loop all use `derivation` (the one the C is
-generated from) or `derive`; nothing else runs the symbolic stages. Where σ has a closed form the free system is derived in link
-angles (each dependent revolute joint's coordinate is its link's absolute angle;
-see kinematics.kinematics): the reduced model is the same, the generated kernels
-are shorter. The generated C, its binding and the analyses' outputs speak joint
+generated from) or `derive`; nothing else runs the symbolic stages. Where σ has a
+closed form the free system is derived in link angles (each dependent revolute
+joint's coordinate is its link's absolute angle; see kinematics.kinematics): the
+reduced model is the same, the generated kernels are shorter. The generated C, its binding and the analyses' outputs speak joint
 coordinates, so a Derivation maps between the two (`to_own`, `to_joint`).
 """
 from __future__ import annotations
@@ -89,7 +89,7 @@ def derive_spatial(mech, options: Options, report: Callable[[str], None],
     """The derivation of a spatial mechanism: kinematics3d, dynamics3d's Jacobian forms, and σ by Newton.
 
     Its reduced model is not a SymPy expression: the kernels solve φ_p ρ_p = −φ_q for ρ and
-    ρ̇ numerically (emit.kernels3d), since the adjugate of a 9 x 9 or 15 x 15 φ_p is out of reach.
+    ρ̇ numerically (emit.kernels_spatial), since the adjugate of a 9 x 9 or 15 x 15 φ_p is out of reach.
     """
     kin = kinematics3d(mech)
     free = free_dynamics3d(kin, runtime_inertia)

@@ -29,7 +29,8 @@ def sources(mech: Mechanism, options: Options, progress: Callable[[str], None] |
     der = derivation(mech, options, stage)
     nominal = kernels(der, stage)
     if der.link_angles and nominal.model_angles:     # the C fills q' with joint angles: see derivation()
-        raise AssertionError(f"{mech.name}: a model kernel reads a dependent link angle")
+        raise AssertionError(f"{mech.name}: a model kernel reads a dependent link angle that "
+                             "derive.derivation.reads_dependent_angle did not see")
     registry = with_plant_kernel(der, nominal, stage)
     ctx = context(mech, registry, der.sig, options)
     files = with_preamble(ctx["preamble"], emit_casadi(registry, options.real))
