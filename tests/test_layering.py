@@ -220,13 +220,38 @@ def test_circles_finds_a_circle_and_only_one():
     edges = {"a": {"b"}, "b": {"c"}, "c": {"a"}, "d": {"a", "e"}, "e": set(), "f": {"f"}}
     assert circles(edges) == [["a", "b", "c"]]
     assert circles({"a": {"b"}, "b": set()}) == []
+    assert shortest_loop(edges, {"a", "b", "c"}, "b") == ["b", "c", "a", "b"]
 
 
 def test_no_import_circle():
     """No two codegen modules import each other, directly or through others (lazy imports inside
     functions count: a circle is a circle whether Python meets it at import time or later)."""
-    found = circles(graph())
-    assert not found, "import circles:\n" + "\n".join(" <-> ".join(c) for c in found)
+    edges = graph()
+    found = circles(edges)
+    # each circle's modules, then the shortest loop of imports through each of them: the import to cut
+    shown = sorted({" -> ".join(shortest_loop(edges, set(c), m)) for c in found for m in c})
+    assert not found, ("import circles:\n" + "\n".join(" <-> ".join(c) for c in found)
+                       + "\nshortest loops:\n" + "\n".join(shown))
+
+
+def shortest_loop(edges: dict[str, set[str]], within: set[str], start: str) -> list[str]:
+    """The shortest chain of imports from `start` back to it inside `within` (breadth first)."""
+    parent: dict[str, str] = {}
+    frontier = [start]
+    while frontier:
+        nxt = []
+        for node in frontier:
+            for t in sorted(edges[node] & within):
+                if t == start:
+                    path = [node]
+                    while path[-1] != start:
+                        path.append(parent[path[-1]])
+                    return [start, *reversed(path[:-1]), start] if node != start else [start, start]
+                if t not in parent:
+                    parent[t] = node
+                    nxt.append(t)
+        frontier = nxt
+    return [start]
 
 
 if __name__ == "__main__":       # print the import graph: `python tests/test_layering.py`

@@ -103,6 +103,7 @@ def planar_model(red: Reduced) -> PlanarModel:
 
 
 def _residual(pm: PlanarModel, t_phi: Translator, phi_in: list) -> KernelSpec:
+    """The residual kernel: φ(q') and its Jacobian in the dependent coordinates, translated by `t_phi`."""
     red = pm.red
     m = len(red.passive)
     phi_p = red.phi_q.extract(list(range(m)), list(red.passive))
