@@ -15,7 +15,6 @@ best, and `certified` is false.
 """
 from __future__ import annotations
 
-import argparse
 import math
 import sys
 import time
@@ -334,19 +333,13 @@ def certify_sampled(exp: experiment_mod.Experiment, lib: Any, region: np.ndarray
     }
 
 
-def _region(text: str | None, mech_name: str) -> tuple[float, ...]:
-    if text is None:
-        if mech_name not in DEFAULT_REGIONS:
-            raise SpecError(f"--region is required for mechanisms other than {', '.join(DEFAULT_REGIONS)} "
-                            "(the RPDR's default is the paper's box D)")
-        return DEFAULT_REGIONS[mech_name]
-    try:
-        vals = tuple(float(x) for x in text.split(","))
-    except ValueError:
-        raise SpecError(f"--region: expected comma-separated numbers in degrees, got {text!r}") from None
-    if not all(math.isfinite(v) for v in vals):
-        raise SpecError(f"--region: expected finite numbers, got {text!r}")
-    return vals
+def default_region(mech_name: str) -> tuple[float, ...]:
+    """The region certified when none is given (degrees, m for a prismatic coordinate): the paper's box D for
+    the RPDR, a box around the experiment's start and goal for the Delta; SpecError for another mechanism."""
+    if mech_name not in DEFAULT_REGIONS:
+        raise SpecError(f"--region is required for mechanisms other than {', '.join(DEFAULT_REGIONS)} "
+                        "(the RPDR's default is the paper's box D)")
+    return DEFAULT_REGIONS[mech_name]
 
 
 def json_reasons(report: dict[str, Any]) -> dict[str, str]:
@@ -372,38 +365,35 @@ def json_reasons(report: dict[str, Any]) -> dict[str, str]:
     }
 
 
-def cmd_certify(args: argparse.Namespace) -> int:
-    exp = experiment_mod.load(args.experiment)
-    region = _region(args.region, exp.mech.name)
-    say = None if args.json else (lambda line: print(shown(line), file=sys.stderr, flush=True))
-    report = certify(exp, region, trials=args.trials, seed=args.seed, progress=say)
-    if args.json:
-        print(json_text(report, json_reasons(report)), end="")
-    elif report["route"] == "sampled":
-        _print_sampled(report, exp, region)
-    else:
-        print(f"certification of {shown(exp.source)} over q in {region_text(report)} ({exp.mech.name})")
-        rows = [("(a) sigma exists on the region", report["sigma_exists"]),
-                ("(a) no singularity (|det psi_q'| bound)", report["singularity_free"]),
-                ("    min |det psi_q'| sampled / lower bound",
-                 f"{report['min_abs_det']:.6g} / {report['min_abs_det_lower_bound']:.6g}"),
-                ("(b) beta_upper (N m/rad)", f"{report['beta_upper']:.6g}"),
-                ("    beta_sampled (N m/rad)", f"{report['beta_sampled']:.6g}"),
-                ("(c) k_p,min (N m/rad)", f"{report['kp_min']:g}"),
-                ("(d) level set c2 (J)", report["level_set"].get("c2")),
-                ("    runs converged", f"{report['level_set'].get('converged')}/{report['level_set'].get('trials')}"),
-                ("certified", report["certified"])]
-        for label, value in rows:
-            print(f"  {label:<44s} {value}")
-        for r in report["reasons"]:
-            print(f"  reason: {r}")
-    return 0 if report["certified"] else 1
+def json_report(report: dict[str, Any]) -> str:
+    """The report as `ccgen certify --json` prints it: one JSON object, a "<key>_reason" beside each null."""
+    return json_text(report, json_reasons(report))
 
 
-def _print_sampled(report: dict[str, Any], exp: experiment_mod.Experiment, region: tuple[float, ...]) -> None:
+def text_report(report: dict[str, Any], exp: experiment_mod.Experiment) -> str:
+    """The report as `ccgen certify` prints it without --json: a table of the conditions and the reasons."""
+    if report["route"] == "sampled":
+        return _sampled_text(report, exp)
+    lines = [f"certification of {shown(exp.source)} over q in {region_text(report)} ({exp.mech.name})"]
+    rows = [("(a) sigma exists on the region", report["sigma_exists"]),
+            ("(a) no singularity (|det psi_q'| bound)", report["singularity_free"]),
+            ("    min |det psi_q'| sampled / lower bound",
+             f"{report['min_abs_det']:.6g} / {report['min_abs_det_lower_bound']:.6g}"),
+            ("(b) beta_upper (N m/rad)", f"{report['beta_upper']:.6g}"),
+            ("    beta_sampled (N m/rad)", f"{report['beta_sampled']:.6g}"),
+            ("(c) k_p,min (N m/rad)", f"{report['kp_min']:g}"),
+            ("(d) level set c2 (J)", report["level_set"].get("c2")),
+            ("    runs converged", f"{report['level_set'].get('converged')}/{report['level_set'].get('trials')}"),
+            ("certified", report["certified"])]
+    lines += [f"  {label:<44s} {value}" for label, value in rows]
+    lines += [f"  reason: {r}" for r in report["reasons"]]
+    return "\n".join(lines)
+
+
+def _sampled_text(report: dict[str, Any], exp: experiment_mod.Experiment) -> str:
     s, level = report["sampled"], report["level_set"]
-    print(f"Theorem 2.1 for {shown(exp.source)} over q in {region_text(report)} ({exp.mech.name})")
-    print("  route: SAMPLED - a grid of the region, not a proof (the interval route does not apply)")
+    lines = [f"Theorem 2.1 for {shown(exp.source)} over q in {region_text(report)} ({exp.mech.name})",
+             "  route: SAMPLED - a grid of the region, not a proof (the interval route does not apply)"]
     from codegen.spec.mechanism import prismatic_joints
     lin = prismatic_joints(exp.mech)
     step = ", ".join(f"{x:.3g} m" if i + 1 in lin else f"{math.degrees(x):.3g} deg" for i, x in enumerate(s["spacing"]))
@@ -421,20 +411,6 @@ def _print_sampled(report: dict[str, Any], exp: experiment_mod.Experiment, regio
             ("status", {"holds_on_samples": "holds on the samples: NOT proved",
                         "not_certified": "not certified"}[report["status"]]),
             ("certified", report["certified"])]
-    for label, value in rows:
-        print(f"  {label:<48s} {value}")
-    for r in report["reasons"]:
-        print(f"  reason: {r}")
-
-
-def add_parser(sub: Any) -> None:
-    p = sub.add_parser("certify", help="check Theorem 2.1 (PD + simple gravity) over a region: proved by "
-                                       "interval arithmetic where possible, else on samples (not a proof)")
-    p.add_argument("experiment", metavar="EXPERIMENT.toml")
-    p.add_argument("--region", metavar="q1min,q1max,q2min,q2max",
-                   help="degrees (m for a prismatic coordinate); default: the paper's box D for the RPDR, "
-                        "-15..45 deg per motor for the Delta")
-    p.add_argument("--json", action="store_true", help="print one JSON object")
-    p.add_argument("--trials", type=int, default=20, help="random closed-loop runs in the level set (default 20)")
-    p.add_argument("--seed", type=int, default=1)
-    p.set_defaults(func=cmd_certify)
+    lines += [f"  {label:<48s} {value}" for label, value in rows]
+    lines += [f"  reason: {r}" for r in report["reasons"]]
+    return "\n".join(lines)

@@ -21,20 +21,16 @@ d(q) = 0 from the grid's local minima of |d|².
 """
 from __future__ import annotations
 
-import argparse
 import io
 import math
-import sys
-import time
 from dataclasses import dataclass
-from pathlib import Path
 from typing import Any
 from collections.abc import Callable
 
 import numpy as np
 
-from codegen.spec.errors import SpecError, shown
-from codegen.files.destinations import check_output, image_format, json_text, write_file
+from codegen.spec.errors import SpecError
+from codegen.files.destinations import json_text
 from codegen.spec.mechanism import Mechanism
 
 RANGE_DEG = ((-180.0, 180.0), (0.0, 360.0))
@@ -329,41 +325,13 @@ def figure6(result: dict[str, Any], grid: dict[str, np.ndarray], out: io.Buffere
     plt.close(fig)
 
 
-def cmd_singularities(args: argparse.Namespace) -> int:
-    from codegen.spec import mechanism as mechanism_mod
-
-    t0 = time.perf_counter()
-    mech = mechanism_mod.load(args.mechanism)
-    check_output([("--output", args.output), ("--plot", args.plot)], mech.inputs)
-    fmt = image_format(args.plot) if args.plot else None
-    result, grid = analyse(mech)
-    result["runtime_s"] = round(time.perf_counter() - t0, 3)
-    text = json_text(result, indent=1)
-    png = None
-    if args.plot:
-        buf = io.BytesIO()
-        figure6(result, grid, buf, fmt)
-        png = buf.getvalue()
-    write_file(Path(args.output), text, "--output")
-    if png is not None:
-        write_file(Path(args.plot), png, "--plot")
-    c, r = result["counts"], result["residuals"]
-    pts = ", ".join(f"({a:.3f}°, {b:.3f}°)" for a, b in result["type2_points"]) or "none"
-    print(f"singularities: {mech.name}: {c['type1_curves']} type-1 polylines ({c['type1_vertices']} vertices, "
-          f"max |f| {r['type1_max_abs_f_m2']:.2g} m^2); type-2 points {pts}; "
-          f"{c['no_assembly_boundary_curves']} no-assembly boundary polylines; "
-          f"wrote {shown(args.output)}{' and ' + shown(args.plot) if args.plot else ''} "
-          f"in {time.perf_counter() - t0:.2f} s",
-          file=sys.stderr, flush=True)
-    return 0
+def figure6_bytes(result: dict[str, Any], grid: dict[str, np.ndarray], fmt: str = "png") -> bytes:
+    """Figure 6 (figure6) drawn in memory, as the bytes of a `fmt` image."""
+    buf = io.BytesIO()
+    figure6(result, grid, buf, fmt)
+    return buf.getvalue()
 
 
-def add_parser(subparsers: Any) -> None:
-    """Register `ccgen singularities MECHANISM --output SING.json [--plot FIG.png]`."""
-    s = subparsers.add_parser("singularities", help="map the singular configurations and the no-assembly region "
-                              "over the whole joint range (the paper's Figure 6)")
-    s.add_argument("mechanism", metavar="MECHANISM", help="a built-in name or a mechanism file")
-    s.add_argument("--output", required=True, metavar="SING.json",
-                   help="type1_curves, type2_points, no_assembly_boundary (degrees) and diagnostics")
-    s.add_argument("--plot", metavar="FIG.png", help="also draw Figure 6 with the box D")
-    s.set_defaults(func=cmd_singularities)
+def map_json(result: dict[str, Any]) -> str:
+    """The map as `ccgen singularities --output` writes it: one JSON object (NaN and infinities as null)."""
+    return json_text(result, indent=1)

@@ -1,9 +1,7 @@
 """animate.py - `ccgen animate`: the mechanism drawn at each logged sample of a trajectory, as a GIF or an MP4."""
 from __future__ import annotations
 
-import argparse
 import math
-import sys
 import tempfile
 from collections.abc import Callable
 from dataclasses import dataclass
@@ -12,11 +10,8 @@ from typing import Any
 
 import numpy as np
 
-from codegen.spec import experiment as experiment_mod
-from codegen.spec import mechanism as mechanism_mod
 from codegen.spec.errors import SpecError, number, shown
 from codegen.spec.mechanism import PointRef
-from codegen.files.destinations import check_output, write_file
 from codegen.files.table import header as csv_header
 from codegen.files.table import read_columns
 
@@ -351,9 +346,11 @@ def check_format(path: str) -> str:
     return suffix
 
 
-def read_trajectory(path: Path, mech: Any) -> tuple[np.ndarray, np.ndarray]:
+def read_trajectory(path: Path, mech: Any,
+                    warn: Callable[[str], None] | None = None) -> tuple[np.ndarray, np.ndarray]:
     """t (s) and q (rad, m) of a `ccgen simulate` CSV; SpecError naming the file for a missing file, other
-    coordinates than the mechanism's, no rows, or a t that is not finite and non-decreasing."""
+    coordinates than the mechanism's, no rows, or a t that is not finite and non-decreasing. `warn`, if given,
+    is told of columns it does not know."""
     if not path.is_file():
         raise SpecError(f"{shown(path)}: no such trajectory file")
     head = csv_header(path)
@@ -366,7 +363,7 @@ def read_trajectory(path: Path, mech: Any) -> tuple[np.ndarray, np.ndarray]:
                         f"({', '.join(mech.independent)}); is it a trajectory of {mech.name}?")
     cols = ["t"] + [f"q{i + 1}" for i in range(n)]
     known = [f"{c}{i + 1}" for c in ("qd", "u") for i in range(n)] + ["status"]
-    data = read_columns(path, cols, known, lambda m: print(f"animate: warning: {shown(m)}", file=sys.stderr))
+    data = read_columns(path, cols, known, warn)
     if data.shape[0] == 0:
         raise SpecError(f"{shown(path)}: no rows")
     t = data[:, 0]
@@ -375,81 +372,3 @@ def read_trajectory(path: Path, mech: Any) -> tuple[np.ndarray, np.ndarray]:
         raise SpecError(f"{shown(path)}: t at data row {bad[0] + 1} is {number(t[bad[0]])}: expected finite, "
                         f"non-decreasing times")
     return t, data[:, 1:]
-
-
-def _goal(args: argparse.Namespace, mech: Any) -> tuple[float, ...] | None:
-    """The goal pose from --experiment, --goal (SI) or --goal-deg; None without any."""
-    given = [o for o, v in (("--experiment", args.experiment), ("--goal", args.goal), ("--goal-deg", args.goal_deg))
-             if v is not None]
-    if len(given) > 1:
-        raise SpecError(f"give one of {', '.join(given)}: each sets the goal pose")
-    if args.experiment is not None:
-        exp = experiment_mod.load(args.experiment)
-        if exp.mech.name != mech.name:
-            raise SpecError(f"--experiment {shown(args.experiment)}: its mechanism is {exp.mech.name}, "
-                            f"the trajectory's (--mechanism) is {mech.name}")
-        return exp.goal
-    text = args.goal if args.goal is not None else args.goal_deg
-    if text is None:
-        return None
-    opt = "--goal" if args.goal is not None else "--goal-deg"
-    try:
-        vals = tuple(float(x) for x in text.split(","))
-    except ValueError:
-        raise SpecError(f"{opt} {shown(text)}: expected {len(mech.independent)} comma-separated numbers") from None
-    if len(vals) != len(mech.independent) or not all(map(math.isfinite, vals)):
-        raise SpecError(f"{opt} {shown(text)}: expected {len(mech.independent)} finite numbers "
-                        f"({', '.join(mech.independent)})")
-    if opt == "--goal":
-        return vals
-    kinds = [mech.coordinate_kinds[mech.coordinates.index(c)] for c in mech.independent]
-    if "prismatic" in kinds:
-        raise SpecError(f"--goal-deg: {mech.name} has travels (m) among its coordinates; give --goal in SI units")
-    return tuple(math.radians(x) for x in vals)
-
-
-def cmd_animate(args: argparse.Namespace) -> int:
-    from codegen.pipeline import library_for
-
-    say = lambda s: print(shown(s), file=sys.stderr, flush=True)  # noqa: E731
-    mech = mechanism_mod.load(args.mechanism)     # every file it reads is an input: the experiment's too
-    exp_inputs = experiment_mod.load(args.experiment).inputs if args.experiment is not None else ()
-    check_output([("--output", args.output)], [("trajectory", args.trajectory), *mech.inputs, *exp_inputs])
-    suffix = check_format(args.output)
-    if not (math.isfinite(args.fps) and 0.1 <= args.fps <= 100.0):
-        raise SpecError(f"--fps {args.fps!r}: expected 0.1 to 100 frames per second")
-    if args.every is not None and args.every < 1:
-        raise SpecError(f"--every {args.every}: expected a whole number of samples, 1 or more")
-    goal = _goal(args, mech)
-    t, q = read_trajectory(Path(args.trajectory), mech)
-    every = args.every or default_every(t, args.fps)
-    frames = len(frame_rows(len(t), every))
-    if suffix == ".gif" and frames > MAX_GIF_FRAMES:
-        need = math.ceil(len(t) / MAX_GIF_FRAMES)
-        raise SpecError(f"--output {shown(args.output)}: {frames} frames; a GIF holds at most {MAX_GIF_FRAMES} "
-                        f"(Pillow keeps every frame in memory): use --every {need} or more, or an .mp4")
-    lib = library_for(mech, progress=say)
-    say(f"animate: {mech.name}, {len(t)} samples, every {every}: {frames} frames at {args.fps:g} fps")
-    data = animation_bytes(mech, lib, t, q, suffix, every=every, fps=args.fps, goal=goal, progress=say,
-                           title=f"{mech.name}: {Path(args.trajectory).name}")
-    write_file(Path(args.output), data, "--output")
-    say(f"wrote {shown(args.output)} ({len(data) / 1e3:.0f} kB)")
-    return 0
-
-
-def add_parser(sub: Any) -> None:
-    p = sub.add_parser("animate", help="the mechanism moving along a trajectory CSV, as a GIF or an MP4",
-                       description="Draw the mechanism at the logged samples of a `ccgen simulate` CSV (2D for a "
-                                   "planar mechanism, 3D for a spatial one): links as segments between their "
-                                   "joints, the end effector in magenta, the goal pose as a faint ghost, the time "
-                                   "and the coordinates in a corner.")
-    p.add_argument("trajectory", metavar="TRAJ.csv")
-    p.add_argument("--mechanism", required=True, metavar="NAME|FILE.toml", help="the trajectory's mechanism")
-    p.add_argument("--output", required=True, metavar="RUN.gif|RUN.mp4", help="GIF by Pillow; MP4 needs ffmpeg")
-    p.add_argument("--fps", type=float, default=FPS, help=f"frames per second (default {FPS})")
-    p.add_argument("--every", type=int, metavar="K",
-                   help="draw every K-th sample, and the last (default: real time, the samples 1/fps apart)")
-    p.add_argument("--experiment", metavar="FILE.toml|NAME", help="draw this experiment's goal as a ghost")
-    p.add_argument("--goal", metavar="Q1,Q2,...", help="the goal pose to draw, SI units (rad, m)")
-    p.add_argument("--goal-deg", metavar="Q1,Q2,...", help="the goal pose to draw, degrees")
-    p.set_defaults(func=cmd_animate)

@@ -1,10 +1,8 @@
 """paper.py - `ccgen figures`: the paper's Figures 6, 7 and 8 and the experiment's numbers beside the paper's."""
 from __future__ import annotations
 
-import argparse
 import io
 import math
-import sys
 from pathlib import Path
 from typing import Any
 
@@ -162,20 +160,3 @@ def table(summary: dict[str, Any]) -> str:
         lines.append(f"{f'final error q{i + 1} (deg)':34s}{'-':>10s}"
                      + "".join(f"{m['final_error_deg'][i]:>22.4f}" for m in summary["runs"].values()))
     return "\n".join(lines)
-
-
-def cmd_figures(args: argparse.Namespace) -> int:
-    say = lambda s: print(shown(s), file=sys.stderr, flush=True)  # noqa: E731
-    summary = figures(Path(args.experiment), Path(args.ideal), Path(args.output_dir), say)
-    print(shown(table(summary), lines=True))
-    return 0
-
-
-def add_parser(sub: Any) -> None:
-    p = sub.add_parser("figures", help="the paper's Figures 6, 7, 8 and the settling numbers (summary.json)")
-    p.add_argument("--output-dir", required=True, metavar="DIR")
-    p.add_argument("--experiment", default=str(DEFAULT_EXPERIMENT), metavar="FILE.toml",
-                   help="the realistic loop, standing in for the experiment (default: experiments/paper.toml)")
-    p.add_argument("--ideal", default=str(DEFAULT_IDEAL), metavar="FILE.toml",
-                   help="the ideal loop, the simulation (default: experiments/paper_ideal.toml)")
-    p.set_defaults(func=cmd_figures)

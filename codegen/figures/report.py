@@ -1,7 +1,6 @@
 """report.py - `ccgen report`: one self-contained HTML page for a hardware-test request (parameters, certificate, figures, numbers)."""
 from __future__ import annotations
 
-import argparse
 import base64
 import dataclasses
 import html
@@ -13,8 +12,7 @@ from typing import Any
 
 from codegen import __version__
 from codegen.spec import experiment as experiment_mod
-from codegen.spec.errors import SpecError, shown
-from codegen.files.destinations import check_output, write_file
+from codegen.spec.errors import SpecError
 from codegen.pipeline import library_for
 from codegen.runtime.simulate import simulate
 
@@ -222,39 +220,3 @@ def build(exp: experiment_mod.Experiment, trials: int = 10, progress=None, sweep
     body = "\n".join(parts)
     return (f"<!DOCTYPE html>\n<html lang='en'><head><meta charset='utf-8'><title>{_e(mech.name)} report</title>"
             f"<style>{CSS}</style></head><body>\n{body}\n</body></html>\n")
-
-
-def cmd_report(args: argparse.Namespace) -> int:
-    exp = experiment_mod.load(args.experiment)     # every file it reads is an input: itself, its mechanism
-    check_output([("--output", args.output)], [*exp.inputs, ("--sweep", args.sweep)])
-    sweep = None
-    if args.sweep is not None:      # read and checked before the long part: a bad file or column exits 2 at once
-        from codegen.sweep import plot as sweep_plot
-        res = sweep_plot.read(args.sweep)
-        x, y = args.x, args.y
-        if x is None:
-            x, y_default = sweep_plot.default_axes(res)
-            y = y if y is not None else y_default
-        sweep_plot.aggregate(res, x, y, args.metric)
-        sweep = (res, x, y, args.metric)
-    elif args.x or args.y or args.metric != "settle_time_s":
-        raise SpecError("--x, --y and --metric draw a sweep: give its results with --sweep RESULTS.parquet")
-    text = build(exp, trials=args.trials, progress=lambda s: print(shown(s), file=sys.stderr, flush=True),
-                 sweep=sweep)
-    write_file(Path(args.output), text, "--output")
-    print(f"wrote {shown(args.output)}", file=sys.stderr)
-    return 0
-
-
-def add_parser(sub: Any) -> None:
-    p = sub.add_parser("report", help="one self-contained HTML page: parameters, certification, figures, numbers")
-    p.add_argument("experiment", metavar="EXPERIMENT.toml")
-    p.add_argument("--output", required=True, metavar="report.html")
-    p.add_argument("--trials", type=int, default=10, help="certification runs in the level set (default 10)")
-    p.add_argument("--sweep", metavar="RESULTS.parquet", help="a `ccgen sweep` results file (Parquet, or CSV by "
-                                                              "its name): adds its table and heat maps")
-    p.add_argument("--x", metavar="COLUMN", help="the sweep's map axis (default: its first swept numeric key)")
-    p.add_argument("--y", metavar="COLUMN", help="the second axis (default: the second swept numeric key)")
-    p.add_argument("--metric", default="settle_time_s", metavar="COLUMN",
-                   help="the mapped metric (default settle_time_s), as `ccgen sweep-plot`")
-    p.set_defaults(func=cmd_report)

@@ -33,10 +33,8 @@ name, `model.joint(name).qposadr`; `qpos_order(model)` gives the order.
 """
 from __future__ import annotations
 
-import sys
 from collections.abc import Sequence
 from pathlib import Path
-from typing import Any
 
 import numpy as np
 
@@ -338,24 +336,3 @@ def to_xml(mech, qpos: Sequence[float] | None = None, workdir: Path | str = Path
 def export(mech, path: Path | str, qpos: Sequence[float] | None = None, workdir: Path | str = Path(".")) -> None:
     """Write `mech`'s MJCF to `path` atomically (codegen.files.destinations.write_file)."""
     write_file(path, to_xml(mech, qpos, workdir), what="--output")
-
-
-def cmd_export(args: Any) -> int:
-    """`ccgen export MECH --output MODEL.xml`: exit 0 written, 2 on bad input (SpecError, raised to the CLI)."""
-    from codegen.files import destinations
-    from codegen.spec import mechanism as mechanism_mod
-    mech = mechanism_mod.load(args.mechanism)
-    destinations.check_output([("--output", args.output)], mech.inputs)
-    export(mech, args.output)
-    print(f"ccgen export: wrote {args.output}: {len(mech.links)} bodies, {len(mech.coordinates)} joints, "
-          f"{len(mech.loops)} connect equalities, keyframe {KEYFRAME!r}", file=sys.stderr)
-    return 0
-
-
-def add_parser(subparsers: Any) -> None:
-    """Register `ccgen export MECH --output MODEL.xml`."""
-    s = subparsers.add_parser("export", help="write a mechanism as a MuJoCo MJCF model (bodies, hinge/slide joints, "
-                              "connect equalities, motors, a reference keyframe)")
-    s.add_argument("mechanism", metavar="MECHANISM", help="a built-in name or a mechanism file")
-    s.add_argument("--output", required=True, metavar="MODEL.xml", help="the MJCF file (written atomically)")
-    s.set_defaults(func=cmd_export)

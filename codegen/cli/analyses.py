@@ -1,0 +1,211 @@
+"""analyses.py - `ccgen singularities`, `certify`, `figures`, `report` and `identify`: the analyses' commands."""
+from __future__ import annotations
+
+import argparse
+import math
+import time
+from pathlib import Path
+from typing import Any
+
+from codegen.cli.common import EXIT_FAILED, EXIT_OK, out, say, warner
+from codegen.files import destinations
+from codegen.spec import experiment as experiment_mod
+from codegen.spec.errors import SpecError, shown
+
+
+# ---- singularities ---------------------------------------------------------------
+
+def cmd_singularities(args: argparse.Namespace) -> int:
+    from codegen.certification import singularities
+    from codegen.spec import mechanism as mechanism_mod
+
+    t0 = time.perf_counter()
+    mech = mechanism_mod.load(args.mechanism)
+    destinations.check_output([("--output", args.output), ("--plot", args.plot)], mech.inputs)
+    fmt = destinations.image_format(args.plot) if args.plot else None
+    result, grid = singularities.analyse(mech)
+    result["runtime_s"] = round(time.perf_counter() - t0, 3)
+    text = singularities.map_json(result)
+    png = singularities.figure6_bytes(result, grid, fmt) if args.plot else None
+    destinations.write_file(Path(args.output), text, "--output")
+    if png is not None:
+        destinations.write_file(Path(args.plot), png, "--plot")
+    c, r = result["counts"], result["residuals"]
+    pts = ", ".join(f"({a:.3f}°, {b:.3f}°)" for a, b in result["type2_points"]) or "none"
+    say(f"singularities: {mech.name}: {c['type1_curves']} type-1 polylines ({c['type1_vertices']} vertices, "
+        f"max |f| {r['type1_max_abs_f_m2']:.2g} m^2); type-2 points {pts}; "
+        f"{c['no_assembly_boundary_curves']} no-assembly boundary polylines; "
+        f"wrote {shown(args.output)}{' and ' + shown(args.plot) if args.plot else ''} "
+        f"in {time.perf_counter() - t0:.2f} s")
+    return EXIT_OK
+
+
+def add_singularities(sub: Any) -> None:
+    """Register `ccgen singularities MECHANISM --output SING.json [--plot FIG.png]`."""
+    s = sub.add_parser("singularities", help="map the singular configurations and the no-assembly region "
+                       "over the whole joint range (the paper's Figure 6)")
+    s.add_argument("mechanism", metavar="MECHANISM", help="a built-in name or a mechanism file")
+    s.add_argument("--output", required=True, metavar="SING.json",
+                   help="type1_curves, type2_points, no_assembly_boundary (degrees) and diagnostics")
+    s.add_argument("--plot", metavar="FIG.png", help="also draw Figure 6 with the box D")
+    s.set_defaults(func=cmd_singularities)
+
+
+# ---- certify ---------------------------------------------------------------------
+
+def parse_region(text: str | None, mech_name: str) -> tuple[float, ...]:
+    """--region's numbers (degrees; m for a prismatic coordinate), or the mechanism's default region."""
+    from codegen.certification.certify import default_region
+
+    if text is None:
+        return default_region(mech_name)
+    try:
+        vals = tuple(float(x) for x in text.split(","))
+    except ValueError:
+        raise SpecError(f"--region: expected comma-separated numbers in degrees, got {text!r}") from None
+    if not all(math.isfinite(v) for v in vals):
+        raise SpecError(f"--region: expected finite numbers, got {text!r}")
+    return vals
+
+
+def cmd_certify(args: argparse.Namespace) -> int:
+    from codegen.certification import certify
+
+    exp = experiment_mod.load(args.experiment)
+    region = parse_region(args.region, exp.mech.name)
+    report = certify.certify(exp, region, trials=args.trials, seed=args.seed, progress=None if args.json else say)
+    if args.json:
+        out(certify.json_report(report), end="")
+    else:
+        out(certify.text_report(report, exp))
+    return EXIT_OK if report["certified"] else EXIT_FAILED
+
+
+def add_certify(sub: Any) -> None:
+    p = sub.add_parser("certify", help="check Theorem 2.1 (PD + simple gravity) over a region: proved by "
+                                       "interval arithmetic where possible, else on samples (not a proof)")
+    p.add_argument("experiment", metavar="EXPERIMENT.toml")
+    p.add_argument("--region", metavar="q1min,q1max,q2min,q2max",
+                   help="degrees (m for a prismatic coordinate); default: the paper's box D for the RPDR, "
+                        "-15..45 deg per motor for the Delta")
+    p.add_argument("--json", action="store_true", help="print one JSON object")
+    p.add_argument("--trials", type=int, default=20, help="random closed-loop runs in the level set (default 20)")
+    p.add_argument("--seed", type=int, default=1)
+    p.set_defaults(func=cmd_certify)
+
+
+# ---- figures / report -------------------------------------------------------------
+
+def cmd_figures(args: argparse.Namespace) -> int:
+    from codegen.figures import paper
+
+    summary = paper.figures(Path(args.experiment), Path(args.ideal), Path(args.output_dir), say)
+    out(shown(paper.table(summary), lines=True))
+    return EXIT_OK
+
+
+def add_figures(sub: Any) -> None:
+    from codegen.figures.paper import DEFAULT_EXPERIMENT, DEFAULT_IDEAL
+
+    p = sub.add_parser("figures", help="the paper's Figures 6, 7, 8 and the settling numbers (summary.json)")
+    p.add_argument("--output-dir", required=True, metavar="DIR")
+    p.add_argument("--experiment", default=str(DEFAULT_EXPERIMENT), metavar="FILE.toml",
+                   help="the realistic loop, standing in for the experiment (default: experiments/paper.toml)")
+    p.add_argument("--ideal", default=str(DEFAULT_IDEAL), metavar="FILE.toml",
+                   help="the ideal loop, the simulation (default: experiments/paper_ideal.toml)")
+    p.set_defaults(func=cmd_figures)
+
+
+def cmd_report(args: argparse.Namespace) -> int:
+    from codegen.figures import report
+
+    exp = experiment_mod.load(args.experiment)     # every file it reads is an input: itself, its mechanism
+    destinations.check_output([("--output", args.output)], [*exp.inputs, ("--sweep", args.sweep)])
+    sweep = None
+    if args.sweep is not None:      # read and checked before the long part: a bad file or column exits 2 at once
+        from codegen.cli.sweeps import sweep_axes
+        from codegen.sweep import plot as sweep_plot
+        res = sweep_plot.read(args.sweep)
+        x, y = sweep_axes(res, args.x, args.y)
+        sweep_plot.aggregate(res, x, y, args.metric)
+        sweep = (res, x, y, args.metric)
+    elif args.x or args.y or args.metric != "settle_time_s":
+        raise SpecError("--x, --y and --metric draw a sweep: give its results with --sweep RESULTS.parquet")
+    text = report.build(exp, trials=args.trials, progress=say, sweep=sweep)
+    destinations.write_file(Path(args.output), text, "--output")
+    say(f"wrote {shown(args.output)}")
+    return EXIT_OK
+
+
+def add_report(sub: Any) -> None:
+    p = sub.add_parser("report", help="one self-contained HTML page: parameters, certification, figures, numbers")
+    p.add_argument("experiment", metavar="EXPERIMENT.toml")
+    p.add_argument("--output", required=True, metavar="report.html")
+    p.add_argument("--trials", type=int, default=10, help="certification runs in the level set (default 10)")
+    p.add_argument("--sweep", metavar="RESULTS.parquet", help="a `ccgen sweep` results file (Parquet, or CSV by "
+                                                              "its name): adds its table and heat maps")
+    p.add_argument("--x", metavar="COLUMN", help="the sweep's map axis (default: its first swept numeric key)")
+    p.add_argument("--y", metavar="COLUMN", help="the second axis (default: the second swept numeric key)")
+    p.add_argument("--metric", default="settle_time_s", metavar="COLUMN",
+                   help="the mapped metric (default settle_time_s), as `ccgen sweep-plot`")
+    p.set_defaults(func=cmd_report)
+
+
+# ---- identify ----------------------------------------------------------------------
+
+def cmd_identify(args: argparse.Namespace) -> int:
+    from codegen.friction import identify
+
+    output = Path(args.output)
+    plot = None if args.no_plot else Path(args.plot) if args.plot else output.with_suffix(".png")
+    exp = experiment_mod.load(args.experiment)     # every file it reads is an input: itself, its mechanism
+    destinations.check_output([("--output", output), ("--plot", plot)],
+                              [*exp.inputs, *(("--data", p) for p in args.data)])
+    if plot is not None:
+        destinations.image_format(plot, "--plot")
+    guess = None
+    if args.guess is not None:
+        b, fc, fs = args.guess
+        if not all(math.isfinite(v) and v >= 0 for v in args.guess):
+            raise SpecError(f"--guess {b!r} {fc!r} {fs!r}: expected finite values >= 0")
+        guess = (b, fc, fs)
+    if args.max_nfev is not None and args.max_nfev < 1:
+        raise SpecError(f"--max-nfev {args.max_nfev}: expected a positive integer")
+    logs = identify.read_logs(exp, args.data, warner("identify"))
+    f = identify.identify(exp, logs, guess, fit_stribeck=args.fit_stribeck, fit_start=args.fit_start,
+                          max_nfev=args.max_nfev, progress=say)
+    destinations.write_file(output, identify.friction_toml(f, exp, logs), "--output")
+    if plot is not None:
+        identify.plot_fit(f, exp, logs, plot)
+    out(identify.summary(f, exp, logs))
+    for note in identify.notes(f, exp, args.fit_start):
+        say(note)
+    say(f"wrote {shown(output)}" + (f" and {shown(plot)}" if plot is not None else ""))
+    return EXIT_OK
+
+
+def add_identify(sub: Any) -> None:
+    p = sub.add_parser(
+        "identify", help="fit the plant's viscous, Coulomb and static friction to step-response logs",
+        description="Replay step-response logs (t, q1..qn, u1..un at the control period, starting at rest) "
+                    "through the generated plant and fit each joint's viscous, Coulomb and static friction "
+                    "by least squares on the position error; v_s and eps come from the experiment.")
+    p.add_argument("experiment", metavar="EXPERIMENT.toml",
+                   help="the mechanism, control period, plant step_s, v_s and eps (and the default initial guess)")
+    p.add_argument("--data", required=True, nargs="+", metavar="LOG.csv",
+                   help="step-response logs: columns t,q1..qn,u1..un; u held over the period after its sample")
+    p.add_argument("--output", required=True, metavar="FRICTION.toml",
+                   help="the fitted [plant.friction], its [uncertainty] and [fit] statistics")
+    p.add_argument("--plot", metavar="FIG.png", help="measured vs fitted q (default: the output with .png)")
+    p.add_argument("--no-plot", action="store_true", help="draw no figure")
+    p.add_argument("--guess", nargs=3, type=float, metavar=("B", "FC", "FS"),
+                   help="initial viscous, Coulomb and static friction for every joint (default: the "
+                        "experiment's [plant.friction]; zeros start from the logs' largest torque step)")
+    p.add_argument("--fit-stribeck", action="store_true",
+                   help="also fit the Stribeck velocity v_s (one for all joints); eps stays fixed")
+    p.add_argument("--fit-start", action="store_true",
+                   help="also fit each log's starting position (nuisance parameters) instead of taking its first "
+                        "logged q as exact: use it with quantized encoders, whose first sample is off by up to "
+                        "half a count, which biases the friction")
+    p.add_argument("--max-nfev", type=int, metavar="N", help="at most N function evaluations of the fit")
+    p.set_defaults(func=cmd_identify)
