@@ -5,6 +5,8 @@ The Python API (codegen/api.py), imported lazily so that `import codegen` stays 
     import codegen as cg
     model = cg.build(cg.load_mechanism("rpdr"))
     run = cg.simulate(cg.load_experiment("paper"))
+    report = cg.certify(cg.load_experiment("paper"))      # and singularities, run_sweep, export_mjcf,
+                                                          # identify_friction: the analyses
 """
 from __future__ import annotations
 
@@ -12,7 +14,8 @@ from typing import Any
 
 __version__ = "0.1.0"
 __all__ = ["Experiment", "Mechanism", "Model", "Options", "Run", "SpecError", "BuildError", "build",
-           "load_experiment", "load_mechanism", "simulate"]
+           "certify", "export_mjcf", "identify_friction", "load_experiment", "load_mechanism", "run_sweep",
+           "simulate", "singularities"]
 
 
 def __getattr__(name: str) -> Any:

@@ -1,4 +1,4 @@
-"""api.py - the documented Python API: load a mechanism, build its model, evaluate it, run an experiment.
+"""api.py - the documented Python API: load a mechanism, build its model, evaluate it, run and analyse experiments.
 
     import codegen as cg
     mech = cg.load_mechanism("rpdr")          # a built-in name or a path to a TOML file
@@ -9,12 +9,20 @@
     exp = cg.load_experiment("experiments/paper.toml")
     run = cg.simulate(exp)                    # cg.Run: .t .q .qdot .u .status; .to_csv(path)
 
+The analyses, each the library function its `ccgen` command calls (the same numbers):
+
+    report = cg.certify(exp)                  # Theorem 2.1 over a region: `ccgen certify --json`'s object
+    sing = cg.singularities(mech)             # the singularity map: `ccgen singularities`'s JSON object
+    summary = cg.run_sweep("sweep.toml", "results.parquet")    # `ccgen sweep`
+    cg.export_mjcf(mech, "model.xml")         # `ccgen export`: the MJCF model, written atomically
+    fit = cg.identify_friction(exp, ["step1.csv", "step2.csv"])  # `ccgen identify`'s fitted friction
+
 Nothing here imports SymPy or CasADi: they are loaded only when a model's
 generated code is missing or stale and has to be derived again.
 """
 from __future__ import annotations
 
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import Any
 
@@ -31,8 +39,8 @@ from codegen.spec.errors import SpecError
 from codegen.spec.experiment import Experiment
 from codegen.spec.mechanism import Mechanism, Options
 
-__all__ = ["Experiment", "Mechanism", "Model", "Options", "Run", "build", "load_experiment",
-           "load_mechanism", "simulate"]
+__all__ = ["Experiment", "Mechanism", "Model", "Options", "Run", "build", "certify", "export_mjcf",
+           "identify_friction", "load_experiment", "load_mechanism", "run_sweep", "simulate", "singularities"]
 
 
 def load_mechanism(spec: str | Path) -> Mechanism:
@@ -166,3 +174,123 @@ def simulate(exp: Experiment, model: Model | None = None, *, workdir: Path | str
     """
     model = model or build(exp.mech, workdir=workdir)
     return runs.simulate(exp, model.library, plant=plant)
+
+
+# ---- the analyses ----------------------------------------------------------------
+# Each is the library function its `ccgen` command calls, imported on first use (the certification needs
+# SymPy and CasADi; the rest of the API does not).
+
+def certify(exp: Experiment, region: Sequence[float] | None = None, *, trials: int = 20, seed: int = 1,
+            progress: Callable[[str], None] | None = None) -> dict[str, Any]:
+    """The paper's Theorem 2.1 checked for `exp` over `region`: the report `ccgen certify --json` prints.
+
+    region is (q1min, q1max, q2min, q2max, ...) in degrees (m for a prismatic
+    coordinate); by default the paper's box D for the RPDR, a box around the
+    start and goal for the Delta (SpecError for another mechanism). A planar
+    mechanism with a closed-form σ is proved by interval arithmetic; otherwise the
+    conditions are checked on a grid (route "sampled": `certified` stays false).
+    `trials` closed-loop runs start at random in the level set (random `seed`);
+    `progress`, if given, is told each step. report["certified"] says whether it
+    holds, report["reasons"] why not; codegen.certification.certify.json_report(report)
+    is the CLI's JSON text (a non-finite number as null beside its reason).
+    """
+    from codegen.certification import certify as certification
+
+    region_deg = certification.default_region(exp.mech.name) if region is None else tuple(map(float, region))
+    return certification.certify(exp, region_deg, trials=trials, seed=seed, progress=progress)
+
+
+def singularities(mech: Mechanism, *, plot: Path | str | None = None) -> dict[str, Any]:
+    """The singularity map of a 2-DOF planar mechanism whose loop is a revolute dyad (the paper's Figure 6):
+    the object `ccgen singularities --output` writes.
+
+    Keys: type1_curves, type2_curves (polylines, degrees), type2_points,
+    no_assembly_boundary, counts, residuals, runtime_s, ... (see
+    codegen/certification/singularities.py). `plot`, if given, is an image file
+    (.png, .svg, .pdf) Figure 6 is drawn into. SpecError for a mechanism the map
+    does not cover.
+    """
+    import time
+
+    from codegen.certification import singularities as singular
+    from codegen.files import destinations
+
+    t0 = time.perf_counter()
+    fmt = None
+    if plot is not None:
+        destinations.check_output([("plot", plot)], mech.inputs)
+        fmt = destinations.image_format(plot, "plot")
+    result, grid = singular.analyse(mech)
+    result["runtime_s"] = round(time.perf_counter() - t0, 3)
+    if plot is not None:
+        destinations.write_file(Path(plot), singular.figure6_bytes(result, grid, fmt), "plot")
+    return result
+
+
+def run_sweep(sweep: Any, output: Path | str, *, workers: int | None = None, scheduler: str | None = None,
+              chunk_size: int | None = None, keep_trajectories: Path | str | None = None, certify: bool = False,
+              progress: Callable[[str], None] | None = None) -> Any:
+    """Run a sweep (a sweep file's path, or a loaded codegen.spec.sweep.Sweep) into `output`, as `ccgen sweep`.
+
+    The rows, one per run, go to `output` (Parquet; CSV for a .csv name); a
+    killed sweep resumes from the chunks kept beside it. `workers` local Dask
+    processes (1: in this process), or an existing cluster's `scheduler`;
+    `chunk_size` runs per task; `keep_trajectories` a folder for each run's CSV;
+    `certify` adds the columns beta and certified. No progress bar; `progress`,
+    if given, is told of generation and resuming. Returns the engine's Summary
+    (n_runs, resumed, seconds, settled, flagged, engine, rate). Every bad input is
+    a SpecError before any run.
+    """
+    from codegen.sweep import engine
+
+    path = getattr(sweep, "path", sweep)
+    if path is None:
+        raise SpecError(f"{sweep.source}: a sweep without its file's path cannot be run (load it from a file)")
+    extras = (lambda s, lib: [engine.Certify()]) if certify else None
+    return engine.run_sweep(path, output, workers=workers, scheduler=scheduler, chunk_size=chunk_size,
+                            keep=keep_trajectories, extras=extras, quiet=True, say=progress or (lambda s: None))
+
+
+def export_mjcf(mech: Mechanism, path: Path | str, *, workdir: Path | str = Path(".")) -> Path:
+    """Write `mech` as a MuJoCo MJCF model to `path` (atomically), the bytes `ccgen export` writes; the path.
+
+    One body per link, hinge and slide joints, a connect equality per loop, a
+    motor per actuated coordinate and a keyframe "reference" (σ by the generated
+    model, built in <workdir>/build when needed); docs/mjcf.md has the mapping.
+    SpecError if MuJoCo refuses the model or `path` is one of the mechanism's files.
+    """
+    from codegen.files import destinations
+    from codegen.mjcf import exporter
+
+    destinations.check_output([("path", path)], mech.inputs)
+    exporter.export(mech, path, workdir=workdir)
+    return Path(path)
+
+
+def identify_friction(exp: Experiment, logs: Sequence[Any], *, guess: tuple[float, float, float] | None = None,
+                      fit_stribeck: bool = False, fit_start: bool = False, max_nfev: int | None = None,
+                      model: Model | None = None, output: Path | str | None = None,
+                      progress: Callable[[str], None] | None = None) -> Any:
+    """The plant's joint friction fitted to step-response logs, as `ccgen identify`: the Fit.
+
+    logs are CSV paths (columns t, q1..qn, u1..un at the experiment's control
+    period, starting at rest) or codegen.friction.logs.Log objects. guess is the
+    initial (viscous, Coulomb, static) friction of every joint (default: the
+    experiment's); fit_stribeck also fits v_s, fit_start each log's start (for
+    quantized encoders); max_nfev bounds the fit's evaluations. `model` defaults
+    to the experiment's mechanism built with default options. The Fit has
+    viscous, coulomb, static (per joint) with their *_std, rms and the fit's
+    statistics; `output`, if given, gets the TOML `ccgen identify --output` writes.
+    """
+    from codegen.files import destinations
+    from codegen.friction import identify
+
+    if output is not None:        # checked before the fit: no log, and not the experiment, is overwritten
+        given = [("log", p.path if isinstance(p, identify.Log) else Path(p)) for p in logs]
+        destinations.check_output([("output", output)], [*exp.inputs, *given])
+    logs = [p if isinstance(p, identify.Log) else identify.read_logs(exp, [p])[0] for p in logs]
+    fit = identify.identify(exp, logs, guess, fit_stribeck=fit_stribeck, fit_start=fit_start, max_nfev=max_nfev,
+                            lib=model.library if model is not None else None, progress=progress)
+    if output is not None:
+        destinations.write_file(Path(output), identify.friction_toml(fit, exp, logs), "output")
+    return fit

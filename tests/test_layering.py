@@ -81,10 +81,15 @@ def test_imports_flow_one_way():
     assert not bad, "\n".join(bad)
 
 
+def in_cli(module: str) -> bool:
+    """Whether `module` is the CLI package or one of its modules."""
+    return module == "codegen.cli" or module.startswith("codegen.cli.")
+
+
 def test_nothing_below_the_cli_imports_it():
-    bad = [f"{p.relative_to(ROOT)}:{line}" for name, p in modules().items() if name != "codegen.cli"
+    bad = [f"{p.relative_to(ROOT)}:{line}" for name, p in modules().items() if not in_cli(name)
            for line, target, names in imports(name, p)
-           if target == "codegen.cli" or (target == "codegen" and "cli" in names)]
+           if in_cli(target) or (target == "codegen" and "cli" in names)]
     assert not bad, bad
 
 
