@@ -196,3 +196,87 @@ def test_unpickling_a_model_whose_workdir_is_gone_says_so(tmp_path):
     shutil.rmtree(work)
     with pytest.raises(SpecError, match="workdir .* does not exist here"):
         pickle.loads(data)
+
+
+# ---- the analyses: each API function gives what its command gives ------------------------------------
+
+PAPER = ROOT / "experiments" / "paper.toml"
+
+
+def _cli(capsys, *args: str) -> str:
+    """`ccgen args` in this process (exit 0 asserted); its stdout."""
+    from codegen import cli
+    capsys.readouterr()
+    assert cli.main([str(a) for a in args]) == 0, capsys.readouterr().err
+    return capsys.readouterr().out
+
+
+def test_certify_gives_the_clis_json(capsys):
+    """A small region around the paper's goal, two runs: the same report as `ccgen certify --json` (but for
+    the time it took)."""
+    import codegen as cg
+    from codegen.certification.certify import json_report
+    assert "Theorem 2.1" in cg.certify.__doc__
+    region = (20.0, 40.0, 170.0, 190.0)
+    cli_report = json.loads(_cli(capsys, "certify", PAPER, "--region=20,40,170,190", "--trials", "2", "--json"))
+    report = cg.certify(cg.load_experiment(PAPER), region, trials=2)
+    assert report["certified"] is True
+    api_report = json.loads(json_report(report))
+    assert cli_report.pop("seconds") >= 0 and api_report.pop("seconds") >= 0
+    assert api_report == cli_report
+
+
+def test_singularities_gives_the_clis_map(capsys, tmp_path):
+    import codegen as cg
+    _cli(capsys, "singularities", "rpdr", "--output", tmp_path / "cli.json")
+    cli_map = json.loads((tmp_path / "cli.json").read_text(encoding="utf-8"))
+    result = cg.singularities(cg.load_mechanism("rpdr"), plot=tmp_path / "fig6.png")
+    assert (tmp_path / "fig6.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    from codegen.certification.singularities import map_json
+    api_map = json.loads(map_json(result))
+    assert cli_map.pop("runtime_s") >= 0 and api_map.pop("runtime_s") >= 0
+    assert api_map == cli_map and len(api_map["type2_points"]) == 2
+
+
+def test_export_mjcf_writes_the_clis_bytes(capsys, tmp_path):
+    import codegen as cg
+    _cli(capsys, "export", "fourbar", "--output", tmp_path / "cli.xml")
+    assert cg.export_mjcf(cg.load_mechanism("fourbar"), tmp_path / "api.xml") == tmp_path / "api.xml"
+    assert (tmp_path / "api.xml").read_bytes() == (tmp_path / "cli.xml").read_bytes()
+    mech = cg.load_mechanism(ROOT / "tests" / "data" / "mylink.toml")
+    with pytest.raises(cg.SpecError):               # never over the mechanism's own file
+        cg.export_mjcf(mech, ROOT / "tests" / "data" / "mylink.toml")
+
+
+def test_run_sweep_writes_the_clis_rows(capsys, tmp_path):
+    """Two runs in this process, from the file's path and from the loaded sweep: the CLI's CSV, byte for byte."""
+    import codegen as cg
+    from codegen.spec import sweep as sweep_mod
+    path = tmp_path / "s.toml"
+    path.write_text(f'experiment = "{PAPER.as_posix()}"\n[grid]\n"controller.kp" = [5.0, 20.0]\n', encoding="utf-8")
+    _cli(capsys, "sweep", path, "--output", tmp_path / "cli.csv", "--workers", "1", "--quiet")
+    summary = cg.run_sweep(path, tmp_path / "api.csv", workers=1)
+    assert (summary.n_runs, summary.resumed) == (2, 0)
+    cg.run_sweep(sweep_mod.load(path), tmp_path / "loaded.csv", workers=1)
+    expected = (tmp_path / "cli.csv").read_bytes()
+    assert (tmp_path / "api.csv").read_bytes() == expected == (tmp_path / "loaded.csv").read_bytes()
+
+
+def test_identify_friction_writes_the_clis_toml(capsys, tmp_path):
+    """The paper's run as a step-response log (a simulate CSV is one), a fit of three evaluations: the TOML
+    `ccgen identify` writes, but for the time the fit took."""
+    import tomllib
+
+    import codegen as cg
+    exp = cg.load_experiment(PAPER)
+    log = tmp_path / "run.csv"
+    cg.simulate(exp).to_csv(log)
+    _cli(capsys, "identify", PAPER, "--data", log, "--output", tmp_path / "cli.toml", "--no-plot", "--max-nfev", "3")
+    fit = cg.identify_friction(exp, [log], max_nfev=3, output=tmp_path / "api.toml")
+
+    def timeless(p: Path) -> list[str]:
+        return [line for line in p.read_text(encoding="utf-8").splitlines() if not line.startswith("seconds =")]
+
+    assert timeless(tmp_path / "api.toml") == timeless(tmp_path / "cli.toml")
+    written = tomllib.loads((tmp_path / "cli.toml").read_text(encoding="utf-8"))["plant"]["friction"]
+    assert np.allclose(written["viscous"], fit.viscous, rtol=1e-6, atol=0)
