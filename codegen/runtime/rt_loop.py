@@ -11,7 +11,7 @@ Its C is generated with the rest of the mechanism's code (generated/<m>/<m>_rt_l
 from templates/rt_loop.c.j2) and compiled here by compile.program, content-addressed
 like the shared library. It reads the experiment from a plain text file, one
 `key v1 v2 ...` a line, that `export_config` writes; spec/rt_loop.py holds the
-keys and limits both follow. `ccgen rt-loop` (cli.py) puts these together.
+keys and limits both follow. `ccgen rt-loop` (cli/runs.py) puts these together.
 """
 from __future__ import annotations
 
