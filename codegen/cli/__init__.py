@@ -14,7 +14,7 @@ import argparse
 from collections.abc import Callable, Sequence
 from typing import Any
 
-from codegen import __version__
+from codegen.version import __version__
 from codegen.cli import analyses, mjcf, model, runs, sweeps
 from codegen.cli.common import Parser
 from codegen.cli.common import run as run_command
