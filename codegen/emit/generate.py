@@ -28,7 +28,7 @@ def sources(mech: Mechanism, options: Options, progress: Callable[[str], None] |
     der = derivation(mech, options, stage)
     registry = with_plant_kernel(der, kernels(der, stage), stage)
     ctx = context(mech, registry, der.sig, options)
-    files = with_preamble(ctx["preamble"], emit_casadi(registry, options.real))
+    files = with_preamble(ctx.preamble, emit_casadi(registry, options.real))
     stage("emit CasADi C")
     files.update(render(ctx))
     stage("render templates")

@@ -6,7 +6,7 @@ import os
 import shutil
 import tempfile
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING
 
 import jinja2
 
@@ -15,8 +15,12 @@ from codegen.files.destinations import write_file, writing_into  # noqa: F401  (
 from codegen.files.resources import templates
 from codegen.spec import rt_loop
 
-# template -> output name, with {name} the mechanism's name and {sigma} the context's "sigma_path" (closed or
-# newton): the algorithms of the two paths of sigma live in their own templates, so none branches on the path.
+if TYPE_CHECKING:
+    from codegen.emit.template_context import Contexts
+
+# template -> output name, with {name} the mechanism's name and {sigma} the path of sigma (closed or newton,
+# the derivation's): the algorithms of the two paths live in their own templates, so none branches on the path.
+# Each template's context is template_context.CONTEXTS' function of the same entry.
 TEMPLATE_FILES = (
     ("model.h.j2", "{name}.h"),
     ("model_{sigma}.c.j2", "{name}_model.c"),
@@ -39,11 +43,12 @@ def environment() -> jinja2.Environment:
     )
 
 
-def render(ctx: dict[str, Any]) -> dict[str, str]:
-    """Every template rendered with `ctx`, as {file name: text}; the path of sigma picks each file's template."""
+def render(contexts: Contexts) -> dict[str, str]:
+    """Every template rendered with its own context, as {file name: text}; the path of sigma picks each file's
+    template."""
     env = environment()
-    return {out.format(name=ctx["name"]): env.get_template(tpl.format(sigma=ctx["sigma_path"])).render(ctx)
-            for tpl, out in TEMPLATE_FILES}
+    return {out.format(name=contexts.name): env.get_template(tpl.format(sigma=contexts.path))
+            .render(contexts.templates[tpl]) for tpl, out in TEMPLATE_FILES}
 
 
 def with_preamble(preamble: str, files: dict[str, str]) -> dict[str, str]:

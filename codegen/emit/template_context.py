@@ -1,32 +1,326 @@
-"""template_context.py - the template context: names, sizes and pre-formatted literals for one mechanism; no I/O."""
+"""template_context.py - the template contexts: names, sizes and pre-formatted literals for one mechanism; no I/O.
+
+The facts about a mechanism are computed once, into small frozen dataclasses (Sizes, Literals,
+Inertials, Coordinates, Newton, RtLoop and the records of the kernels, batches, enums, statuses
+and structs). Each template then has its own context function giving it exactly what it reads:
+top-level values, and `view`s of those dataclasses holding only the fields it reads (so an
+unread value is not given, and a read one not given is an error: the environment's
+StrictUndefined). Templates compute nothing: every value is given ready to substitute.
+Which template renders a file (the path of sigma, closed or newton) is render.py's choice, from
+`Contexts.path`, and is no key of any context.
+"""
 from __future__ import annotations
 
 import math
+from collections.abc import Callable, Iterable
+from dataclasses import dataclass, fields
 from typing import Any
 
 from codegen import __version__
 from codegen.emit import layouts
 from codegen.emit.kernels_planar import Registry
 from codegen.spec.errors import SpecError
-from codegen.spec import plant_params, rt_loop
+from codegen.spec import plant_params, rt_loop as rt
 from codegen.spec.contract import (BATCHES, BINDING_API, COLD_BUDGET_STEPS, CONTINUATION_STEP_MAX,
                                    CONTINUATION_THETA_FIRST, CONTINUATION_THETA_NEXT, CORRECTOR_ITERATIONS,
-                                   DEFAULT_REGION_HYSTERESIS_DEG, DEFAULT_WATCHDOG_LIMIT, DT_MIN, FLT_EPSILON,
-                                   INPUT_LIMIT, LAWS, MAX_SUBSTEPS, NEWTON_FLOAT_ULPS, PIVOT_MIN, SAFE_ACTIONS,
-                                   STATUSES, VELOCITY_MODES, WARM_BUDGET_STEPS, comment_text)
+                                   DT_MIN, FLT_EPSILON, INPUT_LIMIT, LAWS, MAX_SUBSTEPS, NEWTON_FLOAT_ULPS,
+                                   PIVOT_MIN, SAFE_ACTIONS, STATUSES, VELOCITY_MODES, WARM_BUDGET_STEPS,
+                                   comment_text)
 from codegen.spec.mechanism import Mechanism, Options, build_digest
 from codegen.derive.scale import length_scale
 from codegen.derive.sigma_planar import Sigma
 
+REALS = ("double", "float")
+# the libm functions CasADi's C calls: a float build maps each to its float version
+FLOAT_MATH = ("sin", "cos", "tan", "asin", "acos", "atan", "atan2", "sinh", "cosh", "tanh", "exp", "log",
+              "sqrt", "pow", "fabs", "floor", "ceil", "fmin", "fmax", "fmod")
+
+
+class View:
+    """Some fields of a dataclass, read-only: what one template is given of it. A field not given is
+    missing (an attribute error, which the environment's StrictUndefined turns into a render error)."""
+
+    __slots__ = ("_fields",)
+
+    def __init__(self, values: dict[str, Any]) -> None:
+        object.__setattr__(self, "_fields", dict(values))
+
+    def __getattr__(self, name: str) -> Any:
+        try:
+            return self._fields[name]
+        except KeyError:
+            raise AttributeError(name) from None
+
+    def __setattr__(self, name: str, value: Any) -> None:
+        raise AttributeError("a view is read-only")
+
+    def given(self) -> dict[str, Any]:
+        """The fields given, by name."""
+        return dict(self._fields)
+
+
+def view(obj: Any, *names: str) -> View:
+    """The fields `names` of dataclass `obj`; a name that is not one of its fields is an error."""
+    known = {f.name for f in fields(obj)}
+    unknown = [n for n in names if n not in known]
+    if unknown:
+        raise AttributeError(f"{type(obj).__name__} has no field {', '.join(unknown)}")
+    return View({n: getattr(obj, n) for n in names})
+
+
+def views(items: Iterable[Any], *names: str) -> list[View]:
+    return [view(it, *names) for it in items]
+
+
+@dataclass(frozen=True)
+class Sizes:
+    """The lengths of the generated arrays, each quantity under one name."""
+
+    n: int              # independent coordinates q (and qdot, u, g, qddot)
+    n_full: int         # free-system coordinates q'
+    n_passive: int      # dependent coordinates p: phi, the Newton step
+    n_loops: int        # closure loops (the closed form's reach and margin)
+    n_outputs: int      # values of out[]; 0: the mechanism has no outputs
+    n_log: int          # a run log row: t, q, qdot, u
+    n_matrix: int       # an n x n matrix (D, C), row-major
+    n_state: int        # the plant's state x = (q, qdot)
+    n_trig: int         # (cos, sin) of every independent coordinate: cq
+    n_trig_full: int    # (cos, sin) of every coordinate of q': cs
+    n_jacobian: int     # phi_p, n_passive x n_passive
+
+
+@dataclass(frozen=True)
+class Literals:
+    """The contract's limits and tolerances, as C literals of the real type (py_*: as Python literals)."""
+
+    det_tol: str
+    input_limit: str
+    dt_min: str
+    pivot_min: str
+    max_substeps: int
+    two_pi: str
+    divides_rtol: str       # step_s must divide period_s to this relative accuracy: a few ulps of the real type
+    divides_rtol_doc: str   # the same, for a comment: 1e-9
+    psd_rtol: str           # an inertia tensor is PSD to within this of its trace: rounding, with margin
+    py_det_tol: str
+    py_input_limit: str
+
+
+@dataclass(frozen=True)
+class Inertials:
+    """The plant's run-time inertial parameters (spec.plant_params; theta as dynamics.inertial_theta)."""
+
+    links: int
+    joints: int
+    dim: int                # 2 planar, 3 spatial: com entries per link
+    n_inertia: int          # inertia entries per link: 1 (Izz) or 6
+    links_com: int
+    links_inertia: int
+    n_theta: int
+    stride: int             # theta entries per link: m, com, inertia
+    inertia_offset: int     # where a link's inertia starts in its theta entries
+    motor_offset: int       # where the motor inertias start in theta
+    spatial: bool
+    link_names: list[str]
+    joint_names: list[str]
+    mass: str               # the file's values, as C initializer lists
+    com: str
+    inertia: str
+    motor: str
+    payload_link: int
+    payload_point: str
+    payload_point_name: str
+
+
+@dataclass(frozen=True)
+class Coordinates:
+    """The coordinates of q and q', and where the independent and dependent ones sit in q'."""
+
+    names: list[str]            # q'
+    independent: list[str]      # q
+    passive: list[str]          # p
+    passive_columns: list[str]
+    passive_index: list[int]
+    indep_index: list[int]
+    indep_angle: list[int]      # 1 for an angle, 0 for a length
+    indep_prismatic: bool       # an independent coordinate is a length
+    # (q index, cq index of its cos, of its sin) of every independent angle: the closed form's sincos calls
+    indep_trig: list[tuple[int, int, int]]
+    # (q' index, cs index of its cos, of its sin) of every dependent angle: the closed form's atan2 calls,
+    # and the angles the Newton solve wraps to (-pi, pi]
+    angle_slots: list[tuple[int, int, int]]
+
+
+@dataclass(frozen=True)
+class Newton:
+    """The Newton continuation's constants (contract.py says why each), as C literals."""
+
+    tol: str
+    corrector_iterations: int
+    theta_first: str
+    theta_next: str
+    step_max: str
+    step_weight: list[str]      # per dependent coordinate: 1/rad, or 1/m of the mechanism's size
+    cold_h: str
+    cold_h_min: str
+    cold_budget: int
+    warm_h_min: str
+    warm_budget: int
+    psi_sign: int               # det psi_q' = psi_sign det phi_p (the planar path's LU gives the latter)
+    det_sign: int               # the sign of det psi_q' on the generated branch
+    reference: list[str]        # the reference configuration a cold start follows from
+    polish: bool                # float: the path's end takes one more Newton step
+    step_kernel: bool           # the Newton step is a kernel (spatial: a sparse QR), not the C's dense LU
+
+
+@dataclass(frozen=True)
+class Kernel:
+    name: str
+    cname: str
+    doc: str
+    inputs: list[str]
+    outputs: list[str]
+    sz_arg: int
+    sz_res: int
+    sz_iw: int
+    sz_w: int
+
+
+@dataclass(frozen=True)
+class Batch:
+    """A batch entry point: its function and (array, row width) of its inputs and outputs."""
+
+    fn: str
+    ins: list[tuple[str, int]]
+    outs: list[tuple[str, int]]
+    in_names: list[str]
+    in_sizes: list[int]
+    out_sizes: list[int]
+
+
+@dataclass(frozen=True)
+class Choice:
+    """One value of a C enum of the controller: its C name, value and the key that names it in files."""
+
+    name: str
+    value: int
+    key: str
+
+
+@dataclass(frozen=True)
+class Status:
+    name: str       # the C enum name
+    suffix: str
+    value: int
+    doc: str
+    text: str       # doc as a C string literal
+
+
+@dataclass(frozen=True)
+class Struct:
+    """One C struct of the interface: its header lines, and its ctypes mirror in the binding."""
+
+    key: str
+    cls: str
+    base: str
+    doc: str
+    c_lines: list[str]
+    py_fields: list[str]
+
+
+@dataclass(frozen=True)
+class RtKey:
+    key: str
+    kind: str
+    vector: bool
+    count: str          # the C count of its values: <NAME>_N or 1
+    field: str
+    limit: str
+    index: int
+    choice_count: int
+
+
+@dataclass(frozen=True)
+class RtChoice:
+    kind: str
+    keys: list[str]     # the choices' keys, and their C enum names
+    names: list[str]
+    count: int
+
+
+@dataclass(frozen=True)
+class RtLoop:
+    """The rt-loop program's constants (spec/rt_loop.py), pre-formatted."""
+
+    program: str
+    keys: list[RtKey]
+    n_keys: int
+    choices: list[RtChoice]
+    n_statuses: int
+    priority: int
+    max_steps: int
+    min_rate: str
+    max_rate: str
+    substep_slack: str
+    deg_per_rad: str
+    error_scale: str    # per independent coordinate, what its final error is printed in: deg, or m
+    line_max: int
+    max_lines: int
+    max_tokens: int
+    stack_prefault: int
+
+
+@dataclass(frozen=True)
+class Facts:
+    """Everything any template substitutes for one mechanism, computed once."""
+
+    name: str
+    NAME: str
+    real: str
+    f: str                  # the suffix of a real literal and of a libm function: "f" in a float build
+    preamble: str
+    description: str
+    digest: str
+    assembly: str
+    sizes: Sizes
+    literals: Literals
+    inertials: Inertials
+    coordinates: Coordinates
+    newton: Newton
+    rt: RtLoop
+    kernels: list[Kernel]
+    batches: list[Batch]
+    statuses: list[Status]
+    laws: list[Choice]
+    velocity_modes: list[Choice]
+    safe_actions: list[Choice]
+    structs: list[Struct]
+    output_names: list[str]
+    output_columns: list[str]
+    output_columns_c: str
+    sigma_doc: str
+    controller_size: str
+    model_angles: int
+    casadi_inc: str
+    float_math: list[str]   # empty in a double build
+    np_real: str
+    binding_api: int
+
+
+@dataclass(frozen=True)
+class Contexts:
+    """Each template's context, by its entry in render.TEMPLATE_FILES; `path` picks the path's templates."""
+
+    name: str
+    path: str           # "closed" or "newton": the path of sigma, which render() picks the templates of
+    preamble: str
+    templates: dict[str, dict[str, Any]]
 
 
 def _literal(x: float) -> str:
     """A C double literal that round-trips."""
     text = repr(float(x))
     return text if any(c in text for c in ".eEn") else text + ".0"
-
-
-REALS = ("double", "float")
 
 
 def _size_text(counts: dict[str, int], real: str) -> str:
@@ -36,217 +330,243 @@ def _size_text(counts: dict[str, int], real: str) -> str:
     return parts[0] if len(parts) == 1 else ", ".join(parts[:-1]) + " and " + parts[-1]
 
 
-def context(mech: Mechanism, registry: Registry, sigma: Sigma, options: Options) -> dict[str, Any]:
-    """Everything the templates substitute; they compute nothing themselves."""
-    if options.real not in REALS:
-        raise SpecError(f"--real: expected one of {', '.join(REALS)}, got {options.real!r}")
-    suffix = "f" if options.real == "float" else ""
-
-    def _lit(x: float) -> str:
-        return _literal(x) + suffix
-
-    name = mech.name
-    kernels = []
-    for k in registry.kernels:
-        f = k.function
-        kernels.append({
-            "name": k.name,
-            "cname": f.name(),
-            "doc": k.doc,
-            "inputs": [{"name": a, "size": s} for a, s in k.inputs],
-            "outputs": [{"name": b, "size": s} for b, s in k.outputs],
-            "sz_arg": f.sz_arg(), "sz_res": f.sz_res(),
-            "sz_iw": max(1, f.sz_iw()), "sz_w": max(1, f.sz_w()),
-        })
-    n = registry.n
-    sizes = {"q": n, "qdot": n, "u": n, "qp": registry.n_full, "guess": registry.n_full, "residual": 1, "D": n * n, "C": n * n, "Cqdot": n,
-             "g": n, "V": 1, "det": 1, "qddot": n, "cs": 2 * registry.n_full,
-             "out": registry.n_outputs}
-    # the outputs' batch only where the file has outputs: a mechanism without them gets no entry point
-    batch_table = BATCHES + ((("outputs", ("q",), ("out",)),) if registry.n_outputs else ())
-    passive_names = list(mech.passive)
-    # An iterative sigma converges fastest from the last q': the controller then keeps it in its state.
-    warm_start = sigma.kind == "newton"
-    nominal = plant_params.nominal(mech)
-    dim, n_inertia = len(nominal.com[0]), len(nominal.inertia[0])
-    inertial = {"links": len(mech.links), "links_com": dim * len(mech.links), "links_inertia": n_inertia * len(mech.links),
-                "joints": len(mech.joints), "dim": dim, "n_theta": registry.n_theta}
-    if registry.n_theta != len(mech.links) * (1 + dim + n_inertia) + len(mech.joints):
-        raise AssertionError("theta's layout is dynamics.inertial_theta's")
-    structs = layouts.structs(name, options.real, n, registry.n_full, warm_start,
-                              {"n_links": inertial["links"], "n_link_com": inertial["links_com"],
-                               "n_link_inertia": inertial["links_inertia"], "n_joints": inertial["joints"],
-                               "dim": dim, "n_theta": registry.n_theta})
-    divides_rtol = 1e-5 if options.real == "float" else 1e-9
-    # float cannot resolve a loop residual much below its ulp at the mechanism's size: its Newton stops there
-    newton_tol = mech.sigma.newton_tol
-    if options.real == "float":
-        newton_tol = max(newton_tol, NEWTON_FLOAT_ULPS * FLT_EPSILON * sum(link.length for link in mech.links))
-    ctx = {
-        "name": name,
-        "NAME": name.upper(),
-        "version": __version__,
-        "preamble": comment_text(f"Generated by ccgen {__version__} from mechanism '{name}' ({mech.source}); "
-                                 "do not edit."),
-        "description": comment_text(mech.description),
-        "digest": build_digest(mech, options),
-        "assembly": options.assembly,
-        "n": n,
-        "nn": n * n,
-        "n2": 2 * n,
-        "n_full": registry.n_full,
-        "n2_full": 2 * registry.n_full,
-        "batches": [
-            {"fn": fn, "ins": [(a, sizes[a]) for a in ins], "outs": [(b, sizes[b]) for b in outs],
-             "in_names": list(ins), "in_sizes": [sizes[a] for a in ins], "out_sizes": [sizes[b] for b in outs]}
-            for fn, ins, outs in batch_table
-        ],
-        "n_outputs": registry.n_outputs,
-        # the plant's run-time inertial parameters (spec.plant_params; theta as dynamics.inertial_theta)
-        "inertial": {**inertial, "stride": 1 + dim + n_inertia, "n_inertia": n_inertia, "spatial": dim == 3,
-                     "link_names": [link.name for link in mech.links], "joint_names": [j.name for j in mech.joints],
-                     "mass": ", ".join(_lit(x) for x in nominal.mass),
-                     "com": ", ".join(_lit(x) for c in nominal.com for x in c),
-                     "inertia": ", ".join(_lit(x) for i in nominal.inertia for x in i),
-                     "motor": ", ".join(_lit(x) for x in nominal.motor_inertia),
-                     "payload_link": nominal.payload_link,
-                     "payload_point": ", ".join(_lit(x) for x in nominal.payload_point),
-                     "payload_point_name": plant_params.default_payload_point(mech)},
-        "output_columns": list(mech.output_columns),
-        "output_names": [o.name for o in mech.outputs],
-        "output_columns_c": _c_string(",".join(mech.output_columns)),
-        "n_loops": registry.n_loops,
-        "n_log": 1 + 3 * n,
-        "coordinates": list(mech.coordinates),
-        "independent": list(mech.independent),
-        "passive": passive_names,
-        "passive_columns": list(mech.passive_columns),
-        "det_tol": _lit(mech.singular_det_tol),
-        "max_substeps": MAX_SUBSTEPS,
-        "input_limit": _lit(INPUT_LIMIT),
-        "dt_min": _lit(DT_MIN),
-        "pivot_min": _lit(PIVOT_MIN[options.real]),
-        "py": {"input_limit": _literal(INPUT_LIMIT), "det_tol": _literal(mech.singular_det_tol),
-               "default_hysteresis_deg": _literal(DEFAULT_REGION_HYSTERESIS_DEG)},   # Python literals
-        "default_watchdog": DEFAULT_WATCHDOG_LIMIT,
-        "safe_actions": [{"name": f"{name.upper()}_SAFE_{s}", "value": v, "key": key} for s, v, key in SAFE_ACTIONS],
-        "statuses": [{"name": f"{name.upper()}_STATUS_{s}", "suffix": s, "value": v, "doc": d}
-                     for s, v, d in STATUSES],
-        "laws": [{"name": f"{name.upper()}_LAW_{s}", "value": v, "key": key} for s, v, key in LAWS],
-        "velocity_modes": [{"name": f"{name.upper()}_VELOCITY_{s}", "value": v, "key": key}
-                           for s, v, key in VELOCITY_MODES],
-        "kernels": kernels,
-        "real": options.real,
-        "f": suffix,
-        "mf": suffix,        # the libm function suffix: sinf, fabsf, ... in a float build
-        "float_math": ["sin", "cos", "tan", "asin", "acos", "atan", "atan2", "sinh", "cosh", "tanh", "exp", "log",
-                       "sqrt", "pow", "fabs", "floor", "ceil", "fmin", "fmax", "fmod"],
-        # step_s must divide period_s to this relative accuracy: a few ulps of the real type
-        "divides_rtol": _lit(divides_rtol),
-        # an inertia tensor is PSD to within this of its trace: rounding in the real type, with margin
-        "psd_rtol": _lit(1e-5 if options.real == "float" else 1e-12),
-        "divides_rtol_doc": f"1e{round(math.log10(divides_rtol))}",
-        "structs": structs,
-        "binding_structs": layouts.BINDING_CLASSES,
-        "binding_api": BINDING_API,
-        "controller_size": _size_text(structs["controller"]["counts"], options.real),
-        "np_real": "float32" if options.real == "float" else "float64",
-        "sigma_path": sigma.kind,        # "closed" or "newton": render() picks the templates of that path
-        "sigma_doc": (f"Closed form ({'sphere' if mech.dimension == 3 else 'circle'} intersection)."
-                      if sigma.kind == "closed" else
-                      "Newton continuation, every step checked: a cold start follows the path from the reference "
-                      "configuration, a warm one from the guess; a path it cannot follow is NOT_CONVERGED."),
-        "det_sign": sigma.det_sign,
-        "n_passive": len(mech.passive),
-        "mm": len(mech.passive) ** 2,
-        "passive_index": [mech.coordinates.index(c) for c in mech.passive],
-        "indep_index": [mech.coordinates.index(c) for c in mech.independent],
-        "indep_angle": [int(mech.coordinate_kinds[mech.coordinates.index(c)] == "revolute") for c in mech.independent],
-        "reference": [_lit(x) for x in sigma.reference],
-        # (q' index, cs index of its cos, of its sin) of every dependent angle: the closed form's atan2
-        # calls, and the angles the Newton solve wraps to (-pi, pi]
-        "angle_slots": [(i, 2 * i, 2 * i + 1) for i in (mech.coordinates.index(c) for c in mech.passive)
-                        if mech.coordinate_kinds[i] == "revolute"],
-        "model_angles": int(registry.model_angles),
-        # (q index, cq index of its cos, of its sin) of every independent angle: the closed form's sincos calls
-        "indep_prismatic": any(mech.coordinate_kinds[mech.coordinates.index(c)] != "revolute" for c in mech.independent),
-        "indep_trig": [(k, 2 * k, 2 * k + 1) for k, c in enumerate(mech.independent)
-                       if mech.coordinate_kinds[mech.coordinates.index(c)] == "revolute"],
-        "newton_tol": _lit(newton_tol),
-        # float: newton_tol is raised to the residual's float floor (above), so the path's end takes one more
-        # Newton step (model_newton.c.j2); in double the tolerance is the file's, far above rounding
-        "polish": options.real == "float",
-        **continuation(mech, suffix),
-        "k": {k["name"]: k for k in kernels},
-        # the Newton step is a kernel (spatial: a QR of phi_p in a sparse order), not the C's dense LU
-        "newton_step": any(k["name"] == "newton_step" for k in kernels),
-        "casadi_inc": f"{name}_casadi.inc",
-        "two_pi": _lit(6.283185307179586),
-    }
-    ctx.update(rt_context(ctx))
-    return ctx
-
-
-def continuation(mech: Mechanism, suffix: str = "") -> dict[str, Any]:
-    """The Newton continuation's constants (contract.py says why each): the corrector's iteration cap, its
-    contraction bounds and step bound, per dependent coordinate the weight of its change (1/rad, or 1/m of
-    the mechanism's size L, derive/scale.length_scale, for a prismatic one), the cold and warm paths' steps and budgets, and the sign
-    relating det psi_q' to det phi_p (the planar path's LU gives the latter). `suffix` ends every real
-    literal ("f" in a float build)."""
-    from codegen.derive.sigma_spatial import det_psi_sign
-
-    def lit(x: float) -> str:
-        return _literal(x) + suffix
-
-    opts = mech.sigma
-    steps = max(1, opts.continuation_steps)
-    size = length_scale(mech)
-    kinds = dict(zip(mech.coordinates, mech.coordinate_kinds))
-    return {
-        "corrector_iterations": max(1, min(opts.max_iterations, CORRECTOR_ITERATIONS)),
-        "theta_first": lit(CONTINUATION_THETA_FIRST),
-        "theta_next": lit(CONTINUATION_THETA_NEXT),
-        "step_max": lit(CONTINUATION_STEP_MAX),
-        "step_weight": [lit(1.0 if kinds[c] == "revolute" else 1.0 / size) for c in mech.passive],
-        "cold_h": lit(1.0 / steps),
-        "cold_h_min": lit(math.ldexp(1.0 / steps, -opts.max_halvings)),
-        "cold_budget": COLD_BUDGET_STEPS * steps,
-        "warm_h_min": lit(math.ldexp(1.0, -opts.max_halvings)),
-        "warm_budget": WARM_BUDGET_STEPS * steps,
-        "psi_sign": det_psi_sign(mech),
-    }
-
-
 def _c_string(text: str) -> str:
     """A C string literal of printable ASCII text."""
     clean = "".join(c if " " <= c <= "~" else "?" for c in text)
     return '"' + clean.replace("\\", "\\\\").replace('"', '\\"').replace("?", "\\?") + '"'
 
 
-def rt_context(ctx: dict[str, Any]) -> dict[str, Any]:
-    """The keys rt_loop.c.j2 adds to the standard context `ctx`, from the rt-loop contract (spec/rt_loop.py);
-    every value pre-formatted."""
-    choices = {"law": ctx["laws"], "velocity": ctx["velocity_modes"], "safe_action": ctx["safe_actions"]}
+def facts(mech: Mechanism, registry: Registry, sigma: Sigma, options: Options) -> Facts:
+    """What the templates substitute for (mech, options), computed once; they compute nothing themselves."""
+    if options.real not in REALS:
+        raise SpecError(f"--real: expected one of {', '.join(REALS)}, got {options.real!r}")
+    is_float = options.real == "float"
+    suffix = "f" if is_float else ""
+
+    def lit(x: float) -> str:
+        return _literal(x) + suffix
+
+    name, n, n_full = mech.name, registry.n, registry.n_full
+    n_passive = len(mech.passive)
+    kernels = [Kernel(k.name, k.function.name(), k.doc, [a for a, _ in k.inputs], [b for b, _ in k.outputs],
+                      k.function.sz_arg(), k.function.sz_res(), max(1, k.function.sz_iw()),
+                      max(1, k.function.sz_w()))
+               for k in registry.kernels]
+    widths = {"q": n, "qdot": n, "u": n, "qp": n_full, "guess": n_full, "residual": 1, "D": n * n, "C": n * n,
+              "Cqdot": n, "g": n, "V": 1, "det": 1, "qddot": n, "out": registry.n_outputs}
+    # the outputs' batch only where the file has outputs: a mechanism without them gets no entry point
+    batch_table = BATCHES + ((("outputs", ("q",), ("out",)),) if registry.n_outputs else ())
+    batches = [Batch(fn, [(a, widths[a]) for a in ins], [(b, widths[b]) for b in outs], list(ins),
+                     [widths[a] for a in ins], [widths[b] for b in outs]) for fn, ins, outs in batch_table]
+    # An iterative sigma converges fastest from the last q': the controller then keeps it in its state.
+    warm_start = sigma.kind == "newton"
+    nominal = plant_params.nominal(mech)
+    dim, n_inertia, links, joints = len(nominal.com[0]), len(nominal.inertia[0]), len(mech.links), len(mech.joints)
+    stride = 1 + dim + n_inertia
+    if registry.n_theta != links * stride + joints:
+        raise AssertionError("theta's layout is dynamics.inertial_theta's")
+    inertials = Inertials(
+        links=links, joints=joints, dim=dim, n_inertia=n_inertia, links_com=dim * links,
+        links_inertia=n_inertia * links, n_theta=registry.n_theta, stride=stride, inertia_offset=1 + dim,
+        motor_offset=stride * links, spatial=dim == 3, link_names=[link.name for link in mech.links],
+        joint_names=[j.name for j in mech.joints], mass=", ".join(lit(x) for x in nominal.mass),
+        com=", ".join(lit(x) for c in nominal.com for x in c),
+        inertia=", ".join(lit(x) for i in nominal.inertia for x in i),
+        motor=", ".join(lit(x) for x in nominal.motor_inertia), payload_link=nominal.payload_link,
+        payload_point=", ".join(lit(x) for x in nominal.payload_point),
+        payload_point_name=plant_params.default_payload_point(mech))
+    layout = layouts.structs(name, options.real, n, n_full, warm_start,
+                             {"n_links": links, "n_link_com": inertials.links_com,
+                              "n_link_inertia": inertials.links_inertia, "n_joints": joints, "dim": dim,
+                              "n_theta": registry.n_theta})
+    structs = [Struct(key, cls, base, doc, layout[key]["c_lines"], layout[key]["py_fields"])
+               for key, cls, base, doc in layouts.BINDING_CLASSES]
+    divides_rtol = 1e-5 if is_float else 1e-9
+    literals = Literals(
+        det_tol=lit(mech.singular_det_tol), input_limit=lit(INPUT_LIMIT), dt_min=lit(DT_MIN),
+        pivot_min=lit(PIVOT_MIN[options.real]), max_substeps=MAX_SUBSTEPS, two_pi=lit(6.283185307179586),
+        divides_rtol=lit(divides_rtol), divides_rtol_doc=f"1e{round(math.log10(divides_rtol))}",
+        psd_rtol=lit(1e-5 if is_float else 1e-12), py_det_tol=_literal(mech.singular_det_tol),
+        py_input_limit=_literal(INPUT_LIMIT))
+    kinds = dict(zip(mech.coordinates, mech.coordinate_kinds))
+    index = mech.coordinates.index
+    coordinates = Coordinates(
+        names=list(mech.coordinates), independent=list(mech.independent), passive=list(mech.passive),
+        passive_columns=list(mech.passive_columns), passive_index=[index(c) for c in mech.passive],
+        indep_index=[index(c) for c in mech.independent],
+        indep_angle=[int(kinds[c] == "revolute") for c in mech.independent],
+        indep_prismatic=any(kinds[c] != "revolute" for c in mech.independent),
+        indep_trig=[(k, 2 * k, 2 * k + 1) for k, c in enumerate(mech.independent) if kinds[c] == "revolute"],
+        angle_slots=[(i, 2 * i, 2 * i + 1) for i in (index(c) for c in mech.passive)
+                     if mech.coordinate_kinds[i] == "revolute"])
+    statuses = [Status(f"{name.upper()}_STATUS_{s}", s, v, d, _c_string(d)) for s, v, d in STATUSES]
+
+    def choices(table: tuple[tuple[str, int, str], ...], kind: str) -> list[Choice]:
+        return [Choice(f"{name.upper()}_{kind}_{s}", v, key) for s, v, key in table]
+
+    laws, velocity_modes = choices(LAWS, "LAW"), choices(VELOCITY_MODES, "VELOCITY")
+    safe_actions = choices(SAFE_ACTIONS, "SAFE")
+    return Facts(
+        name=name, NAME=name.upper(), real=options.real, f=suffix,
+        preamble=comment_text(f"Generated by ccgen {__version__} from mechanism '{name}' ({mech.source}); "
+                              "do not edit."),
+        description=comment_text(mech.description), digest=build_digest(mech, options),
+        assembly=options.assembly,
+        sizes=Sizes(n=n, n_full=n_full, n_passive=n_passive, n_loops=registry.n_loops,
+                    n_outputs=registry.n_outputs, n_log=1 + 3 * n, n_matrix=n * n, n_state=2 * n, n_trig=2 * n,
+                    n_trig_full=2 * n_full, n_jacobian=n_passive ** 2),
+        literals=literals, inertials=inertials, coordinates=coordinates,
+        newton=_newton(mech, sigma, registry, lit, is_float),
+        rt=_rt_loop(name, coordinates, statuses, {"law": laws, "velocity": velocity_modes,
+                                                  "safe_action": safe_actions}),
+        kernels=kernels, batches=batches, statuses=statuses, laws=laws, velocity_modes=velocity_modes,
+        safe_actions=safe_actions, structs=structs, output_names=[o.name for o in mech.outputs],
+        output_columns=list(mech.output_columns), output_columns_c=_c_string(",".join(mech.output_columns)),
+        sigma_doc=(f"Closed form ({'sphere' if mech.dimension == 3 else 'circle'} intersection)."
+                   if sigma.kind == "closed" else
+                   "Newton continuation, every step checked: a cold start follows the path from the reference "
+                   "configuration, a warm one from the guess; a path it cannot follow is NOT_CONVERGED."),
+        controller_size=_size_text(layout["controller"]["counts"], options.real),
+        model_angles=int(registry.model_angles), casadi_inc=f"{name}_casadi.inc",
+        float_math=list(FLOAT_MATH) if is_float else [], np_real="float32" if is_float else "float64",
+        binding_api=BINDING_API)
+
+
+def _newton(mech: Mechanism, sigma: Sigma, registry: Registry, lit: Callable[[float], str],
+            is_float: bool) -> Newton:
+    """The Newton continuation's constants: the corrector's iteration cap, its contraction bounds and step
+    bound, per dependent coordinate the weight of its change (1/rad, or 1/m of the mechanism's size L,
+    derive/scale.length_scale, for a prismatic one), the cold and warm paths' steps and budgets, and the sign
+    relating det psi_q' to det phi_p."""
+    from codegen.derive.sigma_spatial import det_psi_sign
+
+    opts = mech.sigma
+    steps = max(1, opts.continuation_steps)
+    size = length_scale(mech)
+    kinds = dict(zip(mech.coordinates, mech.coordinate_kinds))
+    # float cannot resolve a loop residual much below its ulp at the mechanism's size: its Newton stops there
+    tol = opts.newton_tol
+    if is_float:
+        tol = max(tol, NEWTON_FLOAT_ULPS * FLT_EPSILON * sum(link.length for link in mech.links))
+    return Newton(
+        tol=lit(tol), corrector_iterations=max(1, min(opts.max_iterations, CORRECTOR_ITERATIONS)),
+        theta_first=lit(CONTINUATION_THETA_FIRST), theta_next=lit(CONTINUATION_THETA_NEXT),
+        step_max=lit(CONTINUATION_STEP_MAX),
+        step_weight=[lit(1.0 if kinds[c] == "revolute" else 1.0 / size) for c in mech.passive],
+        cold_h=lit(1.0 / steps), cold_h_min=lit(math.ldexp(1.0 / steps, -opts.max_halvings)),
+        cold_budget=COLD_BUDGET_STEPS * steps, warm_h_min=lit(math.ldexp(1.0, -opts.max_halvings)),
+        warm_budget=WARM_BUDGET_STEPS * steps, psi_sign=det_psi_sign(mech), det_sign=sigma.det_sign,
+        reference=[lit(x) for x in sigma.reference],
+        # float: tol is raised to the residual's float floor (above), so the path's end takes one more
+        # Newton step (model_newton.c.j2); in double the tolerance is the file's, far above rounding
+        polish=is_float, step_kernel=any(k.name == "newton_step" for k in registry.kernels))
+
+
+def _rt_loop(name: str, coordinates: Coordinates, statuses: list[Status],
+             choices: dict[str, list[Choice]]) -> RtLoop:
+    """The rt-loop program's constants, from its contract (spec/rt_loop.py); every value pre-formatted."""
+    return RtLoop(
+        program=rt.program_name(name),
+        keys=[RtKey(k.key, k.kind, k.vector, f"{name.upper()}_N" if k.vector else "1", k.field, k.limit, i,
+                    len(choices.get(k.kind, ()))) for i, k in enumerate(rt.KEYS)],
+        n_keys=len(rt.KEYS),
+        choices=[RtChoice(kind, [c.key for c in items], [c.name for c in items], len(items))
+                 for kind, items in choices.items()],
+        n_statuses=len(statuses), priority=rt.RT_PRIORITY, max_steps=rt.MAX_STEPS,
+        min_rate=repr(rt.MIN_RATE_HZ), max_rate=repr(rt.MAX_RATE_HZ), substep_slack=repr(rt.SUBSTEP_SLACK),
+        deg_per_rad=repr(math.degrees(1.0)),
+        error_scale=", ".join("RT_DEG_PER_RAD" if a else "1.0" for a in coordinates.indep_angle),
+        line_max=rt.LINE_MAX, max_lines=rt.MAX_LINES, max_tokens=rt.MAX_TOKENS, stack_prefault=rt.STACK_PREFAULT)
+
+
+def header(x: Facts) -> dict[str, Any]:
+    """model.h.j2: the interface."""
     return {
-        "rt_program": rt_loop.program_name(ctx["name"]),
-        "rt_keys": [{"key": k.key, "kind": k.kind, "vector": k.vector, "field": k.field, "limit": k.limit,
-                     "index": i, "choice_count": len(choices.get(k.kind, ()))} for i, k in enumerate(rt_loop.KEYS)],
-        "rt_n_keys": len(rt_loop.KEYS),
-        "rt_choices": [{"kind": kind, "entries": [{"key": it["key"], "name": it["name"]} for it in items],
-                        "count": len(items)} for kind, items in choices.items()],
-        "rt_priority": rt_loop.RT_PRIORITY,
-        "rt_max_steps": rt_loop.MAX_STEPS,
-        "rt_min_rate": repr(rt_loop.MIN_RATE_HZ),
-        "rt_max_rate": repr(rt_loop.MAX_RATE_HZ),
-        "rt_substep_slack": repr(rt_loop.SUBSTEP_SLACK),
-        "rt_deg_per_rad": repr(math.degrees(1.0)),
-        # per independent coordinate, what its final error is printed in: deg for an angle, m for a length
-        "rt_error_scale": ", ".join("RT_DEG_PER_RAD" if a else "1.0" for a in ctx["indep_angle"]),
-        "rt_statuses": [{"name": s["name"], "suffix": s["suffix"], "text": _c_string(s["doc"])}
-                        for s in ctx["statuses"]],
-        "rt_line_max": rt_loop.LINE_MAX,
-        "rt_max_lines": rt_loop.MAX_LINES,
-        "rt_max_tokens": rt_loop.MAX_TOKENS,
-        "rt_stack_prefault": rt_loop.STACK_PREFAULT,
-        "rt_n_statuses": len(ctx["statuses"]),
+        "name": x.name, "NAME": x.NAME, "real": x.real, "preamble": x.preamble, "description": x.description,
+        "assembly": x.assembly, "digest": x.digest, "sigma_doc": x.sigma_doc, "controller_size": x.controller_size,
+        "sizes": view(x.sizes, "n", "n_full", "n_matrix", "n_state", "n_log", "n_outputs"),
+        "literals": view(x.literals, "det_tol", "max_substeps", "input_limit", "dt_min", "pivot_min",
+                         "divides_rtol_doc"),
+        "inertials": view(x.inertials, "links", "joints", "n_theta", "link_names", "joint_names",
+                          "payload_point_name", "spatial"),
+        "coordinates": view(x.coordinates, "names", "independent"),
+        "statuses": views(x.statuses, "name", "value", "doc"),
+        **{key: views(getattr(x, key), "name", "value", "key") for key in ("laws", "velocity_modes", "safe_actions")},
+        "structs": View({s.key: s.c_lines for s in x.structs}),
+        "output_names": x.output_names, "output_columns_c": x.output_columns_c,
     }
+
+
+def model(x: Facts, path: str) -> dict[str, Any]:
+    """model_closed.c.j2 / model_newton.c.j2: the reduced model, on the path of sigma."""
+    closed = path == "closed"
+    return {
+        "name": x.name, "NAME": x.NAME, "real": x.real, "f": x.f, "preamble": x.preamble,
+        "float_math": x.float_math, "casadi_inc": x.casadi_inc, "kernels": x.kernels,
+        "model_angles": x.model_angles, "batches": views(x.batches, "fn", "ins", "outs"),
+        "sizes": view(x.sizes, "n", "n_full", "n_matrix", "n_trig_full", "n_passive", "n_jacobian", "n_outputs",
+                      *(("n_trig", "n_loops") if closed else ())),
+        "literals": view(x.literals, "psd_rtol"),
+        "inertials": view(x.inertials, "links", "joints", "dim", "n_inertia", "links_com", "links_inertia",
+                          "n_theta", "stride", "inertia_offset", "motor_offset", "spatial", "mass", "com",
+                          "inertia", "motor", "payload_link", "payload_point"),
+        "coordinates": (view(x.coordinates, "indep_prismatic", "indep_trig", "angle_slots") if closed else
+                        view(x.coordinates, "passive_index", "indep_index", "indep_angle", "angle_slots")),
+        **({} if closed else {"newton": x.newton}),
+    }
+
+
+def controller(x: Facts, path: str) -> dict[str, Any]:
+    """controller_closed.c.j2 / controller_newton.c.j2 (the Newton path keeps a warm start of q')."""
+    return {
+        "name": x.name, "NAME": x.NAME, "real": x.real, "f": x.f, "preamble": x.preamble,
+        "literals": view(x.literals, "two_pi"),
+        **{key: views(getattr(x, key), "name") for key in ("laws", "velocity_modes", "safe_actions")},
+        "sizes": view(x.sizes, "n", *(("n_full",) if path == "newton" else ())),
+    }
+
+
+def plant(x: Facts, path: str) -> dict[str, Any]:
+    """plant_closed.c.j2 / plant_newton.c.j2: the plant simulator and the closed-loop run."""
+    return {"name": x.name, "NAME": x.NAME, "real": x.real, "f": x.f, "preamble": x.preamble,
+            "literals": view(x.literals, "divides_rtol"), "sizes": view(x.sizes, "n", "n_full", "n_state")}
+
+
+def binding(x: Facts) -> dict[str, Any]:
+    """binding.py.j2: the library's layout for the generic Python binding."""
+    return {
+        "name": x.name, "real": x.real, "preamble": x.preamble, "digest": x.digest, "binding_api": x.binding_api,
+        "np_real": x.np_real, "output_columns": x.output_columns,
+        "sizes": view(x.sizes, "n", "n_full", "n_log", "n_outputs"),
+        "inertials": view(x.inertials, "n_theta", "links", "joints", "dim", "links_com", "links_inertia"),
+        "literals": view(x.literals, "py_det_tol", "py_input_limit"),
+        "coordinates": view(x.coordinates, "names", "independent", "passive", "passive_columns"),
+        "statuses": views(x.statuses, "value", "suffix", "doc"),
+        **{key: views(getattr(x, key), "key", "value") for key in ("laws", "velocity_modes", "safe_actions")},
+        "batches": views(x.batches, "fn", "in_names", "in_sizes", "out_sizes"),
+        "structs": views(x.structs, "key", "cls", "base", "doc", "py_fields"),
+    }
+
+
+def rt_loop_program(x: Facts) -> dict[str, Any]:
+    """rt_loop.c.j2: the rt-loop program."""
+    return {"name": x.name, "NAME": x.NAME, "real": x.real, "preamble": x.preamble, "rt": x.rt,
+            "statuses": views(x.statuses, "name", "suffix", "text"),
+            "coordinates": view(x.coordinates, "indep_prismatic")}
+
+
+# render.TEMPLATE_FILES' templates -> the context function of each ({sigma}: one for both paths)
+CONTEXTS: dict[str, Callable[[Facts, str], dict[str, Any]]] = {
+    "model.h.j2": lambda x, path: header(x),
+    "model_{sigma}.c.j2": model,
+    "controller_{sigma}.c.j2": controller,
+    "plant_{sigma}.c.j2": plant,
+    "binding.py.j2": lambda x, path: binding(x),
+    "rt_loop.c.j2": lambda x, path: rt_loop_program(x),
+}
+
+
+def context(mech: Mechanism, registry: Registry, sigma: Sigma, options: Options) -> Contexts:
+    """Every template's context for (mech, options), and the path of sigma that picks the templates."""
+    x = facts(mech, registry, sigma, options)
+    return Contexts(x.name, sigma.kind, x.preamble, {tpl: fn(x, sigma.kind) for tpl, fn in CONTEXTS.items()})
