@@ -1,13 +1,9 @@
 """template_context.py - the template contexts: names, sizes and pre-formatted literals for one mechanism; no I/O.
 
-The facts about a mechanism are computed once, into small frozen dataclasses (Sizes, Literals,
-Inertials, Coordinates, Newton, RtLoop and the records of the kernels, batches, enums, statuses
-and structs). Each template then has its own context function giving it exactly what it reads:
-top-level values, and `view`s of those dataclasses holding only the fields it reads (so an
-unread value is not given, and a read one not given is an error: the environment's
-StrictUndefined). Templates compute nothing: every value is given ready to substitute.
-Which template renders a file (the path of sigma, closed or newton) is render.py's choice, from
-`Contexts.path`, and is no key of any context.
+A mechanism's facts are computed once, into small frozen dataclasses; each template's context function
+gives it exactly what it reads: values, and `view`s holding only the fields of a dataclass it reads
+(a field read but not given is a render error: StrictUndefined). Templates compute nothing. Which
+template renders a file (the path of sigma) is render.py's choice, from Contexts.path: no context key.
 """
 from __future__ import annotations
 
@@ -53,7 +49,6 @@ class View:
 
     def __setattr__(self, name: str, value: Any) -> None:
         raise AttributeError("a view is read-only")
-
     def given(self) -> dict[str, Any]:
         """The fields given, by name."""
         return dict(self._fields)
@@ -69,13 +64,13 @@ def view(obj: Any, *names: str) -> View:
 
 
 def views(items: Iterable[Any], *names: str) -> list[View]:
+    """The same of every item."""
     return [view(it, *names) for it in items]
 
 
 @dataclass(frozen=True)
 class Sizes:
     """The lengths of the generated arrays, each quantity under one name."""
-
     n: int              # independent coordinates q (and qdot, u, g, qddot)
     n_full: int         # free-system coordinates q'
     n_passive: int      # dependent coordinates p: phi, the Newton step
@@ -92,7 +87,6 @@ class Sizes:
 @dataclass(frozen=True)
 class Literals:
     """The contract's limits and tolerances, as C literals of the real type (py_*: as Python literals)."""
-
     det_tol: str
     input_limit: str
     dt_min: str
@@ -109,7 +103,6 @@ class Literals:
 @dataclass(frozen=True)
 class Inertials:
     """The plant's run-time inertial parameters (spec.plant_params; theta as dynamics.inertial_theta)."""
-
     links: int
     joints: int
     dim: int                # 2 planar, 3 spatial: com entries per link
@@ -135,7 +128,6 @@ class Inertials:
 @dataclass(frozen=True)
 class Coordinates:
     """The coordinates of q and q', and where the independent and dependent ones sit in q'."""
-
     names: list[str]            # q'
     independent: list[str]      # q
     passive: list[str]          # p
@@ -154,7 +146,6 @@ class Coordinates:
 @dataclass(frozen=True)
 class Newton:
     """The Newton continuation's constants (contract.py says why each), as C literals."""
-
     tol: str
     corrector_iterations: int
     theta_first: str
@@ -175,142 +166,78 @@ class Newton:
 
 @dataclass(frozen=True)
 class Kernel:
-    name: str
-    cname: str
-    doc: str
-    inputs: list[str]
-    outputs: list[str]
-    sz_arg: int
-    sz_res: int
-    sz_iw: int
-    sz_w: int
+    """A CasADi kernel: its name, its C function's, its doc, its arguments' and results' names, its work sizes."""
+    name: str; cname: str; doc: str
+    inputs: list[str]; outputs: list[str]
+    sz_arg: int; sz_res: int; sz_iw: int; sz_w: int
 
 
 @dataclass(frozen=True)
 class Batch:
     """A batch entry point: its function and (array, row width) of its inputs and outputs."""
-
     fn: str
-    ins: list[tuple[str, int]]
-    outs: list[tuple[str, int]]
-    in_names: list[str]
-    in_sizes: list[int]
-    out_sizes: list[int]
+    ins: list[tuple[str, int]]; outs: list[tuple[str, int]]
+    in_names: list[str]; in_sizes: list[int]; out_sizes: list[int]     # the same, as the binding lists them
 
 
 @dataclass(frozen=True)
 class Choice:
     """One value of a C enum of the controller: its C name, value and the key that names it in files."""
-
-    name: str
-    value: int
-    key: str
+    name: str; value: int; key: str
 
 
 @dataclass(frozen=True)
 class Status:
-    name: str       # the C enum name
-    suffix: str
-    value: int
-    doc: str
-    text: str       # doc as a C string literal
+    """A status code: its C enum name, the name's suffix, its value, its meaning, that as a C string literal."""
+    name: str; suffix: str; value: int; doc: str; text: str
 
 
 @dataclass(frozen=True)
 class Struct:
     """One C struct of the interface: its header lines, and its ctypes mirror in the binding."""
-
-    key: str
-    cls: str
-    base: str
-    doc: str
-    c_lines: list[str]
-    py_fields: list[str]
+    key: str; cls: str; base: str; doc: str     # the struct's key, its binding class, base class, doc's rest
+    c_lines: list[str]; py_fields: list[str]
 
 
 @dataclass(frozen=True)
 class RtKey:
-    key: str
-    kind: str
-    vector: bool
+    """A key of the program's config file (spec/rt_loop.Key), its index, and how many choices it has."""
+    key: str; kind: str; vector: bool; field: str; limit: str; index: int; choice_count: int
     count: str          # the C count of its values: <NAME>_N or 1
-    field: str
-    limit: str
-    index: int
-    choice_count: int
 
 
 @dataclass(frozen=True)
 class RtChoice:
-    kind: str
-    keys: list[str]     # the choices' keys, and their C enum names
-    names: list[str]
-    count: int
+    kind: str; count: int
+    keys: list[str]; names: list[str]     # the choices' keys, and their C enum names
 
 
 @dataclass(frozen=True)
 class RtLoop:
     """The rt-loop program's constants (spec/rt_loop.py), pre-formatted."""
-
-    program: str
-    keys: list[RtKey]
-    n_keys: int
-    choices: list[RtChoice]
-    n_statuses: int
-    priority: int
-    max_steps: int
-    min_rate: str
-    max_rate: str
-    substep_slack: str
-    deg_per_rad: str
+    program: str; keys: list[RtKey]; n_keys: int; choices: list[RtChoice]; n_statuses: int
+    priority: int; max_steps: int; line_max: int; max_lines: int; max_tokens: int; stack_prefault: int
+    min_rate: str; max_rate: str; substep_slack: str; deg_per_rad: str
     error_scale: str    # per independent coordinate, what its final error is printed in: deg, or m
-    line_max: int
-    max_lines: int
-    max_tokens: int
-    stack_prefault: int
 
 
 @dataclass(frozen=True)
 class Facts:
     """Everything any template substitutes for one mechanism, computed once."""
-
-    name: str
-    NAME: str
-    real: str
+    name: str; NAME: str; real: str     # the mechanism's name, its C macro prefix, the C real type
     f: str                  # the suffix of a real literal and of a libm function: "f" in a float build
-    preamble: str
-    description: str
-    digest: str
-    assembly: str
-    sizes: Sizes
-    literals: Literals
-    inertials: Inertials
-    coordinates: Coordinates
-    newton: Newton
-    rt: RtLoop
-    kernels: list[Kernel]
-    batches: list[Batch]
-    statuses: list[Status]
-    laws: list[Choice]
-    velocity_modes: list[Choice]
-    safe_actions: list[Choice]
-    structs: list[Struct]
-    output_names: list[str]
-    output_columns: list[str]
-    output_columns_c: str
-    sigma_doc: str
-    controller_size: str
-    model_angles: int
-    casadi_inc: str
-    float_math: list[str]   # empty in a double build
-    np_real: str
-    binding_api: int
+    preamble: str; description: str; digest: str; assembly: str; sigma_doc: str; controller_size: str
+    sizes: Sizes; literals: Literals; inertials: Inertials; coordinates: Coordinates; newton: Newton; rt: RtLoop
+    kernels: list[Kernel]; batches: list[Batch]; statuses: list[Status]; structs: list[Struct]
+    laws: list[Choice]; velocity_modes: list[Choice]; safe_actions: list[Choice]
+    output_names: list[str]; output_columns: list[str]; output_columns_c: str
+    model_angles: int; casadi_inc: str; np_real: str; binding_api: int
+    float_math: list[str]   # the libm functions a float build maps to their float versions; empty in double
 
 
 @dataclass(frozen=True)
 class Contexts:
     """Each template's context, by its entry in render.TEMPLATE_FILES; `path` picks the path's templates."""
-
     name: str
     path: str           # "closed" or "newton": the path of sigma, which render() picks the templates of
     preamble: str
@@ -434,10 +361,8 @@ def facts(mech: Mechanism, registry: Registry, sigma: Sigma, options: Options) -
 
 def _newton(mech: Mechanism, sigma: Sigma, registry: Registry, lit: Callable[[float], str],
             is_float: bool) -> Newton:
-    """The Newton continuation's constants: the corrector's iteration cap, its contraction bounds and step
-    bound, per dependent coordinate the weight of its change (1/rad, or 1/m of the mechanism's size L,
-    derive/scale.length_scale, for a prismatic one), the cold and warm paths' steps and budgets, and the sign
-    relating det psi_q' to det phi_p."""
+    """The Newton continuation's constants; a prismatic coordinate's step weight is 1/m of the mechanism's
+    size L (derive/scale.length_scale)."""
     from codegen.derive.sigma_spatial import det_psi_sign
 
     opts = mech.sigma
@@ -467,10 +392,10 @@ def _rt_loop(name: str, coordinates: Coordinates, statuses: list[Status],
     """The rt-loop program's constants, from its contract (spec/rt_loop.py); every value pre-formatted."""
     return RtLoop(
         program=rt.program_name(name),
-        keys=[RtKey(k.key, k.kind, k.vector, f"{name.upper()}_N" if k.vector else "1", k.field, k.limit, i,
-                    len(choices.get(k.kind, ()))) for i, k in enumerate(rt.KEYS)],
+        keys=[RtKey(k.key, k.kind, k.vector, k.field, k.limit, i, len(choices.get(k.kind, ())),
+                    f"{name.upper()}_N" if k.vector else "1") for i, k in enumerate(rt.KEYS)],
         n_keys=len(rt.KEYS),
-        choices=[RtChoice(kind, [c.key for c in items], [c.name for c in items], len(items))
+        choices=[RtChoice(kind, len(items), [c.key for c in items], [c.name for c in items])
                  for kind, items in choices.items()],
         n_statuses=len(statuses), priority=rt.RT_PRIORITY, max_steps=rt.MAX_STEPS,
         min_rate=repr(rt.MIN_RATE_HZ), max_rate=repr(rt.MAX_RATE_HZ), substep_slack=repr(rt.SUBSTEP_SLACK),
@@ -479,91 +404,84 @@ def _rt_loop(name: str, coordinates: Coordinates, statuses: list[Status],
         line_max=rt.LINE_MAX, max_lines=rt.MAX_LINES, max_tokens=rt.MAX_TOKENS, stack_prefault=rt.STACK_PREFAULT)
 
 
-def header(x: Facts) -> dict[str, Any]:
+def _give(x: Facts, spec: dict[str, Any]) -> dict[str, Any]:
+    """A template's context from `spec`, {key: what of x's field `key` it is given}: None for the value
+    whole, a tuple of field names for a view of them (of each item, for a list), or a function of x."""
+    def one(key: str, what: Any) -> Any:
+        if callable(what):
+            return what(x)
+        value = getattr(x, key)
+        if what is None:
+            return value
+        return views(value, *what) if isinstance(value, list) else view(value, *what)
+    return {key: one(key, what) for key, what in spec.items()}
+
+
+_C = {"name": None, "NAME": None, "real": None, "preamble": None}   # what every C template reads
+_ENUMS = ("laws", "velocity_modes", "safe_actions")
+
+
+def header(x: Facts, path: str) -> dict[str, Any]:
     """model.h.j2: the interface."""
-    return {
-        "name": x.name, "NAME": x.NAME, "real": x.real, "preamble": x.preamble, "description": x.description,
-        "assembly": x.assembly, "digest": x.digest, "sigma_doc": x.sigma_doc, "controller_size": x.controller_size,
-        "sizes": view(x.sizes, "n", "n_full", "n_matrix", "n_state", "n_log", "n_outputs"),
-        "literals": view(x.literals, "det_tol", "max_substeps", "input_limit", "dt_min", "pivot_min",
-                         "divides_rtol_doc"),
-        "inertials": view(x.inertials, "links", "joints", "n_theta", "link_names", "joint_names",
-                          "payload_point_name", "spatial"),
-        "coordinates": view(x.coordinates, "names", "independent"),
-        "statuses": views(x.statuses, "name", "value", "doc"),
-        **{key: views(getattr(x, key), "name", "value", "key") for key in ("laws", "velocity_modes", "safe_actions")},
-        "structs": View({s.key: s.c_lines for s in x.structs}),
-        "output_names": x.output_names, "output_columns_c": x.output_columns_c,
-    }
+    return _give(x, {
+        **_C, "description": None, "assembly": None, "digest": None, "sigma_doc": None, "controller_size": None,
+        "output_names": None, "output_columns_c": None,
+        "sizes": ("n", "n_full", "n_matrix", "n_state", "n_log", "n_outputs"),
+        "literals": ("det_tol", "max_substeps", "input_limit", "dt_min", "pivot_min", "divides_rtol_doc"),
+        "inertials": ("links", "joints", "n_theta", "link_names", "joint_names", "payload_point_name", "spatial"),
+        "coordinates": ("names", "independent"), "statuses": ("name", "value", "doc"),
+        **{key: ("name", "value", "key") for key in _ENUMS},
+        "structs": lambda x: View({s.key: s.c_lines for s in x.structs})})
 
 
 def model(x: Facts, path: str) -> dict[str, Any]:
     """model_closed.c.j2 / model_newton.c.j2: the reduced model, on the path of sigma."""
     closed = path == "closed"
-    return {
-        "name": x.name, "NAME": x.NAME, "real": x.real, "f": x.f, "preamble": x.preamble,
-        "float_math": x.float_math, "casadi_inc": x.casadi_inc, "kernels": x.kernels,
-        "model_angles": x.model_angles, "batches": views(x.batches, "fn", "ins", "outs"),
-        "sizes": view(x.sizes, "n", "n_full", "n_matrix", "n_trig_full", "n_passive", "n_jacobian", "n_outputs",
-                      *(("n_trig", "n_loops") if closed else ())),
-        "literals": view(x.literals, "psd_rtol"),
-        "inertials": view(x.inertials, "links", "joints", "dim", "n_inertia", "links_com", "links_inertia",
-                          "n_theta", "stride", "inertia_offset", "motor_offset", "spatial", "mass", "com",
-                          "inertia", "motor", "payload_link", "payload_point"),
-        "coordinates": (view(x.coordinates, "indep_prismatic", "indep_trig", "angle_slots") if closed else
-                        view(x.coordinates, "passive_index", "indep_index", "indep_angle", "angle_slots")),
-        **({} if closed else {"newton": x.newton}),
-    }
+    return _give(x, {
+        **_C, "f": None, "float_math": None, "casadi_inc": None, "kernels": None, "model_angles": None,
+        "batches": ("fn", "ins", "outs"), "literals": ("psd_rtol",),
+        "sizes": ("n", "n_full", "n_matrix", "n_trig_full", "n_passive", "n_jacobian", "n_outputs",
+                  *(("n_trig", "n_loops") if closed else ())),
+        "inertials": ("links", "joints", "dim", "n_inertia", "links_com", "links_inertia", "n_theta", "stride",
+                      "inertia_offset", "motor_offset", "spatial", "mass", "com", "inertia", "motor",
+                      "payload_link", "payload_point"),
+        "coordinates": (("indep_prismatic", "indep_trig", "angle_slots") if closed else
+                        ("passive_index", "indep_index", "indep_angle", "angle_slots")),
+        **({} if closed else {"newton": None})})
 
 
 def controller(x: Facts, path: str) -> dict[str, Any]:
     """controller_closed.c.j2 / controller_newton.c.j2 (the Newton path keeps a warm start of q')."""
-    return {
-        "name": x.name, "NAME": x.NAME, "real": x.real, "f": x.f, "preamble": x.preamble,
-        "literals": view(x.literals, "two_pi"),
-        **{key: views(getattr(x, key), "name") for key in ("laws", "velocity_modes", "safe_actions")},
-        "sizes": view(x.sizes, "n", *(("n_full",) if path == "newton" else ())),
-    }
+    return _give(x, {**_C, "f": None, "literals": ("two_pi",), **{key: ("name",) for key in _ENUMS},
+                     "sizes": ("n", *(("n_full",) if path == "newton" else ()))})
 
 
 def plant(x: Facts, path: str) -> dict[str, Any]:
     """plant_closed.c.j2 / plant_newton.c.j2: the plant simulator and the closed-loop run."""
-    return {"name": x.name, "NAME": x.NAME, "real": x.real, "f": x.f, "preamble": x.preamble,
-            "literals": view(x.literals, "divides_rtol"), "sizes": view(x.sizes, "n", "n_full", "n_state")}
+    return _give(x, {**_C, "f": None, "literals": ("divides_rtol",), "sizes": ("n", "n_full", "n_state")})
 
 
-def binding(x: Facts) -> dict[str, Any]:
+def binding(x: Facts, path: str) -> dict[str, Any]:
     """binding.py.j2: the library's layout for the generic Python binding."""
-    return {
-        "name": x.name, "real": x.real, "preamble": x.preamble, "digest": x.digest, "binding_api": x.binding_api,
-        "np_real": x.np_real, "output_columns": x.output_columns,
-        "sizes": view(x.sizes, "n", "n_full", "n_log", "n_outputs"),
-        "inertials": view(x.inertials, "n_theta", "links", "joints", "dim", "links_com", "links_inertia"),
-        "literals": view(x.literals, "py_det_tol", "py_input_limit"),
-        "coordinates": view(x.coordinates, "names", "independent", "passive", "passive_columns"),
-        "statuses": views(x.statuses, "value", "suffix", "doc"),
-        **{key: views(getattr(x, key), "key", "value") for key in ("laws", "velocity_modes", "safe_actions")},
-        "batches": views(x.batches, "fn", "in_names", "in_sizes", "out_sizes"),
-        "structs": views(x.structs, "key", "cls", "base", "doc", "py_fields"),
-    }
+    return _give(x, {
+        "name": None, "real": None, "preamble": None, "digest": None, "binding_api": None, "np_real": None,
+        "output_columns": None, "sizes": ("n", "n_full", "n_log", "n_outputs"),
+        "inertials": ("n_theta", "links", "joints", "dim", "links_com", "links_inertia"),
+        "literals": ("py_det_tol", "py_input_limit"),
+        "coordinates": ("names", "independent", "passive", "passive_columns"),
+        "statuses": ("value", "suffix", "doc"), **{key: ("key", "value") for key in _ENUMS},
+        "batches": ("fn", "in_names", "in_sizes", "out_sizes"), "structs": ("key", "cls", "base", "doc", "py_fields")})
 
 
-def rt_loop_program(x: Facts) -> dict[str, Any]:
+def rt_loop_program(x: Facts, path: str) -> dict[str, Any]:
     """rt_loop.c.j2: the rt-loop program."""
-    return {"name": x.name, "NAME": x.NAME, "real": x.real, "preamble": x.preamble, "rt": x.rt,
-            "statuses": views(x.statuses, "name", "suffix", "text"),
-            "coordinates": view(x.coordinates, "indep_prismatic")}
+    return _give(x, {**_C, "rt": None, "statuses": ("name", "suffix", "text"), "coordinates": ("indep_prismatic",)})
 
 
 # render.TEMPLATE_FILES' templates -> the context function of each ({sigma}: one for both paths)
 CONTEXTS: dict[str, Callable[[Facts, str], dict[str, Any]]] = {
-    "model.h.j2": lambda x, path: header(x),
-    "model_{sigma}.c.j2": model,
-    "controller_{sigma}.c.j2": controller,
-    "plant_{sigma}.c.j2": plant,
-    "binding.py.j2": lambda x, path: binding(x),
-    "rt_loop.c.j2": lambda x, path: rt_loop_program(x),
-}
+    "model.h.j2": header, "model_{sigma}.c.j2": model, "controller_{sigma}.c.j2": controller,
+    "plant_{sigma}.c.j2": plant, "binding.py.j2": binding, "rt_loop.c.j2": rt_loop_program}
 
 
 def context(mech: Mechanism, registry: Registry, sigma: Sigma, options: Options) -> Contexts:
