@@ -144,7 +144,7 @@ class Coordinates:
 
 
 @dataclass(frozen=True)
-class Newton:
+class Continuation:
     """The Newton continuation's constants (contract.py says why each), as C literals."""
     tol: str
     corrector_iterations: int
@@ -227,7 +227,7 @@ class Facts:
     name: str; NAME: str; real: str     # the mechanism's name, its C macro prefix, the C real type
     f: str                  # the suffix of a real literal and of a libm function: "f" in a float build
     preamble: str; description: str; digest: str; assembly: str; sigma_doc: str; controller_size: str
-    sizes: Sizes; literals: Literals; inertials: Inertials; coordinates: Coordinates; newton: Newton; rt: RtLoop
+    sizes: Sizes; literals: Literals; inertials: Inertials; coordinates: Coordinates; continuation: Continuation; rt: RtLoop
     kernels: list[Kernel]; batches: list[Batch]; statuses: list[Status]; structs: list[Struct]
     laws: list[Choice]; velocity_modes: list[Choice]; safe_actions: list[Choice]
     output_names: list[str]; output_columns: list[str]; output_columns_c: str
@@ -343,7 +343,7 @@ def facts(mech: Mechanism, registry: Registry, sigma: Sigma, options: Options) -
                     n_outputs=registry.n_outputs, n_log=1 + 3 * n, n_matrix=n * n, n_state=2 * n, n_trig=2 * n,
                     n_trig_full=2 * n_full, n_jacobian=n_passive ** 2),
         literals=literals, inertials=inertials, coordinates=coordinates,
-        newton=_newton(mech, sigma, registry, lit, is_float),
+        continuation=_continuation(mech, sigma, registry, lit, is_float),
         rt=_rt_loop(name, coordinates, statuses, {"law": laws, "velocity": velocity_modes,
                                                   "safe_action": safe_actions}),
         kernels=kernels, batches=batches, statuses=statuses, laws=laws, velocity_modes=velocity_modes,
@@ -359,8 +359,8 @@ def facts(mech: Mechanism, registry: Registry, sigma: Sigma, options: Options) -
         binding_api=BINDING_API)
 
 
-def _newton(mech: Mechanism, sigma: Sigma, registry: Registry, lit: Callable[[float], str],
-            is_float: bool) -> Newton:
+def _continuation(mech: Mechanism, sigma: Sigma, registry: Registry, lit: Callable[[float], str],
+            is_float: bool) -> Continuation:
     """The Newton continuation's constants; a prismatic coordinate's step weight is 1/m of the mechanism's
     size L (derive/scale.length_scale)."""
     from codegen.derive.sigma_spatial import det_psi_sign
@@ -373,7 +373,7 @@ def _newton(mech: Mechanism, sigma: Sigma, registry: Registry, lit: Callable[[fl
     tol = opts.newton_tol
     if is_float:
         tol = max(tol, NEWTON_FLOAT_ULPS * FLT_EPSILON * sum(link.length for link in mech.links))
-    return Newton(
+    return Continuation(
         tol=lit(tol), corrector_iterations=max(1, min(opts.max_iterations, CORRECTOR_ITERATIONS)),
         theta_first=lit(CONTINUATION_THETA_FIRST), theta_next=lit(CONTINUATION_THETA_NEXT),
         step_max=lit(CONTINUATION_STEP_MAX),
@@ -447,7 +447,7 @@ def model(x: Facts, path: str) -> dict[str, Any]:
                       "payload_link", "payload_point"),
         "coordinates": (("indep_prismatic", "indep_trig", "angle_slots") if closed else
                         ("passive_index", "indep_index", "indep_angle", "angle_slots")),
-        **({} if closed else {"newton": None})})
+        **({} if closed else {"continuation": None})})
 
 
 def controller(x: Facts, path: str) -> dict[str, Any]:
