@@ -227,7 +227,8 @@ class Facts:
     name: str; NAME: str; real: str     # the mechanism's name, its C macro prefix, the C real type
     f: str                  # the suffix of a real literal and of a libm function: "f" in a float build
     preamble: str; description: str; digest: str; assembly: str; sigma_doc: str; controller_size: str
-    sizes: Sizes; literals: Literals; inertials: Inertials; coordinates: Coordinates; continuation: Continuation; rt: RtLoop
+    sizes: Sizes; literals: Literals; inertials: Inertials; coordinates: Coordinates
+    continuation: Continuation; rt: RtLoop
     kernels: list[Kernel]; batches: list[Batch]; statuses: list[Status]; structs: list[Struct]
     laws: list[Choice]; velocity_modes: list[Choice]; safe_actions: list[Choice]
     output_names: list[str]; output_columns: list[str]; output_columns_c: str
