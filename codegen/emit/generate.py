@@ -33,7 +33,7 @@ def sources(mech: Mechanism, options: Options, progress: Callable[[str], None] |
                              "derive.derivation.reads_dependent_angle did not see")
     registry = with_plant_kernel(der, nominal, stage)
     ctx = context(mech, registry, der.sig, options)
-    files = with_preamble(ctx["preamble"], emit_casadi(registry, options.real))
+    files = with_preamble(ctx.preamble, emit_casadi(registry, options.real))
     stage("emit CasADi C")
     files.update(render(ctx))
     stage("render templates")
