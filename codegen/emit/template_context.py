@@ -12,9 +12,9 @@ from collections.abc import Callable, Iterable
 from dataclasses import dataclass, fields
 from typing import Any
 
-from codegen import __version__
+from codegen.version import __version__
 from codegen.emit import layouts
-from codegen.emit.kernels_planar import Registry
+from codegen.emit.kernel_registry import Registry
 from codegen.spec.errors import SpecError
 from codegen.spec import plant_params, rt_loop as rt
 from codegen.spec.contract import (BATCHES, BINDING_API, COLD_BUDGET_STEPS, CONTINUATION_STEP_MAX,
