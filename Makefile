@@ -9,7 +9,7 @@ CCGEN  := $(VENV)/bin/ccgen
 STAMP  := $(VENV)/.installed-stamp
 SHARED ?= ../shared
 
-.PHONY: all venv generate build paper figures test test-fast check-generated contract clean harness fuzz bench wheel-check
+.PHONY: all venv generate build paper figures test test-fast typecheck check-generated contract clean harness fuzz bench wheel-check
 
 all: paper
 
@@ -96,6 +96,10 @@ test: $(STAMP)
 # the tests marked `slow` (C tools, long runs, many subprocesses, the benchmark) are left to `make test`.
 test-fast: $(STAMP)
 	$(PY) -m pytest $(PYTEST_PAR) -m "not slow"
+
+# mypy over codegen/ ([tool.mypy] in pyproject.toml); CI runs it after the suite.
+typecheck: $(STAMP)
+	$(PY) -m mypy
 
 clean:
 	rm -rf build out .pytest_cache

@@ -136,11 +136,7 @@ def build(mech: Mechanism, *, real: str = "double", assembly: str = "default", w
     mechanism, these options and this ccgen version. `progress`, if given, is
     told each slow step.
     """
-    if real not in ("double", "float"):
-        raise SpecError(f"real: {real!r} is not one of 'double', 'float'")
-    if assembly not in ("default", "mirror"):
-        raise SpecError(f"assembly: {assembly!r} is not one of 'default', 'mirror'")
-    options = Options(assembly=assembly, real=real)
+    options = Options(assembly=assembly, real=real)      # checks both, as a SpecError naming the key
     lib = library_for(mech, progress=progress, options=options, workdir=Path(workdir))
     return Model(mech, options, lib, workdir)
 

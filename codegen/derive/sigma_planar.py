@@ -8,12 +8,11 @@ from dataclasses import dataclass
 import sympy as sp
 
 from codegen.spec.errors import SpecError
-from codegen.spec.mechanism import POINT_AXES, Mechanism, PointRef
+from codegen.spec.mechanism import POINT_AXES, AssemblyMode, PlanarMechanism, PointRef
 from codegen.derive.reduce_planar import Defs, Reduced, closure_residual, redundant_loop
 from codegen.derive.scale import length_scale, power
 from codegen.derive.symbols import internal_name, lambdify
 
-ASSEMBLY_MODES = ("default", "mirror")
 # A floor added to A²+B² (m⁴) where it divides, times L⁴ (L = scale.length_scale, m): A²+B² scales
 # as L⁴, so a fixed 1e-30 m⁴ would be 1e-6 of it for a 1 µm mechanism. 1e-30 L⁴ is far below A²+B²'s
 # last bit wherever it is not itself ~0, which is only where the two elbows coincide; there
@@ -89,7 +88,7 @@ class Dyad:
     prismatic: bool
 
 
-def closed_form_possible(mech: Mechanism) -> bool:
+def closed_form_possible(mech: PlanarMechanism) -> bool:
     """Whether every loop of `mech` is a dyad, so that σ has a closed form (from the kinematics alone)."""
     from codegen.derive.kinematics_planar import kinematics
     kin = kinematics(mech)
@@ -290,7 +289,7 @@ def _sample_points(red: Reduced, count: int = 400) -> list[list[float]]:
     return pts
 
 
-def _choose_branches(red: Reduced, dyads: list[Dyad], mech: Mechanism, assembly: str,
+def _choose_branches(red: Reduced, dyads: list[Dyad], mech: PlanarMechanism, assembly: AssemblyMode,
                      det_at: Callable[[list[float]], float]) -> tuple[list[int], int]:
     """Pick each dyad's branch from the mechanism's assembly rule; return it and the det ψ_q' sign."""
     rule = mech.assembly
@@ -419,10 +418,9 @@ def _check_redundancy(red: Reduced, dyads: list[Dyad] | None) -> None:
                             "angles, not the angles")
 
 
-def parameterization(red: Reduced, assembly: str = "default") -> Sigma:
-    """σ for the mechanism: closed form when every loop is a dyad, otherwise the Newton data."""
-    if assembly not in ASSEMBLY_MODES:
-        raise SpecError(f"assembly mode: expected one of {', '.join(ASSEMBLY_MODES)}, got {assembly!r}")
+def parameterization(red: Reduced, assembly: AssemblyMode = "default") -> Sigma:
+    """σ for the mechanism: closed form when every loop is a dyad, otherwise the Newton data (`assembly` is
+    checked where it is made, in Options)."""
     kin = red.free.kin
     mech = kin.mechanism
     q = sp.Matrix([kin.q[i] for i in red.indep])

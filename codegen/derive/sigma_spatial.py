@@ -9,10 +9,11 @@ import sympy as sp
 
 from codegen.derive.dynamics_spatial import FreeDynamics3D
 from codegen.derive.scale import length_scale
-from codegen.derive.sigma_planar import ASSEMBLY_MODES, Sigma
+from codegen.derive.sigma_planar import Sigma
 from codegen.derive.sigma_spatial_closed import closed_parameterization, closed_qp
 from codegen.derive.symbols import evaluate, permutation_sign
 from codegen.spec.errors import SpecError
+from codegen.spec.mechanism import AssemblyMode
 
 # The reference configuration must close its loops to within this many metres per metre of the
 # mechanism's size (scale.length_scale, the largest link dimension or joint distance): it is data typed to ~15 digits, and a looser reference would start every cold
@@ -38,13 +39,11 @@ def _det_psi(free: FreeDynamics3D, qp: list[float]) -> float:
     return det_psi_sign(mech) * float(np.linalg.det(Jp)) if passive else 1.0
 
 
-def spatial_parameterization(free: FreeDynamics3D, assembly: str = "default") -> Sigma:
+def spatial_parameterization(free: FreeDynamics3D, assembly: AssemblyMode = "default") -> Sigma:
     """σ: in closed form where spatial_closed applies, else the Newton data (the assembly reference, checked
     to close, the sign of det ψ_q' there, the wraps). `assembly` "mirror" takes the closed form's other root."""
     kin = free.kin
     mech = kin.mechanism
-    if assembly not in ASSEMBLY_MODES:
-        raise SpecError(f"assembly mode: expected one of {', '.join(ASSEMBLY_MODES)}, got {assembly!r}")
     ref = mech.assembly.reference
     if ref is None or len(ref) != len(kin.q):
         raise SpecError(f"{mech.source}: [assembly] reference: a spatial mechanism needs a reference configuration "

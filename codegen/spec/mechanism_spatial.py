@@ -8,11 +8,10 @@ from pathlib import Path
 
 import numpy as np
 
-from codegen.spec import poses
 from codegen.spec.errors import SpecError
-from codegen.spec.mechanism import (MIN_LENGTH, MIN_MASS, Assembly, PointRef, SigmaOptions, assembly_rule,
-                                    check_identifier, check_structure, file_inputs, not_tiny, point_ref,
-                                    sigma_options)
+from codegen.spec.mechanism_common import (MIN_LENGTH, MIN_MASS, Assembly, Mat3, Output, PointRef, SigmaOptions,
+                                           Vec3, assembly_rule, check_identifier, check_structure, file_inputs,
+                                           not_tiny, output_columns, parse_outputs, point_ref, sigma_options)
 from codegen.spec.toml_schema import Table
 
 SPATIAL_JOINT_KINDS = ("revolute", "prismatic", "universal")
@@ -29,9 +28,6 @@ INERTIA_TOL = 1e-12
 PARALLEL_TOL = 1e-6
 # An axis: refused when its length is below this (it is normalised otherwise).
 MIN_AXIS = 1e-9
-
-Vec3 = tuple[float, float, float]
-Mat3 = tuple[Vec3, Vec3, Vec3]
 
 
 @dataclass(frozen=True)
@@ -109,7 +105,7 @@ class SpatialLoop:
 
 @dataclass(frozen=True)
 class SpatialMechanism:
-    """A spatial closed-chain mechanism: the planar Mechanism's common fields, in 3D. gravity in m/s^2."""
+    """A spatial closed-chain mechanism: the protocol Mechanism's fields, in 3D. gravity in m/s^2."""
 
     name: str
     description: str
@@ -122,7 +118,7 @@ class SpatialMechanism:
     singular_det_tol: float
     sigma: SigmaOptions = SigmaOptions()
     source: str = ""
-    outputs: tuple[poses.Output, ...] = dataclasses.field(default=(), repr=False)
+    outputs: tuple[Output, ...] = dataclasses.field(default=(), repr=False)
     path: Path | None = dataclasses.field(default=None, repr=False, compare=False)    # as the planar one's
 
     @property
@@ -155,7 +151,7 @@ class SpatialMechanism:
     @property
     def output_columns(self) -> tuple[str, ...]:
         """<name>_x, _y, _z, and a link's <name>_R11 .. _R33 (row-major)."""
-        return poses.columns(self.outputs, SPATIAL_AXES)
+        return output_columns(self.outputs, SPATIAL_AXES)
 
     def link(self, name: str) -> SpatialLink:
         return next(link for link in self.links if link.name == name)
@@ -246,7 +242,7 @@ def _link(t: Table) -> SpatialLink:
     elif mass > 0:
         raise SpecError(f"{t.where}: give inertia (3x3, kg m^2 about the centre of mass) or rod = true")
     else:
-        inertia = ((0.0,) * 3,) * 3  # type: ignore[assignment]
+        inertia = ((0.0, 0.0, 0.0),) * 3
     pts = t.table("points")
     points = []
     for pname in pts.data:
@@ -302,9 +298,9 @@ def _joint(t: Table, links: dict[str, SpatialLink]) -> tuple[SpatialJoint, str |
         if "axes" in t.data:
             raise SpecError(f"{t.where}.axes: a {kind} joint has one axis: give axis = [x, y, z]")
         axes = (_axis(t, "axis", t.raw("axis")),)
-    joint = SpatialJoint(name, link, parent, kind, position, orientation, axes,  # type: ignore[arg-type]
+    joint = SpatialJoint(name, link, parent, kind, position, orientation, axes,
                          t.boolean("actuated"), t.number("motor_inertia", 0.0, nonneg=True),
-                         t.vector("child_position", 3, (0.0, 0.0, 0.0)))  # type: ignore[arg-type]
+                         t.vector("child_position", 3, (0.0, 0.0, 0.0)))
     t.done()
     return joint, at
 
@@ -346,11 +342,11 @@ def parse(top: Table) -> SpatialMechanism:
             raise SpecError(f"{where}: independent: no coordinate named {c!r}")
     assembly = assembly_rule(top.table("assembly"), by_name, len(coords), SPATIAL_AXES)
     sigma = sigma_options(top.table("sigma"))
-    outputs = poses.parse(top.raw("outputs", None), f"{where}: outputs",
-                          {link.name: link.point_names for link in links})
+    outputs = parse_outputs(top.raw("outputs", None), f"{where}: outputs",
+                            {link.name: link.point_names for link in links})
     top.done()
     mech = SpatialMechanism(name, description, tuple(by_name[link.name] for link in links), tuple(joints),
-                            tuple(loops), tuple(independent), gravity, assembly, tol, sigma,  # type: ignore[arg-type]
+                            tuple(loops), tuple(independent), gravity, assembly, tol, sigma,
                             where, outputs)
     check_structure(mech, sum(loop.equations for loop in mech.loops),
                     tuple(j.name for j in mech.joints if j.kind == "universal"))

@@ -159,6 +159,7 @@ def fold(pp: PlantParams) -> PlantParams:
     cn = tuple((m * a + mp * b) / big for a, b in zip(c, r))
     d = [a - b for a, b in zip(c, cn)]
     e = [a - b for a, b in zip(r, cn)]
+    inertia: tuple[float, ...]
     if len(c) == 2:
         inertia = (pp.inertia[i][0] + m * (d[0] ** 2 + d[1] ** 2) + mp * (e[0] ** 2 + e[1] ** 2),)
     else:

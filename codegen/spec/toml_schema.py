@@ -3,17 +3,23 @@ from __future__ import annotations
 
 import math
 import tomllib
+from collections.abc import Sequence
 from pathlib import Path
-from typing import Any
+from typing import Any, Literal, overload
 
 from codegen.spec.errors import SpecError
+
+# A parsed TOML value: a string, number, boolean, date, list or table. tomllib types it Any, and so does this
+# alias: the getters below check each value's type before they return it.
+TomlValue = Any
+TomlTable = dict[str, TomlValue]
 
 _REQUIRED = object()
 MAGNITUDE_LIMIT = 1e12     # any number in a file: larger magnitudes are refused as out of range
 INT_LIMIT = 2**31 - 1      # integers go into C ints
 
 
-def read_toml(path: Path) -> dict[str, Any]:
+def read_toml(path: Path) -> TomlTable:
     """Parse a TOML file; a syntax or read error becomes a SpecError naming the file."""
     try:
         return tomllib.loads(path.read_text(encoding="utf-8"))
@@ -26,19 +32,20 @@ def read_toml(path: Path) -> dict[str, Any]:
 class Table:
     """A TOML table being read: typed getters that name the file and key on error, and unknown-key checks."""
 
-    def __init__(self, data: dict[str, Any], where: str, nested: bool = False) -> None:
+    def __init__(self, data: TomlTable, where: str, nested: bool = False) -> None:
         """`where` names the file (a top-level table) or, with `nested`, the table in it ("f.toml: [plant]")."""
-        self.data, self.where, self.used, self.nested = data, where, set(), nested
+        self.data, self.where, self.nested = data, where, nested
+        self.used: set[str] = set()
 
     def at(self, key: str) -> str:
         """Where `key` is, for a message: "f.toml: key" at the top level, "f.toml: [plant].key" in a table."""
         return f"{self.where}.{key}" if self.nested else f"{self.where}: {key}"
 
-    def raw(self, key: str, default: Any = _REQUIRED) -> Any:
+    def raw(self, key: str, default: object = _REQUIRED) -> TomlValue:
         """The value of `key` as parsed, or `default`; a missing required key is an error."""
         return self._get(key, default)
 
-    def _get(self, key: str, default: Any) -> Any:
+    def _get(self, key: str, default: object) -> TomlValue:
         self.used.add(key)
         if key not in self.data:
             if default is _REQUIRED:
@@ -46,10 +53,9 @@ class Table:
             return default
         return self.data[key]
 
-    def number(self, key: str, default: Any = None, *, positive: bool = False, nonneg: bool = False) -> float:
-        if default is None:
-            default = _REQUIRED
-        value = self._get(key, default)
+    def number(self, key: str, default: float | None = None, *, positive: bool = False,
+               nonneg: bool = False) -> float:
+        value = self._get(key, _REQUIRED if default is None else default)
         if isinstance(value, bool) or not isinstance(value, (int, float)):
             raise SpecError(f"{self.at(key)}: expected a number, got {value!r}")
         if isinstance(value, int) and abs(value) > MAGNITUDE_LIMIT:
@@ -65,8 +71,20 @@ class Table:
             raise SpecError(f"{self.at(key)}: expected a non-negative number, got {value!r}")
         return value
 
-    def vector(self, key: str, length: int, default: Any = None, *, allow_inf: bool = False,
+    @overload
+    def vector(self, key: str, length: Literal[2], default: Sequence[float] | None = None, *,
+               allow_inf: bool = False, nonneg: bool = False, positive: bool = False) -> tuple[float, float]: ...
+    @overload
+    def vector(self, key: str, length: Literal[3], default: Sequence[float] | None = None, *,
+               allow_inf: bool = False, nonneg: bool = False, positive: bool = False) -> tuple[float, float, float]:
+        ...
+    @overload
+    def vector(self, key: str, length: int, default: Sequence[float] | None = None, *,
+               allow_inf: bool = False, nonneg: bool = False, positive: bool = False) -> tuple[float, ...]: ...
+
+    def vector(self, key: str, length: int, default: Sequence[float] | None = None, *, allow_inf: bool = False,
                nonneg: bool = False, positive: bool = False) -> tuple[float, ...]:
+        """A list of `length` numbers (a 2- or 3-vector is typed as a pair or a triple)."""
         value = self._get(key, _REQUIRED if default is None else default)
         if not isinstance(value, (list, tuple)) or len(value) != length:
             raise SpecError(f"{self.at(key)}: expected a list of {length} numbers, got {value!r}")
@@ -86,7 +104,7 @@ class Table:
             out.append(float(v))
         return tuple(out)
 
-    def integer(self, key: str, default: Any = None, *, nonneg: bool = False) -> int:
+    def integer(self, key: str, default: int | None = None, *, nonneg: bool = False) -> int:
         value = self._get(key, _REQUIRED if default is None else default)
         if isinstance(value, bool) or not isinstance(value, int):
             raise SpecError(f"{self.at(key)}: expected an integer, got {value!r}")
@@ -96,19 +114,19 @@ class Table:
             raise SpecError(f"{self.at(key)}: {value} is out of range (|n| <= {INT_LIMIT})")
         return value
 
-    def choice(self, key: str, options: tuple[str, ...], default: Any = None) -> str:
+    def choice(self, key: str, options: tuple[str, ...], default: str | None = None) -> str:
         value = self.string(key, default)
         if value not in options:
             raise SpecError(f"{self.at(key)}: expected one of {', '.join(map(repr, options))}, got {value!r}")
         return value
 
-    def string(self, key: str, default: Any = None) -> str:
+    def string(self, key: str, default: str | None = None) -> str:
         value = self._get(key, _REQUIRED if default is None else default)
         if not isinstance(value, str):
             raise SpecError(f"{self.at(key)}: expected a string, got {value!r}")
         return value
 
-    def boolean(self, key: str, default: Any = None) -> bool:
+    def boolean(self, key: str, default: bool | None = None) -> bool:
         value = self._get(key, _REQUIRED if default is None else default)
         if not isinstance(value, bool):
             raise SpecError(f"{self.at(key)}: expected true or false, got {value!r}")
