@@ -9,7 +9,6 @@ from __future__ import annotations
 
 from collections.abc import Callable
 from pathlib import Path
-from typing import Any
 
 from codegen.files import resources
 from codegen.files.locks import folder_lock
@@ -17,6 +16,7 @@ from codegen.files.manifest import staleness
 from codegen.files.destinations import check_folder, writing_into
 from codegen.runtime import rt_loop as rtloop
 from codegen.runtime.binding import library
+from codegen.runtime.ctypes_binding import Library
 from codegen.runtime.compile import ELSEWHERE
 from codegen.spec.errors import SpecError
 from codegen.spec.mechanism import Mechanism, Options, build_digest, is_builtin
@@ -68,7 +68,7 @@ def ensure_generated(mech: Mechanism, options: Options = Options(), generated: P
 
 def library_for(mech: Mechanism, generated: Path | None = None, build: Path | None = None,
                 progress: Callable[[str], None] | None = None, options: Options = Options(),
-                workdir: Path | None = None) -> Any:
+                workdir: Path | None = None) -> Library:
     """The compiled library of (mech, options); generated first if missing or stale, and checked after loading.
 
     Concurrent callers (threads or processes) that share a build folder queue on its

@@ -149,12 +149,12 @@ def free_dynamics(kin: Kinematics, runtime_inertia: bool = False) -> FreeDynamic
     for link in mech.links:
         V -= masses[link.name] * (gvec.T * kin.point(PointRef(link.name, com_point)))[0]
     joint = kin.joint if kin.joint is not None else q     # the joints' own coordinates in q'
-    for i, j in enumerate(mech.joints):
-        if j.motor_inertia or runtime_inertia:
+    for i, jt in enumerate(mech.joints):
+        if jt.motor_inertia or runtime_inertia:
             rate = sp.Matrix([joint[i]]).jacobian(q)       # the joint's own rate, per q̇' (constant)
             assert not rate.free_symbols, "a joint coordinate is linear in q'"
             im = theta[len(theta) - len(mech.joints) + i] if runtime_inertia else param(
-                p, internal_name("Im", j.name), j.motor_inertia)
+                p, internal_name("Im", jt.name), jt.motor_inertia)
             D += im * rate.T * rate
     C = christoffel(dD, qd)
     g = sp.Matrix([sp.diff(V, q[i]) for i in range(len(q))])

@@ -233,11 +233,11 @@ def free_dynamics3d(kin: Kinematics3D, runtime_inertia: bool = False) -> FreeDyn
     for i in range(n):
         for j in range(i):
             D[i, j] = D[j, i]
-    for k, j in enumerate(mech.joints):
-        if j.motor_inertia or runtime_inertia:
-            c = mech.coordinates.index(j.coordinates[0])
+    for k, jt in enumerate(mech.joints):
+        if jt.motor_inertia or runtime_inertia:
+            c = mech.coordinates.index(jt.coordinates[0])
             D[c, c] += (theta[len(theta) - len(mech.joints) + k] if runtime_inertia else
-                        param(p, internal_name("Im", j.name), j.motor_inertia))
+                        param(p, internal_name("Im", jt.name), jt.motor_inertia))
     rows, jac, jac_dot, bias_rows = [], [], [], []
     for lp in mech.loops:
         rows += list(b.point(lp.a) - b.point(lp.b))

@@ -5,7 +5,7 @@ from dataclasses import dataclass
 
 import sympy as sp
 
-from codegen.spec.mechanism import Mechanism, PointRef
+from codegen.spec.mechanism import PlanarMechanism, PointRef
 from codegen.derive.symbols import internal_name, lambdify, symbol
 
 
@@ -30,7 +30,7 @@ class LinkPose:
 class Kinematics:
     """The free system's coordinates q', velocities q̇' and the pose of every link in terms of q'."""
 
-    mechanism: Mechanism
+    mechanism: PlanarMechanism
     q: sp.Matrix        # q' (n' x 1)
     qdot: sp.Matrix     # q̇' (n' x 1)
     poses: dict[str, LinkPose]
@@ -119,7 +119,7 @@ def rotation(theta: sp.Expr) -> sp.Matrix:
     return sp.Matrix([[c, -s], [s, c]])
 
 
-def kinematics(mech: Mechanism, link_angles: bool = False) -> Kinematics:
+def kinematics(mech: PlanarMechanism, link_angles: bool = False) -> Kinematics:
     """Walk every chain from the base: a revolute joint turns its link, a prismatic one slides it.
 
     With `link_angles`, the coordinate of each dependent revolute joint is its link's

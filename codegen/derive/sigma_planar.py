@@ -244,7 +244,7 @@ def _closed_form(red: Reduced, dyads: list[Dyad], branches: list[int]) -> _Close
     return _Closed(tuple(defs), reach, margin, qp, units, tuple(trig_defs))
 
 
-def _evaluator(red: Reduced, defs: Defs, outputs: list[sp.Expr]) -> Callable[[list[float]], list[float]]:
+def _evaluator(red: Reduced, defs: Defs, outputs: list[sp.Expr]) -> Callable[[list[float]], list[float] | None]:
     """A plain-float evaluator of `outputs` at q (used only to choose branches at generation time)."""
     kin = red.free.kin
     qsyms = [kin.q[i] for i in red.indep]
@@ -309,10 +309,10 @@ def _choose_branches(red: Reduced, dyads: list[Dyad], mech: PlanarMechanism, ass
                 cf = _closed_form(red, dyads, trial)
                 defs, reach, margin, qp = cf.defs, cf.reach, cf.margin, cf.qp
                 ev = _evaluator(red, defs, list(qp) + list(reach) + list(margin))
-                vals = ev(qref)
-                if vals is None:
+                row = ev(qref)
+                if row is None:
                     continue
-                got = vals[:len(qp)]
+                got = row[:len(qp)]
                 if all(abs(got[i] - ref[i] if mech.joints[i].kind == "prismatic"
                            else math.remainder(got[i] - ref[i], 2 * math.pi)) < tols[i]
                        for i in (dy.i_rev, dy.i_other)):
@@ -323,12 +323,13 @@ def _choose_branches(red: Reduced, dyads: list[Dyad], mech: PlanarMechanism, ass
             branches.append(chosen * flip)
         cf = _closed_form(red, dyads, branches)
         qpv = _evaluator(red, cf.defs, list(cf.qp))(qref)
+        assert qpv is not None, "every loop closed at the reference on the branch chosen for it"
         return branches, 1 if det_at(qpv) > 0 else -1
     if n_loops != 1:
         raise SpecError(f"{mech.source}: [assembly]: with {n_loops} loops, choose the mode by a reference "
                         "configuration (reference = [...])")
     # Find a sample q where both branches close with margin, then compare them there.
-    evals = {}
+    evals: dict[int, tuple[Callable[[list[float]], list[float] | None], int]] = {}
     for b in (1, -1):
         cf = _closed_form(red, dyads, [b])
         defs, reach, margin, qp = cf.defs, cf.reach, cf.margin, cf.qp
@@ -348,9 +349,10 @@ def _choose_branches(red: Reduced, dyads: list[Dyad], mech: PlanarMechanism, ass
     votes: dict[int, int] = {1: 0, -1: 0}     # distinguishing samples where each branch obeys the rule
     first_dets: dict[int, float] = {}         # det psi_q' of each branch at the first of them
     for qs in _sample_points(red):
-        vals = {b: ev(qs) for b, (ev, _) in evals.items()}
+        maybe = {b: ev(qs) for b, (ev, _) in evals.items()}
         n = evals[1][1]
-        if any(v is None for v in vals.values()):
+        vals = {b: v for b, v in maybe.items() if v is not None}
+        if len(vals) < len(maybe):
             continue
         if not all(v[n] > 0 and v[n + 1] > MARGIN_RTOL * unit(v[n]) for v in vals.values()):
             continue
@@ -365,6 +367,7 @@ def _choose_branches(red: Reduced, dyads: list[Dyad], mech: PlanarMechanism, ass
                 continue   # both on one side here: not a distinguishing sample
             votes[1 if (coord[1] > 0) == (sign > 0) else -1] += 1
         else:
+            assert rule.det_sign is not None, "the rule is a det sign when it is neither a condition nor a reference"
             votes[1 if (dets[1] > 0) == (rule.det_sign > 0) else -1] += 1
         first_dets = first_dets or dets
     if votes[1] and votes[-1]:
@@ -432,8 +435,8 @@ def parameterization(red: Reduced, assembly: AssemblyMode = "default") -> Sigma:
         cf = _closed_form(red, loops, branches)
         rule = None
         if mech.assembly.condition is not None:
-            ref, axis, sign = mech.assembly.condition
-            rule = (kin.point(ref)[POINT_AXES.index(axis)], sign * (-1 if assembly == "mirror" else 1))
+            point, axis, sign = mech.assembly.condition
+            rule = (kin.point(point)[POINT_AXES.index(axis)], sign * (-1 if assembly == "mirror" else 1))
         return Sigma("closed", q, det_sign, wraps, cf.defs, tuple(cf.reach), tuple(cf.margin), cf.qp,
                      trig=cf.trig, trig_defs=cf.trig_defs, rule=rule)
     if mech.assembly.reference is None:

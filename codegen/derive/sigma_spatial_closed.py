@@ -113,13 +113,14 @@ def _legs(free: FreeDynamics3D):
         legs.append(found[:3])
     if len({j.name for _, _, j in legs}) != 3:
         return None
+    assert slides is not None, "three legs, each with the platform's slides"
     used = set(slides) | {names.index(c) for _, _, j in legs for c in j.coordinates}
     if used != {names.index(c) for c in mech.passive}:
         return None
     return legs, slides
 
 
-def platform_legs(free: FreeDynamics3D) -> tuple[list[tuple[int, int]], tuple[int, ...]] | None:
+def platform_legs(free: FreeDynamics3D) -> tuple[list[tuple[int, ...]], tuple[int, ...]] | None:
     """Per loop (in order) the q' indices of its leg's universal joint, and the platform's three slides;
     None unless the mechanism has the structure of the module doc (the kernels solve its loops by blocks)."""
     found = _legs(free)
@@ -148,6 +149,7 @@ def _platform_points(free: FreeDynamics3D, legs, slides):
         elif max(abs(x) for x in Jn - A) > AFFINE_TOL:
             return None
         cs.append(_exact(expr.xreplace({v: 0 for v in s})))
+    assert A is not None, "three legs, each with a platform point"
     if abs(A.det()) < RANK_TOL:
         return None
     return A, cs
@@ -384,4 +386,5 @@ def _base_plane(kin, legs) -> tuple[list[sp.Expr], sp.Expr] | None:
 def closed_qp(free: FreeDynamics3D, sig: Sigma, q: list[float]) -> list[float]:
     """q' = σ(q) of a closed-form `sig` as floats (generation-time checks only)."""
     env = {**free.kin.params, **dict(zip(sig.q, q))}
+    assert sig.qp is not None, "a closed-form σ has its q'"
     return _evaluate(free.kin, sig.defs + sig.trig_defs, list(sig.qp), env)

@@ -21,14 +21,14 @@ import os
 import stat
 import tempfile
 from collections.abc import Callable, Iterator, Mapping, Sequence
-from contextlib import contextmanager
+from contextlib import AbstractContextManager, contextmanager
 from dataclasses import dataclass
 from pathlib import Path
-from typing import IO, Any
+from typing import IO, Literal, overload
 
 from codegen.spec.errors import SpecError, shown
 
-PathLike = str | os.PathLike
+PathLike = str | os.PathLike[str]
 
 
 @dataclass(frozen=True)
@@ -191,8 +191,17 @@ def image_format(path: PathLike, what: str = "--plot") -> str:
     return ext
 
 
-@contextmanager
-def open_output(path: PathLike, what: str = "output", binary: bool = False) -> Iterator[IO[Any]]:
+@overload
+def open_output(path: PathLike, what: str = "output",
+                binary: Literal[False] = False) -> AbstractContextManager[IO[str]]: ...
+@overload
+def open_output(path: PathLike, what: str, binary: Literal[True]) -> AbstractContextManager[IO[bytes]]: ...
+@overload
+def open_output(path: PathLike, *, binary: Literal[True]) -> AbstractContextManager[IO[bytes]]: ...
+
+
+def open_output(path: PathLike, what: str = "output",
+                binary: bool = False) -> AbstractContextManager[IO[str] | IO[bytes]]:
     """A file object for `path` (text: UTF-8, newlines untranslated), committed when the block ends without error.
 
     A regular or new file is a temporary in the target's folder, renamed over
@@ -203,14 +212,20 @@ def open_output(path: PathLike, what: str = "output", binary: bool = False) -> I
     in chunks inside the block. An OSError of the write becomes a SpecError
     naming `what` and the path.
     """
+    return _open_output(path, what, binary)
+
+
+@contextmanager
+def _open_output(path: PathLike, what: str, binary: bool) -> Iterator[IO[str] | IO[bytes]]:
     d = destination(path, what)
     label = f"{what} {shown(d.path)}"
-    mode = "wb" if binary else "w"
-    text = {} if binary else {"encoding": "utf-8", "newline": ""}
+
+    def fdopen(fd: int) -> IO[str] | IO[bytes]:
+        return os.fdopen(fd, "wb") if binary else os.fdopen(fd, "w", encoding="utf-8", newline="")
     if d.direct:
         try:
             fd = os.open(d.path, os.O_WRONLY)     # no O_CREAT, no O_TRUNC: the node exists and is kept
-            f = os.fdopen(fd, mode, **text)
+            f = fdopen(fd)
         except OSError as exc:
             raise SpecError(f"{label}: cannot open for writing: {exc.strerror}") from None
         try:
@@ -229,7 +244,7 @@ def open_output(path: PathLike, what: str = "output", binary: bool = False) -> I
     umask = os.umask(0)
     os.umask(umask)
     try:
-        with os.fdopen(fd, mode, **text) as f:
+        with fdopen(fd) as f:
             yield f
         os.chmod(tmp, d.mode if d.mode is not None else 0o666 & ~umask)
         os.replace(tmp, d.target)
@@ -271,10 +286,10 @@ def write_file(path: PathLike, data: str | bytes, what: str = "output") -> None:
 
 # ---- strict JSON ---------------------------------------------------------------
 
-def _finite(obj: Any, reasons: Mapping[str, str], key: str | None, notes: dict[str, str]) -> Any:
+def _finite(obj: object, reasons: Mapping[str, str], key: str | None, notes: dict[str, str]) -> object:
     """obj with every non-finite number None; notes[key] says why, for the key of the dict holding it."""
     if isinstance(obj, dict):
-        out: dict[str, Any] = {}
+        out: dict[str, object] = {}
         for k, v in obj.items():
             sub: dict[str, str] = {}
             out[k] = _finite(v, reasons, str(k), sub)
@@ -293,8 +308,8 @@ def _finite(obj: Any, reasons: Mapping[str, str], key: str | None, notes: dict[s
     return obj
 
 
-def json_text(obj: Any, reasons: Mapping[str, str] | None = None, indent: int | None = 2,
-              default: Callable[[Any], Any] | None = None) -> str:
+def json_text(obj: object, reasons: Mapping[str, str] | None = None, indent: int | None = 2,
+              default: Callable[[object], object] | None = None) -> str:
     """obj as strict JSON text (RFC 8259: no NaN or Infinity), ending in a newline.
 
     A non-finite number becomes null, and the dict holding it gets "<key>_reason":

@@ -52,8 +52,7 @@ def column_blocks(path: Path, cols: list[str], known: Iterable[str] = (),
         with open(path, newline="", encoding="utf-8-sig") as f:
             reader = csv.reader(f)
             header = next(reader, [])
-            seen: set[str] = set()
-            twice = [c for c in header if c in seen or seen.add(c)]
+            twice = [c for i, c in enumerate(header) if c in header[:i]]
             if twice:
                 raise SpecError(f"{label}: column {shown(twice[0])} appears more than once in the header")
             missing = [c for c in cols if c not in header]

@@ -5,9 +5,9 @@ import hashlib
 import sys
 from pathlib import Path
 from types import ModuleType
-from typing import Any
 
 from codegen.runtime.compile import shared_library
+from codegen.runtime.ctypes_binding import Library
 from codegen.spec.errors import BuildError, SpecError
 
 
@@ -32,7 +32,7 @@ def binding_module(name: str, generated: Path) -> ModuleType:
     return module
 
 
-def library(name: str, generated: Path, build: Path, expect: str | None = None) -> Any:
+def library(name: str, generated: Path, build: Path, expect: str | None = None) -> Library:
     """The compiled library of mechanism `name`, built first if missing or stale.
 
     `expect`, when given, is the build digest the caller asked for; the binding and

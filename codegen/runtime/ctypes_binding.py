@@ -10,21 +10,29 @@ from __future__ import annotations
 import ctypes
 from pathlib import Path
 from types import ModuleType, SimpleNamespace
+from collections.abc import Callable
 from typing import Any
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 from codegen.spec.contract import BINDING_API, DEFAULT_REGION_HYSTERESIS_DEG, DEFAULT_WATCHDOG_LIMIT
 from codegen.spec.errors import BuildError, number
 
 API = BINDING_API   # the interface a generated binding is written against; one generated for another is refused
 
-_REALS = {ctypes.c_double: np.float64, ctypes.c_float: np.float32}   # C real type -> numpy dtype
+# C real type -> numpy dtype
+_REALS: dict[type, type[np.floating]] = {ctypes.c_double: np.float64, ctypes.c_float: np.float32}
 _IP = ctypes.POINTER(ctypes.c_int)
 _LONG = ctypes.c_long
+# A C entry point of the library: ctypes types neither the arguments it is called with nor what it returns.
+CFunction = Callable[..., Any]
+# A ctypes type of a struct field (c_double, c_int, an array type, a Structure): typeshed's union of them has
+# neither an array type's _length_ nor its _type_.
+CType = Any
 
 
-def _field(name: str, ctype: Any, value: Any) -> Any:
+def _field(name: str, ctype: CType, value: object) -> object:
     """`value` for a configuration field of C type `ctype`; ValueError naming the field rather than a silent cast.
 
     A real field takes an int or float (numpy's included; not bool) that fits
@@ -62,11 +70,16 @@ def _field(name: str, ctype: Any, value: Any) -> Any:
     return int(value)
 
 
+def _field_types(struct: type[ctypes.Structure]) -> dict[str, CType]:
+    """A struct's fields, name -> ctypes type."""
+    return {f[0]: f[1] for f in struct._fields_}
+
+
 class Config(ctypes.Structure):
     """A configuration struct whose fields are checked as they are set (by keyword, position or assignment)."""
 
-    def __setattr__(self, name: str, value: Any) -> None:
-        ctype = dict(type(self)._fields_).get(name)
+    def __setattr__(self, name: str, value: object) -> None:
+        ctype = _field_types(type(self)).get(name)
         if ctype is None:
             raise ValueError(f"{name}: not a field of {type(self).__name__}")
         super().__setattr__(name, _field(name, ctype, value))
@@ -75,12 +88,12 @@ class Config(ctypes.Structure):
 class ControllerConfigBase(Config):
     """A controller configuration whose unset safety fields get their defaults (see __init__)."""
 
-    def __init__(self, **fields: Any) -> None:
+    def __init__(self, **fields: object) -> None:
         """Unset safety fields get their defaults: no region, DEFAULT_REGION_HYSTERESIS_DEG (1°) of hysteresis,
         no det check, zero-torque safe action, a jitter bound of half a period, and the watchdog after
         DEFAULT_WATCHDOG_LIMIT (10) samples."""
         super().__init__(**fields)
-        n = dict(type(self)._fields_)["region_min"]._length_
+        n = _field_types(type(self))["region_min"]._length_
         if "region_min" not in fields:
             self.region_min = [-np.inf] * n
         if "region_max" not in fields:
@@ -115,7 +128,7 @@ def _numbers(x: list | tuple, what: str) -> None:
                 raise ValueError(f"{what}: expected numbers, got {type(v).__name__} {number(v)}")
 
 
-def rows(x: Any, width: int, what: str, real: type) -> np.ndarray:
+def rows(x: ArrayLike, width: int, what: str, real: type) -> np.ndarray:
     """x as a (rows, width) array of dtype `real` that C can read; ValueError naming `what` otherwise.
 
     A numpy array must already be a plain (not masked) array of dtype `real`,
@@ -147,7 +160,7 @@ def rows(x: Any, width: int, what: str, real: type) -> np.ndarray:
     return a
 
 
-def one(x: Any, width: int, what: str, real: type) -> np.ndarray:
+def one(x: ArrayLike, width: int, what: str, real: type) -> np.ndarray:
     """A single row of `width` numbers (see `rows`)."""
     a = rows(x, width, what, real)
     if a.shape[0] != 1:
@@ -155,7 +168,7 @@ def one(x: Any, width: int, what: str, real: type) -> np.ndarray:
     return a[0]
 
 
-def count(n: Any, what: str) -> int:
+def count(n: object, what: str) -> int:
     """n as a number of samples, 1 to 1e9; ValueError naming `what` otherwise."""
     if isinstance(n, bool) or not isinstance(n, (int, np.integer)) or not 1 <= n <= 10**9:
         raise ValueError(f"{what}: expected a positive integer, got {number(n)}")
@@ -168,7 +181,9 @@ def status_text(table: dict[int, tuple[str, str]], code: int) -> str:
     `code` is checked as a C int field is (`_field`): an int or numpy integer that fits; a bool, a string
     or a float ("1", True, 1.5) is a ValueError naming `code`, not a silent cast to some status's text.
     """
-    name, doc = table.get(_field("code", ctypes.c_int, code), ("UNKNOWN", "unknown status"))
+    checked = _field("code", ctypes.c_int, code)
+    assert isinstance(checked, int), "a C int field's value is an int"
+    name, doc = table.get(checked, ("UNKNOWN", "unknown status"))
     return f"{name} ({doc})"
 
 
@@ -224,19 +239,19 @@ class Library:
         )
         self._dp = dp
 
-    def _fn(self, suffix: str, argtypes: list[Any], restype: Any = ctypes.c_int) -> Any:
+    def _fn(self, suffix: str, argtypes: list[type], restype: type | None = ctypes.c_int) -> CFunction:
         """The C function <mechanism>_<suffix>, typed."""
         f = getattr(self.lib, f"{self.name}_{suffix}")
         f.argtypes, f.restype = argtypes, restype
         return f
 
-    def _rows(self, x: Any, width: int, what: str) -> np.ndarray:
+    def _rows(self, x: ArrayLike, width: int, what: str) -> np.ndarray:
         return rows(x, width, what, self.real)
 
-    def _one(self, x: Any, width: int, what: str) -> np.ndarray:
+    def _one(self, x: ArrayLike, width: int, what: str) -> np.ndarray:
         return one(x, width, what, self.real)
 
-    def batch(self, fn: str, *inputs: Any) -> tuple[list[np.ndarray], np.ndarray]:
+    def batch(self, fn: str, *inputs: ArrayLike) -> tuple[list[np.ndarray], np.ndarray]:
         """Apply the C function `fn` to every row of the inputs: (outputs, status per row)."""
         if fn not in self._batches:   # a tree generated before the entry point existed, by the same version
             raise BuildError(f"{self.path}: {self.name} was generated without {fn} (by an earlier ccgen); "
@@ -255,59 +270,60 @@ class Library:
           status.ctypes.data_as(_IP))
         return results, status
 
-    def sigma(self, q: Any) -> tuple[np.ndarray, np.ndarray]:
+    def sigma(self, q: ArrayLike) -> tuple[np.ndarray, np.ndarray]:
         """q' = σ(q) for rows of q: (qp (rows, N_FULL), status)."""
         (qp,), st = self.batch("sigma", q)
         return qp, st
 
-    def sigma_from(self, q: Any, guess: Any) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    def sigma_from(self, q: ArrayLike, guess: ArrayLike) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """σ(q) warm-started from guess rows: (qp, residual max|φ| in m, status)."""
         (qp, res), st = self.batch("sigma_from", q, guess)
         return qp, res[:, 0], st
 
-    def model(self, q: Any, qdot: Any) -> dict[str, np.ndarray]:
+    def model(self, q: ArrayLike, qdot: ArrayLike) -> dict[str, np.ndarray]:
         """qp, D (rows, N, N), Cqdot, g and status at rows of (q, q̇)."""
         (qp, D, Cqd, g), st = self.batch("model", q, qdot)
         return {"qp": qp, "D": D.reshape(-1, self.n, self.n), "Cqdot": Cqd, "g": g, "status": st}
 
-    def coriolis(self, q: Any, qdot: Any) -> tuple[np.ndarray, np.ndarray]:
+    def coriolis(self, q: ArrayLike, qdot: ArrayLike) -> tuple[np.ndarray, np.ndarray]:
         """C(q, q̇) as (rows, N, N), and status."""
         (C,), st = self.batch("coriolis", q, qdot)
         return C.reshape(-1, self.n, self.n), st
 
-    def gravity(self, q: Any) -> tuple[np.ndarray, np.ndarray]:
+    def gravity(self, q: ArrayLike) -> tuple[np.ndarray, np.ndarray]:
         """g(q), N m, and status."""
         (g,), st = self.batch("gravity", q)
         return g, st
 
-    def potential(self, q: Any) -> tuple[np.ndarray, np.ndarray]:
+    def potential(self, q: ArrayLike) -> tuple[np.ndarray, np.ndarray]:
         """V(q), J, and status."""
         (V,), st = self.batch("potential", q)
         return V[:, 0], st
 
-    def det(self, q: Any) -> tuple[np.ndarray, np.ndarray]:
+    def det(self, q: ArrayLike) -> tuple[np.ndarray, np.ndarray]:
         """det ψ_q' at σ(q), and status (reported even below the threshold)."""
         (d,), st = self.batch("det", q)
         return d[:, 0], st
 
-    def forward_dynamics(self, q: Any, qdot: Any, u: Any) -> tuple[np.ndarray, np.ndarray]:
+    def forward_dynamics(self, q: ArrayLike, qdot: ArrayLike, u: ArrayLike) -> tuple[np.ndarray, np.ndarray]:
         """q̈ solving D q̈ = u − C q̇ − g, rad/s², and status."""
         (qdd,), st = self.batch("forward_dynamics", q, qdot, u)
         return qdd, st
 
-    def plant_params_nominal(self) -> Any:
+    def plant_params_nominal(self) -> ctypes.Structure:
         """The mechanism file's inertial parameters as a PlantParams (no payload), from C."""
         p = self.binding.PlantParams()
         self._c.plant_params_nominal(ctypes.byref(p))
         return p
 
-    def plant_theta(self, params: Any) -> tuple[np.ndarray, int]:
+    def plant_theta(self, params: ctypes.Structure) -> tuple[np.ndarray, int]:
         """The plant's run-time inertial parameters theta (N_THETA) from a PlantParams, and the C status."""
         theta = np.zeros(self.n_theta, dtype=self.real)
         st = self._c.plant_theta(ctypes.byref(params), theta.ctypes.data_as(self._dp))
         return theta, int(st)
 
-    def forward_dynamics_theta(self, theta: Any, q: Any, qdot: Any, u: Any) -> tuple[np.ndarray, np.ndarray]:
+    def forward_dynamics_theta(self, theta: ArrayLike, q: ArrayLike, qdot: ArrayLike,
+                               u: ArrayLike) -> tuple[np.ndarray, np.ndarray]:
         """q̈ under run-time inertial parameters theta (plant_theta's), per row of (q, q̇, u), and status."""
         th = self._one(theta, self.n_theta, "theta")
         qa, qda, ua = (self._rows(x, self.n, w) for x, w in ((q, "q"), (qdot, "qdot"), (u, "u")))
@@ -319,12 +335,12 @@ class Library:
                                                        out[i].ctypes.data_as(self._dp))
         return out, status
 
-    def inverse_dynamics(self, q: Any, qdot: Any, qddot: Any) -> tuple[np.ndarray, np.ndarray]:
+    def inverse_dynamics(self, q: ArrayLike, qdot: ArrayLike, qddot: ArrayLike) -> tuple[np.ndarray, np.ndarray]:
         """u = D q̈ + C q̇ + g, N m (N for a prismatic coordinate), and status."""
         (u,), st = self.batch("inverse_dynamics", q, qdot, qddot)
         return u, st
 
-    def outputs(self, q: Any) -> tuple[np.ndarray, np.ndarray]:
+    def outputs(self, q: ArrayLike) -> tuple[np.ndarray, np.ndarray]:
         """The world poses of the mechanism's `outputs` at σ(q): (rows, N_OUTPUTS) in the order of
         OUTPUT_COLUMNS (m; a link's rotation matrix row-major), and status (σ's; zero rows where non-zero).
 
@@ -338,15 +354,16 @@ class Library:
 
     # ---- controller, plant and runs -------------------------------------
 
-    def controller(self, cfg: Any) -> ControllerHandle:
+    def controller(self, cfg: Config) -> ControllerHandle:
         """A controller instance, initialised (raises RuntimeError on a bad configuration)."""
         return ControllerHandle(self, cfg)
 
-    def plant(self, cfg: Any, q0: Any, qdot0: Any) -> PlantHandle:
+    def plant(self, cfg: Config, q0: ArrayLike, qdot0: ArrayLike) -> PlantHandle:
         """A plant instance at (q0, q̇0)."""
         return PlantHandle(self, cfg, q0, qdot0)
 
-    def simulate(self, ccfg: Any, pcfg: Any, q0: Any, qdot0: Any, n_samples: int) -> tuple[np.ndarray, np.ndarray, int]:
+    def simulate(self, ccfg: Config, pcfg: Config, q0: ArrayLike, qdot0: ArrayLike,
+                 n_samples: int) -> tuple[np.ndarray, np.ndarray, int]:
         """A whole closed-loop run in one C call: (log (rows, N_LOG): t, q, q̇, u; status per row; run status)."""
         q0a, qd0a = self._one(q0, self.n, "q0"), self._one(qdot0, self.n, "qdot0")
         count(n_samples, "n_samples")
@@ -358,11 +375,12 @@ class Library:
                               status.ctypes.data_as(_IP), ctypes.byref(done))
         return log[: done.value], status[: done.value], int(st)
 
-    def simulation(self, ccfg: Any, pcfg: Any, q0: Any, qdot0: Any, n_samples: int) -> SimulationHandle:
+    def simulation(self, ccfg: Config, pcfg: Config, q0: ArrayLike, qdot0: ArrayLike,
+                   n_samples: int) -> SimulationHandle:
         """The same run as `simulate`, taken a chunk at a time (raises RuntimeError on a bad configuration)."""
         return SimulationHandle(self, ccfg, pcfg, q0, qdot0, n_samples)
 
-    def plant_run(self, cfg: Any, q0: Any, qdot0: Any, u: Any) -> tuple[np.ndarray, int]:
+    def plant_run(self, cfg: Config, q0: ArrayLike, qdot0: ArrayLike, u: ArrayLike) -> tuple[np.ndarray, int]:
         """Open loop in one C call: u rows (N m) held one period each; returns (states (rows, 2N): q, q̇; status)."""
         q0a, qd0a = self._one(q0, self.n, "q0"), self._one(qdot0, self.n, "qdot0")
         ua = self._rows(u, self.n, "u")
@@ -381,7 +399,7 @@ class Library:
 class ControllerHandle:
     """One controller's state, driven sample by sample from Python."""
 
-    def __init__(self, lib: Library, cfg: Any) -> None:
+    def __init__(self, lib: Library, cfg: Config) -> None:
         self.lib, self.state = lib, lib.binding.Controller()
         st = lib._c.controller_init(ctypes.byref(self.state), ctypes.byref(cfg))
         if st:
@@ -389,7 +407,7 @@ class ControllerHandle:
         self._u = np.zeros(lib.n, dtype=lib.real)
         self._up = self._u.ctypes.data_as(lib._dp)
 
-    def step(self, q: Any, qdot: Any, dt: float | None = None) -> tuple[np.ndarray, int]:
+    def step(self, q: ArrayLike, qdot: ArrayLike, dt: float | None = None) -> tuple[np.ndarray, int]:
         """One sample, dt s after the previous (default: exactly one period): (u, N m; status)."""
         lib = self.lib
         qa, qda = lib._one(q, lib.n, "q"), lib._one(qdot, lib.n, "qdot")
@@ -415,7 +433,7 @@ class ControllerHandle:
 class PlantHandle:
     """One plant's state, advanced one control period at a time."""
 
-    def __init__(self, lib: Library, cfg: Any, q0: Any, qdot0: Any) -> None:
+    def __init__(self, lib: Library, cfg: Config, q0: ArrayLike, qdot0: ArrayLike) -> None:
         self.lib, self.state = lib, lib.binding.Plant()
         q0a, qd0a = lib._one(q0, lib.n, "q0"), lib._one(qdot0, lib.n, "qdot0")
         st = lib._c.plant_init(ctypes.byref(self.state), ctypes.byref(cfg), q0a.ctypes.data_as(lib._dp),
@@ -433,7 +451,7 @@ class PlantHandle:
         """The true velocity, rad/s."""
         return np.array(self.state.qdot[:])
 
-    def step(self, u: Any) -> int:
+    def step(self, u: ArrayLike) -> int:
         """Advance one control period holding u (N m); returns the status."""
         ua = self.lib._one(u, self.lib.n, "u")
         return int(self.lib._c.plant_step(ctypes.byref(self.state), ua.ctypes.data_as(self.lib._dp)))
@@ -442,7 +460,8 @@ class PlantHandle:
 class SimulationHandle:
     """A closed-loop run's state in C, advanced a chunk of samples at a time."""
 
-    def __init__(self, lib: Library, ccfg: Any, pcfg: Any, q0: Any, qdot0: Any, n_samples: int) -> None:
+    def __init__(self, lib: Library, ccfg: Config, pcfg: Config, q0: ArrayLike, qdot0: ArrayLike,
+                 n_samples: int) -> None:
         self.lib, self.state = lib, lib.binding.Simulation()
         q0a, qd0a = lib._one(q0, lib.n, "q0"), lib._one(qdot0, lib.n, "qdot0")
         st = lib._c.simulate_init(ctypes.byref(self.state), ctypes.byref(ccfg), ctypes.byref(pcfg),

@@ -18,7 +18,6 @@ from __future__ import annotations
 import subprocess
 import sys
 from pathlib import Path
-from typing import Any
 
 from codegen import __version__
 from codegen.files.destinations import write_file
@@ -33,7 +32,8 @@ POSIX = ["-D_POSIX_C_SOURCE=200809L"]   # clock_nanosleep, sched_setscheduler, m
 __all__ = ["KEYS", "POSIX", "build", "export_config", "program_name", "run", "write_config"]
 
 
-def _format(key: Key, value: Any) -> str:
+def _format(key: Key, value: object) -> str:
+    assert isinstance(value, (str, int, float)), "one value of a key: a name or a number"
     if key.kind == "real":
         return repr(float(value))           # round-trips through strtod; inf and -inf included
     if key.kind == "integer":
@@ -50,7 +50,11 @@ def export_config(exp: Experiment) -> str:
     ]
     for key in KEYS:
         values = key.value(exp)
-        text = " ".join(_format(key, v) for v in values) if key.vector else _format(key, values)
+        if key.vector:
+            assert not isinstance(values, (str, int, float)), f"{key.key}: one value per coordinate"
+            text = " ".join(_format(key, v) for v in values)
+        else:
+            text = _format(key, values)
         lines.append(f"{key.key} {text}" + (f"    # {key.doc}" if key.doc else ""))
     return "\n".join(lines) + "\n"
 

@@ -6,11 +6,14 @@ from collections.abc import Iterator
 from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+import ctypes
+from collections.abc import Mapping
+from types import ModuleType
 
 import numpy as np
 
 from codegen.runtime import trajectory
+from codegen.runtime.ctypes_binding import Config, Library, SimulationHandle
 from codegen.spec import plant_params
 from codegen.spec.errors import SpecError
 from codegen.spec.experiment import Experiment
@@ -23,7 +26,7 @@ def _floats(xs) -> list[float]:
     return [float(x) for x in xs]
 
 
-def configs(exp: Experiment, lib: Any, plant: dict[str, Any] | None = None) -> tuple[Any, Any]:
+def configs(exp: Experiment, lib: Library, plant: Mapping[str, object] | None = None) -> tuple[Config, Config]:
     """The C controller and plant configurations of an experiment.
 
     `plant`: run-time plant parameters as codegen.spec.sweep.apply gives them
@@ -49,7 +52,7 @@ def configs(exp: Experiment, lib: Any, plant: dict[str, Any] | None = None) -> t
     return c, p
 
 
-def plant_struct(binding: Any, pp: plant_params.PlantParams) -> Any:
+def plant_struct(binding: ModuleType, pp: plant_params.PlantParams) -> ctypes.Structure:
     """The binding's PlantParams (the C <name>_plant_params) holding `pp`."""
     return binding.PlantParams(mass=_floats(pp.mass), com=_floats(x for c in pp.com for x in c),
                                inertia=_floats(x for i in pp.inertia for x in i), motor_inertia=_floats(pp.motor_inertia),
@@ -78,7 +81,7 @@ class Run:
                                          trajectory.text_blocks(log, status), "path")
 
 
-def check(exp: Experiment, lib: Any) -> None:
+def check(exp: Experiment, lib: Library) -> None:
     """Refuse an experiment whose start or goal the model cannot evaluate (outside the workspace, singular)."""
     m = sys.modules[type(lib).__module__]
     mech = exp.mech
@@ -91,7 +94,7 @@ def check(exp: Experiment, lib: Any) -> None:
             raise SpecError(f"{exp.source}: {key}: the mechanism cannot be at ({at}): {m.status_text(status[0])}")
 
 
-def start(exp: Experiment, lib: Any, plant: dict[str, Any] | None = None) -> Any:
+def start(exp: Experiment, lib: Library, plant: Mapping[str, object] | None = None) -> SimulationHandle:
     """The experiment's run, initialised in C, to be taken in chunks (`chunks`); nothing is computed yet.
 
     SpecError if its start or goal is not a valid configuration, or C rejects the configuration.
@@ -104,7 +107,7 @@ def start(exp: Experiment, lib: Any, plant: dict[str, Any] | None = None) -> Any
         raise SpecError(f"{exp.source}: the C controller or plant rejected the configuration ({exc})") from None
 
 
-def chunks(run: Any, rows: int | None = None) -> Iterator[tuple[np.ndarray, np.ndarray]]:
+def chunks(run: SimulationHandle, rows: int | None = None) -> Iterator[tuple[np.ndarray, np.ndarray]]:
     """The rest of a started run, at most `rows` (default CHUNK_ROWS) samples at a time: (log: t, q, q̇, u; status).
 
     The next chunk is computed in C (which runs without the GIL) while the caller
@@ -120,7 +123,7 @@ def chunks(run: Any, rows: int | None = None) -> Iterator[tuple[np.ndarray, np.n
             yield log, status
 
 
-def simulate(exp: Experiment, lib: Any, rows: int | None = None, plant: dict[str, Any] | None = None) -> Run:
+def simulate(exp: Experiment, lib: Library, rows: int | None = None, plant: Mapping[str, object] | None = None) -> Run:
     """The experiment's whole run, held in memory (60 bytes a sample for n = 2); SpecError as for `start`.
 
     The run is taken from C in chunks of `rows` samples, straight into its columns:

@@ -140,6 +140,8 @@ def parse_outputs(raw: object, where: str, points: Mapping[str, Sequence[str]]) 
 class LinkLike(Protocol):
     """What every link offers, planar (mechanism_planar.Link) or spatial (mechanism_spatial.SpatialLink)."""
 
+    __dataclass_fields__: ClassVar[dict[str, dataclasses.Field[object]]]
+
     @property
     def name(self) -> str: ...
     @property
@@ -157,6 +159,8 @@ class LinkLike(Protocol):
 
 class JointLike(Protocol):
     """What every joint offers, planar (mechanism_planar.Joint) or spatial (mechanism_spatial.SpatialJoint)."""
+
+    __dataclass_fields__: ClassVar[dict[str, dataclasses.Field[object]]]
 
     @property
     def name(self) -> str: ...

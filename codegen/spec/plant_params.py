@@ -32,9 +32,10 @@ from __future__ import annotations
 import dataclasses
 import math
 from dataclasses import dataclass
-from typing import Any
+from collections.abc import Mapping
 
 from codegen.spec.errors import SpecError, number
+from codegen.spec.mechanism_common import LinkLike, Mechanism
 
 # the spatial inertia's six entries, in the order of the C struct (and of `PlantParams.inertia`)
 SPATIAL_INERTIA = ((0, 0), (1, 1), (2, 2), (0, 1), (0, 2), (1, 2))
@@ -53,18 +54,21 @@ class PlantParams:
     payload_point: tuple[float, ...] = ()
 
 
-def dimension(mech: Any) -> int:
+def dimension(mech: Mechanism) -> int:
     """2 for a planar mechanism, 3 for a spatial one."""
     return getattr(mech, "dimension", 2)
 
 
-def _inertia(mech: Any, link: Any) -> tuple[float, ...]:
+def _inertia(mech: Mechanism, link: LinkLike) -> tuple[float, ...]:
+    inertia = link.inertia
     if dimension(mech) == 2:
-        return (float(link.inertia),)
-    return tuple(float(link.inertia[r][c]) for r, c in SPATIAL_INERTIA)
+        assert isinstance(inertia, (int, float)), "a planar link's inertia is one number"
+        return (float(inertia),)
+    assert not isinstance(inertia, (int, float)), "a spatial link's inertia is a tensor"
+    return tuple(float(inertia[r][c]) for r, c in SPATIAL_INERTIA)
 
 
-def default_payload_point(mech: Any) -> str:
+def default_payload_point(mech: Mechanism) -> str:
     """"link.point" where a payload sits unless `payload.point` says: see the module docstring."""
     for out in mech.outputs:
         link, point = getattr(out, "link", None), getattr(out, "point", None)
@@ -75,7 +79,7 @@ def default_payload_point(mech: Any) -> str:
     return f"{mech.links[0].name}.tip"
 
 
-def _point(mech: Any, ref: str, where: str) -> tuple[int, tuple[float, ...]]:
+def _point(mech: Mechanism, ref: str, where: str) -> tuple[int, tuple[float, ...]]:
     names = [link.name for link in mech.links]
     link, _, point = ref.partition(".")
     if link not in names or point not in mech.links[names.index(link)].point_names:
@@ -84,7 +88,7 @@ def _point(mech: Any, ref: str, where: str) -> tuple[int, tuple[float, ...]]:
     return i, tuple(float(x) for x in mech.links[i].point(point))
 
 
-def nominal(mech: Any) -> PlantParams:
+def nominal(mech: Mechanism) -> PlantParams:
     """The mechanism file's inertial parameters, with no payload (at the default payload point)."""
     link, point = _point(mech, default_payload_point(mech), mech.source or mech.name)
     return PlantParams(tuple(float(k.mass) for k in mech.links), tuple(tuple(float(x) for x in k.com)
@@ -93,13 +97,13 @@ def nominal(mech: Any) -> PlantParams:
                        tuple(float(j.motor_inertia) for j in mech.joints), 0.0, link, point)
 
 
-def _finite(where: str, key: str, v: Any, nonneg: bool = True) -> float:
+def _finite(where: str, key: str, v: object, nonneg: bool = True) -> float:
     if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v) or (nonneg and v < 0):
         raise SpecError(f"{where}: {key}: expected a finite{' non-negative' if nonneg else ''} number, got {number(v)}")
     return float(v)
 
 
-def resolve(mech: Any, values: dict[str, Any], where: str = "plant") -> PlantParams:
+def resolve(mech: Mechanism, values: Mapping[str, object], where: str = "plant") -> PlantParams:
     """The nominal parameters with the sweep's plant values applied (module docstring); SpecError naming the key."""
     base = nominal(mech)
     mass, com, inertia = list(base.mass), list(base.com), list(base.inertia)
@@ -175,7 +179,7 @@ def fold(pp: PlantParams) -> PlantParams:
                                payload_mass=0.0)
 
 
-def with_params(mech: Any, pp: PlantParams) -> Any:
+def with_params(mech: Mechanism, pp: PlantParams) -> Mechanism:
     """`mech` with its links' and motors' inertial parameters replaced by `pp`'s, the payload folded in first."""
     pp = fold(pp)
     links = []
@@ -187,6 +191,6 @@ def with_params(mech: Any, pp: PlantParams) -> Any:
     return dataclasses.replace(mech, links=tuple(links), joints=joints)
 
 
-def perturbed(mech: Any, values: dict[str, Any], where: str = "plant") -> Any:
+def perturbed(mech: Mechanism, values: Mapping[str, object], where: str = "plant") -> Mechanism:
     """The Mechanism of the plant a sweep run simulates: `with_params(mech, resolve(mech, values))`."""
     return with_params(mech, resolve(mech, values, where)) if values else mech

@@ -8,9 +8,9 @@ through emit/template_context.py) follow. Data only: nothing here computes.
 """
 from __future__ import annotations
 
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING
 
 if TYPE_CHECKING:
     from codegen.spec.experiment import Experiment
@@ -30,6 +30,10 @@ MAX_TOKENS = 64              # a key and its values, per line
 STACK_PREFAULT = 64 * 1024   # bytes of stack touched before the loop
 
 
+# What a key's value is: a name (the mechanism, a choice), a number, or one number per coordinate.
+KeyValue = str | float | Sequence[float]
+
+
 @dataclass(frozen=True)
 class Key:
     """One line of the exported config: its key, how the program reads it, where it goes."""
@@ -38,7 +42,7 @@ class Key:
     kind: str           # "mechanism", "real", "integer", or a choice: "law", "velocity", "safe_action"
     vector: bool        # n values (one per coordinate) rather than one
     field: str          # the member of the program's setup struct it fills
-    value: Callable[[Experiment], Any]
+    value: Callable[[Experiment], KeyValue]
     doc: str
     limit: str = ""     # integers: the C macro of the largest accepted value
 

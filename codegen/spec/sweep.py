@@ -128,7 +128,7 @@ class Point:
 
 def _flat(data: dict, prefix: str = "") -> list[tuple[str, Any]]:
     """(dotted key, value) of a table whose keys may be quoted dotted names or nested tables, in file order."""
-    out = []
+    out: list[tuple[str, Any]] = []
     for k, v in data.items():
         out += _flat(v, f"{prefix}{k}.") if isinstance(v, dict) else [(prefix + k, v)]
     return out
