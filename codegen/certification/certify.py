@@ -107,7 +107,7 @@ def level_set(lib: Any, exp: experiment_mod.Experiment, region: np.ndarray, tria
         p.viscous[i] = p.coulomb[i] = p.static_friction[i] = 0.0
     duration = max(3.0, 2 * exp.duration_s)
     n_samples = int(duration * exp.rate_hz) + 1
-    results = []
+    results: list[dict[str, Any]] = []
     attempts = 0
     from codegen.spec.mechanism import prismatic_joints
     linear = bool(prismatic_joints(exp.mech))      # a start in rad and m is given in SI ("q0"), not degrees

@@ -56,9 +56,10 @@ class Model:
         qp = list(kin.q)        # the derivation's own coordinates (link angles where it uses them)
         self._dg_float = lambdify(qp, self.dg.xreplace(kin.params), "numpy")
 
-    def intervals(self, lo: np.ndarray, hi: np.ndarray) -> tuple[Interval, Interval, Interval, list[Interval]]:
+    def intervals(self, lo: np.ndarray, hi: np.ndarray) -> tuple[np.ndarray, Interval, Interval, list[Interval]]:
         """Per box: (‖∂g/∂q‖₂ bound, det ψ_q', worst closure margin, [reach...])."""
         d, kin = self.d, self.d.kin
+        assert d.sig.qp is not None, "a closed-form σ has its q'"
         q_env = {s: Interval(lo[:, i], hi[:, i]) for i, s in enumerate(d.sig.q)}
         ev_sigma = Evaluator(q_env, kin.params, d.sig.defs)
         qp = [ev_sigma(e) for e in d.sig.qp]

@@ -28,14 +28,18 @@ import sys
 import time
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
 from collections.abc import Callable
+from typing import IO, TYPE_CHECKING, Any
 
 import numpy as np
 
 from codegen.spec.errors import SpecError, shown
 from codegen.files.destinations import check_output, image_format, json_text, write_file
 from codegen.spec.mechanism import Mechanism
+
+if TYPE_CHECKING:
+    import casadi as ca
+    import sympy as sp
 
 RANGE_DEG = ((-180.0, 180.0), (0.0, 360.0))
 BOX_D_DEG = ((-30.0, 30.0), (120.0, 180.0))     # the paper's singularity-free box D
@@ -59,7 +63,7 @@ class Problem:
     d_grid: Callable[[np.ndarray, np.ndarray], tuple[np.ndarray, np.ndarray]]
     d_scalar: Callable[[float, float], tuple[float, float]]
     d_jac: Callable[[float, float], list[list[float]]]
-    closure: Any                                           # CasADi Function q -> (reach, margin)
+    closure: ca.Function                                   # q -> (reach, margin)
 
 
 def problem(mech: Mechanism) -> Problem:
@@ -81,6 +85,7 @@ def problem(mech: Mechanism) -> Problem:
     from codegen.emit.kernels_planar import derivation, kernels
 
     der = derivation(mech)
+    assert der.red is not None, "a planar mechanism's derivation has its reduced model"
     dyads = loop_dyads(der.red)
     if der.sig.kind != "closed" or not dyads or dyads[0].prismatic:
         raise SpecError(f"{mech.source}: the loop is not a revolute-revolute dyad; {SUPPORTED}")
@@ -88,7 +93,7 @@ def problem(mech: Mechanism) -> Problem:
     la, lb = (math.hypot(*mech.link(ref.link).point(ref.point)) for ref in (dy.rev, dy.other))
     if not (la > 0 and lb > 0):
         raise SpecError(f"{mech.source}: a loop point sits on its joint (radius 0); {SUPPORTED}")
-    full: dict[Any, Any] = {}
+    full: dict[sp.Symbol, sp.Expr] = {}
     for sym, expr in der.sig.defs:
         full[sym] = expr.xreplace(full)
     by_name = {sym.name: sym for sym, _ in der.sig.defs}
@@ -105,7 +110,8 @@ def problem(mech: Mechanism) -> Problem:
     sigma = kernels(der)["sigma"].function            # (q, cq) -> (reach, margin, q', cs, rc, det, side)
     qs = ca.SX.sym("q", sigma.size1_in(0))
     cq = ca.vertcat(*[f(qs[i]) for i in range(qs.numel()) for f in (ca.cos, ca.sin)])  # unread where prismatic
-    closure = ca.Function("closure", [qs], sigma(qs, cq)[:2])
+    # CasADi's stubs type a call with several outputs as one SX; it gives them as a tuple
+    closure = ca.Function("closure", [qs], sigma(qs, cq)[:2])  # type: ignore[call-overload]
     return Problem(mech, (mech.independent[0], mech.independent[1]), (str(dy.rev), str(dy.other)), la, lb,
                    d_grid, lambdify(q, d, "math"), lambdify(q, jac, "math"), closure)
 
@@ -283,7 +289,8 @@ def analyse(mech: Mechanism) -> tuple[dict[str, Any], dict[str, np.ndarray]]:
 
 # ---- the figure and the command --------------------------------------------------------
 
-def figure6(result: dict[str, Any], grid: dict[str, np.ndarray], out: io.BufferedIOBase, fmt: str = "png") -> None:
+def figure6(result: dict[str, Any], grid: dict[str, np.ndarray], out: IO[bytes] | Path,
+            fmt: str | None = "png") -> None:
     """The paper's Figure 6: type-1 curves, type-2 points, the no-assembly region shaded, the box D; `fmt` to `out`."""
     import matplotlib
     matplotlib.use("Agg")

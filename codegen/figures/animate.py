@@ -5,17 +5,17 @@ import argparse
 import math
 import sys
 import tempfile
-from collections.abc import Callable
+from collections.abc import Callable, Iterable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any, Required, TypedDict, Unpack
 
 import numpy as np
 
 from codegen.spec import experiment as experiment_mod
 from codegen.spec import mechanism as mechanism_mod
 from codegen.spec.errors import SpecError, number, shown
-from codegen.spec.mechanism import PointRef
+from codegen.spec.mechanism import LinkLike, Mechanism, PlanarMechanism, PointRef, SpatialMechanism
 from codegen.files.destinations import check_output, write_file
 from codegen.files.table import header as csv_header
 from codegen.files.table import read_columns
@@ -31,6 +31,16 @@ MAX_GIF_FRAMES = 1000       # Pillow's writer holds every frame (0.8 MB at 512 x
 OUTPUT_AGREE_M = 1e-9
 FORMATS = {".gif": "pillow", ".mp4": "ffmpeg"}
 # ffmpeg: no encoder string or creation time in the file, one thread, so the same frames give the same bytes
+if TYPE_CHECKING:
+    import sympy as sp
+    from matplotlib.axes import Axes
+    from matplotlib.figure import Figure
+    from mpl_toolkits.mplot3d import Axes3D
+
+    from codegen.derive.kinematics_planar import Kinematics
+    from codegen.derive.kinematics_spatial import Kinematics3D
+    from codegen.runtime.ctypes_binding import Library
+
 FFMPEG_ARGS = ["-pix_fmt", "yuv420p", "-fflags", "+bitexact", "-flags:v", "+bitexact", "-map_metadata", "-1",
                "-threads", "1"]
 
@@ -50,7 +60,7 @@ class Skeleton:
     segments: tuple[tuple[int, int], ...]
     base: tuple[int, ...]
     effector: int
-    world: Callable[..., Any]       # lambdified: q'_1, ..., q'_n' (arrays) -> a list of len(points) * dim
+    world: Callable[..., Sequence[np.ndarray]]       # lambdified: q'_1, ..., q'_n' (arrays) -> a list of len(points) * dim
 
     def at(self, qp: np.ndarray) -> np.ndarray:
         """The drawn points at rows of q': (rows, points, dim), m."""
@@ -60,32 +70,34 @@ class Skeleton:
         return flat.reshape(qp.shape[0], len(self.points), self.dim)
 
 
-def _carrier(link: Any) -> bool:
+def _carrier(link: LinkLike) -> bool:
     """A massless frame with no tip and no points of its own (the Delta's x, y frames): a modelling device,
     not drawn, and so are the segments to the joints it carries."""
     return link.mass == 0.0 and link.length == 0.0 and not link.points
 
 
-def skeleton(mech: Any) -> Skeleton:
+def skeleton(mech: Mechanism) -> Skeleton:
     """The drawn points of `mech` from the derivation's own kinematics (the chain walk the C was generated
     from), every parameter substituted, lambdified for numpy: a link is its joint point joined to its tip,
     its named points and the joints of its children (the centre of mass is not drawn)."""
     from codegen.derive.symbols import lambdify
 
-    if mech.dimension == 3:
+    kin: Kinematics3D | Kinematics
+    if isinstance(mech, SpatialMechanism):
         from codegen.derive.kinematics_spatial import kinematics3d
-        kin = kinematics3d(mech)        # points in its chain symbols (kin.defs), evaluated in order below
-        origin = lambda link: kin.frames[link].origin          # noqa: E731
+        kin = kin3 = kinematics3d(mech)     # points in its chain symbols (kin.defs), evaluated in order below
+        origin = lambda link: kin3.frames[link].origin         # noqa: E731
     else:
+        assert isinstance(mech, PlanarMechanism), "a mechanism is planar or spatial"
         from codegen.derive.kinematics_planar import kinematics
-        kin = kinematics(mech)
-        origin = lambda link: kin.poses[link].origin           # noqa: E731
+        kin = kin2 = kinematics(mech)
+        origin = lambda link: kin2.poses[link].origin          # noqa: E731
     expr = lambda e: e.xreplace(kin.params)                    # noqa: E731
     links = {lk.name: lk for lk in mech.links}
     names: list[str] = []
-    exprs: list[Any] = []
+    exprs: list[sp.Expr] = []
 
-    def add(label: str, value: Any) -> int:
+    def add(label: str, value: Iterable[sp.Expr]) -> int:
         names.append(label)
         exprs.extend(expr(x) for x in value)
         return len(names) - 1
@@ -118,13 +130,14 @@ def skeleton(mech: Any) -> Skeleton:
         ref = mech.loops[0].a
         effector = add(f"effector:{ref}", kin.point(ref))
     if mech.dimension == 3:
-        world = _chain_function(list(kin.q), [(d, expr(e)) for d, e in kin.defs], exprs)
+        world = _chain_function(list(kin3.q), [(d, expr(e)) for d, e in kin3.defs], exprs)
     else:
         world = lambdify(list(kin.q), exprs, "numpy", cse=True)
     return Skeleton(mech.dimension, tuple(names), tuple(segments), tuple(base), effector, world)
 
 
-def _chain_function(args: list[Any], defs: list[tuple[Any, Any]], exprs: list[Any]) -> Callable[..., Any]:
+def _chain_function(args: list[sp.Symbol], defs: list[tuple[sp.Symbol, sp.Expr]],
+                    exprs: list[sp.Expr]) -> Callable[..., Sequence[np.ndarray]]:
     """exprs (in args and the intermediate symbols of defs) as one numpy function of args: each definition
     one assignment, in order (kinematics3d's chain products, formed once per link, as the C forms them),
     rather than every expression expanded in q' (seconds for Stewart's). Every symbol is renamed to a
@@ -178,7 +191,7 @@ def frame_rows(rows: int, every: int) -> list[int]:
     return idx + [rows - 1] if idx[-1] != rows - 1 else idx
 
 
-def _label(mech: Any, q: np.ndarray, t: float, status: int) -> str:
+def _label(mech: Mechanism, q: np.ndarray, t: float, status: int) -> str:
     """The corner text: the time, and each coordinate (deg, or mm for a travel)."""
     parts = []
     for name, x in zip(mech.independent, q):
@@ -207,7 +220,7 @@ def _limits(pts: np.ndarray, dim: int) -> list[tuple[float, float]]:
     return [(float(m - h), float(m + h)) for m, h in zip(mid, half)]
 
 
-def render(mech: Any, lib: Any, t: np.ndarray, q: np.ndarray, out: Path, every: int, fps: float = FPS,
+def render(mech: Mechanism, lib: Library, t: np.ndarray, q: np.ndarray, out: Path, every: int, fps: float = FPS,
            goal: tuple[float, ...] | None = None, progress: Callable[[str], None] | None = None,
            size_in: tuple[float, float] = SIZE_IN, dpi: int = DPI, title: str | None = None) -> Layout:
     """Draw `mech` at rows frame_rows(len(t), every) of (t, q) into `out` (a GIF by Pillow, an MP4 by ffmpeg,
@@ -280,8 +293,9 @@ def render(mech: Any, lib: Any, t: np.ndarray, q: np.ndarray, out: Path, every: 
     fig.canvas.draw()      # the layout as every frame has it: fixed limits, so fixed transforms
     layout = _layout(fig, ax, rows, sk.dim)
     writer_name = FORMATS[out.suffix.lower()]
-    writer = (animation.PillowWriter(fps=fps) if writer_name == "pillow"
-              else animation.FFMpegWriter(fps=fps, extra_args=FFMPEG_ARGS))
+    # matplotlib's stubs say fps: int; its writers take any positive number of frames a second
+    writer = (animation.PillowWriter(fps=fps) if writer_name == "pillow"  # type: ignore[arg-type]
+              else animation.FFMpegWriter(fps=fps, extra_args=FFMPEG_ARGS))  # type: ignore[arg-type]
     say = progress or (lambda s: None)
     step = max(1, len(rows) // 10)
     try:
@@ -296,7 +310,7 @@ def render(mech: Any, lib: Any, t: np.ndarray, q: np.ndarray, out: Path, every: 
     return layout
 
 
-def _check_outputs(mech: Any, lib: Any, q: np.ndarray, drawn: np.ndarray) -> None:
+def _check_outputs(mech: Mechanism, lib: Library, q: np.ndarray, drawn: np.ndarray) -> None:
     """Where the mechanism has `outputs`, the drawn end effector against the C's own (plot.output_paths):
     the same expressions evaluated twice, so any difference above rounding (OUTPUT_AGREE_M) is a defect,
     refused rather than drawn."""
@@ -311,26 +325,41 @@ def _check_outputs(mech: Any, lib: Any, q: np.ndarray, drawn: np.ndarray) -> Non
                         f"C's outputs; not drawing a pose the model does not have (regenerate: ccgen generate)")
 
 
-def _layout(fig: Any, ax: Any, rows: list[int], dim: int) -> Layout:
+def _layout(fig: Figure, ax: Axes, rows: list[int], dim: int) -> Layout:
     size = (int(round(fig.get_figwidth() * fig.dpi)), int(round(fig.get_figheight() * fig.dpi)))
     bb = ax.get_window_extent()
     box = (float(bb.x0), float(bb.y0), float(bb.width), float(bb.height))
     project = None
     if dim == 3:
         from mpl_toolkits.mplot3d import proj3d
-        M, trans = ax.get_proj(), ax.transData.frozen()
+        ax3: Axes3D = ax
+        M, trans = ax3.get_proj(), ax3.transData.frozen()
 
         def project(xyz: np.ndarray) -> np.ndarray:
             x, y, _ = proj3d.proj_transform(xyz[:, 0], xyz[:, 1], xyz[:, 2], M)
             return trans.transform(np.column_stack([x, y]))
-    return Layout(tuple(rows), size, box, tuple(map(float, ax.get_xlim())), tuple(map(float, ax.get_ylim())), project)
+    (x0, x1), (y0, y1) = ax.get_xlim(), ax.get_ylim()
+    return Layout(tuple(rows), size, box, (float(x0), float(x1)), (float(y0), float(y1)), project)
 
 
-def _vec(v: Any) -> str:
+def _vec(v: Iterable[float]) -> str:
     return "(" + ", ".join(f"{x:g}" for x in v) + ")"
 
 
-def animation_bytes(mech: Any, lib: Any, t: np.ndarray, q: np.ndarray, suffix: str = ".gif", **kw: Any) -> bytes:
+class RenderOptions(TypedDict, total=False):
+    """render()'s options after its first five arguments, as animation_bytes passes them on."""
+
+    every: Required[int]
+    fps: float
+    goal: tuple[float, ...] | None
+    progress: Callable[[str], None] | None
+    size_in: tuple[float, float]
+    dpi: int
+    title: str | None
+
+
+def animation_bytes(mech: Mechanism, lib: Library, t: np.ndarray, q: np.ndarray, suffix: str = ".gif",
+                    **kw: Unpack[RenderOptions]) -> bytes:
     """render() into a temporary file; its bytes (what the report embeds, and what `ccgen animate` writes)."""
     with tempfile.TemporaryDirectory(prefix="ccgen-animate-") as tmp:
         path = Path(tmp) / f"animation{suffix}"
@@ -351,7 +380,7 @@ def check_format(path: str) -> str:
     return suffix
 
 
-def read_trajectory(path: Path, mech: Any) -> tuple[np.ndarray, np.ndarray]:
+def read_trajectory(path: Path, mech: Mechanism) -> tuple[np.ndarray, np.ndarray]:
     """t (s) and q (rad, m) of a `ccgen simulate` CSV; SpecError naming the file for a missing file, other
     coordinates than the mechanism's, no rows, or a t that is not finite and non-decreasing."""
     if not path.is_file():

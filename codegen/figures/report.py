@@ -8,15 +8,20 @@ import html
 import math
 import sys
 import tempfile
+from collections.abc import Callable, Sequence
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 from codegen import __version__
 from codegen.spec import experiment as experiment_mod
 from codegen.spec.errors import SpecError, shown
 from codegen.files.destinations import check_output, write_file
 from codegen.pipeline import library_for
-from codegen.runtime.simulate import simulate
+from codegen.runtime.simulate import Run, simulate
+
+if TYPE_CHECKING:
+    from codegen.runtime.ctypes_binding import Library
+    from codegen.sweep.plot import Results
 
 CSS = """
 body { font-family: sans-serif; margin: 2em auto; max-width: 1100px; color: #222; }
@@ -29,11 +34,11 @@ img { max-width: 100%; border: 1px solid #ddd; margin: 0.5em 0; } .note { color:
 ANIMATION_FRAMES = 40       # the report's animation: about this many frames (a GIF of about 100 kB)
 
 
-def _e(x: Any) -> str:
+def _e(x: object) -> str:
     return html.escape(str(x))
 
 
-def _table(header: list[str], rows: list[list[Any]]) -> str:
+def _table(header: list[str], rows: Sequence[Sequence[object]]) -> str:
     head = "".join(f"<th>{_e(h)}</th>" for h in header)
     body = "".join("<tr>" + "".join(
         f"<td class='num'>{_e(c)}</td>" if isinstance(c, (int, float)) and not isinstance(c, bool) else f"<td>{c}</td>"
@@ -45,7 +50,7 @@ def _img(data: bytes, alt: str, mime: str = "image/png") -> str:
     return f"<img alt='{_e(alt)}' src='data:{mime};base64,{base64.b64encode(data).decode()}'>"
 
 
-def _animation(exp: experiment_mod.Experiment, lib: Any, run: Any) -> str:
+def _animation(exp: experiment_mod.Experiment, lib: Library, run: Run) -> str:
     """The run as a small GIF (animate.render), about ANIMATION_FRAMES frames played in real time."""
     from codegen.figures import animate
     every = max(1, math.ceil(len(run.t) / ANIMATION_FRAMES))
@@ -63,10 +68,10 @@ def _verdict(ok: bool | None) -> str:
     return "<span class='ok'>yes</span>" if ok else "<span class='bad'>no</span>"
 
 
-def _vec(v: Any) -> str:
+def _vec(v: Sequence[object]) -> str:
     """A vector, or a matrix as its rows, in compact numbers: (0.2, 0, 0)."""
     if v and isinstance(v[0], (tuple, list)):
-        return "(" + ", ".join(_vec(r) for r in v) + ")"
+        return "(" + ", ".join(_vec(r) for r in v if isinstance(r, (tuple, list))) + ")"
     return "(" + ", ".join(f"{x:g}" for x in v) + ")"
 
 
@@ -78,7 +83,8 @@ def ideal_of(exp: experiment_mod.Experiment) -> experiment_mod.Experiment:
                                    exp.friction, viscous=zero, coulomb=zero, static=zero))
 
 
-def sweep_section(res: Any, x: str, y: str | None, metric: str, status_text=None) -> str:
+def sweep_section(res: Results, x: str, y: str | None, metric: str,
+                  status_text: Callable[[int], str] | None = None) -> str:
     """The report's sweep section: a table of the runs' outcome and the heat maps (sweep_plot) over (x, y)."""
     from codegen.sweep import plot as sweep_plot
     s = sweep_plot.summary(res)
@@ -113,7 +119,8 @@ def sweep_section(res: Any, x: str, y: str | None, metric: str, status_text=None
     return "\n".join(parts)
 
 
-def build(exp: experiment_mod.Experiment, trials: int = 10, progress=None, sweep: tuple | None = None) -> str:
+def build(exp: experiment_mod.Experiment, trials: int = 10, progress: Callable[[str], None] | None = None,
+          sweep: tuple[Results, str, str | None, str] | None = None) -> str:
     """The report's HTML text; `sweep` = (sweep_plot.Results, x, y, metric) adds its section."""
     from codegen.figures.plot import figure8
     from codegen.certification import certify
@@ -134,13 +141,13 @@ def build(exp: experiment_mod.Experiment, trials: int = 10, progress=None, sweep
     parts += ["<h2>Mechanism</h2>", _table(["link", "mass (kg)", "length (m)", "centre of mass (m, link frame)",
                                             "inertia (kg m²)"], links)]
     joints = [[_e(j.name), j.kind, _e(j.link), _e(j.parent),
-               _vec(j.position) if j.parent == "base" or getattr(j, "at", None) is None else _e(j.at),
+               _vec(j.position) if j.parent == "base" or getattr(j, "at", None) is None else _e(getattr(j, "at")),
                _verdict(j.actuated), j.motor_inertia] for j in mech.joints]
     parts.append(_table(["joint", "kind", "link", "parent", "at", "actuated", "motor inertia"], joints))
     parts.append(f"<p>Loops: {', '.join(f'{_e(lp.a)} = {_e(lp.b)}' for lp in mech.loops)}. Gravity "
                  f"{mech.gravity} m/s². Independent coordinates: {', '.join(map(_e, mech.independent))}.</p>")
 
-    ctl = [["law", exp.law], ["goal (deg)", ", ".join(f"{math.degrees(g):.4g}" for g in exp.goal)],
+    ctl: list[list[object]] = [["law", exp.law], ["goal (deg)", ", ".join(f"{math.degrees(g):.4g}" for g in exp.goal)],
            ["start (deg)", ", ".join(f"{math.degrees(g):.4g}" for g in exp.q0)],
            ["K_p (N m/rad)", ", ".join(map(str, exp.kp))], ["K_v (N m s/rad)", ", ".join(map(str, exp.kv))],
            ["rate (Hz)", exp.rate_hz], ["velocity", f"{exp.velocity} (cutoff {exp.filter_cutoff_hz:g} Hz)"],

@@ -215,8 +215,8 @@ def fit(exp: experiment_mod.Experiment, lib: Any, logs: list[Log], guess: tuple[
     step = step_scale(lib, logs)
     for v, k in ((b0, 0.3), (fc0, 0.3), (delta0, 0.1)):
         v[v <= 0] = (k * step)[v <= 0]
-    parts = [b0, fc0, delta0]
-    lb_parts = [np.zeros(3 * n)]
+    parts: list[np.ndarray | list[float]] = [b0, fc0, delta0]
+    lb_parts: list[np.ndarray | list[float]] = [np.zeros(3 * n)]
     if fit_stribeck:
         parts.append([fr.stribeck_velocity])
         lb_parts.append([1e-6 * fr.stribeck_velocity])    # the plant needs v_s > 0

@@ -173,7 +173,7 @@ def reference_qpos(mech, workdir: Path | str = Path(".")) -> np.ndarray:
     return np.asarray(qp[0], float)
 
 
-def to_spec(mech, qpos: Sequence[float] | None = None):
+def to_spec(mech, qpos: Sequence[float] | np.ndarray | None = None):
     """The MjSpec of `mech`; qpos (q' in ccgen's coordinate order) becomes the keyframe when given."""
     mujoco = _mujoco()
     for loop in mech.loops:
@@ -252,7 +252,7 @@ def _geoms(mujoco, body, info: dict, fr: _Frames, name: str, radius: float) -> N
     origin = info["joints"][0][2]
     ends = [p for n, p in info["points"].items() if n not in ("joint", "com")]
     ends += [c["pos"] for c in fr.links.values() if c["parent"] == name]
-    seen = []
+    seen: list[np.ndarray] = []
     for p in ends:
         if np.linalg.norm(p - origin) < 1e-9 or any(np.linalg.norm(p - s) < 1e-12 for s in seen):
             continue
@@ -330,7 +330,7 @@ def spec_to_xml(spec) -> str:
     return text
 
 
-def to_xml(mech, qpos: Sequence[float] | None = None, workdir: Path | str = Path(".")) -> str:
+def to_xml(mech, qpos: Sequence[float] | np.ndarray | None = None, workdir: Path | str = Path(".")) -> str:
     """The MJCF text of `mech`, with its reference keyframe (qpos given, else σ by the generated model)."""
     return spec_to_xml(to_spec(mech, reference_qpos(mech, workdir) if qpos is None else qpos))
 

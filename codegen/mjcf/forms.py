@@ -79,6 +79,7 @@ def spatial_form(m, d, links: list[Link], actuated, coord, E, points, armature: 
             mass = 0.0
         entry["mass"] = mass
         if mass:
+            assert com is not None and inertia is not None, "a massive link has its mass properties"
             entry.update(com=clean(com), inertia=[[float(x) for x in r] for r in inertia])
         if L.points:
             entry["points"] = {p: clean(R.T @ (x - o)) for p, x in L.points.items()}
@@ -112,7 +113,8 @@ def planar_form(m, d, links: list[Link], actuated, coord, E, points, armature: n
         j = L.joints[0]
         origin[L.name] = d.xanchor[j] if int(m.jnt_type[j]) == int(mujoco.mjtJoint.mjJNT_HINGE) else d.xpos[L.body]
     plane = lambda v: clean(E[:, :2].T @ v)   # noqa: E731
-    out_links, out_joints = [], []
+    out_links: list[dict] = []
+    out_joints = []
     for L in links:
         o = origin[L.name]
         mass, com, inertia = mass_properties(m, d, carried[L.name], E, o)

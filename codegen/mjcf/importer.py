@@ -277,7 +277,8 @@ def convert(path: Path | str, keyframe: str | None = None, where: str = "mechani
     import mujoco
     owner, clean = mjcf_forms.owner, mjcf_forms.clean
     path = Path(path)
-    src, notes = path.name, []
+    src = path.name
+    notes: list[str] = []
     m = _load(path)
     J = mujoco.mjtObj.mjOBJ_JOINT
     if m.ntendon:
@@ -355,6 +356,7 @@ def convert(path: Path | str, keyframe: str | None = None, where: str = "mechani
             raw = bname if final else f"{bname or f'body{b}'}_{_name(m, J, g[0]) or g[0]}"
             parent = mjcf_forms.Link(names.take(raw, f"body{b}", "body"), b, g, parent, final)
             links.append(parent)
+        assert parent is not None, "a moving body has a joint, so a link"
         last[b] = parent
     points = _Names(notes)
     points.used |= {"joint", "tip", "com"}
@@ -372,7 +374,7 @@ def convert(path: Path | str, keyframe: str | None = None, where: str = "mechani
     data["loop"] = [{"a": f"{last[owner(m, b1)].name}.{p}", "b": f"{last[owner(m, b2)].name}.{p}"}
                     for p, (_, b1, _, b2, _) in zip(pnames, loops)]
     data["assembly"] = {"reference": [float(qref[m.jnt_qposadr[j]]) for j in range(m.njnt)]}
-    head = {"name": mech_name, "description": f"imported from {src} by ccgen import (MuJoCo {mujoco.__version__})"}
+    head: dict[str, object] = {"name": mech_name, "description": f"imported from {src} by ccgen import (MuJoCo {mujoco.__version__})"}
     if n is None:
         head["dimension"] = 3
         # as the spatial built-ins: a point loop's residual within 1e-12 m as a distance needs 1e-12/sqrt(3) per

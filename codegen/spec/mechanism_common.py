@@ -153,6 +153,8 @@ class LinkLike(Protocol):
     @property
     def inertia(self) -> float | Mat3: ...             # kg m^2: about the normal (planar) or the tensor
     @property
+    def points(self) -> tuple[tuple[str, tuple[float, ...]], ...]: ...     # the named points beyond the built-ins
+    @property
     def point_names(self) -> tuple[str, ...]: ...
     def point(self, name: str) -> tuple[float, ...]: ...
 

@@ -282,7 +282,7 @@ def _check_inputs(sweep: sweep_mod.Sweep, output: Path, folder: Path, keep: Path
 
         def written(name: str) -> bool:
             m = names.fullmatch(name)
-            return bool(m) and int(m.group(1)) < sweep.n_runs and name == trajectory_name(int(m.group(1)),
+            return m is not None and int(m.group(1)) < sweep.n_runs and name == trajectory_name(int(m.group(1)),
                                                                                           sweep.n_runs)
         destinations.check_folder(keep, sweep.inputs, "--keep-trajectories", written)
 

@@ -52,13 +52,13 @@ class Metrics:
 
 def report_scale(kinds: tuple[str, ...] | list[str]) -> float:
     """The factor from SI to the report unit: 180/pi for revolute coordinates, 1 (m) for prismatic ones."""
-    kinds = set(kinds)
-    if not kinds <= {"revolute", "prismatic"} or not kinds:
-        raise ValueError(f"unknown coordinate kinds {sorted(kinds)}")
-    if len(kinds) > 1:
+    found = set(kinds)
+    if not found <= {"revolute", "prismatic"} or not found:
+        raise ValueError(f"unknown coordinate kinds {sorted(found)}")
+    if len(found) > 1:
         raise ValueError("a mechanism mixing revolute and prismatic coordinates has no single unit for its "
                          "_deg metrics")
-    return 180.0 / math.pi if kinds == {"revolute"} else 1.0
+    return 180.0 / math.pi if found == {"revolute"} else 1.0
 
 
 def settle_index(t: np.ndarray, q: np.ndarray, goal: np.ndarray, band: np.ndarray) -> int | None:

@@ -70,7 +70,7 @@ class Results:
                 raise SpecError(f"{self.source}: {what} '{shown(name)}' is not numeric ({self.kinds[name]}); "
                                 f"numeric columns: {self.available()}")
             return self.columns[name]
-        joints = []
+        joints: list[str] = []
         while f"{name}[{len(joints) + 1}]" in self.columns:
             joints.append(f"{name}[{len(joints) + 1}]")
         if not joints:
