@@ -11,7 +11,7 @@ import ctypes
 from pathlib import Path
 from types import ModuleType, SimpleNamespace
 from collections.abc import Callable
-from typing import Any
+from typing import Any, cast
 
 import numpy as np
 from numpy.typing import ArrayLike
@@ -21,15 +21,12 @@ from codegen.spec.errors import BuildError, number
 
 API = BINDING_API   # the interface a generated binding is written against; one generated for another is refused
 
-# C real type -> numpy dtype
-_REALS: dict[type, type[np.floating]] = {ctypes.c_double: np.float64, ctypes.c_float: np.float32}
+_REALS: dict[type, type[np.floating]] = {ctypes.c_double: np.float64, ctypes.c_float: np.float32}  # C -> numpy
 _IP = ctypes.POINTER(ctypes.c_int)
 _LONG = ctypes.c_long
 # A C entry point of the library: ctypes types neither the arguments it is called with nor what it returns.
 CFunction = Callable[..., Any]
-# A ctypes type of a struct field (c_double, c_int, an array type, a Structure): typeshed's union of them has
-# neither an array type's _length_ nor its _type_.
-CType = Any
+CType = Any     # a struct field's ctypes type: typeshed's union of them has no array type's _length_, _type_
 
 
 def _field(name: str, ctype: CType, value: object) -> object:
@@ -181,9 +178,7 @@ def status_text(table: dict[int, tuple[str, str]], code: int) -> str:
     `code` is checked as a C int field is (`_field`): an int or numpy integer that fits; a bool, a string
     or a float ("1", True, 1.5) is a ValueError naming `code`, not a silent cast to some status's text.
     """
-    checked = _field("code", ctypes.c_int, code)
-    assert isinstance(checked, int), "a C int field's value is an int"
-    name, doc = table.get(checked, ("UNKNOWN", "unknown status"))
+    name, doc = table.get(cast(int, _field("code", ctypes.c_int, code)), ("UNKNOWN", "unknown status"))
     return f"{name} ({doc})"
 
 
