@@ -35,22 +35,24 @@ import copy
 import dataclasses
 import itertools
 import math
-from collections.abc import Iterator
+from collections.abc import Iterator, Mapping
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
 
 import numpy as np
 
 from codegen.spec import experiment as experiment_mod
 from codegen.spec import plant_params
 from codegen.spec.errors import SpecError
-from codegen.spec.toml_schema import MAGNITUDE_LIMIT, Table, read_toml
+from codegen.spec.mechanism_common import Mechanism
+from codegen.spec.toml_schema import MAGNITUDE_LIMIT, Table, TomlTable, TomlValue, read_toml
 
 DEFAULT_SETTLE_DEG = 1.0
 DEFAULT_SETTLE_M = 0.001                    # 1 mm: the band of a prismatic coordinate (the Stewart's legs)
 SCALE_KEYS = ("scale.mass", "scale.inertia")
 LINK_FIELDS = ("mass", "com", "inertia")
+# One swept key's value in a run: a number, a string or a bool (as the base value), or one number per joint.
+Value = float | int | str | bool | tuple[float, ...]
 
 
 @dataclass(frozen=True)
@@ -60,7 +62,7 @@ class Axis:
     key: str
     width: int | None
     plant: bool
-    values: tuple[Any, ...] = ()            # [grid]: the values, each a scalar or a tuple of `width`
+    values: tuple[Value, ...] = ()          # [grid]: the values, each a scalar or a tuple of `width`
     lo: tuple[float, ...] = ()              # [random]: per column
     hi: tuple[float, ...] = ()
 
@@ -76,7 +78,7 @@ class Sweep:
 
     source: str
     experiment_path: Path
-    base: dict                              # the base experiment's TOML table, as read
+    base: TomlTable                         # the base experiment's TOML table, as read
     experiment: experiment_mod.Experiment
     settle_deg: float
     grid: tuple[Axis, ...]
@@ -115,27 +117,27 @@ class Point:
     run: int
     grid_index: int
     sample: int
-    values: dict[str, Any]                  # key -> scalar, string or tuple (per joint)
+    values: dict[str, Value]                # key -> scalar, string or tuple (per joint)
 
-    def row(self, sweep: Sweep) -> dict[str, Any]:
+    def row(self, sweep: Sweep) -> dict[str, object]:
         """The result row's leading columns: run, grid_index, sample, then one per swept column."""
-        out: dict[str, Any] = {"run": self.run, "grid_index": self.grid_index, "sample": self.sample}
+        out: dict[str, object] = {"run": self.run, "grid_index": self.grid_index, "sample": self.sample}
         for a in sweep.grid + sweep.random:
             v = self.values[a.key]
-            out.update(zip(a.columns, v if a.width is not None else (v,)))
+            out.update(zip(a.columns, v if isinstance(v, tuple) else (v,)))    # a tuple: per joint
         return out
 
 
-def _flat(data: dict, prefix: str = "") -> list[tuple[str, Any]]:
+def _flat(data: TomlTable, prefix: str = "") -> list[tuple[str, TomlValue]]:
     """(dotted key, value) of a table whose keys may be quoted dotted names or nested tables, in file order."""
-    out: list[tuple[str, Any]] = []
+    out: list[tuple[str, TomlValue]] = []
     for k, v in data.items():
         out += _flat(v, f"{prefix}{k}.") if isinstance(v, dict) else [(prefix + k, v)]
     return out
 
 
-def _lookup(base: dict, key: str) -> tuple[bool, Any]:
-    node: Any = base
+def _lookup(base: TomlTable, key: str) -> tuple[bool, TomlValue]:
+    node: TomlValue = base
     for part in key.split("."):
         if not isinstance(node, dict) or part not in node:
             return False, None
@@ -143,7 +145,7 @@ def _lookup(base: dict, key: str) -> tuple[bool, Any]:
     return True, node
 
 
-def _plant_key(where: str, key: str, mech: Any) -> bool:
+def _plant_key(where: str, key: str, mech: Mechanism) -> bool:
     """Whether `key` is a plant parameter; SpecError if it looks like one but names no link or joint."""
     parts = key.split(".")
     if key in ("payload.mass", "payload.point") or key in SCALE_KEYS:
@@ -159,14 +161,14 @@ def _plant_key(where: str, key: str, mech: Any) -> bool:
     return False
 
 
-def _number(where: str, v: Any, allow_inf: bool = False) -> float:
+def _number(where: str, v: object, allow_inf: bool = False) -> float:
     if isinstance(v, bool) or not isinstance(v, (int, float)) or math.isnan(v) or (
             not allow_inf and not math.isfinite(v)) or (math.isfinite(v) and abs(v) > MAGNITUDE_LIMIT):
         raise SpecError(f"{where}: expected a {'' if allow_inf else 'finite '}number, got {v!r}")
     return float(v)
 
 
-def _value(where: str, v: Any, width: int | None, like: Any) -> Any:
+def _value(where: str, v: TomlValue, width: int | None, like: TomlValue) -> Value:
     """One grid value in the base value's shape: per-joint lists broadcast a scalar; strings and bools kept."""
     if width is not None:
         if isinstance(v, list):
@@ -181,7 +183,7 @@ def _value(where: str, v: Any, width: int | None, like: Any) -> Any:
     return _number(where, v, allow_inf=True)
 
 
-def _axis(where: str, key: str, sweep_base: dict, mech: Any) -> tuple[int | None, bool, Any]:
+def _axis(where: str, key: str, sweep_base: TomlTable, mech: Mechanism) -> tuple[int | None, bool, TomlValue]:
     """(width, plant, base value) of a swept key; SpecError naming it if it is unknown."""
     if key == "mechanism":
         raise SpecError(f"{where}: 'mechanism' cannot be swept (one sweep, one mechanism)")
@@ -197,7 +199,7 @@ def _axis(where: str, key: str, sweep_base: dict, mech: Any) -> tuple[int | None
     return None, False, like
 
 
-def _check(sweep_base: dict, key: str, value: Any, where: str, base_dir: Path) -> None:
+def _check(sweep_base: TomlTable, key: str, value: TomlValue, where: str, base_dir: Path) -> None:
     """Parse the base experiment with one value applied: a value the experiment refuses is refused here."""
     table, _ = apply(sweep_base, {key: value})
     try:
@@ -206,7 +208,7 @@ def _check(sweep_base: dict, key: str, value: Any, where: str, base_dir: Path) -
         raise SpecError(f"{where}: {value!r} makes an invalid experiment: {exc}") from None
 
 
-def _plant_value(where: str, key: str, v: Any, mech: Any) -> Any:
+def _plant_value(where: str, key: str, v: TomlValue, mech: Mechanism) -> Value:
     if key == "payload.point":
         points = [f"{link.name}.{p}" for link in mech.links for p in link.point_names]
         if not isinstance(v, str) or v not in points:
@@ -252,7 +254,7 @@ def load(path: str | Path) -> Sweep:
         else:
             values = tuple(_value(kw, v, width, like) for v in vals)
             for v in values:
-                _check(base, key, list(v) if width is not None else v, kw, base_dir)
+                _check(base, key, list(v) if isinstance(v, tuple) else v, kw, base_dir)
         grid.append(Axis(key, width, plant, values))
     grid_t.used |= set(grid_t.data)
 
@@ -301,7 +303,7 @@ def point(sweep: Sweep, run: int) -> Point:
     if not 0 <= run < sweep.n_runs:
         raise IndexError(f"run {run} is outside 0..{sweep.n_runs - 1}")
     j, i = divmod(run, sweep.samples)
-    values: dict[str, Any] = {}
+    values: dict[str, Value] = {}
     rest = j
     for a in reversed(sweep.grid):                 # the last grid key varies fastest, as itertools.product
         rest, k = divmod(rest, len(a.values))
@@ -325,7 +327,7 @@ def points(sweep: Sweep, start: int = 0, stop: int | None = None) -> Iterator[Po
         yield point(sweep, run)
 
 
-def grid_values(sweep: Sweep) -> list[dict[str, Any]]:
+def grid_values(sweep: Sweep) -> list[dict[str, Value]]:
     """The grid points' values in grid_index order, by itertools.product (an independent route for `point`)."""
     keys = [a.key for a in sweep.grid]
     return [dict(zip(keys, combo)) for combo in itertools.product(*(a.values for a in sweep.grid))]
@@ -339,13 +341,14 @@ def is_plant_key(key: str) -> bool:
                              or (parts[0] == "motor" and parts[2] == "inertia")))
 
 
-def apply(base: dict, values: dict[str, Any]) -> tuple[dict, dict[str, Any]]:
+def apply(base: TomlTable, values: Mapping[str, Value]) -> tuple[TomlTable, dict[str, Value]]:
     """(the experiment table for one run, its plant parameters): `base` with the experiment keys set.
 
     `base` is not modified. Per-joint values (tuples) become lists, as in a file.
     A key is a plant parameter unless its first part is a table of `base`.
     """
-    table, plant = copy.deepcopy(base), {}
+    table = copy.deepcopy(base)
+    plant: dict[str, Value] = {}
     for key, v in values.items():
         parts = key.split(".")
         if parts[0] not in table and is_plant_key(key):
@@ -358,7 +361,7 @@ def apply(base: dict, values: dict[str, Any]) -> tuple[dict, dict[str, Any]]:
     return table, plant
 
 
-def run_inputs(sweep: Sweep, pt: Point) -> tuple[experiment_mod.Experiment, dict[str, Any]]:
+def run_inputs(sweep: Sweep, pt: Point) -> tuple[experiment_mod.Experiment, dict[str, Value]]:
     """(the validated experiment of one run, its plant values for `simulate.configs`).
 
     The base experiment's mechanism is reused, not loaded again: `mechanism` cannot be swept.

@@ -37,7 +37,7 @@ from collections.abc import Callable, Iterator, Sequence
 from contextlib import contextmanager
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, Protocol
+from typing import TYPE_CHECKING, Protocol
 
 import pyarrow as pa
 
@@ -47,6 +47,17 @@ from codegen.runtime import simulate as sim
 from codegen.runtime.binding import binding_module
 from codegen.spec import sweep as sweep_mod
 from codegen.spec.errors import BuildError, SpecError, shown
+from codegen.spec.experiment import Experiment
+from codegen.spec.mechanism import Mechanism
+
+if TYPE_CHECKING:
+    from distributed import Client, LocalCluster
+    from tqdm import tqdm
+
+    from codegen.runtime.ctypes_binding import Library
+
+# A chunk's rows as columns of Python values (a number, a bool, a string, None for null), by column name.
+Chunk = dict[str, list[object]]
 
 TARGET_CHUNKS = 64        # chunks per sweep by default: enough to balance the workers, few enough to be cheap
 MAX_CHUNK = 200           # runs per chunk at most by default (about 2 s of C for a 2 s paper run)
@@ -66,7 +77,7 @@ class Extra(Protocol):
     name: str
     columns: store.Columns
 
-    def values(self, sweep: sweep_mod.Sweep, points: list[sweep_mod.Point]) -> dict[int, dict[str, Any]]: ...
+    def values(self, sweep: sweep_mod.Sweep, points: list[sweep_mod.Point]) -> dict[int, dict[str, object]]: ...
 
 
 @dataclass(frozen=True)
@@ -79,16 +90,18 @@ class LibraryRef:
     digest: str
 
     @classmethod
-    def of(cls, lib: Any) -> LibraryRef:
-        return cls(lib.name, str(Path(lib.binding.__file__).resolve().parent.parent), str(Path(lib.path).resolve()),
+    def of(cls, lib: Library) -> LibraryRef:
+        binding = lib.binding.__file__
+        assert binding is not None, "a generated binding is loaded from its file"
+        return cls(lib.name, str(Path(binding).resolve().parent.parent), str(Path(lib.path).resolve()),
                    lib.binding.MECHANISM_DIGEST)
 
 
-_LIBRARIES: dict[LibraryRef, Any] = {}     # per process: each worker loads the library once
+_LIBRARIES: dict[LibraryRef, Library] = {}     # per process: each worker loads the library once
 _CHECKED: set[tuple[str, tuple[float, ...], tuple[float, ...]]] = set()   # (library file, q0, goal) it can be at
 
 
-def load_library(ref: LibraryRef) -> Any:
+def load_library(ref: LibraryRef) -> Library:
     """The library `ref` names, loaded once per process; SpecError if this machine cannot see the client's files."""
     lib = _LIBRARIES.get(ref)
     if lib is not None:
@@ -122,7 +135,7 @@ def trajectory_name(run: int, n_runs: int) -> str:
     return f"run-{run:0{max(6, len(str(n_runs - 1)))}d}.csv"
 
 
-def check_start_and_goal(exp: Any, lib: Any) -> None:
+def check_start_and_goal(exp: Experiment, lib: Library) -> None:
     """simulate.check (SpecError if the start or goal is outside the workspace), once per distinct pair per process."""
     checked = (str(lib.path), exp.q0, exp.goal)
     if checked not in _CHECKED:                     # most sweeps keep the start and goal: checked once
@@ -130,7 +143,7 @@ def check_start_and_goal(exp: Any, lib: Any) -> None:
         _CHECKED.add(checked)
 
 
-def run_one(sweep: sweep_mod.Sweep, pt: sweep_mod.Point, lib: Any, keep: str | None = None) -> dict[str, Any]:
+def run_one(sweep: sweep_mod.Sweep, pt: sweep_mod.Point, lib: Library, keep: str | None = None) -> dict[str, object]:
     """One run's row: one whole-run C call, then its metrics; its CSV into `keep` if given."""
     exp, plant = sweep_mod.run_inputs(sweep, pt)
     check_start_and_goal(exp, lib)
@@ -151,10 +164,10 @@ def run_one(sweep: sweep_mod.Sweep, pt: sweep_mod.Point, lib: Any, keep: str | N
     return row
 
 
-def run_chunk(job: Job) -> dict[str, list[Any]]:
+def run_chunk(job: Job) -> Chunk:
     """The Dask task: the rows of runs job.start..job.stop-1, as columns of Python values (no trajectories)."""
     lib = load_library(job.lib)
-    data: dict[str, list[Any]] = {name: [] for name, _ in job.cols}
+    data: Chunk = {name: [] for name, _ in job.cols}
     for pt in sweep_mod.points(job.sweep, job.start, job.stop):
         row = run_one(job.sweep, pt, lib, job.keep)
         for name, _ in job.cols:
@@ -178,12 +191,12 @@ def local_cores() -> int:
     return len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else (os.cpu_count() or 1)
 
 
-def _in_process(jobs: list[Job]) -> Iterator[tuple[Job, dict[str, list[Any]]]]:
+def _in_process(jobs: list[Job]) -> Iterator[tuple[Job, Chunk]]:
     for job in jobs:
         yield job, run_chunk(job)
 
 
-def _on_dask(client: Any, jobs: list[Job]) -> Iterator[tuple[Job, dict[str, list[Any]]]]:
+def _on_dask(client: Client, jobs: list[Job]) -> Iterator[tuple[Job, Chunk]]:
     from distributed import as_completed
     futures = {client.submit(run_chunk, job, pure=False): job for job in jobs}
     try:
@@ -212,7 +225,7 @@ def _deferred_interrupts() -> Iterator[None]:
         raise KeyboardInterrupt
 
 
-def _client(workers: int | None, scheduler: str | None) -> tuple[Any, Any]:
+def _client(workers: int | None, scheduler: str | None) -> tuple[Client, LocalCluster | None]:
     """(client, local cluster or None) for the engine asked for."""
     from distributed import Client, LocalCluster
     if scheduler is not None:
@@ -240,7 +253,7 @@ class Certify:
     name = "certify"
     columns: store.Columns = (("beta", "float64"), ("certified", "bool"))
 
-    def values(self, sweep: sweep_mod.Sweep, points: list[sweep_mod.Point]) -> dict[int, dict[str, Any]]:
+    def values(self, sweep: sweep_mod.Sweep, points: list[sweep_mod.Point]) -> dict[int, dict[str, object]]:
         from codegen.sweep import certify as sweep_certify
         return sweep_certify.certify(sweep, points)
 
@@ -262,7 +275,7 @@ class Summary:
         return (self.n_runs - self.resumed) / self.seconds if self.seconds > 0 else math.inf
 
 
-def _progress(total: int, initial: int, quiet: bool) -> Any:
+def _progress(total: int, initial: int, quiet: bool) -> tqdm:
     """The progress bar on stderr (runs done / total, runs per second); none when quiet or stderr is no terminal."""
     import shutil
     from tqdm import tqdm
@@ -289,8 +302,9 @@ def _check_inputs(sweep: sweep_mod.Sweep, output: Path, folder: Path, keep: Path
 
 def run_sweep(sweep_path: str | Path, output: str | Path, *, workers: int | None = None,
               scheduler: str | None = None, chunk_size: int | None = None, keep: str | Path | None = None,
-              extras: Callable[[sweep_mod.Sweep, Any], Sequence[Any]] | None = None, quiet: bool = False,
-              say: Callable[[str], None] = lambda s: None, library: Callable[[Any], Any] | None = None) -> Summary:
+              extras: Callable[[sweep_mod.Sweep, Library], Sequence[Extra]] | None = None, quiet: bool = False,
+              say: Callable[[str], None] = lambda s: None,
+              library: Callable[[Mechanism], Library] | None = None) -> Summary:
     """Run a sweep file into `output` (Parquet, or CSV for a .csv name), resuming from its chunk folder.
 
     `extras(sweep, lib)` builds the Extra objects (in the client, after the build);
@@ -346,7 +360,7 @@ def run_sweep(sweep_path: str | Path, output: str | Path, *, workers: int | None
     bar = _progress(sweep.n_runs, resumed, quiet)
     try:
         if jobs and local:
-            results: Any = _in_process(jobs)
+            results: Iterator[tuple[Job, Chunk]] = _in_process(jobs)
             client = cluster = None
         elif jobs:
             with _deferred_interrupts():
