@@ -19,13 +19,18 @@ import argparse
 import math
 import sys
 import time
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
 from codegen.spec import experiment as experiment_mod
 from codegen.spec.errors import SpecError, shown
-from codegen.files.destinations import json_text
+from codegen.files.destinations import JsonObject, json_text
+from codegen.spec.mechanism import Mechanism
+
+if TYPE_CHECKING:
+    from codegen.certification.gain_bounds import Model
+    from codegen.runtime.ctypes_binding import Library
 
 PAPER_BOX_DEG = (-30.0, 30.0, 120.0, 180.0)     # the paper's singularity-free region D (RPDR)
 # the Delta's default: a box around experiments/delta.toml's start (-9.3, 13.6, 29.9) and goal (38.7, 28.0, 10.0)
@@ -52,7 +57,7 @@ def _boundary(region: np.ndarray, per_edge: int) -> np.ndarray:
     return np.concatenate(pts)
 
 
-def lyapunov(lib: Any, exp: experiment_mod.Experiment, q: np.ndarray, g_goal: np.ndarray) -> np.ndarray:
+def lyapunov(lib: Library, exp: experiment_mod.Experiment, q: np.ndarray, g_goal: np.ndarray) -> np.ndarray:
     """U(q) = V(q) − V(q_d) − g(q_d)ᵀ(q − q_d) + ½ q̃ᵀ K_p q̃: the Lyapunov function at rest, J."""
     goal = np.array(exp.goal)
     V, st = lib.potential(q)
@@ -76,8 +81,8 @@ def claimed_level_set(lib, exp, region, trials, seed, progress, holds: bool, ref
     return level
 
 
-def level_set(lib: Any, exp: experiment_mod.Experiment, region: np.ndarray, trials: int, seed: int,
-              progress=None) -> dict[str, Any]:
+def level_set(lib: Library, exp: experiment_mod.Experiment, region: np.ndarray, trials: int, seed: int,
+              progress=None) -> JsonObject:
     """c₂ = min of U over the region's boundary, then closed-loop runs from random states with W < c₂."""
     from codegen.runtime.simulate import configs
     m = sys.modules[type(lib).__module__]
@@ -107,7 +112,7 @@ def level_set(lib: Any, exp: experiment_mod.Experiment, region: np.ndarray, tria
         p.viscous[i] = p.coulomb[i] = p.static_friction[i] = 0.0
     duration = max(3.0, 2 * exp.duration_s)
     n_samples = int(duration * exp.rate_hz) + 1
-    results: list[dict[str, Any]] = []
+    results: list[JsonObject] = []
     attempts = 0
     from codegen.spec.mechanism import prismatic_joints
     linear = bool(prismatic_joints(exp.mech))      # a start in rad and m is given in SI ("q0"), not degrees
@@ -141,7 +146,7 @@ def level_set(lib: Any, exp: experiment_mod.Experiment, region: np.ndarray, tria
 
 
 def certify(exp: experiment_mod.Experiment, region_deg: tuple[float, ...], trials: int = 20,
-            seed: int = 1, progress=None) -> dict[str, Any]:
+            seed: int = 1, progress=None) -> JsonObject:
     """The certification report (the JSON object of `ccgen certify --json`)."""
     from codegen.certification.gain_bounds import Model     # SymPy and CasADi: only when certifying
     from codegen.emit.kernels_planar import derivation
@@ -193,7 +198,7 @@ def certify(exp: experiment_mod.Experiment, region_deg: tuple[float, ...], trial
     }
 
 
-def interval_conditions(model: Any, lib: Any, mech: Any, region: np.ndarray, progress=None) -> dict[str, Any]:
+def interval_conditions(model: Model, lib: Library, mech: Mechanism, region: np.ndarray, progress=None) -> JsonObject:
     """Theorem 2.1's (a) and (b) on the interval route, for the g of `model` (a gain_bounds.Model).
 
     `model` is the mechanism's own, or a perturbed plant's (issue 14's `--certify`): lengths are
@@ -237,7 +242,7 @@ def interval_conditions(model: Any, lib: Any, mech: Any, region: np.ndarray, pro
             "singularity_free": singularity_free, "boxes": b.evaluated, "reasons": reasons}
 
 
-def region_fields(mech: Any, region_deg: tuple[float, ...]) -> dict[str, Any]:
+def region_fields(mech: Mechanism, region_deg: tuple[float, ...]) -> JsonObject:
     """The region as the report states it, in the numbers `--region` took (degrees; m for a prismatic coordinate).
 
     All-revolute: "region_deg" (min, max per coordinate). With a prismatic coordinate the numbers mix
@@ -252,7 +257,7 @@ def region_fields(mech: Any, region_deg: tuple[float, ...]) -> dict[str, Any]:
     return {"region": numbers, "region_units": ["m" if i + 1 in lin else "deg" for i in range(len(numbers) // 2)]}
 
 
-def region_text(report: dict[str, Any]) -> str:
+def region_text(report: JsonObject) -> str:
     """The report's region for a person: "[-30.0, 30.0, 120.0, 180.0] deg", or each pair with its unit."""
     if "region_deg" in report:
         return f"{report['region_deg']} deg"
@@ -260,7 +265,7 @@ def region_text(report: dict[str, Any]) -> str:
     return ", ".join(f"q{i + 1} in [{r[2 * i]:g}, {r[2 * i + 1]:g}] {u}" for i, u in enumerate(units))
 
 
-def region_si(mech: Any, region_deg: tuple[float, ...]) -> np.ndarray:
+def region_si(mech: Mechanism, region_deg: tuple[float, ...]) -> np.ndarray:
     """The region as (n, 2) in SI units: degrees to rad, a prismatic coordinate's numbers kept as m."""
     from codegen.spec.mechanism import prismatic_joints
     lin = prismatic_joints(mech)
@@ -268,8 +273,8 @@ def region_si(mech: Any, region_deg: tuple[float, ...]) -> np.ndarray:
     return np.array([r[i] if i + 1 in lin else np.radians(r[i]) for i in range(r.shape[0])])
 
 
-def certify_sampled(exp: experiment_mod.Experiment, lib: Any, region: np.ndarray, region_deg: tuple[float, ...],
-                    why: str, trials: int, seed: int, progress, t0: float) -> dict[str, Any]:
+def certify_sampled(exp: experiment_mod.Experiment, lib: Library, region: np.ndarray, region_deg: tuple[float, ...],
+                    why: str, trials: int, seed: int, progress, t0: float) -> JsonObject:
     """The sampled route's report: (a) to (c) on a grid (sampled_bounds), (d) as on the interval route.
 
     Nothing is proved, so `certified` is false and the status is "holds_on_samples" when every check
@@ -349,7 +354,7 @@ def _region(text: str | None, mech_name: str) -> tuple[float, ...]:
     return vals
 
 
-def json_reasons(report: dict[str, Any]) -> dict[str, str]:
+def json_reasons(report: JsonObject) -> dict[str, str]:
     """Why a number of the report is not finite: the "<key>_reason" fields beside its null in the JSON."""
     singular = "the region contains or touches a singular configuration or a point where the loop does not close"
     if report.get("route") == "sampled":
@@ -400,7 +405,7 @@ def cmd_certify(args: argparse.Namespace) -> int:
     return 0 if report["certified"] else 1
 
 
-def _print_sampled(report: dict[str, Any], exp: experiment_mod.Experiment, region: tuple[float, ...]) -> None:
+def _print_sampled(report: JsonObject, exp: experiment_mod.Experiment, region: tuple[float, ...]) -> None:
     s, level = report["sampled"], report["level_set"]
     print(f"Theorem 2.1 for {shown(exp.source)} over q in {region_text(report)} ({exp.mech.name})")
     print("  route: SAMPLED - a grid of the region, not a proof (the interval route does not apply)")

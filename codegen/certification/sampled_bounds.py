@@ -16,9 +16,19 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import Any
+
+from typing import Protocol
 
 import numpy as np
+
+
+class SampledModel(Protocol):
+    """What the sampled route evaluates: σ's status, det ψ_q' and g at rows of q (a compiled Library, or
+    sweep.certify's PlantGravity for a perturbed plant); each returns (values, status per row)."""
+
+    def sigma(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]: ...
+    def det(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]: ...
+    def gravity(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]: ...
 
 # grid points per axis, by the number of coordinates (the Delta: 31³ = 29,791 points, 2° apart on a 60° box)
 PER_AXIS = {1: 2001, 2: 241, 3: 31, 4: 11, 5: 7}
@@ -62,7 +72,7 @@ def grid(region: np.ndarray, per_axis: int) -> np.ndarray:
     return np.stack([g.ravel() for g in np.meshgrid(*axes, indexing="ij")], axis=1)
 
 
-def gravity_jacobian(lib: Any, q: np.ndarray, h: float = FD_STEP) -> tuple[np.ndarray, np.ndarray]:
+def gravity_jacobian(lib: SampledModel, q: np.ndarray, h: float = FD_STEP) -> tuple[np.ndarray, np.ndarray]:
     """∂g/∂q at rows of q by central differences of the compiled g: ((rows, n, n) [i, j] = ∂g_i/∂q_j, ok)."""
     n = q.shape[1]
     cols, ok = [], np.ones(q.shape[0], dtype=bool)
@@ -83,7 +93,7 @@ def _step(values: np.ndarray, shape: tuple[int, ...]) -> float:
     return float(max(steps)) if steps else 0.0
 
 
-def sample(lib: Any, region: np.ndarray, progress=None) -> Sampled:
+def sample(lib: SampledModel, region: np.ndarray, progress=None) -> Sampled:
     """Evaluate the grid over `region` ((n, 2), rad or m) with the compiled library."""
     n = region.shape[0]
     per = PER_AXIS.get(n, PER_AXIS_MORE)

@@ -34,7 +34,7 @@ from typing import IO, TYPE_CHECKING, Any
 import numpy as np
 
 from codegen.spec.errors import SpecError, shown
-from codegen.files.destinations import check_output, image_format, json_text, write_file
+from codegen.files.destinations import JsonObject, check_output, image_format, json_text, write_file
 from codegen.spec.mechanism import Mechanism
 
 if TYPE_CHECKING:
@@ -210,7 +210,7 @@ def _spacing_deg(lines: list[np.ndarray]) -> float:
     return float(max(steps, default=0.0))
 
 
-def analyse(mech: Mechanism) -> tuple[dict[str, Any], dict[str, np.ndarray]]:
+def analyse(mech: Mechanism) -> tuple[JsonObject, dict[str, np.ndarray]]:
     """The singularity map of `mech`: the JSON-ready result (degrees) and the grid samples for the figure."""
     p = problem(mech)
     x, y = _grid()
@@ -289,7 +289,7 @@ def analyse(mech: Mechanism) -> tuple[dict[str, Any], dict[str, np.ndarray]]:
 
 # ---- the figure and the command --------------------------------------------------------
 
-def figure6(result: dict[str, Any], grid: dict[str, np.ndarray], out: IO[bytes] | Path,
+def figure6(result: JsonObject, grid: dict[str, np.ndarray], out: IO[bytes] | Path,
             fmt: str | None = "png") -> None:
     """The paper's Figure 6: type-1 curves, type-2 points, the no-assembly region shaded, the box D; `fmt` to `out`."""
     import matplotlib

@@ -44,7 +44,11 @@ def permutation_sign(order: Sequence[int]) -> int:
     return sign
 
 
-def lambdify(args: Sequence[sp.Symbol], expr: Any, modules: str = "math", cse: bool = False) -> Callable[..., Any]:
+# What lambdify gives: a plain function of numbers (floats, or numpy arrays), whose results SymPy does not type.
+NumericFunction = Callable[..., Any]
+
+
+def lambdify(args: Sequence[sp.Symbol], expr: object, modules: str = "math", cse: bool = False) -> NumericFunction:
     """sympy.lambdify of `expr` (an expression, a matrix or nested lists of them) in `args`, with
     every argument renamed to a positional name first.
 
@@ -58,11 +62,11 @@ def lambdify(args: Sequence[sp.Symbol], expr: Any, modules: str = "math", cse: b
     mapping = dict(zip(args, positional))
     free: set[sp.Basic] = set()
 
-    def rename(e: Any) -> Any:
+    def rename(e: object) -> object:
         if isinstance(e, (list, tuple)):
             return [rename(x) for x in e]
-        e = e if isinstance(e, (sp.Basic, sp.MatrixBase)) else sp.sympify(e)
-        out = e.xreplace(mapping)
+        ex: sp.Basic = e if isinstance(e, (sp.Basic, sp.MatrixBase)) else sp.sympify(e)
+        out = ex.xreplace(mapping)
         free.update(out.free_symbols)
         return out
 

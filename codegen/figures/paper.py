@@ -6,13 +6,13 @@ import io
 import math
 import sys
 from pathlib import Path
-from typing import Any
+from typing import IO, Any
 
 import numpy as np
 
 from codegen.spec import experiment as experiment_mod
 from codegen.spec.errors import SpecError, shown
-from codegen.files.destinations import check_output, check_output_dir, json_text, write_file
+from codegen.files.destinations import JsonObject, check_output, check_output_dir, json_text, write_file
 from codegen.files import resources
 from codegen.pipeline import library_for
 from codegen.runtime.simulate import Run, simulate
@@ -33,7 +33,7 @@ def settling_time(run: Run, goal: np.ndarray, tol_rad: float) -> float | None:
     return float(run.t[outside[-1] + 1])
 
 
-def metrics(run: Run, exp: experiment_mod.Experiment) -> dict[str, Any]:
+def metrics(run: Run, exp: experiment_mod.Experiment) -> JsonObject:
     """Settling to 1° and 2°, overshoot per joint (deg, beyond the goal in the direction of travel), peak torque."""
     goal, start = np.array(exp.goal), np.array(exp.q0)
     direction = np.sign(goal - start)
@@ -59,7 +59,7 @@ def run_columns(run: Run) -> dict[str, np.ndarray]:
     return cols
 
 
-def figure7(runs: dict[str, Run], exp: experiment_mod.Experiment, out: Any) -> None:
+def figure7(runs: dict[str, Run], exp: experiment_mod.Experiment, out: IO[bytes] | Path) -> None:
     """The point-to-point path in joint space, inside the box D, as PNG to `out` (a path or a binary file)."""
     import matplotlib
     matplotlib.use("Agg")
@@ -100,7 +100,7 @@ def _png(draw) -> bytes:
 FILES = ("figure6.png", "figure7.png", "figure8.png", "summary.json")     # what `figures` writes in its folder
 
 
-def figures(exp_path: Path, ideal_path: Path, out_dir: Path, progress=None) -> dict[str, Any]:
+def figures(exp_path: Path, ideal_path: Path, out_dir: Path, progress=None) -> JsonObject:
     """Write figure6.png, figure7.png, figure8.png and summary.json into out_dir; return the summary."""
     from codegen.figures.plot import figure8
     from codegen.certification import singularities
@@ -139,7 +139,7 @@ def figures(exp_path: Path, ideal_path: Path, out_dir: Path, progress=None) -> d
     return summary
 
 
-def table(summary: dict[str, Any]) -> str:
+def table(summary: JsonObject) -> str:
     """The numbers as a plain-text table, with the paper's figure beside ours."""
     def f(x, fmt="{:.3f}"):
         return "not settled" if x is None else fmt.format(x)

@@ -2,7 +2,7 @@
 from __future__ import annotations
 
 from pathlib import Path
-from typing import Any, BinaryIO
+from typing import TYPE_CHECKING, BinaryIO
 
 import matplotlib
 
@@ -10,8 +10,15 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
+if TYPE_CHECKING:
+    from matplotlib.figure import Figure
+    from matplotlib.gridspec import SubplotSpec
 
-def output_paths(mech: Any, lib: Any, q: np.ndarray) -> dict[str, np.ndarray]:
+    from codegen.runtime.ctypes_binding import Library
+    from codegen.spec.mechanism import Mechanism
+
+
+def output_paths(mech: Mechanism, lib: Library, q: np.ndarray) -> dict[str, np.ndarray]:
     """The world positions (m) of the mechanism's `outputs` at rows of q: name -> (rows, 2 or 3), in the
     mechanism's dimension; NaN rows where σ failed (a gap in the drawn line, never a made-up point)."""
     if not mech.outputs or len(q) == 0:
@@ -27,7 +34,7 @@ def output_paths(mech: Any, lib: Any, q: np.ndarray) -> dict[str, np.ndarray]:
     return paths
 
 
-def _path_panel(fig: Any, cell: Any, paths: dict[str, dict[str, np.ndarray]], dim: int,
+def _path_panel(fig: Figure, cell: SubplotSpec, paths: dict[str, dict[str, np.ndarray]], dim: int,
                 marks: dict[str, np.ndarray], styles: tuple[str, ...]) -> None:
     """One panel: each run's output paths (3D line for a spatial mechanism, x-y for a planar one)."""
     ax = fig.add_subplot(cell, projection="3d") if dim == 3 else fig.add_subplot(cell)
@@ -43,7 +50,7 @@ def _path_panel(fig: Any, cell: Any, paths: dict[str, dict[str, np.ndarray]], di
     ax.set_xlabel("x (m)")
     ax.set_ylabel("y (m)")
     if dim == 3:
-        ax.set_zlabel("z (m)")
+        ax.set_zlabel("z (m)")  # type: ignore[union-attr]     # a 3D axes (mpl_toolkits has no types)
     else:
         ax.set_aspect("equal", adjustable="datalim")
     ax.grid(True, alpha=0.3)

@@ -24,11 +24,14 @@ from collections.abc import Callable, Iterator, Mapping, Sequence
 from contextlib import AbstractContextManager, contextmanager
 from dataclasses import dataclass
 from pathlib import Path
-from typing import IO, Literal, overload
+from typing import IO, Any, Literal, overload
 
 from codegen.spec.errors import SpecError, shown
 
 PathLike = str | os.PathLike[str]
+# A JSON object as json_text writes it (a report, a manifest): its values are of any JSON type, as the json
+# module types them (Any).
+JsonObject = dict[str, Any]
 
 
 @dataclass(frozen=True)

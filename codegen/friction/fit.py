@@ -35,12 +35,12 @@ import math
 import sys
 import time
 from dataclasses import dataclass
-from typing import Any
 
 import numpy as np
 
 from codegen.friction.logs import Log
 from codegen.spec import experiment as experiment_mod
+from codegen.runtime.ctypes_binding import Config, Library
 from codegen.spec.errors import SpecError, number
 
 DIFF_STEP = 1e-6        # finite-difference step of the Jacobian, relative (absolute below 1)
@@ -83,7 +83,7 @@ class Fit:
 class _Model:
     """Replays the logs through the compiled plant for given friction parameters."""
 
-    def __init__(self, exp: experiment_mod.Experiment, lib: Any, logs: list[Log]) -> None:
+    def __init__(self, exp: experiment_mod.Experiment, lib: Library, logs: list[Log]) -> None:
         self.exp, self.lib, self.logs = exp, lib, logs
         self.m = sys.modules[type(lib).__module__]
         self.n = len(exp.mech.independent)
@@ -92,13 +92,13 @@ class _Model:
                             f"the mechanism {self.n}; regenerate it")
         self.simulations = 0
 
-    def config(self, b, fc, fs, vs: float, eps: float) -> Any:
+    def config(self, b, fc, fs, vs: float, eps: float) -> Config:
         arr = lambda xs: [float(x) for x in xs]  # noqa: E731 - an array field, checked by the binding's struct
         return self.m.PlantConfig(period_s=self.exp.period_s, step_s=self.exp.step_s, viscous=arr(b),
                                   coulomb=arr(fc), static_friction=arr(fs), stribeck_velocity=float(vs),
                                   smoothing_velocity=float(eps))
 
-    def run(self, cfg: Any, log: Log, q0: np.ndarray) -> tuple[np.ndarray, int, int]:
+    def run(self, cfg: Config, log: Log, q0: np.ndarray) -> tuple[np.ndarray, int, int]:
         """(q at each sample, padded with the last valid one after a failure; status; rows simulated)."""
         self.simulations += 1
         states, st = self.lib.plant_run(cfg, q0, np.zeros(self.n), log.u)
@@ -181,7 +181,7 @@ class _Problem:
         return J
 
 
-def step_scale(lib: Any, logs: list[Log]) -> np.ndarray:
+def step_scale(lib: Library, logs: list[Log]) -> np.ndarray:
     """Per joint, the largest torque step of the logs: max |u(t0) - g(q(t0))|."""
     q0 = np.array([lg.q[0] for lg in logs])
     g, st = lib.gravity(q0)
@@ -192,7 +192,7 @@ def step_scale(lib: Any, logs: list[Log]) -> np.ndarray:
     return np.where(out > 0, out, overall)     # a joint never stepped: the largest step of any joint
 
 
-def fit(exp: experiment_mod.Experiment, lib: Any, logs: list[Log], guess: tuple[np.ndarray, ...] | None = None,
+def fit(exp: experiment_mod.Experiment, lib: Library, logs: list[Log], guess: tuple[np.ndarray, ...] | None = None,
         fit_stribeck: bool = False, fit_start: bool = False, max_nfev: int | None = None) -> Fit:
     """Fit (b, f_c, f_s) per joint (and v_s, and each log's start, if asked) to the logs.
 

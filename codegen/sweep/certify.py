@@ -32,15 +32,18 @@ from __future__ import annotations
 import math
 import threading
 import time
-from collections.abc import Iterable
+from collections.abc import Iterable, Mapping
 from dataclasses import dataclass
-from typing import Any
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from codegen.spec import sweep as sweep_mod
 from codegen.spec.errors import SpecError
-from codegen.spec.mechanism import digest
+from codegen.spec.mechanism import Mechanism, digest
+
+if TYPE_CHECKING:
+    from codegen.runtime.ctypes_binding import Library
 
 
 @dataclass(frozen=True)
@@ -58,7 +61,7 @@ _LOCK = threading.Lock()
 _STATS = {"sets": 0, "seconds": 0.0}
 
 
-def stats() -> dict[str, Any]:
+def stats() -> dict[str, float | None]:
     """Distinct plants whose β this process computed, their total and mean cost (s)."""
     with _LOCK:
         n, s = _STATS["sets"], _STATS["seconds"]
@@ -72,7 +75,7 @@ def clear() -> None:
         _STATS.update(sets=0, seconds=0.0)
 
 
-def region_of(mech: Any, region_deg: tuple[float, ...] | None) -> tuple[float, ...]:
+def region_of(mech: Mechanism, region_deg: tuple[float, ...] | None) -> tuple[float, ...]:
     """The certification region (deg; m for a prismatic coordinate): given, or the mechanism's default."""
     from codegen.certification import certify
     if region_deg is not None:
@@ -83,7 +86,7 @@ def region_of(mech: Any, region_deg: tuple[float, ...] | None) -> tuple[float, .
     return certify.DEFAULT_REGIONS[mech.name]
 
 
-def plant_certificate(mech: Any, plant: dict[str, Any], region_deg: tuple[float, ...]) -> PlantCertificate:
+def plant_certificate(mech: Mechanism, plant: Mapping[str, object], region_deg: tuple[float, ...]) -> PlantCertificate:
     """β of the plant `plant_params.perturbed(mech, plant)` over the region, by `ccgen certify`'s route."""
     from codegen.certification import certify
     from codegen.certification import sampled_bounds
@@ -122,11 +125,11 @@ class PlantGravity:
     q̈(u = e_i) − q̈(0) is the column i of D⁻¹ and g = −D q̈(0): n + 1 calls per point.
     """
 
-    def __init__(self, lib: Any, theta: np.ndarray) -> None:
+    def __init__(self, lib: Library, theta: np.ndarray) -> None:
         self.lib, self.theta = lib, theta
 
     @classmethod
-    def of(cls, lib: Any, mech: Any, plant: dict[str, Any]) -> "PlantGravity":
+    def of(cls, lib: Library, mech: Mechanism, plant: Mapping[str, object]) -> "PlantGravity":
         from codegen.runtime.simulate import plant_struct
         from codegen.spec.plant_params import resolve
         import sys
@@ -162,11 +165,11 @@ class PlantGravity:
         return g, status
 
 
-def _key(value: Any) -> Any:
+def _key(value: object) -> object:
     return tuple(value) if isinstance(value, (list, tuple)) else value
 
 
-def cached(mech: Any, plant: dict[str, Any], region_deg: tuple[float, ...]) -> PlantCertificate:
+def cached(mech: Mechanism, plant: Mapping[str, object], region_deg: tuple[float, ...]) -> PlantCertificate:
     """plant_certificate, once per (mechanism, region, plant values) in this process."""
     key = (digest(mech), tuple(region_deg), tuple(sorted((k, _key(v)) for k, v in plant.items())))
     with _LOCK:
@@ -182,11 +185,11 @@ def cached(mech: Any, plant: dict[str, Any], region_deg: tuple[float, ...]) -> P
 
 
 def certify(sweep: sweep_mod.Sweep, points: Iterable[sweep_mod.Point],
-            region_deg: tuple[float, ...] | None = None) -> dict[int, dict[str, Any]]:
+            region_deg: tuple[float, ...] | None = None) -> dict[int, dict[str, object]]:
     """run -> {"beta": float (NaN: none), "certified": bool} for each point, β cached per distinct plant."""
     mech = sweep.experiment.mech
     region = region_of(mech, region_deg)
-    out: dict[int, dict[str, Any]] = {}
+    out: dict[int, dict[str, object]] = {}
     for pt in points:
         _, plant = sweep_mod.apply(sweep.base, pt.values)
         cert = cached(mech, plant, region)

@@ -13,6 +13,7 @@ from __future__ import annotations
 import argparse
 import signal
 import sys
+from types import FrameType
 from typing import Any
 
 from codegen.spec.errors import BuildError, SpecError, shown
@@ -24,7 +25,7 @@ def _say(msg: str) -> None:
     print(shown(msg), file=sys.stderr, flush=True)
 
 
-def _interrupt(signum: int, frame: Any) -> None:
+def _interrupt(signum: int, frame: FrameType | None) -> None:
     raise KeyboardInterrupt      # a terminated sweep stops as an interrupted one: whole chunks kept, no temporary
 
 

@@ -24,7 +24,7 @@ import io
 import math
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, BinaryIO
+from typing import TYPE_CHECKING, BinaryIO
 
 import matplotlib
 
@@ -33,7 +33,13 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 from matplotlib.patches import Rectangle  # noqa: E402
 
+from codegen.files.destinations import JsonObject  # noqa: E402
 from codegen.spec.errors import SpecError, shown  # noqa: E402
+
+if TYPE_CHECKING:
+    import pyarrow as pa
+    from matplotlib.axes import Axes
+    from matplotlib.figure import Figure
 
 MAX_LEVELS = 40          # distinct values of an axis drawn one cell each; above this, binned
 BINS = 10
@@ -83,7 +89,7 @@ class Results:
         return vals[0]
 
 
-def _array(col: Any) -> tuple[np.ndarray, str]:
+def _array(col: pa.ChunkedArray) -> tuple[np.ndarray, str]:
     import pyarrow as pa
     t = col.type
     if pa.types.is_boolean(t):
@@ -207,7 +213,7 @@ def aggregate(res: Results, x: str, y: str | None, metric: str) -> Map:
                value.reshape(shape), fraction)
 
 
-def _panel(fig: Any, ax: Any, mp: Map, data: np.ndarray, title: str, label: str, cmap: str,
+def _panel(fig: Figure, ax: Axes, mp: Map, data: np.ndarray, title: str, label: str, cmap: str,
            notes: np.ndarray, empty: str, limits: tuple[float, float] | None = None) -> None:
     ny, nx = data.shape
     masked = np.ma.masked_invalid(data)
@@ -271,7 +277,7 @@ def heat_map(res: Results, x: str, y: str | None, metric: str = "settle_time_s",
     return buf.getvalue()
 
 
-def summary(res: Results) -> dict[str, Any]:
+def summary(res: Results) -> JsonObject:
     """Runs, fraction settled, median settle time (of the settled runs), and the worst_status counts."""
     st = res.columns.get("settle_time_s")
     settled = res.columns["settled"]

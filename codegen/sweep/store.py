@@ -27,13 +27,13 @@ import re
 import shutil
 from collections.abc import Sequence
 from pathlib import Path
-from typing import Any
 
 import pyarrow as pa
 import pyarrow.parquet as pq
 
 from codegen import __version__
 from codegen.files import destinations
+from codegen.files.destinations import JsonObject
 from codegen.spec.errors import SpecError, shown
 from codegen.spec.sweep import Sweep
 
@@ -70,7 +70,7 @@ def schema(cols: Columns) -> pa.Schema:
     return pa.schema([pa.field(name, KINDS[kind], nullable=True) for name, kind in cols])
 
 
-def to_table(cols: Columns, data: dict[str, list[Any]]) -> pa.Table:
+def to_table(cols: Columns, data: dict[str, list[object]]) -> pa.Table:
     """An Arrow table of the columns from lists of Python values (None is null); KeyError if one is missing."""
     return pa.Table.from_pydict({name: data[name] for name, _ in cols}, schema=schema(cols))
 
@@ -80,7 +80,7 @@ def sha256(path: Path) -> str:
 
 
 def identity(sweep_path: Path, sweep: Sweep, library_digest: str, chunk_size: int, cols: Columns,
-             extras: Sequence[str], keep: Path | None) -> dict[str, Any]:
+             extras: Sequence[str], keep: Path | None) -> JsonObject:
     """What a chunk folder must match to be resumed: everything that changes a row or which runs a chunk holds."""
     return {"format": FORMAT, "ccgen": __version__, "sweep_sha256": sha256(sweep_path),
             "experiment_sha256": sha256(sweep.experiment_path), "library_digest": library_digest,
@@ -97,7 +97,7 @@ def chunk_folder(output: Path) -> Path:
 class ChunkStore:
     """The finished chunks of one sweep, in the folder beside its output (see the module docstring)."""
 
-    def __init__(self, folder: Path, ident: dict[str, Any], cols: Columns) -> None:
+    def __init__(self, folder: Path, ident: JsonObject, cols: Columns) -> None:
         self.folder, self.ident, self.cols, self.schema = Path(folder), ident, cols, schema(cols)
 
     def open(self) -> dict[tuple[int, int], pa.Table]:
@@ -164,7 +164,7 @@ def parquet_bytes(table: pa.Table) -> bytes:
     return sink.getvalue().to_pybytes()
 
 
-def _text(v: Any) -> str:
+def _text(v: object) -> str:
     """One CSV field: null empty, bool true/false, a float by repr (it reads back to the same double)."""
     if v is None:
         return ""
