@@ -60,7 +60,7 @@ class Skeleton:
     segments: tuple[tuple[int, int], ...]
     base: tuple[int, ...]
     effector: int
-    world: Callable[..., Sequence[np.ndarray]]       # lambdified: q'_1, ..., q'_n' (arrays) -> a list of len(points) * dim
+    world: Callable[..., Sequence[np.ndarray]]   # lambdified: q'_1 .. q'_n' (arrays) -> len(points) * dim of them
 
     def at(self, qp: np.ndarray) -> np.ndarray:
         """The drawn points at rows of q': (rows, points, dim), m."""

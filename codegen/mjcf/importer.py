@@ -374,7 +374,8 @@ def convert(path: Path | str, keyframe: str | None = None, where: str = "mechani
     data["loop"] = [{"a": f"{last[owner(m, b1)].name}.{p}", "b": f"{last[owner(m, b2)].name}.{p}"}
                     for p, (_, b1, _, b2, _) in zip(pnames, loops)]
     data["assembly"] = {"reference": [float(qref[m.jnt_qposadr[j]]) for j in range(m.njnt)]}
-    head: dict[str, object] = {"name": mech_name, "description": f"imported from {src} by ccgen import (MuJoCo {mujoco.__version__})"}
+    head: dict[str, object] = {"name": mech_name,
+                               "description": f"imported from {src} by ccgen import (MuJoCo {mujoco.__version__})"}
     if n is None:
         head["dimension"] = 3
         # as the spatial built-ins: a point loop's residual within 1e-12 m as a distance needs 1e-12/sqrt(3) per
