@@ -24,14 +24,20 @@ from __future__ import annotations
 import io
 import math
 from dataclasses import dataclass
+from pathlib import Path
 from typing import Any
 from collections.abc import Callable
+from typing import IO, TYPE_CHECKING, Any
 
 import numpy as np
 
 from codegen.spec.errors import SpecError
-from codegen.files.destinations import json_text
+from codegen.files.destinations import JsonObject, json_text
 from codegen.spec.mechanism import Mechanism
+
+if TYPE_CHECKING:
+    import casadi as ca
+    import sympy as sp
 
 RANGE_DEG = ((-180.0, 180.0), (0.0, 360.0))
 BOX_D_DEG = ((-30.0, 30.0), (120.0, 180.0))     # the paper's singularity-free box D
@@ -55,7 +61,7 @@ class Problem:
     d_grid: Callable[[np.ndarray, np.ndarray], tuple[np.ndarray, np.ndarray]]
     d_scalar: Callable[[float, float], tuple[float, float]]
     d_jac: Callable[[float, float], list[list[float]]]
-    closure: Any                                           # CasADi Function q -> (reach, margin)
+    closure: ca.Function                                   # q -> (reach, margin)
 
 
 def problem(mech: Mechanism) -> Problem:
@@ -78,6 +84,7 @@ def problem(mech: Mechanism) -> Problem:
     from codegen.emit.kernels_planar import kernels
 
     der = derivation(mech)
+    assert der.red is not None, "a planar mechanism's derivation has its reduced model"
     dyads = loop_dyads(der.red)
     if der.sig.kind != "closed" or not dyads or dyads[0].prismatic:
         raise SpecError(f"{mech.source}: the loop is not a revolute-revolute dyad; {SUPPORTED}")
@@ -85,7 +92,7 @@ def problem(mech: Mechanism) -> Problem:
     la, lb = (math.hypot(*mech.link(ref.link).point(ref.point)) for ref in (dy.rev, dy.other))
     if not (la > 0 and lb > 0):
         raise SpecError(f"{mech.source}: a loop point sits on its joint (radius 0); {SUPPORTED}")
-    full: dict[Any, Any] = {}
+    full: dict[sp.Symbol, sp.Expr] = {}
     for sym, expr in der.sig.defs:
         full[sym] = expr.xreplace(full)
     by_name = {sym.name: sym for sym, _ in der.sig.defs}
@@ -102,7 +109,8 @@ def problem(mech: Mechanism) -> Problem:
     sigma = kernels(der)["sigma"].function            # (q, cq) -> (reach, margin, q', cs, rc, det, side)
     qs = ca.SX.sym("q", sigma.size1_in(0))
     cq = ca.vertcat(*[f(qs[i]) for i in range(qs.numel()) for f in (ca.cos, ca.sin)])  # unread where prismatic
-    closure = ca.Function("closure", [qs], sigma(qs, cq)[:2])
+    # CasADi's stubs type a call with several outputs as one SX; it gives them as a tuple
+    closure = ca.Function("closure", [qs], sigma(qs, cq)[:2])  # type: ignore[call-overload]
     return Problem(mech, (mech.independent[0], mech.independent[1]), (str(dy.rev), str(dy.other)), la, lb,
                    d_grid, lambdify(q, d, "math"), lambdify(q, jac, "math"), closure)
 
@@ -201,7 +209,7 @@ def _spacing_deg(lines: list[np.ndarray]) -> float:
     return float(max(steps, default=0.0))
 
 
-def analyse(mech: Mechanism) -> tuple[dict[str, Any], dict[str, np.ndarray]]:
+def analyse(mech: Mechanism) -> tuple[JsonObject, dict[str, np.ndarray]]:
     """The singularity map of `mech`: the JSON-ready result (degrees) and the grid samples for the figure."""
     p = problem(mech)
     x, y = _grid()
@@ -280,7 +288,8 @@ def analyse(mech: Mechanism) -> tuple[dict[str, Any], dict[str, np.ndarray]]:
 
 # ---- the figure and the command --------------------------------------------------------
 
-def figure6(result: dict[str, Any], grid: dict[str, np.ndarray], out: io.BufferedIOBase, fmt: str = "png") -> None:
+def figure6(result: JsonObject, grid: dict[str, np.ndarray], out: IO[bytes] | Path,
+            fmt: str | None = "png") -> None:
     """The paper's Figure 6: type-1 curves, type-2 points, the no-assembly region shaded, the box D; `fmt` to `out`."""
     import matplotlib
     matplotlib.use("Agg")
