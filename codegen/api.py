@@ -37,7 +37,7 @@ from codegen.spec import experiment as experiment_mod
 from codegen.spec import mechanism as mechanism_mod
 from codegen.spec.errors import SpecError
 from codegen.spec.experiment import Experiment
-from codegen.spec.mechanism import Mechanism, Options
+from codegen.spec.mechanism import AssemblyMode, Mechanism, Options, Real
 
 __all__ = ["Experiment", "Mechanism", "Model", "Options", "Run", "build", "certify", "export_mjcf",
            "identify_friction", "load_experiment", "load_mechanism", "run_sweep", "simulate", "singularities"]
@@ -133,7 +133,7 @@ class Model:
         return self.library.status_text(code)
 
 
-def build(mech: Mechanism, *, real: str = "double", assembly: str = "default", workdir: Path | str = Path("."),
+def build(mech: Mechanism, *, real: Real = "double", assembly: AssemblyMode = "default", workdir: Path | str = Path("."),
           progress: Callable[[str], None] | None = None) -> Model:
     """Derive (cached), generate and compile `mech`'s model, and load it; each step only when needed.
 
@@ -212,7 +212,7 @@ def singularities(mech: Mechanism, *, plot: Path | str | None = None) -> dict[st
     from codegen.files import destinations
 
     t0 = time.perf_counter()
-    fmt = None
+    fmt = "png"
     if plot is not None:
         destinations.check_output([("plot", plot)], mech.inputs)
         fmt = destinations.image_format(plot, "plot")

@@ -22,7 +22,7 @@ def cmd_singularities(args: argparse.Namespace) -> int:
     t0 = time.perf_counter()
     mech = mechanism_mod.load(args.mechanism)
     destinations.check_output([("--output", args.output), ("--plot", args.plot)], mech.inputs)
-    fmt = destinations.image_format(args.plot) if args.plot else None
+    fmt = destinations.image_format(args.plot) if args.plot else "png"
     result, grid = singularities.analyse(mech)
     result["runtime_s"] = round(time.perf_counter() - t0, 3)
     text = singularities.map_json(result)

@@ -147,7 +147,7 @@ def cmd_eval(args: argparse.Namespace) -> int:
             model = list(res["qp"][k, passive]) + list(res["D"][k].ravel()) + list(res["Cqdot"][k]) \
                 + list(res["g"][k])
             vals = list(data[k, :2 * n]) + ([0.0] * len(model) if status[k] else model)
-            tail = ([0.0] * n if status[k] else list(u[k])) if qddcols else []
+            tail = ([0.0] * n if status[k] else list(u[k]) if u is not None else []) if qddcols else []
             tail += list(poses[k]) if poses is not None else []
             w.writerow([_fmt(v) for v in vals] + [int(status[k])] + [_fmt(v) for v in tail])
 

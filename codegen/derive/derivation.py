@@ -22,11 +22,11 @@ from codegen.derive.dynamics_planar import FreeDynamics, free_dynamics
 from codegen.derive.kinematics_planar import Kinematics, kinematics, output_exprs
 from codegen.derive.reduce_planar import Reduced, reduce
 from codegen.derive.sigma_planar import Sigma, closed_form_possible, parameterization
-from codegen.derive.dynamics_spatial import free_dynamics3d
-from codegen.derive.kinematics_spatial import kinematics3d
+from codegen.derive.dynamics_spatial import FreeDynamics3D, free_dynamics3d
+from codegen.derive.kinematics_spatial import Kinematics3D, kinematics3d
 from codegen.derive.sigma_spatial import spatial_parameterization
 from codegen.derive.symbols import angle_sum
-from codegen.spec.mechanism import Mechanism, Options, digest
+from codegen.spec.mechanism import Mechanism, Options, PlanarMechanism, SpatialMechanism, digest
 
 CACHE_SIZE = 16     # derivations kept per process (one takes 0.2 s to several seconds; each holds its SymPy trees)
 
@@ -44,13 +44,26 @@ class Derivation:
 
     mech: Mechanism
     options: Options
-    kin: Kinematics            # a Kinematics3D for a spatial mechanism
-    free: FreeDynamics         # a FreeDynamics3D for a spatial mechanism
+    kin: Kinematics | Kinematics3D          # the second for a spatial mechanism
+    free: FreeDynamics | FreeDynamics3D
     red: Reduced | None        # None for a spatial mechanism: its ρ is a numeric solve in the kernels
     sig: Sigma
     # joint = joint_matrix @ own: the joint coordinates from the derivation's own (the identity
     # without link angles; unit lower triangular in chain order, integer entries, with them)
     joint_matrix: np.ndarray
+
+    @property
+    def spatial(self) -> tuple[Kinematics3D, FreeDynamics3D]:
+        """(kin, free) of a spatial derivation; AssertionError for a planar one."""
+        assert isinstance(self.kin, Kinematics3D) and isinstance(self.free, FreeDynamics3D), self.mech.name
+        return self.kin, self.free
+
+    @property
+    def planar(self) -> tuple[Kinematics, FreeDynamics, Reduced]:
+        """(kin, free, red) of a planar derivation; AssertionError for a spatial one."""
+        assert (isinstance(self.kin, Kinematics) and isinstance(self.free, FreeDynamics)
+                and self.red is not None), self.mech.name
+        return self.kin, self.free, self.red
 
     @property
     def link_angles(self) -> bool:
@@ -84,7 +97,7 @@ class Derivation:
         return x
 
 
-def derive_spatial(mech, options: Options, report: Callable[[str], None],
+def derive_spatial(mech: SpatialMechanism, options: Options, report: Callable[[str], None],
                    runtime_inertia: bool = False) -> Derivation:
     """The derivation of a spatial mechanism: kinematics3d, dynamics3d's Jacobian forms, and σ by Newton.
 
@@ -98,6 +111,11 @@ def derive_spatial(mech, options: Options, report: Callable[[str], None],
     sig = (derive(mech, options).sig if runtime_inertia else spatial_parameterization(free, options.assembly))
     report("sigma (closed form or Newton data)")
     return Derivation(mech, options, kin, free, None, sig, np.eye(len(kin.q)))
+
+
+def _planar(mech: Mechanism) -> PlanarMechanism:
+    assert isinstance(mech, PlanarMechanism), f"{mech.name}: neither a planar nor a spatial mechanism"
+    return mech
 
 
 def joint_matrix(kin: Kinematics) -> np.ndarray:
@@ -124,9 +142,8 @@ def derive(mech: Mechanism, options: Options = Options(), link_angles: bool | No
     `runtime_inertia`: the inertial parameters are symbols of free.theta (the plant's
     run-time parameters; dynamics.free_dynamics), a derivation of its own.
     """
-    spatial = getattr(mech, "dimension", 2) == 3
     if link_angles is None:
-        link_angles = False if spatial else closed_form_possible(mech)
+        link_angles = False if isinstance(mech, SpatialMechanism) else closed_form_possible(_planar(mech))
     key = (digest(mech), mech.source, options, bool(link_angles), runtime_inertia)
     with _CACHE_LOCK:
         hit = _CACHE.get(key)
@@ -134,10 +151,10 @@ def derive(mech: Mechanism, options: Options = Options(), link_angles: bool | No
             _CACHE.move_to_end(key)
             return hit
     report = stage or (lambda label: None)
-    if spatial:
+    if isinstance(mech, SpatialMechanism):
         der = derive_spatial(mech, options, report, runtime_inertia)
     else:
-        kin = kinematics(mech, link_angles)
+        kin = kinematics(_planar(mech), link_angles)
         free = free_dynamics(kin, runtime_inertia)  # SymPy: D', C', g'
         report("derive D', C', g'")
         red = reduce(free)                          # φ, ψ_q', ρ, ρ̇; reduced D, C, g
@@ -182,7 +199,7 @@ def reads_dependent_angle(der: Derivation) -> bool:
         hit = _READS.get(der)
     if hit is not None:
         return hit
-    red, kin = der.red, der.kin
+    kin, _, red = der.planar
     revolute = [j.kind == "revolute" for j in kin.mechanism.joints]
     angles = {s for i, s in enumerate(kin.q) if revolute[i]}
     dependent = {kin.q[i] for i in red.passive if revolute[i]}

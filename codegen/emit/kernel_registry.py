@@ -145,7 +145,13 @@ def closed_sigma(sig: Sigma, coords: list[sp.Symbol], revolute: list[bool], para
                           if revolute[coords.index(s)]})
     units = [(t_sigma(p[0]), t_sigma(p[1])) if p is not None else None for p in sig.trig]
     angles = [i for i in range(n_full) if revolute[i] and coords[i] not in qsym]
-    qp_full = [ca.atan2(units[i][1], units[i][0]) if i in angles else t_sigma(sig.qp[i]) for i in range(n_full)]
+
+    def angle(unit: tuple[ca.SX, ca.SX] | None) -> ca.SX:
+        assert unit is not None          # every angle of `angles` has its (cos, sin) pair
+        return ca.atan2(unit[1], unit[0])
+
+    assert sig.qp is not None                # a closed-form σ has its q'
+    qp_full = [angle(units[i]) if i in angles else t_sigma(sig.qp[i]) for i in range(n_full)]
     qp_out = ca.vertcat(*[ca.SX(0) if i in angles else qp_full[i] for i in range(n_full)])
     return ClosedSigma(q, cq, t_sigma.matrix(sig.reach), t_sigma.matrix(sig.margin), units, qp_full, qp_out,
                        tuple(t_sigma(e) for e in extra))

@@ -37,7 +37,7 @@ def _matrix(t: Translator, M: sp.Matrix) -> ca.SX:
 def register_spatial(der: Derivation) -> Registry:
     """The registry of a spatial derivation: the closed path's kernels (as kernels_planar's) where σ has a
     closed form, else pose, newton_step, model, coriolis, gravity, potential, dynamics (and outputs)."""
-    free, kin, mech = der.free, der.kin, der.mech
+    (kin, free), mech = der.spatial, der.mech
     names = list(mech.coordinates)
     indep = [names.index(c) for c in mech.independent]
     passive = [names.index(c) for c in mech.passive]
@@ -100,6 +100,7 @@ def register_spatial(der: Derivation) -> Registry:
         C = ca.mtimes([rho.T, _matrix(t, free.C), rho]) + ca.mtimes([rho.T, Dp, rho_dot])
         g = ca.mtimes(rho.T, _matrix(t, free.g))
         # C q̇ = ρᵀ (C' q̇' + D' ρ̇ q̇), ρ̇_p q̇ = φ_p⁻¹ (−φ̇_q' q̇'): one right side, not C's n columns
+        assert free.phi_bias is not None and free.Cqd is not None      # the spatial free system has both
         rho_dot_qd = ca.SX(n_full, 1)
         rho_dot_qd[passive, 0] = qr.solve(-t.matrix(free.phi_bias))
         Cqd = ca.mtimes(rho.T, t.matrix(free.Cqd) + ca.mtimes(Dp, rho_dot_qd))
@@ -160,7 +161,7 @@ def _closed_kernels(der: Derivation, revolute, qp, cs, qd, tau, theta, t_model: 
     """The closed path's kernels (as kernels_planar's for a planar closed σ): sigma, residual, `common`
     (coriolis, potential, outputs), then σ fused with the model; with run-time inertia (free.theta)
     sigma_dynamics_theta only. And whether a model kernel reads an angle."""
-    free, kin, mech, sig = der.free, der.kin, der.mech, der.sig
+    (kin, free), mech, sig = der.spatial, der.mech, der.sig
     names = list(mech.coordinates)
     n_full = len(names)
     passive = [names.index(c) for c in mech.passive]

@@ -34,9 +34,11 @@ from __future__ import annotations
 import math
 import sys
 import time
+from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 from codegen.friction.logs import Log
 from codegen.spec import experiment as experiment_mod
@@ -192,7 +194,7 @@ def step_scale(lib: Library, logs: list[Log]) -> np.ndarray:
     return np.where(out > 0, out, overall)     # a joint never stepped: the largest step of any joint
 
 
-def fit(exp: experiment_mod.Experiment, lib: Library, logs: list[Log], guess: tuple[np.ndarray, ...] | None = None,
+def fit(exp: experiment_mod.Experiment, lib: Library, logs: list[Log], guess: Sequence[ArrayLike] | None = None,
         fit_stribeck: bool = False, fit_start: bool = False, max_nfev: int | None = None) -> Fit:
     """Fit (b, f_c, f_s) per joint (and v_s, and each log's start, if asked) to the logs.
 

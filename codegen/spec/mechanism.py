@@ -59,7 +59,7 @@ def digest(mech: Mechanism) -> str:
 def build_digest(mech: Mechanism, options: Options) -> str:
     """A fingerprint of everything the generated code depends on: the description, the options, ccgen's version
     and the binding interface (a tree generated for another interface is stale, not reused)."""
-    from codegen import __version__
+    from codegen.version import __version__
     from codegen.spec.contract import BINDING_API
     text = f"{digest(mech)}|{options.assembly}|{options.real}|{__version__}|api{BINDING_API}"
     return hashlib.sha256(text.encode()).hexdigest()[:16]
