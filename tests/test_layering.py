@@ -262,3 +262,40 @@ def shortest_loop(edges: dict[str, set[str]], within: set[str], start: str) -> l
 if __name__ == "__main__":       # print the import graph: `python tests/test_layering.py`
     for mod, targets in sorted(graph().items()):
         print(f"{mod:34s} -> {', '.join(sorted(t.removeprefix('codegen.') for t in targets)) or '-'}")
+
+
+MAX_MODULES = 12       # issue 22: no folder of codegen/ with more than 12 modules (__init__.py counted)
+
+
+def test_no_folder_holds_more_than_12_modules():
+    crowded = {str(d.relative_to(ROOT)): n for d in [PACKAGE, *PACKAGE.rglob("*/")]
+               if d.is_dir() and d.name != "__pycache__" and (n := len(list(d.glob("*.py")))) > MAX_MODULES}
+    assert not crowded, crowded
+
+
+def drawn_modules() -> set[str]:
+    """The modules docs/pipeline.md's layout drawing lists, as paths below codegen/ ("cli/common.py")."""
+    text = (ROOT / "docs" / "pipeline.md").read_text(encoding="utf-8")
+    block = text[text.index("```\ncodegen/\n") + 4:]
+    block = block[:block.index("```")]
+    out, folder = set(), ""
+    for line in block.splitlines()[1:]:
+        indent = len(line) - len(line.lstrip(" "))
+        word = line.strip().split(" ")[0] if line.strip() else ""
+        if indent == 2 and word.endswith("/"):
+            folder = word
+        elif indent == 2 and word.endswith(".py"):
+            folder = ""
+            out.add(word)
+        elif indent == 4 and word.endswith(".py"):
+            out.add(folder + word)
+    return out
+
+
+def test_the_pipeline_drawing_lists_every_module():
+    """docs/pipeline.md's drawing of codegen/ names each module in its folder, and no module that is gone."""
+    actual = {p.relative_to(PACKAGE).as_posix() for p in PACKAGE.rglob("*.py")
+              if p.name != "__init__.py" and "__pycache__" not in p.parts}
+    drawn = {m for m in drawn_modules() if not m.endswith("__init__.py")}
+    assert not actual - drawn, f"modules missing from docs/pipeline.md's drawing: {sorted(actual - drawn)}"
+    assert not drawn - actual, f"docs/pipeline.md draws modules that do not exist: {sorted(drawn - actual)}"
