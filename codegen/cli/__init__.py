@@ -12,15 +12,18 @@ from __future__ import annotations
 
 import argparse
 from collections.abc import Callable, Sequence
-from typing import Any
+from typing import TYPE_CHECKING
 
 from codegen.version import __version__
 from codegen.cli import analyses, mjcf, model, runs, sweeps
 from codegen.cli.common import Parser
 from codegen.cli.common import run as run_command
 
+if TYPE_CHECKING:
+    from codegen.cli.common import Subparsers
+
 # (name, add function): every subcommand of `ccgen`, in the order of its help
-COMMANDS: tuple[tuple[str, Callable[[Any], None]], ...] = (
+COMMANDS: tuple[tuple[str, Callable[[Subparsers], None]], ...] = (
     ("generate", model.add_generate),
     ("build", model.add_build),
     ("eval", model.add_eval),

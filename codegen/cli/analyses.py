@@ -5,12 +5,15 @@ import argparse
 import math
 import time
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING
 
 from codegen.cli.common import EXIT_FAILED, EXIT_OK, out, say, warner
 from codegen.files import destinations
 from codegen.spec import experiment as experiment_mod
 from codegen.spec.errors import SpecError, shown
+
+if TYPE_CHECKING:
+    from codegen.cli.common import Subparsers
 
 
 # ---- singularities ---------------------------------------------------------------
@@ -40,7 +43,7 @@ def cmd_singularities(args: argparse.Namespace) -> int:
     return EXIT_OK
 
 
-def add_singularities(sub: Any) -> None:
+def add_singularities(sub: Subparsers) -> None:
     """Register `ccgen singularities MECHANISM --output SING.json [--plot FIG.png]`."""
     s = sub.add_parser("singularities", help="map the singular configurations and the no-assembly region "
                        "over the whole joint range (the paper's Figure 6)")
@@ -81,7 +84,7 @@ def cmd_certify(args: argparse.Namespace) -> int:
     return EXIT_OK if report["certified"] else EXIT_FAILED
 
 
-def add_certify(sub: Any) -> None:
+def add_certify(sub: Subparsers) -> None:
     p = sub.add_parser("certify", help="check Theorem 2.1 (PD + simple gravity) over a region: proved by "
                                        "interval arithmetic where possible, else on samples (not a proof)")
     p.add_argument("experiment", metavar="EXPERIMENT.toml")
@@ -104,7 +107,7 @@ def cmd_figures(args: argparse.Namespace) -> int:
     return EXIT_OK
 
 
-def add_figures(sub: Any) -> None:
+def add_figures(sub: Subparsers) -> None:
     from codegen.figures.paper import DEFAULT_EXPERIMENT, DEFAULT_IDEAL
 
     p = sub.add_parser("figures", help="the paper's Figures 6, 7, 8 and the settling numbers (summary.json)")
@@ -137,7 +140,7 @@ def cmd_report(args: argparse.Namespace) -> int:
     return EXIT_OK
 
 
-def add_report(sub: Any) -> None:
+def add_report(sub: Subparsers) -> None:
     p = sub.add_parser("report", help="one self-contained HTML page: parameters, certification, figures, numbers")
     p.add_argument("experiment", metavar="EXPERIMENT.toml")
     p.add_argument("--output", required=True, metavar="report.html")
@@ -184,7 +187,7 @@ def cmd_identify(args: argparse.Namespace) -> int:
     return EXIT_OK
 
 
-def add_identify(sub: Any) -> None:
+def add_identify(sub: Subparsers) -> None:
     p = sub.add_parser(
         "identify", help="fit the plant's viscous, Coulomb and static friction to step-response logs",
         description="Replay step-response logs (t, q1..qn, u1..un at the control period, starting at rest) "

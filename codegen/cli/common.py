@@ -13,7 +13,8 @@ import sys
 from collections.abc import Callable, Iterator
 from contextlib import contextmanager
 from pathlib import Path
-from typing import Any, NoReturn
+from types import FrameType
+from typing import IO, TYPE_CHECKING, NoReturn
 
 from codegen.files import destinations
 from codegen.spec.errors import BuildError, SpecError, shown
@@ -36,13 +37,13 @@ def warner(command: str) -> Callable[[str], None] | None:
     return (lambda m: say(f"{command}: warning: {m}")) if command else None
 
 
-def atomic_write(path: Path, write: Callable[[Any], None], what: str = "--output") -> None:
+def atomic_write(path: Path, write: Callable[[IO[str]], object], what: str = "--output") -> None:
     """Write `path` from `write(stream)` (a text stream), by destinations.open_output's rules."""
     with destinations.open_output(path, what) as f:
         write(f)
 
 
-def _interrupt(signum: int, frame: Any) -> None:
+def _interrupt(signum: int, frame: FrameType | None) -> None:
     raise KeyboardInterrupt   # a terminated command cleans up as an interrupted one: no temporary left
 
 
@@ -81,3 +82,11 @@ class Parser(argparse.ArgumentParser):
     def error(self, message: str) -> NoReturn:
         self.print_usage(sys.stderr)
         self.exit(EXIT_BAD_INPUT, f"{self.prog}: error: {shown(message)}\n")
+
+
+if TYPE_CHECKING:
+    from typing import TypeAlias
+
+    # What a command's add_* function registers its subparser on: a Parser's add_subparsers() (argparse's
+    # action class is generic only in typeshed, so the alias exists only for the type checker).
+    Subparsers: TypeAlias = argparse._SubParsersAction[Parser]

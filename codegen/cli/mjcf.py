@@ -3,11 +3,14 @@ from __future__ import annotations
 
 import argparse
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING
 
 from codegen.cli.common import EXIT_OK, atomic_write, say
 from codegen.files import destinations
 from codegen.spec.errors import shown
+
+if TYPE_CHECKING:
+    from codegen.cli.common import Subparsers
 
 
 def cmd_import(args: argparse.Namespace) -> int:
@@ -36,7 +39,7 @@ def cmd_export(args: argparse.Namespace) -> int:
     return EXIT_OK
 
 
-def add_import(sub: Any) -> None:
+def add_import(sub: Subparsers) -> None:
     i = sub.add_parser("import", help="write a mechanism file from a MuJoCo MJCF model (hinges, slides, connects)")
     i.add_argument("model", metavar="MODEL.xml")
     i.add_argument("--output", required=True, metavar="MECH.toml")
@@ -44,7 +47,7 @@ def add_import(sub: Any) -> None:
     i.set_defaults(func=cmd_import)
 
 
-def add_export(sub: Any) -> None:
+def add_export(sub: Subparsers) -> None:
     """Register `ccgen export MECH --output MODEL.xml`."""
     s = sub.add_parser("export", help="write a mechanism as a MuJoCo MJCF model (bodies, hinge/slide joints, "
                        "connect equalities, motors, a reference keyframe)")

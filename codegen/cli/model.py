@@ -7,7 +7,7 @@ import difflib
 import sys
 import time
 from pathlib import Path
-from typing import Any
+from typing import IO, TYPE_CHECKING
 
 import numpy as np
 
@@ -17,6 +17,9 @@ from codegen.files.table import header as csv_header
 from codegen.files.table import read_columns
 from codegen.spec import mechanism as mechanism_mod
 from codegen.spec.errors import SpecError, shown
+
+if TYPE_CHECKING:
+    from codegen.cli.common import Subparsers
 
 
 def _fmt(x: float) -> str:
@@ -140,7 +143,7 @@ def cmd_eval(args: argparse.Namespace) -> int:
         poses[status != 0] = 0.0
         header += list(mech.output_columns)
 
-    def write(f: Any) -> None:
+    def write(f: IO[str]) -> None:
         w = csv.writer(f, lineterminator="\n")
         w.writerow(header)
         for k in range(data.shape[0]):
@@ -162,7 +165,7 @@ def cmd_eval(args: argparse.Namespace) -> int:
 
 # ---- the parsers ---------------------------------------------------------------
 
-def add_generate(sub: Any) -> None:
+def add_generate(sub: Subparsers) -> None:
     g = sub.add_parser("generate", help="derive and emit the C for mechanisms into generated/")
     g.add_argument("--mechanism", action="append", metavar="NAME|FILE.toml",
                    help="a built-in name or a mechanism file (repeatable; default: every built-in)")
@@ -176,7 +179,7 @@ def add_generate(sub: Any) -> None:
     g.set_defaults(func=cmd_generate)
 
 
-def add_build(sub: Any) -> None:
+def add_build(sub: Subparsers) -> None:
     b = sub.add_parser("build", help="compile generated C into build/lib<mechanism>.so")
     b.add_argument("--mechanism", action="append", metavar="NAME", help="default: everything generated")
     b.add_argument("--generated", help="the generated tree (default: ./generated if present, else the built-ins')")
@@ -185,7 +188,7 @@ def add_build(sub: Any) -> None:
     b.set_defaults(func=cmd_build)
 
 
-def add_eval(sub: Any) -> None:
+def add_eval(sub: Subparsers) -> None:
     e = sub.add_parser("eval", help="evaluate sigma, D, C qdot and g at points, with the compiled C")
     e.add_argument("mechanism", metavar="MECHANISM")
     e.add_argument("--input", required=True, metavar="IN.csv",

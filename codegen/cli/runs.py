@@ -6,7 +6,8 @@ import io
 import math
 import sys
 from pathlib import Path
-from typing import Any
+from collections.abc import Iterator
+from typing import TYPE_CHECKING
 
 import numpy as np
 
@@ -17,6 +18,12 @@ from codegen.files.table import header as csv_header
 from codegen.spec import experiment as experiment_mod
 from codegen.spec import mechanism as mechanism_mod
 from codegen.spec.errors import SpecError, shown
+
+if TYPE_CHECKING:
+    from codegen.cli.common import Subparsers
+    from codegen.runtime.ctypes_binding import Library
+    from codegen.runtime.trajectory import PlotView
+    from codegen.spec.mechanism import Mechanism
 
 
 # ---- simulate / plot ---------------------------------------------------------
@@ -39,7 +46,7 @@ def cmd_simulate(args: argparse.Namespace) -> int:
     view = trajectory.PlotView(exp.n_samples) if args.plot else None
     nonzero = 0
 
-    def blocks() -> Any:
+    def blocks() -> Iterator[str]:
         nonlocal nonzero
         for log, status in chunks(run):
             nonzero += int(np.count_nonzero(status))
@@ -65,7 +72,7 @@ def cmd_simulate(args: argparse.Namespace) -> int:
     return EXIT_OK
 
 
-def _read_traj(path: Path) -> tuple[Any, int]:
+def _read_traj(path: Path) -> tuple[PlotView, int]:
     """A trajectory CSV (t, q1..qn, qd1..qdn, u1..un, ...): its PlotView (columns and states) and n."""
     from codegen.runtime.trajectory import PlotView, header
 
@@ -85,8 +92,8 @@ def _read_traj(path: Path) -> tuple[Any, int]:
     return view, n
 
 
-def _plot(runs: dict[str, dict[str, np.ndarray]], out: Path, goal: Any = None, what: str = "--output",
-          mech: Any = None, lib: Any = None, states: dict[str, np.ndarray] | None = None) -> None:
+def _plot(runs: dict[str, dict[str, np.ndarray]], out: Path, goal: tuple[float, ...] | None = None,
+          what: str = "--output", mech: Mechanism | None = None, lib: Library | None = None, states: dict[str, np.ndarray] | None = None) -> None:
     """Figure 8 of `runs` drawn in memory, then written to `out` by destinations.write_file (format from its name).
 
     With the mechanism: prismatic coordinates in m, and when its file has `outputs`, their path along each
@@ -100,6 +107,7 @@ def _plot(runs: dict[str, dict[str, np.ndarray]], out: Path, goal: Any = None, w
                                                  for i, g in enumerate(goal))
     paths, marks = None, None
     if mech is not None and mech.outputs and states:
+        assert lib is not None, "a mechanism with outputs is drawn with its library"
         paths = {label: output_paths(mech, lib, q) for label, q in states.items()}
         if goal is not None:
             marks = {f"goal ({name})": xyz[0] for name, xyz in output_paths(mech, lib, np.array([goal])).items()}
@@ -161,7 +169,7 @@ def cmd_rt_loop(args: argparse.Namespace) -> int:
 
 # ---- animate -------------------------------------------------------------------
 
-def _goal(args: argparse.Namespace, mech: Any) -> tuple[float, ...] | None:
+def _goal(args: argparse.Namespace, mech: Mechanism) -> tuple[float, ...] | None:
     """The goal pose from --experiment, --goal (SI) or --goal-deg; None without any."""
     given = [o for o, v in (("--experiment", args.experiment), ("--goal", args.goal), ("--goal-deg", args.goal_deg))
              if v is not None]
@@ -225,7 +233,7 @@ def cmd_animate(args: argparse.Namespace) -> int:
 
 # ---- the parsers ---------------------------------------------------------------
 
-def add_simulate(sub: Any) -> None:
+def add_simulate(sub: Subparsers) -> None:
     s = sub.add_parser("simulate", help="run an experiment: controller and plant in closed loop")
     s.add_argument("--experiment", required=True, metavar="FILE.toml")
     s.add_argument("--output", required=True, metavar="OUT.csv", help="columns t,q1..qn,qd1..qdn,u1..un,status")
@@ -234,7 +242,7 @@ def add_simulate(sub: Any) -> None:
     s.set_defaults(func=cmd_simulate)
 
 
-def add_plot(sub: Any) -> None:
+def add_plot(sub: Subparsers) -> None:
     p = sub.add_parser("plot", help="draw the six panels of the paper's Figure 8 from a trajectory CSV")
     p.add_argument("trajectory", metavar="TRAJ.csv")
     p.add_argument("--overlay", action="append", default=[], metavar="TRAJ2.csv", help="another run to overlay")
@@ -244,7 +252,7 @@ def add_plot(sub: Any) -> None:
     p.set_defaults(func=cmd_plot)
 
 
-def add_rt_loop(sub: Any) -> None:
+def add_rt_loop(sub: Subparsers) -> None:
     r = sub.add_parser("rt-loop", help="run the controller against the plant in real time (a POSIX program)",
                        description="Build build/<m>_rt_loop from the experiment's mechanism and run it: the "
                                    "controller against the plant simulator, paced by clock_nanosleep, with "
@@ -259,7 +267,7 @@ def add_rt_loop(sub: Any) -> None:
     r.set_defaults(func=cmd_rt_loop)
 
 
-def add_animate(sub: Any) -> None:
+def add_animate(sub: Subparsers) -> None:
     from codegen.figures.animate import FPS
 
     p = sub.add_parser("animate", help="the mechanism moving along a trajectory CSV, as a GIF or an MP4",

@@ -12,11 +12,15 @@ from __future__ import annotations
 
 import argparse
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING
 
 from codegen.cli.common import EXIT_FAILED, EXIT_OK, say, sigterm_as_interrupt
 from codegen.files import destinations
 from codegen.spec.errors import BuildError, SpecError, shown
+
+if TYPE_CHECKING:
+    from codegen.cli.common import Subparsers
+    from codegen.sweep.plot import Results
 
 
 def cmd_sweep(args: argparse.Namespace) -> int:
@@ -47,7 +51,7 @@ def cmd_sweep(args: argparse.Namespace) -> int:
     return EXIT_OK
 
 
-def sweep_axes(res: Any, x: str | None, y: str | None) -> tuple[str, str | None]:
+def sweep_axes(res: Results, x: str | None, y: str | None) -> tuple[str, str | None]:
     """The map's axes: --x and --y as given, or the results' first two swept numeric keys (--y only when
     --x is not given)."""
     from codegen.sweep import plot as sweep_plot
@@ -72,7 +76,7 @@ def cmd_sweep_plot(args: argparse.Namespace) -> int:
     return EXIT_OK
 
 
-def add_sweep(sub: Any) -> None:
+def add_sweep(sub: Subparsers) -> None:
     p = sub.add_parser("sweep", help="run a sweep over gains and uncertainty (a sweep file) on Dask: one row of "
                                      "metrics per run, as Parquet or CSV")
     p.add_argument("sweep", metavar="SWEEP.toml")
@@ -96,7 +100,7 @@ def add_sweep(sub: Any) -> None:
     p.set_defaults(func=cmd_sweep)
 
 
-def add_sweep_plot(sub: Any) -> None:
+def add_sweep_plot(sub: Subparsers) -> None:
     sp_ = sub.add_parser("sweep-plot", help="heat maps of a sweep's results: median metric and fraction settled",
                          description="Aggregate a `ccgen sweep` results file (Parquet, or CSV by its name) per "
                                      "(x, y) cell over every draw and other swept key: the median of the metric "
