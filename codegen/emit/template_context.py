@@ -10,7 +10,7 @@ from __future__ import annotations
 import math
 from collections.abc import Callable, Iterable
 from dataclasses import dataclass, fields
-from typing import Any
+from typing import TYPE_CHECKING, Union
 
 from codegen.version import __version__
 from codegen.emit import layouts
@@ -26,6 +26,9 @@ from codegen.spec.mechanism import Mechanism, Options, build_digest
 from codegen.derive.scale import length_scale
 from codegen.derive.sigma_planar import Sigma
 
+if TYPE_CHECKING:
+    from _typeshed import DataclassInstance
+
 REALS = ("double", "float")
 # the libm functions CasADi's C calls: a float build maps each to its float version
 FLOAT_MATH = ("sin", "cos", "tan", "asin", "acos", "atan", "atan2", "sinh", "cosh", "tanh", "exp", "log",
@@ -37,24 +40,25 @@ class View:
     missing (an attribute error, which the environment's StrictUndefined turns into a render error)."""
 
     __slots__ = ("_fields",)
+    _fields: dict[str, object]
 
-    def __init__(self, values: dict[str, Any]) -> None:
+    def __init__(self, values: dict[str, object]) -> None:
         object.__setattr__(self, "_fields", dict(values))
 
-    def __getattr__(self, name: str) -> Any:
+    def __getattr__(self, name: str) -> object:
         try:
             return self._fields[name]
         except KeyError:
             raise AttributeError(name) from None
 
-    def __setattr__(self, name: str, value: Any) -> None:
+    def __setattr__(self, name: str, value: object) -> None:
         raise AttributeError("a view is read-only")
-    def given(self) -> dict[str, Any]:
+    def given(self) -> dict[str, object]:
         """The fields given, by name."""
         return dict(self._fields)
 
 
-def view(obj: Any, *names: str) -> View:
+def view(obj: DataclassInstance, *names: str) -> View:
     """The fields `names` of dataclass `obj`; a name that is not one of its fields is an error."""
     known = {f.name for f in fields(obj)}
     unknown = [n for n in names if n not in known]
@@ -63,7 +67,7 @@ def view(obj: Any, *names: str) -> View:
     return View({n: getattr(obj, n) for n in names})
 
 
-def views(items: Iterable[Any], *names: str) -> list[View]:
+def views(items: Iterable[DataclassInstance], *names: str) -> list[View]:
     """The same of every item."""
     return [view(it, *names) for it in items]
 
@@ -242,7 +246,7 @@ class Contexts:
     name: str
     path: str           # "closed" or "newton": the path of sigma, which render() picks the templates of
     preamble: str
-    templates: dict[str, dict[str, Any]]
+    templates: dict[str, dict[str, object]]   # what Jinja is given: it only passes the values on
 
 
 def _literal(x: float) -> str:
@@ -405,10 +409,15 @@ def _rt_loop(name: str, coordinates: Coordinates, statuses: list[Status],
         line_max=rt.LINE_MAX, max_lines=rt.MAX_LINES, max_tokens=rt.MAX_TOKENS, stack_prefault=rt.STACK_PREFAULT)
 
 
-def _give(x: Facts, spec: dict[str, Any]) -> dict[str, Any]:
+# What a template is given of one of Facts' fields (see _give): the value whole (None), a view of some of
+# its fields (their names), or a function of the facts.
+Given = Union[None, tuple[str, ...], Callable[["Facts"], object]]
+
+
+def _give(x: Facts, spec: dict[str, Given]) -> dict[str, object]:
     """A template's context from `spec`, {key: what of x's field `key` it is given}: None for the value
     whole, a tuple of field names for a view of them (of each item, for a list), or a function of x."""
-    def one(key: str, what: Any) -> Any:
+    def one(key: str, what: Given) -> object:
         if callable(what):
             return what(x)
         value = getattr(x, key)
@@ -422,7 +431,7 @@ _C = {"name": None, "NAME": None, "real": None, "preamble": None}   # what every
 _ENUMS = ("laws", "velocity_modes", "safe_actions")
 
 
-def header(x: Facts, path: str) -> dict[str, Any]:
+def header(x: Facts, path: str) -> dict[str, object]:
     """model.h.j2: the interface."""
     return _give(x, {
         **_C, "description": None, "assembly": None, "digest": None, "sigma_doc": None, "controller_size": None,
@@ -435,7 +444,7 @@ def header(x: Facts, path: str) -> dict[str, Any]:
         "structs": lambda x: View({s.key: s.c_lines for s in x.structs})})
 
 
-def model(x: Facts, path: str) -> dict[str, Any]:
+def model(x: Facts, path: str) -> dict[str, object]:
     """model_closed.c.j2 / model_newton.c.j2: the reduced model, on the path of sigma."""
     closed = path == "closed"
     return _give(x, {
@@ -451,18 +460,18 @@ def model(x: Facts, path: str) -> dict[str, Any]:
         **({} if closed else {"continuation": None})})
 
 
-def controller(x: Facts, path: str) -> dict[str, Any]:
+def controller(x: Facts, path: str) -> dict[str, object]:
     """controller_closed.c.j2 / controller_newton.c.j2 (the Newton path keeps a warm start of q')."""
     return _give(x, {**_C, "f": None, "literals": ("two_pi",), **{key: ("name",) for key in _ENUMS},
                      "sizes": ("n", *(("n_full",) if path == "newton" else ()))})
 
 
-def plant(x: Facts, path: str) -> dict[str, Any]:
+def plant(x: Facts, path: str) -> dict[str, object]:
     """plant_closed.c.j2 / plant_newton.c.j2: the plant simulator and the closed-loop run."""
     return _give(x, {**_C, "f": None, "literals": ("divides_rtol",), "sizes": ("n", "n_full", "n_state")})
 
 
-def binding(x: Facts, path: str) -> dict[str, Any]:
+def binding(x: Facts, path: str) -> dict[str, object]:
     """binding.py.j2: the library's layout for the generic Python binding."""
     return _give(x, {
         "name": None, "real": None, "preamble": None, "digest": None, "binding_api": None, "np_real": None,
@@ -474,13 +483,13 @@ def binding(x: Facts, path: str) -> dict[str, Any]:
         "batches": ("fn", "in_names", "in_sizes", "out_sizes"), "structs": ("key", "cls", "base", "doc", "py_fields")})
 
 
-def rt_loop_program(x: Facts, path: str) -> dict[str, Any]:
+def rt_loop_program(x: Facts, path: str) -> dict[str, object]:
     """rt_loop.c.j2: the rt-loop program."""
     return _give(x, {**_C, "rt": None, "statuses": ("name", "suffix", "text"), "coordinates": ("indep_prismatic",)})
 
 
 # render.TEMPLATE_FILES' templates -> the context function of each ({sigma}: one for both paths)
-CONTEXTS: dict[str, Callable[[Facts, str], dict[str, Any]]] = {
+CONTEXTS: dict[str, Callable[[Facts, str], dict[str, object]]] = {
     "model.h.j2": header, "model_{sigma}.c.j2": model, "controller_{sigma}.c.j2": controller,
     "plant_{sigma}.c.j2": plant, "binding.py.j2": binding, "rt_loop.c.j2": rt_loop_program}
 
