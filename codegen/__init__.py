@@ -10,15 +10,21 @@ The Python API (codegen/api.py), imported lazily so that `import codegen` stays 
 """
 from __future__ import annotations
 
-from typing import Any
+from typing import TYPE_CHECKING
 
 from codegen.version import __version__
 __all__ = ["Experiment", "Mechanism", "Model", "Options", "Run", "SpecError", "BuildError", "build",
            "certify", "export_mjcf", "identify_friction", "load_experiment", "load_mechanism", "run_sweep",
            "simulate", "singularities"]
 
+if TYPE_CHECKING:     # what __getattr__ gives, for the type checker (at run time: on first use)
+    from codegen.api import (Experiment, Mechanism, Model, Options, Run, build, certify, export_mjcf,
+                             identify_friction, load_experiment, load_mechanism, run_sweep, simulate,
+                             singularities)
+    from codegen.spec.errors import BuildError, SpecError
 
-def __getattr__(name: str) -> Any:
+
+def __getattr__(name: str) -> object:
     """The API's names, imported on first use (numpy and the spec modules; never SymPy or CasADi)."""
     if name in ("SpecError", "BuildError"):
         from codegen.spec import errors

@@ -22,9 +22,9 @@ generated code is missing or stale and has to be derived again.
 """
 from __future__ import annotations
 
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING
 
 import numpy as np
 from numpy.typing import ArrayLike
@@ -38,6 +38,13 @@ from codegen.spec import mechanism as mechanism_mod
 from codegen.spec.errors import SpecError
 from codegen.spec.experiment import Experiment
 from codegen.spec.mechanism import AssemblyMode, Mechanism, Options, Real
+
+if TYPE_CHECKING:     # the analyses' types: their modules are imported on first use
+    from codegen.files.destinations import JsonObject
+    from codegen.friction.fit import Fit
+    from codegen.friction.logs import Log
+    from codegen.spec.sweep import Sweep
+    from codegen.sweep.engine import Summary
 
 __all__ = ["Experiment", "Mechanism", "Model", "Options", "Run", "build", "certify", "export_mjcf",
            "identify_friction", "load_experiment", "load_mechanism", "run_sweep", "simulate", "singularities"]
@@ -88,7 +95,8 @@ class Model:
         # where it was built: <workdir>/build (and <workdir>/generated for a user's mechanism)
         self.workdir: Path = Path(workdir if workdir is not None else Path.cwd()).resolve()
 
-    def __reduce__(self) -> tuple[Any, tuple[Any, ...]]:
+    def __reduce__(self) -> tuple[Callable[[Mechanism, Options, str], Model],
+                                  tuple[Mechanism, Options, str]]:
         """Pickle as (mechanism, options, workdir); unpickling rebuilds or reloads the library (see the class)."""
         return (_rebuilt, (self.mechanism, self.options, str(self.workdir)))
 
@@ -158,7 +166,7 @@ def _rebuilt(mech: Mechanism, options: Options, workdir: str) -> Model:
 
 
 def simulate(exp: Experiment, model: Model | None = None, *, workdir: Path | str = Path("."),
-             plant: dict[str, Any] | None = None) -> Run:
+             plant: Mapping[str, object] | None = None) -> Run:
     """The experiment's closed-loop run (controller against plant, in C), held in memory.
 
     `model` defaults to the experiment's mechanism built with default options.
@@ -177,7 +185,7 @@ def simulate(exp: Experiment, model: Model | None = None, *, workdir: Path | str
 # SymPy and CasADi; the rest of the API does not).
 
 def certify(exp: Experiment, region: Sequence[float] | None = None, *, trials: int = 20, seed: int = 1,
-            progress: Callable[[str], None] | None = None) -> dict[str, Any]:
+            progress: Callable[[str], None] | None = None) -> JsonObject:
     """The paper's Theorem 2.1 checked for `exp` over `region`: the report `ccgen certify --json` prints.
 
     region is (q1min, q1max, q2min, q2max, ...) in degrees (m for a prismatic
@@ -196,7 +204,7 @@ def certify(exp: Experiment, region: Sequence[float] | None = None, *, trials: i
     return certification.certify(exp, region_deg, trials=trials, seed=seed, progress=progress)
 
 
-def singularities(mech: Mechanism, *, plot: Path | str | None = None) -> dict[str, Any]:
+def singularities(mech: Mechanism, *, plot: Path | str | None = None) -> JsonObject:
     """The singularity map of a 2-DOF planar mechanism whose loop is a revolute dyad (the paper's Figure 6):
     the object `ccgen singularities --output` writes.
 
@@ -223,9 +231,10 @@ def singularities(mech: Mechanism, *, plot: Path | str | None = None) -> dict[st
     return result
 
 
-def run_sweep(sweep: Any, output: Path | str, *, workers: int | None = None, scheduler: str | None = None,
-              chunk_size: int | None = None, keep_trajectories: Path | str | None = None, certify: bool = False,
-              progress: Callable[[str], None] | None = None) -> Any:
+def run_sweep(sweep: Sweep | Path | str, output: Path | str, *, workers: int | None = None,
+              scheduler: str | None = None, chunk_size: int | None = None,
+              keep_trajectories: Path | str | None = None, certify: bool = False,
+              progress: Callable[[str], None] | None = None) -> Summary:
     """Run a sweep (a sweep file's path, or a loaded codegen.spec.sweep.Sweep) into `output`, as `ccgen sweep`.
 
     The rows, one per run, go to `output` (Parquet; CSV for a .csv name); a
@@ -237,13 +246,15 @@ def run_sweep(sweep: Any, output: Path | str, *, workers: int | None = None, sch
     (n_runs, resumed, seconds, settled, flagged, engine, rate). Every bad input is
     a SpecError before any run.
     """
+    from codegen.spec.sweep import Sweep
     from codegen.sweep import engine
 
-    path = getattr(sweep, "path", sweep)
-    if path is None:
-        raise SpecError(f"{sweep.source}: a sweep without its file's path cannot be run (load it from a file)")
+    if isinstance(sweep, Sweep):
+        if sweep.path is None:
+            raise SpecError(f"{sweep.source}: a sweep without its file's path cannot be run (load it from a file)")
+        sweep = sweep.path
     extras = (lambda s, lib: [engine.Certify()]) if certify else None
-    return engine.run_sweep(path, output, workers=workers, scheduler=scheduler, chunk_size=chunk_size,
+    return engine.run_sweep(sweep, output, workers=workers, scheduler=scheduler, chunk_size=chunk_size,
                             keep=keep_trajectories, extras=extras, quiet=True, say=progress or (lambda s: None))
 
 
@@ -263,10 +274,11 @@ def export_mjcf(mech: Mechanism, path: Path | str, *, workdir: Path | str = Path
     return Path(path)
 
 
-def identify_friction(exp: Experiment, logs: Sequence[Any], *, guess: tuple[float, float, float] | None = None,
-                      fit_stribeck: bool = False, fit_start: bool = False, max_nfev: int | None = None,
+def identify_friction(exp: Experiment, logs: Sequence[Log | Path | str], *,
+                      guess: tuple[float, float, float] | None = None, fit_stribeck: bool = False,
+                      fit_start: bool = False, max_nfev: int | None = None,
                       model: Model | None = None, output: Path | str | None = None,
-                      progress: Callable[[str], None] | None = None) -> Any:
+                      progress: Callable[[str], None] | None = None) -> Fit:
     """The plant's joint friction fitted to step-response logs, as `ccgen identify`: the Fit.
 
     logs are CSV paths (columns t, q1..qn, u1..un at the experiment's control

@@ -25,9 +25,8 @@ import io
 import math
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
 from collections.abc import Callable
-from typing import IO, TYPE_CHECKING, Any
+from typing import IO, TYPE_CHECKING
 
 import numpy as np
 
@@ -335,13 +334,13 @@ def figure6(result: JsonObject, grid: dict[str, np.ndarray], out: IO[bytes] | Pa
     plt.close(fig)
 
 
-def figure6_bytes(result: dict[str, Any], grid: dict[str, np.ndarray], fmt: str = "png") -> bytes:
+def figure6_bytes(result: JsonObject, grid: dict[str, np.ndarray], fmt: str = "png") -> bytes:
     """Figure 6 (figure6) drawn in memory, as the bytes of a `fmt` image."""
     buf = io.BytesIO()
     figure6(result, grid, buf, fmt)
     return buf.getvalue()
 
 
-def map_json(result: dict[str, Any]) -> str:
+def map_json(result: JsonObject) -> str:
     """The map as `ccgen singularities --output` writes it: one JSON object (NaN and infinities as null)."""
     return json_text(result, indent=1)

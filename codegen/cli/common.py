@@ -14,7 +14,7 @@ from collections.abc import Callable, Iterator
 from contextlib import contextmanager
 from pathlib import Path
 from types import FrameType
-from typing import IO, TYPE_CHECKING, NoReturn
+from typing import IO, NoReturn, Protocol
 
 from codegen.files import destinations
 from codegen.spec.errors import BuildError, SpecError, shown
@@ -84,9 +84,8 @@ class Parser(argparse.ArgumentParser):
         self.exit(EXIT_BAD_INPUT, f"{self.prog}: error: {shown(message)}\n")
 
 
-if TYPE_CHECKING:
-    from typing import TypeAlias
+class Subparsers(Protocol):
+    """What a command's add_* function registers its subparser on: a Parser's add_subparsers() (argparse's
+    class for it is private), as far as the commands use it."""
 
-    # What a command's add_* function registers its subparser on: a Parser's add_subparsers() (argparse's
-    # action class is generic only in typeshed, so the alias exists only for the type checker).
-    Subparsers: TypeAlias = argparse._SubParsersAction[Parser]
+    def add_parser(self, name: str, *, help: str | None = ..., description: str | None = ...) -> Parser: ...

@@ -93,7 +93,8 @@ def _read_traj(path: Path) -> tuple[PlotView, int]:
 
 
 def _plot(runs: dict[str, dict[str, np.ndarray]], out: Path, goal: tuple[float, ...] | None = None,
-          what: str = "--output", mech: Mechanism | None = None, lib: Library | None = None, states: dict[str, np.ndarray] | None = None) -> None:
+          what: str = "--output", mech: Mechanism | None = None, lib: Library | None = None,
+          states: dict[str, np.ndarray] | None = None) -> None:
     """Figure 8 of `runs` drawn in memory, then written to `out` by destinations.write_file (format from its name).
 
     With the mechanism: prismatic coordinates in m, and when its file has `outputs`, their path along each

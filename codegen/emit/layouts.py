@@ -7,7 +7,7 @@ controller keeps a warm start of sigma (an iterative sigma needs one).
 """
 from __future__ import annotations
 
-from typing import Any
+from typing import TypedDict
 
 # kind: "real", "int", "long", "uchar", or one of the structs below (by its key); count: None, "n" or "n_full".
 # A bare string is a comment line of its own. "{name}" in a comment is the mechanism's name.
@@ -150,15 +150,22 @@ def _member(field: Field, name: str, real: str, sizes: dict[str, int]) -> dict[s
     return {"c": decl, "py": f'("{fname}", {py_type})'}
 
 
+class StructLayout(TypedDict):
+    """One struct's layout, as structs() gives it."""
+    c_lines: list[str]          # the header's lines
+    py_fields: list[str]        # the binding's ctypes entries
+    counts: dict[str, int]      # members of each C type it holds directly
+
+
 def structs(name: str, real: str, n: int, n_full: int, warm_start: bool,
-            inertial: dict[str, int]) -> dict[str, dict[str, Any]]:
+            inertial: dict[str, int]) -> dict[str, StructLayout]:
     """Every struct of the interface: {key: {"c_lines": header lines, "py_fields": ctypes entries, "counts": ...}}.
 
     "counts" is how many members of each C type the struct holds directly, for the
     header's size statement (a count, true on every ABI, where bytes would not be).
     """
     sizes = {"n": n, "n_full": n_full, **inertial}
-    out: dict[str, dict[str, Any]] = {}
+    out: dict[str, StructLayout] = {}
     for key, fields in (("controller_config", CONTROLLER_CONFIG), ("controller", controller(warm_start)),
                         ("plant_params", PLANT_PARAMS), ("plant_config", PLANT_CONFIG), ("plant", PLANT), ("simulation", SIMULATION)):
         c_lines, py_fields, counts = [], [], {"real": 0, "int": 0, "long": 0, "uchar": 0}

@@ -409,9 +409,8 @@ def _rt_loop(name: str, coordinates: Coordinates, statuses: list[Status],
         line_max=rt.LINE_MAX, max_lines=rt.MAX_LINES, max_tokens=rt.MAX_TOKENS, stack_prefault=rt.STACK_PREFAULT)
 
 
-# What a template is given of one of Facts' fields (see _give): the value whole (None), a view of some of
-# its fields (their names), or a function of the facts.
-Given = Union[None, tuple[str, ...], Callable[["Facts"], object]]
+# What a template is given of a field of Facts (see _give): it whole, a view of some fields, or a function
+Given = Union[None, tuple[str, ...], Callable[[Facts], object]]
 
 
 def _give(x: Facts, spec: dict[str, Given]) -> dict[str, object]:

@@ -13,12 +13,15 @@ from __future__ import annotations
 import math
 from collections.abc import Callable, Sequence
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING
 
 from codegen.friction.fit import Fit, fit
 from codegen.friction.logs import Log, read_log
 from codegen.friction.report import friction_toml, plot_fit, summary
 from codegen.spec.experiment import Experiment
+
+if TYPE_CHECKING:
+    from codegen.runtime.ctypes_binding import Library
 
 __all__ = ["Fit", "Log", "fit", "friction_toml", "identify", "notes", "plot_fit", "read_log", "read_logs",
            "summary"]
@@ -33,8 +36,8 @@ def read_logs(exp: Experiment, paths: Sequence[str | Path],
 
 
 def identify(exp: Experiment, logs: Sequence[Log], guess: tuple[float, float, float] | None = None, *,
-             fit_stribeck: bool = False, fit_start: bool = False, max_nfev: int | None = None, lib: Any = None,
-             progress: Callable[[str], None] | None = None) -> Fit:
+             fit_stribeck: bool = False, fit_start: bool = False, max_nfev: int | None = None,
+             lib: Library | None = None, progress: Callable[[str], None] | None = None) -> Fit:
     """The friction fitted to `logs` through the experiment's compiled plant (`lib`, default: built by
     codegen.pipeline.library_for, `progress` told of each slow step); see fit.fit for the options."""
     if lib is None:
