@@ -18,7 +18,7 @@ from codegen.spec.errors import SpecError
 from helpers import ROOT
 
 PACKAGE = ROOT / "codegen"
-MAX_ANY = 40      # issue 22: each one where a third-party type is untyped (ctypes, TOML, JSON, lambdify...)
+MAX_ANY = 10      # issue 22 allows 40; 5 are left (ctypes x2, TOML, JSON, lambdify), and the margin stops a creep
 
 
 def any_uses(tree: ast.AST) -> list[int]:
