@@ -230,6 +230,7 @@ def test_parameters_are_symbols(tmp_path: Path) -> None:
     assert free <= set(kin.q) | set(kin.params)
 
 
+@pytest.mark.slow      # expands the Stewart platform's full symbolic kinematics (~10 s): make test, not the quick tier
 def test_expand_matches_intermediate_evaluation() -> None:
     """expand() (everything in q' and parameters) gives the values the intermediate symbols give: the
     platform's pose and φ of Stewart at a few points, and is free of intermediate symbols."""

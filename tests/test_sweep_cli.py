@@ -100,6 +100,7 @@ def test_bad_options_exit_2(sweep_file, tmp_path, args, says):
     assert len(r.stderr.strip().splitlines()) == 1, r.stderr
 
 
+@pytest.mark.slow      # starts a Dask cluster (several processes): make test, not the quick tier
 def test_certify_adds_beta_and_certified_once_per_plant(tmp_path):
     """A gain-only sweep has one plant: one β (the nominal RPDR's, 5.70 N m/rad on box D), and
     certified exactly where kp exceeds it (sweep_certify's own tests check β against `ccgen certify`)."""
@@ -214,6 +215,7 @@ def test_a_goal_outside_the_workspace_is_refused_before_any_run(tmp_path):
     assert len(r.stderr.strip().splitlines()) == 1 and not (tmp_path / "o.parquet.chunks").exists()
 
 
+@pytest.mark.slow      # starts a Dask cluster (several processes): make test, not the quick tier
 def test_quiet_prints_nothing_even_when_the_model_is_generated(tmp_path):
     """Issue 21 item 9: `--quiet` printed generation's progress lines; docs/sweeps.md says nothing but errors."""
     for name in ("mylink.toml", "mylink_pd.toml"):      # a user's mechanism: generated into tmp_path/generated

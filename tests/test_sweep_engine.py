@@ -112,6 +112,7 @@ def test_some_runs_settle_and_some_do_not(cluster_run):
     assert all((r["settle_time_s"] is None) == (not r["settled"]) for r in rows)
 
 
+@pytest.mark.slow      # starts a Dask cluster (several processes): make test, not the quick tier
 def test_identical_across_workers_and_chunking(cluster_run, tmp_path):
     d, _ = cluster_run
     ref = (d / "cluster.parquet").read_bytes()
@@ -124,6 +125,7 @@ def test_identical_across_workers_and_chunking(cluster_run, tmp_path):
     assert (tmp_path / "two7.parquet").read_bytes() == ref
 
 
+@pytest.mark.slow      # starts a Dask cluster (several processes): make test, not the quick tier
 def test_plant_parameters_identical_across_engines(tmp_path):
     """Drawn link masses and payload (run-time plant parameters) give the same bytes in process and on 2 workers,
     and change the runs (the plant differs from the controller's model)."""
@@ -185,6 +187,7 @@ def dask_cluster(tmp_path):
         log.close()
 
 
+@pytest.mark.slow      # starts a Dask cluster (several processes): make test, not the quick tier
 def test_existing_cluster_through_scheduler(cluster_run, dask_cluster, tmp_path):
     d, _ = cluster_run
     write_sweep(tmp_path)

@@ -167,7 +167,10 @@ def recorded(value: Any, path: str, log: set[str]) -> Any:
 def _cases():
     for name, options in VARIANTS:
         for tpl in TEMPLATES:
-            yield pytest.param(name, options, tpl, id=f"{name}-{options.real}-{options.assembly}-{tpl}")
+            # the quick tier checks every built-in's default build; float and mirror builds (a generation each)
+            # are left to make test
+            marks = () if options == Options() else (pytest.mark.slow,)
+            yield pytest.param(name, options, tpl, id=f"{name}-{options.real}-{options.assembly}-{tpl}", marks=marks)
 
 
 # ---- the tests --------------------------------------------------------------------------------------------
