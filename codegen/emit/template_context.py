@@ -15,7 +15,6 @@ from typing import TYPE_CHECKING, Union
 from codegen.version import __version__
 from codegen.emit import layouts
 from codegen.emit.kernel_registry import Registry
-from codegen.spec.errors import SpecError
 from codegen.spec import plant_params, rt_loop as rt
 from codegen.spec.contract import (BATCHES, BINDING_API, COLD_BUDGET_STEPS, CONTINUATION_STEP_MAX,
                                    CONTINUATION_THETA_FIRST, CONTINUATION_THETA_NEXT, CORRECTOR_ITERATIONS,
@@ -29,7 +28,6 @@ from codegen.derive.sigma_planar import Sigma
 if TYPE_CHECKING:
     from _typeshed import DataclassInstance
 
-REALS = ("double", "float")
 # the libm functions CasADi's C calls: a float build maps each to its float version
 FLOAT_MATH = ("sin", "cos", "tan", "asin", "acos", "atan", "atan2", "sinh", "cosh", "tanh", "exp", "log",
               "sqrt", "pow", "fabs", "floor", "ceil", "fmin", "fmax", "fmod")
@@ -270,8 +268,6 @@ def _c_string(text: str) -> str:
 
 def facts(mech: Mechanism, registry: Registry, sigma: Sigma, options: Options) -> Facts:
     """What the templates substitute for (mech, options), computed once; they compute nothing themselves."""
-    if options.real not in REALS:
-        raise SpecError(f"--real: expected one of {', '.join(REALS)}, got {options.real!r}")
     is_float = options.real == "float"
     suffix = "f" if is_float else ""
 
