@@ -2,6 +2,7 @@
 from __future__ import annotations
 
 import json
+import math
 import re
 import subprocess
 import sys
@@ -280,3 +281,15 @@ def test_identify_friction_writes_the_clis_toml(capsys, tmp_path):
     assert timeless(tmp_path / "api.toml") == timeless(tmp_path / "cli.toml")
     written = tomllib.loads((tmp_path / "cli.toml").read_text(encoding="utf-8"))["plant"]["friction"]
     assert np.allclose(written["viscous"], fit.viscous, rtol=1e-6, atol=0)
+
+
+@pytest.mark.parametrize("kwargs,names", [(dict(guess=(0.1, -0.05, 0.07)), "--guess"),
+                                          (dict(guess=(0.1, math.nan, 0.07)), "--guess"),
+                                          (dict(max_nfev=0), "--max-nfev")])
+def test_identify_friction_refuses_a_bad_guess_as_the_cli_does(kwargs, names):
+    """The checks of the guess and the evaluation bound are identify()'s, so the API makes them too (they
+    were the command's alone), before any log is replayed or any library built."""
+    import codegen as cg
+    from codegen.spec.errors import SpecError
+    with pytest.raises(SpecError, match=names):
+        cg.identify_friction(cg.load_experiment(PAPER), [], **kwargs)

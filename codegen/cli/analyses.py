@@ -19,20 +19,17 @@ if TYPE_CHECKING:
 # ---- singularities ---------------------------------------------------------------
 
 def cmd_singularities(args: argparse.Namespace) -> int:
+    from codegen import api
     from codegen.certification import singularities
     from codegen.spec import mechanism as mechanism_mod
 
     t0 = time.perf_counter()
     mech = mechanism_mod.load(args.mechanism)
     destinations.check_output([("--output", args.output), ("--plot", args.plot)], mech.inputs)
-    fmt = destinations.image_format(args.plot) if args.plot else "png"
-    result, grid = singularities.analyse(mech)
-    result["runtime_s"] = round(time.perf_counter() - t0, 3)
-    text = singularities.map_json(result)
-    png = singularities.figure6_bytes(result, grid, fmt) if args.plot else None
-    destinations.write_file(Path(args.output), text, "--output")
-    if png is not None:
-        destinations.write_file(Path(args.plot), png, "--plot")
+    if args.plot:
+        destinations.image_format(args.plot, "--plot")
+    result = api.singularities(mech, plot=args.plot)        # the map, and Figure 6 drawn into --plot
+    destinations.write_file(Path(args.output), singularities.map_json(result), "--output")
     c, r = result["counts"], result["residuals"]
     pts = ", ".join(f"({a:.3f}°, {b:.3f}°)" for a, b in result["type2_points"]) or "none"
     say(f"singularities: {mech.name}: {c['type1_curves']} type-1 polylines ({c['type1_vertices']} vertices, "
@@ -166,14 +163,7 @@ def cmd_identify(args: argparse.Namespace) -> int:
                               [*exp.inputs, *(("--data", p) for p in args.data)])
     if plot is not None:
         destinations.image_format(plot, "--plot")
-    guess = None
-    if args.guess is not None:
-        b, fc, fs = args.guess
-        if not all(math.isfinite(v) and v >= 0 for v in args.guess):
-            raise SpecError(f"--guess {b!r} {fc!r} {fs!r}: expected finite values >= 0")
-        guess = (b, fc, fs)
-    if args.max_nfev is not None and args.max_nfev < 1:
-        raise SpecError(f"--max-nfev {args.max_nfev}: expected a positive integer")
+    guess = tuple(args.guess) if args.guess is not None else None
     logs = identify.read_logs(exp, args.data, warner("identify"))
     f = identify.identify(exp, logs, guess, fit_stribeck=args.fit_stribeck, fit_start=args.fit_start,
                           max_nfev=args.max_nfev, progress=say)

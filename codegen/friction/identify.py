@@ -18,6 +18,7 @@ from typing import TYPE_CHECKING
 from codegen.friction.fit import Fit, fit
 from codegen.friction.logs import Log, read_log
 from codegen.friction.report import friction_toml, plot_fit, summary
+from codegen.spec.errors import SpecError
 from codegen.spec.experiment import Experiment
 
 if TYPE_CHECKING:
@@ -39,7 +40,13 @@ def identify(exp: Experiment, logs: Sequence[Log], guess: tuple[float, float, fl
              fit_stribeck: bool = False, fit_start: bool = False, max_nfev: int | None = None,
              lib: Library | None = None, progress: Callable[[str], None] | None = None) -> Fit:
     """The friction fitted to `logs` through the experiment's compiled plant (`lib`, default: built by
-    codegen.pipeline.library_for, `progress` told of each slow step); see fit.fit for the options."""
+    codegen.pipeline.library_for, `progress` told of each slow step); see fit.fit for the options. SpecError for
+    a guess that is not finite and >= 0, or a max_nfev below 1, before anything is built."""
+    if guess is not None and not all(math.isfinite(v) and v >= 0 for v in guess):
+        b, fc, fs = guess
+        raise SpecError(f"--guess {b!r} {fc!r} {fs!r}: expected finite values >= 0")
+    if max_nfev is not None and max_nfev < 1:
+        raise SpecError(f"--max-nfev {max_nfev}: expected a positive integer")
     if lib is None:
         from codegen.pipeline import library_for
         lib = library_for(exp.mech, progress=progress)
