@@ -3,7 +3,8 @@
 Only the frozen dataclasses of codegen.spec.mechanism are used, as data; nothing comes
 from codegen's symbolic derivation. Each link frame is found by walking its chain
 of joints from the base (revolute: rotate by the joint angle about the parent's
-attachment point; prismatic: translate along the axis, no rotation). Velocities
+attachment point, by -angle for a joint with sense -1; prismatic: translate along the
+axis, no rotation). Velocities
 are propagated along the same walk analytically (rigid-body rule v_P = v_O + w x r),
 so velocity Jacobians are exact; second derivatives (the constraint acceleration
 bias, the free velocity terms, g') use the complex step d f / dx = Im f(x + i h) / h,
@@ -59,7 +60,7 @@ def frames(mech, qp) -> dict:
             o, th_p = out[j.parent]
             attach = o + _rot(th_p, mech.link(j.parent).point(j.at))
         if j.kind == "revolute":
-            out[j.link] = (attach, th_p + x)
+            out[j.link] = (attach, th_p + j.sense * x)
         else:
             out[j.link] = (attach + x * _rot(th_p, j.axis), th_p)
     return out
@@ -81,7 +82,7 @@ def frame_rates(mech, qp, qdp) -> dict:
             v_o, w_p = out[j.parent]
             v_att = v_o + w_p * _col(_perp(_rot(th_p, mech.link(j.parent).point(j.at))), np.ndim(w_p))
         if j.kind == "revolute":
-            out[j.link] = (v_att, w_p + xd)
+            out[j.link] = (v_att, w_p + j.sense * xd)
         else:
             u = _col(_rot(th_p, j.axis), np.ndim(xd))
             out[j.link] = (v_att + xd * u + x * w_p * _perp(u), w_p)

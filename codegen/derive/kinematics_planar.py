@@ -123,7 +123,8 @@ def kinematics(mech: PlanarMechanism, link_angles: bool = False) -> Kinematics:
     """Walk every chain from the base: a revolute joint turns its link, a prismatic one slides it.
 
     With `link_angles`, the coordinate of each dependent revolute joint is its link's
-    absolute angle rather than the angle relative to its parent (`joint` maps back).
+    absolute angle (times the joint's sense) rather than the angle relative to its parent
+    (`joint` maps back).
     The reduced model is the same, since the independent coordinates are unchanged;
     the free system is sparser (each inertia coupling is one cosine of an angle
     difference), so its generated code is shorter.
@@ -158,11 +159,14 @@ def kinematics(mech: PlanarMechanism, link_angles: bool = False) -> Kinematics:
             at = kin.point(PointRef(joint.parent, joint.at))
             at_terms = kin.point_terms(PointRef(joint.parent, joint.at))
         if joint.kind == "revolute":
+            # the link turns by sense·q (sense −1: clockwise, a hinge about the opposite axis)
             if link_angles and joint.name in passive:
-                theta = coord[joint.name]
-                joint_expr[joint.name] = theta - parent_theta
+                # the coordinate is sense·(the link's angle), so that the joint's q = it − sense·θ_parent
+                # has coefficient 1 in it (joint_matrix stays unit lower triangular)
+                theta = joint.sense * coord[joint.name]
+                joint_expr[joint.name] = coord[joint.name] - joint.sense * parent_theta
             else:
-                theta = parent_theta + coord[joint.name]
+                theta = parent_theta + joint.sense * coord[joint.name]
             rot = rotation(theta)
             origin, terms = at, at_terms
         else:

@@ -120,7 +120,7 @@ def _loop_dyads(kin, indep: tuple[int, ...], passive: tuple[int, ...]) -> list[D
         for j in (ja, jb):
             pose = kin.poses[j.link]
             if j.kind == "revolute":
-                fixed = pose.origin.free_symbols | (pose.theta - kin.q[names.index(j.name)]).free_symbols
+                fixed = pose.origin.free_symbols | pose.theta.subs(kin.q[names.index(j.name)], 0).free_symbols
             else:
                 fixed = (pose.origin.subs(kin.q[names.index(j.name)], 0)).free_symbols | pose.theta.free_symbols
             if not fixed <= allowed:
@@ -155,8 +155,8 @@ def _closed_form(red: Reduced, dyads: list[Dyad], branches: list[int]) -> _Close
 
     The same intersection also gives every unit vector e(ψ) without inverse
     trigonometry: e(ψ_o) = (A C − branch·B·√m, B C + branch·A·√m)/(A² + B²) with
-    m = A² + B² − C², and e(ψ_r) = (P − E_r)/ℓ_r. A joint angle ψ − δ − θ_parent then
-    has (cos, sin) by the angle-sum rule; these are `trig`, for the C kernels.
+    m = A² + B² − C², and e(ψ_r) = (P − E_r)/ℓ_r. A joint angle sense·(ψ − δ − θ_parent)
+    then has (cos, sin) by the angle-sum rule; these are `trig`, for the C kernels.
     """
     kin = red.free.kin
     mech = kin.mechanism
@@ -173,10 +173,15 @@ def _closed_form(red: Reduced, dyads: list[Dyad], branches: list[int]) -> _Close
         return sym
 
     def joint_unit(i: int, name: str, c_psi: sp.Expr, s_psi: sp.Expr, offset: sp.Expr) -> None:
-        """(cos, sin) of q'_i = ψ − offset, from e(ψ)."""
+        """(cos, sin) of q'_i = sense·(ψ − offset), from e(ψ)."""
         co, so = sp.cos(offset), sp.sin(offset)
+        sin = s_psi * co - c_psi * so
         trig[i] = (define(f"c_{name}", c_psi * co + s_psi * so, trig_defs),
-                   define(f"s_{name}", s_psi * co - c_psi * so, trig_defs))
+                   define(f"s_{name}", -sin if mech.joints[i].sense == -1 else sin, trig_defs))
+
+    def own(i: int, turn: sp.Expr) -> sp.Expr:
+        """q'_i from the turn of its link past the joint's zero (ψ − δ − base): times the joint's sense."""
+        return wrap(-turn if mech.joints[i].sense == -1 else turn)
 
     def polar(ref: PointRef) -> tuple[sp.Float, sp.Float]:
         x, y = mech.link(ref.link).point(ref.point)
@@ -226,7 +231,7 @@ def _closed_form(red: Reduced, dyads: list[Dyad], branches: list[int]) -> _Close
             gamma = sp.acos(sp.Max(-1, sp.Min(1, C / sp.sqrt(r2))))
             psi_o = define(f"psio_{k}", sp.atan2(B, A) + branch * gamma)
             psi_r = define(f"psi_{k}", sp.atan2(dy_ + lo * sp.sin(psi_o), dx + lo * sp.cos(psi_o)))
-            solved[dy.i_other] = wrap(psi_o - do - base_o)
+            solved[dy.i_other] = own(dy.i_other, psi_o - do - base_o)
             # |m| and r2 + floor rather than max(0, m) and max(r2, floor): the same wherever the loop
             # closes (m ≥ 0; the floor is far below r2's last bit), finite everywhere else (where the
             # status refuses the result), and free of the libm call fmax compiles to.
@@ -236,7 +241,7 @@ def _closed_form(red: Reduced, dyads: list[Dyad], branches: list[int]) -> _Close
             s_o = define(f"spo_{k}", (B * C + A * root) / r2f, trig_defs)
             joint_unit(dy.i_other, f"{k}o", c_o, s_o, do + base_o)
             c_r, s_r = (dx + lo * c_o) / lr, (dy_ + lo * s_o) / lr
-        solved[dy.i_rev] = wrap(psi_r - dr - base_r)
+        solved[dy.i_rev] = own(dy.i_rev, psi_r - dr - base_r)
         joint_unit(dy.i_rev, f"{k}r", c_r, s_r, dr + base_r)
     qp = sp.Matrix([solved.get(i, q[i]) for i in range(len(q))])
     units = tuple(trig.get(i, (sp.cos(q[i]), sp.sin(q[i])) if mech.joints[i].kind == "revolute" else None)

@@ -14,9 +14,10 @@ The mapping (docs/mjcf.md):
   joint names are ccgen's coordinate names; armature = motor_inertia;
 - a planar mechanism lies in MuJoCo's x-z plane: the plane's x is MuJoCo's x, its y MuJoCo's z, its
   normal MuJoCo's -y (each root body turned by +90 degrees about x), so gravity (0, -9.81) is
-  MuJoCo's (0, 0, -9.81) and every hinge axis is its body's z. A planar link's inertia I (about the
-  normal) is completed to diag(I, I, I): the in-plane moments never act in planar motion (the angular
-  velocity stays along a principal axis), and I, I, I satisfies the triangle inequality strictly;
+  MuJoCo's (0, 0, -9.81) and every hinge axis is its body's z (-z for `sense = -1`). A planar link's
+  inertia I (about the normal) is completed to diag(I, I, I): the in-plane moments never act in planar
+  motion (the angular velocity stays along a principal axis), and I, I, I satisfies the triangle
+  inequality strictly;
 - MuJoCo refuses a moving body whose mass or any principal moment is below 1e-15 (mjMINVAL), so a
   massless frame gets mass EPS_MASS and a zero principal moment (thin rods, point masses) EPS_INERTIA
   (both 1e-12 in SI units: a change of D of order 1e-12 kg m^2, far under any check here);
@@ -101,7 +102,8 @@ class _Frames:
             j = mech.joint_of(link.name)
             pos = (j.position if j.parent == "base" else mech.link(j.parent).point(j.at))
             pos3 = np.array([pos[0], pos[1], 0.0])
-            axis = np.array([0.0, 0.0, 1.0]) if j.kind == "revolute" else np.array([j.axis[0], j.axis[1], 0.0])
+            axis = (np.array([0.0, 0.0, float(j.sense)]) if j.kind == "revolute"     # sense -1: about -z
+                    else np.array([j.axis[0], j.axis[1], 0.0]))
             joints = [("hinge" if j.kind == "revolute" else "slide", j.name, np.zeros(3), axis, j.motor_inertia)]
             R = np.eye(3)
             points = {n: np.array([*link.point(n), 0.0]) for n in link.point_names}

@@ -104,8 +104,9 @@ def spatial_form(m, d, links: list[Link], actuated, coord, E, points, armature: 
 
 
 def planar_form(m, d, links: list[Link], actuated, coord, E, points, armature: np.ndarray) -> dict:
-    """The planar form in the plane (E[:, 0], E[:, 1]): at q = 0 every link frame has the base's axes, its
-    origin at its joint (a hinge's anchor, a slide body's origin)."""
+    """The planar form in the plane (E[:, 0], E[:, 1]), normal E[:, 2]: at q = 0 every link frame has the base's
+    axes, its origin at its joint (a hinge's anchor, a slide body's origin); a hinge about −E[:, 2] has
+    `sense = -1`, so its coordinate stays MuJoCo's qpos."""
     import mujoco
     carried = members(m, links)
     origin = {}
@@ -132,6 +133,8 @@ def planar_form(m, d, links: list[Link], actuated, coord, E, points, armature: n
             joint["at"] = at
         if int(m.jnt_type[j]) == int(mujoco.mjtJoint.mjJNT_SLIDE):
             joint.update(kind="prismatic", axis=plane(d.xaxis[j]))
+        elif d.xaxis[j] @ E[:, 2] < 0:      # a hinge about −n: its angle turns the link clockwise in the plane
+            joint["sense"] = -1
         joint["actuated"] = j in actuated
         if armature[m.jnt_dofadr[j]]:
             joint["motor_inertia"] = float(armature[m.jnt_dofadr[j]])

@@ -237,7 +237,8 @@ def _check_determined(m, loops, actuated, q, rows: np.ndarray, where: str, hint:
 
 
 def _plane(m, d, moving: list[int], loops, where: str) -> np.ndarray | None:
-    """The hinges' common unit axis n when the model is planar (else None); refuses hinges turning both ways."""
+    """The first hinge's unit axis n when the model is planar (else None). A hinge about −n is planar too: its
+    joint has sense −1 (forms.planar_form reads each hinge's sense from its axis)."""
     import mujoco
     if any(m.body_jntnum[b] > 1 for b in moving):
         return None
@@ -249,13 +250,7 @@ def _plane(m, d, moving: list[int], loops, where: str) -> np.ndarray | None:
         return None
     if any(abs(d.xaxis[j] @ n) > PARALLEL_TOL for j in range(m.njnt) if j not in hinges):
         return None
-    flipped = [j for j in hinges if d.xaxis[j] @ n < 0]
-    if flipped and loops:
-        a, b = (_name(m, mujoco.mjtObj.mjOBJ_JOINT, j) for j in (flipped[0], hinges[0]))
-        raise SpecError(f"{where}: joint {a!r} turns about the opposite axis to joint {b!r}: the mechanism is "
-                        "planar, and ccgen's planar angles all turn one way; reverse the axis (and the sign of "
-                        "its angle)")
-    return None if flipped else n
+    return n
 
 
 def _basis(n: np.ndarray) -> np.ndarray:

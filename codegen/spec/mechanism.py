@@ -53,6 +53,9 @@ def digest(mech: Mechanism) -> str:
         text = "Mechanism" + text.removeprefix("PlanarMechanism")
     if mech.outputs:
         text += f"|outputs={mech.outputs!r}"
+    senses = tuple(getattr(j, "sense", 1) for j in mech.joints)
+    if any(s != 1 for s in senses):             # a joint's sense is not in its repr (mechanism_planar.Joint)
+        text += f"|senses={senses!r}"
     return hashlib.sha256(text.encode()).hexdigest()[:16]
 
 

@@ -49,8 +49,9 @@ class Joint:
 
     parent is "base" (the joint then sits at `position`, m, in the base frame) or a
     link (the joint sits at that link's point `at`). A revolute joint's angle is
-    measured from the parent's x direction; a prismatic joint slides its link,
-    without rotating it, along `axis` (a unit vector in the parent frame).
+    measured from the parent's x direction, counterclockwise (sense 1) or clockwise
+    (sense -1: the link turns by -q, a hinge about the opposite axis); a prismatic joint
+    slides its link, without rotating it, along `axis` (a unit vector in the parent frame).
     motor_inertia (kg m^2, or kg for a prismatic joint) adds to the joint's own
     diagonal entry of D'.
     """
@@ -64,6 +65,8 @@ class Joint:
     kind: str = "revolute"
     at: str = "tip"
     axis: tuple[float, float] = (1.0, 0.0)
+    # Not in the repr, so that a file without it keeps its digest; digest() adds the senses when one is -1.
+    sense: int = dataclasses.field(default=1, repr=False)
 
 
 @dataclass(frozen=True)
@@ -187,6 +190,22 @@ def _link(t: Table) -> Link:
     return Link(name, mass, length, com, inertia, tuple(points))
 
 
+def _sense(t: Table, kind: str) -> int:
+    """The joint's `sense`: 1 (the default) or -1, a revolute joint's only."""
+    if "sense" not in t.data:
+        return 1
+    value = t.raw("sense")
+    name = t.data.get("name")
+    joint = f" (joint {name!r})" if isinstance(name, str) else ""
+    if kind != "revolute":
+        raise SpecError(f"{t.at('sense')}{joint}: only a revolute joint has a sense of rotation; a {kind} "
+                        "joint's direction is its axis")
+    if isinstance(value, bool) or value not in (1, -1) or not isinstance(value, int):
+        raise SpecError(f"{t.at('sense')}{joint}: expected 1 (counterclockwise, the default) or -1 (clockwise), "
+                        f"got {value!r}")
+    return value
+
+
 def _joint(t: Table, links: dict[str, Link]) -> Joint:
     parent = t.string("parent")
     kind = t.choice("kind", JOINT_KINDS, "revolute")
@@ -200,6 +219,7 @@ def _joint(t: Table, links: dict[str, Link]) -> Joint:
         kind=kind,
         at=t.string("at", "tip") if parent != "base" else "joint",
         axis=t.vector("axis", 2, (1.0, 0.0)) if kind == "prismatic" else (1.0, 0.0),
+        sense=_sense(t, kind),
     )
     if joint.link not in links:
         raise SpecError(f"{t.where}.link: no link named {joint.link!r}")
