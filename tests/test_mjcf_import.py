@@ -135,7 +135,6 @@ def test_the_written_file_is_the_converted_text(tmp_path):
     ("mjcf_bad_weld", "equality 'coupler_weld' (weld)"),
     ("mjcf_bad_servo", "actuator 'crank_servo' is not a <motor>"),
     ("mjcf_bad_world_connect", "body 'post' is fixed to the world"),
-    ("mjcf_bad_flipped", "joint 'rocker_angle' turns about the opposite axis to joint 'crank_angle'"),
     ("mjcf_bad_overconstrained", "per actuated joint ('crank_angle', 'rocker_angle')"),
     ("mjcf_bad_syntax", "MuJoCo cannot load it: XML Error: invalid keyword: 'twist'"),
 ])

@@ -1,5 +1,5 @@
 <mujoco model="mjcf_bad_flipped">
-  <!-- the rocker's hinge turns about +y, the others about -y: planar, but not one sense of rotation (tests/test_mjcf_import.py: ccgen import refuses it, exit 2, naming joint 'rocker_angle') -->
+  <!-- the rocker's hinge turns about +y, the others about -y: planar, with two senses of rotation. Once refused (hence the name); since issue 23 it imports with sense = -1 on rocker_angle (tests/test_sense.py checks it against MuJoCo) -->
   <default><joint type="hinge" axis="0 -1 0"/><geom type="capsule" size="0.01" density="1000"/></default>
   <worldbody>
     <body name="crank">
