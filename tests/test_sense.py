@@ -175,6 +175,13 @@ def test_flipped_fourbar_matches_the_numpy_model(tmp_path, senses, link_angles):
     close(got["D"], [r["D"] for r in ref], "D")
     close(got["Cqd"], [r["Cqd"] for r in ref], "C qdot")
     close(got["g"], [r["g"] for r in ref], "g")
+    # the derivation's own coordinates: with link angles a dependent joint's is sense * (its link's angle)
+    own = der.to_own(got["qp"])
+    assert np.allclose(der.to_joint(own), got["qp"], rtol=0, atol=1e-14)      # rad: a few additions' rounding
+    for i in der.red.passive if link_angles else ():
+        j = mech.joints[i]
+        theta = np.array([ng.frames(mech, qp)[j.link][1] for qp in got["qp"]])
+        assert float(np.max(np.abs(np.remainder(j.sense * own[:, i] - theta + np.pi, 2 * np.pi) - np.pi))) < 1e-14
     # tau is conjugate to q itself: the saddle-point system of the constrained free system, with S^T tau
     close(got["qdd"], [ng.forward_dynamics_lagrange(mech, q[i], qd[i], tau[i], got["qp"][i]) for i in range(len(q))],
           "qddot")
