@@ -38,7 +38,7 @@ MENAGERIE = DATA / "menagerie"
 # and still catches a wrong sign anywhere (an error of order 1).
 RTOL = 1e-10
 # MuJoCo against ccgen on one MJCF file: the bound (measured 1e-14 for the hand-written four-bar,
-# 2e-15 for the finger cuts, where σ is a Newton solve to 1e-12 m).
+# 2e-15 for the finger cuts, where σ is a Newton solve to 1e-12 m; 3e-15 for the exported four-bars).
 MJ_RTOL = 1e-9
 
 
