@@ -197,7 +197,7 @@ class MujocoProjected:
                 q[a:a + 4] = self.charts[j](x[v:v + 3])[0]
             else:
                 q[a] = x[v]
-        return q
+        return np.asarray(q, dtype=float)
 
     def coords(self, qpos: np.ndarray) -> np.ndarray:
         """The full coordinates of qpos: each chart inverted by Newton from angles 0."""
@@ -384,7 +384,9 @@ class MujocoProjected:
         """∂qvel/∂q̇_i at q (full or independent coordinates), nv x n."""
         x = self._full(q)
         T = self._T(x)
-        return T @ self._N_of(self.rows(self.qpos(x))[0] @ T)[0]
+        Nx: np.ndarray = self._N_of(self.rows(self.qpos(x))[0] @ T)[0]
+        N: np.ndarray = T @ Nx
+        return N
 
     def sigma_ratio(self, q: np.ndarray) -> float:
         """σ_min/σ_max of (ET)_d at q, σ_min its n_d-th singular value (0 at a singular pose)."""
@@ -426,7 +428,7 @@ class MujocoProjected:
         N = self.N(x)
         self.d.ctrl[:] = ctrl
         self._forward(self.qpos(x), N @ np.asarray(qd, dtype=float))
-        return self.d.actuator_force.copy()
+        return np.array(self.d.actuator_force, dtype=float)
 
 
 def within_range(ref: MujocoProjected, x: np.ndarray) -> bool:
