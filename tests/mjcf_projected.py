@@ -24,14 +24,15 @@ included), c(v) = qfrc_bias(q, v), P(v) = qfrc_passive(q, v) and the actuator mo
 
 in MuJoCo's sign: D q̈ + C q̇ + g = passive + B f, f = actuator_force.
 
-Closure: Gauss-Newton on the dependent dofs, δv_d = −E_d⁺ φ, applied by mj_integratePos (so a dependent ball
-joint moves on its quaternion), the independent qpos held.
+Closure: Gauss-Newton on the dependent coordinates, the independent ones held: without charts δv_d = −E_d⁺ φ
+applied by mj_integratePos (so an uncharted ball moves on its quaternion, min-norm); with charts δx_d = −(ET)_d⁺ φ.
+continuation_points walks from the reference by small closed steps (plan ambiguity A11; its docstring).
 
 fix_base=True builds the model through mujoco.MjSpec: every free joint is deleted and its body placed at the
 free joint's pose in the keyframe (or its qpos0 pose, which is the body's own pos/quat), the key's qpos and qvel
 losing those entries. The base is then welded to the world: a floating base is not modelled.
 
-Coordinates. Without ball joints the full coordinates x are qpos (nq = nv). A ball joint needs a chart, which
+Coordinates. Without charts the full coordinates x are qpos itself (nq values). A ball joint needs a chart, which
 is ccgen's choice, so it is an argument: charts = {ball joint name: f}, f(c) = (quat, W) for the 3 angles c, with
 ω_local = W(c) ċ (MuJoCo's ball qvel is the local angular velocity). With charts the full coordinates x are nv
 values in dof order (a ball's 3 angles at its 3 dofs, named "ball[0]".."ball[2]"), qvel = T(x) ẋ with T the
@@ -156,6 +157,8 @@ class MujocoProjected:
         self.names = [self.joint_name(int(m.dof_jntid[k])) + (f"[{k - m.jnt_dofadr[m.dof_jntid[k]]}]"
                       if kinds[m.dof_jntid[k]] == int(_J.mjJNT_BALL) else "") for k in range(m.nv)]
         self.independent = list(independent)
+        if len(set(independent)) != len(independent):
+            raise ValueError(f"{self.path}: independent coordinates named twice: {independent}")
         for name in independent:
             if name not in self.names:
                 raise ValueError(f"{self.path}: no joint {name!r} (a ball's angles are named 'ball[0]'..'ball[2]')")

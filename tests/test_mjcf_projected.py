@@ -369,3 +369,15 @@ def test_refusals() -> None:
     with pytest.raises(NotImplementedError, match="ball joint 'left-achilles-rod'"):
         plain = MujocoProjected(MEN / "agility_cassie/left_leg.xml", LEG[:5], keyframe="home")
         plain.N(plain.qpos_ref)
+
+
+def test_singular_reference_is_refused() -> None:
+    """Cassie's foot at qpos0: crank and plantar rod collinear (the data README: passive singular value 0)."""
+    ref = MujocoProjected(MEN / "agility_cassie/left_foot.xml", ["left-foot"])
+    assert ref.sigma_ratio(ref.qpos_ref) < 1e-12
+    with pytest.raises(ValueError, match="singular"):
+        continuation_points(ref, n=1)
+    with pytest.raises(ValueError, match="free direction.*left-"):
+        ref.N(ref.qpos_ref)
+    with pytest.raises(ValueError, match="named twice"):
+        MujocoProjected(MEN / "agility_cassie/left_foot.xml", ["left-foot", "left-foot"])
