@@ -3,7 +3,8 @@
 Exit codes: EXIT_OK 0; EXIT_FAILED 1 (a failed run, a build failure, an uncertified
 region, a stale tree); EXIT_BAD_INPUT 2 (a SpecError: bad input, before any work
 where it can be); EXIT_INTERRUPTED 130 (Ctrl-C, or SIGTERM while a command
-writes). `run(command, func, args)` maps the library's errors to them, once.
+writes). `run(command, func, args)` maps the library's errors to them, once: a SpecError
+prints one `ccgen COMMAND: error: ...` line per blocker it lists.
 """
 from __future__ import annotations
 
@@ -59,11 +60,13 @@ def sigterm_as_interrupt() -> Iterator[None]:
 
 
 def run(command: str, func: Callable[[argparse.Namespace], int], args: argparse.Namespace) -> int:
-    """`func(args)`'s exit code; a SpecError, BuildError, OSError or interrupt as one line and its exit code."""
+    """`func(args)`'s exit code; a SpecError (one line per blocker in its `lines`), BuildError, OSError or
+    interrupt as one line and its exit code."""
     try:
         return func(args)
     except SpecError as exc:
-        say(f"ccgen {command}: error: {exc}")
+        for line in exc.lines:
+            say(f"ccgen {command}: error: {line}")
         return EXIT_BAD_INPUT
     except BuildError as exc:
         say(f"ccgen {command}: build failed: {exc}", lines=True)

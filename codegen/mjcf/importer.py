@@ -26,6 +26,7 @@ from pathlib import Path
 import numpy as np
 import tomli_w
 
+from codegen.mjcf import checks as mjcf_checks
 from codegen.mjcf import forms as mjcf_forms
 from codegen.mjcf import settings as mjcf_settings
 from codegen.spec import mechanism as mechanism_mod
@@ -34,12 +35,9 @@ from codegen.spec.errors import SpecError
 # Unit axes are parallel when |a x b| is below this (MuJoCo normalises axes to ~1e-16).
 PARALLEL_TOL = 1e-9
 ZERO = mjcf_forms.ZERO     # m: coordinates below it are rounding and written as 0
-# m: the loops must close to this at the assembly reference (MuJoCo's rounding is ~1e-16 m).
-CLOSE_TOL = 1e-10
+CLOSE_TOL = mjcf_checks.CLOSE_TOL     # m: the loops must close to this at the assembly reference
 # m: the spatial form's Newton tolerance per loop component (codegen/mechanisms/delta.toml's reason).
 SPATIAL_NEWTON_TOL = 1e-13
-# Relative singular-value floor of the loop Jacobian's passive columns: below it a direction is free.
-RANK_TOL = 1e-9
 
 
 def _name(m, obj, i: int) -> str:
@@ -72,28 +70,51 @@ class _Names:
 
 
 def _load(path: Path):
+    """The compiled model. An XML file that is not MJCF (SDF, URDF, any other root element) is refused in one line
+    saying how to get MJCF from it, before MuJoCo reads it; anything else MuJoCo cannot load gets MuJoCo's text."""
     import mujoco
+    mjcf_checks.not_mjcf(path)
     try:
         return mujoco.MjModel.from_xml_path(str(path))
     except ValueError as exc:
         raise SpecError(f"{path.name}: MuJoCo cannot load it: {' '.join(str(exc).split())}") from None
 
 
-def _loops(m, where: str, notes: list[str]) -> list[tuple[str, int, np.ndarray, int, np.ndarray]]:
-    """(name, body1, anchor in body1, body2, anchor in body2) of every active connect; refuses other equalities."""
+def _loops(m, where: str, notes: list[str],
+           problems: list[str]) -> list[tuple[str, int, np.ndarray, int, np.ndarray]]:
+    """(name, body1, anchor in body1, body2, anchor in body2) of every active connect; a line in `problems` for
+    every other equality, with what to do instead."""
     import mujoco
     out = []
     for i in range(m.neq):
         nm, kind = _name(m, mujoco.mjtObj.mjOBJ_EQUALITY, i), int(m.eq_type[i])
         nm = nm or f"#{i + 1}"            # an unnamed one, in messages
         label = f"equality {nm!r}"
+        kname = mujoco.mjtEq(kind).name[5:].lower()
         if kind == int(mujoco.mjtEq.mjEQ_WELD):
-            raise SpecError(f"{where}: {label} (weld): weld (frame) closures are not imported: ccgen parses "
-                            "spatial frame loops but cannot derive their dynamics yet; close the loop with "
-                            "connect equalities (cut spherical joints)")
+            problems.append(f"{where}: {label} (weld): weld (frame) closures are not imported: ccgen parses spatial "
+                            "frame loops but cannot derive their dynamics yet; close the loop with connect "
+                            "equalities instead (cut it at a spherical joint), and make a weld that holds two bodies "
+                            "together for good a body without joints under the other")
+        elif kname.startswith("flex"):
+            pass                          # a flex's own constraints: the flex is refused by name (_flexes)
+        elif kind == int(mujoco.mjtEq.mjEQ_JOINT) and int(m.eq_obj2id[i]) < 0:
+            j = _name(m, mujoco.mjtObj.mjOBJ_JOINT, int(m.eq_obj1id[i])) or f"#{int(m.eq_obj1id[i]) + 1}"
+            problems.append(f"{where}: {label} (joint): it holds joint {j!r} at a constant, which ccgen does not "
+                            "import: remove the joint instead (its body then moves with its parent, posed where the "
+                            "equality holds it)")
+        elif kind == int(mujoco.mjtEq.mjEQ_JOINT):
+            problems.append(f"{where}: {label} (joint): joint couplings (polycoef) are not imported yet; ccgen's "
+                            "closures are connect equalities: model the linkage that makes the coupling and close "
+                            "it with <connect>, or remove the coupling")
+        elif kind == int(mujoco.mjtEq.mjEQ_TENDON):
+            problems.append(f"{where}: {label} (tendon): tendon couplings are not imported; ccgen's closures are "
+                            "connect equalities: model the linkage that makes the coupling and close it with "
+                            "<connect>, or remove the coupling")
+        elif kind != int(mujoco.mjtEq.mjEQ_CONNECT):
+            problems.append(f"{where}: {label} ({kname}): only connect equalities become loop closures")
         if kind != int(mujoco.mjtEq.mjEQ_CONNECT):
-            raise SpecError(f"{where}: {label} ({mujoco.mjtEq(kind).name[5:].lower()}): only connect equalities "
-                            "become loop closures")
+            continue
         if not m.eq_active0[i]:
             notes.append(f"{label} is inactive in the model (active=\"false\"): not imported as a loop")
             continue
@@ -107,38 +128,28 @@ def _loops(m, where: str, notes: list[str]) -> list[tuple[str, int, np.ndarray, 
 
 
 def _actuated(m, where: str) -> set[int]:
-    """Joint ids driven by a force actuator; refuses servos, dynamic actuators and non-joint transmissions."""
+    """Joint ids driven by a force actuator; refuses servos, dynamic actuators and non-joint transmissions, all of
+    them at once (one SpecError, a line each)."""
     import mujoco
     out = set()
+    refused = []
     for a in range(m.nu):
         nm = _name(m, mujoco.mjtObj.mjOBJ_ACTUATOR, a) or f"#{a + 1}"
+        why = ""                          # one line per actuator, every reason in it
         if int(m.actuator_trntype[a]) not in (int(mujoco.mjtTrn.mjTRN_JOINT), int(mujoco.mjtTrn.mjTRN_JOINTINPARENT)):
-            raise SpecError(f"{where}: actuator {nm!r}: it drives a "
-                            f"{mujoco.mjtTrn(int(m.actuator_trntype[a])).name[6:].lower()}, not a joint")
+            why += f": it drives a {mujoco.mjtTrn(int(m.actuator_trntype[a])).name[6:].lower()}, not a joint"
         if (int(m.actuator_dyntype[a]) != int(mujoco.mjtDyn.mjDYN_NONE)
                 or int(m.actuator_gaintype[a]) != int(mujoco.mjtGain.mjGAIN_FIXED)
                 or int(m.actuator_biastype[a]) != int(mujoco.mjtBias.mjBIAS_NONE)):
-            raise SpecError(f"{where}: actuator {nm!r} is not a <motor> (a servo or an actuator with dynamics): "
-                            "ccgen's actuated joints take a force or torque")
+            why += (", and" if why else "") + (" is not a <motor> (a servo or an actuator with dynamics): ccgen's "
+                                               "actuated joints take a force or torque")
+        if why:
+            refused.append(f"{where}: actuator {nm!r}{why}")
+            continue
         out.add(int(m.actuator_trnid[a, 0]))
+    if refused:
+        raise SpecError(lines=refused)
     return out
-
-
-def _path(m, b: int) -> list[int]:
-    out = []
-    while b:
-        out.append(b)
-        b = int(m.body_parentid[b])
-    return out
-
-
-def _in_loop(m, b: int, loops) -> bool:
-    """Whether body b's joints lie on a loop (between a connect's body and the two sides' common ancestor)."""
-    for _, b1, _, b2, _ in loops:
-        p1, p2 = _path(m, b1), _path(m, b2)
-        if (b in p1) != (b in p2):
-            return True
-    return False
 
 
 def _universal(m, b: int, armature: np.ndarray) -> bool:
@@ -153,87 +164,6 @@ def _universal(m, b: int, armature: np.ndarray) -> bool:
             and float(np.max(np.abs(m.jnt_pos[j1] - m.jnt_pos[j2]))) <= ZERO
             and float(np.linalg.norm(np.cross(m.jnt_axis[j1], m.jnt_axis[j2]))) > 1e-6
             and armature[m.jnt_dofadr[j1]] == 0 and armature[m.jnt_dofadr[j2]] == 0)
-
-
-def _keyframe_hint(m, keyframe: str | None) -> str:
-    """For a failure at qpos0 in a file with named keyframes: which ones, and the --keyframe to pass (issue 21
-    item 7: ccgen's own export has qpos0 at a collinear, singular pose and its assembly in keyframe 'reference')."""
-    import mujoco
-    keys = [k for k in (_name(m, mujoco.mjtObj.mjOBJ_KEY, i) for i in range(m.nkey)) if k]
-    if keyframe is not None or not keys:
-        return ""
-    pick = "reference" if "reference" in keys else keys[0]
-    return (f"; the file has keyframe(s) {', '.join(repr(k) for k in keys)}: pass --keyframe {pick} to start "
-            "from an assembled pose")
-
-
-def _reference(m, loops, actuated: list[int], q0: np.ndarray, where: str, what: str, notes: list[str],
-               hint: str = ""):
-    """q0 with the passive joints moved (least squares on MuJoCo's kinematics) so that every loop closes; `hint`
-    ends the refusal's message."""
-    import mujoco
-    from scipy.optimize import least_squares
-    d = mujoco.MjData(m)
-    passive = [j for j in range(m.njnt) if j not in actuated]
-
-    def residual(p):
-        q = q0.copy()
-        q[passive] = p
-        d.qpos[:] = q
-        mujoco.mj_kinematics(m, d)
-        return np.concatenate([d.xpos[b1] + d.xmat[b1].reshape(3, 3) @ a1 - d.xpos[b2] - d.xmat[b2].reshape(3, 3) @ a2
-                               for _, b1, a1, b2, a2 in loops]) if loops else np.zeros(0)
-
-    r = residual(q0[passive])
-    q = q0.copy()
-    if loops and passive and float(np.max(np.abs(r))) > ZERO:
-        method = "lm" if r.size >= len(passive) else "trf"     # lm needs as many residuals as unknowns
-        sol = least_squares(residual, q0[passive], xtol=1e-15, ftol=1e-15, gtol=1e-15, method=method)
-        q[passive] = sol.x
-        r = residual(sol.x)
-        notes.append(f"{what} does not close the loops exactly; the passive joints were moved by up to "
-                     f"{float(np.max(np.abs(sol.x - q0[passive]))):.3g} to close them")
-    if loops and float(np.max(np.abs(r))) > CLOSE_TOL:
-        raise SpecError(f"{where}: the loops cannot be closed near {what} (max residual "
-                        f"{float(np.max(np.abs(r))):.3g} m with the actuated joints held): it gives no assembly mode"
-                        f"{hint}")
-    return q
-
-
-def _check_determined(m, loops, actuated, q, rows: np.ndarray, where: str, hint: str = "") -> None:
-    """Every passive joint is fixed by the loops (rank of the loop Jacobian's passive columns), and the loops
-    leave exactly one degree of freedom per actuated joint."""
-    import mujoco
-    d = mujoco.MjData(m)
-    d.qpos[:] = q
-    mujoco.mj_kinematics(m, d)
-    mujoco.mj_comPos(m, d)
-    blocks = []
-    for _, b1, a1, b2, a2 in loops:
-        J = []
-        for b, a in ((b1, a1), (b2, a2)):
-            jp = np.zeros((3, m.nv))
-            mujoco.mj_jac(m, d, jp, None, d.xpos[b] + d.xmat[b].reshape(3, 3) @ a, b)
-            J.append(jp)
-        blocks.append(rows @ (J[0] - J[1]))
-    E = np.vstack(blocks) if blocks else np.zeros((0, m.nv))
-    passive = [j for j in range(m.njnt) if j not in actuated]
-    jname = lambda j: _name(m, mujoco.mjtObj.mjOBJ_JOINT, j) or f"#{j + 1}"     # noqa: E731
-    Ep = E[:, [int(m.jnt_dofadr[j]) for j in passive]]
-    if passive:
-        u, s, vt = np.linalg.svd(Ep) if Ep.size else (None, np.zeros(0), np.eye(len(passive)))
-        floor = RANK_TOL * max(float(s[0]) if s.size else 0.0, 1e-300)
-        free = len(passive) - int(np.sum(s > floor))
-        if free:
-            v = vt[-1]
-            j = passive[int(np.argmax(np.abs(v)))]
-            raise SpecError(f"{where}: joint {jname(j)!r} is neither actuated nor fixed by a loop: nothing makes "
-                            "it well-defined (drive it with a <motor>, or close a loop through it)" + (
-                                f"; qpos0 may be a singular pose{hint}" if hint else ""))
-    if E.shape[0] != len(passive):
-        raise SpecError(f"{where}: connect {', '.join(repr(nm) for nm, *_ in loops)} give {E.shape[0]} loop "
-                        f"equations for {len(passive)} passive joints: the loops must leave one degree of freedom "
-                        f"per actuated joint ({', '.join(repr(jname(j)) for j in actuated) or 'none'}), exactly")
 
 
 def _plane(m, d, moving: list[int], loops, where: str) -> np.ndarray | None:
@@ -281,40 +211,40 @@ def convert(path: Path | str, keyframe: str | None = None, where: str = "mechani
     notes: list[str] = []
     m = _load(path)
     J = mujoco.mjtObj.mjOBJ_JOINT
-    if m.ntendon:
-        raise SpecError(f"{src}: tendon {_name(m, mujoco.mjtObj.mjOBJ_TENDON, 0) or '#1'!r}: tendons are not "
-                        "imported (ccgen closes loops with connect equalities only)")
-    if m.nflex:
-        raise SpecError(f"{src}: flex {_name(m, mujoco.mjtObj.mjOBJ_FLEX, 0) or '#1'!r}: deformable bodies are not "
-                        "imported (ccgen's links are rigid)")
-    loops = _loops(m, src, notes)
-    for j in range(m.njnt):
-        if int(m.jnt_type[j]) in (int(mujoco.mjtJoint.mjJNT_FREE), int(mujoco.mjtJoint.mjJNT_BALL)):
-            kind = "free" if int(m.jnt_type[j]) == int(mujoco.mjtJoint.mjJNT_FREE) else "ball"
-            inside = _in_loop(m, int(m.jnt_bodyid[j]), loops)
-            hint = ("cut a spherical joint of a loop with a connect equality" if inside else
-                    "a floating body is not part of a mechanism: remove it, or give it hinges and slides")
-            raise SpecError(f"{src}: joint {_name(m, J, j) or f'#{j + 1}'!r} ({kind}){' is inside a loop' * inside}: "
-                            f"ccgen imports hinge and slide joints only ({hint})")
+    # Every blocker at once (issue 23 item 9), in groups: structure (tendons, flexes, equalities, joint types,
+    # actuators, loop bodies, the keyframe, settings), then geometry, then the reference; a group runs only if
+    # the groups before it passed, since it needs what they check.
+    problems = mjcf_checks.tendons(m, src) + [
+        f"{src}: flex {_name(m, mujoco.mjtObj.mjOBJ_FLEX, f) or f'#{f + 1}'!r}: deformable bodies are not imported "
+        "(ccgen's links are rigid)" for f in range(m.nflex)]
+    loops = _loops(m, src, notes, problems)
+    problems += mjcf_checks.joint_types(m, src, loops)
     if not m.njnt:
-        raise SpecError(f"{src}: the model has no joints: nothing moves")
-    actuated = sorted(_actuated(m, src))
+        problems.append(f"{src}: the model has no joints: nothing moves")
+    try:
+        actuated = sorted(_actuated(m, src))
+    except SpecError as exc:
+        problems += exc.lines
+        actuated = []
     for nm, b1, _, b2, _ in loops:
-        for b in (b1, b2):
-            if not owner(m, b):
-                raise SpecError(f"{src}: equality {nm!r}: body {_name(m, mujoco.mjtObj.mjOBJ_BODY, b)!r} is fixed to "
-                                "the world: ccgen's loops join two moving links (give the fixed side a joint)")
-        if owner(m, b1) == owner(m, b2):
-            raise SpecError(f"{src}: equality {nm!r} joins a body to itself")
-    if keyframe is None:
-        q0, what = m.qpos0.copy(), "qpos0"
-    else:
+        fixed = [b for b in (b1, b2) if not owner(m, b)]
+        problems += [f"{src}: equality {nm!r}: body {_name(m, mujoco.mjtObj.mjOBJ_BODY, b)!r} is fixed to the "
+                     "world: ccgen's loops join two moving links (give the fixed side a joint)" for b in fixed]
+        if not fixed and owner(m, b1) == owner(m, b2):
+            problems.append(f"{src}: equality {nm!r} joins a body to itself")
+    q0, what = m.qpos0.copy(), "qpos0"
+    if keyframe is not None:
         keys = [_name(m, mujoco.mjtObj.mjOBJ_KEY, k) for k in range(m.nkey)]
-        if keyframe not in keys:
-            raise SpecError(f"{src}: keyframe {keyframe!r}: no such keyframe (the model has "
+        if keyframe in keys:
+            q0, what = m.key_qpos[keys.index(keyframe)].copy(), f"keyframe {keyframe!r}"
+        else:
+            problems.append(f"{src}: keyframe {keyframe!r}: no such keyframe (the model has "
                             f"{', '.join(repr(k) for k in keys if k) or 'no named keyframes'})")
-        q0, what = m.key_qpos[keys.index(keyframe)].copy(), f"keyframe {keyframe!r}"
-    applied = mjcf_settings.apply(m, src, notes, [b for b in range(1, m.nbody) if owner(m, b)])
+    carried = [b for b in range(1, m.nbody) if owner(m, b)]
+    problems += mjcf_settings.refusals(m, src, carried)
+    if problems:
+        raise SpecError(lines=problems)
+    applied = mjcf_settings.apply(m, src, notes, carried)
 
     d = mujoco.MjData(m)
     d.qpos[:] = 0.0
@@ -325,11 +255,13 @@ def convert(path: Path | str, keyframe: str | None = None, where: str = "mechani
     for nm, b1, a1, b2, a2 in loops:
         gap = (d.xpos[b1] + d.xmat[b1].reshape(3, 3) @ a1 - d.xpos[b2] - d.xmat[b2].reshape(3, 3) @ a2)
         if n is not None and abs(gap @ n) > CLOSE_TOL:
-            raise SpecError(f"{src}: equality {nm!r}: its anchors are {abs(gap @ n):.3g} m apart along the hinge "
+            problems.append(f"{src}: equality {nm!r}: its anchors are {abs(gap @ n):.3g} m apart along the hinge "
                             "axes, so the loop can never close in the plane of motion")
-    hint = _keyframe_hint(m, keyframe)
-    qref = _reference(m, loops, actuated, q0, src, what, notes, hint)
-    _check_determined(m, loops, actuated, qref, E[:, :2].T if n is not None else np.eye(3), src, hint)
+    if problems:
+        raise SpecError(lines=problems)
+    hint = mjcf_checks.keyframe_hint(m, keyframe)
+    qref = mjcf_checks.reference(m, loops, actuated, q0, src, what, notes, hint)
+    mjcf_checks.check_determined(m, loops, actuated, qref, E[:, :2].T if n is not None else np.eye(3), src, hint, what)
 
     names = _Names(notes)
     univ = {b for b in moving if n is None and _universal(m, b, applied.armature)}

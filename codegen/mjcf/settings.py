@@ -169,24 +169,33 @@ def apply(m, where: str, notes: list[str], carried: list[int]) -> Applied:
     return Applied(gravity, armature)
 
 
-def _refusals(m, where: str, carried: list[int]) -> np.ndarray:
-    """Refuse plugins, loops MuJoCo does not close and gravcomp; the gravity MuJoCo applies, m/s²."""
+def refusals(m, where: str, carried: list[int]) -> list[str]:
+    """Every setting the import refuses, one line each, naming it: plugins, loops MuJoCo does not close, gravcomp
+    on a body whose mass a moving link carries."""
     import mujoco
-    if m.nplugin:
-        raise SpecError(f"{where}: plugin {_names(m, mujoco.mjtObj.mjOBJ_PLUGIN, [0])}: a plugin's forces are "
-                        "unknown to ccgen")
+    out = [f"{where}: plugin {_names(m, mujoco.mjtObj.mjOBJ_PLUGIN, [p])}: a plugin's forces are unknown to ccgen"
+           for p in range(m.nplugin)]
     for flag in ("constraint", "equality"):
         if m.neq and disabled(m, flag):
-            raise SpecError(f"{where}: <flag {flag}=\"disable\"/>: MuJoCo then enforces no equality, so it closes no "
-                            "loop and the file's mechanism is not a closed chain; remove the flag")
-    gravity = np.zeros(3) if disabled(m, "gravity") else np.array(m.opt.gravity, dtype=float)
-    if _passive(m) and np.any(gravity):
-        for b in carried:
-            if m.body_gravcomp[b]:
-                raise SpecError(f"{where}: body {_names(m, mujoco.mjtObj.mjOBJ_BODY, [b])}: gravcomp "
-                                f"{m.body_gravcomp[b]:g} (MuJoCo's antigravity): ccgen's links all feel the whole of "
-                                "gravity; set it to 0, or disable gravity")
-    return gravity
+            out.append(f"{where}: <flag {flag}=\"disable\"/>: MuJoCo then enforces no equality, so it closes no "
+                       "loop and the file's mechanism is not a closed chain; remove the flag")
+    if _passive(m) and np.any(_gravity(m)):
+        out += [f"{where}: body {_names(m, mujoco.mjtObj.mjOBJ_BODY, [b])}: gravcomp {m.body_gravcomp[b]:g} (MuJoCo's "
+                "antigravity): ccgen's links all feel the whole of gravity; set it to 0, or disable gravity"
+                for b in carried if m.body_gravcomp[b]]
+    return out
+
+
+def _gravity(m) -> np.ndarray:
+    return np.zeros(3) if disabled(m, "gravity") else np.array(m.opt.gravity, dtype=float)
+
+
+def _refusals(m, where: str, carried: list[int]) -> np.ndarray:
+    """Refuse (one SpecError listing them all) what `refusals` lists; the gravity MuJoCo applies, m/s²."""
+    blocked = refusals(m, where, carried)
+    if blocked:
+        raise SpecError(lines=blocked)
+    return _gravity(m)
 
 
 def _passive(m) -> bool:

@@ -1,9 +1,22 @@
 """errors.py - the exceptions ccgen raises for bad input (the command line maps them to exit status 2)."""
 from __future__ import annotations
 
+from collections.abc import Sequence
+
 
 class SpecError(ValueError):
-    """A mechanism or experiment file, or an option, is malformed; the message names the file and key."""
+    """A mechanism or experiment file, or an option, is malformed; the message names the file and key.
+
+    `lines` lists the blockers of one input one line each (`ccgen import` refuses a file with all of its
+    problems at once), and the message is those lines, one per line. Without it `lines` is the message alone.
+    """
+
+    def __init__(self, message: str = "", *, lines: Sequence[str] = ()) -> None:
+        self.lines: tuple[str, ...] = tuple(lines) or (message,)
+        super().__init__(message or "\n".join(self.lines))
+
+    def __reduce__(self) -> tuple[type[SpecError], tuple[str], dict[str, tuple[str, ...]]]:
+        return type(self), (str(self),), {"lines": self.lines}     # pickled (a worker's error) with its lines
 
 
 class BuildError(RuntimeError):
