@@ -6,6 +6,9 @@ configuration q' (MuJoCo's qpos, by the import's contract), reduced by ρ; it im
 """
 from __future__ import annotations
 
+import re
+import subprocess
+import sys
 import tomllib
 from pathlib import Path
 
@@ -19,6 +22,7 @@ from codegen.mjcf import importer as mjcf_import
 from mjcf_reference import MujocoReduced
 
 DATA = Path(__file__).parent / "data"
+CASSIE = DATA / "menagerie" / "agility_cassie"
 FOURBAR, DELTA = DATA / "mjcf_fourbar.xml", DATA / "mjcf_delta.xml"
 N = 200
 # Both sides evaluate one model in double precision; ccgen's q' closes MuJoCo's loops to the Newton tolerance
@@ -130,13 +134,14 @@ def test_the_written_file_is_the_converted_text(tmp_path):
     ("mjcf_bad_ball", "joint 'coupler_angle' (ball) is inside a loop"),
     ("mjcf_bad_free", "joint 'box_free' (free): ccgen imports hinge and slide joints only"),
     ("mjcf_bad_tendon", "tendon 'coupling'"),
-    ("mjcf_bad_undetermined", "joint 'swing' is neither actuated nor fixed by a loop"),
+    ("mjcf_bad_undetermined", "joint 'swing' is not fixed by any loop and nothing drives it"),
     ("mjcf_bad_equality", "equality 'gear' (joint)"),
     ("mjcf_bad_weld", "equality 'coupler_weld' (weld)"),
     ("mjcf_bad_servo", "actuator 'crank_servo' is not a <motor>"),
     ("mjcf_bad_world_connect", "body 'post' is fixed to the world"),
     ("mjcf_bad_flipped", "joint 'rocker_angle' turns about the opposite axis to joint 'crank_angle'"),
-    ("mjcf_bad_overconstrained", "per actuated joint ('crank_angle', 'rocker_angle')"),
+    ("mjcf_bad_overconstrained", "1 degree(s) of freedom and 2 actuated joints ('crank_angle', 'rocker_angle')"),
+    ("mjcf_bad_dependent", "1 of them are dependent at qpos0 (rank 2): the loops are overconstrained"),
     ("mjcf_bad_syntax", "MuJoCo cannot load it: XML Error: invalid keyword: 'twist'"),
 ])
 def test_refusals_name_the_element(tmp_path, capsys, name, needle):
@@ -184,3 +189,158 @@ def test_what_is_left_out_is_said(tmp_path, capsys):
     assert "damping of joint(s) crank_angle, coupler_angle, rocker_angle is not part of ccgen's model" in err
     assert "joint ranges (limits) of 'crank_angle', 'coupler_angle', 'rocker_angle'" in err
     assert "actuator gear and gain ('crank_motor') are not imported" in err
+
+
+# ---- issue 23 items 9 and 5: every blocker at once, files that are not MJCF, singular and open references ------
+
+def _errors(xml: Path, tmp_path: Path, capsys, *extra: str) -> list[str]:
+    """The error lines of a refused import (exit 2, nothing written)."""
+    out = tmp_path / "out.toml"
+    assert cli.main(["import", str(xml), "--output", str(out), *extra]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert not out.exists()
+    assert all(line.startswith("ccgen import: error: ") for line in err), err
+    return [line[len("ccgen import: error: "):] for line in err]
+
+
+def test_a_file_with_three_problems_lists_all_three(tmp_path, capsys):
+    """A servo, a weld and a gravcomp (an equality, an actuator and a setting): one line each, each naming its
+    element and the file."""
+    lines = _errors(DATA / "mjcf_bad_many.xml", tmp_path, capsys)
+    assert len(lines) == 3, lines
+    assert all(line.startswith("mjcf_bad_many.xml: ") for line in lines), lines
+    for needle in ("body 'coupler': gravcomp 1", "actuator 'crank_servo' is not a <motor>",
+                   "equality 'coupler_weld' (weld)"):
+        assert sum(needle in line for line in lines) == 1, (needle, lines)
+
+
+def test_the_whole_cassie_lists_the_free_joint_and_both_ball_joints(tmp_path, capsys):
+    """The published Cassie: every joint ccgen cannot take, by MuJoCo's own joint types, in one refusal."""
+    xml = CASSIE / "cassie.xml"
+    m = mujoco.MjModel.from_xml_path(str(xml))
+    kinds = {int(mujoco.mjtJoint.mjJNT_FREE): "free", int(mujoco.mjtJoint.mjJNT_BALL): "ball"}
+    expected = [(mujoco.mj_id2name(m, mujoco.mjtObj.mjOBJ_JOINT, j) or f"#{j + 1}", kinds[int(m.jnt_type[j])])
+                for j in range(m.njnt) if int(m.jnt_type[j]) in kinds]
+    assert [k for _, k in expected] == ["free", "ball", "ball"]        # what the README counts
+    lines = _errors(xml, tmp_path, capsys)
+    assert len(lines) == len(expected), lines
+    for line, (name, kind) in zip(lines, expected):
+        assert f"joint {name!r} ({kind})" in line, lines
+    assert "--fix-base" in lines[0] and "not yet available" in lines[0]       # no such flag yet: said so
+    assert all("is inside a loop" in line and "not imported yet" in line for line in lines[1:]), lines
+
+
+def test_sdf_gets_one_line_saying_ccgen_reads_mjcf(tmp_path, capsys):
+    lines = _errors(DATA / "not_mjcf_model.sdf", tmp_path, capsys)
+    assert len(lines) == 1 and "ccgen reads MJCF (MuJoCo XML); not_mjcf_model.sdf is SDF" in lines[0], lines
+    assert "Unrecognized" not in lines[0]                  # not MuJoCo's parser text
+
+
+def test_urdf_gets_the_command_that_makes_mjcf_of_it(tmp_path, capsys):
+    """The line for a URDF carries a command; run as printed, MuJoCo writes an MJCF that ccgen then reads."""
+    urdf = tmp_path / "not_mjcf_arm.urdf"
+    urdf.write_text((DATA / "not_mjcf_arm.urdf").read_text())
+    lines = _errors(urdf, tmp_path, capsys)
+    assert len(lines) == 1 and lines[0].startswith("not_mjcf_arm.urdf: ccgen reads MJCF: compile the URDF"), lines
+    command = re.search(r"python -c '([^']*)'", lines[0])
+    assert command is not None, lines
+    subprocess.run([sys.executable, "-c", command.group(1)], cwd=tmp_path, check=True, timeout=60)
+    saved = tmp_path / "not_mjcf_arm_mjcf.xml"
+    assert saved.read_text().lstrip().startswith("<mujoco")
+    assert _errors(saved, tmp_path, capsys) == ["not_mjcf_arm_mjcf.xml: the model has no joints: nothing moves"]
+
+
+def test_a_file_that_is_not_xml_gets_mujocos_message(tmp_path, capsys):
+    junk = tmp_path / "junk.xml"
+    junk.write_text("this is not XML\n")
+    lines = _errors(junk, tmp_path, capsys)
+    assert len(lines) == 1 and lines[0].startswith("junk.xml: MuJoCo cannot load it: "), lines
+
+
+def _passive_singular_values(xml: Path, qpos: np.ndarray, passive: list[str]) -> tuple[np.ndarray, np.ndarray]:
+    """MuJoCo's own equality rows (efc_J of the connect) in the passive joints' columns at qpos: singular values
+    and the right singular vectors."""
+    m = mujoco.MjModel.from_xml_path(str(xml))
+    d = mujoco.MjData(m)
+    d.qpos[:] = qpos
+    mujoco.mj_forward(m, d)
+    rows = np.asarray(d.efc_type) == int(mujoco.mjtConstraint.mjCNSTR_EQUALITY)
+    J = d.efc_J.reshape(d.nefc, m.nv)[rows][:, [m.jnt_dofadr[m.joint(j).id] for j in passive]]
+    _, s, vt = np.linalg.svd(J)
+    return s, vt
+
+
+def test_the_cassie_foot_at_qpos0_is_a_singular_pose(tmp_path, capsys):
+    """qpos0 closes the foot four-bar with the crank and the plantar rod collinear: the refusal says the pose is
+    singular (not that a joint is free), names the loop and both joints, that qpos0 is outside the joints' ranges,
+    and the keyframe to pass (docs/plans/issue23.md, ambiguity A5: no configuration is picked for the user)."""
+    xml = CASSIE / "left_foot.xml"
+    m = mujoco.MjModel.from_xml_path(str(xml))
+    passive = ["left-foot-crank", "left-plantar-rod"]
+    s, vt = _passive_singular_values(xml, m.qpos0, passive)
+    assert s[-1] < 1e-12 * s[0]                   # MuJoCo's rows: rank 1 of 2 at qpos0 (rounding: ~1e-16)
+    assert np.all(np.abs(vt[-1]) > 0.3)           # and both joints move in the free direction
+    rng = np.random.default_rng(5)
+    s_generic, _ = _passive_singular_values(xml, rng.uniform(-np.pi, np.pi, m.nq), passive)
+    assert s_generic[-1] > 1e-3 * s_generic[0]    # a generic pose has full rank: the loss is the pose's
+    lines = _errors(xml, tmp_path, capsys)
+    assert len(lines) == 1, lines
+    line = lines[0]
+    assert line.startswith("left_foot.xml: qpos0 is a singular pose of connect #1 ('left-plantar-rod' to "
+                           "'left-foot')"), line
+    assert all(repr(j) in line.split("outside")[0] for j in passive), line
+    outside = [mujoco.mj_id2name(m, mujoco.mjtObj.mjOBJ_JOINT, j) for j in range(m.njnt)
+               if m.jnt_limited[j] and not m.jnt_range[j][0] <= m.qpos0[j] <= m.jnt_range[j][1]]
+    assert outside == ["left-foot-crank", "left-foot"]      # MuJoCo's compiled ranges, -140..-30 degrees
+    assert "qpos0 is outside the range of joint(s) 'left-foot-crank' (0 not in" in line
+    assert "'left-foot' (0 not in" in line
+    assert line.endswith("pass --keyframe home to start from an assembled pose"), line
+    assert "neither actuated" not in line and "nothing drives it" not in line
+
+
+def test_the_cassie_foot_from_home_names_the_joint_moved_most(tmp_path, capsys):
+    """`home` leaves the foot loop open by 1.9 mm: the passive joints are moved to close it, and the note names
+    the one moved most and by how much, as the written reference and the keyframe's own qpos differ."""
+    xml = CASSIE / "left_foot.xml"
+    out = tmp_path / "foot.toml"
+    assert cli.main(["import", str(xml), "--output", str(out), "--keyframe", "home"]) == 0
+    err = capsys.readouterr().err
+    m = mujoco.MjModel.from_xml_path(str(xml))
+    key = m.key("home").qpos
+    ref = np.array(tomllib.loads(out.read_text())["assembly"]["reference"])
+    assert MujocoReduced(xml).residual(ref) < 1e-10          # m: closed (CLOSE_TOL)
+    move = ref - key
+    most = int(np.argmax(np.abs(move)))
+    name = mujoco.mj_id2name(m, mujoco.mjtObj.mjOBJ_JOINT, most)
+    note = next(line for line in err.splitlines() if "does not close the loops exactly" in line)
+    assert f"the most first: {name!r} by {move[most]:+.3g} rad" in note, note
+    assert 0.03 < abs(move[most]) < 0.04                     # the plan measured up to 0.036 rad
+    assert "residual 0.0019" in note                         # the README's 1.9e-3 m
+
+
+def test_a_2f85_finger_with_a_motor_names_the_joint_nothing_fixes(tmp_path, capsys):
+    """The adaptive finger has 2 DOF (MuJoCo: nv minus the rank of its equality rows) and one actuator: with the
+    published servo made a <motor>, the refusal says a joint is not fixed by any loop and nothing drives it (a
+    structural fact, true at every configuration), not that the pose is singular."""
+    text = (DATA / "menagerie" / "robotiq_2f85" / "right_finger.xml").read_text()
+    xml = tmp_path / "finger.xml"
+    xml.write_text(re.sub(r'<general[^>]*name="fingers_actuator".*?/>',
+                          '<motor name="fingers_actuator" joint="right_driver_joint"/>', text, flags=re.S))
+    m = mujoco.MjModel.from_xml_path(str(xml))
+    d = mujoco.MjData(m)
+    mujoco.mj_forward(m, d)
+    rows = d.efc_J.reshape(d.nefc, m.nv)[np.asarray(d.efc_type) == int(mujoco.mjtConstraint.mjCNSTR_EQUALITY)]
+    assert m.nv - np.linalg.matrix_rank(rows, tol=1e-9 * np.linalg.norm(rows, 2)) == 2 and m.nu == 1
+    lines = _errors(xml, tmp_path, capsys)
+    assert len(lines) == 1 and "is not fixed by any loop and nothing drives it" in lines[0], lines
+    assert "at every configuration" in lines[0] and "singular" not in lines[0], lines
+
+
+def test_a_spec_error_keeps_its_lines():
+    """The message is the lines, one per line; a pickled copy (a worker's error) keeps them."""
+    import pickle
+    from codegen.spec.errors import SpecError
+    err = SpecError(lines=["a.xml: one", "a.xml: two"])
+    assert str(err) == "a.xml: one\na.xml: two" and err.lines == ("a.xml: one", "a.xml: two")
+    assert pickle.loads(pickle.dumps(err)).lines == err.lines
+    assert SpecError("a.xml: alone").lines == ("a.xml: alone",)

@@ -418,7 +418,7 @@ def test_the_hint_lists_the_keyframes_there_are(tmp_path, capsys):
 
 def test_a_singular_qpos0_names_the_keyframes(tmp_path, capsys):
     """qpos0 closes the loop but at a singular pose (coupler and rocker folded onto one line, so the loop fixes
-    only one of their angles): the refusal says qpos0 may be singular and names the keyframe."""
+    only one of their angles): the refusal says qpos0 is singular, names the loop and the keyframe."""
     xml = tmp_path / "folded.xml"
     xml.write_text("""<mujoco model="folded">
   <worldbody>
@@ -433,5 +433,5 @@ def test_a_singular_qpos0_names_the_keyframes(tmp_path, capsys):
   <keyframe><key name="reference" qpos="0.5 0 0"/></keyframe>
 </mujoco>""")
     code, _, err = _run(xml, tmp_path / "o.toml", capsys)
-    assert code == 2 and "neither actuated nor fixed by a loop" in err, err
-    assert "qpos0 may be a singular pose; the file has keyframe(s) 'reference': pass --keyframe reference" in err
+    assert code == 2 and "qpos0 is a singular pose of connect 'pin'" in err, err
+    assert "the file has keyframe(s) 'reference': pass --keyframe reference" in err

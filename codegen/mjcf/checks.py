@@ -38,7 +38,7 @@ def not_mjcf(path: Path) -> None:
     if tag == "sdf":
         raise SpecError(f"{f}: ccgen reads MJCF (MuJoCo XML); {f} is SDF, which neither ccgen nor MuJoCo reads: "
                         "convert it to URDF (third-party tools do, e.g. sdf2urdf of sdformat_tools or of pysdf; a "
-                        "URDF is a tree, so the loop-closing joints are left out), compile the URDF in MuJoCo and "
+                        "URDF is a tree, so the loop-closing joints cannot come along), compile the URDF in MuJoCo and "
                         "save its MJCF (mujoco.mj_saveLastXML), then add the loops back as <equality><connect>")
     if tag == "robot":
         raise SpecError(f"{f}: ccgen reads MJCF: compile the URDF in MuJoCo and save its MJCF (e.g. python -c "
@@ -62,8 +62,10 @@ def tendons(m, where: str) -> list[str]:
                        "linear combination of joint positions, so it is not imported; ccgen's tendons are fixed ones "
                        "(<tendon><fixed>: joints and their coefficients)")
         else:
-            out.append(f"{where}: tendon {nm!r} (fixed): tendons are not imported yet; an actuator on a fixed "
-                       "tendon of one joint is that joint's actuator with gear = the joint's coefficient")
+            on = ", ".join(repr(_name(m, mujoco.mjtObj.mjOBJ_JOINT, int(o)) or f"#{int(o) + 1}")
+                           for o in m.wrap_objid[int(m.tendon_adr[t]):int(m.tendon_adr[t] + m.tendon_num[t])])
+            out.append(f"{where}: tendon {nm!r} (fixed, on joints {on}): tendons are not imported yet; an actuator "
+                       "on a fixed tendon of one joint is that joint's actuator with gear = the joint's coefficient")
     return out
 
 
@@ -84,10 +86,10 @@ def joint_types(m, where: str, loops) -> list[str]:
                     "where the file puts it" if carries else
                     "a floating body is not part of a mechanism: remove it, or give it hinges and slides")
         else:
-            hint = ("ball joints are not imported yet: replace it by three hinges about orthogonal axes through "
-                    "its centre (ccgen imports several hinges of one body as a chain of frames; singular at gimbal "
-                    "lock)" + (", or, if its body is otherwise rigid on the loop's other side, cut the loop here "
-                               "with a <connect>" if inside else ""))
+            hint = ("ball joints are not imported yet: give its body three hinges about orthogonal axes through "
+                    "the ball's centre instead (a gimbal, singular where two axes line up)" +
+                    (", or cut the loop at it with a <connect>, if its body may be rigid on the loop's other side"
+                     if inside else ""))
         kind = "free" if int(m.jnt_type[j]) == free else "ball"
         out.append(f"{where}: joint {_name(m, mujoco.mjtObj.mjOBJ_JOINT, j) or f'#{j + 1}'!r} ({kind})"
                    f"{' is inside a loop' * inside}: ccgen imports hinge and slide joints only ({hint})")
@@ -239,11 +241,11 @@ def check_determined(m, loops, actuated, q, rows: np.ndarray, where: str, hint: 
             vt = np.linalg.svd(G)[2] if G.size else np.eye(len(passive))
             weight = np.linalg.norm(vt[structural:], axis=0)
             free = [passive[k] for k in np.argsort(-weight) if weight[k] > 0.3 * float(np.max(weight))]
-            also = f" (nor, with it, {', '.join(repr(_jname(m, j)) for j in free[1:])})" if free[1:] else ""
-            raise SpecError(f"{where}: joint {_jname(m, free[0])!r} is not fixed by any loop and nothing drives it"
-                            f"{also}: the loops leave {len(passive) - structural} degree(s) of freedom beyond the "
-                            "actuated joints at every configuration; drive it with a <motor>, or close a loop "
-                            "through it")
+            moving = ", ".join(repr(_jname(m, j)) for j in free)
+            raise SpecError(f"{where}: joint {_jname(m, free[0])!r} is not fixed by any loop and nothing drives it: "
+                            f"with the actuated joints held, the loops leave {len(passive) - structural} degree(s) of "
+                            f"freedom, moving {moving}, at every configuration; drive it with a <motor>, or close a "
+                            "loop through it")
         if here < len(passive):
             u, _, vt = np.linalg.svd(E[:, cols])
             nr = rows.shape[0]
@@ -263,7 +265,7 @@ def check_determined(m, loops, actuated, q, rows: np.ndarray, where: str, hint: 
         dof = m.nv - rank
         why = []
         if rank < E.shape[0]:
-            why.append(f"{E.shape[0] - rank} of the equations are dependent at {what} (rank {rank}): the loops are "
+            why.append(f"{E.shape[0] - rank} of them are dependent at {what} (rank {rank}): the loops are "
                        "overconstrained (a planar loop in the spatial form, a Bennett linkage), and ccgen does not "
                        "yet choose an independent subset of loop equations")
         if dof < len(actuated):
@@ -272,5 +274,5 @@ def check_determined(m, loops, actuated, q, rows: np.ndarray, where: str, hint: 
         elif dof > len(actuated):
             why.append(f"the mechanism has {dof} degree(s) of freedom and {len(actuated)} actuated joint(s) "
                        f"({act}): drive each degree of freedom")
-        raise SpecError(f"{where}: {names} give(s) {E.shape[0]} loop equations for {len(passive)} passive joints: "
-                        f"there must be exactly as many, one per passive joint; {'; '.join(why) or 'why is unclear'}")
+        raise SpecError(f"{where}: the loops ({names}) give {E.shape[0]} equations for {len(passive)} passive "
+                        f"joint(s): there must be exactly one per passive joint; {'; '.join(why) or 'why is unclear'}")

@@ -104,9 +104,11 @@ def _loops(m, where: str, notes: list[str],
                             "import: remove the joint instead (its body then moves with its parent, posed where the "
                             "equality holds it)")
         elif kind == int(mujoco.mjtEq.mjEQ_JOINT):
-            problems.append(f"{where}: {label} (joint): joint couplings (polycoef) are not imported yet; ccgen's "
-                            "closures are connect equalities: model the linkage that makes the coupling and close "
-                            "it with <connect>, or remove the coupling")
+            j1, j2 = (_name(m, mujoco.mjtObj.mjOBJ_JOINT, int(o)) or f"#{int(o) + 1}"
+                      for o in (m.eq_obj1id[i], m.eq_obj2id[i]))
+            problems.append(f"{where}: {label} (joint): it couples joint {j1!r} to {j2!r} (polycoef); joint "
+                            "couplings are not imported yet, and ccgen's closures are connect equalities: model the "
+                            "linkage that makes the coupling and close it with <connect>, or remove the coupling")
         elif kind == int(mujoco.mjtEq.mjEQ_TENDON):
             problems.append(f"{where}: {label} (tendon): tendon couplings are not imported; ccgen's closures are "
                             "connect equalities: model the linkage that makes the coupling and close it with "
