@@ -135,14 +135,12 @@ def _unit(m, j: int) -> str:
     return "m" if int(m.jnt_type[j]) == int(mujoco.mjtJoint.mjJNT_SLIDE) else "rad"
 
 
-def reference(m, loops, actuated: list[int], q0: np.ndarray, where: str, what: str, notes: list[str],
-               hint: str = ""):
-    """q0 with the passive joints moved (least squares on MuJoCo's kinematics) so that every loop closes; `hint`
-    ends the refusal's message. The note names the joints moved, the most first, with how far."""
+def _close(m, loops, passive: list[int], q0: np.ndarray) -> tuple[np.ndarray, float, float]:
+    """q0 with the `passive` joints moved (least squares on MuJoCo's kinematics) to close every loop; the loops'
+    largest residual before and after, m."""
     import mujoco
     from scipy.optimize import least_squares
     d = mujoco.MjData(m)
-    passive = [j for j in range(m.njnt) if j not in actuated]
 
     def residual(p):
         q = q0.copy()
@@ -153,24 +151,49 @@ def reference(m, loops, actuated: list[int], q0: np.ndarray, where: str, what: s
                                for _, b1, a1, b2, a2 in loops]) if loops else np.zeros(0)
 
     r = residual(q0[passive])
+    gap = float(np.max(np.abs(r))) if r.size else 0.0
     q = q0.copy()
-    if loops and passive and float(np.max(np.abs(r))) > ZERO:
-        gap = float(np.max(np.abs(r)))
+    if passive and gap > ZERO:
         method = "lm" if r.size >= len(passive) else "trf"     # lm needs as many residuals as unknowns
         sol = least_squares(residual, q0[passive], xtol=1e-15, ftol=1e-15, gtol=1e-15, method=method)
         q[passive] = sol.x
         r = residual(sol.x)
-        move = sol.x - q0[passive]
+    return q, gap, float(np.max(np.abs(r))) if r.size else 0.0
+
+
+def reference(m, loops, actuated: list[int], q0: np.ndarray, where: str, what: str, notes: list[str],
+              hint: str = ""):
+    """q0 with the passive joints moved (least squares on MuJoCo's kinematics) so that every loop closes; `hint`
+    ends the refusal's message. The note names the joints moved, the most first, with how far."""
+    passive = [j for j in range(m.njnt) if j not in actuated]
+    q, gap, left = _close(m, loops, passive, q0)
+    if loops and passive and gap > ZERO:
+        move = q[passive] - q0[passive]
         order = [k for k in np.argsort(-np.abs(move)) if abs(move[k]) > ZERO]
         moved = ", ".join(f"{_jname(m, passive[k])!r} by {move[k]:+.3g} {_unit(m, passive[k])}" for k in order[:4])
         more = f" and {len(order) - 4} more by less" if len(order) > 4 else ""
         notes.append(f"{what} does not close the loops exactly (residual {gap:.3g} m); the passive joints were moved "
                      f"to close them, the most first: {moved or 'none measurably'}{more}")
-    if loops and float(np.max(np.abs(r))) > CLOSE_TOL:
-        raise SpecError(f"{where}: the loops cannot be closed near {what} (max residual "
-                        f"{float(np.max(np.abs(r))):.3g} m with the actuated joints held): it gives no assembly mode"
-                        f"{hint}")
+    if loops and left > CLOSE_TOL:
+        raise SpecError(f"{where}: the loops cannot be closed near {what} (max residual {left:.3g} m with the "
+                        f"actuated joints held): it gives no assembly mode{hint}")
     return q
+
+
+def _rank_nearby(m, loops, rows: np.ndarray, actuated: list[int], passive: list[int], q: np.ndarray) -> int | None:
+    """The largest rank of the loops' passive columns at closed configurations beside q (each actuated joint moved
+    by ±1e-3, the passive ones closing the loops); None when none closes there."""
+    import mujoco
+    d = mujoco.MjData(m)
+    cols = [int(m.jnt_dofadr[j]) for j in passive]
+    found = []
+    for sign in (1.0, -1.0):
+        q1 = q.copy()
+        q1[actuated] += sign * 1e-3                 # rad or m: far beyond rounding, near enough to stay on branch
+        q1, _, left = _close(m, loops, passive, q1)
+        if left <= CLOSE_TOL:
+            found.append(_rank(_loop_jacobian(m, d, loops, rows, q1)[:, cols]))
+    return max(found) if found else None
 
 
 def _loop_jacobian(m, d, loops, rows: np.ndarray, q: np.ndarray) -> np.ndarray:
@@ -246,6 +269,13 @@ def check_determined(m, loops, actuated, q, rows: np.ndarray, where: str, hint: 
                             f"with the actuated joints held, the loops leave {len(passive) - structural} degree(s) of "
                             f"freedom, moving {moving}, at every configuration; drive it with a <motor>, or close a "
                             "loop through it")
+        nearby = _rank_nearby(m, loops, rows, actuated, passive, q) if here < len(passive) and actuated else None
+        if here < len(passive) and nearby is not None and nearby <= here:
+            raise SpecError(f"{where}: the loops ({', '.join(loop_label(m, lp) for lp in loops)}) fix the passive "
+                            f"joints to rank {here} of {len(passive)} at {what} and at the closed configurations "
+                            "beside it, though not at an arbitrary one: they are overconstrained (a Bennett linkage, "
+                            "a spatial parallelogram), and ccgen does not yet choose an independent subset of loop "
+                            "equations")
         if here < len(passive):
             u, _, vt = np.linalg.svd(E[:, cols])
             nr = rows.shape[0]
