@@ -287,7 +287,7 @@ def check_determined(m, loops, actuated, q, rows: np.ndarray, where: str, hint: 
                             f"not fix joint(s) {', '.join(joints)} there to first order (their Jacobian loses rank "
                             f"{len(passive) - here}, which it does not at a generic configuration), so the passive "
                             f"joints' velocities are undefined{_outside_ranges(m, q, what)}"
-                            + (hint or "; start from a regular pose"))
+                            + (hint or "; start from a keyframe at a regular pose"))
     if E.shape[0] != len(passive):
         names = ", ".join(loop_label(m, lp) for lp in loops)
         act = ", ".join(repr(_jname(m, j)) for j in actuated) or "none"

@@ -9,7 +9,9 @@ where every ccgen coordinate is zero too: ccgen's q' is MuJoCo's qpos, joint for
   the nearest moving ancestor (mass, centre of mass and inertia combined). A body with several joints becomes
   a chain of massless frames (spatial form), or one universal joint when it has two hinges `P_1`, `P_2` at one
   point. Mass, centre of mass and full inertia are MuJoCo's (from <inertial>, or inferred from the geoms).
-- `connect` equalities become point loops; `weld`, tendons, other equalities, ball and free joints are refused.
+- `connect` equalities become point loops; `weld`, tendons, other equalities, ball and free joints are refused,
+  all of a file's blockers at once, each with a next step (codegen/mjcf/checks.py, which also refuses SDF and
+  URDF files and a singular reference).
 - A joint driven by a force actuator (<motor>) is actuated; `armature` is its motor inertia; gravity is
   <option gravity>. Every other setting (<option>, <flag>, gravcomp, damping, limits, fluid forces, ...) is
   modelled, refused or noted by the table in codegen/mjcf/settings.py.
@@ -205,7 +207,8 @@ def _model_name(m, fallback: str) -> str:
 
 def convert(path: Path | str, keyframe: str | None = None, where: str = "mechanism.toml") -> tuple[str, list[str]]:
     """The mechanism file (TOML text, checked by ccgen's own parser as `where`) for the MJCF at `path`, and
-    notes on what was renamed, adjusted or left out. Raises SpecError naming the element for what it refuses."""
+    notes on what was renamed, adjusted or left out. Raises SpecError naming the element for what it refuses, with
+    every blocker of the file at once (its `lines`, one each)."""
     import mujoco
     owner, clean = mjcf_forms.owner, mjcf_forms.clean
     path = Path(path)
