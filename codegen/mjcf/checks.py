@@ -29,9 +29,13 @@ def _name(m, obj, i: int) -> str:
 def not_mjcf(path: Path) -> None:
     """Refuse an XML file whose root element is not <mujoco> (ElementTree, up to the root's start tag only)."""
     import xml.etree.ElementTree as ET
+    tag = "mujoco"
     try:
-        tag = next(el.tag for _, el in ET.iterparse(path, events=("start",)))
-    except (OSError, ET.ParseError, StopIteration):
+        with open(path, "rb") as fh:
+            for _, el in ET.iterparse(fh, events=("start",)):
+                tag = el.tag
+                break
+    except (OSError, ET.ParseError):
         return                                   # not XML, or unreadable: MuJoCo's own message
     tag = tag.rsplit("}", 1)[-1]
     f = path.name
@@ -82,8 +86,8 @@ def joint_types(m, where: str, loops) -> list[str]:
         if int(m.jnt_type[j]) == free:
             carries = inside or any(m.body_jntnum[c] and b in _path(m, c)[1:] for c in range(1, m.nbody))
             hint = ("a floating base: ccgen's mechanisms have a fixed base, and --fix-base (to hold it at its "
-                    "keyframe or qpos0 pose) is not yet available; delete the <freejoint/> to weld the body "
-                    "where the file puts it" if carries else
+                    "keyframe or qpos0 pose) is not yet available; delete the free joint (<freejoint/>) to weld "
+                    "the body where the file puts it" if carries else
                     "a floating body is not part of a mechanism: remove it, or give it hinges and slides")
         else:
             hint = ("ball joints are not imported yet: give its body three hinges about orthogonal axes through "
