@@ -19,7 +19,8 @@ def cmd_import(args: argparse.Namespace) -> int:
     from codegen.mjcf import sources as mjcf_sources
     out = Path(args.output)
     destinations.check_output([("--output", out)], mjcf_sources.sources(args.model))     # includes and assets too
-    text, notes = mjcf_import.convert(Path(args.model), keyframe=args.keyframe, where=out.name)
+    text, notes = mjcf_import.convert(Path(args.model), keyframe=args.keyframe, where=out.name,
+                                      fix_base=args.fix_base)
     atomic_write(out, lambda f: f.write(text))
     for note in notes:
         say(f"ccgen import: note: {note}")
@@ -44,6 +45,9 @@ def add_import(sub: Subparsers) -> None:
     i.add_argument("model", metavar="MODEL.xml")
     i.add_argument("--output", required=True, metavar="MECH.toml")
     i.add_argument("--keyframe", metavar="NAME", help="take the assembly mode from this keyframe (default: qpos0)")
+    i.add_argument("--fix-base", action="store_true",
+                   help="hold the free joint's body at its keyframe (or qpos0) pose: a fixed-base mechanism (a "
+                        "floating base is not modelled)")
     i.set_defaults(func=cmd_import)
 
 

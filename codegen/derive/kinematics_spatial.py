@@ -210,12 +210,14 @@ def _child(j: SpatialJoint, parent: Frame3, params, q, qdot, index, screws: dict
     pos = _vector(params, j.position, "pos", j.name)
     at = parent.origin + rot(pos)
     names = j.coordinates
-    if j.kind == "universal":
-        a1 = _vector(params, j.axes[0], "axis", j.name, "1")
-        a2 = _vector(params, j.axes[1], "axis", j.name, "2")
-        R1 = rodrigues(a1, q[index[names[0]]])
-        M = R1 * rodrigues(a2, q[index[names[1]]])
-        dirs = [rot(a1), rot(R1 * a2)]
+    if j.kind in ("universal", "spherical"):
+        # Rot(a1, q1) Rot(a2, q2) [Rot(a3, q3)]: axis k (given at q = 0) turned by the rotations before it
+        M, dirs = None, []
+        for k, (c, axis) in enumerate(zip(names, j.axes)):
+            a = _vector(params, axis, "axis", j.name, str(k + 1))
+            dirs.append(rot(a if M is None else M * a))
+            Rk = rodrigues(a, q[index[c]])
+            M = Rk if M is None else M * Rk
     else:
         a = _vector(params, j.axes[0], "axis", j.name)
         M = rodrigues(a, q[index[names[0]]]) if j.kind == "revolute" else None

@@ -19,7 +19,7 @@ from codegen.spec import plant_params, rt_loop as rt
 from codegen.spec.contract import (BATCHES, BINDING_API, COLD_BUDGET_STEPS, CONTINUATION_STEP_MAX,
                                    CONTINUATION_THETA_FIRST, CONTINUATION_THETA_NEXT, CORRECTOR_ITERATIONS,
                                    DT_MIN, FLT_EPSILON, INPUT_LIMIT, LAWS, MAX_SUBSTEPS, NEWTON_FLOAT_ULPS,
-                                   PIVOT_MIN, SAFE_ACTIONS, STATUSES, VELOCITY_MODES, WARM_BUDGET_STEPS,
+                                   GIMBAL_COS_MIN, PIVOT_MIN, SAFE_ACTIONS, STATUSES, VELOCITY_MODES, WARM_BUDGET_STEPS,
                                    comment_text)
 from codegen.spec.mechanism import Mechanism, Options, build_digest
 from codegen.derive.scale import length_scale
@@ -100,6 +100,7 @@ class Literals:
     psd_rtol: str           # an inertia tensor is PSD to within this of its trace: rounding, with margin
     py_det_tol: str
     py_input_limit: str
+    gimbal_cos_min: str     # a spherical joint's chart is near-singular where |cos q2| is below this
 
 
 @dataclass(frozen=True)
@@ -143,6 +144,8 @@ class Coordinates:
     # (q' index, cs index of its cos, of its sin) of every dependent angle: the closed form's atan2 calls,
     # and the angles the Newton solve wraps to (-pi, pi]
     angle_slots: list[tuple[int, int, int]]
+    # q' index of every spherical joint's middle angle, whose |cos| below GIMBAL_COS_MIN is near-singular
+    gimbal: list[int]
 
 
 @dataclass(frozen=True)
@@ -315,7 +318,7 @@ def facts(mech: Mechanism, registry: Registry, sigma: Sigma, options: Options) -
         pivot_min=lit(PIVOT_MIN[options.real]), max_substeps=MAX_SUBSTEPS, two_pi=lit(6.283185307179586),
         divides_rtol=lit(divides_rtol), divides_rtol_doc=f"1e{round(math.log10(divides_rtol))}",
         psd_rtol=lit(1e-5 if is_float else 1e-12), py_det_tol=_literal(mech.singular_det_tol),
-        py_input_limit=_literal(INPUT_LIMIT))
+        py_input_limit=_literal(INPUT_LIMIT), gimbal_cos_min=lit(GIMBAL_COS_MIN[options.real]))
     kinds = dict(zip(mech.coordinates, mech.coordinate_kinds))
     index = mech.coordinates.index
     coordinates = Coordinates(
@@ -326,7 +329,8 @@ def facts(mech: Mechanism, registry: Registry, sigma: Sigma, options: Options) -
         indep_prismatic=any(kinds[c] != "revolute" for c in mech.independent),
         indep_trig=[(k, 2 * k, 2 * k + 1) for k, c in enumerate(mech.independent) if kinds[c] == "revolute"],
         angle_slots=[(i, 2 * i, 2 * i + 1) for i in (index(c) for c in mech.passive)
-                     if mech.coordinate_kinds[i] == "revolute"])
+                     if mech.coordinate_kinds[i] == "revolute"],
+        gimbal=[index(f"{j.name}_2") for j in mech.joints if j.kind == "spherical"])
     statuses = [Status(f"{name.upper()}_STATUS_{s}", s, v, d, _c_string(d)) for s, v, d in STATUSES]
 
     def choices(table: tuple[tuple[str, int, str], ...], kind: str) -> list[Choice]:
@@ -444,14 +448,14 @@ def model(x: Facts, path: str) -> dict[str, object]:
     closed = path == "closed"
     return _give(x, {
         **_C, "f": None, "float_math": None, "casadi_inc": None, "kernels": None, "model_angles": None,
-        "batches": ("fn", "ins", "outs"), "literals": ("psd_rtol",),
+        "batches": ("fn", "ins", "outs"), "literals": ("psd_rtol", "gimbal_cos_min"),
         "sizes": ("n", "n_full", "n_matrix", "n_trig_full", "n_passive", "n_jacobian", "n_outputs",
                   *(("n_trig", "n_loops") if closed else ())),
         "inertials": ("links", "joints", "dim", "n_inertia", "links_com", "links_inertia", "n_theta", "stride",
                       "inertia_offset", "motor_offset", "spatial", "mass", "com", "inertia", "motor",
                       "payload_link", "payload_point"),
-        "coordinates": (("indep_prismatic", "indep_trig", "angle_slots") if closed else
-                        ("passive_index", "indep_index", "indep_angle", "angle_slots")),
+        "coordinates": (("indep_prismatic", "indep_trig", "angle_slots", "gimbal") if closed else
+                        ("passive_index", "indep_index", "indep_angle", "angle_slots", "gimbal")),
         **({} if closed else {"continuation": None})})
 
 

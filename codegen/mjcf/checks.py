@@ -85,9 +85,8 @@ def joint_types(m, where: str, loops) -> list[str]:
         inside = _in_loop(m, b, loops)
         if int(m.jnt_type[j]) == free:
             carries = inside or any(m.body_jntnum[c] and b in _path(m, c)[1:] for c in range(1, m.nbody))
-            hint = ("a floating base: ccgen's mechanisms have a fixed base, and --fix-base (to hold it at its "
-                    "keyframe or qpos0 pose) is not yet available; delete the free joint (<freejoint/>) to weld "
-                    "the body where the file puts it" if carries else
+            hint = ("a floating base: ccgen's mechanisms have a fixed base (a floating one is not modelled); pass "
+                    "--fix-base to hold its body at its keyframe (or qpos0) pose" if carries else
                     "a floating body is not part of a mechanism: remove it, or give it hinges and slides")
         else:
             hint = ("ball joints are not imported yet: give its body three hinges about orthogonal axes through "

@@ -20,7 +20,7 @@ class Link:
 
     name: str
     body: int                     # MuJoCo body id whose frame this link's frame is (at q = 0)
-    joints: tuple[int, ...]       # MuJoCo joint ids: one, or two for a universal joint
+    joints: tuple[int, ...]       # MuJoCo joint ids: one, two for a universal joint, three for a ball's chart
     parent: "Link | None"
     massive: bool                 # carries the body's mass (the last link of its body)
     points: dict[str, np.ndarray] = field(default_factory=dict)   # world positions at q = 0
@@ -89,7 +89,9 @@ def spatial_form(m, d, links: list[Link], actuated, coord, E, points, armature: 
         joint = {"name": coord[j], "link": L.name, "parent": L.parent.name if L.parent else "base",
                  "position": clean(Rp.T @ (d.xanchor[j] - op)), "orientation": rows(Rp.T @ R),
                  "child_position": clean(m.jnt_pos[j])}
-        if len(L.joints) == 2:
+        if len(L.joints) == 3:                  # a ball joint's chart (codegen/mjcf/balls.py): never actuated
+            joint.update(kind="spherical", axes=[clean(Rp.T @ d.xaxis[k]) for k in L.joints], actuated=False)
+        elif len(L.joints) == 2:
             joint.update(kind="universal", axes=[clean(Rp.T @ d.xaxis[k]) for k in L.joints],
                          actuated=bool(set(L.joints) & set(actuated)))
             if bool(L.joints[0] in actuated) != bool(L.joints[1] in actuated):

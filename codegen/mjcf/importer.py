@@ -9,7 +9,10 @@ where every ccgen coordinate is zero too: ccgen's q' is MuJoCo's qpos, joint for
   the nearest moving ancestor (mass, centre of mass and inertia combined). A body with several joints becomes
   a chain of massless frames (spatial form), or one universal joint when it has two hinges `P_1`, `P_2` at one
   point. Mass, centre of mass and full inertia are MuJoCo's (from <inertial>, or inferred from the geoms).
-- `connect` equalities become point loops; `weld`, tendons, other equalities, ball and free joints are refused,
+- A ball joint becomes a spherical joint (three Euler angles, codegen/mjcf/balls.py); a ball's spin about its
+  connect's anchor (a chart angle the loops never see) is an independent coordinate. --fix-base holds a floating
+  base where the keyframe puts it.
+- `connect` equalities become point loops; `weld`, tendons, other equalities and free joints are refused,
   all of a file's blockers at once, each with a next step (codegen/mjcf/checks.py, which also refuses SDF and
   URDF files and a singular reference).
 - A joint driven by a force actuator (<motor>) is actuated; `armature` is its motor inertia; gravity is
@@ -28,6 +31,7 @@ from pathlib import Path
 import numpy as np
 import tomli_w
 
+from codegen.mjcf import balls as mjcf_balls
 from codegen.mjcf import checks as mjcf_checks
 from codegen.mjcf import forms as mjcf_forms
 from codegen.mjcf import settings as mjcf_settings
@@ -200,21 +204,24 @@ def _model_name(m, fallback: str) -> str:
     return fallback if raw in ("", "MuJoCo Model") else raw
 
 
-def convert(path: Path | str, keyframe: str | None = None, where: str = "mechanism.toml") -> tuple[str, list[str]]:
+def convert(path: Path | str, keyframe: str | None = None, where: str = "mechanism.toml",
+            fix_base: bool = False) -> tuple[str, list[str]]:
     """The mechanism file (TOML text, checked by ccgen's own parser as `where`) for the MJCF at `path`, and
     notes on what was renamed, adjusted or left out. Raises SpecError naming the element for what it refuses, with
-    every blocker of the file at once (its `lines`, one each)."""
+    every blocker of the file at once (its `lines`, one each). fix_base: hold a floating base (codegen/mjcf/balls.py)."""
     import mujoco
     owner, clean = mjcf_forms.owner, mjcf_forms.clean
     path = Path(path)
     src = path.name
     notes: list[str] = []
     m = _load(path)
+    rewritten = mjcf_balls.rewrite(m, path, src, fix_base, keyframe, notes)
+    m = rewritten.model
     J = mujoco.mjtObj.mjOBJ_JOINT
     # Every blocker at once (issue 23 item 9), in groups: structure (tendons, flexes, equalities, joint types,
     # actuators, loop bodies, the keyframe, settings), then geometry, then the reference; a group runs only if
     # the groups before it passed, since it needs what they check.
-    problems = mjcf_checks.tendons(m, src) + [
+    problems = rewritten.problems + mjcf_checks.tendons(m, src) + [
         f"{src}: flex {_name(m, mujoco.mjtObj.mjOBJ_FLEX, f) or f'#{f + 1}'!r}: deformable bodies are not imported "
         "(ccgen's links are rigid)" for f in range(m.nflex)]
     loops = _loops(m, src, notes, problems)
@@ -260,8 +267,10 @@ def convert(path: Path | str, keyframe: str | None = None, where: str = "mechani
     if problems:
         raise SpecError(lines=problems)
     hint = mjcf_checks.keyframe_hint(m, keyframe)
-    qref = mjcf_checks.reference(m, loops, actuated, q0, src, what, notes, hint)
-    mjcf_checks.check_determined(m, loops, actuated, qref, E[:, :2].T if n is not None else np.eye(3), src, hint, what)
+    spins = mjcf_balls.spins(m, loops, rewritten.balls, q0)
+    held = sorted(actuated + spins)       # the independent coordinates: the actuated joints and the balls' spins
+    qref = mjcf_checks.reference(m, loops, held, q0, src, what, notes, hint)
+    mjcf_checks.check_determined(m, loops, held, qref, E[:, :2].T if n is not None else np.eye(3), src, hint, what)
 
     names = _Names(notes)
     univ = {b for b in moving if n is None and _universal(m, b, applied.armature)}
@@ -269,7 +278,11 @@ def convert(path: Path | str, keyframe: str | None = None, where: str = "mechani
     for j in range(m.njnt):
         raw = _name(m, J, j)
         b = int(m.jnt_bodyid[j])
-        if b in univ:
+        if b in rewritten.balls:
+            if j == m.body_jntadr[b]:
+                coord[j] = names.take(raw[:-2], f"s{j + 1}", "joint")
+                names.used |= {f"{coord[j]}_{k}" for k in (1, 2, 3)}
+        elif b in univ:
             if j == m.body_jntadr[b]:
                 coord[j] = names.take(raw[:-2], f"u{j + 1}", "joint")
                 names.used |= {f"{coord[j]}_1", f"{coord[j]}_2"}
@@ -280,7 +293,7 @@ def convert(path: Path | str, keyframe: str | None = None, where: str = "mechani
     last: dict[int, mjcf_forms.Link] = {}
     for b in moving:
         js = list(range(int(m.body_jntadr[b]), int(m.body_jntadr[b] + m.body_jntnum[b])))
-        groups = [tuple(js)] if b in univ else [(j,) for j in js]
+        groups = [tuple(js)] if b in univ or b in rewritten.balls else [(j,) for j in js]
         parent = last.get(owner(m, int(m.body_parentid[b])))
         bname = _name(m, mujoco.mjtObj.mjOBJ_BODY, b)
         for k, g in enumerate(groups):
@@ -306,6 +319,11 @@ def convert(path: Path | str, keyframe: str | None = None, where: str = "mechani
     data["loop"] = [{"a": f"{last[owner(m, b1)].name}.{p}", "b": f"{last[owner(m, b2)].name}.{p}"}
                     for p, (_, b1, _, b2, _) in zip(pnames, loops)]
     data["assembly"] = {"reference": [float(qref[m.jnt_qposadr[j]]) for j in range(m.njnt)]}
+    if spins:
+        # the spins are independent too: the actuated joints' coordinates, then the spins, in joint order
+        coords = {j: (f"{coord[int(m.body_jntadr[m.jnt_bodyid[j]])]}_{j - int(m.body_jntadr[m.jnt_bodyid[j]]) + 1}"
+                      if int(m.jnt_bodyid[j]) in rewritten.balls else coord[j]) for j in range(m.njnt)}
+        data["independent"] = [coords[j] for j in held]
     head: dict[str, object] = {"name": mech_name,
                                "description": f"imported from {src} by ccgen import (MuJoCo {mujoco.__version__})"}
     if n is None:
@@ -314,7 +332,9 @@ def convert(path: Path | str, keyframe: str | None = None, where: str = "mechani
         # component (issue 13 §4)
         data["sigma"] = {"newton_tol": SPATIAL_NEWTON_TOL}
     text = (f"# {head['description']}; the assembly mode is that of {what}.\n"
-            "# ccgen's coordinates are MuJoCo's qpos, joint for joint. SI units.\n"
+            + ("# ccgen's coordinates are MuJoCo's qpos, joint for joint. SI units.\n" if not rewritten.balls else
+               "# ccgen's coordinates are MuJoCo's qpos, joint for joint, but for a ball joint's three Euler angles "
+               "(docs/mjcf.md). SI units.\n")
             + tomli_w.dumps({**head, **data}))
     mechanism_mod.parse(tomllib.loads(text), where)
     return text, notes

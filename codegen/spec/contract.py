@@ -27,6 +27,10 @@ STATUSES = (
 # 1/cond(D); below it qddot has lost more than ~1e-4 of its relative accuracy in double (eps 2.2e-16) and
 # is meaningless in float (eps 1.2e-7), where the floor is set correspondingly higher.
 PIVOT_MIN = {"double": 1e-12, "float": 1e-4}
+# A spherical joint's chart (intrinsic Euler angles, codegen/spec/mechanism_spatial.py) is refused as NEAR_SINGULAR
+# where |cos q2| of its middle angle is below this (gimbal lock): the chart's D has pivots ~ cos^2 q2 relative to
+# its diagonal, so this is sqrt(PIVOT_MIN), the point where forward dynamics would refuse D anyway.
+GIMBAL_COS_MIN = {"double": 1e-6, "float": 1e-2}
 SAFE_ACTIONS = (("ZERO_TORQUE", 0, "zero_torque"), ("DAMPING", 1, "damping"))
 INPUT_LIMIT = 1e6    # rad, m, s or N m: a larger input is refused as invalid
 DT_MIN = 1e-9        # s: shorter sample intervals are refused (keeps a differenced velocity finite)

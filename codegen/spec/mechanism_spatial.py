@@ -14,7 +14,9 @@ from codegen.spec.mechanism_common import (MIN_LENGTH, MIN_MASS, Assembly, Mat3,
                                            not_tiny, output_columns, parse_outputs, point_ref, sigma_options)
 from codegen.spec.toml_schema import Table
 
-SPATIAL_JOINT_KINDS = ("revolute", "prismatic", "universal")
+SPATIAL_JOINT_KINDS = ("revolute", "prismatic", "universal", "spherical")
+# The number of coordinates (and axes) of each kind of joint.
+KIND_AXES = {"revolute": 1, "prismatic": 1, "universal": 2, "spherical": 3}
 LOOP_KINDS = ("point", "frame")
 SPATIAL_AXES = ("x", "y", "z")
 IDENTITY = ((1.0, 0.0, 0.0), (0.0, 1.0, 0.0), (0.0, 0.0, 1.0))
@@ -24,7 +26,8 @@ ORTHONORMAL_TOL = 1e-12
 # An inertia tensor: asymmetry and a negative eigenvalue or triangle-inequality defect are refused beyond
 # this, relative to its largest entry (a tensor written out to 13 digits passes).
 INERTIA_TOL = 1e-12
-# A universal joint's two axes: refused as parallel when |a1 x a2| (unit axes) is below this.
+# A universal joint's two axes: refused as parallel when |a1 x a2| (unit axes) is below this; a spherical
+# joint's three: refused as not orthogonal when some |a_i . a_j| is above it.
 PARALLEL_TOL = 1e-6
 # An axis: refused when its length is below this (it is normalised otherwise).
 MIN_AXIS = 1e-9
@@ -68,8 +71,10 @@ class SpatialJoint:
     The child frame is parent * T(position) * M(q) * orientation * T(-child_position), where
     M(q) is the rotation by q about axes[0] (revolute; q in rad), the translation q axes[0]
     (prismatic; q in m) or Rot(axes[0], q1) Rot(axes[1], q2) (universal: two revolutes with
-    a massless cross; axes[1] is given at q1 = 0 and turns with the cross). The coordinates
-    are `name`, or `<name>_1`, `<name>_2` for a universal joint.
+    a massless cross; axes[1] is given at q1 = 0 and turns with the cross) or Rot(axes[0], q1)
+    Rot(axes[1], q2) Rot(axes[2], q3) (spherical: intrinsic Euler angles about three orthogonal axes, each
+    given at q = 0 and turned by the angles before it; the chart is singular, gimbal lock, at cos q2 = 0).
+    The coordinates are `name`, or `<name>_1`, `<name>_2` (universal), `<name>_1` .. `<name>_3` (spherical).
     """
 
     name: str
@@ -85,7 +90,8 @@ class SpatialJoint:
 
     @property
     def coordinates(self) -> tuple[str, ...]:
-        return (f"{self.name}_1", f"{self.name}_2") if self.kind == "universal" else (self.name,)
+        k = KIND_AXES[self.kind]
+        return tuple(f"{self.name}_{i + 1}" for i in range(k)) if k > 1 else (self.name,)
 
 
 @dataclass(frozen=True)
@@ -137,7 +143,7 @@ class SpatialMechanism:
 
     @property
     def coordinate_kinds(self) -> tuple[str, ...]:
-        """Per coordinate of q': "revolute" (rad; both of a universal joint's) or "prismatic" (m)."""
+        """Per coordinate of q': "revolute" (rad; both of a universal joint's, all three of a spherical one's) or "prismatic" (m)."""
         return tuple("prismatic" if j.kind == "prismatic" else "revolute" for j in self.joints for _ in j.coordinates)
 
     @property
@@ -281,19 +287,27 @@ def _joint(t: Table, links: dict[str, SpatialLink]) -> tuple[SpatialJoint, str |
         at = "tip"
     position = t.vector("position", 3, (0.0, 0.0, 0.0)) if at is None else (0.0, 0.0, 0.0)
     orientation = rotation(t, "orientation")
-    if kind == "universal":
+    if kind in ("universal", "spherical"):
+        k, word = KIND_AXES[kind], {"universal": "two", "spherical": "three"}[kind]
         if "axis" in t.data:
-            raise SpecError(f"{t.where}.axis: a universal joint has two axes: give axes = [[...], [...]]")
+            raise SpecError(f"{t.where}.axis: a {kind} joint has {word} axes: give axes = "
+                            f"[{', '.join(['[...]'] * k)}]")
         raw = t.raw("axes")
-        if not isinstance(raw, list) or len(raw) != 2:
-            raise SpecError(f"{t.where}.axes: expected two 3-vectors, got {raw!r}")
+        if not isinstance(raw, list) or len(raw) != k:
+            raise SpecError(f"{t.where}.axes: expected {word} 3-vectors, got {raw!r}")
         axes = tuple(_axis(t, f"axes[{i}]", v) for i, v in enumerate(raw))
-        cross = np.cross(axes[0], axes[1])
-        if float(np.linalg.norm(cross)) < PARALLEL_TOL:
-            raise SpecError(f"{t.where}.axes: the two axes are parallel; a universal joint needs two "
-                            "different directions")
+        if kind == "universal":
+            cross = np.cross(axes[0], axes[1])
+            if float(np.linalg.norm(cross)) < PARALLEL_TOL:
+                raise SpecError(f"{t.where}.axes: the two axes are parallel; a universal joint needs two "
+                                "different directions")
+        else:
+            dots = [abs(float(np.dot(axes[a], axes[b]))) for a, b in ((0, 1), (1, 2), (0, 2))]
+            if max(dots) > PARALLEL_TOL:
+                raise SpecError(f"{t.where}.axes: a spherical joint's three axes must be orthogonal (the largest "
+                                f"|a_i . a_j| is {max(dots):.3g}, above {PARALLEL_TOL:g})")
         if "motor_inertia" in t.data:
-            raise SpecError(f"{t.where}.motor_inertia: a universal joint has no motor")
+            raise SpecError(f"{t.where}.motor_inertia: a {kind} joint has no motor")
     else:
         if "axes" in t.data:
             raise SpecError(f"{t.where}.axes: a {kind} joint has one axis: give axis = [x, y, z]")
@@ -349,5 +363,5 @@ def parse(top: Table) -> SpatialMechanism:
                             tuple(loops), tuple(independent), gravity, assembly, tol, sigma,
                             where, outputs)
     check_structure(mech, sum(loop.equations for loop in mech.loops),
-                    tuple(j.name for j in mech.joints if j.kind == "universal"))
+                    tuple(j.name for j in mech.joints if j.kind in ("universal", "spherical")))
     return mech
