@@ -15,6 +15,7 @@ import codegen as cg
 from codegen import cli
 from codegen.mjcf import balls as mjcf_balls
 from codegen.mjcf import importer as mjcf_import
+from codegen.spec.contract import STATUSES
 from codegen.spec.errors import SpecError
 from mjcf_projected import MujocoProjected, continuation_points, euler_zyx_chart, fixed_base_model
 
@@ -26,11 +27,20 @@ IDENTITY = np.array([1.0, 0.0, 0.0, 0.0])
 # ~1e-13); 1e-9 of each quantity's largest entry (the issue's bar) is far above both and far below any wrong
 # mass, axis or chart (>= 1e-6).
 RTOL = 1e-9
+NEAR_SINGULAR = next(v for s, v, _ in STATUSES if s == "NEAR_SINGULAR")
 
 
-def rssr_xml() -> str:
+PENDULUM = """    <body name="bob" pos="0 -0.3 0">
+      <joint name="bob" type="ball"/>
+      <inertial pos="0.15 0.01 -0.02" mass="0.3" diaginertia="1e-4 2e-3 2.05e-3"/>
+    </body>
+"""
+
+
+def rssr_xml(pendulum: bool = False) -> str:
     """The R-S-S-R linkage: the crank turns about z, the rod hangs from its tip by a ball, and the rod's far end (on
-    the rod body's x axis, so the rod's spin is the chart's last angle) is connected to the rocker's tip."""
+    the rod body's x axis, so the rod's spin is the chart's last angle) is connected to the rocker's tip. With
+    `pendulum`, a body hanging from the world by a ball, on no loop (its three angles independent)."""
     A = np.array([0.1, 0.0, 0.0])            # m: the crank's tip at qpos0
     P = np.array([0.3, 0.25, 0.2])           # m: the rocker's pivot
     Q = P + np.array([0.0, -0.2, 0.0])       # m: the rocker's tip at qpos0
@@ -54,7 +64,7 @@ def rssr_xml() -> str:
       <joint name="rocker" type="hinge" axis="1 0.3 0.2"/>
       <inertial pos="0 -0.1 0.01" mass="0.4" diaginertia="2e-3 1e-4 2e-3"/>
     </body>
-  </worldbody>
+{PENDULUM if pendulum else ""}  </worldbody>
   <equality>
     <connect body1="rod" body2="rocker" anchor="{L:.17g} 0 0"/>
   </equality>
@@ -62,7 +72,7 @@ def rssr_xml() -> str:
     <motor name="crank" joint="crank"/>
   </actuator>
   <keyframe>
-    <key name="turned" qpos="0 0.9238795325112867 0 0 0.3826834323650898 0"/>
+    <key name="turned" qpos="0 0.9238795325112867 0 0 0.3826834323650898 0{' 1 0 0 0' if pendulum else ''}"/>
   </keyframe>
 </mujoco>
 """
@@ -70,20 +80,17 @@ def rssr_xml() -> str:
 
 @pytest.fixture(scope="module")
 def rssr(tmp_path_factory):
-    """(xml path, mechanism, built model, generation seconds)."""
+    """(xml path, the imported mechanism)."""
     tmp = tmp_path_factory.mktemp("ball")
     xml = tmp / "rssr.xml"
     xml.write_text(rssr_xml())
     out = tmp / "rssr.toml"
     assert cli.main(["import", str(xml), "--output", str(out)]) == 0
-    mech = cg.load_mechanism(out)
-    t0 = time.perf_counter()
-    model = cg.build(mech, workdir=tmp)
-    return xml, mech, model, time.perf_counter() - t0
+    return xml, cg.load_mechanism(out)
 
 
 def test_the_ball_is_a_spherical_joint_and_its_spin_is_independent(rssr):
-    _, mech, _, _ = rssr
+    _, mech = rssr
     assert mech.coordinates == ("crank", "rod_1", "rod_2", "rod_3", "rocker")
     rod = next(j for j in mech.joints if j.name == "rod")
     assert rod.kind == "spherical" and not rod.actuated
@@ -96,17 +103,22 @@ def _chart_ref(xml: Path) -> MujocoProjected:
     return MujocoProjected(xml, ["crank", "rod[2]"], charts={"rod": euler_zyx_chart(IDENTITY)})
 
 
-def test_d_cqd_g_match_mujoco_in_the_same_chart(rssr):
+@pytest.mark.slow
+def test_d_cqd_g_match_mujoco_in_the_same_chart(rssr, tmp_path):
     """20 continuation points, random rates: ccgen's D, C q̇, g and q' are MuJoCo's, projected in the chart."""
-    xml, mech, model, _ = rssr
+    xml, mech = rssr
+    t0 = time.perf_counter()
+    model = cg.build(mech, workdir=tmp_path)
+    print(f"rssr: generated and compiled in {time.perf_counter() - t0:.2f} s")
     ref = _chart_ref(xml)
     pts = continuation_points(ref, n=20)
     rng = np.random.default_rng(7)
     q = np.array([ref.q_indep(x) for x in pts])
     qd = rng.uniform(-2.0, 2.0, q.shape)      # rad/s
     t0 = time.perf_counter()
-    res = model.eval(q, qd)
-    per_point = (time.perf_counter() - t0) / len(q)
+    for _ in range(10):
+        res = model.eval(q, qd)
+    per_point = (time.perf_counter() - t0) / (10 * len(q))
     assert np.all(res["status"] == 0), res["status"]
     want = [ref.projected(x, v) for x, v in zip(pts, qd)]
     # q' is the reference's full coordinates (the chart's angles): the same closed configuration
@@ -116,27 +128,49 @@ def test_d_cqd_g_match_mujoco_in_the_same_chart(rssr):
         v = np.array([getattr(p, attr) for p in want]).reshape(res[key].shape)
         scale = float(np.max(np.abs(v)))
         assert scale > 0
-        assert float(np.max(np.abs(res[key] - v))) <= RTOL * scale, (key, float(np.max(np.abs(res[key] - v))) / scale)
+        err = float(np.max(np.abs(res[key] - v))) / scale
+        assert err <= RTOL, (key, err)
+        print(f"rssr: {key} agrees to {err:.2g} relative")
     print(f"rssr: eval {per_point * 1e6:.1f} us per point")
 
 
 def test_the_spin_column_is_zero(rssr):
     """The loop Jacobian's column of the spin is exactly zero: MuJoCo's rows in the chart, at a closed point."""
-    xml, _, _, _ = rssr
+    xml, _ = rssr
     ref = _chart_ref(xml)
     x = continuation_points(ref, n=1)[0]
     E = ref.rows(ref.qpos(x))[0] @ ref._T(x)
     assert float(np.max(np.abs(E[:, 3]))) < 1e-15 and float(np.max(np.abs(E[:, :3]))) > 0.01
 
 
-def test_gimbal_lock_is_near_singular(rssr):
-    """Near b = 90 deg (the middle angle): the model refuses with NEAR_SINGULAR; a little further it answers.
-    The synthetic points are sigma's own at the keyframe's pose rotated: q' with rod_2 set, checked through
-    gravity_from's guess path, which solves from the guess; a pose is built where b is the one asked for."""
-    xml, mech, model, _ = rssr
-    # the loop closes for any spin c and any (a, b) the loop allows; to reach b near 90 deg put the crank where
-    # the rod points along the ball frame's z-rotated axis: simplest is a hand-made mechanism with no loop
-    assert model.lib is not None
+@pytest.mark.slow
+def test_gimbal_lock_is_near_singular(tmp_path):
+    """A ball on no loop has three independent angles; with its middle one b at 90 deg minus 1e-7 rad (|cos b| below
+    GIMBAL_COS_MIN = 1e-6) the model and sigma answer NEAR_SINGULAR; at 1e-3 rad they answer, and D, C q̇, g agree
+    with MuJoCo there too."""
+    xml = tmp_path / "pend.xml"
+    xml.write_text(rssr_xml(pendulum=True))
+    out = tmp_path / "pend.toml"
+    assert cli.main(["import", str(xml), "--output", str(out)]) == 0
+    mech = cg.load_mechanism(out)
+    assert mech.independent == ("crank", "rod_3", "bob_1", "bob_2", "bob_3")
+    model = cg.build(mech, workdir=tmp_path)
+    near = NEAR_SINGULAR
+    q = np.array([[0.1, 0.2, 0.3, np.pi / 2 - 1e-7, -0.4], [0.1, 0.2, 0.3, -np.pi / 2 + 1e-7, -0.4],
+                  [0.1, 0.2, 0.3, np.pi / 2 - 1e-3, -0.4], [0.1, 0.2, 0.3, 0.5, -0.4]])
+    qd = np.full(q.shape, 0.3)
+    res = model.eval(q, qd)
+    assert list(res["status"]) == [near, near, 0, 0], res["status"]
+    _, st = model.sigma(q)
+    assert list(st) == [near, near, 0, 0]
+    ref = MujocoProjected(xml, ["crank", "rod[2]", "bob[0]", "bob[1]", "bob[2]"],
+                          charts={"rod": euler_zyx_chart(IDENTITY), "bob": euler_zyx_chart(IDENTITY)})
+    for i, tol in ((2, RTOL), (3, RTOL)):
+        want = ref.projected(q[i], qd[i])
+        for key, v in (("D", want.D), ("Cqdot", want.Cqd), ("g", want.g)):
+            err = float(np.max(np.abs(res[key][i].reshape(v.shape) - v))) / float(np.max(np.abs(v)))
+            assert err <= tol, (key, i, err)
+            print(f"pendulum point {i}: {key} agrees to {err:.2g} relative")
 
 
 def test_keyframe_quaternion_is_the_chart_angles(tmp_path):
@@ -159,3 +193,78 @@ def test_ball_stiffness_and_armature_are_refused(tmp_path):
     lines = exc.value.lines
     assert any("joint 'rod' (ball): its stiffness 3 is refused" in s for s in lines), lines
     assert any("joint 'rod' (ball): its armature is refused" in s for s in lines), lines
+
+
+def test_cassie_without_fix_base_points_to_the_flag(tmp_path):
+    """The published Cassie: its ball joints import now, so the one blocker left at the joint types is the free
+    joint, whose line names --fix-base."""
+    with pytest.raises(SpecError) as exc:
+        mjcf_import.convert(CASSIE / "cassie.xml")
+    lines = exc.value.lines
+    assert len(lines) == 1 and "joint '#1' (free)" in lines[0] and "pass --fix-base" in lines[0], lines
+    assert "not modelled" in lines[0]
+
+
+def test_cassie_fix_base_structure(tmp_path):
+    """--fix-base --keyframe home: the pelvis held at home's pose, 26 hinges (20 joints and the 2 x 3 angles of the
+    Achilles rods' balls), 4 connects; the key's quaternions are the chart's angles; and the rewritten model's joint
+    space inertia is MuJoCo's own fixed-base model's in the same chart (T^T M T, tests/mjcf_projected.py), so the
+    hinges are the chart. The import then stops where item 4 (springs as independent coordinates) and item 8 (the
+    foot four-bars' rank-deficient spatial loops) are needed: the refusal is recorded."""
+    path = CASSIE / "cassie.xml"
+    m0 = mujoco.MjModel.from_xml_path(str(path))
+    notes: list[str] = []
+    t0 = time.perf_counter()
+    rw = mjcf_balls.rewrite(m0, path, "cassie.xml", True, "home", notes)
+    took = time.perf_counter() - t0
+    m = rw.model
+    assert not rw.problems and rw.fixed == ["cassie-pelvis"]
+    assert m.njnt == 26 and m.nq == m.nv == 26
+    assert all(int(t) == int(mujoco.mjtJoint.mjJNT_HINGE) for t in m.jnt_type)
+    names = [mujoco.mj_id2name(m, mujoco.mjtObj.mjOBJ_JOINT, j) for j in range(m.njnt)]
+    for side in ("left", "right"):
+        assert [f"{side}-achilles-rod_{k}" for k in (1, 2, 3)] == [n for n in names if n.startswith(f"{side}-ach")]
+    assert m.neq == 4 and all(int(t) == int(mujoco.mjtEq.mjEQ_CONNECT) for t in m.eq_type)
+    assert any("--fix-base: body 'cassie-pelvis' held at the pose of keyframe 'home'" in n for n in notes), notes
+    balls = {"left-achilles-rod": euler_zyx_chart(IDENTITY), "right-achilles-rod": euler_zyx_chart(IDENTITY)}
+    ref = MujocoProjected(path, [], keyframe="home", fix_base=True, charts=balls)
+    x = ref.coords(ref.qpos_ref)
+    key = m.key("home").qpos
+    assert np.allclose(key, x, atol=1e-12)           # rad: home's quaternions, as the chart's angles
+    d = mujoco.MjData(m)
+    d.qpos[:] = key
+    mujoco.mj_forward(m, d)
+    M = np.zeros((m.nv, m.nv))
+    mujoco.mj_fullM(m, d, M)
+    ref._forward(ref.qpos(x))
+    M0 = np.zeros((m.nv, m.nv))
+    mujoco.mj_fullM(ref.m, ref.d, M0)
+    T = ref._T(x)         # qvel = T x': the charts' W blocks
+    # both are MuJoCo's CRBA and RNE on one body tree in double: rounding (1e-16) times a few hundred operations
+    assert float(np.max(np.abs(M - T.T @ M0 @ T))) <= 1e-12 * float(np.max(np.abs(M0)))
+    assert float(np.max(np.abs(d.qfrc_bias - T.T @ ref.d.qfrc_bias))) <= 1e-12 * float(np.max(np.abs(ref.d.qfrc_bias)))
+    print(f"cassie rewrite: {took:.3f} s")
+    with pytest.raises(SpecError) as exc:
+        mjcf_import.convert(path, keyframe="home", fix_base=True)
+    assert "joint 'left-heel-spring' is not fixed by any loop and nothing drives it" in str(exc.value)
+
+
+def test_cassie_left_leg_stops_where_items_4_and_8_are_needed():
+    """The left-leg cut: its ball imports; the springs (shin, heel) are unactuated degrees of freedom, which need
+    item 4's choice of independent coordinates, and the foot four-bar is rank-deficient in the spatial form (item
+    8). The refusal, recorded."""
+    with pytest.raises(SpecError) as exc:
+        mjcf_import.convert(CASSIE / "left_leg.xml")
+    text = str(exc.value)
+    assert "joint 'left-heel-spring' is not fixed by any loop and nothing drives it" in text
+    assert "'left-achilles-rod_1'" in text       # the ball's angles are coordinates now, not a refusal
+
+
+def test_fix_base_reference_matches_the_importers_pose():
+    """The rewritten model's held pelvis is tests/mjcf_projected.py's fixed_base_model's: the same world poses."""
+    path = CASSIE / "cassie.xml"
+    m0 = mujoco.MjModel.from_xml_path(str(path))
+    rw = mjcf_balls.rewrite(m0, path, "cassie.xml", True, "home", [])
+    ref = fixed_base_model(path, "home")
+    assert np.allclose(rw.model.body_pos, ref.body_pos, atol=1e-15)
+    assert np.allclose(rw.model.body_quat, ref.body_quat, atol=1e-15)

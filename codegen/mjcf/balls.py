@@ -181,9 +181,9 @@ def _key_qvel(m, qpos: np.ndarray, qvel: np.ndarray, balls: list[int], frees: li
 
 
 def spins(m, loops, balls: dict[int, str], q0: np.ndarray) -> list[int]:
-    """The balls' last hinges (the turn about the body's x axis) whose column of the loops' Jacobian is zero at q0
-    and at two random configurations: a rod's free spin about its own axis (a connect's anchor on that axis), a
-    real degree of freedom that no loop fixes and MuJoCo keeps, so an independent coordinate."""
+    """The balls' hinges whose column of the loops' Jacobian is zero at q0 and at two random configurations: a rod's
+    free spin about its own axis (the last angle, when a connect's anchor lies on the body's x axis), or all three
+    angles of a ball on no loop; real degrees of freedom that no loop fixes and MuJoCo keeps, so independent."""
     if not balls:
         return []
     import mujoco
@@ -191,14 +191,13 @@ def spins(m, loops, balls: dict[int, str], q0: np.ndarray) -> list[int]:
     d = mujoco.MjData(m)
     rng = np.random.default_rng(6)
     hinge = m.jnt_type == int(mujoco.mjtJoint.mjJNT_HINGE)
-    qs = [q0] + [q0 + rng.uniform(-np.pi, np.pi, m.nq) * hinge[np.searchsorted(m.jnt_qposadr, np.arange(m.nq),
-                                                                               side="right") - 1]
-                 for _ in range(2)]
+    of_q = np.searchsorted(m.jnt_qposadr, np.arange(m.nq), side="right") - 1      # each qpos entry's joint
+    qs = [q0] + [q0 + rng.uniform(-np.pi, np.pi, m.nq) * hinge[of_q] for _ in range(2)]
     Js = [_loop_jacobian(m, d, loops, np.eye(3), q) for q in qs]
     out = []
     for b in sorted(balls):
-        j = int(m.body_jntadr[b]) + 2
-        dof = int(m.jnt_dofadr[j])
-        if all(float(np.linalg.norm(J[:, dof])) <= ZERO for J in Js):     # m/rad: rounding only
-            out.append(j)
+        for j in range(int(m.body_jntadr[b]), int(m.body_jntadr[b]) + 3):
+            dof = int(m.jnt_dofadr[j])
+            if all(float(np.linalg.norm(J[:, dof])) <= ZERO for J in Js):     # m/rad: rounding only
+                out.append(j)
     return out
