@@ -5,6 +5,7 @@ spherical format's refusals; Cassie with --fix-base."""
 from __future__ import annotations
 
 import time
+import tomllib
 from pathlib import Path
 
 import mujoco
@@ -268,3 +269,11 @@ def test_fix_base_reference_matches_the_importers_pose():
     ref = fixed_base_model(path, "home")
     assert np.allclose(rw.model.body_pos, ref.body_pos, atol=1e-15)
     assert np.allclose(rw.model.body_quat, ref.body_quat, atol=1e-15)
+
+
+def test_a_planar_four_bar_with_a_ball_coupler_imports():
+    """tests/data/mjcf_bad_ball.xml, once refused: the coupler's ball is a spherical joint, its spin independent."""
+    text, _ = mjcf_import.convert(DATA / "mjcf_bad_ball.xml")
+    data = tomllib.loads(text)
+    assert data["independent"] == ["crank_angle", "coupler_angle_3"]
+    assert [j["kind"] for j in data["joint"]] == ["revolute", "spherical", "revolute"]

@@ -131,7 +131,6 @@ def test_the_written_file_is_the_converted_text(tmp_path):
 
 
 @pytest.mark.parametrize("name, needle", [
-    ("mjcf_bad_ball", "joint 'coupler_angle' (ball) is inside a loop"),
     ("mjcf_bad_free", "joint 'box_free' (free): ccgen imports hinge and slide joints only"),
     ("mjcf_bad_tendon", "tendon 'coupling'"),
     ("mjcf_bad_undetermined", "joint 'swing' is not fixed by any loop and nothing drives it"),
@@ -213,8 +212,9 @@ def test_a_file_with_three_problems_lists_all_three(tmp_path, capsys):
         assert sum(needle in line for line in lines) == 1, (needle, lines)
 
 
-def test_the_whole_cassie_lists_the_free_joint_and_both_ball_joints(tmp_path, capsys):
-    """The published Cassie: every joint ccgen cannot take, by MuJoCo's own joint types, in one refusal."""
+def test_the_whole_cassie_lists_the_free_joint(tmp_path, capsys):
+    """The published Cassie: its ball joints import (tests/test_ball.py), so the joint ccgen cannot take is the free
+    joint, by MuJoCo's own joint types, and its line points to --fix-base."""
     xml = CASSIE / "cassie.xml"
     m = mujoco.MjModel.from_xml_path(str(xml))
     kinds = {int(mujoco.mjtJoint.mjJNT_FREE): "free", int(mujoco.mjtJoint.mjJNT_BALL): "ball"}
@@ -222,11 +222,8 @@ def test_the_whole_cassie_lists_the_free_joint_and_both_ball_joints(tmp_path, ca
                 for j in range(m.njnt) if int(m.jnt_type[j]) in kinds]
     assert [k for _, k in expected] == ["free", "ball", "ball"]        # what the README counts
     lines = _errors(xml, tmp_path, capsys)
-    assert len(lines) == len(expected), lines
-    for line, (name, kind) in zip(lines, expected):
-        assert f"joint {name!r} ({kind})" in line, lines
-    assert "--fix-base" in lines[0] and "not yet available" in lines[0]       # no such flag yet: said so
-    assert all("is inside a loop" in line and "not imported yet" in line for line in lines[1:]), lines
+    assert len(lines) == 1 and f"joint {expected[0][0]!r} (free)" in lines[0], lines
+    assert "pass --fix-base" in lines[0]
 
 
 def test_sdf_gets_one_line_saying_ccgen_reads_mjcf(tmp_path, capsys):

@@ -17,10 +17,14 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from codegen.spec.errors import SpecError
+
+if TYPE_CHECKING:
+    import mujoco
 
 AXES = ((0.0, 0.0, 1.0), (0.0, 1.0, 0.0), (1.0, 0.0, 0.0))     # the chart's turns, about the body's z, y', x''
 # |cos b| below which a keyframe's angular velocity has no rates in the chart (gimbal lock): set to 0 there.
@@ -32,7 +36,7 @@ class Rewritten:
     """The model as ccgen imports it, and what the rewrite did: `balls` maps a body id to its ball's name (the
     body's three hinges are the chart's angles, in order); `fixed` names the bodies held by --fix-base."""
 
-    model: object
+    model: mujoco.MjModel
     balls: dict[int, str] = field(default_factory=dict)
     fixed: list[str] = field(default_factory=list)
     problems: list[str] = field(default_factory=list)
@@ -41,9 +45,9 @@ class Rewritten:
 def zyx_angles(quat: np.ndarray) -> tuple[float, float, float]:
     """The chart angles (a, b, c) of a unit quaternion: R(quat) = Rz(a) Ry(b) Rx(c), b in [-pi/2, pi/2]."""
     import mujoco
-    R = np.zeros(9)
-    mujoco.mju_quat2Mat(R, np.asarray(quat, dtype=float) / np.linalg.norm(quat))
-    R = R.reshape(3, 3)
+    flat = np.zeros(9)
+    mujoco.mju_quat2Mat(flat, np.asarray(quat, dtype=float) / np.linalg.norm(quat))
+    R = flat.reshape(3, 3)
     return (float(np.arctan2(R[1, 0], R[0, 0])), float(np.arctan2(-R[2, 0], np.hypot(R[0, 0], R[1, 0]))),
             float(np.arctan2(R[2, 1], R[2, 2])))
 

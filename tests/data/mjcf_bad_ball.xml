@@ -1,5 +1,5 @@
 <mujoco model="mjcf_bad_ball">
-  <!-- the coupler hangs from the crank by a ball joint, inside the loop (tests/test_mjcf_import.py: ccgen import refuses it, exit 2, naming joint 'coupler_angle') -->
+  <!-- the coupler hangs from the crank by a ball joint, inside the loop: once refused, now imported (tests/test_ball.py: a spherical joint, its spin about the coupler independent) -->
   <default><joint type="hinge" axis="0 -1 0"/><geom type="capsule" size="0.01" density="1000"/></default>
   <worldbody>
     <body name="crank">
