@@ -277,3 +277,45 @@ def test_a_planar_four_bar_with_a_ball_coupler_imports():
     data = tomllib.loads(text)
     assert data["independent"] == ["crank_angle", "coupler_angle_3"]
     assert [j["kind"] for j in data["joint"]] == ["revolute", "spherical", "revolute"]
+
+
+def test_the_export_of_a_spherical_joint_loads_in_mujoco(rssr):
+    """ccgen export writes the spherical joint as three hinges in one body: MuJoCo loads it, and at the reference
+    its joint-space inertia is the imported file's own (MuJoCo on both, in the same chart)."""
+    from codegen.mjcf import exporter
+    xml, mech = rssr
+    m = mujoco.MjModel.from_xml_string(exporter.to_xml(mech))
+    names = [mujoco.mj_id2name(m, mujoco.mjtObj.mjOBJ_JOINT, j) for j in range(m.njnt)]
+    assert names == list(mech.coordinates)
+    assert all(int(t) == int(mujoco.mjtJoint.mjJNT_HINGE) for t in m.jnt_type)
+    ref = _chart_ref(xml)
+    x = continuation_points(ref, n=1)[0]
+    d = mujoco.MjData(m)
+    d.qpos[:] = x
+    mujoco.mj_forward(m, d)
+    M = np.zeros((m.nv, m.nv))
+    mujoco.mj_fullM(m, d, M)
+    ref._forward(ref.qpos(x))
+    M0 = np.zeros((m.nv, m.nv))
+    mujoco.mj_fullM(ref.m, ref.d, M0)
+    T = ref._T(x)
+    # the export gives massless frames 1e-12 kg and zero moments 1e-12 kg m^2 (exporter.EPS_*): far below 1e-9
+    assert float(np.max(np.abs(M - T.T @ M0 @ T))) <= 1e-9 * float(np.max(np.abs(M0)))
+
+
+@pytest.mark.parametrize("change, words", [
+    ({"axes": [[0.0, 0.0, 1.0], [0.0, 1.0, 0.0], [0.0, 0.01, 1.0]]}, "three axes must be orthogonal"),
+    ({"axes": [[0.0, 0.0, 1.0], [0.0, 1.0, 0.0]]}, "axes: expected three 3-vectors"),
+    ({"axis": [0.0, 0.0, 1.0]}, "axis: a spherical joint has three axes"),
+    ({"motor_inertia": 1e-3}, "motor_inertia: a spherical joint has no motor"),
+])
+def test_spherical_joint_refusals(change, words, tmp_path):
+    from codegen.spec import mechanism as mechanism_mod
+    xml = tmp_path / "rssr.xml"
+    xml.write_text(rssr_xml())
+    data = tomllib.loads(mjcf_import.convert(xml)[0])
+    rod = next(j for j in data["joint"] if j["name"] == "rod")
+    rod.update(change)
+    with pytest.raises(SpecError) as exc:
+        mechanism_mod.parse(data, "t.toml")
+    assert str(exc.value).startswith("t.toml: joint[1].") and words in str(exc.value), str(exc.value)

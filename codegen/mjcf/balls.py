@@ -191,13 +191,13 @@ def spins(m, loops, balls: dict[int, str], q0: np.ndarray) -> list[int]:
     if not balls:
         return []
     import mujoco
-    from codegen.mjcf.checks import ZERO, _loop_jacobian
+    from codegen.mjcf.checks import ZERO
     d = mujoco.MjData(m)
     rng = np.random.default_rng(6)
     hinge = m.jnt_type == int(mujoco.mjtJoint.mjJNT_HINGE)
     of_q = np.searchsorted(m.jnt_qposadr, np.arange(m.nq), side="right") - 1      # each qpos entry's joint
     qs = [q0] + [q0 + rng.uniform(-np.pi, np.pi, m.nq) * hinge[of_q] for _ in range(2)]
-    Js = [_loop_jacobian(m, d, loops, np.eye(3), q) for q in qs]
+    Js = [_anchor_gaps_jacobian(m, d, loops, q) for q in qs]
     out = []
     for b in sorted(balls):
         for j in range(int(m.body_jntadr[b]), int(m.body_jntadr[b]) + 3):
@@ -205,3 +205,20 @@ def spins(m, loops, balls: dict[int, str], q0: np.ndarray) -> list[int]:
             if all(float(np.linalg.norm(J[:, dof])) <= ZERO for J in Js):     # m/rad: rounding only
                 out.append(j)
     return out
+
+
+def _anchor_gaps_jacobian(m, d, loops, q: np.ndarray) -> np.ndarray:
+    """The loops' anchor gaps' Jacobian (3 rows per connect) with respect to MuJoCo's dofs, at q."""
+    import mujoco
+    d.qpos[:] = q
+    mujoco.mj_kinematics(m, d)
+    mujoco.mj_comPos(m, d)
+    blocks = [np.zeros((0, m.nv))]
+    for _, b1, a1, b2, a2 in loops:
+        J = []
+        for b, a in ((b1, a1), (b2, a2)):
+            jp = np.zeros((3, m.nv))
+            mujoco.mj_jac(m, d, jp, None, d.xpos[b] + d.xmat[b].reshape(3, 3) @ a, b)
+            J.append(jp)
+        blocks.append(J[0] - J[1])
+    return np.vstack(blocks)

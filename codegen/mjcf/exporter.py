@@ -9,8 +9,8 @@ The mapping (docs/mjcf.md):
 - one body per link, named after it; its parent body is its joint's parent (the world for "base");
   the body frame is the link frame, so masses, centres of mass and inertias are written as they are
   (`<inertial>` explicit, inertiafromgeom="false"; geoms have mass 0 and no contact);
-- revolute -> hinge, prismatic -> slide, universal -> two hinges in one body (MuJoCo composes a body's
-  joints in order, each about its axis in the body frame: Rot(a1, q1) Rot(a2, q2) as ccgen's);
+- revolute -> hinge, prismatic -> slide, universal -> two hinges in one body, spherical -> three (MuJoCo
+  composes a body's joints in order, each about its axis in the body frame: Rot(a1, q1) Rot(a2, q2) as ccgen's);
   joint names are ccgen's coordinate names; armature = motor_inertia;
 - a planar mechanism lies in MuJoCo's x-z plane: the plane's x is MuJoCo's x, its y MuJoCo's z, its
   normal MuJoCo's -y (each root body turned by +90 degrees about x), so gravity (0, -9.81) is

@@ -75,8 +75,8 @@ TABLE: tuple[Row, ...] = (
                  "compiler", "bodies", "frames", "geoms", "joints", "sites", "cameras", "lights", "simple", "fuse"),
         "no-op", _BOOK + " (the tree itself is modelled)"),
     # <joint>
-    Row("joint", ("type", "pos", "axis", "ref", "align"), "modelled", "the joint (hinge and slide; ball and free "
-        "refused)"),
+    Row("joint", ("type", "pos", "axis", "ref", "align"), "modelled", "the joint (hinge and slide; ball: a "
+        "spherical joint; free: refused, or held with --fix-base)"),
     Row("joint", ("armature",), "modelled", "`motor_inertia`"),
     Row("joint", ("damping", "stiffness", "springref", "springdamper"), "noted", "passive forces are not part of "
         "ccgen's model (an experiment's friction is)"),
