@@ -319,3 +319,49 @@ def test_spherical_joint_refusals(change, words, tmp_path):
     with pytest.raises(SpecError) as exc:
         mechanism_mod.parse(data, "t.toml")
     assert str(exc.value).startswith("t.toml: joint[1].") and words in str(exc.value), str(exc.value)
+
+
+def cassie_cut(out: Path) -> Path:
+    """The published Cassie with its two foot four-bars cut (the plantar rods' connects deleted: in the spatial
+    form they are rank-deficient, item 8) and a <motor> on each joint that item 4 would choose as independent
+    (shin and heel springs; the cut four-bars' crank and rod): both Achilles loops, a ball inside each, stay."""
+    spec = mujoco.MjSpec.from_file(str(CASSIE / "cassie.xml"))
+    for e in [e for e in spec.equalities if "plantar" in e.name1]:
+        spec.delete(e)
+    for side in ("left", "right"):
+        for j in ("shin", "heel-spring", "foot-crank", "plantar-rod"):
+            a = spec.add_actuator()
+            a.name, a.target, a.trntype = f"{side}-{j}-free", f"{side}-{j}", mujoco.mjtTrn.mjTRN_JOINT
+    out.write_text(spec.to_xml())
+    return out
+
+
+@pytest.mark.slow
+def test_cassie_achilles_loops_match_mujoco(tmp_path):
+    """Cassie, --fix-base --keyframe home, the foot four-bars cut (cassie_cut): 26 coordinates, 2 loops, 20
+    independent (10 motors, 2 spins, 4 springs, the cut four-bars' 4 joints); D, C q̇ and g at 20 continuation
+    points against MuJoCo's projected dynamics of the same file in the same charts. Measured (2 shared cores):
+    generation 19 s, the C compile of its 2.2 MB of CasADi kernels minutes, eval ~80 us per point."""
+    xml = cassie_cut(tmp_path / "cassie_cut.xml")
+    out = tmp_path / "cassie_cut.toml"
+    assert cli.main(["import", str(xml), "--fix-base", "--keyframe", "home", "--output", str(out)]) == 0
+    mech = cg.load_mechanism(out)
+    assert len(mech.coordinates) == 26 and len(mech.loops) == 2 and len(mech.independent) == 20
+    assert {"left_achilles_rod_3", "right_achilles_rod_3"} <= set(mech.independent)
+    model = cg.build(mech, workdir=tmp_path)
+    ind = [c.replace("_", "-").replace("-rod-3", "-rod[2]") for c in mech.independent]    # MuJoCo's names
+    chart = euler_zyx_chart(IDENTITY)
+    ref = MujocoProjected(xml, ind, keyframe="home", fix_base=True,
+                          charts={"left-achilles-rod": chart, "right-achilles-rod": chart})
+    pts = continuation_points(ref, n=20)
+    q = np.array([ref.q_indep(x) for x in pts])
+    qd = np.random.default_rng(3).uniform(-1.0, 1.0, q.shape)      # rad/s
+    res = model.eval(q, qd)
+    assert np.all(res["status"] == 0), res["status"]
+    turns = np.remainder(res["qp"] - np.array(pts) + np.pi, 2 * np.pi) - np.pi
+    assert float(np.max(np.abs(turns))) < 1e-9       # rad: both close the loops to ~1e-13 m
+    want = [ref.projected(x, v) for x, v in zip(pts, qd)]
+    for key, attr in (("D", "D"), ("Cqdot", "Cqd"), ("g", "g")):
+        v = np.array([getattr(p, attr) for p in want]).reshape(res[key].shape)
+        err = float(np.max(np.abs(res[key] - v))) / float(np.max(np.abs(v)))
+        assert err <= RTOL, (key, err)
