@@ -18,6 +18,7 @@ import casadi as ca
 import sympy as sp
 
 from codegen.derive.sigma_planar import Sigma
+from codegen.emit.linalg import row_major
 from codegen.emit.to_casadi import Translator
 
 Port = tuple[str, ca.SX]        # a kernel's input or output: its name and its value (SX, a column)
@@ -39,6 +40,11 @@ DOCS: dict[str, str] = {
     "dynamics": "qddot solving D qddot = tau - C qdot - g, det psi_q', and the LDL^T pivots over D's diagonal",
     "outputs": "the world positions of the outputs' points and links (m) and each link's rotation matrix "
                "(row-major), in the order of the output columns",
+    "actuation": "B(q) = rho^T b (row-major, n x m): the generalized force on q of a unit force of each actuator, "
+                 "and the actuators' lengths L = b^T q' (b: the moment arms on q')",
+    "actuator_force": "each actuator's force f = gain c + bias0 + bias1 L + bias2 Ldot, c being ctrl clamped to "
+                      "ctrlrange and f then clamped to forcerange where the file gives them (MuJoCo's fixed gain "
+                      "and affine bias)",
     "sigma_model": "sigma's outputs but cs, then D (row-major), C(q, qdot) qdot and g",
     "sigma_gravity": "sigma's outputs but cs, then g(q)",
     "sigma_dynamics": "sigma's outputs but cs, then qddot solving D qddot = tau - C qdot - g, and the LDL^T "
@@ -95,6 +101,7 @@ class Registry:
     kernels: tuple[Kernel, ...]
     n_outputs: int = 0  # values of the `outputs` kernel (0: the mechanism has none)
     n_theta: int = 0    # the plant's run-time inertial parameters (dynamics.inertial_theta); 0: none
+    n_actuators: int = 0  # the file's [[actuator]] tables (the `actuation` kernel's columns); 0: none
     # Whether a model kernel reads a dependent angle of q' itself rather than only its
     # (cos, sin): the closed-form σ kernel leaves those angles to the C (atan2 of cs),
     # which then fills them in before any model kernel runs.
@@ -115,6 +122,28 @@ def build(prefix: str, specs: Iterable[KernelSpec]) -> tuple[Kernel, ...]:
         kernels.append(Kernel(s.name, s.doc, fn, tuple((a, x.numel()) for a, x in s.inputs),
                               tuple((b, y.numel()) for b, y in s.outputs)))
     return tuple(kernels)
+
+
+def moment_arms(mech) -> ca.DM:
+    """b (n' x m): the moment arm of each actuator of `mech` on each coordinate of q' (Actuator.moment)."""
+    cols = [list(a.moment(mech.coordinates)) for a in mech.actuators]
+    return ca.DM(cols).T if cols else ca.DM(len(mech.coordinates), 0)
+
+
+def actuation_kernels(mech, rho: ca.SX, qp: ca.SX, state: list[Port]) -> list[KernelSpec]:
+    """The `actuation` kernel of a mechanism with [[actuator]] tables (none without): B = rho^T b and
+    L = b^T q', from `state` (q' and its (cos, sin); rho is n' x n in those)."""
+    if not mech.actuators:
+        return []
+    b, m = moment_arms(mech), len(mech.actuators)
+    ctrl, L, Ld = ca.SX.sym("ctrl", m), ca.SX.sym("L", m), ca.SX.sym("Ldot", m)
+    forces = []
+    for i, a in enumerate(mech.actuators):
+        c = ctrl[i] if a.ctrlrange is None else ca.fmin(ca.fmax(ctrl[i], a.ctrlrange[0]), a.ctrlrange[1])
+        f = a.gain * c + (a.bias[0] + a.bias[1] * L[i] + a.bias[2] * Ld[i])     # MuJoCo's order of the sums
+        forces.append(f if a.forcerange is None else ca.fmin(ca.fmax(f, a.forcerange[0]), a.forcerange[1]))
+    return [spec("actuation", state, [("B", row_major(ca.mtimes(rho.T, b))), ("L", ca.mtimes(b.T, qp))]),
+            spec("actuator_force", [("ctrl", ctrl), ("L", L), ("Ldot", Ld)], [("f", ca.vertcat(*forces))])]
 
 
 @dataclass(frozen=True)

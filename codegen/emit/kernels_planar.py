@@ -21,8 +21,8 @@ from codegen.derive.kinematics_planar import output_exprs
 from codegen.derive.reduce_planar import DET_PHI_P, Reduced
 from codegen.derive.sigma_planar import Sigma
 from codegen.emit.dyad_det import divided_model, matching_sign, root_product, root_values
-from codegen.emit.kernel_registry import (DYAD_CLOSURE, KernelSpec, Registry, build, closed_sigma, fused_kernels,
-                                          sigma_kernel, spec, with_theta)
+from codegen.emit.kernel_registry import (DYAD_CLOSURE, KernelSpec, Registry, actuation_kernels, build, closed_sigma,
+                                          fused_kernels, sigma_kernel, spec, with_theta)
 from codegen.emit.kernels_spatial import register_spatial
 from codegen.emit.linalg import row_major, spd_solve
 from codegen.emit.to_casadi import Translator
@@ -118,6 +118,9 @@ def _coriolis_potential_outputs(pm: PlanarModel) -> tuple[KernelSpec, KernelSpec
     coriolis = spec("coriolis", state + [("qdot", pm.qd)], [("C", row_major(ca.reshape(t.matrix(red.C), n, n).T))])
     potential = spec("potential", state, [("V", t(red.V))], datum="on the base line")
     outputs = [spec("outputs", state, [("out", pm.poses)])] if red.free.kin.mechanism.outputs else []
+    # the actuators' B(q) and lengths, after the outputs (a mechanism without [[actuator]] has none)
+    rho = ca.reshape(t.matrix(list(red.rho)), n, len(pm.revolute)).T    # SymPy flattens row-major
+    outputs += actuation_kernels(red.free.kin.mechanism, rho, pm.qp, state)
     return coriolis, potential, outputs
 
 
@@ -205,7 +208,8 @@ def register(red: Reduced, sig: Sigma) -> Registry:
         specs, model_angles = newton_kernels(pm), True
     mech = red.free.kin.mechanism
     return Registry(mech.name, len(red.indep), len(red.free.kin.q), len(mech.loops), build(f"{mech.name}_k_", specs),
-                    pm.poses.numel(), model_angles=model_angles, n_theta=pm.theta.numel())
+                    pm.poses.numel(), model_angles=model_angles, n_theta=pm.theta.numel(),
+                    n_actuators=len(mech.actuators))
 
 
 def registry_of(der: Derivation) -> Registry:

@@ -21,8 +21,8 @@ from codegen.derive.kinematics_spatial import output_exprs
 from codegen.derive.sigma_spatial_closed import platform_legs
 from codegen.derive.sigma_spatial import det_psi_sign
 from codegen.derive.symbols import permutation_sign
-from codegen.emit.kernel_registry import (SPHERE_CLOSURE, KernelSpec, Registry, build, closed_sigma, fused_kernels,
-                                          sigma_kernel, spec, with_theta)
+from codegen.emit.kernel_registry import (SPHERE_CLOSURE, KernelSpec, Registry, actuation_kernels, build, closed_sigma,
+                                          fused_kernels, sigma_kernel, spec, with_theta)
 from codegen.emit.linalg import HouseholderQR, LegPlatformSolve, row_major, sparse_order, spd_solve
 from codegen.emit.to_casadi import Translator
 
@@ -104,7 +104,10 @@ def register_spatial(der: Derivation) -> Registry:
         rho_dot_qd = ca.SX(n_full, 1)
         rho_dot_qd[passive, 0] = qr.solve(-t.matrix(free.phi_bias))
         Cqd = ca.mtimes(rho.T, t.matrix(free.Cqd) + ca.mtimes(Dp, rho_dot_qd))
+        rhos.append(rho)
         return D, C, Cqd, g, sign * qr.det
+
+    rhos: list[ca.SX] = []      # ρ of the model's translation, for the actuation kernel
 
     t_model = translator(trig=True)
     D, C, Cqd, g, det = reduced(t_model, _blocks(free, passive) if der.sig.kind == "closed" else None)
@@ -125,6 +128,7 @@ def register_spatial(der: Derivation) -> Registry:
     common = (spec("coriolis", state + [("qdot", qd)], [("C", row_major(C))]),
               spec("potential", state, [("V", t_model(free.V))], datum="at z = 0"),
               [spec("outputs", state, [("out", poses)])] if mech.outputs else [])
+    common[2].extend(actuation_kernels(mech, rhos[0], qp, state))     # B(q), L: only with [[actuator]] tables
     if der.sig.kind == "closed":
         specs, model_angles = _closed_kernels(der, revolute, qp, cs, qd, tau, theta, t_model, common,
                                               [row_major(D), Cqd, g0, qdd, pivots, det],
@@ -153,7 +157,7 @@ def register_spatial(der: Derivation) -> Registry:
                 spec("gravity", state, [("g", g0), ("det", det)]),
                 potential, dynamics, *outputs]
     return Registry(mech.name, n, n_full, len(mech.loops), build(prefix, specs), poses.numel(),
-                    model_angles=model_angles, n_theta=theta.numel())
+                    model_angles=model_angles, n_theta=theta.numel(), n_actuators=len(mech.actuators))
 
 
 def _closed_kernels(der: Derivation, revolute, qp, cs, qd, tau, theta, t_model: Translator, common: tuple,

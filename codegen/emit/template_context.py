@@ -16,7 +16,7 @@ from codegen.version import __version__
 from codegen.emit import layouts
 from codegen.emit.kernel_registry import Registry
 from codegen.spec import plant_params, rt_loop as rt
-from codegen.spec.contract import (BATCHES, BINDING_API, COLD_BUDGET_STEPS, CONTINUATION_STEP_MAX,
+from codegen.spec.contract import (ACTUATOR_BATCHES, BATCHES, BINDING_API, COLD_BUDGET_STEPS, CONTINUATION_STEP_MAX,
                                    CONTINUATION_THETA_FIRST, CONTINUATION_THETA_NEXT, CORRECTOR_ITERATIONS,
                                    DT_MIN, FLT_EPSILON, INPUT_LIMIT, LAWS, MAX_SUBSTEPS, NEWTON_FLOAT_ULPS,
                                    PIVOT_MIN, SAFE_ACTIONS, STATUSES, VELOCITY_MODES, WARM_BUDGET_STEPS,
@@ -84,6 +84,7 @@ class Sizes:
     n_trig: int         # (cos, sin) of every independent coordinate: cq
     n_trig_full: int    # (cos, sin) of every coordinate of q': cs
     n_jacobian: int     # phi_p, n_passive x n_passive
+    n_actuators: int = 0; n_B: int = 0  # [[actuator]] tables (f, ctrl, L, Ldot; 0: none), B(q) n x m row-major
 
 
 @dataclass(frozen=True)
@@ -234,6 +235,7 @@ class Facts:
     kernels: list[Kernel]; batches: list[Batch]; statuses: list[Status]; structs: list[Struct]
     laws: list[Choice]; velocity_modes: list[Choice]; safe_actions: list[Choice]
     output_names: list[str]; output_columns: list[str]; output_columns_c: str
+    actuator_names: list[str]       # the [[actuator]] tables' names, in order (empty: none)
     model_angles: int; casadi_inc: str; np_real: str; binding_api: int
     float_math: list[str]   # the libm functions a float build maps to their float versions; empty in double
 
@@ -274,16 +276,18 @@ def facts(mech: Mechanism, registry: Registry, sigma: Sigma, options: Options) -
     def lit(x: float) -> str:
         return _literal(x) + suffix
 
-    name, n, n_full = mech.name, registry.n, registry.n_full
+    name, n, n_full, m_act = mech.name, registry.n, registry.n_full, registry.n_actuators
     n_passive = len(mech.passive)
     kernels = [Kernel(k.name, k.function.name(), k.doc, [a for a, _ in k.inputs], [b for b, _ in k.outputs],
                       k.function.sz_arg(), k.function.sz_res(), max(1, k.function.sz_iw()),
                       max(1, k.function.sz_w()))
                for k in registry.kernels]
     widths = {"q": n, "qdot": n, "u": n, "qp": n_full, "guess": n_full, "residual": 1, "D": n * n, "C": n * n,
-              "Cqdot": n, "g": n, "V": 1, "det": 1, "qddot": n, "out": registry.n_outputs}
+              "Cqdot": n, "g": n, "V": 1, "det": 1, "qddot": n, "out": registry.n_outputs,
+              "B": n * m_act, "L": m_act, "Ldot": m_act, "ctrl": m_act, "f": m_act, "tau": n}
     # the outputs' batch only where the file has outputs: a mechanism without them gets no entry point
     batch_table = BATCHES + ((("outputs", ("q",), ("out",)),) if registry.n_outputs else ())
+    batch_table += ACTUATOR_BATCHES if m_act else ()     # the same for the [[actuator]] tables
     batches = [Batch(fn, [(a, widths[a]) for a in ins], [(b, widths[b]) for b in outs], list(ins),
                      [widths[a] for a in ins], [widths[b] for b in outs]) for fn, ins, outs in batch_table]
     # An iterative sigma converges fastest from the last q': the controller then keeps it in its state.
@@ -342,7 +346,7 @@ def facts(mech: Mechanism, registry: Registry, sigma: Sigma, options: Options) -
         assembly=options.assembly,
         sizes=Sizes(n=n, n_full=n_full, n_passive=n_passive, n_loops=registry.n_loops,
                     n_outputs=registry.n_outputs, n_log=1 + 3 * n, n_matrix=n * n, n_state=2 * n, n_trig=2 * n,
-                    n_trig_full=2 * n_full, n_jacobian=n_passive ** 2),
+                    n_trig_full=2 * n_full, n_jacobian=n_passive ** 2, n_actuators=m_act, n_B=n * m_act),
         literals=literals, inertials=inertials, coordinates=coordinates,
         continuation=_continuation(mech, sigma, registry, lit, is_float),
         rt=_rt_loop(name, coordinates, statuses, {"law": laws, "velocity": velocity_modes,
@@ -350,6 +354,7 @@ def facts(mech: Mechanism, registry: Registry, sigma: Sigma, options: Options) -
         kernels=kernels, batches=batches, statuses=statuses, laws=laws, velocity_modes=velocity_modes,
         safe_actions=safe_actions, structs=structs, output_names=[o.name for o in mech.outputs],
         output_columns=list(mech.output_columns), output_columns_c=_c_string(",".join(mech.output_columns)),
+        actuator_names=[a.name for a in mech.actuators],
         sigma_doc=(f"Closed form ({'sphere' if mech.dimension == 3 else 'circle'} intersection)."
                    if sigma.kind == "closed" else
                    "Newton continuation, every step checked: a cold start follows the path from the reference "
@@ -430,8 +435,8 @@ def header(x: Facts, path: str) -> dict[str, object]:
     """model.h.j2: the interface."""
     return _give(x, {
         **_C, "description": None, "assembly": None, "digest": None, "sigma_doc": None, "controller_size": None,
-        "output_names": None, "output_columns_c": None,
-        "sizes": ("n", "n_full", "n_matrix", "n_state", "n_log", "n_outputs"),
+        "output_names": None, "output_columns_c": None, "actuator_names": None,
+        "sizes": ("n", "n_full", "n_matrix", "n_state", "n_log", "n_outputs", "n_actuators", "n_B"),
         "literals": ("det_tol", "max_substeps", "input_limit", "dt_min", "pivot_min", "divides_rtol_doc"),
         "inertials": ("links", "joints", "n_theta", "link_names", "joint_names", "payload_point_name", "spatial"),
         "coordinates": ("names", "independent"), "statuses": ("name", "value", "doc"),
@@ -446,7 +451,7 @@ def model(x: Facts, path: str) -> dict[str, object]:
         **_C, "f": None, "float_math": None, "casadi_inc": None, "kernels": None, "model_angles": None,
         "batches": ("fn", "ins", "outs"), "literals": ("psd_rtol",),
         "sizes": ("n", "n_full", "n_matrix", "n_trig_full", "n_passive", "n_jacobian", "n_outputs",
-                  *(("n_trig", "n_loops") if closed else ())),
+                  "n_actuators", "n_B", *(("n_trig", "n_loops") if closed else ())),
         "inertials": ("links", "joints", "dim", "n_inertia", "links_com", "links_inertia", "n_theta", "stride",
                       "inertia_offset", "motor_offset", "spatial", "mass", "com", "inertia", "motor",
                       "payload_link", "payload_point"),
@@ -470,7 +475,7 @@ def binding(x: Facts, path: str) -> dict[str, object]:
     """binding.py.j2: the library's layout for the generic Python binding."""
     return _give(x, {
         "name": None, "real": None, "preamble": None, "digest": None, "binding_api": None, "np_real": None,
-        "output_columns": None, "sizes": ("n", "n_full", "n_log", "n_outputs"),
+        "output_columns": None, "actuator_names": None, "sizes": ("n", "n_full", "n_log", "n_outputs", "n_actuators"),
         "inertials": ("n_theta", "links", "joints", "dim", "links_com", "links_inertia"),
         "literals": ("py_det_tol", "py_input_limit"),
         "coordinates": ("names", "independent", "passive", "passive_columns"),

@@ -16,6 +16,7 @@ from typing import Any, cast
 import numpy as np
 from numpy.typing import ArrayLike
 
+from codegen.runtime.actuators import ActuatorMethods
 from codegen.spec.contract import BINDING_API, DEFAULT_REGION_HYSTERESIS_DEG, DEFAULT_WATCHDOG_LIMIT
 from codegen.spec.errors import BuildError, number
 
@@ -182,7 +183,7 @@ def status_text(table: dict[int, tuple[str, str]], code: int) -> str:
     return f"{name} ({doc})"
 
 
-class Library:
+class Library(ActuatorMethods):
     """A compiled mechanism library, loaded from `path` and checked against its binding's digest.
 
     A generated binding subclasses this with `binding` set to the binding module

@@ -46,6 +46,13 @@ BATCHES = (
     ("forward_dynamics", ("q", "qdot", "u"), ("qddot",)),
     ("inverse_dynamics", ("q", "qdot", "qddot"), ("u",)),
 )
+# The batch entry points of a mechanism with [[actuator]] tables, after BATCHES (one without has none): B(q)
+# and the actuators' lengths, tau = B f, and the force law f(ctrl, L, Ldot).
+ACTUATOR_BATCHES = (
+    ("actuation", ("q",), ("B", "L")),
+    ("actuator_tau", ("q", "f"), ("tau",)),
+    ("actuator_force", ("ctrl", "L", "Ldot"), ("f",)),
+)
 # A float build's Newton tolerance is at least NEWTON_FLOAT_ULPS float epsilons times the sum of the
 # link lengths (m): the residual of a loop whose terms are that large cannot be evaluated more finely.
 FLT_EPSILON = 2.0 ** -23

@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import dataclasses
 import keyword
+import math
 import re
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
@@ -15,7 +16,7 @@ from pathlib import Path
 from typing import ClassVar, Protocol
 
 from codegen.spec.errors import SpecError
-from codegen.spec.toml_schema import Table
+from codegen.spec.toml_schema import MAGNITUDE_LIMIT, Table
 
 _IDENT = re.compile(r"[A-Za-z_][A-Za-z0-9_]*\Z")
 _C_KEYWORDS = frozenset(
@@ -137,6 +138,106 @@ def parse_outputs(raw: object, where: str, points: Mapping[str, Sequence[str]]) 
     return tuple(outs)
 
 
+@dataclass(frozen=True)
+class Actuator:
+    """An [[actuator]]: a force f along a transmission, MuJoCo's actuator with a joint or a fixed tendon.
+
+    `tendon` is the transmission as (coordinate, coef) pairs: its length is sum coef_i q'_i (a joint
+    transmission, `joint` set, is ((joint, 1.0),)). The actuator's length is L = gear * that, its moment
+    arm on coordinate i is b_i = gear * coef_i, and its generalized force on q' is b f. The force law
+    (the plant's; MuJoCo's gaintype fixed, biastype affine) is f = gain * ctrl + bias[0] + bias[1] L +
+    bias[2] Ldot, with ctrl clamped to `ctrlrange` and then f to `forcerange` where they are given.
+    """
+
+    name: str
+    tendon: tuple[tuple[str, float], ...]
+    gear: float = 1.0
+    gain: float = 1.0
+    bias: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    ctrlrange: tuple[float, float] | None = None
+    forcerange: tuple[float, float] | None = None
+    joint: str | None = None
+
+    def moment(self, coordinates: Sequence[str]) -> tuple[float, ...]:
+        """b: the moment arm on each coordinate of q' (gear * coef; zero off the transmission)."""
+        arms = dict.fromkeys(coordinates, 0.0)
+        for c, coef in self.tendon:
+            arms[c] += self.gear * coef
+        return tuple(arms[c] for c in coordinates)
+
+
+def _range(t: Table, key: str) -> tuple[float, float] | None:
+    """An optional [lo, hi] with lo <= hi."""
+    if key not in t.data:
+        return None
+    lo, hi = t.vector(key, 2)
+    if not lo <= hi:
+        raise SpecError(f"{t.at(key)}: expected [lo, hi] with lo <= hi, got {[lo, hi]}")
+    return (lo, hi)
+
+
+def parse_actuators(top: Table, coordinates: Sequence[str]) -> tuple[Actuator, ...]:
+    """The file's [[actuator]] tables (none: ()), each with a `joint` or a `tendon` over `coordinates`."""
+    if "actuator" not in top.data:
+        return ()
+    out: list[Actuator] = []
+    for t in top.tables("actuator"):
+        name = check_identifier(t.string("name"), f"{t.where}.name")
+        if name in (a.name for a in out):
+            raise SpecError(f"{t.where}.name: {name!r} names two actuators")
+        if ("joint" in t.data) == ("tendon" in t.data):
+            raise SpecError(f"{t.where}: give its transmission as joint = \"name\" or as "
+                            "tendon = [[\"joint\", coef], ...], exactly one of them")
+        joint = None
+        if "joint" in t.data:
+            joint = t.string("joint")
+            if joint not in coordinates:
+                raise SpecError(f"{t.where}.joint: no coordinate named {joint!r}")
+            tendon: tuple[tuple[str, float], ...] = ((joint, 1.0),)
+        else:
+            raw = t.raw("tendon")
+            pairs: list[tuple[str, float]] = []
+            if not isinstance(raw, list) or not raw:
+                raise SpecError(f"{t.where}.tendon: expected a list of [joint, coef] pairs, got {raw!r}")
+            for item in raw:
+                if (not isinstance(item, list) or len(item) != 2 or not isinstance(item[0], str)
+                        or isinstance(item[1], bool) or not isinstance(item[1], (int, float))
+                        or not math.isfinite(item[1]) or abs(item[1]) > MAGNITUDE_LIMIT):
+                    raise SpecError(f"{t.where}.tendon: expected [joint, coef] pairs (a name and a finite "
+                                    f"number), got {item!r}")
+                if item[0] not in coordinates:
+                    raise SpecError(f"{t.where}.tendon: no coordinate named {item[0]!r}")
+                if item[0] in (c for c, _ in pairs):
+                    raise SpecError(f"{t.where}.tendon: {item[0]!r} is listed twice")
+                pairs.append((item[0], float(item[1])))
+            if not any(coef for _, coef in pairs):
+                raise SpecError(f"{t.where}.tendon: every coefficient is zero; the actuator moves nothing")
+            tendon = tuple(pairs)
+        gear = t.number("gear", 1.0)
+        if gear == 0.0:
+            raise SpecError(f"{t.at('gear')}: a gear of 0 transmits nothing")
+        act = Actuator(name, tendon, gear, t.number("gain", 1.0), t.vector("bias", 3, (0.0, 0.0, 0.0)),
+                       _range(t, "ctrlrange"), _range(t, "forcerange"), joint)
+        t.done()
+        out.append(act)
+    return tuple(out)
+
+
+def check_actuators(mech: Mechanism, actuators: Sequence[Actuator], given_independent: bool) -> None:
+    """With [[actuator]] tables, no joint may be `actuated` (the two inputs would mix), and a tendon's
+    mechanism names its independent coordinates (no joint is the actuator's own to default to)."""
+    if not actuators:
+        return
+    flagged = [j.name for j in mech.joints if j.actuated]
+    if flagged:
+        raise SpecError(f"{mech.source}: joint {flagged[0]!r} is actuated = true, and the file has [[actuator]] "
+                        "tables: with actuators every input is an actuator's force; write actuated = false "
+                        "and give the joint an [[actuator]] (joint = \"name\")")
+    if not given_independent and any(a.joint is None for a in actuators):
+        raise SpecError(f"{mech.source}: independent: a mechanism with a tendon actuator must name its "
+                        "independent coordinates (independent = [...]); only joint actuators give a default")
+
+
 class LinkLike(Protocol):
     """What every link offers, planar (mechanism_planar.Link) or spatial (mechanism_spatial.SpatialLink)."""
 
@@ -220,6 +321,8 @@ class Mechanism(Protocol):
     def source(self) -> str: ...
     @property
     def outputs(self) -> tuple[Output, ...]: ...
+    @property
+    def actuators(self) -> tuple[Actuator, ...]: ...
     @property
     def path(self) -> Path | None: ...
     @property

@@ -8,6 +8,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from codegen.spec.errors import SpecError
+from codegen.spec.mechanism_common import Actuator, check_actuators, parse_actuators
 from codegen.spec.mechanism_common import (MIN_LENGTH, MIN_MASS, Assembly, Output, PointRef, SigmaOptions,
                                            assembly_rule, check_identifier, check_structure, file_inputs,
                                            not_tiny, output_columns, parse_outputs, point_ref, sigma_options)
@@ -98,6 +99,8 @@ class PlanarMechanism:
     # `outputs`: the links and points whose world poses the C returns. Not in the repr, so that a file
     # without them keeps its digest; digest() adds them when there are any.
     outputs: tuple[Output, ...] = dataclasses.field(default=(), repr=False)
+    # the [[actuator]] tables (mechanism_common.Actuator); as outputs, not in the repr: digest() adds them
+    actuators: tuple[Actuator, ...] = dataclasses.field(default=(), repr=False)
     # the file it was read from (absolute), set by `load`; not part of the description (repr, digest, ==)
     path: Path | None = dataclasses.field(default=None, repr=False, compare=False)
 
@@ -241,7 +244,10 @@ def parse(top: Table) -> PlanarMechanism:
         loops.append(loop)
 
     coords = [j.name for j in joints]
-    independent = top.raw("independent", [j.name for j in joints if j.actuated])
+    actuators = parse_actuators(top, coords)
+    given = "independent" in top.data
+    independent = top.raw("independent", [j.name for j in joints if j.actuated] if not actuators
+                          else list(dict.fromkeys(a.joint for a in actuators if a.joint is not None)))
     if not isinstance(independent, list) or not all(isinstance(c, str) for c in independent):
         raise SpecError(f"{where}: independent: expected a list of joint names")
     for c in independent:
@@ -253,6 +259,7 @@ def parse(top: Table) -> PlanarMechanism:
                             {link.name: link.point_names for link in links})
     top.done()
     mech = PlanarMechanism(name, description, tuple(links), tuple(joints), tuple(loops), tuple(independent),
-                           (gravity[0], gravity[1]), assembly, tol, sigma, where, outputs)
+                           (gravity[0], gravity[1]), assembly, tol, sigma, where, outputs, actuators)
+    check_actuators(mech, actuators, given)
     check_structure(mech, 2 * len(mech.loops))     # two equations per planar loop
     return mech

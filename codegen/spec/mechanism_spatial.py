@@ -9,6 +9,7 @@ from pathlib import Path
 import numpy as np
 
 from codegen.spec.errors import SpecError
+from codegen.spec.mechanism_common import Actuator, check_actuators, parse_actuators
 from codegen.spec.mechanism_common import (MIN_LENGTH, MIN_MASS, Assembly, Mat3, Output, PointRef, SigmaOptions,
                                            Vec3, assembly_rule, check_identifier, check_structure, file_inputs,
                                            not_tiny, output_columns, parse_outputs, point_ref, sigma_options)
@@ -119,6 +120,8 @@ class SpatialMechanism:
     sigma: SigmaOptions = SigmaOptions()
     source: str = ""
     outputs: tuple[Output, ...] = dataclasses.field(default=(), repr=False)
+    # the [[actuator]] tables (mechanism_common.Actuator); as outputs, not in the repr: digest() adds them
+    actuators: tuple[Actuator, ...] = dataclasses.field(default=(), repr=False)
     path: Path | None = dataclasses.field(default=None, repr=False, compare=False)    # as the planar one's
 
     @property
@@ -334,7 +337,10 @@ def parse(top: Table) -> SpatialMechanism:
     joints = [j if at is None else dataclasses.replace(j, position=by_name[j.parent].point(at)) for j, at in placed]
     loops = [_loop(t, by_name) for t in top.tables("loop")]
     coords = [c for j in joints for c in j.coordinates]
-    independent = top.raw("independent", [c for j in joints if j.actuated for c in j.coordinates])
+    actuators = parse_actuators(top, coords)
+    given = "independent" in top.data
+    independent = top.raw("independent", [c for j in joints if j.actuated for c in j.coordinates] if not actuators
+                          else list(dict.fromkeys(a.joint for a in actuators if a.joint is not None)))
     if not isinstance(independent, list) or not all(isinstance(c, str) for c in independent):
         raise SpecError(f"{where}: independent: expected a list of coordinate names")
     for c in independent:
@@ -347,7 +353,8 @@ def parse(top: Table) -> SpatialMechanism:
     top.done()
     mech = SpatialMechanism(name, description, tuple(by_name[link.name] for link in links), tuple(joints),
                             tuple(loops), tuple(independent), gravity, assembly, tol, sigma,
-                            where, outputs)
+                            where, outputs, actuators)
+    check_actuators(mech, actuators, given)
     check_structure(mech, sum(loop.equations for loop in mech.loops),
                     tuple(j.name for j in mech.joints if j.kind == "universal"))
     return mech
