@@ -118,9 +118,14 @@ def _coriolis_potential_outputs(pm: PlanarModel) -> tuple[KernelSpec, KernelSpec
     coriolis = spec("coriolis", state + [("qdot", pm.qd)], [("C", row_major(ca.reshape(t.matrix(red.C), n, n).T))])
     potential = spec("potential", state, [("V", t(red.V))], datum="on the base line")
     outputs = [spec("outputs", state, [("out", pm.poses)])] if red.free.kin.mechanism.outputs else []
-    # the actuators' B(q) and lengths, after the outputs (a mechanism without [[actuator]] has none)
-    rho = ca.reshape(t.matrix(list(red.rho)), n, len(pm.revolute)).T    # SymPy flattens row-major
-    outputs += actuation_kernels(red.free.kin.mechanism, rho, pm.qp, state)
+    # the actuators' B(q) and lengths, after the outputs (a mechanism without [[actuator]] has none). ρ is in the
+    # derivation's own coordinates (link angles, where it uses them); the moment arms are on the joint
+    # coordinates, which the C's q' holds: joint = M own, M constant
+    kin = red.free.kin
+    if kin.mechanism.actuators:
+        M = ca.DM([[float(x) for x in row] for row in (kin.joint if kin.joint is not None else kin.q).jacobian(kin.q).tolist()])
+        rho = ca.reshape(t.matrix(list(red.rho)), n, len(pm.revolute)).T    # SymPy flattens row-major
+        outputs += actuation_kernels(kin.mechanism, ca.mtimes(M, rho), pm.qp, state)
     return coriolis, potential, outputs
 
 

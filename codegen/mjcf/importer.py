@@ -9,9 +9,10 @@ where every ccgen coordinate is zero too: ccgen's q' is MuJoCo's qpos, joint for
   the nearest moving ancestor (mass, centre of mass and inertia combined). A body with several joints becomes
   a chain of massless frames (spatial form), or one universal joint when it has two hinges `P_1`, `P_2` at one
   point. Mass, centre of mass and full inertia are MuJoCo's (from <inertial>, or inferred from the geoms).
-- `connect` equalities become point loops; `weld`, tendons, other equalities, ball and free joints are refused.
-- A joint driven by a force actuator (<motor>) is actuated; `armature` is its motor inertia; gravity is
-  <option gravity>. Every other setting (<option>, <flag>, gravcomp, damping, limits, fluid forces, ...) is
+- `connect` equalities become point loops; `weld`, other equalities, ball and free joints are refused.
+- A joint driven by a gear-1 <motor> is actuated; other <motor>, <position> and <general> actuators (no dynamics,
+  fixed gain, affine bias) on a joint or a fixed tendon become [[actuator]] tables (mjcf/actuators.py), which also
+  choose the independent coordinates; `armature` is a joint's motor inertia; gravity is <option gravity>. Every other setting (<option>, <flag>, gravcomp, damping, limits, fluid forces, ...) is
   modelled, refused or noted by the table in codegen/mjcf/settings.py.
 - Planar (every joint a hinge or slide, one per body, hinge axes parallel, slides normal to them): the planar
   form in the plane normal to the hinges; otherwise the spatial form. The assembly mode is `[assembly]
@@ -26,6 +27,7 @@ from pathlib import Path
 import numpy as np
 import tomli_w
 
+from codegen.mjcf import actuators as mjcf_actuators
 from codegen.mjcf import forms as mjcf_forms
 from codegen.mjcf import settings as mjcf_settings
 from codegen.spec import mechanism as mechanism_mod
@@ -106,22 +108,66 @@ def _loops(m, where: str, notes: list[str]) -> list[tuple[str, int, np.ndarray, 
     return out
 
 
+# What the import takes of an actuator, for its refusals
+_TAKES = ("ccgen takes <motor>, <position> and <general> with dyntype none, gaintype fixed and biastype none or "
+          "affine, on a joint or a fixed tendon of joints")
+
+
 def _actuated(m, where: str) -> set[int]:
-    """Joint ids driven by a force actuator; refuses servos, dynamic actuators and non-joint transmissions."""
+    """Joint ids driven by a joint actuator; refuses actuators with dynamics, gain and bias types other than fixed
+    and affine, and transmissions other than a joint or a fixed tendon (mjcf/actuators.py writes the rest)."""
     import mujoco
     out = set()
     for a in range(m.nu):
         nm = _name(m, mujoco.mjtObj.mjOBJ_ACTUATOR, a) or f"#{a + 1}"
-        if int(m.actuator_trntype[a]) not in (int(mujoco.mjtTrn.mjTRN_JOINT), int(mujoco.mjtTrn.mjTRN_JOINTINPARENT)):
-            raise SpecError(f"{where}: actuator {nm!r}: it drives a "
-                            f"{mujoco.mjtTrn(int(m.actuator_trntype[a])).name[6:].lower()}, not a joint")
-        if (int(m.actuator_dyntype[a]) != int(mujoco.mjtDyn.mjDYN_NONE)
-                or int(m.actuator_gaintype[a]) != int(mujoco.mjtGain.mjGAIN_FIXED)
-                or int(m.actuator_biastype[a]) != int(mujoco.mjtBias.mjBIAS_NONE)):
-            raise SpecError(f"{where}: actuator {nm!r} is not a <motor> (a servo or an actuator with dynamics): "
-                            "ccgen's actuated joints take a force or torque")
-        out.add(int(m.actuator_trnid[a, 0]))
+        trn = int(m.actuator_trntype[a])
+        if trn not in (int(mujoco.mjtTrn.mjTRN_JOINT), int(mujoco.mjtTrn.mjTRN_JOINTINPARENT),
+                       int(mujoco.mjtTrn.mjTRN_TENDON)):
+            raise SpecError(f"{where}: actuator {nm!r}: it drives a {mujoco.mjtTrn(trn).name[6:].lower()}, not a "
+                            f"joint or a tendon ({_TAKES})")
+        if trn == int(mujoco.mjtTrn.mjTRN_TENDON) and not mjcf_actuators.fixed_tendon(m, int(m.actuator_trnid[a, 0])):
+            raise SpecError(f"{where}: actuator {nm!r}: tendon "
+                            f"{_name(m, mujoco.mjtObj.mjOBJ_TENDON, int(m.actuator_trnid[a, 0])) or '#?'!r} is a "
+                            f"spatial tendon (it wraps sites or geoms), not a fixed tendon of joints ({_TAKES})")
+        if int(m.actuator_dyntype[a]) != int(mujoco.mjtDyn.mjDYN_NONE):
+            raise SpecError(f"{where}: actuator {nm!r}: dyntype "
+                            f"{mujoco.mjtDyn(int(m.actuator_dyntype[a])).name[6:].lower()} (activation dynamics) is "
+                            f"not modelled ({_TAKES})")
+        if int(m.actuator_gaintype[a]) != int(mujoco.mjtGain.mjGAIN_FIXED):
+            raise SpecError(f"{where}: actuator {nm!r}: gaintype "
+                            f"{mujoco.mjtGain(int(m.actuator_gaintype[a])).name[7:].lower()} is not modelled "
+                            f"({_TAKES})")
+        if int(m.actuator_biastype[a]) not in (int(mujoco.mjtBias.mjBIAS_NONE), int(mujoco.mjtBias.mjBIAS_AFFINE)):
+            raise SpecError(f"{where}: actuator {nm!r}: biastype "
+                            f"{mujoco.mjtBias(int(m.actuator_biastype[a])).name[7:].lower()} is not modelled "
+                            f"({_TAKES})")
+        if trn == int(mujoco.mjtTrn.mjTRN_TENDON) and m.actuator_armature[a]:
+            raise SpecError(f"{where}: actuator {nm!r}: an armature on a tendon transmission is not modelled "
+                            "(ccgen's motor inertia sits at a joint); put it on the joints")
+        if trn != int(mujoco.mjtTrn.mjTRN_TENDON):
+            out.add(int(m.actuator_trnid[a, 0]))
     return out
+
+
+def _tendons(m, where: str, notes: list[str]) -> None:
+    """Fixed tendons that an actuator drives are its transmission; refuses any other tendon, and a tendon's own
+    armature; notes its stiffness, damping, friction loss and limits, which are left out."""
+    import mujoco
+    driven = {int(m.actuator_trnid[a, 0]) for a in range(m.nu) if mjcf_actuators.is_tendon(m, a)}
+    for t in range(m.ntendon):
+        nm = _name(m, mujoco.mjtObj.mjOBJ_TENDON, t) or f"#{t + 1}"
+        if t not in driven:
+            raise SpecError(f"{where}: tendon {nm!r}: no actuator drives it, and tendons are imported only as an "
+                            "actuator's transmission (ccgen closes loops with connect equalities only)")
+        if m.tendon_armature[t]:
+            raise SpecError(f"{where}: tendon {nm!r}: its armature is not modelled (ccgen's motor inertia sits at "
+                            "a joint); put it on the joints")
+        left = [what for what, on in (("stiffness", m.tendon_stiffness[t] != 0), ("damping", m.tendon_damping[t] != 0),
+                                      ("friction loss", m.tendon_frictionloss[t] != 0),
+                                      ("range (limits)", m.tendon_limited[t]),
+                                      ("actuator force range", m.tendon_actfrclimited[t])) if on]
+        if left:
+            notes.append(f"the {', '.join(left)} of tendon {nm!r} is not part of ccgen's model: left out")
 
 
 def _path(m, b: int) -> list[int]:
@@ -281,9 +327,6 @@ def convert(path: Path | str, keyframe: str | None = None, where: str = "mechani
     notes: list[str] = []
     m = _load(path)
     J = mujoco.mjtObj.mjOBJ_JOINT
-    if m.ntendon:
-        raise SpecError(f"{src}: tendon {_name(m, mujoco.mjtObj.mjOBJ_TENDON, 0) or '#1'!r}: tendons are not "
-                        "imported (ccgen closes loops with connect equalities only)")
     if m.nflex:
         raise SpecError(f"{src}: flex {_name(m, mujoco.mjtObj.mjOBJ_FLEX, 0) or '#1'!r}: deformable bodies are not "
                         "imported (ccgen's links are rigid)")
@@ -299,6 +342,8 @@ def convert(path: Path | str, keyframe: str | None = None, where: str = "mechani
     if not m.njnt:
         raise SpecError(f"{src}: the model has no joints: nothing moves")
     actuated = sorted(_actuated(m, src))
+    if m.ntendon:
+        _tendons(m, src, notes)
     for nm, b1, _, b2, _ in loops:
         for b in (b1, b2):
             if not owner(m, b):
@@ -328,6 +373,11 @@ def convert(path: Path | str, keyframe: str | None = None, where: str = "mechani
             raise SpecError(f"{src}: equality {nm!r}: its anchors are {abs(gap @ n):.3g} m apart along the hinge "
                             "axes, so the loop can never close in the plane of motion")
     hint = _keyframe_hint(m, keyframe)
+    # [[actuator]] tables unless every actuator is a gear-1 motor on a joint: the independent coordinates are then
+    # chosen (the actuators' joints, then springs, dampers, the rest), not the `actuated` joints
+    with_tables = bool(m.nu) and not mjcf_actuators.plain(m)
+    if with_tables:
+        actuated = mjcf_actuators.independent(m, loops, q0, E[:, :2].T if n is not None else np.eye(3))
     qref = _reference(m, loops, actuated, q0, src, what, notes, hint)
     _check_determined(m, loops, actuated, qref, E[:, :2].T if n is not None else np.eye(3), src, hint)
 
@@ -366,7 +416,7 @@ def convert(path: Path | str, keyframe: str | None = None, where: str = "mechani
         for b, a in ((b1, a1), (b2, a2)):
             last[owner(m, b)].points[p] = d.xpos[b] + d.xmat[b].reshape(3, 3) @ a
     form = mjcf_forms.planar_form if n is not None else mjcf_forms.spatial_form
-    data = form(m, d, links, actuated, coord, E, points, applied.armature)
+    data = form(m, d, links, [] if with_tables else actuated, coord, E, points, applied.armature)
     gravity = applied.gravity
     data["gravity"] = clean(gravity @ E)[:2] if n is not None else clean(gravity)
     if n is not None and abs(gravity @ n) > ZERO * max(1.0, float(np.linalg.norm(gravity))):
@@ -376,6 +426,13 @@ def convert(path: Path | str, keyframe: str | None = None, where: str = "mechani
     data["assembly"] = {"reference": [float(qref[m.jnt_qposadr[j]]) for j in range(m.njnt)]}
     head: dict[str, object] = {"name": mech_name,
                                "description": f"imported from {src} by ccgen import (MuJoCo {mujoco.__version__})"}
+    if with_tables:
+        def coordinate(j: int) -> str:
+            b = int(m.jnt_bodyid[j])
+            return f"{coord[int(m.body_jntadr[b])]}_{j - int(m.body_jntadr[b]) + 1}" if b in univ else coord[j]
+        acts = _Names(notes)
+        data["actuator"] = mjcf_actuators.tables(m, coordinate, lambda raw, fb: acts.take(raw, fb, "actuator"))
+        head["independent"] = [coordinate(j) for j in actuated]
     if n is None:
         head["dimension"] = 3
         # as the spatial built-ins: a point loop's residual within 1e-12 m as a distance needs 1e-12/sqrt(3) per

@@ -98,18 +98,24 @@ TABLE: tuple[Row, ...] = (
     Row("geom", ("name", "classname", "info", "userdata", "id", "signature", "parent", "frame", "compiler", "group",
                  "rgba", "material"), "no-op", _BOOK + " and looks"),
     # <actuator>
-    Row("actuator", ("trntype", "target", "dyntype", "gaintype", "biastype", "refsite", "slidersite",
-                     "cranklength"), "refused", "anything but a fixed-gain force on a joint (a servo, dynamics, a "
-        "tendon, site or slider-crank transmission)"),
-    Row("actuator", ("armature",), "modelled", "`motor_inertia` += gear² × armature (MuJoCo adds it to M so)"),
-    Row("actuator", ("gear", "gainprm"), "noted", "ccgen's inputs are the joints' torques and forces"),
-    Row("actuator", ("ctrllimited", "ctrlrange", "forcelimited", "forcerange"), "noted",
-        "control and force limits are not part of ccgen's model"),
+    Row("actuator", ("trntype", "target"), "modelled", "a joint or a fixed tendon of joints: an [[actuator]] with "
+        "`joint` or `tendon` (all gear-1 motors on joints: `actuated = true`); site, body, slider-crank "
+        "transmissions and spatial tendons refused"),
+    Row("actuator", ("dyntype", "refsite", "slidersite", "cranklength"), "refused",
+        "activation dynamics, and site or slider-crank transmissions"),
+    Row("actuator", ("gaintype", "biastype"), "modelled", "fixed gain and none or affine bias: the [[actuator]]'s "
+        "force law; other types refused"),
+    Row("actuator", ("armature",), "modelled", "`motor_inertia` += gear² × armature (MuJoCo adds it to M so); "
+        "refused on a tendon"),
+    Row("actuator", ("gear", "gainprm", "biasprm"), "modelled", "`gear`, `gain` (gainprm[0]) and `bias` "
+        "(biasprm[0:3], affine bias only)"),
+    Row("actuator", ("ctrllimited", "ctrlrange", "forcelimited", "forcerange"), "modelled",
+        "`ctrlrange` (when limited and clampctrl is on) and `forcerange` (when limited)"),
     Row("actuator", ("damping",), "noted", "a passive force, as joint damping"),
     Row("actuator", ("delay", "nsample", "interp"), "noted", "a delay > 0: ccgen's input acts at once"),
-    Row("actuator", ("biasprm", "dynprm", "actdim", "actearly", "actlimited", "actrange", "lengthrange",
+    Row("actuator", ("dynprm", "actdim", "actearly", "actlimited", "actrange", "lengthrange",
                      "inheritrange", "ffrange", "velrange", "ctrlspec"), "no-op",
-        "they act only with a bias, dynamics or a servo, all refused"),
+        "they act only with dynamics or other gain and bias types, all refused"),
     Row("actuator", ("plugin",), "refused", "any plugin instance: its forces are unknown to ccgen"),
     Row("actuator", ("name", "classname", "info", "userdata", "id", "signature", "compiler", "group", "type"),
         "no-op", _BOOK + " (a group counts with actuatorgroupdisable)"),
@@ -208,7 +214,10 @@ def _passive_notes(m, notes: list[str]) -> None:
     damping = (m.dof_damping[dof] != 0) | np.any(m.dof_dampingpoly[dof] != 0, axis=1)
     for a in range(m.nu):
         if np.any(m.actuator_damping[a]):   # MuJoCo's actuator damping acts at its joint, as joint damping
-            damping[int(m.actuator_trnid[a, 0])] = True
+            tendon = int(m.actuator_trntype[a]) == int(mujoco.mjtTrn.mjTRN_TENDON)
+            t = int(m.actuator_trnid[a, 0])
+            for j in (m.wrap_objid[m.tendon_adr[t]:m.tendon_adr[t] + m.tendon_num[t]] if tendon else [t]):
+                damping[int(j)] = True
     stiffness = (m.jnt_stiffness != 0) | np.any(m.jnt_stiffnesspoly != 0, axis=1)
     constraint = not disabled(m, "constraint")
     for label, mask, on in (("damping", damping, not disabled(m, "damper")),
@@ -232,7 +241,7 @@ def _passive_notes(m, notes: list[str]) -> None:
 
 
 def _actuator_notes(m, notes: list[str]) -> None:
-    """Actuation off, disabled groups, gear and gain, control and force ranges, delays."""
+    """Actuation off, disabled groups, delays (gear, gain, bias and ranges are [[actuator]] tables')."""
     import mujoco
     A = mujoco.mjtObj.mjOBJ_ACTUATOR
     acts = lambda mask: [a for a in range(m.nu) if mask[a]]   # noqa: E731
@@ -243,15 +252,6 @@ def _actuator_notes(m, notes: list[str]) -> None:
     if off:
         notes.append(f"actuator(s) {_names(m, A, off)} are in a disabled group (<option actuatorgroupdisable>): "
                      "MuJoCo applies no force; their joints are imported as ccgen's inputs all the same")
-    gear = acts((m.actuator_gear[:, 0] != 1.0) | (m.actuator_gainprm[:, 0] != 1.0))
-    if gear:
-        notes.append(f"actuator gear and gain ({_names(m, A, gear)}) are not imported: ccgen's inputs are the "
-                     "joints' torques and forces")
-    clamp = m.actuator_ctrllimited.astype(bool) & (not disabled(m, "clampctrl"))
-    limited = acts(clamp | m.actuator_forcelimited.astype(bool))
-    if limited:
-        notes.append(f"control and force ranges of actuator(s) {_names(m, A, limited)} are not part of ccgen's "
-                     "model: left out")
     delayed = acts(m.actuator_delay > 0)
     if delayed:
         notes.append(f"the delay of actuator(s) {_names(m, A, delayed)} is not part of ccgen's model (its inputs act "

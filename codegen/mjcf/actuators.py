@@ -1,0 +1,149 @@
+"""actuators.py - an imported MJCF model's actuators as [[actuator]] tables, and the independent coordinates they leave.
+
+MuJoCo's <motor>, <position> and <general> with dyntype none, gaintype fixed and biastype none or affine, on a
+joint or on a fixed tendon of joints (importer._actuated refuses the rest), are the mechanism file's [[actuator]]
+tables: the transmission (a joint, or the tendon's (joint, coef) pairs), `gear` (MuJoCo's gear[0]), and the force
+law f = gain ctrl + bias0 + bias1 L + bias2 Ldot with MuJoCo's gainprm[0] and biasprm[0:3], clamped to ctrlrange and
+forcerange where MuJoCo clamps. A file whose actuators are all gear-1 motors on joints (`plain`) keeps the form it
+had before: `actuated = true` joints, which are the independent coordinates.
+
+With [[actuator]] tables the independent coordinates are chosen (`independent`): the joints the actuators drive
+(a joint transmission's first, then a tendon's by the size of its coefficients), then, while the loops leave
+degrees of freedom, joints with a spring, then with damping, then the rest, each taken only if the loops' Jacobian
+without it keeps its rank (a greedy choice of the dependent columns, which pivoted QR makes the same way).
+"""
+from __future__ import annotations
+
+from collections.abc import Callable
+
+import numpy as np
+
+# Relative singular-value floor of the loop Jacobian (importer.RANK_TOL's).
+RANK_TOL = 1e-9
+
+
+def _trn(m, a: int) -> int:
+    return int(m.actuator_trntype[a])
+
+
+def is_tendon(m, a: int) -> bool:
+    import mujoco
+    return _trn(m, a) == int(mujoco.mjtTrn.mjTRN_TENDON)
+
+
+def fixed_tendon(m, t: int) -> bool:
+    """Whether tendon t is a fixed tendon: every one of its wraps is a joint."""
+    import mujoco
+    adr, num = int(m.tendon_adr[t]), int(m.tendon_num[t])
+    return all(int(m.wrap_type[k]) == int(mujoco.mjtWrap.mjWRAP_JOINT) for k in range(adr, adr + num))
+
+
+def tendon_joints(m, t: int) -> list[tuple[int, float]]:
+    """A fixed tendon's (joint id, coef) pairs: its length is sum coef * qpos."""
+    adr, num = int(m.tendon_adr[t]), int(m.tendon_num[t])
+    return [(int(m.wrap_objid[k]), float(m.wrap_prm[k])) for k in range(adr, adr + num)]
+
+
+def transmission(m, a: int) -> list[tuple[int, float]]:
+    """Actuator a's (joint id, coef) pairs: its joint with coef 1, or its fixed tendon's."""
+    return tendon_joints(m, int(m.actuator_trnid[a, 0])) if is_tendon(m, a) else [(int(m.actuator_trnid[a, 0]), 1.0)]
+
+
+def law(m, a: int) -> tuple[float, tuple[float, float, float], tuple[float, float] | None,
+                            tuple[float, float] | None]:
+    """(gain, bias, ctrlrange, forcerange) of actuator a as MuJoCo applies them: the bias is zero for biastype
+    none, ctrl is clamped only when limited and <flag clampctrl> is on, the force only when limited."""
+    import mujoco
+    affine = int(m.actuator_biastype[a]) == int(mujoco.mjtBias.mjBIAS_AFFINE)
+    bias = tuple(float(x) for x in m.actuator_biasprm[a, :3]) if affine else (0.0, 0.0, 0.0)
+    clamp = not int(m.opt.disableflags) & int(mujoco.mjtDisableBit.mjDSBL_CLAMPCTRL)
+    ctrl = (tuple(float(x) for x in m.actuator_ctrlrange[a]) if m.actuator_ctrllimited[a] and clamp else None)
+    force = tuple(float(x) for x in m.actuator_forcerange[a]) if m.actuator_forcelimited[a] else None
+    return float(m.actuator_gainprm[a, 0]), (bias[0], bias[1], bias[2]), ctrl, force    # type: ignore[return-value]
+
+
+def plain(m) -> bool:
+    """Whether every actuator is a gear-1 motor on a joint (gain 1, no bias, no clamp): the form of `actuated`
+    joints, as before [[actuator]] tables existed."""
+    return all(not is_tendon(m, a) and float(m.actuator_gear[a, 0]) == 1.0 and law(m, a) == (1.0, (0.0, 0.0, 0.0),
+                                                                                               None, None)
+               for a in range(m.nu))
+
+
+def tables(m, coordinate: Callable[[int], str], take: Callable[[str, str], str]) -> list[dict]:
+    """The [[actuator]] tables, in MuJoCo's order: `coordinate(j)` names joint j's coordinate, `take(raw, fallback)`
+    an actuator (a C identifier)."""
+    import mujoco
+    out = []
+    for a in range(m.nu):
+        entry: dict = {"name": take(mujoco.mj_id2name(m, mujoco.mjtObj.mjOBJ_ACTUATOR, a) or "", f"actuator{a + 1}")}
+        if is_tendon(m, a):
+            entry["tendon"] = [[coordinate(j), coef] for j, coef in transmission(m, a)]
+        else:
+            entry["joint"] = coordinate(int(m.actuator_trnid[a, 0]))
+        gain, bias, ctrl, force = law(m, a)
+        if float(m.actuator_gear[a, 0]) != 1.0:
+            entry["gear"] = float(m.actuator_gear[a, 0])
+        if gain != 1.0:
+            entry["gain"] = gain
+        if any(bias):
+            entry["bias"] = list(bias)
+        if ctrl is not None:
+            entry["ctrlrange"] = list(ctrl)
+        if force is not None:
+            entry["forcerange"] = list(force)
+        out.append(entry)
+    return out
+
+
+def loop_jacobian(m, loops, q: np.ndarray, rows: np.ndarray) -> np.ndarray:
+    """The loops' Jacobian (rows: `rows` of each point difference, in the world) in the dofs, at qpos = q."""
+    import mujoco
+    d = mujoco.MjData(m)
+    d.qpos[:] = q
+    mujoco.mj_kinematics(m, d)
+    mujoco.mj_comPos(m, d)
+    blocks = []
+    for _, b1, a1, b2, a2 in loops:
+        J = []
+        for b, anchor in ((b1, a1), (b2, a2)):
+            jp = np.zeros((3, m.nv))
+            mujoco.mj_jac(m, d, jp, None, d.xpos[b] + d.xmat[b].reshape(3, 3) @ anchor, b)
+            J.append(jp)
+        blocks.append(rows @ (J[0] - J[1]))
+    return np.vstack(blocks) if blocks else np.zeros((0, m.nv))
+
+
+def _rank(A: np.ndarray, scale: float) -> int:
+    if not A.size:
+        return 0
+    return int(np.sum(np.linalg.svd(A, compute_uv=False) > RANK_TOL * scale))
+
+
+def independent(m, loops, q: np.ndarray, rows: np.ndarray) -> list[int]:
+    """The joint ids of the independent coordinates, in order: the actuators' joints, then springs, dampers and
+    the rest, while the loops leave degrees of freedom (njnt less their equations) and the Jacobian's other
+    columns keep its rank at q. Fewer when q is singular (importer._check_determined then says so)."""
+    E = loop_jacobian(m, loops, q, rows)
+    cols = [int(m.jnt_dofadr[j]) for j in range(m.njnt)]
+    E = E[:, cols]
+    dof = m.njnt - E.shape[0]
+    driven = [int(m.actuator_trnid[a, 0]) for a in range(m.nu) if not is_tendon(m, a)]
+    for a in range(m.nu):
+        if is_tendon(m, a):
+            pairs = transmission(m, a)
+            driven += [j for j, _ in sorted(pairs, key=lambda p: -abs(p[1]))]
+    dof_of = m.jnt_dofadr
+    springs = [j for j in range(m.njnt) if m.jnt_stiffness[j] > 0]
+    dampers = [j for j in range(m.njnt) if m.dof_damping[dof_of[j]] > 0]
+    order = list(dict.fromkeys(driven + springs + dampers + list(range(m.njnt))))
+    scale = float(np.linalg.svd(E, compute_uv=False)[0]) if E.size else 1.0
+    full = _rank(E, scale)
+    chosen: list[int] = []
+    for j in order:
+        if len(chosen) >= dof:
+            break
+        rest = [k for k in range(m.njnt) if k not in chosen and k != j]
+        if _rank(E[:, rest], scale) == full:
+            chosen.append(j)
+    return chosen
