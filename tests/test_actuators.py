@@ -17,6 +17,8 @@ import pytest
 
 import codegen as cg
 from codegen import cli
+from codegen.runtime import simulate as simulate_mod
+from codegen.spec import experiment as cg_experiment
 from codegen.spec import mechanism as mechanism_mod
 from codegen.spec.errors import SpecError
 from mjcf_reference import MujocoReduced
@@ -323,3 +325,57 @@ def test_a_spatial_mechanism_has_the_same_kernel(tmp_path):
         assert np.max(np.abs(want[:, 3])) > 0.01          # the tendon's column is not trivial
         assert np.max(np.abs(B[i] - want)) <= RTOL * np.max(np.abs(want))
         assert np.max(np.abs(L[i] - d.actuator_length)) <= RTOL * np.max(np.abs(d.actuator_length))
+
+
+# ---- item 4: the PD laws need an actuator per independent coordinate --------------------------------------------
+
+def _experiment(mech_path: Path, n: int) -> dict:
+    z = [0.0] * n
+    return {"mechanism": str(mech_path), "initial": {"q": z},
+            "controller": {"law": "pd_simple_gravity", "goal": z, "kp": [1.0] * n, "kv": [0.1] * n,
+                           "rate_hz": 1000.0},
+            "plant": {"step_s": 1e-4}, "run": {"duration_s": 0.01}}
+
+
+@pytest.mark.parametrize("law", ["pd_simple_gravity", "pd_full_gravity"])
+def test_the_pd_laws_are_refused_for_the_underactuated_finger(built, law):
+    mech, _ = built["finger"]
+    data = _experiment(mech.path, 2)
+    data["controller"]["law"] = law
+    with pytest.raises(SpecError) as exc:
+        cg_experiment.parse(data, "finger_exp.toml")
+    assert str(exc.value) == (f"finger_exp.toml: [controller].law: {law!r}: the law of Theorem 2.1 needs an "
+                              "actuator per independent coordinate; this mechanism has 2 independent coordinates "
+                              "and 1 actuators")
+
+
+def test_a_rank_deficient_B_is_refused_at_the_start(tmp_path):
+    """Two actuators for one DOF, and then a second DOF: m = n = 2 and the arms have rank 2, but B(q) = rhoᵀ b has
+    rank 1 (both act on the four-bar's one loop DOF, neither on the pendulum): refused by the run's check."""
+    text = (DATA / "mjcf_bad_undetermined.xml").read_text().replace(
+        '<actuator><motor name="crank_motor" joint="crank_angle"/></actuator>',
+        '<actuator><motor name="crank_motor" joint="crank_angle" gear="2"/>'
+        '<motor name="rocker_motor" joint="rocker_angle"/></actuator>')
+    xml = tmp_path / "pend.xml"
+    xml.write_text(text)
+    mech = _import(xml, tmp_path / "pend.toml")
+    assert len(mech.independent) == 2 and "swing" in mech.independent and len(mech.actuators) == 2
+    exp = cg_experiment.parse(_experiment(tmp_path / "pend.toml", 2) | {"initial": {"q": list(
+        mech.assembly.reference[mech.coordinates.index(c)] for c in mech.independent)}}, "pend_exp.toml")
+    model = cg.build(mech, workdir=tmp_path)
+    with pytest.raises(SpecError, match=r"needs an actuator per independent coordinate.*B\(q\) has rank 1"):
+        simulate_mod.check(exp, model.library)
+
+
+def test_eval_writes_the_B_columns(built, tmp_path):
+    """`ccgen eval` of a mechanism with [[actuator]] tables ends its rows with B11..Bnm, the binding's B."""
+    mech, model = built["finger"]
+    q = _points(model, 2, k=4)
+    inp = tmp_path / "in.csv"
+    inp.write_text("q1,q2,qd1,qd2\n" + "".join(f"{float(a)!r},{float(b)!r},0.1,-0.2\n" for a, b in q))
+    out = tmp_path / "out.csv"
+    assert cli.main(["eval", str(mech.path), "--input", str(inp), "--output", str(out)]) == 0
+    header, *rows = [line.split(",") for line in out.read_text().splitlines()]
+    assert header[-2:] == ["B11", "B21"]
+    B, _, _ = model.library.actuation(q)
+    assert np.array_equal(np.array([[float(x) for x in r[-2:]] for r in rows]), B.reshape(len(q), 2))

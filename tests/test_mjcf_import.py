@@ -133,7 +133,7 @@ def test_the_written_file_is_the_converted_text(tmp_path):
     ("mjcf_bad_undetermined", "joint 'swing' is neither actuated nor fixed by a loop"),
     ("mjcf_bad_equality", "equality 'gear' (joint)"),
     ("mjcf_bad_weld", "equality 'coupler_weld' (weld)"),
-    ("mjcf_bad_servo", "actuator 'crank_servo' is not a <motor>"),
+    ("mjcf_bad_servo", "actuator 'crank_servo': dyntype filter (activation dynamics) is not modelled"),
     ("mjcf_bad_world_connect", "body 'post' is fixed to the world"),
     ("mjcf_bad_flipped", "joint 'rocker_angle' turns about the opposite axis to joint 'crank_angle'"),
     ("mjcf_bad_overconstrained", "per actuated joint ('crank_angle', 'rocker_angle')"),
@@ -174,7 +174,8 @@ def test_names_become_c_identifiers(tmp_path):
 
 
 def test_what_is_left_out_is_said(tmp_path, capsys):
-    """Damping, limits and gear are not part of ccgen's model: the import says so on stderr and goes on."""
+    """Damping and limits are not part of ccgen's model: the import says so on stderr and goes on (a gear is an
+    [[actuator]] table's, tests/test_actuators.py)."""
     text = FOURBAR.read_text().replace('damping="0"', 'damping="0.1" range="-90 90" limited="true"').replace(
         '<motor name="crank_motor" joint="crank_angle"/>', '<motor name="crank_motor" joint="crank_angle" gear="5"/>')
     xml = tmp_path / "damped.xml"
@@ -183,4 +184,3 @@ def test_what_is_left_out_is_said(tmp_path, capsys):
     err = capsys.readouterr().err
     assert "damping of joint(s) crank_angle, coupler_angle, rocker_angle is not part of ccgen's model" in err
     assert "joint ranges (limits) of 'crank_angle', 'coupler_angle', 'rocker_angle'" in err
-    assert "actuator gear and gain ('crank_motor') are not imported" in err

@@ -142,6 +142,13 @@ def cmd_eval(args: argparse.Namespace) -> int:
         status = np.where(status != 0, status, pose_status)
         poses[status != 0] = 0.0
         header += list(mech.output_columns)
+    # then B(q) (row-major, B11..Bnm) for a file with [[actuator]] tables, zero where the row failed
+    acts = None
+    if mech.actuators:
+        acts, _, act_status = lib.actuation(q)
+        status = np.where(status != 0, status, act_status)
+        acts[status != 0] = 0.0
+        header += [f"B{i + 1}{a + 1}" for i in range(n) for a in range(len(mech.actuators))]
 
     def write(f: IO[str]) -> None:
         w = csv.writer(f, lineterminator="\n")
@@ -152,6 +159,7 @@ def cmd_eval(args: argparse.Namespace) -> int:
             vals = list(data[k, :2 * n]) + ([0.0] * len(model) if status[k] else model)
             tail = ([0.0] * n if status[k] else list(u[k]) if u is not None else []) if qddcols else []
             tail += list(poses[k]) if poses is not None else []
+            tail += list(acts[k].ravel()) if acts is not None else []
             w.writerow([_fmt(v) for v in vals] + [int(status[k])] + [_fmt(v) for v in tail])
 
     atomic_write(Path(args.output), write)

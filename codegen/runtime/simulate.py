@@ -16,7 +16,7 @@ from codegen.runtime import trajectory
 from codegen.runtime.ctypes_binding import Config, Library, SimulationHandle
 from codegen.spec import plant_params
 from codegen.spec.errors import SpecError
-from codegen.spec.experiment import Experiment
+from codegen.spec.experiment import Experiment, underactuated_text
 
 CHUNK_ROWS = 65536   # samples per C call of a run taken in chunks (a 2-DOF chunk's log is 3.7 MB)
 
@@ -92,6 +92,12 @@ def check(exp: Experiment, lib: Library) -> None:
             at = ", ".join(f"{x:.6g} m" if lin else f"{np.degrees(x):.6g} deg" for x, lin in zip(q, travel))
             key += "" if any(travel) else "_deg"
             raise SpecError(f"{exp.source}: {key}: the mechanism cannot be at ({at}): {m.status_text(status[0])}")
+    if lib.actuators:      # the law needs rank B = n (spec.experiment refuses what the file alone tells)
+        B, _, status = lib.actuation([list(exp.q0)])
+        if status[0] == 0 and np.linalg.matrix_rank(B[0]) < len(mech.independent):
+            raise SpecError(f"{exp.source}: [controller].law: {exp.law!r}: "
+                            f"{underactuated_text(len(mech.independent), len(lib.actuators))} (B(q) has rank "
+                            f"{np.linalg.matrix_rank(B[0])} at [initial].q)")
 
 
 def start(exp: Experiment, lib: Library, plant: Mapping[str, object] | None = None) -> SimulationHandle:

@@ -6,6 +6,8 @@ from importlib import resources
 from dataclasses import dataclass, field, replace
 from pathlib import Path
 
+import numpy as np
+
 from codegen.spec import mechanism as mechanism_mod
 from codegen.spec.contract import (DEFAULT_REGION_HYSTERESIS_DEG, DEFAULT_WATCHDOG_LIMIT, LAWS, MAX_SUBSTEPS, SAFE_ACTIONS,
                                    VELOCITY_MODES)
@@ -88,6 +90,19 @@ class Experiment:
         """Controller samples from t = 0 to the duration inclusive."""
         return int(math.floor(self.duration_s * self.rate_hz + 1e-9)) + 1
 
+
+def underactuated_text(n: int, m: int) -> str:
+    """Why a PD law of Theorem 2.1 is refused for a mechanism without an actuator per independent coordinate."""
+    return (f"the law of Theorem 2.1 needs an actuator per independent coordinate; this mechanism has {n} independent "
+            f"coordinates and {m} actuators")
+
+
+def _short_of_actuators(mech: mechanism_mod.Mechanism) -> bool:
+    """Whether rank B(q) < n everywhere, from the file alone: fewer actuators than independent coordinates, or
+    moment arms of rank below n (B = rho^T b has at most b's rank; runtime.simulate checks B itself at the start)."""
+    n = len(mech.independent)
+    arms = np.array([a.moment(mech.coordinates) for a in mech.actuators])
+    return len(mech.actuators) < n or int(np.linalg.matrix_rank(arms)) < n
 
 def _safety(ctl: Table, n: int, rate: float, prismatic: list[str]) -> Safety:
     if prismatic and "safe_region_deg" in ctl.data:     # degrees of a travel would be silently wrong
@@ -177,6 +192,8 @@ def parse(data: dict, where: str, base_dir: Path | None = None,
 
     ctl = top.table("controller")
     law = ctl.choice("law", tuple(key for _, _, key in LAWS))
+    if mech.actuators and _short_of_actuators(mech):       # every law in LAWS is one of Theorem 2.1's
+        raise SpecError(f"{ctl.at('law')}: {law!r}: {underactuated_text(n, len(mech.actuators))}")
     goal = _position(ctl, "goal", mech, n)
     kp = ctl.vector("kp", n, nonneg=True)
     kv = ctl.vector("kv", n, nonneg=True)

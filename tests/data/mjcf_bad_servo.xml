@@ -1,5 +1,5 @@
 <mujoco model="mjcf_bad_servo">
-  <!-- the crank is driven by a position servo, not a motor (tests/test_mjcf_import.py: ccgen import refuses it, exit 2, naming actuator 'crank_servo') -->
+  <!-- the crank is driven by a servo with activation dynamics (dyntype filter), which ccgen does not model (tests/test_mjcf_import.py: ccgen import refuses it, exit 2, naming actuator 'crank_servo') -->
   <default><joint type="hinge" axis="0 -1 0"/><geom type="capsule" size="0.01" density="1000"/></default>
   <worldbody>
     <body name="crank">
@@ -18,5 +18,5 @@
   <equality>
     <connect name="coupler_rocker" body1="coupler" body2="rocker" anchor="0.35 0 0"/>
   </equality>
-  <actuator><position name="crank_servo" joint="crank_angle" kp="10"/></actuator>
+  <actuator><general name="crank_servo" joint="crank_angle" dyntype="filter" dynprm="0.05" gainprm="10" biastype="affine" biasprm="0 -10 0"/></actuator>
 </mujoco>
