@@ -379,3 +379,15 @@ def test_eval_writes_the_B_columns(built, tmp_path):
     assert header[-2:] == ["B11", "B21"]
     B, _, _ = model.library.actuation(q)
     assert np.array_equal(np.array([[float(x) for x in r[-2:]] for r in rows]), B.reshape(len(q), 2))
+
+
+def test_export_writes_the_actuators_back(built, tmp_path):
+    """`ccgen export` of the imported servo four-bar loads in MuJoCo with the same actuators; imported again, the
+    [[actuator]] tables are the same."""
+    mech, _ = built["servos"]
+    xml = tmp_path / "servos_export.xml"
+    assert cli.main(["export", str(mech.path), "--output", str(xml)]) == 0
+    m = mujoco.MjModel.from_xml_path(str(xml))
+    assert m.nu == 2 and m.ntendon == 1
+    again = _import(xml, tmp_path / "again.toml")
+    assert again.actuators == mech.actuators and again.independent == mech.independent

@@ -23,7 +23,8 @@ The mapping (docs/mjcf.md):
 - each point loop -> a `connect` equality between two sites named `<link>.<point>` (site semantics),
   solref SOLREF, solimp SOLIMP (stiff: bench/mujoco_rpdr.py, bench/mujoco_spatial.py); frame loops
   (which ccgen does not derive) are refused;
-- a motor (gear 1, no limits) per actuated coordinate, named after it;
+- a motor (gear 1, no limits) per actuated coordinate, named after it; an [[actuator]] table as a <general>
+  on its joint or on a fixed tendon `<name>_tendon` of its joints, with its gear, gain, bias and ranges;
 - <option>: gravity, timestep TIMESTEP, RK4, the Newton solver, contacts disabled;
 - a keyframe "reference": the file's `[assembly] reference` when it closes MuJoCo's loops to KEY_TOL,
   else sigma at the reference's independent coordinates (q = 0 without one) by the generated model.
@@ -235,6 +236,7 @@ def to_spec(mech, qpos: Sequence[float] | np.ndarray | None = None):
                 act = spec.add_actuator(name=jname, target=jname, trntype=mujoco.mjtTrn.mjTRN_JOINT)
                 act.set_to_motor()
                 act.gear = [1.0, 0.0, 0.0, 0.0, 0.0, 0.0]
+    _actuators(mujoco, spec, mech)
     if qpos is not None:
         try:
             order = qpos_order(spec.compile())
@@ -243,6 +245,27 @@ def to_spec(mech, qpos: Sequence[float] | np.ndarray | None = None):
         value = dict(zip(mech.coordinates, (float(v) for v in qpos)))
         spec.add_key(name=KEYFRAME, qpos=[value[n] for n in order])
     return spec
+
+
+def _actuators(mujoco, spec, mech) -> None:
+    """The [[actuator]] tables: a <general> on its joint, or on a fixed tendon <name>_tendon of its joints, with
+    its gear, fixed gain, affine bias and ranges (what ccgen import reads back)."""
+    for a in mech.actuators:
+        target, trn = a.joint, mujoco.mjtTrn.mjTRN_JOINT
+        if a.joint is None:
+            tendon = spec.add_tendon(name=f"{a.name}_tendon")
+            for coord, coef in a.tendon:
+                tendon.wrap_joint(coord, coef)
+            target, trn = f"{a.name}_tendon", mujoco.mjtTrn.mjTRN_TENDON
+        act = spec.add_actuator(name=a.name, target=target, trntype=trn, gear=[a.gear, 0.0, 0.0, 0.0, 0.0, 0.0])
+        act.gainprm[0] = a.gain
+        if any(a.bias):
+            act.biastype = mujoco.mjtBias.mjBIAS_AFFINE
+            act.biasprm[:3] = list(a.bias)
+        if a.ctrlrange is not None:
+            act.ctrllimited, act.ctrlrange = mujoco.mjtLimited.mjLIMITED_TRUE, list(a.ctrlrange)
+        if a.forcerange is not None:
+            act.forcelimited, act.forcerange = mujoco.mjtLimited.mjLIMITED_TRUE, list(a.forcerange)
 
 
 def _geoms(mujoco, body, info: dict, fr: _Frames, name: str, radius: float) -> None:
