@@ -189,7 +189,8 @@ def _servo_xml(tmp: Path, old: str, new: str, extra: tuple[str, str] = ("", ""))
     return xml
 
 
-GENERAL = '<general name="tendon_servo" tendon="drive" gear="-1.5" gainprm="2" biastype="affine" biasprm="0.1 -0.7 -0.05"/>'
+GENERAL = ('<general name="tendon_servo" tendon="drive" gear="-1.5" gainprm="2" biastype="affine" '
+           'biasprm="0.1 -0.7 -0.05"/>')
 
 
 @pytest.mark.parametrize("new, extra, needle", [
@@ -199,7 +200,8 @@ GENERAL = '<general name="tendon_servo" tendon="drive" gear="-1.5" gainprm="2" b
      "actuator 'tendon_servo': dyntype integrator"),
     ('<general name="tendon_servo" tendon="drive" gaintype="affine" gainprm="1 2 0"/>', ("", ""),
      "actuator 'tendon_servo': gaintype affine is not modelled"),
-    ('<muscle name="tendon_servo" tendon="drive" lengthrange="0.1 1"/>', ("", ""), "actuator 'tendon_servo': dyntype muscle"),
+    ('<muscle name="tendon_servo" tendon="drive" lengthrange="0.1 1"/>', ("", ""),
+     "actuator 'tendon_servo': dyntype muscle"),
     ('<general name="tendon_servo" tendon="drive" biastype="user"/>', ("", ""),
      "actuator 'tendon_servo': biastype user is not modelled"),
     ('<general name="tendon_servo" site="tip"/>', ('<geom fromto="0 0 0 0.35 0 0"/>',

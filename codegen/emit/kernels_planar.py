@@ -123,7 +123,8 @@ def _coriolis_potential_outputs(pm: PlanarModel) -> tuple[KernelSpec, KernelSpec
     # coordinates, which the C's q' holds: joint = M own, M constant
     kin = red.free.kin
     if kin.mechanism.actuators:
-        M = ca.DM([[float(x) for x in row] for row in (kin.joint if kin.joint is not None else kin.q).jacobian(kin.q).tolist()])
+        joint = kin.joint if kin.joint is not None else kin.q
+        M = ca.DM([[float(x) for x in row] for row in joint.jacobian(kin.q).tolist()])
         rho = ca.reshape(t.matrix(list(red.rho)), n, len(pm.revolute)).T    # SymPy flattens row-major
         outputs += actuation_kernels(kin.mechanism, ca.mtimes(M, rho), pm.qp, state)
     return coriolis, potential, outputs

@@ -234,8 +234,7 @@ class Facts:
     continuation: Continuation; rt: RtLoop
     kernels: list[Kernel]; batches: list[Batch]; statuses: list[Status]; structs: list[Struct]
     laws: list[Choice]; velocity_modes: list[Choice]; safe_actions: list[Choice]
-    output_names: list[str]; output_columns: list[str]; output_columns_c: str
-    actuator_names: list[str]       # the [[actuator]] tables' names, in order (empty: none)
+    output_names: list[str]; output_columns: list[str]; output_columns_c: str; actuator_names: list[str]
     model_angles: int; casadi_inc: str; np_real: str; binding_api: int
     float_math: list[str]   # the libm functions a float build maps to their float versions; empty in double
 

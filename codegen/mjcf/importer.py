@@ -12,7 +12,8 @@ where every ccgen coordinate is zero too: ccgen's q' is MuJoCo's qpos, joint for
 - `connect` equalities become point loops; `weld`, other equalities, ball and free joints are refused.
 - A joint driven by a gear-1 <motor> is actuated; other <motor>, <position> and <general> actuators (no dynamics,
   fixed gain, affine bias) on a joint or a fixed tendon become [[actuator]] tables (mjcf/actuators.py), which also
-  choose the independent coordinates; `armature` is a joint's motor inertia; gravity is <option gravity>. Every other setting (<option>, <flag>, gravcomp, damping, limits, fluid forces, ...) is
+  choose the independent coordinates; `armature` is a joint's motor inertia; gravity is <option gravity>.
+  Every other setting (<option>, <flag>, gravcomp, damping, limits, fluid forces, ...) is
   modelled, refused or noted by the table in codegen/mjcf/settings.py.
 - Planar (every joint a hinge or slide, one per body, hinge axes parallel, slides normal to them): the planar
   form in the plane normal to the hinges; otherwise the spatial form. The assembly mode is `[assembly]

@@ -35,7 +35,8 @@ DEFAULT_WATCHDOG_LIMIT = 10          # consecutive bad or late samples before th
 LAWS = (("PD_SIMPLE_GRAVITY", 0, "pd_simple_gravity"), ("PD_FULL_GRAVITY", 1, "pd_full_gravity"))
 VELOCITY_MODES = (("EXACT", 0, "exact"), ("FILTERED", 1, "filtered"))
 # The batch entry points: (function, inputs, outputs), each array row-major per point.
-BATCHES = (
+BatchTable = tuple[tuple[str, tuple[str, ...], tuple[str, ...]], ...]
+BATCHES: BatchTable = (
     ("sigma", ("q",), ("qp",)),
     ("sigma_from", ("q", "guess"), ("qp", "residual")),
     ("model", ("q", "qdot"), ("qp", "D", "Cqdot", "g")),
@@ -48,7 +49,7 @@ BATCHES = (
 )
 # The batch entry points of a mechanism with [[actuator]] tables, after BATCHES (one without has none): B(q)
 # and the actuators' lengths, tau = B f, and the force law f(ctrl, L, Ldot).
-ACTUATOR_BATCHES = (
+ACTUATOR_BATCHES: BatchTable = (
     ("actuation", ("q",), ("B", "L")),
     ("actuator_tau", ("q", "f"), ("tau",)),
     ("actuator_force", ("ctrl", "L", "Ldot"), ("f",)),
