@@ -393,3 +393,28 @@ def test_export_writes_the_actuators_back(built, tmp_path):
     assert m.nu == 2 and m.ntendon == 1
     again = _import(xml, tmp_path / "again.toml")
     assert again.actuators == mech.actuators and again.independent == mech.independent
+
+
+def test_the_underactuated_finger_matches_mujocos_reduced_dynamics(built):
+    """D, C q̇ and g of the 2F-85 finger cut in its two independent coordinates (the driver and the spring link)
+    against tests/mjcf_reference.py with those coordinates as its independent ones."""
+    mech, model = built["finger"]
+    ref = MujocoReduced(FINGER)
+    m = ref.m
+    names = [mujoco.mj_id2name(m, mujoco.mjtObj.mjOBJ_JOINT, j) for j in range(m.njnt)]
+    ref.act = [int(m.jnt_dofadr[names.index(c)]) for c in mech.independent]     # the import's choice, in order
+    ref.pas = [k for k in range(m.nv) if k not in ref.act]
+    q = _points(model, 2)
+    qd = np.random.default_rng(11).normal(size=q.shape)
+    res = model.eval(q, qd)
+    assert np.all(res["status"] == 0)
+    want: dict[str, list] = {"D": [], "Cqdot": [], "g": []}
+    for i in range(len(q)):
+        assert ref.residual(res["qp"][i]) < 1e-11      # m; σ's Newton tolerance is 1e-12 m per component
+        for k, v in zip(want, ref.reduced(res["qp"][i], qd[i])):
+            want[k].append(v)
+    for k, v in want.items():
+        v = np.array(v)
+        scale = float(np.max(np.abs(v)))
+        assert scale > 0
+        assert float(np.max(np.abs(res[k] - v))) <= RTOL * scale, k
