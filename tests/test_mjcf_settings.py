@@ -29,7 +29,7 @@ DOCS = Path(__file__).parent.parent / "docs" / "mjcf.md"
 FLAGS = [(E, word, bit) for E, word in ((mujoco.mjtDisableBit, "disable"), (mujoco.mjtEnableBit, "enable"))
          for name, bit in E.__members__.items() if not name.startswith("mjN")]
 SPEC_TYPES = {"body": mujoco.MjsBody, "joint": mujoco.MjsJoint, "geom": mujoco.MjsGeom,
-              "actuator": mujoco.MjsActuator, "equality": mujoco.MjsEquality}
+              "actuator": mujoco.MjsActuator, "tendon": mujoco.MjsTendon, "equality": mujoco.MjsEquality}
 
 
 def _fields(cls) -> set[str]:
@@ -137,6 +137,23 @@ def _motor(s):
     return s.actuators[0]
 
 
+def _tendon(s):
+    """The motor on a fixed tendon over the crank (coef 1): the baseline of the tendon's cases (plain_tendon)."""
+    t = s.add_tendon(name="drive")
+    t.wrap_joint("crank_angle", 1.0)
+    s.actuators[0].target, s.actuators[0].trntype = "drive", mujoco.mjtTrn.mjTRN_TENDON
+    return t
+
+
+def _on_tendon(**values) -> Callable:
+    def edit(s):
+        t = _tendon(s)
+        for k, v in values.items():
+            setattr(t, k, v)
+    edit.__name__ = "_on_tendon"
+    return edit
+
+
 def _inactive_twin(s):
     e = s.add_equality(type=mujoco.mjtEq.mjEQ_CONNECT, objtype=mujoco.mjtObj.mjOBJ_BODY, name1="coupler",
                        name2="rocker", name="spare", active=False)
@@ -240,6 +257,15 @@ CASES: list[tuple[str, str, Callable, object]] = [
     ("actuator", "dynprm", lambda s: s.actuators[0].dynprm.__setitem__(0, 0.3), None),
     ("actuator", "plugin", _pid_xml, "plugin 'pid1': a plugin's forces are unknown to ccgen"),
     ("actuator", "group", _set(_motor, group=2), None),
+    ("tendon", "path", _tendon, _modelled(lambda d: d['actuator'][0]['tendon'], [["crank_angle", 1.0]])),
+    ("tendon", "armature", _on_tendon(armature=0.01), "tendon 'drive': its armature is not modelled"),
+    ("tendon", "stiffness", _on_tendon(stiffness=[2.0, 0.0, 0.0], damping=[0.1, 0.0, 0.0]),
+     "the stiffness, damping of tendon 'drive' is not part of ccgen's model: left out"),
+    ("tendon", "range", _on_tendon(limited=1, range=[-1.0, 1.0]), "the range (limits) of tendon 'drive'"),
+    ("tendon", "actfrcrange", _on_tendon(actfrclimited=1, actfrcrange=[-1.0, 1.0]),
+     "the actuator force range of tendon 'drive'"),
+    ("tendon", "margin", _on_tendon(margin=0.01, solref_limit=[0.05, 2.0]), None),
+    ("tendon", "rgba", _on_tendon(rgba=[1, 0, 0, 1], width=0.01, group=2), None),
     ("equality", "type", lambda s: None, _modelled(lambda d: len(d['loop']), 1)),
     ("equality", "active", _inactive_twin, "equality 'spare' is inactive in the model"),
     ("equality", "solref", _set(lambda s: s.equalities[0], solref=[0.05, 2.0], solimp=[0.5, 0.6, 0.01, 0.5, 2]), None),
@@ -295,8 +321,17 @@ def plain(tmp_path_factory):
     return out.read_text().replace("plain.xml", "case.xml"), []
 
 
+@pytest.fixture(scope="module")
+def plain_tendon(tmp_path_factory):
+    """The four-bar with its motor on a fixed tendon over the crank (the tendon cases' baseline): (text, notes)."""
+    tmp = tmp_path_factory.mktemp("settings_plain_tendon")
+    out = tmp / "plain.toml"
+    assert cli.main(["import", str(_write(tmp, "plain", _tendon)), "--output", str(out)]) == 0
+    return out.read_text().replace("plain.xml", "case.xml"), []
+
+
 @pytest.mark.parametrize("element, name, edit, expect", CASES, ids=[f"{e}-{n}" for e, n, *_ in CASES])
-def test_each_setting_has_its_outcome(tmp_path, capsys, plain, element, name, edit, expect):
+def test_each_setting_has_its_outcome(tmp_path, capsys, plain, plain_tendon, element, name, edit, expect):
     row = mjcf_settings.outcome(element, name)
     out = tmp_path / "case.toml"
     code, notes, err = _run(_write(tmp_path, "case", edit), out, capsys)
@@ -307,7 +342,7 @@ def test_each_setting_has_its_outcome(tmp_path, capsys, plain, element, name, ed
     assert code == 0, err
     if row == "no-op":
         assert expect is None
-        assert (out.read_text(), notes) == plain, err
+        assert (out.read_text(), notes) == (plain_tendon if element == "tendon" else plain), err
     elif row == "noted":
         assert any(expect in n for n in notes), err
     else:

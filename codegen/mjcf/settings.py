@@ -1,11 +1,12 @@
 """settings.py - what `ccgen import` does with each MuJoCo setting beyond the bodies, joints and loops: one table
 (modelled, refused, noted or no-op, with the reason) of every <option> field and <flag>, and of the body, joint, geom,
-actuator and equality attributes, and `apply`, which holds a compiled MjModel to it.
+actuator, tendon and equality attributes, and `apply`, which holds a compiled MjModel to it.
 
 The table is keyed by MuJoCo's own names: a flag by its MJCF name (`mjDSBL_GRAVITY` is `<flag gravity>`), an option
 by its MjOption field, an element attribute by its MjSpec field (`solref_limit` is MJCF's `solreflimit`).
 tests/test_mjcf_settings.py checks that it covers every member of mjtDisableBit and mjtEnableBit, every MjOption
-field and every MjsBody, MjsJoint, MjsGeom, MjsActuator and MjsEquality field, and that docs/mjcf.md lists the same.
+field and every MjsBody, MjsJoint, MjsGeom, MjsActuator, MjsTendon and MjsEquality field, and that docs/mjcf.md lists
+the same.
 """
 from __future__ import annotations
 
@@ -23,7 +24,7 @@ Outcome = Literal["modelled", "refused", "noted", "no-op"]
 class Row:
     """One line of the table: MuJoCo names of one element type that the import treats alike, and why."""
 
-    element: Literal["flag", "option", "body", "joint", "geom", "actuator", "equality"]
+    element: Literal["flag", "option", "body", "joint", "geom", "actuator", "tendon", "equality"]
     names: tuple[str, ...]
     outcome: Outcome
     reason: str
@@ -119,6 +120,18 @@ TABLE: tuple[Row, ...] = (
     Row("actuator", ("plugin",), "refused", "any plugin instance: its forces are unknown to ccgen"),
     Row("actuator", ("name", "classname", "info", "userdata", "id", "signature", "compiler", "group", "type"),
         "no-op", _BOOK + " (a group counts with actuatorgroupdisable)"),
+    # <tendon>
+    Row("tendon", ("path",), "modelled", "a fixed tendon's joints and coefficients, when an actuator drives it: that "
+        "[[actuator]]'s `tendon`; a spatial tendon, or one no actuator drives, refused"),
+    Row("tendon", ("armature",), "refused", "the tendon's own inertia: ccgen's motor inertia sits at a joint"),
+    Row("tendon", ("stiffness", "springlength", "damping", "frictionloss"), "noted",
+        "passive forces and friction along the tendon are not part of ccgen's model: left out"),
+    Row("tendon", ("limited", "range"), "noted", "the tendon's length limits: left out"),
+    Row("tendon", ("actfrclimited", "actfrcrange"), "noted", "a clamp on the actuators' total force on the tendon: "
+        "left out"),
+    Row("tendon", ("margin", "solref_limit", "solimp_limit", "solref_friction", "solimp_friction"), "no-op", _SOLVER),
+    Row("tendon", ("name", "info", "userdata", "id", "signature", "compiler", "group", "rgba", "width", "material"),
+        "no-op", _BOOK + " and looks"),
     # <equality>
     Row("equality", ("type", "objtype", "name1", "name2", "data"), "modelled", "connect: a point loop; other "
         "types refused"),
