@@ -418,3 +418,32 @@ def test_the_underactuated_finger_matches_mujocos_reduced_dynamics(built):
         scale = float(np.max(np.abs(v)))
         assert scale > 0
         assert float(np.max(np.abs(res[k] - v))) <= RTOL * scale, k
+
+
+@pytest.mark.slow     # about 11 s: the 3-RRR's Newton path is derived and compiled
+def test_the_planar_newton_path_has_the_same_kernel(tmp_path):
+    """The 3-RRR (planar, σ by Newton) with a joint actuator on an independent joint, one on a dependent joint and a
+    tendon over both kinds: B = ρᵀ b against tests/numeric_generic.py's ρ (numpy, from the loop equations)."""
+    import numeric_generic
+    text = (mechanism_mod.BUILTIN_DIR / "rrr3.toml").read_text().replace("actuated = true", "actuated = false")
+    text = text.replace('name = "rrr3"', 'name = "rrr3_act"\nindependent = ["q1", "q2", "q3"]', 1)
+    text += ('\n[[actuator]]\nname = "m1"\njoint = "q1"\ngear = 2.0\n'
+             '\n[[actuator]]\nname = "m2"\ntendon = [["q2", 1.0], ["distal1_angle", -0.5], ["platform_angle", 2.0]]\n'
+             'gear = 1.5\n'
+             '\n[[actuator]]\nname = "m3"\njoint = "platform_angle"\ngear = -1.0\n')
+    path = tmp_path / "rrr3_act.toml"
+    path.write_text(text)
+    mech = cg.load_mechanism(path)
+    model = cg.build(mech, workdir=tmp_path)
+    q = _points(model, 3, k=8)
+    assert len(q) >= 5
+    B, L, st = model.library.actuation(q)
+    qp, _ = model.library.sigma(q)
+    assert np.all(st == 0)
+    b = np.array([a.moment(mech.coordinates) for a in mech.actuators]).T     # n' x m, from the file
+    for i in range(len(q)):
+        want = numeric_generic.rho(mech, qp[i]).T @ b
+        assert np.max(np.abs(want[:, 2])) > 0.01          # the dependent joint's column is not trivial
+        assert np.max(np.abs(B[i] - want)) <= RTOL * np.max(np.abs(want))
+        # one dot product of three terms, in another order: a few ulps
+        assert np.max(np.abs(L[i] - b.T @ qp[i])) <= 1e-14 * np.max(np.abs(b.T @ qp[i]))
