@@ -55,11 +55,13 @@ def law(m, a: int) -> tuple[float, tuple[float, float, float], tuple[float, floa
     none, ctrl is clamped only when limited and <flag clampctrl> is on, the force only when limited."""
     import mujoco
     affine = int(m.actuator_biastype[a]) == int(mujoco.mjtBias.mjBIAS_AFFINE)
-    bias = tuple(float(x) for x in m.actuator_biasprm[a, :3]) if affine else (0.0, 0.0, 0.0)
+    b = [float(x) for x in m.actuator_biasprm[a, :3]] if affine else [0.0, 0.0, 0.0]
     clamp = not int(m.opt.disableflags) & int(mujoco.mjtDisableBit.mjDSBL_CLAMPCTRL)
-    ctrl = (tuple(float(x) for x in m.actuator_ctrlrange[a]) if m.actuator_ctrllimited[a] and clamp else None)
-    force = tuple(float(x) for x in m.actuator_forcerange[a]) if m.actuator_forcelimited[a] else None
-    return float(m.actuator_gainprm[a, 0]), (bias[0], bias[1], bias[2]), ctrl, force    # type: ignore[return-value]
+    lo, hi = (float(x) for x in m.actuator_ctrlrange[a])
+    ctrl = (lo, hi) if m.actuator_ctrllimited[a] and clamp else None
+    flo, fhi = (float(x) for x in m.actuator_forcerange[a])
+    force = (flo, fhi) if m.actuator_forcelimited[a] else None
+    return float(m.actuator_gainprm[a, 0]), (b[0], b[1], b[2]), ctrl, force
 
 
 def plain(m) -> bool:
