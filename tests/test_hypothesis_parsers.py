@@ -29,6 +29,13 @@ MECHANISMS = ROOT / "codegen" / "mechanisms"
 
 MECH_BASES = {p.stem: toml_of(p) for p in sorted(MECHANISMS.glob("*.toml"))}
 EXP_BASES = {p.stem: toml_of(p) for p in sorted(EXPERIMENTS.glob("*.toml"))}
+# the four-bar with [[actuator]] tables (a servo on a joint, a fixed tendon): their parser is mutated too
+MECH_BASES["fourbar_actuators"] = {
+    **copy.deepcopy(MECH_BASES["fourbar"]), "independent": ["crank_angle"],
+    "joint": [{**j, "actuated": False} for j in MECH_BASES["fourbar"]["joint"]],
+    "actuator": [{"name": "servo", "joint": "crank_angle", "gear": 2.0, "gain": 3.0, "bias": [0.0, -3.0, -0.4],
+                  "ctrlrange": [-1.0, 1.0], "forcerange": [-1.5, 1.5]},
+                 {"name": "pull", "tendon": [["crank_angle", 1.0], ["coupler_angle", 0.5]], "gear": -1.5}]}
 NAMES = sorted({str(v) for d in MECH_BASES.values() for t in ("link", "joint") for item in d[t]
                 for k, v in item.items() if k in ("name", "link", "parent")} | {"base", "rpdr", "tip", "com"})
 
