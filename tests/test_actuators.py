@@ -447,3 +447,19 @@ def test_the_planar_newton_path_has_the_same_kernel(tmp_path):
         assert np.max(np.abs(B[i] - want)) <= RTOL * np.max(np.abs(want))
         # one dot product of three terms, in another order: a few ulps
         assert np.max(np.abs(L[i] - b.T @ qp[i])) <= 1e-14 * np.max(np.abs(b.T @ qp[i]))
+
+
+def test_bad_inputs_get_statuses(built, tmp_path):
+    """A non-finite or huge force or control is NONFINITE_INPUT (1) with zero outputs, and so is a NaN q for B and
+    L; a mechanism without actuators has no such entry points (ValueError in the binding)."""
+    _, model = built["servos"]
+    lib = model.library
+    q = _points(model, 1, k=1)
+    f, st = lib.actuator_force(np.array([[np.nan, 0.0], [0.0, 2e6]]), np.zeros((2, 2)), np.zeros((2, 2)))
+    assert list(st) == [1, 1] and not np.any(f)
+    tau, st = lib.actuator_tau(np.repeat(q, 2, axis=0), np.array([[np.inf, 0.0], [1.0, 1.0]]))
+    assert list(st) == [1, 0] and not np.any(tau[0]) and np.any(tau[1])
+    B, L, st = lib.actuation(np.array([[np.nan]]))
+    assert st[0] == 1 and not np.any(B) and not np.any(L)
+    with pytest.raises(ValueError, match="no actuators"):
+        cg.build(cg.load_mechanism("fourbar"), workdir=tmp_path).library.actuation(q)
