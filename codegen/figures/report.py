@@ -142,6 +142,10 @@ def build(exp: experiment_mod.Experiment, trials: int = 10, progress: Callable[[
                _vec(j.position) if j.parent == "base" or getattr(j, "at", None) is None else _e(getattr(j, "at")),
                _verdict(j.actuated), j.motor_inertia] for j in mech.joints]
     parts.append(_table(["joint", "kind", "link", "parent", "at", "actuated", "motor inertia"], joints))
+    if mech.actuators:       # the [[actuator]] tables: transmission, gear and force law
+        acts = [[_e(a.name), _e(a.joint or " + ".join(f"{k:g} {c}" for c, k in a.tendon)), a.gear, a.gain,
+                 _vec(a.bias), _e(a.ctrlrange or "none"), _e(a.forcerange or "none")] for a in mech.actuators]
+        parts.append(_table(["actuator", "joint or tendon", "gear", "gain", "bias", "ctrlrange", "forcerange"], acts))
     parts.append(f"<p>Loops: {', '.join(f'{_e(lp.a)} = {_e(lp.b)}' for lp in mech.loops)}. Gravity "
                  f"{mech.gravity} m/s². Independent coordinates: {', '.join(map(_e, mech.independent))}.</p>")
 
