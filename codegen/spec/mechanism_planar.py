@@ -259,7 +259,7 @@ def parse(top: Table) -> PlanarMechanism:
                             {link.name: link.point_names for link in links})
     top.done()
     mech = PlanarMechanism(name, description, tuple(links), tuple(joints), tuple(loops), tuple(independent),
-                           (gravity[0], gravity[1]), assembly, tol, sigma, where, outputs, actuators)
+                           (gravity[0], gravity[1]), assembly, tol, sigma, where, outputs, actuators=actuators)
     check_actuators(mech, actuators, given)
     check_structure(mech, 2 * len(mech.loops))     # two equations per planar loop
     return mech

@@ -353,7 +353,7 @@ def parse(top: Table) -> SpatialMechanism:
     top.done()
     mech = SpatialMechanism(name, description, tuple(by_name[link.name] for link in links), tuple(joints),
                             tuple(loops), tuple(independent), gravity, assembly, tol, sigma,
-                            where, outputs, actuators)
+                            where, outputs, actuators=actuators)
     check_actuators(mech, actuators, given)
     check_structure(mech, sum(loop.equations for loop in mech.loops),
                     tuple(j.name for j in mech.joints if j.kind == "universal"))
