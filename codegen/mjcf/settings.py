@@ -1,11 +1,12 @@
 """settings.py - what `ccgen import` does with each MuJoCo setting beyond the bodies, joints and loops: one table
 (modelled, refused, noted or no-op, with the reason) of every <option> field and <flag>, and of the body, joint, geom,
-actuator and equality attributes, and `apply`, which holds a compiled MjModel to it.
+actuator, tendon and equality attributes, and `apply`, which holds a compiled MjModel to it.
 
 The table is keyed by MuJoCo's own names: a flag by its MJCF name (`mjDSBL_GRAVITY` is `<flag gravity>`), an option
 by its MjOption field, an element attribute by its MjSpec field (`solref_limit` is MJCF's `solreflimit`).
 tests/test_mjcf_settings.py checks that it covers every member of mjtDisableBit and mjtEnableBit, every MjOption
-field and every MjsBody, MjsJoint, MjsGeom, MjsActuator and MjsEquality field, and that docs/mjcf.md lists the same.
+field and every MjsBody, MjsJoint, MjsGeom, MjsActuator, MjsTendon and MjsEquality field, and that docs/mjcf.md lists
+the same.
 """
 from __future__ import annotations
 
@@ -23,7 +24,7 @@ Outcome = Literal["modelled", "refused", "noted", "no-op"]
 class Row:
     """One line of the table: MuJoCo names of one element type that the import treats alike, and why."""
 
-    element: Literal["flag", "option", "body", "joint", "geom", "actuator", "equality"]
+    element: Literal["flag", "option", "body", "joint", "geom", "actuator", "tendon", "equality"]
     names: tuple[str, ...]
     outcome: Outcome
     reason: str
@@ -98,21 +99,39 @@ TABLE: tuple[Row, ...] = (
     Row("geom", ("name", "classname", "info", "userdata", "id", "signature", "parent", "frame", "compiler", "group",
                  "rgba", "material"), "no-op", _BOOK + " and looks"),
     # <actuator>
-    Row("actuator", ("trntype", "target", "dyntype", "gaintype", "biastype", "refsite", "slidersite",
-                     "cranklength"), "refused", "anything but a fixed-gain force on a joint (a servo, dynamics, a "
-        "tendon, site or slider-crank transmission)"),
-    Row("actuator", ("armature",), "modelled", "`motor_inertia` += gear² × armature (MuJoCo adds it to M so)"),
-    Row("actuator", ("gear", "gainprm"), "noted", "ccgen's inputs are the joints' torques and forces"),
-    Row("actuator", ("ctrllimited", "ctrlrange", "forcelimited", "forcerange"), "noted",
-        "control and force limits are not part of ccgen's model"),
+    Row("actuator", ("trntype", "target"), "modelled", "a joint or a fixed tendon of joints: an [[actuator]] with "
+        "`joint` or `tendon` (all gear-1 motors on joints: `actuated = true`); site, body, slider-crank "
+        "transmissions and spatial tendons refused"),
+    Row("actuator", ("dyntype", "refsite", "slidersite", "cranklength"), "refused",
+        "activation dynamics, and site or slider-crank transmissions"),
+    Row("actuator", ("gaintype", "biastype"), "modelled", "fixed gain and none or affine bias: the [[actuator]]'s "
+        "force law; other types refused"),
+    Row("actuator", ("armature",), "modelled", "`motor_inertia` += gear² × armature (MuJoCo adds it to M so); "
+        "refused on a tendon"),
+    Row("actuator", ("gear", "gainprm", "biasprm"), "modelled", "`gear`, `gain` (gainprm[0]) and `bias` "
+        "(biasprm[0:3], affine bias only)"),
+    Row("actuator", ("ctrllimited", "ctrlrange", "forcelimited", "forcerange"), "modelled",
+        "`ctrlrange` (when limited and clampctrl is on) and `forcerange` (when limited)"),
     Row("actuator", ("damping",), "noted", "a passive force, as joint damping"),
     Row("actuator", ("delay", "nsample", "interp"), "noted", "a delay > 0: ccgen's input acts at once"),
-    Row("actuator", ("biasprm", "dynprm", "actdim", "actearly", "actlimited", "actrange", "lengthrange",
+    Row("actuator", ("dynprm", "actdim", "actearly", "actlimited", "actrange", "lengthrange",
                      "inheritrange", "ffrange", "velrange", "ctrlspec"), "no-op",
-        "they act only with a bias, dynamics or a servo, all refused"),
+        "they act only with dynamics or other gain and bias types, all refused"),
     Row("actuator", ("plugin",), "refused", "any plugin instance: its forces are unknown to ccgen"),
     Row("actuator", ("name", "classname", "info", "userdata", "id", "signature", "compiler", "group", "type"),
         "no-op", _BOOK + " (a group counts with actuatorgroupdisable)"),
+    # <tendon>
+    Row("tendon", ("path",), "modelled", "a fixed tendon's joints and coefficients, when an actuator drives it: that "
+        "[[actuator]]'s `tendon`; a spatial tendon, or one no actuator drives, refused"),
+    Row("tendon", ("armature",), "refused", "the tendon's own inertia: ccgen's motor inertia sits at a joint"),
+    Row("tendon", ("stiffness", "springlength", "damping", "frictionloss"), "noted",
+        "passive forces and friction along the tendon are not part of ccgen's model: left out"),
+    Row("tendon", ("limited", "range"), "noted", "the tendon's length limits: left out"),
+    Row("tendon", ("actfrclimited", "actfrcrange"), "noted", "a clamp on the actuators' total force on the tendon: "
+        "left out"),
+    Row("tendon", ("margin", "solref_limit", "solimp_limit", "solref_friction", "solimp_friction"), "no-op", _SOLVER),
+    Row("tendon", ("name", "info", "userdata", "id", "signature", "compiler", "group", "rgba", "width", "material"),
+        "no-op", _BOOK + " and looks"),
     # <equality>
     Row("equality", ("type", "objtype", "name1", "name2", "data"), "modelled", "connect: a point loop; other "
         "types refused"),
@@ -217,7 +236,10 @@ def _passive_notes(m, notes: list[str]) -> None:
     damping = (m.dof_damping[dof] != 0) | np.any(m.dof_dampingpoly[dof] != 0, axis=1)
     for a in range(m.nu):
         if np.any(m.actuator_damping[a]):   # MuJoCo's actuator damping acts at its joint, as joint damping
-            damping[int(m.actuator_trnid[a, 0])] = True
+            tendon = int(m.actuator_trntype[a]) == int(mujoco.mjtTrn.mjTRN_TENDON)
+            t = int(m.actuator_trnid[a, 0])
+            for j in (m.wrap_objid[m.tendon_adr[t]:m.tendon_adr[t] + m.tendon_num[t]] if tendon else [t]):
+                damping[int(j)] = True
     stiffness = (m.jnt_stiffness != 0) | np.any(m.jnt_stiffnesspoly != 0, axis=1)
     constraint = not disabled(m, "constraint")
     for label, mask, on in (("damping", damping, not disabled(m, "damper")),
@@ -241,7 +263,7 @@ def _passive_notes(m, notes: list[str]) -> None:
 
 
 def _actuator_notes(m, notes: list[str]) -> None:
-    """Actuation off, disabled groups, gear and gain, control and force ranges, delays."""
+    """Actuation off, disabled groups, delays (gear, gain, bias and ranges are [[actuator]] tables')."""
     import mujoco
     A = mujoco.mjtObj.mjOBJ_ACTUATOR
     acts = lambda mask: [a for a in range(m.nu) if mask[a]]   # noqa: E731
@@ -252,15 +274,6 @@ def _actuator_notes(m, notes: list[str]) -> None:
     if off:
         notes.append(f"actuator(s) {_names(m, A, off)} are in a disabled group (<option actuatorgroupdisable>): "
                      "MuJoCo applies no force; their joints are imported as ccgen's inputs all the same")
-    gear = acts((m.actuator_gear[:, 0] != 1.0) | (m.actuator_gainprm[:, 0] != 1.0))
-    if gear:
-        notes.append(f"actuator gear and gain ({_names(m, A, gear)}) are not imported: ccgen's inputs are the "
-                     "joints' torques and forces")
-    clamp = m.actuator_ctrllimited.astype(bool) & (not disabled(m, "clampctrl"))
-    limited = acts(clamp | m.actuator_forcelimited.astype(bool))
-    if limited:
-        notes.append(f"control and force ranges of actuator(s) {_names(m, A, limited)} are not part of ccgen's "
-                     "model: left out")
     delayed = acts(m.actuator_delay > 0)
     if delayed:
         notes.append(f"the delay of actuator(s) {_names(m, A, delayed)} is not part of ccgen's model (its inputs act "

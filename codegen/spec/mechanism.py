@@ -56,6 +56,8 @@ def digest(mech: Mechanism) -> str:
     senses = tuple(getattr(j, "sense", 1) for j in mech.joints)
     if any(s != 1 for s in senses):             # a joint's sense is not in its repr (mechanism_planar.Joint)
         text += f"|senses={senses!r}"
+    if mech.actuators:
+        text += f"|actuators={mech.actuators!r}"
     return hashlib.sha256(text.encode()).hexdigest()[:16]
 
 

@@ -1,5 +1,5 @@
 <mujoco model="mjcf_bad_many">
-  <!-- a four-bar with three blockers at once: a servo on the crank, a weld beside the connect, and gravcomp on the
+  <!-- a four-bar with three blockers at once: a servo with activation dynamics (dyntype filter) on the crank, a weld beside the connect, and gravcomp on the
        coupler (tests/test_mjcf_import.py: ccgen import lists all three, one error line each, exit 2) -->
   <default><joint type="hinge" axis="0 -1 0"/><geom type="capsule" size="0.01" density="1000"/></default>
   <worldbody>
@@ -20,5 +20,5 @@
     <connect name="coupler_rocker" body1="coupler" body2="rocker" anchor="0.35 0 0"/>
     <weld name="coupler_weld" body1="coupler" body2="rocker"/>
   </equality>
-  <actuator><position name="crank_servo" joint="crank_angle" kp="10"/></actuator>
+  <actuator><general name="crank_servo" joint="crank_angle" dyntype="filter" dynprm="0.01"/></actuator>
 </mujoco>
