@@ -121,7 +121,9 @@ def cmd_eval(args: argparse.Namespace) -> int:
     lib = library_for(mech, progress=say, options=options)
     q, qd = np.ascontiguousarray(data[:, :n]), np.ascontiguousarray(data[:, n:2 * n])
     res = lib.model(q, qd)
-    status, u = res["status"], None
+    # the joints' springs and dampers (zeros, exactly, for a mechanism with none: its C has no passive term)
+    springs, spring_status = lib.passive(q, qd)
+    status, u = np.where(res["status"] != 0, res["status"], spring_status), None
     if qddcols:
         # the row's status is inverse dynamics' (the model's, or a refused q̈ or a non-finite u), and a
         # non-zero one comes with every output of the row zero
@@ -129,10 +131,12 @@ def cmd_eval(args: argparse.Namespace) -> int:
         bad_rows = status != 0
         for key in ("qp", "D", "Cqdot", "g"):
             res[key][bad_rows] = 0.0
+        springs[bad_rows] = 0.0
     passive = [mech.coordinates.index(c) for c in mech.passive]
     header = qcols + qdcols + list(mech.passive_columns)
     header += [f"D{i + 1}{j + 1}" for i in range(n) for j in range(n)]
-    header += [f"Cqd{i + 1}" for i in range(n)] + [f"g{i + 1}" for i in range(n)] + ["status"]
+    header += [f"Cqd{i + 1}" for i in range(n)] + [f"g{i + 1}" for i in range(n)]
+    header += [f"passive{i + 1}" for i in range(n)] + ["status"]
     header += [f"u{i + 1}" for i in range(n)] if qddcols else []
     # the file's `outputs` after the existing columns; a row whose model, inverse dynamics or outputs
     # failed has zeros in all of them
@@ -148,7 +152,7 @@ def cmd_eval(args: argparse.Namespace) -> int:
         w.writerow(header)
         for k in range(data.shape[0]):
             model = list(res["qp"][k, passive]) + list(res["D"][k].ravel()) + list(res["Cqdot"][k]) \
-                + list(res["g"][k])
+                + list(res["g"][k]) + list(springs[k])
             vals = list(data[k, :2 * n]) + ([0.0] * len(model) if status[k] else model)
             tail = ([0.0] * n if status[k] else list(u[k]) if u is not None else []) if qddcols else []
             tail += list(poses[k]) if poses is not None else []
@@ -189,7 +193,8 @@ def add_build(sub: Subparsers) -> None:
 
 
 def add_eval(sub: Subparsers) -> None:
-    e = sub.add_parser("eval", help="evaluate sigma, D, C qdot and g at points, with the compiled C")
+    e = sub.add_parser("eval", help="evaluate sigma, D, C qdot, g and the springs' passive force at points, with "
+                                    "the compiled C")
     e.add_argument("mechanism", metavar="MECHANISM")
     e.add_argument("--input", required=True, metavar="IN.csv",
                    help="columns q1..qn, qd1..qdn (rad, rad/s), and optionally qdd1..qddn (rad/s^2) for u1..un")

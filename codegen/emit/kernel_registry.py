@@ -19,6 +19,7 @@ import sympy as sp
 
 from codegen.derive.sigma_planar import Sigma
 from codegen.emit.to_casadi import Translator
+from codegen.spec.mechanism_common import Mechanism
 
 Port = tuple[str, ca.SX]        # a kernel's input or output: its name and its value (SX, a column)
 
@@ -39,6 +40,8 @@ DOCS: dict[str, str] = {
     "dynamics": "qddot solving D qddot = tau - C qdot - g, det psi_q', and the LDL^T pivots over D's diagonal",
     "outputs": "the world positions of the outputs' points and links (m) and each link's rotation matrix "
                "(row-major), in the order of the output columns",
+    "passive": "the joints' spring and damper force in the independent coordinates, rho^T Q' with "
+               "Q'_i = -k_i (q'_i - springref_i) - d_i qdot'_i (q' joint coordinates)",
     "sigma_model": "sigma's outputs but cs, then D (row-major), C(q, qdot) qdot and g",
     "sigma_gravity": "sigma's outputs but cs, then g(q)",
     "sigma_dynamics": "sigma's outputs but cs, then qddot solving D qddot = tau - C qdot - g, and the LDL^T "
@@ -71,6 +74,24 @@ def with_theta(kernel: KernelSpec, theta: ca.SX) -> KernelSpec:
     """`kernel` as the plant's `<name>_theta`, with the inertial parameters theta as its last input."""
     return KernelSpec(kernel.name + THETA_SUFFIX, kernel.doc + THETA_DOC, kernel.inputs + (("theta", theta),),
                       kernel.outputs)
+
+
+def passive_force(mech: Mechanism, qp: ca.SX, rho: ca.SX, qd: ca.SX) -> ca.SX:
+    """The joints' springs and dampers in the independent coordinates: rho^T Q' with, per coordinate of q'
+    (joint coordinates), Q'_i = -stiffness (q'_i - springref) - damping qdot'_i, qdot' = rho qdot.
+    MuJoCo's sign (its qfrc_passive): D qddot + C qdot + g = passive + u."""
+    qdp = ca.mtimes(rho, qd)
+    springs = {s.coordinate: s for s in mech.springs}
+    terms = []
+    for i, c in enumerate(mech.coordinates):
+        s = springs.get(c)
+        term = ca.SX(0)
+        if s is not None and s.stiffness:
+            term -= s.stiffness * (qp[i] - s.springref)
+        if s is not None and s.damping:
+            term -= s.damping * qdp[i]
+        terms.append(term)
+    return ca.mtimes(rho.T, ca.vertcat(*terms))
 
 
 @dataclass(frozen=True)

@@ -20,9 +20,10 @@ from codegen.derive.derivation import Derivation, derive
 from codegen.derive.kinematics_planar import output_exprs
 from codegen.derive.reduce_planar import DET_PHI_P, Reduced
 from codegen.derive.sigma_planar import Sigma
+from codegen.spec.mechanism_common import has_passive
 from codegen.emit.dyad_det import divided_model, matching_sign, root_product, root_values
 from codegen.emit.kernel_registry import (DYAD_CLOSURE, KernelSpec, Registry, build, closed_sigma, fused_kernels,
-                                          sigma_kernel, spec, with_theta)
+                                          passive_force, sigma_kernel, spec, with_theta)
 from codegen.emit.kernels_spatial import register_spatial
 from codegen.emit.linalg import row_major, spd_solve
 from codegen.emit.to_casadi import Translator
@@ -121,6 +122,24 @@ def _coriolis_potential_outputs(pm: PlanarModel) -> tuple[KernelSpec, KernelSpec
     return coriolis, potential, outputs
 
 
+def passive_kernel(pm: PlanarModel) -> list[KernelSpec]:
+    """The passive kernel, [] for a mechanism with no spring or damper (spec.mechanism_common.has_passive).
+
+    Its q' input is the C's, joint coordinates; with link angles ρ is the derivation's, in its own
+    coordinates, so the joints' ρ is the joint map's Jacobian (constant) times it."""
+    red = pm.red
+    kin = red.free.kin
+    mech = kin.mechanism
+    if not has_passive(mech):
+        return []
+    n, n_full = len(red.indep), len(kin.q)
+    joint = kin.joint if kin.joint is not None else kin.q
+    rho_joint = joint.jacobian(kin.q) * red.rho
+    rho = ca.reshape(pm.t_model.matrix(list(rho_joint)), n, n_full).T     # SymPy flattens row-major
+    return [spec("passive", [("qp", pm.qp), ("cs", pm.cs), ("qdot", pm.qd)],
+                 [("passive", passive_force(mech, pm.qp, rho, pm.qd))])]
+
+
 def closed_form_kernels(pm: PlanarModel, sig: Sigma) -> tuple[list[KernelSpec], bool]:
     """The closed-form path's kernels: sigma, residual, coriolis, potential (outputs), then σ fused with the
     model (sigma_model, sigma_gravity, sigma_dynamics); with run-time inertia sigma_dynamics_theta only.
@@ -165,7 +184,7 @@ def closed_form_kernels(pm: PlanarModel, sig: Sigma) -> tuple[list[KernelSpec], 
     residual = _residual(pm, pm.t_model, [("qp", pm.qp), ("cs", pm.cs)])
     coriolis, potential, outputs = _coriolis_potential_outputs(pm)
     return ([sigma_kernel(cl, pm.cs_vector(units), rc, det, side, DYAD_CLOSURE), residual, coriolis, potential,
-             *outputs, *fused_kernels(cl, rc, det, side, pm.qd, pm.tau, model)], model_angles)
+             *outputs, *passive_kernel(pm), *fused_kernels(cl, rc, det, side, pm.qd, pm.tau, model)], model_angles)
 
 
 def newton_kernels(pm: PlanarModel) -> list[KernelSpec]:
@@ -189,7 +208,7 @@ def newton_kernels(pm: PlanarModel) -> list[KernelSpec]:
             spec("model", state + qd, [("D", row_major(pm.D)), ("Cqdot", pm.Cqd), ("g", pm.g), ("det", pm.det)]),
             coriolis,
             spec("gravity", state, [("g", pm.g), ("det", pm.det)]),
-            potential, dynamics, *outputs]
+            potential, dynamics, *outputs, *passive_kernel(pm)]
 
 
 def register(red: Reduced, sig: Sigma) -> Registry:

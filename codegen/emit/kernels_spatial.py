@@ -22,9 +22,10 @@ from codegen.derive.sigma_spatial_closed import platform_legs
 from codegen.derive.sigma_spatial import det_psi_sign
 from codegen.derive.symbols import permutation_sign
 from codegen.emit.kernel_registry import (SPHERE_CLOSURE, KernelSpec, Registry, build, closed_sigma, fused_kernels,
-                                          sigma_kernel, spec, with_theta)
+                                          passive_force, sigma_kernel, spec, with_theta)
 from codegen.emit.linalg import HouseholderQR, LegPlatformSolve, row_major, sparse_order, spd_solve
 from codegen.emit.to_casadi import Translator
+from codegen.spec.mechanism_common import has_passive
 
 
 def _matrix(t: Translator, M: sp.Matrix) -> ca.SX:
@@ -104,10 +105,10 @@ def register_spatial(der: Derivation) -> Registry:
         rho_dot_qd = ca.SX(n_full, 1)
         rho_dot_qd[passive, 0] = qr.solve(-t.matrix(free.phi_bias))
         Cqd = ca.mtimes(rho.T, t.matrix(free.Cqd) + ca.mtimes(Dp, rho_dot_qd))
-        return D, C, Cqd, g, sign * qr.det
+        return D, C, Cqd, g, sign * qr.det, rho
 
     t_model = translator(trig=True)
-    D, C, Cqd, g, det = reduced(t_model, _blocks(free, passive) if der.sig.kind == "closed" else None)
+    D, C, Cqd, g, det, rho = reduced(t_model, _blocks(free, passive) if der.sig.kind == "closed" else None)
     qdd, pivots = spd_solve(D, tau - Cqd - g)
     poses = t_model.matrix(output_exprs(kin)) if mech.outputs else ca.SX(0, 1)
     tail = [
@@ -122,9 +123,12 @@ def register_spatial(der: Derivation) -> Registry:
                      [("qp", qp), ("cs", cs)], [("out", poses)]))
     g0 = ca.substitute(g, qd, ca.DM.zeros(n))
     state = [("qp", qp), ("cs", cs)]
+    # the springs' kernel only for a mechanism with a spring or damper (q' is joint coordinates here)
+    springs = ([spec("passive", state + [("qdot", qd)], [("passive", passive_force(mech, qp, rho, qd))])]
+               if has_passive(mech) else [])
     common = (spec("coriolis", state + [("qdot", qd)], [("C", row_major(C))]),
               spec("potential", state, [("V", t_model(free.V))], datum="at z = 0"),
-              [spec("outputs", state, [("out", poses)])] if mech.outputs else [])
+              ([spec("outputs", state, [("out", poses)])] if mech.outputs else []) + springs)
     if der.sig.kind == "closed":
         specs, model_angles = _closed_kernels(der, revolute, qp, cs, qd, tau, theta, t_model, common,
                                               [row_major(D), Cqd, g0, qdd, pivots, det],

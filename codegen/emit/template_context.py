@@ -19,7 +19,7 @@ from codegen.spec import plant_params, rt_loop as rt
 from codegen.spec.contract import (BATCHES, BINDING_API, COLD_BUDGET_STEPS, CONTINUATION_STEP_MAX,
                                    CONTINUATION_THETA_FIRST, CONTINUATION_THETA_NEXT, CORRECTOR_ITERATIONS,
                                    DT_MIN, FLT_EPSILON, INPUT_LIMIT, LAWS, MAX_SUBSTEPS, NEWTON_FLOAT_ULPS,
-                                   PIVOT_MIN, SAFE_ACTIONS, STATUSES, VELOCITY_MODES, WARM_BUDGET_STEPS,
+                                   PASSIVE_BATCHES, PIVOT_MIN, SAFE_ACTIONS, STATUSES, VELOCITY_MODES, WARM_BUDGET_STEPS,
                                    comment_text)
 from codegen.spec.mechanism import Mechanism, Options, build_digest
 from codegen.derive.scale import length_scale
@@ -235,6 +235,7 @@ class Facts:
     laws: list[Choice]; velocity_modes: list[Choice]; safe_actions: list[Choice]
     output_names: list[str]; output_columns: list[str]; output_columns_c: str
     model_angles: int; casadi_inc: str; np_real: str; binding_api: int
+    passive_force: int      # 1 when the mechanism has a spring or damper: the passive kernel and entry points
     float_math: list[str]   # the libm functions a float build maps to their float versions; empty in double
 
 
@@ -281,9 +282,12 @@ def facts(mech: Mechanism, registry: Registry, sigma: Sigma, options: Options) -
                       max(1, k.function.sz_w()))
                for k in registry.kernels]
     widths = {"q": n, "qdot": n, "u": n, "qp": n_full, "guess": n_full, "residual": 1, "D": n * n, "C": n * n,
-              "Cqdot": n, "g": n, "V": 1, "det": 1, "qddot": n, "out": registry.n_outputs}
-    # the outputs' batch only where the file has outputs: a mechanism without them gets no entry point
-    batch_table = BATCHES + ((("outputs", ("q",), ("out",)),) if registry.n_outputs else ())
+              "Cqdot": n, "g": n, "V": 1, "det": 1, "qddot": n, "out": registry.n_outputs, "passive": n}
+    # the outputs' batch only where the file has outputs: a mechanism without them gets no entry point;
+    # the same for the passive force, only where the mechanism has a spring or damper
+    passive_force = int(any(k.name == "passive" for k in registry.kernels))
+    batch_table = (BATCHES + ((("outputs", ("q",), ("out",)),) if registry.n_outputs else ())
+                   + (PASSIVE_BATCHES if passive_force else ()))
     batches = [Batch(fn, [(a, widths[a]) for a in ins], [(b, widths[b]) for b in outs], list(ins),
                      [widths[a] for a in ins], [widths[b] for b in outs]) for fn, ins, outs in batch_table]
     # An iterative sigma converges fastest from the last q': the controller then keeps it in its state.
@@ -357,7 +361,7 @@ def facts(mech: Mechanism, registry: Registry, sigma: Sigma, options: Options) -
         controller_size=_size_text(layout["controller"]["counts"], options.real),
         model_angles=int(registry.model_angles), casadi_inc=f"{name}_casadi.inc",
         float_math=list(FLOAT_MATH) if is_float else [], np_real="float32" if is_float else "float64",
-        binding_api=BINDING_API)
+        binding_api=BINDING_API, passive_force=passive_force)
 
 
 def _continuation(mech: Mechanism, sigma: Sigma, registry: Registry, lit: Callable[[float], str],
@@ -430,7 +434,7 @@ def header(x: Facts, path: str) -> dict[str, object]:
     """model.h.j2: the interface."""
     return _give(x, {
         **_C, "description": None, "assembly": None, "digest": None, "sigma_doc": None, "controller_size": None,
-        "output_names": None, "output_columns_c": None,
+        "output_names": None, "output_columns_c": None, "passive_force": None,
         "sizes": ("n", "n_full", "n_matrix", "n_state", "n_log", "n_outputs"),
         "literals": ("det_tol", "max_substeps", "input_limit", "dt_min", "pivot_min", "divides_rtol_doc"),
         "inertials": ("links", "joints", "n_theta", "link_names", "joint_names", "payload_point_name", "spatial"),
@@ -444,6 +448,7 @@ def model(x: Facts, path: str) -> dict[str, object]:
     closed = path == "closed"
     return _give(x, {
         **_C, "f": None, "float_math": None, "casadi_inc": None, "kernels": None, "model_angles": None,
+        "passive_force": None,
         "batches": ("fn", "ins", "outs"), "literals": ("psd_rtol",),
         "sizes": ("n", "n_full", "n_matrix", "n_trig_full", "n_passive", "n_jacobian", "n_outputs",
                   *(("n_trig", "n_loops") if closed else ())),
@@ -463,7 +468,8 @@ def controller(x: Facts, path: str) -> dict[str, object]:
 
 def plant(x: Facts, path: str) -> dict[str, object]:
     """plant_closed.c.j2 / plant_newton.c.j2: the plant simulator and the closed-loop run."""
-    return _give(x, {**_C, "f": None, "literals": ("divides_rtol",), "sizes": ("n", "n_full", "n_state")})
+    return _give(x, {**_C, "f": None, "literals": ("divides_rtol",), "sizes": ("n", "n_full", "n_state"),
+                     "passive_force": None})
 
 
 def binding(x: Facts, path: str) -> dict[str, object]:

@@ -46,6 +46,9 @@ BATCHES = (
     ("forward_dynamics", ("q", "qdot", "u"), ("qddot",)),
     ("inverse_dynamics", ("q", "qdot", "qddot"), ("u",)),
 )
+# The batch of a mechanism with a spring or damper only (every other mechanism's C has no such entry point,
+# so its interface, and BINDING_API, stay as they were).
+PASSIVE_BATCHES = (("passive", ("q", "qdot"), ("passive",)),)
 # A float build's Newton tolerance is at least NEWTON_FLOAT_ULPS float epsilons times the sum of the
 # link lengths (m): the residual of a loop whose terms are that large cannot be evaluated more finely.
 FLT_EPSILON = 2.0 ** -23

@@ -53,6 +53,8 @@ def digest(mech: Mechanism) -> str:
         text = "Mechanism" + text.removeprefix("PlanarMechanism")
     if mech.outputs:
         text += f"|outputs={mech.outputs!r}"
+    if mech.springs:
+        text += f"|springs={mech.springs!r}"
     return hashlib.sha256(text.encode()).hexdigest()[:16]
 
 

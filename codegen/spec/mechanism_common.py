@@ -100,6 +100,56 @@ class Output:
         return tuple(cols)
 
 
+@dataclass(frozen=True)
+class Spring:
+    """A joint coordinate's spring and damper, MuJoCo's joint model: the generalized force on that coordinate
+    q_i of q' is Q_i = -stiffness (q_i - springref) - damping qdot_i.
+
+    stiffness in N m/rad (N/m for a prismatic coordinate), springref (the spring's rest position) in rad
+    or m, damping in N m s/rad (N s/m). A mechanism lists one per coordinate that has any of them non-zero.
+    """
+
+    coordinate: str
+    stiffness: float = 0.0
+    springref: float = 0.0
+    damping: float = 0.0
+
+
+SPRING_KEYS = ("stiffness", "springref", "damping")
+
+
+def has_passive(mech: "Mechanism") -> bool:
+    """Whether `mech` has a spring or a damper (a non-zero stiffness or damping): then, and only then, its C has
+    the passive kernel and the entry points <m>_passive and <m>_passive_batch."""
+    return any(s.stiffness or s.damping for s in mech.springs)
+
+
+def read_springs(t: Table) -> dict[str, object]:
+    """A [[joint]] table's spring keys as given (stiffness, springref, damping; each a number or a list of
+    numbers, one per coordinate of the joint), read before the joint itself so that its done() accepts them;
+    joint_springs checks them once the joint's coordinates are known."""
+    return {k: t.raw(k) for k in SPRING_KEYS if k in t.data}
+
+
+def joint_springs(t: Table, raw: dict[str, object], coordinates: Sequence[str]) -> tuple[Spring, ...]:
+    """The springs of one joint with the given `coordinates` from `raw` (read_springs): a number applies to
+    every coordinate of the joint, a list gives one per coordinate. stiffness and damping must be finite
+    and >= 0, springref finite. Only coordinates with a non-zero value are kept."""
+    values: dict[str, list[float]] = {}
+    for key, value in raw.items():
+        items = value if isinstance(value, list) else [value] * len(coordinates)
+        if len(items) != len(coordinates):
+            raise SpecError(f"{t.at(key)}: expected a number or a list of {len(coordinates)} numbers "
+                            f"(one per coordinate {', '.join(coordinates)}), got {value!r}")
+        values[key] = [Table({key: x}, t.where, t.nested).number(key, nonneg=key != "springref") for x in items]
+    springs = []
+    for i, c in enumerate(coordinates):
+        k, ref, d = (values[key][i] if key in values else 0.0 for key in SPRING_KEYS)
+        if k or ref or d:
+            springs.append(Spring(c, k, ref, d))
+    return tuple(springs)
+
+
 def output_columns(outputs: Sequence[Output], axes: Sequence[str] = POSITION_AXES) -> tuple[str, ...]:
     """Every output's columns, in file order."""
     return tuple(c for out in outputs for c in out.columns(axes))
@@ -220,6 +270,8 @@ class Mechanism(Protocol):
     def source(self) -> str: ...
     @property
     def outputs(self) -> tuple[Output, ...]: ...
+    @property
+    def springs(self) -> tuple[Spring, ...]: ...
     @property
     def path(self) -> Path | None: ...
     @property

@@ -8,9 +8,10 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from codegen.spec.errors import SpecError
-from codegen.spec.mechanism_common import (MIN_LENGTH, MIN_MASS, Assembly, Output, PointRef, SigmaOptions,
+from codegen.spec.mechanism_common import (MIN_LENGTH, MIN_MASS, Assembly, Output, PointRef, SigmaOptions, Spring,
                                            assembly_rule, check_identifier, check_structure, file_inputs,
-                                           not_tiny, output_columns, parse_outputs, point_ref, sigma_options)
+                                           joint_springs, not_tiny, output_columns, parse_outputs, point_ref,
+                                           read_springs, sigma_options)
 from codegen.spec.toml_schema import MAGNITUDE_LIMIT, Table
 
 JOINT_KINDS = ("revolute", "prismatic")
@@ -98,6 +99,9 @@ class PlanarMechanism:
     # `outputs`: the links and points whose world poses the C returns. Not in the repr, so that a file
     # without them keeps its digest; digest() adds them when there are any.
     outputs: tuple[Output, ...] = dataclasses.field(default=(), repr=False)
+    # `springs`: the joints' stiffness, springref and damping, per coordinate (mechanism_common.Spring). Not
+    # in the repr either (a file without them keeps its digest); digest() adds them when there are any.
+    springs: tuple[Spring, ...] = dataclasses.field(default=(), repr=False)
     # the file it was read from (absolute), set by `load`; not part of the description (repr, digest, ==)
     path: Path | None = dataclasses.field(default=None, repr=False, compare=False)
 
@@ -230,7 +234,11 @@ def parse(top: Table) -> PlanarMechanism:
     tol = top.number("singular_det_tol", 1e-6, positive=True)
     links = [_link(t) for t in top.tables("link")]
     by_name = {link.name: link for link in links}
-    joints = [_joint(t, by_name) for t in top.tables("joint")]
+    joints, springs = [], []
+    for t in top.tables("joint"):
+        raw = read_springs(t)       # before _joint, whose done() would refuse the keys
+        joints.append(_joint(t, by_name))
+        springs += joint_springs(t, raw, (joints[-1].name,))
     loops = []
     for t in top.tables("loop"):
         loop = Loop(a=point_ref(t.raw("a"), f"{t.where}.a", by_name),
@@ -253,6 +261,6 @@ def parse(top: Table) -> PlanarMechanism:
                             {link.name: link.point_names for link in links})
     top.done()
     mech = PlanarMechanism(name, description, tuple(links), tuple(joints), tuple(loops), tuple(independent),
-                           (gravity[0], gravity[1]), assembly, tol, sigma, where, outputs)
+                           (gravity[0], gravity[1]), assembly, tol, sigma, where, outputs, tuple(springs))
     check_structure(mech, 2 * len(mech.loops))     # two equations per planar loop
     return mech

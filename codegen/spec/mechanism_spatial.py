@@ -10,8 +10,9 @@ import numpy as np
 
 from codegen.spec.errors import SpecError
 from codegen.spec.mechanism_common import (MIN_LENGTH, MIN_MASS, Assembly, Mat3, Output, PointRef, SigmaOptions,
-                                           Vec3, assembly_rule, check_identifier, check_structure, file_inputs,
-                                           not_tiny, output_columns, parse_outputs, point_ref, sigma_options)
+                                           Spring, Vec3, assembly_rule, check_identifier, check_structure,
+                                           file_inputs, joint_springs, not_tiny, output_columns, parse_outputs,
+                                           point_ref, read_springs, sigma_options)
 from codegen.spec.toml_schema import Table
 
 SPATIAL_JOINT_KINDS = ("revolute", "prismatic", "universal")
@@ -119,6 +120,7 @@ class SpatialMechanism:
     sigma: SigmaOptions = SigmaOptions()
     source: str = ""
     outputs: tuple[Output, ...] = dataclasses.field(default=(), repr=False)
+    springs: tuple[Spring, ...] = dataclasses.field(default=(), repr=False)          # as the planar one's
     path: Path | None = dataclasses.field(default=None, repr=False, compare=False)    # as the planar one's
 
     @property
@@ -328,7 +330,11 @@ def parse(top: Table) -> SpatialMechanism:
     tol = top.number("singular_det_tol", 1e-6, positive=True)
     links = [_link(t) for t in top.tables("link")]
     by_name = {link.name: link for link in links}
-    placed = [_joint(t, by_name) for t in top.tables("joint")]
+    placed, springs = [], []
+    for t in top.tables("joint"):
+        raw = read_springs(t)       # before _joint, whose done() would refuse the keys
+        placed.append(_joint(t, by_name))
+        springs += joint_springs(t, raw, placed[-1][0].coordinates)
     for j, _ in placed:    # a link's built-in point "joint" is where its joint sits in its frame
         by_name[j.link] = dataclasses.replace(by_name[j.link], joint_point=j.child_position)
     joints = [j if at is None else dataclasses.replace(j, position=by_name[j.parent].point(at)) for j, at in placed]
@@ -347,7 +353,7 @@ def parse(top: Table) -> SpatialMechanism:
     top.done()
     mech = SpatialMechanism(name, description, tuple(by_name[link.name] for link in links), tuple(joints),
                             tuple(loops), tuple(independent), gravity, assembly, tol, sigma,
-                            where, outputs)
+                            where, outputs, tuple(springs))
     check_structure(mech, sum(loop.equations for loop in mech.loops),
                     tuple(j.name for j in mech.joints if j.kind == "universal"))
     return mech
