@@ -8,6 +8,8 @@ included, mj_fullM), its bias c(q', q̇') = C'q̇' + g' (qfrc_bias) and the conn
 
     D = ρᵀ M ρ,   C q̇ = ρᵀ (c(q', ρq̇) − c(q', 0) + M ρ̇q̇),   g = ρᵀ c(q', 0).
 
+The passive term is Nᵀ qfrc_passive(q', ρq̇) with N = ρ (MuJoCo's joint springs and dampers: `passive`).
+
 A planar model's out-of-plane rows of E are zero: the pseudo-inverse (lstsq) ignores them. Nothing here
 imports ccgen.
 """
@@ -83,3 +85,17 @@ class MujocoReduced:
         a = np.zeros(m.nv)
         a[self.pas] = -np.linalg.lstsq(E[:, self.pas], Edot @ v, rcond=None)[0]
         return rho.T @ M @ rho, rho.T @ (bias - g_full + M @ a), rho.T @ g_full
+
+    def passive(self, qpos, qd) -> np.ndarray:
+        """ρᵀ qfrc_passive at the closed configuration qpos, q̇' = ρ q̇ (MuJoCo's springs and dampers, reduced)."""
+        m, d = self.m, self.d
+        d.qpos[:] = qpos
+        d.qvel[:] = 0.0
+        mujoco.mj_forward(m, d)
+        E = self._E()
+        rho = np.zeros((m.nv, len(self.act)))
+        rho[self.act] = np.eye(len(self.act))
+        rho[self.pas] = -np.linalg.lstsq(E[:, self.pas], E[:, self.act], rcond=None)[0]
+        d.qvel[:] = rho @ np.asarray(qd, dtype=float)
+        mujoco.mj_forward(m, d)
+        return rho.T @ d.qfrc_passive

@@ -260,3 +260,31 @@ def energy(mech, q, qd, qp) -> float:
     qd = np.asarray(qd, dtype=float)
     D = reduced(mech, q, np.zeros_like(qd), qp)["D"]
     return float(0.5 * qd @ D @ qd + potential(mech, qp))
+
+
+def free_passive(mech, qp, qdp) -> Array:
+    """Q' per joint coordinate (N m or N), MuJoCo's joint spring and damper, from mech.springs as data:
+    x = q' - springref, v = qd', Q' = -x (k + s1 x + s2 x^2) - v (d + d1 |v| + d2 v^2)."""
+    out = np.zeros(len(mech.coordinates))
+    for s in mech.springs:
+        i = mech.coordinates.index(s.coordinate)
+        x, v = qp[i] - s.springref, qdp[i]
+        (s1, s2), (d1, d2) = s.stiffnesspoly, s.dampingpoly
+        out[i] = -x * (s.stiffness + s1 * x + s2 * x * x) - v * (s.damping + d1 * abs(v) + d2 * v * v)
+    return out
+
+
+def reduced_passive(mech, qd, qp) -> Array:
+    """rho^T Q' at a closed q' = sigma(q), with this module's own numeric rho: the springs and dampers in q."""
+    r = rho(mech, qp)
+    return r.T @ free_passive(mech, qp, r @ np.asarray(qd, dtype=float))
+
+
+def spring_energy(mech, qp) -> float:
+    """The springs' potential, sum over the joint coordinates of k x^2/2 + s1 x^3/3 + s2 x^4/4 (J)."""
+    total = 0.0
+    for s in mech.springs:
+        x = qp[mech.coordinates.index(s.coordinate)] - s.springref
+        s1, s2 = s.stiffnesspoly
+        total += s.stiffness * x * x / 2 + s1 * x ** 3 / 3 + s2 * x ** 4 / 4
+    return float(total)

@@ -40,8 +40,9 @@ DOCS: dict[str, str] = {
     "dynamics": "qddot solving D qddot = tau - C qdot - g, det psi_q', and the LDL^T pivots over D's diagonal",
     "outputs": "the world positions of the outputs' points and links (m) and each link's rotation matrix "
                "(row-major), in the order of the output columns",
-    "passive": "the joints' spring and damper force in the independent coordinates, rho^T Q' with "
-               "Q'_i = -k_i (q'_i - springref_i) - d_i qdot'_i (q' joint coordinates)",
+    "passive_force": "the joints' spring and damper force in the independent coordinates, rho^T Q' with "
+               "Q'_i = -x (k + s1 x + s2 x^2) - v (d + d1 |v| + d2 v^2), x = q'_i - springref_i, v = qdot'_i "
+               "(q' joint coordinates; MuJoCo's joint spring and damper)",
     "sigma_model": "sigma's outputs but cs, then D (row-major), C(q, qdot) qdot and g",
     "sigma_gravity": "sigma's outputs but cs, then g(q)",
     "sigma_dynamics": "sigma's outputs but cs, then qddot solving D qddot = tau - C qdot - g, and the LDL^T "
@@ -78,18 +79,23 @@ def with_theta(kernel: KernelSpec, theta: ca.SX) -> KernelSpec:
 
 def passive_force(mech: Mechanism, qp: ca.SX, rho: ca.SX, qd: ca.SX) -> ca.SX:
     """The joints' springs and dampers in the independent coordinates: rho^T Q' with, per coordinate of q'
-    (joint coordinates), Q'_i = -stiffness (q'_i - springref) - damping qdot'_i, qdot' = rho qdot.
-    MuJoCo's sign (its qfrc_passive): D qddot + C qdot + g = passive + u."""
+    (joint coordinates), x = q'_i - springref, v = qdot'_i (qdot' = rho qdot) and
+    Q'_i = -x (stiffness + s1 x + s2 x^2) - v (damping + d1 |v| + d2 v^2) (mechanism_common.Spring: MuJoCo's
+    joint spring and damper), so that D qddot + C qdot + g = passive + u, MuJoCo's sign (its qfrc_passive)."""
     qdp = ca.mtimes(rho, qd)
     springs = {s.coordinate: s for s in mech.springs}
     terms = []
     for i, c in enumerate(mech.coordinates):
         s = springs.get(c)
         term = ca.SX(0)
-        if s is not None and s.stiffness:
-            term -= s.stiffness * (qp[i] - s.springref)
-        if s is not None and s.damping:
-            term -= s.damping * qdp[i]
+        if s is not None and (s.stiffness or any(s.stiffnesspoly)):
+            x = qp[i] - s.springref
+            s1, s2 = s.stiffnesspoly
+            term -= x * (s.stiffness + s1 * x + s2 * x * x) if (s1 or s2) else s.stiffness * x
+        if s is not None and (s.damping or any(s.dampingpoly)):
+            v = qdp[i]
+            d1, d2 = s.dampingpoly
+            term -= v * (s.damping + d1 * ca.fabs(v) + d2 * v * v) if (d1 or d2) else s.damping * v
         terms.append(term)
     return ca.mtimes(rho.T, ca.vertcat(*terms))
 

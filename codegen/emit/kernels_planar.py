@@ -136,7 +136,7 @@ def passive_kernel(pm: PlanarModel) -> list[KernelSpec]:
     joint = kin.joint if kin.joint is not None else kin.q
     rho_joint = joint.jacobian(kin.q) * red.rho
     rho = ca.reshape(pm.t_model.matrix(list(rho_joint)), n, n_full).T     # SymPy flattens row-major
-    return [spec("passive", [("qp", pm.qp), ("cs", pm.cs), ("qdot", pm.qd)],
+    return [spec("passive_force", [("qp", pm.qp), ("cs", pm.cs), ("qdot", pm.qd)],
                  [("passive", passive_force(mech, pm.qp, rho, pm.qd))])]
 
 

@@ -124,7 +124,7 @@ def register_spatial(der: Derivation) -> Registry:
     g0 = ca.substitute(g, qd, ca.DM.zeros(n))
     state = [("qp", qp), ("cs", cs)]
     # the springs' kernel only for a mechanism with a spring or damper (q' is joint coordinates here)
-    springs = ([spec("passive", state + [("qdot", qd)], [("passive", passive_force(mech, qp, rho, qd))])]
+    springs = ([spec("passive_force", state + [("qdot", qd)], [("passive", passive_force(mech, qp, rho, qd))])]
                if has_passive(mech) else [])
     common = (spec("coriolis", state + [("qdot", qd)], [("C", row_major(C))]),
               spec("potential", state, [("V", t_model(free.V))], datum="at z = 0"),

@@ -285,7 +285,7 @@ def facts(mech: Mechanism, registry: Registry, sigma: Sigma, options: Options) -
               "Cqdot": n, "g": n, "V": 1, "det": 1, "qddot": n, "out": registry.n_outputs, "passive": n}
     # the outputs' batch only where the file has outputs: a mechanism without them gets no entry point;
     # the same for the passive force, only where the mechanism has a spring or damper
-    passive_force = int(any(k.name == "passive" for k in registry.kernels))
+    passive_force = int(any(k.name == "passive_force" for k in registry.kernels))
     batch_table = (BATCHES + ((("outputs", ("q",), ("out",)),) if registry.n_outputs else ())
                    + (PASSIVE_BATCHES if passive_force else ()))
     batches = [Batch(fn, [(a, widths[a]) for a in ins], [(b, widths[b]) for b in outs], list(ins),

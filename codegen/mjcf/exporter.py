@@ -11,7 +11,8 @@ The mapping (docs/mjcf.md):
   (`<inertial>` explicit, inertiafromgeom="false"; geoms have mass 0 and no contact);
 - revolute -> hinge, prismatic -> slide, universal -> two hinges in one body (MuJoCo composes a body's
   joints in order, each about its axis in the body frame: Rot(a1, q1) Rot(a2, q2) as ccgen's);
-  joint names are ccgen's coordinate names; armature = motor_inertia;
+  joint names are ccgen's coordinate names; armature = motor_inertia; a spring's stiffness, springref
+  and damping are the joint's (stiffnesspoly and dampingpoly their second and third values);
 - a planar mechanism lies in MuJoCo's x-z plane: the plane's x is MuJoCo's x, its y MuJoCo's z, its
   normal MuJoCo's -y (each root body turned by +90 degrees about x), so gravity (0, -9.81) is
   MuJoCo's (0, 0, -9.81) and every hinge axis is its body's z. A planar link's inertia I (about the
@@ -197,6 +198,7 @@ def to_spec(mech, qpos: Sequence[float] | np.ndarray | None = None):
     bodies = {"base": spec.worldbody}
     sites: dict[str, object] = {}
     needed = {str(r) for loop in mech.loops for r in (loop.a, loop.b)}
+    springs = {s.coordinate: s for s in mech.springs}
 
     def add(name: str) -> None:
         info = fr.links[name]
@@ -214,8 +216,14 @@ def to_spec(mech, qpos: Sequence[float] | np.ndarray | None = None):
         body.ipos = [float(v) for v in info["com"]]
         body.fullinertia = full
         for kind, jname, jpos, axis, armature in info["joints"]:
-            body.add_joint(name=jname, type=getattr(mujoco.mjtJoint, f"mjJNT_{kind.upper()}"),
-                           pos=[float(v) for v in jpos], axis=[float(v) for v in axis], armature=float(armature))
+            joint = body.add_joint(name=jname, type=getattr(mujoco.mjtJoint, f"mjJNT_{kind.upper()}"),
+                                   pos=[float(v) for v in jpos], axis=[float(v) for v in axis],
+                                   armature=float(armature))
+            spring = springs.get(jname)
+            if spring is not None:      # MuJoCo's stiffness and damping: the linear term, then the polynomial's
+                joint.stiffness = [spring.stiffness, *spring.stiffnesspoly]
+                joint.damping = [spring.damping, *spring.dampingpoly]
+                joint.springref = spring.springref
         _geoms(mujoco, body, info, fr, name, radius)
         for pname, p in info["points"].items():
             if f"{name}.{pname}" in needed:

@@ -12,6 +12,8 @@ from codegen.spec.errors import SpecError
 # m: a coordinate of a point or position below this is written as 0 (the frame transforms' rounding is ~1e-17;
 # ccgen refuses non-zero lengths below a micrometre, so rounding noise must not survive).
 ZERO = 1e-12
+# per MuJoCo joint: (stiffness, springref, damping, stiffnesspoly, dampingpoly), as settings.Applied holds them
+Springs = tuple[np.ndarray, ...]
 
 
 @dataclass
@@ -61,7 +63,22 @@ def rows(R: np.ndarray, tol: float = 1e-15) -> list[list[float]]:
     return [[0.0 if abs(float(x)) < tol else float(x) for x in r] for r in R]
 
 
-def spatial_form(m, d, links: list[Link], actuated, coord, E, points, armature: np.ndarray) -> dict:
+def spring_keys(joints: tuple[int, ...], springs: Springs | None) -> dict[str, float | list]:
+    """The [[joint]] keys stiffness, springref, damping (and stiffnesspoly, dampingpoly) of the MuJoCo joints
+    `joints` (one, or a universal joint's two: then a list per key) from `springs` (settings.Applied's, per
+    joint); a key that is zero for all of them is left out, so that a file without springs is written as before."""
+    out: dict[str, float | list] = {}
+    if springs is None:
+        return out
+    for key, values in zip(("stiffness", "springref", "damping", "stiffnesspoly", "dampingpoly"), springs):
+        vals = [values[j].tolist() if values.ndim > 1 else float(values[j]) for j in joints]
+        if any(np.any(v) for v in vals):
+            out[key] = vals if len(vals) > 1 else vals[0]
+    return out
+
+
+def spatial_form(m, d, links: list[Link], actuated, coord, E, points, armature: np.ndarray,
+                 springs: Springs | None = None) -> dict:
     """The spatial form: every link frame is its body's frame at q = 0."""
     import mujoco
     carried = members(m, links)
@@ -99,11 +116,13 @@ def spatial_form(m, d, links: list[Link], actuated, coord, E, points, armature: 
                          axis=clean(Rp.T @ d.xaxis[j]), actuated=j in actuated)
             if armature[m.jnt_dofadr[j]]:
                 joint["motor_inertia"] = float(armature[m.jnt_dofadr[j]])
+        joint.update(spring_keys(L.joints, springs))
         out_joints.append(joint)
     return {"link": out_links, "joint": out_joints}
 
 
-def planar_form(m, d, links: list[Link], actuated, coord, E, points, armature: np.ndarray) -> dict:
+def planar_form(m, d, links: list[Link], actuated, coord, E, points, armature: np.ndarray,
+                springs: Springs | None = None) -> dict:
     """The planar form in the plane (E[:, 0], E[:, 1]): at q = 0 every link frame has the base's axes, its
     origin at its joint (a hinge's anchor, a slide body's origin)."""
     import mujoco
@@ -135,6 +154,7 @@ def planar_form(m, d, links: list[Link], actuated, coord, E, points, armature: n
         joint["actuated"] = j in actuated
         if armature[m.jnt_dofadr[j]]:
             joint["motor_inertia"] = float(armature[m.jnt_dofadr[j]])
+        joint.update(spring_keys(L.joints, springs))
         out_joints.append(joint)
     for e in out_links:
         if not e["points"]:

@@ -11,8 +11,9 @@ where every ccgen coordinate is zero too: ccgen's q' is MuJoCo's qpos, joint for
   point. Mass, centre of mass and full inertia are MuJoCo's (from <inertial>, or inferred from the geoms).
 - `connect` equalities become point loops; `weld`, tendons, other equalities, ball and free joints are refused.
 - A joint driven by a force actuator (<motor>) is actuated; `armature` is its motor inertia; gravity is
-  <option gravity>. Every other setting (<option>, <flag>, gravcomp, damping, limits, fluid forces, ...) is
-  modelled, refused or noted by the table in codegen/mjcf/settings.py.
+  <option gravity>; a joint's stiffness, springref and damping are its spring and damper. Every other setting
+  (<option>, <flag>, gravcomp, limits, fluid forces, ...) is modelled, refused or noted by the table in
+  codegen/mjcf/settings.py.
 - Planar (every joint a hinge or slide, one per body, hinge axes parallel, slides normal to them): the planar
   form in the plane normal to the hinges; otherwise the spatial form. The assembly mode is `[assembly]
   reference`: qpos0, or a keyframe's qpos, with the passive joints moved to close the loops exactly.
@@ -366,7 +367,8 @@ def convert(path: Path | str, keyframe: str | None = None, where: str = "mechani
         for b, a in ((b1, a1), (b2, a2)):
             last[owner(m, b)].points[p] = d.xpos[b] + d.xmat[b].reshape(3, 3) @ a
     form = mjcf_forms.planar_form if n is not None else mjcf_forms.spatial_form
-    data = form(m, d, links, actuated, coord, E, points, applied.armature)
+    data = form(m, d, links, actuated, coord, E, points, applied.armature,
+                (applied.stiffness, applied.springref, applied.damping, applied.stiffnesspoly, applied.dampingpoly))
     gravity = applied.gravity
     data["gravity"] = clean(gravity @ E)[:2] if n is not None else clean(gravity)
     if n is not None and abs(gravity @ n) > ZERO * max(1.0, float(np.linalg.norm(gravity))):

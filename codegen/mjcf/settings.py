@@ -78,8 +78,9 @@ TABLE: tuple[Row, ...] = (
     Row("joint", ("type", "pos", "axis", "ref", "align"), "modelled", "the joint (hinge and slide; ball and free "
         "refused)"),
     Row("joint", ("armature",), "modelled", "`motor_inertia`"),
-    Row("joint", ("damping", "stiffness", "springref", "springdamper"), "noted", "passive forces are not part of "
-        "ccgen's model (an experiment's friction is)"),
+    Row("joint", ("damping", "stiffness", "springref", "springdamper"), "modelled", "the joint's `stiffness`, "
+        "`springref` and `damping` (their polynomial terms `stiffnesspoly`, `dampingpoly`), as MuJoCo compiles "
+        "them: springdamper gives stiffness and damping; the rest position is springref (qpos_spring), not ref"),
     Row("joint", ("frictionloss",), "noted", "dry friction is an experiment's, not the mechanism's"),
     Row("joint", ("range", "limited", "margin"), "noted", "joint limits are not part of ccgen's model"),
     Row("joint", ("actfrclimited", "actfrcrange"), "noted", "a clamp on the actuator force at the joint"),
@@ -146,6 +147,14 @@ class Applied:
 
     gravity: np.ndarray       # m/s², world frame: <option gravity>, or 0 with <flag gravity="disable"/>
     armature: np.ndarray      # per dof, kg m² or kg: the joint's armature plus gear² × its actuators' armature
+    # per joint (hinge and slide: one dof each), as MuJoCo applies them: stiffness (N m/rad, N/m; 0 with
+    # <flag spring="disable"/>), springref (qpos_spring: rad, m) and damping (N m s/rad, N s/m; 0 with
+    # <flag damper="disable"/>), each a (njnt,) array
+    stiffness: np.ndarray
+    springref: np.ndarray
+    damping: np.ndarray
+    stiffnesspoly: np.ndarray     # (njnt, 2): MuJoCo's polynomial terms (mechanism_common.Spring's)
+    dampingpoly: np.ndarray
 
 
 def _names(m, obj, ids, quote: bool = True) -> str:
@@ -166,7 +175,19 @@ def apply(m, where: str, notes: list[str], carried: list[int]) -> Applied:
         if m.actuator_armature[a]:         # MuJoCo adds gear² × armature to M at the joint's dof
             dof = int(m.jnt_dofadr[int(m.actuator_trnid[a, 0])])
             armature[dof] += m.actuator_gear[a, 0] ** 2 * m.actuator_armature[a]
-    return Applied(gravity, armature)
+    return Applied(gravity, armature, *_springs(m))
+
+
+def _springs(m) -> tuple[np.ndarray, ...]:
+    """The joints' stiffness, springref (qpos_spring), damping and polynomial terms (jnt_stiffnesspoly,
+    dof_dampingpoly: MJCF's second and third values of stiffness and damping) as MuJoCo applies them in its
+    qfrc_passive; zero where <flag spring|damper="disable"/> turns them off. Per joint (one dof each)."""
+    dof = m.jnt_dofadr
+    spring, damper = not disabled(m, "spring"), not disabled(m, "damper")
+    return (np.array(m.jnt_stiffness, dtype=float) * spring, np.array(m.qpos_spring[m.jnt_qposadr], dtype=float),
+            np.array(m.dof_damping[dof], dtype=float) * damper,
+            np.array(m.jnt_stiffnesspoly, dtype=float).reshape(m.njnt, 2) * spring,
+            np.array(m.dof_dampingpoly[dof], dtype=float).reshape(m.njnt, 2) * damper)
 
 
 def _refusals(m, where: str, carried: list[int]) -> np.ndarray:
@@ -205,16 +226,15 @@ def _passive_notes(m, notes: list[str]) -> None:
     J = mujoco.mjtObj.mjOBJ_JOINT
     dof = m.jnt_dofadr
     joints = lambda mask: [j for j in range(m.njnt) if mask[j]]   # noqa: E731
-    damping = (m.dof_damping[dof] != 0) | np.any(m.dof_dampingpoly[dof] != 0, axis=1)
+    # the joints' own stiffness and damping are modelled (_springs); an actuator's damping is not
+    damping = np.zeros(m.njnt, dtype=bool)
     for a in range(m.nu):
         if np.any(m.actuator_damping[a]):   # MuJoCo's actuator damping acts at its joint, as joint damping
             damping[int(m.actuator_trnid[a, 0])] = True
-    stiffness = (m.jnt_stiffness != 0) | np.any(m.jnt_stiffnesspoly != 0, axis=1)
     constraint = not disabled(m, "constraint")
-    for label, mask, on in (("damping", damping, not disabled(m, "damper")),
+    for label, mask, on in (("actuator damping", damping, not disabled(m, "damper")),
                             ("friction loss", m.dof_frictionloss[dof] != 0,
-                             constraint and not disabled(m, "frictionloss")),
-                            ("stiffness", stiffness, not disabled(m, "spring"))):
+                             constraint and not disabled(m, "frictionloss"))):
         if on and np.any(mask):
             notes.append(f"{label} of joint(s) {_names(m, J, joints(mask), quote=False)} is not part of ccgen's "
                          "model: left out")

@@ -102,9 +102,12 @@ class Output:
 
 @dataclass(frozen=True)
 class Spring:
-    """A joint coordinate's spring and damper, MuJoCo's joint model: the generalized force on that coordinate
-    q_i of q' is Q_i = -stiffness (q_i - springref) - damping qdot_i.
+    """A joint coordinate's spring and damper, MuJoCo's joint model (its qfrc_spring and qfrc_damper): with
+    x = q_i - springref and v = qdot_i on that coordinate q_i of q', the generalized force is
 
+        Q_i = -x (stiffness + s1 x + s2 x^2) - v (damping + d1 |v| + d2 v^2),
+
+    (s1, s2) = stiffnesspoly and (d1, d2) = dampingpoly, MuJoCo 3.17's polynomial terms (zero by default).
     stiffness in N m/rad (N/m for a prismatic coordinate), springref (the spring's rest position) in rad
     or m, damping in N m s/rad (N s/m). A mechanism lists one per coordinate that has any of them non-zero.
     """
@@ -113,30 +116,45 @@ class Spring:
     stiffness: float = 0.0
     springref: float = 0.0
     damping: float = 0.0
+    stiffnesspoly: tuple[float, float] = (0.0, 0.0)
+    dampingpoly: tuple[float, float] = (0.0, 0.0)
+
+    @property
+    def acts(self) -> bool:
+        """Whether it exerts any force (springref alone does not)."""
+        return bool(self.stiffness or self.damping or any(self.stiffnesspoly) or any(self.dampingpoly))
 
 
 SPRING_KEYS = ("stiffness", "springref", "damping")
+POLY_KEYS = ("stiffnesspoly", "dampingpoly")
 
 
 def has_passive(mech: "Mechanism") -> bool:
     """Whether `mech` has a spring or a damper (a non-zero stiffness or damping): then, and only then, its C has
     the passive kernel and the entry points <m>_passive and <m>_passive_batch."""
-    return any(s.stiffness or s.damping for s in mech.springs)
+    return any(s.acts for s in mech.springs)
 
 
 def read_springs(t: Table) -> dict[str, object]:
-    """A [[joint]] table's spring keys as given (stiffness, springref, damping; each a number or a list of
-    numbers, one per coordinate of the joint), read before the joint itself so that its done() accepts them;
-    joint_springs checks them once the joint's coordinates are known."""
-    return {k: t.raw(k) for k in SPRING_KEYS if k in t.data}
+    """A [[joint]] table's spring keys as given (stiffness, springref, damping: each a number, or a list of
+    numbers, one per coordinate of the joint; stiffnesspoly, dampingpoly: two numbers), read before the joint
+    itself so that its done() accepts them; joint_springs checks them once the joint's coordinates are known."""
+    return {k: t.raw(k) for k in SPRING_KEYS + POLY_KEYS if k in t.data}
 
 
 def joint_springs(t: Table, raw: dict[str, object], coordinates: Sequence[str]) -> tuple[Spring, ...]:
     """The springs of one joint with the given `coordinates` from `raw` (read_springs): a number applies to
     every coordinate of the joint, a list gives one per coordinate. stiffness and damping must be finite
-    and >= 0, springref finite. Only coordinates with a non-zero value are kept."""
+    and >= 0, springref finite; the polynomial terms (two finite numbers each) are for a one-coordinate joint.
+    Only coordinates with a non-zero value are kept."""
     values: dict[str, list[float]] = {}
+    polys: dict[str, tuple[float, float]] = {}
     for key, value in raw.items():
+        if key in POLY_KEYS:
+            if len(coordinates) != 1:
+                raise SpecError(f"{t.at(key)}: a polynomial spring or damper is for a joint of one coordinate")
+            polys[key] = Table({key: value}, t.where, t.nested).vector(key, 2)
+            continue
         items = value if isinstance(value, list) else [value] * len(coordinates)
         if len(items) != len(coordinates):
             raise SpecError(f"{t.at(key)}: expected a number or a list of {len(coordinates)} numbers "
@@ -145,8 +163,9 @@ def joint_springs(t: Table, raw: dict[str, object], coordinates: Sequence[str]) 
     springs = []
     for i, c in enumerate(coordinates):
         k, ref, d = (values[key][i] if key in values else 0.0 for key in SPRING_KEYS)
-        if k or ref or d:
-            springs.append(Spring(c, k, ref, d))
+        sp_, dp_ = (polys.get(key, (0.0, 0.0)) for key in POLY_KEYS)
+        if k or ref or d or any(sp_) or any(dp_):
+            springs.append(Spring(c, k, ref, d, sp_, dp_))
     return tuple(springs)
 
 
