@@ -121,7 +121,8 @@ class Model:
     def passive(self, q: ArrayLike, qdot: ArrayLike) -> tuple[np.ndarray, np.ndarray]:
         """The joints' spring and damper force in q (N, n) at rows of (q, q̇), MuJoCo's sign
         (D q̈ + C q̇ + g = u + passive), and the status (N,); zeros for a mechanism with no spring or damper."""
-        return self.library.passive(q, qdot)
+        from codegen.runtime.binding import passive_force
+        return passive_force(self.library, q, qdot)
 
     def sigma(self, q: ArrayLike) -> tuple[np.ndarray, np.ndarray]:
         """The full configuration q' = σ(q) (N, n_full) on the generated assembly branch, and the status."""

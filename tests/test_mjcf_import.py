@@ -174,13 +174,14 @@ def test_names_become_c_identifiers(tmp_path):
 
 
 def test_what_is_left_out_is_said(tmp_path, capsys):
-    """Damping, limits and gear are not part of ccgen's model: the import says so on stderr and goes on."""
+    """Limits and gear are not part of ccgen's model: the import says so on stderr and goes on (damping is)."""
     text = FOURBAR.read_text().replace('damping="0"', 'damping="0.1" range="-90 90" limited="true"').replace(
         '<motor name="crank_motor" joint="crank_angle"/>', '<motor name="crank_motor" joint="crank_angle" gear="5"/>')
     xml = tmp_path / "damped.xml"
     xml.write_text(text)
     assert cli.main(["import", str(xml), "--output", str(tmp_path / "d.toml")]) == 0
     err = capsys.readouterr().err
-    assert "damping of joint(s) crank_angle, coupler_angle, rocker_angle is not part of ccgen's model" in err
+    assert "damping of joint(s)" not in err                 # joint damping is modelled (tests/test_passive.py)
+    assert [j["damping"] for j in tomllib.loads((tmp_path / "d.toml").read_text())["joint"]] == [0.1] * 3
     assert "joint ranges (limits) of 'crank_angle', 'coupler_angle', 'rocker_angle'" in err
     assert "actuator gear and gain ('crank_motor') are not imported" in err

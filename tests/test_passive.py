@@ -133,7 +133,7 @@ def test_without_springs_the_columns_are_zero_and_no_code_is_generated(tmp_path)
     assert np.all(cols["status"] == 0)
     assert np.all(cols["passive1"] == 0.0)
     assert list(cols)[-2:] == ["passive1", "status"]           # after the g columns
-    assert not model.library.has_passive
+    assert "passive" not in model.library.binding.BATCHES
     generated = Path(__file__).parent.parent / "generated" / "fourbar"
     for f in generated.iterdir():
         assert "passive_batch" not in f.read_text() and "_k_passive" not in f.read_text(), f

@@ -109,6 +109,7 @@ def _qdd_columns(path: Path, n: int) -> list[str]:
 
 def cmd_eval(args: argparse.Namespace) -> int:
     from codegen.pipeline import library_for
+    from codegen.runtime.binding import passive_force
 
     mech = mechanism_mod.load(args.mechanism)
     destinations.check_output([("--output", args.output)], [("--input", args.input), *mech.inputs])
@@ -122,7 +123,7 @@ def cmd_eval(args: argparse.Namespace) -> int:
     q, qd = np.ascontiguousarray(data[:, :n]), np.ascontiguousarray(data[:, n:2 * n])
     res = lib.model(q, qd)
     # the joints' springs and dampers (zeros, exactly, for a mechanism with none: its C has no passive term)
-    springs, spring_status = lib.passive(q, qd)
+    springs, spring_status = passive_force(lib, q, qd)
     status, u = np.where(res["status"] != 0, res["status"], spring_status), None
     if qddcols:
         # the row's status is inverse dynamics' (the model's, or a refused q̈ or a non-finite u), and a

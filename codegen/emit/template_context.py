@@ -283,8 +283,8 @@ def facts(mech: Mechanism, registry: Registry, sigma: Sigma, options: Options) -
                for k in registry.kernels]
     widths = {"q": n, "qdot": n, "u": n, "qp": n_full, "guess": n_full, "residual": 1, "D": n * n, "C": n * n,
               "Cqdot": n, "g": n, "V": 1, "det": 1, "qddot": n, "out": registry.n_outputs, "passive": n}
-    # the outputs' batch only where the file has outputs: a mechanism without them gets no entry point;
-    # the same for the passive force, only where the mechanism has a spring or damper
+    # the outputs' batch only where the file has outputs (a mechanism without them gets no entry point), the passive
+    # force's where it has a spring or damper
     passive_force = int(any(k.name == "passive_force" for k in registry.kernels))
     batch_table = (BATCHES + ((("outputs", ("q",), ("out",)),) if registry.n_outputs else ())
                    + (PASSIVE_BATCHES if passive_force else ()))
@@ -447,8 +447,7 @@ def model(x: Facts, path: str) -> dict[str, object]:
     """model_closed.c.j2 / model_newton.c.j2: the reduced model, on the path of sigma."""
     closed = path == "closed"
     return _give(x, {
-        **_C, "f": None, "float_math": None, "casadi_inc": None, "kernels": None, "model_angles": None,
-        "passive_force": None,
+        **_C, "f": None, "float_math": None, "casadi_inc": None, "kernels": None, "model_angles": None, "passive_force": None,
         "batches": ("fn", "ins", "outs"), "literals": ("psd_rtol",),
         "sizes": ("n", "n_full", "n_matrix", "n_trig_full", "n_passive", "n_jacobian", "n_outputs",
                   *(("n_trig", "n_loops") if closed else ())),
@@ -468,8 +467,7 @@ def controller(x: Facts, path: str) -> dict[str, object]:
 
 def plant(x: Facts, path: str) -> dict[str, object]:
     """plant_closed.c.j2 / plant_newton.c.j2: the plant simulator and the closed-loop run."""
-    return _give(x, {**_C, "f": None, "literals": ("divides_rtol",), "sizes": ("n", "n_full", "n_state"),
-                     "passive_force": None})
+    return _give(x, {**_C, "f": None, "literals": ("divides_rtol",), "sizes": ("n", "n_full", "n_state"), "passive_force": None})
 
 
 def binding(x: Facts, path: str) -> dict[str, object]:

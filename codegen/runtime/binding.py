@@ -6,6 +6,9 @@ import sys
 from pathlib import Path
 from types import ModuleType
 
+import numpy as np
+from numpy.typing import ArrayLike
+
 from codegen.runtime.compile import shared_library
 from codegen.runtime.ctypes_binding import Library
 from codegen.spec.errors import BuildError, SpecError
@@ -48,3 +51,15 @@ def library(name: str, generated: Path, build: Path, expect: str | None = None) 
         raise BuildError(str(exc)) from None
 
 
+
+
+def passive_force(lib: Library, q: ArrayLike, qdot: ArrayLike) -> tuple[np.ndarray, np.ndarray]:
+    """The joints' spring and damper force in q at rows of (q, q̇): (rows, N), N m (N for a prismatic
+    coordinate), with MuJoCo's sign (D q̈ + C q̇ + g = u + passive), and status (the model's; zero rows where
+    non-zero), by the C's passive batch. A mechanism with no spring or damper has no such entry point: its
+    passive force is zero, so this returns zeros with status 0 (the model's statuses are model()'s)."""
+    if "passive" in lib.binding.BATCHES:
+        (out,), status = lib.batch("passive", q, qdot)
+        return out, status
+    rows = np.atleast_2d(np.asarray(q, dtype=float)).shape[0]
+    return np.zeros((rows, lib.n), dtype=lib.real), np.zeros(rows, dtype=np.intc)

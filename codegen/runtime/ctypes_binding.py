@@ -347,25 +347,6 @@ class Library:
         (out,), st = self.batch("outputs", q)
         return out, st
 
-    @property
-    def has_passive(self) -> bool:
-        """Whether the mechanism has a spring or damper, and so its C the passive entry points."""
-        return "passive" in self._batches
-
-    def passive(self, q: ArrayLike, qdot: ArrayLike) -> tuple[np.ndarray, np.ndarray]:
-        """The joints' spring and damper force in q at rows of (q, q̇): (rows, N), N m (N for a prismatic
-        coordinate), with MuJoCo's sign (D q̈ + C q̇ + g = u + passive), and status (the model's; zero
-        rows where non-zero).
-
-        A mechanism with no spring or damper has no such entry point: its passive force is zero, so this
-        returns zeros, with status 0 (call model() for the statuses of its points).
-        """
-        if not self.has_passive:
-            rows_q = self._rows(q, self.n, "passive: q")
-            return np.zeros((rows_q.shape[0], self.n), dtype=self.real), np.zeros(rows_q.shape[0], dtype=np.intc)
-        (out,), st = self.batch("passive", q, qdot)
-        return out, st
-
     # ---- controller, plant and runs -------------------------------------
 
     def controller(self, cfg: Config) -> ControllerHandle:

@@ -330,7 +330,8 @@ def parse(top: Table) -> SpatialMechanism:
     tol = top.number("singular_det_tol", 1e-6, positive=True)
     links = [_link(t) for t in top.tables("link")]
     by_name = {link.name: link for link in links}
-    placed, springs = [], []
+    placed: list[tuple[SpatialJoint, str | None]] = []
+    springs: list[Spring] = []
     for t in top.tables("joint"):
         raw = read_springs(t)       # before _joint, whose done() would refuse the keys
         placed.append(_joint(t, by_name))
