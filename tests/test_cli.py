@@ -17,7 +17,7 @@ pytestmark = pytest.mark.slow      # `make test-fast` leaves it out: a CLI proce
 EXPERIMENTS = ROOT / "experiments"
 
 EVAL_HEADER = ["q1", "q2", "qd1", "qd2", "q3", "q4", "D11", "D12", "D21", "D22",
-               "Cqd1", "Cqd2", "g1", "g2", "status"]
+               "Cqd1", "Cqd2", "g1", "g2", "passive1", "passive2", "status"]
 TRAJ_HEADER = ["t", "q1", "q2", "qd1", "qd2", "u1", "u2", "status"]
 PRECIOUS = "precious,content\n1,2\n"
 
@@ -74,11 +74,12 @@ def test_eval_points(tmp_path, lib):
         out = vals[k, 4:]
         if st:
             # on any error every output is 0, never NaN
-            assert list(out) == [0.0] * 10
+            assert list(out) == [0.0] * 12
             assert "nan" not in ",".join(body[k][4:]).lower()
             continue
         # bit for bit what the library returns (the CSV round-trips doubles) ...
-        expected = np.r_[ref["qp"][k, 2:], ref["D"][k].ravel(), ref["Cqdot"][k], ref["g"][k]]
+        # (the RPDR has no spring or damper: passive1, passive2 are zero, exactly)
+        expected = np.r_[ref["qp"][k, 2:], ref["D"][k].ravel(), ref["Cqdot"][k], ref["g"][k], 0.0, 0.0]
         np.testing.assert_array_equal(out, expected)
         # ... and equal to the independent numpy model
         num = numeric_rpdr.reduced_model(np.array(row[:2]), np.array(row[2:]))
@@ -108,7 +109,7 @@ def test_eval_inverse_dynamics_columns(tmp_path, lib):
     u_lib, _ = lib.inverse_dynamics(np.array(rows)[:, :2].copy(), np.array(rows)[:, 2:].copy(), np.array(qdd))
     for k, st in enumerate(want_status):
         if st:   # a refused q̈ zeroes the whole row, the model's outputs too
-            assert list(np.r_[vals[k, 4:14], vals[k, 15:]]) == [0.0] * 12
+            assert list(np.r_[vals[k, 4:16], vals[k, 17:]]) == [0.0] * 14
             continue
         u = vals[k, -2:]
         np.testing.assert_array_equal(u, u_lib[k])    # bit for bit the library's

@@ -215,6 +215,31 @@ def test_imported_passive_matches_mujoco(imported):
     assert err <= 1e-9
 
 
+def test_published_cassie_foot_passive_matches_mujoco(tmp_path):
+    """Menagerie's Cassie foot four-bar (a cut of the published file, its joints' damping as published)."""
+    xml = DATA / "menagerie" / "agility_cassie" / "left_foot.xml"
+    out = tmp_path / "foot.toml"
+    assert cli.main(["import", str(xml), "--keyframe", "home", "--output", str(out)]) == 0
+    mech = cg.load_mechanism(out)
+    m = mujoco.MjModel.from_xml_path(str(xml))
+    assert {s.coordinate: s.damping for s in mech.springs} == {
+        "left_foot_crank": m.joint("left-foot-crank").damping[0], "left_foot": m.joint("left-foot").damping[0]}
+    model = cg.build(mech, workdir=tmp_path)
+    ref = MujocoReduced(xml)
+    rng = np.random.default_rng(37)
+    q0 = mech.assembly.reference[mech.coordinates.index(mech.independent[0])]
+    q = q0 + rng.uniform(-0.2, 0.2, (20, 1))      # about the reference, on its branch
+    qd = rng.uniform(-3.0, 3.0, (20, 1))
+    got, st = model.passive(q, qd)
+    assert np.all(st == 0), st
+    qp = model.eval(q, qd)["qp"]
+    want = np.array([ref.passive(qp[k], qd[k]) for k in range(len(q))])
+    assert max(ref.residual(x) for x in qp) < 1e-11
+    err = float(np.max(np.abs(got - want) / np.abs(want)))
+    print(f"\n  Cassie foot: passive vs MuJoCo N^T qfrc_passive, worst relative {err:.2e}", end="")
+    assert err <= 1e-9       # the issue's bound (one model in double precision on both sides)
+
+
 def test_export_writes_the_springs_back(imported, tmp_path):
     _, mech, _, _ = imported
     xml = tmp_path / "back.xml"

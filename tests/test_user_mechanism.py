@@ -46,7 +46,7 @@ def test_user_file_generate_eval_simulate(tmp_path: Path):
     ev = run(["eval", "mylink.toml", "--input", "in.csv", "--output", "out.csv"], tmp_path)
     assert ev.returncode == 0, ev.stderr
     rows = list(csv.DictReader(open(tmp_path / "out.csv")))
-    assert list(rows[0]) == ["q1", "qd1", "p1", "p2", "D11", "Cqd1", "g1", "status"]
+    assert list(rows[0]) == ["q1", "qd1", "p1", "p2", "D11", "Cqd1", "g1", "passive1", "status"]
     assert [r["status"] for r in rows] == ["0", "0", "1"]
     assert float(rows[0]["D11"]) > 0 and all(float(v) == 0.0 for k, v in rows[2].items() if k not in ("q1", "status"))
 

@@ -270,7 +270,7 @@ def test_eval_gains_output_columns(tmp_path):
         rows = list(csv.reader(f))
     import codegen as cg
     cols = list(cg.load_mechanism(DATA / "mylinkout.toml").output_columns)
-    base = ["q1", "qd1", "p1", "p2", "D11", "Cqd1", "g1", "status"]
+    base = ["q1", "qd1", "p1", "p2", "D11", "Cqd1", "g1", "passive1", "status"]
     assert rows[0] == base + cols
     body = [dict(zip(rows[0], r)) for r in rows[1:]]
     assert [int(r["status"]) for r in body] == [0, 2, 1, 1]
