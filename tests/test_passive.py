@@ -168,6 +168,23 @@ def test_bad_spring_keys_are_refused(tmp_path, bad, needle):
     assert "joint[2]" in str(exc.value) and path.name in str(exc.value)
 
 
+def test_universal_joint_springs_per_coordinate(tmp_path):
+    """A universal joint's keys: one number for both coordinates, or a list of two; no polynomial terms."""
+    data = tomllib.loads((BUILTIN / "delta.toml").read_text())
+    b1 = next(j for j in data["joint"] if j["name"] == "b1")
+    b1.update(stiffness=0.5, springref=[0.1, -0.2])
+    mech = cg.load_mechanism(write_toml(data, tmp_path / "d.toml"))
+    assert {s.coordinate: (s.stiffness, s.springref) for s in mech.springs} == {"b1_1": (0.5, 0.1),
+                                                                                "b1_2": (0.5, -0.2)}
+    b1.update(stiffnesspoly=[0.1, 0.2])
+    with pytest.raises(cg.SpecError, match="a polynomial spring or damper is for a joint of one coordinate"):
+        cg.load_mechanism(write_toml(data, tmp_path / "d.toml"))
+    del b1["stiffnesspoly"]
+    b1.update(damping=[0.1, 0.2, 0.3])
+    with pytest.raises(cg.SpecError, match=r"d.toml: joint\[1\]\.damping: expected a number or a list of 2 numbers"):
+        cg.load_mechanism(write_toml(data, tmp_path / "d.toml"))
+
+
 # ---- MJCF: MuJoCo's own qfrc_passive ---------------------------------------------------------------------
 
 @pytest.fixture(scope="module")
