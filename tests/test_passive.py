@@ -389,3 +389,29 @@ def test_free_run_energy_balance(tmp_path, damped):
     # RK4 at h = 1e-4 s: ~1e-12 relative; Simpson's rule on the 1 ms samples of the dissipated power: ~1e-9
     # (h⁴ |P''''| over 1 s); 1e-7 keeps a margin and still catches a missing or doubled term (>= 1e-3)
     assert drift <= 1e-7
+
+
+@pytest.mark.slow
+def test_free_run_energy_newton_path(tmp_path):
+    """The same on rrr3, whose plant warm-starts a Newton σ at every RK4 stage (springs on all seven joints)."""
+    rng = np.random.default_rng(1)
+    springs = {j: {"stiffness": float(rng.uniform(0.002, 0.01)), "springref": float(rng.uniform(-0.2, 0.2))}
+               for j in ("q1", "q2", "q3", "distal1_angle", "platform_angle", "distal2_angle", "distal3_angle")}
+    mech = cg.load_mechanism(_with_springs("rrr3", springs, tmp_path))
+    assert len(mech.springs) == len(mech.coordinates), "every joint has its spring"
+    lib = cg.build(mech, workdir=tmp_path).library
+    q0 = [mech.assembly.reference[mech.coordinates.index(c)] for c in mech.independent]
+    plant = lib.plant(frictionless_plant(binding_of(lib)), q0, [0.5, -0.3, 0.2])
+    qs, qds = [plant.q], [plant.qdot]
+    for _ in range(200):            # 0.2 s: the springs and gravity take it towards a singularity later
+        assert plant.step([0.0] * 3) == 0
+        qs.append(plant.q), qds.append(plant.qdot)
+    q, qd = np.array(qs), np.array(qds)
+    m = lib.model(q, qd)
+    V, st = lib.potential(q)
+    assert np.all(m["status"] == 0) and np.all(st == 0)
+    T = 0.5 * np.einsum("ni,nij,nj->n", qd, m["D"], qd)
+    E = T + V + np.array([ng.spring_energy(mech, x) for x in m["qp"]])
+    drift = float(np.abs(E - E[0]).max() / T.max())
+    print(f"\n  rrr3 free run: energy balance drift {drift:.2e} of max T", end="")
+    assert drift <= 1e-8          # RK4 at 1e-4 s (measured 2e-11); a missing spring term is ~1e-1
