@@ -415,3 +415,14 @@ def test_free_run_energy_newton_path(tmp_path):
     drift = float(np.abs(E - E[0]).max() / T.max())
     print(f"\n  rrr3 free run: energy balance drift {drift:.2e} of max T", end="")
     assert drift <= 1e-8          # RK4 at 1e-4 s (measured 2e-11); a missing spring term is ~1e-1
+
+
+def test_certify_refuses_a_sprung_mechanism(tmp_path):
+    """Theorem 2.1 (PD with gravity compensation) is for a mechanism without springs: refused, naming the file."""
+    mech_path = _with_springs("fourbar", {"crank_angle": {"damping": 0.01}}, tmp_path)
+    exp = tmp_path / "exp.toml"
+    exp.write_text(f'mechanism = "{mech_path.name}"\n[initial]\nq = [0.3]\n[controller]\nlaw = "pd_simple_gravity"\n'
+                   'goal = [1.0]\nkp = [2.0]\nkv = [0.1]\nrate_hz = 1000.0\nvelocity = "exact"\n[plant]\n'
+                   'step_s = 1e-4\n[run]\nduration_s = 0.1\n')
+    with pytest.raises(cg.SpecError, match="fourbar_spring.toml: joint springs or dampers: Theorem 2.1"):
+        cg.certify(cg.load_experiment(exp), (-30.0, 30.0))

@@ -26,6 +26,7 @@ from codegen.spec import experiment as experiment_mod
 from codegen.spec.errors import SpecError, shown
 from codegen.files.destinations import JsonObject, json_text
 from codegen.spec.mechanism import Mechanism
+from codegen.spec.mechanism_common import has_passive
 
 if TYPE_CHECKING:
     from codegen.certification.gain_bounds import Model
@@ -153,6 +154,10 @@ def certify(exp: experiment_mod.Experiment, region_deg: tuple[float, ...], trial
     t0 = time.perf_counter()
     mech = exp.mech
     n = len(mech.independent)
+    if has_passive(mech):       # its V has the springs' energy and its equilibrium moves: not the theorem's
+        raise SpecError(f"{mech.source}: joint springs or dampers: Theorem 2.1 is for PD with gravity "
+                        "compensation on a mechanism without them, so ccgen certify does not apply; certify "
+                        "a copy of the file without stiffness and damping")
     if len(region_deg) != 2 * n:
         raise SpecError(f"--region: expected {2 * n} numbers (min,max per coordinate), got {len(region_deg)}")
     region = region_si(mech, region_deg)
