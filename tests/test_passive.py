@@ -268,6 +268,10 @@ def test_export_writes_the_springs_back(imported, tmp_path):
         assert m.qpos_spring[a.qposadr[0]] == back.qpos_spring[b.qposadr[0]]
         assert np.array_equal(m.jnt_stiffnesspoly[a.id], back.jnt_stiffnesspoly[b.id])
         assert np.array_equal(m.dof_dampingpoly[a.dofadr[0]], back.dof_dampingpoly[b.dofadr[0]])
+    # and imported again, the same springs (the export writes 17 digits)
+    out = tmp_path / "again.toml"
+    assert cli.main(["import", str(xml), "--output", str(out)]) == 0
+    assert cg.load_mechanism(out).springs == mech.springs
 
 
 # ---- spatial: ρ by central differences of the C's σ -------------------------------------------------------

@@ -15,16 +15,16 @@ from typing import Literal, get_args
 from codegen.spec import mechanism_planar, mechanism_spatial
 from codegen.spec.errors import SpecError
 from codegen.spec.mechanism_common import (MIN_LENGTH, MIN_MASS, POINT_AXES, Assembly, JointLike, LinkLike,
-                                           LoopLike, Mechanism, PointRef, SigmaOptions, check_identifier,
-                                           file_inputs)
+                                           LoopLike, Mechanism, PointRef, SigmaOptions, Spring, check_identifier,
+                                           file_inputs, has_passive)
 from codegen.spec.mechanism_planar import Joint, Link, Loop, PlanarMechanism
 from codegen.spec.mechanism_spatial import SpatialMechanism
 from codegen.spec.toml_schema import Table, TomlTable, read_toml
 
 __all__ = ["BUILTIN_DIR", "MIN_LENGTH", "MIN_MASS", "POINT_AXES", "AssemblyMode", "Assembly", "Joint", "JointLike",
            "Link", "LinkLike", "Loop", "LoopLike", "Mechanism", "Options", "PlanarMechanism", "PointRef", "Real",
-           "SigmaOptions", "SpatialMechanism", "build_digest", "builtin_names", "check_identifier", "digest",
-           "file_inputs", "is_builtin", "load", "parse", "prismatic_joints", "resolve"]
+           "SigmaOptions", "SpatialMechanism", "Spring", "build_digest", "builtin_names", "check_identifier", "digest",
+           "file_inputs", "has_passive", "is_builtin", "load", "parse", "prismatic_joints", "resolve"]
 
 BUILTIN_DIR = Path(__file__).resolve().parent.parent / "mechanisms"   # package data: codegen/mechanisms
 
