@@ -20,13 +20,13 @@ from codegen.derive.derivation import Derivation, derive
 from codegen.derive.kinematics_planar import output_exprs
 from codegen.derive.reduce_planar import DET_PHI_P, Reduced
 from codegen.derive.sigma_planar import Sigma
-from codegen.spec.mechanism_common import has_passive
 from codegen.emit.dyad_det import divided_model, matching_sign, root_product, root_values
 from codegen.emit.kernel_registry import (DYAD_CLOSURE, KernelSpec, Registry, build, closed_sigma, fused_kernels,
                                           passive_force, sigma_kernel, spec, with_theta)
 from codegen.emit.kernels_spatial import register_spatial
 from codegen.emit.linalg import row_major, spd_solve
 from codegen.emit.to_casadi import Translator
+from codegen.spec.mechanism_common import has_passive
 
 
 @dataclass(frozen=True, eq=False)
