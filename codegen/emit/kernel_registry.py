@@ -20,6 +20,7 @@ import sympy as sp
 from codegen.derive.sigma_planar import Sigma
 from codegen.emit.linalg import row_major
 from codegen.emit.to_casadi import Translator
+from codegen.spec.mechanism_common import Mechanism
 
 Port = tuple[str, ca.SX]        # a kernel's input or output: its name and its value (SX, a column)
 
@@ -45,6 +46,9 @@ DOCS: dict[str, str] = {
     "actuator_force": "each actuator's force f = gain c + bias0 + bias1 L + bias2 Ldot, c being ctrl clamped to "
                       "ctrlrange and f then clamped to forcerange where the file gives them (MuJoCo's fixed gain "
                       "and affine bias)",
+    "passive_force": "the joints' spring and damper force in the independent coordinates, rho^T Q' with "
+               "Q'_i = -x (k + s1 x + s2 x^2) - v (d + d1 |v| + d2 v^2), x = q'_i - springref_i, v = qdot'_i "
+               "(q' joint coordinates; MuJoCo's joint spring and damper)",
     "sigma_model": "sigma's outputs but cs, then D (row-major), C(q, qdot) qdot and g",
     "sigma_gravity": "sigma's outputs but cs, then g(q)",
     "sigma_dynamics": "sigma's outputs but cs, then qddot solving D qddot = tau - C qdot - g, and the LDL^T "
@@ -77,6 +81,29 @@ def with_theta(kernel: KernelSpec, theta: ca.SX) -> KernelSpec:
     """`kernel` as the plant's `<name>_theta`, with the inertial parameters theta as its last input."""
     return KernelSpec(kernel.name + THETA_SUFFIX, kernel.doc + THETA_DOC, kernel.inputs + (("theta", theta),),
                       kernel.outputs)
+
+
+def passive_force(mech: Mechanism, qp: ca.SX, rho: ca.SX, qd: ca.SX) -> ca.SX:
+    """The joints' springs and dampers in the independent coordinates: rho^T Q' with, per coordinate of q'
+    (joint coordinates), x = q'_i - springref, v = qdot'_i (qdot' = rho qdot) and
+    Q'_i = -x (stiffness + s1 x + s2 x^2) - v (damping + d1 |v| + d2 v^2) (mechanism_common.Spring: MuJoCo's
+    joint spring and damper), so that D qddot + C qdot + g = passive + u, MuJoCo's sign (its qfrc_passive)."""
+    qdp = ca.mtimes(rho, qd)
+    springs = {s.coordinate: s for s in mech.springs}
+    terms = []
+    for i, c in enumerate(mech.coordinates):
+        s = springs.get(c)
+        term = ca.SX(0)
+        if s is not None and (s.stiffness or any(s.stiffnesspoly)):
+            x = qp[i] - s.springref
+            s1, s2 = s.stiffnesspoly
+            term -= x * (s.stiffness + s1 * x + s2 * x * x) if (s1 or s2) else s.stiffness * x
+        if s is not None and (s.damping or any(s.dampingpoly)):
+            v = qdp[i]
+            d1, d2 = s.dampingpoly
+            term -= v * (s.damping + d1 * ca.fabs(v) + d2 * v * v) if (d1 or d2) else s.damping * v
+        terms.append(term)
+    return ca.mtimes(rho.T, ca.vertcat(*terms))
 
 
 @dataclass(frozen=True)

@@ -8,66 +8,27 @@ template renders a file (the path of sigma) is render.py's choice, from Contexts
 from __future__ import annotations
 
 import math
-from collections.abc import Callable, Iterable
-from dataclasses import dataclass, fields
-from typing import TYPE_CHECKING, Union
+from collections.abc import Callable
+from dataclasses import dataclass
+from typing import Union
 
 from codegen.version import __version__
 from codegen.emit import layouts
 from codegen.emit.kernel_registry import Registry
-from codegen.spec import plant_params, rt_loop as rt
+from codegen.emit.template_view import View, view, views
+from codegen.spec import contract as rt, plant_params
 from codegen.spec.contract import (ACTUATOR_BATCHES, BATCHES, BINDING_API, COLD_BUDGET_STEPS, CONTINUATION_STEP_MAX,
                                    CONTINUATION_THETA_FIRST, CONTINUATION_THETA_NEXT, CORRECTOR_ITERATIONS,
                                    DT_MIN, FLT_EPSILON, INPUT_LIMIT, LAWS, MAX_SUBSTEPS, NEWTON_FLOAT_ULPS,
-                                   PIVOT_MIN, SAFE_ACTIONS, STATUSES, VELOCITY_MODES, WARM_BUDGET_STEPS,
+                                   PASSIVE_BATCHES, PIVOT_MIN, SAFE_ACTIONS, STATUSES, VELOCITY_MODES, WARM_BUDGET_STEPS,
                                    comment_text)
 from codegen.spec.mechanism import Mechanism, Options, build_digest
 from codegen.derive.scale import length_scale
 from codegen.derive.sigma_planar import Sigma
 
-if TYPE_CHECKING:
-    from _typeshed import DataclassInstance
-
 # the libm functions CasADi's C calls: a float build maps each to its float version
 FLOAT_MATH = ("sin", "cos", "tan", "asin", "acos", "atan", "atan2", "sinh", "cosh", "tanh", "exp", "log",
               "sqrt", "pow", "fabs", "floor", "ceil", "fmin", "fmax", "fmod")
-
-
-class View:
-    """Some fields of a dataclass, read-only: what one template is given of it. A field not given is
-    missing (an attribute error, which the environment's StrictUndefined turns into a render error)."""
-
-    __slots__ = ("_fields",)
-    _fields: dict[str, object]
-
-    def __init__(self, values: dict[str, object]) -> None:
-        object.__setattr__(self, "_fields", dict(values))
-
-    def __getattr__(self, name: str) -> object:
-        try:
-            return self._fields[name]
-        except KeyError:
-            raise AttributeError(name) from None
-
-    def __setattr__(self, name: str, value: object) -> None:
-        raise AttributeError("a view is read-only")
-    def given(self) -> dict[str, object]:
-        """The fields given, by name."""
-        return dict(self._fields)
-
-
-def view(obj: DataclassInstance, *names: str) -> View:
-    """The fields `names` of dataclass `obj`; a name that is not one of its fields is an error."""
-    known = {f.name for f in fields(obj)}
-    unknown = [n for n in names if n not in known]
-    if unknown:
-        raise AttributeError(f"{type(obj).__name__} has no field {', '.join(unknown)}")
-    return View({n: getattr(obj, n) for n in names})
-
-
-def views(items: Iterable[DataclassInstance], *names: str) -> list[View]:
-    """The same of every item."""
-    return [view(it, *names) for it in items]
 
 
 @dataclass(frozen=True)
@@ -204,7 +165,7 @@ class Struct:
 
 @dataclass(frozen=True)
 class RtKey:
-    """A key of the program's config file (spec/rt_loop.Key), its index, and how many choices it has."""
+    """A key of the program's config file (spec/contract.Key), its index, and how many choices it has."""
     key: str; kind: str; vector: bool; field: str; limit: str; index: int; choice_count: int
     count: str          # the C count of its values: <NAME>_N or 1
 
@@ -217,7 +178,7 @@ class RtChoice:
 
 @dataclass(frozen=True)
 class RtLoop:
-    """The rt-loop program's constants (spec/rt_loop.py), pre-formatted."""
+    """The rt-loop program's constants (spec/contract.py), pre-formatted."""
     program: str; keys: list[RtKey]; n_keys: int; choices: list[RtChoice]; n_statuses: int
     priority: int; max_steps: int; line_max: int; max_lines: int; max_tokens: int; stack_prefault: int
     min_rate: str; max_rate: str; substep_slack: str; deg_per_rad: str
@@ -236,6 +197,7 @@ class Facts:
     laws: list[Choice]; velocity_modes: list[Choice]; safe_actions: list[Choice]
     output_names: list[str]; output_columns: list[str]; output_columns_c: str; actuator_names: list[str]
     model_angles: int; casadi_inc: str; np_real: str; binding_api: int
+    passive_force: int      # 1 when the mechanism has a spring or damper: the passive kernel and entry points
     float_math: list[str]   # the libm functions a float build maps to their float versions; empty in double
 
 
@@ -282,11 +244,12 @@ def facts(mech: Mechanism, registry: Registry, sigma: Sigma, options: Options) -
                       max(1, k.function.sz_w()))
                for k in registry.kernels]
     widths = {"q": n, "qdot": n, "u": n, "qp": n_full, "guess": n_full, "residual": 1, "D": n * n, "C": n * n,
-              "Cqdot": n, "g": n, "V": 1, "det": 1, "qddot": n, "out": registry.n_outputs,
+              "Cqdot": n, "g": n, "V": 1, "det": 1, "qddot": n, "out": registry.n_outputs, "passive": n,
               "B": n * m_act, "L": m_act, "Ldot": m_act, "ctrl": m_act, "f": m_act, "tau": n}
-    # the outputs' batch only where the file has outputs: a mechanism without them gets no entry point
-    batch_table = BATCHES + ((("outputs", ("q",), ("out",)),) if registry.n_outputs else ())
-    batch_table += ACTUATOR_BATCHES if m_act else ()     # the same for the [[actuator]] tables
+    # batches only for what the file has: outputs, a spring or damper, [[actuator]] tables
+    passive_force = int(any(k.name == "passive_force" for k in registry.kernels))
+    batch_table = (BATCHES + ((("outputs", ("q",), ("out",)),) if registry.n_outputs else ())
+                   + (PASSIVE_BATCHES if passive_force else ()) + (ACTUATOR_BATCHES if m_act else ()))
     batches = [Batch(fn, [(a, widths[a]) for a in ins], [(b, widths[b]) for b in outs], list(ins),
                      [widths[a] for a in ins], [widths[b] for b in outs]) for fn, ins, outs in batch_table]
     # An iterative sigma converges fastest from the last q': the controller then keeps it in its state.
@@ -361,7 +324,7 @@ def facts(mech: Mechanism, registry: Registry, sigma: Sigma, options: Options) -
         controller_size=_size_text(layout["controller"]["counts"], options.real),
         model_angles=int(registry.model_angles), casadi_inc=f"{name}_casadi.inc",
         float_math=list(FLOAT_MATH) if is_float else [], np_real="float32" if is_float else "float64",
-        binding_api=BINDING_API)
+        binding_api=BINDING_API, passive_force=passive_force)
 
 
 def _continuation(mech: Mechanism, sigma: Sigma, registry: Registry, lit: Callable[[float], str],
@@ -394,7 +357,7 @@ def _continuation(mech: Mechanism, sigma: Sigma, registry: Registry, lit: Callab
 
 def _rt_loop(name: str, coordinates: Coordinates, statuses: list[Status],
              choices: dict[str, list[Choice]]) -> RtLoop:
-    """The rt-loop program's constants, from its contract (spec/rt_loop.py); every value pre-formatted."""
+    """The rt-loop program's constants, from its contract (spec/contract.py); every value pre-formatted."""
     return RtLoop(
         program=rt.program_name(name),
         keys=[RtKey(k.key, k.kind, k.vector, k.field, k.limit, i, len(choices.get(k.kind, ())),
@@ -434,7 +397,7 @@ def header(x: Facts, path: str) -> dict[str, object]:
     """model.h.j2: the interface."""
     return _give(x, {
         **_C, "description": None, "assembly": None, "digest": None, "sigma_doc": None, "controller_size": None,
-        "output_names": None, "output_columns_c": None, "actuator_names": None,
+        "output_names": None, "output_columns_c": None, "actuator_names": None, "passive_force": None,
         "sizes": ("n", "n_full", "n_matrix", "n_state", "n_log", "n_outputs", "n_actuators", "n_B"),
         "literals": ("det_tol", "max_substeps", "input_limit", "dt_min", "pivot_min", "divides_rtol_doc"),
         "inertials": ("links", "joints", "n_theta", "link_names", "joint_names", "payload_point_name", "spatial"),
@@ -447,7 +410,7 @@ def model(x: Facts, path: str) -> dict[str, object]:
     """model_closed.c.j2 / model_newton.c.j2: the reduced model, on the path of sigma."""
     closed = path == "closed"
     return _give(x, {
-        **_C, "f": None, "float_math": None, "casadi_inc": None, "kernels": None, "model_angles": None,
+        **_C, "f": None, "float_math": None, "casadi_inc": None, "kernels": None, "model_angles": None, "passive_force": None,
         "batches": ("fn", "ins", "outs"), "literals": ("psd_rtol",),
         "sizes": ("n", "n_full", "n_matrix", "n_trig_full", "n_passive", "n_jacobian", "n_outputs",
                   "n_actuators", "n_B", *(("n_trig", "n_loops") if closed else ())),
@@ -467,7 +430,7 @@ def controller(x: Facts, path: str) -> dict[str, object]:
 
 def plant(x: Facts, path: str) -> dict[str, object]:
     """plant_closed.c.j2 / plant_newton.c.j2: the plant simulator and the closed-loop run."""
-    return _give(x, {**_C, "f": None, "literals": ("divides_rtol",), "sizes": ("n", "n_full", "n_state")})
+    return _give(x, {**_C, "f": None, "literals": ("divides_rtol",), "sizes": ("n", "n_full", "n_state"), "passive_force": None})
 
 
 def binding(x: Facts, path: str) -> dict[str, object]:

@@ -10,7 +10,7 @@ deadline misses, and prints their statistics at the end.
 Its C is generated with the rest of the mechanism's code (generated/<m>/<m>_rt_loop.c.txt,
 from templates/rt_loop.c.j2) and compiled here by compile.program, content-addressed
 like the shared library. It reads the experiment from a plain text file, one
-`key v1 v2 ...` a line, that `export_config` writes; spec/rt_loop.py holds the
+`key v1 v2 ...` a line, that `export_config` writes; spec/contract.py holds the
 keys and limits both follow. `ccgen rt-loop` (cli/runs.py) puts these together.
 """
 from __future__ import annotations
@@ -25,7 +25,7 @@ from codegen.runtime.compile import program as compile_program
 from codegen.spec.contract import comment_text
 from codegen.spec.errors import BuildError
 from codegen.spec.experiment import Experiment
-from codegen.spec.rt_loop import KEYS, Key, program_name, source_name
+from codegen.spec.contract import KEYS, Key, program_name, source_name
 
 POSIX = ["-D_POSIX_C_SOURCE=200809L"]   # clock_nanosleep, sched_setscheduler, mlockall under -std=c99
 

@@ -7,23 +7,15 @@ which loads either, imports all three (no import circle).
 from __future__ import annotations
 
 import dataclasses
-import keyword
-import math
-import re
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import ClassVar, Protocol
 
 from codegen.spec.errors import SpecError
-from codegen.spec.toml_schema import MAGNITUDE_LIMIT, Table
-
-_IDENT = re.compile(r"[A-Za-z_][A-Za-z0-9_]*\Z")
-_C_KEYWORDS = frozenset(
-    "auto break case char const continue default do double else enum extern float for goto if "
-    "inline int long register restrict return short signed sizeof static struct switch typedef "
-    "union unsigned void volatile while _Bool _Complex _Imaginary".split()
-)
+from codegen.spec.mechanism_forces import (POLY_KEYS, SPRING_KEYS, Actuator, Spring, joint_springs,  # noqa: F401
+                                           parse_actuators, read_springs)
+from codegen.spec.toml_schema import MAGNITUDE_LIMIT, Table, check_identifier  # noqa: F401
 
 POINT_AXES = ("x", "y")
 # The smallest non-zero length and mass a file may give: a micrometre and a microgram. Below them the
@@ -101,6 +93,12 @@ class Output:
         return tuple(cols)
 
 
+def has_passive(mech: "Mechanism") -> bool:
+    """Whether `mech` has a spring or a damper (a non-zero stiffness or damping): then, and only then, its C has
+    the passive kernel and the entry points <m>_passive and <m>_passive_batch."""
+    return any(s.acts for s in mech.springs)
+
+
 def output_columns(outputs: Sequence[Output], axes: Sequence[str] = POSITION_AXES) -> tuple[str, ...]:
     """Every output's columns, in file order."""
     return tuple(c for out in outputs for c in out.columns(axes))
@@ -136,91 +134,6 @@ def parse_outputs(raw: object, where: str, points: Mapping[str, Sequence[str]]) 
             owner[col] = text
         outs.append(out)
     return tuple(outs)
-
-
-@dataclass(frozen=True)
-class Actuator:
-    """An [[actuator]]: a force f along a transmission, MuJoCo's actuator with a joint or a fixed tendon.
-
-    `tendon` is the transmission as (coordinate, coef) pairs: its length is sum coef_i q'_i (a joint
-    transmission, `joint` set, is ((joint, 1.0),)). The actuator's length is L = gear * that, its moment
-    arm on coordinate i is b_i = gear * coef_i, and its generalized force on q' is b f. The force law
-    (the plant's; MuJoCo's gaintype fixed, biastype affine) is f = gain * ctrl + bias[0] + bias[1] L +
-    bias[2] Ldot, with ctrl clamped to `ctrlrange` and then f to `forcerange` where they are given.
-    """
-
-    name: str
-    tendon: tuple[tuple[str, float], ...]
-    gear: float = 1.0
-    gain: float = 1.0
-    bias: tuple[float, float, float] = (0.0, 0.0, 0.0)
-    ctrlrange: tuple[float, float] | None = None
-    forcerange: tuple[float, float] | None = None
-    joint: str | None = None
-
-    def moment(self, coordinates: Sequence[str]) -> tuple[float, ...]:
-        """b: the moment arm on each coordinate of q' (gear * coef; zero off the transmission)."""
-        arms = dict.fromkeys(coordinates, 0.0)
-        for c, coef in self.tendon:
-            arms[c] += self.gear * coef
-        return tuple(arms[c] for c in coordinates)
-
-
-def _range(t: Table, key: str) -> tuple[float, float] | None:
-    """An optional [lo, hi] with lo <= hi."""
-    if key not in t.data:
-        return None
-    lo, hi = t.vector(key, 2)
-    if not lo <= hi:
-        raise SpecError(f"{t.at(key)}: expected [lo, hi] with lo <= hi, got {[lo, hi]}")
-    return (lo, hi)
-
-
-def parse_actuators(top: Table, coordinates: Sequence[str]) -> tuple[Actuator, ...]:
-    """The file's [[actuator]] tables (none: ()), each with a `joint` or a `tendon` over `coordinates`."""
-    if "actuator" not in top.data:
-        return ()
-    out: list[Actuator] = []
-    for t in top.tables("actuator"):
-        name = check_identifier(t.string("name"), f"{t.where}.name")
-        if name in (a.name for a in out):
-            raise SpecError(f"{t.where}.name: {name!r} names two actuators")
-        if ("joint" in t.data) == ("tendon" in t.data):
-            raise SpecError(f"{t.where}: give its transmission as joint = \"name\" or as "
-                            "tendon = [[\"joint\", coef], ...], exactly one of them")
-        joint = None
-        if "joint" in t.data:
-            joint = t.string("joint")
-            if joint not in coordinates:
-                raise SpecError(f"{t.where}.joint: no coordinate named {joint!r}")
-            tendon: tuple[tuple[str, float], ...] = ((joint, 1.0),)
-        else:
-            raw = t.raw("tendon")
-            pairs: list[tuple[str, float]] = []
-            if not isinstance(raw, list) or not raw:
-                raise SpecError(f"{t.where}.tendon: expected a list of [joint, coef] pairs, got {raw!r}")
-            for item in raw:
-                if (not isinstance(item, list) or len(item) != 2 or not isinstance(item[0], str)
-                        or isinstance(item[1], bool) or not isinstance(item[1], (int, float))
-                        or not math.isfinite(item[1]) or abs(item[1]) > MAGNITUDE_LIMIT):
-                    raise SpecError(f"{t.where}.tendon: expected [joint, coef] pairs (a name and a finite "
-                                    f"number), got {item!r}")
-                if item[0] not in coordinates:
-                    raise SpecError(f"{t.where}.tendon: no coordinate named {item[0]!r}")
-                if item[0] in (c for c, _ in pairs):
-                    raise SpecError(f"{t.where}.tendon: {item[0]!r} is listed twice")
-                pairs.append((item[0], float(item[1])))
-            if not any(coef for _, coef in pairs):
-                raise SpecError(f"{t.where}.tendon: every coefficient is zero; the actuator moves nothing")
-            tendon = tuple(pairs)
-        gear = t.number("gear", 1.0)
-        if gear == 0.0:
-            raise SpecError(f"{t.at('gear')}: a gear of 0 transmits nothing")
-        act = Actuator(name, tendon, gear, t.number("gain", 1.0), t.vector("bias", 3, (0.0, 0.0, 0.0)),
-                       _range(t, "ctrlrange"), _range(t, "forcerange"), joint)
-        t.done()
-        out.append(act)
-    return tuple(out)
 
 
 def check_actuators(mech: Mechanism, actuators: Sequence[Actuator], given_independent: bool) -> None:
@@ -324,6 +237,8 @@ class Mechanism(Protocol):
     @property
     def actuators(self) -> tuple[Actuator, ...]: ...
     @property
+    def springs(self) -> tuple[Spring, ...]: ...
+    @property
     def path(self) -> Path | None: ...
     @property
     def dimension(self) -> int: ...
@@ -341,15 +256,6 @@ class Mechanism(Protocol):
     def output_columns(self) -> tuple[str, ...]: ...
     def link(self, name: str) -> LinkLike: ...
     def joint_of(self, link: str) -> JointLike: ...
-
-
-def check_identifier(name: object, where: str) -> str:
-    """Return `name` if it is a usable C and Python identifier, else raise SpecError naming `where`."""
-    if not isinstance(name, str) or not _IDENT.match(name):
-        raise SpecError(f"{where}: {name!r} is not a C identifier (letters, digits, _; not starting with a digit)")
-    if name in _C_KEYWORDS or keyword.iskeyword(name) or name.startswith("__"):
-        raise SpecError(f"{where}: {name!r} is a reserved word")
-    return name
 
 
 def file_inputs(mech: Mechanism) -> tuple[tuple[str, Path], ...]:
