@@ -133,10 +133,9 @@ def test_the_written_file_is_the_converted_text(tmp_path):
 @pytest.mark.parametrize("name, needle", [
     ("mjcf_bad_free", "joint 'box_free' (free): ccgen imports hinge and slide joints only"),
     ("mjcf_bad_tendon", "tendon 'coupling'"),
-    ("mjcf_bad_undetermined", "joint 'swing' is not fixed by any loop and nothing drives it"),
     ("mjcf_bad_equality", "equality 'gear' (joint)"),
     ("mjcf_bad_weld", "equality 'coupler_weld' (weld)"),
-    ("mjcf_bad_servo", "actuator 'crank_servo' is not a <motor>"),
+    ("mjcf_bad_servo", "actuator 'crank_servo': dyntype filter (activation dynamics) is not modelled"),
     ("mjcf_bad_world_connect", "body 'post' is fixed to the world"),
     ("mjcf_bad_overconstrained", "1 degree(s) of freedom and 2 actuated joints ('crank_angle', 'rocker_angle')"),
     ("mjcf_bad_dependent", "1 of them are dependent at qpos0 (rank 2): the loops are overconstrained"),
@@ -177,16 +176,17 @@ def test_names_become_c_identifiers(tmp_path):
 
 
 def test_what_is_left_out_is_said(tmp_path, capsys):
-    """Damping, limits and gear are not part of ccgen's model: the import says so on stderr and goes on."""
+    """Limits are not part of ccgen's model: the import says so on stderr and goes on (damping is the joint's
+    damper, tests/test_passive.py; a gear is an [[actuator]] table's, tests/test_actuators.py)."""
     text = FOURBAR.read_text().replace('damping="0"', 'damping="0.1" range="-90 90" limited="true"').replace(
         '<motor name="crank_motor" joint="crank_angle"/>', '<motor name="crank_motor" joint="crank_angle" gear="5"/>')
     xml = tmp_path / "damped.xml"
     xml.write_text(text)
     assert cli.main(["import", str(xml), "--output", str(tmp_path / "d.toml")]) == 0
     err = capsys.readouterr().err
-    assert "damping of joint(s) crank_angle, coupler_angle, rocker_angle is not part of ccgen's model" in err
+    assert "damping of joint(s)" not in err                 # joint damping is modelled (tests/test_passive.py)
+    assert [j["damping"] for j in tomllib.loads((tmp_path / "d.toml").read_text())["joint"]] == [0.1] * 3
     assert "joint ranges (limits) of 'crank_angle', 'coupler_angle', 'rocker_angle'" in err
-    assert "actuator gear and gain ('crank_motor') are not imported" in err
 
 
 # ---- issue 23 items 9 and 5: every blocker at once, files that are not MJCF, singular and open references ------
@@ -207,7 +207,7 @@ def test_a_file_with_three_problems_lists_all_three(tmp_path, capsys):
     lines = _errors(DATA / "mjcf_bad_many.xml", tmp_path, capsys)
     assert len(lines) == 3, lines
     assert all(line.startswith("mjcf_bad_many.xml: ") for line in lines), lines
-    for needle in ("body 'coupler': gravcomp 1", "actuator 'crank_servo' is not a <motor>",
+    for needle in ("body 'coupler': gravcomp 1", "actuator 'crank_servo': dyntype filter",
                    "equality 'coupler_weld' (weld)"):
         assert sum(needle in line for line in lines) == 1, (needle, lines)
 
@@ -314,10 +314,10 @@ def test_the_cassie_foot_from_home_names_the_joint_moved_most(tmp_path, capsys):
     assert "residual 0.0019" in note                         # the README's 1.9e-3 m
 
 
-def test_a_2f85_finger_with_a_motor_names_the_joint_nothing_fixes(tmp_path, capsys):
+def test_a_2f85_finger_with_a_motor_is_underactuated(tmp_path, capsys):
     """The adaptive finger has 2 DOF (MuJoCo: nv minus the rank of its equality rows) and one actuator: with the
-    published servo made a <motor>, the refusal says a joint is not fixed by any loop and nothing drives it (a
-    structural fact, true at every configuration), not that the pose is singular."""
+    published servo made a plain <motor>, the import keeps the driver and adds the spring link as an independent
+    coordinate that no actuator drives (issue 23 item 4: springs first), and says so; no refusal."""
     text = (DATA / "menagerie" / "robotiq_2f85" / "right_finger.xml").read_text()
     xml = tmp_path / "finger.xml"
     xml.write_text(re.sub(r'<general[^>]*name="fingers_actuator".*?/>',
@@ -327,9 +327,34 @@ def test_a_2f85_finger_with_a_motor_names_the_joint_nothing_fixes(tmp_path, caps
     mujoco.mj_forward(m, d)
     rows = d.efc_J.reshape(d.nefc, m.nv)[np.asarray(d.efc_type) == int(mujoco.mjtConstraint.mjCNSTR_EQUALITY)]
     assert m.nv - np.linalg.matrix_rank(rows, tol=1e-9 * np.linalg.norm(rows, 2)) == 2 and m.nu == 1
+    springs = [mujoco.mj_id2name(m, mujoco.mjtObj.mjOBJ_JOINT, j) for j in range(m.njnt) if m.jnt_stiffness[j] > 0]
+    mech = _import(xml, tmp_path / "finger.toml")
+    assert mech.independent[0] == "right_driver_joint" and len(mech.independent) == 2
+    assert mech.independent[1] in springs, (mech.independent, springs)
+    err = capsys.readouterr().err
+    assert f"joint {mech.independent[1]!r} is an independent coordinate that no actuator drives" in err, err
+
+
+def test_a_joint_nothing_fixes_in_a_file_without_actuators_is_refused(tmp_path, capsys):
+    """Without any actuator nothing drives the mechanism: a joint the loops leave free at every configuration
+    (the pendulum of mjcf_bad_undetermined.xml, its motor removed) is refused as structural, not singular."""
+    text = (DATA / "mjcf_bad_undetermined.xml").read_text()
+    xml = tmp_path / "pendulum.xml"
+    xml.write_text(re.sub(r"<actuator>.*?</actuator>", "", text, flags=re.S))
     lines = _errors(xml, tmp_path, capsys)
     assert len(lines) == 1 and "is not fixed by any loop and nothing drives it" in lines[0], lines
     assert "at every configuration" in lines[0] and "singular" not in lines[0], lines
+
+
+def test_a_free_pendulum_on_a_driven_linkage_is_an_unactuated_coordinate(tmp_path, capsys):
+    """mjcf_bad_undetermined.xml: a pendulum swings from the coupler of a motor-driven four-bar. MuJoCo simulates
+    it, and so does ccgen: 'swing' becomes an independent coordinate no actuator drives, with a note that only
+    inertia and gravity act on it (the file's name is from before issue 23 item 4)."""
+    mech = _import(DATA / "mjcf_bad_undetermined.xml", tmp_path / "pendulum.toml")
+    assert mech.independent == ("crank_angle", "swing")
+    assert [a.joint for a in mech.actuators] == ["crank_angle"]
+    assert "joint 'swing' is an independent coordinate that no actuator drives (the loops leave it free): only " \
+           "inertia and gravity act on it" in capsys.readouterr().err
 
 
 def test_a_spec_error_keeps_its_lines():

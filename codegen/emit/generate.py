@@ -1,12 +1,16 @@
-"""generate.py - the pipeline as a recipe: mechanism to committed C, one call per stage."""
+"""generate.py - the pipeline as a recipe: mechanism to committed C, one call per stage (CasADi's C from one
+CodeGenerator per mechanism, every registered kernel into one C file, CSE on: emit_casadi)."""
 from __future__ import annotations
 
+import tempfile
 import time
 from collections.abc import Callable
 from pathlib import Path
 
+import casadi as ca
+
 from codegen.derive.derivation import derivation
-from codegen.emit.casadi_c import emit_casadi
+from codegen.emit.kernel_registry import Registry
 from codegen.emit.kernels_planar import kernels, with_plant_kernel
 from codegen.emit.render import render, with_preamble, write_tree
 from codegen.emit.template_context import context
@@ -55,3 +59,27 @@ def tree(mech: Mechanism, options: Options, progress: Callable[[str], None] | No
     files = sources(mech, options, progress)
     files[MANIFEST] = manifest(mech, options, files)
     return files
+
+
+def emit_casadi(registry: Registry, real: str = "double") -> dict[str, str]:
+    """CasADi's C for every kernel, as {file name: text}.
+
+    The source is returned as `<m>_casadi.inc`: it is never compiled on its own but
+    included by `<m>_model.c`, which scopes CasADi's unused-parameter warnings.
+    The text is CasADi's own, unedited. CasADi's header is not asked for: nothing
+    includes it (the model file declares what it calls), so it is not generated.
+    """
+    base = f"{registry.mechanism}_casadi"
+    gen = ca.CodeGenerator(f"{base}.c", {
+        "with_header": False,
+        "casadi_int": "int",
+        "casadi_real": real,
+        "prefix": f"{registry.mechanism}_casadi_",
+        "verbose": False,
+    })
+    for kernel in registry.kernels:
+        gen.add(kernel.function)
+    with tempfile.TemporaryDirectory(prefix="ccgen-casadi-") as tmp:
+        gen.generate(tmp + "/")
+        src = Path(tmp, f"{base}.c").read_text(encoding="utf-8")
+    return {f"{base}.inc": src}

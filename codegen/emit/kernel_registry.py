@@ -18,7 +18,9 @@ import casadi as ca
 import sympy as sp
 
 from codegen.derive.sigma_planar import Sigma
+from codegen.emit.linalg import row_major
 from codegen.emit.to_casadi import Translator
+from codegen.spec.mechanism_common import Mechanism
 
 Port = tuple[str, ca.SX]        # a kernel's input or output: its name and its value (SX, a column)
 
@@ -39,6 +41,14 @@ DOCS: dict[str, str] = {
     "dynamics": "qddot solving D qddot = tau - C qdot - g, det psi_q', and the LDL^T pivots over D's diagonal",
     "outputs": "the world positions of the outputs' points and links (m) and each link's rotation matrix "
                "(row-major), in the order of the output columns",
+    "actuation": "B(q) = rho^T b (row-major, n x m): the generalized force on q of a unit force of each actuator, "
+                 "and the actuators' lengths L = b^T q' (b: the moment arms on q')",
+    "actuator_force": "each actuator's force f = gain c + bias0 + bias1 L + bias2 Ldot, c being ctrl clamped to "
+                      "ctrlrange and f then clamped to forcerange where the file gives them (MuJoCo's fixed gain "
+                      "and affine bias)",
+    "passive_force": "the joints' spring and damper force in the independent coordinates, rho^T Q' with "
+               "Q'_i = -x (k + s1 x + s2 x^2) - v (d + d1 |v| + d2 v^2), x = q'_i - springref_i, v = qdot'_i "
+               "(q' joint coordinates; MuJoCo's joint spring and damper)",
     "sigma_model": "sigma's outputs but cs, then D (row-major), C(q, qdot) qdot and g",
     "sigma_gravity": "sigma's outputs but cs, then g(q)",
     "sigma_dynamics": "sigma's outputs but cs, then qddot solving D qddot = tau - C qdot - g, and the LDL^T "
@@ -73,6 +83,29 @@ def with_theta(kernel: KernelSpec, theta: ca.SX) -> KernelSpec:
                       kernel.outputs)
 
 
+def passive_force(mech: Mechanism, qp: ca.SX, rho: ca.SX, qd: ca.SX) -> ca.SX:
+    """The joints' springs and dampers in the independent coordinates: rho^T Q' with, per coordinate of q'
+    (joint coordinates), x = q'_i - springref, v = qdot'_i (qdot' = rho qdot) and
+    Q'_i = -x (stiffness + s1 x + s2 x^2) - v (damping + d1 |v| + d2 v^2) (mechanism_common.Spring: MuJoCo's
+    joint spring and damper), so that D qddot + C qdot + g = passive + u, MuJoCo's sign (its qfrc_passive)."""
+    qdp = ca.mtimes(rho, qd)
+    springs = {s.coordinate: s for s in mech.springs}
+    terms = []
+    for i, c in enumerate(mech.coordinates):
+        s = springs.get(c)
+        term = ca.SX(0)
+        if s is not None and (s.stiffness or any(s.stiffnesspoly)):
+            x = qp[i] - s.springref
+            s1, s2 = s.stiffnesspoly
+            term -= x * (s.stiffness + s1 * x + s2 * x * x) if (s1 or s2) else s.stiffness * x
+        if s is not None and (s.damping or any(s.dampingpoly)):
+            v = qdp[i]
+            d1, d2 = s.dampingpoly
+            term -= v * (s.damping + d1 * ca.fabs(v) + d2 * v * v) if (d1 or d2) else s.damping * v
+        terms.append(term)
+    return ca.mtimes(rho.T, ca.vertcat(*terms))
+
+
 @dataclass(frozen=True)
 class Kernel:
     """One CasADi function; `name` is its short name (the C symbol is <mechanism>_k_<name>); `doc` is ASCII, for C."""
@@ -95,6 +128,7 @@ class Registry:
     kernels: tuple[Kernel, ...]
     n_outputs: int = 0  # values of the `outputs` kernel (0: the mechanism has none)
     n_theta: int = 0    # the plant's run-time inertial parameters (dynamics.inertial_theta); 0: none
+    n_actuators: int = 0  # the file's [[actuator]] tables (the `actuation` kernel's columns); 0: none
     # Whether a model kernel reads a dependent angle of q' itself rather than only its
     # (cos, sin): the closed-form σ kernel leaves those angles to the C (atan2 of cs),
     # which then fills them in before any model kernel runs.
@@ -115,6 +149,28 @@ def build(prefix: str, specs: Iterable[KernelSpec]) -> tuple[Kernel, ...]:
         kernels.append(Kernel(s.name, s.doc, fn, tuple((a, x.numel()) for a, x in s.inputs),
                               tuple((b, y.numel()) for b, y in s.outputs)))
     return tuple(kernels)
+
+
+def moment_arms(mech) -> ca.DM:
+    """b (n' x m): the moment arm of each actuator of `mech` on each coordinate of q' (Actuator.moment)."""
+    cols = [list(a.moment(mech.coordinates)) for a in mech.actuators]
+    return ca.DM(cols).T if cols else ca.DM(len(mech.coordinates), 0)
+
+
+def actuation_kernels(mech, rho: ca.SX, qp: ca.SX, state: list[Port]) -> list[KernelSpec]:
+    """The `actuation` kernel of a mechanism with [[actuator]] tables (none without): B = rho^T b and
+    L = b^T q', from `state` (q' and its (cos, sin); rho is n' x n in those)."""
+    if not mech.actuators:
+        return []
+    b, m = moment_arms(mech), len(mech.actuators)
+    ctrl, L, Ld = ca.SX.sym("ctrl", m), ca.SX.sym("L", m), ca.SX.sym("Ldot", m)
+    forces = []
+    for i, a in enumerate(mech.actuators):
+        c = ctrl[i] if a.ctrlrange is None else ca.fmin(ca.fmax(ctrl[i], a.ctrlrange[0]), a.ctrlrange[1])
+        f = a.gain * c + (a.bias[0] + a.bias[1] * L[i] + a.bias[2] * Ld[i])     # MuJoCo's order of the sums
+        forces.append(f if a.forcerange is None else ca.fmin(ca.fmax(f, a.forcerange[0]), a.forcerange[1]))
+    return [spec("actuation", state, [("B", row_major(ca.mtimes(rho.T, b))), ("L", ca.mtimes(b.T, qp))]),
+            spec("actuator_force", [("ctrl", ctrl), ("L", L), ("Ldot", Ld)], [("f", ca.vertcat(*forces))])]
 
 
 @dataclass(frozen=True)

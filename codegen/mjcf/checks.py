@@ -55,7 +55,7 @@ def not_mjcf(path: Path) -> None:
 
 
 def tendons(m, where: str) -> list[str]:
-    """One line per tendon: spatial ones cannot be a transmission; fixed ones are not imported yet."""
+    """One line per spatial tendon: it cannot be a transmission (fixed ones are importer._tendons' to judge)."""
     import mujoco
     out = []
     for t in range(m.ntendon):
@@ -65,11 +65,6 @@ def tendons(m, where: str) -> list[str]:
             out.append(f"{where}: tendon {nm!r} (spatial: through sites, geoms or pulleys): its length is not a "
                        "linear combination of joint positions, so it is not imported; ccgen's tendons are fixed ones "
                        "(<tendon><fixed>: joints and their coefficients)")
-        else:
-            on = ", ".join(repr(_name(m, mujoco.mjtObj.mjOBJ_JOINT, int(o)) or f"#{int(o) + 1}")
-                           for o in m.wrap_objid[int(m.tendon_adr[t]):int(m.tendon_adr[t] + m.tendon_num[t])])
-            out.append(f"{where}: tendon {nm!r} (fixed, on joints {on}): tendons are not imported yet; an actuator "
-                       "on a fixed tendon of one joint is that joint's actuator with gear = the joint's coefficient")
     return out
 
 

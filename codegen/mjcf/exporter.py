@@ -9,9 +9,10 @@ The mapping (docs/mjcf.md):
 - one body per link, named after it; its parent body is its joint's parent (the world for "base");
   the body frame is the link frame, so masses, centres of mass and inertias are written as they are
   (`<inertial>` explicit, inertiafromgeom="false"; geoms have mass 0 and no contact);
-- revolute -> hinge, prismatic -> slide, universal -> two hinges in one body, spherical -> three (MuJoCo
-  composes a body's joints in order, each about its axis in the body frame: Rot(a1, q1) Rot(a2, q2) as ccgen's);
-  joint names are ccgen's coordinate names; armature = motor_inertia;
+- revolute -> hinge, prismatic -> slide, universal -> two hinges in one body, spherical -> three (MuJoCo composes a
+  body's joints in order, each about its axis in the body frame: Rot(a1, q1) Rot(a2, q2) as ccgen's);
+  joint names are ccgen's coordinate names; armature = motor_inertia; a spring's stiffness, springref
+  and damping are the joint's (stiffnesspoly and dampingpoly their second and third values);
 - a planar mechanism lies in MuJoCo's x-z plane: the plane's x is MuJoCo's x, its y MuJoCo's z, its
   normal MuJoCo's -y (each root body turned by +90 degrees about x), so gravity (0, -9.81) is
   MuJoCo's (0, 0, -9.81) and every hinge axis is its body's z (-z for `sense = -1`). A planar link's
@@ -24,7 +25,8 @@ The mapping (docs/mjcf.md):
 - each point loop -> a `connect` equality between two sites named `<link>.<point>` (site semantics),
   solref SOLREF, solimp SOLIMP (stiff: bench/mujoco_rpdr.py, bench/mujoco_spatial.py); frame loops
   (which ccgen does not derive) are refused;
-- a motor (gear 1, no limits) per actuated coordinate, named after it;
+- a motor (gear 1, no limits) per actuated coordinate, named after it; an [[actuator]] table as a <general>
+  on its joint or on a fixed tendon `<name>_tendon` of its joints, with its gear, gain, bias and ranges;
 - <option>: gravity, timestep TIMESTEP, RK4, the Newton solver, contacts disabled;
 - a keyframe "reference": the file's `[assembly] reference` when it closes MuJoCo's loops to KEY_TOL,
   else sigma at the reference's independent coordinates (q = 0 without one) by the generated model.
@@ -199,6 +201,7 @@ def to_spec(mech, qpos: Sequence[float] | np.ndarray | None = None):
     bodies = {"base": spec.worldbody}
     sites: dict[str, object] = {}
     needed = {str(r) for loop in mech.loops for r in (loop.a, loop.b)}
+    springs = {s.coordinate: s for s in mech.springs}
 
     def add(name: str) -> None:
         info = fr.links[name]
@@ -216,8 +219,14 @@ def to_spec(mech, qpos: Sequence[float] | np.ndarray | None = None):
         body.ipos = [float(v) for v in info["com"]]
         body.fullinertia = full
         for kind, jname, jpos, axis, armature in info["joints"]:
-            body.add_joint(name=jname, type=getattr(mujoco.mjtJoint, f"mjJNT_{kind.upper()}"),
-                           pos=[float(v) for v in jpos], axis=[float(v) for v in axis], armature=float(armature))
+            joint = body.add_joint(name=jname, type=getattr(mujoco.mjtJoint, f"mjJNT_{kind.upper()}"),
+                                   pos=[float(v) for v in jpos], axis=[float(v) for v in axis],
+                                   armature=float(armature))
+            spring = springs.get(jname)
+            if spring is not None:      # MuJoCo's stiffness and damping: the linear term, then the polynomial's
+                joint.stiffness = [spring.stiffness, *spring.stiffnesspoly]
+                joint.damping = [spring.damping, *spring.dampingpoly]
+                joint.springref = spring.springref
         _geoms(mujoco, body, info, fr, name, radius)
         for pname, p in info["points"].items():
             if f"{name}.{pname}" in needed:
@@ -237,6 +246,7 @@ def to_spec(mech, qpos: Sequence[float] | np.ndarray | None = None):
                 act = spec.add_actuator(name=jname, target=jname, trntype=mujoco.mjtTrn.mjTRN_JOINT)
                 act.set_to_motor()
                 act.gear = [1.0, 0.0, 0.0, 0.0, 0.0, 0.0]
+    _actuators(mujoco, spec, mech)
     if qpos is not None:
         try:
             order = qpos_order(spec.compile())
@@ -245,6 +255,27 @@ def to_spec(mech, qpos: Sequence[float] | np.ndarray | None = None):
         value = dict(zip(mech.coordinates, (float(v) for v in qpos)))
         spec.add_key(name=KEYFRAME, qpos=[value[n] for n in order])
     return spec
+
+
+def _actuators(mujoco, spec, mech) -> None:
+    """The [[actuator]] tables: a <general> on its joint, or on a fixed tendon <name>_tendon of its joints, with
+    its gear, fixed gain, affine bias and ranges (what ccgen import reads back)."""
+    for a in mech.actuators:
+        target, trn = a.joint, mujoco.mjtTrn.mjTRN_JOINT
+        if a.joint is None:
+            tendon = spec.add_tendon(name=f"{a.name}_tendon")
+            for coord, coef in a.tendon:
+                tendon.wrap_joint(coord, coef)
+            target, trn = f"{a.name}_tendon", mujoco.mjtTrn.mjTRN_TENDON
+        act = spec.add_actuator(name=a.name, target=target, trntype=trn, gear=[a.gear, 0.0, 0.0, 0.0, 0.0, 0.0])
+        act.gainprm[0] = a.gain
+        if any(a.bias):
+            act.biastype = mujoco.mjtBias.mjBIAS_AFFINE
+            act.biasprm[:3] = list(a.bias)
+        if a.ctrlrange is not None:
+            act.ctrllimited, act.ctrlrange = mujoco.mjtLimited.mjLIMITED_TRUE, list(a.ctrlrange)
+        if a.forcerange is not None:
+            act.forcelimited, act.forcerange = mujoco.mjtLimited.mjLIMITED_TRUE, list(a.forcerange)
 
 
 def _geoms(mujoco, body, info: dict, fr: _Frames, name: str, radius: float) -> None:

@@ -1,13 +1,22 @@
 """toml_schema.py - reading TOML tables with typed getters whose errors name the file and the key."""
 from __future__ import annotations
 
+import keyword
 import math
+import re
 import tomllib
 from collections.abc import Sequence
 from pathlib import Path
 from typing import Any, Literal, overload
 
 from codegen.spec.errors import SpecError
+
+_IDENT = re.compile(r"[A-Za-z_][A-Za-z0-9_]*\Z")
+_C_KEYWORDS = frozenset(
+    "auto break case char const continue default do double else enum extern float for goto if "
+    "inline int long register restrict return short signed sizeof static struct switch typedef "
+    "union unsigned void volatile while _Bool _Complex _Imaginary".split()
+)
 
 # A parsed TOML value: a string, number, boolean, date, list or table. tomllib types it Any, and so does this
 # alias: the getters below check each value's type before they return it.
@@ -150,3 +159,10 @@ class Table:
             raise SpecError(f"{self.where}: unknown key '{unknown[0]}'")
 
 
+def check_identifier(name: object, where: str) -> str:
+    """Return `name` if it is a usable C and Python identifier, else raise SpecError naming `where`."""
+    if not isinstance(name, str) or not _IDENT.match(name):
+        raise SpecError(f"{where}: {name!r} is not a C identifier (letters, digits, _; not starting with a digit)")
+    if name in _C_KEYWORDS or keyword.iskeyword(name) or name.startswith("__"):
+        raise SpecError(f"{where}: {name!r} is a reserved word")
+    return name
