@@ -57,7 +57,7 @@ def rssr_xml(pendulum: bool = False) -> str:
       <joint name="crank" type="hinge" axis="0 0 1"/>
       <inertial pos="0.05 0 0" mass="0.5" diaginertia="1e-4 5e-4 5e-4"/>
       <body name="rod" pos="0.1 0 0" xyaxes="{xy}">
-        <joint name="rod" type="ball"/>
+        <joint name="rod" type="ball" damping="0.03"/>
         <inertial pos="{L / 2:.17g} 0.002 0" mass="0.2" diaginertia="2e-4 1.5e-3 1.6e-3"/>
       </body>
     </body>
@@ -106,7 +106,8 @@ def _chart_ref(xml: Path) -> MujocoProjected:
 
 @pytest.mark.slow
 def test_d_cqd_g_match_mujoco_in_the_same_chart(rssr, tmp_path):
-    """20 continuation points, random rates: ccgen's D, C q̇, g and q' are MuJoCo's, projected in the chart."""
+    """20 continuation points, random rates: ccgen's D, C q̇, g, the ball's damping (passive) and q' are MuJoCo's,
+    projected in the chart."""
     xml, mech = rssr
     t0 = time.perf_counter()
     model = cg.build(mech, workdir=tmp_path)
@@ -122,10 +123,12 @@ def test_d_cqd_g_match_mujoco_in_the_same_chart(rssr, tmp_path):
     per_point = (time.perf_counter() - t0) / (10 * len(q))
     assert np.all(res["status"] == 0), res["status"]
     want = [ref.projected(x, v) for x, v in zip(pts, qd)]
+    res["passive"], st = model.passive(q, qd)
+    assert np.all(st == 0)
     # q' is the reference's full coordinates (the chart's angles): the same closed configuration
     turns = np.remainder(res["qp"] - np.array(pts) + np.pi, 2 * np.pi) - np.pi
     assert float(np.max(np.abs(turns))) < 1e-9       # rad: two Newton solves to 1e-13 m on a 0.1 m crank
-    for key, attr in (("D", "D"), ("Cqdot", "Cqd"), ("g", "g")):
+    for key, attr in (("D", "D"), ("Cqdot", "Cqd"), ("g", "g"), ("passive", "passive")):
         v = np.array([getattr(p, attr) for p in want]).reshape(res[key].shape)
         scale = float(np.max(np.abs(v)))
         assert scale > 0
@@ -188,7 +191,7 @@ def test_keyframe_quaternion_is_the_chart_angles(tmp_path):
 
 def test_ball_stiffness_and_armature_are_refused(tmp_path):
     xml = tmp_path / "stiff.xml"
-    xml.write_text(rssr_xml().replace('type="ball"/>', 'type="ball" stiffness="3" armature="0.1"/>'))
+    xml.write_text(rssr_xml().replace('type="ball" damping="0.03"/>', 'type="ball" stiffness="3" armature="0.1"/>'))
     with pytest.raises(SpecError) as exc:
         mjcf_import.convert(xml)
     lines = exc.value.lines
@@ -210,8 +213,8 @@ def test_cassie_fix_base_structure(tmp_path):
     """--fix-base --keyframe home: the pelvis held at home's pose, 26 hinges (20 joints and the 2 x 3 angles of the
     Achilles rods' balls), 4 connects; the key's quaternions are the chart's angles; and the rewritten model's joint
     space inertia is MuJoCo's own fixed-base model's in the same chart (T^T M T, tests/mjcf_projected.py), so the
-    hinges are the chart. The import then stops where item 4 (springs as independent coordinates) and item 8 (the
-    foot four-bars' rank-deficient spatial loops) are needed: the refusal is recorded."""
+    hinges are the chart. The import then stops where item 8 (the
+    foot four-bars' rank-deficient spatial loops) is needed: the refusal is recorded."""
     path = CASSIE / "cassie.xml"
     m0 = mujoco.MjModel.from_xml_path(str(path))
     notes: list[str] = []
@@ -247,18 +250,17 @@ def test_cassie_fix_base_structure(tmp_path):
     print(f"cassie rewrite: {took:.3f} s")
     with pytest.raises(SpecError) as exc:
         mjcf_import.convert(path, keyframe="home", fix_base=True)
-    assert "joint 'left-heel-spring' is not fixed by any loop and nothing drives it" in str(exc.value)
+    assert ("fix the passive joints to rank 10 of 12 at keyframe 'home'" in str(exc.value)
+            and "overconstrained" in str(exc.value)), str(exc.value)
 
 
-def test_cassie_left_leg_stops_where_items_4_and_8_are_needed():
-    """The left-leg cut: its ball imports; the springs (shin, heel) are unactuated degrees of freedom, which need
-    item 4's choice of independent coordinates, and the foot four-bar is rank-deficient in the spatial form (item
-    8). The refusal, recorded."""
+def test_cassie_left_leg_stops_where_item_8_is_needed():
+    """The left-leg cut at home: its ball imports, the springs are chosen as independent coordinates (item 4), and
+    the foot four-bar is rank-deficient in the spatial form (item 8, not yet here). The refusal, recorded."""
     with pytest.raises(SpecError) as exc:
-        mjcf_import.convert(CASSIE / "left_leg.xml")
+        mjcf_import.convert(CASSIE / "left_leg.xml", keyframe="home")
     text = str(exc.value)
-    assert "joint 'left-heel-spring' is not fixed by any loop and nothing drives it" in text
-    assert "'left-achilles-rod_1'" in text       # the ball's angles are coordinates now, not a refusal
+    assert "fix the passive joints to rank 5 of 6 at keyframe 'home'" in text and "overconstrained" in text, text
 
 
 def test_fix_base_reference_matches_the_importers_pose():
@@ -308,6 +310,8 @@ def test_the_export_of_a_spherical_joint_loads_in_mujoco(rssr):
     ({"axes": [[0.0, 0.0, 1.0], [0.0, 1.0, 0.0]]}, "axes: expected three 3-vectors"),
     ({"axis": [0.0, 0.0, 1.0]}, "axis: a spherical joint has three axes"),
     ({"motor_inertia": 1e-3}, "motor_inertia: a spherical joint has no motor"),
+    ({"stiffness": 1.0}, "a spherical joint takes damping only"),
+    ({"damping": [0.1, 0.2, 0.1]}, "a spherical joint's damping is one number"),
 ])
 def test_spherical_joint_refusals(change, words, tmp_path):
     from codegen.spec import mechanism as mechanism_mod
@@ -322,16 +326,11 @@ def test_spherical_joint_refusals(change, words, tmp_path):
 
 
 def cassie_cut(out: Path) -> Path:
-    """The published Cassie with its two foot four-bars cut (the plantar rods' connects deleted: in the spatial
-    form they are rank-deficient, item 8) and a <motor> on each joint that item 4 would choose as independent
-    (shin and heel springs; the cut four-bars' crank and rod): both Achilles loops, a ball inside each, stay."""
+    """The published Cassie with its two foot four-bars cut (the plantar rods' connects deleted: in the spatial form
+    they are rank-deficient, item 8); both Achilles loops, a ball inside each, stay."""
     spec = mujoco.MjSpec.from_file(str(CASSIE / "cassie.xml"))
     for e in [e for e in spec.equalities if "plantar" in e.name1]:
         spec.delete(e)
-    for side in ("left", "right"):
-        for j in ("shin", "heel-spring", "foot-crank", "plantar-rod"):
-            a = spec.add_actuator()
-            a.name, a.target, a.trntype = f"{side}-{j}-free", f"{side}-{j}", mujoco.mjtTrn.mjTRN_JOINT
     out.write_text(spec.to_xml())
     return out
 
@@ -339,9 +338,10 @@ def cassie_cut(out: Path) -> Path:
 @pytest.mark.slow
 def test_cassie_achilles_loops_match_mujoco(tmp_path):
     """Cassie, --fix-base --keyframe home, the foot four-bars cut (cassie_cut): 26 coordinates, 2 loops, 20
-    independent (10 motors, 2 spins, 4 springs, the cut four-bars' 4 joints); D, C q̇ and g at 20 continuation
-    points against MuJoCo's projected dynamics of the same file in the same charts. Measured (2 shared cores):
-    generation 19 s, the C compile of its 2.2 MB of CasADi kernels minutes, eval ~80 us per point."""
+    independent (10 motors, 4 springs, 2 spins, the cut four-bars' 4 free joints); D, C q̇, g and passive (the
+    springs, the joints' and the balls' damping) at 20 continuation points against MuJoCo's projected dynamics of the
+    same file in the same charts. Measured (2 cores shared with other jobs): generation 19 s, the C compile of its
+    2.2 MB of CasADi kernels 44 s (4 min under heavy load), eval ~80 us per point."""
     xml = cassie_cut(tmp_path / "cassie_cut.xml")
     out = tmp_path / "cassie_cut.toml"
     assert cli.main(["import", str(xml), "--fix-base", "--keyframe", "home", "--output", str(out)]) == 0
@@ -358,10 +358,12 @@ def test_cassie_achilles_loops_match_mujoco(tmp_path):
     qd = np.random.default_rng(3).uniform(-1.0, 1.0, q.shape)      # rad/s
     res = model.eval(q, qd)
     assert np.all(res["status"] == 0), res["status"]
+    res["passive"], st = model.passive(q, qd)
+    assert np.all(st == 0)
     turns = np.remainder(res["qp"] - np.array(pts) + np.pi, 2 * np.pi) - np.pi
     assert float(np.max(np.abs(turns))) < 1e-9       # rad: both close the loops to ~1e-13 m
     want = [ref.projected(x, v) for x, v in zip(pts, qd)]
-    for key, attr in (("D", "D"), ("Cqdot", "Cqd"), ("g", "g")):
+    for key, attr in (("D", "D"), ("Cqdot", "Cqd"), ("g", "g"), ("passive", "passive")):
         v = np.array([getattr(p, attr) for p in want]).reshape(res[key].shape)
         err = float(np.max(np.abs(res[key] - v))) / float(np.max(np.abs(v)))
         assert err <= RTOL, (key, err)

@@ -21,6 +21,7 @@ from codegen.derive.sigma_planar import Sigma
 from codegen.emit.linalg import row_major
 from codegen.emit.to_casadi import Translator
 from codegen.spec.mechanism_common import Mechanism
+from codegen.spec.mechanism_spatial import SpatialJoint
 
 Port = tuple[str, ca.SX]        # a kernel's input or output: its name and its value (SX, a column)
 
@@ -87,7 +88,9 @@ def passive_force(mech: Mechanism, qp: ca.SX, rho: ca.SX, qd: ca.SX) -> ca.SX:
     """The joints' springs and dampers in the independent coordinates: rho^T Q' with, per coordinate of q'
     (joint coordinates), x = q'_i - springref, v = qdot'_i (qdot' = rho qdot) and
     Q'_i = -x (stiffness + s1 x + s2 x^2) - v (damping + d1 |v| + d2 v^2) (mechanism_common.Spring: MuJoCo's
-    joint spring and damper), so that D qddot + C qdot + g = passive + u, MuJoCo's sign (its qfrc_passive)."""
+    joint spring and damper), so that D qddot + C qdot + g = passive + u, MuJoCo's sign (its qfrc_passive). A
+    spherical joint's damping d acts on its angular velocity omega = A qdot'_s (A: its rotated axes; |omega|^2 =
+    v^T A^T A v whatever the frame): Q'_s = -d A^T A v, MuJoCo's ball damping in the chart."""
     qdp = ca.mtimes(rho, qd)
     springs = {s.coordinate: s for s in mech.springs}
     terms = []
@@ -103,6 +106,17 @@ def passive_force(mech: Mechanism, qp: ca.SX, rho: ca.SX, qd: ca.SX) -> ca.SX:
             d1, d2 = s.dampingpoly
             term -= v * (s.damping + d1 * ca.fabs(v) + d2 * v * v) if (d1 or d2) else s.damping * v
         terms.append(term)
+    for j in mech.joints:
+        s = springs.get(f"{j.name}_1") if isinstance(j, SpatialJoint) and j.kind == "spherical" else None
+        if isinstance(j, SpatialJoint) and s is not None and s.damping:
+            # A^T A = [[1, 0, h s2], [0, 1, 0], [h s2, 0, 1]], s2 = sin q2, h = a1 . (a2 x a3) = +-1 (z, y, x: -1)
+            a1, a2, a3 = j.axes
+            h = (a1[0] * (a2[1] * a3[2] - a2[2] * a3[1]) - a1[1] * (a2[0] * a3[2] - a2[2] * a3[0])
+                 + a1[2] * (a2[0] * a3[1] - a2[1] * a3[0]))
+            i1, i2, i3 = (mech.coordinates.index(f"{j.name}_{k}") for k in (1, 2, 3))
+            hs2 = round(h) * ca.sin(qp[i2])
+            terms[i1] -= s.damping * hs2 * qdp[i3]
+            terms[i3] -= s.damping * hs2 * qdp[i1]
     return ca.mtimes(rho.T, ca.vertcat(*terms))
 
 

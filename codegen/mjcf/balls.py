@@ -7,8 +7,10 @@ with --fix-base the free joint's body is held at its keyframe (or qpos0) pose (i
   (the unit quaternion, so the body frame as the file places it), the last turn about the body's own x axis. The
   importer writes the three as one `kind = "spherical"` joint; the chart is singular (gimbal lock) at cos b = 0.
   A keyframe's quaternion becomes its three angles (its angular velocity, the angles' rates).
-- A ball's stiffness is refused and its armature too (neither is a per-angle term in the chart); its damping (a
-  torque -d omega, not -d times each angle's rate) and friction loss are left out, with a note.
+- A ball's damping d (MuJoCo's torque -d omega on its angular velocity) is the spherical joint's `damping`, the
+  same on its three angles, which ccgen reads as that torque (docs/mechanisms.md). Its stiffness, damping
+  polynomial and armature are refused (no term per angle of the chart is any of them); its friction loss is left
+  out, with a note (dry friction is an experiment's).
 - --fix-base: every free joint of a body that carries other moving bodies is deleted, its body posed where the
   keyframe (or qpos0) puts it, and its 7 qpos (6 qvel) dropped from every keyframe. A free joint of a loose body is
   left, for checks.joint_types to refuse. A true floating base is not modelled.
@@ -101,10 +103,12 @@ def rewrite(m, path: Path, src: str, fix_base: bool, keyframe: str | None, notes
         if np.any(m.dof_armature[dof:dof + 3]):
             out.problems.append(f"{src}: joint {ball!r} (ball): its armature is refused: a rotor inertia on a ball "
                                 "is not a term per angle of ccgen's Euler-angle chart (remove it)")
-        for what, v in (("damping", m.dof_damping[dof:dof + 3]), ("frictionloss", m.dof_frictionloss[dof:dof + 3])):
-            if np.any(v):
-                notes.append(f"joint {ball!r} (ball): its {what} {float(np.max(v)):g} is left out (it acts on the "
-                             "angular velocity, not on each angle of ccgen's chart)")
+        if np.any(m.dof_dampingpoly[dof:dof + 3]):
+            out.problems.append(f"{src}: joint {ball!r} (ball): its dampingpoly is refused: ccgen's spherical joint "
+                                "damps its angular velocity linearly (damping only)")
+        if np.any(m.dof_frictionloss[dof:dof + 3]):
+            notes.append(f"joint {ball!r} (ball): its frictionloss {float(np.max(m.dof_frictionloss[dof:dof + 3])):g} "
+                         "is left out (dry friction is an experiment's)")
         base = name(j) or f"ball{j + 1}"
         clash = [f"{base}_{k}" for k in (1, 2, 3) if f"{base}_{k}" in used]
         if clash:
@@ -132,12 +136,13 @@ def rewrite(m, path: Path, src: str, fix_base: bool, keyframe: str | None, notes
         body = spec.bodies[b]
         old = next(jt for jt in body.joints if int(jt.type) == int(JT.mjJNT_BALL))
         pos = np.array(old.pos, dtype=float)
+        damping = float(m.dof_damping[int(m.jnt_dofadr[j])])     # MuJoCo gives a ball's three dofs one value
         spec.delete(old)
         base = name(j) or f"ball{j + 1}"
         for k, axis in enumerate(AXES):
             h = body.add_joint()
             h.name, h.type, h.pos, h.axis = f"{base}_{k + 1}", JT.mjJNT_HINGE, pos, np.array(axis)
-            h.damping, h.stiffness, h.armature, h.frictionloss = np.zeros(3), np.zeros(3), 0.0, 0.0
+            h.damping, h.stiffness, h.armature, h.frictionloss = np.array([damping, 0, 0]), np.zeros(3), 0.0, 0.0
             h.limited = mujoco.mjtLimited.mjLIMITED_FALSE
             h.ref, h.springref = 0.0, 0.0
         out.balls[b] = label(j)

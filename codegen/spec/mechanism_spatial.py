@@ -324,6 +324,21 @@ def _joint(t: Table, links: dict[str, SpatialLink]) -> tuple[SpatialJoint, str |
     return joint, at
 
 
+def _spherical_springs(t: Table, raw: dict[str, object]) -> None:
+    """A spherical joint takes `damping` only, one value for its three coordinates: the torque -d omega on its
+    relative angular velocity (MuJoCo's ball damping), which the passive kernel forms (kernel_registry)."""
+    for key in raw:
+        if key != "damping":
+            raise SpecError(f"{t.at(key)}: a spherical joint takes damping only (a torque on its angular velocity; "
+                            "its chart has no per-angle spring)")
+    if "damping" in raw:
+        d = raw["damping"]
+        values = d if isinstance(d, list) else [d] * 3
+        if len(values) != 3 or len({Table({"damping": v}, t.where, t.nested).number("damping") for v in values}) != 1:
+            raise SpecError(f"{t.at('damping')}: a spherical joint's damping is one number (it acts on the angular "
+                            f"velocity, the same about every axis), got {d!r}")
+
+
 def _loop(t: Table, links: dict[str, SpatialLink]) -> SpatialLoop:
     kind = t.choice("kind", LOOP_KINDS, "point")
     loop = SpatialLoop(point_ref(t.raw("a"), f"{t.where}.a", links), point_ref(t.raw("b"), f"{t.where}.b", links),
@@ -352,6 +367,8 @@ def parse(top: Table) -> SpatialMechanism:
     for t in top.tables("joint"):
         raw = read_springs(t)       # before _joint, whose done() would refuse the keys
         placed.append(_joint(t, by_name))
+        if placed[-1][0].kind == "spherical":
+            _spherical_springs(t, raw)
         springs += joint_springs(t, raw, placed[-1][0].coordinates)
     for j, _ in placed:    # a link's built-in point "joint" is where its joint sits in its frame
         by_name[j.link] = dataclasses.replace(by_name[j.link], joint_point=j.child_position)
