@@ -367,3 +367,4 @@ def test_cassie_achilles_loops_match_mujoco(tmp_path):
         v = np.array([getattr(p, attr) for p in want]).reshape(res[key].shape)
         err = float(np.max(np.abs(res[key] - v))) / float(np.max(np.abs(v)))
         assert err <= RTOL, (key, err)
+        print(f"cassie cut: {key} agrees to {err:.2g} relative")
