@@ -83,10 +83,12 @@ def _imports(module: str) -> set[str]:
 
 
 def test_the_mechanism_modules_import_one_way():
-    """mechanism -> mechanism_planar, mechanism_spatial -> mechanism_common; nothing back, lazily or not."""
+    """mechanism -> mechanism_planar, mechanism_spatial -> mechanism_common -> mechanism_forces; nothing back,
+    lazily or not."""
     spec = "codegen.spec."
     common, planar, spatial = (_imports(m) for m in ("mechanism_common", "mechanism_planar", "mechanism_spatial"))
-    assert not {i for i in common if i.startswith(spec + "mechanism")}
+    assert not {i for i in common if i.startswith(spec + "mechanism") and not i.startswith(spec + "mechanism_forces")}
+    assert not {i for i in _imports("mechanism_forces") if i.startswith(spec + "mechanism")}
     for kind, other in ((planar, "mechanism_spatial"), (spatial, "mechanism_planar")):
         assert spec + "mechanism_common" in kind
         assert not {i for i in kind if i in (spec + "mechanism", spec + other) or i.startswith(spec + other + ".")}

@@ -9,7 +9,7 @@ from __future__ import annotations
 
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
-from typing import TYPE_CHECKING
+from typing import Any
 
 # (suffix, value, meaning): the status codes every generated entry point returns.
 STATUSES = (
@@ -107,8 +107,6 @@ def comment_text(text: str) -> str:
 # runtime.rtloop.export_config writes from an experiment TOML; `KEYS` below is the
 # one list both the exporter and the program's parser (templates/rt_loop.c.j2,
 # through emit/template_context.py) follow. Data only: nothing here computes.
-if TYPE_CHECKING:
-    from codegen.spec.experiment import Experiment
 
 PROGRAM = "{name}_rt_loop"      # the program's file name in the build folder
 # The program's C, generated into generated/<m>/ beside the library's files. Not a .c name: it has
@@ -137,7 +135,8 @@ class Key:
     kind: str           # "mechanism", "real", "integer", or a choice: "law", "velocity", "safe_action"
     vector: bool        # n values (one per coordinate) rather than one
     field: str          # the member of the program's setup struct it fills
-    value: Callable[[Experiment], KeyValue]
+    # of a spec.experiment.Experiment (Any: experiment imports this module, so no import back)
+    value: Callable[[Any], KeyValue]
     doc: str
     limit: str = ""     # integers: the C macro of the largest accepted value
 
