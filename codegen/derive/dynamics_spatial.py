@@ -51,7 +51,7 @@ class FreeDynamics3D:
     C: sp.Matrix          # n' x n', linear in q̇'
     g: sp.Matrix          # n' x 1, N m or N
     V: sp.Expr            # J, zero at z = 0 with gravity along -z
-    phi: sp.Matrix        # m x 1, m: per loop p_a − p_b
+    phi: sp.Matrix        # m x 1, m: per loop p_a − p_b (its kept rows in the loop's frame: SpatialLoop.rows)
     phi_q: sp.Matrix      # m x n'
     phi_q_dot: sp.Matrix  # m x n', d/dt φ_q'
     # the same products as vectors, formed without the matrices: C'(q', q̇') q̇' (n' x 1) and φ̇_q' q̇' (m x 1),
@@ -59,6 +59,8 @@ class FreeDynamics3D:
     Cqd: sp.Matrix | None = None
     phi_bias: sp.Matrix | None = None
     theta: tuple[sp.Symbol, ...] = ()   # run-time inertia: as FreeDynamics.theta (dynamics.inertial_theta)
+    # the loops' dropped rows (SpatialLoop.dropped), in loop order, m: zero on the motion, checked after σ's solve
+    dropped: sp.Matrix | None = None
 
 
 class _Builder:
@@ -238,9 +240,9 @@ def free_dynamics3d(kin: Kinematics3D, runtime_inertia: bool = False) -> FreeDyn
             c = mech.coordinates.index(jt.coordinates[0])
             D[c, c] += (theta[len(theta) - len(mech.joints) + k] if runtime_inertia else
                         param(p, internal_name("Im", jt.name), jt.motor_inertia))
-    rows, jac, jac_dot, bias_rows = [], [], [], []
+    rows, jac, jac_dot, bias_rows, dropped = [], [], [], [], []
     for lp in mech.loops:
-        rows += list(b.point(lp.a) - b.point(lp.b))
+        gap = b.point(lp.a) - b.point(lp.b)
         J = sp.zeros(3, n)
         Jd = sp.zeros(3, n)
         for ref, sign in ((lp.a, 1), (lp.b, -1)):
@@ -248,6 +250,16 @@ def free_dynamics3d(kin: Kinematics3D, runtime_inertia: bool = False) -> FreeDyn
                 J[:, k] += sign * col
             for k, col in b.jacobian_rate(ref):
                 Jd[:, k] += sign * col
+        if lp.reduced:
+            # in the frame's axes, R^T gap; its kept rows' Jacobian R^T J is exact where the gap closes (the
+            # term R^T [gap]x J_w(frame) vanishes there), and R^T Jd differentiates R^T J qdot = 0 along the motion
+            # (where all three world rows hold, which the dropped rows' run-time check ensures)
+            Rt = sp.eye(3) if lp.frame == "base" else kin.frames[lp.frame].rotation.T
+            keep = [AXES.index(a) for a in lp.rows]
+            gap, J, Jd = Rt * gap, Rt * J, Rt * Jd
+            dropped += [gap[AXES.index(a)] for a in lp.dropped]
+            gap, J, Jd = gap.extract(keep, [0]), J.extract(keep, list(range(n))), Jd.extract(keep, list(range(n)))
+        rows += list(gap)
         jac.append(J)
         jac_dot.append(Jd)
         bias_rows += list(Jd * qd)
@@ -255,4 +267,4 @@ def free_dynamics3d(kin: Kinematics3D, runtime_inertia: bool = False) -> FreeDyn
     phi_q = sp.Matrix.vstack(*jac) if jac else sp.zeros(0, n)
     phi_q_dot = sp.Matrix.vstack(*jac_dot) if jac_dot else sp.zeros(0, n)
     return FreeDynamics3D(kin, tuple(b.defs), tuple(b.rate_defs), D, C, g, V, phi, phi_q, phi_q_dot, Cqd,
-                          sp.Matrix(bias_rows), theta)
+                          sp.Matrix(bias_rows), theta, sp.Matrix(dropped) if dropped else None)

@@ -19,6 +19,11 @@ from codegen.spec.mechanism import AssemblyMode
 # mechanism's size (scale.length_scale, the largest link dimension or joint distance): it is data typed to ~15 digits, and a looser reference would start every cold
 # Newton solve (and the branch it picks) from an open mechanism.
 REFERENCE_RTOL = 1e-9
+# The structural rank of the loops' kept equations is their Jacobian's largest rank at this many random q'
+# (analytic in q', so a rank reached at one is reached almost everywhere), singular values counted above
+# STRUCTURAL_RTOL of the largest: rounding in a Jacobian of entries ~1 is ~1e-16, a genuine direction far above.
+STRUCTURAL_SAMPLES = 3
+STRUCTURAL_RTOL = 1e-9
 
 
 def det_psi_sign(mech) -> int:
@@ -39,6 +44,49 @@ def _det_psi(free: FreeDynamics3D, qp: list[float]) -> float:
     return det_psi_sign(mech) * float(np.linalg.det(Jp)) if passive else 1.0
 
 
+def loop_label(mech, i: int) -> str:
+    """loop i's name in messages: `[[loop]] <i+1> (a-b)`, with its rows when it keeps only some."""
+    lp = mech.loops[i]
+    rows = f", rows {', '.join(lp.rows)} in {lp.frame!r}" if lp.reduced else ""
+    return f"[[loop]] {i + 1} ({lp.a.link}.{lp.a.point} - {lp.b.link}.{lp.b.point}{rows})"
+
+
+def _structural_rank(free: FreeDynamics3D, ref) -> None:
+    """Refuse loops whose kept equations are dependent at every configuration (the structural rank: the rank of
+    φ_q' at STRUCTURAL_SAMPLES random q', which need not close), naming the first loop that adds less rank than
+    it has rows; else every evaluation would fail to converge (status NOT_CONVERGED) or be near singular."""
+    kin = free.kin
+    mech = kin.mechanism
+    rng = np.random.default_rng(8)
+    kinds = mech.coordinate_kinds
+    size = length_scale(mech)
+    mats = []
+    for _ in range(STRUCTURAL_SAMPLES):
+        # rad over a whole turn, m over the mechanism's size: any spread will do (the rank is analytic in q')
+        qp = [float(x) + (rng.uniform(-np.pi, np.pi) if k == "revolute" else rng.uniform(-0.1, 0.1) * size)
+              for x, k in zip(ref, kinds)]
+        env = evaluate(free.defs, {**{s: v for s, v in zip(kin.q, qp)}, **kin.params})
+        mats.append(np.array([[float(free.phi_q[r, c].xreplace(env)) for c in range(free.phi_q.cols)]
+                              for r in range(free.phi_q.rows)]))
+    row, have = 0, 0
+    for i, lp in enumerate(mech.loops):
+        k = lp.equations
+        got = max(_rank(M[:row + k]) for M in mats)
+        if got < have + k:
+            more = ("; its out-of-plane row is zero in the frame of the links it is planar in: give frame = "
+                    "\"<link>\" and rows = [...] (ccgen import chooses them)" if lp.kind == "point" else "")
+            raise SpecError(f"{mech.source}: {loop_label(mech, i)}: its {k} equations add rank {got - have} to the "
+                            f"loops before it at every configuration (the structural rank, at {STRUCTURAL_SAMPLES} "
+                            f"random q'): {have + k - got} of them are dependent, so sigma could never be solved"
+                            + more)
+        row, have = row + k, got
+
+
+def _rank(A: np.ndarray) -> int:
+    s = np.linalg.svd(A, compute_uv=False) if A.size else np.zeros(0)
+    return int(np.sum(s > STRUCTURAL_RTOL * max(float(s[0]) if s.size else 0.0, 1e-300)))
+
+
 def spatial_parameterization(free: FreeDynamics3D, assembly: AssemblyMode = "default") -> Sigma:
     """σ: in closed form where spatial_closed applies, else the Newton data (the assembly reference, checked
     to close, the sign of det ψ_q' there, the wraps). `assembly` "mirror" takes the closed form's other root."""
@@ -51,7 +99,9 @@ def spatial_parameterization(free: FreeDynamics3D, assembly: AssemblyMode = "def
     env = {s: float(v) for s, v in zip(kin.q, ref)}
     env.update(kin.params)
     env = evaluate(free.defs, env)
-    phi = np.array([float(e.xreplace(env)) for e in free.phi])
+    _structural_rank(free, ref)
+    dropped = list(free.dropped) if free.dropped is not None else []
+    phi = np.array([float(e.xreplace(env)) for e in list(free.phi) + dropped])
     size = length_scale(mech)       # m: the residual is a length, so the tolerance scales with the mechanism
     if phi.size and not (np.abs(phi).max() <= REFERENCE_RTOL * size):
         worst = int(np.argmax(np.abs(phi)))

@@ -123,7 +123,7 @@ def _legs(free: FreeDynamics3D):
 def platform_legs(free: FreeDynamics3D) -> tuple[list[tuple[int, ...]], tuple[int, ...]] | None:
     """Per loop (in order) the q' indices of its leg's universal joint, and the platform's three slides;
     None unless the mechanism has the structure of the module doc (the kernels solve its loops by blocks)."""
-    found = _legs(free)
+    found = _legs(free) if not any(lp.reduced for lp in free.kin.mechanism.loops) else None
     if found is None:
         return None
     names = list(free.kin.mechanism.coordinates)
@@ -263,7 +263,7 @@ def closed_parameterization(free: FreeDynamics3D, newton: Sigma, mirror: bool = 
     """
     kin = free.kin
     mech = kin.mechanism
-    found = _legs(free)
+    found = _legs(free) if not any(lp.reduced for lp in mech.loops) else None    # three rows per loop
     if found is None:
         return None
     legs, slides = found

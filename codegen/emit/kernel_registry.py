@@ -32,6 +32,7 @@ DOCS: dict[str, str] = {
     "pose": "(cos, sin) of every angle of q' (zero for a prismatic coordinate){and_det}",
     "newton_step": "phi(q'), the Newton step dx solving phi_p dx = -phi, and det psi_q'",
     "residual": "phi(q') and its Jacobian in the dependent coordinates (row-major)",
+    "dropped": "the loops' dropped rows (each loop's p_a - p_b in its frame's axes, m): zero on the motion",
     "model": "D (row-major), C(q, qdot) qdot, g and det psi_q' at q'",
     "coriolis": "C(q, qdot) (row-major), with Ddot - 2C skew",
     "gravity": "g(q) and det psi_q' at q'",

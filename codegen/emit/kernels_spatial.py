@@ -152,6 +152,8 @@ def register_spatial(der: Derivation) -> Registry:
                 coriolis,
                 spec("gravity", state, [("g", g0), ("det", det)]),
                 potential, dynamics, *outputs]
+            if free.dropped is not None:        # the loops' dropped rows, checked after the solve (DROPPED_ROW)
+                specs.append(spec("dropped", [("qp", qp)], [("drop", t_step.matrix(free.dropped))]))
     return Registry(mech.name, n, n_full, len(mech.loops), build(prefix, specs), poses.numel(),
                     model_angles=model_angles, n_theta=theta.numel())
 

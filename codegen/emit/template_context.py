@@ -18,7 +18,7 @@ from codegen.emit.kernel_registry import Registry
 from codegen.spec import plant_params, rt_loop as rt
 from codegen.spec.contract import (BATCHES, BINDING_API, COLD_BUDGET_STEPS, CONTINUATION_STEP_MAX,
                                    CONTINUATION_THETA_FIRST, CONTINUATION_THETA_NEXT, CORRECTOR_ITERATIONS,
-                                   DT_MIN, FLT_EPSILON, INPUT_LIMIT, LAWS, MAX_SUBSTEPS, NEWTON_FLOAT_ULPS,
+                                   DROPPED_ROW, DT_MIN, FLT_EPSILON, INPUT_LIMIT, LAWS, MAX_SUBSTEPS, NEWTON_FLOAT_ULPS,
                                    PIVOT_MIN, SAFE_ACTIONS, STATUSES, VELOCITY_MODES, WARM_BUDGET_STEPS,
                                    comment_text)
 from codegen.spec.mechanism import Mechanism, Options, build_digest
@@ -164,6 +164,7 @@ class Continuation:
     reference: list[str]        # the reference configuration a cold start follows from
     polish: bool                # float: the path's end takes one more Newton step
     step_kernel: bool           # the Newton step is a kernel (spatial: a sparse QR), not the C's dense LU
+    n_dropped: int = 0          # the loops' dropped rows, checked after the solve (kernel `dropped`)
 
 
 @dataclass(frozen=True)
@@ -327,7 +328,10 @@ def facts(mech: Mechanism, registry: Registry, sigma: Sigma, options: Options) -
         indep_trig=[(k, 2 * k, 2 * k + 1) for k, c in enumerate(mech.independent) if kinds[c] == "revolute"],
         angle_slots=[(i, 2 * i, 2 * i + 1) for i in (index(c) for c in mech.passive)
                      if mech.coordinate_kinds[i] == "revolute"])
-    statuses = [Status(f"{name.upper()}_STATUS_{s}", s, v, d, _c_string(d)) for s, v, d in STATUSES]
+    # DROPPED_ROW only where a loop drops rows: every other mechanism's files stay as they were
+    n_dropped = sum(k.outputs[0][1] for k in registry.kernels if k.name == "dropped")
+    statuses = [Status(f"{name.upper()}_STATUS_{s}", s, v, d, _c_string(d))
+                for s, v, d in STATUSES + ((DROPPED_ROW,) if n_dropped else ())]
 
     def choices(table: tuple[tuple[str, int, str], ...], kind: str) -> list[Choice]:
         return [Choice(f"{name.upper()}_{kind}_{s}", v, key) for s, v, key in table]
@@ -385,7 +389,8 @@ def _continuation(mech: Mechanism, sigma: Sigma, registry: Registry, lit: Callab
         reference=[lit(x) for x in sigma.reference],
         # float: tol is raised to the residual's float floor (above), so the path's end takes one more
         # Newton step (model_newton.c.j2); in double the tolerance is the file's, far above rounding
-        polish=is_float, step_kernel=any(k.name == "newton_step" for k in registry.kernels))
+        polish=is_float, step_kernel=any(k.name == "newton_step" for k in registry.kernels),
+        n_dropped=sum(k.outputs[0][1] for k in registry.kernels if k.name == "dropped"))
 
 
 def _rt_loop(name: str, coordinates: Coordinates, statuses: list[Status],

@@ -217,6 +217,39 @@ def _loop_jacobian(m, d, loops, rows: np.ndarray, q: np.ndarray) -> np.ndarray:
     return np.vstack(blocks) if blocks else np.zeros((0, m.nv))
 
 
+def loop_frame(m, b1: int, b2: int) -> int:
+    """The moving body whose frame a connect's rows are taken in: the nearest common ancestor of the bodies that
+    carry its two sides (0: the world). A loop planar in that body's frame has an identically zero row there."""
+    up, b = set(), mjcf_forms.owner(m, b1)
+    while True:
+        up.add(b)
+        if not b:
+            break
+        b = int(m.body_parentid[b])
+    b = mjcf_forms.owner(m, b2)
+    while b not in up:
+        b = int(m.body_parentid[b])
+    return mjcf_forms.owner(m, b)
+
+
+def loop_rows(m, loops, actuated, q: np.ndarray) -> list[tuple[int, tuple[int, ...]]]:
+    """Per connect (frame body, kept rows of x, y, z): the rows, in each connect's loop_frame axes, that a pivoted
+    QR of all loops' passive-column Jacobian at q picks up to its rank (check_determined has made that rank the
+    passive joints' count); the others are dependent there, and the generated C checks them after each solve."""
+    import mujoco
+    from scipy.linalg import qr
+    d = mujoco.MjData(m)
+    E = _loop_jacobian(m, d, loops, np.eye(3), q)
+    frames = [loop_frame(m, b1, b2) for _, b1, _, b2, _ in loops]
+    R = [d.xmat[f].reshape(3, 3) for f in frames]        # at q: _loop_jacobian ran the kinematics there
+    cols = [int(m.jnt_dofadr[j]) for j in range(m.njnt) if j not in actuated]
+    A = np.vstack([R[i].T @ E[3 * i:3 * i + 3] for i in range(len(loops))])[:, cols] if loops else np.zeros((0, 0))
+    r = _rank(A)
+    piv = qr(A.T, pivoting=True, mode="r")[1] if A.size else np.zeros(0, dtype=int)
+    kept = set(int(k) for k in piv[:r])
+    return [(f, tuple(k for k in range(3) if 3 * i + k in kept)) for i, f in enumerate(frames)]
+
+
 def _rank(A: np.ndarray) -> int:
     s = np.linalg.svd(A, compute_uv=False) if A.size else np.zeros(0)
     return int(np.sum(s > RANK_TOL * max(float(s[0]) if s.size else 0.0, 1e-300)))
@@ -243,10 +276,12 @@ def _outside_ranges(m, q: np.ndarray, what: str) -> str:
 
 
 def check_determined(m, loops, actuated, q, rows: np.ndarray, where: str, hint: str = "",
-                      what: str = "the reference") -> None:
+                      what: str = "the reference", by_rank: bool = False) -> None:
     """Every passive joint is fixed by the loops (rank of the loop Jacobian's passive columns), and the loops
     leave exactly one degree of freedom per actuated joint. A rank lost at every configuration (the generic rank,
-    at random q: the loops need not close for it) is a joint nothing fixes; one lost only at q, a singular pose."""
+    at random q: the loops need not close for it) is a joint nothing fixes; one lost only at q, a singular pose.
+    `by_rank` (the spatial form, whose loops keep a subset of rows: loop_rows): the equations are counted by
+    their rank at q, so overconstrained loops (a Bennett linkage, a planar loop) are taken."""
     import mujoco
     d = mujoco.MjData(m)
     E = _loop_jacobian(m, d, loops, rows, q)
@@ -277,9 +312,9 @@ def check_determined(m, loops, actuated, q, rows: np.ndarray, where: str, hint: 
         if here < len(passive) and nearby is not None and nearby <= here:
             raise SpecError(f"{where}: the loops ({', '.join(loop_label(m, lp) for lp in loops)}) fix the passive "
                             f"joints to rank {here} of {len(passive)} at {what} and at the closed configurations "
-                            "beside it, though not at an arbitrary one: they are overconstrained (a Bennett linkage, "
-                            "a spatial parallelogram), and ccgen does not yet choose an independent subset of loop "
-                            "equations")
+                            "beside it, though not at an arbitrary one: on this motion they are overconstrained and "
+                            f"leave {len(passive) - here} more degree(s) of freedom than the actuated joints drive "
+                            "(no subset of their equations fixes the passive joints); drive more joints")
         if here < len(passive):
             u, _, vt = np.linalg.svd(E[:, cols])
             nr = rows.shape[0]
@@ -292,21 +327,23 @@ def check_determined(m, loops, actuated, q, rows: np.ndarray, where: str, hint: 
                             f"{len(passive) - here}, which it does not at a generic configuration), so the passive "
                             f"joints' velocities are undefined{_outside_ranges(m, q, what)}"
                             + (hint or "; start from a keyframe at a regular pose"))
-    if E.shape[0] != len(passive):
+    rank = _rank(E)
+    if (rank if by_rank else E.shape[0]) != len(passive):
         names = ", ".join(loop_label(m, lp) for lp in loops)
         act = ", ".join(repr(_jname(m, j)) for j in actuated) or "none"
-        rank = _rank(E)
         dof = m.nv - rank
         why = []
-        if rank < E.shape[0]:
+        if rank < E.shape[0] and not by_rank:
             why.append(f"{E.shape[0] - rank} of them are dependent at {what} (rank {rank}): the loops are "
-                       "overconstrained (a planar loop in the spatial form, a Bennett linkage), and ccgen does not "
-                       "yet choose an independent subset of loop equations")
+                       "overconstrained, and the planar form keeps every loop equation (the spatial form keeps an "
+                       "independent subset)")
         if dof < len(actuated):
             why.append(f"the mechanism has {dof} degree(s) of freedom and {len(actuated)} actuated joints "
                        f"({act}): the loops fix some of them, so drive {dof} of them only")
         elif dof > len(actuated):
             why.append(f"the mechanism has {dof} degree(s) of freedom and {len(actuated)} actuated joint(s) "
                        f"({act}): drive each degree of freedom")
-        raise SpecError(f"{where}: the loops ({names}) give {E.shape[0]} equations for {len(passive)} passive "
-                        f"joint(s): there must be exactly one per passive joint; {'; '.join(why) or 'why is unclear'}")
+        given = f"independent equations (rank {rank} of {E.shape[0]} at {what})" if by_rank else "equations"
+        raise SpecError(f"{where}: the loops ({names}) give {rank if by_rank else E.shape[0]} {given} for "
+                        f"{len(passive)} passive joint(s): there must be exactly one per passive joint; "
+                        f"{'; '.join(why) or 'why is unclear'}")

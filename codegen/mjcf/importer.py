@@ -261,7 +261,8 @@ def convert(path: Path | str, keyframe: str | None = None, where: str = "mechani
         raise SpecError(lines=problems)
     hint = mjcf_checks.keyframe_hint(m, keyframe)
     qref = mjcf_checks.reference(m, loops, actuated, q0, src, what, notes, hint)
-    mjcf_checks.check_determined(m, loops, actuated, qref, E[:, :2].T if n is not None else np.eye(3), src, hint, what)
+    mjcf_checks.check_determined(m, loops, actuated, qref, E[:, :2].T if n is not None else np.eye(3), src, hint, what,
+                                 by_rank=n is None)
 
     names = _Names(notes)
     univ = {b for b in moving if n is None and _universal(m, b, applied.armature)}
@@ -305,6 +306,10 @@ def convert(path: Path | str, keyframe: str | None = None, where: str = "mechani
         notes.append("gravity's component along the hinge axes does no work in the plane of motion: left out")
     data["loop"] = [{"a": f"{last[owner(m, b1)].name}.{p}", "b": f"{last[owner(m, b2)].name}.{p}"}
                     for p, (_, b1, _, b2, _) in zip(pnames, loops)]
+    if n is None:       # overconstrained loops keep an independent subset of rows, in their frames (item 8)
+        for entry, (fb, kept) in zip(data["loop"], mjcf_checks.loop_rows(m, loops, actuated, qref)):
+            if len(kept) < 3:
+                entry.update(frame=last[fb].name if fb else "base", rows=["xyz"[k] for k in kept])
     data["assembly"] = {"reference": [float(qref[m.jnt_qposadr[j]]) for j in range(m.njnt)]}
     head: dict[str, object] = {"name": mech_name,
                                "description": f"imported from {src} by ccgen import (MuJoCo {mujoco.__version__})"}

@@ -23,6 +23,9 @@ STATUSES = (
     ("WRONG_BRANCH", 12, "the generated assembly branch breaks the mechanism's assembly rule at q; outputs are zero"),
     ("SINGULAR_INERTIA", 13, "D is numerically singular (an LDL^T pivot below PIVOT_MIN of its diagonal); qddot is zero"),
 )
+# The status of a mechanism whose loops drop rows (SpatialLoop.rows): listed only in such a mechanism's files.
+DROPPED_ROW = ("DROPPED_ROW", 14, "sigma solved the loops' kept rows, but a dropped row exceeds the Newton tolerance "
+               "(another branch of the kept equations); outputs are zero")
 # The smallest LDL^T pivot of D, relative to its diagonal entry, that forward dynamics accepts: about
 # 1/cond(D); below it qddot has lost more than ~1e-4 of its relative accuracy in double (eps 2.2e-16) and
 # is meaningless in float (eps 1.2e-7), where the floor is set correspondingly higher.

@@ -88,19 +88,41 @@ class SpatialJoint:
         return (f"{self.name}_1", f"{self.name}_2") if self.kind == "universal" else (self.name,)
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, repr=False)
 class SpatialLoop:
     """A loop closure: point `a` coincides with point `b` (3 equations); kind "frame" also makes the frame
-    of a's link, turned by `orientation`, equal the frame of b's link (3 more)."""
+    of a's link, turned by `orientation`, equal the frame of b's link (3 more).
+
+    A point loop's residual p_a - p_b is taken in the axes of the link `frame` ("base": the world's), and only
+    its `rows` of x, y, z are solved; the others (the dropped rows) are checked after the solve (status
+    DROPPED_ROW). A planar sub-loop in the frame of its two sides' common ancestor has an identically zero
+    out-of-plane row: dropping it leaves equations of full rank."""
 
     a: PointRef
     b: PointRef
     kind: str = "point"
     orientation: Mat3 = IDENTITY
+    frame: str = "base"
+    rows: tuple[str, ...] = SPATIAL_AXES
 
     @property
     def equations(self) -> int:
-        return 6 if self.kind == "frame" else 3
+        return 6 if self.kind == "frame" else len(self.rows)
+
+    @property
+    def dropped(self) -> tuple[str, ...]:
+        """The rows of p_a - p_b (in `frame`) left out of the solve, checked after it."""
+        return tuple(a for a in SPATIAL_AXES if a not in self.rows)
+
+    @property
+    def reduced(self) -> bool:
+        """The loop names a frame or drops a row (the defaults leave every existing mechanism as it was)."""
+        return self.frame != "base" or self.rows != SPATIAL_AXES
+
+    def __repr__(self) -> str:
+        # the digest hashes repr: a loop without frame or rows reads as before those keys existed
+        head = f"SpatialLoop(a={self.a!r}, b={self.b!r}, kind={self.kind!r}, orientation={self.orientation!r}"
+        return head + (f", frame={self.frame!r}, rows={self.rows!r})" if self.reduced else ")")
 
 
 @dataclass(frozen=True)
@@ -315,6 +337,19 @@ def _loop(t: Table, links: dict[str, SpatialLink]) -> SpatialLoop:
         raise SpecError(f"{t.where}.orientation: only a frame loop (kind = \"frame\") has an orientation")
     if loop.a.link == loop.b.link:
         raise SpecError(f"{t.where}: a loop must join two different links")
+    if "frame" in t.data or "rows" in t.data:
+        if kind != "point":
+            raise SpecError(f"{t.where}: frame and rows are a point loop's (kind = \"point\")")
+        frame = t.string("frame", "base")
+        if frame != "base" and frame not in links:
+            raise SpecError(f"{t.where}.frame: expected 'base' or a link name, got {frame!r}")
+        raw = t.raw("rows", list(SPATIAL_AXES))
+        if (not isinstance(raw, list) or not all(isinstance(r, str) and r in SPATIAL_AXES for r in raw)
+                or len(set(raw)) != len(raw)):
+            raise SpecError(f"{t.where}.rows: expected a list of distinct axes among \"x\", \"y\", \"z\" (the "
+                            f"components of p_a - p_b in the frame's axes that the solve keeps; [] checks them all "
+                            f"after it), got {raw!r}")
+        loop = dataclasses.replace(loop, frame=frame, rows=tuple(a for a in SPATIAL_AXES if a in raw))
     t.done()
     return loop
 
