@@ -8,7 +8,7 @@ import sympy as sp
 from codegen.derive.kinematics_planar import param
 from codegen.derive.symbols import internal_name, symbol
 from codegen.spec.mechanism import PointRef
-from codegen.spec.mechanism_spatial import IDENTITY, SpatialJoint, SpatialMechanism
+from codegen.spec.mechanism_spatial import IDENTITY, SpatialJoint, SpatialLoop, SpatialMechanism
 
 AXES = ("x", "y", "z")
 ENTRIES = tuple(f"{i}{j}" for i in (1, 2, 3) for j in (1, 2, 3))
@@ -104,10 +104,11 @@ class Kinematics3D:
         return self.point_jacobian(ref) * self.qdot
 
     def residual(self) -> sp.Matrix:
-        """φ(q'): per loop, p_a − p_b (m), and for a frame loop then ORIENTATION_RESIDUAL (3 entries)."""
+        """φ(q'): per loop, p_a − p_b (m; its kept rows in its frame: SpatialLoop.rows), and for a frame loop then
+        ORIENTATION_RESIDUAL (3 entries)."""
         rows: list[sp.Expr] = []
         for lp, E in zip(self.mechanism.loops, self._loop_errors()):
-            rows += list(self.point(lp.a) - self.point(lp.b))
+            rows += list(self._kept(lp, self.point(lp.a) - self.point(lp.b)))
             if E is not None:
                 rows += list(vee_skew(E))
         return sp.Matrix(rows)
@@ -117,7 +118,7 @@ class Kinematics3D:
         out: list[str] = []
         for lp in self.mechanism.loops:
             name = f"{lp.a.link}.{lp.a.point}-{lp.b.link}.{lp.b.point}"
-            out += [f"{name}:{a}" for a in AXES]
+            out += [f"{name}:{a}" for a in lp.rows] if lp.kind == "point" else [f"{name}:{a}" for a in AXES]
             if lp.kind == "frame":
                 out += [f"{lp.a.link}~{lp.b.link}:r{a}" for a in AXES]
         return tuple(out)
@@ -127,12 +128,20 @@ class Kinematics3D:
         from Ė = ŵ E with w = (R_a O)ᵀ (ω_b − ω_a) and vee(ŵE + Eᵀŵ) = (tr E 1 − E) w."""
         blocks = []
         for lp, E, O in zip(self.mechanism.loops, self._loop_errors(), self.loop_rotations):
-            blocks.append(self.point_jacobian(lp.a) - self.point_jacobian(lp.b))
+            blocks.append(self._kept(lp, self.point_jacobian(lp.a) - self.point_jacobian(lp.b)))
             if E is not None:
                 RaO = self.frames[lp.a.link].rotation * O
                 Jw = self.angular_jacobian(lp.b.link) - self.angular_jacobian(lp.a.link)
                 blocks.append((E.trace() * sp.eye(3) - E) * (RaO.T * Jw) / 2)
         return sp.Matrix.vstack(*blocks) if blocks else sp.zeros(0, len(self.q))
+
+    def _kept(self, lp: SpatialLoop, M: sp.Matrix) -> sp.Matrix:
+        """A point loop's 3 world rows M in its frame's axes (R_frame^T M), its kept rows only (SpatialLoop.rows);
+        at a closed configuration the Jacobian rows are exactly the kept rows' (dynamics_spatial says why)."""
+        if not lp.reduced:
+            return M
+        R = sp.eye(3) if lp.frame == "base" else self.frames[lp.frame].rotation
+        return (R.T * M).extract([AXES.index(a) for a in lp.rows], list(range(M.cols)))
 
     def _loop_errors(self) -> list[sp.Matrix | None]:
         out: list[sp.Matrix | None] = []
