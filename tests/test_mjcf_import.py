@@ -140,7 +140,6 @@ def test_the_written_file_is_the_converted_text(tmp_path):
     ("mjcf_bad_servo", "actuator 'crank_servo' is not a <motor>"),
     ("mjcf_bad_world_connect", "body 'post' is fixed to the world"),
     ("mjcf_bad_overconstrained", "1 degree(s) of freedom and 2 actuated joints ('crank_angle', 'rocker_angle')"),
-    ("mjcf_bad_dependent", "1 of them are dependent at qpos0 (rank 2): the loops are overconstrained"),
     ("mjcf_bad_syntax", "MuJoCo cannot load it: XML Error: invalid keyword: 'twist'"),
 ])
 def test_refusals_name_the_element(tmp_path, capsys, name, needle):

@@ -244,3 +244,14 @@ def test_the_cassie_foot_in_the_spatial_form(tmp_path, monkeypatch):
         want = np.array([getattr(ref.projected(x, qd[i]), attr).ravel() for i, x in enumerate(pts)])
         mine = res[k].reshape(want.shape)
         assert float(np.max(np.abs(mine - want))) <= RTOL * float(np.max(np.abs(want))), k
+
+
+def test_a_planar_loop_beside_a_spatial_joint_drops_the_row_along_its_hinges(tmp_path):
+    """tests/data/mjcf_bad_dependent.xml (refused before item 8): a four-bar whose hinges are along the world's y,
+    in the spatial form because of a pendulum turning about x. Its connect joins a body under the crank to one
+    under the world, so its frame is the world's, and the row dropped is y."""
+    out = tmp_path / "dep.toml"
+    assert cli.main(["import", str(Path(__file__).parent / "data" / "mjcf_bad_dependent.xml"),
+                     "--output", str(out)]) == 0
+    (loop,) = tomllib.loads(out.read_text())["loop"]
+    assert loop["frame"] == "base" and loop["rows"] == ["x", "z"]

@@ -104,6 +104,11 @@ class Registry:
     def __getitem__(self, name: str) -> Kernel:
         return next(k for k in self.kernels if k.name == name)
 
+    @property
+    def n_dropped(self) -> int:
+        """The loops' dropped rows (the `dropped` kernel's outputs), checked after σ's solve; 0 for most mechanisms."""
+        return sum(k.outputs[0][1] for k in self.kernels if k.name == "dropped")
+
 
 def build(prefix: str, specs: Iterable[KernelSpec]) -> tuple[Kernel, ...]:
     """The CasADi functions of `specs`, named prefix + name, with common subexpressions shared."""

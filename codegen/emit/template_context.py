@@ -328,10 +328,8 @@ def facts(mech: Mechanism, registry: Registry, sigma: Sigma, options: Options) -
         indep_trig=[(k, 2 * k, 2 * k + 1) for k, c in enumerate(mech.independent) if kinds[c] == "revolute"],
         angle_slots=[(i, 2 * i, 2 * i + 1) for i in (index(c) for c in mech.passive)
                      if mech.coordinate_kinds[i] == "revolute"])
-    # DROPPED_ROW only where a loop drops rows: every other mechanism's files stay as they were
-    n_dropped = sum(k.outputs[0][1] for k in registry.kernels if k.name == "dropped")
-    statuses = [Status(f"{name.upper()}_STATUS_{s}", s, v, d, _c_string(d))
-                for s, v, d in STATUSES + ((DROPPED_ROW,) if n_dropped else ())]
+    statuses = [Status(f"{name.upper()}_STATUS_{s}", s, v, d, _c_string(d))   # DROPPED_ROW only where rows drop
+                for s, v, d in STATUSES + ((DROPPED_ROW,) if registry.n_dropped else ())]
 
     def choices(table: tuple[tuple[str, int, str], ...], kind: str) -> list[Choice]:
         return [Choice(f"{name.upper()}_{kind}_{s}", v, key) for s, v, key in table]
@@ -390,7 +388,7 @@ def _continuation(mech: Mechanism, sigma: Sigma, registry: Registry, lit: Callab
         # float: tol is raised to the residual's float floor (above), so the path's end takes one more
         # Newton step (model_newton.c.j2); in double the tolerance is the file's, far above rounding
         polish=is_float, step_kernel=any(k.name == "newton_step" for k in registry.kernels),
-        n_dropped=sum(k.outputs[0][1] for k in registry.kernels if k.name == "dropped"))
+        n_dropped=registry.n_dropped)
 
 
 def _rt_loop(name: str, coordinates: Coordinates, statuses: list[Status],

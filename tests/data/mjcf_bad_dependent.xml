@@ -1,7 +1,7 @@
 <mujoco model="mjcf_bad_dependent">
   <!-- a planar four-bar in the spatial form (a driven pendulum on the crank turns about x, so the hinges are not
-       all parallel): its connect gives 3 equations of rank 2, one dependent everywhere (tests/test_mjcf_import.py:
-       ccgen import refuses it, exit 2, saying the loop is overconstrained) -->
+       all parallel): its connect gives 3 equations of rank 2, one dependent everywhere. Refused before issue 23
+       item 8; now imported with the world's y row (along the hinges) dropped (tests/test_overconstrained.py) -->
   <default><joint type="hinge" axis="0 -1 0"/><geom type="capsule" size="0.01" density="1000"/></default>
   <worldbody>
     <body name="crank">
