@@ -51,35 +51,57 @@ def loop_label(mech, i: int) -> str:
     return f"[[loop]] {i + 1} ({lp.a.link}.{lp.a.point} - {lp.b.link}.{lp.b.point}{rows})"
 
 
-def _structural_rank(free: FreeDynamics3D, ref) -> None:
+def _structural_rank(free: FreeDynamics3D, ref, env: dict) -> None:
     """Refuse loops whose kept equations are dependent at every configuration (the structural rank: the rank of
     φ_q' at STRUCTURAL_SAMPLES random q', which need not close), naming the first loop that adds less rank than
     it has rows; else every evaluation would fail to converge (status NOT_CONVERGED) or be near singular."""
     kin = free.kin
     mech = kin.mechanism
+    here = np.array([[float(free.phi_q[r, c].xreplace(env)) for c in range(free.phi_q.cols)]
+                     for r in range(free.phi_q.rows)])
+    counts = [lp.equations for lp in mech.loops]
+    if _first_dependent([here], counts) is None:
+        return          # full rank at the reference: so it is almost everywhere (the common case: no sampling)
     rng = np.random.default_rng(8)
     kinds = mech.coordinate_kinds
     size = length_scale(mech)
+    needed = set().union(*(e.free_symbols for e in free.phi_q if e != 0))
+    defs = []           # only the intermediate symbols φ_q' uses (D's and the rates' are most of them)
+    for sym, e in reversed(free.defs):
+        if sym in needed:
+            defs.append((sym, e))
+            needed |= e.free_symbols
+    defs.reverse()
     mats = []
     for _ in range(STRUCTURAL_SAMPLES):
         # rad over a whole turn, m over the mechanism's size: any spread will do (the rank is analytic in q')
         qp = [float(x) + (rng.uniform(-np.pi, np.pi) if k == "revolute" else rng.uniform(-0.1, 0.1) * size)
               for x, k in zip(ref, kinds)]
-        env = evaluate(free.defs, {**{s: v for s, v in zip(kin.q, qp)}, **kin.params})
+        env = evaluate(defs, {**{s: v for s, v in zip(kin.q, qp)}, **kin.params})
         mats.append(np.array([[float(free.phi_q[r, c].xreplace(env)) for c in range(free.phi_q.cols)]
                               for r in range(free.phi_q.rows)]))
+    found = _first_dependent(mats, counts)
+    if found is not None:
+        i, k, added = found
+        more = "" if mech.loops[i].kind != "point" else (
+            "; a planar loop's out-of-plane row is zero in the frame of the link its sides share: give "
+            "frame = \"<link>\" and rows = [...] (ccgen import chooses them)")
+        raise SpecError(f"{mech.source}: {loop_label(mech, i)}: its {k} equations add rank {added} to the loops "
+                        f"before it at every configuration (the structural rank, at {STRUCTURAL_SAMPLES} random q'): "
+                        f"{k - added} of them are dependent, so sigma could never be solved" + more)
+
+
+def _first_dependent(mats: list[np.ndarray], counts: list[int]) -> tuple[int, int, int] | None:
+    """(loop, its equations, the rank they add) for the first loop whose rows of φ_q' (`counts` rows per loop, in
+    order) add less rank than their number to the loops before it, at the best of `mats` (φ_q' at several q');
+    None if none does."""
     row, have = 0, 0
-    for i, lp in enumerate(mech.loops):
-        k = lp.equations
+    for i, k in enumerate(counts):
         got = max(_rank(M[:row + k]) for M in mats)
         if got < have + k:
-            more = ("; its out-of-plane row is zero in the frame of the links it is planar in: give frame = "
-                    "\"<link>\" and rows = [...] (ccgen import chooses them)" if lp.kind == "point" else "")
-            raise SpecError(f"{mech.source}: {loop_label(mech, i)}: its {k} equations add rank {got - have} to the "
-                            f"loops before it at every configuration (the structural rank, at {STRUCTURAL_SAMPLES} "
-                            f"random q'): {have + k - got} of them are dependent, so sigma could never be solved"
-                            + more)
+            return i, k, got - have
         row, have = row + k, got
+    return None
 
 
 def _rank(A: np.ndarray) -> int:
@@ -99,7 +121,7 @@ def spatial_parameterization(free: FreeDynamics3D, assembly: AssemblyMode = "def
     env = {s: float(v) for s, v in zip(kin.q, ref)}
     env.update(kin.params)
     env = evaluate(free.defs, env)
-    _structural_rank(free, ref)
+    _structural_rank(free, ref, env)
     dropped = list(free.dropped) if free.dropped is not None else []
     phi = np.array([float(e.xreplace(env)) for e in list(free.phi) + dropped])
     size = length_scale(mech)       # m: the residual is a length, so the tolerance scales with the mechanism
