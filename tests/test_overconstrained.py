@@ -255,3 +255,18 @@ def test_a_planar_loop_beside_a_spatial_joint_drops_the_row_along_its_hinges(tmp
                      "--output", str(out)]) == 0
     (loop,) = tomllib.loads(out.read_text())["loop"]
     assert loop["frame"] == "base" and loop["rows"] == ["x", "z"]
+
+
+def test_the_cassie_leg_takes_the_foot_rows_in_the_tarsus_frame(tmp_path):
+    """Cassie's left leg (pelvis fixed): the hips turn the tarsus, so the foot four-bar's out-of-plane row is
+    identically zero in the tarsus's axes only (docs/plans/issue23.md, item 8: measured in the world it moves from
+    (0, -1, 0) to (-0.34, 0.90, 0.28)). Needs ball joints inside loops (issue 23 item 6): skipped until they import."""
+    out = tmp_path / "leg.toml"
+    try:
+        text, _ = mjcf_import.convert(FOOT.parent / "left_leg.xml", keyframe="home", where=str(out))
+    except SpecError as exc:
+        if "(ball)" in str(exc):
+            pytest.skip("ball joints inside loops are not imported yet (issue 23 item 6)")
+        raise
+    foot = [lp for lp in tomllib.loads(text)["loop"] if lp["a"].startswith("left_plantar_rod")]
+    assert len(foot) == 1 and foot[0]["frame"].startswith("left_tarsus") and len(foot[0]["rows"]) == 2
