@@ -34,6 +34,7 @@ DOCS: dict[str, str] = {
     "pose": "(cos, sin) of every angle of q' (zero for a prismatic coordinate){and_det}",
     "newton_step": "phi(q'), the Newton step dx solving phi_p dx = -phi, and det psi_q'",
     "residual": "phi(q') and its Jacobian in the dependent coordinates (row-major)",
+    "dropped": "the loops' dropped rows (each loop's p_a - p_b in its frame's axes, m): zero on the motion",
     "model": "D (row-major), C(q, qdot) qdot, g and det psi_q' at q'",
     "coriolis": "C(q, qdot) (row-major), with Ddot - 2C skew",
     "gravity": "g(q) and det psi_q' at q'",
@@ -136,6 +137,11 @@ class Registry:
 
     def __getitem__(self, name: str) -> Kernel:
         return next(k for k in self.kernels if k.name == name)
+
+    @property
+    def n_dropped(self) -> int:
+        """The loops' dropped rows (the `dropped` kernel's outputs), checked after σ's solve; 0 for most mechanisms."""
+        return sum(k.outputs[0][1] for k in self.kernels if k.name == "dropped")
 
 
 def build(prefix: str, specs: Iterable[KernelSpec]) -> tuple[Kernel, ...]:

@@ -123,34 +123,39 @@ def _rank(A: np.ndarray, scale: float) -> int:
 
 
 def independent(m, loops, q: np.ndarray, rows: np.ndarray) -> list[int]:
-    """The joint ids of the independent coordinates, in order: the actuators' joints, then springs, dampers and
-    the rest, while the loops leave degrees of freedom (njnt less their equations) and the Jacobian's other
-    columns keep its rank. The ranks are the structural ones, taken at a generic configuration (the largest of
-    three seeded random ones, not q; the loops need not close for a rank): at a singular q the choice would
-    otherwise trade an actuated joint for a passive one, and checks.check_determined then says q is singular."""
+    """The joint ids of the independent coordinates, in order: the joint actuators' joints, then the joints of
+    tendon actuators, springs, dampers and the rest, each kept only if the loop Jacobian's other columns keep
+    its rank, while the loops leave degrees of freedom.
+
+    The degrees of freedom are njnt less the loop equations, or less their rank at q where some equation is
+    dependent at every configuration (an overconstrained loop: the rank at three seeded random configurations,
+    where the loops need not close, is below the count). The rank test is at q; a joint actuator's joint that
+    fails it there is kept if it passes at the random configurations (q is then singular, and
+    checks.check_determined says so, rather than a passive joint taking the motor's place)."""
     rng = np.random.default_rng(23)         # fixed: the same file always gives the same choice
-    candidates = [q + rng.uniform(-np.pi, np.pi, m.nq) for _ in range(3)]
-    jacobians = [loop_jacobian(m, loops, c, rows) for c in candidates]
-    E = max(jacobians, key=lambda A: _rank(A, float(np.linalg.svd(A, compute_uv=False)[0]) if A.size else 1.0))
     cols = [int(m.jnt_dofadr[j]) for j in range(m.njnt)]
-    E = E[:, cols]
-    dof = m.njnt - E.shape[0]
-    driven = [int(m.actuator_trnid[a, 0]) for a in range(m.nu) if not is_tendon(m, a)]
+    E = loop_jacobian(m, loops, q, rows)[:, cols]
+    generic = [loop_jacobian(m, loops, q + rng.uniform(-np.pi, np.pi, m.nq), rows)[:, cols] for _ in range(3)]
+
+    def scale(A: np.ndarray) -> float:
+        return float(np.linalg.svd(A, compute_uv=False)[0]) if A.size else 1.0
+
+    full = _rank(E, scale(E))
+    structural = max(_rank(A, scale(A)) for A in generic) if generic else 0
+    dof = m.njnt - (E.shape[0] if structural == E.shape[0] else full)
+    motors = list(dict.fromkeys(int(m.actuator_trnid[a, 0]) for a in range(m.nu) if not is_tendon(m, a)))
+    tendons: list[int] = []
     for a in range(m.nu):
         if is_tendon(m, a):
-            pairs = transmission(m, a)
-            driven += [j for j, _ in sorted(pairs, key=lambda p: -abs(p[1]))]
-    dof_of = m.jnt_dofadr
+            tendons += [j for j, _ in sorted(transmission(m, a), key=lambda p: -abs(p[1]))]
     springs = [j for j in range(m.njnt) if m.jnt_stiffness[j] > 0]
-    dampers = [j for j in range(m.njnt) if m.dof_damping[dof_of[j]] > 0]
-    order = list(dict.fromkeys(driven + springs + dampers + list(range(m.njnt))))
-    scale = float(np.linalg.svd(E, compute_uv=False)[0]) if E.size else 1.0
-    full = _rank(E, scale)
+    dampers = [j for j in range(m.njnt) if m.dof_damping[m.jnt_dofadr[j]] > 0]
     chosen: list[int] = []
-    for j in order:
+    for j in dict.fromkeys(motors + tendons + springs + dampers + list(range(m.njnt))):
         if len(chosen) >= dof:
             break
         rest = [k for k in range(m.njnt) if k not in chosen and k != j]
-        if _rank(E[:, rest], scale) == full:
+        if _rank(E[:, rest], scale(E)) == full or (j in motors and any(
+                _rank(A[:, rest], scale(A)) == _rank(A, scale(A)) for A in generic)):
             chosen.append(j)
     return chosen
