@@ -213,8 +213,8 @@ def test_cassie_fix_base_structure(tmp_path):
     """--fix-base --keyframe home: the pelvis held at home's pose, 26 hinges (20 joints and the 2 x 3 angles of the
     Achilles rods' balls), 4 connects; the key's quaternions are the chart's angles; and the rewritten model's joint
     space inertia is MuJoCo's own fixed-base model's in the same chart (T^T M T, tests/mjcf_projected.py), so the
-    hinges are the chart. The import then stops where item 8 (the
-    foot four-bars' rank-deficient spatial loops) is needed: the refusal is recorded."""
+    hinges are the chart. It imports: 16 independent coordinates (10 motors, 4 springs, the 2 spins), 4 loops (the
+    foot four-bars with 2 rows each, item 8)."""
     path = CASSIE / "cassie.xml"
     m0 = mujoco.MjModel.from_xml_path(str(path))
     notes: list[str] = []
@@ -248,19 +248,20 @@ def test_cassie_fix_base_structure(tmp_path):
     assert float(np.max(np.abs(M - T.T @ M0 @ T))) <= 1e-12 * float(np.max(np.abs(M0)))
     assert float(np.max(np.abs(d.qfrc_bias - T.T @ ref.d.qfrc_bias))) <= 1e-12 * float(np.max(np.abs(ref.d.qfrc_bias)))
     print(f"cassie rewrite: {took:.3f} s")
-    with pytest.raises(SpecError) as exc:
-        mjcf_import.convert(path, keyframe="home", fix_base=True)
-    assert ("fix the passive joints to rank 10 of 12 at keyframe 'home'" in str(exc.value)
-            and "overconstrained" in str(exc.value)), str(exc.value)
+    data = tomllib.loads(mjcf_import.convert(path, keyframe="home", fix_base=True)[0])
+    assert len(data["loop"]) == 4 and len(data["assembly"]["reference"]) == 26
+    ind = data["independent"]
+    assert len(ind) == 16 and {"left_achilles_rod_3", "right_achilles_rod_3", "left_shin", "right_shin",
+                                "left_heel_spring", "right_heel_spring"} <= set(ind)      # 10 motors, 4 springs, 2 spins
 
 
-def test_cassie_left_leg_stops_where_item_8_is_needed():
-    """The left-leg cut at home: its ball imports, the springs are chosen as independent coordinates (item 4), and
-    the foot four-bar is rank-deficient in the spatial form (item 8, not yet here). The refusal, recorded."""
-    with pytest.raises(SpecError) as exc:
-        mjcf_import.convert(CASSIE / "left_leg.xml", keyframe="home")
-    text = str(exc.value)
-    assert "fix the passive joints to rank 5 of 6 at keyframe 'home'" in text and "overconstrained" in text, text
+def test_cassie_left_leg_imports():
+    """The left-leg cut at home: its ball is a spherical joint, the springs and the rod's spin are independent, and
+    the foot four-bar keeps 2 rows in the tarsus frame (item 8)."""
+    data = tomllib.loads(mjcf_import.convert(CASSIE / "left_leg.xml", keyframe="home")[0])
+    assert data["independent"] == ["left_hip_roll", "left_hip_yaw", "left_hip_pitch", "left_knee", "left_foot",
+                                   "left_shin", "left_heel_spring", "left_achilles_rod_3"]
+    assert [j["kind"] for j in data["joint"] if j["name"] == "left_achilles_rod"] == ["spherical"]
 
 
 def test_fix_base_reference_matches_the_importers_pose():

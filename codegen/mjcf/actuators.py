@@ -116,6 +116,22 @@ def loop_jacobian(m, loops, q: np.ndarray, rows: np.ndarray) -> np.ndarray:
     return np.vstack(blocks) if blocks else np.zeros((0, m.nv))
 
 
+def _loop_members(m, loops, per: int) -> np.ndarray:
+    """1 where joint j (column, in joint order) lies on loop i (its rows, `per` of them): on the path from one of the
+    connect's bodies to their common ancestor but not the other's; 0 for the joints that move both sides alike."""
+    def path(b: int) -> set[int]:
+        out = set()
+        while b:
+            out.add(b)
+            b = int(m.body_parentid[b])
+        return out
+    rows = []
+    for _, b1, _, b2, _ in loops:
+        p1, p2 = path(b1), path(b2)
+        rows += [[float((int(m.jnt_bodyid[j]) in p1) != (int(m.jnt_bodyid[j]) in p2)) for j in range(m.njnt)]] * per
+    return np.array(rows).reshape(len(rows), m.njnt)
+
+
 def _rank(A: np.ndarray, scale: float) -> int:
     if not A.size:
         return 0
@@ -135,7 +151,11 @@ def independent(m, loops, q: np.ndarray, rows: np.ndarray) -> list[int]:
     rng = np.random.default_rng(23)         # fixed: the same file always gives the same choice
     cols = [int(m.jnt_dofadr[j]) for j in range(m.njnt)]
     E = loop_jacobian(m, loops, q, rows)[:, cols]
-    generic = [loop_jacobian(m, loops, q + rng.uniform(-np.pi, np.pi, m.nq), rows)[:, cols] for _ in range(3)]
+    # at a random configuration the loops need not close, so a joint above a loop (moving both of its sides) has a
+    # column r x (p_a - p_b) there that vanishes on the motion: only each loop's own joints count for its rank
+    member = _loop_members(m, loops, rows.shape[0])
+    generic = [member * loop_jacobian(m, loops, q + rng.uniform(-np.pi, np.pi, m.nq), rows)[:, cols]
+               for _ in range(3)]
 
     def scale(A: np.ndarray) -> float:
         return float(np.linalg.svd(A, compute_uv=False)[0]) if A.size else 1.0

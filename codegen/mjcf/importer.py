@@ -316,8 +316,15 @@ def convert(path: Path | str, keyframe: str | None = None, where: str = "mechani
     # The independent coordinates (issue 23 item 4): the actuators' joints, then, where degrees of freedom remain,
     # passive joints: springs first, then dampers, then the rest. [[actuator]] tables unless every actuator is a
     # gear-1 motor on a joint and every independent coordinate is actuated (the `actuated` form, as before).
-    chosen = mjcf_actuators.independent(m, loops, q0, E[:, :2].T if n is not None else np.eye(3)) if m.nu else []
     driven = {j for a in range(m.nu) for j, _ in mjcf_actuators.transmission(m, a)}
+    # the choice is by the loops' Jacobian, exact only where they close: at q0 closed with the driven joints held
+    # (a keyframe written to few digits, Cassie's 'home', leaves a gap; above a loop its columns are then not zero)
+    try:
+        q_choice = mjcf_checks.reference(m, loops, sorted(driven), q0, src, what, [], hint) if loops else q0
+    except SpecError:
+        q_choice = q0
+    chosen = (mjcf_actuators.independent(m, loops, q_choice, E[:, :2].T if n is not None else np.eye(3))
+              if m.nu else [])
     unactuated = [j for j in chosen if j not in driven]
     with_tables = bool(m.nu) and (not mjcf_actuators.plain(m) or bool(unactuated))
     if with_tables:
