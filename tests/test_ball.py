@@ -326,30 +326,29 @@ def test_spherical_joint_refusals(change, words, tmp_path):
     assert str(exc.value).startswith("t.toml: joint[1].") and words in str(exc.value), str(exc.value)
 
 
-def cassie_cut(out: Path) -> Path:
-    """The published Cassie with its two foot four-bars cut (the plantar rods' connects deleted: in the spatial form
-    they are rank-deficient, item 8); both Achilles loops, a ball inside each, stay."""
-    spec = mujoco.MjSpec.from_file(str(CASSIE / "cassie.xml"))
-    for e in [e for e in spec.equalities if "plantar" in e.name1]:
-        spec.delete(e)
-    out.write_text(spec.to_xml())
-    return out
+# The whole Cassie's det psi_q' at home is -2.6e-7 (10 dependent coordinates, lengths ~0.1-0.5 m: a product of
+# ten such rows), below the default singular_det_tol 1e-6, so the imported file as written is NEAR_SINGULAR
+# everywhere; the test sets 1e-13 (6 orders below the reference's |det|), the next step the docs give.
+CASSIE_DET_TOL = 1e-13
 
 
 @pytest.mark.slow
-def test_cassie_achilles_loops_match_mujoco(tmp_path):
-    """Cassie, --fix-base --keyframe home, the foot four-bars cut (cassie_cut): 26 coordinates, 2 loops, 20
-    independent (10 motors, 4 springs, 2 spins, the cut four-bars' 4 free joints); D, C q̇, g and passive (the
-    springs, the joints' and the balls' damping) at 20 continuation points against MuJoCo's projected dynamics of the
-    same file in the same charts. Measured (2 cores shared with other jobs): generation 19 s, the C compile of its
-    2.2 MB of CasADi kernels 44 s (4 min under heavy load), eval ~80 us per point."""
-    xml = cassie_cut(tmp_path / "cassie_cut.xml")
-    out = tmp_path / "cassie_cut.toml"
-    assert cli.main(["import", str(xml), "--fix-base", "--keyframe", "home", "--output", str(out)]) == 0
+def test_the_whole_fixed_base_cassie_matches_mujoco(tmp_path):
+    """Cassie, --fix-base --keyframe home: 26 coordinates, 4 loops (the foot four-bars with 2 rows each), 16
+    independent (10 motors, 4 springs, 2 spins); D, C q̇, g and passive (springs, the joints' and the balls'
+    damping) at 20 continuation points against MuJoCo's projected dynamics of the published file (its free joint
+    held by tests/mjcf_projected.py's fixed_base_model) in the same charts. Measured (2 cores shared with other
+    jobs): generation 10-24 s, the C compile 29-143 s, eval ~80 us per point; agreement 4e-14 (D), 9e-14 (C q̇),
+    1e-13 (g), 4e-16 (passive)."""
+    xml = CASSIE / "cassie.xml"
+    text, _ = mjcf_import.convert(xml, keyframe="home", fix_base=True)
+    out = tmp_path / "cassie.toml"
+    out.write_text(text.replace("\ndimension = 3\n", f"\ndimension = 3\nsingular_det_tol = {CASSIE_DET_TOL}\n", 1))
     mech = cg.load_mechanism(out)
-    assert len(mech.coordinates) == 26 and len(mech.loops) == 2 and len(mech.independent) == 20
-    assert {"left_achilles_rod_3", "right_achilles_rod_3"} <= set(mech.independent)
+    assert len(mech.coordinates) == 26 and len(mech.loops) == 4 and len(mech.independent) == 16
+    t0 = time.perf_counter()
     model = cg.build(mech, workdir=tmp_path)
+    print(f"cassie: generated and compiled in {time.perf_counter() - t0:.1f} s")
     ind = [c.replace("_", "-").replace("-rod-3", "-rod[2]") for c in mech.independent]    # MuJoCo's names
     chart = euler_zyx_chart(IDENTITY)
     ref = MujocoProjected(xml, ind, keyframe="home", fix_base=True,
@@ -368,4 +367,4 @@ def test_cassie_achilles_loops_match_mujoco(tmp_path):
         v = np.array([getattr(p, attr) for p in want]).reshape(res[key].shape)
         err = float(np.max(np.abs(res[key] - v))) / float(np.max(np.abs(v)))
         assert err <= RTOL, (key, err)
-        print(f"cassie cut: {key} agrees to {err:.2g} relative")
+        print(f"cassie: {key} agrees to {err:.2g} relative")
