@@ -120,18 +120,37 @@ def complex_step_jacobian(f, x, h: float = H_CS) -> Array:
     return np.stack(cols, axis=-1)
 
 
+def _coupling_parts(mech, qp, qdp=None):
+    """Per [[coupling]] (MuJoCo's joint equality y - y0 = sum_k c_k (x - x0)^k): its residual, its
+    Jacobian row (1 at y, -sum_k k c_k dx^(k-1) at x) and, given qd', its velocity row . qd'."""
+    qp = np.asarray(qp)
+    idx = {c: i for i, c in enumerate(mech.coordinates)}
+    out = []
+    for c in getattr(mech, "couplings", ()):
+        iy, ix = idx[c.joint], idx[c.of]
+        dx = qp[ix] - c.of_ref
+        value = sum(ck * dx ** k for k, ck in enumerate(c.polycoef))
+        slope = sum(k * ck * dx ** (k - 1) for k, ck in enumerate(c.polycoef) if k)
+        row = np.zeros(len(qp), dtype=np.result_type(qp, float))
+        row[iy], row[ix] = 1.0, -slope
+        out.append((qp[iy] - c.ref - value, row, None if qdp is None else row @ np.asarray(qdp)))
+    return out
+
+
 def phi(mech, qp) -> Array:
-    """Loop closures (2 per loop) m: point a minus point b."""
+    """Loop closures (2 per loop) m: point a minus point b; then one row per coupling (rad or m)."""
     return np.concatenate([point_position(mech, qp, lp.a.link, lp.a.point)
-                           - point_position(mech, qp, lp.b.link, lp.b.point) for lp in mech.loops])
+                           - point_position(mech, qp, lp.b.link, lp.b.point) for lp in mech.loops]
+                          + [np.atleast_1d(r) for r, _, _ in _coupling_parts(mech, qp)])
 
 
 def phi_jacobian(mech, qp, method: str = "analytic") -> Array:
-    """d phi / d q' (2L, n'): "analytic" (velocity walk) or "complex" (complex step of phi)."""
+    """d phi / d q' (2L + couplings, n'): "analytic" (velocity walk) or "complex" (complex step of phi)."""
     if method == "complex":
         return complex_step_jacobian(lambda x: phi(mech, x), qp)
     return np.vstack([point_jacobian(mech, qp, lp.a.link, lp.a.point)
-                      - point_jacobian(mech, qp, lp.b.link, lp.b.point) for lp in mech.loops])
+                      - point_jacobian(mech, qp, lp.b.link, lp.b.point) for lp in mech.loops]
+                     + [row[None, :] for _, row, _ in _coupling_parts(mech, qp)])
 
 
 def _split(mech):
@@ -219,7 +238,8 @@ def constraint_bias(mech, qp, qdp) -> Array:
     """b = d^2 phi / dt^2 at qdd' = 0 = d/de [J(q' + e qd') qd'], complex step on the analytic J qd'."""
     qp, qdp = np.asarray(qp, dtype=float), np.asarray(qdp, dtype=float)
     jv = lambda x: np.concatenate([point_velocity(mech, x, qdp, lp.a.link, lp.a.point)    # noqa: E731
-                                   - point_velocity(mech, x, qdp, lp.b.link, lp.b.point) for lp in mech.loops])
+                                   - point_velocity(mech, x, qdp, lp.b.link, lp.b.point) for lp in mech.loops]
+                                  + [np.atleast_1d(v) for _, _, v in _coupling_parts(mech, x, qdp)])
     return np.imag(jv(qp + 1j * H_CS * qdp)) / H_CS
 
 
@@ -246,7 +266,7 @@ def forward_dynamics_lagrange(mech, q, qd, u, qp) -> Array:
     [[D', J^T], [J, 0]] [qdd'; -lam] = [S^T u - C'qd' - g'; -b], J = phi_q'.
     """
     ia, _ = _split(mech)
-    n_full, m = len(qp), 2 * len(mech.loops)
+    n_full, m = len(qp), 2 * len(mech.loops) + len(getattr(mech, "couplings", ()))
     qdp = rho(mech, qp) @ np.asarray(qd, dtype=float)
     J = phi_jacobian(mech, qp)
     K = np.block([[free_mass_matrix(mech, qp), J.T], [J, np.zeros((m, m))]])

@@ -24,7 +24,7 @@ from dataclasses import dataclass
 import sympy as sp
 
 from codegen.derive.dynamics_planar import RUNTIME_COM, inertial_theta, theta_symbols
-from codegen.derive.kinematics_planar import param
+from codegen.derive.kinematics_planar import coupling_residuals, param
 from codegen.derive.kinematics_spatial import AXES, Kinematics3D, cross
 from codegen.derive.symbols import internal_name, symbol
 from codegen.spec.errors import SpecError
@@ -248,6 +248,14 @@ def free_dynamics3d(kin: Kinematics3D, runtime_inertia: bool = False) -> FreeDyn
                 J[:, k] += sign * col
             for k, col in b.jacobian_rate(ref):
                 Jd[:, k] += sign * col
+        jac.append(J)
+        jac_dot.append(Jd)
+        bias_rows += list(Jd * qd)
+    # `[[coupling]]` rows, after the loops': y − y0 − P(x − x0), its row of φ_q' and of φ̇_q' (−P″ ẋ at x)
+    for row in coupling_residuals(p, mech.couplings, lambda c: q[mech.coordinates.index(c)]):
+        rows.append(row)
+        J = sp.Matrix([[row.diff(q[k]) for k in range(n)]])
+        Jd = sp.Matrix([[sum((J[0, k].diff(q[i]) * qd[i] for i in range(n)), sp.Integer(0)) for k in range(n)]])
         jac.append(J)
         jac_dot.append(Jd)
         bias_rows += list(Jd * qd)

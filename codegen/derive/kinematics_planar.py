@@ -1,11 +1,13 @@
 """kinematics_planar.py - chains of links to orientations and point positions, symbolically (SymPy)."""
 from __future__ import annotations
 
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 
 import sympy as sp
 
 from codegen.spec.mechanism import PlanarMechanism, PointRef
+from codegen.spec.mechanism_common import Coupling
 from codegen.derive.symbols import internal_name, lambdify, symbol
 
 
@@ -183,6 +185,21 @@ def kinematics(mech: PlanarMechanism, link_angles: bool = False) -> Kinematics:
         pose(link.name)
     joint = sp.Matrix([joint_expr.get(name, q[i]) for i, name in enumerate(mech.coordinates)])
     return Kinematics(mech, q, qdot, poses, params, local, joint, link_angles)
+
+
+def coupling_residuals(params: dict[sp.Symbol, float], couplings: Sequence[Coupling],
+                       coordinate: Callable[[str], sp.Expr]) -> list[sp.Expr]:
+    """The φ rows of `[[coupling]]` closures, planar or spatial: joint − ref − P(of − of_ref), P = Σ c_k dx^k,
+    with each coordinate as `coordinate(name)` gives it (a joint coordinate in q'). Its q'-derivative and
+    velocity product (−P″(dx) ẋ²) follow by differentiation; every non-zero number is a parameter."""
+    rows = []
+    for k, c in enumerate(couplings):
+        name = ("cpl", str(k))
+        dx = coordinate(c.of) - param(params, internal_name(*name, "x0"), c.of_ref)
+        poly = sp.Add(*[param(params, internal_name(*name, f"c{i}"), ci) * dx ** i
+                        for i, ci in enumerate(c.polycoef)])
+        rows.append(coordinate(c.joint) - param(params, internal_name(*name, "y0"), c.ref) - poly)
+    return rows
 
 
 def to_link(kin: Kinematics, qprime: list[float]) -> list[float]:

@@ -5,7 +5,7 @@ from dataclasses import dataclass
 
 import sympy as sp
 
-from codegen.derive.kinematics_planar import param
+from codegen.derive.kinematics_planar import coupling_residuals, param
 from codegen.derive.symbols import internal_name, symbol
 from codegen.spec.mechanism import PointRef
 from codegen.spec.mechanism_spatial import IDENTITY, SpatialJoint, SpatialMechanism
@@ -104,13 +104,18 @@ class Kinematics3D:
         return self.point_jacobian(ref) * self.qdot
 
     def residual(self) -> sp.Matrix:
-        """φ(q'): per loop, p_a − p_b (m), and for a frame loop then ORIENTATION_RESIDUAL (3 entries)."""
+        """φ(q'): per loop, p_a − p_b (m), and for a frame loop then ORIENTATION_RESIDUAL (3 entries); then per
+        `[[coupling]]` joint − ref − P(of − of_ref) (rad or m)."""
         rows: list[sp.Expr] = []
         for lp, E in zip(self.mechanism.loops, self._loop_errors()):
             rows += list(self.point(lp.a) - self.point(lp.b))
             if E is not None:
                 rows += list(vee_skew(E))
-        return sp.Matrix(rows)
+        return sp.Matrix(rows + self._coupling_rows())
+
+    def _coupling_rows(self) -> list[sp.Expr]:
+        names = self.mechanism.coordinates
+        return coupling_residuals(self.params, self.mechanism.couplings, lambda c: self.q[names.index(c)])
 
     def residual_rows(self) -> tuple[str, ...]:
         """What each row of residual() is: `<a>-<b>:x` ... and `<a>~<b>:rx` ... for the orientation part."""
@@ -120,7 +125,7 @@ class Kinematics3D:
             out += [f"{name}:{a}" for a in AXES]
             if lp.kind == "frame":
                 out += [f"{lp.a.link}~{lp.b.link}:r{a}" for a in AXES]
-        return tuple(out)
+        return tuple(out) + tuple(f"coupling:{c.name}" for c in self.mechanism.couplings)
 
     def residual_jacobian(self) -> sp.Matrix:
         """∂φ/∂q' (rows as residual()): point rows J_a − J_b; orientation rows ½ (tr E 1 − E) (R_a O)ᵀ (J_ωb − J_ωa),
@@ -132,6 +137,8 @@ class Kinematics3D:
                 RaO = self.frames[lp.a.link].rotation * O
                 Jw = self.angular_jacobian(lp.b.link) - self.angular_jacobian(lp.a.link)
                 blocks.append((E.trace() * sp.eye(3) - E) * (RaO.T * Jw) / 2)
+        for row in self._coupling_rows():
+            blocks.append(sp.Matrix([[row.diff(x) for x in self.q]]))
         return sp.Matrix.vstack(*blocks) if blocks else sp.zeros(0, len(self.q))
 
     def _loop_errors(self) -> list[sp.Matrix | None]:

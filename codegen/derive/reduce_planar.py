@@ -8,6 +8,7 @@ import numpy as np
 import sympy as sp
 
 from codegen.derive.dynamics_planar import FreeDynamics
+from codegen.derive.kinematics_planar import coupling_residuals
 from codegen.derive.scale import length_scale
 from codegen.derive.symbols import internal_name, lambdify, permutation_sign
 
@@ -64,6 +65,10 @@ def reduce(free: FreeDynamics) -> Reduced:
     n, n_full = len(indep), len(names)
 
     phi = sp.Matrix.vstack(*[kin.point(lp.a) - kin.point(lp.b) for lp in mech.loops])
+    if mech.couplings:      # one row each, after the loops' (in joint coordinates: kin.joint in q')
+        joint = kin.joint if kin.joint is not None else q
+        phi = sp.Matrix.vstack(phi, sp.Matrix(coupling_residuals(kin.params, mech.couplings,
+                                                                 lambda c: joint[names.index(c)])))
     phi_q = phi.jacobian(q)
     select = sp.zeros(n, n_full)
     for r, i in enumerate(indep):
@@ -130,6 +135,21 @@ def closure_residual(red: Reduced, qp: Sequence[float]) -> float:
     return max(abs(float(x)) for x in fn(*qp))
 
 
+def closure_rank(red: Reduced, qp: Sequence[float]) -> int:
+    """The rank of φ_q' at q' (every row: the loops' and the couplings'), made dimensionless as in
+    redundant_loop."""
+    kin = red.free.kin
+    fn = lambdify(list(kin.q), red.phi_q.xreplace(kin.params).tolist(), "math")
+    J = np.array(fn(*qp), dtype=float).reshape(red.phi_q.shape)
+    L = length_scale(kin.mechanism)
+    J = J / np.array([L if j.kind == "revolute" else 1.0 for j in kin.mechanism.joints])
+    if not J.size:
+        return 0
+    # a coupling row's entries are dimensionless (1 and -P'), so the scale is at least 1
+    scale = max(float(np.linalg.norm(J, 2)), 1.0)
+    return int(np.sum(np.linalg.svd(J, compute_uv=False) > RANK_TOL * scale))
+
+
 def redundant_loop(red: Reduced, qp: Sequence[float]) -> tuple[int, int] | None:
     """(k, rank) for the first loop whose two closure rows add less than 2 to the rank of φ_q' at q'.
 
@@ -149,7 +169,7 @@ def redundant_loop(red: Reduced, qp: Sequence[float]) -> tuple[int, int] | None:
     scale = float(np.linalg.norm(J, 2))
     if not scale > 0.0:
         return None
-    for k in range(J.shape[0] // 2):
+    for k in range(len(kin.mechanism.loops)):
         rows = J[:2 * (k + 1)]
         rank = int(np.sum(np.linalg.svd(rows, compute_uv=False) > RANK_TOL * scale))
         if rank < rows.shape[0]:

@@ -9,7 +9,7 @@ import sympy as sp
 
 from codegen.spec.errors import SpecError
 from codegen.spec.mechanism import POINT_AXES, AssemblyMode, PlanarMechanism, PointRef
-from codegen.derive.reduce_planar import Defs, Reduced, closure_residual, redundant_loop
+from codegen.derive.reduce_planar import Defs, Reduced, closure_rank, closure_residual, redundant_loop
 from codegen.derive.scale import length_scale, power
 from codegen.derive.symbols import internal_name, lambdify
 
@@ -109,6 +109,8 @@ def dyads(red: Reduced) -> list[Dyad] | None:
 
 def _loop_dyads(kin, indep: tuple[int, ...], passive: tuple[int, ...]) -> list[Dyad] | None:
     mech = kin.mechanism
+    if mech.couplings:      # the dyads' closed form knows point loops only: a coupling takes the Newton path
+        return None
     names = list(mech.coordinates)
     allowed = {kin.q[i] for i in indep} | set(kin.params)
     out = []
@@ -410,6 +412,11 @@ def _check_redundancy(red: Reduced, dyads: list[Dyad] | None) -> None:
             raise SpecError(f"{mech.source}: loop {k} ({loop.a} = {loop.b}) is redundant at [assembly].reference: "
                             f"its closure equations follow from the loops before it (the loops' Jacobian has rank "
                             f"{rank}, not {2 * (k + 1)}), so they do not determine every dependent coordinate")
+        if closed and found is None and mech.couplings and closure_rank(red, ref) < red.phi_q.rows:
+            names = ", ".join(f"[[coupling]] {c.name}" for c in mech.couplings)
+            raise SpecError(f"{mech.source}: the couplings ({names}) are redundant at [assembly].reference: with "
+                            f"the loops, the closure Jacobian has rank {closure_rank(red, ref)}, not "
+                            f"{red.phi_q.rows}, so they do not determine every dependent coordinate")
     for i in red.passive:
         if all(x == 0 for x in red.phi_q[:, i]):
             raise SpecError(f"{mech.source}: joint {mech.joints[i].name!r} is dependent but in no loop, so nothing "

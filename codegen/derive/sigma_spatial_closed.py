@@ -92,7 +92,7 @@ def _legs(free: FreeDynamics3D):
     names = list(mech.coordinates)
     kinds = mech.coordinate_kinds
     indep = {names.index(c) for c in mech.independent}
-    if len(mech.loops) != 3 or any(lp.kind != "point" for lp in mech.loops):
+    if len(mech.loops) != 3 or any(lp.kind != "point" for lp in mech.loops) or mech.couplings:
         return None
     legs, slides = [], None
     for lp in mech.loops:

@@ -53,6 +53,8 @@ def digest(mech: Mechanism) -> str:
         text = "Mechanism" + text.removeprefix("PlanarMechanism")
     if mech.outputs:
         text += f"|outputs={mech.outputs!r}"
+    if mech.couplings:                          # not in the repr either (mechanism_planar.PlanarMechanism)
+        text += f"|couplings={mech.couplings!r}"
     senses = tuple(getattr(j, "sense", 1) for j in mech.joints)
     if any(s != 1 for s in senses):             # a joint's sense is not in its repr (mechanism_planar.Joint)
         text += f"|senses={senses!r}"

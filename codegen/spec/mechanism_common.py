@@ -1,5 +1,6 @@
 """mechanism_common.py - what planar and spatial mechanisms share: the Mechanism protocol, point references,
-the assembly rule, σ's options, the `outputs` (world poses) and the checks both files' readers use.
+the assembly rule, σ's options, the `outputs` (world poses), the `[[coupling]]` closures and the checks both
+files' readers use.
 
 mechanism_planar.py and mechanism_spatial.py import this module and nothing of each other; mechanism.py,
 which loads either, imports all three (no import circle).
@@ -137,6 +138,73 @@ def parse_outputs(raw: object, where: str, points: Mapping[str, Sequence[str]]) 
     return tuple(outs)
 
 
+POLY_DEGREE = 4     # a coupling's polynomial: MuJoCo's polycoef, 5 coefficients c0 .. c4
+
+
+@dataclass(frozen=True)
+class Coupling:
+    """A `[[coupling]]` closure (MuJoCo's joint equality): one equation between two coordinates,
+
+    joint - ref = c0 + c1 (of - of_ref) + c2 (of - of_ref)^2 + c3 (of - of_ref)^3 + c4 (of - of_ref)^4,
+
+    `joint` (MuJoCo's joint1) and `of` (joint2) coordinate names, `polycoef` = (c0, .., c4) in the
+    coordinates' units (rad, m), `ref` and `of_ref` the offsets (MuJoCo's qpos0 of each). Which
+    coordinates are independent stays the mechanism's `independent` choice.
+    """
+
+    joint: str
+    of: str
+    polycoef: tuple[float, float, float, float, float]
+    ref: float = 0.0
+    of_ref: float = 0.0
+
+    @property
+    def name(self) -> str:
+        """How messages name it: `joint(of)`."""
+        return f"{self.joint}({self.of})"
+
+    def value(self, x: float) -> float:
+        """P(x - of_ref): the joint's offset from `ref` that the coupling asks for at `of` = x."""
+        dx = x - self.of_ref
+        return sum(c * dx ** k for k, c in enumerate(self.polycoef))
+
+    def slope(self, x: float) -> float:
+        """P'(x - of_ref)."""
+        dx = x - self.of_ref
+        return sum(k * c * dx ** (k - 1) for k, c in enumerate(self.polycoef) if k)
+
+    def curvature(self, x: float) -> float:
+        """P''(x - of_ref)."""
+        dx = x - self.of_ref
+        return sum(k * (k - 1) * c * dx ** (k - 2) for k, c in enumerate(self.polycoef) if k > 1)
+
+
+def parse_couplings(tables: Sequence[Table], coordinates: Sequence[str]) -> tuple[Coupling, ...]:
+    """The `[[coupling]]` tables: `joint`, `of` (coordinate names, different), `polycoef` (5 finite numbers),
+    `ref` and `of_ref` (default 0). Refused with a SpecError naming the coupling."""
+    out: list[Coupling] = []
+    for t in tables:
+        names = [t.data.get("joint"), t.data.get("of")]
+        what = f"{t.where} ({names[0]!r} of {names[1]!r})"
+        for key in ("joint", "of"):
+            value = t.string(key)
+            if value not in coordinates:
+                raise SpecError(f"{what}: {key}: no coordinate named {value!r} (coordinates: "
+                                f"{', '.join(coordinates)})")
+        joint, of = t.string("joint"), t.string("of")
+        if joint == of:
+            raise SpecError(f"{what}: joint and of are the same coordinate {joint!r}; a coupling ties two "
+                            "different coordinates (to hold one at a constant, remove its joint)")
+        try:
+            coef = t.vector("polycoef", POLY_DEGREE + 1)
+            ref, of_ref = t.number("ref", 0.0), t.number("of_ref", 0.0)
+        except SpecError as exc:
+            raise SpecError(f"{exc} (the coupling of {joint!r} to {of!r})") from None
+        t.done()
+        out.append(Coupling(joint, of, (coef[0], coef[1], coef[2], coef[3], coef[4]), ref, of_ref))
+    return tuple(out)
+
+
 class LinkLike(Protocol):
     """What every link offers, planar (mechanism_planar.Link) or spatial (mechanism_spatial.SpatialLink)."""
 
@@ -220,6 +288,8 @@ class Mechanism(Protocol):
     def source(self) -> str: ...
     @property
     def outputs(self) -> tuple[Output, ...]: ...
+    @property
+    def couplings(self) -> tuple[Coupling, ...]: ...
     @property
     def path(self) -> Path | None: ...
     @property
@@ -322,8 +392,9 @@ def sigma_options(t: Table) -> SigmaOptions:
 
 def check_structure(mech: Mechanism, n_equations: int, extra_names: tuple[str, ...] = ()) -> None:
     """Names unique (links, coordinates, `extra_names`, the mechanism's), every link driven by one joint,
-    chains rooted at the base, and the coordinates less the loops' `n_equations` equations leaving as many
-    degrees of freedom as there are independent coordinates (planar or spatial: `mech` is either)."""
+    chains rooted at the base, and the coordinates less the loops' `n_equations` equations and one per coupling
+    leaving as many degrees of freedom as there are independent coordinates (planar or spatial: `mech` is
+    either)."""
     where = mech.source
     seen: set[str] = set()
     for used in [link.name for link in mech.links] + list(mech.coordinates) + list(extra_names) + [mech.name]:
@@ -344,6 +415,7 @@ def check_structure(mech: Mechanism, n_equations: int, extra_names: tuple[str, .
     if len(set(mech.independent)) != len(mech.independent):
         raise SpecError(f"{where}: independent: a coordinate is listed twice")
     n = len(mech.coordinates)
+    n_equations += len(mech.couplings)
     if n - len(mech.independent) != n_equations:
         raise SpecError(f"{where}: {n} coordinates and {n_equations} loop equations leave {n - n_equations} "
                         f"degrees of freedom, but {len(mech.independent)} independent coordinates are chosen")

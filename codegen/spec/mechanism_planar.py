@@ -8,9 +8,9 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from codegen.spec.errors import SpecError
-from codegen.spec.mechanism_common import (MIN_LENGTH, MIN_MASS, Assembly, Output, PointRef, SigmaOptions,
+from codegen.spec.mechanism_common import (MIN_LENGTH, MIN_MASS, Assembly, Coupling, Output, PointRef, SigmaOptions,
                                            assembly_rule, check_identifier, check_structure, file_inputs,
-                                           not_tiny, output_columns, parse_outputs, point_ref, sigma_options)
+                                           not_tiny, output_columns, parse_couplings, parse_outputs, point_ref, sigma_options)
 from codegen.spec.toml_schema import MAGNITUDE_LIMIT, Table
 
 JOINT_KINDS = ("revolute", "prismatic")
@@ -101,6 +101,8 @@ class PlanarMechanism:
     # `outputs`: the links and points whose world poses the C returns. Not in the repr, so that a file
     # without them keeps its digest; digest() adds them when there are any.
     outputs: tuple[Output, ...] = dataclasses.field(default=(), repr=False)
+    # `[[coupling]]` closures (joint equalities), after the loops' rows in φ. Not in the repr (as outputs).
+    couplings: tuple[Coupling, ...] = dataclasses.field(default=(), repr=False)
     # the file it was read from (absolute), set by `load`; not part of the description (repr, digest, ==)
     path: Path | None = dataclasses.field(default=None, repr=False, compare=False)
 
@@ -271,8 +273,9 @@ def parse(top: Table) -> PlanarMechanism:
     sigma = sigma_options(top.table("sigma"))
     outputs = parse_outputs(top.raw("outputs", None), f"{where}: outputs",
                             {link.name: link.point_names for link in links})
+    couplings = parse_couplings(top.tables("coupling") if "coupling" in data else [], coords)
     top.done()
     mech = PlanarMechanism(name, description, tuple(links), tuple(joints), tuple(loops), tuple(independent),
-                           (gravity[0], gravity[1]), assembly, tol, sigma, where, outputs)
+                           (gravity[0], gravity[1]), assembly, tol, sigma, where, outputs, couplings)
     check_structure(mech, 2 * len(mech.loops))     # two equations per planar loop
     return mech

@@ -9,9 +9,9 @@ from pathlib import Path
 import numpy as np
 
 from codegen.spec.errors import SpecError
-from codegen.spec.mechanism_common import (MIN_LENGTH, MIN_MASS, Assembly, Mat3, Output, PointRef, SigmaOptions,
+from codegen.spec.mechanism_common import (MIN_LENGTH, MIN_MASS, Assembly, Coupling, Mat3, Output, PointRef, SigmaOptions,
                                            Vec3, assembly_rule, check_identifier, check_structure, file_inputs,
-                                           not_tiny, output_columns, parse_outputs, point_ref, sigma_options)
+                                           not_tiny, output_columns, parse_couplings, parse_outputs, point_ref, sigma_options)
 from codegen.spec.toml_schema import Table
 
 SPATIAL_JOINT_KINDS = ("revolute", "prismatic", "universal")
@@ -119,6 +119,7 @@ class SpatialMechanism:
     sigma: SigmaOptions = SigmaOptions()
     source: str = ""
     outputs: tuple[Output, ...] = dataclasses.field(default=(), repr=False)
+    couplings: tuple[Coupling, ...] = dataclasses.field(default=(), repr=False)     # as the planar one's
     path: Path | None = dataclasses.field(default=None, repr=False, compare=False)    # as the planar one's
 
     @property
@@ -344,10 +345,11 @@ def parse(top: Table) -> SpatialMechanism:
     sigma = sigma_options(top.table("sigma"))
     outputs = parse_outputs(top.raw("outputs", None), f"{where}: outputs",
                             {link.name: link.point_names for link in links})
+    couplings = parse_couplings(top.tables("coupling") if "coupling" in top.data else [], coords)
     top.done()
     mech = SpatialMechanism(name, description, tuple(by_name[link.name] for link in links), tuple(joints),
                             tuple(loops), tuple(independent), gravity, assembly, tol, sigma,
-                            where, outputs)
+                            where, outputs, couplings)
     check_structure(mech, sum(loop.equations for loop in mech.loops),
                     tuple(j.name for j in mech.joints if j.kind == "universal"))
     return mech
