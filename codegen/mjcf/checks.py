@@ -139,9 +139,22 @@ def _unit(m, j: int) -> str:
     return "m" if int(m.jnt_type[j]) == int(mujoco.mjtJoint.mjJNT_SLIDE) else "rad"
 
 
-def _close(m, loops, passive: list[int], q0: np.ndarray) -> tuple[np.ndarray, float, float]:
-    """q0 with the `passive` joints moved (least squares on MuJoCo's kinematics) to close every loop; the loops'
-    largest residual before and after, m."""
+def coupling_rows(m, couplings, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Each joint coupling's residual y − y0 − P(x − x0) at qpos q and its row of MuJoCo's equality Jacobian
+    (1 at y's dof, −P′(x − x0) at x's): what mj_forward's efc rows of a joint equality hold. `couplings` are
+    (name, joint1 id (y), joint2 id (x), polycoef, y0, x0)."""
+    res, rows = np.zeros(len(couplings)), np.zeros((len(couplings), m.nv))
+    for r, (_, jy, jx, c, y0, x0) in enumerate(couplings):
+        dx = float(q[m.jnt_qposadr[jx]]) - x0
+        res[r] = float(q[m.jnt_qposadr[jy]]) - y0 - sum(c[k] * dx ** k for k in range(5))
+        rows[r, m.jnt_dofadr[jy]] += 1.0
+        rows[r, m.jnt_dofadr[jx]] -= sum(k * c[k] * dx ** (k - 1) for k in range(1, 5))
+    return res, rows
+
+
+def _close(m, loops, passive: list[int], q0: np.ndarray, couplings=()) -> tuple[np.ndarray, float, float]:
+    """q0 with the `passive` joints moved (least squares on MuJoCo's kinematics) to close every loop and joint
+    coupling; the largest residual before and after, m (or rad)."""
     import mujoco
     from scipy.optimize import least_squares
     d = mujoco.MjData(m)
@@ -152,7 +165,7 @@ def _close(m, loops, passive: list[int], q0: np.ndarray) -> tuple[np.ndarray, fl
         d.qpos[:] = q
         mujoco.mj_kinematics(m, d)
         return np.concatenate([d.xpos[b1] + d.xmat[b1].reshape(3, 3) @ a1 - d.xpos[b2] - d.xmat[b2].reshape(3, 3) @ a2
-                               for _, b1, a1, b2, a2 in loops]) if loops else np.zeros(0)
+                               for _, b1, a1, b2, a2 in loops] + [coupling_rows(m, couplings, q)[0]])
 
     r = residual(q0[passive])
     gap = float(np.max(np.abs(r))) if r.size else 0.0
@@ -166,25 +179,27 @@ def _close(m, loops, passive: list[int], q0: np.ndarray) -> tuple[np.ndarray, fl
 
 
 def reference(m, loops, actuated: list[int], q0: np.ndarray, where: str, what: str, notes: list[str],
-              hint: str = ""):
+              hint: str = "", couplings=()):
     """q0 with the passive joints moved (least squares on MuJoCo's kinematics) so that every loop closes; `hint`
     ends the refusal's message. The note names the joints moved, the most first, with how far."""
     passive = [j for j in range(m.njnt) if j not in actuated]
-    q, gap, left = _close(m, loops, passive, q0)
-    if loops and passive and gap > ZERO:
+    q, gap, left = _close(m, loops, passive, q0, couplings)
+    closures = bool(loops) or bool(couplings)
+    if closures and passive and gap > ZERO:
         move = q[passive] - q0[passive]
         order = [k for k in np.argsort(-np.abs(move)) if abs(move[k]) > ZERO]
         moved = ", ".join(f"{_jname(m, passive[k])!r} by {move[k]:+.3g} {_unit(m, passive[k])}" for k in order[:4])
         more = f" and {len(order) - 4} more by less" if len(order) > 4 else ""
         notes.append(f"{what} does not close the loops exactly (residual {gap:.3g} m); the passive joints were moved "
                      f"to close them, the most first: {moved or 'none measurably'}{more}")
-    if loops and left > CLOSE_TOL:
+    if closures and left > CLOSE_TOL:
         raise SpecError(f"{where}: the loops cannot be closed near {what} (max residual {left:.3g} m with the "
                         f"actuated joints held): it gives no assembly mode{hint}")
     return q
 
 
-def _rank_nearby(m, loops, rows: np.ndarray, actuated: list[int], passive: list[int], q: np.ndarray) -> int | None:
+def _rank_nearby(m, loops, rows: np.ndarray, actuated: list[int], passive: list[int], q: np.ndarray,
+                couplings=()) -> int | None:
     """The largest rank of the loops' passive columns at closed configurations beside q (each actuated joint moved
     by ±1e-3, the passive ones closing the loops); None when none closes there."""
     import mujoco
@@ -194,14 +209,15 @@ def _rank_nearby(m, loops, rows: np.ndarray, actuated: list[int], passive: list[
     for sign in (1.0, -1.0):
         q1 = q.copy()
         q1[actuated] += sign * 1e-3                 # rad or m: far beyond rounding, near enough to stay on branch
-        q1, _, left = _close(m, loops, passive, q1)
+        q1, _, left = _close(m, loops, passive, q1, couplings)
         if left <= CLOSE_TOL:
-            found.append(_rank(_loop_jacobian(m, d, loops, rows, q1)[:, cols]))
+            found.append(_rank(_loop_jacobian(m, d, loops, rows, q1, couplings)[:, cols]))
     return max(found) if found else None
 
 
-def _loop_jacobian(m, d, loops, rows: np.ndarray, q: np.ndarray) -> np.ndarray:
-    """The loops' Jacobian (`rows` of each connect's anchor gap, stacked) with respect to MuJoCo's dofs, at q."""
+def _loop_jacobian(m, d, loops, rows: np.ndarray, q: np.ndarray, couplings=()) -> np.ndarray:
+    """The loops' Jacobian (`rows` of each connect's anchor gap, stacked, then one row per joint coupling) with
+    respect to MuJoCo's dofs, at q."""
     import mujoco
     d.qpos[:] = q
     mujoco.mj_kinematics(m, d)
@@ -214,7 +230,8 @@ def _loop_jacobian(m, d, loops, rows: np.ndarray, q: np.ndarray) -> np.ndarray:
             mujoco.mj_jac(m, d, jp, None, d.xpos[b] + d.xmat[b].reshape(3, 3) @ a, b)
             J.append(jp)
         blocks.append(rows @ (J[0] - J[1]))
-    return np.vstack(blocks) if blocks else np.zeros((0, m.nv))
+    blocks.append(coupling_rows(m, couplings, q)[1])
+    return np.vstack(blocks)
 
 
 def _rank(A: np.ndarray) -> int:
@@ -243,13 +260,13 @@ def _outside_ranges(m, q: np.ndarray, what: str) -> str:
 
 
 def check_determined(m, loops, actuated, q, rows: np.ndarray, where: str, hint: str = "",
-                      what: str = "the reference") -> None:
+                      what: str = "the reference", couplings=()) -> None:
     """Every passive joint is fixed by the loops (rank of the loop Jacobian's passive columns), and the loops
     leave exactly one degree of freedom per actuated joint. A rank lost at every configuration (the generic rank,
     at random q: the loops need not close for it) is a joint nothing fixes; one lost only at q, a singular pose."""
     import mujoco
     d = mujoco.MjData(m)
-    E = _loop_jacobian(m, d, loops, rows, q)
+    E = _loop_jacobian(m, d, loops, rows, q, couplings)
     passive = [j for j in range(m.njnt) if j not in actuated]
     cols = [int(m.jnt_dofadr[j]) for j in passive]
     if passive:
@@ -260,7 +277,7 @@ def check_determined(m, loops, actuated, q, rows: np.ndarray, where: str, hint: 
         for _ in range(3):
             qr = q.copy()
             qr[m.jnt_qposadr] += rng.uniform(-wide, wide)
-            generic.append(_loop_jacobian(m, d, loops, rows, qr)[:, cols])
+            generic.append(_loop_jacobian(m, d, loops, rows, qr, couplings)[:, cols])
         ranks = [_rank(G) for G in generic]
         structural, here = max(ranks), _rank(E[:, cols])
         if structural < len(passive):
@@ -273,7 +290,7 @@ def check_determined(m, loops, actuated, q, rows: np.ndarray, where: str, hint: 
                             f"with the actuated joints held, the loops leave {len(passive) - structural} degree(s) of "
                             f"freedom, moving {moving}, at every configuration; drive it with a <motor>, or close a "
                             "loop through it")
-        nearby = _rank_nearby(m, loops, rows, actuated, passive, q) if here < len(passive) and actuated else None
+        nearby = _rank_nearby(m, loops, rows, actuated, passive, q, couplings) if here < len(passive) and actuated else None
         if here < len(passive) and nearby is not None and nearby <= here:
             raise SpecError(f"{where}: the loops ({', '.join(loop_label(m, lp) for lp in loops)}) fix the passive "
                             f"joints to rank {here} of {len(passive)} at {what} and at the closed configurations "
@@ -285,7 +302,8 @@ def check_determined(m, loops, actuated, q, rows: np.ndarray, where: str, hint: 
             nr = rows.shape[0]
             lw = [float(np.linalg.norm(u[i * nr:(i + 1) * nr, here:len(passive)])) for i in range(len(loops))]
             jw = np.linalg.norm(vt[here:], axis=0)
-            named = [loop_label(m, lp) for lp, w in zip(loops, lw) if w > 0.3 * max(lw)]
+            named = [loop_label(m, lp) for lp, w in zip(loops, lw) if w > 0.3 * max(lw)] if loops else []
+            named = named or [f"joint coupling {c[0]!r}" for c in couplings]
             joints = [repr(_jname(m, passive[k])) for k in np.argsort(-jw) if jw[k] > 0.3 * float(np.max(jw))]
             raise SpecError(f"{where}: {what} is a singular pose of {' and '.join(named)}: the loop equations do "
                             f"not fix joint(s) {', '.join(joints)} there to first order (their Jacobian loses rank "
@@ -293,7 +311,7 @@ def check_determined(m, loops, actuated, q, rows: np.ndarray, where: str, hint: 
                             f"joints' velocities are undefined{_outside_ranges(m, q, what)}"
                             + (hint or "; start from a keyframe at a regular pose"))
     if E.shape[0] != len(passive):
-        names = ", ".join(loop_label(m, lp) for lp in loops)
+        names = ", ".join([loop_label(m, lp) for lp in loops] + [f"joint coupling {c[0]!r}" for c in couplings])
         act = ", ".join(repr(_jname(m, j)) for j in actuated) or "none"
         rank = _rank(E)
         dof = m.nv - rank

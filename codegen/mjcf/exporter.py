@@ -230,6 +230,11 @@ def to_spec(mech, qpos: Sequence[float] | np.ndarray | None = None):
     for k, loop in enumerate(mech.loops):
         spec.add_equality(name=f"loop{k + 1}", type=mujoco.mjtEq.mjEQ_CONNECT, objtype=mujoco.mjtObj.mjOBJ_SITE,
                           name1=str(loop.a), name2=str(loop.b), solref=list(SOLREF), solimp=list(SOLIMP))
+    for k, c in enumerate(getattr(mech, "couplings", ())):
+        eq = spec.add_equality(name=f"coupling{k + 1}", type=mujoco.mjtEq.mjEQ_JOINT,
+                               objtype=mujoco.mjtObj.mjOBJ_JOINT, name1=c.joint, name2=c.of,
+                               solref=list(SOLREF), solimp=list(SOLIMP))
+        eq.data = polycoef_at_zero(c) + [0.0] * (len(eq.data) - 5)
     for link in mech.links:
         info = fr.links[link.name]
         if info["actuated"]:
@@ -245,6 +250,16 @@ def to_spec(mech, qpos: Sequence[float] | np.ndarray | None = None):
         value = dict(zip(mech.coordinates, (float(v) for v in qpos)))
         spec.add_key(name=KEYFRAME, qpos=[value[n] for n in order])
     return spec
+
+
+def polycoef_at_zero(c) -> list[float]:
+    """A coupling's polynomial about MuJoCo's qpos0 = 0 (export writes no joint `ref`, so qpos0 is 0 and ccgen's
+    coordinates are MuJoCo's qpos): y = ref + Σ_k c_k (x − of_ref)^k re-expanded as Σ_j d_j x^j, exact but for
+    rounding, d_j = Σ_(k≥j) C(k, j) c_k (−of_ref)^(k−j), d_0 + ref."""
+    from math import comb
+    d = [sum(comb(k, j) * c.polycoef[k] * (-c.of_ref) ** (k - j) for k in range(j, 5)) for j in range(5)]
+    d[0] += c.ref
+    return [float(x) for x in d]
 
 
 def _geoms(mujoco, body, info: dict, fr: _Frames, name: str, radius: float) -> None:

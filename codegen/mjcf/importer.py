@@ -9,7 +9,9 @@ where every ccgen coordinate is zero too: ccgen's q' is MuJoCo's qpos, joint for
   the nearest moving ancestor (mass, centre of mass and inertia combined). A body with several joints becomes
   a chain of massless frames (spatial form), or one universal joint when it has two hinges `P_1`, `P_2` at one
   point. Mass, centre of mass and full inertia are MuJoCo's (from <inertial>, or inferred from the geoms).
-- `connect` equalities become point loops; `weld`, tendons, other equalities, ball and free joints are refused,
+- `connect` equalities become point loops, and `joint` equalities of two hinges or slides `[[coupling]]` closures
+  (polycoef kept whole, `ref`/`of_ref` the joints' qpos0); `weld`, tendons, a joint equality of one joint,
+  other equalities, ball and free joints are refused,
   all of a file's blockers at once, each with a next step (codegen/mjcf/checks.py, which also refuses SDF and
   URDF files and a singular reference).
 - A joint driven by a force actuator (<motor>) is actuated; `armature` is its motor inertia; gravity is
@@ -82,12 +84,14 @@ def _load(path: Path):
         raise SpecError(f"{path.name}: MuJoCo cannot load it: {' '.join(str(exc).split())}") from None
 
 
-def _loops(m, where: str, notes: list[str],
-           problems: list[str]) -> list[tuple[str, int, np.ndarray, int, np.ndarray]]:
+def _loops(m, where: str, notes: list[str], problems: list[str],
+           couplings: list | None = None) -> list[tuple[str, int, np.ndarray, int, np.ndarray]]:
     """(name, body1, anchor in body1, body2, anchor in body2) of every active connect; a line in `problems` for
-    every other equality, with what to do instead."""
+    every other equality, with what to do instead. Each active joint equality of two hinges or slides is appended
+    to `couplings` as (name, joint1 id, joint2 id, polycoef, qpos0 of joint1, qpos0 of joint2)."""
     import mujoco
     out = []
+    one_dof = (int(mujoco.mjtJoint.mjJNT_HINGE), int(mujoco.mjtJoint.mjJNT_SLIDE))
     for i in range(m.neq):
         nm, kind = _name(m, mujoco.mjtObj.mjOBJ_EQUALITY, i), int(m.eq_type[i])
         nm = nm or f"#{i + 1}"            # an unnamed one, in messages
@@ -106,11 +110,17 @@ def _loops(m, where: str, notes: list[str],
                             "import: remove the joint instead (its body then moves with its parent, posed where the "
                             "equality holds it)")
         elif kind == int(mujoco.mjtEq.mjEQ_JOINT):
-            j1, j2 = (_name(m, mujoco.mjtObj.mjOBJ_JOINT, int(o)) or f"#{int(o) + 1}"
-                      for o in (m.eq_obj1id[i], m.eq_obj2id[i]))
-            problems.append(f"{where}: {label} (joint): it couples joint {j1!r} to {j2!r} (polycoef); joint "
-                            "couplings are not imported yet, and ccgen's closures are connect equalities: model the "
-                            "linkage that makes the coupling and close it with <connect>, or remove the coupling")
+            o1, o2 = int(m.eq_obj1id[i]), int(m.eq_obj2id[i])
+            j1, j2 = (_name(m, mujoco.mjtObj.mjOBJ_JOINT, o) or f"#{o + 1}" for o in (o1, o2))
+            bad = [j for j, o in ((j1, o1), (j2, o2)) if int(m.jnt_type[o]) not in one_dof]
+            if bad:
+                problems.append(f"{where}: {label} (joint): it couples joint {j1!r} to {j2!r}, and {bad[0]!r} is "
+                                "not a hinge or a slide: ccgen imports couplings of hinge and slide joints only")
+            elif not m.eq_active0[i]:
+                notes.append(f"{label} is inactive in the model (active=\"false\"): not imported as a coupling")
+            elif couplings is not None:
+                couplings.append((nm, o1, o2, m.eq_data[i, :5].astype(float).copy(),
+                                  float(m.qpos0[m.jnt_qposadr[o1]]), float(m.qpos0[m.jnt_qposadr[o2]])))
         elif kind == int(mujoco.mjtEq.mjEQ_TENDON):
             problems.append(f"{where}: {label} (tendon): tendon couplings are not imported; ccgen's closures are "
                             "connect equalities: model the linkage that makes the coupling and close it with "
@@ -217,7 +227,8 @@ def convert(path: Path | str, keyframe: str | None = None, where: str = "mechani
     problems = mjcf_checks.tendons(m, src) + [
         f"{src}: flex {_name(m, mujoco.mjtObj.mjOBJ_FLEX, f) or f'#{f + 1}'!r}: deformable bodies are not imported "
         "(ccgen's links are rigid)" for f in range(m.nflex)]
-    loops = _loops(m, src, notes, problems)
+    couplings: list = []
+    loops = _loops(m, src, notes, problems, couplings)
     problems += mjcf_checks.joint_types(m, src, loops)
     if not m.njnt:
         problems.append(f"{src}: the model has no joints: nothing moves")
@@ -260,8 +271,9 @@ def convert(path: Path | str, keyframe: str | None = None, where: str = "mechani
     if problems:
         raise SpecError(lines=problems)
     hint = mjcf_checks.keyframe_hint(m, keyframe)
-    qref = mjcf_checks.reference(m, loops, actuated, q0, src, what, notes, hint)
-    mjcf_checks.check_determined(m, loops, actuated, qref, E[:, :2].T if n is not None else np.eye(3), src, hint, what)
+    qref = mjcf_checks.reference(m, loops, actuated, q0, src, what, notes, hint, couplings)
+    mjcf_checks.check_determined(m, loops, actuated, qref, E[:, :2].T if n is not None else np.eye(3), src, hint, what,
+                                 couplings)
 
     names = _Names(notes)
     univ = {b for b in moving if n is None and _universal(m, b, applied.armature)}
@@ -305,6 +317,13 @@ def convert(path: Path | str, keyframe: str | None = None, where: str = "mechani
         notes.append("gravity's component along the hinge axes does no work in the plane of motion: left out")
     data["loop"] = [{"a": f"{last[owner(m, b1)].name}.{p}", "b": f"{last[owner(m, b2)].name}.{p}"}
                     for p, (_, b1, _, b2, _) in zip(pnames, loops)]
+    if couplings:       # a universal joint's hinges are its coordinates <name>_1, <name>_2
+        def cname(j: int) -> str:
+            b = int(m.jnt_bodyid[j])
+            adr = int(m.body_jntadr[b])
+            return f"{coord[adr]}_{j - adr + 1}" if b in univ else coord[j]
+        data["coupling"] = [{"joint": cname(j1), "of": cname(j2), "polycoef": [float(c) for c in coef],
+                             "ref": y0, "of_ref": x0} for _, j1, j2, coef, y0, x0 in couplings]
     data["assembly"] = {"reference": [float(qref[m.jnt_qposadr[j]]) for j in range(m.njnt)]}
     head: dict[str, object] = {"name": mech_name,
                                "description": f"imported from {src} by ccgen import (MuJoCo {mujoco.__version__})"}
