@@ -315,8 +315,9 @@ def convert(path: Path | str, keyframe: str | None = None, where: str = "mechani
     data["gravity"] = clean(gravity @ E)[:2] if n is not None else clean(gravity)
     if n is not None and abs(gravity @ n) > ZERO * max(1.0, float(np.linalg.norm(gravity))):
         notes.append("gravity's component along the hinge axes does no work in the plane of motion: left out")
-    data["loop"] = [{"a": f"{last[owner(m, b1)].name}.{p}", "b": f"{last[owner(m, b2)].name}.{p}"}
-                    for p, (_, b1, _, b2, _) in zip(pnames, loops)]
+    if loops or not couplings:      # closed by couplings alone: no [[loop]]
+        data["loop"] = [{"a": f"{last[owner(m, b1)].name}.{p}", "b": f"{last[owner(m, b2)].name}.{p}"}
+                        for p, (_, b1, _, b2, _) in zip(pnames, loops)]
     if couplings:       # a universal joint's hinges are its coordinates <name>_1, <name>_2
         def cname(j: int) -> str:
             b = int(m.jnt_bodyid[j])

@@ -254,7 +254,8 @@ def parse(top: Table) -> PlanarMechanism:
     by_name = {link.name: link for link in links}
     joints = [_joint(t, by_name) for t in top.tables("joint")]
     loops = []
-    for t in top.tables("loop"):
+    # a mechanism closed by couplings alone may have no [[loop]]
+    for t in top.tables("loop") if "loop" in data or "coupling" not in data else []:
         loop = Loop(a=point_ref(t.raw("a"), f"{t.where}.a", by_name),
                     b=point_ref(t.raw("b"), f"{t.where}.b", by_name))
         if loop.a.link == loop.b.link:

@@ -333,7 +333,8 @@ def parse(top: Table) -> SpatialMechanism:
     for j, _ in placed:    # a link's built-in point "joint" is where its joint sits in its frame
         by_name[j.link] = dataclasses.replace(by_name[j.link], joint_point=j.child_position)
     joints = [j if at is None else dataclasses.replace(j, position=by_name[j.parent].point(at)) for j, at in placed]
-    loops = [_loop(t, by_name) for t in top.tables("loop")]
+    loops = [_loop(t, by_name) for t in (top.tables("loop") if "loop" in top.data or "coupling" not in top.data
+                                         else [])]     # closed by couplings alone: no [[loop]]
     coords = [c for j in joints for c in j.coordinates]
     independent = top.raw("independent", [c for j in joints if j.actuated for c in j.coordinates])
     if not isinstance(independent, list) or not all(isinstance(c, str) for c in independent):
