@@ -91,7 +91,6 @@ def _loops(m, where: str, notes: list[str], problems: list[str],
     to `couplings` as (name, joint1 id, joint2 id, polycoef, qpos0 of joint1, qpos0 of joint2)."""
     import mujoco
     out = []
-    one_dof = (int(mujoco.mjtJoint.mjJNT_HINGE), int(mujoco.mjtJoint.mjJNT_SLIDE))
     for i in range(m.neq):
         nm, kind = _name(m, mujoco.mjtObj.mjOBJ_EQUALITY, i), int(m.eq_type[i])
         nm = nm or f"#{i + 1}"            # an unnamed one, in messages
@@ -111,12 +110,7 @@ def _loops(m, where: str, notes: list[str], problems: list[str],
                             "equality holds it)")
         elif kind == int(mujoco.mjtEq.mjEQ_JOINT):
             o1, o2 = int(m.eq_obj1id[i]), int(m.eq_obj2id[i])
-            j1, j2 = (_name(m, mujoco.mjtObj.mjOBJ_JOINT, o) or f"#{o + 1}" for o in (o1, o2))
-            bad = [j for j, o in ((j1, o1), (j2, o2)) if int(m.jnt_type[o]) not in one_dof]
-            if bad:
-                problems.append(f"{where}: {label} (joint): it couples joint {j1!r} to {j2!r}, and {bad[0]!r} is "
-                                "not a hinge or a slide: ccgen imports couplings of hinge and slide joints only")
-            elif not m.eq_active0[i]:
+            if not m.eq_active0[i]:       # (MuJoCo itself refuses a joint equality of a ball or free joint)
                 notes.append(f"{label} is inactive in the model (active=\"false\"): not imported as a coupling")
             elif couplings is not None:
                 couplings.append((nm, o1, o2, m.eq_data[i, :5].astype(float).copy(),

@@ -1,5 +1,5 @@
 <mujoco model="mjcf_bad_equality">
-  <!-- a joint equality, not a connect (tests/test_mjcf_import.py: ccgen import refuses it, exit 2, naming equality 'gear') -->
+  <!-- a joint equality of one joint, which holds it at a constant (plan A4; tests/test_mjcf_import.py: ccgen import refuses it, exit 2, naming equality 'gear'); one of two joints is a [[coupling]] -->
   <default><joint type="hinge" axis="0 -1 0"/><geom type="capsule" size="0.01" density="1000"/></default>
   <worldbody>
     <body name="crank">
@@ -17,7 +17,7 @@
   </worldbody>
   <equality>
     <connect name="coupler_rocker" body1="coupler" body2="rocker" anchor="0.35 0 0"/>
-    <joint name="gear" joint1="crank_angle" joint2="rocker_angle"/>
+    <joint name="gear" joint1="rocker_angle"/>
   </equality>
   <actuator><motor name="crank_motor" joint="crank_angle"/></actuator>
 </mujoco>
