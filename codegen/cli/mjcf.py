@@ -35,7 +35,9 @@ def cmd_export(args: argparse.Namespace) -> int:
     destinations.check_output([("--output", args.output)], mech.inputs)
     exporter.export(mech, args.output)
     say(f"ccgen export: wrote {shown(args.output)}: {len(mech.links)} bodies, {len(mech.coordinates)} joints, "
-        f"{len(mech.loops)} connect equalities, keyframe {exporter.KEYFRAME!r}")
+        f"{len(mech.loops)} connect equalities, "
+        + (f"{len(mech.couplings)} joint equalities, " if mech.couplings else "")
+        + f"keyframe {exporter.KEYFRAME!r}")
     return EXIT_OK
 
 

@@ -114,9 +114,9 @@ TABLE: tuple[Row, ...] = (
     Row("actuator", ("name", "classname", "info", "userdata", "id", "signature", "compiler", "group", "type"),
         "no-op", _BOOK + " (a group counts with actuatorgroupdisable)"),
     # <equality>
-    Row("equality", ("type", "objtype", "name1", "name2", "data"), "modelled", "connect: a point loop; other "
-        "types refused"),
-    Row("equality", ("active",), "noted", "inactive: not imported as a loop"),
+    Row("equality", ("type", "objtype", "name1", "name2", "data"), "modelled", "connect: a point loop; joint "
+        "(two joints): a [[coupling]], polycoef kept; other types refused"),
+    Row("equality", ("active",), "noted", "inactive: not imported as a loop or coupling"),
     Row("equality", ("solref", "solimp"), "no-op", "MuJoCo's softness; ccgen's loops are exact"),
     Row("equality", ("name", "classname", "info", "id", "signature", "compiler"), "no-op", _BOOK),
 )
