@@ -214,8 +214,13 @@ def agree_with_mujoco(model: cg.Model, xml: Path, keyframe: str | None) -> None:
             got[k].append(res[k][0])
             want[k].append(v)
     assert np.max(np.abs(np.array(got["qp"]) - np.array(want["qp"]))) < 1e-11    # both close to ~1e-13
-    for k in ("D", "Cqdot", "g"):
-        close(got[k], want[k], k, MJ_RTOL)
+    close(got["D"], want["D"], "D", MJ_RTOL)
+    close(got["g"], want["g"], "g", MJ_RTOL)
+    # C q̇'s terms are of order |D| |q̇|² (a gripper's D is nearly constant, so its C q̇ is ~1e-5 of that): its
+    # error is relative to that scale
+    scale = float(np.max(np.abs(want["D"]))) * 9.0                  # |q̇| <= 3
+    err = float(np.max(np.abs(np.array(got["Cqdot"]) - np.array(want["Cqdot"]))))
+    assert err <= MJ_RTOL * scale, f"C qdot: {err:.3g} of {scale:.3g}"
 
 
 @pytest.mark.parametrize("polycoef", [LINEAR, NONLINEAR], ids=["linear", "nonlinear"])
@@ -270,6 +275,27 @@ def test_two_spatial_arms_tied_by_a_coupling_alone_match_mujoco(tmp_path):
     mech = cg.load_mechanism(out)
     assert mech.independent == ("a1", "b1", "a2") and derivation(mech).sig.kind == "newton"
     agree_with_mujoco(cg.build(mech, workdir=tmp_path), SPATIAL_XML, None)
+
+
+@pytest.mark.slow       # ~20 s: the whole gripper's Newton model (6 coordinates) and MuJoCo's continuation
+def test_the_v4_gripper_with_a_motor_on_its_driver_imports_its_coupling_and_matches_mujoco(tmp_path):
+    """The published 2F-85 v4 (both four-bar fingers, the right driver coupled to the left, polycoef 0 1 0 0 0)
+    with its tendon actuator replaced by a <motor> on left_driver_joint: until the import takes tendons, the
+    coupling on the real file. The import keeps MuJoCo's joint names and takes the motor's joint as independent."""
+    import re
+    text = (DATA / "menagerie" / "robotiq_2f85_v4" / "2f85.xml").read_text()
+    text = re.sub(r"<tendon>.*?</tendon>", "", text, flags=re.S)
+    text = re.sub(r"<actuator>.*?</actuator>", '<actuator><motor name="m" joint="left_driver_joint"/></actuator>',
+                  text, flags=re.S)
+    xml = tmp_path / "2f85_motor.xml"
+    xml.write_text(text)
+    out = tmp_path / "v4.toml"
+    assert cli.main(["import", str(xml), "--output", str(out)]) == 0
+    mech = cg.load_mechanism(out)
+    assert [(c.joint, c.of, c.polycoef) for c in mech.couplings] == [
+        ("right_driver_joint", "left_driver_joint", (0.0, 1.0, 0.0, 0.0, 0.0))]
+    assert mech.independent == ("left_driver_joint",) and len(mech.loops) == 2
+    agree_with_mujoco(cg.build(mech, workdir=tmp_path), xml, None)
 
 
 def test_a_joint_equality_of_one_joint_is_refused_with_a_next_step(tmp_path, capsys):
