@@ -277,6 +277,25 @@ def test_two_spatial_arms_tied_by_a_coupling_alone_match_mujoco(tmp_path):
     agree_with_mujoco(cg.build(mech, workdir=tmp_path), SPATIAL_XML, None)
 
 
+@pytest.mark.slow       # ~30 s: the Delta's Newton model (12 coordinates) builds in ~25 s
+def test_a_coupling_beside_spatial_point_loops_matches_mujoco(tmp_path):
+    """The built-in Delta with theta2 coupled to theta1 (nonlinear; the home reference satisfies it: P(0) = 0),
+    independent theta1 and theta3: three spatial point loops and a coupling, by Newton. Against MuJoCo on its
+    export (measured 4e-11 of D, 2e-11 of |D||q̇|² for C q̇: the Delta's connect rows, 3 per loop, are
+    pseudo-inverted by the reference)."""
+    text = (Path(cg.__file__).parent / "mechanisms" / "delta.toml").read_text()
+    text = text.replace('name = "delta"', 'name = "delta_coupled"\nindependent = ["theta1", "theta3"]', 1)
+    text = text.replace("[assembly]", "[[coupling]]\njoint = \"theta2\"\nof = \"theta1\"\n"
+                        "polycoef = [0.0, 0.8, 0.5, -0.3, 0.2]\n\n[assembly]")
+    path = tmp_path / "delta_coupled.toml"
+    path.write_text(text)
+    mech = mechanism.load(str(path))
+    assert len(mech.loops) == 3 and len(mech.couplings) == 1 and derivation(mech).sig.kind == "newton"
+    xml = tmp_path / "delta_coupled.xml"
+    mjcf_export.export(mech, xml, workdir=tmp_path)
+    agree_with_mujoco(cg.build(mech, workdir=tmp_path), xml, mjcf_export.KEYFRAME)
+
+
 @pytest.mark.slow       # ~20 s: the whole gripper's Newton model (6 coordinates) and MuJoCo's continuation
 def test_the_v4_gripper_with_a_motor_on_its_driver_imports_its_coupling_and_matches_mujoco(tmp_path):
     """The published 2F-85 v4 (both four-bar fingers, the right driver coupled to the left, polycoef 0 1 0 0 0)
