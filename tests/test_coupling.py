@@ -325,3 +325,34 @@ def test_a_joint_equality_of_one_joint_is_refused_with_a_next_step(tmp_path, cap
     assert "equality 'gear' (joint): it holds joint 'rocker_angle' at a constant" in err
     assert "remove the joint instead" in err and not out.exists()
 
+
+
+def test_a_reference_that_breaks_the_coupling_is_refused(tmp_path):
+    mech = coupled_fivebar(tmp_path, "cfb", LINEAR)
+    ref = list(mech.assembly.reference)
+    ref[2] += 1e-3                                                 # a2 off its coupled value by 1 mrad
+    data = fivebar("cfb", LINEAR, reference=ref)
+    with pytest.raises(SpecError, match="reference does not close the loops"):
+        derivation(load(tmp_path, data))
+
+
+def test_a_coupling_that_repeats_what_the_loop_fixes_is_refused(tmp_path):
+    """A parallelogram's rocker turns with its crank; coupling the two (polycoef 0 1 0 0 0) repeats that: the rows
+    of loop and coupling have rank 2, not 3, and the mechanism's one DOF is an arm of its own."""
+    rod = lambda n, L: {"name": n, "mass": 0.2, "length": L}           # noqa: E731
+    data = {"name": "para", "gravity": [0.0, -9.81],
+            "link": [rod("crank", 0.1), rod("coupler", 0.3), rod("rocker", 0.1), rod("arm", 0.2)],
+            "joint": [{"name": "crank_angle", "link": "crank", "parent": "base", "position": [0.0, 0.0],
+                       "actuated": False},
+                      {"name": "coupler_angle", "link": "coupler", "parent": "crank", "actuated": False},
+                      {"name": "rocker_angle", "link": "rocker", "parent": "base", "position": [0.3, 0.0],
+                       "actuated": False},
+                      {"name": "e", "link": "arm", "parent": "base", "position": [0.0, -0.5], "actuated": True}],
+            "loop": [{"a": "coupler.tip", "b": "rocker.tip"}],
+            "coupling": [{"joint": "rocker_angle", "of": "crank_angle", "polycoef": [0.0, 1.0, 0.0, 0.0, 0.0]}],
+            "assembly": {"reference": [1.0, -1.0, 1.0, 0.0]}}
+    mech = load(tmp_path, data)
+    assert max(abs(x) for x in ng.phi(mech, [1.0, -1.0, 1.0, 0.0])) < 1e-15
+    with pytest.raises(SpecError, match=r"the couplings' rows \(\[\[coupling\]\] rocker_angle\(crank_angle\)\) "
+                       r"depend on the loops' at \[assembly\].reference \(the closure Jacobian has rank 2, not 3\)"):
+        derivation(mech)

@@ -414,9 +414,10 @@ def _check_redundancy(red: Reduced, dyads: list[Dyad] | None) -> None:
                             f"{rank}, not {2 * (k + 1)}), so they do not determine every dependent coordinate")
         if closed and found is None and mech.couplings and closure_rank(red, ref) < red.phi_q.rows:
             names = ", ".join(f"[[coupling]] {c.name}" for c in mech.couplings)
-            raise SpecError(f"{mech.source}: the couplings ({names}) are redundant at [assembly].reference: with "
-                            f"the loops, the closure Jacobian has rank {closure_rank(red, ref)}, not "
-                            f"{red.phi_q.rows}, so they do not determine every dependent coordinate")
+            raise SpecError(f"{mech.source}: the couplings' rows ({names}) depend on the loops' at "
+                            f"[assembly].reference (the closure Jacobian has rank {closure_rank(red, ref)}, not "
+                            f"{red.phi_q.rows}): a coupling repeats what the loops fix, so the closures do not "
+                            "determine every dependent coordinate")
     for i in red.passive:
         if all(x == 0 for x in red.phi_q[:, i]):
             raise SpecError(f"{mech.source}: joint {mech.joints[i].name!r} is dependent but in no loop, so nothing "

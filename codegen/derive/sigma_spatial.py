@@ -55,6 +55,11 @@ def spatial_parameterization(free: FreeDynamics3D, assembly: AssemblyMode = "def
     size = length_scale(mech)       # m: the residual is a length, so the tolerance scales with the mechanism
     if phi.size and not (np.abs(phi).max() <= REFERENCE_RTOL * size):
         worst = int(np.argmax(np.abs(phi)))
+        n_loop_rows = len(phi) - len(mech.couplings)
+        if worst >= n_loop_rows:        # a coupling's row, in rad or m
+            c = mech.couplings[worst - n_loop_rows]
+            raise SpecError(f"{mech.source}: [assembly] reference does not satisfy [[coupling]] {c.name}: its "
+                            f"residual is {phi[worst]:.3g} (at most {REFERENCE_RTOL * size:.1g})")
         raise SpecError(f"{mech.source}: [assembly] reference does not close the loops: loop residual row "
                         f"{worst} is {phi[worst]:.3g} m (at most {REFERENCE_RTOL * size:.1g} m)")
     names = list(mech.coordinates)

@@ -190,8 +190,9 @@ def reference(m, loops, actuated: list[int], q0: np.ndarray, where: str, what: s
         order = [k for k in np.argsort(-np.abs(move)) if abs(move[k]) > ZERO]
         moved = ", ".join(f"{_jname(m, passive[k])!r} by {move[k]:+.3g} {_unit(m, passive[k])}" for k in order[:4])
         more = f" and {len(order) - 4} more by less" if len(order) > 4 else ""
-        notes.append(f"{what} does not close the loops exactly (residual {gap:.3g} m); the passive joints were moved "
-                     f"to close them, the most first: {moved or 'none measurably'}{more}")
+        unit = "m or rad" if couplings else "m"
+        notes.append(f"{what} does not close the loops exactly (residual {gap:.3g} {unit}); the passive joints were "
+                     f"moved to close them, the most first: {moved or 'none measurably'}{more}")
     if closures and left > CLOSE_TOL:
         raise SpecError(f"{where}: the loops cannot be closed near {what} (max residual {left:.3g} m with the "
                         f"actuated joints held): it gives no assembly mode{hint}")
