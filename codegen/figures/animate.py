@@ -121,8 +121,8 @@ def skeleton(mech: Mechanism) -> Skeleton:
         out = mech.outputs[0]
         value = origin(out.link) if out.point is None else kin.point(PointRef(out.link, out.point))
         effector = add(f"effector:{out.name}", value)
-    else:
-        ref = mech.loops[0].a
+    else:           # a mechanism closed by couplings alone has no loop point: its last link's tip
+        ref = mech.loops[0].a if mech.loops else PointRef(mech.links[-1].name, "tip")
         effector = add(f"effector:{ref}", kin.point(ref))
     if mech.dimension == 3:
         world = _chain_function(list(kin3.q), [(d, expr(e)) for d, e in kin3.defs], exprs)

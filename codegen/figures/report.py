@@ -142,7 +142,9 @@ def build(exp: experiment_mod.Experiment, trials: int = 10, progress: Callable[[
                _vec(j.position) if j.parent == "base" or getattr(j, "at", None) is None else _e(getattr(j, "at")),
                _verdict(j.actuated), j.motor_inertia] for j in mech.joints]
     parts.append(_table(["joint", "kind", "link", "parent", "at", "actuated", "motor inertia"], joints))
-    parts.append(f"<p>Loops: {', '.join(f'{_e(lp.a)} = {_e(lp.b)}' for lp in mech.loops)}. Gravity "
+    coupled = "".join(f" Coupling: {_e(c.joint)} − {c.ref:g} = P({_e(c.of)} − {c.of_ref:g}), polycoef "
+                      f"{list(c.polycoef)}." for c in mech.couplings)
+    parts.append(f"<p>Loops: {', '.join(f'{_e(lp.a)} = {_e(lp.b)}' for lp in mech.loops)}.{coupled} Gravity "
                  f"{mech.gravity} m/s². Independent coordinates: {', '.join(map(_e, mech.independent))}.</p>")
 
     ctl: list[list[object]] = [["law", exp.law], ["goal (deg)", ", ".join(f"{math.degrees(g):.4g}" for g in exp.goal)],
