@@ -13,7 +13,7 @@ import jinja2
 from codegen.files.locks import folder_lock
 from codegen.files.destinations import write_file, writing_into  # noqa: F401  (write_file: the one writer of single files, re-exported for its callers)
 from codegen.files.resources import templates
-from codegen.spec import rt_loop
+from codegen.spec import contract as rt_loop     # the rt-loop program's part of the contract
 
 if TYPE_CHECKING:
     from codegen.emit.template_context import Contexts

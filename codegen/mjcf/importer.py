@@ -10,13 +10,14 @@ where every ccgen coordinate is zero too: ccgen's q' is MuJoCo's qpos, joint for
   a chain of massless frames (spatial form), or one universal joint when it has two hinges `P_1`, `P_2` at one
   point. Mass, centre of mass and full inertia are MuJoCo's (from <inertial>, or inferred from the geoms).
 - `connect` equalities become point loops, and `joint` equalities of two hinges or slides `[[coupling]]` closures
-  (polycoef kept whole, `ref`/`of_ref` the joints' qpos0); `weld`, tendons, a joint equality of one joint,
-  other equalities, ball and free joints are refused,
-  all of a file's blockers at once, each with a next step (codegen/mjcf/checks.py, which also refuses SDF and
-  URDF files and a singular reference).
-- A joint driven by a force actuator (<motor>) is actuated; `armature` is its motor inertia; gravity is
-  <option gravity>. Every other setting (<option>, <flag>, gravcomp, damping, limits, fluid forces, ...) is
-  modelled, refused or noted by the table in codegen/mjcf/settings.py.
+  (polycoef kept whole, `ref`/`of_ref` the joints' qpos0); `weld`, a joint equality of one joint, other
+  equalities, spatial tendons, ball and free joints are refused, all of a file's blockers at once, each with a next
+  step (codegen/mjcf/checks.py, which also refuses SDF and URDF files and a singular reference).
+- A joint driven by a gear-1 <motor> is actuated; other <motor>, <position> and <general> actuators (no dynamics,
+  fixed gain, affine bias) on a joint or a fixed tendon become [[actuator]] tables (mjcf/actuators.py), which also
+  choose the independent coordinates; `armature` is a joint's motor inertia; gravity is <option gravity>; a
+  joint's stiffness, springref and damping are its spring and damper. Every other setting (<option>, <flag>,
+  gravcomp, limits, fluid forces, ...) is modelled, refused or noted by the table in codegen/mjcf/settings.py.
 - Planar (every joint a hinge or slide, one per body, hinge axes parallel, slides normal to them): the planar
   form in the plane normal to the hinges; otherwise the spatial form. The assembly mode is `[assembly]
   reference`: qpos0, or a keyframe's qpos, with the passive joints moved to close the loops exactly.
@@ -30,6 +31,7 @@ from pathlib import Path
 import numpy as np
 import tomli_w
 
+from codegen.mjcf import actuators as mjcf_actuators
 from codegen.mjcf import checks as mjcf_checks
 from codegen.mjcf import forms as mjcf_forms
 from codegen.mjcf import settings as mjcf_settings
@@ -135,28 +137,71 @@ def _loops(m, where: str, notes: list[str], problems: list[str],
     return out
 
 
+# What the import takes of an actuator, for its refusals
+_TAKES = ("ccgen takes <motor>, <position> and <general> with dyntype none, gaintype fixed and biastype none or "
+          "affine, on a joint or a fixed tendon of joints")
+
+
 def _actuated(m, where: str) -> set[int]:
-    """Joint ids driven by a force actuator; refuses servos, dynamic actuators and non-joint transmissions, all of
-    them at once (one SpecError, a line each)."""
+    """Joint ids driven by a joint actuator; refuses actuators with dynamics, gain and bias types other than fixed
+    and affine, and transmissions other than a joint or a fixed tendon (mjcf/actuators.py writes the rest), all of
+    them at once (one SpecError, a line per actuator with every reason)."""
     import mujoco
     out = set()
     refused = []
     for a in range(m.nu):
         nm = _name(m, mujoco.mjtObj.mjOBJ_ACTUATOR, a) or f"#{a + 1}"
-        why = ""                          # one line per actuator, every reason in it
-        if int(m.actuator_trntype[a]) not in (int(mujoco.mjtTrn.mjTRN_JOINT), int(mujoco.mjtTrn.mjTRN_JOINTINPARENT)):
-            why += f": it drives a {mujoco.mjtTrn(int(m.actuator_trntype[a])).name[6:].lower()}, not a joint"
-        if (int(m.actuator_dyntype[a]) != int(mujoco.mjtDyn.mjDYN_NONE)
-                or int(m.actuator_gaintype[a]) != int(mujoco.mjtGain.mjGAIN_FIXED)
-                or int(m.actuator_biastype[a]) != int(mujoco.mjtBias.mjBIAS_NONE)):
-            why += (", and" if why else "") + (" is not a <motor> (a servo or an actuator with dynamics): ccgen's "
-                                               "actuated joints take a force or torque")
+        trn = int(m.actuator_trntype[a])
+        why = []                          # one line per actuator, every reason in it
+        if trn not in (int(mujoco.mjtTrn.mjTRN_JOINT), int(mujoco.mjtTrn.mjTRN_JOINTINPARENT),
+                       int(mujoco.mjtTrn.mjTRN_TENDON)):
+            why.append(f"it drives a {mujoco.mjtTrn(trn).name[6:].lower()}, not a joint or a tendon")
+        if trn == int(mujoco.mjtTrn.mjTRN_TENDON) and not mjcf_actuators.fixed_tendon(m, int(m.actuator_trnid[a, 0])):
+            why.append(f"tendon {_name(m, mujoco.mjtObj.mjOBJ_TENDON, int(m.actuator_trnid[a, 0])) or '#?'!r} is a "
+                       "spatial tendon (it wraps sites or geoms), not a fixed tendon of joints")
+        if int(m.actuator_dyntype[a]) != int(mujoco.mjtDyn.mjDYN_NONE):
+            why.append(f"dyntype {mujoco.mjtDyn(int(m.actuator_dyntype[a])).name[6:].lower()} (activation dynamics) "
+                       "is not modelled")
+        if int(m.actuator_gaintype[a]) != int(mujoco.mjtGain.mjGAIN_FIXED):
+            why.append(f"gaintype {mujoco.mjtGain(int(m.actuator_gaintype[a])).name[7:].lower()} is not modelled")
+        if int(m.actuator_biastype[a]) not in (int(mujoco.mjtBias.mjBIAS_NONE), int(mujoco.mjtBias.mjBIAS_AFFINE)):
+            why.append(f"biastype {mujoco.mjtBias(int(m.actuator_biastype[a])).name[7:].lower()} is not modelled")
+        if trn == int(mujoco.mjtTrn.mjTRN_TENDON) and m.actuator_armature[a]:
+            why.append("an armature on a tendon transmission is not modelled (ccgen's motor inertia sits at a "
+                       "joint); put it on the joints")
         if why:
-            refused.append(f"{where}: actuator {nm!r}{why}")
-            continue
-        out.add(int(m.actuator_trnid[a, 0]))
+            refused.append(f"{where}: actuator {nm!r}: {'; '.join(why)} ({_TAKES})")
+        elif trn != int(mujoco.mjtTrn.mjTRN_TENDON):
+            out.add(int(m.actuator_trnid[a, 0]))
     if refused:
         raise SpecError(lines=refused)
+    return out
+
+
+def _tendons(m, where: str, notes: list[str]) -> list[str]:
+    """Fixed tendons that an actuator drives are its transmission: one problem line per other tendon (a spatial
+    one: checks.tendons; one no actuator drives) and per tendon armature; notes a driven tendon's stiffness,
+    damping, friction loss and limits, which are left out."""
+    import mujoco
+    driven = {int(m.actuator_trnid[a, 0]) for a in range(m.nu) if mjcf_actuators.is_tendon(m, a)}
+    out = mjcf_checks.tendons(m, where)
+    for t in range(m.ntendon):
+        nm = _name(m, mujoco.mjtObj.mjOBJ_TENDON, t) or f"#{t + 1}"
+        if any(f"tendon {nm!r} (spatial" in line for line in out):
+            continue
+        if t not in driven:
+            out.append(f"{where}: tendon {nm!r}: no actuator drives it, and tendons are imported only as an "
+                       "actuator's transmission (ccgen closes loops with connect equalities and joint couplings)")
+            continue
+        if m.tendon_armature[t]:
+            out.append(f"{where}: tendon {nm!r}: its armature is not modelled (ccgen's motor inertia sits at "
+                       "a joint); put it on the joints")
+        left = [what for what, on in (("stiffness", m.tendon_stiffness[t] != 0), ("damping", m.tendon_damping[t] != 0),
+                                      ("friction loss", m.tendon_frictionloss[t] != 0),
+                                      ("range (limits)", m.tendon_limited[t]),
+                                      ("actuator force range", m.tendon_actfrclimited[t])) if on]
+        if left:
+            notes.append(f"the {', '.join(left)} of tendon {nm!r} is not part of ccgen's model: left out")
     return out
 
 
@@ -218,7 +263,7 @@ def convert(path: Path | str, keyframe: str | None = None, where: str = "mechani
     # Every blocker at once (issue 23 item 9), in groups: structure (tendons, flexes, equalities, joint types,
     # actuators, loop bodies, the keyframe, settings), then geometry, then the reference; a group runs only if
     # the groups before it passed, since it needs what they check.
-    problems = mjcf_checks.tendons(m, src) + [
+    problems = _tendons(m, src, notes) + [
         f"{src}: flex {_name(m, mujoco.mjtObj.mjOBJ_FLEX, f) or f'#{f + 1}'!r}: deformable bodies are not imported "
         "(ccgen's links are rigid)" for f in range(m.nflex)]
     couplings: list = []
@@ -265,6 +310,22 @@ def convert(path: Path | str, keyframe: str | None = None, where: str = "mechani
     if problems:
         raise SpecError(lines=problems)
     hint = mjcf_checks.keyframe_hint(m, keyframe)
+    # The independent coordinates (issue 23 item 4): the actuators' joints, then, where degrees of freedom remain,
+    # passive joints: springs first, then dampers, then the rest. [[actuator]] tables unless every actuator is a
+    # gear-1 motor on a joint and every independent coordinate is actuated (the `actuated` form, as before).
+    chosen = (mjcf_actuators.independent(m, loops, q0, E[:, :2].T if n is not None else np.eye(3), couplings)
+              if m.nu else [])
+    driven = {j for a in range(m.nu) for j, _ in mjcf_actuators.transmission(m, a)}
+    unactuated = [j for j in chosen if j not in driven]
+    with_tables = bool(m.nu) and (not mjcf_actuators.plain(m) or bool(unactuated))
+    if with_tables:
+        actuated = chosen
+    for j in unactuated:
+        held = [w for w, on in (("a spring", m.jnt_stiffness[j] > 0), ("a damper", m.dof_damping[m.jnt_dofadr[j]] > 0))
+                if on]
+        notes.append(f"joint {_name(m, J, j) or f'#{j + 1}'!r} is an independent coordinate that no actuator drives "
+                     f"(the loops leave it free): {' and '.join(held) + ' act' if held else 'only inertia and gravity act'}"
+                     " on it")
     qref = mjcf_checks.reference(m, loops, actuated, q0, src, what, notes, hint, couplings)
     mjcf_checks.check_determined(m, loops, actuated, qref, E[:, :2].T if n is not None else np.eye(3), src, hint, what,
                                  couplings)
@@ -304,7 +365,8 @@ def convert(path: Path | str, keyframe: str | None = None, where: str = "mechani
         for b, a in ((b1, a1), (b2, a2)):
             last[owner(m, b)].points[p] = d.xpos[b] + d.xmat[b].reshape(3, 3) @ a
     form = mjcf_forms.planar_form if n is not None else mjcf_forms.spatial_form
-    data = form(m, d, links, actuated, coord, E, points, applied.armature)
+    data = form(m, d, links, [] if with_tables else actuated, coord, E, points, applied.armature,
+                (applied.stiffness, applied.springref, applied.damping, applied.stiffnesspoly, applied.dampingpoly))
     gravity = applied.gravity
     data["gravity"] = clean(gravity @ E)[:2] if n is not None else clean(gravity)
     if n is not None and abs(gravity @ n) > ZERO * max(1.0, float(np.linalg.norm(gravity))):
@@ -322,6 +384,13 @@ def convert(path: Path | str, keyframe: str | None = None, where: str = "mechani
     data["assembly"] = {"reference": [float(qref[m.jnt_qposadr[j]]) for j in range(m.njnt)]}
     head: dict[str, object] = {"name": mech_name,
                                "description": f"imported from {src} by ccgen import (MuJoCo {mujoco.__version__})"}
+    if with_tables:
+        def coordinate(j: int) -> str:
+            b = int(m.jnt_bodyid[j])
+            return f"{coord[int(m.body_jntadr[b])]}_{j - int(m.body_jntadr[b]) + 1}" if b in univ else coord[j]
+        acts = _Names(notes)
+        data["actuator"] = mjcf_actuators.tables(m, coordinate, lambda raw, fb: acts.take(raw, fb, "actuator"))
+        head["independent"] = [coordinate(j) for j in actuated]
     if n is None:
         head["dimension"] = 3
         # as the spatial built-ins: a point loop's residual within 1e-12 m as a distance needs 1e-12/sqrt(3) per

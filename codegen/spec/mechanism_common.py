@@ -8,22 +8,15 @@ which loads either, imports all three (no import circle).
 from __future__ import annotations
 
 import dataclasses
-import keyword
-import re
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import ClassVar, Protocol
 
 from codegen.spec.errors import SpecError
-from codegen.spec.toml_schema import Table
-
-_IDENT = re.compile(r"[A-Za-z_][A-Za-z0-9_]*\Z")
-_C_KEYWORDS = frozenset(
-    "auto break case char const continue default do double else enum extern float for goto if "
-    "inline int long register restrict return short signed sizeof static struct switch typedef "
-    "union unsigned void volatile while _Bool _Complex _Imaginary".split()
-)
+from codegen.spec.mechanism_forces import (POLY_KEYS, SPRING_KEYS, Actuator, Spring, joint_springs,  # noqa: F401
+                                           parse_actuators, read_springs)
+from codegen.spec.toml_schema import MAGNITUDE_LIMIT, Table, check_identifier  # noqa: F401
 
 POINT_AXES = ("x", "y")
 # The smallest non-zero length and mass a file may give: a micrometre and a microgram. Below them the
@@ -99,6 +92,12 @@ class Output:
         if self.point is None:
             cols += [f"{self.stem}_R{i + 1}{j + 1}" for i in range(ROTATION_DIM) for j in range(ROTATION_DIM)]
         return tuple(cols)
+
+
+def has_passive(mech: "Mechanism") -> bool:
+    """Whether `mech` has a spring or a damper (a non-zero stiffness or damping): then, and only then, its C has
+    the passive kernel and the entry points <m>_passive and <m>_passive_batch."""
+    return any(s.acts for s in mech.springs)
 
 
 def output_columns(outputs: Sequence[Output], axes: Sequence[str] = POSITION_AXES) -> tuple[str, ...]:
@@ -205,6 +204,21 @@ def parse_couplings(tables: Sequence[Table], coordinates: Sequence[str]) -> tupl
     return tuple(out)
 
 
+def check_actuators(mech: Mechanism, actuators: Sequence[Actuator], given_independent: bool) -> None:
+    """With [[actuator]] tables, no joint may be `actuated` (the two inputs would mix), and a tendon's
+    mechanism names its independent coordinates (no joint is the actuator's own to default to)."""
+    if not actuators:
+        return
+    flagged = [j.name for j in mech.joints if j.actuated]
+    if flagged:
+        raise SpecError(f"{mech.source}: joint {flagged[0]!r} is actuated = true, and the file has [[actuator]] "
+                        "tables: with actuators every input is an actuator's force; write actuated = false "
+                        "and give the joint an [[actuator]] (joint = \"name\")")
+    if not given_independent and any(a.joint is None for a in actuators):
+        raise SpecError(f"{mech.source}: independent: a mechanism with a tendon actuator must name its "
+                        "independent coordinates (independent = [...]); only joint actuators give a default")
+
+
 class LinkLike(Protocol):
     """What every link offers, planar (mechanism_planar.Link) or spatial (mechanism_spatial.SpatialLink)."""
 
@@ -289,6 +303,10 @@ class Mechanism(Protocol):
     @property
     def outputs(self) -> tuple[Output, ...]: ...
     @property
+    def actuators(self) -> tuple[Actuator, ...]: ...
+    @property
+    def springs(self) -> tuple[Spring, ...]: ...
+    @property
     def couplings(self) -> tuple[Coupling, ...]: ...
     @property
     def path(self) -> Path | None: ...
@@ -308,15 +326,6 @@ class Mechanism(Protocol):
     def output_columns(self) -> tuple[str, ...]: ...
     def link(self, name: str) -> LinkLike: ...
     def joint_of(self, link: str) -> JointLike: ...
-
-
-def check_identifier(name: object, where: str) -> str:
-    """Return `name` if it is a usable C and Python identifier, else raise SpecError naming `where`."""
-    if not isinstance(name, str) or not _IDENT.match(name):
-        raise SpecError(f"{where}: {name!r} is not a C identifier (letters, digits, _; not starting with a digit)")
-    if name in _C_KEYWORDS or keyword.iskeyword(name) or name.startswith("__"):
-        raise SpecError(f"{where}: {name!r} is a reserved word")
-    return name
 
 
 def file_inputs(mech: Mechanism) -> tuple[tuple[str, Path], ...]:

@@ -8,9 +8,11 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from codegen.spec.errors import SpecError
+from codegen.spec.mechanism_common import Actuator, check_actuators, parse_actuators
 from codegen.spec.mechanism_common import (MIN_LENGTH, MIN_MASS, Assembly, Coupling, Output, PointRef, SigmaOptions,
-                                           assembly_rule, check_identifier, check_structure, file_inputs,
-                                           not_tiny, output_columns, parse_couplings, parse_outputs, point_ref, sigma_options)
+                                           Spring, assembly_rule, check_identifier, check_structure, file_inputs,
+                                           joint_springs, not_tiny, output_columns, parse_couplings, parse_outputs,
+                                           point_ref, read_springs, sigma_options)
 from codegen.spec.toml_schema import MAGNITUDE_LIMIT, Table
 
 JOINT_KINDS = ("revolute", "prismatic")
@@ -101,6 +103,11 @@ class PlanarMechanism:
     # `outputs`: the links and points whose world poses the C returns. Not in the repr, so that a file
     # without them keeps its digest; digest() adds them when there are any.
     outputs: tuple[Output, ...] = dataclasses.field(default=(), repr=False)
+    # `springs`: the joints' stiffness, springref and damping, per coordinate (mechanism_common.Spring). Not
+    # in the repr either (a file without them keeps its digest); digest() adds them when there are any.
+    springs: tuple[Spring, ...] = dataclasses.field(default=(), repr=False)
+    # the [[actuator]] tables (mechanism_common.Actuator); as outputs, not in the repr: digest() adds them
+    actuators: tuple[Actuator, ...] = dataclasses.field(default=(), repr=False)
     # `[[coupling]]` closures (joint equalities), after the loops' rows in φ. Not in the repr (as outputs).
     couplings: tuple[Coupling, ...] = dataclasses.field(default=(), repr=False)
     # the file it was read from (absolute), set by `load`; not part of the description (repr, digest, ==)
@@ -252,7 +259,12 @@ def parse(top: Table) -> PlanarMechanism:
     tol = top.number("singular_det_tol", 1e-6, positive=True)
     links = [_link(t) for t in top.tables("link")]
     by_name = {link.name: link for link in links}
-    joints = [_joint(t, by_name) for t in top.tables("joint")]
+    joints: list[Joint] = []
+    springs: list[Spring] = []
+    for t in top.tables("joint"):
+        raw = read_springs(t)       # before _joint, whose done() would refuse the keys
+        joints.append(_joint(t, by_name))
+        springs += joint_springs(t, raw, (joints[-1].name,))
     loops = []
     # a mechanism closed by couplings alone may have no [[loop]]
     for t in top.tables("loop") if "loop" in data or "coupling" not in data else []:
@@ -264,7 +276,10 @@ def parse(top: Table) -> PlanarMechanism:
         loops.append(loop)
 
     coords = [j.name for j in joints]
-    independent = top.raw("independent", [j.name for j in joints if j.actuated])
+    actuators = parse_actuators(top, coords)
+    given = "independent" in top.data
+    independent = top.raw("independent", [j.name for j in joints if j.actuated] if not actuators
+                          else list(dict.fromkeys(a.joint for a in actuators if a.joint is not None)))
     if not isinstance(independent, list) or not all(isinstance(c, str) for c in independent):
         raise SpecError(f"{where}: independent: expected a list of joint names")
     for c in independent:
@@ -277,6 +292,8 @@ def parse(top: Table) -> PlanarMechanism:
     couplings = parse_couplings(top.tables("coupling") if "coupling" in data else [], coords)
     top.done()
     mech = PlanarMechanism(name, description, tuple(links), tuple(joints), tuple(loops), tuple(independent),
-                           (gravity[0], gravity[1]), assembly, tol, sigma, where, outputs, couplings)
+                           (gravity[0], gravity[1]), assembly, tol, sigma, where, outputs, tuple(springs),
+                           actuators=actuators, couplings=couplings)
+    check_actuators(mech, actuators, given)
     check_structure(mech, 2 * len(mech.loops))     # two equations per planar loop
     return mech

@@ -9,9 +9,11 @@ from pathlib import Path
 import numpy as np
 
 from codegen.spec.errors import SpecError
-from codegen.spec.mechanism_common import (MIN_LENGTH, MIN_MASS, Assembly, Coupling, Mat3, Output, PointRef, SigmaOptions,
-                                           Vec3, assembly_rule, check_identifier, check_structure, file_inputs,
-                                           not_tiny, output_columns, parse_couplings, parse_outputs, point_ref, sigma_options)
+from codegen.spec.mechanism_common import Actuator, check_actuators, parse_actuators
+from codegen.spec.mechanism_common import (MIN_LENGTH, MIN_MASS, Assembly, Coupling, Mat3, Output, PointRef,
+                                           SigmaOptions, Spring, Vec3, assembly_rule, check_identifier,
+                                           check_structure, file_inputs, joint_springs, not_tiny, output_columns,
+                                           parse_couplings, parse_outputs, point_ref, read_springs, sigma_options)
 from codegen.spec.toml_schema import Table
 
 SPATIAL_JOINT_KINDS = ("revolute", "prismatic", "universal")
@@ -119,6 +121,9 @@ class SpatialMechanism:
     sigma: SigmaOptions = SigmaOptions()
     source: str = ""
     outputs: tuple[Output, ...] = dataclasses.field(default=(), repr=False)
+    springs: tuple[Spring, ...] = dataclasses.field(default=(), repr=False)          # as the planar one's
+    # the [[actuator]] tables (mechanism_common.Actuator); as outputs, not in the repr: digest() adds them
+    actuators: tuple[Actuator, ...] = dataclasses.field(default=(), repr=False)
     couplings: tuple[Coupling, ...] = dataclasses.field(default=(), repr=False)     # as the planar one's
     path: Path | None = dataclasses.field(default=None, repr=False, compare=False)    # as the planar one's
 
@@ -329,14 +334,22 @@ def parse(top: Table) -> SpatialMechanism:
     tol = top.number("singular_det_tol", 1e-6, positive=True)
     links = [_link(t) for t in top.tables("link")]
     by_name = {link.name: link for link in links}
-    placed = [_joint(t, by_name) for t in top.tables("joint")]
+    placed: list[tuple[SpatialJoint, str | None]] = []
+    springs: list[Spring] = []
+    for t in top.tables("joint"):
+        raw = read_springs(t)       # before _joint, whose done() would refuse the keys
+        placed.append(_joint(t, by_name))
+        springs += joint_springs(t, raw, placed[-1][0].coordinates)
     for j, _ in placed:    # a link's built-in point "joint" is where its joint sits in its frame
         by_name[j.link] = dataclasses.replace(by_name[j.link], joint_point=j.child_position)
     joints = [j if at is None else dataclasses.replace(j, position=by_name[j.parent].point(at)) for j, at in placed]
     loops = [_loop(t, by_name) for t in (top.tables("loop") if "loop" in top.data or "coupling" not in top.data
                                          else [])]     # closed by couplings alone: no [[loop]]
     coords = [c for j in joints for c in j.coordinates]
-    independent = top.raw("independent", [c for j in joints if j.actuated for c in j.coordinates])
+    actuators = parse_actuators(top, coords)
+    given = "independent" in top.data
+    independent = top.raw("independent", [c for j in joints if j.actuated for c in j.coordinates] if not actuators
+                          else list(dict.fromkeys(a.joint for a in actuators if a.joint is not None)))
     if not isinstance(independent, list) or not all(isinstance(c, str) for c in independent):
         raise SpecError(f"{where}: independent: expected a list of coordinate names")
     for c in independent:
@@ -350,7 +363,8 @@ def parse(top: Table) -> SpatialMechanism:
     top.done()
     mech = SpatialMechanism(name, description, tuple(by_name[link.name] for link in links), tuple(joints),
                             tuple(loops), tuple(independent), gravity, assembly, tol, sigma,
-                            where, outputs, couplings)
+                            where, outputs, tuple(springs), actuators=actuators, couplings=couplings)
+    check_actuators(mech, actuators, given)
     check_structure(mech, sum(loop.equations for loop in mech.loops),
                     tuple(j.name for j in mech.joints if j.kind == "universal"))
     return mech
