@@ -356,3 +356,35 @@ def test_a_coupling_that_repeats_what_the_loop_fixes_is_refused(tmp_path):
     with pytest.raises(SpecError, match=r"the couplings' rows \(\[\[coupling\]\] rocker_angle\(crank_angle\)\) "
                        r"depend on the loops' at \[assembly\].reference \(the closure Jacobian has rank 2, not 3\)"):
         derivation(mech)
+
+
+@pytest.mark.slow       # ~10 s: the import, the build of the gripper's Newton model and MuJoCo's continuation
+def test_the_whole_v4_gripper_imports_unedited_and_matches_mujoco(tmp_path):
+    """The published 2F-85 v4 as it is: two four-bar fingers, the right driver coupled to the left (polycoef
+    0 1 0 0 0), the actuator on the fixed tendon `split` (item 2(a)), springs on the spring links (item 3).
+    D, C q̇, g, the passive term and B agree with MuJoCo's projected dynamics at 20 continuation points, in the
+    independent coordinate the import chooses."""
+    xml = DATA / "menagerie" / "robotiq_2f85_v4" / "2f85.xml"
+    out = tmp_path / "v4.toml"
+    assert cli.main(["import", str(xml), "--output", str(out)]) == 0
+    mech = cg.load_mechanism(out)
+    assert [(c.joint, c.of, c.polycoef, c.ref, c.of_ref) for c in mech.couplings] == [
+        ("right_driver_joint", "left_driver_joint", (0.0, 1.0, 0.0, 0.0, 0.0), 0.0, 0.0)]
+    assert len(mech.loops) == 2 and len(mech.independent) == 1 and len(mech.actuators) == 1
+    model = cg.build(mech, workdir=tmp_path)
+    agree_with_mujoco(model, xml, None)
+    ref = MujocoProjected(xml, list(mech.independent))
+    rng = np.random.default_rng(13)
+    passive, want_passive, B, want_B = [], [], [], []
+    for x in continuation_points(ref):
+        q, qd = ref.q_indep(x), rng.uniform(-3.0, 3.0, len(mech.independent))
+        P = ref.projected(q, qd)
+        got, status = model.passive(q[None, :], qd[None, :])
+        b, _, st = model.library.actuation(q[None, :])
+        assert status[0] == 0 and st[0] == 0
+        passive.append(got[0])
+        want_passive.append(P.passive)
+        B.append(b[0])
+        want_B.append(P.B)
+    close(passive, want_passive, "passive", MJ_RTOL)
+    close(B, want_B, "B", MJ_RTOL)
