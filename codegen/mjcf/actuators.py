@@ -14,7 +14,7 @@ without it keeps its rank (a greedy choice of the dependent columns, which pivot
 """
 from __future__ import annotations
 
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 
 import numpy as np
 
@@ -122,7 +122,7 @@ def _rank(A: np.ndarray, scale: float) -> int:
     return int(np.sum(np.linalg.svd(A, compute_uv=False) > RANK_TOL * scale))
 
 
-def independent(m, loops, q: np.ndarray, rows: np.ndarray, couplings=()) -> list[int]:
+def independent(m, loops, q: np.ndarray, rows: np.ndarray, couplings: Sequence = ()) -> list[int]:
     """The joint ids of the independent coordinates, in order: the actuators' joints, then springs, dampers and
     the rest, while the loops and the joint couplings (checks.coupling_rows: one row each) leave degrees of
     freedom (njnt less their equations) and the Jacobian's other

@@ -7,6 +7,7 @@ lines of a group and refuses the file with all of them at once (issue 23 item 9)
 """
 from __future__ import annotations
 
+from collections.abc import Sequence
 from pathlib import Path
 
 import numpy as np
@@ -134,7 +135,11 @@ def _unit(m, j: int) -> str:
     return "m" if int(m.jnt_type[j]) == int(mujoco.mjtJoint.mjJNT_SLIDE) else "rad"
 
 
-def coupling_rows(m, couplings, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+# A joint equality as the import reads it: (name, joint1 id (y), joint2 id (x), polycoef (5), y0, x0 = qpos0).
+CouplingRow = tuple[str, int, int, np.ndarray, float, float]
+
+
+def coupling_rows(m, couplings: Sequence[CouplingRow], q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Each joint coupling's residual y − y0 − P(x − x0) at qpos q and its row of MuJoCo's equality Jacobian
     (1 at y's dof, −P′(x − x0) at x's): what mj_forward's efc rows of a joint equality hold. `couplings` are
     (name, joint1 id (y), joint2 id (x), polycoef, y0, x0)."""
@@ -147,7 +152,7 @@ def coupling_rows(m, couplings, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     return res, rows
 
 
-def _close(m, loops, passive: list[int], q0: np.ndarray, couplings=()) -> tuple[np.ndarray, float, float]:
+def _close(m, loops, passive: list[int], q0: np.ndarray, couplings: Sequence[CouplingRow] = ()) -> tuple[np.ndarray, float, float]:
     """q0 with the `passive` joints moved (least squares on MuJoCo's kinematics) to close every loop and joint
     coupling; the largest residual before and after, m (or rad)."""
     import mujoco
@@ -174,7 +179,7 @@ def _close(m, loops, passive: list[int], q0: np.ndarray, couplings=()) -> tuple[
 
 
 def reference(m, loops, actuated: list[int], q0: np.ndarray, where: str, what: str, notes: list[str],
-              hint: str = "", couplings=()):
+              hint: str = "", couplings: Sequence[CouplingRow] = ()):
     """q0 with the passive joints moved (least squares on MuJoCo's kinematics) so that every loop closes; `hint`
     ends the refusal's message. The note names the joints moved, the most first, with how far."""
     passive = [j for j in range(m.njnt) if j not in actuated]
@@ -195,7 +200,7 @@ def reference(m, loops, actuated: list[int], q0: np.ndarray, where: str, what: s
 
 
 def _rank_nearby(m, loops, rows: np.ndarray, actuated: list[int], passive: list[int], q: np.ndarray,
-                couplings=()) -> int | None:
+                couplings: Sequence[CouplingRow] = ()) -> int | None:
     """The largest rank of the loops' passive columns at closed configurations beside q (each actuated joint moved
     by ±1e-3, the passive ones closing the loops); None when none closes there."""
     import mujoco
@@ -211,7 +216,7 @@ def _rank_nearby(m, loops, rows: np.ndarray, actuated: list[int], passive: list[
     return max(found) if found else None
 
 
-def _loop_jacobian(m, d, loops, rows: np.ndarray, q: np.ndarray, couplings=()) -> np.ndarray:
+def _loop_jacobian(m, d, loops, rows: np.ndarray, q: np.ndarray, couplings: Sequence[CouplingRow] = ()) -> np.ndarray:
     """The loops' Jacobian (`rows` of each connect's anchor gap, stacked, then one row per joint coupling) with
     respect to MuJoCo's dofs, at q."""
     import mujoco
@@ -256,7 +261,7 @@ def _outside_ranges(m, q: np.ndarray, what: str) -> str:
 
 
 def check_determined(m, loops, actuated, q, rows: np.ndarray, where: str, hint: str = "",
-                      what: str = "the reference", couplings=()) -> None:
+                      what: str = "the reference", couplings: Sequence[CouplingRow] = ()) -> None:
     """Every passive joint is fixed by the loops (rank of the loop Jacobian's passive columns), and the loops
     leave exactly one degree of freedom per actuated joint. A rank lost at every configuration (the generic rank,
     at random q: the loops need not close for it) is a joint nothing fixes; one lost only at q, a singular pose."""

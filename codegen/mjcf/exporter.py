@@ -43,6 +43,7 @@ import numpy as np
 
 from codegen.files.destinations import write_file
 from codegen.spec.errors import SpecError
+from codegen.spec.mechanism_common import Coupling
 
 EPS_MASS = 1e-12      # kg: a massless frame's mass (MuJoCo refuses a moving body under 1e-15)
 EPS_INERTIA = 1e-12   # kg m^2: the floor of every principal moment (same reason)
@@ -262,7 +263,7 @@ def to_spec(mech, qpos: Sequence[float] | np.ndarray | None = None):
     return spec
 
 
-def polycoef_at_zero(c) -> list[float]:
+def polycoef_at_zero(c: Coupling) -> list[float]:
     """A coupling's polynomial about MuJoCo's qpos0 = 0 (export writes no joint `ref`, so qpos0 is 0 and ccgen's
     coordinates are MuJoCo's qpos): y = ref + Σ_k c_k (x − of_ref)^k re-expanded as Σ_j d_j x^j, exact but for
     rounding, d_j = Σ_(k≥j) C(k, j) c_k (−of_ref)^(k−j), d_0 + ref."""

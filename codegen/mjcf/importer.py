@@ -87,7 +87,7 @@ def _load(path: Path):
 
 
 def _loops(m, where: str, notes: list[str], problems: list[str],
-           couplings: list | None = None) -> list[tuple[str, int, np.ndarray, int, np.ndarray]]:
+           couplings: list[mjcf_checks.CouplingRow] | None = None) -> list[tuple[str, int, np.ndarray, int, np.ndarray]]:
     """(name, body1, anchor in body1, body2, anchor in body2) of every active connect; a line in `problems` for
     every other equality, with what to do instead. Each active joint equality of two hinges or slides is appended
     to `couplings` as (name, joint1 id, joint2 id, polycoef, qpos0 of joint1, qpos0 of joint2)."""
@@ -266,7 +266,7 @@ def convert(path: Path | str, keyframe: str | None = None, where: str = "mechani
     problems = _tendons(m, src, notes) + [
         f"{src}: flex {_name(m, mujoco.mjtObj.mjOBJ_FLEX, f) or f'#{f + 1}'!r}: deformable bodies are not imported "
         "(ccgen's links are rigid)" for f in range(m.nflex)]
-    couplings: list = []
+    couplings: list[mjcf_checks.CouplingRow] = []
     loops = _loops(m, src, notes, problems, couplings)
     problems += mjcf_checks.joint_types(m, src, loops)
     if not m.njnt:
