@@ -14,9 +14,11 @@ without it keeps its rank (a greedy choice of the dependent columns, which pivot
 """
 from __future__ import annotations
 
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 
 import numpy as np
+
+from codegen.mjcf.checks import coupling_rows
 
 # Relative singular-value floor of the loop Jacobian (importer.RANK_TOL's).
 RANK_TOL = 1e-9
@@ -122,20 +124,25 @@ def _rank(A: np.ndarray, scale: float) -> int:
     return int(np.sum(np.linalg.svd(A, compute_uv=False) > RANK_TOL * scale))
 
 
-def independent(m, loops, q: np.ndarray, rows: np.ndarray) -> list[int]:
+def independent(m, loops, q: np.ndarray, rows: np.ndarray, couplings: Sequence = ()) -> list[int]:
     """The joint ids of the independent coordinates, in order: the joint actuators' joints, then the joints of
-    tendon actuators, springs, dampers and the rest, each kept only if the loop Jacobian's other columns keep
-    its rank, while the loops leave degrees of freedom.
+    tendon actuators, springs, dampers and the rest, each kept only if the Jacobian of the loops and the joint
+    couplings (checks.coupling_rows: one row each) keeps its rank on the other columns, while they leave
+    degrees of freedom.
 
-    The degrees of freedom are njnt less the loop equations, or less their rank at q where some equation is
+    The degrees of freedom are njnt less the equations, or less their rank at q where some equation is
     dependent at every configuration (an overconstrained loop: the rank at three seeded random configurations,
     where the loops need not close, is below the count). The rank test is at q; a joint actuator's joint that
     fails it there is kept if it passes at the random configurations (q is then singular, and
     checks.check_determined says so, rather than a passive joint taking the motor's place)."""
     rng = np.random.default_rng(23)         # fixed: the same file always gives the same choice
     cols = [int(m.jnt_dofadr[j]) for j in range(m.njnt)]
-    E = loop_jacobian(m, loops, q, rows)[:, cols]
-    generic = [loop_jacobian(m, loops, q + rng.uniform(-np.pi, np.pi, m.nq), rows)[:, cols] for _ in range(3)]
+
+    def jacobian(c: np.ndarray) -> np.ndarray:
+        return np.vstack([loop_jacobian(m, loops, c, rows), coupling_rows(m, couplings, c)[1]])[:, cols]
+
+    E = jacobian(q)
+    generic = [jacobian(q + rng.uniform(-np.pi, np.pi, m.nq)) for _ in range(3)]
 
     def scale(A: np.ndarray) -> float:
         return float(np.linalg.svd(A, compute_uv=False)[0]) if A.size else 1.0

@@ -10,10 +10,10 @@ import numpy as np
 
 from codegen.spec.errors import SpecError
 from codegen.spec.mechanism_common import Actuator, check_actuators, parse_actuators
-from codegen.spec.mechanism_common import (MIN_LENGTH, MIN_MASS, Assembly, Mat3, Output, PointRef, SigmaOptions,
-                                           Spring, Vec3, assembly_rule, check_identifier, check_structure,
-                                           file_inputs, joint_springs, not_tiny, output_columns, parse_outputs,
-                                           point_ref, read_springs, sigma_options)
+from codegen.spec.mechanism_common import (MIN_LENGTH, MIN_MASS, Assembly, Coupling, Mat3, Output, PointRef,
+                                           SigmaOptions, Spring, Vec3, assembly_rule, check_identifier,
+                                           check_structure, file_inputs, joint_springs, not_tiny, output_columns,
+                                           parse_couplings, parse_outputs, point_ref, read_springs, sigma_options)
 from codegen.spec.toml_schema import Table
 
 SPATIAL_JOINT_KINDS = ("revolute", "prismatic", "universal")
@@ -146,6 +146,7 @@ class SpatialMechanism:
     springs: tuple[Spring, ...] = dataclasses.field(default=(), repr=False)          # as the planar one's
     # the [[actuator]] tables (mechanism_common.Actuator); as outputs, not in the repr: digest() adds them
     actuators: tuple[Actuator, ...] = dataclasses.field(default=(), repr=False)
+    couplings: tuple[Coupling, ...] = dataclasses.field(default=(), repr=False)     # as the planar one's
     path: Path | None = dataclasses.field(default=None, repr=False, compare=False)    # as the planar one's
 
     @property
@@ -377,7 +378,8 @@ def parse(top: Table) -> SpatialMechanism:
     for j, _ in placed:    # a link's built-in point "joint" is where its joint sits in its frame
         by_name[j.link] = dataclasses.replace(by_name[j.link], joint_point=j.child_position)
     joints = [j if at is None else dataclasses.replace(j, position=by_name[j.parent].point(at)) for j, at in placed]
-    loops = [_loop(t, by_name) for t in top.tables("loop")]
+    loops = [_loop(t, by_name) for t in (top.tables("loop") if "loop" in top.data or "coupling" not in top.data
+                                         else [])]     # closed by couplings alone: no [[loop]]
     coords = [c for j in joints for c in j.coordinates]
     actuators = parse_actuators(top, coords)
     given = "independent" in top.data
@@ -392,10 +394,11 @@ def parse(top: Table) -> SpatialMechanism:
     sigma = sigma_options(top.table("sigma"))
     outputs = parse_outputs(top.raw("outputs", None), f"{where}: outputs",
                             {link.name: link.point_names for link in links})
+    couplings = parse_couplings(top.tables("coupling") if "coupling" in top.data else [], coords)
     top.done()
     mech = SpatialMechanism(name, description, tuple(by_name[link.name] for link in links), tuple(joints),
                             tuple(loops), tuple(independent), gravity, assembly, tol, sigma,
-                            where, outputs, tuple(springs), actuators=actuators)
+                            where, outputs, tuple(springs), actuators=actuators, couplings=couplings)
     check_actuators(mech, actuators, given)
     check_structure(mech, sum(loop.equations for loop in mech.loops),
                     tuple(j.name for j in mech.joints if j.kind == "universal"))
