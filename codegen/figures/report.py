@@ -146,7 +146,9 @@ def build(exp: experiment_mod.Experiment, trials: int = 10, progress: Callable[[
         acts = [[_e(a.name), _e(a.joint or " + ".join(f"{k:g} {c}" for c, k in a.tendon)), a.gear, a.gain,
                  _vec(a.bias), _e(a.ctrlrange or "none"), _e(a.forcerange or "none")] for a in mech.actuators]
         parts.append(_table(["actuator", "joint or tendon", "gear", "gain", "bias", "ctrlrange", "forcerange"], acts))
-    parts.append(f"<p>Loops: {', '.join(f'{_e(lp.a)} = {_e(lp.b)}' for lp in mech.loops)}. Gravity "
+    coupled = "".join(f" Coupling: {_e(c.joint)} − {c.ref:g} = P({_e(c.of)} − {c.of_ref:g}), polycoef "
+                      f"{list(c.polycoef)}." for c in mech.couplings)
+    parts.append(f"<p>Loops: {', '.join(f'{_e(lp.a)} = {_e(lp.b)}' for lp in mech.loops)}.{coupled} Gravity "
                  f"{mech.gravity} m/s². Independent coordinates: {', '.join(map(_e, mech.independent))}.</p>")
 
     ctl: list[list[object]] = [["law", exp.law], ["goal (deg)", ", ".join(f"{math.degrees(g):.4g}" for g in exp.goal)],

@@ -9,10 +9,10 @@ from pathlib import Path
 
 from codegen.spec.errors import SpecError
 from codegen.spec.mechanism_common import Actuator, check_actuators, parse_actuators
-from codegen.spec.mechanism_common import (MIN_LENGTH, MIN_MASS, Assembly, Output, PointRef, SigmaOptions, Spring,
-                                           assembly_rule, check_identifier, check_structure, file_inputs,
-                                           joint_springs, not_tiny, output_columns, parse_outputs, point_ref,
-                                           read_springs, sigma_options)
+from codegen.spec.mechanism_common import (MIN_LENGTH, MIN_MASS, Assembly, Coupling, Output, PointRef, SigmaOptions,
+                                           Spring, assembly_rule, check_identifier, check_structure, file_inputs,
+                                           joint_springs, not_tiny, output_columns, parse_couplings, parse_outputs,
+                                           point_ref, read_springs, sigma_options)
 from codegen.spec.toml_schema import MAGNITUDE_LIMIT, Table
 
 JOINT_KINDS = ("revolute", "prismatic")
@@ -108,6 +108,8 @@ class PlanarMechanism:
     springs: tuple[Spring, ...] = dataclasses.field(default=(), repr=False)
     # the [[actuator]] tables (mechanism_common.Actuator); as outputs, not in the repr: digest() adds them
     actuators: tuple[Actuator, ...] = dataclasses.field(default=(), repr=False)
+    # `[[coupling]]` closures (joint equalities), after the loops' rows in φ. Not in the repr (as outputs).
+    couplings: tuple[Coupling, ...] = dataclasses.field(default=(), repr=False)
     # the file it was read from (absolute), set by `load`; not part of the description (repr, digest, ==)
     path: Path | None = dataclasses.field(default=None, repr=False, compare=False)
 
@@ -264,7 +266,8 @@ def parse(top: Table) -> PlanarMechanism:
         joints.append(_joint(t, by_name))
         springs += joint_springs(t, raw, (joints[-1].name,))
     loops = []
-    for t in top.tables("loop"):
+    # a mechanism closed by couplings alone may have no [[loop]]
+    for t in top.tables("loop") if "loop" in data or "coupling" not in data else []:
         loop = Loop(a=point_ref(t.raw("a"), f"{t.where}.a", by_name),
                     b=point_ref(t.raw("b"), f"{t.where}.b", by_name))
         if loop.a.link == loop.b.link:
@@ -286,10 +289,11 @@ def parse(top: Table) -> PlanarMechanism:
     sigma = sigma_options(top.table("sigma"))
     outputs = parse_outputs(top.raw("outputs", None), f"{where}: outputs",
                             {link.name: link.point_names for link in links})
+    couplings = parse_couplings(top.tables("coupling") if "coupling" in data else [], coords)
     top.done()
     mech = PlanarMechanism(name, description, tuple(links), tuple(joints), tuple(loops), tuple(independent),
                            (gravity[0], gravity[1]), assembly, tol, sigma, where, outputs, tuple(springs),
-                           actuators=actuators)
+                           actuators=actuators, couplings=couplings)
     check_actuators(mech, actuators, given)
     check_structure(mech, 2 * len(mech.loops))     # two equations per planar loop
     return mech
