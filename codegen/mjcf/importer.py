@@ -31,6 +31,7 @@ from pathlib import Path
 import numpy as np
 import tomli_w
 
+from codegen.derive.scale import length_scale, power
 from codegen.mjcf import actuators as mjcf_actuators
 from codegen.mjcf import checks as mjcf_checks
 from codegen.mjcf import forms as mjcf_forms
@@ -44,6 +45,8 @@ ZERO = mjcf_forms.ZERO     # m: coordinates below it are rounding and written as
 CLOSE_TOL = mjcf_checks.CLOSE_TOL     # m: the loops must close to this at the assembly reference
 # m: the spatial form's Newton tolerance per loop component (codegen/mechanisms/delta.toml's reason).
 SPATIAL_NEWTON_TOL = 1e-13
+# The file format's default |det psi_q'| floor (spec/mechanism_planar.py, mechanism_spatial.py), for metre sizes
+DEFAULT_SINGULAR_DET_TOL = 1e-6
 
 
 def _name(m, obj, i: int) -> str:
@@ -400,10 +403,27 @@ def convert(path: Path | str, keyframe: str | None = None, where: str = "mechani
         # as the spatial built-ins: a point loop's residual within 1e-12 m as a distance needs 1e-12/sqrt(3) per
         # component (issue 13 §4)
         data["sigma"] = {"newton_tol": SPATIAL_NEWTON_TOL}
-    text = (f"# {head['description']}; the assembly mode is that of {what}.\n"
-            "# ccgen's coordinates are MuJoCo's qpos, joint for joint. SI units.\n"
-            + tomli_w.dumps({**head, **data}))
-    mechanism_mod.parse(tomllib.loads(text), where)
-    return text, notes
+    def written() -> str:
+        return (f"# {head['description']}; the assembly mode is that of {what}.\n"
+                "# ccgen's coordinates are MuJoCo's qpos, joint for joint. SI units.\n"
+                + tomli_w.dumps({**head, **data}))
+
+    mech = mechanism_mod.parse(tomllib.loads(written()), where)
+    tol = _singular_det_tol(mech)
+    if tol != DEFAULT_SINGULAR_DET_TOL:
+        head["singular_det_tol"] = tol
+        mechanism_mod.parse(tomllib.loads(written()), where)
+    return written(), notes
+
+
+def _singular_det_tol(mech) -> float:
+    """|det ψ_q'| is in m^k, k the dependent revolute coordinates a point loop fixes (a coupling's row is
+    dimensionless): the file format's default tolerance is for a mechanism of metre size, so an imported one
+    gets it times L^k, L its own length scale (derive/scale.py; docs/mechanisms.md asks the same of a
+    hand-written file). Three significant digits: the file stays readable."""
+    kinds = dict(zip(mech.coordinates, mech.coordinate_kinds))
+    k = max(0, sum(kinds[c] == "revolute" for c in mech.passive) - len(getattr(mech, "couplings", ())))
+    tol = DEFAULT_SINGULAR_DET_TOL * power(length_scale(mech), k)
+    return float(f"{tol:.3g}")
 
 
