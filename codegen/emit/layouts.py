@@ -92,6 +92,13 @@ PLANT_CONFIG: list[Field | str] = [
     ("params", "plant_params", None, "the plant's inertial parameters when inertial = 1"),
 ]
 
+# Appended to PLANT_CONFIG for a mechanism with [[actuator]] tables only (every other one's struct is as it was).
+PLANT_CONFIG_ACTUATORS: list[Field | str] = [
+    "the actuators' inputs (the open_loop law)",
+    ("open_loop", "int", None, "1: add B(q) f(ctrl, L, B^T qdot) to u at every stage"),
+    ("ctrl", "real", "n_actuators", "per actuator, held constant (clamped to ctrlrange)"),
+]
+
 PLANT: list[Field | str] = [
     ("cfg", "plant_config", None, ""),
     ("substeps", "long", None, "period_s / step_s"),
@@ -158,16 +165,17 @@ class StructLayout(TypedDict):
 
 
 def structs(name: str, real: str, n: int, n_full: int, warm_start: bool,
-            inertial: dict[str, int]) -> dict[str, StructLayout]:
+            inertial: dict[str, int], n_actuators: int = 0) -> dict[str, StructLayout]:
     """Every struct of the interface: {key: {"c_lines": header lines, "py_fields": ctypes entries, "counts": ...}}.
 
     "counts" is how many members of each C type the struct holds directly, for the
     header's size statement (a count, true on every ABI, where bytes would not be).
     """
-    sizes = {"n": n, "n_full": n_full, **inertial}
+    sizes = {"n": n, "n_full": n_full, "n_actuators": n_actuators, **inertial}
+    plant_config = PLANT_CONFIG + (PLANT_CONFIG_ACTUATORS if n_actuators else [])
     out: dict[str, StructLayout] = {}
     for key, fields in (("controller_config", CONTROLLER_CONFIG), ("controller", controller(warm_start)),
-                        ("plant_params", PLANT_PARAMS), ("plant_config", PLANT_CONFIG), ("plant", PLANT), ("simulation", SIMULATION)):
+                        ("plant_params", PLANT_PARAMS), ("plant_config", plant_config), ("plant", PLANT), ("simulation", SIMULATION)):
         c_lines, py_fields, counts = [], [], {"real": 0, "int": 0, "long": 0, "uchar": 0}
         for f in fields:
             if isinstance(f, str):

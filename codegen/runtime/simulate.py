@@ -16,7 +16,7 @@ from codegen.runtime import trajectory
 from codegen.runtime.ctypes_binding import Config, Library, SimulationHandle
 from codegen.spec import plant_params
 from codegen.spec.errors import SpecError
-from codegen.spec.experiment import Experiment, underactuated_text
+from codegen.spec.experiment import OPEN_LOOP, Experiment, underactuated_text
 
 CHUNK_ROWS = 65536   # samples per C call of a run taken in chunks (a 2-DOF chunk's log is 3.7 MB)
 
@@ -49,6 +49,8 @@ def configs(exp: Experiment, lib: Library, plant: Mapping[str, object] | None = 
         smoothing_velocity=f.smoothing_velocity)
     if plant:
         p.inertial, p.params = 1, plant_struct(m, plant_params.resolve(exp.mech, plant, exp.source))
+    if exp.law == OPEN_LOOP:        # the plant applies the servo law at each RK4 stage (docs/experiments.md)
+        p.open_loop, p.ctrl = 1, _floats(exp.ctrl)
     return c, p
 
 
@@ -92,7 +94,7 @@ def check(exp: Experiment, lib: Library) -> None:
             at = ", ".join(f"{x:.6g} m" if lin else f"{np.degrees(x):.6g} deg" for x, lin in zip(q, travel))
             key += "" if any(travel) else "_deg"
             raise SpecError(f"{exp.source}: {key}: the mechanism cannot be at ({at}): {m.status_text(status[0])}")
-    if lib.actuators:      # the law needs rank B = n (spec.experiment refuses what the file alone tells)
+    if lib.actuators and exp.law != OPEN_LOOP:      # a PD law needs rank B = n (spec.experiment refuses what the file alone tells)
         B, _, status = lib.actuation([list(exp.q0)])
         if status[0] == 0 and np.linalg.matrix_rank(B[0]) < len(mech.independent):
             raise SpecError(f"{exp.source}: [controller].law: {exp.law!r}: "

@@ -38,6 +38,9 @@ DT_MIN = 1e-9        # s: shorter sample intervals are refused (keeps a differen
 DEFAULT_REGION_HYSTERESIS_DEG = 1.0
 DEFAULT_WATCHDOG_LIMIT = 10          # consecutive bad or late samples before the safe mode
 LAWS = (("PD_SIMPLE_GRAVITY", 0, "pd_simple_gravity"), ("PD_FULL_GRAVITY", 1, "pd_full_gravity"))
+# The law of a mechanism with [[actuator]] tables only, after LAWS (every other mechanism's C has only LAWS): the
+# actuators' ctrl held constant, the plant applying B(q) f(ctrl, L, Ldot) at each of its RK4 stages.
+ACTUATOR_LAWS = (("OPEN_LOOP", 2, "open_loop"),)
 VELOCITY_MODES = (("EXACT", 0, "exact"), ("FILTERED", 1, "filtered"))
 # The batch entry points: (function, inputs, outputs), each array row-major per point.
 BatchTable = tuple[tuple[str, tuple[str, ...], tuple[str, ...]], ...]

@@ -9,8 +9,8 @@ from pathlib import Path
 import numpy as np
 
 from codegen.spec import mechanism as mechanism_mod
-from codegen.spec.contract import (DEFAULT_REGION_HYSTERESIS_DEG, DEFAULT_WATCHDOG_LIMIT, LAWS, MAX_SUBSTEPS, SAFE_ACTIONS,
-                                   VELOCITY_MODES)
+from codegen.spec.contract import (ACTUATOR_LAWS, DEFAULT_REGION_HYSTERESIS_DEG, DEFAULT_WATCHDOG_LIMIT, LAWS,
+                                   MAX_SUBSTEPS, SAFE_ACTIONS, VELOCITY_MODES)
 from codegen.spec.errors import SpecError
 from codegen.spec.toml_schema import Table, read_toml
 
@@ -70,6 +70,8 @@ class Experiment:
     duration_s: float
     # the file it was read from (absolute), set by `load` (and a sweep's load); not part of the description
     path: Path | None = field(default=None, repr=False, compare=False)
+    # open_loop: the actuators' ctrl, held constant (one per [[actuator]] table, in their order); () otherwise
+    ctrl: tuple[float, ...] = ()
 
     @property
     def inputs(self) -> tuple[tuple[str, Path], ...]:
@@ -89,6 +91,9 @@ class Experiment:
     def n_samples(self) -> int:
         """Controller samples from t = 0 to the duration inclusive."""
         return int(math.floor(self.duration_s * self.rate_hz + 1e-9)) + 1
+
+
+OPEN_LOOP = ACTUATOR_LAWS[0][2]
 
 
 def underactuated_text(n: int, m: int) -> str:
@@ -191,12 +196,25 @@ def parse(data: dict, where: str, base_dir: Path | None = None,
     ini.done()
 
     ctl = top.table("controller")
-    law = ctl.choice("law", tuple(key for _, _, key in LAWS))
-    if mech.actuators and _short_of_actuators(mech):       # every law in LAWS is one of Theorem 2.1's
-        raise SpecError(f"{ctl.at('law')}: {law!r}: {underactuated_text(n, len(mech.actuators))}")
-    goal = _position(ctl, "goal", mech, n)
-    kp = ctl.vector("kp", n, nonneg=True)
-    kv = ctl.vector("kv", n, nonneg=True)
+    law = ctl.choice("law", tuple(key for _, _, key in LAWS + ACTUATOR_LAWS))
+    ctrl: tuple[float, ...] = ()
+    if law == OPEN_LOOP:
+        if not mech.actuators:
+            ctl.raw("law", None)
+            raise SpecError(f"{ctl.at('law')}: 'open_loop' drives the mechanism's actuators, and "
+                            f"{mech.name!r} has none: give its file [[actuator]] tables (ccgen import writes them "
+                            "from an MJCF file's actuators)")
+        ctrl = ctl.vector("ctrl", len(mech.actuators))
+        # no feedback: the goal (default q0) only sets the C controller's g(q_d), and the gains default to 0
+        goal = _position(ctl, "goal", mech, n) if "goal" in ctl.data or "goal_deg" in ctl.data else q0
+        kp = ctl.vector("kp", n, (0.0,) * n, nonneg=True)
+        kv = ctl.vector("kv", n, (0.0,) * n, nonneg=True)
+    else:
+        if mech.actuators and _short_of_actuators(mech):       # every law in LAWS is one of Theorem 2.1's
+            raise SpecError(f"{ctl.at('law')}: {law!r}: {underactuated_text(n, len(mech.actuators))}")
+        goal = _position(ctl, "goal", mech, n)
+        kp = ctl.vector("kp", n, nonneg=True)
+        kv = ctl.vector("kv", n, nonneg=True)
     rate = ctl.number("rate_hz", positive=True)
     if not 1e-3 <= rate <= 1e6:
         raise SpecError(f"{ctl.where}.rate_hz: expected 1e-3 to 1e6 Hz, got {rate!r}")
@@ -241,4 +259,4 @@ def parse(data: dict, where: str, base_dir: Path | None = None,
     run.done()
     top.done()
     return Experiment(where, mech.name, mech, q0, qdot0, law, goal, kp, kv, rate, velocity, cutoff, counts, ff,
-                      limit, safety, step, friction, duration)
+                      limit, safety, step, friction, duration, ctrl=ctrl)
