@@ -9,7 +9,7 @@ from __future__ import annotations
 
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
-from typing import TYPE_CHECKING
+from typing import Any
 
 # (suffix, value, meaning): the status codes every generated entry point returns.
 STATUSES = (
@@ -28,6 +28,9 @@ STATUSES = (
     ("WRONG_BRANCH", 12, "the generated assembly branch breaks the mechanism's assembly rule at q; outputs are zero"),
     ("SINGULAR_INERTIA", 13, "D is numerically singular (an LDL^T pivot below PIVOT_MIN of its diagonal); qddot is zero"),
 )
+# The status of a mechanism whose loops drop rows (SpatialLoop.rows): listed only in such a mechanism's files.
+DROPPED_ROW = ("DROPPED_ROW", 14, "sigma solved the loops' kept rows, but a dropped row exceeds the Newton tolerance "
+               "(another branch of the kept equations); outputs are zero")
 # The smallest LDL^T pivot of D, relative to its diagonal entry, that forward dynamics accepts: about
 # 1/cond(D); below it qddot has lost more than ~1e-4 of its relative accuracy in double (eps 2.2e-16) and
 # is meaningless in float (eps 1.2e-7), where the floor is set correspondingly higher.
@@ -110,8 +113,6 @@ def comment_text(text: str) -> str:
 # runtime.rtloop.export_config writes from an experiment TOML; `KEYS` below is the
 # one list both the exporter and the program's parser (templates/rt_loop.c.j2,
 # through emit/template_context.py) follow. Data only: nothing here computes.
-if TYPE_CHECKING:
-    from codegen.spec.experiment import Experiment
 
 PROGRAM = "{name}_rt_loop"      # the program's file name in the build folder
 # The program's C, generated into generated/<m>/ beside the library's files. Not a .c name: it has
@@ -140,7 +141,8 @@ class Key:
     kind: str           # "mechanism", "real", "integer", or a choice: "law", "velocity", "safe_action"
     vector: bool        # n values (one per coordinate) rather than one
     field: str          # the member of the program's setup struct it fills
-    value: Callable[[Experiment], KeyValue]
+    # of a spec.experiment.Experiment (Any: experiment imports this module, so no import back)
+    value: Callable[[Any], KeyValue]
     doc: str
     limit: str = ""     # integers: the C macro of the largest accepted value
 
