@@ -59,17 +59,30 @@ CASES = {
 }
 
 
+class Built:
+    """Each case imported by the CLI on first use, and built on first use: (mechanism, model)."""
+
+    def __init__(self, tmp: Path) -> None:
+        self.tmp = tmp
+        self.mechs: dict[str, cg.Mechanism] = {}
+        self.models: dict[str, object] = {}
+
+    def mech(self, key: str) -> cg.Mechanism:
+        if key not in self.mechs:
+            toml = self.tmp / f"{key}.toml"
+            assert cli.main(["import", str(CASES[key].xml), "--output", str(toml)]) == 0
+            self.mechs[key] = cg.load_mechanism(toml)
+        return self.mechs[key]
+
+    def __getitem__(self, key: str):
+        if key not in self.models:
+            self.models[key] = cg.build(self.mech(key), workdir=self.tmp)
+        return self.mech(key), self.models[key]
+
+
 @pytest.fixture(scope="module")
-def built(tmp_path_factory):
-    """(mechanism, model) per case, imported by the CLI and built once."""
-    tmp = tmp_path_factory.mktemp("open_loop")
-    out = {}
-    for key, case in CASES.items():
-        toml = tmp / f"{key}.toml"
-        assert cli.main(["import", str(case.xml), "--output", str(toml)]) == 0
-        mech = cg.load_mechanism(toml)
-        out[key] = (mech, cg.build(mech, workdir=tmp))
-    return out
+def built(tmp_path_factory) -> Built:
+    return Built(tmp_path_factory.mktemp("open_loop"))
 
 
 def _experiment(mech: cg.Mechanism, duration_s: float, step_s: float = STEP_S, **controller) -> cg_experiment.Experiment:
@@ -139,6 +152,7 @@ def test_a_finger_closes_as_mujoco_simulates_it(built, key):
     assert _gap(ours, rigid) <= 0.1 * _gap(finer, rigid) + 10 * ours_integration
 
 
+@pytest.mark.slow   # about 6 s: the v4 finger is imported and built
 def test_the_log_holds_the_applied_actuator_force(built):
     """The log's u is B(q) f(ctrl, L, B^T qdot) at the sample: the binding's batches at the logged state."""
     mech, model = built["v4"]
@@ -155,7 +169,7 @@ def test_the_log_holds_the_applied_actuator_force(built):
 
 
 def test_open_loop_keys(built):
-    mech, _ = built["2f85"]
+    mech = built.mech("2f85")
     exp = _experiment(mech, 0.01)
     assert exp.ctrl == (CTRL,) and exp.kp == (0.0, 0.0) and exp.goal == exp.q0
     with pytest.raises(SpecError, match=r"\[controller\]\.ctrl"):
@@ -173,3 +187,18 @@ def test_open_loop_needs_actuator_tables():
                              "plant": {"step_s": 1e-4}, "run": {"duration_s": 0.01}}, "exp.toml")
     assert str(exc.value).startswith("exp.toml: [controller].law: 'open_loop' drives the mechanism's actuators, "
                                      "and 'rpdr' has none")
+
+
+@pytest.mark.slow   # about 6 s: the CLI generates and builds the v4 finger in its own folder
+def test_ccgen_simulate_runs_open_loop(built, tmp_path, monkeypatch):
+    """`ccgen simulate` of an open_loop experiment file: the finger closes toward the servo's target."""
+    mech = built.mech("v4")
+    (tmp_path / "close.toml").write_text(
+        f'mechanism = "{mech.path}"\n[initial]\nq = [0.0]\n[controller]\nlaw = "open_loop"\nctrl = [{CTRL}]\n'
+        'rate_hz = 1000.0\n[plant]\nstep_s = 1e-4\n[run]\nduration_s = 0.3\n')
+    monkeypatch.chdir(tmp_path)
+    assert cli.main(["simulate", "--experiment", "close.toml", "--output", "close.csv"]) == 0
+    rows = np.loadtxt(tmp_path / "close.csv", delimiter=",", skiprows=1)
+    assert rows.shape == (301, 5) and not rows[:, 4].any()
+    # the driver moves toward the servo's rest L = gear q = gain ctrl / 100 (q = 0.647 rad), from 0 to 0.61
+    assert 0.55 < rows[-1, 1] < 0.647
