@@ -31,6 +31,7 @@ import codegen as cg
 from codegen import cli
 from codegen.runtime import rt_loop
 from codegen.spec import experiment as cg_experiment
+from codegen.spec import mechanism as mechanism_mod
 from codegen.spec.errors import SpecError
 
 DATA = Path(__file__).parent / "data"
@@ -202,3 +203,32 @@ def test_ccgen_simulate_runs_open_loop(built, tmp_path, monkeypatch):
     assert rows.shape == (301, 5) and not rows[:, 4].any()
     # the driver moves toward the servo's rest L = gear q = gain ctrl / 100 (q = 0.647 rad), from 0 to 0.61
     assert 0.55 < rows[-1, 1] < 0.647
+
+
+@pytest.mark.slow   # about 12 s: the 3-RRR's Newton path is derived and compiled
+def test_the_newton_path_plant_applies_the_actuator_force(tmp_path):
+    """The plant of the Newton path (plant_newton.c.j2: σ warm-started at every stage): the 3-RRR with a motor of
+    gain 1 on each independent joint, so B = I and f = ctrl, a constant torque. open_loop must then be the
+    existing route for a constant torque, the PD law with kp = kv = 0 and ctrl as its feed-forward (the 3-RRR is
+    horizontal: g = 0), to rounding."""
+    text = (mechanism_mod.BUILTIN_DIR / "rrr3.toml").read_text().replace("actuated = true", "actuated = false")
+    text = text.replace('name = "rrr3"', 'name = "rrr3_motors"\nindependent = ["q1", "q2", "q3"]', 1)
+    text += "".join(f'\n[[actuator]]\nname = "m{i}"\njoint = "q{i}"\n' for i in (1, 2, 3))
+    path = tmp_path / "rrr3_motors.toml"
+    path.write_text(text)
+    mech = cg.load_mechanism(path)
+    model = cg.build(mech, workdir=tmp_path)
+    ctrl = [0.02, -0.01, 0.015]     # N m
+    q0 = [mech.assembly.reference[mech.coordinates.index(c)] for c in mech.independent]
+    base = {"mechanism": str(path), "initial": {"q": q0}, "plant": {"step_s": 1e-4}, "run": {"duration_s": 0.2}}
+    open_loop = cg_experiment.parse(base | {"controller": {"law": "open_loop", "ctrl": ctrl, "rate_hz": 1000.0}},
+                                    "a.toml", mech=mech)
+    torque = cg_experiment.parse(base | {"controller": {"law": "pd_simple_gravity", "goal": q0, "kp": [0.0] * 3,
+                                                        "kv": [0.0] * 3, "coulomb_feedforward": ctrl,
+                                                        "rate_hz": 1000.0}}, "b.toml", mech=mech)
+    a, b = cg.simulate(open_loop, model), cg.simulate(torque, model)
+    assert a.run_status == 0 and b.run_status == 0 and not a.status.any()
+    assert float(np.max(np.abs(a.q[-1] - a.q[0]))) > 0.01         # it moved (0.016 rad)
+    # the same torque on the same state each stage (B = rho^T b is I up to rounding): rounding only
+    assert np.allclose(a.q, b.q, rtol=0, atol=1e-12) and np.allclose(a.qdot, b.qdot, rtol=0, atol=1e-10)
+    assert np.allclose(a.u, b.u, rtol=0, atol=1e-15)
