@@ -12,11 +12,14 @@ ccgen's q, at the controller's 1 kHz instants (2 ms for the published step).
 
 Measured (MuJoCo 3.17.0), max over the run, rad:
 - v4 left finger, ctrl 100 for 0.3 s (closes to 0.614 rad): ccgen dt vs dt/4 2.9e-8; softness 2.2e-4; published
-  step vs 1e-4 s 4.9e-3; ccgen vs the file as published 5.4e-3 (bound 8.2e-3); ccgen vs the extrapolated rigid
+  step vs 1e-4 s 4.9e-3; ccgen vs the file as published 5.4e-3 (bound 7.7e-3); ccgen vs the extrapolated rigid
   limit 3.8e-8 (bound 2.9e-6; the finer stiff run itself is 2.6e-5 from that limit).
 - 2F-85 right finger, ctrl 100 for 20 ms: ccgen dt vs dt/4 2.2e-8; softness 3.2e-4; published step 1.7e-2;
   ccgen vs the file 1.8e-2 (bound 2.5e-2); ccgen vs the extrapolated limit 5.3e-7 (bound 9.4e-6; the finer
   stiff run: 9.2e-5 from it).
+- the whole v4 gripper, ctrl 100 for 0.3 s (closes to 0.308 rad): ccgen dt vs dt/4 2.7e-8; softness 1.5e-4;
+  published step 2.9e-3; ccgen vs the file 3.2e-3 (bound 4.6e-3); ccgen vs the extrapolated limit 2.7e-8
+  (bound 1.8e-6; the finer stiff run: 1.6e-5 from it).
 """
 from __future__ import annotations
 
@@ -57,6 +60,10 @@ CASES = {
     # and the follower loop nears a singular pose at 25 ms (ccgen stops there with NEAR_SINGULAR, MuJoCo's soft
     # constraint passes through): the run is the 20 ms before it.
     "2f85": Case(MENAGERIE / "robotiq_2f85" / "right_finger.xml", 0.02, False),
+    # the whole v4 gripper (the issue's "Done when"): two four-bar fingers, the servo on a fixed tendon over both
+    # drivers, a joint equality coupling them (soft in MuJoCo too: its solref is also made stiff below); 1 DOF.
+    # The pads do not touch (ncon 0) and no limit is reached (0.31 of 0.9 rad) in 0.3 s
+    "v4_gripper": Case(MENAGERIE / "robotiq_2f85_v4" / "2f85.xml", 0.3, True),
 }
 
 
@@ -129,7 +136,7 @@ def _gap(a: np.ndarray, b: np.ndarray) -> float:
     return float(np.max(np.abs(a - b)))
 
 
-@pytest.mark.slow   # about 10 s: two imports and builds, and MuJoCo at 10 us steps
+@pytest.mark.slow   # about 6 s a case: its import and build, and MuJoCo at 10 us steps
 @pytest.mark.parametrize("key", list(CASES))
 def test_a_finger_closes_as_mujoco_simulates_it(built, key):
     mech, model = built[key]
@@ -146,7 +153,7 @@ def test_a_finger_closes_as_mujoco_simulates_it(built, key):
     assert _gap(ours[::2], published) <= 1.5 * (softness + euler) + 10 * ours_integration
     # MuJoCo's rigid, dt -> 0 limit: its error is first order in dt (Euler; solref's time constant 2 dt), so
     # Richardson's extrapolation from 25 us and 10 us cancels it; what is left is second order, taken as a tenth
-    # of the finer run's own first-order error (2.6e-5 and 9.2e-5 rad here), plus ccgen's integration error.
+    # of the finer run's own first-order error (1.6e-5 to 9.2e-5 rad here), plus ccgen's integration error.
     coarse = _mujoco(case, mech.independent, 2.5e-5, stiff=True)
     finer = _mujoco(case, mech.independent, 1e-5, stiff=True)
     rigid = finer + (finer - coarse) * (1e-5 / (2.5e-5 - 1e-5))
