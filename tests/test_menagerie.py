@@ -88,3 +88,29 @@ def test_the_sdf_gets_one_line(tmp_path, capsys):
     assert cli.main(["import", str(sdf), "--output", str(tmp_path / "out.toml")]) == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and "ccgen reads MJCF" in err[0] and "Unrecognized" not in err[0], err
+
+
+@pytest.mark.parametrize("name", ["robotiq_2f85_v4/2f85.xml", "ufactory_xarm7/hand.xml"])
+def test_the_export_of_an_imported_gripper_loads_in_mujoco(tmp_path, name):
+    """`ccgen export` of the imported whole gripper loads in MuJoCo, with the published file's joints, loop and
+    coupling equalities and actuators, and its projected D and g at the export's reference agree with the
+    published file's at the same independent coordinates (one mechanism, two files)."""
+    xml = MENAGERIE / name
+    mech, independent = _imported(xml, tmp_path)
+    out = tmp_path / "exported.xml"
+    assert cli.main(["export", str(mech.path), "--output", str(out)]) == 0
+    published, exported = (mujoco.MjModel.from_xml_path(str(p)) for p in (xml, out))
+    assert exported.njnt == published.njnt and exported.nu == published.nu
+    kinds = lambda m: sorted(int(k) for k in m.eq_type)     # noqa: E731
+    assert kinds(exported) == kinds(published)
+    names = [mujoco.mj_id2name(exported, mujoco.mjtObj.mjOBJ_JOINT, j) for j in range(exported.njnt)]
+    c_names = [c.replace("-", "_") for c in independent]
+    assert all(c in names for c in c_names), (c_names, names)
+    ref_pub = MujocoProjected(xml, independent)
+    ref_exp = MujocoProjected(out, c_names, keyframe="reference" if exported.nkey else None)
+    for x in continuation_points(ref_pub, n=5, seed=3):
+        a = ref_pub.projected(x, np.zeros(len(independent)))
+        b = ref_exp.projected(ref_pub.q_indep(x), np.zeros(len(independent)))
+        # 1e-9 of the largest entry: the export writes the model's numbers to 17 digits, the rest is rounding
+        assert np.max(np.abs(a.D - b.D)) <= 1e-9 * np.max(np.abs(a.D))
+        assert np.max(np.abs(a.g - b.g)) <= 1e-9 * max(np.max(np.abs(a.g)), 1e-300)
