@@ -326,12 +326,6 @@ def test_spherical_joint_refusals(change, words, tmp_path):
     assert str(exc.value).startswith("t.toml: joint[1].") and words in str(exc.value), str(exc.value)
 
 
-# The whole Cassie's det psi_q' at home is -2.6e-7 (10 dependent coordinates, lengths ~0.1-0.5 m: a product of
-# ten such rows), below the default singular_det_tol 1e-6, so the imported file as written is NEAR_SINGULAR
-# everywhere; the test sets 1e-13 (6 orders below the reference's |det|), the next step the docs give.
-CASSIE_DET_TOL = 1e-13
-
-
 @pytest.mark.slow
 def test_the_whole_fixed_base_cassie_matches_mujoco(tmp_path):
     """Cassie, --fix-base --keyframe home: 26 coordinates, 4 loops (the foot four-bars with 2 rows each), 16
@@ -341,10 +335,10 @@ def test_the_whole_fixed_base_cassie_matches_mujoco(tmp_path):
     jobs): generation 10-24 s, the C compile 29-143 s, eval ~80 us per point; agreement 4e-14 (D), 9e-14 (C q̇),
     1e-13 (g), 4e-16 (passive)."""
     xml = CASSIE / "cassie.xml"
-    text, _ = mjcf_import.convert(xml, keyframe="home", fix_base=True)
     out = tmp_path / "cassie.toml"
-    out.write_text(text.replace("\ndimension = 3\n", f"\ndimension = 3\nsingular_det_tol = {CASSIE_DET_TOL}\n", 1))
+    assert cli.main(["import", str(xml), "--fix-base", "--keyframe", "home", "--output", str(out)]) == 0
     mech = cg.load_mechanism(out)
+    assert mech.singular_det_tol < 1e-9      # scaled to its size (1e-6 L^10); its |det psi_q'| at home is 2.6e-7
     assert len(mech.coordinates) == 26 and len(mech.loops) == 4 and len(mech.independent) == 16
     t0 = time.perf_counter()
     model = cg.build(mech, workdir=tmp_path)
