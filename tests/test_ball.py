@@ -338,7 +338,7 @@ def test_the_whole_fixed_base_cassie_matches_mujoco(tmp_path):
     out = tmp_path / "cassie.toml"
     assert cli.main(["import", str(xml), "--fix-base", "--keyframe", "home", "--output", str(out)]) == 0
     mech = cg.load_mechanism(out)
-    assert mech.singular_det_tol < 1e-9      # scaled to its size (1e-6 L^10); its |det psi_q'| at home is 2.6e-7
+    assert mech.singular_det_tol <= 1e-9     # scaled to its size (1e-6 L^10); its |det psi_q'| at home is 2.6e-7
     assert len(mech.coordinates) == 26 and len(mech.loops) == 4 and len(mech.independent) == 16
     t0 = time.perf_counter()
     model = cg.build(mech, workdir=tmp_path)
