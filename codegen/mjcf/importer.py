@@ -11,13 +11,16 @@ where every ccgen coordinate is zero too: ccgen's q' is MuJoCo's qpos, joint for
   point. Mass, centre of mass and full inertia are MuJoCo's (from <inertial>, or inferred from the geoms).
 - `connect` equalities become point loops, and `joint` equalities of two hinges or slides `[[coupling]]` closures
   (polycoef kept whole, `ref`/`of_ref` the joints' qpos0); `weld`, a joint equality of one joint, other
-  equalities, spatial tendons, ball and free joints are refused, all of a file's blockers at once, each with a next
+  equalities, spatial tendons and free joints are refused, all of a file's blockers at once, each with a next
   step (codegen/mjcf/checks.py, which also refuses SDF and URDF files and a singular reference).
 - A joint driven by a gear-1 <motor> is actuated; other <motor>, <position> and <general> actuators (no dynamics,
   fixed gain, affine bias) on a joint or a fixed tendon become [[actuator]] tables (mjcf/actuators.py), which also
   choose the independent coordinates; `armature` is a joint's motor inertia; gravity is <option gravity>; a
   joint's stiffness, springref and damping are its spring and damper. Every other setting (<option>, <flag>,
   gravcomp, limits, fluid forces, ...) is modelled, refused or noted by the table in codegen/mjcf/settings.py.
+- A ball joint becomes a spherical joint (three Euler angles, codegen/mjcf/balls.py); a ball's spin about its
+  connect's anchor (a chart angle the loops never see) comes out an independent coordinate. --fix-base holds a
+  floating base where the keyframe puts it.
 - Planar (every joint a hinge or slide, one per body, hinge axes parallel, slides normal to them): the planar
   form in the plane normal to the hinges; otherwise the spatial form. The assembly mode is `[assembly]
   reference`: qpos0, or a keyframe's qpos, with the passive joints moved to close the loops exactly.
@@ -33,6 +36,7 @@ import tomli_w
 
 from codegen.derive.scale import length_scale, power
 from codegen.mjcf import actuators as mjcf_actuators
+from codegen.mjcf import balls as mjcf_balls
 from codegen.mjcf import checks as mjcf_checks
 from codegen.mjcf import forms as mjcf_forms
 from codegen.mjcf import settings as mjcf_settings
@@ -252,21 +256,24 @@ def _model_name(m, fallback: str) -> str:
     return fallback if raw in ("", "MuJoCo Model") else raw
 
 
-def convert(path: Path | str, keyframe: str | None = None, where: str = "mechanism.toml") -> tuple[str, list[str]]:
+def convert(path: Path | str, keyframe: str | None = None, where: str = "mechanism.toml",
+            fix_base: bool = False) -> tuple[str, list[str]]:
     """The mechanism file (TOML text, checked by ccgen's own parser as `where`) for the MJCF at `path`, and
     notes on what was renamed, adjusted or left out. Raises SpecError naming the element for what it refuses, with
-    every blocker of the file at once (its `lines`, one each)."""
+    every blocker of the file at once (its `lines`, one each). fix_base: hold a floating base (codegen/mjcf/balls.py)."""
     import mujoco
     owner, clean = mjcf_forms.owner, mjcf_forms.clean
     path = Path(path)
     src = path.name
     notes: list[str] = []
     m = _load(path)
+    rewritten = mjcf_balls.rewrite(m, path, src, fix_base, keyframe, notes)
+    m = rewritten.model
     J = mujoco.mjtObj.mjOBJ_JOINT
     # Every blocker at once (issue 23 item 9), in groups: structure (tendons, flexes, equalities, joint types,
     # actuators, loop bodies, the keyframe, settings), then geometry, then the reference; a group runs only if
     # the groups before it passed, since it needs what they check.
-    problems = _tendons(m, src, notes) + [
+    problems = rewritten.problems + _tendons(m, src, notes) + [
         f"{src}: flex {_name(m, mujoco.mjtObj.mjOBJ_FLEX, f) or f'#{f + 1}'!r}: deformable bodies are not imported "
         "(ccgen's links are rigid)" for f in range(m.nflex)]
     couplings: list[mjcf_checks.CouplingRow] = []
@@ -316,9 +323,16 @@ def convert(path: Path | str, keyframe: str | None = None, where: str = "mechani
     # The independent coordinates (issue 23 item 4): the actuators' joints, then, where degrees of freedom remain,
     # passive joints: springs first, then dampers, then the rest. [[actuator]] tables unless every actuator is a
     # gear-1 motor on a joint and every independent coordinate is actuated (the `actuated` form, as before).
-    chosen = (mjcf_actuators.independent(m, loops, q0, E[:, :2].T if n is not None else np.eye(3), couplings)
-              if m.nu else [])
     driven = {j for a in range(m.nu) for j, _ in mjcf_actuators.transmission(m, a)}
+    # the choice is by the loops' Jacobian, exact only where they close: at q0 closed with the driven joints held
+    # (a keyframe written to few digits, Cassie's 'home', leaves a gap; above a loop its columns are then not zero)
+    try:
+        q_choice = (mjcf_checks.reference(m, loops, sorted(driven), q0, src, what, [], hint, couplings)
+                    if loops or couplings else q0)
+    except SpecError:
+        q_choice = q0
+    chosen = (mjcf_actuators.independent(m, loops, q_choice, E[:, :2].T if n is not None else np.eye(3), couplings)
+              if m.nu else [])
     unactuated = [j for j in chosen if j not in driven]
     with_tables = bool(m.nu) and (not mjcf_actuators.plain(m) or bool(unactuated))
     if with_tables:
@@ -339,7 +353,11 @@ def convert(path: Path | str, keyframe: str | None = None, where: str = "mechani
     for j in range(m.njnt):
         raw = _name(m, J, j)
         b = int(m.jnt_bodyid[j])
-        if b in univ:
+        if b in rewritten.balls:
+            if j == m.body_jntadr[b]:
+                coord[j] = names.take(raw[:-2], f"s{j + 1}", "joint")
+                names.used |= {f"{coord[j]}_{k}" for k in (1, 2, 3)}
+        elif b in univ:
             if j == m.body_jntadr[b]:
                 coord[j] = names.take(raw[:-2], f"u{j + 1}", "joint")
                 names.used |= {f"{coord[j]}_1", f"{coord[j]}_2"}
@@ -350,7 +368,7 @@ def convert(path: Path | str, keyframe: str | None = None, where: str = "mechani
     last: dict[int, mjcf_forms.Link] = {}
     for b in moving:
         js = list(range(int(m.body_jntadr[b]), int(m.body_jntadr[b] + m.body_jntnum[b])))
-        groups = [tuple(js)] if b in univ else [(j,) for j in js]
+        groups = [tuple(js)] if b in univ or b in rewritten.balls else [(j,) for j in js]
         parent = last.get(owner(m, int(m.body_parentid[b])))
         bname = _name(m, mujoco.mjtObj.mjOBJ_BODY, b)
         for k, g in enumerate(groups):
@@ -394,7 +412,8 @@ def convert(path: Path | str, keyframe: str | None = None, where: str = "mechani
     if with_tables:
         def coordinate(j: int) -> str:
             b = int(m.jnt_bodyid[j])
-            return f"{coord[int(m.body_jntadr[b])]}_{j - int(m.body_jntadr[b]) + 1}" if b in univ else coord[j]
+            return (f"{coord[int(m.body_jntadr[b])]}_{j - int(m.body_jntadr[b]) + 1}"
+                    if b in univ or b in rewritten.balls else coord[j])
         acts = _Names(notes)
         data["actuator"] = mjcf_actuators.tables(m, coordinate, lambda raw, fb: acts.take(raw, fb, "actuator"))
         head["independent"] = [coordinate(j) for j in actuated]
@@ -405,7 +424,9 @@ def convert(path: Path | str, keyframe: str | None = None, where: str = "mechani
         data["sigma"] = {"newton_tol": SPATIAL_NEWTON_TOL}
     def written() -> str:
         return (f"# {head['description']}; the assembly mode is that of {what}.\n"
-                "# ccgen's coordinates are MuJoCo's qpos, joint for joint. SI units.\n"
+                + ("# ccgen's coordinates are MuJoCo's qpos, joint for joint. SI units.\n" if not rewritten.balls else
+                   "# ccgen's coordinates are MuJoCo's qpos, joint for joint, but for a ball joint's three Euler "
+                   "angles (docs/mjcf.md). SI units.\n")
                 + tomli_w.dumps({**head, **data}))
 
     mech = mechanism_mod.parse(tomllib.loads(written()), where)
