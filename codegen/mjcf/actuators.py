@@ -18,7 +18,7 @@ from collections.abc import Callable, Sequence
 
 import numpy as np
 
-from codegen.mjcf.checks import coupling_rows
+from codegen.mjcf.checks import coupling_rows, loop_jacobian
 
 # Relative singular-value floor of the loop Jacobian (importer.RANK_TOL's).
 RANK_TOL = 1e-9
@@ -100,24 +100,6 @@ def tables(m, coordinate: Callable[[int], str], take: Callable[[str, str], str])
     return out
 
 
-def loop_jacobian(m, loops, q: np.ndarray, rows: np.ndarray) -> np.ndarray:
-    """The loops' Jacobian (rows: `rows` of each point difference, in the world) in the dofs, at qpos = q."""
-    import mujoco
-    d = mujoco.MjData(m)
-    d.qpos[:] = q
-    mujoco.mj_kinematics(m, d)
-    mujoco.mj_comPos(m, d)
-    blocks = []
-    for _, b1, a1, b2, a2 in loops:
-        J = []
-        for b, anchor in ((b1, a1), (b2, a2)):
-            jp = np.zeros((3, m.nv))
-            mujoco.mj_jac(m, d, jp, None, d.xpos[b] + d.xmat[b].reshape(3, 3) @ anchor, b)
-            J.append(jp)
-        blocks.append(rows @ (J[0] - J[1]))
-    return np.vstack(blocks) if blocks else np.zeros((0, m.nv))
-
-
 def _loop_members(m, loops, per: int) -> np.ndarray:
     """1 where joint j (column, in joint order) lies on loop i (its rows, `per` of them): on the path from one of the
     connect's bodies to their common ancestor but not the other's; 0 for the joints that move both sides alike."""
@@ -156,9 +138,11 @@ def independent(m, loops, q: np.ndarray, rows: np.ndarray, couplings: Sequence =
     # at a random configuration the loops need not close, so a joint above a loop (moving both of its sides) has a
     # column r x (p_a - p_b) there that vanishes on the motion: only each loop's own joints count for its rank
     member = _loop_members(m, loops, rows.shape[0])
+    import mujoco
+    data = mujoco.MjData(m)
 
     def jacobian(c: np.ndarray, own: bool = False) -> np.ndarray:
-        L = loop_jacobian(m, loops, c, rows)[:, cols]
+        L = loop_jacobian(m, data, loops, rows, c)[:, cols]
         return np.vstack([member * L if own else L, coupling_rows(m, couplings, c)[1][:, cols]])
 
     E = jacobian(q)

@@ -211,11 +211,11 @@ def _rank_nearby(m, loops, rows: np.ndarray, actuated: list[int], passive: list[
         q1[actuated] += sign * 1e-3                 # rad or m: far beyond rounding, near enough to stay on branch
         q1, _, left = _close(m, loops, passive, q1, couplings)
         if left <= CLOSE_TOL:
-            found.append(_rank(_loop_jacobian(m, d, loops, rows, q1, couplings)[:, cols]))
+            found.append(_rank(loop_jacobian(m, d, loops, rows, q1, couplings)[:, cols]))
     return max(found) if found else None
 
 
-def _loop_jacobian(m, d, loops, rows: np.ndarray, q: np.ndarray, couplings: Sequence[CouplingRow] = ()) -> np.ndarray:
+def loop_jacobian(m, d, loops, rows: np.ndarray, q: np.ndarray, couplings: Sequence[CouplingRow] = ()) -> np.ndarray:
     """The loops' Jacobian (`rows` of each connect's anchor gap, stacked, then one row per joint coupling) with
     respect to MuJoCo's dofs, at q."""
     import mujoco
@@ -256,9 +256,9 @@ def loop_rows(m, loops, actuated, q: np.ndarray) -> list[tuple[int, tuple[int, .
     import mujoco
     from scipy.linalg import qr
     d = mujoco.MjData(m)
-    E = _loop_jacobian(m, d, loops, np.eye(3), q)
+    E = loop_jacobian(m, d, loops, np.eye(3), q)
     frames = [loop_frame(m, b1, b2) for _, b1, _, b2, _ in loops]
-    R = [d.xmat[f].reshape(3, 3) for f in frames]        # at q: _loop_jacobian ran the kinematics there
+    R = [d.xmat[f].reshape(3, 3) for f in frames]        # at q: loop_jacobian ran the kinematics there
     cols = [int(m.jnt_dofadr[j]) for j in range(m.njnt) if j not in actuated]
     A = np.vstack([R[i].T @ E[3 * i:3 * i + 3] for i in range(len(loops))])[:, cols] if loops else np.zeros((0, 0))
     r = _rank(A)
@@ -302,7 +302,7 @@ def check_determined(m, loops, actuated, q, rows: np.ndarray, where: str, hint: 
     their rank at q, so overconstrained loops (a Bennett linkage, a planar loop) are taken."""
     import mujoco
     d = mujoco.MjData(m)
-    E = _loop_jacobian(m, d, loops, rows, q, couplings)
+    E = loop_jacobian(m, d, loops, rows, q, couplings)
     passive = [j for j in range(m.njnt) if j not in actuated]
     cols = [int(m.jnt_dofadr[j]) for j in passive]
     if passive:
@@ -313,7 +313,7 @@ def check_determined(m, loops, actuated, q, rows: np.ndarray, where: str, hint: 
         for _ in range(3):
             qr = q.copy()
             qr[m.jnt_qposadr] += rng.uniform(-wide, wide)
-            generic.append(_loop_jacobian(m, d, loops, rows, qr, couplings)[:, cols])
+            generic.append(loop_jacobian(m, d, loops, rows, qr, couplings)[:, cols])
         ranks = [_rank(G) for G in generic]
         structural, here = max(ranks), _rank(E[:, cols])
         if structural < len(passive):
