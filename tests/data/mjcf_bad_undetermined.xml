@@ -1,5 +1,5 @@
 <mujoco model="mjcf_bad_undetermined">
-  <!-- a pendulum swings from the coupler: no loop or motor fixes its joint (tests/test_mjcf_import.py: ccgen import refuses it, exit 2, naming joint 'swing') -->
+  <!-- a pendulum swings from the coupler: no loop or motor fixes its joint. Refused before issue 23 item 4; now its joint is an independent coordinate no actuator drives (tests/test_mjcf_import.py), and refused only with the motor removed, when nothing drives the mechanism -->
   <default><joint type="hinge" axis="0 -1 0"/><geom type="capsule" size="0.01" density="1000"/></default>
   <worldbody>
     <body name="crank">
