@@ -113,40 +113,26 @@ def _residual(pm: PlanarModel, t_phi: Translator, phi_in: list) -> KernelSpec:
 
 
 def _coriolis_potential_outputs(pm: PlanarModel) -> tuple[KernelSpec, KernelSpec, list[KernelSpec]]:
-    """The coriolis and potential kernels, and the outputs kernel if the mechanism has outputs."""
+    """The coriolis and potential kernels, and the optional ones: outputs, the actuators' (actuation,
+    actuator_force) and the springs' (passive_force), each only if the mechanism has what it computes."""
     red, t, n = pm.red, pm.t_model, len(pm.red.indep)
+    kin = red.free.kin
+    mech = kin.mechanism
     state = [("qp", pm.qp), ("cs", pm.cs)]
     coriolis = spec("coriolis", state + [("qdot", pm.qd)], [("C", row_major(ca.reshape(t.matrix(red.C), n, n).T))])
     potential = spec("potential", state, [("V", t(red.V))], datum="on the base line")
-    outputs = [spec("outputs", state, [("out", pm.poses)])] if red.free.kin.mechanism.outputs else []
-    # the actuators' B(q) and lengths, after the outputs (a mechanism without [[actuator]] has none). ρ is in the
-    # derivation's own coordinates (link angles, where it uses them); the moment arms are on the joint
-    # coordinates, which the C's q' holds: joint = M own, M constant
-    kin = red.free.kin
-    if kin.mechanism.actuators:
+    optional = [spec("outputs", state, [("out", pm.poses)])] if mech.outputs else []
+    if mech.actuators or has_passive(mech):
+        # ρ in joint coordinates, which the C's q' holds: ρ is in the derivation's own (link angles, where it uses
+        # them), and joint = M own with M constant and integer
         joint = kin.joint if kin.joint is not None else kin.q
         M = ca.DM([[float(x) for x in row] for row in joint.jacobian(kin.q).tolist()])
-        rho = ca.reshape(t.matrix(list(red.rho)), n, len(pm.revolute)).T    # SymPy flattens row-major
-        outputs += actuation_kernels(kin.mechanism, ca.mtimes(M, rho), pm.qp, state)
-    return coriolis, potential, outputs
-
-
-def passive_kernel(pm: PlanarModel) -> list[KernelSpec]:
-    """The passive kernel, [] for a mechanism with no spring or damper (spec.mechanism_common.has_passive).
-
-    Its q' input is the C's, joint coordinates; with link angles ρ is the derivation's, in its own
-    coordinates, so the joints' ρ is the joint map's Jacobian (constant) times it."""
-    red = pm.red
-    kin = red.free.kin
-    mech = kin.mechanism
-    if not has_passive(mech):
-        return []
-    n, n_full = len(red.indep), len(kin.q)
-    joint = kin.joint if kin.joint is not None else kin.q
-    rho_joint = joint.jacobian(kin.q) * red.rho
-    rho = ca.reshape(pm.t_model.matrix(list(rho_joint)), n, n_full).T     # SymPy flattens row-major
-    return [spec("passive_force", [("qp", pm.qp), ("cs", pm.cs), ("qdot", pm.qd)],
-                 [("passive", passive_force(mech, pm.qp, rho, pm.qd))])]
+        rho = ca.mtimes(M, ca.reshape(t.matrix(list(red.rho)), n, len(pm.revolute)).T)   # SymPy flattens row-major
+        optional += actuation_kernels(mech, rho, pm.qp, state)       # [] without [[actuator]] tables
+        if has_passive(mech):
+            optional.append(spec("passive_force", state + [("qdot", pm.qd)],
+                                 [("passive", passive_force(mech, pm.qp, rho, pm.qd))]))
+    return coriolis, potential, optional
 
 
 def closed_form_kernels(pm: PlanarModel, sig: Sigma) -> tuple[list[KernelSpec], bool]:
@@ -193,7 +179,7 @@ def closed_form_kernels(pm: PlanarModel, sig: Sigma) -> tuple[list[KernelSpec], 
     residual = _residual(pm, pm.t_model, [("qp", pm.qp), ("cs", pm.cs)])
     coriolis, potential, outputs = _coriolis_potential_outputs(pm)
     return ([sigma_kernel(cl, pm.cs_vector(units), rc, det, side, DYAD_CLOSURE), residual, coriolis, potential,
-             *outputs, *passive_kernel(pm), *fused_kernels(cl, rc, det, side, pm.qd, pm.tau, model)], model_angles)
+             *outputs, *fused_kernels(cl, rc, det, side, pm.qd, pm.tau, model)], model_angles)
 
 
 def newton_kernels(pm: PlanarModel) -> list[KernelSpec]:
@@ -217,7 +203,7 @@ def newton_kernels(pm: PlanarModel) -> list[KernelSpec]:
             spec("model", state + qd, [("D", row_major(pm.D)), ("Cqdot", pm.Cqd), ("g", pm.g), ("det", pm.det)]),
             coriolis,
             spec("gravity", state, [("g", pm.g), ("det", pm.det)]),
-            potential, dynamics, *outputs, *passive_kernel(pm)]
+            potential, dynamics, *outputs]
 
 
 def register(red: Reduced, sig: Sigma) -> Registry:

@@ -128,8 +128,8 @@ def register_spatial(der: Derivation) -> Registry:
                if has_passive(mech) else [])
     common = (spec("coriolis", state + [("qdot", qd)], [("C", row_major(C))]),
               spec("potential", state, [("V", t_model(free.V))], datum="at z = 0"),
-              ([spec("outputs", state, [("out", poses)])] if mech.outputs else []) + springs)
-    common[2].extend(actuation_kernels(mech, rho, qp, state))     # B(q), L: only with [[actuator]] tables
+              ([spec("outputs", state, [("out", poses)])] if mech.outputs else []) + springs
+              + actuation_kernels(mech, rho, qp, state))     # B(q), L: only with [[actuator]] tables
     if der.sig.kind == "closed":
         specs, model_angles = _closed_kernels(der, revolute, qp, cs, qd, tau, theta, t_model, common,
                                               [row_major(D), Cqd, g0, qdd, pivots, det],

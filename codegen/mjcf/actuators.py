@@ -18,11 +18,7 @@ from collections.abc import Callable, Sequence
 
 import numpy as np
 
-from codegen.mjcf.checks import coupling_rows, loop_jacobian
-
-# Relative singular-value floor of the loop Jacobian (importer.RANK_TOL's).
-RANK_TOL = 1e-9
-
+from codegen.mjcf.checks import coupling_rows, loop_jacobian, loop_members, rank
 
 def _trn(m, a: int) -> int:
     return int(m.actuator_trntype[a])
@@ -100,28 +96,6 @@ def tables(m, coordinate: Callable[[int], str], take: Callable[[str, str], str])
     return out
 
 
-def _loop_members(m, loops, per: int) -> np.ndarray:
-    """1 where joint j (column, in joint order) lies on loop i (its rows, `per` of them): on the path from one of the
-    connect's bodies to their common ancestor but not the other's; 0 for the joints that move both sides alike."""
-    def path(b: int) -> set[int]:
-        out = set()
-        while b:
-            out.add(b)
-            b = int(m.body_parentid[b])
-        return out
-    rows = []
-    for _, b1, _, b2, _ in loops:
-        p1, p2 = path(b1), path(b2)
-        rows += [[float((int(m.jnt_bodyid[j]) in p1) != (int(m.jnt_bodyid[j]) in p2)) for j in range(m.njnt)]] * per
-    return np.array(rows).reshape(len(rows), m.njnt)
-
-
-def _rank(A: np.ndarray, scale: float) -> int:
-    if not A.size:
-        return 0
-    return int(np.sum(np.linalg.svd(A, compute_uv=False) > RANK_TOL * scale))
-
-
 def independent(m, loops, q: np.ndarray, rows: np.ndarray, couplings: Sequence = ()) -> list[int]:
     """The joint ids of the independent coordinates, in order: the joint actuators' joints, then the joints of
     tendon actuators, springs, dampers and the rest, each kept only if the Jacobian of the loops and the joint
@@ -137,22 +111,24 @@ def independent(m, loops, q: np.ndarray, rows: np.ndarray, couplings: Sequence =
     cols = [int(m.jnt_dofadr[j]) for j in range(m.njnt)]
     # at a random configuration the loops need not close, so a joint above a loop (moving both of its sides) has a
     # column r x (p_a - p_b) there that vanishes on the motion: only each loop's own joints count for its rank
-    member = _loop_members(m, loops, rows.shape[0])
     import mujoco
+    member = loop_members(m, loops, rows.shape[0])
     data = mujoco.MjData(m)
 
     def jacobian(c: np.ndarray, own: bool = False) -> np.ndarray:
         L = loop_jacobian(m, data, loops, rows, c)[:, cols]
         return np.vstack([member * L if own else L, coupling_rows(m, couplings, c)[1][:, cols]])
 
-    E = jacobian(q)
-    generic = [jacobian(q + rng.uniform(-np.pi, np.pi, m.nq), own=True) for _ in range(3)]
-
     def scale(A: np.ndarray) -> float:
         return float(np.linalg.svd(A, compute_uv=False)[0]) if A.size else 1.0
 
-    full = _rank(E, scale(E))
-    structural = max(_rank(A, scale(A)) for A in generic) if generic else 0
+    E = jacobian(q)
+    generic = [jacobian(q + rng.uniform(-np.pi, np.pi, m.nq), own=True) for _ in range(3)]
+    # each matrix's own floor, once: the column subsets below are ranked on it
+    e_scale, g_scales = scale(E), [scale(A) for A in generic]
+    full = rank(E, e_scale)
+    g_full = [rank(A, s) for A, s in zip(generic, g_scales)]
+    structural = max(g_full, default=0)
     dof = m.njnt - (E.shape[0] if structural == E.shape[0] else full)
     motors = list(dict.fromkeys(int(m.actuator_trnid[a, 0]) for a in range(m.nu) if not is_tendon(m, a)))
     tendons: list[int] = []
@@ -166,7 +142,7 @@ def independent(m, loops, q: np.ndarray, rows: np.ndarray, couplings: Sequence =
         if len(chosen) >= dof:
             break
         rest = [k for k in range(m.njnt) if k not in chosen and k != j]
-        if _rank(E[:, rest], scale(E)) == full or (j in motors and any(
-                _rank(A[:, rest], scale(A)) == _rank(A, scale(A)) for A in generic)):
+        if rank(E[:, rest], e_scale) == full or (j in motors and any(
+                rank(A[:, rest], s) == r for A, s, r in zip(generic, g_scales, g_full))):
             chosen.append(j)
     return chosen

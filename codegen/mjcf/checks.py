@@ -103,6 +103,16 @@ def _path(m, b: int) -> list[int]:
     return out
 
 
+def loop_members(m, loops, per: int) -> np.ndarray:
+    """1 where joint j (column, in joint order) lies on loop i (its rows, `per` of them): on the path from one of the
+    connect's bodies to their common ancestor but not the other's; 0 for the joints that move both sides alike."""
+    rows = []
+    for _, b1, _, b2, _ in loops:
+        p1, p2 = set(_path(m, b1)), set(_path(m, b2))
+        rows += [[float((int(m.jnt_bodyid[j]) in p1) != (int(m.jnt_bodyid[j]) in p2)) for j in range(m.njnt)]] * per
+    return np.array(rows).reshape(len(rows), m.njnt)
+
+
 def _in_loop(m, b: int, loops) -> bool:
     """Whether body b's joints lie on a loop (between a connect's body and the two sides' common ancestor)."""
     for _, b1, _, b2, _ in loops:
@@ -211,7 +221,7 @@ def _rank_nearby(m, loops, rows: np.ndarray, actuated: list[int], passive: list[
         q1[actuated] += sign * 1e-3                 # rad or m: far beyond rounding, near enough to stay on branch
         q1, _, left = _close(m, loops, passive, q1, couplings)
         if left <= CLOSE_TOL:
-            found.append(_rank(loop_jacobian(m, d, loops, rows, q1, couplings)[:, cols]))
+            found.append(rank(loop_jacobian(m, d, loops, rows, q1, couplings)[:, cols]))
     return max(found) if found else None
 
 
@@ -261,15 +271,19 @@ def loop_rows(m, loops, actuated, q: np.ndarray) -> list[tuple[int, tuple[int, .
     R = [d.xmat[f].reshape(3, 3) for f in frames]        # at q: loop_jacobian ran the kinematics there
     cols = [int(m.jnt_dofadr[j]) for j in range(m.njnt) if j not in actuated]
     A = np.vstack([R[i].T @ E[3 * i:3 * i + 3] for i in range(len(loops))])[:, cols] if loops else np.zeros((0, 0))
-    r = _rank(A)
+    r = rank(A)
     piv = qr(A.T, pivoting=True, mode="r")[1] if A.size else np.zeros(0, dtype=int)
     kept = set(int(k) for k in piv[:r])
     return [(f, tuple(k for k in range(3) if 3 * i + k in kept)) for i, f in enumerate(frames)]
 
 
-def _rank(A: np.ndarray) -> int:
+def rank(A: np.ndarray, scale: float | None = None) -> int:
+    """A's numerical rank: its singular values above RANK_TOL times `scale` (default its largest; give a whole
+    matrix's to compare a subset of its columns with it on one floor)."""
     s = np.linalg.svd(A, compute_uv=False) if A.size else np.zeros(0)
-    return int(np.sum(s > RANK_TOL * max(float(s[0]) if s.size else 0.0, 1e-300)))
+    if scale is None:
+        scale = float(s[0]) if s.size else 0.0
+    return int(np.sum(s > RANK_TOL * max(scale, 1e-300)))
 
 
 def loop_label(m, loop) -> str:
@@ -314,8 +328,8 @@ def check_determined(m, loops, actuated, q, rows: np.ndarray, where: str, hint: 
             qr = q.copy()
             qr[m.jnt_qposadr] += rng.uniform(-wide, wide)
             generic.append(loop_jacobian(m, d, loops, rows, qr, couplings)[:, cols])
-        ranks = [_rank(G) for G in generic]
-        structural, here = max(ranks), _rank(E[:, cols])
+        ranks = [rank(G) for G in generic]
+        structural, here = max(ranks), rank(E[:, cols])
         if structural < len(passive):
             G = generic[ranks.index(structural)]
             vt = np.linalg.svd(G)[2] if G.size else np.eye(len(passive))
@@ -346,14 +360,14 @@ def check_determined(m, loops, actuated, q, rows: np.ndarray, where: str, hint: 
                             f"{len(passive) - here}, which it does not at a generic configuration), so the passive "
                             f"joints' velocities are undefined{_outside_ranges(m, q, what)}"
                             + (hint or "; start from a keyframe at a regular pose"))
-    rank = _rank(E)
-    if (rank if by_rank else E.shape[0]) != len(passive):
+    e_rank = rank(E)
+    if (e_rank if by_rank else E.shape[0]) != len(passive):
         names = ", ".join([loop_label(m, lp) for lp in loops] + [f"joint coupling {c[0]!r}" for c in couplings])
         act = ", ".join(repr(_jname(m, j)) for j in actuated) or "none"
-        dof = m.nv - rank
+        dof = m.nv - e_rank
         why = []
-        if rank < E.shape[0] and not by_rank:
-            why.append(f"{E.shape[0] - rank} of them are dependent at {what} (rank {rank}): the loops are "
+        if e_rank < E.shape[0] and not by_rank:
+            why.append(f"{E.shape[0] - e_rank} of them are dependent at {what} (rank {e_rank}): the loops are "
                        "overconstrained, and the planar form keeps every loop equation (the spatial form keeps an "
                        "independent subset)")
         if dof < len(actuated):
@@ -362,7 +376,7 @@ def check_determined(m, loops, actuated, q, rows: np.ndarray, where: str, hint: 
         elif dof > len(actuated):
             why.append(f"the mechanism has {dof} degree(s) of freedom and {len(actuated)} actuated joint(s) "
                        f"({act}): drive each degree of freedom")
-        given = f"independent equations (rank {rank} of {E.shape[0]} at {what})" if by_rank else "equations"
-        raise SpecError(f"{where}: the loops ({names}) give {rank if by_rank else E.shape[0]} {given} for "
+        given = f"independent equations (rank {e_rank} of {E.shape[0]} at {what})" if by_rank else "equations"
+        raise SpecError(f"{where}: the loops ({names}) give {e_rank if by_rank else E.shape[0]} {given} for "
                         f"{len(passive)} passive joint(s): there must be exactly one per passive joint; "
                         f"{'; '.join(why) or 'why is unclear'}")

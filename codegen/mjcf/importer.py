@@ -364,6 +364,13 @@ def convert(path: Path | str, keyframe: str | None = None, where: str = "mechani
         else:
             coord[j] = names.take(raw, f"j{j + 1}", "joint")
     mech_name = names.take(_model_name(m, Path(where).stem), "imported", "model")
+
+    def coordinate(j: int) -> str:
+        """Joint j's coordinate: its own, or <name>_k for the k-th hinge of a universal or spherical joint."""
+        b = int(m.jnt_bodyid[j])
+        adr = int(m.body_jntadr[b])
+        return f"{coord[adr]}_{j - adr + 1}" if b in univ or b in rewritten.balls else coord[j]
+
     links: list[mjcf_forms.Link] = []
     last: dict[int, mjcf_forms.Link] = {}
     for b in moving:
@@ -399,21 +406,13 @@ def convert(path: Path | str, keyframe: str | None = None, where: str = "mechani
         for entry, (fb, kept) in zip(data["loop"], mjcf_checks.loop_rows(m, loops, actuated, qref)):
             if len(kept) < 3:
                 entry.update(frame=last[fb].name if fb else "base", rows=["xyz"[k] for k in kept])
-    if couplings:       # a universal joint's hinges are its coordinates <name>_1, <name>_2
-        def cname(j: int) -> str:
-            b = int(m.jnt_bodyid[j])
-            adr = int(m.body_jntadr[b])
-            return f"{coord[adr]}_{j - adr + 1}" if b in univ else coord[j]
-        data["coupling"] = [{"joint": cname(j1), "of": cname(j2), "polycoef": [float(c) for c in coef],
+    if couplings:
+        data["coupling"] = [{"joint": coordinate(j1), "of": coordinate(j2), "polycoef": [float(c) for c in coef],
                              "ref": y0, "of_ref": x0} for _, j1, j2, coef, y0, x0 in couplings]
     data["assembly"] = {"reference": [float(qref[m.jnt_qposadr[j]]) for j in range(m.njnt)]}
     head: dict[str, object] = {"name": mech_name,
                                "description": f"imported from {src} by ccgen import (MuJoCo {mujoco.__version__})"}
     if with_tables:
-        def coordinate(j: int) -> str:
-            b = int(m.jnt_bodyid[j])
-            return (f"{coord[int(m.body_jntadr[b])]}_{j - int(m.body_jntadr[b]) + 1}"
-                    if b in univ or b in rewritten.balls else coord[j])
         acts = _Names(notes)
         data["actuator"] = mjcf_actuators.tables(m, coordinate, lambda raw, fb: acts.take(raw, fb, "actuator"))
         head["independent"] = [coordinate(j) for j in actuated]
@@ -429,21 +428,22 @@ def convert(path: Path | str, keyframe: str | None = None, where: str = "mechani
                    "angles (docs/mjcf.md). SI units.\n")
                 + tomli_w.dumps({**head, **data}))
 
-    mech = mechanism_mod.parse(tomllib.loads(written()), where)
-    tol = _singular_det_tol(mech)
+    text = written()
+    tol = _singular_det_tol(mechanism_mod.parse(tomllib.loads(text), where))
     if tol != DEFAULT_SINGULAR_DET_TOL:
         head["singular_det_tol"] = tol
-        mechanism_mod.parse(tomllib.loads(written()), where)
-    return written(), notes
+        text = written()
+        mechanism_mod.parse(tomllib.loads(text), where)
+    return text, notes
 
 
-def _singular_det_tol(mech) -> float:
+def _singular_det_tol(mech: mechanism_mod.Mechanism) -> float:
     """|det ψ_q'| is in m^k, k the dependent revolute coordinates a point loop fixes (a coupling's row is
     dimensionless): the file format's default tolerance is for a mechanism of metre size, so an imported one
     gets it times L^k, L its own length scale (derive/scale.py; docs/mechanisms.md asks the same of a
     hand-written file). Three significant digits: the file stays readable."""
     kinds = dict(zip(mech.coordinates, mech.coordinate_kinds))
-    k = max(0, sum(kinds[c] == "revolute" for c in mech.passive) - len(getattr(mech, "couplings", ())))
+    k = max(0, sum(kinds[c] == "revolute" for c in mech.passive) - len(mech.couplings))
     tol = DEFAULT_SINGULAR_DET_TOL * power(length_scale(mech), k)
     return float(f"{tol:.3g}")
 
