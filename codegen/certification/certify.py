@@ -165,6 +165,9 @@ def certify(exp: experiment_mod.Experiment, region_deg: tuple[float, ...], trial
         raise SpecError(f"--region: every max must exceed its min, got {list(region_deg)}")
     d = derivation(mech)
     lib = library_for(mech)
+    from codegen.certification import interval_stewart      # Stewart: a verified Newton on a small box
+    if d.red is None and (geo := interval_stewart.geometry(mech)) is not None:
+        return certify_stewart_interval(exp, lib, geo, region, region_deg, trials, seed, progress, t0)
     if d.red is None or d.sig.kind != "closed":
         why = "spatial mechanism, no symbolic reduced model" if d.red is None else "sigma by Newton"
         return certify_sampled(exp, lib, region, region_deg, why, trials, seed, progress, t0)
@@ -200,6 +203,31 @@ def certify(exp: experiment_mod.Experiment, region_deg: tuple[float, ...], trial
                   f"branch-and-bound until beta_upper <= (1 + {TIGHTNESS}) beta_sampled; "
                   f"beta_sampled over a {SAMPLES_PER_AXIS}-per-axis grid",
     }
+
+
+def certify_stewart_interval(exp: experiment_mod.Experiment, lib: Library, geo, region: np.ndarray,
+                             region_deg: tuple[float, ...], trials: int, seed: int, progress, t0: float) -> JsonObject:
+    """Stewart's interval route (interval_stewart.py): sigma's existence and uniqueness and |det psi_q'| proved
+    over a small box of leg lengths by a parametric Krawczyk test; beta only sampled, so never certified yet."""
+    from codegen.certification import interval_stewart
+    mech = exp.mech
+    if not np.all(np.isfinite(region)):
+        raise SpecError(f"--region: every number must be finite, got {list(region_deg)}")
+    c = interval_stewart.conditions(geo, lib, region, mech.singular_det_tol, mech.coordinates, progress)
+    kp_min = float(min(exp.kp))
+    reasons: list[str] = list(c.pop("reasons"))
+    gains_ok = c["beta_status"] == "proved" and kp_min > c["beta_upper"]
+    certified = bool(c["sigma_exists"] and c["singularity_free"] and gains_ok)
+    level = claimed_level_set(lib, exp, region, trials, seed, progress, certified,
+                              "not certified, so no level set is claimed", reasons)
+    return {"experiment": exp.source, "mechanism": mech.name, "route": "interval",
+            "status": "certified" if certified else "not_certified", **region_fields(mech, region_deg),
+            "min_abs_det": c["sampled"]["min_abs_det"], "beta_sampled": c["sampled"]["beta_sampled"], **c,
+            "kp_min": kp_min, "certified": certified, "level_set": level, "reasons": reasons,
+            "seconds": round(time.perf_counter() - t0, 2),
+            "method": "parametric Krawczyk test (outward-rounded intervals) on the platform pose over the box of "
+                      "leg lengths; |det psi_q'| = |det J6| |cos r2| prod s_i^2 |cos u_i2| over the pose enclosure; "
+                      "beta sampled on a 3-per-axis grid, not proved"}
 
 
 def interval_conditions(model: Model, lib: Library, mech: Mechanism, region: np.ndarray, progress=None) -> JsonObject:
@@ -366,7 +394,8 @@ def json_reasons(report: JsonObject) -> dict[str, str]:
                 "det_estimate": "det psi_q' could not be evaluated at every grid point",
                 "max_final_error_rad": "a simulated run did not end at a finite position"}
     return {
-        "beta_upper": f"no finite bound of |dg/dq| over the region: {singular}" if not report["singularity_free"]
+        "beta_upper": report["beta_reason"] if report.get("beta_status") == "not_proved" else
+                      f"no finite bound of |dg/dq| over the region: {singular}" if not report["singularity_free"]
                       else "no finite bound of |dg/dq| over the region",
         "beta_sampled": "no sampled point of the region assembles" if not report["sigma_exists"]
                         else "|dg/dq| is not finite at a sampled point",
