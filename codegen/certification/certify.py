@@ -222,7 +222,8 @@ def certify_stewart_interval(exp: experiment_mod.Experiment, lib: Library, geo, 
                               "not certified, so no level set is claimed", reasons)
     return {"experiment": exp.source, "mechanism": mech.name, "route": "interval",
             "status": "certified" if certified else "not_certified", **region_fields(mech, region_deg),
-            "min_abs_det": c["sampled"]["min_abs_det"], "beta_sampled": c["sampled"]["beta_sampled"], **c,
+            "min_abs_det": c.get("sampled", {}).get("min_abs_det", math.nan),
+            "beta_sampled": c.get("sampled", {}).get("beta_sampled", math.nan), **c,
             "kp_min": kp_min, "certified": certified, "level_set": level, "reasons": reasons,
             "seconds": round(time.perf_counter() - t0, 2),
             "method": "parametric Krawczyk test (outward-rounded intervals) on the platform pose over the box of "

@@ -240,7 +240,10 @@ class Enclosure:
 def krawczyk(geo: Geometry, x_c: np.ndarray, Q: Interval) -> Enclosure:
     """The parametric Krawczyk test over the leg-length box Q, around the pose x_c."""
     xc = Interval(x_c)
-    Y = np.linalg.inv(jacobian(geo, xc).mid())
+    try:
+        Y = np.linalg.inv(jacobian(geo, xc).mid())
+    except np.linalg.LinAlgError:
+        return Enclosure(False, None, 0, math.inf, "the Jacobian at the centre's pose is singular")
     Yi = Interval(Y)
     fc = residual(geo, xc, Q)
     eye = Interval(np.eye(6))
