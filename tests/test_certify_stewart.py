@@ -2,16 +2,18 @@
 from __future__ import annotations
 
 import math
+import subprocess
+import time
 
 import numpy as np
 import pytest
 from scipy.optimize import brentq
 
 import numeric_spatial as ns
-from helpers import ROOT
+from helpers import CCGEN, ROOT
 from spatial_common import lib_of
 
-from codegen.certification import certify, interval_stewart as S
+from codegen.certification import certify, interval_stewart as S, interval_stewart_beta as SB
 from codegen.certification.interval import Interval
 from codegen.spec import experiment
 from codegen.spec.errors import SpecError
@@ -128,19 +130,59 @@ def classical_singularity() -> np.ndarray:
     return ns.stewart_lengths(np.array([0.0, 0.0, 0.9]), np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]]))
 
 
-def report(region: np.ndarray) -> dict:
-    return certify.certify(EXP, tuple(region.ravel()), trials=2)
+def report(region: np.ndarray, exp=EXP) -> dict:
+    """certify's Stewart route (what certify.certify returns for this mechanism, without its derivation)."""
+    return certify.certify_stewart_interval(exp, lib_of("stewart"), GEO, region, tuple(region.ravel()), 2, 1, None,
+                                            time.perf_counter())
 
 
-def test_ccgen_certify_takes_the_interval_route_and_proves_sigma_and_det_but_not_beta():
-    rep = report(box(EXP.goal, 1e-3))
-    assert rep["route"] == "interval" and rep["sigma_exists"] and rep["singularity_free"]
-    assert 0 < rep["min_abs_det_lower_bound"] <= rep["min_abs_det"]
-    assert rep["beta_status"] == "not_proved" and math.isnan(rep["beta_upper"])
-    assert not rep["certified"] and rep["status"] == "not_certified"
-    assert any("beta is not proved" in r for r in rep["reasons"])
-    assert 0 < rep["beta_sampled"] < rep["kp_min"]
-    assert '"beta_upper": null' in certify.json_report(rep)
+STEWART = ns.Spatial("stewart")
+
+
+def numeric_dg_norm(s: np.ndarray, h: float = 1e-6) -> float:
+    """||dg/dq||_2 of the independent model, g differenced centrally (error: h^2 |g'''| / 6 ~ 1e-9 and
+    eps |g| / h ~ 1e-8 N/m, for |g| ~ 50 N and |dg/dq| ~ 1e3 N/m)."""
+    cols = []
+    for e in np.eye(6):
+        cols.append((STEWART.model(s + h * e, np.zeros(6))["g"] - STEWART.model(s - h * e, np.zeros(6))["g"]) / (2 * h))
+    J = np.stack(cols, axis=1)
+    return float(np.linalg.norm(0.5 * (J + J.T), 2))
+
+
+def test_the_conditions_prove_a_1mm_box_at_the_goal():
+    region = box(EXP.goal, 1e-3)
+    rep = SB.conditions(GEO, lib_of("stewart"), region, MECH.singular_det_tol, MECH.coordinates, min(EXP.kp))
+    assert rep["sigma_exists"] and rep["singularity_free"]
+    assert 0 < rep["min_abs_det_lower_bound"] <= rep["sampled"]["min_abs_det"]
+    assert rep["beta_status"] == "proved" and rep["beta_upper"] < min(EXP.kp), rep["reasons"]
+    # beta_upper covers the independent model's |dg/dq| at random points and two corners of the box
+    rng = np.random.default_rng(11)
+    s = region[:, 0] + rng.random((6, 6)) * (region[:, 1] - region[:, 0])
+    norms = [numeric_dg_norm(sk) for sk in np.vstack([s, region[:, 0], region[:, 1]])]
+    assert max(norms) <= rep["beta_upper"]
+    # ccgen's sampled maximum is the independent model's over the box to 1% (the grid holds the corners)
+    assert max(norms) <= rep["sampled"]["beta_sampled"] * 1.01
+
+
+@pytest.mark.slow     # a full `ccgen certify` (derivation ~5 s, the level set's 37,500 boundary points ~5 s)
+def test_ccgen_certify_certifies_the_1mm_box_and_exits_0():
+    region = ",".join(repr(float(v)) for v in box(EXP.goal, 1e-3).ravel())
+    run = subprocess.run(CCGEN + ["certify", str(ROOT / "experiments" / "stewart.toml"), "--region", region,
+                                  "--trials", "2", "--json"], capture_output=True, text=True)
+    assert run.returncode == 0, run.stderr
+    import json
+    rep = json.loads(run.stdout)
+    assert rep["route"] == "interval" and rep["certified"] and rep["beta_upper"] < rep["kp_min"]
+    assert rep["level_set"]["c2"] > 0 and rep["level_set"]["converged"] == 2
+
+
+def test_beta_above_kp_is_refused():
+    import dataclasses
+    low = dataclasses.replace(EXP, kp=(900.0,) * 6)       # below the sampled |dg/dq| ~ 1015 N/m
+    rep = report(box(EXP.goal, 1e-4), low)
+    assert rep["sigma_exists"] and rep["singularity_free"] and not rep["certified"]
+    assert rep["beta_upper"] > 900.0 and any("does not exceed" in r for r in rep["reasons"])
+    assert rep["level_set"]["c2"] is None
 
 
 def test_a_wide_box_and_a_singular_box_are_refused():
@@ -157,8 +199,12 @@ def test_a_wide_box_and_a_singular_box_are_refused():
 
 
 @pytest.mark.parametrize("region, what", [((0.9, 0.91) * 5, "expected 12 numbers"),
-                                          ((0.9, math.inf) + (0.9, 0.91) * 5, "finite"),
                                           ((0.91, 0.9) + (0.9, 0.91) * 5, "must exceed")])
 def test_malformed_regions_are_refused(region, what):
     with pytest.raises(SpecError, match=what):
         certify.certify(EXP, region, trials=2)
+
+
+def test_a_non_finite_region_is_refused():
+    with pytest.raises(SpecError, match="finite"):
+        report(np.array([[0.9, math.inf]] + [[0.9, 0.91]] * 5))

@@ -207,16 +207,18 @@ def certify(exp: experiment_mod.Experiment, region_deg: tuple[float, ...], trial
 
 def certify_stewart_interval(exp: experiment_mod.Experiment, lib: Library, geo, region: np.ndarray,
                              region_deg: tuple[float, ...], trials: int, seed: int, progress, t0: float) -> JsonObject:
-    """Stewart's interval route (interval_stewart.py): sigma's existence and uniqueness and |det psi_q'| proved
-    over a small box of leg lengths by a parametric Krawczyk test; beta only sampled, so never certified yet."""
-    from codegen.certification import interval_stewart
+    """Stewart's interval route (interval_stewart*.py): sigma's existence and uniqueness, |det psi_q'| and
+    beta >= |dg/dq|_2 proved over a small box of leg lengths (a parametric Krawczyk test on the pose)."""
+    from codegen.certification import interval_stewart_beta
     mech = exp.mech
     if not np.all(np.isfinite(region)):
         raise SpecError(f"--region: every number must be finite, got {list(region_deg)}")
-    c = interval_stewart.conditions(geo, lib, region, mech.singular_det_tol, mech.coordinates, progress)
     kp_min = float(min(exp.kp))
+    c = interval_stewart_beta.conditions(geo, lib, region, mech.singular_det_tol, mech.coordinates, kp_min, progress)
     reasons: list[str] = list(c.pop("reasons"))
     gains_ok = c["beta_status"] == "proved" and kp_min > c["beta_upper"]
+    if c["beta_status"] == "proved" and not gains_ok:
+        reasons.append(f"k_p,min = {kp_min:g} N/m does not exceed beta_upper = {c['beta_upper']:.6g} N/m")
     certified = bool(c["sigma_exists"] and c["singularity_free"] and gains_ok)
     level = claimed_level_set(lib, exp, region, trials, seed, progress, certified,
                               "not certified, so no level set is claimed", reasons)
@@ -227,8 +229,8 @@ def certify_stewart_interval(exp: experiment_mod.Experiment, lib: Library, geo, 
             "kp_min": kp_min, "certified": certified, "level_set": level, "reasons": reasons,
             "seconds": round(time.perf_counter() - t0, 2),
             "method": "parametric Krawczyk test (outward-rounded intervals) on the platform pose over the box of "
-                      "leg lengths; |det psi_q'| = |det J6| |cos r2| prod s_i^2 |cos u_i2| over the pose enclosure; "
-                      "beta sampled on a 3-per-axis grid, not proved"}
+                      "leg lengths; |det psi_q'| = |det J6| |cos r2| prod s_i^2 |cos u_i2| and dg/dq = K^-T (hess V - "
+                      "sum g_i hess s_i) K^-1 (K = ds/dx) over the pose enclosure; a 3-per-axis grid cross-checks"}
 
 
 def interval_conditions(model: Model, lib: Library, mech: Mechanism, region: np.ndarray, progress=None) -> JsonObject:
@@ -395,7 +397,7 @@ def json_reasons(report: JsonObject) -> dict[str, str]:
                 "det_estimate": "det psi_q' could not be evaluated at every grid point",
                 "max_final_error_rad": "a simulated run did not end at a finite position"}
     return {
-        "beta_upper": report["beta_reason"] if report.get("beta_status") == "not_proved" else
+        "beta_upper": f"beta is not proved: {report['beta_reason']}" if report.get("beta_status") == "not_proved" else
                       f"no finite bound of |dg/dq| over the region: {singular}" if not report["singularity_free"]
                       else "no finite bound of |dg/dq| over the region",
         "beta_sampled": "no sampled point of the region assembles" if not report["sigma_exists"]

@@ -52,6 +52,12 @@ class Geometry:
     legs: tuple[str, ...]
     universal: tuple[str, ...]
     wrist: tuple[str, ...]
+    # the potential V(x) = -gravity . (m_p (p + R c_p) + sum_i (kappa_i n_i + m_piston,i l_i)) + constant
+    gravity: np.ndarray     # (3,) m/s^2
+    m_p: float              # platform mass, kg
+    c_p: np.ndarray         # (3,) its centre of mass, platform frame
+    kappa: np.ndarray       # (6,) m_cyl com_cyl + m_piston (com_piston - length_piston), kg m
+    m_piston: np.ndarray    # (6,)
 
 
 def _unit(v) -> np.ndarray:
@@ -85,7 +91,11 @@ def geometry(mech) -> Geometry | None:
               and np.allclose(np.cross(x0, a1), a2, atol=1e-12))
         if not ok:
             return None
-        rows.append((np.array(uj.position, dtype=float), x0, a1, a2, pj.link, uj.name))
+        cyl, pis = mech.link(uj.link), mech.link(pj.link)
+        if not (np.allclose(cyl.com[1:], 0) and np.allclose(pis.com[1:], 0)):
+            return None
+        kappa = cyl.mass * cyl.com[0] + pis.mass * (pis.com[0] - tip)
+        rows.append((np.array(uj.position, dtype=float), x0, a1, a2, pj.link, uj.name, kappa, pis.mass))
     # leg 1's wrist: three revolutes piston -> platform, axes x, y, z of identity-placed frames at the tip
     w1 = next((j for j in mech.joints if j.parent == rows[0][4]), None)
     w2 = joints.get(next((j.link for j in mech.joints if w1 and j.parent == w1.link), ""))
@@ -99,6 +109,8 @@ def geometry(mech) -> Geometry | None:
             and np.allclose(w2.child_position, 0)):
         return None
     platform = w3.link
+    if mech.link(w1.link).mass != 0 or mech.link(w2.link).mass != 0 or len(mech.links) != 15:
+        return None
     o3 = np.array(w3.orientation, dtype=float)
     a = [np.array(w3.child_position, dtype=float)]
     for piston in [r[4] for r in rows[1:]]:
@@ -112,43 +124,46 @@ def geometry(mech) -> Geometry | None:
     return Geometry(b=np.stack([r[0] for r in rows]), a=np.stack(a), x0=np.stack([r[1] for r in rows]),
                     ax1=np.stack([r[2] for r in rows]), ax2=np.stack([r[3] for r in rows]),
                     k3=o3.T @ np.array([0.0, 0.0, 1.0]), platform=platform,
-                    legs=tuple(mech.independent), universal=tuple(r[5] for r in rows), wrist=(f"{w1.name}", f"{w2.name}", f"{w3.name}"))
+                    legs=tuple(mech.independent), universal=tuple(r[5] for r in rows), wrist=(w1.name, w2.name, w3.name),
+                    gravity=np.array(mech.gravity, dtype=float), m_p=mech.link(platform).mass,
+                    c_p=np.array(mech.link(platform).com, dtype=float), kappa=np.array([r[6] for r in rows]),
+                    m_piston=np.array([r[7] for r in rows]))
 
 
 # ---------------------------------------------------------------- interval vectors (last axis: x, y, z)
-def _c(v: Interval, k) -> Interval:
+def comp(v: Interval, k) -> Interval:
     return Interval(v.lo[..., k], v.hi[..., k])
 
 
-def _stack(parts: list[Interval]) -> Interval:
+def stack(parts: list[Interval]) -> Interval:
     return Interval(np.stack([p.lo for p in parts], axis=-1), np.stack([p.hi for p in parts], axis=-1))
 
 
-def _dot(u: Interval, v: Interval) -> Interval:
-    return _c(u, 0) * _c(v, 0) + _c(u, 1) * _c(v, 1) + _c(u, 2) * _c(v, 2)
+def dot(u: Interval, v: Interval) -> Interval:
+    return comp(u, 0) * comp(v, 0) + comp(u, 1) * comp(v, 1) + comp(u, 2) * comp(v, 2)
 
 
-def _cross(u: Interval, v: Interval) -> Interval:
-    return _stack([_c(u, 1) * _c(v, 2) - _c(u, 2) * _c(v, 1), _c(u, 2) * _c(v, 0) - _c(u, 0) * _c(v, 2),
-                   _c(u, 0) * _c(v, 1) - _c(u, 1) * _c(v, 0)])
+def cross(u: Interval, v: Interval) -> Interval:
+    return stack([comp(u, 1) * comp(v, 2) - comp(u, 2) * comp(v, 1), comp(u, 2) * comp(v, 0) - comp(u, 0) * comp(v, 2),
+                   comp(u, 0) * comp(v, 1) - comp(u, 1) * comp(v, 0)])
 
 
-def _rot(axis: int, c: Interval, s: Interval, v: Interval) -> Interval:
+def rot(axis: int, c: Interval, s: Interval, v: Interval) -> Interval:
     """Rot(e_axis, angle) v with c, s the angle's cosine and sine."""
     i, j = (axis + 1) % 3, (axis + 2) % 3
-    out = [_c(v, 0), _c(v, 1), _c(v, 2)]
+    out = [comp(v, 0), comp(v, 1), comp(v, 2)]
     vi, vj = out[i], out[j]
     out[i], out[j] = c * vi - s * vj, s * vi + c * vj
-    return _stack(out)
+    return stack(out)
 
 
-def _e(axis: int, like: Interval) -> Interval:
+def axis_of(axis: int, like: Interval) -> Interval:
     e = np.zeros(like.lo.shape)
     e[..., axis] = 1.0
     return Interval(e)
 
 
-def _matvec(A: Interval, v: Interval) -> Interval:
+def matvec(A: Interval, v: Interval) -> Interval:
     """(n, m) interval matrix times (m,) interval vector."""
     out = Interval(A.lo[:, 0], A.hi[:, 0]) * Interval(v.lo[0], v.hi[0])
     for k in range(1, A.lo.shape[1]):
@@ -156,41 +171,41 @@ def _matvec(A: Interval, v: Interval) -> Interval:
     return out
 
 
-def _matmul(A: Interval, B: Interval) -> Interval:
+def matmul(A: Interval, B: Interval) -> Interval:
     out = Interval(A.lo[:, :1], A.hi[:, :1]) * Interval(B.lo[:1, :], B.hi[:1, :])
     for k in range(1, A.lo.shape[1]):
         out = out + Interval(A.lo[:, k:k + 1], A.hi[:, k:k + 1]) * Interval(B.lo[k:k + 1, :], B.hi[k:k + 1, :])
     return out
 
 
-def _mag(v: Interval) -> np.ndarray:
+def mag(v: Interval) -> np.ndarray:
     return np.maximum(np.abs(v.lo), np.abs(v.hi))
 
 
 # ---------------------------------------------------------------- the legs
-def _trig(X: Interval) -> tuple[list[Interval], list[Interval]]:
+def trig(X: Interval) -> tuple[list[Interval], list[Interval]]:
     w = [Interval(X.lo[k], X.hi[k]) for k in range(3, 6)]
     return [x.cos() for x in w], [x.sin() for x in w]
 
 
 def rotate(X: Interval, v: np.ndarray) -> Interval:
     """R(w) v over poses X, for rows v (k, 3) in the platform frame."""
-    c, s = _trig(X)
-    return _rot(2, c[2], s[2], _rot(1, c[1], s[1], _rot(0, c[0], s[0], Interval(v))))
+    c, s = trig(X)
+    return rot(2, c[2], s[2], rot(1, c[1], s[1], rot(0, c[0], s[0], Interval(v))))
 
 
 def legs(geo: Geometry, X: Interval) -> tuple[Interval, Interval, list[Interval]]:
     """Over poses X (6,): l_i = p + R a_i - b_i (6, 3), R a_i (6, 3), and d(R a_i)/dw_k for k = 1..3."""
     p = Interval(X.lo[:3], X.hi[:3])
-    c, s = _trig(X)
+    c, s = trig(X)
     a = Interval(geo.a)
-    u1 = _rot(0, c[0], s[0], a)
-    u2 = _rot(1, c[1], s[1], u1)
-    Ra = _rot(2, c[2], s[2], u2)
-    d1 = _rot(2, c[2], s[2], _rot(1, c[1], s[1], _cross(_e(0, a), u1)))
-    d2 = _rot(2, c[2], s[2], _cross(_e(1, a), u2))
-    d3 = _cross(_e(2, a), Ra)
-    l = _stack([_c(Ra, k) + Interval(np.full(6, p.lo[k]), np.full(6, p.hi[k])) - Interval(geo.b[:, k])
+    u1 = rot(0, c[0], s[0], a)
+    u2 = rot(1, c[1], s[1], u1)
+    Ra = rot(2, c[2], s[2], u2)
+    d1 = rot(2, c[2], s[2], rot(1, c[1], s[1], cross(axis_of(0, a), u1)))
+    d2 = rot(2, c[2], s[2], cross(axis_of(1, a), u2))
+    d3 = cross(axis_of(2, a), Ra)
+    l = stack([comp(Ra, k) + Interval(np.full(6, p.lo[k]), np.full(6, p.hi[k])) - Interval(geo.b[:, k])
                 for k in range(3)])
     return l, Ra, [d1, d2, d3]
 
@@ -198,14 +213,14 @@ def legs(geo: Geometry, X: Interval) -> tuple[Interval, Interval, list[Interval]
 def residual(geo: Geometry, x: Interval, s: Interval) -> Interval:
     """f(x, s) (6,): |l_i|^2 - s_i^2."""
     l, _, _ = legs(geo, x)
-    return _dot(l, l) - s.power(2)
+    return dot(l, l) - s.power(2)
 
 
 def jacobian(geo: Geometry, X: Interval) -> Interval:
     """df/dx over X (6, 6): columns p (2 l_i), then w_k (2 l_i . d(R a_i)/dw_k)."""
     l, _, d = legs(geo, X)
     two = Interval(2.0)
-    cols = [two * _c(l, k) for k in range(3)] + [two * _dot(l, dk) for dk in d]
+    cols = [two * comp(l, k) for k in range(3)] + [two * dot(l, dk) for dk in d]
     return Interval(np.stack([c.lo for c in cols], axis=1), np.stack([c.hi for c in cols], axis=1))
 
 
@@ -249,16 +264,16 @@ def krawczyk(geo: Geometry, x_c: np.ndarray, Q: Interval) -> Enclosure:
     eye = Interval(np.eye(6))
     r = (1 + INFLATE) * np.abs(Y) @ np.maximum(np.abs(fc.lo - fc.mid()), np.abs(fc.hi - fc.mid())) + 1e-15
     X = Interval(x_c - r, x_c + r)
-    base = xc - _matvec(Yi, fc)
+    base = xc - matvec(Yi, fc)
     contraction = math.nan
     for step in range(1, ITERATIONS + 1):
-        C = eye - _matmul(Yi, jacobian(geo, X))
+        C = eye - matmul(Yi, jacobian(geo, X))
         contraction = float(np.max(np.sum(np.maximum(np.abs(C.lo), np.abs(C.hi)), axis=1)))
-        K = base + _matvec(C, X - xc)
+        K = base + matvec(C, X - xc)
         if np.all(K.lo > X.lo) and np.all(K.hi < X.hi):
             for _ in range(TIGHTEN):       # K(K) is an enclosure too: intersect
-                C = eye - _matmul(Yi, jacobian(geo, K))
-                K2 = base + _matvec(C, K - xc)
+                C = eye - matmul(Yi, jacobian(geo, K))
+                K2 = base + matvec(C, K - xc)
                 K = Interval(np.maximum(K.lo, K2.lo), np.minimum(K.hi, K2.hi))
             return Enclosure(True, K, step, contraction, "")
         if not np.isfinite(contraction) or contraction >= 1.0:
@@ -270,7 +285,7 @@ def krawczyk(geo: Geometry, x_c: np.ndarray, Q: Interval) -> Enclosure:
                      f"K(X) did not fall inside X in {ITERATIONS} steps (||I - Y J(X)||_inf = {contraction:.3g})")
 
 
-def _det(A: Interval) -> Interval:
+def det_enclosure(A: Interval) -> Interval:
     """det of every matrix in the interval matrix A, enclosed: Gaussian elimination in interval arithmetic,
     pivots chosen on the midpoints (an enclosure whatever the choice; [-inf, inf] if a pivot holds 0)."""
     n = A.lo.shape[0]
@@ -292,7 +307,7 @@ def _det(A: Interval) -> Interval:
 
 
 def _norm_rows(l: Interval) -> Interval:
-    r = _dot(l, l).sqrt()
+    r = dot(l, l).sqrt()
     return l / Interval(np.repeat(r.lo[:, None], 3, axis=1), np.repeat(r.hi[:, None], 3, axis=1))
 
 
@@ -312,15 +327,15 @@ def bounds(geo: Geometry, pose: Interval, Q: Interval) -> Bounds:
     """det J6, the chart factors, |det psi_q'| and the passive angles over the pose enclosure `pose`."""
     l, Ra, _ = legs(geo, pose)
     n = _norm_rows(l)
-    m = _cross(Ra, n)
+    m = cross(Ra, n)
     J6 = Interval(np.concatenate([n.lo, m.lo], axis=1), np.concatenate([n.hi, m.hi], axis=1))
     Y6 = np.linalg.inv(J6.mid())
-    M = _matmul(Interval(Y6), J6)
+    M = matmul(Interval(Y6), J6)
     diag = Interval(np.diag(M.lo).copy(), np.diag(M.hi).copy())
-    mag = _mag(M)
+    mags = mag(M)
     off = Interval(np.zeros(6))
     for j in range(6):                    # sum of the off-diagonal magnitudes, rounded upward
-        col = np.where(np.arange(6) == j, 0.0, mag[:, j])
+        col = np.where(np.arange(6) == j, 0.0, mags[:, j])
         off = off + Interval(col)
     margin = diag - Interval(off.hi)      # lower ends: m_ii - r_i
     dominant = bool(np.all(margin.lo > 0))
@@ -328,23 +343,23 @@ def bounds(geo: Geometry, pose: Interval, Q: Interval) -> Bounds:
         ostrowski = Interval(1.0)
         for i in range(6):
             ostrowski = ostrowski * Interval(margin.lo[i])
-        det_m = _det(M)
+        det_m = det_enclosure(M)
         det_m = Interval(np.maximum(det_m.lo, ostrowski.lo), det_m.hi)
-        det_j6 = det_m / _det(Interval(Y6))
+        det_j6 = det_m / det_enclosure(Interval(Y6))
     else:
         det_j6 = Interval(-np.inf, np.inf)
     one = Interval(1.0)
-    y = _dot(n, Interval(geo.ax1))
+    y = dot(n, Interval(geo.ax1))
     gimbal = (one - y.power(2)).sqrt()
     e3 = rotate(pose, geo.k3[None, :])
-    y3 = _dot(Interval(n.lo[0], n.hi[0]), Interval(e3.lo[0], e3.hi[0]))
+    y3 = dot(Interval(n.lo[0], n.hi[0]), Interval(e3.lo[0], e3.hi[0]))
     wrist = (one - y3.power(2)).sqrt()
     mag_det = Interval(np.where(det_j6.lo > 0, det_j6.lo, np.where(det_j6.hi < 0, -det_j6.hi, 0.0)),
                        np.maximum(np.abs(det_j6.lo), np.abs(det_j6.hi)))
     prod = mag_det * wrist
     for i in range(6):
         prod = prod * Interval(Q.lo[i], Q.hi[i]).power(2) * Interval(gimbal.lo[i], gimbal.hi[i])
-    nx, na1, na2 = _dot(n, Interval(geo.x0)), y, _dot(n, Interval(geo.ax2))
+    nx, na1, na2 = dot(n, Interval(geo.x0)), y, dot(n, Interval(geo.ax2))
     u1 = atan2(-na2, nx)
     u2 = atan2(na1, (nx.power(2) + na2.power(2)).sqrt())
     r2 = atan2(y3, (one - y3.power(2)).sqrt())
@@ -355,89 +370,3 @@ def bounds(geo: Geometry, pose: Interval, Q: Interval) -> Bounds:
     passive[geo.wrist[1]] = r2
     return Bounds(det_j6, dominant, gimbal, wrist, prod, passive)
 
-
-SAMPLED_PER_AXIS = 3   # the box's grid for the sampled cross-checks (3^6 = 729 points)
-
-
-def _pair(v: Interval) -> list[float]:
-    return [float(v.lo), float(v.hi)]
-
-
-def conditions(geo: Geometry, lib, region: np.ndarray, singular_tol: float, coordinates: tuple[str, ...],
-               progress=None) -> JsonObject:
-    """Theorem 2.1's (a) over the leg-length box `region` ((6, 2), m), proved; (b) sampled only.
-
-    Returns sigma_exists, singularity_free, the |det psi_q'| bounds, beta_status "not_proved" with the
-    sampled beta, the pose and passive enclosures, the Krawczyk test's numbers, and the reasons."""
-    from codegen.certification import sampled_bounds
-    t0 = time.perf_counter()
-    reasons: list[str] = []
-    Q = Interval(region[:, 0], region[:, 1])
-    centre = region.mean(axis=1)
-    out, st = lib.outputs(centre[None, :])
-    cols = list(lib.output_columns)
-    base: JsonObject = {"sigma_exists": False, "singularity_free": False, "min_abs_det_lower_bound": math.nan,
-                        "beta_upper": math.nan, "beta_status": "not_proved",
-                        "beta_reason": "the interval route for Stewart bounds sigma and det psi_q' only: an "
-                                       "enclosure of dg/dq needs the pose's second derivatives over the box",
-                        "boxes": 1}
-    if st[0] != 0:
-        reasons.append(f"sigma fails at the box's centre ({lib.status_text(int(st[0]))}): no pose to start from")
-        return {**base, "reasons": reasons, "krawczyk": {"proved": False}}
-    k = cols.index(f"{geo.platform}_x")
-    pos, R = out[0, k:k + 3], out[0, k + 3:k + 12].reshape(3, 3)
-    x_c = newton(geo, np.concatenate([pos, pose_of(R)]), centre)
-    enc = krawczyk(geo, x_c, Q)
-    b = bounds(geo, enc.pose, Q) if enc.pose is not None else None
-    seconds = time.perf_counter() - t0
-    if progress:
-        progress(f"  Krawczyk over the box: {'proved' if enc.proved else 'not proved'} in {enc.steps} steps "
-                 f"(||I - Y J(X)||_inf = {enc.contraction:.3g}), {1e3 * seconds:.0f} ms")
-    kraw: JsonObject = {"proved": enc.proved, "steps": enc.steps, "contraction": enc.contraction,
-                        "seconds": round(seconds, 4),
-                        "centre_pose": x_c.tolist(), "pose_units": ["m", "m", "m", "rad", "rad", "rad"]}
-    # the sampled cross-checks: ccgen's sigma, det psi_q' and dg/dq (differenced) on a grid of the box
-    pts = sampled_bounds.grid(region, SAMPLED_PER_AXIS)
-    qp, sst = lib.sigma(pts)
-    det, dst = lib.det(pts)
-    dg, ok = sampled_bounds.gravity_jacobian(lib, pts)
-    ok &= sst == 0
-    sym = 0.5 * (dg[ok] + np.swapaxes(dg[ok], 1, 2))
-    norms = np.linalg.norm(sym, ord=2, axis=(1, 2)) if ok.any() else np.array([math.nan])
-    sampled: JsonObject = {"per_axis": SAMPLED_PER_AXIS, "points": len(pts), "assembled": int(np.sum(sst == 0)),
-                           "min_abs_det": float(np.min(np.abs(det[dst == 0]))) if (dst == 0).any() else math.nan,
-                           "beta_sampled": float(np.max(norms)) if ok.all() else math.nan,
-                           "fd_asymmetry": float(np.max(np.abs(dg[ok] - np.swapaxes(dg[ok], 1, 2)))) if ok.any()
-                           else math.nan}
-    if not enc.proved:
-        reasons.append(f"the Krawczyk test does not prove a unique pose over the box: {enc.reason}")
-        return {**base, "reasons": reasons, "krawczyk": kraw, "sampled": sampled}
-    assert enc.pose is not None and b is not None
-    names = list(coordinates)
-    kraw["pose_enclosure"] = [[float(lo), float(hi)] for lo, hi in zip(enc.pose.lo, enc.pose.hi)]
-    inside = True
-    if (sst == 0).all():
-        for name, iv in b.passive.items():
-            col = qp[:, names.index(name)]
-            col = iv.mid() + np.remainder(col - iv.mid() + np.pi, 2 * np.pi) - np.pi     # whole turns aside
-            inside &= bool(np.all((col >= iv.lo) & (col <= iv.hi)))
-    lower = float(b.abs_det_psi.lo)
-    sigma_exists = bool(np.all(b.gimbal.lo > 0) and b.wrist.lo > 0 and b.dominant)
-    if not b.dominant:
-        reasons.append("J6 is not proved nonsingular on the pose enclosure (Y6 J6(X) is not diagonally dominant)")
-    if not inside:
-        sigma_exists = False
-        reasons.append("ccgen's sigma leaves the proved enclosure at a sampled point (another branch)")
-    if sampled["assembled"] != len(pts):
-        sigma_exists = False
-        reasons.append(f"ccgen's sigma fails at {len(pts) - sampled['assembled']} of {len(pts)} sampled points")
-    singularity_free = sigma_exists and lower >= singular_tol
-    if sigma_exists and not singularity_free:
-        reasons.append(f"|det psi_q'| is not proved above the singularity threshold {singular_tol:g} "
-                       f"(lower bound {lower:.3g})")
-    reasons.append("beta is not proved: " + str(base["beta_reason"]))
-    return {**base, "sigma_exists": sigma_exists, "singularity_free": singularity_free,
-            "min_abs_det_lower_bound": lower, "min_abs_det_upper_bound": float(b.abs_det_psi.hi),
-            "det_j6": _pair(b.det_j6), "gimbal_min": float(np.min(b.gimbal.lo)), "wrist_min": float(b.wrist.lo),
-            "passive": {k_: _pair(v) for k_, v in b.passive.items()}, "passive_units": "rad",
-            "reasons": reasons, "krawczyk": kraw, "sampled": sampled}
