@@ -231,7 +231,9 @@ def conditions(geo: Geometry, lib, region: np.ndarray, singular_tol: float, coor
     # refine only while it can help: no bound falls below a sampled value
     goal = target if sampled["beta_sampled"] < target else math.inf
     beta, pieces, binfo = (beta_refined(geo, enc.pose, goal) if singularity_free
-                           else (math.nan, 0, {"reason": "sigma or det psi_q' is not proved on the box"}))
+                           else (math.nan, 0, {}))
+    if not singularity_free:
+        binfo["reason"] = "sigma or det psi_q' is not proved on the box"
     t1 = time.perf_counter()
     binfo["pieces"] = pieces
     binfo["seconds"] = round(t1 - tb, 4)
