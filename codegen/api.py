@@ -210,7 +210,8 @@ def certify(exp: Experiment, region: Sequence[float] | None = None, *, trials: i
     return certification.certify(exp, region_deg, trials=trials, seed=seed, progress=progress)
 
 
-def singularities(mech: Mechanism, *, plot: Path | str | None = None) -> JsonObject:
+def singularities(mech: Mechanism, *, plot: Path | str | None = None, region: str | Sequence[float] | None = None,
+                  progress: Callable[[str], None] | None = None) -> JsonObject:
     """The singularity map of a 2-DOF planar mechanism whose loop is a revolute dyad (the paper's Figure 6):
     the object `ccgen singularities --output` writes.
 
@@ -218,7 +219,10 @@ def singularities(mech: Mechanism, *, plot: Path | str | None = None) -> JsonObj
     no_assembly_boundary, counts, residuals, runtime_s, ... (see
     codegen/certification/singularities.py). `plot`, if given, is an image file
     (.png, .svg, .pdf) Figure 6 is drawn into. SpecError for a mechanism the map
-    does not cover.
+    does not cover. A spatial mechanism (other than the Delta) is searched along
+    rays and slices (codegen/certification/singularities_search.py): `region`
+    bounds the search (Stewart: leg lengths, m; otherwise q, deg or m), `progress`
+    is told each step.
     """
     import time
 
@@ -230,6 +234,15 @@ def singularities(mech: Mechanism, *, plot: Path | str | None = None) -> JsonObj
     if plot is not None:
         destinations.check_output([("plot", plot)], mech.inputs)
         fmt = destinations.image_format(plot, "plot")
+    if mech.dimension == 3 and mech.name != "delta":   # the Delta's class: the "map" route (issue 24 item 1)
+        from codegen.certification import singularities_search as search
+
+        found, data = search.analyse(mech, region, progress)
+        if plot is not None:
+            destinations.write_file(Path(plot), search.figure_bytes(found, data, fmt), "plot")
+        return found
+    if region is not None:
+        raise SpecError(f"{mech.source}: --region: the planar map covers the whole joint range; no region")
     result, grid = singular.analyse(mech)
     result["runtime_s"] = round(time.perf_counter() - t0, 3)
     if plot is not None:
