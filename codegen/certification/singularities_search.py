@@ -121,7 +121,7 @@ def analyse_q(mech: Mechanism, lib: Library, region: str | Sequence[float] | Non
         end = len(t) if ok.all() else int(np.argmin(ok))
         ray_t = []
         for i in np.nonzero(np.sign(det[1:end]) * np.sign(det[:end - 1]) < 0)[0]:
-            ts = stewart._brentq(lambda s: det_at(v, s)[0], t[i], t[i + 1])
+            ts = stewart.brentq_zero(lambda s: det_at(v, s)[0], t[i], t[i + 1])
             points.append(_q_point(mech, lib, "type2", k, ts, q0 + ts * v, rev, det_at(v, ts)))
             ray_t.append(ts)
         if end < len(t):

@@ -67,7 +67,9 @@ class Platform:
 def platform_of(mech: Mechanism) -> tuple[tuple[str, ...], np.ndarray, np.ndarray] | None:
     """(leg coordinates, B, a) if `mech` is a 6-UPS platform (each independent coordinate a prismatic leg on a
     universal joint at the base, its piston's tip on a platform point), else None."""
-    if mech.dimension != 3 or len(mech.independent) != 6:
+    from codegen.spec.mechanism_spatial import SpatialMechanism
+
+    if not isinstance(mech, SpatialMechanism) or len(mech.independent) != 6:
         return None
     joints = {j.name: j for j in mech.joints}
     by_link = {j.link: j for j in mech.joints}
@@ -162,7 +164,7 @@ def platform(mech: Mechanism, lib: Library) -> Platform | None:
     return pf
 
 
-def _brentq(f: Callable[[float], float], lo: float, hi: float) -> float:
+def brentq_zero(f: Callable[[float], float], lo: float, hi: float) -> float:
     from scipy.optimize import brentq
 
     flo, fhi = f(lo), f(hi)
@@ -199,7 +201,7 @@ def stewart_rays(pf: Platform, dirs: np.ndarray, region: np.ndarray | None, exte
         end = len(t) if inside.all() else int(np.argmin(inside))
         hits = np.nonzero(np.sign(det[1:end]) * np.sign(det[:end - 1]) < 0)[0]
         for n, i in enumerate(hits):
-            ts = _brentq(lambda s: float(det_pose(pf, s * v)[0]), t[i], t[i + 1])
+            ts = brentq_zero(lambda s: float(det_pose(pf, s * v)[0]), t[i], t[i + 1])
             found.append({"found_by": f"ray {k}", "ray": k, "hit": n + 1, "t": ts, "pose": ts * v})
     return found
 
@@ -230,7 +232,7 @@ def stewart_slices(pf: Platform, region: np.ndarray | None, slices: Sequence = S
                     p = base.copy()
                     p[col] = x
                     return float(det_pose(pf, p)[0])
-                x = _brentq(f, lo, hi)
+                x = brentq_zero(f, lo, hi)
                 pose = base.copy()
                 pose[col] = x
                 found.append({"found_by": f"slice {name}", "pose": pose})
@@ -252,7 +254,7 @@ def classical(pf: Platform, heights: Sequence[float] = (-0.6, -0.4, -0.2, 0.0, 0
 
             def f(y: float, dz: float = dz, sgn: float = sgn) -> float:
                 return float(det_pose(pf, np.array([0, 0, dz, 0, 0, sgn * y]))[0])
-            row[key] = sgn * _brentq(f, ys[i[0]], ys[i[0] + 1]) if len(i) else None
+            row[key] = sgn * brentq_zero(f, ys[i[0]], ys[i[0] + 1]) if len(i) else None
         out.append(row)
     plus = [r["yaw_plus_deg"] for r in out if r["yaw_plus_deg"] is not None]
     minus = [r["yaw_minus_deg"] for r in out if r["yaw_minus_deg"] is not None]
