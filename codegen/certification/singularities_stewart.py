@@ -384,7 +384,12 @@ def analyse_stewart(mech: Mechanism, lib: Library, pf: Platform, region: str | S
     poses = np.array([p["pose"] for p in found]).reshape(-1, 6)
     _say(progress, f"singularities: {mech.name}: {len(found)} points checked with the compiled library")
     checks = library_check(pf, lib, poses)
-    points = [_point(pf, p, c) for p, c in zip(found, checks)]
+    every = [_point(pf, p, c) for p, c in zip(found, checks)]
+    # a refined zero that is not singular (a sign change through a pole, never seen on Stewart) is not reported
+    # as a point; it is listed and counted apart, and the command then exits 1
+    points = [p for p in every if p["sigma_ratio"] <= CHECK_TOL]
+    checks = [p["library"] for p in points]
+    not_singular = [p for p in every if not p["sigma_ratio"] <= CHECK_TOL]
     q_all = np.array([list(p["q_m"].values()) for p in points]).reshape(-1, 6)
     ratios = [p["sigma_ratio"] for p in points]
     result: JsonObject = {
@@ -417,9 +422,12 @@ def analyse_stewart(mech: Mechanism, lib: Library, pf: Platform, region: str | S
             "joint_limits": "the mechanism file declares none; leg lengths are reported as found",
         },
         "points": points,
-        "counts": {"points": len(points), "from_rays": len(rays), "from_slices": len(sl),
-                   "rays_with_a_hit": len({p["ray"] for p in rays}),
-                   **{f"slice_{n}": sum(p["found_by"] == f"slice {n}" for p in sl) for n, *_ in slices},
+        "not_singular": not_singular,
+        "counts": {"points": len(points), "not_singular": len(not_singular),
+                   "from_rays": sum("ray" in p for p in points),
+                   "from_slices": sum("ray" not in p for p in points),
+                   "rays_with_a_hit": len({p["ray"] for p in points if "ray" in p}),
+                   **{f"slice_{n}": sum(p["found_by"] == f"slice {n}" for p in points) for n, *_ in slices},
                    "library_reached": sum(c["reached"] for c in checks),
                    "library_confirmed": sum(c["confirmed"] for c in checks),
                    "library_disagrees": sum(c["disagrees"] for c in checks)},
@@ -436,8 +444,5 @@ def analyse_stewart(mech: Mechanism, lib: Library, pf: Platform, region: str | S
         },
         "classical_check": classical(pf),
     }
-    bad = [i for i, r in enumerate(ratios) if not r <= CHECK_TOL]
-    if bad:
-        raise RuntimeError(f"{mech.name}: refined points {bad[:5]} are not singular (sigma ratio above {CHECK_TOL})")
     result["runtime_s"] = round(time.perf_counter() - t0, 3)
     return result, {**grids, "directions": dirs}

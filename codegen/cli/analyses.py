@@ -37,7 +37,7 @@ def cmd_singularities(args: argparse.Namespace) -> int:
                if "library_confirmed" in c else "")
             + f"wrote {shown(args.output)}{' and ' + shown(args.plot) if args.plot else ''} "
             f"in {time.perf_counter() - t0:.2f} s")
-        return EXIT_FAILED if c.get("library_disagrees") else EXIT_OK
+        return EXIT_FAILED if c.get("library_disagrees") or c.get("not_singular") else EXIT_OK
     result = api.singularities(mech, plot=args.plot, region=args.region)   # the map, Figure 6 into --plot
     destinations.write_file(Path(args.output), singularities.map_json(result), "--output")
     c, r = result["counts"], result["residuals"]
