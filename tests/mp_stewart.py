@@ -75,15 +75,15 @@ def det(position: object, rpy_deg: object) -> mp.mpf:
     return mp.det(jacobian(position, rpy_deg))
 
 
-def yaw_singularity(z: object, lo: object = 1, hi: object = 179, sign: int = 1) -> mp.mpf:
+def yaw_singularity(z: object, lo: object = 1, hi: object = 179, sign: int = 1, tol: object = "1e-30") -> mp.mpf:
     """The yaw (deg) in [lo, hi] (times sign) where det vanishes turning the platform about the vertical axis
-    through its centre at height z, by bisection to 1e-30 deg; the bracket must hold one sign change."""
+    through its centre at height z, by bisection to tol deg; the bracket must hold one sign change."""
     def f(y: mp.mpf) -> mp.mpf:
         return det((0, 0, z), (0, 0, sign * y))
     a, b = mp.mpf(lo), mp.mpf(hi)
     fa, fb = f(a), f(b)
     assert fa * fb < 0, "no sign change of det in the bracket"
-    while b - a > mp.mpf("1e-30"):
+    while b - a > mp.mpf(tol):
         m = (a + b) / 2
         fm = f(m)
         if fa * fm <= 0:
