@@ -241,7 +241,7 @@ def singularities(mech: Mechanism, *, plot: Path | str | None = None, region: st
         if plot is not None:
             destinations.write_file(Path(plot), search.figure_bytes(found, data, fmt), "plot")
         return found
-    if region is not None:
+    if region is not None and mech.dimension == 2:
         raise SpecError(f"{mech.source}: --region: the planar map covers the whole joint range; no region")
     result, grid = singular.analyse(mech)
     result["runtime_s"] = round(time.perf_counter() - t0, 3)

@@ -230,5 +230,8 @@ def test_cli_on_a_users_spatial_file(tmp_path):
     assert data["route"] == "rays in q" and data["search"]["region"]["bounds"] == [[0.3, 0.8]] * 3
     assert all(0.3 <= v <= 0.8 for p in data["points"] for v in p["q"].values())   # m: all three are prismatic
     assert fig.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    assert "rays" in proc.stderr           # progress on stderr, and none with --quiet
+    quiet = _cli(tmp_path, str(ROOT / "tests" / "data" / "rps3.toml"), "--output", str(out), "--quiet")
+    assert quiet.returncode == 0 and quiet.stderr == ""
     bad = _cli(tmp_path, str(ROOT / "tests" / "data" / "rps3.toml"), "--output", str(out), "--region", "0.3,0.8,1")
     assert bad.returncode == 2 and "--region" in bad.stderr and "Traceback" not in bad.stderr

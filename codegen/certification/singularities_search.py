@@ -48,10 +48,10 @@ FOLD_H = 1e-3              # units: the samples inside a boundary that det²'s f
 ASSEMBLED = (0, 3)         # OK, NEAR_SINGULAR: σ exists (det is reported below the threshold too)
 
 
-def _lib(mech: Mechanism) -> Library:
+def _lib(mech: Mechanism, progress: Progress) -> Library:
     from codegen.pipeline import library_for
 
-    return library_for(mech)
+    return library_for(mech, progress=progress)
 
 
 def analyse(mech: Mechanism, region: str | Sequence[float] | None = None, progress: Progress = None, *,
@@ -64,7 +64,7 @@ def analyse(mech: Mechanism, region: str | Sequence[float] | None = None, progre
     prismatic one). n_random and slices shrink the search (tests)."""
     if mech.dimension != 3:
         raise SpecError(f"{mech.source}: a planar mechanism; this search is for spatial ones")
-    lib = lib or _lib(mech)
+    lib = lib or _lib(mech, progress)
     pf = stewart.platform(mech, lib)
     if pf is not None:
         return stewart.analyse_stewart(mech, lib, pf, region, progress,

@@ -29,14 +29,15 @@ def cmd_singularities(args: argparse.Namespace) -> int:
     if args.plot:
         destinations.image_format(args.plot, "--plot")
     if mech.dimension == 3 and mech.name != "delta":    # a search (singularities_search.py), not a map
-        result = api.singularities(mech, plot=args.plot, region=args.region, progress=say)
+        result = api.singularities(mech, plot=args.plot, region=args.region, progress=None if args.quiet else say)
         destinations.write_file(Path(args.output), singularities.map_json(result), "--output")
         c = result["counts"]
-        say(f"singularities: {mech.name}: {c['points']} points ({result['route']}), "
-            + (f"{c['library_confirmed']} confirmed by the library, {c['library_disagrees']} disagreeing; "
-               if "library_confirmed" in c else "")
-            + f"wrote {shown(args.output)}{' and ' + shown(args.plot) if args.plot else ''} "
-            f"in {time.perf_counter() - t0:.2f} s")
+        if not args.quiet:
+            say(f"singularities: {mech.name}: {c['points']} points ({result['route']}), "
+                + (f"{c['library_confirmed']} confirmed by the library, {c['library_disagrees']} disagreeing; "
+                   if "library_confirmed" in c else "")
+                + f"wrote {shown(args.output)}{' and ' + shown(args.plot) if args.plot else ''} "
+                f"in {time.perf_counter() - t0:.2f} s")
         return EXIT_FAILED if c.get("library_disagrees") or c.get("not_singular") else EXIT_OK
     result = api.singularities(mech, plot=args.plot, region=args.region)   # the map, Figure 6 into --plot
     destinations.write_file(Path(args.output), singularities.map_json(result), "--output")
@@ -58,6 +59,7 @@ def add_singularities(sub: Subparsers) -> None:
     s.add_argument("--output", required=True, metavar="SING.json",
                    help="type1_curves, type2_points, no_assembly_boundary (degrees) and diagnostics")
     s.add_argument("--plot", metavar="FIG.png", help="also draw Figure 6 with the box D")
+    s.add_argument("--quiet", action="store_true", help="no progress or summary on stderr")
     s.add_argument("--region", metavar="LO,HI[,...]", help="a spatial mechanism's search bounds: Stewart's leg "
                    "lengths in m (lo,hi for every leg, or 12 numbers), otherwise q (deg or m, 2 or 2n numbers)")
     s.set_defaults(func=cmd_singularities)
