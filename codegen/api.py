@@ -210,15 +210,21 @@ def certify(exp: Experiment, region: Sequence[float] | None = None, *, trials: i
     return certification.certify(exp, region_deg, trials=trials, seed=seed, progress=progress)
 
 
-def singularities(mech: Mechanism, *, plot: Path | str | None = None) -> JsonObject:
-    """The singularity map of a 2-DOF planar mechanism whose loop is a revolute dyad (the paper's Figure 6):
-    the object `ccgen singularities --output` writes.
+def singularities(mech: Mechanism, *, plot: Path | str | None = None, region: Sequence[float] | None = None,
+                  progress: Callable[[str], None] | None = None) -> JsonObject:
+    """The singularity map: the object `ccgen singularities --output` writes.
 
-    Keys: type1_curves, type2_curves (polylines, degrees), type2_points,
+    A 2-DOF planar mechanism whose loop is a revolute dyad (the paper's Figure 6):
+    keys type1_curves, type2_curves (polylines, degrees), type2_points,
     no_assembly_boundary, counts, residuals, runtime_s, ... (see
-    codegen/certification/singularities.py). `plot`, if given, is an image file
-    (.png, .svg, .pdf) Figure 6 is drawn into. SpecError for a mechanism the map
-    does not cover.
+    codegen/certification/singularities.py). A translating platform on three legs
+    (the Delta, codegen/certification/singularities_delta.py): type2, type1 and
+    gimbal_lock point sets (degrees) over `region` (min,max per motor angle,
+    degrees; default [-180, 180]^3), with units, counts, residuals and method.
+    Another spatial mechanism: codegen/certification/singularities_search.py where
+    it exists. `plot`, if given, is an image file (.png, .svg, .pdf) the map is
+    drawn into; `progress` is told of the slow steps. SpecError for a mechanism the
+    map does not cover, or a malformed region.
     """
     import time
 
@@ -230,11 +236,42 @@ def singularities(mech: Mechanism, *, plot: Path | str | None = None) -> JsonObj
     if plot is not None:
         destinations.check_output([("plot", plot)], mech.inputs)
         fmt = destinations.image_format(plot, "plot")
+    if mech.dimension == 3:
+        result, figure = _spatial_singularities(mech, region, progress)
+        result["runtime_s"] = round(time.perf_counter() - t0, 3)
+        if plot is not None:
+            destinations.write_file(Path(plot), figure(result, fmt), "plot")
+        return result
+    if region is not None:
+        raise SpecError(f"{mech.source}: --region applies to the map of a spatial mechanism; the planar map "
+                        "covers the whole joint range")
     result, grid = singular.analyse(mech)
     result["runtime_s"] = round(time.perf_counter() - t0, 3)
     if plot is not None:
         destinations.write_file(Path(plot), singular.figure6_bytes(result, grid, fmt), "plot")
     return result
+
+
+def _spatial_singularities(mech: Mechanism, region: Sequence[float] | None, progress: Callable[[str], None] | None
+                           ) -> tuple[JsonObject, Callable[[JsonObject, str], bytes]]:
+    """The 3D map's route: the three-sphere map where it applies, else the sampled search (if this build has it)."""
+    import importlib
+
+    from codegen.certification import singularities_delta as delta_map
+
+    reg = None if region is None else tuple(float(x) for x in region)
+    if delta_map.geometry(mech) is not None:
+        from codegen.figures import singularity_map3d
+        result, data = delta_map.analyse(mech, reg, progress)
+        return result, lambda r, fmt: singularity_map3d.figure_bytes(r, data, fmt)
+    try:
+        search = importlib.import_module("codegen.certification.singularities_search")
+    except ModuleNotFoundError:
+        from codegen.certification import singularities as singular
+        singular.problem(mech)         # raises the refusal: a spatial mechanism this build does not map
+        raise AssertionError("singularities.problem accepted a spatial mechanism") from None
+    result, data = search.analyse(mech, region=reg, progress=progress)
+    return result, lambda r, fmt: search.figure_bytes(r, data, fmt)
 
 
 def run_sweep(sweep: Sweep | Path | str, output: Path | str, *, workers: int | None = None,

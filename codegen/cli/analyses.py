@@ -28,26 +28,41 @@ def cmd_singularities(args: argparse.Namespace) -> int:
     destinations.check_output([("--output", args.output), ("--plot", args.plot)], mech.inputs)
     if args.plot:
         destinations.image_format(args.plot, "--plot")
-    result = api.singularities(mech, plot=args.plot)        # the map, and Figure 6 drawn into --plot
+    region = None if args.region is None else parse_region(args.region, mech.name)
+    result = api.singularities(mech, plot=args.plot, region=region,        # the map, and its figure into --plot
+                               progress=None if args.quiet else say)
+    wrote = f"wrote {shown(args.output)}{' and ' + shown(args.plot) if args.plot else ''}"
+    if mech.dimension == 3:
+        from codegen.certification import singularities_delta
+        destinations.write_file(Path(args.output), singularities_delta.map_json(result), "--output")
+        if "gimbal_lock" in result:
+            text = singularities_delta.summary(result)
+        else:
+            counts = result.get("counts", {})
+            text = f"singularities: {mech.name}: " + ", ".join(f"{k} {v}" for k, v in counts.items())
+        say(f"{text}; {wrote} in {time.perf_counter() - t0:.2f} s")
+        return EXIT_OK
     destinations.write_file(Path(args.output), singularities.map_json(result), "--output")
     c, r = result["counts"], result["residuals"]
     pts = ", ".join(f"({a:.3f}°, {b:.3f}°)" for a, b in result["type2_points"]) or "none"
     say(f"singularities: {mech.name}: {c['type1_curves']} type-1 polylines ({c['type1_vertices']} vertices, "
         f"max |f| {r['type1_max_abs_f_m2']:.2g} m^2); type-2 points {pts}; "
         f"{c['no_assembly_boundary_curves']} no-assembly boundary polylines; "
-        f"wrote {shown(args.output)}{' and ' + shown(args.plot) if args.plot else ''} "
-        f"in {time.perf_counter() - t0:.2f} s")
+        f"{wrote} in {time.perf_counter() - t0:.2f} s")
     return EXIT_OK
 
 
 def add_singularities(sub: Subparsers) -> None:
-    """Register `ccgen singularities MECHANISM --output SING.json [--plot FIG.png]`."""
+    """Register `ccgen singularities MECHANISM --output SING.json [--plot FIG.png] [--region ...]`."""
     s = sub.add_parser("singularities", help="map the singular configurations and the no-assembly region "
-                       "over the whole joint range (the paper's Figure 6)")
+                       "over the whole joint range (the paper's Figure 6; in 3D for a Delta)")
     s.add_argument("mechanism", metavar="MECHANISM", help="a built-in name or a mechanism file")
     s.add_argument("--output", required=True, metavar="SING.json",
-                   help="type1_curves, type2_points, no_assembly_boundary (degrees) and diagnostics")
-    s.add_argument("--plot", metavar="FIG.png", help="also draw Figure 6 with the box D")
+                   help="the singular sets (degrees), their counts, residuals and the method")
+    s.add_argument("--plot", metavar="FIG.png", help="also draw the map (Figure 6 with the box D in the plane)")
+    s.add_argument("--region", metavar="a,b,c,d,e,f",
+                   help="spatial mechanisms: min,max per motor angle, degrees (default -180..180 each)")
+    s.add_argument("--quiet", action="store_true", help="no progress output")
     s.set_defaults(func=cmd_singularities)
 
 
