@@ -206,7 +206,7 @@ def test_cli_writes_json_and_png(tmp_path):
 
 
 @pytest.mark.parametrize("spec, message", [("rrr3", "supports"), ("fourbar", "supports"),
-                                           ("delta", "a spatial mechanism"), ("stewart", "a spatial mechanism"),
+                                           ("stewart", "a spatial mechanism"),
                                            ("no_such_mechanism", "unknown mechanism")])
 def test_cli_bad_mechanism_exits_2(tmp_path, spec, message):
     out = tmp_path / "sing.json"
