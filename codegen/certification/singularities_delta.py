@@ -21,18 +21,20 @@ Each point's branch is the side of the base plane z = 0 its platform is on ("bel
 """
 from __future__ import annotations
 
-import io
 import math
 import time
 from collections.abc import Callable
 from dataclasses import dataclass
-from typing import cast
+from typing import TYPE_CHECKING, cast
 
 import numpy as np
 
 from codegen.files.destinations import JsonObject
 from codegen.spec.errors import SpecError
 from codegen.spec.mechanism import Mechanism
+
+if TYPE_CHECKING:
+    import sympy as sp
 
 RANGE_DEG = (-180.0, 180.0)
 GRID_STEP_DEG = 1.0          # grid lines 1° apart: points on each surface at most ~1° apart
@@ -50,7 +52,7 @@ Fn = Callable[[np.ndarray], np.ndarray]
 @dataclass(frozen=True)
 class Geometry:
     """The numbers of the three-sphere closed form: each leg's elbow and its universal's first axis as functions of
-    its motor angle (rad -> (N, 3), m and unit), its rate ∂B_i/∂θ_i, the platform offsets c_i and L_i² (m²)."""
+    its motor angle (rad -> (3, N), m and unit), its rate ∂B_i/∂θ_i, the platform offsets c_i and L_i² (m²)."""
 
     names: tuple[str, str, str]
     motor: tuple[int, int, int]          # leg i's elbow moves with independent coordinate motor[i]
@@ -63,7 +65,7 @@ class Geometry:
     slides: tuple[int, ...]              # the slides' indices in q'
 
 
-def _vector_fn(expr, sym) -> Fn:
+def _vector_fn(expr: sp.Matrix, sym: sp.Symbol) -> Fn:
     """A 3-vector expression in one angle as a numpy function: angles (N,) -> (3, N)."""
     import sympy as sp
     f = sp.lambdify(sym, list(expr), "numpy")
@@ -79,33 +81,23 @@ def geometry(mech: Mechanism) -> Geometry | None:
         return None
     import sympy as sp
 
-    from codegen.derive.dynamics_spatial import FreeDynamics3D
     from codegen.derive.kinematics_spatial import kinematics3d
-    from codegen.derive.sigma_spatial_closed import _legs, _offset, _platform_points
+    from codegen.derive.sigma_spatial_closed import sphere_legs
     from codegen.spec.mechanism_spatial import SpatialMechanism
 
     smech = cast(SpatialMechanism, mech)
     if len(smech.independent) != 3 or any(lp.reduced for lp in smech.loops):
         return None
     kin = kinematics3d(smech)
-
-    @dataclass(frozen=True)
-    class _Kin:                      # the structure checks read only .kin
-        kin: object
-    free = cast(FreeDynamics3D, _Kin(kin))
-    found = _legs(free)
+    found = sphere_legs(kin)
     if found is None:
         return None
-    legs, slides = found
-    plat = _platform_points(free, legs, slides)
-    if plat is None:
-        return None
-    A, cs = plat
+    legs, slides, A, cs = found
     names = list(smech.coordinates)
     indep = [names.index(c) for c in smech.independent]
     syms = {kin.q[i]: i for i in indep}
     elbows, rates, axes, motors, L2 = [], [], [], [], []
-    for leg, _, j in legs:
+    for j, v in legs:
         k1 = names.index(j.coordinates[0])
         B = kin.expand(kin.screws[k1].point).xreplace(kin.params)
         R = sp.eye(3) if j.parent == "base" else kin.expand(kin.frames[j.parent].rotation).xreplace(kin.params)
@@ -120,11 +112,10 @@ def geometry(mech: Mechanism) -> Geometry | None:
         elbows.append(_vector_fn(B, s))
         rates.append(_vector_fn(B.diff(s), s))
         axes.append(_vector_fn(a1, s))
-        v = _offset(smech, leg, j)
         L2.append(float(v.dot(v)))
     if sorted(motors) != [0, 1, 2]:
         return None
-    return Geometry(tuple(smech.independent), (motors[0], motors[1], motors[2]),   # type: ignore[arg-type]
+    return Geometry(cast(tuple[str, str, str], tuple(smech.independent)), (motors[0], motors[1], motors[2]),
                     (elbows[0], elbows[1], elbows[2]), (rates[0], rates[1], rates[2]), (axes[0], axes[1], axes[2]),
                     np.array([[float(x) for x in c] for c in cs]), np.array(L2),
                     np.array(A.tolist(), dtype=float), tuple(slides))
@@ -370,15 +361,6 @@ def _branch(g: Geometry, th: np.ndarray, root: np.ndarray | None) -> np.ndarray:
     return (z >= 0).astype(int)
 
 
-def _spacing(x: np.ndarray) -> tuple[float | None, float | None]:
-    """Nearest-neighbour distance (degrees) of the points: its maximum and 99th percentile."""
-    if x.shape[0] < 2:
-        return None, None
-    from scipy.spatial import cKDTree
-    dist, _ = cKDTree(x).query(x, k=2)
-    return round(float(dist[:, 1].max()), 4), round(float(np.percentile(dist[:, 1], 99)), 4)
-
-
 def _refined(g: Geometry, col: int, found: list, progress: Progress | None):
     """The crossings of column `col` refined, each kept only if found along the axis of its function's largest
     partial derivative (so each surface is written once, as a height field over the other two angles):
@@ -416,14 +398,13 @@ def _kind(g: Geometry, x: np.ndarray, res: np.ndarray, dist: np.ndarray | None, 
         entry["leg"] = (leg + 1).tolist()
     entry[residual_name] = float(np.max(res)) if res.size else None
     entry["max_distance_rad"] = float(np.max(np.abs(dist))) if dist is not None and dist.size else None
-    mx, p99 = _spacing(deg)
-    entry["nearest_neighbour_max_deg"], entry["nearest_neighbour_p99_deg"] = mx, p99
-    cover = None
-    if dropped is not None and dropped.shape[0] and x.shape[0]:
-        from scipy.spatial import cKDTree
-        near, _ = cKDTree(deg).query(np.degrees(dropped))
-        cover = round(float(np.max(near)), 4)
-    entry["coverage_radius_deg"] = cover
+    from scipy.spatial import cKDTree
+    tree = cKDTree(deg) if x.shape[0] > 1 else None     # nearest-neighbour distances (deg): their max and 99th %
+    nn = tree.query(deg, k=2)[0][:, 1] if tree is not None else None
+    entry["nearest_neighbour_max_deg"] = round(float(nn.max()), 4) if nn is not None else None
+    entry["nearest_neighbour_p99_deg"] = round(float(np.percentile(nn, 99)), 4) if nn is not None else None
+    near = tree.query(np.degrees(dropped))[0] if tree is not None and dropped is not None and dropped.size else None
+    entry["coverage_radius_deg"] = round(float(np.max(near)), 4) if near is not None else None
     return entry, deg
 
 

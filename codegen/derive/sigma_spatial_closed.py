@@ -32,13 +32,17 @@ mechanism is not of this form, σ stays the Newton solve (closed_parameterizatio
 from __future__ import annotations
 
 import math
+from types import SimpleNamespace
+from typing import cast
 
 import sympy as sp
 
 from codegen.derive.dynamics_spatial import FreeDynamics3D
+from codegen.derive.kinematics_spatial import Kinematics3D
 from codegen.derive.scale import length_scale, power
 from codegen.derive.sigma_planar import Sigma, def_name, r2_floor
 from codegen.derive.symbols import evaluate
+from codegen.spec.mechanism_spatial import SpatialJoint
 
 # The reference must be reproduced to this (rad for angles; times L = scale.length_scale for slides, m): it
 # is data typed to ~15 digits and closes to 1e-9 relative (spatial_sigma.REFERENCE_RTOL); a branch off by
@@ -388,3 +392,20 @@ def closed_qp(free: FreeDynamics3D, sig: Sigma, q: list[float]) -> list[float]:
     env = {**free.kin.params, **dict(zip(sig.q, q))}
     assert sig.qp is not None, "a closed-form σ has its q'"
     return _evaluate(free.kin, sig.defs + sig.trig_defs, list(sig.qp), env)
+
+
+def sphere_legs(kin: Kinematics3D) -> tuple[list[tuple[SpatialJoint, sp.Matrix]], tuple[int, ...], sp.Matrix,
+                                             list[sp.Matrix]] | None:
+    """For the analyses (the 3D singularity map): per loop (in order) its universal joint and the forearm's offset
+    v_i (|v_i| = L_i), the platform's slides, A and the c_i (C_i = A s + c_i, exact); None unless the mechanism has
+    the structure of the module doc."""
+    holder = cast(FreeDynamics3D, SimpleNamespace(kin=kin))        # the structure checks read only .kin
+    found = _legs(holder) if not any(lp.reduced for lp in kin.mechanism.loops) else None
+    if found is None:
+        return None
+    legs, slides = found
+    plat = _platform_points(holder, legs, slides)
+    if plat is None:
+        return None
+    A, cs = plat
+    return [(j, _offset(kin.mechanism, leg, j)) for leg, _, j in legs], slides, A, cs
