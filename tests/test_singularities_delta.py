@@ -74,7 +74,7 @@ def test_type2_points_lie_on_the_fold_and_are_singular(mapped):
         # at the fold the two roots meet: phi_p's sigma_min ~ sqrt(|disc|) ~ 1e-8 there against sigma_max ~ 1
         assert md.sigma_ratio(p, roots[0]) <= 1e-6, p
         z = float((roots[0][2] + roots[1][2]) / 2)
-        assert t2["branch"][k] == (0 if z < 0 else 1)
+        assert abs(z) < 1e-9 or t2["branch"][k] == (0 if z < 0 else 1)     # within 1e-9 m of the base: either
 
 
 def test_fold_points_found_independently_are_covered(mapped):
@@ -91,8 +91,9 @@ def test_type1_points_have_a_forearm_normal_to_its_elbow_motion(mapped):
     t1 = data["type1"]
     for k in _sample(t1["points"], 30):
         p, leg, branch = t1["points"][k], t1["leg"][k] - 1, t1["branch"][k]
-        cands = [P for P in md.roots(p) if (0 if float(P[2]) < 0 else 1) == branch]
-        # refined to ~1e-14 rad and written to 1e-11 deg (2e-13 rad); |d cos / d theta| is O(1), so 1e-9 is margin
+        # the branch is the platform's side of the base plane; a platform within 1e-9 m of it may carry either label
+        cands = [P for P in md.roots(p, clamp=True) if abs(float(P[2])) < 1e-9 or (0 if P[2] < 0 else 1) == branch]
+        # refined to ~1e-14 rad and written to 1e-10 deg (1.7e-12 rad); |d cos / d theta| is O(1), so 1e-9 is margin
         assert min(abs(md.type1_cos(p, P, leg)) for P in cands) <= 1e-9, (p, leg)
 
 
@@ -102,7 +103,7 @@ def test_gimbal_lock_points_are_singular(mapped):
     for k in _sample(gl["points"], 12):
         p, leg = gl["points"][k], gl["leg"][k] - 1
         P = min(md.roots(p), key=lambda P: md.gimbal_sin(p, P, leg))
-        assert md.gimbal_sin(p, P, leg) <= 1e-9, p     # 1e-13 at refinement, 1e-11 deg rounding of the point
+        assert md.gimbal_sin(p, P, leg) <= 1e-9, p     # 1e-13 at refinement, 1e-10 deg rounding of the point
         assert md.sigma_ratio(p, P) <= 1e-6, p         # phi_p's column of that joint's first angle vanishes
 
 

@@ -38,12 +38,12 @@ if TYPE_CHECKING:
 
 RANGE_DEG = (-180.0, 180.0)
 GRID_STEP_DEG = 1.0          # grid lines 1° apart: points on each surface at most ~1° apart
-THIN_DEG = 0.5               # a crossing found along a second axis is written if no written one is this close
+THIN_DEG = 1.0               # a crossing found along a second axis is written if no written one is this close
 GIMBAL_SEED_DEG = 2.0        # a grid point whose forearm is within this of a_1 seeds a gimbal-lock point
 CHUNK = 40_000               # points per vectorised evaluation (memory bound)
 ROOT_TOL_RAD = 4e-15         # a bracket this narrow (rad, a few ulps of π) is refined to rounding level
 GIMBAL_TOL = 1e-13           # |forearm × a_1| / L accepted as gimbal lock (rad, rounding level)
-DIGITS = 11                  # decimals of a degree kept in the JSON: 1e-11° = 2e-13 rad, far below the 1e-9 rad asked
+DIGITS = 10                  # decimals of a degree kept in the JSON: 1e-10° = 1.7e-12 rad, far below the 1e-9 rad asked
 
 Progress = Callable[[str], None]
 Fn = Callable[[np.ndarray], np.ndarray]
