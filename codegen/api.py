@@ -260,9 +260,10 @@ def _spatial_singularities(mech: Mechanism, region: Sequence[float] | None, prog
     from codegen.certification import singularities_delta as delta_map
 
     reg = None if region is None else tuple(float(x) for x in region)
-    if delta_map.geometry(mech) is not None:
+    geom = delta_map.geometry(mech)
+    if geom is not None:
         from codegen.figures import singularity_map3d
-        result, data = delta_map.analyse(mech, reg, progress)
+        result, data = delta_map.analyse(mech, reg, progress, geom)
         return result, lambda r, fmt: singularity_map3d.figure_bytes(r, data, fmt)
     try:
         search = importlib.import_module("codegen.certification.singularities_search")

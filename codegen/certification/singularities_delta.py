@@ -408,13 +408,14 @@ def _kind(g: Geometry, x: np.ndarray, res: np.ndarray, dist: np.ndarray | None, 
     return entry, deg
 
 
-def analyse(mech: Mechanism, region: tuple[float, ...] | None = None,
-            progress: Progress | None = None) -> tuple[JsonObject, dict[str, np.ndarray]]:
+def analyse(mech: Mechanism, region: tuple[float, ...] | None = None, progress: Progress | None = None,
+            geom: Geometry | None = None) -> tuple[JsonObject, dict[str, np.ndarray]]:
     """The map over `region` (6 numbers, degrees; default the full cube): (the JSON object, points for the plot).
-    SpecError if `mech` is not a translating platform on three motor-driven legs or the region is malformed."""
+    `geom`: geometry(mech) if the caller has it. SpecError if `mech` is not a translating platform on three
+    motor-driven legs or the region is malformed."""
     t0 = time.perf_counter()
     reg = parse_region(region)
-    g = geometry(mech)
+    g = geom if geom is not None else geometry(mech)
     if g is None:
         raise SpecError(f"{mech.source}: the 3D map covers a translating platform on three universal-joint legs, "
                         "each elbow moved by one revolute motor (the three-sphere closed form, such as delta)")
