@@ -135,3 +135,15 @@ def test_mp_model_fold_is_where_the_roots_meet():
     assert fold.shape[0] > 0
     p = fold[0]
     assert abs(md.spheres([mp.mpf(x) for x in p])[0]) < 1e-9     # bisected to 1e-10 deg; |d disc/d theta| ~ 1 m^2/rad
+
+
+def test_fold_triangles_join_neighbouring_lines_of_one_sheet():
+    """Two sheets z = x/10 and z = 20 + x/10 over a 5 x 4 grid: 2 triangles per cell and sheet, none between them."""
+    from codegen.figures.singularity_map3d import fold_triangles
+    x, y = np.meshgrid(np.arange(5.0), np.arange(4.0), indexing="ij")
+    low = np.stack([x.ravel(), y.ravel(), x.ravel() / 10], axis=1)
+    pts = np.concatenate([low, low + [0, 0, 20]])[::-1]         # order must not matter
+    tris = fold_triangles(pts, np.zeros(2), 1.0)
+    assert tris.shape == (2 * 2 * 4 * 3, 3)
+    z = pts[tris, 2]
+    assert np.all(z.max(axis=1) - z.min(axis=1) < 1)            # each triangle on one sheet

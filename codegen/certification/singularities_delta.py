@@ -364,7 +364,8 @@ def _branch(g: Geometry, th: np.ndarray, root: np.ndarray | None) -> np.ndarray:
 def _refined(g: Geometry, col: int, found: list, progress: Progress | None):
     """The crossings of column `col` refined, each kept only if found along the axis of its function's largest
     partial derivative (so each surface is written once, as a height field over the other two angles):
-    (kept points, |f|, distance estimate |f|/|grad f| in rad, the dropped points, how many failed)."""
+    (kept points, |f|, distance estimate |f|/|grad f| in rad, the dropped points, how many failed, and every
+    crossing found along the third axis: the plot's surface)."""
     a, b, fa, fb = (np.concatenate([x[k] for x in found]) for k in range(4))
     if progress is not None:
         progress(f"singularities: refining {a.shape[0]:,} {'fold' if col == 0 else 'type-1'} crossings")
@@ -385,7 +386,7 @@ def _refined(g: Geometry, col: int, found: list, progress: Progress | None):
         keep[np.flatnonzero(~keep)[near > THIN_DEG]] = True
     with np.errstate(divide="ignore", invalid="ignore"):
         dist = f / np.linalg.norm(grad, axis=1)
-    return x[keep], f[keep], dist[keep], x[~keep], int(np.count_nonzero(~ok))
+    return x[keep], f[keep], dist[keep], x[~keep], int(np.count_nonzero(~ok)), x[axis == 2]
 
 
 def _kind(g: Geometry, x: np.ndarray, res: np.ndarray, dist: np.ndarray | None, dropped: np.ndarray | None,
@@ -425,7 +426,7 @@ def analyse(mech: Mechanism, region: tuple[float, ...] | None = None, progress: 
         progress(f"singularities: {mech.name}: grid {' x '.join(str(len(a)) for a in axes)} "
                  f"({math.prod(len(a) for a in axes):,} points, {GRID_STEP_DEG:g} deg)")
     brackets, seeds, stats = _grid_pass(g, axes, progress)
-    empty = (np.zeros((0, 3)), np.zeros(0), np.zeros(0), np.zeros((0, 3)), 0)
+    empty = (np.zeros((0, 3)), np.zeros(0), np.zeros(0), np.zeros((0, 3)), 0, np.zeros((0, 3)))
     parts = [_refined(g, c, brackets[c], progress) if brackets[c] else empty for c in range(7)]
     if progress is not None:
         progress(f"singularities: gimbal lock from {sum(s[0].shape[0] for s in seeds):,} seeds")
@@ -477,7 +478,8 @@ def analyse(mech: Mechanism, region: tuple[float, ...] | None = None, progress: 
                    "compiled sigma at 40 random points (library_check_max_m)."),
     }
     result["runtime_s"] = round(time.perf_counter() - t0, 3)
-    return result, {"type2": d2, "type1": d1, "gimbal_lock": dg, "region_deg": np.degrees(reg)}
+    return result, {"type2": d2, "type1": d1, "gimbal_lock": dg, "region_deg": np.degrees(reg),
+                    "fold_lines": np.degrees(parts[0][5]), "grid_step_deg": np.array(GRID_STEP_DEG)}
 
 
 def summary(result: JsonObject) -> str:
