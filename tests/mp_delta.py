@@ -7,10 +7,11 @@ u_i = (cos phi_i, sin phi_i, 0); a forearm of length L_f from B_i to C_i = P + r
 first axis is the arm's own axis t_i (the file's [0, 1, 0] in the arm frame) and whose cross axis is normal to it
 and to the forearm. R_b = 0.20, L_a = 0.25, L_f = 0.55, r_p = 0.05 m.
 
-The platform P solves the three spheres |P - e_i| = L_f, e_i = B_i - r_p u_i; here it is computed as the point
-of the plane through the three centres' circumcentre... (the classical route: the two radical planes and the
-line they share, intersected with sphere 1), with disc the squared half-chord that line cuts from sphere 1:
-P exists iff disc >= 0, and the fold (disc = 0) is where the two roots meet.
+The platform P solves the three spheres |P - e_i| = L_f, e_i = B_i - r_p u_i. Here it is found by the classical
+route, not codegen's formula: the two radical planes of spheres (1, 2) and (1, 3) meet in a line normal to the
+centres' plane; m, that line's point in the centres' plane, solves a 3 x 3 linear system (mpmath's lu_solve), and
+disc = L_f^2 - |m - e_1|^2 is the squared half-chord the line cuts from sphere 1: P = m +/- sqrt(disc) n/|n| exists
+iff disc >= 0, and the fold (disc = 0) is where the two roots meet.
 """
 from __future__ import annotations
 
@@ -53,11 +54,8 @@ def elbow_rate(i: int, theta):
 
 
 def spheres(theta_deg):
-    """(disc m^2, the two roots P (None if disc < 0; one double root at disc = 0 if clamp), centres e_i).
-
-    The line of points equidistant-by-power from the three spheres: through m (its point in the centres' plane)
-    along n = (e2 - e1) x (e3 - e1); |P - e1|^2 = L_f^2 gives P = m +/- s n/|n|, s^2 = disc = L_f^2 - |m - e1|^2.
-    m solves the 3x3 linear system of the two radical planes and the centres' plane (mpmath's lu_solve)."""
+    """(disc m^2, m, n, the centres e_i) at motor angles theta_deg (degrees), as the module doc says:
+    n = (e2 - e1) x (e3 - e1), and P = m +/- sqrt(disc) n/|n| where disc >= 0."""
     th = [mp.radians(mp.mpf(x)) for x in theta_deg]
     e = [elbow(i, th[i]) - RP * _u(i) for i in range(3)]
     n = _cross(e[1] - e[0], e[2] - e[0])
@@ -155,7 +153,7 @@ def fold_on_lines(lo_deg, hi_deg, n_lines: int, seed: int, samples: int = 400, t
         vals = disc_float(p[None] + ts[:, None] * d[None])
         for k in np.flatnonzero(np.sign(vals[:-1]) != np.sign(vals[1:])):
             a, b = mp.mpf(ts[k]), mp.mpf(ts[k + 1])
-            fa = spheres([mp.mpf(x) for x in p] if False else [p[j] + a * d[j] for j in range(3)])[0]
+            fa = spheres([p[j] + a * d[j] for j in range(3)])[0]
             while b - a > tol_deg:
                 c = (a + b) / 2
                 fc = spheres([p[j] + c * d[j] for j in range(3)])[0]
