@@ -28,40 +28,46 @@ def cmd_singularities(args: argparse.Namespace) -> int:
     destinations.check_output([("--output", args.output), ("--plot", args.plot)], mech.inputs)
     if args.plot:
         destinations.image_format(args.plot, "--plot")
-    if mech.dimension == 3 and mech.name != "delta":    # a search (singularities_search.py), not a map
-        result = api.singularities(mech, plot=args.plot, region=args.region, progress=None if args.quiet else say)
-        destinations.write_file(Path(args.output), singularities.map_json(result), "--output")
-        c = result["counts"]
+    region = None if args.region is None else parse_region(args.region, mech.name)
+    result = api.singularities(mech, plot=args.plot, region=region,        # the map, and its figure into --plot
+                               progress=None if args.quiet else say)
+    wrote = f"wrote {shown(args.output)}{' and ' + shown(args.plot) if args.plot else ''}"
+    if mech.dimension == 3:
+        from codegen.certification import singularities_delta
+        destinations.write_file(Path(args.output), singularities_delta.map_json(result), "--output")
+        c = result.get("counts", {})
+        if "gimbal_lock" in result:      # the Delta's map
+            text = singularities_delta.summary(result)
+        else:                            # the search (singularities_search.py)
+            text = (f"singularities: {mech.name}: {c['points']} points ({result['route']})"
+                    + (f", {c['library_confirmed']} confirmed by the library, {c['library_disagrees']} disagreeing"
+                       if "library_confirmed" in c else ""))
         if not args.quiet:
-            say(f"singularities: {mech.name}: {c['points']} points ({result['route']}), "
-                + (f"{c['library_confirmed']} confirmed by the library, {c['library_disagrees']} disagreeing; "
-                   if "library_confirmed" in c else "")
-                + f"wrote {shown(args.output)}{' and ' + shown(args.plot) if args.plot else ''} "
-                f"in {time.perf_counter() - t0:.2f} s")
+            say(f"{text}; {wrote} in {time.perf_counter() - t0:.2f} s")
         return EXIT_FAILED if c.get("library_disagrees") or c.get("not_singular") else EXIT_OK
-    result = api.singularities(mech, plot=args.plot, region=args.region)   # the map, Figure 6 into --plot
     destinations.write_file(Path(args.output), singularities.map_json(result), "--output")
     c, r = result["counts"], result["residuals"]
     pts = ", ".join(f"({a:.3f}°, {b:.3f}°)" for a, b in result["type2_points"]) or "none"
     say(f"singularities: {mech.name}: {c['type1_curves']} type-1 polylines ({c['type1_vertices']} vertices, "
         f"max |f| {r['type1_max_abs_f_m2']:.2g} m^2); type-2 points {pts}; "
         f"{c['no_assembly_boundary_curves']} no-assembly boundary polylines; "
-        f"wrote {shown(args.output)}{' and ' + shown(args.plot) if args.plot else ''} "
-        f"in {time.perf_counter() - t0:.2f} s")
+        f"{wrote} in {time.perf_counter() - t0:.2f} s")
     return EXIT_OK
 
 
 def add_singularities(sub: Subparsers) -> None:
-    """Register `ccgen singularities MECHANISM --output SING.json [--plot FIG.png]`."""
+    """Register `ccgen singularities MECHANISM --output SING.json [--plot FIG.png] [--region ...]`."""
     s = sub.add_parser("singularities", help="map the singular configurations and the no-assembly region "
-                       "over the whole joint range (the paper's Figure 6)")
+                       "over the whole joint range (the paper's Figure 6; in 3D for a Delta)")
     s.add_argument("mechanism", metavar="MECHANISM", help="a built-in name or a mechanism file")
     s.add_argument("--output", required=True, metavar="SING.json",
-                   help="type1_curves, type2_points, no_assembly_boundary (degrees) and diagnostics")
-    s.add_argument("--plot", metavar="FIG.png", help="also draw Figure 6 with the box D")
+                   help="the singular sets (degrees; m for leg lengths), their counts, residuals and the method")
+    s.add_argument("--plot", metavar="FIG.png", help="also draw the map (Figure 6 with the box D in the plane)")
+    s.add_argument("--region", metavar="LO,HI[,...]",
+                   help="spatial mechanisms: the Delta's min,max per motor angle in degrees (default -180..180 "
+                   "each); Stewart's leg lengths in m (lo,hi for every leg, or 12 numbers); otherwise q (deg or m, "
+                   "2 or 2n numbers)")
     s.add_argument("--quiet", action="store_true", help="no progress or summary on stderr")
-    s.add_argument("--region", metavar="LO,HI[,...]", help="a spatial mechanism's search bounds: Stewart's leg "
-                   "lengths in m (lo,hi for every leg, or 12 numbers), otherwise q (deg or m, 2 or 2n numbers)")
     s.set_defaults(func=cmd_singularities)
 
 
