@@ -9,9 +9,10 @@ The interval route (a planar mechanism with a closed-form σ) proves:
 (c) every k_p,i > β;
 (d) the largest Lyapunov level set inside the region, and simulated runs from
     random initial conditions in it.
-The sampled route (spatial mechanisms, σ by Newton: sampled_bounds.py) checks
-(a) to (c) on a grid and proves nothing: its status is "holds_on_samples" at
-best, and `certified` is false.
+A spatial mechanism whose σ is the three-leg closed form (the Delta) is proved
+by interval_delta.py instead (certify_delta). The sampled route (other spatial
+mechanisms, σ by Newton: sampled_bounds.py) checks (a) to (c) on a grid and
+proves nothing: its status is "holds_on_samples" at best, and `certified` is false.
 """
 from __future__ import annotations
 
@@ -38,6 +39,7 @@ DELTA_BOX_DEG = (-15.0, 45.0, -15.0, 45.0, -15.0, 45.0)
 DEFAULT_REGIONS = {"rpdr": PAPER_BOX_DEG, "delta": DELTA_BOX_DEG}
 TIGHTNESS = 0.05       # stop refining once beta_upper <= (1 + this) * beta_sampled (the issue asks 10%)
 SAMPLES_PER_AXIS = 241
+DELTA_TIGHTNESS = 0.10  # the three-leg route: boxes split until beta_upper <= 1.10 beta_sampled (the issue asks 1.25)
 
 
 def _samples(region: np.ndarray, per_axis: int) -> np.ndarray:
@@ -165,6 +167,10 @@ def certify(exp: experiment_mod.Experiment, region_deg: tuple[float, ...], trial
         raise SpecError(f"--region: every max must exceed its min, got {list(region_deg)}")
     d = derivation(mech)
     lib = library_for(mech)
+    if d.red is None and d.sig.kind == "closed":    # the Delta's class: interval_delta.py, else sampled
+        delta = certify_delta(exp, d, lib, region, region_deg, trials, seed, progress, t0)
+        if delta is not None:
+            return delta
     if d.red is None or d.sig.kind != "closed":
         why = "spatial mechanism, no symbolic reduced model" if d.red is None else "sigma by Newton"
         return certify_sampled(exp, lib, region, region_deg, why, trials, seed, progress, t0)
@@ -200,6 +206,46 @@ def certify(exp: experiment_mod.Experiment, region_deg: tuple[float, ...], trial
                   f"branch-and-bound until beta_upper <= (1 + {TIGHTNESS}) beta_sampled; "
                   f"beta_sampled over a {SAMPLES_PER_AXIS}-per-axis grid",
     }
+
+
+def certify_delta(exp: experiment_mod.Experiment, d, lib: Library, region: np.ndarray, region_deg: tuple[float, ...],
+                  trials: int, seed: int, progress, t0: float) -> JsonObject | None:
+    """The interval route of a translating platform on three legs (interval_delta.py: σ, det ψ_q' and
+    ‖∂g/∂q‖₂ proved over the box); None where that class does not cover the mechanism (then: sampled)."""
+    from codegen.certification import interval_delta
+    m = interval_delta.model(d)
+    if isinstance(m, str):
+        if progress:
+            progress(f"  the three-leg interval route does not apply: {m}")
+        return None
+    mech = exp.mech
+    kp_min = float(min(exp.kp))
+    from codegen.spec.mechanism import prismatic_joints
+    linear = tuple(i + 1 in prismatic_joints(mech) for i in range(region.shape[0]))
+    p = interval_delta.prove(m, region, kp_min, DELTA_TIGHTNESS, progress=progress, linear=linear)
+    mismatch = interval_delta.check_library(m, lib, region)      # the model against the compiled C
+    reasons = p.reasons + mismatch
+    sigma_exists = p.sigma_exists and not mismatch
+    singularity_free = sigma_exists and p.singularity_free and p.min_abs_det_lower_bound >= mech.singular_det_tol
+    if sigma_exists and not singularity_free:
+        reasons.append(f"|det psi_q'| is not proven above the singularity threshold {mech.singular_det_tol:g} "
+                       f"(lower bound {p.min_abs_det_lower_bound:.3g})")
+    beta_upper = p.beta_upper if sigma_exists else math.inf
+    gains_ok = math.isfinite(beta_upper) and kp_min > beta_upper
+    if sigma_exists and not gains_ok and p.beta_sampled < kp_min:    # else prove() names the point
+        reasons.append(f"k_p,min = {kp_min:g} N m/rad does not exceed beta = {p.beta_upper:.6g} N m/rad")
+    certified = sigma_exists and singularity_free and gains_ok
+    level = claimed_level_set(lib, exp, region, trials, seed, progress, certified,
+                              "not certified, so no level set is claimed", reasons)
+    return {"experiment": exp.source, "mechanism": mech.name, "route": "interval",
+            "status": "certified" if certified else "not_certified", **region_fields(mech, region_deg),
+            "singularity_free": singularity_free, "sigma_exists": sigma_exists, "min_abs_det": p.min_abs_det,
+            "min_abs_det_lower_bound": p.min_abs_det_lower_bound if sigma_exists else math.nan,
+            "beta_upper": beta_upper, "beta_sampled": p.beta_sampled,
+            "beta_sampled_at_deg": [round(math.degrees(x), 4) for x in p.beta_at], "kp_min": kp_min,
+            "certified": certified, "level_set": level, "reasons": reasons, "boxes": p.boxes,
+            "seconds_per_box": p.seconds / max(p.boxes, 1), "seconds": round(time.perf_counter() - t0, 2),
+            "method": interval_delta.METHOD.format(tight=DELTA_TIGHTNESS)}
 
 
 def interval_conditions(model: Model, lib: Library, mech: Mechanism, region: np.ndarray, progress=None) -> JsonObject:
@@ -395,6 +441,8 @@ def text_report(report: JsonObject, exp: experiment_mod.Experiment) -> str:
             ("(d) level set c2 (J)", report["level_set"].get("c2")),
             ("    runs converged", f"{report['level_set'].get('converged')}/{report['level_set'].get('trials')}"),
             ("certified", report["certified"])]
+    if "seconds_per_box" in report:       # the three-leg route (interval_delta.py)
+        rows.insert(-1, ("boxes (seconds per box)", f"{report['boxes']} ({report['seconds_per_box']:.3g} s)"))
     lines += [f"  {label:<44s} {value}" for label, value in rows]
     lines += [f"  reason: {r}" for r in report["reasons"]]
     return "\n".join(lines)

@@ -200,6 +200,7 @@ class Enclosure:
     g: list[Interval]
     det: Interval
     disc: Interval
+    conditions: dict[str, np.ndarray]       # each condition of σ's existence, proved per box
 
 
 def _legs(m: DeltaModel, lo: np.ndarray, hi: np.ndarray, orders: int):
@@ -355,7 +356,11 @@ def enclose(m: DeltaModel, lo: np.ndarray, hi: np.ndarray, third: bool = True) -
     gam2 = [evs(m.sym[def_name(f"gamma2_{k}")]) for k in range(3)]
     cc = [evs(m.sym[def_name(f"cc{k}")]) for k in range(3)]
     rule_lo = evs(m.rule).lo if m.rule is not None else np.full(len(lo), np.inf)
-    exists = (disc.lo > 0) & (r2.lo > 0) & (rule_lo > 0) & np.all([x.lo > 0 for x in gam2 + cc], axis=0)
+    conditions = {"three-sphere discriminant > 0": disc.lo > 0, "|d|^2 > 0": r2.lo > 0,
+                  "the side rule (platform on the reference's side)": rule_lo > 0,
+                  "a universal joint reaches (gamma^2 > 0)": np.all([x.lo > 0 for x in gam2], axis=0),
+                  "a universal joint's |c''|^2 > 0": np.all([x.lo > 0 for x in cc], axis=0)}
+    exists = np.all(list(conditions.values()), axis=0)
     univ = Interval.point(abs(m.det_A) * m.n2[0] * m.n2[1] * m.n2[2])
     for x in gam2:
         univ = univ * x.sqrt()
@@ -364,7 +369,7 @@ def enclose(m: DeltaModel, lo: np.ndarray, hi: np.ndarray, third: bool = True) -
     det_lo = np.where(det.contains_zero(), 0.0, det_lo)
     Hf = _full(H)
     beta = np.where(exists, _norm_bound(Hf), np.inf)
-    return Enclosure(exists, det_lo, beta, Hf, g, det, disc)
+    return Enclosure(exists, det_lo, beta, Hf, g, det, disc, conditions)
 
 
 def sample(m: DeltaModel, q: np.ndarray) -> Enclosure:
@@ -409,9 +414,16 @@ def _split(lo: np.ndarray, hi: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
 
 
 def prove(m: DeltaModel, region: np.ndarray, kp_min: float, tightness: float, per_axis: int = 21,
-          progress=None) -> Proof:
+          progress=None, linear: tuple[bool, ...] = (False, False, False)) -> Proof:
     """Branch and bound over `region` ((3, 2), rad): every box proved (σ, det) with ‖∂g/∂q‖₂ within
-    (1 + tightness) of the sampled maximum, or the reasons it stops (a point where σ fails, β > k_p)."""
+    (1 + tightness) of the sampled maximum, or the reasons it stops (a point where σ fails, β > k_p).
+    `linear`: which coordinates are prismatic (m), for the reasons' text."""
+    with np.errstate(invalid="ignore", over="ignore", divide="ignore"):     # inf - inf where σ fails: flagged
+        return _prove(m, region, kp_min, tightness, per_axis, progress, linear)
+
+
+def _prove(m: DeltaModel, region: np.ndarray, kp_min: float, tightness: float, per_axis: int, progress,
+           linear: tuple[bool, ...]) -> Proof:
     t0 = time.perf_counter()
     reasons: list[str] = []
     axes = [np.linspace(region[i, 0], region[i, 1], per_axis) for i in range(3)]
@@ -433,7 +445,8 @@ def prove(m: DeltaModel, region: np.ndarray, kp_min: float, tightness: float, pe
     hi = np.stack([grid[i][idx[:, i] + 1] for i in range(3)], axis=1)
     done_beta, done_det = [], []
     evaluated, unresolved = 0, 0
-    while len(lo) and fail is None and not beta_s >= kp_min:
+    open_box: tuple[np.ndarray, list[str]] = (pts[0], [])
+    while len(lo) and fail is None:
         keep_lo, keep_hi = [], []
         for k in range(0, len(lo), BATCH):
             bl, bh = lo[k:k + BATCH], hi[k:k + BATCH]
@@ -449,15 +462,19 @@ def prove(m: DeltaModel, region: np.ndarray, kp_min: float, tightness: float, pe
                 beta_s, at = float(cs.beta[j]), c[j]
             min_det = min(min_det, float(np.min(cs.det_lo)))
             target = (1 + tightness) * beta_s
-            settled = enc.exists & (enc.beta <= target)
+            settled = enc.exists & ((enc.beta <= target) | (beta_s >= kp_min))   # β > k_p: σ and det only
             tiny = np.max(bh - bl, axis=1) < MIN_WIDTH
             stop = settled | tiny | (evaluated + 8 * int((~settled).sum()) > MAX_BOXES)
-            unresolved += int((stop & ~settled).sum())
+            loose = stop & ~settled
+            if loose.any() and not unresolved:
+                first = int(np.argmax(loose))
+                open_box = (c[first], [k for k, v in enc.conditions.items() if not v[first]])
+            unresolved += int(loose.sum())
             done_beta.append(np.where(enc.exists, enc.beta, np.inf)[stop])
             done_det.append(enc.det_lo[stop])
             keep_lo.append(bl[~stop])
             keep_hi.append(bh[~stop])
-        if fail is not None or beta_s >= kp_min:
+        if fail is not None:
             break
         lo, hi = np.concatenate(keep_lo), np.concatenate(keep_hi)
         if progress:
@@ -465,18 +482,55 @@ def prove(m: DeltaModel, region: np.ndarray, kp_min: float, tightness: float, pe
             progress(f"  {evaluated:7d} boxes evaluated, {len(lo):6d} to split, bound so far {bound:.6g}")
         if len(lo):
             lo, hi = _split(lo, hi)
-    proved = fail is None and not beta_s >= kp_min and not len(lo) and unresolved == 0
+    # σ is proved where every box of the cover proved it (a box whose bound stayed above the target counts)
+    proved = fail is None and not len(lo) and all(np.all(np.isfinite(x)) for x in done_beta)
     beta_upper = max((float(np.max(x)) for x in done_beta if len(x)), default=math.inf) if proved else math.inf
     det_lower = min((float(np.min(x)) for x in done_det if len(x)), default=0.0) if proved else 0.0
-    deg = [round(math.degrees(x), 4) for x in (fail if fail is not None else at)]
+    def text(x: np.ndarray) -> str:
+        return "(" + ", ".join(f"{v:.6g} m" if lin else f"{math.degrees(v):.4f} deg" for v, lin in zip(x, linear)) + ")"
+    deg = text(fail if fail is not None else at)
     if fail is not None:
         why = sample(m, fail[None, :])
-        reasons.append(f"sigma fails at theta = {deg} deg (three-sphere discriminant {why.disc.mid()[0]:.3g}): "
+        failed = "; ".join(k for k, v in why.conditions.items() if not v[0])
+        reasons.append(f"sigma fails at q = {deg}: not {failed} (the discriminant is {why.disc.mid()[0]:.3g}): "
                        "the region holds a type-2 point (the fold) or a point that does not assemble")
-    elif beta_s >= kp_min:
-        reasons.append(f"|dg/dq|_2 = {beta_s:.6g} N m/rad at theta = {deg} deg reaches k_p,min = {kp_min:g}")
-    elif unresolved:
-        reasons.append(f"{unresolved} boxes did not resolve (a box budget of {MAX_BOXES} or a width of {MIN_WIDTH:g}): "
-                       "the region touches a singular configuration or the bound does not converge")
+    if fail is None and beta_s >= kp_min:
+        reasons.append(f"|dg/dq|_2 = {beta_s:.6g} at q = {deg} reaches k_p,min = {kp_min:g}: beta > k_p")
+    if fail is None and unresolved:
+        unproved = "; ".join(open_box[1]) or "the bound of |dg/dq|_2 within the target"
+        reasons.append(f"{unresolved} boxes did not resolve (a budget of {MAX_BOXES} boxes or a width of {MIN_WIDTH:g}), "
+                       f"the first at q = {text(open_box[0])} with {unproved} not proved: the region touches a "
+                       "singular configuration (type 2) or the bound does not converge there")
     return Proof(beta_upper, beta_s, [float(x) for x in at], min_det, det_lower, proved, proved and det_lower > 0,
                  evaluated, time.perf_counter() - t0, reasons)
+
+
+METHOD = ("interval arithmetic (outward-rounded) on the closed-form sigma (three-sphere intersection, mean-value "
+          "narrowed), det psi_q' = det A det[C_i - B_i] prod gamma_i |a1 x a2|^2 and dg/dq by implicit "
+          "differentiation of the loops in a mean-value form, branch-and-bound until beta_upper <= (1 + {tight}) "
+          "beta_sampled; beta_sampled over a 21-per-axis grid and every box's centre")
+LIBRARY_RTOL = 1e-9     # the model here and the compiled C agree to rounding (measured 1e-15 on g, 1e-16 on det)
+
+
+def check_library(m: DeltaModel, lib, region: np.ndarray) -> list[str]:
+    """The model's g and det ψ_q' against the compiled library's at 27 points of the region (3 per axis): a
+    reason per disagreement (none expected; this guards the factorization and the potential's split)."""
+    axes = [np.linspace(region[i, 0], region[i, 1], 3) for i in range(3)]
+    q = np.ascontiguousarray(np.stack([g.ravel() for g in np.meshgrid(*axes, indexing="ij")], axis=1))
+    s = sample(m, q)
+    g_lib, st = lib.gravity(q)
+    det_lib, dst = lib.det(q)
+    ok = s.exists & (st == 0) & (dst == 0)
+    out = []
+    if (s.exists & ~ok).any():
+        out.append(f"the compiled sigma fails at theta = {np.degrees(q[int(np.argmax(s.exists & ~ok))]).round(4).tolist()} "
+                   "deg where the closed form assembles")
+    if ok.any():
+        g = np.stack([x.mid() for x in s.g], axis=1)
+        dg = float(np.max(np.abs(g - g_lib)[ok]))
+        if not dg <= LIBRARY_RTOL * max(1.0, float(np.max(np.abs(g_lib[ok])))):
+            out.append(f"the interval model's g differs from the compiled g by {dg:.3g} N m: not of the covered class")
+        dd = float(np.max(np.abs(det_signs(m, q) - det_lib)[ok]))
+        if not dd <= LIBRARY_RTOL * float(np.max(np.abs(det_lib[ok]))):
+            out.append(f"the factored det differs from the compiled det psi_q' by {dd:.3g}")
+    return out
