@@ -374,7 +374,8 @@ def enclose(m: DeltaModel, lo: np.ndarray, hi: np.ndarray, third: bool = True) -
 
 def sample(m: DeltaModel, q: np.ndarray) -> Enclosure:
     """The quantities at points (rows of q, rad): their point enclosures (widths of a few ulps)."""
-    return enclose(m, q, q, third=False)
+    with np.errstate(invalid="ignore", over="ignore", divide="ignore"):     # inf - inf where σ fails: flagged
+        return enclose(m, q, q, third=False)
 
 
 def det_signs(m: DeltaModel, q: np.ndarray) -> np.ndarray:
