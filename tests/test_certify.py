@@ -159,14 +159,16 @@ def test_interval_arithmetic_encloses_samples():
             assert np.all(v >= enc.lo) and np.all(v <= enc.hi), e
 
 
-def test_spatial_mechanism_takes_the_sampled_route(tmp_path):
-    """The interval bounds use the planar reduced expressions, which a spatial mechanism (here the Delta) does
-    not have: certify takes the sampled route, says so, never claims a proof, and exits 1 (not certified)."""
+def test_the_delta_takes_the_three_leg_interval_route(tmp_path):
+    """The planar interval bounds need the reduced expressions, which a spatial mechanism does not have; the
+    Delta (a closed-form sigma of the three-leg class) is proved by interval_delta.py instead
+    (tests/test_certify_delta.py checks its numbers), here with k_p = 2 over [-10, 10] deg per motor."""
     exp = tmp_path / "delta.toml"
     exp.write_text('mechanism = "delta"\n[initial]\nq = [0.0, 0.0, 0.0]\nqdot = [0.0, 0.0, 0.0]\n'
                    '[controller]\nlaw = "pd_simple_gravity"\ngoal = [0.3, 0.2, 0.1]\nkp = [2.0, 2.0, 2.0]\n'
                    'kv = [0.6, 0.6, 0.6]\nrate_hz = 1000.0\nvelocity = "exact"\n[plant]\nstep_s = 1e-4\n'
                    '[run]\nduration_s = 0.5\n', encoding="utf-8")
     code, rep, err = certify([str(exp), "--region=-10,10,-10,10,-10,10"])
-    assert code == 1 and "Traceback" not in err
-    assert rep["route"] == "sampled" and rep["certified"] is False and rep["beta_upper"] is None
+    assert code == 0 and "Traceback" not in err
+    assert rep["route"] == "interval" and rep["certified"] is True and rep["beta_upper"] < 2.0
+    assert any("goal lies outside the region" in r for r in rep["reasons"])     # goal (17, 11, 6) deg: no level set

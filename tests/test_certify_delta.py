@@ -73,14 +73,14 @@ def extreme(f, lo, hi, n: int, seed: int, sign: float) -> float:
 
 @pytest.fixture(scope="module")
 def setup():
-    from codegen.certification import interval_delta
+    from codegen.certification import delta_proof, interval_delta
     from codegen.derive.derivation import derivation
     from codegen.pipeline import library_for
     from codegen.spec import experiment
     exp = experiment.load(str(DELTA_EXP))
     m = interval_delta.model(derivation(exp.mech))
     assert not isinstance(m, str), m
-    return exp, m, library_for(exp.mech), interval_delta
+    return exp, m, library_for(exp.mech), interval_delta, delta_proof
 
 
 def in_process(setup, region_deg, kp=None):
@@ -95,7 +95,7 @@ def in_process(setup, region_deg, kp=None):
 
 
 def test_det_factorization_matches_the_library_and_the_independent_model(setup):
-    _, m, lib, iv = setup
+    _, m, lib, iv, _ = setup
     rng = np.random.default_rng(3)
     q = np.radians(rng.uniform(-60.0, 110.0, (200, 3)))
     det_lib, st = lib.det(q)
@@ -112,7 +112,7 @@ def test_det_factorization_matches_the_library_and_the_independent_model(setup):
 def test_enclosures_hold_the_independent_values_inside_each_box(setup):
     """Soundness: on random boxes (0.5 to 8 deg wide) every ∂g/∂q entry and |det| at random points inside lies in
     the box's enclosure (to the differencing error, 1e-8)."""
-    _, m, _, iv = setup
+    _, m, _, iv, _ = setup
     rng = np.random.default_rng(5)
     lo = np.radians(rng.uniform(-20.0, 60.0, (12, 3)))
     hi = lo + np.radians(rng.uniform(0.5, 8.0, (12, 3)))
@@ -132,9 +132,9 @@ def test_enclosures_hold_the_independent_values_inside_each_box(setup):
 def test_a_box_is_proved_with_a_tight_bound(setup):
     """A 30-degree box holding the default box's maximiser: beta_upper covers the independent maximum and is within
     1.25 of it; the det bound lies under the independent minimum."""
-    exp, m, _, iv = setup
+    _, m, _, _, dp = setup
     region = np.radians([[15.0, 45.0], [0.0, 30.0], [15.0, 45.0]])
-    p = iv.prove(m, region, 20.0, 0.10)
+    p = dp.prove(m, region, 20.0, 0.10)
     assert p.sigma_exists and p.singularity_free and not p.reasons
     lo, hi = region[:, 0], region[:, 1]
     beta_ind = extreme(norm, lo, hi, 120, 11, 1.0)

@@ -1,9 +1,15 @@
-"""test_certify_spatial.py - `ccgen certify` on the Delta: the sampled route, its numbers from an independent model, its honesty."""
+"""test_certify_spatial.py - `ccgen certify`'s sampled route, run here on the Delta through certify_sampled: its numbers from an independent model, its honesty.
+
+The Delta itself now takes the interval route (tests/test_certify_delta.py); the sampled route is what a spatial
+mechanism with a Newton sigma (or outside the three-leg class) gets, and the Delta with its independent numpy
+model is the best place to check it.
+"""
 from __future__ import annotations
 
 import json
 import math
 import subprocess
+import time
 
 import numpy as np
 import pytest
@@ -11,7 +17,7 @@ import pytest
 import numeric_spatial as ns
 from helpers import CCGEN, ROOT
 
-pytestmark = pytest.mark.slow      # each certify run evaluates ~30,000 grid points through a Newton sigma (~15 s)
+pytestmark = pytest.mark.slow      # each sampled run evaluates ~30,000 grid points (~10 s)
 
 DELTA_EXP = ROOT / "experiments" / "delta.toml"
 KEYS = {"route", "status", "region_deg", "singularity_free", "sigma_exists", "min_abs_det", "beta_upper",
@@ -30,6 +36,18 @@ def certify(*args: str, json_out: bool = True):
     argv = CCGEN + ["certify", *args, "--trials", "4"] + (["--json"] if json_out else [])
     run = subprocess.run(argv, capture_output=True, text=True)
     return run.returncode, (strict_json(run.stdout) if json_out and run.stdout.strip() else run.stdout), run.stderr
+
+
+def sampled(path=DELTA_EXP, region_deg=(-15.0, 45.0) * 3, trials: int = 4):
+    """The sampled route's report on the Delta (certify_sampled, as certify() runs it for a Newton sigma): its
+    JSON re-read, and its text."""
+    from codegen.certification import certify as cert
+    from codegen.pipeline import library_for
+    from codegen.spec import experiment
+    exp = experiment.load(str(path))
+    rep = cert.certify_sampled(exp, library_for(exp.mech), cert.region_si(exp.mech, region_deg), region_deg,
+                               "called directly by the test", trials, 1, None, time.perf_counter())
+    return strict_json(cert.json_report(rep)), cert.text_report(rep, exp)
 
 
 def numeric_dg(q: np.ndarray, h: float = 1e-5) -> np.ndarray:
@@ -51,9 +69,15 @@ def norm(q) -> float:
 
 @pytest.fixture(scope="module")
 def delta():
-    code, rep, err = certify(str(DELTA_EXP))
-    assert isinstance(rep, dict), err
-    return code, rep
+    rep, _ = sampled()
+    return (0 if rep["certified"] else 1), rep      # the CLI's exit status for this report
+
+
+def test_the_delta_itself_takes_the_interval_route():
+    """certify() sends the Delta (a closed-form sigma of the three-leg class) to the interval route, not this one."""
+    code, rep, err = certify(str(DELTA_EXP), "--region", "0,20,0,20,0,20")
+    assert code == 0, err
+    assert rep["route"] == "interval" and rep["certified"] is True and "sampled" not in rep
 
 
 def test_delta_holds_on_samples_and_is_not_called_certified(delta):
@@ -107,24 +131,27 @@ def test_low_gain_is_not_certified(tmp_path):
     assert "kp = [20.0, 20.0, 20.0]" in text
     low = tmp_path / "delta_low.toml"
     low.write_text(text.replace("kp = [20.0, 20.0, 20.0]", "kp = [1.0, 1.0, 1.0]"), encoding="utf-8")
-    code, rep, _ = certify(str(low))
-    assert code == 1 and rep["status"] == "not_certified" and rep["certified"] is False
+    rep, _ = sampled(low)
+    assert rep["status"] == "not_certified" and rep["certified"] is False
     assert rep["sampled"]["kp_exceeds_beta_estimate"] is False
     assert any("k_p,min = 1 does not exceed beta_estimate" in r for r in rep["reasons"])
     assert rep["level_set"]["c2"] is None
 
 
 def test_region_where_sigma_fails_is_not_certified():
-    # theta1 = theta2 = -170 deg (both arms folded up behind the base): the Newton sigma does not converge
-    code, rep, _ = certify(str(DELTA_EXP), "--region=-170,-150,-170,-150,-20,20")   # "=": a leading minus
-    assert code == 1 and rep["status"] == "not_certified"
+    # theta1 = theta2 = -170 deg (both arms folded up behind the base): sigma does not assemble
+    rep, _ = sampled(region_deg=(-170.0, -150.0, -170.0, -150.0, -20.0, 20.0))
+    assert rep["status"] == "not_certified"
     assert rep["sampled"]["assembled"] < rep["sampled"]["points"]
     assert any("sigma fails at" in r for r in rep["reasons"])
+    # the interval route refuses it too, naming a point (CLI: exit 1; "=": a leading minus)
+    code, rep, _ = certify(str(DELTA_EXP), "--region=-170,-150,-170,-150,-20,20")
+    assert code == 1 and rep["route"] == "interval" and rep["status"] == "not_certified"
+    assert any("sigma fails at q = (" in r for r in rep["reasons"])
 
 
 def test_text_output_says_sampled_and_not_proved(tmp_path):
-    code, out, err = certify(str(DELTA_EXP), "--region", "0,20,0,20,0,20", json_out=False)
-    assert code == 1, err
+    _, out = sampled(region_deg=(0.0, 20.0) * 3)
     assert "route: SAMPLED" in out and "not a proof" in out
     assert "holds on the samples: NOT proved" in out
     assert "certified                                        False" in out

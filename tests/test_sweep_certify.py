@@ -92,7 +92,15 @@ def test_perturbed_link_mass_matches_certify_on_an_edited_mechanism_file(tmp_pat
 def test_sampled_route_never_certifies(tmp_path):
     s = load(tmp_path, '[grid]\n"controller.kp" = [20.0]\n', experiment="delta")
     got = sweep_certify.certify(s, sweep.points(s))
-    ref = cli_certify(tmp_path, str(ROOT / "experiments" / "delta.toml"))
+    # `ccgen certify` proves the Delta by its own interval route now (interval_delta.py); a sweep's plants keep
+    # the sampled route, so its reference is the sampled route's report (certify_sampled) on the nominal plant
+    from codegen.certification import certify as cert
+    from codegen.pipeline import library_for
+    from codegen.spec import experiment
+    exp = experiment.load(str(ROOT / "experiments" / "delta.toml"))
+    region_deg = cert.default_region("delta")
+    ref = cert.certify_sampled(exp, library_for(exp.mech), cert.region_si(exp.mech, region_deg), region_deg,
+                               "the test's reference", 0, 1, None, 0.0)
     assert ref["route"] == "sampled" and ref["status"] == "holds_on_samples" and ref["certified"] is False
     assert got[0]["beta"] == ref["beta_estimate"] and got[0]["certified"] is False   # evidence, not a proof
     assert math.isfinite(got[0]["beta"]) and 20.0 > got[0]["beta"]

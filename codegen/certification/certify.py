@@ -210,9 +210,9 @@ def certify(exp: experiment_mod.Experiment, region_deg: tuple[float, ...], trial
 
 def certify_delta(exp: experiment_mod.Experiment, d, lib: Library, region: np.ndarray, region_deg: tuple[float, ...],
                   trials: int, seed: int, progress, t0: float) -> JsonObject | None:
-    """The interval route of a translating platform on three legs (interval_delta.py: σ, det ψ_q' and
-    ‖∂g/∂q‖₂ proved over the box); None where that class does not cover the mechanism (then: sampled)."""
-    from codegen.certification import interval_delta
+    """The interval route of a translating platform on three legs (interval_delta.py, delta_proof.py: σ, det ψ_q'
+    and ‖∂g/∂q‖₂ proved over the box); None where that class does not cover the mechanism (then: sampled)."""
+    from codegen.certification import delta_proof, interval_delta
     m = interval_delta.model(d)
     if isinstance(m, str):
         if progress:
@@ -222,8 +222,8 @@ def certify_delta(exp: experiment_mod.Experiment, d, lib: Library, region: np.nd
     kp_min = float(min(exp.kp))
     from codegen.spec.mechanism import prismatic_joints
     linear = tuple(i + 1 in prismatic_joints(mech) for i in range(region.shape[0]))
-    p = interval_delta.prove(m, region, kp_min, DELTA_TIGHTNESS, progress=progress, linear=linear)
-    mismatch = interval_delta.check_library(m, lib, region)      # the model against the compiled C
+    p = delta_proof.prove(m, region, kp_min, DELTA_TIGHTNESS, progress=progress, linear=linear)
+    mismatch = delta_proof.check_library(m, lib, region)      # the model against the compiled C
     reasons = p.reasons + mismatch
     sigma_exists = p.sigma_exists and not mismatch
     singularity_free = sigma_exists and p.singularity_free and p.min_abs_det_lower_bound >= mech.singular_det_tol
@@ -245,7 +245,7 @@ def certify_delta(exp: experiment_mod.Experiment, d, lib: Library, region: np.nd
             "beta_sampled_at_deg": [round(math.degrees(x), 4) for x in p.beta_at], "kp_min": kp_min,
             "certified": certified, "level_set": level, "reasons": reasons, "boxes": p.boxes,
             "seconds_per_box": p.seconds / max(p.boxes, 1), "seconds": round(time.perf_counter() - t0, 2),
-            "method": interval_delta.METHOD.format(tight=DELTA_TIGHTNESS)}
+            "method": delta_proof.METHOD.format(tight=DELTA_TIGHTNESS)}
 
 
 def interval_conditions(model: Model, lib: Library, mech: Mechanism, region: np.ndarray, progress=None) -> JsonObject:
