@@ -197,7 +197,8 @@ def certify(exp: Experiment, region: Sequence[float] | None = None, *, trials: i
     region is (q1min, q1max, q2min, q2max, ...) in degrees (m for a prismatic
     coordinate); by default the paper's box D for the RPDR, a box around the
     start and goal for the Delta (SpecError for another mechanism). A planar
-    mechanism with a closed-form σ is proved by interval arithmetic; otherwise the
+    mechanism with a closed-form σ, and the Delta's class (a translating platform
+    on three legs, σ in closed form), are proved by interval arithmetic; otherwise the
     conditions are checked on a grid (route "sampled": `certified` stays false).
     `trials` closed-loop runs start at random in the level set (random `seed`);
     `progress`, if given, is told each step. report["certified"] says whether it

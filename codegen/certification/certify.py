@@ -244,7 +244,8 @@ def certify_delta(exp: experiment_mod.Experiment, d, lib: Library, region: np.nd
             "beta_upper": beta_upper, "beta_sampled": p.beta_sampled,
             "beta_sampled_at_deg": [round(math.degrees(x), 4) for x in p.beta_at], "kp_min": kp_min,
             "certified": certified, "level_set": level, "reasons": reasons, "boxes": p.boxes,
-            "seconds_per_box": p.seconds / max(p.boxes, 1), "seconds": round(time.perf_counter() - t0, 2),
+            "seconds_per_box": p.seconds / p.boxes if p.boxes else math.nan,
+            "seconds": round(time.perf_counter() - t0, 2),
             "method": delta_proof.METHOD.format(tight=DELTA_TIGHTNESS)}
 
 
@@ -417,6 +418,7 @@ def json_reasons(report: JsonObject) -> dict[str, str]:
         "beta_sampled": "no sampled point of the region assembles" if not report["sigma_exists"]
                         else "|dg/dq| is not finite at a sampled point",
         "min_abs_det_lower_bound": f"no finite lower bound of |det psi_q'|: {singular}",
+        "seconds_per_box": "no box was evaluated (the samples refused the region first)",
         "max_final_error_rad": "a simulated run did not end at a finite position",
     }
 
@@ -442,7 +444,8 @@ def text_report(report: JsonObject, exp: experiment_mod.Experiment) -> str:
             ("    runs converged", f"{report['level_set'].get('converged')}/{report['level_set'].get('trials')}"),
             ("certified", report["certified"])]
     if "seconds_per_box" in report:       # the three-leg route (interval_delta.py)
-        rows.insert(-1, ("boxes (seconds per box)", f"{report['boxes']} ({report['seconds_per_box']:.3g} s)"))
+        rows.insert(-1, ("boxes (seconds per box)", f"{report['boxes']} ({report['seconds_per_box']:.3g} s)"
+                         if report["boxes"] else "0 (the samples refused the region first)"))
     lines += [f"  {label:<44s} {value}" for label, value in rows]
     lines += [f"  reason: {r}" for r in report["reasons"]]
     return "\n".join(lines)
