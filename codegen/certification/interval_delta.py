@@ -100,7 +100,7 @@ def model(d: Derivation) -> DeltaModel | str:
     """The class's model of `d`, or the reason (a sentence) it is not of the class covered here."""
     sig = d.sig
     if d.red is not None or sig.kind != "closed":
-        return "not a spatial mechanism with a closed-form sigma"
+        return "sigma is not a spatial closed form"
     kin, free = d.spatial
     mech = kin.mechanism
     assert sig.qp is not None, "a closed-form sigma has its q'"
