@@ -38,6 +38,7 @@ from codegen.spec.mechanism_common import PointRef
 
 DET_SCALE = 1.0         # ccgen's det ψ_q' = DET_SCALE · det A · det[a] · Π γ_i |n_i|² (tests/test_certify_delta.py checks it)
 KAPPA_TOL = 1e-12       # a forearm's centre of mass off the line B_i C_i by more than this (relative): not covered
+CONST_RTOL = 1e-12      # det A and |a1 x a2|^2 come from float solves and products, accurate to a few ulps
 EIG_SLACK = 1e-12       # LAPACK's symmetric eigenvalues are backward stable: error << 1e-12 ‖M‖_F
 
 Vec = tuple[Interval, Interval, Interval]
@@ -142,8 +143,8 @@ def model(d: Derivation) -> DeltaModel | str:
         j = joints[names[idx[0]]]
         link = mech.link(j.link)
         leg = next(r for lp in mech.loops for r in (lp.a, lp.b) if r.link == j.link)
-        v = np.array(link.point(leg.point)) - np.array(j.child_position)
-        L2.append(sum((Interval.point(x) * Interval.point(x) for x in v[1:]), Interval.point(v[0]) * Interval.point(v[0])))
+        diff = [Interval.point(x) - Interval.point(y) for x, y in zip(link.point(leg.point), j.child_position)]
+        L2.append(diff[0] * diff[0] + diff[1] * diff[1] + diff[2] * diff[2])
         a1, a2 = (np.array(x, dtype=float) for x in j.axes)
         n2.append(float(np.cross(a1, a2) @ np.cross(a1, a2)))
     for link in mech.links:
@@ -356,7 +357,8 @@ def enclose(m: DeltaModel, lo: np.ndarray, hi: np.ndarray, third: bool = True) -
                   "a universal joint reaches (gamma^2 > 0)": np.all([x.lo > 0 for x in gam2], axis=0),
                   "a universal joint's |c''|^2 > 0": np.all([x.lo > 0 for x in cc], axis=0)}
     exists = np.all(list(conditions.values()), axis=0)
-    univ = Interval.point(abs(m.det_A) * m.n2[0] * m.n2[1] * m.n2[2])
+    const = abs(m.det_A) * m.n2[0] * m.n2[1] * m.n2[2]        # from floats (a few ulps): widened by CONST_RTOL
+    univ = Interval(const * (1 - CONST_RTOL), const * (1 + CONST_RTOL))
     for x in gam2:
         univ = univ * x.sqrt()
     det = Interval.point(DET_SCALE * math.copysign(1.0, m.det_A)) * D * univ      # up to the γ_i's signs
