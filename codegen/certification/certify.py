@@ -167,6 +167,9 @@ def certify(exp: experiment_mod.Experiment, region_deg: tuple[float, ...], trial
         raise SpecError(f"--region: every max must exceed its min, got {list(region_deg)}")
     d = derivation(mech)
     lib = library_for(mech)
+    from codegen.certification import interval_stewart      # Stewart: a verified Newton on a small box
+    if d.red is None and (geo := interval_stewart.geometry(mech)) is not None:
+        return certify_stewart_interval(exp, lib, geo, region, region_deg, trials, seed, progress, t0)
     if d.red is None and d.sig.kind == "closed":    # the Delta's class: interval_delta.py, else sampled
         delta = certify_delta(exp, d, lib, region, region_deg, trials, seed, progress, t0)
         if delta is not None:
@@ -218,35 +221,44 @@ def certify_delta(exp: experiment_mod.Experiment, d, lib: Library, region: np.nd
         if progress:
             progress(f"  the three-leg interval route does not apply: {m}")
         return None
-    mech = exp.mech
     kp_min = float(min(exp.kp))
-    from codegen.spec.mechanism import prismatic_joints
-    linear = tuple(i + 1 in prismatic_joints(mech) for i in range(region.shape[0]))
-    p = delta_proof.prove(m, region, kp_min, DELTA_TIGHTNESS, progress=progress, linear=linear)
-    mismatch = delta_proof.check_library(m, lib, region)      # the model against the compiled C
-    reasons = p.reasons + mismatch
-    sigma_exists = p.sigma_exists and not mismatch
-    singularity_free = sigma_exists and p.singularity_free and p.min_abs_det_lower_bound >= mech.singular_det_tol
-    if sigma_exists and not singularity_free:
-        reasons.append(f"|det psi_q'| is not proven above the singularity threshold {mech.singular_det_tol:g} "
-                       f"(lower bound {p.min_abs_det_lower_bound:.3g})")
-    beta_upper = p.beta_upper if sigma_exists else math.inf
-    gains_ok = math.isfinite(beta_upper) and kp_min > beta_upper
-    if sigma_exists and not gains_ok and p.beta_sampled < kp_min:    # else prove() names the point
-        reasons.append(f"k_p,min = {kp_min:g} N m/rad does not exceed beta = {p.beta_upper:.6g} N m/rad")
-    certified = sigma_exists and singularity_free and gains_ok
+    c = delta_proof.conditions(m, lib, exp.mech, region, kp_min, DELTA_TIGHTNESS, progress)
+    reasons: list[str] = list(c.pop("reasons"))
+    certified = bool(c["sigma_exists"] and c["singularity_free"] and kp_min > c["beta_upper"])
+    level = claimed_level_set(lib, exp, region, trials, seed, progress, certified,
+                              "not certified, so no level set is claimed", reasons)
+    return {"experiment": exp.source, "mechanism": exp.mech.name, "route": "interval",
+            "status": "certified" if certified else "not_certified", **region_fields(exp.mech, region_deg), **c,
+            "kp_min": kp_min, "certified": certified, "level_set": level, "reasons": reasons,
+            "seconds": round(time.perf_counter() - t0, 2), "method": delta_proof.METHOD.format(tight=DELTA_TIGHTNESS)}
+
+
+def certify_stewart_interval(exp: experiment_mod.Experiment, lib: Library, geo, region: np.ndarray,
+                             region_deg: tuple[float, ...], trials: int, seed: int, progress, t0: float) -> JsonObject:
+    """Stewart's interval route (interval_stewart*.py): sigma's existence and uniqueness, |det psi_q'| and
+    beta >= |dg/dq|_2 proved over a small box of leg lengths (a parametric Krawczyk test on the pose)."""
+    from codegen.certification import interval_stewart_beta
+    mech = exp.mech
+    if not np.all(np.isfinite(region)):
+        raise SpecError(f"--region: every number must be finite, got {list(region_deg)}")
+    kp_min = float(min(exp.kp))
+    c = interval_stewart_beta.conditions(geo, lib, region, mech.singular_det_tol, mech.coordinates, kp_min, progress)
+    reasons: list[str] = list(c.pop("reasons"))
+    gains_ok = c["beta_status"] == "proved" and kp_min > c["beta_upper"]
+    if c["beta_status"] == "proved" and not gains_ok:
+        reasons.append(f"k_p,min = {kp_min:g} N/m does not exceed beta_upper = {c['beta_upper']:.6g} N/m")
+    certified = bool(c["sigma_exists"] and c["singularity_free"] and gains_ok)
     level = claimed_level_set(lib, exp, region, trials, seed, progress, certified,
                               "not certified, so no level set is claimed", reasons)
     return {"experiment": exp.source, "mechanism": mech.name, "route": "interval",
             "status": "certified" if certified else "not_certified", **region_fields(mech, region_deg),
-            "singularity_free": singularity_free, "sigma_exists": sigma_exists, "min_abs_det": p.min_abs_det,
-            "min_abs_det_lower_bound": p.min_abs_det_lower_bound if sigma_exists else math.nan,
-            "beta_upper": beta_upper, "beta_sampled": p.beta_sampled,
-            "beta_sampled_at_deg": [round(math.degrees(x), 4) for x in p.beta_at], "kp_min": kp_min,
-            "certified": certified, "level_set": level, "reasons": reasons, "boxes": p.boxes,
-            "seconds_per_box": p.seconds / p.boxes if p.boxes else math.nan,
+            "min_abs_det": c.get("sampled", {}).get("min_abs_det", math.nan),
+            "beta_sampled": c.get("sampled", {}).get("beta_sampled", math.nan), **c,
+            "kp_min": kp_min, "certified": certified, "level_set": level, "reasons": reasons,
             "seconds": round(time.perf_counter() - t0, 2),
-            "method": delta_proof.METHOD.format(tight=DELTA_TIGHTNESS)}
+            "method": "parametric Krawczyk test (outward-rounded intervals) on the platform pose over the box of "
+                      "leg lengths; |det psi_q'| = |det J6| |cos r2| prod s_i^2 |cos u_i2| and dg/dq = K^-T (hess V - "
+                      "sum g_i hess s_i) K^-1 (K = ds/dx) over the pose enclosure; a 3-per-axis grid cross-checks"}
 
 
 def interval_conditions(model: Model, lib: Library, mech: Mechanism, region: np.ndarray, progress=None) -> JsonObject:
@@ -413,7 +425,8 @@ def json_reasons(report: JsonObject) -> dict[str, str]:
                 "det_estimate": "det psi_q' could not be evaluated at every grid point",
                 "max_final_error_rad": "a simulated run did not end at a finite position"}
     return {
-        "beta_upper": f"no finite bound of |dg/dq| over the region: {singular}" if not report["singularity_free"]
+        "beta_upper": f"beta is not proved: {report['beta_reason']}" if report.get("beta_status") == "not_proved" else
+                      f"no finite bound of |dg/dq| over the region: {singular}" if not report["singularity_free"]
                       else "no finite bound of |dg/dq| over the region",
         "beta_sampled": "no sampled point of the region assembles" if not report["sigma_exists"]
                         else "|dg/dq| is not finite at a sampled point",

@@ -168,3 +168,28 @@ def check_library(m: DeltaModel, lib, region: np.ndarray) -> list[str]:
         if not dd <= LIBRARY_RTOL * float(np.max(np.abs(det_lib[ok]))):
             out.append(f"the factored det differs from the compiled det psi_q' by {dd:.3g}")
     return out
+
+
+def conditions(m: DeltaModel, lib, mech, region: np.ndarray, kp_min: float, tightness: float,
+               progress=None) -> dict:
+    """Theorem 2.1's (a) to (c) for certify's report: prove(), the model's check against the compiled C, the
+    singularity threshold and k_p; the report's fields and its "reasons"."""
+    from codegen.spec.mechanism import prismatic_joints
+    linear = tuple(i + 1 in prismatic_joints(mech) for i in range(region.shape[0]))
+    p = prove(m, region, kp_min, tightness, progress=progress, linear=linear)
+    mismatch = check_library(m, lib, region)
+    reasons = p.reasons + mismatch
+    sigma_exists = p.sigma_exists and not mismatch
+    tol = mech.singular_det_tol
+    singularity_free = sigma_exists and p.singularity_free and p.min_abs_det_lower_bound >= tol
+    if sigma_exists and not singularity_free:
+        reasons.append(f"|det psi_q'| is not proven above the singularity threshold {tol:g} "
+                       f"(lower bound {p.min_abs_det_lower_bound:.3g})")
+    beta_upper = p.beta_upper if sigma_exists else math.inf
+    if sigma_exists and not kp_min > beta_upper and p.beta_sampled < kp_min:    # else prove() names the point
+        reasons.append(f"k_p,min = {kp_min:g} does not exceed beta = {beta_upper:.6g}")
+    return {"singularity_free": singularity_free, "sigma_exists": sigma_exists, "min_abs_det": p.min_abs_det,
+            "min_abs_det_lower_bound": p.min_abs_det_lower_bound if sigma_exists else math.nan,
+            "beta_upper": beta_upper, "beta_sampled": p.beta_sampled,
+            "beta_sampled_at_deg": [round(math.degrees(x), 4) for x in p.beta_at], "boxes": p.boxes,
+            "seconds_per_box": p.seconds / p.boxes if p.boxes else math.nan, "reasons": reasons}
