@@ -9,9 +9,10 @@ The interval route (a planar mechanism with a closed-form σ) proves:
 (c) every k_p,i > β;
 (d) the largest Lyapunov level set inside the region, and simulated runs from
     random initial conditions in it.
-The sampled route (spatial mechanisms, σ by Newton: sampled_bounds.py) checks
-(a) to (c) on a grid and proves nothing: its status is "holds_on_samples" at
-best, and `certified` is false.
+A spatial mechanism whose σ is the three-leg closed form (the Delta) is proved
+by interval_delta.py instead (certify_delta). The sampled route (other spatial
+mechanisms, σ by Newton: sampled_bounds.py) checks (a) to (c) on a grid and
+proves nothing: its status is "holds_on_samples" at best, and `certified` is false.
 """
 from __future__ import annotations
 
@@ -38,6 +39,7 @@ DELTA_BOX_DEG = (-15.0, 45.0, -15.0, 45.0, -15.0, 45.0)
 DEFAULT_REGIONS = {"rpdr": PAPER_BOX_DEG, "delta": DELTA_BOX_DEG}
 TIGHTNESS = 0.05       # stop refining once beta_upper <= (1 + this) * beta_sampled (the issue asks 10%)
 SAMPLES_PER_AXIS = 241
+DELTA_TIGHTNESS = 0.10  # the three-leg route: boxes split until beta_upper <= 1.10 beta_sampled (the issue asks 1.25)
 
 
 def _samples(region: np.ndarray, per_axis: int) -> np.ndarray:
@@ -168,6 +170,10 @@ def certify(exp: experiment_mod.Experiment, region_deg: tuple[float, ...], trial
     from codegen.certification import interval_stewart      # Stewart: a verified Newton on a small box
     if d.red is None and (geo := interval_stewart.geometry(mech)) is not None:
         return certify_stewart_interval(exp, lib, geo, region, region_deg, trials, seed, progress, t0)
+    if d.red is None and d.sig.kind == "closed":    # the Delta's class: interval_delta.py, else sampled
+        delta = certify_delta(exp, d, lib, region, region_deg, trials, seed, progress, t0)
+        if delta is not None:
+            return delta
     if d.red is None or d.sig.kind != "closed":
         why = "spatial mechanism, no symbolic reduced model" if d.red is None else "sigma by Newton"
         return certify_sampled(exp, lib, region, region_deg, why, trials, seed, progress, t0)
@@ -203,6 +209,28 @@ def certify(exp: experiment_mod.Experiment, region_deg: tuple[float, ...], trial
                   f"branch-and-bound until beta_upper <= (1 + {TIGHTNESS}) beta_sampled; "
                   f"beta_sampled over a {SAMPLES_PER_AXIS}-per-axis grid",
     }
+
+
+def certify_delta(exp: experiment_mod.Experiment, d, lib: Library, region: np.ndarray, region_deg: tuple[float, ...],
+                  trials: int, seed: int, progress, t0: float) -> JsonObject | None:
+    """The interval route of a translating platform on three legs (interval_delta.py, delta_proof.py: σ, det ψ_q'
+    and ‖∂g/∂q‖₂ proved over the box); None where that class does not cover the mechanism (then: sampled)."""
+    from codegen.certification import delta_proof, interval_delta
+    m = interval_delta.model(d)
+    if isinstance(m, str):
+        if progress:
+            progress(f"  the three-leg interval route does not apply: {m}")
+        return None
+    kp_min = float(min(exp.kp))
+    c = delta_proof.conditions(m, lib, exp.mech, region, kp_min, DELTA_TIGHTNESS, progress)
+    reasons: list[str] = list(c.pop("reasons"))
+    certified = bool(c["sigma_exists"] and c["singularity_free"] and kp_min > c["beta_upper"])
+    level = claimed_level_set(lib, exp, region, trials, seed, progress, certified,
+                              "not certified, so no level set is claimed", reasons)
+    return {"experiment": exp.source, "mechanism": exp.mech.name, "route": "interval",
+            "status": "certified" if certified else "not_certified", **region_fields(exp.mech, region_deg), **c,
+            "kp_min": kp_min, "certified": certified, "level_set": level, "reasons": reasons,
+            "seconds": round(time.perf_counter() - t0, 2), "method": delta_proof.METHOD.format(tight=DELTA_TIGHTNESS)}
 
 
 def certify_stewart_interval(exp: experiment_mod.Experiment, lib: Library, geo, region: np.ndarray,
@@ -403,6 +431,7 @@ def json_reasons(report: JsonObject) -> dict[str, str]:
         "beta_sampled": "no sampled point of the region assembles" if not report["sigma_exists"]
                         else "|dg/dq| is not finite at a sampled point",
         "min_abs_det_lower_bound": f"no finite lower bound of |det psi_q'|: {singular}",
+        "seconds_per_box": "no box was evaluated (the samples refused the region first)",
         "max_final_error_rad": "a simulated run did not end at a finite position",
     }
 
@@ -427,6 +456,9 @@ def text_report(report: JsonObject, exp: experiment_mod.Experiment) -> str:
             ("(d) level set c2 (J)", report["level_set"].get("c2")),
             ("    runs converged", f"{report['level_set'].get('converged')}/{report['level_set'].get('trials')}"),
             ("certified", report["certified"])]
+    if "seconds_per_box" in report:       # the three-leg route (interval_delta.py)
+        rows.insert(-1, ("boxes (seconds per box)", f"{report['boxes']} ({report['seconds_per_box']:.3g} s)"
+                         if report["boxes"] else "0 (the samples refused the region first)"))
     lines += [f"  {label:<44s} {value}" for label, value in rows]
     lines += [f"  reason: {r}" for r in report["reasons"]]
     return "\n".join(lines)
