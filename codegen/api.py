@@ -219,11 +219,11 @@ def singularities(mech: Mechanism, *, plot: Path | str | None = None, region: Se
     keys type1_curves, type2_curves (polylines, degrees), type2_points,
     no_assembly_boundary, counts, residuals, runtime_s, ... (see
     codegen/certification/singularities.py). A translating platform on three legs
-    (the Delta, codegen/certification/singularities_delta.py): type2, type1 and
+    (the Delta, codegen/certification/maps3d/delta.py): type2, type1 and
     gimbal_lock point sets (degrees) over `region` (min,max per motor angle,
     degrees; default [-180, 180]^3), with units, counts, residuals and method.
     Another spatial mechanism is searched along rays and slices
-    (codegen/certification/singularities_search.py): `region` bounds the search
+    (codegen/certification/maps3d/search.py): `region` bounds the search
     (Stewart: leg lengths, m; otherwise q, deg or m). `plot`, if given, is an
     image file (.png, .svg, .pdf) the map is drawn into; `progress` is told of
     the slow steps. SpecError for a mechanism the map does not cover, or a
@@ -258,8 +258,8 @@ def singularities(mech: Mechanism, *, plot: Path | str | None = None, region: Se
 def _spatial_singularities(mech: Mechanism, region: Sequence[float] | None, progress: Callable[[str], None] | None
                            ) -> tuple[JsonObject, Callable[[JsonObject, str], bytes]]:
     """The 3D map's route: the three-sphere map where it applies, else the search along rays and slices."""
-    from codegen.certification import singularities_delta as delta_map
-    from codegen.certification import singularities_search as search
+    from codegen.certification.maps3d import delta as delta_map
+    from codegen.certification.maps3d import search
 
     reg = None if region is None else tuple(float(x) for x in region)
     geom = delta_map.geometry(mech)

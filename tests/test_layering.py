@@ -278,7 +278,7 @@ def drawn_modules() -> set[str]:
     text = (ROOT / "docs" / "pipeline.md").read_text(encoding="utf-8")
     block = text[text.index("```\ncodegen/\n") + 4:]
     block = block[:block.index("```")]
-    out, folder = set(), ""
+    out, folder, sub = set(), "", ""
     for line in block.splitlines()[1:]:
         indent = len(line) - len(line.lstrip(" "))
         word = line.strip().split(" ")[0] if line.strip() else ""
@@ -287,8 +287,12 @@ def drawn_modules() -> set[str]:
         elif indent == 2 and word.endswith(".py"):
             folder = ""
             out.add(word)
+        elif indent == 4 and word.endswith("/"):      # a subfolder (certification/maps3d/)
+            sub = folder + word
         elif indent == 4 and word.endswith(".py"):
             out.add(folder + word)
+        elif indent == 6 and word.endswith(".py"):
+            out.add(sub + word)
     return out
 
 

@@ -52,7 +52,7 @@ def test_cli_writes_the_map_with_units_and_a_small_png(mapped):
 
 def test_geometry_agrees_with_the_independent_model():
     """The module's numpy disc (read from the file through the kinematics) against mp_delta's at random points."""
-    from codegen.certification import singularities_delta as sd
+    from codegen.certification.maps3d import delta as sd
     from codegen.spec import mechanism
     g = sd.geometry(mechanism.load("delta"))
     assert g is not None

@@ -16,8 +16,8 @@ import pytest
 sys.path.insert(0, str(Path(__file__).parent))
 import mp_stewart  # noqa: E402
 
-from codegen.certification import singularities_search as search  # noqa: E402
-from codegen.certification import singularities_stewart as stewart  # noqa: E402
+from codegen.certification.maps3d import search  # noqa: E402
+from codegen.certification.maps3d import stewart  # noqa: E402
 from codegen.spec.errors import SpecError  # noqa: E402
 from codegen.spec.mechanism import load  # noqa: E402
 

@@ -33,12 +33,12 @@ def cmd_singularities(args: argparse.Namespace) -> int:
                                progress=None if args.quiet else say)
     wrote = f"wrote {shown(args.output)}{' and ' + shown(args.plot) if args.plot else ''}"
     if mech.dimension == 3:
-        from codegen.certification import singularities_delta
-        destinations.write_file(Path(args.output), singularities_delta.map_json(result), "--output")
+        from codegen.certification.maps3d import delta as delta_map
+        destinations.write_file(Path(args.output), delta_map.map_json(result), "--output")
         c = result.get("counts", {})
         if "gimbal_lock" in result:      # the Delta's map
-            text = singularities_delta.summary(result)
-        else:                            # the search (singularities_search.py)
+            text = delta_map.summary(result)
+        else:                            # the search (maps3d/search.py)
             text = (f"singularities: {mech.name}: {c['points']} points ({result['route']})"
                     + (f", {c['library_confirmed']} confirmed by the library, {c['library_disagrees']} disagreeing"
                        if "library_confirmed" in c else ""))

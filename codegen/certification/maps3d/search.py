@@ -1,8 +1,8 @@
-"""singularities_search.py - `ccgen singularities` for spatial mechanisms by search: Stewart, or any, along rays.
+"""search.py - `ccgen singularities` for spatial mechanisms by search: Stewart, or any, along rays.
 
 analyse(mech, region, progress) -> (result, data) and figure_bytes(result, data,
 fmt) are the entry points. A 6-UPS platform (Stewart) goes to
-singularities_stewart.py: type-2 points along rays and on slices of pose space.
+stewart.py: type-2 points along rays and on slices of pose space.
 Any other spatial mechanism is searched in its independent coordinates q:
 rays from the reference q (the assembly reference's independent coordinates),
 sampled through the compiled library, whose cold σ continues from the reference
@@ -28,7 +28,7 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from codegen.certification import singularities_stewart as stewart
+from codegen.certification.maps3d import stewart
 from codegen.files.destinations import JsonObject
 from codegen.spec.errors import SpecError
 

@@ -1,4 +1,4 @@
-"""singularities_stewart.py - type-2 points of a 6-UPS platform (Stewart) along rays and on slices of pose space.
+"""stewart.py - type-2 points of a 6-UPS platform (Stewart) along rays and on slices of pose space.
 
 A grid of a 6-D pose space is out of reach, so this search says what it searched
 (the JSON's "search"). The platform (six independent prismatic legs, each on a
@@ -14,7 +14,7 @@ space through the reference (yaw × z, roll × pitch), each sign change along a
 grid line refined by brentq along that line. Each point is reported with its
 pose (position m; roll, pitch, yaw in deg, R = Rz(yaw) Ry(pitch) Rx(roll) R_ref)
 and its six leg lengths q, and checked with the library (library_check).
-singularities_search.py is the entry point (and the route for other spatial
+search.py is the entry point (and the route for other spatial
 mechanisms).
 """
 from __future__ import annotations

@@ -1,4 +1,4 @@
-"""singularities_delta.py - the singularity map of a translating platform on three legs (the Delta) in 3D.
+"""delta.py - the singularity map of a translating platform on three legs (the Delta) in 3D.
 
 It applies where derive/sigma_spatial_closed.py's three-sphere σ does (its structure (a)-(c)) and each leg's
 elbow B_i moves with one motor angle θ_i of its own. With e_i = B_i − c_i, u = e_2 − e_1, w = e_3 − e_1,
