@@ -212,7 +212,7 @@ def certify(exp: Experiment, region: Sequence[float] | None = None, *, trials: i
 
 
 def singularities(mech: Mechanism, *, plot: Path | str | None = None, region: Sequence[float] | None = None,
-                  progress: Callable[[str], None] | None = None) -> JsonObject:
+                  step_deg: float | None = None, progress: Callable[[str], None] | None = None) -> JsonObject:
     """The singularity map: the object `ccgen singularities --output` writes.
 
     A 2-DOF planar mechanism whose loop is a revolute dyad (the paper's Figure 6):
@@ -221,7 +221,8 @@ def singularities(mech: Mechanism, *, plot: Path | str | None = None, region: Se
     codegen/certification/singularities.py). A translating platform on three legs
     (the Delta, codegen/certification/maps3d/delta.py): type2, type1 and
     gimbal_lock point sets (degrees) over `region` (min,max per motor angle,
-    degrees; default [-180, 180]^3), with units, counts, residuals and method.
+    degrees; default [-180, 180]^3) on a grid of `step_deg` (default 1), with
+    units, counts, residuals and method.
     Another spatial mechanism is searched along rays and slices
     (codegen/certification/maps3d/search.py): `region` bounds the search
     (Stewart: leg lengths, m; otherwise q, deg or m). `plot`, if given, is an
@@ -240,14 +241,14 @@ def singularities(mech: Mechanism, *, plot: Path | str | None = None, region: Se
         destinations.check_output([("plot", plot)], mech.inputs)
         fmt = destinations.image_format(plot, "plot")
     if mech.dimension == 3:
-        result, figure = _spatial_singularities(mech, region, progress)
+        result, figure = _spatial_singularities(mech, region, step_deg, progress)
         result["runtime_s"] = round(time.perf_counter() - t0, 3)
         if plot is not None:
             destinations.write_file(Path(plot), figure(result, fmt), "plot")
         return result
-    if region is not None:
-        raise SpecError(f"{mech.source}: --region applies to the map of a spatial mechanism; the planar map "
-                        "covers the whole joint range")
+    if region is not None or step_deg is not None:
+        raise SpecError(f"{mech.source}: --{'region' if region is not None else 'step'} applies to the map of a "
+                        "spatial mechanism; the planar map covers the whole joint range on its own grid")
     result, grid = singular.analyse(mech)
     result["runtime_s"] = round(time.perf_counter() - t0, 3)
     if plot is not None:
@@ -255,8 +256,8 @@ def singularities(mech: Mechanism, *, plot: Path | str | None = None, region: Se
     return result
 
 
-def _spatial_singularities(mech: Mechanism, region: Sequence[float] | None, progress: Callable[[str], None] | None
-                           ) -> tuple[JsonObject, Callable[[JsonObject, str], bytes]]:
+def _spatial_singularities(mech: Mechanism, region: Sequence[float] | None, step_deg: float | None,
+                           progress: Callable[[str], None] | None) -> tuple[JsonObject, Callable[[JsonObject, str], bytes]]:
     """The 3D map's route: the three-sphere map where it applies, else the search along rays and slices."""
     from codegen.certification.maps3d import delta as delta_map
     from codegen.certification.maps3d import search
@@ -265,8 +266,12 @@ def _spatial_singularities(mech: Mechanism, region: Sequence[float] | None, prog
     geom = delta_map.geometry(mech)
     if geom is not None:
         from codegen.figures import singularity_map3d
-        result, data = delta_map.analyse(mech, reg, progress, geom)
+        result, data = delta_map.analyse(mech, reg, progress, geom, delta_map.GRID_STEP_DEG if step_deg is None
+                                         else step_deg)
         return result, lambda r, fmt: singularity_map3d.figure_bytes(r, data, fmt)
+    if step_deg is not None:
+        raise SpecError(f"{mech.source}: --step applies to the grid of a three-sphere platform's map (the Delta); "
+                        "this mechanism is searched along rays and slices")
     result, data = search.analyse(mech, region=reg, progress=progress)
     return result, lambda r, fmt: search.figure_bytes(r, data, fmt)
 

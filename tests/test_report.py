@@ -97,15 +97,22 @@ def _experiment(tmp_path, mechanism: str, n: int, q0: float, goal: float, kp: fl
 
 
 def test_spatial_mechanism_tables_and_refusals(tmp_path):
-    """The Delta (revolute q): its 3D links and joints in the tables, certification and the singularity map
-    each 'not run' with the reason. Stewart (q in m): refused in one line, exit 2, nothing written."""
+    """The Delta (revolute q): its 3D links and joints in the tables, certification by the interval route over
+    its default box and the 3D singularity map's figure. Stewart (q in m): refused in one line, exit 2,
+    nothing written."""
     out = tmp_path / "delta.html"
     run = subprocess.run(CCGEN + ["report", _experiment(tmp_path, "delta", 3, 0.0, 0.3, 2.0, 0.6),
                                   "--output", str(out), "--trials", "1"], capture_output=True, text=True)
     assert run.returncode == 0, run.stderr
     text = out.read_text(encoding="utf-8")
     assert "<td>(0.2, 0, 0)</td>" in text                     # theta1's position A_1 = (R_b, 0, 0)
-    assert "Not run:" in text and "No singularity map:" in text
+    assert "Not run:" not in text and "No singularity map:" not in text
+    assert "<td>region</td><td>[-15.0, 45.0, -15.0, 45.0, -15.0, 45.0] deg</td>" in text   # the default box
+    beta = float(re.search(r"proven upper bound of ‖∂g/∂q‖₂ \(N m/rad\)</td><td>([0-9.]+)<", text).group(1))
+    # the independent maximum of |dg/dq|_2 over that box is 1.7313 N m/rad (tests/test_certify_delta.py's
+    # finite differences of tests/numeric_spatial.py); a proved bound lies above it and within the 1.25x asked
+    assert 1.7313 <= beta <= 1.25 * 1.7313, beta
+    assert "alt='The singular sets over the motor angles'" in text and "type-2 points (the fold" in text
     out = tmp_path / "stewart.html"
     run = subprocess.run(CCGEN + ["report", _experiment(tmp_path, "stewart", 6, 0.9435, 0.95, 5000.0, 1200.0),
                                   "--output", str(out)], capture_output=True, text=True)

@@ -29,7 +29,7 @@ def cmd_singularities(args: argparse.Namespace) -> int:
     if args.plot:
         destinations.image_format(args.plot, "--plot")
     region = None if args.region is None else parse_region(args.region, mech.name)
-    result = api.singularities(mech, plot=args.plot, region=region,        # the map, and its figure into --plot
+    result = api.singularities(mech, plot=args.plot, region=region, step_deg=args.step,   # the figure into --plot
                                progress=None if args.quiet else say)
     wrote = f"wrote {shown(args.output)}{' and ' + shown(args.plot) if args.plot else ''}"
     if mech.dimension == 3:
@@ -67,6 +67,8 @@ def add_singularities(sub: Subparsers) -> None:
                    help="spatial mechanisms: the Delta's min,max per motor angle in degrees (default -180..180 "
                    "each); Stewart's leg lengths in m (lo,hi for every leg, or 12 numbers); otherwise q (deg or m, "
                    "2 or 2n numbers)")
+    s.add_argument("--step", type=float, metavar="DEG", help="the Delta's map: the grid's spacing in degrees "
+                   "(default 1; finer for denser points, at cube-of-the-ratio cost; coarser for a quick picture)")
     s.add_argument("--quiet", action="store_true", help="no progress or summary on stderr")
     s.set_defaults(func=cmd_singularities)
 

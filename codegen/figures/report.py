@@ -19,6 +19,7 @@ from codegen.runtime.simulate import Run, simulate
 
 if TYPE_CHECKING:
     from codegen.runtime.ctypes_binding import Library
+    from codegen.spec.mechanism import Mechanism
     from codegen.sweep.plot import Results
 
 CSS = """
@@ -30,6 +31,7 @@ th { background: #f0f0f0; text-align: left; } td.num { text-align: right; font-f
 img { max-width: 100%; border: 1px solid #ddd; margin: 0.5em 0; } .note { color: #555; font-size: 0.9em; }
 """
 ANIMATION_FRAMES = 40       # the report's animation: about this many frames (a GIF of about 100 kB)
+MAP_STEP_DEG = 3.0          # the report's 3D map: a 3° grid draws the same surfaces as the 1° map in ~10 s, not ~100 s
 
 
 def _e(x: object) -> str:
@@ -117,6 +119,24 @@ def sweep_section(res: Results, x: str, y: str | None, metric: str,
     return "\n".join(parts)
 
 
+def _map3d(mech: Mechanism, say: Callable[[str], None]) -> list[str]:
+    """The 3D singularity map's figure and counts (a three-sphere platform such as the Delta), on a grid of
+    MAP_STEP_DEG; SpecError for another spatial mechanism (its search is `ccgen singularities`)."""
+    from codegen.certification.maps3d import delta as delta_map
+    from codegen.figures import singularity_map3d
+    if delta_map.geometry(mech) is None:
+        raise SpecError("the report draws the 3D map of a translating platform on three legs (the Delta); "
+                        "run `ccgen singularities` for this mechanism's search")
+    say(f"mapping the singularities (a {MAP_STEP_DEG:g}-degree grid of the motor angles)")
+    result, data = delta_map.analyse(mech, None, None, step_deg=MAP_STEP_DEG)
+    c = result["counts"]
+    return [_img(singularity_map3d.figure_bytes(result, data), "The singular sets over the motor angles"),
+            f"<p>Over [−180°, 180°]³ on a {MAP_STEP_DEG:g}° grid: {c['type2']:,} type-2 points (the fold, which is "
+            f"also the no-assembly boundary), {c['type1']:,} type-1 points, {c['gimbal_lock']:,} gimbal-lock points, "
+            f"in {result['runtime_s']:.1f} s. <code>ccgen singularities {_e(mech.name)} --output SING.json</code> "
+            "writes the 1° map with every point.</p>"]
+
+
 def build(exp: experiment_mod.Experiment, trials: int = 10, progress: Callable[[str], None] | None = None,
           sweep: tuple[Results, str, str | None, str] | None = None) -> str:
     """The report's HTML text; `sweep` = (sweep_plot.Results, x, y, metric) adds its section."""
@@ -163,7 +183,7 @@ def build(exp: experiment_mod.Experiment, trials: int = 10, progress: Callable[[
 
     say("certifying (Theorem 2.1)")
     try:
-        region = certify.PAPER_BOX_DEG if mech.name == "rpdr" else None
+        region = certify.DEFAULT_REGIONS.get(mech.name)     # the RPDR's box D; the Delta's box around its runs
         if region is None:
             raise SpecError("no default region for this mechanism")
         rep = certify.certify(exp, region, trials=trials)
@@ -192,12 +212,15 @@ def build(exp: experiment_mod.Experiment, trials: int = 10, progress: Callable[[
         t = Path(tmp)
         parts.append("<h2>Figures</h2>")
         try:
-            result, grid = singularities.analyse(mech)
-            with open(t / "f6.png", "wb") as f:
-                singularities.figure6(result, grid, f)
-            parts.append(_img((t / "f6.png").read_bytes(), "Figure 6: singular configurations"))
-            pts = ", ".join(f"({a:.3f}°, {b:.3f}°)" for a, b in result["type2_points"])
-            parts.append(f"<p>Type-2 singularities: {_e(pts)}</p>")
+            if mech.dimension == 3:
+                parts += _map3d(mech, say)
+            else:
+                result, grid = singularities.analyse(mech)
+                with open(t / "f6.png", "wb") as f:
+                    singularities.figure6(result, grid, f)
+                parts.append(_img((t / "f6.png").read_bytes(), "Figure 6: singular configurations"))
+                pts = ", ".join(f"({a:.3f}°, {b:.3f}°)" for a, b in result["type2_points"])
+                parts.append(f"<p>Type-2 singularities: {_e(pts)}</p>")
         except SpecError as exc:
             parts.append(f"<p class='note'>No singularity map: {_e(exc)}</p>")
         if len(exp.goal) == 2:

@@ -8,8 +8,8 @@ translation is P = e_1 + x_0 ± t d with t = √disc/|d|, disc = L_1² − |x_0|
 - type 2 (det φ_p = 0): the fold, disc = 0, where the two roots meet. It is also the boundary of assembly
   (disc < 0: no pose), so one set answers both; |d| = 0 (collinear centres) lies deep inside disc < 0.
   σ_min grows like √distance there, so det's sign does not change across it: the search is on disc, smooth
-  and of one sign on each side. Its sign changes along every line of a grid (GRID_STEP_DEG) in each of the
-  three axis directions are refined (Illinois regula falsi in the line's parameter) to rounding level;
+  and of one sign on each side. Its sign changes along every line of a grid (GRID_STEP_DEG unless told) in
+  each axis direction are refined (Illinois regula falsi in the line's parameter) to rounding level;
 - type 1 (a forearm normal to its elbow's motion): f_i = (C_i − B_i)·∂B_i/∂θ_i / (L_i |∂B_i/∂θ_i|) = 0 on
   each root, where assembled; found and refined the same way;
 - gimbal lock: a universal joint's forearm along its first axis a_1 (|c''| = 0 in sigma_spatial_closed),
@@ -17,8 +17,7 @@ translation is P = e_1 + x_0 ± t d with t = √disc/|d|, disc = L_1² − |x_0|
   regular). A curve (two conditions): seeded at grid points within GIMBAL_SEED_DEG of it and moved onto it
   by minimum-norm Gauss-Newton on the two components of the forearm's direction across a_1.
 
-Each point's branch is the side of the base plane z = 0 its platform is on ("below": P_z < 0; "above").
-"""
+Each point's branch is the side of the base plane z = 0 its platform is on ("below": P_z < 0; "above")."""
 from __future__ import annotations
 
 import math
@@ -32,13 +31,12 @@ import numpy as np
 from codegen.files.destinations import JsonObject
 from codegen.spec.errors import SpecError
 from codegen.spec.mechanism import Mechanism
-
 if TYPE_CHECKING:
     import sympy as sp
 
 RANGE_DEG = (-180.0, 180.0)
 GRID_STEP_DEG = 1.0          # grid lines 1° apart: points on each surface at most ~1° apart
-THIN_DEG = 1.0               # a crossing found along a second axis is written if no written one is this close
+STEP_RANGE_DEG = (0.1, 10.0)  # --step accepted: finer than 0.1° is hours for the full cube, coarser than 10° misses sheets
 GIMBAL_SEED_DEG = 2.0        # a grid point whose forearm is within this of a_1 seeds a gimbal-lock point
 CHUNK = 40_000               # points per vectorised evaluation (memory bound)
 ROOT_TOL_RAD = 4e-15         # a bracket this narrow (rad, a few ulps of π) is refined to rounding level
@@ -192,10 +190,10 @@ def check_library(mech: Mechanism, g: Geometry, progress: Progress | None) -> fl
     return err
 
 
-def _axes(region: np.ndarray) -> list[np.ndarray]:
+def _axes(region: np.ndarray, step_deg: float) -> list[np.ndarray]:
     out = []
     for lo, hi in region:
-        n = int(math.ceil((hi - lo) / math.radians(GRID_STEP_DEG) - 1e-9)) + 1
+        n = int(math.ceil((hi - lo) / math.radians(step_deg) - 1e-9)) + 1
         out.append(np.linspace(lo, hi, max(n, 2)))
     return out
 
@@ -361,9 +359,10 @@ def _branch(g: Geometry, th: np.ndarray, root: np.ndarray | None) -> np.ndarray:
     return (z >= 0).astype(int)
 
 
-def _refined(g: Geometry, col: int, found: list, progress: Progress | None):
+def _refined(g: Geometry, col: int, found: list, progress: Progress | None, thin_deg: float):
     """The crossings of column `col` refined, each kept only if found along the axis of its function's largest
-    partial derivative (so each surface is written once, as a height field over the other two angles):
+    partial derivative (so each surface is written once, as a height field over the other two angles), or
+    if no kept one lies within `thin_deg` (the grid's step):
     (kept points, |f|, distance estimate |f|/|grad f| in rad, the dropped points, how many failed, and every
     crossing found along the third axis: the plot's surface)."""
     a, b, fa, fb = (np.concatenate([x[k] for x in found]) for k in range(4))
@@ -383,7 +382,7 @@ def _refined(g: Geometry, col: int, found: list, progress: Progress | None):
     if np.any(keep) and not np.all(keep):   # a crossing far from every kept one stays too (region edges, switches)
         from scipy.spatial import cKDTree
         near, _ = cKDTree(np.degrees(x[keep])).query(np.degrees(x[~keep]))
-        keep[np.flatnonzero(~keep)[near > THIN_DEG]] = True
+        keep[np.flatnonzero(~keep)[near > thin_deg]] = True
     with np.errstate(divide="ignore", invalid="ignore"):
         dist = f / np.linalg.norm(grad, axis=1)
     return x[keep], f[keep], dist[keep], x[~keep], int(np.count_nonzero(~ok)), x[axis == 2]
@@ -410,24 +409,28 @@ def _kind(g: Geometry, x: np.ndarray, res: np.ndarray, dist: np.ndarray | None, 
 
 
 def analyse(mech: Mechanism, region: tuple[float, ...] | None = None, progress: Progress | None = None,
-            geom: Geometry | None = None) -> tuple[JsonObject, dict[str, np.ndarray]]:
+            geom: Geometry | None = None, step_deg: float = GRID_STEP_DEG) -> tuple[JsonObject, dict[str, np.ndarray]]:
     """The map over `region` (6 numbers, degrees; default the full cube): (the JSON object, points for the plot).
-    `geom`: geometry(mech) if the caller has it. SpecError if `mech` is not a translating platform on three
-    motor-driven legs or the region is malformed."""
+    `geom`: geometry(mech) if the caller has it; `step_deg` the grid's spacing (a coarser one for a quick
+    picture, a finer one for denser points). SpecError if `mech` is not a translating platform on three
+    motor-driven legs, or the region or step is malformed."""
     t0 = time.perf_counter()
     reg = parse_region(region)
+    if not (math.isfinite(step_deg) and STEP_RANGE_DEG[0] <= step_deg <= STEP_RANGE_DEG[1]):
+        raise SpecError(f"--step: expected a grid spacing between {STEP_RANGE_DEG[0]:g} and {STEP_RANGE_DEG[1]:g} "
+                        f"degrees, got {step_deg!r}")
     g = geom if geom is not None else geometry(mech)
     if g is None:
         raise SpecError(f"{mech.source}: the 3D map covers a translating platform on three universal-joint legs, "
                         "each elbow moved by one revolute motor (the three-sphere closed form, such as delta)")
     lib_err = check_library(mech, g, progress)
-    axes = _axes(reg)
+    axes = _axes(reg, step_deg)
     if progress is not None:
         progress(f"singularities: {mech.name}: grid {' x '.join(str(len(a)) for a in axes)} "
-                 f"({math.prod(len(a) for a in axes):,} points, {GRID_STEP_DEG:g} deg)")
+                 f"({math.prod(len(a) for a in axes):,} points, {step_deg:g} deg)")
     brackets, seeds, stats = _grid_pass(g, axes, progress)
     empty = (np.zeros((0, 3)), np.zeros(0), np.zeros(0), np.zeros((0, 3)), 0, np.zeros((0, 3)))
-    parts = [_refined(g, c, brackets[c], progress) if brackets[c] else empty for c in range(7)]
+    parts = [_refined(g, c, brackets[c], progress, step_deg) if brackets[c] else empty for c in range(7)]
     if progress is not None:
         progress(f"singularities: gimbal lock from {sum(s[0].shape[0] for s in seeds):,} seeds")
     gx, gleg, gres = _gimbal(g, seeds, reg)
@@ -450,7 +453,7 @@ def analyse(mech: Mechanism, region: tuple[float, ...] | None = None, progress: 
                   "sin": "1 (sine of forearm to the universal's first axis)", "distance": "rad", "runtime_s": "s"},
         "coordinates": list(g.names),
         "region_deg": np.degrees(reg).ravel().round(9).tolist(),
-        "grid_step_deg": GRID_STEP_DEG,
+        "grid_step_deg": step_deg,
         "grid_points": int(math.prod(len(a) for a in axes)),
         "assembled_grid_points": stats["assembled"],
         "branch_codes": {"0": "below: the platform below the base plane (P_z < 0)", "1": "above: P_z >= 0"},
@@ -466,20 +469,20 @@ def analyse(mech: Mechanism, region: tuple[float, ...] | None = None, progress: 
                       "type1_max_distance_rad": type1["max_distance_rad"],
                       "gimbal_lock_max_abs_sin": gimbal["max_abs_sin"], "library_check_max_m": lib_err},
         "method": (f"disc = L1^2 - |x0|^2 of the three-sphere intersection (sigma_spatial_closed) and the type-1 "
-                   f"cosines (per root and leg) sampled on a {GRID_STEP_DEG:g}-degree grid of the region; every sign "
+                   f"cosines (per root and leg) sampled on a {step_deg:g}-degree grid of the region; every sign "
                    "change along a grid line in each of the three axis directions refined by regula falsi "
                    f"(Illinois) in the line's parameter to {ROOT_TOL_RAD:g} rad, and kept once: from the axis of "
                    "the function's largest partial derivative, or if no kept point lies within "
-                   f"{THIN_DEG:g} degrees (coverage_radius_deg: the farthest a refined crossing lies from a written "
-                   "one); type 1 only where assembled, a bracket that leaves "
-                   "the assembled set dropped (refinement_failed). Gimbal lock (forearm along its universal's first "
+                   f"{step_deg:g} degrees (coverage_radius_deg: the farthest a refined crossing lies from a written "
+                   "one); type 1 only where assembled, a bracket that leaves the assembled set dropped "
+                   "(refinement_failed). Gimbal lock (forearm along its universal's first "
                    f"axis): Gauss-Newton from grid points within {GIMBAL_SEED_DEG:g} degrees of it, kept at "
                    f"|sin| < {GIMBAL_TOL:g}, one per 0.25-degree cell. The numpy geometry is checked against the "
                    "compiled sigma at 40 random points (library_check_max_m)."),
     }
     result["runtime_s"] = round(time.perf_counter() - t0, 3)
     return result, {"type2": d2, "type1": d1, "gimbal_lock": dg, "region_deg": np.degrees(reg),
-                    "fold_lines": np.degrees(parts[0][5]), "grid_step_deg": np.array(GRID_STEP_DEG)}
+                    "fold_lines": np.degrees(parts[0][5]), "grid_step_deg": np.array(step_deg)}
 
 
 def summary(result: JsonObject) -> str:
