@@ -410,10 +410,9 @@ def _kind(g: Geometry, x: np.ndarray, res: np.ndarray, dist: np.ndarray | None, 
 
 def analyse(mech: Mechanism, region: tuple[float, ...] | None = None, progress: Progress | None = None,
             geom: Geometry | None = None, step_deg: float = GRID_STEP_DEG) -> tuple[JsonObject, dict[str, np.ndarray]]:
-    """The map over `region` (6 numbers, degrees; default the full cube): (the JSON object, points for the plot).
-    `geom`: geometry(mech) if the caller has it; `step_deg` the grid's spacing (a coarser one for a quick
-    picture, a finer one for denser points). SpecError if `mech` is not a translating platform on three
-    motor-driven legs, or the region or step is malformed."""
+    """The map over `region` (6 numbers, degrees; default the full cube) on a grid of `step_deg`: (the JSON
+    object, points for the plot). `geom`: geometry(mech) if the caller has it. SpecError if `mech` is not a
+    translating platform on three motor-driven legs, or the region or step is malformed."""
     t0 = time.perf_counter()
     reg = parse_region(region)
     if not (math.isfinite(step_deg) and STEP_RANGE_DEG[0] <= step_deg <= STEP_RANGE_DEG[1]):
