@@ -326,3 +326,17 @@ class Spatial:
         if self.name == "delta":
             return rng.uniform(-0.5, 0.5, 3) if spread is None else rng.uniform(-spread, spread, 3)
         return HOME_S + rng.uniform(-1, 1, 6) * (0.08 if spread is None else spread)
+
+
+def gravity_jacobian(model: Spatial, q, h: float = 1e-5) -> Array:
+    """∂g/∂q of `model` by central differences of its g (symmetric part, as a Hessian of V is).
+
+    Error: truncation h²|g'''|/6 ~ 1e-10 and rounding eps|g|/h ~ 1e-10 N m/rad for the Delta's |g| ~ 1.5 N m."""
+    q = np.asarray(q, dtype=float)
+    cols = []
+    for k in range(q.shape[0]):
+        e = np.zeros(q.shape[0])
+        e[k] = h
+        cols.append((model.model(q + e, np.zeros_like(q))["g"] - model.model(q - e, np.zeros_like(q))["g"]) / (2 * h))
+    J = np.stack(cols, axis=1)
+    return 0.5 * (J + J.T)

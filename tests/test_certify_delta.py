@@ -35,16 +35,8 @@ def strict_json(text: str):
 
 
 def numeric_dg(q: np.ndarray, h: float = 1e-5) -> np.ndarray:
-    """∂g/∂q of the independent model by central differences of its g (symmetric part).
-
-    Error: truncation h²|g'''|/6 ~ 1e-10 and rounding eps|g|/h ~ 1e-10 N m/rad, for |g| ~ 1.5 N m."""
-    cols = []
-    for k in range(3):
-        e = np.zeros(3)
-        e[k] = h
-        cols.append((MODEL.model(q + e, np.zeros(3))["g"] - MODEL.model(q - e, np.zeros(3))["g"]) / (2 * h))
-    J = np.stack(cols, axis=1)
-    return 0.5 * (J + J.T)
+    """∂g/∂q of the independent numpy model by central differences (numeric_spatial.gravity_jacobian)."""
+    return ns.gravity_jacobian(MODEL, q, h)
 
 
 def norm(q) -> float:

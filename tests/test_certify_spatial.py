@@ -51,16 +51,8 @@ def sampled(path=DELTA_EXP, region_deg=(-15.0, 45.0) * 3, trials: int = 4):
 
 
 def numeric_dg(q: np.ndarray, h: float = 1e-5) -> np.ndarray:
-    """∂g/∂q of the independent numpy model (tests/numeric_spatial.py) by central differences.
-
-    Error: truncation h²|g'''|/6 ~ 1e-10 and rounding eps|g|/h ~ 1e-10 N m/rad, for |g| ~ 1.5 N m."""
-    cols = []
-    for k in range(3):
-        e = np.zeros(3)
-        e[k] = h
-        cols.append((MODEL.model(q + e, np.zeros(3))["g"] - MODEL.model(q - e, np.zeros(3))["g"]) / (2 * h))
-    J = np.stack(cols, axis=1)
-    return 0.5 * (J + J.T)
+    """∂g/∂q of the independent numpy model by central differences (numeric_spatial.gravity_jacobian)."""
+    return ns.gravity_jacobian(MODEL, q, h)
 
 
 def norm(q) -> float:

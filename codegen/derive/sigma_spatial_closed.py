@@ -32,8 +32,6 @@ mechanism is not of this form, σ stays the Newton solve (closed_parameterizatio
 from __future__ import annotations
 
 import math
-from types import SimpleNamespace
-from typing import cast
 
 import sympy as sp
 
@@ -89,9 +87,8 @@ def _dot(a: sp.Matrix, b: sp.Matrix) -> sp.Expr:
     return (a.T * b)[0]
 
 
-def _legs(free: FreeDynamics3D):
+def _legs(kin: Kinematics3D):
     """The structure (a)-(c) of the module doc, or None: per loop (leg ref, platform ref, universal joint), the slides."""
-    kin = free.kin
     mech = kin.mechanism
     names = list(mech.coordinates)
     kinds = mech.coordinate_kinds
@@ -127,7 +124,7 @@ def _legs(free: FreeDynamics3D):
 def platform_legs(free: FreeDynamics3D) -> tuple[list[tuple[int, ...]], tuple[int, ...]] | None:
     """Per loop (in order) the q' indices of its leg's universal joint, and the platform's three slides;
     None unless the mechanism has the structure of the module doc (the kernels solve its loops by blocks)."""
-    found = _legs(free) if not any(lp.reduced for lp in free.kin.mechanism.loops) else None
+    found = _legs(free.kin) if not any(lp.reduced for lp in free.kin.mechanism.loops) else None
     if found is None:
         return None
     names = list(free.kin.mechanism.coordinates)
@@ -135,9 +132,8 @@ def platform_legs(free: FreeDynamics3D) -> tuple[list[tuple[int, ...]], tuple[in
     return [tuple(names.index(c) for c in j.coordinates) for _, _, j in legs], slides
 
 
-def _platform_points(free: FreeDynamics3D, legs, slides):
+def _platform_points(kin: Kinematics3D, legs, slides):
     """(A, [c_i]) with C_i = A s + c_i (numbers), or None if a platform point is not affine in the slides."""
-    kin = free.kin
     s = [kin.q[i] for i in slides]
     A, cs = None, []
     for _, plat, _ in legs:
@@ -257,6 +253,16 @@ def _evaluate(kin, defs, exprs, env) -> list[float]:
     return [float(x.xreplace(vals)) for x in exprs]
 
 
+def _structure(kin: Kinematics3D):
+    """(legs, slides, A, [c_i]) of the module doc's structure (_legs, _platform_points), or None."""
+    found = _legs(kin) if not any(lp.reduced for lp in kin.mechanism.loops) else None    # three rows per loop
+    if found is None:
+        return None
+    legs, slides = found
+    plat = _platform_points(kin, legs, slides)
+    return None if plat is None else (legs, slides, *plat)
+
+
 def closed_parameterization(free: FreeDynamics3D, newton: Sigma, mirror: bool = False) -> Sigma | None:
     """σ in closed form (module doc) on the branch of the [assembly] reference, or None where it does not apply.
 
@@ -267,14 +273,10 @@ def closed_parameterization(free: FreeDynamics3D, newton: Sigma, mirror: bool = 
     """
     kin = free.kin
     mech = kin.mechanism
-    found = _legs(free) if not any(lp.reduced for lp in mech.loops) else None    # three rows per loop
+    found = _structure(kin)
     if found is None:
         return None
-    legs, slides = found
-    plat = _platform_points(free, legs, slides)
-    if plat is None:
-        return None
-    A, cs = plat
+    legs, slides, A, cs = found
     for (leg, _, j) in legs:
         v, a2 = _offset(mech, leg, j), _exact(j.axes[1])
         pv = v - a2 * a2.dot(v)
@@ -399,13 +401,8 @@ def sphere_legs(kin: Kinematics3D) -> tuple[list[tuple[SpatialJoint, sp.Matrix]]
     """For the analyses (the 3D singularity map): per loop (in order) its universal joint and the forearm's offset
     v_i (|v_i| = L_i), the platform's slides, A and the c_i (C_i = A s + c_i, exact); None unless the mechanism has
     the structure of the module doc."""
-    holder = cast(FreeDynamics3D, SimpleNamespace(kin=kin))        # the structure checks read only .kin
-    found = _legs(holder) if not any(lp.reduced for lp in kin.mechanism.loops) else None
+    found = _structure(kin)
     if found is None:
         return None
-    legs, slides = found
-    plat = _platform_points(holder, legs, slides)
-    if plat is None:
-        return None
-    A, cs = plat
+    legs, slides, A, cs = found
     return [(j, _offset(kin.mechanism, leg, j)) for leg, _, j in legs], slides, A, cs
