@@ -93,3 +93,18 @@ def test_every_package_is_listed_in_pyproject():
     found = {".".join(p.parent.relative_to(ROOT).parts) for p in PACKAGE.rglob("__init__.py")
              if "generated" not in p.parts}
     assert "codegen.cli" in found and found <= packages, found - packages
+
+
+def test_a_region_starting_with_a_minus_sign_parses():
+    """`--region -15,45,...` (a negative first bound, as the Delta's boxes have) reaches the command as the
+    list, as `--region=-15,45,...` does; other arguments are left alone."""
+    from codegen import cli
+    argv = ["certify", "exp.toml", "--region", "-15,45,-15,45,-15,45", "--json"]
+    assert cli.attach_negative_lists(argv) == ["certify", "exp.toml", "--region=-15,45,-15,45,-15,45", "--json"]
+    args = cli.parser().parse_args(cli.attach_negative_lists(argv))
+    assert args.region == "-15,45,-15,45,-15,45" and args.json
+    assert cli.attach_negative_lists(["certify", "--region", "10,20"]) == ["certify", "--region", "10,20"]
+    assert cli.attach_negative_lists(["simulate", "-q", "-1"]) == ["simulate", "-q", "-1"]
+    args = cli.parser().parse_args(cli.attach_negative_lists(["singularities", "delta", "--output", "s.json",
+                                                              "--region", "-180,180,-180,180,-180,180"]))
+    assert args.region == "-180,180,-180,180,-180,180"

@@ -125,7 +125,7 @@ def _prove(m: DeltaModel, region: np.ndarray, kp_min: float, tightness: float, p
     if fail is not None:
         why = sample(m, fail[None, :])
         failed = "; ".join(k for k, v in why.conditions.items() if not v[0])
-        reasons.append(f"sigma fails at q = {deg}: not {failed} (the discriminant is {why.disc.mid()[0]:.3g}): "
+        reasons.append(f"sigma fails at q = {deg}, where these do not hold: {failed} (the discriminant is {why.disc.mid()[0]:.3g}): "
                        "the region holds a type-2 point (the fold) or a point that does not assemble")
     if fail is None and beta_s >= kp_min:
         reasons.append(f"|dg/dq|_2 = {beta_s:.6g} at q = {deg} reaches k_p,min = {kp_min:g}: beta > k_p")

@@ -11,6 +11,8 @@ return.
 from __future__ import annotations
 
 import argparse
+import re
+import sys
 from collections.abc import Callable, Sequence
 from typing import TYPE_CHECKING
 
@@ -55,7 +57,23 @@ def parser() -> argparse.ArgumentParser:
     return ap
 
 
+# Options whose value is a comma-separated list of numbers that may start with a minus sign ("-15,45,..."),
+# which argparse would otherwise take for an option of its own.
+NUMBER_LISTS = ("--region",)
+
+
+def attach_negative_lists(argv: Sequence[str]) -> list[str]:
+    """`--region -15,45,...` as `--region=-15,45,...`, so a region whose first bound is negative parses."""
+    out: list[str] = []
+    for arg in argv:
+        if out and out[-1] in NUMBER_LISTS and re.match(r"-[0-9.]", arg):
+            out[-1] = f"{out[-1]}={arg}"
+        else:
+            out.append(arg)
+    return out
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     """Run `ccgen` with `argv` (default: sys.argv[1:]); the exit code (common.py's EXIT_*)."""
-    args = parser().parse_args(argv)
+    args = parser().parse_args(attach_negative_lists(sys.argv[1:] if argv is None else argv))
     return run_command(args.command, args.func, args)
