@@ -183,6 +183,9 @@ def test_beta_above_kp_is_refused():
     assert rep["sigma_exists"] and rep["singularity_free"] and not rep["certified"]
     assert rep["beta_upper"] > 900.0 and any("does not exceed" in r for r in rep["reasons"])
     assert rep["level_set"]["c2"] is None
+    from codegen.certification import certify as cert
+    text = cert.text_report(rep, low)             # leg lengths in m: the gains and beta are in N/m
+    assert "(b) beta_upper (N/m)" in text and "(c) k_p,min (N/m)" in text
 
 
 def test_a_wide_box_and_a_singular_box_are_refused():

@@ -446,13 +446,15 @@ def text_report(report: JsonObject, exp: experiment_mod.Experiment) -> str:
     if report["route"] == "sampled":
         return _sampled_text(report, exp)
     lines = [f"certification of {shown(exp.source)} over q in {region_text(report)} ({exp.mech.name})"]
+    units = set(report.get("region_units", ["deg"]))          # the gains' unit: N m/rad, or N/m for slides
+    u = "N/m" if units == {"m"} else "N m/rad" if units == {"deg"} else "N m/rad; N/m if prismatic"
     rows = [("(a) sigma exists on the region", report["sigma_exists"]),
             ("(a) no singularity (|det psi_q'| bound)", report["singularity_free"]),
             ("    min |det psi_q'| sampled / lower bound",
              f"{report['min_abs_det']:.6g} / {report['min_abs_det_lower_bound']:.6g}"),
-            ("(b) beta_upper (N m/rad)", f"{report['beta_upper']:.6g}"),
-            ("    beta_sampled (N m/rad)", f"{report['beta_sampled']:.6g}"),
-            ("(c) k_p,min (N m/rad)", f"{report['kp_min']:g}"),
+            (f"(b) beta_upper ({u})", f"{report['beta_upper']:.6g}"),
+            (f"    beta_sampled ({u})", f"{report['beta_sampled']:.6g}"),
+            (f"(c) k_p,min ({u})", f"{report['kp_min']:g}"),
             ("(d) level set c2 (J)", report["level_set"].get("c2")),
             ("    runs converged", f"{report['level_set'].get('converged')}/{report['level_set'].get('trials')}"),
             ("certified", report["certified"])]
