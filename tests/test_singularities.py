@@ -205,6 +205,11 @@ def test_cli_writes_json_and_png(tmp_path):
     assert [p.name for p in tmp_path.iterdir() if p.name.startswith(".")] == []   # no temporary files left
 
 
+def test_cli_quiet_prints_nothing(tmp_path):
+    proc = run("rpdr", "--output", tmp_path / "sing.json", "--quiet", cwd=tmp_path)
+    assert proc.returncode == 0 and proc.stderr == "" and (tmp_path / "sing.json").exists(), proc.stderr
+
+
 @pytest.mark.parametrize("spec, message", [("rrr3", "supports"), ("fourbar", "supports"),
                                            ("no_such_mechanism", "unknown mechanism")])
 def test_cli_bad_mechanism_exits_2(tmp_path, spec, message):

@@ -48,10 +48,11 @@ def cmd_singularities(args: argparse.Namespace) -> int:
     destinations.write_file(Path(args.output), singularities.map_json(result), "--output")
     c, r = result["counts"], result["residuals"]
     pts = ", ".join(f"({a:.3f}°, {b:.3f}°)" for a, b in result["type2_points"]) or "none"
-    say(f"singularities: {mech.name}: {c['type1_curves']} type-1 polylines ({c['type1_vertices']} vertices, "
-        f"max |f| {r['type1_max_abs_f_m2']:.2g} m^2); type-2 points {pts}; "
-        f"{c['no_assembly_boundary_curves']} no-assembly boundary polylines; "
-        f"{wrote} in {time.perf_counter() - t0:.2f} s")
+    if not args.quiet:
+        say(f"singularities: {mech.name}: {c['type1_curves']} type-1 polylines ({c['type1_vertices']} vertices, "
+            f"max |f| {r['type1_max_abs_f_m2']:.2g} m^2); type-2 points {pts}; "
+            f"{c['no_assembly_boundary_curves']} no-assembly boundary polylines; "
+            f"{wrote} in {time.perf_counter() - t0:.2f} s")
     return EXIT_OK
 
 
