@@ -52,6 +52,71 @@ def theta_symbols(mech) -> tuple[sp.Symbol, ...]:
     return tuple(sp.Symbol(internal_name(*parts), real=True) for parts in inertial_theta(mech)[0])
 
 
+# The regressor's standard parameters π per link, as (name, index into that link's theta entries): at
+# theta0 (m = 1, com 0, inertia 0) dπ/dθ is the identity, so Y = ∂u/∂θ there (see regressor_columns)
+REGRESSOR_LINK = {2: (("m", 0), ("mcx", 1), ("mcy", 2), ("Izz", 3)),
+                  3: (("m", 0), ("mcx", 1), ("mcy", 2), ("mcz", 3), ("Ixx", 4), ("Ixy", 7), ("Ixz", 8),
+                      ("Iyy", 5), ("Iyz", 9), ("Izz", 6))}
+
+
+def regressor_columns(mech) -> tuple[list[str], list[int]]:
+    """The regressor's columns: their names and, per column, the entry of theta (inertial_theta) it is.
+
+    π is per link its standard inertial parameters, linear in the dynamics: m, the first moment m c
+    (m·c_x, m·c_y[, m·c_z], kg m) and the inertia about the link frame's origin (Izz, or xx, xy, xz, yy,
+    yz, zz, kg m²): I_o = I_c + m (c·c 1 − c cᵀ); then the motor inertia (Ia) of every joint that is
+    actuated (a coordinate of `independent`) or has a motor_inertia in the file. Every link has its
+    columns, a massless one too (a payload may sit on it; its nominal π is then zero). Names read
+    "<link>.m", "<link>.mcx", "<link>.Izz", "motor.<joint>.Ia".
+
+    u = Y π is linear in π, and u(θ) = Y π(θ) with θ theta's (m, c, I_c): at θ0 = (1, 0, 0) per link
+    dπ/dθ is the identity (d(m c)/dc = m 1, and I_o's terms in c are quadratic), so Y = ∂u/∂θ at θ0,
+    exactly, column j being theta's entry index[j] (regressor_theta0).
+    """
+    names_theta, per = inertial_theta(mech)
+    dim = getattr(mech, "dimension", 2)
+    names: list[str] = []
+    index: list[int] = []
+    for i, link in enumerate(mech.links):
+        for label, k in REGRESSOR_LINK[dim]:
+            names.append(f"{link.name}.{label}")
+            index.append(per * i + k)
+    base = per * len(mech.links)
+    for k, jt in enumerate(mech.joints):
+        coords = getattr(jt, "coordinates", (jt.name,))
+        if jt.motor_inertia or any(c in mech.independent for c in coords):
+            names.append(f"motor.{jt.name}.Ia")
+            index.append(base + k)
+    assert len(names_theta) == base + len(mech.joints)
+    return names, index
+
+
+def regressor_theta0(mech) -> list[float]:
+    """θ0: per link m = 1, com 0, inertia 0; motor inertias 0 (where regressor_columns differentiates)."""
+    per = inertial_theta(mech)[1]
+    return [1.0 if k == 0 else 0.0 for _ in mech.links for k in range(per)] + [0.0] * len(mech.joints)
+
+
+def standard_parameters(mech) -> list[float]:
+    """π of the file (regressor_columns' order), the exact change of variables from (m, c, I_c): m, m c,
+    I_o = I_c + m (c·c 1 − c cᵀ), then the motor inertias. Y π is then the file's u = D q̈ + C q̇ + g."""
+    dim = getattr(mech, "dimension", 2)
+    out: list[float] = []
+    for link in mech.links:
+        m = float(link.mass)
+        c = [float(x) for x in link.point("com")][:dim]
+        cc = sum(x * x for x in c)
+        if dim == 2:
+            out += [m, m * c[0], m * c[1], float(link.inertia) + m * cc]
+        else:
+            Ic = [[float(x) for x in row] for row in link.inertia]
+            Io = [[Ic[r][s] + m * ((cc if r == s else 0.0) - c[r] * c[s]) for s in range(3)] for r in range(3)]
+            out += [m, m * c[0], m * c[1], m * c[2], Io[0][0], Io[0][1], Io[0][2], Io[1][1], Io[1][2], Io[2][2]]
+    names, _ = regressor_columns(mech)
+    motors = {f"motor.{j.name}.Ia": float(j.motor_inertia) for j in mech.joints}
+    return out + [motors[nm] for nm in names[len(out):]]
+
+
 Parts = dict[sp.Expr, tuple[sp.Expr, sp.Expr]]    # {δ: (c, s)}: the value Σ c cos δ + s sin δ
 
 

@@ -17,6 +17,7 @@ from dataclasses import dataclass
 import casadi as ca
 import sympy as sp
 
+from codegen.derive.dynamics_planar import regressor_columns, regressor_theta0
 from codegen.derive.sigma_planar import Sigma
 from codegen.emit.linalg import row_major
 from codegen.emit.to_casadi import Translator
@@ -55,6 +56,8 @@ DOCS: dict[str, str] = {
     "sigma_gravity": "sigma's outputs but cs, then g(q)",
     "sigma_dynamics": "sigma's outputs but cs, then qddot solving D qddot = tau - C qdot - g, and the LDL^T "
                       "pivots over D's diagonal",
+    "regressor": "Y(q, qdot, qddot) (row-major, n x p) with D qddot + C qdot + g = Y pi, pi the links' standard "
+                 "inertial parameters and the motor inertias (dynamics.regressor_columns)",
 }
 # The plant's kernel under run-time inertial parameters: <name>_theta, its doc with this appended
 THETA_SUFFIX, THETA_DOC = "_theta", ", the inertial parameters theta (run time) last of the inputs"
@@ -119,6 +122,18 @@ def passive_force(mech: Mechanism, qp: ca.SX, rho: ca.SX, qd: ca.SX) -> ca.SX:
             terms[i1] -= s.damping * hs2 * qdp[i3]
             terms[i3] -= s.damping * hs2 * qdp[i1]
     return ca.mtimes(rho.T, ca.vertcat(*terms))
+
+
+def regressor_kernel(mech, state: list[Port], qd: ca.SX, D: ca.SX, Cqd: ca.SX, g: ca.SX,
+                     theta: ca.SX) -> KernelSpec:
+    """The `regressor` kernel: Y = d(D qddot + C qdot + g)/d theta at theta0, the columns regressor_columns
+    names (the reduced model under run-time inertia, D (n x n), C qdot and g in theta; `state` q' and its
+    (cos, sin)). Exact: u is linear in pi and dpi/dtheta is the identity at theta0 (regressor_columns)."""
+    qdd = ca.SX.sym("qddot", qd.numel())
+    u = ca.mtimes(D, qdd) + Cqd + g
+    _, index = regressor_columns(mech)
+    Y = ca.substitute(ca.jacobian(u, theta)[:, index], theta, ca.DM(regressor_theta0(mech)))
+    return spec("regressor", state + [("qdot", qd), ("qddot", qdd)], [("Y", row_major(ca.densify(Y)))])
 
 
 @dataclass(frozen=True)

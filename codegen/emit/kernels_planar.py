@@ -22,7 +22,8 @@ from codegen.derive.reduce_planar import DET_PHI_P, Reduced
 from codegen.derive.sigma_planar import Sigma
 from codegen.emit.dyad_det import divided_model, matching_sign, root_product, root_values
 from codegen.emit.kernel_registry import (DYAD_CLOSURE, KernelSpec, Registry, actuation_kernels, build, closed_sigma,
-                                          fused_kernels, passive_force, sigma_kernel, spec, with_theta)
+                                          fused_kernels, passive_force, regressor_kernel, sigma_kernel, spec,
+                                          with_theta)
 from codegen.emit.kernels_spatial import register_spatial
 from codegen.emit.linalg import row_major, spd_solve
 from codegen.emit.to_casadi import Translator
@@ -209,8 +210,9 @@ def newton_kernels(pm: PlanarModel) -> list[KernelSpec]:
 def register(red: Reduced, sig: Sigma) -> Registry:
     """Every kernel of a planar derivation, by its path's builder (closed_form_kernels, newton_kernels).
 
-    A derivation with run-time inertia (red.free.theta) gives one kernel only, the plant's:
-    `sigma_dynamics_theta` (closed form) or `dynamics_theta`, theta its last input.
+    A derivation with run-time inertia (red.free.theta) gives the plant's kernel,
+    `sigma_dynamics_theta` (closed form) or `dynamics_theta`, theta its last input, and the
+    `regressor` (kernel_registry.regressor_kernel), differentiated in theta.
     """
     pm = planar_model(red)
     if sig.kind == "closed":
@@ -218,6 +220,8 @@ def register(red: Reduced, sig: Sigma) -> Registry:
     else:
         specs, model_angles = newton_kernels(pm), True
     mech = red.free.kin.mechanism
+    if red.free.theta:
+        specs.append(regressor_kernel(mech, [("qp", pm.qp), ("cs", pm.cs)], pm.qd, pm.D, pm.Cqd, pm.g, pm.theta))
     return Registry(mech.name, len(red.indep), len(red.free.kin.q), len(mech.loops), build(f"{mech.name}_k_", specs),
                     pm.poses.numel(), model_angles=model_angles, n_theta=pm.theta.numel(),
                     n_actuators=len(mech.actuators))
@@ -255,6 +259,12 @@ def with_plant_kernel(der: Derivation, registry: Registry,
     analyses, which need the nominal model only, never pay for it."""
     runtime = derive(der.mech, der.options, link_angles=der.link_angles, runtime_inertia=True)
     extra = registry_of(runtime)
+    regressor = next(k.function for k in extra.kernels if k.name == "regressor")
+    qp_in, Y = regressor.sx_in(0), regressor.sx_out(0)
+    kinds = der.mech.coordinate_kinds
+    if not registry.model_angles and any(ca.depends_on(Y, qp_in[der.mech.coordinates.index(c)])
+                                         for c in der.mech.passive if kinds[der.mech.coordinates.index(c)] == "revolute"):
+        raise AssertionError(f"{der.mech.name}: the regressor reads a dependent angle the C leaves zero")
     if stage:
         stage("the plant's run-time kernel")
     return dataclasses.replace(registry, kernels=registry.kernels + extra.kernels, n_theta=extra.n_theta)

@@ -22,7 +22,8 @@ from codegen.derive.sigma_spatial_closed import platform_legs
 from codegen.derive.sigma_spatial import det_psi_sign
 from codegen.derive.symbols import permutation_sign
 from codegen.emit.kernel_registry import (SPHERE_CLOSURE, KernelSpec, Registry, actuation_kernels, build, closed_sigma,
-                                          fused_kernels, passive_force, sigma_kernel, spec, with_theta)
+                                          fused_kernels, passive_force, regressor_kernel, sigma_kernel, spec,
+                                          with_theta)
 from codegen.emit.linalg import HouseholderQR, LegPlatformSolve, row_major, sparse_order, spd_solve
 from codegen.emit.to_casadi import Translator
 from codegen.spec.mechanism_common import has_passive
@@ -159,6 +160,8 @@ def register_spatial(der: Derivation) -> Registry:
                 potential, dynamics, *outputs]
             if free.dropped is not None:        # the loops' dropped rows, checked after the solve (DROPPED_ROW)
                 specs.append(spec("dropped", [("qp", qp)], [("drop", t_step.matrix(free.dropped))]))
+    if free.theta:      # run-time inertia: the regressor, differentiated in theta (kernel_registry)
+        specs.append(regressor_kernel(mech, state, qd, D, Cqd, g, theta))
     return Registry(mech.name, n, n_full, len(mech.loops), build(prefix, specs), poses.numel(),
                     model_angles=model_angles, n_theta=theta.numel(), n_actuators=len(mech.actuators))
 

@@ -23,6 +23,7 @@ from codegen.spec.contract import (ACTUATOR_BATCHES, BATCHES, BINDING_API, COLD_
                                    MAX_SUBSTEPS, NEWTON_FLOAT_ULPS, PASSIVE_BATCHES, PIVOT_MIN, SAFE_ACTIONS, STATUSES,
                                    VELOCITY_MODES, WARM_BUDGET_STEPS, comment_text)
 from codegen.spec.mechanism import Mechanism, Options, build_digest
+from codegen.derive.dynamics_planar import regressor_columns
 from codegen.derive.scale import length_scale
 from codegen.derive.sigma_planar import Sigma
 
@@ -46,6 +47,8 @@ class Sizes:
     n_trig_full: int    # (cos, sin) of every coordinate of q': cs
     n_jacobian: int     # phi_p, n_passive x n_passive
     n_actuators: int = 0; n_B: int = 0  # [[actuator]] tables (f, ctrl, L, Ldot; 0: none), B(q) n x m row-major
+    n_params: int = 0       # the regressor's columns p (dynamics.regressor_columns)
+    n_regressor: int = 0    # Y, n x p row-major
 
 
 @dataclass(frozen=True)
@@ -88,6 +91,7 @@ class Inertials:
     payload_link: int
     payload_point: str
     payload_point_name: str
+    regressor_columns: tuple[str, ...] = ()     # the names of the regressor's columns (pi's entries)
 
 
 @dataclass(frozen=True)
@@ -243,13 +247,15 @@ def facts(mech: Mechanism, registry: Registry, sigma: Sigma, options: Options) -
 
     name, n, n_full, m_act = mech.name, registry.n, registry.n_full, registry.n_actuators
     n_passive = len(mech.passive)
+    regressor_names = regressor_columns(mech)[0]
     kernels = [Kernel(k.name, k.function.name(), k.doc, [a for a, _ in k.inputs], [b for b, _ in k.outputs],
                       k.function.sz_arg(), k.function.sz_res(), max(1, k.function.sz_iw()),
                       max(1, k.function.sz_w()))
                for k in registry.kernels]
     widths = {"q": n, "qdot": n, "u": n, "qp": n_full, "guess": n_full, "residual": 1, "D": n * n, "C": n * n,
               "Cqdot": n, "g": n, "V": 1, "det": 1, "qddot": n, "out": registry.n_outputs, "passive": n,
-              "B": n * m_act, "L": m_act, "Ldot": m_act, "ctrl": m_act, "f": m_act, "tau": n}
+              "B": n * m_act, "L": m_act, "Ldot": m_act, "ctrl": m_act, "f": m_act, "tau": n,
+              "Y": n * len(regressor_names)}
     # batches only for what the file has: outputs, a spring or damper, [[actuator]] tables
     passive_force = int(any(k.name == "passive_force" for k in registry.kernels))
     batch_table = (BATCHES + ((("outputs", ("q",), ("out",)),) if registry.n_outputs else ())
@@ -272,7 +278,7 @@ def facts(mech: Mechanism, registry: Registry, sigma: Sigma, options: Options) -
         inertia=", ".join(lit(x) for i in nominal.inertia for x in i),
         motor=", ".join(lit(x) for x in nominal.motor_inertia), payload_link=nominal.payload_link,
         payload_point=", ".join(lit(x) for x in nominal.payload_point),
-        payload_point_name=plant_params.default_payload_point(mech))
+        payload_point_name=plant_params.default_payload_point(mech), regressor_columns=tuple(regressor_names))
     layout = layouts.structs(name, options.real, n, n_full, warm_start,
                              {"n_links": links, "n_link_com": inertials.links_com,
                               "n_link_inertia": inertials.links_inertia, "n_joints": joints, "dim": dim,
@@ -317,7 +323,8 @@ def facts(mech: Mechanism, registry: Registry, sigma: Sigma, options: Options) -
         assembly=options.assembly,
         sizes=Sizes(n=n, n_full=n_full, n_passive=n_passive, n_loops=registry.n_loops,
                     n_outputs=registry.n_outputs, n_log=1 + 3 * n, n_matrix=n * n, n_state=2 * n, n_trig=2 * n,
-                    n_trig_full=2 * n_full, n_jacobian=n_passive ** 2, n_actuators=m_act, n_B=n * m_act),
+                    n_trig_full=2 * n_full, n_jacobian=n_passive ** 2, n_actuators=m_act, n_B=n * m_act,
+                    n_params=len(regressor_names), n_regressor=n * len(regressor_names)),
         literals=literals, inertials=inertials, coordinates=coordinates,
         continuation=_continuation(mech, sigma, registry, lit, is_float),
         rt=_rt_loop(name, coordinates, statuses, {"law": rt_laws, "velocity": velocity_modes,
@@ -408,7 +415,8 @@ def header(x: Facts, path: str) -> dict[str, object]:
     return _give(x, {
         **_C, "description": None, "assembly": None, "digest": None, "sigma_doc": None, "controller_size": None,
         "output_names": None, "output_columns_c": None, "actuator_names": None, "passive_force": None,
-        "sizes": ("n", "n_full", "n_matrix", "n_state", "n_log", "n_outputs", "n_actuators", "n_B"),
+        "sizes": ("n", "n_full", "n_matrix", "n_state", "n_log", "n_outputs", "n_actuators", "n_B", "n_params",
+                  "n_regressor"),
         "literals": ("det_tol", "max_substeps", "input_limit", "dt_min", "pivot_min", "divides_rtol_doc"),
         "inertials": ("links", "joints", "n_theta", "link_names", "joint_names", "payload_point_name", "spatial"),
         "coordinates": ("names", "independent"), "statuses": ("name", "value", "doc"),
@@ -423,7 +431,7 @@ def model(x: Facts, path: str) -> dict[str, object]:
         **_C, "f": None, "float_math": None, "casadi_inc": None, "kernels": None, "model_angles": None, "passive_force": None,
         "batches": ("fn", "ins", "outs"), "literals": ("psd_rtol", "gimbal_cos_min"),
         "sizes": ("n", "n_full", "n_matrix", "n_trig_full", "n_passive", "n_jacobian", "n_outputs",
-                  "n_actuators", "n_B", *(("n_trig", "n_loops") if closed else ())),
+                  "n_actuators", "n_B", "n_regressor", *(("n_trig", "n_loops") if closed else ())),
         "inertials": ("links", "joints", "dim", "n_inertia", "links_com", "links_inertia", "n_theta", "stride",
                       "inertia_offset", "motor_offset", "spatial", "mass", "com", "inertia", "motor",
                       "payload_link", "payload_point"),
@@ -448,8 +456,8 @@ def binding(x: Facts, path: str) -> dict[str, object]:
     """binding.py.j2: the library's layout for the generic Python binding."""
     return _give(x, {
         "name": None, "real": None, "preamble": None, "digest": None, "binding_api": None, "np_real": None,
-        "output_columns": None, "actuator_names": None, "sizes": ("n", "n_full", "n_log", "n_outputs", "n_actuators"),
-        "inertials": ("n_theta", "links", "joints", "dim", "links_com", "links_inertia"),
+        "output_columns": None, "actuator_names": None, "sizes": ("n", "n_full", "n_log", "n_outputs", "n_actuators", "n_params"),
+        "inertials": ("n_theta", "links", "joints", "dim", "links_com", "links_inertia", "regressor_columns"),
         "literals": ("py_det_tol", "py_input_limit"),
         "coordinates": ("names", "independent", "passive", "passive_columns"),
         "statuses": ("value", "suffix", "doc"), **{key: ("key", "value") for key in _ENUMS},

@@ -306,6 +306,18 @@ class Library(ActuatorMethods):
         (qdd,), st = self.batch("forward_dynamics", q, qdot, u)
         return qdd, st
 
+    def regressor(self, q: ArrayLike, qdot: ArrayLike, qddot: ArrayLike) -> tuple[np.ndarray, np.ndarray]:
+        """The regressor Y at rows of (q, q̇, q̈): (Y (rows, N, p), status), with u = Y π the inverse dynamics
+        for π the links' standard inertial parameters and the motor inertias, in the order of
+        `regressor_columns` (per link m, m c, the inertia about its frame's origin; motor.<joint>.Ia)."""
+        (Y,), st = self.batch("regressor", q, qdot, qddot)
+        return Y.reshape(-1, self.n, len(self.regressor_columns)), st
+
+    @property
+    def regressor_columns(self) -> tuple[str, ...]:
+        """The names of the regressor's columns (π's entries), as the generated binding lists them."""
+        return tuple(getattr(self.binding, "REGRESSOR_COLUMNS", ()))
+
     def plant_params_nominal(self) -> ctypes.Structure:
         """The mechanism file's inertial parameters as a PlantParams (no payload), from C."""
         p = self.binding.PlantParams()

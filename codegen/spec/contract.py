@@ -61,6 +61,7 @@ BATCHES: BatchTable = (
     ("det", ("q",), ("det",)),
     ("forward_dynamics", ("q", "qdot", "u"), ("qddot",)),
     ("inverse_dynamics", ("q", "qdot", "qddot"), ("u",)),
+    ("regressor", ("q", "qdot", "qddot"), ("Y",)),
 )
 # The batch entry points of a mechanism with [[actuator]] tables, after BATCHES (one without has none): B(q)
 # and the actuators' lengths, tau = B f, and the force law f(ctrl, L, Ldot).

@@ -105,6 +105,14 @@ int delta_forward_dynamics_from_theta(const double theta[99], const double q[3],
 int delta_inverse_dynamics(const double q[3], const double qdot[3], const double qddot[3],
         double u[3]);
 
+/* The regressor Y (n x p, row-major; p = DELTA_N_PARAMS) of the same u: u = Y pi, linear in pi, the
+ * links' standard inertial parameters (per link m, m c, the inertia about the link frame's origin) and
+ * the motor inertias, in the order of the binding's REGRESSOR_COLUMNS. sigma is solved inside, as for
+ * inverse_dynamics; a refused qdot or qddot is NONFINITE_INPUT, and every status comes with Y = 0. */
+#define DELTA_N_PARAMS 93
+int delta_regressor(const double q[3], const double qdot[3], const double qddot[3],
+        double Y[279]);
+
 /* The same on n rows of contiguous row-major arrays; status[i] per row; returns the first error. */
 int delta_sigma_batch(long n, const double *q, double *qp, int *status);
 int delta_sigma_from_batch(long n, const double *q, const double *guess, double *qp, double *residual,
@@ -119,6 +127,8 @@ int delta_forward_dynamics_batch(long n, const double *q, const double *qdot, co
                                       double *qddot, int *status);
 int delta_inverse_dynamics_batch(long n, const double *q, const double *qdot, const double *qddot,
                                       double *u, int *status);
+int delta_regressor_batch(long n, const double *q, const double *qdot, const double *qddot,
+                               double *Y, int *status);
 
 /* ---- outputs: world poses of named links and points ------------------- */
 

@@ -22,6 +22,8 @@ N_LOG = 10
 N_THETA = 99      # the plant's run-time inertial parameters (plant_theta)
 # PlantParams' sizes: DIM (2 planar, 3 spatial) com entries and 1 or 6 inertia entries per link
 N_LINKS, N_JOINTS, DIM, N_LINK_COM, N_LINK_INERTIA = 9, 9, 3, 27, 54
+N_PARAMS = 93      # the regressor's columns (regressor: u = Y pi)
+REGRESSOR_COLUMNS = ['arm1.m', 'arm1.mcx', 'arm1.mcy', 'arm1.mcz', 'arm1.Ixx', 'arm1.Ixy', 'arm1.Ixz', 'arm1.Iyy', 'arm1.Iyz', 'arm1.Izz', 'forearm1.m', 'forearm1.mcx', 'forearm1.mcy', 'forearm1.mcz', 'forearm1.Ixx', 'forearm1.Ixy', 'forearm1.Ixz', 'forearm1.Iyy', 'forearm1.Iyz', 'forearm1.Izz', 'arm2.m', 'arm2.mcx', 'arm2.mcy', 'arm2.mcz', 'arm2.Ixx', 'arm2.Ixy', 'arm2.Ixz', 'arm2.Iyy', 'arm2.Iyz', 'arm2.Izz', 'forearm2.m', 'forearm2.mcx', 'forearm2.mcy', 'forearm2.mcz', 'forearm2.Ixx', 'forearm2.Ixy', 'forearm2.Ixz', 'forearm2.Iyy', 'forearm2.Iyz', 'forearm2.Izz', 'arm3.m', 'arm3.mcx', 'arm3.mcy', 'arm3.mcz', 'arm3.Ixx', 'arm3.Ixy', 'arm3.Ixz', 'arm3.Iyy', 'arm3.Iyz', 'arm3.Izz', 'forearm3.m', 'forearm3.mcx', 'forearm3.mcy', 'forearm3.mcz', 'forearm3.Ixx', 'forearm3.Ixy', 'forearm3.Ixz', 'forearm3.Iyy', 'forearm3.Iyz', 'forearm3.Izz', 'frame_x.m', 'frame_x.mcx', 'frame_x.mcy', 'frame_x.mcz', 'frame_x.Ixx', 'frame_x.Ixy', 'frame_x.Ixz', 'frame_x.Iyy', 'frame_x.Iyz', 'frame_x.Izz', 'frame_y.m', 'frame_y.mcx', 'frame_y.mcy', 'frame_y.mcz', 'frame_y.Ixx', 'frame_y.Ixy', 'frame_y.Ixz', 'frame_y.Iyy', 'frame_y.Iyz', 'frame_y.Izz', 'platform.m', 'platform.mcx', 'platform.mcy', 'platform.mcz', 'platform.Ixx', 'platform.Ixy', 'platform.Ixz', 'platform.Iyy', 'platform.Iyz', 'platform.Izz', 'motor.theta1.Ia', 'motor.theta2.Ia', 'motor.theta3.Ia']
 DET_TOL = 1e-06
 COORDINATES = ['theta1', 'b1_1', 'b1_2', 'theta2', 'b2_1', 'b2_2', 'theta3', 'b3_1', 'b3_2', 'x', 'y', 'z']
 INDEPENDENT = ['theta1', 'theta2', 'theta3']
@@ -66,6 +68,7 @@ BATCHES = {
     "det": (['q'], [3], [1]),
     "forward_dynamics": (['q', 'qdot', 'u'], [3, 3, 3], [3]),
     "inverse_dynamics": (['q', 'qdot', 'qddot'], [3, 3, 3], [3]),
+    "regressor": (['q', 'qdot', 'qddot'], [3, 3, 3], [279]),
     "outputs": (['q'], [3], [12]),
 }
 

@@ -156,6 +156,16 @@ static void delta__sigma_dynamics_theta(const double *q, const double *cq, const
     (void)delta_k_sigma_dynamics_theta(arg, res, iw, w, 0);
 }
 
+/* Y(q, qdot, qddot) (row-major, n x p) with D qddot + C qdot + g = Y pi, pi the links' standard inertial parameters and the motor inertias (dynamics.regressor_columns) */
+static void delta__regressor(const double *qp, const double *cs, const double *qdot, const double *qddot, double *Y)
+{
+    const casadi_real *arg[4] = { qp, cs, qdot, qddot };
+    casadi_real *res[1] = { Y };
+    casadi_int iw[1];
+    casadi_real w[223];
+    (void)delta_k_regressor(arg, res, iw, w, 0);
+}
+
 /* 1 when a model kernel reads the dependent angles of q' and not only their (cos, sin) */
 #define DELTA__MODEL_ANGLES 0
 
@@ -688,6 +698,30 @@ int delta_inverse_dynamics(const double q[3], const double qdot[3], const double
     return DELTA_STATUS_OK;
 }
 
+/* Y with u = Y pi (the regressor kernel at sigma(q)); qdot and qddot are checked as inputs. */
+int delta_regressor(const double q[3], const double qdot[3], const double qddot[3],
+        double Y[279])
+{
+    double qp[12], cs[24];
+    int st;
+    if (!q || !qdot || !qddot || !Y) {
+        delta__clear(Y, 279);
+        return DELTA_STATUS_NULL_POINTER;
+    }
+    delta__zero(Y, 279);
+    st = delta__valid(qdot) && delta__valid(qddot)
+         ? delta__solve_regular(q, NULL, DELTA__MODEL_ANGLES, qp, cs, NULL) : DELTA_STATUS_NONFINITE_INPUT;
+    if (st != DELTA_STATUS_OK) {
+        return st;
+    }
+    delta__regressor(qp, cs, qdot, qddot, Y);
+    if (!delta__finite(Y, 279)) {
+        delta__zero(Y, 279);
+        return DELTA_STATUS_NONFINITE_RESULT;
+    }
+    return DELTA_STATUS_OK;
+}
+
 /* The world poses of the outputs at sigma(q), refused exactly where sigma is. */
 int delta_outputs(const double q[3], double out[12])
 {
@@ -905,6 +939,28 @@ int delta_inverse_dynamics_batch(long n, const double *q, const double *qdot, co
     }
     for (i = 0; i < n; ++i) {
         status[i] = delta_inverse_dynamics(q + i * 3, qdot + i * 3, qddot + i * 3, u + i * 3);
+        if (status[i] != DELTA_STATUS_OK && worst == DELTA_STATUS_OK) {
+            worst = status[i];
+        }
+    }
+    return worst;
+}
+
+int delta_regressor_batch(long n, const double *q, const double *qdot, const double *qddot, double *Y, int *status)
+{
+    long i;
+    int worst = DELTA_STATUS_OK;
+    if (!q || !qdot || !qddot || !Y || !status) {
+        for (i = 0; i < n; ++i) {
+            delta__clear(Y ? Y + i * 279 : NULL, 279);
+            if (status) {
+                status[i] = DELTA_STATUS_NULL_POINTER;
+            }
+        }
+        return DELTA_STATUS_NULL_POINTER;
+    }
+    for (i = 0; i < n; ++i) {
+        status[i] = delta_regressor(q + i * 3, qdot + i * 3, qddot + i * 3, Y + i * 279);
         if (status[i] != DELTA_STATUS_OK && worst == DELTA_STATUS_OK) {
             worst = status[i];
         }

@@ -146,6 +146,16 @@ static void fourbar__sigma_dynamics_theta(const double *q, const double *cq, con
     (void)fourbar_k_sigma_dynamics_theta(arg, res, iw, w, 0);
 }
 
+/* Y(q, qdot, qddot) (row-major, n x p) with D qddot + C qdot + g = Y pi, pi the links' standard inertial parameters and the motor inertias (dynamics.regressor_columns) */
+static void fourbar__regressor(const double *qp, const double *cs, const double *qdot, const double *qddot, double *Y)
+{
+    const casadi_real *arg[4] = { qp, cs, qdot, qddot };
+    casadi_real *res[1] = { Y };
+    casadi_int iw[1];
+    casadi_real w[26];
+    (void)fourbar_k_regressor(arg, res, iw, w, 0);
+}
+
 /* 1 when a model kernel reads the dependent angles of q' and not only their (cos, sin) */
 #define FOURBAR__MODEL_ANGLES 0
 
@@ -651,6 +661,30 @@ int fourbar_inverse_dynamics(const double q[1], const double qdot[1], const doub
     return FOURBAR_STATUS_OK;
 }
 
+/* Y with u = Y pi (the regressor kernel at sigma(q)); qdot and qddot are checked as inputs. */
+int fourbar_regressor(const double q[1], const double qdot[1], const double qddot[1],
+        double Y[13])
+{
+    double qp[3], cs[6];
+    int st;
+    if (!q || !qdot || !qddot || !Y) {
+        fourbar__clear(Y, 13);
+        return FOURBAR_STATUS_NULL_POINTER;
+    }
+    fourbar__zero(Y, 13);
+    st = fourbar__valid(qdot) && fourbar__valid(qddot)
+         ? fourbar__solve_regular(q, NULL, FOURBAR__MODEL_ANGLES, qp, cs, NULL) : FOURBAR_STATUS_NONFINITE_INPUT;
+    if (st != FOURBAR_STATUS_OK) {
+        return st;
+    }
+    fourbar__regressor(qp, cs, qdot, qddot, Y);
+    if (!fourbar__finite(Y, 13)) {
+        fourbar__zero(Y, 13);
+        return FOURBAR_STATUS_NONFINITE_RESULT;
+    }
+    return FOURBAR_STATUS_OK;
+}
+
 int fourbar_sigma_batch(long n, const double *q, double *qp, int *status)
 {
     long i;
@@ -846,6 +880,28 @@ int fourbar_inverse_dynamics_batch(long n, const double *q, const double *qdot, 
     }
     for (i = 0; i < n; ++i) {
         status[i] = fourbar_inverse_dynamics(q + i * 1, qdot + i * 1, qddot + i * 1, u + i * 1);
+        if (status[i] != FOURBAR_STATUS_OK && worst == FOURBAR_STATUS_OK) {
+            worst = status[i];
+        }
+    }
+    return worst;
+}
+
+int fourbar_regressor_batch(long n, const double *q, const double *qdot, const double *qddot, double *Y, int *status)
+{
+    long i;
+    int worst = FOURBAR_STATUS_OK;
+    if (!q || !qdot || !qddot || !Y || !status) {
+        for (i = 0; i < n; ++i) {
+            fourbar__clear(Y ? Y + i * 13 : NULL, 13);
+            if (status) {
+                status[i] = FOURBAR_STATUS_NULL_POINTER;
+            }
+        }
+        return FOURBAR_STATUS_NULL_POINTER;
+    }
+    for (i = 0; i < n; ++i) {
+        status[i] = fourbar_regressor(q + i * 1, qdot + i * 1, qddot + i * 1, Y + i * 13);
         if (status[i] != FOURBAR_STATUS_OK && worst == FOURBAR_STATUS_OK) {
             worst = status[i];
         }

@@ -105,6 +105,14 @@ int rpdr_forward_dynamics_from_theta(const double theta[20], const double q[2],
 int rpdr_inverse_dynamics(const double q[2], const double qdot[2], const double qddot[2],
         double u[2]);
 
+/* The regressor Y (n x p, row-major; p = RPDR_N_PARAMS) of the same u: u = Y pi, linear in pi, the
+ * links' standard inertial parameters (per link m, m c, the inertia about the link frame's origin) and
+ * the motor inertias, in the order of the binding's REGRESSOR_COLUMNS. sigma is solved inside, as for
+ * inverse_dynamics; a refused qdot or qddot is NONFINITE_INPUT, and every status comes with Y = 0. */
+#define RPDR_N_PARAMS 18
+int rpdr_regressor(const double q[2], const double qdot[2], const double qddot[2],
+        double Y[36]);
+
 /* The same on n rows of contiguous row-major arrays; status[i] per row; returns the first error. */
 int rpdr_sigma_batch(long n, const double *q, double *qp, int *status);
 int rpdr_sigma_from_batch(long n, const double *q, const double *guess, double *qp, double *residual,
@@ -119,6 +127,8 @@ int rpdr_forward_dynamics_batch(long n, const double *q, const double *qdot, con
                                       double *qddot, int *status);
 int rpdr_inverse_dynamics_batch(long n, const double *q, const double *qdot, const double *qddot,
                                       double *u, int *status);
+int rpdr_regressor_batch(long n, const double *q, const double *qdot, const double *qddot,
+                               double *Y, int *status);
 
 /* ---- controller ------------------------------------------------------- */
 

@@ -38,12 +38,14 @@ extern "C" {
 #define casadi_f5 CASADI_PREFIX(f5)
 #define casadi_f6 CASADI_PREFIX(f6)
 #define casadi_f7 CASADI_PREFIX(f7)
+#define casadi_f8 CASADI_PREFIX(f8)
 #define casadi_fabs CASADI_PREFIX(fabs)
 #define casadi_s0 CASADI_PREFIX(s0)
 #define casadi_s1 CASADI_PREFIX(s1)
 #define casadi_s2 CASADI_PREFIX(s2)
 #define casadi_s3 CASADI_PREFIX(s3)
 #define casadi_s4 CASADI_PREFIX(s4)
+#define casadi_s5 CASADI_PREFIX(s5)
 #define casadi_sq CASADI_PREFIX(sq)
 
 /* Symbol visibility in DLLs */
@@ -86,6 +88,7 @@ static const casadi_int casadi_s1[3] = {4, 1, 1};
 static const casadi_int casadi_s2[3] = {1, 1, 1};
 static const casadi_int casadi_s3[3] = {8, 1, 1};
 static const casadi_int casadi_s4[3] = {20, 1, 1};
+static const casadi_int casadi_s5[3] = {36, 1, 1};
 
 /* rpdr_k_sigma:(q[2],cq[4])->(reach,margin,qp[4],cs[8],rc[8],det,side) */
 static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
@@ -2143,6 +2146,351 @@ CASADI_SYMBOL_EXPORT int rpdr_k_sigma_dynamics_theta_work(casadi_int *sz_arg, ca
 CASADI_SYMBOL_EXPORT int rpdr_k_sigma_dynamics_theta_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
   if (sz_arg) *sz_arg = 5*sizeof(const casadi_real*);
   if (sz_res) *sz_res = 8*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* rpdr_k_regressor:(qp[4],cs[8],qdot[2],qddot[2])->(Y[36]) */
+static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
+  casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22, a23;
+  casadi_real a24, a25, a26, a27, a28, a29, a30, a31, a32, a33, a34, a35;
+  casadi_real a36;
+  a00=0.;
+  if (res[0]!=0) res[0][0]=a00;
+  a01=9.8100000000000005e+00;
+  a02=arg[1]? arg[1][0] : 0;
+  a03=(a01*a02);
+  if (res[0]!=0) res[0][1]=a03;
+  a03=arg[1]? arg[1][1] : 0;
+  a04=(a01*a03);
+  a04=(-a04);
+  if (res[0]!=0) res[0][2]=a04;
+  a04=arg[3]? arg[3][0] : 0;
+  if (res[0]!=0) res[0][3]=a04;
+  if (res[0]!=0) res[0][4]=a00;
+  if (res[0]!=0) res[0][5]=a00;
+  if (res[0]!=0) res[0][6]=a00;
+  if (res[0]!=0) res[0][7]=a00;
+  a05=2.7409140000000001e+00;
+  a06=(a05*a02);
+  a07=7.8064359999999985e-02;
+  a08=(a07*a04);
+  a06=(a06+a08);
+  if (res[0]!=0) res[0][8]=a06;
+  a06=arg[1]? arg[1][4] : 0;
+  a08=4.2580559999999996e-02;
+  a09=2.;
+  a10=9.2903040000000006e-02;
+  a11=arg[1]? arg[1][6] : 0;
+  a10=(a10*a11);
+  a12=arg[1]? arg[1][5] : 0;
+  a10=(a10*a12);
+  a13=-9.2903040000000006e-02;
+  a13=(a13*a06);
+  a14=arg[1]? arg[1][7] : 0;
+  a13=(a13*a14);
+  a10=(a10+a13);
+  a13=(a10==a00);
+  a10=(a10+a13);
+  a09=(a09/a10);
+  a08=(a08*a09);
+  a10=(a08*a02);
+  a13=(a10*a14);
+  a15=-4.2580559999999996e-02;
+  a15=(a15*a09);
+  a16=(a15*a11);
+  a16=(a16*a03);
+  a13=(a13+a16);
+  a16=(a01*a13);
+  a17=(a06*a16);
+  a18=2.7939999999999998e-01;
+  a19=(a03*a06);
+  a20=(a02*a12);
+  a19=(a19-a20);
+  a20=arg[2]? arg[2][0] : 0;
+  a21=(a20*a13);
+  a22=arg[2]? arg[2][1] : 0;
+  a23=(a08*a11);
+  a24=arg[1]? arg[1][3] : 0;
+  a23=(a23*a24);
+  a25=arg[1]? arg[1][2] : 0;
+  a26=(a15*a25);
+  a27=(a26*a14);
+  a23=(a23+a27);
+  a27=(a22*a23);
+  a21=(a21+a27);
+  a21=casadi_sq(a21);
+  a27=(a19*a21);
+  a27=(a18*a27);
+  a17=(a17+a27);
+  a27=casadi_sq(a20);
+  a28=(a27*a13);
+  a29=(a19*a28);
+  a29=(a18*a29);
+  a17=(a17-a29);
+  a29=(a02*a06);
+  a30=(a03*a12);
+  a29=(a29+a30);
+  a30=arg[3]? arg[3][1] : 0;
+  a31=(a23*a30);
+  a32=(a13*a04);
+  a31=(a31+a32);
+  a33=1.5240000000000001e-01;
+  a33=(a33*a09);
+  a09=casadi_sq(a22);
+  a34=(a18*a09);
+  a35=(a34*a25);
+  a36=3.0480000000000002e-01;
+  a10=(a10*a12);
+  a15=(a15*a06);
+  a15=(a15*a03);
+  a10=(a10+a15);
+  a20=(a20*a10);
+  a08=(a08*a06);
+  a08=(a08*a24);
+  a26=(a26*a12);
+  a08=(a08+a26);
+  a22=(a22*a08);
+  a20=(a20+a22);
+  a20=casadi_sq(a20);
+  a36=(a36*a20);
+  a22=(a36*a11);
+  a35=(a35+a22);
+  a22=-2.7939999999999998e-01;
+  a22=(a22*a27);
+  a02=(a22*a02);
+  a35=(a35+a02);
+  a02=-3.0480000000000002e-01;
+  a02=(a02*a21);
+  a26=(a02*a06);
+  a35=(a35+a26);
+  a35=(a33*a35);
+  a26=(a35*a11);
+  a34=(a34*a24);
+  a36=(a36*a14);
+  a34=(a34+a36);
+  a22=(a22*a03);
+  a34=(a34+a22);
+  a02=(a02*a12);
+  a34=(a34+a02);
+  a33=(a33*a34);
+  a34=(a33*a14);
+  a26=(a26+a34);
+  a32=(a26+a32);
+  a32=(a31+a32);
+  a34=(a29*a32);
+  a34=(a18*a34);
+  a17=(a17+a34);
+  if (res[0]!=0) res[0][9]=a17;
+  a28=(a29*a28);
+  a28=(a18*a28);
+  a16=(a12*a16);
+  a21=(a29*a21);
+  a21=(a18*a21);
+  a16=(a16+a21);
+  a28=(a28-a16);
+  a32=(a19*a32);
+  a32=(a18*a32);
+  a28=(a28+a32);
+  if (res[0]!=0) res[0][10]=a28;
+  a28=(a26*a13);
+  a31=(a13*a31);
+  a28=(a28+a31);
+  if (res[0]!=0) res[0][11]=a28;
+  if (res[0]!=0) res[0][12]=a00;
+  a28=(a01*a10);
+  a31=(a11*a28);
+  a32=(a24*a11);
+  a16=(a25*a14);
+  a32=(a32-a16);
+  a16=(a09*a10);
+  a21=(a32*a16);
+  a21=(a18*a21);
+  a31=(a31-a21);
+  a21=(a25*a11);
+  a17=(a24*a14);
+  a21=(a21+a17);
+  a17=(a10*a30);
+  a34=(a21*a17);
+  a34=(a18*a34);
+  a31=(a31+a34);
+  if (res[0]!=0) res[0][13]=a31;
+  a16=(a21*a16);
+  a16=(a18*a16);
+  a28=(a14*a28);
+  a16=(a16-a28);
+  a17=(a32*a17);
+  a17=(a18*a17);
+  a16=(a16+a17);
+  if (res[0]!=0) res[0][14]=a16;
+  a35=(a35*a06);
+  a33=(a33*a12);
+  a35=(a35+a33);
+  a33=(a35*a10);
+  a16=(a10*a08);
+  a16=(a16*a30);
+  a33=(a33+a16);
+  a16=casadi_sq(a10);
+  a16=(a16*a04);
+  a33=(a33+a16);
+  if (res[0]!=0) res[0][15]=a33;
+  if (res[0]!=0) res[0][16]=a04;
+  if (res[0]!=0) res[0][17]=a00;
+  if (res[0]!=0) res[0][18]=a00;
+  if (res[0]!=0) res[0][19]=a00;
+  if (res[0]!=0) res[0][20]=a00;
+  if (res[0]!=0) res[0][21]=a00;
+  if (res[0]!=0) res[0][22]=a00;
+  a33=(a01*a25);
+  if (res[0]!=0) res[0][23]=a33;
+  a24=(a01*a24);
+  a24=(-a24);
+  if (res[0]!=0) res[0][24]=a24;
+  if (res[0]!=0) res[0][25]=a30;
+  if (res[0]!=0) res[0][26]=a00;
+  a24=(a01*a23);
+  a06=(a06*a24);
+  a27=(a27*a23);
+  a33=(a19*a27);
+  a33=(a18*a33);
+  a06=(a06-a33);
+  a33=(a23*a04);
+  a16=(a29*a33);
+  a16=(a18*a16);
+  a06=(a06+a16);
+  if (res[0]!=0) res[0][27]=a06;
+  a29=(a29*a27);
+  a29=(a18*a29);
+  a12=(a12*a24);
+  a29=(a29-a12);
+  a19=(a19*a33);
+  a19=(a18*a19);
+  a29=(a29+a19);
+  if (res[0]!=0) res[0][28]=a29;
+  a29=casadi_sq(a23);
+  a29=(a29*a30);
+  a13=(a13*a23);
+  a13=(a13*a04);
+  a29=(a29+a13);
+  a26=(a26*a23);
+  a29=(a29+a26);
+  if (res[0]!=0) res[0][29]=a29;
+  a05=(a05*a25);
+  a07=(a07*a30);
+  a05=(a05+a07);
+  if (res[0]!=0) res[0][30]=a05;
+  a05=(a32*a20);
+  a05=(a18*a05);
+  a01=(a01*a08);
+  a11=(a11*a01);
+  a05=(a05+a11);
+  a09=(a09*a08);
+  a11=(a32*a09);
+  a11=(a18*a11);
+  a05=(a05-a11);
+  a11=(a08*a30);
+  a10=(a10*a04);
+  a10=(a11+a10);
+  a11=(a35+a11);
+  a11=(a10+a11);
+  a04=(a21*a11);
+  a04=(a18*a04);
+  a05=(a05+a04);
+  if (res[0]!=0) res[0][31]=a05;
+  a09=(a21*a09);
+  a09=(a18*a09);
+  a21=(a21*a20);
+  a21=(a18*a21);
+  a14=(a14*a01);
+  a21=(a21+a14);
+  a09=(a09-a21);
+  a32=(a32*a11);
+  a18=(a18*a32);
+  a09=(a09+a18);
+  if (res[0]!=0) res[0][32]=a09;
+  a10=(a08*a10);
+  a35=(a35*a08);
+  a10=(a10+a35);
+  if (res[0]!=0) res[0][33]=a10;
+  if (res[0]!=0) res[0][34]=a00;
+  if (res[0]!=0) res[0][35]=a30;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int rpdr_k_regressor(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f8(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int rpdr_k_regressor_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void rpdr_k_regressor_release(int mem) {
+}
+
+CASADI_SYMBOL_EXPORT void rpdr_k_regressor_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void rpdr_k_regressor_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int rpdr_k_regressor_n_in(void) { return 4;}
+
+CASADI_SYMBOL_EXPORT casadi_int rpdr_k_regressor_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real rpdr_k_regressor_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* rpdr_k_regressor_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "qp";
+    case 1: return "cs";
+    case 2: return "qdot";
+    case 3: return "qddot";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* rpdr_k_regressor_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "Y";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* rpdr_k_regressor_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s1;
+    case 1: return casadi_s3;
+    case 2: return casadi_s0;
+    case 3: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* rpdr_k_regressor_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s5;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int rpdr_k_regressor_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 4;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int rpdr_k_regressor_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 4*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
   if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
   if (sz_w) *sz_w = 0*sizeof(casadi_real);
   return 0;

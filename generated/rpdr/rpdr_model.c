@@ -146,6 +146,16 @@ static void rpdr__sigma_dynamics_theta(const double *q, const double *cq, const 
     (void)rpdr_k_sigma_dynamics_theta(arg, res, iw, w, 0);
 }
 
+/* Y(q, qdot, qddot) (row-major, n x p) with D qddot + C qdot + g = Y pi, pi the links' standard inertial parameters and the motor inertias (dynamics.regressor_columns) */
+static void rpdr__regressor(const double *qp, const double *cs, const double *qdot, const double *qddot, double *Y)
+{
+    const casadi_real *arg[4] = { qp, cs, qdot, qddot };
+    casadi_real *res[1] = { Y };
+    casadi_int iw[1];
+    casadi_real w[37];
+    (void)rpdr_k_regressor(arg, res, iw, w, 0);
+}
+
 /* 1 when a model kernel reads the dependent angles of q' and not only their (cos, sin) */
 #define RPDR__MODEL_ANGLES 0
 
@@ -653,6 +663,30 @@ int rpdr_inverse_dynamics(const double q[2], const double qdot[2], const double 
     return RPDR_STATUS_OK;
 }
 
+/* Y with u = Y pi (the regressor kernel at sigma(q)); qdot and qddot are checked as inputs. */
+int rpdr_regressor(const double q[2], const double qdot[2], const double qddot[2],
+        double Y[36])
+{
+    double qp[4], cs[8];
+    int st;
+    if (!q || !qdot || !qddot || !Y) {
+        rpdr__clear(Y, 36);
+        return RPDR_STATUS_NULL_POINTER;
+    }
+    rpdr__zero(Y, 36);
+    st = rpdr__valid(qdot) && rpdr__valid(qddot)
+         ? rpdr__solve_regular(q, NULL, RPDR__MODEL_ANGLES, qp, cs, NULL) : RPDR_STATUS_NONFINITE_INPUT;
+    if (st != RPDR_STATUS_OK) {
+        return st;
+    }
+    rpdr__regressor(qp, cs, qdot, qddot, Y);
+    if (!rpdr__finite(Y, 36)) {
+        rpdr__zero(Y, 36);
+        return RPDR_STATUS_NONFINITE_RESULT;
+    }
+    return RPDR_STATUS_OK;
+}
+
 int rpdr_sigma_batch(long n, const double *q, double *qp, int *status)
 {
     long i;
@@ -848,6 +882,28 @@ int rpdr_inverse_dynamics_batch(long n, const double *q, const double *qdot, con
     }
     for (i = 0; i < n; ++i) {
         status[i] = rpdr_inverse_dynamics(q + i * 2, qdot + i * 2, qddot + i * 2, u + i * 2);
+        if (status[i] != RPDR_STATUS_OK && worst == RPDR_STATUS_OK) {
+            worst = status[i];
+        }
+    }
+    return worst;
+}
+
+int rpdr_regressor_batch(long n, const double *q, const double *qdot, const double *qddot, double *Y, int *status)
+{
+    long i;
+    int worst = RPDR_STATUS_OK;
+    if (!q || !qdot || !qddot || !Y || !status) {
+        for (i = 0; i < n; ++i) {
+            rpdr__clear(Y ? Y + i * 36 : NULL, 36);
+            if (status) {
+                status[i] = RPDR_STATUS_NULL_POINTER;
+            }
+        }
+        return RPDR_STATUS_NULL_POINTER;
+    }
+    for (i = 0; i < n; ++i) {
+        status[i] = rpdr_regressor(q + i * 2, qdot + i * 2, qddot + i * 2, Y + i * 36);
         if (status[i] != RPDR_STATUS_OK && worst == RPDR_STATUS_OK) {
             worst = status[i];
         }

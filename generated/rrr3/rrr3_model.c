@@ -146,6 +146,16 @@ static void rrr3__dynamics_theta(const double *qp, const double *cs, const doubl
     (void)rrr3_k_dynamics_theta(arg, res, iw, w, 0);
 }
 
+/* Y(q, qdot, qddot) (row-major, n x p) with D qddot + C qdot + g = Y pi, pi the links' standard inertial parameters and the motor inertias (dynamics.regressor_columns) */
+static void rrr3__regressor(const double *qp, const double *cs, const double *qdot, const double *qddot, double *Y)
+{
+    const casadi_real *arg[4] = { qp, cs, qdot, qddot };
+    casadi_real *res[1] = { Y };
+    casadi_int iw[1];
+    casadi_real w[116];
+    (void)rrr3_k_regressor(arg, res, iw, w, 0);
+}
+
 /* 1 when a model kernel reads the dependent angles of q' and not only their (cos, sin) */
 #define RRR3__MODEL_ANGLES 1
 
@@ -837,6 +847,30 @@ int rrr3_inverse_dynamics(const double q[3], const double qdot[3], const double 
     return RRR3_STATUS_OK;
 }
 
+/* Y with u = Y pi (the regressor kernel at sigma(q)); qdot and qddot are checked as inputs. */
+int rrr3_regressor(const double q[3], const double qdot[3], const double qddot[3],
+        double Y[93])
+{
+    double qp[7], cs[14];
+    int st;
+    if (!q || !qdot || !qddot || !Y) {
+        rrr3__clear(Y, 93);
+        return RRR3_STATUS_NULL_POINTER;
+    }
+    rrr3__zero(Y, 93);
+    st = rrr3__valid(qdot) && rrr3__valid(qddot)
+         ? rrr3__solve_regular(q, NULL, RRR3__MODEL_ANGLES, qp, cs, NULL) : RRR3_STATUS_NONFINITE_INPUT;
+    if (st != RRR3_STATUS_OK) {
+        return st;
+    }
+    rrr3__regressor(qp, cs, qdot, qddot, Y);
+    if (!rrr3__finite(Y, 93)) {
+        rrr3__zero(Y, 93);
+        return RRR3_STATUS_NONFINITE_RESULT;
+    }
+    return RRR3_STATUS_OK;
+}
+
 int rrr3_sigma_batch(long n, const double *q, double *qp, int *status)
 {
     long i;
@@ -1032,6 +1066,28 @@ int rrr3_inverse_dynamics_batch(long n, const double *q, const double *qdot, con
     }
     for (i = 0; i < n; ++i) {
         status[i] = rrr3_inverse_dynamics(q + i * 3, qdot + i * 3, qddot + i * 3, u + i * 3);
+        if (status[i] != RRR3_STATUS_OK && worst == RRR3_STATUS_OK) {
+            worst = status[i];
+        }
+    }
+    return worst;
+}
+
+int rrr3_regressor_batch(long n, const double *q, const double *qdot, const double *qddot, double *Y, int *status)
+{
+    long i;
+    int worst = RRR3_STATUS_OK;
+    if (!q || !qdot || !qddot || !Y || !status) {
+        for (i = 0; i < n; ++i) {
+            rrr3__clear(Y ? Y + i * 93 : NULL, 93);
+            if (status) {
+                status[i] = RRR3_STATUS_NULL_POINTER;
+            }
+        }
+        return RRR3_STATUS_NULL_POINTER;
+    }
+    for (i = 0; i < n; ++i) {
+        status[i] = rrr3_regressor(q + i * 3, qdot + i * 3, qddot + i * 3, Y + i * 93);
         if (status[i] != RRR3_STATUS_OK && worst == RRR3_STATUS_OK) {
             worst = status[i];
         }

@@ -38,6 +38,7 @@ extern "C" {
 #define casadi_f5 CASADI_PREFIX(f5)
 #define casadi_f6 CASADI_PREFIX(f6)
 #define casadi_f7 CASADI_PREFIX(f7)
+#define casadi_f8 CASADI_PREFIX(f8)
 #define casadi_fmax CASADI_PREFIX(fmax)
 #define casadi_s0 CASADI_PREFIX(s0)
 #define casadi_s1 CASADI_PREFIX(s1)
@@ -45,6 +46,7 @@ extern "C" {
 #define casadi_s3 CASADI_PREFIX(s3)
 #define casadi_s4 CASADI_PREFIX(s4)
 #define casadi_s5 CASADI_PREFIX(s5)
+#define casadi_s6 CASADI_PREFIX(s6)
 #define casadi_sq CASADI_PREFIX(sq)
 
 /* Symbol visibility in DLLs */
@@ -88,6 +90,7 @@ static const casadi_int casadi_s2[3] = {3, 1, 1};
 static const casadi_int casadi_s3[3] = {6, 1, 1};
 static const casadi_int casadi_s4[3] = {4, 1, 1};
 static const casadi_int casadi_s5[3] = {15, 1, 1};
+static const casadi_int casadi_s6[3] = {13, 1, 1};
 
 /* slidercrank_k_sigma:(q,cq[2])->(reach,margin,qp[3],cs[6],rc[6],det,side) */
 static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
@@ -1456,6 +1459,199 @@ CASADI_SYMBOL_EXPORT int slidercrank_k_sigma_dynamics_theta_work(casadi_int *sz_
 CASADI_SYMBOL_EXPORT int slidercrank_k_sigma_dynamics_theta_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
   if (sz_arg) *sz_arg = 5*sizeof(const casadi_real*);
   if (sz_res) *sz_res = 8*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* slidercrank_k_regressor:(qp[3],cs[6],qdot,qddot)->(Y[13]) */
+static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
+  casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21;
+  a00=0.;
+  if (res[0]!=0) res[0][0]=a00;
+  a01=9.8100000000000005e+00;
+  a02=arg[1]? arg[1][0] : 0;
+  a03=(a01*a02);
+  if (res[0]!=0) res[0][1]=a03;
+  a03=arg[1]? arg[1][1] : 0;
+  a04=(a01*a03);
+  a04=(-a04);
+  if (res[0]!=0) res[0][2]=a04;
+  a04=arg[3]? arg[3][0] : 0;
+  if (res[0]!=0) res[0][3]=a04;
+  a05=9.8100000000000009e-01;
+  a05=(a05*a02);
+  a06=1.0000000000000002e-02;
+  a06=(a06*a04);
+  a05=(a05+a06);
+  if (res[0]!=0) res[0][4]=a05;
+  a05=arg[1]? arg[1][2] : 0;
+  a06=-5.0000000000000003e-02;
+  a07=2.;
+  a08=2.9999999999999999e-01;
+  a08=(a08*a05);
+  a09=(a08==a00);
+  a08=(a08+a09);
+  a07=(a07/a08);
+  a06=(a06*a07);
+  a06=(a06*a02);
+  a01=(a01*a06);
+  a08=(a05*a01);
+  a09=1.0000000000000001e-01;
+  a10=(a03*a05);
+  a11=arg[1]? arg[1][3] : 0;
+  a12=(a02*a11);
+  a10=(a10-a12);
+  a12=arg[2]? arg[2][0] : 0;
+  a13=(a12*a06);
+  a13=casadi_sq(a13);
+  a14=(a10*a13);
+  a14=(a09*a14);
+  a08=(a08+a14);
+  a12=casadi_sq(a12);
+  a14=(a12*a06);
+  a15=(a10*a14);
+  a15=(a09*a15);
+  a08=(a08-a15);
+  a15=(a02*a05);
+  a16=(a03*a11);
+  a15=(a15+a16);
+  a16=(a06*a04);
+  a17=5.0000000000000000e-01;
+  a17=(a17*a07);
+  a18=-1.0000000000000001e-01;
+  a18=(a18*a12);
+  a12=(a18*a03);
+  a19=-2.9999999999999999e-01;
+  a19=(a19*a13);
+  a20=(a19*a11);
+  a12=(a12+a20);
+  a17=(a17*a12);
+  a20=(a16-a17);
+  a20=(a16+a20);
+  a21=(a15*a20);
+  a21=(a09*a21);
+  a08=(a08+a21);
+  if (res[0]!=0) res[0][5]=a08;
+  a14=(a15*a14);
+  a14=(a09*a14);
+  a01=(a11*a01);
+  a15=(a15*a13);
+  a15=(a09*a15);
+  a01=(a01+a15);
+  a14=(a14-a01);
+  a10=(a10*a20);
+  a09=(a09*a10);
+  a14=(a14+a09);
+  if (res[0]!=0) res[0][6]=a14;
+  a16=(a06*a16);
+  a17=(a17*a06);
+  a16=(a16-a17);
+  if (res[0]!=0) res[0][7]=a16;
+  a16=1.4999999999999999e-01;
+  a16=(a16*a07);
+  a18=(a18*a02);
+  a19=(a19*a05);
+  a18=(a18+a19);
+  a18=(a16*a18);
+  a18=(a18*a05);
+  a16=(a16*a12);
+  a16=(a16*a11);
+  a18=(a18+a16);
+  a16=1.4999999999999999e-02;
+  a16=(a16*a07);
+  a16=(a16*a02);
+  a16=(a16*a11);
+  a11=-1.4999999999999999e-02;
+  a11=(a11*a07);
+  a11=(a11*a05);
+  a11=(a11*a03);
+  a16=(a16+a11);
+  a18=(a18*a16);
+  a16=casadi_sq(a16);
+  a16=(a16*a04);
+  a18=(a18+a16);
+  if (res[0]!=0) res[0][8]=a18;
+  if (res[0]!=0) res[0][9]=a00;
+  if (res[0]!=0) res[0][10]=a00;
+  if (res[0]!=0) res[0][11]=a00;
+  if (res[0]!=0) res[0][12]=a04;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int slidercrank_k_regressor(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f8(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int slidercrank_k_regressor_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void slidercrank_k_regressor_release(int mem) {
+}
+
+CASADI_SYMBOL_EXPORT void slidercrank_k_regressor_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void slidercrank_k_regressor_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int slidercrank_k_regressor_n_in(void) { return 4;}
+
+CASADI_SYMBOL_EXPORT casadi_int slidercrank_k_regressor_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real slidercrank_k_regressor_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* slidercrank_k_regressor_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "qp";
+    case 1: return "cs";
+    case 2: return "qdot";
+    case 3: return "qddot";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* slidercrank_k_regressor_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "Y";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* slidercrank_k_regressor_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s2;
+    case 1: return casadi_s3;
+    case 2: return casadi_s0;
+    case 3: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* slidercrank_k_regressor_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s6;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int slidercrank_k_regressor_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 4;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int slidercrank_k_regressor_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 4*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
   if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
   if (sz_w) *sz_w = 0*sizeof(casadi_real);
   return 0;

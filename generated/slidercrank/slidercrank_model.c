@@ -146,6 +146,16 @@ static void slidercrank__sigma_dynamics_theta(const double *q, const double *cq,
     (void)slidercrank_k_sigma_dynamics_theta(arg, res, iw, w, 0);
 }
 
+/* Y(q, qdot, qddot) (row-major, n x p) with D qddot + C qdot + g = Y pi, pi the links' standard inertial parameters and the motor inertias (dynamics.regressor_columns) */
+static void slidercrank__regressor(const double *qp, const double *cs, const double *qdot, const double *qddot, double *Y)
+{
+    const casadi_real *arg[4] = { qp, cs, qdot, qddot };
+    casadi_real *res[1] = { Y };
+    casadi_int iw[1];
+    casadi_real w[22];
+    (void)slidercrank_k_regressor(arg, res, iw, w, 0);
+}
+
 /* 1 when a model kernel reads the dependent angles of q' and not only their (cos, sin) */
 #define SLIDERCRANK__MODEL_ANGLES 0
 
@@ -650,6 +660,30 @@ int slidercrank_inverse_dynamics(const double q[1], const double qdot[1], const 
     return SLIDERCRANK_STATUS_OK;
 }
 
+/* Y with u = Y pi (the regressor kernel at sigma(q)); qdot and qddot are checked as inputs. */
+int slidercrank_regressor(const double q[1], const double qdot[1], const double qddot[1],
+        double Y[13])
+{
+    double qp[3], cs[6];
+    int st;
+    if (!q || !qdot || !qddot || !Y) {
+        slidercrank__clear(Y, 13);
+        return SLIDERCRANK_STATUS_NULL_POINTER;
+    }
+    slidercrank__zero(Y, 13);
+    st = slidercrank__valid(qdot) && slidercrank__valid(qddot)
+         ? slidercrank__solve_regular(q, NULL, SLIDERCRANK__MODEL_ANGLES, qp, cs, NULL) : SLIDERCRANK_STATUS_NONFINITE_INPUT;
+    if (st != SLIDERCRANK_STATUS_OK) {
+        return st;
+    }
+    slidercrank__regressor(qp, cs, qdot, qddot, Y);
+    if (!slidercrank__finite(Y, 13)) {
+        slidercrank__zero(Y, 13);
+        return SLIDERCRANK_STATUS_NONFINITE_RESULT;
+    }
+    return SLIDERCRANK_STATUS_OK;
+}
+
 int slidercrank_sigma_batch(long n, const double *q, double *qp, int *status)
 {
     long i;
@@ -845,6 +879,28 @@ int slidercrank_inverse_dynamics_batch(long n, const double *q, const double *qd
     }
     for (i = 0; i < n; ++i) {
         status[i] = slidercrank_inverse_dynamics(q + i * 1, qdot + i * 1, qddot + i * 1, u + i * 1);
+        if (status[i] != SLIDERCRANK_STATUS_OK && worst == SLIDERCRANK_STATUS_OK) {
+            worst = status[i];
+        }
+    }
+    return worst;
+}
+
+int slidercrank_regressor_batch(long n, const double *q, const double *qdot, const double *qddot, double *Y, int *status)
+{
+    long i;
+    int worst = SLIDERCRANK_STATUS_OK;
+    if (!q || !qdot || !qddot || !Y || !status) {
+        for (i = 0; i < n; ++i) {
+            slidercrank__clear(Y ? Y + i * 13 : NULL, 13);
+            if (status) {
+                status[i] = SLIDERCRANK_STATUS_NULL_POINTER;
+            }
+        }
+        return SLIDERCRANK_STATUS_NULL_POINTER;
+    }
+    for (i = 0; i < n; ++i) {
+        status[i] = slidercrank_regressor(q + i * 1, qdot + i * 1, qddot + i * 1, Y + i * 13);
         if (status[i] != SLIDERCRANK_STATUS_OK && worst == SLIDERCRANK_STATUS_OK) {
             worst = status[i];
         }

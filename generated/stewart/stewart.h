@@ -105,6 +105,14 @@ int stewart_forward_dynamics_from_theta(const double theta[165], const double q[
 int stewart_inverse_dynamics(const double q[6], const double qdot[6], const double qddot[6],
         double u[6]);
 
+/* The regressor Y (n x p, row-major; p = STEWART_N_PARAMS) of the same u: u = Y pi, linear in pi, the
+ * links' standard inertial parameters (per link m, m c, the inertia about the link frame's origin) and
+ * the motor inertias, in the order of the binding's REGRESSOR_COLUMNS. sigma is solved inside, as for
+ * inverse_dynamics; a refused qdot or qddot is NONFINITE_INPUT, and every status comes with Y = 0. */
+#define STEWART_N_PARAMS 156
+int stewart_regressor(const double q[6], const double qdot[6], const double qddot[6],
+        double Y[936]);
+
 /* The same on n rows of contiguous row-major arrays; status[i] per row; returns the first error. */
 int stewart_sigma_batch(long n, const double *q, double *qp, int *status);
 int stewart_sigma_from_batch(long n, const double *q, const double *guess, double *qp, double *residual,
@@ -119,6 +127,8 @@ int stewart_forward_dynamics_batch(long n, const double *q, const double *qdot, 
                                       double *qddot, int *status);
 int stewart_inverse_dynamics_batch(long n, const double *q, const double *qdot, const double *qddot,
                                       double *u, int *status);
+int stewart_regressor_batch(long n, const double *q, const double *qdot, const double *qddot,
+                               double *Y, int *status);
 
 /* ---- outputs: world poses of named links and points ------------------- */
 

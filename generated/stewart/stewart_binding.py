@@ -22,6 +22,8 @@ N_LOG = 19
 N_THETA = 165      # the plant's run-time inertial parameters (plant_theta)
 # PlantParams' sizes: DIM (2 planar, 3 spatial) com entries and 1 or 6 inertia entries per link
 N_LINKS, N_JOINTS, DIM, N_LINK_COM, N_LINK_INERTIA = 15, 15, 3, 45, 90
+N_PARAMS = 156      # the regressor's columns (regressor: u = Y pi)
+REGRESSOR_COLUMNS = ['cylinder1.m', 'cylinder1.mcx', 'cylinder1.mcy', 'cylinder1.mcz', 'cylinder1.Ixx', 'cylinder1.Ixy', 'cylinder1.Ixz', 'cylinder1.Iyy', 'cylinder1.Iyz', 'cylinder1.Izz', 'piston1.m', 'piston1.mcx', 'piston1.mcy', 'piston1.mcz', 'piston1.Ixx', 'piston1.Ixy', 'piston1.Ixz', 'piston1.Iyy', 'piston1.Iyz', 'piston1.Izz', 'cylinder2.m', 'cylinder2.mcx', 'cylinder2.mcy', 'cylinder2.mcz', 'cylinder2.Ixx', 'cylinder2.Ixy', 'cylinder2.Ixz', 'cylinder2.Iyy', 'cylinder2.Iyz', 'cylinder2.Izz', 'piston2.m', 'piston2.mcx', 'piston2.mcy', 'piston2.mcz', 'piston2.Ixx', 'piston2.Ixy', 'piston2.Ixz', 'piston2.Iyy', 'piston2.Iyz', 'piston2.Izz', 'cylinder3.m', 'cylinder3.mcx', 'cylinder3.mcy', 'cylinder3.mcz', 'cylinder3.Ixx', 'cylinder3.Ixy', 'cylinder3.Ixz', 'cylinder3.Iyy', 'cylinder3.Iyz', 'cylinder3.Izz', 'piston3.m', 'piston3.mcx', 'piston3.mcy', 'piston3.mcz', 'piston3.Ixx', 'piston3.Ixy', 'piston3.Ixz', 'piston3.Iyy', 'piston3.Iyz', 'piston3.Izz', 'cylinder4.m', 'cylinder4.mcx', 'cylinder4.mcy', 'cylinder4.mcz', 'cylinder4.Ixx', 'cylinder4.Ixy', 'cylinder4.Ixz', 'cylinder4.Iyy', 'cylinder4.Iyz', 'cylinder4.Izz', 'piston4.m', 'piston4.mcx', 'piston4.mcy', 'piston4.mcz', 'piston4.Ixx', 'piston4.Ixy', 'piston4.Ixz', 'piston4.Iyy', 'piston4.Iyz', 'piston4.Izz', 'cylinder5.m', 'cylinder5.mcx', 'cylinder5.mcy', 'cylinder5.mcz', 'cylinder5.Ixx', 'cylinder5.Ixy', 'cylinder5.Ixz', 'cylinder5.Iyy', 'cylinder5.Iyz', 'cylinder5.Izz', 'piston5.m', 'piston5.mcx', 'piston5.mcy', 'piston5.mcz', 'piston5.Ixx', 'piston5.Ixy', 'piston5.Ixz', 'piston5.Iyy', 'piston5.Iyz', 'piston5.Izz', 'cylinder6.m', 'cylinder6.mcx', 'cylinder6.mcy', 'cylinder6.mcz', 'cylinder6.Ixx', 'cylinder6.Ixy', 'cylinder6.Ixz', 'cylinder6.Iyy', 'cylinder6.Iyz', 'cylinder6.Izz', 'piston6.m', 'piston6.mcx', 'piston6.mcy', 'piston6.mcz', 'piston6.Ixx', 'piston6.Ixy', 'piston6.Ixz', 'piston6.Iyy', 'piston6.Iyz', 'piston6.Izz', 'sphere_a.m', 'sphere_a.mcx', 'sphere_a.mcy', 'sphere_a.mcz', 'sphere_a.Ixx', 'sphere_a.Ixy', 'sphere_a.Ixz', 'sphere_a.Iyy', 'sphere_a.Iyz', 'sphere_a.Izz', 'sphere_b.m', 'sphere_b.mcx', 'sphere_b.mcy', 'sphere_b.mcz', 'sphere_b.Ixx', 'sphere_b.Ixy', 'sphere_b.Ixz', 'sphere_b.Iyy', 'sphere_b.Iyz', 'sphere_b.Izz', 'platform.m', 'platform.mcx', 'platform.mcy', 'platform.mcz', 'platform.Ixx', 'platform.Ixy', 'platform.Ixz', 'platform.Iyy', 'platform.Iyz', 'platform.Izz', 'motor.s1.Ia', 'motor.s2.Ia', 'motor.s3.Ia', 'motor.s4.Ia', 'motor.s5.Ia', 'motor.s6.Ia']
 DET_TOL = 1e-06
 COORDINATES = ['u1_1', 'u1_2', 's1', 'u2_1', 'u2_2', 's2', 'u3_1', 'u3_2', 's3', 'u4_1', 'u4_2', 's4', 'u5_1', 'u5_2', 's5', 'u6_1', 'u6_2', 's6', 'r1', 'r2', 'r3']
 INDEPENDENT = ['s1', 's2', 's3', 's4', 's5', 's6']
@@ -66,6 +68,7 @@ BATCHES = {
     "det": (['q'], [6], [1]),
     "forward_dynamics": (['q', 'qdot', 'u'], [6, 6, 6], [6]),
     "inverse_dynamics": (['q', 'qdot', 'qddot'], [6, 6, 6], [6]),
+    "regressor": (['q', 'qdot', 'qddot'], [6, 6, 6], [936]),
     "outputs": (['q'], [6], [12]),
 }
 

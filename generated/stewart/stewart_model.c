@@ -156,6 +156,16 @@ static void stewart__dynamics_theta(const double *qp, const double *cs, const do
     (void)stewart_k_dynamics_theta(arg, res, iw, w, 0);
 }
 
+/* Y(q, qdot, qddot) (row-major, n x p) with D qddot + C qdot + g = Y pi, pi the links' standard inertial parameters and the motor inertias (dynamics.regressor_columns) */
+static void stewart__regressor(const double *qp, const double *cs, const double *qdot, const double *qddot, double *Y)
+{
+    const casadi_real *arg[4] = { qp, cs, qdot, qddot };
+    casadi_real *res[1] = { Y };
+    casadi_int iw[1];
+    casadi_real w[703];
+    (void)stewart_k_regressor(arg, res, iw, w, 0);
+}
+
 /* 1 when a model kernel reads the dependent angles of q' and not only their (cos, sin) */
 #define STEWART__MODEL_ANGLES 1
 
@@ -820,6 +830,30 @@ int stewart_inverse_dynamics(const double q[6], const double qdot[6], const doub
     return STEWART_STATUS_OK;
 }
 
+/* Y with u = Y pi (the regressor kernel at sigma(q)); qdot and qddot are checked as inputs. */
+int stewart_regressor(const double q[6], const double qdot[6], const double qddot[6],
+        double Y[936])
+{
+    double qp[21], cs[42];
+    int st;
+    if (!q || !qdot || !qddot || !Y) {
+        stewart__clear(Y, 936);
+        return STEWART_STATUS_NULL_POINTER;
+    }
+    stewart__zero(Y, 936);
+    st = stewart__valid(qdot) && stewart__valid(qddot)
+         ? stewart__solve_regular(q, NULL, STEWART__MODEL_ANGLES, qp, cs, NULL) : STEWART_STATUS_NONFINITE_INPUT;
+    if (st != STEWART_STATUS_OK) {
+        return st;
+    }
+    stewart__regressor(qp, cs, qdot, qddot, Y);
+    if (!stewart__finite(Y, 936)) {
+        stewart__zero(Y, 936);
+        return STEWART_STATUS_NONFINITE_RESULT;
+    }
+    return STEWART_STATUS_OK;
+}
+
 /* The world poses of the outputs at sigma(q), refused exactly where sigma is. */
 int stewart_outputs(const double q[6], double out[12])
 {
@@ -1037,6 +1071,28 @@ int stewart_inverse_dynamics_batch(long n, const double *q, const double *qdot, 
     }
     for (i = 0; i < n; ++i) {
         status[i] = stewart_inverse_dynamics(q + i * 6, qdot + i * 6, qddot + i * 6, u + i * 6);
+        if (status[i] != STEWART_STATUS_OK && worst == STEWART_STATUS_OK) {
+            worst = status[i];
+        }
+    }
+    return worst;
+}
+
+int stewart_regressor_batch(long n, const double *q, const double *qdot, const double *qddot, double *Y, int *status)
+{
+    long i;
+    int worst = STEWART_STATUS_OK;
+    if (!q || !qdot || !qddot || !Y || !status) {
+        for (i = 0; i < n; ++i) {
+            stewart__clear(Y ? Y + i * 936 : NULL, 936);
+            if (status) {
+                status[i] = STEWART_STATUS_NULL_POINTER;
+            }
+        }
+        return STEWART_STATUS_NULL_POINTER;
+    }
+    for (i = 0; i < n; ++i) {
+        status[i] = stewart_regressor(q + i * 6, qdot + i * 6, qddot + i * 6, Y + i * 936);
         if (status[i] != STEWART_STATUS_OK && worst == STEWART_STATUS_OK) {
             worst = status[i];
         }
