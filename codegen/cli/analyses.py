@@ -7,7 +7,7 @@ import time
 from pathlib import Path
 from typing import TYPE_CHECKING
 
-from codegen.cli.common import EXIT_FAILED, EXIT_OK, out, say, warner
+from codegen.cli.common import EXIT_BAD_INPUT, EXIT_FAILED, EXIT_OK, out, say, warner
 from codegen.files import destinations
 from codegen.spec import experiment as experiment_mod
 from codegen.spec.errors import SpecError, shown
@@ -176,9 +176,30 @@ def add_report(sub: Subparsers) -> None:
 
 # ---- identify ----------------------------------------------------------------------
 
+def cmd_inertial(args: argparse.Namespace) -> int:
+    """`identify --inertial`: with --explain, the mechanism's base parameters in words (the fit is not yet)."""
+    from codegen.friction.base_params import mechanism_base_parameters
+    from codegen.pipeline import library_for
+
+    if not args.explain:
+        say("identify: --inertial fits the inertial parameters: not yet (issue 25); --inertial --explain "
+            "prints the base parameters")
+        return EXIT_BAD_INPUT
+    exp = experiment_mod.load(args.experiment)
+    lib = library_for(exp.mech, progress=say)
+    bp = mechanism_base_parameters(exp.mech, lib, args.samples)
+    out(f"{exp.mech.name}: the regressor at {args.samples} random states of the assembled set")
+    out(bp.explain())
+    return EXIT_OK
+
+
 def cmd_identify(args: argparse.Namespace) -> int:
     from codegen.friction import identify
 
+    if args.inertial:
+        return cmd_inertial(args)
+    if not args.data or not args.output:
+        raise SpecError("identify: friction needs --data LOG.csv ... and --output FRICTION.toml")
     output = Path(args.output)
     plot = None if args.no_plot else Path(args.plot) if args.plot else output.with_suffix(".png")
     exp = experiment_mod.load(args.experiment)     # every file it reads is an input: itself, its mechanism
@@ -208,9 +229,9 @@ def add_identify(sub: Subparsers) -> None:
                     "by least squares on the position error; v_s and eps come from the experiment.")
     p.add_argument("experiment", metavar="EXPERIMENT.toml",
                    help="the mechanism, control period, plant step_s, v_s and eps (and the default initial guess)")
-    p.add_argument("--data", required=True, nargs="+", metavar="LOG.csv",
+    p.add_argument("--data", nargs="+", metavar="LOG.csv",
                    help="step-response logs: columns t,q1..qn,u1..un; u held over the period after its sample")
-    p.add_argument("--output", required=True, metavar="FRICTION.toml",
+    p.add_argument("--output", metavar="FRICTION.toml",
                    help="the fitted [plant.friction], its [uncertainty] and [fit] statistics")
     p.add_argument("--plot", metavar="FIG.png", help="measured vs fitted q (default: the output with .png)")
     p.add_argument("--no-plot", action="store_true", help="draw no figure")
@@ -224,4 +245,10 @@ def add_identify(sub: Subparsers) -> None:
                         "logged q as exact: use it with quantized encoders, whose first sample is off by up to "
                         "half a count, which biases the friction")
     p.add_argument("--max-nfev", type=int, metavar="N", help="at most N function evaluations of the fit")
+    p.add_argument("--inertial", action="store_true",
+                   help="the inertial parameters (issue 25): with --explain, print the mechanism's base parameters")
+    p.add_argument("--explain", action="store_true",
+                   help="with --inertial: the base parameters, each a combination of the standard ones, in words")
+    p.add_argument("--samples", type=int, default=300, metavar="N",
+                   help="with --inertial --explain: random states the regressor is sampled at (default 300)")
     p.set_defaults(func=cmd_identify)

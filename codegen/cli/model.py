@@ -117,6 +117,8 @@ def cmd_eval(args: argparse.Namespace) -> int:
     qcols = [f"q{i + 1}" for i in range(n)]
     qdcols = [f"qd{i + 1}" for i in range(n)]
     qddcols = _qdd_columns(Path(args.input), n) if Path(args.input).is_file() else []
+    if args.regressor and not qddcols:
+        raise SpecError(f"{shown(args.input)}: --regressor needs q̈: the columns {','.join(f'qdd{i + 1}' for i in range(n))}")
     data = read_columns(Path(args.input), qcols + qdcols + qddcols, (), warner("eval"))
     options = mechanism_mod.Options(assembly=args.assembly)
     lib = library_for(mech, progress=say, options=options)
@@ -155,6 +157,14 @@ def cmd_eval(args: argparse.Namespace) -> int:
         acts[status != 0] = 0.0
         header += [f"B{i + 1}{a + 1}" for i in range(n) for a in range(len(mech.actuators))]
 
+    # then the regressor Y (u = Y pi) row by row, Y<i>_<column> (e.g. Y1_link2.mcx), zero where the row failed
+    Y = None
+    if args.regressor:
+        Y, reg_status = lib.regressor(q, qd, np.ascontiguousarray(data[:, 2 * n:]))
+        status = np.where(status != 0, status, reg_status)
+        Y[status != 0] = 0.0
+        header += [f"Y{i + 1}_{c}" for i in range(n) for c in lib.regressor_columns]
+
     def write(f: IO[str]) -> None:
         w = csv.writer(f, lineterminator="\n")
         w.writerow(header)
@@ -165,6 +175,7 @@ def cmd_eval(args: argparse.Namespace) -> int:
             tail = ([0.0] * n if status[k] else list(u[k]) if u is not None else []) if qddcols else []
             tail += list(poses[k]) if poses is not None else []
             tail += list(acts[k].ravel()) if acts is not None else []
+            tail += list(Y[k].ravel()) if Y is not None else []
             w.writerow([_fmt(v) for v in vals] + [int(status[k])] + [_fmt(v) for v in tail])
 
     atomic_write(Path(args.output), write)
@@ -210,4 +221,6 @@ def add_eval(sub: Subparsers) -> None:
     e.add_argument("--output", required=True, metavar="OUT.csv")
     e.add_argument("--assembly", choices=("default", "mirror"), default="default",
                    help="assembly mode: the mechanism's default branch, or its mirror")
+    e.add_argument("--regressor", action="store_true",
+                   help="also write the regressor Y (u = Y pi) as Y<i>_<parameter> columns (needs qdd1..qddn)")
     e.set_defaults(func=cmd_eval)
