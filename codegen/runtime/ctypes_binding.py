@@ -17,6 +17,7 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 from codegen.runtime.actuators import ActuatorMethods
+from codegen.runtime.regressor import RegressorMethods
 from codegen.spec.contract import BINDING_API, DEFAULT_REGION_HYSTERESIS_DEG, DEFAULT_WATCHDOG_LIMIT
 from codegen.spec.errors import BuildError, number
 
@@ -183,7 +184,7 @@ def status_text(table: dict[int, tuple[str, str]], code: int) -> str:
     return f"{name} ({doc})"
 
 
-class Library(ActuatorMethods):
+class Library(ActuatorMethods, RegressorMethods):
     """A compiled mechanism library, loaded from `path` and checked against its binding's digest.
 
     A generated binding subclasses this with `binding` set to the binding module
@@ -306,18 +307,6 @@ class Library(ActuatorMethods):
         (qdd,), st = self.batch("forward_dynamics", q, qdot, u)
         return qdd, st
 
-    def regressor(self, q: ArrayLike, qdot: ArrayLike, qddot: ArrayLike) -> tuple[np.ndarray, np.ndarray]:
-        """The regressor Y at rows of (q, q̇, q̈): (Y (rows, N, p), status), with u = Y π the inverse dynamics
-        for π the links' standard inertial parameters and the motor inertias, in the order of
-        `regressor_columns` (per link m, m c, the inertia about its frame's origin; motor.<joint>.Ia)."""
-        (Y,), st = self.batch("regressor", q, qdot, qddot)
-        return Y.reshape(-1, self.n, len(self.regressor_columns)), st
-
-    @property
-    def regressor_columns(self) -> tuple[str, ...]:
-        """The names of the regressor's columns (π's entries), as the generated binding lists them."""
-        return tuple(getattr(self.binding, "REGRESSOR_COLUMNS", ()))
-
     def plant_params_nominal(self) -> ctypes.Structure:
         """The mechanism file's inertial parameters as a PlantParams (no payload), from C."""
         p = self.binding.PlantParams()
@@ -350,10 +339,8 @@ class Library(ActuatorMethods):
 
     def outputs(self, q: ArrayLike) -> tuple[np.ndarray, np.ndarray]:
         """The world poses of the mechanism's `outputs` at σ(q): (rows, N_OUTPUTS) in the order of
-        OUTPUT_COLUMNS (m; a link's rotation matrix row-major), and status (σ's; zero rows where non-zero).
-
-        A mechanism whose file has no `outputs` has no such entry point: ValueError.
-        """
+        OUTPUT_COLUMNS (m; a link's rotation matrix row-major), and status (σ's; zero rows where non-zero);
+        ValueError for a mechanism whose file has no `outputs` (it has no such entry point)."""
         if not self.n_outputs:
             raise ValueError(f"{self.name}: the mechanism has no outputs (list links and points in its file's "
                              "`outputs = [...]`)")
