@@ -82,7 +82,8 @@ def test_generated_binding_holds_data_and_no_generic_code(name):
     defs = re.findall(r"^\s*def (\w+)", text, flags=re.M)
     assert defs == ["status_text"], defs                    # a one-line delegation, kept for its callers
     assert "CDLL" not in text and "argtypes" not in text and "np.zeros" not in text
-    assert len(text.splitlines()) < 200                     # it was 478 lines before issue 12
+    # it was 478 lines before issue 12; issue 25's regressor added its column names and its batch
+    assert len(text.splitlines()) < 202
 
 
 def test_the_bindings_differ_only_in_their_data():
@@ -93,7 +94,7 @@ def test_the_bindings_differ_only_in_their_data():
         text = re.sub(r"\b\d+(\.\d*)?(e-?\d+)?\b", "#", text.replace(name, "M"))
         return [line for line in text.splitlines()
                 if not line.startswith(("# Generated", "MECHANISM_DIGEST", "COORDINATES", "INDEPENDENT",
-                                        "PASSIVE", '    "'))]
+                                        "REGRESSOR_COLUMNS", "PASSIVE", '    "'))]
     rpdr = blank("rpdr")
     assert blank("fourbar") == rpdr and blank("slidercrank") == rpdr
     extra = [line for line in blank("rrr3") if line not in rpdr]

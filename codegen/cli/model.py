@@ -118,7 +118,8 @@ def cmd_eval(args: argparse.Namespace) -> int:
     qdcols = [f"qd{i + 1}" for i in range(n)]
     qddcols = _qdd_columns(Path(args.input), n) if Path(args.input).is_file() else []
     if args.regressor and not qddcols:
-        raise SpecError(f"{shown(args.input)}: --regressor needs q̈: the columns {','.join(f'qdd{i + 1}' for i in range(n))}")
+        need = ",".join(f"qdd{i + 1}" for i in range(n))
+        raise SpecError(f"{shown(args.input)}: --regressor needs q̈, the columns {need}")
     data = read_columns(Path(args.input), qcols + qdcols + qddcols, (), warner("eval"))
     options = mechanism_mod.Options(assembly=args.assembly)
     lib = library_for(mech, progress=say, options=options)

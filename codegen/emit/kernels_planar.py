@@ -261,9 +261,9 @@ def with_plant_kernel(der: Derivation, registry: Registry,
     extra = registry_of(runtime)
     regressor = next(k.function for k in extra.kernels if k.name == "regressor")
     qp_in, Y = regressor.sx_in(0), regressor.sx_out(0)
-    kinds = der.mech.coordinate_kinds
-    if not registry.model_angles and any(ca.depends_on(Y, qp_in[der.mech.coordinates.index(c)])
-                                         for c in der.mech.passive if kinds[der.mech.coordinates.index(c)] == "revolute"):
+    coords, kinds = der.mech.coordinates, der.mech.coordinate_kinds
+    angles = [coords.index(c) for c in der.mech.passive if kinds[coords.index(c)] == "revolute"]
+    if not registry.model_angles and any(ca.depends_on(Y, qp_in[i]) for i in angles):
         raise AssertionError(f"{der.mech.name}: the regressor reads a dependent angle the C leaves zero")
     if stage:
         stage("the plant's run-time kernel")

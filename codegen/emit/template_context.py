@@ -456,7 +456,7 @@ def binding(x: Facts, path: str) -> dict[str, object]:
     """binding.py.j2: the library's layout for the generic Python binding."""
     return _give(x, {
         "name": None, "real": None, "preamble": None, "digest": None, "binding_api": None, "np_real": None,
-        "output_columns": None, "actuator_names": None, "sizes": ("n", "n_full", "n_log", "n_outputs", "n_actuators", "n_params"),
+        "output_columns": None, "actuator_names": None, "sizes": ("n", "n_full", "n_log", "n_outputs", "n_actuators"),
         "inertials": ("n_theta", "links", "joints", "dim", "links_com", "links_inertia", "regressor_columns"),
         "literals": ("py_det_tol", "py_input_limit"),
         "coordinates": ("names", "independent", "passive", "passive_columns"),

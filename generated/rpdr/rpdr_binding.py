@@ -22,8 +22,7 @@ N_LOG = 7
 N_THETA = 20      # the plant's run-time inertial parameters (plant_theta)
 # PlantParams' sizes: DIM (2 planar, 3 spatial) com entries and 1 or 6 inertia entries per link
 N_LINKS, N_JOINTS, DIM, N_LINK_COM, N_LINK_INERTIA = 4, 4, 2, 8, 4
-N_PARAMS = 18      # the regressor's columns (regressor: u = Y pi)
-REGRESSOR_COLUMNS = ['link1.m', 'link1.mcx', 'link1.mcy', 'link1.Izz', 'link2.m', 'link2.mcx', 'link2.mcy', 'link2.Izz', 'link3.m', 'link3.mcx', 'link3.mcy', 'link3.Izz', 'link4.m', 'link4.mcx', 'link4.mcy', 'link4.Izz', 'motor.q1.Ia', 'motor.q2.Ia']
+REGRESSOR_COLUMNS = ['link1.m', 'link1.mcx', 'link1.mcy', 'link1.Izz', 'link2.m', 'link2.mcx', 'link2.mcy', 'link2.Izz', 'link3.m', 'link3.mcx', 'link3.mcy', 'link3.Izz', 'link4.m', 'link4.mcx', 'link4.mcy', 'link4.Izz', 'motor.q1.Ia', 'motor.q2.Ia']   # pi's entries: u = Y pi (regressor)
 DET_TOL = 0.0001
 COORDINATES = ['q1', 'q2', 'q3', 'q4']
 INDEPENDENT = ['q1', 'q2']

@@ -22,8 +22,7 @@ N_LOG = 10
 N_THETA = 35      # the plant's run-time inertial parameters (plant_theta)
 # PlantParams' sizes: DIM (2 planar, 3 spatial) com entries and 1 or 6 inertia entries per link
 N_LINKS, N_JOINTS, DIM, N_LINK_COM, N_LINK_INERTIA = 7, 7, 2, 14, 7
-N_PARAMS = 31      # the regressor's columns (regressor: u = Y pi)
-REGRESSOR_COLUMNS = ['proximal1.m', 'proximal1.mcx', 'proximal1.mcy', 'proximal1.Izz', 'distal1.m', 'distal1.mcx', 'distal1.mcy', 'distal1.Izz', 'proximal2.m', 'proximal2.mcx', 'proximal2.mcy', 'proximal2.Izz', 'distal2.m', 'distal2.mcx', 'distal2.mcy', 'distal2.Izz', 'proximal3.m', 'proximal3.mcx', 'proximal3.mcy', 'proximal3.Izz', 'distal3.m', 'distal3.mcx', 'distal3.mcy', 'distal3.Izz', 'platform.m', 'platform.mcx', 'platform.mcy', 'platform.Izz', 'motor.q1.Ia', 'motor.q2.Ia', 'motor.q3.Ia']
+REGRESSOR_COLUMNS = ['proximal1.m', 'proximal1.mcx', 'proximal1.mcy', 'proximal1.Izz', 'distal1.m', 'distal1.mcx', 'distal1.mcy', 'distal1.Izz', 'proximal2.m', 'proximal2.mcx', 'proximal2.mcy', 'proximal2.Izz', 'distal2.m', 'distal2.mcx', 'distal2.mcy', 'distal2.Izz', 'proximal3.m', 'proximal3.mcx', 'proximal3.mcy', 'proximal3.Izz', 'distal3.m', 'distal3.mcx', 'distal3.mcy', 'distal3.Izz', 'platform.m', 'platform.mcx', 'platform.mcy', 'platform.Izz', 'motor.q1.Ia', 'motor.q2.Ia', 'motor.q3.Ia']   # pi's entries: u = Y pi (regressor)
 DET_TOL = 1e-08
 COORDINATES = ['q1', 'q2', 'q3', 'distal1_angle', 'platform_angle', 'distal2_angle', 'distal3_angle']
 INDEPENDENT = ['q1', 'q2', 'q3']

@@ -22,8 +22,7 @@ N_LOG = 4
 N_THETA = 15      # the plant's run-time inertial parameters (plant_theta)
 # PlantParams' sizes: DIM (2 planar, 3 spatial) com entries and 1 or 6 inertia entries per link
 N_LINKS, N_JOINTS, DIM, N_LINK_COM, N_LINK_INERTIA = 3, 3, 2, 6, 3
-N_PARAMS = 13      # the regressor's columns (regressor: u = Y pi)
-REGRESSOR_COLUMNS = ['crank.m', 'crank.mcx', 'crank.mcy', 'crank.Izz', 'rod.m', 'rod.mcx', 'rod.mcy', 'rod.Izz', 'slider.m', 'slider.mcx', 'slider.mcy', 'slider.Izz', 'motor.crank_angle.Ia']
+REGRESSOR_COLUMNS = ['crank.m', 'crank.mcx', 'crank.mcy', 'crank.Izz', 'rod.m', 'rod.mcx', 'rod.mcy', 'rod.Izz', 'slider.m', 'slider.mcx', 'slider.mcy', 'slider.Izz', 'motor.crank_angle.Ia']   # pi's entries: u = Y pi (regressor)
 DET_TOL = 1e-05
 COORDINATES = ['crank_angle', 'rod_angle', 'slider_x']
 INDEPENDENT = ['crank_angle']
