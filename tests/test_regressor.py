@@ -17,7 +17,7 @@ import pytest
 
 import numeric_rpdr as nr
 import numeric_spatial as ns
-from codegen.derive.dynamics_planar import standard_parameters
+from codegen.derive.dynamics_planar import standard_parameters, with_standard_parameters
 from codegen.derive.scale import length_scale
 from codegen.friction.base_params import base_parameters, mechanism_base_parameters, regressor_samples
 from codegen.pipeline import library_for
@@ -304,3 +304,24 @@ def test_cli_eval_regressor(tmp_path):
     no_qdd.write_text("q1,q2,qd1,qd2\n0.9,2.2,0,0\n")
     r = ccgen("eval", "rpdr", "--input", no_qdd, "--output", tmp_path / "o.csv", "--regressor", cwd=tmp_path)
     assert r.returncode == 2 and "qdd1" in r.stderr
+
+
+@pytest.mark.parametrize("name", ["rpdr", "delta"])
+def test_with_standard_parameters_inverts_the_change_of_variables(name):
+    """π -> the file's (m, c, I_c) -> π is the identity (the parallel-axis theorem both ways), and the
+    perturbed RPDR's π gives the perturbed links' own masses and coms back."""
+    mech = load(name)
+    pi = np.array(standard_parameters(mech))
+    rng = np.random.default_rng(9)
+    moved = pi * (1.0 + 0.2 * rng.uniform(-1, 1, pi.size))
+    moved[pi == 0.0] = 0.0                                  # a massless link keeps no first moment
+    back = np.array(standard_parameters(with_standard_parameters(mech, moved)))
+    # two changes of variables in double: rounding of I_o − m c², ~1e-16 of the largest term
+    assert np.max(np.abs(back - moved)) <= 1e-13 * np.max(np.abs(moved))
+    if name == "rpdr":
+        m = with_standard_parameters(mech, _pi(PERTURBED, (1e-3, 2e-3)))
+        for k, link in enumerate(m.links, start=1):
+            assert link.mass == pytest.approx(PERTURBED[k][0], rel=1e-15)
+            assert link.com == pytest.approx(PERTURBED[k][1], rel=1e-13)
+            assert link.inertia == pytest.approx(PERTURBED[k][2], rel=1e-12)
+        assert [j.motor_inertia for j in m.joints[:2]] == [1e-3, 2e-3]

@@ -117,6 +117,38 @@ def standard_parameters(mech) -> list[float]:
     return out + [motors[nm] for nm in names[len(out):]]
 
 
+def with_standard_parameters(mech, pi):
+    """`mech` with its links' masses, coms and inertias and its motor inertias from π (standard_parameters'
+    order), the inverse change of variables: c = (m c)/m, I_c = I_o − m (c·c 1 − c cᵀ). A link with m = 0
+    keeps its com and needs m c = 0 (ValueError otherwise: a first moment without a mass has no com); a
+    spatial link's `rod` flag is dropped (its inertia is then the given one). Nothing is checked for
+    physical consistency (m ≥ 0, I_c positive semi-definite): the caller's."""
+    import dataclasses as dc
+    dim = getattr(mech, "dimension", 2)
+    per = 4 if dim == 2 else 10
+    names, _ = regressor_columns(mech)
+    if len(pi) != len(names):
+        raise ValueError(f"{mech.name}: pi has {len(pi)} entries, the regressor {len(names)}")
+    links = []
+    for i, link in enumerate(mech.links):
+        v = [float(x) for x in pi[per * i:per * (i + 1)]]
+        m, h = v[0], v[1:1 + dim]
+        if m == 0.0 and any(h):
+            raise ValueError(f"{link.name}: a first moment {h} without a mass")
+        c = [x / m for x in h] if m else [float(x) for x in link.com][:dim]
+        cc = sum(x * x for x in c)
+        if dim == 2:
+            links.append(dc.replace(link, mass=m, com=(c[0], c[1]), inertia=v[3] - m * cc))
+            continue
+        xx, xy, xz, yy, yz, zz = v[4:]
+        Io = ((xx, xy, xz), (xy, yy, yz), (xz, yz, zz))
+        Ic = tuple(tuple(Io[r][k] - m * ((cc if r == k else 0.0) - c[r] * c[k]) for k in range(3)) for r in range(3))
+        links.append(dc.replace(link, mass=m, com=(c[0], c[1], c[2]), inertia=Ic, rod=False))
+    motors = dict(zip(names[per * len(mech.links):], [float(x) for x in pi[per * len(mech.links):]]))
+    joints = [dc.replace(j, motor_inertia=motors.get(f"motor.{j.name}.Ia", j.motor_inertia)) for j in mech.joints]
+    return dc.replace(mech, links=tuple(links), joints=tuple(joints))
+
+
 Parts = dict[sp.Expr, tuple[sp.Expr, sp.Expr]]    # {δ: (c, s)}: the value Σ c cos δ + s sin δ
 
 
