@@ -1,6 +1,15 @@
-"""logs.py - step-response logs for `ccgen identify`: reading and checking them (t, q1..qn, u1..un)."""
+"""logs.py - logs for `ccgen identify`: reading and checking them (t, q1..qn, u1..un), and preprocessing them.
+
+preprocess(t, q, u) is inertial identification's front end: a zero-phase Butterworth low-pass (scipy.signal
+butter + sosfiltfilt, filtfilt in second-order sections) of q and, identically, of u, so that the two stay
+aligned; qd and qdd by central differences of the filtered q; the filter's edge transients cut (kept, they cost
+0.5-1.6% of the fit, issue 25); decimation. The cutoff, unless given, is CUTOFF_FACTOR x the content's edge
+(content_edge_hz: the frequency below which all but CONTENT_TAIL of q's power above the noise floor lies),
+clamped to [MIN_CUTOFF_HZ, 0.2 x the sample rate]: a quantized encoder's noise is white, the motion is not.
+"""
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -10,6 +19,11 @@ from codegen.files.table import read_columns
 from codegen.spec.errors import SpecError, number, shown
 
 UNIFORM_RTOL = 1e-3     # each sample spacing must equal the control period to this relative accuracy
+CUTOFF_FACTOR = 6.0     # cutoff = this x the content's edge: there filtfilt's |H|² = 1/(1+(f/fc)^8) is 1 - 6e-7
+CONTENT_TAIL = 1e-6     # the content's edge: all but this fraction of q's power (above the noise floor) lies below
+MIN_CUTOFF_HZ = 1.0
+ORDER = 4               # Butterworth order (filtfilt doubles it: 8 poles, zero phase)
+EDGE_TAIL = 1e-9        # cut until the filter's impulse response has given all but this fraction of its energy
 
 
 @dataclass(frozen=True)
@@ -51,3 +65,87 @@ def read_log(path: Path, n: int, period_s: float, warn=None) -> Log:
     c_ = np.ascontiguousarray   # the binding takes only contiguous float64 rows
     return Log(Path(path), c_(t), c_(data[:, 1:1 + n]), c_(data[:, 1 + n:1 + 2 * n]))
 
+
+@dataclass(frozen=True)
+class Prepared:
+    """Filtered, differentiated, cut and decimated samples, ready for the regressor."""
+
+    t: np.ndarray
+    q: np.ndarray
+    qd: np.ndarray
+    qdd: np.ndarray
+    u: np.ndarray
+    rate_hz: float          # of the log
+    cutoff_hz: float
+    cutoff_given: bool
+    edge_s: float           # cut at each end
+    decimation: int
+
+
+def content_edge_hz(q: np.ndarray, rate_hz: float) -> float:
+    """The frequency below which all but CONTENT_TAIL of q's power above its noise floor lies, for every joint.
+
+    Periodogram of the whole record (Blackman-Harris window: sidelobes 92 dB down, so a strong low harmonic's
+    leakage does not pass for content); the noise floor, the median of the upper half of the band, is subtracted.
+    """
+    from scipy.signal import periodogram
+
+    f, pxx = periodogram(q - q.mean(axis=0), fs=rate_hz, window="blackmanharris", axis=0)
+    edge = 0.0
+    for j in range(q.shape[1]):
+        p = np.maximum(pxx[:, j] - np.median(pxx[len(f) // 2:, j]), 0.0)
+        c = np.cumsum(p)
+        if c[-1] > 0:
+            edge = max(edge, float(f[np.flatnonzero(c >= (1 - CONTENT_TAIL) * c[-1])[0]]))
+    return edge
+
+
+def edge_samples(sos: np.ndarray) -> int:
+    """Samples until the filter's impulse response has delivered all but EDGE_TAIL of its energy."""
+    from scipy.signal import sosfilt
+
+    n = 1024
+    while True:
+        x = np.zeros(n)
+        x[0] = 1.0
+        h = sosfilt(sos, x)
+        e = np.cumsum(h**2)
+        if np.max(np.abs(h[-n // 8:])) < 1e-9 * np.max(np.abs(h)):     # the response has died out within n
+            return int(np.flatnonzero(e >= (1 - EDGE_TAIL) * e[-1])[0]) + 1
+        n *= 2
+
+
+def preprocess(t: np.ndarray, q: np.ndarray, u: np.ndarray, *, cutoff_hz: float | None = None,
+               decimation: int | None = None, where: str = "log") -> Prepared:
+    """Zero-phase low-pass of q and u, central differences for qd and qdd, edges cut, decimated.
+
+    The cut at each end is 1 + edge_samples() samples (the forward pass's transient; filtfilt's backward pass has
+    the mirror one at the other end) plus one for the second difference. The decimation keeps the rate at least
+    10 x the cutoff (default). SpecError, naming `where`, for a log too short for its own cut.
+    """
+    from scipy.signal import butter, sosfiltfilt
+
+    t, q, u = (np.asarray(a, dtype=float) for a in (t, q, u))
+    dt = float(np.median(np.diff(t)))
+    rate = 1.0 / dt
+    given = cutoff_hz is not None
+    if cutoff_hz is None:
+        cutoff_hz = min(max(CUTOFF_FACTOR * content_edge_hz(q, rate), MIN_CUTOFF_HZ), 0.2 * rate)
+    if not 0 < cutoff_hz < 0.5 * rate:
+        raise SpecError(f"{where}: cutoff {number(cutoff_hz)} Hz: expected between 0 and the Nyquist frequency "
+                        f"{number(0.5 * rate)} Hz")
+    sos = butter(ORDER, cutoff_hz, fs=rate, output="sos")
+    edge = edge_samples(sos) + 1
+    if q.shape[0] <= 2 * edge + 10:
+        raise SpecError(f"{where}: {q.shape[0]} samples; the filter's edge transients alone take {edge} at each "
+                        f"end (cutoff {number(cutoff_hz)} Hz): log a longer run")
+    qf = sosfiltfilt(sos, q, axis=0)
+    uf = sosfiltfilt(sos, u, axis=0)
+    qd = np.gradient(qf, dt, axis=0)
+    qdd = np.empty_like(qf)
+    qdd[1:-1] = (qf[2:] - 2 * qf[1:-1] + qf[:-2]) / dt**2
+    qdd[0], qdd[-1] = qdd[1], qdd[-2]
+    k = decimation if decimation is not None else max(1, int(rate / (10 * cutoff_hz)))
+    keep = slice(edge, q.shape[0] - edge, k)
+    return Prepared(t[keep], qf[keep], qd[keep], qdd[keep], uf[keep], rate, float(cutoff_hz), given,
+                    edge * dt, k)

@@ -1,18 +1,22 @@
-"""report.py - what `ccgen identify` writes: the friction TOML, the fit's figure and its summary lines."""
+"""report.py - what `ccgen identify` writes: the friction TOML, the fit's figure, its summary lines, the identified
+mechanism file (identified_toml: the nominal file's text with the inertial values replaced)."""
 from __future__ import annotations
 
 import io
 import json
 import math
+import re
+from collections.abc import Sequence
 from pathlib import Path
 
 import numpy as np
 
 from codegen.friction.fit import Fit
+from codegen.friction.inertial_fit import LinkParams
 from codegen.friction.logs import Log
 from codegen.files.destinations import image_format, write_file
 from codegen.spec import experiment as experiment_mod
-from codegen.spec.errors import shown
+from codegen.spec.errors import SpecError, shown
 
 
 def _units(mech) -> list[tuple[str, str, str]]:
@@ -173,3 +177,142 @@ def summary(f: Fit, exp: experiment_mod.Experiment, logs: list[Log]) -> str:
                     f"{np.max(np.abs(f.start_offsets)):.3g} {u}")
     return "\n".join(rows)
 
+
+# ----------------------------------------------------------------------------------------------- the file
+
+_HEADER = re.compile(r"^\s*\[\[?\s*([A-Za-z0-9_.\"-]+)\s*\]\]?")
+_KEY = re.compile(r"^(\s*)([A-Za-z_][A-Za-z0-9_]*)\s*=")
+
+
+def _value_end(lines: list[str], i: int, col: int) -> tuple[int, str]:
+    """(last line of the value starting at lines[i][col:], the trailing comment on that line, "" if none)."""
+    depth, in_str, j = 0, "", i
+    while j < len(lines):
+        s, k = lines[j], col if j == i else 0
+        while k < len(s):
+            ch = s[k]
+            if in_str:
+                if ch == "\\" and in_str == '"':
+                    k += 1
+                elif ch == in_str:
+                    in_str = ""
+            elif ch in "\"'":
+                in_str = ch
+            elif ch in "[{":
+                depth += 1
+            elif ch in "]}":
+                depth -= 1
+            elif ch == "#":
+                if depth == 0:
+                    return j, s[k:].rstrip("\n")
+                break
+            k += 1
+        if depth <= 0:
+            return j, ""
+        j += 1
+    raise SpecError("mechanism file: an array value is not closed")
+
+
+def _blocks(lines: list[str], table: str) -> list[tuple[int, int, dict[str, tuple[int, int, str]]]]:
+    """Each [[table]] block: (first line, end line (exclusive), {key: (first line, last line, comment)})."""
+    out: list[tuple[int, int, dict[str, tuple[int, int, str]]]] = []
+    cur: dict[str, tuple[int, int, str]] | None = None
+    start, i = 0, 0
+    while i < len(lines):
+        h = _HEADER.match(lines[i])
+        if h and lines[i].lstrip().startswith("["):
+            if cur is not None:
+                out.append((start, i, cur))
+            cur = {} if lines[i].strip().replace(" ", "") == f"[[{table}]]" else None
+            start = i
+            i += 1
+            continue
+        k = _KEY.match(lines[i])
+        if k:
+            end, comment = _value_end(lines, i, k.end())
+            if cur is not None:
+                cur[k.group(2)] = (i, end, comment)
+            i = end + 1
+            continue
+        i += 1
+    if cur is not None:
+        out.append((start, len(lines), cur))
+    return out
+
+
+def _toml_value(v: object) -> str:
+    if isinstance(v, (tuple, list)):
+        return "[" + ", ".join(_toml_value(x) for x in v) + "]"
+    return repr(float(v))       # type: ignore[arg-type]
+
+
+def identified_toml(text: str, links: Sequence[LinkParams], motor_inertia: dict[str, float],
+                    header: Sequence[str] = ()) -> str:
+    """The nominal mechanism file's text with each link's mass, com, inertia (and each joint's motor_inertia)
+    replaced, everything else (comments included) kept; `rod = true` becomes com and inertia; `header` lines
+    are prepended as comments. Checked by reading both files back: only those values differ."""
+    import tomllib
+
+    lines = text.splitlines(keepends=True)
+    edits: list[tuple[int, int, list[str]]] = []       # replace lines[a:b] by the new lines
+    todo = [("link", {lp.name: lp for lp in links}), ("joint", dict(motor_inertia))]
+    for table, want in todo:
+        for start, end, keys in _blocks(lines, table):
+            if "name" not in keys:
+                continue
+            a, b, _ = keys["name"]
+            name = tomllib.loads("".join(lines[a:b + 1]))["name"]
+            if name not in want:
+                continue
+            item = want.pop(name)
+            vals: dict[str, object] = ({"motor_inertia": item} if table == "joint" else
+                                       {"mass": item.mass, "com": item.com, "inertia": item.inertia})  # type: ignore[union-attr]
+            last = max(e for _, e, _ in keys.values())
+            for key, v in vals.items():
+                if key in keys:
+                    a, b, comment = keys[key]
+                    indent = _KEY.match(lines[a]).group(1)   # type: ignore[union-attr]
+                    tail = f"    {comment}" if comment else ""
+                    edits.append((a, b + 1, [f"{indent}{key} = {_toml_value(v)}{tail}\n"]))
+                else:
+                    edits.append((last + 1, last + 1, [f"{key} = {_toml_value(v)}\n"]))
+            if "rod" in keys:
+                a, b, _ = keys["rod"]
+                edits.append((a, b + 1, ["# rod = true: replaced by the identified com and inertia\n"]))
+        if want:
+            raise SpecError(f"mechanism file: no [[{table}]] named {', '.join(sorted(want))}")
+    for a, b, new in sorted(edits, key=lambda e: (e[0], e[1]), reverse=True):
+        if a == b and a > 0 and not lines[a - 1].endswith("\n"):
+            lines[a - 1] += "\n"
+        lines[a:b] = new
+    out = "".join([f"# {h}\n" for h in header] + lines)
+    _check_written(tomllib.loads(text), tomllib.loads(out), links, motor_inertia)
+    return out
+
+
+def _check_written(before: dict[str, object], after: dict[str, object], links: Sequence[LinkParams],
+                   motor_inertia: dict[str, float]) -> None:
+    """Reading the written file back gives exactly the identified numbers and the nominal's everything else."""
+    by = {lp.name: lp for lp in links}
+    for key in set(before) | set(after):
+        if key in ("link", "joint"):
+            continue
+        if before.get(key) != after.get(key):
+            raise SpecError(f"identified file: [{key}] changed in writing; report this as a bug")
+    for table, fields in (("link", ("mass", "com", "inertia", "rod")), ("joint", ("motor_inertia",))):
+        old, new = before.get(table, []), after.get(table, [])
+        assert isinstance(old, list) and isinstance(new, list)
+        if len(old) != len(new):
+            raise SpecError(f"identified file: the number of [[{table}]] changed in writing; report this as a bug")
+        for o, w in zip(old, new):
+            nm = o.get("name")
+            if {k: v for k, v in o.items() if k not in fields} != {k: v for k, v in w.items() if k not in fields}:
+                raise SpecError(f"identified file: [[{table}]] {nm!r} changed beyond its inertial values")
+            if table == "link" and nm in by:
+                lp = by[nm]
+                exp = {"mass": lp.mass, "com": list(lp.com), "inertia": lp.inertia if isinstance(lp.inertia, float)
+                       else [list(r) for r in lp.inertia]}
+                if any(w.get(k) != v for k, v in exp.items()) or "rod" in w:
+                    raise SpecError(f"identified file: link {nm!r} reads back other values; report this as a bug")
+            elif table == "joint" and nm in motor_inertia and w.get("motor_inertia") != motor_inertia[nm]:
+                raise SpecError(f"identified file: joint {nm!r} reads back another motor_inertia")

@@ -1,0 +1,404 @@
+"""inertial_fit.py - inertial identification's numerical core: log filtering, weighted base-parameter LS, consistent fit.
+
+Interface (what `ccgen identify --inertial` wires together):
+
+* A `Regressor` (the "reg" part provides it): `names[k]` is parameter k's kind ("m", "mcx", "mcy"[, "mcz"],
+  then the inertia about the link's origin: planar "Izz"; spatial "Ixx", "Ixy", "Ixz", "Iyy", "Iyz", "Izz"; a
+  motor inertia "Im"; a qualified "link1.m" is read as "m"), `links[k]` the link (or, for "Im", the joint) it
+  belongs to, and `__call__(q, qd, qdd)` -> Y, shape (N, n, p), with u = Y π. A base map K (r x p), π_b = K π.
+* logs.preprocess(t, q, u) -> logs.Prepared (t, q, qd, qdd, u filtered, differentiated, cut, decimated): the
+  samples to evaluate Y at and the torques to fit.
+* `base_fit(Y, u, K)` -> `BaseFit`: two-step weighted LS on π_b (OLS, then each joint's rows weighted by
+  1/σ_j, σ_j² its OLS residual variance); standard errors s² (AᵀA)⁻¹ of the weighted problem; the condition
+  number of the weighted base regressor with unit-norm columns (independent of the parameters' units);
+  SpecError when it exceeds `cond_max` (COND_MAX by default) or K does not span Y's rows.
+* `consistent_fit(fit, K, names, links, nominal)` -> `Consistent`: standard parameters with every link
+  physically consistent by construction, minimising ||R (K π - π̂_b)||² (the weighted data misfit, up to a
+  constant) + ||P_null (π - π_nom)/s||² / prior_std² (the nominal as a Gaussian prior on K's null space only,
+  in the metric of the parameters' nominal scales s), by scipy.optimize.least_squares. Spatial link:
+  J = L Lᵀ + ε I, J = [[½ tr(I) 1 - I, h], [hᵀ, m]] (I about the origin, h = m c): J ≻ 0 is exactly "m > 0 and
+  the inertia about the com satisfies the triangle inequality". Planar link: only I_zz = ∫(x²+y²) dm is in the
+  model; a 2x2 second moment Σ ⪰ 0 with tr Σ = I_zz and [[Σ, h], [hᵀ, m]] ⪰ 0 exists iff m > 0 and
+  I_zz ≥ |h|²/m (Schur: Σ - h hᵀ/m ⪰ 0 with trace I_zz - |h|²/m), i.e. the inertia about the com ≥ 0; it is
+  parameterised m = a² + ε, I_zz = |h|²/m + b² + ε. A motor inertia is c² ≥ 0.
+  `Consistent.links` gives each link's mass, com and inertia about the com: what report.identified_toml writes
+  into the nominal file's text (values replaced, comments and all else kept, checked by reading it back).
+"""
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass
+from typing import Protocol
+
+import numpy as np
+
+from codegen.spec.errors import SpecError, number
+
+COND_MAX = 1e4          # refuse a log whose column-scaled weighted base regressor is worse conditioned than this
+K_SPAN_RTOL = 1e-8      # Y - Y K⁺ K relative to Y: above it, K is not the base map of this regressor
+SPATIAL_KINDS = ("m", "mcx", "mcy", "mcz", "Ixx", "Ixy", "Ixz", "Iyy", "Iyz", "Izz")
+PLANAR_KINDS = ("m", "mcx", "mcy", "Izz")
+MOTOR_KIND = "Im"
+EPS_REL = 1e-10         # ε of the consistent parameterisation, relative to the link's nominal scale
+
+
+class Regressor(Protocol):
+    """u = Y(q, qd, qdd) π: see the module docstring."""
+
+    names: list[str]
+    links: list[str]
+
+    def __call__(self, q: np.ndarray, qd: np.ndarray, qdd: np.ndarray) -> np.ndarray: ...
+
+
+# ----------------------------------------------------------------------------------------------- base LS
+
+@dataclass(frozen=True)
+class BaseFit:
+    """The weighted LS estimate of the base parameters π_b = K π and what it rests on."""
+
+    beta: np.ndarray            # (r,)
+    std: np.ndarray             # (r,) one standard error
+    cov: np.ndarray             # (r, r)
+    condition: float            # of the weighted base regressor, unit-norm columns
+    sigma: np.ndarray           # (n,) per-joint residual std of the OLS step (the weights are 1/sigma)
+    residual_rms: np.ndarray    # (n,) per-joint rms of u - Y_b β at the solution
+    relative_rms: float         # ||u - Y_b β|| / ||u||
+    R: np.ndarray               # (r, r): ||W(Y_b β - u)||² = ||R (β - beta)||² + const
+    samples: int
+
+
+def base_regressor(Y: np.ndarray, K: np.ndarray) -> np.ndarray:
+    """Y_b with Y = Y_b K, (N, n, r); SpecError when K's rows do not span Y's."""
+    Kp = np.linalg.pinv(K)
+    Yb = Y @ Kp
+    err = float(np.linalg.norm(Y - Yb @ K))
+    if err > K_SPAN_RTOL * max(float(np.linalg.norm(Y)), 1e-300):
+        raise SpecError(f"the base-parameter map K ({K.shape[0]} x {K.shape[1]}) does not span the regressor's "
+                        f"rows: |Y - Y K⁺ K| / |Y| = {err / float(np.linalg.norm(Y)):.3g}; K is not this "
+                        "mechanism's")
+    return Yb
+
+
+def condition_number(A: np.ndarray) -> float:
+    """2-norm condition number of A (rows x columns) after scaling each column to unit norm; inf if rank-lost."""
+    A = A.reshape(-1, A.shape[-1])
+    norms = np.linalg.norm(A, axis=0)
+    if np.any(norms == 0):
+        return math.inf
+    s = np.linalg.svd(A / norms, compute_uv=False)
+    return math.inf if s[-1] == 0 else float(s[0] / s[-1])
+
+
+def base_fit(Y: np.ndarray, u: np.ndarray, K: np.ndarray, *, cond_max: float = COND_MAX,
+             where: str = "log") -> BaseFit:
+    """Two-step weighted LS of u (N, n) = Y (N, n, p) Kᵀ... on π_b: see the module docstring."""
+    N, n, _ = Y.shape
+    Yb = base_regressor(Y, K)
+    r = Yb.shape[2]
+    if N * n <= r:
+        raise SpecError(f"{where}: {N * n} torque samples for {r} base parameters: too few")
+    A, b = Yb.reshape(N * n, r), u.reshape(N * n)
+    beta0 = np.linalg.lstsq(A, b, rcond=None)[0]
+    res = (b - A @ beta0).reshape(N, n)
+    dof_j = max(N - r / n, 1.0)
+    sigma = np.sqrt(np.sum(res**2, axis=0) / dof_j)
+    scale = np.sqrt(np.mean(u**2, axis=0))
+    floor = 1e-12 * max(float(scale.max()), 1e-300)
+    sigma = np.maximum(sigma, np.maximum(1e-9 * scale, floor))      # exact data: no weight beyond 1e9
+    w = np.tile(1.0 / sigma, N)
+    Aw, bw = A * w[:, None], b * w
+    cond = condition_number(Aw)
+    if not cond <= cond_max:
+        raise SpecError(f"{where}: the weighted base regressor's condition number is {cond:.3g} (columns scaled "
+                        f"to unit norm), above the bound {cond_max:g}: the log does not excite the {r} base "
+                        "parameters; run an excitation trajectory (`ccgen excite`)")
+    Q, R = np.linalg.qr(Aw)
+    beta = np.linalg.solve(R, Q.T @ bw)
+    rw = bw - Aw @ beta
+    s2 = float(rw @ rw) / (N * n - r)
+    Rinv = np.linalg.inv(R)
+    cov = s2 * Rinv @ Rinv.T
+    e = (b - A @ beta).reshape(N, n)
+    return BaseFit(beta, np.sqrt(np.diag(cov)), cov, cond, sigma, np.sqrt(np.mean(e**2, axis=0)),
+                   float(np.linalg.norm(e) / max(float(np.linalg.norm(u)), 1e-300)), R, N)
+
+
+# ----------------------------------------------------------------------------------------------- consistency
+
+@dataclass(frozen=True)
+class LinkParams:
+    """One link's identified parameters in the mechanism file's form (inertia about the com, link axes)."""
+
+    name: str
+    mass: float
+    com: tuple[float, ...]
+    inertia: float | tuple[tuple[float, float, float], ...]     # planar: I_zz; spatial: 3x3
+
+
+@dataclass(frozen=True)
+class Consistent:
+    """The physically consistent standard parameters and their fit."""
+
+    pi: np.ndarray                          # (p,) in the regressor's order
+    links: tuple[LinkParams, ...]
+    motor_inertia: dict[str, float]         # joint -> kg m² (or kg)
+    base_misfit: float                      # |R (K π - β̂)|: 0 when the unconstrained estimate was consistent
+    unconstrained_consistent: bool
+    nfev: int
+
+
+def _kind(name: str) -> str:
+    return name.rsplit(".", 1)[-1]
+
+
+def _groups(names: Sequence[str], links: Sequence[str]) -> list[tuple[str, str, dict[str, int]]]:
+    """[(link or joint, "planar"/"spatial"/"motor", {kind: index})] in first-appearance order."""
+    out: dict[str, dict[str, int]] = {}
+    motors: dict[str, dict[str, int]] = {}
+    for k, (nm, ln) in enumerate(zip(names, links)):
+        kd = _kind(nm)
+        if kd == MOTOR_KIND:
+            motors.setdefault(ln, {})[kd] = k
+        elif kd in SPATIAL_KINDS:
+            out.setdefault(ln, {})[kd] = k
+        else:
+            raise SpecError(f"regressor parameter {nm!r} of {ln!r}: unknown kind {kd!r}")
+    groups = []
+    for ln, idx in out.items():
+        form = "spatial" if set(idx) == set(SPATIAL_KINDS) else "planar" if set(idx) == set(PLANAR_KINDS) else ""
+        if not form:
+            raise SpecError(f"regressor parameters of link {ln!r}: {sorted(idx)}; expected {list(PLANAR_KINDS)} "
+                            f"or {list(SPATIAL_KINDS)}")
+        groups.append((ln, form, idx))
+    groups += [(ln, "motor", idx) for ln, idx in motors.items()]
+    return groups
+
+
+def _pseudo(pi: np.ndarray, idx: dict[str, int]) -> np.ndarray:
+    """Spatial: the 4x4 pseudo-inertia of a link's standard parameters."""
+    Ixx, Ixy, Ixz, Iyy, Iyz, Izz = (pi[idx[k]] for k in SPATIAL_KINDS[4:])
+    I_ = np.array([[Ixx, Ixy, Ixz], [Ixy, Iyy, Iyz], [Ixz, Iyz, Izz]])
+    J = np.empty((4, 4), dtype=pi.dtype)
+    J[:3, :3] = 0.5 * np.trace(I_) * np.eye(3) - I_
+    J[:3, 3] = J[3, :3] = [pi[idx["mcx"]], pi[idx["mcy"]], pi[idx["mcz"]]]
+    J[3, 3] = pi[idx["m"]]
+    return J
+
+
+class _Param:
+    """θ -> π, consistent by construction (see the module docstring); works on complex θ (complex-step)."""
+
+    def __init__(self, groups: list[tuple[str, str, dict[str, int]]], p: int, eps: dict[str, float]) -> None:
+        self.groups, self.p, self.eps = groups, p, eps
+        self.sizes = [10 if f == "spatial" else 4 if f == "planar" else 1 for _, f, _ in groups]
+        self.tril = np.tril_indices(4)
+
+    def pi(self, theta: np.ndarray) -> np.ndarray:
+        pi = np.zeros(self.p, dtype=theta.dtype)
+        o = 0
+        for (ln, form, idx), sz in zip(self.groups, self.sizes):
+            th, e = theta[o:o + sz], self.eps[ln]
+            o += sz
+            if form == "motor":
+                pi[idx[MOTOR_KIND]] = th[0] ** 2
+            elif form == "planar":
+                m = th[0] ** 2 + e
+                pi[idx["m"]], pi[idx["mcx"]], pi[idx["mcy"]] = m, th[1], th[2]
+                pi[idx["Izz"]] = (th[1] ** 2 + th[2] ** 2) / m + th[3] ** 2 + e
+            else:
+                L = np.zeros((4, 4), dtype=theta.dtype)
+                L[self.tril] = th
+                J = L @ L.T + e * np.eye(4)
+                S = J[:3, :3]
+                I_ = np.trace(S) * np.eye(3) - S
+                vals = (J[3, 3], J[0, 3], J[1, 3], J[2, 3], I_[0, 0], I_[0, 1], I_[0, 2], I_[1, 1], I_[1, 2],
+                        I_[2, 2])
+                for kd, v in zip(SPATIAL_KINDS, vals):
+                    pi[idx[kd]] = v
+        return pi
+
+    def theta(self, pi: np.ndarray) -> np.ndarray | None:
+        """θ with pi(θ) = pi, or None when pi is not consistent (with the ε margin)."""
+        parts = []
+        for ln, form, idx in self.groups:
+            e = self.eps[ln]
+            if form == "motor":
+                v = pi[idx[MOTOR_KIND]]
+                if v < 0:
+                    return None
+                parts.append([math.sqrt(v)])
+            elif form == "planar":
+                m, hx, hy, Izz = (pi[idx[k]] for k in PLANAR_KINDS)
+                a2, b2 = m - e, Izz - e - (hx * hx + hy * hy) / m if m > 0 else -1.0
+                if a2 < 0 or b2 < 0:
+                    return None
+                parts.append([math.sqrt(a2), hx, hy, math.sqrt(b2)])
+            else:
+                try:
+                    L = np.linalg.cholesky(_pseudo(pi, idx) - e * np.eye(4))
+                except np.linalg.LinAlgError:
+                    return None
+                parts.append(L[self.tril])
+        return np.concatenate([np.asarray(x, dtype=float) for x in parts])
+
+
+def _scales(groups: list[tuple[str, str, dict[str, int]]], nominal: np.ndarray, p: int) -> tuple[np.ndarray,
+                                                                                                  dict[str, float]]:
+    """Per parameter, its nominal scale (mass, mass x length, mass x length², a motor's own inertia), and ε."""
+    s = np.ones(p)
+    eps: dict[str, float] = {}
+    masses = [nominal[idx["m"]] for _, f, idx in groups if f != "motor" and nominal[idx["m"]] > 0]
+    m_ref = float(np.median(masses)) if masses else 1.0
+    ells = []
+    for _, form, idx in groups:
+        if form != "motor" and nominal[idx["m"]] > 0:
+            tr = nominal[idx["Izz"]] if form == "planar" else 0.5 * sum(nominal[idx[k]] for k in ("Ixx", "Iyy", "Izz"))
+            if tr > 0:
+                ells.append(math.sqrt(tr / nominal[idx["m"]]))
+    ell_ref = float(np.median(ells)) if ells else 1.0
+    for ln, form, idx in groups:
+        if form == "motor":
+            v = float(nominal[idx[MOTOR_KIND]])
+            s[idx[MOTOR_KIND]] = v if v > 0 else m_ref * ell_ref**2
+            eps[ln] = 0.0
+            continue
+        m = float(nominal[idx["m"]]) if nominal[idx["m"]] > 0 else m_ref
+        tr = nominal[idx["Izz"]] if form == "planar" else 0.5 * sum(nominal[idx[k]] for k in ("Ixx", "Iyy", "Izz"))
+        ell = math.sqrt(tr / m) if tr > 0 and nominal[idx["m"]] > 0 else ell_ref
+        for kd, k in idx.items():
+            s[k] = m if kd == "m" else m * ell if kd.startswith("mc") else m * ell**2
+        eps[ln] = EPS_REL * m * min(ell**2, 1.0)
+    return s, eps
+
+
+def consistent_fit(fit: BaseFit, K: np.ndarray, names: Sequence[str], links: Sequence[str],
+                   nominal: np.ndarray, *, prior_std: float = 0.25, start: str = "auto",
+                   xtol: float = 1e-15) -> Consistent:
+    """The consistent standard parameters closest to the data, the nominal deciding K's null space.
+
+    start "auto": from the unconstrained minimiser π* = K_s⁺ β̂ + (1 - K_s⁺ K_s) π_nom (scaled) when it is
+    consistent (then it is the answer), else from the nominal made consistent; "nominal": from the nominal.
+    """
+    from scipy.optimize import least_squares
+
+    nominal = np.asarray(nominal, dtype=float)
+    p = K.shape[1]
+    groups = _groups(names, links)
+    s, eps = _scales(groups, nominal, p)
+    par = _Param(groups, p, eps)
+    Ks = K * s
+    Ksp = np.linalg.pinv(Ks)
+    Pnull = np.eye(p) - Ksp @ Ks
+    z_nom = nominal / s
+    pi_star = s * (Ksp @ fit.beta + Pnull @ z_nom)
+    th_star = par.theta(pi_star)
+
+    def resid(theta: np.ndarray) -> np.ndarray:
+        pi = par.pi(theta)
+        return np.concatenate([fit.R @ (K @ pi - fit.beta), Pnull @ (pi / s - z_nom) / prior_std])
+
+    def jac(theta: np.ndarray) -> np.ndarray:
+        h = 1e-30           # complex step: exact derivatives of the polynomial map
+        cols = []
+        for j in range(theta.size):
+            th = theta.astype(complex)
+            th[j] += 1j * h
+            cols.append(resid(th).imag / h)
+        return np.stack(cols, axis=1)
+
+    if start == "auto" and th_star is not None:
+        theta0 = th_star
+    else:
+        theta0 = _nearest_consistent(par, nominal, groups, eps)
+    sol = least_squares(resid, theta0, jac=jac, method="trf", xtol=xtol, ftol=1e-15,
+                        gtol=1e-15, max_nfev=2000)
+    pi = par.pi(sol.x).real
+    return Consistent(pi, tuple(_link_params(pi, groups)),
+                      {ln: float(pi[idx[MOTOR_KIND]]) for ln, f, idx in groups if f == "motor"},
+                      float(np.linalg.norm(fit.R @ (K @ pi - fit.beta))), th_star is not None, int(sol.nfev))
+
+
+def _nearest_consistent(par: _Param, nominal: np.ndarray, groups: list[tuple[str, str, dict[str, int]]],
+                        eps: dict[str, float]) -> np.ndarray:
+    """θ of the nominal, each link's J lifted to at least 2ε in every direction (a rod's J is singular)."""
+    pi = nominal.copy()
+    for ln, form, idx in groups:
+        e = 2 * eps[ln]
+        if form == "motor":
+            pi[idx[MOTOR_KIND]] = max(pi[idx[MOTOR_KIND]], 0.0)
+        elif form == "planar":
+            m = max(pi[idx["m"]], e)
+            pi[idx["m"]] = m
+            pi[idx["Izz"]] = max(pi[idx["Izz"]], (pi[idx["mcx"]] ** 2 + pi[idx["mcy"]] ** 2) / m + e)
+        else:
+            w, V = np.linalg.eigh(_pseudo(pi, idx))
+            J = (V * np.maximum(w, e)) @ V.T
+            S = J[:3, :3]
+            I_ = np.trace(S) * np.eye(3) - S
+            vals = (J[3, 3], J[0, 3], J[1, 3], J[2, 3], I_[0, 0], I_[0, 1], I_[0, 2], I_[1, 1], I_[1, 2], I_[2, 2])
+            for kd, v in zip(SPATIAL_KINDS, vals):
+                pi[idx[kd]] = v
+    th = par.theta(pi)
+    assert th is not None   # lifted above ε by construction
+    return th
+
+
+def _link_params(pi: np.ndarray, groups: list[tuple[str, str, dict[str, int]]]) -> list[LinkParams]:
+    out = []
+    for ln, form, idx in groups:
+        if form == "motor":
+            continue
+        m = float(pi[idx["m"]])
+        if form == "planar":
+            c = np.array([pi[idx["mcx"]], pi[idx["mcy"]]]) / m
+            out.append(LinkParams(ln, m, (float(c[0]), float(c[1])), float(pi[idx["Izz"]] - m * c @ c)))
+        else:
+            c = np.array([pi[idx[k]] for k in ("mcx", "mcy", "mcz")]) / m
+            J = _pseudo(pi, idx)
+            I_o = np.trace(J[:3, :3]) * np.eye(3) - J[:3, :3]
+            I_c = I_o - m * (float(c @ c) * np.eye(3) - np.outer(c, c))
+            out.append(LinkParams(ln, m, tuple(float(x) for x in c),
+                                  tuple(tuple(float(x) for x in row) for row in I_c)))     # type: ignore[misc]
+    return out
+
+
+def standard_from_links(names: Sequence[str], links: Sequence[str], params: Sequence[LinkParams],
+                        motor_inertia: dict[str, float]) -> np.ndarray:
+    """π (regressor order) from per-link mass, com, inertia about the com (the file's form): the nominal."""
+    by = {lp.name: lp for lp in params}
+    pi = np.zeros(len(names))
+    for ln, form, idx in _groups(names, links):
+        if form == "motor":
+            pi[idx[MOTOR_KIND]] = motor_inertia[ln]
+            continue
+        lp = by[ln]
+        m, c = lp.mass, np.array(lp.com, dtype=float)
+        pi[idx["m"]] = m
+        if form == "planar":
+            pi[idx["mcx"]], pi[idx["mcy"]] = m * c[:2]
+            pi[idx["Izz"]] = float(lp.inertia) + m * float(c[:2] @ c[:2])       # type: ignore[arg-type]
+        else:
+            I_o = np.array(lp.inertia, dtype=float) + m * (float(c @ c) * np.eye(3) - np.outer(c, c))
+            for kd, v in zip(("mcx", "mcy", "mcz"), m * c):
+                pi[idx[kd]] = v
+            for kd, (a, b) in zip(SPATIAL_KINDS[4:], ((0, 0), (0, 1), (0, 2), (1, 1), (1, 2), (2, 2))):
+                pi[idx[kd]] = I_o[a, b]
+    return pi
+
+
+def is_consistent(pi: np.ndarray, names: Sequence[str], links: Sequence[str], tol: float = 0.0) -> bool:
+    """Every link's m > 0 and pseudo-inertia ⪰ -tol (spatial) / I_zz - |h|²/m ≥ -tol (planar); motors ≥ -tol."""
+    for _, form, idx in _groups(names, links):
+        if form == "motor":
+            ok = pi[idx[MOTOR_KIND]] >= -tol
+        elif form == "planar":
+            m = pi[idx["m"]]
+            ok = m > 0 and pi[idx["Izz"]] - (pi[idx["mcx"]] ** 2 + pi[idx["mcy"]] ** 2) / m >= -tol
+        else:
+            ok = pi[idx["m"]] > 0 and float(np.linalg.eigvalsh(_pseudo(pi, idx))[0]) >= -tol
+        if not ok:
+            return False
+    return True
+
