@@ -14,8 +14,10 @@ Interface (what `ccgen excite` wires together):
 * `design(regressor, K, limits, duration=, harmonics=)` -> `Design`: the Fourier coefficients minimising
   log cond(Y_b) over `samples` points of one period (Y_b = Y K⁺, columns scaled to unit norm:
   inertial_fit.condition_number), by scipy.optimize.minimize (SLSQP) from the baseline, subject, at every
-  sample, to the baseline's amplitude box, the velocity and torque limits and the determinant guard; the
-  result is re-checked on a grid CHECK_FACTOR times finer (`Design.feasible`, `Design.violation`).
+  sample, to the baseline's amplitude box, the velocity and torque limits and the determinant guard, each with
+  SAMPLE_MARGIN to spare; the
+  result is re-checked on a grid CHECK_FACTOR times finer; if it fails there or is no better, the baseline
+  is returned (`Design.improved` False; `Design.violation` says by how much the optimum failed).
 * `write_trajectory(path, t, q, qd, qdd)`: CSV with header `t,q1..qn,qd1..qdn,qdd1..qddn` (SI units, one row
   per sample, 17 significant digits), the format chosen for the tracking controller's trajectory file.
 """
@@ -33,6 +35,7 @@ from codegen.spec.errors import SpecError
 
 FILL = 0.9              # the baseline fills this fraction of the box's half-width
 CHECK_FACTOR = 10       # the design's limits are re-checked on a grid this much finer than its samples
+SAMPLE_MARGIN = 0.03    # at the design's samples each constraint keeps this relative margin, for between them
 SHRINK = 0.9            # the baseline's amplitude is shrunk by this factor until it meets the limits
 
 
@@ -82,8 +85,9 @@ class Design:
     baseline: FourierSeries
     baseline_condition: float
     amplitude: np.ndarray           # per joint, the peak deviation from the box centre both are held to
-    feasible: bool                  # on the fine check grid
-    violation: float                # largest constraint violation there, relative to its limit (0: none)
+    improved: bool                  # False: the optimum violated a limit on the fine grid or was no better,
+                                    # and `series` is the baseline
+    violation: float                # the optimum's largest violation on the fine grid, relative to its limit
     iterations: int
     message: str
 
@@ -181,7 +185,7 @@ def design(regressor: Regressor, K: np.ndarray, lim: Limits, *, duration: float 
 
     def cons(z: np.ndarray) -> np.ndarray:
         q, qd, qdd = unpack(z).evaluate(t)
-        return _margins(lim, center, amp, q, qd, qdd, sign)
+        return _margins(lim, center, amp, q, qd, qdd, sign) - SAMPLE_MARGIN
 
     z0 = np.concatenate([base.a.ravel(), base.b.ravel(), base.q0]) / xscale
     res = minimize(objective, z0, method="SLSQP", constraints=[{"type": "ineq", "fun": cons}],
@@ -190,12 +194,11 @@ def design(regressor: Regressor, K: np.ndarray, lim: Limits, *, duration: float 
     q, qd, qdd = best.evaluate(t_fine)
     worst = float(np.min(_margins(lim, center, amp, q, qd, qdd, sign)))
     c_best, c_base = (trajectory_condition(regressor, K, s, samples) for s in (best, base))
-    if worst < 0 or not c_best < c_base:       # never hand back worse than the baseline, or infeasible
-        best_out, c_out, feasible, viol = base, c_base, True, 0.0
-        msg = f"kept the baseline: the optimum {'violates a limit' if worst < 0 else 'is no better'} ({res.message})"
-    else:
-        best_out, c_out, feasible, viol, msg = best, c_best, True, 0.0, str(res.message)
-    return Design(best_out, c_out, base, c_base, amp, feasible, max(viol, 0.0), int(res.nit), msg)
+    msg = str(res.message)
+    if worst < 0 or not c_best < c_base:       # never hand back an infeasible trajectory, or a worse one
+        msg = f"kept the baseline: the optimum {'violates a limit' if worst < 0 else 'is no better'} ({msg})"
+        best, c_best = base, c_base
+    return Design(best, c_best, base, c_base, amp, best is not base, max(-worst, 0.0), int(res.nit), msg)
 
 
 def sample(series: FourierSeries, rate_hz: float, periods: int = 1) -> tuple[np.ndarray, ...]:

@@ -1,4 +1,4 @@
-"""inertial_fit.py - inertial identification's numerical core: log filtering, weighted base-parameter LS, consistent fit.
+"""inertial_fit.py - inertial identification's numerical core: weighted base-parameter LS and the consistent fit.
 
 Interface (what `ccgen identify --inertial` wires together):
 
@@ -221,27 +221,27 @@ class _Param:
 
     def theta(self, pi: np.ndarray) -> np.ndarray | None:
         """θ with pi(θ) = pi, or None when pi is not consistent (with the ε margin)."""
-        parts = []
+        parts: list[np.ndarray] = []
         for ln, form, idx in self.groups:
             e = self.eps[ln]
             if form == "motor":
                 v = pi[idx[MOTOR_KIND]]
                 if v < 0:
                     return None
-                parts.append([math.sqrt(v)])
+                parts.append(np.array([math.sqrt(v)]))
             elif form == "planar":
                 m, hx, hy, Izz = (pi[idx[k]] for k in PLANAR_KINDS)
                 a2, b2 = m - e, Izz - e - (hx * hx + hy * hy) / m if m > 0 else -1.0
                 if a2 < 0 or b2 < 0:
                     return None
-                parts.append([math.sqrt(a2), hx, hy, math.sqrt(b2)])
+                parts.append(np.array([math.sqrt(a2), hx, hy, math.sqrt(b2)]))
             else:
                 try:
                     L = np.linalg.cholesky(_pseudo(pi, idx) - e * np.eye(4))
                 except np.linalg.LinAlgError:
                     return None
                 parts.append(L[self.tril])
-        return np.concatenate([np.asarray(x, dtype=float) for x in parts])
+        return np.concatenate(parts).astype(float)
 
 
 def _scales(groups: list[tuple[str, str, dict[str, int]]], nominal: np.ndarray, p: int) -> tuple[np.ndarray,

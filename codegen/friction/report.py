@@ -255,32 +255,23 @@ def identified_toml(text: str, links: Sequence[LinkParams], motor_inertia: dict[
 
     lines = text.splitlines(keepends=True)
     edits: list[tuple[int, int, list[str]]] = []       # replace lines[a:b] by the new lines
-    todo = [("link", {lp.name: lp for lp in links}), ("joint", dict(motor_inertia))]
-    for table, want in todo:
-        for start, end, keys in _blocks(lines, table):
+    by_link = {lp.name: lp for lp in links}
+    for table, wanted in (("link", set(by_link)), ("joint", set(motor_inertia))):
+        for _, _, keys in _blocks(lines, table):
             if "name" not in keys:
                 continue
-            a, b, _ = keys["name"]
-            name = tomllib.loads("".join(lines[a:b + 1]))["name"]
-            if name not in want:
+            name = tomllib.loads("".join(lines[keys["name"][0]:keys["name"][1] + 1]))["name"]
+            if name not in wanted:
                 continue
-            item = want.pop(name)
-            vals: dict[str, object] = ({"motor_inertia": item} if table == "joint" else
-                                       {"mass": item.mass, "com": item.com, "inertia": item.inertia})  # type: ignore[union-attr]
-            last = max(e for _, e, _ in keys.values())
-            for key, v in vals.items():
-                if key in keys:
-                    a, b, comment = keys[key]
-                    indent = _KEY.match(lines[a]).group(1)   # type: ignore[union-attr]
-                    tail = f"    {comment}" if comment else ""
-                    edits.append((a, b + 1, [f"{indent}{key} = {_toml_value(v)}{tail}\n"]))
-                else:
-                    edits.append((last + 1, last + 1, [f"{key} = {_toml_value(v)}\n"]))
-            if "rod" in keys:
-                a, b, _ = keys["rod"]
-                edits.append((a, b + 1, ["# rod = true: replaced by the identified com and inertia\n"]))
-        if want:
-            raise SpecError(f"mechanism file: no [[{table}]] named {', '.join(sorted(want))}")
+            wanted.discard(name)
+            if table == "joint":
+                vals: dict[str, object] = {"motor_inertia": motor_inertia[name]}
+            else:
+                lp = by_link[name]
+                vals = {"mass": lp.mass, "com": lp.com, "inertia": lp.inertia}
+            _edit_block(lines, keys, vals, edits)
+        if wanted:
+            raise SpecError(f"mechanism file: no [[{table}]] named {', '.join(sorted(wanted))}")
     for a, b, new in sorted(edits, key=lambda e: (e[0], e[1]), reverse=True):
         if a == b and a > 0 and not lines[a - 1].endswith("\n"):
             lines[a - 1] += "\n"
@@ -288,6 +279,28 @@ def identified_toml(text: str, links: Sequence[LinkParams], motor_inertia: dict[
     out = "".join([f"# {h}\n" for h in header] + lines)
     _check_written(tomllib.loads(text), tomllib.loads(out), links, motor_inertia)
     return out
+
+
+def _edit_block(lines: list[str], keys: dict[str, tuple[int, int, str]], vals: dict[str, object],
+                edits: list[tuple[int, int, list[str]]]) -> None:
+    """The edits setting `vals` in one block: a key's lines replaced (its comment kept), missing keys added after
+    the block's last key, `rod` commented out."""
+    added = []
+    for key, v in vals.items():
+        if key in keys:
+            a, b, comment = keys[key]
+            m = _KEY.match(lines[a])
+            indent = m.group(1) if m else ""
+            tail = f"    {comment}" if comment else ""
+            edits.append((a, b + 1, [f"{indent}{key} = {_toml_value(v)}{tail}\n"]))
+        else:
+            added.append(f"{key} = {_toml_value(v)}\n")
+    if added:
+        last = max(e for _, e, _ in keys.values())
+        edits.append((last + 1, last + 1, added))
+    if "rod" in keys:
+        a, b, _ = keys["rod"]
+        edits.append((a, b + 1, ["# rod = true: replaced by the identified com and inertia\n"]))
 
 
 def _check_written(before: dict[str, object], after: dict[str, object], links: Sequence[LinkParams],
