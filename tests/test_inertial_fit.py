@@ -260,3 +260,64 @@ def test_an_unknown_link_in_the_file_is_refused():
     with pytest.raises(SpecError, match="no \\[\\[link\\]\\] named nope"):
         identified_toml(resolve("rpdr").read_text(encoding="utf-8"), [LinkParams("nope", 1.0, (0.1, 0.0), 1e-3)],
                         {})
+
+
+# ---- spatial links: the pseudo-inertia route, on a linear model with a random regressor (the fit needs no physics)
+
+SPATIAL_NAMES = ["m", "mcx", "mcy", "mcz", "Ixx", "Ixy", "Ixz", "Iyy", "Iyz", "Izz"] * 2 + ["Im"]
+SPATIAL_LINKS = ["body"] * 10 + ["rod"] * 10 + ["j1"]
+ROT = np.linalg.qr(np.random.default_rng(4).standard_normal((3, 3)))[0]
+BODY = LinkParams("body", 1.3, (0.05, -0.02, 0.1),
+                  tuple(map(tuple, ROT @ np.diag([2e-3, 3e-3, 4e-3]) @ ROT.T)))    # type: ignore[arg-type]
+ROD = LinkParams("rod", 0.15, (0.275, 0.0, 0.0), ((0.0, 0.0, 0.0), (0.0, 3.78e-3, 0.0), (0.0, 0.0, 3.78e-3)))
+SPATIAL_TRUE = standard_from_links(SPATIAL_NAMES, SPATIAL_LINKS, [BODY, ROD], {"j1": 1e-4})
+
+
+def spatial_fit(pi: np.ndarray, K: np.ndarray) -> tuple:
+    rng = np.random.default_rng(7)
+    Y = rng.standard_normal((400, 3, K.shape[0])) @ K
+    return base_fit(Y, Y @ pi, K, cond_max=1e6)
+
+
+def test_spatial_exact_data_with_a_full_rank_map_returns_the_plant():
+    # K = 1: every standard parameter identifiable; the rod's pseudo-inertia is singular (rank 2: a thin rod),
+    # so the consistent solution sits on the boundary, reached to the ε margin (1e-10 of m ℓ²)
+    K1 = np.eye(21)
+    cons = consistent_fit(spatial_fit(SPATIAL_TRUE, K1), K1, SPATIAL_NAMES, SPATIAL_LINKS, SPATIAL_TRUE * 1.2)
+    assert is_consistent(cons.pi, SPATIAL_NAMES, SPATIAL_LINKS)
+    assert np.allclose(cons.pi, SPATIAL_TRUE, rtol=0, atol=1e-8)
+    body = cons.links[0]
+    assert np.allclose(body.com, BODY.com, atol=1e-9) and np.allclose(body.inertia, BODY.inertia, atol=1e-9)
+
+
+def test_spatial_inconsistent_estimate_is_pulled_into_the_cone():
+    # an estimate whose body breaks the triangle inequality (I_c = diag(1e-3, 1e-3, 5e-3): 5 > 1 + 1)
+    bad = LinkParams("body", 1.3, (0.05, -0.02, 0.1), ((1e-3, 0, 0), (0, 1e-3, 0), (0, 0, 5e-3)))
+    pi_bad = standard_from_links(SPATIAL_NAMES, SPATIAL_LINKS, [bad, ROD], {"j1": 1e-4})
+    assert not is_consistent(pi_bad, SPATIAL_NAMES, SPATIAL_LINKS)
+    K1 = np.eye(21)
+    cons = consistent_fit(spatial_fit(pi_bad, K1), K1, SPATIAL_NAMES, SPATIAL_LINKS, SPATIAL_TRUE)
+    assert not cons.unconstrained_consistent and cons.base_misfit > 0
+    assert is_consistent(cons.pi, SPATIAL_NAMES, SPATIAL_LINKS)
+    ev = np.linalg.eigvalsh(np.array(cons.links[0].inertia))
+    assert ev[2] <= ev[0] + ev[1] + 1e-12        # the triangle inequality, to rounding of 1e-3-sized moments
+
+
+def test_spatial_prior_fills_the_null_space():
+    # K keeps the first 15 directions of a random basis: the other 6 come from the nominal (the prior)
+    rng = np.random.default_rng(11)
+    Q = np.linalg.qr(rng.standard_normal((21, 21)))[0]
+    K15 = Q[:, :15].T
+    nominal = SPATIAL_TRUE * 1.1
+    cons = consistent_fit(spatial_fit(SPATIAL_TRUE, K15), K15, SPATIAL_NAMES, SPATIAL_LINKS, nominal)
+    assert np.allclose(K15 @ cons.pi, K15 @ SPATIAL_TRUE, rtol=0, atol=1e-9)
+    assert is_consistent(cons.pi, SPATIAL_NAMES, SPATIAL_LINKS)
+
+
+def test_a_nan_sample_is_refused():
+    q, qd, qdd = multisine(np.linspace(0, 10, 300), seed=5)
+    Y = REG(q, qd, qdd)
+    u = inverse_dynamics(PI_TRUE, q, qd, qdd)
+    u[17, 1] = np.nan
+    with pytest.raises(SpecError, match="1 sample.*index 17"):
+        base_fit(Y, u, K)

@@ -93,8 +93,17 @@ def condition_number(A: np.ndarray) -> float:
 
 def base_fit(Y: np.ndarray, u: np.ndarray, K: np.ndarray, *, cond_max: float = COND_MAX,
              where: str = "log") -> BaseFit:
-    """Two-step weighted LS of u (N, n) = Y (N, n, p) Kᵀ... on π_b: see the module docstring."""
+    """Two-step weighted LS of u (N, n) ≈ Y_b (N, n, r) π_b, Y_b = Y K⁺: see the module docstring.
+
+    SpecError (naming `where`) for mismatched shapes, a non-finite sample, a K that does not span Y's rows, too
+    few samples, or a condition number above `cond_max`."""
     N, n, _ = Y.shape
+    if u.shape != (N, n):
+        raise SpecError(f"{where}: torques of shape {u.shape} for a regressor of {N} samples x {n} joints")
+    bad = np.flatnonzero(~(np.all(np.isfinite(Y), axis=(1, 2)) & np.all(np.isfinite(u), axis=1)))
+    if bad.size:
+        raise SpecError(f"{where}: {bad.size} sample(s) with a NaN or infinite regressor or torque, the first "
+                        f"at index {bad[0]} (a failed assembly?); drop them before the fit")
     Yb = base_regressor(Y, K)
     r = Yb.shape[2]
     if N * n <= r:
