@@ -11,9 +11,9 @@ import tomllib
 import numpy as np
 import pytest
 
-from codegen.friction.inertial_fit import (LinkParams, base_fit, condition_number, consistent_fit, is_consistent,
-                                           standard_from_links)
-from codegen.friction.logs import preprocess
+from codegen.friction.inertial_fit import (LinkParams, base_fit, condition_number, consistent_fit, identify,
+                                           is_consistent, standard_from_links)
+from codegen.friction.logs import preprocess, read_log
 from codegen.friction.report import identified_toml
 from codegen.spec.errors import SpecError
 from numeric_serial2r import (LINKS, NAMES, NOMINAL_FILE, NOMINAL_MOTOR, Serial2R, base_map, energy,
@@ -321,3 +321,19 @@ def test_a_nan_sample_is_refused():
     u[17, 1] = np.nan
     with pytest.raises(SpecError, match="1 sample.*index 17"):
         base_fit(Y, u, K)
+
+
+def test_a_simulate_layout_log_read_preprocessed_and_identified(tmp_path):
+    # `ccgen simulate`'s columns t,q1,q2,qd1,qd2,u1,u2,status; read by logs.read_log (qd and status ignored)
+    t, q, u = noisy_log(seed=3, duration=20.0)
+    p = tmp_path / "run.csv"
+    rows = np.column_stack([t, q, np.zeros_like(q), u, np.zeros(t.size)])
+    p.write_text("t,q1,q2,qd1,qd2,u1,u2,status\n" + "\n".join(",".join(f"{v:.17g}" for v in r) for r in rows)
+                 + "\n", encoding="utf-8")
+    log = read_log(p, 2, 1e-3)
+    prep = preprocess(log.t, log.q, log.u, where=log.name)
+    t2, q2, u2 = noisy_log(seed=4, duration=20.0)
+    prep2 = preprocess(t2, q2, u2)
+    fit, cons = identify(REG, K, [prep, prep2], NOMINAL)
+    assert fit.samples == prep.t.size + prep2.t.size
+    assert validation_error(cons.pi) < 5e-3        # the issue's target from noisy logs

@@ -180,7 +180,10 @@ def design(regressor: Regressor, K: np.ndarray, lim: Limits, *, duration: float 
     def objective(z: np.ndarray) -> float:
         s = unpack(z)
         q, qd, qdd = s.evaluate(t)
-        c = condition_number(base_regressor(regressor(q, qd, qdd), K))
+        Y = regressor(q, qd, qdd)
+        if not np.all(np.isfinite(Y)):     # a closed chain's regressor fails where it cannot assemble
+            return 1e3
+        c = condition_number(base_regressor(Y, K))
         return math.log(c) if math.isfinite(c) else 1e3
 
     def cons(z: np.ndarray) -> np.ndarray:

@@ -12,6 +12,8 @@ Interface (what `ccgen identify --inertial` wires together):
   1/σ_j, σ_j² its OLS residual variance); standard errors s² (AᵀA)⁻¹ of the weighted problem; the condition
   number of the weighted base regressor with unit-norm columns (independent of the parameters' units);
   SpecError when it exceeds `cond_max` (COND_MAX by default) or K does not span Y's rows.
+* `identify(regressor, K, prepared, nominal)` -> (BaseFit, Consistent): both steps on one or more
+  preprocessed logs, stacked (the route `ccgen identify --inertial` takes).
 * `consistent_fit(fit, K, names, links, nominal)` -> `Consistent`: standard parameters with every link
   physically consistent by construction, minimising ||R (K π - π̂_b)||² (the weighted data misfit, up to a
   constant) + ||P_null (π - π_nom)/s||² / prior_std² (the nominal as a Gaussian prior on K's null space only,
@@ -33,7 +35,8 @@ from typing import Protocol
 
 import numpy as np
 
-from codegen.spec.errors import SpecError, number
+from codegen.friction.logs import Prepared
+from codegen.spec.errors import SpecError
 
 COND_MAX = 1e4          # refuse a log whose column-scaled weighted base regressor is worse conditioned than this
 K_SPAN_RTOL = 1e-8      # Y - Y K⁺ K relative to Y: above it, K is not the base map of this regressor
@@ -411,3 +414,13 @@ def is_consistent(pi: np.ndarray, names: Sequence[str], links: Sequence[str], to
             return False
     return True
 
+
+def identify(regressor: Regressor, K: np.ndarray, prepared: Sequence[Prepared], nominal: np.ndarray, *,
+             cond_max: float = COND_MAX, prior_std: float = 0.25, where: str = "logs") -> tuple[BaseFit, Consistent]:
+    """base_fit on the stacked preprocessed logs, then consistent_fit with the nominal π as prior."""
+    if not prepared:
+        raise SpecError(f"{where}: no log to identify from")
+    Y = np.concatenate([regressor(p.q, p.qd, p.qdd) for p in prepared], axis=0)
+    u = np.concatenate([p.u for p in prepared], axis=0)
+    fit = base_fit(Y, u, K, cond_max=cond_max, where=where)
+    return fit, consistent_fit(fit, K, regressor.names, regressor.links, nominal, prior_std=prior_std)
