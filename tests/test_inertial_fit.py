@@ -337,3 +337,14 @@ def test_a_simulate_layout_log_read_preprocessed_and_identified(tmp_path):
     fit, cons = identify(REG, K, [prep, prep2], NOMINAL)
     assert fit.samples == prep.t.size + prep2.t.size
     assert validation_error(cons.pi) < 5e-3        # the target from noisy logs
+
+
+def test_the_content_edge_is_found_under_quantization_noise():
+    from codegen.friction.logs import content_edge_hz
+    t = np.arange(0, 20, 1e-3)
+    step = 2 * math.pi / 4096
+    q = np.round(np.column_stack([0.8 * np.sin(2 * math.pi * 2.0 * t), 0.5 * np.sin(2 * math.pi * 0.5 * t)])
+                 / step) * step
+    # the 2 Hz sine is the highest content; the periodogram's resolution is 0.05 Hz, the window's main lobe
+    # 4 bins wide either side
+    assert 1.95 <= content_edge_hz(q, 1000.0) <= 2.25

@@ -6,6 +6,9 @@ aligned; qd and qdd by central differences of the filtered q; the filter's edge 
 0.5-1.6% of the fit, issue 25); decimation. The cutoff, unless given, is CUTOFF_FACTOR x the content's edge
 (content_edge_hz: the frequency below which all but CONTENT_TAIL of q's power above the noise floor lies),
 clamped to [MIN_CUTOFF_HZ, 0.2 x the sample rate]: a quantized encoder's noise is white, the motion is not.
+The rule fails when the motion spans only tens of encoder counts: the quantization error of a slow motion is a
+staircase whose harmonics then carry more than CONTENT_TAIL of the power, and the cutoff comes out far too high
+(Prepared.cutoff_hz says so); give cutoff_hz then, or excite more.
 """
 from __future__ import annotations
 
@@ -20,7 +23,7 @@ from codegen.spec.errors import SpecError, number, shown
 
 UNIFORM_RTOL = 1e-3     # each sample spacing must equal the control period to this relative accuracy
 CUTOFF_FACTOR = 6.0     # cutoff = this x the content's edge: there filtfilt's |H|² = 1/(1+(f/fc)^8) is 1 - 6e-7
-CONTENT_TAIL = 1e-6     # the content's edge: all but this fraction of q's power (above the noise floor) lies below
+CONTENT_TAIL = 1e-5     # the content's edge: all but this fraction of q's power (above the noise floor) lies below
 MIN_CUTOFF_HZ = 1.0
 ORDER = 4               # Butterworth order (filtfilt doubles it: 8 poles, zero phase)
 EDGE_TAIL = 1e-9        # cut until the filter's impulse response has given all but this fraction of its energy
