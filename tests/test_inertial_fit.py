@@ -348,3 +348,11 @@ def test_the_content_edge_is_found_under_quantization_noise():
     # the 2 Hz sine is the highest content; the periodogram's resolution is 0.05 Hz, the window's main lobe
     # 4 bins wide either side
     assert 1.95 <= content_edge_hz(q, 1000.0) <= 2.25
+
+
+def test_preprocess_refuses_uneven_time_stamps():
+    t, q, u = noisy_log(duration=5.0)
+    t = t.copy()
+    t[100:] += 0.5e-3
+    with pytest.raises(SpecError, match="not uniformly spaced"):
+        preprocess(t, q, u)

@@ -129,7 +129,11 @@ def preprocess(t: np.ndarray, q: np.ndarray, u: np.ndarray, *, cutoff_hz: float 
     from scipy.signal import butter, sosfiltfilt
 
     t, q, u = (np.asarray(a, dtype=float) for a in (t, q, u))
+    if t.ndim != 1 or q.shape != u.shape or q.shape[0] != t.size or t.size < 3:
+        raise SpecError(f"{where}: t {t.shape}, q {q.shape}, u {u.shape}: expected N samples of n joints each")
     dt = float(np.median(np.diff(t)))
+    if not dt > 0 or np.max(np.abs(np.diff(t) - dt)) > UNIFORM_RTOL * dt:
+        raise SpecError(f"{where}: the samples are not uniformly spaced in time (median step {dt!r} s)")
     rate = 1.0 / dt
     given = cutoff_hz is not None
     if cutoff_hz is None:
