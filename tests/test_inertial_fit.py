@@ -146,7 +146,7 @@ def test_consistent_fit_equals_the_unconstrained_one_when_that_is_consistent():
     # the base part is the WLS estimate itself; started from the nominal instead, the solver reaches it too
     assert np.allclose(K @ auto.pi, fit.beta, rtol=1e-12, atol=0)
     cold = consistent_fit(fit, K, NAMES, LINKS, NOMINAL, start="nominal")
-    # least_squares' xtol/ftol 1e-15 on a problem whose Hessian is R's (cond < 1e3): 1e-8 relative is loose
+    # least_squares' tolerances 1e-12 on a problem whose Hessian is R's (cond < 1e3): 1e-8 relative is loose
     assert np.allclose(K @ cold.pi, fit.beta, rtol=1e-8, atol=0)
     assert np.allclose(cold.pi, auto.pi, rtol=1e-6, atol=1e-12)
 
@@ -297,7 +297,7 @@ def test_spatial_inconsistent_estimate_is_pulled_into_the_cone():
     assert not is_consistent(pi_bad, SPATIAL_NAMES, SPATIAL_LINKS)
     K1 = np.eye(21)
     cons = consistent_fit(spatial_fit(pi_bad, K1), K1, SPATIAL_NAMES, SPATIAL_LINKS, SPATIAL_TRUE)
-    assert not cons.unconstrained_consistent and cons.base_misfit > 0
+    assert not cons.unconstrained_consistent and cons.base_misfit > 0 and cons.converged
     assert is_consistent(cons.pi, SPATIAL_NAMES, SPATIAL_LINKS)
     ev = np.linalg.eigvalsh(np.array(cons.links[0].inertia))
     assert ev[2] <= ev[0] + ev[1] + 1e-12        # the triangle inequality, to rounding of 1e-3-sized moments
@@ -356,3 +356,16 @@ def test_preprocess_refuses_uneven_time_stamps():
     t[100:] += 0.5e-3
     with pytest.raises(SpecError, match="not uniformly spaced"):
         preprocess(t, q, u)
+
+
+def test_the_standard_errors_are_honest_on_noisy_logs():
+    # over 5 logs (different noise and trajectories), (β̂ - β_true)/std should be ~N(0, 1): its rms over 35
+    # estimates is sqrt(χ²₃₅/35), in [0.76, 1.23] with 95% probability; measured 1.07. The decimation to
+    # 3x the cutoff is what makes the residuals white enough (at 10x, decimation 29, it came out 1.97)
+    z = []
+    for seed in range(1, 6):
+        t, q, u = noisy_log(seed=seed)
+        prep = preprocess(t, q, u)
+        fit = base_fit(REG(prep.q, prep.qd, prep.qdd), prep.u, K)
+        z.append((fit.beta - K @ PI_TRUE) / fit.std)
+    assert 0.7 < float(np.sqrt(np.mean(np.square(z)))) < 1.4

@@ -159,6 +159,8 @@ class Consistent:
     base_misfit: float                      # |R (K π - β̂)|: 0 when the unconstrained estimate was consistent
     unconstrained_consistent: bool
     nfev: int
+    converged: bool                         # False: stopped at max_nfev (a solution on the cone's boundary
+                                            # converges slowly in the Cholesky parameters); say so to the user
 
 
 def _kind(name: str) -> str:
@@ -287,10 +289,11 @@ def _scales(groups: list[tuple[str, str, dict[str, int]]], nominal: np.ndarray, 
 
 def consistent_fit(fit: BaseFit, K: np.ndarray, names: Sequence[str], links: Sequence[str],
                    nominal: np.ndarray, *, prior_std: float = 0.25, start: str = "auto",
-                   xtol: float = 1e-15) -> Consistent:
+                   tol: float = 1e-12, max_nfev: int = 1000) -> Consistent:
     """The consistent standard parameters closest to the data, the nominal deciding K's null space.
 
-    start "auto": from the unconstrained minimiser π* = K_s⁺ β̂ + (1 - K_s⁺ K_s) π_nom (scaled) when it is
+    tol is least_squares' xtol, ftol and gtol. start "auto": from the unconstrained minimiser
+    π* = K_s⁺ β̂ + (1 - K_s⁺ K_s) π_nom (scaled) when it is
     consistent (then it is the answer), else from the nominal made consistent; "nominal": from the nominal.
     """
     from scipy.optimize import least_squares
@@ -324,12 +327,11 @@ def consistent_fit(fit: BaseFit, K: np.ndarray, names: Sequence[str], links: Seq
         theta0 = th_star
     else:
         theta0 = _nearest_consistent(par, nominal, groups, eps)
-    sol = least_squares(resid, theta0, jac=jac, method="trf", xtol=xtol, ftol=1e-15,
-                        gtol=1e-15, max_nfev=2000)
+    sol = least_squares(resid, theta0, jac=jac, method="trf", xtol=tol, ftol=tol, gtol=tol, max_nfev=max_nfev)
     pi = par.pi(sol.x).real
     return Consistent(pi, tuple(_link_params(pi, groups)),
                       {ln: float(pi[idx[MOTOR_KIND]]) for ln, f, idx in groups if f == "motor"},
-                      float(np.linalg.norm(fit.R @ (K @ pi - fit.beta))), th_star is not None, int(sol.nfev))
+                      float(np.linalg.norm(fit.R @ (K @ pi - fit.beta))), th_star is not None, int(sol.nfev), bool(sol.status > 0))
 
 
 def _nearest_consistent(par: _Param, nominal: np.ndarray, groups: list[tuple[str, str, dict[str, int]]],

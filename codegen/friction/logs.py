@@ -26,6 +26,7 @@ CUTOFF_FACTOR = 6.0     # cutoff = this x the content's edge: there filtfilt's |
 CONTENT_TAIL = 1e-5     # the content's edge: all but this fraction of q's power (above the noise floor) lies below
 MIN_CUTOFF_HZ = 1.0
 ORDER = 4               # Butterworth order (filtfilt doubles it: 8 poles, zero phase)
+DECIMATED_RATE = 3.0    # the decimated sample rate, at least this x the cutoff (see preprocess)
 EDGE_TAIL = 1e-9        # cut until the filter's impulse response has given all but this fraction of its energy
 
 
@@ -123,8 +124,11 @@ def preprocess(t: np.ndarray, q: np.ndarray, u: np.ndarray, *, cutoff_hz: float 
     """Zero-phase low-pass of q and u, central differences for qd and qdd, edges cut, decimated.
 
     The cut at each end is 1 + edge_samples() samples (the forward pass's transient; filtfilt's backward pass has
-    the mirror one at the other end) plus one for the second difference. The decimation keeps the rate at least
-    10 x the cutoff (default). SpecError, naming `where`, for a log too short for its own cut.
+    the mirror one at the other end) plus one for the second difference. The decimation (default) keeps the rate
+    at least DECIMATED_RATE x the cutoff: the filtered noise is then nearly white at the kept samples (aliased
+    power 1/(1 + 1.5^16) = 1.5e-3 down), so the fit's standard errors, which assume white residuals, hold;
+    kept at 1 kHz, neighbouring residuals would be correlated and the errors too small. SpecError, naming
+    `where`, for a log too short for its own cut.
     """
     from scipy.signal import butter, sosfiltfilt
 
@@ -152,7 +156,7 @@ def preprocess(t: np.ndarray, q: np.ndarray, u: np.ndarray, *, cutoff_hz: float 
     qdd = np.empty_like(qf)
     qdd[1:-1] = (qf[2:] - 2 * qf[1:-1] + qf[:-2]) / dt**2
     qdd[0], qdd[-1] = qdd[1], qdd[-2]
-    k = decimation if decimation is not None else max(1, int(rate / (10 * cutoff_hz)))
+    k = decimation if decimation is not None else max(1, int(rate / (DECIMATED_RATE * cutoff_hz)))
     keep = slice(edge, q.shape[0] - edge, k)
     return Prepared(t[keep], qf[keep], qd[keep], qdd[keep], uf[keep], rate, float(cutoff_hz), given,
                     edge * dt, k)
