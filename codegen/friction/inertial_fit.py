@@ -331,7 +331,8 @@ def consistent_fit(fit: BaseFit, K: np.ndarray, names: Sequence[str], links: Seq
     pi = par.pi(sol.x).real
     return Consistent(pi, tuple(_link_params(pi, groups)),
                       {ln: float(pi[idx[MOTOR_KIND]]) for ln, f, idx in groups if f == "motor"},
-                      float(np.linalg.norm(fit.R @ (K @ pi - fit.beta))), th_star is not None, int(sol.nfev), bool(sol.status > 0))
+                      float(np.linalg.norm(fit.R @ (K @ pi - fit.beta))), th_star is not None, int(sol.nfev),
+                      bool(sol.status > 0))
 
 
 def _nearest_consistent(par: _Param, nominal: np.ndarray, groups: list[tuple[str, str, dict[str, int]]],
