@@ -55,7 +55,7 @@ import ident_models as im
 from helpers import ROOT, binding_of, frictionless_plant, write_toml
 
 PLANT_SEED = 25
-PAYLOAD_KG = {"rpdr": 0.10, "delta": 0.15}
+PAYLOAD_KG = {"rpdr": 0.12, "delta": 0.50}    # kg: the nominal models then miss u by 22% and 23%
 DURATION_S = 10.0
 RATE_HZ = 1000.0
 ENCODER_COUNTS = 4096
@@ -103,9 +103,9 @@ def perturbation(which: str, seed: int = PLANT_SEED) -> im.RpdrInertia | im.Delt
     if which == "rpdr":
         p = im.RPDR_NOMINAL
         com = tuple((c[0] * _factor(rng), c[0] * (_factor(rng) - 1.0)) for c in p.com)
-        return im.RpdrInertia(tuple(m * _factor(rng) for m in p.mass), com,       # type: ignore[arg-type]
-                              tuple(i * _factor(rng) for i in p.inertia),         # type: ignore[arg-type]
-                              tuple(j * _factor(rng) for j in p.motor),           # type: ignore[arg-type]
+        return im.RpdrInertia(tuple(m * _factor(rng) for m in p.mass), com,
+                              tuple(i * _factor(rng) for i in p.inertia),
+                              tuple(j * _factor(rng) for j in p.motor),
                               payload=(PAYLOAD_KG["rpdr"], 2, (im.P.a3, 0.0)))
     if which != "delta":
         raise ValueError(which)
@@ -126,7 +126,7 @@ def perturbation(which: str, seed: int = PLANT_SEED) -> im.RpdrInertia | im.Delt
     return im.DeltaInertia(tuple(a[0] for a in arms), tuple(a[1] for a in arms), tuple(a[2] for a in arms),
                            tuple(f[0] for f in fores), tuple(f[1] for f in fores), tuple(f[2] for f in fores),
                            d["m_p"] * _factor(rng), tuple(d["J_m"] * _factor(rng) for _ in range(3)),
-                           payload=PAYLOAD_KG["delta"])                           # type: ignore[arg-type]
+                           payload=PAYLOAD_KG["delta"])
 
 
 def fold_point_mass(m: float, c, inertia: float, mp: float, r) -> tuple[float, tuple[float, float], float]:
@@ -171,7 +171,7 @@ def make_plant(which: str, directory: Path, seed: int = PLANT_SEED) -> Plant:
     """The test plant `which` ("rpdr" or "delta"): its file written into directory, and its independent model."""
     p = perturbation(which, seed)
     toml = plant_file(which, p, Path(directory) / f"{which}_plant.toml")
-    model = im.RpdrModel(p) if which == "rpdr" else im.DeltaModel(p)      # type: ignore[arg-type]
+    model = im.RpdrModel(p) if which == "rpdr" else im.DeltaModel(p)
     box = tuple((math.radians(lo), math.radians(hi)) for lo, hi in BOX_DEG[which])
     return Plant(which, which, toml, model, box)
 
@@ -313,7 +313,6 @@ def run(plant: Plant, plant_lib, nominal_lib, ref: MultiSine, duration: float = 
 def write_log(log: RunLog, path: Path) -> Path:
     """The run in `ccgen simulate`'s CSV layout (t, q1..qn, qd1..qdn, u1..un, status)."""
     from codegen.runtime.simulate import Run
-    n = log.q.shape[1]
     Run(log.t, log.q, log.qd, log.u, np.zeros(log.t.shape[0], dtype=np.intc), 0, log.t.shape[0]).to_csv(path)
     return path
 
@@ -346,16 +345,22 @@ def write_experiment(plant: Plant, path: Path) -> Path:
     return write_toml(data, path)
 
 
-def write_logs(plant: Plant, directory: Path, plant_lib=None, nominal_lib=None) -> dict[str, Path]:
-    """The exact and noisy runs, the validation trajectory and the experiment file (see the docstring)."""
-    d = Path(directory)
-    plant_lib = plant_lib or library(plant.toml, d)
-    nominal_lib = nominal_lib or library(plant.nominal, d)
+def make_runs(plant: Plant, plant_lib, nominal_lib) -> dict[str, RunLog]:
+    """The exact and the noisy run along `reference(plant)` (the noise seeded: deterministic)."""
     ref = reference(plant)
+    return {"exact": run(plant, plant_lib, nominal_lib, ref),
+            "noisy": run(plant, plant_lib, nominal_lib, ref, counts=ENCODER_COUNTS, noise=TORQUE_NOISE, seed=303)}
+
+
+def write_logs(plant: Plant, directory: Path, plant_lib=None, nominal_lib=None,
+               runs: dict[str, RunLog] | None = None) -> dict[str, Path]:
+    """The exact and noisy runs (`make_runs`, or `runs`), the validation trajectory and the experiment file."""
+    d = Path(directory)
+    if runs is None:
+        runs = make_runs(plant, plant_lib or library(plant.toml, d), nominal_lib or library(plant.nominal, d))
     w = plant.which
-    return {"exact": write_log(run(plant, plant_lib, nominal_lib, ref), d / f"{w}_exact.csv"),
-            "noisy": write_log(run(plant, plant_lib, nominal_lib, ref, counts=ENCODER_COUNTS, noise=TORQUE_NOISE,
-                                   seed=303), d / f"{w}_noisy.csv"),
+    return {"exact": write_log(runs["exact"], d / f"{w}_exact.csv"),
+            "noisy": write_log(runs["noisy"], d / f"{w}_noisy.csv"),
             "validation": write_validation(plant, d / f"{w}_validation.csv"),
             "experiment": write_experiment(plant, d / f"{w}_experiment.toml")}
 
