@@ -37,6 +37,13 @@ The interface (for the `fit` and `reg` parts and the merged `ccgen identify --in
   The runs' plant is the compiled plant file (ccgen's RK4 at 0.1 ms), driven sample by sample from Python:
   the numpy oracle costs ~1.7 ms an evaluation, 700 s for one 10 s run at 0.1 ms; the file agrees with the
   oracle to rounding (`agreement`), and `replay_error` re-integrates stretches of a log with the oracle.
+- `differentiate(log, cutoff_hz=20, half_sample=True)` and `residual_floor(plant_lib, log)`: the zero-phase
+  filtering a fit would do, and the true plant's residual on it. Measured (edges of 1 s cut, 20 Hz): the
+  exact logs 5e-6 (RPDR) and 4e-6 (Delta) with the half-sample alignment of u, but 1.4e-3 and 6.3e-4
+  without it: under the zero-order hold u_k acts on [t_k, t_k + T), so a fit that pairs the logged u_k with
+  the state at t_k misses the issue's 0.05% on the exact log by the ZOH's half-period lag alone. The noisy
+  logs: 4.3e-3 / 4.5e-3 at 10 Hz, 2.3e-2 at 20 Hz (quantization noise differentiated twice), per sample,
+  before the least squares averages it down.
 - `validation_error(identified, plant, directory, u_true=None) -> float`: relative RMS
   ||u_id - u_true|| / ||u_true|| over the validation trajectory's samples and joints, u_id from the compiled
   `identified` (a path, or a built-in name: the nominal baseline), u_true from the independent model
@@ -386,6 +393,34 @@ def replay_error(plant: Plant, log: RunLog, samples, step: float = 1e-4) -> floa
             x = x + step / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
         worst = max(worst, float(np.max(np.abs(x - np.r_[log.q_true[k + 1], log.qd_true[k + 1]]))))
     return worst
+
+
+def differentiate(log: RunLog, cutoff_hz: float = 20.0, order: int = 4, half_sample: bool = True):
+    """(q, qd, qdd, u) of a log, zero-phase filtered the same way (Butterworth `order` at cutoff_hz, filtfilt)
+    and differentiated by central differences (np.gradient twice); with half_sample, u is averaged over
+    consecutive samples, (u_{k-1} + u_k) / 2, the torque a centred filter sees at t_k under a zero-order hold
+    (u_k acts on [t_k, t_k + T), so the logged u leads the state by T/2 on average). The first row is kept."""
+    from scipy.signal import butter, filtfilt
+    b, a = butter(order, cutoff_hz / (RATE_HZ / 2))
+    period = 1.0 / RATE_HZ
+    qf = filtfilt(b, a, log.q, axis=0)
+    uf = filtfilt(b, a, log.u, axis=0)
+    if half_sample:
+        uf[1:] = 0.5 * (uf[1:] + uf[:-1])
+    qd = np.gradient(qf, period, axis=0)
+    return qf, qd, np.gradient(qd, period, axis=0), uf
+
+
+def residual_floor(plant_lib, log: RunLog, edge_s: float = 1.0, **kw) -> float:
+    """Relative RMS of the TRUE plant's u at a log's filtered (q, qd, qdd) against its filtered u, the first and
+    last edge_s cut (filtfilt's transients): what an identification could not go below with that filter."""
+    q, qd, qdd, u = differentiate(log, **kw)
+    cut = slice(int(edge_s * RATE_HZ), -int(edge_s * RATE_HZ))
+    c = np.ascontiguousarray
+    up, st = plant_lib.inverse_dynamics(c(q[cut]), c(qd[cut]), c(qdd[cut]))
+    if np.any(st):
+        raise RuntimeError("inverse dynamics failed along the log")
+    return relative_rms(up, u[cut])
 
 
 # ---------------------------------------------------------------- the metric

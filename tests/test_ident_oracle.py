@@ -190,3 +190,20 @@ def test_cli_eval_gives_the_binding_torque(setup):
     _, q, qd, qdd = ip.validation_samples(plant)
     u_lib, _ = setup["lib"].inverse_dynamics(q, qd, qdd)
     np.testing.assert_allclose(u_cli, u_lib, rtol=0, atol=1e-14 * np.max(np.abs(u_lib)))
+
+
+def test_exact_log_supports_the_target(setup):
+    """With the true model, the exact log filtered at 20 Hz (filtfilt, central differences, u aligned by half a
+    sample) leaves a residual under 1e-4 (measured 5e-6 RPDR, 4e-6 Delta: 10x under the issue's 0.05%); without
+    the half-sample alignment the zero-order hold's T/2 lag alone leaves over 3e-4 (measured 1.4e-3, 6.3e-4)."""
+    lib, log = setup["lib"], setup["exact"]
+    assert ip.residual_floor(lib, log) < 1e-4
+    assert ip.residual_floor(lib, log, half_sample=False) > 3e-4
+
+
+def test_noisy_log_floor(setup):
+    """The noisy log's per-sample floor at 10 Hz with the true model: under 1% (measured 0.43%, 0.45%: the
+    encoder's quantization differentiated twice), above the exact log's (the noise is really there)."""
+    lib = setup["lib"]
+    floor = ip.residual_floor(lib, setup["noisy"], cutoff_hz=10.0)
+    assert 10 * ip.residual_floor(lib, setup["exact"], cutoff_hz=10.0) < floor < 0.01
