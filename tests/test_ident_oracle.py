@@ -207,3 +207,37 @@ def test_noisy_log_floor(setup):
     lib = setup["lib"]
     floor = ip.residual_floor(lib, setup["noisy"], cutoff_hz=10.0)
     assert 10 * ip.residual_floor(lib, setup["exact"], cutoff_hz=10.0) < floor < 0.01
+
+
+@pytest.mark.parametrize("which", ["rpdr", "delta"])
+def test_reference_regressor(which, tmp_path):
+    """ident_refit's regressor (differences of the independent model in pi, which u is linear in) times the
+    plant's pi is the plant's u (1e-12 relative: the differences' rounding, observed 1e-14), and its rank on
+    150 random box states is the base parameter count with a clear gap: RPDR 11 of 18 (m1, m2 have zero
+    columns), Delta 34 of 64. Independent numbers for the `reg` part's base parameters."""
+    import ident_refit as rf
+    plant = ip.make_plant(which, tmp_path)
+    q, qd, qdd = ip.box_states(plant, 150, 11)
+    Y = rf.regressor(which, q, qd, qdd)
+    pi = rf.standard(which, plant.model.p)
+    u = ip.model_torque(plant, q[:10], qd[:10], qdd[:10])
+    assert np.max(np.abs(Y[:10] @ pi - u)) < 1e-12 * np.max(np.abs(u))
+    A = Y.reshape(-1, pi.size)
+    norms = np.linalg.norm(A, axis=0)
+    keep = norms > 1e-12 * norms.max()                 # a zero column: rounding of the differences only
+    s = np.linalg.svd(A[:, keep] / norms[keep], compute_uv=False)
+    rank = {"rpdr": 11, "delta": 34}[which]
+    assert s[rank - 1] > 1e-3 * s[0] and s[rank] < 1e-10 * s[0], s / s[0]   # the gap: 6e-3 down to 3e-13
+
+
+@pytest.mark.slow
+def test_reference_fit_meets_the_issue_targets(setup):
+    """A plain least squares (the independent regressor, change from the nominal by the pseudo-inverse) on the
+    logs scores, on the validation trajectory: exact log under 5e-5 (measured 2.6e-6 RPDR, 2.3e-6 Delta) and
+    noisy log at 10 Hz under 5e-3 (measured 2.2e-4, 3.7e-4): the logs allow the issue's 0.05% and 0.5%."""
+    import ident_refit as rf
+    plant, u_true = setup["plant"], setup["u_true"]
+    pi, _ = rf.reference_fit(plant, setup["exact"], cutoff_hz=20.0)
+    assert rf.validation_error_pi(plant, pi, u_true, every=5) < 5e-5
+    pi, _ = rf.reference_fit(plant, setup["noisy"], cutoff_hz=10.0)
+    assert rf.validation_error_pi(plant, pi, u_true, every=5) < 5e-3
