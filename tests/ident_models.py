@@ -1,4 +1,4 @@
-"""ident_models.py - independent numpy models of the RPDR and the Delta with any inertial parameters (issue 25's oracle).
+"""ident_models.py - independent numpy models of the RPDR and the Delta with any inertial parameters (issue 25).
 
 The geometry (lengths, joint positions, sigma) is the built-ins'; only the inertial parameters
 change, so both models wrap the existing oracles' geometry and rebuild the energies:

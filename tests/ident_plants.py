@@ -1,4 +1,4 @@
-"""ident_plants.py - issue 25's test plants, their logs and the validation metric: the oracle of inertial identification.
+"""ident_plants.py - issue 25's test plants, their logs and the validation metric: the oracle of identification.
 
 The interface (for the `fit` and `reg` parts and the merged `ccgen identify --inertial` tests):
 
@@ -39,10 +39,10 @@ The interface (for the `fit` and `reg` parts and the merged `ccgen identify --in
   oracle to rounding (`agreement`), and `replay_error` re-integrates stretches of a log with the oracle.
 - `differentiate(log, cutoff_hz=20, half_sample=True)` and `residual_floor(plant_lib, log)`: the zero-phase
   filtering a fit would do, and the true plant's residual on it. Measured (edges of 1 s cut, 20 Hz): the
-  exact logs 5e-6 (RPDR) and 4e-6 (Delta) with the half-sample alignment of u, but 1.4e-3 and 6.3e-4
+  exact logs 5.4e-6 (RPDR) and 3.4e-6 (Delta) with the half-sample alignment of u, but 1.4e-3 and 5.9e-4
   without it: under the zero-order hold u_k acts on [t_k, t_k + T), so a fit that pairs the logged u_k with
   the state at t_k misses the issue's 0.05% on the exact log by the ZOH's half-period lag alone. The noisy
-  logs: 4.3e-3 / 4.5e-3 at 10 Hz, 2.3e-2 at 20 Hz (quantization noise differentiated twice), per sample,
+  logs: 4.3e-3 / 4.2e-3 at 10 Hz, 2.3e-2 / 2.2e-2 at 20 Hz (quantization noise differentiated twice), per sample,
   before the least squares averages it down.
 - `validation_error(identified, plant, directory, u_true=None) -> float`: relative RMS
   ||u_id - u_true|| / ||u_true|| over the validation trajectory's samples and joints, u_id from the compiled
@@ -59,10 +59,11 @@ from pathlib import Path
 import numpy as np
 
 import ident_models as im
+import numeric_spatial as ns
 from helpers import ROOT, binding_of, frictionless_plant, write_toml
 
 PLANT_SEED = 25
-PAYLOAD_KG = {"rpdr": 0.12, "delta": 0.50}    # kg: the nominal models then miss u by 22% and 23%
+PAYLOAD_KG = {"rpdr": 0.12, "delta": 0.40}    # kg: the nominal models then miss u by 22% and 24%
 DURATION_S = 10.0
 RATE_HZ = 1000.0
 ENCODER_COUNTS = 4096
@@ -96,12 +97,7 @@ def _rot3(rng) -> Array:
     """A rotation by 0.05 to 0.25 rad about a random axis (Rodrigues)."""
     ax = rng.normal(size=3)
     ax /= np.linalg.norm(ax)
-    return ns_exp(ax * rng.uniform(0.05, 0.25))
-
-
-def ns_exp(w: Array) -> Array:
-    import numeric_spatial as ns
-    return ns._exp_so3(w)
+    return ns._exp_so3(ax * rng.uniform(0.05, 0.25))
 
 
 def perturbation(which: str, seed: int = PLANT_SEED) -> im.RpdrInertia | im.DeltaInertia:
@@ -122,10 +118,13 @@ def perturbation(which: str, seed: int = PLANT_SEED) -> im.RpdrInertia | im.Delt
         m = m0 * _factor(rng)
         half = length / 2
         com = (half * _factor(rng), half * (_factor(rng) - 1.0), half * (_factor(rng) - 1.0))
-        s = m * length ** 2 / 12 * np.array([_factor(rng), _factor(rng) - 1.0, _factor(rng) - 1.0])
-        s = np.abs(s)                               # second moments >= 0: a physical body
+        j = m0 * length ** 2 / 12               # the rod's (0, j, j) about its centre
+        while True:                              # principal moments (eps j, f_y j, f_z j): a physical body
+            moments = j * np.array([rng.uniform(0.05, 0.25), _factor(rng), _factor(rng)])
+            if np.all(moments < (np.sum(moments) - moments) * (1 - 1e-3)):
+                break
         r = _rot3(rng)
-        inertia = r @ (np.sum(s) * np.eye(3) - np.diag(s)) @ r.T
+        inertia = r @ np.diag(moments) @ r.T
         return m, com, tuple(tuple(float(x) for x in row) for row in inertia)
 
     arms = [body(d["m_a"], d["L_a"]) for _ in range(3)]

@@ -1,4 +1,4 @@
-"""test_ident_oracle.py - issue 25's oracle: the test plants' files are their independent models, the logs read, the metric.
+"""test_ident_oracle.py - issue 25's oracle: the plants' files are their independent models, the logs, the metric.
 
 What is checked (tests/ident_plants.py describes the plants, logs and metric):
 - tests/ident_models.py at the built-ins' parameters is numeric_rpdr / numeric_spatial (same physics, new code);
@@ -7,7 +7,7 @@ What is checked (tests/ident_plants.py describes the plants, logs and metric):
 - the plants differ from the built-ins by 5 to 25% in every inertial parameter, plus the payload;
 - the logs have `ccgen simulate`'s layout and today's log reader (codegen/friction/logs.py) reads them;
   stretches of the exact log re-integrated with the independent model land on the logged next state;
-- the nominal model's validation error is in the issue's range (measured: RPDR 22%, Delta 23%), the true
+- the nominal model's validation error is in the issue's range (measured: RPDR 22%, Delta 24%), the true
   plant file's is rounding, and `ccgen eval` on the CLI gives the binding's torques.
 """
 from __future__ import annotations
@@ -73,9 +73,13 @@ def test_perturbation_is_5_to_25_percent():
                                         d0.arm_mass + d0.fore_mass + d0.motor + (d0.platform_mass,))]
     ratios += [off(c[0], c0[0]) for c, c0 in zip(d.arm_com + d.fore_com, d0.arm_com + d0.fore_com)]
     assert all(0.05 <= r <= 0.25 for r in ratios), ratios
-    for inertia in d.arm_inertia + d.fore_inertia:
-        ev = np.linalg.eigvalsh(np.array(inertia))
-        assert ev[0] > 0 and ev[0] + ev[1] > ev[2] * (1 + 1e-6), ev
+    rods = [im.rod_inertia(m, L)[1][1] for m, L in [(ns.DELTA["m_a"], ns.DELTA["L_a"])] * 3
+            + [(ns.DELTA["m_f"], ns.DELTA["L_f"])] * 3]
+    for inertia, j in zip(d.arm_inertia + d.fore_inertia, rods):
+        ev = np.linalg.eigvalsh(np.array(inertia))            # ascending: (eps j, then f j, f j)
+        assert ev[0] > 0 and ev[0] + ev[1] > ev[2], ev
+        assert 0.05 <= ev[0] / j <= 0.25 and all(0.05 <= abs(e / j - 1) <= 0.25 for e in ev[1:]), ev / j
+        assert np.max(np.abs(np.array(inertia) - np.diag(np.diag(inertia)))) > 1e-3 * j   # axes turned
 
 
 def test_rpdr_file_folds_the_payload_into_link3(tmp_path):
@@ -169,7 +173,7 @@ def test_log_is_the_independent_plant(setup):
 
 def test_validation_metric(setup):
     """The true plant's file scores rounding (< 1e-12: u agrees to ~1e-15 relative); the nominal built-in
-    scores in the issue's 5-30% (its stated 20-30%, measured 22% RPDR, 23% Delta)."""
+    scores in the issue's 5-30% (its stated 20-30%, measured 22% RPDR, 24% Delta)."""
     plant, d, u_true = setup["plant"], setup["dir"], setup["u_true"]
     assert ip.validation_error(plant.toml, plant, d, u_true) < 1e-12
     nominal = ip.validation_error(plant.nominal, plant, d, u_true)
@@ -194,15 +198,15 @@ def test_cli_eval_gives_the_binding_torque(setup):
 
 def test_exact_log_supports_the_target(setup):
     """With the true model, the exact log filtered at 20 Hz (filtfilt, central differences, u aligned by half a
-    sample) leaves a residual under 1e-4 (measured 5e-6 RPDR, 4e-6 Delta: 10x under the issue's 0.05%); without
-    the half-sample alignment the zero-order hold's T/2 lag alone leaves over 3e-4 (measured 1.4e-3, 6.3e-4)."""
+    sample) leaves a residual under 1e-4 (measured 5.4e-6 RPDR, 3.4e-6 Delta: 10x under the issue's 0.05%); without
+    the half-sample alignment the zero-order hold's T/2 lag alone leaves over 3e-4 (measured 1.4e-3, 5.9e-4)."""
     lib, log = setup["lib"], setup["exact"]
     assert ip.residual_floor(lib, log) < 1e-4
     assert ip.residual_floor(lib, log, half_sample=False) > 3e-4
 
 
 def test_noisy_log_floor(setup):
-    """The noisy log's per-sample floor at 10 Hz with the true model: under 1% (measured 0.43%, 0.45%: the
+    """The noisy log's per-sample floor at 10 Hz with the true model: under 1% (measured 0.43%, 0.42%: the
     encoder's quantization differentiated twice), above the exact log's (the noise is really there)."""
     lib = setup["lib"]
     floor = ip.residual_floor(lib, setup["noisy"], cutoff_hz=10.0)
@@ -233,8 +237,8 @@ def test_reference_regressor(which, tmp_path):
 @pytest.mark.slow
 def test_reference_fit_meets_the_issue_targets(setup):
     """A plain least squares (the independent regressor, change from the nominal by the pseudo-inverse) on the
-    logs scores, on the validation trajectory: exact log under 5e-5 (measured 2.6e-6 RPDR, 2.3e-6 Delta) and
-    noisy log at 10 Hz under 5e-3 (measured 2.2e-4, 3.7e-4): the logs allow the issue's 0.05% and 0.5%."""
+    logs scores, on the validation trajectory: exact log under 5e-5 (measured 2.6e-6 RPDR, 2.2e-6 Delta) and
+    noisy log at 10 Hz under 5e-3 (measured 2.2e-4, 3.5e-4): the logs allow the issue's 0.05% and 0.5%."""
     import ident_refit as rf
     plant, u_true = setup["plant"], setup["u_true"]
     pi, _ = rf.reference_fit(plant, setup["exact"], cutoff_hz=20.0)
