@@ -11,15 +11,17 @@ The interface (for the `fit` and `reg` parts and the merged `ccgen identify --in
     link3, where the loop closes), is folded into link3 as the exact combined rigid body (mass m3 + mp,
     com (m3 c3 + mp E) / M, inertia by the parallel-axis theorem): the planar file has no point masses.
   - Delta: arms and forearms become general rigid bodies (`com`, `inertia` 3x3 instead of `rod = true`):
-    the com moved along and across the link, the inertia a thickened, slightly rotated rod (second moments
-    diag(s_x, s_y, s_z) >= 0, so physically consistent by construction). The payload, a point mass at the
+    the com moved along and across the link; the inertia a thickened rod: principal moments (eps j, f_y j,
+    f_z j) for the rod's (0, j, j), eps and |f - 1| in 5-25% (drawn again until the triangle inequality
+    holds), the principal axes turned by 0.05-0.25 rad. The payload, a point mass at the
     platform's P, adds to the platform's mass (exact: the platform only translates).
   `Plant.model` is the independent model of the same plant (tests/ident_models.py: numpy, not ccgen's
   code); in the RPDR's the payload is a separate point mass, not the folded body. `Plant.nominal` is the
   built-in's name (the controller's model, and the prior of an identification).
 - `reference(plant)` and `validation_reference(plant)`: `MultiSine`s (three sines per joint, whole periods of
   10 s, inside the certify box: the RPDR's paper box D, the Delta's [-15, 45]^3 deg); `ms(t) -> (q, qd, qdd)`.
-- `write_logs(plant, directory) -> dict[str, Path]`: runs the plant under PD plus gravity compensation of the
+- `make_runs(plant, plant_lib, nominal_lib) -> {"exact": RunLog, "noisy": RunLog}` (RunLog: t, q, qd, u as
+  logged, and q_true, qd_true, u_applied) and `write_logs(plant, directory, runs=None) -> dict[str, Path]`: runs the plant under PD plus gravity compensation of the
   NOMINAL model, u = Kp (q_r - q^) + Kv (qd_r - qd^) + g_nominal(q_r), along `reference(plant)` for
   DURATION_S at 1 kHz with zero-order hold, and writes, in `ccgen simulate`'s layout
   (t, q1..qn, qd1..qdn, u1..un, status; row k: the state at t_k and the torque held on [t_k, t_k + 1 ms)):
@@ -47,13 +49,18 @@ The interface (for the `fit` and `reg` parts and the merged `ccgen identify --in
 - `validation_error(identified, plant, directory, u_true=None) -> float`: relative RMS
   ||u_id - u_true|| / ||u_true|| over the validation trajectory's samples and joints, u_id from the compiled
   `identified` (a path, or a built-in name: the nominal baseline), u_true from the independent model
-  (`true_torque(plant)`, ~2 s; pass it in to reuse it).
+  (`true_torque(plant)`, ~2 s; pass it in to reuse it). Measured nominal baselines: RPDR 22%, Delta 24%
+  (the issue: 20-30%); the plant's own file: 3e-16.
+- tests/ident_refit.py: a plain least squares with the independent models' regressor, the yardstick for
+  ccgen's: 2.6e-6 / 2.2e-6 from the exact logs, 2.2e-4 / 3.5e-4 from the noisy ones (10 Hz), RPDR / Delta,
+  and the base parameter counts, RPDR 11, Delta 34.
+Helpers: `library(file_or_builtin, workdir)` compiles; `box_states`, `model_torque`, `relative_rms`.
 """
 from __future__ import annotations
 
 import math
 import tomllib
-from dataclasses import dataclass, replace
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
@@ -445,4 +452,5 @@ def validation_error(identified: str | Path, plant: Plant, directory: Path, u_tr
 
 
 __all__ = ["Plant", "make_plant", "perturbation", "plant_file", "reference", "validation_reference", "run",
-           "write_logs", "validation_error", "true_torque", "agreement", "replay_error", "MultiSine", "replace"]
+           "write_logs", "validation_error", "true_torque", "agreement", "replay_error", "MultiSine", "make_runs",
+           "differentiate", "residual_floor", "library"]

@@ -11,7 +11,8 @@ the result as a mechanism file (the built-in's, with the fitted numbers), which 
 
 Standard parameter order: RPDR per link 1..4 (m, mcx, mcy, Io), then the two motor inertias (18);
 Delta per arm 1..3, then per forearm 1..3, (m, mcx, mcy, mcz, Ixx, Iyy, Izz, Ixy, Ixz, Iyz) about the
-origin, then the platform mass, then the three motor inertias (64).
+origin, then the platform mass, then the three motor inertias (64); `parameter_names(which)`.
+For the `fit` part's interface, `functools.partial(regressor, which)` is a callable Y(q, qd, qdd) -> (N, n, p).
 """
 from __future__ import annotations
 
@@ -77,6 +78,15 @@ def inertial(which: str, pi: Array):
                            tuple(b[2] for b in bodies[:3]), tuple(b[0] for b in bodies[3:]),
                            tuple(b[1] for b in bodies[3:]), tuple(b[2] for b in bodies[3:]),
                            float(pi[60]), tuple(float(v) for v in pi[61:64]))
+
+
+def parameter_names(which: str) -> list[str]:
+    """Names of pi's entries, in `standard`'s order (the `fit` part's regressor interface takes them)."""
+    if which == "rpdr":
+        return [f"link{k}.{x}" for k in range(1, 5) for x in ("m", "mcx", "mcy", "Io")] + ["q1.motor", "q2.motor"]
+    body = ("m", "mcx", "mcy", "mcz", "Ixx", "Iyy", "Izz", "Ixy", "Ixz", "Iyz")
+    links = [f"arm{i}" for i in range(1, 4)] + [f"forearm{i}" for i in range(1, 4)]
+    return [f"{l}.{x}" for l in links for x in body] + ["platform.m"] + [f"theta{i}.motor" for i in range(1, 4)]
 
 
 def regressor(which: str, q: Array, qd: Array, qdd: Array) -> Array:

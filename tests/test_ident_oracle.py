@@ -224,6 +224,7 @@ def test_reference_regressor(which, tmp_path):
     q, qd, qdd = ip.box_states(plant, 150, 11)
     Y = rf.regressor(which, q, qd, qdd)
     pi = rf.standard(which, plant.model.p)
+    assert len(rf.parameter_names(which)) == pi.size == Y.shape[2]
     u = ip.model_torque(plant, q[:10], qd[:10], qdd[:10])
     assert np.max(np.abs(Y[:10] @ pi - u)) < 1e-12 * np.max(np.abs(u))
     A = Y.reshape(-1, pi.size)
