@@ -54,6 +54,8 @@ The interface (for the `fit` and `reg` parts and the merged `ccgen identify --in
 - tests/ident_refit.py: a plain least squares with the independent models' regressor, the yardstick for
   ccgen's: 2.6e-6 / 2.2e-6 from the exact logs, 2.2e-4 / 3.5e-4 from the noisy ones (10 Hz), RPDR / Delta,
   and the base parameter counts, RPDR 11, Delta 34.
+- `bad_logs(log, directory)`: broken copies of a log (a u column missing, a time stamp off, a NaN, a
+  renamed column, one row) for the refusals `ccgen identify --inertial` owes; today's reader refuses each.
 Helpers: `library(file_or_builtin, workdir)` compiles; `box_states`, `model_torque`, `relative_rms`.
 """
 from __future__ import annotations
@@ -429,6 +431,32 @@ def residual_floor(plant_lib, log: RunLog, edge_s: float = 1.0, **kw) -> float:
     return relative_rms(up, u[cut])
 
 
+def bad_logs(log_path: Path, directory: Path) -> dict[str, Path]:
+    """Broken copies of a log, for the refusals an identification owes (each must fail with a message):
+    "no_u": the last u column dropped; "jitter": one time stamp 0.4 periods off; "nan": a q set to NaN;
+    "renamed": the q1 column called theta1; "one_row": the header and one sample."""
+    text = Path(log_path).read_text(encoding="utf-8").splitlines()
+    head, rows = text[0].split(","), [r.split(",") for r in text[1:]]
+    d = Path(directory)
+    out = {}
+
+    def put(name: str, h: list[str], rs: list[list[str]]) -> None:
+        out[name] = d / f"{Path(log_path).stem}_{name}.csv"
+        out[name].write_text("\n".join(",".join(r) for r in [h, *rs]) + "\n", encoding="utf-8")
+
+    ulast = max(i for i, c in enumerate(head) if c.startswith("u"))
+    put("no_u", [c for i, c in enumerate(head) if i != ulast], [[x for i, x in enumerate(r) if i != ulast] for r in rows])
+    jit = [r[:] for r in rows]
+    jit[len(jit) // 2][0] = repr(float(jit[len(jit) // 2][0]) + 0.4 / RATE_HZ)
+    put("jitter", head, jit)
+    nan = [r[:] for r in rows]
+    nan[10][1] = "nan"
+    put("nan", head, nan)
+    put("renamed", ["theta1" if c == "q1" else c for c in head], rows)
+    put("one_row", head, rows[:1])
+    return out
+
+
 # ---------------------------------------------------------------- the metric
 def true_torque(plant: Plant) -> Array:
     """The true plant's u along the validation trajectory (the independent model), (samples, n)."""
@@ -453,4 +481,4 @@ def validation_error(identified: str | Path, plant: Plant, directory: Path, u_tr
 
 __all__ = ["Plant", "make_plant", "perturbation", "plant_file", "reference", "validation_reference", "run",
            "write_logs", "validation_error", "true_torque", "agreement", "replay_error", "MultiSine", "make_runs",
-           "differentiate", "residual_floor", "library"]
+           "differentiate", "residual_floor", "library", "bad_logs"]

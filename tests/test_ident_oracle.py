@@ -131,6 +131,19 @@ def test_logs_have_the_simulate_layout(setup):
     assert exp.encoder_counts == ip.ENCODER_COUNTS and math.isclose(exp.rate_hz, ip.RATE_HZ)
 
 
+def test_bad_logs_are_refused_by_todays_reader(setup, tmp_path):
+    """Each broken copy of the exact log makes codegen/friction/logs.py's reader raise a SpecError naming the
+    file; the RPDR's log read as the Delta's (n = 3) is refused too (its u3 is missing)."""
+    from codegen.friction.logs import read_log
+    from codegen.spec.errors import SpecError
+    n = setup["plant"].n
+    for name, path in ip.bad_logs(setup["paths"]["exact"], tmp_path).items():
+        with pytest.raises(SpecError, match=path.name):
+            read_log(path, n, 1.0 / ip.RATE_HZ)
+    with pytest.raises(SpecError):
+        read_log(setup["paths"]["exact"], n + 1, 1.0 / ip.RATE_HZ)
+
+
 def test_noisy_log_is_quantized_and_noisy(setup):
     """q on the 4096-count grid (to rounding of the multiple), within half a count of the truth; the torque
     noise 1% of each joint's RMS torque (sample std of 10001 draws: +-1.5% of itself at 2 sigma; 5% bound)."""
