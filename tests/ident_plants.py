@@ -21,7 +21,8 @@ The interface (for the `fit` and `reg` parts and the merged `ccgen identify --in
 - `reference(plant)` and `validation_reference(plant)`: `MultiSine`s (three sines per joint, whole periods of
   10 s, inside the certify box: the RPDR's paper box D, the Delta's [-15, 45]^3 deg); `ms(t) -> (q, qd, qdd)`.
 - `make_runs(plant, plant_lib, nominal_lib) -> {"exact": RunLog, "noisy": RunLog}` (RunLog: t, q, qd, u as
-  logged, and q_true, qd_true, u_applied) and `write_logs(plant, directory, runs=None) -> dict[str, Path]`: runs the plant under PD plus gravity compensation of the
+  logged, and q_true, qd_true, u_applied) and `write_logs(plant, directory, runs=None) -> dict[str, Path]`:
+  runs the plant under PD plus gravity compensation of the
   NOMINAL model, u = Kp (q_r - q^) + Kv (qd_r - qd^) + g_nominal(q_r), along `reference(plant)` for
   DURATION_S at 1 kHz with zero-order hold, and writes, in `ccgen simulate`'s layout
   (t, q1..qn, qd1..qdn, u1..un, status; row k: the state at t_k and the torque held on [t_k, t_k + 1 ms)):
@@ -445,7 +446,8 @@ def bad_logs(log_path: Path, directory: Path) -> dict[str, Path]:
         out[name].write_text("\n".join(",".join(r) for r in [h, *rs]) + "\n", encoding="utf-8")
 
     ulast = max(i for i, c in enumerate(head) if c.startswith("u"))
-    put("no_u", [c for i, c in enumerate(head) if i != ulast], [[x for i, x in enumerate(r) if i != ulast] for r in rows])
+    put("no_u", [c for i, c in enumerate(head) if i != ulast],
+        [[x for i, x in enumerate(r) if i != ulast] for r in rows])
     jit = [r[:] for r in rows]
     jit[len(jit) // 2][0] = repr(float(jit[len(jit) // 2][0]) + 0.4 / RATE_HZ)
     put("jitter", head, jit)
