@@ -17,7 +17,7 @@ from collections.abc import Callable, Sequence
 from typing import TYPE_CHECKING
 
 from codegen.version import __version__
-from codegen.cli import analyses, mjcf, model, runs, sweeps
+from codegen.cli import analyses, excite, mjcf, model, runs, sweeps
 from codegen.cli.common import Parser
 from codegen.cli.common import run as run_command
 
@@ -37,6 +37,7 @@ COMMANDS: tuple[tuple[str, Callable[[Subparsers], None]], ...] = (
     ("certify", analyses.add_certify),
     ("figures", analyses.add_figures),
     ("identify", analyses.add_identify),
+    ("excite", excite.add_excite),
     ("report", analyses.add_report),
     ("sweep", sweeps.add_sweep),
     ("export", mjcf.add_export),

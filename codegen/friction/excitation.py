@@ -177,6 +177,14 @@ def design(regressor: Regressor, K: np.ndarray, lim: Limits, *, duration: float 
         return FourierSeries(x[:nk].reshape(n, harmonics), x[nk:2 * nk].reshape(n, harmonics), x[2 * nk:],
                              1 / duration)
 
+    def cons(z: np.ndarray) -> np.ndarray:
+        q, qd, qdd = unpack(z).evaluate(t)
+        return _margins(lim, center, amp, q, qd, qdd, sign) - SAMPLE_MARGIN
+
+    # the best iterate meeting the limits at the samples with half the margin (SLSQP's iterates sit on the
+    # constraints to its own tolerance); the fine grid re-checks whichever is returned
+    feasible: list[tuple[float, np.ndarray]] = []
+
     def objective(z: np.ndarray) -> float:
         s = unpack(z)
         q, qd, qdd = s.evaluate(t)
@@ -184,16 +192,17 @@ def design(regressor: Regressor, K: np.ndarray, lim: Limits, *, duration: float 
         if not np.all(np.isfinite(Y)):     # a closed chain's regressor fails where it cannot assemble
             return 1e3
         c = condition_number(base_regressor(Y, K))
-        return math.log(c) if math.isfinite(c) else 1e3
-
-    def cons(z: np.ndarray) -> np.ndarray:
-        q, qd, qdd = unpack(z).evaluate(t)
-        return _margins(lim, center, amp, q, qd, qdd, sign) - SAMPLE_MARGIN
+        value = math.log(c) if math.isfinite(c) else 1e3
+        if value < 1e3 and (not feasible or value < feasible[0][0]) and np.all(cons(z) >= -SAMPLE_MARGIN / 2):
+            feasible[:] = [(value, z.copy())]
+        return value
 
     z0 = np.concatenate([base.a.ravel(), base.b.ravel(), base.q0]) / xscale
     res = minimize(objective, z0, method="SLSQP", constraints=[{"type": "ineq", "fun": cons}],
                    options={"maxiter": maxiter, "ftol": 1e-9})
     best = unpack(res.x)
+    if feasible and not np.all(cons(res.x) >= -SAMPLE_MARGIN / 2):     # SLSQP ended outside (a failed line search, a kink where
+        best = unpack(feasible[0][1])                  # the chain does not close): its best inside instead
     q, qd, qdd = best.evaluate(t_fine)
     worst = float(np.min(_margins(lim, center, amp, q, qd, qdd, sign)))
     c_best, c_base = (trajectory_condition(regressor, K, s, samples) for s in (best, base))
