@@ -51,7 +51,7 @@ class LibRegressor:
         self.links = list(dict.fromkeys(c.split(".")[0] for c in self.names if not c.startswith("motor.")))
 
     def __call__(self, q: np.ndarray, qd: np.ndarray, qdd: np.ndarray) -> np.ndarray:
-        Y, st = self.lib.regressor(q, qd, qdd)
+        Y, st = self.lib.regressor(*(np.ascontiguousarray(x, dtype=float) for x in (q, qd, qdd)))
         Y = np.array(Y, dtype=float)
         Y[np.asarray(st) != 0] = np.nan
         return Y
@@ -61,7 +61,7 @@ def lib_torque(lib: Library, bad: np.ndarray | float = math.inf) -> Callable[[np
                                                                           np.ndarray]:
     """u = D q̈ + C q̇ + g by the library, (N, n); `bad` on a row whose status is not OK."""
     def torque(q: np.ndarray, qd: np.ndarray, qdd: np.ndarray) -> np.ndarray:
-        u, st = lib.inverse_dynamics(q, qd, qdd)
+        u, st = lib.inverse_dynamics(*(np.ascontiguousarray(x, dtype=float) for x in (q, qd, qdd)))
         u = np.array(u, dtype=float).reshape(len(q), -1)
         u[(np.asarray(st) != 0) | ~np.all(np.isfinite(u), axis=1)] = bad
         return u
@@ -71,7 +71,7 @@ def lib_torque(lib: Library, bad: np.ndarray | float = math.inf) -> Callable[[np
 def lib_det(lib: Library) -> Callable[[np.ndarray], np.ndarray]:
     """det ψ_q' by the library, (N,); 0 on a row whose status is not OK (the loop does not close there)."""
     def det(q: np.ndarray) -> np.ndarray:
-        d, st = lib.det(q)
+        d, st = lib.det(np.ascontiguousarray(q, dtype=float))
         d = np.array(d, dtype=float)
         d[(np.asarray(st) != 0) | ~np.isfinite(d)] = 0.0
         return d
