@@ -77,7 +77,7 @@ def test_help_lists_exactly_the_commands():
     from codegen import cli
 
     names = [name for name, _ in cli.COMMANDS]
-    assert len(set(names)) == len(names) == 16
+    assert len(set(names)) == len(names) == 17      # excite: issue 25
     assert help_commands() == names
     sub = next(a for a in cli.parser()._actions if a.dest == "command")
     assert list(sub.choices) == names
