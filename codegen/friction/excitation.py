@@ -15,7 +15,8 @@ Interface (what `ccgen excite` wires together):
   log cond(Y_b) over `samples` points of one period (Y_b = Y K⁺, columns scaled to unit norm:
   inertial_fit.condition_number), by scipy.optimize.minimize (SLSQP) from the baseline, subject, at every
   sample, to the baseline's amplitude box, the velocity and torque limits and the determinant guard, each with
-  SAMPLE_MARGIN to spare; the
+  SAMPLE_MARGIN to spare (where SLSQP ends outside them, e.g. a failed line search near where a closed
+  chain does not assemble, its best iterate inside them, to half that margin, is taken instead); the
   result is re-checked on a grid CHECK_FACTOR times finer; if it fails there or is no better, the baseline
   is returned (`Design.improved` False; `Design.violation` says by how much the optimum failed).
 * `write_trajectory(path, t, q, qd, qdd)`: CSV with header `t,q1..qn,qd1..qdn,qdd1..qddn` (SI units, one row
