@@ -282,7 +282,7 @@ def test_cli_identify_inertial(tmp_path):
     assert r.returncode == 0, r.stderr
     assert "11 base parameters of 18" in r.stdout and "link1.mcx + 0.2794 link3.m" in r.stdout
     r = ccgen("identify", paper, "--inertial", cwd=tmp_path)
-    assert r.returncode == 2 and "not yet" in r.stderr
+    assert r.returncode == 2 and "--data" in r.stderr and "--output" in r.stderr
     r = ccgen("identify", paper, cwd=tmp_path)
     assert r.returncode == 2 and "--data" in r.stderr
 

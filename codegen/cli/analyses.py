@@ -177,19 +177,34 @@ def add_report(sub: Subparsers) -> None:
 # ---- identify ----------------------------------------------------------------------
 
 def cmd_inertial(args: argparse.Namespace) -> int:
-    """`identify --inertial`: with --explain, the mechanism's base parameters in words (the fit is not yet)."""
+    """`identify --inertial`: with --explain, the mechanism's base parameters in words; with --data and --output,
+    the inertial parameters fitted to the logs, written as an identified mechanism file."""
+    from codegen.friction import inertial
     from codegen.friction.base_params import mechanism_base_parameters
     from codegen.pipeline import library_for
 
-    if not args.explain:
-        say("identify: --inertial fits the inertial parameters: not yet (issue 25); --inertial --explain "
-            "prints the base parameters")
-        return EXIT_BAD_INPUT
     exp = experiment_mod.load(args.experiment)
+    if args.explain:
+        lib = library_for(exp.mech, progress=say)
+        bp = mechanism_base_parameters(exp.mech, lib, args.samples)
+        out(f"{exp.mech.name}: the regressor at {args.samples} random states of the assembled set")
+        out(bp.explain())
+        return EXIT_OK
+    if not args.data or not args.output:
+        raise SpecError("identify --inertial: needs --data LOG.csv ... and --output IDENTIFIED.toml (or --explain)")
+    if args.friction:
+        raise SpecError("identify --inertial --friction: friction in the same solve is not yet (issue 25)")
+    output = Path(args.output)
+    destinations.check_output([("--output", output)], [*exp.inputs, *(("--data", p) for p in args.data)])
+    start = time.perf_counter()
+    logs = [inertial.read_inertial_log(exp, Path(p), warner("identify")) for p in args.data]
     lib = library_for(exp.mech, progress=say)
-    bp = mechanism_base_parameters(exp.mech, lib, args.samples)
-    out(f"{exp.mech.name}: the regressor at {args.samples} random states of the assembled set")
-    out(bp.explain())
+    res = inertial.identify_inertial(exp, logs, lib=lib, cutoff_hz=args.cutoff, samples=args.samples,
+                                     zoh=not args.no_zoh, progress=say)
+    destinations.write_file(output, res.text, "--output")
+    for line in inertial.summary_lines(res):
+        say(line)
+    say(f"wrote {shown(output)} in {time.perf_counter() - start:.1f} s")
     return EXIT_OK
 
 
@@ -246,9 +261,16 @@ def add_identify(sub: Subparsers) -> None:
                         "half a count, which biases the friction")
     p.add_argument("--max-nfev", type=int, metavar="N", help="at most N function evaluations of the fit")
     p.add_argument("--inertial", action="store_true",
-                   help="the inertial parameters (issue 25): with --explain, print the mechanism's base parameters")
+                   help="the inertial parameters (issue 25): fit them to --data, writing --output IDENTIFIED.toml; "
+                        "with --explain, print the mechanism's base parameters")
     p.add_argument("--explain", action="store_true",
                    help="with --inertial: the base parameters, each a combination of the standard ones, in words")
     p.add_argument("--samples", type=int, default=300, metavar="N",
-                   help="with --inertial --explain: random states the regressor is sampled at (default 300)")
+                   help="with --inertial: random states the base parameters are found at (default 300)")
+    p.add_argument("--cutoff", type=float, metavar="HZ",
+                   help="with --inertial: the zero-phase low-pass's cutoff (default: from the logs' content)")
+    p.add_argument("--no-zoh", action="store_true",
+                   help="with --inertial: the logged u is not held over the sample (default: it is, as in "
+                        "`ccgen simulate`'s and a sampled controller's logs)")
+    p.add_argument("--friction", action="store_true", help="with --inertial: also the friction (not yet)")
     p.set_defaults(func=cmd_identify)

@@ -120,8 +120,14 @@ def edge_samples(sos: np.ndarray) -> int:
 
 
 def preprocess(t: np.ndarray, q: np.ndarray, u: np.ndarray, *, cutoff_hz: float | None = None,
-               decimation: int | None = None, where: str = "log") -> Prepared:
+               decimation: int | None = None, zoh: bool = False, where: str = "log") -> Prepared:
     """Zero-phase low-pass of q and u, central differences for qd and qdd, edges cut, decimated.
+
+    zoh: the log is from a sampled loop whose u_k is held over [t_k, t_k + T) (a zero-order hold, as
+    `ccgen simulate` and a real controller log it): the filtered u is then averaged over consecutive samples,
+    (u_{k-1} + u_k) / 2, the torque that acts around t_k on average. Without it, pairing u_k with the state at
+    t_k leaves a half-period lag that alone costs 1.4e-3 of the exact RPDR log's fit (5.4e-6 with it; issue 25's
+    oracle, tests/ident_plants.differentiate). `ccgen identify --inertial` sets it.
 
     The cut at each end is 1 + edge_samples() samples (the forward pass's transient; filtfilt's backward pass has
     the mirror one at the other end) plus one for the second difference. The decimation (default) keeps the rate
@@ -152,6 +158,8 @@ def preprocess(t: np.ndarray, q: np.ndarray, u: np.ndarray, *, cutoff_hz: float 
                         f"end (cutoff {number(cutoff_hz)} Hz): log a longer run")
     qf = sosfiltfilt(sos, q, axis=0)
     uf = sosfiltfilt(sos, u, axis=0)
+    if zoh:
+        uf[1:] = 0.5 * (uf[1:] + uf[:-1])       # row 0 is inside the cut edge
     qd = np.gradient(qf, dt, axis=0)
     qdd = np.empty_like(qf)
     qdd[1:-1] = (qf[2:] - 2 * qf[1:-1] + qf[:-2]) / dt**2

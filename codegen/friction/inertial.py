@@ -1,0 +1,188 @@
+"""inertial.py - `ccgen identify --inertial`: from logs of a run to an identified mechanism file (issue 25).
+
+The path: each log read and checked (`read_inertial_log`: `ccgen simulate`'s layout, a status column with a
+non-zero row refused, a column of a joint the mechanism does not have refused), `logs.preprocess` (zero-phase
+filter, differences, edges cut, decimation; `zoh=True` by default: the logs come from the sampled loop, whose
+u_k is held over [t_k, t_k + T), see logs.preprocess), the compiled library's regressor at the preprocessed
+samples (`LibRegressor`, rows whose status is not OK dropped and counted), the base parameters of the
+mechanism (`base_params.mechanism_base_parameters` on the kept columns), `inertial_fit.base_fit` and
+`inertial_fit.consistent_fit` with the file's π as the prior, and `report.identified_toml` on the nominal
+file's text.
+
+Massless links: a link whose file mass is 0 (the Delta's translating frames, a link that only carries a joint)
+keeps its π = 0 and is left out of the fit: its columns are dropped before the base parameters are computed.
+The file says it carries nothing; the consistent fit's parameterisation needs m > 0 (J ≻ 0) and would put a
+spurious ε mass there. A payload on such a link must be given in the nominal file (a small mass) to be fitted.
+"""
+from __future__ import annotations
+
+import csv
+import re
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass
+from pathlib import Path
+from typing import TYPE_CHECKING
+
+import numpy as np
+
+from codegen.friction.inertial_fit import COND_MAX, BaseFit, Consistent, base_fit, consistent_fit
+from codegen.friction.logs import Log, Prepared, preprocess, read_log
+from codegen.spec.errors import SpecError, shown
+
+if TYPE_CHECKING:
+    from codegen.runtime.ctypes_binding import Library
+    from codegen.spec.experiment import Experiment
+
+
+class LibRegressor:
+    """The compiled library's regressor as inertial_fit's Regressor: lib.regressor's columns ("link2.mcx",
+    "motor.q1.Ia") as kinds ("mcx", "Im") and links ("link2", the joint "q1"), restricted to `keep` (indices
+    into lib.regressor_columns; default all). `evaluate` also returns the rows' status; `__call__` refuses a
+    row whose status is not OK (its Y is 0)."""
+
+    def __init__(self, lib: Library, keep: Sequence[int] | None = None) -> None:
+        self.lib = lib
+        self.columns = tuple(lib.regressor_columns)
+        self.keep = np.arange(len(self.columns)) if keep is None else np.asarray(keep, dtype=int)
+        self.names: list[str] = []
+        self.links: list[str] = []
+        for k in self.keep:
+            nm = self.columns[k]
+            parts = nm.split(".")
+            if parts[0] == "motor" and len(parts) == 3 and parts[2] == "Ia":
+                self.names.append("Im")
+                self.links.append(parts[1])
+            else:
+                owner, kind = nm.rsplit(".", 1)
+                self.names.append(kind)
+                self.links.append(owner)
+
+    def evaluate(self, q: np.ndarray, qd: np.ndarray, qdd: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """(Y (N, n, p_kept), status (N,))."""
+        c = np.ascontiguousarray
+        Y, st = self.lib.regressor(c(q, dtype=float), c(qd, dtype=float), c(qdd, dtype=float))
+        return Y[:, :, self.keep], np.asarray(st)
+
+    def __call__(self, q: np.ndarray, qd: np.ndarray, qdd: np.ndarray) -> np.ndarray:
+        Y, st = self.evaluate(q, qd, qdd)
+        if np.any(st != 0):
+            raise SpecError(f"regressor: {int(np.count_nonzero(st))} state(s) fail to assemble")
+        return Y
+
+
+def read_inertial_log(exp: Experiment, path: Path, warn: Callable[[str], None] | None = None) -> Log:
+    """logs.read_log, and refused: a column q<k>/qd<k>/u<k> with k above the mechanism's n joints (a log of
+    another mechanism), a status column with a non-zero row (the run failed there)."""
+    from codegen.files.table import read_columns
+
+    n = len(exp.mech.independent)
+    try:
+        with open(path, newline="", encoding="utf-8-sig") as f:
+            header = next(csv.reader(f), [])
+    except OSError as e:
+        raise SpecError(f"{shown(path)}: cannot read: {e.strerror}") from None
+    except UnicodeDecodeError:
+        raise SpecError(f"{shown(path)}: not UTF-8 text") from None
+    extra = [c for c in header if (m := re.fullmatch(r"(?:q|qd|u)(\d+)", c.strip())) and int(m.group(1)) > n]
+    if extra:
+        raise SpecError(f"{shown(path)}: column(s) {', '.join(extra)}, but {exp.mech.name} has {n} actuated "
+                        "joints: the log is not of this mechanism")
+    log = read_log(Path(path), n, exp.period_s, warn)
+    if "status" in [c.strip() for c in header]:
+        st = read_columns(Path(path), ["status"], [c for c in header if c.strip() != "status"])[:, 0]
+        bad = np.flatnonzero(st != 0)
+        if bad.size:
+            raise SpecError(f"{shown(path)}: {bad.size} row(s) with a non-zero status, the first at line {bad[0] + 2} "
+                            f"(t = {log.t[bad[0]]:g} s): the run failed there; cut the log before it")
+    return log
+
+
+@dataclass(frozen=True)
+class InertialResult:
+    """What identify_inertial found: the base fit, the consistent parameters, and how the logs were used."""
+
+    fit: BaseFit
+    consistent: Consistent
+    base_text: tuple[str, ...]          # the base parameters in words (base_params' text), fit.beta's order
+    prepared: tuple[Prepared, ...]
+    dropped_rows: int                   # preprocessed samples whose regressor did not assemble
+    massless: tuple[str, ...]           # links kept at π = 0 and left out of the fit
+    text: str                           # the identified mechanism file
+
+
+def identify_inertial(exp: Experiment, logs: Sequence[Log], *, lib: Library | None = None,
+                      cutoff_hz: float | None = None, decimation: int | None = None, zoh: bool = True,
+                      cond_max: float = COND_MAX, prior_std: float = 0.25, samples: int = 300,
+                      progress: Callable[[str], None] | None = None) -> InertialResult:
+    """The identified mechanism file from `logs` (read_inertial_log) of the experiment's mechanism; see the
+    module docstring. SpecError: an unexciting log (base_fit's condition bound), a log too short, a mechanism
+    given by no file text."""
+    from codegen.derive.dynamics_planar import regressor_columns, standard_parameters
+    from codegen.friction.base_params import base_parameters, regressor_samples
+    from codegen.derive.scale import length_scale
+    from codegen.friction.report import identified_toml
+
+    mech = exp.mech
+    if mech.path is None:
+        raise SpecError(f"{mech.name}: no mechanism file to write the identified values into")
+    if lib is None:
+        from codegen.pipeline import library_for
+        lib = library_for(mech, progress=progress)
+    names = list(lib.regressor_columns)
+    if names != regressor_columns(mech)[0]:
+        raise SpecError(f"{mech.name}: the compiled library's regressor columns are not the mechanism's; rebuild")
+    nominal_all = np.asarray(standard_parameters(mech), dtype=float)
+    massless = tuple(link.name for link in mech.links if float(link.mass) == 0.0)
+    keep = [k for k, nm in enumerate(names) if nm.split(".")[0] not in massless or nm.startswith("motor.")]
+    reg = LibRegressor(lib, keep)
+    bp = base_parameters(regressor_samples(mech, lib, samples)[:, :, keep], [names[k] for k in keep],
+                         length_scale(mech))
+    prepared = []
+    Ys, us = [], []
+    dropped = 0
+    for log in logs:
+        p = preprocess(log.t, log.q, log.u, cutoff_hz=cutoff_hz, decimation=decimation, zoh=zoh,
+                       where=shown(log.path))
+        Y, st = reg.evaluate(p.q, p.qd, p.qdd)
+        ok = st == 0
+        dropped += int(np.count_nonzero(~ok))
+        prepared.append(p)
+        Ys.append(Y[ok])
+        us.append(p.u[ok])
+    where = ", ".join(shown(log.path) for log in logs) or "logs"
+    fit = base_fit(np.concatenate(Ys), np.concatenate(us), bp.K, cond_max=cond_max, where=where)
+    cons = consistent_fit(fit, bp.K, reg.names, reg.links, nominal_all[keep], prior_std=prior_std)
+    header = [f"identified by `ccgen identify --inertial` from {where}",
+              f"on the nominal {shown(mech.path)}; relative residual {fit.relative_rms:.3g}, condition number "
+              f"{fit.condition:.3g}"]
+    text = identified_toml(Path(mech.path).read_text(encoding="utf-8"), cons.links, cons.motor_inertia, header)
+    return InertialResult(fit, cons, bp.text, tuple(prepared), dropped, massless, text)
+
+
+def summary_lines(res: InertialResult, top: int = 5) -> list[str]:
+    """What `ccgen identify --inertial` says on stderr: preprocessing, condition, residual, the least certain
+    base parameters, the consistency of the result."""
+    f = res.fit
+    out = []
+    for p in res.prepared:
+        out.append(f"identify: cutoff {p.cutoff_hz:.3g} Hz ({'given' if p.cutoff_given else 'automatic'}), edges "
+                   f"{p.edge_s:.3g} s cut at each end, decimation {p.decimation}: {p.t.size} samples")
+    if res.dropped_rows:
+        out.append(f"identify: warning: {res.dropped_rows} sample(s) where the regressor does not assemble, dropped")
+    if res.massless:
+        out.append(f"identify: massless link(s) kept massless, not fitted: {', '.join(res.massless)}")
+    out.append(f"identify: {f.beta.size} base parameters from {f.samples} samples; condition number {f.condition:.3g}"
+               f"; relative residual {f.relative_rms:.3g}")
+    rel = np.abs(f.std) / np.maximum(np.abs(f.beta), 1e-300)
+    order = np.argsort(-rel)[:top]
+    out.append("identify: the least certain base parameters (value +- one standard error):")
+    out += [f"identify:   {res.base_text[i]} = {f.beta[i]:.6g} +- {f.std[i]:.2g} ({100 * rel[i]:.2g}%)"
+            for i in order]
+    c = res.consistent
+    if not c.unconstrained_consistent:
+        out.append(f"identify: note: the unconstrained estimate was not physically consistent; the consistent "
+                   f"one is {c.base_misfit:.3g} (weighted) from it")
+    if not c.converged:
+        out.append("identify: warning: the consistent fit stopped before converging (a solution on the boundary "
+                   "of physical consistency)")
+    return out

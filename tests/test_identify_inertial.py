@@ -1,0 +1,121 @@
+"""test_identify_inertial.py - `ccgen identify --inertial` end to end on issue 25's oracle plants.
+
+The plants (tests/ident_plants.py) are the built-ins with every inertial parameter changed by 5-25% and a
+payload, run under the nominal model's PD + gravity compensation at 1 kHz with zero-order hold; the exact log
+and the noisy one (4096-count encoder, 1% torque noise). The identified file is judged by the independent
+model (tests/ident_models.py, numpy) on a held-out trajectory: ident_plants.validation_error. The nominal
+model's error there is 22% (RPDR), 24% (Delta). Also: the refusals, the ZOH alignment, the massless links.
+"""
+from __future__ import annotations
+
+import time
+
+import numpy as np
+import pytest
+
+import ident_plants as ip
+from helpers import ccgen
+
+WHICH = ["rpdr", pytest.param("delta", marks=pytest.mark.slow)]
+# the issue's targets: exact log (what is left is the differentiation's error) and noisy log
+TARGET = {"exact": 5e-4, "noisy": 5e-3}
+TIME_LIMIT_S = 60.0     # the issue: under a minute each
+
+
+@pytest.fixture(scope="module", params=WHICH)
+def setup(request, tmp_path_factory):
+    which = request.param
+    d = tmp_path_factory.mktemp(f"idinert_{which}")
+    plant = ip.make_plant(which, d)
+    paths = ip.write_logs(plant, d)
+    return {"plant": plant, "dir": d, "paths": paths, "u_true": ip.true_torque(plant), "results": {}}
+
+
+def _identify(setup, kind: str, *extra):
+    d, paths = setup["dir"], setup["paths"]
+    out = d / f"identified_{kind}.toml"
+    t0 = time.perf_counter()
+    r = ccgen("identify", paths["experiment"], "--data", paths[kind], "--inertial", "--output", out, *extra,
+              cwd=d, timeout=300)
+    return r, out, time.perf_counter() - t0
+
+
+@pytest.mark.parametrize("kind", ["exact", "noisy"])
+def test_identified_file_meets_the_target(setup, kind):
+    """The identified file loads, generates (validation_error compiles it) and predicts the true plant's u on
+    the held-out trajectory within the issue's target; the run takes under a minute."""
+    plant = setup["plant"]
+    r, out, seconds = _identify(setup, kind)
+    assert r.returncode == 0, r.stderr
+    for word in ("condition number", "relative residual", "cutoff", "decimation", "+-"):
+        assert word in r.stderr, (word, r.stderr)
+    err = ip.validation_error(out, plant, setup["dir"], setup["u_true"])
+    nominal = ip.validation_error(plant.nominal, plant, setup["dir"], setup["u_true"])
+    print(f"\n{plant.which} {kind}: validation error {err:.3g} (nominal {nominal:.3g}), {seconds:.1f} s\n{r.stderr}")
+    assert nominal > 0.15                   # the oracle's baseline: the nominal is 22-24% off
+    assert err <= TARGET[kind], (err, nominal)
+    assert seconds < TIME_LIMIT_S + 30      # + the first compile of the nominal library in a fresh cache
+
+
+def test_zoh_alignment_matters_on_the_exact_log(setup):
+    """Without the half-sample alignment of u the exact log's fit is floored by the ZOH's half-period lag
+    (the oracle measured 1.4e-3 for the true plant's residual): the identified file is then worse than with
+    it, by at least a factor 3 (with it the floor is 5.4e-6)."""
+    plant = setup["plant"]
+    r, out, _ = _identify(setup, "exact", "--no-zoh")
+    assert r.returncode == 0, r.stderr
+    err_off = ip.validation_error(out, plant, setup["dir"], setup["u_true"])
+    r, out, _ = _identify(setup, "exact")
+    err_on = ip.validation_error(out, plant, setup["dir"], setup["u_true"])
+    print(f"\n{plant.which} exact: zoh off {err_off:.3g}, on {err_on:.3g}")
+    assert err_on * 3 < err_off
+
+
+def test_refusals(setup, tmp_path):
+    """A broken log, a failed run's status rows, a log of another mechanism, an unexciting log: exit 2 with a
+    message naming the problem."""
+    if setup["plant"].which != "rpdr":
+        pytest.skip("the readers are the same for every mechanism")
+    d, paths = setup["dir"], setup["paths"]
+    exp = paths["experiment"]
+    bad = ip.bad_logs(paths["exact"], tmp_path)
+    for name, path in bad.items():
+        r = ccgen("identify", exp, "--data", path, "--inertial", "--output", tmp_path / "x.toml", cwd=tmp_path)
+        assert r.returncode == 2 and "Traceback" not in r.stderr, (name, r.stderr)
+    lines = paths["exact"].read_text().splitlines()
+    head = lines[0].split(",")
+    assert head[-1] == "status"
+    st = [lines[0]] + lines[1:200] + [",".join(lines[200].split(",")[:-1] + ["3"])] + lines[201:]
+    (tmp_path / "status.csv").write_text("\n".join(st) + "\n")
+    r = ccgen("identify", exp, "--data", tmp_path / "status.csv", "--inertial", "--output", tmp_path / "x.toml",
+              cwd=tmp_path)
+    assert r.returncode == 2 and "non-zero status" in r.stderr and "line 201" in r.stderr, r.stderr
+    wide = [",".join(h for h in head) + ",q3"] + [ln + ",0" for ln in lines[1:]]
+    (tmp_path / "wide.csv").write_text("\n".join(wide) + "\n")
+    r = ccgen("identify", exp, "--data", tmp_path / "wide.csv", "--inertial", "--output", tmp_path / "x.toml",
+              cwd=tmp_path)
+    assert r.returncode == 2 and "not of this mechanism" in r.stderr, r.stderr
+    # a log that holds still (the first row repeated for 3 s; the cutoff given, the automatic one would need
+    # a longer log): gravity alone, no base parameter of the velocities and accelerations excited
+    rows = [ln.split(",") for ln in lines[1:]]
+    still = [lines[0]] + [",".join([repr(k / 1000.0), *rows[0][1:]]) for k in range(3000)]
+    (tmp_path / "still.csv").write_text("\n".join(still) + "\n")
+    r = ccgen("identify", exp, "--data", tmp_path / "still.csv", "--inertial", "--output", tmp_path / "x.toml",
+              "--cutoff", "20", cwd=tmp_path)
+    assert r.returncode == 2 and ("condition number" in r.stderr or "excite" in r.stderr), r.stderr
+    assert not (tmp_path / "x.toml").exists()
+
+
+def test_status_rows_are_dropped_by_the_adapter(setup):
+    """LibRegressor maps lib.regressor's names to kinds and links, and reports a failed row's status."""
+    from codegen.friction.inertial import LibRegressor
+    if setup["plant"].which != "rpdr":
+        pytest.skip("one mechanism suffices")
+    lib = ip.library("rpdr", setup["dir"])
+    reg = LibRegressor(lib)
+    assert reg.names[:4] == ["m", "mcx", "mcy", "Izz"] and reg.links[0] == reg.links[3]
+    assert reg.names[-1] == "Im" and reg.links[-1] in {j.name for j in __import__("codegen.spec.mechanism",
+                                                                                   fromlist=["load"]).load("rpdr").joints}
+    q = np.array([[0.9, 2.2], [np.nan, 2.2]])
+    Y, st = reg.evaluate(q, np.zeros((2, 2)), np.zeros((2, 2)))
+    assert st[0] == 0 and st[1] != 0
