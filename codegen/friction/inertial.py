@@ -29,6 +29,12 @@ from codegen.friction.inertial_fit import COND_MAX, BaseFit, Consistent, base_fi
 from codegen.friction.logs import Log, Prepared, preprocess, read_log
 from codegen.spec.errors import SpecError, shown
 
+# The automatic cutoff, this x the logs' content edge (logs.content_edge_hz), lower than logs.CUTOFF_FACTOR's 6:
+# on the oracle's RPDR (edge 3.6 Hz) the noisy log's identified file is 3.1e-3 off the true plant at 6x
+# (21.6 Hz: the twice-differentiated encoder noise dominates) and 2.3e-4 at 3x, while the exact log's stays
+# 2.2e-6 (5.9e-7 at 6x): at 3x the filtfilt gain at the edge is 1 - 1.5e-4, on a tail of 1e-5 of the power
+INERTIAL_CUTOFF_FACTOR = 3.0
+
 if TYPE_CHECKING:
     from codegen.runtime.ctypes_binding import Library
     from codegen.spec.experiment import Experiment
@@ -142,7 +148,7 @@ def identify_inertial(exp: Experiment, logs: Sequence[Log], *, lib: Library | No
     dropped = 0
     for log in logs:
         p = preprocess(log.t, log.q, log.u, cutoff_hz=cutoff_hz, decimation=decimation, zoh=zoh,
-                       where=shown(log.path))
+                       cutoff_factor=INERTIAL_CUTOFF_FACTOR, where=shown(log.path))
         Y, st = reg.evaluate(p.q, p.qd, p.qdd)
         ok = st == 0
         dropped += int(np.count_nonzero(~ok))

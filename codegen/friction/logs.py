@@ -120,7 +120,8 @@ def edge_samples(sos: np.ndarray) -> int:
 
 
 def preprocess(t: np.ndarray, q: np.ndarray, u: np.ndarray, *, cutoff_hz: float | None = None,
-               decimation: int | None = None, zoh: bool = False, where: str = "log") -> Prepared:
+               decimation: int | None = None, zoh: bool = False, cutoff_factor: float = CUTOFF_FACTOR,
+               where: str = "log") -> Prepared:
     """Zero-phase low-pass of q and u, central differences for qd and qdd, edges cut, decimated.
 
     zoh: the log is from a sampled loop whose u_k is held over [t_k, t_k + T) (a zero-order hold, as
@@ -128,6 +129,7 @@ def preprocess(t: np.ndarray, q: np.ndarray, u: np.ndarray, *, cutoff_hz: float 
     (u_{k-1} + u_k) / 2, the torque that acts around t_k on average. Without it, pairing u_k with the state at
     t_k leaves a half-period lag that alone costs 1.4e-3 of the exact RPDR log's fit (5.4e-6 with it; issue 25's
     oracle, tests/ident_plants.differentiate). `ccgen identify --inertial` sets it.
+    cutoff_factor: the automatic cutoff is this x content_edge_hz (CUTOFF_FACTOR by default).
 
     The cut at each end is 1 + edge_samples() samples (the forward pass's transient; filtfilt's backward pass has
     the mirror one at the other end) plus one for the second difference. The decimation (default) keeps the rate
@@ -147,7 +149,7 @@ def preprocess(t: np.ndarray, q: np.ndarray, u: np.ndarray, *, cutoff_hz: float 
     rate = 1.0 / dt
     given = cutoff_hz is not None
     if cutoff_hz is None:
-        cutoff_hz = min(max(CUTOFF_FACTOR * content_edge_hz(q, rate), MIN_CUTOFF_HZ), 0.2 * rate)
+        cutoff_hz = min(max(cutoff_factor * content_edge_hz(q, rate), MIN_CUTOFF_HZ), 0.2 * rate)
     if not 0 < cutoff_hz < 0.5 * rate:
         raise SpecError(f"{where}: cutoff {number(cutoff_hz)} Hz: expected between 0 and the Nyquist frequency "
                         f"{number(0.5 * rate)} Hz")
