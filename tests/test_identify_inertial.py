@@ -49,6 +49,10 @@ def test_identified_file_meets_the_target(setup, kind):
     assert r.returncode == 0, r.stderr
     for word in ("condition number", "relative residual", "cutoff", "decimation", "+-"):
         assert word in r.stderr, (word, r.stderr)
+    if plant.which == "delta":      # its translating frames are massless in the file: kept so, not fitted
+        import tomllib
+        masses = {lk["name"]: lk["mass"] for lk in tomllib.loads(out.read_text())["link"]}
+        assert masses["frame_x"] == masses["frame_y"] == 0.0 and "frame_x, frame_y" in r.stderr
     err = ip.validation_error(out, plant, setup["dir"], setup["u_true"])
     nominal = ip.validation_error(plant.nominal, plant, setup["dir"], setup["u_true"])
     print(f"\n{plant.which} {kind}: validation error {err:.3g} (nominal {nominal:.3g}), {seconds:.1f} s\n{r.stderr}")
