@@ -17,6 +17,8 @@ spurious ε mass there. A payload on such a link must be given in the nominal fi
 from __future__ import annotations
 
 import csv
+import dataclasses
+import math
 import re
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
@@ -25,9 +27,10 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from codegen.friction.inertial_fit import COND_MAX, BaseFit, Consistent, base_fit, consistent_fit
+from codegen.friction.inertial_fit import COND_MAX, BaseFit, Consistent, LinkParams, base_fit, consistent_fit
 from codegen.friction.logs import Log, Prepared, preprocess, read_log
 from codegen.spec.errors import SpecError, shown
+from codegen.spec.mechanism_common import MIN_LENGTH
 
 # The automatic cutoff, this x the logs' content edge (logs.content_edge_hz), lower than logs.CUTOFF_FACTOR's 6:
 # on the oracle's RPDR (edge 3.6 Hz) the noisy log's identified file is 3.1e-3 off the true plant at 6x
@@ -161,8 +164,19 @@ def identify_inertial(exp: Experiment, logs: Sequence[Log], *, lib: Library | No
     header = [f"identified by `ccgen identify --inertial` from {where}",
               f"on the nominal {shown(mech.path)}; relative residual {fit.relative_rms:.3g}, condition number "
               f"{fit.condition:.3g}"]
-    text = identified_toml(Path(mech.path).read_text(encoding="utf-8"), cons.links, cons.motor_inertia, header)
+    text = identified_toml(Path(mech.path).read_text(encoding="utf-8"), [_snapped(lp) for lp in cons.links],
+                           cons.motor_inertia, header)
     return InertialResult(fit, cons, bp.text, tuple(prepared), dropped, massless, text)
+
+
+def _snapped(lp: LinkParams) -> LinkParams:
+    """A com within MIN_LENGTH (1 µm) of the link's origin written as the origin: the file format refuses a
+    non-zero distance below it, and the fit leaves one where the data do not see the com (the Delta's
+    translating platform: its first moment is in no base parameter; the prior's 0 comes out as 1e-38). The
+    first moment then changes by under m x 1 µm, the inertia about the origin by under m x 1e-12 m²."""
+    if 0.0 < math.sqrt(sum(x * x for x in lp.com)) < MIN_LENGTH:
+        return dataclasses.replace(lp, com=tuple(0.0 for _ in lp.com))
+    return lp
 
 
 def summary_lines(res: InertialResult, top: int = 5) -> list[str]:
