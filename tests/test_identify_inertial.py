@@ -19,11 +19,9 @@ from helpers import ccgen
 WHICH = ["rpdr", pytest.param("delta", marks=pytest.mark.slow)]
 # the issue's targets: exact log (what is left is the differentiation's error) and noisy log
 TARGET = {"exact": 5e-4, "noisy": 5e-3}
-# the issue: under a minute each. The RPDR takes ~2 s. The Delta misses it: ~135-150 s on this 2-core VM, 131 s of
-# them in inertial_fit.consistent_fit (the complex-step Jacobian of ~80 Cholesky parameters, 88 s, and
-# least_squares' SVDs, 42 s, over 689 iterations that stop at max_nfev on the consistency boundary); asserted at
-# what it reaches, with room for a loaded machine, until the consistent fit is made faster
-TIME_LIMIT_S = {"rpdr": 60.0, "delta": 300.0}
+# the issue: under a minute each. Measured on this shared 2-core VM: RPDR ~2 s, Delta 12-20 s (most of it
+# inertial_fit.consistent_fit, which stops at max_nfev on the consistency boundary)
+TIME_LIMIT_S = {"rpdr": 60.0, "delta": 60.0}
 
 
 @pytest.fixture(scope="module", params=WHICH)

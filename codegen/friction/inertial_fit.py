@@ -314,14 +314,16 @@ def consistent_fit(fit: BaseFit, K: np.ndarray, names: Sequence[str], links: Seq
         pi = par.pi(theta)
         return np.concatenate([fit.R @ (K @ pi - fit.beta), Pnull @ (pi / s - z_nom) / prior_std])
 
+    A = np.vstack([fit.R @ K, (Pnull / s[None, :]) / prior_std])     # resid is A π(θ) + const
+
     def jac(theta: np.ndarray) -> np.ndarray:
-        h = 1e-30           # complex step: exact derivatives of the polynomial map
+        h = 1e-30           # complex step: exact derivatives of the polynomial map θ -> π, then A's chain rule
         cols = []
         for j in range(theta.size):
             th = theta.astype(complex)
             th[j] += 1j * h
-            cols.append(resid(th).imag / h)
-        return np.stack(cols, axis=1)
+            cols.append(par.pi(th).imag / h)
+        return A @ np.stack(cols, axis=1)
 
     if start == "auto" and th_star is not None:
         theta0 = th_star
