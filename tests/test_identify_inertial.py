@@ -112,7 +112,7 @@ def test_refusals(setup, tmp_path):
     assert not (tmp_path / "x.toml").exists()
 
 
-def test_status_rows_are_dropped_by_the_adapter(setup):
+def test_adapter_names_and_status(setup):
     """LibRegressor maps lib.regressor's names to kinds and links, and reports a failed row's status."""
     from codegen.friction.inertial import LibRegressor
     if setup["plant"].which != "rpdr":
@@ -120,8 +120,8 @@ def test_status_rows_are_dropped_by_the_adapter(setup):
     lib = ip.library("rpdr", setup["dir"])
     reg = LibRegressor(lib)
     assert reg.names[:4] == ["m", "mcx", "mcy", "Izz"] and reg.links[0] == reg.links[3]
-    assert reg.names[-1] == "Im" and reg.links[-1] in {j.name for j in __import__("codegen.spec.mechanism",
-                                                                                   fromlist=["load"]).load("rpdr").joints}
+    from codegen.spec.mechanism import load
+    assert reg.names[-1] == "Im" and reg.links[-1] in {j.name for j in load("rpdr").joints}
     q = np.array([[0.9, 2.2], [np.nan, 2.2]])
     Y, st = reg.evaluate(q, np.zeros((2, 2)), np.zeros((2, 2)))
     assert st[0] == 0 and st[1] != 0
