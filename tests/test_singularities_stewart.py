@@ -108,16 +108,16 @@ def test_a_file_whose_geometry_differs_from_the_library_is_refused(lib):
         stewart.platform(bad, lib)
 
 
-@pytest.mark.parametrize("region, message", [("0.5", "expected 2 numbers"), ("a,b", "comma-separated"),
-                                             ("1.2,0.5", "lower bound"), ("nan,1", "finite"),
-                                             ("0.5,1,2", "expected 2 numbers"), ("1.0,2.0", "outside")])
+@pytest.mark.parametrize("region, message", [((0.5,), "expected 2 numbers"), ((1.2, 0.5), "lower bound"),
+                                             ((float("nan"), 1.0), "finite"), ((0.5, 1.0, 2.0), "expected 2 numbers"),
+                                             ((1.0, 2.0), "outside")])   # text that is not numbers: the CLI's test
 def test_bad_region_is_refused(lib, region, message):
     with pytest.raises(SpecError, match=message):
         search.analyse(load("stewart"), region, lib=lib, n_random=0, slices=SLICES)
 
 
 def test_region_bounds_the_leg_lengths(lib):
-    result, _ = search.analyse(load("stewart"), "0.6,1.2", lib=lib, n_random=8, slices=SLICES)
+    result, _ = search.analyse(load("stewart"), (0.6, 1.2), lib=lib, n_random=8, slices=SLICES)
     qs = np.array([list(p["q_m"].values()) for p in result["points"]])
     assert len(qs) and qs.min() >= 0.6 and qs.max() <= 1.2
 

@@ -54,13 +54,13 @@ def _lib(mech: Mechanism, progress: Progress) -> Library:
     return library_for(mech, progress=progress)
 
 
-def analyse(mech: Mechanism, region: str | Sequence[float] | None = None, progress: Progress = None, *,
+def analyse(mech: Mechanism, region: Sequence[float] | None = None, progress: Progress = None, *,
             lib: Library | None = None, n_random: int | None = None,
             slices: Sequence | None = None) -> tuple[JsonObject, dict[str, np.ndarray]]:
     """The search's JSON-ready result and the data of its figure; SpecError for a mechanism it does not cover.
 
-    region: for Stewart, bounds on the leg lengths in m ("lo,hi" for every leg, or 12 numbers, lo,hi per leg);
-    otherwise bounds on q ("lo,hi" for every coordinate or 2n numbers; deg for a revolute coordinate, m for a
+    region: for Stewart, bounds on the leg lengths in m (lo, hi for every leg, or 12 numbers, lo, hi per leg);
+    otherwise bounds on q (lo, hi for every coordinate or 2n numbers; deg for a revolute coordinate, m for a
     prismatic one). n_random and slices shrink the search (tests)."""
     if mech.dimension != 3:
         raise SpecError(f"{mech.source}: a planar mechanism; this search is for spatial ones")
@@ -85,7 +85,7 @@ def reference_q(mech: Mechanism) -> np.ndarray:
     return np.array([ref[names.index(c)] for c in mech.independent], dtype=float)
 
 
-def analyse_q(mech: Mechanism, lib: Library, region: str | Sequence[float] | None, progress: Progress = None,
+def analyse_q(mech: Mechanism, lib: Library, region: Sequence[float] | None, progress: Progress = None,
               n_random: int = Q_RANDOM) -> tuple[JsonObject, dict[str, np.ndarray]]:
     """Type-2 and no-assembly boundary points along rays in q from the reference, through the library."""
     t0 = time.perf_counter()

@@ -337,17 +337,12 @@ def _point(pf: Platform, p: JsonObject, lib_row: JsonObject) -> JsonObject:
 
 # ---- --region ------------------------------------------------------------------------
 
-def parse_region(region: str | Sequence[float] | None, n: int, what: str) -> np.ndarray | None:
-    """--region as (n, 2) bounds: 2 numbers (the same bounds for every coordinate) or 2n; SpecError otherwise."""
+def parse_region(region: Sequence[float] | None, n: int, what: str) -> np.ndarray | None:
+    """--region's numbers (the CLI's parse_region read the text) as (n, 2) bounds: 2 numbers (the same bounds
+    for every coordinate) or 2n; SpecError otherwise."""
     if region is None:
         return None
-    if isinstance(region, str):
-        try:
-            vals = [float(x) for x in region.split(",")]
-        except ValueError:
-            raise SpecError(f"--region: expected comma-separated numbers ({what}), got {region!r}") from None
-    else:
-        vals = [float(x) for x in region]
+    vals = [float(x) for x in region]
     if len(vals) not in (2, 2 * n):
         raise SpecError(f"--region: expected 2 numbers (lo,hi for every coordinate) or {2 * n} "
                         f"(lo,hi per coordinate), {what}; got {len(vals)}")
@@ -366,7 +361,7 @@ def _say(progress: Progress, text: str) -> None:
         progress(text)
 
 
-def analyse_stewart(mech: Mechanism, lib: Library, pf: Platform, region: str | Sequence[float] | None,
+def analyse_stewart(mech: Mechanism, lib: Library, pf: Platform, region: Sequence[float] | None,
                     progress: Progress = None, n_random: int = N_RANDOM,
                     slices: Sequence = SLICES) -> tuple[JsonObject, dict[str, np.ndarray]]:
     """Stewart's type-2 points along rays and on slices, each checked with the library."""
