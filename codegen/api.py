@@ -41,8 +41,8 @@ from codegen.spec.mechanism import AssemblyMode, Mechanism, Options, Real
 
 if TYPE_CHECKING:     # the analyses' types: their modules are imported on first use
     from codegen.files.destinations import JsonObject
-    from codegen.friction.fit import Fit
-    from codegen.friction.logs import Log
+    from codegen.identification.fit import Fit
+    from codegen.identification.logs import Log
     from codegen.spec.sweep import Sweep
     from codegen.sweep.engine import Summary
 
@@ -327,7 +327,7 @@ def identify_friction(exp: Experiment, logs: Sequence[Log | Path | str], *,
     """The plant's joint friction fitted to step-response logs, as `ccgen identify`: the Fit.
 
     logs are CSV paths (columns t, q1..qn, u1..un at the experiment's control
-    period, starting at rest) or codegen.friction.logs.Log objects. guess is the
+    period, starting at rest) or codegen.identification.logs.Log objects. guess is the
     initial (viscous, Coulomb, static) friction of every joint (default: the
     experiment's); fit_stribeck also fits v_s, fit_start each log's start (for
     quantized encoders); max_nfev bounds the fit's evaluations. `model` defaults
@@ -336,7 +336,7 @@ def identify_friction(exp: Experiment, logs: Sequence[Log | Path | str], *,
     statistics; `output`, if given, gets the TOML `ccgen identify --output` writes.
     """
     from codegen.files import destinations
-    from codegen.friction import identify
+    from codegen.identification import identify
 
     if output is not None:        # checked before the fit: no log, and not the experiment, is overwritten
         given = [("log", p.path if isinstance(p, identify.Log) else Path(p)) for p in logs]

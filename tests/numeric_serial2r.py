@@ -1,6 +1,6 @@
 """numeric_serial2r.py - an independent closed-form model of a planar 2R serial arm, linear in its inertial parameters.
 
-Test helper for codegen/friction/inertial_fit.py and excitation.py (issue 25): nothing here comes from ccgen.
+Test helper for codegen/identification/inertial_fit.py and excitation.py (issue 25): nothing here comes from ccgen.
 Link 1 turns about the base origin by q1, link 2 about link 1's tip (l1 along link 1's x) by q2 relative to link 1;
 gravity g0 along -y. Per link the standard parameters π = (m, h_x, h_y, I_zz) with h = m c the first moment in the
 link frame and I_zz about the link's origin (its joint), then one motor inertia per joint. With

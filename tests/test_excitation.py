@@ -8,7 +8,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from codegen.friction.excitation import (FourierSeries, Limits, design, multisine, sample, trajectory_condition,
+from codegen.identification.excitation import (FourierSeries, Limits, design, multisine, sample, trajectory_condition,
                                          trajectory_csv, write_trajectory)
 from codegen.spec.errors import SpecError
 from numeric_serial2r import NOMINAL_FILE, NOMINAL_MOTOR, Serial2R, base_map, inverse_dynamics, standard

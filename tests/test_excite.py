@@ -21,7 +21,7 @@ import numeric_rpdr
 import numeric_spatial
 from codegen.certification.certify import default_region
 from codegen.cli import main
-from codegen.friction.base_params import mechanism_base_parameters
+from codegen.identification.base_params import mechanism_base_parameters
 from codegen.pipeline import library_for
 from codegen.spec import experiment as experiment_mod
 

@@ -5,7 +5,7 @@ What is checked (tests/ident_plants.py describes the plants, logs and metric):
 - each plant's mechanism file, compiled by ccgen, agrees with its independent model at random box states
   (D, C qd, g, u) to rounding: that is what makes the file the truth;
 - the plants differ from the built-ins by 5 to 25% in every inertial parameter, plus the payload;
-- the logs have `ccgen simulate`'s layout and today's log reader (codegen/friction/logs.py) reads them;
+- the logs have `ccgen simulate`'s layout and today's log reader (codegen/identification/logs.py) reads them;
   stretches of the exact log re-integrated with the independent model land on the logged next state;
 - the nominal model's validation error is in the issue's range (measured: RPDR 22%, Delta 24%), the true
   plant file's is rounding, and `ccgen eval` on the CLI gives the binding's torques.
@@ -111,8 +111,8 @@ def test_nominal_differs_from_plant(setup):
 
 
 def test_logs_have_the_simulate_layout(setup):
-    """Header t,q..,qd..,u..,status; 10001 rows at 1 ms; today's reader (codegen/friction/logs.py) takes them."""
-    from codegen.friction.logs import read_log
+    """Header t,q..,qd..,u..,status; 10001 rows at 1 ms; today's reader (codegen/identification/logs.py) takes them."""
+    from codegen.identification.logs import read_log
     from codegen.runtime.trajectory import header
     plant, paths = setup["plant"], setup["paths"]
     n = plant.n
@@ -132,9 +132,9 @@ def test_logs_have_the_simulate_layout(setup):
 
 
 def test_bad_logs_are_refused_by_todays_reader(setup, tmp_path):
-    """Each broken copy of the exact log makes codegen/friction/logs.py's reader raise a SpecError naming the
+    """Each broken copy of the exact log makes codegen/identification/logs.py's reader raise a SpecError naming the
     file; the RPDR's log read as the Delta's (n = 3) is refused too (its u3 is missing)."""
-    from codegen.friction.logs import read_log
+    from codegen.identification.logs import read_log
     from codegen.spec.errors import SpecError
     n = setup["plant"].n
     for name, path in ip.bad_logs(setup["paths"]["exact"], tmp_path).items():

@@ -150,7 +150,7 @@ def test_fit_start_removes_the_quantization_bias(exp, lib, logs):
     The standard errors assume white residuals; quantization of the slow, near-break-away logs is not
     white, so they are only checked for their order of magnitude.
     """
-    from codegen.friction import identify
+    from codegen.identification import identify
 
     parsed = [identify.read_log(p, 2, exp.period_s) for p in logs]
     f = identify.fit(exp, lib, parsed, (0.0, 0.0, 0.0), fit_start=True)

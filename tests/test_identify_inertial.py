@@ -114,7 +114,7 @@ def test_refusals(setup, tmp_path):
 
 def test_adapter_names_and_status(setup):
     """LibRegressor maps lib.regressor's names to kinds and links, and reports a failed row's status."""
-    from codegen.friction.inertial import LibRegressor
+    from codegen.identification.inertial import LibRegressor
     if setup["plant"].which != "rpdr":
         pytest.skip("one mechanism suffices")
     lib = ip.library("rpdr", setup["dir"])

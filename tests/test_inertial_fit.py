@@ -11,10 +11,10 @@ import tomllib
 import numpy as np
 import pytest
 
-from codegen.friction.inertial_fit import (LinkParams, base_fit, condition_number, consistent_fit, identify,
+from codegen.identification.inertial_fit import (LinkParams, base_fit, condition_number, consistent_fit, identify,
                                            is_consistent, standard_from_links)
-from codegen.friction.logs import preprocess, read_log
-from codegen.friction.report import identified_toml
+from codegen.identification.logs import preprocess, read_log
+from codegen.identification.report import identified_toml
 from codegen.spec.errors import SpecError
 from numeric_serial2r import (LINKS, NAMES, NOMINAL_FILE, NOMINAL_MOTOR, Serial2R, base_map, energy,
                               inverse_dynamics, standard)
@@ -340,7 +340,7 @@ def test_a_simulate_layout_log_read_preprocessed_and_identified(tmp_path):
 
 
 def test_the_content_edge_is_found_under_quantization_noise():
-    from codegen.friction.logs import content_edge_hz
+    from codegen.identification.logs import content_edge_hz
     t = np.arange(0, 20, 1e-3)
     step = 2 * math.pi / 4096
     q = np.round(np.column_stack([0.8 * np.sin(2 * math.pi * 2.0 * t), 0.5 * np.sin(2 * math.pi * 0.5 * t)])

@@ -15,7 +15,7 @@ import scipy.linalg
 
 import numeric_generic as ng
 import numeric_rpdr as nr
-from codegen.friction.inertial_fit import LinkParams, base_fit, consistent_fit, is_consistent, standard_from_links
+from codegen.identification.inertial_fit import LinkParams, base_fit, consistent_fit, is_consistent, standard_from_links
 from codegen.spec.mechanism import load
 
 MECH = load("rpdr")

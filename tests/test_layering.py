@@ -2,7 +2,7 @@
 
 Read from the source (the AST), lazy imports inside functions included:
 spec <- derive <- emit; spec/files <- runtime; the pipeline above the runtime;
-the analyses (certification, friction, mjcf, sweep, figures) above the pipeline;
+the analyses (certification, identification, mjcf, sweep, figures) above the pipeline;
 the API above them, and the CLI on top. Nothing below the CLI imports it.
 """
 from __future__ import annotations
@@ -17,9 +17,9 @@ ROOT = Path(__file__).resolve().parent.parent
 PACKAGE = ROOT / "codegen"
 MAX_LINES = 500
 # What each layer must never import (a prefix of the imported module's name, below `codegen.`).
-# The analyses (certification, friction, mjcf, sweep, figures) sit above the pipeline and below the API,
+# The analyses (certification, identification, mjcf, sweep, figures) sit above the pipeline and below the API,
 # which is their facade; the CLI is on top of everything.
-ANALYSES = ("certification", "friction", "mjcf", "sweep", "figures")
+ANALYSES = ("certification", "identification", "mjcf", "sweep", "figures")
 FORBIDDEN = {
     "spec": ("derive", "emit", "files", "runtime", "pipeline", "api", *ANALYSES, "cli"),
     "files": ("derive", "emit", "runtime", "pipeline", "api", *ANALYSES, "cli"),
@@ -27,10 +27,10 @@ FORBIDDEN = {
     "emit": ("runtime", "pipeline", "api", *ANALYSES, "cli"),
     "runtime": ("derive", "emit", "pipeline", "api", *ANALYSES, "cli"),
     "pipeline": (*ANALYSES, "api", "cli"),
-    "certification": ("friction", "mjcf", "sweep", "figures", "api", "cli"),
-    "friction": ("certification", "mjcf", "sweep", "figures", "api", "cli"),
-    "mjcf": ("certification", "friction", "sweep", "figures", "api", "cli"),
-    "sweep": ("friction", "mjcf", "figures", "api", "cli"),
+    "certification": ("identification", "mjcf", "sweep", "figures", "api", "cli"),
+    "identification": ("certification", "mjcf", "sweep", "figures", "api", "cli"),
+    "mjcf": ("certification", "identification", "sweep", "figures", "api", "cli"),
+    "sweep": ("identification", "mjcf", "figures", "api", "cli"),
     "figures": ("mjcf", "api", "cli"),
     "api": ("cli",),
 }

@@ -72,7 +72,7 @@ def test_number_shows_numpy_scalars_as_python_numbers():
 
 def test_the_friction_replay_error_shows_the_time_as_a_number():
     """The message of a replay that fails mid-log (friction_fit._fail), as identify prints it."""
-    from codegen.friction import fit as friction_fit
+    from codegen.identification import fit as friction_fit
     log = SimpleNamespace(path=Path("step.csv"), t=np.array([0.0, 0.385, 0.386]), q=np.array([[0.1, 2.0]]))
     model = SimpleNamespace(m=SimpleNamespace(status_text=lambda st: "PLANT_DIVERGED (a made-up status)"))
     with pytest.raises(SpecError) as err:
@@ -84,7 +84,7 @@ def test_the_friction_replay_error_shows_the_time_as_a_number():
 
 
 def test_an_uneven_log_names_its_times_as_numbers(tmp_path):
-    from codegen.friction.logs import read_log
+    from codegen.identification.logs import read_log
     path = tmp_path / "log.csv"
     path.write_text("t,q1,q2,u1,u2\n0,0,2,0,0\n0.001,0,2,0,0\n0.0035,0,2,0,0\n")
     with pytest.raises(SpecError) as err:

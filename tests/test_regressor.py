@@ -19,7 +19,7 @@ import numeric_rpdr as nr
 import numeric_spatial as ns
 from codegen.derive.dynamics_planar import standard_parameters, with_standard_parameters
 from codegen.derive.scale import length_scale
-from codegen.friction.base_params import base_parameters, mechanism_base_parameters, regressor_samples
+from codegen.identification.base_params import base_parameters, mechanism_base_parameters, regressor_samples
 from codegen.pipeline import library_for
 from codegen.spec.mechanism import builtin_names, load
 from helpers import ccgen

@@ -179,8 +179,8 @@ def add_report(sub: Subparsers) -> None:
 def cmd_inertial(args: argparse.Namespace) -> int:
     """`identify --inertial`: with --explain, the mechanism's base parameters in words; with --data and --output,
     the inertial parameters fitted to the logs, written as an identified mechanism file."""
-    from codegen.friction import inertial
-    from codegen.friction.base_params import mechanism_base_parameters
+    from codegen.identification import inertial
+    from codegen.identification.base_params import mechanism_base_parameters
     from codegen.pipeline import library_for
 
     exp = experiment_mod.load(args.experiment)
@@ -209,7 +209,7 @@ def cmd_inertial(args: argparse.Namespace) -> int:
 
 
 def cmd_identify(args: argparse.Namespace) -> int:
-    from codegen.friction import identify
+    from codegen.identification import identify
 
     if args.inertial:
         return cmd_inertial(args)

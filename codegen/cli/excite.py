@@ -1,6 +1,6 @@
 """excite.py - `ccgen excite`: a periodic excitation trajectory for inertial identification, written as a CSV.
 
-The command builds friction/excitation.py's `Limits` from the experiment and its compiled library and calls
+The command builds identification/excitation.py's `Limits` from the experiment and its compiled library and calls
 `excitation.design` on the mechanism's base regressor:
 
 * the box: the certify region (certify.default_region, or --region; degrees, m for a prismatic coordinate);
@@ -33,7 +33,7 @@ from codegen.spec.errors import SpecError, shown
 
 if TYPE_CHECKING:
     from codegen.cli.common import Subparsers
-    from codegen.friction.excitation import Limits
+    from codegen.identification.excitation import Limits
     from codegen.runtime.ctypes_binding import Library
 
 QD_FACTOR = 2.0          # default velocity limit: this times the plain multi-sine's peak |q̇|
@@ -81,7 +81,7 @@ def lib_det(lib: Library) -> Callable[[np.ndarray], np.ndarray]:
 def lib_limits(lib: Library, lower: np.ndarray, upper: np.ndarray, qd_max: np.ndarray | None,
                torque_max: np.ndarray | None, det_guard: float) -> Limits:
     """excitation.Limits with the library's inverse dynamics (when torque_max is given) and det."""
-    from codegen.friction.excitation import Limits
+    from codegen.identification.excitation import Limits
 
     return Limits(lower, upper, qd_max, lib_torque(lib, BAD_TORQUE * torque_max) if torque_max is not None else None,
                   torque_max,
@@ -102,8 +102,8 @@ def _vector(values: list[float] | None, n: int, flag: str) -> np.ndarray | None:
 def cmd_excite(args: argparse.Namespace) -> int:
     from codegen.certification.certify import region_si
     from codegen.cli.analyses import parse_region
-    from codegen.friction import excitation
-    from codegen.friction.base_params import mechanism_base_parameters
+    from codegen.identification import excitation
+    from codegen.identification.base_params import mechanism_base_parameters
     from codegen.pipeline import library_for
 
     t0 = time.perf_counter()

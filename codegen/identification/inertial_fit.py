@@ -35,7 +35,7 @@ from typing import Protocol
 
 import numpy as np
 
-from codegen.friction.logs import Prepared
+from codegen.identification.logs import Prepared
 from codegen.spec.errors import SpecError
 
 COND_MAX = 1e4          # refuse a log whose column-scaled weighted base regressor is worse conditioned than this

@@ -31,7 +31,7 @@ from pathlib import Path
 
 import numpy as np
 
-from codegen.friction.inertial_fit import Regressor, base_regressor, condition_number
+from codegen.identification.inertial_fit import Regressor, base_regressor, condition_number
 from codegen.spec.errors import SpecError
 
 FILL = 0.9              # the baseline fills this fraction of the box's half-width

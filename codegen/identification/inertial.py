@@ -27,8 +27,8 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from codegen.friction.inertial_fit import COND_MAX, BaseFit, Consistent, LinkParams, base_fit, consistent_fit
-from codegen.friction.logs import Log, Prepared, preprocess, read_log
+from codegen.identification.inertial_fit import COND_MAX, BaseFit, Consistent, LinkParams, base_fit, consistent_fit
+from codegen.identification.logs import Log, Prepared, preprocess, read_log
 from codegen.spec.errors import SpecError, shown
 from codegen.spec.mechanism_common import MIN_LENGTH
 
@@ -127,9 +127,9 @@ def identify_inertial(exp: Experiment, logs: Sequence[Log], *, lib: Library | No
     module docstring. SpecError: an unexciting log (base_fit's condition bound), a log too short, a mechanism
     given by no file text."""
     from codegen.derive.dynamics_planar import regressor_columns, standard_parameters
-    from codegen.friction.base_params import base_parameters, regressor_samples
+    from codegen.identification.base_params import base_parameters, regressor_samples
     from codegen.derive.scale import length_scale
-    from codegen.friction.report import identified_toml
+    from codegen.identification.report import identified_toml
 
     mech = exp.mech
     if mech.path is None:

@@ -40,7 +40,7 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import ArrayLike
 
-from codegen.friction.logs import Log
+from codegen.identification.logs import Log
 from codegen.spec import experiment as experiment_mod
 from codegen.runtime.ctypes_binding import Config, Library
 from codegen.spec.errors import SpecError, number

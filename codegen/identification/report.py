@@ -11,9 +11,9 @@ from pathlib import Path
 
 import numpy as np
 
-from codegen.friction.fit import Fit
-from codegen.friction.inertial_fit import LinkParams
-from codegen.friction.logs import Log
+from codegen.identification.fit import Fit
+from codegen.identification.inertial_fit import LinkParams
+from codegen.identification.logs import Log
 from codegen.files.destinations import image_format, write_file
 from codegen.spec import experiment as experiment_mod
 from codegen.spec.errors import SpecError, shown

@@ -15,9 +15,9 @@ from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import TYPE_CHECKING
 
-from codegen.friction.fit import Fit, fit
-from codegen.friction.logs import Log, read_log
-from codegen.friction.report import friction_toml, plot_fit, summary
+from codegen.identification.fit import Fit, fit
+from codegen.identification.logs import Log, read_log
+from codegen.identification.report import friction_toml, plot_fit, summary
 from codegen.spec.errors import SpecError
 from codegen.spec.experiment import Experiment
 
