@@ -19,8 +19,8 @@ from helpers import ccgen
 WHICH = ["rpdr", pytest.param("delta", marks=pytest.mark.slow)]
 # the issue's targets: exact log (what is left is the differentiation's error) and noisy log
 TARGET = {"exact": 5e-4, "noisy": 5e-3}
-# the issue: under a minute each. Measured on this shared 2-core VM: RPDR ~2 s, Delta 12-20 s (most of it
-# inertial_fit.consistent_fit, which stops at max_nfev on the consistency boundary)
+# the issue: under a minute each. Measured on this shared 2-core VM: RPDR ~2 s, Delta ~6 s (the regressor
+# at the samples, and the consistent fit's barrier method, ~2 s)
 TIME_LIMIT_S = {"rpdr": 60.0, "delta": 60.0}
 
 
@@ -51,6 +51,7 @@ def test_identified_file_meets_the_target(setup, kind):
     assert r.returncode == 0, r.stderr
     for word in ("condition number", "relative residual", "cutoff", "decimation", "+-"):
         assert word in r.stderr, (word, r.stderr)
+    assert "consistent fit stopped" not in r.stderr       # the barrier method reached its gap tolerance
     if plant.which == "delta":      # its translating frames are massless in the file: kept so, not fitted
         import tomllib
         masses = {lk["name"]: lk["mass"] for lk in tomllib.loads(out.read_text())["link"]}

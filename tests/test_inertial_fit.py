@@ -369,3 +369,73 @@ def test_the_standard_errors_are_honest_on_noisy_logs():
         fit = base_fit(REG(prep.q, prep.qd, prep.qdd), prep.u, K)
         z.append((fit.beta - K @ PI_TRUE) / fit.std)
     assert 0.7 < float(np.sqrt(np.mean(np.square(z)))) < 1.4
+
+
+def _objective(fit, K, names, links, nominal, prior_std=0.25):
+    """consistent_fit's objective (the module docstring's): the weighted base misfit plus the null-space prior."""
+    from codegen.identification.inertial_fit import _groups, _scales
+    s, _ = _scales(_groups(names, links), nominal, K.shape[1])
+    Ks = K * s
+    Pnull = np.eye(K.shape[1]) - np.linalg.pinv(Ks) @ Ks
+    return lambda pi: (float(np.sum((fit.R @ (K @ pi - fit.beta)) ** 2))
+                       + float(np.sum((Pnull @ (pi / s - nominal / s)) ** 2)) / prior_std**2)
+
+
+def test_barrier_solution_is_the_constrained_optimum_found_by_slsqp():
+    # an independent solver on an independent form of the same constraints: SLSQP (scipy) with the planar
+    # conditions as scalar inequalities m >= 0, m I_zz - |h|² >= 0, I_m >= 0, from the nominal. Both minimise
+    # the same convex objective, so they agree to the solvers' tolerances.
+    from scipy.optimize import minimize
+    q, qd, qdd = multisine(np.linspace(0, 10, 1000, endpoint=False), seed=2)
+    bad = PI_TRUE.copy()
+    bad[9] = -5e-4                              # motor 2's inertia negative: the data break the constraint
+    u = inverse_dynamics(bad, q, qd, qdd)
+    u = u + 0.01 * np.std(u, axis=0) * np.random.default_rng(4).standard_normal(u.shape)   # 1% noise: real weights
+    fit = base_fit(REG(q, qd, qdd), u, K)
+    cons = consistent_fit(fit, K, NAMES, LINKS, NOMINAL)
+    assert not cons.unconstrained_consistent and cons.converged
+    f = _objective(fit, K, NAMES, LINKS, NOMINAL)
+    scale = np.abs(NOMINAL) + 1e-3
+    cs = []
+    for base in (0, 4):                          # the two links' (m, mcx, mcy, Izz)
+        cs.append({"type": "ineq", "fun": lambda x, b=base: (x * scale)[b]})
+        cs.append({"type": "ineq", "fun": lambda x, b=base: ((x * scale)[b] * (x * scale)[b + 3]
+                                                               - (x * scale)[b + 1] ** 2 - (x * scale)[b + 2] ** 2)})
+    cs += [{"type": "ineq", "fun": lambda x, j=j: (x * scale)[j]} for j in (8, 9)]
+    f0 = f(NOMINAL)
+    ref = minimize(lambda x: f(x * scale) / f0, NOMINAL / scale, method="SLSQP", constraints=cs,
+                   options={"ftol": 1e-15, "maxiter": 2000})
+    assert ref.success, ref.message
+    pi_ref = ref.x * scale
+    # the barrier's gap bound is 1e-8 of the objective; SLSQP's ftol 1e-15 relative: the objectives agree to
+    # 1e-6 relative (SLSQP's constraint tolerance leaves it a little below the feasible optimum at most)
+    assert abs(f(cons.pi) - f(pi_ref)) <= 1e-6 * f(pi_ref), (f(cons.pi), f(pi_ref))
+    # and the parameters: the objective is strictly convex (prior on the null space, data on the rest)
+    assert np.allclose(cons.pi, pi_ref, rtol=1e-3, atol=1e-7 * float(np.max(np.abs(NOMINAL))))
+
+
+def test_spatial_barrier_solution_is_not_improved_toward_any_consistent_point():
+    # optimality over a convex set: from the solution toward any consistent point x (the segment stays
+    # consistent), the objective does not decrease beyond the barrier's gap bound. The x are random bodies
+    # built from a random positive second moment Σ (I = tr Σ 1 - Σ: the triangle inequality holds)
+    bad = LinkParams("body", 1.3, (0.05, -0.02, 0.1), ((1e-3, 0, 0), (0, 1e-3, 0), (0, 0, 5e-3)))
+    pi_bad = standard_from_links(SPATIAL_NAMES, SPATIAL_LINKS, [bad, ROD], {"j1": 1e-4})
+    K1 = np.eye(21)
+    fit = spatial_fit(pi_bad, K1)
+    cons = consistent_fit(fit, K1, SPATIAL_NAMES, SPATIAL_LINKS, SPATIAL_TRUE)
+    f = _objective(fit, K1, SPATIAL_NAMES, SPATIAL_LINKS, SPATIAL_TRUE)
+    f_sol = f(cons.pi)
+    assert cons.converged and cons.gap <= 1e-8 * max(f_sol, 1.0)
+    rng = np.random.default_rng(3)
+
+    def body(name: str) -> LinkParams:
+        G = rng.standard_normal((3, 3)) * 0.05
+        S = G @ G.T
+        return LinkParams(name, float(rng.uniform(0.2, 2.0)), tuple(rng.uniform(-0.1, 0.1, 3)),
+                          tuple(tuple(r) for r in np.trace(S) * np.eye(3) - S))
+    for _ in range(200):
+        x = standard_from_links(SPATIAL_NAMES, SPATIAL_LINKS, [body("body"), body(ROD.name)],
+                                {"j1": float(rng.uniform(0, 1e-3))})
+        assert is_consistent(x, SPATIAL_NAMES, SPATIAL_LINKS)
+        for h in (1e-1, 1e-3, 1e-5):
+            assert f(cons.pi + h * (x - cons.pi)) >= f_sol - 2 * cons.gap, h

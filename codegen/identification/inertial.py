@@ -203,6 +203,6 @@ def summary_lines(res: InertialResult, top: int = 5) -> list[str]:
         out.append(f"identify: note: the unconstrained estimate was not physically consistent; the consistent "
                    f"one is {c.base_misfit:.3g} (weighted) from it")
     if not c.converged:
-        out.append("identify: warning: the consistent fit stopped before converging (a solution on the boundary "
-                   "of physical consistency)")
+        out.append(f"identify: warning: the consistent fit stopped after {c.iterations} Newton steps with its gap "
+                   f"bound at {c.gap:.3g}, above its tolerance: the parameters may be off the optimum")
     return out

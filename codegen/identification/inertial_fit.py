@@ -15,14 +15,15 @@ Interface (what `ccgen identify --inertial` wires together):
 * `identify(regressor, K, prepared, nominal)` -> (BaseFit, Consistent): both steps on one or more
   preprocessed logs, stacked (the route `ccgen identify --inertial` takes).
 * `consistent_fit(fit, K, names, links, nominal)` -> `Consistent`: standard parameters with every link
-  physically consistent by construction, minimising ||R (K π - π̂_b)||² (the weighted data misfit, up to a
-  constant) + ||P_null (π - π_nom)/s||² / prior_std² (the nominal as a Gaussian prior on K's null space only,
-  in the metric of the parameters' nominal scales s), by scipy.optimize.least_squares. Spatial link:
-  J = L Lᵀ + ε I, J = [[½ tr(I) 1 - I, h], [hᵀ, m]] (I about the origin, h = m c): J ≻ 0 is exactly "m > 0 and
-  the inertia about the com satisfies the triangle inequality". Planar link: only I_zz = ∫(x²+y²) dm is in the
-  model; a 2x2 second moment Σ ⪰ 0 with tr Σ = I_zz and [[Σ, h], [hᵀ, m]] ⪰ 0 exists iff m > 0 and
-  I_zz ≥ |h|²/m (Schur: Σ - h hᵀ/m ⪰ 0 with trace I_zz - |h|²/m), i.e. the inertia about the com ≥ 0; it is
-  parameterised m = a² + ε, I_zz = |h|²/m + b² + ε. A motor inertia is c² ≥ 0.
+  physically consistent, minimising ||R (K π - π̂_b)||² (the weighted data misfit, up to a constant) +
+  ||P_null (π - π_nom)/s||² / prior_std² (the nominal as a Gaussian prior on K's null space only, in the metric
+  of the parameters' nominal scales s) over the consistency cones, each an affine matrix inequality in π
+  (Wensing, Kim and Slotine 2017): a convex problem, solved by the log-det barrier method to a stated duality
+  gap. Spatial link: J - ε 1 ⪰ 0, J = [[½ tr(I) 1 - I, h], [hᵀ, m]] (I about the origin, h = m c): J ≻ 0 is
+  exactly "m > 0 and the inertia about the com satisfies the triangle inequality". Planar link: only
+  I_zz = ∫(x²+y²) dm is in the model; a 2x2 second moment Σ ⪰ 0 with tr Σ = I_zz and [[Σ, h], [hᵀ, m]] ⪰ 0
+  exists iff m > 0 and I_zz ≥ |h|²/m (Schur: Σ - h hᵀ/m ⪰ 0 with trace I_zz - |h|²/m), i.e. the inertia about
+  the com ≥ 0: the matrix [[I_zz - ε, hᵀ], [h, m 1]] ⪰ 0 and m ≥ ε. A motor inertia is ≥ 0.
   `Consistent.links` gives each link's mass, com and inertia about the com: what report.identified_toml writes
   into the nominal file's text (values replaced, comments and all else kept, checked by reading it back).
 """
@@ -43,7 +44,12 @@ K_SPAN_RTOL = 1e-8      # Y - Y K⁺ K relative to Y: above it, K is not the bas
 SPATIAL_KINDS = ("m", "mcx", "mcy", "mcz", "Ixx", "Ixy", "Ixz", "Iyy", "Iyz", "Izz")
 PLANAR_KINDS = ("m", "mcx", "mcy", "Izz")
 MOTOR_KIND = "Im"
-EPS_REL = 1e-10         # ε of the consistent parameterisation, relative to the link's nominal scale
+EPS_REL = 1e-10         # ε of the consistency margin, relative to the link's nominal scale
+GAP_TOL = 1e-8          # the consistent fit's duality gap, relative to its objective (>= 1: a chi-square; 1e-8 of
+                        # it puts π within ~1e-4 standard errors of the optimum)
+DECREMENT_TOL = 1e-8    # a centring step ends when the Newton decrement² of t f + φ is below this
+T_FACTOR = 20.0         # the barrier's t grows by this per centring (B&V §11.3: 10 to 20 is typical)
+LIFT_REL = 1e-6         # the barrier's start: the nominal lifted this far (relative) inside the cones
 
 
 class Regressor(Protocol):
@@ -158,9 +164,9 @@ class Consistent:
     motor_inertia: dict[str, float]         # joint -> kg m² (or kg)
     base_misfit: float                      # |R (K π - β̂)|: 0 when the unconstrained estimate was consistent
     unconstrained_consistent: bool
-    nfev: int
-    converged: bool                         # False: stopped at max_nfev (a solution on the cone's boundary
-                                            # converges slowly in the Cholesky parameters); say so to the user
+    iterations: int                         # the barrier method's Newton steps (0: the unconstrained one)
+    gap: float                              # its bound on the objective's distance from the optimum
+    converged: bool                         # False: stopped at max_iterations before the gap tolerance
 
 
 def _kind(name: str) -> str:
@@ -201,63 +207,6 @@ def _pseudo(pi: np.ndarray, idx: dict[str, int]) -> np.ndarray:
     return J
 
 
-class _Param:
-    """θ -> π, consistent by construction (see the module docstring); works on complex θ (complex-step)."""
-
-    def __init__(self, groups: list[tuple[str, str, dict[str, int]]], p: int, eps: dict[str, float]) -> None:
-        self.groups, self.p, self.eps = groups, p, eps
-        self.sizes = [10 if f == "spatial" else 4 if f == "planar" else 1 for _, f, _ in groups]
-        self.tril = np.tril_indices(4)
-
-    def pi(self, theta: np.ndarray) -> np.ndarray:
-        pi = np.zeros(self.p, dtype=theta.dtype)
-        o = 0
-        for (ln, form, idx), sz in zip(self.groups, self.sizes):
-            th, e = theta[o:o + sz], self.eps[ln]
-            o += sz
-            if form == "motor":
-                pi[idx[MOTOR_KIND]] = th[0] ** 2
-            elif form == "planar":
-                m = th[0] ** 2 + e
-                pi[idx["m"]], pi[idx["mcx"]], pi[idx["mcy"]] = m, th[1], th[2]
-                pi[idx["Izz"]] = (th[1] ** 2 + th[2] ** 2) / m + th[3] ** 2 + e
-            else:
-                L = np.zeros((4, 4), dtype=theta.dtype)
-                L[self.tril] = th
-                J = L @ L.T + e * np.eye(4)
-                S = J[:3, :3]
-                I_ = np.trace(S) * np.eye(3) - S
-                vals = (J[3, 3], J[0, 3], J[1, 3], J[2, 3], I_[0, 0], I_[0, 1], I_[0, 2], I_[1, 1], I_[1, 2],
-                        I_[2, 2])
-                for kd, v in zip(SPATIAL_KINDS, vals):
-                    pi[idx[kd]] = v
-        return pi
-
-    def theta(self, pi: np.ndarray) -> np.ndarray | None:
-        """θ with pi(θ) = pi, or None when pi is not consistent (with the ε margin)."""
-        parts: list[np.ndarray] = []
-        for ln, form, idx in self.groups:
-            e = self.eps[ln]
-            if form == "motor":
-                v = pi[idx[MOTOR_KIND]]
-                if v < 0:
-                    return None
-                parts.append(np.array([math.sqrt(v)]))
-            elif form == "planar":
-                m, hx, hy, Izz = (pi[idx[k]] for k in PLANAR_KINDS)
-                a2, b2 = m - e, Izz - e - (hx * hx + hy * hy) / m if m > 0 else -1.0
-                if a2 < 0 or b2 < 0:
-                    return None
-                parts.append(np.array([math.sqrt(a2), hx, hy, math.sqrt(b2)]))
-            else:
-                try:
-                    L = np.linalg.cholesky(_pseudo(pi, idx) - e * np.eye(4))
-                except np.linalg.LinAlgError:
-                    return None
-                parts.append(L[self.tril])
-        return np.concatenate(parts).astype(float)
-
-
 def _scales(groups: list[tuple[str, str, dict[str, int]]], nominal: np.ndarray, p: int) -> tuple[np.ndarray,
                                                                                                   dict[str, float]]:
     """Per parameter, its nominal scale (mass, mass x length, mass x length², a motor's own inertia), and ε."""
@@ -289,77 +238,164 @@ def _scales(groups: list[tuple[str, str, dict[str, int]]], nominal: np.ndarray, 
 
 def consistent_fit(fit: BaseFit, K: np.ndarray, names: Sequence[str], links: Sequence[str],
                    nominal: np.ndarray, *, prior_std: float = 0.25, start: str = "auto",
-                   tol: float = 1e-12, max_nfev: int = 1000) -> Consistent:
+                   gap_tol: float = GAP_TOL, max_iterations: int = 1000) -> Consistent:
     """The consistent standard parameters closest to the data, the nominal deciding K's null space.
 
-    tol is least_squares' xtol, ftol and gtol. start "auto": from the unconstrained minimiser
-    π* = K_s⁺ β̂ + (1 - K_s⁺ K_s) π_nom (scaled) when it is
-    consistent (then it is the answer), else from the nominal made consistent; "nominal": from the nominal.
-    """
-    from scipy.optimize import least_squares
-
+    The problem is convex: a quadratic in π (the module docstring's misfit plus prior) over the links' affine
+    consistency cones (`_blocks`). start "auto": the unconstrained minimiser π* = K_s⁺ β̂ + (1 - K_s⁺ K_s) π_nom
+    (scaled) when it is strictly consistent (then it is the answer); else, or with start "nominal", the
+    log-det barrier method from the nominal lifted into the cones' interior (`_interior`), to a duality gap of
+    gap_tol relative to the objective (at least 1, in the whitened data's units: a chi-square)."""
     nominal = np.asarray(nominal, dtype=float)
     p = K.shape[1]
     groups = _groups(names, links)
     s, eps = _scales(groups, nominal, p)
-    par = _Param(groups, p, eps)
+    blocks = _blocks(groups, p, eps, s)
     Ks = K * s
     Ksp = np.linalg.pinv(Ks)
     Pnull = np.eye(p) - Ksp @ Ks
     z_nom = nominal / s
-    pi_star = s * (Ksp @ fit.beta + Pnull @ z_nom)
-    th_star = par.theta(pi_star)
-
-    def resid(theta: np.ndarray) -> np.ndarray:
-        pi = par.pi(theta)
-        return np.concatenate([fit.R @ (K @ pi - fit.beta), Pnull @ (pi / s - z_nom) / prior_std])
-
-    A = np.vstack([fit.R @ K, (Pnull / s[None, :]) / prior_std])     # resid is A π(θ) + const
-
-    def jac(theta: np.ndarray) -> np.ndarray:
-        h = 1e-30           # complex step: exact derivatives of the polynomial map θ -> π, then A's chain rule
-        cols = []
-        for j in range(theta.size):
-            th = theta.astype(complex)
-            th[j] += 1j * h
-            cols.append(par.pi(th).imag / h)
-        return A @ np.stack(cols, axis=1)
-
-    if start == "auto" and th_star is not None:
-        theta0 = th_star
+    z_star = Ksp @ fit.beta + Pnull @ z_nom
+    star_ok = _barrier_terms(z_star, blocks) is not None
+    A = np.vstack([fit.R @ Ks, Pnull / prior_std])               # the objective ||A z - b||², z = π/s
+    b = np.concatenate([fit.R @ fit.beta, Pnull @ z_nom / prior_std])
+    if start == "auto" and star_ok:
+        z, gap, steps, converged = z_star, 0.0, 0, True
     else:
-        theta0 = _nearest_consistent(par, nominal, groups, eps)
-    sol = least_squares(resid, theta0, jac=jac, method="trf", xtol=tol, ftol=tol, gtol=tol, max_nfev=max_nfev)
-    pi = par.pi(sol.x).real
+        z, gap, steps = _barrier_solve(A, b, blocks, _interior(nominal, groups, eps) / s, gap_tol, max_iterations)
+        r = A @ z - b
+        converged = gap <= gap_tol * max(float(r @ r), 1.0)
+    pi = s * z
     return Consistent(pi, tuple(_link_params(pi, groups)),
                       {ln: float(pi[idx[MOTOR_KIND]]) for ln, f, idx in groups if f == "motor"},
-                      float(np.linalg.norm(fit.R @ (K @ pi - fit.beta))), th_star is not None, int(sol.nfev),
-                      bool(sol.status > 0))
+                      float(np.linalg.norm(fit.R @ (K @ pi - fit.beta))), star_ok, steps, gap, converged)
 
 
-def _nearest_consistent(par: _Param, nominal: np.ndarray, groups: list[tuple[str, str, dict[str, int]]],
-                        eps: dict[str, float]) -> np.ndarray:
-    """θ of the nominal, each link's J lifted to at least 2ε in every direction (a rod's J is singular)."""
+def _blocks(groups: list[tuple[str, str, dict[str, int]]], p: int, eps: dict[str, float],
+            s: np.ndarray) -> list[tuple[np.ndarray, np.ndarray, np.ndarray]]:
+    """Per link or motor, (indices k, G0, E) with G(z) = G0 + Σ_k z[k] E[k] ≻ 0 its consistency in the scaled
+    parameters z = π/s (affine, see the module docstring): spatial J(π) - εI; planar the block diagonal of
+    [[I_zz - ε, hᵀ], [h, m 1]] (Schur: I_zz - ε ≥ |h|²/m) and m - ε; a motor's inertia."""
+    out = []
+    for ln, form, idx in groups:
+        e = eps[ln]
+        if form == "motor":
+            k = np.array([idx[MOTOR_KIND]])
+            out.append((k, np.zeros((1, 1)), s[k].reshape(1, 1, 1)))
+            continue
+        kinds = SPATIAL_KINDS if form == "spatial" else PLANAR_KINDS
+        k = np.array([idx[kd] for kd in kinds])
+
+        def G(v: np.ndarray) -> np.ndarray:
+            pi = np.zeros(p)
+            pi[k] = v
+            if form == "spatial":
+                return _pseudo(pi, idx)
+            m, hx, hy, Izz = (pi[idx[kd]] for kd in PLANAR_KINDS)
+            return np.array([[Izz, hx, hy, 0.0], [hx, m, 0.0, 0.0], [hy, 0.0, m, 0.0], [0.0, 0.0, 0.0, m]])
+        G0 = -e * np.eye(4)
+        E = np.stack([G(np.eye(len(k))[j]) * s[k[j]] for j in range(len(k))])
+        out.append((k, G0, E))
+    return out
+
+
+def _barrier_terms(z: np.ndarray, blocks: list[tuple[np.ndarray, np.ndarray, np.ndarray]]
+                   ) -> tuple[float, np.ndarray, np.ndarray] | None:
+    """φ = -Σ log det G_i(z) as (φ, B, c) with ∇φ = -Bᵀc and ∇²φ = BᵀB: row block i of B holds
+    vec(L_i⁻¹ E_k L_i⁻ᵀ) (G_i = L_i L_iᵀ), c the vec of the identity; None when some G_i is not positive
+    definite. The Newton step is then a least squares in B (no squared condition number)."""
+    phi = 0.0
+    rows, ones = [], []
+    for k, G0, E in blocks:
+        G = G0 + np.tensordot(z[k], E, axes=1)
+        try:
+            L = np.linalg.cholesky(G)
+        except np.linalg.LinAlgError:
+            return None
+        phi -= 2.0 * float(np.sum(np.log(np.diag(L))))
+        Li = np.linalg.inv(L)
+        W = np.einsum("ab,kbc,dc->kad", Li, E, Li)            # L⁻¹ E_k L⁻ᵀ
+        d = G.shape[0]
+        Bi = np.zeros((d * d, z.size))
+        Bi[:, k] = W.reshape(len(k), d * d).T
+        rows.append(Bi)
+        ones.append(np.eye(d).ravel())
+    return phi, np.vstack(rows), np.concatenate(ones)
+
+
+def _barrier_solve(A: np.ndarray, b: np.ndarray, blocks: list[tuple[np.ndarray, np.ndarray, np.ndarray]],
+                   z0: np.ndarray, gap_tol: float, max_iterations: int) -> tuple[np.ndarray, float, int]:
+    """min ||A z - b||² subject to every G_i(z) ≻ 0, by the log-det barrier method (Boyd & Vandenberghe §11.3)
+    from the strictly feasible z0: (z, duality gap bound ν/t, Newton steps). Convex (G affine, the objective a
+    quadratic), so the central path's point at t is within ν/t of the optimum. Each Newton step of t f + φ is
+    the least squares [√(2t) A; B] dz ≈ [-√(2t) (A z - b); c] (see _barrier_terms)."""
+    nu = sum(G0.shape[0] for _, G0, _ in blocks)
+    z = z0.copy()
+
+    def f(x: np.ndarray) -> float:
+        r = A @ x - b
+        return float(r @ r)
+
+    t = nu / max(f(z), 1e-300)
+    steps = 0
+    while steps < max_iterations:
+        while steps < max_iterations:              # centring: Newton on t f + φ, backtracking inside the domain
+            bt = _barrier_terms(z, blocks)
+            assert bt is not None                   # every accepted step keeps z strictly feasible
+            phi, B, c = bt
+            r = A @ z - b
+            grad = 2.0 * t * (A.T @ r) - B.T @ c
+            M = np.vstack([math.sqrt(2.0 * t) * A, B])
+            norms = np.linalg.norm(M, axis=0)
+            dz = np.linalg.lstsq(M / norms, np.concatenate([-math.sqrt(2.0 * t) * r, c]), rcond=None)[0] / norms
+            dec = -float(grad @ dz)                  # the Newton decrement squared: affine invariant
+            steps += 1
+            if dec <= DECREMENT_TOL:                  # centred; below it rounding hides the descent
+                break
+            step = 1.0
+            if dec >= 0.0625 or _barrier_terms(z + dz, blocks) is None:    # λ < 1/4: the full step (B&V 9.6)
+                val = t * f(z) + phi
+                while True:
+                    trial = _barrier_terms(z + step * dz, blocks)
+                    if trial is not None and t * f(z + step * dz) + trial[0] <= val - 0.25 * step * dec:
+                        break
+                    step *= 0.5
+                    if step < 1e-20:                 # no descent left at this t: rounding; stop centring
+                        step = 0.0
+                        break
+            if step == 0.0:
+                break
+            z = z + step * dz
+        if nu / t <= gap_tol * max(f(z), 1.0):
+            return z, nu / t, steps
+        t *= T_FACTOR
+    return z, nu / t, steps
+
+
+def _interior(nominal: np.ndarray, groups: list[tuple[str, str, dict[str, int]]], eps: dict[str, float]
+              ) -> np.ndarray:
+    """The nominal π lifted strictly inside every cone (the barrier's start): each eigenvalue of a link's J at
+    least ε + LIFT_REL of its largest (a rod's J is singular), a planar link's inertia about the com and its
+    mass likewise, a motor's inertia at least LIFT_REL of the links' typical scale."""
     pi = nominal.copy()
     for ln, form, idx in groups:
-        e = 2 * eps[ln]
+        e = eps[ln]
         if form == "motor":
-            pi[idx[MOTOR_KIND]] = max(pi[idx[MOTOR_KIND]], 0.0)
+            pi[idx[MOTOR_KIND]] = max(pi[idx[MOTOR_KIND]], LIFT_REL * max(abs(pi[idx[MOTOR_KIND]]), 1e-12))
         elif form == "planar":
-            m = max(pi[idx["m"]], e)
+            m = max(pi[idx["m"]], 2 * e)
+            h2 = pi[idx["mcx"]] ** 2 + pi[idx["mcy"]] ** 2
             pi[idx["m"]] = m
-            pi[idx["Izz"]] = max(pi[idx["Izz"]], (pi[idx["mcx"]] ** 2 + pi[idx["mcy"]] ** 2) / m + e)
+            pi[idx["Izz"]] = max(pi[idx["Izz"]], h2 / m) + e + LIFT_REL * max(pi[idx["Izz"]], e)
         else:
             w, V = np.linalg.eigh(_pseudo(pi, idx))
-            J = (V * np.maximum(w, e)) @ V.T
+            J = (V * np.maximum(w, e + LIFT_REL * max(float(w[-1]), e))) @ V.T
             S = J[:3, :3]
             I_ = np.trace(S) * np.eye(3) - S
             vals = (J[3, 3], J[0, 3], J[1, 3], J[2, 3], I_[0, 0], I_[0, 1], I_[0, 2], I_[1, 1], I_[1, 2], I_[2, 2])
             for kd, v in zip(SPATIAL_KINDS, vals):
                 pi[idx[kd]] = v
-    th = par.theta(pi)
-    assert th is not None   # lifted above ε by construction
-    return th
+    return pi
 
 
 def _link_params(pi: np.ndarray, groups: list[tuple[str, str, dict[str, int]]]) -> list[LinkParams]:
