@@ -22,9 +22,10 @@ Interpolation (Trajectory.at), for the controller's samples between the file's:
   Inside, qdd's error is (ω h)²/12 of A ω²; near the ends about ten times that. Sample a trajectory
   densely, or give qd and qdd, where its acceleration matters (computed torque feeds qdd forward).
 - **With qd, qdd** each interval is the quintic Hermite polynomial matching q, qd and qdd at both of
-  its samples (scipy.interpolate.BPoly.from_derivatives), so the file's values are met exactly at the
-  samples and the interpolant is C² continuous. On the same sine, h = 1 ms: q 2e-15, qd 4e-13,
-  qdd 2e-10; h = 10 ms: q 1e-12, qd 7e-11, qdd 8e-9 (O(h⁶), O(h⁵), O(h⁴)).
+  its samples (scipy.interpolate.BPoly.from_derivatives), so the file's values are met at the samples
+  (to rounding: within 100 eps |q| / h^d in the d-th derivative) and the interpolant is C² continuous.
+  On the same sine, h = 1 ms: q 2e-15, qd 4e-13, qdd 2e-10; h = 10 ms: q 1e-12, qd 7e-11, qdd 8e-9
+  (O(h⁶), O(h⁵), O(h⁴)).
 
 Past the end, at(t) holds the last sample's q with qd = qdd = 0; t < 0 or a non-finite t is a
 ValueError (a run starts at t = 0). check_assembly evaluates det ψ_q' at σ(q) (the compiled library's
