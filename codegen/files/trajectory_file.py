@@ -60,7 +60,7 @@ class AssemblyLibrary(Protocol):
     def status_text(self, code: int) -> str: ...
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, eq=False)      # numpy fields: identity, not an ambiguous array ==
 class Trajectory:
     """A trajectory file's samples (t (rows,), q, qd, qdd (rows, n)) and their interpolant.
 
