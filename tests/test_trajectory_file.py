@@ -262,6 +262,8 @@ REFUSALS = [
     ("t,q1\n0,0.1\n0.5,nan\n", 1, "line 3, column q1: nan is not finite"),
     ("t,q1,qd1,qdd1\n0,0.1,0,0\n0.5,0.2,inf,0\n", 1, "line 3, column qd1: inf is not finite"),
     ("t,q1\n0,0.1\n-inf,0.2\n", 1, "line 3, column t: -inf is not finite"),
+    ("t,q1\n\n0,0.1\n\n\n0.5,nan\n", 1, "line 6, column q1: nan is not finite"),     # blank lines counted
+    ("t,q1\n0,0.1\n\n0.5,0.2\n\n0.5,0.3\n", 1, "line 6: t = 0.5 s does not increase"),
     ("t,q1\n0,0.1\n0.5,\n", 1, "line 3, column q1: expected a number"),
     ("t,q1\n0,0.1\n0.5,abc\n", 1, "line 3, column q1: expected a number"),
     ("t,q1\n0,0.1\n0.5,0.2,0.3\n", 1, "line 3: 3 fields"),

@@ -3,10 +3,10 @@
 A trajectory file is a CSV table with a header row: `t,q1..qn`, and optionally both `qd1..qdn` and
 `qdd1..qddn`, in s and in the coordinates' units (rad, or m for a prismatic coordinate; rad/s, m/s;
 rad/s², m/s²). It is what `ccgen excite` writes (identification.excitation.trajectory_csv). Read through
-table.read_columns (no CSV parsing of its own), it is refused with a SpecError naming the file, and the
-line for a bad row (1-based, the header being line 1), unless: it has at least MIN_ROWS rows; t starts at
-exactly 0 and increases strictly; every value is finite; its columns are those of n coordinates (no q<k>,
-qd<k> or qdd<k> beyond n, and qd with qdd, both or neither).
+table.read_columns (line_of re-reads it with the csv module only to name a line), it is refused with a
+SpecError naming the file, and the line for a bad row (1-based, the header line 1, blank lines counted),
+unless: it has at least MIN_ROWS rows; t starts at exactly 0 and increases strictly; every value is finite;
+its columns are those of n coordinates (no q<k>, qd<k> or qdd<k> beyond n; qd with qdd, both or neither).
 
 Interpolation (Trajectory.at), for the controller's samples between the file's:
 
@@ -34,6 +34,7 @@ the first one where the mechanism does not assemble or |det ψ_q'| is below the 
 """
 from __future__ import annotations
 
+import csv
 import re
 from collections.abc import Callable
 from dataclasses import dataclass, field
@@ -86,8 +87,8 @@ class Trajectory:
         return float(self.t[-1])
 
     def line(self, row: int) -> int:
-        """The file's line (1-based, the header line 1) of sample `row` (0-based)."""
-        return row + 2
+        """The file's line (1-based, the header line 1) of sample `row` (0-based), blank lines counted."""
+        return line_of(self.path, row)
 
     def at(self, t: ArrayLike) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """(q_d, qd_d, qdd_d) at time(s) t (s): shapes (n,) for a scalar t, (len(t), n) for an array.
@@ -111,6 +112,24 @@ class Trajectory:
         if tt.ndim == 0:
             return q[0], qd[0], qdd[0]
         return q, qd, qdd
+
+
+def line_of(path: Path, row: int) -> int:
+    """The line (1-based) of data row `row` (0-based) in the CSV file at `path`, as the csv module counts them
+    (table.read_columns skips blank lines, so row + 2 only when there are none). Read again only for a
+    message; row + 2 if the file changed meanwhile and has fewer rows."""
+    try:
+        with open(path, newline="", encoding="utf-8-sig") as f:
+            reader = csv.reader(f)
+            next(reader, None)                  # the header
+            k = -1
+            for record in reader:
+                k += bool(record)
+                if k == row:
+                    return reader.line_num
+    except (OSError, UnicodeDecodeError, csv.Error):
+        pass
+    return row + 2
 
 
 def _spline(t: np.ndarray, y: np.ndarray) -> Callable[[np.ndarray, int], np.ndarray]:
@@ -160,15 +179,16 @@ def read_trajectory(path: Path | str, n: int, warn: Callable[[str], None] | None
     bad = np.argwhere(~np.isfinite(data))
     if bad.size:
         row, col = bad[0]
-        raise SpecError(f"{label}: line {row + 2}, column {cols[col]}: {number(data[row, col])} is not finite")
+        raise SpecError(f"{label}: line {line_of(path, row)}, column {cols[col]}: {number(data[row, col])} "
+                        f"is not finite")
     t = data[:, 0]
     if t[0] != 0.0:
-        raise SpecError(f"{label}: line 2: t starts at {number(t[0])} s; a trajectory starts at t = 0")
+        raise SpecError(f"{label}: line {line_of(path, 0)}: t starts at {number(t[0])} s; a trajectory starts at t = 0")
     step = np.flatnonzero(np.diff(t) <= 0.0)
     if step.size:
         k = step[0]
-        raise SpecError(f"{label}: line {k + 3}: t = {number(t[k + 1])} s does not increase from the line "
-                        f"before's {number(t[k])} s; t must increase strictly")
+        raise SpecError(f"{label}: line {line_of(path, k + 1)}: t = {number(t[k + 1])} s does not increase from "
+                        f"the row before's {number(t[k])} s; t must increase strictly")
     q = np.ascontiguousarray(data[:, 1:1 + n])
     if given:
         qd = np.ascontiguousarray(data[:, 1 + n:1 + 2 * n])
