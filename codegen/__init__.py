@@ -6,7 +6,8 @@ The Python API (codegen/api.py), imported lazily so that `import codegen` stays 
     model = cg.build(cg.load_mechanism("rpdr"))
     run = cg.simulate(cg.load_experiment("paper"))
     report = cg.certify(cg.load_experiment("paper"))      # and singularities, run_sweep, export_mjcf,
-                                                          # identify_friction: the analyses
+                                                          # identify_friction, identify_inertial,
+                                                          # excite: the analyses
 """
 from __future__ import annotations
 
@@ -14,13 +15,13 @@ from typing import TYPE_CHECKING
 
 from codegen.version import __version__
 __all__ = ["Experiment", "Mechanism", "Model", "Options", "Run", "SpecError", "BuildError", "build",
-           "certify", "export_mjcf", "identify_friction", "load_experiment", "load_mechanism", "run_sweep",
-           "simulate", "singularities"]
+           "certify", "excite", "export_mjcf", "identify_friction", "identify_inertial", "load_experiment",
+           "load_mechanism", "run_sweep", "simulate", "singularities"]
 
 if TYPE_CHECKING:     # what __getattr__ gives, for the type checker (at run time: on first use)
-    from codegen.api import (Experiment, Mechanism, Model, Options, Run, build, certify, export_mjcf,
-                             identify_friction, load_experiment, load_mechanism, run_sweep, simulate,
-                             singularities)
+    from codegen.api import (Experiment, Mechanism, Model, Options, Run, build, certify, excite, export_mjcf,
+                             identify_friction, identify_inertial, load_experiment, load_mechanism, run_sweep,
+                             simulate, singularities)
     from codegen.spec.errors import BuildError, SpecError
 
 

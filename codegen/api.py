@@ -16,6 +16,8 @@ The analyses, each the library function its `ccgen` command calls (the same numb
     summary = cg.run_sweep("sweep.toml", "results.parquet")    # `ccgen sweep`
     cg.export_mjcf(mech, "model.xml")         # `ccgen export`: the MJCF model, written atomically
     fit = cg.identify_friction(exp, ["step1.csv", "step2.csv"])  # `ccgen identify`'s fitted friction
+    res = cg.identify_inertial(exp, ["run.csv"], output="identified.toml")   # `ccgen identify --inertial`
+    exc = cg.excite(exp, output="traj.csv", region=(-30, 30, 120, 180))      # `ccgen excite`
 
 Nothing here imports SymPy or CasADi: they are loaded only when a model's
 generated code is missing or stale and has to be derived again.
@@ -41,13 +43,16 @@ from codegen.spec.mechanism import AssemblyMode, Mechanism, Options, Real
 
 if TYPE_CHECKING:     # the analyses' types: their modules are imported on first use
     from codegen.files.destinations import JsonObject
+    from codegen.identification.excitation import ExciteResult
     from codegen.identification.fit import Fit
+    from codegen.identification.inertial import InertialResult
     from codegen.identification.logs import Log
     from codegen.spec.sweep import Sweep
     from codegen.sweep.engine import Summary
 
-__all__ = ["Experiment", "Mechanism", "Model", "Options", "Run", "build", "certify", "export_mjcf",
-           "identify_friction", "load_experiment", "load_mechanism", "run_sweep", "simulate", "singularities"]
+__all__ = ["Experiment", "Mechanism", "Model", "Options", "Run", "build", "certify", "excite", "export_mjcf",
+           "identify_friction", "identify_inertial", "load_experiment", "load_mechanism", "run_sweep", "simulate",
+           "singularities"]
 
 
 def load_mechanism(spec: str | Path) -> Mechanism:
@@ -347,3 +352,87 @@ def identify_friction(exp: Experiment, logs: Sequence[Log | Path | str], *,
     if output is not None:
         destinations.write_file(Path(output), identify.friction_toml(fit, exp, logs), "output")
     return fit
+
+
+def identify_inertial(exp: Experiment, logs: Sequence[Log | Path | str], *, output: Path | str | None = None,
+                      cutoff_hz: float | None = None, zoh: bool = True, samples: int = 300,
+                      model: Model | None = None, progress: Callable[[str], None] | None = None) -> InertialResult:
+    """The mechanism's inertial parameters identified from logs of a run, as `ccgen identify --inertial`.
+
+    logs are CSV paths in `ccgen simulate`'s layout (t, q1..qn[, qd1..qdn], u1..un[, status]; SI units: s,
+    rad or m, N m or N) at the experiment's control period, read and checked by
+    identification.inertial.read_inertial_log, or Log objects. cutoff_hz is the
+    zero-phase low-pass's cutoff (Hz; default automatic, 3x the logs' content
+    edge); zoh aligns u for the zero-order hold (u_k held over [t_k, t_k + T));
+    samples is the number of random states the base parameters are found from.
+    `model` defaults to the experiment's mechanism built with default options.
+    The InertialResult has the base fit (.fit: beta, std, condition, relative_rms),
+    the physically consistent parameters (.consistent), the base parameters in
+    words (.base_text) and the identified mechanism file's text (.text);
+    `output`, if given, gets that text (checked first: never one of the inputs,
+    the experiment, its mechanism or a log). SpecError: a bad log, a log of
+    another mechanism, an unexciting log, a refused output.
+    """
+    from codegen.files import destinations
+    from codegen.identification import inertial
+    from codegen.identification.logs import Log as LogType
+
+    if isinstance(logs, (str, Path)):
+        raise SpecError(f"identify_inertial: logs is a sequence of paths or Logs, got the single path {logs!r}")
+    given = [(f"log {i + 1}", p.path if isinstance(p, LogType) else Path(p)) for i, p in enumerate(logs)]
+    if output is not None:        # checked before the fit: no log, and not the experiment, is overwritten
+        destinations.check_output([("output", output)], [*exp.inputs, *given])
+    read = [p if isinstance(p, LogType) else inertial.read_inertial_log(exp, Path(p)) for p in logs]
+    if not read:
+        raise SpecError("identify_inertial: no logs given")
+    lib = model.library if model is not None else library_for(exp.mech, progress=progress)
+    res = inertial.identify_inertial(exp, read, lib=lib, cutoff_hz=cutoff_hz, zoh=zoh, samples=samples,
+                                     progress=progress)
+    if output is not None:
+        destinations.write_file(Path(output), res.text, "output")
+    return res
+
+
+def excite(exp: Experiment, *, output: Path | str | None = None, duration: float = 10.0, harmonics: int = 5,
+           region: Sequence[float] | None = None, qd_max: Sequence[float] | float | None = None,
+           torque_max: Sequence[float] | float | None = None, samples: int = 200, maxiter: int = 200,
+           rate: float | None = None, model: Model | None = None,
+           progress: Callable[[str], None] | None = None) -> ExciteResult:
+    """A periodic excitation trajectory for inertial identification, as `ccgen excite`: the ExciteResult.
+
+    A finite Fourier series per joint (Swevers et al.) of `harmonics` harmonics
+    over one period of `duration` s, minimising the base regressor's condition
+    number inside `region` (q1min, q1max, q2min, q2max, ... in degrees, m for a
+    prismatic coordinate; default the certify region, SpecError for a mechanism
+    that has none), under velocity limits qd_max (rad/s, m/s; one or one per
+    joint; default 2x the plain multi-sine's peak), torque limits torque_max
+    (N m, N; default the experiment's finite torque_limit, else 2x the plain
+    multi-sine's peak) and |det ψ_q'| above the experiment's safety_det_min
+    (else the mechanism's singular_det_tol). `samples` points per period are
+    checked (re-checked on a grid 10x finer), `maxiter` optimizer iterations.
+    The result has .design (.condition, .baseline_condition, .improved), the
+    trajectory .t .q .qd .qdd sampled at `rate` Hz (default the experiment's),
+    the limits used and .csv(); `output`, if given, gets that CSV
+    (t,q1..qn,qd1..qdn,qdd1..qddn), never over one of the experiment's inputs.
+    """
+    from codegen.certification.certify import default_region, region_si
+    from codegen.files import destinations
+    from codegen.identification import excitation, library
+
+    mech = exp.mech
+    n = len(mech.independent)
+    if output is not None:
+        destinations.check_output([("output", output)], exp.inputs)
+    try:
+        region_deg = default_region(mech.name) if region is None else tuple(float(x) for x in region)
+    except (TypeError, ValueError):
+        raise SpecError(f"region: expected numbers (min, max per coordinate, degrees), got {region!r}") from None
+    if len(region_deg) != 2 * n:
+        raise SpecError(f"region: expected {2 * n} numbers (min, max per coordinate), got {len(region_deg)}")
+    lib = model.library if model is not None else library_for(mech, progress=progress)
+    res = library.excite(exp, region_si(mech, region_deg), lib=lib, duration=duration, harmonics=harmonics,
+                         qd_max=qd_max, torque_max=torque_max, samples=samples, maxiter=maxiter, rate=rate,
+                         progress=progress)
+    if output is not None:
+        excitation.write_trajectory(Path(output), res.t, res.q, res.qd, res.qdd)
+    return res

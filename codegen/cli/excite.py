@@ -1,26 +1,15 @@
 """excite.py - `ccgen excite`: a periodic excitation trajectory for inertial identification, written as a CSV.
 
-The command builds identification/excitation.py's `Limits` from the experiment and its compiled library and calls
-`excitation.design` on the mechanism's base regressor:
-
-* the box: the certify region (certify.default_region, or --region; degrees, m for a prismatic coordinate);
-* velocity: --qd-max (rad/s, m/s), default QD_FACTOR x the peak |q̇| of the plain multi-sine in the box;
-* torque: the library's inverse dynamics u = D q̈ + C q̇ + g against --torque-max (N m), default the
-  experiment's finite [controller].torque_limit, else TORQUE_FACTOR x the plain multi-sine's peak |u|;
-* singularities: |det ψ_q'| (the library's det) above the experiment's safety_det_min, or the mechanism's
-  singular_det_tol where that is 0.
-
-`LibRegressor` adapts `lib.regressor` to inertial_fit's Regressor protocol for the design (it needs only the
-call: Y, NaN on a row whose status is not OK, so the design's objective refuses it); `names` are the library's
-column names ("link2.mcx"), `links` the link names in their order. (The "wire" part has an adapter of its own
-for the fit; the merger unifies the two.)
+The command reads its arguments (the box from --region or the certify region, in degrees, m for a prismatic
+coordinate; the limits), calls identification/excitation.py's `excite` (the limits' defaults, the design on
+the base regressor, the sampling: see its docstring) and writes the trajectory, `t,q1..qn,qd1..qdn,
+qdd1..qddn`, by the house's output rules, never over an input.
 """
 from __future__ import annotations
 
 import argparse
 import math
 import time
-from collections.abc import Callable
 from pathlib import Path
 from typing import TYPE_CHECKING
 
@@ -28,83 +17,18 @@ import numpy as np
 
 from codegen.cli.common import EXIT_OK, say
 from codegen.files import destinations
+from codegen.identification.excitation import QD_FACTOR, TORQUE_FACTOR
 from codegen.spec import experiment as experiment_mod
 from codegen.spec.errors import SpecError, shown
 
 if TYPE_CHECKING:
     from codegen.cli.common import Subparsers
-    from codegen.identification.excitation import Limits
-    from codegen.runtime.ctypes_binding import Library
-
-QD_FACTOR = 2.0          # default velocity limit: this times the plain multi-sine's peak |q̇|
-TORQUE_FACTOR = 2.0      # default torque limit (no finite torque_limit): this times its peak |u|
-BAD_TORQUE = 2.0         # |u| reported where the library fails (status not OK), times the limit: a bounded
-                         # violation (margin -3) the optimizer can step back from, unlike an infinite one
-
-
-class LibRegressor:
-    """lib.regressor as the Regressor protocol: (N, n, p) with NaN rows where the status is not OK."""
-
-    def __init__(self, lib: Library) -> None:
-        self.lib = lib
-        self.names = list(lib.regressor_columns)
-        self.links = list(dict.fromkeys(c.split(".")[0] for c in self.names if not c.startswith("motor.")))
-
-    def __call__(self, q: np.ndarray, qd: np.ndarray, qdd: np.ndarray) -> np.ndarray:
-        Y, st = self.lib.regressor(*(np.ascontiguousarray(x, dtype=float) for x in (q, qd, qdd)))
-        Y = np.array(Y, dtype=float)
-        Y[np.asarray(st) != 0] = np.nan
-        return Y
-
-
-def lib_torque(lib: Library, bad: np.ndarray | float = math.inf) -> Callable[[np.ndarray, np.ndarray, np.ndarray],
-                                                                          np.ndarray]:
-    """u = D q̈ + C q̇ + g by the library, (N, n); `bad` on a row whose status is not OK."""
-    def torque(q: np.ndarray, qd: np.ndarray, qdd: np.ndarray) -> np.ndarray:
-        u, st = lib.inverse_dynamics(*(np.ascontiguousarray(x, dtype=float) for x in (q, qd, qdd)))
-        u = np.array(u, dtype=float).reshape(len(q), -1)
-        u[(np.asarray(st) != 0) | ~np.all(np.isfinite(u), axis=1)] = bad
-        return u
-    return torque
-
-
-def lib_det(lib: Library) -> Callable[[np.ndarray], np.ndarray]:
-    """det ψ_q' by the library, (N,); 0 on a row whose status is not OK (the loop does not close there)."""
-    def det(q: np.ndarray) -> np.ndarray:
-        d, st = lib.det(np.ascontiguousarray(q, dtype=float))
-        d = np.array(d, dtype=float)
-        d[(np.asarray(st) != 0) | ~np.isfinite(d)] = 0.0
-        return d
-    return det
-
-
-def lib_limits(lib: Library, lower: np.ndarray, upper: np.ndarray, qd_max: np.ndarray | None,
-               torque_max: np.ndarray | None, det_guard: float) -> Limits:
-    """excitation.Limits with the library's inverse dynamics (when torque_max is given) and det."""
-    from codegen.identification.excitation import Limits
-
-    return Limits(lower, upper, qd_max, lib_torque(lib, BAD_TORQUE * torque_max) if torque_max is not None else None,
-                  torque_max,
-                  lib_det(lib), det_guard)
-
-
-def _vector(values: list[float] | None, n: int, flag: str) -> np.ndarray | None:
-    if values is None:
-        return None
-    v = np.array(values, dtype=float)
-    if v.size == 1:
-        v = np.full(n, v[0])
-    if v.size != n or not np.all(np.isfinite(v) & (v > 0)):
-        raise SpecError(f"{flag}: expected 1 or {n} finite positive numbers, got {values}")
-    return v
 
 
 def cmd_excite(args: argparse.Namespace) -> int:
     from codegen.certification.certify import region_si
     from codegen.cli.analyses import parse_region
-    from codegen.identification import excitation
-    from codegen.identification.base_params import mechanism_base_parameters
-    from codegen.pipeline import library_for
+    from codegen.identification import excitation, library
 
     t0 = time.perf_counter()
     exp = experiment_mod.load(args.experiment)
@@ -126,33 +50,20 @@ def cmd_excite(args: argparse.Namespace) -> int:
     box = region_si(mech, region_deg)
     if not np.all(box[:, 1] > box[:, 0]):
         raise SpecError(f"--region: every max must exceed its min, got {list(region_deg)}")
-    qd_max = _vector(args.qd_max, n, "--qd-max")
-    torque_max = _vector(args.torque_max, n, "--torque-max")
-    guard = exp.safety.det_min if exp.safety.det_min > 0 else mech.singular_det_tol
-    lib = library_for(mech, progress=None if args.quiet else say)
-    lo, hi = box[:, 0], box[:, 1]
-    if qd_max is None or torque_max is None:     # the defaults: from the plain multi-sine in the box and guard
-        plain = excitation.multisine(lib_limits(lib, lo, hi, None, None, guard), args.duration, args.harmonics, n)
-        q, qd, qdd = plain.evaluate(plain.times(2000))
-        if qd_max is None:
-            qd_max = QD_FACTOR * np.max(np.abs(qd), axis=0)
-        if torque_max is None:
-            limit = np.array(exp.torque_limit, dtype=float)
-            peak = TORQUE_FACTOR * np.max(np.abs(lib_torque(lib)(q, qd, qdd)), axis=0)
-            torque_max = np.where(np.isfinite(limit), limit, peak)
-    limits = lib_limits(lib, lo, hi, qd_max, torque_max, guard)
-    bp = mechanism_base_parameters(mech, lib)
-    d = excitation.design(LibRegressor(lib), bp.K, limits, duration=args.duration, harmonics=args.harmonics,
-                          samples=args.samples, maxiter=args.maxiter)
-    t, q, qd, qdd = excitation.sample(d.series, rate)
-    excitation.write_trajectory(output, t, q, qd, qdd)
+    qd_max = excitation.per_joint(args.qd_max, n, "--qd-max")
+    torque_max = excitation.per_joint(args.torque_max, n, "--torque-max")
+    res = library.excite(exp, box, duration=args.duration, harmonics=args.harmonics, qd_max=qd_max,
+                         torque_max=torque_max, samples=args.samples, maxiter=args.maxiter, rate=rate,
+                         progress=None if args.quiet else say)
+    excitation.write_trajectory(output, res.t, res.q, res.qd, res.qdd)
     if not args.quiet:
-        say(f"excite: {mech.name}: {args.harmonics} harmonics over {args.duration:g} s, {bp.rank} base parameters; "
+        d = res.design
+        say(f"excite: {mech.name}: {args.harmonics} harmonics over {args.duration:g} s, {res.rank} base parameters; "
             f"condition number {d.condition:.4g} (the plain multi-sine of the same amplitude: "
             f"{d.baseline_condition:.4g}){'' if d.improved else '; ' + d.message}")
-        say(f"excite: limits |qd| <= {np.array2string(qd_max, precision=4)}, |u| <= "
-            f"{np.array2string(torque_max, precision=4)}, |det psi_q'| >= {guard:.3g}; "
-            f"{d.iterations} iterations; wrote {len(t)} rows at {rate:g} Hz to {shown(output)} "
+        say(f"excite: limits |qd| <= {np.array2string(res.qd_max, precision=4)}, |u| <= "
+            f"{np.array2string(res.torque_max, precision=4)}, |det psi_q'| >= {res.det_guard:.3g}; "
+            f"{d.iterations} iterations; wrote {len(res.t)} rows at {rate:g} Hz to {shown(output)} "
             f"in {time.perf_counter() - t0:.1f} s")
     return EXIT_OK
 

@@ -21,11 +21,13 @@ Interface (what `ccgen excite` wires together):
   is returned (`Design.improved` False; `Design.violation` says by how much the optimum failed).
 * `write_trajectory(path, t, q, qd, qdd)`: CSV with header `t,q1..qn,qd1..qdn,qdd1..qddn` (SI units, one row
   per sample, 17 significant digits), the format chosen for the tracking controller's trajectory file.
+* `ExciteResult`: what library.py's `excite` (`ccgen excite`, `cg.excite`) designed and sampled;
+  `per_joint(values, n, name)`: a limit given once or per joint, checked.
 """
 from __future__ import annotations
 
 import math
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -38,6 +40,8 @@ FILL = 0.9              # the baseline fills this fraction of the box's half-wid
 CHECK_FACTOR = 10       # the design's limits are re-checked on a grid this much finer than its samples
 SAMPLE_MARGIN = 0.03    # at the design's samples each constraint keeps this relative margin, for between them
 SHRINK = 0.9            # the baseline's amplitude is shrunk by this factor until it meets the limits
+QD_FACTOR = 2.0         # excite's default velocity limit: this times the plain multi-sine's peak |q̇|
+TORQUE_FACTOR = 2.0     # its default torque limit (no finite torque_limit): this times the plain one's peak |u|
 
 
 @dataclass(frozen=True)
@@ -235,3 +239,39 @@ def write_trajectory(path: Path, t: np.ndarray, q: np.ndarray, qd: np.ndarray, q
     from codegen.files.destinations import write_file
 
     write_file(path, trajectory_csv(t, q, qd, qdd), "trajectory")
+
+
+@dataclass(frozen=True)
+class ExciteResult:
+    """What `excite` designed: the Design, the sampled trajectory (t s; q rad or m, q̇, q̈ per second and per
+    second squared, each (N, n)), the limits it was held to, and the base parameters it excites."""
+
+    design: Design
+    t: np.ndarray
+    q: np.ndarray
+    qd: np.ndarray
+    qdd: np.ndarray
+    rate_hz: float
+    qd_max: np.ndarray
+    torque_max: np.ndarray
+    det_guard: float
+    rank: int                       # the number of base parameters
+    base_text: tuple[str, ...]      # them in words (base_params' text)
+
+    def csv(self) -> str:
+        """The trajectory file's text (trajectory_csv)."""
+        return trajectory_csv(self.t, self.q, self.qd, self.qdd)
+
+
+def per_joint(values: Sequence[float] | np.ndarray | float | None, n: int, name: str) -> np.ndarray | None:
+    """`values` as n finite positive numbers (one broadcast to all joints), None kept; SpecError naming `name`."""
+    if values is None:
+        return None
+    v = np.atleast_1d(np.asarray(values, dtype=float)).ravel()
+    if v.size == 1:
+        v = np.full(n, v[0])
+    if v.size != n or not np.all(np.isfinite(v) & (v > 0)):
+        shown_values = list(values) if isinstance(values, (list, tuple, np.ndarray)) else values
+        raise SpecError(f"{name}: expected 1 or {n} finite positive numbers, got {shown_values}")
+    return v
+

@@ -28,6 +28,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from codegen.identification.inertial_fit import COND_MAX, BaseFit, Consistent, LinkParams, base_fit, consistent_fit
+from codegen.identification.library import LibRegressor
 from codegen.identification.logs import Log, Prepared, preprocess, read_log
 from codegen.spec.errors import SpecError, shown
 from codegen.spec.mechanism_common import MIN_LENGTH
@@ -41,42 +42,6 @@ INERTIAL_CUTOFF_FACTOR = 3.0
 if TYPE_CHECKING:
     from codegen.runtime.ctypes_binding import Library
     from codegen.spec.experiment import Experiment
-
-
-class LibRegressor:
-    """The compiled library's regressor as inertial_fit's Regressor: lib.regressor's columns ("link2.mcx",
-    "motor.q1.Ia") as kinds ("mcx", "Im") and links ("link2", the joint "q1"), restricted to `keep` (indices
-    into lib.regressor_columns; default all). `evaluate` also returns the rows' status; `__call__` refuses a
-    row whose status is not OK (its Y is 0)."""
-
-    def __init__(self, lib: Library, keep: Sequence[int] | None = None) -> None:
-        self.lib = lib
-        self.columns = tuple(lib.regressor_columns)
-        self.keep = np.arange(len(self.columns)) if keep is None else np.asarray(keep, dtype=int)
-        self.names: list[str] = []
-        self.links: list[str] = []
-        for k in self.keep:
-            nm = self.columns[k]
-            parts = nm.split(".")
-            if parts[0] == "motor" and len(parts) == 3 and parts[2] == "Ia":
-                self.names.append("Im")
-                self.links.append(parts[1])
-            else:
-                owner, kind = nm.rsplit(".", 1)
-                self.names.append(kind)
-                self.links.append(owner)
-
-    def evaluate(self, q: np.ndarray, qd: np.ndarray, qdd: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """(Y (N, n, p_kept), status (N,))."""
-        c = np.ascontiguousarray
-        Y, st = self.lib.regressor(c(q, dtype=float), c(qd, dtype=float), c(qdd, dtype=float))
-        return Y[:, :, self.keep], np.asarray(st)
-
-    def __call__(self, q: np.ndarray, qd: np.ndarray, qdd: np.ndarray) -> np.ndarray:
-        Y, st = self.evaluate(q, qd, qdd)
-        if np.any(st != 0):
-            raise SpecError(f"regressor: {int(np.count_nonzero(st))} state(s) fail to assemble")
-        return Y
 
 
 def read_inertial_log(exp: Experiment, path: Path, warn: Callable[[str], None] | None = None) -> Log:
