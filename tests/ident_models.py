@@ -258,3 +258,59 @@ def delta_frames(theta) -> dict:
         z /= np.linalg.norm(z)
         fore.append(np.column_stack([x, np.cross(z, x), z]))
     return {"arm": arm, "fore": fore, "B": sg["B"], "P": sg["P"]}
+
+
+# ---------------------------------------------------------------- any planar mechanism file
+class FileModel:
+    """The reduced model of ANY planar mechanism file by tests/numeric_generic.py (numpy: frames walked from
+    the base, Lagrange multipliers, complex-step derivatives), for a user-written file's plant (issue 25's
+    acceptance). The file is read by ccgen's loader as data only (the frozen spec dataclasses: lengths,
+    masses, com, inertia); nothing of ccgen's derivation or generated code. σ by numeric_generic.sigma,
+    continued from the last point; the assembly branch is the file's det_sign (sign of det ψ_q', checked at
+    every point; a start from a grid of passive angles where the continuation lands on the other one).
+    Same interface as RpdrModel: `n`, `model(q, qd) -> {"D", "Cqd", "g", "det"}`, `inverse_dynamics`,
+    `forward`. SI units."""
+
+    def __init__(self, path) -> None:
+        from codegen.spec.mechanism import load
+
+        import numeric_generic as ng
+        self.ng = ng
+        self.mech = load(str(path))
+        if self.mech.dimension != 2:
+            raise ValueError(f"{path}: FileModel is planar only")
+        self.n = len(self.mech.independent)
+        self.sign = float(self.mech.assembly.det_sign or 1)
+        self._last: Array | None = None
+
+    def closed(self, q) -> Array:
+        """q' = σ(q) on the file's branch; ValueError where it does not assemble there."""
+        ng, mech = self.ng, self.mech
+        q = np.asarray(q, dtype=float)
+        guesses = [] if self._last is None else [self._last]
+        ip = [mech.coordinates.index(c) for c in mech.passive]
+        grid = np.linspace(-np.pi, np.pi, 9)[:-1]
+        for combo in np.array(np.meshgrid(*[grid] * len(ip))).reshape(len(ip), -1).T:
+            guesses.append(ng.full(mech, q, combo))
+        for g in guesses:
+            try:
+                qp = ng.sigma(mech, q, g)
+            except (ValueError, np.linalg.LinAlgError):
+                continue
+            if self.sign * ng.psi_det(mech, qp) > 0:
+                self._last = qp
+                return qp
+        raise ValueError(f"FileModel: no assembly on the branch det_sign = {self.sign:+g} at q = {q}")
+
+    def model(self, q, qd) -> dict:
+        qp = self.closed(q)
+        r = self.ng.reduced(self.mech, q, qd, qp)
+        return {"D": r["D"], "Cqd": r["Cqd"], "g": r["g"], "det": self.ng.psi_det(self.mech, qp)}
+
+    def inverse_dynamics(self, q, qd, qdd) -> Array:
+        m = self.model(q, qd)
+        return m["D"] @ np.asarray(qdd, dtype=float) + m["Cqd"] + m["g"]
+
+    def forward(self, q, qd, u) -> Array:
+        m = self.model(q, qd)
+        return np.linalg.solve(m["D"], np.asarray(u, dtype=float) - m["Cqd"] - m["g"])
