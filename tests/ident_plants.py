@@ -484,39 +484,3 @@ def validation_error(identified: str | Path, plant: Plant, directory: Path, u_tr
 __all__ = ["Plant", "make_plant", "perturbation", "plant_file", "reference", "validation_reference", "run",
            "write_logs", "validation_error", "true_torque", "agreement", "replay_error", "MultiSine", "make_runs",
            "differentiate", "residual_floor", "library", "bad_logs"]
-
-
-# ---------------------------------------------------------------- a user's planar mechanism file
-def perturbed_file(nominal: Path, path: Path, payload: tuple[float, str], seed: int = PLANT_SEED) -> Path:
-    """A planar mechanism file's plant, as `perturbation` does for the RPDR: each link's mass, along-link com
-    and inertia times 1 +- U(5%, 25%), a lateral com offset of 5-25% of the along distance, each motor
-    inertia times a factor, and a point mass payload = (kg, link) at that link's tip (length, 0), folded into
-    the link (`fold_point_mass`, exact); written to path, named "<name>_plant"."""
-    rng = np.random.default_rng(seed)
-    data = tomllib.loads(Path(nominal).read_text(encoding="utf-8"))
-    data["name"] = f"{data['name']}_plant"
-    data["description"] = f"issue 25's test plant: {Path(nominal).name} with changed inertial parameters and a payload"
-    for link in data["link"]:
-        along = link["com"] if isinstance(link["com"], float) else link["com"][0]
-        m, c, i = link["mass"] * _factor(rng), (along * _factor(rng), along * (_factor(rng) - 1.0)), \
-            link["inertia"] * _factor(rng)
-        if link["name"] == payload[1]:
-            m, c, i = fold_point_mass(m, c, i, payload[0], (link["length"], 0.0))
-        link.update(mass=m, com=list(c), inertia=i)
-    for joint in data["joint"]:
-        if "motor_inertia" in joint:
-            joint["motor_inertia"] = joint["motor_inertia"] * _factor(rng)
-    return write_toml(data, Path(path))
-
-
-def make_file_plant(nominal: Path, directory: Path, box_deg, gains: tuple[float, float],
-                    payload: tuple[float, str], seed: int = PLANT_SEED) -> Plant:
-    """The test plant of a user's planar mechanism file `nominal`: `perturbed_file` into directory, its
-    independent model (ident_models.FileModel on the plant file: numpy, not ccgen's code), the box (degrees
-    per joint) and the loop's gains (Kp N m/rad, Kv N m s/rad; registered in GAINS under the plant's
-    `which`, the file's name, for `run` and `write_experiment`). `Plant.nominal` is the nominal file's path."""
-    which = tomllib.loads(Path(nominal).read_text(encoding="utf-8"))["name"]
-    toml = perturbed_file(nominal, Path(directory) / f"{which}_plant.toml", payload, seed)
-    GAINS[which] = gains
-    box = tuple((math.radians(lo), math.radians(hi)) for lo, hi in box_deg)
-    return Plant(which, str(Path(nominal).resolve()), toml, im.FileModel(toml), box)

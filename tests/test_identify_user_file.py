@@ -3,7 +3,7 @@
 The file (NOMINAL, written by hand here) is a planar five-bar whose geometry is not the RPDR's: base joints
 0.22 m apart (the RPDR's 0.3048), arms of 0.25 and 0.30 m, forearms of 0.34 and 0.28 m (the RPDR's are equal
 in pairs), other masses, centres of mass, inertias and motor inertias, its own link and joint names. Its test
-plant (tests/ident_plants.make_file_plant) changes every inertial number 5-25% and folds a 0.35 kg payload
+plant (tests/ident_file_plant.make_file_plant) changes every inertial number 5-25% and folds a 0.35 kg payload
 into the tip of fore_a, where the loop closes; the true torques come from the independent generic planar
 model (tests/ident_models.FileModel: tests/numeric_generic.py, numpy). The runs and logs are the oracle's
 (ident_plants.write_logs: PD + nominal gravity at 1 kHz, ZOH, a 4096-count encoder and 1% torque noise).
@@ -23,6 +23,7 @@ import tomllib
 import numpy as np
 import pytest
 
+import ident_file_plant as ifp
 import ident_models as im
 import ident_plants as ip
 from helpers import ccgen
@@ -115,7 +116,7 @@ def setup(tmp_path_factory):
     d = tmp_path_factory.mktemp("user_file")
     nominal = d / "userfb.toml"
     nominal.write_text(NOMINAL, encoding="utf-8")
-    plant = ip.make_file_plant(nominal, d, BOX_DEG, GAINS, PAYLOAD)
+    plant = ifp.make_file_plant(nominal, d, BOX_DEG, GAINS, PAYLOAD)
     plant_lib = ip.library(plant.toml, d)
     paths = ip.write_logs(plant, d, plant_lib=plant_lib)
     return {"plant": plant, "dir": d, "paths": paths, "plant_lib": plant_lib, "u_true": ip.true_torque(plant)}

@@ -116,8 +116,8 @@ def excite(exp: Experiment, box: np.ndarray, *, lib: Library | None = None, dura
     """The excitation trajectory of `exp`'s mechanism in `box` (module docstring); `rate` Hz, default the
     experiment's. SpecError: a bad duration, harmonics, rate, box or limit; no multi-sine meets the limits."""
     from codegen.identification.base_params import mechanism_base_parameters
-    from codegen.identification.excitation import (QD_FACTOR, TORQUE_FACTOR, ExciteResult, Limits, _check_box,
-                                                   design, multisine, per_joint, sample)
+    from codegen.identification.excitation import (QD_FACTOR, TORQUE_FACTOR, ExciteResult, design, multisine,
+                                                   per_joint, sample)
 
     mech = exp.mech
     n = len(mech.independent)
@@ -135,7 +135,8 @@ def excite(exp: Experiment, box: np.ndarray, *, lib: Library | None = None, dura
     if b.shape != (n, 2):
         raise SpecError(f"box: expected {n} (min, max) pairs for {mech.name}'s {n} joints, got shape {b.shape}")
     lo, hi = b[:, 0], b[:, 1]
-    _check_box(Limits(lo, hi), n)
+    if not np.all(np.isfinite(lo) & np.isfinite(hi) & (hi > lo)):
+        raise SpecError(f"box {b.tolist()}: expected finite (min, max) pairs, every max above its min")
     qd_lim = per_joint(qd_max, n, "qd_max")
     u_lim = per_joint(torque_max, n, "torque_max")
     guard = exp.safety.det_min if exp.safety.det_min > 0 else mech.singular_det_tol
