@@ -123,9 +123,12 @@ def excite(exp: Experiment, box: np.ndarray, *, lib: Library | None = None, dura
     n = len(mech.independent)
     if not (isinstance(duration, (int, float)) and math.isfinite(duration) and duration > 0):
         raise SpecError(f"duration: expected a positive number of seconds, got {duration!r}")
-    if not (isinstance(harmonics, int) and harmonics >= 1):
+    def whole(x: object) -> bool:
+        return isinstance(x, (int, np.integer)) and not isinstance(x, bool)
+
+    if not (whole(harmonics) and harmonics >= 1):
         raise SpecError(f"harmonics: expected an integer of at least 1, got {harmonics!r}")
-    if not (isinstance(samples, int) and samples >= 2 and isinstance(maxiter, int) and maxiter >= 1):
+    if not (whole(samples) and samples >= 2 and whole(maxiter) and maxiter >= 1):
         raise SpecError(f"samples {samples!r}, maxiter {maxiter!r}: expected integers, at least 2 and 1")
     rate_hz = exp.rate_hz if rate is None else float(rate)
     if not (math.isfinite(rate_hz) and rate_hz > 0 and rate_hz * duration >= 2):
