@@ -70,7 +70,7 @@ import numpy as np
 
 import ident_models as im
 import numeric_spatial as ns
-from helpers import ROOT, binding_of, frictionless_plant, write_toml
+from helpers import ROOT, binding_of, frictionless_plant, vec, write_toml
 
 PLANT_SEED = 25
 PAYLOAD_KG = {"rpdr": 0.12, "delta": 0.40}    # kg: the nominal models then miss u by 22% and 24%
@@ -282,8 +282,9 @@ class RunLog:
 
 
 def run(plant: Plant, plant_lib, nominal_lib, ref: MultiSine, duration: float = DURATION_S,
-        counts: int = 0, noise: float = 0.0, seed: int = 0) -> RunLog:
-    """The closed loop at RATE_HZ (zero-order hold) on the compiled plant (RK4 at 0.1 ms, no friction).
+        counts: int = 0, noise: float = 0.0, seed: int = 0, friction=None) -> RunLog:
+    """The closed loop at RATE_HZ (zero-order hold) on the compiled plant (RK4 at 0.1 ms, no friction; or
+    friction = (viscous, coulomb) per joint, static = coulomb, eps = helpers.frictionless_plant's 0.01 rad/s).
 
     counts = 0: exact q and qd in the controller; otherwise q rounded to 2 pi / counts and qd estimated
     by filtered differences. noise: the logged torque's white noise, as a fraction of each joint's RMS torque.
@@ -297,7 +298,10 @@ def run(plant: Plant, plant_lib, nominal_lib, ref: MultiSine, duration: float = 
     if np.any(st):
         raise RuntimeError(f"nominal gravity failed along the reference ({plant.which})")
     b = binding_of(plant_lib)
-    ph = plant_lib.plant(frictionless_plant(b), qr[0], qdr[0])
+    cfg = frictionless_plant(b)
+    if friction is not None:
+        cfg.viscous, cfg.coulomb, cfg.static_friction = vec(b, *friction[0]), vec(b, *friction[1]), vec(b, *friction[1])
+    ph = plant_lib.plant(cfg, qr[0], qdr[0])
     res = 2 * np.pi / counts if counts else 0.0
     alpha = 1.0 - math.exp(-2 * math.pi * FILTER_HZ * period)
     n = plant.n
@@ -361,11 +365,12 @@ def write_experiment(plant: Plant, path: Path) -> Path:
     return write_toml(data, path)
 
 
-def make_runs(plant: Plant, plant_lib, nominal_lib) -> dict[str, RunLog]:
-    """The exact and the noisy run along `reference(plant)` (the noise seeded: deterministic)."""
+def make_runs(plant: Plant, plant_lib, nominal_lib, friction=None) -> dict[str, RunLog]:
+    """The exact and the noisy run along `reference(plant)` (the noise seeded: deterministic); friction: run's."""
     ref = reference(plant)
-    return {"exact": run(plant, plant_lib, nominal_lib, ref),
-            "noisy": run(plant, plant_lib, nominal_lib, ref, counts=ENCODER_COUNTS, noise=TORQUE_NOISE, seed=303)}
+    return {"exact": run(plant, plant_lib, nominal_lib, ref, friction=friction),
+            "noisy": run(plant, plant_lib, nominal_lib, ref, counts=ENCODER_COUNTS, noise=TORQUE_NOISE, seed=303,
+                         friction=friction)}
 
 
 def write_logs(plant: Plant, directory: Path, plant_lib=None, nominal_lib=None,

@@ -192,19 +192,37 @@ def cmd_inertial(args: argparse.Namespace) -> int:
         return EXIT_OK
     if not args.data or not args.output:
         raise SpecError("identify --inertial: needs --data LOG.csv ... and --output IDENTIFIED.toml (or --explain)")
-    if args.friction:
-        raise SpecError("identify --inertial --friction: friction in the same solve is not yet (issue 25)")
     output = Path(args.output)
-    destinations.check_output([("--output", output)], [*exp.inputs, *(("--data", p) for p in args.data)])
+    plot = None if args.no_plot else Path(args.plot) if args.plot else output.with_suffix(".png")
+    fr_out = None
+    if args.friction:
+        fr_out = Path(args.friction_output) if args.friction_output else output.with_name(output.stem
+                                                                                           + "_friction.toml")
+    elif args.friction_output:
+        raise SpecError("identify --inertial: --friction-output needs --friction")
+    destinations.check_output([("--output", output), ("--friction-output", fr_out), ("--plot", plot)],
+                              [*exp.inputs, *(("--data", p) for p in args.data)])
+    if plot is not None:
+        destinations.image_format(plot, "--plot")
     start = time.perf_counter()
     logs = [inertial.read_inertial_log(exp, Path(p), warner("identify")) for p in args.data]
     lib = library_for(exp.mech, progress=say)
     res = inertial.identify_inertial(exp, logs, lib=lib, cutoff_hz=args.cutoff, samples=args.samples,
-                                     zoh=not args.no_zoh, progress=say)
+                                     zoh=not args.no_zoh, friction=args.friction, progress=say)
     destinations.write_file(output, res.text, "--output")
+    wrote = [output]
+    if fr_out is not None and res.friction is not None:
+        from codegen.identification.report import inertial_friction_toml
+        destinations.write_file(fr_out, inertial_friction_toml(res.friction, exp, logs, res.fit.samples,
+                                                               res.consistent_relative_rms, output),
+                                "--friction-output")
+        wrote.append(fr_out)
+    if plot is not None:
+        inertial.plot(res, exp, logs, plot)
+        wrote.append(plot)
     for line in inertial.summary_lines(res):
         say(line)
-    say(f"wrote {shown(output)} in {time.perf_counter() - start:.1f} s")
+    say(f"wrote {' and '.join(shown(w) for w in wrote)} in {time.perf_counter() - start:.1f} s")
     return EXIT_OK
 
 
@@ -248,7 +266,8 @@ def add_identify(sub: Subparsers) -> None:
                    help="step-response logs: columns t,q1..qn,u1..un; u held over the period after its sample")
     p.add_argument("--output", metavar="FRICTION.toml",
                    help="the fitted [plant.friction], its [uncertainty] and [fit] statistics")
-    p.add_argument("--plot", metavar="FIG.png", help="measured vs fitted q (default: the output with .png)")
+    p.add_argument("--plot", metavar="FIG.png", help="measured vs fitted q; with --inertial, measured vs predicted "
+                   "torque (default: the output with .png)")
     p.add_argument("--no-plot", action="store_true", help="draw no figure")
     p.add_argument("--guess", nargs=3, type=float, metavar=("B", "FC", "FS"),
                    help="initial viscous, Coulomb and static friction for every joint (default: the "
@@ -272,5 +291,10 @@ def add_identify(sub: Subparsers) -> None:
     p.add_argument("--no-zoh", action="store_true",
                    help="with --inertial: the logged u is not held over the sample (default: it is, as in "
                         "`ccgen simulate`'s and a sampled controller's logs)")
-    p.add_argument("--friction", action="store_true", help="with --inertial: also the friction (not yet)")
+    p.add_argument("--friction", action="store_true",
+                   help="with --inertial: also each joint's viscous and Coulomb friction in the same least squares "
+                        "(static = coulomb; eps from the experiment), written to --friction-output")
+    p.add_argument("--friction-output", metavar="FRICTION.toml",
+                   help="with --inertial --friction: the friction's [plant.friction] (default: the output's stem "
+                        "+ _friction.toml)")
     p.set_defaults(func=cmd_identify)

@@ -27,8 +27,11 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
+from codegen.identification import inertial_friction
 from codegen.identification.inertial_fit import COND_MAX, BaseFit, Consistent, LinkParams, base_fit, consistent_fit
+from codegen.identification.inertial_friction import FrictionEstimate
 from codegen.identification.logs import Log, Prepared, preprocess, read_log
+from codegen.identification.report import Torques
 from codegen.spec.errors import SpecError, shown
 from codegen.spec.mechanism_common import MIN_LENGTH
 
@@ -110,22 +113,28 @@ def read_inertial_log(exp: Experiment, path: Path, warn: Callable[[str], None] |
 class InertialResult:
     """What identify_inertial found: the base fit, the consistent parameters, and how the logs were used."""
 
-    fit: BaseFit
+    fit: BaseFit                        # the inertial base parameters' (with --friction: their marginal)
     consistent: Consistent
     base_text: tuple[str, ...]          # the base parameters in words (base_params' text), fit.beta's order
     prepared: tuple[Prepared, ...]
     dropped_rows: int                   # preprocessed samples whose regressor did not assemble
     massless: tuple[str, ...]           # links kept at π = 0 and left out of the fit
     text: str                           # the identified mechanism file
+    torques: tuple[Torques, ...] = ()   # per log, at the fitted samples
+    consistent_relative_rms: float = math.nan   # ||u - u_identified|| / ||u|| over every fitted sample
+    friction: FrictionEstimate | None = None    # with friction=True
+    edge_rows: int = 0                  # with friction: samples cut as inside the friction column's filter edge
+    joints: tuple[str, ...] = ()        # the independent coordinates, the rows of u
 
 
 def identify_inertial(exp: Experiment, logs: Sequence[Log], *, lib: Library | None = None,
                       cutoff_hz: float | None = None, decimation: int | None = None, zoh: bool = True,
                       cond_max: float = COND_MAX, prior_std: float = 0.25, samples: int = 300,
-                      progress: Callable[[str], None] | None = None) -> InertialResult:
+                      friction: bool = False, progress: Callable[[str], None] | None = None) -> InertialResult:
     """The identified mechanism file from `logs` (read_inertial_log) of the experiment's mechanism; see the
-    module docstring. SpecError: an unexciting log (base_fit's condition bound), a log too short, a mechanism
-    given by no file text."""
+    module docstring. friction: also each joint's viscous and Coulomb friction in the same weighted LS
+    (inertial_friction; eps from the experiment's [plant.friction]). SpecError: an unexciting log (base_fit's
+    condition bound), a log too short, a mechanism given by no file text, a significantly negative friction."""
     from codegen.derive.dynamics_planar import regressor_columns, standard_parameters
     from codegen.identification.base_params import base_parameters, regressor_samples
     from codegen.derive.scale import length_scale
@@ -146,27 +155,57 @@ def identify_inertial(exp: Experiment, logs: Sequence[Log], *, lib: Library | No
     reg = LibRegressor(lib, keep)
     bp = base_parameters(regressor_samples(mech, lib, samples)[:, :, keep], [names[k] for k in keep],
                          length_scale(mech))
+    n = len(mech.independent)
+    eps = float(exp.friction.smoothing_velocity)
     prepared = []
-    Ys, us = [], []
-    dropped = 0
+    Ys, us, Fs, states = [], [], [], []
+    dropped = edge_rows = 0
     for log in logs:
         p = preprocess(log.t, log.q, log.u, cutoff_hz=cutoff_hz, decimation=decimation, zoh=zoh,
                        cutoff_factor=INERTIAL_CUTOFF_FACTOR, where=shown(log.path))
         Y, st = reg.evaluate(p.q, p.qd, p.qdd)
         ok = st == 0
         dropped += int(np.count_nonzero(~ok))
+        F = np.zeros((p.t.size, n, 0))
+        if friction:
+            F, valid = inertial_friction.columns(log.t, log.q, p, eps)
+            edge_rows += int(np.count_nonzero(ok & ~valid))
+            ok &= valid
         prepared.append(p)
         Ys.append(Y[ok])
         us.append(p.u[ok])
+        Fs.append(F[ok])
+        states.append((p.t[ok], p.q[ok], p.qd[ok], p.qdd[ok]))
     where = ", ".join(shown(log.path) for log in logs) or "logs"
-    fit = base_fit(np.concatenate(Ys), np.concatenate(us), bp.K, cond_max=cond_max, where=where)
-    cons = consistent_fit(fit, bp.K, reg.names, reg.links, nominal_all[keep], prior_std=prior_std)
-    header = [f"identified by `ccgen identify --inertial` from {where}",
-              f"on the nominal {shown(mech.path)}; relative residual {fit.relative_rms:.3g}, condition number "
-              f"{fit.condition:.3g}"]
+    Yall, uall, Fall = np.concatenate(Ys), np.concatenate(us), np.concatenate(Fs)
+    nf = Fall.shape[2]
+    K = bp.K
+    if friction:        # friction first: see inertial_friction.split
+        Kx = np.zeros((nf + K.shape[0], nf + K.shape[1]))
+        Kx[:nf, :nf] = np.eye(nf)
+        Kx[nf:, nf:] = K
+        full = base_fit(np.concatenate([Fall, Yall], axis=2), uall, Kx, cond_max=cond_max, where=where)
+        fit = inertial_friction.split(full, n)
+    else:
+        full = fit = base_fit(Yall, uall, K, cond_max=cond_max, where=where)
+    cons = consistent_fit(fit, K, reg.names, reg.links, nominal_all[keep], prior_std=prior_std)
+    fr = None
+    phi = np.zeros(nf)
+    if friction:
+        phi, fr = inertial_friction.adjust(full, K @ cons.pi, list(mech.independent), eps,
+                                           float(exp.friction.stribeck_velocity), progress)
+        phi = np.concatenate([fr.viscous, fr.coulomb])      # what is written: negatives within noise as 0
+    torques = tuple(Torques(*x, uk, Yk @ cons.pi + Fk @ phi, Yk @ nominal_all[keep])
+                    for x, uk, Yk, Fk in zip(states, us, Ys, Fs))
+    rel_c = float(np.linalg.norm(uall - np.concatenate([tq.identified for tq in torques]))
+                  / max(float(np.linalg.norm(uall)), 1e-300))
+    header = [f"identified by `ccgen identify --inertial{' --friction' if friction else ''}` from {where}",
+              f"on the nominal {shown(mech.path)}; relative residual {rel_c:.3g} (these parameters; the base fit's "
+              f"{fit.relative_rms:.3g}), condition number {fit.condition:.3g}"]
     text = identified_toml(Path(mech.path).read_text(encoding="utf-8"), [_snapped(lp) for lp in cons.links],
                            cons.motor_inertia, header)
-    return InertialResult(fit, cons, bp.text, tuple(prepared), dropped, massless, text)
+    return InertialResult(fit, cons, bp.text, tuple(prepared), dropped, massless, text, torques, rel_c, fr, edge_rows,
+                          tuple(mech.independent))
 
 
 def _snapped(lp: LinkParams) -> LinkParams:
@@ -177,6 +216,13 @@ def _snapped(lp: LinkParams) -> LinkParams:
     if 0.0 < math.sqrt(sum(x * x for x in lp.com)) < MIN_LENGTH:
         return dataclasses.replace(lp, com=tuple(0.0 for _ in lp.com))
     return lp
+
+
+def plot(res: InertialResult, exp: Experiment, logs: Sequence[Log], out: Path, what: str = "--plot") -> None:
+    """The figure of measured against predicted torque at the fitted samples (report.plot_torques)."""
+    from codegen.identification.report import plot_torques
+
+    plot_torques(res.torques, exp, [log.name for log in logs], out, what)
 
 
 def summary_lines(res: InertialResult, top: int = 5) -> list[str]:
@@ -191,8 +237,17 @@ def summary_lines(res: InertialResult, top: int = 5) -> list[str]:
         out.append(f"identify: warning: {res.dropped_rows} sample(s) where the regressor does not assemble, dropped")
     if res.massless:
         out.append(f"identify: massless link(s) kept massless, not fitted: {', '.join(res.massless)}")
-    out.append(f"identify: {f.beta.size} base parameters from {f.samples} samples; condition number {f.condition:.3g}"
-               f"; relative residual {f.relative_rms:.3g}")
+    if res.edge_rows:
+        out.append(f"identify: {res.edge_rows} sample(s) inside the friction column's filter edge, not fitted")
+    fr = res.friction
+    out.append(f"identify: {f.beta.size} base parameters{f' and {2 * fr.viscous.size} friction' if fr else ''} "
+               f"from {f.samples} samples; condition number {f.condition:.3g}; relative residual "
+               f"{f.relative_rms:.3g} (base fit), {res.consistent_relative_rms:.3g} (the consistent parameters)")
+    if fr is not None:
+        out.append(f"identify: friction (static = coulomb, eps = {fr.smoothing_velocity:g}), value +- one standard "
+                   "error:")
+        out += [f"identify:   {j}: viscous {fr.viscous[i]:.5g} +- {fr.viscous_std[i]:.2g}, coulomb "
+                f"{fr.coulomb[i]:.5g} +- {fr.coulomb_std[i]:.2g}" for i, j in enumerate(res.joints)]
     rel = np.abs(f.std) / np.maximum(np.abs(f.beta), 1e-300)
     order = np.argsort(-rel)[:top]
     out.append("identify: the least certain base parameters (value +- one standard error):")

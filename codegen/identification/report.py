@@ -7,12 +7,14 @@ import json
 import math
 import re
 from collections.abc import Sequence
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
 from codegen.identification.fit import Fit
 from codegen.identification.inertial_fit import LinkParams
+from codegen.identification.inertial_friction import FrictionEstimate
 from codegen.identification.logs import Log
 from codegen.files.destinations import image_format, write_file
 from codegen.spec import experiment as experiment_mod
@@ -176,6 +178,111 @@ def summary(f: Fit, exp: experiment_mod.Experiment, logs: list[Log]) -> str:
         rows.append(f"start offsets fitted: largest |fitted start - first logged q| = "
                     f"{np.max(np.abs(f.start_offsets)):.3g} {u}")
     return "\n".join(rows)
+
+
+# ----------------------------------------------------------------------------------------------- --inertial
+
+@dataclass(frozen=True)
+class Torques:
+    """One log's fitted samples (`ccgen identify --inertial`): the measured u (preprocessed) and the predictions,
+    each (N, n)."""
+
+    t: np.ndarray
+    q: np.ndarray               # the preprocessed state the predictions are at
+    qd: np.ndarray
+    qdd: np.ndarray
+    measured: np.ndarray
+    identified: np.ndarray      # Y pi_c (+ the friction columns x the written friction): the identified model
+    nominal: np.ndarray         # Y pi_nominal: the nominal file's model, without friction
+
+
+def relative_residuals(tq: Sequence[Torques], which: str = "identified") -> np.ndarray:
+    """Per joint, ||u - u_which|| / ||u|| over every log's fitted samples."""
+    u = np.concatenate([x.measured for x in tq])
+    e = u - np.concatenate([getattr(x, which) for x in tq])
+    return np.sqrt(np.sum(e**2, axis=0) / np.maximum(np.sum(u**2, axis=0), 1e-300))
+
+
+def plot_torques(tq: Sequence[Torques], exp: experiment_mod.Experiment, names: Sequence[str], out: Path,
+                 what: str = "--plot") -> None:
+    """Measured against predicted u (a row per log, a column per joint, the last the residuals); `names` are
+    the logs'. The title gives each joint's relative residual of the identified and the nominal model."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    units = _units(exp.mech)
+    n = len(units)
+    fig, axes = plt.subplots(len(tq), n + 1, figsize=(4.2 * (n + 1), 2.6 * len(tq) + 0.8), squeeze=False,
+                             constrained_layout=True)
+    for row, (x, name) in enumerate(zip(tq, names)):
+        for j in range(n):
+            ax = axes[row, j]
+            ax.plot(x.t, x.nominal[:, j], "--", color="tab:orange", linewidth=0.9, alpha=0.7, label="nominal")
+            ax.plot(x.t, x.measured[:, j], ".", color="0.35", markersize=1.5, label="measured")
+            ax.plot(x.t, x.identified[:, j], "-", color="tab:blue", linewidth=1.0, label="identified")
+            ax.set_ylabel(f"u{j + 1} ({units[j][2]})")
+            ax.set_title(name, fontsize=9)
+            ax.grid(True, alpha=0.3)
+        ax = axes[row, n]
+        for j in range(n):
+            ax.plot(x.t, x.measured[:, j] - x.identified[:, j], linewidth=0.8, label=f"u{j + 1}")
+        ax.set_ylabel("measured − identified")
+        ax.set_title(f"{name}: residual", fontsize=9)
+        ax.grid(True, alpha=0.3)
+        ax.legend(fontsize=7, loc="best")
+    axes[0, 0].legend(fontsize=7, loc="best")
+    for ax in axes[-1]:
+        ax.set_xlabel("t (s)")
+    rel, nom = relative_residuals(tq), relative_residuals(tq, "nominal")
+    fig.suptitle(f"{exp.mechanism}: measured vs predicted torque; relative residual per joint "
+                 f"{', '.join(f'{r:.2g}' for r in rel)} (nominal {', '.join(f'{r:.2g}' for r in nom)})",
+                 fontsize=10)
+    png = io.BytesIO()
+    try:
+        fig.savefig(png, format=image_format(out, what), dpi=110)
+    finally:
+        plt.close(fig)
+    write_file(out, png.getvalue(), what)
+
+
+def inertial_friction_toml(fr: FrictionEstimate, exp: experiment_mod.Experiment, logs: Sequence[Log],
+                           samples: int, relative_rms: float, identified: Path) -> str:
+    """`--inertial --friction`'s friction file: the friction route's tables ([plant.friction] to paste into an
+    experiment, [uncertainty], [fit]), static = coulomb (not identifiable in the linear solve)."""
+    units = _units(exp.mech)
+    vu = "/".join(sorted({u[1] for u in units}))
+    fu = "/".join(sorted({u[2] for u in units}))
+    pu = "/".join(sorted({u[0] for u in units}))
+    return "\n".join([
+        f"# Joint friction of {exp.mechanism} identified by `ccgen identify --inertial --friction` with the",
+        f"# inertial parameters of {_str(shown(identified))[1:-1]}, from {len(logs)} log(s), in one weighted",
+        "# least squares.",
+        "# Model (§5 of the model sheet) with static = coulomb: tau_f = b qdot + f_c tanh(qdot/eps).",
+        "# Paste [plant.friction] into an experiment file; the other tables are for the record.",
+        "",
+        "[plant.friction]",
+        f"viscous = {_vec(fr.viscous, 6)}    # {vu}",
+        f"coulomb = {_vec(fr.coulomb, 6)}    # {fu}",
+        f"static = {_vec(fr.coulomb, 6)}    # {fu}, = coulomb: static friction is not linear in the fit",
+        f"stribeck_velocity = {_num(fr.stribeck_velocity, 6)}    # {pu}/s, from the experiment (no effect: static "
+        "= coulomb)",
+        f"smoothing_velocity = {_num(fr.smoothing_velocity, 6)}    # {pu}/s, fixed, from the experiment",
+        "",
+        "[uncertainty]",
+        "# One standard error of the weighted least squares (the base parameters' and the friction's together).",
+        f"viscous_std = {_vec(fr.viscous_std, 3)}",
+        f"coulomb_std = {_vec(fr.coulomb_std, 3)}",
+        f"static_std = {_vec(fr.coulomb_std, 3)}",
+        "",
+        "[fit]",
+        f"relative_residual = {_num(relative_rms, 4)}    # ||u - u_identified|| / ||u|| over the fitted samples",
+        f"samples = {samples}",
+        f"clipped_to_zero = [{', '.join(_str(c) for c in fr.clipped)}]    # negative within noise, written as 0",
+        f"logs = [{', '.join(_str(shown(lg.path)) for lg in logs)}]",
+        "",
+    ])
 
 
 # ----------------------------------------------------------------------------------------------- the file
