@@ -40,6 +40,11 @@ def rpdr(tmp_path_factory):
     return _setup("rpdr", tmp_path_factory)
 
 
+@pytest.fixture(scope="module")
+def delta(tmp_path_factory):
+    return _setup("delta", tmp_path_factory)
+
+
 def _identify(s, kind: str, name: str, *extra):
     out = s["dir"] / f"{name}.toml"
     r = ccgen("identify", s["paths"]["experiment"], "--data", s["paths"][kind], "--inertial", "--output", out,
@@ -157,3 +162,36 @@ def test_torque_figure_data(rpdr):
     assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
     import matplotlib.image
     assert matplotlib.image.imread(png).shape[0] > 100
+
+
+def test_negative_friction_clipped_within_noise_else_refused():
+    """inertial_friction.adjust: the friction that goes with the consistent base vector (R's coupling, by hand
+    on a 3-parameter fit), a negative value within 3 standard errors written as 0 with a warning, one beyond
+    refused with a message naming the joint."""
+    from codegen.identification.inertial_fit import BaseFit
+    from codegen.identification.inertial_friction import adjust
+    from codegen.spec.errors import SpecError
+
+    R = np.array([[2.0, 0.0, 1.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]])     # b couples to the base parameter
+
+    def fit(beta, std):
+        return BaseFit(np.array(beta), np.array(std), np.eye(3), 1.0, np.ones(1), np.ones(1), 0.0, R, 10)
+
+    # beta_c - beta_hat = 0.2 on the base parameter: b moves by -R_ff^-1 R_fb 0.2 = -0.5 x 0.2 = -0.1
+    phi, est = adjust(fit([0.5, 0.2, 1.0], [0.01] * 3), np.array([1.2]), ["q1"], 0.01, 0.05)
+    np.testing.assert_allclose(phi, [0.4, 0.2], rtol=1e-15)      # exact arithmetic but for rounding
+    warned: list[str] = []
+    phi, est = adjust(fit([0.1, -0.02, 1.0], [0.01] * 3), np.array([1.0]), ["q1"], 0.01, 0.05, warned.append)
+    assert est.coulomb[0] == 0.0 and est.viscous[0] == 0.1 and est.clipped == ("coulomb q1",)
+    assert "coulomb q1" in warned[0] and "written as 0" in warned[0]
+    with pytest.raises(SpecError, match="viscous q1.*negative"):
+        adjust(fit([-0.1, 0.2, 1.0], [0.01] * 3), np.array([1.0]), ["q1"], 0.01, 0.05)
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("kind", ["exact", "noisy"])
+def test_friction_recovered_delta(delta, kind):
+    """The Delta (34 base parameters, 3 joints) with friction: b and f_c recovered, the target met."""
+    s = delta
+    r, out = _identify(s, kind, f"fr_{kind}", "--friction", "--no-plot")
+    _check_friction(s, kind, r, out)

@@ -1,5 +1,6 @@
 """report.py - what `ccgen identify` writes: the friction TOML, the fit's figure, its summary lines, the identified
-mechanism file (identified_toml: the nominal file's text with the inertial values replaced)."""
+mechanism file (identified_toml: the nominal file's text with the inertial values replaced); for --inertial, the
+measured-vs-predicted torque figure (plot_torques) and --friction's friction TOML (inertial_friction_toml)."""
 from __future__ import annotations
 
 import io
@@ -228,7 +229,7 @@ def plot_torques(tq: Sequence[Torques], exp: experiment_mod.Experiment, names: S
         ax = axes[row, n]
         for j in range(n):
             ax.plot(x.t, x.measured[:, j] - x.identified[:, j], linewidth=0.8, label=f"u{j + 1}")
-        ax.set_ylabel("measured − identified")
+        ax.set_ylabel(f"measured − identified ({'/'.join(sorted({x[2] for x in units}))})")
         ax.set_title(f"{name}: residual", fontsize=9)
         ax.grid(True, alpha=0.3)
         ax.legend(fontsize=7, loc="best")
