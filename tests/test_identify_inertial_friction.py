@@ -116,6 +116,9 @@ def test_friction_output_options_and_refusals(rpdr, tmp_path):
                   tmp_path / "o.toml", *extra, cwd=tmp_path)
         assert r.returncode == 2 and word in r.stderr and "Traceback" not in r.stderr, (extra, r.stderr)
         assert not (tmp_path / "o.toml").exists() and not (tmp_path / "g.toml").exists()
+    r = ccgen("identify", s["paths"]["experiment"], "--data", s["paths"]["exact"], "--output", tmp_path / "o.toml",
+              "--friction", cwd=tmp_path)          # the friction route: --friction would be ignored there
+    assert r.returncode == 2 and "go with --inertial" in r.stderr and not (tmp_path / "o.toml").exists(), r.stderr
 
 
 def test_torque_figure_data(rpdr):

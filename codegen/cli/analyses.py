@@ -231,6 +231,9 @@ def cmd_identify(args: argparse.Namespace) -> int:
 
     if args.inertial:
         return cmd_inertial(args)
+    if args.friction or args.friction_output:
+        raise SpecError("identify: --friction and --friction-output go with --inertial (friction in the inertial "
+                        "fit); without it, identify fits the friction alone, into --output")
     if not args.data or not args.output:
         raise SpecError("identify: friction needs --data LOG.csv ... and --output FRICTION.toml")
     output = Path(args.output)
