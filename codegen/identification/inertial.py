@@ -13,6 +13,11 @@ Massless links: a link whose file mass is 0 (the Delta's translating frames, a l
 keeps its π = 0 and is left out of the fit: its columns are dropped before the base parameters are computed.
 The file says it carries nothing; the consistent fit's parameterisation needs m > 0 (J ≻ 0) and would put a
 spurious ε mass there. A payload on such a link must be given in the nominal file (a small mass) to be fitted.
+
+friction=True (`--friction`): each joint's viscous and Coulomb friction in the same weighted LS
+(inertial_friction: the columns, the consistent fit on the base parameters' marginal, negatives). The result
+carries, per log, the measured and predicted torques at the fitted samples (report.Torques: what `plot` draws)
+and the consistent parameters' relative residual beside the base fit's.
 """
 from __future__ import annotations
 
@@ -193,7 +198,7 @@ def identify_inertial(exp: Experiment, logs: Sequence[Log], *, lib: Library | No
     phi = np.zeros(nf)
     if friction:
         phi, fr = inertial_friction.adjust(full, K @ cons.pi, list(mech.independent), eps,
-                                           float(exp.friction.stribeck_velocity), progress)
+                                           float(exp.friction.stribeck_velocity))    # clipped: in summary_lines
         phi = np.concatenate([fr.viscous, fr.coulomb])      # what is written: negatives within noise as 0
     torques = tuple(Torques(*x, uk, Yk @ cons.pi + Fk @ phi, Yk @ nominal_all[keep])
                     for x, uk, Yk, Fk in zip(states, us, Ys, Fs))
@@ -248,6 +253,9 @@ def summary_lines(res: InertialResult, top: int = 5) -> list[str]:
                    "error:")
         out += [f"identify:   {j}: viscous {fr.viscous[i]:.5g} +- {fr.viscous_std[i]:.2g}, coulomb "
                 f"{fr.coulomb[i]:.5g} +- {fr.coulomb_std[i]:.2g}" for i, j in enumerate(res.joints)]
+        if fr.clipped:
+            out.append(f"identify: warning: {', '.join(fr.clipped)} friction negative, within "
+                       f"{inertial_friction.NEG_SIGMAS:g} standard errors of 0: written as 0")
     rel = np.abs(f.std) / np.maximum(np.abs(f.beta), 1e-300)
     order = np.argsort(-rel)[:top]
     out.append("identify: the least certain base parameters (value +- one standard error):")

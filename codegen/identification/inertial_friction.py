@@ -11,7 +11,11 @@ preprocessed q̇ (smooth: the filter leaves it). The smooth sign is not: tanh(v/
 reversal, and the logged u carries that step filtered by logs.preprocess's low-pass; tanh of the filtered v
 would be a sharp step where u has a smeared one. So tanh(v/eps) is taken at the log's full rate (v the central
 difference of the same zero-phase filtered q) and then passed through the same filter, as u is. Its own
-transient reaches one more filter edge into the log: `valid` marks the kept samples clear of it.
+transient reaches one more filter edge into the log: `valid` marks the kept samples clear of it. Measured on
+the oracle's RPDR with friction (tests/test_identify_inertial_friction.py), validation error exact / noisy log:
+this way 1.6e-4 / 2.7e-4; tanh of the preprocessed q̇ instead 8.6e-4 / 5.0e-4, the friction 10% off. The v
+inside tanh is filtered at the same cutoff as q: at 10x it the exact log reaches 5e-6, but the noisy one's
+differentiated quantization then biases f_c by 10% (1.1e-3); the same cutoff is the robust choice.
 
 `split`: the fit's parameters are [friction (2n); base (r)], friction first, so that in the upper-triangular
 R of the weighted LS, [[R_ff, R_fb], [0, R_bb]], minimising over the friction for a given base vector leaves
