@@ -355,7 +355,8 @@ def identify_friction(exp: Experiment, logs: Sequence[Log | Path | str], *,
 
 
 def identify_inertial(exp: Experiment, logs: Sequence[Log | Path | str], *, output: Path | str | None = None,
-                      cutoff_hz: float | None = None, zoh: bool = True, samples: int = 300,
+                      cutoff_hz: float | None = None, zoh: bool = True, samples: int = 300, friction: bool = False,
+                      friction_output: Path | str | None = None, plot: Path | str | None = None,
                       model: Model | None = None, progress: Callable[[str], None] | None = None) -> InertialResult:
     """The mechanism's inertial parameters identified from logs of a run, as `ccgen identify --inertial`.
 
@@ -365,6 +366,10 @@ def identify_inertial(exp: Experiment, logs: Sequence[Log | Path | str], *, outp
     zero-phase low-pass's cutoff (Hz; default automatic, 3x the logs' content
     edge); zoh aligns u for the zero-order hold (u_k held over [t_k, t_k + T));
     samples is the number of random states the base parameters are found from.
+    friction: each joint's viscous and Coulomb friction in the same solve
+    (.friction: viscous N m s/rad, coulomb N m, their standard errors), written
+    to friction_output (the friction route's TOML) if given; plot: the figure of
+    measured against predicted torque.
     `model` defaults to the experiment's mechanism built with default options.
     The InertialResult has the base fit (.fit: beta, std, condition, relative_rms),
     the physically consistent parameters (.consistent), the base parameters in
@@ -380,16 +385,29 @@ def identify_inertial(exp: Experiment, logs: Sequence[Log | Path | str], *, outp
     if isinstance(logs, (str, Path)):
         raise SpecError(f"identify_inertial: logs is a sequence of paths or Logs, got the single path {logs!r}")
     given = [(f"log {i + 1}", p.path if isinstance(p, LogType) else Path(p)) for i, p in enumerate(logs)]
-    if output is not None:        # checked before the fit: no log, and not the experiment, is overwritten
-        destinations.check_output([("output", output)], [*exp.inputs, *given])
+    if friction_output is not None and not friction:
+        raise SpecError("identify_inertial: friction_output needs friction=True")
+    outs = [(name, Path(v)) for name, v in (("output", output), ("friction_output", friction_output), ("plot", plot))
+            if v is not None]
+    if outs:                      # checked before the fit: no log, and not the experiment, is overwritten
+        destinations.check_output(outs, [*exp.inputs, *given])
+    if plot is not None:
+        destinations.image_format(Path(plot), "plot")
     read = [p if isinstance(p, LogType) else inertial.read_inertial_log(exp, Path(p)) for p in logs]
     if not read:
         raise SpecError("identify_inertial: no logs given")
     lib = model.library if model is not None else library_for(exp.mech, progress=progress)
     res = inertial.identify_inertial(exp, read, lib=lib, cutoff_hz=cutoff_hz, zoh=zoh, samples=samples,
-                                     progress=progress)
+                                     friction=friction, progress=progress)
     if output is not None:
         destinations.write_file(Path(output), res.text, "output")
+    if friction_output is not None and res.friction is not None:
+        from codegen.identification.report import inertial_friction_toml
+        destinations.write_file(Path(friction_output), inertial_friction_toml(
+            res.friction, exp, read, res.fit.samples, res.consistent_relative_rms,
+            Path(output) if output is not None else None), "friction_output")
+    if plot is not None:
+        inertial.plot(res, exp, read, Path(plot), "plot")
     return res
 
 
