@@ -76,6 +76,7 @@ bench: build
 	$(PY) bench/bench.py
 	$(PY) bench/gen_scaling.py
 	$(PY) bench/sweep_throughput.py
+	$(PY) bench/identify_run.py
 
 # A wheel in a throwaway venv, used from an empty folder: every CLI command and the README's Python session.
 wheel-check:

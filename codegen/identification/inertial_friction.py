@@ -16,6 +16,13 @@ the oracle's RPDR with friction (tests/test_identify_inertial_friction.py), vali
 this way 1.6e-4 / 2.7e-4; tanh of the preprocessed q̇ instead 8.6e-4 / 5.0e-4, the friction 10% off. The v
 inside tanh is filtered at the same cutoff as q: at 10x it the exact log reaches 5e-6, but the noisy one's
 differentiated quantization then biases f_c by 10% (1.1e-3); the same cutoff is the robust choice.
+At each reversal the friction steps, and so does the plant's q̈; the filter smears both, and the nonlinear
+model (D(q) q̈, tanh) does not commute with it: `valid` also leaves out the samples within REVERSAL_GUARD /
+cutoff of a reversal of any joint's velocity. Measured, validation error exact / noisy log, without the guard
+-> with it: the RPDR along `ccgen excite`'s trajectory (more reversals than the oracle's multi-sine;
+bench/identify_run.py) 1.1e-3 / 1.5e-3 -> 1.3e-4 / 1.2e-3; the oracle's Delta 2.2e-4 / 4.4e-4 -> 4.8e-5 /
+7.9e-4. A guard of 0.5 / cutoff brings the RPDR's exact log to 6e-5 but keeps only 63 of the Delta's 211
+samples, and its noisy viscous friction goes 7.5% off: 0.25 is the balance.
 
 `split`: the fit's parameters are [friction (2n); base (r)], friction first, so that in the upper-triangular
 R of the weighted LS, [[R_ff, R_fb], [0, R_bb]], minimising over the friction for a given base vector leaves
@@ -38,6 +45,7 @@ from codegen.identification.logs import ORDER, Prepared, edge_samples
 from codegen.spec.errors import SpecError
 
 NEG_SIGMAS = 3.0        # a negative estimate within this many standard errors of 0 is written as 0
+REVERSAL_GUARD = 0.25   # samples within this / cutoff (s) of a velocity reversal are left out (see columns)
 
 
 @dataclass(frozen=True)
@@ -70,8 +78,18 @@ def columns(t: np.ndarray, q: np.ndarray, p: Prepared, eps: float) -> tuple[np.n
     for j in range(n):
         F[:, j, j] = p.qd[:, j]
         F[:, j, n + j] = s[idx, j]
-    valid = (idx >= 2 * edge) & (idx < t.size - 2 * edge)
+    valid = (idx >= 2 * edge) & (idx < t.size - 2 * edge) & ~near_reversal(p.t, p.qd, REVERSAL_GUARD / p.cutoff_hz)
     return F, valid
+
+
+def near_reversal(t: np.ndarray, v: np.ndarray, guard_s: float) -> np.ndarray:
+    """(N,) True at the samples within guard_s of a sign change of any joint's velocity v (N, n)."""
+    near = np.zeros(t.size, dtype=bool)
+    for j in range(v.shape[1]):
+        zc = np.flatnonzero(np.signbit(v[1:, j]) != np.signbit(v[:-1, j]))
+        for tz in 0.5 * (t[zc] + t[zc + 1]):
+            near |= np.abs(t - tz) < guard_s
+    return near
 
 
 def split(fit: BaseFit, n: int) -> BaseFit:
