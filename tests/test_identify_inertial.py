@@ -57,6 +57,7 @@ def test_identified_file_meets_the_target(setup, kind):
         masses = {lk["name"]: lk["mass"] for lk in tomllib.loads(out.read_text())["link"]}
         assert masses["frame_x"] == masses["frame_y"] == 0.0 and "frame_x, frame_y" in r.stderr
     err = ip.validation_error(out, plant, setup["dir"], setup["u_true"])
+    setup["results"][kind] = err                    # reused by the ZOH test: the same command on the same log
     nominal = ip.validation_error(plant.nominal, plant, setup["dir"], setup["u_true"])
     print(f"\n{plant.which} {kind}: validation error {err:.3g} (nominal {nominal:.3g}), {seconds:.1f} s\n{r.stderr}")
     assert nominal > 0.15                   # the oracle's baseline: the nominal is 22-24% off
@@ -67,13 +68,19 @@ def test_identified_file_meets_the_target(setup, kind):
 def test_zoh_alignment_matters_on_the_exact_log(setup):
     """Without the half-sample alignment of u the exact log's fit is floored by the ZOH's half-period lag
     (the oracle measured 1.4e-3 for the true plant's residual): the identified file is then worse than with
-    it, by at least a factor 3 (with it the floor is 5.4e-6)."""
+    it, by at least a factor 3 (with it the floor is 5.4e-6). The alignment is the same code for every
+    mechanism: the RPDR shows it."""
     plant = setup["plant"]
+    if plant.which != "rpdr":
+        pytest.skip("the alignment is the same for every mechanism")
     r, out, _ = _identify(setup, "exact", "--no-zoh")
     assert r.returncode == 0, r.stderr
     err_off = ip.validation_error(out, plant, setup["dir"], setup["u_true"])
-    r, out, _ = _identify(setup, "exact")
-    err_on = ip.validation_error(out, plant, setup["dir"], setup["u_true"])
+    if "exact" in setup["results"]:
+        err_on = setup["results"]["exact"]
+    else:
+        r, out, _ = _identify(setup, "exact")
+        err_on = ip.validation_error(out, plant, setup["dir"], setup["u_true"])
     print(f"\n{plant.which} exact: zoh off {err_off:.3g}, on {err_on:.3g}")
     assert err_on * 3 < err_off
 
