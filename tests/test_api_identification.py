@@ -62,7 +62,7 @@ def test_identify_inertial_equals_the_command(rpdr, tmp_path):
     # the same route on the same log: the same numbers (the header's comment names the log path as given,
     # which is the same here; compare the numbers too, so a formatting change cannot hide a difference)
     a, c = _numbers(api_text), _numbers(cli_text)
-    # to 1e-9, not the bit: this test process's floating-point state may differ from the command's (see
+    # to 1e-9, not the bit: in this test worker the last bits may differ from the command's process (see
     # test_excite_equals_the_command); the barrier method's gap is 1e-8 of a chi-square, far coarser than that
     assert a.keys() == c.keys() and all(np.allclose(a[k], c[k], rtol=1e-9, atol=0) for k in a), \
         {k: (a[k], c[k]) for k in a if not np.allclose(a[k], c[k], rtol=1e-9, atol=0)}
@@ -115,9 +115,9 @@ def test_excite_equals_the_command(tmp_path):
               cwd=tmp_path, timeout=300)
     assert r.returncode == 0, r.stderr
     assert out_api.read_text() == res.csv()
-    # the bytes: cg.excite in a process of its own, as the command runs. In this test process other tests may
-    # have changed the floating-point state (a library built with fast-math flags sets flush-to-zero), and
-    # SLSQP's 60 iterations amplify a last-bit difference (seen once: the suite's run, not a lone one)
+    # the bytes: cg.excite in a process of its own, as the command runs. In this long-lived test worker the
+    # in-process design differed once (the full suite's run, never alone): a last-bit difference, likely a
+    # BLAS kernel's result depending on its arrays' memory alignment, that SLSQP's 60 iterations amplify
     import subprocess
     import sys
     out_sub = tmp_path / "sub.csv"
