@@ -38,6 +38,18 @@ Vec3 = tuple[float, float, float]
 Mat3 = tuple[Vec3, Vec3, Vec3]
 
 
+class _ReducedDynamics:
+    """u = D q̈ + C q̇ + g and its inverse from a model's `model(q, qd)` dict (D, Cqd, g)."""
+
+    def inverse_dynamics(self, q, qd, qdd) -> Array:
+        m = self.model(q, qd)
+        return m["D"] @ np.asarray(qdd, dtype=float) + m["Cqd"] + m["g"]
+
+    def forward(self, q, qd, u) -> Array:
+        m = self.model(q, qd)
+        return np.linalg.solve(m["D"], np.asarray(u, dtype=float) - m["Cqd"] - m["g"])
+
+
 # ---------------------------------------------------------------- RPDR
 @dataclass(frozen=True)
 class RpdrInertia:
@@ -64,7 +76,7 @@ def _rot(th: float) -> Array:
     return np.array([[c, -s], [s, c]])
 
 
-class RpdrModel:
+class RpdrModel(_ReducedDynamics):
     """The RPDR's reduced model with the inertial parameters `p` (the built-in's geometry)."""
 
     n = 2
@@ -126,13 +138,6 @@ class RpdrModel:
         dm, bias, grav = self.free(qp, qdp)
         return {"qp": qp, "D": r.T @ dm @ r, "Cqd": r.T @ (dm @ b + bias), "g": r.T @ grav}
 
-    def inverse_dynamics(self, q, qd, qdd) -> Array:
-        m = self.model(q, qd)
-        return m["D"] @ np.asarray(qdd, dtype=float) + m["Cqd"] + m["g"]
-
-    def forward(self, q, qd, u) -> Array:
-        m = self.model(q, qd)
-        return np.linalg.solve(m["D"], np.asarray(u, dtype=float) - m["Cqd"] - m["g"])
 
 
 # ---------------------------------------------------------------- Delta
@@ -261,7 +266,7 @@ def delta_frames(theta) -> dict:
 
 
 # ---------------------------------------------------------------- any planar mechanism file
-class FileModel:
+class FileModel(_ReducedDynamics):
     """The reduced model of ANY planar mechanism file by tests/numeric_generic.py (numpy: frames walked from
     the base, Lagrange multipliers, complex-step derivatives), for a user-written file's plant (issue 25's
     acceptance). The file is read by ccgen's loader as data only (the frozen spec dataclasses: lengths,
@@ -307,10 +312,3 @@ class FileModel:
         r = self.ng.reduced(self.mech, q, qd, qp)
         return {"D": r["D"], "Cqd": r["Cqd"], "g": r["g"], "det": self.ng.psi_det(self.mech, qp)}
 
-    def inverse_dynamics(self, q, qd, qdd) -> Array:
-        m = self.model(q, qd)
-        return m["D"] @ np.asarray(qdd, dtype=float) + m["Cqd"] + m["g"]
-
-    def forward(self, q, qd, u) -> Array:
-        m = self.model(q, qd)
-        return np.linalg.solve(m["D"], np.asarray(u, dtype=float) - m["Cqd"] - m["g"])
